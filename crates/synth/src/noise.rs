@@ -1,0 +1,229 @@
+//! Deterministic randomness: a seeded PRNG, counter-based hashing for
+//! noise that does not depend on thread scheduling, Gaussian samples by
+//! Box-Muller, and the procedural background texture.
+
+/// One step of SplitMix64 (Steele, Lea & Flood 2014) applied to `x`:
+/// `z = x + 0x9E3779B97F4A7C15; z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9;
+/// z = (z ^ (z >> 27)) * 0x94D049BB133111EB; z ^ (z >> 31)`.
+///
+/// A bijective, well-mixing 64-bit hash.
+#[inline]
+pub fn splitmix64(x: u64) -> u64 {
+    let mut z = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Hash of a seed and a counter: `splitmix64(seed ^ splitmix64(counter))`.
+#[inline]
+pub fn hash2(seed: u64, counter: u64) -> u64 {
+    splitmix64(seed ^ splitmix64(counter))
+}
+
+/// The top 53 bits of `x` as a uniform number in `[0, 1)`:
+/// `(x >> 11) * 2^-53`.
+#[inline]
+pub fn unit_f64(x: u64) -> f64 {
+    (x >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+}
+
+/// Two independent standard normal samples from two uniform bit patterns
+/// by Box-Muller: `r = sqrt(-2 ln u1)`, `(r cos 2 pi u2, r sin 2 pi u2)`,
+/// with `u1 in (0, 1]` so the logarithm is finite.
+#[inline]
+pub fn box_muller(a: u64, b: u64) -> (f64, f64) {
+    let u1 = 1.0 - unit_f64(a); // (0, 1]
+    let u2 = unit_f64(b);
+    let r = (-2.0 * u1.ln()).sqrt();
+    let (s, c) = (std::f64::consts::TAU * u2).sin_cos();
+    (r * c, r * s)
+}
+
+/// A small seeded pseudo-random generator (SplitMix64 stream:
+/// `state += 0x9E3779B97F4A7C15`, output = mix(state)). Deterministic for a
+/// given seed on every platform.
+#[derive(Clone, Debug)]
+pub struct Rng {
+    state: u64,
+}
+
+impl Rng {
+    /// A generator seeded with `seed`.
+    pub fn new(seed: u64) -> Rng {
+        Rng { state: seed }
+    }
+
+    /// The next 64 random bits.
+    #[inline]
+    pub fn next_u64(&mut self) -> u64 {
+        let out = splitmix64(self.state);
+        self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        out
+    }
+
+    /// A uniform number in `[0, 1)`.
+    #[inline]
+    pub fn uniform(&mut self) -> f64 {
+        unit_f64(self.next_u64())
+    }
+
+    /// A uniform number in `[lo, hi)` (`lo` when `hi <= lo`).
+    #[inline]
+    pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
+        if hi <= lo {
+            lo
+        } else {
+            lo + (hi - lo) * self.uniform()
+        }
+    }
+
+    /// A standard normal sample (Box-Muller; one of the pair is discarded).
+    pub fn normal(&mut self) -> f64 {
+        let a = self.next_u64();
+        let b = self.next_u64();
+        box_muller(a, b).0
+    }
+}
+
+/// Procedural image-space background texture with values in `[0, 1]`:
+/// `t(u, v) = 0.45 * blocks(u, v) + 0.55 * fbm(u, v)` where
+///
+/// * `blocks` is piecewise constant on axis-aligned cells of `BLOCK` px
+///   (shifted by a seeded offset), each cell's value `hash(cell)` in
+///   `[0, 1)`: hard edges and X-junctions, clutter for corner detectors;
+/// * `fbm` is value noise, `sum_k w_k n(u / L_k, v / L_k)` with cell sizes
+///   `L = (97, 31, 9)` px and weights `w = (0.5, 0.3, 0.2)`, each octave a
+///   smoothstep-interpolated lattice of hashed values.
+///
+/// [`Texture::pixel`] integrates `blocks` exactly over the pixel footprint
+/// and samples `fbm` (smooth) at the centre; [`Texture::point`] samples
+/// both at a point.
+#[derive(Clone, Copy, Debug)]
+pub struct Texture {
+    seed: u64,
+    off_u: f64,
+    off_v: f64,
+}
+
+const BLOCK: f64 = 23.0;
+const OCTAVES: [(f64, f64); 3] = [(97.0, 0.5), (31.0, 0.3), (9.0, 0.2)];
+
+impl Texture {
+    /// The texture for `seed`.
+    pub fn new(seed: u64) -> Texture {
+        let s = splitmix64(seed ^ 0x7465_7874_7572_6521);
+        Texture {
+            seed: s,
+            off_u: unit_f64(splitmix64(s ^ 1)) * BLOCK,
+            off_v: unit_f64(splitmix64(s ^ 2)) * BLOCK,
+        }
+    }
+
+    #[inline]
+    fn lattice(&self, salt: u64, i: i64, j: i64) -> f64 {
+        let k = (i as u64).wrapping_mul(0x1000_0000_01B3) ^ (j as u64).wrapping_mul(0x9E37_79B9);
+        unit_f64(hash2(self.seed ^ salt, k))
+    }
+
+    #[inline]
+    fn block(&self, i: i64, j: i64) -> f64 {
+        self.lattice(0xB10C, i, j)
+    }
+
+    fn fbm(&self, u: f64, v: f64) -> f64 {
+        let mut acc = 0.0;
+        for (k, &(l, w)) in OCTAVES.iter().enumerate() {
+            let x = u / l;
+            let y = v / l;
+            let (i, j) = (x.floor(), y.floor());
+            let (fx, fy) = (x - i, y - j);
+            let (sx, sy) = (fx * fx * (3.0 - 2.0 * fx), fy * fy * (3.0 - 2.0 * fy));
+            let (i, j) = (i as i64, j as i64);
+            let salt = 0xF00 + k as u64;
+            let a = self.lattice(salt, i, j);
+            let b = self.lattice(salt, i + 1, j);
+            let c = self.lattice(salt, i, j + 1);
+            let d = self.lattice(salt, i + 1, j + 1);
+            acc += w * (a + (b - a) * sx + (c - a) * sy + (a - b - c + d) * sx * sy);
+        }
+        acc
+    }
+
+    /// The texture at image point `(u, v)`.
+    pub fn point(&self, u: f64, v: f64) -> f64 {
+        if !(u.is_finite() && v.is_finite()) {
+            return 0.5;
+        }
+        let bi = ((u + self.off_u) / BLOCK).floor() as i64;
+        let bj = ((v + self.off_v) / BLOCK).floor() as i64;
+        0.45 * self.block(bi, bj) + 0.55 * self.fbm(u, v)
+    }
+
+    /// The texture averaged over the footprint `[u - 1/2, u + 1/2] x
+    /// [v - 1/2, v + 1/2]` of pixel `(u, v)` (exact for the blocks, centre
+    /// sample for the smooth noise).
+    pub fn pixel(&self, u: f64, v: f64) -> f64 {
+        if !(u.is_finite() && v.is_finite()) {
+            return 0.5;
+        }
+        // A 1-px footprint overlaps at most 2 cells per axis (BLOCK > 1).
+        let x0 = (u - 0.5 + self.off_u) / BLOCK;
+        let y0 = (v - 0.5 + self.off_v) / BLOCK;
+        let (i0, j0) = (x0.floor(), y0.floor());
+        // Fraction of the footprint in the first cell along each axis.
+        let fu = ((i0 + 1.0 - x0) * BLOCK).min(1.0);
+        let fv = ((j0 + 1.0 - y0) * BLOCK).min(1.0);
+        let (i0, j0) = (i0 as i64, j0 as i64);
+        let mut blocks = fu * fv * self.block(i0, j0);
+        if fu < 1.0 {
+            blocks += (1.0 - fu) * fv * self.block(i0 + 1, j0);
+        }
+        if fv < 1.0 {
+            blocks += fu * (1.0 - fv) * self.block(i0, j0 + 1);
+            if fu < 1.0 {
+                blocks += (1.0 - fu) * (1.0 - fv) * self.block(i0 + 1, j0 + 1);
+            }
+        }
+        0.45 * blocks + 0.55 * self.fbm(u, v)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn normal_moments() {
+        let mut r = Rng::new(7);
+        let n = 200_000;
+        let xs: Vec<f64> = (0..n).map(|_| r.normal()).collect();
+        let m = xs.iter().sum::<f64>() / n as f64;
+        let v = xs.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / n as f64;
+        assert!(m.abs() < 0.01, "{}", m);
+        assert!((v - 1.0).abs() < 0.02, "{}", v);
+    }
+
+    #[test]
+    fn texture_in_range_and_pixel_is_footprint_mean() {
+        let t = Texture::new(3);
+        let n = 64;
+        for k in 0..200 {
+            let u = k as f64 * 1.37 - 50.0;
+            let v = k as f64 * 0.73 + 11.0;
+            let p = t.pixel(u, v);
+            assert!((0.0..=1.0).contains(&p));
+            // Numerical footprint mean of the blocks + centre fbm.
+            let mut acc = 0.0;
+            for a in 0..n {
+                for b in 0..n {
+                    let su = u - 0.5 + (a as f64 + 0.5) / n as f64;
+                    let sv = v - 0.5 + (b as f64 + 0.5) / n as f64;
+                    acc += t.point(su, sv) - 0.55 * t.fbm(su, sv);
+                }
+            }
+            let expect = acc / (n * n) as f64 + 0.55 * t.fbm(u, v);
+            assert!((p - expect).abs() < 0.01, "{} {}", p, expect);
+        }
+    }
+}
