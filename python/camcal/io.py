@@ -1,0 +1,760 @@
+"""Read and write calibrations: camcal JSON, OpenCV YAML, ROS camera_info YAML.
+
+Three formats, chosen by :func:`save` from the file name (or ``format=``) and
+recognised by :func:`load` from the content:
+
+``camcal`` (``.json``)
+    Everything in a :class:`~camcal.calibration.Calibration`: the model, the
+    standard deviations and covariance, the pose, RMS and correspondences of
+    every view, the inputs (pattern, square size and unit, options, fixed
+    parameters). Floats are written with ``repr`` precision, so a saved and
+    re-loaded calibration is bit-for-bit the same. Non-finite numbers (an
+    undetermined parameter has ``std = inf``) are written as the strings
+    ``"Infinity"``, ``"-Infinity"``, ``"NaN"`` to keep the file standard JSON.
+``opencv`` (``.yaml``, ``.yml``)
+    What OpenCV's ``calibration.cpp`` sample writes (``%YAML:1.0``,
+    ``!!opencv-matrix``), readable with ``cv2.FileStorage``.
+``ros`` (``.yaml`` whose name contains ``ros``, or ``format="ros"``)
+    A ROS ``camera_info`` file (``camera_calibration_parsers``). Its
+    ``projection_matrix`` is ``[K | 0]``: undistorting with it keeps the
+    camera matrix (use ``camcal undistort --alpha`` for another one).
+    ``rectification_matrix`` is the identity (monocular camera).
+
+Example
+-------
+>>> from camcal import io
+>>> io.save(calibration, "camera.json")                # doctest: +SKIP
+>>> io.convert("camera.json", "camera_ros.yaml")        # doctest: +SKIP
+>>> io.load("camera_ros.yaml").K                        # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import math
+import os
+import re
+import tempfile
+import zlib
+import struct
+from pathlib import Path
+
+import numpy as np
+
+from .calibration import DIST_LENGTH, DIST_ORDER, MODEL_PARAMETERS, PARAMETER_NAMES, Calibration
+
+__all__ = ["save", "load", "convert", "detect_format", "write_png", "FormatError", "OutputExistsError",
+           "FORMATS"]
+
+#: Format names accepted by ``format=``.
+FORMATS = ("camcal", "opencv", "ros")
+
+FORMAT_VERSION = 1
+
+
+class FormatError(ValueError):
+    """A calibration file cannot be read or a calibration cannot be written
+    in the requested format. The message names the file."""
+
+
+class OutputExistsError(FileExistsError):
+    """The output file exists and ``force`` was not given."""
+
+
+# --------------------------------------------------------------------------
+# public API
+# --------------------------------------------------------------------------
+
+def save(calibration: Calibration, path, *, force: bool = False, format: str | None = None) -> Path:
+    """Write a calibration to a file.
+
+    Parameters
+    ----------
+    calibration : Calibration
+        The calibration to write.
+    path : str or Path
+        Output file. ``.json`` writes camcal JSON; ``.yaml``/``.yml`` writes
+        OpenCV YAML, or ROS camera_info YAML if the file name contains
+        ``ros``.
+    force : bool, optional
+        Overwrite an existing file.
+    format : {None, "camcal", "opencv", "ros"}, optional
+        Override the format chosen from the file name.
+
+    Returns
+    -------
+    Path
+        The path written.
+
+    Raises
+    ------
+    OutputExistsError
+        ``path`` exists and ``force`` is false.
+    FormatError
+        The format is unknown or cannot express the model (ROS and
+        ``thin_prism12``).
+
+    Example
+    -------
+    >>> save(calibration, "camera.yaml", force=True)   # doctest: +SKIP
+    """
+    path = Path(path)
+    fmt = format_for_path(path, format)
+    check_writable(path, force=force)
+    if fmt == "camcal":
+        text = _to_camcal_json(calibration)
+    elif fmt == "opencv":
+        text = _to_opencv_yaml(calibration)
+    else:
+        text = _to_ros_yaml(calibration, path)
+    atomic_write(path, text.encode("utf-8"), force=force)
+    return path
+
+
+def load(path) -> Calibration:
+    """Read a calibration written by camcal, OpenCV or ROS.
+
+    The format is recognised from the content. Files without per-view data
+    (OpenCV, ROS) give a calibration with empty per-view arrays.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file to read.
+
+    Returns
+    -------
+    Calibration
+
+    Raises
+    ------
+    FileNotFoundError
+        The file does not exist.
+    FormatError
+        The file is not a calibration camcal can read; the message says why.
+
+    Example
+    -------
+    >>> calibration = load("camera.json")   # doctest: +SKIP
+    >>> calibration.K                        # doctest: +SKIP
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such file")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise FormatError(f"{path}: not a text file (expected camcal JSON, OpenCV YAML or ROS YAML)") from None
+    fmt = detect_format(text)
+    try:
+        if fmt == "camcal":
+            return _from_camcal_json(text, path)
+        data = _parse_yaml(text, path)
+        if fmt == "opencv" or _looks_opencv(data):
+            return _from_opencv(data, path)
+        return _from_ros(data, path)
+    except FormatError:
+        raise
+    except (KeyError, TypeError, ValueError, IndexError) as exc:
+        raise FormatError(f"{path}: not a valid {fmt} calibration file ({_describe(exc)})") from exc
+
+
+def convert(in_path, out_path, *, force: bool = False, format: str | None = None) -> Path:
+    """Read a calibration in any supported format and write it in another.
+
+    Parameters
+    ----------
+    in_path : str or Path
+        Input file (camcal JSON, OpenCV YAML or ROS YAML).
+    out_path : str or Path
+        Output file; the format follows its name as in :func:`save`.
+    force : bool, optional
+        Overwrite an existing output.
+    format : {None, "camcal", "opencv", "ros"}, optional
+        Output format override.
+
+    Example
+    -------
+    >>> convert("camera.json", "camera.yaml")   # doctest: +SKIP
+    """
+    out_path = Path(out_path)
+    format_for_path(out_path, format)
+    check_writable(out_path, force=force)
+    return save(load(in_path), out_path, force=force, format=format)
+
+
+def detect_format(text: str) -> str:
+    """Recognise a calibration file's format from its content:
+    ``"camcal"``, ``"opencv"`` or ``"ros"``."""
+    stripped = text.lstrip()
+    if stripped.startswith("{"):
+        return "camcal"
+    if stripped.startswith("%YAML") or "!!opencv-matrix" in text or "opencv-matrix" in text:
+        return "opencv"
+    return "ros"
+
+
+def format_for_path(path, format: str | None = None) -> str:
+    """The format :func:`save` uses for ``path`` (``format`` overrides)."""
+    path = Path(path)
+    if format is not None:
+        fmt = str(format).lower()
+        if fmt not in FORMATS:
+            raise FormatError(f"{path}: unknown format {format!r}; choose one of {', '.join(FORMATS)}")
+        return fmt
+    suffix = path.suffix.lower()
+    if suffix == ".json":
+        return "camcal"
+    if suffix in (".yaml", ".yml"):
+        return "ros" if "ros" in path.name.lower() else "opencv"
+    raise FormatError(f"{path}: cannot tell the format from the suffix {suffix or '(none)'!r}; "
+                      "use .json (camcal), .yaml/.yml (OpenCV; ROS if the name contains 'ros') "
+                      "or pass format='camcal'|'opencv'|'ros'")
+
+
+def check_writable(path, *, force: bool = False) -> None:
+    """Raise :class:`OutputExistsError` if ``path`` exists and not ``force``,
+    and :class:`FileNotFoundError` if its directory does not exist."""
+    path = Path(path)
+    if path.exists() and not force:
+        raise OutputExistsError(f"{path} exists; pass --force (force=True) to overwrite it")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise FileNotFoundError(f"{path}: the directory {parent} does not exist")
+
+
+def atomic_write(path, data: bytes, *, force: bool = False) -> None:
+    """Write ``data`` to ``path`` atomically: a temporary file in the same
+    directory, fsync, then ``os.replace``. The temporary file is removed on
+    any error, so ``path`` is either the old file or the complete new one."""
+    path = Path(path)
+    check_writable(path, force=force)
+    directory = path.parent if str(path.parent) else Path(".")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        if not force and path.exists():  # appeared while we were writing
+            raise OutputExistsError(f"{path} exists; pass --force (force=True) to overwrite it")
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def write_png(path, image, *, force: bool = False) -> Path:
+    """Write a uint8 image ((H, W) gray, (H, W, 3) RGB or (H, W, 4) RGBA) as
+    PNG, atomically, with numpy and zlib only.
+
+    Example
+    -------
+    >>> write_png("out.png", np.zeros((480, 640), np.uint8))   # doctest: +SKIP
+    """
+    image = np.asarray(image)
+    if image.dtype != np.uint8:
+        image = np.clip(np.rint(image), 0, 255).astype(np.uint8)
+    if image.ndim == 2:
+        color_type = 0
+        image = image[:, :, None]
+    elif image.ndim == 3 and image.shape[2] in (3, 4):
+        color_type = 2 if image.shape[2] == 3 else 6
+    else:
+        raise ValueError(f"{path}: cannot write an image of shape {image.shape} as PNG")
+    h, w, c = image.shape
+    raw = np.concatenate([np.zeros((h, 1), np.uint8), image.reshape(h, w * c)], axis=1).tobytes()
+
+    def chunk(kind: bytes, body: bytes) -> bytes:
+        return struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(kind + body) & 0xFFFFFFFF)
+
+    png = (b"\x89PNG\r\n\x1a\n"
+           + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, color_type, 0, 0, 0))
+           + chunk(b"IDAT", zlib.compress(raw, 6))
+           + chunk(b"IEND", b""))
+    atomic_write(path, png, force=force)
+    return Path(path)
+
+
+# --------------------------------------------------------------------------
+# helpers shared by the formats
+# --------------------------------------------------------------------------
+
+def camcal_version() -> str:
+    """The installed camcal version, or ``"unknown"``."""
+    try:
+        from importlib.metadata import version
+
+        return version("camcal")
+    except Exception:  # not installed (running from a source tree)
+        return "unknown"
+
+
+def _describe(exc: BaseException) -> str:
+    if isinstance(exc, KeyError):
+        return f"missing field {exc.args[0]!r}"
+    return str(exc)
+
+
+def _jnum(x):
+    """A float as JSON: repr-precise, non-finite values as strings."""
+    x = float(x)
+    if math.isfinite(x):
+        return x
+    return "NaN" if math.isnan(x) else ("Infinity" if x > 0 else "-Infinity")
+
+
+def _jarr(a):
+    a = np.asarray(a, dtype=float)
+    if a.ndim == 0:
+        return _jnum(a)
+    return [_jarr(v) for v in a] if a.ndim > 1 else [_jnum(v) for v in a]
+
+
+def _jsonable(obj):
+    """Meta values as JSON (tuples -> lists, numpy -> Python)."""
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _jarr(obj) if obj.dtype.kind == "f" else obj.tolist()
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (float, np.floating)):
+        return _jnum(obj)
+    if isinstance(obj, (int, str)) or obj is None:
+        return obj
+    if isinstance(obj, os.PathLike):
+        return os.fspath(obj)
+    return str(obj)
+
+
+def _num(x) -> float:
+    if isinstance(x, str):
+        s = x.strip().lower().lstrip("+")
+        table = {"nan": math.nan, ".nan": math.nan, "infinity": math.inf, "inf": math.inf, ".inf": math.inf,
+                 "-infinity": -math.inf, "-inf": -math.inf, "-.inf": -math.inf}
+        if s in table:
+            return table[s]
+    return float(x)
+
+
+def _arr(x, shape=None) -> np.ndarray:
+    def conv(v):
+        return [conv(u) for u in v] if isinstance(v, (list, tuple)) else _num(v)
+
+    a = np.array(conv(x), dtype=float)
+    if shape is not None:
+        a = a.reshape(shape)
+    return a
+
+
+def _empty_views() -> dict:
+    return dict(rvecs=np.zeros((0, 3)), tvecs=np.zeros((0, 3)), per_view_rms=np.zeros(0), residuals=[],
+                std_rvecs=np.zeros((0, 3)), std_tvecs=np.zeros((0, 3)))
+
+
+def _model_from_dist(n: int, hint: str | None, path) -> str:
+    if hint:
+        if hint not in MODEL_PARAMETERS and not str(hint).startswith("fisheye"):
+            raise FormatError(f"{path}: unknown distortion model {hint!r}; "
+                              f"camcal knows {', '.join(MODEL_PARAMETERS)}")
+        return hint
+    for model in ("none", "brown5", "rational8", "thin_prism12"):
+        if DIST_LENGTH[model] == n:
+            return model
+    if n == 4:
+        return "brown5"  # OpenCV's (k1, k2, p1, p2): k3 = 0
+    raise FormatError(f"{path}: {n} distortion coefficients; camcal reads 0, 4, 5, 8 or 12 "
+                      "(OpenCV order k1 k2 p1 p2 k3 k4 k5 k6 s1 s2 s3 s4)")
+
+
+def _fit_dist(dist: np.ndarray, model: str, path) -> np.ndarray:
+    n = DIST_LENGTH.get(model, len(dist))
+    if len(dist) > n:
+        if np.any(dist[n:] != 0):
+            raise FormatError(f"{path}: {len(dist)} distortion coefficients with nonzero "
+                              f"entries beyond the {n} of model {model}")
+        return dist[:n].copy()
+    out = np.zeros(n)
+    out[: len(dist)] = dist
+    return out
+
+
+def _bare_calibration(path, *, model, image_size, K, dist, rms=math.nan, **views) -> Calibration:
+    parts = _empty_views()
+    parts.update(views)
+    return Calibration(model=model, image_size=image_size, K=K, dist=dist, rms=float(rms), std={},
+                       covariance=np.zeros((0, 0)), free_parameters=[], sigma=math.nan, iterations=0,
+                       stop_reason=f"loaded from {Path(path).name}", **parts)
+
+
+# --------------------------------------------------------------------------
+# camcal JSON
+# --------------------------------------------------------------------------
+
+_META_TOP = ("pattern", "square", "unit", "options")
+
+
+def _to_camcal_json(c: Calibration) -> str:
+    meta = dict(c.meta or {})
+    files = list(meta.pop("files", []) or [])
+    n_views = len(c.rvecs)
+    views = []
+    for i in range(n_views):
+        view = {"file": str(files[i]) if i < len(files) else None,
+                "rvec": _jarr(c.rvecs[i]), "tvec": _jarr(c.tvecs[i])}
+        if len(c.std_rvecs) > i:
+            view["std_rvec"] = _jarr(c.std_rvecs[i])
+        if len(c.std_tvecs) > i:
+            view["std_tvec"] = _jarr(c.std_tvecs[i])
+        if len(c.per_view_rms) > i:
+            view["rms"] = _jnum(c.per_view_rms[i])
+        if len(c.image_points) > i:
+            view["n_corners"] = int(len(c.image_points[i]))
+            view["image_points"] = _jarr(np.asarray(c.image_points[i]).reshape(-1, 2))
+        if len(c.object_points) > i:
+            view["object_points"] = _jarr(np.asarray(c.object_points[i]).reshape(-1, 3))
+        if len(c.residuals) > i:
+            view["residuals"] = _jarr(np.asarray(c.residuals[i]).reshape(-1, 2))
+        views.append(view)
+    doc = {
+        "format": "camcal",
+        "format_version": FORMAT_VERSION,
+        "camcal_version": camcal_version(),
+        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "model": c.model,
+        "image_size": [int(c.image_size[0]), int(c.image_size[1])],
+        "parameters": {k: _jnum(v) for k, v in c.parameters().items()
+                       if k in ("fx", "fy", "cx", "cy", "skew") or k in DIST_ORDER[: len(c.dist)]},
+        "K": _jarr(c.K),
+        "dist": _jarr(c.dist),
+        "std": {k: _jnum(v) for k, v in c.std.items()},
+        "rms": _jnum(c.rms),
+        "sigma": _jnum(c.sigma),
+        "iterations": int(c.iterations),
+        "stop_reason": c.stop_reason,
+        "free_parameters": list(c.free_parameters),
+        "covariance": _jarr(np.asarray(c.covariance, dtype=float).reshape(len(c.free_parameters),
+                                                                          len(c.free_parameters)))
+        if np.size(c.covariance) else [],
+        "fixed": {k: _jnum(v) for k, v in c.fixed.items()},
+    }
+    for key in _META_TOP:
+        if key in meta:
+            doc[key] = _jsonable(meta.pop(key))
+    doc["meta"] = _jsonable(meta)
+    doc["views"] = views
+    return json.dumps(doc, indent=1, allow_nan=False) + "\n"
+
+
+def _from_camcal_json(text: str, path) -> Calibration:
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise FormatError(f"{path}: invalid JSON at line {exc.lineno} column {exc.colno}: {exc.msg}") from None
+    if not isinstance(doc, dict) or doc.get("format") != "camcal":
+        raise FormatError(f"{path}: a JSON file but not a camcal calibration (no \"format\": \"camcal\")")
+    version = doc.get("format_version")
+    if version != FORMAT_VERSION:
+        raise FormatError(f"{path}: camcal format_version {version!r}; this camcal reads version "
+                          f"{FORMAT_VERSION} (upgrade camcal)")
+    model = doc["model"]
+    dist = _arr(doc["dist"]).reshape(-1)
+    views = doc.get("views", []) or []
+
+    def stack(key, width):
+        rows = [_arr(v[key]).reshape(width) for v in views if key in v]
+        return np.array(rows, dtype=float).reshape(-1, width) if len(rows) == len(views) else np.zeros((0, width))
+
+    free = list(doc.get("free_parameters", []))
+    cov = doc.get("covariance") or []
+    meta = dict(doc.get("meta") or {})
+    for key in _META_TOP:
+        if key in doc:
+            meta[key] = doc[key]
+    files = [v.get("file") for v in views]
+    if any(f is not None for f in files):
+        meta["files"] = files
+    pvr = [_num(v["rms"]) for v in views if "rms" in v]
+    return Calibration(
+        model=model,
+        image_size=(int(doc["image_size"][0]), int(doc["image_size"][1])),
+        K=_arr(doc["K"], (3, 3)),
+        dist=dist,
+        rvecs=stack("rvec", 3),
+        tvecs=stack("tvec", 3),
+        rms=_num(doc["rms"]),
+        per_view_rms=np.array(pvr if len(pvr) == len(views) else [], dtype=float),
+        residuals=[_arr(v["residuals"]).reshape(-1, 2) for v in views if "residuals" in v],
+        std={k: _num(v) for k, v in (doc.get("std") or {}).items()},
+        std_rvecs=stack("std_rvec", 3),
+        std_tvecs=stack("std_tvec", 3),
+        covariance=_arr(cov).reshape(len(free), len(free)) if len(cov) else np.zeros((len(free), len(free))),
+        free_parameters=free,
+        sigma=_num(doc.get("sigma", "NaN")),
+        iterations=int(doc.get("iterations", 0)),
+        stop_reason=str(doc.get("stop_reason", "")),
+        object_points=[_arr(v["object_points"]).reshape(-1, 3) for v in views if "object_points" in v],
+        image_points=[_arr(v["image_points"]).reshape(-1, 2) for v in views if "image_points" in v],
+        fixed={k: _num(v) for k, v in (doc.get("fixed") or {}).items()},
+        meta=meta,
+    )
+
+
+# --------------------------------------------------------------------------
+# YAML (OpenCV and ROS): written by hand, parsed with PyYAML
+# --------------------------------------------------------------------------
+
+def _yfloat(x) -> str:
+    """A float as OpenCV and YAML 1.1 both read it, repr-precise."""
+    x = float(x)
+    if math.isnan(x):
+        return ".Nan"
+    if math.isinf(x):
+        return ".Inf" if x > 0 else "-.Inf"
+    s = repr(x)
+    if "." not in s and "e" in s:
+        mantissa, exp = s.split("e")
+        s = f"{mantissa}.0e{exp}"
+    elif "." not in s:
+        s += ".0"
+    return s
+
+
+def _ylist(values, per_line: int = 6, indent: int = 9) -> str:
+    items = [_yfloat(v) for v in np.asarray(values, dtype=float).reshape(-1)]
+    if not items:
+        return "[]"
+    lines = [", ".join(items[i: i + per_line]) for i in range(0, len(items), per_line)]
+    return "[ " + (",\n" + " " * indent).join(lines) + " ]"
+
+
+def _ystr(s) -> str:
+    return json.dumps(str(s))  # a double-quoted YAML scalar
+
+
+def _opencv_matrix(name: str, a, dt: str = "d", cols: int | None = None) -> str:
+    a = np.asarray(a, dtype=float)
+    if cols is None:
+        a2 = a.reshape(a.shape[0], -1) if a.ndim >= 2 else a.reshape(-1, 1)
+        rows, cols = a2.shape
+    else:
+        rows = a.size // (cols * (2 if dt == "2d" else 1))
+    return (f"{name}: !!opencv-matrix\n   rows: {rows}\n   cols: {cols}\n   dt: {dt}\n"
+            f"   data: {_ylist(a, indent=10)}\n")
+
+
+def _opencv_flags(c: Calibration) -> int:
+    fixed = c.fixed
+    flags = 0
+    opts = (c.meta or {}).get("options", {}) or {}
+    if opts.get("fix_aspect_ratio"):
+        flags |= 2
+    if "cx" in fixed and "cy" in fixed:
+        flags |= 4
+    if fixed.get("p1") == 0 and fixed.get("p2") == 0:
+        flags |= 8
+    if "fx" in fixed and "fy" in fixed:
+        flags |= 16
+    for name, bit in (("k1", 32), ("k2", 64), ("k3", 128), ("k4", 2048), ("k5", 4096), ("k6", 8192)):
+        if name in fixed:
+            flags |= bit
+    if len(c.dist) >= 8:
+        flags |= 16384
+    if len(c.dist) >= 12:
+        flags |= 32768
+    if not opts.get("estimate_skew", "skew" in c.free_parameters):
+        flags |= 33554432  # CALIB_FIX_SKEW
+    return flags
+
+
+def _to_opencv_yaml(c: Calibration) -> str:
+    meta = c.meta or {}
+    now = _dt.datetime.now(_dt.timezone.utc).strftime("%a %b %d %H:%M:%S %Y")
+    out = ["%YAML:1.0", "---", f"calibration_time: {_ystr(now)}"]
+    n_views = len(c.rvecs)
+    out.append(f"nframes: {n_views}")
+    out.append(f"image_width: {int(c.image_size[0])}")
+    out.append(f"image_height: {int(c.image_size[1])}")
+    pattern = meta.get("pattern")
+    if pattern is not None and len(pattern) == 2:
+        out.append(f"board_width: {int(pattern[0])}")
+        out.append(f"board_height: {int(pattern[1])}")
+    if meta.get("square") is not None:
+        out.append(f"square_size: {_yfloat(meta['square'])}")
+        if meta.get("unit"):
+            out.append(f"square_size_unit: {_ystr(meta['unit'])}")
+    flags = _opencv_flags(c)
+    out.append(f"flags: {flags}")
+    out.append(f"camcal_model: {_ystr(c.model)}")
+    text = "\n".join(out) + "\n"
+    text += _opencv_matrix("camera_matrix", c.K)
+    text += _opencv_matrix("distortion_coefficients", np.asarray(c.dist, dtype=float).reshape(-1, 1))
+    text += f"avg_reprojection_error: {_yfloat(c.rms)}\n"
+    if len(c.per_view_rms) == n_views and n_views:
+        text += _opencv_matrix("per_view_reprojection_errors", np.asarray(c.per_view_rms).reshape(-1, 1))
+    if n_views:
+        text += "# a set of 6-tuples (rotation vector + translation vector) for each view\n"
+        text += _opencv_matrix("extrinsic_parameters", np.hstack([c.rvecs, c.tvecs]))
+    counts = {len(p) for p in c.image_points}
+    if len(c.image_points) == n_views and n_views and len(counts) == 1:
+        n = counts.pop()
+        text += _opencv_matrix("image_points", np.stack([np.asarray(p).reshape(-1, 2) for p in c.image_points]),
+                               dt="2d", cols=n)
+    return text
+
+
+def _yaml_module():
+    try:
+        import yaml
+    except ImportError:  # pragma: no cover - PyYAML is a dependency
+        raise FormatError("reading YAML needs PyYAML: pip install pyyaml") from None
+    return yaml
+
+
+def _parse_yaml(text: str, path):
+    yaml = _yaml_module()
+
+    class Loader(yaml.SafeLoader):
+        pass
+
+    def matrix(loader, node):
+        m = loader.construct_mapping(node, deep=True)
+        rows, cols = int(m["rows"]), int(m["cols"])
+        data = _arr(m.get("data", []))
+        channels = int(re.match(r"\d*", str(m.get("dt", "d"))).group() or 1)
+        if data.size != rows * cols * channels:
+            raise FormatError(f"{path}: an opencv-matrix of {rows}x{cols}x{channels} holds {data.size} numbers")
+        return data.reshape(rows, cols * channels) if channels == 1 else data.reshape(rows, cols, channels)
+
+    for tag in ("tag:yaml.org,2002:opencv-matrix", "!opencv-matrix", "opencv-matrix"):
+        Loader.add_constructor(tag, matrix)
+    # OpenCV writes "%YAML:1.0" (PyYAML wants "%YAML 1.0") and numbers like "1e-05" or ".Nan"
+    text = re.sub(r"^\s*%YAML:?\s*([0-9.]+)", "%YAML 1.1", text, count=1)
+    try:
+        data = yaml.load(text, Loader=Loader)  # noqa: S506 - SafeLoader subclass
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        raise FormatError(f"{path}: invalid YAML{where}: {getattr(exc, 'problem', exc)}") from None
+    if not isinstance(data, dict):
+        raise FormatError(f"{path}: not a calibration file (expected a YAML mapping with camera_matrix)")
+    if "camera_matrix" not in data:
+        raise FormatError(f"{path}: no camera_matrix; not an OpenCV or ROS calibration file")
+    return data
+
+
+def _looks_opencv(data: dict) -> bool:
+    return isinstance(data.get("camera_matrix"), np.ndarray)
+
+
+def _from_opencv(data: dict, path) -> Calibration:
+    K = np.asarray(data["camera_matrix"], dtype=float)
+    if not isinstance(data["camera_matrix"], np.ndarray) or K.shape != (3, 3):
+        raise FormatError(f"{path}: camera_matrix must be a 3x3 opencv-matrix")
+    dist = np.asarray(data.get("distortion_coefficients", np.zeros((0, 1))), dtype=float).reshape(-1)
+    model = _model_from_dist(len(dist), data.get("camcal_model"), path)
+    dist = _fit_dist(dist, model, path)
+    size = (int(data["image_width"]), int(data["image_height"]))
+    views = {}
+    ext = data.get("extrinsic_parameters")
+    if isinstance(ext, np.ndarray) and ext.size:
+        ext = ext.reshape(-1, 6)
+        views.update(rvecs=ext[:, :3].copy(), tvecs=ext[:, 3:].copy())
+        pvr = data.get("per_view_reprojection_errors")
+        if isinstance(pvr, np.ndarray) and pvr.size == len(ext):
+            views["per_view_rms"] = pvr.reshape(-1).astype(float)
+    meta = {}
+    if "board_width" in data and "board_height" in data:
+        meta["pattern"] = [int(data["board_width"]), int(data["board_height"])]
+    if "square_size" in data:
+        meta["square"] = _num(data["square_size"])
+        if data.get("square_size_unit"):
+            meta["unit"] = str(data["square_size_unit"])
+    calib = _bare_calibration(path, model=model, image_size=size, K=K, dist=dist,
+                              rms=_num(data.get("avg_reprojection_error", math.nan)), **views)
+    pts = data.get("image_points")
+    if isinstance(pts, np.ndarray) and "rvecs" in views and len(pts) == len(views["rvecs"]):
+        calib.image_points = [p.reshape(-1, 2).astype(float) for p in pts.reshape(len(pts), -1, 2)]
+        pattern, square = meta.get("pattern"), meta.get("square")
+        if pattern and square and pattern[0] * pattern[1] == calib.image_points[0].shape[0]:
+            cols, rows = pattern
+            jj, ii = np.mgrid[0:rows, 0:cols]
+            obj = np.c_[ii.ravel() * square, jj.ravel() * square, np.zeros(cols * rows)]
+            calib.object_points = [obj.copy() for _ in calib.image_points]
+    flags = data.get("flags")
+    if flags is not None:
+        meta["opencv_flags"] = int(flags)
+    calib.meta = meta
+    return calib
+
+
+_ROS_MODELS = {"plumb_bob": 5, "rational_polynomial": 8, "equidistant": 4}
+
+
+def _to_ros_yaml(c: Calibration, path) -> str:
+    dist = np.asarray(c.dist, dtype=float).reshape(-1)
+    if str(c.model).startswith("fisheye"):
+        ros_model, dist = "equidistant", dist[:4]
+    elif len(dist) <= 5:
+        ros_model, dist = "plumb_bob", np.r_[dist, np.zeros(5 - len(dist))]
+    elif len(dist) <= 8 or not np.any(dist[8:] != 0):
+        ros_model, dist = "rational_polynomial", np.r_[dist, np.zeros(8)][:8]
+    else:
+        raise FormatError(f"{path}: model {c.model} (thin prism s1..s4) cannot be expressed as a ROS "
+                          "camera_info (plumb_bob or rational_polynomial); save it as .json (camcal) or "
+                          "OpenCV .yaml, or calibrate with --model rational8")
+    name = str((c.meta or {}).get("camera_name") or "camera")
+    P = np.hstack([np.asarray(c.K, dtype=float), np.zeros((3, 1))])
+
+    def block(key, a, rows, cols):
+        return f"{key}:\n  rows: {rows}\n  cols: {cols}\n  data: {_ylist(a, per_line=12, indent=9)}\n"
+
+    return (f"image_width: {int(c.image_size[0])}\n"
+            f"image_height: {int(c.image_size[1])}\n"
+            f"camera_name: {_ystr(name)}\n"
+            + block("camera_matrix", c.K, 3, 3)
+            + f"distortion_model: {ros_model}\n"
+            + block("distortion_coefficients", dist, 1, len(dist))
+            + block("rectification_matrix", np.eye(3), 3, 3)
+            + "# projection_matrix is [K | 0]: the rectified image keeps the camera matrix K\n"
+            + block("projection_matrix", P, 3, 4))
+
+
+def _from_ros(data: dict, path) -> Calibration:
+    def matrix(key, rows, cols):
+        m = data[key]
+        if not isinstance(m, dict) or "data" not in m:
+            raise FormatError(f"{path}: {key} must be a mapping with rows, cols and data")
+        a = _arr(m["data"])
+        if a.size != rows * cols:
+            raise FormatError(f"{path}: {key} has {a.size} numbers; expected {rows * cols}")
+        return a.reshape(rows, cols)
+
+    K = matrix("camera_matrix", 3, 3)
+    dist = _arr(data.get("distortion_coefficients", {}).get("data", [])).reshape(-1)
+    ros_model = str(data.get("distortion_model", "plumb_bob"))
+    if ros_model not in _ROS_MODELS:
+        raise FormatError(f"{path}: distortion_model {ros_model!r} is not one camcal reads "
+                          f"({', '.join(_ROS_MODELS)})")
+    if ros_model == "equidistant":
+        model = "fisheye4"
+    elif ros_model == "rational_polynomial":
+        model = "rational8"
+    else:
+        model = "brown5" if len(dist) else "none"
+    dist = _fit_dist(dist, model, path) if model in DIST_LENGTH else dist
+    calib = _bare_calibration(path, model=model, image_size=(int(data["image_width"]), int(data["image_height"])),
+                              K=K, dist=dist)
+    if data.get("camera_name") is not None:
+        calib.meta = {"camera_name": str(data["camera_name"])}
+    return calib
+

@@ -1,0 +1,790 @@
+"""A calibration report: one self-contained HTML file.
+
+Figures are matplotlib PNGs inlined as base64, the CSS is inline and the only
+script is a few inline lines: the file opens offline and can be mailed.
+
+The report is a list of sections, :data:`SECTIONS`; each is a
+:class:`Section` whose builder takes a :class:`ReportContext` and returns
+the HTML body of the section. Add a section by appending (or inserting) a
+``Section`` to :data:`SECTIONS`, or pass ``sections=`` to
+:func:`write_report`.
+
+Example
+-------
+>>> from camcal.report import write_report
+>>> write_report(calibration, "report.html", images=images)   # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import base64
+import datetime as _dt
+import html
+import io as _io
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+
+from .calibration import DIST_ORDER, MODEL_PARAMETERS, Calibration
+
+__all__ = ["write_report", "render_report", "Section", "ReportContext", "SECTIONS",
+           "distort_normalized", "project_points", "rodrigues", "distortion_displacement"]
+
+# One colour scheme for the page and the plots.
+INK = "#1f2937"
+MUTED = "#6b7280"
+GRID = "#e5e7eb"
+BLUE = "#2563eb"
+ORANGE = "#ea580c"
+GREEN = "#059669"
+RED = "#dc2626"
+VIEW_CMAP = "viridis"
+
+
+# --------------------------------------------------------------------------
+# camera model in numpy (OpenCV order), for the plots
+# --------------------------------------------------------------------------
+
+def rodrigues(rvec) -> np.ndarray:
+    """Rotation matrix of a Rodrigues vector:
+    ``R = I + sin(t) K + (1 - cos(t)) K^2``, ``t = |rvec|``, ``K = [k]x``."""
+    rvec = np.asarray(rvec, dtype=float).reshape(3)
+    theta = np.linalg.norm(rvec)
+    if theta < 1e-12:
+        return np.eye(3)
+    k = rvec / theta
+    Kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + math.sin(theta) * Kx + (1 - math.cos(theta)) * (Kx @ Kx)
+
+
+def distort_normalized(x, y, dist, *, model: str | None = None):
+    """Apply lens distortion to normalised image coordinates.
+
+    OpenCV's model (dist = k1 k2 p1 p2 k3 k4 k5 k6 s1 s2 s3 s4, shorter
+    vectors padded with zeros)::
+
+        x_d = x (1 + k1 r^2 + k2 r^4 + k3 r^6) / (1 + k4 r^2 + k5 r^4 + k6 r^6)
+              + 2 p1 x y + p2 (r^2 + 2 x^2) + s1 r^2 + s2 r^4
+        y_d = y (...) + p1 (r^2 + 2 y^2) + 2 p2 x y + s3 r^2 + s4 r^4
+
+    For ``model="fisheye4"`` cv::fisheye's ``theta_d = theta (1 + k1 theta^2
+    + ... + k4 theta^8)``, ``x_d = theta_d / r x``.
+    """
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    d = np.zeros(12)
+    dist = np.asarray(dist, dtype=float).reshape(-1)
+    r2 = x * x + y * y
+    if model is not None and str(model).startswith("fisheye"):
+        k = np.zeros(4)
+        k[: min(4, len(dist))] = dist[:4]
+        r = np.sqrt(r2)
+        th = np.arctan(r)
+        th2 = th * th
+        thd = th * (1 + th2 * (k[0] + th2 * (k[1] + th2 * (k[2] + th2 * k[3]))))
+        scale = np.where(r > 1e-12, thd / np.maximum(r, 1e-12), 1.0)
+        return x * scale, y * scale
+    d[: min(12, len(dist))] = dist[:12]
+    k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4 = d
+    radial = (1 + r2 * (k1 + r2 * (k2 + r2 * k3))) / (1 + r2 * (k4 + r2 * (k5 + r2 * k6)))
+    xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x) + s1 * r2 + s2 * r2 * r2
+    yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y + s3 * r2 + s4 * r2 * r2
+    return xd, yd
+
+
+def project_points(object_points, rvec, tvec, K, dist, *, model: str | None = None) -> np.ndarray:
+    """Project board points to pixels (numpy version of
+    ``camcal.project_points``): ``u = fx x_d + skew y_d + cx``,
+    ``v = fy y_d + cy``."""
+    X = np.asarray(object_points, dtype=float).reshape(-1, 3)
+    Xc = X @ rodrigues(rvec).T + np.asarray(tvec, dtype=float).reshape(3)
+    x, y = Xc[:, 0] / Xc[:, 2], Xc[:, 1] / Xc[:, 2]
+    xd, yd = distort_normalized(x, y, dist, model=model)
+    K = np.asarray(K, dtype=float)
+    return np.c_[K[0, 0] * xd + K[0, 1] * yd + K[0, 2], K[1, 1] * yd + K[1, 2]]
+
+
+def distortion_displacement(calibration: Calibration, *, step: float | None = None):
+    """Where lens distortion moves each pixel of the ideal (pinhole) image.
+
+    Returns ``(u, v, du, dv)`` on a grid over the image: the ideal pixel
+    ``(u, v)`` is imaged at ``(u + du, v + dv)``.
+    """
+    w, h = calibration.image_size
+    if step is None:
+        step = max(w, h) / 120
+    u, v = np.meshgrid(np.arange(0, w + step / 2, step), np.arange(0, h + step / 2, step))
+    K = np.asarray(calibration.K, dtype=float)
+    y = (v - K[1, 2]) / K[1, 1]
+    x = (u - K[0, 2] - K[0, 1] * y) / K[0, 0]
+    xd, yd = distort_normalized(x, y, calibration.dist, model=calibration.model)
+    ud = K[0, 0] * xd + K[0, 1] * yd + K[0, 2]
+    vd = K[1, 1] * yd + K[1, 2]
+    return u, v, ud - u, vd - v
+
+
+# --------------------------------------------------------------------------
+# sections
+# --------------------------------------------------------------------------
+
+@dataclass
+class ReportContext:
+    """What a section builder sees: the calibration, the images (or None),
+    and helpers to make figures consistent."""
+
+    calibration: Calibration
+    images: Sequence[np.ndarray] | None = None
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def n_views(self) -> int:
+        return len(self.calibration.rvecs)
+
+    @property
+    def unit(self) -> str:
+        return str((self.calibration.meta or {}).get("unit") or "board units")
+
+    def file_name(self, i: int) -> str:
+        files = (self.calibration.meta or {}).get("files") or []
+        return Path(str(files[i])).name if i < len(files) and files[i] else f"view {i + 1}"
+
+    def figure(self, width: float = 7.0, height: float = 4.0, **kwargs):
+        """A matplotlib Figure (no pyplot, no global state) in the report style."""
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=(width, height), **kwargs)
+        return fig
+
+    def style(self):
+        """A ``matplotlib.rc_context`` with the report's fonts and colours."""
+        import matplotlib
+
+        return matplotlib.rc_context({
+            "font.family": "sans-serif",
+            "font.size": 9,
+            "axes.edgecolor": MUTED,
+            "axes.labelcolor": INK,
+            "axes.titlesize": 10,
+            "axes.titleweight": "bold",
+            "axes.grid": True,
+            "grid.color": GRID,
+            "grid.linewidth": 0.6,
+            "axes.axisbelow": True,
+            "axes.spines.top": False,
+            "axes.spines.right": False,
+            "xtick.color": MUTED,
+            "ytick.color": MUTED,
+            "text.color": INK,
+            "figure.facecolor": "white",
+            "savefig.facecolor": "white",
+        })
+
+    def img(self, fig, alt: str, *, dpi: int = 110, css_class: str = "fig") -> str:
+        """The figure as an inline ``<img>`` (base64 PNG)."""
+        buf = _io.BytesIO()
+        fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight", pad_inches=0.08)
+        data = base64.b64encode(buf.getvalue()).decode("ascii")
+        return f'<img class="{css_class}" alt="{html.escape(alt)}" src="data:image/png;base64,{data}">'
+
+
+@dataclass
+class Section:
+    """A report section: ``<section id=id><h2>title</h2> builder(ctx)</section>``.
+    A builder returning None leaves the section out."""
+
+    id: str
+    title: str
+    build: Callable[[ReportContext], str | None]
+
+
+def _fmt(x, digits: int = 4) -> str:
+    """A number for people: ``digits`` significant digits, — for NaN."""
+    x = float(x)
+    if math.isnan(x):
+        return "—"
+    if math.isinf(x):
+        return "∞" if x > 0 else "−∞"
+    if x != 0 and (abs(x) >= 1e6 or abs(x) < 1e-3):
+        return f"{x:.{digits - 1}e}"
+    return f"{x:.{digits}g}"
+
+
+def _nice_down(x: float) -> float:
+    """The largest 1-2-5 number not above ``x``."""
+    if not x > 0 or not math.isfinite(x):
+        return 1.0
+    e = 10 ** math.floor(math.log10(x))
+    return max(m * e for m in (1, 2, 5) if m * e <= x * (1 + 1e-12))
+
+
+def _no_views(ctx: ReportContext) -> str | None:
+    if ctx.n_views == 0 or not ctx.calibration.image_points:
+        return '<p class="note">This calibration file holds no per-view data (it was loaded from a format that ' \
+               'stores only the camera model).</p>'
+    return None
+
+
+def _summary(ctx: ReportContext) -> str:
+    c = ctx.calibration
+    meta = c.meta or {}
+    n_points = sum(len(p) for p in c.image_points)
+    pattern = meta.get("pattern")
+    board = "—"
+    if pattern is not None:
+        board = f"{int(pattern[0])}×{int(pattern[1])} inner corners"
+        if meta.get("square") is not None:
+            board += f", {_fmt(meta['square'])} {html.escape(str(meta.get('unit', '')))} squares"
+    rms_class = "good" if c.rms < 0.5 else ("warn" if c.rms < 1.5 else "bad")
+    cards = [
+        ("Model", html.escape(str(c.model)), ", ".join(MODEL_PARAMETERS.get(c.model, ())) or "no distortion"),
+        ("Image", f"{c.image_size[0]}×{c.image_size[1]}", "pixels"),
+        ("RMS error", f'<span class="{rms_class}">{_fmt(c.rms)} px</span>', "reprojection, all points"),
+        ("σ (noise)", f"{_fmt(c.sigma)} px", "per coordinate, dof-corrected"),
+        ("Views", str(ctx.n_views), f"{n_points} corners"),
+        ("Board", board.split(",")[0], board.split(", ")[1] if ", " in board else ""),
+        ("Refinement", f"{c.iterations} iterations", html.escape(str(c.stop_reason or "—"))),
+    ]
+    out = ['<div class="cards">']
+    for title, value, sub in cards:
+        out.append(f'<div class="card"><div class="k">{title}</div><div class="v">{value}</div>'
+                   f'<div class="s">{sub}</div></div>')
+    out.append("</div>")
+    warnings = list(meta.get("warnings") or [])
+    if warnings:
+        out.append('<div class="warnings"><strong>Warnings</strong><ul>')
+        out += [f"<li>{html.escape(str(w))}</li>" for w in warnings]
+        out.append("</ul></div>")
+    else:
+        out.append('<p class="ok">No warnings.</p>')
+    if c.fixed:
+        fixed = ", ".join(f"{html.escape(k)} = {_fmt(v)}" for k, v in c.fixed.items())
+        out.append(f'<p class="note">Held fixed: {fixed}.</p>')
+    return "\n".join(out)
+
+
+def _parameters(ctx: ReportContext) -> str:
+    c = ctx.calibration
+    params = c.parameters()
+    names = ["fx", "fy", "cx", "cy", "skew"] + list(DIST_ORDER[: len(c.dist)])
+    rows = []
+    for name in names:
+        value = params[name]
+        std = c.std.get(name)
+        unit = "px" if name in ("fx", "fy", "cx", "cy", "skew") else ""
+        if name in c.fixed:
+            status, std_s, rel = '<span class="tag fixed">fixed</span>', "", ""
+        elif std is None:
+            status, std_s, rel = '<span class="tag">not estimated</span>', "", ""
+        elif not math.isfinite(std):
+            status, std_s, rel = '<span class="tag bad">undetermined</span>', "∞", ""
+        else:
+            status, std_s = '<span class="tag free">free</span>', f"± {_fmt(std)}"
+            rel = f"{100 * std / abs(value):.2g} %" if value != 0 else ""
+        rows.append(f"<tr><td class='name'>{name}</td><td class='num'>{_fmt(value, 6)}</td>"
+                    f"<td class='num'>{std_s}</td><td class='num muted'>{rel}</td><td>{unit}</td><td>{status}</td></tr>")
+    table = ("<table class='params'><thead><tr><th>parameter</th><th>value</th><th>std (1σ)</th>"
+             "<th>relative</th><th>unit</th><th></th></tr></thead><tbody>" + "".join(rows) + "</tbody></table>")
+    K = np.asarray(c.K, dtype=float)
+    kmat = "<br>".join("  ".join(f"{v:>12.4f}" for v in row) for row in K)
+    dist = ", ".join(f"{v:.6g}" for v in np.asarray(c.dist).reshape(-1))
+    side = (f"<div class='mat'><div class='k'>K</div><pre>{kmat}</pre>"
+            f"<div class='k'>dist (OpenCV order)</div><pre>[{dist}]</pre></div>")
+    corr = ""
+    if c.free_parameters and np.size(c.covariance) == len(c.free_parameters) ** 2:
+        corr = _correlation(ctx)
+    return f"<div class='two'>{table}{side}</div>{corr}"
+
+
+def _correlation(ctx: ReportContext) -> str:
+    c = ctx.calibration
+    cov = np.asarray(c.covariance, dtype=float)
+    d = np.sqrt(np.abs(np.diag(cov)))
+    if not np.all(np.isfinite(d)) or np.any(d == 0):
+        return ""
+    corr = cov / np.outer(d, d)
+    n = len(c.free_parameters)
+    with ctx.style():
+        fig = ctx.figure(0.42 * n + 1.6, 0.38 * n + 1.0)
+        ax = fig.add_subplot()
+        ax.grid(False)
+        im = ax.imshow(corr, cmap="RdBu_r", vmin=-1, vmax=1)
+        ax.set_xticks(range(n), c.free_parameters, rotation=90)
+        ax.set_yticks(range(n), c.free_parameters)
+        for i in range(n):
+            for j in range(n):
+                if i != j and abs(corr[i, j]) >= 0.5:
+                    ax.text(j, i, f"{corr[i, j]:.1f}".replace("0.", "."), ha="center", va="center", fontsize=6,
+                            color="white" if abs(corr[i, j]) > 0.75 else INK)
+        fig.colorbar(im, ax=ax, shrink=0.8)
+        ax.set_title("Correlation of the free parameters")
+        img = ctx.img(fig, "parameter correlation", css_class="fig small")
+    return (f"<figure>{img}<figcaption>Correlations above 0.5 are printed: strongly correlated parameters are "
+            "poorly separated by these views (vary the board's tilt and position).</figcaption></figure>")
+
+
+def _per_view(ctx: ReportContext) -> str:
+    c = ctx.calibration
+    if ctx.n_views == 0 or len(c.per_view_rms) != ctx.n_views:
+        return _no_views(ctx) or "<p class='note'>No per-view RMS in this calibration.</p>"
+    rms = np.asarray(c.per_view_rms, dtype=float)
+    n = len(rms)
+    high = rms > max(np.median(rms) * 2, c.rms * 1.5)
+    with ctx.style():
+        fig = ctx.figure(min(max(4.5, 0.28 * n + 2), 10), 2.8)
+        ax = fig.add_subplot()
+        ax.bar(np.arange(n), rms, color=np.where(high, ORANGE, BLUE), width=0.75)
+        ax.axhline(c.rms, color=INK, lw=1, ls="--")
+        ax.text(n - 0.4, c.rms, f" overall {c.rms:.3f} px", va="bottom", ha="right", color=INK, fontsize=8)
+        labels = [ctx.file_name(i) for i in range(n)]
+        if n <= 40:
+            ax.set_xticks(np.arange(n), labels, rotation=60 if n > 8 else 0, ha="right" if n > 8 else "center",
+                          fontsize=7)
+        ax.set_xlim(-0.6, n - 0.4)
+        ax.set_ylabel("RMS reprojection error [px]")
+        ax.grid(axis="x", visible=False)
+        img = ctx.img(fig, "per-view RMS")
+    rows = []
+    for i in range(n):
+        t = np.asarray(c.tvecs[i], dtype=float)
+        R = rodrigues(c.rvecs[i])
+        tilt = math.degrees(math.acos(min(1.0, abs(R[2, 2]))))
+        npts = len(c.image_points[i]) if i < len(c.image_points) else 0
+        cls = " class='hi'" if high[i] else ""
+        rows.append(f"<tr{cls}><td>{i + 1}</td><td>{html.escape(ctx.file_name(i))}</td><td class='num'>{rms[i]:.3f}</td>"
+                    f"<td class='num'>{npts}</td><td class='num'>{np.linalg.norm(t):.4g}</td>"
+                    f"<td class='num'>{tilt:.1f}°</td></tr>")
+    table = ("<details><summary>Per-view table</summary><table class='views'><thead><tr><th>#</th><th>file</th>"
+             f"<th>RMS [px]</th><th>corners</th><th>distance [{html.escape(ctx.unit)}]</th><th>tilt</th></tr></thead>"
+             "<tbody>" + "".join(rows) + "</tbody></table></details>")
+    note = ""
+    if high.any():
+        note = (f"<p class='note'>{int(high.sum())} view(s) in orange have an RMS well above the rest: check them "
+                "for motion blur, a mis-detected board or a bent target.</p>")
+    return f"<figure>{img}</figure>{note}{table}"
+
+
+def _all_residuals(ctx: ReportContext):
+    c = ctx.calibration
+    res = [np.asarray(r, dtype=float).reshape(-1, 2) for r in c.residuals]
+    view = np.concatenate([np.full(len(r), i) for i, r in enumerate(res)]) if res else np.zeros(0)
+    return (np.concatenate(res) if res else np.zeros((0, 2))), view
+
+
+def _residuals(ctx: ReportContext) -> str:
+    c = ctx.calibration
+    r, view = _all_residuals(ctx)
+    if len(r) == 0:
+        return _no_views(ctx) or "<p class='note'>No residuals in this calibration.</p>"
+    with ctx.style():
+        fig = ctx.figure(9.0, 3.8)
+        ax1, ax2 = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1, 1.25]})
+        sc = ax1.scatter(r[:, 0], r[:, 1], c=view, cmap=VIEW_CMAP, s=5, alpha=0.7, lw=0)
+        lim = max(np.percentile(np.abs(r), 99.5) * 1.15, 1e-6)
+        ax1.set_xlim(-lim, lim)
+        ax1.set_ylim(lim, -lim)
+        ax1.set_aspect("equal")
+        sigma = c.sigma if math.isfinite(c.sigma) else np.std(r)
+        t = np.linspace(0, 2 * np.pi, 200)
+        for k in (1, 2, 3):
+            ax1.plot(k * sigma * np.cos(t), k * sigma * np.sin(t), color=INK, lw=0.6, alpha=0.5, ls=":")
+        ax1.set_xlabel("Δu [px]")
+        ax1.set_ylabel("Δv [px]")
+        ax1.set_title("Residuals (observed − projected)")
+        cb = fig.colorbar(sc, ax=ax1, shrink=0.8)
+        cb.set_label("view")
+        bins = np.linspace(-lim, lim, 41)
+        ax2.hist(r[:, 0], bins=bins, color=BLUE, alpha=0.55, label="Δu", density=True)
+        ax2.hist(r[:, 1], bins=bins, color=ORANGE, alpha=0.55, label="Δv", density=True)
+        xs = np.linspace(-lim, lim, 300)
+        ax2.plot(xs, np.exp(-0.5 * (xs / sigma) ** 2) / (sigma * math.sqrt(2 * math.pi)), color=INK, lw=1.2,
+                 label=f"N(0, σ={sigma:.3f})")
+        ax2.set_xlabel("residual [px]")
+        ax2.set_ylabel("density")
+        ax2.set_title("Residual distribution")
+        ax2.legend(frameon=False, fontsize=8)
+        img = ctx.img(fig, "residuals")
+    mag = np.hypot(r[:, 0], r[:, 1])
+    return (f"<figure>{img}<figcaption>Dotted circles: 1, 2, 3 σ. Median |r| {np.median(mag):.3f} px, "
+            f"95th percentile {np.percentile(mag, 95):.3f} px, max {mag.max():.3f} px. "
+            "A structured (non-round) cloud means the model does not fit: try a richer distortion model."
+            "</figcaption></figure>")
+
+
+def _coverage(ctx: ReportContext) -> str:
+    c = ctx.calibration
+    if not c.image_points:
+        return _no_views(ctx) or ""
+    pts = np.concatenate([np.asarray(p, dtype=float).reshape(-1, 2) for p in c.image_points])
+    w, h = c.image_size
+    nx = 16
+    ny = max(2, round(nx * h / w))
+    H, _, _ = np.histogram2d(pts[:, 0], pts[:, 1], bins=[nx, ny], range=[[-0.5, w - 0.5], [-0.5, h - 0.5]])
+    empty = float(np.mean(H == 0))
+    with ctx.style():
+        fig = ctx.figure(6.4, 6.4 * h / w + 0.4)
+        ax = fig.add_subplot()
+        ax.grid(False)
+        im = ax.imshow(H.T, extent=(-0.5, w - 0.5, h - 0.5, -0.5), cmap="Blues", interpolation="nearest",
+                       vmin=0)
+        ax.scatter(pts[:, 0], pts[:, 1], s=1.2, color=ORANGE, alpha=0.6, lw=0)
+        ax.set_xlim(-0.5, w - 0.5)
+        ax.set_ylim(h - 0.5, -0.5)
+        ax.set_xlabel("u [px]")
+        ax.set_ylabel("v [px]")
+        ax.set_title("Corners of all views over the image")
+        fig.colorbar(im, ax=ax, shrink=0.8).set_label("corners per cell")
+        img = ctx.img(fig, "coverage")
+    advice = (" Distortion is extrapolated where there are no corners: add views with the board near the empty "
+              "edges and corners." if empty > 0.15 else "")
+    return (f"<figure>{img}<figcaption>{100 * (1 - empty):.0f} % of the {nx}×{ny} cells hold at least one "
+            f"corner.{advice}</figcaption></figure>")
+
+
+def _distortion(ctx: ReportContext) -> str:
+    c = ctx.calibration
+    w, h = c.image_size
+    u, v, du, dv = distortion_displacement(c)
+    mag = np.hypot(du, dv)
+    if not np.any(np.isfinite(mag)):
+        return "<p class='note'>The distortion model cannot be evaluated over this image.</p>"
+    with ctx.style():
+        fig = ctx.figure(10.0, 10.0 * 0.5 * h / w + 0.7)
+        ax1, ax2 = fig.subplots(1, 2)
+        vmax = float(np.nanmax(mag))
+        if vmax > 0:
+            levels = np.unique(np.r_[0, _nice_levels(vmax)])
+            cs = ax1.contourf(u, v, mag, levels=levels, cmap="magma_r", extend="max")
+            lines = ax1.contour(u, v, mag, levels=levels[1:], colors=INK, linewidths=0.5)
+            ax1.clabel(lines, fontsize=7, fmt="%g")
+            fig.colorbar(cs, ax=ax1, shrink=0.8).set_label("|displacement| [px]")
+        else:
+            ax1.text(w / 2, h / 2, "no distortion", ha="center", va="center", color=MUTED)
+        ax1.plot([c.cx], [c.cy], "+", color=BLUE, ms=10, mew=1.5)
+        ax1.set_title("Distortion magnitude")
+        step = max(1, u.shape[1] // 16)
+        qu, qv, qdu, qdv = (a[::step, ::step] for a in (u, v, du, dv))
+        spacing = (u[0, 1] - u[0, 0]) * step
+        qmax = float(np.nanmax(np.hypot(qdu, qdv))) if qdu.size else 0
+        gain = 1.0 if qmax == 0 or qmax > 0.6 * spacing else 0.9 * spacing / qmax
+        ax2.quiver(qu, qv, qdu * gain, qdv * gain, np.hypot(qdu, qdv), cmap="magma_r", angles="xy",
+                   scale_units="xy", scale=1, width=0.004)
+        ax2.plot([c.cx], [c.cy], "+", color=BLUE, ms=10, mew=1.5)
+        ax2.set_title("Displacement vectors" + (f" (×{gain:.3g})" if gain != 1 else " (to scale)"))
+        for ax in (ax1, ax2):
+            ax.set_xlim(0, w)
+            ax.set_ylim(h, 0)
+            ax.set_aspect("equal")
+            ax.set_xlabel("u [px]")
+            ax.grid(False)
+        ax1.set_ylabel("v [px]")
+        img = ctx.img(fig, "distortion")
+    return (f"<figure>{img}<figcaption>Where the lens moves each pixel of the ideal pinhole image: "
+            f"largest displacement {np.nanmax(mag):.1f} px (at the image border), + marks the principal point."
+            "</figcaption></figure>")
+
+
+def _nice_levels(vmax: float) -> np.ndarray:
+    raw = vmax / 8
+    mag = 10 ** math.floor(math.log10(raw))
+    step = min((s * mag for s in (1, 2, 2.5, 5, 10) if s * mag >= raw), default=raw)
+    return np.arange(step, vmax + step, step)
+
+
+def _board_outline(ctx: ReportContext, i: int) -> np.ndarray:
+    c = ctx.calibration
+    if i < len(c.object_points) and len(c.object_points[i]):
+        obj = np.asarray(c.object_points[i], dtype=float).reshape(-1, 3)
+        x0, y0 = obj[:, 0].min(), obj[:, 1].min()
+        x1, y1 = obj[:, 0].max(), obj[:, 1].max()
+    else:
+        meta = c.meta or {}
+        pattern, square = meta.get("pattern") or (8, 6), float(meta.get("square") or 1)
+        x0 = y0 = 0.0
+        x1, y1 = (pattern[0] - 1) * square, (pattern[1] - 1) * square
+    return np.array([[x0, y0, 0], [x1, y0, 0], [x1, y1, 0], [x0, y1, 0]])
+
+
+def _poses(ctx: ReportContext) -> str:
+    c = ctx.calibration
+    if ctx.n_views == 0:
+        return _no_views(ctx) or ""
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: F401 - registers the 3d projection
+    import matplotlib
+
+    cmap = matplotlib.colormaps[VIEW_CMAP]
+    boards = []
+    for i in range(ctx.n_views):
+        corners = _board_outline(ctx, i)
+        boards.append(corners @ rodrigues(c.rvecs[i]).T + np.asarray(c.tvecs[i], dtype=float))
+    allpts = np.concatenate(boards)
+    depth = float(np.median(allpts[:, 2])) if len(allpts) else 1.0
+    w, h = c.image_size
+    Kinv = np.linalg.inv(np.asarray(c.K, dtype=float))
+    z0 = 0.25 * abs(depth) if depth else 1.0
+    fr = np.array([Kinv @ [u, v, 1.0] for u, v in ((0, 0), (w, 0), (w, h), (0, h))]) * z0
+
+    def P(a):  # camera (x right, y down, z forward) -> plot (x, z, -y)
+        a = np.asarray(a)
+        return a[..., 0], a[..., 2], -a[..., 1]
+
+    with ctx.style():
+        fig = ctx.figure(10.0, 4.6)
+        ax = fig.add_subplot(1, 2, 1, projection="3d")
+        for i, b in enumerate(boards):
+            col = cmap(i / max(1, ctx.n_views - 1))
+            ax.add_collection3d(Poly3DCollection([list(zip(*P(b)))], facecolor=col, alpha=0.25, edgecolor=col,
+                                                 linewidth=1.0))
+            centre = b.mean(axis=0)
+            ax.text(*P(centre), str(i + 1), fontsize=6, color=INK, ha="center")
+        for k in range(4):
+            seg = np.array([[0, 0, 0], fr[k]])
+            ax.plot(*P(seg), color=RED, lw=1)
+        loop = np.vstack([fr, fr[:1]])
+        ax.plot(*P(loop), color=RED, lw=1)
+        ax.plot(*P(np.array([[0, 0, 0], [0, -z0 * 0.3, 0]])), color=GREEN, lw=1.5)  # "up" = -y
+        pts = np.vstack([allpts, fr, [[0, 0, 0]]])
+        X, Y, Z = P(pts)
+        mins, maxs = np.array([X.min(), Y.min(), Z.min()]), np.array([X.max(), Y.max(), Z.max()])
+        span = max(float((maxs - mins).max()), 1e-9)
+        mid = (mins + maxs) / 2
+        ax.set_xlim(mid[0] - span / 2, mid[0] + span / 2)
+        ax.set_ylim(mid[1] - span / 2, mid[1] + span / 2)
+        ax.set_zlim(mid[2] - span / 2, mid[2] + span / 2)
+        ax.set_box_aspect((1, 1, 1))
+        ax.view_init(elev=22, azim=-62)
+        u = html.escape(ctx.unit)
+        ax.set_xlabel(f"x [{ctx.unit}]", fontsize=7)
+        ax.set_ylabel(f"z, forward [{ctx.unit}]", fontsize=7)
+        ax.set_zlabel(f"−y, up [{ctx.unit}]", fontsize=7)
+        ax.tick_params(labelsize=6)
+        ax.set_title("Board poses (camera frame)")
+        ax2 = fig.add_subplot(1, 2, 2)
+        for i, b in enumerate(boards):
+            col = cmap(i / max(1, ctx.n_views - 1))
+            loopb = np.vstack([b, b[:1]])
+            ax2.fill(loopb[:, 0], loopb[:, 2], color=col, alpha=0.2)
+            ax2.plot(loopb[:, 0], loopb[:, 2], color=col, lw=1)
+        ax2.plot([0, fr[0, 0], fr[1, 0], 0], [0, fr[0, 2], fr[1, 2], 0], color=RED, lw=1)
+        ax2.plot([0], [0], "o", color=RED, ms=4)
+        ax2.set_aspect("equal", adjustable="datalim")
+        ax2.set_xlabel(f"x [{ctx.unit}]")
+        ax2.set_ylabel(f"z, forward [{ctx.unit}]")
+        ax2.set_title("Top view")
+        img = ctx.img(fig, "board poses", dpi=120)
+    dist = np.linalg.norm(np.asarray(c.tvecs, dtype=float), axis=1)
+    return (f"<figure>{img}<figcaption>Camera (red frustum) at the origin, x right, y down, z forward; each board "
+            f"outline is one view, numbered. Distances {dist.min():.4g}–{dist.max():.4g} {u}.</figcaption></figure>")
+
+
+def _thumbnails(ctx: ReportContext) -> str:
+    c = ctx.calibration
+    if ctx.n_views == 0 or not c.image_points:
+        return _no_views(ctx) or ""
+    w, h = c.image_size
+    res_all, _ = _all_residuals(ctx)
+    ref = float(np.percentile(np.hypot(res_all[:, 0], res_all[:, 1]), 99)) if len(res_all) else 0.0
+    gain = _nice_down(0.05 * max(w, h) / ref) if ref > 0 else 1.0
+    tiles = []
+    stride = max(1, int(math.ceil(max(w, h) / 480)))
+    with ctx.style():
+        for i in range(ctx.n_views):
+            pts = np.asarray(c.image_points[i], dtype=float).reshape(-1, 2) if i < len(c.image_points) else None
+            if pts is None:
+                continue
+            fig = ctx.figure(3.3, 3.3 * h / w)
+            ax = fig.add_axes((0, 0, 1, 1))
+            ax.set_axis_off()
+            image = ctx.images[i] if ctx.images is not None and i < len(ctx.images) else None
+            if image is not None:
+                ax.imshow(np.asarray(image)[::stride, ::stride], cmap="gray", vmin=0, vmax=255,
+                          extent=(-0.5, w - 0.5, h - 0.5, -0.5), interpolation="bilinear")
+            else:
+                ax.add_patch(_rect(w, h))
+            ax.plot(pts[:, 0], pts[:, 1], "o", ms=1.6, color="#22d3ee", mew=0)
+            if i < len(c.residuals) and len(c.residuals[i]) == len(pts):
+                r = np.asarray(c.residuals[i], dtype=float).reshape(-1, 2)
+                ax.quiver(pts[:, 0], pts[:, 1], r[:, 0] * gain, r[:, 1] * gain, color=ORANGE, angles="xy",
+                          scale_units="xy", scale=1, width=0.006, headwidth=3, headlength=3.5)
+            ax.set_xlim(-0.5, w - 0.5)
+            ax.set_ylim(h - 0.5, -0.5)
+            img = ctx.img(fig, f"view {i + 1}", dpi=100, css_class="thumb")
+            rms = c.per_view_rms[i] if i < len(c.per_view_rms) else float("nan")
+            tiles.append(f"<figure class='tile'>{img}<figcaption><b>{i + 1}</b> {html.escape(ctx.file_name(i))}"
+                         f"<span>{_fmt(rms)} px · {len(pts)} pts</span></figcaption></figure>")
+    note = "" if ctx.images is not None else " (no images given: corners drawn on a blank canvas)"
+    return (f"<p class='note'>Cyan: detected corners. Orange: residual vectors magnified ×{gain:g}{note}.</p>"
+            f"<div class='grid'>{''.join(tiles)}</div>")
+
+
+def _rect(w, h):
+    from matplotlib.patches import Rectangle
+
+    return Rectangle((-0.5, -0.5), w, h, facecolor="#f3f4f6", edgecolor=MUTED, lw=0.8)
+
+
+#: The sections of the report, in order. Append or insert a :class:`Section`
+#: to add one (e.g. uncertainty maps, outlier lists, cross-validation).
+SECTIONS: list[Section] = [
+    Section("summary", "Summary", _summary),
+    Section("parameters", "Parameters", _parameters),
+    Section("per-view", "Per-view error", _per_view),
+    Section("residuals", "Residuals", _residuals),
+    Section("coverage", "Coverage", _coverage),
+    Section("distortion", "Distortion", _distortion),
+    Section("poses", "Board poses", _poses),
+    Section("views", "Views", _thumbnails),
+]
+
+
+# --------------------------------------------------------------------------
+# the page
+# --------------------------------------------------------------------------
+
+_CSS = """
+:root { --ink: #1f2937; --muted: #6b7280; --line: #e5e7eb; --bg: #f8fafc; --blue: #2563eb;
+        --orange: #ea580c; --green: #059669; --red: #dc2626; }
+* { box-sizing: border-box; }
+body { margin: 0; background: var(--bg); color: var(--ink);
+       font: 15px/1.5 system-ui, -apple-system, "Segoe UI", Roboto, "Helvetica Neue", Arial, sans-serif; }
+header { background: #111827; color: #f9fafb; padding: 22px 0 18px; }
+header .wrap, main, nav .wrap { max-width: 1120px; margin: 0 auto; padding: 0 24px; }
+header h1 { margin: 0; font-size: 22px; font-weight: 650; letter-spacing: .2px; }
+header p { margin: 4px 0 0; color: #9ca3af; font-size: 13px; }
+nav { position: sticky; top: 0; z-index: 5; background: rgba(255,255,255,.94); border-bottom: 1px solid var(--line);
+      backdrop-filter: blur(4px); }
+nav a { display: inline-block; padding: 9px 10px; color: var(--muted); text-decoration: none; font-size: 13px; }
+nav a:hover { color: var(--blue); }
+section { background: #fff; border: 1px solid var(--line); border-radius: 10px; margin: 20px 0; padding: 6px 24px 18px;
+          box-shadow: 0 1px 2px rgba(0,0,0,.03); }
+h2 { font-size: 17px; margin: 14px 0 12px; padding-bottom: 6px; border-bottom: 2px solid var(--blue);
+     display: inline-block; }
+figure { margin: 8px 0; }
+figcaption, .note { color: var(--muted); font-size: 13px; }
+img.fig { max-width: 100%; height: auto; display: block; margin: 0 auto; }
+img.fig.small { max-width: 520px; }
+.cards { display: grid; grid-template-columns: repeat(auto-fill, minmax(150px, 1fr)); gap: 10px; }
+.card { border: 1px solid var(--line); border-radius: 8px; padding: 10px 12px; background: #fcfcfd; }
+.card .k { font-size: 11px; text-transform: uppercase; letter-spacing: .6px; color: var(--muted); }
+.card .v { font-size: 19px; font-weight: 650; margin: 2px 0; white-space: nowrap; overflow: hidden;
+           text-overflow: ellipsis; }
+.card .s { font-size: 12px; color: var(--muted); }
+.good { color: var(--green); } .warn { color: #b45309; } .bad { color: var(--red); }
+.warnings { margin-top: 14px; background: #fffbeb; border: 1px solid #fcd34d; border-radius: 8px; padding: 8px 14px; }
+.warnings ul { margin: 4px 0; padding-left: 20px; }
+p.ok { color: var(--green); font-size: 13px; margin: 12px 0 0; }
+table { border-collapse: collapse; font-size: 13.5px; }
+th { text-align: left; font-weight: 600; color: var(--muted); font-size: 12px; text-transform: uppercase;
+     letter-spacing: .4px; border-bottom: 1px solid var(--line); padding: 6px 10px; }
+td { padding: 4px 10px; border-bottom: 1px solid #f1f5f9; }
+td.num { text-align: right; font-variant-numeric: tabular-nums; font-family: ui-monospace, Menlo, Consolas, monospace;
+         font-size: 12.5px; }
+td.name { font-weight: 600; font-family: ui-monospace, Menlo, Consolas, monospace; }
+td.muted { color: var(--muted); }
+tr.hi td { background: #fff7ed; }
+.tag { font-size: 11px; padding: 1px 7px; border-radius: 10px; background: #f3f4f6; color: var(--muted); }
+.tag.free { background: #eff6ff; color: var(--blue); } .tag.fixed { background: #f3f4f6; color: var(--ink); }
+.tag.bad { background: #fef2f2; color: var(--red); }
+.two { display: flex; gap: 28px; flex-wrap: wrap; align-items: flex-start; }
+.mat pre { background: #f8fafc; border: 1px solid var(--line); border-radius: 6px; padding: 8px 10px; font-size: 12px;
+           margin: 2px 0 10px; }
+.mat .k { font-size: 12px; color: var(--muted); text-transform: uppercase; letter-spacing: .4px; }
+details { margin-top: 10px; } summary { cursor: pointer; color: var(--blue); font-size: 13px; }
+.grid { display: grid; grid-template-columns: repeat(auto-fill, minmax(250px, 1fr)); gap: 12px; }
+figure.tile { margin: 0; border: 1px solid var(--line); border-radius: 8px; overflow: hidden; background: #fff; }
+img.thumb { width: 100%; height: auto; display: block; }
+figure.tile figcaption { padding: 5px 9px; font-size: 12px; color: var(--ink); display: flex; gap: 6px;
+                         white-space: nowrap; overflow: hidden; }
+figure.tile figcaption span { margin-left: auto; color: var(--muted); }
+footer { color: var(--muted); font-size: 12px; text-align: center; padding: 10px 0 30px; }
+"""
+
+# Sets data-images on <body> once the page has loaded: "ok" if every <img>
+# decoded, else "broken:N" (used by the tests; harmless otherwise).
+_JS = """
+window.addEventListener('load', function () {
+  var imgs = document.images, bad = 0;
+  for (var i = 0; i < imgs.length; i++) { if (!imgs[i].complete || imgs[i].naturalWidth === 0) bad++; }
+  document.body.setAttribute('data-images', bad ? 'broken:' + bad : 'ok');
+  document.body.setAttribute('data-image-count', String(imgs.length));
+});
+"""
+
+
+def render_report(calibration: Calibration, *, images=None, sections: Sequence[Section] | None = None) -> str:
+    """The report as an HTML string (see :func:`write_report`)."""
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        raise ImportError("the report needs matplotlib: pip install 'camcal[report]' (or matplotlib)") from None
+    ctx = ReportContext(calibration, images)
+    parts = []
+    nav = []
+    for section in (SECTIONS if sections is None else sections):
+        body = section.build(ctx)
+        if body is None:
+            continue
+        sid = html.escape(section.id)
+        nav.append(f'<a href="#{sid}">{html.escape(section.title)}</a>')
+        parts.append(f'<section id="{sid}"><h2>{html.escape(section.title)}</h2>\n{body}\n</section>')
+    from .io import camcal_version
+
+    now = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    meta = calibration.meta or {}
+    subtitle = f"{calibration.model} · {calibration.image_size[0]}×{calibration.image_size[1]} px · " \
+               f"RMS {_fmt(calibration.rms)} px · {len(calibration.rvecs)} views"
+    if meta.get("source"):
+        subtitle += f" · {html.escape(str(meta['source']))}"
+    return f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8">
+<meta name="viewport" content="width=device-width, initial-scale=1">
+<title>camcal calibration report</title>
+<style>{_CSS}</style>
+</head><body>
+<header><div class="wrap"><h1>Camera calibration report</h1><p>{subtitle}</p></div></header>
+<nav><div class="wrap">{''.join(nav)}</div></nav>
+<main>
+{chr(10).join(parts)}
+</main>
+<footer>camcal {html.escape(camcal_version())} · generated {now} · pixel (0, 0) is the centre of the top-left pixel
+</footer>
+<script>{_JS}</script>
+</body></html>
+"""
+
+
+def write_report(calibration: Calibration, path, *, images=None, force: bool = False,
+                 sections: Sequence[Section] | None = None) -> Path:
+    """Write a self-contained HTML report of a calibration.
+
+    Parameters
+    ----------
+    calibration : Calibration
+        The calibration to report on.
+    path : str or Path
+        Output ``.html`` file.
+    images : list of (H, W) uint8 ndarray, optional
+        One gray image per view, for the thumbnails; without them the
+        corners are drawn on a blank canvas of the image size.
+    force : bool, optional
+        Overwrite an existing file.
+    sections : list of Section, optional
+        The sections to render (default :data:`SECTIONS`).
+
+    Returns
+    -------
+    Path
+
+    Example
+    -------
+    >>> write_report(calibration, "report.html", force=True)   # doctest: +SKIP
+    """
+    from .io import atomic_write, check_writable
+
+    path = Path(path)
+    check_writable(path, force=force)
+    text = render_report(calibration, images=images, sections=sections)
+    atomic_write(path, text.encode("utf-8"), force=force)
+    return path

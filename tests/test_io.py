@@ -1,0 +1,283 @@
+"""camcal.io: camcal JSON, OpenCV YAML and ROS YAML, atomic writes."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from camcal import io
+from camcal.calibration import DIST_LENGTH, MODEL_PARAMETERS, Calibration
+from camcal.report import project_points
+
+
+def fake_calibration(model: str = "brown5", *, n_views: int = 8, pattern=(9, 6), square: float = 25.0,
+                     image_size=(1280, 960), seed: int = 0, noise: float = 0.15) -> Calibration:
+    """A plausible calibration built with numpy: a 9x6 board seen from
+    varied poses by a 1280x960 camera, with noisy corners."""
+    rng = np.random.default_rng(seed)
+    w, h = image_size
+    K = np.array([[900.0 + rng.normal(0, 5), 0.0, w / 2 + 3.2], [0.0, 902.0, h / 2 - 4.1], [0.0, 0.0, 1.0]])
+    full = np.array([-0.31, 0.12, 0.0011, -0.0007, -0.021, 0.01, -0.004, 0.002, 1e-4, -2e-5, 3e-5, 1e-5])
+    dist = full[: DIST_LENGTH[model]].copy()
+    if model == "radial3":
+        dist[2:4] = 0
+    cols, rows = pattern
+    jj, ii = np.mgrid[0:rows, 0:cols]
+    obj = np.c_[ii.ravel() * square, jj.ravel() * square, np.zeros(cols * rows)]
+    centre = np.array([(cols - 1) * square / 2, (rows - 1) * square / 2, 0])
+    rvecs, tvecs, image_points, residuals, object_points = [], [], [], [], []
+    for v in range(n_views):
+        rvec = np.array([rng.uniform(-0.5, 0.5), rng.uniform(-0.5, 0.5), rng.uniform(-0.2, 0.2)])
+        if v == 0:
+            rvec = np.array([0.05, -0.03, 0.01])
+        from camcal.report import rodrigues
+
+        R = rodrigues(rvec)
+        z = rng.uniform(450, 900)
+        offset = np.array([rng.uniform(-0.25, 0.25) * z, rng.uniform(-0.2, 0.2) * z, z])
+        tvec = offset - R @ centre
+        ideal = project_points(obj, rvec, tvec, K, dist, model=model)
+        n = obj.shape[0] if v != n_views - 1 else obj.shape[0] - cols  # last view: a partial board
+        observed = ideal[:n] + rng.normal(0, noise, (n, 2))
+        rvecs.append(rvec)
+        tvecs.append(tvec)
+        object_points.append(obj[:n].copy())
+        image_points.append(observed)
+        residuals.append(observed - ideal[:n])
+    per_view = np.array([math.sqrt(np.mean(np.sum(r ** 2, axis=1))) for r in residuals])
+    allr = np.concatenate(residuals)
+    free = ["fx", "fy", "cx", "cy"] + list(MODEL_PARAMETERS[model])
+    m = len(free)
+    A = rng.normal(size=(m, m))
+    cov = (A @ A.T + m * np.eye(m)) * 1e-3
+    std = {name: float(math.sqrt(cov[i, i])) for i, name in enumerate(free)}
+    n_points = len(allr)
+    return Calibration(
+        model=model, image_size=tuple(image_size), K=K, dist=dist,
+        rvecs=np.array(rvecs), tvecs=np.array(tvecs),
+        rms=float(math.sqrt(np.mean(np.sum(allr ** 2, axis=1)))), per_view_rms=per_view,
+        residuals=residuals, std=std, std_rvecs=np.full((n_views, 3), 1e-3), std_tvecs=np.full((n_views, 3), 0.2),
+        covariance=cov, free_parameters=free,
+        sigma=float(math.sqrt(np.sum(allr ** 2) / (2 * n_points - m - 6 * n_views))),
+        iterations=12, stop_reason="relative reduction of the cost below 1e-12",
+        object_points=object_points, image_points=image_points, fixed={"skew": 0.0},
+        meta={"pattern": list(pattern), "square": square, "unit": "mm",
+              "files": [f"img{v:02d}.png" for v in range(n_views)],
+              "options": {"model": model, "estimate_skew": False, "fix_aspect_ratio": False},
+              "warnings": ["view 8: partial board (45 of 54 corners)"]},
+    )
+
+
+def assert_same(a: Calibration, b: Calibration) -> None:
+    """Exact equality of every field (arrays bit for bit)."""
+    for name in ("model", "iterations", "stop_reason", "free_parameters", "fixed", "std"):
+        assert getattr(a, name) == getattr(b, name), name
+    assert tuple(a.image_size) == tuple(b.image_size)
+    for name in ("K", "dist", "rvecs", "tvecs", "per_view_rms", "std_rvecs", "std_tvecs", "covariance"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    assert a.rms == b.rms and (a.sigma == b.sigma or (math.isnan(a.sigma) and math.isnan(b.sigma)))
+    for name in ("object_points", "image_points", "residuals"):
+        la, lb = getattr(a, name), getattr(b, name)
+        assert len(la) == len(lb), name
+        for x, y in zip(la, lb):
+            np.testing.assert_array_equal(x, y, err_msg=name)
+    assert json.loads(json.dumps(io._jsonable(a.meta))) == b.meta
+
+
+@pytest.mark.parametrize("model", ["none", "radial3", "brown5", "rational8", "thin_prism12"])
+def test_camcal_json_round_trip_is_exact(tmp_path, model):
+    c = fake_calibration(model)
+    c.std["k1" if model != "none" else "fx"] = math.inf  # undetermined parameter
+    path = io.save(c, tmp_path / "camera.json")
+    text = path.read_text()
+    doc = json.loads(text)  # standard JSON (no bare Infinity)
+    assert doc["format"] == "camcal" and doc["format_version"] == 1
+    assert doc["unit"] == "mm" and doc["square"] == 25.0 and doc["pattern"] == [9, 6]
+    assert doc["views"][0]["file"] == "img00.png" and doc["views"][0]["n_corners"] == 54
+    assert "Infinity" in text
+    assert_same(c, io.load(path))
+
+
+def test_json_without_views_loads_with_empty_arrays(tmp_path):
+    c = fake_calibration()
+    doc = json.loads(io._to_camcal_json(c))
+    del doc["views"]
+    path = tmp_path / "bare.json"
+    path.write_text(json.dumps(doc))
+    loaded = io.load(path)
+    assert loaded.rvecs.shape == (0, 3) and loaded.per_view_rms.shape == (0,)
+    assert loaded.image_points == [] and loaded.residuals == []
+    np.testing.assert_array_equal(loaded.K, c.K)
+
+
+def test_opencv_yaml_is_what_opencv_writes(tmp_path):
+    c = fake_calibration("brown5")
+    path = io.save(c, tmp_path / "camera.yaml")
+    text = path.read_text()
+    assert text.startswith("%YAML:1.0\n---\n")
+    for key in ("calibration_time:", "image_width: 1280", "image_height: 960", "camera_matrix: !!opencv-matrix",
+                "distortion_coefficients: !!opencv-matrix", "avg_reprojection_error:", "dt: d"):
+        assert key in text
+    loaded = io.load(path)
+    assert loaded.model == "brown5" and loaded.image_size == (1280, 960)
+    np.testing.assert_array_equal(loaded.K, c.K)
+    np.testing.assert_array_equal(loaded.dist, c.dist)
+    np.testing.assert_array_equal(loaded.rvecs, c.rvecs)
+    np.testing.assert_array_equal(loaded.per_view_rms, c.per_view_rms)
+    assert loaded.rms == c.rms
+    assert loaded.meta["pattern"] == [9, 6] and loaded.meta["square"] == 25.0 and loaded.meta["unit"] == "mm"
+
+
+@pytest.mark.parametrize("model", ["brown5", "rational8", "thin_prism12"])
+def test_opencv_yaml_reads_in_cv2(tmp_path, model):
+    cv2 = pytest.importorskip("cv2")
+    c = fake_calibration(model)
+    path = io.save(c, tmp_path / "camera.yml")
+    fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
+    try:
+        assert fs.isOpened()
+        np.testing.assert_array_equal(fs.getNode("camera_matrix").mat(), c.K)
+        np.testing.assert_array_equal(fs.getNode("distortion_coefficients").mat().ravel(), c.dist)
+        assert fs.getNode("image_width").real() == 1280
+        assert fs.getNode("image_height").real() == 960
+        assert fs.getNode("avg_reprojection_error").real() == pytest.approx(c.rms, rel=1e-15)
+        ext = fs.getNode("extrinsic_parameters").mat()
+        np.testing.assert_array_equal(ext[:, :3], c.rvecs)
+    finally:
+        fs.release()
+
+
+def test_reads_a_file_written_by_cv2(tmp_path):
+    cv2 = pytest.importorskip("cv2")
+    K = np.array([[701.01, 0, 308.46], [0, 698.65, 246.84], [0, 0, 1.0]])
+    dist = np.array([[-0.2556, 0.0999, 1e-5, 0, 0]])
+    path = tmp_path / "cv.yaml"
+    fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_WRITE)
+    fs.write("image_width", 640)
+    fs.write("image_height", 480)
+    fs.write("camera_matrix", K)
+    fs.write("distortion_coefficients", dist)
+    fs.write("avg_reprojection_error", 0.154)
+    fs.release()
+    c = io.load(path)
+    assert c.model == "brown5" and c.image_size == (640, 480) and c.rms == 0.154
+    np.testing.assert_array_equal(c.K, K)
+    np.testing.assert_array_equal(c.dist, dist.ravel())
+    assert c.rvecs.shape == (0, 3) and c.image_points == []
+
+
+def test_ros_yaml(tmp_path):
+    yaml = pytest.importorskip("yaml")
+    c = fake_calibration("brown5")
+    path = io.save(c, tmp_path / "camera_ros.yaml")
+    doc = yaml.safe_load(path.read_text())
+    assert doc["distortion_model"] == "plumb_bob"
+    assert doc["camera_matrix"]["rows"] == 3 and doc["camera_matrix"]["cols"] == 3
+    assert doc["distortion_coefficients"]["cols"] == 5
+    assert doc["rectification_matrix"]["data"] == [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+    P = np.array(doc["projection_matrix"]["data"]).reshape(3, 4)
+    np.testing.assert_array_equal(P[:, :3], c.K)
+    np.testing.assert_array_equal(P[:, 3], 0)
+    assert doc["camera_name"] == "camera" and doc["image_width"] == 1280
+    loaded = io.load(path)
+    np.testing.assert_array_equal(loaded.K, c.K)
+    np.testing.assert_array_equal(loaded.dist, c.dist)
+    assert loaded.model == "brown5" and loaded.rvecs.shape == (0, 3)
+    r8 = io.save(fake_calibration("rational8"), tmp_path / "r8.yaml", format="ros")
+    assert "distortion_model: rational_polynomial" in r8.read_text()
+    assert io.load(r8).model == "rational8"
+
+
+def test_ros_refuses_thin_prism(tmp_path):
+    with pytest.raises(io.FormatError, match="thin prism.*ROS"):
+        io.save(fake_calibration("thin_prism12"), tmp_path / "ros.yaml")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_format_from_name():
+    assert io.format_for_path("a.json") == "camcal"
+    assert io.format_for_path("a.YAML") == "opencv"
+    assert io.format_for_path("a.yml") == "opencv"
+    assert io.format_for_path("cam_ros.yaml") == "ros"
+    assert io.format_for_path("a.yaml", "ros") == "ros"
+    with pytest.raises(io.FormatError, match="suffix"):
+        io.format_for_path("a.txt")
+    with pytest.raises(io.FormatError, match="unknown format"):
+        io.format_for_path("a.json", "matlab")
+
+
+def test_refuses_to_overwrite(tmp_path):
+    path = tmp_path / "camera.json"
+    path.write_text("precious")
+    with pytest.raises(FileExistsError, match="--force"):
+        io.save(fake_calibration(), path)
+    assert path.read_text() == "precious"
+    io.save(fake_calibration(), path, force=True)
+    assert io.load(path).model == "brown5"
+
+
+def test_atomic_write_cleans_up_on_error(tmp_path, monkeypatch):
+    path = tmp_path / "camera.json"
+    path.write_text("old")
+
+    def boom(fd):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(os, "fsync", boom)
+    with pytest.raises(OSError, match="disk full"):
+        io.save(fake_calibration(), path, force=True)
+    assert path.read_text() == "old"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["camera.json"]
+
+
+@pytest.mark.parametrize("content, message", [
+    ("{not json", "invalid JSON"),
+    ('{"format": "other"}', "not a camcal calibration"),
+    ('{"format": "camcal", "format_version": 99}', "format_version 99"),
+    ('{"format": "camcal", "format_version": 1, "model": "brown5"}', "missing field"),
+    ("%YAML:1.0\n---\nimage_width: 640\n", "no camera_matrix"),
+    ("camera_matrix: {rows: 3, cols: 3, data: [1, 2]}\nimage_width: 1\nimage_height: 1\n", "9"),
+    ("a: [unclosed\n", "invalid YAML"),
+])
+def test_errors_name_the_file(tmp_path, content, message):
+    path = tmp_path / "bad.yaml"
+    path.write_text(content)
+    with pytest.raises(io.FormatError, match=message) as info:
+        io.load(path)
+    assert "bad.yaml" in str(info.value)
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(FileNotFoundError, match="nope.json"):
+        io.load(tmp_path / "nope.json")
+
+
+@pytest.mark.parametrize("src, dst", [("a.json", "b.yaml"), ("a.json", "b_ros.yaml"), ("a.yaml", "b.json"),
+                                      ("a_ros.yaml", "b.yaml"), ("a.yaml", "b_ros.yaml")])
+def test_convert_between_formats(tmp_path, src, dst):
+    c = fake_calibration("brown5")
+    io.save(c, tmp_path / src)
+    io.convert(tmp_path / src, tmp_path / dst)
+    out = io.load(tmp_path / dst)
+    np.testing.assert_array_equal(out.K, c.K)
+    np.testing.assert_array_equal(out.dist, c.dist)
+    assert out.image_size == c.image_size
+    with pytest.raises(FileExistsError):
+        io.convert(tmp_path / src, tmp_path / dst)
+
+
+def test_write_png_round_trip(tmp_path):
+    cv2 = pytest.importorskip("cv2")
+    gray = (np.arange(60 * 80) % 251).astype(np.uint8).reshape(60, 80)
+    rgb = np.dstack([gray, 255 - gray, gray // 2])
+    io.write_png(tmp_path / "g.png", gray)
+    io.write_png(tmp_path / "c.png", rgb)
+    np.testing.assert_array_equal(cv2.imread(str(tmp_path / "g.png"), cv2.IMREAD_UNCHANGED), gray)
+    np.testing.assert_array_equal(cv2.imread(str(tmp_path / "c.png"))[:, :, ::-1], rgb)
+    with pytest.raises(FileExistsError):
+        io.write_png(tmp_path / "g.png", gray)
