@@ -158,7 +158,7 @@ pub(crate) fn cell_of(board: &Board, region: RegionId) -> Cell {
         | REGION_MARGIN_BOTTOM => Cell::White,
         id => {
             let n = board.cols as u64 + 1;
-            if (id % n + id / n) % 2 == 0 {
+            if (id % n + id / n).is_multiple_of(2) {
                 Cell::Black
             } else {
                 Cell::White

@@ -40,6 +40,20 @@ pub fn box_muller(a: u64, b: u64) -> (f64, f64) {
     (r * c, r * s)
 }
 
+/// Two independent standard normal samples from one 64-bit pattern, in
+/// `f32`: Box-Muller on two 24-bit uniforms, `u1 = (hi24 + 1) / 2^24` in
+/// `(0, 1]`, `u2 = lo24 / 2^24`. Cheaper than [`box_muller`]; for pixel
+/// noise. Samples are bounded by `sqrt(2 ln 2^24) = 5.77`.
+#[inline]
+pub fn box_muller_f32(x: u64) -> (f32, f32) {
+    const S: f32 = 1.0 / (1u32 << 24) as f32;
+    let u1 = ((x >> 40) as f32 + 1.0) * S;
+    let u2 = ((x >> 8) & 0xFF_FFFF) as f32 * S;
+    let r = (-2.0 * u1.ln()).sqrt();
+    let (s, c) = (std::f32::consts::TAU * u2).sin_cos();
+    (r * c, r * s)
+}
+
 /// A small seeded pseudo-random generator (SplitMix64 stream:
 /// `state += 0x9E3779B97F4A7C15`, output = mix(state)). Deterministic for a
 /// given seed on every platform.
@@ -99,36 +113,88 @@ impl Rng {
 /// [`Texture::pixel`] integrates `blocks` exactly over the pixel footprint
 /// and samples `fbm` (smooth) at the centre; [`Texture::point`] samples
 /// both at a point.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 pub struct Texture {
     seed: u64,
     off_u: f64,
     off_v: f64,
+    /// Cached lattice values: `[blocks, octave 0, octave 1, octave 2]`.
+    tables: Vec<Table>,
+}
+
+/// Lattice values `lattice(salt, i, j)` for `i0 <= i < i0 + nx`,
+/// `j0 <= j < j0 + ny`, cached (pure speed: the hash defines them).
+#[derive(Clone, Debug, Default)]
+struct Table {
+    i0: i64,
+    j0: i64,
+    nx: usize,
+    ny: usize,
+    vals: Vec<f64>,
 }
 
 const BLOCK: f64 = 23.0;
 const OCTAVES: [(f64, f64); 3] = [(97.0, 0.5), (31.0, 0.3), (9.0, 0.2)];
 
 impl Texture {
-    /// The texture for `seed`.
-    pub fn new(seed: u64) -> Texture {
+    /// The texture for `seed` (values anywhere in the plane; evaluation
+    /// is fastest in the `width x height` image it is cached for).
+    pub fn new(seed: u64, width: usize, height: usize) -> Texture {
         let s = splitmix64(seed ^ 0x7465_7874_7572_6521);
-        Texture {
+        let mut t = Texture {
             seed: s,
             off_u: unit_f64(splitmix64(s ^ 1)) * BLOCK,
             off_v: unit_f64(splitmix64(s ^ 2)) * BLOCK,
+            tables: Vec::new(),
+        };
+        // Cache only for sane sizes; the hash is the fallback.
+        let (w, h) = (width.min(1 << 16) as f64, height.min(1 << 16) as f64);
+        let mut tables = Vec::with_capacity(1 + OCTAVES.len());
+        let span = |l: f64, off: f64, n: f64| {
+            let i0 = ((-1.0 + off) / l).floor() as i64 - 1;
+            let i1 = ((n + 1.0 + off) / l).floor() as i64 + 2;
+            (i0, (i1 - i0) as usize)
+        };
+        let build = |salt: u64, (i0, nx): (i64, usize), (j0, ny): (i64, usize)| {
+            let mut vals = Vec::with_capacity(nx * ny);
+            for j in 0..ny as i64 {
+                for i in 0..nx as i64 {
+                    vals.push(t.lattice_hash(salt, i0 + i, j0 + j));
+                }
+            }
+            Table { i0, j0, nx, ny, vals }
+        };
+        tables.push(build(0xB10C, span(BLOCK, t.off_u, w), span(BLOCK, t.off_v, h)));
+        for (k, &(l, _)) in OCTAVES.iter().enumerate() {
+            tables.push(build(0xF00 + k as u64, span(l, 0.0, w), span(l, 0.0, h)));
         }
+        t.tables = tables;
+        t
     }
 
+    /// The lattice value of `(i, j)` for `salt`: `unit(hash2(seed ^ salt,
+    /// i * 0x1000000001B3 ^ j * 0x9E3779B9))`.
     #[inline]
-    fn lattice(&self, salt: u64, i: i64, j: i64) -> f64 {
+    fn lattice_hash(&self, salt: u64, i: i64, j: i64) -> f64 {
         let k = (i as u64).wrapping_mul(0x1000_0000_01B3) ^ (j as u64).wrapping_mul(0x9E37_79B9);
         unit_f64(hash2(self.seed ^ salt, k))
     }
 
+    /// [`Texture::lattice_hash`] through table `table` (0 blocks, 1.. octaves).
+    #[inline]
+    fn lattice(&self, table: usize, salt: u64, i: i64, j: i64) -> f64 {
+        if let Some(t) = self.tables.get(table) {
+            let (di, dj) = (i.wrapping_sub(t.i0), j.wrapping_sub(t.j0));
+            if di >= 0 && dj >= 0 && (di as usize) < t.nx && (dj as usize) < t.ny {
+                return t.vals[dj as usize * t.nx + di as usize];
+            }
+        }
+        self.lattice_hash(salt, i, j)
+    }
+
     #[inline]
     fn block(&self, i: i64, j: i64) -> f64 {
-        self.lattice(0xB10C, i, j)
+        self.lattice(0, 0xB10C, i, j)
     }
 
     fn fbm(&self, u: f64, v: f64) -> f64 {
@@ -141,10 +207,10 @@ impl Texture {
             let (sx, sy) = (fx * fx * (3.0 - 2.0 * fx), fy * fy * (3.0 - 2.0 * fy));
             let (i, j) = (i as i64, j as i64);
             let salt = 0xF00 + k as u64;
-            let a = self.lattice(salt, i, j);
-            let b = self.lattice(salt, i + 1, j);
-            let c = self.lattice(salt, i, j + 1);
-            let d = self.lattice(salt, i + 1, j + 1);
+            let a = self.lattice(k + 1, salt, i, j);
+            let b = self.lattice(k + 1, salt, i + 1, j);
+            let c = self.lattice(k + 1, salt, i, j + 1);
+            let d = self.lattice(k + 1, salt, i + 1, j + 1);
             acc += w * (a + (b - a) * sx + (c - a) * sy + (a - b - c + d) * sx * sy);
         }
         acc
@@ -206,12 +272,14 @@ mod tests {
 
     #[test]
     fn texture_in_range_and_pixel_is_footprint_mean() {
-        let t = Texture::new(3);
+        let t = Texture::new(3, 60, 40);
+        let h = Texture { tables: Vec::new(), ..t.clone() };
         let n = 64;
         for k in 0..200 {
             let u = k as f64 * 1.37 - 50.0;
             let v = k as f64 * 0.73 + 11.0;
             let p = t.pixel(u, v);
+            assert_eq!(p, h.pixel(u, v), "cache changes the texture");
             assert!((0.0..=1.0).contains(&p));
             // Numerical footprint mean of the blocks + centre fbm.
             let mut acc = 0.0;

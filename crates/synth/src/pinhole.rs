@@ -25,7 +25,7 @@ impl Pinhole {
     /// `[u, v] = [fx x / z + skew y / z + cx, fy y / z + cy]` for `z > 0`,
     /// `None` otherwise.
     pub fn project(&self, p: [f64; 3]) -> Option<[f64; 2]> {
-        if !(p[2] > 0.0) {
+        if p[2].is_nan() || p[2] <= 0.0 {
             return None;
         }
         let (x, y) = (p[0] / p[2], p[1] / p[2]);
@@ -83,6 +83,7 @@ impl PlaneMap {
     }
 }
 
+#[allow(clippy::needless_range_loop)]
 fn invert(m: &Mat3) -> Option<Mat3> {
     let c = |i: usize, j: usize| {
         let (i1, i2) = ((i + 1) % 3, (i + 2) % 3);
@@ -91,7 +92,7 @@ fn invert(m: &Mat3) -> Option<Mat3> {
     };
     let det = m[0][0] * c(0, 0) + m[0][1] * c(0, 1) + m[0][2] * c(0, 2);
     let norm: f64 = m.iter().flatten().map(|x| x * x).sum::<f64>().sqrt();
-    if !det.is_finite() || !(det.abs() > 1e-14 * norm * norm * norm) {
+    if !det.is_finite() || det.abs() <= 1e-14 * norm * norm * norm || norm.is_nan() {
         return None;
     }
     let mut out = [[0.0; 3]; 3];

@@ -100,8 +100,8 @@ impl PoseSampler {
         self
     }
 
-    /// Draws a pose `(rvec, t)` (board -> camera, `X_cam = R(rvec) X_board
-    /// + t`) such that every inner corner of `board` projects, through the
+    /// Draws a pose `(rvec, t)` (board -> camera,
+    /// `X_cam = R(rvec) X_board + t`) such that every inner corner of `board` projects, through the
     /// caller's `project(X_cam) -> Option<[u, v]>`, inside the image with
     /// `margin_px` to spare: `margin_px - 1/2 <= u <= width - 1/2 -
     /// margin_px`, same for `v` (pixel `(0, 0)` is the centre of the
@@ -214,7 +214,7 @@ impl PoseSampler {
             let t = [d * n[0] - rc[0], d * n[1] - rc[1], d * n[2] - rc[2]];
             let ok = corners.iter().all(|&x| {
                 let p = mat_vec(&r, x, t);
-                if !(p[2] > 0.0) {
+                if p[2].is_nan() || p[2] <= 0.0 {
                     return false;
                 }
                 match project(p) {
@@ -254,7 +254,7 @@ mod tests {
                 let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
                 [v[0] / n, v[1] / n, v[2] / n]
             };
-            let angle = rng.range(0.0, 3.14159);
+            let angle = rng.range(0.0, 3.1);
             let rv = quat_to_rvec(quat(axis, angle));
             for k in 0..3 {
                 assert!((rv[k] - angle * axis[k]).abs() < 1e-9);

@@ -5,7 +5,7 @@ use rayon::prelude::*;
 
 use crate::board::{cell_of, Board, Cell, RegionId, REGION_MISS};
 use crate::error::{check_nonneg, Error};
-use crate::noise::{box_muller, hash2, splitmix64, Texture};
+use crate::noise::{box_muller_f32, hash2, splitmix64, Texture};
 
 /// What shows where a pixel's rays miss the board (off the board or
 /// missing the plane).
@@ -222,7 +222,6 @@ fn quantise(x: f32) -> u8 {
 struct Sampler<'a> {
     board: &'a Board,
     width: usize,
-    height: usize,
     p2b: &'a (dyn Fn(f64, f64) -> Option<(f64, f64)> + Sync),
     n: usize,
     black: f64,
@@ -230,7 +229,8 @@ struct Sampler<'a> {
     background: Background,
     texture: Texture,
     gradient: f64,
-    gradient_angle: f64,
+    /// `(cx, cy, cos theta / r, sin theta / r)` of [`illumination`].
+    grad: (f64, f64, f64, f64),
 }
 
 impl<'a> Sampler<'a> {
@@ -244,15 +244,18 @@ impl<'a> Sampler<'a> {
         Sampler {
             board,
             width,
-            height,
             p2b,
             n: o.supersample,
             black: o.black as f64,
             white: o.white as f64,
             background: o.background,
-            texture: Texture::new(o.seed),
+            texture: Texture::new(o.seed, width, height),
             gradient: o.gradient,
-            gradient_angle: o.gradient_angle,
+            grad: {
+                let r = 0.5 * ((width * width + height * height) as f64).sqrt();
+                let (s, c) = o.gradient_angle.sin_cos();
+                ((width as f64 - 1.0) * 0.5, (height as f64 - 1.0) * 0.5, c / r, s / r)
+            },
         }
     }
 
@@ -334,7 +337,10 @@ impl<'a> Sampler<'a> {
                     self.supersampled(u, v)
                 };
                 let f = if self.gradient > 0.0 {
-                    illumination(u, v, self.width, self.height, self.gradient, self.gradient_angle)
+                    // illumination(u, v, ..) with the constants hoisted.
+                    let (cx, cy, c, s) = self.grad;
+                    let d = (u - cx) * c + (v - cy) * s;
+                    1.0 - self.gradient * (1.0 - d) * 0.5
                 } else {
                     1.0
                 };
@@ -396,8 +402,8 @@ fn gaussian_blur(img: &[f32], w: usize, h: usize, sigma: f64) -> Vec<f32> {
 }
 
 /// Adds `sigma * N(0, 1)` to every pixel; pixels `2q` and `2q + 1` take
-/// the two outputs of one Box-Muller pair drawn from
-/// `hash(seed', 2q)`, `hash(seed', 2q + 1)`.
+/// the two outputs of one Box-Muller pair drawn from `hash(seed', q)`
+/// ([`box_muller_f32`]).
 fn add_noise(img: &mut [f32], sigma: f32, seed: u64) {
     const CHUNK: usize = 1 << 14; // even, so pairs never straddle chunks
     let seed = splitmix64(seed ^ 0x6E6F_6973_6521);
@@ -405,10 +411,10 @@ fn add_noise(img: &mut [f32], sigma: f32, seed: u64) {
         let base = (ci * CHUNK) as u64;
         for (pi, pair) in chunk.chunks_mut(2).enumerate() {
             let q = base / 2 + pi as u64;
-            let (n0, n1) = box_muller(hash2(seed, 2 * q), hash2(seed, 2 * q + 1));
-            pair[0] += sigma * n0 as f32;
+            let (n0, n1) = box_muller_f32(hash2(seed, q));
+            pair[0] += sigma * n0;
             if pair.len() > 1 {
-                pair[1] += sigma * n1 as f32;
+                pair[1] += sigma * n1;
             }
         }
     });
