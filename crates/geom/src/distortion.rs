@@ -1,0 +1,213 @@
+//! Lens distortion: OpenCV's rational + thin-prism model and the named
+//! models camcal calibrates.
+//!
+//! # Model
+//!
+//! A normalised point `(x, y) = (X/Z, Y/Z)`, `r^2 = x^2 + y^2`, is moved to
+//!
+//! ```text
+//! x_d = x q + 2 p1 x y + p2 (r^2 + 2 x^2) + s1 r^2 + s2 r^4
+//! y_d = y q + p1 (r^2 + 2 y^2) + 2 p2 x y + s3 r^2 + s4 r^4
+//! q   = (1 + k1 r^2 + k2 r^4 + k3 r^6) / (1 + k4 r^2 + k5 r^4 + k6 r^6)
+//! ```
+//!
+//! The coefficients are kept in OpenCV's order
+//! `(k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4)` ([`COEFFICIENT_NAMES`]),
+//! so arrays interchange with `cv2`. A [`DistortionModel`] names which of
+//! them are estimated; the others are zero.
+
+use crate::error::{Error, Result};
+
+/// Number of distortion coefficients camcal stores.
+pub const NUM_COEFFICIENTS: usize = 12;
+
+/// Coefficient names in OpenCV's order.
+pub const COEFFICIENT_NAMES: [&str; NUM_COEFFICIENTS] =
+    ["k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6", "s1", "s2", "s3", "s4"];
+
+/// The distortion models camcal calibrates.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum DistortionModel {
+    /// No distortion (the paraxial pinhole).
+    None,
+    /// Radial `k1, k2, k3`; `dist` has OpenCV's length 5 with `p1 = p2 = 0`.
+    Radial3,
+    /// Brown-Conrady `k1, k2, p1, p2, k3`.
+    Brown5,
+    /// Rational `k1..k6, p1, p2`.
+    Rational8,
+    /// Rational with thin prism, `+ s1..s4`.
+    ThinPrism12,
+}
+
+impl DistortionModel {
+    /// Every model.
+    pub const ALL: [DistortionModel; 5] = [
+        DistortionModel::None,
+        DistortionModel::Radial3,
+        DistortionModel::Brown5,
+        DistortionModel::Rational8,
+        DistortionModel::ThinPrism12,
+    ];
+
+    /// The model's name: `none`, `radial3`, `brown5`, `rational8`, `thin_prism12`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            DistortionModel::None => "none",
+            DistortionModel::Radial3 => "radial3",
+            DistortionModel::Brown5 => "brown5",
+            DistortionModel::Rational8 => "rational8",
+            DistortionModel::ThinPrism12 => "thin_prism12",
+        }
+    }
+
+    /// The model of a name (see [`name`](DistortionModel::name)).
+    pub fn parse(name: &str) -> Result<DistortionModel> {
+        DistortionModel::ALL.into_iter().find(|m| m.name() == name).ok_or_else(|| {
+            let names: Vec<_> = DistortionModel::ALL.iter().map(|m| m.name()).collect();
+            Error::invalid(format!("unknown model {name:?}; use one of {}", names.join(", ")))
+        })
+    }
+
+    /// Length of the model's `dist` vector in OpenCV's layout.
+    pub fn dist_len(&self) -> usize {
+        match self {
+            DistortionModel::None => 0,
+            DistortionModel::Radial3 | DistortionModel::Brown5 => 5,
+            DistortionModel::Rational8 => 8,
+            DistortionModel::ThinPrism12 => 12,
+        }
+    }
+
+    /// Whether the model estimates coefficient `index` (OpenCV order).
+    pub fn estimates(&self, index: usize) -> bool {
+        match self {
+            DistortionModel::None => false,
+            DistortionModel::Radial3 => matches!(index, 0 | 1 | 4),
+            _ => index < self.dist_len(),
+        }
+    }
+}
+
+/// The distorted point and its derivatives.
+#[derive(Clone, Copy, Debug)]
+pub struct Distorted {
+    /// `(x_d, y_d)`.
+    pub point: [f64; 2],
+    /// `d(x_d, y_d) / d(x, y)`, row per output.
+    pub d_point: [[f64; 2]; 2],
+    /// `d(x_d, y_d) / d coefficients`, row per output, OpenCV order.
+    pub d_coeffs: [[f64; NUM_COEFFICIENTS]; 2],
+}
+
+/// Applies the distortion to `(x, y)`.
+#[inline]
+pub fn distort(c: &[f64; NUM_COEFFICIENTS], x: f64, y: f64) -> [f64; 2] {
+    let r2 = x * x + y * y;
+    let r4 = r2 * r2;
+    let r6 = r4 * r2;
+    let q = (1.0 + c[0] * r2 + c[1] * r4 + c[4] * r6) / (1.0 + c[5] * r2 + c[6] * r4 + c[7] * r6);
+    [
+        x * q + 2.0 * c[2] * x * y + c[3] * (r2 + 2.0 * x * x) + c[8] * r2 + c[9] * r4,
+        y * q + c[2] * (r2 + 2.0 * y * y) + 2.0 * c[3] * x * y + c[10] * r2 + c[11] * r4,
+    ]
+}
+
+/// [`distort`] with its Jacobians.
+#[inline]
+pub fn distort_with_jacobian(c: &[f64; NUM_COEFFICIENTS], x: f64, y: f64) -> Distorted {
+    let r2 = x * x + y * y;
+    let r4 = r2 * r2;
+    let r6 = r4 * r2;
+    let num = 1.0 + c[0] * r2 + c[1] * r4 + c[4] * r6;
+    let den = 1.0 + c[5] * r2 + c[6] * r4 + c[7] * r6;
+    let inv_den = 1.0 / den;
+    let q = num * inv_den;
+    // dq/d(r^2)
+    let dnum = c[0] + 2.0 * c[1] * r2 + 3.0 * c[4] * r4;
+    let dden = c[5] + 2.0 * c[6] * r2 + 3.0 * c[7] * r4;
+    let dq = (dnum - q * dden) * inv_den;
+    let sx = c[8] + 2.0 * c[9] * r2; // d(s1 r^2 + s2 r^4)/d(r^2)
+    let sy = c[10] + 2.0 * c[11] * r2;
+    let point = [
+        x * q + 2.0 * c[2] * x * y + c[3] * (r2 + 2.0 * x * x) + c[8] * r2 + c[9] * r4,
+        y * q + c[2] * (r2 + 2.0 * y * y) + 2.0 * c[3] * x * y + c[10] * r2 + c[11] * r4,
+    ];
+    let d_point = [
+        [
+            q + 2.0 * x * x * dq + 2.0 * c[2] * y + 6.0 * c[3] * x + 2.0 * x * sx,
+            2.0 * x * y * dq + 2.0 * c[2] * x + 2.0 * c[3] * y + 2.0 * y * sx,
+        ],
+        [
+            2.0 * x * y * dq + 2.0 * c[2] * x + 2.0 * c[3] * y + 2.0 * x * sy,
+            q + 2.0 * y * y * dq + 6.0 * c[2] * y + 2.0 * c[3] * x + 2.0 * y * sy,
+        ],
+    ];
+    let (xn, yn) = (x * inv_den, y * inv_den);
+    let (xq, yq) = (x * q * inv_den, y * q * inv_den);
+    let d_coeffs = [
+        [
+            xn * r2, xn * r4, 2.0 * x * y, r2 + 2.0 * x * x, xn * r6,
+            -xq * r2, -xq * r4, -xq * r6, r2, r4, 0.0, 0.0,
+        ],
+        [
+            yn * r2, yn * r4, r2 + 2.0 * y * y, 2.0 * x * y, yn * r6,
+            -yq * r2, -yq * r4, -yq * r6, 0.0, 0.0, r2, r4,
+        ],
+    ];
+    Distorted { point, d_point, d_coeffs }
+}
+
+/// Inverts the distortion: the `(x, y)` with `distort(x, y) = (x_d, y_d)`,
+/// by damped Newton iterations from `(x_d, y_d)` to full precision.
+///
+/// Returns `None` where no inverse is found: outside the model's valid
+/// region, where the distortion folds back (`det d(x_d, y_d)/d(x, y) <= 0`
+/// on the way) or where the denominator of `q` vanishes.
+pub fn undistort(c: &[f64; NUM_COEFFICIENTS], xd: f64, yd: f64) -> Option<[f64; 2]> {
+    if !(xd.is_finite() && yd.is_finite()) {
+        return None;
+    }
+    let (mut x, mut y) = (xd, yd);
+    let scale = 1.0 + xd.abs().max(yd.abs());
+    let mut err_prev = f64::INFINITY;
+    for _ in 0..100 {
+        let d = distort_with_jacobian(c, x, y);
+        let (ex, ey) = (d.point[0] - xd, d.point[1] - yd);
+        let err = ex.hypot(ey);
+        if !err.is_finite() {
+            return None;
+        }
+        if err <= 1e-15 * scale {
+            return Some([x, y]);
+        }
+        let [[a, b], [cc, dd]] = d.d_point;
+        let det = a * dd - b * cc;
+        if !(det > 0.0) {
+            return None;
+        }
+        let mut sx = (dd * ex - b * ey) / det;
+        let mut sy = (-cc * ex + a * ey) / det;
+        // Backtrack while the residual grows (keeps the iteration on the
+        // branch that contains the origin).
+        let mut accepted = false;
+        for _ in 0..30 {
+            let p = distort(c, x - sx, y - sy);
+            let e = (p[0] - xd).hypot(p[1] - yd);
+            if e.is_finite() && e < err {
+                accepted = true;
+                break;
+            }
+            sx *= 0.5;
+            sy *= 0.5;
+        }
+        if !accepted {
+            // No decrease possible: converged to rounding, or stuck.
+            return if err <= 1e-12 * scale && err <= err_prev { Some([x, y]) } else { None };
+        }
+        x -= sx;
+        y -= sy;
+        err_prev = err;
+    }
+    None
+}

@@ -1,0 +1,160 @@
+mod common;
+
+use camcal_geom::distortion::{distort, distort_with_jacobian, undistort};
+use camcal_geom::{Camera, DistortionModel, Intrinsics, Pose, PreparedPose, NUM_PARAMETERS};
+use common::{central_diff, Rng};
+use nalgebra::Vector3;
+
+fn sample_coeffs(model: DistortionModel) -> Vec<f64> {
+    let all = [-0.25, 0.08, 0.0012, -0.0008, -0.01, 0.02, -0.01, 0.005, 0.001, -0.0005, 0.0007, 0.0003];
+    (0..model.dist_len()).map(|i| if model.estimates(i) { all[i] } else { 0.0 }).collect()
+}
+
+fn camera(model: DistortionModel) -> Camera {
+    let k = Intrinsics { fx: 810.0, fy: 790.0, cx: 321.5, cy: 238.2, skew: 0.7 };
+    Camera::new(model, &k, &sample_coeffs(model)).unwrap()
+}
+
+#[test]
+fn distortion_jacobians_match_central_differences() {
+    let cam = camera(DistortionModel::ThinPrism12);
+    let c = cam.coefficients();
+    let mut rng = Rng(1);
+    for _ in 0..50 {
+        let (x, y) = (rng.uniform(-0.6, 0.6), rng.uniform(-0.5, 0.5));
+        let d = distort_with_jacobian(&c, x, y);
+        let p = distort(&c, x, y);
+        assert!((d.point[0] - p[0]).abs() < 1e-15 && (d.point[1] - p[1]).abs() < 1e-15);
+        let fd = central_diff(&|p: &[f64]| distort(&c, p[0], p[1]).to_vec(), &[x, y], 1e-6);
+        for i in 0..2 {
+            for j in 0..2 {
+                assert!((d.d_point[i][j] - fd[j][i]).abs() < 1e-8);
+            }
+        }
+        let fdc = central_diff(
+            &|q: &[f64]| {
+                let mut cc = [0.0; 12];
+                cc.copy_from_slice(q);
+                distort(&cc, x, y).to_vec()
+            },
+            &c,
+            1e-6,
+        );
+        for i in 0..2 {
+            for j in 0..12 {
+                assert!((d.d_coeffs[i][j] - fdc[j][i]).abs() < 1e-8, "coef {j}");
+            }
+        }
+    }
+}
+
+#[test]
+fn projection_jacobians_match_central_differences_for_every_model() {
+    let mut rng = Rng(2);
+    for model in DistortionModel::ALL {
+        let cam = camera(model);
+        let pose = Pose::new([0.2, -0.3, 0.1], [-0.05, 0.02, 0.8]);
+        let prepared = PreparedPose::new(&pose);
+        for _ in 0..20 {
+            let x = Vector3::new(rng.uniform(-0.2, 0.2), rng.uniform(-0.15, 0.15), 0.0);
+            let (pr, d_pose) = cam.project_board_with_jacobian(&prepared, &x).unwrap();
+            let f_params = |p: &[f64]| {
+                let mut c = cam;
+                c.params.copy_from_slice(p);
+                c.project_board_point(&pose, &x).unwrap().to_vec()
+            };
+            let fd = central_diff(&f_params, &cam.params, 1e-6);
+            for j in 0..NUM_PARAMETERS {
+                for i in 0..2 {
+                    let tol = 1e-6 * (1.0 + pr.d_params[i][j].abs());
+                    assert!((pr.d_params[i][j] - fd[j][i]).abs() < tol, "{model:?} param {j}");
+                }
+            }
+            let f_pose = |q: &[f64]| {
+                let p = Pose::new([q[0], q[1], q[2]], [q[3], q[4], q[5]]);
+                cam.project_board_point(&p, &x).unwrap().to_vec()
+            };
+            let q0 = [0.2, -0.3, 0.1, -0.05, 0.02, 0.8];
+            let fdp = central_diff(&f_pose, &q0, 1e-7);
+            for j in 0..6 {
+                for i in 0..2 {
+                    assert!((d_pose[i][j] - fdp[j][i]).abs() < 1e-5 * (1.0 + d_pose[i][j].abs()), "{model:?} pose {j}");
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn back_projection_round_trips_inside_the_image() {
+    let mut rng = Rng(4);
+    for model in DistortionModel::ALL {
+        let cam = camera(model);
+        let pose = Pose::new([0.3, 0.2, -0.1], [-0.1, -0.08, 0.6]);
+        for _ in 0..200 {
+            let uv = [rng.uniform(0.0, 639.0), rng.uniform(0.0, 479.0)];
+            let p = cam.back_project_to_plane(&pose, uv).expect("inside the valid region");
+            let uv2 = cam.project_board_point(&pose, &p).unwrap();
+            let err = (uv2[0] - uv[0]).hypot(uv2[1] - uv[1]);
+            assert!(err < 1e-9, "{model:?} {uv:?} err {err:e}");
+        }
+    }
+}
+
+#[test]
+fn undistort_inverts_distort_and_refuses_folded_regions() {
+    let c = camera(DistortionModel::Brown5).coefficients();
+    let mut rng = Rng(6);
+    for _ in 0..500 {
+        let (x, y) = (rng.uniform(-0.7, 0.7), rng.uniform(-0.6, 0.6));
+        let [xd, yd] = distort(&c, x, y);
+        let [xu, yu] = undistort(&c, xd, yd).unwrap();
+        assert!((xu - x).abs() < 1e-13 && (yu - y).abs() < 1e-13);
+    }
+    // Far beyond the fold of k1 = -0.25 (max radius of the barrel), no inverse.
+    assert!(undistort(&c, 5.0, 5.0).is_none());
+    assert!(undistort(&c, f64::NAN, 0.0).is_none());
+}
+
+#[test]
+fn points_behind_the_camera_do_not_project() {
+    let cam = camera(DistortionModel::None);
+    assert!(cam.project(&Vector3::new(0.0, 0.0, -1.0)).is_none());
+    assert!(cam.project(&Vector3::new(0.0, 0.0, 0.0)).is_none());
+}
+
+#[test]
+fn camera_rejects_wrong_dist_length_and_coefficients_outside_the_model() {
+    let k = Intrinsics { fx: 1.0, fy: 1.0, cx: 0.0, cy: 0.0, skew: 0.0 };
+    let e = Camera::new(DistortionModel::Brown5, &k, &[0.0; 4]).unwrap_err();
+    assert!(e.message().contains("dist has 4"));
+    let e = Camera::new(DistortionModel::Radial3, &k, &[0.1, 0.0, 0.01, 0.0, 0.0]).unwrap_err();
+    assert!(e.message().contains("p1"));
+    assert!(Camera::new(DistortionModel::Brown5, &k, &[f64::NAN, 0.0, 0.0, 0.0, 0.0]).is_err());
+}
+
+#[test]
+fn intrinsics_physical_round_trip() {
+    let k = Intrinsics::from_physical(4.0, [0.005, 0.0051], [320.0, 240.0], 0.0).unwrap();
+    assert!((k.fx - 800.0).abs() < 1e-12);
+    let (f, dy) = k.to_physical(0.005).unwrap();
+    assert!((f - 4.0).abs() < 1e-15 && (dy - 0.0051).abs() < 1e-15);
+    assert!(Intrinsics::from_physical(-1.0, [0.005, 0.005], [0.0, 0.0], 0.0).is_err());
+    let uv = [100.0, 50.0];
+    let xy = camcal_geom::intrinsics::pixel_to_image_plane(uv, [0.005, 0.0051], [320.0, 240.0]);
+    let back = camcal_geom::intrinsics::image_plane_to_pixel(xy, [0.005, 0.0051], [320.0, 240.0]);
+    assert!((back[0] - uv[0]).abs() < 1e-12 && (back[1] - uv[1]).abs() < 1e-12);
+    let kk = Intrinsics::from_matrix(&k.matrix()).unwrap();
+    assert_eq!(kk, k);
+}
+
+#[test]
+fn pose_compose_and_inverse() {
+    let a = Pose::new([0.1, 0.2, 0.3], [1.0, 2.0, 3.0]);
+    let b = Pose::new([-0.4, 0.1, 0.0], [0.5, -1.0, 2.0]);
+    let x = Vector3::new(0.3, -0.2, 0.7);
+    let ab = a.compose(&b);
+    assert!((ab.transform(&x) - a.transform(&b.transform(&x))).norm() < 1e-14);
+    let id = a.compose(&a.inverse());
+    assert!(id.rvec.norm() < 1e-15 && id.tvec.norm() < 1e-14);
+}

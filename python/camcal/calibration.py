@@ -1,0 +1,150 @@
+"""The result of a calibration: :class:`Calibration`.
+
+A calibration is the camera model (``K``, ``dist`` in OpenCV order, the model
+name and the image size) together with everything that says how good it is:
+the pose of every view, the residuals, the standard deviation of every free
+parameter and the covariance of the intrinsics.
+
+Conventions (``DESIGN.md``): pixel (0, 0) is the centre of the top-left
+pixel; poses map board to camera, ``X_cam = R(rvec) X_board + tvec``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+#: Intrinsic parameter names, in the order of camcal's parameter vector.
+PARAMETER_NAMES = (
+    "fx", "fy", "cx", "cy", "skew",
+    "k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6", "s1", "s2", "s3", "s4",
+)
+
+#: Distortion models: name -> the distortion parameters the model estimates.
+#: ``dist`` arrays follow OpenCV's order (k1, k2, p1, p2, k3, k4, k5, k6,
+#: s1, s2, s3, s4) truncated to ``DIST_LENGTH[model]``.
+MODEL_PARAMETERS = {
+    "none": (),
+    "radial3": ("k1", "k2", "k3"),
+    "brown5": ("k1", "k2", "p1", "p2", "k3"),
+    "rational8": ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6"),
+    "thin_prism12": ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6", "s1", "s2", "s3", "s4"),
+}
+
+#: Length of the OpenCV-ordered ``dist`` vector of each model.
+DIST_LENGTH = {"none": 0, "radial3": 5, "brown5": 5, "rational8": 8, "thin_prism12": 12}
+
+#: OpenCV order of the distortion vector.
+DIST_ORDER = ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6", "s1", "s2", "s3", "s4")
+
+
+@dataclass
+class Calibration:
+    """A calibrated camera and the evidence for it.
+
+    Attributes
+    ----------
+    model : str
+        Distortion model name (a key of :data:`MODEL_PARAMETERS`).
+    image_size : tuple of int
+        ``(width, height)`` in pixels.
+    K : (3, 3) ndarray
+        ``[[fx, skew, cx], [0, fy, cy], [0, 0, 1]]``.
+    dist : (n,) ndarray
+        Distortion coefficients in OpenCV order, ``n = DIST_LENGTH[model]``.
+    rvecs, tvecs : (V, 3) ndarray
+        Pose of each view (board -> camera), Rodrigues vectors and
+        translations in the board's unit.
+    rms : float
+        Root mean square reprojection error over all points, in pixels:
+        ``sqrt(sum |r|^2 / N)`` with ``N`` the number of points.
+    per_view_rms : (V,) ndarray
+        The same per view.
+    residuals : list of (N_i, 2) ndarray
+        Observed minus projected pixel position of every point.
+    std : dict
+        Parameter name -> standard deviation (1 sigma) of every free
+        intrinsic parameter; ``inf`` marks a parameter the data cannot
+        determine. Fixed parameters are absent.
+    std_rvecs, std_tvecs : (V, 3) ndarray
+        Standard deviations of the pose parameters.
+    covariance : (m, m) ndarray
+        Covariance of the free intrinsic parameters, in the order of
+        ``free_parameters`` (``sigma^2 (J^T J)^-1`` marginalised over the
+        poses).
+    free_parameters : list of str
+        Names of the estimated intrinsic parameters.
+    sigma : float
+        Estimated noise of one coordinate of one point, in pixels:
+        ``sqrt(sum r^2 / (2N - n_free))``.
+    iterations : int
+        Levenberg-Marquardt iterations.
+    stop_reason : str
+        Why the refinement stopped.
+    object_points, image_points : list of ndarray
+        The correspondences the calibration was computed from.
+    fixed : dict
+        Parameter name -> value it was held at.
+    meta : dict
+        Free-form provenance: ``pattern``, ``square``, ``unit``, ``files``
+        (one per view), the options of the run, warnings.
+    """
+
+    model: str
+    image_size: tuple[int, int]
+    K: np.ndarray
+    dist: np.ndarray
+    rvecs: np.ndarray
+    tvecs: np.ndarray
+    rms: float
+    per_view_rms: np.ndarray
+    residuals: list[np.ndarray]
+    std: dict[str, float]
+    std_rvecs: np.ndarray
+    std_tvecs: np.ndarray
+    covariance: np.ndarray
+    free_parameters: list[str]
+    sigma: float
+    iterations: int
+    stop_reason: str
+    object_points: list[np.ndarray] = field(default_factory=list)
+    image_points: list[np.ndarray] = field(default_factory=list)
+    fixed: dict[str, float] = field(default_factory=dict)
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def fx(self) -> float:
+        return float(self.K[0, 0])
+
+    @property
+    def fy(self) -> float:
+        return float(self.K[1, 1])
+
+    @property
+    def cx(self) -> float:
+        return float(self.K[0, 2])
+
+    @property
+    def cy(self) -> float:
+        return float(self.K[1, 2])
+
+    @property
+    def skew(self) -> float:
+        return float(self.K[0, 1])
+
+    def parameters(self) -> dict[str, float]:
+        """All intrinsic parameters by name (``PARAMETER_NAMES`` order)."""
+        values = {"fx": self.fx, "fy": self.fy, "cx": self.cx, "cy": self.cy, "skew": self.skew}
+        full = np.zeros(len(DIST_ORDER))
+        full[: len(self.dist)] = self.dist
+        values.update({name: float(v) for name, v in zip(DIST_ORDER, full)})
+        return values
+
+    def save(self, path, *, force: bool = False) -> None:
+        """Write the calibration to ``path``; the format follows the suffix
+        and :func:`camcal.io.save` (camcal JSON, OpenCV YAML, ROS YAML)."""
+        from .io import save
+
+        save(self, path, force=force)
