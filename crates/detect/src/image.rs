@@ -1,0 +1,199 @@
+//! Images: the borrowed 8-bit input ([`GrayImage`]) and the owned `f32`
+//! planes the detector works on (downsampled, blurred).
+//!
+//! Pixel convention (camcal-wide, OpenCV's): (0, 0) is the centre of the
+//! top-left pixel, u grows to the right, v grows down. A pixel of a level
+//! downsampled by an integer factor `k` (box average of `k x k` source
+//! pixels) with index `i` has its centre at `k * i + (k - 1) / 2` in source
+//! coordinates.
+
+use crate::error::Error;
+
+/// A borrowed 8-bit grayscale image: `height` rows of `width` pixels, row
+/// `y` starting at byte `y * stride` of `data`.
+#[derive(Clone, Copy, Debug)]
+pub struct GrayImage<'a> {
+    data: &'a [u8],
+    width: usize,
+    height: usize,
+    stride: usize,
+}
+
+impl<'a> GrayImage<'a> {
+    /// Wraps `data` as a `width x height` image whose rows are `stride`
+    /// bytes apart.
+    ///
+    /// Errors (kind [`crate::ErrorKind::InvalidInput`]) when the image is
+    /// empty, `stride < width`, or `data` is shorter than
+    /// `(height - 1) * stride + width` bytes.
+    pub fn new(data: &'a [u8], width: usize, height: usize, stride: usize) -> Result<Self, Error> {
+        if width == 0 || height == 0 {
+            return Err(Error::invalid(format!(
+                "image is empty (width {width}, height {height}): pass an image with at least one pixel"
+            )));
+        }
+        if stride < width {
+            return Err(Error::invalid(format!(
+                "stride ({stride}) is smaller than width ({width}): stride is the number of bytes between \
+                 the starts of two rows and must be >= width (use stride = width for packed rows)"
+            )));
+        }
+        let need = (height - 1)
+            .checked_mul(stride)
+            .and_then(|n| n.checked_add(width))
+            .ok_or_else(|| Error::invalid("image dimensions overflow: height * stride does not fit in usize"))?;
+        if data.len() < need {
+            return Err(Error::invalid(format!(
+                "data is too short: a {width}x{height} image with stride {stride} needs at least {need} bytes, \
+                 got {}; check width, height and stride",
+                data.len()
+            )));
+        }
+        Ok(GrayImage { data, width, height, stride })
+    }
+
+    /// Width in pixels.
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    /// Height in pixels.
+    pub fn height(&self) -> usize {
+        self.height
+    }
+
+    /// Bytes between the starts of two rows.
+    pub fn stride(&self) -> usize {
+        self.stride
+    }
+
+    /// Row `y` (exactly `width` bytes). `y` must be `< height`.
+    #[inline]
+    pub(crate) fn row(&self, y: usize) -> &'a [u8] {
+        let s = y * self.stride;
+        &self.data[s..s + self.width]
+    }
+
+    /// Pixel value with coordinates clamped into the image.
+    #[inline]
+    pub(crate) fn get_clamped(&self, x: isize, y: isize) -> f32 {
+        let x = x.clamp(0, self.width as isize - 1) as usize;
+        let y = y.clamp(0, self.height as isize - 1) as usize;
+        self.data[y * self.stride + x] as f32
+    }
+}
+
+/// An owned `f32` image, packed rows.
+#[derive(Clone, Debug)]
+pub(crate) struct Plane {
+    pub w: usize,
+    pub h: usize,
+    pub data: Vec<f32>,
+}
+
+impl Plane {
+    /// The box average of `k x k` blocks of `img` (`k >= 1`): a `w / k x h / k`
+    /// plane (at least 1 x 1).
+    pub fn downsample(img: &GrayImage, k: usize) -> Plane {
+        let k = k.max(1);
+        let w = (img.width() / k).max(1);
+        let h = (img.height() / k).max(1);
+        let mut data = vec![0f32; w * h];
+        let mut acc = vec![0u32; w];
+        let inv = 1.0 / (k * k) as f32;
+        for y in 0..h {
+            acc.iter_mut().for_each(|a| *a = 0);
+            for dy in 0..k {
+                let sy = (y * k + dy).min(img.height() - 1);
+                let row = img.row(sy);
+                if k == 1 {
+                    for (a, &p) in acc.iter_mut().zip(row) {
+                        *a = p as u32;
+                    }
+                } else {
+                    for (x, a) in acc.iter_mut().enumerate() {
+                        let s = x * k;
+                        let e = (s + k).min(row.len());
+                        let mut sum = 0u32;
+                        for &p in &row[s..e] {
+                            sum += p as u32;
+                        }
+                        *a += sum;
+                    }
+                }
+            }
+            let out = &mut data[y * w..(y + 1) * w];
+            for (o, &a) in out.iter_mut().zip(&acc) {
+                *o = a as f32 * inv;
+            }
+        }
+        Plane { w, h, data }
+    }
+
+    /// Bilinear interpolation at `(x, y)`, coordinates clamped into the plane.
+    #[inline]
+    pub fn bilinear(&self, x: f32, y: f32) -> f32 {
+        let x = if x.is_finite() { x.clamp(0.0, (self.w - 1) as f32) } else { 0.0 };
+        let y = if y.is_finite() { y.clamp(0.0, (self.h - 1) as f32) } else { 0.0 };
+        let x0 = x.floor() as usize;
+        let y0 = y.floor() as usize;
+        let x1 = (x0 + 1).min(self.w - 1);
+        let y1 = (y0 + 1).min(self.h - 1);
+        let fx = x - x0 as f32;
+        let fy = y - y0 as f32;
+        let r0 = self.data[y0 * self.w + x0] * (1.0 - fx) + self.data[y0 * self.w + x1] * fx;
+        let r1 = self.data[y1 * self.w + x0] * (1.0 - fx) + self.data[y1 * self.w + x1] * fx;
+        r0 * (1.0 - fy) + r1 * fy
+    }
+
+    /// Separable Gaussian blur with standard deviation `sigma` (pixels),
+    /// kernel radius `ceil(3 sigma)`, borders replicated. `sigma <= 0`
+    /// returns a copy.
+    pub fn gaussian(&self, sigma: f32) -> Plane {
+        if !(sigma > 0.0) {
+            return self.clone();
+        }
+        let r = (3.0 * sigma).ceil() as usize;
+        let mut k: Vec<f32> = (0..=2 * r)
+            .map(|i| {
+                let d = i as f32 - r as f32;
+                (-d * d / (2.0 * sigma * sigma)).exp()
+            })
+            .collect();
+        let s: f32 = k.iter().sum();
+        k.iter_mut().for_each(|v| *v /= s);
+        let (w, h) = (self.w, self.h);
+        // Horizontal pass into tmp, using a padded row.
+        let mut tmp = vec![0f32; w * h];
+        let mut pad = vec![0f32; w + 2 * r];
+        for y in 0..h {
+            let row = &self.data[y * w..(y + 1) * w];
+            for (i, p) in pad.iter_mut().enumerate() {
+                let sx = (i as isize - r as isize).clamp(0, w as isize - 1) as usize;
+                *p = row[sx];
+            }
+            let out = &mut tmp[y * w..(y + 1) * w];
+            for (x, o) in out.iter_mut().enumerate() {
+                let win = &pad[x..x + 2 * r + 1];
+                let mut acc = 0.0;
+                for (a, b) in win.iter().zip(&k) {
+                    acc += a * b;
+                }
+                *o = acc;
+            }
+        }
+        // Vertical pass: accumulate whole rows (vectorizes well).
+        let mut out = vec![0f32; w * h];
+        for y in 0..h {
+            let orow = &mut out[y * w..(y + 1) * w];
+            for (i, &kv) in k.iter().enumerate() {
+                let sy = (y as isize + i as isize - r as isize).clamp(0, h as isize - 1) as usize;
+                let srow = &tmp[sy * w..(sy + 1) * w];
+                for (o, &s) in orow.iter_mut().zip(srow) {
+                    *o += kv * s;
+                }
+            }
+        }
+        Plane { w, h, data: out }
+    }
+}

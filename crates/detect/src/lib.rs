@@ -1,0 +1,397 @@
+//! camcal's chessboard corner detector.
+//!
+//! Finds the inner corners of a chessboard calibration target in an 8-bit
+//! grayscale image, to sub-pixel precision, in a canonical order.
+//!
+//! ```
+//! use camcal_detect::{detect_chessboard, DetectOptions, GrayImage};
+//!
+//! // Render a 5 x 4 square board (4 x 3 inner corners), 20 px squares,
+//! // with its top-left board corner at pixel (40, 30).
+//! let (w, h) = (200, 150);
+//! let mut px = vec![200u8; w * h];
+//! for y in 30..110 {
+//!     for x in 40..140 {
+//!         if ((x - 40) / 20 + (y - 30) / 20) % 2 == 0 {
+//!             px[y * w + x] = 30;
+//!         }
+//!     }
+//! }
+//! let image = GrayImage::new(&px, w, h, w)?;
+//! let found = detect_chessboard(&image, (4, 3), &DetectOptions::default())?
+//!     .expect("a board");
+//! assert!(found.complete);
+//! assert_eq!(found.corners.len(), 12);
+//! // Corner (0, 0) lies between pixels 59 and 60, 49 and 50: the pixel
+//! // centre convention puts it at (59.5, 49.5).
+//! let [u, v] = found.corners[0];
+//! assert!((u - 59.5).abs() < 0.05 && (v - 49.5).abs() < 0.05, "{u} {v}");
+//! assert_eq!(found.ids[1], [1, 0]);
+//! # Ok::<(), camcal_detect::Error>(())
+//! ```
+//!
+//! # Conventions
+//!
+//! * Pixel coordinates are OpenCV's: `(0, 0)` is the **centre** of the
+//!   top-left pixel, u grows to the right, v down. (Add 0.5 for the
+//!   "corner of the top-left pixel" convention.)
+//! * `pattern = (cols, rows)` counts **inner** corners: a board of
+//!   `(cols + 1) x (rows + 1)` squares.
+//! * Corners are returned row-major, column index fastest: `ids[k] = [col,
+//!   row]`, and for a complete board `k = row * cols + col`.
+//! * The canonical labelling (which corner is the origin, see
+//!   [the order rules](#canonical-order)) does not depend on how the board is
+//!   rotated in the image as far as the board's colours allow.
+//!
+//! # Canonical order
+//!
+//! 1. The ids always refer to the given `(cols, rows)`, also when the board
+//!    is seen rotated by 90 degrees (long side vertical).
+//! 2. The labelling is right-handed in the image: turning the column axis by
+//!    +90 degrees (from u towards v) gives the row axis, as for the image's
+//!    own axes. Mirrored labellings are never returned.
+//! 3. If exactly one of `cols`, `rows` is even, the board's colours fix the
+//!    origin: corner (0, 0) is the corner whose outer diagonal square (the
+//!    board's corner square touching it) is **dark**. The result is then
+//!    independent of the board's rotation in the image.
+//! 4. Otherwise (both odd, both even, or a partial detection) the origin is
+//!    chosen so that the column axis points most to the right in the image.
+//!
+//! # Method
+//!
+//! 1. A working level: the image box-downsampled by a power of two until
+//!    its larger side is at most [`DetectOptions::max_working_size`].
+//! 2. Saddle candidates on the blurred working level ([`response`] module
+//!    docs: `R = Ixy^2 - Ixx Iyy`, non-maximum suppression).
+//! 3. Structure recovery: a grid grown line by line from seed quadruples,
+//!    each new corner predicted from the two or three behind it and checked
+//!    to be an X-junction of the right polarity (the squares around it have
+//!    the alternating colours of a chessboard).
+//! 4. Holes are predicted and verified; every corner is refined at full
+//!    resolution: gradient orthogonality, then a fit of a two-edge-line
+//!    junction model ([`subpix`] module docs).
+//! 5. The labelling ([`order`] module docs).
+//!
+//! # Quality
+//!
+//! `Detection::quality[k]` is the contrast-to-noise ratio of the local fit
+//! at corner `k`: `2 |a| / rms`, the fitted step between dark and bright
+//! squares over the root-mean-square residual of the junction model. Higher is
+//! better; values above ~20 are clean corners, values below ~5 are doubtful;
+//! 0 means the model fit failed and the gradient estimate is reported.
+
+#![deny(missing_docs)]
+
+mod error;
+mod grid;
+mod image;
+pub mod order;
+pub mod response;
+pub mod subpix;
+
+pub use crate::error::{Error, ErrorKind};
+pub use crate::image::GrayImage;
+
+use crate::grid::{GrowParams, Grower, Index};
+use crate::image::Plane;
+use rayon::prelude::*;
+
+/// Detector options. `DetectOptions::default()` suits most photos.
+#[derive(Clone, Debug)]
+pub struct DetectOptions {
+    /// Also return boards of which only a part is visible (then
+    /// `Detection::complete == false`). Default `false`: only complete
+    /// boards are returned.
+    pub allow_partial: bool,
+    /// The larger side (pixels) of the level the board is searched on; the
+    /// image is halved until it fits. Default 1024.
+    pub max_working_size: usize,
+    /// If nothing is found on a downsampled working level, search the next
+    /// finer level too (costs time on images without a board). Default true.
+    pub try_finer_level: bool,
+    /// Gaussian blur (working-level pixels) before the corner response.
+    /// Default 1.0.
+    pub blur_sigma: f32,
+    /// Minimum grey-level difference between dark and bright squares.
+    /// Default 8.
+    pub min_contrast: f32,
+    /// Largest half-size (full-resolution pixels) of the refinement window.
+    /// Default 10.
+    pub max_refine_window: usize,
+}
+
+impl Default for DetectOptions {
+    fn default() -> Self {
+        DetectOptions {
+            allow_partial: false,
+            max_working_size: 1024,
+            try_finer_level: true,
+            blur_sigma: 1.0,
+            min_contrast: 8.0,
+            max_refine_window: 10,
+        }
+    }
+}
+
+/// A detected board.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Detection {
+    /// Sub-pixel corner positions `[u, v]` (pixel-centre convention), ordered
+    /// row-major by `ids`.
+    pub corners: Vec<[f64; 2]>,
+    /// `[col, row]` of each corner in the pattern.
+    pub ids: Vec<[u32; 2]>,
+    /// Whether all `cols * rows` corners were found.
+    pub complete: bool,
+    /// Per-corner contrast-to-noise ratio of the sub-pixel fit (see the
+    /// crate docs); higher is better.
+    pub quality: Vec<f64>,
+}
+
+fn check_pattern(w: usize, h: usize, pattern: (usize, usize)) -> Result<(), Error> {
+    let (pc, pr) = pattern;
+    if pc < 2 || pr < 2 {
+        return Err(Error::invalid(format!(
+            "pattern ({pc}, {pr}) is too small: pattern counts inner corners (cols, rows) and both must be \
+             at least 2 (a board of 3 x 3 squares has pattern (2, 2))"
+        )));
+    }
+    let big = pc.max(pr).saturating_add(1).saturating_mul(2);
+    let small = pc.min(pr).saturating_add(1).saturating_mul(2);
+    if w >= MIN_SIDE && h >= MIN_SIDE && (big > w.max(h) || small > w.min(h)) {
+        return Err(Error::invalid(format!(
+            "pattern ({pc}, {pr}) cannot fit into a {w}x{h} image even with 2-pixel squares: check that \
+             pattern counts inner corners (cols, rows), not squares or pixels"
+        )));
+    }
+    Ok(())
+}
+
+/// Images smaller than this (either side) hold no detectable board:
+/// `Ok(None)`.
+const MIN_SIDE: usize = 8;
+
+/// Detects the chessboard with `pattern = (cols, rows)` inner corners.
+///
+/// Returns `Ok(None)` when no board (or, unless `allow_partial`, no
+/// complete board) is found; images smaller than 8 pixels on a side give
+/// `Ok(None)`.
+///
+/// Errors (kind [`ErrorKind::InvalidInput`]) when a pattern dimension is below
+/// 2, or the pattern could not fit into the image even with squares of 2
+/// pixels.
+pub fn detect_chessboard(image: &GrayImage, pattern: (usize, usize), options: &DetectOptions) -> Result<Option<Detection>, Error> {
+    let (w, h) = (image.width(), image.height());
+    check_pattern(w, h, pattern)?;
+    if w < MIN_SIDE || h < MIN_SIDE {
+        return Ok(None);
+    }
+    let mut k = 1usize;
+    let limit = options.max_working_size.max(64);
+    while w.max(h) / k > limit {
+        k *= 2;
+    }
+    loop {
+        if let Some(d) = detect_at(image, pattern, options, k) {
+            return Ok(Some(d));
+        }
+        if k == 1 || !options.try_finer_level || w.max(h) / (k / 2) > 2 * limit {
+            return Ok(None);
+        }
+        k /= 2;
+    }
+}
+
+/// Runs [`detect_chessboard`] on every image, in parallel (rayon).
+pub fn detect_chessboards(images: &[GrayImage], pattern: (usize, usize), options: &DetectOptions) -> Vec<Result<Option<Detection>, Error>> {
+    images.par_iter().map(|im| detect_chessboard(im, pattern, options)).collect()
+}
+
+fn detect_at(image: &GrayImage, pattern: (usize, usize), options: &DetectOptions, k: usize) -> Option<Detection> {
+    let (pc, pr) = pattern;
+    let work = Plane::downsample(image, k);
+    if work.w < MIN_SIDE || work.h < MIN_SIDE {
+        return None;
+    }
+    let blurred = work.gaussian(options.blur_sigma);
+    let cands = response::find_candidates(&blurred, 0.2, 0.005, 4000);
+    let need = if options.allow_partial { 4 } else { (pc * pr * 3).div_ceil(4) };
+    if cands.len() < need {
+        return None;
+    }
+    let grower = Grower {
+        img: &blurred,
+        cands: &cands,
+        index: Index::new(&cands, work.w, work.h, 8.0),
+        params: GrowParams { min_contrast: options.min_contrast, max_dim: pc.max(pr), min_dim: pc.min(pr) },
+    };
+    let mut tried = vec![false; cands.len()];
+    let mut best: Option<grid::Grid> = None;
+    let max_seeds = 80.min(cands.len());
+    let mut seeds = 0;
+    for s in 0..cands.len() {
+        if seeds >= max_seeds {
+            break;
+        }
+        if tried[s] {
+            continue;
+        }
+        seeds += 1;
+        let mut used = vec![false; cands.len()];
+        let Some(mut g) = grower.seed(s, &used) else { continue };
+        for c in g.cand.iter().flatten() {
+            used[*c as usize] = true;
+        }
+        let fits = grower.grow(&mut g, &mut used);
+        tried[s] = true;
+        if !fits {
+            // Larger than the pattern: a different board, or clutter.
+            for c in g.cand.iter().flatten() {
+                tried[*c as usize] = true;
+            }
+            continue;
+        }
+        let full_shape = (g.cols == pc && g.rows == pr) || (g.cols == pr && g.rows == pc);
+        if full_shape && g.found() >= need {
+            for c in g.cand.iter().flatten() {
+                tried[*c as usize] = true;
+            }
+            if let Some(d) = finish(image, &blurred, &g, pattern, options, k) {
+                if d.complete || best.is_none() {
+                    if d.complete {
+                        return Some(d);
+                    }
+                }
+            }
+            if options.allow_partial && best.as_ref().map_or(true, |b| b.found() < g.found()) {
+                best = Some(g);
+            }
+            continue;
+        }
+        if options.allow_partial && g.found() >= 4 && best.as_ref().map_or(true, |b| b.found() < g.found()) {
+            best = Some(g);
+        }
+    }
+    let g = best?;
+    finish(image, &blurred, &g, pattern, options, k).filter(|d| options.allow_partial || d.complete)
+}
+
+/// Fills holes, refines at full resolution, validates and labels.
+fn finish(image: &GrayImage, work: &Plane, g: &grid::Grid, pattern: (usize, usize), options: &DetectOptions, k: usize) -> Option<Detection> {
+    let (gr, gc) = (g.rows, g.cols);
+    let kf = k as f64;
+    let off = (kf - 1.0) / 2.0;
+    let to_full = |p: [f32; 2]| [kf * p[0] as f64 + off, kf * p[1] as f64 + off];
+    let to_work = |p: [f64; 2]| [((p[0] - off) / kf) as f32, ((p[1] - off) / kf) as f32];
+    // Working-level positions with holes re-predicted from found neighbours.
+    let mut wp: Vec<Option<[f32; 2]>> = (0..gr * gc).map(|i| g.cand[i].map(|_| g.pts[i])).collect();
+    let axis = |pts: &[[f32; 2]], r: usize, c: usize| -> ([f32; 2], [f32; 2]) {
+        let p = |r: usize, c: usize| pts[r * gc + c];
+        let u = if c + 1 < gc && c > 0 {
+            let (a, b) = (p(r, c + 1), p(r, c - 1));
+            [(a[0] - b[0]) / 2.0, (a[1] - b[1]) / 2.0]
+        } else if c + 1 < gc {
+            let (a, b) = (p(r, c + 1), p(r, c));
+            [a[0] - b[0], a[1] - b[1]]
+        } else {
+            let (a, b) = (p(r, c), p(r, c - 1));
+            [a[0] - b[0], a[1] - b[1]]
+        };
+        let v = if r + 1 < gr && r > 0 {
+            let (a, b) = (p(r + 1, c), p(r - 1, c));
+            [(a[0] - b[0]) / 2.0, (a[1] - b[1]) / 2.0]
+        } else if r + 1 < gr {
+            let (a, b) = (p(r + 1, c), p(r, c));
+            [a[0] - b[0], a[1] - b[1]]
+        } else {
+            let (a, b) = (p(r, c), p(r - 1, c));
+            [a[0] - b[0], a[1] - b[1]]
+        };
+        (u, v)
+    };
+    for i in 0..gr * gc {
+        if wp[i].is_some() {
+            continue;
+        }
+        let (r, c) = (i / gc, i % gc);
+        let mut acc = [0f32; 2];
+        let mut n = 0.0;
+        let get = |r: isize, c: isize| -> Option<[f32; 2]> {
+            if r < 0 || c < 0 || r >= gr as isize || c >= gc as isize {
+                None
+            } else {
+                g.cand[r as usize * gc + c as usize].map(|_| g.pts[r as usize * gc + c as usize])
+            }
+        };
+        let (ri, ci) = (r as isize, c as isize);
+        for (a, b) in [((ri, ci - 1), (ri, ci + 1)), ((ri - 1, ci), (ri + 1, ci))] {
+            if let (Some(p), Some(q)) = (get(a.0, a.1), get(b.0, b.1)) {
+                acc[0] += 0.5 * (p[0] + q[0]);
+                acc[1] += 0.5 * (p[1] + q[1]);
+                n += 1.0;
+            }
+        }
+        let pred = if n > 0.0 { [acc[0] / n, acc[1] / n] } else { g.pts[i] };
+        let (u, v) = axis(&g.pts, r, c);
+        if pred[0] < 1.0 || pred[1] < 1.0 || pred[0] > work.w as f32 - 2.0 || pred[1] > work.h as f32 - 2.0 {
+            continue;
+        }
+        if grid::x_test(work, pred, u, v, options.min_contrast).is_some() {
+            wp[i] = Some(pred);
+        }
+    }
+    // Refine at full resolution.
+    let mut full: Vec<Option<([f64; 2], f64)>> = vec![None; gr * gc];
+    for i in 0..gr * gc {
+        let Some(p) = wp[i] else { continue };
+        let (r, c) = (i / gc, i % gc);
+        let (u, v) = axis(&g.pts, r, c);
+        let (uf, vf) = ([u[0] as f64 * kf, u[1] as f64 * kf], [v[0] as f64 * kf, v[1] as f64 * kf]);
+        let sp = (uf[0].hypot(uf[1])).min(vf[0].hypot(vf[1]));
+        let win = ((0.4 * sp).round() as usize).clamp(2, options.max_refine_window.max(2));
+        if let Some(rf) = subpix::refine(image, to_full(p), uf, vf, win, options.min_contrast as f64 * 0.5) {
+            full[i] = Some((rf.pos, rf.quality));
+        }
+    }
+    // Colour check: cells alternate.
+    let mut cells = [Vec::new(), Vec::new()];
+    for r in 0..gr - 1 {
+        for c in 0..gc - 1 {
+            let q = [wp[r * gc + c], wp[r * gc + c + 1], wp[(r + 1) * gc + c], wp[(r + 1) * gc + c + 1]];
+            if let [Some(a), Some(b), Some(cc), Some(d)] = q {
+                let m = [(a[0] + b[0] + cc[0] + d[0]) / 4.0, (a[1] + b[1] + cc[1] + d[1]) / 4.0];
+                cells[(r + c) % 2].push(work.bilinear(m[0], m[1]));
+            }
+        }
+    }
+    if !cells[0].is_empty() && !cells[1].is_empty() {
+        let m0 = cells[0].iter().sum::<f32>() / cells[0].len() as f32;
+        let m1 = cells[1].iter().sum::<f32>() / cells[1].len() as f32;
+        let mid = 0.5 * (m0 + m1);
+        let bad0 = cells[0].iter().filter(|&&x| (x > mid) != (m0 > mid)).count();
+        let bad1 = cells[1].iter().filter(|&&x| (x > mid) != (m1 > mid)).count();
+        let total = cells[0].len() + cells[1].len();
+        if (m0 - m1).abs() < options.min_contrast || (bad0 + bad1) * 10 > total {
+            return None;
+        }
+    }
+    let found = full.iter().filter(|f| f.is_some()).count();
+    let complete = found == pattern.0 * pattern.1;
+    if !complete && (!options.allow_partial || found < 4) {
+        return None;
+    }
+    let pts: Vec<Option<[f64; 2]>> = full.iter().map(|f| f.map(|x| x.0)).collect();
+    let lab = order::choose(&pts, gr, gc, pattern, complete, work, to_work)?;
+    let mut det = Detection { corners: Vec::new(), ids: Vec::new(), complete, quality: Vec::new() };
+    for i in 0..lab.rows {
+        for j in 0..lab.cols {
+            let (r, c) = lab.map(i, j, gr, gc);
+            if let Some((p, q)) = full[r * gc + c] {
+                det.corners.push(p);
+                det.ids.push([j as u32, i as u32]);
+                det.quality.push(q);
+            }
+        }
+    }
+    Some(det)
+}

@@ -1,0 +1,147 @@
+//! The saddle-point corner response and candidate extraction.
+//!
+//! An inner chessboard corner (an "X-junction") is, after smoothing, a
+//! saddle of the intensity surface. With the Hessian
+//! `H = [[Ixx, Ixy], [Ixy, Iyy]]` of the blurred image, the response is
+//!
+//! `R = Ixy^2 - Ixx * Iyy = -det H`,
+//!
+//! positive at saddles, zero on straight edges (rank-one Hessian), negative
+//! on blobs. Candidates are local maxima of `R` in a 5 x 5 neighbourhood above
+//! `max(min_response, rel * max R)`, located to sub-pixel precision by a
+//! parabola through the response in x and in y.
+//!
+//! The quadratic form `Q(t) = Ixx cos^2 t + 2 Ixy cos t sin t + Iyy sin^2 t =
+//! M + K cos(2t - phi)` (with `M = (Ixx + Iyy) / 2`, `K = hypot((Ixx - Iyy) / 2,
+//! Ixy)`, `phi = atan2(Ixy, (Ixx - Iyy) / 2)`) vanishes along the two edge
+//! lines through the junction: `t = (phi +- acos(-M / K)) / 2`. These give
+//! the search directions for grid neighbours.
+
+use crate::image::Plane;
+
+/// A corner candidate on the working level.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Candidate {
+    /// Sub-pixel position (working-level pixels).
+    pub pos: [f32; 2],
+    /// The saddle response `R` at the candidate.
+    pub score: f32,
+    /// Unit directions of the two edge lines through the candidate.
+    pub dirs: [[f32; 2]; 2],
+}
+
+/// Finds saddle candidates in `blurred`, strongest first, at most `max_count`.
+pub(crate) fn find_candidates(blurred: &Plane, min_response: f32, rel: f32, max_count: usize) -> Vec<Candidate> {
+    let (w, h) = (blurred.w, blurred.h);
+    if w < 7 || h < 7 {
+        return Vec::new();
+    }
+    let d = &blurred.data;
+    let mut resp = vec![0f32; w * h];
+    let mut hess = vec![[0f32; 3]; w * h];
+    let mut rmax = 0f32;
+    for y in 1..h - 1 {
+        let (rm, r0, rp) = ((y - 1) * w, y * w, (y + 1) * w);
+        for x in 1..w - 1 {
+            let c = d[r0 + x];
+            let ixx = d[r0 + x + 1] - 2.0 * c + d[r0 + x - 1];
+            let iyy = d[rp + x] - 2.0 * c + d[rm + x];
+            let ixy = 0.25 * (d[rp + x + 1] - d[rp + x - 1] - d[rm + x + 1] + d[rm + x - 1]);
+            let r = ixy * ixy - ixx * iyy;
+            resp[r0 + x] = r;
+            hess[r0 + x] = [ixx, ixy, iyy];
+            if r > rmax {
+                rmax = r;
+            }
+        }
+    }
+    let thr = min_response.max(rel * rmax);
+    if !(rmax > thr) && rmax <= min_response {
+        return Vec::new();
+    }
+    let mut out = Vec::new();
+    for y in 3..h - 3 {
+        for x in 3..w - 3 {
+            let i = y * w + x;
+            let r = resp[i];
+            if r <= thr {
+                continue;
+            }
+            let mut is_max = true;
+            'nb: for dy in -2isize..=2 {
+                let row = (y as isize + dy) as usize * w;
+                for dx in -2isize..=2 {
+                    if dx == 0 && dy == 0 {
+                        continue;
+                    }
+                    let j = row + (x as isize + dx) as usize;
+                    let v = resp[j];
+                    // Ties: keep the first in raster order.
+                    if v > r || (v == r && j < i) {
+                        is_max = false;
+                        break 'nb;
+                    }
+                }
+            }
+            if !is_max {
+                continue;
+            }
+            let sub = |a: f32, b: f32, c: f32| -> f32 {
+                let den = a - 2.0 * b + c;
+                if den < 0.0 {
+                    (0.5 * (a - c) / den).clamp(-0.5, 0.5)
+                } else {
+                    0.0
+                }
+            };
+            let sx = sub(resp[i - 1], r, resp[i + 1]);
+            let sy = sub(resp[i - w], r, resp[i + w]);
+            // Hessian averaged over 3x3 for stable edge directions.
+            let mut hs = [0f32; 3];
+            for dy in -1isize..=1 {
+                for dx in -1isize..=1 {
+                    let j = (i as isize + dy * w as isize + dx) as usize;
+                    for k in 0..3 {
+                        hs[k] += hess[j][k];
+                    }
+                }
+            }
+            let Some(dirs) = edge_dirs(hs[0], hs[1], hs[2]) else { continue };
+            out.push(Candidate { pos: [x as f32 + sx, y as f32 + sy], score: r, dirs });
+        }
+    }
+    out.sort_by(|a, b| b.score.total_cmp(&a.score));
+    out.truncate(max_count);
+    out
+}
+
+/// The two zero directions of the quadratic form `[[a, b], [b, c]]`, or
+/// `None` if it is not indefinite.
+fn edge_dirs(a: f32, b: f32, c: f32) -> Option<[[f32; 2]; 2]> {
+    let m = 0.5 * (a + c);
+    let hx = 0.5 * (a - c);
+    let k = (hx * hx + b * b).sqrt();
+    if !(k > m.abs()) {
+        return None;
+    }
+    let phi = b.atan2(hx);
+    let delta = (-m / k).clamp(-1.0, 1.0).acos();
+    let t1 = 0.5 * (phi + delta);
+    let t2 = 0.5 * (phi - delta);
+    Some([[t1.cos(), t1.sin()], [t2.cos(), t2.sin()]])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn edge_dirs_of_xy_saddle() {
+        // f = x * y: Hessian [[0, 1], [1, 0]]; zero lines are the axes.
+        let d = edge_dirs(0.0, 1.0, 0.0).unwrap();
+        for v in d {
+            assert!(v[0].abs() < 1e-5 || v[1].abs() < 1e-5, "{v:?}");
+        }
+        assert!(edge_dirs(1.0, 0.0, 1.0).is_none());
+    }
+}

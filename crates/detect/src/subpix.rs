@@ -1,0 +1,294 @@
+//! Sub-pixel corner refinement at full resolution.
+//!
+//! Two stages, both on the original 8-bit image:
+//!
+//! 1. **Gradient orthogonality** (the `cornerSubPix` condition): at the true
+//!    corner `p`, the image gradient `g(q)` at every pixel `q` near `p` is
+//!    orthogonal to `q - p` (a pixel is either inside a flat square, `g = 0`,
+//!    or on an edge through `p`). Minimising
+//!    `sum_q w(q) (g(q) . (q - p))^2` gives the 2 x 2 linear system
+//!    `(sum w g g^T) p = sum w g g^T q`, iterated with the window recentred.
+//! 2. **Edge-line model fit**: the window is fitted, by Levenberg-Marquardt,
+//!    with a local model of the junction,
+//!    `I(x) = m + a E(d1 / s) E(d2 / s)`, where `d_i = n_i . (x - p)` is the
+//!    signed distance of `x` to edge line `i` (through `p`, normal
+//!    `n_i = (-sin t_i, cos t_i)`), `E = tanh` is the blurred step and `s` the
+//!    edge width. Seven parameters `(p, t1, t2, m, a, s)`. The model is
+//!    point-symmetric about `p` like the blurred junction itself, so its
+//!    approximations do not bias `p`; it uses every pixel's value, not only
+//!    gradients, which makes it the more precise stage under noise.
+//!
+//! The quality of a corner is `2 |a| / rms`, the fitted contrast over the
+//! root-mean-square residual of the fit (a contrast-to-noise ratio).
+
+use crate::image::GrayImage;
+
+/// The result of refining one corner.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Refined {
+    pub pos: [f64; 2],
+    pub quality: f64,
+}
+
+/// Refines the corner near `p0` (full-resolution pixels) whose edge lines
+/// run along `u` and `v`, with window half-size `w` pixels.
+pub(crate) fn refine(img: &GrayImage, p0: [f64; 2], u: [f64; 2], v: [f64; 2], w: usize, min_contrast: f64) -> Option<Refined> {
+    let (iw, ih) = (img.width() as f64, img.height() as f64);
+    if !(p0[0].is_finite() && p0[1].is_finite()) {
+        return None;
+    }
+    // Shrink the window to fit into the image (1 px margin for gradients).
+    let room = (p0[0] - 1.0).min(p0[1] - 1.0).min(iw - 2.0 - p0[0]).min(ih - 2.0 - p0[1]);
+    if room < 2.0 {
+        return None;
+    }
+    let w = (w as f64).min(room.floor()).max(2.0) as usize;
+    let mut p = p0;
+    for _ in 0..6 {
+        let Some(q) = gradient_step(img, p, w) else { break };
+        let moved = ((q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2)).sqrt();
+        if moved > w as f64 {
+            break;
+        }
+        p = q;
+        if moved < 0.01 {
+            break;
+        }
+    }
+    let room = (p[0]).min(p[1]).min(iw - 1.0 - p[0]).min(ih - 1.0 - p[1]);
+    if room < 2.0 {
+        return None;
+    }
+    let w = (w as f64).min(room.floor()).max(2.0) as usize;
+    model_fit(img, p, u, v, w, min_contrast)
+}
+
+/// One gradient-orthogonality step in a window of half-size `w` around `p`.
+fn gradient_step(img: &GrayImage, p: [f64; 2], w: usize) -> Option<[f64; 2]> {
+    let cx = p[0].round() as isize;
+    let cy = p[1].round() as isize;
+    let wi = w as isize;
+    let sig2 = 2.0 * (0.5 * w as f64 + 0.5).powi(2);
+    let (mut a11, mut a12, mut a22, mut b1, mut b2) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for y in cy - wi..=cy + wi {
+        for x in cx - wi..=cx + wi {
+            let gx = 0.5 * (img.get_clamped(x + 1, y) - img.get_clamped(x - 1, y)) as f64;
+            let gy = 0.5 * (img.get_clamped(x, y + 1) - img.get_clamped(x, y - 1)) as f64;
+            let dx = x as f64 - p[0];
+            let dy = y as f64 - p[1];
+            let wt = (-(dx * dx + dy * dy) / sig2).exp();
+            let (gxx, gxy, gyy) = (gx * gx * wt, gx * gy * wt, gy * gy * wt);
+            a11 += gxx;
+            a12 += gxy;
+            a22 += gyy;
+            b1 += gxx * x as f64 + gxy * y as f64;
+            b2 += gxy * x as f64 + gyy * y as f64;
+        }
+    }
+    let det = a11 * a22 - a12 * a12;
+    if !(det > 1e-9 * (a11 + a22).powi(2)) || !(det > 0.0) {
+        return None;
+    }
+    let q = [(a22 * b1 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det];
+    if q[0].is_finite() && q[1].is_finite() {
+        Some(q)
+    } else {
+        None
+    }
+}
+
+/// The edge-line model fit (see the module docs) in a disc of radius `w`
+/// around `p`.
+fn model_fit(img: &GrayImage, p: [f64; 2], u: [f64; 2], v: [f64; 2], w: usize, min_contrast: f64) -> Option<Refined> {
+    let cx = p[0].round() as isize;
+    let cy = p[1].round() as isize;
+    let wi = w as isize;
+    let r2max = (w as f64 + 0.5).powi(2);
+    let mut xs: Vec<[f64; 3]> = Vec::with_capacity((2 * w + 1) * (2 * w + 1));
+    for y in cy - wi..=cy + wi {
+        for x in cx - wi..=cx + wi {
+            let dx = x as f64 - p[0];
+            let dy = y as f64 - p[1];
+            if dx * dx + dy * dy <= r2max {
+                xs.push([x as f64, y as f64, img.get_clamped(x, y) as f64]);
+            }
+        }
+    }
+    let n = xs.len();
+    if n < 12 {
+        return None;
+    }
+    let t1 = u[1].atan2(u[0]);
+    let t2 = v[1].atan2(v[0]);
+    let s0 = 1.2;
+    // Linear least squares for m and a given the geometry.
+    let (mut sb, mut sbb, mut si, mut sib) = (0.0, 0.0, 0.0, 0.0);
+    for q in &xs {
+        let b = basis(q, p, t1, t2, s0);
+        sb += b;
+        sbb += b * b;
+        si += q[2];
+        sib += q[2] * b;
+    }
+    let nf = n as f64;
+    let den = nf * sbb - sb * sb;
+    if !(den.abs() > 1e-12) {
+        return None;
+    }
+    let a0 = (nf * sib - sb * si) / den;
+    let m0 = (si - a0 * sb) / nf;
+    let mut th = [p[0], p[1], t1, t2, m0, a0, s0];
+    let mut cost = cost_of(&xs, &th);
+    let mut lambda = 1e-3;
+    for _ in 0..12 {
+        let mut jtj = [[0f64; 7]; 7];
+        let mut jtr = [0f64; 7];
+        let (s1, c1) = th[2].sin_cos();
+        let (s2, c2) = th[3].sin_cos();
+        let (m, a, s) = (th[4], th[5], th[6]);
+        for q in &xs {
+            let dx = q[0] - th[0];
+            let dy = q[1] - th[1];
+            let d1 = -s1 * dx + c1 * dy;
+            let d2 = -s2 * dx + c2 * dy;
+            let e1 = (d1 / s).tanh();
+            let e2 = (d2 / s).tanh();
+            let de1 = (1.0 - e1 * e1) / s;
+            let de2 = (1.0 - e2 * e2) / s;
+            let r = q[2] - (m + a * e1 * e2);
+            // d d_i / d p = -n_i; d d_i / d t_i = -(dir_i . (x - p)).
+            let g1 = a * de1 * e2;
+            let g2 = a * e1 * de2;
+            let j = [
+                g1 * s1 + g2 * s2,
+                -g1 * c1 - g2 * c2,
+                -g1 * (c1 * dx + s1 * dy),
+                -g2 * (c2 * dx + s2 * dy),
+                1.0,
+                e1 * e2,
+                -(g1 * d1 + g2 * d2) / s,
+            ];
+            for i in 0..7 {
+                jtr[i] += j[i] * r;
+                for k in i..7 {
+                    jtj[i][k] += j[i] * j[k];
+                }
+            }
+        }
+        for i in 0..7 {
+            for k in 0..i {
+                jtj[i][k] = jtj[k][i];
+            }
+        }
+        let mut improved = false;
+        for _ in 0..6 {
+            let mut a_ = jtj;
+            for i in 0..7 {
+                a_[i][i] *= 1.0 + lambda;
+                a_[i][i] += 1e-12;
+            }
+            let Some(delta) = solve7(a_, jtr) else {
+                lambda *= 10.0;
+                continue;
+            };
+            let mut cand = th;
+            for i in 0..7 {
+                cand[i] += delta[i];
+            }
+            if !(cand[6] > 0.05) {
+                lambda *= 10.0;
+                continue;
+            }
+            let c = cost_of(&xs, &cand);
+            if c < cost {
+                let step = (delta[0] * delta[0] + delta[1] * delta[1]).sqrt();
+                th = cand;
+                cost = c;
+                lambda = (lambda * 0.3).max(1e-9);
+                improved = true;
+                if step < 1e-5 {
+                    return finish(&th, cost, nf, p, w, min_contrast);
+                }
+                break;
+            }
+            lambda *= 10.0;
+        }
+        if !improved {
+            break;
+        }
+    }
+    finish(&th, cost, nf, p, w, min_contrast)
+}
+
+fn finish(th: &[f64; 7], cost: f64, n: f64, p: [f64; 2], w: usize, min_contrast: f64) -> Option<Refined> {
+    let moved = ((th[0] - p[0]).powi(2) + (th[1] - p[1]).powi(2)).sqrt();
+    let contrast = 2.0 * th[5].abs();
+    let rms = (cost / n).sqrt().max(1e-3);
+    let angle = (th[2] - th[3]).sin().abs();
+    if moved > 0.5 * w as f64 + 0.5 || th[6] > 2.0 * w as f64 || contrast < min_contrast || angle < 0.2 {
+        // The model did not fit: keep the gradient estimate, low quality.
+        return Some(Refined { pos: p, quality: 0.0 });
+    }
+    Some(Refined { pos: [th[0], th[1]], quality: contrast / rms })
+}
+
+#[inline]
+fn basis(q: &[f64; 3], p: [f64; 2], t1: f64, t2: f64, s: f64) -> f64 {
+    let dx = q[0] - p[0];
+    let dy = q[1] - p[1];
+    let d1 = -t1.sin() * dx + t1.cos() * dy;
+    let d2 = -t2.sin() * dx + t2.cos() * dy;
+    (d1 / s).tanh() * (d2 / s).tanh()
+}
+
+fn cost_of(xs: &[[f64; 3]], th: &[f64; 7]) -> f64 {
+    let (s1, c1) = th[2].sin_cos();
+    let (s2, c2) = th[3].sin_cos();
+    let mut c = 0.0;
+    for q in xs {
+        let dx = q[0] - th[0];
+        let dy = q[1] - th[1];
+        let e1 = ((-s1 * dx + c1 * dy) / th[6]).tanh();
+        let e2 = ((-s2 * dx + c2 * dy) / th[6]).tanh();
+        let r = q[2] - (th[4] + th[5] * e1 * e2);
+        c += r * r;
+    }
+    c
+}
+
+/// Solves the 7 x 7 system by Gaussian elimination with partial pivoting.
+fn solve7(mut a: [[f64; 7]; 7], mut b: [f64; 7]) -> Option<[f64; 7]> {
+    for col in 0..7 {
+        let mut piv = col;
+        for r in col + 1..7 {
+            if a[r][col].abs() > a[piv][col].abs() {
+                piv = r;
+            }
+        }
+        if !(a[piv][col].abs() > 1e-300) {
+            return None;
+        }
+        a.swap(col, piv);
+        b.swap(col, piv);
+        for r in col + 1..7 {
+            let f = a[r][col] / a[col][col];
+            for k in col..7 {
+                a[r][k] -= f * a[col][k];
+            }
+            b[r] -= f * b[col];
+        }
+    }
+    let mut x = [0f64; 7];
+    for r in (0..7).rev() {
+        let mut s = b[r];
+        for k in r + 1..7 {
+            s -= a[r][k] * x[k];
+        }
+        x[r] = s / a[r][r];
+    }
+    if x.iter().all(|v| v.is_finite()) {
+        Some(x)
+    } else {
+        None
+    }
+}
