@@ -233,6 +233,7 @@ def atomic_write(path, data: bytes, *, force: bool = False) -> None:
     directory = path.parent if str(path.parent) else Path(".")
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
     try:
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the file the usual mode
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()
@@ -246,6 +247,12 @@ def atomic_write(path, data: bytes, *, force: bool = False) -> None:
         except FileNotFoundError:
             pass
         raise
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def write_png(path, image, *, force: bool = False) -> Path:
@@ -291,7 +298,9 @@ def camcal_version() -> str:
 
         return version("camcal")
     except Exception:  # not installed (running from a source tree)
-        return "unknown"
+        import sys
+
+        return str(getattr(sys.modules.get(__package__ or "camcal"), "__version__", "unknown"))
 
 
 def _describe(exc: BaseException) -> str:

@@ -155,6 +155,7 @@ class ReportContext:
         """A matplotlib Figure (no pyplot, no global state) in the report style."""
         from matplotlib.figure import Figure
 
+        kwargs.setdefault("layout", "constrained")
         fig = Figure(figsize=(width, height), **kwargs)
         return fig
 
@@ -207,8 +208,6 @@ def _fmt(x, digits: int = 4) -> str:
         return "—"
     if math.isinf(x):
         return "∞" if x > 0 else "−∞"
-    if x != 0 and (abs(x) >= 1e6 or abs(x) < 1e-3):
-        return f"{x:.{digits - 1}e}"
     return f"{x:.{digits}g}"
 
 
@@ -232,20 +231,20 @@ def _summary(ctx: ReportContext) -> str:
     meta = c.meta or {}
     n_points = sum(len(p) for p in c.image_points)
     pattern = meta.get("pattern")
-    board = "—"
+    board_v, board_s = "—", ""
     if pattern is not None:
-        board = f"{int(pattern[0])}×{int(pattern[1])} inner corners"
+        board_v, board_s = f"{int(pattern[0])}×{int(pattern[1])}", "inner corners"
         if meta.get("square") is not None:
-            board += f", {_fmt(meta['square'])} {html.escape(str(meta.get('unit', '')))} squares"
+            board_s += f", {_fmt(meta['square'])} {html.escape(str(meta.get('unit', '')))} squares"
     rms_class = "good" if c.rms < 0.5 else ("warn" if c.rms < 1.5 else "bad")
     cards = [
         ("Model", html.escape(str(c.model)), ", ".join(MODEL_PARAMETERS.get(c.model, ())) or "no distortion"),
         ("Image", f"{c.image_size[0]}×{c.image_size[1]}", "pixels"),
-        ("RMS error", f'<span class="{rms_class}">{_fmt(c.rms)} px</span>', "reprojection, all points"),
-        ("σ (noise)", f"{_fmt(c.sigma)} px", "per coordinate, dof-corrected"),
+        ("RMS error", f'<span class="{rms_class}">{c.rms:.3f} px</span>', "reprojection, all points"),
+        ("Noise sigma", f"{c.sigma:.3f} px", "per coordinate, dof-corrected"),
         ("Views", str(ctx.n_views), f"{n_points} corners"),
-        ("Board", board.split(",")[0], board.split(", ")[1] if ", " in board else ""),
-        ("Refinement", f"{c.iterations} iterations", html.escape(str(c.stop_reason or "—"))),
+        ("Board", board_v, board_s),
+        ("Iterations", str(c.iterations), html.escape(str(c.stop_reason or "—"))),
     ]
     out = ['<div class="cards">']
     for title, value, sub in cards:
@@ -282,7 +281,8 @@ def _parameters(ctx: ReportContext) -> str:
             status, std_s, rel = '<span class="tag bad">undetermined</span>', "∞", ""
         else:
             status, std_s = '<span class="tag free">free</span>', f"± {_fmt(std)}"
-            rel = f"{100 * std / abs(value):.2g} %" if value != 0 else ""
+            pct = 100 * std / abs(value) if value != 0 else math.inf
+            rel = "" if not math.isfinite(pct) else (f"{pct:.2g} %" if pct < 100 else "&gt; 100 %")
         rows.append(f"<tr><td class='name'>{name}</td><td class='num'>{_fmt(value, 6)}</td>"
                     f"<td class='num'>{std_s}</td><td class='num muted'>{rel}</td><td>{unit}</td><td>{status}</td></tr>")
     table = ("<table class='params'><thead><tr><th>parameter</th><th>value</th><th>std (1σ)</th>"
@@ -295,7 +295,7 @@ def _parameters(ctx: ReportContext) -> str:
     corr = ""
     if c.free_parameters and np.size(c.covariance) == len(c.free_parameters) ** 2:
         corr = _correlation(ctx)
-    return f"<div class='two'>{table}{side}</div>{corr}"
+    return f"<div class='two'>{table}<div>{side}{corr}</div></div>"
 
 
 def _correlation(ctx: ReportContext) -> str:
@@ -307,22 +307,23 @@ def _correlation(ctx: ReportContext) -> str:
     corr = cov / np.outer(d, d)
     n = len(c.free_parameters)
     with ctx.style():
-        fig = ctx.figure(0.42 * n + 1.6, 0.38 * n + 1.0)
+        fig = ctx.figure(0.26 * n + 1.5, 0.24 * n + 0.8)
         ax = fig.add_subplot()
         ax.grid(False)
         im = ax.imshow(corr, cmap="RdBu_r", vmin=-1, vmax=1)
-        ax.set_xticks(range(n), c.free_parameters, rotation=90)
-        ax.set_yticks(range(n), c.free_parameters)
+        ax.set_xticks(range(n), c.free_parameters, rotation=90, fontsize=7)
+        ax.set_yticks(range(n), c.free_parameters, fontsize=7)
         for i in range(n):
             for j in range(n):
                 if i != j and abs(corr[i, j]) >= 0.5:
-                    ax.text(j, i, f"{corr[i, j]:.1f}".replace("0.", "."), ha="center", va="center", fontsize=6,
+                    ax.text(j, i, f"{corr[i, j]:.1f}".replace("0.", "."), ha="center", va="center", fontsize=5,
                             color="white" if abs(corr[i, j]) > 0.75 else INK)
         fig.colorbar(im, ax=ax, shrink=0.8)
-        ax.set_title("Correlation of the free parameters")
+        ax.set_title("Correlation", fontsize=9)
         img = ctx.img(fig, "parameter correlation", css_class="fig small")
-    return (f"<figure>{img}<figcaption>Correlations above 0.5 are printed: strongly correlated parameters are "
-            "poorly separated by these views (vary the board's tilt and position).</figcaption></figure>")
+    return (f"<figure class='corr'>{img}<figcaption>Correlations of 0.5 and above are printed: strongly "
+            "correlated parameters are poorly separated by these views (vary the board's tilt and position)."
+            "</figcaption></figure>")
 
 
 def _per_view(ctx: ReportContext) -> str:
@@ -336,8 +337,8 @@ def _per_view(ctx: ReportContext) -> str:
         fig = ctx.figure(min(max(4.5, 0.28 * n + 2), 10), 2.8)
         ax = fig.add_subplot()
         ax.bar(np.arange(n), rms, color=np.where(high, ORANGE, BLUE), width=0.75)
-        ax.axhline(c.rms, color=INK, lw=1, ls="--")
-        ax.text(n - 0.4, c.rms, f" overall {c.rms:.3f} px", va="bottom", ha="right", color=INK, fontsize=8)
+        ax.axhline(c.rms, color=INK, lw=1, ls="--", label=f"all views: {c.rms:.3f} px")
+        ax.legend(frameon=True, fontsize=8, loc="lower right", framealpha=0.9)
         labels = [ctx.file_name(i) for i in range(n)]
         if n <= 40:
             ax.set_xticks(np.arange(n), labels, rotation=60 if n > 8 else 0, ha="right" if n > 8 else "center",
@@ -424,7 +425,7 @@ def _coverage(ctx: ReportContext) -> str:
     H, _, _ = np.histogram2d(pts[:, 0], pts[:, 1], bins=[nx, ny], range=[[-0.5, w - 0.5], [-0.5, h - 0.5]])
     empty = float(np.mean(H == 0))
     with ctx.style():
-        fig = ctx.figure(6.4, 6.4 * h / w + 0.4)
+        fig = ctx.figure(5.6, 5.0 * h / w + 0.5)
         ax = fig.add_subplot()
         ax.grid(False)
         im = ax.imshow(H.T, extent=(-0.5, w - 0.5, h - 0.5, -0.5), cmap="Blues", interpolation="nearest",
@@ -523,7 +524,7 @@ def _poses(ctx: ReportContext) -> str:
     depth = float(np.median(allpts[:, 2])) if len(allpts) else 1.0
     w, h = c.image_size
     Kinv = np.linalg.inv(np.asarray(c.K, dtype=float))
-    z0 = 0.25 * abs(depth) if depth else 1.0
+    z0 = 0.3 * abs(depth) if depth else 1.0
     fr = np.array([Kinv @ [u, v, 1.0] for u, v in ((0, 0), (w, 0), (w, h), (0, h))]) * z0
 
     def P(a):  # camera (x right, y down, z forward) -> plot (x, z, -y)
@@ -531,8 +532,9 @@ def _poses(ctx: ReportContext) -> str:
         return a[..., 0], a[..., 2], -a[..., 1]
 
     with ctx.style():
-        fig = ctx.figure(10.0, 4.6)
-        ax = fig.add_subplot(1, 2, 1, projection="3d")
+        fig = ctx.figure(10.0, 4.8)
+        gs = fig.add_gridspec(1, 2, width_ratios=[1.25, 1])
+        ax = fig.add_subplot(gs[0], projection="3d")
         for i, b in enumerate(boards):
             col = cmap(i / max(1, ctx.n_views - 1))
             ax.add_collection3d(Poly3DCollection([list(zip(*P(b)))], facecolor=col, alpha=0.25, edgecolor=col,
@@ -561,7 +563,7 @@ def _poses(ctx: ReportContext) -> str:
         ax.set_zlabel(f"−y, up [{ctx.unit}]", fontsize=7)
         ax.tick_params(labelsize=6)
         ax.set_title("Board poses (camera frame)")
-        ax2 = fig.add_subplot(1, 2, 2)
+        ax2 = fig.add_subplot(gs[1])
         for i, b in enumerate(boards):
             col = cmap(i / max(1, ctx.n_views - 1))
             loopb = np.vstack([b, b[:1]])
@@ -594,7 +596,7 @@ def _thumbnails(ctx: ReportContext) -> str:
             pts = np.asarray(c.image_points[i], dtype=float).reshape(-1, 2) if i < len(c.image_points) else None
             if pts is None:
                 continue
-            fig = ctx.figure(3.3, 3.3 * h / w)
+            fig = ctx.figure(3.3, 3.3 * h / w, layout=None)
             ax = fig.add_axes((0, 0, 1, 1))
             ax.set_axis_off()
             image = ctx.images[i] if ctx.images is not None and i < len(ctx.images) else None
@@ -603,7 +605,7 @@ def _thumbnails(ctx: ReportContext) -> str:
                           extent=(-0.5, w - 0.5, h - 0.5, -0.5), interpolation="bilinear")
             else:
                 ax.add_patch(_rect(w, h))
-            ax.plot(pts[:, 0], pts[:, 1], "o", ms=1.6, color="#22d3ee", mew=0)
+            ax.plot(pts[:, 0], pts[:, 1], "o", ms=2.2, color="#22d3ee" if image is not None else BLUE, mew=0)
             if i < len(c.residuals) and len(c.residuals[i]) == len(pts):
                 r = np.asarray(c.residuals[i], dtype=float).reshape(-1, 2)
                 ax.quiver(pts[:, 0], pts[:, 1], r[:, 0] * gain, r[:, 1] * gain, color=ORANGE, angles="xy",
@@ -615,14 +617,14 @@ def _thumbnails(ctx: ReportContext) -> str:
             tiles.append(f"<figure class='tile'>{img}<figcaption><b>{i + 1}</b> {html.escape(ctx.file_name(i))}"
                          f"<span>{_fmt(rms)} px · {len(pts)} pts</span></figcaption></figure>")
     note = "" if ctx.images is not None else " (no images given: corners drawn on a blank canvas)"
-    return (f"<p class='note'>Cyan: detected corners. Orange: residual vectors magnified ×{gain:g}{note}.</p>"
+    return (f"<p class='note'>Dots: detected corners. Orange: residual vectors magnified ×{gain:g}{note}.</p>"
             f"<div class='grid'>{''.join(tiles)}</div>")
 
 
 def _rect(w, h):
     from matplotlib.patches import Rectangle
 
-    return Rectangle((-0.5, -0.5), w, h, facecolor="#f3f4f6", edgecolor=MUTED, lw=0.8)
+    return Rectangle((-0.5, -0.5), w, h, facecolor="#f3f4f6", edgecolor="none")
 
 
 #: The sections of the report, in order. Append or insert a :class:`Section`
@@ -664,7 +666,8 @@ h2 { font-size: 17px; margin: 14px 0 12px; padding-bottom: 6px; border-bottom: 2
 figure { margin: 8px 0; }
 figcaption, .note { color: var(--muted); font-size: 13px; }
 img.fig { max-width: 100%; height: auto; display: block; margin: 0 auto; }
-img.fig.small { max-width: 520px; }
+img.fig.small { max-width: 340px; margin: 0; }
+figure.corr { max-width: 360px; }
 .cards { display: grid; grid-template-columns: repeat(auto-fill, minmax(150px, 1fr)); gap: 10px; }
 .card { border: 1px solid var(--line); border-radius: 8px; padding: 10px 12px; background: #fcfcfd; }
 .card .k { font-size: 11px; text-transform: uppercase; letter-spacing: .6px; color: var(--muted); }
@@ -676,8 +679,7 @@ img.fig.small { max-width: 520px; }
 .warnings ul { margin: 4px 0; padding-left: 20px; }
 p.ok { color: var(--green); font-size: 13px; margin: 12px 0 0; }
 table { border-collapse: collapse; font-size: 13.5px; }
-th { text-align: left; font-weight: 600; color: var(--muted); font-size: 12px; text-transform: uppercase;
-     letter-spacing: .4px; border-bottom: 1px solid var(--line); padding: 6px 10px; }
+th { text-align: left; font-weight: 600; color: var(--muted); font-size: 12.5px; border-bottom: 1px solid var(--line); padding: 6px 10px; }
 td { padding: 4px 10px; border-bottom: 1px solid #f1f5f9; }
 td.num { text-align: right; font-variant-numeric: tabular-nums; font-family: ui-monospace, Menlo, Consolas, monospace;
          font-size: 12.5px; }

@@ -1,0 +1,118 @@
+"""camcal.report: a self-contained HTML report, checked in headless Chromium."""
+
+from __future__ import annotations
+
+import math
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("matplotlib")
+
+from camcal import report  # noqa: E402
+from camcal.report import SECTIONS, Section, distort_normalized, distortion_displacement, write_report  # noqa: E402
+from test_io import fake_calibration  # noqa: E402
+
+SECTION_IDS = ["summary", "parameters", "per-view", "residuals", "coverage", "distortion", "poses", "views"]
+
+
+def _chromium() -> str | None:
+    for name in ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable"):
+        path = shutil.which(name)
+        if path:
+            return path
+    return None
+
+
+def _run_chromium(*args: str) -> subprocess.CompletedProcess:
+    exe = _chromium()
+    if exe is None:
+        pytest.skip("headless Chromium is not installed (apt-get install chromium); CI installs it")
+    cmd = [exe, "--headless", "--no-sandbox", "--disable-gpu", "--enable-logging=stderr", "--v=0",
+           "--hide-scrollbars", "--virtual-time-budget=10000", *args]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+
+
+def _console_errors(stderr: str) -> list[str]:
+    """Console output of the page (the report logs nothing, so any line is a
+    problem) and uncaught exceptions. Chromium logs console.error as INFO."""
+    return [line for line in stderr.splitlines() if ":CONSOLE" in line or "Uncaught" in line]
+
+
+def test_console_errors_are_caught(tmp_path):
+    page = tmp_path / "bad.html"
+    page.write_text("<html><body><script>console.error('boom'); undefinedFn();</script></body></html>")
+    errors = _console_errors(_run_chromium("--dump-dom", page.as_uri()).stderr)
+    assert any("boom" in e for e in errors) and any("Uncaught" in e for e in errors)
+
+
+def test_displacement_matches_the_opencv_formula():
+    cv2 = pytest.importorskip("cv2")
+    c = fake_calibration("thin_prism12")
+    u, v, du, dv = distortion_displacement(c, step=97)
+    K = c.K
+    y = (v - K[1, 2]) / K[1, 1]
+    x = (u - K[0, 2]) / K[0, 0]
+    pts = np.c_[x.ravel(), y.ravel(), np.ones(x.size)]
+    proj, _ = cv2.projectPoints(pts, np.zeros(3), np.zeros(3), K, c.dist)
+    np.testing.assert_allclose(proj.reshape(-1, 2), np.c_[(u + du).ravel(), (v + dv).ravel()], atol=1e-8)
+    xd, yd = distort_normalized(np.array([0.0]), np.array([0.0]), c.dist)
+    assert xd[0] == pytest.approx(0) and yd[0] == pytest.approx(0)
+
+
+def test_report_has_every_section(tmp_path):
+    c = fake_calibration("rational8", n_views=6)
+    path = write_report(c, tmp_path / "report.html")
+    text = path.read_text()
+    for sid in SECTION_IDS:
+        assert re.search(rf'<section id="{sid}"><h2>', text), sid
+    assert "http://" not in text and "https://" not in text  # nothing fetched from the network
+    assert text.count("data:image/png;base64,") == 6 + c.rvecs.shape[0]  # 6 figures + thumbnails
+    assert "partial board (45 of 54 corners)" in text  # warnings are shown
+    with pytest.raises(FileExistsError, match="--force"):
+        write_report(c, path)
+    write_report(c, path, force=True)
+
+
+def test_report_with_images_and_without_views(tmp_path):
+    c = fake_calibration("brown5", n_views=3, image_size=(640, 480))
+    images = [np.full((480, 640), 90 + 40 * i, np.uint8) for i in range(3)]
+    text = write_report(c, tmp_path / "r.html", images=images).read_text()
+    assert "blank canvas" not in text
+    from camcal import io
+
+    bare = io.load(io.save(c, tmp_path / "camera_ros.yaml"))  # the camera model only, no views
+    text = write_report(bare, tmp_path / "bare.html").read_text()
+    assert "holds no per-view data" in text
+    for sid in SECTION_IDS:
+        assert f'<section id="{sid}">' in text
+
+
+def test_sections_are_a_hook(tmp_path):
+    extra = Section("outliers", "Outliers", lambda ctx: f"<p>{ctx.n_views} views checked</p>")
+    path = write_report(fake_calibration(n_views=3), tmp_path / "r.html", sections=[SECTIONS[0], extra])
+    text = path.read_text()
+    assert '<section id="outliers"><h2>Outliers</h2>' in text and "3 views checked" in text
+    assert '<section id="poses">' not in text
+
+
+def test_report_renders_in_chromium(tmp_path):
+    c = fake_calibration("brown5", n_views=10)
+    path = write_report(c, tmp_path / "report.html")
+    dom = _run_chromium("--dump-dom", path.as_uri())
+    assert dom.returncode == 0, dom.stderr[-2000:]
+    for sid in SECTION_IDS:
+        assert f'<section id="{sid}">' in dom.stdout, sid
+    body = re.search(r"<body[^>]*>", dom.stdout).group(0)
+    n_images = int(re.search(r'data-image-count="(\d+)"', body).group(1))
+    assert n_images == 6 + 10
+    assert 'data-images="ok"' in body, body  # every <img> decoded (naturalWidth > 0)
+    assert _console_errors(dom.stderr) == []
+    shot = tmp_path / "report.png"
+    run = _run_chromium(f"--screenshot={shot}", "--window-size=1280,4000", path.as_uri())
+    assert run.returncode == 0 and shot.stat().st_size > 50_000
+    assert _console_errors(run.stderr) == []
