@@ -189,27 +189,27 @@ impl<'a> Grower<'a> {
         p[0] >= 1.0 && p[1] >= 1.0 && p[0] <= self.img.w as f32 - 2.0 && p[1] <= self.img.h as f32 - 2.0
     }
 
-    /// The nearest candidate from `p` along direction `d` (within 30 degrees).
-    fn along(&self, s: usize, d: [f32; 2], used: &[bool]) -> Option<usize> {
+    /// The (up to) three candidates nearest to candidate `s` along
+    /// direction `d` (within 30 degrees), nearest first.
+    fn along(&self, s: usize, d: [f32; 2], used: &[bool], out: &mut Vec<usize>) {
         let p = self.cands[s].pos;
         let cos_tol = 0.866f32;
-        let mut best = None;
-        let mut bd = f32::INFINITY;
+        let mut best: [(f32, usize); 3] = [(f32::INFINITY, usize::MAX); 3];
         for (i, c) in self.cands.iter().enumerate() {
             if i == s || used[i] {
                 continue;
             }
             let v = sub(c.pos, p);
             let n = norm(v);
-            if n < 3.0 || n >= bd {
+            if n < 3.0 || n >= best[2].0 {
                 continue;
             }
             if v[0] * d[0] + v[1] * d[1] >= cos_tol * n {
-                bd = n;
-                best = Some(i);
+                best[2] = (n, i);
+                best.sort_by(|a, b| a.0.total_cmp(&b.0));
             }
         }
-        best
+        out.extend(best.iter().filter(|b| b.1 != usize::MAX).map(|b| b.1));
     }
 
     /// Builds a 2 x 2 seed around candidate `s`.
@@ -217,10 +217,16 @@ impl<'a> Grower<'a> {
         let c = self.cands[s];
         let [e1, e2] = c.dirs;
         let neg = |d: [f32; 2]| [-d[0], -d[1]];
-        let n1 = [self.along(s, e1, used), self.along(s, neg(e1), used)];
-        let n2 = [self.along(s, e2, used), self.along(s, neg(e2), used)];
-        for a in n1.iter().flatten() {
-            for b in n2.iter().flatten() {
+        let mut n1 = Vec::with_capacity(6);
+        let mut n2 = Vec::with_capacity(6);
+        self.along(s, e1, used, &mut n1);
+        self.along(s, neg(e1), used, &mut n1);
+        self.along(s, e2, used, &mut n2);
+        self.along(s, neg(e2), used, &mut n2);
+        let dbg = std::env::var_os("CAMCAL_DETECT_DEBUG2").is_some();
+        if dbg { eprintln!("seed {s} {:?} n1 {:?} n2 {:?}", c.pos, n1.iter().map(|&i| self.cands[i].pos).collect::<Vec<_>>(), n2.iter().map(|&i| self.cands[i].pos).collect::<Vec<_>>()); }
+        for a in n1.iter() {
+            for b in n2.iter() {
                 if a == b {
                     continue;
                 }
@@ -236,17 +242,19 @@ impl<'a> Grower<'a> {
                     continue;
                 }
                 let pd = add(pa, v);
-                let mut used2 = used.to_vec();
-                used2[s] = true;
-                used2[*a] = true;
-                used2[*b] = true;
-                let Some(d) = self.index.nearest(self.cands, pd, 0.3 * nu.min(nv), &used2) else { continue };
+                let Some(d) = self.index.nearest(self.cands, pd, 0.3 * nu.min(nv), used) else { continue };
+                if d as usize == s || d as usize == *a || d as usize == *b {
+                    continue;
+                }
                 let pdd = self.cands[d as usize].pos;
                 let mc = self.params.min_contrast;
                 let p0 = x_test(self.img, c.pos, u, v, mc);
                 let pa_ = x_test(self.img, pa, u, v, mc);
                 let pb_ = x_test(self.img, pb, u, v, mc);
                 let pd_ = x_test(self.img, pdd, u, v, mc);
+                if dbg {
+                    eprintln!("   quad {:?} {:?} {:?} -> {:?} {:?} {:?} {:?}", pa, pb, pdd, p0, pa_, pb_, pd_);
+                }
                 match (p0, pa_, pb_, pd_) {
                     (Some(x0), Some(xa), Some(xb), Some(xd)) if x0 != xa && x0 != xb && x0 == xd => {}
                     _ => continue,

@@ -216,6 +216,9 @@ fn detect_at(image: &GrayImage, pattern: (usize, usize), options: &DetectOptions
     let blurred = work.gaussian(options.blur_sigma);
     let cands = response::find_candidates(&blurred, 0.2, 0.005, 4000);
     let need = if options.allow_partial { 4 } else { (pc * pr * 3).div_ceil(4) };
+    if std::env::var_os("CAMCAL_DETECT_DEBUG").is_some() {
+        eprintln!("k={k} work {}x{} candidates {}", work.w, work.h, cands.len());
+    }
     if cands.len() < need {
         return None;
     }
@@ -244,6 +247,9 @@ fn detect_at(image: &GrayImage, pattern: (usize, usize), options: &DetectOptions
         }
         let fits = grower.grow(&mut g, &mut used);
         tried[s] = true;
+        if std::env::var_os("CAMCAL_DETECT_DEBUG").is_some() {
+            eprintln!("k={k} seed {s} at {:?}: grid {}x{} found {} fits {fits}", cands[s].pos, g.rows, g.cols, g.found());
+        }
         if !fits {
             // Larger than the pattern: a different board, or clutter.
             for c in g.cand.iter().flatten() {

@@ -107,12 +107,102 @@ pub(crate) fn find_candidates(blurred: &Plane, min_response: f32, rel: f32, max_
                 }
             }
             let Some(dirs) = edge_dirs(hs[0], hs[1], hs[2]) else { continue };
-            out.push(Candidate { pos: [x as f32 + sx, y as f32 + sy], score: r, dirs });
+            let pos = [x as f32 + sx, y as f32 + sy];
+            if !ring_test(blurred, pos, RING_RADIUS) {
+                continue;
+            }
+            out.push(Candidate { pos, score: r, dirs });
         }
     }
     out.sort_by(|a, b| b.score.total_cmp(&a.score));
+    let out = suppress_weak(out, w, h);
+    let mut out = out;
     out.truncate(max_count);
     out
+}
+
+/// Drops every candidate that lies within `SUPPRESS_RADIUS` of a candidate
+/// with more than `1 / SUPPRESS_RATIO` times its response (spurious maxima
+/// along the edges next to a strong junction). `sorted` is strongest first.
+fn suppress_weak(sorted: Vec<Candidate>, w: usize, h: usize) -> Vec<Candidate> {
+    const SUPPRESS_RADIUS: f32 = 7.0;
+    const SUPPRESS_RATIO: f32 = 0.3;
+    let cell = SUPPRESS_RADIUS;
+    let gw = (w as f32 / cell).ceil() as usize + 1;
+    let gh = (h as f32 / cell).ceil() as usize + 1;
+    let mut buckets: Vec<Vec<u32>> = vec![Vec::new(); gw * gh];
+    let mut kept: Vec<Candidate> = Vec::with_capacity(sorted.len());
+    for c in sorted {
+        let gx = ((c.pos[0] / cell).max(0.0) as usize).min(gw - 1);
+        let gy = ((c.pos[1] / cell).max(0.0) as usize).min(gh - 1);
+        let mut weak = false;
+        'scan: for by in gy.saturating_sub(1)..=(gy + 1).min(gh - 1) {
+            for bx in gx.saturating_sub(1)..=(gx + 1).min(gw - 1) {
+                for &j in &buckets[by * gw + bx] {
+                    let o = &kept[j as usize];
+                    let d2 = (o.pos[0] - c.pos[0]).powi(2) + (o.pos[1] - c.pos[1]).powi(2);
+                    if d2 < SUPPRESS_RADIUS * SUPPRESS_RADIUS && c.score < SUPPRESS_RATIO * o.score {
+                        weak = true;
+                        break 'scan;
+                    }
+                }
+            }
+        }
+        if !weak {
+            buckets[gy * gw + gx].push(kept.len() as u32);
+            kept.push(c);
+        }
+    }
+    kept
+}
+
+/// Radius (working pixels) of the ring of [`ring_test`].
+const RING_RADIUS: f32 = 3.0;
+
+/// Ring test: the 16 samples `I(p + r (cos t, sin t))` around an
+/// X-junction form two bright and two dark arcs (exactly four sign changes
+/// of `I - mean`, counted with a dead band of 15% of the range) and are
+/// nearly point-symmetric (`sum |I(t) - I(t + pi)| < 0.6 sum |I(t) - mean|`).
+/// Straight edges (two arcs), L- and T-junctions fail.
+fn ring_test(img: &Plane, p: [f32; 2], r: f32) -> bool {
+    const N: usize = 16;
+    let mut v = [0f32; N];
+    for (i, s) in v.iter_mut().enumerate() {
+        let t = i as f32 * (std::f32::consts::TAU / N as f32);
+        *s = img.bilinear(p[0] + r * t.cos(), p[1] + r * t.sin());
+    }
+    let mean = v.iter().sum::<f32>() / N as f32;
+    let (mn, mx) = v.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+    let band = 0.15 * (mx - mn);
+    if !(mx - mn > 1.0) {
+        return false;
+    }
+    // Sign sequence with hysteresis, starting from a decided sample.
+    let Some(start) = (0..N).find(|&i| (v[i] - mean).abs() > band) else { return false };
+    let mut state = v[start] > mean;
+    let mut changes = 0;
+    for k in 1..=N {
+        let x = v[(start + k) % N] - mean;
+        if state && x < -band {
+            state = false;
+            changes += 1;
+        } else if !state && x > band {
+            state = true;
+            changes += 1;
+        }
+    }
+    if changes != 4 {
+        return false;
+    }
+    let mut asym = 0.0;
+    let mut dev = 0.0;
+    for i in 0..N / 2 {
+        asym += (v[i] - v[i + N / 2]).abs();
+    }
+    for x in &v {
+        dev += (x - mean).abs();
+    }
+    asym < 0.6 * 0.5 * dev
 }
 
 /// The two zero directions of the quadratic form `[[a, b], [b, c]]`, or
