@@ -1,0 +1,324 @@
+"""Tests of camcal.board: printable targets (PDF, SVG, PNG) at exact scale."""
+
+import importlib
+import importlib.util
+import math
+import re
+import struct
+import sys
+import xml.etree.ElementTree as ET
+import zlib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+
+def _load_board():
+    """``camcal.board``, or the file loaded by path if the package (its
+    compiled extension) is not importable yet: board.py imports nothing
+    from camcal."""
+    try:
+        return importlib.import_module("camcal.board")
+    except Exception:
+        path = Path(__file__).resolve().parents[1] / "python" / "camcal" / "board.py"
+        spec = importlib.util.spec_from_file_location("_camcal_board_by_path", path)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[spec.name] = module
+        spec.loader.exec_module(module)
+        return module
+
+
+board = _load_board()
+MM_PT = 72.0 / 25.4
+
+
+# ----------------------------------------------------------------- helpers
+
+
+def parse_pdf(data: bytes):
+    """Checks the PDF's structure; returns ``{obj number: body bytes}``."""
+    assert data.startswith(b"%PDF-1.")
+    assert data.rstrip().endswith(b"%%EOF")
+    # startxref points at the xref keyword.
+    m = re.search(rb"startxref\s+(\d+)\s+%%EOF\s*$", data)
+    assert m, "no startxref"
+    xref = int(m.group(1))
+    assert data[xref : xref + 4] == b"xref"
+    head = re.match(rb"xref\s+0 (\d+)\r?\n", data[xref:])
+    assert head
+    count = int(head.group(1))
+    table = data[xref + head.end() :]
+    entries = [table[20 * i : 20 * (i + 1)] for i in range(count)]
+    assert entries[0] == b"0000000000 65535 f\r\n"
+    objects = {}
+    for num, entry in enumerate(entries[1:], start=1):
+        assert len(entry) == 20 and entry.endswith(b" n\r\n"), entry
+        off = int(entry[:10])
+        # Each offset points exactly at "num 0 obj".
+        assert data[off:].startswith(f"{num} 0 obj".encode()), (num, data[off : off + 20])
+        end = data.index(b"endobj", off)
+        objects[num] = data[off:end]
+    trailer = data[xref + head.end() + 20 * count :]
+    assert trailer.startswith(b"trailer")
+    assert int(re.search(rb"/Size (\d+)", trailer).group(1)) == count
+    root = int(re.search(rb"/Root (\d+) 0 R", trailer).group(1))
+    assert b"/Type /Catalog" in objects[root]
+    return objects
+
+
+def pdf_content(objects):
+    """The (only) content stream, its /Length checked."""
+    for body in objects.values():
+        m = re.search(rb"<< /Length (\d+) >>\nstream\n", body)
+        if m:
+            n = int(m.group(1))
+            stream = body[m.end() : m.end() + n]
+            assert body[m.end() + n :].startswith(b"endstream")
+            return stream
+    raise AssertionError("no content stream")
+
+
+def decode_png(data: bytes):
+    """Minimal PNG decoder (8-bit, filter type 0 only, as written by
+    board.write_png); checks signature and CRCs."""
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    pos, chunks = 8, []
+    while pos < len(data):
+        (n,) = struct.unpack(">I", data[pos : pos + 4])
+        kind, body = data[pos + 4 : pos + 8], data[pos + 8 : pos + 8 + n]
+        (crc,) = struct.unpack(">I", data[pos + 8 + n : pos + 12 + n])
+        assert crc == zlib.crc32(kind + body) & 0xFFFFFFFF, kind
+        chunks.append((kind, body))
+        pos += 12 + n
+    assert chunks[0][0] == b"IHDR" and chunks[-1][0] == b"IEND"
+    w, h, depth, colour, _, _, _ = struct.unpack(">IIBBBBB", chunks[0][1])
+    assert depth == 8
+    channels = {0: 1, 2: 3, 6: 4}[colour]
+    raw = zlib.decompress(b"".join(b for k, b in chunks if k == b"IDAT"))
+    rows = np.frombuffer(raw, np.uint8).reshape(h, 1 + w * channels)
+    assert (rows[:, 0] == 0).all()
+    img = rows[:, 1:].reshape((h, w) if channels == 1 else (h, w, channels))
+    return img, dict(chunks)
+
+
+def runs(line):
+    """Lengths of the runs of equal values in a 1-D array."""
+    edges = np.flatnonzero(np.diff(line.astype(np.int16))) + 1
+    bounds = np.concatenate([[0], edges, [len(line)]])
+    return np.diff(bounds), line[bounds[:-1]]
+
+
+# --------------------------------------------------------------------- SVG
+
+
+@pytest.mark.parametrize(
+    "pattern,square,page", [((9, 6), 25.0, "A4"), ((7, 5), 20.0, "letter"), ((4, 11), 15.5, "A4")]
+)
+def test_svg_is_valid_xml_with_the_right_squares(pattern, square, page):
+    svg = board.board_svg(pattern, square, page)
+    root = ET.fromstring(svg)
+    ns = "{http://www.w3.org/2000/svg}"
+    assert root.tag == ns + "svg"
+    w, h = float(root.get("width")[:-2]), float(root.get("height")[:-2])
+    assert root.get("width").endswith("mm") and root.get("height").endswith("mm")
+    assert root.get("viewBox") == f"0 0 {board._fmt(w)} {board._fmt(h)}"
+    assert sorted((w, h)) == sorted(board.PAGES[page])
+    cols, rows = pattern
+    blacks = [r for r in root.iter(ns + "rect") if r.get("class") == "black"]
+    assert len(blacks) == math.ceil((cols + 1) * (rows + 1) / 2)
+    xs = np.array([float(r.get("x")) for r in blacks])
+    ys = np.array([float(r.get("y")) for r in blacks])
+    for r in blacks:
+        assert float(r.get("width")) == pytest.approx(square, abs=1e-4)
+        assert float(r.get("height")) == pytest.approx(square, abs=1e-4)
+    # Checker layout: square (a, b) black iff a + b even; top-left black.
+    a = np.rint((xs - xs.min()) / square).astype(int)
+    b = np.rint((ys - ys.min()) / square).astype(int)
+    assert np.allclose(xs - xs.min(), a * square, atol=1e-3)
+    assert set(zip(a, b)) == {(i, j) for j in range(rows + 1) for i in range(cols + 1) if (i + j) % 2 == 0}
+    # Centred on the page, inside the margins.
+    bw, bh = (cols + 1) * square, (rows + 1) * square
+    assert xs.min() == pytest.approx((w - bw) / 2, abs=1e-3)
+    assert ys.min() == pytest.approx((h - bh) / 2, abs=1e-3)
+    assert xs.min() >= board.MARGIN_MM - 1e-9 and ys.min() >= board.MARGIN_V_MM - 1e-9
+    text = " ".join(t.text for t in root.iter(ns + "text"))
+    assert f"{cols}x{rows}" in text and f"{board._fmt(square)} mm" in text
+    assert "100%" in text and "ruler" in text
+
+
+def test_orientation_fits_best():
+    assert board.board_layout((9, 6), 25, "A4").landscape  # 250 x 175 mm
+    assert not board.board_layout((6, 9), 25, "A4").landscape
+    lay = board.board_layout((9, 6), 20, "letter")
+    assert lay.landscape and (lay.page_w_mm, lay.page_h_mm) == (279.4, 215.9)
+
+
+# --------------------------------------------------------------------- PDF
+
+
+@pytest.mark.parametrize("page", ["A4", "letter"])
+def test_pdf_structure_and_exact_scale(page):
+    pattern, square = (9, 6), 24.0
+    data = board.board_pdf(pattern, square, page)
+    objects = parse_pdf(data)
+    lay = board.board_layout(pattern, square, page)
+    all_bodies = b"".join(objects.values())
+    box = re.search(rb"/MediaBox \[0 0 ([\d.]+) ([\d.]+)\]", all_bodies)
+    assert float(box.group(1)) == pytest.approx(lay.page_w_mm * MM_PT, abs=1e-3)
+    assert float(box.group(2)) == pytest.approx(lay.page_h_mm * MM_PT, abs=1e-3)
+    assert b"/BaseFont /Helvetica" in all_bodies
+    assert b"/PrintScaling /None" in all_bodies
+    content = pdf_content(objects).decode("latin-1")
+    rects = [tuple(map(float, m.groups())) for m in re.finditer(r"([\d.-]+) ([\d.-]+) ([\d.-]+) ([\d.-]+) re", content)]
+    assert len(rects) == 35
+    side = square * MM_PT
+    for x, y, w, h in rects:
+        assert w == pytest.approx(side, abs=1e-3) and h == pytest.approx(side, abs=1e-3)
+    xs = [r[0] for r in rects]
+    ys = [r[1] for r in rects]
+    page_w, page_h = float(box.group(1)), float(box.group(2))
+    # Centred (PDF y is up; the squares span (cols+1) x (rows+1) sides).
+    assert (min(xs) + max(xs) + side) / 2 == pytest.approx(page_w / 2, abs=1e-3)
+    assert (min(ys) + max(ys) + side) / 2 == pytest.approx(page_h / 2, abs=1e-3)
+    # Top-left square black: a rect at the minimum x and the maximum y.
+    assert any(abs(x - min(xs)) < 1e-6 and abs(y - max(ys)) < 1e-6 for x, y, _, _ in rects)
+    assert re.search(r"\bf\b", content)  # filled
+    assert "/F1 9 Tf" in content
+    assert "(camcal chessboard 9x6 inner corners \\(10x7 squares\\), square 24 mm) Tj" in content
+    assert "100% scale" in content and "ruler" in content
+
+
+# --------------------------------------------------------------------- PNG
+
+
+@pytest.mark.parametrize("dpi,square", [(300, 25.0), (150, 23.3), (96, 19.0)])
+def test_png_decodes_with_square_size_from_dpi(tmp_path, dpi, square):
+    img = board.board_png((9, 6), square, "A4", dpi=dpi)
+    assert img.dtype == np.uint8 and img.ndim == 2
+    assert set(np.unique(img)) <= {0, 255}
+    assert img.shape == (round(210 / 25.4 * dpi), round(297 / 25.4 * dpi))
+    path = board.write_board(tmp_path / "b.png", (9, 6), square, "A4", dpi=dpi)
+    decoded, chunks = decode_png(path.read_bytes())
+    assert np.array_equal(decoded, img)
+    ppm = struct.unpack(">IIB", chunks[b"pHYs"])
+    assert ppm == (round(dpi / 0.0254), round(dpi / 0.0254), 1)
+    # Measure the squares along a row through the first square row and a
+    # column through the first square column.
+    want = square / 25.4 * dpi
+    lay = board.board_layout((9, 6), square, "A4")
+    px = dpi / 25.4
+    v = int((lay.y0_mm + square / 2) * px)
+    u = int((lay.x0_mm + square / 2) * px)
+    bottom = round((lay.y0_mm + lay.board_h_mm + 1.0) * px)  # above the label
+    for line, n in ((img[v], 10), (img[:bottom, u], 7)):
+        lengths, values = runs(line)
+        # Drop the page margins (white); a last white square merges into
+        # the right/bottom margin.
+        inner = lengths[1:-1]
+        assert values[1] == 0  # first square is black
+        complete = n if n % 2 == 1 else n - 1
+        assert len(inner) == complete
+        assert np.all(np.abs(inner - want) <= 1), (inner, want)
+        assert abs(inner.sum() - complete * want) <= 1
+
+
+def test_png_matches_cv2_if_available(tmp_path):
+    cv2 = pytest.importorskip("cv2")
+    path = board.write_board(tmp_path / "board.PNG", "7x5", "20mm", "letter", dpi=120)
+    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    assert np.array_equal(img, board.board_png((7, 5), 20, "letter", dpi=120))
+    found, corners = cv2.findChessboardCorners(img, (7, 5))
+    assert found and len(corners) == 35
+
+
+def test_write_png_rgb_and_rgba(tmp_path):
+    rng = np.random.default_rng(0)
+    for shape in [(5, 7), (5, 7, 3), (3, 4, 4)]:
+        a = rng.integers(0, 256, shape, dtype=np.uint8)
+        p = board.write_png(tmp_path / "x.png", a)
+        decoded, chunks = decode_png(p.read_bytes())
+        assert np.array_equal(decoded, a)
+        assert b"pHYs" not in chunks
+    with pytest.raises(ValueError, match="uint8"):
+        board.write_png(tmp_path / "y.png", np.zeros((3, 3), np.float32))
+    with pytest.raises(ValueError, match="shape"):
+        board.write_png(tmp_path / "y.png", np.zeros((3, 3, 2), np.uint8))
+    assert not (tmp_path / "y.png").exists()
+
+
+# ------------------------------------------------------------- write_board
+
+
+def test_write_board_formats_and_atomicity(tmp_path):
+    for suffix in (".pdf", ".svg", ".png", ".PDF"):
+        p = board.write_board(tmp_path / f"board{suffix}", (9, 6), 25.0, dpi=72)
+        assert p.exists() and p.stat().st_size > 0
+    assert (tmp_path / "board.pdf").read_bytes() == board.board_pdf((9, 6), 25.0)
+    assert (tmp_path / "board.svg").read_text() == board.board_svg((9, 6), 25.0)
+    parse_pdf((tmp_path / "board.PDF").read_bytes())
+    # A failing write leaves the previous file untouched and no temp file.
+    before = (tmp_path / "board.pdf").read_bytes()
+    with pytest.raises(ValueError, match="square_mm"):
+        board.write_board(tmp_path / "board.pdf", (9, 6), 80.0)
+    assert (tmp_path / "board.pdf").read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["board.PDF", "board.pdf", "board.png", "board.svg"]
+
+
+@pytest.mark.parametrize("name", ["board.jpg", "board", "board.pdf.txt"])
+def test_write_board_refuses_unknown_suffix(tmp_path, name):
+    path = tmp_path / name
+    with pytest.raises(ValueError) as e:
+        board.write_board(path, (9, 6), 25.0)
+    assert str(path) in str(e.value) and ".pdf" in str(e.value)
+    assert not path.exists()
+
+
+# ------------------------------------------------------------------ errors
+
+
+def test_too_large_board_names_argument_and_largest_square():
+    best = board.largest_square_mm((9, 6), "A4")
+    assert best == pytest.approx(min(277 / 10, 180 / 7))
+    board.board_layout((9, 6), best, "A4")  # the largest square fits
+    with pytest.raises(ValueError) as e:
+        board.board_pdf((9, 6), 30.0, "A4")
+    msg = str(e.value)
+    assert "square_mm=30" in msg and "largest square that fits is 25.7 mm" in msg
+    assert "smaller square_mm" in msg
+    with pytest.raises(ValueError, match="largest square"):
+        board.board_svg((40, 40), 10, "letter")
+
+
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        (dict(pattern=(1, 6)), "at least 2"),
+        (dict(pattern=(9,)), "pattern"),
+        (dict(pattern="9 by 6"), "pattern"),
+        (dict(pattern=(9.5, 6)), "pattern"),
+        (dict(pattern=(True, 6)), "pattern"),
+        (dict(square_mm=0), "square_mm"),
+        (dict(square_mm=-3), "square_mm"),
+        (dict(square_mm=float("nan")), "square_mm"),
+        (dict(square_mm="25 furlongs"), "square_mm"),
+        (dict(square_mm=None), "square_mm"),
+        (dict(page="A5"), "page"),
+        (dict(page=(100, -1)), "page"),
+        (dict(dpi=0), "dpi"),
+        (dict(dpi=float("inf")), "dpi"),
+        (dict(dpi="300"), "dpi"),
+    ],
+)
+def test_bad_arguments(kwargs, match):
+    args = dict(pattern=(9, 6), square_mm=20.0, page="A4", dpi=50)
+    args.update(kwargs)
+    with pytest.raises(ValueError, match=match):
+        board.board_png(**args)
+
+
+def test_string_arguments():
+    a = board.board_layout("9x6", "2.5cm", "a4")
+    b = board.board_layout((9, 6), 25.0, "A4")
+    assert a == b
+    assert board.board_layout((9, 6), "1in", (300, 400)).square_mm == 25.4
