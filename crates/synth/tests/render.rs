@@ -366,3 +366,55 @@ fn pose_sampler_keeps_board_in_view() {
     let e = PoseSampler::new(1).with_attempts(10).random_pose(&board, w, h, &|_| None, 10.0, (400.0, 800.0), 0.0).unwrap_err();
     assert_eq!(e.kind(), ErrorKind::NotInView);
 }
+
+#[test]
+fn adaptive_supersampling_equals_brute_force_under_distortion() {
+    // A strongly distorted lens: radial warp of the pixel before the
+    // pinhole's plane map (barrel at k > 0), misses beyond a radius.
+    let board = Board { cols: 9, rows: 6, square: 20.0, margin: 0.7 };
+    let (w, h) = (320, 240);
+    let cam = Pinhole { fx: 260.0, fy: 260.0, cx: 159.5, cy: 119.5, skew: 0.0 };
+    let (rvec, t) = PoseSampler::new(21).random_pose(&board, w, h, &|p| cam.project(p), 45.0, (300.0, 500.0), 0.0).unwrap();
+    let map = cam.plane_map(rvec, t).unwrap();
+    let f = move |u: f64, v: f64| {
+        let (x, y) = ((u - 159.5) / 260.0, (v - 119.5) / 260.0);
+        let r2 = x * x + y * y;
+        if r2 > 0.5 {
+            return None;
+        }
+        let s = 1.0 + 0.35 * r2;
+        map.map(159.5 + 260.0 * x * s, 119.5 + 260.0 * y * s)
+    };
+    let n = 6;
+    let o = clean(n);
+    let img = render_f32(&board, w, h, &f, &o).unwrap();
+    let level = |u: f64, v: f64| match f(u, v) {
+        None => 100.0,
+        Some((x, y)) => match board.cell(x, y) {
+            Cell::Black => 10.0,
+            Cell::White => 250.0,
+            Cell::Off => 100.0,
+        },
+    };
+    let mut mixed = 0;
+    for v in 0..h {
+        for u in 0..w {
+            let mut acc = 0.0;
+            for b in 0..n {
+                for a in 0..n {
+                    acc += level(
+                        u as f64 - 0.5 + (a as f64 + 0.5) / n as f64,
+                        v as f64 - 0.5 + (b as f64 + 0.5) / n as f64,
+                    );
+                }
+            }
+            let want = acc / (n * n) as f64;
+            if ![10.0, 250.0, 100.0].contains(&want) {
+                mixed += 1;
+            }
+            let got = img[v * w + u] as f64;
+            assert!((got - want).abs() < 1e-3, "pixel ({}, {}): adaptive {} brute force {}", u, v, got, want);
+        }
+    }
+    assert!(mixed > 1000, "{}", mixed);
+}
