@@ -162,9 +162,19 @@ impl Texture {
                     vals.push(t.lattice_hash(salt, i0 + i, j0 + j));
                 }
             }
-            Table { i0, j0, nx, ny, vals }
+            Table {
+                i0,
+                j0,
+                nx,
+                ny,
+                vals,
+            }
         };
-        tables.push(build(0xB10C, span(BLOCK, t.off_u, w), span(BLOCK, t.off_v, h)));
+        tables.push(build(
+            0xB10C,
+            span(BLOCK, t.off_u, w),
+            span(BLOCK, t.off_v, h),
+        ));
         for (k, &(l, _)) in OCTAVES.iter().enumerate() {
             tables.push(build(0xF00 + k as u64, span(l, 0.0, w), span(l, 0.0, h)));
         }
@@ -273,7 +283,10 @@ mod tests {
     #[test]
     fn texture_in_range_and_pixel_is_footprint_mean() {
         let t = Texture::new(3, 60, 40);
-        let h = Texture { tables: Vec::new(), ..t.clone() };
+        let h = Texture {
+            tables: Vec::new(),
+            ..t.clone()
+        };
         let n = 64;
         for k in 0..200 {
             let u = k as f64 * 1.37 - 50.0;

@@ -65,7 +65,11 @@ fn quat_mul(p: [f64; 4], q: [f64; 4]) -> [f64; 4] {
 /// Rodrigues vector of unit quaternion `q`: `theta k` with
 /// `theta = 2 atan2(|v|, w)` (`w >= 0` chosen, so `theta <= pi`).
 fn quat_to_rvec(q: [f64; 4]) -> [f64; 3] {
-    let q = if q[0] < 0.0 { [-q[0], -q[1], -q[2], -q[3]] } else { q };
+    let q = if q[0] < 0.0 {
+        [-q[0], -q[1], -q[2], -q[3]]
+    } else {
+        q
+    };
     let s = (q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
     if s < 1e-300 {
         return [0.0; 3];
@@ -77,7 +81,11 @@ fn quat_to_rvec(q: [f64; 4]) -> [f64; 3] {
 /// Angle between the board normal and the camera's optical axis, in
 /// degrees: `acos(|R_33|)`, 0 for a fronto-parallel board.
 pub fn tilt_deg(rvec: [f64; 3]) -> f64 {
-    rotation_matrix(rvec)[2][2].abs().min(1.0).acos().to_degrees()
+    rotation_matrix(rvec)[2][2]
+        .abs()
+        .min(1.0)
+        .acos()
+        .to_degrees()
 }
 
 /// Draws board poses that keep the board in view; seeded and
@@ -91,7 +99,10 @@ pub struct PoseSampler {
 impl PoseSampler {
     /// A sampler seeded with `seed`, trying up to 1000 poses per call.
     pub fn new(seed: u64) -> PoseSampler {
-        PoseSampler { rng: Rng::new(seed), attempts: 1000 }
+        PoseSampler {
+            rng: Rng::new(seed),
+            attempts: 1000,
+        }
     }
 
     /// Sets the number of poses tried per call (at least 1).
@@ -169,11 +180,20 @@ impl PoseSampler {
 
         // Local pinhole approximation of `project` on the optical axis.
         let eps = 1e-3;
-        let scale = match (project([0.0, 0.0, 1.0]), project([eps, 0.0, 1.0]), project([0.0, eps, 1.0])) {
+        let scale = match (
+            project([0.0, 0.0, 1.0]),
+            project([eps, 0.0, 1.0]),
+            project([0.0, eps, 1.0]),
+        ) {
             (Some(p0), Some(px), Some(py)) => {
                 let fx = (px[0] - p0[0]) / eps;
                 let fy = (py[1] - p0[1]) / eps;
-                if p0.iter().all(|x| x.is_finite()) && fx.is_finite() && fy.is_finite() && fx > 0.0 && fy > 0.0 {
+                if p0.iter().all(|x| x.is_finite())
+                    && fx.is_finite()
+                    && fy.is_finite()
+                    && fx > 0.0
+                    && fy > 0.0
+                {
                     Some((p0, fx, fy))
                 } else {
                     None
@@ -195,7 +215,10 @@ impl PoseSampler {
             let tilt = self.rng.range(0.0, max_tilt);
             let d = self.rng.range(near, far);
             let (ru, rv) = (self.rng.uniform(), self.rng.uniform());
-            let q = quat_mul(quat([psi.cos(), psi.sin(), 0.0], tilt), quat([0.0, 0.0, 1.0], roll));
+            let q = quat_mul(
+                quat([psi.cos(), psi.sin(), 0.0], tilt),
+                quat([0.0, 0.0, 1.0], roll),
+            );
             let rvec = quat_to_rvec(q);
             let r = rotation_matrix(rvec);
             // Spread of the target pixel shrinks to 0 over 3/4 of the attempts.

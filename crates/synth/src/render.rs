@@ -189,7 +189,7 @@ pub fn render_f32(
         .enumerate()
         .for_each(|(band, chunk)| sampler.band(band * BAND, chunk));
     if options.blur_sigma > 0.0 {
-        img = gaussian_blur(&img, width, height, options.blur_sigma);
+        gaussian_blur(&mut img, width, height, options.blur_sigma);
     }
     if options.noise_sigma > 0.0 {
         add_noise(&mut img, options.noise_sigma as f32, options.seed);
@@ -227,7 +227,7 @@ struct Sampler<'a> {
     black: f64,
     white: f64,
     background: Background,
-    texture: Texture,
+    texture: Option<Texture>,
     gradient: f64,
     /// `(cx, cy, cos theta / r, sin theta / r)` of [`illumination`].
     grad: (f64, f64, f64, f64),
@@ -249,12 +249,20 @@ impl<'a> Sampler<'a> {
             black: o.black as f64,
             white: o.white as f64,
             background: o.background,
-            texture: Texture::new(o.seed, width, height),
+            texture: match o.background {
+                Background::Texture => Some(Texture::new(o.seed, width, height)),
+                Background::Uniform(_) => None,
+            },
             gradient: o.gradient,
             grad: {
                 let r = 0.5 * ((width * width + height * height) as f64).sqrt();
                 let (s, c) = o.gradient_angle.sin_cos();
-                ((width as f64 - 1.0) * 0.5, (height as f64 - 1.0) * 0.5, c / r, s / r)
+                (
+                    (width as f64 - 1.0) * 0.5,
+                    (height as f64 - 1.0) * 0.5,
+                    c / r,
+                    s / r,
+                )
             },
         }
     }
@@ -269,17 +277,19 @@ impl<'a> Sampler<'a> {
 
     #[inline]
     fn background_point(&self, u: f64, v: f64) -> f64 {
-        match self.background {
-            Background::Uniform(g) => g as f64,
-            Background::Texture => self.black + (self.white - self.black) * self.texture.point(u, v),
+        match (&self.texture, self.background) {
+            (Some(t), _) => self.black + (self.white - self.black) * t.point(u, v),
+            (None, Background::Uniform(g)) => g as f64,
+            (None, Background::Texture) => 0.5 * (self.black + self.white),
         }
     }
 
     #[inline]
     fn background_pixel(&self, u: f64, v: f64) -> f64 {
-        match self.background {
-            Background::Uniform(g) => g as f64,
-            Background::Texture => self.black + (self.white - self.black) * self.texture.pixel(u, v),
+        match (&self.texture, self.background) {
+            (Some(t), _) => self.black + (self.white - self.black) * t.pixel(u, v),
+            (None, Background::Uniform(g)) => g as f64,
+            (None, Background::Texture) => 0.5 * (self.black + self.white),
         }
     }
 
@@ -362,8 +372,9 @@ fn gaussian_kernel(sigma: f64) -> Vec<f32> {
     k.into_iter().map(|x| x as f32).collect()
 }
 
-/// Separable Gaussian blur with replicated edges.
-fn gaussian_blur(img: &[f32], w: usize, h: usize, sigma: f64) -> Vec<f32> {
+/// Separable Gaussian blur with replicated edges, in place (one temporary
+/// image).
+fn gaussian_blur(img: &mut [f32], w: usize, h: usize, sigma: f64) {
     let k = gaussian_kernel(sigma);
     let r = (k.len() / 2) as isize;
     let mut tmp = vec![0f32; w * h];
@@ -387,8 +398,8 @@ fn gaussian_blur(img: &[f32], w: usize, h: usize, sigma: f64) -> Vec<f32> {
             *o = acc;
         }
     });
-    let mut out = vec![0f32; w * h];
-    out.par_chunks_mut(w).enumerate().for_each(|(y, o)| {
+    img.par_chunks_mut(w).enumerate().for_each(|(y, o)| {
+        o.iter_mut().for_each(|x| *x = 0.0);
         let last = h as isize - 1;
         for (i, kw) in k.iter().enumerate() {
             let yy = (y as isize + i as isize - r).clamp(0, last) as usize;
@@ -398,7 +409,6 @@ fn gaussian_blur(img: &[f32], w: usize, h: usize, sigma: f64) -> Vec<f32> {
             }
         }
     });
-    out
 }
 
 /// Adds `sigma * N(0, 1)` to every pixel; pixels `2q` and `2q + 1` take
@@ -407,17 +417,19 @@ fn gaussian_blur(img: &[f32], w: usize, h: usize, sigma: f64) -> Vec<f32> {
 fn add_noise(img: &mut [f32], sigma: f32, seed: u64) {
     const CHUNK: usize = 1 << 14; // even, so pairs never straddle chunks
     let seed = splitmix64(seed ^ 0x6E6F_6973_6521);
-    img.par_chunks_mut(CHUNK).enumerate().for_each(|(ci, chunk)| {
-        let base = (ci * CHUNK) as u64;
-        for (pi, pair) in chunk.chunks_mut(2).enumerate() {
-            let q = base / 2 + pi as u64;
-            let (n0, n1) = box_muller_f32(hash2(seed, q));
-            pair[0] += sigma * n0;
-            if pair.len() > 1 {
-                pair[1] += sigma * n1;
+    img.par_chunks_mut(CHUNK)
+        .enumerate()
+        .for_each(|(ci, chunk)| {
+            let base = (ci * CHUNK) as u64;
+            for (pi, pair) in chunk.chunks_mut(2).enumerate() {
+                let q = base / 2 + pi as u64;
+                let (n0, n1) = box_muller_f32(hash2(seed, q));
+                pair[0] += sigma * n0;
+                if pair.len() > 1 {
+                    pair[1] += sigma * n1;
+                }
             }
-        }
-    });
+        });
 }
 
 #[cfg(test)]
@@ -439,9 +451,9 @@ mod tests {
     #[test]
     fn blur_keeps_constant_and_mean() {
         let (w, h) = (37, 23);
-        let img = vec![100f32; w * h];
-        let b = gaussian_blur(&img, w, h, 2.0);
-        assert!(b.iter().all(|&x| (x - 100.0).abs() < 1e-3));
+        let mut img = vec![100f32; w * h];
+        gaussian_blur(&mut img, w, h, 2.0);
+        assert!(img.iter().all(|&x| (x - 100.0).abs() < 1e-3));
     }
 
     #[test]
