@@ -1,0 +1,770 @@
+"""The ``camcal`` command: calibrate, detect, undistort, board, convert, demo.
+
+Run ``camcal --help`` or see ``docs/cli.md``. Every subcommand checks its
+outputs before doing any work, writes atomically and exits with one of the
+codes below; errors are one line (``--debug`` shows the traceback).
+
+Example
+-------
+>>> main(["calibrate", "photos/", "--pattern", "9x6", "--square", "25mm",
+...       "-o", "camera.json", "--report", "report.html"])   # doctest: +SKIP
+0
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import importlib
+import inspect
+import json
+import math
+import re
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from . import io
+from .calibration import DIST_ORDER, MODEL_PARAMETERS, PARAMETER_NAMES
+
+__all__ = ["main", "build_parser", "parse_pattern", "parse_square", "parse_fix", "find_images", "CliError",
+           "EXIT_OK", "EXIT_FAILURE", "EXIT_USAGE", "EXIT_INPUT", "EXIT_EXISTS"]
+
+EXIT_OK = 0        #: success
+EXIT_FAILURE = 1   #: calibration or detection failed
+EXIT_USAGE = 2     #: bad arguments
+EXIT_INPUT = 3     #: input files: none found, unreadable, not a calibration
+EXIT_EXISTS = 4    #: an output exists (pass --force)
+
+IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".tif", ".tiff", ".bmp")
+UNITS_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4}
+_UNIT_ALIASES = {"inch": "in", "inches": "in", "millimetre": "mm", "millimeter": "mm"}
+MIN_VIEWS = 3
+CHUNK = 8
+
+EPILOG = """\
+exit codes:
+  0  success
+  1  calibration or detection failed (e.g. board found in too few images)
+  2  usage error (bad arguments)
+  3  input files problem (no images found, unreadable file, not a calibration)
+  4  an output file exists (pass --force to overwrite)
+
+conventions: pixel (0, 0) is the centre of the top-left pixel; distortion
+coefficients are in OpenCV order; lengths are in the unit of --square.
+"""
+
+
+class CliError(Exception):
+    """An error to report in one line, with the exit code to use."""
+
+    def __init__(self, message: str, code: int = EXIT_FAILURE):
+        super().__init__(message)
+        self.code = code
+
+
+# --------------------------------------------------------------------------
+# argument types
+# --------------------------------------------------------------------------
+
+def parse_pattern(text: str) -> tuple[int, int]:
+    """``"9x6"`` -> ``(9, 6)``: inner corners (columns, rows).
+
+    Example
+    -------
+    >>> parse_pattern("9x6")
+    (9, 6)
+    """
+    m = re.fullmatch(r"\s*(\d+)\s*[xX×*]\s*(\d+)\s*", str(text))
+    if not m:
+        raise argparse.ArgumentTypeError(
+            f"pattern {text!r} is not COLSxROWS of inner corners, e.g. 9x6 (a 10x7-square board)")
+    cols, rows = int(m.group(1)), int(m.group(2))
+    if cols < 2 or rows < 2:
+        raise argparse.ArgumentTypeError(f"pattern {text!r}: need at least 2x2 inner corners")
+    return cols, rows
+
+
+def parse_square(text: str) -> tuple[float, str]:
+    """``"25mm"`` -> ``(25.0, "mm")``; units mm, cm, m, in. A bare number is
+    an error (the unit travels with the data).
+
+    Example
+    -------
+    >>> parse_square("2.5 cm")
+    (2.5, 'cm')
+    """
+    m = re.fullmatch(r"\s*([0-9]*\.?[0-9]+(?:[eE][-+]?\d+)?)\s*([A-Za-z]*)\s*", str(text))
+    if not m:
+        raise argparse.ArgumentTypeError(f"square size {text!r} is not a length; write e.g. 25mm, 2.5cm, 1in")
+    value, unit = float(m.group(1)), m.group(2).lower()
+    unit = _UNIT_ALIASES.get(unit, unit)
+    if not unit:
+        raise argparse.ArgumentTypeError(
+            f"square size {text!r} has no unit; add one, e.g. {m.group(1)}mm (mm, cm, m or in)")
+    if unit not in UNITS_MM:
+        raise argparse.ArgumentTypeError(f"unknown unit {m.group(2)!r} in square size {text!r}; use mm, cm, m or in")
+    if not (value > 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"square size {text!r} must be greater than zero")
+    return value, unit
+
+
+def parse_fix(text: str) -> dict[str, float]:
+    """``"k3=0,p1=0"`` -> ``{"k3": 0.0, "p1": 0.0}``; a bare distortion
+    name means 0 (``"k3"`` is ``"k3=0"``).
+
+    Example
+    -------
+    >>> parse_fix("k3=0, fx=800")
+    {'k3': 0.0, 'fx': 800.0}
+    """
+    out: dict[str, float] = {}
+    for item in str(text).split(","):
+        item = item.strip()
+        if not item:
+            continue
+        name, eq, value = item.partition("=")
+        name = name.strip().lower()
+        if name not in PARAMETER_NAMES:
+            raise argparse.ArgumentTypeError(
+                f"--fix {item!r}: unknown parameter {name!r}; parameters are {', '.join(PARAMETER_NAMES)}")
+        if not eq:
+            if name not in DIST_ORDER and name != "skew":
+                raise argparse.ArgumentTypeError(f"--fix {item!r}: give the value to hold {name} at, e.g. {name}=800")
+            out[name] = 0.0
+            continue
+        try:
+            out[name] = float(value)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"--fix {item!r}: {value.strip()!r} is not a number") from None
+        if not math.isfinite(out[name]):
+            raise argparse.ArgumentTypeError(f"--fix {item!r}: the value must be finite")
+    if not out:
+        raise argparse.ArgumentTypeError("--fix needs NAME=VALUE[,NAME=VALUE...], e.g. k3=0,p1=0")
+    return out
+
+
+def _alpha(text: str) -> float:
+    try:
+        a = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--alpha {text!r} is not a number between 0 and 1") from None
+    if not 0.0 <= a <= 1.0:
+        raise argparse.ArgumentTypeError(f"--alpha {text}: must be between 0 (only valid pixels) and 1 (all pixels)")
+    return a
+
+
+def find_images(paths) -> list[Path]:
+    """Image files among ``paths``: files as given, folders listed
+    (not recursively, sorted) for .jpg .jpeg .png .tif .tiff .bmp (any case).
+
+    Raises :class:`CliError` (exit 3) naming where it looked if there are none.
+
+    Example
+    -------
+    >>> find_images(["photos/"])   # doctest: +SKIP
+    [PosixPath('photos/001.jpg'), PosixPath('photos/002.jpg')]
+    """
+    found: list[Path] = []
+    missing = []
+    for p in map(Path, paths):
+        if p.is_dir():
+            found += sorted(f for f in p.iterdir() if f.is_file() and f.suffix.lower() in IMAGE_SUFFIXES)
+        elif p.is_file():
+            found.append(p)
+        else:
+            missing.append(str(p))
+    if missing:
+        raise CliError(f"no such file or folder: {', '.join(missing)}", EXIT_INPUT)
+    if not found:
+        where = ", ".join(str(p) for p in paths)
+        raise CliError(f"no images found in {where} (looked for {' '.join(IMAGE_SUFFIXES)}, any case; "
+                       "folders are not searched recursively)", EXIT_INPUT)
+    seen, unique = set(), []
+    for f in found:
+        key = f.resolve()
+        if key not in seen:
+            seen.add(key)
+            unique.append(f)
+    return unique
+
+
+# --------------------------------------------------------------------------
+# output (rich when available, plain text otherwise)
+# --------------------------------------------------------------------------
+
+class Output:
+    """Messages to stdout, warnings and errors to stderr; rich tables and a
+    progress bar when rich is installed and the stream is a terminal."""
+
+    def __init__(self, quiet: bool = False):
+        self.quiet = quiet
+        try:
+            import rich  # noqa: F401
+
+            self.rich = True
+        except ImportError:
+            self.rich = False
+
+    def _console(self, stderr=False):
+        from rich.console import Console
+
+        stream = sys.stderr if stderr else sys.stdout
+        return Console(file=stream, highlight=False, soft_wrap=not stream.isatty())
+
+    def info(self, msg: str = "") -> None:
+        if not self.quiet:
+            print(msg, file=sys.stdout)
+
+    def warn(self, msg: str) -> None:
+        print(f"warning: {msg}", file=sys.stderr)
+
+    def error(self, msg: str) -> None:
+        print(f"camcal: error: {msg}", file=sys.stderr)
+
+    def table(self, title: str, columns: list[str], rows: list[list[str]], align: str | None = None) -> None:
+        """``align``: one letter per column, l or r."""
+        if self.quiet:
+            return
+        align = align or "l" * len(columns)
+        if self.rich and sys.stdout.isatty():
+            from rich.table import Table
+
+            t = Table(title=title, title_justify="left", box=None, header_style="bold")
+            for c, a in zip(columns, align):
+                t.add_column(c, justify="right" if a == "r" else "left")
+            for r in rows:
+                t.add_row(*r)
+            self._console().print(t)
+            return
+        widths = [max(len(str(x)) for x in [c] + [r[i] for r in rows]) for i, c in enumerate(columns)]
+
+        def line(cells):
+            return "  ".join(str(x).rjust(w) if a == "r" else str(x).ljust(w)
+                             for x, w, a in zip(cells, widths, align)).rstrip()
+
+        print(title)
+        print("  " + line(columns))
+        for r in rows:
+            print("  " + line(r))
+
+    @contextlib.contextmanager
+    def progress(self, description: str, total: int):
+        """Yields ``advance(n)``; a bar on a terminal, silent otherwise."""
+        if self.rich and sys.stderr.isatty() and not self.quiet:
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+            with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                          console=self._console(stderr=True), transient=True) as bar:
+                task = bar.add_task(description, total=total)
+                yield lambda n=1: bar.advance(task, n)
+        else:
+            yield lambda n=1: None
+
+
+# --------------------------------------------------------------------------
+# helpers
+# --------------------------------------------------------------------------
+
+def _api():
+    """The camcal package (for the compiled functions)."""
+    return importlib.import_module(__package__ or "camcal")
+
+
+def _need(api, *names):
+    for name in names:
+        if not hasattr(api, name):
+            raise CliError(f"this camcal build has no camcal.{name} (is the compiled extension built?)")
+
+
+def _check_outputs(paths, force: bool, *, in_new_dir: bool = False) -> None:
+    """Refuse existing outputs (exit 4) before any work; ``in_new_dir``: the
+    folder will be created, so only existence is checked."""
+    for p in paths:
+        if p is None:
+            continue
+        if in_new_dir:
+            if p.exists() and not force:
+                raise io.OutputExistsError(f"{p} exists; pass --force to overwrite it")
+        else:
+            io.check_writable(p, force=force)
+
+
+def _detect(api, out: Output, files, pattern, allow_partial: bool):
+    """Detections in chunks (for the progress bar): Detection, None or an
+    error instance per file."""
+    results = []
+    with out.progress("detecting corners", len(files)) as advance:
+        for i in range(0, len(files), CHUNK):
+            chunk = [str(f) for f in files[i: i + CHUNK]]
+            results += list(api.detect_chessboard_files(chunk, pattern, allow_partial=allow_partial))
+            advance(len(chunk))
+    return results
+
+
+def _classify(api, files, results, allow_partial: bool):
+    """(used [(file, detection)], rejected [(file, reason)], unreadable count)."""
+    image_error = getattr(api, "ImageError", ())
+    used, rejected, unreadable = [], [], 0
+    for f, r in zip(files, results):
+        if isinstance(r, BaseException) or (image_error and isinstance(r, image_error)):
+            rejected.append((f, f"unreadable: {r}"))
+            unreadable += 1
+        elif r is None:
+            rejected.append((f, "no board found"))
+        elif not getattr(r, "complete", True) and not allow_partial:
+            rejected.append((f, "partial board (use --allow-partial)"))
+        else:
+            used.append((f, r))
+    return used, rejected, unreadable
+
+
+def _object_points(ids, square: float) -> np.ndarray:
+    ids = np.asarray(ids, dtype=float).reshape(-1, 2)
+    return np.c_[ids[:, 0] * square, ids[:, 1] * square, np.zeros(len(ids))]
+
+
+def _too_few(n_found: int, n_total: int, pattern) -> CliError:
+    c, r = pattern
+    return CliError(f"board found in {n_found} of {n_total} images; need at least {MIN_VIEWS}: check --pattern "
+                    f"(inner corners, e.g. {c}x{r} for a {c + 1}x{r + 1}-square board), lighting, focus")
+
+
+def _fmt(x: float, digits: int = 6) -> str:
+    if x is None:
+        return ""
+    x = float(x)
+    return "inf" if math.isinf(x) else f"{x:.{digits}g}"
+
+
+# --------------------------------------------------------------------------
+# subcommands
+# --------------------------------------------------------------------------
+
+def cmd_calibrate(args, out: Output) -> int:
+    square, unit = args.square
+    fix = {}
+    for f in args.fix or []:
+        fix.update(f)
+    allowed = ("fx", "fy", "cx", "cy", "skew") + tuple(MODEL_PARAMETERS.get(args.model, DIST_ORDER))
+    bad = [k for k in fix if k not in allowed]
+    if bad:
+        raise CliError(f"--fix {', '.join(bad)}: not a parameter of model {args.model} "
+                       f"(its parameters: {', '.join(allowed)})", EXIT_USAGE)
+    output = Path(args.output)
+    io.format_for_path(output)  # a FormatError here is a usage error
+    report_path = Path(args.report) if args.report else None
+    if report_path is not None:
+        if report_path.suffix.lower() not in (".html", ".htm"):
+            raise CliError(f"--report {report_path}: the report is an HTML file; use a name ending in .html",
+                           EXIT_USAGE)
+        try:
+            import matplotlib  # noqa: F401
+        except ImportError:
+            raise CliError("--report needs matplotlib: pip install 'camcal[report]'", EXIT_USAGE) from None
+    _check_outputs([output, report_path], args.force)
+    files = find_images(args.paths)
+
+    api = _api()
+    _need(api, "calibrate", "detect_chessboard_files")
+    out.info(f"detecting a {args.pattern[0]}x{args.pattern[1]} chessboard in {len(files)} images")
+    results = _detect(api, out, files, args.pattern, args.allow_partial)
+    used, rejected, unreadable = _classify(api, files, results, args.allow_partial)
+    for f, reason in rejected:
+        if reason.startswith("unreadable"):
+            out.warn(f"skipping {reason[len('unreadable: '):]}")
+    if unreadable == len(files):
+        raise CliError(f"none of the {len(files)} images could be read (first: {rejected[0][1]})", EXIT_INPUT)
+    if len(used) < MIN_VIEWS:
+        raise _too_few(len(used), len(files), args.pattern)
+
+    images = None
+    size = getattr(used[0][1], "image_size", None)
+    if report_path is not None or size is None:
+        _need(api, "read_image")
+        images = [api.read_image(str(f)) for f, _ in used] if report_path is not None else \
+            [api.read_image(str(used[0][0]))]
+        sizes = {(im.shape[1], im.shape[0]) for im in images}
+        if len(sizes) > 1:
+            raise CliError(f"the images have different sizes ({', '.join(f'{w}x{h}' for w, h in sorted(sizes))}); "
+                           "calibrate one camera setting at a time", EXIT_INPUT)
+        size = sizes.pop()
+        if report_path is None:
+            images = None
+    size = (int(size[0]), int(size[1]))
+
+    obj = [_object_points(d.ids, square) for _, d in used]
+    img = [np.asarray(d.corners, dtype=float).reshape(-1, 2) for _, d in used]
+    out.info(f"calibrating {args.model} from {len(used)} views ({sum(len(p) for p in img)} corners)")
+    calib = api.calibrate(obj, img, size, model=args.model, fix=fix or None, estimate_skew=args.estimate_skew,
+                          fix_aspect_ratio=args.fix_aspect_ratio)
+    meta = dict(calib.meta or {})
+    warnings = list(meta.get("warnings") or [])
+    warnings += [f"{Path(f).name}: {reason}" for f, reason in rejected]
+    meta.update(pattern=list(args.pattern), square=square, unit=unit, files=[str(f) for f, _ in used],
+                options={"model": args.model, "fix": fix, "estimate_skew": args.estimate_skew,
+                         "fix_aspect_ratio": args.fix_aspect_ratio, "allow_partial": args.allow_partial},
+                rejected=[{"file": str(f), "reason": reason} for f, reason in rejected], warnings=warnings)
+    calib.meta = meta
+    _print_summary(out, calib, used, rejected, unit)
+    io.save(calib, output, force=args.force)
+    out.info(f"wrote {output} (lengths in {unit})")
+    if report_path is not None:
+        from .report import write_report
+
+        write_report(calib, report_path, images=images, force=args.force)
+        out.info(f"wrote {report_path}")
+    return EXIT_OK
+
+
+def _print_summary(out: Output, calib, used, rejected, unit: str) -> None:
+    params = calib.parameters()
+    names = ["fx", "fy", "cx", "cy", "skew"] + list(DIST_ORDER[: len(calib.dist)])
+    rows = []
+    for name in names:
+        if name in calib.fixed:
+            std = "fixed"
+        elif name in calib.std:
+            std = "± " + _fmt(calib.std[name], 3)
+        else:
+            std = ""
+        rows.append([name, _fmt(params[name], 8), std, "px" if name in ("fx", "fy", "cx", "cy", "skew") else ""])
+    out.info()
+    out.table(f"camera model {calib.model}, image {calib.image_size[0]}x{calib.image_size[1]}",
+              ["parameter", "value", "std (1 sigma)", ""], rows, "lrrl")
+    out.info()
+    out.info(f"RMS reprojection error {calib.rms:.4f} px, sigma {calib.sigma:.4f} px, "
+             f"{calib.iterations} iterations ({calib.stop_reason})")
+    rows = [[str(i + 1), Path(f).name, str(len(d.corners)), f"{calib.per_view_rms[i]:.4f}"]
+            for i, (f, d) in enumerate(used) if i < len(calib.per_view_rms)]
+    out.info()
+    out.table(f"{len(used)} views used (translations in {unit})", ["#", "file", "corners", "RMS px"], rows, "rlrr")
+    if rejected:
+        out.info()
+        out.table(f"{len(rejected)} images rejected", ["file", "reason"],
+                  [[Path(f).name, reason] for f, reason in rejected])
+    for w in (calib.meta or {}).get("warnings", []):
+        if not any(str(w).endswith(reason) for _, reason in rejected):
+            out.warn(str(w))
+
+
+def cmd_detect(args, out: Output) -> int:
+    output = Path(args.output) if args.output else None
+    draw = Path(args.draw) if args.draw else None
+    files = find_images(args.paths)
+    drawn = []
+    if draw is not None:
+        if draw.exists() and not draw.is_dir():
+            raise CliError(f"--draw {draw}: exists and is not a folder", EXIT_USAGE)
+        drawn = [draw / f"{f.stem}.png" for f in files]
+        if len(set(drawn)) != len(drawn):
+            raise CliError("--draw: two images share a file name stem; their drawings would collide", EXIT_USAGE)
+    _check_outputs([output], args.force)
+    _check_outputs(drawn, args.force, in_new_dir=True)
+    api = _api()
+    _need(api, "detect_chessboard_files")
+    results = _detect(api, out, files, args.pattern, args.allow_partial)
+    used, rejected, unreadable = _classify(api, files, results, args.allow_partial)
+    rows = []
+    records = []
+    for f, r in zip(files, results):
+        if r is None or isinstance(r, BaseException):
+            status = "unreadable" if isinstance(r, BaseException) else "no board"
+            rows.append([f.name, status, "0"])
+            records.append({"file": str(f), "found": False, "error": str(r) if r is not None else None})
+            continue
+        rows.append([f.name, "complete" if r.complete else "partial", str(len(r.corners))])
+        records.append({"file": str(f), "found": True, "complete": bool(r.complete),
+                        "corners": np.asarray(r.corners, dtype=float).tolist(),
+                        "ids": np.asarray(r.ids).astype(int).tolist(),
+                        "quality": np.asarray(getattr(r, "quality", np.zeros(len(r.corners))), dtype=float).tolist()})
+    for f, reason in rejected:
+        if reason.startswith("unreadable"):
+            out.warn(f"skipping {reason[len('unreadable: '):]}")
+    out.table(f"{args.pattern[0]}x{args.pattern[1]} chessboard: found in {len(used)} of {len(files)} images",
+              ["file", "board", "corners"], rows, "llr")
+    if output is not None:
+        doc = {"format": "camcal-corners", "format_version": 1, "pattern": list(args.pattern), "images": records}
+        io.atomic_write(output, (json.dumps(doc, indent=1) + "\n").encode(), force=args.force)
+        out.info(f"wrote {output}")
+    if draw is not None:
+        draw.mkdir(parents=True, exist_ok=True)
+        _need(api, "read_image")
+        for f, r, target in zip(files, results, drawn):
+            if r is None or isinstance(r, BaseException):
+                continue
+            _draw_detection(api.read_image(str(f)), r, target, force=args.force)
+        out.info(f"drew {len(used)} images into {draw}/")
+    if unreadable == len(files):
+        return EXIT_INPUT
+    return EXIT_OK if used else EXIT_FAILURE
+
+
+def _draw_detection(image, det, path, *, force: bool) -> None:
+    """The image with its corners, rows joined in order, and ids, as PNG."""
+    import io as _bytes
+
+    from matplotlib.figure import Figure
+
+    h, w = image.shape[:2]
+    fig = Figure(figsize=(w / 100, h / 100), dpi=100)
+    ax = fig.add_axes((0, 0, 1, 1))
+    ax.set_axis_off()
+    ax.imshow(image, cmap="gray", vmin=0, vmax=255, interpolation="nearest")
+    corners = np.asarray(det.corners, dtype=float).reshape(-1, 2)
+    ids = np.asarray(det.ids).astype(int).reshape(-1, 2)
+    rows = np.unique(ids[:, 1])
+    import matplotlib
+
+    cmap = matplotlib.colormaps["turbo"]
+    order = np.lexsort((ids[:, 0], ids[:, 1]))
+    ax.plot(corners[order, 0], corners[order, 1], "-", color="white", lw=0.6, alpha=0.5)
+    for k, row in enumerate(rows):
+        sel = order[ids[order, 1] == row]
+        col = cmap(k / max(1, len(rows) - 1))
+        ax.plot(corners[sel, 0], corners[sel, 1], "-o", color=col, ms=4, lw=1.5, mfc="none", mew=1.5)
+    size = max(5, min(9, w / 150))
+    for (u, v), (i, j) in zip(corners, ids):
+        ax.text(u + 3, v - 3, f"{i},{j}", color="yellow", fontsize=size, ha="left", va="bottom")
+    ax.set_xlim(-0.5, w - 0.5)
+    ax.set_ylim(h - 0.5, -0.5)
+    buf = _bytes.BytesIO()
+    fig.savefig(buf, format="png", dpi=100)
+    io.atomic_write(path, buf.getvalue(), force=force)
+
+
+def cmd_undistort(args, out: Output) -> int:
+    files = find_images(args.images)
+    outdir = Path(args.output)
+    if outdir.exists() and not outdir.is_dir():
+        raise CliError(f"-o {outdir}: exists and is not a folder", EXIT_USAGE)
+    targets = [outdir / f"{f.stem}.png" for f in files]
+    if len(set(targets)) != len(targets):
+        raise CliError("two images share a file name stem; their outputs would collide", EXIT_USAGE)
+    _check_outputs(targets, args.force, in_new_dir=True)
+    calib = io.load(args.calibration)
+    api = _api()
+    _need(api, "new_camera_matrix", "undistort_image", "read_image")
+    new_K = np.asarray(api.new_camera_matrix(calib.K, calib.dist, calib.image_size, args.alpha, model=calib.model))
+    outdir.mkdir(parents=True, exist_ok=True)
+    written, failed = 0, 0
+    with out.progress("undistorting", len(files)) as advance:
+        for f, target in zip(files, targets):
+            try:
+                image = api.read_image(str(f))
+            except Exception as exc:  # ImageError: skip the file, say which
+                out.warn(f"skipping {exc}")
+                failed += 1
+                advance()
+                continue
+            if (image.shape[1], image.shape[0]) != tuple(calib.image_size):
+                out.warn(f"skipping {f}: {image.shape[1]}x{image.shape[0]} image, the calibration is for "
+                         f"{calib.image_size[0]}x{calib.image_size[1]}")
+                failed += 1
+                advance()
+                continue
+            result = api.undistort_image(image, calib.K, calib.dist, model=calib.model, new_K=new_K)
+            io.write_png(target, result, force=args.force)
+            written += 1
+            advance()
+    out.info(f"wrote {written} undistorted images to {outdir}/ (alpha {args.alpha:g})")
+    out.info("new camera matrix: " + np.array2string(new_K, precision=4, suppress_small=True).replace("\n", ""))
+    if written == 0:
+        return EXIT_INPUT
+    return EXIT_OK
+
+
+def cmd_board(args, out: Output) -> int:
+    square, unit = args.square
+    output = Path(args.output)
+    if output.suffix.lower() not in (".pdf", ".svg", ".png"):
+        raise CliError(f"-o {output}: use a name ending in .pdf, .svg or .png", EXIT_USAGE)
+    _check_outputs([output], args.force)
+    from . import board
+
+    try:
+        board.write_board(output, args.pattern, square * UNITS_MM[unit], page=args.page, dpi=args.dpi)
+    except ValueError as exc:
+        raise CliError(str(exc), EXIT_USAGE) from exc
+    c, r = args.pattern
+    out.info(f"wrote {output}: {c}x{r} inner corners ({c + 1}x{r + 1} squares) of {square:g} {unit} on "
+             f"{args.page}; print at 100 % scale and measure a square")
+    return EXIT_OK
+
+
+def cmd_convert(args, out: Output) -> int:
+    src, dst = Path(args.input), Path(args.output)
+    try:
+        io.format_for_path(dst, args.format)
+    except io.FormatError as exc:
+        raise CliError(str(exc), EXIT_USAGE) from None
+    io.convert(src, dst, force=args.force, format=args.format)
+    out.info(f"wrote {dst} ({io.format_for_path(dst, args.format)} format)")
+    return EXIT_OK
+
+
+def cmd_demo(args, out: Output) -> int:
+    outdir = Path(args.output)
+    if outdir.exists() and any(outdir.iterdir()) and not args.force:
+        raise io.OutputExistsError(f"{outdir} exists and is not empty; pass --force to write into it")
+    try:
+        demo = importlib.import_module(f"{__package__ or 'camcal'}.demo")
+    except ModuleNotFoundError:
+        raise CliError("the demo is not available in this camcal build (no camcal.demo module)") from None
+    kwargs = {}
+    try:
+        if "force" in inspect.signature(demo.run).parameters:
+            kwargs["force"] = args.force
+    except (TypeError, ValueError):
+        pass
+    result = demo.run(outdir, **kwargs)
+    out.info(f"demo written to {outdir}/")
+    return int(result) if isinstance(result, int) and not isinstance(result, bool) else EXIT_OK
+
+
+# --------------------------------------------------------------------------
+# parser and main
+# --------------------------------------------------------------------------
+
+class _Formatter(argparse.RawDescriptionHelpFormatter):
+    pass
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argparse parser of the ``camcal`` command."""
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                        help="show the traceback of an error")
+    common.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
+                        help="print only warnings and errors")
+    force = argparse.ArgumentParser(add_help=False)
+    force.add_argument("--force", action="store_true", help="overwrite existing outputs")
+    board_args = argparse.ArgumentParser(add_help=False)
+    board_args.add_argument("--pattern", required=True, type=parse_pattern, metavar="COLSxROWS",
+                            help="inner corners of the chessboard, e.g. 9x6 for a 10x7-square board")
+
+    parser = argparse.ArgumentParser(
+        prog="camcal", formatter_class=_Formatter, epilog=EPILOG,
+        description="Camera calibration from photos of a chessboard (Zhang's method).")
+    parser.add_argument("--debug", action="store_true", help="show the traceback of an error")
+    parser.add_argument("-q", "--quiet", action="store_true", help="print only warnings and errors")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    models = list(MODEL_PARAMETERS)
+    p = sub.add_parser("calibrate", parents=[common, board_args, force], formatter_class=_Formatter, epilog=EPILOG,
+                       help="calibrate a camera from chessboard photos",
+                       description="Detect the chessboard in every image, calibrate, print the result and write "
+                                   "the camera model (and an HTML report).")
+    p.add_argument("paths", nargs="+", metavar="PATH", help="image files or folders (jpg, png, tif, bmp)")
+    p.add_argument("--square", required=True, type=parse_square, metavar="SIZE",
+                   help="side of one square with its unit: 25mm, 2.5cm, 0.025m, 1in")
+    p.add_argument("--model", default="brown5", choices=models, help="distortion model (default: brown5)")
+    p.add_argument("--fix", type=parse_fix, action="append", metavar="NAME=VALUE,...",
+                   help="hold parameters at values, e.g. k3=0,p1=0,p2=0 (repeatable)")
+    p.add_argument("--estimate-skew", action="store_true", help="estimate the skew (default: skew = 0)")
+    p.add_argument("--fix-aspect-ratio", action="store_true", help="hold fx/fy at its initial value")
+    p.add_argument("--allow-partial", action="store_true", help="use boards that are only partly visible")
+    p.add_argument("-o", "--output", default="camera.json", metavar="FILE",
+                   help="camera model: .json (camcal), .yaml (OpenCV), *ros*.yaml (ROS); default camera.json")
+    p.add_argument("--report", metavar="FILE.html", help="also write an HTML report")
+    p.set_defaults(func=cmd_calibrate)
+
+    p = sub.add_parser("detect", parents=[common, board_args, force], formatter_class=_Formatter, epilog=EPILOG,
+                       help="detect chessboard corners", description="Detect the chessboard in every image.")
+    p.add_argument("paths", nargs="+", metavar="PATH", help="image files or folders")
+    p.add_argument("--allow-partial", action="store_true", help="report boards that are only partly visible")
+    p.add_argument("-o", "--output", metavar="FILE.json", help="write the corners as JSON")
+    p.add_argument("--draw", metavar="DIR", help="write each image as PNG with its corners and ids drawn")
+    p.set_defaults(func=cmd_detect)
+
+    p = sub.add_parser("undistort", parents=[common, force], formatter_class=_Formatter, epilog=EPILOG,
+                       help="undistort images with a calibration",
+                       description="Remove lens distortion; writes one PNG per image into DIR.")
+    p.add_argument("calibration", metavar="CAMERA", help="calibration file (.json or .yaml)")
+    p.add_argument("images", nargs="+", metavar="IMAGE", help="image files or folders")
+    p.add_argument("-o", "--output", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--alpha", type=_alpha, default=0.0,
+                   help="0: keep only valid pixels (crop, the default), 1: keep all source pixels (black borders)")
+    p.set_defaults(func=cmd_undistort)
+
+    p = sub.add_parser("board", parents=[common, board_args, force], formatter_class=_Formatter, epilog=EPILOG,
+                       help="write a printable chessboard", description="Write a chessboard to print (PDF, SVG, PNG).")
+    p.add_argument("--square", required=True, type=parse_square, metavar="SIZE", help="side of one square: 25mm")
+    p.add_argument("--page", default="A4", choices=["A4", "letter"], help="paper size (default: A4)")
+    p.add_argument("--dpi", type=float, default=300, help="resolution of PNG output (default: 300)")
+    p.add_argument("-o", "--output", required=True, metavar="FILE", help="board.pdf, board.svg or board.png")
+    p.set_defaults(func=cmd_board)
+
+    p = sub.add_parser("convert", parents=[common, force], formatter_class=_Formatter, epilog=EPILOG,
+                       help="convert a calibration between formats",
+                       description="Read camcal JSON, OpenCV YAML or ROS YAML; write the format of OUT's name.")
+    p.add_argument("input", metavar="IN")
+    p.add_argument("output", metavar="OUT", help=".json camcal, .yaml OpenCV, *ros*.yaml ROS")
+    p.add_argument("--format", choices=io.FORMATS, help="output format (default: from OUT's name)")
+    p.set_defaults(func=cmd_convert)
+
+    p = sub.add_parser("demo", parents=[common, force], formatter_class=_Formatter, epilog=EPILOG,
+                       help="render a synthetic dataset and calibrate it",
+                       description="Render synthetic chessboard images with a known camera, calibrate them and "
+                                   "write the results and a report.")
+    p.add_argument("-o", "--output", default="camcal-demo", metavar="DIR", help="output folder (default: camcal-demo)")
+    p.set_defaults(func=cmd_demo)
+    return parser
+
+
+def _exit_code_of(exc: BaseException, api) -> int | None:
+    if isinstance(exc, CliError):
+        return exc.code
+    if isinstance(exc, FileExistsError):
+        return EXIT_EXISTS
+    if isinstance(exc, (FileNotFoundError, IsADirectoryError, NotADirectoryError, io.FormatError)):
+        return EXIT_INPUT
+    image_error = getattr(api, "ImageError", None) if api is not None else None
+    if image_error is not None and isinstance(exc, image_error):
+        return EXIT_INPUT
+    base = getattr(api, "CamcalError", None) if api is not None else None
+    if base is not None and isinstance(exc, base):
+        return EXIT_FAILURE
+    if isinstance(exc, PermissionError):
+        return EXIT_INPUT
+    return None
+
+
+def main(argv=None) -> int:
+    """Run the ``camcal`` command; returns the exit code.
+
+    Example
+    -------
+    >>> main(["board", "--pattern", "9x6", "--square", "25mm", "-o", "board.pdf"])   # doctest: +SKIP
+    0
+    """
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help (0) or a usage error (2)
+        return exc.code if isinstance(exc.code, int) else EXIT_USAGE
+    out = Output(quiet=getattr(args, "quiet", False))
+    try:
+        return args.func(args, out)
+    except KeyboardInterrupt:
+        out.error("interrupted")
+        return 130
+    except Exception as exc:
+        try:
+            api = _api()
+        except Exception:
+            api = None
+        code = _exit_code_of(exc, api)
+        if code is None or getattr(args, "debug", False):
+            if code is None:
+                out.error(f"unexpected {type(exc).__name__}: {exc} (this is a bug; please report it with --debug)")
+            if getattr(args, "debug", False):
+                raise
+            return EXIT_FAILURE
+        out.error(str(exc))
+        return code
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,368 @@
+"""The camcal command: argument parsing, exit codes, end to end."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+from pathlib import Path
+
+import argparse
+
+import numpy as np
+import pytest
+
+import camcal
+from camcal import cli, io
+from camcal.calibration import Calibration
+from camcal.cli import main, parse_fix, parse_pattern, parse_square
+from test_io import fake_calibration
+
+DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+HAS_PIPELINE = all(hasattr(camcal, n) for n in ("calibrate", "detect_chessboard_files", "read_image"))
+needs_pipeline = pytest.mark.skipif(not HAS_PIPELINE, reason="camcal's compiled pipeline is not built/importable")
+
+
+def needs_data(name: str) -> Path:
+    path = DATA / name
+    if not path.is_dir():
+        pytest.skip(f"shared dataset {path} is not present")
+    return path
+
+
+# ------------------------------------------------------------------ parsing
+
+def test_parse_pattern():
+    assert parse_pattern("9x6") == (9, 6)
+    assert parse_pattern(" 11X8 ") == (11, 8)
+    for bad in ("9", "9x", "x6", "9x1", "a x b", "9x6x3"):
+        with pytest.raises(argparse.ArgumentTypeError, match="pattern"):
+            parse_pattern(bad)
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("25mm", (25.0, "mm")), ("2.5 cm", (2.5, "cm")), ("1in", (1.0, "in")), ("0.03m", (0.03, "m")),
+    ("1inch", (1.0, "in")), ("25MM", (25.0, "mm")), (".5cm", (0.5, "cm")), ("1e1mm", (10.0, "mm")),
+])
+def test_parse_square(text, expected):
+    assert parse_square(text) == expected
+
+
+@pytest.mark.parametrize("text, message", [
+    ("25", "no unit; add one, e.g. 25mm"), ("25ft", "unknown unit 'ft'"), ("0mm", "greater than zero"),
+    ("-3mm", "not a length"), ("mm", "not a length"),
+])
+def test_parse_square_errors(text, message):
+    with pytest.raises(argparse.ArgumentTypeError, match=message):
+        parse_square(text)
+
+
+def test_parse_fix():
+    assert parse_fix("k3=0,p1=0") == {"k3": 0.0, "p1": 0.0}
+    assert parse_fix("k3, p2 = 0 ,fx=800.5") == {"k3": 0.0, "p2": 0.0, "fx": 800.5}
+    for bad, message in (("zz=1", "unknown parameter 'zz'"), ("fx", "give the value"), ("k1=abc", "not a number"),
+                         ("", "NAME=VALUE"), ("k1=inf", "finite")):
+        with pytest.raises(argparse.ArgumentTypeError, match=message):
+            parse_fix(bad)
+
+
+def test_parser_defaults_and_repeated_fix():
+    args = cli.build_parser().parse_args(["calibrate", "a", "b", "--pattern", "9x6", "--square", "25mm",
+                                          "--fix", "k3=0", "--fix", "p1=0,p2=0", "--debug"])
+    assert args.paths == ["a", "b"] and args.pattern == (9, 6) and args.square == (25.0, "mm")
+    assert args.model == "brown5" and args.output == "camera.json" and args.debug
+    assert args.fix == [{"k3": 0.0}, {"p1": 0.0, "p2": 0.0}]
+
+
+# --------------------------------------------------------------- exit codes
+
+def test_help_and_usage_errors(capsys):
+    assert main(["--help"]) == 0
+    assert "exit codes" in capsys.readouterr().out
+    assert main([]) == 2
+    assert main(["calibrate", ".", "--pattern", "9x6", "--square", "25"]) == 2
+    assert "add one, e.g. 25mm" in capsys.readouterr().err
+    assert main(["calibrate", ".", "--pattern", "nine", "--square", "25mm"]) == 2
+    assert main(["undistort", "c.json", "a.png", "-o", "out", "--alpha", "2"]) == 2
+
+
+def test_fix_must_belong_to_the_model(tmp_path, capsys):
+    code = main(["calibrate", str(tmp_path), "--pattern", "9x6", "--square", "25mm", "--model", "brown5",
+                 "--fix", "k4=0", "-o", str(tmp_path / "c.json")])
+    assert code == 2
+    assert "k4: not a parameter of model brown5" in capsys.readouterr().err
+
+
+def test_no_images_found(tmp_path, capsys):
+    (tmp_path / "notes.txt").write_text("x")
+    code = main(["calibrate", str(tmp_path), "--pattern", "9x6", "--square", "25mm", "-o", str(tmp_path / "c.json")])
+    assert code == 3
+    err = capsys.readouterr().err
+    assert f"no images found in {tmp_path}" in err and ".jpg" in err and ".bmp" in err
+    assert "Traceback" not in err
+    assert main(["detect", str(tmp_path / "missing"), "--pattern", "9x6"]) == 3
+    assert "no such file or folder" in capsys.readouterr().err
+
+
+def test_existing_output_is_refused_before_any_work(tmp_path, capsys):
+    out = tmp_path / "camera.json"
+    out.write_text("keep")
+    # the image folder does not even exist: the output check comes first
+    code = main(["calibrate", str(tmp_path / "nothing"), "--pattern", "9x6", "--square", "25mm", "-o", str(out)])
+    assert code == 4
+    assert "--force" in capsys.readouterr().err
+    report = tmp_path / "r.html"
+    report.write_text("keep")
+    code = main(["calibrate", str(tmp_path / "nothing"), "--pattern", "9x6", "--square", "25mm",
+                 "-o", str(tmp_path / "new.json"), "--report", str(report)])
+    assert code == 4
+    assert out.read_text() == "keep" and report.read_text() == "keep"
+
+
+def test_find_images(tmp_path):
+    for name in ("b.JPG", "a.png", "c.tiff", "d.Bmp", "e.jpeg", "f.txt", "g.tif"):
+        (tmp_path / name).write_bytes(b"")
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "sub" / "h.png").write_bytes(b"")
+    names = [p.name for p in cli.find_images([tmp_path])]
+    assert names == ["a.png", "b.JPG", "c.tiff", "d.Bmp", "e.jpeg", "g.tif"]
+    assert [p.name for p in cli.find_images([tmp_path / "sub" / "h.png", tmp_path / "a.png"])] == ["h.png", "a.png"]
+
+
+# ------------------------------------------------------------------ convert
+
+def test_convert_round_trips_every_format(tmp_path, capsys):
+    c = fake_calibration("brown5")
+    src = io.save(c, tmp_path / "camera.json")
+    chain = ["camera.yaml", "camera_ros.yaml", "back.json", "again.yml"]
+    prev = src
+    for name in chain:
+        assert main(["convert", str(prev), str(tmp_path / name)]) == 0
+        loaded = io.load(tmp_path / name)
+        np.testing.assert_array_equal(loaded.K, c.K)
+        np.testing.assert_array_equal(loaded.dist, c.dist)
+        assert loaded.image_size == c.image_size
+        prev = tmp_path / name
+    assert main(["convert", str(src), str(tmp_path / "forced.yaml"), "--format", "ros"]) == 0
+    assert "distortion_model: plumb_bob" in (tmp_path / "forced.yaml").read_text()
+    assert main(["convert", str(src), str(tmp_path / "camera.yaml")]) == 4
+    assert main(["convert", str(src), str(tmp_path / "camera.yaml"), "--force"]) == 0
+    assert main(["convert", str(src), str(tmp_path / "camera.txt")]) == 2
+    (tmp_path / "junk.yaml").write_text("hello: world\n")
+    assert main(["convert", str(tmp_path / "junk.yaml"), str(tmp_path / "x.json")]) == 3
+    assert "junk.yaml: no camera_matrix" in capsys.readouterr().err
+    assert main(["convert", str(tmp_path / "absent.json"), str(tmp_path / "y.json")]) == 3
+    thin = io.save(fake_calibration("thin_prism12"), tmp_path / "thin.json")
+    assert main(["convert", str(thin), str(tmp_path / "thin_ros.yaml")]) == 3
+    assert not (tmp_path / "thin_ros.yaml").exists()
+
+
+# -------------------------------------------------------------------- board
+
+def test_board(tmp_path, capsys):
+    pytest.importorskip("camcal.board")
+    out = tmp_path / "board.svg"
+    assert main(["board", "--pattern", "9x6", "--square", "2.5cm", "-o", str(out)]) == 0
+    assert out.read_text().count('class="black"') == 35
+    assert "25 mm" in out.read_text() or "25mm" in out.read_text() or "2.5 cm" in capsys.readouterr().out
+    assert main(["board", "--pattern", "9x6", "--square", "25mm", "-o", str(out)]) == 4
+    assert main(["board", "--pattern", "9x6", "--square", "25mm", "-o", str(tmp_path / "b.docx")]) == 2
+    assert main(["board", "--pattern", "9x6", "--square", "1m", "-o", str(tmp_path / "big.pdf")]) == 2
+
+
+def test_demo(tmp_path):
+    pytest.importorskip("camcal.demo")
+    assert main(["demo", "-o", str(tmp_path / "demo")]) == 0
+    assert any((tmp_path / "demo").iterdir())
+
+
+# ------------------------------------------- the calibrate flow, cv2-backed
+# These drive cmd_calibrate / cmd_detect through main() with the detector and
+# solver replaced (monkeypatch) by OpenCV, so the CLI logic is tested even
+# where camcal's compiled pipeline is not built.
+
+class _Det:
+    def __init__(self, corners, ids):
+        self.corners, self.ids = corners, ids
+        self.complete = True
+        self.quality = np.ones(len(corners))
+
+
+class _ImageError(Exception):
+    pass
+
+
+@pytest.fixture
+def cv2_api(monkeypatch):
+    cv2 = pytest.importorskip("cv2")
+    image_error = getattr(camcal, "ImageError", _ImageError)
+
+    def read_image(path):
+        img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+        if img is None:
+            raise image_error(f"{path}: cannot decode the image")
+        return img
+
+    def detect_files(paths, pattern, *, allow_partial=False):
+        out = []
+        for p in paths:
+            try:
+                img = read_image(p)
+            except image_error as exc:
+                out.append(exc)
+                continue
+            ok, c = cv2.findChessboardCorners(img, pattern)
+            if not ok:
+                out.append(None)
+                continue
+            c = cv2.cornerSubPix(img, c, (5, 5), (-1, -1), (3, 30, 1e-3)).reshape(-1, 2).astype(float)
+            k = np.arange(pattern[0] * pattern[1])
+            out.append(_Det(c, np.c_[k % pattern[0], k // pattern[0]]))
+        return out
+
+    def calibrate(obj, img, size, *, model="brown5", fix=None, estimate_skew=False, fix_aspect_ratio=False):
+        flags = 0
+        fix = fix or {}
+        if "k3" in fix:
+            flags |= cv2.CALIB_FIX_K3
+        if "p1" in fix and "p2" in fix:
+            flags |= cv2.CALIB_ZERO_TANGENT_DIST
+        o = [np.asarray(p, np.float32) for p in obj]
+        i = [np.asarray(p, np.float32) for p in img]
+        rms, K, d, rv, tv = cv2.calibrateCamera(o, i, tuple(size), None, None, flags=flags)
+        res = [p - cv2.projectPoints(q, r, t, K, d)[0].reshape(-1, 2) for p, q, r, t in zip(img, obj, rv, tv)]
+        pv = np.array([math.sqrt(np.mean(np.sum(r ** 2, 1))) for r in res])
+        free = [n for n in ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3") if n not in fix]
+        n = sum(len(r) for r in res)
+        sigma = math.sqrt(sum(np.sum(r ** 2) for r in res) / (2 * n - len(free) - 6 * len(res)))
+        return Calibration(model=model, image_size=tuple(size), K=K, dist=d.ravel()[:5], rvecs=np.hstack(rv).T,
+                           tvecs=np.hstack(tv).T, rms=float(rms), per_view_rms=pv, residuals=res,
+                           std={f: 0.1 for f in free}, std_rvecs=np.zeros((len(rv), 3)),
+                           std_tvecs=np.zeros((len(rv), 3)), covariance=np.eye(len(free)) * 0.01,
+                           free_parameters=free, sigma=sigma, iterations=1, stop_reason="opencv",
+                           object_points=list(obj), image_points=list(img), fixed=dict(fix), meta={})
+
+    for name, fn in (("read_image", read_image), ("detect_chessboard_files", detect_files),
+                     ("calibrate", calibrate), ("ImageError", image_error)):
+        monkeypatch.setattr(camcal, name, fn, raising=False)
+    return camcal
+
+
+def test_calibrate_flow_skips_unreadable_and_reports(tmp_path, cv2_api, capsys):
+    src = needs_data("boofcv_sony_chess")
+    photos = tmp_path / "photos"
+    photos.mkdir()
+    for f in sorted(src.glob("*.jpg"))[:6]:
+        shutil.copy(f, photos / f.name)
+    (photos / "broken.jpg").write_bytes(b"not a jpeg")
+    (photos / "blank.png").write_bytes((np.zeros(1)).tobytes())
+    io.write_png(photos / "blank.png", np.full((480, 640), 128, np.uint8), force=True)
+    out, report = tmp_path / "camera.yaml", tmp_path / "report.html"
+    code = main(["calibrate", str(photos), "--pattern", "4x6", "--square", "30mm", "--fix", "k3=0",
+                 "-o", str(out), "--report", str(report)])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    assert "broken.jpg" in captured.err and "warning" in captured.err
+    assert "6 views used (translations in mm)" in captured.out
+    assert "blank.png" in captured.out and "no board found" in captured.out
+    assert "RMS reprojection error" in captured.out and "fx" in captured.out
+    c = io.load(out)
+    assert c.meta["square"] == 30.0 and c.meta["unit"] == "mm" and c.meta["pattern"] == [4, 6]
+    text = report.read_text()
+    assert "broken.jpg" in text and '<section id="views">' in text
+
+
+def test_calibrate_flow_too_few_views(tmp_path, cv2_api, capsys):
+    src = needs_data("boofcv_sony_chess")
+    for f in sorted(src.glob("*.jpg"))[:2]:
+        shutil.copy(f, tmp_path / f.name)
+    for k in range(10):
+        io.write_png(tmp_path / f"blank{k}.png", np.full((480, 640), 128, np.uint8))
+    code = main(["calibrate", str(tmp_path), "--pattern", "4x6", "--square", "30mm", "-o", str(tmp_path / "c.json")])
+    assert code == 1
+    err = capsys.readouterr().err
+    assert "board found in 2 of 12 images; need at least 3: check --pattern (inner corners, e.g. 4x6 for a " \
+           "5x7-square board), lighting, focus" in err
+    assert not (tmp_path / "c.json").exists()
+
+
+def test_calibrate_flow_all_unreadable(tmp_path, cv2_api, capsys):
+    for k in range(3):
+        (tmp_path / f"x{k}.jpg").write_bytes(b"garbage")
+    assert main(["calibrate", str(tmp_path), "--pattern", "4x6", "--square", "30mm",
+                 "-o", str(tmp_path / "c.json")]) == 3
+    assert "none of the 3 images could be read" in capsys.readouterr().err
+
+
+def test_detect_flow(tmp_path, cv2_api):
+    pytest.importorskip("matplotlib")
+    src = needs_data("boofcv_sony_chess")
+    files = sorted(src.glob("*.jpg"))[:2]
+    out, draw = tmp_path / "corners.json", tmp_path / "drawn"
+    assert main(["detect", *map(str, files), "--pattern", "4x6", "-o", str(out), "--draw", str(draw)]) == 0
+    doc = json.loads(out.read_text())
+    assert doc["pattern"] == [4, 6] and len(doc["images"]) == 2 and len(doc["images"][0]["corners"]) == 24
+    assert sorted(p.name for p in draw.iterdir()) == sorted(f.stem + ".png" for f in files)
+    assert main(["detect", *map(str, files), "--pattern", "4x6", "--draw", str(draw)]) == 4
+
+
+# ------------------------------------------------- end to end, real pipeline
+
+@needs_pipeline
+def test_boofcv_sony(tmp_path, capsys):
+    src = needs_data("boofcv_sony_chess")
+    out = tmp_path / "camera.json"
+    code = main(["calibrate", str(src), "--pattern", "4x6", "--square", "30mm", "--model", "brown5",
+                 "--fix", "p1=0,p2=0,k3=0", "-o", str(out), "--report", str(tmp_path / "report.html")])
+    assert code == 0, capsys.readouterr().err
+    c = io.load(out)
+    for name, ref in (("fx", 701.01), ("fy", 698.65), ("cx", 308.46), ("cy", 246.84)):
+        assert abs(getattr(c, name) - ref) < 1.0, (name, getattr(c, name))
+    assert c.meta["unit"] == "mm" and len(c.rvecs) == 13
+    assert (tmp_path / "report.html").stat().st_size > 10_000
+
+
+@needs_pipeline
+def test_wide_11x8(tmp_path, capsys):
+    src = needs_data("wide_11x8")
+    out = tmp_path / "camera.json"
+    code = main(["calibrate", str(src), "--pattern", "11x8", "--square", "25mm", "--model", "brown5",
+                 "-o", str(out)])
+    assert code == 0, capsys.readouterr().err
+    c = io.load(out)
+    for name, ref in (("fx", 712.40), ("fy", 712.61), ("cx", 652.66), ("cy", 449.95)):
+        assert getattr(c, name) == pytest.approx(ref, rel=0.01), name
+
+
+@needs_pipeline
+def test_real_calibration_round_trips_through_convert(tmp_path):
+    src = needs_data("boofcv_sony_chess")
+    first = tmp_path / "camera.json"
+    assert main(["calibrate", str(src), "--pattern", "4x6", "--square", "30mm", "-o", str(first)]) == 0
+    c = io.load(first)
+    prev = first
+    for name in ("camera.yaml", "camera_ros.yaml", "back.json"):
+        assert main(["convert", str(prev), str(tmp_path / name)]) == 0
+        loaded = io.load(tmp_path / name)
+        np.testing.assert_array_equal(loaded.K, c.K)
+        np.testing.assert_array_equal(loaded.dist, c.dist)
+        prev = tmp_path / name
+    assert main(["convert", str(first), str(tmp_path / "exact.json")]) == 0
+    again = io.load(tmp_path / "exact.json")
+    for a, b in zip(again.image_points, c.image_points):
+        np.testing.assert_array_equal(a, b)
+
+
+@needs_pipeline
+def test_undistort(tmp_path):
+    if not all(hasattr(camcal, n) for n in ("new_camera_matrix", "undistort_image")):
+        pytest.skip("camcal.undistort_image / new_camera_matrix not built yet")
+    src = needs_data("boofcv_sony_chess")
+    cam = tmp_path / "camera.json"
+    assert main(["calibrate", str(src), "--pattern", "4x6", "--square", "30mm", "-o", str(cam)]) == 0
+    out = tmp_path / "undistorted"
+    image = sorted(src.glob("*.jpg"))[0]
+    assert main(["undistort", str(cam), str(image), "-o", str(out), "--alpha", "0.5"]) == 0
+    written = out / (image.stem + ".png")
+    assert camcal.read_image(written).shape == (480, 640)
+    assert main(["undistort", str(cam), str(image), "-o", str(out)]) == 4
