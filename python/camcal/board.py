@@ -297,7 +297,7 @@ def board_layout(pattern, square_mm, page="A4") -> BoardLayout:
             else "no square size fits"
         )
         raise ValueError(
-            f"square_mm={square_mm!r}: a {cols}x{rows} board ({cols + 1}x{rows + 1} "
+            f"square_mm={_fmt(sq)}: a {cols}x{rows} board ({cols + 1}x{rows + 1} "
             f"squares) is {_fmt(bw)} x {_fmt(bh)} mm and does not fit on {name} "
             f"({_fmt(pw)} x {_fmt(ph)} mm, either orientation) with {MARGIN_MM:g} mm side "
             f"and {MARGIN_V_MM:g} mm top/bottom margins; {hint}: pass a smaller square_mm, a larger page, "
