@@ -265,6 +265,12 @@ def test_write_board_formats_and_atomicity(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["board.PDF", "board.pdf", "board.png", "board.svg"]
 
 
+def test_write_board_missing_directory(tmp_path):
+    path = tmp_path / "nope" / "board.pdf"
+    with pytest.raises(FileNotFoundError, match="nope"):
+        board.write_board(path, (9, 6), 25.0)
+
+
 @pytest.mark.parametrize("name", ["board.jpg", "board", "board.pdf.txt"])
 def test_write_board_refuses_unknown_suffix(tmp_path, name):
     path = tmp_path / name
@@ -308,6 +314,7 @@ def test_too_large_board_names_argument_and_largest_square():
         (dict(dpi=0), "dpi"),
         (dict(dpi=float("inf")), "dpi"),
         (dict(dpi="300"), "dpi"),
+        (dict(dpi=2400), "too high"),
     ],
 )
 def test_bad_arguments(kwargs, match):

@@ -528,6 +528,11 @@ def board_png(pattern, square_mm, page="A4", dpi=300) -> np.ndarray:
     w, h = round(lay.page_w_mm * px), round(lay.page_h_mm * px)
     if w < 1 or h < 1:
         raise ValueError(f"dpi={dpi!r} is too low: the page would be {w}x{h} pixels")
+    if w * h > 400_000_000:
+        raise ValueError(
+            f"dpi={dpi!r} is too high: the page would be {w}x{h} pixels; "
+            "use at most 1200 dpi, or PDF/SVG output for vector quality"
+        )
     img = np.full((h, w), 255, dtype=np.uint8)
     s = lay.square_mm
     xs = np.rint((lay.x0_mm + s * np.arange(lay.cols + 2)) * px).astype(np.int64)
@@ -580,6 +585,8 @@ def _atomic_write(path, data: bytes) -> Path:
     directory and ``os.replace``, so readers never see a partial file."""
     path = Path(path)
     directory = path.parent if str(path.parent) else Path(".")
+    if not directory.is_dir():
+        raise FileNotFoundError(f"cannot write {str(path)!r}: directory {str(directory)!r} does not exist")
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
     try:
         with os.fdopen(fd, "wb") as f:

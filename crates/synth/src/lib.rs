@@ -48,6 +48,7 @@ assert!(truth.iter().all(|p| p[0] >= 9.5 && p[0] <= 629.5 && p[1] >= 9.5 && p[1]
 */
 
 #![deny(missing_docs)]
+#![forbid(unsafe_code)]
 
 mod board;
 mod error;
