@@ -341,8 +341,9 @@ def _per_view(ctx: ReportContext) -> str:
         ax.legend(frameon=True, fontsize=8, loc="lower right", framealpha=0.9)
         labels = [ctx.file_name(i) for i in range(n)]
         if n <= 40:
-            ax.set_xticks(np.arange(n), labels, rotation=60 if n > 8 else 0, ha="right" if n > 8 else "center",
-                          fontsize=7)
+            tilt = n > 8 or sum(len(s) for s in labels) > 60
+            ax.set_xticks(np.arange(n), labels, rotation=50 if tilt else 0, ha="right" if tilt else "center",
+                          fontsize=7, rotation_mode="anchor" if tilt else "default")
         ax.set_xlim(-0.6, n - 0.4)
         ax.set_ylabel("RMS reprojection error [px]")
         ax.grid(axis="x", visible=False)
@@ -382,7 +383,7 @@ def _residuals(ctx: ReportContext) -> str:
     with ctx.style():
         fig = ctx.figure(9.0, 3.8)
         ax1, ax2 = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1, 1.25]})
-        sc = ax1.scatter(r[:, 0], r[:, 1], c=view, cmap=VIEW_CMAP, s=5, alpha=0.7, lw=0)
+        sc = ax1.scatter(r[:, 0], r[:, 1], c=view + 1, cmap=VIEW_CMAP, s=5, alpha=0.7, lw=0)
         lim = max(np.percentile(np.abs(r), 99.5) * 1.15, 1e-6)
         ax1.set_xlim(-lim, lim)
         ax1.set_ylim(lim, -lim)
