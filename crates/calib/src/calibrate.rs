@@ -1,0 +1,355 @@
+//! Calibration from correspondences: validate, initialise, refine, judge.
+//!
+//! The pipeline, in the order of the lecture and of Zhang's paper:
+//!
+//! 1. a homography per view ([`crate::homography`], planar targets on `Z = 0`);
+//! 2. closed-form intrinsics from `V b = 0` and the extrinsics of each view
+//!    ([`crate::closed_form`]), with held parameters put in;
+//! 3. maximum-likelihood refinement of everything by sparse
+//!    Levenberg-Marquardt ([`crate::refine`]): first with the radial
+//!    `k1, k2` only (a robust start for the larger models), then with the
+//!    whole model;
+//! 4. residuals, RMS and the covariance of the estimate ([`crate::covariance`]).
+//!
+//! With an initial guess of the camera ([`Options::guess`]), step 2 is
+//! replaced by a pose from each view's own points (homography or, for a
+//! non-planar target, the DLT of `[R | t]`), so non-planar targets work too.
+
+use camcal_geom::rotation::nearest_rotation;
+use camcal_geom::{
+    parameter_index, Camera, DistortionModel, Error, Intrinsics, Pose, Result, NUM_PARAMETERS,
+    PARAMETER_NAMES,
+};
+use nalgebra::{DMatrix, Matrix3, Vector3};
+use rayon::prelude::*;
+
+use crate::closed_form::{extrinsics_from_homography, intrinsics_from_homographies, Constraints};
+use crate::covariance::{covariance, Covariance};
+use crate::homography::{fit_homography, spread_ratio};
+use crate::refine::{refine, Parameterization, RefineOptions, StopReason, View};
+
+/// Settings of [`calibrate`].
+#[derive(Clone, Debug)]
+pub struct Options {
+    /// The distortion model to estimate.
+    pub model: DistortionModel,
+    /// Parameters held at a value: `(index into PARAMETER_NAMES, value)`.
+    pub fixed: Vec<(usize, f64)>,
+    /// Estimate the skew (otherwise held at its fixed value, default 0).
+    pub estimate_skew: bool,
+    /// Hold `fx / fy` at this ratio.
+    pub aspect_ratio: Option<f64>,
+    /// An initial camera (required for non-planar targets).
+    pub guess: Option<Camera>,
+    /// Levenberg-Marquardt settings.
+    pub refine: RefineOptions,
+}
+
+impl Options {
+    /// Default options for a model: nothing held but the skew, at 0.
+    pub fn new(model: DistortionModel) -> Options {
+        Options { model, fixed: Vec::new(), estimate_skew: false, aspect_ratio: None, guess: None, refine: RefineOptions::default() }
+    }
+
+    /// Holds the named parameter at `value`.
+    pub fn fix(mut self, name: &str, value: f64) -> Result<Options> {
+        let i = parameter_index(name)?;
+        self.fixed.retain(|(j, _)| *j != i);
+        self.fixed.push((i, value));
+        Ok(self)
+    }
+
+    fn fixed_value(&self, index: usize) -> Option<f64> {
+        self.fixed.iter().find(|(i, _)| *i == index).map(|(_, v)| *v)
+    }
+}
+
+/// The result of [`calibrate`].
+#[derive(Clone, Debug)]
+pub struct Calibration {
+    /// The calibrated camera.
+    pub camera: Camera,
+    /// The closed-form (or guessed) starting camera.
+    pub initial: Camera,
+    /// Pose of each view, board to camera.
+    pub poses: Vec<Pose>,
+    /// Observed minus projected pixel of every point, per view.
+    pub residuals: Vec<Vec<[f64; 2]>>,
+    /// `sqrt(sum |r|^2 / N)` over all points.
+    pub rms: f64,
+    /// The same per view.
+    pub per_view_rms: Vec<f64>,
+    /// Uncertainty of the estimate.
+    pub covariance: Covariance,
+    /// The parameterisation that was estimated.
+    pub parameterization: Parameterization,
+    /// Levenberg-Marquardt iterations.
+    pub iterations: usize,
+    /// Why the refinement stopped.
+    pub stop_reason: StopReason,
+}
+
+fn validate(views: &[View], image_size: [f64; 2]) -> Result<()> {
+    if !(image_size[0] > 0.0 && image_size[1] > 0.0) || !image_size.iter().all(|v| v.is_finite()) {
+        return Err(Error::invalid(format!(
+            "image_size must be (width, height) in pixels, both positive; got ({}, {})",
+            image_size[0], image_size[1]
+        )));
+    }
+    if views.is_empty() {
+        return Err(Error::invalid("no views given; pass one array of points per image"));
+    }
+    for (i, v) in views.iter().enumerate() {
+        if v.object.len() != v.image.len() {
+            return Err(Error::invalid(format!(
+                "view {i}: {} object points but {} image points; each object point needs its image point",
+                v.object.len(),
+                v.image.len()
+            )));
+        }
+        if v.object.len() < 4 {
+            return Err(Error::invalid(format!(
+                "view {i}: {} points; each view needs at least 4 (drop the view or detect more corners)",
+                v.object.len()
+            )));
+        }
+        if let Some(j) = v.object.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
+            return Err(Error::invalid(format!("view {i}: object point {j} is not finite (NaN or inf); remove it")));
+        }
+        if let Some(j) = v.image.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
+            return Err(Error::invalid(format!("view {i}: image point {j} is not finite (NaN or inf); remove it")));
+        }
+    }
+    Ok(())
+}
+
+/// Whether a view's points lie on `Z = 0` (to rounding, relative to the
+/// target's extent).
+fn is_planar(view: &View) -> bool {
+    let extent = view.object.iter().fold(0.0f64, |a, p| a.max(p.x.abs()).max(p.y.abs()));
+    view.object.iter().all(|p| p.z.abs() <= 1e-9 * (1.0 + extent))
+}
+
+fn xy(view: &View) -> Vec<[f64; 2]> {
+    view.object.iter().map(|p| [p.x, p.y]).collect()
+}
+
+/// The parameterisation of `options`.
+fn parameterization(options: &Options) -> Result<Parameterization> {
+    let mut free = [false; NUM_PARAMETERS];
+    for (i, f) in free.iter_mut().enumerate() {
+        *f = match i {
+            0..=3 => true,
+            4 => options.estimate_skew,
+            _ => options.model.estimates(i - 5),
+        };
+    }
+    for &(i, v) in &options.fixed {
+        if !v.is_finite() {
+            return Err(Error::invalid(format!("fix: {} = {v} is not finite", PARAMETER_NAMES[i])));
+        }
+        if i >= 5 && !options.model.estimates(i - 5) && v != 0.0 {
+            return Err(Error::invalid(format!(
+                "fix: model {:?} has no {}; it can only be held at 0 (choose a larger model)",
+                options.model.name(),
+                PARAMETER_NAMES[i]
+            )));
+        }
+        free[i] = false;
+    }
+    let mut aspect = options.aspect_ratio;
+    if let Some(a) = aspect {
+        if !(a > 0.0 && a.is_finite()) {
+            return Err(Error::invalid(format!("aspect ratio fx/fy must be positive, got {a}")));
+        }
+        if !free[0] && !free[1] {
+            aspect = None; // both held: nothing to tie
+        } else {
+            free[0] = false;
+            if options.fixed_value(1).is_some() {
+                free[1] = false;
+            }
+        }
+    }
+    Ok(Parameterization { free, aspect_ratio: aspect })
+}
+
+/// Pose of a view from its own points and a known camera: undistorted
+/// normalised rays, then a homography (planar) or the DLT of `[R | t]`.
+fn pose_from_camera(camera: &Camera, view: &View, index: usize) -> Result<Pose> {
+    let rays: Option<Vec<[f64; 2]>> =
+        view.image.iter().map(|m| camera.unproject(*m).map(|r| [r.x, r.y])).collect();
+    let rays = rays.ok_or_else(|| {
+        Error::invalid(format!("view {index}: a point lies outside the valid region of the initial camera"))
+    })?;
+    let identity = Intrinsics { fx: 1.0, fy: 1.0, cx: 0.0, cy: 0.0, skew: 0.0 };
+    if is_planar(view) {
+        let h = fit_homography(&xy(view), &rays, &format!("view {index}"))?;
+        extrinsics_from_homography(&identity, &h)
+    } else {
+        pose_dlt(&view.object, &rays, index)
+    }
+}
+
+/// `[R | t]` from 3-D points and normalised rays by the DLT (>= 6 points).
+fn pose_dlt(object: &[Vector3<f64>], rays: &[[f64; 2]], index: usize) -> Result<Pose> {
+    if object.len() < 6 {
+        return Err(Error::invalid(format!(
+            "view {index}: a non-planar target needs at least 6 points per view, got {}",
+            object.len()
+        )));
+    }
+    let n = object.len() as f64;
+    let mean = object.iter().fold(Vector3::zeros(), |a, p| a + p) / n;
+    let scale = object.iter().map(|p| (p - mean).norm()).sum::<f64>() / n;
+    let s = if scale > 0.0 { 3f64.sqrt() / scale } else { 1.0 };
+    let mut a = DMatrix::<f64>::zeros(2 * object.len().max(6), 12);
+    for (k, (p, r)) in object.iter().zip(rays).enumerate() {
+        let q = (p - mean) * s;
+        let x = [q.x, q.y, q.z, 1.0];
+        for c in 0..4 {
+            a[(2 * k, c)] = x[c];
+            a[(2 * k, 8 + c)] = -r[0] * x[c];
+            a[(2 * k + 1, 4 + c)] = x[c];
+            a[(2 * k + 1, 8 + c)] = -r[1] * x[c];
+        }
+    }
+    let svd = a.svd(false, true);
+    let v_t = svd.v_t.ok_or_else(|| Error::degenerate(format!("view {index}: DLT failed")))?;
+    let imin = svd.singular_values.imin();
+    let h = v_t.row(imin);
+    let m = Matrix3::new(h[0], h[1], h[2], h[4], h[5], h[6], h[8], h[9], h[10]);
+    let t_n = Vector3::new(h[3], h[7], h[11]);
+    let det = m.determinant();
+    if !(det.abs() > 0.0) {
+        return Err(Error::degenerate(format!("view {index}: the 3-D points are coplanar or collinear; DLT is degenerate")));
+    }
+    let sign = det.signum();
+    let k = sign / det.abs().cbrt();
+    let r = nearest_rotation(&(m * k));
+    // Undo the normalisation: X_n = s (X - mean), so t = k t_n - R mean (in scaled units) / s.
+    let t = (t_n * k) / s - r * mean;
+    Ok(Pose::from_rotation(&r, t))
+}
+
+/// Calibrates a camera from per-view correspondences.
+pub fn calibrate(views: &[View], image_size: [f64; 2], options: &Options) -> Result<Calibration> {
+    validate(views, image_size)?;
+    let par = parameterization(options)?;
+    for (i, v) in views.iter().enumerate() {
+        if is_planar(v) && spread_ratio(&xy(v)) < 1e-9 {
+            return Err(Error::degenerate(format!(
+                "view {i}: the object points are collinear; a view must show the board's two directions"
+            )));
+        }
+    }
+    let (initial, poses) = match &options.guess {
+        Some(guess) => {
+            let mut cam = *guess;
+            cam.model = options.model;
+            for &(i, v) in &options.fixed {
+                cam.params[i] = v;
+            }
+            let poses: Result<Vec<Pose>> =
+                views.par_iter().enumerate().map(|(i, v)| pose_from_camera(&cam, v, i)).collect();
+            (cam, poses?)
+        }
+        None => closed_form_start(views, image_size, options, &par)?,
+    };
+    // Stage 1: radial k1, k2 only, for a robust start of the larger models.
+    let mut stage1 = par.clone();
+    let mut staged = false;
+    for i in 5..NUM_PARAMETERS {
+        if stage1.free[i] && !matches!(i, 5 | 6) {
+            stage1.free[i] = false;
+            staged = true;
+        }
+    }
+    let mut iterations = 0;
+    let (mut camera, mut poses) = (initial, poses);
+    if staged {
+        let r = refine(&camera, &poses, views, &stage1, &options.refine)?;
+        iterations += r.iterations;
+        camera = r.camera;
+        poses = r.poses;
+    }
+    let r = refine(&camera, &poses, views, &par, &options.refine)?;
+    iterations += r.iterations;
+    let (camera, poses) = (r.camera, r.poses);
+    let mut residuals = Vec::with_capacity(views.len());
+    let mut per_view_rms = Vec::with_capacity(views.len());
+    let mut total = 0.0;
+    let mut count = 0usize;
+    for (v, p) in views.iter().zip(&poses) {
+        let res: Vec<[f64; 2]> = v
+            .object
+            .iter()
+            .zip(&v.image)
+            .map(|(x, m)| {
+                let q = camera.project_board_point(p, x).unwrap_or([f64::INFINITY; 2]);
+                [m[0] - q[0], m[1] - q[1]]
+            })
+            .collect();
+        let ss: f64 = res.iter().map(|r| r[0] * r[0] + r[1] * r[1]).sum();
+        per_view_rms.push((ss / res.len() as f64).sqrt());
+        total += ss;
+        count += res.len();
+        residuals.push(res);
+    }
+    let cov = covariance(&camera, &poses, views, &par)?;
+    Ok(Calibration {
+        camera,
+        initial,
+        poses,
+        residuals,
+        rms: (total / count as f64).sqrt(),
+        per_view_rms,
+        covariance: cov,
+        parameterization: par,
+        iterations,
+        stop_reason: r.stop_reason,
+    })
+}
+
+/// Zhang's start: homographies, closed-form intrinsics with the held values
+/// put in, extrinsics per view.
+fn closed_form_start(
+    views: &[View],
+    image_size: [f64; 2],
+    options: &Options,
+    par: &Parameterization,
+) -> Result<(Camera, Vec<Pose>)> {
+    if let Some(i) = views.iter().position(|v| !is_planar(v)) {
+        return Err(Error::invalid(format!(
+            "view {i}: the object points are not on the plane Z = 0; Zhang's closed form needs a \
+             planar target (give board points with Z = 0), or pass an initial camera guess for a \
+             non-planar target"
+        )));
+    }
+    let homographies: Result<Vec<Matrix3<f64>>> =
+        views.par_iter().enumerate().map(|(i, v)| fit_homography(&xy(v), &v.image, &format!("view {i}"))).collect();
+    let homographies = homographies?;
+    let fixed = |i: usize| options.fixed_value(i);
+    let principal_point = match (fixed(2), fixed(3)) {
+        (Some(cx), Some(cy)) => Some([cx, cy]),
+        _ => None,
+    };
+    let aspect_ratio = par.aspect_ratio.or(match (fixed(0), fixed(1)) {
+        (Some(fx), Some(fy)) => Some(fx / fy),
+        _ => None,
+    });
+    let constraints = Constraints { estimate_skew: par.free[4], principal_point, aspect_ratio };
+    let k = intrinsics_from_homographies(&homographies, image_size, &constraints)?;
+    let mut params = [0.0; NUM_PARAMETERS];
+    params[..5].copy_from_slice(&[k.fx, k.fy, k.cx, k.cy, if par.free[4] { k.skew } else { 0.0 }]);
+    for &(i, v) in &options.fixed {
+        params[i] = v;
+    }
+    if let Some(a) = par.aspect_ratio {
+        params[0] = a * params[1];
+    }
+    let camera = Camera { model: options.model, params };
+    let kk = camera.intrinsics();
+    let poses: Result<Vec<Pose>> = homographies.iter().map(|h| extrinsics_from_homography(&kk, h)).collect();
+    Ok((camera, poses?))
+}

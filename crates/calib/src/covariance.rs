@@ -1,0 +1,156 @@
+//! Uncertainty of the estimate: `Cov = sigma^2 (J^T J)^-1`.
+//!
+//! # Model
+//!
+//! With residuals of independent Gaussian noise of standard deviation
+//! `sigma` per coordinate, the maximum-likelihood estimate has covariance
+//! `sigma^2 (J^T J)^-1` (Hartley & Zisserman, section 5.2), estimated with
+//!
+//! ```text
+//! sigma^2 = F / (2N - m - 6n)       (N points, m camera parameters, n views)
+//! ```
+//!
+//! The camera block of `(J^T J)^-1` is `S^-1`, the inverse of the Schur
+//! complement `S = U - sum_i W_i V_i^-1 W_i^T` ([`crate::refine`]); the pose
+//! blocks are `V_i^-1 + V_i^-1 W_i^T S^-1 W_i V_i^-1`, and the cross blocks
+//! `-S^-1 W_i V_i^-1`.
+//!
+//! `S` is inverted after scaling to unit diagonal, by its eigenvalues.
+//! Directions whose eigenvalue is below `1e-12` of the largest are not
+//! determined by the data: a parameter with a share of such a direction is
+//! reported with an infinite standard deviation, never NaN.
+
+use camcal_geom::{Camera, Pose, Result, Error};
+use nalgebra::{DMatrix, SMatrix, SymmetricEigen};
+
+use crate::refine::{view_blocks, Blocks, Parameterization, View, M};
+
+/// Covariance of a calibration.
+#[derive(Clone, Debug)]
+pub struct Covariance {
+    /// Noise estimate per coordinate, px (`NaN`-free: infinite when there
+    /// are no degrees of freedom).
+    pub sigma: f64,
+    /// Degrees of freedom `2N - m - 6n`.
+    pub dof: i64,
+    /// Indices of the free camera parameters, the order of `camera`.
+    pub free: Vec<usize>,
+    /// Covariance of the free camera parameters.
+    pub camera: DMatrix<f64>,
+    /// Standard deviation of every camera parameter (`0` for held ones, the
+    /// tied `fx` from `fy`; `inf` where undetermined).
+    pub std: [f64; M],
+    /// Whether each free parameter is determined by the data.
+    pub determined: Vec<bool>,
+    /// Per view: covariance of `(r, t)`.
+    pub poses: Vec<SMatrix<f64, 6, 6>>,
+    /// Per view: the cross covariance of the camera parameters (rows, all
+    /// `M`, held ones zero) with the pose (columns).
+    pub cross: Vec<SMatrix<f64, M, 6>>,
+}
+
+/// Computes the covariance at a solution.
+pub fn covariance(camera: &Camera, poses: &[Pose], views: &[View], par: &Parameterization) -> Result<Covariance> {
+    let blocks: Option<Vec<Blocks>> =
+        views.iter().zip(poses).map(|(v, p)| view_blocks(camera, par, p, v)).collect();
+    let blocks = blocks.ok_or_else(|| Error::degenerate("a board point is behind the camera at the solution"))?;
+    let free = par.free_indices();
+    let m = free.len();
+    let n_points: usize = views.iter().map(|v| v.object.len()).sum();
+    let dof = 2 * n_points as i64 - m as i64 - 6 * views.len() as i64;
+    let cost: f64 = blocks.iter().map(|b| b.cost).sum();
+    let sigma = if dof > 0 { (cost / dof as f64).sqrt() } else { f64::INFINITY };
+
+    // Pseudo-inverse of each V_i (poses are determined unless a view is degenerate).
+    let vinv: Vec<SMatrix<f64, 6, 6>> = blocks.iter().map(|b| sym_pinv6(&b.v)).collect();
+    let mut s = DMatrix::<f64>::zeros(m, m);
+    for (b, vi) in blocks.iter().zip(&vinv) {
+        let sfull = b.u - b.w * vi * b.w.transpose();
+        for (r, &i) in free.iter().enumerate() {
+            for (c, &j) in free.iter().enumerate() {
+                s[(r, c)] += sfull[(i, j)];
+            }
+        }
+    }
+    let (sinv, determined) = scaled_pinv(&s);
+    let var = if sigma.is_finite() { sigma * sigma } else { f64::INFINITY };
+    let camera_cov = &sinv * if var.is_finite() { var } else { 1.0 };
+    let mut std = [0.0; M];
+    for (r, &i) in free.iter().enumerate() {
+        std[i] = if determined[r] && var.is_finite() { (sinv[(r, r)] * var).max(0.0).sqrt() } else { f64::INFINITY };
+    }
+    if let Some(a) = par.aspect_ratio {
+        std[0] = a * std[1];
+    }
+    // Full S^-1 embedded in M x M (zeros for held parameters).
+    let mut sinv_full = SMatrix::<f64, M, M>::zeros();
+    for (r, &i) in free.iter().enumerate() {
+        for (c, &j) in free.iter().enumerate() {
+            sinv_full[(i, j)] = sinv[(r, c)];
+        }
+    }
+    let scale = if var.is_finite() { var } else { 1.0 };
+    let mut pose_cov = Vec::with_capacity(blocks.len());
+    let mut cross = Vec::with_capacity(blocks.len());
+    for (b, vi) in blocks.iter().zip(&vinv) {
+        let y = b.w * vi; // M x 6
+        let c_ab = -(sinv_full * y);
+        let c_bb = vi + y.transpose() * sinv_full * y;
+        pose_cov.push(c_bb * scale);
+        cross.push(c_ab * scale);
+    }
+    Ok(Covariance { sigma, dof, free, camera: camera_cov, std, determined, poses: pose_cov, cross })
+}
+
+/// Pseudo-inverse of a symmetric positive semi-definite 6 x 6 matrix.
+fn sym_pinv6(v: &SMatrix<f64, 6, 6>) -> SMatrix<f64, 6, 6> {
+    if let Some(ch) = v.cholesky() {
+        return ch.inverse();
+    }
+    let eig = SymmetricEigen::new(*v);
+    let max = eig.eigenvalues.max();
+    let mut out = SMatrix::<f64, 6, 6>::zeros();
+    for k in 0..6 {
+        let l = eig.eigenvalues[k];
+        if l > 1e-12 * max {
+            let e = eig.eigenvectors.column(k);
+            out += e * e.transpose() / l;
+        }
+    }
+    out
+}
+
+/// Pseudo-inverse of a symmetric PSD matrix after scaling to unit diagonal,
+/// and whether each parameter lies outside its null space.
+fn scaled_pinv(s: &DMatrix<f64>) -> (DMatrix<f64>, Vec<bool>) {
+    let m = s.nrows();
+    let d: Vec<f64> = (0..m).map(|i| if s[(i, i)] > 0.0 { 1.0 / s[(i, i)].sqrt() } else { 0.0 }).collect();
+    let mut sc = s.clone();
+    for i in 0..m {
+        for j in 0..m {
+            sc[(i, j)] *= d[i] * d[j];
+        }
+    }
+    let eig = SymmetricEigen::new(sc);
+    let max = eig.eigenvalues.iter().cloned().fold(0.0, f64::max);
+    let mut pinv = DMatrix::<f64>::zeros(m, m);
+    let mut null_share = vec![0.0; m];
+    for k in 0..m {
+        let l = eig.eigenvalues[k];
+        let e = eig.eigenvectors.column(k);
+        if l > 1e-12 * max && max > 0.0 {
+            pinv += &e * e.transpose() / l;
+        } else {
+            for i in 0..m {
+                null_share[i] += e[i] * e[i];
+            }
+        }
+    }
+    for i in 0..m {
+        for j in 0..m {
+            pinv[(i, j)] *= d[i] * d[j];
+        }
+    }
+    let determined = (0..m).map(|i| d[i] > 0.0 && null_share[i] < 1e-6).collect();
+    (pinv, determined)
+}

@@ -1,0 +1,394 @@
+//! Maximum-likelihood refinement: sparse Levenberg-Marquardt over the
+//! camera parameters and every pose.
+//!
+//! # Model
+//!
+//! Minimise the reprojection cost over the free camera parameters `a`
+//! (shared by all views) and the poses `b_i = (r_i, t_i)` (6 per view):
+//!
+//! ```text
+//! F(a, b) = sum_i sum_j |m_ij - pi(a, b_i, M_j)|^2
+//! ```
+//!
+//! (Zhang, section 3.2, with lens distortion, section 3.3). Each
+//! Levenberg-Marquardt step solves `(J^T J + lambda D) delta = J^T r` with
+//! `D = diag(J^T J)` (Marquardt). `J^T J` has the arrow shape
+//!
+//! ```text
+//! [ U    W_1 ... W_n ]      U   = sum_i J_ai^T J_ai     (m x m)
+//! [ W_1^T V_1        ]      W_i = J_ai^T J_bi          (m x 6)
+//! [ ...       ...    ]      V_i = J_bi^T J_bi          (6 x 6)
+//! [ W_n^T        V_n ]
+//! ```
+//!
+//! so the poses are eliminated by the Schur complement (Hartley &
+//! Zisserman, appendix 6.3):
+//!
+//! ```text
+//! S delta_a = g_a - sum_i W_i V_i^-1 g_bi,   S = U - sum_i W_i V_i^-1 W_i^T
+//! delta_bi  = V_i^-1 (g_bi - W_i^T delta_a)
+//! ```
+//!
+//! Each step costs `O(n m^2 + m^3)`: linear in the number of views. The
+//! damping `lambda` follows Nielsen's rule (gain ratio `rho`). The same
+//! blocks, undamped, give the covariance ([`crate::covariance`]).
+
+use camcal_geom::{Camera, Error, Pose, PreparedPose, Result, NUM_PARAMETERS};
+use nalgebra::{SMatrix, SVector, Vector3};
+use rayon::prelude::*;
+
+/// Number of camera parameters (`m` at most).
+pub const M: usize = NUM_PARAMETERS;
+type MatM = SMatrix<f64, M, M>;
+type MatM6 = SMatrix<f64, M, 6>;
+type Mat6 = SMatrix<f64, 6, 6>;
+type VecM = SVector<f64, M>;
+type Vec6 = SVector<f64, 6>;
+
+/// The correspondences of one view.
+#[derive(Clone, Debug, Default)]
+pub struct View {
+    /// Board points.
+    pub object: Vec<Vector3<f64>>,
+    /// Their observed pixels.
+    pub image: Vec<[f64; 2]>,
+}
+
+/// Which camera parameters are estimated.
+#[derive(Clone, Debug)]
+pub struct Parameterization {
+    /// `free[i]`: parameter `i` is estimated.
+    pub free: [bool; M],
+    /// Holds `fx = ratio * fy` (then `fx` is not free; `fy` carries both).
+    pub aspect_ratio: Option<f64>,
+}
+
+impl Parameterization {
+    /// Indices of the free parameters.
+    pub fn free_indices(&self) -> Vec<usize> {
+        (0..M).filter(|i| self.free[*i]).collect()
+    }
+
+    /// Number of estimated camera parameters.
+    pub fn count(&self) -> usize {
+        self.free.iter().filter(|f| **f).count()
+    }
+
+    /// The camera Jacobian row restricted to the free parameters (others
+    /// zero), with the aspect-ratio tie applied.
+    #[inline]
+    fn reduce(&self, row: &[f64; M]) -> VecM {
+        let mut out = VecM::zeros();
+        for i in 0..M {
+            if self.free[i] {
+                out[i] = row[i];
+            }
+        }
+        if let Some(a) = self.aspect_ratio {
+            if self.free[1] {
+                out[1] += a * row[0];
+            }
+        }
+        out
+    }
+
+    /// Applies a step to the camera.
+    fn apply(&self, camera: &Camera, step: &VecM) -> Camera {
+        let mut c = *camera;
+        for i in 0..M {
+            if self.free[i] {
+                c.params[i] += step[i];
+            }
+        }
+        if let Some(a) = self.aspect_ratio {
+            c.params[0] = a * c.params[1];
+        }
+        c
+    }
+}
+
+/// Why the refinement stopped.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StopReason {
+    /// The relative decrease of the cost fell below the tolerance.
+    CostConverged,
+    /// The step became negligible relative to the parameters.
+    StepConverged,
+    /// The cost is zero to rounding (exact data).
+    ExactFit,
+    /// No step decreases the cost: the minimum is reached to rounding.
+    NoFurtherDecrease,
+    /// The iteration limit was reached first.
+    MaxIterations,
+}
+
+impl StopReason {
+    /// A short sentence for reports.
+    pub fn describe(&self) -> &'static str {
+        match self {
+            StopReason::CostConverged => "converged: relative cost change below tolerance",
+            StopReason::StepConverged => "converged: parameter step below tolerance",
+            StopReason::ExactFit => "converged: residuals zero to rounding",
+            StopReason::NoFurtherDecrease => "converged: no step decreases the cost further",
+            StopReason::MaxIterations => "stopped at the iteration limit before converging",
+        }
+    }
+
+    /// Whether this is a converged state.
+    pub fn converged(&self) -> bool {
+        !matches!(self, StopReason::MaxIterations)
+    }
+}
+
+/// Settings of [`refine`].
+#[derive(Clone, Copy, Debug)]
+pub struct RefineOptions {
+    /// Iteration limit.
+    pub max_iterations: usize,
+    /// Stop when an accepted step lowers the cost by less than this fraction.
+    pub cost_tolerance: f64,
+    /// Stop when the step is below this fraction of the parameters.
+    pub step_tolerance: f64,
+}
+
+impl Default for RefineOptions {
+    fn default() -> RefineOptions {
+        RefineOptions { max_iterations: 500, cost_tolerance: 1e-15, step_tolerance: 1e-13 }
+    }
+}
+
+/// The outcome of [`refine`].
+#[derive(Clone, Debug)]
+pub struct Refined {
+    /// The refined camera.
+    pub camera: Camera,
+    /// The refined poses.
+    pub poses: Vec<Pose>,
+    /// Final cost `F` (sum of squared residuals, px^2).
+    pub cost: f64,
+    /// Iterations taken.
+    pub iterations: usize,
+    /// Why it stopped.
+    pub stop_reason: StopReason,
+}
+
+/// The normal-equation blocks of one view.
+#[derive(Clone, Debug)]
+pub(crate) struct Blocks {
+    pub u: MatM,
+    pub w: MatM6,
+    pub v: Mat6,
+    pub ga: VecM,
+    pub gb: Vec6,
+    pub cost: f64,
+}
+
+/// Blocks of one view; `None` if a point falls behind the camera.
+pub(crate) fn view_blocks(camera: &Camera, par: &Parameterization, pose: &Pose, view: &View) -> Option<Blocks> {
+    let prepared = PreparedPose::new(pose);
+    let mut b = Blocks {
+        u: MatM::zeros(),
+        w: MatM6::zeros(),
+        v: Mat6::zeros(),
+        ga: VecM::zeros(),
+        gb: Vec6::zeros(),
+        cost: 0.0,
+    };
+    for (x, m) in view.object.iter().zip(&view.image) {
+        let (pr, dpose) = camera.project_board_with_jacobian(&prepared, x)?;
+        for r in 0..2 {
+            let res = m[r] - pr.pixel[r];
+            let ja = par.reduce(&pr.d_params[r]);
+            let jb = Vec6::from_column_slice(&dpose[r]);
+            b.u.syger(1.0, &ja, &ja, 1.0);
+            b.w.ger(1.0, &ja, &jb, 1.0);
+            b.v.syger(1.0, &jb, &jb, 1.0);
+            b.ga.axpy(res, &ja, 1.0);
+            b.gb.axpy(res, &jb, 1.0);
+            b.cost += res * res;
+        }
+    }
+    // syger fills the lower triangle only.
+    b.u.fill_upper_triangle_with_lower_triangle();
+    b.v.fill_upper_triangle_with_lower_triangle();
+    Some(b)
+}
+
+/// Sum of squared residuals; `None` if a point falls behind the camera or
+/// the cost is not finite.
+pub fn total_cost(camera: &Camera, poses: &[Pose], views: &[View]) -> Option<f64> {
+    let costs: Option<Vec<f64>> = views
+        .par_iter()
+        .zip(poses)
+        .map(|(view, pose)| {
+            let mut c = 0.0;
+            for (x, m) in view.object.iter().zip(&view.image) {
+                let p = camera.project_board_point(pose, x)?;
+                c += (m[0] - p[0]).powi(2) + (m[1] - p[1]).powi(2);
+            }
+            Some(c)
+        })
+        .collect();
+    let total: f64 = costs?.iter().sum();
+    total.is_finite().then_some(total)
+}
+
+/// Solves the damped system by the Schur complement; returns the camera
+/// step, the pose steps and the predicted cost decrease.
+fn damped_step(
+    blocks: &[Blocks],
+    par: &Parameterization,
+    lambda: f64,
+) -> Option<(VecM, Vec<Vec6>, f64)> {
+    let damp6 = |v: &Mat6| {
+        let mut d = *v;
+        for k in 0..6 {
+            d[(k, k)] += lambda * v[(k, k)].max(1e-12);
+        }
+        d
+    };
+    // Per view: V*^-1, Y = W V*^-1, contributions to S and the right side.
+    let parts: Option<Vec<(Mat6, MatM, VecM)>> = blocks
+        .par_iter()
+        .map(|b| {
+            let vinv = damp6(&b.v).cholesky()?.inverse();
+            let y = b.w * vinv;
+            Some((vinv, y * b.w.transpose(), y * b.gb))
+        })
+        .collect();
+    let parts = parts?;
+    let mut s = MatM::zeros();
+    let mut rhs = VecM::zeros();
+    for b in blocks {
+        s += b.u;
+        rhs += b.ga;
+    }
+    let diag: Vec<f64> = (0..M).map(|k| s[(k, k)]).collect();
+    for (_, sy, ry) in &parts {
+        s -= sy;
+        rhs -= ry;
+    }
+    for k in 0..M {
+        if par.free[k] {
+            s[(k, k)] += lambda * diag[k].max(1e-12);
+        } else {
+            // Held parameters: a unit pivot keeps S invertible; their step is 0.
+            s.row_mut(k).fill(0.0);
+            s.column_mut(k).fill(0.0);
+            s[(k, k)] = 1.0;
+            rhs[k] = 0.0;
+        }
+    }
+    let da = s.cholesky()?.solve(&rhs);
+    let db: Vec<Vec6> = blocks
+        .iter()
+        .zip(&parts)
+        .map(|(b, (vinv, _, _))| vinv * (b.gb - b.w.transpose() * da))
+        .collect();
+    // Predicted decrease: delta^T g + lambda delta^T D delta.
+    let mut pred = da.dot(&blocks.iter().fold(VecM::zeros(), |acc, b| acc + b.ga));
+    for k in 0..M {
+        if par.free[k] {
+            pred += lambda * diag[k].max(1e-12) * da[k] * da[k];
+        }
+    }
+    for (b, d) in blocks.iter().zip(&db) {
+        pred += d.dot(&b.gb);
+        for k in 0..6 {
+            pred += lambda * b.v[(k, k)].max(1e-12) * d[k] * d[k];
+        }
+    }
+    Some((da, db, pred))
+}
+
+/// Refines `camera` and `poses` (one per view) by Levenberg-Marquardt.
+pub fn refine(
+    camera: &Camera,
+    poses: &[Pose],
+    views: &[View],
+    par: &Parameterization,
+    options: &RefineOptions,
+) -> Result<Refined> {
+    if poses.len() != views.len() {
+        return Err(Error::invalid("refine: one pose per view is required"));
+    }
+    let mut camera = par.apply(camera, &VecM::zeros());
+    let mut poses = poses.to_vec();
+    let mut cost = total_cost(&camera, &poses, views).ok_or_else(|| {
+        Error::degenerate(
+            "the initial estimate puts board points behind the camera; the closed-form \
+             initialisation failed (check that the object and image points correspond)",
+        )
+    })?;
+    let mut lambda = 1e-3;
+    let mut nu = 2.0;
+    let mut iterations = 0;
+    let npoints: usize = views.iter().map(|v| v.object.len()).sum();
+    let stop = loop {
+        if cost <= 1e-28 * npoints.max(1) as f64 {
+            break StopReason::ExactFit;
+        }
+        if iterations >= options.max_iterations {
+            break StopReason::MaxIterations;
+        }
+        iterations += 1;
+        let blocks: Option<Vec<Blocks>> =
+            views.par_iter().zip(&poses).map(|(v, p)| view_blocks(&camera, par, p, v)).collect();
+        let Some(blocks) = blocks else {
+            return Err(Error::degenerate("a board point fell behind the camera during refinement"));
+        };
+        let mut accepted = None;
+        while lambda < 1e20 {
+            let Some((da, db, pred)) = damped_step(&blocks, par, lambda) else {
+                lambda *= nu;
+                nu *= 2.0;
+                continue;
+            };
+            let trial_cam = par.apply(&camera, &da);
+            let trial_poses: Vec<Pose> = poses
+                .iter()
+                .zip(&db)
+                .map(|(p, d)| Pose {
+                    rvec: p.rvec + Vector3::new(d[0], d[1], d[2]),
+                    tvec: p.tvec + Vector3::new(d[3], d[4], d[5]),
+                })
+                .collect();
+            let trial_cost = total_cost(&trial_cam, &trial_poses, views);
+            match trial_cost {
+                Some(tc) if tc < cost => {
+                    let rho = if pred > 0.0 { (cost - tc) / pred } else { 0.0 };
+                    lambda *= (1.0f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3));
+                    lambda = lambda.max(1e-15);
+                    nu = 2.0;
+                    let step_norm = da.norm_squared() + db.iter().map(|d| d.norm_squared()).sum::<f64>();
+                    let param_norm = camera.params.iter().map(|v| v * v).sum::<f64>()
+                        + poses.iter().map(|p| p.rvec.norm_squared() + p.tvec.norm_squared()).sum::<f64>();
+                    accepted = Some((trial_cam, trial_poses, tc, step_norm.sqrt(), param_norm.sqrt()));
+                    break;
+                }
+                _ => {
+                    lambda *= nu;
+                    nu *= 2.0;
+                }
+            }
+        }
+        let Some((c, p, tc, step, norm)) = accepted else {
+            break StopReason::NoFurtherDecrease;
+        };
+        let decrease = (cost - tc) / cost;
+        camera = c;
+        poses = p;
+        cost = tc;
+        // Convergence tests only count for nearly undamped (Gauss-Newton)
+        // steps: a heavily damped step is small without being final.
+        if lambda < 1.0 {
+            if step <= options.step_tolerance * (norm + options.step_tolerance) {
+                break StopReason::StepConverged;
+            }
+            if decrease <= options.cost_tolerance {
+                break StopReason::CostConverged;
+            }
+        }
+    };
+    Ok(Refined { camera, poses, cost, iterations, stop_reason: stop })
+}

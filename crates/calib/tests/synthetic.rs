@@ -1,0 +1,158 @@
+mod common;
+
+use camcal_calib::{calibrate, Options, View};
+use camcal_geom::{DistortionModel, ErrorKind, Pose};
+use common::*;
+use nalgebra::Vector3;
+
+#[test]
+fn exact_correspondences_recover_every_parameter_of_every_model() {
+    for model in DistortionModel::ALL {
+        let mut truth = true_camera(model);
+        // The rational terms (k4..k6 against k1..k3) are only identifiable
+        // over a wide field: with |x| <= 0.4 they trade off to 1e-10 px, so
+        // these models are checked on a wide-angle camera (|x| up to 0.9).
+        let wide = matches!(model, DistortionModel::Rational8 | DistortionModel::ThinPrism12);
+        if wide {
+            truth.params[0] = 400.0;
+            truth.params[1] = 398.0;
+        }
+        let p = if wide { poses_at(20, 1, 0.45) } else { poses(12, 1) };
+        let v = views(&truth, &p, 0.0, 0);
+        let r = calibrate(&v, [640.0, 480.0], &Options::new(model)).unwrap();
+        for i in 0..truth.params.len() {
+            let (a, b) = (r.camera.params[i], truth.params[i]);
+            let tol = 1e-8 * b.abs().max(1e-3);
+            assert!((a - b).abs() <= tol, "{model:?} param {i}: {a} vs {b} ({:?})", r.stop_reason);
+        }
+        for (pe, pt) in r.poses.iter().zip(&p) {
+            assert!((pe.rvec - pt.rvec).norm() < 1e-9 && (pe.tvec - pt.tvec).norm() < 1e-9);
+        }
+        assert!(r.rms < 1e-8, "{model:?} rms {}", r.rms);
+    }
+}
+
+#[test]
+fn skew_and_held_parameters() {
+    let mut truth = true_camera(DistortionModel::Brown5);
+    truth.params[4] = 1.5;
+    let v = views(&truth, &poses(10, 2), 0.0, 0);
+    let mut o = Options::new(DistortionModel::Brown5);
+    o.estimate_skew = true;
+    let r = calibrate(&v, [640.0, 480.0], &o).unwrap();
+    assert!((r.camera.params[4] - 1.5).abs() < 1e-8);
+    // Held parameters stay at their value and are absent from the covariance.
+    let o = Options::new(DistortionModel::Brown5).fix("k3", 0.0).unwrap().fix("cx", 320.0).unwrap();
+    let r = calibrate(&v, [640.0, 480.0], &o).unwrap();
+    assert_eq!(r.camera.params[9], 0.0);
+    assert_eq!(r.camera.params[2], 320.0);
+    assert!(!r.covariance.free.contains(&2) && !r.covariance.free.contains(&9));
+    // Aspect ratio held.
+    let mut o = Options::new(DistortionModel::Brown5);
+    o.aspect_ratio = Some(1.0);
+    let r = calibrate(&v, [640.0, 480.0], &o).unwrap();
+    assert_eq!(r.camera.params[0], r.camera.params[1]);
+    assert!(r.covariance.std[0] > 0.0 && r.covariance.std[0] == r.covariance.std[1]);
+}
+
+#[test]
+fn reported_standard_deviations_match_the_spread_over_seeds() {
+    let model = DistortionModel::Brown5;
+    let truth = true_camera(model);
+    let p = poses(12, 3);
+    let noise = 0.5;
+    let runs = 300;
+    let mut samples: Vec<Vec<f64>> = Vec::new();
+    let mut reported = vec![0.0; 17];
+    for seed in 0..runs {
+        let v = views(&truth, &p, noise, seed as u64 + 100);
+        let r = calibrate(&v, [640.0, 480.0], &Options::new(model)).unwrap();
+        samples.push(r.camera.params.to_vec());
+        for i in 0..17 {
+            reported[i] += r.covariance.std[i] / runs as f64;
+        }
+    }
+    for i in [0usize, 1, 2, 3, 5, 6, 7, 8, 9] {
+        let mean = samples.iter().map(|s| s[i]).sum::<f64>() / runs as f64;
+        let var = samples.iter().map(|s| (s[i] - mean).powi(2)).sum::<f64>() / (runs - 1) as f64;
+        let ratio = reported[i] / var.sqrt();
+        assert!((0.8..1.2).contains(&ratio), "param {i}: reported {} empirical {} ratio {ratio}", reported[i], var.sqrt());
+    }
+}
+
+#[test]
+fn degenerate_and_bad_input_is_named() {
+    let truth = true_camera(DistortionModel::Brown5);
+    let v = views(&truth, &poses(5, 4), 0.0, 0);
+    let err = |views: &[View]| calibrate(views, [640.0, 480.0], &Options::new(DistortionModel::Brown5)).unwrap_err();
+    // Fewer than 4 points.
+    let mut short = v.clone();
+    short[1].object.truncate(3);
+    short[1].image.truncate(3);
+    assert!(err(&short).message().contains("view 1: 3 points"));
+    // Mismatched lengths.
+    let mut mism = v.clone();
+    mism[2].image.pop();
+    assert!(err(&mism).message().contains("view 2"));
+    // NaN.
+    let mut nan = v.clone();
+    nan[0].image[5][1] = f64::NAN;
+    let e = err(&nan);
+    assert_eq!(e.kind(), ErrorKind::InvalidInput);
+    assert!(e.message().contains("not finite"));
+    // Collinear object points.
+    let mut col = v.clone();
+    col[3].object = (0..9).map(|i| Vector3::new(i as f64 * 0.03, 0.0, 0.0)).collect();
+    col[3].image = col[3].object.iter().map(|x| truth.project_board_point(&Pose::new([0.1, 0.2, 0.0], [0.0, 0.0, 0.5]), x).unwrap()).collect();
+    let e = err(&col);
+    assert_eq!(e.kind(), ErrorKind::Degenerate);
+    assert!(e.message().contains("collinear"));
+    // Non-planar without a guess.
+    let mut np = v.clone();
+    np[0].object[7].z = 0.01;
+    assert!(err(&np).message().contains("Z = 0"));
+    // Non-positive image size.
+    let e = calibrate(&v, [0.0, 480.0], &Options::new(DistortionModel::Brown5)).unwrap_err();
+    assert!(e.message().contains("image_size"));
+    // One view cannot give four intrinsics.
+    let e = err(&v[..1]);
+    assert_eq!(e.kind(), ErrorKind::Degenerate);
+    assert!(e.message().contains("at least 2 views"), "{}", e.message());
+    // All boards parallel (only translated): focal length and distance are confounded.
+    let par: Vec<Pose> = (0..5).map(|i| Pose::new([0.0, 0.0, 0.1 * i as f64], [-0.1 + 0.01 * i as f64, -0.08, 0.5 + 0.05 * i as f64])).collect();
+    let e = err(&views(&true_camera(DistortionModel::None), &par, 0.0, 0));
+    assert_eq!(e.kind(), ErrorKind::Degenerate, "{}", e.message());
+    assert!(e.message().contains("parallel") || e.message().contains("tilt"), "{}", e.message());
+}
+
+#[test]
+fn non_planar_target_with_a_guess() {
+    let truth = true_camera(DistortionModel::Brown5);
+    let p = poses(8, 5);
+    let mut v = views(&truth, &p, 0.0, 0);
+    for (view, pose) in v.iter_mut().zip(&p) {
+        for (k, x) in view.object.iter_mut().enumerate() {
+            x.z = 0.02 * ((k % 5) as f64 - 2.0);
+        }
+        view.image = view.object.iter().map(|x| truth.project_board_point(pose, x).unwrap()).collect();
+    }
+    let e = calibrate(&v, [640.0, 480.0], &Options::new(DistortionModel::Brown5)).unwrap_err();
+    assert!(e.message().contains("initial camera guess"));
+    let mut guess = truth;
+    guess.params[0] *= 1.05;
+    guess.params[1] *= 0.97;
+    guess.params[5] = 0.0;
+    let mut o = Options::new(DistortionModel::Brown5);
+    o.guess = Some(guess);
+    let r = calibrate(&v, [640.0, 480.0], &o).unwrap();
+    assert!((r.camera.params[0] - truth.params[0]).abs() < 1e-6, "{:?}", r.camera.params);
+}
+
+#[test]
+fn one_view_with_known_principal_point() {
+    let truth = true_camera(DistortionModel::None);
+    let v = views(&truth, &poses(1, 6), 0.0, 0);
+    let o = Options::new(DistortionModel::None).fix("cx", truth.params[2]).unwrap().fix("cy", truth.params[3]).unwrap();
+    let r = calibrate(&v, [640.0, 480.0], &o).unwrap();
+    assert!((r.camera.params[0] - truth.params[0]).abs() < 1e-6);
+}
