@@ -16,7 +16,8 @@ from camcal.report import project_points
 
 
 def fake_calibration(model: str = "brown5", *, n_views: int = 8, pattern=(9, 6), square: float = 25.0,
-                     image_size=(1280, 960), seed: int = 0, noise: float = 0.15) -> Calibration:
+                     image_size=(1280, 960), seed: int = 0, noise: float = 0.15,
+                     partial_last: bool = True) -> Calibration:
     """A plausible calibration built with numpy: a 9x6 board seen from
     varied poses by a 1280x960 camera, with noisy corners."""
     rng = np.random.default_rng(seed)
@@ -42,7 +43,7 @@ def fake_calibration(model: str = "brown5", *, n_views: int = 8, pattern=(9, 6),
         offset = np.array([rng.uniform(-0.25, 0.25) * z, rng.uniform(-0.2, 0.2) * z, z])
         tvec = offset - R @ centre
         ideal = project_points(obj, rvec, tvec, K, dist, model=model)
-        n = obj.shape[0] if v != n_views - 1 else obj.shape[0] - cols  # last view: a partial board
+        n = obj.shape[0] - cols if partial_last and v == n_views - 1 else obj.shape[0]  # a partial board
         observed = ideal[:n] + rng.normal(0, noise, (n, 2))
         rvecs.append(rvec)
         tvecs.append(tvec)
@@ -150,6 +151,23 @@ def test_opencv_yaml_reads_in_cv2(tmp_path, model):
         np.testing.assert_array_equal(ext[:, :3], c.rvecs)
     finally:
         fs.release()
+
+
+def test_opencv_image_points_in_cv2_and_back(tmp_path):
+    cv2 = pytest.importorskip("cv2")
+    c = fake_calibration("rational8", n_views=4, partial_last=False)
+    path = io.save(c, tmp_path / "camera.yaml")
+    fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
+    try:
+        pts = fs.getNode("image_points").mat()
+    finally:
+        fs.release()
+    np.testing.assert_array_equal(pts.reshape(4, -1, 2), np.stack(c.image_points))
+    loaded = io.load(path)  # corners back, and the board points rebuilt from pattern and square
+    for a, b in zip(loaded.image_points, c.image_points):
+        np.testing.assert_array_equal(a, b)
+    for a, b in zip(loaded.object_points, c.object_points):
+        np.testing.assert_array_equal(a, b)
 
 
 def test_reads_a_file_written_by_cv2(tmp_path):

@@ -557,7 +557,8 @@ def _opencv_matrix(name: str, a, dt: str = "d", cols: int | None = None) -> str:
         rows, cols = a2.shape
     else:
         rows = a.size // (cols * (2 if dt == "2d" else 1))
-    return (f"{name}: !!opencv-matrix\n   rows: {rows}\n   cols: {cols}\n   dt: {dt}\n"
+    dt_text = f'"{dt}"' if dt[0].isdigit() else dt  # OpenCV quotes "2d"
+    return (f"{name}: !!opencv-matrix\n   rows: {rows}\n   cols: {cols}\n   dt: {dt_text}\n"
             f"   data: {_ylist(a, indent=10)}\n")
 
 
