@@ -263,6 +263,108 @@ impl Texture {
         }
         0.45 * blocks + 0.55 * self.fbm(u, v)
     }
+
+    /// [`Texture::pixel`] for the pixels `u = 0, 1, ..` of row `v`, with
+    /// the vertical interpolation done once per lattice column (the same
+    /// values up to rounding, several times faster).
+    pub fn row(&self, v: f64, width: usize) -> TextureRow {
+        let v = if v.is_finite() { v } else { 0.0 };
+        let w = width as f64;
+        // Blocks: per column i, the footprint mean over rows.
+        let y0 = (v - 0.5 + self.off_v) / BLOCK;
+        let j0f = y0.floor();
+        let fv = ((j0f + 1.0 - y0) * BLOCK).min(1.0);
+        let j0 = j0f as i64;
+        let bi0 = ((-0.5 + self.off_u) / BLOCK).floor() as i64;
+        let bi1 = ((w - 0.5 + self.off_u) / BLOCK).floor() as i64 + 1;
+        let blocks = (bi0..=bi1)
+            .map(|i| fv * self.block(i, j0) + (1.0 - fv) * self.block(i, j0 + 1))
+            .collect();
+        let octaves = OCTAVES
+            .iter()
+            .enumerate()
+            .map(|(k, &(l, wk))| {
+                let y = v / l;
+                let jf = y.floor();
+                let fy = y - jf;
+                let sy = fy * fy * (3.0 - 2.0 * fy);
+                let j = jf as i64;
+                let i0 = (-1.0 / l).floor() as i64;
+                let i1 = (w / l).floor() as i64 + 1;
+                let salt = 0xF00 + k as u64;
+                let cols = (i0..=i1)
+                    .map(|i| {
+                        let a = self.lattice(k + 1, salt, i, j);
+                        let c = self.lattice(k + 1, salt, i, j + 1);
+                        wk * (a + (c - a) * sy)
+                    })
+                    .collect();
+                (i0, cols)
+            })
+            .collect();
+        TextureRow {
+            tex: self.clone_light(),
+            bi0,
+            blocks,
+            octaves,
+            v,
+        }
+    }
+
+    fn clone_light(&self) -> Texture {
+        Texture {
+            tables: Vec::new(),
+            ..*self
+        }
+    }
+}
+
+/// One row of [`Texture::pixel`] values, see [`Texture::row`].
+#[derive(Clone, Debug)]
+pub struct TextureRow {
+    tex: Texture,
+    bi0: i64,
+    blocks: Vec<f64>,
+    octaves: Vec<(i64, Vec<f64>)>,
+    v: f64,
+}
+
+impl TextureRow {
+    /// `Texture::pixel(u, v)` for `u` in `0..width` (other `u` fall back
+    /// to the direct evaluation).
+    #[inline]
+    pub fn pixel(&self, u: f64) -> f64 {
+        let t = &self.tex;
+        let x0 = (u - 0.5 + t.off_u) / BLOCK;
+        let i0f = x0.floor();
+        let fu = ((i0f + 1.0 - x0) * BLOCK).min(1.0);
+        let bi = (i0f as i64).wrapping_sub(self.bi0);
+        let blocks = match usize::try_from(bi)
+            .ok()
+            .and_then(|i| self.blocks.get(i..i + 2))
+        {
+            Some(&[a, b]) => fu * a + (1.0 - fu) * b,
+            _ => return self.fallback(u),
+        };
+        let mut fbm = 0.0;
+        for (k, (i0, cols)) in self.octaves.iter().enumerate() {
+            let x = u / OCTAVES[k].0;
+            let xf = x.floor();
+            let fx = x - xf;
+            let sx = fx * fx * (3.0 - 2.0 * fx);
+            let i = (xf as i64).wrapping_sub(*i0);
+            match usize::try_from(i).ok().and_then(|i| cols.get(i..i + 2)) {
+                Some(&[a, b]) => fbm += a + (b - a) * sx,
+                _ => return self.fallback(u),
+            }
+        }
+        0.45 * blocks + 0.55 * fbm
+    }
+
+    #[cold]
+    fn fallback(&self, u: f64) -> f64 {
+        self.tex.pixel(u, self.v)
+    }
 }
 
 #[cfg(test)]
@@ -293,6 +395,18 @@ mod tests {
             let v = k as f64 * 0.73 + 11.0;
             let p = t.pixel(u, v);
             assert_eq!(p, h.pixel(u, v), "cache changes the texture");
+            let row = t.row(v, 60);
+            assert!(
+                (row.pixel(u) - p).abs() < 1e-12,
+                "row {} pixel {}",
+                row.pixel(u),
+                p
+            );
+            assert!(
+                (row.pixel(u.round().clamp(0.0, 59.0)) - t.pixel(u.round().clamp(0.0, 59.0), v))
+                    .abs()
+                    < 1e-12
+            );
             assert!((0.0..=1.0).contains(&p));
             // Numerical footprint mean of the blocks + centre fbm.
             let mut acc = 0.0;

@@ -5,7 +5,7 @@ use rayon::prelude::*;
 
 use crate::board::{cell_of, Board, Cell, RegionId, REGION_MISS};
 use crate::error::{check_nonneg, Error};
-use crate::noise::{box_muller_f32, hash2, splitmix64, Texture};
+use crate::noise::{box_muller_f32, hash2, splitmix64, Texture, TextureRow};
 
 /// What shows where a pixel's rays miss the board (off the board or
 /// missing the plane).
@@ -334,6 +334,8 @@ impl<'a> Sampler<'a> {
             let top = &lattice[r * lw..(r + 1) * lw];
             let bot = &lattice[(r + 1) * lw..(r + 2) * lw];
             let out = &mut chunk[r * w..(r + 1) * w];
+            // Texture values of this row, made on first use.
+            let mut trow: Option<TextureRow> = None;
             for c in 0..w {
                 let u = c as f64;
                 let id = top[c];
@@ -341,7 +343,13 @@ impl<'a> Sampler<'a> {
                     match cell_of(self.board, id) {
                         Cell::Black => self.black,
                         Cell::White => self.white,
-                        Cell::Off => self.background_pixel(u, v),
+                        Cell::Off => match &self.texture {
+                            Some(t) => {
+                                let t = trow.get_or_insert_with(|| t.row(v, w));
+                                self.black + (self.white - self.black) * t.pixel(u)
+                            }
+                            None => self.background_pixel(u, v),
+                        },
                     }
                 } else {
                     self.supersampled(u, v)

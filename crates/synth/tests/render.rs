@@ -381,6 +381,15 @@ fn texture_background_is_cluttered_and_in_range() {
     let m = img.iter().map(|&x| x as f64).sum::<f64>() / img.len() as f64;
     let sd = (img.iter().map(|&x| (x as f64 - m).powi(2)).sum::<f64>() / img.len() as f64).sqrt();
     assert!(sd > 15.0, "texture too flat: sd {}", sd);
+    // Equals the texture's footprint mean, scaled to black..white.
+    let f = render_f32(&board, w, h, &|_, _| None, &o).unwrap();
+    let tex = camcal_synth::noise::Texture::new(1, w, h);
+    for v in 0..h {
+        for u in 0..w {
+            let want = 30.0 + 190.0 * tex.pixel(u as f64, v as f64);
+            assert!((f[v * w + u] as f64 - want).abs() < 1e-3);
+        }
+    }
     let o2 = RenderOptions { seed: 2, ..o };
     assert_ne!(img, render(&board, w, h, &|_, _| None, &o2).unwrap());
 }
