@@ -150,9 +150,14 @@ fn norm(a: [f32; 2]) -> f32 {
 /// `p`), a chessboard corner has `a+ ~ a-`, `b+ ~ b-` and a clear contrast
 /// `c = (a+ + a-)/2 - (b+ + b-)/2`: accepted when `|a+ - a-|` and `|b+ - b-|`
 /// are both below `0.5 |c|` and `|c| >= min_contrast`. An L- or T-junction
-/// (a board's outer corner) fails. Returns the polarity `c > 0`.
+/// (a board's outer corner) fails. Returns the polarity `c > 0`. Where the
+/// squares shrink quickly (lens distortion near the image border) the test
+/// is repeated closer to `p`, with `h = 0.18`.
 pub(crate) fn x_test(img: &Plane, p: [f32; 2], u: [f32; 2], v: [f32; 2], min_contrast: f32) -> Option<bool> {
-    let h = 0.3;
+    x_test_at(img, p, u, v, min_contrast, 0.3).or_else(|| x_test_at(img, p, u, v, min_contrast, 0.18))
+}
+
+fn x_test_at(img: &Plane, p: [f32; 2], u: [f32; 2], v: [f32; 2], min_contrast: f32, h: f32) -> Option<bool> {
     let d1 = [h * (u[0] + v[0]), h * (u[1] + v[1])];
     let d2 = [h * (u[0] - v[0]), h * (u[1] - v[1])];
     let s = |d: [f32; 2], sg: f32| img.bilinear(p[0] + sg * d[0], p[1] + sg * d[1]);
@@ -161,6 +166,30 @@ pub(crate) fn x_test(img: &Plane, p: [f32; 2], u: [f32; 2], v: [f32; 2], min_con
     let ac = c.abs();
     if ac >= min_contrast && (a1 - a2).abs() < 0.5 * ac && (b1 - b2).abs() < 0.5 * ac {
         Some(c > 0.0)
+    } else {
+        None
+    }
+}
+
+/// A weaker X test for corners whose position the grid already predicts
+/// (holes): both diagonal samples of one pair brighter than both of the
+/// other, `min(a+, a-) > max(b+, b-)` (or the reverse), at `h = 0.18`, with
+/// `|c| >= min_contrast`. Tolerates glare and strong shading. Returns the
+/// polarity.
+pub(crate) fn x_test_weak(img: &Plane, p: [f32; 2], u: [f32; 2], v: [f32; 2], min_contrast: f32) -> Option<bool> {
+    let h = 0.18;
+    let d1 = [h * (u[0] + v[0]), h * (u[1] + v[1])];
+    let d2 = [h * (u[0] - v[0]), h * (u[1] - v[1])];
+    let s = |d: [f32; 2], sg: f32| img.bilinear(p[0] + sg * d[0], p[1] + sg * d[1]);
+    let (a1, a2, b1, b2) = (s(d1, 1.0), s(d1, -1.0), s(d2, 1.0), s(d2, -1.0));
+    let c = 0.5 * (a1 + a2) - 0.5 * (b1 + b2);
+    if c.abs() < min_contrast {
+        return None;
+    }
+    if a1.min(a2) > b1.max(b2) {
+        Some(true)
+    } else if b1.min(b2) > a1.max(a2) {
+        Some(false)
     } else {
         None
     }

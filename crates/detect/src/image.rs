@@ -130,6 +130,14 @@ impl Plane {
         Plane { w, h, data }
     }
 
+    /// Value at integer coordinates clamped into the plane.
+    #[inline]
+    pub fn at(&self, x: isize, y: isize) -> f32 {
+        let x = x.clamp(0, self.w as isize - 1) as usize;
+        let y = y.clamp(0, self.h as isize - 1) as usize;
+        self.data[y * self.w + x]
+    }
+
     /// Bilinear interpolation at `(x, y)`, coordinates clamped into the plane.
     #[inline]
     pub fn bilinear(&self, x: f32, y: f32) -> f32 {

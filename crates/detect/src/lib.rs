@@ -209,12 +209,18 @@ pub fn detect_chessboards(images: &[GrayImage], pattern: (usize, usize), options
 
 fn detect_at(image: &GrayImage, pattern: (usize, usize), options: &DetectOptions, k: usize) -> Option<Detection> {
     let (pc, pr) = pattern;
+    let dbg = std::env::var_os("CAMCAL_DETECT_DEBUG").is_some();
+    let t0 = std::time::Instant::now();
     let work = Plane::downsample(image, k);
     if work.w < MIN_SIDE || work.h < MIN_SIDE {
         return None;
     }
     let blurred = work.gaussian(options.blur_sigma);
+    let t1 = t0.elapsed();
     let cands = response::find_candidates(&blurred, 0.2, 0.005, 4000);
+    if dbg {
+        eprintln!("blur {:?} cands {:?}", t1, t0.elapsed());
+    }
     let need = if options.allow_partial { 4 } else { (pc * pr * 3).div_ceil(4) };
     if std::env::var_os("CAMCAL_DETECT_DEBUG").is_some() {
         eprintln!("k={k} work {}x{} candidates {}", work.w, work.h, cands.len());
@@ -262,7 +268,14 @@ fn detect_at(image: &GrayImage, pattern: (usize, usize), options: &DetectOptions
             for c in g.cand.iter().flatten() {
                 tried[*c as usize] = true;
             }
-            if let Some(d) = finish(image, &blurred, &g, pattern, options, k) {
+            if dbg {
+                eprintln!("grown {:?}", t0.elapsed());
+            }
+            let fin = finish(image, &blurred, &g, pattern, options, k);
+            if dbg {
+                eprintln!("finished {:?}", t0.elapsed());
+            }
+            if let Some(d) = fin {
                 if d.complete || best.is_none() {
                     if d.complete {
                         return Some(d);
@@ -315,48 +328,105 @@ fn finish(image: &GrayImage, work: &Plane, g: &grid::Grid, pattern: (usize, usiz
         };
         (u, v)
     };
-    for i in 0..gr * gc {
-        if wp[i].is_some() {
-            continue;
-        }
-        let (r, c) = (i / gc, i % gc);
-        let mut acc = [0f32; 2];
-        let mut n = 0.0;
-        let get = |r: isize, c: isize| -> Option<[f32; 2]> {
-            if r < 0 || c < 0 || r >= gr as isize || c >= gc as isize {
-                None
-            } else {
-                g.cand[r as usize * gc + c as usize].map(|_| g.pts[r as usize * gc + c as usize])
-            }
-        };
-        let (ri, ci) = (r as isize, c as isize);
-        for (a, b) in [((ri, ci - 1), (ri, ci + 1)), ((ri - 1, ci), (ri + 1, ci))] {
-            if let (Some(p), Some(q)) = (get(a.0, a.1), get(b.0, b.1)) {
-                acc[0] += 0.5 * (p[0] + q[0]);
-                acc[1] += 0.5 * (p[1] + q[1]);
-                n += 1.0;
-            }
-        }
-        let pred = if n > 0.0 { [acc[0] / n, acc[1] / n] } else { g.pts[i] };
-        let (u, v) = axis(&g.pts, r, c);
-        if pred[0] < 1.0 || pred[1] < 1.0 || pred[0] > work.w as f32 - 2.0 || pred[1] > work.h as f32 - 2.0 {
-            continue;
-        }
-        if grid::x_test(work, pred, u, v, options.min_contrast).is_some() {
-            wp[i] = Some(pred);
-        }
-    }
-    // Refine at full resolution.
+    // Refine the matched corners at full resolution.
     let mut full: Vec<Option<([f64; 2], f64)>> = vec![None; gr * gc];
-    for i in 0..gr * gc {
-        let Some(p) = wp[i] else { continue };
-        let (r, c) = (i / gc, i % gc);
+    let window = |r: usize, c: usize| -> ([f64; 2], [f64; 2], usize) {
         let (u, v) = axis(&g.pts, r, c);
         let (uf, vf) = ([u[0] as f64 * kf, u[1] as f64 * kf], [v[0] as f64 * kf, v[1] as f64 * kf]);
         let sp = (uf[0].hypot(uf[1])).min(vf[0].hypot(vf[1]));
         let win = ((0.4 * sp).round() as usize).clamp(2, options.max_refine_window.max(2));
-        if let Some(rf) = subpix::refine(image, to_full(p), uf, vf, win, options.min_contrast as f64 * 0.5) {
+        (uf, vf, win)
+    };
+    let min_c = options.min_contrast as f64 * 0.5;
+    for i in 0..gr * gc {
+        let Some(p) = wp[i] else { continue };
+        let (uf, vf, win) = window(i / gc, i % gc);
+        if let Some(rf) = subpix::refine(image, to_full(p), uf, vf, win, min_c) {
             full[i] = Some((rf.pos, rf.quality));
+        }
+    }
+    // Fill holes: predict from refined neighbours (midpoints, else second
+    // order extrapolation), refine, and keep what passes the X test.
+    for _pass in 0..3 {
+        let mut changed = false;
+        for i in 0..gr * gc {
+            if full[i].is_some() {
+                continue;
+            }
+            let (r, c) = ((i / gc) as isize, (i % gc) as isize);
+            let get = |r: isize, c: isize| -> Option<[f64; 2]> {
+                if r < 0 || c < 0 || r >= gr as isize || c >= gc as isize {
+                    None
+                } else {
+                    full[r as usize * gc + c as usize].map(|f| f.0)
+                }
+            };
+            let mut mids = Vec::new();
+            let mut extr = Vec::new();
+            for (dr, dc) in [(0isize, 1isize), (1, 0)] {
+                if let (Some(p), Some(q)) = (get(r - dr, c - dc), get(r + dr, c + dc)) {
+                    mids.push([0.5 * (p[0] + q[0]), 0.5 * (p[1] + q[1])]);
+                }
+            }
+            for (dr, dc) in [(0isize, 1isize), (0, -1), (1, 0), (-1, 0)] {
+                if let (Some(p1), Some(p2)) = (get(r + dr, c + dc), get(r + 2 * dr, c + 2 * dc)) {
+                    let e = match get(r + 3 * dr, c + 3 * dc) {
+                        Some(p3) => [3.0 * p1[0] - 3.0 * p2[0] + p3[0], 3.0 * p1[1] - 3.0 * p2[1] + p3[1]],
+                        None => [2.0 * p1[0] - p2[0], 2.0 * p1[1] - p2[1]],
+                    };
+                    extr.push(e);
+                }
+            }
+            let src = if mids.is_empty() { &extr } else { &mids };
+            if src.is_empty() {
+                continue;
+            }
+            let n = src.len() as f64;
+            let pred = [src.iter().map(|p| p[0]).sum::<f64>() / n, src.iter().map(|p| p[1]).sum::<f64>() / n];
+            let (uf, vf, win) = window(r as usize, c as usize);
+            let (u, v) = axis(&g.pts, r as usize, c as usize);
+            let spw = (u[0].hypot(u[1])).min(v[0].hypot(v[1]));
+            let cw = ((0.35 * spw).round() as usize).clamp(2, 12);
+            let dbgh = std::env::var_os("CAMCAL_DETECT_DEBUG").is_some();
+            let Some(pw) = subpix::coarse_refine(work, to_work(pred), cw) else {
+                if dbgh { eprintln!("hole {r} {c}: coarse failed from {:?}", pred); }
+                continue
+            };
+            if dbgh { eprintln!("hole {r} {c}: pred {:?} coarse {:?}", pred, to_full(pw)); }
+            let pred = to_full(pw);
+            let Some(rf) = subpix::refine(image, pred, uf, vf, win, min_c) else { continue };
+            let moved = (rf.pos[0] - pred[0]).hypot(rf.pos[1] - pred[1]);
+            if moved > 0.4 * (uf[0].hypot(uf[1])).min(vf[0].hypot(vf[1])) {
+                continue;
+            }
+            let q = to_work(rf.pos);
+            if q[0] < 1.0 || q[1] < 1.0 || q[0] > work.w as f32 - 2.0 || q[1] > work.h as f32 - 2.0 {
+                continue;
+            }
+            // Expected polarity: opposite to that of the row/column neighbours.
+            let pol = grid::x_test_weak(work, q, u, v, options.min_contrast);
+            let mut agree = pol.is_some() && rf.quality > 3.0;
+            if let Some(pn) = pol {
+                for (dr, dc) in [(0isize, 1isize), (0, -1), (1, 0), (-1, 0)] {
+                    let (rr, cc) = (r + dr, c + dc);
+                    if rr < 0 || cc < 0 || rr >= gr as isize || cc >= gc as isize {
+                        continue;
+                    }
+                    if let Some(nq) = wp[rr as usize * gc + cc as usize] {
+                        if grid::x_test_weak(work, nq, u, v, options.min_contrast) == Some(pn) {
+                            agree = false;
+                        }
+                    }
+                }
+            }
+            if agree {
+                full[i] = Some((rf.pos, rf.quality));
+                wp[i] = Some(q);
+                changed = true;
+            }
+        }
+        if !changed {
+            break;
         }
     }
     // Colour check: cells alternate.
@@ -382,6 +452,14 @@ fn finish(image: &GrayImage, work: &Plane, g: &grid::Grid, pattern: (usize, usiz
         }
     }
     let found = full.iter().filter(|f| f.is_some()).count();
+    if std::env::var_os("CAMCAL_DETECT_DEBUG").is_some() {
+        eprintln!("finish: grid {gr}x{gc} filled {} refined {found}", wp.iter().filter(|p| p.is_some()).count());
+        for i in 0..gr * gc {
+            if wp[i].is_none() || full[i].is_none() {
+                eprintln!("  missing r{} c{} pred {:?} cand {:?}", i / gc, i % gc, g.pts[i], g.cand[i]);
+            }
+        }
+    }
     let complete = found == pattern.0 * pattern.1;
     if !complete && (!options.allow_partial || found < 4) {
         return None;

@@ -292,3 +292,49 @@ fn solve7(mut a: [[f64; 7]; 7], mut b: [f64; 7]) -> Option<[f64; 7]> {
         None
     }
 }
+
+/// Gradient-orthogonality iterations on a working-level plane, window
+/// half-size `w`: a coarse step with a wide basin, used to pull predicted
+/// positions of unmatched corners onto the junction.
+pub(crate) fn coarse_refine(img: &crate::image::Plane, p0: [f32; 2], w: usize) -> Option<[f32; 2]> {
+    let mut p = p0;
+    let wi = w as isize;
+    let sig2 = 2.0 * (0.5 * w as f32 + 0.5).powi(2);
+    for _ in 0..8 {
+        let cx = p[0].round() as isize;
+        let cy = p[1].round() as isize;
+        let (mut a11, mut a12, mut a22, mut b1, mut b2) = (0f32, 0f32, 0f32, 0f32, 0f32);
+        for y in cy - wi..=cy + wi {
+            for x in cx - wi..=cx + wi {
+                let gx = 0.5 * (img.at(x + 1, y) - img.at(x - 1, y));
+                let gy = 0.5 * (img.at(x, y + 1) - img.at(x, y - 1));
+                let dx = x as f32 - p[0];
+                let dy = y as f32 - p[1];
+                let wt = (-(dx * dx + dy * dy) / sig2).exp();
+                let (gxx, gxy, gyy) = (gx * gx * wt, gx * gy * wt, gy * gy * wt);
+                a11 += gxx;
+                a12 += gxy;
+                a22 += gyy;
+                b1 += gxx * x as f32 + gxy * y as f32;
+                b2 += gxy * x as f32 + gyy * y as f32;
+            }
+        }
+        let det = a11 * a22 - a12 * a12;
+        if !(det > 1e-6 * (a11 + a22).powi(2)) {
+            return None;
+        }
+        let q = [(a22 * b1 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det];
+        if !(q[0].is_finite() && q[1].is_finite()) {
+            return None;
+        }
+        let moved = (q[0] - p[0]).hypot(q[1] - p[1]);
+        p = q;
+        if (p[0] - p0[0]).hypot(p[1] - p0[1]) > 1.5 * w as f32 {
+            return None;
+        }
+        if moved < 0.05 {
+            break;
+        }
+    }
+    Some(p)
+}
