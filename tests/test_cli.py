@@ -366,3 +366,28 @@ def test_undistort(tmp_path):
     written = out / (image.stem + ".png")
     assert camcal.read_image(written).shape == (480, 640)
     assert main(["undistort", str(cam), str(image), "-o", str(out)]) == 4
+
+
+def test_debug_shows_the_traceback(tmp_path, capsys):
+    (tmp_path / "junk.yaml").write_text("hello: world\n")
+    assert main(["convert", str(tmp_path / "junk.yaml"), str(tmp_path / "x.json")]) == 3
+    assert "Traceback" not in capsys.readouterr().err
+    with pytest.raises(io.FormatError):
+        main(["--debug", "convert", str(tmp_path / "junk.yaml"), str(tmp_path / "x.json")])
+    with pytest.raises(io.FormatError):
+        main(["convert", str(tmp_path / "junk.yaml"), str(tmp_path / "x.json"), "--debug"])
+
+
+def test_python_dash_m(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(Path(camcal.__path__[0]).parent),
+                                                       os.environ.get("PYTHONPATH", "")]))
+    run = subprocess.run([sys.executable, "-m", "camcal", "board", "--pattern", "9x6", "--square", "25"],
+                         capture_output=True, text=True, env=env, timeout=120)
+    assert run.returncode == 2 and "no unit" in run.stderr
+    run = subprocess.run([sys.executable, "-m", "camcal", "--help"], capture_output=True, text=True, env=env,
+                         timeout=120)
+    assert run.returncode == 0 and "4  an output file exists" in run.stdout

@@ -116,3 +116,16 @@ def test_report_renders_in_chromium(tmp_path):
     run = _run_chromium(f"--screenshot={shot}", "--window-size=1280,4000", path.as_uri())
     assert run.returncode == 0 and shot.stat().st_size > 50_000
     assert _console_errors(run.stderr) == []
+
+
+@pytest.mark.parametrize("model", ["brown5", "rational8", "thin_prism12"])
+def test_numpy_projection_matches_camcal(model):
+    import camcal
+
+    if not hasattr(camcal, "project_points"):
+        pytest.skip("camcal.project_points is not built yet")
+    c = fake_calibration(model, n_views=3)
+    for obj, r, t in zip(c.object_points, c.rvecs, c.tvecs):
+        ours = report.project_points(obj, r, t, c.K, c.dist, model=model)
+        theirs = camcal.project_points(obj, r, t, c.K, c.dist, model=model)
+        np.testing.assert_allclose(ours, theirs, atol=1e-8)

@@ -451,9 +451,7 @@ def _to_camcal_json(c: Calibration) -> str:
         "iterations": int(c.iterations),
         "stop_reason": c.stop_reason,
         "free_parameters": list(c.free_parameters),
-        "covariance": _jarr(np.asarray(c.covariance, dtype=float).reshape(len(c.free_parameters),
-                                                                          len(c.free_parameters)))
-        if np.size(c.covariance) else [],
+        "covariance": _jarr(np.atleast_2d(np.asarray(c.covariance, dtype=float))) if np.size(c.covariance) else [],
         "fixed": {k: _jnum(v) for k, v in c.fixed.items()},
     }
     for key in _META_TOP:
@@ -506,7 +504,7 @@ def _from_camcal_json(text: str, path) -> Calibration:
         std={k: _num(v) for k, v in (doc.get("std") or {}).items()},
         std_rvecs=stack("std_rvec", 3),
         std_tvecs=stack("std_tvec", 3),
-        covariance=_arr(cov).reshape(len(free), len(free)) if len(cov) else np.zeros((len(free), len(free))),
+        covariance=_arr(cov) if len(cov) else np.zeros((0, 0)),
         free_parameters=free,
         sigma=_num(doc.get("sigma", "NaN")),
         iterations=int(doc.get("iterations", 0)),
