@@ -338,7 +338,7 @@ def _per_view(ctx: ReportContext) -> str:
         ax = fig.add_subplot()
         ax.bar(np.arange(n), rms, color=np.where(high, ORANGE, BLUE), width=0.75)
         ax.axhline(c.rms, color=INK, lw=1, ls="--", label=f"all views: {c.rms:.3f} px")
-        ax.legend(frameon=True, fontsize=8, loc="lower right", framealpha=0.9)
+        ax.legend(frameon=False, fontsize=8, loc="lower right", bbox_to_anchor=(1.0, 1.0), borderaxespad=0.2)
         labels = [ctx.file_name(i) for i in range(n)]
         if n <= 40:
             tilt = n > 8 or sum(len(s) for s in labels) > 60
