@@ -53,12 +53,19 @@ FORMATS = ("camcal", "opencv", "ros")
 FORMAT_VERSION = 1
 
 
-class FormatError(ValueError):
+try:  # camcal's exception hierarchy, when the package provides it
+    from .errors import CamcalError as _CamcalError
+except ImportError:  # pragma: no cover - source tree without camcal.errors
+    class _CamcalError(Exception):
+        pass
+
+
+class FormatError(_CamcalError, ValueError):
     """A calibration file cannot be read or a calibration cannot be written
     in the requested format. The message names the file."""
 
 
-class OutputExistsError(FileExistsError):
+class OutputExistsError(_CamcalError, FileExistsError):
     """The output file exists and ``force`` was not given."""
 
 
