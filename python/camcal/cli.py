@@ -272,6 +272,17 @@ def _api():
     return importlib.import_module(__package__ or "camcal")
 
 
+def _exception(api, name: str):
+    """camcal's exception class ``name`` (camcal.X or camcal.errors.X), or None."""
+    cls = getattr(api, name, None) if api is not None else None
+    if cls is None:
+        try:
+            cls = getattr(importlib.import_module(f"{__package__ or 'camcal'}.errors"), name, None)
+        except ImportError:
+            cls = None
+    return cls if isinstance(cls, type) and issubclass(cls, BaseException) else None
+
+
 def _need(api, *names):
     for name in names:
         if not hasattr(api, name):
@@ -305,10 +316,9 @@ def _detect(api, out: Output, files, pattern, allow_partial: bool):
 
 def _classify(api, files, results, allow_partial: bool):
     """(used [(file, detection)], rejected [(file, reason)], unreadable count)."""
-    image_error = getattr(api, "ImageError", ())
     used, rejected, unreadable = [], [], 0
     for f, r in zip(files, results):
-        if isinstance(r, BaseException) or (image_error and isinstance(r, image_error)):
+        if isinstance(r, BaseException):
             rejected.append((f, f"unreadable: {r}"))
             unreadable += 1
         elif r is None:
@@ -720,10 +730,10 @@ def _exit_code_of(exc: BaseException, api) -> int | None:
         return EXIT_EXISTS
     if isinstance(exc, (FileNotFoundError, IsADirectoryError, NotADirectoryError, io.FormatError)):
         return EXIT_INPUT
-    image_error = getattr(api, "ImageError", None) if api is not None else None
+    image_error = _exception(api, "ImageError")
     if image_error is not None and isinstance(exc, image_error):
         return EXIT_INPUT
-    base = getattr(api, "CamcalError", None) if api is not None else None
+    base = _exception(api, "CamcalError")
     if base is not None and isinstance(exc, base):
         return EXIT_FAILURE
     if isinstance(exc, PermissionError):
