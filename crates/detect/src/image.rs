@@ -130,6 +130,23 @@ impl Plane {
         Plane { w, h, data }
     }
 
+    /// The 2 x 2 box average of this plane (`w / 2 x h / 2`, at least 1 x 1).
+    pub fn half(&self) -> Plane {
+        let w = (self.w / 2).max(1);
+        let h = (self.h / 2).max(1);
+        let mut data = vec![0f32; w * h];
+        for y in 0..h {
+            let r0 = &self.data[(2 * y).min(self.h - 1) * self.w..][..self.w];
+            let r1 = &self.data[(2 * y + 1).min(self.h - 1) * self.w..][..self.w];
+            for x in 0..w {
+                let x0 = (2 * x).min(self.w - 1);
+                let x1 = (2 * x + 1).min(self.w - 1);
+                data[y * w + x] = 0.25 * (r0[x0] + r0[x1] + r1[x0] + r1[x1]);
+            }
+        }
+        Plane { w, h, data }
+    }
+
     /// Value at integer coordinates clamped into the plane.
     #[inline]
     pub fn at(&self, x: isize, y: isize) -> f32 {
@@ -171,23 +188,21 @@ impl Plane {
         let s: f32 = k.iter().sum();
         k.iter_mut().for_each(|v| *v /= s);
         let (w, h) = (self.w, self.h);
-        // Horizontal pass into tmp, using a padded row.
+        // Horizontal pass into tmp, using a padded row; accumulate shifted
+        // copies of the row (vectorizes well).
         let mut tmp = vec![0f32; w * h];
         let mut pad = vec![0f32; w + 2 * r];
         for y in 0..h {
             let row = &self.data[y * w..(y + 1) * w];
-            for (i, p) in pad.iter_mut().enumerate() {
-                let sx = (i as isize - r as isize).clamp(0, w as isize - 1) as usize;
-                *p = row[sx];
-            }
+            pad[r..r + w].copy_from_slice(row);
+            let (first, last) = (row[0], row[w - 1]);
+            pad[..r].iter_mut().for_each(|p| *p = first);
+            pad[r + w..].iter_mut().for_each(|p| *p = last);
             let out = &mut tmp[y * w..(y + 1) * w];
-            for (x, o) in out.iter_mut().enumerate() {
-                let win = &pad[x..x + 2 * r + 1];
-                let mut acc = 0.0;
-                for (a, b) in win.iter().zip(&k) {
-                    acc += a * b;
+            for (i, &kv) in k.iter().enumerate() {
+                for (o, &s) in out.iter_mut().zip(&pad[i..i + w]) {
+                    *o += kv * s;
                 }
-                *o = acc;
             }
         }
         // Vertical pass: accumulate whole rows (vectorizes well).

@@ -59,8 +59,10 @@
 //!
 //! # Method
 //!
-//! 1. A working level: the image box-downsampled by a power of two until
-//!    its larger side is at most [`DetectOptions::max_working_size`].
+//! 1. A pyramid of box-downsampled levels (factors of two) between
+//!    [`DetectOptions::max_working_size`] and
+//!    [`DetectOptions::coarse_working_size`]; the search runs from the
+//!    coarsest level to finer ones until a board is found.
 //! 2. Saddle candidates on the blurred working level ([`response`] module
 //!    docs: `R = Ixy^2 - Ixx Iyy`, non-maximum suppression).
 //! 3. Structure recovery: a grid grown line by line from seed quadruples,
@@ -106,8 +108,13 @@ pub struct DetectOptions {
     /// The larger side (pixels) of the level the board is searched on; the
     /// image is halved until it fits. Default 1024.
     pub max_working_size: usize,
-    /// If nothing is found on a downsampled working level, search the next
-    /// finer level too (costs time on images without a board). Default true.
+    /// The search starts on the pyramid level whose larger side is at most
+    /// this (pixels), which is fast and suits boards with squares of 8
+    /// pixels or more there. Default 400.
+    pub coarse_working_size: usize,
+    /// If nothing is found on a level, search the next finer one, down to
+    /// `max_working_size` (costs time on images without a board). Default
+    /// true.
     pub try_finer_level: bool,
     /// Gaussian blur (working-level pixels) before the corner response.
     /// Default 1.0.
@@ -125,6 +132,7 @@ impl Default for DetectOptions {
         DetectOptions {
             allow_partial: false,
             max_working_size: 1024,
+            coarse_working_size: 400,
             try_finer_level: true,
             blur_sigma: 1.0,
             min_contrast: 8.0,
@@ -186,20 +194,40 @@ pub fn detect_chessboard(image: &GrayImage, pattern: (usize, usize), options: &D
     if w < MIN_SIDE || h < MIN_SIDE {
         return Ok(None);
     }
+    // Pyramid: the finest level allowed, then halvings down to the coarse
+    // size; search coarse to fine.
     let mut k = 1usize;
     let limit = options.max_working_size.max(64);
     while w.max(h) / k > limit {
         k *= 2;
     }
+    let mut levels = vec![(k, Plane::downsample(image, k))];
+    let coarse = options.coarse_working_size.clamp(64, limit);
     loop {
-        if let Some(d) = detect_at(image, pattern, options, k) {
-            return Ok(Some(d));
+        let (k, p) = &levels[levels.len() - 1];
+        if p.w.max(p.h) <= coarse || p.w.min(p.h) < 2 * MIN_SIDE {
+            break;
         }
-        if k == 1 || !options.try_finer_level || w.max(h) / (k / 2) > 2 * limit {
+        let next = (2 * k, p.half());
+        levels.push(next);
+    }
+    // Fast rejection: no contrast at all on the coarsest level.
+    {
+        let p = &levels[levels.len() - 1].1;
+        let (mn, mx) = p.data.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+        if !(mx - mn >= options.min_contrast) {
             return Ok(None);
         }
-        k /= 2;
     }
+    for (i, (k, plane)) in levels.iter().enumerate().rev() {
+        if let Some(d) = detect_at(image, plane, pattern, options, *k) {
+            return Ok(Some(d));
+        }
+        if !options.try_finer_level || i == 0 {
+            break;
+        }
+    }
+    Ok(None)
 }
 
 /// Runs [`detect_chessboard`] on every image, in parallel (rayon).
@@ -207,11 +235,10 @@ pub fn detect_chessboards(images: &[GrayImage], pattern: (usize, usize), options
     images.par_iter().map(|im| detect_chessboard(im, pattern, options)).collect()
 }
 
-fn detect_at(image: &GrayImage, pattern: (usize, usize), options: &DetectOptions, k: usize) -> Option<Detection> {
+fn detect_at(image: &GrayImage, work: &Plane, pattern: (usize, usize), options: &DetectOptions, k: usize) -> Option<Detection> {
     let (pc, pr) = pattern;
     let dbg = std::env::var_os("CAMCAL_DETECT_DEBUG").is_some();
     let t0 = std::time::Instant::now();
-    let work = Plane::downsample(image, k);
     if work.w < MIN_SIDE || work.h < MIN_SIDE {
         return None;
     }

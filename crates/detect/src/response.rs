@@ -37,22 +37,27 @@ pub(crate) fn find_candidates(blurred: &Plane, min_response: f32, rel: f32, max_
         return Vec::new();
     }
     let d = &blurred.data;
+    let hess = |i: usize| -> [f32; 3] {
+        let c = d[i];
+        let ixx = d[i + 1] - 2.0 * c + d[i - 1];
+        let iyy = d[i + w] - 2.0 * c + d[i - w];
+        let ixy = 0.25 * (d[i + w + 1] - d[i + w - 1] - d[i - w + 1] + d[i - w - 1]);
+        [ixx, ixy, iyy]
+    };
     let mut resp = vec![0f32; w * h];
-    let mut hess = vec![[0f32; 3]; w * h];
     let mut rmax = 0f32;
     for y in 1..h - 1 {
         let (rm, r0, rp) = ((y - 1) * w, y * w, (y + 1) * w);
+        let (up, mid, dn) = (&d[rm..rm + w], &d[r0..r0 + w], &d[rp..rp + w]);
+        let out = &mut resp[r0..r0 + w];
         for x in 1..w - 1 {
-            let c = d[r0 + x];
-            let ixx = d[r0 + x + 1] - 2.0 * c + d[r0 + x - 1];
-            let iyy = d[rp + x] - 2.0 * c + d[rm + x];
-            let ixy = 0.25 * (d[rp + x + 1] - d[rp + x - 1] - d[rm + x + 1] + d[rm + x - 1]);
+            let c = mid[x];
+            let ixx = mid[x + 1] - 2.0 * c + mid[x - 1];
+            let iyy = dn[x] - 2.0 * c + up[x];
+            let ixy = 0.25 * (dn[x + 1] - dn[x - 1] - up[x + 1] + up[x - 1]);
             let r = ixy * ixy - ixx * iyy;
-            resp[r0 + x] = r;
-            hess[r0 + x] = [ixx, ixy, iyy];
-            if r > rmax {
-                rmax = r;
-            }
+            out[x] = r;
+            rmax = rmax.max(r);
         }
     }
     let thr = min_response.max(rel * rmax);
@@ -64,7 +69,7 @@ pub(crate) fn find_candidates(blurred: &Plane, min_response: f32, rel: f32, max_
         for x in 3..w - 3 {
             let i = y * w + x;
             let r = resp[i];
-            if r <= thr {
+            if r <= thr || r < resp[i - 1] || r < resp[i + 1] || r < resp[i - w] || r < resp[i + w] {
                 continue;
             }
             let mut is_max = true;
@@ -101,8 +106,9 @@ pub(crate) fn find_candidates(blurred: &Plane, min_response: f32, rel: f32, max_
             for dy in -1isize..=1 {
                 for dx in -1isize..=1 {
                     let j = (i as isize + dy * w as isize + dx) as usize;
+                    let hj = hess(j);
                     for k in 0..3 {
-                        hs[k] += hess[j][k];
+                        hs[k] += hj[k];
                     }
                 }
             }

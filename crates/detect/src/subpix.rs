@@ -12,7 +12,7 @@
 //!    with a local model of the junction,
 //!    `I(x) = m + a E(d1 / s) E(d2 / s)`, where `d_i = n_i . (x - p)` is the
 //!    signed distance of `x` to edge line `i` (through `p`, normal
-//!    `n_i = (-sin t_i, cos t_i)`), `E = tanh` is the blurred step and `s` the
+//!    `n_i = (-sin t_i, cos t_i)`), `E ~ tanh` is the blurred step and `s` the
 //!    edge width. Seven parameters `(p, t1, t2, m, a, s)`. The model is
 //!    point-symmetric about `p` like the blurred junction itself, so its
 //!    approximations do not bias `p`; it uses every pixel's value, not only
@@ -44,7 +44,7 @@ pub(crate) fn refine(img: &GrayImage, p0: [f64; 2], u: [f64; 2], v: [f64; 2], w:
     }
     let w = (w as f64).min(room.floor()).max(2.0) as usize;
     let mut p = p0;
-    for _ in 0..6 {
+    for _ in 0..4 {
         let Some(q) = gradient_step(img, p, w) else { break };
         let moved = ((q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2)).sqrt();
         if moved > w as f64 {
@@ -69,14 +69,19 @@ fn gradient_step(img: &GrayImage, p: [f64; 2], w: usize) -> Option<[f64; 2]> {
     let cy = p[1].round() as isize;
     let wi = w as isize;
     let sig2 = 2.0 * (0.5 * w as f64 + 0.5).powi(2);
+    let side = 2 * w + 1;
+    let mut wts = Vec::with_capacity(side * side);
+    for dy in -wi..=wi {
+        for dx in -wi..=wi {
+            wts.push((-((dx * dx + dy * dy) as f64) / sig2).exp());
+        }
+    }
     let (mut a11, mut a12, mut a22, mut b1, mut b2) = (0.0, 0.0, 0.0, 0.0, 0.0);
     for y in cy - wi..=cy + wi {
         for x in cx - wi..=cx + wi {
             let gx = 0.5 * (img.get_clamped(x + 1, y) - img.get_clamped(x - 1, y)) as f64;
             let gy = 0.5 * (img.get_clamped(x, y + 1) - img.get_clamped(x, y - 1)) as f64;
-            let dx = x as f64 - p[0];
-            let dy = y as f64 - p[1];
-            let wt = (-(dx * dx + dy * dy) / sig2).exp();
+            let wt = wts[((y - cy + wi) * (2 * wi + 1) + (x - cx + wi)) as usize];
             let (gxx, gxy, gyy) = (gx * gx * wt, gx * gy * wt, gy * gy * wt);
             a11 += gxx;
             a12 += gxy;
@@ -151,10 +156,9 @@ fn model_fit(img: &GrayImage, p: [f64; 2], u: [f64; 2], v: [f64; 2], w: usize, m
             let dy = q[1] - th[1];
             let d1 = -s1 * dx + c1 * dy;
             let d2 = -s2 * dx + c2 * dy;
-            let e1 = (d1 / s).tanh();
-            let e2 = (d2 / s).tanh();
-            let de1 = (1.0 - e1 * e1) / s;
-            let de2 = (1.0 - e2 * e2) / s;
+            let (e1, de1) = step_profile(d1 / s);
+            let (e2, de2) = step_profile(d2 / s);
+            let (de1, de2) = (de1 / s, de2 / s);
             let r = q[2] - (m + a * e1 * e2);
             // d d_i / d p = -n_i; d d_i / d t_i = -(dir_i . (x - p)).
             let g1 = a * de1 * e2;
@@ -206,7 +210,7 @@ fn model_fit(img: &GrayImage, p: [f64; 2], u: [f64; 2], v: [f64; 2], w: usize, m
                 cost = c;
                 lambda = (lambda * 0.3).max(1e-9);
                 improved = true;
-                if step < 1e-5 {
+                if step < 2e-4 {
                     return finish(&th, cost, nf, p, w, min_contrast);
                 }
                 break;
@@ -232,13 +236,32 @@ fn finish(th: &[f64; 7], cost: f64, n: f64, p: [f64; 2], w: usize, min_contrast:
     Some(Refined { pos: [th[0], th[1]], quality: contrast / rms })
 }
 
+/// The blurred-step profile `E(z)` of the model and its derivative: the
+/// Pade approximant `z (27 + z^2) / (27 + 9 z^2)` of `tanh`, clamped to
+/// `[-1, 1]` (odd, like every blurred step, and cheap).
+#[inline]
+fn step_profile(z: f64) -> (f64, f64) {
+    if z >= 3.0 {
+        (1.0, 0.0)
+    } else if z <= -3.0 {
+        (-1.0, 0.0)
+    } else {
+        let z2 = z * z;
+        let den = 27.0 + 9.0 * z2;
+        let e = z * (27.0 + z2) / den;
+        // d/dz [z (27 + z^2) / (27 + 9 z^2)]
+        let de = ((27.0 + 3.0 * z2) * den - z * (27.0 + z2) * 18.0 * z) / (den * den);
+        (e, de)
+    }
+}
+
 #[inline]
 fn basis(q: &[f64; 3], p: [f64; 2], t1: f64, t2: f64, s: f64) -> f64 {
     let dx = q[0] - p[0];
     let dy = q[1] - p[1];
     let d1 = -t1.sin() * dx + t1.cos() * dy;
     let d2 = -t2.sin() * dx + t2.cos() * dy;
-    (d1 / s).tanh() * (d2 / s).tanh()
+    step_profile(d1 / s).0 * step_profile(d2 / s).0
 }
 
 fn cost_of(xs: &[[f64; 3]], th: &[f64; 7]) -> f64 {
@@ -248,8 +271,8 @@ fn cost_of(xs: &[[f64; 3]], th: &[f64; 7]) -> f64 {
     for q in xs {
         let dx = q[0] - th[0];
         let dy = q[1] - th[1];
-        let e1 = ((-s1 * dx + c1 * dy) / th[6]).tanh();
-        let e2 = ((-s2 * dx + c2 * dy) / th[6]).tanh();
+        let e1 = step_profile((-s1 * dx + c1 * dy) / th[6]).0;
+        let e2 = step_profile((-s2 * dx + c2 * dy) / th[6]).0;
         let r = q[2] - (th[4] + th[5] * e1 * e2);
         c += r * r;
     }
