@@ -93,6 +93,15 @@ def test_fix_must_belong_to_the_model(tmp_path, capsys):
     assert "k4: not a parameter of model brown5" in capsys.readouterr().err
 
 
+def test_output_format_checked_first(tmp_path, capsys):
+    base = ["calibrate", str(tmp_path), "--pattern", "9x6", "--square", "25mm"]
+    assert main(base + ["-o", str(tmp_path / "camera.txt")]) == 2
+    assert "suffix" in capsys.readouterr().err
+    assert main(base + ["--model", "thin_prism12", "-o", str(tmp_path / "cam_ros.yaml")]) == 2
+    assert "ROS camera_info cannot hold" in capsys.readouterr().err
+    assert main(base + ["-o", str(tmp_path / "c.json"), "--report", str(tmp_path / "r.pdf")]) == 2
+
+
 def test_no_images_found(tmp_path, capsys):
     (tmp_path / "notes.txt").write_text("x")
     code = main(["calibrate", str(tmp_path), "--pattern", "9x6", "--square", "25mm", "-o", str(tmp_path / "c.json")])

@@ -83,6 +83,7 @@ def test_report_with_images_and_without_views(tmp_path):
     images = [np.full((480, 640), 90 + 40 * i, np.uint8) for i in range(3)]
     text = write_report(c, tmp_path / "r.html", images=images).read_text()
     assert "blank canvas" not in text
+    assert text.count("data:image/") == 6 + 3
     from camcal import io
 
     bare = io.load(io.save(c, tmp_path / "camera_ros.yaml"))  # the camera model only, no views
@@ -102,7 +103,9 @@ def test_sections_are_a_hook(tmp_path):
 
 def test_report_renders_in_chromium(tmp_path):
     c = fake_calibration("brown5", n_views=10)
-    path = write_report(c, tmp_path / "report.html")
+    rng = np.random.default_rng(1)
+    images = [rng.integers(0, 255, (960, 1280), dtype=np.uint8) for _ in range(5)]  # thumbnails 6..10: blank
+    path = write_report(c, tmp_path / "report.html", images=images)
     dom = _run_chromium("--dump-dom", path.as_uri())
     assert dom.returncode == 0, dom.stderr[-2000:]
     for sid in SECTION_IDS:

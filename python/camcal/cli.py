@@ -363,7 +363,13 @@ def cmd_calibrate(args, out: Output) -> int:
         raise CliError(f"--fix {', '.join(bad)}: not a parameter of model {args.model} "
                        f"(its parameters: {', '.join(allowed)})", EXIT_USAGE)
     output = Path(args.output)
-    io.format_for_path(output)  # a FormatError here is a usage error
+    try:
+        fmt = io.format_for_path(output)
+    except io.FormatError as exc:
+        raise CliError(str(exc), EXIT_USAGE) from None
+    if fmt == "ros" and args.model == "thin_prism12":
+        raise CliError(f"-o {output}: a ROS camera_info cannot hold the thin_prism12 model; write .json or "
+                       "OpenCV .yaml, or use --model rational8", EXIT_USAGE)
     report_path = Path(args.report) if args.report else None
     if report_path is not None:
         if report_path.suffix.lower() not in (".html", ".htm"):
@@ -559,11 +565,12 @@ def cmd_undistort(args, out: Output) -> int:
     new_K = np.asarray(api.new_camera_matrix(calib.K, calib.dist, calib.image_size, args.alpha, model=calib.model))
     outdir.mkdir(parents=True, exist_ok=True)
     written, failed = 0, 0
+    unreadable = tuple(e for e in (_exception(api, "ImageError"), OSError) if e is not None)
     with out.progress("undistorting", len(files)) as advance:
         for f, target in zip(files, targets):
             try:
                 image = api.read_image(str(f))
-            except Exception as exc:  # ImageError: skip the file, say which
+            except unreadable as exc:  # skip the file, say which
                 out.warn(f"skipping {exc}")
                 failed += 1
                 advance()

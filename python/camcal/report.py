@@ -183,12 +183,21 @@ class ReportContext:
             "savefig.facecolor": "white",
         })
 
-    def img(self, fig, alt: str, *, dpi: int = 110, css_class: str = "fig") -> str:
-        """The figure as an inline ``<img>`` (base64 PNG)."""
+    def img(self, fig, alt: str, *, dpi: int = 110, css_class: str = "fig", photo: bool = False) -> str:
+        """The figure as an inline ``<img>``: base64 PNG, or JPEG for
+        ``photo=True`` (thumbnails of photographs are 5-10x smaller)."""
         buf = _io.BytesIO()
-        fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight", pad_inches=0.08)
+        fmt = "png"
+        if photo:
+            try:
+                fig.savefig(buf, format="jpeg", dpi=dpi, pil_kwargs={"quality": 82})
+                fmt = "jpeg"
+            except (ValueError, ImportError):  # no Pillow: PNG
+                buf = _io.BytesIO()
+        if fmt == "png":
+            fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight" if not photo else None, pad_inches=0.08)
         data = base64.b64encode(buf.getvalue()).decode("ascii")
-        return f'<img class="{css_class}" alt="{html.escape(alt)}" src="data:image/png;base64,{data}">'
+        return f'<img class="{css_class}" alt="{html.escape(alt)}" src="data:image/{fmt};base64,{data}">'
 
 
 @dataclass
@@ -613,7 +622,7 @@ def _thumbnails(ctx: ReportContext) -> str:
                           scale_units="xy", scale=1, width=0.006, headwidth=3, headlength=3.5)
             ax.set_xlim(-0.5, w - 0.5)
             ax.set_ylim(h - 0.5, -0.5)
-            img = ctx.img(fig, f"view {i + 1}", dpi=100, css_class="thumb")
+            img = ctx.img(fig, f"view {i + 1}", dpi=100, css_class="thumb", photo=image is not None)
             rms = c.per_view_rms[i] if i < len(c.per_view_rms) else float("nan")
             tiles.append(f"<figure class='tile'>{img}<figcaption><b>{i + 1}</b> {html.escape(ctx.file_name(i))}"
                          f"<span>{_fmt(rms)} px · {len(pts)} pts</span></figcaption></figure>")
