@@ -132,3 +132,14 @@ def test_numpy_projection_matches_camcal(model):
         ours = report.project_points(obj, r, t, c.K, c.dist, model=model)
         theirs = camcal.project_points(obj, r, t, c.K, c.dist, model=model)
         np.testing.assert_allclose(ours, theirs, atol=1e-8)
+
+
+@pytest.mark.parametrize("model, n_views", [("none", 3), ("thin_prism12", 1), ("radial3", 2)])
+def test_report_edge_cases(tmp_path, model, n_views):
+    c = fake_calibration(model, n_views=n_views)
+    c.sigma = float("nan")          # not computed
+    c.std["fx"] = float("inf")       # undetermined
+    text = write_report(c, tmp_path / "r.html").read_text()
+    assert "undetermined" in text
+    for sid in SECTION_IDS:
+        assert f'<section id="{sid}">' in text
