@@ -220,6 +220,11 @@ def _fmt(x, digits: int = 4) -> str:
     return f"{x:.{digits}g}"
 
 
+def _px(x) -> str:
+    x = float(x)
+    return f"{x:.3f} px" if math.isfinite(x) else "—"
+
+
 def _nice_down(x: float) -> float:
     """The largest 1-2-5 number not above ``x``."""
     if not x > 0 or not math.isfinite(x):
@@ -245,12 +250,12 @@ def _summary(ctx: ReportContext) -> str:
         board_v, board_s = f"{int(pattern[0])}×{int(pattern[1])}", "inner corners"
         if meta.get("square") is not None:
             board_s += f", {_fmt(meta['square'])} {html.escape(str(meta.get('unit', '')))} squares"
-    rms_class = "good" if c.rms < 0.5 else ("warn" if c.rms < 1.5 else "bad")
+    rms_class = "good" if c.rms < 0.5 else ("warn" if c.rms < 1.5 else "bad") if math.isfinite(c.rms) else ""
     cards = [
         ("Model", html.escape(str(c.model)), ", ".join(MODEL_PARAMETERS.get(c.model, ())) or "no distortion"),
         ("Image", f"{c.image_size[0]}×{c.image_size[1]}", "pixels"),
-        ("RMS error", f'<span class="{rms_class}">{c.rms:.3f} px</span>', "reprojection, all points"),
-        ("Noise sigma", f"{c.sigma:.3f} px", "per coordinate, dof-corrected"),
+        ("RMS error", f'<span class="{rms_class}">{_px(c.rms)}</span>', "reprojection, all points"),
+        ("Noise sigma", _px(c.sigma), "per coordinate, dof-corrected"),
         ("Views", str(ctx.n_views), f"{n_points} corners"),
         ("Board", board_v, board_s),
         ("Iterations", str(c.iterations), html.escape(str(c.stop_reason or "—"))),
