@@ -90,6 +90,13 @@ class Calibration:
     meta : dict
         Free-form provenance: ``pattern``, ``square``, ``unit``, ``files``
         (one per view), the options of the run, warnings.
+    pose_covariance : (V, 6, 6) ndarray or None
+        Covariance of each view's ``(rvec, tvec)``.
+    cross_covariance : (V, 17, 6) ndarray or None
+        Covariance of all 17 camera parameters (``PARAMETER_NAMES`` order,
+        zero rows for held ones) with each view's pose; with
+        ``covariance`` and ``pose_covariance`` it gives the full joint
+        covariance (views are uncorrelated given the camera).
     """
 
     model: str
@@ -113,6 +120,8 @@ class Calibration:
     image_points: list[np.ndarray] = field(default_factory=list)
     fixed: dict[str, float] = field(default_factory=dict)
     meta: dict[str, Any] = field(default_factory=dict)
+    pose_covariance: np.ndarray | None = None
+    cross_covariance: np.ndarray | None = None
 
     @property
     def fx(self) -> float:

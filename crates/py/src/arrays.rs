@@ -1,0 +1,61 @@
+//! Reading and making numpy arrays, with shape errors that name the argument.
+
+use numpy::ndarray::{Array1, Array2, Array3};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::prelude::*;
+
+use crate::errors::invalid;
+
+/// Rows of an `(n, N)` float array.
+pub fn rows<const N: usize>(a: &PyReadonlyArray2<'_, f64>, name: &str) -> PyResult<Vec<[f64; N]>> {
+    let v = a.as_array();
+    if v.ncols() != N {
+        return Err(invalid(format!("{name} must have shape (n, {N}), got {:?}", v.shape())));
+    }
+    Ok(v.rows().into_iter().map(|r| std::array::from_fn(|k| r[k])).collect())
+}
+
+/// A vector of exactly `N` floats.
+pub fn fixed<const N: usize>(a: &PyReadonlyArray1<'_, f64>, name: &str) -> PyResult<[f64; N]> {
+    let v = a.as_array();
+    if v.len() != N {
+        return Err(invalid(format!("{name} must have {N} entries, got {}", v.len())));
+    }
+    Ok(std::array::from_fn(|k| v[k]))
+}
+
+/// All entries of a 1-D array.
+pub fn vector(a: &PyReadonlyArray1<'_, f64>) -> Vec<f64> {
+    a.as_array().iter().copied().collect()
+}
+
+/// A `3 x 3` matrix.
+pub fn matrix3(a: &PyReadonlyArray2<'_, f64>, name: &str) -> PyResult<nalgebra::Matrix3<f64>> {
+    let v = a.as_array();
+    if v.shape() != [3, 3] {
+        return Err(invalid(format!("{name} must be 3 x 3, got {:?}", v.shape())));
+    }
+    Ok(nalgebra::Matrix3::from_fn(|i, j| v[[i, j]]))
+}
+
+/// An `(n, N)` array from rows.
+pub fn from_rows<'py, const N: usize>(py: Python<'py>, rows: &[[f64; N]]) -> Bound<'py, PyArray2<f64>> {
+    let flat: Vec<f64> = rows.iter().flatten().copied().collect();
+    Array2::from_shape_vec((rows.len(), N), flat).expect("shape matches").into_pyarray(py)
+}
+
+/// An `(n, 3, 3)` array from matrices.
+pub fn from_matrices<'py>(py: Python<'py>, mats: &[nalgebra::Matrix3<f64>]) -> Bound<'py, PyArray3<f64>> {
+    let flat: Vec<f64> = mats.iter().flat_map(|m| (0..9).map(move |k| m[(k / 3, k % 3)])).collect();
+    Array3::from_shape_vec((mats.len(), 3, 3), flat).expect("shape matches").into_pyarray(py)
+}
+
+/// An `(n, a, b)` array from flat row-major blocks.
+pub fn from_blocks<'py>(py: Python<'py>, flat: Vec<f64>, n: usize, a: usize, b: usize) -> Bound<'py, PyArray3<f64>> {
+    Array3::from_shape_vec((n, a, b), flat).expect("shape matches").into_pyarray(py)
+}
+
+/// A 1-D array.
+pub fn from_vec<'py>(py: Python<'py>, v: Vec<f64>) -> Bound<'py, PyArray1<f64>> {
+    Array1::from_vec(v).into_pyarray(py)
+}

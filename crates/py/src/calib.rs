@@ -1,0 +1,105 @@
+//! Binding of `camcal-calib`: calibration from correspondences.
+
+use camcal_calib::{calibrate as run, Options, View};
+use camcal_geom::{parameter_index, Camera, DistortionModel, Intrinsics, NUM_PARAMETERS};
+use nalgebra::Vector3;
+use numpy::{PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::arrays::{from_blocks, from_rows, from_vec, matrix3, rows, vector};
+use crate::errors::{from_geom, invalid};
+
+/// Calibrates; returns a dict of plain arrays (the Python layer builds the
+/// `Calibration`).
+#[pyfunction]
+#[pyo3(signature = (object_points, image_points, image_size, model, fixed, estimate_skew, aspect_ratio, guess_k, guess_dist, max_iterations))]
+#[allow(clippy::too_many_arguments)]
+pub fn calibrate<'py>(
+    py: Python<'py>,
+    object_points: Vec<PyReadonlyArray2<'py, f64>>,
+    image_points: Vec<PyReadonlyArray2<'py, f64>>,
+    image_size: (f64, f64),
+    model: &str,
+    fixed: Vec<(String, f64)>,
+    estimate_skew: bool,
+    aspect_ratio: Option<f64>,
+    guess_k: Option<PyReadonlyArray2<'py, f64>>,
+    guess_dist: Option<PyReadonlyArray1<'py, f64>>,
+    max_iterations: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    if object_points.len() != image_points.len() {
+        return Err(invalid(format!(
+            "object_points has {} views but image_points has {}; give one array of each per view",
+            object_points.len(),
+            image_points.len()
+        )));
+    }
+    let model = DistortionModel::parse(model).map_err(from_geom)?;
+    let mut views = Vec::with_capacity(object_points.len());
+    for (i, (o, m)) in object_points.iter().zip(&image_points).enumerate() {
+        let object = rows::<3>(o, &format!("object_points[{i}]"))?;
+        let image = rows::<2>(m, &format!("image_points[{i}]"))?;
+        views.push(View { object: object.into_iter().map(Vector3::from).collect(), image });
+    }
+    let mut options = Options::new(model);
+    for (name, value) in &fixed {
+        let index = parameter_index(name).map_err(from_geom)?;
+        options.fixed.retain(|(j, _)| *j != index);
+        options.fixed.push((index, *value));
+    }
+    options.estimate_skew = estimate_skew;
+    options.aspect_ratio = aspect_ratio;
+    options.refine.max_iterations = max_iterations;
+    if let Some(k) = guess_k {
+        let k = Intrinsics::from_matrix(&matrix3(&k, "K guess")?).map_err(from_geom)?;
+        let dist = guess_dist.map(|d| vector(&d)).unwrap_or_default();
+        let mut full = vec![0.0; model.dist_len()];
+        for (f, d) in full.iter_mut().zip(&dist) {
+            *f = *d;
+        }
+        if dist.len() > full.len() {
+            return Err(invalid(format!("dist guess has {} coefficients, model {} takes {}", dist.len(), model.name(), full.len())));
+        }
+        options.guess = Some(Camera::new(model, &k, &full).map_err(from_geom)?);
+    }
+    let size = [image_size.0, image_size.1];
+    let result = py.detach(|| run(&views, size, &options)).map_err(from_geom)?;
+    let d = PyDict::new(py);
+    let cov = &result.covariance;
+    d.set_item("params", from_vec(py, result.camera.params.to_vec()))?;
+    d.set_item("initial_params", from_vec(py, result.initial.params.to_vec()))?;
+    d.set_item("dist", from_vec(py, result.camera.dist()))?;
+    let rv: Vec<[f64; 3]> = result.poses.iter().map(|p| [p.rvec.x, p.rvec.y, p.rvec.z]).collect();
+    let tv: Vec<[f64; 3]> = result.poses.iter().map(|p| [p.tvec.x, p.tvec.y, p.tvec.z]).collect();
+    d.set_item("rvecs", from_rows(py, &rv))?;
+    d.set_item("tvecs", from_rows(py, &tv))?;
+    let residuals: Vec<_> = result.residuals.iter().map(|r| from_rows(py, r)).collect();
+    d.set_item("residuals", residuals)?;
+    d.set_item("rms", result.rms)?;
+    d.set_item("per_view_rms", from_vec(py, result.per_view_rms.clone()))?;
+    d.set_item("std", from_vec(py, cov.std.to_vec()))?;
+    d.set_item("free", cov.free.clone())?;
+    let m = cov.free.len();
+    d.set_item("covariance", from_blocks(py, cov.camera.transpose().as_slice().to_vec(), 1, m, m))?;
+    let pose_std: Vec<[f64; 6]> = cov.poses.iter().map(|c| std::array::from_fn(|k| c[(k, k)].max(0.0).sqrt())).collect();
+    d.set_item("pose_std", from_rows(py, &pose_std))?;
+    let pose_cov: Vec<f64> = cov.poses.iter().flat_map(|c| c.transpose().as_slice().to_vec()).collect();
+    d.set_item("pose_covariance", from_blocks(py, pose_cov, cov.poses.len(), 6, 6))?;
+    let cross: Vec<f64> = cov.cross.iter().flat_map(|c| c.transpose().as_slice().to_vec()).collect();
+    d.set_item("cross_covariance", from_blocks(py, cross, cov.cross.len(), NUM_PARAMETERS, 6))?;
+    d.set_item("sigma", cov.sigma)?;
+    d.set_item("dof", cov.dof)?;
+    d.set_item("aspect_ratio", result.parameterization.aspect_ratio)?;
+    d.set_item("iterations", result.iterations)?;
+    d.set_item("stop_reason", result.stop_reason.describe())?;
+    d.set_item("converged", result.stop_reason.converged())?;
+    Ok(d)
+}
+
+/// Registers the functions.
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(calibrate, m)?)?;
+    m.add("PARAMETER_NAMES", camcal_geom::PARAMETER_NAMES.to_vec())?;
+    Ok(())
+}

@@ -1,0 +1,173 @@
+//! Bindings of the detector and of image loading.
+
+use camcal_detect::{detect_chessboard as detect, DetectOptions, Detection, GrayImage};
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyReadonlyArrayDyn};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use rayon::prelude::*;
+
+use crate::arrays::from_rows;
+use crate::errors::{from_detect, invalid, raise};
+
+/// An owned gray image.
+pub struct Gray {
+    pub data: Vec<u8>,
+    pub width: usize,
+    pub height: usize,
+}
+
+/// Luma of RGB, ITU-R BT.601 weights in fixed point.
+#[inline]
+fn luma(r: u8, g: u8, b: u8) -> u8 {
+    ((299 * r as u32 + 587 * g as u32 + 114 * b as u32 + 500) / 1000) as u8
+}
+
+/// Copies a 2-D gray or H x W x 3 colour uint8 array (any strides).
+pub fn gray_from_array(a: &PyReadonlyArrayDyn<'_, u8>, name: &str) -> PyResult<Gray> {
+    let v = a.as_array();
+    let shape = v.shape().to_vec();
+    let (h, w) = match shape.as_slice() {
+        [h, w] => (*h, *w),
+        [h, w, 3] => (*h, *w),
+        [_, _, c] => {
+            return Err(invalid(format!(
+                "{name} has {c} channels; pass a gray (H, W) or colour (H, W, 3) uint8 image (drop alpha first)"
+            )))
+        }
+        _ => return Err(invalid(format!("{name} must be (H, W) or (H, W, 3), got shape {shape:?}"))),
+    };
+    if h == 0 || w == 0 {
+        return Err(invalid(format!("{name} is empty ({h} x {w}); pass a real image")));
+    }
+    let data: Vec<u8> = if shape.len() == 2 {
+        v.iter().copied().collect()
+    } else {
+        let v3 = v.into_dimensionality::<numpy::ndarray::Ix3>().map_err(|e| invalid(e.to_string()))?;
+        let mut out = Vec::with_capacity(h * w);
+        for y in 0..h {
+            for x in 0..w {
+                out.push(luma(v3[[y, x, 0]], v3[[y, x, 1]], v3[[y, x, 2]]));
+            }
+        }
+        out
+    };
+    Ok(Gray { data, width: w, height: h })
+}
+
+fn options(allow_partial: bool) -> DetectOptions {
+    DetectOptions { allow_partial, ..DetectOptions::default() }
+}
+
+fn run(img: &Gray, pattern: (usize, usize), opts: &DetectOptions) -> Result<Option<Detection>, camcal_detect::Error> {
+    let g = GrayImage::new(&img.data, img.width, img.height, img.width)?;
+    detect(&g, pattern, opts)
+}
+
+fn to_dict<'py>(py: Python<'py>, d: &Detection) -> PyResult<Bound<'py, PyDict>> {
+    let out = PyDict::new(py);
+    out.set_item("corners", from_rows(py, &d.corners))?;
+    let ids: Vec<i64> = d.ids.iter().flat_map(|i| [i[0] as i64, i[1] as i64]).collect();
+    out.set_item("ids", Array2::from_shape_vec((d.ids.len(), 2), ids).expect("shape").into_pyarray(py))?;
+    out.set_item("complete", d.complete)?;
+    out.set_item("quality", numpy::ndarray::Array1::from_vec(d.quality.clone()).into_pyarray(py))?;
+    Ok(out)
+}
+
+#[pyfunction]
+fn detect_chessboard<'py>(
+    py: Python<'py>,
+    image: PyReadonlyArrayDyn<'py, u8>,
+    pattern: (usize, usize),
+    allow_partial: bool,
+) -> PyResult<Option<Bound<'py, PyDict>>> {
+    let g = gray_from_array(&image, "image")?;
+    let opts = options(allow_partial);
+    let found = py.detach(|| run(&g, pattern, &opts)).map_err(from_detect)?;
+    found.map(|d| to_dict(py, &d)).transpose()
+}
+
+#[pyfunction]
+fn detect_chessboards<'py>(
+    py: Python<'py>,
+    images: Vec<PyReadonlyArrayDyn<'py, u8>>,
+    pattern: (usize, usize),
+    allow_partial: bool,
+) -> PyResult<Vec<Option<Bound<'py, PyDict>>>> {
+    let grays: PyResult<Vec<Gray>> =
+        images.iter().enumerate().map(|(i, a)| gray_from_array(a, &format!("images[{i}]"))).collect();
+    let grays = grays?;
+    let opts = options(allow_partial);
+    let found: Vec<_> = py.detach(|| grays.par_iter().map(|g| run(g, pattern, &opts)).collect());
+    found
+        .into_iter()
+        .map(|r| r.map_err(from_detect).and_then(|d| d.map(|d| to_dict(py, &d)).transpose()))
+        .collect()
+}
+
+/// Reads an image file as 8-bit gray (16-bit images are scaled, colour is
+/// converted to luma).
+pub fn load_gray(path: &str) -> Result<Gray, String> {
+    let img = image::ImageReader::open(path)
+        .map_err(|e| format!("cannot open {path}: {e}"))?
+        .with_guessed_format()
+        .map_err(|e| format!("cannot read {path}: {e}"))?
+        .decode()
+        .map_err(|e| format!("cannot decode {path} (corrupt or unsupported image; camcal reads JPEG, PNG, TIFF, BMP): {e}"))?;
+    let g = img.into_luma8();
+    let (w, h) = (g.width() as usize, g.height() as usize);
+    if w == 0 || h == 0 {
+        return Err(format!("{path} is an empty image"));
+    }
+    Ok(Gray { data: g.into_raw(), width: w, height: h })
+}
+
+#[pyfunction]
+fn read_image<'py>(py: Python<'py>, path: &str) -> PyResult<Bound<'py, numpy::PyArray2<u8>>> {
+    let g = py.detach(|| load_gray(path)).map_err(|m| raise("ImageError", m))?;
+    Ok(Array2::from_shape_vec((g.height, g.width), g.data).expect("shape").into_pyarray(py))
+}
+
+/// Per file: `("ok", detection dict or None, (width, height))` or `("error", message, None)`.
+#[pyfunction]
+fn detect_chessboard_files<'py>(
+    py: Python<'py>,
+    paths: Vec<String>,
+    pattern: (usize, usize),
+    allow_partial: bool,
+) -> PyResult<Vec<(String, Py<PyAny>, Option<(usize, usize)>)>> {
+    let opts = options(allow_partial);
+    let results: Vec<Result<(Option<Detection>, (usize, usize)), String>> = py.detach(|| {
+        paths
+            .par_iter()
+            .map(|p| {
+                let g = load_gray(p)?;
+                let d = run(&g, pattern, &opts).map_err(|e| e.message().to_string())?;
+                Ok((d, (g.width, g.height)))
+            })
+            .collect()
+    });
+    let mut out = Vec::with_capacity(results.len());
+    for r in results {
+        match r {
+            Ok((d, size)) => {
+                let obj: Py<PyAny> = match d {
+                    Some(d) => to_dict(py, &d)?.into_any().unbind(),
+                    None => py.None(),
+                };
+                out.push(("ok".to_string(), obj, Some(size)));
+            }
+            Err(m) => out.push(("error".to_string(), m.into_pyobject(py)?.into_any().unbind(), None)),
+        }
+    }
+    Ok(out)
+}
+
+/// Registers the functions.
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(detect_chessboard, m)?)?;
+    m.add_function(wrap_pyfunction!(detect_chessboards, m)?)?;
+    m.add_function(wrap_pyfunction!(detect_chessboard_files, m)?)?;
+    m.add_function(wrap_pyfunction!(read_image, m)?)?;
+    Ok(())
+}

@@ -1,0 +1,54 @@
+"""Argument normalisation shared by the public functions."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import InvalidInputError
+
+
+def as_points(a, width: int, name: str) -> np.ndarray:
+    """``a`` as a C-contiguous float64 ``(n, width)`` array; a single point
+    of shape ``(width,)`` becomes ``(1, width)``."""
+    try:
+        arr = np.ascontiguousarray(a, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise InvalidInputError(f"{name} must be a numeric array of shape (n, {width}): {e}") from None
+    if arr.ndim == 1 and arr.shape[0] == width:
+        arr = arr.reshape(1, width)
+    if arr.ndim != 2 or arr.shape[1] != width:
+        raise InvalidInputError(f"{name} must have shape (n, {width}), got {arr.shape}")
+    return arr
+
+
+def as_batch(a, shape: tuple[int, ...], name: str) -> tuple[np.ndarray, bool]:
+    """``a`` as float64 ``(n, *shape)``, and whether it was a single item."""
+    try:
+        arr = np.ascontiguousarray(a, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise InvalidInputError(f"{name} must be numeric: {e}") from None
+    single = arr.shape == shape
+    if single:
+        arr = arr.reshape((1, *shape))
+    if arr.shape[1:] != shape:
+        raise InvalidInputError(f"{name} must have shape {shape} or (n, *{shape}), got {arr.shape}")
+    return arr, single
+
+
+def as_vector(a, length: int | None, name: str) -> np.ndarray:
+    """``a`` as a float64 vector (of ``length`` entries if given)."""
+    try:
+        arr = np.ascontiguousarray(a, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError) as e:
+        raise InvalidInputError(f"{name} must be a numeric vector: {e}") from None
+    if length is not None and arr.shape[0] != length:
+        raise InvalidInputError(f"{name} must have {length} entries, got {arr.shape[0]}")
+    return arr
+
+
+def as_matrix3(a, name: str) -> np.ndarray:
+    """``a`` as a float64 3 x 3 matrix."""
+    arr = np.ascontiguousarray(a, dtype=np.float64)
+    if arr.shape != (3, 3):
+        raise InvalidInputError(f"{name} must be a 3 x 3 matrix, got shape {arr.shape}")
+    return arr

@@ -1,0 +1,201 @@
+r"""Calibration from correspondences: :func:`calibrate`.
+
+The method (``docs/math.md``): a homography per view (normalised DLT, then
+the geometric error), Zhang's closed-form intrinsics from :math:`V b = 0`
+by SVD, the extrinsics of each view with the nearest-rotation correction,
+then the maximum-likelihood estimate of all parameters,
+
+.. math:: \min_{K, d, \{R_i, t_i\}} \sum_i \sum_j \| m_{ij} - \pi(K, d, R_i, t_i, M_j) \|^2
+
+by a sparse Levenberg-Marquardt (Schur complement over the poses, cost
+linear in the number of views), and the covariance
+:math:`\sigma^2 (J^T J)^{-1}` with :math:`\sigma^2 = F / (2N - m - 6V)`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+
+from . import _camcal
+from ._arrays import as_matrix3, as_points
+from .calibration import DIST_LENGTH, PARAMETER_NAMES, Calibration
+from .errors import InvalidInputError
+from .models import resolve
+
+
+def board_points(pattern, square=1.0):
+    """Inner-corner coordinates of a chessboard on its plane ``Z = 0``.
+
+    Row-major, column index fastest: corner ``(col, row)`` is at
+    ``(col * square, row * square, 0)``, index ``row * cols + col``.
+
+    Parameters
+    ----------
+    pattern : (cols, rows)
+        Inner corners per row and per column.
+    square : float
+        Square size, in the unit the poses should have.
+
+    Examples
+    --------
+    >>> import camcal
+    >>> camcal.board_points((3, 2), 25.0)[:4]
+    array([[ 0.,  0.,  0.],
+           [25.,  0.,  0.],
+           [50.,  0.,  0.],
+           [ 0., 25.,  0.]])
+    """
+    cols, rows = _pattern(pattern)
+    if not (np.isfinite(square) and square > 0):
+        raise InvalidInputError(f"square must be a positive size, got {square}")
+    j, i = np.mgrid[0:rows, 0:cols]
+    return np.column_stack([i.ravel() * square, j.ravel() * square, np.zeros(cols * rows)]).astype(np.float64)
+
+
+def _pattern(pattern):
+    try:
+        cols, rows = (int(v) for v in pattern)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"pattern must be (cols, rows) of inner corners, got {pattern!r}") from None
+    if cols < 2 or rows < 2:
+        raise InvalidInputError(f"pattern must have at least 2 x 2 inner corners, got {cols} x {rows}")
+    return cols, rows
+
+
+def _views(points, width, name):
+    if isinstance(points, np.ndarray) and points.ndim == 3:
+        points = list(points)
+    if isinstance(points, np.ndarray) or not hasattr(points, "__len__"):
+        raise InvalidInputError(f"{name} must be a list with one (N_i, {width}) array per view")
+    return [as_points(p, width, f"{name}[{i}]") for i, p in enumerate(points)]
+
+
+def calibrate(
+    object_points,
+    image_points,
+    image_size,
+    *,
+    model="brown5",
+    fix=None,
+    estimate_skew=False,
+    fix_aspect_ratio=False,
+    intrinsics_guess=None,
+    dist_guess=None,
+    max_iterations=500,
+):
+    r"""Calibrates a camera from point correspondences (Zhang's method).
+
+    Parameters
+    ----------
+    object_points : list of (N_i, 3) arrays
+        Target points of each view, in the target's unit; ``Z = 0`` for a
+        planar board (required unless ``intrinsics_guess`` is given).
+    image_points : list of (N_i, 2) arrays
+        Their pixels (``(0, 0)`` = centre of the top-left pixel).
+    image_size : (width, height)
+    model : str
+        ``none``, ``radial3``, ``brown5``, ``rational8`` or ``thin_prism12``.
+    fix : mapping, optional
+        Parameter name -> value it is held at; names are ``fx, fy, cx, cy,
+        skew, k1..k6, p1, p2, s1..s4``.
+    estimate_skew : bool
+        Estimate the skew ``gamma`` (otherwise held at 0 or its ``fix`` value).
+    fix_aspect_ratio : bool or float
+        Hold ``fx / fy``: at the given value, or (``True``) at that of
+        ``intrinsics_guess``, else 1.
+    intrinsics_guess, dist_guess : arrays, optional
+        A starting camera; replaces the closed form (needed for non-planar
+        targets).
+    max_iterations : int
+        Levenberg-Marquardt iteration limit.
+
+    Returns
+    -------
+    Calibration
+
+    Examples
+    --------
+    >>> import camcal, numpy as np
+    >>> K = np.array([[800.0, 0, 320], [0, 790, 240], [0, 0, 1]])
+    >>> board = camcal.board_points((9, 6), 0.03)
+    >>> poses = [([0.3, 0.1, 0.0], [-0.12, -0.08, 0.5]), ([-0.2, 0.3, 0.1], [-0.1, -0.1, 0.55]),
+    ...          ([0.1, -0.3, -0.2], [-0.12, -0.06, 0.6])]
+    >>> pixels = [camcal.project_points(board, r, t, K) for r, t in poses]
+    >>> cal = camcal.calibrate([board] * 3, pixels, (640, 480), model="none")
+    >>> np.allclose(cal.K, K)
+    True
+    """
+    obj = _views(object_points, 3, "object_points")
+    img = _views(image_points, 2, "image_points")
+    try:
+        w, h = (float(v) for v in image_size)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"image_size must be (width, height), got {image_size!r}") from None
+    if model not in DIST_LENGTH:
+        raise InvalidInputError(f"unknown model {model!r}; use one of {', '.join(DIST_LENGTH)}")
+    fixed = []
+    if fix is not None:
+        if not isinstance(fix, Mapping):
+            raise InvalidInputError("fix must be a mapping from parameter name to value, e.g. {'k3': 0.0}")
+        for name, value in fix.items():
+            if name not in PARAMETER_NAMES:
+                raise InvalidInputError(f"fix: unknown parameter {name!r}; parameters are {', '.join(PARAMETER_NAMES)}")
+            fixed.append((name, float(value)))
+    guess_k = None if intrinsics_guess is None else as_matrix3(intrinsics_guess, "intrinsics_guess")
+    guess_d = None
+    if guess_k is not None:
+        guess_d, _ = resolve(dist_guess, model)
+    ratio = None
+    if fix_aspect_ratio is True:
+        ratio = 1.0 if guess_k is None else guess_k[0, 0] / guess_k[1, 1]
+    elif fix_aspect_ratio not in (False, None):
+        ratio = float(fix_aspect_ratio)
+    r = _camcal.calibrate(obj, img, (w, h), model, fixed, bool(estimate_skew), ratio, guess_k, guess_d, int(max_iterations))
+    return _to_calibration(r, model, (int(round(w)), int(round(h))), obj, img, dict(fixed), estimate_skew, ratio)
+
+
+def _to_calibration(r, model, image_size, obj, img, fixed, estimate_skew, ratio):
+    p = r["params"]
+    K = np.array([[p[0], p[4], p[2]], [0.0, p[1], p[3]], [0.0, 0.0, 1.0]])
+    free = [PARAMETER_NAMES[i] for i in r["free"]]
+    std = {PARAMETER_NAMES[i]: float(r["std"][i]) for i in r["free"]}
+    if r["aspect_ratio"] is not None and "fy" in std:
+        std["fx"] = float(r["std"][0])
+    pose_std = r["pose_std"]
+    meta = {
+        "options": {
+            "model": model,
+            "estimate_skew": bool(estimate_skew),
+            "fix_aspect_ratio": ratio,
+        },
+        "initial": {name: float(v) for name, v in zip(PARAMETER_NAMES, r["initial_params"])},
+        "dof": int(r["dof"]),
+        "converged": bool(r["converged"]),
+    }
+    return Calibration(
+        model=model,
+        image_size=image_size,
+        K=K,
+        dist=np.asarray(r["dist"]),
+        rvecs=np.asarray(r["rvecs"]).reshape(-1, 3),
+        tvecs=np.asarray(r["tvecs"]).reshape(-1, 3),
+        rms=float(r["rms"]),
+        per_view_rms=np.asarray(r["per_view_rms"]),
+        residuals=list(r["residuals"]),
+        std=std,
+        std_rvecs=np.asarray(pose_std)[:, :3].reshape(-1, 3),
+        std_tvecs=np.asarray(pose_std)[:, 3:].reshape(-1, 3),
+        covariance=np.asarray(r["covariance"])[0],
+        free_parameters=free,
+        sigma=float(r["sigma"]),
+        iterations=int(r["iterations"]),
+        stop_reason=str(r["stop_reason"]),
+        object_points=obj,
+        image_points=img,
+        fixed=fixed,
+        meta=meta,
+        pose_covariance=np.asarray(r["pose_covariance"]),
+        cross_covariance=np.asarray(r["cross_covariance"]),
+    )

@@ -1,0 +1,133 @@
+r"""Chessboard detection: :func:`detect_chessboard` and friends.
+
+camcal's own detector (Rust): saddle-point candidates on a working level of
+the image pyramid, a grid grown from seed quadruples with colour checks,
+sub-pixel refinement at full resolution, and a canonical corner order (see
+the ``camcal-detect`` crate docs). Corners are row-major, column index
+fastest; pixels in camcal's convention (``(0, 0)`` = centre of the top-left
+pixel).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import _camcal
+from .calib import _pattern
+from .errors import ImageError, InvalidInputError
+
+
+@dataclass
+class Detection:
+    """The corners of one detected board.
+
+    Attributes
+    ----------
+    corners : (N, 2) ndarray
+        Sub-pixel corner positions, row-major (column index fastest).
+    ids : (N, 2) ndarray of int
+        ``(col, row)`` of each corner on the board.
+    complete : bool
+        All ``cols * rows`` corners were found.
+    quality : (N,) ndarray
+        Contrast-to-noise ratio of each corner's local fit (above ~20:
+        clean; below ~5: doubtful).
+    """
+
+    corners: np.ndarray
+    ids: np.ndarray
+    complete: bool
+    quality: np.ndarray
+
+    def object_points(self, square=1.0):
+        """Board coordinates ``(col * square, row * square, 0)`` of the
+        detected corners, in the order of ``corners``."""
+        ids = np.asarray(self.ids, dtype=np.float64)
+        return np.column_stack([ids[:, 0] * square, ids[:, 1] * square, np.zeros(len(ids))])
+
+
+def _detection(d):
+    if d is None:
+        return None
+    return Detection(corners=d["corners"], ids=d["ids"], complete=bool(d["complete"]), quality=d["quality"])
+
+
+def _image(image, name="image"):
+    a = np.asarray(image)
+    if a.dtype != np.uint8:
+        raise InvalidInputError(
+            f"{name} has dtype {a.dtype}; pass uint8 (scale 16-bit images with (img >> 8).astype(np.uint8))"
+        )
+    return a
+
+
+def detect_chessboard(image, pattern, *, allow_partial=False):
+    """Finds the inner corners of a chessboard.
+
+    Parameters
+    ----------
+    image : (H, W) or (H, W, 3) uint8 array
+        Gray or colour (RGB; BGR works too with slightly different luma),
+        any strides.
+    pattern : (cols, rows)
+        Inner corners per row and per column (a 10 x 7-square board is 9 x 6).
+    allow_partial : bool
+        Also return boards that are partly outside the image or occluded
+        (``complete=False``, consistent ids).
+
+    Returns
+    -------
+    Detection or None
+        None when no board is found.
+
+    Examples
+    --------
+    >>> import camcal, numpy as np
+    >>> img = np.kron((np.indices((5, 6)).sum(0) % 2) * 200 + 30, np.ones((20, 20))).astype(np.uint8)
+    >>> img = np.pad(img, 20, constant_values=230)
+    >>> d = camcal.detect_chessboard(img, (5, 4))
+    >>> d.corners.shape, d.complete
+    ((20, 2), True)
+    """
+    cols, rows = _pattern(pattern)
+    return _detection(_camcal.detect_chessboard(_image(image), (cols, rows), bool(allow_partial)))
+
+
+def detect_chessboards(images, pattern, *, allow_partial=False):
+    """:func:`detect_chessboard` over many images, in parallel (the GIL is
+    released). Returns one Detection or None per image."""
+    cols, rows = _pattern(pattern)
+    arrays = [_image(im, f"images[{i}]") for i, im in enumerate(images)]
+    return [_detection(d) for d in _camcal.detect_chessboards(arrays, (cols, rows), bool(allow_partial))]
+
+
+def detect_chessboard_files(paths, pattern, *, allow_partial=False):
+    """Reads and detects image files in parallel (Rust: decode + detect).
+
+    Returns, per path, a :class:`Detection`, ``None`` (no board) or an
+    :class:`~camcal.errors.ImageError` instance (unreadable file) — errors
+    are returned, not raised, so one bad file does not stop a batch. Each
+    Detection has an ``image_size`` attribute ``(width, height)``.
+    """
+    cols, rows = _pattern(pattern)
+    out = []
+    for status, value, size in _camcal.detect_chessboard_files([str(Path(p)) for p in paths], (cols, rows), bool(allow_partial)):
+        if status == "error":
+            out.append(ImageError(value))
+            continue
+        d = _detection(value)
+        if d is not None:
+            d.image_size = size
+        out.append(d)
+    return out
+
+
+def read_image(path):
+    """Reads an image file (JPEG, PNG, TIFF, BMP; 8 or 16 bit; gray or
+    colour) as an (H, W) uint8 gray array; 16-bit is scaled to 8 bits,
+    colour converted to luma. Raises :class:`~camcal.errors.ImageError`
+    naming the file if it is missing or corrupt."""
+    return _camcal.read_image(str(Path(path)))

@@ -1,0 +1,340 @@
+r"""The geometry of the method: rotations, intrinsics, poses, projection.
+
+Conventions (one set, everywhere in camcal):
+
+* pixels: ``(0, 0)`` is the centre of the top-left pixel, ``u`` right,
+  ``v`` down (OpenCV's; :func:`convert_pixel_convention` converts);
+* camera frame: ``x`` right, ``y`` down, ``z`` forward;
+* poses map board to camera, :math:`X_c = R X_b + t`, ``R`` as a Rodrigues
+  vector ``rvec``;
+* ``K = [[fx, skew, cx], [0, fy, cy], [0, 0, 1]]``; ``dist`` in OpenCV order.
+
+Every function takes one item or a batch (leading axis) and returns the
+same. The formulas are those of ``docs/math.md``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import _camcal
+from ._arrays import as_batch, as_matrix3, as_points, as_vector
+from .errors import InvalidInputError
+from .models import resolve
+
+
+def _unbatch(a, single):
+    return a[0] if single else a
+
+
+def rotation_2d(theta):
+    r"""The lecture's 2-D rotation (passive: axes turned by ``theta``).
+
+    .. math:: R(\theta) = \begin{bmatrix} \cos\theta & \sin\theta \\ -\sin\theta & \cos\theta \end{bmatrix}
+
+    Parameters
+    ----------
+    theta : float or (n,) array
+        Angle(s) in radians.
+
+    Returns
+    -------
+    (2, 2) or (n, 2, 2) ndarray
+
+    Examples
+    --------
+    >>> import camcal, numpy as np
+    >>> camcal.rotation_2d(np.pi / 2).round(12)
+    array([[ 0.,  1.],
+           [-1.,  0.]])
+    """
+    t = np.asarray(theta, dtype=np.float64)
+    out = _camcal.rotation_2d(np.ascontiguousarray(t.reshape(-1)))
+    return out[0] if t.ndim == 0 else out.reshape(t.shape + (2, 2))
+
+
+def rodrigues(rvec, *, jacobian=False):
+    r"""Rotation matrix of a Rodrigues vector (OpenCV's ``Rodrigues``).
+
+    With :math:`\theta = |r|`, :math:`k = r/\theta` and :math:`[k]_\times`
+    the cross-product matrix,
+
+    .. math:: R = \cos\theta\, I + (1 - \cos\theta)\, k k^T + \sin\theta\, [k]_\times
+
+    accurate for every :math:`\theta` (series as :math:`\theta \to 0`).
+
+    Parameters
+    ----------
+    rvec : (3,) or (n, 3) array
+    jacobian : bool
+        Also return :math:`\partial R / \partial r` in OpenCV's layout,
+        (3, 9) per vector: row ``m`` is :math:`\partial\, \mathrm{vec}(R) /
+        \partial r_m`, ``vec`` row-major.
+
+    Examples
+    --------
+    >>> import camcal, numpy as np
+    >>> R = camcal.rodrigues([0, 0, np.pi / 2])
+    >>> (R @ [1, 0, 0]).round(12)
+    array([0., 1., 0.])
+    """
+    r, single = as_batch(rvec, (3,), "rvec")
+    R, J = _camcal.rodrigues(r)
+    if jacobian:
+        return _unbatch(R, single), _unbatch(J, single)
+    return _unbatch(R, single)
+
+
+def rotation_to_rodrigues(R, *, jacobian=False):
+    r"""Rodrigues vector of a rotation matrix, :math:`\theta \in [0, \pi]`.
+
+    :math:`\theta = \operatorname{atan2}(|\mathrm{vee}(R - R^T)|/2,
+    (\mathrm{tr} R - 1)/2)`; the axis from the antisymmetric part for
+    :math:`\theta \le \pi/2`, from :math:`(R + R^T)/2 - \cos\theta\, I =
+    (1 - \cos\theta) k k^T` beyond, so it stays accurate as
+    :math:`\theta \to 0` and :math:`\theta \to \pi`. The input is replaced
+    by its nearest rotation first.
+
+    Parameters
+    ----------
+    R : (3, 3) or (n, 3, 3) array
+    jacobian : bool
+        Also return :math:`\partial r / \partial R` in OpenCV's layout,
+        (9, 3): the derivative of :math:`\theta/(2\sin\theta)\,
+        \mathrm{vee}(R - R^T)` with :math:`\theta = \arccos((\mathrm{tr}R -
+        1)/2)`, entries independent (see ``docs/math.md`` for the
+        behaviour near 0 and :math:`\pi`).
+
+    Examples
+    --------
+    >>> import camcal
+    >>> camcal.rotation_to_rodrigues(camcal.rodrigues([0.1, -0.2, 0.3])).round(12)
+    array([ 0.1, -0.2,  0.3])
+    """
+    m, single = as_batch(R, (3, 3), "R")
+    r, J = _camcal.rotation_to_rodrigues(m)
+    if jacobian:
+        return _unbatch(r, single), _unbatch(J, single)
+    return _unbatch(r, single)
+
+
+def euler_to_matrix(angles, order="xyz", *, intrinsic=True, active=False):
+    r"""Rotation matrix of Euler angles, any of the 12 axis orders.
+
+    The lecture's passive axis rotations (``active=False``, the default):
+
+    .. math::
+
+        R_x(a) = \begin{bmatrix}1&0&0\\0&c&s\\0&-s&c\end{bmatrix},\quad
+        R_y(a) = \begin{bmatrix}c&0&-s\\0&1&0\\s&0&c\end{bmatrix},\quad
+        R_z(a) = \begin{bmatrix}c&s&0\\-s&c&0\\0&0&1\end{bmatrix}
+
+    For ``order = "ijk"`` and angles ``(a, b, c)``: intrinsic (each turn
+    about the already-turned axes) :math:`R = R_k(c) R_j(b) R_i(a)`;
+    extrinsic (fixed axes) :math:`R = R_i(a) R_j(b) R_k(c)`. A passive
+    matrix maps coordinates in the original frame to the turned frame, the
+    ``R`` of a pose. ``active=True`` returns the transpose, which equals
+    ``scipy.spatial.transform.Rotation.from_euler`` (upper-case order for
+    intrinsic).
+
+    Parameters
+    ----------
+    angles : (3,) or (n, 3) array
+        Radians.
+    order : str
+        Three of ``x, y, z``, no axis twice in a row (``"xyz"``, ``"zyz"``, ...).
+
+    Examples
+    --------
+    >>> import camcal, numpy as np
+    >>> camcal.euler_to_matrix([0.0, 0.0, 0.5], "xyz").round(3)
+    array([[ 0.878,  0.479,  0.   ],
+           [-0.479,  0.878,  0.   ],
+           [ 0.   ,  0.   ,  1.   ]])
+    """
+    a, single = as_batch(angles, (3,), "angles")
+    return _unbatch(_camcal.euler_to_matrix(a, order, bool(intrinsic), bool(active)), single)
+
+
+def matrix_to_euler(R, order="xyz", *, intrinsic=True, active=False):
+    r"""Euler angles of a rotation matrix, the inverse of
+    :func:`euler_to_matrix`.
+
+    Tait-Bryan orders give the middle angle in :math:`[-\pi/2, \pi/2]`,
+    proper Euler orders in :math:`[0, \pi]`. Each angle is an ``atan2`` of
+    entries not scaled by the cosine (sine) of the middle angle, so the
+    matrix round trip is exact to rounding up to gimbal lock. At gimbal
+    lock itself the first angle is set to 0 and the third carries the
+    turn; no NaN is ever returned.
+
+    Examples
+    --------
+    >>> import camcal
+    >>> R = camcal.euler_to_matrix([0.1, 0.2, 0.3], "zyx")
+    >>> camcal.matrix_to_euler(R, "zyx").round(12)
+    array([0.1, 0.2, 0.3])
+    """
+    m, single = as_batch(R, (3, 3), "R")
+    return _unbatch(_camcal.matrix_to_euler(m, order, bool(intrinsic), bool(active)), single)
+
+
+def nearest_rotation(M):
+    r"""The rotation closest to ``M`` in the Frobenius norm (Zhang,
+    appendix C): :math:`M = U S V^T \Rightarrow R = U \operatorname{diag}(1,
+    1, \det(U V^T)) V^T`."""
+    m, single = as_batch(M, (3, 3), "M")
+    return _unbatch(_camcal.nearest_rotation(m), single)
+
+
+def intrinsic_matrix(focal_length, pixel_pitch, principal_point, skew=0.0):
+    r"""The intrinsic matrix from physical parameters (the lecture's ``M1``):
+
+    .. math:: K = \begin{bmatrix} f/d_x & \gamma & c \\ 0 & f/d_y & d \\ 0 & 0 & 1 \end{bmatrix}
+
+    Parameters
+    ----------
+    focal_length : float
+        ``f``, in the unit of ``pixel_pitch`` (e.g. mm).
+    pixel_pitch : (dx, dy)
+        Pixel width and height.
+    principal_point : (c, d)
+        In pixels.
+    skew : float
+        ``gamma``, in pixels.
+
+    Examples
+    --------
+    >>> import camcal
+    >>> camcal.intrinsic_matrix(4.0, (0.005, 0.005), (320, 240))
+    array([[800.,   0., 320.],
+           [  0., 800., 240.],
+           [  0.,   0.,   1.]])
+    """
+    dx, dy = (float(v) for v in pixel_pitch)
+    c, d = (float(v) for v in principal_point)
+    return _camcal.intrinsic_matrix(float(focal_length), (dx, dy), (c, d), float(skew))
+
+
+def physical_parameters(K, pixel_width):
+    r"""Focal length and pixel height from ``K`` and the pixel width:
+    :math:`f = f_x d_x`, :math:`d_y = f / f_y`, the inverse of
+    :func:`intrinsic_matrix`. Returns ``(f, dy)``."""
+    return _camcal.physical_parameters(as_matrix3(K, "K"), float(pixel_width))
+
+
+def pixel_to_image_plane(pixels, pixel_pitch, principal_point):
+    r"""Image-plane coordinates of pixels: :math:`x = (u - c) d_x`,
+    :math:`y = (v - d) d_y` (the lecture's first transform, inverted)."""
+    p = as_points(pixels, 2, "pixels")
+    out = _camcal.pixel_to_image_plane(p, tuple(map(float, pixel_pitch)), tuple(map(float, principal_point)))
+    return out[0] if np.ndim(pixels) == 1 else out
+
+
+def image_plane_to_pixel(points, pixel_pitch, principal_point):
+    r"""Pixels of image-plane points: :math:`u = x/d_x + c`,
+    :math:`v = y/d_y + d`."""
+    p = as_points(points, 2, "points")
+    out = _camcal.image_plane_to_pixel(p, tuple(map(float, pixel_pitch)), tuple(map(float, principal_point)))
+    return out[0] if np.ndim(points) == 1 else out
+
+
+def convert_pixel_convention(points, source="opencv", target="corner"):
+    r"""Converts pixel coordinates between conventions.
+
+    * ``"opencv"`` (camcal's): ``(0, 0)`` is the centre of the top-left pixel;
+    * ``"corner"``: ``(0, 0)`` is the top-left corner of the top-left pixel
+      (OpenGL, many renderers): ``corner = opencv + 0.5``;
+    * ``"matlab"``: ``(1, 1)`` is the centre of the top-left pixel:
+      ``matlab = opencv + 1``.
+    """
+    offsets = {"opencv": 0.0, "corner": 0.5, "matlab": 1.0}
+    for name in (source, target):
+        if name not in offsets:
+            raise InvalidInputError(f"unknown pixel convention {name!r}; use one of {', '.join(offsets)}")
+    return np.asarray(points, dtype=np.float64) + (offsets[target] - offsets[source])
+
+
+def compose_poses(rvec_a, tvec_a, rvec_b, tvec_b):
+    r"""The pose ``a * b`` (first ``b``, then ``a``): :math:`R = R_a R_b`,
+    :math:`t = R_a t_b + t_a`. Returns ``(rvec, tvec)``."""
+    return _camcal.compose_poses(
+        as_vector(rvec_a, 3, "rvec_a"), as_vector(tvec_a, 3, "tvec_a"),
+        as_vector(rvec_b, 3, "rvec_b"), as_vector(tvec_b, 3, "tvec_b"),
+    )
+
+
+def invert_pose(rvec, tvec):
+    r"""The inverse pose, :math:`R^T`, :math:`-R^T t`. Returns ``(rvec, tvec)``."""
+    return _camcal.invert_pose(as_vector(rvec, 3, "rvec"), as_vector(tvec, 3, "tvec"))
+
+
+def project_points(object_points, rvec, tvec, K, dist=None, *, model=None, jacobian=False):
+    r"""Pixels of 3-D points (OpenCV's ``projectPoints``).
+
+    .. math::
+
+        X_c = R X + t,\quad (x, y) = (X_c/Z_c, Y_c/Z_c),\quad
+        (x_d, y_d) = \mathrm{distort}(x, y),\quad
+        u = f_x x_d + \gamma y_d + c_x,\quad v = f_y y_d + c_y
+
+    with the distortion of ``docs/math.md``. Points behind the camera
+    (:math:`Z_c \le 0`) give NaN.
+
+    Parameters
+    ----------
+    object_points : (n, 3) array
+    rvec, tvec : (3,) arrays
+        Pose, board to camera.
+    K : (3, 3) array
+    dist : array, optional
+        OpenCV order; its length sets the model unless ``model`` is given.
+    model : str, optional
+        ``none``, ``radial3``, ``brown5``, ``rational8``, ``thin_prism12``.
+    jacobian : bool
+        Also return ``(d_pose, d_params)``: ``(n, 2, 6)`` w.r.t.
+        ``(rvec, tvec)`` and ``(n, 2, 17)`` w.r.t. ``(fx, fy, cx, cy, skew,
+        k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4)``.
+
+    Examples
+    --------
+    >>> import camcal, numpy as np
+    >>> K = np.array([[800.0, 0, 320], [0, 800, 240], [0, 0, 1]])
+    >>> camcal.project_points([[0.0, 0.0, 0.0]], [0, 0, 0], [0.1, 0, 1.0], K)
+    array([[400., 240.]])
+    """
+    d, model = resolve(dist, model)
+    pts = as_points(object_points, 3, "object_points")
+    uv, jac = _camcal.project_points(
+        pts, as_vector(rvec, 3, "rvec"), as_vector(tvec, 3, "tvec"), as_matrix3(K, "K"), d, model, bool(jacobian)
+    )
+    return (uv, *jac) if jacobian else uv
+
+
+def unproject_points(image_points, K, dist=None, *, model=None):
+    r"""Rays ``(x, y, 1)`` of pixels: :math:`(x_d, y_d) = K^{-1}(u, v)`,
+    then the distortion inverted by Newton's method to full precision.
+    NaN where the pixel lies outside the model's valid region (where the
+    distortion folds back)."""
+    d, model = resolve(dist, model)
+    return _camcal.unproject_points(as_points(image_points, 2, "image_points"), as_matrix3(K, "K"), d, model)
+
+
+def undistort_points(image_points, K, dist=None, *, model=None, new_K=None):
+    r"""Undistorted pixels: the rays of :func:`unproject_points` projected
+    by ``new_K`` (default ``K``) without distortion,
+    :math:`u' = f'_x x + \gamma' y + c'_x`, :math:`v' = f'_y y + c'_y`."""
+    rays = unproject_points(image_points, K, dist, model=model)
+    P = as_matrix3(K if new_K is None else new_K, "new_K")
+    return rays[:, :2] @ P[:2, :2].T + P[:2, 2]
+
+
+def back_project_to_plane(image_points, rvec, tvec, K, dist=None, *, model=None):
+    r"""Board points (on :math:`Z = 0` of the pose) seen at pixels: the ray
+    :math:`d` of each pixel meets the plane at :math:`C + \lambda R^T d`,
+    :math:`C = -R^T t`, :math:`\lambda = -C_z / (R^T d)_z`. NaN where the
+    ray misses the plane in front of the camera."""
+    d, model = resolve(dist, model)
+    return _camcal.back_project_to_plane(
+        as_points(image_points, 2, "image_points"), as_vector(rvec, 3, "rvec"), as_vector(tvec, 3, "tvec"),
+        as_matrix3(K, "K"), d, model,
+    )

@@ -1,0 +1,65 @@
+"""Distortion models: names, parameter layouts, and the model of a ``dist``.
+
+camcal's models, with their ``dist`` vectors in OpenCV's order
+``(k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4)``:
+
+=============== ====================================== ============
+model           estimated                               len(dist)
+=============== ====================================== ============
+``none``        nothing (ideal pinhole)                 0
+``radial3``     k1, k2, k3                              5 (p1 = p2 = 0)
+``brown5``      k1, k2, p1, p2, k3                      5
+``rational8``   k1..k6, p1, p2                          8
+``thin_prism12`` k1..k6, p1, p2, s1..s4                 12
+=============== ====================================== ============
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .calibration import DIST_LENGTH, MODEL_PARAMETERS
+from .errors import InvalidInputError
+
+#: The model that ``dist`` arrays of each OpenCV length mean.
+_MODEL_OF_LENGTH = {0: "none", 4: "brown5", 5: "brown5", 8: "rational8", 12: "thin_prism12", 14: "thin_prism12"}
+
+
+def resolve(dist, model: str | None) -> tuple[np.ndarray, str]:
+    """The ``dist`` vector in the length of ``model`` and the model name.
+
+    With ``model=None`` the model follows OpenCV's meaning of the length of
+    ``dist`` (4 or 5: ``brown5``; 8: ``rational8``; 12: ``thin_prism12``;
+    14 with zero tilt: ``thin_prism12``). ``None`` or an empty ``dist`` is
+    no distortion.
+    """
+    d = np.zeros(0) if dist is None else np.ascontiguousarray(dist, dtype=np.float64).reshape(-1)
+    if model is None:
+        if d.shape[0] not in _MODEL_OF_LENGTH:
+            raise InvalidInputError(
+                f"dist has {d.shape[0]} coefficients; OpenCV vectors have 0, 4, 5, 8, 12 or 14 "
+                "(or pass model= explicitly)"
+            )
+        model = _MODEL_OF_LENGTH[d.shape[0]]
+    if model not in DIST_LENGTH:
+        raise InvalidInputError(f"unknown model {model!r}; use one of {', '.join(DIST_LENGTH)}")
+    n = DIST_LENGTH[model]
+    if d.shape[0] == 14:
+        if np.any(d[12:] != 0):
+            raise InvalidInputError("dist has non-zero tilt coefficients (tau_x, tau_y); camcal has no tilted-sensor model")
+        d = d[:12]
+    if d.shape[0] > n:
+        if np.any(d[n:] != 0):
+            raise InvalidInputError(
+                f"dist has {d.shape[0]} coefficients with non-zero entries beyond the {n} of model {model!r}; "
+                "choose a larger model"
+            )
+        d = d[:n]
+    if d.shape[0] < n:
+        d = np.concatenate([d, np.zeros(n - d.shape[0])])
+    if not np.all(np.isfinite(d)):
+        raise InvalidInputError("dist contains NaN or inf")
+    return np.ascontiguousarray(d), model
+
+
+__all__ = ["resolve", "MODEL_PARAMETERS", "DIST_LENGTH"]

@@ -1,0 +1,140 @@
+r"""Rendered chessboards with exact ground truth (``camcal-synth``).
+
+Each pixel's footprint ``[u - 1/2, u + 1/2] x [v - 1/2, v + 1/2]`` is
+traced through the camera (the lens distortion inverted exactly) onto the
+board plane and the covered area of dark and light squares averaged
+(adaptive supersampling); optional Gaussian blur, noise, an illumination
+gradient and a textured background follow. The true corner pixels are the
+projections of the board's inner corners through the same camera, so they
+are exact to the sampling of the area integral.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import _camcal
+from ._arrays import as_matrix3, as_vector
+from .calib import _pattern
+from .errors import InvalidInputError
+from .models import resolve
+
+#: The built-in camera of the demo and of the tests: a 1280 x 960 camera
+#: with moderate barrel distortion (brown5).
+DEMO_CAMERA = {
+    "image_size": (1280, 960),
+    "K": np.array([[1050.0, 0.0, 643.2], [0.0, 1047.5, 477.9], [0.0, 0.0, 1.0]]),
+    "dist": np.array([-0.21, 0.09, 0.0006, -0.0004, -0.02]),
+    "model": "brown5",
+}
+
+
+def render_chessboard(
+    pattern, square, image_size, K, dist, rvec, tvec, *, model=None, margin=1.0, supersample=4,
+    blur=0.0, noise=0.0, gradient=0.0, gradient_angle=0.0, black=20, white=235, background=128, seed=0,
+):
+    """Renders a chessboard seen by a camera.
+
+    Parameters
+    ----------
+    pattern : (cols, rows)
+        Inner corners; the board has ``(cols + 1) x (rows + 1)`` squares
+        (the one at the outer corner ``(-square, -square)`` is dark) and a
+        white margin of ``margin`` squares.
+    square : float
+        Square size (the unit of ``tvec``).
+    image_size : (width, height)
+    K, dist, model : camera (as :func:`camcal.project_points`)
+    rvec, tvec : pose of the board, board to camera.
+    blur : float
+        Gaussian blur sigma, pixels.
+    noise : float
+        Gaussian noise sigma, grey levels.
+    gradient, gradient_angle : float
+        Illumination falloff ``0..1`` and its direction (radians).
+    background : int or "texture"
+        Grey level off the board, or a cluttered procedural texture.
+
+    Returns
+    -------
+    image : (H, W) uint8 ndarray
+    corners : (cols * rows, 2) ndarray
+        Exact pixel of every inner corner, row-major.
+
+    Examples
+    --------
+    >>> import camcal
+    >>> cam = camcal.synth.DEMO_CAMERA
+    >>> img, corners = camcal.synth.render_chessboard((9, 6), 0.03, cam["image_size"], cam["K"], cam["dist"],
+    ...                                               [0.2, -0.1, 0.0], [-0.12, -0.08, 0.6])
+    >>> img.shape, corners.shape
+    ((960, 1280), (54, 2))
+    """
+    cols, rows = _pattern(pattern)
+    d, model = resolve(dist, model)
+    if isinstance(background, str):
+        if background != "texture":
+            raise InvalidInputError(f"background must be a grey level or 'texture', got {background!r}")
+        level = None
+    else:
+        level = int(background)
+    w, h = (int(v) for v in image_size)
+    look = {
+        "supersample": int(supersample), "blur_sigma": float(blur), "noise_sigma": float(noise),
+        "gradient": float(gradient), "gradient_angle": float(gradient_angle), "black": int(black),
+        "white": int(white), "background": level, "seed": int(seed),
+    }
+    return _camcal.render_chessboard(
+        (cols, rows), float(square), float(margin), (w, h), as_matrix3(K, "K"), d, model,
+        as_vector(rvec, 3, "rvec"), as_vector(tvec, 3, "tvec"), _Look(look),
+    )
+
+
+class _Look(dict):
+    """Render settings passed to Rust by attribute."""
+
+    def __getattr__(self, name):
+        return self[name]
+
+
+def random_poses(pattern, square, image_size, K, dist, count, *, model=None, max_tilt=50.0,
+                 distance=None, margin=10.0, seed=0):
+    """Draws ``count`` board poses that keep every inner corner at least
+    ``margin`` pixels inside the image: tilt up to ``max_tilt`` degrees about
+    a random in-plane axis, any roll, distance in ``distance`` (default:
+    from 1.2 to 3 times the distance at which the board fills the image
+    width). Returns ``(rvecs, tvecs)``, each ``(count, 3)``."""
+    cols, rows = _pattern(pattern)
+    d, model = resolve(dist, model)
+    Km = as_matrix3(K, "K")
+    if distance is None:
+        fill = Km[0, 0] * (cols + 1) * square / image_size[0]
+        distance = (1.2 * fill, 3.0 * fill)
+    w, h = (int(v) for v in image_size)
+    return _camcal.random_poses(
+        (cols, rows), float(square), (w, h), Km, d, model, int(count), float(max_tilt),
+        (float(distance[0]), float(distance[1])), float(margin), int(seed),
+    )
+
+
+def render_dataset(count=12, pattern=(9, 6), square=0.03, *, camera=None, max_tilt=45.0, blur=0.7, noise=1.5,
+                   seed=0, background="texture", **render):
+    """A calibration set: ``count`` rendered views of a board at random poses.
+
+    Returns a dict with ``images`` (list of uint8 arrays), ``corners``
+    (list of exact (N, 2) corner pixels), ``rvecs``, ``tvecs``, and the
+    camera (``K``, ``dist``, ``model``, ``image_size``); ``camera`` defaults
+    to :data:`DEMO_CAMERA`.
+    """
+    cam = dict(DEMO_CAMERA if camera is None else camera)
+    rvecs, tvecs = random_poses(pattern, square, cam["image_size"], cam["K"], cam["dist"], count,
+                                model=cam.get("model"), max_tilt=max_tilt, seed=seed)
+    images, corners = [], []
+    for i, (r, t) in enumerate(zip(rvecs, tvecs)):
+        img, c = render_chessboard(pattern, square, cam["image_size"], cam["K"], cam["dist"], r, t,
+                                   model=cam.get("model"), blur=blur, noise=noise, seed=seed * 1000 + i,
+                                   background=background, **render)
+        images.append(img)
+        corners.append(c)
+    return {"images": images, "corners": corners, "rvecs": rvecs, "tvecs": tvecs, "pattern": tuple(pattern),
+            "square": square, **cam}
