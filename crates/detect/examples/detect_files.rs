@@ -20,6 +20,10 @@ fn main() {
     while i < args.len() {
         match args[i].as_str() {
             "--partial" => opts.allow_partial = true,
+            "--window" => {
+                i += 1;
+                opts.max_refine_window = args[i].parse().expect("N");
+            }
             "--repeat" => {
                 i += 1;
                 repeat = args[i].parse().expect("N");
@@ -46,7 +50,7 @@ fn main() {
             times.push(t.elapsed().as_secs_f64() * 1e3);
         }
         times.sort_by(|a, b| a.total_cmp(b));
-        let ms = times[times.len() / 2];
+        let ms = times[0]; // the minimum: least disturbed by other load
         match res.expect("ran") {
             Err(e) => println!("{{\"file\":\"{f}\",\"ms\":{ms},\"error\":\"{e}\"}}"),
             Ok(None) => println!("{{\"file\":\"{f}\",\"ms\":{ms},\"found\":false}}"),

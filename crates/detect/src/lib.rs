@@ -102,8 +102,8 @@ use rayon::prelude::*;
 #[derive(Clone, Debug)]
 pub struct DetectOptions {
     /// Also return boards of which only a part is visible (then
-    /// `Detection::complete == false`). Default `false`: only complete
-    /// boards are returned.
+    /// `Detection::complete == false`; at least 30% of the corners, and at
+    /// least 6). Default `false`: only complete boards are returned.
     pub allow_partial: bool,
     /// The larger side (pixels) of the level the board is searched on; the
     /// image is halved until it fits. Default 1024.
@@ -123,7 +123,7 @@ pub struct DetectOptions {
     /// Default 8.
     pub min_contrast: f32,
     /// Largest half-size (full-resolution pixels) of the refinement window.
-    /// Default 10.
+    /// Default 7.
     pub max_refine_window: usize,
 }
 
@@ -136,7 +136,7 @@ impl Default for DetectOptions {
             try_finer_level: true,
             blur_sigma: 1.0,
             min_contrast: 8.0,
-            max_refine_window: 10,
+            max_refine_window: 7,
         }
     }
 }
@@ -174,6 +174,16 @@ fn check_pattern(w: usize, h: usize, pattern: (usize, usize)) -> Result<(), Erro
     }
     Ok(())
 }
+
+/// The fewest corners a partial detection must have: 30% of the pattern,
+/// at least 6 (small chance checkers in clutter stay unreported).
+fn min_partial(pattern: (usize, usize)) -> usize {
+    (pattern.0 * pattern.1 * 3).div_ceil(10).max(6).min(pattern.0 * pattern.1)
+}
+
+/// Corners whose junction-model fit has a lower contrast-to-noise ratio
+/// are treated as not found (noise and texture give values near 1 to 2).
+const MIN_QUALITY: f64 = 3.0;
 
 /// Images smaller than this (either side) hold no detectable board:
 /// `Ok(None)`.
@@ -369,7 +379,9 @@ fn finish(image: &GrayImage, work: &Plane, g: &grid::Grid, pattern: (usize, usiz
         let Some(p) = wp[i] else { continue };
         let (uf, vf, win) = window(i / gc, i % gc);
         if let Some(rf) = subpix::refine(image, to_full(p), uf, vf, win, min_c) {
-            full[i] = Some((rf.pos, rf.quality));
+            if rf.quality >= MIN_QUALITY {
+                full[i] = Some((rf.pos, rf.quality));
+            }
         }
     }
     // Fill holes: predict from refined neighbours (midpoints, else second
@@ -432,7 +444,7 @@ fn finish(image: &GrayImage, work: &Plane, g: &grid::Grid, pattern: (usize, usiz
             }
             // Expected polarity: opposite to that of the row/column neighbours.
             let pol = grid::x_test_weak(work, q, u, v, options.min_contrast);
-            let mut agree = pol.is_some() && rf.quality > 3.0;
+            let mut agree = pol.is_some() && rf.quality >= MIN_QUALITY;
             if let Some(pn) = pol {
                 for (dr, dc) in [(0isize, 1isize), (0, -1), (1, 0), (-1, 0)] {
                     let (rr, cc) = (r + dr, c + dc);
@@ -488,7 +500,7 @@ fn finish(image: &GrayImage, work: &Plane, g: &grid::Grid, pattern: (usize, usiz
         }
     }
     let complete = found == pattern.0 * pattern.1;
-    if !complete && (!options.allow_partial || found < 4) {
+    if !complete && (!options.allow_partial || found < min_partial(pattern)) {
         return None;
     }
     let pts: Vec<Option<[f64; 2]>> = full.iter().map(|f| f.map(|x| x.0)).collect();
