@@ -172,10 +172,14 @@ const RING_RADIUS: f32 = 3.0;
 /// Straight edges (two arcs), L- and T-junctions fail.
 fn ring_test(img: &Plane, p: [f32; 2], r: f32) -> bool {
     const N: usize = 16;
+    // cos(2 pi i / 16), i = 0..16 (sin is the cosine shifted by 4).
+    const C: [f32; 16] = [
+        1.0, 0.9238795, 0.70710677, 0.38268343, 0.0, -0.38268343, -0.70710677, -0.9238795, -1.0, -0.9238795,
+        -0.70710677, -0.38268343, 0.0, 0.38268343, 0.70710677, 0.9238795,
+    ];
     let mut v = [0f32; N];
     for (i, s) in v.iter_mut().enumerate() {
-        let t = i as f32 * (std::f32::consts::TAU / N as f32);
-        *s = img.bilinear(p[0] + r * t.cos(), p[1] + r * t.sin());
+        *s = img.bilinear(p[0] + r * C[i], p[1] + r * C[(i + 12) % 16]);
     }
     let mean = v.iter().sum::<f32>() / N as f32;
     let (mn, mx) = v.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));

@@ -44,7 +44,7 @@ pub(crate) fn refine(img: &GrayImage, p0: [f64; 2], u: [f64; 2], v: [f64; 2], w:
     }
     let w = (w as f64).min(room.floor()).max(2.0) as usize;
     let mut p = p0;
-    for _ in 0..4 {
+    for _ in 0..3 {
         let Some(q) = gradient_step(img, p, w) else { break };
         let moved = ((q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2)).sqrt();
         if moved > w as f64 {
@@ -143,85 +143,90 @@ fn model_fit(img: &GrayImage, p: [f64; 2], u: [f64; 2], v: [f64; 2], w: usize, m
     let a0 = (nf * sib - sb * si) / den;
     let m0 = (si - a0 * sb) / nf;
     let mut th = [p[0], p[1], t1, t2, m0, a0, s0];
-    let mut cost = cost_of(&xs, &th);
-    let mut lambda = 1e-3;
-    for _ in 0..12 {
-        let mut jtj = [[0f64; 7]; 7];
-        let mut jtr = [0f64; 7];
-        let (s1, c1) = th[2].sin_cos();
-        let (s2, c2) = th[3].sin_cos();
-        let (m, a, s) = (th[4], th[5], th[6]);
-        for q in &xs {
-            let dx = q[0] - th[0];
-            let dy = q[1] - th[1];
-            let d1 = -s1 * dx + c1 * dy;
-            let d2 = -s2 * dx + c2 * dy;
-            let (e1, de1) = step_profile(d1 / s);
-            let (e2, de2) = step_profile(d2 / s);
-            let (de1, de2) = (de1 / s, de2 / s);
-            let r = q[2] - (m + a * e1 * e2);
-            // d d_i / d p = -n_i; d d_i / d t_i = -(dir_i . (x - p)).
-            let g1 = a * de1 * e2;
-            let g2 = a * e1 * de2;
-            let j = [
-                g1 * s1 + g2 * s2,
-                -g1 * c1 - g2 * c2,
-                -g1 * (c1 * dx + s1 * dy),
-                -g2 * (c2 * dx + s2 * dy),
-                1.0,
-                e1 * e2,
-                -(g1 * d1 + g2 * d2) / s,
-            ];
-            for i in 0..7 {
-                jtr[i] += j[i] * r;
-                for k in i..7 {
-                    jtj[i][k] += j[i] * j[k];
-                }
-            }
-        }
+    let (mut cost, mut jtj, mut jtr) = normal_equations(&xs, &th);
+    let mut lambda = 1e-4;
+    let mut tries = 0;
+    for _ in 0..20 {
+        let mut a_ = jtj;
         for i in 0..7 {
-            for k in 0..i {
-                jtj[i][k] = jtj[k][i];
-            }
+            a_[i][i] *= 1.0 + lambda;
+            a_[i][i] += 1e-12;
         }
-        let mut improved = false;
-        for _ in 0..6 {
-            let mut a_ = jtj;
-            for i in 0..7 {
-                a_[i][i] *= 1.0 + lambda;
-                a_[i][i] += 1e-12;
-            }
-            let Some(delta) = solve7(a_, jtr) else {
-                lambda *= 10.0;
-                continue;
-            };
-            let mut cand = th;
-            for i in 0..7 {
-                cand[i] += delta[i];
-            }
-            if !(cand[6] > 0.05) {
-                lambda *= 10.0;
-                continue;
-            }
-            let c = cost_of(&xs, &cand);
+        let Some(delta) = solve7(a_, jtr) else { break };
+        let mut cand = th;
+        for i in 0..7 {
+            cand[i] += delta[i];
+        }
+        let step = (delta[0] * delta[0] + delta[1] * delta[1]).sqrt();
+        if cand[6] > 0.05 {
+            let (c, j2, r2) = normal_equations(&xs, &cand);
             if c < cost {
-                let step = (delta[0] * delta[0] + delta[1] * delta[1]).sqrt();
                 th = cand;
                 cost = c;
+                jtj = j2;
+                jtr = r2;
                 lambda = (lambda * 0.3).max(1e-9);
-                improved = true;
-                if step < 2e-4 {
-                    return finish(&th, cost, nf, p, w, min_contrast);
+                tries = 0;
+                if step < 1e-3 {
+                    break;
                 }
-                break;
+                continue;
             }
-            lambda *= 10.0;
         }
-        if !improved {
+        lambda *= 10.0;
+        tries += 1;
+        if tries > 5 || step < 1e-4 {
             break;
         }
     }
     finish(&th, cost, nf, p, w, min_contrast)
+}
+
+/// Cost `sum r^2`, `J^T J` and `J^T r` of the junction model at `th` over
+/// the window pixels `xs` (`[x, y, I]`).
+fn normal_equations(xs: &[[f64; 3]], th: &[f64; 7]) -> (f64, [[f64; 7]; 7], [f64; 7]) {
+    let mut jtj = [[0f64; 7]; 7];
+    let mut jtr = [0f64; 7];
+    let mut cost = 0.0;
+    let (s1, c1) = th[2].sin_cos();
+    let (s2, c2) = th[3].sin_cos();
+    let (m, a, s) = (th[4], th[5], th[6]);
+    let inv_s = 1.0 / s;
+    for q in xs {
+        let dx = q[0] - th[0];
+        let dy = q[1] - th[1];
+        let d1 = -s1 * dx + c1 * dy;
+        let d2 = -s2 * dx + c2 * dy;
+        let (e1, de1) = step_profile(d1 * inv_s);
+        let (e2, de2) = step_profile(d2 * inv_s);
+        let (de1, de2) = (de1 * inv_s, de2 * inv_s);
+        let r = q[2] - (m + a * e1 * e2);
+        cost += r * r;
+        // d d_i / d p = -n_i; d d_i / d t_i = -(dir_i . (x - p)).
+        let g1 = a * de1 * e2;
+        let g2 = a * e1 * de2;
+        let j = [
+            g1 * s1 + g2 * s2,
+            -g1 * c1 - g2 * c2,
+            -g1 * (c1 * dx + s1 * dy),
+            -g2 * (c2 * dx + s2 * dy),
+            1.0,
+            e1 * e2,
+            -(g1 * d1 + g2 * d2) * inv_s,
+        ];
+        for i in 0..7 {
+            jtr[i] += j[i] * r;
+            for k in i..7 {
+                jtj[i][k] += j[i] * j[k];
+            }
+        }
+    }
+    for i in 0..7 {
+        for k in 0..i {
+            jtj[i][k] = jtj[k][i];
+        }
+    }
+    (cost, jtj, jtr)
 }
 
 fn finish(th: &[f64; 7], cost: f64, n: f64, p: [f64; 2], w: usize, min_contrast: f64) -> Option<Refined> {
@@ -262,21 +267,6 @@ fn basis(q: &[f64; 3], p: [f64; 2], t1: f64, t2: f64, s: f64) -> f64 {
     let d1 = -t1.sin() * dx + t1.cos() * dy;
     let d2 = -t2.sin() * dx + t2.cos() * dy;
     step_profile(d1 / s).0 * step_profile(d2 / s).0
-}
-
-fn cost_of(xs: &[[f64; 3]], th: &[f64; 7]) -> f64 {
-    let (s1, c1) = th[2].sin_cos();
-    let (s2, c2) = th[3].sin_cos();
-    let mut c = 0.0;
-    for q in xs {
-        let dx = q[0] - th[0];
-        let dy = q[1] - th[1];
-        let e1 = step_profile((-s1 * dx + c1 * dy) / th[6]).0;
-        let e2 = step_profile((-s2 * dx + c2 * dy) / th[6]).0;
-        let r = q[2] - (th[4] + th[5] * e1 * e2);
-        c += r * r;
-    }
-    c
 }
 
 /// Solves the 7 x 7 system by Gaussian elimination with partial pivoting.
