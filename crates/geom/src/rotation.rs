@@ -295,9 +295,9 @@ pub fn rodrigues_with_jacobian(r: &Vector3<f64>) -> (Matrix3<f64>, [Matrix3<f64>
 /// (2 sin(theta)) vee(R - R^T)` (a series as theta -> 0); beyond, from the
 /// symmetric part, `(R + R^T)/2 - cos(theta) I = (1 - cos(theta)) k k^T`,
 /// which stays accurate as theta -> pi. The input is first replaced by its
-/// nearest rotation ([`nearest_rotation`]), as OpenCV does.
+/// nearest rotation ([`nearest_rotation`]) unless it is one to rounding.
 pub fn rotation_to_rodrigues(matrix: &Matrix3<f64>) -> Vector3<f64> {
-    let r = nearest_rotation(matrix);
+    let r = orthonormalized(matrix);
     let w = vee(&(r - r.transpose()));
     let s = 0.5 * w.norm();
     let c = 0.5 * (r.trace() - 1.0);
@@ -346,7 +346,7 @@ fn theta_over_sin(theta: f64) -> f64 {
 /// tangent space, `dr = J_l^{-1}(r) vee((dR R^T - R dR^T)/2)`, valid for
 /// rotation-preserving `dR`.
 pub fn rotation_to_rodrigues_jacobian(matrix: &Matrix3<f64>) -> [[f64; 9]; 3] {
-    let r = nearest_rotation(matrix);
+    let r = orthonormalized(matrix);
     let w = vee(&(r - r.transpose()));
     let s = 0.5 * w.norm();
     let c = 0.5 * (r.trace() - 1.0);
@@ -403,6 +403,17 @@ fn left_jacobian_inverse(r: &Vector3<f64>) -> Matrix3<f64> {
         1.0 / (theta * theta) - (1.0 + theta.cos()) / (2.0 * theta * theta.sin())
     };
     Matrix3::identity() - k * 0.5 + k * k * coef
+}
+
+/// `m` itself if it is a rotation to rounding (so tiny angles keep their
+/// relative precision), else its [`nearest_rotation`].
+fn orthonormalized(m: &Matrix3<f64>) -> Matrix3<f64> {
+    let err = (m * m.transpose() - Matrix3::identity()).abs().max();
+    if err <= 1e-14 && m.determinant() > 0.0 {
+        *m
+    } else {
+        nearest_rotation(m)
+    }
 }
 
 /// The rotation nearest to `m` in the Frobenius norm (Zhang, appendix C):

@@ -1,0 +1,202 @@
+"""Calibration from correspondences: Zhang's table, OpenCV, statistics,
+bad input."""
+
+import numpy as np
+import pytest
+
+import camcal
+from conftest import synthetic_views
+
+K_TRUE = np.array([[812.5, 0.0, 318.4], [0.0, 808.25, 243.7], [0.0, 0.0, 1.0]])
+DIST_TRUE = {
+    "none": np.zeros(0),
+    "radial3": np.array([-0.21, 0.07, 0.0, 0.0, -0.02]),
+    "brown5": np.array([-0.21, 0.07, 0.0011, -0.0007, -0.02]),
+    "rational8": np.array([-0.21, 0.07, 0.0011, -0.0007, -0.02, 0.05, -0.02, 0.01]),
+    "thin_prism12": np.array([-0.21, 0.07, 0.0011, -0.0007, -0.02, 0.05, -0.02, 0.01, 0.0012, -0.0004, 0.0009, 0.0003]),
+}
+
+
+def _zhang(shared_data):
+    d = shared_data / "zhang"
+    model = np.loadtxt(d / "Model.txt").reshape(-1, 2)
+    obj = np.column_stack([model, np.zeros(len(model))])
+    img = [np.loadtxt(d / f"data{i}.txt").reshape(-1, 2) for i in range(1, 6)]
+    return [obj] * 5, img
+
+
+def test_zhang_published_table_with_distortion(shared_data):
+    obj, img = _zhang(shared_data)
+    cal = camcal.calibrate(obj, img, (640, 480), model="radial3", fix={"k3": 0.0}, estimate_skew=True)
+    alpha, gamma, beta, u0, v0 = cal.K[0, 0], cal.K[0, 1], cal.K[1, 1], cal.K[0, 2], cal.K[1, 2]
+    for got, want in [(alpha, 832.50), (beta, 832.53), (u0, 303.959), (v0, 206.585)]:
+        assert abs(got - want) <= 0.01
+    assert abs(gamma - 0.204494) <= 1e-4
+    assert abs(cal.dist[0] - -0.228601) <= 1e-5 and abs(cal.dist[1] - 0.190353) <= 1e-5
+    assert abs(cal.rms - 0.336) < 1e-3
+    assert set(cal.std) == {"fx", "fy", "cx", "cy", "skew", "k1", "k2"}
+    assert all(np.isfinite(v) and v > 0 for v in cal.std.values())
+
+
+def test_zhang_published_table_without_distortion(shared_data):
+    obj, img = _zhang(shared_data)
+    cal = camcal.calibrate(obj, img, (640, 480), model="none", estimate_skew=True)
+    got = [cal.K[0, 0], cal.K[0, 1], cal.K[1, 1], cal.K[0, 2], cal.K[1, 2]]
+    for k, (g, w) in enumerate(zip(got, [867.307, 0.05411, 867.194, 299.159, 218.676])):
+        assert abs(g - w) <= (1e-4 if k == 1 else 0.01)
+
+
+@pytest.mark.parametrize("model", list(DIST_TRUE))
+def test_exact_correspondences_recover_every_parameter(model):
+    wide = model in ("rational8", "thin_prism12")
+    K = K_TRUE.copy()
+    if wide:  # the rational terms are identifiable only over a wide field
+        K[0, 0], K[1, 1] = 400.0, 398.0
+    obj, img, poses = synthetic_views(K, DIST_TRUE[model], model, n_views=20 if wide else 12, spread=0.45 if wide else 1.0)
+    cal = camcal.calibrate(obj, img, (640, 480), model=model)
+    np.testing.assert_allclose(cal.K, K, rtol=1e-8)
+    np.testing.assert_allclose(cal.dist, DIST_TRUE[model], rtol=1e-8, atol=1e-10)
+    for (r, t), re, te in zip(poses, cal.rvecs, cal.tvecs):
+        np.testing.assert_allclose(re, r, atol=1e-9)
+        np.testing.assert_allclose(te, t, atol=1e-9)
+    assert cal.rms < 1e-8
+
+
+OPENCV_FLAGS = {
+    "none": "CALIB_FIX_K1 CALIB_FIX_K2 CALIB_FIX_K3 CALIB_ZERO_TANGENT_DIST",
+    "radial3": "CALIB_ZERO_TANGENT_DIST",
+    "brown5": "",
+    "rational8": "CALIB_RATIONAL_MODEL",
+    "thin_prism12": "CALIB_RATIONAL_MODEL CALIB_THIN_PRISM_MODEL",
+}
+
+
+def _cost(obj, img, K, dist, rvecs, tvecs):
+    cost = 0.0
+    for o, m, r, t in zip(obj, img, rvecs, tvecs):
+        uv = camcal.project_points(o, np.ravel(r), np.ravel(t), K, dist)
+        cost += np.sum((m - uv) ** 2)
+    return cost
+
+
+@pytest.mark.parametrize("model", list(DIST_TRUE))
+def test_agrees_with_opencv_and_never_costs_more(model):
+    cv2 = pytest.importorskip("cv2")
+    wide = model in ("rational8", "thin_prism12")
+    K = K_TRUE.copy()
+    if wide:
+        K[0, 0], K[1, 1] = 400.0, 398.0
+    obj, img, _ = synthetic_views(K, DIST_TRUE[model], model, n_views=20, noise=0.3, seed=3, spread=0.45 if wide else 1.0)
+    flags = 0
+    for name in OPENCV_FLAGS[model].split():
+        flags |= getattr(cv2, name)
+    crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 10000, 1e-16)
+    o32 = [o.astype(np.float32) for o in obj]
+    i32 = [m.astype(np.float32).reshape(-1, 1, 2) for m in img]
+    # Same inputs for both: the float32 values OpenCV sees.
+    obj64 = [o.astype(np.float64) for o in o32]
+    img64 = [m.reshape(-1, 2).astype(np.float64) for m in i32]
+    _, Kcv, dcv, rcv, tcv = cv2.calibrateCamera(o32, i32, (640, 480), None, None, flags=flags, criteria=crit)
+    cal = camcal.calibrate(obj64, img64, (640, 480), model=model)
+    n = len(cal.dist)
+    dcv = dcv.ravel()[:n] if n else np.zeros(0)
+    np.testing.assert_allclose(cal.K[[0, 1, 0, 1], [0, 1, 2, 2]], Kcv[[0, 1, 0, 1], [0, 1, 2, 2]], rtol=1e-6)
+    np.testing.assert_allclose(cal.dist, dcv, atol=1e-5)
+    ours = _cost(obj64, img64, cal.K, cal.dist, cal.rvecs, cal.tvecs)
+    theirs = _cost(obj64, img64, Kcv, dcv, rcv, tcv)
+    assert ours <= theirs * (1 + 1e-12), (ours, theirs)
+
+
+def test_reported_std_matches_spread_over_seeds():
+    model = "brown5"
+    runs, params = 200, []
+    stds = []
+    base_obj, _, poses = synthetic_views(K_TRUE, DIST_TRUE[model], model, n_views=12, seed=5)
+    board = base_obj[0]
+    rng = np.random.default_rng(42)
+    clean = [camcal.project_points(board, r, t, K_TRUE, DIST_TRUE[model]) for r, t in poses]
+    for _ in range(runs):
+        img = [c + 0.5 * rng.standard_normal(c.shape) for c in clean]
+        cal = camcal.calibrate(base_obj, img, (640, 480), model=model)
+        params.append([cal.fx, cal.fy, cal.cx, cal.cy, *cal.dist])
+        stds.append([cal.std[n] for n in ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")])
+    ratio = np.mean(stds, axis=0) / np.std(params, axis=0, ddof=1)
+    assert np.all((ratio > 0.8) & (ratio < 1.2)), ratio
+
+
+def test_fixed_parameters_aspect_ratio_and_result_fields():
+    obj, img, _ = synthetic_views(K_TRUE, DIST_TRUE["brown5"], "brown5", noise=0.2)
+    cal = camcal.calibrate(obj, img, (640, 480), fix={"k3": 0.0, "p1": 0.0, "p2": 0.0})
+    assert cal.dist[2] == 0 and cal.dist[3] == 0 and cal.dist[4] == 0
+    assert "k3" not in cal.std and "k1" in cal.std
+    assert cal.rvecs.shape == (15, 3) and cal.per_view_rms.shape == (15,)
+    assert len(cal.residuals) == 15 and cal.residuals[0].shape == (54, 2)
+    assert cal.covariance.shape == (len(cal.free_parameters),) * 2
+    assert cal.iterations > 0 and "converged" in cal.stop_reason
+    r = np.concatenate(cal.residuals)
+    assert abs(np.sqrt(np.mean(np.sum(r**2, 1))) - cal.rms) < 1e-12
+    sq = camcal.calibrate(obj, img, (640, 480), fix_aspect_ratio=True)
+    assert sq.fx == sq.fy and sq.std["fx"] == sq.std["fy"]
+
+
+def test_bad_input_names_the_problem():
+    obj, img, _ = synthetic_views(K_TRUE, DIST_TRUE["brown5"], "brown5", n_views=4)
+    E = camcal.CamcalError
+    with pytest.raises(E, match="4 views but image_points has 3"):
+        camcal.calibrate(obj, img[:3], (640, 480))
+    with pytest.raises(E, match=r"view 1: 3 points"):
+        camcal.calibrate(obj[:1] + [obj[1][:3]] + obj[2:], img[:1] + [img[1][:3]] + img[2:], (640, 480))
+    bad = [m.copy() for m in img]
+    bad[2][4, 0] = np.nan
+    with pytest.raises(E, match="not finite"):
+        camcal.calibrate(obj, bad, (640, 480))
+    bad[2][4, 0] = np.inf
+    with pytest.raises(E, match="not finite"):
+        camcal.calibrate(obj, bad, (640, 480))
+    line = np.column_stack([np.arange(10.0), np.zeros(10), np.zeros(10)])
+    with pytest.raises(camcal.DegenerateError, match="collinear"):
+        camcal.calibrate([line] + obj[1:], [np.column_stack([np.arange(10.0), np.arange(10.0)])] + img[1:], (640, 480))
+    lifted = [o.copy() for o in obj]
+    lifted[0][3, 2] = 0.05
+    with pytest.raises(E, match="Z = 0"):
+        camcal.calibrate(lifted, img, (640, 480))
+    with pytest.raises(E, match="image_size"):
+        camcal.calibrate(obj, img, (0, 480))
+    with pytest.raises(E, match="image_size"):
+        camcal.calibrate(obj, img, (640, -1))
+    with pytest.raises(E, match="object_points\\[0\\] must have shape"):
+        camcal.calibrate([o[:, :2] for o in obj], img, (640, 480))
+    with pytest.raises(E, match="unknown parameter"):
+        camcal.calibrate(obj, img, (640, 480), fix={"focal": 1.0})
+    with pytest.raises(E, match="unknown model"):
+        camcal.calibrate(obj, img, (640, 480), model="fancy")
+    with pytest.raises(camcal.DegenerateError, match="at least 2 views"):
+        camcal.calibrate(obj[:1], img[:1], (640, 480))
+    with pytest.raises(camcal.DegenerateError, match="at least 3 views"):
+        camcal.calibrate(obj[:2], img[:2], (640, 480), estimate_skew=True)
+
+
+def test_parallel_boards_are_degenerate():
+    board = camcal.board_points((9, 6), 0.03)
+    obj, img = [], []
+    for i in range(6):
+        t = [-0.12 + 0.01 * i, -0.08, 0.5 + 0.05 * i]
+        obj.append(board)
+        img.append(camcal.project_points(board, [0, 0, 0.2 * i], t, K_TRUE))
+    with pytest.raises(camcal.DegenerateError, match="parallel"):
+        camcal.calibrate(obj, img, (640, 480), model="none")
+
+
+def test_non_planar_target_needs_and_uses_a_guess():
+    rng = np.random.default_rng(0)
+    obj, img = [], []
+    for k in range(6):
+        X = np.column_stack([rng.uniform(-0.1, 0.1, 40), rng.uniform(-0.1, 0.1, 40), rng.uniform(-0.05, 0.05, 40)])
+        r, t = rng.uniform(-0.4, 0.4, 3), np.array([0.0, 0.0, 0.6])
+        obj.append(X)
+        img.append(camcal.project_points(X, r, t, K_TRUE, DIST_TRUE["brown5"]))
+    with pytest.raises(camcal.InvalidInputError, match="guess"):
+        camcal.calibrate(obj, img, (640, 480))
+    guess = K_TRUE * [[1.03, 1, 0.98], [1, 0.97, 1.02], [1, 1, 1]]
+    cal = camcal.calibrate(obj, img, (640, 480), intrinsics_guess=guess)
+    np.testing.assert_allclose(cal.K, K_TRUE, rtol=1e-8)

@@ -1,0 +1,167 @@
+"""Geometry against independent computations: OpenCV, scipy, finite
+differences, round trips."""
+
+import numpy as np
+import pytest
+
+import camcal
+
+cv2 = pytest.importorskip("cv2")
+
+rng = np.random.default_rng(1)
+
+
+def random_rvecs(n, scale):
+    v = rng.standard_normal((n, 3))
+    return v / np.linalg.norm(v, axis=1, keepdims=True) * scale
+
+
+@pytest.mark.parametrize("scale", [1e-3, 0.1, 1.0, 2.5, 3.1])
+def test_rodrigues_matches_opencv_values_and_jacobian(scale):
+    for r in random_rvecs(10, scale):
+        R, J = camcal.rodrigues(r, jacobian=True)
+        Rcv, Jcv = cv2.Rodrigues(r)
+        np.testing.assert_allclose(R, Rcv, atol=1e-12)
+        np.testing.assert_allclose(J, Jcv, atol=1e-12)
+        back, Jb = camcal.rotation_to_rodrigues(R, jacobian=True)
+        bcv, Jbcv = cv2.Rodrigues(Rcv)
+        np.testing.assert_allclose(back, bcv.ravel(), atol=1e-12)
+        # Near pi camcal uses the tangent-space Jacobian (documented); below
+        # theta ~ 0.1 OpenCV's own formula loses digits to cancellation
+        # (sin t - t cos t), e.g. 2e-5 relative at theta = 1e-3, where
+        # camcal's series agrees with a 50-digit evaluation.
+        if 0.1 <= scale < 3.0:
+            np.testing.assert_allclose(Jb, Jbcv, atol=1e-12)
+
+
+def test_rodrigues_jacobian_matches_central_differences():
+    h = 1e-6
+    for r in random_rvecs(5, 1.3):
+        _, J = camcal.rodrigues(r, jacobian=True)
+        for m in range(3):
+            e = np.zeros(3)
+            e[m] = h
+            fd = (camcal.rodrigues(r + e) - camcal.rodrigues(r - e)).ravel() / (2 * h)
+            np.testing.assert_allclose(J[m], fd, atol=1e-7)
+
+
+def test_rodrigues_is_accurate_near_zero_and_pi():
+    tiny = np.array([1e-12, -2e-12, 3e-13])
+    R = camcal.rodrigues(tiny)
+    np.testing.assert_allclose(camcal.rotation_to_rodrigues(R), tiny, rtol=1e-9, atol=1e-24)
+    k = np.array([1.0, 2.0, -2.0]) / 3.0
+    for theta in [np.pi - 1e-9, np.pi - 1e-6, np.pi]:
+        r = camcal.rotation_to_rodrigues(camcal.rodrigues(k * theta))
+        assert min(np.linalg.norm(r - k * theta), np.linalg.norm(r + k * theta)) < 1e-12
+
+
+def test_batched_rotations_keep_shapes():
+    r = random_rvecs(7, 0.5)
+    R = camcal.rodrigues(r)
+    assert R.shape == (7, 3, 3)
+    assert camcal.rotation_to_rodrigues(R).shape == (7, 3)
+    assert camcal.rotation_2d(np.zeros((2, 3))).shape == (2, 3, 2, 2)
+
+
+ORDERS = ["xyz", "xzy", "yxz", "yzx", "zxy", "zyx", "xyx", "xzx", "yxy", "yzy", "zxz", "zyz"]
+
+
+@pytest.mark.parametrize("order", ORDERS)
+@pytest.mark.parametrize("intrinsic", [True, False])
+def test_euler_agrees_with_scipy(order, intrinsic):
+    Rotation = pytest.importorskip("scipy.spatial.transform").Rotation
+    angles = rng.uniform(-1.2, 1.2, (20, 3))
+    seq = order.upper() if intrinsic else order
+    want = Rotation.from_euler(seq, angles).as_matrix()
+    active = camcal.euler_to_matrix(angles, order, intrinsic=intrinsic, active=True)
+    np.testing.assert_allclose(active, want, atol=1e-14)
+    passive = camcal.euler_to_matrix(angles, order, intrinsic=intrinsic)
+    np.testing.assert_allclose(passive, np.transpose(want, (0, 2, 1)), atol=1e-14)
+    back = camcal.matrix_to_euler(passive, order, intrinsic=intrinsic)
+    np.testing.assert_allclose(camcal.euler_to_matrix(back, order, intrinsic=intrinsic), passive, atol=1e-13)
+
+
+def test_euler_at_gimbal_lock_has_no_nan():
+    R = camcal.euler_to_matrix([0.4, np.pi / 2, 0.3], "xyz")
+    a = camcal.matrix_to_euler(R, "xyz")
+    assert np.all(np.isfinite(a))
+    np.testing.assert_allclose(camcal.euler_to_matrix(a, "xyz"), R, atol=1e-14)
+
+
+def test_passive_ry_is_the_corrected_lecture_matrix():
+    c, s = np.cos(0.3), np.sin(0.3)
+    np.testing.assert_allclose(camcal.euler_to_matrix([0, 0.3, 0], "xyz"), [[c, 0, -s], [0, 1, 0], [s, 0, c]], atol=1e-15)
+
+
+def test_intrinsic_matrix_and_pixel_plane():
+    K = camcal.intrinsic_matrix(4.0, (0.005, 0.004), (320, 240), skew=0.5)
+    np.testing.assert_allclose(K, [[800, 0.5, 320], [0, 1000, 240], [0, 0, 1]])
+    f, dy = camcal.physical_parameters(K, 0.005)
+    assert abs(f - 4.0) < 1e-15 and abs(dy - 0.004) < 1e-15
+    uv = np.array([[10.0, 20.0], [320.0, 240.0]])
+    xy = camcal.pixel_to_image_plane(uv, (0.005, 0.004), (320, 240))
+    np.testing.assert_allclose(xy[1], [0, 0])
+    np.testing.assert_allclose(camcal.image_plane_to_pixel(xy, (0.005, 0.004), (320, 240)), uv)
+    np.testing.assert_allclose(camcal.convert_pixel_convention([[0.0, 0.0]], "opencv", "matlab"), [[1.0, 1.0]])
+
+
+CAMERAS = {
+    "none": np.zeros(0),
+    "brown5": np.array([-0.25, 0.08, 0.001, -0.0008, -0.01]),
+    "rational8": np.array([-0.25, 0.08, 0.001, -0.0008, -0.01, 0.02, -0.01, 0.005]),
+    "thin_prism12": np.array([-0.25, 0.08, 0.001, -0.0008, -0.01, 0.02, -0.01, 0.005, 0.001, -0.0005, 0.0007, 0.0003]),
+}
+K0 = np.array([[810.0, 0.0, 321.5], [0.0, 790.0, 238.2], [0.0, 0.0, 1.0]])
+
+
+@pytest.mark.parametrize("model", list(CAMERAS))
+def test_projection_and_jacobians_match_opencv(model):
+    dist = CAMERAS[model]
+    pts = np.column_stack([rng.uniform(-0.2, 0.2, 50), rng.uniform(-0.15, 0.15, 50), rng.uniform(-0.05, 0.05, 50)])
+    r, t = np.array([0.2, -0.3, 0.1]), np.array([-0.05, 0.02, 0.8])
+    uv, dpose, dparams = camcal.project_points(pts, r, t, K0, dist, model=model, jacobian=True)
+    uv_cv, J = cv2.projectPoints(pts, r, t, K0, dist if len(dist) else None)
+    np.testing.assert_allclose(uv, uv_cv.reshape(-1, 2), atol=1e-9)
+    # OpenCV's Jacobian columns: rvec(3), tvec(3), fx, fy, cx, cy, dist...
+    J = J.reshape(-1, 2, J.shape[1])
+    np.testing.assert_allclose(dpose, J[:, :, :6], rtol=1e-9, atol=1e-7)
+    np.testing.assert_allclose(dparams[:, :, :4], J[:, :, 6:10], rtol=1e-9, atol=1e-9)
+    if len(dist):
+        np.testing.assert_allclose(dparams[:, :, 5:5 + len(dist)], J[:, :, 10:10 + len(dist)], rtol=1e-9, atol=1e-7)
+
+
+@pytest.mark.parametrize("model", list(CAMERAS))
+def test_unprojection_round_trips_and_matches_opencv(model):
+    dist = CAMERAS[model]
+    uv = np.column_stack([rng.uniform(0, 639, 300), rng.uniform(0, 479, 300)])
+    r, t = np.array([0.3, 0.2, -0.1]), np.array([-0.1, -0.08, 0.6])
+    X = camcal.back_project_to_plane(uv, r, t, K0, dist, model=model)
+    np.testing.assert_allclose(X[:, 2], 0.0)
+    back = camcal.project_points(X, r, t, K0, dist, model=model)
+    assert np.max(np.linalg.norm(back - uv, axis=1)) < 1e-9
+    rays = camcal.unproject_points(uv, K0, dist, model=model)
+    crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 200, 1e-15)
+    cvu = cv2.undistortPoints(uv.reshape(-1, 1, 2), K0, dist if len(dist) else None, criteria=crit).reshape(-1, 2)
+    np.testing.assert_allclose(rays[:, :2], cvu, atol=1e-8)
+    np.testing.assert_allclose(camcal.undistort_points(uv, K0, dist, model=model), rays[:, :2] @ K0[:2, :2].T + K0[:2, 2])
+
+
+def test_poses_compose_and_invert():
+    ra, ta = np.array([0.1, 0.2, 0.3]), np.array([1.0, 2.0, 3.0])
+    ri, ti = camcal.invert_pose(ra, ta)
+    r, t = camcal.compose_poses(ra, ta, ri, ti)
+    assert np.linalg.norm(r) < 1e-15 and np.linalg.norm(t) < 1e-14
+
+
+def test_bad_arguments_raise_camcal_errors():
+    with pytest.raises(camcal.InvalidInputError, match="rvec"):
+        camcal.rodrigues(np.zeros((2, 4)))
+    with pytest.raises(camcal.InvalidInputError, match="order"):
+        camcal.euler_to_matrix([0, 0, 0], "xxy")
+    with pytest.raises(camcal.InvalidInputError, match="dist has 3"):
+        camcal.project_points(np.zeros((1, 3)), [0, 0, 0], [0, 0, 1], K0, [0.1, 0.0, 0.0])
+    with pytest.raises(camcal.InvalidInputError, match="K"):
+        camcal.project_points(np.zeros((1, 3)), [0, 0, 0], [0, 0, 1], np.eye(2), None)
+    with pytest.raises(camcal.InvalidInputError, match="non-finite"):
+        camcal.project_points(np.zeros((1, 3)), [np.nan, 0, 0], [0, 0, 1], K0, None)
+    assert np.all(np.isnan(camcal.project_points([[0, 0, -1.0]], [0, 0, 0], [0, 0, 0], K0)))
