@@ -252,8 +252,6 @@ impl<'a> Grower<'a> {
         self.along(s, neg(e1), used, &mut n1);
         self.along(s, e2, used, &mut n2);
         self.along(s, neg(e2), used, &mut n2);
-        let dbg = std::env::var_os("CAMCAL_DETECT_DEBUG2").is_some();
-        if dbg { eprintln!("seed {s} {:?} n1 {:?} n2 {:?}", c.pos, n1.iter().map(|&i| self.cands[i].pos).collect::<Vec<_>>(), n2.iter().map(|&i| self.cands[i].pos).collect::<Vec<_>>()); }
         for a in n1.iter() {
             for b in n2.iter() {
                 if a == b {
@@ -281,9 +279,6 @@ impl<'a> Grower<'a> {
                 let pa_ = x_test(self.img, pa, u, v, mc);
                 let pb_ = x_test(self.img, pb, u, v, mc);
                 let pd_ = x_test(self.img, pdd, u, v, mc);
-                if dbg {
-                    eprintln!("   quad {:?} {:?} {:?} -> {:?} {:?} {:?} {:?}", pa, pb, pdd, p0, pa_, pb_, pd_);
-                }
                 match (p0, pa_, pb_, pd_) {
                     (Some(x0), Some(xa), Some(xb), Some(xd)) if x0 != xa && x0 != xb && x0 == xd => {}
                     _ => continue,

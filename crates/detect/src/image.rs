@@ -99,27 +99,37 @@ impl Plane {
         let w = (img.width() / k).max(1);
         let h = (img.height() / k).max(1);
         let mut data = vec![0f32; w * h];
+        if k > img.width() || k > img.height() {
+            // Degenerate (a side shorter than the factor): average whatever
+            // part of each block exists.
+            for y in 0..h {
+                for x in 0..w {
+                    let (mut s, mut n) = (0u64, 0u64);
+                    for sy in y * k..((y + 1) * k).min(img.height()) {
+                        for &p in &img.row(sy)[x * k..((x + 1) * k).min(img.width())] {
+                            s += p as u64;
+                            n += 1;
+                        }
+                    }
+                    data[y * w + x] = if n > 0 { s as f32 / n as f32 } else { 0.0 };
+                }
+            }
+            return Plane { w, h, data };
+        }
         let mut acc = vec![0u32; w];
         let inv = 1.0 / (k * k) as f32;
         for y in 0..h {
             acc.iter_mut().for_each(|a| *a = 0);
             for dy in 0..k {
                 let sy = (y * k + dy).min(img.height() - 1);
-                let row = img.row(sy);
-                if k == 1 {
-                    for (a, &p) in acc.iter_mut().zip(row) {
-                        *a = p as u32;
-                    }
-                } else {
-                    for (x, a) in acc.iter_mut().enumerate() {
-                        let s = x * k;
-                        let e = (s + k).min(row.len());
-                        let mut sum = 0u32;
-                        for &p in &row[s..e] {
-                            sum += p as u32;
-                        }
-                        *a += sum;
-                    }
+                let row = &img.row(sy)[..w * k];
+                match k {
+                    1 => acc.iter_mut().zip(row).for_each(|(a, &p)| *a += p as u32),
+                    2 => acc.iter_mut().zip(row.chunks_exact(2)).for_each(|(a, c)| *a += c[0] as u32 + c[1] as u32),
+                    _ => acc
+                        .iter_mut()
+                        .zip(row.chunks_exact(k))
+                        .for_each(|(a, c)| *a += c.iter().map(|&p| p as u32).sum::<u32>()),
                 }
             }
             let out = &mut data[y * w..(y + 1) * w];

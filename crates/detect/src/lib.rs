@@ -204,37 +204,45 @@ pub fn detect_chessboard(image: &GrayImage, pattern: (usize, usize), options: &D
     if w < MIN_SIDE || h < MIN_SIDE {
         return Ok(None);
     }
-    // Pyramid: the finest level allowed, then halvings down to the coarse
-    // size; search coarse to fine.
+    // Pyramid: from the finest level allowed (larger side <= limit) by
+    // halvings down to the coarse size; search coarse to fine.
     let mut k = 1usize;
     let limit = options.max_working_size.max(64);
     while w.max(h) / k > limit {
         k *= 2;
     }
-    let mut levels = vec![(k, Plane::downsample(image, k))];
+    // Factors from coarse (first) to fine (last).
     let coarse = options.coarse_working_size.clamp(64, limit);
-    loop {
-        let (k, p) = &levels[levels.len() - 1];
-        if p.w.max(p.h) <= coarse || p.w.min(p.h) < 2 * MIN_SIDE {
-            break;
-        }
-        let next = (2 * k, p.half());
+    let mut factors = vec![k];
+    while w.max(h) / factors[factors.len() - 1] > coarse && w.min(h) / (2 * factors[factors.len() - 1]) >= 2 * MIN_SIDE {
+        let f = 2 * factors[factors.len() - 1];
+        factors.push(f);
+    }
+    factors.reverse();
+    // The coarsest level straight from the image (one pass over it).
+    let coarsest = Plane::downsample(image, factors[0]);
+    // Fast rejection: no contrast at all on the coarsest level.
+    let (mn, mx) = coarsest.data.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+    if !(mx - mn >= options.min_contrast) {
+        return Ok(None);
+    }
+    if let Some(d) = detect_at(image, &coarsest, pattern, options, factors[0]) {
+        return Ok(Some(d));
+    }
+    if !options.try_finer_level || factors.len() == 1 {
+        return Ok(None);
+    }
+    // Finer levels: the finest from the image, the others by halving it.
+    let finest = Plane::downsample(image, factors[factors.len() - 1]);
+    let mut levels = vec![finest];
+    for _ in 2..factors.len() {
+        let next = levels[levels.len() - 1].half();
         levels.push(next);
     }
-    // Fast rejection: no contrast at all on the coarsest level.
-    {
-        let p = &levels[levels.len() - 1].1;
-        let (mn, mx) = p.data.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
-        if !(mx - mn >= options.min_contrast) {
-            return Ok(None);
-        }
-    }
-    for (i, (k, plane)) in levels.iter().enumerate().rev() {
+    levels.reverse();
+    for (plane, k) in levels.iter().zip(&factors[1..]) {
         if let Some(d) = detect_at(image, plane, pattern, options, *k) {
             return Ok(Some(d));
-        }
-        if !options.try_finer_level || i == 0 {
-            break;
         }
     }
     Ok(None)
@@ -247,21 +255,12 @@ pub fn detect_chessboards(images: &[GrayImage], pattern: (usize, usize), options
 
 fn detect_at(image: &GrayImage, work: &Plane, pattern: (usize, usize), options: &DetectOptions, k: usize) -> Option<Detection> {
     let (pc, pr) = pattern;
-    let dbg = std::env::var_os("CAMCAL_DETECT_DEBUG").is_some();
-    let t0 = std::time::Instant::now();
     if work.w < MIN_SIDE || work.h < MIN_SIDE {
         return None;
     }
     let blurred = work.gaussian(options.blur_sigma);
-    let t1 = t0.elapsed();
     let cands = response::find_candidates(&blurred, 0.2, 0.005, 4000);
-    if dbg {
-        eprintln!("blur {:?} cands {:?}", t1, t0.elapsed());
-    }
     let need = if options.allow_partial { 4 } else { (pc * pr * 3).div_ceil(4) };
-    if std::env::var_os("CAMCAL_DETECT_DEBUG").is_some() {
-        eprintln!("k={k} work {}x{} candidates {}", work.w, work.h, cands.len());
-    }
     if cands.len() < need {
         return None;
     }
@@ -290,9 +289,6 @@ fn detect_at(image: &GrayImage, work: &Plane, pattern: (usize, usize), options: 
         }
         let fits = grower.grow(&mut g, &mut used);
         tried[s] = true;
-        if std::env::var_os("CAMCAL_DETECT_DEBUG").is_some() {
-            eprintln!("k={k} seed {s} at {:?}: grid {}x{} found {} fits {fits}", cands[s].pos, g.rows, g.cols, g.found());
-        }
         if !fits {
             // Larger than the pattern: a different board, or clutter.
             for c in g.cand.iter().flatten() {
@@ -305,13 +301,7 @@ fn detect_at(image: &GrayImage, work: &Plane, pattern: (usize, usize), options: 
             for c in g.cand.iter().flatten() {
                 tried[*c as usize] = true;
             }
-            if dbg {
-                eprintln!("grown {:?}", t0.elapsed());
-            }
             let fin = finish(image, &blurred, &g, pattern, options, k);
-            if dbg {
-                eprintln!("finished {:?}", t0.elapsed());
-            }
             if let Some(d) = fin {
                 if d.complete || best.is_none() {
                     if d.complete {
@@ -426,12 +416,7 @@ fn finish(image: &GrayImage, work: &Plane, g: &grid::Grid, pattern: (usize, usiz
             let (u, v) = axis(&g.pts, r as usize, c as usize);
             let spw = (u[0].hypot(u[1])).min(v[0].hypot(v[1]));
             let cw = ((0.35 * spw).round() as usize).clamp(2, 12);
-            let dbgh = std::env::var_os("CAMCAL_DETECT_DEBUG").is_some();
-            let Some(pw) = subpix::coarse_refine(work, to_work(pred), cw) else {
-                if dbgh { eprintln!("hole {r} {c}: coarse failed from {:?}", pred); }
-                continue
-            };
-            if dbgh { eprintln!("hole {r} {c}: pred {:?} coarse {:?}", pred, to_full(pw)); }
+            let Some(pw) = subpix::coarse_refine(work, to_work(pred), cw) else { continue };
             let pred = to_full(pw);
             let Some(rf) = subpix::refine(image, pred, uf, vf, win, min_c) else { continue };
             let moved = (rf.pos[0] - pred[0]).hypot(rf.pos[1] - pred[1]);
@@ -491,14 +476,6 @@ fn finish(image: &GrayImage, work: &Plane, g: &grid::Grid, pattern: (usize, usiz
         }
     }
     let found = full.iter().filter(|f| f.is_some()).count();
-    if std::env::var_os("CAMCAL_DETECT_DEBUG").is_some() {
-        eprintln!("finish: grid {gr}x{gc} filled {} refined {found}", wp.iter().filter(|p| p.is_some()).count());
-        for i in 0..gr * gc {
-            if wp[i].is_none() || full[i].is_none() {
-                eprintln!("  missing r{} c{} pred {:?} cand {:?}", i / gc, i % gc, g.pts[i], g.cand[i]);
-            }
-        }
-    }
     let complete = found == pattern.0 * pattern.1;
     if !complete && (!options.allow_partial || found < min_partial(pattern)) {
         return None;

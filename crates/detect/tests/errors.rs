@@ -49,3 +49,13 @@ fn tiny_images_have_no_board() {
         assert!(detect_chessboard(&img, (9, 6), &DetectOptions::default()).unwrap().is_none());
     }
 }
+
+#[test]
+fn extreme_aspect_ratios() {
+    for (w, h) in [(8, 100_000), (100_000, 8), (9, 70_000), (3000, 9)] {
+        let px: Vec<u8> = (0..w * h).map(|i| (i * 7919 % 251) as u8).collect();
+        let img = GrayImage::new(&px, w, h, w).unwrap();
+        let r = detect_chessboard(&img, (2, 2), &DetectOptions::default());
+        assert!(matches!(r, Ok(None) | Err(_)));
+    }
+}
