@@ -20,6 +20,10 @@ fn main() {
     while i < args.len() {
         match args[i].as_str() {
             "--partial" => opts.allow_partial = true,
+            "--coarse" => {
+                i += 1;
+                opts.coarse_working_size = args[i].parse().expect("N");
+            }
             "--window" => {
                 i += 1;
                 opts.max_refine_window = args[i].parse().expect("N");

@@ -122,8 +122,10 @@ pub struct DetectOptions {
     /// Minimum grey-level difference between dark and bright squares.
     /// Default 8.
     pub min_contrast: f32,
-    /// Largest half-size (full-resolution pixels) of the refinement window.
-    /// Default 7.
+    /// Half-size (full-resolution pixels) of the refinement window, at
+    /// most 0.4 of the local square size. Blurred images (fitted edge width
+    /// `s` with `3 s` above this) are refitted with a window of `3 s`, still
+    /// at most 0.4 of the square size. Default 7.
     pub max_refine_window: usize,
 }
 
@@ -357,20 +359,26 @@ fn finish(image: &GrayImage, work: &Plane, g: &grid::Grid, pattern: (usize, usiz
     };
     // Refine the matched corners at full resolution.
     let mut full: Vec<Option<([f64; 2], f64)>> = vec![None; gr * gc];
-    let window = |r: usize, c: usize| -> ([f64; 2], [f64; 2], usize) {
+    let window = |r: usize, c: usize| -> ([f64; 2], [f64; 2], usize, usize) {
         let (u, v) = axis(&g.pts, r, c);
         let (uf, vf) = ([u[0] as f64 * kf, u[1] as f64 * kf], [v[0] as f64 * kf, v[1] as f64 * kf]);
         let sp = (uf[0].hypot(uf[1])).min(vf[0].hypot(vf[1]));
-        let win = ((0.4 * sp).round() as usize).clamp(2, options.max_refine_window.max(2));
-        (uf, vf, win)
+        let w_max = ((0.4 * sp).round() as usize).max(2);
+        let win = w_max.min(options.max_refine_window.max(2));
+        (uf, vf, win, w_max)
     };
     let min_c = options.min_contrast as f64 * 0.5;
+    // The edge width (blur) is similar over the board: carry it over.
+    let mut s_hint: Option<f64> = None;
     for i in 0..gr * gc {
         let Some(p) = wp[i] else { continue };
-        let (uf, vf, win) = window(i / gc, i % gc);
-        if let Some(rf) = subpix::refine(image, to_full(p), uf, vf, win, min_c) {
+        let (uf, vf, win, w_max) = window(i / gc, i % gc);
+        if let Some(rf) = subpix::refine(image, to_full(p), uf, vf, win, w_max, s_hint, min_c) {
             if rf.quality >= MIN_QUALITY {
                 full[i] = Some((rf.pos, rf.quality));
+                if rf.edge_width.is_finite() {
+                    s_hint = Some(s_hint.map_or(rf.edge_width, |h| 0.7 * h + 0.3 * rf.edge_width));
+                }
             }
         }
     }
@@ -412,13 +420,13 @@ fn finish(image: &GrayImage, work: &Plane, g: &grid::Grid, pattern: (usize, usiz
             }
             let n = src.len() as f64;
             let pred = [src.iter().map(|p| p[0]).sum::<f64>() / n, src.iter().map(|p| p[1]).sum::<f64>() / n];
-            let (uf, vf, win) = window(r as usize, c as usize);
+            let (uf, vf, win, w_max) = window(r as usize, c as usize);
             let (u, v) = axis(&g.pts, r as usize, c as usize);
             let spw = (u[0].hypot(u[1])).min(v[0].hypot(v[1]));
             let cw = ((0.35 * spw).round() as usize).clamp(2, 12);
             let Some(pw) = subpix::coarse_refine(work, to_work(pred), cw) else { continue };
             let pred = to_full(pw);
-            let Some(rf) = subpix::refine(image, pred, uf, vf, win, min_c) else { continue };
+            let Some(rf) = subpix::refine(image, pred, uf, vf, win, w_max, s_hint, min_c) else { continue };
             let moved = (rf.pos[0] - pred[0]).hypot(rf.pos[1] - pred[1]);
             if moved > 0.4 * (uf[0].hypot(uf[1])).min(vf[0].hypot(vf[1])) {
                 continue;

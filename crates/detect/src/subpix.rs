@@ -28,11 +28,33 @@ use crate::image::GrayImage;
 pub(crate) struct Refined {
     pub pos: [f64; 2],
     pub quality: f64,
+    /// Fitted edge width `s` (pixels); NaN if the model fit failed.
+    pub edge_width: f64,
 }
 
 /// Refines the corner near `p0` (full-resolution pixels) whose edge lines
-/// run along `u` and `v`, with window half-size `w` pixels.
-pub(crate) fn refine(img: &GrayImage, p0: [f64; 2], u: [f64; 2], v: [f64; 2], w: usize, min_contrast: f64) -> Option<Refined> {
+/// run along `u` and `v`, with window half-size `w` pixels. If the fitted
+/// edge width `s` shows the image is blurred beyond what the window covers
+/// (`3 s > w`), the fit is repeated once with the window enlarged to `3 s`,
+/// at most `w_max`.
+///
+/// `s_hint` (the edge width found at neighbouring corners, or `None`) sets
+/// the starting window `max(w, 3 s_hint)` and edge width, which saves the
+/// refit on blurred images.
+pub(crate) fn refine(
+    img: &GrayImage,
+    p0: [f64; 2],
+    u: [f64; 2],
+    v: [f64; 2],
+    w: usize,
+    w_max: usize,
+    s_hint: Option<f64>,
+    min_contrast: f64,
+) -> Option<Refined> {
+    let (w, s0) = match s_hint {
+        Some(s) if s.is_finite() && s > 0.0 => (w.max(((3.0 * s).ceil() as usize).min(w_max)), s),
+        _ => (w, 1.2),
+    };
     let (iw, ih) = (img.width() as f64, img.height() as f64);
     if !(p0[0].is_finite() && p0[1].is_finite()) {
         return None;
@@ -59,8 +81,21 @@ pub(crate) fn refine(img: &GrayImage, p0: [f64; 2], u: [f64; 2], v: [f64; 2], w:
     if room < 2.0 {
         return None;
     }
-    let w = (w as f64).min(room.floor()).max(2.0) as usize;
-    model_fit(img, p, u, v, w, min_contrast)
+    let w_room = room.floor().max(2.0) as usize;
+    let w = w.min(w_room).max(2);
+    let (first, s) = model_fit(img, p, u, v, w, s0, min_contrast)?;
+    let want = (3.0 * s).ceil() as usize;
+    let w2 = want.min(w_max).min(w_room);
+    if s.is_finite() && want > w && w2 > w {
+        // Recentre on the first fit if it succeeded.
+        let p2 = if first.quality > 0.0 { first.pos } else { p };
+        if let Some((second, _)) = model_fit(img, p2, u, v, w2, s, min_contrast) {
+            if second.quality > 0.0 {
+                return Some(second);
+            }
+        }
+    }
+    Some(first)
 }
 
 /// One gradient-orthogonality step in a window of half-size `w` around `p`.
@@ -103,15 +138,20 @@ fn gradient_step(img: &GrayImage, p: [f64; 2], w: usize) -> Option<[f64; 2]> {
 }
 
 /// The edge-line model fit (see the module docs) in a disc of radius `w`
-/// around `p`.
-fn model_fit(img: &GrayImage, p: [f64; 2], u: [f64; 2], v: [f64; 2], w: usize, min_contrast: f64) -> Option<Refined> {
+/// around `p`, starting from edge width `s0`. Returns the result and the
+/// fitted edge width.
+fn model_fit(img: &GrayImage, p: [f64; 2], u: [f64; 2], v: [f64; 2], w: usize, s0: f64, min_contrast: f64) -> Option<(Refined, f64)> {
     let cx = p[0].round() as isize;
     let cy = p[1].round() as isize;
     let wi = w as isize;
     let r2max = (w as f64 + 0.5).powi(2);
-    let mut xs: Vec<[f64; 3]> = Vec::with_capacity((2 * w + 1) * (2 * w + 1));
-    for y in cy - wi..=cy + wi {
-        for x in cx - wi..=cx + wi {
+    // Large windows (blurred images) are sampled on a grid of step
+    // `w / 8`: neighbouring pixels of a blurred image carry little extra
+    // information, and the cost stays bounded.
+    let st = (w / 8).max(1);
+    let mut xs: Vec<[f64; 3]> = Vec::with_capacity((2 * w / st + 1).pow(2));
+    for y in (cy - wi..=cy + wi).step_by(st) {
+        for x in (cx - wi..=cx + wi).step_by(st) {
             let dx = x as f64 - p[0];
             let dy = y as f64 - p[1];
             if dx * dx + dy * dy <= r2max {
@@ -125,7 +165,6 @@ fn model_fit(img: &GrayImage, p: [f64; 2], u: [f64; 2], v: [f64; 2], w: usize, m
     }
     let t1 = u[1].atan2(u[0]);
     let t2 = v[1].atan2(v[0]);
-    let s0 = 1.2;
     // Linear least squares for m and a given the geometry.
     let (mut sb, mut sbb, mut si, mut sib) = (0.0, 0.0, 0.0, 0.0);
     for q in &xs {
@@ -179,7 +218,7 @@ fn model_fit(img: &GrayImage, p: [f64; 2], u: [f64; 2], v: [f64; 2], w: usize, m
             break;
         }
     }
-    finish(&th, cost, nf, p, w, min_contrast)
+    Some((finish(&th, cost, nf, p, w, min_contrast)?, th[6]))
 }
 
 /// Cost `sum r^2`, `J^T J` and `J^T r` of the junction model at `th` over
@@ -236,9 +275,9 @@ fn finish(th: &[f64; 7], cost: f64, n: f64, p: [f64; 2], w: usize, min_contrast:
     let angle = (th[2] - th[3]).sin().abs();
     if moved > 0.5 * w as f64 + 0.5 || th[6] > 2.0 * w as f64 || contrast < min_contrast || angle < 0.2 {
         // The model did not fit: keep the gradient estimate, low quality.
-        return Some(Refined { pos: p, quality: 0.0 });
+        return Some(Refined { pos: p, quality: 0.0, edge_width: f64::NAN });
     }
-    Some(Refined { pos: [th[0], th[1]], quality: contrast / rms })
+    Some(Refined { pos: [th[0], th[1]], quality: contrast / rms, edge_width: th[6] })
 }
 
 /// The blurred-step profile `E(z)` of the model and its derivative: the
