@@ -13,6 +13,7 @@ mod detect;
 mod errors;
 mod geometry;
 mod synth;
+mod undistort;
 
 use pyo3::prelude::*;
 
@@ -23,6 +24,7 @@ fn _camcal(m: &Bound<'_, PyModule>) -> PyResult<()> {
     calib::register(m)?;
     detect::register(m)?;
     synth::register(m)?;
+    undistort::register(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -1,0 +1,89 @@
+//! Bindings of `camcal-undistort`.
+
+use camcal_geom::Intrinsics;
+use camcal_undistort::{new_camera_matrix as new_k, remap, undistort_map as map_of, Map};
+use numpy::ndarray::{Array2, Array3};
+use numpy::{IntoPyArray, PyArray2, PyArrayDyn, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArrayDyn};
+use pyo3::prelude::*;
+
+use crate::arrays::{from_rows, matrix3};
+use crate::errors::{from_geom, invalid};
+use crate::geometry::camera;
+
+fn intrinsics(m: &PyReadonlyArray2<'_, f64>) -> PyResult<Intrinsics> {
+    Intrinsics::from_matrix(&matrix3(m, "new_K")?).map_err(from_geom)
+}
+
+#[pyfunction]
+fn new_camera_matrix<'py>(
+    py: Python<'py>,
+    k: PyReadonlyArray2<'py, f64>,
+    dist: PyReadonlyArray1<'py, f64>,
+    model: &str,
+    image_size: (usize, usize),
+    alpha: f64,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let cam = camera(&k, &dist, model)?;
+    let n = new_k(&cam, image_size.0, image_size.1, alpha).map_err(from_geom)?;
+    Ok(from_rows(py, &[[n.fx, n.skew, n.cx], [0.0, n.fy, n.cy], [0.0, 0.0, 1.0]]))
+}
+
+#[pyfunction]
+fn undistort_map<'py>(
+    py: Python<'py>,
+    k: PyReadonlyArray2<'py, f64>,
+    dist: PyReadonlyArray1<'py, f64>,
+    model: &str,
+    image_size: (usize, usize),
+    new_k_: PyReadonlyArray2<'py, f64>,
+) -> PyResult<(Bound<'py, PyArray2<f32>>, Bound<'py, PyArray2<f32>>)> {
+    let cam = camera(&k, &dist, model)?;
+    let nk = intrinsics(&new_k_)?;
+    let m = py.detach(|| map_of(&cam, &nk, image_size.0, image_size.1)).map_err(from_geom)?;
+    let (w, h) = (m.width, m.height);
+    Ok((
+        Array2::from_shape_vec((h, w), m.u).expect("shape").into_pyarray(py),
+        Array2::from_shape_vec((h, w), m.v).expect("shape").into_pyarray(py),
+    ))
+}
+
+#[pyfunction]
+fn undistort_image<'py>(
+    py: Python<'py>,
+    image: PyReadonlyArrayDyn<'py, u8>,
+    k: PyReadonlyArray2<'py, f64>,
+    dist: PyReadonlyArray1<'py, f64>,
+    model: &str,
+    new_k_: PyReadonlyArray2<'py, f64>,
+) -> PyResult<Bound<'py, PyArrayDyn<u8>>> {
+    let cam = camera(&k, &dist, model)?;
+    let nk = intrinsics(&new_k_)?;
+    let v = image.as_array();
+    let shape = v.shape().to_vec();
+    let (h, w, ch) = match shape.as_slice() {
+        [h, w] => (*h, *w, 1),
+        [h, w, c] if *c >= 1 && *c <= 4 => (*h, *w, *c),
+        _ => return Err(invalid(format!("image must be (H, W) or (H, W, C) uint8 with C <= 4, got {shape:?}"))),
+    };
+    let data: Vec<u8> = v.iter().copied().collect();
+    let out = py
+        .detach(|| -> camcal_geom::Result<Vec<u8>> {
+            let m: Map = map_of(&cam, &nk, w, h)?;
+            remap(&data, w, h, ch, &m)
+        })
+        .map_err(from_geom)?;
+    let arr = if shape.len() == 2 {
+        Array2::from_shape_vec((h, w), out).expect("shape").into_dyn()
+    } else {
+        Array3::from_shape_vec((h, w, ch), out).expect("shape").into_dyn()
+    };
+    Ok(arr.into_pyarray(py))
+}
+
+/// Registers the functions.
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(new_camera_matrix, m)?)?;
+    m.add_function(wrap_pyfunction!(undistort_map, m)?)?;
+    m.add_function(wrap_pyfunction!(undistort_image, m)?)?;
+    Ok(())
+}

@@ -1,0 +1,216 @@
+/*!
+Undistortion for camcal's camera models: the map from each pixel of an ideal
+pinhole view to the pixel of the real camera that sees the same ray, the
+bilinear resampling of an image through such a map, and the choice of the
+ideal camera (`new_camera_matrix`) by how much of the source it keeps.
+
+# Model
+
+For an output pixel `(u', v')` of the ideal camera `K'` (no distortion),
+
+```text
+(x, y)     = K'^-1 (u', v')                 the ray (x, y, 1)
+(u, v)     = K distort(x, y)                the source pixel
+```
+
+(OpenCV's `initUndistortRectifyMap` with `R = I`). Resampling is bilinear
+on a 1/32-pixel grid with integer weights (as OpenCV's `remap`), pixels
+whose source lies outside the image are 0.
+
+`new_camera_matrix` undistorts the image border densely: the largest
+axis-aligned rectangle inside the undistorted border (`alpha = 0`, every
+output pixel valid) and the bounding box of the whole undistorted image
+(`alpha = 1`, every source pixel kept) each give a `K'` that maps the
+rectangle onto the image; `alpha` interpolates linearly between them.
+
+# Example
+
+```
+use camcal_geom::{Camera, DistortionModel, Intrinsics};
+use camcal_undistort::{new_camera_matrix, undistort_map, remap};
+
+let k = Intrinsics { fx: 300.0, fy: 300.0, cx: 79.5, cy: 59.5, skew: 0.0 };
+let camera = Camera::new(DistortionModel::Brown5, &k, &[-0.3, 0.1, 0.0, 0.0, 0.0])?;
+let new_k = new_camera_matrix(&camera, 160, 120, 0.0)?;
+let map = undistort_map(&camera, &new_k, 160, 120)?;
+let image = vec![200u8; 160 * 120];
+let out = remap(&image, 160, 120, 1, &map)?;
+// alpha = 0: every output pixel comes from inside the source.
+assert!(out.iter().all(|&p| p == 200));
+# Ok::<(), camcal_geom::Error>(())
+```
+*/
+
+#![deny(missing_docs)]
+
+use camcal_geom::{Camera, Error, Intrinsics, Result};
+use rayon::prelude::*;
+
+/// Source pixel of every output pixel, row-major; `NaN` where the ray has
+/// no source (behind the camera or outside the model's valid region).
+#[derive(Clone, Debug)]
+pub struct Map {
+    /// Output width.
+    pub width: usize,
+    /// Output height.
+    pub height: usize,
+    /// Source `u` per output pixel.
+    pub u: Vec<f32>,
+    /// Source `v` per output pixel.
+    pub v: Vec<f32>,
+}
+
+fn check_size(width: usize, height: usize) -> Result<()> {
+    if width == 0 || height == 0 || width.saturating_mul(height) > (1 << 30) {
+        return Err(Error::invalid(format!(
+            "image size {width} x {height} is empty or too large; give a positive (width, height)"
+        )));
+    }
+    Ok(())
+}
+
+/// The undistortion map of `camera` into the ideal camera `new_k`.
+pub fn undistort_map(camera: &Camera, new_k: &Intrinsics, width: usize, height: usize) -> Result<Map> {
+    check_size(width, height)?;
+    if !(new_k.fx > 0.0 && new_k.fy > 0.0) {
+        return Err(Error::invalid("new_K must have positive focal lengths"));
+    }
+    let k = camera.intrinsics();
+    let c = camera.coefficients();
+    let mut u = vec![0f32; width * height];
+    let mut v = vec![0f32; width * height];
+    u.par_chunks_mut(width).zip(v.par_chunks_mut(width)).enumerate().for_each(|(row, (ur, vr))| {
+        for col in 0..width {
+            let [x, y] = new_k.from_pixel(col as f64, row as f64);
+            let [xd, yd] = camcal_geom::distortion::distort(&c, x, y);
+            let [su, sv] = k.to_pixel(xd, yd);
+            let ok = su.is_finite() && sv.is_finite();
+            ur[col] = if ok { su as f32 } else { f32::NAN };
+            vr[col] = if ok { sv as f32 } else { f32::NAN };
+        }
+    });
+    Ok(Map { width, height, u, v })
+}
+
+/// Bits of the sub-pixel grid of [`remap`].
+const SUB_BITS: i32 = 5;
+const SUB: i32 = 1 << SUB_BITS;
+/// Bits of the integer interpolation weights.
+const WEIGHT_BITS: i32 = 15;
+
+/// Resamples an image (`channels` interleaved `u8` channels, rows of
+/// `width * channels`) through `map`, bilinearly; outside pixels are 0.
+pub fn remap(image: &[u8], width: usize, height: usize, channels: usize, map: &Map) -> Result<Vec<u8>> {
+    check_size(width, height)?;
+    if channels == 0 || image.len() != width * height * channels {
+        return Err(Error::invalid(format!(
+            "image has {} bytes, expected {width} x {height} x {channels}",
+            image.len()
+        )));
+    }
+    let (ow, ch) = (map.width, channels);
+    let mut out = vec![0u8; map.width * map.height * ch];
+    let (w, h) = (width as i64, height as i64);
+    out.par_chunks_mut(ow * ch).enumerate().for_each(|(row, dst)| {
+        for col in 0..ow {
+            let i = row * ow + col;
+            let (su, sv) = (map.u[i], map.v[i]);
+            if !(su.is_finite() && sv.is_finite()) || su.abs() > 1e9 || sv.abs() > 1e9 {
+                continue;
+            }
+            // Fixed point: position on the 1/32 grid, then integer weights.
+            let qu = (su * SUB as f32).round() as i64;
+            let qv = (sv * SUB as f32).round() as i64;
+            let (x0, y0) = (qu >> SUB_BITS, qv >> SUB_BITS);
+            let (fx, fy) = ((qu & (SUB as i64 - 1)) as i32, (qv & (SUB as i64 - 1)) as i32);
+            let scale = (1 << WEIGHT_BITS) / (SUB * SUB);
+            let weights = [
+                (SUB - fx) * (SUB - fy) * scale,
+                fx * (SUB - fy) * scale,
+                (SUB - fx) * fy * scale,
+                fx * fy * scale,
+            ];
+            let taps = [(x0, y0), (x0 + 1, y0), (x0, y0 + 1), (x0 + 1, y0 + 1)];
+            for c in 0..ch {
+                let mut acc: i64 = 0;
+                for ((x, y), wt) in taps.iter().zip(weights) {
+                    if *x >= 0 && *x < w && *y >= 0 && *y < h && wt != 0 {
+                        acc += wt as i64 * image[((*y as usize) * width + *x as usize) * ch + c] as i64;
+                    }
+                }
+                dst[col * ch + c] = ((acc + (1 << (WEIGHT_BITS - 1))) >> WEIGHT_BITS).clamp(0, 255) as u8;
+            }
+        }
+    });
+    Ok(out)
+}
+
+/// The ideal camera whose view keeps the valid pixels only (`alpha = 0`),
+/// every source pixel (`alpha = 1`), or in between.
+pub fn new_camera_matrix(camera: &Camera, width: usize, height: usize, alpha: f64) -> Result<Intrinsics> {
+    check_size(width, height)?;
+    if !(0.0..=1.0).contains(&alpha) {
+        return Err(Error::invalid(format!("alpha must be in [0, 1], got {alpha}")));
+    }
+    let (w, h) = ((width - 1) as f64, (height - 1) as f64);
+    let n = 64;
+    let ray = |u: f64, v: f64| -> Result<[f64; 2]> {
+        camera.unproject([u, v]).map(|r| [r.x, r.y]).ok_or_else(|| {
+            Error::degenerate(format!(
+                "pixel ({u:.0}, {v:.0}) of the image lies outside the distortion model's valid region; \
+                 the model cannot be undistorted over the whole image (is it the right calibration?)"
+            ))
+        })
+    };
+    // Border points, per side.
+    let mut left = f64::NEG_INFINITY;
+    let mut right = f64::INFINITY;
+    let mut top = f64::NEG_INFINITY;
+    let mut bottom = f64::INFINITY;
+    let (mut ol, mut or, mut ot, mut ob) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    for k in 0..=n {
+        let s = k as f64 / n as f64;
+        for (u, v, side) in [(0.0, s * h, 0), (w, s * h, 1), (s * w, 0.0, 2), (s * w, h, 3)] {
+            let [x, y] = ray(u, v)?;
+            match side {
+                0 => left = left.max(x),
+                1 => right = right.min(x),
+                2 => top = top.max(y),
+                _ => bottom = bottom.min(y),
+            }
+            ol = ol.min(x);
+            or = or.max(x);
+            ot = ot.min(y);
+            ob = ob.max(y);
+        }
+    }
+    // The outer box: the border is the extreme for barrel/pincushion lenses,
+    // but check the interior too.
+    for i in 0..=16 {
+        for j in 0..=16 {
+            let [x, y] = ray(w * i as f64 / 16.0, h * j as f64 / 16.0)?;
+            ol = ol.min(x);
+            or = or.max(x);
+            ot = ot.min(y);
+            ob = ob.max(y);
+        }
+    }
+    if !(right > left && bottom > top) {
+        return Err(Error::degenerate("the undistorted image has no valid interior; check the distortion coefficients"));
+    }
+    let fit = |l: f64, r: f64, t: f64, b: f64| {
+        let fx = w / (r - l);
+        let fy = h / (b - t);
+        (fx, fy, -fx * l, -fy * t)
+    };
+    let inner = fit(left, right, top, bottom);
+    let outer = fit(ol, or, ot, ob);
+    let mix = |a: f64, b: f64| a * (1.0 - alpha) + b * alpha;
+    Ok(Intrinsics {
+        fx: mix(inner.0, outer.0),
+        fy: mix(inner.1, outer.1),
+        cx: mix(inner.2, outer.2),
+        cy: mix(inner.3, outer.3),
+        skew: 0.0,
+    })
+}

@@ -1,0 +1,76 @@
+"""``camcal demo``: a calibration of a built-in camera, end to end.
+
+Renders a set of chessboard views with :data:`camcal.synth.DEMO_CAMERA`
+(known exactly), writes them as PNG files, and calibrates that folder with
+the very command a user runs on real photos (``camcal calibrate``: the same
+file reading, detection, calibration, report and file writing). Then it
+compares the recovered parameters with the truth, in units of their
+reported standard deviations.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .board import write_png
+from .synth import DEMO_CAMERA, render_dataset
+
+PATTERN = (9, 6)
+SQUARE_M = 0.03
+
+
+def run(out_dir, *, force=False, views=14, seed=7, quiet=False):
+    """Runs the demo into ``out_dir``; returns the exit code of the
+    calibration (0 on success)."""
+    from . import cli, io
+
+    out = Path(out_dir)
+    images = out / "images"
+    images.mkdir(parents=True, exist_ok=True)
+    say = (lambda *a: None) if quiet else print
+    say(f"rendering {views} views of a {PATTERN[0]}x{PATTERN[1]} board (30 mm squares) "
+        f"with a known {DEMO_CAMERA['image_size'][0]}x{DEMO_CAMERA['image_size'][1]} camera")
+    data = render_dataset(views, PATTERN, SQUARE_M, seed=seed)
+    for i, img in enumerate(data["images"]):
+        write_png(images / f"view_{i + 1:02d}.png", img)
+    truth = {"model": DEMO_CAMERA["model"], "image_size": list(DEMO_CAMERA["image_size"]),
+             "K": DEMO_CAMERA["K"].tolist(), "dist": DEMO_CAMERA["dist"].tolist()}
+    io.atomic_write(out / "truth.json", (json.dumps(truth, indent=1) + "\n").encode(), force=True)
+
+    camera = out / "camera.json"
+    argv = ["calibrate", str(images), "--pattern", f"{PATTERN[0]}x{PATTERN[1]}", "--square", "30mm",
+            "--model", DEMO_CAMERA["model"], "-o", str(camera), "--report", str(out / "report.html")]
+    if force or camera.exists():
+        argv.append("--force")
+    if quiet:
+        argv.append("--quiet")
+    code = cli.main(argv)
+    if code != 0:
+        return code
+    cal = io.load(camera)
+    say("")
+    say(compare(cal))
+    return 0
+
+
+def compare(cal) -> str:
+    """A table of true against recovered parameters, with the deviation in
+    standard deviations."""
+    K, d = DEMO_CAMERA["K"], DEMO_CAMERA["dist"]
+    true = {"fx": K[0, 0], "fy": K[1, 1], "cx": K[0, 2], "cy": K[1, 2]}
+    true.update(zip(("k1", "k2", "p1", "p2", "k3"), d))
+    got = cal.parameters()
+    lines = ["recovered against true camera:", f"  {'':4} {'true':>12} {'recovered':>12} {'std':>10} {'z':>6}"]
+    worst = 0.0
+    for name, t in true.items():
+        s = cal.std.get(name, math.nan)
+        z = (got[name] - t) / s if s and np.isfinite(s) else math.nan
+        worst = max(worst, abs(z)) if np.isfinite(z) else worst
+        lines.append(f"  {name:4} {t:12.6g} {got[name]:12.6g} {s:10.3g} {z:6.2f}")
+    verdict = "within" if worst <= 3 else "NOT within"
+    lines.append(f"every parameter is {verdict} 3 standard deviations of the truth (worst |z| = {worst:.2f})")
+    return "\n".join(lines)
