@@ -1,0 +1,73 @@
+"""Undistortion against OpenCV, and the new camera matrix."""
+
+import numpy as np
+import pytest
+
+import camcal
+
+cv2 = pytest.importorskip("cv2")
+
+K = np.array([[520.0, 0.0, 322.3], [0.0, 518.0, 237.9], [0.0, 0.0, 1.0]])
+DIST = {
+    "brown5": np.array([-0.28, 0.09, 0.0008, -0.0006, -0.01]),
+    "rational8": np.array([-0.28, 0.09, 0.0008, -0.0006, -0.01, 0.02, -0.01, 0.005]),
+}
+
+
+def _scene(h=480, w=640):
+    rng = np.random.default_rng(0)
+    img = rng.uniform(0, 255, (h // 8, w // 8)).astype(np.float32)
+    img = cv2.resize(img, (w, h), interpolation=cv2.INTER_CUBIC)
+    return np.clip(cv2.GaussianBlur(img, (0, 0), 2.0), 0, 255).astype(np.uint8)
+
+
+@pytest.mark.parametrize("model", list(DIST))
+@pytest.mark.parametrize("alpha", [0.0, 0.5, 1.0])
+def test_undistort_image_agrees_with_opencv(model, alpha):
+    img = _scene()
+    P = camcal.new_camera_matrix(K, DIST[model], (640, 480), alpha)
+    ours = camcal.undistort_image(img, K, DIST[model], new_K=P).astype(float)
+    theirs = cv2.undistort(img, K, DIST[model], None, P).astype(float)
+    inner = (slice(10, -10), slice(10, -10))
+    valid = (ours[inner] > 0) & (theirs[inner] > 0)
+    rms = np.sqrt(np.mean((ours[inner][valid] - theirs[inner][valid]) ** 2))
+    assert rms <= 0.05, rms
+    colour = np.dstack([img, img // 2, 255 - img])
+    out = camcal.undistort_image(colour, K, DIST[model], new_K=P)
+    assert out.shape == colour.shape
+    np.testing.assert_array_equal(out[..., 0], ours.astype(np.uint8))
+
+
+def test_maps_match_opencv():
+    P = camcal.new_camera_matrix(K, DIST["brown5"], (640, 480), 0.3)
+    mu, mv = camcal.undistort_map(K, DIST["brown5"], (640, 480), new_K=P)
+    cu, cv = cv2.initUndistortRectifyMap(K, DIST["brown5"], None, P, (640, 480), cv2.CV_32FC1)
+    assert np.max(np.abs(mu - cu)) < 1e-3 and np.max(np.abs(mv - cv)) < 1e-3
+
+
+def test_new_camera_matrix_alpha_meaning():
+    d = DIST["brown5"]
+    for alpha, want_valid in [(0.0, True), (1.0, False)]:
+        P = camcal.new_camera_matrix(K, d, (640, 480), alpha)
+        white = np.full((480, 640), 255, np.uint8)
+        out = camcal.undistort_image(white, K, d, new_K=P)
+        if want_valid:  # alpha 0: no black pixels (one-pixel tolerance at the very edge)
+            assert (out[1:-1, 1:-1] > 0).all()
+        else:  # alpha 1: every source pixel kept, so black corners appear
+            assert (out == 0).any()
+            # and the undistorted source border lies inside the output image
+            border = np.array([[0, 0], [639, 0], [0, 479], [639, 479], [320, 0], [0, 240]], float)
+            uv = camcal.undistort_points(border, K, d, new_K=P)
+            assert np.all(uv >= -0.5) and np.all(uv[:, 0] <= 639.5) and np.all(uv[:, 1] <= 479.5)
+    Pcv, _ = cv2.getOptimalNewCameraMatrix(K, d, (640, 480), 0.0)
+    P0 = camcal.new_camera_matrix(K, d, (640, 480), 0.0)
+    np.testing.assert_allclose(P0[[0, 1], [0, 1]], Pcv[[0, 1], [0, 1]], rtol=0.02)
+
+
+def test_undistort_rejects_bad_input():
+    with pytest.raises(camcal.InvalidInputError, match="alpha"):
+        camcal.new_camera_matrix(K, DIST["brown5"], (640, 480), 1.5)
+    with pytest.raises(camcal.InvalidInputError, match="uint8"):
+        camcal.undistort_image(np.zeros((4, 4), np.float32), K, DIST["brown5"])
+    with pytest.raises(camcal.InvalidInputError, match="image"):
+        camcal.undistort_image(np.zeros((4, 4, 7), np.uint8), K, DIST["brown5"])
