@@ -66,8 +66,9 @@ pub(crate) fn refine(
     }
     let w = (w as f64).min(room.floor()).max(2.0) as usize;
     let mut p = p0;
+    let wts = gaussian_weights(w);
     for _ in 0..3 {
-        let Some(q) = gradient_step(img, p, w) else { break };
+        let Some(q) = gradient_step(img, p, w, &wts) else { break };
         let moved = ((q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2)).sqrt();
         if moved > w as f64 {
             break;
@@ -98,19 +99,25 @@ pub(crate) fn refine(
     Some(first)
 }
 
-/// One gradient-orthogonality step in a window of half-size `w` around `p`.
-fn gradient_step(img: &GrayImage, p: [f64; 2], w: usize) -> Option<[f64; 2]> {
-    let cx = p[0].round() as isize;
-    let cy = p[1].round() as isize;
+/// Gaussian weights `exp(-r^2 / (2 (w/2 + 1/2)^2))` over the
+/// `(2w + 1)^2` window, row-major.
+fn gaussian_weights(w: usize) -> Vec<f64> {
     let wi = w as isize;
     let sig2 = 2.0 * (0.5 * w as f64 + 0.5).powi(2);
-    let side = 2 * w + 1;
-    let mut wts = Vec::with_capacity(side * side);
+    let mut wts = Vec::with_capacity((2 * w + 1) * (2 * w + 1));
     for dy in -wi..=wi {
         for dx in -wi..=wi {
             wts.push((-((dx * dx + dy * dy) as f64) / sig2).exp());
         }
     }
+    wts
+}
+
+/// One gradient-orthogonality step in a window of half-size `w` around `p`.
+fn gradient_step(img: &GrayImage, p: [f64; 2], w: usize, wts: &[f64]) -> Option<[f64; 2]> {
+    let cx = p[0].round() as isize;
+    let cy = p[1].round() as isize;
+    let wi = w as isize;
     let (mut a11, mut a12, mut a22, mut b1, mut b2) = (0.0, 0.0, 0.0, 0.0, 0.0);
     for y in cy - wi..=cy + wi {
         for x in cx - wi..=cx + wi {
@@ -149,13 +156,16 @@ fn model_fit(img: &GrayImage, p: [f64; 2], u: [f64; 2], v: [f64; 2], w: usize, s
     // `w / 8`: neighbouring pixels of a blurred image carry little extra
     // information, and the cost stays bounded.
     let st = (w / 8).max(1);
-    let mut xs: Vec<[f64; 3]> = Vec::with_capacity((2 * w / st + 1).pow(2));
+    // Pixel coordinates relative to the window centre `o`.
+    let o = [cx as f64, cy as f64];
+    let pr = [p[0] - o[0], p[1] - o[1]];
+    let mut xs: Vec<[f32; 3]> = Vec::with_capacity((2 * w / st + 1).pow(2));
     for y in (cy - wi..=cy + wi).step_by(st) {
         for x in (cx - wi..=cx + wi).step_by(st) {
             let dx = x as f64 - p[0];
             let dy = y as f64 - p[1];
             if dx * dx + dy * dy <= r2max {
-                xs.push([x as f64, y as f64, img.get_clamped(x, y) as f64]);
+                xs.push([(x - cx) as f32, (y - cy) as f32, img.get_clamped(x, y)]);
             }
         }
     }
@@ -168,11 +178,12 @@ fn model_fit(img: &GrayImage, p: [f64; 2], u: [f64; 2], v: [f64; 2], w: usize, s
     // Linear least squares for m and a given the geometry.
     let (mut sb, mut sbb, mut si, mut sib) = (0.0, 0.0, 0.0, 0.0);
     for q in &xs {
-        let b = basis(q, p, t1, t2, s0);
+        let b = basis(q, pr, t1, t2, s0);
+        let i = q[2] as f64;
         sb += b;
         sbb += b * b;
-        si += q[2];
-        sib += q[2] * b;
+        si += i;
+        sib += i * b;
     }
     let nf = n as f64;
     let den = nf * sbb - sb * sb;
@@ -181,7 +192,7 @@ fn model_fit(img: &GrayImage, p: [f64; 2], u: [f64; 2], v: [f64; 2], w: usize, s
     }
     let a0 = (nf * sib - sb * si) / den;
     let m0 = (si - a0 * sb) / nf;
-    let mut th = [p[0], p[1], t1, t2, m0, a0, s0];
+    let mut th = [pr[0], pr[1], t1, t2, m0, a0, s0];
     let (mut cost, mut jtj, mut jtr) = normal_equations(&xs, &th);
     let mut lambda = 1e-4;
     let mut tries = 0;
@@ -206,7 +217,7 @@ fn model_fit(img: &GrayImage, p: [f64; 2], u: [f64; 2], v: [f64; 2], w: usize, s
                 jtr = r2;
                 lambda = (lambda * 0.3).max(1e-9);
                 tries = 0;
-                if step < 1e-3 {
+                if step < 2e-3 {
                     break;
                 }
                 continue;
@@ -218,22 +229,27 @@ fn model_fit(img: &GrayImage, p: [f64; 2], u: [f64; 2], v: [f64; 2], w: usize, s
             break;
         }
     }
+    th[0] += o[0];
+    th[1] += o[1];
     Some((finish(&th, cost, nf, p, w, min_contrast)?, th[6]))
 }
 
 /// Cost `sum r^2`, `J^T J` and `J^T r` of the junction model at `th` over
 /// the window pixels `xs` (`[x, y, I]`).
-fn normal_equations(xs: &[[f64; 3]], th: &[f64; 7]) -> (f64, [[f64; 7]; 7], [f64; 7]) {
-    let mut jtj = [[0f64; 7]; 7];
-    let mut jtr = [0f64; 7];
-    let mut cost = 0.0;
+fn normal_equations(xs: &[[f32; 3]], th: &[f64; 7]) -> (f64, [[f64; 7]; 7], [f64; 7]) {
+    // Single precision inside (coordinates are relative to the window,
+    // sums run over a few hundred pixels), double precision outside.
+    let mut jtj = [[0f32; 7]; 7];
+    let mut jtr = [0f32; 7];
+    let mut cost = 0f32;
     let (s1, c1) = th[2].sin_cos();
     let (s2, c2) = th[3].sin_cos();
-    let (m, a, s) = (th[4], th[5], th[6]);
-    let inv_s = 1.0 / s;
+    let (s1, c1, s2, c2) = (s1 as f32, c1 as f32, s2 as f32, c2 as f32);
+    let (m, a, inv_s) = (th[4] as f32, th[5] as f32, (1.0 / th[6]) as f32);
+    let (px, py) = (th[0] as f32, th[1] as f32);
     for q in xs {
-        let dx = q[0] - th[0];
-        let dy = q[1] - th[1];
+        let dx = q[0] - px;
+        let dy = q[1] - py;
         let d1 = -s1 * dx + c1 * dy;
         let d2 = -s2 * dx + c2 * dy;
         let (e1, de1) = step_profile(d1 * inv_s);
@@ -260,12 +276,14 @@ fn normal_equations(xs: &[[f64; 3]], th: &[f64; 7]) -> (f64, [[f64; 7]; 7], [f64
             }
         }
     }
+    let mut out = [[0f64; 7]; 7];
     for i in 0..7 {
-        for k in 0..i {
-            jtj[i][k] = jtj[k][i];
+        for k in i..7 {
+            out[i][k] = jtj[i][k] as f64;
+            out[k][i] = jtj[i][k] as f64;
         }
     }
-    (cost, jtj, jtr)
+    (cost as f64, out, jtr.map(|v| v as f64))
 }
 
 fn finish(th: &[f64; 7], cost: f64, n: f64, p: [f64; 2], w: usize, min_contrast: f64) -> Option<Refined> {
@@ -273,7 +291,7 @@ fn finish(th: &[f64; 7], cost: f64, n: f64, p: [f64; 2], w: usize, min_contrast:
     let contrast = 2.0 * th[5].abs();
     let rms = (cost / n).sqrt().max(1e-3);
     let angle = (th[2] - th[3]).sin().abs();
-    if moved > 0.5 * w as f64 + 0.5 || th[6] > 2.0 * w as f64 || contrast < min_contrast || angle < 0.2 {
+    if !moved.is_finite() || moved > 0.5 * w as f64 + 0.5 || th[6] > 2.0 * w as f64 || contrast < min_contrast || angle < 0.2 {
         // The model did not fit: keep the gradient estimate, low quality.
         return Some(Refined { pos: p, quality: 0.0, edge_width: f64::NAN });
     }
@@ -284,7 +302,7 @@ fn finish(th: &[f64; 7], cost: f64, n: f64, p: [f64; 2], w: usize, min_contrast:
 /// Pade approximant `z (27 + z^2) / (27 + 9 z^2)` of `tanh`, clamped to
 /// `[-1, 1]` (odd, like every blurred step, and cheap).
 #[inline]
-fn step_profile(z: f64) -> (f64, f64) {
+fn step_profile(z: f32) -> (f32, f32) {
     if z >= 3.0 {
         (1.0, 0.0)
     } else if z <= -3.0 {
@@ -300,12 +318,12 @@ fn step_profile(z: f64) -> (f64, f64) {
 }
 
 #[inline]
-fn basis(q: &[f64; 3], p: [f64; 2], t1: f64, t2: f64, s: f64) -> f64 {
-    let dx = q[0] - p[0];
-    let dy = q[1] - p[1];
+fn basis(q: &[f32; 3], p: [f64; 2], t1: f64, t2: f64, s: f64) -> f64 {
+    let dx = q[0] as f64 - p[0];
+    let dy = q[1] as f64 - p[1];
     let d1 = -t1.sin() * dx + t1.cos() * dy;
     let d2 = -t2.sin() * dx + t2.cos() * dy;
-    step_profile(d1 / s).0 * step_profile(d2 / s).0
+    (step_profile((d1 / s) as f32).0 * step_profile((d2 / s) as f32).0) as f64
 }
 
 /// Solves the 7 x 7 system by Gaussian elimination with partial pivoting.
