@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -87,13 +88,37 @@ def assert_same(a: Calibration, b: Calibration) -> None:
         assert len(la) == len(lb), name
         for x, y in zip(la, lb):
             np.testing.assert_array_equal(x, y, err_msg=name)
-    assert json.loads(json.dumps(io._jsonable(a.meta))) == b.meta
+    assert_same_tree(a.meta, b.meta)
+    for f in dataclasses.fields(a):  # optional fields added later (pose_covariance, ...)
+        if f.name not in io._CORE_FIELDS:
+            assert_same_tree(getattr(a, f.name), getattr(b, f.name))
+
+
+def assert_same_tree(a, b):
+    """Equality of nested meta values; tuples compare as lists, arrays exactly."""
+    if isinstance(a, np.ndarray):
+        assert isinstance(b, np.ndarray) and a.dtype == b.dtype
+        np.testing.assert_array_equal(a, b)
+    elif isinstance(a, dict):
+        assert isinstance(b, dict) and set(map(str, a)) == set(b)
+        for k in a:
+            assert_same_tree(a[k], b[str(k)])
+    elif isinstance(a, (list, tuple)):
+        assert isinstance(b, list) and len(a) == len(b)
+        for x, y in zip(a, b):
+            assert_same_tree(x, y)
+    else:
+        assert a == b or (a != a and b != b), (a, b)
 
 
 @pytest.mark.parametrize("model", ["none", "radial3", "brown5", "rational8", "thin_prism12"])
 def test_camcal_json_round_trip_is_exact(tmp_path, model):
     c = fake_calibration(model)
     c.std["k1" if model != "none" else "fx"] = math.inf  # undetermined parameter
+    c.meta["joint"] = {"schur_inverse": np.arange(12.0).reshape(3, 4) / 7, "ids": np.arange(3),
+                       "empty": np.zeros((0, 6)), "pair": (1, 2.5)}
+    if hasattr(c, "pose_covariance"):
+        c.pose_covariance = np.random.default_rng(3).normal(size=(len(c.rvecs), 6, 6))
     path = io.save(c, tmp_path / "camera.json")
     text = path.read_text()
     doc = json.loads(text)  # standard JSON (no bare Infinity)

@@ -30,6 +30,7 @@ Example
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as _dt
 import json
 import math
@@ -332,13 +333,16 @@ def _jarr(a):
 
 
 def _jsonable(obj):
-    """Meta values as JSON (tuples -> lists, numpy -> Python)."""
+    """Meta values as JSON (tuples -> lists, numpy scalars -> Python; arrays
+    -> ``{"__ndarray__": nested list, "dtype", "shape"}`` so that
+    :func:`_unjson` gives them back exactly)."""
     if isinstance(obj, dict):
         return {str(k): _jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
         return [_jsonable(v) for v in obj]
     if isinstance(obj, np.ndarray):
-        return _jarr(obj) if obj.dtype.kind == "f" else obj.tolist()
+        data = _jarr(obj) if obj.dtype.kind == "f" else obj.tolist()
+        return {"__ndarray__": data, "dtype": str(obj.dtype), "shape": list(obj.shape)}
     if isinstance(obj, (np.integer,)):
         return int(obj)
     if isinstance(obj, (bool, np.bool_)):
@@ -350,6 +354,20 @@ def _jsonable(obj):
     if isinstance(obj, os.PathLike):
         return os.fspath(obj)
     return str(obj)
+
+
+def _unjson(obj):
+    """Inverse of :func:`_jsonable` (arrays come back as arrays)."""
+    if isinstance(obj, dict):
+        if "__ndarray__" in obj:
+            dtype = np.dtype(obj.get("dtype", "float64"))
+            shape = tuple(obj.get("shape", ()))
+            data = _arr(obj["__ndarray__"]) if dtype.kind == "f" else np.array(obj["__ndarray__"], dtype=dtype)
+            return data.astype(dtype).reshape(shape)
+        return {k: _unjson(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_unjson(v) for v in obj]
+    return obj
 
 
 def _num(x) -> float:
@@ -417,6 +435,9 @@ def _bare_calibration(path, *, model, image_size, K, dist, rms=math.nan, **views
 # --------------------------------------------------------------------------
 
 _META_TOP = ("pattern", "square", "unit", "options")
+_CORE_FIELDS = {"model", "image_size", "K", "dist", "rvecs", "tvecs", "rms", "per_view_rms", "residuals", "std",
+                "std_rvecs", "std_tvecs", "covariance", "free_parameters", "sigma", "iterations", "stop_reason",
+                "object_points", "image_points", "fixed", "meta"}
 
 
 def _to_camcal_json(c: Calibration) -> str:
@@ -465,6 +486,9 @@ def _to_camcal_json(c: Calibration) -> str:
         if key in meta:
             doc[key] = _jsonable(meta.pop(key))
     doc["meta"] = _jsonable(meta)
+    # fields added to Calibration after format_version 1 (pose_covariance, ...)
+    doc["extra"] = {f.name: _jsonable(getattr(c, f.name)) for f in dataclasses.fields(c)
+                    if f.name not in _CORE_FIELDS}
     doc["views"] = views
     return json.dumps(doc, indent=1, allow_nan=False) + "\n"
 
@@ -490,10 +514,12 @@ def _from_camcal_json(text: str, path) -> Calibration:
 
     free = list(doc.get("free_parameters", []))
     cov = doc.get("covariance") or []
-    meta = dict(doc.get("meta") or {})
+    meta = _unjson(dict(doc.get("meta") or {}))
     for key in _META_TOP:
         if key in doc:
-            meta[key] = doc[key]
+            meta[key] = _unjson(doc[key])
+    known = {f.name for f in dataclasses.fields(Calibration)}
+    extra = {k: _unjson(v) for k, v in (doc.get("extra") or {}).items() if k in known and k not in _CORE_FIELDS}
     files = [v.get("file") for v in views]
     if any(f is not None for f in files):
         meta["files"] = files
@@ -520,6 +546,7 @@ def _from_camcal_json(text: str, path) -> Calibration:
         image_points=[_arr(v["image_points"]).reshape(-1, 2) for v in views if "image_points" in v],
         fixed={k: _num(v) for k, v in (doc.get("fixed") or {}).items()},
         meta=meta,
+        **extra,
     )
 
 
