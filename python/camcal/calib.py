@@ -173,6 +173,11 @@ def _to_calibration(r, model, image_size, obj, img, fixed, estimate_skew, ratio)
         "initial": {name: float(v) for name, v in zip(PARAMETER_NAMES, r["initial_params"])},
         "dof": int(r["dof"]),
         "converged": bool(r["converged"]),
+        "joint": {
+            "schur_inverse": np.asarray(r["schur_inverse"])[0],
+            "pose_inverse": np.asarray(r["pose_inverse"]),
+            "coupling": np.asarray(r["coupling"]),
+        },
     }
     return Calibration(
         model=model,

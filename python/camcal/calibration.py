@@ -78,7 +78,8 @@ class Calibration:
         Names of the estimated intrinsic parameters.
     sigma : float
         Estimated noise of one coordinate of one point, in pixels:
-        ``sqrt(sum r^2 / (2N - n_free))``.
+        ``sqrt(sum r^2 / (2N - m - 6V))`` (``m`` free camera parameters,
+        ``V`` views); ``inf`` when there are no degrees of freedom.
     iterations : int
         Levenberg-Marquardt iterations.
     stop_reason : str
@@ -94,9 +95,12 @@ class Calibration:
         Covariance of each view's ``(rvec, tvec)``.
     cross_covariance : (V, 17, 6) ndarray or None
         Covariance of all 17 camera parameters (``PARAMETER_NAMES`` order,
-        zero rows for held ones) with each view's pose; with
-        ``covariance`` and ``pose_covariance`` it gives the full joint
-        covariance (views are uncorrelated given the camera).
+        zero rows for held ones) with each view's pose. The poses of
+        different views are correlated too (through the camera); the full
+        joint covariance is ``sigma^2`` times the blocks ``S^+``,
+        ``-S^+ Y_i`` and ``V_i^-1 delta_ij + Y_i^T S^+ Y_j`` built from
+        ``meta["joint"]`` (``schur_inverse``, ``pose_inverse``,
+        ``coupling``; see ``docs/math.md``).
     """
 
     model: str

@@ -164,8 +164,9 @@ def matrix_to_euler(R, order="xyz", *, intrinsic=True, active=False):
     proper Euler orders in :math:`[0, \pi]`. Each angle is an ``atan2`` of
     entries not scaled by the cosine (sine) of the middle angle, so the
     matrix round trip is exact to rounding up to gimbal lock. At gimbal
-    lock itself the first angle is set to 0 and the third carries the
-    turn; no NaN is ever returned.
+    lock itself the first angle (intrinsic orders) or the third
+    (extrinsic orders) is set to 0 and the other carries the turn; no NaN
+    is ever returned.
 
     Examples
     --------

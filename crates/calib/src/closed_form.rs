@@ -17,9 +17,13 @@
 //! (`hik` is the k-th entry of column `hi`). Stacking all views gives
 //! `V b = 0`, a homogeneous system: `b` is the right singular vector of the
 //! smallest singular value of `V`. Before that the pixels are normalised by
-//! an upper-triangular `N` (centre and scale), so `K = N^-1 K_n`; holding
-//! skew at zero adds the row `(0, 1, 0, 0, 0, 0)`; a known principal point
-//! and a known aspect ratio restrict `b` to a subspace. `K` then follows in
+//! an upper-triangular `N` (centre and scale), so `K = N^-1 K_n`. What is
+//! known restricts `b = P z` to a subspace, and `V P z = 0` is solved for
+//! `z`: zero skew drops `B12` (Zhang adds the row `(0, 1, 0, 0, 0, 0)`
+//! instead; the subspace enforces `B12 = 0` exactly); with zero skew a
+//! known principal point (the centre of `N`) drops `B13, B23`, and a known
+//! aspect ratio `a = fx/fy` ties `B22 = a^2 B11`. (With the skew estimated,
+//! a known principal point only centres `N`; the refinement then holds it.) `K` then follows in
 //! closed form (Zhang, appendix B, with the lecture's errors corrected):
 //!
 //! ```text

@@ -47,6 +47,14 @@ pub struct Covariance {
     /// Per view: the cross covariance of the camera parameters (rows, all
     /// `M`, held ones zero) with the pose (columns).
     pub cross: Vec<SMatrix<f64, M, 6>>,
+    /// `S^+` over all `M` parameters (held ones zero), unscaled: the joint
+    /// covariance is `sigma^2` times the blocks `S^+`, `-S^+ Y_i`,
+    /// `V_i^-1 delta_ij + Y_i^T S^+ Y_j`.
+    pub schur_inverse: SMatrix<f64, M, M>,
+    /// Per view: `V_i^-1`, unscaled.
+    pub pose_inverse: Vec<SMatrix<f64, 6, 6>>,
+    /// Per view: `Y_i = W_i V_i^-1`.
+    pub coupling: Vec<SMatrix<f64, M, 6>>,
 }
 
 /// Computes the covariance at a solution.
@@ -92,14 +100,28 @@ pub fn covariance(camera: &Camera, poses: &[Pose], views: &[View], par: &Paramet
     let scale = if var.is_finite() { var } else { 1.0 };
     let mut pose_cov = Vec::with_capacity(blocks.len());
     let mut cross = Vec::with_capacity(blocks.len());
+    let mut coupling = Vec::with_capacity(blocks.len());
     for (b, vi) in blocks.iter().zip(&vinv) {
         let y = b.w * vi; // M x 6
         let c_ab = -(sinv_full * y);
         let c_bb = vi + y.transpose() * sinv_full * y;
         pose_cov.push(c_bb * scale);
         cross.push(c_ab * scale);
+        coupling.push(y);
     }
-    Ok(Covariance { sigma, dof, free, camera: camera_cov, std, determined, poses: pose_cov, cross })
+    Ok(Covariance {
+        sigma,
+        dof,
+        free,
+        camera: camera_cov,
+        std,
+        determined,
+        poses: pose_cov,
+        cross,
+        schur_inverse: sinv_full,
+        pose_inverse: vinv,
+        coupling,
+    })
 }
 
 /// Pseudo-inverse of a symmetric positive semi-definite 6 x 6 matrix.

@@ -160,13 +160,18 @@ pub fn euler_to_matrix(
 /// Ranges: Tait-Bryan orders give `a, c` in `(-pi, pi]` and the middle angle
 /// `b` in `[-pi/2, pi/2]`; proper Euler orders give `b` in `[0, pi]`.
 ///
-/// Every angle comes from an `atan2` of matrix entries that are not scaled
-/// by `cos(b)` (Tait-Bryan) or `sin(b)` (proper), so the matrix round trip
-/// stays accurate to rounding right up to gimbal lock. At gimbal lock
-/// itself (the middle angle at `+-pi/2`, resp. `0` or `pi`, to machine
-/// precision) the first and third axes coincide and only their combination
-/// is defined: camcal then sets the first angle `a = 0` and gives the whole
-/// turn to `c`. No NaN is produced for any rotation matrix.
+/// The first angle of the (active, intrinsic) sequence comes from entries
+/// scaled by `cos(b)` (Tait-Bryan) or `sin(b)` (proper); the middle and
+/// third angles are then computed from the matrix with the first turn
+/// removed, from entries not so scaled, so they absorb its error and the
+/// matrix round trip stays accurate to rounding right up to gimbal lock.
+/// At gimbal lock itself (the middle angle at `+-pi/2`, resp. `0` or `pi`,
+/// to machine precision) the first and third axes coincide and only their
+/// combination is defined: camcal then sets the first angle of the active
+/// intrinsic sequence to 0, which is `a = 0` for intrinsic orders and
+/// `c = 0` for extrinsic ones (solved as the reversed intrinsic order); the
+/// other angle carries the whole turn. No NaN is produced for any rotation
+/// matrix.
 pub fn matrix_to_euler(
     matrix: &Matrix3<f64>,
     order: AxisOrder,
@@ -249,7 +254,7 @@ fn rodrigues_coefficients(theta: f64) -> (f64, f64, f64, f64) {
         let a = 1.0 - t2 / 6.0 * (1.0 - t2 / 20.0 * (1.0 - t2 / 42.0));
         let b = 0.5 - t2 / 24.0 * (1.0 - t2 / 30.0 * (1.0 - t2 / 56.0));
         let da = -1.0 / 3.0 + t2 / 30.0 * (1.0 - t2 / 28.0 * (1.0 - t2 / 54.0));
-        let db = -1.0 / 12.0 + t2 / 180.0 * (1.0 - t2 / 24.0 * (1.0 - t2 / 50.0));
+        let db = -1.0 / 12.0 + t2 / 180.0 * (1.0 - 3.0 * t2 / 112.0 * (1.0 - t2 / 67.5));
         (a, b, da, db)
     } else {
         let (s, c) = theta.sin_cos();
@@ -340,8 +345,10 @@ fn theta_over_sin(theta: f64) -> f64 {
 /// independent. `g` equals the rotation vector on rotations, so any
 /// rotation-preserving change `dR` gives `dr = J vec(dR)`.
 ///
-/// OpenCV sets the Jacobian to zero for `theta` below about `1e-5`; camcal
-/// uses the series `h'(c) -> -1/6` there and stays correct. Near `theta =
+/// Below `theta` of about `1e-5` OpenCV returns `r = 0` (dropping the
+/// rotation) with the Jacobian of `theta = 0`, and its formula loses digits
+/// to cancellation for `theta` below about 0.1; camcal uses the series
+/// `h'(c) -> -1/6` there and stays exact. Near `theta =
 /// pi`, where `h` blows up, camcal returns instead the Jacobian through the
 /// tangent space, `dr = J_l^{-1}(r) vee((dR R^T - R dR^T)/2)`, valid for
 /// rotation-preserving `dR`.

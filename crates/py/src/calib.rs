@@ -82,12 +82,23 @@ pub fn calibrate<'py>(
     d.set_item("free", cov.free.clone())?;
     let m = cov.free.len();
     d.set_item("covariance", from_blocks(py, cov.camera.transpose().as_slice().to_vec(), 1, m, m))?;
-    let pose_std: Vec<[f64; 6]> = cov.poses.iter().map(|c| std::array::from_fn(|k| c[(k, k)].max(0.0).sqrt())).collect();
+    // No degrees of freedom: no noise estimate, so no finite uncertainty.
+    let pose_std: Vec<[f64; 6]> = cov
+        .poses
+        .iter()
+        .map(|c| std::array::from_fn(|k| if cov.sigma.is_finite() { c[(k, k)].max(0.0).sqrt() } else { f64::INFINITY }))
+        .collect();
     d.set_item("pose_std", from_rows(py, &pose_std))?;
     let pose_cov: Vec<f64> = cov.poses.iter().flat_map(|c| c.transpose().as_slice().to_vec()).collect();
     d.set_item("pose_covariance", from_blocks(py, pose_cov, cov.poses.len(), 6, 6))?;
     let cross: Vec<f64> = cov.cross.iter().flat_map(|c| c.transpose().as_slice().to_vec()).collect();
     d.set_item("cross_covariance", from_blocks(py, cross, cov.cross.len(), NUM_PARAMETERS, 6))?;
+    let sinv = cov.schur_inverse.transpose().as_slice().to_vec();
+    d.set_item("schur_inverse", from_blocks(py, sinv, 1, NUM_PARAMETERS, NUM_PARAMETERS))?;
+    let vinv: Vec<f64> = cov.pose_inverse.iter().flat_map(|c| c.transpose().as_slice().to_vec()).collect();
+    d.set_item("pose_inverse", from_blocks(py, vinv, cov.pose_inverse.len(), 6, 6))?;
+    let y: Vec<f64> = cov.coupling.iter().flat_map(|c| c.transpose().as_slice().to_vec()).collect();
+    d.set_item("coupling", from_blocks(py, y, cov.coupling.len(), NUM_PARAMETERS, 6))?;
     d.set_item("sigma", cov.sigma)?;
     d.set_item("dof", cov.dof)?;
     d.set_item("aspect_ratio", result.parameterization.aspect_ratio)?;
