@@ -125,7 +125,7 @@ pub struct DetectOptions {
     /// Half-size (full-resolution pixels) of the refinement window, at
     /// most 0.4 of the local square size. Blurred images (fitted edge width
     /// `s` with `3 s` above this) are refitted with a window of `3 s`, still
-    /// at most 0.4 of the square size. Default 5.
+    /// at most 0.4 of the square size. Default 6.
     pub max_refine_window: usize,
 }
 
@@ -138,7 +138,7 @@ impl Default for DetectOptions {
             try_finer_level: true,
             blur_sigma: 1.0,
             min_contrast: 8.0,
-            max_refine_window: 5,
+            max_refine_window: 6,
         }
     }
 }
