@@ -326,7 +326,8 @@ def test_boofcv_sony(tmp_path, capsys):
     assert code == 0, capsys.readouterr().err
     c = io.load(out)
     for name, ref in (("fx", 701.01), ("fy", 698.65), ("cx", 308.46), ("cy", 246.84)):
-        assert abs(getattr(c, name) - ref) < 1.0, (name, getattr(c, name))
+        value = getattr(c, name)
+        assert abs(value - ref) < 1.0, f"{name} {value:.3f} vs BoofCV {ref} (std {c.std.get(name, math.nan):.2f})"
     assert c.meta["unit"] == "mm" and len(c.rvecs) == 13
     assert (tmp_path / "report.html").stat().st_size > 10_000
 

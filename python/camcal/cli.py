@@ -445,7 +445,9 @@ def _print_summary(out: Output, calib, used, rejected, unit: str) -> None:
             std = "± " + _fmt(calib.std[name], 3)
         else:
             std = ""
-        rows.append([name, _fmt(params[name], 8), std, "px" if name in ("fx", "fy", "cx", "cy", "skew") else ""])
+        is_px = name in ("fx", "fy", "cx", "cy", "skew")
+        value = f"{params[name]:.3f}" if is_px else _fmt(params[name], 6)
+        rows.append([name, value, std, "px" if is_px else ""])
     out.info()
     out.table(f"camera model {calib.model}, image {calib.image_size[0]}x{calib.image_size[1]}",
               ["parameter", "value", "std (1 sigma)", ""], rows, "lrrl")
