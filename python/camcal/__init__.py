@@ -31,6 +31,7 @@ from .geometry import (
     nearest_rotation,
     physical_parameters,
     pixel_to_image_plane,
+    project_camera_points,
     project_points,
     rodrigues,
     rotation_2d,

@@ -311,6 +311,16 @@ def project_points(object_points, rvec, tvec, K, dist=None, *, model=None, jacob
     return (uv, *jac) if jacobian else uv
 
 
+def project_camera_points(points, K, dist=None, *, model=None, jacobian=False):
+    r"""Pixels of points given in the camera frame (no pose):
+    :math:`(u, v) = K\,\mathrm{distort}(X/Z, Y/Z)`; NaN where
+    :math:`Z \le 0`. With ``jacobian=True`` also returns ``d_params``
+    ``(n, 2, 17)`` and ``d_point`` ``(n, 2, 3)``."""
+    d, model = resolve(dist, model)
+    uv, jk, jx = _camcal.project_camera_points(as_points(points, 3, "points"), as_matrix3(K, "K"), d, model)
+    return (uv, jk, jx) if jacobian else uv
+
+
 def unproject_points(image_points, K, dist=None, *, model=None):
     r"""Rays ``(x, y, 1)`` of pixels: :math:`(x_d, y_d) = K^{-1}(u, v)`,
     then the distortion inverted by Newton's method to full precision.

@@ -235,6 +235,39 @@ fn project_points<'py>(
     Ok((from_rows(py, &out), jac))
 }
 
+type CameraProjection<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray3<f64>>, Bound<'py, PyArray3<f64>>);
+
+/// Pixels of camera-frame points with `d(u,v)/d params` (n, 2, 17) and
+/// `d(u,v)/d X_cam` (n, 2, 3); NaN for points not in front.
+#[pyfunction]
+fn project_camera_points<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<'py, f64>,
+    k: PyReadonlyArray2<'py, f64>,
+    dist: PyReadonlyArray1<'py, f64>,
+    model: &str,
+) -> PyResult<CameraProjection<'py>> {
+    let cam = camera(&k, &dist, model)?;
+    let pts = rows::<3>(&points, "points")?;
+    let n = pts.len();
+    let (mut uv, mut jk, mut jx) = (Vec::with_capacity(n), Vec::with_capacity(n * 34), Vec::with_capacity(n * 6));
+    for x in &pts {
+        match cam.project_with_jacobian(&Vector3::from(*x)) {
+            Some(p) => {
+                uv.push(p.pixel);
+                jk.extend(p.d_params.iter().flatten());
+                jx.extend(p.d_point.iter().flatten());
+            }
+            None => {
+                uv.push([f64::NAN; 2]);
+                jk.extend([f64::NAN; 2 * NUM_PARAMETERS]);
+                jx.extend([f64::NAN; 6]);
+            }
+        }
+    }
+    Ok((from_rows(py, &uv), from_blocks(py, jk, n, 2, NUM_PARAMETERS), from_blocks(py, jx, n, 2, 3)))
+}
+
 #[pyfunction]
 fn unproject_points<'py>(
     py: Python<'py>,
@@ -284,6 +317,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(invert_pose, m)?)?;
     m.add_function(wrap_pyfunction!(project_points, m)?)?;
     m.add_function(wrap_pyfunction!(unproject_points, m)?)?;
+    m.add_function(wrap_pyfunction!(project_camera_points, m)?)?;
     m.add_function(wrap_pyfunction!(back_project_to_plane, m)?)?;
     Ok(())
 }
