@@ -373,7 +373,7 @@ impl<'a> Grower<'a> {
             let ok = match pol_new {
                 None => false,
                 Some(pn) => match g.cand[(rows - 1) * cols + c] {
-                    Some(_) => x_test(self.img, p1, u, s1, mc).map_or(true, |po| po != pn),
+                    Some(_) => x_test(self.img, p1, u, s1, mc).is_none_or(|po| po != pn),
                     None => true,
                 },
             };
@@ -385,7 +385,7 @@ impl<'a> Grower<'a> {
                 new_cand.push(None);
             }
         }
-        let need = if cols <= 3 { cols } else { (cols + 1) / 2 };
+        let need = if cols <= 3 { cols } else { cols.div_ceil(2) };
         // Reject duplicates (one candidate matched twice).
         let mut ids: Vec<u32> = new_cand.iter().flatten().copied().collect();
         ids.sort_unstable();

@@ -83,6 +83,10 @@
 //! 0 means the model fit failed and the gradient estimate is reported.
 
 #![deny(missing_docs)]
+// `!(x > y)` is used on purpose: it is also true when x or y is NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+// Small fixed-size linear algebra reads best with index loops.
+#![allow(clippy::needless_range_loop)]
 
 mod error;
 mod grid;
@@ -303,20 +307,17 @@ fn detect_at(image: &GrayImage, work: &Plane, pattern: (usize, usize), options: 
             for c in g.cand.iter().flatten() {
                 tried[*c as usize] = true;
             }
-            let fin = finish(image, &blurred, &g, pattern, options, k);
-            if let Some(d) = fin {
-                if d.complete || best.is_none() {
-                    if d.complete {
-                        return Some(d);
-                    }
+            if let Some(d) = finish(image, &blurred, &g, pattern, options, k) {
+                if d.complete {
+                    return Some(d);
                 }
             }
-            if options.allow_partial && best.as_ref().map_or(true, |b| b.found() < g.found()) {
+            if options.allow_partial && best.as_ref().is_none_or(|b| b.found() < g.found()) {
                 best = Some(g);
             }
             continue;
         }
-        if options.allow_partial && g.found() >= 4 && best.as_ref().map_or(true, |b| b.found() < g.found()) {
+        if options.allow_partial && g.found() >= 4 && best.as_ref().is_none_or(|b| b.found() < g.found()) {
             best = Some(g);
         }
     }

@@ -41,6 +41,7 @@ pub(crate) struct Refined {
 /// `s_hint` (the edge width found at neighbouring corners, or `None`) sets
 /// the starting window `max(w, 3 s_hint)` and edge width, which saves the
 /// refit on blurred images.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn refine(
     img: &GrayImage,
     p0: [f64; 2],
@@ -408,3 +409,4 @@ pub(crate) fn coarse_refine(img: &crate::image::Plane, p0: [f32; 2], w: usize) -
     }
     Some(p)
 }
+

@@ -1,5 +1,6 @@
 //! Adversarial and random images: no panic, no out-of-bounds read, no long
 //! loop, and no false detections.
+#![allow(clippy::manual_is_multiple_of)]
 
 mod common;
 

@@ -5,6 +5,7 @@ mod common;
 
 use camcal_detect::{detect_chessboard, detect_chessboards, DetectOptions, Detection, GrayImage};
 use common::{Rng, Scene};
+use std::f64::consts::{FRAC_PI_2, PI};
 
 fn detect(scene: &Scene, px: &[u8], pattern: (usize, usize), opts: &DetectOptions) -> Option<Detection> {
     let img = GrayImage::new(px, scene.w, scene.h, scene.w).unwrap();
@@ -40,7 +41,7 @@ fn accurate_and_ordered_under_rotation() {
     // origin: ids must equal the board's own indices whatever the roll.
     let mut rng = Rng(7);
     let mut worst: f64 = 0.0;
-    for (i, roll) in [0.1f64, 1.2, 1.5708, 2.6, 3.1416, -1.5708, -0.7].iter().enumerate() {
+    for (i, roll) in [0.1f64, 1.2, FRAC_PI_2, 2.6, PI, -FRAC_PI_2, -0.7].iter().enumerate() {
         let mut sc = Scene::new(640, 480, 9, 6, 25.0, i as f64, *roll, 0.6);
         sc.blur = 0.5 + 0.15 * i as f64;
         sc.noise = 1.0 + 0.4 * i as f64;
@@ -179,7 +180,7 @@ fn rotated_pattern_and_batch() {
     let mut rng = Rng(31);
     // (Not exactly 90 degrees: axis-aligned edges would expose the
     // renderer's supersampling quantization, not the detector's error.)
-    let mut sc = Scene::new(480, 640, 9, 6, 15.0, 0.0, 1.53, 0.8);
+    let mut sc = Scene::new(480, 640, 9, 6, 15.0, 0.0, FRAC_PI_2 - 0.04, 0.8);
     sc.ss = 6;
     let px = sc.render(&mut rng);
     let img = GrayImage::new(&px, sc.w, sc.h, sc.w).unwrap();

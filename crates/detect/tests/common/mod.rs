@@ -86,6 +86,7 @@ impl Scene {
     /// length `0.9 w` px: tilted by `tilt` degrees about an axis in the board
     /// plane at angle `axis` (radians), rotated in-plane by `roll` radians,
     /// filling roughly `fill` of the image width.
+    #[allow(clippy::too_many_arguments)]
     pub fn new(w: usize, h: usize, cols: usize, rows: usize, tilt: f64, axis: f64, roll: f64, fill: f64) -> Scene {
         let f = 0.9 * w as f64;
         let a = tilt.to_radians();
