@@ -119,19 +119,37 @@ fn gradient_step(img: &GrayImage, p: [f64; 2], w: usize, wts: &[f64]) -> Option<
     let cx = p[0].round() as isize;
     let cy = p[1].round() as isize;
     let wi = w as isize;
+    if cx - wi - 1 < 0 || cy - wi - 1 < 0 || cx + wi + 1 >= img.width() as isize || cy + wi + 1 >= img.height() as isize {
+        return None;
+    }
     let (mut a11, mut a12, mut a22, mut b1, mut b2) = (0.0, 0.0, 0.0, 0.0, 0.0);
-    for y in cy - wi..=cy + wi {
-        for x in cx - wi..=cx + wi {
-            let gx = 0.5 * (img.get_clamped(x + 1, y) - img.get_clamped(x - 1, y)) as f64;
-            let gy = 0.5 * (img.get_clamped(x, y + 1) - img.get_clamped(x, y - 1)) as f64;
-            let wt = wts[((y - cy + wi) * (2 * wi + 1) + (x - cx + wi)) as usize];
+    let x0 = (cx - wi) as usize;
+    let n = 2 * w + 1;
+    for (j, y) in (cy - wi..=cy + wi).enumerate() {
+        let yu = y as usize;
+        let (up, mid, dn) = (img.row(yu - 1), img.row(yu), img.row(yu + 1));
+        let wrow = &wts[j * n..(j + 1) * n];
+        let (mut r11, mut r12, mut r22, mut rb1x, mut rb2x, mut rb1y, mut rb2y) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        for (i, &wt) in wrow.iter().enumerate() {
+            let x = x0 + i;
+            let gx = 0.5 * (mid[x + 1] as f64 - mid[x - 1] as f64);
+            let gy = 0.5 * (dn[x] as f64 - up[x] as f64);
             let (gxx, gxy, gyy) = (gx * gx * wt, gx * gy * wt, gy * gy * wt);
-            a11 += gxx;
-            a12 += gxy;
-            a22 += gyy;
-            b1 += gxx * x as f64 + gxy * y as f64;
-            b2 += gxy * x as f64 + gyy * y as f64;
+            let xf = x as f64;
+            r11 += gxx;
+            r12 += gxy;
+            r22 += gyy;
+            rb1x += gxx * xf;
+            rb2x += gxy * xf;
+            rb1y += gxy;
+            rb2y += gyy;
         }
+        let yf = y as f64;
+        a11 += r11;
+        a12 += r12;
+        a22 += r22;
+        b1 += rb1x + rb1y * yf;
+        b2 += rb2x + rb2y * yf;
     }
     let det = a11 * a22 - a12 * a12;
     if !(det > 1e-9 * (a11 + a22).powi(2)) || !(det > 0.0) {
@@ -178,8 +196,10 @@ fn model_fit(img: &GrayImage, p: [f64; 2], u: [f64; 2], v: [f64; 2], w: usize, s
     let t2 = v[1].atan2(v[0]);
     // Linear least squares for m and a given the geometry.
     let (mut sb, mut sbb, mut si, mut sib) = (0.0, 0.0, 0.0, 0.0);
+    let (st1, ct1) = t1.sin_cos();
+    let (st2, ct2) = t2.sin_cos();
     for q in &xs {
-        let b = basis(q, pr, t1, t2, s0);
+        let b = basis(q, pr, [st1, ct1, st2, ct2], s0);
         let i = q[2] as f64;
         sb += b;
         sbb += b * b;
@@ -319,11 +339,13 @@ fn step_profile(z: f32) -> (f32, f32) {
 }
 
 #[inline]
-fn basis(q: &[f32; 3], p: [f64; 2], t1: f64, t2: f64, s: f64) -> f64 {
+/// `E(d1 / s) E(d2 / s)` at pixel `q` for lines through `p` with
+/// `sc = [sin t1, cos t1, sin t2, cos t2]`.
+fn basis(q: &[f32; 3], p: [f64; 2], sc: [f64; 4], s: f64) -> f64 {
     let dx = q[0] as f64 - p[0];
     let dy = q[1] as f64 - p[1];
-    let d1 = -t1.sin() * dx + t1.cos() * dy;
-    let d2 = -t2.sin() * dx + t2.cos() * dy;
+    let d1 = -sc[0] * dx + sc[1] * dy;
+    let d2 = -sc[2] * dx + sc[3] * dy;
     (step_profile((d1 / s) as f32).0 * step_profile((d2 / s) as f32).0) as f64
 }
 
