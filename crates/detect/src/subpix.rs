@@ -67,9 +67,11 @@ pub(crate) fn refine(
     }
     let w = (w as f64).min(room.floor()).max(2.0) as usize;
     let mut p = p0;
-    let wts = gaussian_weights(w);
+    // The gradient stage only needs to bring p close: a small window.
+    let wg = w.min(8);
+    let wts = gaussian_weights(wg);
     for _ in 0..3 {
-        let Some(q) = gradient_step(img, p, w, &wts) else { break };
+        let Some(q) = gradient_step(img, p, wg, &wts) else { break };
         let moved = ((q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2)).sqrt();
         if moved > w as f64 {
             break;
@@ -172,9 +174,10 @@ fn model_fit(img: &GrayImage, p: [f64; 2], u: [f64; 2], v: [f64; 2], w: usize, s
     let wi = w as isize;
     let r2max = (w as f64 + 0.5).powi(2);
     // Large windows (blurred images) are sampled on a grid of step
-    // `w / 8`: neighbouring pixels of a blurred image carry little extra
-    // information, and the cost stays bounded.
-    let st = (w / 8).max(1);
+    // `~w / 6` (at most ~13 samples across): neighbouring pixels of a
+    // blurred image carry little extra information, and the cost stays
+    // bounded.
+    let st = ((w + 3) / 6).max(1);
     // Pixel coordinates relative to the window centre `o`.
     let o = [cx as f64, cy as f64];
     let pr = [p[0] - o[0], p[1] - o[1]];
