@@ -170,8 +170,9 @@ impl Plane {
     pub fn bilinear(&self, x: f32, y: f32) -> f32 {
         let x = if x.is_finite() { x.clamp(0.0, (self.w - 1) as f32) } else { 0.0 };
         let y = if y.is_finite() { y.clamp(0.0, (self.h - 1) as f32) } else { 0.0 };
-        let x0 = x.floor() as usize;
-        let y0 = y.floor() as usize;
+        // Non-negative after the clamp: truncation is the floor.
+        let x0 = x as usize;
+        let y0 = y as usize;
         let x1 = (x0 + 1).min(self.w - 1);
         let y1 = (y0 + 1).min(self.h - 1);
         let fx = x - x0 as f32;

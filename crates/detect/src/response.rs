@@ -45,21 +45,31 @@ pub(crate) fn find_candidates(blurred: &Plane, min_response: f32, rel: f32, max_
         [ixx, ixy, iyy]
     };
     let mut resp = vec![0f32; w * h];
-    let mut rmax = 0f32;
+    let mut lanes = [0f32; 8];
     for y in 1..h - 1 {
         let (rm, r0, rp) = ((y - 1) * w, y * w, (y + 1) * w);
         let (up, mid, dn) = (&d[rm..rm + w], &d[r0..r0 + w], &d[rp..rp + w]);
-        let out = &mut resp[r0..r0 + w];
-        for x in 1..w - 1 {
-            let c = mid[x];
-            let ixx = mid[x + 1] - 2.0 * c + mid[x - 1];
-            let iyy = dn[x] - 2.0 * c + up[x];
-            let ixy = 0.25 * (dn[x + 1] - dn[x - 1] - up[x + 1] + up[x - 1]);
-            let r = ixy * ixy - ixx * iyy;
-            out[x] = r;
-            rmax = rmax.max(r);
+        let out = &mut resp[r0 + 1..r0 + w - 1];
+        // Column x + 1 of the row for out[x]; slices keep the loop free of
+        // bounds checks so it vectorizes.
+        let it = out
+            .iter_mut()
+            .zip(mid.windows(3))
+            .zip(up.windows(3).zip(dn.windows(3)));
+        for ((o, m), (u, n)) in it {
+            let c = m[1];
+            let ixx = m[2] - 2.0 * c + m[0];
+            let iyy = n[1] - 2.0 * c + u[1];
+            let ixy = 0.25 * (n[2] - n[0] - u[2] + u[0]);
+            *o = ixy * ixy - ixx * iyy;
+        }
+        for ch in out.chunks(8) {
+            for (l, &v) in lanes.iter_mut().zip(ch) {
+                *l = if v > *l { v } else { *l };
+            }
         }
     }
+    let rmax = lanes.iter().fold(0f32, |a, &b| if b > a { b } else { a });
     let thr = min_response.max(rel * rmax);
     if !(rmax > thr) && rmax <= min_response {
         return Vec::new();
@@ -101,6 +111,10 @@ pub(crate) fn find_candidates(blurred: &Plane, min_response: f32, rel: f32, max_
             };
             let sx = sub(resp[i - 1], r, resp[i + 1]);
             let sy = sub(resp[i - w], r, resp[i + w]);
+            let pos = [x as f32 + sx, y as f32 + sy];
+            if !ring_test(blurred, pos, RING_RADIUS) {
+                continue;
+            }
             // Hessian averaged over 3x3 for stable edge directions.
             let mut hs = [0f32; 3];
             for dy in -1isize..=1 {
@@ -113,10 +127,6 @@ pub(crate) fn find_candidates(blurred: &Plane, min_response: f32, rel: f32, max_
                 }
             }
             let Some(dirs) = edge_dirs(hs[0], hs[1], hs[2]) else { continue };
-            let pos = [x as f32 + sx, y as f32 + sy];
-            if !ring_test(blurred, pos, RING_RADIUS) {
-                continue;
-            }
             out.push(Candidate { pos, score: r, dirs });
         }
     }
