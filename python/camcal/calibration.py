@@ -20,24 +20,45 @@ import numpy as np
 PARAMETER_NAMES = (
     "fx", "fy", "cx", "cy", "skew",
     "k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6", "s1", "s2", "s3", "s4",
+    "xi", "alpha",
 )
 
-#: Distortion models: name -> the distortion parameters the model estimates.
-#: ``dist`` arrays follow OpenCV's order (k1, k2, p1, p2, k3, k4, k5, k6,
-#: s1, s2, s3, s4) truncated to ``DIST_LENGTH[model]``.
+#: OpenCV order of the distortion vector of the pinhole models.
+DIST_ORDER = ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6", "s1", "s2", "s3", "s4")
+DIST_ORDER_PINHOLE = DIST_ORDER
+
+#: Lens models: name -> the parameters the model estimates besides the
+#: pinhole intrinsics.
+#: ``dist`` arrays of the pinhole models follow OpenCV's order (k1, k2, p1,
+#: p2, k3, k4, k5, k6, s1, s2, s3, s4) truncated to ``DIST_LENGTH[model]``;
+#: ``fisheye4`` has cv::fisheye's (k1, k2, k3, k4), ``double_sphere`` (xi,
+#: alpha).
 MODEL_PARAMETERS = {
     "none": (),
     "radial3": ("k1", "k2", "k3"),
     "brown5": ("k1", "k2", "p1", "p2", "k3"),
     "rational8": ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6"),
     "thin_prism12": ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6", "s1", "s2", "s3", "s4"),
+    "fisheye4": ("k1", "k2", "k3", "k4"),
+    "double_sphere": ("xi", "alpha"),
 }
 
 #: Length of the OpenCV-ordered ``dist`` vector of each model.
-DIST_LENGTH = {"none": 0, "radial3": 5, "brown5": 5, "rational8": 8, "thin_prism12": 12}
+DIST_LENGTH = {"none": 0, "radial3": 5, "brown5": 5, "rational8": 8, "thin_prism12": 12, "fisheye4": 4,
+               "double_sphere": 2}
 
-#: OpenCV order of the distortion vector.
-DIST_ORDER = ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6", "s1", "s2", "s3", "s4")
+#: Names of the ``dist`` entries of each model, in order.
+DIST_NAMES = {
+    **{m: DIST_ORDER_PINHOLE[:n] for m, n in (("none", 0), ("radial3", 5), ("brown5", 5), ("rational8", 8),
+                                              ("thin_prism12", 12))},
+    "fisheye4": ("k1", "k2", "k3", "k4"),
+    "double_sphere": ("xi", "alpha"),
+}
+
+#: Models that are not a pinhole with distortion.
+FISHEYE_MODELS = ("fisheye4", "double_sphere")
+
+
 
 
 @dataclass
@@ -148,11 +169,11 @@ class Calibration:
         return float(self.K[0, 1])
 
     def parameters(self) -> dict[str, float]:
-        """All intrinsic parameters by name (``PARAMETER_NAMES`` order)."""
-        values = {"fx": self.fx, "fy": self.fy, "cx": self.cx, "cy": self.cy, "skew": self.skew}
-        full = np.zeros(len(DIST_ORDER))
-        full[: len(self.dist)] = self.dist
-        values.update({name: float(v) for name, v in zip(DIST_ORDER, full)})
+        """All camera parameters by name (``PARAMETER_NAMES`` order; those
+        the model does not have are 0)."""
+        values = {name: 0.0 for name in PARAMETER_NAMES}
+        values.update({"fx": self.fx, "fy": self.fy, "cx": self.cx, "cy": self.cy, "skew": self.skew})
+        values.update({name: float(v) for name, v in zip(DIST_NAMES[self.model], self.dist)})
         return values
 
     def save(self, path, *, force: bool = False) -> None:

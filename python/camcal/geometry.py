@@ -321,13 +321,19 @@ def project_camera_points(points, K, dist=None, *, model=None, jacobian=False):
     return (uv, jk, jx) if jacobian else uv
 
 
-def unproject_points(image_points, K, dist=None, *, model=None):
-    r"""Rays ``(x, y, 1)`` of pixels: :math:`(x_d, y_d) = K^{-1}(u, v)`,
-    then the distortion inverted by Newton's method to full precision.
-    NaN where the pixel lies outside the model's valid region (where the
-    distortion folds back)."""
+def unproject_points(image_points, K, dist=None, *, model=None, unit=False):
+    r"""Viewing rays of pixels.
+
+    :math:`(x', y') = K^{-1}(u, v)`, then the lens model inverted to full
+    precision: the distortion by Newton's method (pinhole models), the
+    Kannala-Brandt polynomial by Newton's method (``fisheye4``), the closed
+    form (``double_sphere``). Returns ``(x, y, 1)`` (``unit=False``, NaN
+    beyond 90 degrees from the axis) or unit vectors (``unit=True``, for
+    fisheye lenses that see behind the image plane). NaN where the pixel
+    lies outside the model's valid region (where the distortion folds
+    back)."""
     d, model = resolve(dist, model)
-    return _camcal.unproject_points(as_points(image_points, 2, "image_points"), as_matrix3(K, "K"), d, model)
+    return _camcal.unproject_points(as_points(image_points, 2, "image_points"), as_matrix3(K, "K"), d, model, bool(unit))
 
 
 def undistort_points(image_points, K, dist=None, *, model=None, new_K=None):

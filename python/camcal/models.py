@@ -11,7 +11,12 @@ model           estimated                               len(dist)
 ``brown5``      k1, k2, p1, p2, k3                      5
 ``rational8``   k1..k6, p1, p2                          8
 ``thin_prism12`` k1..k6, p1, p2, s1..s4                 12
+``fisheye4``    Kannala-Brandt k1..k4 (cv::fisheye)     4
+``double_sphere`` xi, alpha (beyond 180 degrees)         2
 =============== ====================================== ============
+
+The fisheye models are never inferred from the length of ``dist``: pass
+``model=`` for them.
 """
 
 from __future__ import annotations

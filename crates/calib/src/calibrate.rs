@@ -25,6 +25,7 @@ use rayon::prelude::*;
 
 use crate::closed_form::{extrinsics_from_homography, intrinsics_from_homographies, Constraints};
 use crate::covariance::{covariance, Covariance};
+use crate::fisheye_init::fisheye_start;
 use crate::homography::{fit_homography, spread_ratio};
 use crate::refine::{refine, Parameterization, RefineOptions, StopReason, View};
 
@@ -141,14 +142,14 @@ fn parameterization(options: &Options) -> Result<Parameterization> {
         *f = match i {
             0..=3 => true,
             4 => options.estimate_skew,
-            _ => options.model.estimates(i - 5),
+            _ => options.model.estimates_param(i),
         };
     }
     for &(i, v) in &options.fixed {
         if !v.is_finite() {
             return Err(Error::invalid(format!("fix: {} = {v} is not finite", PARAMETER_NAMES[i])));
         }
-        if i >= 5 && !options.model.estimates(i - 5) && v != 0.0 {
+        if i >= 5 && !options.model.estimates_param(i) && v != 0.0 {
             return Err(Error::invalid(format!(
                 "fix: model {:?} has no {}; it can only be held at 0 (choose a larger model)",
                 options.model.name(),
@@ -254,7 +255,8 @@ pub fn calibrate(views: &[View], image_size: [f64; 2], options: &Options) -> Res
                 views.par_iter().enumerate().map(|(i, v)| pose_from_camera(&cam, v, i)).collect();
             (cam, poses?)
         }
-        None => closed_form_start(views, image_size, options, &par)?,
+        None if options.model.is_pinhole() => closed_form_start(views, image_size, options, &par)?,
+        None => fisheye_base(views, image_size, options)?,
     };
     // Stage 1: radial k1, k2 only, for a robust start of the larger models.
     let mut stage1 = par.clone();
@@ -309,6 +311,34 @@ pub fn calibrate(views: &[View], image_size: [f64; 2], options: &Options) -> Res
         iterations,
         stop_reason: r.stop_reason,
     })
+}
+
+/// The fisheye start ([`crate::fisheye_init`]) with held values put in.
+fn fisheye_base(views: &[View], image_size: [f64; 2], options: &Options) -> Result<(Camera, Vec<Pose>)> {
+    if let Some(i) = views.iter().position(|v| !is_planar(v)) {
+        return Err(Error::invalid(format!(
+            "view {i}: the object points are not on the plane Z = 0; the fisheye start needs a \
+             planar target, or pass an initial camera guess"
+        )));
+    }
+    let mut params = [0.0; NUM_PARAMETERS];
+    params[2] = 0.5 * (image_size[0] - 1.0);
+    params[3] = 0.5 * (image_size[1] - 1.0);
+    if options.model == DistortionModel::DoubleSphere {
+        params[18] = 0.5;
+    }
+    for &(i, v) in &options.fixed {
+        params[i] = v;
+    }
+    let base = Camera { model: options.model, params };
+    let (mut camera, poses) = fisheye_start(views, image_size, &base)?;
+    for &(i, v) in &options.fixed {
+        camera.params[i] = v;
+    }
+    if let Some(a) = options.aspect_ratio {
+        camera.params[0] = a * camera.params[1];
+    }
+    Ok((camera, poses))
 }
 
 /// Zhang's start: homographies, closed-form intrinsics with the held values

@@ -41,6 +41,7 @@ assert!(result.rms < 1e-8);
 pub mod calibrate;
 pub mod closed_form;
 pub mod covariance;
+pub mod fisheye_init;
 pub mod homography;
 pub mod refine;
 

@@ -12,7 +12,7 @@ fn exact_correspondences_recover_every_parameter_of_every_model() {
         // The rational terms (k4..k6 against k1..k3) are only identifiable
         // over a wide field: with |x| <= 0.4 they trade off to 1e-10 px, so
         // these models are checked on a wide-angle camera (|x| up to 0.9).
-        let wide = matches!(model, DistortionModel::Rational8 | DistortionModel::ThinPrism12);
+        let wide = matches!(model, DistortionModel::Rational8 | DistortionModel::ThinPrism12 | DistortionModel::DoubleSphere);
         if wide {
             truth.params[0] = 400.0;
             truth.params[1] = 398.0;

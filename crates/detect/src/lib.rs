@@ -114,7 +114,8 @@ pub struct DetectOptions {
     pub max_working_size: usize,
     /// The search starts on the pyramid level whose larger side is at most
     /// this (pixels), which is fast and suits boards with squares of 8
-    /// pixels or more there. Default 400.
+    /// pixels or more there; small patterns start coarser, down to
+    /// `max(160, 20 (max(cols, rows) + 1))` pixels. Default 400.
     pub coarse_working_size: usize,
     /// If nothing is found on a level, search the next finer one, down to
     /// `max_working_size` (costs time on images without a board). Default
@@ -223,6 +224,17 @@ pub fn detect_chessboard(image: &GrayImage, pattern: (usize, usize), options: &D
     while w.max(h) / factors[factors.len() - 1] > coarse && w.min(h) / (2 * factors[factors.len() - 1]) >= 2 * MIN_SIDE {
         let f = 2 * factors[factors.len() - 1];
         factors.push(f);
+    }
+    // Small patterns can start coarser still: down to squares of about 10
+    // pixels for a board spanning half of the larger side (never below
+    // 160 pixels).
+    let enough = (20 * (pattern.0.max(pattern.1) + 1)).max(160);
+    loop {
+        let f = factors[factors.len() - 1];
+        if w.max(h) / (2 * f) < enough || w.min(h) / (2 * f) < 2 * MIN_SIDE {
+            break;
+        }
+        factors.push(2 * f);
     }
     factors.reverse();
     // The coarsest level straight from the image (one pass over it).

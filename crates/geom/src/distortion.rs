@@ -3,7 +3,9 @@
 //!
 //! # Model
 //!
-//! A normalised point `(x, y) = (X/Z, Y/Z)`, `r^2 = x^2 + y^2`, is moved to
+//! (The fisheye models are in [`crate::fisheye`] and
+//! [`crate::double_sphere`].) A normalised point `(x, y) = (X/Z, Y/Z)`,
+//! `r^2 = x^2 + y^2`, is moved to
 //!
 //! ```text
 //! x_d = x q + 2 p1 x y + p2 (r^2 + 2 x^2) + s1 r^2 + s2 r^4
@@ -25,7 +27,8 @@ pub const NUM_COEFFICIENTS: usize = 12;
 pub const COEFFICIENT_NAMES: [&str; NUM_COEFFICIENTS] =
     ["k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6", "s1", "s2", "s3", "s4"];
 
-/// The distortion models camcal calibrates.
+/// The lens models camcal calibrates: a pinhole with one of OpenCV's
+/// distortion models, or a fisheye projection.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum DistortionModel {
     /// No distortion (the paraxial pinhole).
@@ -38,19 +41,32 @@ pub enum DistortionModel {
     Rational8,
     /// Rational with thin prism, `+ s1..s4`.
     ThinPrism12,
+    /// Kannala-Brandt fisheye `k1..k4` ([`crate::fisheye`], OpenCV's
+    /// `cv::fisheye`); `dist = (k1, k2, k3, k4)`.
+    Fisheye4,
+    /// Double sphere ([`crate::double_sphere`]), beyond 180 degrees;
+    /// `dist = (xi, alpha)`.
+    DoubleSphere,
 }
+
+/// Parameter-vector index of each `dist` entry of the pinhole models
+/// (OpenCV order, `PARAMETER_NAMES` from `k1`).
+const PINHOLE_SLOTS: [usize; NUM_COEFFICIENTS] = [5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16];
 
 impl DistortionModel {
     /// Every model.
-    pub const ALL: [DistortionModel; 5] = [
+    pub const ALL: [DistortionModel; 7] = [
         DistortionModel::None,
         DistortionModel::Radial3,
         DistortionModel::Brown5,
         DistortionModel::Rational8,
         DistortionModel::ThinPrism12,
+        DistortionModel::Fisheye4,
+        DistortionModel::DoubleSphere,
     ];
 
-    /// The model's name: `none`, `radial3`, `brown5`, `rational8`, `thin_prism12`.
+    /// The model's name: `none`, `radial3`, `brown5`, `rational8`,
+    /// `thin_prism12`, `fisheye4`, `double_sphere`.
     pub fn name(&self) -> &'static str {
         match self {
             DistortionModel::None => "none",
@@ -58,6 +74,8 @@ impl DistortionModel {
             DistortionModel::Brown5 => "brown5",
             DistortionModel::Rational8 => "rational8",
             DistortionModel::ThinPrism12 => "thin_prism12",
+            DistortionModel::Fisheye4 => "fisheye4",
+            DistortionModel::DoubleSphere => "double_sphere",
         }
     }
 
@@ -69,23 +87,42 @@ impl DistortionModel {
         })
     }
 
-    /// Length of the model's `dist` vector in OpenCV's layout.
+    /// Whether this is a pinhole with distortion (the closed form applies).
+    pub fn is_pinhole(&self) -> bool {
+        !matches!(self, DistortionModel::Fisheye4 | DistortionModel::DoubleSphere)
+    }
+
+    /// Length of the model's `dist` vector (OpenCV's layout for the
+    /// pinhole models).
     pub fn dist_len(&self) -> usize {
+        self.dist_slots().len()
+    }
+
+    /// Index in the camera parameter vector of each `dist` entry.
+    pub fn dist_slots(&self) -> &'static [usize] {
         match self {
-            DistortionModel::None => 0,
-            DistortionModel::Radial3 | DistortionModel::Brown5 => 5,
-            DistortionModel::Rational8 => 8,
-            DistortionModel::ThinPrism12 => 12,
+            DistortionModel::None => &[],
+            DistortionModel::Radial3 | DistortionModel::Brown5 => &PINHOLE_SLOTS[..5],
+            DistortionModel::Rational8 => &PINHOLE_SLOTS[..8],
+            DistortionModel::ThinPrism12 => &PINHOLE_SLOTS[..],
+            // k1, k2, k3, k4 share the slots (and names) of the pinhole k's.
+            DistortionModel::Fisheye4 => &[5, 6, 9, 10],
+            DistortionModel::DoubleSphere => &[17, 18],
         }
     }
 
-    /// Whether the model estimates coefficient `index` (OpenCV order).
+    /// Whether the model estimates `dist` entry `index`.
     pub fn estimates(&self, index: usize) -> bool {
         match self {
-            DistortionModel::None => false,
             DistortionModel::Radial3 => matches!(index, 0 | 1 | 4),
             _ => index < self.dist_len(),
         }
+    }
+
+    /// Whether the model estimates camera parameter `param` (an index
+    /// into the parameter vector, from 5 on).
+    pub fn estimates_param(&self, param: usize) -> bool {
+        self.dist_slots().iter().enumerate().any(|(i, s)| *s == param && self.estimates(i))
     }
 }
 

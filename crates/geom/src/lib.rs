@@ -35,7 +35,9 @@ assert!((back - corner).norm() < 1e-12);
 #![deny(missing_docs)]
 
 pub mod distortion;
+pub mod double_sphere;
 pub mod error;
+pub mod fisheye;
 pub mod intrinsics;
 pub mod pose;
 pub mod projection;

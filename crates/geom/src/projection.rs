@@ -2,19 +2,25 @@
 //!
 //! # Model
 //!
+//! Every model maps a camera point `P = (X, Y, Z)` to a normalised point
+//! `m = (x', y')`, then through the pinhole intrinsics:
+//!
 //! ```text
-//! (x, y)     = (X/Z, Y/Z)                      Z > 0
-//! (x_d, y_d) = distort(x, y)                   crate::distortion
-//! u = fx x_d + skew y_d + cx,   v = fy y_d + cy
+//! u = fx x' + skew y' + cx,   v = fy y' + cy
 //! ```
 //!
-//! With the pose of a board, `X_cam = R X_board + t`, this is the lecture's
-//! `s [u v 1]^T = M1 M2 [X Y Z 1]^T` followed by the lens distortion, which
-//! maps object points to pixels (up to the scale `s = Z`).
+//! * pinhole models: `m = distort(X/Z, Y/Z)` for `Z > 0` ([`crate::distortion`]);
+//! * `fisheye4`: Kannala-Brandt ([`crate::fisheye`]);
+//! * `double_sphere` ([`crate::double_sphere`]).
 //!
-//! A [`Camera`] keeps its parameters in one vector of
-//! [`NUM_PARAMETERS`] entries, [`PARAMETER_NAMES`] order:
-//! `fx, fy, cx, cy, skew`, then the distortion coefficients in OpenCV order.
+//! With the pose of a board, `P = R X_board + t`, the pinhole case is the
+//! lecture's `s [u v 1]^T = M1 M2 [X Y Z 1]^T` followed by the lens
+//! distortion, which maps object points to pixels (up to the scale `s = Z`).
+//!
+//! A [`Camera`] keeps its parameters in one vector of [`NUM_PARAMETERS`]
+//! entries, [`PARAMETER_NAMES`] order: `fx, fy, cx, cy, skew`, the pinhole
+//! distortion coefficients in OpenCV order (`fisheye4` uses the slots of
+//! `k1, k2, k3, k4`), then `xi, alpha` of the double sphere.
 
 use nalgebra::Vector3;
 
@@ -22,14 +28,15 @@ use crate::distortion::{distort, distort_with_jacobian, undistort, DistortionMod
 use crate::error::{check_finite, Error, Result};
 use crate::intrinsics::Intrinsics;
 use crate::pose::{Pose, PreparedPose};
+use crate::{double_sphere, fisheye};
 
 /// Number of camera parameters.
-pub const NUM_PARAMETERS: usize = 5 + NUM_COEFFICIENTS;
+pub const NUM_PARAMETERS: usize = 5 + NUM_COEFFICIENTS + 2;
 
 /// Parameter names, in the order of [`Camera::params`].
 pub const PARAMETER_NAMES: [&str; NUM_PARAMETERS] = [
     "fx", "fy", "cx", "cy", "skew", "k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6", "s1", "s2",
-    "s3", "s4",
+    "s3", "s4", "xi", "alpha",
 ];
 
 /// Index of a parameter name in [`PARAMETER_NAMES`].
@@ -40,6 +47,14 @@ pub fn parameter_index(name: &str) -> Result<usize> {
             PARAMETER_NAMES.join(", ")
         ))
     })
+}
+
+/// A normalised point with its derivatives.
+struct Normalized {
+    m: [f64; 2],
+    d_point: [[f64; 3]; 2],
+    /// Derivatives w.r.t. the lens parameters (slots from 5 on; the rest 0).
+    d_params: [[f64; NUM_PARAMETERS]; 2],
 }
 
 /// A camera: a distortion model and its parameter vector.
@@ -67,7 +82,7 @@ impl Camera {
     pub fn new(model: DistortionModel, k: &Intrinsics, dist: &[f64]) -> Result<Camera> {
         if dist.len() != model.dist_len() {
             return Err(Error::invalid(format!(
-                "dist has {} coefficients but model {:?} takes {} (OpenCV order k1, k2, p1, p2, k3, ...)",
+                "dist has {} coefficients but model {:?} takes {} (pinhole models: OpenCV order k1, k2, p1, p2, k3, ...; fisheye4: k1..k4; double_sphere: xi, alpha)",
                 dist.len(),
                 model.name(),
                 model.dist_len()
@@ -76,15 +91,15 @@ impl Camera {
         check_finite(dist, "dist")?;
         let mut params = [0.0; NUM_PARAMETERS];
         params[..5].copy_from_slice(&[k.fx, k.fy, k.cx, k.cy, k.skew]);
-        for (i, v) in dist.iter().enumerate() {
+        for (i, (v, slot)) in dist.iter().zip(model.dist_slots()).enumerate() {
             if !model.estimates(i) && *v != 0.0 {
                 return Err(Error::invalid(format!(
                     "dist[{i}] = {v} but model {:?} has no coefficient {}; set it to 0 or choose a larger model",
                     model.name(),
-                    crate::distortion::COEFFICIENT_NAMES[i]
+                    PARAMETER_NAMES[*slot]
                 )));
             }
-            params[5 + i] = *v;
+            params[*slot] = *v;
         }
         Ok(Camera { model, params })
     }
@@ -95,69 +110,140 @@ impl Camera {
         Intrinsics { fx: p[0], fy: p[1], cx: p[2], cy: p[3], skew: p[4] }
     }
 
-    /// The distortion coefficients, all 12, OpenCV order.
+    /// The pinhole distortion coefficients, all 12, OpenCV order.
     pub fn coefficients(&self) -> [f64; NUM_COEFFICIENTS] {
         let mut c = [0.0; NUM_COEFFICIENTS];
-        c.copy_from_slice(&self.params[5..]);
+        c.copy_from_slice(&self.params[5..5 + NUM_COEFFICIENTS]);
         c
     }
 
-    /// The `dist` vector of the model's length, OpenCV order.
+    /// The `dist` vector of the model (OpenCV order for the pinhole models).
     pub fn dist(&self) -> Vec<f64> {
-        self.params[5..5 + self.model.dist_len()].to_vec()
+        self.model.dist_slots().iter().map(|s| self.params[*s]).collect()
     }
 
-    /// Pixel of a camera point, `None` if it is not in front (`Z <= 0`).
+    fn fisheye_k(&self) -> [f64; 4] {
+        let p = &self.params;
+        [p[5], p[6], p[9], p[10]]
+    }
+
+    /// The normalised point of `p` (module docs), `None` outside the valid region.
+    #[inline]
+    fn normalize(&self, p: &Vector3<f64>) -> Option<[f64; 2]> {
+        match self.model {
+            DistortionModel::Fisheye4 => fisheye::project(&self.fisheye_k(), [p.x, p.y, p.z]).map(|r| r.0),
+            DistortionModel::DoubleSphere => {
+                double_sphere::project(self.params[17], self.params[18], [p.x, p.y, p.z]).map(|r| r.0)
+            }
+            _ => {
+                if !(p.z > 0.0) {
+                    return None;
+                }
+                Some(distort(&self.coefficients(), p.x / p.z, p.y / p.z))
+            }
+        }
+    }
+
+    #[inline]
+    fn normalize_with_jacobian(&self, p: &Vector3<f64>) -> Option<Normalized> {
+        let mut d_params = [[0.0; NUM_PARAMETERS]; 2];
+        match self.model {
+            DistortionModel::Fisheye4 => {
+                let (m, d_point, d_k) = fisheye::project(&self.fisheye_k(), [p.x, p.y, p.z])?;
+                for (j, slot) in [5usize, 6, 9, 10].iter().enumerate() {
+                    d_params[0][*slot] = d_k[0][j];
+                    d_params[1][*slot] = d_k[1][j];
+                }
+                Some(Normalized { m, d_point, d_params })
+            }
+            DistortionModel::DoubleSphere => {
+                let (m, d_point, d) = double_sphere::project(self.params[17], self.params[18], [p.x, p.y, p.z])?;
+                for r in 0..2 {
+                    d_params[r][17] = d[r][0];
+                    d_params[r][18] = d[r][1];
+                }
+                Some(Normalized { m, d_point, d_params })
+            }
+            _ => {
+                if !(p.z > 0.0) {
+                    return None;
+                }
+                let iz = 1.0 / p.z;
+                let (x, y) = (p.x * iz, p.y * iz);
+                let d = distort_with_jacobian(&self.coefficients(), x, y);
+                for r in 0..2 {
+                    d_params[r][5..5 + NUM_COEFFICIENTS].copy_from_slice(&d.d_coeffs[r]);
+                }
+                // d(x,y)/dP = [[1/Z, 0, -x/Z], [0, 1/Z, -y/Z]]
+                let mut d_point = [[0.0; 3]; 2];
+                for r in 0..2 {
+                    let [a, b] = d.d_point[r];
+                    d_point[r] = [a * iz, b * iz, -(a * x + b * y) * iz];
+                }
+                Some(Normalized { m: d.point, d_point, d_params })
+            }
+        }
+    }
+
+    /// Pixel of a camera point, `None` outside the model's valid region
+    /// (for the pinhole models: not in front, `Z <= 0`).
     #[inline]
     pub fn project(&self, p: &Vector3<f64>) -> Option<[f64; 2]> {
-        if !(p.z > 0.0) {
-            return None;
-        }
-        let c = self.coefficients();
-        let [xd, yd] = distort(&c, p.x / p.z, p.y / p.z);
-        Some(self.intrinsics().to_pixel(xd, yd))
+        let [x, y] = self.normalize(p)?;
+        Some(self.intrinsics().to_pixel(x, y))
     }
 
     /// [`project`](Camera::project) with the Jacobians.
     #[inline]
     pub fn project_with_jacobian(&self, p: &Vector3<f64>) -> Option<Projected> {
-        if !(p.z > 0.0) {
-            return None;
-        }
         let k = self.intrinsics();
-        let c = self.coefficients();
-        let iz = 1.0 / p.z;
-        let (x, y) = (p.x * iz, p.y * iz);
-        let d = distort_with_jacobian(&c, x, y);
-        let [xd, yd] = d.point;
+        let n = self.normalize_with_jacobian(p)?;
+        let [xd, yd] = n.m;
         let mut d_params = [[0.0; NUM_PARAMETERS]; 2];
         d_params[0][0] = xd;
         d_params[0][2] = 1.0;
         d_params[0][4] = yd;
         d_params[1][1] = yd;
         d_params[1][3] = 1.0;
-        for j in 0..NUM_COEFFICIENTS {
-            d_params[0][5 + j] = k.fx * d.d_coeffs[0][j] + k.skew * d.d_coeffs[1][j];
-            d_params[1][5 + j] = k.fy * d.d_coeffs[1][j];
+        for j in 5..NUM_PARAMETERS {
+            d_params[0][j] = k.fx * n.d_params[0][j] + k.skew * n.d_params[1][j];
+            d_params[1][j] = k.fy * n.d_params[1][j];
         }
-        // d(u,v)/d(x,y) = [[fx, skew], [0, fy]] d(x_d,y_d)/d(x,y)
-        let [[a, b], [cc, dd]] = d.d_point;
-        let duv = [[k.fx * a + k.skew * cc, k.fx * b + k.skew * dd], [k.fy * cc, k.fy * dd]];
-        // d(x,y)/dX = [[1/Z, 0, -x/Z], [0, 1/Z, -y/Z]]
         let mut d_point = [[0.0; 3]; 2];
-        for r in 0..2 {
-            d_point[r] = [duv[r][0] * iz, duv[r][1] * iz, -(duv[r][0] * x + duv[r][1] * y) * iz];
+        for c in 0..3 {
+            d_point[0][c] = k.fx * n.d_point[0][c] + k.skew * n.d_point[1][c];
+            d_point[1][c] = k.fy * n.d_point[1][c];
         }
         Some(Projected { pixel: k.to_pixel(xd, yd), d_params, d_point })
     }
 
+    /// The viewing direction of a pixel: `(x, y, 1)` for the pinhole models
+    /// (undistorted normalised coordinates), a unit vector for the fisheye
+    /// models (which see beyond 90 degrees); `None` outside the valid region.
+    pub fn unproject_ray(&self, uv: [f64; 2]) -> Option<Vector3<f64>> {
+        let m = self.intrinsics().from_pixel(uv[0], uv[1]);
+        match self.model {
+            DistortionModel::Fisheye4 => fisheye::unproject(&self.fisheye_k(), m).map(Vector3::from),
+            DistortionModel::DoubleSphere => {
+                double_sphere::unproject(self.params[17], self.params[18], m).map(Vector3::from)
+            }
+            _ => {
+                let [x, y] = undistort(&self.coefficients(), m[0], m[1])?;
+                Some(Vector3::new(x, y, 1.0))
+            }
+        }
+    }
+
     /// The ray `(x, y, 1)` of a pixel (undistorted normalised coordinates),
     /// `None` outside the model's valid region (see
-    /// [`undistort`](crate::distortion::undistort)).
+    /// [`undistort`](crate::distortion::undistort)) or, for the fisheye
+    /// models, beyond 90 degrees from the axis.
     pub fn unproject(&self, uv: [f64; 2]) -> Option<Vector3<f64>> {
-        let [xd, yd] = self.intrinsics().from_pixel(uv[0], uv[1]);
-        let [x, y] = undistort(&self.coefficients(), xd, yd)?;
-        Some(Vector3::new(x, y, 1.0))
+        let r = self.unproject_ray(uv)?;
+        if !(r.z > 1e-12 * r.norm()) {
+            return None;
+        }
+        Some(r / r.z)
     }
 
     /// Pixel of a board point seen at `pose`.
@@ -169,7 +255,7 @@ impl Camera {
     /// `uv` (board coordinates), `None` if the ray misses the plane in front
     /// of the camera.
     pub fn back_project_to_plane(&self, pose: &Pose, uv: [f64; 2]) -> Option<Vector3<f64>> {
-        let ray = self.unproject(uv)?;
+        let ray = self.unproject_ray(uv)?;
         let rt = pose.rotation().transpose();
         // Camera centre and ray direction in board coordinates.
         let centre = -(rt * pose.tvec);

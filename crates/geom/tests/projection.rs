@@ -6,6 +6,11 @@ use common::{central_diff, Rng};
 use nalgebra::Vector3;
 
 fn sample_coeffs(model: DistortionModel) -> Vec<f64> {
+    match model {
+        DistortionModel::Fisheye4 => return vec![0.021, -0.012, 0.0031, -0.0006],
+        DistortionModel::DoubleSphere => return vec![-0.21, 0.61],
+        _ => {}
+    }
     let all = [-0.25, 0.08, 0.0012, -0.0008, -0.01, 0.02, -0.01, 0.005, 0.001, -0.0005, 0.0007, 0.0003];
     (0..model.dist_len()).map(|i| if model.estimates(i) { all[i] } else { 0.0 }).collect()
 }
@@ -157,4 +162,46 @@ fn pose_compose_and_inverse() {
     assert!((ab.transform(&x) - a.transform(&b.transform(&x))).norm() < 1e-14);
     let id = a.compose(&a.inverse());
     assert!(id.rvec.norm() < 1e-15 && id.tvec.norm() < 1e-14);
+}
+
+#[test]
+fn fisheye_models_round_trip_beyond_ninety_degrees() {
+    let k = Intrinsics { fx: 300.0, fy: 299.0, cx: 640.0, cy: 480.0, skew: 0.0 };
+    let models = [
+        (DistortionModel::Fisheye4, vec![0.021, -0.012, 0.0031, -0.0006], 100.0f64),
+        (DistortionModel::DoubleSphere, vec![-0.21, 0.61], 110.0f64),
+    ];
+    let mut rng = Rng(8);
+    for (model, dist, max_deg) in models {
+        let cam = Camera::new(model, &k, &dist).unwrap();
+        for _ in 0..500 {
+            let theta = rng.uniform(0.0, max_deg.to_radians());
+            let phi = rng.uniform(-3.2, 3.2);
+            let p = Vector3::new(theta.sin() * phi.cos(), theta.sin() * phi.sin(), theta.cos()) * rng.uniform(0.5, 5.0);
+            let uv = cam.project(&p).unwrap_or_else(|| panic!("{model:?} theta {theta}"));
+            let ray = cam.unproject_ray(uv).unwrap();
+            let uv2 = cam.project(&ray).unwrap();
+            assert!((uv2[0] - uv[0]).hypot(uv2[1] - uv[1]) < 1e-9, "{model:?} theta {theta}");
+            assert!((ray.normalize() - p.normalize()).norm() < 1e-9);
+        }
+        // Behind the camera, on the axis: no projection.
+        assert!(cam.project(&Vector3::new(0.0, 0.0, -1.0)).is_none());
+    }
+}
+
+#[test]
+fn fisheye4_matches_the_opencv_formula_in_front() {
+    // cv::fisheye: a = X/Z, r = |a|, theta = atan(r), theta_d = theta (1 + k1 theta^2 + ...).
+    let k = Intrinsics { fx: 300.0, fy: 299.0, cx: 640.0, cy: 480.0, skew: 0.6 };
+    let d: [f64; 4] = [0.021, -0.012, 0.0031, -0.0006];
+    let cam = Camera::new(DistortionModel::Fisheye4, &k, &d).unwrap();
+    let p: Vector3<f64> = Vector3::new(0.3, -0.2, 0.5);
+    let (a, b): (f64, f64) = (p.x / p.z, p.y / p.z);
+    let r = a.hypot(b);
+    let t = r.atan();
+    let td = t * (1.0 + d[0] * t.powi(2) + d[1] * t.powi(4) + d[2] * t.powi(6) + d[3] * t.powi(8));
+    let (xp, yp) = (td / r * a, td / r * b);
+    let want = [k.fx * (xp + (k.skew / k.fx) * yp) + k.cx, k.fy * yp + k.cy];
+    let got = cam.project(&p).unwrap();
+    assert!((got[0] - want[0]).abs() < 1e-10 && (got[1] - want[1]).abs() < 1e-10);
 }

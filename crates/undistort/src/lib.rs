@@ -44,6 +44,7 @@ assert!(out.iter().all(|&p| p == 200));
 #![deny(missing_docs)]
 
 use camcal_geom::{Camera, Error, Intrinsics, Result};
+
 use rayon::prelude::*;
 
 /// Source pixel of every output pixel, row-major; `NaN` where the ray has
@@ -75,18 +76,15 @@ pub fn undistort_map(camera: &Camera, new_k: &Intrinsics, width: usize, height: 
     if !(new_k.fx > 0.0 && new_k.fy > 0.0) {
         return Err(Error::invalid("new_K must have positive focal lengths"));
     }
-    let k = camera.intrinsics();
-    let c = camera.coefficients();
     let mut u = vec![0f32; width * height];
     let mut v = vec![0f32; width * height];
     u.par_chunks_mut(width).zip(v.par_chunks_mut(width)).enumerate().for_each(|(row, (ur, vr))| {
         for col in 0..width {
             let [x, y] = new_k.from_pixel(col as f64, row as f64);
-            let [xd, yd] = camcal_geom::distortion::distort(&c, x, y);
-            let [su, sv] = k.to_pixel(xd, yd);
-            let ok = su.is_finite() && sv.is_finite();
-            ur[col] = if ok { su as f32 } else { f32::NAN };
-            vr[col] = if ok { sv as f32 } else { f32::NAN };
+            let source = camera.project(&nalgebra::Vector3::new(x, y, 1.0));
+            let (su, sv) = source.map(|[a, b]| (a as f32, b as f32)).unwrap_or((f32::NAN, f32::NAN));
+            ur[col] = su;
+            vr[col] = sv;
         }
     });
     Ok(Map { width, height, u, v })
@@ -154,24 +152,25 @@ pub fn new_camera_matrix(camera: &Camera, width: usize, height: usize, alpha: f6
     }
     let (w, h) = ((width - 1) as f64, (height - 1) as f64);
     let n = 64;
-    let ray = |u: f64, v: f64| -> Result<[f64; 2]> {
-        camera.unproject([u, v]).map(|r| [r.x, r.y]).ok_or_else(|| {
-            Error::degenerate(format!(
-                "pixel ({u:.0}, {v:.0}) of the image lies outside the distortion model's valid region; \
-                 the model cannot be undistorted over the whole image (is it the right calibration?)"
-            ))
-        })
-    };
-    // Border points, per side.
+    // Pixels outside the model's valid region (a polynomial that folds back
+    // before the image corner, far outside the calibrated area) have no
+    // undistorted position and are skipped.
+    let ray = |u: f64, v: f64| camera.unproject([u, v]).map(|r| [r.x, r.y]);
     let mut left = f64::NEG_INFINITY;
     let mut right = f64::INFINITY;
     let mut top = f64::NEG_INFINITY;
     let mut bottom = f64::INFINITY;
     let (mut ol, mut or, mut ot, mut ob) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    let mut seen = [0usize; 4];
+    let mut skipped = 0usize;
     for k in 0..=n {
         let s = k as f64 / n as f64;
         for (u, v, side) in [(0.0, s * h, 0), (w, s * h, 1), (s * w, 0.0, 2), (s * w, h, 3)] {
-            let [x, y] = ray(u, v)?;
+            let Some([x, y]) = ray(u, v) else {
+                skipped += 1;
+                continue;
+            };
+            seen[side] += 1;
             match side {
                 0 => left = left.max(x),
                 1 => right = right.min(x),
@@ -184,15 +183,23 @@ pub fn new_camera_matrix(camera: &Camera, width: usize, height: usize, alpha: f6
             ob = ob.max(y);
         }
     }
+    if seen.iter().any(|c| *c < (n + 1) / 4) {
+        return Err(Error::degenerate(format!(
+            "{skipped} of {} border pixels lie outside the lens model's valid region; the model cannot \
+             be undistorted over this image (is it the right calibration for this image size?)",
+            4 * (n + 1)
+        )));
+    }
     // The outer box: the border is the extreme for barrel/pincushion lenses,
     // but check the interior too.
     for i in 0..=16 {
         for j in 0..=16 {
-            let [x, y] = ray(w * i as f64 / 16.0, h * j as f64 / 16.0)?;
-            ol = ol.min(x);
-            or = or.max(x);
-            ot = ot.min(y);
-            ob = ob.max(y);
+            if let Some([x, y]) = ray(w * i as f64 / 16.0, h * j as f64 / 16.0) {
+                ol = ol.min(x);
+                or = or.max(x);
+                ot = ot.min(y);
+                ob = ob.max(y);
+            }
         }
     }
     if !(right > left && bottom > top) {

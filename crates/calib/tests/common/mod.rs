@@ -31,6 +31,11 @@ pub fn board(cols: usize, rows: usize, square: f64) -> Vec<Vector3<f64>> {
 }
 
 pub fn true_coeffs(model: DistortionModel) -> Vec<f64> {
+    match model {
+        DistortionModel::Fisheye4 => return vec![0.021, -0.012, 0.0031, -0.0006],
+        DistortionModel::DoubleSphere => return vec![-0.21, 0.61],
+        _ => {}
+    }
     let all = [-0.21, 0.07, 0.0011, -0.0007, -0.02, 0.05, -0.02, 0.01, 0.0012, -0.0004, 0.0009, 0.0003];
     (0..model.dist_len()).map(|i| if model.estimates(i) { all[i] } else { 0.0 }).collect()
 }
