@@ -217,7 +217,8 @@ fn model_fit(img: &GrayImage, p: [f64; 2], u: [f64; 2], v: [f64; 2], w: usize, s
     let a0 = (nf * sib - sb * si) / den;
     let m0 = (si - a0 * sb) / nf;
     let mut th = [pr[0], pr[1], t1, t2, m0, a0, s0];
-    let (mut cost, mut jtj, mut jtr) = normal_equations(&xs, &th);
+    let samples = Samples::new(&xs);
+    let (mut cost, mut jtj, mut jtr) = normal_equations(&samples, &th);
     let mut lambda = 1e-4;
     let mut tries = 0;
     for _ in 0..20 {
@@ -233,7 +234,7 @@ fn model_fit(img: &GrayImage, p: [f64; 2], u: [f64; 2], v: [f64; 2], w: usize, s
         }
         let step = (delta[0] * delta[0] + delta[1] * delta[1]).sqrt();
         if cand[6] > 0.05 {
-            let (c, j2, r2) = normal_equations(&xs, &cand);
+            let (c, j2, r2) = normal_equations(&samples, &cand);
             if c < cost {
                 th = cand;
                 cost = c;
@@ -258,56 +259,103 @@ fn model_fit(img: &GrayImage, p: [f64; 2], u: [f64; 2], v: [f64; 2], w: usize, s
     Some((finish(&th, cost, nf, p, w, min_contrast)?, th[6]))
 }
 
+/// The window pixels in lanes of [`LANES`]: coordinates relative to the
+/// window centre, intensity and a 0/1 mask for the padding.
+struct Samples {
+    x: Vec<f32>,
+    y: Vec<f32>,
+    i: Vec<f32>,
+    mask: Vec<f32>,
+}
+
+const LANES: usize = 8;
+
+impl Samples {
+    fn new(xs: &[[f32; 3]]) -> Samples {
+        let n = xs.len().div_ceil(LANES) * LANES;
+        let mut s = Samples { x: vec![0.0; n], y: vec![0.0; n], i: vec![0.0; n], mask: vec![0.0; n] };
+        for (k, q) in xs.iter().enumerate() {
+            s.x[k] = q[0];
+            s.y[k] = q[1];
+            s.i[k] = q[2];
+            s.mask[k] = 1.0;
+        }
+        s
+    }
+}
+
 /// Cost `sum r^2`, `J^T J` and `J^T r` of the junction model at `th` over
-/// the window pixels `xs` (`[x, y, I]`).
-fn normal_equations(xs: &[[f32; 3]], th: &[f64; 7]) -> (f64, [[f64; 7]; 7], [f64; 7]) {
-    // Single precision inside (coordinates are relative to the window,
-    // sums run over a few hundred pixels), double precision outside.
-    let mut jtj = [[0f32; 7]; 7];
-    let mut jtr = [0f32; 7];
-    let mut cost = 0f32;
+/// the window samples, in single precision lanes (coordinates are
+/// relative to the window, sums run over a few hundred pixels).
+fn normal_equations(xs: &Samples, th: &[f64; 7]) -> (f64, [[f64; 7]; 7], [f64; 7]) {
     let (s1, c1) = th[2].sin_cos();
     let (s2, c2) = th[3].sin_cos();
     let (s1, c1, s2, c2) = (s1 as f32, c1 as f32, s2 as f32, c2 as f32);
     let (m, a, inv_s) = (th[4] as f32, th[5] as f32, (1.0 / th[6]) as f32);
     let (px, py) = (th[0] as f32, th[1] as f32);
-    for q in xs {
-        let dx = q[0] - px;
-        let dy = q[1] - py;
-        let d1 = -s1 * dx + c1 * dy;
-        let d2 = -s2 * dx + c2 * dy;
-        let (e1, de1) = step_profile(d1 * inv_s);
-        let (e2, de2) = step_profile(d2 * inv_s);
-        let (de1, de2) = (de1 * inv_s, de2 * inv_s);
-        let r = q[2] - (m + a * e1 * e2);
-        cost += r * r;
-        // d d_i / d p = -n_i; d d_i / d t_i = -(dir_i . (x - p)).
-        let g1 = a * de1 * e2;
-        let g2 = a * e1 * de2;
-        let j = [
-            g1 * s1 + g2 * s2,
-            -g1 * c1 - g2 * c2,
-            -g1 * (c1 * dx + s1 * dy),
-            -g2 * (c2 * dx + s2 * dy),
-            1.0,
-            e1 * e2,
-            -(g1 * d1 + g2 * d2) * inv_s,
-        ];
-        for i in 0..7 {
-            jtr[i] += j[i] * r;
-            for k in i..7 {
-                jtj[i][k] += j[i] * j[k];
+    // 28 entries of the upper triangle of J^T J, 7 of J^T r, the cost.
+    let mut acc = [[0f32; LANES]; 36];
+    let chunks = xs.x.len() / LANES;
+    for c in 0..chunks {
+        let o = c * LANES;
+        let (qx, qy, qi, qm) = (&xs.x[o..o + LANES], &xs.y[o..o + LANES], &xs.i[o..o + LANES], &xs.mask[o..o + LANES]);
+        let mut j = [[0f32; LANES]; 7];
+        let mut r = [0f32; LANES];
+        for l in 0..LANES {
+            let dx = qx[l] - px;
+            let dy = qy[l] - py;
+            let d1 = -s1 * dx + c1 * dy;
+            let d2 = -s2 * dx + c2 * dy;
+            let (e1, de1) = step_profile(d1 * inv_s);
+            let (e2, de2) = step_profile(d2 * inv_s);
+            let (de1, de2) = (de1 * inv_s, de2 * inv_s);
+            let mk = qm[l];
+            r[l] = mk * (qi[l] - (m + a * e1 * e2));
+            // d d_i / d p = -n_i; d d_i / d t_i = -(dir_i . (x - p)).
+            let g1 = mk * a * de1 * e2;
+            let g2 = mk * a * e1 * de2;
+            j[0][l] = g1 * s1 + g2 * s2;
+            j[1][l] = -g1 * c1 - g2 * c2;
+            j[2][l] = -g1 * (c1 * dx + s1 * dy);
+            j[3][l] = -g2 * (c2 * dx + s2 * dy);
+            j[4][l] = mk;
+            j[5][l] = mk * e1 * e2;
+            j[6][l] = -(g1 * d1 + g2 * d2) * inv_s;
+        }
+        let mut idx = 0;
+        for p in 0..7 {
+            for q in p..7 {
+                for l in 0..LANES {
+                    acc[idx][l] += j[p][l] * j[q][l];
+                }
+                idx += 1;
             }
         }
-    }
-    let mut out = [[0f64; 7]; 7];
-    for i in 0..7 {
-        for k in i..7 {
-            out[i][k] = jtj[i][k] as f64;
-            out[k][i] = jtj[i][k] as f64;
+        for p in 0..7 {
+            for l in 0..LANES {
+                acc[28 + p][l] += j[p][l] * r[l];
+            }
+        }
+        for l in 0..LANES {
+            acc[35][l] += r[l] * r[l];
         }
     }
-    (cost as f64, out, jtr.map(|v| v as f64))
+    let sum = |v: &[f32; LANES]| v.iter().map(|&x| x as f64).sum::<f64>();
+    let mut jtj = [[0f64; 7]; 7];
+    let mut idx = 0;
+    for p in 0..7 {
+        for q in p..7 {
+            let v = sum(&acc[idx]);
+            jtj[p][q] = v;
+            jtj[q][p] = v;
+            idx += 1;
+        }
+    }
+    let mut jtr = [0f64; 7];
+    for p in 0..7 {
+        jtr[p] = sum(&acc[28 + p]);
+    }
+    (sum(&acc[35]), jtj, jtr)
 }
 
 fn finish(th: &[f64; 7], cost: f64, n: f64, p: [f64; 2], w: usize, min_contrast: f64) -> Option<Refined> {
@@ -327,18 +375,15 @@ fn finish(th: &[f64; 7], cost: f64, n: f64, p: [f64; 2], w: usize, min_contrast:
 /// `[-1, 1]` (odd, like every blurred step, and cheap).
 #[inline]
 fn step_profile(z: f32) -> (f32, f32) {
-    if z >= 3.0 {
-        (1.0, 0.0)
-    } else if z <= -3.0 {
-        (-1.0, 0.0)
-    } else {
-        let z2 = z * z;
-        let den = 27.0 + 9.0 * z2;
-        let e = z * (27.0 + z2) / den;
-        // d/dz [z (27 + z^2) / (27 + 9 z^2)]
-        let de = ((27.0 + 3.0 * z2) * den - z * (27.0 + z2) * 18.0 * z) / (den * den);
-        (e, de)
-    }
+    // Exactly +-1 with zero slope at |z| = 3, so clamping is smooth.
+    let z = z.clamp(-3.0, 3.0);
+    let z2 = z * z;
+    let den = 27.0 + 9.0 * z2;
+    let inv = 1.0 / den;
+    let e = z * (27.0 + z2) * inv;
+    // d/dz [z (27 + z^2) / (27 + 9 z^2)] = 9 (9 - z^2)^2 / (27 + 9 z^2)^2
+    let t = 9.0 - z2;
+    (e, 9.0 * t * t * inv * inv)
 }
 
 #[inline]
