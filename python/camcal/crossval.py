@@ -1,0 +1,296 @@
+r"""Cross-validation: do two calibrations of the same camera agree as well as
+their uncertainties say they should?
+
+:func:`compare` follows mrcal's projection difference. Two solutions put
+the camera frame at slightly different orientations (each is tied to its
+own boards), and a small common rotation is not a difference of the
+lens model. So a rotation ``R`` is fitted first, minimising over the area
+the corners covered
+
+.. math:: \sum_q \| \pi_B(R\, v_A(q)) - q \|^2,\qquad v_A(q) = \pi_A^{-1}(q)
+
+(directions, i.e. points at infinity), and then
+``diff(q) = |pi_B(R v_A(q)) - q|`` over the whole image. The difference
+expected from noise alone is ``expected(q) = sqrt(tr(C_A(q) + C_B(q)))``,
+the RMS length of the difference of two independent projections with the
+2 x 2 covariances of :func:`camcal.projection_uncertainty`, after the same
+rotation fit is applied to the noise (the linearised projection ``J_c(q)``
+of each calibration loses its least-squares rotational part over the fit
+area, ``N_c = J_c - J_w (J_w^T J_w)^-1 sum J_w^T J_c``, and
+``C_c = N_c Sigma_c N_c^T``; without it the rotational uncertainty of the
+camera frame, which the fit removes, would inflate the expectation). Their ratio,
+inside the covered area, is the verdict: near or below 1 the two agree;
+much above it the model is too simple for the lens or the data are
+inconsistent.
+
+:func:`cross_validate` splits the views of one data set into two
+interleaved halves, calibrates each and compares them.
+:func:`residual_structure` tests the residuals of one solution for
+structure (binned means against their noise expectation).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .calibration import Calibration
+from .errors import InvalidInputError
+from .geometry import project_camera_points, unproject_points
+from .uncertainty import covered_polygon, grid_points, inside_polygon, joint_covariance, projection_jacobian
+
+__all__ = ["compare", "cross_validate", "residual_structure", "fit_rotation", "CONSISTENT_RATIO", "STRUCTURE_RATIO",
+           "structure_limit"]
+
+#: A median ratio of difference to expected difference above this is
+#: reported as a model error / inconsistent data.
+CONSISTENT_RATIO = 2.0
+
+#: Residual structure (:func:`residual_structure` ratio) above this is a
+#: model error (the floor of :func:`structure_limit`).
+STRUCTURE_RATIO = 1.25
+
+
+def structure_limit(dof: int) -> float:
+    """The largest residual-structure ratio noise explains: the chi-square
+    test at about 0.1 % (``sqrt(1 + 3.1 sqrt(2/dof))``), at least
+    :data:`STRUCTURE_RATIO`."""
+    if dof <= 0:
+        return math.nan
+    return max(STRUCTURE_RATIO, math.sqrt(1.0 + 3.1 * math.sqrt(2.0 / dof)))
+
+
+def _skew(p):
+    z = np.zeros(p.shape[:-1])
+    return np.stack([np.stack([z, -p[..., 2], p[..., 1]], -1),
+                     np.stack([p[..., 2], z, -p[..., 0]], -1),
+                     np.stack([-p[..., 1], p[..., 0], z], -1)], -2)
+
+
+def _rotation(w):
+    th = float(np.linalg.norm(w))
+    W = _skew(np.asarray(w, dtype=float))
+    if th < 1e-12:
+        return np.eye(3) + W
+    return np.eye(3) + math.sin(th) / th * W + (1 - math.cos(th)) / th ** 2 * W @ W
+
+
+def fit_rotation(rays, target, project, iterations: int = 20) -> np.ndarray:
+    """The rotation ``R`` minimising ``sum |project(R rays) - target|^2``
+    (Gauss-Newton on ``R <- exp([w]x) R``). ``project(points) -> (uv,
+    d_point (n, 2, 3))``."""
+    R = np.eye(3)
+    for _ in range(int(iterations)):
+        p = rays @ R.T
+        uv, Jp = project(p)
+        e = (uv - target).reshape(-1)
+        J = np.einsum("nij,njk->nik", Jp, -_skew(p)).reshape(-1, 3)
+        ok = np.isfinite(e) & np.all(np.isfinite(J), axis=1)
+        if ok.sum() < 3:
+            break
+        step = np.linalg.lstsq(J[ok], -e[ok], rcond=None)[0]
+        R = _rotation(step) @ R
+        if np.linalg.norm(step) < 1e-14:
+            break
+    return R
+
+
+def _corners(cal):
+    return [np.asarray(p, dtype=float).reshape(-1, 2) for p in (cal.image_points or [])]
+
+
+def _verdict(ratio: float) -> str:
+    if not math.isfinite(ratio):
+        return "unknown: the uncertainty of one of the calibrations is not defined"
+    if ratio <= CONSISTENT_RATIO:
+        return "consistent: the two calibrations differ by no more than their noise explains"
+    return (f"the difference is {ratio:.1f} times larger than the noise explains: the model is too simple or "
+            "the data inconsistent")
+
+
+def compare(cal_a: Calibration, cal_b: Calibration, *, grid=(40, 30), distance=None) -> dict:
+    """Projection difference of two calibrations against the difference
+    their uncertainties explain (mrcal's diff with the rotation fit).
+
+    Parameters
+    ----------
+    cal_a, cal_b : Calibration
+        Same image size; their poses and corners give the uncertainties
+        (without them the expected difference is NaN).
+    grid : (columns, rows)
+    distance : float, optional
+        Distance for the uncertainty (``None``: infinity, as the diff).
+
+    Returns
+    -------
+    dict with ``diff``, ``expected``, ``ratio`` (rows, cols maps, px),
+    ``inside`` (the covered-area mask), ``u``, ``v``, ``rotation`` (3 x 3,
+    A's camera frame to B's), ``rotation_deg``, ``median_diff``,
+    ``worst_diff``, ``median_expected``, ``median_ratio``, ``worst_ratio``
+    (inside the covered area), ``consistent`` (bool) and ``verdict``
+    (plain words).
+
+    Examples
+    --------
+    >>> res = camcal.compare(camcal.load("a.json"), camcal.load("b.json"))  # doctest: +SKIP
+    >>> res["verdict"]                                                        # doctest: +SKIP
+    'consistent: the two calibrations differ by no more than their noise explains'
+    """
+    if tuple(cal_a.image_size) != tuple(cal_b.image_size):
+        raise InvalidInputError(f"the calibrations have different image sizes ({cal_a.image_size[0]}x"
+                                f"{cal_a.image_size[1]} and {cal_b.image_size[0]}x{cal_b.image_size[1]})")
+    u, v, pts = grid_points(cal_a.image_size, grid)
+    corners = _corners(cal_a) + _corners(cal_b)
+    if corners:
+        inside = inside_polygon(pts, covered_polygon(np.concatenate(corners)))
+    else:
+        inside = np.ones(len(pts), dtype=bool)
+    rays = unproject_points(pts, cal_a.K, cal_a.dist, model=cal_a.model)
+    ok = np.all(np.isfinite(rays), axis=1)
+    rays = np.where(ok[:, None], rays, [0.0, 0.0, 1.0])
+    rays /= np.linalg.norm(rays, axis=1, keepdims=True)
+
+    def project_b(p):
+        uv, _, jp = project_camera_points(p, cal_b.K, cal_b.dist, model=cal_b.model, jacobian=True)
+        return uv, jp
+
+    fit = inside & ok
+    if fit.sum() < 3:
+        fit = ok
+    R = fit_rotation(rays[fit], pts[fit], project_b)
+    q = project_camera_points(rays @ R.T, cal_b.K, cal_b.dist, model=cal_b.model)
+    diff = np.linalg.norm(q - pts, axis=1)
+    diff[~ok] = np.nan
+
+    # the rotation fit also absorbs the rotational part of the noise: the
+    # expected difference is that of the noise left after the same fit
+    p = rays @ R.T
+    _, jp = project_b(p)
+    jw = np.einsum("nij,njk->nik", jp, -_skew(p))
+    jw = np.where(ok[:, None, None], jw, 0.0)
+    fw = jw[fit].reshape(-1, 3)
+    H = fw.T @ fw
+
+    def cov(c):
+        try:
+            valid, M = projection_jacobian(c, pts, distance=distance)
+            C = joint_covariance(c)
+        except InvalidInputError:
+            return np.full((len(pts), 2, 2), np.nan)
+        M = np.where(valid[:, None, None], M, 0.0)
+        A = np.linalg.solve(H, fw.T @ M[fit].reshape(-1, M.shape[2]))
+        N = M - np.einsum("nik,kp->nip", jw, A)
+        out = np.einsum("nia,ab,njb->nij", N, C, N)
+        out[~valid] = np.nan
+        return out
+
+    ca, cb = cov(cal_a), cov(cal_b)
+    expected = np.sqrt(np.trace(ca + cb, axis1=1, axis2=2))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = diff / expected
+    sel = inside & np.isfinite(ratio)
+
+    def stat(f, x):
+        return float(f(x[sel])) if sel.any() else math.nan
+
+    median_ratio = stat(np.median, ratio)
+    angle = math.degrees(math.acos(max(-1.0, min(1.0, (np.trace(R) - 1) / 2))))
+    shape = (len(v), len(u))
+    return {
+        "diff": diff.reshape(shape),
+        "expected": expected.reshape(shape),
+        "ratio": ratio.reshape(shape),
+        "inside": inside.reshape(shape),
+        "u": u,
+        "v": v,
+        "rotation": R,
+        "rotation_deg": angle,
+        "median_diff": stat(np.median, diff),
+        "worst_diff": stat(np.max, diff),
+        "median_expected": stat(np.median, expected),
+        "median_ratio": median_ratio,
+        "worst_ratio": stat(np.max, ratio),
+        "consistent": bool(math.isfinite(median_ratio) and median_ratio <= CONSISTENT_RATIO),
+        "verdict": _verdict(median_ratio),
+    }
+
+
+def cross_validate(object_points, image_points, image_size, *, grid=(40, 30), **calibrate_kwargs) -> dict:
+    """Splits the views in two interleaved halves (0, 2, 4, ... and 1, 3,
+    5, ...), calibrates each with ``calibrate_kwargs`` and compares them
+    (:func:`compare`). Returns compare's dict plus ``calibrations`` (the
+    two halves), ``halves`` (their view indices) and ``structure`` (the
+    larger :func:`residual_structure` ratio of the halves); a structure
+    above its limit (:func:`structure_limit`) also makes the verdict a model error.
+
+    Examples
+    --------
+    >>> res = camcal.cross_validate(obj, img, (1280, 960), model="brown5")  # doctest: +SKIP
+    >>> res["consistent"], res["median_ratio"]                              # doctest: +SKIP
+    (True, 0.4)
+    """
+    from .calib import calibrate
+
+    obj, img = list(object_points), list(image_points)
+    if len(obj) != len(img):
+        raise InvalidInputError(f"object_points has {len(obj)} views, image_points {len(img)}")
+    if len(obj) < 6:
+        raise InvalidInputError(f"cross-validation needs at least 6 views (3 per half), got {len(obj)}")
+    halves = (list(range(0, len(obj), 2)), list(range(1, len(obj), 2)))
+    cals = tuple(calibrate([obj[i] for i in h], [img[i] for i in h], image_size, **calibrate_kwargs) for h in halves)
+    res = compare(cals[0], cals[1], grid=grid)
+    res["calibrations"] = cals
+    res["halves"] = halves
+    rs = [residual_structure(c) for c in cals]
+    structure = max(r["ratio"] for r in rs)
+    res["structure"] = structure
+    if math.isfinite(structure) and any(r["ratio"] > r["limit"] for r in rs):
+        res["consistent"] = False
+        extra = (f"the residuals of each half have a pattern {structure:.1f} times their noise (binned over the "
+                 "image): the model is too simple for this lens")
+        res["verdict"] = extra if res["verdict"].startswith("consistent") else res["verdict"] + "; " + extra
+    return res
+
+
+def residual_structure(cal: Calibration, cells=(8, 6), min_count: int = 5) -> dict:
+    """Structure in the residuals: the image is cut into ``cells``; in each
+    cell with at least ``min_count`` corners the mean residual vector
+    ``m_c`` over its ``n_c`` corners is compared with its noise
+    expectation, ``n_c |m_c|^2 / sigma^2 ~ chi2(2)``. Returns ``{"ratio":
+    sqrt(chi2 / dof), "mean": (rows, cols, 2) map, "count", "sigma"}``;
+    ``ratio`` is about 1 (a little less, the fit absorbs some noise) for
+    residuals that are noise, and grows where a too-simple model leaves a
+    systematic error."""
+    img = _corners(cal)
+    res = [np.asarray(r, dtype=float).reshape(-1, 2) for r in (cal.residuals or [])]
+    nx, ny = (int(c) for c in cells)
+    if not img or not res:
+        return {"ratio": math.nan, "mean": np.full((ny, nx, 2), np.nan), "count": np.zeros((ny, nx)),
+                "sigma": math.nan}
+    p, r = np.concatenate(img), np.concatenate(res)
+    w, h = cal.image_size
+    ix = np.clip((p[:, 0] + 0.5) / w * nx, 0, nx - 1).astype(int)
+    iy = np.clip((p[:, 1] + 0.5) / h * ny, 0, ny - 1).astype(int)
+    cell = iy * nx + ix
+    count = np.bincount(cell, minlength=nx * ny).astype(float)
+    sums = np.stack([np.bincount(cell, weights=r[:, k], minlength=nx * ny) for k in range(2)], -1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = sums / count[:, None]
+    # the noise from differences of consecutive corners of each view: a
+    # systematic error is smooth over a board and cancels, the noise does
+    # not (Var(r_i - r_j) = 2 sigma^2); the MAD ignores the jumps between rows
+    steps = np.concatenate([np.diff(x, axis=0).reshape(-1) for x in res if len(x) > 1] or [np.zeros(0)])
+    sigma = 1.4826 * float(np.median(np.abs(steps))) / math.sqrt(2.0) if steps.size else math.nan
+    if not sigma > 0:
+        sigma = float(np.std(r)) or 1e-12
+    use = count >= min_count
+    chi2 = float(np.sum(count[use] * np.sum(mean[use] ** 2, axis=1))) / max(sigma * sigma, 1e-300)
+    dof = 2 * int(np.count_nonzero(use))
+    return {
+        "ratio": math.sqrt(chi2 / dof) if dof else math.nan,
+        "limit": structure_limit(dof),
+        "mean": mean.reshape(ny, nx, 2),
+        "count": count.reshape(ny, nx),
+        "sigma": sigma,
+    }

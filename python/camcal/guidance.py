@@ -1,0 +1,225 @@
+r"""Capture guidance: can these views determine this model, and what to
+capture next.
+
+:func:`capture_guidance` checks a calibration for the usual observability
+failures and says, in plain words, what is wrong and what to do:
+
+``tilt``
+    No view turns the board enough (all below :data:`MIN_TILT_DEG`): the
+    focal length and the board distance trade off and cannot be separated.
+``coverage``
+    The corners do not reach parts of the image (the cells of a 3 x 3 grid
+    without corners are named; the covered area is the convex hull of all
+    corners): distortion there is extrapolated.
+``few_views``
+    Fewer views than the model needs (:data:`MIN_VIEWS`).
+``undetermined``
+    A parameter the data cannot pin down: infinite standard deviation, or a
+    focal length / principal point uncertain by more than
+    :data:`MAX_RELATIVE_STD` of its scale.
+``correlated``
+    Two intrinsics (at least one of fx, fy, cx, cy, skew) with
+    ``|correlation| > 0.99``: the views do not tell them apart. (The
+    distortion coefficients of the rational model are always strongly
+    correlated with each other; that alone is not a problem.)
+``next_views``
+    Where in the image and at what tilt to take the next views (given
+    whenever another warning is).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .calibration import Calibration
+from .geometry import rodrigues
+from .uncertainty import covered_polygon, polygon_area
+
+__all__ = ["capture_guidance", "GuidanceWarning", "Warning", "observability", "MIN_TILT_DEG", "MIN_VIEWS",
+           "MAX_RELATIVE_STD", "MAX_CORRELATION", "MIN_COVERED_FRACTION"]
+
+#: A view tilted less than this (board normal against the optical axis) does
+#: not separate focal length from distance.
+MIN_TILT_DEG = 15.0
+#: At least this many views should be tilted by MIN_TILT_DEG.
+MIN_TILTED_VIEWS = 2
+#: Views a model needs, for a trustworthy result.
+MIN_VIEWS = {"none": 3, "radial3": 6, "brown5": 8, "rational8": 12, "thin_prism12": 15,
+             "fisheye4": 8, "double_sphere": 8}
+#: fx, fy: std above this fraction of the value; cx, cy: of the image size.
+MAX_RELATIVE_STD = 0.01
+#: |correlation| above this between intrinsics is reported.
+MAX_CORRELATION = 0.99
+#: The convex hull of the corners should cover at least this fraction.
+MIN_COVERED_FRACTION = 0.6
+
+_CELL_NAMES = [["top-left", "top", "top-right"], ["left", "centre", "right"],
+               ["bottom-left", "bottom", "bottom-right"]]
+_CORE = ("fx", "fy", "cx", "cy", "skew")
+
+
+@dataclass(frozen=True)
+class GuidanceWarning:
+    """One finding: ``code`` (``tilt``, ``coverage``, ``few_views``,
+    ``undetermined``, ``correlated``, ``next_views``) and a plain-language
+    ``message``."""
+
+    code: str
+    message: str
+
+    def __str__(self) -> str:
+        return self.message
+
+
+#: The name the issue uses; ``camcal.GuidanceWarning`` at the top level (a
+#: top-level ``Warning`` would shadow Python's built-in).
+Warning = GuidanceWarning  # noqa: A001
+
+
+def observability(calibration: Calibration) -> dict:
+    """The numbers the checks use: ``tilts_deg`` (per view),
+    ``tilt_x_deg`` / ``tilt_y_deg`` (turn about the vertical / horizontal
+    image axis), ``cells`` (3 x 3 corner counts, rows top to bottom),
+    ``covered_fraction`` (convex hull / image), ``correlation`` and
+    ``correlation_names`` (free intrinsics)."""
+    c = calibration
+    rv = np.asarray(c.rvecs, dtype=float).reshape(-1, 3)
+    if len(rv):
+        R = np.asarray(rodrigues(rv)).reshape(-1, 3, 3)
+        n = R[:, :, 2]                                       # board normal in the camera frame
+        nz = np.abs(n[:, 2])
+        tilts = np.degrees(np.arccos(np.clip(nz, 0.0, 1.0)))
+        tilt_x = np.degrees(np.arctan2(np.abs(n[:, 0]), nz))   # left/right edge nearer: turn about vertical axis
+        tilt_y = np.degrees(np.arctan2(np.abs(n[:, 1]), nz))   # top/bottom edge nearer: turn about horizontal axis
+    else:
+        tilts = tilt_x = tilt_y = np.zeros(0)
+    w, h = c.image_size
+    img = [np.asarray(p, dtype=float).reshape(-1, 2) for p in (c.image_points or [])]
+    pts = np.concatenate(img) if img else np.zeros((0, 2))
+    ix = np.clip(((pts[:, 0] + 0.5) / w * 3).astype(int), 0, 2)
+    iy = np.clip(((pts[:, 1] + 0.5) / h * 3).astype(int), 0, 2)
+    cells = np.bincount(iy * 3 + ix, minlength=9).reshape(3, 3)
+    frac = polygon_area(covered_polygon(pts)) / float(w * h) if len(pts) else 0.0
+    names = list(c.free_parameters or [])
+    cov = np.asarray(c.covariance, dtype=float)
+    corr = np.full((len(names), len(names)), np.nan)
+    if cov.shape == (len(names), len(names)) and names:
+        d = np.sqrt(np.abs(np.diag(cov)))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            corr = cov / np.outer(d, d)
+    return {"tilts_deg": tilts, "tilt_x_deg": tilt_x, "tilt_y_deg": tilt_y, "cells": cells,
+            "covered_fraction": float(frac), "correlation": corr, "correlation_names": names}
+
+
+def _join(items):
+    items = list(items)
+    return items[0] if len(items) == 1 else ", ".join(items[:-1]) + " and " + items[-1]
+
+
+def capture_guidance(calibration: Calibration, *, store: bool = True) -> list[GuidanceWarning]:
+    """Plain-language warnings about what these views cannot determine, and
+    a hint for the next views.
+
+    Parameters
+    ----------
+    calibration : Calibration
+    store : bool
+        Also append the messages to ``calibration.meta["warnings"]`` (the CLI
+        and the report print them) and put the numbers of
+        :func:`observability` into ``meta["guidance"]``.
+
+    Returns
+    -------
+    list of GuidanceWarning (empty for a good set)
+
+    Examples
+    --------
+    >>> for w in camcal.capture_guidance(cal):                   # doctest: +SKIP
+    ...     print(w.code, w.message)
+    coverage the corners cover 38 % of the image; none reach the top-left, ...
+    """
+    c = calibration
+    obs = observability(c)
+    out: list[GuidanceWarning] = []
+    n_views = len(obs["tilts_deg"])
+    tilted = int(np.count_nonzero(obs["tilts_deg"] >= MIN_TILT_DEG))
+    if n_views and tilted < min(MIN_TILTED_VIEWS, n_views):
+        out.append(GuidanceWarning(
+            "tilt",
+            f"only {tilted} of {n_views} views tilt the board by {MIN_TILT_DEG:.0f} degrees or more (largest "
+            f"{float(np.max(obs['tilts_deg'])):.0f}): with the board facing the camera the focal length and the "
+            "board distance cannot be separated; tilt the board 30-45 degrees in several views"))
+    cells = obs["cells"]
+    empty = [_CELL_NAMES[i][j] for i in range(3) for j in range(3) if cells[i, j] == 0]
+    frac = obs["covered_fraction"]
+    if empty or frac < MIN_COVERED_FRACTION:
+        where = f"; no corners in the {_join(empty)} of the image" if empty else ""
+        out.append(GuidanceWarning(
+            "coverage",
+            f"the corners cover {100 * frac:.0f} % of the image (convex hull of all corners){where}: distortion "
+            "there is extrapolated, not measured"))
+    need = MIN_VIEWS.get(c.model, max(3, len(c.free_parameters or [])))
+    if n_views < need:
+        out.append(GuidanceWarning(
+            "few_views", f"{n_views} views for model {c.model}, which needs at least {need}: add views"))
+    bad = []
+    w, h = c.image_size
+    scale = {"fx": abs(c.fx), "fy": abs(c.fy), "cx": float(w), "cy": float(h)}
+    for name, s in (c.std or {}).items():
+        if not math.isfinite(s):
+            bad.append(f"{name} (undetermined)")
+        elif name in scale and s > MAX_RELATIVE_STD * scale[name]:
+            bad.append(f"{name} (1 sigma {s:.3g} px)")
+    if bad:
+        out.append(GuidanceWarning(
+            "undetermined",
+            f"the data cannot pin down {_join(bad)}: vary the board's tilt and position, or hold the parameter "
+            "(--fix)"))
+    names, corr = obs["correlation_names"], obs["correlation"]
+    pairs = []
+    for i in range(len(names)):
+        for j in range(i + 1, len(names)):
+            if (names[i] in _CORE or names[j] in _CORE) and np.isfinite(corr[i, j]) \
+                    and abs(corr[i, j]) > MAX_CORRELATION:
+                pairs.append(f"{names[i]}-{names[j]} {corr[i, j]:+.3f}")
+    if pairs:
+        out.append(GuidanceWarning(
+            "correlated",
+            f"strongly correlated intrinsics ({_join(pairs)}): these views do not tell them apart; add tilted "
+            "views and views near the image corners"))
+    if out:
+        hint = []
+        if empty:
+            hint.append(f"put the board in the {_join(empty)} of the image")
+        tx, ty = obs["tilt_x_deg"], obs["tilt_y_deg"]
+        turns = []
+        if n_views and np.count_nonzero(tx >= MIN_TILT_DEG) < MIN_TILTED_VIEWS:
+            turns.append("about the vertical axis (left or right edge farther away)")
+        if n_views and np.count_nonzero(ty >= MIN_TILT_DEG) < MIN_TILTED_VIEWS:
+            turns.append("about the horizontal axis (top or bottom edge farther away)")
+        if turns:
+            hint.append(f"turn the board 30-45 degrees {' and '.join(turns)}")
+        if not hint:
+            hint.append("take views with the board near every edge and corner of the image, tilted 30-45 degrees "
+                        "in different directions")
+        if n_views < need:
+            hint.append(f"take at least {need - n_views} more views")
+        out.append(GuidanceWarning("next_views", "next views: " + "; ".join(hint)))
+    if store:
+        meta = c.meta if c.meta is not None else {}
+        warnings = list(meta.get("warnings") or [])
+        warnings += [w.message for w in out if w.message not in warnings]
+        meta["warnings"] = warnings
+        meta["guidance"] = {
+            "codes": [w.code for w in out],
+            "tilts_deg": obs["tilts_deg"],
+            "cells": obs["cells"],
+            "covered_fraction": obs["covered_fraction"],
+            "correlation": obs["correlation"],
+            "correlation_names": obs["correlation_names"],
+        }
+        c.meta = meta
+    return out

@@ -1,0 +1,209 @@
+r"""Outlier rejection: corners whose residuals are far outside the noise.
+
+The rule (``docs/judging.md``): with the current solution, every corner's
+residual ``r = observed - projected`` is compared with a robust estimate of
+the noise, ``sigma_robust = 1.4826 * MAD`` of the residual coordinates of
+the current inliers. Under Gaussian noise ``|r|^2 / sigma^2`` is
+chi-square with 2 degrees of freedom, ``P(|r| > k sigma) = exp(-k^2/2)``,
+so the threshold ``k`` is chosen from the number of corners ``N`` and a
+false-alarm probability ``alpha`` for the whole set,
+``k = sqrt(2 ln(N / alpha))`` (``N = 1000``, ``alpha = 0.001``: ``k = 5.3``).
+Corners beyond ``k * sigma_robust`` are removed and the problem re-solved;
+all corners are re-tested against every new solution (a good corner pulled
+away by an outlier comes back), until the set no longer changes. A view
+with most of its corners rejected (a moved board, a wrong detection) is
+dropped whole.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import InvalidInputError
+from .geometry import project_points
+
+__all__ = ["reject_outliers", "threshold_factor", "robust_sigma", "OutlierReport"]
+
+#: Below this many corners a view cannot be solved reliably; it is dropped.
+MIN_CORNERS = 6
+
+
+def threshold_factor(n_points: int, alpha: float = 1e-3) -> float:
+    """``k`` such that ``n_points`` clean corners with Gaussian noise lose
+    any corner with probability about ``alpha``: ``k = sqrt(2 ln(N/alpha))``
+    (the 2-dof chi-square tail ``exp(-k^2/2)``), at least 3."""
+    n = max(int(n_points), 1)
+    return max(3.0, math.sqrt(2.0 * math.log(n / float(alpha))))
+
+
+def robust_sigma(residuals) -> float:
+    """``1.4826 * median(|r - median(r)|)`` over all residual coordinates."""
+    r = np.asarray(residuals, dtype=np.float64).reshape(-1)
+    r = r[np.isfinite(r)]
+    if r.size == 0:
+        return math.nan
+    return float(1.4826 * np.median(np.abs(r - np.median(r))))
+
+
+@dataclass
+class OutlierReport:
+    """What :func:`reject_outliers` removed and why.
+
+    ``removed``: one dict per corner, ``{"view", "index", "residual",
+    "reason"}`` (view and index in the input's numbering, residual norm in
+    px); ``dropped_views``: ``{"view", "reason", "rejected", "corners"}``;
+    ``kept_views``: input indices of the views in the result.
+    """
+
+    removed: list = field(default_factory=list)
+    dropped_views: list = field(default_factory=list)
+    kept_views: list = field(default_factory=list)
+    sigma_robust: float = math.nan
+    k: float = math.nan
+    threshold: float = math.nan
+    iterations: int = 0
+    n_points: int = 0
+
+    def as_dict(self) -> dict:
+        return {
+            "removed": list(self.removed),
+            "dropped_views": list(self.dropped_views),
+            "kept_views": list(self.kept_views),
+            "sigma_robust": self.sigma_robust,
+            "k": self.k,
+            "threshold": self.threshold,
+            "iterations": self.iterations,
+            "n_points": self.n_points,
+        }
+
+    def summary(self) -> str:
+        """One line for people."""
+        if not self.removed and not self.dropped_views:
+            return (f"outliers: none (threshold {self.threshold:.3g} px = {self.k:.2f} x robust sigma "
+                    f"{self.sigma_robust:.3g} px)")
+        n_c = sum(1 for r in self.removed if r["reason"] != "view dropped")
+        parts = [f"{n_c} corner{'s' if n_c != 1 else ''} removed"]
+        if self.dropped_views:
+            parts.append(f"{len(self.dropped_views)} view{'s' if len(self.dropped_views) != 1 else ''} dropped "
+                         f"({', '.join(str(d['view'] + 1) for d in self.dropped_views)})")
+        return (f"outliers: {', '.join(parts)}; threshold {self.threshold:.3g} px = {self.k:.2f} x robust sigma "
+                f"{self.sigma_robust:.3g} px")
+
+    def lines(self, names=None) -> list[str]:
+        """One line per dropped view and removed corner (``names``: view
+        names in the input's order, e.g. file names)."""
+        def name(i):
+            return names[i] if names is not None and i < len(names) else f"view {i + 1}"
+
+        out = [f"{name(d['view'])}: view dropped, {d['reason']}" for d in self.dropped_views]
+        out += [f"{name(r['view'])}: corner {r['index']} removed, residual {r['residual']:.2f} px ({r['reason']})"
+                for r in self.removed if r["reason"] != "view dropped"]
+        return out
+
+
+def _residuals(obj, img, rvec, tvec, K, dist, model):
+    uv = project_points(obj, rvec, tvec, K, dist, model=model)
+    r = np.linalg.norm(img - uv, axis=1)
+    return np.where(np.isfinite(r), r, np.inf)
+
+
+def reject_outliers(object_points, image_points, image_size, *, alpha: float = 1e-3, k: float | None = None,
+                    max_iterations: int = 10, view_fraction: float = 0.5, min_sigma: float = 1e-3,
+                    **calibrate_kwargs):
+    """Calibrates with robust outlier rejection.
+
+    Parameters
+    ----------
+    object_points, image_points, image_size
+        As :func:`camcal.calibrate`.
+    alpha : float
+        Probability of losing any corner of a clean set (sets ``k``).
+    k : float, optional
+        Threshold in robust sigmas (overrides ``alpha``).
+    max_iterations : int
+        Re-solve at most this often.
+    view_fraction : float
+        A view with more than this fraction of its corners rejected is
+        dropped whole.
+    min_sigma : float
+        Floor of the robust sigma in px (noise-free data).
+    **calibrate_kwargs
+        Passed to :func:`camcal.calibrate` (``model``, ``fix``, ...).
+
+    Returns
+    -------
+    (Calibration, OutlierReport)
+        The calibration of the kept corners (``meta["outliers"]`` holds the
+        report as a dict) and the report.
+
+    Examples
+    --------
+    >>> cal, report = camcal.reject_outliers(obj, img, (1280, 960), model="brown5")  # doctest: +SKIP
+    >>> print(report.summary())                                                  # doctest: +SKIP
+    outliers: 3 corners removed; threshold 0.91 px = 5.26 x robust sigma 0.173 px
+    """
+    from .calib import calibrate
+
+    obj = [np.asarray(p, dtype=np.float64).reshape(-1, 3) for p in object_points]
+    img = [np.asarray(p, dtype=np.float64).reshape(-1, 2) for p in image_points]
+    if len(obj) != len(img):
+        raise InvalidInputError(f"object_points has {len(obj)} views, image_points {len(img)}")
+    n_total = sum(len(p) for p in img)
+    kk = threshold_factor(n_total, alpha) if k is None else float(k)
+    masks = [np.ones(len(p), dtype=bool) for p in img]
+    active = [len(p) >= MIN_CORNERS for p in img]
+    dropped = {i: {"view": i, "reason": f"only {len(img[i])} corners (need {MIN_CORNERS})",
+                   "rejected": 0, "corners": len(img[i])} for i in range(len(img)) if not active[i]}
+
+    def solve():
+        views = [i for i in range(len(img)) if active[i]]
+        cal = calibrate([obj[i][masks[i]] for i in views], [img[i][masks[i]] for i in views], image_size,
+                        **calibrate_kwargs)
+        return cal, views
+
+    cal, views = solve()
+    sigma = thr = math.nan
+    it = 0
+    for it in range(1, int(max_iterations) + 1):
+        res = {i: _residuals(obj[i], img[i], cal.rvecs[j], cal.tvecs[j], cal.K, cal.dist, cal.model)
+               for j, i in enumerate(views)}
+        inlier_res = np.concatenate([np.asarray(cal.residuals[j]).reshape(-1) for j in range(len(views))])
+        sigma = max(robust_sigma(inlier_res), float(min_sigma))
+        thr = kk * sigma
+        changed = False
+        for i in views:
+            new = res[i] <= thr
+            if np.count_nonzero(~new) > view_fraction * len(new) or np.count_nonzero(new) < MIN_CORNERS:
+                active[i] = False
+                dropped[i] = {"view": i, "reason": f"{np.count_nonzero(~new)} of {len(new)} corners outside the "
+                                                   "noise (board moved, blurred or wrongly detected)",
+                              "rejected": int(np.count_nonzero(~new)), "corners": int(len(new))}
+                changed = True
+            elif not np.array_equal(new, masks[i]):
+                masks[i] = new
+                changed = True
+        if not changed:
+            break
+        if sum(active) < 3:
+            raise InvalidInputError(f"outlier rejection left {sum(active)} usable views; the data are too "
+                                    "inconsistent to calibrate (check the pattern size and the detections)")
+        cal, views = solve()
+    # final residual norms of every input corner, for the report
+    report = OutlierReport(sigma_robust=float(sigma), k=float(kk), threshold=float(thr), iterations=it,
+                           n_points=n_total, kept_views=list(views),
+                           dropped_views=[dropped[i] for i in sorted(dropped)])
+    final = {i: _residuals(obj[i], img[i], cal.rvecs[j], cal.tvecs[j], cal.K, cal.dist, cal.model)
+             for j, i in enumerate(views)}
+    for i in range(len(img)):
+        if not active[i]:
+            continue
+        for idx in np.flatnonzero(~masks[i]):
+            report.removed.append({"view": int(i), "index": int(idx), "residual": float(final[i][idx]),
+                                   "reason": f"> {kk:.2f} sigma"})
+    meta = dict(cal.meta or {})
+    meta["outliers"] = report.as_dict()
+    cal.meta = meta
+    return cal, report

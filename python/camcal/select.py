@@ -1,0 +1,136 @@
+r"""Model choice (``--model auto``): by cross-validation and residual
+structure, not by RMS alone.
+
+A richer model always lowers the RMS. What matters is whether a model is
+*adequate* (it leaves no systematic error) and *determined* (the data pin
+its parameters down). For each candidate :func:`select_model` computes
+
+* the full calibration (RMS, sigma, undetermined parameters);
+* the cross-validation ratio (:func:`camcal.cross_validate`): the
+  projection difference of two interleaved halves against the difference
+  their uncertainties explain;
+* the residual structure (:func:`camcal.crossval.residual_structure`):
+  binned mean residuals over the image against their noise expectation.
+
+A candidate passes when its cross-validation ratio is at most
+:data:`SELECT_CV_RATIO`, its residual structure within the chi-square
+limit (:func:`camcal.crossval.structure_limit`) and every parameter is
+determined; the best model is the passing one with the fewest parameters
+(ties: lower RMS). If none passes, the one with the smallest
+``max(cv ratio, structure)`` is taken, and the table says so.
+"""
+
+from __future__ import annotations
+
+import math
+
+from .calibration import MODEL_PARAMETERS
+from .crossval import cross_validate, residual_structure
+
+#: Cross-validation ratio a candidate must not exceed to count as adequate
+#: (stricter than the verdict of :func:`camcal.compare`, which reports only
+#: clear model errors).
+SELECT_CV_RATIO = 1.0
+
+__all__ = ["select_model", "DEFAULT_CANDIDATES", "format_table", "SELECT_CV_RATIO"]
+
+#: Candidates in order of complexity; fisheye models join when this camcal
+#: build has them (see :data:`camcal.MODEL_PARAMETERS`).
+DEFAULT_CANDIDATES = ("none", "radial3", "brown5", "rational8", "thin_prism12", "fisheye4", "double_sphere")
+
+
+def select_model(object_points, image_points, image_size, candidates=None, **kw):
+    """Fits every candidate model and picks one by cross-validation and
+    residual structure.
+
+    Parameters
+    ----------
+    object_points, image_points, image_size
+        As :func:`camcal.calibrate`.
+    candidates : list of str, optional
+        Model names; default :data:`DEFAULT_CANDIDATES` that exist in
+        :data:`camcal.MODEL_PARAMETERS`.
+    **kw
+        Passed to :func:`camcal.calibrate` (not ``model``).
+
+    Returns
+    -------
+    (best_name, table)
+        ``table``: one dict per candidate, ``model``, ``parameters`` (free
+        intrinsics), ``rms``, ``sigma``, ``cv_ratio``, ``cv_diff`` (median
+        px), ``structure``, ``undetermined`` (names), ``passes``,
+        ``chosen``, ``note`` (why not, or the error); plus ``calibration``
+        (the full-data fit, or None).
+
+    Examples
+    --------
+    >>> best, table = camcal.select_model(obj, img, (1280, 960))     # doctest: +SKIP
+    >>> best
+    'brown5'
+    """
+    from .calib import calibrate
+
+    kw = {k: v for k, v in kw.items() if k != "model"}
+    if candidates is None:
+        candidates = [m for m in DEFAULT_CANDIDATES if m in MODEL_PARAMETERS]
+        candidates += [m for m in MODEL_PARAMETERS if m not in candidates]
+    table = []
+    for model in candidates:  # a loop over models
+        row = {"model": model, "parameters": math.nan, "rms": math.nan, "sigma": math.nan, "cv_ratio": math.nan,
+               "cv_diff": math.nan, "structure": math.nan, "undetermined": [], "passes": False, "chosen": False,
+               "note": "", "calibration": None}
+        try:
+            cal = calibrate(object_points, image_points, image_size, model=model, **kw)
+            rs = residual_structure(cal)
+            row.update(calibration=cal, parameters=len(cal.free_parameters), rms=cal.rms, sigma=cal.sigma,
+                       undetermined=[n for n, s in cal.std.items() if not math.isfinite(s)],
+                       structure=rs["ratio"], structure_limit=rs["limit"])
+            try:
+                cv = cross_validate(object_points, image_points, image_size, model=model, **kw)
+                row.update(cv_ratio=cv["median_ratio"], cv_diff=cv["median_diff"])
+            except Exception as exc:  # a half that cannot be solved
+                row["note"] = f"cross-validation failed: {exc}"
+        except Exception as exc:
+            row["note"] = f"failed: {exc}"
+        problems = []
+        if not row["note"]:
+            if not (row["cv_ratio"] <= SELECT_CV_RATIO):
+                problems.append(f"halves differ {row['cv_ratio']:.1f}x the noise")
+            if not (row["structure"] <= row["structure_limit"]):
+                problems.append(f"residual pattern {row['structure']:.1f}x the noise")
+            if row["undetermined"]:
+                problems.append("undetermined: " + ", ".join(row["undetermined"]))
+            row["passes"] = not problems
+            row["note"] = "; ".join(problems) if problems else "adequate"
+        table.append(row)
+    passing = [r for r in table if r["passes"]]
+    if passing:
+        best = min(passing, key=lambda r: (r["parameters"], r["rms"]))
+    else:
+        scored = [r for r in table if r["calibration"] is not None]
+        if not scored:
+            raise ValueError("no candidate model could be calibrated: " + "; ".join(r["note"] for r in table))
+
+        def score(r):
+            s = max(r["cv_ratio"] if math.isfinite(r["cv_ratio"]) else math.inf,
+                    r["structure"] if math.isfinite(r["structure"]) else math.inf)
+            return (s, r["parameters"])
+
+        best = min(scored, key=score)
+        best["note"] += " (no model passed; the least bad)"
+    best["chosen"] = True
+    if passing:
+        best["note"] = "chosen: the simplest adequate model"
+    return best["model"], table
+
+
+def format_table(table) -> tuple[list[str], list[list[str]]]:
+    """Columns and rows of the comparison table, for printing."""
+    def f(x, fmt):
+        return "-" if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, fmt)
+
+    cols = ["model", "params", "RMS px", "cv ratio", "cv diff px", "structure", "verdict"]
+    rows = [[("* " if r["chosen"] else "  ") + r["model"], f(r["parameters"], "d") if isinstance(r["parameters"], int)
+             else "-", f(r["rms"], ".4f"), f(r["cv_ratio"], ".2f"), f(r["cv_diff"], ".3f"), f(r["structure"], ".2f"),
+             r["note"]] for r in table]
+    return cols, rows

@@ -1,0 +1,443 @@
+r"""Projection uncertainty: how far a calibrated camera can be trusted, in
+pixels, everywhere in the image (mrcal's definition).
+
+The question answered is: *if the whole calibration were repeated with new
+noise on the same corners, where would the pixel of a fixed world point
+land?* The camera frame itself is estimated from the same data, so the
+world point must be tied to something physical: the boards. For a pixel
+``q`` and a distance ``d`` (``None``: infinity)
+
+1. ``p = d * v``, ``v = unproject(q) / |unproject(q)|`` (or the direction
+   ``v`` at infinity);
+2. in every view ``i`` the point in the board's frame is
+   ``x_i = T_i^{-1} p`` (``T_i``: board -> camera, ``X_cam = R_i X + t_i``);
+3. a perturbed solution (intrinsics ``a'``, poses ``T'_i``) puts the
+   camera frame at the mean of the boards' predictions,
+   ``p' = (1/V) sum_i T'_i x_i`` (directions rotate only), and projects it:
+   ``q' = project(p', a')``.
+
+Linearised, ``q'(theta)`` over all parameters ``theta = (a, b_1..b_V)`` has
+``dq/da = J_a`` (2 x m, all ``len(PARAMETER_NAMES)`` camera parameters) and ``dq/db_j = G_j = (1/V) dq/dp * d(T_j x_j)/db_j``
+(2 x 6), and with the joint covariance of the solve
+``sigma^2 {S^+ ; -S^+ Y_j ; V_i^-1 delta_ij + Y_i^T S^+ Y_j}``
+
+.. math::
+
+    \operatorname{Var}(q) = J \Sigma J^T
+       = \sigma^2 \Big( Z S^+ Z^T + \sum_j G_j V_j^{-1} G_j^T \Big),\qquad
+    Z = J_a - \sum_j G_j Y_j^T
+
+(expand ``J Sigma J^T`` with ``J = [J_a, G_1, ..., G_V]``: the cross terms
+``-J_a S^+ Y_j G_j^T`` and the pose-pose terms ``G_i Y_i^T S^+ Y_j G_j^T``
+complete the square). ``S^+`` is the (pseudo-)inverse of the Schur
+complement of the poses, ``V_j^{-1}`` the inverse pose block and
+``Y_j = W_j V_j^{-1}``, all from ``Calibration.meta["joint"]``.
+
+See ``docs/judging.md``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .calibration import PARAMETER_NAMES, Calibration
+from .errors import InvalidInputError
+from .geometry import project_camera_points, project_points, rodrigues, unproject_points
+
+__all__ = [
+    "projection_uncertainty", "joint_blocks", "recalibrate", "calibration_options", "grid_points",
+    "worst_direction", "covered_polygon", "inside_polygon", "polygon_area", "uncertainty_summary",
+    "median_board_distance", "monte_carlo_projection", "joint_covariance", "projection_jacobian",
+]
+
+
+# --------------------------------------------------------------------------
+# the solve's options and joint covariance
+# --------------------------------------------------------------------------
+
+def _views(cal: Calibration):
+    obj = [np.asarray(p, dtype=np.float64).reshape(-1, 3) for p in (cal.object_points or [])]
+    img = [np.asarray(p, dtype=np.float64).reshape(-1, 2) for p in (cal.image_points or [])]
+    return obj, img
+
+
+def _aspect_ratio(cal: Calibration):
+    """``fx / fy`` when the aspect ratio was held, else None."""
+    opts = (cal.meta or {}).get("options") or {}
+    tie = opts.get("fix_aspect_ratio")
+    if tie is None or tie is False:
+        return None
+    return float(cal.K[0, 0] / cal.K[1, 1])
+
+
+def calibration_options(cal: Calibration) -> dict:
+    """The keyword arguments of :func:`camcal.calibrate` that reproduce
+    ``cal``'s model and held parameters (``model``, ``fix``,
+    ``estimate_skew``, ``fix_aspect_ratio``)."""
+    ratio = _aspect_ratio(cal)
+    return {
+        "model": cal.model,
+        "fix": dict(cal.fixed) or None,
+        "estimate_skew": "skew" in (cal.free_parameters or []),
+        "fix_aspect_ratio": ratio if ratio is not None else False,
+    }
+
+
+def recalibrate(cal: Calibration, object_points=None, image_points=None, **overrides) -> Calibration:
+    """Re-runs :func:`camcal.calibrate` on ``cal``'s data (or the given
+    points) with its model and held parameters, started at its camera
+    (``intrinsics_guess=cal.K, dist_guess=cal.dist``): at the optimum it
+    converges at once and returns the full result (joint covariance
+    included). ``overrides`` replace calibrate's keyword arguments."""
+    from .calib import calibrate
+
+    obj, img = _views(cal)
+    obj = obj if object_points is None else object_points
+    img = img if image_points is None else image_points
+    if not obj:
+        raise InvalidInputError("this calibration holds no correspondences (object/image points); "
+                                "it cannot be re-solved (was it loaded from an OpenCV/ROS file?)")
+    kw = calibration_options(cal)
+    kw.update(intrinsics_guess=np.asarray(cal.K, dtype=float), dist_guess=np.asarray(cal.dist, dtype=float))
+    kw.update(overrides)
+    return calibrate(obj, img, tuple(cal.image_size), **kw)
+
+
+def joint_blocks(cal: Calibration) -> dict:
+    """The unscaled joint-covariance blocks of a calibration as arrays:
+    ``schur_inverse`` (m, m), ``pose_inverse`` (V, 6, 6), ``coupling``
+    (V, m, 6) (``m = len(PARAMETER_NAMES)``). When ``cal.meta["joint"]`` is missing or does not match the
+    views (e.g. a file written by another tool), they are recomputed with
+    :func:`recalibrate` and stored back into ``cal.meta["joint"]``."""
+    n_views = len(np.asarray(cal.rvecs).reshape(-1, 3))
+    joint = (cal.meta or {}).get("joint") or {}
+    try:
+        S = np.asarray(joint["schur_inverse"], dtype=np.float64)
+        S = S.reshape(S.shape[-1], S.shape[-1])
+        Vi = np.asarray(joint["pose_inverse"], dtype=np.float64).reshape(-1, 6, 6)
+        Y = np.asarray(joint["coupling"], dtype=np.float64).reshape(-1, S.shape[0], 6)
+        if len(Vi) != n_views or len(Y) != n_views or n_views == 0:
+            raise ValueError
+    except (KeyError, TypeError, ValueError):
+        if n_views == 0:
+            raise InvalidInputError("this calibration holds no board poses, so its projection uncertainty is "
+                                    "unknown (it was loaded from a format that stores only the camera model)") from None
+        fresh = recalibrate(cal)
+        S = np.asarray(fresh.meta["joint"]["schur_inverse"], dtype=np.float64)
+        Vi = np.asarray(fresh.meta["joint"]["pose_inverse"], dtype=np.float64)
+        Y = np.asarray(fresh.meta["joint"]["coupling"], dtype=np.float64)
+        if cal.meta is None:
+            cal.meta = {}
+        cal.meta["joint"] = {"schur_inverse": S, "pose_inverse": Vi, "coupling": Y}
+    return {"schur_inverse": S, "pose_inverse": Vi, "coupling": Y}
+
+
+# --------------------------------------------------------------------------
+# grids and areas
+# --------------------------------------------------------------------------
+
+def grid_points(image_size, grid=(40, 30)):
+    """An evenly spaced grid over the image, pixel centres ``0 .. w-1``:
+    returns ``(u (nx,), v (ny,), points (ny * nx, 2))``, row-major (``u``
+    fastest), so ``values.reshape(ny, nx)`` is a map."""
+    w, h = (float(x) for x in image_size)
+    nx, ny = (int(g) for g in grid)
+    if nx < 2 or ny < 2:
+        raise InvalidInputError(f"grid must be (columns, rows) of at least 2 x 2, got {grid!r}")
+    u = np.linspace(0.0, w - 1.0, nx)
+    v = np.linspace(0.0, h - 1.0, ny)
+    uu, vv = np.meshgrid(u, v)
+    return u, v, np.column_stack([uu.ravel(), vv.ravel()])
+
+
+def covered_polygon(points, directions: int = 720) -> np.ndarray:
+    """The convex hull of 2-D points as a counter-clockwise polygon
+    (vertices (k, 2)): the points that are extreme along ``directions``
+    evenly spaced directions (every hull vertex whose exterior angle
+    exceeds ``2 pi / directions``; vectorised, no loop over points)."""
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    p = p[np.all(np.isfinite(p), axis=1)]
+    if len(p) < 3:
+        return p.copy()
+    ang = np.linspace(0.0, 2 * np.pi, int(directions), endpoint=False)
+    n = np.column_stack([np.cos(ang), np.sin(ang)])
+    idx = np.unique(np.argmax(p @ n.T, axis=0))
+    verts = p[idx]
+    c = verts.mean(axis=0)
+    order = np.argsort(np.arctan2(verts[:, 1] - c[1], verts[:, 0] - c[0]))
+    return verts[order]
+
+
+def polygon_area(poly) -> float:
+    """Area of a simple polygon (shoelace)."""
+    p = np.asarray(poly, dtype=np.float64).reshape(-1, 2)
+    if len(p) < 3:
+        return 0.0
+    x, y = p[:, 0], p[:, 1]
+    return float(0.5 * abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+
+
+def inside_polygon(points, poly) -> np.ndarray:
+    """Which points lie inside (or on) a convex counter-clockwise polygon."""
+    q = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    p = np.asarray(poly, dtype=np.float64).reshape(-1, 2)
+    if len(p) < 3:
+        return np.zeros(len(q), dtype=bool)
+    a = p
+    b = np.roll(p, -1, axis=0)
+    e = b - a
+    cross = e[None, :, 0] * (q[:, None, 1] - a[None, :, 1]) - e[None, :, 1] * (q[:, None, 0] - a[None, :, 0])
+    scale = np.max(np.abs(p)) + 1.0
+    return np.all(cross >= -1e-9 * scale * scale, axis=1)
+
+
+def worst_direction(cov) -> np.ndarray:
+    """``sqrt`` of the largest eigenvalue of each 2 x 2 covariance (n, 2, 2):
+    the 1-sigma uncertainty in the worst direction."""
+    c = np.asarray(cov, dtype=np.float64)
+    a, b, d = c[..., 0, 0], c[..., 0, 1], c[..., 1, 1]
+    lam = 0.5 * (a + d) + np.sqrt(np.maximum(0.25 * (a - d) ** 2 + b * b, 0.0))
+    return np.sqrt(np.maximum(lam, 0.0))
+
+
+def median_board_distance(cal: Calibration) -> float:
+    """Median over the views of the distance from the camera to the centre
+    of the observed corners (in the board's unit)."""
+    obj, _ = _views(cal)
+    rv = np.asarray(cal.rvecs, dtype=np.float64).reshape(-1, 3)
+    tv = np.asarray(cal.tvecs, dtype=np.float64).reshape(-1, 3)
+    if not obj or len(rv) == 0:
+        return math.nan
+    R = rodrigues(rv).reshape(-1, 3, 3)
+    centres = np.array([o.mean(axis=0) for o in obj])
+    cam = np.einsum("vab,vb->va", R, centres) + tv
+    return float(np.median(np.linalg.norm(cam, axis=1)))
+
+
+# --------------------------------------------------------------------------
+# the propagation
+# --------------------------------------------------------------------------
+
+def _pixels(cal, points, grid):
+    if points is None:
+        u, v, pts = grid_points(cal.image_size, grid)
+        return pts, (len(v), len(u))
+    pts = np.asarray(points, dtype=np.float64)
+    if pts.ndim == 1 and pts.shape[0] == 2:
+        pts = pts[None]
+    if pts.ndim != 2 or pts.shape[1] != 2:
+        raise InvalidInputError(f"points must be (n, 2) pixels, got shape {np.shape(points)}")
+    return pts, None
+
+
+def _prepare(cal: Calibration, pts, distance):
+    """Camera-frame points, their board-frame coordinates in every view and
+    the Jacobians of the mean-frame projection: returns ``(valid, Ja, G)``
+    with ``Ja`` (n, 2, m) and ``G`` (V, n, 2, 6)."""
+    K = np.asarray(cal.K, dtype=np.float64)
+    dist = np.asarray(cal.dist, dtype=np.float64)
+    rv = np.asarray(cal.rvecs, dtype=np.float64).reshape(-1, 3)
+    tv = np.asarray(cal.tvecs, dtype=np.float64).reshape(-1, 3)
+    n_views = len(rv)
+    rays = unproject_points(pts, K, dist, model=cal.model)
+    valid = np.all(np.isfinite(rays), axis=1)
+    rays = np.where(valid[:, None], rays, np.array([0.0, 0.0, 1.0]))
+    v = rays / np.linalg.norm(rays, axis=1, keepdims=True)
+    finite = distance is not None and math.isfinite(float(distance))
+    if finite:
+        d = float(distance)
+        if not d > 0:
+            raise InvalidInputError(f"distance must be positive (or None for infinity), got {distance}")
+        p = d * v
+    else:
+        p = v
+    _, Ja, Jp = project_camera_points(p, K, dist, model=cal.model, jacobian=True)
+    R, dR = rodrigues(rv, jacobian=True)
+    R = np.asarray(R).reshape(n_views, 3, 3)
+    dR = np.asarray(dR).reshape(n_views, 3, 3, 3)            # [view, m, row, col]
+    if finite:
+        X = np.einsum("vba,vnb->vna", R, p[None, :, :] - tv[:, None, :])   # x_j = R^T (p - t)
+    else:
+        X = np.einsum("vba,nb->vna", R, p)                                 # directions: R^T v
+    D = np.zeros((n_views, len(p), 3, 6))
+    D[..., :3] = np.einsum("vmab,vnb->vnam", dR, X)                         # d(R x)/dr_m
+    if finite:
+        D[..., 3:] = np.eye(3)
+    G = np.einsum("nij,vnjk->vnik", Jp, D) / n_views
+    ratio = _aspect_ratio(cal)
+    if ratio is not None:  # fx = ratio * fy: the fy column carries the tie
+        Ja = Ja.copy()
+        Ja[:, :, 1] += ratio * Ja[:, :, 0]
+        Ja[:, :, 0] = 0.0
+    return valid, Ja, G
+
+
+def _covariances(cal: Calibration, pts, distance):
+    sigma = float(cal.sigma)
+    if len(np.asarray(cal.rvecs).reshape(-1, 3)) == 0:
+        raise InvalidInputError("this calibration holds no board poses, so its projection uncertainty is "
+                                "unknown (it was loaded from a format that stores only the camera model)")
+    blocks = joint_blocks(cal)
+    S, Vi, Y = blocks["schur_inverse"], blocks["pose_inverse"], blocks["coupling"]
+    valid, Ja, G = _prepare(cal, pts, distance)
+    Z = Ja - np.einsum("vnik,vak->nia", G, Y)
+    cov = np.einsum("nia,ab,njb->nij", Z, S, Z) + np.einsum("vnik,vkl,vnjl->nij", G, Vi, G)
+    cov = 0.5 * (cov + np.swapaxes(cov, 1, 2))
+    cov = cov * sigma * sigma if math.isfinite(sigma) else np.full_like(cov, np.inf)
+    cov[~valid] = np.nan
+    return cov
+
+
+def joint_covariance(calibration: Calibration) -> np.ndarray:
+    """The full joint covariance of ``[camera (m), pose_1 (6), ..., pose_V
+    (6)]`` (camera in ``PARAMETER_NAMES`` order, ``m = len(PARAMETER_NAMES)``;
+    poses ``(rvec, tvec)``), scaled by ``sigma^2``: blocks ``S^+``,
+    ``-S^+ Y_j``, ``V_i^-1 delta_ij + Y_i^T S^+ Y_j``. Size ``m + 6V``;
+    fine for the tens of views of a calibration."""
+    b = joint_blocks(calibration)
+    S, Vi, Y = b["schur_inverse"], b["pose_inverse"], b["coupling"]
+    n, m = len(Vi), S.shape[0]
+    C = np.zeros((m + 6 * n, m + 6 * n))
+    C[:m, :m] = S
+    cross = -np.einsum("ab,vbk->vak", S, Y)                       # (V, m, 6)
+    C[:m, m:] = np.transpose(cross, (1, 0, 2)).reshape(m, 6 * n)
+    C[m:, :m] = C[:m, m:].T
+    pp = np.einsum("iak,ab,jbl->ikjl", Y, S, Y).reshape(6 * n, 6 * n)
+    idx = np.arange(n)
+    blocks = pp.reshape(n, 6, n, 6)
+    blocks[idx, :, idx, :] += Vi
+    C[m:, m:] = blocks.reshape(6 * n, 6 * n)
+    s = float(calibration.sigma)
+    return C * s * s if math.isfinite(s) else np.full_like(C, np.inf)
+
+
+def projection_jacobian(calibration: Calibration, points, *, distance=None):
+    """``(valid (n,), J (n, 2, m + 6V))``: the derivative of the
+    mean-frame projection ``q'`` of each pixel's point with respect to
+    ``[camera, pose_1, ..., pose_V]`` (the ``J`` of ``Var(q) = J Sigma
+    J^T`` with :func:`joint_covariance`)."""
+    pts, _ = _pixels(calibration, points, (40, 30))
+    valid, Ja, G = _prepare(calibration, pts, distance)
+    n_views = G.shape[0]
+    J = np.concatenate([Ja, np.transpose(G, (1, 2, 0, 3)).reshape(len(pts), 2, 6 * n_views)], axis=2)
+    return valid, J
+
+
+def projection_uncertainty(calibration: Calibration, points=None, *, distance=None, grid=(40, 30),
+                           full: bool = False):
+    r"""The 1-sigma uncertainty of projecting a point, in pixels, in the
+    worst direction (``sqrt`` of the largest eigenvalue of its 2 x 2
+    covariance), mrcal's definition: the boards are the reference and the
+    camera frame is the mean of the frames the views predict, so the
+    uncertainty of the estimated camera pose is included.
+
+    Parameters
+    ----------
+    calibration : Calibration
+        Needs the poses and correspondences (any camcal calibration; a file
+        without ``meta["joint"]`` is re-solved once at its optimum).
+    points : (n, 2) array, optional
+        Pixels at which to evaluate. ``None``: a ``grid`` over the image.
+    distance : float, optional
+        Distance of the observed point from the camera, in the board's
+        unit; ``None`` means infinity (direction only).
+    grid : (columns, rows)
+        Grid size for ``points=None`` (see :func:`grid_points`).
+    full : bool
+        Also return the 2 x 2 covariances.
+
+    Returns
+    -------
+    (n,) ndarray, or (rows, columns) map for ``points=None``; with
+    ``full=True`` a tuple ``(std, cov)``, cov (n, 2, 2) or (rows, cols, 2, 2).
+    NaN where the pixel is outside the model's valid region.
+
+    Examples
+    --------
+    >>> unc = camcal.projection_uncertainty(cal)                 # doctest: +SKIP
+    >>> unc.shape                                                # (rows, cols)
+    (30, 40)
+    >>> camcal.projection_uncertainty(cal, [[640, 480]], distance=1.0)  # doctest: +SKIP
+    array([0.021])
+    """
+    pts, shape = _pixels(calibration, points, grid)
+    cov = _covariances(calibration, pts, distance)
+    std = worst_direction(cov)
+    if shape is not None:
+        std = std.reshape(shape)
+        cov = cov.reshape(shape + (2, 2))
+    return (std, cov) if full else std
+
+
+def uncertainty_summary(calibration: Calibration, *, distance=None, grid=(40, 30)) -> dict:
+    """Worst and median projection uncertainty inside the area the corners
+    covered (the convex hull of all corners): ``{"worst", "median",
+    "distance", "covered_fraction", "map", "inside", "u", "v"}``."""
+    u, v, pts = grid_points(calibration.image_size, grid)
+    std = projection_uncertainty(calibration, pts, distance=distance)
+    _, img = _views(calibration)
+    corners = np.concatenate(img) if img else np.zeros((0, 2))
+    poly = covered_polygon(corners)
+    inside = inside_polygon(pts, poly) & np.isfinite(std)
+    w, h = calibration.image_size
+    sel = std[inside] if inside.any() else std[np.isfinite(std)]
+    return {
+        "worst": float(np.max(sel)) if sel.size else math.nan,
+        "median": float(np.median(sel)) if sel.size else math.nan,
+        "distance": None if distance is None else float(distance),
+        "covered_fraction": polygon_area(poly) / float(w * h),
+        "map": std.reshape(len(v), len(u)),
+        "inside": inside.reshape(len(v), len(u)),
+        "u": u,
+        "v": v,
+        "polygon": poly,
+    }
+
+
+# --------------------------------------------------------------------------
+# Monte Carlo check
+# --------------------------------------------------------------------------
+
+def monte_carlo_projection(calibration: Calibration, points, *, distance=None, trials=100, seed=0,
+                           sigma=None) -> np.ndarray:
+    """Empirical projections of the same world points through re-solved
+    calibrations: the observations are re-noised around the fitted
+    projections (Gaussian, ``sigma`` default ``calibration.sigma``), the
+    problem re-solved, and each pixel's point ``p`` (as in
+    :func:`projection_uncertainty`) is carried through the *same*
+    mean-frame construction: ``q' = project((1/V) sum_i T'_i T_i^-1 p)``.
+    Returns ``(trials, n, 2)`` pixels."""
+    cal = calibration
+    pts, _ = _pixels(cal, points, (40, 30))
+    sigma = float(cal.sigma if sigma is None else sigma)
+    obj, _ = _views(cal)
+    K, dist = np.asarray(cal.K, dtype=float), np.asarray(cal.dist, dtype=float)
+    rv = np.asarray(cal.rvecs, dtype=float).reshape(-1, 3)
+    tv = np.asarray(cal.tvecs, dtype=float).reshape(-1, 3)
+    fitted = [project_points(o, r, t, K, dist, model=cal.model) for o, r, t in zip(obj, rv, tv)]
+    rays = unproject_points(pts, K, dist, model=cal.model)
+    v = rays / np.linalg.norm(rays, axis=1, keepdims=True)
+    finite = distance is not None and math.isfinite(float(distance))
+    p = float(distance) * v if finite else v
+    R = rodrigues(rv).reshape(-1, 3, 3)
+    X = np.einsum("vba,vnb->vna", R, p[None] - tv[:, None]) if finite else np.einsum("vba,nb->vna", R, p)
+    rng = np.random.default_rng(seed)
+    out = np.empty((int(trials), len(pts), 2))
+    for k in range(int(trials)):
+        noisy = [f + sigma * rng.standard_normal(f.shape) for f in fitted]
+        c = recalibrate(cal, obj, noisy)
+        R2 = rodrigues(np.asarray(c.rvecs).reshape(-1, 3)).reshape(-1, 3, 3)
+        q = np.einsum("vab,vnb->vna", R2, X)
+        if finite:
+            q = q + np.asarray(c.tvecs).reshape(-1, 3)[:, None, :]
+        out[k] = project_camera_points(q.mean(axis=0), c.K, c.dist, model=c.model)
+    return out
+
+
+def _check_names():  # the 17-vector layout this module assumes
+    assert PARAMETER_NAMES[:2] == ("fx", "fy")
+
+
+_check_names()
