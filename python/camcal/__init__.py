@@ -19,6 +19,11 @@ from .calibration import DIST_ORDER, MODEL_PARAMETERS, PARAMETER_NAMES, Calibrat
 from .detect import Detection, detect_chessboard, detect_chessboard_files, detect_chessboards, read_image
 from .undistort import new_camera_matrix, undistort_image, undistort_map
 from .errors import CamcalError, DegenerateError, ImageError, InvalidInputError, NotConvergedError
+from .uncertainty import projection_uncertainty
+from .outliers import reject_outliers
+from .crossval import compare, cross_validate
+from .guidance import GuidanceWarning, capture_guidance
+from .select import select_model
 from .geometry import (
     back_project_to_plane,
     compose_poses,

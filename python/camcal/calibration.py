@@ -182,3 +182,11 @@ class Calibration:
         from .io import save
 
         save(self, path, force=force)
+
+    def projection_uncertainty(self, points=None, *, distance=None, grid=(40, 30), full: bool = False):
+        """1-sigma projection uncertainty in pixels (worst direction), as
+        :func:`camcal.projection_uncertainty`: at ``points`` (n, 2), or a
+        (rows, cols) map over a ``grid``; ``distance=None`` is infinity."""
+        from .uncertainty import projection_uncertainty
+
+        return projection_uncertainty(self, points, distance=distance, grid=grid, full=full)
