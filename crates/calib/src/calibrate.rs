@@ -6,9 +6,10 @@
 //! 2. closed-form intrinsics from `V b = 0` and the extrinsics of each view
 //!    ([`crate::closed_form`]), with held parameters put in;
 //! 3. maximum-likelihood refinement of everything by sparse
-//!    Levenberg-Marquardt ([`crate::refine`]): first with the radial
-//!    `k1, k2` only (a robust start for the larger models), then with the
-//!    whole model;
+//!    Levenberg-Marquardt ([`crate::refine`]); for the models beyond
+//!    Brown-Conrady (rational, thin prism, fisheye) first with the lens
+//!    terms other than `k1, k2` held (a robust start), then with the whole
+//!    model;
 //! 4. residuals, RMS and the covariance of the estimate ([`crate::covariance`]).
 //!
 //! With an initial guess of the camera ([`Options::guess`]), step 2 is
@@ -258,11 +259,16 @@ pub fn calibrate(views: &[View], image_size: [f64; 2], options: &Options) -> Res
         None if options.model.is_pinhole() => closed_form_start(views, image_size, options, &par)?,
         None => fisheye_base(views, image_size, options)?,
     };
-    // Stage 1: radial k1, k2 only, for a robust start of the larger models.
+    // Stage 1: radial k1, k2 only, for a robust start of the larger models
+    // (those with terms beyond Brown-Conrady's, and the fisheye models).
     let mut stage1 = par.clone();
+    let large = matches!(
+        options.model,
+        DistortionModel::Rational8 | DistortionModel::ThinPrism12 | DistortionModel::Fisheye4 | DistortionModel::DoubleSphere
+    );
     let mut staged = false;
     for i in 5..NUM_PARAMETERS {
-        if stage1.free[i] && !matches!(i, 5 | 6) {
+        if large && stage1.free[i] && !matches!(i, 5 | 6) {
             stage1.free[i] = false;
             staged = true;
         }

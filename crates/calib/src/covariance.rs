@@ -74,9 +74,9 @@ pub fn covariance(camera: &Camera, poses: &[Pose], views: &[View], par: &Paramet
     let mut s = DMatrix::<f64>::zeros(m, m);
     for (b, vi) in blocks.iter().zip(&vinv) {
         let sfull = b.u - b.w * vi * b.w.transpose();
-        for (r, &i) in free.iter().enumerate() {
-            for (c, &j) in free.iter().enumerate() {
-                s[(r, c)] += sfull[(i, j)];
+        for r in 0..m {
+            for c in 0..m {
+                s[(r, c)] += sfull[(r, c)];
             }
         }
     }
@@ -90,24 +90,34 @@ pub fn covariance(camera: &Camera, poses: &[Pose], views: &[View], par: &Paramet
     if let Some(a) = par.aspect_ratio {
         std[0] = a * std[1];
     }
-    // Full S^-1 embedded in M x M (zeros for held parameters).
+    // S^+ in the packed layout (zeros beyond m), and the map back to
+    // parameter order.
+    let mut sinv_packed = SMatrix::<f64, M, M>::zeros();
     let mut sinv_full = SMatrix::<f64, M, M>::zeros();
     for (r, &i) in free.iter().enumerate() {
         for (c, &j) in free.iter().enumerate() {
+            sinv_packed[(r, c)] = sinv[(r, c)];
             sinv_full[(i, j)] = sinv[(r, c)];
         }
     }
+    let unpack = |packed: &SMatrix<f64, M, 6>| {
+        let mut out = SMatrix::<f64, M, 6>::zeros();
+        for (r, &i) in free.iter().enumerate() {
+            out.set_row(i, &packed.row(r));
+        }
+        out
+    };
     let scale = if var.is_finite() { var } else { 1.0 };
     let mut pose_cov = Vec::with_capacity(blocks.len());
     let mut cross = Vec::with_capacity(blocks.len());
     let mut coupling = Vec::with_capacity(blocks.len());
     for (b, vi) in blocks.iter().zip(&vinv) {
-        let y = b.w * vi; // M x 6
-        let c_ab = -(sinv_full * y);
-        let c_bb = vi + y.transpose() * sinv_full * y;
+        let y = b.w * vi; // packed M x 6
+        let c_ab = -(sinv_packed * y);
+        let c_bb = vi + y.transpose() * sinv_packed * y;
         pose_cov.push(c_bb * scale);
-        cross.push(c_ab * scale);
-        coupling.push(y);
+        cross.push(unpack(&c_ab) * scale);
+        coupling.push(unpack(&y));
     }
     Ok(Covariance {
         sigma,

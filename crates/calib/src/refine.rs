@@ -29,8 +29,13 @@
 //! delta_bi  = V_i^-1 (g_bi - W_i^T delta_a)
 //! ```
 //!
-//! Each step costs `O(n m^2 + m^3)`: linear in the number of views. The
-//! damping `lambda` follows Nielsen's rule (gain ratio `rho`). The same
+//! Each step costs `O(n m^2 + m^3)`: linear in the number of views (the
+//! blocks hold only the `m` free camera parameters, packed). The damping
+//! `lambda` follows Nielsen's rule (gain ratio `rho`). It stops when a
+//! nearly undamped step (`lambda < 1`) is negligible (step below
+//! `step_tolerance` of the parameters, or actual or predicted cost
+//! decrease below `cost_tolerance` of the cost), or when no damping finds
+//! a decrease. The same
 //! blocks, undamped, give the covariance ([`crate::covariance`]).
 
 use camcal_geom::{Camera, Error, Pose, PreparedPose, Result, NUM_PARAMETERS};
@@ -74,31 +79,19 @@ impl Parameterization {
         self.free.iter().filter(|f| **f).count()
     }
 
-    /// The camera Jacobian row restricted to the free parameters (others
-    /// zero), with the aspect-ratio tie applied.
-    #[inline]
-    fn reduce(&self, row: &[f64; M]) -> VecM {
-        let mut out = VecM::zeros();
-        for i in 0..M {
-            if self.free[i] {
-                out[i] = row[i];
-            }
-        }
-        if let Some(a) = self.aspect_ratio {
-            if self.free[1] {
-                out[1] += a * row[0];
-            }
-        }
-        out
+    /// The packed layout of the free parameters: their indices, and the
+    /// packed position of `fy` with the ratio when `fx = ratio * fy`.
+    pub(crate) fn packing(&self) -> (Vec<usize>, Option<(usize, f64)>) {
+        let idx = self.free_indices();
+        let tie = self.aspect_ratio.and_then(|a| idx.iter().position(|&i| i == 1).map(|p| (p, a)));
+        (idx, tie)
     }
 
-    /// Applies a step to the camera.
+    /// Applies a packed step to the camera.
     fn apply(&self, camera: &Camera, step: &VecM) -> Camera {
         let mut c = *camera;
-        for i in 0..M {
-            if self.free[i] {
-                c.params[i] += step[i];
-            }
+        for (p, &i) in self.free_indices().iter().enumerate() {
+            c.params[i] += step[p];
         }
         if let Some(a) = self.aspect_ratio {
             c.params[0] = a * c.params[1];
@@ -172,7 +165,8 @@ pub struct Refined {
     pub stop_reason: StopReason,
 }
 
-/// The normal-equation blocks of one view.
+/// The normal-equation blocks of one view, camera parameters packed: row
+/// `p < m` is free parameter `free_indices()[p]`, rows from `m` on are 0.
 #[derive(Clone, Debug)]
 pub(crate) struct Blocks {
     pub u: MatM,
@@ -183,8 +177,11 @@ pub(crate) struct Blocks {
     pub cost: f64,
 }
 
-/// Blocks of one view; `None` if a point falls behind the camera.
+/// Blocks of one view; `None` if a point falls outside the camera's valid
+/// region.
 pub(crate) fn view_blocks(camera: &Camera, par: &Parameterization, pose: &Pose, view: &View) -> Option<Blocks> {
+    let (idx, tie) = par.packing();
+    let m = idx.len();
     let prepared = PreparedPose::new(pose);
     let mut b = Blocks {
         u: MatM::zeros(),
@@ -194,36 +191,54 @@ pub(crate) fn view_blocks(camera: &Camera, par: &Parameterization, pose: &Pose, 
         gb: Vec6::zeros(),
         cost: 0.0,
     };
-    for (x, m) in view.object.iter().zip(&view.image) {
+    let mut ja = [0.0; M];
+    for (x, obs) in view.object.iter().zip(&view.image) {
         let (pr, dpose) = camera.project_board_with_jacobian(&prepared, x)?;
         for r in 0..2 {
-            let res = m[r] - pr.pixel[r];
-            let ja = par.reduce(&pr.d_params[r]);
-            let jb = Vec6::from_column_slice(&dpose[r]);
-            b.u.syger(1.0, &ja, &ja, 1.0);
-            b.w.ger(1.0, &ja, &jb, 1.0);
-            b.v.syger(1.0, &jb, &jb, 1.0);
-            b.ga.axpy(res, &ja, 1.0);
-            b.gb.axpy(res, &jb, 1.0);
+            let res = obs[r] - pr.pixel[r];
+            for (p, &i) in idx.iter().enumerate() {
+                ja[p] = pr.d_params[r][i];
+            }
+            if let Some((p, a)) = tie {
+                ja[p] += a * pr.d_params[r][0];
+            }
+            let jb = &dpose[r];
+            // Lower triangles only; filled up below.
+            for i in 0..m {
+                let a = ja[i];
+                for j in 0..=i {
+                    b.u[(i, j)] += a * ja[j];
+                }
+                for k in 0..6 {
+                    b.w[(i, k)] += a * jb[k];
+                }
+                b.ga[i] += res * a;
+            }
+            for i in 0..6 {
+                for j in 0..=i {
+                    b.v[(i, j)] += jb[i] * jb[j];
+                }
+                b.gb[i] += res * jb[i];
+            }
             b.cost += res * res;
         }
     }
-    // syger fills the lower triangle only.
     b.u.fill_upper_triangle_with_lower_triangle();
     b.v.fill_upper_triangle_with_lower_triangle();
     Some(b)
 }
 
-/// Sum of squared residuals; `None` if a point falls behind the camera or
-/// the cost is not finite.
+/// Sum of squared residuals; `None` if a point falls outside the camera's
+/// valid region or the cost is not finite.
 pub fn total_cost(camera: &Camera, poses: &[Pose], views: &[View]) -> Option<f64> {
     let costs: Option<Vec<f64>> = views
         .par_iter()
         .zip(poses)
         .map(|(view, pose)| {
+            let rot = pose.rotation();
             let mut c = 0.0;
             for (x, m) in view.object.iter().zip(&view.image) {
-                let p = camera.project_board_point(pose, x)?;
+                let p = camera.project(&(rot * x + pose.tvec))?;
                 c += (m[0] - p[0]).powi(2) + (m[1] - p[1]).powi(2);
             }
             Some(c)
@@ -268,8 +283,9 @@ fn damped_step(
         s -= sy;
         rhs -= ry;
     }
+    let m = par.count();
     for k in 0..M {
-        if par.free[k] {
+        if k < m {
             s[(k, k)] += lambda * diag[k].max(1e-12);
         } else {
             // Held parameters: a unit pivot keeps S invertible; their step is 0.
@@ -287,10 +303,8 @@ fn damped_step(
         .collect();
     // Predicted decrease: delta^T g + lambda delta^T D delta.
     let mut pred = da.dot(&blocks.iter().fold(VecM::zeros(), |acc, b| acc + b.ga));
-    for k in 0..M {
-        if par.free[k] {
-            pred += lambda * diag[k].max(1e-12) * da[k] * da[k];
-        }
+    for k in 0..m {
+        pred += lambda * diag[k].max(1e-12) * da[k] * da[k];
     }
     for (b, d) in blocks.iter().zip(&db) {
         pred += d.dot(&b.gb);
@@ -338,12 +352,19 @@ pub fn refine(
             return Err(Error::degenerate("a board point fell behind the camera during refinement"));
         };
         let mut accepted = None;
+        let mut converged_by_prediction = false;
         while lambda < 1e20 {
             let Some((da, db, pred)) = damped_step(&blocks, par, lambda) else {
                 lambda *= nu;
                 nu *= 2.0;
                 continue;
             };
+            // A nearly undamped step that promises less than the tolerance:
+            // the minimum is reached (no need to try it, nor to damp more).
+            if lambda < 1.0 && pred <= options.cost_tolerance * cost {
+                converged_by_prediction = true;
+                break;
+            }
             let trial_cam = par.apply(&camera, &da);
             let trial_poses: Vec<Pose> = poses
                 .iter()
@@ -371,6 +392,9 @@ pub fn refine(
                     nu *= 2.0;
                 }
             }
+        }
+        if converged_by_prediction {
+            break StopReason::CostConverged;
         }
         let Some((c, p, tc, step, norm)) = accepted else {
             break StopReason::NoFurtherDecrease;
