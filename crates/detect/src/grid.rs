@@ -173,8 +173,9 @@ fn x_test_at(img: &Plane, p: [f32; 2], u: [f32; 2], v: [f32; 2], min_contrast: f
 
 /// A weaker X test for corners whose position the grid already predicts
 /// (holes): both diagonal samples of one pair brighter than both of the
-/// other, `min(a+, a-) > max(b+, b-)` (or the reverse), at `h = 0.18`, with
-/// `|c| >= min_contrast`. Tolerates glare and strong shading. Returns the
+/// other by a margin, `min(a+, a-) > max(b+, b-) + |c| / 4` (or the
+/// reverse), at `h = 0.18`, with `|c| >= min_contrast`. Tolerates glare and
+/// strong shading; an L-junction (one dark quadrant) fails. Returns the
 /// polarity.
 pub(crate) fn x_test_weak(img: &Plane, p: [f32; 2], u: [f32; 2], v: [f32; 2], min_contrast: f32) -> Option<bool> {
     let h = 0.18;
@@ -186,9 +187,10 @@ pub(crate) fn x_test_weak(img: &Plane, p: [f32; 2], u: [f32; 2], v: [f32; 2], mi
     if c.abs() < min_contrast {
         return None;
     }
-    if a1.min(a2) > b1.max(b2) {
+    let margin = 0.25 * c.abs();
+    if a1.min(a2) > b1.max(b2) + margin {
         Some(true)
-    } else if b1.min(b2) > a1.max(a2) {
+    } else if b1.min(b2) > a1.max(a2) + margin {
         Some(false)
     } else {
         None

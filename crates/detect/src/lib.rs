@@ -337,8 +337,70 @@ fn detect_at(image: &GrayImage, work: &Plane, pattern: (usize, usize), options: 
     finish(image, &blurred, &g, pattern, options, k).filter(|d| options.allow_partial || d.complete)
 }
 
+/// Whether a complete `gr x gc` grid (working-level positions `wp`) is
+/// part of a larger board: for each side, the next line is predicted by
+/// second-order extrapolation, pulled onto the nearest junction by
+/// [`subpix::coarse_refine`] and checked with the weak X test and the
+/// alternating polarity; a side where at least 60% of the line passes
+/// means more board lies beyond.
+fn extends_beyond(work: &Plane, wp: &[Option<[f32; 2]>], gr: usize, gc: usize, min_contrast: f32) -> bool {
+    let Some(pts): Option<Vec<[f32; 2]>> = wp.iter().copied().collect() else { return false };
+    // Each side as (line length, point at (line index i, depth d)) with depth
+    // 0 the border line.
+    let at = |side: usize, i: usize, d: usize| -> [f32; 2] {
+        match side {
+            0 => pts[d * gc + i],
+            1 => pts[(gr - 1 - d) * gc + i],
+            2 => pts[i * gc + d],
+            _ => pts[i * gc + gc - 1 - d],
+        }
+    };
+    for side in 0..4 {
+        let (len, depth) = if side < 2 { (gc, gr) } else { (gr, gc) };
+        let mut hits = 0;
+        for i in 0..len {
+            let p1 = at(side, i, 0);
+            let p2 = at(side, i, 1);
+            let s1 = [p1[0] - p2[0], p1[1] - p2[1]];
+            let mut step = s1;
+            if depth >= 3 {
+                let p3 = at(side, i, 2);
+                let s0 = [p2[0] - p3[0], p2[1] - p3[1]];
+                let dd = [s1[0] - s0[0], s1[1] - s0[1]];
+                if dd[0].hypot(dd[1]) < 0.4 * s1[0].hypot(s1[1]) {
+                    step = [s1[0] + dd[0], s1[1] + dd[1]];
+                }
+            }
+            let pred = [p1[0] + step[0], p1[1] + step[1]];
+            if pred[0] < 1.0 || pred[1] < 1.0 || pred[0] > work.w as f32 - 2.0 || pred[1] > work.h as f32 - 2.0 {
+                continue;
+            }
+            // Axis along the line at the border.
+            let q = if i + 1 < len { at(side, i + 1, 0) } else { at(side, i - 1, 0) };
+            let u = if i + 1 < len { [q[0] - p1[0], q[1] - p1[1]] } else { [p1[0] - q[0], p1[1] - q[1]] };
+            let ns = step[0].hypot(step[1]);
+            let cw = ((0.35 * ns.min(u[0].hypot(u[1]))).round() as usize).clamp(2, 12);
+            let Some(c) = subpix::coarse_refine(work, pred, cw) else { continue };
+            if (c[0] - pred[0]).hypot(c[1] - pred[1]) > 0.4 * ns {
+                continue;
+            }
+            let (Some(pn), Some(po)) = (grid::x_test_weak(work, c, u, step, min_contrast), grid::x_test_weak(work, p1, u, step, min_contrast)) else {
+                continue;
+            };
+            if pn != po {
+                hits += 1;
+            }
+        }
+        if hits * 5 >= 3 * len.max(2) {
+            return true;
+        }
+    }
+    false
+}
+
 /// Fills holes, refines at full resolution, validates and labels.
 fn finish(image: &GrayImage, work: &Plane, g: &grid::Grid, pattern: (usize, usize), options: &DetectOptions, k: usize) -> Option<Detection> {
+    let (w_img, h_img) = (image.width(), image.height());
     let (gr, gc) = (g.rows, g.cols);
     let kf = k as f64;
     let off = (kf - 1.0) / 2.0;
@@ -498,6 +560,28 @@ fn finish(image: &GrayImage, work: &Plane, g: &grid::Grid, pattern: (usize, usiz
     }
     let found = full.iter().filter(|f| f.is_some()).count();
     let complete = found == pattern.0 * pattern.1;
+    if complete && {
+        // Check on the next finer level, where squares beyond a grid
+        // found on a coarse level are still resolved.
+        let mut kc = (k / 2).max(1);
+        while w_img.max(h_img) / kc > 2048 {
+            kc *= 2;
+        }
+        let kcf = kc as f64;
+        let offc = (kcf - 1.0) / 2.0;
+        let wpc: Vec<Option<[f32; 2]>> = full
+            .iter()
+            .map(|f| f.map(|(p, _)| [((p[0] - offc) / kcf) as f32, ((p[1] - offc) / kcf) as f32]))
+            .collect();
+        if kc == k {
+            extends_beyond(work, &wpc, gr, gc, options.min_contrast)
+        } else {
+            extends_beyond(&Plane::downsample(image, kc), &wpc, gr, gc, options.min_contrast)
+        }
+    } {
+        // More board than the pattern: a board of another size.
+        return None;
+    }
     if !complete && (!options.allow_partial || found < min_partial(pattern)) {
         return None;
     }

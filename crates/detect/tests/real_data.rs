@@ -15,6 +15,10 @@ fn data_dir() -> Option<PathBuf> {
 }
 
 fn count(set: &str, pattern: (usize, usize)) -> Option<(usize, usize)> {
+    count_with(set, pattern, true)
+}
+
+fn count_with(set: &str, pattern: (usize, usize), right_pattern: bool) -> Option<(usize, usize)> {
     let dir = data_dir()?.join(set);
     let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
         .ok()?
@@ -36,7 +40,8 @@ fn count(set: &str, pattern: (usize, usize)) -> Option<(usize, usize)> {
                 assert_eq!(d.corners.len(), pattern.0 * pattern.1);
                 found += 1;
             }
-            Ok(None) => println!("{set}: no board in {}", f.display()),
+            Ok(None) if right_pattern => println!("{set}: no board in {}", f.display()),
+            Ok(None) => {}
             Err(e) => panic!("{}: {e}", f.display()),
         }
     }
@@ -66,5 +71,24 @@ fn wide_11x8() {
     if let Some((n, total)) = count("wide_11x8", (11, 8)) {
         assert_eq!(total, 20);
         assert!(n >= 18, "{n}/20");
+    }
+}
+
+#[test]
+fn wrong_patterns_are_not_reported() {
+    // A board with one more (or fewer) inner corners than the pattern is a
+    // different board: never a detection, also when the larger board's
+    // extra line is hard to see (small or foreshortened squares).
+    for (set, pattern) in [
+        ("gopro_wide", (7, 6)),
+        ("gopro_wide", (8, 5)),
+        ("wide_11x8", (10, 8)),
+        ("wide_11x8", (11, 7)),
+        ("boofcv_sony_chess", (3, 6)),
+        ("boofcv_sony_chess", (4, 5)),
+    ] {
+        if let Some((n, _)) = count_with(set, pattern, false) {
+            assert_eq!(n, 0, "{set} as {pattern:?}");
+        }
     }
 }
