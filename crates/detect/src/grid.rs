@@ -10,8 +10,12 @@
 //! (second-order extrapolation, which follows perspective and lens
 //! distortion; first order `p1 + s1` when only two are known or the
 //! steps disagree), and matched to the nearest unused candidate within
-//! `0.4 |s1|`. A match must pass the X-junction test ([`x_test`]) and have
-//! the opposite polarity of the corner behind it. A line is accepted when at
+//! `0.4 |s1|`. A match must pass the X-junction test and have the opposite
+//! polarity of the corner behind it. The X test samples the four squares
+//! around `p` at `p +- h (u + v)` and `p +- h (u - v)` (`u`, `v` the local
+//! grid steps): the two samples of each diagonal must agree and the two
+//! diagonals must differ, which L- and T-junctions (a board's outer
+//! corners) fail; the sign of the difference is the polarity. A line is accepted when at
 //! least half of it (and at least 2) matched; unmatched entries stay as holes
 //! at their predicted position.
 

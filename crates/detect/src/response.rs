@@ -11,6 +11,11 @@
 //! `max(min_response, rel * max R)`, located to sub-pixel precision by a
 //! parabola through the response in x and in y.
 //!
+//! Each maximum must also pass a ring test: 16 samples on a circle of
+//! radius 3 around it must form two bright and two dark arcs, nearly
+//! point-symmetric, as around an X-junction (edges, L- and T-junctions,
+//! blobs fail).
+//!
 //! The quadratic form `Q(t) = Ixx cos^2 t + 2 Ixy cos t sin t + Iyy sin^2 t =
 //! M + K cos(2t - phi)` (with `M = (Ixx + Iyy) / 2`, `K = hypot((Ixx - Iyy) / 2,
 //! Ixy)`, `phi = atan2(Ixy, (Ixx - Iyy) / 2)`) vanishes along the two edge

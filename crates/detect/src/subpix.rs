@@ -18,6 +18,12 @@
 //!    approximations do not bias `p`; it uses every pixel's value, not only
 //!    gradients, which makes it the more precise stage under noise.
 //!
+//! The window half-size is [`crate::DetectOptions::max_refine_window`],
+//! at most 0.4 of the local square size; if the fitted edge width `s`
+//! shows stronger blur (`3 s` larger than the window), the fit is repeated
+//! with a window of `3 s` (the edge width found at previous corners seeds
+//! the next), sampled on a grid of at most ~13 x 13 pixels.
+//!
 //! The quality of a corner is `2 |a| / rms`, the fitted contrast over the
 //! root-mean-square residual of the fit (a contrast-to-noise ratio).
 
