@@ -44,8 +44,12 @@ __all__ = ["compare", "cross_validate", "residual_structure", "fit_rotation", "C
            "structure_limit"]
 
 #: A median ratio of difference to expected difference above this is
-#: reported as a model error / inconsistent data.
-CONSISTENT_RATIO = 2.0
+#: reported as a model error / inconsistent data. The ratio of two
+#: consistent calibrations is dominated by a few modes (focal length,
+#: distortion), so one comparison scatters widely: over 40 synthetic
+#: consistent splits its median was 0.63, its 90th percentile 1.5 and its
+#: largest value 2.4.
+CONSISTENT_RATIO = 3.0
 
 #: Residual structure (:func:`residual_structure` ratio) above this is a
 #: model error (the floor of :func:`structure_limit`).
@@ -128,8 +132,13 @@ def compare(cal_a: Calibration, cal_b: Calibration, *, grid=(40, 30), distance=N
     ``inside`` (the covered-area mask), ``u``, ``v``, ``rotation`` (3 x 3,
     A's camera frame to B's), ``rotation_deg``, ``median_diff``,
     ``worst_diff``, ``median_expected``, ``median_ratio``, ``worst_ratio``
-    (inside the covered area), ``consistent`` (bool) and ``verdict``
-    (plain words).
+    (inside the covered area), ``structure`` (the larger
+    :func:`residual_structure` ratio of the two, when they hold residuals),
+    ``consistent`` (bool) and ``verdict`` (plain words). A ratio above
+    :data:`CONSISTENT_RATIO`, or a residual structure above its limit
+    (:func:`structure_limit`: each solve's sigma, and so its uncertainty,
+    is inflated by a model error, so the ratio alone can miss one), makes
+    the verdict a model error.
 
     Examples
     --------
@@ -197,6 +206,17 @@ def compare(cal_a: Calibration, cal_b: Calibration, *, grid=(40, 30), distance=N
     median_ratio = stat(np.median, ratio)
     angle = math.degrees(math.acos(max(-1.0, min(1.0, (np.trace(R) - 1) / 2))))
     shape = (len(v), len(u))
+    consistent = bool(math.isfinite(median_ratio) and median_ratio <= CONSISTENT_RATIO)
+    verdict = _verdict(median_ratio)
+    # the uncertainties scale with each solve's sigma, which a model error
+    # inflates: the structure of the residuals tells a too-simple model apart
+    rs = [residual_structure(c) for c in (cal_a, cal_b) if c.residuals is not None and len(c.residuals)]
+    structure = max((r["ratio"] for r in rs), default=math.nan)
+    if any(r["ratio"] > r["limit"] for r in rs):
+        consistent = False
+        extra = (f"the residuals have a pattern {structure:.1f} times their noise (binned over the image): the "
+                 "model is too simple for this lens")
+        verdict = extra if verdict.startswith("consistent") else verdict + "; " + extra
     return {
         "diff": diff.reshape(shape),
         "expected": expected.reshape(shape),
@@ -211,8 +231,9 @@ def compare(cal_a: Calibration, cal_b: Calibration, *, grid=(40, 30), distance=N
         "median_expected": stat(np.median, expected),
         "median_ratio": median_ratio,
         "worst_ratio": stat(np.max, ratio),
-        "consistent": bool(math.isfinite(median_ratio) and median_ratio <= CONSISTENT_RATIO),
-        "verdict": _verdict(median_ratio),
+        "structure": structure,
+        "consistent": consistent,
+        "verdict": verdict,
     }
 
 
@@ -220,9 +241,7 @@ def cross_validate(object_points, image_points, image_size, *, grid=(40, 30), **
     """Splits the views in two interleaved halves (0, 2, 4, ... and 1, 3,
     5, ...), calibrates each with ``calibrate_kwargs`` and compares them
     (:func:`compare`). Returns compare's dict plus ``calibrations`` (the
-    two halves), ``halves`` (their view indices) and ``structure`` (the
-    larger :func:`residual_structure` ratio of the halves); a structure
-    above its limit (:func:`structure_limit`) also makes the verdict a model error.
+    two halves) and ``halves`` (their view indices).
 
     Examples
     --------
@@ -242,14 +261,6 @@ def cross_validate(object_points, image_points, image_size, *, grid=(40, 30), **
     res = compare(cals[0], cals[1], grid=grid)
     res["calibrations"] = cals
     res["halves"] = halves
-    rs = [residual_structure(c) for c in cals]
-    structure = max(r["ratio"] for r in rs)
-    res["structure"] = structure
-    if math.isfinite(structure) and any(r["ratio"] > r["limit"] for r in rs):
-        res["consistent"] = False
-        extra = (f"the residuals of each half have a pattern {structure:.1f} times their noise (binned over the "
-                 "image): the model is too simple for this lens")
-        res["verdict"] = extra if res["verdict"].startswith("consistent") else res["verdict"] + "; " + extra
     return res
 
 

@@ -9,7 +9,7 @@ failures and says, in plain words, what is wrong and what to do:
     focal length and the board distance trade off and cannot be separated.
 ``coverage``
     The corners do not reach parts of the image (the cells of a 3 x 3 grid
-    without corners are named; the covered area is the convex hull of all
+    with (almost) no corners are named, :data:`MIN_CELL_CORNERS`; the covered area is the convex hull of all
     corners): distortion there is extrapolated.
 ``few_views``
     Fewer views than the model needs (:data:`MIN_VIEWS`).
@@ -55,6 +55,11 @@ MAX_RELATIVE_STD = 0.01
 MAX_CORRELATION = 0.99
 #: The convex hull of the corners should cover at least this fraction.
 MIN_COVERED_FRACTION = 0.6
+#: A ninth of the image counts as reached with at least this many corners
+#: (and this share of all corners): a board edge grazing a cell does not
+#: measure the distortion there.
+MIN_CELL_CORNERS = 8
+MIN_CELL_SHARE = 0.01
 
 _CELL_NAMES = [["top-left", "top", "top-right"], ["left", "centre", "right"],
                ["bottom-left", "bottom", "bottom-right"]]
@@ -153,10 +158,11 @@ def capture_guidance(calibration: Calibration, *, store: bool = True) -> list[Gu
             f"{float(np.max(obs['tilts_deg'])):.0f}): with the board facing the camera the focal length and the "
             "board distance cannot be separated; tilt the board 30-45 degrees in several views"))
     cells = obs["cells"]
-    empty = [_CELL_NAMES[i][j] for i in range(3) for j in range(3) if cells[i, j] == 0]
+    few = max(MIN_CELL_CORNERS, MIN_CELL_SHARE * float(cells.sum()))
+    empty = [_CELL_NAMES[i][j] for i in range(3) for j in range(3) if cells[i, j] < few]
     frac = obs["covered_fraction"]
     if empty or frac < MIN_COVERED_FRACTION:
-        where = f"; no corners in the {_join(empty)} of the image" if empty else ""
+        where = f"; (almost) no corners in the {_join(empty)} of the image" if empty else ""
         out.append(GuidanceWarning(
             "coverage",
             f"the corners cover {100 * frac:.0f} % of the image (convex hull of all corners){where}: distortion "

@@ -11,8 +11,8 @@ false-alarm probability ``alpha`` for the whole set,
 Corners beyond ``k * sigma_robust`` are removed and the problem re-solved;
 all corners are re-tested against every new solution (a good corner pulled
 away by an outlier comes back), until the set no longer changes. A view
-with most of its corners rejected (a moved board, a wrong detection) is
-dropped whole.
+with more than a quarter of its corners rejected (a moved board, a wrong
+detection) is dropped whole. The robust sigma is floored at 0.05 px.
 """
 
 from __future__ import annotations
@@ -111,8 +111,8 @@ def _residuals(obj, img, rvec, tvec, K, dist, model):
 
 
 def reject_outliers(object_points, image_points, image_size, *, alpha: float = 1e-3, k: float | None = None,
-                    max_iterations: int = 10, view_fraction: float = 0.5, min_sigma: float = 1e-3,
-                    **calibrate_kwargs):
+                    max_iterations: int = 10, view_fraction: float = 0.25, min_sigma: float = 0.05,
+                    solver=None, **calibrate_kwargs):
     """Calibrates with robust outlier rejection.
 
     Parameters
@@ -127,9 +127,16 @@ def reject_outliers(object_points, image_points, image_size, *, alpha: float = 1
         Re-solve at most this often.
     view_fraction : float
         A view with more than this fraction of its corners rejected is
-        dropped whole.
+        dropped whole (a board that moved during the shot shows up as a
+        view whose corners disagree with each other).
     min_sigma : float
-        Floor of the robust sigma in px (noise-free data).
+        Floor of the robust sigma in px. Sub-pixel corner errors are not
+        Gaussian below a few hundredths of a pixel (perspective, blur,
+        rendering): on near noise-free images a 0.1 px corner is not a wrong
+        detection. The floor keeps the threshold at least ``k * min_sigma``
+        (about 0.26 px).
+    solver : callable, optional
+        The calibration function (default :func:`camcal.calibrate`).
     **calibrate_kwargs
         Passed to :func:`camcal.calibrate` (``model``, ``fix``, ...).
 
@@ -147,6 +154,7 @@ def reject_outliers(object_points, image_points, image_size, *, alpha: float = 1
     """
     from .calib import calibrate
 
+    calibrate = calibrate if solver is None else solver
     obj = [np.asarray(p, dtype=np.float64).reshape(-1, 3) for p in object_points]
     img = [np.asarray(p, dtype=np.float64).reshape(-1, 2) for p in image_points]
     if len(obj) != len(img):

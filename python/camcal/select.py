@@ -16,7 +16,8 @@ A candidate passes when its cross-validation ratio is at most
 :data:`SELECT_CV_RATIO`, its residual structure within the chi-square
 limit (:func:`camcal.crossval.structure_limit`) and every parameter is
 determined; the best model is the passing one with the fewest parameters
-(ties: lower RMS). If none passes, the one with the smallest
+(ties: lower RMS), unless a richer passing model halves a
+cross-validation ratio above 1 (then that one, and so on up the list). If none passes, the one with the smallest
 ``max(cv ratio, structure)`` is taken, and the table says so.
 """
 
@@ -25,12 +26,11 @@ from __future__ import annotations
 import math
 
 from .calibration import MODEL_PARAMETERS
-from .crossval import cross_validate, residual_structure
+from .crossval import CONSISTENT_RATIO, cross_validate, residual_structure
 
 #: Cross-validation ratio a candidate must not exceed to count as adequate
-#: (stricter than the verdict of :func:`camcal.compare`, which reports only
-#: clear model errors).
-SELECT_CV_RATIO = 1.0
+#: (that of the verdict of :func:`camcal.compare`).
+SELECT_CV_RATIO = CONSISTENT_RATIO
 
 __all__ = ["select_model", "DEFAULT_CANDIDATES", "format_table", "SELECT_CV_RATIO"]
 
@@ -103,9 +103,12 @@ def select_model(object_points, image_points, image_size, candidates=None, **kw)
             row["passes"] = not problems
             row["note"] = "; ".join(problems) if problems else "adequate"
         table.append(row)
-    passing = [r for r in table if r["passes"]]
+    passing = sorted((r for r in table if r["passes"]), key=lambda r: (r["parameters"], r["rms"]))
     if passing:
-        best = min(passing, key=lambda r: (r["parameters"], r["rms"]))
+        best = passing[0]
+        for r in passing[1:]:  # a richer model that halves a cross-validation ratio above 1 wins
+            if best["cv_ratio"] > 1.0 and r["cv_ratio"] < 0.5 * best["cv_ratio"]:
+                best = r
     else:
         scored = [r for r in table if r["calibration"] is not None]
         if not scored:

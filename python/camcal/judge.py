@@ -1,0 +1,310 @@
+"""Glue between the judging modules and the command line / the report.
+
+``cli.py`` calls :func:`calibrate_and_judge` (model choice, outlier
+rejection, capture guidance, projection uncertainty, cross-validation) and
+:func:`print_judgement`; ``report.py`` adds :func:`report_sections`. What
+the report shows comes from ``Calibration.meta`` keys written here
+(``uncertainty``, ``outliers``, ``cross_validation``, ``model_selection``,
+``guidance``), so a calibration without them gets no extra sections.
+"""
+
+from __future__ import annotations
+
+import html
+import math
+
+import numpy as np
+
+__all__ = ["calibrate_and_judge", "print_judgement", "print_comparison", "report_sections", "cmd_compare",
+           "uncertainty_line", "comparison_meta"]
+
+
+def _finite(x):
+    return x is not None and isinstance(x, (int, float)) and math.isfinite(float(x))
+
+
+def uncertainty_line(meta_unc: dict, unit: str = "") -> str:
+    """The one-line CLI summary of ``meta["uncertainty"]``."""
+    parts = []
+    for key, label in (("infinity", "at infinity"), ("board", "at the board distance")):
+        s = meta_unc.get(key)
+        if not s:
+            continue
+        where = label if key == "infinity" else f"at {s['distance']:.3g} {unit}".rstrip()
+        parts.append(f"{where}: median {s['median']:.3f} px, worst {s['worst']:.3f} px")
+    frac = meta_unc.get("covered_fraction")
+    area = f" (corner area, {100 * frac:.0f} % of the image)" if _finite(frac) else ""
+    return "projection uncertainty (1 sigma)" + area + ": " + "; ".join(parts)
+
+
+def _uncertainty_meta(calib) -> dict:
+    from .uncertainty import median_board_distance, uncertainty_summary
+
+    out = {}
+    inf = uncertainty_summary(calib, distance=None)
+    out["infinity"] = {"distance": None, "median": inf["median"], "worst": inf["worst"]}
+    out["covered_fraction"] = inf["covered_fraction"]
+    d = median_board_distance(calib)
+    if _finite(d) and d > 0:
+        b = uncertainty_summary(calib, distance=d)
+        out["board"] = {"distance": d, "median": b["median"], "worst": b["worst"]}
+    return out
+
+
+def comparison_meta(res: dict) -> dict:
+    """The scalar part of a :func:`camcal.compare` result (for files)."""
+    keys = ("median_diff", "worst_diff", "median_expected", "median_ratio", "worst_ratio", "rotation_deg",
+            "consistent", "verdict", "structure")
+    out = {k: res[k] for k in keys if k in res}
+    if "halves" in res:
+        out["halves"] = [list(map(int, h)) for h in res["halves"]]
+    return out
+
+
+def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None):
+    """The calibration of ``camcal calibrate`` with the judging steps.
+    Returns ``(calibration, kept)`` where ``kept`` are the indices of the
+    input views still in the calibration. Sets ``args.model`` to the model
+    used (``auto`` resolved)."""
+    from .guidance import capture_guidance
+    from .outliers import reject_outliers
+    from .select import format_table, select_model
+
+    kw = dict(fix=fix or None, estimate_skew=args.estimate_skew, fix_aspect_ratio=args.fix_aspect_ratio)
+    selection = None
+    if args.model == "auto":
+        out.info(f"choosing the model: fitting the candidates to {len(img)} views and cross-validating")
+        from . import io
+        from .calibration import MODEL_PARAMETERS
+        from .select import DEFAULT_CANDIDATES
+
+        try:
+            fmt = io.format_for_path(args.output)
+        except Exception:
+            fmt = "camcal"
+        cannot = {"opencv": {"double_sphere"}, "ros": {"double_sphere", "thin_prism12"}}.get(fmt, set())
+        candidates = [m for m in DEFAULT_CANDIDATES if m in MODEL_PARAMETERS and m not in cannot]
+        best, table = select_model(obj, img, size, candidates=candidates, **kw)
+        cols, rows = format_table(table)
+        out.info()
+        out.table("model comparison (* chosen; cv ratio: difference of two halves / noise; structure: "
+                  "binned residuals / noise)", cols, rows, "lrrrrrl")
+        out.info()
+        selection = [{k: v for k, v in r.items() if k != "calibration"} for r in table]
+        args.model = best
+    out.info(f"calibrating {args.model} from {len(img)} views ({sum(len(p) for p in img)} corners)")
+    kept = list(range(len(img)))
+    if getattr(args, "keep_outliers", False):
+        calib = api.calibrate(obj, img, size, model=args.model, **kw)
+    else:
+        calib, report = reject_outliers(obj, img, size, model=args.model, solver=api.calibrate, **kw)
+        kept = list(report.kept_views)
+        if names is not None:
+            calib.meta["outliers"]["files"] = [str(n) for n in names]
+    meta = dict(calib.meta or {})
+    if selection is not None:
+        meta["model_selection"] = selection
+    calib.meta = meta
+    capture_guidance(calib)
+    try:
+        calib.meta["uncertainty"] = _uncertainty_meta(calib)
+    except Exception as exc:  # never fail a calibration for its judgement
+        out.warn(f"projection uncertainty not computed: {exc}")
+    if getattr(args, "cross_validate", False):
+        from .crossval import cross_validate
+
+        try:
+            res = cross_validate([obj[i] for i in kept], [img[i] for i in kept], size, model=args.model, **kw)
+            calib.meta["cross_validation"] = comparison_meta(res)
+        except Exception as exc:
+            out.warn(f"cross-validation not possible: {exc}")
+    return calib, kept
+
+
+def print_judgement(out, calib, names=None, unit: str = "") -> None:
+    """The judging lines of ``camcal calibrate`` (after the summary)."""
+    meta = calib.meta or {}
+    if names is None:
+        names = (meta.get("outliers") or {}).get("files")
+    out.info()
+    unc = meta.get("uncertainty")
+    if unc:
+        out.info(uncertainty_line(unc, unit))
+    rep = meta.get("outliers")
+    if rep:
+        from .outliers import OutlierReport
+
+        r = OutlierReport(**{k: rep[k] for k in OutlierReport.__dataclass_fields__ if k in rep})
+        out.info(r.summary())
+        for line in r.lines(names)[:30]:
+            out.info("  " + line)
+        if len(r.lines(names)) > 30:
+            out.info(f"  ... and {len(r.lines(names)) - 30} more (see the report)")
+    cv = meta.get("cross_validation")
+    if cv:
+        out.info(f"cross-validation (two interleaved halves): median difference {cv['median_diff']:.3f} px, "
+                 f"{cv['median_ratio']:.2f} x the expected; {cv['verdict']}")
+
+
+def print_comparison(out, res: dict, name_a: str = "A", name_b: str = "B") -> None:
+    """The output of ``camcal compare``."""
+    out.info(f"projection difference {name_a} -> {name_b} over the corner area, after fitting a "
+             f"{res['rotation_deg']:.3g} degree rotation:")
+    out.info(f"  median {res['median_diff']:.3f} px, worst {res['worst_diff']:.3f} px; "
+             f"expected from the noise {res['median_expected']:.3f} px (median)")
+    out.info(f"  ratio: median {res['median_ratio']:.2f}, worst {res['worst_ratio']:.2f}")
+    out.info(f"verdict: {res['verdict']}")
+
+
+def cmd_compare(args, out) -> int:
+    """``camcal compare A B``: exit 0 when consistent, 1 when not."""
+    from . import io
+    from .crossval import compare
+
+    a, b = io.load(args.first), io.load(args.second)
+    res = compare(a, b)
+    print_comparison(out, res, str(args.first), str(args.second))
+    return 0 if res["consistent"] else 1
+
+
+# --------------------------------------------------------------------------
+# report sections
+# --------------------------------------------------------------------------
+
+def _map_figure(ctx, maps, titles, polygon, label):
+    c = ctx.calibration
+    w, h = c.image_size
+    with ctx.style():
+        fig = ctx.figure(4.2 * len(maps) + 0.6, 3.3 * h / w + 0.9)
+        axes = fig.subplots(1, len(maps), squeeze=False)[0]
+        vmax = max(float(np.nanmax(m)) if np.isfinite(m).any() else 1.0 for m in maps)
+        for ax, m, title in zip(axes, maps, titles):
+            ax.grid(False)
+            im = ax.imshow(m, extent=(-0.5, w - 0.5, h - 0.5, -0.5), cmap="magma_r", vmin=0, vmax=vmax,
+                           interpolation="bilinear", aspect="equal")
+            if polygon is not None and len(polygon) >= 3:
+                p = np.vstack([polygon, polygon[:1]])
+                ax.plot(p[:, 0], p[:, 1], "-", color="#2563eb", lw=1.2)
+            ax.set_xlim(-0.5, w - 0.5)
+            ax.set_ylim(h - 0.5, -0.5)
+            ax.set_title(title)
+            ax.set_xlabel("u [px]")
+        axes[0].set_ylabel("v [px]")
+        fig.colorbar(im, ax=list(axes), shrink=0.85).set_label(label)
+        return ctx.img(fig, label)
+
+
+def _section_uncertainty(ctx):
+    c = ctx.calibration
+    unc = (c.meta or {}).get("uncertainty")
+    if not unc or len(c.rvecs) == 0:
+        return None
+    from .uncertainty import uncertainty_summary
+
+    try:
+        inf = uncertainty_summary(c, distance=None)
+        maps, titles = [inf["map"]], ["at infinity"]
+        board = unc.get("board")
+        if board:
+            b = uncertainty_summary(c, distance=board["distance"])
+            maps.append(b["map"])
+            titles.append(f"at {board['distance']:.3g} {ctx.unit} (median board distance)")
+        img = _map_figure(ctx, maps, titles, inf["polygon"], "1-sigma projection uncertainty [px]")
+    except Exception as exc:
+        return f"<p class='note'>The uncertainty could not be computed: {html.escape(str(exc))}</p>"
+    line = html.escape(uncertainty_line(unc, ctx.unit))
+    return (f"<p>{line}.</p><figure>{img}<figcaption>How far the projection of a fixed point can move if the "
+            "calibration were repeated with new noise (1 sigma, worst direction), including the uncertainty of "
+            "the camera's own pose relative to the boards. The blue outline is the area the corners covered; "
+            "outside it the model is extrapolated.</figcaption></figure>")
+
+
+def _section_outliers(ctx):
+    rep = (ctx.calibration.meta or {}).get("outliers")
+    if not rep:
+        return None
+    from .outliers import OutlierReport
+
+    r = OutlierReport(**{k: rep[k] for k in OutlierReport.__dataclass_fields__ if k in rep})
+    files = rep.get("files")
+    names = [str(f).rsplit("/", 1)[-1] for f in files] if files else None
+    rows = "".join(f"<li>{html.escape(line)}</li>" for line in r.lines(names))
+    body = f"<p>{html.escape(r.summary())}.</p>"
+    if rows:
+        body += f"<ul>{rows}</ul>"
+    body += ("<p class='note'>A corner is removed when its residual exceeds k robust sigmas (from the median "
+             "absolute deviation, at least 0.05 px), k chosen so that a clean set loses no corner with "
+             "probability 0.999; the problem is re-solved until the set no longer changes. A view with more than "
+             "a quarter of its corners outside the noise is dropped.</p>")
+    return body
+
+
+def _section_cross_validation(ctx):
+    cv = (ctx.calibration.meta or {}).get("cross_validation")
+    if not cv:
+        return None
+    ok = cv.get("consistent")
+    cls = "ok" if ok else "warnings"
+    return (f"<p>Two calibrations from interleaved halves of the views differ by a median "
+            f"{cv['median_diff']:.3f} px (worst {cv['worst_diff']:.3f} px) over the corner area after fitting a "
+            f"common rotation of {cv['rotation_deg']:.3g}°; their uncertainties explain "
+            f"{cv['median_expected']:.3f} px (ratio {cv['median_ratio']:.2f}).</p>"
+            f"<p class='{cls}'>{html.escape(str(cv['verdict']))}</p>")
+
+
+def _section_model_selection(ctx):
+    rows = (ctx.calibration.meta or {}).get("model_selection")
+    if not rows:
+        return None
+    from .select import format_table
+
+    cols, cells = format_table([dict(r) for r in rows])
+    head = "".join(f"<th>{html.escape(c)}</th>" for c in cols)
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(str(x))}</td>" for x in r) + "</tr>" for r in cells)
+    return (f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+            "<p class='note'>cv ratio: projection difference of two half-set calibrations over the noise they "
+            "explain; structure: binned mean residuals over their noise expectation. The simplest model with "
+            "both small is chosen, not the lowest RMS.</p>")
+
+
+def _get(d, key, default):
+    v = d.get(key)
+    return default if v is None else v
+
+
+def _section_guidance(ctx):
+    g = (ctx.calibration.meta or {}).get("guidance")
+    if not g:
+        return None
+    codes = list(_get(g, "codes", []))
+    tilts = np.asarray(_get(g, "tilts_deg", []), dtype=float).reshape(-1)
+    cells = np.asarray(_get(g, "cells", np.zeros((3, 3))), dtype=float).reshape(3, 3)
+    parts = [f"<p>Covered area (convex hull of the corners): {100 * float(g.get('covered_fraction', 0)):.0f} % "
+             f"of the image. Board tilts: median {np.median(tilts) if tilts.size else 0:.0f}°, largest "
+             f"{np.max(tilts) if tilts.size else 0:.0f}°.</p>"]
+    grid = "".join("<tr>" + "".join(f"<td class='num'>{int(v)}</td>" for v in row) + "</tr>" for row in cells)
+    parts.append(f"<p class='note'>Corners per ninth of the image:</p><table>{grid}</table>")
+    names = list(_get(g, "correlation_names", []))
+    corr = np.asarray(_get(g, "correlation", []), dtype=float)
+    core = [i for i, n in enumerate(names) if n in ("fx", "fy", "cx", "cy", "skew")]
+    if core and corr.shape == (len(names), len(names)):
+        head = "".join(f"<th>{html.escape(names[j])}</th>" for j in range(len(names)))
+        body = "".join(f"<tr><td class='name'>{html.escape(names[i])}</td>" +
+                       "".join(f"<td class='num'>{corr[i, j]:+.3f}</td>" for j in range(len(names))) + "</tr>"
+                       for i in core)
+        parts.append(f"<p class='note'>Correlation of the free intrinsics (rows: focal length and principal "
+                     f"point):</p><table><thead><tr><th></th>{head}</tr></thead><tbody>{body}</tbody></table>")
+    parts.append("<p class='ok'>No capture problems found.</p>" if not codes else
+                 "<p class='note'>The findings are listed under Warnings in the summary.</p>")
+    return "".join(parts)
+
+
+def report_sections(Section) -> list:
+    """The judging sections, built with report's ``Section`` class."""
+    return [
+        Section("uncertainty", "Projection uncertainty", _section_uncertainty),
+        Section("outliers", "Outliers", _section_outliers),
+        Section("cross-validation", "Cross-validation", _section_cross_validation),
+        Section("model-choice", "Model choice", _section_model_selection),
+        Section("guidance", "Capture guidance", _section_guidance),
+    ]

@@ -1,0 +1,90 @@
+"""Cross-validation: consistent sets agree, a too-simple model is flagged."""
+
+import numpy as np
+import pytest
+
+import camcal
+from camcal.crossval import fit_rotation, residual_structure
+from judge_sets import DIST_TRUE, K_TRUE, SIZE, good_set
+
+THIN_PRISM = np.array([-0.21, 0.09, 0.0006, -0.0004, -0.02, 0, 0, 0, 0.004, -0.002, 0.003, 0.001])
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_consistent_set_reports_no_model_error(seed):
+    obj, img, _ = good_set(noise=0.2, seed=seed)
+    res = camcal.cross_validate(obj, img, SIZE, model="brown5")
+    assert res["consistent"], res["verdict"]
+    assert res["verdict"].startswith("consistent")
+    assert res["median_ratio"] < 3.0
+    assert res["diff"].shape == (30, 40) and res["expected"].shape == (30, 40)
+    assert res["halves"][0] == list(range(0, len(obj), 2))
+    assert res["structure"] < 1.25
+    assert res["rotation_deg"] < 0.5
+
+
+@pytest.mark.parametrize("truth, model, fit", [(DIST_TRUE, "brown5", "none"), (THIN_PRISM, "thin_prism12", "radial3")])
+def test_too_simple_model_is_flagged(truth, model, fit):
+    obj, img, _ = good_set(noise=0.2, seed=1, dist=truth, model=model)
+    res = camcal.cross_validate(obj, img, SIZE, model=fit)
+    assert not res["consistent"]
+    assert "too simple" in res["verdict"]
+    good = camcal.cross_validate(obj, img, SIZE, model=model)
+    assert good["consistent"], good["verdict"]
+
+
+def test_compare_flags_a_different_camera(tmp_path):
+    obj, img, _ = good_set(noise=0.2, seed=4)
+    a = camcal.calibrate(obj[0::2], img[0::2], SIZE, model="brown5")
+    b = camcal.calibrate(obj[1::2], img[1::2], SIZE, model="brown5")
+    same = camcal.compare(a, b)
+    assert same["consistent"]
+    K2 = K_TRUE.copy()
+    K2[:2, :2] *= 1.01                    # the other lens has a 1 % longer focal length: far beyond the noise
+    obj2, img2, _ = good_set(noise=0.2, seed=5, K=K2)
+    c = camcal.calibrate(obj2, img2, SIZE, model="brown5")
+    diff = camcal.compare(a, c)
+    assert not diff["consistent"] and "times larger than the noise explains" in diff["verdict"]
+    # a shift of the principal point is almost a rotation of the camera
+    # frame: the rotation fit takes it out
+    import copy
+
+    shifted = copy.deepcopy(a)
+    shifted.K[0, 2] += 3.0
+    res = camcal.compare(a, shifted)
+    assert res["median_diff"] < 0.3 and 0.1 < res["rotation_deg"] < 0.3  # 3 px without the fit
+    assert camcal.compare(a, a)["median_diff"] < 1e-9
+
+
+def test_rotation_fit_recovers_a_rotation():
+    rays = camcal.unproject_points(np.random.default_rng(0).uniform(0, 1000, (200, 2)), K_TRUE, DIST_TRUE)
+    R = camcal.rodrigues([0.01, -0.02, 0.005])
+    target = camcal.project_camera_points(rays @ R.T, K_TRUE, DIST_TRUE)
+
+    def project(p):
+        uv, _, jp = camcal.project_camera_points(p, K_TRUE, DIST_TRUE, jacobian=True)
+        return uv, jp
+
+    np.testing.assert_allclose(fit_rotation(rays, target, project), R, atol=1e-10)
+
+
+def test_residual_structure():
+    obj, img, _ = good_set(noise=0.2, seed=2)
+    ok = residual_structure(camcal.calibrate(obj, img, SIZE, model="brown5"))
+    bad = residual_structure(camcal.calibrate(obj, img, SIZE, model="none"))
+    assert 0.7 < ok["ratio"] < ok["limit"] and bad["ratio"] > 3 * bad["limit"]
+    assert ok["sigma"] == pytest.approx(0.2, rel=0.15)
+
+
+def test_cli_compare(tmp_path, capsys):
+    from camcal import cli, io
+
+    obj, img, _ = good_set(noise=0.2, seed=6)
+    io.save(camcal.calibrate(obj[0::2], img[0::2], SIZE, model="brown5"), tmp_path / "a.json")
+    io.save(camcal.calibrate(obj[1::2], img[1::2], SIZE, model="brown5"), tmp_path / "b.json")
+    assert cli.main(["compare", str(tmp_path / "a.json"), str(tmp_path / "b.json")]) == 0
+    text = capsys.readouterr().out
+    assert "verdict: consistent" in text and "rotation" in text
+    io.save(camcal.calibrate(obj, img, SIZE, model="none"), tmp_path / "c.json")
+    assert cli.main(["compare", str(tmp_path / "a.json"), str(tmp_path / "c.json")]) == 1
+    assert "too simple" in capsys.readouterr().out

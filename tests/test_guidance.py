@@ -1,0 +1,101 @@
+"""Capture guidance: each warning fires on a set built to trigger it, and
+not on a good set."""
+
+import numpy as np
+import pytest
+
+import camcal
+from camcal.guidance import MIN_TILT_DEG, observability
+from judge_sets import SIZE, good_set, good_targets, make_set
+
+
+def codes(cal):
+    return [w.code for w in camcal.capture_guidance(cal, store=False)]
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_good_set_gives_no_warning(seed):
+    obj, img, _ = good_set(seed=seed)
+    cal = camcal.calibrate(obj, img, SIZE, model="brown5")
+    assert camcal.capture_guidance(cal) == []
+    g = cal.meta["guidance"]
+    assert g["codes"] == [] and np.all(np.asarray(g["cells"]) > 0) and g["covered_fraction"] > 0.8
+    assert "warnings" not in cal.meta or cal.meta["warnings"] == []
+    corr = np.asarray(g["correlation"])
+    assert corr.shape == (len(cal.free_parameters),) * 2 and np.allclose(np.diag(corr), 1)
+
+
+def test_no_tilt():
+    targets, _ = good_targets()
+    small = [(0.2 * np.cos(a), 0.2 * np.sin(a), 0.05) for a in np.linspace(0, 2 * np.pi, len(targets), endpoint=False)]
+    obj, img, _ = make_set(targets, small)
+    cal = camcal.calibrate(obj, img, SIZE, model="brown5")
+    warnings = camcal.capture_guidance(cal)
+    got = [w.code for w in warnings]
+    assert "tilt" in got and "correlated" in got and got[-1] == "next_views"
+    assert "focal length and the board distance cannot be separated" in warnings[got.index("tilt")].message
+    assert "fx-fy" in warnings[got.index("correlated")].message
+    hint = warnings[-1].message
+    assert "vertical axis" in hint and "horizontal axis" in hint
+    assert any("cannot be separated" in w for w in cal.meta["warnings"])
+    assert observability(cal)["tilts_deg"].max() < MIN_TILT_DEG
+
+
+def test_tilt_in_one_direction_only_is_hinted():
+    targets, _ = good_targets()
+    about_vertical = [(0.0, 0.5 * (-1) ** k, 0.05) for k in range(len(targets))]
+    obj, img, _ = make_set(targets, about_vertical)
+    cal = camcal.calibrate(obj, img, SIZE, model="brown5")
+    assert "tilt" not in codes(cal)
+
+
+def test_poor_coverage_names_the_parts():
+    _, rots = good_targets()
+    centre = [(640 + 25 * np.cos(a), 480 + 25 * np.sin(a)) for a in range(len(rots))]
+    obj, img, _ = make_set(centre, rots)
+    cal = camcal.calibrate(obj, img, SIZE, model="brown5")
+    w = {x.code: x.message for x in camcal.capture_guidance(cal, store=False)}
+    assert "coverage" in w and "tilt" not in w
+    assert "% of the image" in w["coverage"] and "extrapolated" in w["coverage"]
+    assert "next views" in w["next_views"]
+    # a set missing only the bottom row: says so, and where to put the board next
+    targets, rots = good_targets()
+    keep = [k for k, t in enumerate(targets) if t[1] < 700]
+    obj, img, _ = make_set([targets[k] for k in keep], [rots[k] for k in keep])
+    cal = camcal.calibrate(obj, img, SIZE, model="brown5")
+    w = {x.code: x.message for x in camcal.capture_guidance(cal, store=False)}
+    assert "bottom" in w["coverage"] and "bottom" in w["next_views"]
+
+
+def test_too_few_views():
+    targets, rots = good_targets()
+    obj, img, _ = make_set(targets[:9:2], rots[:9:2])
+    cal = camcal.calibrate(obj, img, SIZE, model="brown5")
+    w = {x.code: x.message for x in camcal.capture_guidance(cal, store=False)}
+    assert "few_views" in w and "needs at least 8" in w["few_views"]
+    assert "more views" in w["next_views"]
+    obj, img, _ = good_set()
+    assert "few_views" not in codes(camcal.calibrate(obj, img, SIZE, model="brown5"))
+    assert "few_views" in codes(camcal.calibrate(obj[:10], img[:10], SIZE, model="thin_prism12"))
+
+
+def test_undetermined_parameter():
+    targets, rots = good_targets()
+    obj, img, _ = make_set(targets[:3], rots[:3])
+    cal = camcal.calibrate(obj, img, SIZE, model="rational8")
+    w = {x.code: x.message for x in camcal.capture_guidance(cal, store=False)}
+    assert "undetermined" in w and "(undetermined)" in w["undetermined"]
+    obj, img, _ = good_set()
+    assert "undetermined" not in codes(camcal.calibrate(obj, img, SIZE, model="rational8"))
+
+
+def test_guidance_in_cli_warnings_survive_save(tmp_path):
+    from camcal import io
+
+    obj, img, _ = make_set(good_targets()[0][:5], good_targets()[1][:5])
+    cal = camcal.calibrate(obj, img, SIZE, model="brown5")
+    camcal.capture_guidance(cal)
+    io.save(cal, tmp_path / "c.json")
+    back = camcal.load(tmp_path / "c.json")
+    assert any("needs at least" in w for w in back.meta["warnings"])
+    assert "few_views" in back.meta["guidance"]["codes"]

@@ -1,0 +1,88 @@
+"""--model auto: the model is chosen by cross-validation and residual
+structure, not by RMS; and the whole judging path through the CLI."""
+
+import json
+
+import numpy as np
+import pytest
+
+import camcal
+from camcal.select import format_table, select_model
+from judge_sets import SIZE, good_set
+
+THIN_PRISM = np.array([-0.21, 0.09, 0.0006, -0.0004, -0.02, 0, 0, 0, 0.004, -0.002, 0.003, 0.001])
+TANGENTIAL = np.array([-0.21, 0.09, 0.004, -0.003, -0.02])
+
+
+def test_select_tangential_lens():
+    obj, img, _ = good_set(dist=TANGENTIAL, model="brown5", seed=2)
+    best, table = select_model(obj, img, SIZE)
+    assert best == "brown5"
+    rows = {r["model"]: r for r in table}
+    assert set(rows) >= {"none", "radial3", "brown5", "rational8", "thin_prism12"}
+    assert set(camcal.MODEL_PARAMETERS) <= set(rows)            # fisheye models too, when built
+    assert not rows["none"]["passes"] and not rows["radial3"]["passes"]
+    # not by RMS: the richest model has the lowest RMS but is not chosen
+    assert rows["thin_prism12"]["rms"] < rows["brown5"]["rms"] and rows["brown5"]["chosen"]
+    cols, cells = format_table(table)
+    assert cols[0] == "model" and any(c[0] == "* brown5" for c in cells)
+
+
+def test_select_thin_prism_lens():
+    obj, img, _ = good_set(dist=THIN_PRISM, model="thin_prism12", seed=1)
+    best, table = select_model(obj, img, SIZE, candidates=["none", "radial3", "brown5", "rational8", "thin_prism12"])
+    assert best == "thin_prism12"
+    assert [r["model"] for r in table] == ["none", "radial3", "brown5", "rational8", "thin_prism12"]
+
+
+def test_select_reports_failures():
+    obj, img, _ = good_set(seed=3)
+    best, table = select_model(obj[:6], img[:6], SIZE, candidates=["brown5", "thin_prism12", "no_such_model"])
+    row = {r["model"]: r for r in table}
+    assert row["no_such_model"]["note"].startswith("failed")
+    assert best in ("brown5", "thin_prism12")
+
+
+@pytest.fixture(scope="module")
+def rendered(tmp_path_factory):
+    from camcal import io
+
+    folder = tmp_path_factory.mktemp("photos")
+    data = camcal.synth.render_dataset(10, (9, 6), 0.03, seed=11)
+    for i, im in enumerate(data["images"]):
+        io.write_png(folder / f"view_{i:02d}.png", im)
+    return folder
+
+
+def test_cli_calibrate_judges_the_result(rendered, tmp_path, capsys):
+    from camcal import cli, io
+
+    out, report = tmp_path / "camera.json", tmp_path / "report.html"
+    code = cli.main(["calibrate", str(rendered), "--pattern", "9x6", "--square", "30mm", "--model", "auto",
+                     "--cross-validate", "-o", str(out), "--report", str(report)])
+    text = capsys.readouterr()
+    assert code == 0, text.err
+    assert "model comparison" in text.out and "* " in text.out
+    assert "projection uncertainty (1 sigma)" in text.out and "worst" in text.out
+    assert "outliers: none" in text.out
+    assert "cross-validation (two interleaved halves)" in text.out
+    c = io.load(out)
+    assert c.model in camcal.MODEL_PARAMETERS and c.meta["options"]["model"] == c.model
+    assert c.meta["outliers"]["removed"] == [] and "uncertainty" in c.meta and "cross_validation" in c.meta
+    json.dumps(c.meta["uncertainty"])
+    html = report.read_text()
+    for sid in ("uncertainty", "outliers", "cross-validation", "model-choice", "guidance"):
+        assert f'<section id="{sid}">' in html, sid
+    # a saved model keeps what the uncertainty needs
+    assert np.all(np.isfinite(c.projection_uncertainty(grid=(6, 5))))
+
+
+def test_cli_keep_outliers_and_planted_corner(rendered, tmp_path, capsys):
+    from camcal import cli, io
+
+    out = tmp_path / "camera.json"
+    code = cli.main(["calibrate", str(rendered), "--pattern", "9x6", "--square", "30mm", "--keep-outliers",
+                     "-o", str(out)])
+    assert code == 0
+    assert "outliers:" not in capsys.readouterr().out
+    assert "outliers" not in io.load(out).meta

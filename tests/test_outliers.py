@@ -1,0 +1,86 @@
+"""Outlier rejection: planted wrong corners and a moved board are found;
+a clean set loses nothing."""
+
+import numpy as np
+import pytest
+
+import camcal
+from camcal.outliers import robust_sigma, threshold_factor
+from judge_sets import DIST_TRUE, K_TRUE, PATTERN, SIZE, SQUARE, good_set
+
+
+def test_threshold_from_the_chi_square_tail():
+    k = threshold_factor(1000)
+    assert k == pytest.approx(np.sqrt(2 * np.log(1e6)))
+    assert 1000 * np.exp(-k * k / 2) == pytest.approx(1e-3)
+    assert robust_sigma(np.random.default_rng(0).normal(0, 0.3, 20000)) == pytest.approx(0.3, rel=0.05)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_clean_set_loses_nothing(seed):
+    obj, img, _ = good_set(noise=0.2, seed=seed, n_rounds=2)
+    assert sum(len(p) for p in img) > 700
+    cal, rep = camcal.reject_outliers(obj, img, SIZE, model="brown5")
+    assert rep.removed == [] and rep.dropped_views == []
+    assert rep.kept_views == list(range(len(img)))
+    assert cal.meta["outliers"]["removed"] == []
+    assert "none" in rep.summary()
+
+
+def _planted(seed=7, n=12):
+    obj, img, poses = good_set(noise=0.2, seed=seed, n_rounds=2)
+    img = [p.copy() for p in img]
+    rng = np.random.default_rng(seed)
+    planted = set()
+    while len(planted) < n:
+        v = int(rng.integers(0, len(img) - 1))
+        i = int(rng.integers(0, len(img[v])))
+        if (v, i) in planted:
+            continue
+        a = rng.uniform(0, 2 * np.pi)
+        img[v][i] += rng.uniform(2.0, 10.0) * np.array([np.cos(a), np.sin(a)])
+        planted.add((v, i))
+    # the last view: the board moved during the shot, the second half of the
+    # corners comes from a slightly different pose
+    last = len(img) - 1
+    r, t = poses[last]
+    moved = camcal.project_points(obj[last], np.asarray(r) + [0.01, -0.006, 0.0], np.asarray(t) + [0.003, 0, 0],
+                                  K_TRUE, DIST_TRUE)
+    half = len(img[last]) // 2
+    img[last][half:] = moved[half:] + 0.2 * rng.standard_normal(moved[half:].shape)
+    return obj, img, planted, last
+
+
+def test_planted_corners_and_moved_board_are_found():
+    obj, img, planted, last = _planted()
+    cal, rep = camcal.reject_outliers(obj, img, SIZE, model="brown5")
+    found = {(r["view"], r["index"]) for r in rep.removed}
+    assert found == planted                                    # all found, no good corner lost
+    assert [d["view"] for d in rep.dropped_views] == [last]
+    assert "corners outside the noise" in rep.dropped_views[0]["reason"]
+    assert len(cal.rvecs) == len(img) - 1 and last not in rep.kept_views
+    assert all(r["residual"] > rep.threshold for r in rep.removed)
+    clean = camcal.calibrate(*good_set(noise=0.2, seed=7, n_rounds=2)[:2], SIZE, model="brown5")
+    assert cal.rms == pytest.approx(clean.rms, rel=0.1)
+    np.testing.assert_allclose(cal.K, clean.K, atol=3 * max(clean.std["fx"], clean.std["cx"]))
+    meta = cal.meta["outliers"]
+    assert len(meta["removed"]) == len(planted) and meta["dropped_views"][0]["view"] == last
+    lines = rep.lines([f"img{i}.png" for i in range(len(img))])
+    assert lines[0].startswith(f"img{last}.png: view dropped")
+    assert "12 corners removed, 1 view dropped" in rep.summary()
+
+
+def test_rendered_images_with_wrong_corners():
+    """The full path: rendered photos, detection, planted wrong detections."""
+    data = camcal.synth.render_dataset(8, PATTERN, SQUARE, seed=3)
+    found = camcal.detect_chessboards(data["images"], PATTERN)
+    views = [d for d in found if d is not None]
+    assert len(views) >= 6
+    obj = [d.object_points(SQUARE) for d in views]
+    img = [np.asarray(d.corners, float).copy() for d in views]
+    img[1][10] += [3.0, -2.0]
+    img[4][30] += [-4.0, 0.0]
+    size = tuple(data.get("image_size", (1280, 960))) if isinstance(data, dict) else (1280, 960)
+    cal, rep = camcal.reject_outliers(obj, img, size, model="brown5")
+    assert {(r["view"], r["index"]) for r in rep.removed} == {(1, 10), (4, 30)}
+    assert rep.dropped_views == []
