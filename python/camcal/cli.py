@@ -412,9 +412,11 @@ def cmd_calibrate(args, out: Output) -> int:
 
     obj = [_object_points(d.ids, square) for _, d in used]
     img = [np.asarray(d.corners, dtype=float).reshape(-1, 2) for _, d in used]
-    out.info(f"calibrating {args.model} from {len(used)} views ({sum(len(p) for p in img)} corners)")
-    calib = api.calibrate(obj, img, size, model=args.model, fix=fix or None, estimate_skew=args.estimate_skew,
-                          fix_aspect_ratio=args.fix_aspect_ratio)
+    from .judge import calibrate_and_judge, print_judgement  # model choice, outliers, uncertainty, guidance
+
+    calib, kept = calibrate_and_judge(api, out, obj, img, size, args, fix, names=[Path(f).name for f, _ in used])
+    used = [used[i] for i in kept]
+    images = None if images is None else [images[i] for i in kept]
     meta = dict(calib.meta or {})
     warnings = list(meta.get("warnings") or [])
     warnings += [f"{Path(f).name}: {reason}" for f, reason in rejected]
@@ -424,6 +426,7 @@ def cmd_calibrate(args, out: Output) -> int:
                 rejected=[{"file": str(f), "reason": reason} for f, reason in rejected], warnings=warnings)
     calib.meta = meta
     _print_summary(out, calib, used, rejected, unit)
+    print_judgement(out, calib, unit=unit)
     io.save(calib, output, force=args.force)
     out.info(f"wrote {output} (lengths in {unit})")
     if report_path is not None:
@@ -465,6 +468,12 @@ def _print_summary(out: Output, calib, used, rejected, unit: str) -> None:
     for w in (calib.meta or {}).get("warnings", []):
         if not any(str(w).endswith(reason) for _, reason in rejected):
             out.warn(str(w))
+
+
+def cmd_compare(args, out: Output) -> int:
+    from .judge import cmd_compare as run
+
+    return run(args, out)
 
 
 def cmd_detect(args, out: Output) -> int:
@@ -678,7 +687,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("paths", nargs="+", metavar="PATH", help="image files or folders (jpg, png, tif, bmp)")
     p.add_argument("--square", required=True, type=parse_square, metavar="SIZE",
                    help="side of one square with its unit: 25mm, 2.5cm, 0.025m, 1in")
-    p.add_argument("--model", default="brown5", choices=models, help="distortion model (default: brown5)")
+    p.add_argument("--model", default="brown5", choices=models + ["auto"], help="distortion model (default: brown5)")
     p.add_argument("--fix", type=parse_fix, action="append", metavar="NAME=VALUE,...",
                    help="hold parameters at values, e.g. k3=0,p1=0,p2=0 (repeatable)")
     p.add_argument("--estimate-skew", action="store_true", help="estimate the skew (default: skew = 0)")
@@ -687,7 +696,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", default="camera.json", metavar="FILE",
                    help="camera model: .json (camcal), .yaml (OpenCV), *ros*.yaml (ROS); default camera.json")
     p.add_argument("--report", metavar="FILE.html", help="also write an HTML report")
+    p.add_argument("--keep-outliers", action="store_true",
+                   help="keep every corner (default: remove corners far outside the noise, and views with most "
+                        "corners outside it, then re-solve)")
+    p.add_argument("--cross-validate", action="store_true",
+                   help="also calibrate two interleaved halves of the views and compare them against their noise")
     p.set_defaults(func=cmd_calibrate)
+
+    p = sub.add_parser("compare", parents=[common], formatter_class=_Formatter, epilog=EPILOG,
+                       help="compare two calibrations of one camera",
+                       description="Projection difference of two calibrations (after fitting a common rotation) "
+                                   "against the difference their uncertainties explain.")
+    p.add_argument("first", metavar="A", help="calibration file (.json keeps what the uncertainty needs)")
+    p.add_argument("second", metavar="B", help="calibration file")
+    p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("detect", parents=[common, board_args, force], formatter_class=_Formatter, epilog=EPILOG,
                        help="detect chessboard corners", description="Detect the chessboard in every image.")

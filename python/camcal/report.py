@@ -655,6 +655,14 @@ SECTIONS: list[Section] = [
     Section("views", "Views", _thumbnails),
 ]
 
+# The judging sections (projection uncertainty, outliers, cross-validation,
+# model choice, capture guidance; camcal.judge), before the poses. Each is
+# left out when the calibration's meta holds no such result.
+from .judge import report_sections as _judge_sections  # noqa: E402
+
+_at = [s.id for s in SECTIONS].index("poses")
+SECTIONS[_at:_at] = _judge_sections(Section)
+
 
 # --------------------------------------------------------------------------
 # the page
