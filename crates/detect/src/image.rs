@@ -52,6 +52,17 @@ impl<'a> GrayImage<'a> {
         Ok(GrayImage { data, width, height, stride })
     }
 
+    /// The sub-image `[x0, x1) x [y0, y1)` (clamped to the image; `None` if
+    /// empty), sharing the pixels.
+    pub(crate) fn crop(&self, x0: usize, y0: usize, x1: usize, y1: usize) -> Option<GrayImage<'a>> {
+        let (x1, y1) = (x1.min(self.width), y1.min(self.height));
+        if x0 >= x1 || y0 >= y1 {
+            return None;
+        }
+        let start = y0 * self.stride + x0;
+        GrayImage::new(&self.data[start..], x1 - x0, y1 - y0, self.stride).ok()
+    }
+
     /// Width in pixels.
     pub fn width(&self) -> usize {
         self.width
@@ -116,25 +127,31 @@ impl Plane {
             }
             return Plane { w, h, data };
         }
-        let mut acc = vec![0u32; w];
         let inv = 1.0 / (k * k) as f32;
+        if k == 1 {
+            for y in 0..h {
+                let out = &mut data[y * w..(y + 1) * w];
+                for (o, &p) in out.iter_mut().zip(img.row(y)) {
+                    *o = p as f32;
+                }
+            }
+            return Plane { w, h, data };
+        }
+        // Sum the k rows of a block row over the full width first (a
+        // widening add per pixel, which vectorizes), then the k columns of
+        // each block.
+        let mut acc = vec![0u32; w * k];
         for y in 0..h {
             acc.iter_mut().for_each(|a| *a = 0);
             for dy in 0..k {
-                let sy = (y * k + dy).min(img.height() - 1);
-                let row = &img.row(sy)[..w * k];
-                match k {
-                    1 => acc.iter_mut().zip(row).for_each(|(a, &p)| *a += p as u32),
-                    2 => acc.iter_mut().zip(row.chunks_exact(2)).for_each(|(a, c)| *a += c[0] as u32 + c[1] as u32),
-                    _ => acc
-                        .iter_mut()
-                        .zip(row.chunks_exact(k))
-                        .for_each(|(a, c)| *a += c.iter().map(|&p| p as u32).sum::<u32>()),
+                let row = &img.row(y * k + dy)[..w * k];
+                for (a, &p) in acc.iter_mut().zip(row) {
+                    *a += p as u32;
                 }
             }
             let out = &mut data[y * w..(y + 1) * w];
-            for (o, &a) in out.iter_mut().zip(&acc) {
-                *o = a as f32 * inv;
+            for (o, c) in out.iter_mut().zip(acc.chunks_exact(k)) {
+                *o = c.iter().sum::<u32>() as f32 * inv;
             }
         }
         Plane { w, h, data }

@@ -460,12 +460,13 @@ fn finish(image: &GrayImage, work: &Plane, g: &grid::Grid, pattern: (usize, usiz
     };
     // Refine the matched corners at full resolution.
     let mut full: Vec<Option<([f64; 2], f64)>> = vec![None; gr * gc];
+    let base_window = options.max_refine_window.max(2);
     let window = |r: usize, c: usize| -> ([f64; 2], [f64; 2], usize, usize) {
         let (u, v) = axis(&g.pts, r, c);
         let (uf, vf) = ([u[0] as f64 * kf, u[1] as f64 * kf], [v[0] as f64 * kf, v[1] as f64 * kf]);
         let sp = (uf[0].hypot(uf[1])).min(vf[0].hypot(vf[1]));
         let w_max = ((0.4 * sp).round() as usize).max(2);
-        let win = w_max.min(options.max_refine_window.max(2));
+        let win = w_max.min(base_window);
         (uf, vf, win, w_max)
     };
     let min_c = options.min_contrast as f64 * 0.5;
@@ -593,16 +594,31 @@ fn finish(image: &GrayImage, work: &Plane, g: &grid::Grid, pattern: (usize, usiz
         while w_img.max(h_img) / kc > 2048 {
             kc *= 2;
         }
+        // Only the region around the board (plus two squares) is needed.
+        let pts: Vec<[f64; 2]> = full.iter().flatten().map(|f| f.0).collect();
+        let (mut x0, mut y0, mut x1, mut y1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+        for p in &pts {
+            x0 = x0.min(p[0]);
+            y0 = y0.min(p[1]);
+            x1 = x1.max(p[0]);
+            y1 = y1.max(p[1]);
+        }
+        let span = (x1 - x0).max(y1 - y0) / (gr.min(gc).max(2) - 1) as f64;
+        let m = 2.5 * span.max(1.0);
+        let align = |v: f64| ((v.max(0.0) as usize) / kc) * kc;
+        let (cx0, cy0) = (align(x0 - m), align(y0 - m));
+        let (cx1, cy1) = ((x1 + m).max(0.0) as usize + 1, (y1 + m).max(0.0) as usize + 1);
         let kcf = kc as f64;
         let offc = (kcf - 1.0) / 2.0;
-        let wpc: Vec<Option<[f32; 2]>> = full
-            .iter()
-            .map(|f| f.map(|(p, _)| [((p[0] - offc) / kcf) as f32, ((p[1] - offc) / kcf) as f32]))
-            .collect();
-        if kc == k {
-            extends_beyond(work, &wpc, gr, gc, options.min_contrast)
-        } else {
-            extends_beyond(&Plane::downsample(image, kc), &wpc, gr, gc, options.min_contrast)
+        let to_c = |p: [f64; 2]| [((p[0] - cx0 as f64 - offc) / kcf) as f32, ((p[1] - cy0 as f64 - offc) / kcf) as f32];
+        let wpc: Vec<Option<[f32; 2]>> = full.iter().map(|f| f.map(|(p, _)| to_c(p))).collect();
+        match image.crop(cx0, cy0, cx1, cy1) {
+            Some(_) if kc == k && cx0 == 0 && cy0 == 0 => extends_beyond(work, &wpc, gr, gc, options.min_contrast),
+            Some(sub) => {
+                let plane = Plane::downsample(&sub, kc);
+                plane.w >= MIN_SIDE && plane.h >= MIN_SIDE && extends_beyond(&plane, &wpc, gr, gc, options.min_contrast)
+            }
+            None => false,
         }
     } {
         // More board than the pattern: a board of another size.

@@ -22,7 +22,7 @@
 //! at most 0.4 of the local square size; if the fitted edge width `s`
 //! shows stronger blur (`3 s` larger than the window), the fit is repeated
 //! with a window of `3 s` (the edge width found at previous corners seeds
-//! the next), sampled on a grid of at most ~13 x 13 pixels.
+//! the next), sampled on a grid of at most ~17 x 17 block means.
 //!
 //! The quality of a corner is `2 |a| / rms`, the fitted contrast over the
 //! root-mean-square residual of the fit (a contrast-to-noise ratio).
@@ -179,21 +179,36 @@ fn model_fit(img: &GrayImage, p: [f64; 2], u: [f64; 2], v: [f64; 2], w: usize, s
     let cy = p[1].round() as isize;
     let wi = w as isize;
     let r2max = (w as f64 + 0.5).powi(2);
-    // Large windows (blurred images) are sampled on a grid of step
-    // `~w / 6` (at most ~13 samples across): neighbouring pixels of a
-    // blurred image carry little extra information, and the cost stays
-    // bounded.
-    let st = ((w + 3) / 6).max(1);
+    // Large windows (blurred images) are sampled on a grid of step `st`
+    // (at most ~17 samples across), each sample the mean of its `st x st`
+    // block at the block's centre: the cost stays bounded while every pixel
+    // still contributes (a blurred image is smooth over a block).
+    let st = (2 * w + 1).div_ceil(17).max(1);
+    let half = (st as isize - 1) / 2;
+    let shift = if st % 2 == 0 { 0.5f32 } else { 0.0 };
     // Pixel coordinates relative to the window centre `o`.
     let o = [cx as f64, cy as f64];
     let pr = [p[0] - o[0], p[1] - o[1]];
     let mut xs: Vec<[f32; 3]> = Vec::with_capacity((2 * w / st + 1).pow(2));
+    let inv = 1.0 / (st * st) as f32;
     for y in (cy - wi..=cy + wi).step_by(st) {
         for x in (cx - wi..=cx + wi).step_by(st) {
             let dx = x as f64 - p[0];
             let dy = y as f64 - p[1];
             if dx * dx + dy * dy <= r2max {
-                xs.push([(x - cx) as f32, (y - cy) as f32, img.get_clamped(x, y)]);
+                let v = if st == 1 {
+                    img.get_clamped(x, y)
+                } else {
+                    // Block [x - half, x - half + st) (centre x + shift).
+                    let mut acc = 0.0;
+                    for by in y - half..y - half + st as isize {
+                        for bx in x - half..x - half + st as isize {
+                            acc += img.get_clamped(bx, by);
+                        }
+                    }
+                    acc * inv
+                };
+                xs.push([(x - cx) as f32 + shift, (y - cy) as f32 + shift, v]);
             }
         }
     }
