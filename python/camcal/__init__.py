@@ -17,7 +17,7 @@ from . import synth
 from .calib import board_points, calibrate
 from .calibration import DIST_ORDER, MODEL_PARAMETERS, PARAMETER_NAMES, Calibration
 from .detect import Detection, detect_chessboard, detect_chessboard_files, detect_chessboards, read_image
-from .undistort import new_camera_matrix, undistort_image, undistort_map
+from .undistort import new_camera_matrix, rectify_camera_matrix, undistort_image, undistort_map
 from .errors import CamcalError, DegenerateError, ImageError, InvalidInputError, NotConvergedError
 from .uncertainty import projection_uncertainty
 from .outliers import reject_outliers

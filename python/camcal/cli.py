@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from . import io
-from .calibration import DIST_ORDER, MODEL_PARAMETERS, PARAMETER_NAMES
+from .calibration import DIST_NAMES, DIST_ORDER, FISHEYE_MODELS, MODEL_PARAMETERS, PARAMETER_NAMES
 
 __all__ = ["main", "build_parser", "parse_pattern", "parse_square", "parse_fix", "find_images", "CliError",
            "EXIT_OK", "EXIT_FAILURE", "EXIT_USAGE", "EXIT_INPUT", "EXIT_EXISTS"]
@@ -110,6 +110,16 @@ def parse_square(text: str) -> tuple[float, str]:
     return value, unit
 
 
+#: Every name a dist entry has in some model (a bare ``--fix NAME`` means 0).
+_DIST_ANY = frozenset(DIST_ORDER).union(*DIST_NAMES.values())
+
+
+def _dist_names(calib) -> tuple[str, ...]:
+    """Names of the entries of ``calib.dist`` (``DIST_NAMES`` of its model)."""
+    names = DIST_NAMES.get(calib.model)
+    return tuple(names) if names is not None else tuple(DIST_ORDER[: len(calib.dist)])
+
+
 def parse_fix(text: str) -> dict[str, float]:
     """``"k3=0,p1=0"`` -> ``{"k3": 0.0, "p1": 0.0}``; a bare distortion
     name means 0 (``"k3"`` is ``"k3=0"``).
@@ -130,7 +140,7 @@ def parse_fix(text: str) -> dict[str, float]:
             raise argparse.ArgumentTypeError(
                 f"--fix {item!r}: unknown parameter {name!r}; parameters are {', '.join(PARAMETER_NAMES)}")
         if not eq:
-            if name not in DIST_ORDER and name != "skew":
+            if name not in _DIST_ANY and name != "skew":
                 raise argparse.ArgumentTypeError(f"--fix {item!r}: give the value to hold {name} at, e.g. {name}=800")
             out[name] = 0.0
             continue
@@ -367,6 +377,9 @@ def cmd_calibrate(args, out: Output) -> int:
         fmt = io.format_for_path(output)
     except io.FormatError as exc:
         raise CliError(str(exc), EXIT_USAGE) from None
+    if fmt in ("ros", "opencv") and args.model == "double_sphere":
+        raise CliError(f"-o {output}: OpenCV and ROS files cannot hold the double_sphere model; write .json "
+                       "(camcal), or use --model fisheye4 for an OpenCV fisheye / ROS equidistant file", EXIT_USAGE)
     if fmt == "ros" and args.model == "thin_prism12":
         raise CliError(f"-o {output}: a ROS camera_info cannot hold the thin_prism12 model; write .json or "
                        "OpenCV .yaml, or use --model rational8", EXIT_USAGE)
@@ -439,7 +452,7 @@ def cmd_calibrate(args, out: Output) -> int:
 
 def _print_summary(out: Output, calib, used, rejected, unit: str) -> None:
     params = calib.parameters()
-    names = ["fx", "fy", "cx", "cy", "skew"] + list(DIST_ORDER[: len(calib.dist)])
+    names = ["fx", "fy", "cx", "cy", "skew"] + list(_dist_names(calib))
     rows = []
     for name in names:
         if name in calib.fixed:
@@ -573,7 +586,7 @@ def cmd_undistort(args, out: Output) -> int:
     calib = io.load(args.calibration)
     api = _api()
     _need(api, "new_camera_matrix", "undistort_image", "read_image")
-    new_K = np.asarray(api.new_camera_matrix(calib.K, calib.dist, calib.image_size, args.alpha, model=calib.model))
+    new_K, view = _undistorted_camera(api, calib, args)
     outdir.mkdir(parents=True, exist_ok=True)
     written, failed = 0, 0
     unreadable = tuple(e for e in (_exception(api, "ImageError"), OSError) if e is not None)
@@ -596,11 +609,42 @@ def cmd_undistort(args, out: Output) -> int:
             io.write_png(target, result, force=args.force)
             written += 1
             advance()
-    out.info(f"wrote {written} undistorted images to {outdir}/ (alpha {args.alpha:g})")
+    out.info(f"wrote {written} undistorted images to {outdir}/ ({view})")
     out.info("new camera matrix: " + np.array2string(new_K, precision=4, suppress_small=True).replace("\n", ""))
     if written == 0:
         return EXIT_INPUT
     return EXIT_OK
+
+
+def _undistorted_camera(api, calib, args):
+    """The pinhole camera of the undistorted images and a description:
+    ``--fov`` (a centred pinhole of that horizontal field of view) or
+    ``--alpha`` (default 0)."""
+    fov = getattr(args, "fov", None)
+    if fov is not None:
+        _need(api, "rectify_camera_matrix")
+        new_K = api.rectify_camera_matrix(calib.K, calib.dist, calib.image_size, fov, model=calib.model)
+        return np.asarray(new_K, dtype=float), f"pinhole view, {fov:g} degrees horizontal field of view"
+    alpha = 0.0 if args.alpha is None else args.alpha
+    degenerate = _exception(api, "DegenerateError")
+    try:
+        new_K = api.new_camera_matrix(calib.K, calib.dist, calib.image_size, alpha, model=calib.model)
+    except Exception as exc:
+        if calib.model not in FISHEYE_MODELS or degenerate is None or not isinstance(exc, degenerate):
+            raise
+        raise CliError(f"--alpha {alpha:g}: {exc}") from None  # the message says to use --fov
+    return np.asarray(new_K, dtype=float), f"alpha {alpha:g}"
+
+
+def _fov(text: str) -> float:
+    try:
+        fov = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--fov {text!r} is not a number of degrees") from None
+    if not 0.0 < fov < 180.0:
+        raise argparse.ArgumentTypeError(f"--fov {text}: a pinhole view's field of view is between 0 and 180 "
+                                         "degrees (exclusive)")
+    return fov
 
 
 def cmd_board(args, out: Output) -> int:
@@ -687,7 +731,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("paths", nargs="+", metavar="PATH", help="image files or folders (jpg, png, tif, bmp)")
     p.add_argument("--square", required=True, type=parse_square, metavar="SIZE",
                    help="side of one square with its unit: 25mm, 2.5cm, 0.025m, 1in")
-    p.add_argument("--model", default="brown5", choices=models + ["auto"], help="distortion model (default: brown5)")
+    p.add_argument("--model", default="brown5", choices=models + ["auto"],
+                   help="distortion model (default: brown5); for fisheye lenses fisheye4 (Kannala-Brandt, "
+                        "OpenCV's cv::fisheye) or double_sphere (fields of view beyond 180 degrees)")
     p.add_argument("--fix", type=parse_fix, action="append", metavar="NAME=VALUE,...",
                    help="hold parameters at values, e.g. k3=0,p1=0,p2=0 (repeatable)")
     p.add_argument("--estimate-skew", action="store_true", help="estimate the skew (default: skew = 0)")
@@ -725,8 +771,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("calibration", metavar="CAMERA", help="calibration file (.json or .yaml)")
     p.add_argument("images", nargs="+", metavar="IMAGE", help="image files or folders")
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="output folder")
-    p.add_argument("--alpha", type=_alpha, default=0.0,
-                   help="0: keep only valid pixels (crop, the default), 1: keep all source pixels (black borders)")
+    view = p.add_mutually_exclusive_group()
+    view.add_argument("--alpha", type=_alpha, default=None,
+                      help="0: keep only valid pixels (crop, the default), 1: keep all source pixels (black borders)")
+    view.add_argument("--fov", type=_fov, metavar="DEG",
+                      help="a centred pinhole view of this horizontal field of view in degrees, f = (w/2)/tan(fov/2) "
+                           "(for fisheye lenses, where --alpha 1 would need an infinite view)")
     p.set_defaults(func=cmd_undistort)
 
     p = sub.add_parser("board", parents=[common, board_args, force], formatter_class=_Formatter, epilog=EPILOG,

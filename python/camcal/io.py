@@ -13,9 +13,18 @@ recognised by :func:`load` from the content:
     ``"Infinity"``, ``"-Infinity"``, ``"NaN"`` to keep the file standard JSON.
 ``opencv`` (``.yaml``, ``.yml``)
     What OpenCV's ``calibration.cpp`` sample writes (``%YAML:1.0``,
-    ``!!opencv-matrix``), readable with ``cv2.FileStorage``.
+    ``!!opencv-matrix``), readable with ``cv2.FileStorage``. A ``fisheye4``
+    calibration is what ``cv2.fisheye.calibrate`` gives: ``camera_matrix``
+    and a 4x1 ``distortion_coefficients`` (k1, k2, k3, k4), with the key
+    ``distortion_model: "fisheye"`` so that it reads back unambiguously (4
+    coefficients alone mean OpenCV's pinhole (k1, k2, p1, p2)). On reading,
+    4 coefficients are the fisheye model when ``distortion_model`` is
+    ``fisheye`` (or ``equidistant``), ``camcal_model`` is ``fisheye4``, or
+    the file name contains ``fisheye``. ``double_sphere`` has no OpenCV form.
 ``ros`` (``.yaml`` whose name contains ``ros``, or ``format="ros"``)
-    A ROS ``camera_info`` file (``camera_calibration_parsers``). Its
+    A ROS ``camera_info`` file (``camera_calibration_parsers``); ``fisheye4``
+    is ROS's ``equidistant`` (the same k1..k4 as cv::fisheye), and
+    ``double_sphere`` has no ROS form. Its
     ``projection_matrix`` is ``[K | 0]``: undistorting with it keeps the
     camera matrix (use ``camcal undistort --alpha`` for another one).
     ``rectification_matrix`` is the identity (monocular camera).
@@ -43,7 +52,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .calibration import DIST_LENGTH, DIST_ORDER, MODEL_PARAMETERS, PARAMETER_NAMES, Calibration
+from .calibration import DIST_LENGTH, DIST_NAMES, DIST_ORDER, MODEL_PARAMETERS, PARAMETER_NAMES, Calibration
 
 __all__ = ["save", "load", "convert", "detect_format", "write_png", "FormatError", "OutputExistsError",
            "FORMATS"]
@@ -101,7 +110,7 @@ def save(calibration: Calibration, path, *, force: bool = False, format: str | N
         ``path`` exists and ``force`` is false.
     FormatError
         The format is unknown or cannot express the model (ROS and
-        ``thin_prism12``).
+        ``thin_prism12``; OpenCV or ROS and ``double_sphere``).
 
     Example
     -------
@@ -113,7 +122,7 @@ def save(calibration: Calibration, path, *, force: bool = False, format: str | N
     if fmt == "camcal":
         text = _to_camcal_json(calibration)
     elif fmt == "opencv":
-        text = _to_opencv_yaml(calibration)
+        text = _to_opencv_yaml(calibration, path)
     else:
         text = _to_ros_yaml(calibration, path)
     atomic_write(path, text.encode("utf-8"), force=force)
@@ -395,12 +404,38 @@ def _empty_views() -> dict:
                 std_rvecs=np.zeros((0, 3)), std_tvecs=np.zeros((0, 3)))
 
 
-def _model_from_dist(n: int, hint: str | None, path) -> str:
+#: ``distortion_model`` values (OpenCV fisheye files, ROS) that mean camcal's fisheye4.
+_FISHEYE_NAMES = ("fisheye", "fisheye4", "equidistant", "kannala_brandt", "kannala-brandt", "kb4")
+
+#: Models no OpenCV or ROS file can hold.
+_CAMCAL_ONLY = ("double_sphere",)
+
+
+def _dist_names(c: Calibration) -> tuple[str, ...]:
+    names = DIST_NAMES.get(c.model)
+    return tuple(names) if names is not None else tuple(DIST_ORDER[: len(c.dist)])
+
+
+def _refuse_camcal_only(c: Calibration, path, fmt: str) -> None:
+    if c.model in _CAMCAL_ONLY:
+        raise FormatError(f"{path}: the {c.model} model has no {fmt} form ({fmt} files hold pinhole models and, "
+                          "as fisheye4, the cv::fisheye / equidistant model); save it as .json (camcal), or "
+                          "calibrate with model fisheye4 for an OpenCV or ROS file")
+
+
+def _model_from_dist(n: int, hint: str | None, path, *, name_hint: bool = False) -> str:
+    """The model of ``n`` coefficients. ``hint``: the file's ``camcal_model``
+    or ``distortion_model``; ``name_hint``: the file name says fisheye."""
     if hint:
-        if hint not in MODEL_PARAMETERS and not str(hint).startswith("fisheye"):
+        hint = str(hint).strip()
+        if hint.lower() in _FISHEYE_NAMES:
+            return "fisheye4"
+        if hint not in MODEL_PARAMETERS:
             raise FormatError(f"{path}: unknown distortion model {hint!r}; "
-                              f"camcal knows {', '.join(MODEL_PARAMETERS)}")
+                              f"camcal knows {', '.join(MODEL_PARAMETERS)} (and 'fisheye' for fisheye4)")
         return hint
+    if n == 4 and name_hint:
+        return "fisheye4"  # a cv::fisheye file named as such (cv2.fisheye.calibrate + FileStorage)
     for model in ("none", "brown5", "rational8", "thin_prism12"):
         if DIST_LENGTH[model] == n:
             return model
@@ -470,7 +505,7 @@ def _to_camcal_json(c: Calibration) -> str:
         "model": c.model,
         "image_size": [int(c.image_size[0]), int(c.image_size[1])],
         "parameters": {k: _jnum(v) for k, v in c.parameters().items()
-                       if k in ("fx", "fy", "cx", "cy", "skew") or k in DIST_ORDER[: len(c.dist)]},
+                       if k in ("fx", "fy", "cx", "cy", "skew") or k in _dist_names(c)},
         "K": _jarr(c.K),
         "dist": _jarr(c.dist),
         "std": {k: _jnum(v) for k, v in c.std.items()},
@@ -618,7 +653,8 @@ def _opencv_flags(c: Calibration) -> int:
     return flags
 
 
-def _to_opencv_yaml(c: Calibration) -> str:
+def _to_opencv_yaml(c: Calibration, path="the file") -> str:
+    _refuse_camcal_only(c, path, "OpenCV")
     meta = c.meta or {}
     now = _dt.datetime.now(_dt.timezone.utc).strftime("%a %b %d %H:%M:%S %Y")
     out = ["%YAML:1.0", "---", f"calibration_time: {_ystr(now)}"]
@@ -637,6 +673,9 @@ def _to_opencv_yaml(c: Calibration) -> str:
     flags = _opencv_flags(c)
     out.append(f"flags: {flags}")
     out.append(f"camcal_model: {_ystr(c.model)}")
+    if c.model == "fisheye4":
+        # cv::fisheye's model (cv2.fisheye.calibrate): D = (k1, k2, k3, k4), 4x1
+        out.append('distortion_model: "fisheye"')
     text = "\n".join(out) + "\n"
     text += _opencv_matrix("camera_matrix", c.K)
     text += _opencv_matrix("distortion_coefficients", np.asarray(c.dist, dtype=float).reshape(-1, 1))
@@ -703,7 +742,7 @@ def _from_opencv(data: dict, path) -> Calibration:
     if not isinstance(data["camera_matrix"], np.ndarray) or K.shape != (3, 3):
         raise FormatError(f"{path}: camera_matrix must be a 3x3 opencv-matrix")
     dist = np.asarray(data.get("distortion_coefficients", np.zeros((0, 1))), dtype=float).reshape(-1)
-    model = _model_from_dist(len(dist), data.get("camcal_model"), path)
+    model, note = _opencv_model(data, len(dist), path)
     dist = _fit_dist(dist, model, path)
     size = (int(data["image_width"]), int(data["image_height"]))
     views = {}
@@ -735,14 +774,47 @@ def _from_opencv(data: dict, path) -> Calibration:
     flags = data.get("flags")
     if flags is not None:
         meta["opencv_flags"] = int(flags)
+    if note:
+        meta["warnings"] = [note]
     calib.meta = meta
     return calib
 
 
-_ROS_MODELS = {"plumb_bob": 5, "rational_polynomial": 8, "equidistant": 4}
+def _opencv_model(data: dict, n: int, path) -> tuple[str, str | None]:
+    """The model of an OpenCV file of ``n`` coefficients, and a note when
+    4 coefficients were read as the pinhole (k1, k2, p1, p2) by default."""
+    models = []
+    if data.get("camcal_model"):
+        models.append(_model_from_dist(n, data["camcal_model"], path))
+    dm = data.get("distortion_model")
+    if dm is not None and str(dm).strip():
+        name = str(dm).strip().lower()
+        if name in _FISHEYE_NAMES:
+            models.append("fisheye4")
+        elif name in MODEL_PARAMETERS:
+            models.append(name)
+        elif name in ("plumb_bob", "rational_polynomial", "pinhole", "radtan", "radial-tangential"):
+            models.append(_model_from_dist(n, None, path))
+        else:
+            raise FormatError(f"{path}: distortion_model {dm!r} is not one camcal reads (fisheye, plumb_bob, "
+                              f"rational_polynomial or a camcal model: {', '.join(MODEL_PARAMETERS)})")
+    if len(set(models)) > 1:
+        raise FormatError(f"{path}: camcal_model {data.get('camcal_model')!r} contradicts distortion_model {dm!r}")
+    if models:
+        return models[0], None
+    model = _model_from_dist(n, None, path, name_hint="fisheye" in Path(path).name.lower())
+    note = None
+    if n == 4 and model == "brown5":
+        note = (f"{Path(path).name}: 4 distortion coefficients read as OpenCV's pinhole (k1, k2, p1, p2); if this "
+                "is a cv::fisheye calibration (k1, k2, k3, k4), add the line 'distortion_model: fisheye'")
+    return model, note
+
+
+_ROS_MODELS = {"plumb_bob": 5, "rational_polynomial": 8, "equidistant": 4, "fisheye": 4}
 
 
 def _to_ros_yaml(c: Calibration, path) -> str:
+    _refuse_camcal_only(c, path, "ROS camera_info")
     dist = np.asarray(c.dist, dtype=float).reshape(-1)
     if str(c.model).startswith("fisheye"):
         ros_model, dist = "equidistant", dist[:4]
@@ -787,7 +859,7 @@ def _from_ros(data: dict, path) -> Calibration:
     if ros_model not in _ROS_MODELS:
         raise FormatError(f"{path}: distortion_model {ros_model!r} is not one camcal reads "
                           f"({', '.join(_ROS_MODELS)})")
-    if ros_model == "equidistant":
+    if ros_model in ("equidistant", "fisheye"):  # image_geometry's fisheye: cv::fisheye's k1..k4
         model = "fisheye4"
     elif ros_model == "rational_polynomial":
         model = "rational8"

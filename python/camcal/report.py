@@ -28,10 +28,11 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from .calibration import DIST_ORDER, MODEL_PARAMETERS, Calibration
+from .calibration import DIST_NAMES, DIST_ORDER, FISHEYE_MODELS, MODEL_PARAMETERS, Calibration
 
 __all__ = ["write_report", "render_report", "Section", "ReportContext", "SECTIONS",
-           "distort_normalized", "project_points", "rodrigues", "distortion_displacement"]
+           "distort_normalized", "project_points", "rodrigues", "distortion_displacement",
+           "radial_mapping", "fisheye_deviation"]
 
 # One colour scheme for the page and the plots.
 INK = "#1f2937"
@@ -95,14 +96,35 @@ def distort_normalized(x, y, dist, *, model: str | None = None):
     return xd, yd
 
 
+def double_sphere_normalized(Xc, dist):
+    """Usenko et al.'s double sphere model: camera points -> ``(m_x, m_y)``
+    with ``u = fx m_x + skew m_y + cx``; ``dist = (xi, alpha)``::
+
+        d1 = |X|,  d2 = sqrt(x^2 + y^2 + (xi d1 + z)^2)
+        m = (x, y) / (alpha d2 + (1 - alpha) (xi d1 + z))
+    """
+    Xc = np.asarray(Xc, dtype=float).reshape(-1, 3)
+    xi, alpha = (list(np.asarray(dist, dtype=float).reshape(-1)) + [0.0, 0.0])[:2]
+    x, y, z = Xc[:, 0], Xc[:, 1], Xc[:, 2]
+    d1 = np.sqrt(x * x + y * y + z * z)
+    zz = xi * d1 + z
+    d2 = np.sqrt(x * x + y * y + zz * zz)
+    den = alpha * d2 + (1 - alpha) * zz
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return x / den, y / den
+
+
 def project_points(object_points, rvec, tvec, K, dist, *, model: str | None = None) -> np.ndarray:
     """Project board points to pixels (numpy version of
     ``camcal.project_points``): ``u = fx x_d + skew y_d + cx``,
     ``v = fy y_d + cy``."""
     X = np.asarray(object_points, dtype=float).reshape(-1, 3)
     Xc = X @ rodrigues(rvec).T + np.asarray(tvec, dtype=float).reshape(3)
-    x, y = Xc[:, 0] / Xc[:, 2], Xc[:, 1] / Xc[:, 2]
-    xd, yd = distort_normalized(x, y, dist, model=model)
+    if model == "double_sphere":
+        xd, yd = double_sphere_normalized(Xc, dist)
+    else:
+        x, y = Xc[:, 0] / Xc[:, 2], Xc[:, 1] / Xc[:, 2]
+        xd, yd = distort_normalized(x, y, dist, model=model)
     K = np.asarray(K, dtype=float)
     return np.c_[K[0, 0] * xd + K[0, 1] * yd + K[0, 2], K[1, 1] * yd + K[1, 2]]
 
@@ -120,7 +142,11 @@ def distortion_displacement(calibration: Calibration, *, step: float | None = No
     K = np.asarray(calibration.K, dtype=float)
     y = (v - K[1, 2]) / K[1, 1]
     x = (u - K[0, 2] - K[0, 1] * y) / K[0, 0]
-    xd, yd = distort_normalized(x, y, calibration.dist, model=calibration.model)
+    if calibration.model == "double_sphere":
+        xd, yd = double_sphere_normalized(np.c_[x.ravel(), y.ravel(), np.ones(x.size)], calibration.dist)
+        xd, yd = xd.reshape(x.shape), yd.reshape(x.shape)
+    else:
+        xd, yd = distort_normalized(x, y, calibration.dist, model=calibration.model)
     ud = K[0, 0] * xd + K[0, 1] * yd + K[0, 2]
     vd = K[1, 1] * yd + K[1, 2]
     return u, v, ud - u, vd - v
@@ -281,7 +307,7 @@ def _summary(ctx: ReportContext) -> str:
 def _parameters(ctx: ReportContext) -> str:
     c = ctx.calibration
     params = c.parameters()
-    names = ["fx", "fy", "cx", "cy", "skew"] + list(DIST_ORDER[: len(c.dist)])
+    names = ["fx", "fy", "cx", "cy", "skew"] + list(DIST_NAMES.get(c.model, DIST_ORDER[: len(c.dist)]))
     rows = []
     for name in names:
         value = params[name]
@@ -305,11 +331,17 @@ def _parameters(ctx: ReportContext) -> str:
     kmat = "<br>".join("  ".join(f"{v:>12.4f}" for v in row) for row in K)
     dist = ", ".join(f"{v:.6g}" for v in np.asarray(c.dist).reshape(-1))
     side = (f"<div class='mat'><div class='k'>K</div><pre>{kmat}</pre>"
-            f"<div class='k'>dist (OpenCV order)</div><pre>[{dist}]</pre></div>")
+            f"<div class='k'>dist ({_dist_label(c.model)})</div><pre>[{dist}]</pre></div>")
     corr = ""
     if c.free_parameters and np.size(c.covariance) == len(c.free_parameters) ** 2:
         corr = _correlation(ctx)
     return f"<div class='two'>{table}<div>{side}{corr}</div></div>"
+
+
+def _dist_label(model: str) -> str:
+    if model in FISHEYE_MODELS:
+        return ", ".join(DIST_NAMES[model]) + (", cv::fisheye order" if model == "fisheye4" else "")
+    return "OpenCV order"
 
 
 def _correlation(ctx: ReportContext) -> str:
@@ -461,6 +493,8 @@ def _coverage(ctx: ReportContext) -> str:
 
 def _distortion(ctx: ReportContext) -> str:
     c = ctx.calibration
+    if c.model in FISHEYE_MODELS:
+        return _fisheye_distortion(ctx)
     w, h = c.image_size
     u, v, du, dv = distortion_displacement(c)
     mag = np.hypot(du, dv)
@@ -499,6 +533,173 @@ def _distortion(ctx: ReportContext) -> str:
         img = ctx.img(fig, "distortion")
     return (f"<figure>{img}<figcaption>Where the lens moves each pixel of the ideal pinhole image: "
             f"largest displacement {np.nanmax(mag):.1f} px (at the image border), + marks the principal point."
+            "</figcaption></figure>")
+
+
+def _mean_focal(c: Calibration) -> float:
+    K = np.asarray(c.K, dtype=float)
+    return float(0.5 * (K[0, 0] + K[1, 1]))
+
+
+def _angles_of_pixels(c: Calibration, u, v) -> np.ndarray:
+    """Angle of the ray of each pixel to the optical axis (radians), NaN
+    outside the model's valid region."""
+    from .geometry import unproject_points
+
+    uv = np.c_[np.ravel(u), np.ravel(v)].astype(float)
+    rays = np.asarray(unproject_points(uv, c.K, c.dist, model=c.model, unit=True), dtype=float)
+    with np.errstate(invalid="ignore"):
+        theta = np.arccos(np.clip(rays[:, 2], -1.0, 1.0))
+    return theta.reshape(np.shape(u)), rays
+
+
+def radial_mapping(calibration: Calibration, *, samples: int = 400):
+    """The radial mapping of a fisheye calibration over its field of view.
+
+    Returns ``(theta, r, theta_max)``: incidence angles ``theta`` (radians,
+    from 0 to the largest angle the image sees, or the model's limit) and the
+    image radius ``r = f m(theta)`` in pixels of a ray at that angle (``f``
+    the mean focal length, ``m`` the model's normalised radius: ``theta_d``
+    for fisheye4, the double-sphere radius for double_sphere). The ideal
+    equidistant lens has ``r = f theta``, a pinhole ``r = f tan(theta)``.
+    """
+    c = calibration
+    w, h = c.image_size
+    n = 65
+    t = np.linspace(0, 1, n)
+    border = np.r_[np.c_[t * (w - 1), np.zeros(n)], np.c_[t * (w - 1), np.full(n, h - 1.0)],
+                   np.c_[np.zeros(n), t * (h - 1)], np.c_[np.full(n, w - 1.0), t * (h - 1)]]
+    theta_b, _ = _angles_of_pixels(c, border[:, 0], border[:, 1])
+    theta_max = float(np.nanmax(theta_b)) if np.any(np.isfinite(theta_b)) else math.pi / 2
+    if not np.all(np.isfinite(theta_b)):  # part of the border lies outside the valid region
+        theta_max = max(theta_max, _model_limit(c))
+    theta = np.linspace(0.0, theta_max, samples)
+    f = _mean_focal(c)
+    return theta, f * _normalized_radius(c, theta), theta_max
+
+
+def _normalized_radius(c: Calibration, theta) -> np.ndarray:
+    theta = np.asarray(theta, dtype=float)
+    d = np.asarray(c.dist, dtype=float).reshape(-1)
+    if c.model == "fisheye4":
+        k = np.zeros(4)
+        k[: min(4, len(d))] = d[:4]
+        t2 = theta * theta
+        return theta * (1 + t2 * (k[0] + t2 * (k[1] + t2 * (k[2] + t2 * k[3]))))
+    X = np.c_[np.sin(theta), np.zeros_like(theta), np.cos(theta)]
+    mx, _ = double_sphere_normalized(X, d)
+    return mx
+
+
+def _model_limit(c: Calibration) -> float:
+    """The largest angle (radians) up to which the model's radius grows."""
+    theta = np.linspace(0, math.pi, 2001)
+    with np.errstate(invalid="ignore"):
+        r = _normalized_radius(c, theta)
+        ok = np.isfinite(r) & (np.diff(np.r_[-1.0, r]) > 0)
+    bad = np.flatnonzero(~ok)
+    if not len(bad):
+        return float(theta[-1])
+    return float(theta[max(bad[0] - 1, 0)])
+
+
+def fisheye_deviation(calibration: Calibration, *, step: float | None = None):
+    """How a fisheye lens departs from the ideal equidistant lens.
+
+    Returns ``(u, v, du, dv, theta)`` on a grid over the image: the pixel
+    ``(u, v)`` sees the ray at angle ``theta`` (radians, NaN outside the
+    valid region), which an ideal equidistant lens of the same ``K``
+    (``r = f theta``) would image at ``(u - du, v - dv)``.
+    """
+    c = calibration
+    w, h = c.image_size
+    if step is None:
+        step = max(w, h) / 120
+    u, v = np.meshgrid(np.arange(0, w + step / 2, step), np.arange(0, h + step / 2, step))
+    theta, rays = _angles_of_pixels(c, u, v)
+    rho = np.hypot(rays[:, 0], rays[:, 1])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        scale = np.where(rho > 1e-15, theta.ravel() / rho, 1.0)
+    x, y = rays[:, 0] * scale, rays[:, 1] * scale
+    K = np.asarray(c.K, dtype=float)
+    ui = (K[0, 0] * x + K[0, 1] * y + K[0, 2]).reshape(u.shape)
+    vi = (K[1, 1] * y + K[1, 2]).reshape(u.shape)
+    return u, v, u - ui, v - vi, theta
+
+
+def _fisheye_distortion(ctx: ReportContext) -> str:
+    c = ctx.calibration
+    w, h = c.image_size
+    try:
+        theta, r, theta_max = radial_mapping(c)
+        u, v, du, dv, th = fisheye_deviation(c)
+    except Exception as exc:  # a broken or foreign model: say so, do not fail the report
+        return f"<p class='note'>The {html.escape(c.model)} model cannot be evaluated over this image " \
+               f"({html.escape(str(exc))}).</p>"
+    mag = np.hypot(du, dv)
+    if not np.any(np.isfinite(mag)):
+        return "<p class='note'>The distortion model cannot be evaluated over this image.</p>"
+    f = _mean_focal(c)
+    deg = np.degrees(theta)
+    with ctx.style():
+        fig = ctx.figure(11.0, 3.9)
+        ax0, ax1, ax2 = fig.subplots(1, 3, gridspec_kw={"width_ratios": [1, 1.15, 1.15]})
+        ax0.plot(deg, r, color=BLUE, lw=1.8, label=f"{c.model}")
+        ax0.plot(deg, f * theta, color=INK, lw=1, ls="--", label="equidistant  f·θ")
+        with np.errstate(invalid="ignore", divide="ignore"):
+            pin = np.where(theta < math.radians(89), f * np.tan(theta), np.nan)
+        top = float(np.nanmax(r)) * 1.25 if np.any(np.isfinite(r)) else 1.0
+        ax0.plot(deg, np.where(pin <= top, pin, np.nan), color=ORANGE, lw=1, ls=":", label="pinhole  f·tan θ")
+        ax0.set_ylim(0, top)
+        ax0.set_xlim(0, max(deg[-1], 1e-6))
+        ax0.set_xlabel("angle to the optical axis θ [°]")
+        ax0.set_ylabel("image radius [px]")
+        ax0.set_title("Radial mapping")
+        ax0.legend(frameon=False, fontsize=7, loc="upper left")
+        vmax = float(np.nanmax(mag))
+        masked = np.ma.masked_invalid(mag)
+        if vmax > 0:
+            levels = np.unique(np.r_[0, _nice_levels(vmax)])
+            cs = ax1.contourf(u, v, masked, levels=levels, cmap="magma_r", extend="max")
+            fig.colorbar(cs, ax=ax1, shrink=0.8).set_label("|deviation| [px]")
+        iso = [a for a in (30, 60, 90, 120, 150) if a < math.degrees(np.nanmax(th))]
+        if iso:
+            lines = ax1.contour(u, v, np.ma.masked_invalid(np.degrees(th)), levels=iso, colors=BLUE,
+                                linewidths=0.7)
+            ax1.clabel(lines, fontsize=7, fmt="%g°")
+        invalid = ~np.isfinite(th)
+        if invalid.any():
+            ax1.contourf(u, v, invalid.astype(float), levels=[0.5, 1.5], colors=[GRID])
+        ax1.plot([c.cx], [c.cy], "+", color=BLUE, ms=10, mew=1.5)
+        ax1.set_title("Deviation from equidistant")
+        step = max(1, u.shape[1] // 16)
+        qu, qv, qdu, qdv = (a[::step, ::step] for a in (u, v, du, dv))
+        spacing = (u[0, 1] - u[0, 0]) * step
+        qmag = np.hypot(qdu, qdv)
+        qmax = float(np.nanmax(qmag)) if np.any(np.isfinite(qmag)) else 0.0
+        gain = 1.0 if qmax == 0 or qmax > 0.6 * spacing else 0.9 * spacing / qmax
+        ok = np.isfinite(qmag)
+        ax2.quiver(qu[ok], qv[ok], qdu[ok] * gain, qdv[ok] * gain, qmag[ok], cmap="magma_r", angles="xy",
+                   scale_units="xy", scale=1, width=0.004)
+        ax2.plot([c.cx], [c.cy], "+", color=BLUE, ms=10, mew=1.5)
+        ax2.set_title("Deviation vectors" + (f" (×{gain:.3g})" if gain != 1 else " (to scale)"))
+        for ax in (ax1, ax2):
+            ax.set_xlim(0, w)
+            ax.set_ylim(h, 0)
+            ax.set_aspect("equal")
+            ax.set_xlabel("u [px]")
+            ax.grid(False)
+        ax1.set_ylabel("v [px]")
+        img = ctx.img(fig, "fisheye distortion")
+    _, border_rays = _angles_of_pixels(c, np.array([0.0, w - 1.0, 0.0, w - 1.0]), np.array([0.0, 0.0, h - 1.0, h - 1.0]))
+    where = ("the largest angle the image sees, at its farthest corner"
+             if np.all(np.isfinite(border_rays)) else "where the model's valid region ends inside the image")
+    return (f"<figure>{img}<figcaption>Left: image radius against the angle of the ray for this {html.escape(c.model)} "
+            f"lens, the ideal equidistant lens (r = f θ, f = {f:.1f} px) and a pinhole (r = f tan θ), up to "
+            f"θ = {math.degrees(theta_max):.1f}° ({where}). "
+            f"Middle and right: where each pixel lies relative to the same ray through an ideal equidistant lens "
+            f"with the same K; largest deviation {np.nanmax(mag):.1f} px. Blue contours: angle of the ray; "
+            "grey: outside the model's valid region; + marks the principal point."
             "</figcaption></figure>")
 
 

@@ -3,7 +3,15 @@ r"""Undistortion of images and the choice of the ideal camera.
 For every pixel :math:`(u', v')` of the ideal (distortion-free) camera
 :math:`K'`, the source pixel is :math:`K\,\mathrm{distort}(K'^{-1}(u', v'))`
 (OpenCV's ``initUndistortRectifyMap`` with ``R = I``); the image is
-resampled bilinearly (``remap``), in Rust.
+resampled bilinearly (``remap``), in Rust. ``distort`` is any camcal model,
+the fisheye ones included (``model="fisheye4"`` maps like OpenCV's
+``cv2.fisheye.initUndistortRectifyMap``): the ray of the ideal pixel is
+projected through the lens model.
+
+The ideal camera: :func:`new_camera_matrix` (OpenCV's alpha, for lenses whose
+undistorted border is finite) or :func:`rectify_camera_matrix` (a centred
+pinhole of a chosen field of view: the way to view a fisheye lens, whose
+border may reach or pass 180 degrees).
 """
 
 from __future__ import annotations
@@ -12,7 +20,8 @@ import numpy as np
 
 from . import _camcal
 from ._arrays import as_matrix3
-from .errors import InvalidInputError
+from .calibration import FISHEYE_MODELS
+from .errors import DegenerateError, InvalidInputError
 from .models import resolve
 
 
@@ -44,7 +53,60 @@ def new_camera_matrix(K, dist, image_size, alpha=0.0, *, model=None):
     d, model = resolve(dist, model)
     if not (0.0 <= float(alpha) <= 1.0):
         raise InvalidInputError(f"alpha must be between 0 and 1, got {alpha}")
-    return _camcal.new_camera_matrix(as_matrix3(K, "K"), d, model, _size(image_size), float(alpha))
+    try:
+        return _camcal.new_camera_matrix(as_matrix3(K, "K"), d, model, _size(image_size), float(alpha))
+    except DegenerateError as exc:
+        if model not in FISHEYE_MODELS:
+            raise
+        raise DegenerateError(
+            f"{exc}. A {model} lens whose border reaches 90 degrees from the axis (a field of view of 180) has no "
+            "finite undistorted border, so alpha is not defined for it: choose a pinhole view of a given field of "
+            "view with rectify_camera_matrix(K, dist, image_size, fov_deg, model=...) "
+            "(command line: camcal undistort --fov DEG, e.g. --fov 120)"
+        ) from None
+
+
+def rectify_camera_matrix(K, dist, image_size, fov_deg, *, model=None):
+    r"""A centred pinhole camera of horizontal field of view ``fov_deg``.
+
+    :math:`f' = (w/2) / \tan(\mathrm{fov}/2)` for both axes (square
+    pixels), principal point at the image centre :math:`((w-1)/2, (h-1)/2)`
+    (pixel (0, 0) is the centre of the top-left pixel), no skew. Use it as
+    ``new_K`` of :func:`undistort_image` / :func:`undistort_map` to view a
+    fisheye (or any) lens as a pinhole camera of the same image size; output
+    pixels whose ray the lens does not see are 0 (NaN in the map).
+
+    Parameters
+    ----------
+    K, dist, model : the calibrated camera (checked, and kept for symmetry
+        with :func:`new_camera_matrix`; the result depends only on the size
+        and field of view).
+    image_size : (width, height) of the output (and source) image.
+    fov_deg : float
+        Horizontal field of view in degrees, ``0 < fov_deg < 180``; the
+        vertical one follows from the aspect ratio.
+
+    Examples
+    --------
+    >>> import camcal, numpy as np
+    >>> K = np.array([[320.0, 0, 639.5], [0, 320, 479.5], [0, 0, 1]])
+    >>> P = camcal.rectify_camera_matrix(K, [0.01, 0.0, 0.0, 0.0], (1280, 960), 90.0, model="fisheye4")
+    >>> float(P[0, 0]), float(P[0, 2])
+    (640.0, 639.5)
+    """
+    as_matrix3(K, "K")
+    resolve(dist, model)
+    w, h = _size(image_size)
+    if w <= 0 or h <= 0:
+        raise InvalidInputError(f"image_size must be positive, got {image_size!r}")
+    try:
+        fov = float(fov_deg)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"fov_deg must be a number of degrees, got {fov_deg!r}") from None
+    if not 0.0 < fov < 180.0:
+        raise InvalidInputError(f"fov_deg must be between 0 and 180 degrees (exclusive) for a pinhole view, got {fov_deg}")
+    f = (w / 2.0) / np.tan(np.radians(fov) / 2.0)
+    return np.array([[f, 0.0, (w - 1) / 2.0], [0.0, f, (h - 1) / 2.0], [0.0, 0.0, 1.0]])
 
 
 def undistort_map(K, dist, image_size, *, model=None, new_K=None):
