@@ -141,3 +141,30 @@ def test_truth_is_inside_the_uncertainty():
     emp = U.worst_direction(_empirical(e))
     ratio = emp / np.mean(preds, axis=0)
     assert 0.6 < np.median(ratio) < 1.5
+
+
+@pytest.mark.parametrize("model", ["fisheye4"])
+def test_monte_carlo_other_models(cal, model):
+    if model not in camcal.MODEL_PARAMETERS:
+        pytest.skip(f"{model} is not in this build")
+    c = camcal.calibrate(cal.object_points, cal.image_points, SIZE, model=model)
+    _, _, pts = U.grid_points(SIZE, (6, 5))
+    std = U.projection_uncertainty(c, pts)
+    ratio = U.worst_direction(_empirical(U.monte_carlo_projection(c, pts, trials=150, seed=4))) / std
+    assert 0.8 < ratio.min() and ratio.max() < 1.2
+
+
+def test_monte_carlo_on_rendered_images():
+    """The full path: rendered photos, camcal's detector, the calibration;
+    then re-noised re-solves around it."""
+    data = camcal.synth.render_dataset(8, (9, 6), 0.03, seed=5, noise=2.0)
+    found = camcal.detect_chessboards(data["images"], (9, 6))
+    views = [d for d in found if d is not None]
+    c = camcal.calibrate([d.object_points(0.03) for d in views], [d.corners for d in views],
+                         tuple(data["image_size"]), model="brown5")
+    _, _, pts = U.grid_points(c.image_size, (8, 6))
+    for distance in (None, 0.5):
+        std = U.projection_uncertainty(c, pts, distance=distance)
+        q = U.monte_carlo_projection(c, pts, distance=distance, trials=150, seed=6)
+        ratio = U.worst_direction(_empirical(q)) / std
+        assert 0.8 < ratio.min() and ratio.max() < 1.2, (distance, ratio.min(), ratio.max())

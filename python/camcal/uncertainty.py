@@ -408,7 +408,8 @@ def monte_carlo_projection(calibration: Calibration, points, *, distance=None, t
     problem re-solved, and each pixel's point ``p`` (as in
     :func:`projection_uncertainty`) is carried through the *same*
     mean-frame construction: ``q' = project((1/V) sum_i T'_i T_i^-1 p)``.
-    Returns ``(trials, n, 2)`` pixels."""
+    Returns ``(trials, n, 2)`` pixels (re-solves that fail are skipped, up
+    to 10 % of the trials)."""
     cal = calibration
     pts, _ = _pixels(cal, points, (40, 30))
     sigma = float(cal.sigma if sigma is None else sigma)
@@ -423,17 +424,26 @@ def monte_carlo_projection(calibration: Calibration, points, *, distance=None, t
     p = float(distance) * v if finite else v
     R = rodrigues(rv).reshape(-1, 3, 3)
     X = np.einsum("vba,vnb->vna", R, p[None] - tv[:, None]) if finite else np.einsum("vba,nb->vna", R, p)
+    from .errors import CamcalError
+
     rng = np.random.default_rng(seed)
-    out = np.empty((int(trials), len(pts), 2))
-    for k in range(int(trials)):
+    out = []
+    failed = 0
+    for _ in range(int(trials)):  # a loop over re-solves
         noisy = [f + sigma * rng.standard_normal(f.shape) for f in fitted]
-        c = recalibrate(cal, obj, noisy)
+        try:
+            c = recalibrate(cal, obj, noisy)
+        except CamcalError:  # e.g. a point outside a rich model's valid region
+            failed += 1
+            if failed > 0.1 * int(trials):
+                raise
+            continue
         R2 = rodrigues(np.asarray(c.rvecs).reshape(-1, 3)).reshape(-1, 3, 3)
         q = np.einsum("vab,vnb->vna", R2, X)
         if finite:
             q = q + np.asarray(c.tvecs).reshape(-1, 3)[:, None, :]
-        out[k] = project_camera_points(q.mean(axis=0), c.K, c.dist, model=c.model)
-    return out
+        out.append(project_camera_points(q.mean(axis=0), c.K, c.dist, model=c.model))
+    return np.asarray(out)
 
 
 def _check_names():  # the 17-vector layout this module assumes
