@@ -68,7 +68,8 @@ def test_cli_calibrate_judges_the_result(rendered, tmp_path, capsys):
     assert "cross-validation (two interleaved halves)" in text.out
     c = io.load(out)
     assert c.model in camcal.MODEL_PARAMETERS and c.meta["options"]["model"] == c.model
-    assert c.meta["outliers"]["removed"] == [] and "uncertainty" in c.meta and "cross_validation" in c.meta
+    assert c.meta["outliers"]["removed"] == [] and "uncertainty" in c.meta
+    assert c.meta["cross_validation"]["consistent"], c.meta["cross_validation"]["verdict"]  # rendered, consistent
     json.dumps(c.meta["uncertainty"])
     html = report.read_text()
     for sid in ("uncertainty", "outliers", "cross-validation", "model-choice", "guidance"):

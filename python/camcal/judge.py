@@ -19,6 +19,21 @@ __all__ = ["calibrate_and_judge", "print_judgement", "print_comparison", "report
            "uncertainty_line", "comparison_meta"]
 
 
+def _clean(x):
+    """JSON-safe copy: non-finite floats become None (files stay strict JSON)."""
+    if isinstance(x, dict):
+        return {k: _clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_clean(v) for v in x]
+    if isinstance(x, (float, np.floating)):
+        return float(x) if math.isfinite(float(x)) else None
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, np.bool_):
+        return bool(x)
+    return x
+
+
 def _finite(x):
     return x is not None and isinstance(x, (int, float)) and math.isfinite(float(x))
 
@@ -90,7 +105,7 @@ def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None):
         out.table("model comparison (* chosen; cv ratio: difference of two halves / noise; structure: "
                   "binned residuals / noise)", cols, rows, "lrrrrrl")
         out.info()
-        selection = [{k: v for k, v in r.items() if k != "calibration"} for r in table]
+        selection = _clean([{k: v for k, v in r.items() if k != "calibration"} for r in table])
         args.model = best
     out.info(f"calibrating {args.model} from {len(img)} views ({sum(len(p) for p in img)} corners)")
     kept = list(range(len(img)))
@@ -107,7 +122,7 @@ def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None):
     calib.meta = meta
     capture_guidance(calib)
     try:
-        calib.meta["uncertainty"] = _uncertainty_meta(calib)
+        calib.meta["uncertainty"] = _clean(_uncertainty_meta(calib))
     except Exception as exc:  # never fail a calibration for its judgement
         out.warn(f"projection uncertainty not computed: {exc}")
     if getattr(args, "cross_validate", False):
@@ -115,7 +130,7 @@ def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None):
 
         try:
             res = cross_validate([obj[i] for i in kept], [img[i] for i in kept], size, model=args.model, **kw)
-            calib.meta["cross_validation"] = comparison_meta(res)
+            calib.meta["cross_validation"] = _clean(comparison_meta(res))
         except Exception as exc:
             out.warn(f"cross-validation not possible: {exc}")
     return calib, kept

@@ -130,10 +130,15 @@ def select_model(object_points, image_points, image_size, candidates=None, **kw)
 def format_table(table) -> tuple[list[str], list[list[str]]]:
     """Columns and rows of the comparison table, for printing."""
     def f(x, fmt):
-        return "-" if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, fmt)
+        if not isinstance(x, (int, float)) or isinstance(x, bool) or not math.isfinite(x):
+            return "-"
+        return format(x, fmt)
 
     cols = ["model", "params", "RMS px", "cv ratio", "cv diff px", "structure", "verdict"]
-    rows = [[("* " if r["chosen"] else "  ") + r["model"], f(r["parameters"], "d") if isinstance(r["parameters"], int)
-             else "-", f(r["rms"], ".4f"), f(r["cv_ratio"], ".2f"), f(r["cv_diff"], ".3f"), f(r["structure"], ".2f"),
-             r["note"]] for r in table]
+    rows = []
+    for r in table:
+        n = r.get("parameters")
+        rows.append([("* " if r.get("chosen") else "  ") + str(r["model"]), f(n, "d") if isinstance(n, int) else "-",
+                     f(r.get("rms"), ".4f"), f(r.get("cv_ratio"), ".2f"), f(r.get("cv_diff"), ".3f"),
+                     f(r.get("structure"), ".2f"), str(r.get("note", ""))])
     return cols, rows

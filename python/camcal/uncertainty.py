@@ -17,8 +17,8 @@ world point must be tied to something physical: the boards. For a pixel
    ``q' = project(p', a')``.
 
 Linearised, ``q'(theta)`` over all parameters ``theta = (a, b_1..b_V)`` has
-``dq/da = J_a`` (2 x m, all ``len(PARAMETER_NAMES)`` camera parameters) and ``dq/db_j = G_j = (1/V) dq/dp * d(T_j x_j)/db_j``
-(2 x 6), and with the joint covariance of the solve
+``dq/da = J_a`` (2 x m, all ``m = len(PARAMETER_NAMES)`` camera parameters)
+and ``dq/db_j = G_j = (1/V) dq/dp * d(T_j x_j)/db_j`` (2 x 6), and with the joint covariance of the solve
 ``sigma^2 {S^+ ; -S^+ Y_j ; V_i^-1 delta_ij + Y_i^T S^+ Y_j}``
 
 .. math::
