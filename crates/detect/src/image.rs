@@ -137,6 +137,16 @@ impl Plane {
             }
             return Plane { w, h, data };
         }
+        if k == 2 {
+            for y in 0..h {
+                let (r0, r1) = (&img.row(2 * y)[..2 * w], &img.row(2 * y + 1)[..2 * w]);
+                let out = &mut data[y * w..(y + 1) * w];
+                for ((o, a), b) in out.iter_mut().zip(r0.chunks_exact(2)).zip(r1.chunks_exact(2)) {
+                    *o = (a[0] as u32 + a[1] as u32 + b[0] as u32 + b[1] as u32) as f32 * 0.25;
+                }
+            }
+            return Plane { w, h, data };
+        }
         // Sum the k rows of a block row over the full width first (a
         // widening add per pixel, which vectorizes), then the k columns of
         // each block.

@@ -185,7 +185,7 @@ fn model_fit(img: &GrayImage, p: [f64; 2], u: [f64; 2], v: [f64; 2], w: usize, s
     // still contributes (a blurred image is smooth over a block).
     let st = (2 * w + 1).div_ceil(17).max(1);
     let half = (st as isize - 1) / 2;
-    let shift = if st % 2 == 0 { 0.5f32 } else { 0.0 };
+    let shift = if st.is_multiple_of(2) { 0.5f32 } else { 0.0 };
     // Pixel coordinates relative to the window centre `o`.
     let o = [cx as f64, cy as f64];
     let pr = [p[0] - o[0], p[1] - o[1]];
@@ -461,18 +461,24 @@ fn solve7(mut a: [[f64; 7]; 7], mut b: [f64; 7]) -> Option<[f64; 7]> {
 pub(crate) fn coarse_refine(img: &crate::image::Plane, p0: [f32; 2], w: usize) -> Option<[f32; 2]> {
     let mut p = p0;
     let wi = w as isize;
+    let n = 2 * w + 1;
+    // Gaussian weights around the (integer) window centre.
     let sig2 = 2.0 * (0.5 * w as f32 + 0.5).powi(2);
-    for _ in 0..8 {
+    let wts: Vec<f32> = (0..n * n)
+        .map(|k| {
+            let (dx, dy) = ((k % n) as f32 - w as f32, (k / n) as f32 - w as f32);
+            (-(dx * dx + dy * dy) / sig2).exp()
+        })
+        .collect();
+    for _ in 0..6 {
         let cx = p[0].round() as isize;
         let cy = p[1].round() as isize;
         let (mut a11, mut a12, mut a22, mut b1, mut b2) = (0f32, 0f32, 0f32, 0f32, 0f32);
-        for y in cy - wi..=cy + wi {
-            for x in cx - wi..=cx + wi {
+        for (j, y) in (cy - wi..=cy + wi).enumerate() {
+            for (i, x) in (cx - wi..=cx + wi).enumerate() {
                 let gx = 0.5 * (img.at(x + 1, y) - img.at(x - 1, y));
                 let gy = 0.5 * (img.at(x, y + 1) - img.at(x, y - 1));
-                let dx = x as f32 - p[0];
-                let dy = y as f32 - p[1];
-                let wt = (-(dx * dx + dy * dy) / sig2).exp();
+                let wt = wts[j * n + i];
                 let (gxx, gxy, gyy) = (gx * gx * wt, gx * gy * wt, gy * gy * wt);
                 a11 += gxx;
                 a12 += gxy;
@@ -500,4 +506,3 @@ pub(crate) fn coarse_refine(img: &crate::image::Plane, p0: [f32; 2], w: usize) -
     }
     Some(p)
 }
-
