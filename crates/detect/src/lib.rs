@@ -105,7 +105,10 @@
 //!
 //! * Partial detections (`allow_partial`) label the visible corners
 //!   consistently among themselves, but their origin is the visible grid's
-//!   corner (by the geometric rule), not the board's.
+//!   corner (by the geometric rule), not the board's; when exactly one of
+//!   `cols`, `rows` is even the ids are shifted by one if needed so that the
+//!   square colours follow the complete-board rule (the square between
+//!   `(c, r)` and `(c + 1, r + 1)` is dark exactly when `c + r` is even).
 //! * Boards whose squares are smaller than about 4 pixels on the finest
 //!   searched level, or strongly occluded boards, are missed.
 #![deny(missing_docs)]
@@ -629,13 +632,41 @@ fn finish(image: &GrayImage, work: &Plane, g: &grid::Grid, pattern: (usize, usiz
     }
     let pts: Vec<Option<[f64; 2]>> = full.iter().map(|f| f.map(|x| x.0)).collect();
     let lab = order::choose(&pts, gr, gc, pattern, complete, work, to_work)?;
+    // Partial boards whose colours fix the origin of complete ones: shift
+    // the ids by one column (or row) if needed so that, as on a complete
+    // board, the square between (c, r) and (c + 1, r + 1) is dark exactly
+    // when c + r is even.
+    let (mut dc, mut dr) = (0u32, 0u32);
+    if !complete && (pattern.0 % 2 == 0) != (pattern.1 % 2 == 0) {
+        let at = |i: usize, j: usize| {
+            let (r, c) = lab.map(i, j, gr, gc);
+            pts[r * gc + c]
+        };
+        let (mut sum, mut n) = ([0f64; 2], [0usize; 2]);
+        for i in 0..lab.rows - 1 {
+            for j in 0..lab.cols - 1 {
+                if let (Some(a), Some(b), Some(c), Some(d)) = (at(i, j), at(i, j + 1), at(i + 1, j), at(i + 1, j + 1)) {
+                    let q = to_work([(a[0] + b[0] + c[0] + d[0]) / 4.0, (a[1] + b[1] + c[1] + d[1]) / 4.0]);
+                    sum[(i + j) % 2] += work.bilinear(q[0], q[1]) as f64;
+                    n[(i + j) % 2] += 1;
+                }
+            }
+        }
+        if n[0] > 0 && n[1] > 0 && sum[0] / n[0] as f64 > sum[1] / n[1] as f64 {
+            if lab.cols < pattern.0 {
+                dc = 1;
+            } else if lab.rows < pattern.1 {
+                dr = 1;
+            }
+        }
+    }
     let mut det = Detection { corners: Vec::new(), ids: Vec::new(), complete, quality: Vec::new() };
     for i in 0..lab.rows {
         for j in 0..lab.cols {
             let (r, c) = lab.map(i, j, gr, gc);
             if let Some((p, q)) = full[r * gc + c] {
                 det.corners.push(p);
-                det.ids.push([j as u32, i as u32]);
+                det.ids.push([j as u32 + dc, i as u32 + dr]);
                 det.quality.push(q);
             }
         }

@@ -15,7 +15,9 @@
 //!    squares of the board are not all of one colour and the origin is the
 //!    corner whose outer diagonal square (the board's corner square, which
 //!    has the same colour as the square between corners (0,0), (1,0),
-//!    (0,1), (1,1)) is **dark**. Otherwise (both odd, both even, or a partial
+//!    (0,1), (1,1)) is **dark**; then the square between `(c, r)` and
+//!    `(c + 1, r + 1)` is dark exactly when `c + r` is even (partial
+//!    detections are shifted to follow this too). Otherwise (both odd, both even, or a partial
 //!    detection) the origin is chosen so that the column axis points most to
 //!    the right in the image (largest u component of the unit direction from
 //!    the first to the last corner of the rows, summed).

@@ -132,11 +132,17 @@ fn odd_odd_pattern_origin_rule() {
 
 #[test]
 fn partial_board() {
+    for (shift, roll) in [(260.0, 0.05), (-230.0, 0.05), (250.0, 3.1), (-240.0, 1.2)] {
+        partial_board_case(shift, roll);
+    }
+}
+
+fn partial_board_case(shift: f64, roll: f64) {
     let mut rng = Rng(23);
-    let mut sc = Scene::new(640, 480, 9, 6, 10.0, 0.0, 0.05, 0.9);
-    // Shift the board right so that its right part leaves the image.
+    let mut sc = Scene::new(640, 480, 9, 6, 10.0, 0.0, roll, 0.9);
+    // Shift the board sideways so that a part of it leaves the image.
     for j in 0..3 {
-        sc.hom[0][j] += 260.0 * sc.hom[2][j];
+        sc.hom[0][j] += shift * sc.hom[2][j];
     }
     let px = sc.render(&mut rng);
     assert!(detect(&sc, &px, (9, 6), &DetectOptions::default()).is_none());
@@ -144,6 +150,19 @@ fn partial_board() {
     let d = detect(&sc, &px, (9, 6), &opts).expect("partial board");
     assert!(!d.complete);
     assert!(d.corners.len() >= 12 && d.corners.len() < 54, "{}", d.corners.len());
+    // (9, 6) has one even dimension: the square between (c, r) and
+    // (c + 1, r + 1) is dark exactly when c + r is even, as on complete
+    // boards.
+    for (k, id) in d.ids.iter().enumerate() {
+        let find = |c: u32, r: u32| d.ids.iter().position(|q| *q == [c, r]).map(|i| d.corners[i]);
+        if let (Some(b), Some(c), Some(e)) = (find(id[0] + 1, id[1]), find(id[0], id[1] + 1), find(id[0] + 1, id[1] + 1)) {
+            let a = d.corners[k];
+            let m = [(a[0] + b[0] + c[0] + e[0]) / 4.0, (a[1] + b[1] + c[1] + e[1]) / 4.0];
+            let v = px[m[1].round() as usize * sc.w + m[0].round() as usize] as f64;
+            let dark = v < 0.5 * (sc.dark + sc.bright);
+            assert_eq!(dark, (id[0] + id[1]) % 2 == 0, "cell at id {id:?}");
+        }
+    }
     // Ids are unique and consistent with the geometry: a fixed offset maps
     // them onto the board's indices (up to the labelling rule).
     let mut ids = d.ids.clone();
