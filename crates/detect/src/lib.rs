@@ -637,7 +637,7 @@ fn finish(image: &GrayImage, work: &Plane, g: &grid::Grid, pattern: (usize, usiz
     // board, the square between (c, r) and (c + 1, r + 1) is dark exactly
     // when c + r is even.
     let (mut dc, mut dr) = (0u32, 0u32);
-    if !complete && (pattern.0 % 2 == 0) != (pattern.1 % 2 == 0) {
+    if !complete && pattern.0.is_multiple_of(2) != pattern.1.is_multiple_of(2) {
         let at = |i: usize, j: usize| {
             let (r, c) = lab.map(i, j, gr, gc);
             pts[r * gc + c]
