@@ -108,8 +108,15 @@ fn detect_chessboards<'py>(
 /// Reads an image file as 8-bit gray (16-bit images are scaled, colour is
 /// converted to luma).
 pub fn load_gray(path: &str) -> Result<Gray, String> {
-    let img = image::ImageReader::open(path)
-        .map_err(|e| format!("cannot open {path}: {e}"))?
+    let bytes = std::fs::read(path).map_err(|e| format!("cannot open {path}: {e}"))?;
+    // JPEG: decode the luma channel only (no chroma upsampling, no colour
+    // conversion), the bulk of a photo set's reading time.
+    if bytes.starts_with(&[0xFF, 0xD8]) {
+        if let Some(g) = jpeg_luma(&bytes) {
+            return Ok(g);
+        }
+    }
+    let img = image::ImageReader::new(std::io::Cursor::new(bytes))
         .with_guessed_format()
         .map_err(|e| format!("cannot read {path}: {e}"))?
         .decode()
@@ -120,6 +127,22 @@ pub fn load_gray(path: &str) -> Result<Gray, String> {
         return Err(format!("{path} is an empty image"));
     }
     Ok(Gray { data: g.into_raw(), width: w, height: h })
+}
+
+/// The luma plane of a baseline/progressive YCbCr or gray JPEG; `None` to
+/// fall back to the general decoder (CMYK, corrupt data: it reports).
+fn jpeg_luma(bytes: &[u8]) -> Option<Gray> {
+    use zune_core::bytestream::ZCursor;
+    use zune_core::colorspace::ColorSpace;
+    use zune_core::options::DecoderOptions;
+    let options = DecoderOptions::default().jpeg_set_out_colorspace(ColorSpace::Luma);
+    let mut dec = zune_jpeg::JpegDecoder::new_with_options(ZCursor::new(bytes), options);
+    let data = dec.decode().ok()?;
+    let (w, h) = dec.dimensions()?;
+    if dec.output_colorspace()? != ColorSpace::Luma || w == 0 || h == 0 || data.len() != w * h {
+        return None;
+    }
+    Some(Gray { data, width: w, height: h })
 }
 
 #[pyfunction]
