@@ -80,12 +80,16 @@ pub fn unproject(k: &[f64; 4], m: [f64; 2]) -> Option<[f64; 3]> {
     if td < 1e-300 {
         return Some([0.0, 0.0, 1.0]);
     }
-    // Newton on theta_d(theta) = td from theta = td, staying where it grows.
+    // Newton on theta_d(theta) = td from theta = td, staying where it grows:
+    // a trial point where theta_d no longer grows (the start lies beyond the
+    // valid region when theta_d > theta there, e.g. k1 > 0) backs off halfway
+    // to the axis, where d theta_d / d theta = 1.
     let mut theta = td.min(3.0);
-    for _ in 0..100 {
+    for _ in 0..200 {
         let (f, df) = theta_d(k, theta);
         if !(df > 0.0) {
-            return None;
+            theta *= 0.5;
+            continue;
         }
         let step = (f - td) / df;
         let mut next = theta - step;

@@ -190,6 +190,28 @@ fn fisheye_models_round_trip_beyond_ninety_degrees() {
 }
 
 #[test]
+fn fisheye4_unprojects_up_to_the_end_of_its_valid_region() {
+    // gopro_wide's calibration: theta_d > theta near the edge of the valid
+    // region (about 97.7 degrees), so Newton's start theta = theta_d lies
+    // beyond it; unprojection must still succeed wherever projection does.
+    let k = Intrinsics { fx: 563.6, fy: 564.7, cx: 651.3, cy: 499.2, skew: 0.0 };
+    let d = [0.0713, -0.0186, 0.0187, -0.0063];
+    let cam = Camera::new(DistortionModel::Fisheye4, &k, &d).unwrap();
+    let mut projected = 0;
+    for i in 0..=2000 {
+        let theta = (120.0f64 * i as f64 / 2000.0).to_radians();
+        let p = Vector3::new(theta.sin() * 0.6, theta.sin() * 0.8, theta.cos());
+        let Some(uv) = cam.project(&p) else { continue };
+        projected += 1;
+        let ray = cam.unproject_ray(uv).unwrap_or_else(|| panic!("theta {} deg", theta.to_degrees()));
+        assert!((ray.normalize() - p.normalize()).norm() < 1e-9, "theta {}", theta.to_degrees());
+        let uv2 = cam.project(&ray).unwrap();
+        assert!((uv2[0] - uv[0]).hypot(uv2[1] - uv[1]) < 1e-9);
+    }
+    assert!(projected > 1600, "{projected}");
+}
+
+#[test]
 fn fisheye4_matches_the_opencv_formula_in_front() {
     // cv::fisheye: a = X/Z, r = |a|, theta = atan(r), theta_d = theta (1 + k1 theta^2 + ...).
     let k = Intrinsics { fx: 300.0, fy: 299.0, cx: 640.0, cy: 480.0, skew: 0.6 };
