@@ -62,3 +62,20 @@ def good_targets(size=SIZE, n_rounds=2):
 def good_set(noise=0.2, seed=0, n_rounds=2, **kw):
     targets, rots = good_targets(kw.get("size", SIZE), n_rounds)
     return make_set(targets, rots, noise=noise, seed=seed, **kw)
+
+
+_RENDERED = {}
+
+
+def rendered_views(count=10, seed=11, **kw):
+    """Rendered images (camcal.synth, the demo camera) run through camcal's
+    detector: ``(object_points, image_points, image_size, data)``; cached
+    for the session (rendering takes a few seconds)."""
+    key = (count, seed, tuple(sorted(kw.items())))
+    if key not in _RENDERED:
+        data = camcal.synth.render_dataset(count, PATTERN, SQUARE, seed=seed, **kw)
+        found = camcal.detect_chessboards(data["images"], PATTERN)
+        views = [d for d in found if d is not None]
+        _RENDERED[key] = ([d.object_points(SQUARE) for d in views], [np.asarray(d.corners, float) for d in views],
+                          tuple(int(v) for v in data["image_size"]), data)
+    return _RENDERED[key]

@@ -5,7 +5,7 @@ import pytest
 
 import camcal
 from camcal.crossval import fit_rotation, residual_structure
-from judge_sets import DIST_TRUE, K_TRUE, SIZE, good_set
+from judge_sets import DIST_TRUE, K_TRUE, SIZE, good_set, rendered_views
 
 THIN_PRISM = np.array([-0.21, 0.09, 0.0006, -0.0004, -0.02, 0, 0, 0, 0.004, -0.002, 0.003, 0.001])
 
@@ -88,3 +88,13 @@ def test_cli_compare(tmp_path, capsys):
     io.save(camcal.calibrate(obj, img, SIZE, model="none"), tmp_path / "c.json")
     assert cli.main(["compare", str(tmp_path / "a.json"), str(tmp_path / "c.json")]) == 1
     assert "too simple" in capsys.readouterr().out
+
+
+def test_rendered_images():
+    """Images rendered through the demo camera (brown5) and detected: brown5
+    is consistent, models without enough distortion terms are flagged."""
+    obj, img, size, _ = rendered_views(10, seed=11)
+    assert camcal.cross_validate(obj, img, size, model="brown5")["consistent"]
+    for fit in ("none", "radial3"):
+        res = camcal.cross_validate(obj, img, size, model=fit)
+        assert not res["consistent"] and "too simple" in res["verdict"], fit

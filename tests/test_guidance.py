@@ -6,7 +6,7 @@ import pytest
 
 import camcal
 from camcal.guidance import MIN_TILT_DEG, observability
-from judge_sets import SIZE, good_set, good_targets, make_set
+from judge_sets import SIZE, good_set, good_targets, make_set, rendered_views
 
 
 def codes(cal):
@@ -99,3 +99,10 @@ def test_guidance_in_cli_warnings_survive_save(tmp_path):
     back = camcal.load(tmp_path / "c.json")
     assert any("needs at least" in w for w in back.meta["warnings"])
     assert "few_views" in back.meta["guidance"]["codes"]
+
+
+def test_rendered_good_set_gives_no_warning_and_a_subset_does():
+    obj, img, size, _ = rendered_views(10, seed=11)
+    assert codes(camcal.calibrate(obj, img, size, model="brown5")) == []
+    got = codes(camcal.calibrate(obj[:4], img[:4], size, model="brown5"))
+    assert "few_views" in got and got[-1] == "next_views"

@@ -8,7 +8,7 @@ import pytest
 
 import camcal
 from camcal.select import format_table, select_model
-from judge_sets import SIZE, good_set
+from judge_sets import SIZE, good_set, rendered_views
 
 THIN_PRISM = np.array([-0.21, 0.09, 0.0006, -0.0004, -0.02, 0, 0, 0, 0.004, -0.002, 0.003, 0.001])
 TANGENTIAL = np.array([-0.21, 0.09, 0.004, -0.003, -0.02])
@@ -48,7 +48,7 @@ def rendered(tmp_path_factory):
     from camcal import io
 
     folder = tmp_path_factory.mktemp("photos")
-    data = camcal.synth.render_dataset(10, (9, 6), 0.03, seed=11)
+    data = rendered_views(10, seed=11)[3]
     for i, im in enumerate(data["images"]):
         io.write_png(folder / f"view_{i:02d}.png", im)
     return folder

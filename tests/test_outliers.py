@@ -6,7 +6,7 @@ import pytest
 
 import camcal
 from camcal.outliers import robust_sigma, threshold_factor
-from judge_sets import DIST_TRUE, K_TRUE, PATTERN, SIZE, SQUARE, good_set
+from judge_sets import DIST_TRUE, K_TRUE, SIZE, good_set, rendered_views
 
 
 def test_threshold_from_the_chi_square_tail():
@@ -72,15 +72,11 @@ def test_planted_corners_and_moved_board_are_found():
 
 def test_rendered_images_with_wrong_corners():
     """The full path: rendered photos, detection, planted wrong detections."""
-    data = camcal.synth.render_dataset(8, PATTERN, SQUARE, seed=3)
-    found = camcal.detect_chessboards(data["images"], PATTERN)
-    views = [d for d in found if d is not None]
-    assert len(views) >= 6
-    obj = [d.object_points(SQUARE) for d in views]
-    img = [np.asarray(d.corners, float).copy() for d in views]
+    obj, img, size, _ = rendered_views(10, seed=11)
+    assert len(obj) >= 8
+    img = [p.copy() for p in img]
     img[1][10] += [3.0, -2.0]
     img[4][30] += [-4.0, 0.0]
-    size = tuple(data.get("image_size", (1280, 960))) if isinstance(data, dict) else (1280, 960)
     cal, rep = camcal.reject_outliers(obj, img, size, model="brown5")
     assert {(r["view"], r["index"]) for r in rep.removed} == {(1, 10), (4, 30)}
     assert rep.dropped_views == []

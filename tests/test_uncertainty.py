@@ -7,7 +7,7 @@ import pytest
 
 import camcal
 from camcal import uncertainty as U
-from judge_sets import DIST_TRUE, K_TRUE, SIZE, good_set
+from judge_sets import DIST_TRUE, K_TRUE, SIZE, good_set, rendered_views
 
 
 @pytest.fixture(scope="module")
@@ -100,11 +100,10 @@ def test_saved_and_reloaded_and_recomputed(cal, tmp_path):
 def test_no_poses_is_a_clear_error(cal, tmp_path):
     from camcal import io
 
-    path = tmp_path / "cam.yaml"
+    path = tmp_path / "camera_ros.yaml"               # a ROS camera_info holds the camera model only
     io.save(cal, path)
     bare = camcal.load(path)
-    if len(bare.rvecs):
-        pytest.skip("the OpenCV file kept the poses")
+    assert len(bare.rvecs) == 0
     with pytest.raises(camcal.InvalidInputError, match="poses"):
         bare.projection_uncertainty(grid=(4, 3))
 
@@ -157,11 +156,8 @@ def test_monte_carlo_other_models(cal, model):
 def test_monte_carlo_on_rendered_images():
     """The full path: rendered photos, camcal's detector, the calibration;
     then re-noised re-solves around it."""
-    data = camcal.synth.render_dataset(8, (9, 6), 0.03, seed=5, noise=2.0)
-    found = camcal.detect_chessboards(data["images"], (9, 6))
-    views = [d for d in found if d is not None]
-    c = camcal.calibrate([d.object_points(0.03) for d in views], [d.corners for d in views],
-                         tuple(data["image_size"]), model="brown5")
+    obj, img, size, _ = rendered_views(10, seed=11)
+    c = camcal.calibrate(obj, img, size, model="brown5")
     _, _, pts = U.grid_points(c.image_size, (8, 6))
     for distance in (None, 0.5):
         std = U.projection_uncertainty(c, pts, distance=distance)

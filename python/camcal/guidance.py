@@ -19,7 +19,8 @@ failures and says, in plain words, what is wrong and what to do:
     :data:`MAX_RELATIVE_STD` of its scale.
 ``correlated``
     Two intrinsics (at least one of fx, fy, cx, cy, skew) with
-    ``|correlation| > 0.99``: the views do not tell them apart. (The
+    ``|correlation| > 0.99`` (fx with fy: 0.998, they share the focal
+    length): the views do not tell them apart. (The
     distortion coefficients of the rational model are always strongly
     correlated with each other; that alone is not a problem.)
 ``next_views``
@@ -39,7 +40,7 @@ from .geometry import rodrigues
 from .uncertainty import covered_polygon, polygon_area
 
 __all__ = ["capture_guidance", "GuidanceWarning", "Warning", "observability", "MIN_TILT_DEG", "MIN_VIEWS",
-           "MAX_RELATIVE_STD", "MAX_CORRELATION", "MIN_COVERED_FRACTION"]
+           "MAX_RELATIVE_STD", "MAX_CORRELATION", "MAX_CORRELATION_FXFY", "MIN_COVERED_FRACTION"]
 
 #: A view tilted less than this (board normal against the optical axis) does
 #: not separate focal length from distance.
@@ -53,6 +54,9 @@ MIN_VIEWS = {"none": 3, "radial3": 6, "brown5": 8, "rational8": 12, "thin_prism1
 MAX_RELATIVE_STD = 0.01
 #: |correlation| above this between intrinsics is reported.
 MAX_CORRELATION = 0.99
+#: fx and fy share the focal length, so their correlation is about 0.98-0.99
+#: in good calibrations too; only a tie closer than this is reported.
+MAX_CORRELATION_FXFY = 0.998
 #: The convex hull of the corners should cover at least this fraction.
 MIN_COVERED_FRACTION = 0.6
 #: A ninth of the image counts as reached with at least this many corners
@@ -188,8 +192,8 @@ def capture_guidance(calibration: Calibration, *, store: bool = True) -> list[Gu
     pairs = []
     for i in range(len(names)):
         for j in range(i + 1, len(names)):
-            if (names[i] in _CORE or names[j] in _CORE) and np.isfinite(corr[i, j]) \
-                    and abs(corr[i, j]) > MAX_CORRELATION:
+            limit = MAX_CORRELATION_FXFY if {names[i], names[j]} == {"fx", "fy"} else MAX_CORRELATION
+            if (names[i] in _CORE or names[j] in _CORE) and np.isfinite(corr[i, j]) and abs(corr[i, j]) > limit:
                 pairs.append(f"{names[i]}-{names[j]} {corr[i, j]:+.3f}")
     if pairs:
         out.append(GuidanceWarning(
