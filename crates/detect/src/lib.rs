@@ -591,13 +591,22 @@ fn finish(image: &GrayImage, work: &Plane, g: &grid::Grid, pattern: (usize, usiz
     let found = full.iter().filter(|f| f.is_some()).count();
     let complete = found == pattern.0 * pattern.1;
     if complete && {
-        // Check on the next finer level, where squares beyond a grid
-        // found on a coarse level are still resolved.
-        let mut kc = (k / 2).max(1);
+        // Check on the next finer level when the squares are small on this
+        // one (a further line of small squares may have been missed).
+        let min_step = (0..gr * gc)
+            .filter_map(|i| {
+                let (r, c) = (i / gc, i % gc);
+                let p = wp[i]?;
+                let q = if c + 1 < gc { wp[i + 1]? } else { wp[i - 1]? };
+                let e = if r + 1 < gr { wp[i + gc]? } else { wp[i - gc]? };
+                Some((p[0] - q[0]).hypot(p[1] - q[1]).min((p[0] - e[0]).hypot(p[1] - e[1])))
+            })
+            .fold(f32::INFINITY, f32::min);
+        let mut kc = if min_step < 16.0 { (k / 2).max(1) } else { k };
         while w_img.max(h_img) / kc > 2048 {
             kc *= 2;
         }
-        // Only the region around the board (plus two squares) is needed.
+        // Only the region around the board (plus 1.6 squares) is needed.
         let pts: Vec<[f64; 2]> = full.iter().flatten().map(|f| f.0).collect();
         let (mut x0, mut y0, mut x1, mut y1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
         for p in &pts {
@@ -607,7 +616,7 @@ fn finish(image: &GrayImage, work: &Plane, g: &grid::Grid, pattern: (usize, usiz
             y1 = y1.max(p[1]);
         }
         let span = (x1 - x0).max(y1 - y0) / (gr.min(gc).max(2) - 1) as f64;
-        let m = 2.5 * span.max(1.0);
+        let m = 1.6 * span.max(1.0);
         let align = |v: f64| ((v.max(0.0) as usize) / kc) * kc;
         let (cx0, cy0) = (align(x0 - m), align(y0 - m));
         let (cx1, cy1) = ((x1 + m).max(0.0) as usize + 1, (y1 + m).max(0.0) as usize + 1);
