@@ -164,3 +164,13 @@ def test_monte_carlo_on_rendered_images():
         q = U.monte_carlo_projection(c, pts, distance=distance, trials=150, seed=6)
         ratio = U.worst_direction(_empirical(q)) / std
         assert 0.8 < ratio.min() and ratio.max() < 1.2, (distance, ratio.min(), ratio.max())
+
+
+@pytest.mark.parametrize("kw", [dict(fix_aspect_ratio=True), dict(fix={"k3": 0.0}, estimate_skew=True),
+                                dict(fix={"cx": 643.2, "cy": 477.9})])
+def test_monte_carlo_tied_and_held_parameters(cal, kw):
+    c = camcal.calibrate(cal.object_points, cal.image_points, SIZE, model="brown5", **kw)
+    _, _, pts = U.grid_points(SIZE, (6, 5))
+    std = U.projection_uncertainty(c, pts, distance=0.6)
+    ratio = U.worst_direction(_empirical(U.monte_carlo_projection(c, pts, distance=0.6, trials=150, seed=8))) / std
+    assert 0.8 < ratio.min() and ratio.max() < 1.2
