@@ -387,7 +387,11 @@ fn extends_beyond(work: &Plane, wp: &[Option<[f32; 2]>], gr: usize, gc: usize, m
     for side in 0..4 {
         let (len, depth) = if side < 2 { (gc, gr) } else { (gr, gc) };
         let mut hits = 0;
+        let need = (3 * len.max(2)).div_ceil(5);
         for i in 0..len {
+            if hits + (len - i) < need {
+                break;
+            }
             let p1 = at(side, i, 0);
             let p2 = at(side, i, 1);
             let s1 = [p1[0] - p2[0], p1[1] - p2[1]];
@@ -408,7 +412,7 @@ fn extends_beyond(work: &Plane, wp: &[Option<[f32; 2]>], gr: usize, gc: usize, m
             let q = if i + 1 < len { at(side, i + 1, 0) } else { at(side, i - 1, 0) };
             let u = if i + 1 < len { [q[0] - p1[0], q[1] - p1[1]] } else { [p1[0] - q[0], p1[1] - q[1]] };
             let ns = step[0].hypot(step[1]);
-            let cw = ((0.35 * ns.min(u[0].hypot(u[1]))).round() as usize).clamp(2, 12);
+            let cw = ((0.35 * ns.min(u[0].hypot(u[1]))).round() as usize).clamp(2, 8);
             let Some(c) = subpix::coarse_refine(work, pred, cw) else { continue };
             if (c[0] - pred[0]).hypot(c[1] - pred[1]) > 0.4 * ns {
                 continue;
@@ -420,7 +424,7 @@ fn extends_beyond(work: &Plane, wp: &[Option<[f32; 2]>], gr: usize, gc: usize, m
                 hits += 1;
             }
         }
-        if hits * 5 >= 3 * len.max(2) {
+        if hits >= need {
             return true;
         }
     }
