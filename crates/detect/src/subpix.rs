@@ -76,8 +76,9 @@ pub(crate) fn refine(
     // The gradient stage only needs to bring p close: a small window.
     let wg = w.min(8);
     let wts = gaussian_weights(wg);
+    let wts = &*wts;
     for _ in 0..3 {
-        let Some(q) = gradient_step(img, p, wg, &wts) else { break };
+        let Some(q) = gradient_step(img, p, wg, wts) else { break };
         let moved = ((q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2)).sqrt();
         if moved > w as f64 {
             break;
@@ -109,17 +110,31 @@ pub(crate) fn refine(
 }
 
 /// Gaussian weights `exp(-r^2 / (2 (w/2 + 1/2)^2))` over the
-/// `(2w + 1)^2` window, row-major.
-fn gaussian_weights(w: usize) -> Vec<f64> {
-    let wi = w as isize;
-    let sig2 = 2.0 * (0.5 * w as f64 + 0.5).powi(2);
-    let mut wts = Vec::with_capacity((2 * w + 1) * (2 * w + 1));
-    for dy in -wi..=wi {
-        for dx in -wi..=wi {
-            wts.push((-((dx * dx + dy * dy) as f64) / sig2).exp());
-        }
+/// `(2w + 1)^2` window, row-major; computed once per `w` and thread.
+fn gaussian_weights(w: usize) -> std::rc::Rc<Vec<f64>> {
+    use std::cell::RefCell;
+    use std::rc::Rc;
+    thread_local! {
+        static CACHE: RefCell<Vec<Option<Rc<Vec<f64>>>>> = const { RefCell::new(Vec::new()) };
     }
-    wts
+    CACHE.with(|c| {
+        let mut c = c.borrow_mut();
+        if c.len() <= w {
+            c.resize(w + 1, None);
+        }
+        c[w].get_or_insert_with(|| {
+            let wi = w as isize;
+            let sig2 = 2.0 * (0.5 * w as f64 + 0.5).powi(2);
+            let mut wts = Vec::with_capacity((2 * w + 1) * (2 * w + 1));
+            for dy in -wi..=wi {
+                for dx in -wi..=wi {
+                    wts.push((-((dx * dx + dy * dy) as f64) / sig2).exp());
+                }
+            }
+            Rc::new(wts)
+        })
+        .clone()
+    })
 }
 
 /// One gradient-orthogonality step in a window of half-size `w` around `p`.
@@ -463,13 +478,7 @@ pub(crate) fn coarse_refine(img: &crate::image::Plane, p0: [f32; 2], w: usize) -
     let wi = w as isize;
     let n = 2 * w + 1;
     // Gaussian weights around the (integer) window centre.
-    let sig2 = 2.0 * (0.5 * w as f32 + 0.5).powi(2);
-    let wts: Vec<f32> = (0..n * n)
-        .map(|k| {
-            let (dx, dy) = ((k % n) as f32 - w as f32, (k / n) as f32 - w as f32);
-            (-(dx * dx + dy * dy) / sig2).exp()
-        })
-        .collect();
+    let wts = gaussian_weights(w);
     for _ in 0..6 {
         let cx = p[0].round() as isize;
         let cy = p[1].round() as isize;
@@ -478,7 +487,7 @@ pub(crate) fn coarse_refine(img: &crate::image::Plane, p0: [f32; 2], w: usize) -
             for (i, x) in (cx - wi..=cx + wi).enumerate() {
                 let gx = 0.5 * (img.at(x + 1, y) - img.at(x - 1, y));
                 let gy = 0.5 * (img.at(x, y + 1) - img.at(x, y - 1));
-                let wt = wts[j * n + i];
+                let wt = wts[j * n + i] as f32;
                 let (gxx, gxy, gyy) = (gx * gx * wt, gx * gy * wt, gy * gy * wt);
                 a11 += gxx;
                 a12 += gxy;
