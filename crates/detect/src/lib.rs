@@ -117,6 +117,7 @@
 // Small fixed-size linear algebra reads best with index loops.
 #![allow(clippy::needless_range_loop)]
 
+mod board;
 mod error;
 pub mod grid;
 mod image;
@@ -127,7 +128,6 @@ pub mod subpix;
 pub use crate::error::{Error, ErrorKind};
 pub use crate::image::GrayImage;
 
-use crate::grid::{GrowParams, Grower, Index};
 use crate::image::Plane;
 use rayon::prelude::*;
 
@@ -211,19 +211,9 @@ fn check_pattern(w: usize, h: usize, pattern: (usize, usize)) -> Result<(), Erro
     Ok(())
 }
 
-/// The fewest corners a partial detection must have: 30% of the pattern,
-/// at least 6 (small chance checkers in clutter stay unreported).
-fn min_partial(pattern: (usize, usize)) -> usize {
-    (pattern.0 * pattern.1 * 3).div_ceil(10).max(6).min(pattern.0 * pattern.1)
-}
-
-/// Corners whose junction-model fit has a lower contrast-to-noise ratio
-/// are treated as not found (noise and texture give values near 1 to 2).
-const MIN_QUALITY: f64 = 3.0;
-
 /// Images smaller than this (either side) hold no detectable board:
 /// `Ok(None)`.
-const MIN_SIDE: usize = 8;
+pub(crate) const MIN_SIDE: usize = 8;
 
 /// Detects the chessboard with `pattern = (cols, rows)` inner corners.
 ///
@@ -273,7 +263,7 @@ pub fn detect_chessboard(image: &GrayImage, pattern: (usize, usize), options: &D
     if !(mx - mn >= options.min_contrast) {
         return Ok(None);
     }
-    if let Some(d) = detect_at(image, &coarsest, pattern, options, factors[0]) {
+    if let Some(d) = board::detect_at(image, &coarsest, pattern, options, factors[0]) {
         return Ok(Some(d));
     }
     if !options.try_finer_level || factors.len() == 1 {
@@ -288,7 +278,7 @@ pub fn detect_chessboard(image: &GrayImage, pattern: (usize, usize), options: &D
     }
     levels.reverse();
     for (plane, k) in levels.iter().zip(&factors[1..]) {
-        if let Some(d) = detect_at(image, plane, pattern, options, *k) {
+        if let Some(d) = board::detect_at(image, plane, pattern, options, *k) {
             return Ok(Some(d));
         }
     }
@@ -298,391 +288,4 @@ pub fn detect_chessboard(image: &GrayImage, pattern: (usize, usize), options: &D
 /// Runs [`detect_chessboard`] on every image, in parallel (rayon).
 pub fn detect_chessboards(images: &[GrayImage], pattern: (usize, usize), options: &DetectOptions) -> Vec<Result<Option<Detection>, Error>> {
     images.par_iter().map(|im| detect_chessboard(im, pattern, options)).collect()
-}
-
-fn detect_at(image: &GrayImage, work: &Plane, pattern: (usize, usize), options: &DetectOptions, k: usize) -> Option<Detection> {
-    let (pc, pr) = pattern;
-    if work.w < MIN_SIDE || work.h < MIN_SIDE {
-        return None;
-    }
-    let blurred = work.gaussian(options.blur_sigma);
-    let cands = response::find_candidates(&blurred, 0.2, 0.005, 4000);
-    let need = if options.allow_partial { 4 } else { (pc * pr * 3).div_ceil(4) };
-    if cands.len() < need {
-        return None;
-    }
-    let grower = Grower {
-        img: &blurred,
-        cands: &cands,
-        index: Index::new(&cands, work.w, work.h, 8.0),
-        params: GrowParams { min_contrast: options.min_contrast, max_dim: pc.max(pr), min_dim: pc.min(pr) },
-    };
-    let mut tried = vec![false; cands.len()];
-    let mut best: Option<grid::Grid> = None;
-    let max_seeds = 80.min(cands.len());
-    let mut seeds = 0;
-    for s in 0..cands.len() {
-        if seeds >= max_seeds {
-            break;
-        }
-        if tried[s] {
-            continue;
-        }
-        seeds += 1;
-        let mut used = vec![false; cands.len()];
-        let Some(mut g) = grower.seed(s, &used) else { continue };
-        for c in g.cand.iter().flatten() {
-            used[*c as usize] = true;
-        }
-        let fits = grower.grow(&mut g, &mut used);
-        tried[s] = true;
-        if !fits {
-            // Larger than the pattern: a different board, or clutter.
-            for c in g.cand.iter().flatten() {
-                tried[*c as usize] = true;
-            }
-            continue;
-        }
-        let full_shape = (g.cols == pc && g.rows == pr) || (g.cols == pr && g.rows == pc);
-        if full_shape && g.found() >= need {
-            for c in g.cand.iter().flatten() {
-                tried[*c as usize] = true;
-            }
-            if let Some(d) = finish(image, &blurred, &g, pattern, options, k) {
-                if d.complete {
-                    return Some(d);
-                }
-            }
-            if options.allow_partial && best.as_ref().is_none_or(|b| b.found() < g.found()) {
-                best = Some(g);
-            }
-            continue;
-        }
-        if options.allow_partial && g.found() >= 4 && best.as_ref().is_none_or(|b| b.found() < g.found()) {
-            best = Some(g);
-        }
-    }
-    let g = best?;
-    finish(image, &blurred, &g, pattern, options, k).filter(|d| options.allow_partial || d.complete)
-}
-
-/// Whether a complete `gr x gc` grid (working-level positions `wp`) is
-/// part of a larger board: for each side, the next line is predicted by
-/// second-order extrapolation, pulled onto the nearest junction by
-/// [`subpix::coarse_refine`] and checked with the weak X test and the
-/// alternating polarity; a side where at least 60% of the line passes
-/// means more board lies beyond.
-fn extends_beyond(work: &Plane, wp: &[Option<[f32; 2]>], gr: usize, gc: usize, min_contrast: f32) -> bool {
-    let Some(pts): Option<Vec<[f32; 2]>> = wp.iter().copied().collect() else { return false };
-    // Each side as (line length, point at (line index i, depth d)) with depth
-    // 0 the border line.
-    let at = |side: usize, i: usize, d: usize| -> [f32; 2] {
-        match side {
-            0 => pts[d * gc + i],
-            1 => pts[(gr - 1 - d) * gc + i],
-            2 => pts[i * gc + d],
-            _ => pts[i * gc + gc - 1 - d],
-        }
-    };
-    for side in 0..4 {
-        let (len, depth) = if side < 2 { (gc, gr) } else { (gr, gc) };
-        let mut hits = 0;
-        let need = (3 * len.max(2)).div_ceil(5);
-        for i in 0..len {
-            if hits + (len - i) < need {
-                break;
-            }
-            let p1 = at(side, i, 0);
-            let p2 = at(side, i, 1);
-            let s1 = [p1[0] - p2[0], p1[1] - p2[1]];
-            let mut step = s1;
-            if depth >= 3 {
-                let p3 = at(side, i, 2);
-                let s0 = [p2[0] - p3[0], p2[1] - p3[1]];
-                let dd = [s1[0] - s0[0], s1[1] - s0[1]];
-                if dd[0].hypot(dd[1]) < 0.4 * s1[0].hypot(s1[1]) {
-                    step = [s1[0] + dd[0], s1[1] + dd[1]];
-                }
-            }
-            let pred = [p1[0] + step[0], p1[1] + step[1]];
-            if pred[0] < 1.0 || pred[1] < 1.0 || pred[0] > work.w as f32 - 2.0 || pred[1] > work.h as f32 - 2.0 {
-                continue;
-            }
-            // Axis along the line at the border.
-            let q = if i + 1 < len { at(side, i + 1, 0) } else { at(side, i - 1, 0) };
-            let u = if i + 1 < len { [q[0] - p1[0], q[1] - p1[1]] } else { [p1[0] - q[0], p1[1] - q[1]] };
-            let ns = step[0].hypot(step[1]);
-            let cw = ((0.35 * ns.min(u[0].hypot(u[1]))).round() as usize).clamp(2, 8);
-            let Some(c) = subpix::coarse_refine(work, pred, cw) else { continue };
-            if (c[0] - pred[0]).hypot(c[1] - pred[1]) > 0.4 * ns {
-                continue;
-            }
-            let (Some(pn), Some(po)) = (grid::x_test_weak(work, c, u, step, min_contrast), grid::x_test_weak(work, p1, u, step, min_contrast)) else {
-                continue;
-            };
-            if pn != po {
-                hits += 1;
-            }
-        }
-        if hits >= need {
-            return true;
-        }
-    }
-    false
-}
-
-/// Fills holes, refines at full resolution, validates and labels.
-fn finish(image: &GrayImage, work: &Plane, g: &grid::Grid, pattern: (usize, usize), options: &DetectOptions, k: usize) -> Option<Detection> {
-    let (w_img, h_img) = (image.width(), image.height());
-    let (gr, gc) = (g.rows, g.cols);
-    let kf = k as f64;
-    let off = (kf - 1.0) / 2.0;
-    let to_full = |p: [f32; 2]| [kf * p[0] as f64 + off, kf * p[1] as f64 + off];
-    let to_work = |p: [f64; 2]| [((p[0] - off) / kf) as f32, ((p[1] - off) / kf) as f32];
-    // Working-level positions with holes re-predicted from found neighbours.
-    let mut wp: Vec<Option<[f32; 2]>> = (0..gr * gc).map(|i| g.cand[i].map(|_| g.pts[i])).collect();
-    let axis = |pts: &[[f32; 2]], r: usize, c: usize| -> ([f32; 2], [f32; 2]) {
-        let p = |r: usize, c: usize| pts[r * gc + c];
-        let u = if c + 1 < gc && c > 0 {
-            let (a, b) = (p(r, c + 1), p(r, c - 1));
-            [(a[0] - b[0]) / 2.0, (a[1] - b[1]) / 2.0]
-        } else if c + 1 < gc {
-            let (a, b) = (p(r, c + 1), p(r, c));
-            [a[0] - b[0], a[1] - b[1]]
-        } else {
-            let (a, b) = (p(r, c), p(r, c - 1));
-            [a[0] - b[0], a[1] - b[1]]
-        };
-        let v = if r + 1 < gr && r > 0 {
-            let (a, b) = (p(r + 1, c), p(r - 1, c));
-            [(a[0] - b[0]) / 2.0, (a[1] - b[1]) / 2.0]
-        } else if r + 1 < gr {
-            let (a, b) = (p(r + 1, c), p(r, c));
-            [a[0] - b[0], a[1] - b[1]]
-        } else {
-            let (a, b) = (p(r, c), p(r - 1, c));
-            [a[0] - b[0], a[1] - b[1]]
-        };
-        (u, v)
-    };
-    // Refine the matched corners at full resolution.
-    let mut full: Vec<Option<([f64; 2], f64)>> = vec![None; gr * gc];
-    let base_window = options.max_refine_window.max(2);
-    let window = |r: usize, c: usize| -> ([f64; 2], [f64; 2], usize, usize) {
-        let (u, v) = axis(&g.pts, r, c);
-        let (uf, vf) = ([u[0] as f64 * kf, u[1] as f64 * kf], [v[0] as f64 * kf, v[1] as f64 * kf]);
-        let sp = (uf[0].hypot(uf[1])).min(vf[0].hypot(vf[1]));
-        let w_max = ((0.4 * sp).round() as usize).max(2);
-        let win = w_max.min(base_window);
-        (uf, vf, win, w_max)
-    };
-    let min_c = options.min_contrast as f64 * 0.5;
-    // The edge width (blur) is similar over the board: carry it over.
-    let mut s_hint: Option<f64> = None;
-    for i in 0..gr * gc {
-        let Some(p) = wp[i] else { continue };
-        let (uf, vf, win, w_max) = window(i / gc, i % gc);
-        if let Some(rf) = subpix::refine(image, to_full(p), uf, vf, win, w_max, s_hint, min_c) {
-            if rf.quality >= MIN_QUALITY {
-                full[i] = Some((rf.pos, rf.quality));
-                if rf.edge_width.is_finite() {
-                    s_hint = Some(s_hint.map_or(rf.edge_width, |h| 0.7 * h + 0.3 * rf.edge_width));
-                }
-            }
-        }
-    }
-    // Fill holes: predict from refined neighbours (midpoints, else second
-    // order extrapolation), refine, and keep what passes the X test.
-    for _pass in 0..3 {
-        let mut changed = false;
-        for i in 0..gr * gc {
-            if full[i].is_some() {
-                continue;
-            }
-            let (r, c) = ((i / gc) as isize, (i % gc) as isize);
-            let get = |r: isize, c: isize| -> Option<[f64; 2]> {
-                if r < 0 || c < 0 || r >= gr as isize || c >= gc as isize {
-                    None
-                } else {
-                    full[r as usize * gc + c as usize].map(|f| f.0)
-                }
-            };
-            let mut mids = Vec::new();
-            let mut extr = Vec::new();
-            for (dr, dc) in [(0isize, 1isize), (1, 0)] {
-                if let (Some(p), Some(q)) = (get(r - dr, c - dc), get(r + dr, c + dc)) {
-                    mids.push([0.5 * (p[0] + q[0]), 0.5 * (p[1] + q[1])]);
-                }
-            }
-            for (dr, dc) in [(0isize, 1isize), (0, -1), (1, 0), (-1, 0)] {
-                if let (Some(p1), Some(p2)) = (get(r + dr, c + dc), get(r + 2 * dr, c + 2 * dc)) {
-                    let e = match get(r + 3 * dr, c + 3 * dc) {
-                        Some(p3) => [3.0 * p1[0] - 3.0 * p2[0] + p3[0], 3.0 * p1[1] - 3.0 * p2[1] + p3[1]],
-                        None => [2.0 * p1[0] - p2[0], 2.0 * p1[1] - p2[1]],
-                    };
-                    extr.push(e);
-                }
-            }
-            let src = if mids.is_empty() { &extr } else { &mids };
-            if src.is_empty() {
-                continue;
-            }
-            let n = src.len() as f64;
-            let pred = [src.iter().map(|p| p[0]).sum::<f64>() / n, src.iter().map(|p| p[1]).sum::<f64>() / n];
-            let (uf, vf, win, w_max) = window(r as usize, c as usize);
-            let (u, v) = axis(&g.pts, r as usize, c as usize);
-            let spw = (u[0].hypot(u[1])).min(v[0].hypot(v[1]));
-            let cw = ((0.35 * spw).round() as usize).clamp(2, 12);
-            let Some(pw) = subpix::coarse_refine(work, to_work(pred), cw) else { continue };
-            let pred = to_full(pw);
-            let Some(rf) = subpix::refine(image, pred, uf, vf, win, w_max, s_hint, min_c) else { continue };
-            let moved = (rf.pos[0] - pred[0]).hypot(rf.pos[1] - pred[1]);
-            if moved > 0.4 * (uf[0].hypot(uf[1])).min(vf[0].hypot(vf[1])) {
-                continue;
-            }
-            let q = to_work(rf.pos);
-            if q[0] < 1.0 || q[1] < 1.0 || q[0] > work.w as f32 - 2.0 || q[1] > work.h as f32 - 2.0 {
-                continue;
-            }
-            // Expected polarity: opposite to that of the row/column neighbours.
-            let pol = grid::x_test_weak(work, q, u, v, options.min_contrast);
-            let mut agree = pol.is_some() && rf.quality >= MIN_QUALITY;
-            if let Some(pn) = pol {
-                for (dr, dc) in [(0isize, 1isize), (0, -1), (1, 0), (-1, 0)] {
-                    let (rr, cc) = (r + dr, c + dc);
-                    if rr < 0 || cc < 0 || rr >= gr as isize || cc >= gc as isize {
-                        continue;
-                    }
-                    if let Some(nq) = wp[rr as usize * gc + cc as usize] {
-                        if grid::x_test_weak(work, nq, u, v, options.min_contrast) == Some(pn) {
-                            agree = false;
-                        }
-                    }
-                }
-            }
-            if agree {
-                full[i] = Some((rf.pos, rf.quality));
-                wp[i] = Some(q);
-                changed = true;
-            }
-        }
-        if !changed {
-            break;
-        }
-    }
-    // Colour check: cells alternate.
-    let mut cells = [Vec::new(), Vec::new()];
-    for r in 0..gr - 1 {
-        for c in 0..gc - 1 {
-            let q = [wp[r * gc + c], wp[r * gc + c + 1], wp[(r + 1) * gc + c], wp[(r + 1) * gc + c + 1]];
-            if let [Some(a), Some(b), Some(cc), Some(d)] = q {
-                let m = [(a[0] + b[0] + cc[0] + d[0]) / 4.0, (a[1] + b[1] + cc[1] + d[1]) / 4.0];
-                cells[(r + c) % 2].push(work.bilinear(m[0], m[1]));
-            }
-        }
-    }
-    if !cells[0].is_empty() && !cells[1].is_empty() {
-        let m0 = cells[0].iter().sum::<f32>() / cells[0].len() as f32;
-        let m1 = cells[1].iter().sum::<f32>() / cells[1].len() as f32;
-        let mid = 0.5 * (m0 + m1);
-        let bad0 = cells[0].iter().filter(|&&x| (x > mid) != (m0 > mid)).count();
-        let bad1 = cells[1].iter().filter(|&&x| (x > mid) != (m1 > mid)).count();
-        let total = cells[0].len() + cells[1].len();
-        if (m0 - m1).abs() < options.min_contrast || (bad0 + bad1) * 10 > total {
-            return None;
-        }
-    }
-    let found = full.iter().filter(|f| f.is_some()).count();
-    let complete = found == pattern.0 * pattern.1;
-    if complete && {
-        // Check on the next finer level when the squares are small on this
-        // one (a further line of small squares may have been missed).
-        let min_step = (0..gr * gc)
-            .filter_map(|i| {
-                let (r, c) = (i / gc, i % gc);
-                let p = wp[i]?;
-                let q = if c + 1 < gc { wp[i + 1]? } else { wp[i - 1]? };
-                let e = if r + 1 < gr { wp[i + gc]? } else { wp[i - gc]? };
-                Some((p[0] - q[0]).hypot(p[1] - q[1]).min((p[0] - e[0]).hypot(p[1] - e[1])))
-            })
-            .fold(f32::INFINITY, f32::min);
-        let mut kc = if min_step < 16.0 { (k / 2).max(1) } else { k };
-        while w_img.max(h_img) / kc > 2048 {
-            kc *= 2;
-        }
-        // Only the region around the board (plus 1.6 squares) is needed.
-        let pts: Vec<[f64; 2]> = full.iter().flatten().map(|f| f.0).collect();
-        let (mut x0, mut y0, mut x1, mut y1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
-        for p in &pts {
-            x0 = x0.min(p[0]);
-            y0 = y0.min(p[1]);
-            x1 = x1.max(p[0]);
-            y1 = y1.max(p[1]);
-        }
-        let span = (x1 - x0).max(y1 - y0) / (gr.min(gc).max(2) - 1) as f64;
-        let m = 1.6 * span.max(1.0);
-        let align = |v: f64| ((v.max(0.0) as usize) / kc) * kc;
-        let (cx0, cy0) = (align(x0 - m), align(y0 - m));
-        let (cx1, cy1) = ((x1 + m).max(0.0) as usize + 1, (y1 + m).max(0.0) as usize + 1);
-        let kcf = kc as f64;
-        let offc = (kcf - 1.0) / 2.0;
-        let to_c = |p: [f64; 2]| [((p[0] - cx0 as f64 - offc) / kcf) as f32, ((p[1] - cy0 as f64 - offc) / kcf) as f32];
-        let wpc: Vec<Option<[f32; 2]>> = full.iter().map(|f| f.map(|(p, _)| to_c(p))).collect();
-        match image.crop(cx0, cy0, cx1, cy1) {
-            Some(_) if kc == k && cx0 == 0 && cy0 == 0 => extends_beyond(work, &wpc, gr, gc, options.min_contrast),
-            Some(sub) => {
-                let plane = Plane::downsample(&sub, kc);
-                plane.w >= MIN_SIDE && plane.h >= MIN_SIDE && extends_beyond(&plane, &wpc, gr, gc, options.min_contrast)
-            }
-            None => false,
-        }
-    } {
-        // More board than the pattern: a board of another size.
-        return None;
-    }
-    if !complete && (!options.allow_partial || found < min_partial(pattern)) {
-        return None;
-    }
-    let pts: Vec<Option<[f64; 2]>> = full.iter().map(|f| f.map(|x| x.0)).collect();
-    let lab = order::choose(&pts, gr, gc, pattern, complete, work, to_work)?;
-    // Partial boards whose colours fix the origin of complete ones: shift
-    // the ids by one column (or row) if needed so that, as on a complete
-    // board, the square between (c, r) and (c + 1, r + 1) is dark exactly
-    // when c + r is even.
-    let (mut dc, mut dr) = (0u32, 0u32);
-    if !complete && pattern.0.is_multiple_of(2) != pattern.1.is_multiple_of(2) {
-        let at = |i: usize, j: usize| {
-            let (r, c) = lab.map(i, j, gr, gc);
-            pts[r * gc + c]
-        };
-        let (mut sum, mut n) = ([0f64; 2], [0usize; 2]);
-        for i in 0..lab.rows - 1 {
-            for j in 0..lab.cols - 1 {
-                if let (Some(a), Some(b), Some(c), Some(d)) = (at(i, j), at(i, j + 1), at(i + 1, j), at(i + 1, j + 1)) {
-                    let q = to_work([(a[0] + b[0] + c[0] + d[0]) / 4.0, (a[1] + b[1] + c[1] + d[1]) / 4.0]);
-                    sum[(i + j) % 2] += work.bilinear(q[0], q[1]) as f64;
-                    n[(i + j) % 2] += 1;
-                }
-            }
-        }
-        if n[0] > 0 && n[1] > 0 && sum[0] / n[0] as f64 > sum[1] / n[1] as f64 {
-            if lab.cols < pattern.0 {
-                dc = 1;
-            } else if lab.rows < pattern.1 {
-                dr = 1;
-            }
-        }
-    }
-    let mut det = Detection { corners: Vec::new(), ids: Vec::new(), complete, quality: Vec::new() };
-    for i in 0..lab.rows {
-        for j in 0..lab.cols {
-            let (r, c) = lab.map(i, j, gr, gc);
-            if let Some((p, q)) = full[r * gc + c] {
-                det.corners.push(p);
-                det.ids.push([j as u32 + dc, i as u32 + dr]);
-                det.quality.push(q);
-            }
-        }
-    }
-    Some(det)
 }
