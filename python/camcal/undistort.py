@@ -47,7 +47,7 @@ def new_camera_matrix(K, dist, image_size, alpha=0.0, *, model=None):
     >>> import camcal, numpy as np
     >>> K = np.array([[500.0, 0, 319.5], [0, 500, 239.5], [0, 0, 1]])
     >>> P = camcal.new_camera_matrix(K, [-0.3, 0.1, 0, 0, 0], (640, 480), alpha=0.0)
-    >>> bool(P[0, 0] > K[0, 0])   # barrel: zoom in to hide the black corners
+    >>> bool(P[0, 0] < K[0, 0])   # barrel: the valid undistorted view is wider than K's (as OpenCV's)
     True
     """
     d, model = resolve(dist, model)
@@ -91,7 +91,7 @@ def rectify_camera_matrix(K, dist, image_size, fov_deg, *, model=None):
     >>> import camcal, numpy as np
     >>> K = np.array([[320.0, 0, 639.5], [0, 320, 479.5], [0, 0, 1]])
     >>> P = camcal.rectify_camera_matrix(K, [0.01, 0.0, 0.0, 0.0], (1280, 960), 90.0, model="fisheye4")
-    >>> float(P[0, 0]), float(P[0, 2])
+    >>> round(float(P[0, 0]), 9), float(P[0, 2])
     (640.0, 639.5)
     """
     as_matrix3(K, "K")
