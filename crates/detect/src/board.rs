@@ -94,15 +94,14 @@ pub(crate) fn detect_at(image: &GrayImage, work: &Plane, pattern: (usize, usize)
 /// alternating polarity; a side where at least 60% of the line passes
 /// means more board lies beyond.
 fn extends_beyond(work: &Plane, wp: &[Option<[f32; 2]>], gr: usize, gc: usize, min_contrast: f32) -> bool {
-    let Some(pts): Option<Vec<[f32; 2]>> = wp.iter().copied().collect() else { return false };
     // Each side as (line length, point at (line index i, depth d)) with depth
-    // 0 the border line.
-    let at = |side: usize, i: usize, d: usize| -> [f32; 2] {
+    // 0 the border line; `None` where a corner is missing.
+    let at = |side: usize, i: usize, d: usize| -> Option<[f32; 2]> {
         match side {
-            0 => pts[d * gc + i],
-            1 => pts[(gr - 1 - d) * gc + i],
-            2 => pts[i * gc + d],
-            _ => pts[i * gc + gc - 1 - d],
+            0 => wp[d * gc + i],
+            1 => wp[(gr - 1 - d) * gc + i],
+            2 => wp[i * gc + d],
+            _ => wp[i * gc + gc - 1 - d],
         }
     };
     for side in 0..4 {
@@ -113,12 +112,10 @@ fn extends_beyond(work: &Plane, wp: &[Option<[f32; 2]>], gr: usize, gc: usize, m
             if hits + (len - i) < need {
                 break;
             }
-            let p1 = at(side, i, 0);
-            let p2 = at(side, i, 1);
+            let (Some(p1), Some(p2)) = (at(side, i, 0), at(side, i, 1)) else { continue };
             let s1 = [p1[0] - p2[0], p1[1] - p2[1]];
             let mut step = s1;
-            if depth >= 3 {
-                let p3 = at(side, i, 2);
+            if let Some(p3) = if depth >= 3 { at(side, i, 2) } else { None } {
                 let s0 = [p2[0] - p3[0], p2[1] - p3[1]];
                 let dd = [s1[0] - s0[0], s1[1] - s0[1]];
                 if dd[0].hypot(dd[1]) < 0.4 * s1[0].hypot(s1[1]) {
@@ -130,7 +127,7 @@ fn extends_beyond(work: &Plane, wp: &[Option<[f32; 2]>], gr: usize, gc: usize, m
                 continue;
             }
             // Axis along the line at the border.
-            let q = if i + 1 < len { at(side, i + 1, 0) } else { at(side, i - 1, 0) };
+            let Some(q) = (if i + 1 < len { at(side, i + 1, 0) } else { at(side, i - 1, 0) }) else { continue };
             let u = if i + 1 < len { [q[0] - p1[0], q[1] - p1[1]] } else { [p1[0] - q[0], p1[1] - q[1]] };
             let ns = step[0].hypot(step[1]);
             let cw = ((0.35 * ns.min(u[0].hypot(u[1]))).round() as usize).clamp(2, 8);
@@ -315,7 +312,7 @@ fn finish(image: &GrayImage, work: &Plane, g: &grid::Grid, pattern: (usize, usiz
     }
     let found = full.iter().filter(|f| f.is_some()).count();
     let complete = found == pattern.0 * pattern.1;
-    if complete && {
+    if {
         // Check on the next finer level when the squares are small on this
         // one (a further line of small squares may have been missed).
         let min_step = (0..gr * gc)
@@ -358,7 +355,8 @@ fn finish(image: &GrayImage, work: &Plane, g: &grid::Grid, pattern: (usize, usiz
             None => false,
         }
     } {
-        // More board than the pattern: a board of another size.
+        // More board than the pattern (or, for a partial grid, a visible
+        // line the growth missed): a board of another size.
         return None;
     }
     if !complete && (!options.allow_partial || found < min_partial(pattern)) {
