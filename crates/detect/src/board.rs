@@ -312,7 +312,7 @@ fn finish(image: &GrayImage, work: &Plane, g: &grid::Grid, pattern: (usize, usiz
     }
     let found = full.iter().filter(|f| f.is_some()).count();
     let complete = found == pattern.0 * pattern.1;
-    if {
+    let larger = {
         // Check on the next finer level when the squares are small on this
         // one (a further line of small squares may have been missed).
         let min_step = (0..gr * gc)
@@ -354,7 +354,8 @@ fn finish(image: &GrayImage, work: &Plane, g: &grid::Grid, pattern: (usize, usiz
             }
             None => false,
         }
-    } {
+    };
+    if larger {
         // More board than the pattern (or, for a partial grid, a visible
         // line the growth missed): a board of another size.
         return None;
