@@ -87,3 +87,10 @@ def test_cli_keep_outliers_and_planted_corner(rendered, tmp_path, capsys):
     assert code == 0
     assert "outliers:" not in capsys.readouterr().out
     assert "outliers" not in io.load(out).meta
+
+
+def test_select_with_too_few_views_for_cross_validation():
+    obj, img, _ = good_set(seed=3, dist=np.array([-0.21, 0.09, 0.004, -0.003, -0.02]))
+    best, table = select_model(obj[:5], img[:5], SIZE, candidates=["none", "radial3", "brown5"])
+    assert best in ("radial3", "brown5")                   # never "none" for a distorted lens
+    assert all("cv_error" in r for r in table)

@@ -60,7 +60,9 @@ def select_model(object_points, image_points, image_size, candidates=None, **kw)
         intrinsics), ``rms``, ``sigma``, ``cv_ratio``, ``cv_diff`` (median
         px), ``structure``, ``undetermined`` (names), ``passes``,
         ``chosen``, ``note`` (why not, or the error); plus ``calibration``
-        (the full-data fit, or None).
+        (the full-data fit, or None) and ``cv_error`` when the
+        cross-validation was impossible (fewer than 6 views: the model is then
+        judged by its residual structure alone).
 
     Examples
     --------
@@ -88,20 +90,27 @@ def select_model(object_points, image_points, image_size, candidates=None, **kw)
             try:
                 cv = cross_validate(object_points, image_points, image_size, model=model, **kw)
                 row.update(cv_ratio=cv["median_ratio"], cv_diff=cv["median_diff"])
-            except Exception as exc:  # a half that cannot be solved
-                row["note"] = f"cross-validation failed: {exc}"
+            except Exception as exc:  # too few views, or a half that cannot be solved
+                row["cv_error"] = str(exc)
         except Exception as exc:
             row["note"] = f"failed: {exc}"
         problems = []
         if not row["note"]:
-            if not (row["cv_ratio"] <= SELECT_CV_RATIO):
-                problems.append(f"halves differ {row['cv_ratio']:.1f}x the noise")
+            if "cv_error" in row:  # judged by the residual structure alone
+                problems_cv = []
+            elif not (row["cv_ratio"] <= SELECT_CV_RATIO):
+                problems_cv = [f"halves differ {row['cv_ratio']:.1f}x the noise"]
+            else:
+                problems_cv = []
+            problems += problems_cv
             if not (row["structure"] <= row["structure_limit"]):
                 problems.append(f"residual pattern {row['structure']:.1f}x the noise")
             if row["undetermined"]:
                 problems.append("undetermined: " + ", ".join(row["undetermined"]))
             row["passes"] = not problems
             row["note"] = "; ".join(problems) if problems else "adequate"
+            if "cv_error" in row:
+                row["note"] += f" (no cross-validation: {row['cv_error']})"
         table.append(row)
     passing = sorted((r for r in table if r["passes"]), key=lambda r: (r["parameters"], r["rms"]))
     if passing:
@@ -115,15 +124,16 @@ def select_model(object_points, image_points, image_size, candidates=None, **kw)
             raise ValueError("no candidate model could be calibrated: " + "; ".join(r["note"] for r in table))
 
         def score(r):
-            s = max(r["cv_ratio"] if math.isfinite(r["cv_ratio"]) else math.inf,
-                    r["structure"] if math.isfinite(r["structure"]) else math.inf)
-            return (s, r["parameters"])
+            cv = r["cv_ratio"] if math.isfinite(r["cv_ratio"]) else (0.0 if "cv_error" in r else math.inf)
+            st = r["structure"] / r["structure_limit"] if math.isfinite(r["structure"]) else math.inf
+            return (max(cv / SELECT_CV_RATIO, st), len(r["undetermined"]), r["parameters"])
 
         best = min(scored, key=score)
         best["note"] += " (no model passed; the least bad)"
     best["chosen"] = True
     if passing:
-        best["note"] = "chosen: the simplest adequate model"
+        best["note"] = "chosen: the simplest adequate model" + (
+            " (no cross-validation: too few views)" if "cv_error" in best else "")
     return best["model"], table
 
 
