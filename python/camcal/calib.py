@@ -96,10 +96,15 @@ def calibrate(
         Their pixels (``(0, 0)`` = centre of the top-left pixel).
     image_size : (width, height)
     model : str
-        ``none``, ``radial3``, ``brown5``, ``rational8`` or ``thin_prism12``.
+        Pinhole with distortion: ``none``, ``radial3``, ``brown5``,
+        ``rational8``, ``thin_prism12``; fisheye: ``fisheye4``
+        (Kannala-Brandt, as cv::fisheye), ``double_sphere`` (beyond 180
+        degrees). The fisheye models start from a lens-aware search instead
+        of Zhang's closed form (``docs/math.md``, section 8.3).
     fix : mapping, optional
         Parameter name -> value it is held at; names are ``fx, fy, cx, cy,
-        skew, k1..k6, p1, p2, s1..s4``.
+        skew, k1..k6, p1, p2, s1..s4`` (pinhole models), ``k1..k4``
+        (fisheye4), ``xi, alpha`` (double_sphere).
     estimate_skew : bool
         Estimate the skew ``gamma`` (otherwise held at 0 or its ``fix`` value).
     fix_aspect_ratio : bool or float
