@@ -92,14 +92,22 @@
 //!
 //! Against OpenCV 5.1 (single thread) on the same inputs:
 //!
-//! * Rendered 640 x 480 boards (9 x 6, tilt up to 40 degrees, blur 0.5 to
-//!   1.5 px, noise 1 to 4 grey levels): RMS corner error 0.017 px, against
-//!   0.13 px for `findChessboardCornersSB` with `CALIB_CB_ACCURACY` and
-//!   0.055 px for `findChessboardCorners` + `cornerSubPix`.
-//! * Time per image relative to `findChessboardCorners` + `cornerSubPix`:
-//!   about 0.8 to 1.1 x at 640 x 480, 0.04 to 0.12 x at 1280 x 960, about
-//!   0.06 x at 4000 x 3000, and a median of 0.03 x on images without a
-//!   board.
+//! * Rendered 640 x 480 boards (9 x 6 inner corners, blur 0.5 to 1.5 px,
+//!   noise 1 to 4 grey levels; 20 to 30 images per row), RMS corner error
+//!   in pixels:
+//!
+//!   | scene                      | camcal | SB + ACCURACY | classic + cornerSubPix |
+//!   |----------------------------|--------|---------------|------------------------|
+//!   | tilt up to 10 degrees      | 0.022  | 0.049         | 0.056                  |
+//!   | tilt up to 40 degrees      | 0.017  | 0.122         | 0.055                  |
+//!   | tilt up to 60 degrees      | 0.019  | 0.209         | 0.058                  |
+//!   | tilt 30, barrel k1 = -0.25 | 0.018  | 0.083         | 0.055                  |
+//!   | 1600 x 1200, tilt 40       | 0.026  | 0.037         | 0.065                  |
+//!
+//! * Time per image relative to `findChessboardCorners` + `cornerSubPix`
+//!   (median over images): 0.7 to 0.9 x at 640 x 480, 0.04 to 0.1 x at
+//!   1280 x 960, 0.05 to 0.08 x at 4000 x 3000, and a median of 0.03 x
+//!   (0.006 to 0.06 x) on 640 x 480 images without a board.
 //!
 //! # Limitations
 //!
