@@ -104,13 +104,40 @@ def _corners(cal):
     return [np.asarray(p, dtype=float).reshape(-1, 2) for p in (cal.image_points or [])]
 
 
-def _verdict(ratio: float) -> str:
+def _verdict(ratio: float, shown: float | None = None) -> str:
     if not math.isfinite(ratio):
         return "unknown: the uncertainty of one of the calibrations is not defined"
     if ratio <= CONSISTENT_RATIO:
         return "consistent: the two calibrations differ by no more than their noise explains"
-    return (f"the difference is {ratio:.1f} times larger than the noise explains: the model is too simple or "
+    shown = ratio if shown is None else shown
+    return (f"the difference is {shown:.1f} times larger than the noise explains: the model is too simple or "
             "the data inconsistent")
+
+
+def _chi2_quantile(k: int, z: float = 3.09) -> float:
+    """Upper quantile of chi-square with ``k`` dof (Wilson-Hilferty; z =
+    3.09: p = 0.001)."""
+    a = 2.0 / (9.0 * k)
+    return k * (1.0 - a + z * math.sqrt(a)) ** 3
+
+
+def _joint_test(d, factors, tol: float = 1e-3):
+    """Whitened test of the post-fit difference ``d`` (stacked over the fit
+    area) against its noise ``Cov = sum_c L_c L_c^T``: with ``L = U s W^T``
+    and the modes ``s > tol * s_max``, ``chi2 = |s^-1 U^T d|^2`` has ``k``
+    degrees of freedom under consistency. Returns ``ratio = sqrt(chi2 / k)``
+    and its 0.1 % ``limit``."""
+    L = np.hstack(factors)
+    ok = np.all(np.isfinite(L), axis=1) & np.isfinite(d)
+    if ok.sum() < 3:
+        return None
+    U, s, _ = np.linalg.svd(L[ok], full_matrices=False)
+    keep = s > tol * s[0] if s.size and s[0] > 0 else np.zeros(0, dtype=bool)
+    k = int(keep.sum())
+    if k == 0:
+        return None
+    z = (U[:, keep].T @ d[ok]) / s[keep]
+    return {"ratio": math.sqrt(float(z @ z) / k), "limit": math.sqrt(_chi2_quantile(k) / k), "modes": k}
 
 
 def compare(cal_a: Calibration, cal_b: Calibration, *, grid=(40, 30), distance=None) -> dict:
@@ -132,13 +159,18 @@ def compare(cal_a: Calibration, cal_b: Calibration, *, grid=(40, 30), distance=N
     ``inside`` (the covered-area mask), ``u``, ``v``, ``rotation`` (3 x 3,
     A's camera frame to B's), ``rotation_deg``, ``median_diff``,
     ``worst_diff``, ``median_expected``, ``median_ratio``, ``worst_ratio``
-    (inside the covered area), ``structure`` (the larger
+    (inside the covered area), ``joint_ratio``, ``joint_limit`` and
+    ``joint_modes`` (the whitened test below), ``structure`` (the larger
     :func:`residual_structure` ratio of the two, when they hold residuals),
     ``consistent`` (bool) and ``verdict`` (plain words). A ratio above
-    :data:`CONSISTENT_RATIO`, or a residual structure above its limit
-    (:func:`structure_limit`: each solve's sigma, and so its uncertainty,
-    is inflated by a model error, so the ratio alone can miss one), makes
-    the verdict a model error.
+    :data:`CONSISTENT_RATIO`; a joint test above its limit (the post-fit
+    difference over the covered area whitened by its full covariance,
+    ``sqrt(chi2 / k)`` over the ``k`` noise modes, against the 0.1 %
+    chi-square quantile: one number per comparison, which does not scatter
+    with the few dominant modes the way the per-pixel ratio does); or a
+    residual structure above its limit (:func:`structure_limit`: each
+    solve's sigma, and so its uncertainty, is inflated by a model error, so
+    the ratios alone can miss one) makes the verdict a model error.
 
     Examples
     --------
@@ -181,6 +213,8 @@ def compare(cal_a: Calibration, cal_b: Calibration, *, grid=(40, 30), distance=N
     fw = jw[fit].reshape(-1, 3)
     H = fw.T @ fw
 
+    factors = []  # the noise of the post-fit difference over the fit area, as L with Cov = L L^T
+
     def cov(c):
         try:
             valid, M = projection_jacobian(c, pts, distance=distance)
@@ -192,10 +226,14 @@ def compare(cal_a: Calibration, cal_b: Calibration, *, grid=(40, 30), distance=N
         N = M - np.einsum("nik,kp->nip", jw, A)
         out = np.einsum("nia,ab,njb->nij", N, C, N)
         out[~valid] = np.nan
+        if np.all(np.isfinite(C)):
+            w, E = np.linalg.eigh(0.5 * (C + C.T))
+            factors.append(N[fit].reshape(-1, N.shape[2]) @ (E * np.sqrt(np.clip(w, 0.0, None))))
         return out
 
     ca, cb = cov(cal_a), cov(cal_b)
     expected = np.sqrt(np.trace(ca + cb, axis1=1, axis2=2))
+    joint = _joint_test((q - pts)[fit].reshape(-1), factors) if len(factors) == 2 else None
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = diff / expected
     sel = inside & np.isfinite(ratio)
@@ -208,6 +246,10 @@ def compare(cal_a: Calibration, cal_b: Calibration, *, grid=(40, 30), distance=N
     shape = (len(v), len(u))
     consistent = bool(math.isfinite(median_ratio) and median_ratio <= CONSISTENT_RATIO)
     verdict = _verdict(median_ratio)
+    if joint is not None and joint["ratio"] > joint["limit"]:
+        consistent = False
+        if verdict.startswith("consistent"):
+            verdict = _verdict(max(joint["ratio"], CONSISTENT_RATIO + 1e-9), joint["ratio"])
     # the uncertainties scale with each solve's sigma, which a model error
     # inflates: the structure of the residuals tells a too-simple model apart
     rs = [residual_structure(c) for c in (cal_a, cal_b) if c.residuals is not None and len(c.residuals)]
@@ -232,6 +274,9 @@ def compare(cal_a: Calibration, cal_b: Calibration, *, grid=(40, 30), distance=N
         "median_ratio": median_ratio,
         "worst_ratio": stat(np.max, ratio),
         "structure": structure,
+        "joint_ratio": math.nan if joint is None else joint["ratio"],
+        "joint_limit": math.nan if joint is None else joint["limit"],
+        "joint_modes": 0 if joint is None else joint["modes"],
         "consistent": consistent,
         "verdict": verdict,
     }

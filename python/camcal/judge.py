@@ -34,6 +34,10 @@ def _clean(x):
     return x
 
 
+def _num(x, fmt=".2f"):
+    return format(float(x), fmt) if _finite(x) else "—"
+
+
 def _finite(x):
     return x is not None and isinstance(x, (int, float)) and math.isfinite(float(x))
 
@@ -69,7 +73,7 @@ def _uncertainty_meta(calib) -> dict:
 def comparison_meta(res: dict) -> dict:
     """The scalar part of a :func:`camcal.compare` result (for files)."""
     keys = ("median_diff", "worst_diff", "median_expected", "median_ratio", "worst_ratio", "rotation_deg",
-            "consistent", "verdict", "structure")
+            "consistent", "verdict", "structure", "joint_ratio", "joint_limit", "joint_modes")
     out = {k: res[k] for k in keys if k in res}
     if "halves" in res:
         out["halves"] = [list(map(int, h)) for h in res["halves"]]
@@ -102,8 +106,8 @@ def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None):
         best, table = select_model(obj, img, size, candidates=candidates, **kw)
         cols, rows = format_table(table)
         out.info()
-        out.table("model comparison (* chosen; cv ratio: difference of two halves / noise; structure: "
-                  "binned residuals / noise)", cols, rows, "lrrrrrl")
+        out.table("model comparison (* chosen; cv ratio: difference of two halves / noise, median over the "
+                  "image; cv joint: whitened test; structure: binned residuals / noise)", cols, rows, "lrrrrrrl")
         out.info()
         selection = _clean([{k: v for k, v in r.items() if k != "calibration"} for r in table])
         args.model = best
@@ -167,7 +171,9 @@ def print_comparison(out, res: dict, name_a: str = "A", name_b: str = "B") -> No
              f"{res['rotation_deg']:.3g} degree rotation:")
     out.info(f"  median {res['median_diff']:.3f} px, worst {res['worst_diff']:.3f} px; "
              f"expected from the noise {res['median_expected']:.3f} px (median)")
-    out.info(f"  ratio: median {res['median_ratio']:.2f}, worst {res['worst_ratio']:.2f}")
+    out.info(f"  ratio: median {res['median_ratio']:.2f}, worst {res['worst_ratio']:.2f}; joint test "
+             f"{res.get('joint_ratio', math.nan):.2f} (limit {res.get('joint_limit', math.nan):.2f}, "
+             f"{res.get('joint_modes', 0)} noise modes)")
     out.info(f"verdict: {res['verdict']}")
 
 
@@ -263,7 +269,9 @@ def _section_cross_validation(ctx):
     return (f"<p>Two calibrations from interleaved halves of the views differ by a median "
             f"{cv['median_diff']:.3f} px (worst {cv['worst_diff']:.3f} px) over the corner area after fitting a "
             f"common rotation of {cv['rotation_deg']:.3g}°; their uncertainties explain "
-            f"{cv['median_expected']:.3f} px (ratio {cv['median_ratio']:.2f}).</p>"
+            f"{cv['median_expected']:.3f} px (ratio {cv['median_ratio']:.2f}). Whitened by the full covariance of "
+            f"the difference, the joint test gives {_num(cv.get('joint_ratio'))} against a limit of "
+            f"{_num(cv.get('joint_limit'))}.</p>"
             f"<p class='{cls}'>{html.escape(str(cv['verdict']))}</p>")
 
 

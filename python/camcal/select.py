@@ -13,7 +13,8 @@ its parameters down). For each candidate :func:`select_model` computes
   binned mean residuals over the image against their noise expectation.
 
 A candidate passes when its cross-validation ratio is at most
-:data:`SELECT_CV_RATIO`, its residual structure within the chi-square
+:data:`SELECT_CV_RATIO` and its joint (whitened) cross-validation test is
+within its limit, its residual structure within the chi-square
 limit (:func:`camcal.crossval.structure_limit`) and every parameter is
 determined; the best model is the passing one with the fewest parameters
 (ties: lower RMS), unless a richer passing model halves a
@@ -58,7 +59,8 @@ def select_model(object_points, image_points, image_size, candidates=None, **kw)
     (best_name, table)
         ``table``: one dict per candidate, ``model``, ``parameters`` (free
         intrinsics), ``rms``, ``sigma``, ``cv_ratio``, ``cv_diff`` (median
-        px), ``structure``, ``undetermined`` (names), ``passes``,
+        px), ``cv_joint`` and ``cv_joint_limit`` (the whitened test of
+        :func:`camcal.compare`), ``structure``, ``undetermined`` (names), ``passes``,
         ``chosen``, ``note`` (why not, or the error); plus ``calibration``
         (the full-data fit, or None) and ``cv_error`` when the
         cross-validation was impossible (fewer than 6 views: the model is then
@@ -79,7 +81,7 @@ def select_model(object_points, image_points, image_size, candidates=None, **kw)
     table = []
     for model in candidates:  # a loop over models
         row = {"model": model, "parameters": math.nan, "rms": math.nan, "sigma": math.nan, "cv_ratio": math.nan,
-               "cv_diff": math.nan, "structure": math.nan, "undetermined": [], "passes": False, "chosen": False,
+               "cv_diff": math.nan, "cv_joint": math.nan, "cv_joint_limit": math.nan, "structure": math.nan, "undetermined": [], "passes": False, "chosen": False,
                "note": "", "calibration": None}
         try:
             cal = calibrate(object_points, image_points, image_size, model=model, **kw)
@@ -89,7 +91,8 @@ def select_model(object_points, image_points, image_size, candidates=None, **kw)
                        structure=rs["ratio"], structure_limit=rs["limit"])
             try:
                 cv = cross_validate(object_points, image_points, image_size, model=model, **kw)
-                row.update(cv_ratio=cv["median_ratio"], cv_diff=cv["median_diff"])
+                row.update(cv_ratio=cv["median_ratio"], cv_diff=cv["median_diff"], cv_joint=cv["joint_ratio"],
+                           cv_joint_limit=cv["joint_limit"])
             except Exception as exc:  # too few views, or a half that cannot be solved
                 row["cv_error"] = str(exc)
         except Exception as exc:
@@ -100,6 +103,9 @@ def select_model(object_points, image_points, image_size, candidates=None, **kw)
                 problems_cv = []
             elif not (row["cv_ratio"] <= SELECT_CV_RATIO):
                 problems_cv = [f"halves differ {row['cv_ratio']:.1f}x the noise"]
+            elif row["cv_joint"] > row["cv_joint_limit"]:
+                problems_cv = [f"halves differ beyond the noise (joint test {row['cv_joint']:.2f} > "
+                               f"{row['cv_joint_limit']:.2f})"]
             else:
                 problems_cv = []
             problems += problems_cv
@@ -144,11 +150,12 @@ def format_table(table) -> tuple[list[str], list[list[str]]]:
             return "-"
         return format(x, fmt)
 
-    cols = ["model", "params", "RMS px", "cv ratio", "cv diff px", "structure", "verdict"]
+    cols = ["model", "params", "RMS px", "cv ratio", "cv joint", "cv diff px", "structure", "verdict"]
     rows = []
     for r in table:
         n = r.get("parameters")
         rows.append([("* " if r.get("chosen") else "  ") + str(r["model"]), f(n, "d") if isinstance(n, int) else "-",
-                     f(r.get("rms"), ".4f"), f(r.get("cv_ratio"), ".2f"), f(r.get("cv_diff"), ".3f"),
+                     f(r.get("rms"), ".4f"), f(r.get("cv_ratio"), ".2f"), f(r.get("cv_joint"), ".2f"),
+                     f(r.get("cv_diff"), ".3f"),
                      f(r.get("structure"), ".2f"), str(r.get("note", ""))])
     return cols, rows
