@@ -26,7 +26,8 @@ pub(crate) fn detect_at(image: &GrayImage, work: &Plane, pattern: (usize, usize)
     if work.w < MIN_SIDE || work.h < MIN_SIDE {
         return None;
     }
-    let blurred = work.gaussian(options.blur_sigma);
+    // Option values are user input: keep them in a sane range.
+    let blurred = work.gaussian(if options.blur_sigma.is_finite() { options.blur_sigma.clamp(0.0, 16.0) } else { 1.0 });
     let cands = response::find_candidates(&blurred, 0.2, 0.005, 4000);
     let need = if options.allow_partial { 4 } else { (pc * pr * 3).div_ceil(4) };
     if cands.len() < need {
@@ -185,7 +186,7 @@ fn finish(image: &GrayImage, work: &Plane, g: &grid::Grid, pattern: (usize, usiz
     };
     // Refine the matched corners at full resolution.
     let mut full: Vec<Option<([f64; 2], f64)>> = vec![None; gr * gc];
-    let base_window = options.max_refine_window.max(2);
+    let base_window = options.max_refine_window.clamp(2, 64);
     let window = |r: usize, c: usize| -> ([f64; 2], [f64; 2], usize, usize) {
         let (u, v) = axis(&g.pts, r, c);
         let (uf, vf) = ([u[0] as f64 * kf, u[1] as f64 * kf], [v[0] as f64 * kf, v[1] as f64 * kf]);

@@ -158,8 +158,8 @@ pub struct DetectOptions {
     /// `max_working_size` (costs time on images without a board). Default
     /// true.
     pub try_finer_level: bool,
-    /// Gaussian blur (working-level pixels) before the corner response.
-    /// Default 1.0.
+    /// Gaussian blur (working-level pixels) before the corner response,
+    /// used within 0 to 16 (1 if not finite). Default 1.0.
     pub blur_sigma: f32,
     /// Minimum grey-level difference between dark and bright squares.
     /// Default 8.
@@ -167,7 +167,7 @@ pub struct DetectOptions {
     /// Half-size (full-resolution pixels) of the refinement window, at
     /// most 0.4 of the local square size. Blurred images (fitted edge width
     /// `s` with `3 s` above this) are refitted with a window of `3 s`, still
-    /// at most 0.4 of the square size. Default 6.
+    /// at most 0.4 of the square size; used within 2 to 64. Default 6.
     pub max_refine_window: usize,
 }
 

@@ -59,3 +59,21 @@ fn extreme_aspect_ratios() {
         assert!(matches!(r, Ok(None) | Err(_)));
     }
 }
+
+#[test]
+fn extreme_options_do_not_panic() {
+    let (w, h) = (120, 90);
+    let px: Vec<u8> = (0..w * h).map(|i| if ((i % w) / 15 + (i / w) / 15) % 2 == 0 { 30 } else { 220 }).collect();
+    let img = GrayImage::new(&px, w, h, w).unwrap();
+    for o in [
+        DetectOptions { blur_sigma: f32::INFINITY, ..DetectOptions::default() },
+        DetectOptions { blur_sigma: f32::NAN, min_contrast: f32::NAN, ..DetectOptions::default() },
+        DetectOptions { blur_sigma: 1e30, max_refine_window: usize::MAX, ..DetectOptions::default() },
+        DetectOptions { max_working_size: 0, coarse_working_size: 0, ..DetectOptions::default() },
+        DetectOptions { max_working_size: usize::MAX, coarse_working_size: usize::MAX, ..DetectOptions::default() },
+        DetectOptions { min_contrast: -5.0, blur_sigma: -1.0, max_refine_window: 0, ..DetectOptions::default() },
+        DetectOptions { try_finer_level: false, allow_partial: true, ..DetectOptions::default() },
+    ] {
+        let _ = detect_chessboard(&img, (7, 5), &o);
+    }
+}
