@@ -98,3 +98,20 @@ def test_rendered_images():
     for fit in ("none", "radial3"):
         res = camcal.cross_validate(obj, img, size, model=fit)
         assert not res["consistent"] and "too simple" in res["verdict"], fit
+
+
+def test_joint_test_is_calibrated():
+    """Under consistency chi2 / k averages 1 and stays under the 0.1 % limit;
+    a too-simple model exceeds it by far."""
+    chi = []
+    for seed in range(12):
+        obj, img, _ = good_set(noise=0.2, seed=300 + seed)
+        a = camcal.calibrate(obj[0::2], img[0::2], SIZE, model="brown5")
+        b = camcal.calibrate(obj[1::2], img[1::2], SIZE, model="brown5")
+        res = camcal.compare(a, b)
+        assert res["joint_modes"] >= 5 and res["joint_ratio"] < res["joint_limit"]
+        chi.append(res["joint_ratio"] ** 2)
+    assert 0.6 < np.mean(chi) < 1.5
+    obj, img, _ = good_set(noise=0.2, seed=1)
+    bad = camcal.cross_validate(obj, img, SIZE, model="none")
+    assert bad["joint_ratio"] > 2 * bad["joint_limit"]
