@@ -179,17 +179,37 @@ fn parameterization(options: &Options) -> Result<Parameterization> {
 /// Pose of a view from its own points and a known camera: undistorted
 /// normalised rays, then a homography (planar) or the DLT of `[R | t]`.
 fn pose_from_camera(camera: &Camera, view: &View, index: usize) -> Result<Pose> {
-    let rays: Option<Vec<[f64; 2]>> =
-        view.image.iter().map(|m| camera.unproject(*m).map(|r| [r.x, r.y])).collect();
-    let rays = rays.ok_or_else(|| {
-        Error::invalid(format!("view {index}: a point lies outside the valid region of the initial camera"))
-    })?;
+    // Rays within 78 degrees of the axis, as points of the plane z = 1 (a
+    // fisheye sees beyond 90 degrees; those rays have no such point).
+    let mut object = Vec::with_capacity(view.object.len());
+    let mut rays = Vec::with_capacity(view.object.len());
+    let mut outside = 0;
+    for (x, m) in view.object.iter().zip(&view.image) {
+        match camera.unproject_ray(*m) {
+            Some(r) if r.z > 0.2 * r.norm() => {
+                object.push(*x);
+                rays.push([r.x / r.z, r.y / r.z]);
+            }
+            Some(_) => {}
+            None => outside += 1,
+        }
+    }
+    let needed = if is_planar(view) { 4 } else { 6 };
+    if rays.len() < needed {
+        return Err(Error::invalid(format!(
+            "view {index}: only {} of {} points can start a pose with the initial camera ({outside} outside its \
+             valid region); check the initial camera or drop the view",
+            rays.len(),
+            view.object.len()
+        )));
+    }
     let identity = Intrinsics { fx: 1.0, fy: 1.0, cx: 0.0, cy: 0.0, skew: 0.0 };
     if is_planar(view) {
-        let h = fit_homography(&xy(view), &rays, &format!("view {index}"))?;
+        let plane: Vec<[f64; 2]> = object.iter().map(|p| [p.x, p.y]).collect();
+        let h = fit_homography(&plane, &rays, &format!("view {index}"))?;
         extrinsics_from_homography(&identity, &h)
     } else {
-        pose_dlt(&view.object, &rays, index)
+        pose_dlt(&object, &rays, index)
     }
 }
 
