@@ -150,6 +150,126 @@ fn extends_beyond(work: &Plane, wp: &[Option<[f32; 2]>], gr: usize, gc: usize, m
     false
 }
 
+/// How far corner `i` (of a `gr x gc` grid of refined positions) is from
+/// the best of its predictions from grid neighbours, each as a fraction of
+/// that prediction's tolerance; above 1 the corner is inconsistent. The
+/// predictions and their tolerances (relative to the step between the
+/// neighbours used), along each grid axis: the cubic interpolation
+/// `(-p(-2) + 4 p(-1) + 4 p(1) - p(2)) / 6` (0.15), the midpoint of
+/// `p(+-1)` (0.35), and from either side the second-order extrapolation
+/// `3 p1 - 3 p2 + p3` (0.25) or the first-order `2 p1 - p2` (0.5); and the
+/// parallelogram rule from the three other corners of each cell (0.4).
+/// On exactly rendered boards 84 to 102 degrees off-axis in a 194-degree
+/// fisheye the true corners stay within 0.003, 0.28, 0.055, 0.78 (first
+/// order, in the bends: only used without better) and 0.30 of the step
+/// (99th percentiles 0.002, 0.12, 0.047, 0.24, 0.15); a corner on a
+/// neighbour's junction is a whole step off. `None` when no prediction is
+/// possible.
+fn inconsistency(pts: &[Option<[f64; 2]>], gr: usize, gc: usize, i: usize) -> Option<f64> {
+    let p = pts[i]?;
+    let (r, c) = ((i / gc) as isize, (i % gc) as isize);
+    let get = |r: isize, c: isize| -> Option<[f64; 2]> {
+        if r < 0 || c < 0 || r >= gr as isize || c >= gc as isize {
+            None
+        } else {
+            pts[r as usize * gc + c as usize]
+        }
+    };
+    let d = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]);
+    let mut best: Option<f64> = None;
+    let mut push = |pred: [f64; 2], step: f64, tol: f64| {
+        if step > 1e-9 {
+            let e = d(p, pred) / (tol * step);
+            best = Some(best.map_or(e, |b: f64| b.min(e)));
+        }
+    };
+    for (dr, dc) in [(0isize, 1isize), (1, 0)] {
+        let at = |k: isize| get(r + k * dr, c + k * dc);
+        if let (Some(a), Some(b)) = (at(-1), at(1)) {
+            let step = 0.5 * d(a, b);
+            push([0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])], step, 0.35);
+            if let (Some(a2), Some(b2)) = (at(-2), at(2)) {
+                let pred = [(-a2[0] + 4.0 * a[0] + 4.0 * b[0] - b2[0]) / 6.0, (-a2[1] + 4.0 * a[1] + 4.0 * b[1] - b2[1]) / 6.0];
+                push(pred, step, 0.15);
+            }
+        }
+        for s in [-1isize, 1] {
+            if let (Some(p1), Some(p2)) = (at(s), at(2 * s)) {
+                match at(3 * s) {
+                    Some(p3) => push([3.0 * p1[0] - 3.0 * p2[0] + p3[0], 3.0 * p1[1] - 3.0 * p2[1] + p3[1]], d(p1, p2), 0.25),
+                    None => push([2.0 * p1[0] - p2[0], 2.0 * p1[1] - p2[1]], d(p1, p2), 0.5),
+                }
+            }
+        }
+    }
+    for (dr, dc) in [(1isize, 1isize), (1, -1), (-1, 1), (-1, -1)] {
+        if let (Some(a), Some(b), Some(o)) = (get(r + dr, c), get(r, c + dc), get(r + dr, c + dc)) {
+            push([a[0] + b[0] - o[0], a[1] + b[1] - o[1]], d(a, o).min(d(b, o)), 0.4);
+        }
+    }
+    best
+}
+
+/// Drops corners that disagree with their grid neighbours (see
+/// [`inconsistency`]), worst first, until every remaining corner is
+/// consistent; also corners without any found neighbour to check against,
+/// the worse of two corners on the same junction (closer than 1 pixel), and
+/// the worst corner of a cell whose four corners turn the other way than
+/// the majority of cells (a swap). Returns the number dropped.
+fn drop_inconsistent(full: &mut [Option<([f64; 2], f64)>], gr: usize, gc: usize) -> usize {
+    let mut dropped = 0;
+    loop {
+        let pts: Vec<Option<[f64; 2]>> = full.iter().map(|f| f.map(|x| x.0)).collect();
+        let mut e: Vec<f64> =
+            (0..gr * gc).map(|i| if pts[i].is_some() { inconsistency(&pts, gr, gc, i).unwrap_or(f64::INFINITY) } else { 0.0 }).collect();
+        // Two corners on one junction: the worse one goes.
+        let found: Vec<usize> = (0..gr * gc).filter(|&i| pts[i].is_some()).collect();
+        for (k, &i) in found.iter().enumerate() {
+            for &j in &found[k + 1..] {
+                let (p, q) = (pts[i].unwrap(), pts[j].unwrap());
+                if (p[0] - q[0]).hypot(p[1] - q[1]) < 1.0 {
+                    let worse = if e[i] > e[j] { i } else { j };
+                    e[worse] = f64::INFINITY;
+                }
+            }
+        }
+        // Cells turning the wrong way: their worst corner goes.
+        let mut turn = Vec::new();
+        for r in 0..gr.saturating_sub(1) {
+            for c in 0..gc.saturating_sub(1) {
+                let q = [r * gc + c, r * gc + c + 1, (r + 1) * gc + c + 1, (r + 1) * gc + c];
+                let [Some(a), Some(b), Some(cc), Some(d)] = q.map(|i| pts[i]) else { continue };
+                // Signed area and the turn at every vertex.
+                let v = [a, b, cc, d];
+                let mut signs = [0f64; 4];
+                for k in 0..4 {
+                    let (p0, p1, p2) = (v[k], v[(k + 1) % 4], v[(k + 2) % 4]);
+                    signs[k] = (p1[0] - p0[0]) * (p2[1] - p1[1]) - (p1[1] - p0[1]) * (p2[0] - p1[0]);
+                }
+                turn.push((q, signs));
+            }
+        }
+        let pos = turn.iter().filter(|t| t.1.iter().all(|&x| x > 0.0)).count();
+        let neg = turn.iter().filter(|t| t.1.iter().all(|&x| x < 0.0)).count();
+        let sign = if pos >= neg { 1.0 } else { -1.0 };
+        for (q, signs) in &turn {
+            if !signs.iter().all(|&x| x * sign > 0.0) {
+                let worst = *q.iter().max_by(|&&i, &&j| e[i].total_cmp(&e[j])).unwrap();
+                e[worst] = f64::INFINITY;
+            }
+        }
+        let mut worst: Option<(usize, f64)> = None;
+        for i in found {
+            if e[i] > 1.0 && worst.is_none_or(|w| e[i] > w.1) {
+                worst = Some((i, e[i]));
+            }
+        }
+        let Some((i, _)) = worst else { return dropped };
+        full[i] = None;
+        dropped += 1;
+    }
+}
+
 /// Fills holes, refines at full resolution, validates and labels.
 fn finish(image: &GrayImage, work: &Plane, g: &grid::Grid, pattern: (usize, usize), options: &DetectOptions, k: usize) -> Option<Detection> {
     let (w_img, h_img) = (image.width(), image.height());
@@ -210,6 +330,7 @@ fn finish(image: &GrayImage, work: &Plane, g: &grid::Grid, pattern: (usize, usiz
             }
         }
     }
+    drop_inconsistent(&mut full, gr, gc);
     // Fill holes: predict from refined neighbours (midpoints, else second
     // order extrapolation), refine, and keep what passes the X test.
     for _pass in 0..3 {
@@ -253,10 +374,17 @@ fn finish(image: &GrayImage, work: &Plane, g: &grid::Grid, pattern: (usize, usiz
             let spw = (u[0].hypot(u[1])).min(v[0].hypot(v[1]));
             let cw = ((0.35 * spw).round() as usize).clamp(2, 12);
             let Some(pw) = subpix::coarse_refine(work, to_work(pred), cw) else { continue };
-            let pred = to_full(pw);
-            let Some(rf) = subpix::refine(image, pred, uf, vf, win, w_max, s_hint, min_c) else { continue };
+            let Some(rf) = subpix::refine(image, to_full(pw), uf, vf, win, w_max, s_hint, min_c) else { continue };
+            // Measured from the prediction itself: the coarse step may
+            // have run onto a neighbouring junction.
             let moved = (rf.pos[0] - pred[0]).hypot(rf.pos[1] - pred[1]);
             if moved > 0.4 * (uf[0].hypot(uf[1])).min(vf[0].hypot(vf[1])) {
+                continue;
+            }
+            // The refined corner must agree with its refined neighbours.
+            let mut trial: Vec<Option<[f64; 2]>> = full.iter().map(|f| f.map(|x| x.0)).collect();
+            trial[i] = Some(rf.pos);
+            if inconsistency(&trial, gr, gc, i).is_some_and(|e| e > 1.0) {
                 continue;
             }
             let q = to_work(rf.pos);
@@ -289,6 +417,7 @@ fn finish(image: &GrayImage, work: &Plane, g: &grid::Grid, pattern: (usize, usiz
             break;
         }
     }
+    drop_inconsistent(&mut full, gr, gc);
     // Colour check: cells alternate.
     let mut cells = [Vec::new(), Vec::new()];
     for r in 0..gr - 1 {

@@ -74,7 +74,12 @@
 //! 4. Every corner is refined at full resolution (gradient orthogonality,
 //!    then a fit of a two-edge-line junction model, [`subpix`] module
 //!    docs); holes are predicted from refined neighbours, refined and
-//!    verified; the squares must alternate in colour; a complete grid with
+//!    verified; every corner must agree with its predictions from its grid
+//!    neighbours (interpolation, extrapolation, parallelogram, within a
+//!    fraction of the local step), no two corners may share a junction and
+//!    every cell must turn the same way, else the corner is dropped (so a
+//!    board with such a corner is not complete); the squares must
+//!    alternate in colour; a complete grid with
 //!    a further line of junctions beyond any side is a larger board and
 //!    is rejected.
 //! 5. The labelling ([`order`] module docs).

@@ -229,3 +229,43 @@ fn multi_scale_high_resolution() {
     let (rms, _) = errors(&sc, &d);
     assert!(rms < 0.1, "rms {rms}");
 }
+
+/// Boards 88 to 100 degrees off-axis in a 194-degree double-sphere fisheye:
+/// the squares shrink and bend strongly towards the image circle. Any
+/// returned corner must be at its own true position (the growth once
+/// pulled grid holes onto neighbouring junctions, giving "complete" boards
+/// with duplicated corners or corners 14 px off).
+#[test]
+fn wide_fisheye_edge_never_wrong() {
+    use common::FisheyeScene;
+    let mut complete = 0;
+    for (k, &(theta, phi)) in [(100.0, 135.0), (88.0, 45.0), (88.0, 135.0), (100.0, 225.0), (95.0, 315.0), (92.0, 200.0)].iter().enumerate() {
+        let scene = FisheyeScene::facing(9, 6, theta, phi, phi);
+        let px = scene.render(&mut Rng(0x9e37_79b9 + k as u64));
+        let img = GrayImage::new(&px, scene.w, scene.h, scene.w).unwrap();
+        let truth: Vec<[f64; 2]> = (0..6).flat_map(|r| (0..9).map(move |c| (c, r))).map(|(c, r)| scene.corner(c, r)).collect();
+        for partial in [false, true] {
+            let opts = DetectOptions { allow_partial: partial, ..Default::default() };
+            let Some(d) = detect_chessboard(&img, (9, 6), &opts).unwrap() else {
+                continue;
+            };
+            if d.complete {
+                complete += 1;
+            }
+            // Each corner at its own true position, no two on the same one.
+            let mut hit = vec![false; truth.len()];
+            for (p, id) in d.corners.iter().zip(&d.ids) {
+                let (j, e) = truth.iter().map(|t| (p[0] - t[0]).hypot(p[1] - t[1])).enumerate().min_by(|a, b| a.1.total_cmp(&b.1)).unwrap();
+                assert!(e < 0.5, "theta {theta} phi {phi} partial {partial}: corner {id:?} is {e:.2} px from the nearest true corner");
+                assert!(!hit[j], "theta {theta} phi {phi} partial {partial}: two corners on true corner {j}");
+                hit[j] = true;
+                if d.complete {
+                    let t = truth[id[1] as usize * 9 + id[0] as usize];
+                    assert!((p[0] - t[0]).hypot(p[1] - t[1]) < 0.5, "theta {theta} phi {phi}: corner {id:?} mislabelled");
+                }
+            }
+        }
+    }
+    // The boards at 88 degrees are fully visible and must be found.
+    assert!(complete >= 2, "{complete} complete detections");
+}

@@ -240,3 +240,151 @@ pub fn blur(img: &[f64], w: usize, h: usize, sigma: f64) -> Vec<f64> {
     }
     out
 }
+
+/// A board seen by a double-sphere fisheye camera (Usenko et al. 2018:
+/// focal lengths `fx, fy`, centre `cx, cy`, parameters `xi, alpha`), so
+/// that boards far off-axis (beyond 90 degrees) can be rendered. Board
+/// coordinates as in [`Scene`] (square units, squares `-1 .. cols` by
+/// `-1 .. rows`, the corner square at the origin dark) with a white margin
+/// of `margin` squares around the squares (as camcal.synth); board point
+/// `(X, Y)` is at `R (square X, square Y, 0) + t` in the camera frame.
+#[derive(Clone, Debug)]
+pub struct FisheyeScene {
+    pub w: usize,
+    pub h: usize,
+    pub cols: usize,
+    pub rows: usize,
+    pub k: [f64; 4],
+    pub xi: f64,
+    pub alpha: f64,
+    pub rot: [[f64; 3]; 3],
+    pub t: [f64; 3],
+    pub square: f64,
+    pub margin: f64,
+    pub dark: f64,
+    pub bright: f64,
+    pub background: f64,
+    pub blur: f64,
+    pub noise: f64,
+    pub ss: usize,
+}
+
+impl FisheyeScene {
+    /// The camcal repro camera (800 x 800, 194 degrees: f = 190, xi =
+    /// -0.2, alpha = 0.59) with a board of `cols x rows` inner corners and
+    /// 30 mm squares whose centre lies `theta` degrees off-axis at azimuth
+    /// `phi` degrees, 0.32 m away, facing the camera, rolled by `spin`
+    /// degrees.
+    pub fn facing(cols: usize, rows: usize, theta: f64, phi: f64, spin: f64) -> FisheyeScene {
+        let (th, ph, s) = (theta.to_radians(), phi.to_radians(), spin.to_radians());
+        let d = [th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos()];
+        let cross = |a: [f64; 3], b: [f64; 3]| [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
+        let up = if d[2].abs() < 0.9 { [0.0, 0.0, 1.0] } else { [1.0, 0.0, 0.0] };
+        let mut r1 = cross(up, d);
+        let n = (r1[0] * r1[0] + r1[1] * r1[1] + r1[2] * r1[2]).sqrt();
+        r1 = [r1[0] / n, r1[1] / n, r1[2] / n];
+        let r2 = cross(d, r1);
+        let (ss, cs) = s.sin_cos();
+        let a: [f64; 3] = std::array::from_fn(|i| cs * r1[i] + ss * r2[i]);
+        let b: [f64; 3] = std::array::from_fn(|i| -ss * r1[i] + cs * r2[i]);
+        let rot = [[a[0], b[0], d[0]], [a[1], b[1], d[1]], [a[2], b[2], d[2]]];
+        let square = 0.03;
+        let c = [(cols as f64 - 1.0) * square / 2.0, (rows as f64 - 1.0) * square / 2.0];
+        let t: [f64; 3] = std::array::from_fn(|i| 0.32 * d[i] - rot[i][0] * c[0] - rot[i][1] * c[1]);
+        FisheyeScene {
+            w: 800,
+            h: 800,
+            cols,
+            rows,
+            k: [190.0, 191.0, 401.5, 398.0],
+            xi: -0.2,
+            alpha: 0.59,
+            rot,
+            t,
+            square,
+            margin: 1.0,
+            dark: 20.0,
+            bright: 235.0,
+            background: 128.0,
+            blur: 0.7,
+            noise: 1.5,
+            ss: 4,
+        }
+    }
+
+    fn project(&self, p: [f64; 3]) -> [f64; 2] {
+        let [fx, fy, cx, cy] = self.k;
+        let d1 = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
+        let zz = self.xi * d1 + p[2];
+        let d2 = (p[0] * p[0] + p[1] * p[1] + zz * zz).sqrt();
+        let den = self.alpha * d2 + (1.0 - self.alpha) * zz;
+        [fx * p[0] / den + cx, fy * p[1] / den + cy]
+    }
+
+    /// The viewing ray of pixel position `(u, v)`, if inside the image circle.
+    fn unproject(&self, u: f64, v: f64) -> Option<[f64; 3]> {
+        let [fx, fy, cx, cy] = self.k;
+        let (mx, my) = ((u - cx) / fx, (v - cy) / fy);
+        let r2 = mx * mx + my * my;
+        let a = self.alpha;
+        let q = 1.0 - (2.0 * a - 1.0) * r2;
+        if q < 0.0 {
+            return None;
+        }
+        let mz = (1.0 - a * a * r2) / (a * q.sqrt() + 1.0 - a);
+        let disc = mz * mz + (1.0 - self.xi * self.xi) * r2;
+        if disc < 0.0 {
+            return None;
+        }
+        let k = (mz * self.xi + disc.sqrt()) / (mz * mz + r2);
+        Some([k * mx, k * my, k * mz - self.xi])
+    }
+
+    /// The true pixel position of board corner `(c, r)`.
+    pub fn corner(&self, c: usize, r: usize) -> [f64; 2] {
+        let (x, y) = (c as f64 * self.square, r as f64 * self.square);
+        let p: [f64; 3] = std::array::from_fn(|i| self.rot[i][0] * x + self.rot[i][1] * y + self.t[i]);
+        self.project(p)
+    }
+
+    /// Renders the scene (noise from `rng`).
+    pub fn render(&self, rng: &mut Rng) -> Vec<u8> {
+        let (w, h, ss) = (self.w, self.h, self.ss.max(1));
+        // Board frame: X = R^T (P - t); the plane is X_z = 0.
+        let rt = |p: [f64; 3]| -> [f64; 3] { std::array::from_fn(|j| (0..3).map(|i| self.rot[i][j] * p[i]).sum()) };
+        let tb = rt(self.t);
+        let mut img = vec![0f64; w * h];
+        for y in 0..h {
+            for x in 0..w {
+                let mut acc = 0.0;
+                for sy in 0..ss {
+                    for sx in 0..ss {
+                        let u = x as f64 - 0.5 + (sx as f64 + 0.5) / ss as f64;
+                        let v = y as f64 - 0.5 + (sy as f64 + 0.5) / ss as f64;
+                        let mut val = 0.0;
+                        if let Some(ray) = self.unproject(u, v) {
+                            let db = rt(ray);
+                            let lam = if db[2].abs() > 1e-12 { tb[2] / db[2] } else { -1.0 };
+                            val = self.background;
+                            if lam > 0.0 {
+                                let bx = (lam * db[0] - tb[0]) / self.square;
+                                let by = (lam * db[1] - tb[1]) / self.square;
+                                let m = self.margin;
+                                if bx > -1.0 - m && by > -1.0 - m && bx < self.cols as f64 + m && by < self.rows as f64 + m {
+                                    val = self.bright;
+                                }
+                                if bx > -1.0 && by > -1.0 && bx < self.cols as f64 && by < self.rows as f64 {
+                                    val = if (bx.floor() as i64 + by.floor() as i64).rem_euclid(2) == 0 { self.dark } else { self.bright };
+                                }
+                            }
+                        }
+                        acc += val;
+                    }
+                }
+                img[y * w + x] = acc / (ss * ss) as f64;
+            }
+        }
+        let img = blur(&img, w, h, self.blur);
+        img.iter().map(|&p| (p + self.noise * rng.normal()).round().clamp(0.0, 255.0) as u8).collect()
+    }
+}
