@@ -52,3 +52,26 @@ def as_matrix3(a, name: str) -> np.ndarray:
     if arr.shape != (3, 3):
         raise InvalidInputError(f"{name} must be a 3 x 3 matrix, got shape {arr.shape}")
     return arr
+
+
+def as_size(image_size, name: str = "image_size") -> tuple[int, int]:
+    """``(width, height)`` as two positive ints."""
+    try:
+        w, h = (int(v) for v in image_size)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"{name} must be (width, height) in pixels, got {image_size!r}") from None
+    if w <= 0 or h <= 0:
+        raise InvalidInputError(f"{name} must be positive, got ({w}, {h})")
+    return w, h
+
+
+def as_count(value, name: str, minimum: int = 0, maximum: int | None = None) -> int:
+    """An int in ``[minimum, maximum]``."""
+    try:
+        v = int(value)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"{name} must be an integer, got {value!r}") from None
+    if v < minimum or (maximum is not None and v > maximum):
+        bound = f"between {minimum} and {maximum}" if maximum is not None else f"at least {minimum}"
+        raise InvalidInputError(f"{name} must be {bound}, got {v}")
+    return v

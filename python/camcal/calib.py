@@ -19,7 +19,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from . import _camcal
-from ._arrays import as_matrix3, as_points
+from ._arrays import as_count, as_matrix3, as_points
 from .calibration import DIST_LENGTH, PARAMETER_NAMES, Calibration
 from .errors import InvalidInputError
 from .models import resolve
@@ -147,17 +147,23 @@ def calibrate(
         for name, value in fix.items():
             if name not in PARAMETER_NAMES:
                 raise InvalidInputError(f"fix: unknown parameter {name!r}; parameters are {', '.join(PARAMETER_NAMES)}")
-            fixed.append((name, float(value)))
+            try:
+                fixed.append((name, float(value)))
+            except (TypeError, ValueError):
+                raise InvalidInputError(f"fix: {name} = {value!r} is not a number") from None
     guess_k = None if intrinsics_guess is None else as_matrix3(intrinsics_guess, "intrinsics_guess")
     guess_d = None
     if guess_k is not None:
-        guess_d, _ = resolve(dist_guess, model)
+        guess_d, _ = resolve(dist_guess, model, "dist_guess")
+    elif dist_guess is not None:
+        raise InvalidInputError("dist_guess needs intrinsics_guess too (a starting camera is both)")
     ratio = None
     if fix_aspect_ratio is True:
         ratio = 1.0 if guess_k is None else guess_k[0, 0] / guess_k[1, 1]
     elif fix_aspect_ratio not in (False, None):
         ratio = float(fix_aspect_ratio)
-    r = _camcal.calibrate(obj, img, (w, h), model, fixed, bool(estimate_skew), ratio, guess_k, guess_d, int(max_iterations))
+    iterations = as_count(max_iterations, "max_iterations", minimum=1)
+    r = _camcal.calibrate(obj, img, (w, h), model, fixed, bool(estimate_skew), ratio, guess_k, guess_d, iterations)
     return _to_calibration(r, model, (int(round(w)), int(round(h))), obj, img, dict(fixed), estimate_skew, ratio)
 
 

@@ -114,8 +114,8 @@ class Calibration:
         (one per view), the options of the run, warnings.
     pose_covariance : (V, 6, 6) ndarray or None
         Covariance of each view's ``(rvec, tvec)``.
-    cross_covariance : (V, 17, 6) ndarray or None
-        Covariance of all 17 camera parameters (``PARAMETER_NAMES`` order,
+    cross_covariance : (V, 19, 6) ndarray or None
+        Covariance of all 19 camera parameters (``PARAMETER_NAMES`` order,
         zero rows for held ones) with each view's pose. The poses of
         different views are correlated too (through the camera); the full
         joint covariance is ``sigma^2`` times the blocks ``S^+``,

@@ -100,6 +100,10 @@ def detect_chessboards(images, pattern, *, allow_partial=False):
     """:func:`detect_chessboard` over many images, in parallel (the GIL is
     released). Returns one Detection or None per image."""
     cols, rows = _pattern(pattern)
+    if isinstance(images, np.ndarray) and (images.ndim == 2 or (images.ndim == 3 and images.shape[-1] == 3)):
+        raise InvalidInputError(
+            f"images is one image of shape {images.shape}; pass a list of images (or use detect_chessboard)"
+        )
     arrays = [_image(im, f"images[{i}]") for i, im in enumerate(images)]
     return [_detection(d) for d in _camcal.detect_chessboards(arrays, (cols, rows), bool(allow_partial))]
 

@@ -27,6 +27,13 @@ def _unbatch(a, single):
     return a[0] if single else a
 
 
+def _single(arrays, points):
+    """Drops the batch axis of every array when ``points`` was one point."""
+    if np.ndim(points) == 1:
+        return tuple(a[0] for a in arrays)
+    return tuple(arrays)
+
+
 def rotation_2d(theta):
     r"""The lecture's 2-D rotation (passive: axes turned by ``theta``).
 
@@ -290,11 +297,13 @@ def project_points(object_points, rvec, tvec, K, dist=None, *, model=None, jacob
     dist : array, optional
         OpenCV order; its length sets the model unless ``model`` is given.
     model : str, optional
-        ``none``, ``radial3``, ``brown5``, ``rational8``, ``thin_prism12``.
+        ``none``, ``radial3``, ``brown5``, ``rational8``, ``thin_prism12``,
+        ``fisheye4``, ``double_sphere`` (the fisheye models must be named).
     jacobian : bool
         Also return ``(d_pose, d_params)``: ``(n, 2, 6)`` w.r.t.
-        ``(rvec, tvec)`` and ``(n, 2, 17)`` w.r.t. ``(fx, fy, cx, cy, skew,
-        k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4)``.
+        ``(rvec, tvec)`` and ``(n, 2, 19)`` w.r.t. ``camcal.PARAMETER_NAMES``
+        (``fx, fy, cx, cy, skew, k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3,
+        s4, xi, alpha``).
 
     Examples
     --------
@@ -308,17 +317,19 @@ def project_points(object_points, rvec, tvec, K, dist=None, *, model=None, jacob
     uv, jac = _camcal.project_points(
         pts, as_vector(rvec, 3, "rvec"), as_vector(tvec, 3, "tvec"), as_matrix3(K, "K"), d, model, bool(jacobian)
     )
-    return (uv, *jac) if jacobian else uv
+    out = (uv, *jac) if jacobian else (uv,)
+    out = _single(out, object_points)
+    return out if jacobian else out[0]
 
 
 def project_camera_points(points, K, dist=None, *, model=None, jacobian=False):
     r"""Pixels of points given in the camera frame (no pose):
     :math:`(u, v) = K\,\mathrm{distort}(X/Z, Y/Z)`; NaN where
     :math:`Z \le 0`. With ``jacobian=True`` also returns ``d_params``
-    ``(n, 2, 17)`` and ``d_point`` ``(n, 2, 3)``."""
+    ``(n, 2, 19)`` and ``d_point`` ``(n, 2, 3)``."""
     d, model = resolve(dist, model)
-    uv, jk, jx = _camcal.project_camera_points(as_points(points, 3, "points"), as_matrix3(K, "K"), d, model)
-    return (uv, jk, jx) if jacobian else uv
+    out = _single(_camcal.project_camera_points(as_points(points, 3, "points"), as_matrix3(K, "K"), d, model), points)
+    return out if jacobian else out[0]
 
 
 def unproject_points(image_points, K, dist=None, *, model=None, unit=False):
@@ -333,16 +344,17 @@ def unproject_points(image_points, K, dist=None, *, model=None, unit=False):
     lies outside the model's valid region (where the distortion folds
     back)."""
     d, model = resolve(dist, model)
-    return _camcal.unproject_points(as_points(image_points, 2, "image_points"), as_matrix3(K, "K"), d, model, bool(unit))
+    rays = _camcal.unproject_points(as_points(image_points, 2, "image_points"), as_matrix3(K, "K"), d, model, bool(unit))
+    return _single((rays,), image_points)[0]
 
 
 def undistort_points(image_points, K, dist=None, *, model=None, new_K=None):
     r"""Undistorted pixels: the rays of :func:`unproject_points` projected
     by ``new_K`` (default ``K``) without distortion,
     :math:`u' = f'_x x + \gamma' y + c'_x`, :math:`v' = f'_y y + c'_y`."""
-    rays = unproject_points(image_points, K, dist, model=model)
+    rays = np.atleast_2d(unproject_points(image_points, K, dist, model=model))
     P = as_matrix3(K if new_K is None else new_K, "new_K")
-    return rays[:, :2] @ P[:2, :2].T + P[:2, 2]
+    return _single((rays[:, :2] @ P[:2, :2].T + P[:2, 2],), image_points)[0]
 
 
 def back_project_to_plane(image_points, rvec, tvec, K, dist=None, *, model=None):
@@ -351,7 +363,8 @@ def back_project_to_plane(image_points, rvec, tvec, K, dist=None, *, model=None)
     :math:`C = -R^T t`, :math:`\lambda = -C_z / (R^T d)_z`. NaN where the
     ray misses the plane in front of the camera."""
     d, model = resolve(dist, model)
-    return _camcal.back_project_to_plane(
+    X = _camcal.back_project_to_plane(
         as_points(image_points, 2, "image_points"), as_vector(rvec, 3, "rvec"), as_vector(tvec, 3, "tvec"),
         as_matrix3(K, "K"), d, model,
     )
+    return _single((X,), image_points)[0]

@@ -338,6 +338,8 @@ def _jarr(a):
     a = np.asarray(a, dtype=float)
     if a.ndim == 0:
         return _jnum(a)
+    if np.isfinite(a).all():
+        return a.tolist()  # Python floats: json writes them repr-precise
     return [_jarr(v) for v in a] if a.ndim > 1 else [_jnum(v) for v in a]
 
 

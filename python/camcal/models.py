@@ -30,7 +30,7 @@ from .errors import InvalidInputError
 _MODEL_OF_LENGTH = {0: "none", 4: "brown5", 5: "brown5", 8: "rational8", 12: "thin_prism12", 14: "thin_prism12"}
 
 
-def resolve(dist, model: str | None) -> tuple[np.ndarray, str]:
+def resolve(dist, model: str | None, name: str = "dist") -> tuple[np.ndarray, str]:
     """The ``dist`` vector in the length of ``model`` and the model name.
 
     With ``model=None`` the model follows OpenCV's meaning of the length of
@@ -42,7 +42,7 @@ def resolve(dist, model: str | None) -> tuple[np.ndarray, str]:
     if model is None:
         if d.shape[0] not in _MODEL_OF_LENGTH:
             raise InvalidInputError(
-                f"dist has {d.shape[0]} coefficients; OpenCV vectors have 0, 4, 5, 8, 12 or 14 "
+                f"{name} has {d.shape[0]} coefficients; OpenCV vectors have 0, 4, 5, 8, 12 or 14 "
                 "(or pass model= explicitly)"
             )
         model = _MODEL_OF_LENGTH[d.shape[0]]
@@ -51,19 +51,19 @@ def resolve(dist, model: str | None) -> tuple[np.ndarray, str]:
     n = DIST_LENGTH[model]
     if d.shape[0] == 14:
         if np.any(d[12:] != 0):
-            raise InvalidInputError("dist has non-zero tilt coefficients (tau_x, tau_y); camcal has no tilted-sensor model")
+            raise InvalidInputError(f"{name} has non-zero tilt coefficients (tau_x, tau_y); camcal has no tilted-sensor model")
         d = d[:12]
     if d.shape[0] > n:
         if np.any(d[n:] != 0):
             raise InvalidInputError(
-                f"dist has {d.shape[0]} coefficients with non-zero entries beyond the {n} of model {model!r}; "
+                f"{name} has {d.shape[0]} coefficients with non-zero entries beyond the {n} of model {model!r}; "
                 "choose a larger model"
             )
         d = d[:n]
     if d.shape[0] < n:
         d = np.concatenate([d, np.zeros(n - d.shape[0])])
     if not np.all(np.isfinite(d)):
-        raise InvalidInputError("dist contains NaN or inf")
+        raise InvalidInputError(f"{name} contains NaN or inf; give finite coefficients")
     return np.ascontiguousarray(d), model
 
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import _camcal
-from ._arrays import as_matrix3, as_vector
+from ._arrays import as_count, as_matrix3, as_size, as_vector
 from .calib import _pattern
 from .errors import InvalidInputError
 from .models import resolve
@@ -72,13 +72,21 @@ def render_chessboard(
     """
     cols, rows = _pattern(pattern)
     d, model = resolve(dist, model)
+    if not (np.isfinite(square) and square > 0):
+        raise InvalidInputError(f"square must be a positive size, got {square}")
+    for name, level in (("black", black), ("white", white)):
+        as_count(level, name, 0, 255)
+    if not isinstance(background, str):
+        as_count(background, "background", 0, 255)
+    as_count(supersample, "supersample", 1, 32)
+    as_count(seed, "seed", 0)
     if isinstance(background, str):
         if background != "texture":
             raise InvalidInputError(f"background must be a grey level or 'texture', got {background!r}")
         level = None
     else:
         level = int(background)
-    w, h = (int(v) for v in image_size)
+    w, h = as_size(image_size)
     look = {
         "supersample": int(supersample), "blur_sigma": float(blur), "noise_sigma": float(noise),
         "gradient": float(gradient), "gradient_angle": float(gradient_angle), "black": int(black),
@@ -107,10 +115,15 @@ def random_poses(pattern, square, image_size, K, dist, count, *, model=None, max
     cols, rows = _pattern(pattern)
     d, model = resolve(dist, model)
     Km = as_matrix3(K, "K")
+    image_size = as_size(image_size)
+    count = as_count(count, "count", 0)
+    seed = as_count(seed, "seed", 0)
+    if not (np.isfinite(square) and square > 0):
+        raise InvalidInputError(f"square must be a positive size, got {square}")
     if distance is None:
         fill = Km[0, 0] * (cols + 1) * square / image_size[0]
         distance = (1.2 * fill, 3.0 * fill)
-    w, h = (int(v) for v in image_size)
+    w, h = image_size
     return _camcal.random_poses(
         (cols, rows), float(square), (w, h), Km, d, model, int(count), float(max_tilt),
         (float(distance[0]), float(distance[1])), float(margin), int(seed),

@@ -42,6 +42,11 @@ import math
 
 import numpy as np
 
+
+def _einsum(subscripts, *operands):
+    """``np.einsum`` with contraction-order optimisation (BLAS where it can)."""
+    return np.einsum(subscripts, *operands, optimize=True)
+
 from .calibration import PARAMETER_NAMES, Calibration
 from .errors import InvalidInputError
 from .geometry import project_camera_points, project_points, rodrigues, unproject_points
@@ -161,6 +166,17 @@ def covered_polygon(points, directions: int = 720) -> np.ndarray:
     p = p[np.all(np.isfinite(p), axis=1)]
     if len(p) < 3:
         return p.copy()
+    # Akl-Toussaint: points strictly inside the octagon of the extremes in
+    # 8 directions are not on the hull; drop them before the full search.
+    ang8 = np.linspace(0.0, 2 * np.pi, 8, endpoint=False)
+    octagon = p[np.unique(np.argmax(p @ np.column_stack([np.cos(ang8), np.sin(ang8)]).T, axis=0))]
+    if len(octagon) >= 3:
+        c8 = octagon.mean(axis=0)
+        octagon = octagon[np.argsort(np.arctan2(octagon[:, 1] - c8[1], octagon[:, 0] - c8[0]))]
+        e = np.roll(octagon, -1, axis=0) - octagon
+        cross = e[None, :, 0] * (p[:, None, 1] - octagon[None, :, 1]) - e[None, :, 1] * (p[:, None, 0] - octagon[None, :, 0])
+        scale = np.max(np.abs(p)) + 1.0
+        p = p[~np.all(cross > 1e-9 * scale * scale, axis=1)]
     ang = np.linspace(0.0, 2 * np.pi, int(directions), endpoint=False)
     n = np.column_stack([np.cos(ang), np.sin(ang)])
     idx = np.unique(np.argmax(p @ n.T, axis=0))
@@ -212,7 +228,7 @@ def median_board_distance(cal: Calibration) -> float:
         return math.nan
     R = rodrigues(rv).reshape(-1, 3, 3)
     centres = np.array([o.mean(axis=0) for o in obj])
-    cam = np.einsum("vab,vb->va", R, centres) + tv
+    cam = _einsum("vab,vb->va", R, centres) + tv
     return float(np.median(np.linalg.norm(cam, axis=1)))
 
 
@@ -258,14 +274,14 @@ def _prepare(cal: Calibration, pts, distance):
     R = np.asarray(R).reshape(n_views, 3, 3)
     dR = np.asarray(dR).reshape(n_views, 3, 3, 3)            # [view, m, row, col]
     if finite:
-        X = np.einsum("vba,vnb->vna", R, p[None, :, :] - tv[:, None, :])   # x_j = R^T (p - t)
+        X = _einsum("vba,vnb->vna", R, p[None, :, :] - tv[:, None, :])   # x_j = R^T (p - t)
     else:
-        X = np.einsum("vba,nb->vna", R, p)                                 # directions: R^T v
+        X = _einsum("vba,nb->vna", R, p)                                 # directions: R^T v
     D = np.zeros((n_views, len(p), 3, 6))
-    D[..., :3] = np.einsum("vmab,vnb->vnam", dR, X)                         # d(R x)/dr_m
+    D[..., :3] = _einsum("vmab,vnb->vnam", dR, X)                         # d(R x)/dr_m
     if finite:
         D[..., 3:] = np.eye(3)
-    G = np.einsum("nij,vnjk->vnik", Jp, D) / n_views
+    G = _einsum("nij,vnjk->vnik", Jp, D) / n_views
     ratio = _aspect_ratio(cal)
     if ratio is not None:  # fx = ratio * fy: the fy column carries the tie
         Ja = Ja.copy()
@@ -282,8 +298,8 @@ def _covariances(cal: Calibration, pts, distance):
     blocks = joint_blocks(cal)
     S, Vi, Y = blocks["schur_inverse"], blocks["pose_inverse"], blocks["coupling"]
     valid, Ja, G = _prepare(cal, pts, distance)
-    Z = Ja - np.einsum("vnik,vak->nia", G, Y)
-    cov = np.einsum("nia,ab,njb->nij", Z, S, Z) + np.einsum("vnik,vkl,vnjl->nij", G, Vi, G)
+    Z = Ja - _einsum("vnik,vak->nia", G, Y)
+    cov = _einsum("nia,ab,njb->nij", Z, S, Z) + _einsum("vnik,vkl,vnjl->nij", G, Vi, G)
     cov = 0.5 * (cov + np.swapaxes(cov, 1, 2))
     cov = cov * sigma * sigma if math.isfinite(sigma) else np.full_like(cov, np.inf)
     cov[~valid] = np.nan
@@ -301,10 +317,10 @@ def joint_covariance(calibration: Calibration) -> np.ndarray:
     n, m = len(Vi), S.shape[0]
     C = np.zeros((m + 6 * n, m + 6 * n))
     C[:m, :m] = S
-    cross = -np.einsum("ab,vbk->vak", S, Y)                       # (V, m, 6)
+    cross = -_einsum("ab,vbk->vak", S, Y)                       # (V, m, 6)
     C[:m, m:] = np.transpose(cross, (1, 0, 2)).reshape(m, 6 * n)
     C[m:, :m] = C[:m, m:].T
-    pp = np.einsum("iak,ab,jbl->ikjl", Y, S, Y).reshape(6 * n, 6 * n)
+    pp = _einsum("iak,ab,jbl->ikjl", Y, S, Y).reshape(6 * n, 6 * n)
     idx = np.arange(n)
     blocks = pp.reshape(n, 6, n, 6)
     blocks[idx, :, idx, :] += Vi
@@ -423,7 +439,7 @@ def monte_carlo_projection(calibration: Calibration, points, *, distance=None, t
     finite = distance is not None and math.isfinite(float(distance))
     p = float(distance) * v if finite else v
     R = rodrigues(rv).reshape(-1, 3, 3)
-    X = np.einsum("vba,vnb->vna", R, p[None] - tv[:, None]) if finite else np.einsum("vba,nb->vna", R, p)
+    X = _einsum("vba,vnb->vna", R, p[None] - tv[:, None]) if finite else _einsum("vba,nb->vna", R, p)
     from .errors import CamcalError
 
     rng = np.random.default_rng(seed)
@@ -439,7 +455,7 @@ def monte_carlo_projection(calibration: Calibration, points, *, distance=None, t
                 raise
             continue
         R2 = rodrigues(np.asarray(c.rvecs).reshape(-1, 3)).reshape(-1, 3, 3)
-        q = np.einsum("vab,vnb->vna", R2, X)
+        q = _einsum("vab,vnb->vna", R2, X)
         if finite:
             q = q + np.asarray(c.tvecs).reshape(-1, 3)[:, None, :]
         out.append(project_camera_points(q.mean(axis=0), c.K, c.dist, model=c.model))

@@ -19,18 +19,14 @@ from __future__ import annotations
 import numpy as np
 
 from . import _camcal
-from ._arrays import as_matrix3
+from ._arrays import as_matrix3, as_size
 from .calibration import FISHEYE_MODELS
 from .errors import DegenerateError, InvalidInputError
 from .models import resolve
 
 
 def _size(image_size):
-    try:
-        w, h = (int(v) for v in image_size)
-    except (TypeError, ValueError):
-        raise InvalidInputError(f"image_size must be (width, height), got {image_size!r}") from None
-    return w, h
+    return as_size(image_size)
 
 
 def new_camera_matrix(K, dist, image_size, alpha=0.0, *, model=None):

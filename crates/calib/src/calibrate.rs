@@ -136,6 +136,22 @@ fn xy(view: &View) -> Vec<[f64; 2]> {
     view.object.iter().map(|p| [p.x, p.y]).collect()
 }
 
+/// With the aspect ratio held, a held `fx` (or `fy`) holds the other too.
+fn with_tied_values(options: &Options) -> Result<Options> {
+    let mut o = options.clone();
+    if let Some(a) = o.aspect_ratio {
+        if !(a > 0.0 && a.is_finite()) {
+            return Err(Error::invalid(format!("aspect ratio fx/fy must be positive, got {a}")));
+        }
+        match (o.fixed_value(0), o.fixed_value(1)) {
+            (Some(fx), None) => o.fixed.push((1, fx / a)),
+            (None, Some(fy)) => o.fixed.push((0, a * fy)),
+            _ => {}
+        }
+    }
+    Ok(o)
+}
+
 /// The parameterisation of `options`.
 fn parameterization(options: &Options) -> Result<Parameterization> {
     let mut free = [false; NUM_PARAMETERS];
@@ -257,6 +273,7 @@ fn pose_dlt(object: &[Vector3<f64>], rays: &[[f64; 2]], index: usize) -> Result<
 /// Calibrates a camera from per-view correspondences.
 pub fn calibrate(views: &[View], image_size: [f64; 2], options: &Options) -> Result<Calibration> {
     validate(views, image_size)?;
+    let options = &with_tied_values(options)?;
     let par = parameterization(options)?;
     for (i, v) in views.iter().enumerate() {
         if is_planar(v) && spread_ratio(&xy(v)) < 1e-9 {
@@ -269,6 +286,9 @@ pub fn calibrate(views: &[View], image_size: [f64; 2], options: &Options) -> Res
         Some(guess) => {
             let mut cam = *guess;
             cam.model = options.model;
+            if !options.estimate_skew {
+                cam.params[4] = 0.0; // held at 0 unless fixed below
+            }
             for &(i, v) in &options.fixed {
                 cam.params[i] = v;
             }
@@ -277,7 +297,7 @@ pub fn calibrate(views: &[View], image_size: [f64; 2], options: &Options) -> Res
             (cam, poses?)
         }
         None if options.model.is_pinhole() => closed_form_start(views, image_size, options, &par)?,
-        None => fisheye_base(views, image_size, options)?,
+        None => fisheye_base(views, image_size, options, &par)?,
     };
     // Stage 1: radial k1, k2 only, for a robust start of the larger models
     // (those with terms beyond Brown-Conrady's, and the fisheye models).
@@ -340,7 +360,12 @@ pub fn calibrate(views: &[View], image_size: [f64; 2], options: &Options) -> Res
 }
 
 /// The fisheye start ([`crate::fisheye_init`]) with held values put in.
-fn fisheye_base(views: &[View], image_size: [f64; 2], options: &Options) -> Result<(Camera, Vec<Pose>)> {
+fn fisheye_base(
+    views: &[View],
+    image_size: [f64; 2],
+    options: &Options,
+    par: &Parameterization,
+) -> Result<(Camera, Vec<Pose>)> {
     if let Some(i) = views.iter().position(|v| !is_planar(v)) {
         return Err(Error::invalid(format!(
             "view {i}: the object points are not on the plane Z = 0; the fisheye start needs a \
@@ -361,7 +386,7 @@ fn fisheye_base(views: &[View], image_size: [f64; 2], options: &Options) -> Resu
     for &(i, v) in &options.fixed {
         camera.params[i] = v;
     }
-    if let Some(a) = options.aspect_ratio {
+    if let Some(a) = par.aspect_ratio {
         camera.params[0] = a * camera.params[1];
     }
     Ok((camera, poses))

@@ -82,7 +82,8 @@ pub fn covariance(camera: &Camera, poses: &[Pose], views: &[View], par: &Paramet
     }
     let (sinv, determined) = scaled_pinv(&s);
     let var = if sigma.is_finite() { sigma * sigma } else { f64::INFINITY };
-    let camera_cov = &sinv * if var.is_finite() { var } else { 1.0 };
+    // No degrees of freedom: no noise estimate, so no finite covariance.
+    let camera_cov = if var.is_finite() { &sinv * var } else { DMatrix::from_element(m, m, f64::INFINITY) };
     let mut std = [0.0; M];
     for (r, &i) in free.iter().enumerate() {
         std[i] = if determined[r] && var.is_finite() { (sinv[(r, r)] * var).max(0.0).sqrt() } else { f64::INFINITY };
@@ -115,8 +116,13 @@ pub fn covariance(camera: &Camera, poses: &[Pose], views: &[View], par: &Paramet
         let y = b.w * vi; // packed M x 6
         let c_ab = -(sinv_packed * y);
         let c_bb = vi + y.transpose() * sinv_packed * y;
-        pose_cov.push(c_bb * scale);
-        cross.push(unpack(&c_ab) * scale);
+        if var.is_finite() {
+            pose_cov.push(c_bb * scale);
+            cross.push(unpack(&c_ab) * scale);
+        } else {
+            pose_cov.push(SMatrix::<f64, 6, 6>::from_element(f64::INFINITY));
+            cross.push(SMatrix::<f64, M, 6>::from_element(f64::INFINITY));
+        }
         coupling.push(unpack(&y));
     }
     Ok(Covariance {
@@ -156,6 +162,9 @@ fn sym_pinv6(v: &SMatrix<f64, 6, 6>) -> SMatrix<f64, 6, 6> {
 /// and whether each parameter lies outside its null space.
 fn scaled_pinv(s: &DMatrix<f64>) -> (DMatrix<f64>, Vec<bool>) {
     let m = s.nrows();
+    if m == 0 {
+        return (DMatrix::zeros(0, 0), Vec::new());
+    }
     let d: Vec<f64> = (0..m).map(|i| if s[(i, i)] > 0.0 { 1.0 / s[(i, i)].sqrt() } else { 0.0 }).collect();
     let mut sc = s.clone();
     for i in 0..m {

@@ -330,8 +330,9 @@ pub fn refine(
     let mut poses = poses.to_vec();
     let mut cost = total_cost(&camera, &poses, views).ok_or_else(|| {
         Error::degenerate(
-            "the initial estimate puts board points behind the camera; the closed-form \
-             initialisation failed (check that the object and image points correspond)",
+            "the initial estimate puts board points outside the camera's view (behind it or \
+             outside the lens model's valid region): check that the object and image points \
+             correspond, or give a closer initial camera",
         )
     })?;
     let mut lambda = 1e-3;

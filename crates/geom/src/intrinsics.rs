@@ -93,16 +93,22 @@ impl Intrinsics {
     /// Reads `K`; it must be upper triangular with `K33 = 1` and positive
     /// focal lengths.
     pub fn from_matrix(k: &Matrix3<f64>) -> Result<Intrinsics> {
-        check_finite(k.as_slice(), "K")?;
+        Intrinsics::from_named_matrix(k, "K")
+    }
+
+    /// [`from_matrix`](Intrinsics::from_matrix), naming the argument `name`
+    /// in errors.
+    pub fn from_named_matrix(k: &Matrix3<f64>, name: &str) -> Result<Intrinsics> {
+        check_finite(k.as_slice(), name)?;
         let lower = [k[(1, 0)], k[(2, 0)], k[(2, 1)]];
         if lower.iter().any(|v| *v != 0.0) || (k[(2, 2)] - 1.0).abs() > 1e-12 {
-            return Err(Error::invalid(
-                "K must be [[fx, skew, cx], [0, fy, cy], [0, 0, 1]]: zeros below the diagonal and K[2,2] = 1",
-            ));
+            return Err(Error::invalid(format!(
+                "{name} must be [[fx, skew, cx], [0, fy, cy], [0, 0, 1]]: zeros below the diagonal and {name}[2,2] = 1"
+            )));
         }
         if k[(0, 0)] <= 0.0 || k[(1, 1)] <= 0.0 {
             return Err(Error::invalid(format!(
-                "K has non-positive focal lengths fx = {}, fy = {}; they must be positive",
+                "{name} has non-positive focal lengths fx = {}, fy = {}; they must be positive",
                 k[(0, 0)],
                 k[(1, 1)]
             )));

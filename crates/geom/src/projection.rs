@@ -62,7 +62,8 @@ struct Normalized {
 pub struct Camera {
     /// The distortion model; coefficients it does not estimate are zero.
     pub model: DistortionModel,
-    /// `fx, fy, cx, cy, skew, k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4`.
+    /// `fx, fy, cx, cy, skew, k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4,
+    /// xi, alpha` ([`PARAMETER_NAMES`]).
     pub params: [f64; NUM_PARAMETERS],
 }
 

@@ -52,7 +52,7 @@ pub fn calibrate<'py>(
     options.aspect_ratio = aspect_ratio;
     options.refine.max_iterations = max_iterations;
     if let Some(k) = guess_k {
-        let k = Intrinsics::from_matrix(&matrix3(&k, "K guess")?).map_err(from_geom)?;
+        let k = Intrinsics::from_named_matrix(&matrix3(&k, "intrinsics_guess")?, "intrinsics_guess").map_err(from_geom)?;
         let dist = guess_dist.map(|d| vector(&d)).unwrap_or_default();
         let mut full = vec![0.0; model.dist_len()];
         for (f, d) in full.iter_mut().zip(&dist) {

@@ -160,18 +160,24 @@ fn detect_chessboard_files<'py>(
     allow_partial: bool,
 ) -> PyResult<Vec<(String, Py<PyAny>, Option<(usize, usize)>)>> {
     let opts = options(allow_partial);
-    let results: Vec<Result<(Option<Detection>, (usize, usize)), String>> = py.detach(|| {
+    // Unreadable files are reported per file; a detector error (a bad
+    // pattern for these images) is the caller's argument: raised.
+    let results: Vec<Result<Result<(Option<Detection>, (usize, usize)), camcal_detect::Error>, String>> = py.detach(|| {
         paths
             .par_iter()
             .map(|p| {
                 let g = load_gray(p)?;
-                let d = run(&g, pattern, &opts).map_err(|e| e.message().to_string())?;
-                Ok((d, (g.width, g.height)))
+                Ok(run(&g, pattern, &opts).map(|d| (d, (g.width, g.height))))
             })
             .collect()
     });
     let mut out = Vec::with_capacity(results.len());
-    for r in results {
+    for (path, r) in paths.iter().zip(results) {
+        let r = match r {
+            Ok(Err(e)) => return Err(invalid(format!("{path}: {}", e.message()))),
+            Ok(Ok(v)) => Ok(v),
+            Err(m) => Err(m),
+        };
         match r {
             Ok((d, size)) => {
                 let obj: Py<PyAny> = match d {

@@ -237,7 +237,7 @@ fn project_points<'py>(
 
 type CameraProjection<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray3<f64>>, Bound<'py, PyArray3<f64>>);
 
-/// Pixels of camera-frame points with `d(u,v)/d params` (n, 2, 17) and
+/// Pixels of camera-frame points with `d(u,v)/d params` (n, 2, 19) and
 /// `d(u,v)/d X_cam` (n, 2, 3); NaN for points not in front.
 #[pyfunction]
 fn project_camera_points<'py>(

@@ -11,7 +11,7 @@ use crate::errors::{from_geom, invalid};
 use crate::geometry::camera;
 
 fn intrinsics(m: &PyReadonlyArray2<'_, f64>) -> PyResult<Intrinsics> {
-    Intrinsics::from_matrix(&matrix3(m, "new_K")?).map_err(from_geom)
+    Intrinsics::from_named_matrix(&matrix3(m, "new_K")?, "new_K").map_err(from_geom)
 }
 
 #[pyfunction]

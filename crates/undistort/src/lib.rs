@@ -62,9 +62,10 @@ pub struct Map {
 }
 
 fn check_size(width: usize, height: usize) -> Result<()> {
-    if width == 0 || height == 0 || width.saturating_mul(height) > (1 << 30) {
+    if width == 0 || height == 0 || width.saturating_mul(height) > (1 << 27) {
         return Err(Error::invalid(format!(
-            "image size {width} x {height} is empty or too large; give a positive (width, height)"
+            "image size {width} x {height} is empty or larger than 134 megapixels; give a positive \
+             (width, height) of a real image"
         )));
     }
     Ok(())
