@@ -200,3 +200,44 @@ def test_non_planar_target_needs_and_uses_a_guess():
     guess = K_TRUE * [[1.03, 1, 0.98], [1, 0.97, 1.02], [1, 1, 1]]
     cal = camcal.calibrate(obj, img, (640, 480), intrinsics_guess=guess)
     np.testing.assert_allclose(cal.K, K_TRUE, rtol=1e-8)
+
+
+def test_every_parameter_held_and_tied_aspect_ratio_hold_their_values():
+    obj, img, _ = synthetic_views(K_TRUE, DIST_TRUE["none"], "none", n_views=4, noise=0.2)
+    fix = {"fx": 812.5, "fy": 808.25, "cx": 318.4, "cy": 243.7}
+    cal = camcal.calibrate(obj, img, (640, 480), model="none", fix=fix)
+    assert cal.free_parameters == [] and cal.std == {} and np.isfinite(cal.rms)
+    cal = camcal.calibrate(obj, img, (640, 480), model="none", fix={"fx": 800.0}, fix_aspect_ratio=1.0)
+    assert cal.fx == 800.0 and cal.fy == 800.0
+    cal = camcal.calibrate(obj, img, (640, 480), model="none", fix={"fy": 790.0}, fix_aspect_ratio=1.02)
+    assert cal.fy == 790.0 and abs(cal.fx - 1.02 * 790.0) < 1e-9
+
+
+def test_guess_skew_is_not_held_unless_asked():
+    obj, img, _ = synthetic_views(K_TRUE, DIST_TRUE["brown5"], "brown5", noise=0.0)
+    guess = K_TRUE.copy()
+    guess[0, 1] = 5.0
+    cal = camcal.calibrate(obj, img, (640, 480), intrinsics_guess=guess)
+    assert cal.skew == 0.0 and cal.rms < 1e-6
+
+
+def test_no_degrees_of_freedom_gives_infinite_uncertainty_not_nan():
+    board = camcal.board_points((9, 6), 0.03)[[0, 8, 45, 53]]
+    img = camcal.project_points(board, [0.2, 0.1, 0], [-0.1, -0.05, 0.5], K_TRUE)
+    cal = camcal.calibrate([board], [img], (640, 480), model="none", fix={"cx": 318.4, "cy": 243.7})
+    assert np.isinf(cal.sigma) and all(np.isinf(v) for v in cal.std.values())
+    assert np.all(np.isinf(cal.covariance)) and np.all(np.isinf(cal.std_rvecs))
+
+
+def test_sizes_and_counts_are_checked():
+    with pytest.raises(camcal.InvalidInputError, match="image_size"):
+        camcal.new_camera_matrix(K_TRUE, DIST_TRUE["brown5"], (-640, 480))
+    with pytest.raises(camcal.InvalidInputError, match="max_iterations"):
+        camcal.calibrate([np.zeros((4, 3))], [np.zeros((4, 2))], (640, 480), max_iterations=0)
+    with pytest.raises(camcal.InvalidInputError, match="dist_guess"):
+        camcal.calibrate([np.zeros((4, 3))], [np.zeros((4, 2))], (640, 480), intrinsics_guess=K_TRUE,
+                         dist_guess=[np.nan, 0, 0, 0, 0])
+    with pytest.raises(camcal.InvalidInputError, match="list of images"):
+        camcal.detect_chessboards(np.zeros((100, 120, 3), np.uint8), (4, 3))
+    with pytest.raises(camcal.InvalidInputError, match="new_K"):
+        camcal.undistort_image(np.zeros((4, 4), np.uint8), K_TRUE, None, new_K=np.diag([-1.0, 1.0, 1.0]))
