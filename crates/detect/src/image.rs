@@ -147,6 +147,23 @@ impl Plane {
             }
             return Plane { w, h, data };
         }
+        if k == 4 {
+            // Fixed-size blocks (the common 640 x 480 coarsest level): the
+            // compiler unrolls and vectorizes the sums.
+            for y in 0..h {
+                let rows: [&[u8]; 4] = std::array::from_fn(|d| &img.row(4 * y + d)[..4 * w]);
+                let out = &mut data[y * w..(y + 1) * w];
+                for (x, o) in out.iter_mut().enumerate() {
+                    let mut s = 0u32;
+                    for r in &rows {
+                        let b = &r[4 * x..4 * x + 4];
+                        s += b[0] as u32 + b[1] as u32 + b[2] as u32 + b[3] as u32;
+                    }
+                    *o = s as f32 * inv;
+                }
+            }
+            return Plane { w, h, data };
+        }
         // Sum the k rows of a block row over the full width first (a
         // widening add per pixel, which vectorizes), then the k columns of
         // each block.
@@ -162,23 +179,6 @@ impl Plane {
             let out = &mut data[y * w..(y + 1) * w];
             for (o, c) in out.iter_mut().zip(acc.chunks_exact(k)) {
                 *o = c.iter().sum::<u32>() as f32 * inv;
-            }
-        }
-        Plane { w, h, data }
-    }
-
-    /// The 2 x 2 box average of this plane (`w / 2 x h / 2`, at least 1 x 1).
-    pub fn half(&self) -> Plane {
-        let w = (self.w / 2).max(1);
-        let h = (self.h / 2).max(1);
-        let mut data = vec![0f32; w * h];
-        for y in 0..h {
-            let r0 = &self.data[(2 * y).min(self.h - 1) * self.w..][..self.w];
-            let r1 = &self.data[(2 * y + 1).min(self.h - 1) * self.w..][..self.w];
-            for x in 0..w {
-                let x0 = (2 * x).min(self.w - 1);
-                let x1 = (2 * x + 1).min(self.w - 1);
-                data[y * w + x] = 0.25 * (r0[x0] + r0[x1] + r1[x0] + r1[x1]);
             }
         }
         Plane { w, h, data }

@@ -282,16 +282,11 @@ pub fn detect_chessboard(image: &GrayImage, pattern: (usize, usize), options: &D
     if !options.try_finer_level || factors.len() == 1 {
         return Ok(None);
     }
-    // Finer levels: the finest from the image, the others by halving it.
-    let finest = Plane::downsample(image, factors[factors.len() - 1]);
-    let mut levels = vec![finest];
-    for _ in 2..factors.len() {
-        let next = levels[levels.len() - 1].half();
-        levels.push(next);
-    }
-    levels.reverse();
-    for (plane, k) in levels.iter().zip(&factors[1..]) {
-        if let Some(d) = board::detect_at(image, plane, pattern, options, *k) {
+    // Finer levels, each straight from the image and only when needed (the
+    // finest, full-size one is the most expensive to build).
+    for &k in &factors[1..] {
+        let plane = Plane::downsample(image, k);
+        if let Some(d) = board::detect_at(image, &plane, pattern, options, k) {
             return Ok(Some(d));
         }
     }
