@@ -527,7 +527,23 @@ def _to_camcal_json(c: Calibration) -> str:
     doc["extra"] = {f.name: _jsonable(getattr(c, f.name)) for f in dataclasses.fields(c)
                     if f.name not in _CORE_FIELDS}
     doc["views"] = views
-    return json.dumps(doc, indent=1, allow_nan=False) + "\n"
+    return _dump(doc)
+
+
+def _dump(doc: dict) -> str:
+    """JSON with one top-level field a line (lists of records: one record a
+    line), arrays kept compact: readable, and fast to write."""
+    def one(v):
+        return json.dumps(v, allow_nan=False, separators=(",", ":"))
+
+    lines = []
+    for key, value in doc.items():
+        if isinstance(value, list) and value and all(isinstance(v, dict) for v in value):
+            body = "[\n" + ",\n".join("  " + one(v) for v in value) + "\n ]"
+        else:
+            body = one(value)
+        lines.append(f" {json.dumps(key)}: {body}")
+    return "{\n" + ",\n".join(lines) + "\n}\n"
 
 
 def _from_camcal_json(text: str, path) -> Calibration:
