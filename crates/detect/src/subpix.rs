@@ -270,17 +270,20 @@ fn model_fit(img: &GrayImage, p: [f64; 2], u: [f64; 2], v: [f64; 2], w: usize, s
         }
         let step = (delta[0] * delta[0] + delta[1] * delta[1]).sqrt();
         if cand[6] > 0.05 {
-            let (c, j2, r2) = normal_equations(&samples, &cand);
+            // The cost first (cheap); the normal equations only where the
+            // step is taken and the iteration goes on.
+            let c = cost_at(&samples, &cand);
             if c < cost {
                 th = cand;
                 cost = c;
-                jtj = j2;
-                jtr = r2;
                 lambda = (lambda * 0.3).max(1e-9);
                 tries = 0;
                 if step < 2e-3 {
                     break;
                 }
+                let (_, j2, r2) = normal_equations(&samples, &th);
+                jtj = j2;
+                jtr = r2;
                 continue;
             }
         }
@@ -392,6 +395,33 @@ fn normal_equations(xs: &Samples, th: &[f64; 7]) -> (f64, [[f64; 7]; 7], [f64; 7
         jtr[p] = sum(&acc[28 + p]);
     }
     (sum(&acc[35]), jtj, jtr)
+}
+
+/// The cost `sum r^2` of [`normal_equations`] alone (the same arithmetic,
+/// so the same value).
+fn cost_at(xs: &Samples, th: &[f64; 7]) -> f64 {
+    let (s1, c1) = th[2].sin_cos();
+    let (s2, c2) = th[3].sin_cos();
+    let (s1, c1, s2, c2) = (s1 as f32, c1 as f32, s2 as f32, c2 as f32);
+    let (m, a, inv_s) = (th[4] as f32, th[5] as f32, (1.0 / th[6]) as f32);
+    let (px, py) = (th[0] as f32, th[1] as f32);
+    let mut acc = [0f32; LANES];
+    let chunks = xs.x.len() / LANES;
+    for c in 0..chunks {
+        let o = c * LANES;
+        let (qx, qy, qi, qm) = (&xs.x[o..o + LANES], &xs.y[o..o + LANES], &xs.i[o..o + LANES], &xs.mask[o..o + LANES]);
+        for l in 0..LANES {
+            let dx = qx[l] - px;
+            let dy = qy[l] - py;
+            let d1 = -s1 * dx + c1 * dy;
+            let d2 = -s2 * dx + c2 * dy;
+            let (e1, _) = step_profile(d1 * inv_s);
+            let (e2, _) = step_profile(d2 * inv_s);
+            let r = qm[l] * (qi[l] - (m + a * e1 * e2));
+            acc[l] += r * r;
+        }
+    }
+    acc.iter().map(|&x| x as f64).sum::<f64>()
 }
 
 fn finish(th: &[f64; 7], cost: f64, n: f64, p: [f64; 2], w: usize, min_contrast: f64) -> Option<Refined> {
