@@ -110,9 +110,24 @@
 //!   | 1600 x 1200, tilt 40       | 0.026  | 0.037         | 0.065                  |
 //!
 //! * Time per image relative to `findChessboardCorners` + `cornerSubPix`
-//!   (median over images): 0.7 to 0.9 x at 640 x 480, 0.04 to 0.1 x at
-//!   1280 x 960, 0.05 to 0.08 x at 4000 x 3000, and a median of 0.03 x
-//!   (0.006 to 0.06 x) on 640 x 480 images without a board.
+//!   (median over images): 0.7 to 0.9 x at 640 x 480 (0.7 x on the BoofCV
+//!   Sony photos, 0.5 x on rendered 4 x 6 boards, fastest of repeated runs
+//!   against fastest), 0.04 to 0.1 x at 1280 x 960, 0.05 to 0.08 x at
+//!   4000 x 3000, and a median of 0.03 x (0.006 to 0.06 x) on 640 x 480
+//!   images without a board.
+//! * No position- or scale-dependent bias was found on photo-like renders
+//!   (640 x 480, 4 x 6 inner corners, squares 25 to 40 px, tilt up to 40
+//!   degrees, 40 images per case, JPEG quality 85 to 95): with a Gaussian
+//!   blur of 1.2 px, an anisotropic blur (1.6 x 0.8 px), or vignetting
+//!   (45% at the image corners) plus a 25% gradient, camcal's mean error
+//!   stays below 0.001 px in every direction, the mean radial component
+//!   below 0.001 px and the RMS error 0.012 to 0.016 px (SB: 0.04 to 0.07
+//!   px RMS and a radial bias of -0.04 px under vignetting; classic: 0.04
+//!   px). Calibrating (brown5, p1 = p2 = k3 = 0) from these corners gives
+//!   fx within 0.1 px of the truth (700), SB's corners 1 to 2 px above it.
+//!   A point-asymmetric lens blur (a radially ramped defocus disc) shifts
+//!   every detector's corners alike (by the blur's centroid): that is the
+//!   image, not a detector bias.
 //!
 //! # Limitations
 //!
