@@ -131,6 +131,8 @@
 //!
 //! # Limitations
 //!
+//! * With `allow_partial`, a partial board found on one level is returned
+//!   only if no finer level gives the complete board.
 //! * Partial detections (`allow_partial`) label the visible corners
 //!   consistently among themselves, but their origin is the visible grid's
 //!   corner (by the geometric rule), not the board's; when exactly one of
@@ -291,21 +293,38 @@ pub fn detect_chessboard(image: &GrayImage, pattern: (usize, usize), options: &D
     if !(mx - mn >= options.min_contrast) {
         return Ok(None);
     }
+    // A partial board (allow_partial) may be complete on a finer level: it
+    // is kept while the finer levels are searched, and returned (the one
+    // with the most corners) only if none gives a complete board.
+    let mut partial: Option<Detection> = None;
+    let keep = |d: Detection, partial: &mut Option<Detection>| -> Option<Detection> {
+        if d.complete {
+            return Some(d);
+        }
+        if partial.as_ref().is_none_or(|b| b.corners.len() < d.corners.len()) {
+            *partial = Some(d);
+        }
+        None
+    };
     if let Some(d) = board::detect_at(image, &coarsest, pattern, options, factors[0]) {
-        return Ok(Some(d));
+        if let Some(d) = keep(d, &mut partial) {
+            return Ok(Some(d));
+        }
     }
     if !options.try_finer_level || factors.len() == 1 {
-        return Ok(None);
+        return Ok(partial);
     }
     // Finer levels, each straight from the image and only when needed (the
     // finest, full-size one is the most expensive to build).
     for &k in &factors[1..] {
         let plane = Plane::downsample(image, k);
         if let Some(d) = board::detect_at(image, &plane, pattern, options, k) {
-            return Ok(Some(d));
+            if let Some(d) = keep(d, &mut partial) {
+                return Ok(Some(d));
+            }
         }
     }
-    Ok(None)
+    Ok(partial)
 }
 
 /// Runs [`detect_chessboard`] on every image, in parallel (rayon).

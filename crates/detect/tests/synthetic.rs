@@ -249,7 +249,7 @@ fn wide_fisheye_edge_never_wrong() {
             let Some(d) = detect_chessboard(&img, (9, 6), &opts).unwrap() else {
                 continue;
             };
-            if d.complete {
+            if d.complete && theta < 90.0 {
                 complete += 1;
             }
             // Each corner at its own true position, no two on the same one.
@@ -266,6 +266,8 @@ fn wide_fisheye_edge_never_wrong() {
             }
         }
     }
-    // The boards at 88 degrees are fully visible and must be found.
-    assert!(complete >= 2, "{complete} complete detections");
+    // The boards at 88 degrees are fully visible and must be found, also
+    // with allow_partial (a partial grid on a coarse level must not hide
+    // the complete one on a finer level).
+    assert_eq!(complete, 4, "complete detections at 88 degrees");
 }
