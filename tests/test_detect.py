@@ -1,0 +1,343 @@
+"""Chessboard detection (``camcal.detect_chessboard``) against rendered ground
+truth, negatives, bad input, input layouts, the batch API and real photos.
+
+Rendered boards come from ``camcal.synth.render_chessboard`` (exact corner
+positions). A detection is compared with the truth through its ids: the
+detected ids must map every corner to its true position (within 1 px) by one
+of the board symmetries the documented canonical order allows (crates/detect
+lib.rs, "Canonical order"):
+
+* exactly one of cols, rows even: the origin is fixed by the colours, the
+  corner whose outer diagonal square is dark. The renderer's square at
+  ``(-square, -square)`` is dark, so this is the identity;
+* otherwise: the identity or the 180-degree rotation, whichever has its
+  column axis pointing more to the right in the image (checked when the
+  board's column axis is not close to vertical).
+
+RMS bounds were set from measurement (December 2026) with a margin of about
+2x; each case states its bound.
+"""
+
+import numpy as np
+import pytest
+
+import camcal
+from camcal import synth
+
+SQUARE = 0.03
+
+
+def camera(size, f_scale=0.9):
+    w, h = size
+    f = f_scale * w
+    return np.array([[f, 0.0, (w - 1) / 2 + 3.3], [0.0, f, (h - 1) / 2 - 2.1], [0.0, 0.0, 1.0]])
+
+
+def pose(pattern, size, K, tilt, roll, fill, tilt_axis=30.0, offset=(0.0, 0.0)):
+    """Board pose: rolled by ``roll`` degrees in its plane, tilted by ``tilt``
+    degrees about an in-plane axis at ``tilt_axis`` degrees, its centre on
+    the optical axis (shifted by ``offset`` in units of the image size) at
+    the distance where its diagonal spans ``fill`` of the image height."""
+    cols, rows = pattern
+    roll_R = camcal.rodrigues([0.0, 0.0, np.radians(roll)])
+    a = np.radians(tilt_axis)
+    tilt_R = camcal.rodrigues(np.radians(tilt) * np.array([np.cos(a), np.sin(a), 0.0]))
+    R = tilt_R @ roll_R
+    centre = np.array([(cols - 1) / 2 * SQUARE, (rows - 1) / 2 * SQUARE, 0.0])
+    diag = np.hypot(cols + 3, rows + 3) * SQUARE  # board with its white margin
+    z = K[1, 1] * diag / (fill * size[1])
+    target = np.array([offset[0] * size[0] / K[0, 0] * z, offset[1] * size[1] / K[1, 1] * z, z])
+    t = target - R @ centre
+    return camcal.rotation_to_rodrigues(R), t
+
+
+def render(pattern=(9, 6), size=(640, 480), tilt=20.0, roll=10.0, fill=0.8, dist=(-0.05, 0.0, 0.0, 0.0, 0.0),
+           tilt_axis=30.0, offset=(0.0, 0.0), **look):
+    K = camera(size)
+    dist = np.asarray(dist, dtype=float)
+    rvec, tvec = pose(pattern, size, K, tilt, roll, fill, tilt_axis, offset)
+    img, truth = synth.render_chessboard(pattern, SQUARE, size, K, dist, rvec, tvec, **look)
+    margin = 6
+    assert truth[:, 0].min() > margin and truth[:, 0].max() < size[0] - 1 - margin, "test setup: board out of view"
+    assert truth[:, 1].min() > margin and truth[:, 1].max() < size[1] - 1 - margin, "test setup: board out of view"
+    return img, truth
+
+
+def symmetries(pattern):
+    """Index maps k -> true index for the labellings the canonical order allows."""
+    cols, rows = pattern
+    c, r = np.meshgrid(np.arange(cols), np.arange(rows))
+    ident = (r * cols + c).ravel()
+    rot = ((rows - 1 - r) * cols + (cols - 1 - c)).ravel()
+    return ident, rot
+
+
+def check_ids(det, truth, pattern, tol=1.0):
+    """The detection's ids map its corners onto the truth by an allowed symmetry."""
+    cols, rows = pattern
+    ids = np.asarray(det.ids)
+    k = ids[:, 1] * cols + ids[:, 0]
+    assert ids[:, 0].min() >= 0 and ids[:, 0].max() < cols and ids[:, 1].min() >= 0 and ids[:, 1].max() < rows
+    assert len(set(k.tolist())) == len(k), "duplicate ids"
+    ident, rot = symmetries(pattern)
+    one_even = (cols % 2) != (rows % 2)
+    allowed = [ident] if one_even else [ident, rot]
+    hits = [m for m in allowed if np.all(np.linalg.norm(det.corners - truth[m[k]], axis=1) < tol)]
+    assert hits, f"ids do not map to the truth by an allowed symmetry (one even dimension: {one_even})"
+    if not one_even:
+        m = hits[0]
+        grid = truth[m].reshape(rows, cols, 2)
+        du = float(np.mean(grid[:, -1, 0] - grid[:, 0, 0]))
+        dv = float(np.mean(grid[:, -1, 1] - grid[:, 0, 1]))
+        if abs(du) > 0.3 * np.hypot(du, dv):  # rule 4 is decidable: column axis not near vertical
+            assert du > 0, "column axis should point to the right (canonical order rule 4)"
+    return hits[0]
+
+
+def rms_error(det, truth, pattern):
+    m = check_ids(det, truth, pattern)
+    cols, _ = pattern
+    k = det.ids[:, 1] * cols + det.ids[:, 0]
+    e = np.linalg.norm(det.corners - truth[m[k]], axis=1)
+    return float(np.sqrt(np.mean(e ** 2)))
+
+
+def assert_found(img, truth, pattern, bound):
+    det = camcal.detect_chessboard(img, pattern)
+    assert det is not None, "board not found"
+    assert det.complete and det.corners.shape == (pattern[0] * pattern[1], 2)
+    assert det.quality.shape == (len(det.corners),) and np.all(det.quality > 0)
+    rms = rms_error(det, truth, pattern)
+    assert rms < bound, f"RMS {rms:.4f} px above {bound}"
+    return det
+
+
+# --- rendered boards over a grid of conditions -----------------------------------------------
+
+GEOMETRY = [  # tilt, roll, tilt axis (degrees)
+    (0, 0, 0), (0, 90, 0), (0, 180, 0), (0, 270, 0),
+    (20, 45, 0), (30, 135, 60), (40, 225, 120), (45, 315, 10),
+    (50, 20, 80), (55, 160, 150), (60, 300, 45), (60, 100, 0),
+]
+
+
+@pytest.mark.parametrize("tilt,roll,axis", GEOMETRY)
+def test_tilt_and_roll(tilt, roll, axis):
+    pattern = (9, 6)
+    # An edge exactly along a pixel row or column is anti-aliased in steps of
+    # 1 / supersample px: at the default 4 the *truth* is off by up to 0.1 px
+    # RMS (all detectors see it); 16 brings that below 0.03 px.
+    supersample = 16 if tilt == 0 and roll % 90 == 0 else 4
+    img, truth = render(pattern, tilt=tilt, roll=roll, tilt_axis=axis, fill=0.75, blur=0.8, noise=1.5,
+                        background="texture", seed=tilt + roll, supersample=supersample)
+    assert_found(img, truth, pattern, 0.05)  # measured 0.008-0.026
+
+
+CONDITIONS = {  # name: render keyword arguments, RMS bound (px); measured RMS in the comment
+    "clean": (dict(blur=0.5, noise=1.0), 0.025),  # 0.010
+    "barrel": (dict(dist=(-0.35, 0.12, 0.0, 0.0, -0.02), fill=0.85, tilt=25, blur=0.7, noise=1.5), 0.03),  # 0.011
+    "pincushion": (dict(dist=(0.2, 0.05, 0.0, 0.0, 0.0), fill=0.7, tilt=25, blur=0.7, noise=1.5), 0.03),  # 0.012
+    "blur 2 px": (dict(blur=2.0, noise=1.5), 0.03),  # 0.011
+    "noise 6": (dict(blur=0.8, noise=6.0), 0.05),  # 0.024
+    "gradient": (dict(blur=0.8, noise=2.0, gradient=0.6, gradient_angle=0.7), 0.035),  # 0.016
+    "low contrast": (dict(blur=0.8, noise=2.0, black=100, white=160), 0.05),  # 0.025
+    "texture": (dict(blur=1.0, noise=2.0, background="texture", tilt=35, roll=200), 0.03),  # 0.012
+    "small": (dict(fill=0.3, blur=0.6, noise=1.0, background="texture", offset=(0.2, -0.15)), 0.035),  # 0.014
+    "large": (dict(fill=0.98, tilt=10, blur=1.0, noise=2.0), 0.03),  # 0.013
+    "1600x1200": (dict(size=(1600, 1200), tilt=40, roll=70, blur=1.2, noise=3.0, background="texture"), 0.035),  # 0.015
+}
+
+
+@pytest.mark.parametrize("name", list(CONDITIONS))
+def test_conditions(name):
+    kw, bound = CONDITIONS[name]
+    pattern = (9, 6)
+    img, truth = render(pattern, seed=len(name), **kw)
+    assert_found(img, truth, pattern, bound)
+
+
+@pytest.mark.parametrize("pattern,roll", [((8, 6), 30), ((8, 6), 200), ((7, 5), 120), ((7, 5), 330),
+                                          ((4, 6), 250), ((11, 8), 80), ((5, 4), 170)])
+def test_patterns_and_canonical_order(pattern, roll):
+    img, truth = render(pattern, tilt=30, roll=roll, blur=0.8, noise=1.5, background="texture", seed=roll)
+    assert_found(img, truth, pattern, 0.04)  # measured 0.008-0.018
+
+
+def test_colour_fixed_order_is_rotation_invariant():
+    """9x6 (one even dimension): the same physical corner is (0, 0) at any roll."""
+    pattern = (9, 6)
+    for roll in (0, 100, 190, 280):
+        img, truth = render(pattern, tilt=20, roll=roll, blur=0.7, noise=1.0, seed=roll)
+        det = camcal.detect_chessboard(img, pattern)
+        assert det is not None
+        assert np.linalg.norm(det.corners[0] - truth[0]) < 0.5
+        assert list(det.ids[1]) == [1, 0]
+
+
+# --- negatives -------------------------------------------------------------------------------
+
+def _texture(seed):
+    K = camera((640, 480))
+    img, _ = synth.render_chessboard((9, 6), SQUARE, (640, 480), K, np.zeros(5), [0, 0, 0], [50.0, 0, 1.0],
+                                     background="texture", noise=2.0, blur=0.8, seed=seed)
+    return img
+
+
+def _blocks(seed):
+    rng = np.random.default_rng(seed)
+    img = np.full((480, 640), 128, np.uint8)
+    for _ in range(300):
+        x, y = rng.integers(0, 620), rng.integers(0, 460)
+        w, h = rng.integers(5, 60, 2)
+        img[y:y + h, x:x + w] = rng.integers(0, 256)
+    return img
+
+
+NEGATIVES = {
+    "uniform noise": lambda: np.random.default_rng(1).integers(0, 256, (480, 640), dtype=np.uint8),
+    "gaussian noise": lambda: np.clip(np.random.default_rng(2).normal(128, 40, (480, 640)), 0, 255).astype(np.uint8),
+    "texture": lambda: _texture(3),
+    "texture 2": lambda: _texture(4),
+    "random blocks": lambda: _blocks(5),
+    "random blocks 2": lambda: _blocks(6),
+    "blank": lambda: np.full((480, 640), 128, np.uint8),
+    "black": lambda: np.zeros((480, 640), np.uint8),
+    "1x1": lambda: np.zeros((1, 1), np.uint8),
+    "1x1 colour": lambda: np.full((1, 1, 3), 200, np.uint8),
+}
+
+
+@pytest.mark.parametrize("name", list(NEGATIVES))
+def test_negatives_return_none(name):
+    assert camcal.detect_chessboard(NEGATIVES[name](), (9, 6)) is None
+
+
+def test_board_turned_by_90_degrees_is_the_same_board():
+    """(6, 9) names the 9x6 board seen with its long side vertical (canonical
+    order rule 1: ids follow the given (cols, rows))."""
+    img, truth = render((9, 6), tilt=20, roll=15, blur=0.7, noise=1.0, seed=11)
+    det = camcal.detect_chessboard(img, (6, 9))
+    assert det is not None and det.complete and det.corners.shape == (54, 2)
+    d = np.linalg.norm(det.corners[:, None] - truth[None], axis=2)
+    assert len(set(d.argmin(1).tolist())) == 54 and d.min(1).max() < 0.5
+
+
+@pytest.mark.parametrize("wrong", [(8, 6), (9, 5), (7, 4), (10, 6), (9, 7), (10, 7), (5, 8)])
+def test_board_of_the_wrong_size(wrong):
+    img, _ = render((9, 6), tilt=20, roll=15, blur=0.7, noise=1.0, seed=11)
+    assert camcal.detect_chessboard(img, (9, 6)) is not None  # the right size is found
+    assert camcal.detect_chessboard(img, wrong) is None
+
+
+# --- bad input -------------------------------------------------------------------------------
+
+BAD = {
+    "empty": (lambda: np.zeros((0, 0), np.uint8), (9, 6), "image"),
+    "empty rows": (lambda: np.zeros((0, 640), np.uint8), (9, 6), "image"),
+    "float": (lambda: np.zeros((480, 640), np.float32), (9, 6), "image"),
+    "float64": (lambda: np.zeros((480, 640)), (9, 6), "image"),
+    "uint16": (lambda: np.zeros((480, 640), np.uint16), (9, 6), "image"),
+    "4 channels": (lambda: np.zeros((480, 640, 4), np.uint8), (9, 6), "image"),
+    "3-d, 2 channels": (lambda: np.zeros((480, 640, 2), np.uint8), (9, 6), "image"),
+    "1-d": (lambda: np.zeros(640, np.uint8), (9, 6), "image"),
+    "pattern 1x5": (lambda: np.zeros((480, 640), np.uint8), (1, 5), "pattern"),
+    "pattern 5x1": (lambda: np.zeros((480, 640), np.uint8), (5, 1), "pattern"),
+    "pattern 0x0": (lambda: np.zeros((480, 640), np.uint8), (0, 0), "pattern"),
+    "pattern too large": (lambda: np.zeros((40, 40), np.uint8), (30, 30), "pattern"),
+    "pattern too large 2": (lambda: np.zeros((480, 640), np.uint8), (400, 300), "pattern"),
+}
+
+
+@pytest.mark.parametrize("name", list(BAD))
+def test_bad_input_raises(name):
+    make, pattern, word = BAD[name]
+    with pytest.raises(camcal.InvalidInputError) as info:
+        camcal.detect_chessboard(make(), pattern)
+    assert word in str(info.value).lower(), str(info.value)
+
+
+def test_bad_input_in_batch_names_the_image():
+    good = np.zeros((480, 640), np.uint8)
+    with pytest.raises(camcal.InvalidInputError, match=r"images\[1\]"):
+        camcal.detect_chessboards([good, good.astype(np.float32)], (9, 6))
+
+
+# --- input layouts ---------------------------------------------------------------------------
+
+def _same(a, b):
+    assert (a is None) == (b is None)
+    if a is not None:
+        np.testing.assert_array_equal(a.corners, b.corners)
+        np.testing.assert_array_equal(a.ids, b.ids)
+        assert a.complete == b.complete
+
+
+@pytest.fixture(scope="module")
+def board():
+    img, truth = render((9, 6), tilt=35, roll=40, blur=0.9, noise=2.0, background="texture", seed=21)
+    return img, truth, camcal.detect_chessboard(img, (9, 6))
+
+
+def test_colour_input_same_as_gray(board):
+    img, _, ref = board
+    assert ref is not None
+    _same(camcal.detect_chessboard(np.dstack([img, img, img]), (9, 6)), ref)
+
+
+def test_strided_inputs_same_as_contiguous(board):
+    img, _, ref = board
+    h, w = img.shape
+    wide = np.zeros((h, 2 * w), np.uint8)
+    wide[:, ::2] = img
+    tall = np.zeros((2 * h, w), np.uint8)
+    tall[::2] = img
+    padded = np.zeros((h + 10, w + 30), np.uint8)
+    padded[5:5 + h, 7:7 + w] = img
+    rgba = np.zeros((h, w, 4), np.uint8)
+    rgba[..., :3] = img[..., None]
+    planar = np.ascontiguousarray(np.stack([img, img, img]))  # (3, h, w) -> transpose below
+    views = {
+        "column stride 2": wide[:, ::2],
+        "row stride 2": tall[::2],
+        "crop of a larger array": padded[5:5 + h, 7:7 + w],
+        "fortran order": np.asfortranarray(img),
+        "colour from rgba slice": rgba[..., :3],
+        "planar colour transposed": planar.transpose(1, 2, 0),
+    }
+    for name, v in views.items():
+        assert not v.flags.c_contiguous, name
+        _same(camcal.detect_chessboard(v, (9, 6)), ref)
+
+
+# --- batch -----------------------------------------------------------------------------------
+
+def test_batch_equals_single_calls():
+    images = [render((9, 6), tilt=t, roll=r, blur=0.8, noise=1.5, seed=t)[0] for t, r in [(10, 5), (35, 120), (50, 250)]]
+    images += [NEGATIVES["uniform noise"](), NEGATIVES["blank"](), images[0][::-1, ::-1]]
+    batch = camcal.detect_chessboards(images, (9, 6))
+    assert len(batch) == len(images)
+    for img, b in zip(images, batch):
+        _same(b, camcal.detect_chessboard(img, (9, 6)))
+    assert [b is not None for b in batch] == [True, True, True, False, False, True]
+    assert camcal.detect_chessboards([], (9, 6)) == []
+
+
+# --- real photos -----------------------------------------------------------------------------
+
+REAL = [("boofcv_sony_chess", (4, 6), 13), ("gopro_wide", (8, 6), 35), ("wide_11x8", (11, 8), 18)]
+
+
+@pytest.mark.parametrize("folder,pattern,minimum", REAL)
+def test_real_photo_counts(shared_data, folder, pattern, minimum):
+    d = shared_data / folder
+    if not d.is_dir():
+        pytest.skip(f"{d} absent")
+    paths = sorted(p for p in d.iterdir() if p.suffix.lower() in (".jpg", ".png"))
+    results = camcal.detect_chessboard_files(paths, pattern)
+    assert not any(isinstance(r, Exception) for r in results)
+    found = [r for r in results if r is not None]
+    assert len(found) >= minimum, f"{folder}: {len(found)}/{len(paths)} boards, expected at least {minimum}"
+    for r in found:
+        assert r.complete and r.corners.shape == (pattern[0] * pattern[1], 2)
+        ids = np.asarray(r.ids)
+        np.testing.assert_array_equal(ids[:, 1] * pattern[0] + ids[:, 0], np.arange(len(ids)))
