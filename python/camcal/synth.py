@@ -30,7 +30,7 @@ DEMO_CAMERA = {
 
 
 def render_chessboard(
-    pattern, square, image_size, K, dist, rvec, tvec, *, model=None, margin=1.0, supersample=8,
+    pattern, square, image_size, K, dist, rvec, tvec, *, model=None, margin=1.0, supersample=4,
     blur=0.0, noise=0.0, gradient=0.0, gradient_angle=0.0, black=20, white=235, background=128, seed=0,
 ):
     """Renders a chessboard seen by a camera.

@@ -148,7 +148,9 @@ pub fn refine_homography(h: &Matrix3<f64>, object: &[[f64; 2]], image: &[[f64; 2
     };
     let mut c = cost(&p);
     let mut lambda = 1e-3;
-    for _ in 0..50 {
+    // A start for the calibration, not its result: stop once the cost
+    // settles to 1e-10 (Gauss-Newton converges quadratically from the DLT).
+    for _ in 0..20 {
         let mut jtj = SMatrix::<f64, 8, 8>::zeros();
         let mut jtr = SVector::<f64, 8>::zeros();
         for (o, i) in obj.iter().zip(&img) {
@@ -183,7 +185,7 @@ pub fn refine_homography(h: &Matrix3<f64>, object: &[[f64; 2]], image: &[[f64; 2
                 p = trial;
                 c = ct;
                 lambda = (lambda * 0.1).max(1e-12);
-                improved = rel > 1e-15 && step.norm() > 1e-15 * (1.0 + p.norm());
+                improved = rel > 1e-10 && step.norm() > 1e-12 * (1.0 + p.norm());
                 break;
             }
             lambda *= 10.0;

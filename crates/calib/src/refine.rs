@@ -146,7 +146,7 @@ pub struct RefineOptions {
 
 impl Default for RefineOptions {
     fn default() -> RefineOptions {
-        RefineOptions { max_iterations: 500, cost_tolerance: 1e-15, step_tolerance: 1e-13 }
+        RefineOptions { max_iterations: 500, cost_tolerance: 1e-13, step_tolerance: 1e-13 }
     }
 }
 
