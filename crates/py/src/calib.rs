@@ -64,7 +64,9 @@ pub fn calibrate<'py>(
         options.guess = Some(Camera::new(model, &k, &full).map_err(from_geom)?);
     }
     let size = [image_size.0, image_size.1];
-    let result = py.detach(|| run(&views, size, &options)).map_err(from_geom)?;
+    // Run inside the thread pool: its parallel loops then start on a worker
+    // instead of being handed over from this thread each time (less jitter).
+    let result = py.detach(|| rayon::scope(|_| run(&views, size, &options))).map_err(from_geom)?;
     let d = PyDict::new(py);
     let cov = &result.covariance;
     d.set_item("params", from_vec(py, result.camera.params.to_vec()))?;
