@@ -11,14 +11,16 @@
 //!   normalised (`T`: centroid to the origin, mean distance `sqrt(2)`), each
 //!   correspondence gives two rows of `A h = 0`,
 //!   `[X Y 1 0 0 0 -uX -uY -u]` and `[0 0 0 X Y 1 -vX -vY -v]`, `h` is the
-//!   right singular vector of the smallest singular value of `A`, and
+//!   right singular vector of the smallest singular value of `A` (the
+//!   eigenvector of the smallest eigenvalue of the well-conditioned 9 x 9
+//!   `A^T A` of the normalised points), and
 //!   `H = T_img^-1 H_n T_obj`.
 //! * Refinement: Levenberg-Marquardt on the 8 free entries of `H` (`h33 = 1`
 //!   in normalised coordinates) minimising `sum |x_i - pi(H X_i)|^2`, the
 //!   maximum-likelihood homography under image noise.
 
 use camcal_geom::{Error, Result};
-use nalgebra::{DMatrix, Matrix3, SMatrix, SVector, Vector3};
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 /// The similarity `T` that moves the centroid of `points` to the origin and
 /// scales their mean distance from it to `sqrt(2)`.
@@ -86,30 +88,32 @@ pub fn homography_dlt(object: &[[f64; 2]], image: &[[f64; 2]], what: &str) -> Re
     }
     let to = normalizing_transform(object);
     let ti = normalizing_transform(image);
-    let n = object.len();
-    let rows = (2 * n).max(9);
-    let mut a = DMatrix::<f64>::zeros(rows, 9);
-    for (k, (o, i)) in object.iter().zip(image).enumerate() {
+    // A^T A of the stacked rows (9 x 9); in normalised coordinates it is well
+    // conditioned, and its eigenvector of the smallest eigenvalue is the
+    // right singular vector of the smallest singular value of A.
+    let mut ata = SMatrix::<f64, 9, 9>::zeros();
+    for (o, i) in object.iter().zip(image) {
         let [x, y] = apply(&to, *o);
         let [u, v] = apply(&ti, *i);
-        let r = 2 * k;
-        a.row_mut(r).copy_from_slice(&[x, y, 1.0, 0.0, 0.0, 0.0, -u * x, -u * y, -u]);
-        a.row_mut(r + 1).copy_from_slice(&[0.0, 0.0, 0.0, x, y, 1.0, -v * x, -v * y, -v]);
+        let r1 = SVector::<f64, 9>::from_column_slice(&[x, y, 1.0, 0.0, 0.0, 0.0, -u * x, -u * y, -u]);
+        let r2 = SVector::<f64, 9>::from_column_slice(&[0.0, 0.0, 0.0, x, y, 1.0, -v * x, -v * y, -v]);
+        ata.syger(1.0, &r1, &r1, 1.0);
+        ata.syger(1.0, &r2, &r2, 1.0);
     }
-    let svd = a.svd(false, true);
-    let v_t = svd.v_t.ok_or_else(|| Error::degenerate(format!("{what}: the DLT's SVD failed")))?;
-    let sv = &svd.singular_values;
-    let (imin, smin) = sv.iter().enumerate().fold((0, f64::INFINITY), |b, (i, s)| if *s < b.1 { (i, *s) } else { b });
-    // The second smallest singular value must be clearly non-zero.
-    let second = sv.iter().enumerate().filter(|(i, _)| *i != imin).map(|(_, s)| *s).fold(f64::INFINITY, f64::min);
-    let largest = sv.max();
-    if !(second > 1e-10 * largest) || !smin.is_finite() {
+    ata.fill_upper_triangle_with_lower_triangle();
+    let eig = ata.symmetric_eigen();
+    let ev = &eig.eigenvalues;
+    let mut order: Vec<usize> = (0..9).collect();
+    order.sort_by(|a, b| ev[*a].total_cmp(&ev[*b]));
+    let (imin, second, largest) = (order[0], ev[order[1]], ev[order[8]]);
+    // sigma_2 / sigma_max > 1e-8 (eigenvalues are squared singular values).
+    if !(second > 1e-16 * largest) || !ev[imin].is_finite() {
         return Err(Error::degenerate(format!(
             "{what}: the points do not determine a homography (rank-deficient DLT); check for \
              repeated or collinear points"
         )));
     }
-    let h = v_t.row(imin);
+    let h = eig.eigenvectors.column(imin);
     let hn = Matrix3::new(h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], h[8]);
     let ti_inv = ti.try_inverse().ok_or_else(|| Error::degenerate(format!("{what}: normalisation failed")))?;
     let hm = ti_inv * hn * to;

@@ -64,9 +64,21 @@ pub fn calibrate<'py>(
         options.guess = Some(Camera::new(model, &k, &full).map_err(from_geom)?);
     }
     let size = [image_size.0, image_size.1];
-    // Run inside the thread pool: its parallel loops then start on a worker
-    // instead of being handed over from this thread each time (less jitter).
-    let result = py.detach(|| rayon::scope(|_| run(&views, size, &options))).map_err(from_geom)?;
+    // Small problems run on one thread (handing each parallel loop to other
+    // threads costs more than it gains below ~10k points, measured by
+    // bench/bench_calibrate.py); large ones inside the global pool, so that
+    // its loops start on a worker instead of being handed over each time.
+    let points: usize = views.iter().map(|v| v.object.len()).sum();
+    let result = py
+        .detach(|| {
+            if points < 10_000 {
+                serial_pool().map(|pool| pool.install(|| run(&views, size, &options)))
+            } else {
+                None
+            }
+            .unwrap_or_else(|| rayon::scope(|_| run(&views, size, &options)))
+        })
+        .map_err(from_geom)?;
     let d = PyDict::new(py);
     let cov = &result.covariance;
     d.set_item("params", from_vec(py, result.camera.params.to_vec()))?;
@@ -108,6 +120,12 @@ pub fn calibrate<'py>(
     d.set_item("stop_reason", result.stop_reason.describe())?;
     d.set_item("converged", result.stop_reason.converged())?;
     Ok(d)
+}
+
+/// A one-thread pool for small problems (`None` if it cannot be made).
+fn serial_pool() -> Option<&'static rayon::ThreadPool> {
+    static POOL: std::sync::OnceLock<Option<rayon::ThreadPool>> = std::sync::OnceLock::new();
+    POOL.get_or_init(|| rayon::ThreadPoolBuilder::new().num_threads(1).build().ok()).as_ref()
 }
 
 /// Registers the functions.
