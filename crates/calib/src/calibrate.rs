@@ -359,6 +359,17 @@ pub fn calibrate(views: &[View], image_size: [f64; 2], options: &Options) -> Res
     })
 }
 
+/// An error naming the first view whose points are not on `Z = 0`.
+fn require_planar(views: &[View], start: &str) -> Result<()> {
+    match views.iter().position(|v| !is_planar(v)) {
+        None => Ok(()),
+        Some(i) => Err(Error::invalid(format!(
+            "view {i}: the object points are not on the plane Z = 0; {start} needs a planar target \
+             (give board points with Z = 0), or pass an initial camera guess for a non-planar target"
+        ))),
+    }
+}
+
 /// The fisheye start ([`crate::fisheye_init`]) with held values put in.
 fn fisheye_base(
     views: &[View],
@@ -366,12 +377,7 @@ fn fisheye_base(
     options: &Options,
     par: &Parameterization,
 ) -> Result<(Camera, Vec<Pose>)> {
-    if let Some(i) = views.iter().position(|v| !is_planar(v)) {
-        return Err(Error::invalid(format!(
-            "view {i}: the object points are not on the plane Z = 0; the fisheye start needs a \
-             planar target, or pass an initial camera guess"
-        )));
-    }
+    require_planar(views, "the fisheye start")?;
     let mut params = [0.0; NUM_PARAMETERS];
     params[2] = 0.5 * (image_size[0] - 1.0);
     params[3] = 0.5 * (image_size[1] - 1.0);
@@ -400,13 +406,7 @@ fn closed_form_start(
     options: &Options,
     par: &Parameterization,
 ) -> Result<(Camera, Vec<Pose>)> {
-    if let Some(i) = views.iter().position(|v| !is_planar(v)) {
-        return Err(Error::invalid(format!(
-            "view {i}: the object points are not on the plane Z = 0; Zhang's closed form needs a \
-             planar target (give board points with Z = 0), or pass an initial camera guess for a \
-             non-planar target"
-        )));
-    }
+    require_planar(views, "Zhang's closed form")?;
     let homographies: Result<Vec<Matrix3<f64>>> =
         views.par_iter().enumerate().map(|(i, v)| fit_homography(&xy(v), &v.image, &format!("view {i}"))).collect();
     let homographies = homographies?;
