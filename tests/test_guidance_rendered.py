@@ -41,3 +41,13 @@ def test_rendered_views_in_the_centre_only_are_flagged_for_coverage():
         images.append(img)
     codes = _codes(_calibrate(images))
     assert "coverage" in codes, codes
+
+
+def test_rendered_few_views_for_a_large_model_are_flagged():
+    data = camcal.synth.render_dataset(4, PATTERN, SQUARE, seed=8, blur=0.7, noise=1.0)
+    found = [d for d in camcal.detect_chessboards(data["images"], PATTERN) if d is not None]
+    cal = camcal.calibrate([d.object_points(SQUARE) for d in found], [d.corners for d in found],
+                           CAM["image_size"], model="rational8")
+    codes = _codes(cal)
+    assert "few_views" in codes, codes
+    assert "undetermined" in codes or "correlated" in codes, codes
