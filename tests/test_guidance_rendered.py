@@ -51,3 +51,14 @@ def test_rendered_few_views_for_a_large_model_are_flagged():
     codes = _codes(cal)
     assert "few_views" in codes, codes
     assert "undetermined" in codes or "correlated" in codes, codes
+
+
+def test_double_sphere_at_xi_zero_points_to_the_unified_model(shared_data):
+    files = sorted((shared_data / "gopro_wide").glob("*.jpg"))
+    found = [d for d in camcal.detect_chessboard_files(files, (8, 6)) if d is not None]
+    obj, img = [d.object_points(25.0) for d in found], [d.corners for d in found]
+    cal = camcal.calibrate(obj, img, (1280, 960), model="double_sphere")
+    w = {x.code: x.message for x in camcal.capture_guidance(cal, store=False)}
+    assert abs(cal.dist[0]) < 1e-3 and "unified camera model" in w["undetermined"]
+    held = camcal.calibrate(obj, img, (1280, 960), model="double_sphere", fix={"xi": 0.0})
+    assert all(np.isfinite(v) for v in held.std.values())

@@ -183,7 +183,15 @@ def capture_guidance(calibration: Calibration, *, store: bool = True) -> list[Gu
             bad.append(f"{name} (undetermined)")
         elif name in scale and s > MAX_RELATIVE_STD * scale[name]:
             bad.append(f"{name} (1 sigma {s:.3g} px)")
-    if bad:
+    xi = c.parameters().get("xi", 0.0) if c.model == "double_sphere" else None
+    if bad and xi is not None and abs(xi) < 1e-3:
+        # At xi = 0 the double sphere's xi is a combination of fx, fy and
+        # alpha to first order (the unified model): no data can separate them.
+        out.append(GuidanceWarning(
+            "undetermined",
+            f"xi = {xi:.2g}: this lens fits the unified camera model, where the double sphere cannot tell xi from "
+            f"fx, fy and alpha ({_join(bad)}); calibrate with --model fisheye4 (or hold xi: --fix xi=0)"))
+    elif bad:
         out.append(GuidanceWarning(
             "undetermined",
             f"the data cannot pin down {_join(bad)}: vary the board's tilt and position, or hold the parameter "
