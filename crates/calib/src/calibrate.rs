@@ -25,7 +25,7 @@ use nalgebra::{DMatrix, Matrix3, Vector3};
 use rayon::prelude::*;
 
 use crate::closed_form::{extrinsics_from_homography, intrinsics_from_homographies, Constraints};
-use crate::covariance::{covariance, Covariance};
+use crate::covariance::{covariance, covariance_from_blocks, Covariance};
 use crate::fisheye_init::fisheye_start;
 use crate::homography::{fit_homography, spread_ratio};
 use crate::refine::{refine, Parameterization, RefineOptions, StopReason, View};
@@ -344,7 +344,10 @@ pub fn calibrate(views: &[View], image_size: [f64; 2], options: &Options) -> Res
         count += res.len();
         residuals.push(res);
     }
-    let cov = covariance(&camera, &poses, views, &par)?;
+    let cov = match &r.final_blocks {
+        Some(blocks) => covariance_from_blocks(blocks, views, &par)?,
+        None => covariance(&camera, &poses, views, &par)?,
+    };
     Ok(Calibration {
         camera,
         initial,

@@ -62,6 +62,11 @@ pub fn covariance(camera: &Camera, poses: &[Pose], views: &[View], par: &Paramet
     let blocks: Option<Vec<Blocks>> =
         views.iter().zip(poses).map(|(v, p)| view_blocks(camera, par, p, v)).collect();
     let blocks = blocks.ok_or_else(|| Error::degenerate("a board point is behind the camera at the solution"))?;
+    covariance_from_blocks(&blocks, views, par)
+}
+
+/// [`covariance`] from the normal-equation blocks at the solution.
+pub(crate) fn covariance_from_blocks(blocks: &[Blocks], views: &[View], par: &Parameterization) -> Result<Covariance> {
     let free = par.free_indices();
     let m = free.len();
     let n_points: usize = views.iter().map(|v| v.object.len()).sum();

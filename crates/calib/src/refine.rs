@@ -163,6 +163,9 @@ pub struct Refined {
     pub iterations: usize,
     /// Why it stopped.
     pub stop_reason: StopReason,
+    /// The normal-equation blocks at the final point, when the last
+    /// iteration computed them there (the covariance reuses them).
+    pub(crate) final_blocks: Option<Vec<Blocks>>,
 }
 
 /// The normal-equation blocks of one view, camera parameters packed: row
@@ -179,53 +182,92 @@ pub(crate) struct Blocks {
 
 /// Blocks of one view; `None` if a point falls outside the camera's valid
 /// region.
+///
+/// The view's Jacobian `J = [J_a | J_b]` (packed camera parameters, then
+/// the pose; two rows per point) and its residuals `r` are stored by
+/// columns as `[J | r]`; one matrix product `[J | r]^T [J | r]` then holds
+/// `U`, `W`, `V`, the gradients `J^T r` and the cost `r^T r`.
 pub(crate) fn view_blocks(camera: &Camera, par: &Parameterization, pose: &Pose, view: &View) -> Option<Blocks> {
     let (idx, tie) = par.packing();
-    let m = idx.len();
+    let m = idx.len().min(M);
+    let n = m + 6;
+    let rows = 2 * view.object.len();
     let prepared = PreparedPose::new(pose);
+    // Column c of [J | r] is jac[c * rows..(c + 1) * rows].
+    let mut jac = vec![0.0f64; (n + 1) * rows];
+    for (k, (x, obs)) in view.object.iter().zip(&view.image).enumerate() {
+        let (pr, dpose) = camera.project_board_with_jacobian(&prepared, x)?;
+        for r in 0..2 {
+            let row = 2 * k + r;
+            for (p, &i) in idx.iter().take(m).enumerate() {
+                jac[p * rows + row] = pr.d_params[r][i];
+            }
+            if let Some((p, a)) = tie {
+                jac[p * rows + row] += a * pr.d_params[r][0];
+            }
+            for c in 0..6 {
+                jac[(m + c) * rows + row] = dpose[r][c];
+            }
+            jac[n * rows + row] = obs[r] - pr.pixel[r];
+        }
+    }
+    let h = gram(&jac, rows, n + 1);
+    let at = |i: usize, k: usize| h[i * (n + 1) + k];
     let mut b = Blocks {
         u: MatM::zeros(),
         w: MatM6::zeros(),
         v: Mat6::zeros(),
         ga: VecM::zeros(),
         gb: Vec6::zeros(),
-        cost: 0.0,
+        cost: at(n, n),
     };
-    let mut ja = [0.0; M];
-    for (x, obs) in view.object.iter().zip(&view.image) {
-        let (pr, dpose) = camera.project_board_with_jacobian(&prepared, x)?;
-        for r in 0..2 {
-            let res = obs[r] - pr.pixel[r];
-            for (p, &i) in idx.iter().enumerate() {
-                ja[p] = pr.d_params[r][i];
-            }
-            if let Some((p, a)) = tie {
-                ja[p] += a * pr.d_params[r][0];
-            }
-            let jb = &dpose[r];
-            // Lower triangles only; filled up below.
-            for i in 0..m {
-                let a = ja[i];
-                for j in 0..=i {
-                    b.u[(i, j)] += a * ja[j];
-                }
-                for k in 0..6 {
-                    b.w[(i, k)] += a * jb[k];
-                }
-                b.ga[i] += res * a;
-            }
-            for i in 0..6 {
-                for j in 0..=i {
-                    b.v[(i, j)] += jb[i] * jb[j];
-                }
-                b.gb[i] += res * jb[i];
-            }
-            b.cost += res * res;
+    for i in 0..m {
+        for k in 0..m {
+            b.u[(i, k)] = at(i, k);
         }
+        for k in 0..6 {
+            b.w[(i, k)] = at(i, m + k);
+        }
+        b.ga[i] = at(i, n);
     }
-    b.u.fill_upper_triangle_with_lower_triangle();
-    b.v.fill_upper_triangle_with_lower_triangle();
+    for i in 0..6 {
+        for k in 0..6 {
+            b.v[(i, k)] = at(m + i, m + k);
+        }
+        b.gb[i] = at(m + i, n);
+    }
     Some(b)
+}
+
+/// `A^T A` (row-major, `cols x cols`) of the `rows x cols` matrix stored
+/// by columns in `a`, by `matrixmultiply` (blocked, with the CPU's vector
+/// instructions chosen at run time).
+fn gram(a: &[f64], rows: usize, cols: usize) -> Vec<f64> {
+    assert_eq!(a.len(), rows * cols, "gram: storage does not match the shape");
+    let mut c = vec![0.0f64; cols * cols];
+    // SAFETY: `a` holds `rows * cols` elements (asserted); A^T is read with
+    // row stride `rows` and column stride 1, A with row stride 1 and column
+    // stride `rows`, both within `a`; `c` holds `cols * cols` elements
+    // written with row stride `cols`, column stride 1; `c` does not alias `a`.
+    unsafe {
+        matrixmultiply::dgemm(
+            cols,
+            rows,
+            cols,
+            1.0,
+            a.as_ptr(),
+            rows as isize,
+            1,
+            a.as_ptr(),
+            1,
+            rows as isize,
+            0.0,
+            c.as_mut_ptr(),
+            cols as isize,
+            1,
+        );
+    }
+    c
 }
 
 /// Sum of squared residuals; `None` if a point falls outside the camera's
@@ -339,12 +381,12 @@ pub fn refine(
     let mut nu = 2.0;
     let mut iterations = 0;
     let npoints: usize = views.iter().map(|v| v.object.len()).sum();
-    let stop = loop {
+    let (stop, final_blocks) = loop {
         if cost <= 1e-28 * npoints.max(1) as f64 {
-            break StopReason::ExactFit;
+            break (StopReason::ExactFit, None);
         }
         if iterations >= options.max_iterations {
-            break StopReason::MaxIterations;
+            break (StopReason::MaxIterations, None);
         }
         iterations += 1;
         let blocks: Option<Vec<Blocks>> =
@@ -395,10 +437,10 @@ pub fn refine(
             }
         }
         if converged_by_prediction {
-            break StopReason::CostConverged;
+            break (StopReason::CostConverged, Some(blocks));
         }
         let Some((c, p, tc, step, norm)) = accepted else {
-            break StopReason::NoFurtherDecrease;
+            break (StopReason::NoFurtherDecrease, Some(blocks));
         };
         let decrease = (cost - tc) / cost;
         camera = c;
@@ -408,12 +450,12 @@ pub fn refine(
         // steps: a heavily damped step is small without being final.
         if lambda < 1.0 {
             if step <= options.step_tolerance * (norm + options.step_tolerance) {
-                break StopReason::StepConverged;
+                break (StopReason::StepConverged, None);
             }
             if decrease <= options.cost_tolerance {
-                break StopReason::CostConverged;
+                break (StopReason::CostConverged, None);
             }
         }
     };
-    Ok(Refined { camera, poses, cost, iterations, stop_reason: stop })
+    Ok(Refined { camera, poses, cost, iterations, stop_reason: stop, final_blocks })
 }
