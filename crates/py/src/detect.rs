@@ -40,17 +40,38 @@ pub fn gray_from_array(a: &PyReadonlyArrayDyn<'_, u8>, name: &str) -> PyResult<G
     if h == 0 || w == 0 {
         return Err(invalid(format!("{name} is empty ({h} x {w}); pass a real image")));
     }
+    // Contiguous arrays (the usual case) are copied as slices: iterating a
+    // dynamic-dimension view element by element costs ~2 ns a pixel (27 ms
+    // for 12 MP, five times the detection itself).
     let data: Vec<u8> = if shape.len() == 2 {
-        v.iter().copied().collect()
-    } else {
-        let v3 = v.into_dimensionality::<numpy::ndarray::Ix3>().map_err(|e| invalid(e.to_string()))?;
-        let mut out = Vec::with_capacity(h * w);
-        for y in 0..h {
-            for x in 0..w {
-                out.push(luma(v3[[y, x, 0]], v3[[y, x, 1]], v3[[y, x, 2]]));
+        let v2 = v.into_dimensionality::<numpy::ndarray::Ix2>().map_err(|e| invalid(e.to_string()))?;
+        match v2.as_slice() {
+            Some(s) => s.to_vec(),
+            None => {
+                let mut out = Vec::with_capacity(h * w);
+                for row in v2.rows() {
+                    match row.as_slice() {
+                        Some(r) => out.extend_from_slice(r),
+                        None => out.extend(row.iter().copied()),
+                    }
+                }
+                out
             }
         }
-        out
+    } else {
+        let v3 = v.into_dimensionality::<numpy::ndarray::Ix3>().map_err(|e| invalid(e.to_string()))?;
+        match v3.as_slice() {
+            Some(s) => s.chunks_exact(3).map(|p| luma(p[0], p[1], p[2])).collect(),
+            None => {
+                let mut out = Vec::with_capacity(h * w);
+                for y in 0..h {
+                    for x in 0..w {
+                        out.push(luma(v3[[y, x, 0]], v3[[y, x, 1]], v3[[y, x, 2]]));
+                    }
+                }
+                out
+            }
+        }
     };
     Ok(Gray { data, width: w, height: h })
 }
