@@ -329,12 +329,13 @@ pub fn calibrate(views: &[View], image_size: [f64; 2], options: &Options) -> Res
     let mut total = 0.0;
     let mut count = 0usize;
     for (v, p) in views.iter().zip(&poses) {
+        let rot = p.rotation();
         let res: Vec<[f64; 2]> = v
             .object
             .iter()
             .zip(&v.image)
             .map(|(x, m)| {
-                let q = camera.project_board_point(p, x).unwrap_or([f64::INFINITY; 2]);
+                let q = camera.project(&(rot * x + p.tvec)).unwrap_or([f64::INFINITY; 2]);
                 [m[0] - q[0], m[1] - q[1]]
             })
             .collect();

@@ -184,31 +184,28 @@ pub(crate) struct Blocks {
 /// region.
 ///
 /// The view's Jacobian `J = [J_a | J_b]` (packed camera parameters, then
-/// the pose; two rows per point) and its residuals `r` are stored by
-/// columns as `[J | r]`; one matrix product `[J | r]^T [J | r]` then holds
-/// `U`, `W`, `V`, the gradients `J^T r` and the cost `r^T r`.
+/// the pose; two rows per point) and its residuals `r` are stored by rows
+/// as `[J | r]`; one matrix product `[J | r]^T [J | r]` then holds `U`,
+/// `W`, `V`, the gradients `J^T r` and the cost `r^T r`.
 pub(crate) fn view_blocks(camera: &Camera, par: &Parameterization, pose: &Pose, view: &View) -> Option<Blocks> {
     let (idx, tie) = par.packing();
     let m = idx.len().min(M);
     let n = m + 6;
     let rows = 2 * view.object.len();
     let prepared = PreparedPose::new(pose);
-    // Column c of [J | r] is jac[c * rows..(c + 1) * rows].
+    // Row k of [J | r] is jac[k * (n + 1)..(k + 1) * (n + 1)].
     let mut jac = vec![0.0f64; (n + 1) * rows];
-    for (k, (x, obs)) in view.object.iter().zip(&view.image).enumerate() {
+    for ((x, obs), block) in view.object.iter().zip(&view.image).zip(jac.chunks_exact_mut(2 * (n + 1))) {
         let (pr, dpose) = camera.project_board_with_jacobian(&prepared, x)?;
-        for r in 0..2 {
-            let row = 2 * k + r;
+        for (r, row) in block.chunks_exact_mut(n + 1).enumerate() {
             for (p, &i) in idx.iter().take(m).enumerate() {
-                jac[p * rows + row] = pr.d_params[r][i];
+                row[p] = pr.d_params[r][i];
             }
             if let Some((p, a)) = tie {
-                jac[p * rows + row] += a * pr.d_params[r][0];
+                row[p] += a * pr.d_params[r][0];
             }
-            for c in 0..6 {
-                jac[(m + c) * rows + row] = dpose[r][c];
-            }
-            jac[n * rows + row] = obs[r] - pr.pixel[r];
+            row[m..n].copy_from_slice(&dpose[r]);
+            row[n] = obs[r] - pr.pixel[r];
         }
     }
     let h = gram(&jac, rows, n + 1);
@@ -240,14 +237,14 @@ pub(crate) fn view_blocks(camera: &Camera, par: &Parameterization, pose: &Pose, 
 }
 
 /// `A^T A` (row-major, `cols x cols`) of the `rows x cols` matrix stored
-/// by columns in `a`, by `matrixmultiply` (blocked, with the CPU's vector
+/// by rows in `a`, by `matrixmultiply` (blocked, with the CPU's vector
 /// instructions chosen at run time).
 fn gram(a: &[f64], rows: usize, cols: usize) -> Vec<f64> {
     assert_eq!(a.len(), rows * cols, "gram: storage does not match the shape");
     let mut c = vec![0.0f64; cols * cols];
     // SAFETY: `a` holds `rows * cols` elements (asserted); A^T is read with
-    // row stride `rows` and column stride 1, A with row stride 1 and column
-    // stride `rows`, both within `a`; `c` holds `cols * cols` elements
+    // row stride 1 and column stride `cols`, A with row stride `cols` and
+    // column stride 1, both within `a`; `c` holds `cols * cols` elements
     // written with row stride `cols`, column stride 1; `c` does not alias `a`.
     unsafe {
         matrixmultiply::dgemm(
@@ -256,11 +253,11 @@ fn gram(a: &[f64], rows: usize, cols: usize) -> Vec<f64> {
             cols,
             1.0,
             a.as_ptr(),
-            rows as isize,
             1,
+            cols as isize,
             a.as_ptr(),
+            cols as isize,
             1,
-            rows as isize,
             0.0,
             c.as_mut_ptr(),
             cols as isize,

@@ -272,7 +272,9 @@ fn rodrigues_coefficients(theta: f64) -> (f64, f64, f64, f64) {
 /// sin(theta) [k]x` with `k = r/theta` (the lecture's matrix form,
 /// corrected). Accurate for all theta, including theta -> 0.
 pub fn rodrigues(r: &Vector3<f64>) -> Matrix3<f64> {
-    rodrigues_with_jacobian(r).0
+    let (a, b, _, _) = rodrigues_coefficients(r.norm());
+    let k = skew(r);
+    Matrix3::identity() + k * a + k * k * b
 }
 
 /// [`rodrigues`] and its Jacobian: `jac[m]` is `dR/dr_m`,
