@@ -13,39 +13,49 @@ with ``R`` a Rodrigues vector; ``K = [[fx, skew, cx], [0, fy, cy], [0, 0,
 """
 
 from . import _camcal
-from . import synth
-from .calib import board_points, calibrate
-from .calibration import DIST_ORDER, MODEL_PARAMETERS, PARAMETER_NAMES, Calibration
-from .detect import Detection, detect_chessboard, detect_chessboard_files, detect_chessboards, read_image
-from .undistort import new_camera_matrix, rectify_camera_matrix, undistort_image, undistort_map
-from .errors import CamcalError, DegenerateError, ImageError, InvalidInputError, NotConvergedError
-from .uncertainty import projection_uncertainty
-from .outliers import reject_outliers
-from .crossval import compare, cross_validate
-from .guidance import GuidanceWarning, capture_guidance
-from .select import select_model
-from .geometry import (
-    back_project_to_plane,
-    compose_poses,
-    convert_pixel_convention,
-    euler_to_matrix,
-    image_plane_to_pixel,
-    intrinsic_matrix,
-    invert_pose,
-    matrix_to_euler,
-    nearest_rotation,
-    physical_parameters,
-    pixel_to_image_plane,
-    project_camera_points,
-    project_points,
-    rodrigues,
-    rotation_2d,
-    rotation_to_rodrigues,
-    undistort_points,
-    unproject_points,
-)
 
 __version__ = _camcal.__version__
+
+# The public names and the submodule each comes from. They are imported on
+# first use (PEP 562), so ``import camcal`` and the ``camcal`` command load
+# only what they use (numpy and the judging modules when a command needs
+# them, never the renderer or the report for ``camcal calibrate``);
+# ``camcal.X`` and ``from camcal import X`` work as for eager imports.
+_LAZY = {
+    "calib": ("board_points", "calibrate"),
+    "calibration": ("DIST_ORDER", "MODEL_PARAMETERS", "PARAMETER_NAMES", "Calibration"),
+    "detect": ("Detection", "detect_chessboard", "detect_chessboard_files", "detect_chessboards", "read_image"),
+    "undistort": ("new_camera_matrix", "rectify_camera_matrix", "undistort_image", "undistort_map"),
+    "errors": ("CamcalError", "DegenerateError", "ImageError", "InvalidInputError", "NotConvergedError"),
+    "uncertainty": ("projection_uncertainty",),
+    "outliers": ("reject_outliers",),
+    "crossval": ("compare", "cross_validate"),
+    "guidance": ("GuidanceWarning", "capture_guidance"),
+    "select": ("select_model",),
+    "geometry": (
+        "back_project_to_plane",
+        "compose_poses",
+        "convert_pixel_convention",
+        "euler_to_matrix",
+        "image_plane_to_pixel",
+        "intrinsic_matrix",
+        "invert_pose",
+        "matrix_to_euler",
+        "nearest_rotation",
+        "physical_parameters",
+        "pixel_to_image_plane",
+        "project_camera_points",
+        "project_points",
+        "rodrigues",
+        "rotation_2d",
+        "rotation_to_rodrigues",
+        "undistort_points",
+        "unproject_points",
+    ),
+}
+_ORIGIN = {name: module for module, names in _LAZY.items() for name in names}
+#: Submodules that were attributes of the package when it imported them eagerly.
+_SUBMODULES = ("synth", "models") + tuple(_LAZY)
 
 
 def load(path):
@@ -55,4 +65,21 @@ def load(path):
     return _load(path)
 
 
-__all__ = [name for name in dir() if not name.startswith("_")]
+def __getattr__(name):
+    import importlib
+
+    module = _ORIGIN.get(name)
+    if module is not None:
+        value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+        globals()[name] = value
+        return value
+    if name in _SUBMODULES:
+        return importlib.import_module(f"{__name__}.{name}")  # sets the attribute
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_ORIGIN) | set(_SUBMODULES))
+
+
+__all__ = sorted({"load", *_ORIGIN, *_SUBMODULES})

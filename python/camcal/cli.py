@@ -16,17 +16,17 @@ from __future__ import annotations
 import argparse
 import contextlib
 import importlib
-import inspect
-import json
 import math
+import os
 import re
 import sys
 from pathlib import Path
 
-import numpy as np
+from . import _files
+from ._names import DIST_NAMES, DIST_ORDER, FISHEYE_MODELS, MODEL_PARAMETERS, PARAMETER_NAMES
 
-from . import io
-from .calibration import DIST_NAMES, DIST_ORDER, FISHEYE_MODELS, MODEL_PARAMETERS, PARAMETER_NAMES
+# numpy and the numeric modules are imported where they are used (for
+# ``camcal calibrate``: while the photos are being read, see cmd_calibrate).
 
 __all__ = ["main", "build_parser", "parse_pattern", "parse_square", "parse_fix", "find_images", "CliError",
            "EXIT_OK", "EXIT_FAILURE", "EXIT_USAGE", "EXIT_INPUT", "EXIT_EXISTS"]
@@ -210,12 +210,9 @@ class Output:
 
     def __init__(self, quiet: bool = False):
         self.quiet = quiet
-        try:
-            import rich  # noqa: F401
+        import importlib.util
 
-            self.rich = True
-        except ImportError:
-            self.rich = False
+        self.rich = importlib.util.find_spec("rich") is not None  # imported only when used
 
     def _console(self, stderr=False):
         from rich.console import Console
@@ -307,14 +304,48 @@ def _check_outputs(paths, force: bool, *, in_new_dir: bool = False) -> None:
             continue
         if in_new_dir:
             if p.exists() and not force:
-                raise io.OutputExistsError(f"{p} exists; pass --force to overwrite it")
+                raise _files.OutputExistsError(f"{p} exists; pass --force to overwrite it")
         else:
-            io.check_writable(p, force=force)
+            _files.check_writable(p, force=force)
 
 
-def _detect(api, out: Output, files, pattern, allow_partial: bool):
-    """Detections in chunks (for the progress bar): Detection, None or an
-    error instance per file."""
+def _background_start(api):
+    """The compiled pipeline's ``start_detect_chessboard_files``, unless
+    ``api.detect_chessboard_files`` was replaced (tests) or the build has none."""
+    fn = vars(api).get("detect_chessboard_files")
+    if fn is not None:
+        genuine = sys.modules.get(f"{api.__name__}.detect")
+        if genuine is None or fn is not getattr(genuine, "detect_chessboard_files", None):
+            return None
+    return getattr(getattr(api, "_camcal", None), "start_detect_chessboard_files", None)
+
+
+def _detect(api, out: Output, files, pattern, allow_partial: bool, while_reading=None):
+    """Detections: Detection, None or an error instance per file.
+
+    The compiled pipeline reads and detects in the background, one task per
+    file (decode and detection of an image together) on every core, while
+    ``while_reading()`` runs here (the numeric imports); the progress bar
+    follows file by file. Without it (or with ``detect_chessboard_files``
+    replaced), chunks of files for the progress bar."""
+    start = _background_start(api)
+    if start is not None:
+        job = start([str(f) for f in files], (int(pattern[0]), int(pattern[1])), bool(allow_partial))
+        if while_reading is not None:
+            while_reading()
+        with out.progress("detecting corners", len(files)) as advance:
+            seen, total = 0, job.total()
+            while seen < total and job.running():
+                n = job.wait(seen, 0.5)  # the GIL is released while waiting
+                advance(n - seen)
+                seen = n
+            raw = job.results()
+        from .detect import _file_results
+
+        return _file_results(raw)
+    if while_reading is not None:
+        while_reading()
+    _need(api, "detect_chessboard_files")
     results = []
     with out.progress("detecting corners", len(files)) as advance:
         for i in range(0, len(files), CHUNK):
@@ -322,6 +353,14 @@ def _detect(api, out: Output, files, pattern, allow_partial: bool):
             results += list(api.detect_chessboard_files(chunk, pattern, allow_partial=allow_partial))
             advance(len(chunk))
     return results
+
+
+def _calibrate_imports():
+    """What ``camcal calibrate`` needs after the detection (imported while
+    the photos are read)."""
+    import numpy  # noqa: F401
+
+    from . import calib, detect, guidance, io, judge, outliers, uncertainty  # noqa: F401
 
 
 def _classify(api, files, results, allow_partial: bool):
@@ -340,7 +379,9 @@ def _classify(api, files, results, allow_partial: bool):
     return used, rejected, unreadable
 
 
-def _object_points(ids, square: float) -> np.ndarray:
+def _object_points(ids, square: float):
+    import numpy as np
+
     ids = np.asarray(ids, dtype=float).reshape(-1, 2)
     return np.c_[ids[:, 0] * square, ids[:, 1] * square, np.zeros(len(ids))]
 
@@ -374,8 +415,8 @@ def cmd_calibrate(args, out: Output) -> int:
                        f"(its parameters: {', '.join(allowed)})", EXIT_USAGE)
     output = Path(args.output)
     try:
-        fmt = io.format_for_path(output)
-    except io.FormatError as exc:
+        fmt = _files.format_for_path(output)
+    except _files.FormatError as exc:
         raise CliError(str(exc), EXIT_USAGE) from None
     if fmt in ("ros", "opencv") and args.model == "double_sphere":
         raise CliError(f"-o {output}: OpenCV and ROS files cannot hold the double_sphere model; write .json "
@@ -396,9 +437,9 @@ def cmd_calibrate(args, out: Output) -> int:
     files = find_images(args.paths)
 
     api = _api()
-    _need(api, "calibrate", "detect_chessboard_files")
     out.info(f"detecting a {args.pattern[0]}x{args.pattern[1]} chessboard in {len(files)} images")
-    results = _detect(api, out, files, args.pattern, args.allow_partial)
+    results = _detect(api, out, files, args.pattern, args.allow_partial, while_reading=_calibrate_imports)
+    _need(api, "calibrate")
     used, rejected, unreadable = _classify(api, files, results, args.allow_partial)
     for f, reason in rejected:
         if reason.startswith("unreadable"):
@@ -423,9 +464,13 @@ def cmd_calibrate(args, out: Output) -> int:
             images = None
     size = (int(size[0]), int(size[1]))
 
+    import numpy as np
+
+    from . import io
+    from .judge import calibrate_and_judge, print_judgement  # model choice, outliers, uncertainty, guidance
+
     obj = [_object_points(d.ids, square) for _, d in used]
     img = [np.asarray(d.corners, dtype=float).reshape(-1, 2) for _, d in used]
-    from .judge import calibrate_and_judge, print_judgement  # model choice, outliers, uncertainty, guidance
 
     calib, kept = calibrate_and_judge(api, out, obj, img, size, args, fix, names=[Path(f).name for f, _ in used])
     used = [used[i] for i in kept]
@@ -490,6 +535,10 @@ def cmd_compare(args, out: Output) -> int:
 
 
 def cmd_detect(args, out: Output) -> int:
+    import numpy as np
+
+    from . import io
+
     output = Path(args.output) if args.output else None
     draw = Path(args.draw) if args.draw else None
     files = find_images(args.paths)
@@ -526,6 +575,8 @@ def cmd_detect(args, out: Output) -> int:
               ["file", "board", "corners"], rows, "llr")
     if output is not None:
         doc = {"format": "camcal-corners", "format_version": 1, "pattern": list(args.pattern), "images": records}
+        import json
+
         io.atomic_write(output, (json.dumps(doc, indent=1) + "\n").encode(), force=args.force)
         out.info(f"wrote {output}")
     if draw is not None:
@@ -545,7 +596,10 @@ def _draw_detection(image, det, path, *, force: bool) -> None:
     """The image with its corners, rows joined in order, and ids, as PNG."""
     import io as _bytes
 
+    import numpy as np
     from matplotlib.figure import Figure
+
+    from . import io
 
     h, w = image.shape[:2]
     fig = Figure(figsize=(w / 100, h / 100), dpi=100)
@@ -575,6 +629,10 @@ def _draw_detection(image, det, path, *, force: bool) -> None:
 
 
 def cmd_undistort(args, out: Output) -> int:
+    import numpy as np
+
+    from . import io
+
     files = find_images(args.images)
     outdir = Path(args.output)
     if outdir.exists() and not outdir.is_dir():
@@ -620,6 +678,8 @@ def _undistorted_camera(api, calib, args):
     """The pinhole camera of the undistorted images and a description:
     ``--fov`` (a centred pinhole of that horizontal field of view) or
     ``--alpha`` (default 0)."""
+    import numpy as np
+
     fov = getattr(args, "fov", None)
     if fov is not None:
         _need(api, "rectify_camera_matrix")
@@ -666,6 +726,8 @@ def cmd_board(args, out: Output) -> int:
 
 
 def cmd_convert(args, out: Output) -> int:
+    from . import io
+
     src, dst = Path(args.input), Path(args.output)
     try:
         io.format_for_path(dst, args.format)
@@ -679,13 +741,15 @@ def cmd_convert(args, out: Output) -> int:
 def cmd_demo(args, out: Output) -> int:
     outdir = Path(args.output)
     if outdir.exists() and any(outdir.iterdir()) and not args.force:
-        raise io.OutputExistsError(f"{outdir} exists and is not empty; pass --force to write into it")
+        raise _files.OutputExistsError(f"{outdir} exists and is not empty; pass --force to write into it")
     try:
         demo = importlib.import_module(f"{__package__ or 'camcal'}.demo")
     except ModuleNotFoundError:
         raise CliError("the demo is not available in this camcal build (no camcal.demo module)") from None
     kwargs = {}
     try:
+        import inspect
+
         if "force" in inspect.signature(demo.run).parameters:
             kwargs["force"] = args.force
     except (TypeError, ValueError):
@@ -792,7 +856,7 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Read camcal JSON, OpenCV YAML or ROS YAML; write the format of OUT's name.")
     p.add_argument("input", metavar="IN")
     p.add_argument("output", metavar="OUT", help=".json camcal, .yaml OpenCV, *ros*.yaml ROS")
-    p.add_argument("--format", choices=io.FORMATS, help="output format (default: from OUT's name)")
+    p.add_argument("--format", choices=_files.FORMATS, help="output format (default: from OUT's name)")
     p.set_defaults(func=cmd_convert)
 
     p = sub.add_parser("demo", parents=[common, force], formatter_class=_Formatter, epilog=EPILOG,
@@ -809,7 +873,7 @@ def _exit_code_of(exc: BaseException, api) -> int | None:
         return exc.code
     if isinstance(exc, FileExistsError):
         return EXIT_EXISTS
-    if isinstance(exc, (FileNotFoundError, IsADirectoryError, NotADirectoryError, io.FormatError)):
+    if isinstance(exc, (FileNotFoundError, IsADirectoryError, NotADirectoryError, _files.FormatError)):
         return EXIT_INPUT
     image_error = _exception(api, "ImageError")
     if image_error is not None and isinstance(exc, image_error):
@@ -830,6 +894,11 @@ def main(argv=None) -> int:
     >>> main(["board", "--pattern", "9x6", "--square", "25mm", "-o", "board.pdf"])   # doctest: +SKIP
     0
     """
+    if "numpy" not in sys.modules:
+        # The command's linear algebra is small (tens of views, 19 camera
+        # parameters): OpenBLAS's threads cost more than they give there, and
+        # on a busy machine many times more; the parallel work is in Rust.
+        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     parser = build_parser()
     try:
         args = parser.parse_args(argv)

@@ -117,8 +117,14 @@ def detect_chessboard_files(paths, pattern, *, allow_partial=False):
     Detection has an ``image_size`` attribute ``(width, height)``.
     """
     cols, rows = _pattern(pattern)
+    return _file_results(_camcal.detect_chessboard_files([str(Path(p)) for p in paths], (cols, rows),
+                                                         bool(allow_partial)))
+
+
+def _file_results(raw):
+    """The compiled per-file results as :func:`detect_chessboard_files` returns them."""
     out = []
-    for status, value, size in _camcal.detect_chessboard_files([str(Path(p)) for p in paths], (cols, rows), bool(allow_partial)):
+    for status, value, size in raw:
         if status == "error":
             out.append(ImageError(value))
             continue

@@ -273,15 +273,16 @@ def _prepare(cal: Calibration, pts, distance):
     R, dR = rodrigues(rv, jacobian=True)
     R = np.asarray(R).reshape(n_views, 3, 3)
     dR = np.asarray(dR).reshape(n_views, 3, 3, 3)            # [view, m, row, col]
-    if finite:
-        X = _einsum("vba,vnb->vna", R, p[None, :, :] - tv[:, None, :])   # x_j = R^T (p - t)
-    else:
-        X = _einsum("vba,nb->vna", R, p)                                 # directions: R^T v
-    D = np.zeros((n_views, len(p), 3, 6))
-    D[..., :3] = _einsum("vmab,vnb->vnam", dR, X)                         # d(R x)/dr_m
-    if finite:
-        D[..., 3:] = np.eye(3)
-    G = _einsum("nij,vnjk->vnik", Jp, D) / n_views
+    n = len(p)
+    # x_j = R^T (p - t) (directions at infinity: R^T v), as (p - t) @ R
+    X = np.matmul(p[None, :, :] - tv[:, None, :] if finite else p[None, :, :], R)
+    # A[v, n, m, a] = d(R x)_a / dr_m = sum_b dR[v, m, a, b] x_b: one small
+    # matmul per view (no zero-padded 6-column tensor)
+    A = np.matmul(X, dR.reshape(n_views, 9, 3).transpose(0, 2, 1)).reshape(n_views, n, 3, 3)
+    Jv = Jp / n_views
+    G = np.empty((n_views, n, 2, 6))
+    G[..., :3] = _einsum("nia,vnma->vnim", Jv, A)
+    G[..., 3:] = Jv if finite else 0.0                       # d(R x + t)/dt = I
     ratio = _aspect_ratio(cal)
     if ratio is not None:  # fx = ratio * fy: the fy column carries the tie
         Ja = Ja.copy()
@@ -298,8 +299,11 @@ def _covariances(cal: Calibration, pts, distance):
     blocks = joint_blocks(cal)
     S, Vi, Y = blocks["schur_inverse"], blocks["pose_inverse"], blocks["coupling"]
     valid, Ja, G = _prepare(cal, pts, distance)
-    Z = Ja - _einsum("vnik,vak->nia", G, Y)
-    cov = _einsum("nia,ab,njb->nij", Z, S, Z) + _einsum("vnik,vkl,vnjl->nij", G, Vi, G)
+    n_views, n = G.shape[:2]
+    Z = Ja - np.tensordot(G, Y, axes=([0, 3], [0, 2]))                  # J_a - sum_j G_j Y_j^T
+    cov = np.matmul(np.matmul(Z, S), np.swapaxes(Z, 1, 2))              # Z S^+ Z^T
+    GV = np.matmul(G.reshape(n_views, 2 * n, 6), Vi).reshape(G.shape)   # G_j V_j^-1
+    cov += _einsum("vnik,vnjk->nij", GV, G)                            # + sum_j G_j V_j^-1 G_j^T
     cov = 0.5 * (cov + np.swapaxes(cov, 1, 2))
     cov = cov * sigma * sigma if math.isfinite(sigma) else np.full_like(cov, np.inf)
     cov[~valid] = np.nan

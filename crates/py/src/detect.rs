@@ -6,6 +6,8 @@ use numpy::{IntoPyArray, PyReadonlyArrayDyn};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rayon::prelude::*;
+use std::sync::{Arc, Condvar, Mutex};
+use std::time::Duration;
 
 use crate::arrays::from_rows;
 use crate::errors::{from_detect, invalid, raise};
@@ -172,29 +174,61 @@ fn read_image<'py>(py: Python<'py>, path: &str) -> PyResult<Bound<'py, numpy::Py
     Ok(Array2::from_shape_vec((g.height, g.width), g.data).expect("shape").into_pyarray(py))
 }
 
-/// Per file: `("ok", detection dict or None, (width, height))` or `("error", message, None)`.
-#[pyfunction]
-fn detect_chessboard_files<'py>(
-    py: Python<'py>,
-    paths: Vec<String>,
-    pattern: (usize, usize),
-    allow_partial: bool,
-) -> PyResult<Vec<(String, Py<PyAny>, Option<(usize, usize)>)>> {
-    let opts = options(allow_partial);
-    // Unreadable files are reported per file; a detector error (a bad
-    // pattern for these images) is the caller's argument: raised.
-    let results: Vec<Result<Result<(Option<Detection>, (usize, usize)), camcal_detect::Error>, String>> = py.detach(|| {
-        paths
-            .par_iter()
-            .map(|p| {
-                let g = load_gray(p)?;
-                Ok(run(&g, pattern, &opts).map(|d| (d, (g.width, g.height))))
-            })
-            .collect()
-    });
+/// One file's outcome: unreadable (`Err(message)`), or the detector's
+/// answer with the image size.
+type FileResult = Result<Result<(Option<Detection>, (usize, usize)), camcal_detect::Error>, String>;
+
+/// Reads and detects every file on rayon's pool, one task per file (decode
+/// and detection of an image in the same task, so both cores stay busy to
+/// the end); `done` counts finished files.
+fn detect_files(paths: &[String], pattern: (usize, usize), opts: &DetectOptions, done: &Progress) -> Vec<FileResult> {
+    paths
+        .par_iter()
+        .map(|p| {
+            let r = load_gray(p).map(|g| run(&g, pattern, opts).map(|d| (d, (g.width, g.height))));
+            done.advance();
+            r
+        })
+        .collect()
+}
+
+/// A counter of finished files that a waiting thread can sleep on.
+#[derive(Default)]
+struct Progress {
+    count: Mutex<usize>,
+    changed: Condvar,
+}
+
+impl Progress {
+    fn advance(&self) {
+        let mut n = self.count.lock().unwrap_or_else(|e| e.into_inner());
+        *n += 1;
+        self.changed.notify_all();
+    }
+
+    fn get(&self) -> usize {
+        *self.count.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// Blocks until the count exceeds `seen` or `timeout` passes; returns the count.
+    fn wait_past(&self, seen: usize, timeout: Duration) -> usize {
+        let n = self.count.lock().unwrap_or_else(|e| e.into_inner());
+        let (n, _) = self
+            .changed
+            .wait_timeout_while(n, timeout, |n| *n <= seen)
+            .unwrap_or_else(|e| e.into_inner());
+        *n
+    }
+}
+
+type FileOut = (String, Py<PyAny>, Option<(usize, usize)>);
+
+/// The Python form of the results (see `detect_chessboard_files`).
+fn files_to_py(py: Python<'_>, paths: &[String], results: Vec<FileResult>) -> PyResult<Vec<FileOut>> {
     let mut out = Vec::with_capacity(results.len());
     for (path, r) in paths.iter().zip(results) {
         let r = match r {
+            // a detector error (a bad pattern for these images) is the caller's argument: raised
             Ok(Err(e)) => return Err(invalid(format!("{path}: {}", e.message()))),
             Ok(Ok(v)) => Ok(v),
             Err(m) => Err(m),
@@ -213,11 +247,88 @@ fn detect_chessboard_files<'py>(
     Ok(out)
 }
 
+/// Per file: `("ok", detection dict or None, (width, height))` or `("error", message, None)`.
+#[pyfunction]
+fn detect_chessboard_files(
+    py: Python<'_>,
+    paths: Vec<String>,
+    pattern: (usize, usize),
+    allow_partial: bool,
+) -> PyResult<Vec<FileOut>> {
+    let opts = options(allow_partial);
+    // Unreadable files are reported per file.
+    let results = py.detach(|| detect_files(&paths, pattern, &opts, &Progress::default()));
+    files_to_py(py, &paths, results)
+}
+
+/// `detect_chessboard_files` running in the background (the caller goes on
+/// with other work, e.g. its imports, and can show progress):
+/// `start_detect_chessboard_files(...)` returns at once; `done()`, `wait()`
+/// and `results()` (the same list as `detect_chessboard_files`).
+#[pyclass(module = "camcal._camcal", frozen)]
+struct DetectFilesJob {
+    paths: Arc<Vec<String>>,
+    progress: Arc<Progress>,
+    handle: Mutex<Option<std::thread::JoinHandle<Vec<FileResult>>>>,
+}
+
+#[pymethods]
+impl DetectFilesJob {
+    /// Number of files.
+    fn total(&self) -> usize {
+        self.paths.len()
+    }
+
+    /// Number of files finished so far.
+    fn done(&self) -> usize {
+        self.progress.get()
+    }
+
+    /// Whether the background work is still going (false once it ended,
+    /// also if it failed).
+    fn running(&self) -> bool {
+        self.handle.lock().unwrap_or_else(|e| e.into_inner()).as_ref().is_some_and(|h| !h.is_finished())
+    }
+
+    /// Waits (GIL released) until more than `seen` files are finished or
+    /// `timeout` seconds pass; returns the number finished.
+    #[pyo3(signature = (seen, timeout))]
+    fn wait(&self, py: Python<'_>, seen: usize, timeout: f64) -> usize {
+        let timeout = Duration::from_secs_f64(timeout.clamp(0.0, 3600.0));
+        py.detach(|| self.progress.wait_past(seen, timeout))
+    }
+
+    /// Waits for the end and returns the per-file results (once).
+    fn results(&self, py: Python<'_>) -> PyResult<Vec<FileOut>> {
+        let handle = self.handle.lock().unwrap_or_else(|e| e.into_inner()).take();
+        let handle = handle.ok_or_else(|| invalid("results() was already taken".to_string()))?;
+        let results = py
+            .detach(|| handle.join())
+            .map_err(|_| pyo3::exceptions::PyRuntimeError::new_err("chessboard detection panicked"))?;
+        files_to_py(py, &self.paths, results)
+    }
+}
+
+#[pyfunction]
+fn start_detect_chessboard_files(paths: Vec<String>, pattern: (usize, usize), allow_partial: bool) -> PyResult<DetectFilesJob> {
+    let opts = options(allow_partial);
+    let paths = Arc::new(paths);
+    let progress = Arc::new(Progress::default());
+    let (p, g) = (Arc::clone(&paths), Arc::clone(&progress));
+    let handle = std::thread::Builder::new()
+        .name("camcal-detect".into())
+        .spawn(move || detect_files(&p, pattern, &opts, &g))
+        .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(format!("cannot start the detection thread: {e}")))?;
+    Ok(DetectFilesJob { paths, progress, handle: Mutex::new(Some(handle)) })
+}
+
 /// Registers the functions.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(detect_chessboard, m)?)?;
     m.add_function(wrap_pyfunction!(detect_chessboards, m)?)?;
     m.add_function(wrap_pyfunction!(detect_chessboard_files, m)?)?;
+    m.add_function(wrap_pyfunction!(start_detect_chessboard_files, m)?)?;
+    m.add_class::<DetectFilesJob>()?;
     m.add_function(wrap_pyfunction!(read_image, m)?)?;
     Ok(())
 }
