@@ -8,6 +8,7 @@
 //! coordinates.
 
 use crate::error::Error;
+use crate::scratch;
 
 /// A borrowed 8-bit grayscale image: `height` rows of `width` pixels, row
 /// `y` starting at byte `y * stride` of `data`.
@@ -94,8 +95,9 @@ impl<'a> GrayImage<'a> {
     }
 }
 
-/// An owned `f32` image, packed rows.
-#[derive(Clone, Debug)]
+/// An owned `f32` image, packed rows. Its buffer goes back to
+/// [`crate::scratch`] when it is dropped.
+#[derive(Debug)]
 pub(crate) struct Plane {
     pub w: usize,
     pub h: usize,
@@ -109,7 +111,7 @@ impl Plane {
         let k = k.max(1);
         let w = (img.width() / k).max(1);
         let h = (img.height() / k).max(1);
-        let mut data = vec![0f32; w * h];
+        let mut data = scratch::zeros(w * h);
         if k > img.width() || k > img.height() {
             // Degenerate (a side shorter than the factor): average whatever
             // part of each block exists.
@@ -209,12 +211,56 @@ impl Plane {
         r0 * (1.0 - fy) + r1 * fy
     }
 
+    /// [`Plane::bilinear`] at `N` points at once, with identical results:
+    /// the coordinate arithmetic and the interpolation run as loops over
+    /// the points (which vectorize), only the four loads per point are
+    /// scalar.
+    #[inline]
+    pub fn bilinear_n<const N: usize>(&self, xs: &[f32; N], ys: &[f32; N]) -> [f32; N] {
+        let (wm, hm) = ((self.w - 1) as f32, (self.h - 1) as f32);
+        let mut fx = [0f32; N];
+        let mut fy = [0f32; N];
+        let mut ix = [0i32; N];
+        let mut iy = [0i32; N];
+        for k in 0..N {
+            let x = if xs[k].is_finite() { xs[k].clamp(0.0, wm) } else { 0.0 };
+            let y = if ys[k].is_finite() { ys[k].clamp(0.0, hm) } else { 0.0 };
+            // Non-negative and below the side after the clamp: truncation
+            // is the floor and fits an i32 (planes are far smaller).
+            ix[k] = x as i32;
+            iy[k] = y as i32;
+            fx[k] = x - ix[k] as f32;
+            fy[k] = y - iy[k] as f32;
+        }
+        let mut q = [[0f32; 4]; N];
+        for k in 0..N {
+            let (x0, y0) = (ix[k] as usize, iy[k] as usize);
+            let x1 = (x0 + 1).min(self.w - 1);
+            let y1 = (y0 + 1).min(self.h - 1);
+            q[k] = [
+                self.data[y0 * self.w + x0],
+                self.data[y0 * self.w + x1],
+                self.data[y1 * self.w + x0],
+                self.data[y1 * self.w + x1],
+            ];
+        }
+        let mut out = [0f32; N];
+        for k in 0..N {
+            let r0 = q[k][0] * (1.0 - fx[k]) + q[k][1] * fx[k];
+            let r1 = q[k][2] * (1.0 - fx[k]) + q[k][3] * fx[k];
+            out[k] = r0 * (1.0 - fy[k]) + r1 * fy[k];
+        }
+        out
+    }
+
     /// Separable Gaussian blur with standard deviation `sigma` (pixels),
     /// kernel radius `ceil(3 sigma)`, borders replicated. `sigma <= 0`
     /// returns a copy.
     pub fn gaussian(&self, sigma: f32) -> Plane {
         if !(sigma > 0.0) {
-            return self.clone();
+            let mut data = scratch::zeros(self.data.len());
+            data.copy_from_slice(&self.data);
+            return Plane { w: self.w, h: self.h, data };
         }
         let r = (3.0 * sigma).ceil() as usize;
         let mut k: Vec<f32> = (0..=2 * r)
@@ -228,7 +274,7 @@ impl Plane {
         let (w, h) = (self.w, self.h);
         // Horizontal pass into tmp, using a padded row; accumulate shifted
         // copies of the row (vectorizes well).
-        let mut tmp = vec![0f32; w * h];
+        let mut tmp = scratch::zeros(w * h);
         let mut pad = vec![0f32; w + 2 * r];
         for y in 0..h {
             let row = &self.data[y * w..(y + 1) * w];
@@ -244,7 +290,7 @@ impl Plane {
             }
         }
         // Vertical pass: accumulate whole rows (vectorizes well).
-        let mut out = vec![0f32; w * h];
+        let mut out = scratch::zeros(w * h);
         for y in 0..h {
             let orow = &mut out[y * w..(y + 1) * w];
             for (i, &kv) in k.iter().enumerate() {
@@ -255,6 +301,13 @@ impl Plane {
                 }
             }
         }
+        scratch::release(tmp);
         Plane { w, h, data: out }
+    }
+}
+
+impl Drop for Plane {
+    fn drop(&mut self) {
+        scratch::release(std::mem::take(&mut self.data));
     }
 }

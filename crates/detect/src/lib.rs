@@ -153,6 +153,7 @@ pub mod grid;
 mod image;
 pub mod order;
 pub mod response;
+mod scratch;
 pub mod subpix;
 
 pub use crate::error::{Error, ErrorKind};

@@ -49,7 +49,7 @@ pub(crate) fn find_candidates(blurred: &Plane, min_response: f32, rel: f32, max_
         let ixy = 0.25 * (d[i + w + 1] - d[i + w - 1] - d[i - w + 1] + d[i - w - 1]);
         [ixx, ixy, iyy]
     };
-    let mut resp = vec![0f32; w * h];
+    let mut resp = crate::scratch::zeros(w * h);
     let mut lanes = [0f32; 8];
     for y in 1..h - 1 {
         let (rm, r0, rp) = ((y - 1) * w, y * w, (y + 1) * w);
@@ -77,16 +77,39 @@ pub(crate) fn find_candidates(blurred: &Plane, min_response: f32, rel: f32, max_
     let rmax = lanes.iter().fold(0f32, |a, &b| if b > a { b } else { a });
     let thr = min_response.max(rel * rmax);
     if !(rmax > thr) && rmax <= min_response {
+        crate::scratch::release(resp);
         return Vec::new();
     }
     let mut out = Vec::new();
+    // Local maxima: a vectorizable pre-pass keeps the pixels above the
+    // threshold that are the maximum of their 3 x 3 neighbourhood (a
+    // necessary condition of the 5 x 5 test below, which only those reach).
+    // `hmax[k]` holds the horizontal 3-maxima of row `y - 1 + k`.
+    let mut hmax = [vec![0f32; w], vec![0f32; w], vec![0f32; w]];
+    let row_max = |y: usize, o: &mut [f32]| {
+        let r = &resp[y * w..(y + 1) * w];
+        for (o, t) in o[1..w - 1].iter_mut().zip(r.windows(3)) {
+            *o = max2(max2(t[0], t[1]), t[2]);
+        }
+    };
+    row_max(2, &mut hmax[0]);
+    row_max(3, &mut hmax[1]);
+    let mut flags = vec![false; w];
     for y in 3..h - 3 {
+        hmax.rotate_left(1);
+        row_max(y + 1, &mut hmax[2]);
+        let r = &resp[y * w..(y + 1) * w];
+        let it = flags.iter_mut().zip(r).zip(hmax[0].iter().zip(&hmax[1]).zip(&hmax[2]));
+        for ((f, &v), ((&a, &b), &c)) in it {
+            // Branch-free (`max2`, `&`) so that the loop vectorizes.
+            *f = (v > thr) & (v >= max2(max2(a, b), c));
+        }
         for x in 3..w - 3 {
-            let i = y * w + x;
-            let r = resp[i];
-            if r <= thr || r < resp[i - 1] || r < resp[i + 1] || r < resp[i - w] || r < resp[i + w] {
+            if !flags[x] {
                 continue;
             }
+            let i = y * w + x;
+            let r = resp[i];
             let mut is_max = true;
             'nb: for dy in -2isize..=2 {
                 let row = (y as isize + dy) as usize * w;
@@ -139,7 +162,19 @@ pub(crate) fn find_candidates(blurred: &Plane, min_response: f32, rel: f32, max_
     let out = suppress_weak(out, w, h);
     let mut out = out;
     out.truncate(max_count);
+    crate::scratch::release(resp);
     out
+}
+
+/// `max(a, b)` as one `maxps` instruction (no NaN handling: the response
+/// is finite).
+#[inline(always)]
+fn max2(a: f32, b: f32) -> f32 {
+    if a > b {
+        a
+    } else {
+        b
+    }
 }
 
 /// Drops every candidate that lies within `SUPPRESS_RADIUS` of a candidate
@@ -192,10 +227,9 @@ fn ring_test(img: &Plane, p: [f32; 2], r: f32) -> bool {
         1.0, 0.9238795, 0.70710677, 0.38268343, 0.0, -0.38268343, -0.70710677, -0.9238795, -1.0, -0.9238795,
         -0.70710677, -0.38268343, 0.0, 0.38268343, 0.70710677, 0.9238795,
     ];
-    let mut v = [0f32; N];
-    for (i, s) in v.iter_mut().enumerate() {
-        *s = img.bilinear(p[0] + r * C[i], p[1] + r * C[(i + 12) % 16]);
-    }
+    let xs: [f32; N] = std::array::from_fn(|i| p[0] + r * C[i]);
+    let ys: [f32; N] = std::array::from_fn(|i| p[1] + r * C[(i + 12) % 16]);
+    let v = img.bilinear_n(&xs, &ys);
     let mean = v.iter().sum::<f32>() / N as f32;
     let (mn, mx) = v.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
     let band = 0.15 * (mx - mn);
