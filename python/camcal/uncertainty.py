@@ -248,10 +248,11 @@ def _pixels(cal, points, grid):
     return pts, None
 
 
-def _prepare(cal: Calibration, pts, distance):
-    """Camera-frame points, their board-frame coordinates in every view and
-    the Jacobians of the mean-frame projection: returns ``(valid, Ja, G)``
-    with ``Ja`` (n, 2, m) and ``G`` (V, n, 2, 6)."""
+def _geometry(cal: Calibration, pts, distance):
+    """The pieces both propagations share: ``valid`` (n,), ``Ja`` (n, 2,
+    m, with the aspect-ratio tie folded in), ``Jp`` (n, 2, 3) = dq/dp, the
+    points ``p`` (n, 3) (directions at infinity), ``finite``, and per view
+    ``R`` (V, 3, 3), ``dR`` (V, 3, 3, 3) [view, m, row, col], ``t`` (V, 3)."""
     K = np.asarray(cal.K, dtype=np.float64)
     dist = np.asarray(cal.dist, dtype=np.float64)
     rv = np.asarray(cal.rvecs, dtype=np.float64).reshape(-1, 3)
@@ -272,38 +273,76 @@ def _prepare(cal: Calibration, pts, distance):
     _, Ja, Jp = project_camera_points(p, K, dist, model=cal.model, jacobian=True)
     R, dR = rodrigues(rv, jacobian=True)
     R = np.asarray(R).reshape(n_views, 3, 3)
-    dR = np.asarray(dR).reshape(n_views, 3, 3, 3)            # [view, m, row, col]
-    n = len(p)
-    # x_j = R^T (p - t) (directions at infinity: R^T v), as (p - t) @ R
-    X = np.matmul(p[None, :, :] - tv[:, None, :] if finite else p[None, :, :], R)
-    # A[v, n, m, a] = d(R x)_a / dr_m = sum_b dR[v, m, a, b] x_b: one small
-    # matmul per view (no zero-padded 6-column tensor)
-    A = np.matmul(X, dR.reshape(n_views, 9, 3).transpose(0, 2, 1)).reshape(n_views, n, 3, 3)
-    Jv = Jp / n_views
-    G = np.empty((n_views, n, 2, 6))
-    G[..., :3] = _einsum("nia,vnma->vnim", Jv, A)
-    G[..., 3:] = Jv if finite else 0.0                       # d(R x + t)/dt = I
+    dR = np.asarray(dR).reshape(n_views, 3, 3, 3)
     ratio = _aspect_ratio(cal)
     if ratio is not None:  # fx = ratio * fy: the fy column carries the tie
         Ja = Ja.copy()
         Ja[:, :, 1] += ratio * Ja[:, :, 0]
         Ja[:, :, 0] = 0.0
+    return valid, Ja, Jp, p, finite, R, dR, tv
+
+
+def _prepare(cal: Calibration, pts, distance):
+    """Camera-frame points, their board-frame coordinates in every view and
+    the Jacobians of the mean-frame projection: returns ``(valid, Ja, G)``
+    with ``Ja`` (n, 2, m) and ``G`` (V, n, 2, 6)."""
+    valid, Ja, Jp, p, finite, R, dR, tv = _geometry(cal, pts, distance)
+    n_views, n = len(R), len(p)
+    # x_j = R^T (p - t) (directions at infinity: R^T v), as (p - t) @ R
+    X = np.matmul(p[None, :, :] - tv[:, None, :] if finite else p[None, :, :], R)
+    # A[v, n, m, a] = d(R x)_a / dr_m = sum_b dR[v, m, a, b] x_b
+    A = np.matmul(X, dR.reshape(n_views, 9, 3).transpose(0, 2, 1)).reshape(n_views, n, 3, 3)
+    Jv = Jp / n_views
+    G = np.empty((n_views, n, 2, 6))
+    G[..., :3] = _einsum("nia,vnma->vnim", Jv, A)
+    G[..., 3:] = Jv if finite else 0.0                       # d(R x + t)/dt = I
     return valid, Ja, G
 
 
+def _pose_tensors(R, dR, tv, finite):
+    """``P`` (V, 3, 6, 4) with ``d(R_j x_j + t_j)/db_j = P_j . (p, 1)`` (at
+    infinity ``(v, 0)``): every entry of the per-view pose derivative is
+    affine in the point, because ``x_j = R_j^T (p - t_j)``; so
+    ``d(R x)_a/dr_m = sum_c Q[m, a, c] (p - t)_c`` with ``Q_m = dR_m R^T``."""
+    n_views = len(R)
+    Q = np.matmul(dR, np.swapaxes(R, 1, 2)[:, None])          # [v, m, a, c] = (dR_m R^T)[a, c]
+    P = np.zeros((n_views, 3, 6, 4))
+    P[:, :, :3, :3] = np.transpose(Q, (0, 2, 1, 3))           # [v, a, m, c]
+    if finite:
+        P[:, :, :3, 3] = -np.einsum("vmac,vc->vam", Q, tv)
+        P[:, np.arange(3), 3 + np.arange(3), 3] = 1.0          # d t / d t = I, times the 1 of (p, 1)
+    return P
+
+
 def _covariances(cal: Calibration, pts, distance):
+    """The 2 x 2 projection covariances (n, 2, 2) of ``pts``.
+
+    ``G_j = Jp/V . D_j`` with ``D_j = P_j . p~`` affine in the homogeneous
+    point ``p~``, so the sums over the views collapse into small tensors
+    computed once (``H``: (3, 4, m), ``W``: (3, 4, 3, 4)) and the work per
+    pixel does not grow with the number of views:
+
+    ``sum_j G_j Y_j^T = Jp/V . (p~ . H)`` and
+    ``sum_j G_j V_j^-1 G_j^T = Jp/V . M . (Jp/V)^T``, ``M = p~ . W . p~``
+    (the same quantities as the direct sums of :func:`_prepare`'s ``G``, to
+    rounding)."""
     sigma = float(cal.sigma)
     if len(np.asarray(cal.rvecs).reshape(-1, 3)) == 0:
         raise InvalidInputError("this calibration holds no board poses, so its projection uncertainty is "
                                 "unknown (it was loaded from a format that stores only the camera model)")
     blocks = joint_blocks(cal)
     S, Vi, Y = blocks["schur_inverse"], blocks["pose_inverse"], blocks["coupling"]
-    valid, Ja, G = _prepare(cal, pts, distance)
-    n_views, n = G.shape[:2]
-    Z = Ja - np.tensordot(G, Y, axes=([0, 3], [0, 2]))                  # J_a - sum_j G_j Y_j^T
-    cov = np.matmul(np.matmul(Z, S), np.swapaxes(Z, 1, 2))              # Z S^+ Z^T
-    GV = np.matmul(G.reshape(n_views, 2 * n, 6), Vi).reshape(G.shape)   # G_j V_j^-1
-    cov += _einsum("vnik,vnjk->nij", GV, G)                            # + sum_j G_j V_j^-1 G_j^T
+    valid, Ja, Jp, p, finite, R, dR, tv = _geometry(cal, pts, distance)
+    n_views = len(R)
+    P = _pose_tensors(R, dR, tv, finite)
+    pt = np.concatenate([p, np.full((len(p), 1), 1.0 if finite else 0.0)], axis=1)   # (n, 4)
+    Jv = Jp / n_views
+    H = np.einsum("vakc,vdk->acd", P, Y, optimize=True)                    # sum_j P_j Y_j^T
+    Z = Ja - np.matmul(Jv, np.einsum("nc,acd->nad", pt, H, optimize=True))  # J_a - sum_j G_j Y_j^T
+    cov = np.matmul(np.matmul(Z, S), np.swapaxes(Z, 1, 2))                  # Z S^+ Z^T
+    W = np.einsum("vakc,vkl,vbld->acbd", P, Vi, P, optimize=True)          # sum_j P_j V_j^-1 P_j^T
+    M = np.einsum("nc,acbd,nd->nab", pt, W, pt, optimize=True)             # (n, 3, 3)
+    cov += np.matmul(np.matmul(Jv, M), np.swapaxes(Jv, 1, 2))               # + sum_j G_j V_j^-1 G_j^T
     cov = 0.5 * (cov + np.swapaxes(cov, 1, 2))
     cov = cov * sigma * sigma if math.isfinite(sigma) else np.full_like(cov, np.inf)
     cov[~valid] = np.nan
