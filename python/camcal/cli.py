@@ -320,17 +320,20 @@ def _background_start(api):
     return getattr(getattr(api, "_camcal", None), "start_detect_chessboard_files", None)
 
 
-def _detect(api, out: Output, files, pattern, allow_partial: bool, while_reading=None):
+def _detect(api, out: Output, files, pattern, allow_partial: bool, while_reading=None, images=None):
     """Detections: Detection, None or an error instance per file.
 
     The compiled pipeline reads and detects in the background, one task per
     file (decode and detection of an image together) on every core, while
     ``while_reading()`` runs here (the numeric imports); the progress bar
     follows file by file. Without it (or with ``detect_chessboard_files``
-    replaced), chunks of files for the progress bar."""
+    replaced), chunks of files for the progress bar. ``images``: a list to
+    receive the gray image of each file (None: unreadable), when the
+    pipeline can keep them (so a report does not read the photos again)."""
     start = _background_start(api)
     if start is not None:
-        job = start([str(f) for f in files], (int(pattern[0]), int(pattern[1])), bool(allow_partial))
+        job = start([str(f) for f in files], (int(pattern[0]), int(pattern[1])), bool(allow_partial),
+                    images is not None)
         if while_reading is not None:
             while_reading()
         with out.progress("detecting corners", len(files)) as advance:
@@ -340,6 +343,8 @@ def _detect(api, out: Output, files, pattern, allow_partial: bool, while_reading
                 advance(n - seen)
                 seen = n
             raw = job.results()
+        if images is not None:
+            images[:] = job.images()
         from .detect import _file_results
 
         return _file_results(raw)
@@ -355,12 +360,17 @@ def _detect(api, out: Output, files, pattern, allow_partial: bool, while_reading
     return results
 
 
-def _calibrate_imports():
+def _calibrate_imports(report: bool = False):
     """What ``camcal calibrate`` needs after the detection (imported while
     the photos are read)."""
     import numpy  # noqa: F401
 
     from . import calib, detect, guidance, io, judge, outliers, uncertainty  # noqa: F401
+
+    if report:
+        import matplotlib.figure  # noqa: F401
+
+        from . import report as _report  # noqa: F401
 
 
 def _classify(api, files, results, allow_partial: bool):
@@ -438,7 +448,9 @@ def cmd_calibrate(args, out: Output) -> int:
 
     api = _api()
     out.info(f"detecting a {args.pattern[0]}x{args.pattern[1]} chessboard in {len(files)} images")
-    results = _detect(api, out, files, args.pattern, args.allow_partial, while_reading=_calibrate_imports)
+    kept_images = [] if report_path is not None else None
+    results = _detect(api, out, files, args.pattern, args.allow_partial,
+                      while_reading=lambda: _calibrate_imports(report=report_path is not None), images=kept_images)
     _need(api, "calibrate")
     used, rejected, unreadable = _classify(api, files, results, args.allow_partial)
     for f, reason in rejected:
@@ -452,9 +464,11 @@ def cmd_calibrate(args, out: Output) -> int:
     images = None
     size = getattr(used[0][1], "image_size", None)
     if report_path is not None or size is None:
-        _need(api, "read_image")
-        images = [api.read_image(str(f)) for f, _ in used] if report_path is not None else \
-            [api.read_image(str(used[0][0]))]
+        read = dict(zip(files, kept_images or []))  # the photos as the detection read them
+        wanted = used if report_path is not None else used[:1]
+        if any(read.get(f) is None for f, _ in wanted):
+            _need(api, "read_image")
+        images = [read[f] if read.get(f) is not None else api.read_image(str(f)) for f, _ in wanted]
         sizes = {(im.shape[1], im.shape[0]) for im in images}
         if len(sizes) > 1:
             raise CliError(f"the images have different sizes ({', '.join(f'{w}x{h}' for w, h in sorted(sizes))}); "

@@ -180,12 +180,25 @@ type FileResult = Result<Result<(Option<Detection>, (usize, usize)), camcal_dete
 
 /// Reads and detects every file on rayon's pool, one task per file (decode
 /// and detection of an image in the same task, so both cores stay busy to
-/// the end); `done` counts finished files.
-fn detect_files(paths: &[String], pattern: (usize, usize), opts: &DetectOptions, done: &Progress) -> Vec<FileResult> {
+/// the end); `done` counts finished files. With `keep`, each read image is
+/// returned too.
+fn detect_files(
+    paths: &[String],
+    pattern: (usize, usize),
+    opts: &DetectOptions,
+    done: &Progress,
+    keep: bool,
+) -> Vec<(FileResult, Option<Gray>)> {
     paths
         .par_iter()
         .map(|p| {
-            let r = load_gray(p).map(|g| run(&g, pattern, opts).map(|d| (d, (g.width, g.height))));
+            let r = match load_gray(p) {
+                Ok(g) => {
+                    let r = Ok(run(&g, pattern, opts).map(|d| (d, (g.width, g.height))));
+                    (r, keep.then_some(g))
+                }
+                Err(m) => (Err(m), None),
+            };
             done.advance();
             r
         })
@@ -257,8 +270,8 @@ fn detect_chessboard_files(
 ) -> PyResult<Vec<FileOut>> {
     let opts = options(allow_partial);
     // Unreadable files are reported per file.
-    let results = py.detach(|| detect_files(&paths, pattern, &opts, &Progress::default()));
-    files_to_py(py, &paths, results)
+    let results = py.detach(|| detect_files(&paths, pattern, &opts, &Progress::default(), false));
+    files_to_py(py, &paths, results.into_iter().map(|(r, _)| r).collect())
 }
 
 /// `detect_chessboard_files` running in the background (the caller goes on
@@ -269,7 +282,8 @@ fn detect_chessboard_files(
 struct DetectFilesJob {
     paths: Arc<Vec<String>>,
     progress: Arc<Progress>,
-    handle: Mutex<Option<std::thread::JoinHandle<Vec<FileResult>>>>,
+    handle: Mutex<Option<std::thread::JoinHandle<Vec<(FileResult, Option<Gray>)>>>>,
+    images: Mutex<Vec<Option<Gray>>>,
 }
 
 #[pymethods]
@@ -305,21 +319,39 @@ impl DetectFilesJob {
         let results = py
             .detach(|| handle.join())
             .map_err(|_| pyo3::exceptions::PyRuntimeError::new_err("chessboard detection panicked"))?;
+        let (results, images): (Vec<_>, Vec<_>) = results.into_iter().unzip();
+        *self.images.lock().unwrap_or_else(|e| e.into_inner()) = images;
         files_to_py(py, &self.paths, results)
+    }
+
+    /// After `results()`, with `keep_images`: the gray image of each file
+    /// (None where unreadable), as `read_image` gives it; handed over once.
+    fn images<'py>(&self, py: Python<'py>) -> Vec<Option<Bound<'py, numpy::PyArray2<u8>>>> {
+        let images = std::mem::take(&mut *self.images.lock().unwrap_or_else(|e| e.into_inner()));
+        images
+            .into_iter()
+            .map(|g| g.map(|g| Array2::from_shape_vec((g.height, g.width), g.data).expect("shape").into_pyarray(py)))
+            .collect()
     }
 }
 
 #[pyfunction]
-fn start_detect_chessboard_files(paths: Vec<String>, pattern: (usize, usize), allow_partial: bool) -> PyResult<DetectFilesJob> {
+#[pyo3(signature = (paths, pattern, allow_partial, keep_images = false))]
+fn start_detect_chessboard_files(
+    paths: Vec<String>,
+    pattern: (usize, usize),
+    allow_partial: bool,
+    keep_images: bool,
+) -> PyResult<DetectFilesJob> {
     let opts = options(allow_partial);
     let paths = Arc::new(paths);
     let progress = Arc::new(Progress::default());
     let (p, g) = (Arc::clone(&paths), Arc::clone(&progress));
     let handle = std::thread::Builder::new()
         .name("camcal-detect".into())
-        .spawn(move || detect_files(&p, pattern, &opts, &g))
+        .spawn(move || detect_files(&p, pattern, &opts, &g, keep_images))
         .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(format!("cannot start the detection thread: {e}")))?;
-    Ok(DetectFilesJob { paths, progress, handle: Mutex::new(Some(handle)) })
+    Ok(DetectFilesJob { paths, progress, handle: Mutex::new(Some(handle)), images: Mutex::new(Vec::new()) })
 }
 
 /// Registers the functions.
