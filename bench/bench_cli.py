@@ -3,9 +3,12 @@ the same job (read, findChessboardCorners + cornerSubPix, calibrateCamera,
 write the model), on the same folder of photos, in one run.
 
 Both run as fresh processes (interpreter start-up included), alternately,
-several times; the medians and their ratio are printed with the machine.
+several times; the medians and their ratio are printed with the machine and
+its load average (the machine has 2 cores: compare only figures of one run).
+``--split`` adds where camcal's time goes, from one more run with its stages
+timed in-process (the median of ``--repeat`` such runs).
 
-    python3 bench/bench_cli.py [--data ../shared/data/gopro_wide] [--pattern 8x6] [--repeat 3]
+    python3 bench/bench_cli.py [--data ../shared/data/gopro_wide] [--pattern 8x6] [--repeat 3] [--split]
 """
 
 from __future__ import annotations
@@ -47,6 +50,75 @@ print(f"opencv: {len(obj)}/{len(files)} boards, rms {rms:.4f}, fx {K[0,0]:.2f}")
 '''
 
 
+# camcal calibrate with its stages timed: the functions of camcal.cli and
+# camcal.judge wrapped, marks relative to the interpreter's start (taken
+# from the parent's clock: argv[1] is the spawn time).
+SPLIT_SCRIPT = r'''
+import sys, time
+spawn = float(sys.argv.pop(1))
+marks = {"python start-up (interpreter, site)": time.time()}
+import camcal.cli as cli
+marks["camcal.cli imported"] = time.time()
+
+def wrap(mod, name, key):
+    f = getattr(mod, name)
+    def g(*a, **k):
+        marks.setdefault("> " + key, time.time())
+        r = f(*a, **k)
+        marks["< " + key] = time.time()
+        return r
+    setattr(mod, name, g)
+
+imports = cli._calibrate_imports
+def calibrate_imports(**k):
+    imports(**k)
+    import camcal.judge as judge, camcal.io as io, camcal.outliers as outliers
+    wrap(judge, "calibrate_and_judge", "judge")
+    wrap(outliers, "reject_outliers", "outliers")
+    wrap(io, "save", "save")
+cli._calibrate_imports = calibrate_imports
+wrap(cli, "_calibrate_imports", "imports")
+wrap(cli, "_detect", "detect")
+code = cli.main(sys.argv[1:])
+end = time.time()
+t = {k: v - spawn for k, v in marks.items()}
+print(repr({
+    "start-up": t["python start-up (interpreter, site)"],
+    "cli import, arguments": t["> detect"] - t["python start-up (interpreter, site)"],
+    "reading + detecting (2 threads)": t["< detect"] - t["> detect"],
+    "  of which numpy + camcal imports (main thread, overlapped)": t["< imports"] - t["> imports"],
+    "calibration with outlier rejection": t["< outliers"] - t["> outliers"],
+    "uncertainty, guidance, summary": (t["< judge"] - t["> judge"]) - (t["< outliers"] - t["> outliers"]),
+    "writing the JSON": t["< save"] - t["> save"],
+    "end of main": end - spawn,
+}))
+sys.stdout.flush()
+import os
+os._exit(code)
+'''
+
+
+def split(data, pattern, model, out, repeat):
+    """Median over ``repeat`` runs of each stage of ``camcal calibrate`` (s)."""
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        script = Path(tmp) / "split.py"
+        script.write_text(SPLIT_SCRIPT)
+        for _ in range(repeat):
+            t0 = time.time()
+            p = subprocess.run([sys.executable, str(script), repr(t0), "calibrate", data, "--pattern", pattern,
+                                "--square", "25mm", "--model", model, "-o", out, "--force", "--quiet"],
+                               capture_output=True, text=True)
+            total = time.time() - t0
+            if p.returncode != 0:
+                raise SystemExit(f"split run failed:\n{p.stdout}\n{p.stderr}")
+            row = eval(p.stdout.strip().splitlines()[-1])
+            row["exit (os._exit)"] = total - row.pop("end of main")
+            row["total"] = total
+            rows.append(row)
+    return {k: statistics.median(r[k] for r in rows) for k in rows[0]}
+
+
 def run(cmd):
     t = time.perf_counter()
     p = subprocess.run(cmd, capture_output=True, text=True)
@@ -63,6 +135,7 @@ def main():
     ap.add_argument("--pattern", default="8x6")
     ap.add_argument("--model", default="brown5")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--split", action="store_true", help="also time camcal's stages")
     a = ap.parse_args()
     cols, rows = (int(v) for v in a.pattern.split("x"))
     n = len([f for f in os.listdir(a.data) if f.lower().endswith((".jpg", ".jpeg", ".png"))])
@@ -83,11 +156,14 @@ def main():
         import camcal
 
         cal = camcal.load(Path(tmp) / "camera.json")
+        stages = split(a.data, a.pattern, a.model, str(Path(tmp) / "split.json"), a.repeat) if a.split else None
+    load = os.getloadavg()
     mo, mt = statistics.median(ours), statistics.median(theirs)
     cpu = next((line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name")), "?")
     print(f"# camcal calibrate vs OpenCV script, {Path(a.data).name} ({n} images, {a.pattern}, {a.model})")
     print(f"machine: {os.cpu_count()} cores, {cpu}; Python {platform.python_version()}, numpy {np.__version__}, "
-          f"OpenCV {cv2.__version__}, camcal {camcal.__version__}; {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
+          f"OpenCV {cv2.__version__}, camcal {camcal.__version__}; {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; "
+          f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} (1, 5, 15 min)")
     print(out_theirs.strip())
     print(f"camcal: {len(cal.rvecs)}/{n} boards, rms {cal.rms:.4f}, fx {cal.fx:.2f}")
     print()
@@ -95,7 +171,14 @@ def main():
     print("|---|---:|---:|")
     print(f"| OpenCV script (findChessboardCorners + cornerSubPix + calibrateCamera) | {mt:.2f} s | {a.repeat} |")
     print(f"| `camcal calibrate` | {mo:.2f} s | {a.repeat} |")
+    print(f"\nruns (s): OpenCV {', '.join(f'{x:.2f}' for x in theirs)}; camcal {', '.join(f'{x:.2f}' for x in ours)}")
     print(f"\nOpenCV / camcal: {mt / mo:.1f}x (target >= 5x: {'met' if mt / mo >= 5 else 'missed'})")
+    if stages:
+        print(f"\ncamcal's time by stage (median of {a.repeat} timed runs):\n")
+        print("| stage | time |")
+        print("|---|---:|")
+        for k, v in stages.items():
+            print(f"| {k} | {v * 1e3:.0f} ms |")
 
 
 if __name__ == "__main__":

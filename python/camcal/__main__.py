@@ -1,7 +1,5 @@
 """``python -m camcal``: the ``camcal`` command (see :mod:`camcal.cli`)."""
 
-import sys
+from .cli import run
 
-from .cli import main
-
-sys.exit(main())
+run()

@@ -28,7 +28,7 @@ from ._names import DIST_NAMES, DIST_ORDER, FISHEYE_MODELS, MODEL_PARAMETERS, PA
 # numpy and the numeric modules are imported where they are used (for
 # ``camcal calibrate``: while the photos are being read, see cmd_calibrate).
 
-__all__ = ["main", "build_parser", "parse_pattern", "parse_square", "parse_fix", "find_images", "CliError",
+__all__ = ["main", "run", "build_parser", "parse_pattern", "parse_square", "parse_fix", "find_images", "CliError",
            "EXIT_OK", "EXIT_FAILURE", "EXIT_USAGE", "EXIT_INPUT", "EXIT_EXISTS"]
 
 EXIT_OK = 0        #: success
@@ -940,5 +940,19 @@ def main(argv=None) -> int:
         return code
 
 
+def run() -> None:
+    """The ``camcal`` executable (and ``python -m camcal``): :func:`main`,
+    then the process ends without the interpreter's teardown (freeing every
+    module and array: ~20 ms with numpy loaded, for nothing; every output
+    is already written atomically and closed)."""
+    code = main()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except Exception:  # e.g. a closed pipe: nothing left to tell
+            pass
+    os._exit(code if isinstance(code, int) else EXIT_FAILURE)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    run()
