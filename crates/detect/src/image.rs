@@ -111,7 +111,8 @@ impl Plane {
         let k = k.max(1);
         let w = (img.width() / k).max(1);
         let h = (img.height() / k).max(1);
-        let mut data = scratch::zeros(w * h);
+        // Every element is written below.
+        let mut data = scratch::take(w * h);
         if k > img.width() || k > img.height() {
             // Degenerate (a side shorter than the factor): average whatever
             // part of each block exists.
@@ -258,7 +259,7 @@ impl Plane {
     /// returns a copy.
     pub fn gaussian(&self, sigma: f32) -> Plane {
         if !(sigma > 0.0) {
-            let mut data = scratch::zeros(self.data.len());
+            let mut data = scratch::take(self.data.len());
             data.copy_from_slice(&self.data);
             return Plane { w: self.w, h: self.h, data };
         }
@@ -274,7 +275,7 @@ impl Plane {
         let (w, h) = (self.w, self.h);
         // Horizontal pass into tmp, using a padded row; accumulate shifted
         // copies of the row (vectorizes well).
-        let mut tmp = scratch::zeros(w * h);
+        let mut tmp = scratch::take(w * h);
         let mut pad = vec![0f32; w + 2 * r];
         for y in 0..h {
             let row = &self.data[y * w..(y + 1) * w];
@@ -283,6 +284,7 @@ impl Plane {
             pad[..r].iter_mut().for_each(|p| *p = first);
             pad[r + w..].iter_mut().for_each(|p| *p = last);
             let out = &mut tmp[y * w..(y + 1) * w];
+            out.iter_mut().for_each(|o| *o = 0.0);
             for (i, &kv) in k.iter().enumerate() {
                 for (o, &s) in out.iter_mut().zip(&pad[i..i + w]) {
                     *o += kv * s;
@@ -290,9 +292,10 @@ impl Plane {
             }
         }
         // Vertical pass: accumulate whole rows (vectorizes well).
-        let mut out = scratch::zeros(w * h);
+        let mut out = scratch::take(w * h);
         for y in 0..h {
             let orow = &mut out[y * w..(y + 1) * w];
+            orow.iter_mut().for_each(|o| *o = 0.0);
             for (i, &kv) in k.iter().enumerate() {
                 let sy = (y as isize + i as isize - r as isize).clamp(0, h as isize - 1) as usize;
                 let srow = &tmp[sy * w..(sy + 1) * w];

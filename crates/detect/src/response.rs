@@ -54,24 +54,29 @@ pub(crate) fn find_candidates(blurred: &Plane, min_response: f32, rel: f32, max_
     for y in 1..h - 1 {
         let (rm, r0, rp) = ((y - 1) * w, y * w, (y + 1) * w);
         let (up, mid, dn) = (&d[rm..rm + w], &d[r0..r0 + w], &d[rp..rp + w]);
-        let out = &mut resp[r0 + 1..r0 + w - 1];
-        // Column x + 1 of the row for out[x]; slices keep the loop free of
-        // bounds checks so it vectorizes.
-        let it = out
-            .iter_mut()
-            .zip(mid.windows(3))
-            .zip(up.windows(3).zip(dn.windows(3)));
-        for ((o, m), (u, n)) in it {
-            let c = m[1];
-            let ixx = m[2] - 2.0 * c + m[0];
-            let iyy = n[1] - 2.0 * c + u[1];
-            let ixy = 0.25 * (n[2] - n[0] - u[2] + u[0]);
-            *o = ixy * ixy - ixx * iyy;
+        let n = w - 2;
+        let out = &mut resp[r0 + 1..r0 + 1 + n];
+        // Column x + 1 of the row for out[x]; slices of exactly n elements
+        // keep the loop free of bounds checks so it vectorizes.
+        let (u1, d1) = (&up[1..1 + n], &dn[1..1 + n]);
+        let (u0, u2, d0, d2) = (&up[..n], &up[2..2 + n], &dn[..n], &dn[2..2 + n]);
+        let (m0, m1, m2) = (&mid[..n], &mid[1..1 + n], &mid[2..2 + n]);
+        for x in 0..n {
+            let c = m1[x];
+            let ixx = m2[x] - 2.0 * c + m0[x];
+            let iyy = d1[x] - 2.0 * c + u1[x];
+            let ixy = 0.25 * (d2[x] - d0[x] - u2[x] + u0[x]);
+            out[x] = ixy * ixy - ixx * iyy;
         }
-        for ch in out.chunks(8) {
+        let chunks = out.chunks_exact(8);
+        let rest = chunks.remainder();
+        for ch in chunks {
             for (l, &v) in lanes.iter_mut().zip(ch) {
-                *l = if v > *l { v } else { *l };
+                *l = max2(v, *l);
             }
+        }
+        for (l, &v) in lanes.iter_mut().zip(rest) {
+            *l = max2(v, *l);
         }
     }
     let rmax = lanes.iter().fold(0f32, |a, &b| if b > a { b } else { a });
@@ -81,28 +86,30 @@ pub(crate) fn find_candidates(blurred: &Plane, min_response: f32, rel: f32, max_
         return Vec::new();
     }
     let mut out = Vec::new();
-    // Local maxima: a vectorizable pre-pass keeps the pixels above the
-    // threshold that are the maximum of their 3 x 3 neighbourhood (a
-    // necessary condition of the 5 x 5 test below, which only those reach).
-    // `hmax[k]` holds the horizontal 3-maxima of row `y - 1 + k`.
-    let mut hmax = [vec![0f32; w], vec![0f32; w], vec![0f32; w]];
+    // Local maxima of `R` in 5 x 5 neighbourhoods, ties going to the first
+    // in raster order. A vectorizable pre-pass flags the pixels above the
+    // threshold that are not below any neighbour; only those are looked at
+    // one by one. `hmax[k]` holds the horizontal 5-maxima of row `y - 2 + k`.
+    let mut hmax: [Vec<f32>; 5] = std::array::from_fn(|_| vec![0f32; w]);
     let row_max = |y: usize, o: &mut [f32]| {
         let r = &resp[y * w..(y + 1) * w];
-        for (o, t) in o[1..w - 1].iter_mut().zip(r.windows(3)) {
-            *o = max2(max2(t[0], t[1]), t[2]);
+        for (o, t) in o[2..w - 2].iter_mut().zip(r.windows(5)) {
+            *o = max2(max2(max2(t[0], t[1]), max2(t[2], t[3])), t[4]);
         }
     };
-    row_max(2, &mut hmax[0]);
-    row_max(3, &mut hmax[1]);
+    for k in 1..5 {
+        row_max(k, &mut hmax[k]);
+    }
     let mut flags = vec![false; w];
     for y in 3..h - 3 {
         hmax.rotate_left(1);
-        row_max(y + 1, &mut hmax[2]);
+        row_max(y + 2, &mut hmax[4]);
         let r = &resp[y * w..(y + 1) * w];
-        let it = flags.iter_mut().zip(r).zip(hmax[0].iter().zip(&hmax[1]).zip(&hmax[2]));
-        for ((f, &v), ((&a, &b), &c)) in it {
+        let [h0, h1, h2, h3, h4] = &hmax;
+        let it = flags.iter_mut().zip(r).zip(h0.iter().zip(h1).zip(h2.iter().zip(h3).zip(h4)));
+        for ((f, &v), ((&a, &b), ((&c, &d), &e))) in it {
             // Branch-free (`max2`, `&`) so that the loop vectorizes.
-            *f = (v > thr) & (v >= max2(max2(a, b), c));
+            *f = (v > thr) & (v >= max2(max2(max2(a, b), max2(c, d)), e));
         }
         for x in 3..w - 3 {
             if !flags[x] {
@@ -110,23 +117,10 @@ pub(crate) fn find_candidates(blurred: &Plane, min_response: f32, rel: f32, max_
             }
             let i = y * w + x;
             let r = resp[i];
-            let mut is_max = true;
-            'nb: for dy in -2isize..=2 {
-                let row = (y as isize + dy) as usize * w;
-                for dx in -2isize..=2 {
-                    if dx == 0 && dy == 0 {
-                        continue;
-                    }
-                    let j = row + (x as isize + dx) as usize;
-                    let v = resp[j];
-                    // Ties: keep the first in raster order.
-                    if v > r || (v == r && j < i) {
-                        is_max = false;
-                        break 'nb;
-                    }
-                }
-            }
-            if !is_max {
+            // No neighbour is larger; an equal one earlier in raster order
+            // (the two rows above, the two pixels to the left) wins.
+            let earlier = [&resp[i - 2 * w - 2..=i - 2 * w + 2], &resp[i - w - 2..=i - w + 2], &resp[i - 2..i]];
+            if earlier.iter().any(|s| s.iter().any(|&v| v == r)) {
                 continue;
             }
             let sub = |a: f32, b: f32, c: f32| -> f32 {
@@ -236,19 +230,21 @@ fn ring_test(img: &Plane, p: [f32; 2], r: f32) -> bool {
     if !(mx - mn > 1.0) {
         return false;
     }
-    // Sign sequence with hysteresis, starting from a decided sample.
-    let Some(start) = (0..N).find(|&i| (v[i] - mean).abs() > band) else { return false };
-    let mut state = v[start] > mean;
-    let mut changes = 0;
-    for k in 1..=N {
-        let x = v[(start + k) % N] - mean;
-        if state && x < -band {
-            state = false;
-            changes += 1;
-        } else if !state && x > band {
-            state = true;
-            changes += 1;
-        }
+    // Sign sequence with hysteresis, starting from a decided sample: each
+    // sample is +1 above the band, -1 below it, 0 inside it; a change is a
+    // decided sample of the other sign than the last decided one
+    // (branch-free: the signs are as good as random on clutter).
+    let sign: [i8; N] = std::array::from_fn(|i| {
+        let x = v[i] - mean;
+        (x > band) as i8 - (x < -band) as i8
+    });
+    let Some(start) = sign.iter().position(|&s| s != 0) else { return false };
+    let mut state = sign[start];
+    let mut changes = 0u32;
+    for k in start + 1..=start + N {
+        let s = sign[k % N];
+        changes += ((s != 0) & (s != state)) as u32;
+        state = if s != 0 { s } else { state };
     }
     if changes != 4 {
         return false;

@@ -23,9 +23,18 @@ thread_local! {
 /// A buffer of `n` zeros, reusing a released one when there is one large
 /// enough.
 pub(crate) fn zeros(n: usize) -> Vec<f32> {
+    let mut v = take(n);
+    v.iter_mut().for_each(|x| *x = 0.0);
+    v
+}
+
+/// A buffer of length `n` with unspecified contents (earlier values, or
+/// zeros), for callers that write every element: reuses a released buffer
+/// when there is one large enough.
+pub(crate) fn take(n: usize) -> Vec<f32> {
     let reused = POOL
         .try_with(|p| {
-            let mut p = p.borrow_mut();
+            let mut p = p.try_borrow_mut().ok()?;
             // The smallest kept buffer that fits.
             let best = p.iter().enumerate().filter(|(_, b)| b.capacity() >= n).min_by_key(|(_, b)| b.capacity()).map(|(i, _)| i);
             best.map(|i| p.swap_remove(i))
@@ -34,7 +43,7 @@ pub(crate) fn zeros(n: usize) -> Vec<f32> {
         .flatten();
     match reused {
         Some(mut v) => {
-            v.clear();
+            v.truncate(n);
             v.resize(n, 0.0);
             v
         }

@@ -104,8 +104,18 @@ fn detect_chessboard<'py>(
     pattern: (usize, usize),
     allow_partial: bool,
 ) -> PyResult<Option<Bound<'py, PyDict>>> {
-    let g = gray_from_array(&image, "image")?;
     let opts = options(allow_partial);
+    // A C-contiguous gray array is read in place (no copy: a fresh 12 MP
+    // buffer costs ~3 ms of page faults alone).
+    let view = image.as_array();
+    if let (&[h, w], Some(data)) = (view.shape(), view.as_slice()) {
+        if h > 0 && w > 0 {
+            let g = GrayImage::new(data, w, h, w).map_err(from_detect)?;
+            let found = py.detach(|| detect(&g, pattern, &opts)).map_err(from_detect)?;
+            return found.map(|d| to_dict(py, &d)).transpose();
+        }
+    }
+    let g = gray_from_array(&image, "image")?;
     let found = py.detach(|| run(&g, pattern, &opts)).map_err(from_detect)?;
     found.map(|d| to_dict(py, &d)).transpose()
 }
