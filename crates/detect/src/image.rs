@@ -283,29 +283,50 @@ impl Plane {
             let (first, last) = (row[0], row[w - 1]);
             pad[..r].iter_mut().for_each(|p| *p = first);
             pad[r + w..].iter_mut().for_each(|p| *p = last);
-            let out = &mut tmp[y * w..(y + 1) * w];
-            out.iter_mut().for_each(|o| *o = 0.0);
-            for (i, &kv) in k.iter().enumerate() {
-                for (o, &s) in out.iter_mut().zip(&pad[i..i + w]) {
-                    *o += kv * s;
-                }
-            }
+            let src: Vec<&[f32]> = (0..k.len()).map(|i| &pad[i..i + w]).collect();
+            convolve_row(&mut tmp[y * w..(y + 1) * w], &k, &src);
         }
-        // Vertical pass: accumulate whole rows (vectorizes well).
+        // Vertical pass: whole rows (clamped at the borders).
         let mut out = scratch::take(w * h);
         for y in 0..h {
-            let orow = &mut out[y * w..(y + 1) * w];
-            orow.iter_mut().for_each(|o| *o = 0.0);
-            for (i, &kv) in k.iter().enumerate() {
-                let sy = (y as isize + i as isize - r as isize).clamp(0, h as isize - 1) as usize;
-                let srow = &tmp[sy * w..(sy + 1) * w];
-                for (o, &s) in orow.iter_mut().zip(srow) {
-                    *o += kv * s;
-                }
-            }
+            let src: Vec<&[f32]> = (0..k.len())
+                .map(|i| {
+                    let sy = (y as isize + i as isize - r as isize).clamp(0, h as isize - 1) as usize;
+                    &tmp[sy * w..(sy + 1) * w]
+                })
+                .collect();
+            convolve_row(&mut out[y * w..(y + 1) * w], &k, &src);
         }
         scratch::release(tmp);
         Plane { w, h, data: out }
+    }
+}
+
+/// `out[x] = sum_i k[i] src[i][x]`, the taps added in order from zero
+/// (as `out += k[i] * src[i]` tap by tap, the same arithmetic), eight
+/// outputs at a time kept in registers. Each `src[i]` has `out.len()`
+/// elements.
+#[inline]
+fn convolve_row(out: &mut [f32], k: &[f32], src: &[&[f32]]) {
+    const L: usize = 8;
+    let n = out.len();
+    let full = n / L * L;
+    for x0 in (0..full).step_by(L) {
+        let mut acc = [0f32; L];
+        for (&kv, s) in k.iter().zip(src) {
+            let s = &s[x0..x0 + L];
+            for l in 0..L {
+                acc[l] += kv * s[l];
+            }
+        }
+        out[x0..x0 + L].copy_from_slice(&acc);
+    }
+    for x in full..n {
+        let mut acc = 0f32;
+        for (&kv, s) in k.iter().zip(src) {
+            acc += kv * s[x];
+        }
+        out[x] = acc;
     }
 }
 

@@ -101,6 +101,8 @@ pub(crate) fn find_candidates(blurred: &Plane, min_response: f32, rel: f32, max_
         row_max(k, &mut hmax[k]);
     }
     let mut flags = vec![false; w];
+    // (pixel index, sub-pixel position) of each maximum, raster order.
+    let mut maxima: Vec<(usize, [f32; 2])> = Vec::new();
     for y in 3..h - 3 {
         hmax.rotate_left(1);
         row_max(y + 2, &mut hmax[4]);
@@ -133,8 +135,15 @@ pub(crate) fn find_candidates(blurred: &Plane, min_response: f32, rel: f32, max_
             };
             let sx = sub(resp[i - 1], r, resp[i + 1]);
             let sy = sub(resp[i - w], r, resp[i + w]);
-            let pos = [x as f32 + sx, y as f32 + sy];
-            if !ring_test(blurred, pos, RING_RADIUS) {
+            maxima.push((i, [x as f32 + sx, y as f32 + sy]));
+        }
+    }
+    // The ring test on batches of maxima (raster order is kept).
+    for batch in maxima.chunks(RING_LANES) {
+        let pts: [[f32; 2]; RING_LANES] = std::array::from_fn(|l| batch.get(l).map_or(batch[0].1, |m| m.1));
+        let pass = ring_test(blurred, &pts, RING_RADIUS);
+        for (&(i, pos), ok) in batch.iter().zip(pass) {
+            if !ok {
                 continue;
             }
             // Hessian averaged over 3x3 for stable edge directions.
@@ -149,7 +158,7 @@ pub(crate) fn find_candidates(blurred: &Plane, min_response: f32, rel: f32, max_
                 }
             }
             let Some(dirs) = edge_dirs(hs[0], hs[1], hs[2]) else { continue };
-            out.push(Candidate { pos, score: r, dirs });
+            out.push(Candidate { pos, score: resp[i], dirs });
         }
     }
     out.sort_by(|a, b| b.score.total_cmp(&a.score));
@@ -209,55 +218,94 @@ fn suppress_weak(sorted: Vec<Candidate>, w: usize, h: usize) -> Vec<Candidate> {
 /// Radius (working pixels) of the ring of [`ring_test`].
 const RING_RADIUS: f32 = 3.0;
 
+/// Maxima tested at once by [`ring_test`].
+const RING_LANES: usize = 8;
+
 /// Ring test: the 16 samples `I(p + r (cos t, sin t))` around an
 /// X-junction form two bright and two dark arcs (exactly four sign changes
 /// of `I - mean`, counted with a dead band of 15% of the range) and are
 /// nearly point-symmetric (`sum |I(t) - I(t + pi)| < 0.6 sum |I(t) - mean|`).
 /// Straight edges (two arcs), L- and T-junctions fail.
-fn ring_test(img: &Plane, p: [f32; 2], r: f32) -> bool {
+///
+/// Runs on [`RING_LANES`] points at once, one lane each: the statistics
+/// are chains of dependent additions, which the lanes run side by side.
+fn ring_test(img: &Plane, pts: &[[f32; 2]; RING_LANES], r: f32) -> [bool; RING_LANES] {
     const N: usize = 16;
+    const L: usize = RING_LANES;
     // cos(2 pi i / 16), i = 0..16 (sin is the cosine shifted by 4).
     const C: [f32; 16] = [
         1.0, 0.9238795, 0.70710677, 0.38268343, 0.0, -0.38268343, -0.70710677, -0.9238795, -1.0, -0.9238795,
         -0.70710677, -0.38268343, 0.0, 0.38268343, 0.70710677, 0.9238795,
     ];
-    let xs: [f32; N] = std::array::from_fn(|i| p[0] + r * C[i]);
-    let ys: [f32; N] = std::array::from_fn(|i| p[1] + r * C[(i + 12) % 16]);
-    let v = img.bilinear_n(&xs, &ys);
-    let mean = v.iter().sum::<f32>() / N as f32;
-    let (mn, mx) = v.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
-    let band = 0.15 * (mx - mn);
-    if !(mx - mn > 1.0) {
-        return false;
+    // v[i][l]: sample i around point l.
+    let mut v = [[0f32; L]; N];
+    for (l, p) in pts.iter().enumerate() {
+        let xs: [f32; N] = std::array::from_fn(|i| p[0] + r * C[i]);
+        let ys: [f32; N] = std::array::from_fn(|i| p[1] + r * C[(i + 12) % 16]);
+        for (i, s) in img.bilinear_n(&xs, &ys).into_iter().enumerate() {
+            v[i][l] = s;
+        }
     }
-    // Sign sequence with hysteresis, starting from a decided sample: each
-    // sample is +1 above the band, -1 below it, 0 inside it; a change is a
-    // decided sample of the other sign than the last decided one
-    // (branch-free: the signs are as good as random on clutter).
-    let sign: [i8; N] = std::array::from_fn(|i| {
-        let x = v[i] - mean;
-        (x > band) as i8 - (x < -band) as i8
-    });
-    let Some(start) = sign.iter().position(|&s| s != 0) else { return false };
-    let mut state = sign[start];
-    let mut changes = 0u32;
-    for k in start + 1..=start + N {
-        let s = sign[k % N];
-        changes += ((s != 0) & (s != state)) as u32;
-        state = if s != 0 { s } else { state };
+    let mut mean = [0f32; L];
+    let (mut mn, mut mx) = ([f32::INFINITY; L], [f32::NEG_INFINITY; L]);
+    for vi in &v {
+        for l in 0..L {
+            mean[l] += vi[l];
+            mn[l] = min2(mn[l], vi[l]);
+            mx[l] = max2(mx[l], vi[l]);
+        }
     }
-    if changes != 4 {
-        return false;
+    let mut band = [0f32; L];
+    for l in 0..L {
+        mean[l] /= N as f32;
+        band[l] = 0.15 * (mx[l] - mn[l]);
     }
-    let mut asym = 0.0;
-    let mut dev = 0.0;
+    // Signs with hysteresis: each sample is +1 above the band, -1 below it,
+    // 0 inside it; a change is a decided sample of the other sign than the
+    // last decided one before it, cyclically (so the scan starts from the
+    // last decided sample of the ring).
+    let mut sign = [[0i8; L]; N];
+    for (si, vi) in sign.iter_mut().zip(&v) {
+        for l in 0..L {
+            let x = vi[l] - mean[l];
+            si[l] = (x > band[l]) as i8 - (x < -band[l]) as i8;
+        }
+    }
+    let mut state = [0i8; L];
+    for si in &sign {
+        for l in 0..L {
+            state[l] = if si[l] != 0 { si[l] } else { state[l] };
+        }
+    }
+    let mut changes = [0u8; L];
+    for si in &sign {
+        for l in 0..L {
+            changes[l] += ((si[l] != 0) & (si[l] != state[l])) as u8;
+            state[l] = if si[l] != 0 { si[l] } else { state[l] };
+        }
+    }
+    let (mut asym, mut dev) = ([0f32; L], [0f32; L]);
     for i in 0..N / 2 {
-        asym += (v[i] - v[i + N / 2]).abs();
+        for l in 0..L {
+            asym[l] += (v[i][l] - v[i + N / 2][l]).abs();
+        }
     }
-    for x in &v {
-        dev += (x - mean).abs();
+    for vi in &v {
+        for l in 0..L {
+            dev[l] += (vi[l] - mean[l]).abs();
+        }
     }
-    asym < 0.6 * 0.5 * dev
+    std::array::from_fn(|l| (mx[l] - mn[l] > 1.0) & (changes[l] == 4) & (asym[l] < 0.6 * 0.5 * dev[l]))
+}
+
+/// `min(a, b)` as one `minps` instruction (no NaN handling).
+#[inline(always)]
+fn min2(a: f32, b: f32) -> f32 {
+    if a < b {
+        a
+    } else {
+        b
+    }
 }
 
 /// The two zero directions of the quadratic form `[[a, b], [b, c]]`, or
