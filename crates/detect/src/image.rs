@@ -141,11 +141,17 @@ impl Plane {
             return Plane { w, h, data };
         }
         if k == 2 {
+            // Column sums of the two rows first (a widening add that
+            // vectorizes), then pairs of them.
+            let mut cs = vec![0u16; 2 * w];
             for y in 0..h {
                 let (r0, r1) = (&img.row(2 * y)[..2 * w], &img.row(2 * y + 1)[..2 * w]);
+                for ((c, &a), &b) in cs.iter_mut().zip(r0).zip(r1) {
+                    *c = a as u16 + b as u16;
+                }
                 let out = &mut data[y * w..(y + 1) * w];
-                for ((o, a), b) in out.iter_mut().zip(r0.chunks_exact(2)).zip(r1.chunks_exact(2)) {
-                    *o = (a[0] as u32 + a[1] as u32 + b[0] as u32 + b[1] as u32) as f32 * 0.25;
+                for (o, c) in out.iter_mut().zip(cs.chunks_exact(2)) {
+                    *o = (c[0] + c[1]) as f32 * 0.25;
                 }
             }
             return Plane { w, h, data };
@@ -185,6 +191,26 @@ impl Plane {
             }
         }
         Plane { w, h, data }
+    }
+
+    /// The smallest and the largest value (eight running minima and maxima
+    /// side by side, so the loop vectorizes; the values are finite).
+    pub fn range(&self) -> (f32, f32) {
+        const L: usize = 8;
+        let (mut mn, mut mx) = ([f32::INFINITY; L], [f32::NEG_INFINITY; L]);
+        let chunks = self.data.chunks_exact(L);
+        let rest = chunks.remainder();
+        for ch in chunks {
+            for l in 0..L {
+                mn[l] = if ch[l] < mn[l] { ch[l] } else { mn[l] };
+                mx[l] = if ch[l] > mx[l] { ch[l] } else { mx[l] };
+            }
+        }
+        for (l, &x) in rest.iter().enumerate() {
+            mn[l] = if x < mn[l] { x } else { mn[l] };
+            mx[l] = if x > mx[l] { x } else { mx[l] };
+        }
+        (mn.iter().fold(f32::INFINITY, |a, &b| a.min(b)), mx.iter().fold(f32::NEG_INFINITY, |a, &b| a.max(b)))
     }
 
     /// Value at integer coordinates clamped into the plane.

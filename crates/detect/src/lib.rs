@@ -290,7 +290,7 @@ pub fn detect_chessboard(image: &GrayImage, pattern: (usize, usize), options: &D
     // The coarsest level straight from the image (one pass over it).
     let coarsest = Plane::downsample(image, factors[0]);
     // Fast rejection: no contrast at all on the coarsest level.
-    let (mn, mx) = coarsest.data.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+    let (mn, mx) = coarsest.range();
     if !(mx - mn >= options.min_contrast) {
         return Ok(None);
     }

@@ -100,7 +100,8 @@ pub(crate) fn find_candidates(blurred: &Plane, min_response: f32, rel: f32, max_
     for k in 1..5 {
         row_max(k, &mut hmax[k]);
     }
-    let mut flags = vec![false; w];
+    // Flags as bytes, padded to whole 8-byte words.
+    let mut flags = vec![0u8; w.div_ceil(8) * 8];
     // (pixel index, sub-pixel position) of each maximum, raster order.
     let mut maxima: Vec<(usize, [f32; 2])> = Vec::new();
     for y in 3..h - 3 {
@@ -111,18 +112,25 @@ pub(crate) fn find_candidates(blurred: &Plane, min_response: f32, rel: f32, max_
         let it = flags.iter_mut().zip(r).zip(h0.iter().zip(h1).zip(h2.iter().zip(h3).zip(h4)));
         for ((f, &v), ((&a, &b), ((&c, &d), &e))) in it {
             // Branch-free (`max2`, `&`) so that the loop vectorizes.
-            *f = (v > thr) & (v >= max2(max2(max2(a, b), max2(c, d)), e));
+            *f = ((v > thr) & (v >= max2(max2(max2(a, b), max2(c, d)), e))) as u8;
         }
-        for x in 3..w - 3 {
-            if !flags[x] {
-                continue;
-            }
+        // Flags are rare: scan them a word (eight) at a time.
+        for (ci, ch) in flags.chunks_exact(8).enumerate() {
+            let Ok(bytes) = <[u8; 8]>::try_from(ch) else { continue };
+            let mut word = u64::from_le_bytes(bytes);
+            while word != 0 {
+                let j = (word.trailing_zeros() / 8) as usize;
+                word &= !(0xffu64 << (8 * j));
+                let x = 8 * ci + j;
+                if x < 3 || x >= w - 3 {
+                    continue;
+                }
             let i = y * w + x;
             let r = resp[i];
             // No neighbour is larger; an equal one earlier in raster order
             // (the two rows above, the two pixels to the left) wins.
             let earlier = [&resp[i - 2 * w - 2..=i - 2 * w + 2], &resp[i - w - 2..=i - w + 2], &resp[i - 2..i]];
-            if earlier.iter().any(|s| s.iter().any(|&v| v == r)) {
+            if earlier.iter().any(|s| s.contains(&r)) {
                 continue;
             }
             let sub = |a: f32, b: f32, c: f32| -> f32 {
@@ -135,7 +143,8 @@ pub(crate) fn find_candidates(blurred: &Plane, min_response: f32, rel: f32, max_
             };
             let sx = sub(resp[i - 1], r, resp[i + 1]);
             let sy = sub(resp[i - w], r, resp[i + w]);
-            maxima.push((i, [x as f32 + sx, y as f32 + sy]));
+                maxima.push((i, [x as f32 + sx, y as f32 + sy]));
+            }
         }
     }
     // The ring test on batches of maxima (raster order is kept).
