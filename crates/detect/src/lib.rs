@@ -151,8 +151,10 @@ mod board;
 mod error;
 pub mod grid;
 mod image;
+mod maxima;
 pub mod order;
 pub mod response;
+mod ring;
 mod scratch;
 pub mod subpix;
 

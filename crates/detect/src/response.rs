@@ -16,6 +16,10 @@
 //! point-symmetric, as around an X-junction (edges, L- and T-junctions,
 //! blobs fail).
 //!
+//! (The maxima and the ring test live in the private `maxima` and `ring`
+//! modules; both are written so that their loops vectorize: on images
+//! without a board, texture gives some ten thousand maxima at 640 x 480.)
+//!
 //! The quadratic form `Q(t) = Ixx cos^2 t + 2 Ixy cos t sin t + Iyy sin^2 t =
 //! M + K cos(2t - phi)` (with `M = (Ixx + Iyy) / 2`, `K = hypot((Ixx - Iyy) / 2,
 //! Ixy)`, `phi = atan2(Ixy, (Ixx - Iyy) / 2)`) vanishes along the two edge
@@ -23,6 +27,8 @@
 //! the search directions for grid neighbours.
 
 use crate::image::Plane;
+use crate::maxima;
+use crate::ring::{ring_test, RING_LANES, RING_RADIUS};
 
 /// A corner candidate on the working level.
 #[derive(Clone, Copy, Debug)]
@@ -85,68 +91,8 @@ pub(crate) fn find_candidates(blurred: &Plane, min_response: f32, rel: f32, max_
         crate::scratch::release(resp);
         return Vec::new();
     }
+    let maxima = maxima::local_maxima(&resp, w, h, thr);
     let mut out = Vec::new();
-    // Local maxima of `R` in 5 x 5 neighbourhoods, ties going to the first
-    // in raster order. A vectorizable pre-pass flags the pixels above the
-    // threshold that are not below any neighbour; only those are looked at
-    // one by one. `hmax[k]` holds the horizontal 5-maxima of row `y - 2 + k`.
-    let mut hmax: [Vec<f32>; 5] = std::array::from_fn(|_| vec![0f32; w]);
-    let row_max = |y: usize, o: &mut [f32]| {
-        let r = &resp[y * w..(y + 1) * w];
-        for (o, t) in o[2..w - 2].iter_mut().zip(r.windows(5)) {
-            *o = max2(max2(max2(t[0], t[1]), max2(t[2], t[3])), t[4]);
-        }
-    };
-    for k in 1..5 {
-        row_max(k, &mut hmax[k]);
-    }
-    // Flags as bytes, padded to whole 8-byte words.
-    let mut flags = vec![0u8; w.div_ceil(8) * 8];
-    // (pixel index, sub-pixel position) of each maximum, raster order.
-    let mut maxima: Vec<(usize, [f32; 2])> = Vec::new();
-    for y in 3..h - 3 {
-        hmax.rotate_left(1);
-        row_max(y + 2, &mut hmax[4]);
-        let r = &resp[y * w..(y + 1) * w];
-        let [h0, h1, h2, h3, h4] = &hmax;
-        let it = flags.iter_mut().zip(r).zip(h0.iter().zip(h1).zip(h2.iter().zip(h3).zip(h4)));
-        for ((f, &v), ((&a, &b), ((&c, &d), &e))) in it {
-            // Branch-free (`max2`, `&`) so that the loop vectorizes.
-            *f = ((v > thr) & (v >= max2(max2(max2(a, b), max2(c, d)), e))) as u8;
-        }
-        // Flags are rare: scan them a word (eight) at a time.
-        for (ci, ch) in flags.chunks_exact(8).enumerate() {
-            let Ok(bytes) = <[u8; 8]>::try_from(ch) else { continue };
-            let mut word = u64::from_le_bytes(bytes);
-            while word != 0 {
-                let j = (word.trailing_zeros() / 8) as usize;
-                word &= !(0xffu64 << (8 * j));
-                let x = 8 * ci + j;
-                if x < 3 || x >= w - 3 {
-                    continue;
-                }
-            let i = y * w + x;
-            let r = resp[i];
-            // No neighbour is larger; an equal one earlier in raster order
-            // (the two rows above, the two pixels to the left) wins.
-            let earlier = [&resp[i - 2 * w - 2..=i - 2 * w + 2], &resp[i - w - 2..=i - w + 2], &resp[i - 2..i]];
-            if earlier.iter().any(|s| s.contains(&r)) {
-                continue;
-            }
-            let sub = |a: f32, b: f32, c: f32| -> f32 {
-                let den = a - 2.0 * b + c;
-                if den < 0.0 {
-                    (0.5 * (a - c) / den).clamp(-0.5, 0.5)
-                } else {
-                    0.0
-                }
-            };
-            let sx = sub(resp[i - 1], r, resp[i + 1]);
-            let sy = sub(resp[i - w], r, resp[i + w]);
-                maxima.push((i, [x as f32 + sx, y as f32 + sy]));
-            }
-        }
-    }
     // The ring test on batches of maxima (raster order is kept).
     for batch in maxima.chunks(RING_LANES) {
         let pts: [[f32; 2]; RING_LANES] = std::array::from_fn(|l| batch.get(l).map_or(batch[0].1, |m| m.1));
@@ -181,7 +127,7 @@ pub(crate) fn find_candidates(blurred: &Plane, min_response: f32, rel: f32, max_
 /// `max(a, b)` as one `maxps` instruction (no NaN handling: the response
 /// is finite).
 #[inline(always)]
-fn max2(a: f32, b: f32) -> f32 {
+pub(crate) fn max2(a: f32, b: f32) -> f32 {
     if a > b {
         a
     } else {
@@ -222,99 +168,6 @@ fn suppress_weak(sorted: Vec<Candidate>, w: usize, h: usize) -> Vec<Candidate> {
         }
     }
     kept
-}
-
-/// Radius (working pixels) of the ring of [`ring_test`].
-const RING_RADIUS: f32 = 3.0;
-
-/// Maxima tested at once by [`ring_test`].
-const RING_LANES: usize = 8;
-
-/// Ring test: the 16 samples `I(p + r (cos t, sin t))` around an
-/// X-junction form two bright and two dark arcs (exactly four sign changes
-/// of `I - mean`, counted with a dead band of 15% of the range) and are
-/// nearly point-symmetric (`sum |I(t) - I(t + pi)| < 0.6 sum |I(t) - mean|`).
-/// Straight edges (two arcs), L- and T-junctions fail.
-///
-/// Runs on [`RING_LANES`] points at once, one lane each: the statistics
-/// are chains of dependent additions, which the lanes run side by side.
-fn ring_test(img: &Plane, pts: &[[f32; 2]; RING_LANES], r: f32) -> [bool; RING_LANES] {
-    const N: usize = 16;
-    const L: usize = RING_LANES;
-    // cos(2 pi i / 16), i = 0..16 (sin is the cosine shifted by 4).
-    const C: [f32; 16] = [
-        1.0, 0.9238795, 0.70710677, 0.38268343, 0.0, -0.38268343, -0.70710677, -0.9238795, -1.0, -0.9238795,
-        -0.70710677, -0.38268343, 0.0, 0.38268343, 0.70710677, 0.9238795,
-    ];
-    // v[i][l]: sample i around point l.
-    let mut v = [[0f32; L]; N];
-    for (l, p) in pts.iter().enumerate() {
-        let xs: [f32; N] = std::array::from_fn(|i| p[0] + r * C[i]);
-        let ys: [f32; N] = std::array::from_fn(|i| p[1] + r * C[(i + 12) % 16]);
-        for (i, s) in img.bilinear_n(&xs, &ys).into_iter().enumerate() {
-            v[i][l] = s;
-        }
-    }
-    let mut mean = [0f32; L];
-    let (mut mn, mut mx) = ([f32::INFINITY; L], [f32::NEG_INFINITY; L]);
-    for vi in &v {
-        for l in 0..L {
-            mean[l] += vi[l];
-            mn[l] = min2(mn[l], vi[l]);
-            mx[l] = max2(mx[l], vi[l]);
-        }
-    }
-    let mut band = [0f32; L];
-    for l in 0..L {
-        mean[l] /= N as f32;
-        band[l] = 0.15 * (mx[l] - mn[l]);
-    }
-    // Signs with hysteresis: each sample is +1 above the band, -1 below it,
-    // 0 inside it; a change is a decided sample of the other sign than the
-    // last decided one before it, cyclically (so the scan starts from the
-    // last decided sample of the ring).
-    let mut sign = [[0i8; L]; N];
-    for (si, vi) in sign.iter_mut().zip(&v) {
-        for l in 0..L {
-            let x = vi[l] - mean[l];
-            si[l] = (x > band[l]) as i8 - (x < -band[l]) as i8;
-        }
-    }
-    let mut state = [0i8; L];
-    for si in &sign {
-        for l in 0..L {
-            state[l] = if si[l] != 0 { si[l] } else { state[l] };
-        }
-    }
-    let mut changes = [0u8; L];
-    for si in &sign {
-        for l in 0..L {
-            changes[l] += ((si[l] != 0) & (si[l] != state[l])) as u8;
-            state[l] = if si[l] != 0 { si[l] } else { state[l] };
-        }
-    }
-    let (mut asym, mut dev) = ([0f32; L], [0f32; L]);
-    for i in 0..N / 2 {
-        for l in 0..L {
-            asym[l] += (v[i][l] - v[i + N / 2][l]).abs();
-        }
-    }
-    for vi in &v {
-        for l in 0..L {
-            dev[l] += (vi[l] - mean[l]).abs();
-        }
-    }
-    std::array::from_fn(|l| (mx[l] - mn[l] > 1.0) & (changes[l] == 4) & (asym[l] < 0.6 * 0.5 * dev[l]))
-}
-
-/// `min(a, b)` as one `minps` instruction (no NaN handling).
-#[inline(always)]
-fn min2(a: f32, b: f32) -> f32 {
-    if a < b {
-        a
-    } else {
-        b
-    }
 }
 
 /// The two zero directions of the quadratic form `[[a, b], [b, c]]`, or
