@@ -30,7 +30,7 @@ pub(crate) fn ring_test(img: &Plane, pts: &[[f32; 2]; RING_LANES], r: f32) -> [b
     for (l, p) in pts.iter().enumerate() {
         let xs: [f32; N] = std::array::from_fn(|i| p[0] + r * C[i]);
         let ys: [f32; N] = std::array::from_fn(|i| p[1] + r * C[(i + 12) % 16]);
-        for (i, s) in img.bilinear_n(&xs, &ys).into_iter().enumerate() {
+        for (i, s) in ring_samples(img, &xs, &ys).into_iter().enumerate() {
             v[i][l] = s;
         }
     }
@@ -86,6 +86,80 @@ pub(crate) fn ring_test(img: &Plane, pts: &[[f32; 2]; RING_LANES], r: f32) -> [b
     std::array::from_fn(|l| (mx[l] - mn[l] > 1.0) & (changes[l] == 4) & (asym[l] < 0.6 * 0.5 * dev[l]))
 }
 
+/// [`Plane::bilinear_n`] at the 16 ring points, with identical results.
+/// Inside the plane (all but the outermost pixels), the floors, fractions
+/// and offsets are branch-free `f32` arithmetic over the points, and
+/// the samples are read from a copy of the 8 x 8 pixels around the ring
+/// (no clamping, no bounds checks); elsewhere `bilinear_n`.
+#[inline]
+fn ring_samples(img: &Plane, xs: &[f32; 16], ys: &[f32; 16]) -> [f32; 16] {
+    const N: usize = 16;
+    const B: usize = 8;
+    // Adding 2^23 rounds a float in [0, 2^22) to an integer, whose bits
+    // then hold it in the low mantissa bits.
+    const MAGIC: f32 = 8_388_608.0;
+    const MAGIC_BITS: u32 = 0x4B00_0000;
+    let floor = |v: f32| {
+        let t = (v + MAGIC) - MAGIC;
+        if t > v {
+            t - 1.0
+        } else {
+            t
+        }
+    };
+    // The block's corner: the floor of the smallest coordinates (minima
+    // by halving, not a chain of 16 dependent steps).
+    let smallest = |v: &[f32; N]| {
+        let mut m: [f32; 8] = std::array::from_fn(|k| min2(v[k], v[k + 8]));
+        for half in [4, 2, 1] {
+            for k in 0..half {
+                m[k] = min2(m[k], m[k + half]);
+            }
+        }
+        m[0]
+    };
+    let (bx, by) = (floor(smallest(xs)), floor(smallest(ys)));
+    // Inside: the block fits and every point has its right and lower
+    // neighbour (then `bilinear`'s clamps change nothing).
+    let lim = 4_194_304.0;
+    if !((bx >= 0.0) & (by >= 0.0) & (bx + B as f32 <= img.w as f32) & (by + B as f32 <= img.h as f32) & (bx < lim) & (by < lim))
+    {
+        return img.bilinear_n(xs, ys);
+    }
+    let mut fx = [0f32; N];
+    let mut fy = [0f32; N];
+    let mut off = [0u32; N];
+    let mut fits = true;
+    for k in 0..N {
+        let (x0, y0) = (floor(xs[k]), floor(ys[k]));
+        fx[k] = xs[k] - x0;
+        fy[k] = ys[k] - y0;
+        let (lx, ly) = (x0 - bx, y0 - by);
+        fits &= (lx < (B - 1) as f32) & (ly < (B - 1) as f32);
+        off[k] = ((ly * B as f32 + lx) + MAGIC).to_bits().wrapping_sub(MAGIC_BITS);
+    }
+    if !fits {
+        return img.bilinear_n(xs, ys);
+    }
+    let (bx, by) = (bx as usize, by as usize);
+    let mut blk = [0f32; B * B];
+    for (r, row) in blk.chunks_exact_mut(B).enumerate() {
+        let s = (by + r) * img.w + bx;
+        let Some(src) = img.data.get(s..s + B) else { return img.bilinear_n(xs, ys) };
+        row.copy_from_slice(src);
+    }
+    let m = B * B - 1;
+    let mut out = [0f32; N];
+    for k in 0..N {
+        let i = off[k] as usize;
+        let (a0, a1, b0, b1) = (blk[i & m], blk[(i + 1) & m], blk[(i + B) & m], blk[(i + B + 1) & m]);
+        let r0 = a0 * (1.0 - fx[k]) + a1 * fx[k];
+        let r1 = b0 * (1.0 - fx[k]) + b1 * fx[k];
+        out[k] = r0 * (1.0 - fy[k]) + r1 * fy[k];
+    }
+    out
+}
+
 /// `min(a, b)` as one `minps` instruction (no NaN handling).
 #[inline(always)]
 fn min2(a: f32, b: f32) -> f32 {
@@ -96,3 +170,36 @@ fn min2(a: f32, b: f32) -> f32 {
     }
 }
 
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ring_samples_equal_bilinear() {
+        let (w, h) = (23, 17);
+        // A deterministic pseudo-random plane.
+        let mut s = 12345u32;
+        let data: Vec<f32> = (0..w * h)
+            .map(|_| {
+                s = s.wrapping_mul(1_103_515_245).wrapping_add(12345);
+                (s >> 16) as f32 / 257.0
+            })
+            .collect();
+        let img = Plane { w, h, data };
+        const C: [f32; 16] = [
+            1.0, 0.9238795, 0.70710677, 0.38268343, 0.0, -0.38268343, -0.70710677, -0.9238795, -1.0, -0.9238795,
+            -0.70710677, -0.38268343, 0.0, 0.38268343, 0.70710677, 0.9238795,
+        ];
+        for py in 0..40 {
+            for px in 0..50 {
+                let p = [px as f32 * 0.5 - 1.3, py as f32 * 0.5 - 1.1];
+                let xs: [f32; 16] = std::array::from_fn(|i| p[0] + RING_RADIUS * C[i]);
+                let ys: [f32; 16] = std::array::from_fn(|i| p[1] + RING_RADIUS * C[(i + 12) % 16]);
+                let a = ring_samples(&img, &xs, &ys);
+                let b: [f32; 16] = std::array::from_fn(|k| img.bilinear(xs[k], ys[k]));
+                assert_eq!(a.map(f32::to_bits), b.map(f32::to_bits), "{p:?}");
+            }
+        }
+    }
+}
