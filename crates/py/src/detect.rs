@@ -246,6 +246,9 @@ impl Progress {
 
 type FileOut = (String, Py<PyAny>, Option<(usize, usize)>);
 
+/// The background thread of a `DetectFilesJob`: per file, its result and (with `keep_images`) its image.
+type Worker = std::thread::JoinHandle<Vec<(FileResult, Option<Gray>)>>;
+
 /// The Python form of the results (see `detect_chessboard_files`).
 fn files_to_py(py: Python<'_>, paths: &[String], results: Vec<FileResult>) -> PyResult<Vec<FileOut>> {
     let mut out = Vec::with_capacity(results.len());
@@ -292,7 +295,7 @@ fn detect_chessboard_files(
 struct DetectFilesJob {
     paths: Arc<Vec<String>>,
     progress: Arc<Progress>,
-    handle: Mutex<Option<std::thread::JoinHandle<Vec<(FileResult, Option<Gray>)>>>>,
+    handle: Mutex<Option<Worker>>,
     images: Mutex<Vec<Option<Gray>>>,
 }
 
