@@ -145,7 +145,7 @@ pub fn load_gray(path: &str) -> Result<Gray, String> {
     // JPEG: decode the luma channel only (no chroma upsampling, no colour
     // conversion), the bulk of a photo set's reading time.
     if bytes.starts_with(&[0xFF, 0xD8]) {
-        if let Some(g) = jpeg_luma(&bytes) {
+        if let Some(g) = crate::jpeg::luma(&bytes) {
             return Ok(g);
         }
     }
@@ -160,22 +160,6 @@ pub fn load_gray(path: &str) -> Result<Gray, String> {
         return Err(format!("{path} is an empty image"));
     }
     Ok(Gray { data: g.into_raw(), width: w, height: h })
-}
-
-/// The luma plane of a baseline/progressive YCbCr or gray JPEG; `None` to
-/// fall back to the general decoder (CMYK, corrupt data: it reports).
-fn jpeg_luma(bytes: &[u8]) -> Option<Gray> {
-    use zune_core::bytestream::ZCursor;
-    use zune_core::colorspace::ColorSpace;
-    use zune_core::options::DecoderOptions;
-    let options = DecoderOptions::default().jpeg_set_out_colorspace(ColorSpace::Luma);
-    let mut dec = zune_jpeg::JpegDecoder::new_with_options(ZCursor::new(bytes), options);
-    let data = dec.decode().ok()?;
-    let (w, h) = dec.dimensions()?;
-    if dec.output_colorspace()? != ColorSpace::Luma || w == 0 || h == 0 || data.len() != w * h {
-        return None;
-    }
-    Some(Gray { data, width: w, height: h })
 }
 
 #[pyfunction]

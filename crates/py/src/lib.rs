@@ -12,6 +12,7 @@ mod calib;
 mod detect;
 mod errors;
 mod geometry;
+mod jpeg;
 mod synth;
 mod undistort;
 
