@@ -1,0 +1,75 @@
+"""camcal.read_image: JPEG luma by libjpeg-turbo's decoder, other formats and
+broken files through the general decoder."""
+
+import numpy as np
+import pytest
+
+import camcal
+from camcal.errors import ImageError
+
+cv2 = pytest.importorskip("cv2")
+
+
+def _photo(colour):
+    """A rendered board (blur, noise), optionally with colour."""
+    K = np.array([[560.0, 0, 319.5], [0, 560, 239.5], [0, 0, 1]])
+    image, _ = camcal.synth.render_chessboard((9, 6), 0.03, (640, 480), K, np.zeros(5), [0.2, -0.3, 0.1],
+                                              [-0.12, -0.08, 0.5], blur=1.0, noise=2.0, seed=3)
+    if colour:
+        ramp = np.linspace(0, 60, image.shape[1]).astype(np.uint8)
+        image = np.dstack([image, np.clip(image.astype(int) + ramp, 0, 255).astype(np.uint8), image[:, ::-1]])
+    return image
+
+
+@pytest.mark.parametrize("colour", [False, True])
+@pytest.mark.parametrize("progressive", [False, True])
+def test_jpeg_luma_is_what_cv2_reads(tmp_path, colour, progressive):
+    path = tmp_path / "photo.jpg"
+    params = [cv2.IMWRITE_JPEG_QUALITY, 85, cv2.IMWRITE_JPEG_PROGRESSIVE, int(progressive)]
+    assert cv2.imwrite(str(path), _photo(colour), params)
+    ours = camcal.read_image(path)
+    theirs = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    assert ours.shape == theirs.shape == (480, 640) and ours.dtype == np.uint8
+    # Both are libjpeg-turbo's integer IDCT on the luma component; allow a
+    # grey level where another build of the library rounds differently.
+    assert np.abs(ours.astype(int) - theirs).max() <= 1
+    assert np.mean(ours != theirs) < 0.01
+
+
+def test_jpeg_photos_match_cv2(shared_data):
+    for f in sorted((shared_data / "gopro_wide").glob("*.jpg"))[:3]:
+        ours, theirs = camcal.read_image(f), cv2.imread(str(f), cv2.IMREAD_GRAYSCALE)
+        assert ours.shape == theirs.shape
+        assert np.abs(ours.astype(int) - theirs).max() <= 1
+
+
+def test_broken_jpeg_names_the_file(tmp_path):
+    good = tmp_path / "good.jpg"
+    cv2.imwrite(str(good), _photo(False))
+    data = good.read_bytes()
+    garbled = tmp_path / "garbled.jpg"
+    garbled.write_bytes(data[:600] + bytes(b ^ 0x5A for b in data[600:2000]) + data[2000:])
+    header_only = tmp_path / "header_only.jpg"
+    header_only.write_bytes(data[:2] + b"not a jpeg at all")
+    for path in (garbled, header_only):
+        try:
+            image = camcal.read_image(path)
+        except ImageError as e:
+            assert path.name in str(e)
+        else:  # a decoder may conceal damage; it must still be a whole image
+            assert image.shape == (480, 640)
+
+
+def test_truncated_jpeg_does_not_crash(tmp_path):
+    good = tmp_path / "good.jpg"
+    cv2.imwrite(str(good), _photo(True))
+    data = good.read_bytes()
+    for cut in (3, 200, len(data) // 2, len(data) - 2):
+        path = tmp_path / f"cut{cut}.jpg"
+        path.write_bytes(data[:cut])
+        try:
+            image = camcal.read_image(path)
+        except ImageError as e:
+            assert path.name in str(e)
+        else:
+            assert image.shape == (480, 640)
