@@ -109,10 +109,11 @@ impl Index {
         if !(radius > 0.0) || !p[0].is_finite() || !p[1].is_finite() {
             return None;
         }
-        let x0 = ((p[0] - radius) / self.cell).floor().max(0.0) as usize;
-        let y0 = ((p[1] - radius) / self.cell).floor().max(0.0) as usize;
-        let x1 = (((p[0] + radius) / self.cell).floor().max(0.0) as usize).min(self.gw - 1);
-        let y1 = (((p[1] + radius) / self.cell).floor().max(0.0) as usize).min(self.gh - 1);
+        // Cells of the query square; `max(0) as usize` is the floor there
+        // (a call to `floorf` without SSE4.1).
+        let cell = |v: f32| (v / self.cell).max(0.0) as usize;
+        let (x0, y0) = (cell(p[0] - radius), cell(p[1] - radius));
+        let (x1, y1) = (cell(p[0] + radius).min(self.gw - 1), cell(p[1] + radius).min(self.gh - 1));
         let mut best = None;
         let mut bd = radius * radius;
         for gy in y0..=y1 {
@@ -280,14 +281,15 @@ impl<'a> Grower<'a> {
                     continue;
                 }
                 let pdd = self.cands[d as usize].pos;
+                // All four must be X-junctions, `a` and `b` of the other
+                // polarity than `c` and `d`; the first failure ends it.
                 let mc = self.params.min_contrast;
-                let p0 = x_test(self.img, c.pos, u, v, mc);
-                let pa_ = x_test(self.img, pa, u, v, mc);
-                let pb_ = x_test(self.img, pb, u, v, mc);
-                let pd_ = x_test(self.img, pdd, u, v, mc);
-                match (p0, pa_, pb_, pd_) {
-                    (Some(x0), Some(xa), Some(xb), Some(xd)) if x0 != xa && x0 != xb && x0 == xd => {}
-                    _ => continue,
+                let Some(x0) = x_test(self.img, c.pos, u, v, mc) else { continue };
+                if x_test(self.img, pa, u, v, mc) != Some(!x0)
+                    || x_test(self.img, pb, u, v, mc) != Some(!x0)
+                    || x_test(self.img, pdd, u, v, mc) != Some(x0)
+                {
+                    continue;
                 }
                 return Some(Grid {
                     rows: 2,
