@@ -93,9 +93,10 @@
 //! 5 to 20. Corners below 3 (noise and texture give 1 to 2) are not
 //! reported: they count as not found.
 //!
-//! # Accuracy and speed (measured December 2026, 2-core AMD EPYC VM)
+//! # Accuracy and speed (measured December 2026, 2-core VMs)
 //!
-//! Against OpenCV 5.1 (single thread) on the same inputs:
+//! Against OpenCV 5.1 (single thread) on the same inputs (accuracy on an
+//! AMD EPYC VM, speed on an Intel Xeon VM):
 //!
 //! * Rendered 640 x 480 boards (9 x 6 inner corners, blur 0.5 to 1.5 px,
 //!   noise 1 to 4 grey levels; 20 to 30 images per row), RMS corner error
@@ -109,12 +110,14 @@
 //!   | tilt 30, barrel k1 = -0.25 | 0.018  | 0.083         | 0.055                  |
 //!   | 1600 x 1200, tilt 40       | 0.026  | 0.037         | 0.065                  |
 //!
-//! * Time per image relative to `findChessboardCorners` + `cornerSubPix`
-//!   (median over images): 0.7 to 0.9 x at 640 x 480 (0.7 x on the BoofCV
-//!   Sony photos, 0.5 x on rendered 4 x 6 boards, fastest of repeated runs
-//!   against fastest), 0.04 to 0.1 x at 1280 x 960, 0.05 to 0.08 x at
-//!   4000 x 3000, and a median of 0.03 x (0.006 to 0.06 x) on 640 x 480
-//!   images without a board.
+//! * Time per image relative to `findChessboardCorners` (`ADAPTIVE_THRESH |
+//!   NORMALIZE_IMAGE`) + `cornerSubPix` (11 x 11), one thread each, called
+//!   from Python, median over images (`bench/bench_detect.py`, rendered 9 x 6
+//!   boards; 2-core Intel Xeon VM, December 15; `docs/benchmarks.md`):
+//!   0.35 x at 640 x 480 (about 1 ms), 0.08 x at 1920 x 1080, 0.04 x at
+//!   4000 x 3000 (about 4.5 ms), and 0.04 x on 640 x 480 images without a
+//!   board (textured clutter, about 2.5 ms; 0.01 x on noise and blank
+//!   images).
 //! * No position- or scale-dependent bias was found on photo-like renders
 //!   (640 x 480, 4 x 6 inner corners, squares 25 to 40 px, tilt up to 40
 //!   degrees, 40 images per case, JPEG quality 85 to 95): with a Gaussian
