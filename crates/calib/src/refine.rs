@@ -287,10 +287,23 @@ pub fn total_cost(camera: &Camera, poses: &[Pose], views: &[View]) -> Option<f64
     total.is_finite().then_some(total)
 }
 
+/// The sums over the views of `U_i` and `g_ai` (fixed while the damping
+/// changes within an iteration).
+fn camera_sums(blocks: &[Blocks]) -> (MatM, VecM) {
+    blocks.iter().fold((MatM::zeros(), VecM::zeros()), |(u, g), b| (u + b.u, g + b.ga))
+}
+
+/// Views per chunk of the Schur sums: each chunk is summed in view order on
+/// one thread and the chunk sums in chunk order, so the result does not
+/// depend on the number of threads or on their scheduling.
+const CHUNK: usize = 32;
+
 /// Solves the damped system by the Schur complement; returns the camera
-/// step, the pose steps and the predicted cost decrease.
+/// step, the pose steps and the predicted cost decrease. `sums` are
+/// [`camera_sums`] of `blocks`.
 fn damped_step(
     blocks: &[Blocks],
+    sums: &(MatM, VecM),
     par: &Parameterization,
     lambda: f64,
 ) -> Option<(VecM, Vec<Vec6>, f64)> {
@@ -301,24 +314,22 @@ fn damped_step(
         }
         d
     };
-    // Per view: V*^-1, Y = W V*^-1, contributions to S and the right side.
-    let parts: Option<Vec<(Mat6, MatM, VecM)>> = blocks
-        .par_iter()
-        .map(|b| {
-            let vinv = damp6(&b.v).cholesky()?.inverse();
-            let y = b.w * vinv;
-            Some((vinv, y * b.w.transpose(), y * b.gb))
+    // Per view: V*^-1; then the sums of Y W^T and Y g_b with Y = W V*^-1.
+    let vinv: Option<Vec<Mat6>> = blocks.par_iter().map(|b| damp6(&b.v).cholesky().map(|c| c.inverse())).collect();
+    let vinv = vinv?;
+    let chunk_sums: Vec<(MatM, VecM)> = blocks
+        .par_chunks(CHUNK)
+        .zip(vinv.par_chunks(CHUNK))
+        .map(|(bs, vs)| {
+            bs.iter().zip(vs).fold((MatM::zeros(), VecM::zeros()), |(sy, ry), (b, vi)| {
+                let y = b.w * vi;
+                (sy + y * b.w.transpose(), ry + y * b.gb)
+            })
         })
         .collect();
-    let parts = parts?;
-    let mut s = MatM::zeros();
-    let mut rhs = VecM::zeros();
-    for b in blocks {
-        s += b.u;
-        rhs += b.ga;
-    }
+    let (mut s, mut rhs) = *sums;
     let diag: Vec<f64> = (0..M).map(|k| s[(k, k)]).collect();
-    for (_, sy, ry) in &parts {
+    for (sy, ry) in &chunk_sums {
         s -= sy;
         rhs -= ry;
     }
@@ -335,13 +346,9 @@ fn damped_step(
         }
     }
     let da = s.cholesky()?.solve(&rhs);
-    let db: Vec<Vec6> = blocks
-        .iter()
-        .zip(&parts)
-        .map(|(b, (vinv, _, _))| vinv * (b.gb - b.w.transpose() * da))
-        .collect();
+    let db: Vec<Vec6> = blocks.iter().zip(&vinv).map(|(b, vi)| vi * (b.gb - b.w.transpose() * da)).collect();
     // Predicted decrease: delta^T g + lambda delta^T D delta.
-    let mut pred = da.dot(&blocks.iter().fold(VecM::zeros(), |acc, b| acc + b.ga));
+    let mut pred = da.dot(&sums.1);
     for k in 0..m {
         pred += lambda * diag[k].max(1e-12) * da[k] * da[k];
     }
@@ -391,10 +398,11 @@ pub fn refine(
         let Some(blocks) = blocks else {
             return Err(Error::degenerate("a board point fell behind the camera during refinement"));
         };
+        let sums = camera_sums(&blocks);
         let mut accepted = None;
         let mut converged_by_prediction = false;
         while lambda < 1e20 {
-            let Some((da, db, pred)) = damped_step(&blocks, par, lambda) else {
+            let Some((da, db, pred)) = damped_step(&blocks, &sums, par, lambda) else {
                 lambda *= nu;
                 nu *= 2.0;
                 continue;

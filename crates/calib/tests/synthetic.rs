@@ -156,3 +156,23 @@ fn one_view_with_known_principal_point() {
     let r = calibrate(&v, [640.0, 480.0], &o).unwrap();
     assert!((r.camera.params[0] - truth.params[0]).abs() < 1e-6);
 }
+
+#[test]
+fn result_does_not_depend_on_the_number_of_threads() {
+    // Sums over views are taken in fixed chunks in view order, so the
+    // refinement gives the same bits on one thread and on several.
+    let truth = true_camera(DistortionModel::Brown5);
+    let views = views(&truth, &poses(150, 5), 0.3, 9);
+    let options = Options::new(DistortionModel::Brown5);
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| calibrate(&views, [640.0, 480.0], &options).unwrap())
+    };
+    let (one, four) = (run(1), run(4));
+    assert_eq!(one.camera.params, four.camera.params);
+    assert_eq!(one.iterations, four.iterations);
+    for (a, b) in one.poses.iter().zip(&four.poses) {
+        assert_eq!((a.rvec, a.tvec), (b.rvec, b.tvec));
+    }
+    assert_eq!(one.covariance.std, four.covariance.std);
+}
