@@ -73,3 +73,12 @@ def test_truncated_jpeg_does_not_crash(tmp_path):
             assert path.name in str(e)
         else:
             assert image.shape == (480, 640)
+
+
+@pytest.mark.parametrize("ext", ["png", "bmp", "tiff"])
+def test_colour_files_use_the_luma_of_cv2(tmp_path, ext):
+    path = tmp_path / f"photo.{ext}"
+    assert cv2.imwrite(str(path), _photo(True))
+    ours, theirs = camcal.read_image(path), cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    # BT.601 weights, as a JPEG's Y and cv2's conversion (rounding apart).
+    assert np.abs(ours.astype(int) - theirs).max() <= 1

@@ -70,3 +70,51 @@ def test_background_job_matches_direct_call(tmp_path):
     assert images[-1] is None
     for f, im in zip(files[:-1], images):
         np.testing.assert_array_equal(im, camcal.read_image(f))
+
+
+@pytest.mark.skipif(not hasattr(camcal._camcal, "start_detect_chessboard_files"), reason="old build")
+def test_background_job_cancel_and_odd_timeouts(tmp_path):
+    # 400 noise images (a few ms each to read and search): cancelled after
+    # the first one finishes, most are never started.
+    noise = np.random.default_rng(0).integers(0, 256, (480, 640), dtype=np.uint8)
+    first = tmp_path / "noise0.png"
+    camcal.io.write_png(first, noise)
+    files = [str(first)]
+    for k in range(1, 400):
+        path = tmp_path / f"noise{k}.png"
+        path.write_bytes(first.read_bytes())
+        files.append(str(path))
+    job = camcal._camcal.start_detect_chessboard_files(files, (9, 6), False)
+    assert job.wait(0, float("nan")) >= 0  # NaN waits not at all, and does not panic
+    assert job.wait(0, -1.0) >= 0
+    job.wait(0, 60.0)
+    job.cancel()
+    raw = job.results()
+    assert len(raw) == len(files)
+    skipped = [(path, r) for path, r in zip(files, raw) if r[0] != "ok"]
+    assert len(skipped) > len(files) // 2
+    for path, (_, message, _) in skipped:
+        assert "cancelled" in message and path in message
+
+
+def test_python_m_camcal_runs_and_importing_it_does_not(tmp_path):
+    out = subprocess.run([sys.executable, "-m", "camcal", "--help"], capture_output=True, text=True)
+    assert out.returncode == 0 and "calibrate" in out.stdout
+    code = "import camcal.__main__\nprint('still here')"
+    assert _run(code).strip() == "still here"
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full")
+def test_executable_fails_when_its_output_cannot_be_written(tmp_path):
+    env = {k: v for k, v in __import__("os").environ.items() if k != "PYTHONUNBUFFERED"}
+    with open("/dev/full", "w") as full:
+        r = subprocess.run([sys.executable, "-m", "camcal", "board", "--pattern", "4x3", "--square", "20mm",
+                            "-o", str(tmp_path / "b.svg")], stdout=full, stderr=subprocess.PIPE, env=env)
+    assert r.returncode != 0
+    assert "cannot write the output" in r.stderr.decode()
+
+
+def test_submodules_load_on_access_in_a_fresh_interpreter():
+    out = _run("import camcal; print(camcal.io.load.__module__, camcal.judge.__name__, 'matplotlib' in "
+               "__import__('sys').modules)")
+    assert out.split() == ["camcal.io", "camcal.judge", "False"]

@@ -56,6 +56,9 @@ _LAZY = {
 _ORIGIN = {name: module for module, names in _LAZY.items() for name in names}
 #: Submodules that were attributes of the package when it imported them eagerly.
 _SUBMODULES = ("synth", "models") + tuple(_LAZY)
+#: Further public submodules, loaded on attribute access (``camcal.io.load``)
+#: but not by ``from camcal import *`` (the report would load matplotlib).
+_ON_ACCESS = ("io", "judge", "board", "report", "demo", "cli")
 
 
 def load(path):
@@ -73,13 +76,13 @@ def __getattr__(name):
         value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
         globals()[name] = value
         return value
-    if name in _SUBMODULES:
+    if name in _SUBMODULES or name in _ON_ACCESS:
         return importlib.import_module(f"{__name__}.{name}")  # sets the attribute
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def __dir__():
-    return sorted(set(globals()) | set(_ORIGIN) | set(_SUBMODULES))
+    return sorted(set(globals()) | set(_ORIGIN) | set(_SUBMODULES) | set(_ON_ACCESS))
 
 
 __all__ = sorted({"load", *_ORIGIN, *_SUBMODULES})

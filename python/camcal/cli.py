@@ -334,15 +334,18 @@ def _detect(api, out: Output, files, pattern, allow_partial: bool, while_reading
     if start is not None:
         job = start([str(f) for f in files], (int(pattern[0]), int(pattern[1])), bool(allow_partial),
                     images is not None)
-        if while_reading is not None:
-            while_reading()
-        with out.progress("detecting corners", len(files)) as advance:
-            seen, total = 0, job.total()
-            while seen < total and job.running():
-                n = job.wait(seen, 0.5)  # the GIL is released while waiting
-                advance(n - seen)
-                seen = n
-            raw = job.results()
+        try:
+            if while_reading is not None:
+                while_reading()
+            with out.progress("detecting corners", len(files)) as advance:
+                seen, total = 0, job.total()
+                while seen < total and job.running():
+                    n = job.wait(seen, 0.5)  # the GIL is released while waiting
+                    advance(n - seen)
+                    seen = n
+                raw = job.results()
+        finally:
+            job.cancel()  # an interrupt or error here: stop the files not started
         if images is not None:
             images[:] = job.images()
         from .detect import _file_results
@@ -909,11 +912,6 @@ def main(argv=None) -> int:
     >>> main(["board", "--pattern", "9x6", "--square", "25mm", "-o", "board.pdf"])   # doctest: +SKIP
     0
     """
-    if "numpy" not in sys.modules:
-        # The command's linear algebra is small (tens of views, 19 camera
-        # parameters): OpenBLAS's threads cost more than they give there, and
-        # on a busy machine many times more; the parallel work is in Rust.
-        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
@@ -945,14 +943,29 @@ def run() -> None:
     """The ``camcal`` executable (and ``python -m camcal``): :func:`main`,
     then the process ends without the interpreter's teardown (freeing every
     module and array: ~20 ms with numpy loaded, for nothing; every output
-    is already written atomically and closed)."""
+    is already written atomically and closed).
+
+    A failed final write of the messages (disk full, I/O error) makes a
+    successful run fail (exit 120, as Python's own shutdown does); a closed
+    pipe (``camcal ... | head``) does not."""
+    if "numpy" not in sys.modules:
+        # The command's linear algebra is small (tens of views, 19 camera
+        # parameters): OpenBLAS's threads cost more than they give there, and
+        # on a busy machine many times more; the parallel work is in Rust.
+        # Only for the executable: a program calling main() keeps its own.
+        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     code = main()
+    code = code if isinstance(code, int) else EXIT_FAILURE
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()
-        except Exception:  # e.g. a closed pipe: nothing left to tell
+        except BrokenPipeError:  # the reader went away: nothing left to tell
             pass
-    os._exit(code if isinstance(code, int) else EXIT_FAILURE)
+        except OSError as exc:
+            with contextlib.suppress(OSError):
+                os.write(2, f"camcal: error: cannot write the output ({exc})\n".encode())
+            code = code or 120
+    os._exit(code)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -6,6 +6,7 @@ use numpy::{IntoPyArray, PyReadonlyArrayDyn};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::Duration;
 
@@ -154,12 +155,18 @@ pub fn load_gray(path: &str) -> Result<Gray, String> {
         .map_err(|e| format!("cannot read {path}: {e}"))?
         .decode()
         .map_err(|e| format!("cannot decode {path} (corrupt or unsupported image; camcal reads JPEG, PNG, TIFF, BMP): {e}"))?;
-    let g = img.into_luma8();
-    let (w, h) = (g.width() as usize, g.height() as usize);
+    let (w, h) = (img.width() as usize, img.height() as usize);
     if w == 0 || h == 0 {
         return Err(format!("{path} is an empty image"));
     }
-    Ok(Gray { data: g.into_raw(), width: w, height: h })
+    // Colour to luma with BT.601 weights: those of a JPEG's Y, of
+    // cv2.imread(..., IMREAD_GRAYSCALE) and of gray_from_array.
+    let data = if img.color().has_color() {
+        img.into_rgb8().pixels().map(|p| luma(p[0], p[1], p[2])).collect()
+    } else {
+        img.into_luma8().into_raw()
+    };
+    Ok(Gray { data, width: w, height: h })
 }
 
 #[pyfunction]
@@ -186,6 +193,9 @@ fn detect_files(
     paths
         .par_iter()
         .map(|p| {
+            if done.is_cancelled() {
+                return (Err(format!("{p}: not read (the detection was cancelled)")), None);
+            }
             let r = match load_gray(p) {
                 Ok(g) => {
                     let r = Ok(run(&g, pattern, opts).map(|d| (d, (g.width, g.height))));
@@ -199,14 +209,24 @@ fn detect_files(
         .collect()
 }
 
-/// A counter of finished files that a waiting thread can sleep on.
+/// A counter of finished files that a waiting thread can sleep on, and a
+/// flag that stops the files not yet started.
 #[derive(Default)]
 struct Progress {
     count: Mutex<usize>,
     changed: Condvar,
+    cancelled: AtomicBool,
 }
 
 impl Progress {
+    fn cancel(&self) {
+        self.cancelled.store(true, Ordering::Relaxed);
+    }
+
+    fn is_cancelled(&self) -> bool {
+        self.cancelled.load(Ordering::Relaxed)
+    }
+
     fn advance(&self) {
         let mut n = self.count.lock().unwrap_or_else(|e| e.into_inner());
         *n += 1;
@@ -305,8 +325,14 @@ impl DetectFilesJob {
     /// `timeout` seconds pass; returns the number finished.
     #[pyo3(signature = (seen, timeout))]
     fn wait(&self, py: Python<'_>, seen: usize, timeout: f64) -> usize {
-        let timeout = Duration::from_secs_f64(timeout.clamp(0.0, 3600.0));
+        let timeout = Duration::from_secs_f64(if timeout.is_nan() { 0.0 } else { timeout.clamp(0.0, 3600.0) });
         py.detach(|| self.progress.wait_past(seen, timeout))
+    }
+
+    /// Stops the files not yet started (those started finish); their
+    /// results say so. Dropping the job does the same.
+    fn cancel(&self) {
+        self.progress.cancel();
     }
 
     /// Waits for the end and returns the per-file results (once).
@@ -329,6 +355,12 @@ impl DetectFilesJob {
             .into_iter()
             .map(|g| g.map(|g| Array2::from_shape_vec((g.height, g.width), g.data).expect("shape").into_pyarray(py)))
             .collect()
+    }
+}
+
+impl Drop for DetectFilesJob {
+    fn drop(&mut self) {
+        self.progress.cancel();
     }
 }
 

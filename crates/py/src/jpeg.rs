@@ -14,6 +14,10 @@ use mozjpeg_sys::{jpeg_common_struct, jpeg_error_mgr, jpeg_std_error};
 
 use crate::detect::Gray;
 
+/// The largest image decoded here, in pixels (256 MP; a progressive JPEG
+/// holds ~2 bytes of coefficients a pixel while it is decoded).
+const MAX_PIXELS: usize = 1 << 28;
+
 /// libjpeg's fatal-error exit: unwinds (without the panic hook) to the
 /// `catch_unwind` in [`luma`].
 extern "C-unwind" fn fail(_cinfo: &mut jpeg_common_struct) {
@@ -41,10 +45,14 @@ fn strict_errors() -> jpeg_error_mgr {
 
 /// The luma plane of a baseline or progressive gray/YCbCr JPEG; `None`
 /// where libjpeg cannot decode it cleanly (CMYK, corrupt or truncated data,
-/// not a JPEG).
+/// not a JPEG) or it is larger than `MAX_PIXELS`.
 pub fn luma(bytes: &[u8]) -> Option<Gray> {
     std::panic::catch_unwind(|| {
         let d = mozjpeg::Decompress::with_err(strict_errors()).from_mem(bytes).ok()?;
+        // Beyond the general decoder's memory limit: let it refuse (and say so).
+        if d.width().saturating_mul(d.height()) > MAX_PIXELS {
+            return None;
+        }
         let mut d = d.grayscale().ok()?;
         let (width, height) = (d.width(), d.height());
         let data: Vec<u8> = d.read_scanlines().ok()?;
