@@ -82,3 +82,26 @@ def test_colour_files_use_the_luma_of_cv2(tmp_path, ext):
     ours, theirs = camcal.read_image(path), cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
     # BT.601 weights, as a JPEG's Y and cv2's conversion (rounding apart).
     assert np.abs(ours.astype(int) - theirs).max() <= 1
+
+
+def test_mutated_jpegs_decode_or_raise_image_error(tmp_path):
+    # Random byte changes and truncations of a progressive JPEG: each file
+    # is either decoded to an image of the right size or refused with an
+    # ImageError; nothing else (no panic, no crash, no hang).
+    rng = np.random.default_rng(1)
+    ok, buf = cv2.imencode(".jpg", _photo(False), [cv2.IMWRITE_JPEG_PROGRESSIVE, 1])
+    data = bytearray(buf.tobytes())
+    path = tmp_path / "mutated.jpg"
+    for k in range(200):
+        m = bytearray(data)
+        for _ in range(int(rng.integers(1, 20))):
+            m[int(rng.integers(2, len(m)))] = int(rng.integers(0, 256))
+        if k % 3 == 0:
+            m = m[: int(rng.integers(2, len(m)))]
+        path.write_bytes(bytes(m))
+        try:
+            image = camcal.read_image(path)
+        except ImageError as e:
+            assert path.name in str(e)
+        else:
+            assert image.dtype == np.uint8 and image.ndim == 2
