@@ -326,12 +326,12 @@ def test_boofcv_sony(tmp_path, capsys):
     assert code == 0, capsys.readouterr().err
     c = io.load(out)
     # The issue asks for 1 px against BoofCV's published values. camcal is
-    # within 1 px on cx, cy but 1.6 px off on fx, fy (1.3 of its own
-    # standard deviations, ~1.27 px): BoofCV's, OpenCV SB's (701.5/698.9) and
-    # camcal's estimates differ by about their statistical error, and on
-    # rendered photo-like images camcal's corners show no bias (detect crate
-    # docs). So this checks agreement within the statistical error (2 sigma)
-    # and 2 px; the 1 px bound is an open gap (closing note).
+    # 1.6 px off on fx, fy and 1.3 px on cx (about 1.3 of its own standard
+    # deviations, ~1.27 px). On the same corners the solver equals
+    # cv2.calibrateCamera; the detectors (BoofCV, SB, cornerSubPix, camcal)
+    # scatter by about 1 px, and camcal's corners predict held-out views best
+    # (docs/cli.md, test_detect.py). So this checks agreement within the
+    # statistical error (2 sigma) and 2 px; the 1 px bound is an open gap.
     for name, ref in (("fx", 701.01), ("fy", 698.65), ("cx", 308.46), ("cy", 246.84)):
         value, std = getattr(c, name), c.std[name]
         assert abs(value - ref) < min(2.0, 2.0 * std), f"{name} {value:.3f} vs BoofCV {ref} (std {std:.2f})"

@@ -341,3 +341,66 @@ def test_real_photo_counts(shared_data, folder, pattern, minimum):
         assert r.complete and r.corners.shape == (pattern[0] * pattern[1], 2)
         ids = np.asarray(r.ids)
         np.testing.assert_array_equal(ids[:, 1] * pattern[0] + ids[:, 0], np.arange(len(ids)))
+
+
+def leave_one_view_out_rms(obj, views, size, model, fix):
+    """RMS (px) with which each view is predicted by the calibration from the
+    other views (its pose fitted by cv2.solvePnP): corner noise and bias
+    that the camera model cannot absorb show up here, without ground truth."""
+    import cv2
+
+    sq = []
+    for v in range(len(views)):
+        rest = [p for i, p in enumerate(views) if i != v]
+        c = camcal.calibrate([obj] * len(rest), rest, size, model=model, fix=fix)
+        ok, rvec, tvec = cv2.solvePnP(obj, views[v], c.K, c.dist)
+        assert ok
+        uv, _ = cv2.projectPoints(obj, rvec, tvec, c.K, c.dist)
+        sq.append(((uv.reshape(-1, 2) - views[v]) ** 2).sum(1).mean())
+    return float(np.sqrt(np.mean(sq)))
+
+
+# Sets whose lens the model fits (residuals are corner error, not model
+# error); gopro_wide is left out: there the model error decides the ranking.
+SELF_CONSISTENCY = [("boofcv_sony_chess", (4, 6), dict(p1=0, p2=0, k3=0)), ("wide_11x8", (11, 8), None)]
+
+
+@pytest.mark.parametrize("folder,pattern,fix", SELF_CONSISTENCY)
+def test_real_corners_predict_held_out_views_best(shared_data, folder, pattern, fix):
+    # Real photos have no ground truth; the next best check is prediction:
+    # calibrate from all views but one and predict the held-out view's
+    # corners. camcal's corners must do this better than OpenCV's SB
+    # (ACCURACY) and classic + cornerSubPix (11 x 11) corners on the same
+    # images (measured: boofcv 0.161 / 0.166 / 0.176 px, wide_11x8 0.058 /
+    # 0.229 / 0.285 px).
+    import cv2
+
+    d = shared_data / folder
+    if not d.is_dir():
+        pytest.skip(f"{d} absent")
+    obj = np.zeros((pattern[0] * pattern[1], 3))
+    obj[:, :2] = np.mgrid[0 : pattern[0], 0 : pattern[1]].T.reshape(-1, 2)
+    sets = {"camcal": [], "SB": [], "classic": []}
+    for path in sorted(d.glob("*.jpg")):
+        gray = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+        found = camcal.detect_chessboard(gray, pattern)
+        ok_sb, sb = cv2.findChessboardCornersSB(gray, pattern, flags=cv2.CALIB_CB_ACCURACY)
+        ok_cl, cl = cv2.findChessboardCorners(gray, pattern)
+        if found is None or not ok_sb or not ok_cl:
+            continue
+        cl = cv2.cornerSubPix(gray, cl, (11, 11), (-1, -1), (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 100, 1e-5))
+        ours = np.asarray(found.corners, float)
+
+        def same_order(other):
+            other = other.reshape(-1, 2).astype(float)
+            nearest = [int(np.argmin(((other - p) ** 2).sum(1))) for p in ours]
+            assert len(set(nearest)) == len(ours), f"{path.name}: corner sets do not match"
+            return other[nearest]
+
+        sets["camcal"].append(ours)
+        sets["SB"].append(same_order(sb))
+        sets["classic"].append(same_order(cl))
+    assert len(sets["camcal"]) >= 10
+    size = gray.shape[::-1]
+    rms = {k: leave_one_view_out_rms(obj, v, size, "brown5", fix) for k, v in sets.items()}
+    assert rms["camcal"] < min(rms["SB"], rms["classic"]), rms
