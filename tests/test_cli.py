@@ -340,6 +340,20 @@ def test_boofcv_sony(tmp_path, capsys):
 
 
 @needs_pipeline
+def test_cut_photo_is_skipped_with_the_reason(tmp_path, capsys):
+    src = needs_data("boofcv_sony_chess")
+    for f in sorted(src.glob("*.jpg"))[:6]:
+        shutil.copy(f, tmp_path / f.name)
+    (tmp_path / "cut.jpg").write_bytes((src / "frame07.jpg").read_bytes()[:3000])
+    out = tmp_path / "camera.json"
+    code = main(["calibrate", str(tmp_path), "--pattern", "4x6", "--square", "30mm", "--fix", "k3=0", "-o", str(out)])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    assert "warning: skipping" in captured.err and "cut.jpg: the JPEG data ends early (a truncated file)" in captured.err
+    assert "6 views used" in captured.out and len(io.load(out).rvecs) == 6
+
+
+@needs_pipeline
 def test_wide_11x8(tmp_path, capsys):
     src = needs_data("wide_11x8")
     out = tmp_path / "camera.json"

@@ -75,6 +75,30 @@ def test_truncated_jpeg_does_not_crash(tmp_path):
             assert image.shape == (480, 640)
 
 
+@pytest.mark.parametrize("progressive", [False, True])
+def test_cut_jpeg_is_an_error_that_says_so(tmp_path, progressive):
+    # Decoders patch a cut-off JPEG with grey; those pixels are not the
+    # photo's, so the file is refused with a message that says why.
+    ok, buf = cv2.imencode(".jpg", _photo(True), [cv2.IMWRITE_JPEG_PROGRESSIVE, int(progressive)])
+    path = tmp_path / "cut.jpg"
+    path.write_bytes(buf.tobytes()[: len(buf) // 2])
+    with pytest.raises(ImageError, match=r"cut\.jpg: the JPEG data ends early \(a truncated file\)"):
+        camcal.read_image(path)
+
+
+def test_jpeg_with_harmless_warning_still_reads(tmp_path):
+    # Junk bytes between the image data and the end marker (some cameras
+    # write them): libjpeg warns, the pixels are intact, the file is read.
+    ok, buf = cv2.imencode(".jpg", _photo(False))
+    data = buf.tobytes()
+    assert data.endswith(b"\xff\xd9")
+    path = tmp_path / "junk.jpg"
+    path.write_bytes(data[:-2] + b"\x00junk" * 4 + b"\xff\xd9")
+    ours, theirs = camcal.read_image(path), cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    assert ours.shape == theirs.shape == (480, 640)
+    assert np.abs(ours.astype(int) - theirs).max() <= 1
+
+
 @pytest.mark.parametrize("ext", ["png", "bmp", "tiff"])
 def test_colour_files_use_the_luma_of_cv2(tmp_path, ext):
     path = tmp_path / f"photo.{ext}"

@@ -146,8 +146,12 @@ pub fn load_gray(path: &str) -> Result<Gray, String> {
     // JPEG: decode the luma channel only (no chroma upsampling, no colour
     // conversion), the bulk of a photo set's reading time.
     if bytes.starts_with(&[0xFF, 0xD8]) {
-        if let Some(g) = crate::jpeg::luma(&bytes) {
-            return Ok(g);
+        match crate::jpeg::luma(&bytes) {
+            Ok(g) => return Ok(g),
+            Err(crate::jpeg::NotDecoded::Damaged(why)) => {
+                return Err(format!("cannot decode {path}: {why}; copy or export the photo again"))
+            }
+            Err(crate::jpeg::NotDecoded::Other) => {}
         }
     }
     let img = image::ImageReader::new(std::io::Cursor::new(bytes))

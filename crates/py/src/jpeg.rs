@@ -4,13 +4,20 @@
 //!
 //! Only the luma component is transformed (libjpeg skips the chroma
 //! inverse DCTs for a gray output), which is most of a photo set's reading
-//! time. Any libjpeg warning (corrupt or truncated data, which libjpeg would
-//! otherwise patch over with grey) is treated as a failure, so that such a
-//! file falls through to the general decoder, which names the problem.
+//! time. Any libjpeg warning stops the decode. Missing or corrupt
+//! compressed data (which libjpeg, like most decoders, would patch over
+//! with grey or smeared blocks) makes the file an error that says so:
+//! such pixels are not the photo's. Every other warning (extraneous bytes
+//! after the image, unknown markers) and every other failure (CMYK, not a
+//! JPEG) falls through to the general decoder.
 
+use std::cell::Cell;
 use std::os::raw::c_int;
 
-use mozjpeg_sys::{jpeg_common_struct, jpeg_error_mgr, jpeg_std_error};
+use mozjpeg_sys::{
+    jpeg_common_struct, jpeg_error_mgr, jpeg_std_error, JWRN_HIT_MARKER, JWRN_HUFF_BAD_CODE, JWRN_JPEG_EOF,
+    JWRN_MUST_RESYNC,
+};
 
 use crate::detect::Gray;
 
@@ -24,12 +31,29 @@ extern "C-unwind" fn fail(_cinfo: &mut jpeg_common_struct) {
     std::panic::resume_unwind(Box::new("libjpeg error"));
 }
 
-/// libjpeg's message hook: warnings (`level < 0`) are failures; trace
-/// messages are dropped.
+thread_local! {
+    /// The code of the warning that stopped the last decode on this thread.
+    static WARNING: Cell<c_int> = const { Cell::new(0) };
+}
+
+/// libjpeg's message hook: warnings (`level < 0`) are failures (their code
+/// kept in [`WARNING`]); trace messages are dropped.
 extern "C-unwind" fn warn_is_fatal(cinfo: &mut jpeg_common_struct, level: c_int) {
     if level < 0 {
+        // SAFETY: libjpeg calls the hook with `err` pointing to the error
+        // manager installed by `strict_errors`, alive for the decode.
+        let code = unsafe { cinfo.err.as_ref() }.map_or(0, |e| e.msg_code);
+        WARNING.with(|w| w.set(code));
         fail(cinfo);
     }
+}
+
+/// Why [`luma`] gave no image.
+pub enum NotDecoded {
+    /// The compressed data is cut short or corrupt: what to tell the user.
+    Damaged(&'static str),
+    /// Anything else: let the general decoder try (and name the problem).
+    Other,
 }
 
 /// An error manager that fails on any error or warning.
@@ -43,11 +67,13 @@ fn strict_errors() -> jpeg_error_mgr {
     err
 }
 
-/// The luma plane of a baseline or progressive gray/YCbCr JPEG; `None`
-/// where libjpeg cannot decode it cleanly (CMYK, corrupt or truncated data,
-/// not a JPEG) or it is larger than `MAX_PIXELS`.
-pub fn luma(bytes: &[u8]) -> Option<Gray> {
-    std::panic::catch_unwind(|| {
+/// The luma plane of a baseline or progressive gray/YCbCr JPEG;
+/// [`NotDecoded::Damaged`] for truncated or corrupt compressed data,
+/// [`NotDecoded::Other`] where libjpeg cannot decode it otherwise (CMYK,
+/// not a JPEG, a harmless warning) or it is larger than `MAX_PIXELS`.
+pub fn luma(bytes: &[u8]) -> Result<Gray, NotDecoded> {
+    WARNING.with(|w| w.set(0));
+    let gray = std::panic::catch_unwind(|| {
         let d = mozjpeg::Decompress::with_err(strict_errors()).from_mem(bytes).ok()?;
         // Beyond the general decoder's memory limit: let it refuse (and say so).
         if d.width().saturating_mul(d.height()) > MAX_PIXELS {
@@ -60,5 +86,13 @@ pub fn luma(bytes: &[u8]) -> Option<Gray> {
         (width > 0 && height > 0 && data.len() == width * height).then_some(Gray { data, width, height })
     })
     .ok()
-    .flatten()
+    .flatten();
+    gray.ok_or_else(|| {
+        #[allow(non_upper_case_globals)]
+        match WARNING.with(|w| w.get()) {
+            JWRN_JPEG_EOF | JWRN_HIT_MARKER => NotDecoded::Damaged("the JPEG data ends early (a truncated file)"),
+            JWRN_HUFF_BAD_CODE | JWRN_MUST_RESYNC => NotDecoded::Damaged("the JPEG data is corrupt"),
+            _ => NotDecoded::Other,
+        }
+    })
 }
