@@ -15,10 +15,16 @@
 //! `theta = atan(r)` with `r = |(X/Z, Y/Z)|`, and its skew `alpha` is
 //! `skew / fx`); camcal's `atan2` extends it past 90 degrees.
 //!
-//! Valid region: where `theta_d` still grows, `d theta_d / d theta > 0`, and
-//! `theta < pi`. Unprojection inverts `theta_d(theta)` by Newton's method
-//! inside that region; the ray is `(sin theta x'/theta_d, sin theta
-//! y'/theta_d, cos theta)`.
+//! Valid region: `theta < theta_max`, where `theta_max` is the first angle
+//! in `(0, pi]` at which `d theta_d / d theta` reaches zero ([`theta_max`];
+//! `pi` if it stays positive). Inside it `theta_d` grows strictly, so the
+//! lens maps each angle to its own radius; a second rising branch beyond a
+//! dip (possible for some `k`) is outside. Unprojection inverts
+//! `theta_d(theta)` by Newton's method inside that region; the ray is
+//! `(sin theta x'/theta_d, sin theta y'/theta_d, cos theta)`.
+
+use std::cell::Cell;
+use std::f64::consts::PI;
 
 /// `theta_d(theta)` and `d theta_d / d theta`.
 #[inline]
@@ -27,6 +33,94 @@ pub fn theta_d(k: &[f64; 4], theta: f64) -> (f64, f64) {
     let poly = 1.0 + t2 * (k[0] + t2 * (k[1] + t2 * (k[2] + t2 * k[3])));
     let dpoly = 1.0 + t2 * (3.0 * k[0] + t2 * (5.0 * k[1] + t2 * (7.0 * k[2] + t2 * 9.0 * k[3])));
     (theta * poly, dpoly)
+}
+
+/// The end of the valid region (module docs): the smallest `theta` in
+/// `(0, pi]` with `d theta_d / d theta = 0`, or `pi` if there is none.
+///
+/// `d theta_d / d theta = q(t)`, `q(t) = 1 + 3 k1 t + 5 k2 t^2 + 7 k3 t^3 +
+/// 9 k4 t^4` with `t = theta^2`, and `q(0) = 1`. Its real roots in
+/// `(0, pi^2]` are isolated exactly: between consecutive roots of `q'`
+/// (found the same way, down to a linear polynomial) `q` is monotone, so it
+/// has a root there only if it changes sign, which bisection then locates.
+/// No root is missed, however narrow the dip.
+pub fn theta_max(k: &[f64; 4]) -> f64 {
+    let q = [1.0, 3.0 * k[0], 5.0 * k[1], 7.0 * k[2], 9.0 * k[3]];
+    if q.iter().any(|c| !c.is_finite()) {
+        return 0.0;
+    }
+    match roots_in(&q, 0.0, PI * PI).first() {
+        Some(&t) => t.sqrt(),
+        None => PI,
+    }
+}
+
+/// `c[0] + c[1] t + c[2] t^2 + ...` by Horner's rule.
+fn poly(c: &[f64], t: f64) -> f64 {
+    c.iter().rev().fold(0.0, |acc, &ci| acc * t + ci)
+}
+
+/// The real roots of the polynomial `c` (lowest order first) in
+/// `(lo, hi]`, ascending; roots where `c` only touches zero count too.
+fn roots_in(c: &[f64], lo: f64, hi: f64) -> Vec<f64> {
+    let degree = c.iter().rposition(|&x| x != 0.0).unwrap_or(0);
+    let c = &c[..=degree];
+    if degree == 0 {
+        return Vec::new();
+    }
+    if degree == 1 {
+        let t = -c[0] / c[1];
+        return if t > lo && t <= hi { vec![t] } else { Vec::new() };
+    }
+    let derivative: Vec<f64> = (1..=degree).map(|i| i as f64 * c[i]).collect();
+    let mut ends = vec![lo];
+    ends.extend(roots_in(&derivative, lo, hi).into_iter().filter(|&t| t < hi));
+    ends.push(hi);
+    let mut roots = Vec::new();
+    for w in ends.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        let (fa, fb) = (poly(c, a), poly(c, b));
+        if fa == 0.0 && a > lo {
+            roots.push(a);
+        } else if fa * fb < 0.0 {
+            let (mut x, mut y) = (a, b);
+            for _ in 0..200 {
+                let mid = 0.5 * (x + y);
+                if mid <= x || mid >= y {
+                    break;
+                }
+                if (poly(c, mid) > 0.0) == (fa > 0.0) {
+                    x = mid;
+                } else {
+                    y = mid;
+                }
+            }
+            roots.push(y);
+        } else if fb == 0.0 && b == hi {
+            roots.push(b);
+        }
+    }
+    roots.dedup();
+    roots
+}
+
+thread_local! {
+    /// The last `(k, theta_max(k))` on this thread: projection runs over
+    /// many points with the same coefficients.
+    static LIMIT: Cell<([f64; 4], f64)> = const { Cell::new(([0.0; 4], PI)) };
+}
+
+/// [`theta_max`], cached for the last coefficients used on this thread.
+fn limit(k: &[f64; 4]) -> f64 {
+    LIMIT.with(|c| {
+        let (key, value) = c.get();
+        if key == *k {
+            return value;
+        }
+        let value = theta_max(k);
+        c.set((*k, value));
+        value
+    })
 }
 
 /// The normalised point `(x', y')` of `p`, with `d(x', y')/dP` and
@@ -42,7 +136,7 @@ pub fn project(k: &[f64; 4], p: [f64; 3]) -> Option<([f64; 2], [[f64; 3]; 2], [[
     }
     let theta = rho.atan2(z);
     let (td, dtd) = theta_d(k, theta);
-    if !(dtd > 0.0) || theta >= std::f64::consts::PI {
+    if !(dtd > 0.0) || !(theta < limit(k)) {
         return None;
     }
     // s = theta_d / rho and g with ds/dX = X g, ds/dY = Y g (series at rho -> 0).
@@ -84,7 +178,8 @@ pub fn unproject(k: &[f64; 4], m: [f64; 2]) -> Option<[f64; 3]> {
     // a trial point where theta_d no longer grows (the start lies beyond the
     // valid region when theta_d > theta there, e.g. k1 > 0) backs off halfway
     // to the axis, where d theta_d / d theta = 1.
-    let mut theta = td.min(3.0);
+    let end = limit(k);
+    let mut theta = td.min(3.0).min(0.5 * end);
     for _ in 0..200 {
         let (f, df) = theta_d(k, theta);
         if !(df > 0.0) {
@@ -96,8 +191,8 @@ pub fn unproject(k: &[f64; 4], m: [f64; 2]) -> Option<[f64; 3]> {
         if next < 0.0 {
             next = 0.5 * theta;
         }
-        if next >= std::f64::consts::PI {
-            next = 0.5 * (theta + std::f64::consts::PI);
+        if next >= end {
+            next = 0.5 * (theta + end);
         }
         let done = (next - theta).abs() <= 1e-15 * (1.0 + theta);
         theta = next;
@@ -106,7 +201,7 @@ pub fn unproject(k: &[f64; 4], m: [f64; 2]) -> Option<[f64; 3]> {
         }
     }
     let (f, df) = theta_d(k, theta);
-    if !(df > 0.0) || (f - td).abs() > 1e-12 * (1.0 + td) || theta >= std::f64::consts::PI {
+    if !(df > 0.0) || (f - td).abs() > 1e-12 * (1.0 + td) || !(theta < end) {
         return None;
     }
     let (st, ct) = theta.sin_cos();

@@ -227,3 +227,52 @@ fn fisheye4_matches_the_opencv_formula_in_front() {
     let got = cam.project(&p).unwrap();
     assert!((got[0] - want[0]).abs() < 1e-10 && (got[1] - want[1]).abs() < 1e-10);
 }
+
+#[test]
+fn fisheye4_valid_region_ends_at_the_first_zero_of_the_slope() {
+    use camcal_geom::fisheye::theta_max;
+    use std::f64::consts::PI;
+    // No zero: the whole (0, pi).
+    assert_eq!(theta_max(&[0.0; 4]), PI);
+    assert_eq!(theta_max(&[0.021, 0.012, 0.0031, 0.0006]), PI);
+    // q(t) = 1 - t + 0.2 t^2 (k1 = -1/3, k2 = 0.04): zeros at
+    // t = (1 -+ sqrt(0.2)) / 0.4 by the quadratic formula; theta_d rises
+    // again beyond the second.
+    let k = [-1.0 / 3.0, 0.04, 0.0, 0.0];
+    let t1 = (1.0 - 0.2f64.sqrt()) / 0.4;
+    assert!((theta_max(&k) - t1.sqrt()).abs() < 1e-12, "{}", theta_max(&k));
+    // A dip 0.001 wide in t: q(t) = (t - 2)(t - 2.001) / 4.002.
+    let k = [-4.001 / 4.002 / 3.0, 1.0 / 4.002 / 5.0, 0.0, 0.0];
+    assert!((theta_max(&k) - 2.0f64.sqrt()).abs() < 1e-9, "{}", theta_max(&k));
+    // Random coefficients against a dense scan of the slope.
+    let mut rng = Rng(21);
+    for _ in 0..300 {
+        let k = [rng.uniform(-0.4, 0.4), rng.uniform(-0.1, 0.1), rng.uniform(-0.02, 0.02), rng.uniform(-0.004, 0.004)];
+        let slope = |theta: f64| camcal_geom::fisheye::theta_d(&k, theta).1;
+        let n = 200_000;
+        let scan = (1..=n).map(|i| PI * i as f64 / n as f64).find(|&th| slope(th) <= 0.0).unwrap_or(PI);
+        let got = theta_max(&k);
+        assert!((got - scan).abs() <= PI / n as f64 + 1e-12, "{k:?}: {got} vs scan {scan}");
+        assert!(got == PI || slope(got).abs() < 1e-9);
+    }
+}
+
+#[test]
+fn fisheye4_does_not_project_onto_a_second_rising_branch() {
+    // k1 = -1/3, k2 = 0.04: theta_d rises to theta = 1.1756, falls, and
+    // rises again from 1.902 on. Points beyond the first turn are outside
+    // the valid region even where the slope is positive again.
+    let k = Intrinsics { fx: 300.0, fy: 300.0, cx: 320.0, cy: 240.0, skew: 0.0 };
+    let cam = Camera::new(DistortionModel::Fisheye4, &k, &[-1.0 / 3.0, 0.04, 0.0, 0.0]).unwrap();
+    let at = |theta: f64| Vector3::new(theta.sin(), 0.0, theta.cos());
+    assert!(camcal_geom::fisheye::theta_d(&[-1.0 / 3.0, 0.04, 0.0, 0.0], 2.2).1 > 0.0);
+    assert!(cam.project(&at(2.2)).is_none());
+    assert!(cam.project(&at(1.5)).is_none());
+    let uv = cam.project(&at(1.0)).unwrap();
+    let ray = cam.unproject_ray(uv).unwrap();
+    assert!((ray.normalize() - at(1.0)).norm() < 1e-9);
+    // A radius reached on both rising branches unprojects to the first.
+    let td = camcal_geom::fisheye::theta_d(&[-1.0 / 3.0, 0.04, 0.0, 0.0], 0.9).0;
+    let ray = cam.unproject_ray([320.0 + 300.0 * td, 240.0]).unwrap();
+    assert!((ray.normalize() - at(0.9)).norm() < 1e-9);
+}
