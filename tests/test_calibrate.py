@@ -241,3 +241,39 @@ def test_sizes_and_counts_are_checked():
         camcal.detect_chessboards(np.zeros((100, 120, 3), np.uint8), (4, 3))
     with pytest.raises(camcal.InvalidInputError, match="new_K"):
         camcal.undistort_image(np.zeros((4, 4), np.uint8), K_TRUE, None, new_K=np.diag([-1.0, 1.0, 1.0]))
+
+
+GOPRO = "/work/shared/data/gopro_wide"
+
+
+def test_thin_prism_on_a_wide_lens_has_finite_std_like_opencv():
+    """An ill-conditioned but determined fit (thin_prism12 on a GoPro set):
+    the solver converges, no parameter is undetermined, the std match
+    OpenCV's stdDeviationsIntrinsics on the same corners, and the stored
+    covariance agrees with the reported std (it used to report inf for
+    every parameter after 512 iterations)."""
+    import glob
+    import os
+
+    cv2 = pytest.importorskip("cv2")
+    files = sorted(glob.glob(os.path.join(GOPRO, "*.jpg")))
+    if not files:
+        pytest.skip("test data not available")
+    dets = camcal.detect_chessboard_files(files, (8, 6))
+    img = [np.asarray(d.corners, dtype=float).reshape(-1, 2) for d in dets
+           if isinstance(d, camcal.Detection) and len(d.corners) == 48]
+    board = camcal.board_points((8, 6), 25.0)
+    obj = [board] * len(img)
+    cal = camcal.calibrate(obj, img, (1280, 960), model="thin_prism12")
+    assert cal.meta["converged"], cal.stop_reason
+    assert cal.iterations < 500
+    std = np.array([cal.std[n] for n in cal.free_parameters])
+    assert np.all(np.isfinite(std))
+    assert np.allclose(np.sqrt(np.diag(cal.covariance)), std, rtol=1e-9)
+    flags = cv2.CALIB_RATIONAL_MODEL | cv2.CALIB_THIN_PRISM_MODEL
+    r = cv2.calibrateCameraExtended([o.astype(np.float32) for o in obj], [i.astype(np.float32) for i in img],
+                                    (1280, 960), None, None, flags=flags)
+    cv_std = r[5].ravel()
+    for i, name in enumerate(("fx", "fy", "cx", "cy")):
+        assert cal.std[name] == pytest.approx(cv_std[i], rel=0.1)
+    assert cal.rms == pytest.approx(r[0], rel=1e-3)

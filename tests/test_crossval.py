@@ -115,3 +115,31 @@ def test_joint_test_is_calibrated():
     obj, img, _ = good_set(noise=0.2, seed=1)
     bad = camcal.cross_validate(obj, img, SIZE, model="none")
     assert bad["joint_ratio"] > 2 * bad["joint_limit"]
+
+
+def test_verdict_wording_follows_the_ratio():
+    """A ratio above 1 is never worded "no more than their noise explains"."""
+    from camcal.crossval import CONSISTENT_RATIO, _verdict
+
+    assert "no more than" in _verdict(0.8)
+    v = _verdict(2.25)
+    assert v.startswith("consistent") and "no more than" not in v and "2.2" in v
+    assert not _verdict(CONSISTENT_RATIO + 0.5).startswith("consistent")
+
+
+def test_compare_with_a_file_without_covariance(tmp_path):
+    """An OpenCV file has no covariance: the projection difference is still
+    computed (0 px for a converted file), the verdict says identical and the
+    noise part unavailable."""
+    obj, img, _ = good_set(noise=0.2, seed=0)
+    cal = camcal.calibrate(obj, img, SIZE, model="brown5")
+    from camcal import io
+
+    io.save(cal, tmp_path / "a.json")
+    io.save(cal, tmp_path / "c.yaml")
+    res = camcal.compare(io.load(tmp_path / "a.json"), io.load(tmp_path / "c.yaml"))
+    assert np.isfinite(res["median_diff"]) and res["worst_diff"] < 1e-3
+    assert not res["noise_known"]
+    assert res["verdict"].startswith("identical")
+    assert "covariance" in res["verdict"]
+    assert res["consistent"]

@@ -94,3 +94,40 @@ def test_select_with_too_few_views_for_cross_validation():
     best, table = select_model(obj[:5], img[:5], SIZE, candidates=["none", "radial3", "brown5"])
     assert best in ("radial3", "brown5")                   # never "none" for a distorted lens
     assert all("cv_error" in r for r in table)
+
+
+def test_least_bad_prefers_a_determined_fit(monkeypatch):
+    """When no model passes, a fit with undetermined parameters is not
+    chosen over a determined one, even with a better score."""
+    import math
+    from types import SimpleNamespace
+
+    import camcal.calib
+    import camcal.select as sel
+
+    def fake_cal(model, **kw):
+        inf = model == "thin_prism12"
+        return SimpleNamespace(free_parameters=["fx", "fy"], rms=0.4, sigma=0.3,
+                               std={"fx": math.inf if inf else 1.0, "fy": 1.0})
+
+    monkeypatch.setattr(camcal.calib, "calibrate", lambda o, i, s, model, **kw: fake_cal(model))
+    monkeypatch.setattr(sel, "residual_structure", lambda c: {"ratio": 2.0, "limit": 1.25})
+    ratios = {"brown5": 5.0, "thin_prism12": 4.0}
+    monkeypatch.setattr(sel, "cross_validate", lambda o, i, s, model, **kw: {
+        "median_ratio": ratios[model], "median_diff": 1.0, "joint_ratio": 1.0, "joint_limit": 2.0})
+    best, table = select_model([], [], (640, 480), candidates=["brown5", "thin_prism12"])
+    assert best == "brown5"
+
+
+def test_select_model_uses_the_given_fit():
+    """select_model judges the fit it is given (the CLI's final fit)."""
+    obj, img, _ = good_set(noise=0.2, seed=0)
+    fits = {}
+
+    def fit(model):
+        fits[model] = camcal.calibrate(obj, img, SIZE, model=model)
+        return fits[model]
+
+    best, table = select_model(obj, img, SIZE, candidates=["radial3", "brown5"], fit=fit)
+    for row in table:
+        assert row["calibration"] is fits[row["model"]]

@@ -104,11 +104,27 @@ def _corners(cal):
     return [np.asarray(p, dtype=float).reshape(-1, 2) for p in (cal.image_points or [])]
 
 
+#: Without uncertainties (OpenCV / ROS files carry none) two calibrations
+#: whose projections differ by at most this many pixels everywhere in the
+#: covered area are reported identical (the files round the coefficients).
+IDENTICAL_PX = 1e-3
+
+
 def _verdict(ratio: float, shown: float | None = None) -> str:
+    """Plain-words verdict of a median ratio (difference / expected).
+
+    ``consistent`` up to :data:`CONSISTENT_RATIO`; between 1 and that
+    threshold the wording says the difference exceeds the noise estimate
+    but lies within the scatter of one comparison, so the verdict never
+    claims "no more than the noise" for a ratio above 1."""
     if not math.isfinite(ratio):
         return "unknown: the uncertainty of one of the calibrations is not defined"
-    if ratio <= CONSISTENT_RATIO:
+    if ratio <= 1.0:
         return "consistent: the two calibrations differ by no more than their noise explains"
+    if ratio <= CONSISTENT_RATIO:
+        return (f"consistent within the tolerance: the difference is {ratio:.1f} times what the noise explains, "
+                f"within the factor {CONSISTENT_RATIO:g} by which one comparison scatters (look at the maps and "
+                "the joint test)")
     shown = ratio if shown is None else shown
     return (f"the difference is {shown:.1f} times larger than the noise explains: the model is too simple or "
             "the data inconsistent")
@@ -162,7 +178,11 @@ def compare(cal_a: Calibration, cal_b: Calibration, *, grid=(40, 30), distance=N
     (inside the covered area), ``joint_ratio``, ``joint_limit`` and
     ``joint_modes`` (the whitened test below), ``structure`` (the larger
     :func:`residual_structure` ratio of the two, when they hold residuals),
-    ``consistent`` (bool) and ``verdict`` (plain words). A ratio above
+    ``noise_known`` (whether both hold the uncertainty: OpenCV / ROS files
+    carry none; then the difference is still given, the ratios are NaN, and
+    the two count as consistent only when their projections are identical
+    to :data:`IDENTICAL_PX`), ``consistent`` (bool) and ``verdict`` (plain
+    words). A ratio above
     :data:`CONSISTENT_RATIO`; a joint test above its limit (the post-fit
     difference over the covered area whitened by its full covariance,
     ``sqrt(chi2 / k)`` over the ``k`` noise modes, against the 0.1 %
@@ -238,14 +258,31 @@ def compare(cal_a: Calibration, cal_b: Calibration, *, grid=(40, 30), distance=N
         ratio = diff / expected
     sel = inside & np.isfinite(ratio)
 
-    def stat(f, x):
-        return float(f(x[sel])) if sel.any() else math.nan
+    # the projection difference needs no uncertainty: its statistics are
+    # over the covered area wherever it is defined
+    sel_diff = inside & np.isfinite(diff)
+
+    def stat(f, x, where=None):
+        where = sel if where is None else where
+        return float(f(x[where])) if where.any() else math.nan
 
     median_ratio = stat(np.median, ratio)
+    median_diff, worst_diff = stat(np.median, diff, sel_diff), stat(np.max, diff, sel_diff)
+    noise_known = math.isfinite(median_ratio)
     angle = math.degrees(math.acos(max(-1.0, min(1.0, (np.trace(R) - 1) / 2))))
     shape = (len(v), len(u))
     consistent = bool(math.isfinite(median_ratio) and median_ratio <= CONSISTENT_RATIO)
     verdict = _verdict(median_ratio)
+    if not noise_known and math.isfinite(worst_diff):
+        # no covariance (an OpenCV / ROS file): the difference is known, only
+        # the noise comparison is not
+        need = "noise comparison needs camcal JSON files with covariance"
+        if worst_diff <= IDENTICAL_PX:
+            consistent = True
+            verdict = f"identical within {worst_diff:.3f} px; {need}"
+        else:
+            verdict = (f"the projections differ by a median {median_diff:.3f} px (worst {worst_diff:.3f} px); "
+                       f"whether the noise explains that is unknown: {need}")
     if joint is not None and joint["ratio"] > joint["limit"]:
         consistent = False
         if verdict.startswith("consistent"):
@@ -268,8 +305,9 @@ def compare(cal_a: Calibration, cal_b: Calibration, *, grid=(40, 30), distance=N
         "v": v,
         "rotation": R,
         "rotation_deg": angle,
-        "median_diff": stat(np.median, diff),
-        "worst_diff": stat(np.max, diff),
+        "median_diff": median_diff,
+        "worst_diff": worst_diff,
+        "noise_known": noise_known,
         "median_expected": stat(np.median, expected),
         "median_ratio": median_ratio,
         "worst_ratio": stat(np.max, ratio),

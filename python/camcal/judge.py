@@ -80,13 +80,23 @@ def comparison_meta(res: dict) -> dict:
     return out
 
 
+def _final_fit(api, obj, img, size, model, args, kw):
+    """The reported fit of ``model``: with outlier rejection unless
+    ``--keep-outliers``. Returns ``(calibration, kept view indices)``."""
+    from .outliers import reject_outliers
+
+    if getattr(args, "keep_outliers", False):
+        return api.calibrate(obj, img, size, model=model, **kw), list(range(len(img)))
+    calib, report = reject_outliers(obj, img, size, model=model, solver=api.calibrate, **kw)
+    return calib, list(report.kept_views)
+
+
 def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None):
     """The calibration of ``camcal calibrate`` with the judging steps.
     Returns ``(calibration, kept)`` where ``kept`` are the indices of the
     input views still in the calibration. Sets ``args.model`` to the model
     used (``auto`` resolved)."""
     from .guidance import capture_guidance
-    from .outliers import reject_outliers
     from .select import format_table, select_model
 
     kw = dict(fix=fix or None, estimate_skew=args.estimate_skew, fix_aspect_ratio=args.fix_aspect_ratio)
@@ -103,7 +113,14 @@ def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None):
             fmt = "camcal"
         cannot = {"opencv": {"double_sphere"}, "ros": {"double_sphere", "thin_prism12"}}.get(fmt, set())
         candidates = [m for m in DEFAULT_CANDIDATES if m in MODEL_PARAMETERS and m not in cannot]
-        best, table = select_model(obj, img, size, candidates=candidates, **kw)
+        fits = {}
+
+        def final_fit(model):
+            """The fit the table judges is the one reported (same outlier rejection)."""
+            fits[model] = _final_fit(api, obj, img, size, model, args, kw)
+            return fits[model][0]
+
+        best, table = select_model(obj, img, size, candidates=candidates, fit=final_fit, **kw)
         cols, rows = format_table(table)
         out.info()
         out.table("model comparison (* chosen; cv ratio: difference of two halves / noise, median over the "
@@ -111,15 +128,13 @@ def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None):
         out.info()
         selection = _clean([{k: v for k, v in r.items() if k != "calibration"} for r in table])
         args.model = best
-    out.info(f"calibrating {args.model} from {len(img)} views ({sum(len(p) for p in img)} corners)")
-    kept = list(range(len(img)))
-    if getattr(args, "keep_outliers", False):
-        calib = api.calibrate(obj, img, size, model=args.model, **kw)
+        calib, kept = fits[best]
+        out.info(f"using {best}: the fit judged in the table ({len(kept)} views)")
     else:
-        calib, report = reject_outliers(obj, img, size, model=args.model, solver=api.calibrate, **kw)
-        kept = list(report.kept_views)
-        if names is not None:
-            calib.meta["outliers"]["files"] = [str(n) for n in names]
+        out.info(f"calibrating {args.model} from {len(img)} views ({sum(len(p) for p in img)} corners)")
+        calib, kept = _final_fit(api, obj, img, size, args.model, args, kw)
+    if names is not None and (calib.meta or {}).get("outliers") is not None:
+        calib.meta["outliers"]["files"] = [str(n) for n in names]
     meta = dict(calib.meta or {})
     if selection is not None:
         meta["model_selection"] = selection
@@ -162,23 +177,29 @@ def print_judgement(out, calib, names=None, unit: str = "") -> None:
     cv = meta.get("cross_validation")
     if cv:
         out.info(f"cross-validation (two interleaved halves): median difference {cv['median_diff']:.3f} px, "
-                 f"{cv['median_ratio']:.2f} x the expected; {cv['verdict']}")
+                 f"{_num(cv.get('median_ratio'))} x the expected (joint test {_num(cv.get('joint_ratio'))}, "
+                 f"limit {_num(cv.get('joint_limit'))}); {cv['verdict']}")
 
 
 def print_comparison(out, res: dict, name_a: str = "A", name_b: str = "B") -> None:
     """The output of ``camcal compare``."""
     out.info(f"projection difference {name_a} -> {name_b} over the corner area, after fitting a "
              f"{res['rotation_deg']:.3g} degree rotation:")
-    out.info(f"  median {res['median_diff']:.3f} px, worst {res['worst_diff']:.3f} px; "
-             f"expected from the noise {res['median_expected']:.3f} px (median)")
-    out.info(f"  ratio: median {res['median_ratio']:.2f}, worst {res['worst_ratio']:.2f}; joint test "
-             f"{res.get('joint_ratio', math.nan):.2f} (limit {res.get('joint_limit', math.nan):.2f}, "
-             f"{res.get('joint_modes', 0)} noise modes)")
+    if res.get("noise_known", _finite(res.get("median_ratio"))):
+        out.info(f"  median {res['median_diff']:.3f} px, worst {res['worst_diff']:.3f} px; "
+                 f"expected from the noise {res['median_expected']:.3f} px (median)")
+        out.info(f"  ratio: median {res['median_ratio']:.2f}, worst {res['worst_ratio']:.2f}; joint test "
+                 f"{_num(res.get('joint_ratio'))} (limit {_num(res.get('joint_limit'))}, "
+                 f"{res.get('joint_modes', 0)} noise modes)")
+    else:
+        out.info(f"  median {res['median_diff']:.3f} px, worst {res['worst_diff']:.3f} px; expected from the "
+                 "noise: unavailable (a file without covariance, e.g. OpenCV or ROS)")
     out.info(f"verdict: {res['verdict']}")
 
 
 def cmd_compare(args, out) -> int:
-    """``camcal compare A B``: exit 0 when consistent, 1 when not."""
+    """``camcal compare A B``: exit 0 when consistent (without
+    uncertainties: when the projections are identical), 1 when not."""
     from . import io
     from .crossval import compare
 

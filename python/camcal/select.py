@@ -19,7 +19,9 @@ limit (:func:`camcal.crossval.structure_limit`) and every parameter is
 determined; the best model is the passing one with the fewest parameters
 (ties: lower RMS), unless a richer passing model halves a
 cross-validation ratio above 1 (then that one, and so on up the list). If none passes, the one with the smallest
-``max(cv ratio, structure)`` is taken, and the table says so.
+``max(cv ratio, structure)`` among those with every parameter determined
+is taken (a fit with undetermined parameters only when all have some), and
+the table says so.
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ __all__ = ["select_model", "DEFAULT_CANDIDATES", "format_table", "SELECT_CV_RATI
 DEFAULT_CANDIDATES = ("none", "radial3", "brown5", "rational8", "thin_prism12", "fisheye4", "double_sphere")
 
 
-def select_model(object_points, image_points, image_size, candidates=None, **kw):
+def select_model(object_points, image_points, image_size, candidates=None, *, fit=None, **kw):
     """Fits every candidate model and picks one by cross-validation and
     residual structure.
 
@@ -51,6 +53,11 @@ def select_model(object_points, image_points, image_size, candidates=None, **kw)
     candidates : list of str, optional
         Model names; default :data:`DEFAULT_CANDIDATES` that exist in
         :data:`camcal.MODEL_PARAMETERS`.
+    fit : callable, optional
+        ``fit(model) -> Calibration``: the full-data fit of a candidate
+        (default :func:`camcal.calibrate` with ``kw``). The CLI passes its
+        final fit (with outlier rejection), so the table judges exactly the
+        calibration that is then reported.
     **kw
         Passed to :func:`camcal.calibrate` (not ``model``).
 
@@ -84,7 +91,10 @@ def select_model(object_points, image_points, image_size, candidates=None, **kw)
                "cv_diff": math.nan, "cv_joint": math.nan, "cv_joint_limit": math.nan, "structure": math.nan, "undetermined": [], "passes": False, "chosen": False,
                "note": "", "calibration": None}
         try:
-            cal = calibrate(object_points, image_points, image_size, model=model, **kw)
+            if fit is None:
+                cal = calibrate(object_points, image_points, image_size, model=model, **kw)
+            else:
+                cal = fit(model)
             rs = residual_structure(cal)
             row.update(calibration=cal, parameters=len(cal.free_parameters), rms=cal.rms, sigma=cal.sigma,
                        undetermined=[n for n, s in cal.std.items() if not math.isfinite(s)],
@@ -132,7 +142,8 @@ def select_model(object_points, image_points, image_size, candidates=None, **kw)
         def score(r):
             cv = r["cv_ratio"] if math.isfinite(r["cv_ratio"]) else (0.0 if "cv_error" in r else math.inf)
             st = r["structure"] / r["structure_limit"] if math.isfinite(r["structure"]) else math.inf
-            return (max(cv / SELECT_CV_RATIO, st), len(r["undetermined"]), r["parameters"])
+            # a fit with undetermined parameters never beats a determined one
+            return (bool(r["undetermined"]), max(cv / SELECT_CV_RATIO, st), len(r["undetermined"]), r["parameters"])
 
         best = min(scored, key=score)
         best["note"] += " (no model passed; the least bad)"

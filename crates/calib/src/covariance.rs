@@ -60,7 +60,7 @@ pub struct Covariance {
 /// Computes the covariance at a solution.
 pub fn covariance(camera: &Camera, poses: &[Pose], views: &[View], par: &Parameterization) -> Result<Covariance> {
     let blocks: Option<Vec<Blocks>> =
-        views.iter().zip(poses).map(|(v, p)| view_blocks(camera, par, p, v)).collect();
+        views.iter().zip(poses).map(|(v, p)| view_blocks(camera, par, p, v, true)).collect();
     let blocks = blocks.ok_or_else(|| Error::degenerate("a board point is behind the camera at the solution"))?;
     covariance_from_blocks(&blocks, views, par)
 }
@@ -74,21 +74,67 @@ pub(crate) fn covariance_from_blocks(blocks: &[Blocks], views: &[View], par: &Pa
     let cost: f64 = blocks.iter().map(|b| b.cost).sum();
     let sigma = if dof > 0 { (cost / dof as f64).sqrt() } else { f64::INFINITY };
 
-    // Pseudo-inverse of each V_i (poses are determined unless a view is degenerate).
-    let vinv: Vec<SMatrix<f64, 6, 6>> = blocks.iter().map(|b| sym_pinv6(&b.v)).collect();
-    let mut s = DMatrix::<f64>::zeros(m, m);
-    for (b, vi) in blocks.iter().zip(&vinv) {
-        let sfull = b.u - b.w * vi * b.w.transpose();
-        for r in 0..m {
-            for c in 0..m {
-                s[(r, c)] += sfull[(r, c)];
+    // Per view, from the square-root factor R_i = [[R_bb, R_ba], [0, R_aa]]
+    // of [J_b | J_a] (see `Blocks::r`): V_i = R_bb^T R_bb, W_i = R_ba^T R_bb,
+    // and the view's share of the Schur complement is exactly R_aa^T R_aa.
+    // A degenerate view (singular R_bb) falls back to the pseudo-inverse of
+    // V_i and the Gram form of its share.
+    let mut vinv: Vec<SMatrix<f64, 6, 6>> = Vec::with_capacity(blocks.len());
+    let mut ys: Vec<SMatrix<f64, M, 6>> = Vec::with_capacity(blocks.len());
+    let mut roots = DMatrix::<f64>::zeros(blocks.len() * m, m);
+    let mut gram_part = DMatrix::<f64>::zeros(m, m);
+    let mut all_roots = true;
+    for (k, b) in blocks.iter().enumerate() {
+        let inv = b.r.as_ref().and_then(|r| {
+            let rbb = SMatrix::<f64, 6, 6>::from_fn(|i, j| r[(i, j)]);
+            let dmax = (0..6).map(|i| rbb[(i, i)].abs()).fold(0.0, f64::max);
+            let dmin = (0..6).map(|i| rbb[(i, i)].abs()).fold(f64::INFINITY, f64::min);
+            if dmin > 1e-10 * dmax { rbb.solve_upper_triangular(&SMatrix::<f64, 6, 6>::identity()) } else { None }
+        });
+        match (b.r.as_ref(), inv.filter(|x| x.iter().all(|v| v.is_finite()))) {
+            (Some(br), Some(ri)) => {
+                vinv.push(ri * ri.transpose());
+                // Y = W V^-1 = R_ba^T R_bb^-T (packed rows, zeros beyond m)
+                let mut y = SMatrix::<f64, M, 6>::zeros();
+                for r in 0..m {
+                    for c in 0..6 {
+                        y[(r, c)] = (0..6).map(|t| br[(t, 6 + r)] * ri[(c, t)]).sum();
+                    }
+                }
+                ys.push(y);
+                roots.view_mut((k * m, 0), (m, m)).copy_from(&br.view((6, 6), (m, m)));
+            }
+            _ => {
+                all_roots = false;
+                let vi = sym_pinv6(&b.v);
+                vinv.push(vi);
+                ys.push(b.w * vi);
+                let sfull = b.u - b.w * vi * b.w.transpose();
+                for r in 0..m {
+                    for c in 0..m {
+                        gram_part[(r, c)] += sfull[(r, c)];
+                    }
+                }
             }
         }
     }
-    let (sinv, determined) = scaled_pinv(&s);
+    let (sinv, determined) = if all_roots {
+        root_pinv(&roots)
+    } else {
+        scaled_pinv(&(roots.transpose() * &roots + gram_part))
+    };
     let var = if sigma.is_finite() { sigma * sigma } else { f64::INFINITY };
-    // No degrees of freedom: no noise estimate, so no finite covariance.
-    let camera_cov = if var.is_finite() { &sinv * var } else { DMatrix::from_element(m, m, f64::INFINITY) };
+    // No degrees of freedom: no noise estimate, so no finite covariance. An
+    // undetermined parameter has infinite variance and covariances: the
+    // pseudo-inverse's finite entries would understate it (they leave out
+    // the directions the data do not fix).
+    let mut camera_cov = if var.is_finite() { &sinv * var } else { DMatrix::from_element(m, m, f64::INFINITY) };
+    for r in 0..m {
+        if !determined[r] {
+            camera_cov.row_mut(r).fill(f64::INFINITY);
+            camera_cov.column_mut(r).fill(f64::INFINITY);
+        }
+    }
     let mut std = [0.0; M];
     for (r, &i) in free.iter().enumerate() {
         std[i] = if determined[r] && var.is_finite() { (sinv[(r, r)] * var).max(0.0).sqrt() } else { f64::INFINITY };
@@ -117,8 +163,8 @@ pub(crate) fn covariance_from_blocks(blocks: &[Blocks], views: &[View], par: &Pa
     let mut pose_cov = Vec::with_capacity(blocks.len());
     let mut cross = Vec::with_capacity(blocks.len());
     let mut coupling = Vec::with_capacity(blocks.len());
-    for (b, vi) in blocks.iter().zip(&vinv) {
-        let y = b.w * vi; // packed M x 6
+    for (y, vi) in ys.iter().zip(&vinv) {
+        let y = *y; // packed M x 6
         let c_ab = -(sinv_packed * y);
         let c_bb = vi + y.transpose() * sinv_packed * y;
         if var.is_finite() {
@@ -161,6 +207,56 @@ fn sym_pinv6(v: &SMatrix<f64, 6, 6>) -> SMatrix<f64, 6, 6> {
         }
     }
     out
+}
+
+/// Pseudo-inverse of `S = A^T A` from its square root `A` (rows: the
+/// stacked `R_aa` of the views), after scaling the columns of `A` to unit
+/// length (`S` to unit diagonal), by the SVD of `A`: the eigenvalues of the
+/// scaled `S` are the squared singular values, accurate where forming `S`
+/// would lose them. The same rule as [`scaled_pinv`] marks the parameters
+/// not determined.
+fn root_pinv(a: &DMatrix<f64>) -> (DMatrix<f64>, Vec<bool>) {
+    let m = a.ncols();
+    if m == 0 {
+        return (DMatrix::zeros(0, 0), Vec::new());
+    }
+    let d: Vec<f64> = (0..m)
+        .map(|j| {
+            let n = a.column(j).norm();
+            if n > 0.0 && n.is_finite() { 1.0 / n } else { 0.0 }
+        })
+        .collect();
+    let mut sc = a.clone();
+    for j in 0..m {
+        sc.column_mut(j).scale_mut(d[j]);
+    }
+    // Thin SVD of a tall matrix through its R factor (m x m).
+    let r = crate::refine::upper_square(sc.qr().r(), m);
+    let svd = r.svd(false, true);
+    let Some(v_t) = svd.v_t else {
+        return scaled_pinv(&(a.transpose() * a));
+    };
+    let lam: Vec<f64> = svd.singular_values.iter().map(|s| s * s).collect();
+    let max = lam.iter().cloned().fold(0.0, f64::max);
+    let mut pinv = DMatrix::<f64>::zeros(m, m);
+    let mut null_share = vec![0.0; m];
+    for (k, &l) in lam.iter().enumerate() {
+        let e = v_t.row(k).transpose();
+        if l > 1e-12 * max && max > 0.0 {
+            pinv += &e * e.transpose() / l;
+        } else {
+            for i in 0..m {
+                null_share[i] += e[i] * e[i];
+            }
+        }
+    }
+    for i in 0..m {
+        for j in 0..m {
+            pinv[(i, j)] *= d[i] * d[j];
+        }
+    }
+    let determined = (0..m).map(|i| d[i] > 0.0 && null_share[i] < 1e-6).collect();
+    (pinv, determined)
 }
 
 /// Pseudo-inverse of a symmetric PSD matrix after scaling to unit diagonal,

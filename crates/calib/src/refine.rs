@@ -39,7 +39,7 @@
 //! blocks, undamped, give the covariance ([`crate::covariance`]).
 
 use camcal_geom::{Camera, Error, Pose, PreparedPose, Result, NUM_PARAMETERS};
-use nalgebra::{SMatrix, SVector, Vector3};
+use nalgebra::{DMatrix, DVector, SMatrix, SVector, Vector3};
 use rayon::prelude::*;
 
 /// Number of camera parameters (`m` at most).
@@ -178,6 +178,15 @@ pub(crate) struct Blocks {
     pub ga: VecM,
     pub gb: Vec6,
     pub cost: f64,
+    /// The square-root form of the same system: the `(m + 7) x (m + 7)`
+    /// upper-triangular `R` of the QR factorisation of `[J_b | J_a | r]`
+    /// (pose columns first, then the `m` packed camera columns, then the
+    /// residuals), zero-padded. `|J delta - r|^2 = |R (delta_b, delta_a, -1)|^2`,
+    /// so steps and covariance from `R` keep the accuracy that the Gram
+    /// products (condition number squared) lose on ill-conditioned models.
+    /// Only computed when the problem needs it ([`ill_conditioned`]): the
+    /// factorisation costs more than the rest of the view's work.
+    pub r: Option<DMatrix<f64>>,
 }
 
 /// Blocks of one view; `None` if a point falls outside the camera's valid
@@ -187,7 +196,13 @@ pub(crate) struct Blocks {
 /// the pose; two rows per point) and its residuals `r` are stored by rows
 /// as `[J | r]`; one matrix product `[J | r]^T [J | r]` then holds `U`,
 /// `W`, `V`, the gradients `J^T r` and the cost `r^T r`.
-pub(crate) fn view_blocks(camera: &Camera, par: &Parameterization, pose: &Pose, view: &View) -> Option<Blocks> {
+pub(crate) fn view_blocks(
+    camera: &Camera,
+    par: &Parameterization,
+    pose: &Pose,
+    view: &View,
+    root: bool,
+) -> Option<Blocks> {
     let (idx, tie) = par.packing();
     let m = idx.len().min(M);
     let n = m + 6;
@@ -210,6 +225,12 @@ pub(crate) fn view_blocks(camera: &Camera, par: &Parameterization, pose: &Pose, 
     }
     let h = gram(&jac, rows, n + 1);
     let at = |i: usize, k: usize| h[i * (n + 1) + k];
+    // [J_b | J_a | r], pose columns first, factorised by Householder QR.
+    let r_factor = root.then(|| {
+        let reorder = |c: usize| if c < 6 { m + c } else if c < n { c - 6 } else { n };
+        let stacked = DMatrix::<f64>::from_fn(rows, n + 1, |i, c| jac[i * (n + 1) + reorder(c)]);
+        upper_square(stacked.qr().r(), n + 1)
+    });
     let mut b = Blocks {
         u: MatM::zeros(),
         w: MatM6::zeros(),
@@ -217,6 +238,7 @@ pub(crate) fn view_blocks(camera: &Camera, par: &Parameterization, pose: &Pose, 
         ga: VecM::zeros(),
         gb: Vec6::zeros(),
         cost: at(n, n),
+        r: r_factor,
     };
     for i in 0..m {
         for k in 0..m {
@@ -267,6 +289,23 @@ fn gram(a: &[f64], rows: usize, cols: usize) -> Vec<f64> {
     c
 }
 
+/// The first `size` rows of an upper-triangular factor, zero-padded to
+/// `size x size` (a view with fewer rows than columns has a short `R`).
+pub(crate) fn upper_square(r: DMatrix<f64>, size: usize) -> DMatrix<f64> {
+    let mut out = DMatrix::<f64>::zeros(size, size);
+    let rows = r.nrows().min(size);
+    let cols = r.ncols().min(size);
+    out.view_mut((0, 0), (rows, cols)).copy_from(&r.view((0, 0), (rows, cols)));
+    out
+}
+
+/// Solves the upper-triangular `r x = b`; `None` when a pivot is zero or
+/// the solution is not finite.
+pub(crate) fn solve_upper(r: &DMatrix<f64>, b: &DVector<f64>) -> Option<DVector<f64>> {
+    let x = r.solve_upper_triangular(b)?;
+    x.iter().all(|v| v.is_finite()).then_some(x)
+}
+
 /// Sum of squared residuals; `None` if a point falls outside the camera's
 /// valid region or the cost is not finite.
 pub fn total_cost(camera: &Camera, poses: &[Pose], views: &[View]) -> Option<f64> {
@@ -298,10 +337,26 @@ fn camera_sums(blocks: &[Blocks]) -> (MatM, VecM) {
 /// depend on the number of threads or on their scheduling.
 const CHUNK: usize = 32;
 
-/// Solves the damped system by the Schur complement; returns the camera
-/// step, the pose steps and the predicted cost decrease. `sums` are
-/// [`camera_sums`] of `blocks`.
+/// Solves the damped system: in square-root form where the blocks carry
+/// their QR factors (ill-conditioned problems, [`damped_step_root`]),
+/// otherwise by the normal equations' Schur complement
+/// ([`damped_step_gram`]). Returns the camera step, the pose steps and the
+/// predicted cost decrease. `sums` are [`camera_sums`] of `blocks`.
 fn damped_step(
+    blocks: &[Blocks],
+    sums: &(MatM, VecM),
+    par: &Parameterization,
+    lambda: f64,
+) -> Option<(VecM, Vec<Vec6>, f64)> {
+    if blocks.iter().all(|b| b.r.is_some()) {
+        damped_step_root(blocks, sums, par, lambda)
+    } else {
+        damped_step_gram(blocks, sums, par, lambda)
+    }
+}
+
+/// The damped step by the Schur complement of the normal equations.
+fn damped_step_gram(
     blocks: &[Blocks],
     sums: &(MatM, VecM),
     par: &Parameterization,
@@ -361,6 +416,124 @@ fn damped_step(
     Some((da, db, pred))
 }
 
+/// Whether the normal equations are too ill-conditioned to be solved in
+/// Gram form: the Schur complement `S` of the poses, scaled to unit
+/// diagonal, has eigenvalues spread by more than `1e10`. Forming `J^T J`
+/// squares the condition number of `J`, so its smallest eigenvalues would
+/// be rounding noise near the `1e-12` below which [`crate::covariance`]
+/// calls a direction undetermined; such problems (rational and
+/// thin-prism models on some sets) are solved from QR factors instead.
+pub(crate) fn ill_conditioned(blocks: &[Blocks], par: &Parameterization) -> bool {
+    let m = par.count().min(M);
+    if m == 0 {
+        return false;
+    }
+    let mut s = DMatrix::<f64>::zeros(m, m);
+    for b in blocks {
+        let Some(vi) = b.v.cholesky().map(|c| c.inverse()) else { return true };
+        let sv = b.u - b.w * vi * b.w.transpose();
+        for r in 0..m {
+            for c in 0..m {
+                s[(r, c)] += sv[(r, c)];
+            }
+        }
+    }
+    let d: Vec<f64> = (0..m).map(|k| s[(k, k)]).collect();
+    if d.iter().any(|&x| !(x > 0.0 && x.is_finite())) {
+        return true;
+    }
+    for r in 0..m {
+        for c in 0..m {
+            s[(r, c)] /= (d[r] * d[c]).sqrt();
+        }
+    }
+    let e = s.symmetric_eigenvalues();
+    let max = e.iter().cloned().fold(0.0, f64::max);
+    let min = e.iter().cloned().fold(f64::INFINITY, f64::min);
+    !(min > 1e-10 * max)
+}
+
+/// The damped step in square-root form (blocks with QR factors).
+///
+/// The system `min |J delta - r|^2 + lambda delta^T D delta` is solved in
+/// square-root form (the same solution as the damped normal equations and
+/// their Schur complement, without squaring the condition number): per
+/// view, the QR of `[R_i ; sqrt(lambda D_b) 0]` eliminates the pose and
+/// leaves `m + 1` camera rows; the camera rows of all views, with
+/// `sqrt(lambda D_a)`, are factorised once more and solved for the camera
+/// step; each pose step follows by back-substitution.
+fn damped_step_root(
+    blocks: &[Blocks],
+    sums: &(MatM, VecM),
+    par: &Parameterization,
+    lambda: f64,
+) -> Option<(VecM, Vec<Vec6>, f64)> {
+    let m = par.count().min(M);
+    let n = m + 6;
+    // Per view: the pose rows [R_bb R_ba z_b] and the camera rows [R_aa z_a].
+    let reduced: Option<Vec<(DMatrix<f64>, DMatrix<f64>)>> = blocks
+        .par_iter()
+        .map(|b| {
+            let mut t = DMatrix::<f64>::zeros(n + 1 + 6, n + 1);
+            t.view_mut((0, 0), (n + 1, n + 1)).copy_from(b.r.as_ref()?);
+            for k in 0..6 {
+                t[(n + 1 + k, k)] = (lambda * b.v[(k, k)].max(1e-12)).sqrt();
+            }
+            let r = upper_square(t.qr().r(), n + 1);
+            let pose_rows = r.rows(0, 6).into_owned();
+            let camera_rows = r.view((6, 6), (m + 1, m + 1)).into_owned();
+            (pose_rows.iter().all(|v| v.is_finite())).then_some((pose_rows, camera_rows))
+        })
+        .collect();
+    let reduced = reduced?;
+    let diag: Vec<f64> = (0..m).map(|k| sums.0[(k, k)].max(1e-12)).collect();
+    let mut stack = DMatrix::<f64>::zeros(reduced.len() * (m + 1) + m, m + 1);
+    for (i, (_, c)) in reduced.iter().enumerate() {
+        stack.view_mut((i * (m + 1), 0), (m + 1, m + 1)).copy_from(c);
+    }
+    let base = reduced.len() * (m + 1);
+    for k in 0..m {
+        stack[(base + k, k)] = (lambda * diag[k]).sqrt();
+    }
+    let rc = upper_square(stack.qr().r(), m + 1);
+    let da_packed = solve_upper(&rc.view((0, 0), (m, m)).into_owned(), &rc.view((0, m), (m, 1)).column(0).into_owned())?;
+    let mut da = VecM::zeros();
+    for k in 0..m {
+        da[k] = da_packed[k];
+    }
+    let db: Option<Vec<Vec6>> = reduced
+        .iter()
+        .map(|(p, _)| {
+            let rbb = p.view((0, 0), (6, 6)).into_owned();
+            let rhs = p.column(n).into_owned() - p.view((0, 6), (6, m)) * &da_packed;
+            let x = solve_upper(&rbb, &rhs)?;
+            Some(Vec6::from_iterator(x.iter().copied()))
+        })
+        .collect();
+    let db = db?;
+    // Predicted decrease: delta^T g + lambda delta^T D delta.
+    let mut pred = da.dot(&sums.1);
+    for k in 0..m {
+        pred += lambda * diag[k] * da[k] * da[k];
+    }
+    for (b, d) in blocks.iter().zip(&db) {
+        pred += d.dot(&b.gb);
+        for k in 0..6 {
+            pred += lambda * b.v[(k, k)].max(1e-12) * d[k] * d[k];
+        }
+    }
+    Some((da, db, pred))
+}
+
+/// Smallest damping (the Gauss-Newton step, with a trace of damping that
+/// keeps the system definite).
+const LAMBDA_FLOOR: f64 = 1e-15;
+
+/// Largest damping of a step that counts as undamped for the convergence
+/// tests: the relative eigenvalue below which [`crate::covariance`] calls a
+/// direction undetermined.
+const UNDAMPED: f64 = 1e-12;
+
 /// Refines `camera` and `poses` (one per view) by Levenberg-Marquardt.
 pub fn refine(
     camera: &Camera,
@@ -385,6 +558,9 @@ pub fn refine(
     let mut nu = 2.0;
     let mut iterations = 0;
     let npoints: usize = views.iter().map(|v| v.object.len()).sum();
+    // Square-root (QR) form for ill-conditioned problems, decided on the
+    // first iteration's blocks.
+    let mut root = None;
     let (stop, final_blocks) = loop {
         if cost <= 1e-28 * npoints.max(1) as f64 {
             break (StopReason::ExactFit, None);
@@ -393,14 +569,26 @@ pub fn refine(
             break (StopReason::MaxIterations, None);
         }
         iterations += 1;
+        let with_root = root.unwrap_or(false);
         let blocks: Option<Vec<Blocks>> =
-            views.par_iter().zip(&poses).map(|(v, p)| view_blocks(&camera, par, p, v)).collect();
-        let Some(blocks) = blocks else {
+            views.par_iter().zip(&poses).map(|(v, p)| view_blocks(&camera, par, p, v, with_root)).collect();
+        let Some(mut blocks) = blocks else {
             return Err(Error::degenerate("a board point fell behind the camera during refinement"));
         };
+        if root.is_none() {
+            let ill = ill_conditioned(&blocks, par);
+            root = Some(ill);
+            if ill {
+                let again: Option<Vec<Blocks>> =
+                    views.par_iter().zip(&poses).map(|(v, p)| view_blocks(&camera, par, p, v, true)).collect();
+                blocks = again.ok_or_else(|| Error::degenerate("a board point fell behind the camera"))?;
+            }
+        }
         let sums = camera_sums(&blocks);
         let mut accepted = None;
         let mut converged_by_prediction = false;
+        let mut tried_undamped = false;
+        let mut step_lambda = lambda;
         while lambda < 1e20 {
             let Some((da, db, pred)) = damped_step(&blocks, &sums, par, lambda) else {
                 lambda *= nu;
@@ -408,11 +596,27 @@ pub fn refine(
                 continue;
             };
             // A nearly undamped step that promises less than the tolerance:
-            // the minimum is reached (no need to try it, nor to damp more).
+            // the minimum is reached (no need to try it, nor to damp more),
+            // unless the damping itself hides the decrease. On an
+            // ill-conditioned problem (rational and thin-prism models) a
+            // damping of lambda shrinks the step along a direction of
+            // relative curvature below lambda by that ratio, so a damped
+            // step can promise nothing far from the minimum. The undamped
+            // (Gauss-Newton) model decides; it is tried once per iteration.
             if lambda < 1.0 && pred <= options.cost_tolerance * cost {
+                if !tried_undamped && lambda > LAMBDA_FLOOR {
+                    tried_undamped = true;
+                    if let Some((_, _, p0)) = damped_step(&blocks, &sums, par, LAMBDA_FLOOR) {
+                        if p0 > options.cost_tolerance * cost {
+                            lambda = LAMBDA_FLOOR;
+                            continue;
+                        }
+                    }
+                }
                 converged_by_prediction = true;
                 break;
             }
+            step_lambda = lambda;
             let trial_cam = par.apply(&camera, &da);
             let trial_poses: Vec<Pose> = poses
                 .iter()
@@ -427,7 +631,7 @@ pub fn refine(
                 Some(tc) if tc < cost => {
                     let rho = if pred > 0.0 { (cost - tc) / pred } else { 0.0 };
                     lambda *= (1.0f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3));
-                    lambda = lambda.max(1e-15);
+                    lambda = lambda.max(LAMBDA_FLOOR);
                     nu = 2.0;
                     let step_norm = da.norm_squared() + db.iter().map(|d| d.norm_squared()).sum::<f64>();
                     let param_norm = camera.params.iter().map(|v| v * v).sum::<f64>()
@@ -451,9 +655,13 @@ pub fn refine(
         camera = c;
         poses = p;
         cost = tc;
-        // Convergence tests only count for nearly undamped (Gauss-Newton)
-        // steps: a heavily damped step is small without being final.
-        if lambda < 1.0 {
+        // Convergence tests only count for undamped (Gauss-Newton) steps:
+        // a damped step is small without being final (see above). Damping
+        // up to UNDAMPED shrinks only directions whose relative curvature
+        // is below the one the covariance calls undetermined. Otherwise the
+        // next iteration's prediction test (with its Gauss-Newton check)
+        // decides.
+        if step_lambda <= UNDAMPED {
             if step <= options.step_tolerance * (norm + options.step_tolerance) {
                 break (StopReason::StepConverged, None);
             }
