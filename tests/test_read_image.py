@@ -129,3 +129,63 @@ def test_mutated_jpegs_decode_or_raise_image_error(tmp_path):
             assert path.name in str(e)
         else:
             assert image.dtype == np.uint8 and image.ndim == 2
+
+
+@pytest.mark.parametrize("factor", [4, 16])
+def test_10_and_12_bit_data_detect_like_8_bit(shared_data, tmp_path, factor):
+    # Machine-vision cameras store 10- or 12-bit samples in 16-bit files;
+    # read_image shifts by the significant bits (2 and 4 here), not by 8.
+    frames = sorted((shared_data / "boofcv_sony_chess").glob("*.jpg"))
+    assert len(frames) == 13
+    paths = []
+    for f in frames:
+        gray = camcal.read_image(f)
+        paths.append(tmp_path / f"{f.stem}.png")
+        assert cv2.imwrite(str(paths[-1]), gray.astype(np.uint16) * factor)
+        np.testing.assert_array_equal(camcal.read_image(paths[-1]), gray)
+    eight = camcal.detect_chessboard_files(frames, (4, 6))
+    deep = camcal.detect_chessboard_files(paths, (4, 6))
+    assert all(d is not None and d.complete for d in deep)
+    for a, b in zip(eight, deep):
+        assert np.abs(a.corners - b.corners).max() <= 0.05
+
+
+def test_full_range_16_bit_is_scaled_as_before(tmp_path):
+    # Full-range data keeps the rounded division by 257; colour becomes luma.
+    ramp = np.linspace(0, 65535, 640 * 4).astype(np.uint16).reshape(4, 640)
+    cv2.imwrite(str(tmp_path / "g.png"), ramp)
+    np.testing.assert_array_equal(camcal.read_image(tmp_path / "g.png"), (ramp.astype(int) + 128) // 257)
+    cv2.imwrite(str(tmp_path / "c.png"), np.dstack([ramp, ramp, ramp]))
+    np.testing.assert_array_equal(camcal.read_image(tmp_path / "c.png"), (ramp.astype(int) + 128) // 257)
+
+
+@pytest.mark.parametrize("dtype", [np.uint8, np.uint16])
+@pytest.mark.parametrize("channels", [1, 3, 4])
+def test_read_image_native_keeps_channels_and_depth(tmp_path, dtype, channels):
+    rng = np.random.default_rng(1)
+    img = rng.integers(0, np.iinfo(dtype).max, (30, 40, channels), endpoint=True).astype(dtype).squeeze()
+    for suffix in (".png", ".tif"):
+        path = tmp_path / f"img{suffix}"
+        assert cv2.imwrite(str(path), img)
+        ours = camcal.read_image_native(path)
+        want = img if channels == 1 else cv2.cvtColor(img, cv2.COLOR_BGR2RGB if channels == 3 else cv2.COLOR_BGRA2RGBA)
+        assert ours.dtype == dtype
+        np.testing.assert_array_equal(ours, want)
+        out = tmp_path / f"out{suffix}.png"
+        camcal.io.write_png(out, ours)
+        np.testing.assert_array_equal(camcal.read_image_native(out), ours)
+
+
+def test_read_image_native_jpeg(tmp_path):
+    path = tmp_path / "photo.jpg"
+    assert cv2.imwrite(str(path), _photo(True), [cv2.IMWRITE_JPEG_QUALITY, 95])
+    rgb = camcal.read_image_native(path)
+    theirs = cv2.cvtColor(cv2.imread(str(path)), cv2.COLOR_BGR2RGB)
+    assert rgb.shape == (480, 640, 3) and rgb.dtype == np.uint8
+    assert np.mean(np.abs(rgb.astype(int) - theirs)) < 1.0
+    assert cv2.imwrite(str(path), _photo(False))
+    np.testing.assert_array_equal(camcal.read_image_native(path), camcal.read_image(path))
+    cut = tmp_path / "cut.jpg"
+    cut.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+    with pytest.raises(ImageError, match="cut.jpg"):
+        camcal.read_image_native(cut)

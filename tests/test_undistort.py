@@ -67,7 +67,45 @@ def test_new_camera_matrix_alpha_meaning():
 def test_undistort_rejects_bad_input():
     with pytest.raises(camcal.InvalidInputError, match="alpha"):
         camcal.new_camera_matrix(K, DIST["brown5"], (640, 480), 1.5)
-    with pytest.raises(camcal.InvalidInputError, match="uint8"):
+    with pytest.raises(camcal.InvalidInputError, match="uint8 or uint16"):
         camcal.undistort_image(np.zeros((4, 4), np.float32), K, DIST["brown5"])
     with pytest.raises(camcal.InvalidInputError, match="image"):
         camcal.undistort_image(np.zeros((4, 4, 7), np.uint8), K, DIST["brown5"])
+
+
+def _rms_inner(ours, theirs):
+    """RMS difference away from the borders, over pixels both fill."""
+    inner = (slice(10, -10), slice(10, -10))
+    a, b = ours[inner].astype(float), theirs[inner].astype(float)
+    valid = (a > 0) & (b > 0)
+    return np.sqrt(np.mean((a[valid] - b[valid]) ** 2))
+
+
+@pytest.mark.parametrize("dtype", [np.uint8, np.uint16])
+@pytest.mark.parametrize("channels", [1, 3, 4])
+def test_undistort_keeps_channels_and_depth(dtype, channels):
+    g = _scene().astype(np.uint16)
+    if dtype == np.uint16:  # full 16-bit range, low bits not zero
+        g = g * 257 + (np.arange(640) % 251).astype(np.uint16)
+    planes = [g, g[::-1], g[:, ::-1], np.full_like(g, np.iinfo(dtype).max)][:channels]
+    img = (planes[0] if channels == 1 else np.dstack(planes)).astype(dtype)
+    P = camcal.new_camera_matrix(K, DIST["brown5"], (640, 480), 0.5)
+    ours = camcal.undistort_image(img, K, DIST["brown5"], new_K=P)
+    assert ours.dtype == img.dtype and ours.shape == img.shape
+    theirs = cv2.undistort(img, K, DIST["brown5"], None, P)
+    scale = 257 if dtype == np.uint16 else 1
+    assert _rms_inner(ours, theirs) <= 0.05 * scale
+    mu, mv = camcal.undistort_map(K, DIST["brown5"], (640, 480), new_K=P)
+    # Fixed-point maps (1/32 pixel), as cv2.undistort uses and camcal resamples;
+    # cv2.remap on float maps interpolates unquantised (0.3 grey levels away).
+    remapped = cv2.remap(img, *cv2.convertMaps(mu, mv, cv2.CV_16SC2), cv2.INTER_LINEAR)
+    assert _rms_inner(ours, remapped) <= 0.05 * scale
+
+
+def test_gray_8bit_output_unchanged():
+    img = _scene()
+    ours = camcal.undistort_image(img, K, DIST["brown5"])
+    assert ours.dtype == np.uint8 and ours.shape == img.shape
+    # The same samples as the 16-bit path on the image scaled by 257.
+    wide = camcal.undistort_image(img.astype(np.uint16) * 257, K, DIST["brown5"])
+    assert np.abs(wide.astype(int) - ours.astype(int) * 257).max() <= 257

@@ -59,7 +59,8 @@ def _image(image, name="image"):
     a = np.asarray(image)
     if a.dtype != np.uint8:
         raise InvalidInputError(
-            f"{name} has dtype {a.dtype}; pass uint8 (scale 16-bit images with (img >> 8).astype(np.uint8))"
+            f"{name} has dtype {a.dtype}; pass uint8 (for 16-bit data keep the significant bits: "
+            "(img >> max(0, int(img.max()).bit_length() - 8)).astype(np.uint8); camcal.read_image does this)"
         )
     return a
 
@@ -137,7 +138,20 @@ def _file_results(raw):
 
 def read_image(path):
     """Reads an image file (JPEG, PNG, TIFF, BMP; 8 or 16 bit; gray or
-    colour) as an (H, W) uint8 gray array; 16-bit is scaled to 8 bits,
-    colour converted to luma. Raises :class:`~camcal.errors.ImageError`
-    naming the file if it is missing or corrupt."""
+    colour) as an (H, W) uint8 gray array, the detector's input.
+
+    Colour is converted to BT.601 luma ``0.299 R + 0.587 G + 0.114 B`` (a
+    JPEG's Y). 16-bit samples keep their significant bits: they are shifted
+    right by ``max(0, bit_length(max) - 8)``, so 10-bit data (0..1023) by 2
+    and 12-bit data by 4; full-range 16-bit data is divided by 257
+    (rounded). Raises :class:`~camcal.errors.ImageError` naming the file if
+    it is missing, corrupt or truncated. For the image at its own channels
+    and bit depth (to undistort it), see :func:`camcal.read_image_native`.
+
+    Example
+    -------
+    >>> gray = camcal.read_image("photo.jpg")   # doctest: +SKIP
+    >>> gray.dtype, gray.ndim
+    (dtype('uint8'), 2)
+    """
     return _camcal.read_image(str(Path(path)))

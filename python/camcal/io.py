@@ -204,31 +204,33 @@ def detect_format(text: str) -> str:
 
 
 def write_png(path, image, *, force: bool = False) -> Path:
-    """Write a uint8 image ((H, W) gray, (H, W, 3) RGB or (H, W, 4) RGBA) as
-    PNG, atomically, with numpy and zlib only.
+    """Write an 8- or 16-bit image ((H, W) gray, (H, W, 2) gray + alpha,
+    (H, W, 3) RGB or (H, W, 4) RGBA) as PNG, atomically, with numpy and zlib
+    only. uint16 images are written with 16 bits a sample; other dtypes are
+    rounded and clipped to uint8.
 
     Example
     -------
-    >>> write_png("out.png", np.zeros((480, 640), np.uint8))   # doctest: +SKIP
+    >>> write_png("out.png", np.zeros((480, 640), np.uint16))   # doctest: +SKIP
     """
     image = np.asarray(image)
-    if image.dtype != np.uint8:
+    if image.dtype not in (np.uint8, np.uint16):
         image = np.clip(np.rint(image), 0, 255).astype(np.uint8)
     if image.ndim == 2:
-        color_type = 0
         image = image[:, :, None]
-    elif image.ndim == 3 and image.shape[2] in (3, 4):
-        color_type = 2 if image.shape[2] == 3 else 6
-    else:
+    if image.ndim != 3 or not 1 <= image.shape[2] <= 4:
         raise ValueError(f"{path}: cannot write an image of shape {image.shape} as PNG")
     h, w, c = image.shape
-    raw = np.concatenate([np.zeros((h, 1), np.uint8), image.reshape(h, w * c)], axis=1).tobytes()
+    color_type = (0, 4, 2, 6)[c - 1]
+    depth = 8 * image.dtype.itemsize
+    rows = image.astype(">u2" if depth == 16 else np.uint8).reshape(h, -1).view(np.uint8)
+    raw = np.concatenate([np.zeros((h, 1), np.uint8), rows], axis=1).tobytes()
 
     def chunk(kind: bytes, body: bytes) -> bytes:
         return struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(kind + body) & 0xFFFFFFFF)
 
     png = (b"\x89PNG\r\n\x1a\n"
-           + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, color_type, 0, 0, 0))
+           + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, depth, color_type, 0, 0, 0))
            + chunk(b"IDAT", zlib.compress(raw, 6))
            + chunk(b"IEND", b""))
     atomic_write(path, png, force=force)

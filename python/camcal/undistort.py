@@ -16,6 +16,8 @@ border may reach or pass 180 degrees).
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from . import _camcal
@@ -119,18 +121,50 @@ def undistort_image(image, K, dist, *, model=None, new_K=None):
 
     Parameters
     ----------
-    image : (H, W) or (H, W, C) uint8 array
+    image : (H, W) or (H, W, C) uint8 or uint16 array, C <= 4
+        Gray, gray + alpha, RGB (or BGR) or RGBA; every channel (alpha too)
+        is resampled alike, bilinearly, at the image's own depth (as
+        ``cv2.remap``).
     K, dist, model : the calibrated camera.
     new_K : (3, 3) array, optional
         From :func:`new_camera_matrix`.
 
     Returns
     -------
-    ndarray of the shape of ``image``; pixels without source are 0.
+    ndarray of the shape and dtype of ``image``; pixels without source are 0.
+
+    Examples
+    --------
+    >>> import camcal, numpy as np
+    >>> K = np.array([[500.0, 0, 319.5], [0, 500, 239.5], [0, 0, 1]])
+    >>> img = np.full((480, 640, 3), 4000, np.uint16)
+    >>> out = camcal.undistort_image(img, K, [-0.3, 0.1, 0, 0, 0])
+    >>> out.shape, out.dtype, int(out[240, 320, 0])
+    ((480, 640, 3), dtype('uint16'), 4000)
     """
     a = np.asarray(image)
-    if a.dtype != np.uint8:
-        raise InvalidInputError(f"image has dtype {a.dtype}; pass a uint8 image")
+    if a.dtype not in (np.uint8, np.uint16):
+        raise InvalidInputError(f"image has dtype {a.dtype}; pass a uint8 or uint16 image")
     d, model = resolve(dist, model)
     P = as_matrix3(K if new_K is None else new_K, "new_K")
     return _camcal.undistort_image(a, as_matrix3(K, "K"), d, model, P)
+
+
+def read_image_native(path):
+    """Reads an image file at its own channels and bit depth, for
+    :func:`undistort_image` and :func:`camcal.io.write_png`.
+
+    Returns an (H, W) array for gray files, (H, W, C) for gray + alpha
+    (C = 2), RGB (3) or RGBA (4); uint8 for 8-bit files (JPEG, BMP, 8-bit
+    PNG/TIFF), uint16 for 16-bit PNG/TIFF (float TIFF is scaled to uint16).
+    Values are the file's, not rescaled (:func:`camcal.read_image` is the
+    8-bit luma used for detection). Raises :class:`~camcal.errors.ImageError`
+    naming the file if it is missing or corrupt (a truncated JPEG too).
+
+    Examples
+    --------
+    >>> img = camcal.read_image_native("photo.png")   # doctest: +SKIP
+    >>> img.shape, img.dtype                          # doctest: +SKIP
+    ((480, 640, 3), dtype('uint16'))
+    """
+    return _camcal.read_image_native(str(Path(path)))

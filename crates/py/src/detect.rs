@@ -139,44 +139,138 @@ fn detect_chessboards<'py>(
         .collect()
 }
 
-/// Reads an image file as 8-bit gray (16-bit images are scaled, colour is
-/// converted to luma).
+/// Reads an image file as 8-bit gray: colour is converted to luma, 16-bit
+/// samples are scaled by their significant bits (see [`to_u8`]).
 pub fn load_gray(path: &str) -> Result<Gray, String> {
     let bytes = std::fs::read(path).map_err(|e| format!("cannot open {path}: {e}"))?;
     // JPEG: decode the luma channel only (no chroma upsampling, no colour
     // conversion), the bulk of a photo set's reading time.
-    if bytes.starts_with(&[0xFF, 0xD8]) {
-        match crate::jpeg::luma(&bytes) {
-            Ok(g) => return Ok(g),
-            Err(crate::jpeg::NotDecoded::Damaged(why)) => {
-                return Err(format!("cannot decode {path}: {why}; copy or export the photo again"))
-            }
-            Err(crate::jpeg::NotDecoded::Other) => {}
-        }
+    if let Some(g) = jpeg_luma(path, &bytes)? {
+        return Ok(g);
     }
-    let img = image::ImageReader::new(std::io::Cursor::new(bytes))
-        .with_guessed_format()
-        .map_err(|e| format!("cannot read {path}: {e}"))?
-        .decode()
-        .map_err(|e| format!("cannot decode {path} (corrupt or unsupported image; camcal reads JPEG, PNG, TIFF, BMP): {e}"))?;
+    let img = decoder(path, bytes)?.decode().map_err(|e| undecodable(path, e))?;
     let (w, h) = (img.width() as usize, img.height() as usize);
     if w == 0 || h == 0 {
         return Err(format!("{path} is an empty image"));
     }
     // Colour to luma with BT.601 weights: those of a JPEG's Y, of
     // cv2.imread(..., IMREAD_GRAYSCALE) and of gray_from_array.
-    let data = if img.color().has_color() {
-        img.into_rgb8().pixels().map(|p| luma(p[0], p[1], p[2])).collect()
-    } else {
-        img.into_luma8().into_raw()
+    use image::DynamicImage::*;
+    let data = match img {
+        ImageLuma16(_) | ImageLumaA16(_) | ImageRgb16(_) | ImageRgba16(_) => {
+            let colour = img.color().has_color();
+            let s = if colour { img.into_rgb16().into_raw() } else { img.into_luma16().into_raw() };
+            let shift = shift_of(&s);
+            if colour {
+                s.chunks_exact(3).map(|p| luma(to_u8(p[0], shift), to_u8(p[1], shift), to_u8(p[2], shift))).collect()
+            } else {
+                s.iter().map(|&v| to_u8(v, shift)).collect()
+            }
+        }
+        _ if img.color().has_color() => img.into_rgb8().pixels().map(|p| luma(p[0], p[1], p[2])).collect(),
+        _ => img.into_luma8().into_raw(),
     };
     Ok(Gray { data, width: w, height: h })
+}
+
+/// The shift that brings 16-bit samples to 8 bits: the significant bits of
+/// the largest sample less 8 (0 to 8), so 10-bit data (0..1023) shifts by 2
+/// and 12-bit data by 4.
+fn shift_of(samples: &[u16]) -> u32 {
+    let max = samples.iter().copied().max().unwrap_or(0);
+    (16 - max.leading_zeros()).saturating_sub(8)
+}
+
+/// A 16-bit sample as 8 bits: `v >> shift`, or for full-range data
+/// (`shift` 8) `round(v / 257)` as before (the image crate's conversion).
+fn to_u8(v: u16, shift: u32) -> u8 {
+    if shift >= 8 {
+        ((v as u32 + 128) / 257) as u8
+    } else {
+        (v >> shift) as u8
+    }
+}
+
+/// libjpeg's luma of a JPEG file; `None` for other files (and JPEGs libjpeg
+/// leaves to the general decoder), an error for damaged JPEG data.
+fn jpeg_luma(path: &str, bytes: &[u8]) -> Result<Option<Gray>, String> {
+    if !bytes.starts_with(&[0xFF, 0xD8]) {
+        return Ok(None);
+    }
+    match crate::jpeg::luma(bytes) {
+        Ok(g) => Ok(Some(g)),
+        Err(crate::jpeg::NotDecoded::Damaged(why)) => {
+            Err(format!("cannot decode {path}: {why}; copy or export the photo again"))
+        }
+        Err(crate::jpeg::NotDecoded::Other) => Ok(None),
+    }
+}
+
+fn decoder(path: &str, bytes: Vec<u8>) -> Result<image::ImageReader<std::io::Cursor<Vec<u8>>>, String> {
+    let reader = image::ImageReader::new(std::io::Cursor::new(bytes));
+    reader.with_guessed_format().map_err(|e| format!("cannot read {path}: {e}"))
+}
+
+fn undecodable(path: &str, e: image::ImageError) -> String {
+    format!("cannot decode {path} (corrupt or unsupported image; camcal reads JPEG, PNG, TIFF, BMP): {e}")
 }
 
 #[pyfunction]
 fn read_image<'py>(py: Python<'py>, path: &str) -> PyResult<Bound<'py, numpy::PyArray2<u8>>> {
     let g = py.detach(|| load_gray(path)).map_err(|m| raise("ImageError", m))?;
     Ok(Array2::from_shape_vec((g.height, g.width), g.data).expect("shape").into_pyarray(py))
+}
+
+/// An image at its file's channels (1 to 4) and depth.
+enum Native {
+    U8(Vec<u8>, usize),
+    U16(Vec<u16>, usize),
+}
+
+/// Reads an image file at its own channels (gray, gray + alpha, RGB, RGBA)
+/// and depth (8 or 16 bits; float TIFF becomes 16 bits). Gray JPEGs are
+/// libjpeg's luma, as [`load_gray`] reads them; damaged JPEG data is an error.
+fn load_native(path: &str) -> Result<(Native, usize, usize), String> {
+    use image::DynamicImage::*;
+    use image::ImageDecoder;
+    let bytes = std::fs::read(path).map_err(|e| format!("cannot open {path}: {e}"))?;
+    // libjpeg's luma also checks a colour JPEG for damage.
+    let gray = jpeg_luma(path, &bytes)?;
+    let dec = decoder(path, bytes)?.into_decoder().map_err(|e| undecodable(path, e))?;
+    if let (Some(g), image::ColorType::L8) = (gray, dec.color_type()) {
+        return Ok((Native::U8(g.data, 1), g.width, g.height));
+    }
+    let img = image::DynamicImage::from_decoder(dec).map_err(|e| undecodable(path, e))?;
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    if w == 0 || h == 0 {
+        return Err(format!("{path} is an empty image"));
+    }
+    let native = match img {
+        ImageLuma8(b) => Native::U8(b.into_raw(), 1),
+        ImageLumaA8(b) => Native::U8(b.into_raw(), 2),
+        ImageRgb8(b) => Native::U8(b.into_raw(), 3),
+        ImageRgba8(b) => Native::U8(b.into_raw(), 4),
+        ImageLuma16(b) => Native::U16(b.into_raw(), 1),
+        ImageLumaA16(b) => Native::U16(b.into_raw(), 2),
+        ImageRgb16(b) => Native::U16(b.into_raw(), 3),
+        ImageRgba16(b) => Native::U16(b.into_raw(), 4),
+        other if other.color().has_alpha() => Native::U16(other.into_rgba16().into_raw(), 4),
+        other => Native::U16(other.into_rgb16().into_raw(), 3),
+    };
+    Ok((native, w, h))
+}
+
+#[pyfunction]
+fn read_image_native<'py>(py: Python<'py>, path: &str) -> PyResult<Bound<'py, PyAny>> {
+    fn array<'py, T: numpy::Element>(py: Python<'py>, v: Vec<T>, h: usize, w: usize, c: usize) -> Bound<'py, PyAny> {
+        let shape = if c == 1 { vec![h, w] } else { vec![h, w, c] };
+        numpy::ndarray::ArrayD::from_shape_vec(shape, v).expect("shape").into_pyarray(py).into_any()
+    }
+    let (img, w, h) = py.detach(|| load_native(path)).map_err(|m| raise("ImageError", m))?;
+    Ok(match img {
+        Native::U8(v, c) => array(py, v, h, w, c),
+        Native::U16(v, c) => array(py, v, h, w, c),
+    })
 }
 
 /// One file's outcome: unreadable (`Err(message)`), or the detector's
@@ -395,5 +489,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(start_detect_chessboard_files, m)?)?;
     m.add_class::<DetectFilesJob>()?;
     m.add_function(wrap_pyfunction!(read_image, m)?)?;
+    m.add_function(wrap_pyfunction!(read_image_native, m)?)?;
     Ok(())
 }

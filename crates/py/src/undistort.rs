@@ -3,7 +3,7 @@
 use camcal_geom::Intrinsics;
 use camcal_undistort::{new_camera_matrix as new_k, remap, undistort_map as map_of, Map};
 use numpy::ndarray::{Array2, Array3};
-use numpy::{IntoPyArray, PyArray2, PyArrayDyn, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArrayDyn};
+use numpy::{IntoPyArray, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArrayDyn};
 use pyo3::prelude::*;
 
 use crate::arrays::{from_rows, matrix3};
@@ -47,28 +47,28 @@ fn undistort_map<'py>(
     ))
 }
 
-#[pyfunction]
-fn undistort_image<'py>(
+/// Undistorts a `u8` or `u16` array of shape (H, W) or (H, W, C).
+fn undistort_typed<'py, T: camcal_undistort::Sample + numpy::Element>(
     py: Python<'py>,
-    image: PyReadonlyArrayDyn<'py, u8>,
-    k: PyReadonlyArray2<'py, f64>,
-    dist: PyReadonlyArray1<'py, f64>,
-    model: &str,
-    new_k_: PyReadonlyArray2<'py, f64>,
-) -> PyResult<Bound<'py, PyArrayDyn<u8>>> {
-    let cam = camera(&k, &dist, model)?;
-    let nk = intrinsics(&new_k_)?;
+    image: PyReadonlyArrayDyn<'py, T>,
+    cam: &camcal_geom::Camera,
+    nk: &Intrinsics,
+) -> PyResult<Bound<'py, PyAny>> {
     let v = image.as_array();
     let shape = v.shape().to_vec();
     let (h, w, ch) = match shape.as_slice() {
         [h, w] => (*h, *w, 1),
         [h, w, c] if *c >= 1 && *c <= 4 => (*h, *w, *c),
-        _ => return Err(invalid(format!("image must be (H, W) or (H, W, C) uint8 with C <= 4, got {shape:?}"))),
+        _ => {
+            return Err(invalid(format!(
+                "image must be (H, W) or (H, W, C) with C <= 4 channels (gray, gray + alpha, RGB, RGBA), got {shape:?}"
+            )))
+        }
     };
-    let data: Vec<u8> = v.iter().copied().collect();
+    let data: Vec<T> = v.iter().copied().collect();
     let out = py
-        .detach(|| -> camcal_geom::Result<Vec<u8>> {
-            let m: Map = map_of(&cam, &nk, w, h)?;
+        .detach(|| -> camcal_geom::Result<Vec<T>> {
+            let m: Map = map_of(cam, nk, w, h)?;
             remap(&data, w, h, ch, &m)
         })
         .map_err(from_geom)?;
@@ -77,7 +77,27 @@ fn undistort_image<'py>(
     } else {
         Array3::from_shape_vec((h, w, ch), out).expect("shape").into_dyn()
     };
-    Ok(arr.into_pyarray(py))
+    Ok(arr.into_pyarray(py).into_any())
+}
+
+#[pyfunction]
+fn undistort_image<'py>(
+    py: Python<'py>,
+    image: &Bound<'py, PyAny>,
+    k: PyReadonlyArray2<'py, f64>,
+    dist: PyReadonlyArray1<'py, f64>,
+    model: &str,
+    new_k_: PyReadonlyArray2<'py, f64>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let cam = camera(&k, &dist, model)?;
+    let nk = intrinsics(&new_k_)?;
+    if let Ok(a) = image.extract::<PyReadonlyArrayDyn<'py, u8>>() {
+        return undistort_typed(py, a, &cam, &nk);
+    }
+    match image.extract::<PyReadonlyArrayDyn<'py, u16>>() {
+        Ok(a) => undistort_typed(py, a, &cam, &nk),
+        Err(_) => Err(invalid("image must be a uint8 or uint16 numpy array")),
+    }
 }
 
 /// Registers the functions.

@@ -13,9 +13,10 @@ For an output pixel `(u', v')` of the ideal camera `K'` (no distortion),
 (u, v)     = K distort(x, y)                the source pixel
 ```
 
-(OpenCV's `initUndistortRectifyMap` with `R = I`). Resampling is bilinear
-on a 1/32-pixel grid with integer weights (as OpenCV's `remap`), pixels
-whose source lies outside the image are 0.
+(OpenCV's `initUndistortRectifyMap` with `R = I`). Resampling (`u8` or
+`u16` samples, any number of channels) is bilinear on a 1/32-pixel grid
+with integer weights (as OpenCV's `remap`), pixels whose source lies
+outside the image are 0.
 
 `new_camera_matrix` undistorts the image border densely: the largest
 axis-aligned rectangle inside the undistorted border (`alpha = 0`, every
@@ -97,18 +98,53 @@ const SUB: i32 = 1 << SUB_BITS;
 /// Bits of the integer interpolation weights.
 const WEIGHT_BITS: i32 = 15;
 
-/// Resamples an image (`channels` interleaved `u8` channels, rows of
-/// `width * channels`) through `map`, bilinearly; outside pixels are 0.
-pub fn remap(image: &[u8], width: usize, height: usize, channels: usize, map: &Map) -> Result<Vec<u8>> {
+/// A pixel sample [`remap`] resamples: `u8` or `u16`.
+pub trait Sample: Copy + Default + Send + Sync {
+    /// The largest value.
+    const MAX: i64;
+    /// The value as an integer.
+    fn get(self) -> i64;
+    /// The sample of an integer in `0..=MAX`.
+    fn of(v: i64) -> Self;
+}
+
+impl Sample for u8 {
+    const MAX: i64 = u8::MAX as i64;
+    fn get(self) -> i64 {
+        self as i64
+    }
+    fn of(v: i64) -> Self {
+        v as u8
+    }
+}
+
+impl Sample for u16 {
+    const MAX: i64 = u16::MAX as i64;
+    fn get(self) -> i64 {
+        self as i64
+    }
+    fn of(v: i64) -> Self {
+        v as u16
+    }
+}
+
+/// Resamples an image (`channels` interleaved `u8` or `u16` channels, rows
+/// of `width * channels`) through `map`, bilinearly; outside pixels are 0.
+/// Every channel is resampled alike (alpha too), at the input's depth.
+pub fn remap<T: Sample>(image: &[T], width: usize, height: usize, channels: usize, map: &Map) -> Result<Vec<T>> {
     check_size(width, height)?;
-    if channels == 0 || image.len() != width * height * channels {
+    if channels == 0 || (width * height).checked_mul(channels) != Some(image.len()) {
         return Err(Error::invalid(format!(
-            "image has {} bytes, expected {width} x {height} x {channels}",
+            "image has {} samples, expected {width} x {height} x {channels}",
             image.len()
         )));
     }
+    let n = map.width * map.height;
+    if map.u.len() != n || map.v.len() != n {
+        return Err(Error::invalid("the map's u and v must hold width x height entries; make it with undistort_map"));
+    }
     let (ow, ch) = (map.width, channels);
-    let mut out = vec![0u8; map.width * map.height * ch];
+    let mut out = vec![T::default(); map.width * map.height * ch];
     let (w, h) = (width as i64, height as i64);
     out.par_chunks_mut(ow * ch).enumerate().for_each(|(row, dst)| {
         for col in 0..ow {
@@ -134,10 +170,10 @@ pub fn remap(image: &[u8], width: usize, height: usize, channels: usize, map: &M
                 let mut acc: i64 = 0;
                 for ((x, y), wt) in taps.iter().zip(weights) {
                     if *x >= 0 && *x < w && *y >= 0 && *y < h && wt != 0 {
-                        acc += wt as i64 * image[((*y as usize) * width + *x as usize) * ch + c] as i64;
+                        acc += wt as i64 * image[((*y as usize) * width + *x as usize) * ch + c].get();
                     }
                 }
-                dst[col * ch + c] = ((acc + (1 << (WEIGHT_BITS - 1))) >> WEIGHT_BITS).clamp(0, 255) as u8;
+                dst[col * ch + c] = T::of(((acc + (1 << (WEIGHT_BITS - 1))) >> WEIGHT_BITS).clamp(0, T::MAX));
             }
         }
     });
@@ -221,4 +257,25 @@ pub fn new_camera_matrix(camera: &Camera, width: usize, height: usize, alpha: f6
         cy: mix(inner.3, outer.3),
         skew: 0.0,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn remap_u16_matches_u8_scaled_and_checks_sizes() {
+        let map = Map { width: 3, height: 1, u: vec![0.5, 1.25, f32::NAN], v: vec![0.0; 3] };
+        let img8 = [10u8, 200, 30, 40, 50, 60];
+        let img16: Vec<u16> = img8.iter().map(|&p| p as u16 * 257).collect();
+        let out8 = remap(&img8, 2, 1, 3, &map).unwrap();
+        let out16 = remap(&img16, 2, 1, 3, &map).unwrap();
+        assert_eq!(out8.len(), 9);
+        for (a, b) in out8.iter().zip(&out16) {
+            assert!((*a as f64 * 257.0 - *b as f64).abs() <= 257.0, "{a} {b}");
+        }
+        assert_eq!(&out16[6..], &[0, 0, 0]);
+        assert!(remap(&img16, 2, 1, usize::MAX, &map).is_err());
+        assert!(remap(&img16, 2, 1, 4, &map).is_err());
+    }
 }
