@@ -422,3 +422,29 @@ def test_python_dash_m(tmp_path):
     run = subprocess.run([sys.executable, "-m", "camcal", "--help"], capture_output=True, text=True, env=env,
                          timeout=120)
     assert run.returncode == 0 and "4  an output file exists" in run.stdout
+
+
+@needs_pipeline
+def test_undistort_keeps_colour_and_bit_depth(tmp_path, capsys):
+    cv2 = pytest.importorskip("cv2")
+    calib = fake_calibration("brown5", image_size=(640, 480))
+    cam = io.save(calib, tmp_path / "camera.json")
+    rng = np.random.default_rng(4)
+    scene = cv2.GaussianBlur(cv2.resize(rng.uniform(0, 1, (60, 80)), (640, 480), interpolation=cv2.INTER_CUBIC),
+                             (0, 0), 2.0).clip(0, 1)
+    g8, g16 = (scene * 255).round().astype(np.uint8), (scene * 65535).round().astype(np.uint16)
+    inputs = {"gray8.png": g8, "rgb8.png": np.dstack([g8, g8[::-1], 255 - g8]), "gray16.png": g16,
+              "rgb16.tif": np.dstack([g16, g16[:, ::-1], 65535 - g16]), "photo.jpg": np.dstack([g8, g8[::-1], g8])}
+    for name, img in inputs.items():
+        assert cv2.imwrite(str(tmp_path / name), img)
+    out = tmp_path / "out"
+    assert main(["undistort", str(cam), *(str(tmp_path / n) for n in inputs), "-o", str(out)]) == 0
+    P = camcal.new_camera_matrix(calib.K, calib.dist, (640, 480), 0.0)
+    inner = (slice(10, -10), slice(10, -10))
+    for name, img in inputs.items():
+        src = camcal.read_image_native(tmp_path / name)  # the JPEG as camcal decodes it
+        ours = cv2.imread(str(out / (Path(name).stem + ".png")), cv2.IMREAD_UNCHANGED)
+        assert ours.dtype == img.dtype and ours.shape == img.shape, name
+        theirs = cv2.undistort(src if src.ndim == 2 else src[..., ::-1], calib.K, calib.dist, None, P)
+        rms = np.sqrt(np.mean((ours[inner].astype(float) - theirs[inner]) ** 2))
+        assert rms <= 0.05 * (257 if img.dtype == np.uint16 else 1), (name, rms)

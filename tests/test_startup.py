@@ -118,3 +118,58 @@ def test_submodules_load_on_access_in_a_fresh_interpreter():
     out = _run("import camcal; print(camcal.io.load.__module__, camcal.judge.__name__, 'matplotlib' in "
                "__import__('sys').modules)")
     assert out.split() == ["camcal.io", "camcal.judge", "False"]
+
+
+def _copies(tmp_path, n):
+    """``n`` copies of the Sony set in one folder (a run of a second or more)."""
+    src = DATA / "boofcv_sony_chess"
+    if not src.is_dir():
+        pytest.skip(f"{src} missing")
+    photos = tmp_path / "photos"
+    photos.mkdir()
+    for k in range(n):
+        for f in sorted(src.glob("*.jpg")):
+            (photos / f"{k:02d}_{f.name}").symlink_to(f)
+    return photos
+
+
+def test_sigterm_leaves_no_file_behind(tmp_path):
+    # The executable turns SIGTERM into an exception, so the atomic writes
+    # remove their temporary files: whenever the signal comes, the output
+    # folder holds nothing or complete files, and the exit code says why.
+    import json
+    import signal
+    import time
+
+    photos = _copies(tmp_path, 8)
+    for delay in (0.2, 0.8, 1.6):
+        out = tmp_path / f"out{delay}"
+        out.mkdir()
+        p = subprocess.Popen([sys.executable, "-m", "camcal", "calibrate", str(photos), "--pattern", "4x6",
+                              "--square", "30mm", "-o", str(out / "c.json"), "--report", str(out / "r.html")],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        time.sleep(delay)
+        p.send_signal(signal.SIGTERM)
+        err = p.communicate(timeout=60)[1]
+        names = sorted(x.name for x in out.iterdir())
+        assert not [n for n in names if n.endswith(".tmp")], names
+        if p.returncode == 128 + signal.SIGTERM:
+            assert "terminated by signal" in err
+        else:  # finished before the signal
+            assert p.returncode == 0, err
+        if "c.json" in names:
+            assert json.loads((out / "c.json").read_text())["model"] == "brown5"
+
+
+def test_closed_pipe_does_not_stop_the_work(tmp_path):
+    # `camcal calibrate ... | head -1`: the reader goes away after one line;
+    # the calibration is still written and the run succeeds.
+    photos = _copies(tmp_path, 1)
+    out = tmp_path / "c.json"
+    p = subprocess.Popen([sys.executable, "-m", "camcal", "calibrate", str(photos), "--pattern", "4x6",
+                          "--square", "30mm", "-o", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert p.stdout.readline().startswith(b"detecting")
+    p.stdout.close()
+    err = p.communicate(timeout=60)[1].decode()
+    assert p.returncode == 0, err
+    assert "error" not in err and out.is_file()

@@ -28,6 +28,11 @@ class OutputExistsError(_CamcalError, FileExistsError):
     """The output file exists and ``force`` was not given."""
 
 
+class OutputNotWritableError(_CamcalError, PermissionError):
+    """An output cannot be written where it was asked for (read-only or
+    missing permission, full disk). The message names the file."""
+
+
 def format_for_path(path, format: str | None = None) -> str:
     """The format :func:`save` uses for ``path`` (``format`` overrides)."""
     path = Path(path)
@@ -46,15 +51,39 @@ def format_for_path(path, format: str | None = None) -> str:
                       "or pass format='camcal'|'opencv'|'ros'")
 
 
-def check_writable(path, *, force: bool = False) -> None:
+def check_writable(path, *, force: bool = False, probe: bool = False) -> None:
     """Raise :class:`OutputExistsError` if ``path`` exists and not ``force``,
-    and :class:`FileNotFoundError` if its directory does not exist."""
+    and :class:`FileNotFoundError` if its directory does not exist. With
+    ``probe``, also :class:`OutputNotWritableError` unless a file can be
+    created in that directory (:func:`check_directory`)."""
     path = Path(path)
     if path.exists() and not force:
         raise OutputExistsError(f"{path} exists; pass --force (force=True) to overwrite it")
     parent = path.parent if str(path.parent) else Path(".")
     if not parent.is_dir():
         raise FileNotFoundError(f"{path}: the directory {parent} does not exist")
+    if probe:
+        check_directory(parent, for_path=path)
+
+
+def check_directory(directory, *, for_path=None) -> None:
+    """Raise :class:`OutputNotWritableError` unless a file can be created in
+    ``directory``, by creating and removing an empty temporary file there
+    (the only test that sees read-only mounts, ACLs and special file
+    systems). A folder still to be created is probed at its nearest
+    existing parent."""
+    target = Path(for_path) if for_path is not None else Path(directory)
+    d = Path(directory) if str(directory) else Path(".")
+    while not d.exists() and d.parent != d:
+        d = d.parent
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".camcal-probe.", dir=d)
+    except OSError as exc:
+        raise OutputNotWritableError(
+            f"cannot write {target}: {d} does not accept new files ({exc.strerror or exc}); "
+            "choose another output location") from None
+    os.close(fd)
+    os.unlink(tmp)
 
 
 def atomic_write(path, data: bytes, *, force: bool = False) -> None:
@@ -64,7 +93,10 @@ def atomic_write(path, data: bytes, *, force: bool = False) -> None:
     path = Path(path)
     check_writable(path, force=force)
     directory = path.parent if str(path.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
+    except OSError as exc:
+        raise OutputNotWritableError(f"cannot write {path}: {exc.strerror or exc}") from exc
     try:
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the file the usual mode
         with os.fdopen(fd, "wb") as f:
@@ -74,11 +106,13 @@ def atomic_write(path, data: bytes, *, force: bool = False) -> None:
         if not force and path.exists():  # appeared while we were writing
             raise OutputExistsError(f"{path} exists; pass --force (force=True) to overwrite it")
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         try:
             os.unlink(tmp)
         except FileNotFoundError:
             pass
+        if isinstance(exc, OSError) and not isinstance(exc, _CamcalError):
+            raise OutputNotWritableError(f"cannot write {path}: {exc.strerror or exc}") from exc
         raise
 
 

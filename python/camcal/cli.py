@@ -16,8 +16,10 @@ from __future__ import annotations
 import argparse
 import contextlib
 import importlib
+import io as _io
 import math
 import os
+import signal
 import re
 import sys
 from pathlib import Path
@@ -29,13 +31,14 @@ from ._names import DIST_NAMES, DIST_ORDER, FISHEYE_MODELS, MODEL_PARAMETERS, PA
 # ``camcal calibrate``: while the photos are being read, see cmd_calibrate).
 
 __all__ = ["main", "run", "build_parser", "parse_pattern", "parse_square", "parse_fix", "find_images", "CliError",
-           "EXIT_OK", "EXIT_FAILURE", "EXIT_USAGE", "EXIT_INPUT", "EXIT_EXISTS"]
+           "EXIT_OK", "EXIT_FAILURE", "EXIT_USAGE", "EXIT_INPUT", "EXIT_EXISTS", "EXIT_INTERRUPTED"]
 
 EXIT_OK = 0        #: success
 EXIT_FAILURE = 1   #: calibration or detection failed
 EXIT_USAGE = 2     #: bad arguments
-EXIT_INPUT = 3     #: input files: none found, unreadable, not a calibration
+EXIT_INPUT = 3     #: files: none found, unreadable, not a calibration, output not writable
 EXIT_EXISTS = 4    #: an output exists (pass --force)
+EXIT_INTERRUPTED = 130  #: Ctrl-C (SIGINT); SIGTERM and SIGHUP give 128 + the signal number
 
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".tif", ".tiff", ".bmp")
 UNITS_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4}
@@ -48,8 +51,11 @@ exit codes:
   0  success
   1  calibration or detection failed (e.g. board found in too few images)
   2  usage error (bad arguments)
-  3  input files problem (no images found, unreadable file, not a calibration)
+  3  files problem (no images found, unreadable file, not a calibration,
+     an output location that is not writable)
   4  an output file exists (pass --force to overwrite)
+  130  interrupted (Ctrl-C); 143 terminated (SIGTERM), 129 hang-up (SIGHUP);
+     no output is left half-written
 
 conventions: pixel (0, 0) is the centre of the top-left pixel; distortion
 coefficients are in OpenCV order; lengths are in the unit of --square.
@@ -105,7 +111,9 @@ def parse_square(text: str) -> tuple[float, str]:
             f"square size {text!r} has no unit; add one, e.g. {m.group(1)}mm (mm, cm, m or in)")
     if unit not in UNITS_MM:
         raise argparse.ArgumentTypeError(f"unknown unit {m.group(2)!r} in square size {text!r}; use mm, cm, m or in")
-    if not (value > 0 and math.isfinite(value)):
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"square size {text!r} is too large to be a number")
+    if not value > 0:
         raise argparse.ArgumentTypeError(f"square size {text!r} must be greater than zero")
     return value, unit
 
@@ -142,14 +150,18 @@ def parse_fix(text: str) -> dict[str, float]:
         if not eq:
             if name not in _DIST_ANY and name != "skew":
                 raise argparse.ArgumentTypeError(f"--fix {item!r}: give the value to hold {name} at, e.g. {name}=800")
-            out[name] = 0.0
-            continue
-        try:
-            out[name] = float(value)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"--fix {item!r}: {value.strip()!r} is not a number") from None
-        if not math.isfinite(out[name]):
-            raise argparse.ArgumentTypeError(f"--fix {item!r}: the value must be finite")
+            v = 0.0
+        else:
+            try:
+                v = float(value)
+            except ValueError:
+                raise argparse.ArgumentTypeError(f"--fix {item!r}: {value.strip()!r} is not a number") from None
+            if not math.isfinite(v):
+                raise argparse.ArgumentTypeError(f"--fix {item!r}: the value must be finite")
+        if out.get(name, v) != v:
+            raise argparse.ArgumentTypeError(
+                f"--fix {name}: given twice with different values ({out[name]:g} and {v:g}); keep one")
+        out[name] = v
     if not out:
         raise argparse.ArgumentTypeError("--fix needs NAME=VALUE[,NAME=VALUE...], e.g. k3=0,p1=0")
     return out
@@ -299,14 +311,18 @@ def _need(api, *names):
 def _check_outputs(paths, force: bool, *, in_new_dir: bool = False) -> None:
     """Refuse existing outputs (exit 4) before any work; ``in_new_dir``: the
     folder will be created, so only existence is checked."""
+    probed = set()
     for p in paths:
         if p is None:
             continue
         if in_new_dir:
             if p.exists() and not force:
                 raise _files.OutputExistsError(f"{p} exists; pass --force to overwrite it")
+            if p.parent not in probed:  # the folder may not exist yet: its nearest parent is probed
+                _files.check_directory(p.parent, for_path=p)
         else:
-            _files.check_writable(p, force=force)
+            _files.check_writable(p, force=force, probe=p.parent not in probed)
+        probed.add(p.parent)
 
 
 def _background_start(api):
@@ -402,6 +418,9 @@ def _object_points(ids, square: float):
 
 def _too_few(n_found: int, n_total: int, pattern) -> CliError:
     c, r = pattern
+    if n_found == n_total:
+        return CliError(f"board found in {n_found} of {n_total} images; need at least {MIN_VIEWS}: add photos of "
+                        "the board at other positions and tilts (8 or more give a reliable calibration)")
     return CliError(f"board found in {n_found} of {n_total} images; need at least {MIN_VIEWS}: check --pattern "
                     f"(inner corners, e.g. {c}x{r} for a {c + 1}x{r + 1}-square board), lighting, focus")
 
@@ -420,13 +439,24 @@ def _fmt(x: float, digits: int = 6) -> str:
 def cmd_calibrate(args, out: Output) -> int:
     square, unit = args.square
     fix = {}
-    for f in args.fix or []:
-        fix.update(f)
     allowed = ("fx", "fy", "cx", "cy", "skew") + tuple(MODEL_PARAMETERS.get(args.model, DIST_ORDER))
+    for f in args.fix or []:
+        for k, v in f.items():
+            if fix.get(k, v) != v:
+                raise CliError(f"--fix {k}: given twice with different values ({fix[k]:g} and {v:g}); keep one",
+                               EXIT_USAGE)
+            fix[k] = v
     bad = [k for k in fix if k not in allowed]
     if bad:
         raise CliError(f"--fix {', '.join(bad)}: not a parameter of model {args.model} "
                        f"(its parameters: {', '.join(allowed)})", EXIT_USAGE)
+    for k in ("fx", "fy"):
+        if k in fix and not fix[k] > 0:
+            raise CliError(f"--fix {k}={fix[k]:g}: a focal length must be positive (pixels)", EXIT_USAGE)
+    if "alpha" in fix and not 0 <= fix["alpha"] <= 1:
+        raise CliError(f"--fix alpha={fix['alpha']:g}: the double sphere's alpha is between 0 and 1", EXIT_USAGE)
+    if "skew" in fix and args.estimate_skew:
+        raise CliError("--fix skew holds the skew, --estimate-skew estimates it; give one of them", EXIT_USAGE)
     output = Path(args.output)
     try:
         fmt = _files.format_for_path(output)
@@ -661,7 +691,7 @@ def cmd_undistort(args, out: Output) -> int:
     _check_outputs(targets, args.force, in_new_dir=True)
     calib = io.load(args.calibration)
     api = _api()
-    _need(api, "new_camera_matrix", "undistort_image", "read_image")
+    _need(api, "new_camera_matrix", "undistort_image", "read_image_native")
     new_K, view = _undistorted_camera(api, calib, args)
     outdir.mkdir(parents=True, exist_ok=True)
     written, failed = 0, 0
@@ -669,7 +699,7 @@ def cmd_undistort(args, out: Output) -> int:
     with out.progress("undistorting", len(files)) as advance:
         for f, target in zip(files, targets):
             try:
-                image = api.read_image(str(f))
+                image = api.read_image_native(str(f))  # its own channels and bit depth, kept in the output
             except unreadable as exc:  # skip the file, say which
                 out.warn(f"skipping {exc}")
                 failed += 1
@@ -736,11 +766,19 @@ def cmd_board(args, out: Output) -> int:
     try:
         board.write_board(output, args.pattern, square * UNITS_MM[unit], page=args.page, dpi=args.dpi)
     except ValueError as exc:
-        raise CliError(str(exc), EXIT_USAGE) from exc
+        raise CliError(_in_flags(str(exc)), EXIT_USAGE) from exc
     c, r = args.pattern
     out.info(f"wrote {output}: {c}x{r} inner corners ({c + 1}x{r + 1} squares) of {square:g} {unit} on "
              f"{args.page}; print at 100 % scale and measure a square")
     return EXIT_OK
+
+
+def _in_flags(message: str) -> str:
+    """A camcal.board message in the command's words (its keyword
+    arguments as the options that set them)."""
+    message = re.sub(r"\bsquare_mm=([^\s:]+)", r"--square \1 mm", message)
+    message = re.sub(r"\bsquare_mm\b", "--square", message)
+    return re.sub(r"\b(dpi|page)=", r"--\1 ", message)
 
 
 def cmd_convert(args, out: Output) -> int:
@@ -751,6 +789,7 @@ def cmd_convert(args, out: Output) -> int:
         io.format_for_path(dst, args.format)
     except io.FormatError as exc:
         raise CliError(str(exc), EXIT_USAGE) from None
+    _check_outputs([dst], args.force)
     io.convert(src, dst, force=args.force, format=args.format)
     out.info(f"wrote {dst} ({io.format_for_path(dst, args.format)} format)")
     return EXIT_OK
@@ -758,8 +797,11 @@ def cmd_convert(args, out: Output) -> int:
 
 def cmd_demo(args, out: Output) -> int:
     outdir = Path(args.output)
+    if outdir.exists() and not outdir.is_dir():
+        raise CliError(f"-o {outdir}: exists and is not a folder; the demo writes a folder of files", EXIT_USAGE)
     if outdir.exists() and any(outdir.iterdir()) and not args.force:
         raise _files.OutputExistsError(f"{outdir} exists and is not empty; pass --force to write into it")
+    _files.check_directory(outdir)
     try:
         demo = importlib.import_module(f"{__package__ or 'camcal'}.demo")
     except ModuleNotFoundError:
@@ -889,6 +931,8 @@ def build_parser() -> argparse.ArgumentParser:
 def _exit_code_of(exc: BaseException, api) -> int | None:
     if isinstance(exc, CliError):
         return exc.code
+    if isinstance(exc, _files.OutputNotWritableError):
+        return EXIT_INPUT
     if isinstance(exc, FileExistsError):
         return EXIT_EXISTS
     if isinstance(exc, (FileNotFoundError, IsADirectoryError, NotADirectoryError, _files.FormatError)):
@@ -899,9 +943,59 @@ def _exit_code_of(exc: BaseException, api) -> int | None:
     base = _exception(api, "CamcalError")
     if base is not None and isinstance(exc, base):
         return EXIT_FAILURE
-    if isinstance(exc, PermissionError):
+    if isinstance(exc, OSError):  # a file the command read or wrote (permission, disk full, I/O error)
         return EXIT_INPUT
     return None
+
+
+class _Terminated(BaseException):
+    """SIGTERM or SIGHUP arrived (raised by the executable's handler, so
+    that every ``finally`` runs and no temporary file stays behind)."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _terminate(signum, frame):
+    raise _Terminated(signum)
+
+
+class _PipeSafe:
+    """A text stream whose reader may go away (``camcal ... | head``): from
+    then on its writes are dropped and the command's work goes on (the
+    files it writes matter more than the lines nobody reads)."""
+
+    def __init__(self, stream):
+        self._stream = stream
+        self._gone = False
+
+    def write(self, text):
+        if not self._gone:
+            try:
+                return self._stream.write(text)
+            except BrokenPipeError:
+                self._drop()
+        return len(text)
+
+    def flush(self):
+        if not self._gone:
+            try:
+                self._stream.flush()
+            except BrokenPipeError:
+                self._drop()
+
+    def _drop(self):
+        self._gone = True
+        # Point the descriptor at /dev/null: buffered text then flushes
+        # there instead of failing again at exit.
+        with contextlib.suppress(OSError, ValueError, AttributeError, _io.UnsupportedOperation):
+            null = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(null, self._stream.fileno())
+            os.close(null)
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
 
 
 def main(argv=None) -> int:
@@ -918,11 +1012,23 @@ def main(argv=None) -> int:
     except SystemExit as exc:  # --help (0) or a usage error (2)
         return exc.code if isinstance(exc.code, int) else EXIT_USAGE
     out = Output(quiet=getattr(args, "quiet", False))
+    streams = sys.stdout, sys.stderr
+    sys.stdout, sys.stderr = _PipeSafe(sys.stdout), _PipeSafe(sys.stderr)
+    try:
+        return _run_command(args, out)
+    finally:
+        sys.stdout, sys.stderr = streams
+
+
+def _run_command(args, out: Output) -> int:
     try:
         return args.func(args, out)
     except KeyboardInterrupt:
         out.error("interrupted")
-        return 130
+        return EXIT_INTERRUPTED
+    except _Terminated as exc:
+        out.error(f"terminated by signal {exc.signum}")
+        return 128 + exc.signum
     except Exception as exc:
         try:
             api = _api()
@@ -947,14 +1053,26 @@ def run() -> None:
 
     A failed final write of the messages (disk full, I/O error) makes a
     successful run fail (exit 120, as Python's own shutdown does); a closed
-    pipe (``camcal ... | head``) does not."""
+    pipe (``camcal ... | head``) does not. SIGTERM and SIGHUP stop the
+    command like Ctrl-C does (exit 128 + the signal number), removing the
+    temporary file of a write in progress."""
     if "numpy" not in sys.modules:
         # The command's linear algebra is small (tens of views, 19 camera
         # parameters): OpenBLAS's threads cost more than they give there, and
         # on a busy machine many times more; the parallel work is in Rust.
         # Only for the executable: a program calling main() keeps its own.
         os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-    code = main()
+    signals = [getattr(signal, n) for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n)]
+    for sig in signals:
+        signal.signal(sig, _terminate)
+    try:
+        code = main()
+        for sig in signals:  # the work is done; only the exit is left
+            signal.signal(sig, signal.SIG_IGN)
+    except _Terminated as exc:  # after the command's end: nothing is half-written
+        for sig in signals:
+            signal.signal(sig, signal.SIG_IGN)
+        code = 128 + exc.signum
     code = code if isinstance(code, int) else EXIT_FAILURE
     for stream in (sys.stdout, sys.stderr):
         try:

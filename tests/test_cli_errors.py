@@ -1,0 +1,111 @@
+"""The command's answers to arguments and outputs it cannot use: each is
+refused before any work, with the option named and the exit code of
+``camcal --help``."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+from pathlib import Path
+
+import pytest
+
+from camcal.cli import EXIT_FAILURE, EXIT_INPUT, EXIT_USAGE, main, parse_fix, parse_square
+
+DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+SONY = DATA / "boofcv_sony_chess"
+
+
+def _unwritable() -> Path:
+    """A folder that does not accept new files (for root too)."""
+    proc = Path("/proc")
+    if not proc.is_dir():
+        pytest.skip("needs /proc")
+    try:
+        (proc / "camcal-test").touch()
+    except OSError:
+        return proc
+    pytest.skip("/proc accepts files here")
+
+
+def _calibrate(tmp_path, *extra):
+    if not SONY.is_dir():
+        pytest.skip(f"{SONY} missing")
+    return main(["calibrate", str(SONY), "--pattern", "4x6", "--square", "30mm", *extra])
+
+
+@pytest.mark.parametrize("flag", ["-o", "--report"])
+def test_unwritable_output_is_refused_before_any_work(tmp_path, capsys, flag):
+    bad = _unwritable()
+    good = tmp_path / "c.json"
+    args = ["-o", str(bad / "c.json")] if flag == "-o" else ["-o", str(good), "--report", str(bad / "r.html")]
+    assert _calibrate(tmp_path, *args) == EXIT_INPUT
+    captured = capsys.readouterr()
+    assert "detecting" not in captured.out  # before the photos are read
+    assert f"cannot write {bad}" in captured.err and "choose another output location" in captured.err
+    assert "this is a bug" not in captured.err
+    assert not good.exists()
+
+
+def test_unwritable_outputs_of_the_other_commands(tmp_path, capsys):
+    bad = _unwritable()
+    src = tmp_path / "in.json"
+    assert main(["demo", "-o", str(tmp_path / "demo")]) == 0
+    shutil.copy(tmp_path / "demo" / "camera.json", src)
+    for argv in (["board", "--pattern", "9x6", "--square", "20mm", "-o", str(bad / "b.pdf")],
+                 ["convert", str(src), str(bad / "c.yaml")],
+                 ["demo", "-o", str(bad / "demo")]):
+        assert main(argv) == EXIT_INPUT, argv
+        assert "cannot write" in capsys.readouterr().err
+
+
+def test_atomic_write_names_the_file_not_its_temporary(tmp_path, monkeypatch):
+    from camcal import _files
+
+    def full(*a, **k):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(os, "fsync", full)
+    with pytest.raises(_files.OutputNotWritableError, match=r"cannot write .*c\.json: No space left on device"):
+        _files.atomic_write(tmp_path / "c.json", b"{}")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_fix_values_are_checked_before_any_work(tmp_path, capsys):
+    out = str(tmp_path / "c.json")
+    for extra, message in ((["--fix", "fx=0"], "--fix fx=0: a focal length must be positive"),
+                           (["--fix", "fy=-700"], "--fix fy=-700: a focal length must be positive"),
+                           (["--fix", "k3=0", "--fix", "k3=1"], "--fix k3: given twice with different values"),
+                           (["--fix", "skew=1", "--estimate-skew"], "--fix skew holds the skew"),
+                           (["--model", "double_sphere", "--fix", "alpha=2"], "alpha is between 0 and 1")):
+        assert _calibrate(tmp_path, "-o", out, *extra) == EXIT_USAGE, extra
+        captured = capsys.readouterr()
+        assert message in captured.err and "detecting" not in captured.out
+    with pytest.raises(argparse.ArgumentTypeError, match="given twice"):
+        parse_fix("k3=0,k3=1")
+    with pytest.raises(argparse.ArgumentTypeError, match="given twice"):
+        parse_fix("k3,k3=0.1")
+    assert parse_fix("k3=0,k3") == {"k3": 0.0}
+
+
+def test_too_few_views_says_what_to_do(tmp_path, capsys):
+    if not SONY.is_dir():
+        pytest.skip(f"{SONY} missing")
+    files = [str(f) for f in sorted(SONY.glob("*.jpg"))[:2]]
+    code = main(["calibrate", *files, "--pattern", "4x6", "--square", "30mm", "-o", str(tmp_path / "c.json")])
+    assert code == EXIT_FAILURE
+    assert "board found in 2 of 2 images; need at least 3: add photos of the board" in capsys.readouterr().err
+
+
+def test_messages_use_the_command_options(tmp_path, capsys):
+    assert main(["board", "--pattern", "9x6", "--square", "40mm", "-o", str(tmp_path / "b.pdf")]) == EXIT_USAGE
+    err = capsys.readouterr().err
+    assert "--square 40 mm: a 9x6 board" in err and "pass a smaller --square" in err and "square_mm" not in err
+    assert main(["board", "--pattern", "9x6", "--square", "20mm", "--dpi", "0", "-o", str(tmp_path / "b.png")]) == 2
+    assert "--dpi 0" in capsys.readouterr().err
+    (tmp_path / "file.json").write_text("{}")
+    assert main(["demo", "-o", str(tmp_path / "file.json")]) == EXIT_USAGE
+    assert "exists and is not a folder" in capsys.readouterr().err
+    with pytest.raises(argparse.ArgumentTypeError, match="too large"):
+        parse_square("1e400mm")
