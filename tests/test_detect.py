@@ -245,6 +245,8 @@ BAD = {
     "pattern 0x0": (lambda: np.zeros((480, 640), np.uint8), (0, 0), "pattern"),
     "pattern too large": (lambda: np.zeros((40, 40), np.uint8), (30, 30), "pattern"),
     "pattern too large 2": (lambda: np.zeros((480, 640), np.uint8), (400, 300), "pattern"),
+    "pattern 4.5x6": (lambda: np.zeros((480, 640), np.uint8), (4.5, 6), "whole numbers"),
+    "pattern as text": (lambda: np.zeros((480, 640), np.uint8), "9x6", "pattern"),
 }
 
 

@@ -14,6 +14,7 @@ linear in the number of views), and the covariance
 
 from __future__ import annotations
 
+import numbers
 from collections.abc import Mapping
 
 import numpy as np
@@ -54,11 +55,21 @@ def board_points(pattern, square=1.0):
     return np.column_stack([i.ravel() * square, j.ravel() * square, np.zeros(cols * rows)]).astype(np.float64)
 
 
+def _whole(v) -> int:
+    """An integer or an integral float as int; anything else is a TypeError."""
+    if isinstance(v, numbers.Integral) and not isinstance(v, bool):
+        return int(v)
+    if isinstance(v, numbers.Real) and not isinstance(v, bool) and float(v).is_integer():
+        return int(v)
+    raise TypeError(v)
+
+
 def _pattern(pattern):
     try:
-        cols, rows = (int(v) for v in pattern)
+        cols, rows = (_whole(v) for v in pattern)
     except (TypeError, ValueError):
-        raise InvalidInputError(f"pattern must be (cols, rows) of inner corners, got {pattern!r}") from None
+        raise InvalidInputError(f"pattern must be (cols, rows), two whole numbers of inner corners, "
+                                f"got {pattern!r}") from None
     if cols < 2 or rows < 2:
         raise InvalidInputError(f"pattern must have at least 2 x 2 inner corners, got {cols} x {rows}")
     return cols, rows
