@@ -86,6 +86,27 @@ def test_cut_jpeg_is_an_error_that_says_so(tmp_path, progressive):
         camcal.read_image(path)
 
 
+@pytest.mark.parametrize("progressive", [False, True])
+def test_jpeg_without_its_end_marker_reads(tmp_path, progressive):
+    # Some grabbers leave off the final FF D9; the image data is complete.
+    ok, buf = cv2.imencode(".jpg", _photo(True), [cv2.IMWRITE_JPEG_PROGRESSIVE, int(progressive)])
+    path = tmp_path / "no_eoi.jpg"
+    path.write_bytes(buf.tobytes()[:-2])
+    whole = cv2.imdecode(buf, cv2.IMREAD_GRAYSCALE)
+    assert np.abs(camcal.read_image(path).astype(int) - whole).max() <= 1
+
+
+def test_corrupt_jpeg_data_is_called_corrupt(tmp_path, shared_data):
+    # 500 zero bytes in the middle of a photo's data: a bad Huffman code
+    # (not every such change is detectable; this one is).
+    ok, buf = cv2.imencode(".jpg", cv2.imread(str(shared_data / "boofcv_sony_chess" / "frame01.jpg")))
+    data = buf.tobytes()
+    path = tmp_path / "zeros.jpg"
+    path.write_bytes(data[: len(data) // 2] + bytes(500) + data[len(data) // 2 + 500 :])
+    with pytest.raises(ImageError, match=r"zeros\.jpg: the JPEG data is corrupt"):
+        camcal.read_image(path)
+
+
 def test_jpeg_with_harmless_warning_still_reads(tmp_path):
     # Junk bytes between the image data and the end marker (some cameras
     # write them): libjpeg warns, the pixels are intact, the file is read.

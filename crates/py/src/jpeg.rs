@@ -4,7 +4,8 @@
 //!
 //! Only the luma component is transformed (libjpeg skips the chroma
 //! inverse DCTs for a gray output), which is most of a photo set's reading
-//! time. Any libjpeg warning stops the decode. Missing or corrupt
+//! time. Any libjpeg warning stops the decode (except a missing end marker
+//! alone, see `warn_is_fatal`). Missing or corrupt
 //! compressed data (which libjpeg, like most decoders, would patch over
 //! with grey or smeared blocks) makes the file an error that says so:
 //! such pixels are not the photo's. Every other warning (extraneous bytes
@@ -34,15 +35,25 @@ extern "C-unwind" fn fail(_cinfo: &mut jpeg_common_struct) {
 thread_local! {
     /// The code of the warning that stopped the last decode on this thread.
     static WARNING: Cell<c_int> = const { Cell::new(0) };
+    /// Whether the last decode on this thread ran past the end of the data.
+    static END_OF_DATA: Cell<bool> = const { Cell::new(false) };
 }
 
 /// libjpeg's message hook: warnings (`level < 0`) are failures (their code
-/// kept in [`WARNING`]); trace messages are dropped.
+/// kept in [`WARNING`]), except the end of the data (libjpeg then supplies
+/// the end marker): if the compressed data was all there (a file that only
+/// lacks its end marker, as some grabbers write) the decode completes; if
+/// not, the entropy decoder then warns that it hit the marker early, which
+/// fails. Trace messages are dropped.
 extern "C-unwind" fn warn_is_fatal(cinfo: &mut jpeg_common_struct, level: c_int) {
     if level < 0 {
         // SAFETY: libjpeg calls the hook with `err` pointing to the error
         // manager installed by `strict_errors`, alive for the decode.
         let code = unsafe { cinfo.err.as_ref() }.map_or(0, |e| e.msg_code);
+        if code == JWRN_JPEG_EOF {
+            END_OF_DATA.with(|e| e.set(true));
+            return;
+        }
         WARNING.with(|w| w.set(code));
         fail(cinfo);
     }
@@ -73,6 +84,7 @@ fn strict_errors() -> jpeg_error_mgr {
 /// not a JPEG, a harmless warning) or it is larger than `MAX_PIXELS`.
 pub fn luma(bytes: &[u8]) -> Result<Gray, NotDecoded> {
     WARNING.with(|w| w.set(0));
+    END_OF_DATA.with(|e| e.set(false));
     let gray = std::panic::catch_unwind(|| {
         let d = mozjpeg::Decompress::with_err(strict_errors()).from_mem(bytes).ok()?;
         // Beyond the general decoder's memory limit: let it refuse (and say so).
@@ -89,9 +101,12 @@ pub fn luma(bytes: &[u8]) -> Result<Gray, NotDecoded> {
     .flatten();
     gray.ok_or_else(|| {
         #[allow(non_upper_case_globals)]
+        let ended = END_OF_DATA.with(|e| e.get());
         match WARNING.with(|w| w.get()) {
-            JWRN_JPEG_EOF | JWRN_HIT_MARKER => NotDecoded::Damaged("the JPEG data ends early (a truncated file)"),
-            JWRN_HUFF_BAD_CODE | JWRN_MUST_RESYNC => NotDecoded::Damaged("the JPEG data is corrupt"),
+            JWRN_HIT_MARKER if ended => NotDecoded::Damaged("the JPEG data ends early (a truncated file)"),
+            JWRN_HIT_MARKER | JWRN_HUFF_BAD_CODE | JWRN_MUST_RESYNC => {
+                NotDecoded::Damaged("the JPEG data is corrupt")
+            }
             _ => NotDecoded::Other,
         }
     })
