@@ -109,3 +109,10 @@ def test_messages_use_the_command_options(tmp_path, capsys):
     assert "exists and is not a folder" in capsys.readouterr().err
     with pytest.raises(argparse.ArgumentTypeError, match="too large"):
         parse_square("1e400mm")
+
+
+def test_output_inside_a_file_is_named(tmp_path, capsys):
+    (tmp_path / "afile").write_text("x")
+    out = tmp_path / "afile" / "b.pdf"
+    assert main(["board", "--pattern", "9x6", "--square", "20mm", "-o", str(out)]) == EXIT_INPUT
+    assert "afile is a file, not a folder" in capsys.readouterr().err

@@ -142,17 +142,19 @@ def test_sigterm_leaves_no_file_behind(tmp_path):
     import time
 
     photos = _copies(tmp_path, 8)
-    for delay in (0.2, 0.8, 1.6):
+    for delay in (0.0, 0.6, 1.4):
         out = tmp_path / f"out{delay}"
         out.mkdir()
         p = subprocess.Popen([sys.executable, "-m", "camcal", "calibrate", str(photos), "--pattern", "4x6",
                               "--square", "30mm", "-o", str(out / "c.json"), "--report", str(out / "r.html")],
-                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        # The first line comes after the handler is installed.
+        assert p.stdout.readline().startswith("detecting")
         time.sleep(delay)
         p.send_signal(signal.SIGTERM)
         err = p.communicate(timeout=60)[1]
         names = sorted(x.name for x in out.iterdir())
-        assert not [n for n in names if n.endswith(".tmp")], names
+        assert set(names) <= {"c.json", "r.html"}, names
         if p.returncode == 128 + signal.SIGTERM:
             assert "terminated by signal" in err
         else:  # finished before the signal

@@ -60,6 +60,8 @@ def check_writable(path, *, force: bool = False, probe: bool = False) -> None:
     if path.exists() and not force:
         raise OutputExistsError(f"{path} exists; pass --force (force=True) to overwrite it")
     parent = path.parent if str(path.parent) else Path(".")
+    if parent.exists() and not parent.is_dir():
+        raise OutputNotWritableError(f"cannot write {path}: {parent} is a file, not a folder")
     if not parent.is_dir():
         raise FileNotFoundError(f"{path}: the directory {parent} does not exist")
     if probe:
@@ -76,14 +78,18 @@ def check_directory(directory, *, for_path=None) -> None:
     d = Path(directory) if str(directory) else Path(".")
     while not d.exists() and d.parent != d:
         d = d.parent
+    if not d.is_dir():
+        raise OutputNotWritableError(f"cannot write {target}: {d} is a file, not a folder")
     try:
-        fd, tmp = tempfile.mkstemp(prefix=".camcal-probe.", dir=d)
+        fd, tmp = tempfile.mkstemp(prefix=".camcal-probe.", suffix=".tmp", dir=d)
     except OSError as exc:
         raise OutputNotWritableError(
             f"cannot write {target}: {d} does not accept new files ({exc.strerror or exc}); "
             "choose another output location") from None
-    os.close(fd)
-    os.unlink(tmp)
+    try:
+        os.close(fd)
+    finally:
+        os.unlink(tmp)
 
 
 def atomic_write(path, data: bytes, *, force: bool = False) -> None:

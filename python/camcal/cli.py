@@ -1027,7 +1027,8 @@ def _run_command(args, out: Output) -> int:
         out.error("interrupted")
         return EXIT_INTERRUPTED
     except _Terminated as exc:
-        out.error(f"terminated by signal {exc.signum}")
+        with contextlib.suppress(OSError):  # SIGHUP: the terminal may be gone
+            out.error(f"terminated by signal {exc.signum}")
         return 128 + exc.signum
     except Exception as exc:
         try:

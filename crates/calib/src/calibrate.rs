@@ -28,7 +28,7 @@ use crate::closed_form::{extrinsics_from_homography, intrinsics_from_homographie
 use crate::covariance::{covariance, covariance_from_blocks, Covariance};
 use crate::fisheye_init::fisheye_start;
 use crate::homography::{fit_homography, spread_ratio};
-use crate::refine::{refine, Parameterization, RefineOptions, StopReason, View};
+use crate::refine::{ill_conditioned, refine, Parameterization, RefineOptions, StopReason, View};
 
 /// Settings of [`calibrate`].
 #[derive(Clone, Debug)]
@@ -345,9 +345,15 @@ pub fn calibrate(views: &[View], image_size: [f64; 2], options: &Options) -> Res
         count += res.len();
         residuals.push(res);
     }
+    // The last iteration's blocks, unless they are in Gram form and too
+    // ill-conditioned for it at the solution; `covariance` then uses QR
+    // factors. The method depends on the solution only, not on the way
+    // the iteration stopped.
     let cov = match &r.final_blocks {
-        Some(blocks) => covariance_from_blocks(blocks, views, &par)?,
-        None => covariance(&camera, &poses, views, &par)?,
+        Some(blocks) if blocks.iter().all(|b| b.r.is_some()) || !ill_conditioned(blocks, &par) => {
+            covariance_from_blocks(blocks, views, &par)?
+        }
+        _ => covariance(&camera, &poses, views, &par)?,
     };
     Ok(Calibration {
         camera,

@@ -23,7 +23,7 @@
 use camcal_geom::{Camera, Pose, Result, Error};
 use nalgebra::{DMatrix, SMatrix, SymmetricEigen};
 
-use crate::refine::{view_blocks, Blocks, Parameterization, View, M};
+use crate::refine::{ill_conditioned, view_blocks, Blocks, Parameterization, View, M};
 
 /// Covariance of a calibration.
 #[derive(Clone, Debug)]
@@ -57,11 +57,19 @@ pub struct Covariance {
     pub coupling: Vec<SMatrix<f64, M, 6>>,
 }
 
-/// Computes the covariance at a solution.
+/// Computes the covariance at a solution: from the Gram blocks, or, where
+/// they are ill-conditioned ([`crate::refine::ill_conditioned`]), from the
+/// views' QR factors.
 pub fn covariance(camera: &Camera, poses: &[Pose], views: &[View], par: &Parameterization) -> Result<Covariance> {
-    let blocks: Option<Vec<Blocks>> =
-        views.iter().zip(poses).map(|(v, p)| view_blocks(camera, par, p, v, true)).collect();
-    let blocks = blocks.ok_or_else(|| Error::degenerate("a board point is behind the camera at the solution"))?;
+    let blocks_of = |root: bool| -> Result<Vec<Blocks>> {
+        let blocks: Option<Vec<Blocks>> =
+            views.iter().zip(poses).map(|(v, p)| view_blocks(camera, par, p, v, root)).collect();
+        blocks.ok_or_else(|| Error::degenerate("a board point is behind the camera at the solution"))
+    };
+    let mut blocks = blocks_of(false)?;
+    if ill_conditioned(&blocks, par) {
+        blocks = blocks_of(true)?;
+    }
     covariance_from_blocks(&blocks, views, par)
 }
 
