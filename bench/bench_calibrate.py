@@ -12,7 +12,7 @@ into docs/benchmarks.md, with the machine and the date.
 
 OpenCV is timed with its default termination criteria (COUNT+EPS, 30
 iterations, DBL_EPSILON). camcal runs with its default settings (up to 500
-iterations per stage, relative cost tolerance 1e-15, step tolerance 1e-13),
+iterations per stage, relative cost tolerance 1e-13, step tolerance 1e-13),
 i.e. to tighter convergence than OpenCV (it still takes fewer than 30 LM
 iterations in total here, so an iteration cap of 30 changes nothing).
 Repetitions of camcal and OpenCV are interleaved, so that a change of the
@@ -164,7 +164,7 @@ def main():
     print(f"threads{' (--single-thread)' if args.single_thread else ''}: OpenCV cv2.getNumThreads()={m['cv_threads']}; camcal rayon RAYON_NUM_THREADS={m['rayon']}; "
           f"BLAS env {m['blas_env'] or 'none'} (neither library uses numpy's BLAS in its solver)")
     print("termination: OpenCV default criteria (COUNT+EPS, 30, DBL_EPSILON); camcal default settings "
-          "(<= 500 LM iterations per stage, cost tol 1e-15, step tol 1e-13): camcal runs to tighter "
+          "(<= 500 LM iterations per stage, cost tol 1e-13, step tol 1e-13): camcal runs to tighter "
           "convergence by default.")
     sys.stdout.flush()
 
