@@ -143,3 +143,20 @@ def test_compare_with_a_file_without_covariance(tmp_path):
     assert res["verdict"].startswith("identical")
     assert "covariance" in res["verdict"]
     assert res["consistent"]
+
+
+def test_undetermined_parameters_make_the_noise_a_lower_bound(tmp_path, capsys):
+    from camcal import cli, io
+    from camcal.judge import uncertainty_line
+
+    obj, img, _ = good_set(noise=0.2, seed=6)
+    cal = camcal.calibrate(obj, img, SIZE, model="brown5")
+    io.save(cal, tmp_path / "a.json")
+    cal.std["k3"] = float("inf")  # as a fit that cannot determine k3 reports it
+    io.save(cal, tmp_path / "b.json")
+    cli.main(["compare", str(tmp_path / "a.json"), str(tmp_path / "b.json")])
+    err = capsys.readouterr().err
+    assert "b.json: k3 undetermined" in err and "lower bound" in err and "a.json:" not in err
+    line = uncertainty_line({"infinity": {"distance": None, "median": 0.1, "worst": 0.2}, "undetermined": ["k3"]})
+    assert line.endswith("a lower bound: k3 undetermined, and the map leaves out what the data do not fix")
+    assert "lower bound" not in uncertainty_line({"infinity": {"distance": None, "median": 0.1, "worst": 0.2}})

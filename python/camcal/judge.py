@@ -53,7 +53,16 @@ def uncertainty_line(meta_unc: dict, unit: str = "") -> str:
         parts.append(f"{where}: median {s['median']:.3f} px, worst {s['worst']:.3f} px")
     frac = meta_unc.get("covered_fraction")
     area = f" (corner area, {100 * frac:.0f} % of the image)" if _finite(frac) else ""
-    return "projection uncertainty (1 sigma)" + area + ": " + "; ".join(parts)
+    line = "projection uncertainty (1 sigma)" + area + ": " + "; ".join(parts)
+    if meta_unc.get("undetermined"):
+        line += (f"; a lower bound: {', '.join(meta_unc['undetermined'])} undetermined, and the map leaves out "
+                 "what the data do not fix")
+    return line
+
+
+def undetermined(calib) -> list[str]:
+    """Names of the parameters the data do not determine (infinite std)."""
+    return [k for k, v in (calib.std or {}).items() if not _finite(v)]
 
 
 def _uncertainty_meta(calib) -> dict:
@@ -63,6 +72,7 @@ def _uncertainty_meta(calib) -> dict:
     inf = uncertainty_summary(calib, distance=None)
     out["infinity"] = {"distance": None, "median": inf["median"], "worst": inf["worst"]}
     out["covered_fraction"] = inf["covered_fraction"]
+    out["undetermined"] = undetermined(calib)
     d = median_board_distance(calib)
     if _finite(d) and d > 0:
         b = uncertainty_summary(calib, distance=d)
@@ -206,6 +216,11 @@ def cmd_compare(args, out) -> int:
     a, b = io.load(args.first), io.load(args.second)
     res = compare(a, b)
     print_comparison(out, res, str(args.first), str(args.second))
+    for name, c in ((args.first, a), (args.second, b)):
+        und = undetermined(c)
+        if und and res.get("noise_known", True):
+            out.warn(f"{name}: {', '.join(und)} undetermined: the expected difference leaves out what the data do "
+                     "not fix, so it is a lower bound")
     return 0 if res["consistent"] else 1
 
 
