@@ -445,7 +445,12 @@ def test_cli_fisheye4_end_to_end(tmp_path, capsys, fisheye4_views):
     assert main(["undistort", str(out), str(photos / "view00.png"), "-o", str(tmp_path / "fov"), "--fov", "120"]) == 0
     assert "120 degrees" in capsys.readouterr().out
     assert (tmp_path / "fov" / "view00.png").stat().st_size > 1000
-    assert main(["undistort", str(out), str(photos / "view00.png"), "-o", str(tmp_path / "a1"), "--alpha", "1"]) == 0
+    # This lens sees 104 degrees from the axis in the image corners: alpha 0
+    # (only valid pixels) exists, alpha 1 (every pixel) would be infinite.
+    assert main(["undistort", str(out), str(photos / "view00.png"), "-o", str(tmp_path / "a0"), "--alpha", "0"]) == 0
+    capsys.readouterr()
+    assert main(["undistort", str(out), str(photos / "view00.png"), "-o", str(tmp_path / "a1"), "--alpha", "1"]) == 1
+    assert "--fov" in capsys.readouterr().err
     assert main(["undistort", str(out), str(photos / "view00.png"), "-o", str(tmp_path / "x"), "--fov", "180"]) == 2
 
 

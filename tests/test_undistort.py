@@ -109,3 +109,41 @@ def test_gray_8bit_output_unchanged():
     # The same samples as the 16-bit path on the image scaled by 257.
     wide = camcal.undistort_image(img.astype(np.uint16) * 257, K, DIST["brown5"])
     assert np.abs(wide.astype(int) - ours.astype(int) * 257).max() <= 257
+
+
+# Lenses whose model stops being valid inside the image: gopro_wide's brown5
+# fit (the polynomial folds back before the corners) and boofcv_sony_chess's
+# fisheye4 fit (theta_d turns at ~337 px from the centre).
+FOLDING = [
+    ("brown5", [[563.75, 0.0, 651.38], [0.0, 564.61, 500.25], [0, 0, 1]], [-0.24581, 0.07593, -0.0003, 0.00013, -0.01189],
+     (1280, 960)),
+    ("fisheye4", [[702.29, 0.0, 307.27], [0.0, 699.86, 246.52], [0, 0, 1]], [0.12591, -1.49302, 16.69855, -62.18118],
+     (640, 480)),
+]
+
+
+@pytest.mark.parametrize("model,K_,dist,size", FOLDING)
+def test_alpha_on_a_lens_whose_model_ends_inside_the_image(model, K_, dist, size):
+    K_ = np.array(K_, float)
+    corners = np.array([[0, 0], [size[0] - 1, 0], [0, size[1] - 1], [size[0] - 1, size[1] - 1]], float)
+    assert np.isnan(camcal.undistort_points(corners, K_, dist, model=model)).any()  # the premise
+    w, h = size
+    for alpha in (0.0, 0.5, 1.0):
+        P = camcal.new_camera_matrix(K_, dist, size, alpha, model=model)
+        mu, mv = camcal.undistort_map(K_, dist, size, model=model, new_K=P)
+        outside = np.isnan(mu) | (mu < -0.5) | (mu > w - 0.5) | (mv < -0.5) | (mv > h - 0.5)
+        if alpha == 0.0:
+            # Every output pixel comes from a source pixel the model describes.
+            assert not outside.any(), f"alpha 0: {100 * outside.mean():.2f} % without a source pixel"
+        if alpha == 1.0:
+            # Every source pixel the model describes lands in the output.
+            g = np.stack(np.meshgrid(np.linspace(0, w - 1, 41), np.linspace(0, h - 1, 31)), -1).reshape(-1, 2)
+            uv = camcal.undistort_points(g, K_, dist, model=model, new_K=P)
+            uv = uv[np.isfinite(uv).all(1)]
+            u, v = uv[:, 0], uv[:, 1]
+            assert len(uv) > 0.7 * len(g)
+            # (within 0.2 px: the border is sampled at 65 points a side)
+            assert (u > -0.7).all() and (u < w - 0.3).all() and (v > -0.7).all() and (v < h - 0.3).all()
+    # alpha 0 crops more than alpha 1 (a longer focal length)
+    assert camcal.new_camera_matrix(K_, dist, size, 0.0, model=model)[0, 0] > \
+        camcal.new_camera_matrix(K_, dist, size, 1.0, model=model)[0, 0]

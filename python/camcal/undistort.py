@@ -38,7 +38,11 @@ def new_camera_matrix(K, dist, image_size, alpha=0.0, *, model=None):
     source (no black borders); ``alpha = 1``: the view that keeps every
     source pixel; in between, linear interpolation of :math:`f'_x, f'_y,
     c'_x, c'_y`. The rectangles come from undistorting the image border
-    densely (65 points a side).
+    densely (65 points a side). Source pixels are those the lens model
+    describes: where its valid region ends inside the image (a polynomial
+    that folds back before the corners, a fisheye whose
+    :math:`\theta_d` turns), the edge of that region replaces the image
+    border, so ``alpha = 0`` still has no black borders.
 
     Examples
     --------

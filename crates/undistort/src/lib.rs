@@ -182,6 +182,13 @@ pub fn remap<T: Sample>(image: &[T], width: usize, height: usize, channels: usiz
 
 /// The ideal camera whose view keeps the valid pixels only (`alpha = 0`),
 /// every source pixel (`alpha = 1`), or in between.
+///
+/// "Source pixels" are those inside the lens model's valid region. Where a
+/// border pixel lies outside it (a polynomial that folds back before the
+/// image corner, a fisheye whose `theta_d` turns), the border is replaced
+/// by the edge of the valid region along the line from the principal point
+/// (found by bisection), so that `alpha = 0` still gives a view without
+/// black borders, of the part of the image the model describes.
 pub fn new_camera_matrix(camera: &Camera, width: usize, height: usize, alpha: f64) -> Result<Intrinsics> {
     check_size(width, height)?;
     if !(0.0..=1.0).contains(&alpha) {
@@ -189,25 +196,39 @@ pub fn new_camera_matrix(camera: &Camera, width: usize, height: usize, alpha: f6
     }
     let (w, h) = ((width - 1) as f64, (height - 1) as f64);
     let n = 64;
-    // Pixels outside the model's valid region (a polynomial that folds back
-    // before the image corner, far outside the calibrated area) have no
-    // undistorted position and are skipped.
     let ray = |u: f64, v: f64| camera.unproject([u, v]).map(|r| [r.x, r.y]);
+    let k = camera.intrinsics();
+    let (pu, pv) = (k.cx.clamp(0.0, w), k.cy.clamp(0.0, h));
+    if ray(pu, pv).is_none() {
+        return Err(Error::degenerate(
+            "the principal point lies outside the lens model's valid region; check the calibration",
+        ));
+    }
+    // A border pixel, or the edge of the valid region on the way to it.
+    let border_ray = |u: f64, v: f64| -> Option<[f64; 2]> {
+        if let Some(r) = ray(u, v) {
+            return Some(r);
+        }
+        let (mut lo, mut hi) = (0.0f64, 1.0f64);
+        for _ in 0..40 {
+            let t = 0.5 * (lo + hi);
+            if ray(pu + t * (u - pu), pv + t * (v - pv)).is_some() {
+                lo = t;
+            } else {
+                hi = t;
+            }
+        }
+        ray(pu + lo * (u - pu), pv + lo * (v - pv))
+    };
     let mut left = f64::NEG_INFINITY;
     let mut right = f64::INFINITY;
     let mut top = f64::NEG_INFINITY;
     let mut bottom = f64::INFINITY;
     let (mut ol, mut or, mut ot, mut ob) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
-    let mut seen = [0usize; 4];
-    let mut skipped = 0usize;
     for k in 0..=n {
         let s = k as f64 / n as f64;
         for (u, v, side) in [(0.0, s * h, 0), (w, s * h, 1), (s * w, 0.0, 2), (s * w, h, 3)] {
-            let Some([x, y]) = ray(u, v) else {
-                skipped += 1;
-                continue;
-            };
-            seen[side] += 1;
+            let Some([x, y]) = border_ray(u, v) else { continue };
             match side {
                 0 => left = left.max(x),
                 1 => right = right.min(x),
@@ -219,13 +240,6 @@ pub fn new_camera_matrix(camera: &Camera, width: usize, height: usize, alpha: f6
             ot = ot.min(y);
             ob = ob.max(y);
         }
-    }
-    if seen.iter().any(|c| *c < (n + 1) / 4) {
-        return Err(Error::degenerate(format!(
-            "{skipped} of {} border pixels lie outside the lens model's valid region; the model cannot \
-             be undistorted over this image (is it the right calibration for this image size?)",
-            4 * (n + 1)
-        )));
     }
     // The outer box: the border is the extreme for barrel/pincushion lenses,
     // but check the interior too.
@@ -239,6 +253,14 @@ pub fn new_camera_matrix(camera: &Camera, width: usize, height: usize, alpha: f6
             }
         }
     }
+    // Normalised coordinates beyond 1e6 (89.99994 degrees from the axis):
+    // the border reaches 90 degrees, where an undistorted view is infinite.
+    let huge = |v: f64| !(v.abs() < 1e6);
+    if [left, right, top, bottom].iter().any(|&v| huge(v)) || (alpha > 0.0 && [ol, or, ot, ob].iter().any(|&v| huge(v))) {
+        return Err(Error::degenerate(
+            "the undistorted border is infinite: the lens sees 90 degrees or more from the axis within the image",
+        ));
+    }
     if !(right > left && bottom > top) {
         return Err(Error::degenerate("the undistorted image has no valid interior; check the distortion coefficients"));
     }
@@ -248,7 +270,7 @@ pub fn new_camera_matrix(camera: &Camera, width: usize, height: usize, alpha: f6
         (fx, fy, -fx * l, -fy * t)
     };
     let inner = fit(left, right, top, bottom);
-    let outer = fit(ol, or, ot, ob);
+    let outer = if alpha > 0.0 { fit(ol, or, ot, ob) } else { inner };
     let mix = |a: f64, b: f64| a * (1.0 - alpha) + b * alpha;
     Ok(Intrinsics {
         fx: mix(inner.0, outer.0),
