@@ -160,3 +160,21 @@ def test_undetermined_parameters_make_the_noise_a_lower_bound(tmp_path, capsys):
     line = uncertainty_line({"infinity": {"distance": None, "median": 0.1, "worst": 0.2}, "undetermined": ["k3"]})
     assert line.endswith("a lower bound: k3 undetermined, and the map leaves out what the data do not fix")
     assert "lower bound" not in uncertainty_line({"infinity": {"distance": None, "median": 0.1, "worst": 0.2}})
+
+
+def test_identical_projections_are_consistent_whatever_the_fit(tmp_path, capsys):
+    # A too-simple model compared with itself and with its OpenCV copy:
+    # identical (exit 0), the residual pattern only a note.
+    from camcal import cli, io
+
+    obj, img, _ = good_set(noise=0.2, seed=6)
+    io.save(camcal.calibrate(obj, img, SIZE, model="none"), tmp_path / "a.json")
+    io.convert(tmp_path / "a.json", tmp_path / "a.yaml")
+    for other in ("a.json", "a.yaml"):
+        assert cli.main(["compare", str(tmp_path / "a.json"), str(tmp_path / other)]) == 0, other
+        captured = capsys.readouterr()
+        assert "verdict: identical within 0.000 px" in captured.out and "note: the residuals" in captured.out
+        assert "RuntimeWarning" not in captured.err
+    io.convert(tmp_path / "a.yaml", tmp_path / "b_ros.yaml")
+    cli.main(["compare", str(tmp_path / "a.yaml"), str(tmp_path / "b_ros.yaml")])
+    assert "over the whole image (neither file holds corners)" in capsys.readouterr().out

@@ -324,3 +324,23 @@ def test_write_png_round_trip(tmp_path):
     np.testing.assert_array_equal(cv2.imread(str(tmp_path / "c.png"))[:, :, ::-1], rgb)
     with pytest.raises(FileExistsError):
         io.write_png(tmp_path / "g.png", gray)
+
+
+def test_model_none_writes_zero_distortion_for_opencv(tmp_path):
+    import sys
+
+    import cv2
+
+    import camcal
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from judge_sets import SIZE, good_set
+
+    obj, img, _ = good_set(noise=0.2, seed=6)
+    c = camcal.calibrate(obj, img, SIZE, model="none")
+    io.save(c, tmp_path / "c.yaml")
+    fs = cv2.FileStorage(str(tmp_path / "c.yaml"), cv2.FILE_STORAGE_READ)
+    np.testing.assert_array_equal(fs.getNode("distortion_coefficients").mat().ravel(), np.zeros(5))
+    back = io.load(tmp_path / "c.yaml")
+    assert back.model == "none" and back.dist.size == 0
+    np.testing.assert_allclose(back.K, c.K, rtol=1e-12)

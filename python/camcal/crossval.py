@@ -273,11 +273,12 @@ def compare(cal_a: Calibration, cal_b: Calibration, *, grid=(40, 30), distance=N
     shape = (len(v), len(u))
     consistent = bool(math.isfinite(median_ratio) and median_ratio <= CONSISTENT_RATIO)
     verdict = _verdict(median_ratio)
+    identical = bool(math.isfinite(worst_diff) and worst_diff <= IDENTICAL_PX)
     if not noise_known and math.isfinite(worst_diff):
         # no covariance (an OpenCV / ROS file): the difference is known, only
         # the noise comparison is not
         need = "noise comparison needs camcal JSON files with covariance"
-        if worst_diff <= IDENTICAL_PX:
+        if identical:
             consistent = True
             verdict = f"identical within {worst_diff:.3f} px; {need}"
         else:
@@ -291,11 +292,19 @@ def compare(cal_a: Calibration, cal_b: Calibration, *, grid=(40, 30), distance=N
     # inflates: the structure of the residuals tells a too-simple model apart
     rs = [residual_structure(c) for c in (cal_a, cal_b) if c.residuals is not None and len(c.residuals)]
     structure = max((r["ratio"] for r in rs), default=math.nan)
+    if identical and noise_known:
+        verdict = f"identical within {worst_diff:.3f} px"
+        consistent = True
     if any(r["ratio"] > r["limit"] for r in rs):
-        consistent = False
         extra = (f"the residuals have a pattern {structure:.1f} times their noise (binned over the image): the "
                  "model is too simple for this lens")
-        verdict = extra if verdict.startswith("consistent") else verdict + "; " + extra
+        if identical:
+            # The same camera twice: consistent, whatever either fit's
+            # quality; the pattern is still worth saying.
+            verdict += f"; note: {extra}"
+        else:
+            consistent = False
+            verdict = extra if verdict.startswith("consistent") else verdict + "; " + extra
     return {
         "diff": diff.reshape(shape),
         "expected": expected.reshape(shape),
@@ -308,6 +317,7 @@ def compare(cal_a: Calibration, cal_b: Calibration, *, grid=(40, 30), distance=N
         "median_diff": median_diff,
         "worst_diff": worst_diff,
         "noise_known": noise_known,
+        "area": "the corner area" if corners else "the whole image (neither file holds corners)",
         "median_expected": stat(np.median, expected),
         "median_ratio": median_ratio,
         "worst_ratio": stat(np.max, ratio),

@@ -634,7 +634,10 @@ def _to_opencv_yaml(c: Calibration, path="the file") -> str:
         out.append('distortion_model: "fisheye"')
     text = "\n".join(out) + "\n"
     text += _opencv_matrix("camera_matrix", c.K)
-    text += _opencv_matrix("distortion_coefficients", np.asarray(c.dist, dtype=float).reshape(-1, 1))
+    dist = np.asarray(c.dist, dtype=float).reshape(-1, 1)
+    if dist.size == 0:  # model none: OpenCV's readers expect 4, 5, 8, 12 or 14 coefficients
+        dist = np.zeros((5, 1))
+    text += _opencv_matrix("distortion_coefficients", dist)
     text += f"avg_reprojection_error: {_yfloat(c.rms)}\n"
     if len(c.per_view_rms) == n_views and n_views:
         text += _opencv_matrix("per_view_reprojection_errors", np.asarray(c.per_view_rms).reshape(-1, 1))

@@ -193,7 +193,7 @@ def print_judgement(out, calib, names=None, unit: str = "") -> None:
 
 def print_comparison(out, res: dict, name_a: str = "A", name_b: str = "B") -> None:
     """The output of ``camcal compare``."""
-    out.info(f"projection difference {name_a} -> {name_b} over the corner area, after fitting a "
+    out.info(f"projection difference {name_a} -> {name_b} over {res.get('area', 'the corner area')}, after fitting a "
              f"{res['rotation_deg']:.3g} degree rotation:")
     if res.get("noise_known", _finite(res.get("median_ratio"))):
         out.info(f"  median {res['median_diff']:.3f} px, worst {res['worst_diff']:.3f} px; "
@@ -214,7 +214,8 @@ def cmd_compare(args, out) -> int:
     from .crossval import compare
 
     a, b = io.load(args.first), io.load(args.second)
-    res = compare(a, b)
+    with np.errstate(invalid="ignore", divide="ignore"):  # NaN where a file has no uncertainty
+        res = compare(a, b)
     print_comparison(out, res, str(args.first), str(args.second))
     for name, c in ((args.first, a), (args.second, b)):
         und = undetermined(c)
