@@ -116,3 +116,24 @@ def test_output_inside_a_file_is_named(tmp_path, capsys):
     out = tmp_path / "afile" / "b.pdf"
     assert main(["board", "--pattern", "9x6", "--square", "20mm", "-o", str(out)]) == EXIT_INPUT
     assert "afile is a file, not a folder" in capsys.readouterr().err
+
+
+def test_auto_holds_only_intrinsics(tmp_path, capsys):
+    assert _calibrate(tmp_path, "-o", str(tmp_path / "c.json"), "--model", "auto", "--fix", "k4=0") == EXIT_USAGE
+    assert "--fix k4 with --model auto" in capsys.readouterr().err
+
+
+def test_messages_name_what_collides_and_what_is_in_the_way(tmp_path, capsys):
+    (tmp_path / "f.json").write_text("x")
+    assert main(["board", "--pattern", "9x6", "--square", "20mm", "-o", str(tmp_path / "f.json" / "s" / "b.pdf")]) \
+        == EXIT_INPUT
+    assert "f.json is a file, not a folder" in capsys.readouterr().err
+    (tmp_path / "b.pdf").write_text("x")
+    assert main(["board", "--pattern", "9x6", "--square", "20mm", "-o", str(tmp_path / "b.pdf")]) == 4
+    err = capsys.readouterr().err
+    assert "pass --force to overwrite it" in err and "force=True" not in err
+    for name in ("a.jpg", "a.png"):
+        (tmp_path / name).write_bytes(b"")
+    assert main(["undistort", str(tmp_path / "c.json"), str(tmp_path / "a.jpg"), str(tmp_path / "a.png"),
+                 "-o", str(tmp_path / "out")]) == EXIT_USAGE
+    assert "a.jpg and" in capsys.readouterr().err

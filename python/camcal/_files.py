@@ -60,9 +60,12 @@ def check_writable(path, *, force: bool = False, probe: bool = False) -> None:
     if path.exists() and not force:
         raise OutputExistsError(f"{path} exists; pass --force (force=True) to overwrite it")
     parent = path.parent if str(path.parent) else Path(".")
-    if parent.exists() and not parent.is_dir():
-        raise OutputNotWritableError(f"cannot write {path}: {parent} is a file, not a folder")
     if not parent.is_dir():
+        above = parent
+        while not above.exists() and above.parent != above:
+            above = above.parent
+        if above.exists() and not above.is_dir():
+            raise OutputNotWritableError(f"cannot write {path}: {above} is a file, not a folder")
         raise FileNotFoundError(f"{path}: the directory {parent} does not exist")
     if probe:
         check_directory(parent, for_path=path)

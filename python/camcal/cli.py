@@ -446,6 +446,12 @@ def cmd_calibrate(args, out: Output) -> int:
                 raise CliError(f"--fix {k}: given twice with different values ({fix[k]:g} and {v:g}); keep one",
                                EXIT_USAGE)
             fix[k] = v
+    if args.model == "auto":
+        lens = [k for k in fix if k not in ("fx", "fy", "cx", "cy", "skew")]
+        if lens:
+            raise CliError(f"--fix {', '.join(lens)} with --model auto: only fx, fy, cx, cy and skew can be held "
+                           "across the candidate models (a distortion coefficient means different things in "
+                           "different models); choose the model with --model to hold it", EXIT_USAGE)
     bad = [k for k in fix if k not in allowed]
     if bad:
         raise CliError(f"--fix {', '.join(bad)}: not a parameter of model {args.model} "
@@ -686,8 +692,7 @@ def cmd_undistort(args, out: Output) -> int:
     if outdir.exists() and not outdir.is_dir():
         raise CliError(f"-o {outdir}: exists and is not a folder", EXIT_USAGE)
     targets = [outdir / f"{f.stem}.png" for f in files]
-    if len(set(targets)) != len(targets):
-        raise CliError("two images share a file name stem; their outputs would collide", EXIT_USAGE)
+    _no_collisions(files, targets)
     _check_outputs(targets, args.force, in_new_dir=True)
     calib = io.load(args.calibration)
     api = _api()
@@ -718,8 +723,18 @@ def cmd_undistort(args, out: Output) -> int:
     out.info(f"wrote {written} undistorted images to {outdir}/ ({view})")
     out.info("new camera matrix: " + np.array2string(new_K, precision=4, suppress_small=True).replace("\n", ""))
     if written == 0:
-        return EXIT_INPUT
+        raise CliError(f"none of the {len(files)} images could be undistorted (see the warnings above)", EXIT_INPUT)
     return EXIT_OK
+
+
+def _no_collisions(files, targets) -> None:
+    """Refuse inputs whose outputs would have the same name (exit 2)."""
+    seen = {}
+    for f, t in zip(files, targets):
+        if t in seen:
+            raise CliError(f"{seen[t]} and {f} share the file name stem {t.stem!r}; their outputs ({t.name}) "
+                           "would collide: undistort them in separate runs or rename one", EXIT_USAGE)
+        seen[t] = f
 
 
 def _undistorted_camera(api, calib, args):
@@ -1042,7 +1057,10 @@ def _run_command(args, out: Output) -> int:
             if getattr(args, "debug", False):
                 raise
             return EXIT_FAILURE
-        out.error(str(exc))
+        message = str(exc)
+        if isinstance(exc, FileExistsError):  # the library's message also names the keyword
+            message = message.replace(" (force=True)", "")
+        out.error(message)
         return code
 
 

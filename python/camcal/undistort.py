@@ -160,7 +160,8 @@ def read_image_native(path):
 
     Returns an (H, W) array for gray files, (H, W, C) for gray + alpha
     (C = 2), RGB (3) or RGBA (4); uint8 for 8-bit files (JPEG, BMP, 8-bit
-    PNG/TIFF), uint16 for 16-bit PNG/TIFF (float TIFF is scaled to uint16).
+    PNG/TIFF), uint16 for 16-bit PNG/TIFF. Floating-point TIFFs are not read
+(the decoder does not support them): convert them to 16 bit first.
     Values are the file's, not rescaled (:func:`camcal.read_image` is the
     8-bit luma used for detection). Raises :class:`~camcal.errors.ImageError`
     naming the file if it is missing or corrupt (a truncated JPEG too).

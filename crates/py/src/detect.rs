@@ -228,7 +228,8 @@ enum Native {
 }
 
 /// Reads an image file at its own channels (gray, gray + alpha, RGB, RGBA)
-/// and depth (8 or 16 bits; float TIFF becomes 16 bits). Gray JPEGs are
+/// and depth (8 or 16 bits; other decoded types, e.g. 32-bit float, become
+/// 16 bits where the decoder reads them at all). Gray JPEGs are
 /// libjpeg's luma, as [`load_gray`] reads them; damaged JPEG data is an error.
 fn load_native(path: &str) -> Result<(Native, usize, usize), String> {
     use image::DynamicImage::*;
