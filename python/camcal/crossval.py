@@ -104,9 +104,9 @@ def _corners(cal):
     return [np.asarray(p, dtype=float).reshape(-1, 2) for p in (cal.image_points or [])]
 
 
-#: Without uncertainties (OpenCV / ROS files carry none) two calibrations
-#: whose projections differ by at most this many pixels everywhere in the
-#: covered area are reported identical (the files round the coefficients).
+#: Two calibrations whose projections differ by at most this many pixels
+#: everywhere in the covered area are reported identical, with or without
+#: uncertainties (OpenCV / ROS files round the coefficients).
 IDENTICAL_PX = 1e-3
 
 
