@@ -137,3 +137,17 @@ def test_messages_name_what_collides_and_what_is_in_the_way(tmp_path, capsys):
     assert main(["undistort", str(tmp_path / "c.json"), str(tmp_path / "a.jpg"), str(tmp_path / "a.png"),
                  "-o", str(tmp_path / "out")]) == EXIT_USAGE
     assert "a.jpg and" in capsys.readouterr().err
+
+
+def test_a_photo_reached_twice_counts_once_and_is_said(tmp_path):
+    from camcal.cli import find_images
+
+    (tmp_path / "a.png").write_bytes(b"x")
+    (tmp_path / "link.png").symlink_to(tmp_path / "a.png")
+    said = []
+    assert find_images([tmp_path, tmp_path / "a.png"], said.append) == [tmp_path / "a.png"]
+    assert said and "2 of the 3 image paths lead to a file already listed" in said[0]
+    said.clear()
+    (tmp_path / "link.png").unlink()
+    (tmp_path / "b.png").write_bytes(b"y")
+    assert len(find_images([tmp_path], said.append)) == 2 and not said

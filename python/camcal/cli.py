@@ -177,9 +177,11 @@ def _alpha(text: str) -> float:
     return a
 
 
-def find_images(paths) -> list[Path]:
+def find_images(paths, warn=None) -> list[Path]:
     """Image files among ``paths``: files as given, folders listed
     (not recursively, sorted) for .jpg .jpeg .png .tif .tiff .bmp (any case).
+    A file reached twice (the same path, or links to one file) counts once,
+    so that no photo weighs double; ``warn(message)`` is told how many.
 
     Raises :class:`CliError` (exit 3) naming where it looked if there are none.
 
@@ -209,6 +211,10 @@ def find_images(paths) -> list[Path]:
         if key not in seen:
             seen.add(key)
             unique.append(f)
+    if warn is not None and len(unique) < len(found):
+        n = len(found) - len(unique)
+        warn(f"{n} of the {len(found)} image paths lead to a file already listed (the same path or a link to it); "
+             f"each file is used once: {len(unique)} images")
     return unique
 
 
@@ -484,7 +490,7 @@ def cmd_calibrate(args, out: Output) -> int:
         except ImportError:
             raise CliError("--report needs matplotlib: pip install 'camcal[report]'", EXIT_USAGE) from None
     _check_outputs([output, report_path], args.force)
-    files = find_images(args.paths)
+    files = find_images(args.paths, out.warn)
 
     api = _api()
     out.info(f"detecting a {args.pattern[0]}x{args.pattern[1]} chessboard in {len(files)} images")
@@ -595,7 +601,7 @@ def cmd_detect(args, out: Output) -> int:
 
     output = Path(args.output) if args.output else None
     draw = Path(args.draw) if args.draw else None
-    files = find_images(args.paths)
+    files = find_images(args.paths, out.warn)
     drawn = []
     if draw is not None:
         if draw.exists() and not draw.is_dir():
@@ -687,7 +693,7 @@ def cmd_undistort(args, out: Output) -> int:
 
     from . import io
 
-    files = find_images(args.images)
+    files = find_images(args.images, out.warn)
     outdir = Path(args.output)
     if outdir.exists() and not outdir.is_dir():
         raise CliError(f"-o {outdir}: exists and is not a folder", EXIT_USAGE)
