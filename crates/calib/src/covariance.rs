@@ -21,7 +21,7 @@
 //! reported with an infinite standard deviation, never NaN.
 
 use camcal_geom::{Camera, Pose, Result, Error};
-use nalgebra::{DMatrix, SMatrix, SymmetricEigen};
+use nalgebra::{DMatrix, DVector, SMatrix, SymmetricEigen};
 
 use crate::refine::{ill_conditioned, view_blocks, Blocks, Parameterization, View, M};
 
@@ -244,14 +244,23 @@ fn root_pinv(a: &DMatrix<f64>) -> (DMatrix<f64>, Vec<bool>) {
     let Some(v_t) = svd.v_t else {
         return scaled_pinv(&(a.transpose() * a));
     };
-    let lam: Vec<f64> = svd.singular_values.iter().map(|s| s * s).collect();
-    let max = lam.iter().cloned().fold(0.0, f64::max);
+    let modes = svd.singular_values.iter().enumerate().map(|(k, s)| (s * s, v_t.row(k).transpose())).collect();
+    pinv_of_modes(modes, &d)
+}
+
+/// The pseudo-inverse `D P D` from the eigenpairs `(lambda_k, e_k)` of a
+/// matrix scaled by `D = diag(d)`: `P = sum e_k e_k^T / lambda_k` over the
+/// eigenvalues above `1e-12 lambda_max`; a parameter is determined when its
+/// squared share of the other (null) directions is below `1e-6` and its
+/// scale is not zero.
+fn pinv_of_modes(modes: Vec<(f64, DVector<f64>)>, d: &[f64]) -> (DMatrix<f64>, Vec<bool>) {
+    let m = d.len();
+    let max = modes.iter().map(|(l, _)| *l).fold(0.0, f64::max);
     let mut pinv = DMatrix::<f64>::zeros(m, m);
     let mut null_share = vec![0.0; m];
-    for (k, &l) in lam.iter().enumerate() {
-        let e = v_t.row(k).transpose();
-        if l > 1e-12 * max && max > 0.0 {
-            pinv += &e * e.transpose() / l;
+    for (l, e) in &modes {
+        if *l > 1e-12 * max && max > 0.0 {
+            pinv += e * e.transpose() / *l;
         } else {
             for i in 0..m {
                 null_share[i] += e[i] * e[i];
@@ -282,25 +291,6 @@ fn scaled_pinv(s: &DMatrix<f64>) -> (DMatrix<f64>, Vec<bool>) {
         }
     }
     let eig = SymmetricEigen::new(sc);
-    let max = eig.eigenvalues.iter().cloned().fold(0.0, f64::max);
-    let mut pinv = DMatrix::<f64>::zeros(m, m);
-    let mut null_share = vec![0.0; m];
-    for k in 0..m {
-        let l = eig.eigenvalues[k];
-        let e = eig.eigenvectors.column(k);
-        if l > 1e-12 * max && max > 0.0 {
-            pinv += &e * e.transpose() / l;
-        } else {
-            for i in 0..m {
-                null_share[i] += e[i] * e[i];
-            }
-        }
-    }
-    for i in 0..m {
-        for j in 0..m {
-            pinv[(i, j)] *= d[i] * d[j];
-        }
-    }
-    let determined = (0..m).map(|i| d[i] > 0.0 && null_share[i] < 1e-6).collect();
-    (pinv, determined)
+    let modes = (0..m).map(|k| (eig.eigenvalues[k], eig.eigenvectors.column(k).into_owned())).collect();
+    pinv_of_modes(modes, &d)
 }
