@@ -17,8 +17,25 @@
 //! `(k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4)` ([`COEFFICIENT_NAMES`]),
 //! so arrays interchange with `cv2`. A [`DistortionModel`] names which of
 //! them are estimated; the others are zero.
+//!
+//! # Valid region
+//!
+//! The radial factor maps the undistorted radius `r` to `r q(r^2)`, which
+//! grows from 0 until its derivative
+//! `P(s) = N D + 2 s (N' D - N D')` (with `s = r^2`,
+//! `N = 1 + k1 s + k2 s^2 + k3 s^3`, `D = 1 + k4 s + k5 s^2 + k6 s^3`,
+//! primes `d/ds`) or the denominator `D` first reaches zero, at
+//! `s_fold` ([`fold_radius2`]). Beyond it the lens would fold back (the same
+//! pixel seen at two angles, or the model rising again on a third branch):
+//! [`undistort`] only returns points with `r^2 < s_fold`, and so every
+//! inverse is on the branch that contains the optical axis. (The
+//! tangential and thin-prism terms are small and not included in the
+//! fold.)
+
+use std::cell::Cell;
 
 use crate::error::{Error, Result};
+use crate::poly;
 
 /// Number of distortion coefficients camcal stores.
 pub const NUM_COEFFICIENTS: usize = 12;
@@ -195,17 +212,73 @@ pub fn distort_with_jacobian(c: &[f64; NUM_COEFFICIENTS], x: f64, y: f64) -> Dis
     Distorted { point, d_point, d_coeffs }
 }
 
+/// The squared undistorted radius `s_fold` where the radial distortion
+/// stops growing (module docs, "Valid region"): the first root in
+/// `(0, 1e4]` of its derivative's numerator `P(s)` or of its denominator
+/// `D(s)`, or infinity if there is none (`1e4`: 89.4 degrees from the axis).
+pub fn fold_radius2(c: &[f64; NUM_COEFFICIENTS]) -> f64 {
+    let n = [1.0, c[0], c[1], c[4]];
+    let d = [1.0, c[5], c[6], c[7]];
+    if n.iter().chain(&d).any(|v| !v.is_finite()) {
+        return 0.0;
+    }
+    let dn = [c[0], 2.0 * c[1], 3.0 * c[4]];
+    let dd = [c[5], 2.0 * c[6], 3.0 * c[7]];
+    // P = N D + 2 s (N' D - N D')
+    let nd = poly::mul(&n, &d);
+    let cross: Vec<f64> = poly::mul(&dn, &d).iter().zip(poly::mul(&n, &dd)).map(|(a, b)| a - b).collect();
+    let mut p = nd.clone();
+    for (i, v) in cross.iter().enumerate() {
+        p[i + 1] += 2.0 * v;
+    }
+    const S_MAX: f64 = 1e4;
+    let first = |c: &[f64]| poly::roots_in(c, 0.0, S_MAX).first().copied().unwrap_or(f64::INFINITY);
+    first(&p).min(first(&d))
+}
+
+thread_local! {
+    /// The last coefficients and their [`fold_radius2`] on this thread
+    /// (undistortion runs over many points of one camera).
+    static FOLD: Cell<([f64; NUM_COEFFICIENTS], f64)> = const { Cell::new(([0.0; NUM_COEFFICIENTS], f64::INFINITY)) };
+}
+
+/// [`fold_radius2`], cached for the last coefficients used on this thread.
+pub fn fold_limit2(c: &[f64; NUM_COEFFICIENTS]) -> f64 {
+    FOLD.with(|f| {
+        let (key, value) = f.get();
+        if key == *c {
+            return value;
+        }
+        let value = fold_radius2(c);
+        f.set((*c, value));
+        value
+    })
+}
+
 /// Inverts the distortion: the `(x, y)` with `distort(x, y) = (x_d, y_d)`,
 /// by damped Newton iterations from `(x_d, y_d)` to full precision.
 ///
 /// Returns `None` where no inverse is found: outside the model's valid
-/// region, where the distortion folds back (`det d(x_d, y_d)/d(x, y) <= 0`
-/// on the way) or where the denominator of `q` vanishes.
+/// region (module docs: beyond the fold radius, also where Newton's method
+/// finds a root on a later branch), where the distortion folds back
+/// (`det d(x_d, y_d)/d(x, y) <= 0` on the way) or where the denominator of
+/// `q` vanishes.
 pub fn undistort(c: &[f64; NUM_COEFFICIENTS], xd: f64, yd: f64) -> Option<[f64; 2]> {
-    if !(xd.is_finite() && yd.is_finite()) {
+    let fold = fold_limit2(c);
+    // Newton starts at (x_d, y_d), or, where that lies beyond the fold (a
+    // strong pincushion, a denominator pole), halfway to the fold radius.
+    let rd2 = xd * xd + yd * yd;
+    let start = if rd2 < 0.5 * fold { 1.0 } else { (0.5 * fold / rd2).sqrt() };
+    let [x, y] = undistort_from(c, xd, yd, [xd * start, yd * start])?;
+    (x * x + y * y < fold).then_some([x, y])
+}
+
+/// Newton's method for [`undistort`] from `start`, on any branch.
+fn undistort_from(c: &[f64; NUM_COEFFICIENTS], xd: f64, yd: f64, start: [f64; 2]) -> Option<[f64; 2]> {
+    if !(xd.is_finite() && yd.is_finite() && start[0].is_finite() && start[1].is_finite()) {
         return None;
     }
-    let (mut x, mut y) = (xd, yd);
+    let [mut x, mut y] = start;
     let scale = 1.0 + xd.abs().max(yd.abs());
     let mut err_prev = f64::INFINITY;
     for _ in 0..100 {

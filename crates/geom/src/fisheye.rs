@@ -49,59 +49,10 @@ pub fn theta_max(k: &[f64; 4]) -> f64 {
     if q.iter().any(|c| !c.is_finite()) {
         return 0.0;
     }
-    match roots_in(&q, 0.0, PI * PI).first() {
+    match crate::poly::roots_in(&q, 0.0, PI * PI).first() {
         Some(&t) => t.sqrt(),
         None => PI,
     }
-}
-
-/// `c[0] + c[1] t + c[2] t^2 + ...` by Horner's rule.
-fn poly(c: &[f64], t: f64) -> f64 {
-    c.iter().rev().fold(0.0, |acc, &ci| acc * t + ci)
-}
-
-/// The real roots of the polynomial `c` (lowest order first) in
-/// `(lo, hi]`, ascending; roots where `c` only touches zero count too.
-fn roots_in(c: &[f64], lo: f64, hi: f64) -> Vec<f64> {
-    let degree = c.iter().rposition(|&x| x != 0.0).unwrap_or(0);
-    let c = &c[..=degree];
-    if degree == 0 {
-        return Vec::new();
-    }
-    if degree == 1 {
-        let t = -c[0] / c[1];
-        return if t > lo && t <= hi { vec![t] } else { Vec::new() };
-    }
-    let derivative: Vec<f64> = (1..=degree).map(|i| i as f64 * c[i]).collect();
-    let mut ends = vec![lo];
-    ends.extend(roots_in(&derivative, lo, hi).into_iter().filter(|&t| t < hi));
-    ends.push(hi);
-    let mut roots = Vec::new();
-    for w in ends.windows(2) {
-        let (a, b) = (w[0], w[1]);
-        let (fa, fb) = (poly(c, a), poly(c, b));
-        if fa == 0.0 && a > lo {
-            roots.push(a);
-        } else if fa * fb < 0.0 {
-            let (mut x, mut y) = (a, b);
-            for _ in 0..200 {
-                let mid = 0.5 * (x + y);
-                if mid <= x || mid >= y {
-                    break;
-                }
-                if (poly(c, mid) > 0.0) == (fa > 0.0) {
-                    x = mid;
-                } else {
-                    y = mid;
-                }
-            }
-            roots.push(y);
-        } else if fb == 0.0 && b == hi {
-            roots.push(b);
-        }
-    }
-    roots.dedup();
-    roots
 }
 
 thread_local! {

@@ -40,6 +40,7 @@ pub mod error;
 pub mod fisheye;
 pub mod intrinsics;
 pub mod pose;
+mod poly;
 pub mod projection;
 pub mod rotation;
 

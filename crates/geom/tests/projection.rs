@@ -276,3 +276,59 @@ fn fisheye4_does_not_project_onto_a_second_rising_branch() {
     let ray = cam.unproject_ray([320.0 + 300.0 * td, 240.0]).unwrap();
     assert!((ray.normalize() - at(0.9)).norm() < 1e-9);
 }
+
+#[test]
+fn pinhole_fold_radius_is_where_the_radial_distortion_stops_growing() {
+    use camcal_geom::distortion::{distort, fold_radius2, undistort};
+    // Dense scan of the radial distortion r q(r^2) along the x axis (an
+    // independent computation: no derivative, no polynomial algebra).
+    let scan = |c: &[f64; 12]| {
+        let mut prev = 0.0;
+        for i in 1..=400_000 {
+            let r = 1e-4 * i as f64;
+            let rd = distort(c, r, 0.0)[0];
+            if !(rd > prev) || !rd.is_finite() {
+                return (r - 1e-4) * (r - 1e-4);
+            }
+            prev = rd;
+        }
+        f64::INFINITY
+    };
+    let mut c = [0.0; 12];
+    assert_eq!(fold_radius2(&c), f64::INFINITY);
+    // brown5 of gopro_wide, k1 < 0 with k2 > 0 rising again (a third branch),
+    // a rational model with a denominator zero.
+    for k in [[-0.24581, 0.07593, -0.01189, 0.0, 0.0, 0.0], [-0.4, 0.05, 0.0, 0.0, 0.0, 0.0], [0.1, 0.0, 0.0, -0.5, 0.0, 0.0]] {
+        c[0] = k[0];
+        c[1] = k[1];
+        c[4] = k[2];
+        c[5] = k[3];
+        c[6] = k[4];
+        c[7] = k[5];
+        let (exact, dense) = (fold_radius2(&c), scan(&c));
+        assert!((exact.sqrt() - dense.sqrt()).abs() < 2e-4, "{k:?}: {exact} vs scan {dense}");
+        // Inside: undistortion inverts distortion; beyond: no inverse, even
+        // where the polynomial rises again and Newton's method has a root.
+        let r_in = 0.7 * exact.sqrt();
+        let [xd, yd] = distort(&c, r_in * 0.6, r_in * 0.8);
+        let [x, y] = undistort(&c, xd, yd).expect("inside the fold");
+        assert!((x - r_in * 0.6).abs() < 1e-12 && (y - r_in * 0.8).abs() < 1e-12);
+        // A pixel beyond the largest distorted radius of the first branch has
+        // no inverse on it (a later branch may still reach it).
+        let rd_max = distort(&c, exact.sqrt(), 0.0)[0];
+        assert!(undistort(&c, 1.1 * rd_max, 0.0).is_none(), "{k:?}: inverted beyond the fold");
+        // A point beyond the fold maps to a pixel also seen inside it: the
+        // inverse is the point inside.
+        let [xd, yd] = distort(&c, 1.5 * exact.sqrt(), 0.0);
+        if let Some([x, y]) = undistort(&c, xd, yd) {
+            assert!(x * x + y * y < exact, "{k:?}: an inverse beyond the fold");
+        }
+    }
+    // The third branch exists for k1 = -0.4, k2 = 0.05: Newton's method
+    // alone would find a root there for pixels beyond rd_max.
+    let mut c = [0.0; 12];
+    c[0] = -0.4;
+    c[1] = 0.05;
+    let rd_max = distort(&c, fold_radius2(&c).sqrt(), 0.0)[0];
+    assert!(distort(&c, 3.0, 0.0)[0] > 1.1 * rd_max);
+}

@@ -44,6 +44,7 @@ assert!(out.iter().all(|&p| p == 200));
 
 #![deny(missing_docs)]
 
+use camcal_geom::distortion::fold_radius2;
 use camcal_geom::{Camera, Error, Intrinsics, Result};
 
 use rayon::prelude::*;
@@ -80,10 +81,13 @@ pub fn undistort_map(camera: &Camera, new_k: &Intrinsics, width: usize, height: 
     }
     let mut u = vec![0f32; width * height];
     let mut v = vec![0f32; width * height];
+    // Rays beyond the pinhole model's fold would land on the folded-back
+    // part of the image (content seen at another angle): no source.
+    let fold = if camera.model.is_pinhole() { fold_radius2(&camera.coefficients()) } else { f64::INFINITY };
     u.par_chunks_mut(width).zip(v.par_chunks_mut(width)).enumerate().for_each(|(row, (ur, vr))| {
         for col in 0..width {
             let [x, y] = new_k.from_pixel(col as f64, row as f64);
-            let source = camera.project(&nalgebra::Vector3::new(x, y, 1.0));
+            let source = if x * x + y * y < fold { camera.project(&nalgebra::Vector3::new(x, y, 1.0)) } else { None };
             let (su, sv) = source.map(|[a, b]| (a as f32, b as f32)).unwrap_or((f32::NAN, f32::NAN));
             ur[col] = su;
             vr[col] = sv;
@@ -201,7 +205,8 @@ pub fn new_camera_matrix(camera: &Camera, width: usize, height: usize, alpha: f6
     let (pu, pv) = (k.cx.clamp(0.0, w), k.cy.clamp(0.0, h));
     if ray(pu, pv).is_none() {
         return Err(Error::degenerate(
-            "the principal point lies outside the lens model's valid region; check the calibration",
+            "the image point nearest the principal point lies outside the lens model's valid region; \
+             check the calibration",
         ));
     }
     // A border pixel, or the edge of the valid region on the way to it.
