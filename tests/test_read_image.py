@@ -30,17 +30,98 @@ def test_jpeg_luma_is_what_cv2_reads(tmp_path, colour, progressive):
     ours = camcal.read_image(path)
     theirs = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
     assert ours.shape == theirs.shape == (480, 640) and ours.dtype == np.uint8
-    # Both are libjpeg-turbo's integer IDCT on the luma component; allow a
-    # grey level where another build of the library rounds differently.
-    assert np.abs(ours.astype(int) - theirs).max() <= 1
-    assert np.mean(ours != theirs) < 0.01
+    # Both are libjpeg's integer inverse DCT of the luma, bit for bit.
+    np.testing.assert_array_equal(ours, theirs)
+
+
+# Image sizes that end inside a block and inside an MCU, every chroma
+# sampling cv2 writes, restart markers, optimised tables, extreme qualities.
+JPEG_VARIANTS = [
+    ((641, 479), []),
+    ((7, 5), []),
+    ((1, 1), []),
+    ((333, 17), [cv2.IMWRITE_JPEG_SAMPLING_FACTOR, cv2.IMWRITE_JPEG_SAMPLING_FACTOR_444]),
+    ((250, 131), [cv2.IMWRITE_JPEG_SAMPLING_FACTOR, cv2.IMWRITE_JPEG_SAMPLING_FACTOR_422]),
+    ((250, 131), [cv2.IMWRITE_JPEG_SAMPLING_FACTOR, cv2.IMWRITE_JPEG_SAMPLING_FACTOR_440]),
+    ((250, 131), [cv2.IMWRITE_JPEG_SAMPLING_FACTOR, cv2.IMWRITE_JPEG_SAMPLING_FACTOR_411]),
+    ((300, 200), [cv2.IMWRITE_JPEG_RST_INTERVAL, 3]),
+    ((300, 200), [cv2.IMWRITE_JPEG_OPTIMIZE, 1, cv2.IMWRITE_JPEG_PROGRESSIVE, 1]),
+    ((300, 200), [cv2.IMWRITE_JPEG_QUALITY, 100]),
+    ((300, 200), [cv2.IMWRITE_JPEG_QUALITY, 5, cv2.IMWRITE_JPEG_PROGRESSIVE, 1]),
+]
+
+
+@pytest.mark.parametrize("size, params", JPEG_VARIANTS)
+@pytest.mark.parametrize("colour", [False, True])
+def test_jpeg_variants_decode_as_cv2_does(tmp_path, size, params, colour):
+    photo = cv2.resize(_photo(colour), size, interpolation=cv2.INTER_AREA)
+    # High contrast at every scale (strong AC terms, pixels at 0 and 255).
+    photo[::3, ::5] = 255
+    photo[1::4, ::7] = 0
+    path = tmp_path / "variant.jpg"
+    assert cv2.imwrite(str(path), photo, params)
+    ours, theirs = camcal.read_image(path), cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    assert ours.shape == theirs.shape == size[::-1]
+    np.testing.assert_array_equal(ours, theirs)
+
+
+def test_rgb_coded_jpeg_is_converted_to_luma(tmp_path):
+    # An RGB-coded JPEG (no YCbCr transform): its first component is red,
+    # not luma; libjpeg's own conversion gives cv2's gray.
+    Image = pytest.importorskip("PIL.Image")
+    rgb = np.zeros((40, 56, 3), np.uint8)
+    rgb[:, :28] = [200, 30, 90]
+    rgb[:, 28:] = [20, 220, 60]
+    path = tmp_path / "rgb.jpg"
+    Image.fromarray(rgb).save(path, keep_rgb=True, quality=95)
+    ours, theirs = camcal.read_image(path), cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    np.testing.assert_array_equal(ours, theirs)
+    assert abs(int(ours[20, 5]) - round(0.299 * 200 + 0.587 * 30 + 0.114 * 90)) <= 2
+
+
+def test_large_jpeg_streams_and_matches_cv2(tmp_path):
+    # Beyond 16.7 MP the luma streams through libjpeg's own output (the
+    # whole image's coefficients are not held); the pixels are the same.
+    rng = np.random.default_rng(2)
+    tile = cv2.resize(_photo(True), (512, 512))
+    photo = np.tile(tile, (9, 9, 1))[:4200, :4100]
+    photo[::97] = rng.integers(0, 256, photo[::97].shape, dtype=np.uint8)
+    path = tmp_path / "large.jpg"
+    assert cv2.imwrite(str(path), photo, [cv2.IMWRITE_JPEG_QUALITY, 90])
+    ours, theirs = camcal.read_image(path), cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    assert ours.shape == (4200, 4100)
+    np.testing.assert_array_equal(ours, theirs)
+
+
+def test_a_batch_reuses_its_coefficient_store_exactly(tmp_path):
+    # The batch reader keeps the coefficients of one file for the next on
+    # the same thread: files of other sizes and codings, and a damaged one
+    # between them, must come out as each file alone does.
+    from camcal import _camcal
+
+    paths = []
+    for k, (size, params) in enumerate(JPEG_VARIANTS * 2):
+        path = tmp_path / f"{k:02d}.jpg"
+        assert cv2.imwrite(str(path), cv2.resize(_photo(k % 2 == 0), size), params)
+        paths.append(str(path))
+    ok, buf = cv2.imencode(".jpg", _photo(True))
+    broken = tmp_path / "broken.jpg"
+    broken.write_bytes(buf.tobytes()[: len(buf) // 2])
+    paths.insert(5, str(broken))
+    job = _camcal.start_detect_chessboard_files(paths, (9, 6), False, True)
+    results, images = job.results(), job.images()
+    assert results[5][0] == "error" and "truncated" in results[5][1]
+    for path, image in zip(paths, images):
+        if path != str(broken):
+            np.testing.assert_array_equal(image, cv2.imread(path, cv2.IMREAD_GRAYSCALE), err_msg=path)
 
 
 def test_jpeg_photos_match_cv2(shared_data):
-    for f in sorted((shared_data / "gopro_wide").glob("*.jpg"))[:3]:
+    photos = sorted(shared_data.glob("*/*.jpg"))
+    assert len(photos) >= 60
+    for f in photos:
         ours, theirs = camcal.read_image(f), cv2.imread(str(f), cv2.IMREAD_GRAYSCALE)
-        assert ours.shape == theirs.shape
-        assert np.abs(ours.astype(int) - theirs).max() <= 1
+        np.testing.assert_array_equal(ours, theirs, err_msg=str(f))
 
 
 def test_broken_jpeg_names_the_file(tmp_path):

@@ -12,6 +12,7 @@ use std::time::Duration;
 
 use crate::arrays::from_rows;
 use crate::errors::{from_detect, invalid, raise};
+use crate::jpeg::BlockStore;
 
 /// An owned gray image.
 pub struct Gray {
@@ -142,10 +143,16 @@ fn detect_chessboards<'py>(
 /// Reads an image file as 8-bit gray: colour is converted to luma, 16-bit
 /// samples are scaled by their significant bits (see [`to_u8`]).
 pub fn load_gray(path: &str) -> Result<Gray, String> {
+    load_gray_with(path, &mut BlockStore::default())
+}
+
+/// [`load_gray`], a JPEG's coefficients held in `store` (which a batch of
+/// files reuses).
+fn load_gray_with(path: &str, store: &mut BlockStore) -> Result<Gray, String> {
     let bytes = std::fs::read(path).map_err(|e| format!("cannot open {path}: {e}"))?;
     // JPEG: decode the luma channel only (no chroma upsampling, no colour
     // conversion), the bulk of a photo set's reading time.
-    if let Some(g) = jpeg_luma(path, &bytes)? {
+    if let Some(g) = jpeg_luma(path, &bytes, store)? {
         return Ok(g);
     }
     let img = decoder(path, bytes)?.decode().map_err(|e| undecodable(path, e))?;
@@ -193,11 +200,11 @@ fn to_u8(v: u16, shift: u32) -> u8 {
 
 /// libjpeg's luma of a JPEG file; `None` for other files (and JPEGs libjpeg
 /// leaves to the general decoder), an error for damaged JPEG data.
-fn jpeg_luma(path: &str, bytes: &[u8]) -> Result<Option<Gray>, String> {
+fn jpeg_luma(path: &str, bytes: &[u8], store: &mut BlockStore) -> Result<Option<Gray>, String> {
     if !bytes.starts_with(&[0xFF, 0xD8]) {
         return Ok(None);
     }
-    match crate::jpeg::luma(bytes) {
+    match crate::jpeg::luma(bytes, store) {
         Ok(g) => Ok(Some(g)),
         Err(crate::jpeg::NotDecoded::Damaged(why)) => {
             Err(format!("cannot decode {path}: {why}; copy or export the photo again"))
@@ -236,7 +243,7 @@ fn load_native(path: &str) -> Result<(Native, usize, usize), String> {
     use image::ImageDecoder;
     let bytes = std::fs::read(path).map_err(|e| format!("cannot open {path}: {e}"))?;
     // libjpeg's luma also checks a colour JPEG for damage.
-    let gray = jpeg_luma(path, &bytes)?;
+    let gray = jpeg_luma(path, &bytes, &mut BlockStore::default())?;
     let dec = decoder(path, bytes)?.into_decoder().map_err(|e| undecodable(path, e))?;
     if let (Some(g), image::ColorType::L8) = (gray, dec.color_type()) {
         return Ok((Native::U8(g.data, 1), g.width, g.height));
@@ -291,11 +298,12 @@ fn detect_files(
 ) -> Vec<(FileResult, Option<Gray>)> {
     paths
         .par_iter()
-        .map(|p| {
+        // One coefficient store per rayon job, freed with the results.
+        .map_init(BlockStore::default, |store, p| {
             if done.is_cancelled() {
                 return (Err(format!("{p}: not read (the detection was cancelled)")), None);
             }
-            let r = match load_gray(p) {
+            let r = match load_gray_with(p, store) {
                 Ok(g) => {
                     let r = Ok(run(&g, pattern, opts).map(|d| (d, (g.width, g.height))));
                     (r, keep.then_some(g))

@@ -1,10 +1,17 @@
-//! The luma plane of a JPEG, decoded by libjpeg-turbo's decoder (MozJPEG's
-//! build of it, compiled from source by `mozjpeg-sys` with the C compiler
-//! only; no system library).
+//! The luma plane of a JPEG: its compressed data decoded by libjpeg-turbo's
+//! decoder (MozJPEG's build of it, compiled from source by `mozjpeg-sys`
+//! with the C compiler only; no system library), its inverse DCT by
+//! [`idct`] (libjpeg's integer method bit for bit, with AVX2 where the CPU
+//! has it: the C build has no SIMD, and the transform was half of a photo
+//! set's reading time).
 //!
-//! Only the luma component is transformed (libjpeg skips the chroma
-//! inverse DCTs for a gray output), which is most of a photo set's reading
-//! time. Any libjpeg warning stops the decode (except a missing end marker
+//! Only the luma component is transformed. libjpeg hands over the
+//! dequantization tables and the coefficients of the whole image
+//! (`jpeg_read_coefficients`, baseline or progressive); a file whose luma
+//! is not its first, full-resolution component (RGB or CMYK coding, or
+//! unusual sampling), or that is larger than 16.7 MP (see
+//! `COEFFICIENT_PIXELS`), goes through libjpeg's own grayscale output.
+//! Any libjpeg warning stops the decode (except a missing end marker
 //! alone, see `warn_is_fatal`). Missing or corrupt
 //! compressed data (which libjpeg, like most decoders, would patch over
 //! with grey or smeared blocks) makes the file an error that says so:
@@ -12,12 +19,18 @@
 //! after the image, unknown markers) and every other failure (CMYK, not a
 //! JPEG) falls through to the general decoder.
 
+mod arrays;
+mod idct;
+
+pub use arrays::BlockStore;
+
 use std::cell::Cell;
-use std::os::raw::c_int;
+use std::os::raw::{c_int, c_ulong};
 
 use mozjpeg_sys::{
-    jpeg_common_struct, jpeg_error_mgr, jpeg_std_error, JWRN_HIT_MARKER, JWRN_HUFF_BAD_CODE, JWRN_JPEG_EOF,
-    JWRN_MUST_RESYNC,
+    jpeg_common_struct, jpeg_create_decompress, jpeg_decompress_struct, jpeg_destroy_decompress, jpeg_error_mgr,
+    jpeg_finish_decompress, jpeg_mem_src, jpeg_read_coefficients, jpeg_read_header, jpeg_std_error, J_COLOR_SPACE,
+    JWRN_HIT_MARKER, JWRN_HUFF_BAD_CODE, JWRN_JPEG_EOF, JWRN_MUST_RESYNC,
 };
 
 use crate::detect::Gray;
@@ -25,6 +38,12 @@ use crate::detect::Gray;
 /// The largest image decoded here, in pixels (256 MP; a progressive JPEG
 /// holds ~2 bytes of coefficients a pixel while it is decoded).
 const MAX_PIXELS: usize = 1 << 28;
+
+/// The largest image decoded from its coefficients (16.7 MP: the whole
+/// image's coefficients, 2-6 bytes a pixel, are held at once, on every
+/// core); larger baseline files stream through libjpeg's own output, a
+/// few block rows at a time.
+const COEFFICIENT_PIXELS: usize = 1 << 24;
 
 /// libjpeg's fatal-error exit: unwinds (without the panic hook) to the
 /// `catch_unwind` in [`luma`].
@@ -82,21 +101,15 @@ fn strict_errors() -> jpeg_error_mgr {
 /// [`NotDecoded::Damaged`] for truncated or corrupt compressed data,
 /// [`NotDecoded::Other`] where libjpeg cannot decode it otherwise (CMYK,
 /// not a JPEG, a harmless warning) or it is larger than `MAX_PIXELS`.
-pub fn luma(bytes: &[u8]) -> Result<Gray, NotDecoded> {
+/// The coefficients are held in `store` (reused by the next call).
+pub fn luma(bytes: &[u8], store: &mut BlockStore) -> Result<Gray, NotDecoded> {
     WARNING.with(|w| w.set(0));
     END_OF_DATA.with(|e| e.set(false));
-    let gray = std::panic::catch_unwind(|| {
-        let d = mozjpeg::Decompress::with_err(strict_errors()).from_mem(bytes).ok()?;
-        // Beyond the general decoder's memory limit: let it refuse (and say so).
-        if d.width().saturating_mul(d.height()) > MAX_PIXELS {
-            return None;
-        }
-        let mut d = d.grayscale().ok()?;
-        let (width, height) = (d.width(), d.height());
-        let data: Vec<u8> = d.read_scanlines().ok()?;
-        d.finish().ok()?;
-        (width > 0 && height > 0 && data.len() == width * height).then_some(Gray { data, width, height })
-    })
+    let gray = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| match from_coefficients(bytes, store) {
+        Luma::Decoded(g) => Some(g),
+        Luma::Failed => None,
+        Luma::ByLibjpeg => by_libjpeg(bytes),
+    }))
     .ok()
     .flatten();
     gray.ok_or_else(|| {
@@ -110,4 +123,123 @@ pub fn luma(bytes: &[u8]) -> Result<Gray, NotDecoded> {
             _ => NotDecoded::Other,
         }
     })
+}
+
+/// What [`from_coefficients`] made of a file.
+enum Luma {
+    Decoded(Gray),
+    /// Not decodable here (see [`luma`]'s fall-throughs).
+    Failed,
+    /// Decodable, but not here: the luma is not the first full-resolution
+    /// component, or the image is larger than `COEFFICIENT_PIXELS`.
+    ByLibjpeg,
+}
+
+/// A libjpeg decompressor, destroyed however the decode ends (libjpeg's
+/// errors unwind through it).
+struct Decompressor {
+    cinfo: Box<jpeg_decompress_struct>,
+    err: Box<jpeg_error_mgr>,
+}
+
+impl Decompressor {
+    /// A decompressor reading `bytes`, with [`strict_errors`].
+    fn new(bytes: &[u8]) -> Decompressor {
+        // SAFETY: all-zero is libjpeg's state before jpeg_create_decompress
+        // (and jpeg_destroy_decompress accepts it: no memory manager yet).
+        let mut d = Decompressor { cinfo: Box::new(unsafe { std::mem::zeroed() }), err: Box::new(strict_errors()) };
+        d.cinfo.common.err = &mut *d.err;
+        // SAFETY: cinfo and its error manager are boxed (their addresses are
+        // stable) and live together; libjpeg reads `bytes` in place, and
+        // they outlive the decompressor (see `from_coefficients`).
+        unsafe {
+            jpeg_create_decompress(&mut *d.cinfo);
+            jpeg_mem_src(&mut d.cinfo, bytes.as_ptr(), bytes.len() as c_ulong);
+        }
+        d
+    }
+}
+
+impl Drop for Decompressor {
+    fn drop(&mut self) {
+        // SAFETY: cinfo was zeroed or created, and is destroyed once.
+        unsafe { jpeg_destroy_decompress(&mut self.cinfo) };
+    }
+}
+
+/// The luma plane from the file's coefficients: libjpeg decodes the
+/// compressed data of every component (it cannot skip the chroma's),
+/// [`idct`] transforms the luma's blocks. libjpeg's errors unwind (see
+/// [`luma`]).
+fn from_coefficients(bytes: &[u8], store: &mut BlockStore) -> Luma {
+    // Declared first, dropped last: libjpeg reaches it until destroyed.
+    let mut arrays = arrays::Arrays::new(store);
+    let mut d = Decompressor::new(bytes);
+    let cinfo = &mut *d.cinfo;
+    // SAFETY: a created decompressor with a data source.
+    if unsafe { jpeg_read_header(cinfo, 1) } != 1 {
+        return Luma::Failed;
+    }
+    let (width, height) = (cinfo.image_width as usize, cinfo.image_height as usize);
+    if width == 0 || height == 0 || width.saturating_mul(height) > MAX_PIXELS || cinfo.comp_info.is_null() {
+        return Luma::Failed;
+    }
+    // SAFETY: after the header, comp_info holds num_components entries (>= 1).
+    let first = unsafe { &*cinfo.comp_info };
+    let coding = matches!(
+        (cinfo.jpeg_color_space, cinfo.num_components),
+        (J_COLOR_SPACE::JCS_GRAYSCALE, 1) | (J_COLOR_SPACE::JCS_YCbCr, 3)
+    );
+    let full = first.h_samp_factor == cinfo.max_h_samp_factor && first.v_samp_factor == cinfo.max_v_samp_factor;
+    if !coding || !full || width * height > COEFFICIENT_PIXELS {
+        return Luma::ByLibjpeg;
+    }
+    // SAFETY: the header was read; `arrays` outlives the decompressor and
+    // stays in place; libjpeg fills the arrays it requests there.
+    let handles = unsafe {
+        arrays.install(cinfo);
+        jpeg_read_coefficients(cinfo)
+    };
+    // SAFETY: comp_info stays valid for the decompressor's life; the
+    // quantization table of a component is latched once it was decoded.
+    let first = unsafe { &*cinfo.comp_info };
+    let (cols, rows) = (first.width_in_blocks as usize, first.height_in_blocks as usize);
+    let access = unsafe { cinfo.common.mem.as_ref() }.and_then(|m| m.access_virt_barray);
+    let quant = unsafe { first.quant_table.as_ref() }.map(|q| q.quantval);
+    let (Some(access), Some(quant)) = (access, quant) else { return Luma::Failed };
+    if handles.is_null() || cols != width.div_ceil(8) || rows != height.div_ceil(8) {
+        return Luma::Failed;
+    }
+    let idct = idct::Idct::new();
+    let mut data = vec![0u8; width * height];
+    let mut block = [0u8; 64];
+    for by in 0..rows {
+        // SAFETY: the first component's array has `rows` block rows of at
+        // least `cols` blocks each (rounded up to its sampling factor); each
+        // block covers pixels inside the image (`cols`, `rows` checked).
+        let blocks = unsafe {
+            let row = access(&mut cinfo.common, *handles, by as u32, 1, 0);
+            std::slice::from_raw_parts(*row, cols)
+        };
+        let (y0, h) = (by * 8, (height - by * 8).min(8));
+        for (bx, coef) in blocks.iter().enumerate() {
+            idct.block(coef, &quant, &mut block);
+            let (x0, w) = (bx * 8, (width - bx * 8).min(8));
+            for r in 0..h {
+                data[(y0 + r) * width + x0..][..w].copy_from_slice(&block[r * 8..r * 8 + w]);
+            }
+        }
+    }
+    // SAFETY: after jpeg_read_coefficients: reads to the end marker.
+    unsafe { jpeg_finish_decompress(cinfo) };
+    Luma::Decoded(Gray { data, width, height })
+}
+
+/// libjpeg's own grayscale output (its colour conversion and upsampling).
+fn by_libjpeg(bytes: &[u8]) -> Option<Gray> {
+    let mut d = mozjpeg::Decompress::with_err(strict_errors()).from_mem(bytes).ok()?.grayscale().ok()?;
+    let (width, height) = (d.width(), d.height());
+    let data: Vec<u8> = d.read_scanlines().ok()?;
+    d.finish().ok()?;
+    (width > 0 && height > 0 && data.len() == width * height).then_some(Gray { data, width, height })
 }

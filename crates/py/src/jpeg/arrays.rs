@@ -1,0 +1,129 @@
+//! libjpeg's whole-image coefficient arrays, held in a buffer that is
+//! reused from one image to the next.
+//!
+//! `jpeg_read_coefficients` asks libjpeg's memory manager for one array of
+//! blocks per component (`request_virt_barray`), has them allocated
+//! (`realize_virt_arrays`) and reaches them row by row
+//! (`access_virt_barray`). Its own manager mallocs the arrays for every
+//! image (a few MB the system must map and zero each time, on every core:
+//! more time than the inverse DCT); [`Arrays::install`] replaces those
+//! three methods so that the arrays live in a [`BlockStore`] that a batch
+//! of files reuses. The arrays are zeroed before each image, as libjpeg's
+//! are (its decoders only write the nonzero coefficients).
+
+use std::os::raw::{c_int, c_void};
+
+use mozjpeg_sys::{
+    boolean, jpeg_common_struct, jpeg_decompress_struct, jvirt_barray_control, JBLOCK, JBLOCKARRAY, JBLOCKROW,
+    JDIMENSION,
+};
+
+/// The blocks of the images one thread decodes; kept as long as the store.
+#[derive(Default)]
+pub struct BlockStore {
+    blocks: Vec<JBLOCK>,
+}
+
+/// The arrays of one decode, reached from libjpeg through `client_data`.
+pub struct Arrays<'a> {
+    store: &'a mut BlockStore,
+    /// Per array: blocks per row and rows, as requested.
+    shapes: Vec<(usize, usize)>,
+    /// Per array, once realized: the index of its first row in `rows`.
+    first_row: Vec<usize>,
+    /// Every row of every array.
+    rows: Vec<JBLOCKROW>,
+    /// libjpeg's own `realize_virt_arrays` (for any sample arrays).
+    realize_others: Option<unsafe extern "C-unwind" fn(&mut jpeg_common_struct)>,
+}
+
+impl<'a> Arrays<'a> {
+    /// Arrays to be held in `store`.
+    pub fn new(store: &'a mut BlockStore) -> Arrays<'a> {
+        Arrays { store, shapes: Vec::new(), first_row: Vec::new(), rows: Vec::new(), realize_others: None }
+    }
+
+    /// Makes `cinfo`'s memory manager keep its block arrays here.
+    ///
+    /// # Safety
+    ///
+    /// `cinfo` is created (it has its memory manager) and has not
+    /// requested arrays yet; `self` stays in place and alive for as long as
+    /// `cinfo` is used.
+    pub unsafe fn install(&mut self, cinfo: &mut jpeg_decompress_struct) {
+        cinfo.common.client_data = self as *mut Arrays as *mut c_void;
+        let mem = &mut *cinfo.common.mem;
+        self.realize_others = mem.realize_virt_arrays;
+        mem.request_virt_barray = Some(request);
+        mem.realize_virt_arrays = Some(realize);
+        mem.access_virt_barray = Some(access);
+    }
+}
+
+/// The arrays of the decode `cinfo` belongs to.
+///
+/// # Safety
+///
+/// `cinfo.client_data` was set by [`Arrays::install`].
+unsafe fn arrays<'c>(cinfo: &'c mut jpeg_common_struct) -> &'c mut Arrays<'c> {
+    &mut *(cinfo.client_data as *mut Arrays)
+}
+
+/// A failure inside the memory manager: unwinds like libjpeg's own errors
+/// (see `jpeg::fail`).
+fn fail() -> ! {
+    std::panic::resume_unwind(Box::new("coefficient array error"))
+}
+
+/// libjpeg's `request_virt_barray`: the handle of array `k` is `k + 1`.
+unsafe extern "C-unwind" fn request(
+    cinfo: &mut jpeg_common_struct,
+    _pool: c_int,
+    _pre_zero: boolean,
+    blocks_per_row: JDIMENSION,
+    rows: JDIMENSION,
+    _max_access: JDIMENSION,
+) -> *mut jvirt_barray_control {
+    let a = arrays(cinfo);
+    a.shapes.push((blocks_per_row as usize, rows as usize));
+    a.shapes.len() as *mut jvirt_barray_control
+}
+
+/// libjpeg's `realize_virt_arrays`: all arrays in the store, zeroed.
+unsafe extern "C-unwind" fn realize(cinfo: &mut jpeg_common_struct) {
+    if let Some(others) = arrays(cinfo).realize_others {
+        others(cinfo);
+    }
+    let a = arrays(cinfo);
+    let total = a.shapes.iter().try_fold(0usize, |n, &(w, h)| n.checked_add(w.checked_mul(h)?));
+    let Some(total) = total else { fail() };
+    a.store.blocks.clear();
+    a.store.blocks.resize(total, [0; 64]);
+    let base = a.store.blocks.as_mut_ptr();
+    let (mut offset, mut rows, mut first_row) = (0, Vec::new(), Vec::new());
+    for &(w, h) in &a.shapes {
+        first_row.push(rows.len());
+        // SAFETY: offset + r * w < total (the blocks just allocated).
+        rows.extend((0..h).map(|r| unsafe { base.add(offset + r * w) }));
+        offset += w * h;
+    }
+    (a.rows, a.first_row) = (rows, first_row);
+}
+
+/// libjpeg's `access_virt_barray`: rows `start..start + n` of an array
+/// (every row is in memory).
+unsafe extern "C-unwind" fn access(
+    cinfo: &mut jpeg_common_struct,
+    handle: *mut jvirt_barray_control,
+    start: JDIMENSION,
+    n: JDIMENSION,
+    _writable: boolean,
+) -> JBLOCKARRAY {
+    let a = arrays(cinfo);
+    let k = (handle as usize).wrapping_sub(1);
+    let (Some(&(_, h)), Some(&first)) = (a.shapes.get(k), a.first_row.get(k)) else { fail() };
+    if (start as usize).saturating_add(n as usize) > h {
+        fail();
+    }
+    a.rows.as_mut_ptr().add(first + start as usize)
+}
