@@ -281,6 +281,26 @@ def test_calibrate_flow_skips_unreadable_and_reports(tmp_path, cv2_api, capsys):
     assert "broken.jpg" in text and '<section id="views">' in text
 
 
+def test_image_too_small_for_the_pattern_is_skipped(tmp_path, capsys):
+    # A stray thumbnail in the folder: that file is rejected with its
+    # reason, the run goes on; when every image is that small, the pattern
+    # is what is wrong, and the command says so.
+    src = needs_data("boofcv_sony_chess")
+    for f in sorted(src.glob("*.jpg"))[:4]:
+        shutil.copy(f, tmp_path / f.name)
+    io.write_png(tmp_path / "icon.png", np.full((10, 12), 128, np.uint8))
+    found = camcal.detect_chessboard_files(sorted(tmp_path.iterdir()), (4, 6))
+    assert isinstance(found[-1], camcal.InvalidInputError) and "icon.png" in str(found[-1])
+    assert all(isinstance(d, camcal.Detection) for d in found[:-1])
+    code = main(["calibrate", str(tmp_path), "--pattern", "4x6", "--square", "30mm", "--fix", "k3=0",
+                 "-o", str(tmp_path / "c.json")])
+    out = capsys.readouterr().out
+    assert code == 0
+    assert "icon.png" in out and "image too small for the pattern" in out
+    with pytest.raises(camcal.InvalidInputError, match="icon.png: pattern"):
+        camcal.detect_chessboard_files([tmp_path / "icon.png"], (4, 6))
+
+
 def test_calibrate_flow_too_few_views(tmp_path, cv2_api, capsys):
     src = needs_data("boofcv_sony_chess")
     for f in sorted(src.glob("*.jpg"))[:2]:

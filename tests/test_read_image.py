@@ -167,6 +167,26 @@ def test_cut_jpeg_is_an_error_that_says_so(tmp_path, progressive):
         camcal.read_image(path)
 
 
+def test_progressive_jpeg_cut_between_scans_is_truncated(tmp_path):
+    # Cut right before a scan's marker, libjpeg sees no damage (it would
+    # show the image at the precision received); the luma is incomplete,
+    # so the file is refused as truncated.
+    ok, buf = cv2.imencode(".jpg", _photo(True), [cv2.IMWRITE_JPEG_PROGRESSIVE, 1])
+    data = buf.tobytes()
+    starts = [i for i in range(len(data) - 1) if data[i:i + 2] == b"\xff\xda"]
+    assert len(starts) >= 5
+    for k, cut in enumerate(starts[1:]):
+        path = tmp_path / f"cut{k}.jpg"
+        path.write_bytes(data[:cut])
+        with pytest.raises(ImageError, match=r"ends early \(a truncated file\)"):
+            camcal.read_image(path)
+    # With its end marker the same data is a complete file of fewer scans
+    # (as an encoder may write): read as cv2 reads it.
+    path = tmp_path / "fewer_scans.jpg"
+    path.write_bytes(data[: starts[-2]] + b"\xff\xd9")
+    np.testing.assert_array_equal(camcal.read_image(path), cv2.imread(str(path), cv2.IMREAD_GRAYSCALE))
+
+
 @pytest.mark.parametrize("progressive", [False, True])
 def test_jpeg_without_its_end_marker_reads(tmp_path, progressive):
     # Some grabbers leave off the final FF D9; the image data is complete.

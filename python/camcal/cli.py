@@ -402,8 +402,11 @@ def _calibrate_imports(report: bool = False):
 def _classify(api, files, results, allow_partial: bool):
     """(used [(file, detection)], rejected [(file, reason)], unreadable count)."""
     used, rejected, unreadable = [], [], 0
+    misfit = _exception(api, "InvalidInputError") or ()
     for f, r in zip(files, results):
-        if isinstance(r, BaseException):
+        if isinstance(r, misfit):
+            rejected.append((f, "image too small for the pattern"))
+        elif isinstance(r, BaseException):
             rejected.append((f, f"unreadable: {r}"))
             unreadable += 1
         elif r is None:

@@ -112,10 +112,13 @@ def detect_chessboards(images, pattern, *, allow_partial=False):
 def detect_chessboard_files(paths, pattern, *, allow_partial=False):
     """Reads and detects image files in parallel (Rust: decode + detect).
 
-    Returns, per path, a :class:`Detection`, ``None`` (no board) or an
-    :class:`~camcal.errors.ImageError` instance (unreadable file) — errors
-    are returned, not raised, so one bad file does not stop a batch. Each
-    Detection has an ``image_size`` attribute ``(width, height)``.
+    Returns, per path, a :class:`Detection`, ``None`` (no board), an
+    :class:`~camcal.errors.ImageError` instance (unreadable file) or an
+    :class:`~camcal.errors.InvalidInputError` instance (an image too small
+    to hold the pattern) — errors are returned, not raised, so one bad file
+    does not stop a batch. When every file read is too small for the
+    pattern, the pattern is what is wrong: InvalidInputError is raised.
+    Each Detection has an ``image_size`` attribute ``(width, height)``.
     """
     cols, rows = _pattern(pattern)
     return _file_results(_camcal.detect_chessboard_files([str(Path(p)) for p in paths], (cols, rows),
@@ -128,6 +131,9 @@ def _file_results(raw):
     for status, value, size in raw:
         if status == "error":
             out.append(ImageError(value))
+            continue
+        if status == "misfit":
+            out.append(InvalidInputError(value))
             continue
         d = _detection(value)
         if d is not None:

@@ -298,7 +298,8 @@ fn detect_files(
 ) -> Vec<(FileResult, Option<Gray>)> {
     paths
         .par_iter()
-        // One coefficient store per rayon job, freed with the results.
+        // A coefficient store per rayon split of the list (a few per
+        // thread), reused by its files and freed when the split is done.
         .map_init(BlockStore::default, |store, p| {
             if done.is_cancelled() {
                 return (Err(format!("{p}: not read (the detection was cancelled)")), None);
@@ -362,11 +363,20 @@ type Worker = std::thread::JoinHandle<Vec<(FileResult, Option<Gray>)>>;
 
 /// The Python form of the results (see `detect_chessboard_files`).
 fn files_to_py(py: Python<'_>, paths: &[String], results: Vec<FileResult>) -> PyResult<Vec<FileOut>> {
+    // A detector error (an image too small for the pattern) is that file's
+    // result, unless every file that was read has it: then the pattern is
+    // what is wrong, and the caller's argument is refused.
+    let read = results.iter().filter(|r| r.is_ok()).count();
+    let misfits = results.iter().filter(|r| matches!(r, Ok(Err(_)))).count();
     let mut out = Vec::with_capacity(results.len());
     for (path, r) in paths.iter().zip(results) {
         let r = match r {
-            // a detector error (a bad pattern for these images) is the caller's argument: raised
-            Ok(Err(e)) => return Err(invalid(format!("{path}: {}", e.message()))),
+            Ok(Err(e)) if misfits == read => return Err(invalid(format!("{path}: {}", e.message()))),
+            Ok(Err(e)) => {
+                let message = format!("{path}: {}", e.message()).into_pyobject(py)?.into_any().unbind();
+                out.push(("misfit".to_string(), message, None));
+                continue;
+            }
             Ok(Ok(v)) => Ok(v),
             Err(m) => Err(m),
         };

@@ -7,10 +7,14 @@
 //!
 //! Only the luma component is transformed. libjpeg hands over the
 //! dequantization tables and the coefficients of the whole image
-//! (`jpeg_read_coefficients`, baseline or progressive); a file whose luma
-//! is not its first, full-resolution component (RGB or CMYK coding, or
-//! unusual sampling), or that is larger than 16.7 MP (see
-//! `COEFFICIENT_PIXELS`), goes through libjpeg's own grayscale output.
+//! (`jpeg_read_coefficients`: baseline, progressive or arithmetic-coded); a
+//! file whose luma is not its first, full-resolution component (RGB or
+//! CMYK coding, or unusual sampling), that is larger than 16.7 MP (see
+//! `COEFFICIENT_PIXELS`), or whose progressive scans leave luma
+//! coefficients unrefined goes through libjpeg's own grayscale output. A
+//! progressive file cut between two scans (libjpeg sees no damage, and
+//! would show the image at the precision received) is refused as
+//! truncated when the coefficient path reads it.
 //! Any libjpeg warning stops the decode (except a missing end marker
 //! alone, see `warn_is_fatal`). Missing or corrupt
 //! compressed data (which libjpeg, like most decoders, would patch over
@@ -105,33 +109,43 @@ fn strict_errors() -> jpeg_error_mgr {
 pub fn luma(bytes: &[u8], store: &mut BlockStore) -> Result<Gray, NotDecoded> {
     WARNING.with(|w| w.set(0));
     END_OF_DATA.with(|e| e.set(false));
-    let gray = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| match from_coefficients(bytes, store) {
-        Luma::Decoded(g) => Some(g),
-        Luma::Failed => None,
-        Luma::ByLibjpeg => by_libjpeg(bytes),
-    }))
-    .ok()
-    .flatten();
-    gray.ok_or_else(|| {
+    let idct = idct::Idct::new();
+    let decoded = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        match from_coefficients(bytes, store, idct) {
+            Luma::Decoded(g) => Some(Ok(g)),
+            Luma::CutShort => Some(Err(NotDecoded::Damaged(TRUNCATED))),
+            Luma::Failed => None,
+            Luma::ByLibjpeg => by_libjpeg(bytes).map(Ok),
+        }
+    }));
+    decoded.ok().flatten().unwrap_or_else(|| {
         #[allow(non_upper_case_globals)]
         let ended = END_OF_DATA.with(|e| e.get());
-        match WARNING.with(|w| w.get()) {
-            JWRN_HIT_MARKER if ended => NotDecoded::Damaged("the JPEG data ends early (a truncated file)"),
+        Err(match WARNING.with(|w| w.get()) {
+            JWRN_HIT_MARKER if ended => NotDecoded::Damaged(TRUNCATED),
             JWRN_HIT_MARKER | JWRN_HUFF_BAD_CODE | JWRN_MUST_RESYNC => {
                 NotDecoded::Damaged("the JPEG data is corrupt")
             }
             _ => NotDecoded::Other,
-        }
+        })
     })
 }
+
+/// What a file whose compressed data ends early is told.
+const TRUNCATED: &str = "the JPEG data ends early (a truncated file)";
 
 /// What [`from_coefficients`] made of a file.
 enum Luma {
     Decoded(Gray),
+    /// A progressive file whose data ends before the luma is complete (cut
+    /// between two scans: libjpeg sees no damage).
+    CutShort,
     /// Not decodable here (see [`luma`]'s fall-throughs).
     Failed,
     /// Decodable, but not here: the luma is not the first full-resolution
-    /// component, or the image is larger than `COEFFICIENT_PIXELS`.
+    /// component, the image is larger than `COEFFICIENT_PIXELS`, or its
+    /// scans leave some luma coefficients unrefined (libjpeg's own output
+    /// then smooths the blocks).
     ByLibjpeg,
 }
 
@@ -171,7 +185,7 @@ impl Drop for Decompressor {
 /// compressed data of every component (it cannot skip the chroma's),
 /// [`idct`] transforms the luma's blocks. libjpeg's errors unwind (see
 /// [`luma`]).
-fn from_coefficients(bytes: &[u8], store: &mut BlockStore) -> Luma {
+fn from_coefficients(bytes: &[u8], store: &mut BlockStore, idct: idct::Idct) -> Luma {
     // Declared first, dropped last: libjpeg reaches it until destroyed.
     let mut arrays = arrays::Arrays::new(store);
     let mut d = Decompressor::new(bytes);
@@ -210,7 +224,9 @@ fn from_coefficients(bytes: &[u8], store: &mut BlockStore) -> Luma {
     if handles.is_null() || cols != width.div_ceil(8) || rows != height.div_ceil(8) {
         return Luma::Failed;
     }
-    let idct = idct::Idct::new();
+    if !luma_complete(cinfo) {
+        return if END_OF_DATA.with(|e| e.get()) { Luma::CutShort } else { Luma::ByLibjpeg };
+    }
     let mut data = vec![0u8; width * height];
     let mut block = [0u8; 64];
     for by in 0..rows {
@@ -235,6 +251,18 @@ fn from_coefficients(bytes: &[u8], store: &mut BlockStore) -> Luma {
     Luma::Decoded(Gray { data, width, height })
 }
 
+/// Whether every luma coefficient is known to full precision: always for a
+/// sequential file; for a progressive one, when its scans refined each
+/// coefficient to the last bit (libjpeg's `coef_bits`: -1 before any data,
+/// else the last scan's point transform, 0 at the end).
+fn luma_complete(cinfo: &jpeg_decompress_struct) -> bool {
+    let bits = cinfo.coef_bits as *const [c_int; 64];
+    // SAFETY: for a progressive file, after the data was read, coef_bits
+    // holds one row of 64 ints per component (the luma's first); NULL for a
+    // sequential file.
+    unsafe { bits.as_ref() }.is_none_or(|luma| luma.iter().all(|&b| b == 0))
+}
+
 /// libjpeg's own grayscale output (its colour conversion and upsampling).
 fn by_libjpeg(bytes: &[u8]) -> Option<Gray> {
     let mut d = mozjpeg::Decompress::with_err(strict_errors()).from_mem(bytes).ok()?.grayscale().ok()?;
@@ -243,3 +271,6 @@ fn by_libjpeg(bytes: &[u8]) -> Option<Gray> {
     d.finish().ok()?;
     (width > 0 && height > 0 && data.len() == width * height).then_some(Gray { data, width, height })
 }
+
+#[cfg(test)]
+mod tests;

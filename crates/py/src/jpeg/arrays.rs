@@ -8,8 +8,9 @@
 //! image (a few MB the system must map and zero each time, on every core:
 //! more time than the inverse DCT); [`Arrays::install`] replaces those
 //! three methods so that the arrays live in a [`BlockStore`] that a batch
-//! of files reuses. The arrays are zeroed before each image, as libjpeg's
-//! are (its decoders only write the nonzero coefficients).
+//! of files reuses. Each array's rows are zeroed when first reached, as
+//! libjpeg's are (its decoders only write the nonzero coefficients), so the
+//! zeroing happens just before the decoder fills them.
 
 use std::os::raw::{c_int, c_void};
 
@@ -31,6 +32,8 @@ pub struct Arrays<'a> {
     shapes: Vec<(usize, usize)>,
     /// Per array, once realized: the index of its first row in `rows`.
     first_row: Vec<usize>,
+    /// Per array: how many of its rows are zeroed (from the first).
+    zeroed: Vec<usize>,
     /// Every row of every array.
     rows: Vec<JBLOCKROW>,
     /// libjpeg's own `realize_virt_arrays` (for any sample arrays).
@@ -40,7 +43,14 @@ pub struct Arrays<'a> {
 impl<'a> Arrays<'a> {
     /// Arrays to be held in `store`.
     pub fn new(store: &'a mut BlockStore) -> Arrays<'a> {
-        Arrays { store, shapes: Vec::new(), first_row: Vec::new(), rows: Vec::new(), realize_others: None }
+        Arrays {
+            store,
+            shapes: Vec::new(),
+            first_row: Vec::new(),
+            zeroed: Vec::new(),
+            rows: Vec::new(),
+            realize_others: None,
+        }
     }
 
     /// Makes `cinfo`'s memory manager keep its block arrays here.
@@ -65,7 +75,7 @@ impl<'a> Arrays<'a> {
 /// # Safety
 ///
 /// `cinfo.client_data` was set by [`Arrays::install`].
-unsafe fn arrays<'c>(cinfo: &'c mut jpeg_common_struct) -> &'c mut Arrays<'c> {
+unsafe fn arrays(cinfo: &mut jpeg_common_struct) -> &mut Arrays<'_> {
     &mut *(cinfo.client_data as *mut Arrays)
 }
 
@@ -89,7 +99,8 @@ unsafe extern "C-unwind" fn request(
     a.shapes.len() as *mut jvirt_barray_control
 }
 
-/// libjpeg's `realize_virt_arrays`: all arrays in the store, zeroed.
+/// libjpeg's `realize_virt_arrays`: all arrays in the store (zeroed by
+/// [`access`]).
 unsafe extern "C-unwind" fn realize(cinfo: &mut jpeg_common_struct) {
     if let Some(others) = arrays(cinfo).realize_others {
         others(cinfo);
@@ -97,8 +108,9 @@ unsafe extern "C-unwind" fn realize(cinfo: &mut jpeg_common_struct) {
     let a = arrays(cinfo);
     let total = a.shapes.iter().try_fold(0usize, |n, &(w, h)| n.checked_add(w.checked_mul(h)?));
     let Some(total) = total else { fail() };
-    a.store.blocks.clear();
-    a.store.blocks.resize(total, [0; 64]);
+    if a.store.blocks.len() < total {
+        a.store.blocks.resize(total, [0; 64]);
+    }
     let base = a.store.blocks.as_mut_ptr();
     let (mut offset, mut rows, mut first_row) = (0, Vec::new(), Vec::new());
     for &(w, h) in &a.shapes {
@@ -107,11 +119,12 @@ unsafe extern "C-unwind" fn realize(cinfo: &mut jpeg_common_struct) {
         rows.extend((0..h).map(|r| unsafe { base.add(offset + r * w) }));
         offset += w * h;
     }
+    a.zeroed = vec![0; a.shapes.len()];
     (a.rows, a.first_row) = (rows, first_row);
 }
 
 /// libjpeg's `access_virt_barray`: rows `start..start + n` of an array
-/// (every row is in memory).
+/// (every row is in memory; rows not reached before are zeroed first).
 unsafe extern "C-unwind" fn access(
     cinfo: &mut jpeg_common_struct,
     handle: *mut jvirt_barray_control,
@@ -121,9 +134,19 @@ unsafe extern "C-unwind" fn access(
 ) -> JBLOCKARRAY {
     let a = arrays(cinfo);
     let k = (handle as usize).wrapping_sub(1);
-    let (Some(&(_, h)), Some(&first)) = (a.shapes.get(k), a.first_row.get(k)) else { fail() };
-    if (start as usize).saturating_add(n as usize) > h {
+    let (Some(&(w, h)), Some(&first), Some(zeroed)) = (a.shapes.get(k), a.first_row.get(k), a.zeroed.get_mut(k))
+    else {
+        fail()
+    };
+    let end = (start as usize).saturating_add(n as usize);
+    if end > h {
         fail();
+    }
+    if end > *zeroed {
+        // SAFETY: rows zeroed..end of this array are contiguous blocks of
+        // the store (see `realize`); all-zero bytes are a valid block.
+        std::ptr::write_bytes(a.rows[first + *zeroed], 0, (end - *zeroed) * w);
+        *zeroed = end;
     }
     a.rows.as_mut_ptr().add(first + start as usize)
 }

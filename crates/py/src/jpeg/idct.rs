@@ -3,7 +3,8 @@
 //! `cv2.imread` and libjpeg-turbo's own decoder compute.
 //!
 //! With the coefficients `F(u, v)` dequantized (`F = coef * q`, natural
-//! order), each 1-D pass is the Loeffler–Ligtenberg–Moschytz factorisation
+//! order; `q` taken as a signed 16-bit value, as libjpeg's multiplier
+//! table holds it), each 1-D pass is the Loeffler–Ligtenberg–Moschytz factorisation
 //! of
 //!
 //! ```text
@@ -14,12 +15,14 @@
 //! (down the columns) keeps 2 extra bits (`PASS1_BITS`) and rounds
 //! `x -> (x + 2^10) >> 11`; the second (along the rows) rounds
 //! `x -> (x + 2^17) >> 18`, which also divides by the 8 of the 2-D
-//! transform; then `+ 128` and clamping to 0..255. libjpeg's own range
-//! limit clamps the same for results within ±512 of the centre, which is
-//! every block of a photo (it wraps further out, a corrupt block).
+//! transform; then `+ 128` and clamping to 0..255.
 //!
-//! Arithmetic is 32-bit (wrapping: coefficients no encoder writes give
-//! wrong pixels, never a panic). [`Idct::new`] picks an AVX2 version where
+//! Arithmetic is 32-bit, wrapping. libjpeg computes in 64 bits and its
+//! range limit wraps results beyond ±512 of the centre where this clamps;
+//! an encoder's 8-bit output keeps every product far inside 32 bits and its
+//! pixels well inside that range (the shared photos and cv2's encodings
+//! at qualities 1 to 100 decode bit for bit, see `tests/test_read_image.py`);
+//! data no encoder writes gives other wrong pixels, never a panic. [`Idct::new`] picks an AVX2 version where
 //! the CPU has it (the same arithmetic, 8 columns at once) and the portable
 //! one otherwise; both give the same pixels.
 
@@ -132,7 +135,7 @@ fn level(x: i32) -> u8 {
 fn portable(coef: &[i16; 64], quant: &[u16; 64], out: &mut [u8; 64]) {
     let mut work = [0i32; 64];
     for c in 0..8 {
-        let v = std::array::from_fn(|r| (coef[r * 8 + c] as i32).wrapping_mul(quant[r * 8 + c] as i32));
+        let v = std::array::from_fn(|r| (coef[r * 8 + c] as i32).wrapping_mul(quant[r * 8 + c] as i16 as i32));
         for (r, x) in pass(v).into_iter().enumerate() {
             work[r * 8 + c] = x.wrapping_add(ROUND1) >> (CONST_BITS - PASS1_BITS);
         }
@@ -224,7 +227,7 @@ mod avx2 {
             // SAFETY: elements r * 8 .. r * 8 + 8 of 64-element arrays (r < 8).
             let c = _mm_loadu_si128(coef.as_ptr().add(r * 8) as *const __m128i);
             let q = _mm_loadu_si128(quant.as_ptr().add(r * 8) as *const __m128i);
-            *x = _mm256_mullo_epi32(_mm256_cvtepi16_epi32(c), _mm256_cvtepu16_epi32(q));
+            *x = _mm256_mullo_epi32(_mm256_cvtepi16_epi32(c), _mm256_cvtepi16_epi32(q));
         }
         let round = _mm256_set1_epi32(ROUND1);
         let mut cols = pass(v);
