@@ -130,7 +130,7 @@ def test_existing_output_is_refused_before_any_work(tmp_path, capsys):
 
 def test_find_images(tmp_path):
     for name in ("b.JPG", "a.png", "c.tiff", "d.Bmp", "e.jpeg", "f.txt", "g.tif"):
-        (tmp_path / name).write_bytes(b"")
+        (tmp_path / name).write_bytes(name.encode())
     (tmp_path / "sub").mkdir()
     (tmp_path / "sub" / "h.png").write_bytes(b"")
     names = [p.name for p in cli.find_images([tmp_path])]
@@ -301,23 +301,55 @@ def test_image_too_small_for_the_pattern_is_skipped(tmp_path, capsys):
         camcal.detect_chessboard_files([tmp_path / "icon.png"], (4, 6))
 
 
+def test_photos_of_another_size_are_left_out_by_name(tmp_path, capsys):
+    # A thumbnail and a rotated photo among the set: named and skipped (with
+    # or without a report), the calibration is for the set's size.
+    cv2 = pytest.importorskip("cv2")
+    src = needs_data("boofcv_sony_chess")
+    photos = sorted(src.glob("*.jpg"))
+    for f in photos[:5]:
+        shutil.copy(f, tmp_path / f.name)
+    frame = cv2.imread(str(photos[5]))
+    cv2.imwrite(str(tmp_path / "aaa_thumb.jpg"), cv2.resize(frame, (160, 120), interpolation=cv2.INTER_AREA))
+    cv2.imwrite(str(tmp_path / "rotated.jpg"), cv2.rotate(cv2.imread(str(photos[6])), cv2.ROTATE_90_CLOCKWISE))
+    for report in ([], ["--report", str(tmp_path / "r.html")]):
+        out_file = tmp_path / "c.json"
+        code = main(["calibrate", str(tmp_path), "--pattern", "4x6", "--square", "30mm", "--fix", "k3=0",
+                     "-o", str(out_file), "--force", *report])
+        captured = capsys.readouterr()
+        assert code == 0, captured.err
+        assert "skipping aaa_thumb.jpg: image size 160x120 differs from the other photos' 640x480" in captured.err
+        assert "rotated.jpg: image size 480x640 differs" in captured.err
+        c = io.load(out_file)
+        assert tuple(c.image_size) == (640, 480) and len(c.rvecs) == 5
+    # As many of each size: refused, naming one of each.
+    for f in photos[7:10]:
+        cv2.imwrite(str(tmp_path / f"small_{f.name}"), cv2.resize(cv2.imread(str(f)), (320, 240)))
+    (tmp_path / "rotated.jpg").unlink()
+    for f in sorted(tmp_path.glob("frame0[45]*.jpg")):
+        f.unlink()
+    code = main(["calibrate", str(tmp_path), "--pattern", "4x6", "--square", "30mm", "-o", str(tmp_path / "d.json")])
+    err = capsys.readouterr().err
+    assert code == 3 and "as many photos are" in err and "one folder per size" in err
+
+
 def test_calibrate_flow_too_few_views(tmp_path, cv2_api, capsys):
     src = needs_data("boofcv_sony_chess")
     for f in sorted(src.glob("*.jpg"))[:2]:
         shutil.copy(f, tmp_path / f.name)
     for k in range(10):
-        io.write_png(tmp_path / f"blank{k}.png", np.full((480, 640), 128, np.uint8))
+        io.write_png(tmp_path / f"blank{k}.png", np.full((480, 640), 100 + k, np.uint8))
     code = main(["calibrate", str(tmp_path), "--pattern", "4x6", "--square", "30mm", "-o", str(tmp_path / "c.json")])
     assert code == 1
     err = capsys.readouterr().err
-    assert "board found in 2 of 12 images; need at least 3: check --pattern (inner corners, e.g. 4x6 for a " \
-           "5x7-square board), lighting, focus" in err
+    assert "board found in 2 of 12 images; need at least 3: check --pattern, which counts inner corners (a " \
+           "board of 4x6 squares is --pattern 3x5), lighting, focus" in err
     assert not (tmp_path / "c.json").exists()
 
 
 def test_calibrate_flow_all_unreadable(tmp_path, cv2_api, capsys):
     for k in range(3):
-        (tmp_path / f"x{k}.jpg").write_bytes(b"garbage")
+        (tmp_path / f"x{k}.jpg").write_bytes(b"garbage%d" % k)
     assert main(["calibrate", str(tmp_path), "--pattern", "4x6", "--square", "30mm",
                  "-o", str(tmp_path / "c.json")]) == 3
     assert "none of the 3 images could be read" in capsys.readouterr().err

@@ -133,7 +133,7 @@ def test_messages_name_what_collides_and_what_is_in_the_way(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "pass --force to overwrite it" in err and "force=True" not in err
     for name in ("a.jpg", "a.png"):
-        (tmp_path / name).write_bytes(b"")
+        (tmp_path / name).write_bytes(name.encode())
     assert main(["undistort", str(tmp_path / "c.json"), str(tmp_path / "a.jpg"), str(tmp_path / "a.png"),
                  "-o", str(tmp_path / "out")]) == EXIT_USAGE
     assert "a.jpg and" in capsys.readouterr().err
@@ -146,8 +146,28 @@ def test_a_photo_reached_twice_counts_once_and_is_said(tmp_path):
     (tmp_path / "link.png").symlink_to(tmp_path / "a.png")
     said = []
     assert find_images([tmp_path, tmp_path / "a.png"], said.append) == [tmp_path / "a.png"]
-    assert said and "2 of the 3 image paths lead to a file already listed" in said[0]
+    assert said and "2 of the 3 image paths are a file already listed" in said[0]
+    assert "link.png is a.png" in said[0] and "used once: 1 images" in said[0]
     said.clear()
     (tmp_path / "link.png").unlink()
-    (tmp_path / "b.png").write_bytes(b"y")
+    (tmp_path / "b.png").write_bytes(b"y")  # same size, other bytes: another photo
     assert len(find_images([tmp_path], said.append)) == 2 and not said
+    # A hard link and a byte-identical copy weigh double too.
+    import os
+
+    os.link(tmp_path / "a.png", tmp_path / "hard.png")
+    (tmp_path / "z copy.png").write_bytes(b"x")
+    assert find_images([tmp_path], said.append) == [tmp_path / "a.png", tmp_path / "b.png"]
+    assert "z copy.png is a.png" in said[0] and "hard.png is a.png" in said[0]
+
+
+def test_photos_camcal_cannot_read_are_named(tmp_path):
+    from camcal.cli import find_images
+
+    (tmp_path / "a.png").write_bytes(b"x")
+    (tmp_path / "b.webp").write_bytes(b"y")
+    (tmp_path / "c.HEIC").write_bytes(b"z")
+    (tmp_path / "notes.txt").write_bytes(b"z")
+    said = []
+    assert find_images([tmp_path], said.append) == [tmp_path / "a.png"]
+    assert said == ["not read: b.webp, c.HEIC (camcal reads JPEG, PNG, TIFF and BMP; convert these to use them)"]

@@ -97,6 +97,27 @@ def test_saved_and_reloaded_and_recomputed(cal, tmp_path):
     assert "joint" in loaded.meta
 
 
+def test_opencv_yaml_with_poses_gives_the_same_uncertainty(tmp_path):
+    # OpenCV's YAML keeps the poses and corners but no noise estimate: the
+    # uncertainty comes from re-solving them, as the calibration's own.
+    from camcal import io
+    from judge_sets import PATTERN, SQUARE
+
+    obj, img, _ = good_set(noise=0.3, seed=3, n_rounds=1)
+    whole = [i for i, p in enumerate(img) if len(p) == PATTERN[0] * PATTERN[1]]  # whole boards only
+    cal = camcal.calibrate([obj[i] for i in whole], [img[i] for i in whole], SIZE, model="brown5")
+    cal.meta = dict(cal.meta, pattern=list(PATTERN), square=SQUARE)
+    ref = cal.projection_uncertainty(grid=(6, 5))
+    path = tmp_path / "camera.yaml"
+    io.save(cal, path)
+    loaded = camcal.load(path)
+    assert len(loaded.rvecs) == len(cal.rvecs) and not np.isfinite(loaded.sigma)
+    got = loaded.projection_uncertainty(grid=(6, 5))
+    assert np.isfinite(got).all()
+    np.testing.assert_allclose(got, ref, rtol=1e-3)
+    assert loaded.sigma == pytest.approx(cal.sigma, rel=1e-6)
+
+
 def test_no_poses_is_a_clear_error(cal, tmp_path):
     from camcal import io
 

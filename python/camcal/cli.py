@@ -40,6 +40,9 @@ EXIT_INPUT = 3     #: files: none found, unreadable, not a calibration, output n
 EXIT_EXISTS = 4    #: an output exists (pass --force)
 EXIT_INTERRUPTED = 130  #: Ctrl-C (SIGINT); SIGTERM and SIGHUP give 128 + the signal number
 
+#: Photo formats camcal does not read, named when a folder holds them.
+OTHER_PHOTO_SUFFIXES = (".webp", ".heic", ".heif", ".gif", ".jp2", ".jxl", ".avif", ".dng", ".cr2", ".cr3", ".nef",
+                        ".arw", ".orf", ".rw2", ".raf")
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".tif", ".tiff", ".bmp")
 UNITS_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4}
 _UNIT_ALIASES = {"inch": "in", "inches": "in", "millimetre": "mm", "millimeter": "mm"}
@@ -180,8 +183,10 @@ def _alpha(text: str) -> float:
 def find_images(paths, warn=None) -> list[Path]:
     """Image files among ``paths``: files as given, folders listed
     (not recursively, sorted) for .jpg .jpeg .png .tif .tiff .bmp (any case).
-    A file reached twice (the same path, or links to one file) counts once,
-    so that no photo weighs double; ``warn(message)`` is told how many.
+    A file reached twice (the same path, a link to it, or a byte-identical
+    copy) counts once, so that no photo weighs double; ``warn(message)`` is
+    told which, and about photos in formats camcal does not read (.webp,
+    .heic, raw files...).
 
     Raises :class:`CliError` (exit 3) naming where it looked if there are none.
 
@@ -191,31 +196,56 @@ def find_images(paths, warn=None) -> list[Path]:
     [PosixPath('photos/001.jpg'), PosixPath('photos/002.jpg')]
     """
     found: list[Path] = []
-    missing = []
+    missing, unread = [], []
     for p in map(Path, paths):
         if p.is_dir():
-            found += sorted(f for f in p.iterdir() if f.is_file() and f.suffix.lower() in IMAGE_SUFFIXES)
+            listed = sorted(f for f in p.iterdir() if f.is_file())
+            found += [f for f in listed if f.suffix.lower() in IMAGE_SUFFIXES]
+            unread += [f for f in listed if f.suffix.lower() in OTHER_PHOTO_SUFFIXES]
         elif p.is_file():
             found.append(p)
         else:
             missing.append(str(p))
     if missing:
         raise CliError(f"no such file or folder: {', '.join(missing)}", EXIT_INPUT)
+    if unread and warn is not None:
+        names = ", ".join(f.name for f in unread[:5]) + (f" and {len(unread) - 5} more" if len(unread) > 5 else "")
+        warn(f"not read: {names} (camcal reads JPEG, PNG, TIFF and BMP; convert these to use them)")
     if not found:
         where = ", ".join(str(p) for p in paths)
         raise CliError(f"no images found in {where} (looked for {' '.join(IMAGE_SUFFIXES)}, any case; "
                        "folders are not searched recursively)", EXIT_INPUT)
-    seen, unique = set(), []
-    for f in found:
-        key = f.resolve()
-        if key not in seen:
-            seen.add(key)
-            unique.append(f)
-    if warn is not None and len(unique) < len(found):
-        n = len(found) - len(unique)
-        warn(f"{n} of the {len(found)} image paths lead to a file already listed (the same path or a link to it); "
-             f"each file is used once: {len(unique)} images")
+    unique, again = _distinct_files(found)
+    if warn is not None and again:
+        shown = "; ".join(f"{f.name} is {first.name}" for f, first in again[:5])
+        more = f" and {len(again) - 5} more" if len(again) > 5 else ""
+        warn(f"{len(again)} of the {len(found)} image paths are a file already listed (the same path, a link or "
+             f"a byte-identical copy: {shown}{more}); each photo is used once: {len(unique)} images")
     return unique
+
+
+def _distinct_files(files):
+    """(files without repeats, [(repeat, the file it repeats)]): the same
+    file (device and inode, so also through hard and symbolic links) or the
+    same bytes (compared only among files of equal size)."""
+    unique, again, by_inode, by_size = [], [], {}, {}
+    for f in files:
+        st = f.stat()
+        first = by_inode.setdefault((st.st_dev, st.st_ino), f)
+        if first is not f:
+            again.append((f, first))
+            continue
+        same_size = by_size.setdefault(st.st_size, [])
+        data = None
+        for other in same_size:
+            data = f.read_bytes() if data is None else data
+            if other.read_bytes() == data:
+                again.append((f, other))
+                break
+        else:
+            same_size.append(f)
+            unique.append(f)
+    return unique, again
 
 
 # --------------------------------------------------------------------------
@@ -430,8 +460,32 @@ def _too_few(n_found: int, n_total: int, pattern) -> CliError:
     if n_found == n_total:
         return CliError(f"board found in {n_found} of {n_total} images; need at least {MIN_VIEWS}: add photos of "
                         "the board at other positions and tilts (8 or more give a reliable calibration)")
-    return CliError(f"board found in {n_found} of {n_total} images; need at least {MIN_VIEWS}: check --pattern "
-                    f"(inner corners, e.g. {c}x{r} for a {c + 1}x{r + 1}-square board), lighting, focus")
+    hint = f" (a board of {c}x{r} squares is --pattern {c - 1}x{r - 1})" if min(c, r) > 2 else ""
+    return CliError(f"board found in {n_found} of {n_total} images; need at least {MIN_VIEWS}: check --pattern, "
+                    f"which counts inner corners{hint}, lighting, focus")
+
+
+def _one_size(used):
+    """The views of the photos' common size, and (file, reason) for the
+    others: one camera setting at a time (a thumbnail or a rotated photo
+    in the folder is left out, not calibrated with the rest). Views without
+    an ``image_size`` (a replaced detector) are all kept."""
+    from collections import Counter
+
+    sizes = [getattr(d, "image_size", None) for _, d in used]
+    if None in sizes or len(set(map(tuple, sizes))) < 2:
+        return used, []
+    counts = Counter(map(tuple, sizes)).most_common()
+    (common, n), (second, m) = counts[0], counts[1]
+    if n == m:
+        first = {tuple(sz): f for (f, _), sz in reversed(list(zip(used, sizes)))}
+        raise CliError(f"as many photos are {common[0]}x{common[1]} (e.g. {Path(first[common]).name}) as "
+                       f"{second[0]}x{second[1]} (e.g. {Path(first[second]).name}): calibrate one camera setting "
+                       "at a time (one folder per size)", EXIT_INPUT)
+    keep = [(f, d) for (f, d), sz in zip(used, sizes) if tuple(sz) == common]
+    odd = [(f, f"image size {sz[0]}x{sz[1]} differs from the other photos' {common[0]}x{common[1]}")
+           for (f, _), sz in zip(used, sizes) if tuple(sz) != common]
+    return keep, odd
 
 
 def _fmt(x: float, digits: int = 6) -> str:
@@ -507,6 +561,14 @@ def cmd_calibrate(args, out: Output) -> int:
             out.warn(f"skipping {reason[len('unreadable: '):]}")
     if unreadable == len(files):
         raise CliError(f"none of the {len(files)} images could be read (first: {rejected[0][1]})", EXIT_INPUT)
+    used, odd = _one_size(used)
+    for f, reason in odd:
+        out.warn(f"skipping {Path(f).name}: {reason}")
+    rejected += odd
+    if odd and len(used) < MIN_VIEWS:
+        w, h = used[0][1].image_size
+        raise CliError(f"the board was found in {len(used)} photos of {w}x{h} and {len(odd)} of other sizes; need at "
+                       f"least {MIN_VIEWS} of one size: calibrate one camera setting at a time", EXIT_INPUT)
     if len(used) < MIN_VIEWS:
         raise _too_few(len(used), len(files), args.pattern)
 

@@ -115,7 +115,8 @@ def joint_blocks(cal: Calibration) -> dict:
     ``schur_inverse`` (m, m), ``pose_inverse`` (V, 6, 6), ``coupling``
     (V, m, 6) (``m = len(PARAMETER_NAMES)``). When ``cal.meta["joint"]`` is missing or does not match the
     views (e.g. a file written by another tool), they are recomputed with
-    :func:`recalibrate` and stored back into ``cal.meta["joint"]``."""
+    :func:`recalibrate` and stored back into ``cal.meta["joint"]`` (and a
+    missing ``cal.sigma`` becomes the re-solve's)."""
     n_views = len(np.asarray(cal.rvecs).reshape(-1, 3))
     joint = (cal.meta or {}).get("joint") or {}
     try:
@@ -130,6 +131,10 @@ def joint_blocks(cal: Calibration) -> dict:
             raise InvalidInputError("this calibration holds no board poses, so its projection uncertainty is "
                                     "unknown (it was loaded from a format that stores only the camera model)") from None
         fresh = recalibrate(cal)
+        if not math.isfinite(float(cal.sigma)):
+            # A file that stores poses and corners but no noise estimate
+            # (OpenCV's YAML): the re-solve's, as camcal would have reported.
+            cal.sigma = float(fresh.sigma)
         S = np.asarray(fresh.meta["joint"]["schur_inverse"], dtype=np.float64)
         Vi = np.asarray(fresh.meta["joint"]["pose_inverse"], dtype=np.float64)
         Y = np.asarray(fresh.meta["joint"]["coupling"], dtype=np.float64)
@@ -326,11 +331,11 @@ def _covariances(cal: Calibration, pts, distance):
     ``sum_j G_j V_j^-1 G_j^T = Jp/V . M . (Jp/V)^T``, ``M = p~ . W . p~``
     (the same quantities as the direct sums of :func:`_prepare`'s ``G``, to
     rounding)."""
-    sigma = float(cal.sigma)
     if len(np.asarray(cal.rvecs).reshape(-1, 3)) == 0:
         raise InvalidInputError("this calibration holds no board poses, so its projection uncertainty is "
                                 "unknown (it was loaded from a format that stores only the camera model)")
     blocks = joint_blocks(cal)
+    sigma = float(cal.sigma)  # after joint_blocks (which may re-solve a file's data)
     S, Vi, Y = blocks["schur_inverse"], blocks["pose_inverse"], blocks["coupling"]
     valid, Ja, Jp, p, finite, R, dR, tv = _geometry(cal, pts, distance)
     n_views = len(R)
