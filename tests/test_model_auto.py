@@ -119,6 +119,38 @@ def test_least_bad_prefers_a_determined_fit(monkeypatch):
     assert best == "brown5"
 
 
+def test_least_bad_is_the_simplest_close_to_the_best(monkeypatch):
+    """When no model passes, a richer model that lowers the score a little
+    is not taken over a simpler one (wide_11x8: thin_prism12 against
+    radial3); a simpler one whose RMS is far worse is not taken either
+    (gopro_wide: none against the rest)."""
+    from types import SimpleNamespace
+
+    import camcal.calib
+    import camcal.select as sel
+
+    #            rms     structure / 1.35, cv ratio
+    fits = {"none": (14.12, 16.67, 0.1), "radial3": (0.0578, 1.62, 0.1), "brown5": (0.0576, 1.68, 0.1),
+            "thin_prism12": (0.0558, 1.24, 0.2)}
+
+    def fake_cal(model):
+        n = {"none": 4, "radial3": 7, "brown5": 9, "thin_prism12": 16}[model]
+        return SimpleNamespace(free_parameters=[f"p{k}" for k in range(n)], rms=fits[model][0], sigma=0.05,
+                               std={"fx": 1.0}, model=model)
+
+    monkeypatch.setattr(camcal.calib, "calibrate", lambda o, i, s, model, **kw: fake_cal(model))
+    monkeypatch.setattr(sel, "residual_structure", lambda c: {"ratio": 1.35 * fits[c.model][1], "limit": 1.35})
+    monkeypatch.setattr(sel, "cross_validate", lambda o, i, s, model, **kw: {
+        "median_ratio": fits[model][2], "median_diff": 0.01, "joint_ratio": 1.0, "joint_limit": 2.0})
+    best, table = select_model([], [], (1280, 960), candidates=list(fits))
+    assert best == "radial3"
+    assert "simplest close to the best" in next(r["note"] for r in table if r["chosen"])
+    # A simpler fit further from the best score than FALLBACK_SCORE: the best.
+    fits["radial3"] = (0.0578, 1.24 * sel.FALLBACK_SCORE * 1.01, 0.1)
+    fits["brown5"] = (0.0576, 1.24 * sel.FALLBACK_SCORE * 1.01, 0.1)
+    assert select_model([], [], (1280, 960), candidates=list(fits))[0] == "thin_prism12"
+
+
 def test_select_model_uses_the_given_fit():
     """select_model judges the fit it is given (the CLI's final fit)."""
     obj, img, _ = good_set(noise=0.2, seed=0)

@@ -18,10 +18,18 @@ within its limit, its residual structure within the chi-square
 limit (:func:`camcal.crossval.structure_limit`) and every parameter is
 determined; the best model is the passing one with the fewest parameters
 (ties: lower RMS), unless a richer passing model halves a
-cross-validation ratio above 1 (then that one, and so on up the list). If none passes, the one with the smallest
-``max(cv ratio, structure)`` among those with every parameter determined
-is taken (a fit with undetermined parameters only when all have some), and
-the table says so.
+cross-validation ratio above 1 (then that one, and so on up the list).
+
+If none passes, no model explains the data to the noise (a systematic
+error the models do not hold: the detector, the board's flatness), and a
+richer model lowers the score a little by fitting that remainder, with
+poorly determined parameters (thin_prism12 on wide_11x8: cx ± 3.9 px,
+25 px from the other models). The score is ``max(cv ratio /
+SELECT_CV_RATIO, structure / limit)``; among the fits with every parameter
+determined (all fits when none is), the one with the fewest parameters
+whose score is within :data:`FALLBACK_SCORE` of the best and whose RMS is
+within :data:`FALLBACK_RMS` of the best-scoring fit's is taken, and the
+table says so.
 """
 
 from __future__ import annotations
@@ -34,6 +42,12 @@ from .crossval import CONSISTENT_RATIO, cross_validate, residual_structure
 #: Cross-validation ratio a candidate must not exceed to count as adequate
 #: (that of the verdict of :func:`camcal.compare`).
 SELECT_CV_RATIO = CONSISTENT_RATIO
+
+#: When no candidate passes: how much worse than the best score
+#: ``max(cv ratio / SELECT_CV_RATIO, structure / limit)``, and than its RMS,
+#: a simpler fit may be and still be preferred.
+FALLBACK_SCORE = 1.5
+FALLBACK_RMS = 1.05
 
 __all__ = ["select_model", "DEFAULT_CANDIDATES", "format_table", "SELECT_CV_RATIO"]
 
@@ -142,11 +156,18 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
         def score(r):
             cv = r["cv_ratio"] if math.isfinite(r["cv_ratio"]) else (0.0 if "cv_error" in r else math.inf)
             st = r["structure"] / r["structure_limit"] if math.isfinite(r["structure"]) else math.inf
-            # a fit with undetermined parameters never beats a determined one
-            return (bool(r["undetermined"]), max(cv / SELECT_CV_RATIO, st), len(r["undetermined"]), r["parameters"])
+            return max(cv / SELECT_CV_RATIO, st)
 
-        best = min(scored, key=score)
-        best["note"] += " (no model passed; the least bad)"
+        # A fit with undetermined parameters never beats a determined one.
+        pool = [r for r in scored if not r["undetermined"]] or scored
+        least = min(pool, key=lambda r: (score(r), len(r["undetermined"]), r["parameters"]))
+        # No model explains the data to the noise: parameters beyond the
+        # simplest near-best fit only chase what is left (and are poorly
+        # determined), so the fewest parameters among the fits close to the
+        # best in both the score and the RMS.
+        near = [r for r in pool if score(r) <= FALLBACK_SCORE * score(least) and r["rms"] <= FALLBACK_RMS * least["rms"]]
+        best = min(near, key=lambda r: (r["parameters"], score(r)))
+        best["note"] += " (no model passed; the simplest close to the best)"
     best["chosen"] = True
     if passing:
         best["note"] = "chosen: the simplest adequate model" + (
