@@ -80,3 +80,27 @@ def test_rendered_images_with_wrong_corners():
     cal, rep = camcal.reject_outliers(obj, img, size, model="brown5")
     assert {(r["view"], r["index"]) for r in rep.removed} == {(1, 10), (4, 30)}
     assert rep.dropped_views == []
+
+
+def test_corners_removed_at_the_image_corners_suggest_a_richer_model():
+    from camcal.outliers import edge_hint
+
+    size = (1280, 960)
+    outer = [{"uv": [10.0, 12.0]}, {"uv": [1270.0, 950.0]}, {"uv": [5.0, 940.0]}]
+    inner = [{"uv": [640.0, 480.0]}, {"uv": [700.0, 300.0]}]
+    assert "3 of the 5 removed corners are near the image corners" in edge_hint(outer + inner, size, "brown5")
+    assert "--model rational8 or fisheye4" in edge_hint(outer, size, "radial3")
+    assert edge_hint(outer[:1], size, "brown5") == ""            # one corner proves nothing
+    assert edge_hint(outer[:2] + inner * 2, size, "brown5") == ""  # most removed corners are inside
+    assert edge_hint(outer, size, "fisheye4") == ""              # already a richer model
+
+
+def test_rejection_records_where_the_corners_were():
+    obj, img, _ = good_set(noise=0.2, seed=4)
+    img = [p.copy() for p in img]
+    img[2][5] += [6.0, -4.0]
+    cal, report = camcal.reject_outliers(obj, img, SIZE, model="brown5")
+    (r,) = [r for r in report.removed if r["view"] == 2]
+    assert r["index"] == 5
+    np.testing.assert_allclose(r["uv"], img[2][5])
+    assert cal.meta["outliers"]["hint"] == ""

@@ -183,7 +183,9 @@ def print_judgement(out, calib, names=None, unit: str = "") -> None:
         for line in r.lines(names)[:30]:
             out.info("  " + line)
         if len(r.lines(names)) > 30:
-            out.info(f"  ... and {len(r.lines(names)) - 30} more (see the report)")
+            out.info(f"  ... and {len(r.lines(names)) - 30} more (all in the model file's meta.outliers)")
+        if r.hint:
+            out.warn(r.hint)
     cv = meta.get("cross_validation")
     if cv:
         out.info(f"cross-validation (two interleaved halves): median difference {cv['median_diff']:.3f} px, "

@@ -66,6 +66,7 @@ class OutlierReport:
     threshold: float = math.nan
     iterations: int = 0
     n_points: int = 0
+    hint: str = ""
 
     def as_dict(self) -> dict:
         return {
@@ -77,6 +78,7 @@ class OutlierReport:
             "threshold": self.threshold,
             "iterations": self.iterations,
             "n_points": self.n_points,
+            "hint": self.hint,
         }
 
     def summary(self) -> str:
@@ -102,6 +104,28 @@ class OutlierReport:
         out += [f"{name(r['view'])}: corner {r['index']} removed, residual {r['residual']:.2f} px ({r['reason']})"
                 for r in self.removed if r["reason"] != "view dropped"]
         return out
+
+
+#: Models a lens may need more than; the hint names richer ones.
+_SIMPLE_MODELS = ("none", "radial3", "brown5")
+
+
+def edge_hint(removed, image_size, model: str) -> str:
+    """A note when most removed corners (at least 2) lie in the image's
+    corners (beyond 75% of the half-diagonal from the centre): where a
+    lens model that is too simple fails first. Outlier rejection would
+    otherwise hide the model's error as bad corners. Empty otherwise."""
+    if model not in _SIMPLE_MODELS:
+        return ""
+    uv = np.array([r["uv"] for r in removed if "uv" in r], dtype=float).reshape(-1, 2)
+    w, h = float(image_size[0]), float(image_size[1])
+    radius = np.hypot(uv[:, 0] - 0.5 * (w - 1), uv[:, 1] - 0.5 * (h - 1)) / (0.5 * math.hypot(w, h))
+    outer = int(np.count_nonzero(radius > 0.75))
+    if outer < 2 or outer * 2 < len(uv):
+        return ""
+    return (f"{outer} of the {len(uv)} removed corners are near the image corners, where a lens model that is too "
+            f"simple fails first: if they are detected right (camcal detect --draw), try --model rational8 or "
+            "fisheye4 (--model auto compares them)")
 
 
 def _residuals(obj, img, rvec, tvec, K, dist, model):
@@ -210,7 +234,8 @@ def reject_outliers(object_points, image_points, image_size, *, alpha: float = 1
             continue
         for idx in np.flatnonzero(~masks[i]):
             report.removed.append({"view": int(i), "index": int(idx), "residual": float(final[i][idx]),
-                                   "reason": f"> {kk:.2f} sigma"})
+                                   "reason": f"> {kk:.2f} sigma", "uv": [float(v) for v in img[i][idx]]})
+    report.hint = edge_hint(report.removed, image_size, cal.model)
     meta = dict(cal.meta or {})
     meta["outliers"] = report.as_dict()
     cal.meta = meta
