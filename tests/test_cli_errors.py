@@ -105,8 +105,17 @@ def test_messages_use_the_command_options(tmp_path, capsys):
     assert main(["board", "--pattern", "9x6", "--square", "20mm", "--dpi", "0", "-o", str(tmp_path / "b.png")]) == 2
     assert "--dpi 0" in capsys.readouterr().err
     (tmp_path / "file.json").write_text("{}")
-    assert main(["demo", "-o", str(tmp_path / "file.json")]) == EXIT_USAGE
+    assert main(["demo", "-o", str(tmp_path / "file.json")]) == EXIT_INPUT
     assert "exists and is not a folder" in capsys.readouterr().err
+    assert main(["undistort", str(tmp_path / "file.json"), str(tmp_path / "file.json"), "-o",
+                 str(tmp_path / "file.json")]) == EXIT_INPUT
+    assert "give a folder for the undistorted images" in capsys.readouterr().err
+    for folder in ("c.json", "r.html"):
+        (tmp_path / folder).mkdir()
+    for args in (["-o", str(tmp_path / "c.json")], ["-o", str(tmp_path / "d.json"), "--report", str(tmp_path / "r.html")]):
+        assert main(["calibrate", str(tmp_path), "--pattern", "4x6", "--square", "30mm", "--force", *args]) == EXIT_INPUT
+        assert "it is a folder; give a file name" in capsys.readouterr().err
+    assert not (tmp_path / "d.json").exists()
     with pytest.raises(argparse.ArgumentTypeError, match="too large"):
         parse_square("1e400mm")
 

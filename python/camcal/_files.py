@@ -52,11 +52,15 @@ def format_for_path(path, format: str | None = None) -> str:
 
 
 def check_writable(path, *, force: bool = False, probe: bool = False) -> None:
-    """Raise :class:`OutputExistsError` if ``path`` exists and not ``force``,
-    and :class:`FileNotFoundError` if its directory does not exist. With
+    """Raise :class:`OutputNotWritableError` if ``path`` is a folder,
+    :class:`OutputExistsError` if it exists and not ``force``, and
+    :class:`FileNotFoundError` if its directory does not exist. With
     ``probe``, also :class:`OutputNotWritableError` unless a file can be
     created in that directory (:func:`check_directory`)."""
     path = Path(path)
+    if path.is_dir():
+        raise OutputNotWritableError(f"cannot write {path}: it is a folder; give a file name (in it, or "
+                                     "another)")
     if path.exists() and not force:
         raise OutputExistsError(f"{path} exists; pass --force (force=True) to overwrite it")
     parent = path.parent if str(path.parent) else Path(".")

@@ -670,10 +670,9 @@ def cmd_detect(args, out: Output) -> int:
     drawn = []
     if draw is not None:
         if draw.exists() and not draw.is_dir():
-            raise CliError(f"--draw {draw}: exists and is not a folder", EXIT_USAGE)
+            raise CliError(f"--draw {draw}: exists and is not a folder; give a folder for the drawings", EXIT_INPUT)
         drawn = [draw / f"{f.stem}.png" for f in files]
-        if len(set(drawn)) != len(drawn):
-            raise CliError("--draw: two images share a file name stem; their drawings would collide", EXIT_USAGE)
+        _no_collisions(files, drawn)
     _check_outputs([output], args.force)
     _check_outputs(drawn, args.force, in_new_dir=True)
     api = _api()
@@ -761,7 +760,7 @@ def cmd_undistort(args, out: Output) -> int:
     files = find_images(args.images, out.warn)
     outdir = Path(args.output)
     if outdir.exists() and not outdir.is_dir():
-        raise CliError(f"-o {outdir}: exists and is not a folder", EXIT_USAGE)
+        raise CliError(f"-o {outdir}: exists and is not a folder; give a folder for the undistorted images", EXIT_INPUT)
     targets = [outdir / f"{f.stem}.png" for f in files]
     _no_collisions(files, targets)
     _check_outputs(targets, args.force, in_new_dir=True)
@@ -799,12 +798,13 @@ def cmd_undistort(args, out: Output) -> int:
 
 
 def _no_collisions(files, targets) -> None:
-    """Refuse inputs whose outputs would have the same name (exit 2)."""
+    """Refuse inputs whose outputs (undistorted images, drawings) would have
+    the same name (exit 2)."""
     seen = {}
     for f, t in zip(files, targets):
         if t in seen:
             raise CliError(f"{seen[t]} and {f} share the file name stem {t.stem!r}; their outputs ({t.name}) "
-                           "would collide: undistort them in separate runs or rename one", EXIT_USAGE)
+                           "would collide: run them separately or rename one", EXIT_USAGE)
         seen[t] = f
 
 
@@ -884,7 +884,7 @@ def cmd_convert(args, out: Output) -> int:
 def cmd_demo(args, out: Output) -> int:
     outdir = Path(args.output)
     if outdir.exists() and not outdir.is_dir():
-        raise CliError(f"-o {outdir}: exists and is not a folder; the demo writes a folder of files", EXIT_USAGE)
+        raise CliError(f"-o {outdir}: exists and is not a folder; the demo writes a folder of files", EXIT_INPUT)
     if outdir.exists() and any(outdir.iterdir()) and not args.force:
         raise _files.OutputExistsError(f"{outdir} exists and is not empty; pass --force to write into it")
     _files.check_directory(outdir)
