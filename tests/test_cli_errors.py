@@ -180,3 +180,21 @@ def test_photos_camcal_cannot_read_are_named(tmp_path):
     said = []
     assert find_images([tmp_path], said.append) == [tmp_path / "a.png"]
     assert said == ["not read: b.webp, c.HEIC (camcal reads JPEG, PNG, TIFF and BMP; convert these to use them)"]
+
+
+def test_compare_of_other_image_sizes_is_a_files_problem(tmp_path, capsys):
+    import numpy as np
+
+    import camcal
+    from camcal import io
+    from judge_sets import SIZE, good_set
+
+    obj, img, _ = good_set(noise=0.2, seed=1, n_rounds=1)
+    cal = camcal.calibrate(obj, img, SIZE, model="brown5")
+    io.save(cal, tmp_path / "a.json")
+    cal.image_size = (SIZE[0] // 2, SIZE[1] // 2)
+    cal.K = np.diag([0.5, 0.5, 1.0]) @ cal.K
+    io.save(cal, tmp_path / "b.json")
+    assert main(["compare", str(tmp_path / "a.json"), str(tmp_path / "b.json")]) == EXIT_INPUT
+    assert "cannot be compared" in capsys.readouterr().err
+

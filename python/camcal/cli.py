@@ -681,9 +681,10 @@ def cmd_detect(args, out: Output) -> int:
     used, rejected, unreadable = _classify(api, files, results, args.allow_partial)
     rows = []
     records = []
+    misfit = _exception(api, "InvalidInputError") or ()
     for f, r in zip(files, results):
         if r is None or isinstance(r, BaseException):
-            status = "unreadable" if isinstance(r, BaseException) else "no board"
+            status = "too small" if isinstance(r, misfit) else "unreadable" if r is not None else "no board"
             rows.append([f.name, status, "0"])
             records.append({"file": str(f), "found": False, "error": str(r) if r is not None else None})
             continue

@@ -211,13 +211,20 @@ def print_comparison(out, res: dict, name_a: str = "A", name_b: str = "B") -> No
 
 def cmd_compare(args, out) -> int:
     """``camcal compare A B``: exit 0 when consistent (without
-    uncertainties: when the projections are identical), 1 when not."""
+    uncertainties: when the projections are identical), 1 when not, 3 when
+    the two cannot be compared (other image sizes)."""
     from . import io
     from .crossval import compare
 
+    from .cli import EXIT_INPUT, CliError
+    from .errors import InvalidInputError
+
     a, b = io.load(args.first), io.load(args.second)
-    with np.errstate(invalid="ignore", divide="ignore"):  # NaN where a file has no uncertainty
-        res = compare(a, b)
+    try:
+        with np.errstate(invalid="ignore", divide="ignore"):  # NaN where a file has no uncertainty
+            res = compare(a, b)
+    except InvalidInputError as exc:  # not comparable (image sizes): a files problem, not "inconsistent"
+        raise CliError(f"{args.first} and {args.second} cannot be compared: {exc}", EXIT_INPUT) from None
     print_comparison(out, res, str(args.first), str(args.second))
     for name, c in ((args.first, a), (args.second, b)):
         und = undetermined(c)
