@@ -198,3 +198,14 @@ def test_compare_of_other_image_sizes_is_a_files_problem(tmp_path, capsys):
     assert main(["compare", str(tmp_path / "a.json"), str(tmp_path / "b.json")]) == EXIT_INPUT
     assert "cannot be compared" in capsys.readouterr().err
 
+
+def test_version_and_messages_in_the_commands_words(tmp_path, capsys):
+    with pytest.raises(SystemExit) as stop:
+        main(["--version"])
+    assert stop.value.code == 0 and capsys.readouterr().out.startswith("camcal 0.")
+    assert main(["board", "--pattern", "30x20", "--square", "30mm", "-o", str(tmp_path / "b.pdf")]) == EXIT_USAGE
+    err = capsys.readouterr().err
+    assert "a larger page" not in err and "pass a smaller --square, or a pattern with fewer corners" in err
+    with pytest.raises(argparse.ArgumentTypeError, match="quote it: '30 mm'"):
+        parse_square("30")
+

@@ -111,7 +111,8 @@ def parse_square(text: str) -> tuple[float, str]:
     unit = _UNIT_ALIASES.get(unit, unit)
     if not unit:
         raise argparse.ArgumentTypeError(
-            f"square size {text!r} has no unit; add one, e.g. {m.group(1)}mm (mm, cm, m or in)")
+            f"square size {text!r} has no unit; add one, e.g. {m.group(1)}mm (mm, cm, m or in; no space, or "
+            f"quote it: '{m.group(1)} mm')")
     if unit not in UNITS_MM:
         raise argparse.ArgumentTypeError(f"unknown unit {m.group(2)!r} in square size {text!r}; use mm, cm, m or in")
     if not math.isfinite(value):
@@ -865,6 +866,7 @@ def _in_flags(message: str) -> str:
     arguments as the options that set them)."""
     message = re.sub(r"\bsquare_mm=([^\s:]+)", r"--square \1 mm", message)
     message = re.sub(r"\bsquare_mm\b", "--square", message)
+    message = message.replace(", a larger page, ", ", ")  # the command has only A4 and letter
     return re.sub(r"\b(dpi|page)=", r"--\1 ", message)
 
 
@@ -914,6 +916,18 @@ class _Formatter(argparse.RawDescriptionHelpFormatter):
     pass
 
 
+class _Version(argparse.Action):
+    """``--version``: the extension's version (loaded only when asked)."""
+
+    def __init__(self, option_strings, dest, **kw):
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kw)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from . import __version__
+
+        parser.exit(message=f"camcal {__version__}\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argparse parser of the ``camcal`` command."""
     common = argparse.ArgumentParser(add_help=False)
@@ -932,6 +946,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Camera calibration from photos of a chessboard (Zhang's method).")
     parser.add_argument("--debug", action="store_true", help="show the traceback of an error")
     parser.add_argument("-q", "--quiet", action="store_true", help="print only warnings and errors")
+    parser.add_argument("--version", action=_Version, help="print camcal's version and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
     models = list(MODEL_PARAMETERS)
@@ -1132,6 +1147,7 @@ def _run_command(args, out: Output) -> int:
         message = str(exc)
         if isinstance(exc, FileExistsError):  # the library's message also names the keyword
             message = message.replace(" (force=True)", "")
+        message = message.replace(" or pass format='camcal'|'opencv'|'ros'", "")  # an io keyword, not an option
         out.error(message)
         return code
 
