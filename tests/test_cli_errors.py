@@ -200,9 +200,8 @@ def test_compare_of_other_image_sizes_is_a_files_problem(tmp_path, capsys):
 
 
 def test_version_and_messages_in_the_commands_words(tmp_path, capsys):
-    with pytest.raises(SystemExit) as stop:
-        main(["--version"])
-    assert stop.value.code == 0 and capsys.readouterr().out.startswith("camcal 0.")
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out.startswith("camcal 0.")
     assert main(["board", "--pattern", "30x20", "--square", "30mm", "-o", str(tmp_path / "b.pdf")]) == EXIT_USAGE
     err = capsys.readouterr().err
     assert "a larger page" not in err and "pass a smaller --square, or a pattern with fewer corners" in err

@@ -925,7 +925,8 @@ class _Version(argparse.Action):
     def __call__(self, parser, namespace, values, option_string=None):
         from . import __version__
 
-        parser.exit(message=f"camcal {__version__}\n")
+        print(f"camcal {__version__}")
+        parser.exit()
 
 
 def build_parser() -> argparse.ArgumentParser:
