@@ -153,7 +153,13 @@ def test_alpha_on_a_lens_whose_model_ends_inside_the_image(model, K_, dist, size
             assert (np.hypot(*ray.T) < fold + 1e-3).all(), f"alpha {alpha}: a ray beyond the fold"
             bulk = np.hypot(*ray.T) < 0.9 * fold
         else:
-            bulk = np.ones(len(ray), bool)
+            # fisheye4: the valid region ends where theta_d(theta) turns;
+            # right at that edge the inversion is singular (dense scan).
+            t = np.linspace(0.0, 1.5, 150001)
+            k = dist
+            td = t * (1 + k[0] * t**2 + k[1] * t**4 + k[2] * t**6 + k[3] * t**8)
+            theta_max = t[np.flatnonzero(np.diff(td) <= 0)[0]]
+            bulk = np.arctan(np.hypot(*ray.T)) < 0.999 * theta_max
         back = camcal.undistort_points(src[has][bulk], K_, dist, model=model, new_K=P)
         want = np.c_[cols.ravel(), rows.ravel()][has][bulk]
         assert np.abs(back - want).max() < 0.05, f"alpha {alpha}"  # (the map is float32)
@@ -172,3 +178,19 @@ def test_alpha_on_a_lens_whose_model_ends_inside_the_image(model, K_, dist, size
     # alpha 0 crops more than alpha 1 (a longer focal length)
     assert camcal.new_camera_matrix(K_, dist, size, 0.0, model=model)[0, 0] > \
         camcal.new_camera_matrix(K_, dist, size, 1.0, model=model)[0, 0]
+
+
+@pytest.mark.parametrize("model,dist", [("fisheye4", [-0.03, 0.01, -0.004, 0.0005]), ("double_sphere", [-0.2, 0.6])])
+def test_fisheye_views_keep_square_pixels(model, dist):
+    # The undistorted border of a fisheye is far from the image's 4:3; the
+    # new camera keeps fy / fx (squares stay square) for every alpha, and
+    # alpha 0 still has a source for every pixel.
+    K_ = np.array([[560.0, 0, 639.5], [0, 565.0, 479.5], [0, 0, 1]])
+    size = (1280, 960)
+    for alpha in (0.0, 0.5, 1.0):
+        P = camcal.new_camera_matrix(K_, dist, size, alpha, model=model)
+        assert P[1, 1] / P[0, 0] == pytest.approx(565.0 / 560.0, rel=1e-12), alpha
+        if alpha == 0.0:
+            mu, mv = camcal.undistort_map(K_, dist, size, model=model, new_K=P)
+            assert np.isfinite(mu).all() and (mu >= -0.5).all() and (mu <= size[0] - 0.5).all()
+            assert (mv >= -0.5).all() and (mv <= size[1] - 0.5).all()

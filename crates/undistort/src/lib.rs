@@ -22,7 +22,10 @@ outside the image are 0.
 axis-aligned rectangle inside the undistorted border (`alpha = 0`, every
 output pixel valid) and the bounding box of the whole undistorted image
 (`alpha = 1`, every source pixel kept) each give a `K'` that maps the
-rectangle onto the image; `alpha` interpolates linearly between them.
+rectangle onto the image; `alpha` interpolates linearly between them. For
+the fisheye models `K'` keeps the camera's `fy / fx`: the view is centred
+on the rectangle and zoomed to fit inside it (`alpha = 0`) or to hold the
+box (`alpha = 1`).
 
 # Example
 
@@ -45,7 +48,7 @@ assert!(out.iter().all(|&p| p == 200));
 #![deny(missing_docs)]
 
 use camcal_geom::distortion::fold_radius2;
-use camcal_geom::{Camera, Error, Intrinsics, Result};
+use camcal_geom::{Camera, DistortionModel, Error, Intrinsics, Result};
 
 use rayon::prelude::*;
 
@@ -192,7 +195,9 @@ pub fn remap<T: Sample>(image: &[T], width: usize, height: usize, channels: usiz
 /// image corner, a fisheye whose `theta_d` turns), the border is replaced
 /// by the edge of the valid region along the line from the principal point
 /// (found by bisection), so that `alpha = 0` still gives a view without
-/// black borders, of the part of the image the model describes.
+/// black borders, of the part of the image the model describes. For the
+/// fisheye models the focal lengths keep the camera's ratio `fy / fx` and
+/// the view is centred on the border's box (see the code's comment).
 pub fn new_camera_matrix(camera: &Camera, width: usize, height: usize, alpha: f64) -> Result<Intrinsics> {
     check_size(width, height)?;
     if !(0.0..=1.0).contains(&alpha) {
@@ -269,13 +274,25 @@ pub fn new_camera_matrix(camera: &Camera, width: usize, height: usize, alpha: f6
     if !(right > left && bottom > top) {
         return Err(Error::degenerate("the undistorted image has no valid interior; check the distortion coefficients"));
     }
-    let fit = |l: f64, r: f64, t: f64, b: f64| {
-        let fx = w / (r - l);
-        let fy = h / (b - t);
-        (fx, fy, -fx * l, -fy * t)
+    // Pinhole models: each axis fills its side (OpenCV's
+    // getOptimalNewCameraMatrix). Fisheye models: the undistorted border
+    // is far from the image's proportions, so the focal lengths keep the
+    // camera's ratio fy / fx (squares stay square, as cv2.fisheye's
+    // estimate does) and the view is centred on the box, zoomed in until it
+    // fits inside it (alpha 0) or out until it holds it (alpha 1).
+    let fisheye = matches!(camera.model, DistortionModel::Fisheye4 | DistortionModel::DoubleSphere);
+    let aspect = k.fy / k.fx;
+    let fit = |l: f64, r: f64, t: f64, b: f64, inside: bool| {
+        let (fx, fy) = (w / (r - l), h / (b - t));
+        if !fisheye || !(aspect.is_finite() && aspect > 0.0) {
+            return (fx, fy, -fx * l, -fy * t);
+        }
+        let f = if inside { fx.max(fy / aspect) } else { fx.min(fy / aspect) };
+        let (fx, fy) = (f, f * aspect);
+        (fx, fy, 0.5 * w - fx * 0.5 * (l + r), 0.5 * h - fy * 0.5 * (t + b))
     };
-    let inner = fit(left, right, top, bottom);
-    let outer = if alpha > 0.0 { fit(ol, or, ot, ob) } else { inner };
+    let inner = fit(left, right, top, bottom, true);
+    let outer = if alpha > 0.0 { fit(ol, or, ot, ob, false) } else { inner };
     let mix = |a: f64, b: f64| a * (1.0 - alpha) + b * alpha;
     Ok(Intrinsics {
         fx: mix(inner.0, outer.0),
