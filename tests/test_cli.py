@@ -448,6 +448,12 @@ def test_undistort(tmp_path):
     assert main(["undistort", str(cam), str(image), "-o", str(out), "--alpha", "0.5"]) == 0
     written = out / (image.stem + ".png")
     assert camcal.read_image(written).shape == (480, 640)
+    # The undistorted images' camera is written beside them.
+    pinhole = camcal.load(out / "undistorted_camera.json")
+    cal = camcal.load(cam)
+    assert pinhole.model == "none" and tuple(pinhole.image_size) == (640, 480)
+    np.testing.assert_allclose(pinhole.K, camcal.new_camera_matrix(cal.K, cal.dist, (640, 480), 0.5,
+                                                                   model=cal.model), rtol=1e-12)
     assert main(["undistort", str(cam), str(image), "-o", str(out)]) == 4
 
 

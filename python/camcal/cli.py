@@ -43,6 +43,8 @@ EXIT_INTERRUPTED = 130  #: Ctrl-C (SIGINT); SIGTERM and SIGHUP give 128 + the si
 #: Photo formats camcal does not read, named when a folder holds them.
 OTHER_PHOTO_SUFFIXES = (".webp", ".heic", ".heif", ".gif", ".jp2", ".jxl", ".avif", ".dng", ".cr2", ".cr3", ".nef",
                         ".arw", ".orf", ".rw2", ".raf")
+#: The file ``camcal undistort`` writes beside the images: their camera.
+UNDISTORTED_CAMERA = "undistorted_camera.json"
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".tif", ".tiff", ".bmp")
 UNITS_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4}
 _UNIT_ALIASES = {"inch": "in", "inches": "in", "millimetre": "mm", "millimeter": "mm"}
@@ -765,7 +767,8 @@ def cmd_undistort(args, out: Output) -> int:
         raise CliError(f"-o {outdir}: exists and is not a folder; give a folder for the undistorted images", EXIT_INPUT)
     targets = [outdir / f"{f.stem}.png" for f in files]
     _no_collisions(files, targets)
-    _check_outputs(targets, args.force, in_new_dir=True)
+    camera_file = outdir / UNDISTORTED_CAMERA
+    _check_outputs(targets + [camera_file], args.force, in_new_dir=True)
     calib = io.load(args.calibration)
     api = _api()
     _need(api, "new_camera_matrix", "undistort_image", "read_image_native")
@@ -792,10 +795,16 @@ def cmd_undistort(args, out: Output) -> int:
             io.write_png(target, result, force=args.force)
             written += 1
             advance()
-    out.info(f"wrote {written} undistorted images to {outdir}/ ({view})")
-    out.info("new camera matrix: " + np.array2string(new_K, precision=4, suppress_small=True).replace("\n", ""))
     if written == 0:
         raise CliError(f"none of the {len(files)} images could be undistorted (see the warnings above)", EXIT_INPUT)
+    # The undistorted images' camera: a pinhole without distortion.
+    pinhole = io._bare_calibration(args.calibration, model="none", image_size=tuple(calib.image_size),
+                                   K=np.asarray(new_K, dtype=float), dist=np.zeros(0))
+    pinhole.stop_reason = f"the camera of images undistorted from {Path(args.calibration).name} ({view})"
+    io.save(pinhole, camera_file, force=args.force)
+    out.info(f"wrote {written} undistorted images to {outdir}/ ({view})")
+    out.info("new camera matrix: " + np.array2string(new_K, precision=8, suppress_small=True).replace("\n", "")
+             + f" (in {camera_file.name})")
     return EXIT_OK
 
 
