@@ -208,3 +208,14 @@ def test_version_and_messages_in_the_commands_words(tmp_path, capsys):
     with pytest.raises(argparse.ArgumentTypeError, match="quote it: '30 mm'"):
         parse_square("30")
 
+
+def test_board_warns_about_tiny_squares_and_symmetric_patterns(tmp_path, capsys):
+    assert main(["board", "--pattern", "5x5", "--square", "2mm", "-o", str(tmp_path / "a.svg")]) == 0
+    err = capsys.readouterr().err
+    assert "squares of 2 mm are small" in err and "turned by 90 or 180 degrees" in err
+    assert main(["board", "--pattern", "4x6", "--square", "30mm", "-o", str(tmp_path / "b.svg")]) == 0
+    err = capsys.readouterr().err
+    assert "turned by 180 degrees" in err and "4x5 inner corners would be unambiguous" in err
+    assert main(["board", "--pattern", "9x6", "--square", "25mm", "-o", str(tmp_path / "c.svg")]) == 0
+    assert "warning" not in capsys.readouterr().err
+

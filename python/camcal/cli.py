@@ -43,6 +43,9 @@ EXIT_INTERRUPTED = 130  #: Ctrl-C (SIGINT); SIGTERM and SIGHUP give 128 + the si
 #: Photo formats camcal does not read, named when a folder holds them.
 OTHER_PHOTO_SUFFIXES = (".webp", ".heic", ".heif", ".gif", ".jp2", ".jxl", ".avif", ".dng", ".cr2", ".cr3", ".nef",
                         ".arw", ".orf", ".rw2", ".raf")
+#: Below this square size (mm) ``camcal board`` warns: print quality and
+#: the working distance start to matter.
+MIN_PRINTED_SQUARE_MM = 5.0
 #: The file ``camcal undistort`` writes beside the images: their camera.
 UNDISTORTED_CAMERA = "undistorted_camera.json"
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".tif", ".tiff", ".bmp")
@@ -867,6 +870,15 @@ def cmd_board(args, out: Output) -> int:
     c, r = args.pattern
     out.info(f"wrote {output}: {c}x{r} inner corners ({c + 1}x{r + 1} squares) of {square:g} {unit} on "
              f"{args.page}; print at 100 % scale and measure a square")
+    mm = square * UNITS_MM[unit]
+    if mm < MIN_PRINTED_SQUARE_MM:
+        out.warn(f"squares of {mm:g} mm are small for a printed target: toner spread and paper texture are a "
+                 f"larger part of them, and the camera must be close; {MIN_PRINTED_SQUARE_MM:g} mm or more is safer")
+    if (c + r) % 2 == 0:
+        turns = "90 or 180 degrees" if c == r else "180 degrees"
+        out.warn(f"a {c}x{r} board looks the same turned by {turns}, so its corners cannot be numbered the same "
+                 "way in every photo: harmless for one camera's intrinsics (each view's pose absorbs it), not for "
+                 f"board poses compared across photos or cameras; {c}x{r - 1} inner corners would be unambiguous")
     return EXIT_OK
 
 
