@@ -233,25 +233,51 @@ def find_images(paths, warn=None) -> list[Path]:
 def _distinct_files(files):
     """(files without repeats, [(repeat, the file it repeats)]): the same
     file (device and inode, so also through hard and symbolic links) or the
-    same bytes (compared only among files of equal size)."""
-    unique, again, by_inode, by_size = [], [], {}, {}
+    same bytes. Contents are compared only between files of equal size and
+    equal first and last 64 KiB, so each file is read once at most in part
+    (photos of one camera often have equal sizes: uncompressed formats
+    always). A file that cannot be read here is kept (the decoder names it)."""
+    unique, again, by_inode, by_sample = [], [], {}, {}
     for f in files:
-        st = f.stat()
-        first = by_inode.setdefault((st.st_dev, st.st_ino), f)
-        if first is not f:
-            again.append((f, first))
+        try:
+            st = f.stat()
+            first = by_inode.setdefault((st.st_dev, st.st_ino), f)
+            if first is not f:
+                again.append((f, first))
+                continue
+            same = by_sample.setdefault((st.st_size, _head_and_tail(f, st.st_size)), [])
+            twin = next((g for g in same if _same_bytes(f, g)), None)
+        except OSError:
+            unique.append(f)
             continue
-        same_size = by_size.setdefault(st.st_size, [])
-        data = None
-        for other in same_size:
-            data = f.read_bytes() if data is None else data
-            if other.read_bytes() == data:
-                again.append((f, other))
-                break
+        if twin is not None:
+            again.append((f, twin))
         else:
-            same_size.append(f)
+            same.append(f)
             unique.append(f)
     return unique, again
+
+
+def _head_and_tail(path: Path, size: int, n: int = 1 << 16) -> bytes:
+    """A digest of the first and last ``n`` bytes of a file."""
+    import hashlib
+
+    with open(path, "rb") as fh:
+        h = hashlib.blake2b(fh.read(n), digest_size=16)
+        if size > n:
+            fh.seek(max(n, size - n))
+            h.update(fh.read(n))
+    return h.digest()
+
+
+def _same_bytes(a: Path, b: Path, chunk: int = 1 << 20) -> bool:
+    with open(a, "rb") as fa, open(b, "rb") as fb:
+        while True:
+            x, y = fa.read(chunk), fb.read(chunk)
+            if x != y:
+                return False
+            if not x:
+                return True
 
 
 # --------------------------------------------------------------------------
