@@ -186,13 +186,13 @@ def _alpha(text: str) -> float:
     return a
 
 
-def find_images(paths, warn=None) -> list[Path]:
+def find_images(paths, warn=None, *, copies: bool = True) -> list[Path]:
     """Image files among ``paths``: files as given, folders listed
     (not recursively, sorted) for .jpg .jpeg .png .tif .tiff .bmp (any case).
-    A file reached twice (the same path, a link to it, or a byte-identical
-    copy) counts once, so that no photo weighs double; ``warn(message)`` is
-    told which, and about photos in formats camcal does not read (.webp,
-    .heic, raw files...).
+    A file reached twice (the same path, a link to it, or with ``copies``
+    a byte-identical copy) counts once, so that no photo weighs double;
+    ``warn(message)`` is told which, and about photos in formats camcal does
+    not read (.webp, .heic, raw files...).
 
     Raises :class:`CliError` (exit 3) naming where it looked if there are none.
 
@@ -221,16 +221,17 @@ def find_images(paths, warn=None) -> list[Path]:
         where = ", ".join(str(p) for p in paths)
         raise CliError(f"no images found in {where} (looked for {' '.join(IMAGE_SUFFIXES)}, any case; "
                        "folders are not searched recursively)", EXIT_INPUT)
-    unique, again = _distinct_files(found)
+    unique, again = _distinct_files(found, copies)
     if warn is not None and again:
         shown = "; ".join(f"{f.name} is {first.name}" for f, first in again[:5])
         more = f" and {len(again) - 5} more" if len(again) > 5 else ""
-        warn(f"{len(again)} of the {len(found)} image paths are a file already listed (the same path, a link or "
-             f"a byte-identical copy: {shown}{more}); each photo is used once: {len(unique)} images")
+        kinds = "the same path, a link or a byte-identical copy" if copies else "the same path or a link"
+        warn(f"{len(again)} of the {len(found)} image paths are a file already listed ({kinds}: {shown}{more}); "
+             f"each photo is used once: {len(unique)} images")
     return unique
 
 
-def _distinct_files(files):
+def _distinct_files(files, copies: bool = True):
     """(files without repeats, [(repeat, the file it repeats)]): the same
     file (device and inode, so also through hard and symbolic links) or the
     same bytes. Contents are compared only between files of equal size and
@@ -244,6 +245,9 @@ def _distinct_files(files):
             first = by_inode.setdefault((st.st_dev, st.st_ino), f)
             if first is not f:
                 again.append((f, first))
+                continue
+            if not copies:
+                unique.append(f)
                 continue
             same = by_sample.setdefault((st.st_size, _head_and_tail(f, st.st_size)), [])
             twin = next((g for g in same if _same_bytes(f, g)), None)
@@ -790,7 +794,7 @@ def cmd_undistort(args, out: Output) -> int:
 
     from . import io
 
-    files = find_images(args.images, out.warn)
+    files = find_images(args.images, out.warn, copies=False)  # each copy gets its own output
     outdir = Path(args.output)
     if outdir.exists() and not outdir.is_dir():
         raise CliError(f"-o {outdir}: exists and is not a folder; give a folder for the undistorted images", EXIT_INPUT)
