@@ -233,23 +233,36 @@ def find_images(paths, warn=None, *, copies: bool = True) -> list[Path]:
 
 def _distinct_files(files, copies: bool = True):
     """(files without repeats, [(repeat, the file it repeats)]): the same
-    file (device and inode, so also through hard and symbolic links) or the
-    same bytes. Contents are compared only between files of equal size and
-    equal first and last 64 KiB, so each file is read once at most in part
-    (photos of one camera often have equal sizes: uncompressed formats
-    always). A file that cannot be read here is kept (the decoder names it)."""
-    unique, again, by_inode, by_sample = [], [], {}, {}
+    file (device and inode, so also through hard and symbolic links) or,
+    with ``copies``, the same bytes. Contents are compared only between
+    files of equal size (photos of one camera often have equal sizes:
+    uncompressed formats always) and equal first and last 64 KiB, so a file
+    is read at most once in part unless it has a likely twin. A file that
+    cannot be read here is kept (the decoder names it)."""
+    again, by_inode, kept = [], {}, []
     for f in files:
         try:
             st = f.stat()
-            first = by_inode.setdefault((st.st_dev, st.st_ino), f)
-            if first is not f:
-                again.append((f, first))
-                continue
-            if not copies:
-                unique.append(f)
-                continue
-            same = by_sample.setdefault((st.st_size, _head_and_tail(f, st.st_size)), [])
+        except OSError:
+            kept.append((f, None))
+            continue
+        first = by_inode.setdefault((st.st_dev, st.st_ino), f)
+        if first is not f:
+            again.append((f, first))
+        else:
+            kept.append((f, st.st_size))
+    if not copies:
+        return [f for f, _ in kept], again
+    sizes = {}
+    for f, size in kept:
+        sizes[size] = sizes.get(size, 0) + 1
+    unique, seen = [], {}
+    for f, size in kept:
+        if size is None or sizes[size] < 2:
+            unique.append(f)
+            continue
+        try:
+            same = seen.setdefault((size, _head_and_tail(f, size)), [])
             twin = next((g for g in same if _same_bytes(f, g)), None)
         except OSError:
             unique.append(f)
