@@ -455,6 +455,19 @@ def test_undistort(tmp_path):
     np.testing.assert_allclose(pinhole.K, camcal.new_camera_matrix(cal.K, cal.dist, (640, 480), 0.5,
                                                                    model=cal.model), rtol=1e-12)
     assert main(["undistort", str(cam), str(image), "-o", str(out)]) == 4
+    # More images into the same folder with the same camera: fine; with
+    # another alpha (another camera): refused before any image is written.
+    second = sorted(src.glob("*.jpg"))[1]
+    assert main(["undistort", str(cam), str(second), "-o", str(out), "--alpha", "0.5"]) == 0
+    assert (out / (second.stem + ".png")).exists()
+    third = sorted(src.glob("*.jpg"))[2]
+    assert main(["undistort", str(cam), str(third), "-o", str(out), "--alpha", "0.2"]) == 4
+    assert not (out / (third.stem + ".png")).exists()
+    # A folder in the way of an output: refused before any work, also with --force.
+    (out / (third.stem + ".png")).mkdir()
+    fourth = sorted(src.glob("*.jpg"))[3]
+    assert main(["undistort", str(cam), str(fourth), str(third), "-o", str(out), "--force"]) == 3
+    assert not (out / (fourth.stem + ".png")).exists()
 
 
 def test_debug_shows_the_traceback(tmp_path, capsys):

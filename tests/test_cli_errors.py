@@ -168,6 +168,28 @@ def test_a_photo_reached_twice_counts_once_and_is_said(tmp_path):
     (tmp_path / "z copy.png").write_bytes(b"x")
     assert find_images([tmp_path], said.append) == [tmp_path / "a.png", tmp_path / "b.png"]
     assert "z copy.png is a.png" in said[0] and "hard.png is a.png" in said[0]
+    said.clear()
+    find_images([tmp_path / "b.png", tmp_path / "b.png"], said.append)
+    assert f"{tmp_path / 'b.png'} given twice" in said[0]
+
+
+def test_an_inode_of_zero_is_no_identity(tmp_path, monkeypatch):
+    # Some network and FUSE file systems report st_ino 0 for every file.
+    import os
+    from pathlib import Path
+
+    from camcal.cli import find_images
+
+    for name in ("a.png", "b.png", "c.png"):
+        (tmp_path / name).write_bytes(name.encode())
+    real = Path.stat
+
+    def zero_inode(self, **kw):
+        st = real(self, **kw)
+        return os.stat_result((st.st_mode, 0, st.st_dev) + tuple(st)[3:])
+
+    monkeypatch.setattr(Path, "stat", zero_inode)
+    assert len(find_images([tmp_path])) == 3
 
 
 def test_photos_camcal_cannot_read_are_named(tmp_path):

@@ -145,6 +145,14 @@ def test_least_bad_is_the_simplest_close_to_the_best(monkeypatch):
     best, table = select_model([], [], (1280, 960), candidates=list(fits))
     assert best == "radial3"
     assert "simplest close to the best" in next(r["note"] for r in table if r["chosen"])
+    # A simpler fit close in score but far worse in RMS: not taken.
+    fits["radial3"] = (0.0578 * sel.FALLBACK_RMS * 1.1, 1.3, 0.1)
+    assert select_model([], [], (1280, 960), candidates=list(fits))[0] == "brown5"
+    # A best fit without an RMS: still a choice, not a crash.
+    nan = float("nan")
+    saved, fits["thin_prism12"] = fits["thin_prism12"], (nan, 1.24, 0.2)
+    assert select_model([], [], (1280, 960), candidates=list(fits))[0] in fits
+    fits["thin_prism12"] = saved
     # A simpler fit further from the best score than FALLBACK_SCORE: the best.
     fits["radial3"] = (0.0578, 1.24 * sel.FALLBACK_SCORE * 1.01, 0.1)
     fits["brown5"] = (0.0576, 1.24 * sel.FALLBACK_SCORE * 1.01, 0.1)

@@ -88,7 +88,7 @@ def test_corners_removed_at_the_image_corners_suggest_a_richer_model():
     size = (1280, 960)
     outer = [{"uv": [10.0, 12.0]}, {"uv": [1270.0, 950.0]}, {"uv": [5.0, 940.0]}]
     inner = [{"uv": [640.0, 480.0]}, {"uv": [700.0, 300.0]}]
-    assert "3 of the 5 removed corners are near the image corners" in edge_hint(outer + inner, size, "brown5")
+    assert "3 of the 5 removed corners are far from the image centre" in edge_hint(outer + inner, size, "brown5")
     assert "--model rational8 or fisheye4" in edge_hint(outer, size, "radial3")
     assert edge_hint(outer[:1], size, "brown5") == ""            # one corner proves nothing
     assert edge_hint(outer[:2] + inner * 2, size, "brown5") == ""  # most removed corners are inside

@@ -223,12 +223,19 @@ def find_images(paths, warn=None, *, copies: bool = True) -> list[Path]:
                        "folders are not searched recursively)", EXIT_INPUT)
     unique, again = _distinct_files(found, copies)
     if warn is not None and again:
-        shown = "; ".join(f"{f.name} is {first.name}" for f, first in again[:5])
+        shown = "; ".join(_repeat(f, first) for f, first in again[:5])
         more = f" and {len(again) - 5} more" if len(again) > 5 else ""
         kinds = "the same path, a link or a byte-identical copy" if copies else "the same path or a link"
         warn(f"{len(again)} of the {len(found)} image paths are a file already listed ({kinds}: {shown}{more}); "
              f"each photo is used once: {len(unique)} images")
     return unique
+
+
+def _repeat(f: Path, first: Path) -> str:
+    """How a repeated path is named: by file name, unless that is ambiguous."""
+    if f == first:
+        return f"{f} given twice"
+    return f"{f.name} is {first.name}" if f.name != first.name else f"{f} is {first}"
 
 
 def _distinct_files(files, copies: bool = True):
@@ -246,7 +253,8 @@ def _distinct_files(files, copies: bool = True):
         except OSError:
             kept.append((f, None))
             continue
-        first = by_inode.setdefault((st.st_dev, st.st_ino), f)
+        # (an inode of 0 is no identity: some network and FUSE file systems)
+        first = by_inode.setdefault((st.st_dev, st.st_ino), f) if st.st_ino else f
         if first is not f:
             again.append((f, first))
         else:
@@ -401,6 +409,9 @@ def _check_outputs(paths, force: bool, *, in_new_dir: bool = False) -> None:
         if p is None:
             continue
         if in_new_dir:
+            if p.is_dir():
+                raise _files.OutputNotWritableError(f"cannot write {p}: it is a folder; move it or choose another "
+                                                    "output folder")
             if p.exists() and not force:
                 raise _files.OutputExistsError(f"{p} exists; pass --force to overwrite it")
             if p.parent not in probed:  # the folder may not exist yet: its nearest parent is probed
@@ -807,18 +818,22 @@ def cmd_undistort(args, out: Output) -> int:
 
     from . import io
 
-    files = find_images(args.images, out.warn, copies=False)  # each copy gets its own output
+    files = find_images(args.images, out.warn, copies=False)  # a byte-identical copy gets its own output
     outdir = Path(args.output)
     if outdir.exists() and not outdir.is_dir():
         raise CliError(f"-o {outdir}: exists and is not a folder; give a folder for the undistorted images", EXIT_INPUT)
     targets = [outdir / f"{f.stem}.png" for f in files]
     _no_collisions(files, targets)
     camera_file = outdir / UNDISTORTED_CAMERA
-    _check_outputs(targets + [camera_file], args.force, in_new_dir=True)
+    _check_outputs(targets, args.force, in_new_dir=True)
+    _check_outputs([camera_file], True, in_new_dir=True)  # may exist: checked against the new camera below
     calib = io.load(args.calibration)
     api = _api()
     _need(api, "new_camera_matrix", "undistort_image", "read_image_native")
     new_K, view = _undistorted_camera(api, calib, args)
+    if camera_file.exists() and not args.force and not _same_camera(io, camera_file, new_K, calib.image_size):
+        raise _files.OutputExistsError(f"{camera_file} holds another camera (another calibration, --alpha or "
+                                       "--fov); pass --force to replace it, or choose another -o")
     outdir.mkdir(parents=True, exist_ok=True)
     written, failed = 0, 0
     unreadable = tuple(e for e in (_exception(api, "ImageError"), OSError) if e is not None)
@@ -847,11 +862,24 @@ def cmd_undistort(args, out: Output) -> int:
     pinhole = io._bare_calibration(args.calibration, model="none", image_size=tuple(calib.image_size),
                                    K=np.asarray(new_K, dtype=float), dist=np.zeros(0))
     pinhole.stop_reason = f"the camera of images undistorted from {Path(args.calibration).name} ({view})"
-    io.save(pinhole, camera_file, force=args.force)
+    io.save(pinhole, camera_file, force=True)  # absent, the same camera, or --force (checked above)
     out.info(f"wrote {written} undistorted images to {outdir}/ ({view})")
     out.info("new camera matrix: " + np.array2string(new_K, precision=8, suppress_small=True).replace("\n", "")
              + f" (in {camera_file.name})")
     return EXIT_OK
+
+
+def _same_camera(io, path: Path, K, image_size) -> bool:
+    """Whether the undistorted-camera file at ``path`` holds this camera
+    (so that more images can be undistorted into the same folder)."""
+    import numpy as np
+
+    try:
+        old = io.load(path)
+    except Exception:  # not a calibration: a different file, not to overwrite
+        return False
+    return (old.model == "none" and tuple(old.image_size) == tuple(image_size)
+            and np.allclose(old.K, K, rtol=1e-12, atol=0.0))
 
 
 def _no_collisions(files, targets) -> None:
@@ -921,7 +949,8 @@ def cmd_board(args, out: Output) -> int:
         turns = "90 or 180 degrees" if c == r else "180 degrees"
         out.warn(f"a {c}x{r} board looks the same turned by {turns}, so its corners cannot be numbered the same "
                  "way in every photo: harmless for one camera's intrinsics (each view's pose absorbs it), not for "
-                 f"board poses compared across photos or cameras; {c}x{r - 1} inner corners would be unambiguous")
+                 f"board poses compared across photos or cameras; {c}x{r - 1 if r > 2 else r + 1} inner corners "
+                 "would be unambiguous")
     return EXIT_OK
 
 

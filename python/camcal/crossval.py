@@ -178,8 +178,9 @@ def compare(cal_a: Calibration, cal_b: Calibration, *, grid=(40, 30), distance=N
     (inside the covered area), ``joint_ratio``, ``joint_limit`` and
     ``joint_modes`` (the whitened test below), ``structure`` (the larger
     :func:`residual_structure` ratio of the two, when they hold residuals),
-    ``noise_known`` (whether both hold the uncertainty: OpenCV / ROS files
-    carry none; then the difference is still given, the ratios are NaN, and
+    ``noise_known`` (whether both hold the uncertainty: a ROS file, or an
+    OpenCV file without poses and corners, carries none (an OpenCV file
+    with them gets it by re-solving); then the difference is still given, the ratios are NaN, and
     the two count as consistent only when their projections are identical
     to :data:`IDENTICAL_PX`), ``consistent`` (bool) and ``verdict`` (plain
     words). A ratio above

@@ -183,8 +183,9 @@ def print_judgement(out, calib, names=None, unit: str = "") -> None:
         for line in r.lines(names)[:30]:
             out.info("  " + line)
         if len(r.lines(names)) > 30:
-            out.info(f"  ... and {len(r.lines(names)) - 30} more (all in the model file's meta.outliers)")
-        if r.hint:
+            out.info(f"  ... and {len(r.lines(names)) - 30} more (all of them in a camcal JSON's meta.outliers and "
+                     "in the --report)")
+        if r.hint and (meta.get("options") or {}).get("model") != "auto":  # auto has compared the models
             out.warn(r.hint)
     cv = meta.get("cross_validation")
     if cv:

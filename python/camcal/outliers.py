@@ -111,8 +111,8 @@ _SIMPLE_MODELS = ("none", "radial3", "brown5")
 
 
 def edge_hint(removed, image_size, model: str) -> str:
-    """A note when most removed corners (at least 2) lie in the image's
-    corners (beyond 75% of the half-diagonal from the centre): where a
+    """A note when most removed corners (at least 2) lie far from the
+    image centre (beyond 75% of the half-diagonal): where a
     lens model that is too simple fails first. Outlier rejection would
     otherwise hide the model's error as bad corners. Empty otherwise."""
     if model not in _SIMPLE_MODELS:
@@ -123,9 +123,9 @@ def edge_hint(removed, image_size, model: str) -> str:
     outer = int(np.count_nonzero(radius > 0.75))
     if outer < 2 or outer * 2 < len(uv):
         return ""
-    return (f"{outer} of the {len(uv)} removed corners are near the image corners, where a lens model that is too "
-            f"simple fails first: if they are detected right (camcal detect --draw), try --model rational8 or "
-            "fisheye4 (--model auto compares them)")
+    return (f"{outer} of the {len(uv)} removed corners are far from the image centre (its outer quarter), where a "
+            "lens model that is too simple fails first: if they are detected right (camcal detect --draw), try "
+            "--model rational8 or fisheye4 (--model auto compares them)")
 
 
 def _residuals(obj, img, rvec, tvec, K, dist, model):

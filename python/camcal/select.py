@@ -160,13 +160,18 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
 
         # A fit with undetermined parameters never beats a determined one.
         pool = [r for r in scored if not r["undetermined"]] or scored
-        least = min(pool, key=lambda r: (score(r), len(r["undetermined"]), r["parameters"]))
+        def rms(r):
+            return r["rms"] if math.isfinite(r["rms"]) else math.inf
+
+        least = min(pool, key=lambda r: (score(r), len(r["undetermined"]), r["parameters"], rms(r)))
+        if not math.isfinite(score(least)):  # nothing could be judged: the best fit
+            least = min(pool, key=lambda r: (rms(r), r["parameters"]))
         # No model explains the data to the noise: parameters beyond the
         # simplest near-best fit only chase what is left (and are poorly
         # determined), so the fewest parameters among the fits close to the
         # best in both the score and the RMS.
-        near = [r for r in pool if score(r) <= FALLBACK_SCORE * score(least) and r["rms"] <= FALLBACK_RMS * least["rms"]]
-        best = min(near, key=lambda r: (r["parameters"], score(r)))
+        near = [r for r in pool if score(r) <= FALLBACK_SCORE * score(least) and rms(r) <= FALLBACK_RMS * rms(least)]
+        best = min(near, key=lambda r: (r["parameters"], score(r))) if near else least
         best["note"] += " (no model passed; the simplest close to the best)"
     best["chosen"] = True
     if passing:
