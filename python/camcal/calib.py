@@ -22,7 +22,7 @@ import numpy as np
 from . import _camcal
 from ._arrays import as_count, as_matrix3, as_points
 from .calibration import DIST_LENGTH, PARAMETER_NAMES, Calibration
-from .errors import InvalidInputError
+from .errors import DegenerateError, InvalidInputError
 from .models import resolve
 
 
@@ -149,6 +149,9 @@ def calibrate(
         w, h = (float(v) for v in image_size)
     except (TypeError, ValueError):
         raise InvalidInputError(f"image_size must be (width, height), got {image_size!r}") from None
+    if not (w >= 1 and h >= 1 and w == int(w) and h == int(h)):
+        raise InvalidInputError(f"image_size must be (width, height) in whole pixels, got {image_size!r}")
+    _check_views(img, w, h)
     if model not in DIST_LENGTH:
         raise InvalidInputError(f"unknown model {model!r}; use one of {', '.join(DIST_LENGTH)}")
     fixed = []
@@ -176,6 +179,28 @@ def calibrate(
     iterations = as_count(max_iterations, "max_iterations", minimum=1)
     r = _camcal.calibrate(obj, img, (w, h), model, fixed, bool(estimate_skew), ratio, guess_k, guess_d, iterations)
     return _to_calibration(r, model, (int(round(w)), int(round(h))), obj, img, dict(fixed), estimate_skew, ratio)
+
+
+def _check_views(img, w: float, h: float) -> None:
+    """Refuse corners far outside ``image_size`` (a size given as (height,
+    width), e.g. ``gray.shape``) and views given twice (a repeated view adds
+    no information but makes the uncertainties look smaller)."""
+    import numpy as np
+
+    pts = [p[np.isfinite(p).all(axis=1)] for p in img]
+    pts = np.concatenate(pts) if pts else np.zeros((0, 2))
+    if len(pts):
+        (u0, v0), (u1, v1) = pts.min(axis=0), pts.max(axis=0)
+        if u0 < -0.25 * w or v0 < -0.25 * h or u1 > 1.25 * w or v1 > 1.25 * h:  # (synthetic sets may overhang)
+            raise InvalidInputError(
+                f"image_points reach u = {u0:.0f}..{u1:.0f}, v = {v0:.0f}..{v1:.0f}, far outside image_size "
+                f"{w:g} x {h:g}: pass (width, height), e.g. gray.shape[::-1] for a numpy image")
+    seen = {}
+    for i, p in enumerate(img):
+        j = seen.setdefault(np.ascontiguousarray(p).tobytes(), i)
+        if j != i:
+            raise DegenerateError(f"image_points views {j} and {i} are the same corners: each view must show the "
+                                  "board in another pose (drop the repeat)")
 
 
 def _to_calibration(r, model, image_size, obj, img, fixed, estimate_skew, ratio):

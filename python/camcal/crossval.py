@@ -179,8 +179,9 @@ def compare(cal_a: Calibration, cal_b: Calibration, *, grid=(40, 30), distance=N
     ``joint_modes`` (the whitened test below), ``structure`` (the larger
     :func:`residual_structure` ratio of the two, when they hold residuals),
     ``noise_known`` (whether both hold the uncertainty: a ROS file, or an
-    OpenCV file without poses and corners, carries none (an OpenCV file
-    with them gets it by re-solving); then the difference is still given, the ratios are NaN, and
+    OpenCV file without poses, corners and the board's size, carries none;
+    an OpenCV file with them, as ``camcal calibrate`` writes it, gets it by
+    re-solving; then the difference is still given, the ratios are NaN, and
     the two count as consistent only when their projections are identical
     to :data:`IDENTICAL_PX`), ``consistent`` (bool) and ``verdict`` (plain
     words). A ratio above
@@ -199,6 +200,15 @@ def compare(cal_a: Calibration, cal_b: Calibration, *, grid=(40, 30), distance=N
     >>> res["verdict"]                                                        # doctest: +SKIP
     'consistent: the two calibrations differ by no more than their noise explains'
     """
+    for name, cal in (("cal_a", cal_a), ("cal_b", cal_b)):
+        if not isinstance(cal, Calibration):
+            raise InvalidInputError(f"{name} must be a Calibration (camcal.calibrate or camcal.load), got "
+                                    f"{type(cal).__name__}")
+    with np.errstate(divide="ignore", invalid="ignore"):  # NaN where a file has no uncertainty
+        return _compare(cal_a, cal_b, grid, distance)
+
+
+def _compare(cal_a, cal_b, grid, distance) -> dict:
     if tuple(cal_a.image_size) != tuple(cal_b.image_size):
         raise InvalidInputError(f"the calibrations have different image sizes ({cal_a.image_size[0]}x"
                                 f"{cal_a.image_size[1]} and {cal_b.image_size[0]}x{cal_b.image_size[1]})")

@@ -101,7 +101,7 @@ def detect_chessboards(images, pattern, *, allow_partial=False):
     """:func:`detect_chessboard` over many images, in parallel (the GIL is
     released). Returns one Detection or None per image."""
     cols, rows = _pattern(pattern)
-    if isinstance(images, np.ndarray) and (images.ndim == 2 or (images.ndim == 3 and images.shape[-1] == 3)):
+    if isinstance(images, np.ndarray) and (images.ndim == 2 or (images.ndim == 3 and images.shape[-1] in (3, 4))):
         raise InvalidInputError(
             f"images is one image of shape {images.shape}; pass a list of images (or use detect_chessboard)"
         )
@@ -121,6 +121,8 @@ def detect_chessboard_files(paths, pattern, *, allow_partial=False):
     Each Detection has an ``image_size`` attribute ``(width, height)``.
     """
     cols, rows = _pattern(pattern)
+    if isinstance(paths, (str, Path)):  # one path, not its characters
+        paths = [paths]
     return _file_results(_camcal.detect_chessboard_files([str(Path(p)) for p in paths], (cols, rows),
                                                          bool(allow_partial)))
 

@@ -159,7 +159,7 @@ def capture_guidance(calibration: Calibration, *, store: bool = True) -> list[Gu
         out.append(GuidanceWarning(
             "tilt",
             f"only {tilted} of {n_views} views tilt the board by {MIN_TILT_DEG:.0f} degrees or more (largest "
-            f"{float(np.max(obs['tilts_deg'])):.0f}): with the board facing the camera the focal length and the "
+            f"{math.floor(10 * float(np.max(obs['tilts_deg']))) / 10:.1f}): with the board facing the camera the focal length and the "
             "board distance cannot be separated; tilt the board 30-45 degrees in several views"))
     cells = obs["cells"]
     few = max(MIN_CELL_CORNERS, MIN_CELL_SHARE * float(cells.sum()))

@@ -183,6 +183,14 @@ def reject_outliers(object_points, image_points, image_size, *, alpha: float = 1
     img = [np.asarray(p, dtype=np.float64).reshape(-1, 2) for p in image_points]
     if len(obj) != len(img):
         raise InvalidInputError(f"object_points has {len(obj)} views, image_points {len(img)}")
+    for i, (o, p) in enumerate(zip(obj, img)):
+        if len(o) != len(p):
+            raise InvalidInputError(f"view {i}: object_points has {len(o)} points, image_points {len(p)}; each "
+                                    "corner needs its board point")
+    if not (0.0 < float(alpha) < 1.0):
+        raise InvalidInputError(f"alpha (the false-alarm probability for the whole set) must be in (0, 1), got {alpha}")
+    if k is not None and not (math.isfinite(float(k)) and float(k) > 0):
+        raise InvalidInputError(f"k (the threshold in robust sigmas) must be positive, got {k}")
     n_total = sum(len(p) for p in img)
     kk = threshold_factor(n_total, alpha) if k is None else float(k)
     masks = [np.ones(len(p), dtype=bool) for p in img]

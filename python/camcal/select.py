@@ -96,6 +96,8 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
     from .calib import calibrate
 
     kw = {k: v for k, v in kw.items() if k != "model"}
+    if isinstance(candidates, str):  # one name, not its letters
+        candidates = [candidates]
     if candidates is None:
         candidates = [m for m in DEFAULT_CANDIDATES if m in MODEL_PARAMETERS]
         candidates += [m for m in MODEL_PARAMETERS if m not in candidates]

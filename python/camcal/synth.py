@@ -11,12 +11,15 @@ are exact to the sampling of the area integral.
 
 from __future__ import annotations
 
+import contextlib
+import re
+
 import numpy as np
 
 from . import _camcal
 from ._arrays import as_count, as_matrix3, as_size, as_vector
 from .calib import _pattern
-from .errors import InvalidInputError
+from .errors import CamcalError, InvalidInputError
 from .models import resolve
 
 #: The built-in camera of the demo and of the tests: a 1280 x 960 camera
@@ -92,10 +95,11 @@ def render_chessboard(
         "gradient": float(gradient), "gradient_angle": float(gradient_angle), "black": int(black),
         "white": int(white), "background": level, "seed": int(seed),
     }
-    return _camcal.render_chessboard(
-        (cols, rows), float(square), float(margin), (w, h), as_matrix3(K, "K"), d, model,
-        as_vector(rvec, 3, "rvec"), as_vector(tvec, 3, "tvec"), _Look(look),
-    )
+    with _python_names():
+        return _camcal.render_chessboard(
+            (cols, rows), float(square), float(margin), (w, h), as_matrix3(K, "K"), d, model,
+            as_vector(rvec, 3, "rvec"), as_vector(tvec, 3, "tvec"), _Look(look),
+        )
 
 
 class _Look(dict):
@@ -124,10 +128,30 @@ def random_poses(pattern, square, image_size, K, dist, count, *, model=None, max
         fill = Km[0, 0] * (cols + 1) * square / image_size[0]
         distance = (1.2 * fill, 3.0 * fill)
     w, h = image_size
-    return _camcal.random_poses(
-        (cols, rows), float(square), (w, h), Km, d, model, int(count), float(max_tilt),
-        (float(distance[0]), float(distance[1])), float(margin), int(seed),
-    )
+    with _python_names():
+        return _camcal.random_poses(
+            (cols, rows), float(square), (w, h), Km, d, model, int(count), float(max_tilt),
+            (float(distance[0]), float(distance[1])), float(margin), int(seed),
+        )
+
+
+#: The renderer's parameter names (in its messages) and this module's.
+_NAMES = {"blur_sigma": "blur", "noise_sigma": "noise", "distance_range": "distance", "max_tilt_deg": "max_tilt",
+          "margin_px": "margin"}
+
+
+@contextlib.contextmanager
+def _python_names():
+    """Errors of the compiled renderer, with the arguments named as here."""
+    try:
+        yield
+    except CamcalError as exc:
+        message = str(exc)
+        for rust, python in _NAMES.items():
+            message = re.sub(rf"\b{rust}\b", python, message)
+        if message == str(exc):
+            raise
+        raise type(exc)(message) from None
 
 
 def render_dataset(count=12, pattern=(9, 6), square=0.03, *, camera=None, max_tilt=45.0, blur=0.7, noise=1.5,

@@ -1,0 +1,73 @@
+"""Bad input to the Python API: an error that names the argument and says
+what to do (found by a user review of the API)."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+import camcal
+from judge_sets import SIZE, good_set
+
+
+@pytest.fixture(scope="module")
+def views():
+    obj, img, _ = good_set(noise=0.2, seed=2, n_rounds=1)
+    return obj, img
+
+
+def test_image_size_given_as_height_width_is_refused(views):
+    obj, img = views
+    with pytest.raises(camcal.InvalidInputError, match=r"far outside image_size .*\(width, height\)"):
+        camcal.calibrate(obj, img, (100, 100))
+    with pytest.raises(camcal.InvalidInputError, match="whole pixels"):
+        camcal.calibrate(obj, img, (SIZE[0] + 0.7, SIZE[1]))
+    assert camcal.calibrate(obj, img, SIZE).image_size == SIZE
+
+
+@pytest.mark.parametrize("model", ["brown5", "fisheye4", "double_sphere"])
+def test_a_view_given_twice_is_refused_for_every_model(views, model):
+    obj, img = views
+    with pytest.raises(camcal.DegenerateError, match="views 0 and 3 are the same corners"):
+        camcal.calibrate(obj[:3] + [obj[0]], img[:3] + [img[0]], SIZE, model=model)
+
+
+def test_outlier_arguments_are_checked(views):
+    obj, img = views
+    with pytest.raises(camcal.InvalidInputError, match=r"alpha .* must be in \(0, 1\)"):
+        camcal.reject_outliers(obj, img, SIZE, alpha=0)
+    with pytest.raises(camcal.InvalidInputError, match="k .* must be positive"):
+        camcal.reject_outliers(obj, img, SIZE, k=-1)
+    with pytest.raises(camcal.InvalidInputError, match="view 1: object_points has 54 points, image_points 53"):
+        camcal.reject_outliers(obj[:1] + [obj[1][:54]] + obj[2:], img[:1] + [img[1][:53]] + img[2:], SIZE)
+
+
+def test_one_name_or_path_is_not_its_letters(views, tmp_path):
+    obj, img = views
+    best, table = camcal.select_model(obj, img, SIZE, "brown5")
+    assert best == "brown5" and [r["model"] for r in table] == ["brown5"]
+    missing = tmp_path / "x.jpg"
+    (result,) = camcal.detect_chessboard_files(str(missing), (9, 6))
+    assert isinstance(result, camcal.ImageError) and "x.jpg" in str(result)
+    with pytest.raises(camcal.InvalidInputError, match="pass a list of images"):
+        camcal.detect_chessboards(np.zeros((48, 64, 4), np.uint8), (9, 6))
+
+
+def test_compare_checks_its_arguments_and_warns_nothing(views, tmp_path):
+    obj, img = views
+    cal = camcal.calibrate(obj, img, SIZE)
+    with pytest.raises(camcal.InvalidInputError, match="cal_b must be a Calibration"):
+        camcal.compare(cal, "b.json")
+    cal.save(tmp_path / "b_ros.yaml")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        res = camcal.compare(cal, camcal.load(tmp_path / "b_ros.yaml"))
+    assert not res["noise_known"]
+
+
+def test_renderer_errors_name_the_python_arguments():
+    K = np.array([[800.0, 0, 320], [0, 800, 240], [0, 0, 1]])
+    with pytest.raises(camcal.InvalidInputError, match=r"^max_tilt must"):
+        camcal.synth.random_poses((9, 6), 0.03, (640, 480), K, np.zeros(5), 5, max_tilt=-5)
+    with pytest.raises(camcal.InvalidInputError, match=r"^margin must"):
+        camcal.synth.random_poses((9, 6), 0.03, (640, 480), K, np.zeros(5), 5, margin=-3)
