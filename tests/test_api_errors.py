@@ -71,3 +71,16 @@ def test_renderer_errors_name_the_python_arguments():
         camcal.synth.random_poses((9, 6), 0.03, (640, 480), K, np.zeros(5), 5, max_tilt=-5)
     with pytest.raises(camcal.InvalidInputError, match=r"^margin must"):
         camcal.synth.random_poses((9, 6), 0.03, (640, 480), K, np.zeros(5), 5, margin=-3)
+
+
+@pytest.mark.parametrize("call", [
+    lambda: camcal.rodrigues([np.nan, 0, 0]),
+    lambda: camcal.rotation_to_rodrigues(np.full((3, 3), np.inf)),
+    lambda: camcal.euler_to_matrix([0, np.nan, 0]),
+    lambda: camcal.matrix_to_euler(np.full((3, 3), np.nan)),
+    lambda: camcal.nearest_rotation(np.full((3, 3), np.nan)),
+    lambda: camcal.rotation_2d(np.inf),
+])
+def test_rotations_of_nan_are_refused(call):
+    with pytest.raises(camcal.InvalidInputError, match="NaN or inf"):
+        call()

@@ -22,7 +22,8 @@ def as_points(a, width: int, name: str) -> np.ndarray:
 
 
 def as_batch(a, shape: tuple[int, ...], name: str) -> tuple[np.ndarray, bool]:
-    """``a`` as float64 ``(n, *shape)``, and whether it was a single item."""
+    """``a`` as float64 ``(n, *shape)``, and whether it was a single item;
+    NaN or inf entries are refused (a rotation of them is no rotation)."""
     try:
         arr = np.ascontiguousarray(a, dtype=np.float64)
     except (TypeError, ValueError) as e:
@@ -32,6 +33,9 @@ def as_batch(a, shape: tuple[int, ...], name: str) -> tuple[np.ndarray, bool]:
         arr = arr.reshape((1, *shape))
     if arr.shape[1:] != shape:
         raise InvalidInputError(f"{name} must have shape {shape} or (n, *{shape}), got {arr.shape}")
+    bad = ~np.isfinite(arr).all(axis=tuple(range(1, arr.ndim)))
+    if bad.any():
+        raise InvalidInputError(f"{name} holds NaN or inf (item {int(np.flatnonzero(bad)[0])})")
     return arr, single
 
 

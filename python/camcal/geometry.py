@@ -56,6 +56,8 @@ def rotation_2d(theta):
            [-1.,  0.]])
     """
     t = np.asarray(theta, dtype=np.float64)
+    if not np.isfinite(t).all():
+        raise InvalidInputError(f"theta holds NaN or inf: {theta!r}")
     out = _camcal.rotation_2d(np.ascontiguousarray(t.reshape(-1)))
     return out[0] if t.ndim == 0 else out.reshape(t.shape + (2, 2))
 
