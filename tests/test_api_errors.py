@@ -84,3 +84,30 @@ def test_renderer_errors_name_the_python_arguments():
 def test_rotations_of_nan_are_refused(call):
     with pytest.raises(camcal.InvalidInputError, match="NaN or inf"):
         call()
+
+
+def test_rotation_to_rodrigues_refuses_a_non_rotation():
+    for M in (np.zeros((3, 3)), np.diag([1.0, 1.0, -1.0]), 2 * np.eye(3)):
+        with pytest.raises(camcal.InvalidInputError, match="not a rotation.*nearest_rotation"):
+            camcal.rotation_to_rodrigues(M)
+    R = camcal.rodrigues([0.1, -0.2, 0.3])
+    np.testing.assert_allclose(camcal.rotation_to_rodrigues(camcal.nearest_rotation(R + 1e-3)), [0.1, -0.2, 0.3],
+                               atol=2e-3)
+
+
+def test_opencv_point_shapes_are_taken(views):
+    obj, img = views
+    a = camcal.calibrate(obj, img, SIZE)
+    b = camcal.calibrate([o.reshape(-1, 1, 3) for o in obj], [p.reshape(-1, 1, 2) for p in img], SIZE)
+    np.testing.assert_array_equal(a.K, b.K)
+    uv = camcal.project_points(obj[0].reshape(-1, 1, 3), a.rvecs[0], a.tvecs[0], a.K, a.dist)
+    np.testing.assert_allclose(uv, camcal.project_points(obj[0], a.rvecs[0], a.tvecs[0], a.K, a.dist))
+
+
+def test_uncertainty_distance_nan_is_refused(views):
+    obj, img = views
+    cal = camcal.calibrate(obj, img, SIZE)
+    with pytest.raises(camcal.InvalidInputError, match="distance is NaN"):
+        cal.projection_uncertainty(grid=(4, 3), distance=float("nan"))
+    np.testing.assert_array_equal(cal.projection_uncertainty(grid=(4, 3), distance=float("inf")),
+                                  cal.projection_uncertainty(grid=(4, 3)))

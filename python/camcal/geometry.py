@@ -121,6 +121,12 @@ def rotation_to_rodrigues(R, *, jacobian=False):
     array([ 0.1, -0.2,  0.3])
     """
     m, single = as_batch(R, (3, 3), "R")
+    err = np.abs(np.einsum("nji,njk->nik", m, m) - np.eye(3)).max(axis=(1, 2)) if len(m) else np.zeros(0)
+    bad = (err > 1e-6) | (np.linalg.det(m) <= 0) if len(m) else np.zeros(0, bool)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise InvalidInputError(f"R is not a rotation (item {i}: |R^T R - I| = {err[i]:.2g}, det "
+                                f"{np.linalg.det(m[i]):.3g}); camcal.nearest_rotation gives the closest one")
     r, J = _camcal.rotation_to_rodrigues(m)
     if jacobian:
         return _unbatch(r, single), _unbatch(J, single)

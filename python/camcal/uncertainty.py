@@ -267,6 +267,8 @@ def _geometry(cal: Calibration, pts, distance):
     valid = np.all(np.isfinite(rays), axis=1)
     rays = np.where(valid[:, None], rays, np.array([0.0, 0.0, 1.0]))
     v = rays / np.linalg.norm(rays, axis=1, keepdims=True)
+    if distance is not None and math.isnan(float(distance)):
+        raise InvalidInputError("distance is NaN; pass a positive distance, or None (or inf) for infinity")
     finite = distance is not None and math.isfinite(float(distance))
     if finite:
         d = float(distance)
