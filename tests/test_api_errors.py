@@ -111,3 +111,15 @@ def test_uncertainty_distance_nan_is_refused(views):
         cal.projection_uncertainty(grid=(4, 3), distance=float("nan"))
     np.testing.assert_array_equal(cal.projection_uncertainty(grid=(4, 3), distance=float("inf")),
                                   cal.projection_uncertainty(grid=(4, 3)))
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 6, 7, 9, 13])
+def test_pinhole_dist_of_an_ambiguous_length_is_refused(n):
+    K = np.array([[800.0, 0, 320], [0, 800, 240], [0, 0, 1]])
+    for model in ("brown5", "radial3", None):
+        with pytest.raises(camcal.InvalidInputError, match=rf"dist has {n} coefficients"):
+            camcal.project_points([[0.0, 0.0, 1.0]], np.zeros(3), np.zeros(3), K, np.full(n, 0.01), model=model)
+    # fisheye4's k1..k4 are unambiguous: a shorter vector is padded with zeros.
+    short = camcal.project_points([[0.1, 0.0, 1.0]], np.zeros(3), np.zeros(3), K, [0.01], model="fisheye4")
+    full = camcal.project_points([[0.1, 0.0, 1.0]], np.zeros(3), np.zeros(3), K, [0.01, 0, 0, 0], model="fisheye4")
+    np.testing.assert_array_equal(short, full)

@@ -30,6 +30,10 @@ from .errors import InvalidInputError
 _MODEL_OF_LENGTH = {0: "none", 4: "brown5", 5: "brown5", 8: "rational8", 12: "thin_prism12", 14: "thin_prism12"}
 
 
+#: The pinhole models (OpenCV's coefficient order and lengths).
+_PINHOLE = ("none", "radial3", "brown5", "rational8", "thin_prism12")
+
+
 def resolve(dist, model: str | None, name: str = "dist") -> tuple[np.ndarray, str]:
     """The ``dist`` vector in the length of ``model`` and the model name.
 
@@ -49,6 +53,12 @@ def resolve(dist, model: str | None, name: str = "dist") -> tuple[np.ndarray, st
     if model not in DIST_LENGTH:
         raise InvalidInputError(f"unknown model {model!r}; use one of {', '.join(DIST_LENGTH)}")
     n = DIST_LENGTH[model]
+    if model in _PINHOLE and d.shape[0] not in _MODEL_OF_LENGTH:
+        # OpenCV's order is k1 k2 p1 p2 [k3 [k4 k5 k6 [s1 s2 s3 s4 [tx ty]]]]:
+        # 3 coefficients could be (k1, k2, k3) or (k1, k2, p1); neither is guessed.
+        raise InvalidInputError(
+            f"{name} has {d.shape[0]} coefficients; in OpenCV's order (k1, k2, p1, p2, k3, k4, k5, k6, s1..s4) a "
+            f"pinhole vector has 0, 4, 5, 8, 12 or 14 (radial only: [k1, k2, 0, 0, k3])")
     if d.shape[0] == 14:
         if np.any(d[12:] != 0):
             raise InvalidInputError(f"{name} has non-zero tilt coefficients (tau_x, tau_y); camcal has no tilted-sensor model")
