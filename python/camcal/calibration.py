@@ -5,7 +5,7 @@ name and the image size) together with everything that says how good it is:
 the pose of every view, the residuals, the standard deviation of every free
 parameter and the covariance of the intrinsics.
 
-Conventions (``DESIGN.md``): pixel (0, 0) is the centre of the top-left
+Conventions (``docs/math.md`` §0): pixel (0, 0) is the centre of the top-left
 pixel; poses map board to camera, ``X_cam = R(rvec) X_board + tvec``.
 """
 
@@ -76,8 +76,11 @@ class Calibration:
     fixed : dict
         Parameter name -> value it was held at.
     meta : dict
-        Free-form provenance: ``pattern``, ``square``, ``unit``, ``files``
-        (one per view), the options of the run, warnings.
+        Free-form provenance. :func:`camcal.calibrate` stores its options
+        and the solver's details; ``camcal calibrate`` (and
+        :func:`camcal.reject_outliers`, :func:`camcal.select_model` under
+        it) add ``pattern``, ``square``, ``unit``, ``files`` (one per view),
+        ``outliers``, ``model_selection``, ``uncertainty`` and ``warnings``.
     pose_covariance : (V, 6, 6) ndarray or None
         Covariance of each view's ``(rvec, tvec)``.
     cross_covariance : (V, 19, 6) ndarray or None
