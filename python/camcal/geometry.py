@@ -294,7 +294,13 @@ def project_points(object_points, rvec, tvec, K, dist=None, *, model=None, jacob
         u = f_x x_d + \gamma y_d + c_x,\quad v = f_y y_d + c_y
 
     with the distortion of ``docs/math.md``. Points behind the camera
-    (:math:`Z_c \le 0`) give NaN.
+    (:math:`Z_c \le 0`) give NaN. A pinhole model's radial polynomial folds
+    back beyond its fold radius (``docs/math.md`` §6): a point that far off
+    the axis is projected by the polynomial as OpenCV does, onto a pixel
+    that :func:`undistort_points` maps to NaN, since the model describes it
+    as seen at another angle. Pass ``model=`` with the calibration's model
+    (``cal.model``): it says how ``dist`` is read (fisheye4's four terms are
+    not brown5's k1 k2 p1 p2).
 
     Parameters
     ----------
