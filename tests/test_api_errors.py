@@ -123,3 +123,22 @@ def test_pinhole_dist_of_an_ambiguous_length_is_refused(n):
     short = camcal.project_points([[0.1, 0.0, 1.0]], np.zeros(3), np.zeros(3), K, [0.01], model="fisheye4")
     full = camcal.project_points([[0.1, 0.0, 1.0]], np.zeros(3), np.zeros(3), K, [0.01, 0, 0, 0], model="fisheye4")
     np.testing.assert_array_equal(short, full)
+
+
+def test_a_calibration_stands_for_its_camera():
+    # A fisheye4 result passed as K, dist without its model would be read as
+    # brown5; passed as K it carries its model.
+    data = camcal.synth.render_dataset(8, seed=3)
+    found = [d for d in camcal.detect_chessboards(data["images"], (9, 6)) if d is not None]
+    cal = camcal.calibrate([d.object_points(0.03) for d in found], [d.corners for d in found], (1280, 960),
+                           model="fisheye4")
+    obj = found[0].object_points(0.03)
+    want = camcal.project_points(obj, cal.rvecs[0], cal.tvecs[0], cal.K, cal.dist, model="fisheye4")
+    np.testing.assert_array_equal(camcal.project_points(obj, cal.rvecs[0], cal.tvecs[0], cal), want)
+    px = found[0].corners
+    np.testing.assert_array_equal(camcal.undistort_points(px, cal),
+                                  camcal.undistort_points(px, cal.K, cal.dist, model="fisheye4"))
+    np.testing.assert_array_equal(camcal.unproject_points(px, cal),
+                                  camcal.unproject_points(px, cal.K, cal.dist, model="fisheye4"))
+    with pytest.raises(camcal.InvalidInputError, match="K is a Calibration"):
+        camcal.project_points(obj, cal.rvecs[0], cal.tvecs[0], cal, cal.dist)

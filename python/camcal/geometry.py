@@ -284,6 +284,19 @@ def invert_pose(rvec, tvec):
     return _camcal.invert_pose(as_vector(rvec, 3, "rvec"), as_vector(tvec, 3, "tvec"))
 
 
+def _camera(K, dist, model):
+    """``(K, dist, model)``, from a :class:`~camcal.Calibration` passed as
+    ``K`` (its camera, the model included) or as given."""
+    from .calibration import Calibration
+
+    if isinstance(K, Calibration):
+        if dist is not None or model is not None:
+            raise InvalidInputError("K is a Calibration, which holds dist and model too: pass dist= and model= "
+                                    "only with a K matrix")
+        return K.K, K.dist, K.model
+    return K, dist, model
+
+
 def project_points(object_points, rvec, tvec, K, dist=None, *, model=None, jacobian=False):
     r"""Pixels of 3-D points (OpenCV's ``projectPoints``).
 
@@ -307,7 +320,9 @@ def project_points(object_points, rvec, tvec, K, dist=None, *, model=None, jacob
     object_points : (n, 3) array
     rvec, tvec : (3,) arrays
         Pose, board to camera.
-    K : (3, 3) array
+    K : (3, 3) array or Calibration
+        A :class:`~camcal.Calibration` stands for its ``K``, ``dist`` and
+        ``model`` (then give neither): the safe way to use a result.
     dist : array, optional
         OpenCV order; its length sets the model unless ``model`` is given.
     model : str, optional
@@ -326,6 +341,7 @@ def project_points(object_points, rvec, tvec, K, dist=None, *, model=None, jacob
     >>> camcal.project_points([[0.0, 0.0, 0.0]], [0, 0, 0], [0.1, 0, 1.0], K)
     array([[400., 240.]])
     """
+    K, dist, model = _camera(K, dist, model)
     d, model = resolve(dist, model)
     pts = as_points(object_points, 3, "object_points")
     uv, jac = _camcal.project_points(
@@ -341,6 +357,7 @@ def project_camera_points(points, K, dist=None, *, model=None, jacobian=False):
     :math:`(u, v) = K\,\mathrm{distort}(X/Z, Y/Z)`; NaN where
     :math:`Z \le 0`. With ``jacobian=True`` also returns ``d_params``
     ``(n, 2, 19)`` and ``d_point`` ``(n, 2, 3)``."""
+    K, dist, model = _camera(K, dist, model)
     d, model = resolve(dist, model)
     out = _single(_camcal.project_camera_points(as_points(points, 3, "points"), as_matrix3(K, "K"), d, model), points)
     return out if jacobian else out[0]
@@ -357,6 +374,7 @@ def unproject_points(image_points, K, dist=None, *, model=None, unit=False):
     fisheye lenses that see behind the image plane). NaN where the pixel
     lies outside the model's valid region (where the distortion folds
     back)."""
+    K, dist, model = _camera(K, dist, model)
     d, model = resolve(dist, model)
     rays = _camcal.unproject_points(as_points(image_points, 2, "image_points"), as_matrix3(K, "K"), d, model, bool(unit))
     return _single((rays,), image_points)[0]
@@ -366,6 +384,7 @@ def undistort_points(image_points, K, dist=None, *, model=None, new_K=None):
     r"""Undistorted pixels: the rays of :func:`unproject_points` projected
     by ``new_K`` (default ``K``) without distortion,
     :math:`u' = f'_x x + \gamma' y + c'_x`, :math:`v' = f'_y y + c'_y`."""
+    K, dist, model = _camera(K, dist, model)
     rays = np.atleast_2d(unproject_points(image_points, K, dist, model=model))
     P = as_matrix3(K if new_K is None else new_K, "new_K")
     return _single((rays[:, :2] @ P[:2, :2].T + P[:2, 2],), image_points)[0]
@@ -376,6 +395,7 @@ def back_project_to_plane(image_points, rvec, tvec, K, dist=None, *, model=None)
     :math:`d` of each pixel meets the plane at :math:`C + \lambda R^T d`,
     :math:`C = -R^T t`, :math:`\lambda = -C_z / (R^T d)_z`. NaN where the
     ray misses the plane in front of the camera."""
+    K, dist, model = _camera(K, dist, model)
     d, model = resolve(dist, model)
     X = _camcal.back_project_to_plane(
         as_points(image_points, 2, "image_points"), as_vector(rvec, 3, "rvec"), as_vector(tvec, 3, "tvec"),
