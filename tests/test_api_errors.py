@@ -142,3 +142,20 @@ def test_a_calibration_stands_for_its_camera():
                                   camcal.unproject_points(px, cal.K, cal.dist, model="fisheye4"))
     with pytest.raises(camcal.InvalidInputError, match="K is a Calibration"):
         camcal.project_points(obj, cal.rvecs[0], cal.tvecs[0], cal, cal.dist)
+
+
+def test_undistortion_takes_a_calibration():
+    data = camcal.synth.render_dataset(8, seed=4)
+    found = [d for d in camcal.detect_chessboards(data["images"], (9, 6)) if d is not None]
+    cal = camcal.calibrate([d.object_points(0.03) for d in found], [d.corners for d in found], (1280, 960),
+                           model="fisheye4")
+    P = camcal.new_camera_matrix(cal, alpha=0.5)
+    np.testing.assert_array_equal(P, camcal.new_camera_matrix(cal.K, cal.dist, (1280, 960), 0.5, model="fisheye4"))
+    mu, mv = camcal.undistort_map(cal, new_K=P)
+    ru, rv = camcal.undistort_map(cal.K, cal.dist, (1280, 960), model="fisheye4", new_K=P)
+    np.testing.assert_array_equal(mu, ru)
+    img = data["images"][0]
+    np.testing.assert_array_equal(camcal.undistort_image(img, cal, new_K=P),
+                                  camcal.undistort_image(img, cal.K, cal.dist, model="fisheye4", new_K=P))
+    with pytest.raises(camcal.InvalidInputError, match="image_size is needed"):
+        camcal.undistort_map(cal.K, cal.dist, model="fisheye4")

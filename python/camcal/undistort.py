@@ -31,7 +31,20 @@ def _size(image_size):
     return as_size(image_size)
 
 
-def new_camera_matrix(K, dist, image_size, alpha=0.0, *, model=None):
+def _camera_and_size(K, dist, model, image_size):
+    """``(K, dist, model, image_size)`` from a Calibration passed as ``K``
+    (its camera and image size unless ``image_size`` is given) or as given."""
+    from .calibration import Calibration
+    from .geometry import _camera
+
+    size = K.image_size if isinstance(K, Calibration) and image_size is None else image_size
+    K, dist, model = _camera(K, dist, model)
+    if size is None:
+        raise InvalidInputError("image_size is needed (width, height) when K is a matrix")
+    return K, dist, model, size
+
+
+def new_camera_matrix(K, dist=None, image_size=None, alpha=0.0, *, model=None):
     r"""The ideal camera for undistorted images (``getOptimalNewCameraMatrix``).
 
     ``alpha = 0``: the largest view in which every pixel comes from the
@@ -42,7 +55,11 @@ def new_camera_matrix(K, dist, image_size, alpha=0.0, *, model=None):
     describes: where its valid region ends inside the image (a polynomial
     that folds back before the corners, a fisheye whose
     :math:`\theta_d` turns), the edge of that region replaces the image
-    border, so ``alpha = 0`` still has no black borders.
+    border, so ``alpha = 0`` still has no black borders. For the fisheye
+    models :math:`f'_y / f'_x` stays the camera's (squares stay square).
+
+    ``K`` may be a :class:`~camcal.Calibration`: its K, dist, model and
+    image size (``camcal.new_camera_matrix(cal, alpha=0.5)``).
 
     Examples
     --------
@@ -52,6 +69,7 @@ def new_camera_matrix(K, dist, image_size, alpha=0.0, *, model=None):
     >>> bool(P[0, 0] < K[0, 0])   # barrel: the valid undistorted view is wider than K's (as OpenCV's)
     True
     """
+    K, dist, model, image_size = _camera_and_size(K, dist, model, image_size)
     d, model = resolve(dist, model)
     if not (0.0 <= float(alpha) <= 1.0):
         raise InvalidInputError(f"alpha must be between 0 and 1, got {alpha}")
@@ -111,16 +129,18 @@ def rectify_camera_matrix(K, dist, image_size, fov_deg, *, model=None):
     return np.array([[f, 0.0, (w - 1) / 2.0], [0.0, f, (h - 1) / 2.0], [0.0, 0.0, 1.0]])
 
 
-def undistort_map(K, dist, image_size, *, model=None, new_K=None):
+def undistort_map(K, dist=None, image_size=None, *, model=None, new_K=None):
     """Source pixel of every output pixel: ``(map_u, map_v)``, each
     ``(H, W)`` float32 (NaN where there is no source); usable with
-    ``cv2.remap``."""
+    ``cv2.remap``. ``K`` may be a :class:`~camcal.Calibration` (its camera
+    and image size)."""
+    K, dist, model, image_size = _camera_and_size(K, dist, model, image_size)
     d, model = resolve(dist, model)
     P = as_matrix3(K if new_K is None else new_K, "new_K")
     return _camcal.undistort_map(as_matrix3(K, "K"), d, model, _size(image_size), P)
 
 
-def undistort_image(image, K, dist, *, model=None, new_K=None):
+def undistort_image(image, K, dist=None, *, model=None, new_K=None):
     """The image as the ideal camera ``new_K`` (default ``K``) would see it.
 
     Parameters
@@ -129,7 +149,8 @@ def undistort_image(image, K, dist, *, model=None, new_K=None):
         Gray, gray + alpha, RGB (or BGR) or RGBA; every channel (alpha too)
         is resampled alike, bilinearly, at the image's own depth (as
         ``cv2.remap``).
-    K, dist, model : the calibrated camera.
+    K, dist, model : the calibrated camera (``K`` may be a
+        :class:`~camcal.Calibration`, which holds all three).
     new_K : (3, 3) array, optional
         From :func:`new_camera_matrix`.
 
@@ -149,6 +170,9 @@ def undistort_image(image, K, dist, *, model=None, new_K=None):
     a = np.asarray(image)
     if a.dtype not in (np.uint8, np.uint16):
         raise InvalidInputError(f"image has dtype {a.dtype}; pass a uint8 or uint16 image")
+    from .geometry import _camera
+
+    K, dist, model = _camera(K, dist, model)
     d, model = resolve(dist, model)
     P = as_matrix3(K if new_K is None else new_K, "new_K")
     return _camcal.undistort_image(a, as_matrix3(K, "K"), d, model, P)
