@@ -277,3 +277,18 @@ def test_thin_prism_on_a_wide_lens_has_finite_std_like_opencv():
     for i, name in enumerate(("fx", "fy", "cx", "cy")):
         assert cal.std[name] == pytest.approx(cv_std[i], rel=0.1)
     assert cal.rms == pytest.approx(r[0], rel=1e-3)
+
+
+def test_synthetic_correspondences_are_projections_plus_the_stated_noise():
+    exact = camcal.synth.correspondences(8, seed=4)
+    noisy = camcal.synth.correspondences(8, seed=4, noise=0.5)
+    cam = camcal.synth.DEMO_CAMERA
+    for i, (obj, uv) in enumerate(zip(exact["object_points"], exact["image_points"])):
+        truth = camcal.project_points(obj, exact["rvecs"][i], exact["tvecs"][i], cam["K"], cam["dist"], model="brown5")
+        assert np.abs(uv - truth).max() < 1e-9
+    diff = np.concatenate(noisy["image_points"]) - np.concatenate(exact["image_points"])
+    assert abs(diff.std() - 0.5) < 0.03 and abs(diff.mean()) < 0.03  # 864 coordinates
+    cal = camcal.calibrate(noisy["object_points"], noisy["image_points"], noisy["image_size"], model="brown5")
+    assert abs(cal.sigma - 0.5) < 0.05
+    with pytest.raises(camcal.InvalidInputError, match="noise"):
+        camcal.synth.correspondences(8, noise=-1.0)

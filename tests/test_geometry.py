@@ -153,6 +153,14 @@ def test_poses_compose_and_invert():
     assert np.linalg.norm(r) < 1e-15 and np.linalg.norm(t) < 1e-14
 
 
+def test_compose_poses_is_composeRT_with_the_poses_swapped():
+    ra, ta = np.array([0.1, 0.2, 0.3]), np.array([1.0, 2.0, 3.0])
+    rb, tb = np.array([-0.4, 0.5, 0.1]), np.array([0.3, -0.2, 0.7])
+    r, t = camcal.compose_poses(ra, ta, rb, tb)
+    r_cv, t_cv = cv2.composeRT(rb, tb, ra, ta)[:2]
+    assert np.allclose(r, r_cv.ravel(), atol=1e-12) and np.allclose(t, t_cv.ravel(), atol=1e-12)
+
+
 def test_bad_arguments_raise_camcal_errors():
     with pytest.raises(camcal.InvalidInputError, match="rvec"):
         camcal.rodrigues(np.zeros((2, 4)))

@@ -6,10 +6,11 @@ with ``R`` a Rodrigues vector; ``K = [[fx, skew, cx], [0, fy, cy], [0, 0,
 1]]``; distortion in OpenCV order. See ``docs/math.md``.
 
 >>> import camcal
->>> data = camcal.synth.render_dataset(10)                       # doctest: +SKIP
->>> found = camcal.detect_chessboards(data["images"], (9, 6))    # doctest: +SKIP
->>> cal = camcal.calibrate([camcal.board_points((9, 6), 0.03)] * 10,
-...                        [d.corners for d in found], (1280, 960))  # doctest: +SKIP
+>>> data = camcal.synth.render_dataset(6)                  # rendered photos of a known camera
+>>> found = camcal.detect_chessboards(data["images"], (9, 6))
+>>> cal = camcal.calibrate([d.object_points(0.03) for d in found], [d.corners for d in found], (1280, 960))
+>>> bool(abs(cal.K - data["K"]).max() < 1.0), bool(cal.rms < 0.05)   # within 1 px of the truth
+(True, True)
 """
 
 from . import _camcal
@@ -63,7 +64,20 @@ _ON_ACCESS = ("io", "judge", "board", "report", "demo", "cli")
 
 
 def load(path):
-    """Reads a calibration file (camcal JSON, OpenCV YAML or ROS YAML)."""
+    """Reads a calibration file (camcal JSON, OpenCV YAML or ROS YAML); the
+    format is told by the file's content, not its name.
+
+    Examples
+    --------
+    >>> import camcal, numpy as np
+    >>> data = camcal.synth.correspondences(10, noise=0.2)   # exact corners + 0.2 px noise
+    >>> cal = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"])
+    >>> cal.save("camera.yaml")                  # OpenCV YAML
+    PosixPath('camera.yaml')
+    >>> back = camcal.load("camera.yaml")
+    >>> back.model, np.allclose(back.K, cal.K), np.allclose(back.dist, cal.dist)
+    ('brown5', True, True)
+    """
     from .io import load as _load
 
     return _load(path)

@@ -22,7 +22,7 @@ Examples
 >>> svg = board_svg((9, 6), 25.0)            # 10 x 7 squares of 25 mm on A4
 >>> svg.count('class="black"')
 35
->>> write_board("board.pdf", "9x6", "25mm")   # doctest: +SKIP
+>>> write_board("board.pdf", "9x6", "25mm")
 PosixPath('board.pdf')
 """
 
@@ -626,7 +626,7 @@ def write_png(path, array, dpi=None) -> Path:
     Examples
     --------
     >>> import numpy as np
-    >>> write_png("grey.png", np.zeros((4, 5), np.uint8))   # doctest: +SKIP
+    >>> write_png("grey.png", np.zeros((4, 5), np.uint8))
     PosixPath('grey.png')
     """
     return _atomic_write(path, _png_bytes(array, dpi))
@@ -659,7 +659,7 @@ def write_board(path, pattern, square_mm, page="A4", dpi=300) -> Path:
 
     Examples
     --------
-    >>> write_board("board.pdf", (9, 6), 25.0, page="A4")   # doctest: +SKIP
+    >>> write_board("board.pdf", (9, 6), 25.0, page="A4")
     PosixPath('board.pdf')
     """
     path = Path(path)

@@ -91,6 +91,18 @@ class Calibration:
         ``-S^+ Y_i`` and ``V_i^-1 delta_ij + Y_i^T S^+ Y_j`` built from
         ``meta["joint"]`` (``schur_inverse``, ``pose_inverse``,
         ``coupling``; see ``docs/math.md``).
+
+    Examples
+    --------
+    >>> import camcal
+    >>> data = camcal.synth.correspondences(10, noise=0.2)   # exact corners + 0.2 px noise
+    >>> cal = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"], model="brown5")
+    >>> cal.model, cal.image_size, len(cal.rvecs), round(cal.sigma, 2)
+    ('brown5', (1280, 960), 10, 0.2)
+    >>> cal.free_parameters
+    ['fx', 'fy', 'cx', 'cy', 'k1', 'k2', 'p1', 'p2', 'k3']
+    >>> bool(abs(cal.K[0, 0] - 1050.0) < 3 * cal.std["fx"])        # the truth, within 3 sigma
+    True
     """
 
     model: str
@@ -145,12 +157,13 @@ class Calibration:
         values.update({name: float(v) for name, v in zip(DIST_NAMES[self.model], self.dist)})
         return values
 
-    def save(self, path, *, force: bool = False) -> None:
+    def save(self, path, *, force: bool = False):
         """Write the calibration to ``path``; the format follows the suffix
-        and :func:`camcal.io.save` (camcal JSON, OpenCV YAML, ROS YAML)."""
+        and :func:`camcal.io.save` (camcal JSON, OpenCV YAML, ROS YAML).
+        Returns the path written."""
         from .io import save
 
-        save(self, path, force=force)
+        return save(self, path, force=force)
 
     def projection_uncertainty(self, points=None, *, distance=None, grid=(40, 30), full: bool = False):
         """1-sigma projection uncertainty in pixels (worst direction), as

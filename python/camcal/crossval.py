@@ -196,9 +196,12 @@ def compare(cal_a: Calibration, cal_b: Calibration, *, grid=(40, 30), distance=N
 
     Examples
     --------
-    >>> res = camcal.compare(camcal.load("a.json"), camcal.load("b.json"))  # doctest: +SKIP
-    >>> res["verdict"]                                                        # doctest: +SKIP
-    'consistent: the two calibrations differ by no more than their noise explains'
+    >>> import camcal
+    >>> a, b = (camcal.synth.correspondences(10, noise=0.2, seed=s) for s in (1, 2))
+    >>> cal_a = camcal.calibrate(a["object_points"], a["image_points"], a["image_size"])
+    >>> cal_b = camcal.calibrate(b["object_points"], b["image_points"], b["image_size"])
+    >>> camcal.compare(cal_a, cal_b)["verdict"].startswith("consistent")
+    True
     """
     for name, cal in (("cal_a", cal_a), ("cal_b", cal_b)):
         if not isinstance(cal, Calibration):
@@ -349,9 +352,11 @@ def cross_validate(object_points, image_points, image_size, *, grid=(40, 30), **
 
     Examples
     --------
-    >>> res = camcal.cross_validate(obj, img, (1280, 960), model="brown5")  # doctest: +SKIP
-    >>> res["consistent"], res["median_ratio"]                              # doctest: +SKIP
-    (True, 0.4)
+    >>> import camcal
+    >>> data = camcal.synth.correspondences(12, noise=0.2)
+    >>> res = camcal.cross_validate(data["object_points"], data["image_points"], data["image_size"], model="brown5")
+    >>> res["consistent"], res["halves"]
+    (True, ...)
     """
     from .calib import calibrate
 

@@ -35,6 +35,17 @@ class Detection:
     quality : (N,) ndarray
         Contrast-to-noise ratio of each corner's local fit (above ~20:
         clean; below ~5: doubtful).
+
+    Examples
+    --------
+    >>> import camcal, numpy as np
+    >>> img = np.kron((np.indices((5, 6)).sum(0) % 2) * 200 + 30, np.ones((20, 20))).astype(np.uint8)
+    >>> img = np.pad(img, 20, constant_values=230)      # 6 x 5 squares of 20 px: 5 x 4 inner corners
+    >>> d = camcal.detect_chessboard(img, (5, 4))
+    >>> d.ids[:2].tolist(), d.corners[:2].round(1).tolist()   # square edges lie between pixels
+    ([[0, 0], [1, 0]], [[39.5, 39.5], [59.5, 39.5]])
+    >>> d.object_points(0.03)[1]
+    array([0.03, 0.  , 0.  ])
     """
 
     corners: np.ndarray
@@ -99,7 +110,16 @@ def detect_chessboard(image, pattern, *, allow_partial=False):
 
 def detect_chessboards(images, pattern, *, allow_partial=False):
     """:func:`detect_chessboard` over many images, in parallel (the GIL is
-    released). Returns one Detection or None per image."""
+    released). Returns one Detection or None per image.
+
+    Examples
+    --------
+    >>> import camcal, numpy as np
+    >>> img = np.kron((np.indices((5, 6)).sum(0) % 2) * 200 + 30, np.ones((20, 20))).astype(np.uint8)
+    >>> img = np.pad(img, 20, constant_values=230)      # 6 x 5 squares of 20 px: 5 x 4 inner corners
+    >>> [d is None for d in camcal.detect_chessboards([img, np.zeros_like(img)], (5, 4))]
+    [False, True]
+    """
     cols, rows = _pattern(pattern)
     if isinstance(images, np.ndarray) and (images.ndim == 2 or (images.ndim == 3 and images.shape[-1] in (3, 4))):
         raise InvalidInputError(
@@ -119,6 +139,16 @@ def detect_chessboard_files(paths, pattern, *, allow_partial=False):
     does not stop a batch. When every file read is too small for the
     pattern, the pattern is what is wrong: InvalidInputError is raised.
     Each Detection has an ``image_size`` attribute ``(width, height)``.
+
+    Examples
+    --------
+    >>> import camcal, numpy as np
+    >>> img = np.kron((np.indices((5, 6)).sum(0) % 2) * 200 + 30, np.ones((20, 20))).astype(np.uint8)
+    >>> img = np.pad(img, 20, constant_values=230)      # 6 x 5 squares of 20 px: 5 x 4 inner corners
+    >>> path = camcal.board.write_png("board.png", img)
+    >>> found, missing = camcal.detect_chessboard_files([path, "no/such.jpg"], (5, 4))
+    >>> found.corners.shape, found.image_size, type(missing).__name__
+    ((20, 2), (160, 140), 'ImageError')
     """
     cols, rows = _pattern(pattern)
     if isinstance(paths, (str, Path)):  # one path, not its characters
@@ -158,8 +188,10 @@ def read_image(path):
 
     Example
     -------
-    >>> gray = camcal.read_image("photo.jpg")   # doctest: +SKIP
-    >>> gray.dtype, gray.ndim
-    (dtype('uint8'), 2)
+    >>> import camcal, numpy as np
+    >>> path = camcal.board.write_png("grey.png", np.zeros((4, 5), np.uint8))
+    >>> gray = camcal.read_image(path)
+    >>> gray.dtype, gray.shape
+    (dtype('uint8'), (4, 5))
     """
     return _camcal.read_image(str(Path(path)))

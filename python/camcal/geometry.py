@@ -197,7 +197,15 @@ def matrix_to_euler(R, order="xyz", *, intrinsic=True, active=False):
 def nearest_rotation(M):
     r"""The rotation closest to ``M`` in the Frobenius norm (Zhang,
     appendix C): :math:`M = U S V^T \Rightarrow R = U \operatorname{diag}(1,
-    1, \det(U V^T)) V^T`."""
+    1, \det(U V^T)) V^T`.
+
+    Examples
+    --------
+    >>> import camcal, numpy as np
+    >>> R = camcal.nearest_rotation(camcal.rodrigues([0.1, 0.2, 0.3]) + 0.01)
+    >>> np.allclose(R.T @ R, np.eye(3)), round(float(np.linalg.det(R)), 12)
+    (True, 1.0)
+    """
     m, single = as_batch(M, (3, 3), "M")
     return _unbatch(_camcal.nearest_rotation(m), single)
 
@@ -234,13 +242,28 @@ def intrinsic_matrix(focal_length, pixel_pitch, principal_point, skew=0.0):
 def physical_parameters(K, pixel_width):
     r"""Focal length and pixel height from ``K`` and the pixel width:
     :math:`f = f_x d_x`, :math:`d_y = f / f_y`, the inverse of
-    :func:`intrinsic_matrix`. Returns ``(f, dy)``."""
+    :func:`intrinsic_matrix`. Returns ``(f, dy)``.
+
+    Examples
+    --------
+    >>> import camcal
+    >>> K = camcal.intrinsic_matrix(4.0, (0.005, 0.004), (320, 240))
+    >>> camcal.physical_parameters(K, 0.005)
+    (4.0, 0.004)
+    """
     return _camcal.physical_parameters(as_matrix3(K, "K"), float(pixel_width))
 
 
 def pixel_to_image_plane(pixels, pixel_pitch, principal_point):
     r"""Image-plane coordinates of pixels: :math:`x = (u - c) d_x`,
-    :math:`y = (v - d) d_y` (the lecture's first transform, inverted)."""
+    :math:`y = (v - d) d_y` (the lecture's first transform, inverted).
+
+    Examples
+    --------
+    >>> import camcal
+    >>> camcal.pixel_to_image_plane([420, 240], (0.005, 0.005), (320, 240))
+    array([0.5, 0. ])
+    """
     p = as_points(pixels, 2, "pixels")
     out = _camcal.pixel_to_image_plane(p, tuple(map(float, pixel_pitch)), tuple(map(float, principal_point)))
     return out[0] if np.ndim(pixels) == 1 else out
@@ -248,7 +271,14 @@ def pixel_to_image_plane(pixels, pixel_pitch, principal_point):
 
 def image_plane_to_pixel(points, pixel_pitch, principal_point):
     r"""Pixels of image-plane points: :math:`u = x/d_x + c`,
-    :math:`v = y/d_y + d`."""
+    :math:`v = y/d_y + d`.
+
+    Examples
+    --------
+    >>> import camcal
+    >>> camcal.image_plane_to_pixel([0.5, -0.25], (0.005, 0.005), (320, 240))
+    array([420., 190.])
+    """
     p = as_points(points, 2, "points")
     out = _camcal.image_plane_to_pixel(p, tuple(map(float, pixel_pitch)), tuple(map(float, principal_point)))
     return out[0] if np.ndim(points) == 1 else out
@@ -262,6 +292,12 @@ def convert_pixel_convention(points, source="opencv", target="corner"):
       (OpenGL, many renderers): ``corner = opencv + 0.5``;
     * ``"matlab"``: ``(1, 1)`` is the centre of the top-left pixel:
       ``matlab = opencv + 1``.
+
+    Examples
+    --------
+    >>> import camcal
+    >>> camcal.convert_pixel_convention([[0.0, 0.0]], "opencv", "matlab")
+    array([[1., 1.]])
     """
     offsets = {"opencv": 0.0, "corner": 0.5, "matlab": 1.0}
     for name in (source, target):
@@ -272,7 +308,17 @@ def convert_pixel_convention(points, source="opencv", target="corner"):
 
 def compose_poses(rvec_a, tvec_a, rvec_b, tvec_b):
     r"""The pose ``a * b`` (first ``b``, then ``a``): :math:`R = R_a R_b`,
-    :math:`t = R_a t_b + t_a`. Returns ``(rvec, tvec)``."""
+    :math:`t = R_a t_b + t_a`. Returns ``(rvec, tvec)``. Note the order:
+    OpenCV's ``composeRT(r1, t1, r2, t2)`` applies the first pose first, so
+    it equals ``compose_poses(r2, t2, r1, t1)``.
+
+    Examples
+    --------
+    >>> import camcal, numpy as np
+    >>> r, t = camcal.compose_poses([0, 0, np.pi / 2], [1, 0, 0], [0, 0, 0], [1, 0, 0])
+    >>> r.round(6), t.round(12)
+    (array([0.      , 0.      , 1.570796]), array([1., 1., 0.]))
+    """
     return _camcal.compose_poses(
         as_vector(rvec_a, 3, "rvec_a"), as_vector(tvec_a, 3, "tvec_a"),
         as_vector(rvec_b, 3, "rvec_b"), as_vector(tvec_b, 3, "tvec_b"),
@@ -280,7 +326,15 @@ def compose_poses(rvec_a, tvec_a, rvec_b, tvec_b):
 
 
 def invert_pose(rvec, tvec):
-    r"""The inverse pose, :math:`R^T`, :math:`-R^T t`. Returns ``(rvec, tvec)``."""
+    r"""The inverse pose, :math:`R^T`, :math:`-R^T t`. Returns ``(rvec, tvec)``.
+
+    Examples
+    --------
+    >>> import camcal, numpy as np
+    >>> r, t = camcal.invert_pose([0, 0, np.pi / 2], [1, 0, 0])
+    >>> r.round(6), t.round(12) + 0.0
+    (array([ 0.      ,  0.      , -1.570796]), array([0., 1., 0.]))
+    """
     return _camcal.invert_pose(as_vector(rvec, 3, "rvec"), as_vector(tvec, 3, "tvec"))
 
 
@@ -356,7 +410,16 @@ def project_camera_points(points, K, dist=None, *, model=None, jacobian=False):
     r"""Pixels of points given in the camera frame (no pose):
     :math:`(u, v) = K\,\mathrm{distort}(X/Z, Y/Z)`; NaN where
     :math:`Z \le 0`. With ``jacobian=True`` also returns ``d_params``
-    ``(n, 2, 19)`` and ``d_point`` ``(n, 2, 3)``."""
+    ``(n, 2, 19)`` and ``d_point`` ``(n, 2, 3)``. ``K`` may be a
+    :class:`~camcal.Calibration`, as in :func:`project_points`.
+
+    Examples
+    --------
+    >>> import camcal, numpy as np
+    >>> K = np.array([[800.0, 0, 320], [0, 800, 240], [0, 0, 1]])
+    >>> camcal.project_camera_points([[0.1, 0.0, 1.0]], K)
+    array([[400., 240.]])
+    """
     K, dist, model = _camera(K, dist, model)
     d, model = resolve(dist, model)
     out = _single(_camcal.project_camera_points(as_points(points, 3, "points"), as_matrix3(K, "K"), d, model), points)
@@ -373,7 +436,18 @@ def unproject_points(image_points, K, dist=None, *, model=None, unit=False):
     beyond 90 degrees from the axis) or unit vectors (``unit=True``, for
     fisheye lenses that see behind the image plane). NaN where the pixel
     lies outside the model's valid region (where the distortion folds
-    back)."""
+    back). ``K`` may be a :class:`~camcal.Calibration`, as in
+    :func:`project_points`.
+
+    Examples
+    --------
+    >>> import camcal, numpy as np
+    >>> K = np.array([[800.0, 0, 320], [0, 800, 240], [0, 0, 1]])
+    >>> camcal.unproject_points([[400.0, 240.0]], K)
+    array([[0.1, 0. , 1. ]])
+    >>> camcal.unproject_points([[400.0, 240.0]], K, [-0.2, 0.05, 0, 0, 0]).round(6)
+    array([[0.100201, 0.      , 1.      ]])
+    """
     K, dist, model = _camera(K, dist, model)
     d, model = resolve(dist, model)
     rays = _camcal.unproject_points(as_points(image_points, 2, "image_points"), as_matrix3(K, "K"), d, model, bool(unit))
@@ -383,7 +457,19 @@ def unproject_points(image_points, K, dist=None, *, model=None, unit=False):
 def undistort_points(image_points, K, dist=None, *, model=None, new_K=None):
     r"""Undistorted pixels: the rays of :func:`unproject_points` projected
     by ``new_K`` (default ``K``) without distortion,
-    :math:`u' = f'_x x + \gamma' y + c'_x`, :math:`v' = f'_y y + c'_y`."""
+    :math:`u' = f'_x x + \gamma' y + c'_x`, :math:`v' = f'_y y + c'_y`
+    (OpenCV's ``undistortPoints`` with ``P=new_K``). ``K`` may be a
+    :class:`~camcal.Calibration`, as in :func:`project_points`.
+
+    Examples
+    --------
+    >>> import camcal, numpy as np
+    >>> K = np.array([[800.0, 0, 320], [0, 800, 240], [0, 0, 1]])
+    >>> dist = [-0.2, 0.05, 0, 0, 0]
+    >>> uv = camcal.project_camera_points([[0.3, 0.2, 1.0]], K, dist)
+    >>> uv.round(4), camcal.undistort_points(uv, K, dist).round(9)
+    (array([[553.9628, 395.9752]]), array([[560., 400.]]))
+    """
     K, dist, model = _camera(K, dist, model)
     rays = np.atleast_2d(unproject_points(image_points, K, dist, model=model))
     P = as_matrix3(K if new_K is None else new_K, "new_K")
@@ -394,7 +480,16 @@ def back_project_to_plane(image_points, rvec, tvec, K, dist=None, *, model=None)
     r"""Board points (on :math:`Z = 0` of the pose) seen at pixels: the ray
     :math:`d` of each pixel meets the plane at :math:`C + \lambda R^T d`,
     :math:`C = -R^T t`, :math:`\lambda = -C_z / (R^T d)_z`. NaN where the
-    ray misses the plane in front of the camera."""
+    ray misses the plane in front of the camera. ``K`` may be a
+    :class:`~camcal.Calibration`, as in :func:`project_points`.
+
+    Examples
+    --------
+    >>> import camcal, numpy as np
+    >>> K = np.array([[800.0, 0, 320], [0, 800, 240], [0, 0, 1]])
+    >>> camcal.back_project_to_plane([[400.0, 240.0]], [0, 0, 0], [0, 0, 1.0], K)
+    array([[0.1, 0. , 0. ]])
+    """
     K, dist, model = _camera(K, dist, model)
     d, model = resolve(dist, model)
     X = _camcal.back_project_to_plane(

@@ -74,7 +74,17 @@ _CORE = ("fx", "fy", "cx", "cy", "skew")
 class GuidanceWarning:
     """One finding: ``code`` (``tilt``, ``coverage``, ``few_views``,
     ``undetermined``, ``correlated``, ``next_views``) and a plain-language
-    ``message``."""
+    ``message``, as :func:`capture_guidance` returns them.
+
+    Examples
+    --------
+    >>> import camcal
+    >>> data = camcal.synth.correspondences(10, noise=0.2)   # exact corners + 0.2 px noise
+    >>> cal = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"])
+    >>> w = camcal.capture_guidance(cal)[0]
+    >>> w.code, str(w)[:30]
+    ('coverage', 'the corners cover 69 % of the ')
+    """
 
     code: str
     message: str
@@ -146,9 +156,14 @@ def capture_guidance(calibration: Calibration, *, store: bool = True) -> list[Gu
 
     Examples
     --------
-    >>> for w in camcal.capture_guidance(cal):                   # doctest: +SKIP
+    >>> import camcal
+    >>> data = camcal.synth.correspondences(10, noise=0.2)   # exact corners + 0.2 px noise
+    >>> cal = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"])
+    >>> for w in camcal.capture_guidance(cal):
     ...     print(w.code, w.message)
-    coverage the corners cover 38 % of the image; none reach the top-left, ...
+    coverage the corners cover 69 % of the image (convex hull of all corners); (almost) no corners in the
+    bottom-right of the image: distortion there is extrapolated, not measured
+    next_views next views: put the board in the bottom-right of the image
     """
     c = calibration
     obs = observability(c)

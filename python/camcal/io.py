@@ -31,10 +31,17 @@ recognised by :func:`load` from the content:
 
 Example
 -------
+>>> import camcal
 >>> from camcal import io
->>> io.save(calibration, "camera.json")                # doctest: +SKIP
->>> io.convert("camera.json", "camera_ros.yaml")        # doctest: +SKIP
->>> io.load("camera_ros.yaml").K                        # doctest: +SKIP
+>>> data = camcal.synth.correspondences(10, noise=0.2)   # exact corners + 0.2 px noise
+>>> cal = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"])
+>>> io.save(cal, "camera.json")
+PosixPath('camera.json')
+>>> io.convert("camera.json", "camera_ros.yaml")
+PosixPath('camera_ros.yaml')
+>>> io.load("camera_ros.yaml").K[:2].round(1)
+array([[1049.8,    0. ,  641.1],
+       [   0. , 1047.1,  478.4]])
 """
 
 from __future__ import annotations
@@ -105,7 +112,13 @@ def save(calibration: Calibration, path, *, force: bool = False, format: str | N
 
     Example
     -------
-    >>> save(calibration, "camera.yaml", force=True)   # doctest: +SKIP
+    >>> import camcal
+    >>> data = camcal.synth.correspondences(10, noise=0.2)   # exact corners + 0.2 px noise
+    >>> cal = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"])
+    >>> save(cal, "saved.yaml")
+    PosixPath('saved.yaml')
+    >>> save(cal, "saved.yaml", force=True)   # replaces it (atomically)
+    PosixPath('saved.yaml')
     """
     path = Path(path)
     fmt = format_for_path(path, format)
@@ -144,8 +157,13 @@ def load(path) -> Calibration:
 
     Example
     -------
-    >>> calibration = load("camera.json")   # doctest: +SKIP
-    >>> calibration.K                        # doctest: +SKIP
+    >>> import camcal
+    >>> data = camcal.synth.correspondences(10, noise=0.2)   # exact corners + 0.2 px noise
+    >>> cal = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"])
+    >>> cal.save("loaded.json")
+    PosixPath('loaded.json')
+    >>> load("loaded.json").rms == cal.rms
+    True
     """
     path = Path(path)
     if not path.is_file():

@@ -11,8 +11,13 @@ the HTML body of the section. Add a section by appending (or inserting) a
 
 Example
 -------
+>>> import camcal
 >>> from camcal.report import write_report
->>> write_report(calibration, "report.html", images=images)   # doctest: +SKIP
+>>> data = camcal.synth.render_dataset(4)                  # rendered photos
+>>> found = camcal.detect_chessboards(data["images"], (9, 6))
+>>> cal = camcal.calibrate([d.object_points(0.03) for d in found], [d.corners for d in found], (1280, 960))
+>>> write_report(cal, "report.html", images=data["images"])   # thumbnails of the photos
+PosixPath('report.html')
 """
 
 from __future__ import annotations
@@ -1005,7 +1010,13 @@ def write_report(calibration: Calibration, path, *, images=None, force: bool = F
 
     Example
     -------
-    >>> write_report(calibration, "report.html", force=True)   # doctest: +SKIP
+    >>> import camcal
+    >>> data = camcal.synth.correspondences(8, noise=0.2)
+    >>> cal = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"])
+    >>> write_report(cal, "corners_only.html")       # corners drawn on blank thumbnails
+    PosixPath('corners_only.html')
+    >>> write_report(cal, "corners_only.html", force=True)
+    PosixPath('corners_only.html')
     """
     from .io import atomic_write, check_writable
 

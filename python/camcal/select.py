@@ -89,9 +89,12 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
 
     Examples
     --------
-    >>> best, table = camcal.select_model(obj, img, (1280, 960))     # doctest: +SKIP
-    >>> best
-    'brown5'
+    >>> import camcal
+    >>> data = camcal.synth.correspondences(10, noise=0.2)
+    >>> best, table = camcal.select_model(data["object_points"], data["image_points"], data["image_size"],
+    ...                                   ["none", "radial3", "brown5"])
+    >>> best, [row["passes"] for row in table]   # the demo camera's p1, p2, k3 are below this noise
+    ('radial3', [False, True, True])
     """
     from .calib import calibrate
 

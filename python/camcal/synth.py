@@ -18,7 +18,8 @@ import numpy as np
 
 from . import _camcal
 from ._arrays import as_count, as_matrix3, as_size, as_vector
-from .calib import _pattern
+from .calib import _pattern, board_points
+from .geometry import project_points
 from .errors import CamcalError, InvalidInputError
 from .models import resolve
 
@@ -152,6 +153,43 @@ def _python_names():
         if message == str(exc):
             raise
         raise type(exc)(message) from None
+
+
+def correspondences(count=12, pattern=(9, 6), square=0.03, *, camera=None, max_tilt=45.0, noise=0.0, seed=0):
+    r"""A calibration set without images: the exact corner pixels of
+    ``count`` board views at random poses (as :func:`render_dataset`, whose
+    arguments these are), plus Gaussian noise of ``noise`` pixels (1-sigma
+    per coordinate).
+
+    .. math:: u_{ij} = \pi(K, d;\ R_i X_j + t_i) + \epsilon_{ij},\quad
+              \epsilon_{ij} \sim N(0, \sigma^2 I_2)
+
+    Returns a dict with ``object_points`` and ``image_points`` (lists of
+    (N, 3) and (N, 2) arrays, the arguments of :func:`camcal.calibrate`),
+    ``rvecs``, ``tvecs``, ``pattern``, ``square`` and the camera (``K``,
+    ``dist``, ``model``, ``image_size``; default :data:`DEMO_CAMERA`).
+
+    Examples
+    --------
+    >>> import camcal
+    >>> data = camcal.synth.correspondences(10)
+    >>> cal = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"])
+    >>> cal.K[:2].round(6)                      # DEMO_CAMERA's, exactly
+    array([[1050. ,    0. ,  643.2],
+           [   0. , 1047.5,  477.9]])
+    """
+    cam = dict(DEMO_CAMERA if camera is None else camera)
+    if not (np.isfinite(noise) and noise >= 0):
+        raise InvalidInputError(f"noise must be a pixel standard deviation >= 0, got {noise}")
+    rvecs, tvecs = random_poses(pattern, square, cam["image_size"], cam["K"], cam["dist"], count,
+                                model=cam.get("model"), max_tilt=max_tilt, seed=seed)
+
+    board = board_points(_pattern(pattern), square)
+    rng = np.random.default_rng(as_count(seed, "seed", 0))
+    image_points = [project_points(board, r, t, cam["K"], cam["dist"], model=cam.get("model"))
+                    + float(noise) * rng.standard_normal((len(board), 2)) for r, t in zip(rvecs, tvecs)]
+    return {"object_points": [board.copy() for _ in image_points], "image_points": image_points,
+            "rvecs": rvecs, "tvecs": tvecs, "pattern": tuple(pattern), "square": square, **cam}
 
 
 def render_dataset(count=12, pattern=(9, 6), square=0.03, *, camera=None, max_tilt=45.0, blur=0.7, noise=1.5,

@@ -422,11 +422,14 @@ def projection_uncertainty(calibration: Calibration, points=None, *, distance=No
 
     Examples
     --------
-    >>> unc = camcal.projection_uncertainty(cal)                 # doctest: +SKIP
+    >>> import camcal
+    >>> data = camcal.synth.correspondences(10, noise=0.2)   # exact corners + 0.2 px noise
+    >>> cal = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"])
+    >>> unc = camcal.projection_uncertainty(cal)
     >>> unc.shape                                                # (rows, cols)
     (30, 40)
-    >>> camcal.projection_uncertainty(cal, [[640, 480]], distance=1.0)  # doctest: +SKIP
-    array([0.021])
+    >>> camcal.projection_uncertainty(cal, [[640, 480]], distance=1.0).round(2)
+    array([0.2])
     """
     pts, shape = _pixels(calibration, points, grid)
     cov = _covariances(calibration, pts, distance)

@@ -130,10 +130,24 @@ def rectify_camera_matrix(K, dist, image_size, fov_deg, *, model=None):
 
 
 def undistort_map(K, dist=None, image_size=None, *, model=None, new_K=None):
-    """Source pixel of every output pixel: ``(map_u, map_v)``, each
+    r"""Source pixel of every output pixel: ``(map_u, map_v)``, each
     ``(H, W)`` float32 (NaN where there is no source); usable with
     ``cv2.remap``. ``K`` may be a :class:`~camcal.Calibration` (its camera
-    and image size)."""
+    and image size).
+
+    .. math:: (u, v) = \pi\big(K, d;\ K'^{-1} (u', v', 1)^T\big)
+
+    with :math:`K'` = ``new_K`` (default ``K``) and :math:`\pi` the
+    projection of :func:`camcal.project_camera_points`.
+
+    Examples
+    --------
+    >>> import camcal, numpy as np
+    >>> K = np.array([[500.0, 0, 319.5], [0, 500, 239.5], [0, 0, 1]])
+    >>> map_u, map_v = camcal.undistort_map(K, [-0.3, 0.1, 0, 0, 0], (640, 480))
+    >>> map_u.shape, map_u.dtype, round(float(map_u[0, 0]), 3), round(float(map_v[0, 0]), 3)
+    ((480, 640), dtype('float32'), 48.134, 36.082)
+    """
     K, dist, model, image_size = _camera_and_size(K, dist, model, image_size)
     d, model = resolve(dist, model)
     P = as_matrix3(K if new_K is None else new_K, "new_K")

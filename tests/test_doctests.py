@@ -1,0 +1,48 @@
+"""The examples in camcal's docstrings run and print what they show, and
+every public function and class has one."""
+
+import doctest
+import importlib
+import inspect
+import pkgutil
+
+import pytest
+
+import camcal
+
+MODULES = ["camcal"] + sorted(f"camcal.{m.name}" for m in pkgutil.iter_modules(camcal.__path__)
+                              if m.name != "__main__")
+FLAGS = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
+
+
+@pytest.mark.parametrize("name", MODULES)
+def test_docstring_examples_run(name, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # examples that write files write them here
+    module = importlib.import_module(name)
+    runner = doctest.DocTestRunner(optionflags=FLAGS)
+    for test in doctest.DocTestFinder().find(module, name):
+        runner.run(test)
+    result = runner.summarize(verbose=False)
+    assert result.failed == 0, f"{result.failed} of {result.attempted} examples in {name} failed (printed above)"
+
+
+def _public_callables():
+    for name in camcal.__all__:
+        obj = getattr(camcal, name)
+        if inspect.isfunction(obj) or (inspect.isclass(obj) and not issubclass(obj, Exception)):
+            yield name, obj
+
+
+def test_every_public_function_and_class_has_an_example():
+    missing = [name for name, obj in _public_callables() if ">>>" not in (inspect.getdoc(obj) or "")]
+    assert not missing, f"no example in the docstring of: {', '.join(missing)}"
+
+
+def test_examples_are_run_not_skipped():
+    """A skipped line is not checked; only examples that need a user's file
+    may skip, and then every line of them does."""
+    for name in MODULES:
+        module = importlib.import_module(name)
+        for test in doctest.DocTestFinder().find(module, name):
+            skips = [doctest.SKIP in e.options and e.options[doctest.SKIP] for e in test.examples]
+            assert all(skips) or not any(skips), f"{test.name}: only some lines skip; skip all or none"
