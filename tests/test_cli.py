@@ -347,6 +347,17 @@ def test_calibrate_flow_too_few_views(tmp_path, cv2_api, capsys):
     assert not (tmp_path / "c.json").exists()
 
 
+def test_wrong_pattern_names_the_pattern_in_the_photos(tmp_path, capsys):
+    src = needs_data("boofcv_sony_chess")  # 5 x 7 squares: 4 x 6 inner corners
+    code = main(["calibrate", str(src), "--pattern", "9x6", "--square", "30mm", "-o", str(tmp_path / "c.json")])
+    err = capsys.readouterr().err
+    assert code == 1 and not (tmp_path / "c.json").exists()
+    assert "board found in 0 of 13 images; need at least 3: the photos show a board of 6x4 inner corners, not 9x6: " \
+           "try --pattern 6x4" in err
+    assert main(["detect", str(src), "--pattern", "5x7"]) == 1  # the squares counted: shown in their orientation
+    assert "warning: the photos show a board of 4x6 inner corners, not 5x7: try --pattern 4x6" in capsys.readouterr().err
+
+
 def test_calibrate_flow_all_unreadable(tmp_path, cv2_api, capsys):
     for k in range(3):
         (tmp_path / f"x{k}.jpg").write_bytes(b"garbage%d" % k)

@@ -406,3 +406,16 @@ def test_real_corners_predict_held_out_views_best(shared_data, folder, pattern, 
     size = gray.shape[::-1]
     rms = {k: leave_one_view_out_rms(obj, v, size, "brown5", fix) for k, v in sets.items()}
     assert rms["camcal"] < min(rms["SB"], rms["classic"]), rms
+
+
+@pytest.mark.parametrize("pattern", [(3, 3), (4, 6), (9, 6), (13, 5), (20, 6)])
+def test_find_pattern_names_the_board_in_the_images(pattern):
+    data = camcal.synth.render_dataset(2, pattern, square=0.02, max_tilt=20, seed=1)
+    assert all(camcal.detect_chessboard(im, (7, 7)) is None for im in data["images"])
+    assert sorted(camcal.find_pattern(data["images"])) == sorted(pattern)
+
+
+def test_find_pattern_without_a_board_is_none():
+    rng = np.random.default_rng(0)
+    assert camcal.find_pattern([np.full((480, 640), 90, np.uint8), rng.integers(0, 255, (48, 64), np.uint8)]) is None
+    assert camcal.find_pattern([np.zeros((6, 6), np.uint8)]) is None  # too small for any probe

@@ -515,11 +515,37 @@ def _object_points(ids, square: float):
     return np.c_[ids[:, 0] * square, ids[:, 1] * square, np.zeros(len(ids))]
 
 
-def _too_few(n_found: int, n_total: int, pattern) -> CliError:
+def _seen_pattern(api, files, results, pattern):
+    """The pattern that up to three photos without a board show, in the
+    orientation of ``pattern``, when it is another one; else None."""
+    missing = [f for f, r in zip(files, results) if r is None]
+    if not missing or not hasattr(api, "find_pattern"):
+        return None
+    images = []
+    for f in missing[:: max(1, len(missing) // 3)][:3]:  # spread over the set
+        try:
+            images.append(api.read_image(str(f)))
+        except Exception:  # noqa: BLE001 - a hint only; the file's own error is reported elsewhere
+            continue
+    try:
+        seen = api.find_pattern(images) if images else None
+    except Exception:  # noqa: BLE001 - a hint only, never in the way of the error it adds to
+        return None
+    if seen is None or sorted(seen) == sorted(pattern):
+        return None
+    long, short = max(seen), min(seen)
+    return (long, short) if pattern[0] >= pattern[1] else (short, long)
+
+
+def _too_few(n_found: int, n_total: int, pattern, seen=None) -> CliError:
     c, r = pattern
     if n_found == n_total:
         return CliError(f"board found in {n_found} of {n_total} images; need at least {MIN_VIEWS}: add photos of "
                         "the board at other positions and tilts (8 or more give a reliable calibration)")
+    if seen is not None:
+        return CliError(f"board found in {n_found} of {n_total} images; need at least {MIN_VIEWS}: the photos show "
+                        f"a board of {seen[0]}x{seen[1]} inner corners, not {c}x{r}: try --pattern "
+                        f"{seen[0]}x{seen[1]}")
     hint = f" (a board of {c}x{r} squares is --pattern {c - 1}x{r - 1})" if min(c, r) > 2 else ""
     return CliError(f"board found in {n_found} of {n_total} images; need at least {MIN_VIEWS}: check --pattern, "
                     f"which counts inner corners{hint}, lighting, focus")
@@ -630,7 +656,7 @@ def cmd_calibrate(args, out: Output) -> int:
         raise CliError(f"the board was found in {len(used)} photos of {w}x{h} and {len(odd)} of other sizes; need at "
                        f"least {MIN_VIEWS} of one size: calibrate one camera setting at a time", EXIT_INPUT)
     if len(used) < MIN_VIEWS:
-        raise _too_few(len(used), len(files), args.pattern)
+        raise _too_few(len(used), len(files), args.pattern, _seen_pattern(api, files, results, args.pattern))
 
     images = None
     size = getattr(used[0][1], "image_size", None)
@@ -758,6 +784,10 @@ def cmd_detect(args, out: Output) -> int:
             out.warn(f"skipping {reason[len('unreadable: '):]}")
     out.table(f"{args.pattern[0]}x{args.pattern[1]} chessboard: found in {len(used)} of {len(files)} images",
               ["file", "board", "corners"], rows, "llr")
+    seen = None if used else _seen_pattern(api, files, results, args.pattern)
+    if seen is not None:
+        out.warn(f"the photos show a board of {seen[0]}x{seen[1]} inner corners, not "
+                 f"{args.pattern[0]}x{args.pattern[1]}: try --pattern {seen[0]}x{seen[1]}")
     if output is not None:
         doc = {"format": "camcal-corners", "format_version": 1, "pattern": list(args.pattern), "images": records}
         import json

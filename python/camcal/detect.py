@@ -93,7 +93,8 @@ def detect_chessboard(image, pattern, *, allow_partial=False):
     Returns
     -------
     Detection or None
-        None when no board is found.
+        None when no board is found (:func:`find_pattern` tells which
+        pattern an image shows, when it is another).
 
     Examples
     --------
@@ -127,6 +128,63 @@ def detect_chessboards(images, pattern, *, allow_partial=False):
         )
     arrays = [_image(im, f"images[{i}]") for i, im in enumerate(images)]
     return [_detection(d) for d in _camcal.detect_chessboards(arrays, (cols, rows), bool(allow_partial))]
+
+
+#: The probe patterns of :func:`find_pattern`: squares ``s x s`` and
+#: halves ``s x s/2``, ``s`` growing by about a third. A board of ``c x r``
+#: inner corners is found, as a partial board, by a probe that holds it and
+#: whose corners it fills to 30 % (the detector's limit for partial boards).
+FIND_PROBES = tuple((s, s) for s in (5, 7, 9, 12, 16, 22, 30)) + tuple((s, s // 2) for s in (9, 12, 16, 22, 30))
+
+
+def find_pattern(images):
+    r"""The inner-corner pattern ``(cols, rows)`` of the chessboard the
+    images show, or None: for when :func:`detect_chessboard` finds nothing
+    with the pattern given.
+
+    Each image is searched for part of a board with the square probe
+    patterns :data:`FIND_PROBES` (partial boards allowed); the extent of a
+    grid found, :math:`(\max c - \min c + 1,\ \max r - \min r + 1)` of its
+    corner ids, is a candidate. Candidates are tried from the most corners
+    down, and the first that some image shows complete is returned (a board
+    partly outside every image is not). The order is the detector's, so
+    ``(6, 4)`` may come back for a ``4x6`` board: both find it. Boards up
+    to 30 corners long and up to about 6 times as long as wide are found.
+
+    Parameters
+    ----------
+    images : list of (H, W) or (H, W, 3) uint8 arrays
+        A few images that should show the board (each probe searches all).
+
+    Examples
+    --------
+    >>> import camcal, numpy as np
+    >>> img = np.kron((np.indices((5, 6)).sum(0) % 2) * 200 + 30, np.ones((20, 20))).astype(np.uint8)
+    >>> img = np.pad(img, 20, constant_values=230)      # 6 x 5 squares
+    >>> camcal.detect_chessboard(img, (9, 6)) is None, camcal.find_pattern([img])
+    (True, (5, 4))
+    """
+    from collections import Counter
+
+    if isinstance(images, np.ndarray) and (images.ndim == 2 or (images.ndim == 3 and images.shape[-1] in (3, 4))):
+        images = [images]
+    arrays = [_image(im, f"images[{i}]") for i, im in enumerate(images)]
+    seen = Counter()
+    for probe in FIND_PROBES:
+        try:
+            found = _camcal.detect_chessboards(arrays, probe, True)
+        except InvalidInputError:  # the probe cannot fit into an image
+            continue
+        for d in found:
+            if d is not None:
+                ids = np.asarray(d["ids"]).reshape(-1, 2)
+                c, r = (int(v) for v in ids.max(0) - ids.min(0) + 1)
+                if min(c, r) >= 2:
+                    seen[(c, r)] += 1
+    for pattern in sorted(seen, key=lambda p: (-p[0] * p[1], -seen[p], p)):
+        if any(d is not None for d in _camcal.detect_chessboards(arrays, pattern, False)):
+            return pattern
+    return None
 
 
 def detect_chessboard_files(paths, pattern, *, allow_partial=False):
