@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import shutil
+import re
 from pathlib import Path
 
 import argparse
@@ -423,9 +424,29 @@ def test_wide_11x8(tmp_path, capsys):
     code = main(["calibrate", str(src), "--pattern", "11x8", "--square", "25mm", "--model", "brown5",
                  "-o", str(out)])
     assert code == 0, capsys.readouterr().err
+    printed = capsys.readouterr().out
     c = io.load(out)
     for name, ref in (("fx", 712.40), ("fy", 712.61), ("cx", 652.66), ("cy", 449.95)):
         assert getattr(c, name) == pytest.approx(ref, rel=0.01), name
+    # The per-view table counts the corners used, after outlier rejection (one corner of 001.jpg goes).
+    rows = re.findall(r"^\s*\d+\s+(\S+\.jpg)\s+(\d+)\s+[\d.]+\s+([\d.]+)$", printed, re.M)
+    views = json.loads(out.read_text())["views"]
+    assert [(Path(v["file"]).name, str(v["n_corners"])) for v in views] == [r[:2] for r in rows]
+    assert sum(v["n_corners"] for v in views) < 88 * len(views)
+    distances = camcal.uncertainty.board_distances(c)
+    assert [float(r[2]) for r in rows] == pytest.approx(distances, rel=1e-3)
+
+
+def test_model_hint_of_the_outliers_is_printed_once_and_reported(tmp_path, capsys):
+    src = needs_data("gopro_wide")
+    out, report = tmp_path / "g.json", tmp_path / "g.html"
+    assert main(["calibrate", str(src), "--pattern", "8x6", "--square", "25mm", "-o", str(out),
+                 "--report", str(report)]) == 0
+    err = capsys.readouterr().err
+    hint = "of the 7 removed corners are far from the image centre"
+    assert err.count(hint) == 1 and "--model rational8 or fisheye4" in err
+    assert any(hint in w for w in io.load(out).meta["warnings"])
+    assert hint in report.read_text()
 
 
 @needs_pipeline

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -327,8 +328,10 @@ def test_opencv_fisheye_yaml(tmp_path, fisheye4_calibration):
     np.testing.assert_array_equal(again.K, cal.K)
 
 
-def _cv_write(path, D, *, model=None):
+def _cv_write(path, D, *, model=None, fisheye_model=None):
     fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_WRITE)
+    if fisheye_model is not None:  # as OpenCV's camera_calibration sample writes it
+        fs.write("fisheye_model", int(fisheye_model))
     fs.write("image_width", 1280)
     fs.write("image_height", 960)
     fs.write("camera_matrix", K_GOPRO)
@@ -338,7 +341,7 @@ def _cv_write(path, D, *, model=None):
     fs.release()
 
 
-def test_reads_files_written_by_cv2_filestorage(tmp_path):
+def test_reads_files_written_by_cv2_filestorage(tmp_path, capsys):
     _cv_write(tmp_path / "camera.yaml", D_GOPRO, model="fisheye")
     c = io.load(tmp_path / "camera.yaml")
     assert c.model == "fisheye4"
@@ -347,13 +350,22 @@ def test_reads_files_written_by_cv2_filestorage(tmp_path):
     _cv_write(tmp_path / "gopro_fisheye.yaml", D_GOPRO)  # no key: the file name says fisheye
     assert io.load(tmp_path / "gopro_fisheye.yaml").model == "fisheye4"
     _cv_write(tmp_path / "plain.yaml", D_GOPRO)  # no hint: OpenCV's pinhole (k1, k2, p1, p2), with a warning
-    c = io.load(tmp_path / "plain.yaml")
+    with pytest.warns(io.FormatWarning, match="plain.yaml: 4 distortion coefficients read as OpenCV's pinhole"):
+        c = io.load(tmp_path / "plain.yaml")
     assert c.model == "brown5" and any("distortion_model: fisheye" in w for w in c.meta["warnings"])
+    _cv_write(tmp_path / "sample.yaml", D_GOPRO, fisheye_model=1)
+    assert io.load(tmp_path / "sample.yaml").model == "fisheye4"
+    _cv_write(tmp_path / "sample_pinhole.yaml", D_GOPRO, fisheye_model=0)  # the pinhole, said: no warning
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert io.load(tmp_path / "sample_pinhole.yaml").model == "brown5"
+    assert main(["convert", str(tmp_path / "plain.yaml"), str(tmp_path / "plain.json")]) == 0
+    assert "warning: plain.yaml: 4 distortion coefficients read as OpenCV's pinhole" in capsys.readouterr().err
     _cv_write(tmp_path / "odd.yaml", D_GOPRO, model="kannala_brandt")
     assert io.load(tmp_path / "odd.yaml").model == "fisheye4"
     path = tmp_path / "contradiction.yaml"
     path.write_text(path.parent.joinpath("camera.yaml").read_text() + 'camcal_model: "brown5"\n')
-    with pytest.raises(io.FormatError, match="contradicts"):
+    with pytest.raises(io.FormatError, match="the model fields disagree"):
         io.load(path)
     _cv_write(tmp_path / "unknown.yaml", D_GOPRO, model="scaramuzza")
     with pytest.raises(io.FormatError, match="scaramuzza"):

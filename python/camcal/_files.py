@@ -24,6 +24,11 @@ class FormatError(_CamcalError, ValueError):
     in the requested format. The message names the file."""
 
 
+class FormatWarning(UserWarning):
+    """A calibration file was read, but part of it is ambiguous; the message
+    names the file, how it was read and what makes it certain."""
+
+
 class OutputExistsError(_CamcalError, FileExistsError):
     """The output file exists and ``force`` was not given."""
 

@@ -332,6 +332,18 @@ class Output:
     def warn(self, msg: str) -> None:
         print(f"warning: {msg}", file=sys.stderr)
 
+    @contextlib.contextmanager
+    def warnings_shown(self):
+        """Python warnings raised inside (a calibration file read in an
+        ambiguous way) become this output's warnings."""
+        import warnings
+
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            yield
+        for w in caught:
+            self.warn(str(w.message))
+
     def error(self, msg: str) -> None:
         print(f"camcal: error: {msg}", file=sys.stderr)
 
@@ -726,10 +738,15 @@ def _print_summary(out: Output, calib, used, rejected, unit: str) -> None:
     out.info()
     out.info(f"RMS reprojection error {calib.rms:.4f} px, sigma {calib.sigma:.4f} px, "
              f"{calib.iterations} iterations ({calib.stop_reason})")
-    rows = [[str(i + 1), Path(f).name, str(len(d.corners)), f"{calib.per_view_rms[i]:.4f}"]
-            for i, (f, d) in enumerate(used) if i < len(calib.per_view_rms)]
+    from .uncertainty import board_distances
+
+    distances = board_distances(calib)
+    rows = [[str(i + 1), Path(f).name, str(len(calib.image_points[i])), f"{calib.per_view_rms[i]:.4f}",
+             f"{distances[i]:.4g}"]
+            for i, (f, d) in enumerate(used) if i < min(len(calib.per_view_rms), len(calib.image_points))]
     out.info()
-    out.table(f"{len(used)} views used (translations in {unit})", ["#", "file", "corners", "RMS px"], rows, "rlrr")
+    out.table(f"{len(used)} views used (corners after outlier rejection; distance: camera to the board's centre)",
+              ["#", "file", "corners", "RMS px", f"distance {unit}"], rows, "rlrrr")
     if rejected:
         out.info()
         out.table(f"{len(rejected)} images rejected", ["file", "reason"],
@@ -857,7 +874,8 @@ def cmd_undistort(args, out: Output) -> int:
     camera_file = outdir / UNDISTORTED_CAMERA
     _check_outputs(targets, args.force, in_new_dir=True)
     _check_outputs([camera_file], True, in_new_dir=True)  # may exist: checked against the new camera below
-    calib = io.load(args.calibration)
+    with out.warnings_shown():
+        calib = io.load(args.calibration)
     api = _api()
     _need(api, "new_camera_matrix", "undistort_image", "read_image_native")
     new_K, view = _undistorted_camera(api, calib, args)
@@ -1002,7 +1020,8 @@ def cmd_convert(args, out: Output) -> int:
     except io.FormatError as exc:
         raise CliError(str(exc), EXIT_USAGE) from None
     _check_outputs([dst], args.force)
-    io.convert(src, dst, force=args.force, format=args.format)
+    with out.warnings_shown():
+        io.convert(src, dst, force=args.force, format=args.format)
     out.info(f"wrote {dst} ({io.format_for_path(dst, args.format)} format)")
     return EXIT_OK
 

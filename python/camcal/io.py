@@ -19,8 +19,10 @@ recognised by :func:`load` from the content:
     ``distortion_model: "fisheye"`` so that it reads back unambiguously (4
     coefficients alone mean OpenCV's pinhole (k1, k2, p1, p2)). On reading,
     4 coefficients are the fisheye model when ``distortion_model`` is
-    ``fisheye`` (or ``equidistant``), ``camcal_model`` is ``fisheye4``, or
-    the file name contains ``fisheye``. ``double_sphere`` has no OpenCV form.
+    ``fisheye`` (or ``equidistant``), ``camcal_model`` is ``fisheye4``,
+    ``fisheye_model`` is 1 (OpenCV's ``camera_calibration`` sample), or
+    the file name contains ``fisheye``; otherwise they are read as the
+    pinhole's with a :class:`FormatWarning`. ``double_sphere`` has no OpenCV form.
 ``ros`` (``.yaml`` whose name contains ``ros``, or ``format="ros"``)
     A ROS ``camera_info`` file (``camera_calibration_parsers``); ``fisheye4``
     is ROS's ``equidistant`` (the same k1..k4 as cv::fisheye), and
@@ -53,6 +55,7 @@ import math
 import os
 import re
 import tempfile
+import warnings
 import zlib
 import struct
 from pathlib import Path
@@ -61,12 +64,13 @@ import numpy as np
 
 from .calibration import DIST_LENGTH, DIST_NAMES, DIST_ORDER, MODEL_PARAMETERS, PARAMETER_NAMES, Calibration
 
-__all__ = ["save", "load", "convert", "detect_format", "write_png", "FormatError", "OutputExistsError",
-           "FORMATS"]
+__all__ = ["save", "load", "convert", "detect_format", "write_png", "FormatError", "FormatWarning",
+           "OutputExistsError", "FORMATS"]
 
 from ._files import (  # noqa: F401  (re-exported: camcal.io.X)
     FORMATS,
     FormatError,
+    FormatWarning,
     OutputExistsError,
     _umask,
     atomic_write,
@@ -753,6 +757,7 @@ def _from_opencv(data: dict, path) -> Calibration:
         meta["opencv_flags"] = int(flags)
     if note:
         meta["warnings"] = [note]
+        warnings.warn(note, FormatWarning, stacklevel=2)
     calib.meta = meta
     return calib
 
@@ -775,8 +780,14 @@ def _opencv_model(data: dict, n: int, path) -> tuple[str, str | None]:
         else:
             raise FormatError(f"{path}: distortion_model {dm!r} is not one camcal reads (fisheye, plumb_bob, "
                               f"rational_polynomial or a camcal model: {', '.join(MODEL_PARAMETERS)})")
+    fm = data.get("fisheye_model")  # OpenCV's calibration sample (camera_calibration.cpp): 1 for cv::fisheye
+    if fm is not None and str(fm).strip().lower() in ("1", "true"):
+        models.append("fisheye4")
+    elif fm is not None and str(fm).strip().lower() in ("0", "false"):
+        models.append(_model_from_dist(n, None, path))  # the pinhole, said so
     if len(set(models)) > 1:
-        raise FormatError(f"{path}: camcal_model {data.get('camcal_model')!r} contradicts distortion_model {dm!r}")
+        raise FormatError(f"{path}: the model fields disagree (camcal_model {data.get('camcal_model')!r}, "
+                          f"distortion_model {dm!r}, fisheye_model {fm!r}); keep the one that is right")
     if models:
         return models[0], None
     model = _model_from_dist(n, None, path, name_hint="fisheye" in Path(path).name.lower())

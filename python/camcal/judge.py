@@ -148,6 +148,9 @@ def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None):
     meta = dict(calib.meta or {})
     if selection is not None:
         meta["model_selection"] = selection
+    hint = (meta.get("outliers") or {}).get("hint")
+    if hint and selection is None:  # auto has compared the models already
+        meta["warnings"] = list(meta.get("warnings") or []) + [hint]
     calib.meta = meta
     capture_guidance(calib)
     try:
@@ -185,8 +188,6 @@ def print_judgement(out, calib, names=None, unit: str = "") -> None:
         if len(r.lines(names)) > 30:
             out.info(f"  ... and {len(r.lines(names)) - 30} more (all of them in a camcal JSON's meta.outliers and "
                      "in the --report)")
-        if r.hint and (meta.get("options") or {}).get("model") != "auto":  # auto has compared the models
-            out.warn(r.hint)
     cv = meta.get("cross_validation")
     if cv:
         out.info(f"cross-validation (two interleaved halves): median difference {cv['median_diff']:.3f} px, "
@@ -220,7 +221,8 @@ def cmd_compare(args, out) -> int:
     from .cli import EXIT_INPUT, CliError
     from .errors import InvalidInputError
 
-    a, b = io.load(args.first), io.load(args.second)
+    with out.warnings_shown():
+        a, b = io.load(args.first), io.load(args.second)
     try:
         with np.errstate(invalid="ignore", divide="ignore"):  # NaN where a file has no uncertainty
             res = compare(a, b)

@@ -399,18 +399,21 @@ def _per_view(ctx: ReportContext) -> str:
         ax.set_ylabel("RMS reprojection error [px]")
         ax.grid(axis="x", visible=False)
         img = ctx.img(fig, "per-view RMS")
+    from .uncertainty import board_distances
+
+    distances = board_distances(c)
     rows = []
     for i in range(n):
-        t = np.asarray(c.tvecs[i], dtype=float)
         R = rodrigues(c.rvecs[i])
         tilt = math.degrees(math.acos(min(1.0, abs(R[2, 2]))))
         npts = len(c.image_points[i]) if i < len(c.image_points) else 0
         cls = " class='hi'" if high[i] else ""
         rows.append(f"<tr{cls}><td>{i + 1}</td><td>{html.escape(ctx.file_name(i))}</td><td class='num'>{rms[i]:.3f}</td>"
-                    f"<td class='num'>{npts}</td><td class='num'>{np.linalg.norm(t):.4g}</td>"
+                    f"<td class='num'>{npts}</td><td class='num'>{distances[i]:.4g}</td>"
                     f"<td class='num'>{tilt:.1f}°</td></tr>")
     table = ("<details><summary>Per-view table</summary><table class='views'><thead><tr><th>#</th><th>file</th>"
              f"<th>RMS [px]</th><th>corners</th><th>distance [{html.escape(ctx.unit)}]</th><th>tilt</th></tr></thead>"
+             "<tfoot><tr><td colspan='6'>distance: camera to the centre of the view's corners</td></tr></tfoot>"
              "<tbody>" + "".join(rows) + "</tbody></table></details>")
     note = ""
     if high.any():
@@ -797,9 +800,12 @@ def _poses(ctx: ReportContext) -> str:
         ax2.set_ylabel(f"z, forward [{ctx.unit}]")
         ax2.set_title("Top view")
         img = ctx.img(fig, "board poses", dpi=120)
-    dist = np.linalg.norm(np.asarray(c.tvecs, dtype=float), axis=1)
+    from .uncertainty import board_distances
+
+    dist = board_distances(c)
+    span = f" Distances to the boards' centres {dist.min():.4g}–{dist.max():.4g} {u}." if len(dist) else ""
     return (f"<figure>{img}<figcaption>Camera (red frustum) at the origin, x right, y down, z forward; each board "
-            f"outline is one view, numbered. Distances {dist.min():.4g}–{dist.max():.4g} {u}.</figcaption></figure>")
+            f"outline is one view, numbered.{span}</figcaption></figure>")
 
 
 def _thumbnails(ctx: ReportContext) -> str:

@@ -54,7 +54,7 @@ from .geometry import project_camera_points, project_points, rodrigues, unprojec
 __all__ = [
     "projection_uncertainty", "joint_blocks", "recalibrate", "calibration_options", "grid_points",
     "worst_direction", "covered_polygon", "inside_polygon", "polygon_area", "uncertainty_summary",
-    "median_board_distance", "monte_carlo_projection", "joint_covariance", "projection_jacobian",
+    "board_distances", "median_board_distance", "monte_carlo_projection", "joint_covariance", "projection_jacobian",
 ]
 
 
@@ -223,18 +223,28 @@ def worst_direction(cov) -> np.ndarray:
     return np.sqrt(np.maximum(lam, 0.0))
 
 
-def median_board_distance(cal: Calibration) -> float:
-    """Median over the views of the distance from the camera to the centre
-    of the observed corners (in the board's unit)."""
+def board_distances(cal: Calibration) -> np.ndarray:
+    r"""Per view, the distance from the camera to the centre of the observed
+    corners, :math:`\lVert R \bar X + t \rVert` (in the board's unit): the
+    distance the CLI, the report and the uncertainty quote. Without the
+    corners (a file that holds only poses), :math:`\lVert t \rVert`, the
+    distance to the board's origin corner."""
     obj, _ = _views(cal)
     rv = np.asarray(cal.rvecs, dtype=np.float64).reshape(-1, 3)
     tv = np.asarray(cal.tvecs, dtype=np.float64).reshape(-1, 3)
-    if not obj or len(rv) == 0:
-        return math.nan
+    if len(obj) != len(rv):
+        return np.linalg.norm(tv, axis=1)
+    if len(rv) == 0:
+        return np.zeros(0)
     R = rodrigues(rv).reshape(-1, 3, 3)
     centres = np.array([o.mean(axis=0) for o in obj])
-    cam = _einsum("vab,vb->va", R, centres) + tv
-    return float(np.median(np.linalg.norm(cam, axis=1)))
+    return np.linalg.norm(_einsum("vab,vb->va", R, centres) + tv, axis=1)
+
+
+def median_board_distance(cal: Calibration) -> float:
+    """Median of :func:`board_distances` over the views (NaN without views)."""
+    d = board_distances(cal)
+    return float(np.median(d)) if len(d) else math.nan
 
 
 # --------------------------------------------------------------------------
