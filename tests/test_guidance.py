@@ -89,6 +89,19 @@ def test_undetermined_parameter():
     assert "undetermined" not in codes(camcal.calibrate(obj, img, SIZE, model="rational8"))
 
 
+def test_last_radial_term_within_its_sigma_of_zero(shared_data):
+    """Sony (BoofCV's set): k3 = 0.96 +- 1.29 in brown5, traded off against
+    k2 (correlation -0.98); held, it goes."""
+    files = sorted((shared_data / "boofcv_sony_chess").glob("*.jpg"))
+    found = [d for d in camcal.detect_chessboard_files(files, (4, 6)) if isinstance(d, camcal.Detection)]
+    obj, img = [d.object_points(30.0) for d in found], [d.corners for d in found]
+    w = {x.code: x.message for x in camcal.capture_guidance(camcal.calibrate(obj, img, (640, 480)), store=False)}
+    assert "k3 = 0.963 ± 1.29 is within 1 sigma of 0" in w["weak_term"]
+    assert "trades off with k2 (correlation -0.98)" in w["weak_term"] and "--fix k3=0" in w["weak_term"]
+    held = camcal.calibrate(obj, img, (640, 480), fix={"k3": 0.0})
+    assert "weak_term" not in codes(held)
+
+
 def test_guidance_in_cli_warnings_survive_save(tmp_path):
     from camcal import io
 

@@ -241,17 +241,36 @@ def cmd_compare(args, out) -> int:
 # report sections
 # --------------------------------------------------------------------------
 
+#: Contour levels of the uncertainty maps (px), 1-2-5 steps.
+_MAP_LEVELS = tuple(m * 10.0 ** e for e in range(-3, 3) for m in (1, 2, 5))
+
+
 def _map_figure(ctx, maps, titles, polygon, label):
+    """The maps side by side on one logarithmic colour scale (the values
+    span decades, from the covered area to the extrapolated corners), with
+    labelled contours at 1-2-5 steps."""
+    from matplotlib.colors import LogNorm, Normalize
+
     c = ctx.calibration
     w, h = c.image_size
+    values = np.concatenate([m[np.isfinite(m) & (m > 0)].ravel() for m in maps])
+    vmax = float(values.max()) if len(values) else 1.0
+    vmin = max(float(values.min()), vmax / 1e3) if len(values) else 0.1
+    norm = LogNorm(vmin, vmax) if vmax > 3 * vmin else Normalize(0.0, vmax)
+    levels = [lv for lv in _MAP_LEVELS if vmin < lv < vmax]
     with ctx.style():
         fig = ctx.figure(4.2 * len(maps) + 0.6, 3.3 * h / w + 0.9)
         axes = fig.subplots(1, len(maps), squeeze=False)[0]
-        vmax = max(float(np.nanmax(m)) if np.isfinite(m).any() else 1.0 for m in maps)
         for ax, m, title in zip(axes, maps, titles):
             ax.grid(False)
-            im = ax.imshow(m, extent=(-0.5, w - 0.5, h - 0.5, -0.5), cmap="magma_r", vmin=0, vmax=vmax,
+            im = ax.imshow(m, extent=(-0.5, w - 0.5, h - 0.5, -0.5), cmap="magma_r", norm=norm,
                            interpolation="bilinear", aspect="equal")
+            if levels and np.isfinite(m).sum() >= 4:
+                u = np.linspace(0.0, w - 1.0, m.shape[1])
+                v = np.linspace(0.0, h - 1.0, m.shape[0])
+                cs = ax.contour(u, v, np.where(np.isfinite(m), m, np.nan), levels=levels, colors="#334155",
+                                linewidths=0.6)
+                ax.clabel(cs, fmt=lambda x: f"{x:g}", fontsize=6, inline=True)
             if polygon is not None and len(polygon) >= 3:
                 p = np.vstack([polygon, polygon[:1]])
                 ax.plot(p[:, 0], p[:, 1], "-", color="#2563eb", lw=1.2)
@@ -260,7 +279,11 @@ def _map_figure(ctx, maps, titles, polygon, label):
             ax.set_title(title)
             ax.set_xlabel("u [px]")
         axes[0].set_ylabel("v [px]")
-        fig.colorbar(im, ax=list(axes), shrink=0.85).set_label(label)
+        from matplotlib.ticker import FuncFormatter
+
+        bar = fig.colorbar(im, ax=list(axes), shrink=0.85)
+        bar.set_label(label)
+        bar.ax.yaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x:g}"))
         return ctx.img(fig, label)
 
 
@@ -278,15 +301,16 @@ def _section_uncertainty(ctx):
         if board:
             b = uncertainty_summary(c, distance=board["distance"])
             maps.append(b["map"])
-            titles.append(f"at {board['distance']:.3g} {ctx.unit} (median board distance)")
+            titles.append(f"at {board['distance']:.3g} {ctx.unit} (the boards' median distance)")
         img = _map_figure(ctx, maps, titles, inf["polygon"], "1-sigma projection uncertainty [px]")
     except Exception as exc:
         return f"<p class='note'>The uncertainty could not be computed: {html.escape(str(exc))}</p>"
     line = html.escape(uncertainty_line(unc, ctx.unit))
     return (f"<p>{line}.</p><figure>{img}<figcaption>How far the projection of a fixed point can move if the "
             "calibration were repeated with new noise (1 sigma, worst direction), including the uncertainty of "
-            "the camera's own pose relative to the boards. The blue outline is the area the corners covered; "
-            "outside it the model is extrapolated.</figcaption></figure>")
+            "the camera's own pose relative to the boards. The colour scale is logarithmic, the contours are "
+            "labelled in px. The blue outline is the area the corners covered; outside it the model is "
+            "extrapolated.</figcaption></figure>")
 
 
 def _section_outliers(ctx):
