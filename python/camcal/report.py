@@ -437,8 +437,14 @@ def _residuals(ctx: ReportContext) -> str:
     with ctx.style():
         fig = ctx.figure(9.0, 3.8)
         ax1, ax2 = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1, 1.25]})
-        sc = ax1.scatter(r[:, 0], r[:, 1], c=view + 1, cmap=VIEW_CMAP, s=5, alpha=0.7, lw=0)
         lim = max(np.percentile(np.abs(r), 99.5) * 1.15, 1e-6)
+        out = np.any(np.abs(r) > lim, axis=1)  # drawn on the edge, as triangles
+        rc = np.clip(r, -lim, lim)
+        sc = ax1.scatter(rc[~out, 0], rc[~out, 1], c=view[~out] + 1, cmap=VIEW_CMAP, s=5, alpha=0.7, lw=0,
+                         vmin=1, vmax=max(int(view.max()) + 1, 2))
+        if out.any():
+            ax1.scatter(rc[out, 0], rc[out, 1], c=view[out] + 1, cmap=VIEW_CMAP, s=22, marker="^", lw=0.6,
+                        edgecolors=INK, vmin=1, vmax=max(int(view.max()) + 1, 2), clip_on=False, zorder=3)
         ax1.set_xlim(-lim, lim)
         ax1.set_ylim(lim, -lim)
         ax1.set_aspect("equal")
@@ -452,8 +458,8 @@ def _residuals(ctx: ReportContext) -> str:
         cb = fig.colorbar(sc, ax=ax1, shrink=0.8)
         cb.set_label("view")
         bins = np.linspace(-lim, lim, 41)
-        ax2.hist(r[:, 0], bins=bins, color=BLUE, alpha=0.55, label="Δu", density=True)
-        ax2.hist(r[:, 1], bins=bins, color=ORANGE, alpha=0.55, label="Δv", density=True)
+        ax2.hist(rc[:, 0], bins=bins, color=BLUE, alpha=0.55, label="Δu", density=True)
+        ax2.hist(rc[:, 1], bins=bins, color=ORANGE, alpha=0.55, label="Δv", density=True)
         xs = np.linspace(-lim, lim, 300)
         ax2.plot(xs, np.exp(-0.5 * (xs / sigma) ** 2) / (sigma * math.sqrt(2 * math.pi)), color=INK, lw=1.2,
                  label=f"N(0, σ={sigma:.3f})")
@@ -463,7 +469,9 @@ def _residuals(ctx: ReportContext) -> str:
         ax2.legend(frameon=False, fontsize=8)
         img = ctx.img(fig, "residuals")
     mag = np.hypot(r[:, 0], r[:, 1])
-    return (f"<figure>{img}<figcaption>Dotted circles: 1, 2, 3 σ. Median |r| {np.median(mag):.3f} px, "
+    edge = (f" {int(out.sum())} residual{'s' if out.sum() != 1 else ''} beyond ±{lim:.3g} px "
+            "(triangles, and the outer histogram bins) are drawn on the edge." if out.any() else "")
+    return (f"<figure>{img}<figcaption>Dotted circles: 1, 2, 3 σ.{edge} Median |r| {np.median(mag):.3f} px, "
             f"95th percentile {np.percentile(mag, 95):.3f} px, max {mag.max():.3f} px. "
             "A structured (non-round) cloud means the model does not fit: try a richer distortion model."
             "</figcaption></figure>")
@@ -759,18 +767,19 @@ def _poses(ctx: ReportContext) -> str:
         fig = ctx.figure(10.0, 4.8)
         gs = fig.add_gridspec(1, 2, width_ratios=[1.25, 1])
         ax = fig.add_subplot(gs[0], projection="3d")
+        ax.computed_zorder = False  # the camera is drawn over the (translucent) boards, not hidden by them
         for i, b in enumerate(boards):
             col = cmap(i / max(1, ctx.n_views - 1))
             ax.add_collection3d(Poly3DCollection([list(zip(*P(b)))], facecolor=col, alpha=0.25, edgecolor=col,
-                                                 linewidth=1.0))
+                                                 linewidth=1.0, zorder=1))
             centre = b.mean(axis=0)
             ax.text(*P(centre), str(i + 1), fontsize=6, color=INK, ha="center")
         for k in range(4):
             seg = np.array([[0, 0, 0], fr[k]])
-            ax.plot(*P(seg), color=RED, lw=1)
+            ax.plot(*P(seg), color=RED, lw=1.4, zorder=5)
         loop = np.vstack([fr, fr[:1]])
-        ax.plot(*P(loop), color=RED, lw=1)
-        ax.plot(*P(np.array([[0, 0, 0], [0, -z0 * 0.3, 0]])), color=GREEN, lw=1.5)  # "up" = -y
+        ax.plot(*P(loop), color=RED, lw=1.4, zorder=5)
+        ax.plot(*P(np.array([[0, 0, 0], [0, -z0 * 0.3, 0]])), color=GREEN, lw=1.5, zorder=5)  # "up" = -y
         pts = np.vstack([allpts, fr, [[0, 0, 0]]])
         X, Y, Z = P(pts)
         mins, maxs = np.array([X.min(), Y.min(), Z.min()]), np.array([X.max(), Y.max(), Z.max()])
