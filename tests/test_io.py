@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import camcal
 from camcal import io
 from camcal.calibration import DIST_LENGTH, MODEL_PARAMETERS, Calibration
 from camcal.report import project_points
@@ -344,3 +345,18 @@ def test_model_none_writes_zero_distortion_for_opencv(tmp_path):
     back = io.load(tmp_path / "c.yaml")
     assert back.model == "none" and back.dist.size == 0
     np.testing.assert_allclose(back.K, c.K, rtol=1e-12)
+
+
+def test_unit_given_to_calibrate_is_written_and_read_back(tmp_path):
+    data = camcal.synth.correspondences(8, noise=0.1)
+    cal = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"], unit="m")
+    assert cal.meta["unit"] == "m"
+    cal.save(tmp_path / "c.json")
+    assert io.load(tmp_path / "c.json").meta["unit"] == "m"
+    cleaned, _ = camcal.reject_outliers(data["object_points"], data["image_points"], data["image_size"], unit="mm")
+    assert cleaned.meta["unit"] == "mm"
+    with pytest.raises(camcal.InvalidInputError, match="unit 'metres' is not one of mm, cm, m, in"):
+        camcal.calibrate(data["object_points"], data["image_points"], data["image_size"], unit="metres")
+    from camcal import calib, cli
+
+    assert set(calib.UNITS) == set(cli.UNITS_MM)

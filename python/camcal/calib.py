@@ -83,6 +83,10 @@ def _views(points, width, name):
     return [as_points(p, width, f"{name}[{i}]") for i, p in enumerate(points)]
 
 
+#: The length units a calibration can carry (``unit=``; the CLI's ``--square``).
+UNITS = ("mm", "cm", "m", "in")
+
+
 def calibrate(
     object_points,
     image_points,
@@ -95,6 +99,7 @@ def calibrate(
     intrinsics_guess=None,
     dist_guess=None,
     max_iterations=500,
+    unit=None,
 ):
     r"""Calibrates a camera from point correspondences (Zhang's method).
 
@@ -126,6 +131,11 @@ def calibrate(
         targets).
     max_iterations : int
         Levenberg-Marquardt iteration limit.
+    unit : str, optional
+        The length unit of ``object_points`` (:data:`UNITS`: ``"mm"``,
+        ``"cm"``, ``"m"``, ``"in"``), which the translations share. Kept in
+        ``meta["unit"]`` and written to every file, as ``camcal calibrate``
+        does with its ``--square``.
 
     Returns
     -------
@@ -143,6 +153,8 @@ def calibrate(
     >>> np.allclose(cal.K, K)
     True
     """
+    if unit is not None and unit not in UNITS:
+        raise InvalidInputError(f"unit {unit!r} is not one of {', '.join(UNITS)} (the unit of object_points)")
     obj = _views(object_points, 3, "object_points")
     img = _views(image_points, 2, "image_points")
     try:
@@ -178,7 +190,10 @@ def calibrate(
         ratio = float(fix_aspect_ratio)
     iterations = as_count(max_iterations, "max_iterations", minimum=1)
     r = _camcal.calibrate(obj, img, (w, h), model, fixed, bool(estimate_skew), ratio, guess_k, guess_d, iterations)
-    return _to_calibration(r, model, (int(round(w)), int(round(h))), obj, img, dict(fixed), estimate_skew, ratio)
+    cal = _to_calibration(r, model, (int(round(w)), int(round(h))), obj, img, dict(fixed), estimate_skew, ratio)
+    if unit is not None:
+        cal.meta["unit"] = unit
+    return cal
 
 
 def _check_views(img, w: float, h: float) -> None:
