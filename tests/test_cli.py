@@ -469,7 +469,7 @@ def test_real_calibration_round_trips_through_convert(tmp_path):
 
 
 @needs_pipeline
-def test_undistort(tmp_path):
+def test_undistort(tmp_path, capsys):
     if not all(hasattr(camcal, n) for n in ("new_camera_matrix", "undistort_image")):
         pytest.skip("camcal.undistort_image / new_camera_matrix not built yet")
     src = needs_data("boofcv_sony_chess")
@@ -477,7 +477,9 @@ def test_undistort(tmp_path):
     assert main(["calibrate", str(src), "--pattern", "4x6", "--square", "30mm", "-o", str(cam)]) == 0
     out = tmp_path / "undistorted"
     image = sorted(src.glob("*.jpg"))[0]
+    capsys.readouterr()
     assert main(["undistort", str(cam), str(image), "-o", str(out), "--alpha", "0.5"]) == 0
+    assert "stops being valid" not in capsys.readouterr().err
     written = out / (image.stem + ".png")
     assert camcal.read_image(written).shape == (480, 640)
     # The undistorted images' camera is written beside them.
@@ -500,6 +502,19 @@ def test_undistort(tmp_path):
     fourth = sorted(src.glob("*.jpg"))[3]
     assert main(["undistort", str(cam), str(fourth), str(third), "-o", str(out), "--force"]) == 3
     assert not (out / (fourth.stem + ".png")).exists()
+
+
+def test_undistort_says_when_the_model_ends_inside_the_image(tmp_path, capsys):
+    # gopro_wide's brown5 fit: the polynomial folds back before the image corners.
+    cal = fake_calibration("brown5")
+    cal.K = np.array([[563.75, 0.0, 651.38], [0.0, 564.61, 500.25], [0, 0, 1]])
+    cal.dist = np.array([-0.24581, 0.07593, -0.0003, 0.00013, -0.01189])
+    cal.save(tmp_path / "c.json")
+    io.write_png(tmp_path / "a.png", np.full((960, 1280), 128, np.uint8))
+    assert main(["undistort", str(tmp_path / "c.json"), str(tmp_path / "a.png"), "-o", str(tmp_path / "u")]) == 0
+    err = capsys.readouterr().err
+    assert "warning: the lens model stops being valid inside the image (" in err
+    assert "fx 473.3 px against the calibration's 563.8" in err
 
 
 def test_debug_shows_the_traceback(tmp_path, capsys):

@@ -879,6 +879,12 @@ def cmd_undistort(args, out: Output) -> int:
     api = _api()
     _need(api, "new_camera_matrix", "undistort_image", "read_image_native")
     new_K, view = _undistorted_camera(api, calib, args)
+    beyond = _border_beyond_model(api, calib)
+    if beyond > 0 and getattr(args, "fov", None) is None:
+        out.warn(f"the lens model stops being valid inside the image ({100 * beyond:.0f} % of the image border "
+                 f"lies beyond it: its distortion folds back there), so the undistorted view is cut to the region "
+                 f"it describes (fx {new_K[0, 0]:.1f} px against the calibration's {calib.K[0, 0]:.1f}); corners "
+                 "that reach the image corners when calibrating, or a fisheye model, avoid this")
     if camera_file.exists() and not args.force and not _same_camera(io, camera_file, new_K, calib.image_size):
         raise _files.OutputExistsError(f"{camera_file} holds another camera (another calibration, --alpha or "
                                        "--fov); pass --force to replace it, or choose another -o")
@@ -939,6 +945,21 @@ def _no_collisions(files, targets) -> None:
             raise CliError(f"{seen[t]} and {f} share the file name stem {t.stem!r}; their outputs ({t.name}) "
                            "would collide: run them separately or rename one", EXIT_USAGE)
         seen[t] = f
+
+
+def _border_beyond_model(api, calib) -> float:
+    """The fraction of the image border (every 4 pixels) that the lens
+    model does not describe (its distortion has folded back there)."""
+    import numpy as np
+
+    if not hasattr(api, "unproject_points"):
+        return 0.0
+    w, h = calib.image_size
+    xs, ys = np.arange(0.0, w, 4.0), np.arange(0.0, h, 4.0)
+    border = np.concatenate([np.c_[xs, np.zeros_like(xs)], np.c_[xs, np.full_like(xs, h - 1.0)],
+                             np.c_[np.zeros_like(ys), ys], np.c_[np.full_like(ys, w - 1.0), ys]])
+    rays = api.unproject_points(border, calib.K, calib.dist, model=calib.model, unit=True)
+    return float(np.mean(~np.isfinite(rays).all(axis=1)))
 
 
 def _undistorted_camera(api, calib, args):
