@@ -18,6 +18,10 @@ def test_demo_recovers_the_known_camera(tmp_path):
     for name, t in true.items():
         z = (got[name] - t) / cal.std[name]
         assert abs(z) < 4.0, (name, got[name], t, cal.std[name])
-    assert (tmp_path / "report.html").stat().st_size > 10_000
+    report = (tmp_path / "report.html").read_text()
+    assert len(report) > 10_000
+    # The report shows the comparison with the truth, as the terminal does.
+    assert "<h2>Recovered against the truth</h2>" in report and f"{got['fx']:.6g}" in report
+    assert demo.compare(cal).splitlines()[-1].split("(")[1] in report  # "worst |z| = ..."
     assert len(list((tmp_path / "images").glob("*.png"))) == 14
     assert cal.rms < 0.1

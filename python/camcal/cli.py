@@ -713,7 +713,8 @@ def cmd_calibrate(args, out: Output) -> int:
     if report_path is not None:
         from .report import write_report
 
-        write_report(calib, report_path, images=images, force=args.force)
+        write_report(calib, report_path, images=images, force=args.force,
+                     sections=getattr(args, "report_sections", None))
         out.info(f"wrote {report_path}")
     return EXIT_OK
 
@@ -1264,8 +1265,12 @@ class _PipeSafe:
         return getattr(self._stream, name)
 
 
-def main(argv=None) -> int:
+def main(argv=None, *, report_sections=None) -> int:
     """Run the ``camcal`` command; returns the exit code.
+
+    ``report_sections``: the sections of the report of ``calibrate
+    --report`` (default :data:`camcal.report.SECTIONS`); ``camcal demo``
+    adds its comparison with the true camera.
 
     Example
     -------
@@ -1277,6 +1282,7 @@ def main(argv=None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help (0) or a usage error (2)
         return exc.code if isinstance(exc.code, int) else EXIT_USAGE
+    args.report_sections = report_sections
     out = Output(quiet=getattr(args, "quiet", False))
     streams = sys.stdout, sys.stderr
     sys.stdout, sys.stderr = _PipeSafe(sys.stdout), _PipeSafe(sys.stderr)

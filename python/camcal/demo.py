@@ -48,7 +48,7 @@ def run(out_dir, *, force=False, views=14, seed=7, quiet=False):
         argv.append("--force")
     if quiet:
         argv.append("--quiet")
-    code = cli.main(argv)
+    code = cli.main(argv, report_sections=report_sections())
     if code != 0:
         return code
     cal = io.load(camera)
@@ -57,20 +57,61 @@ def run(out_dir, *, force=False, views=14, seed=7, quiet=False):
     return 0
 
 
-def compare(cal) -> str:
-    """A table of true against recovered parameters, with the deviation in
-    standard deviations."""
+def _truth_rows(cal):
+    """``(name, true, recovered, std, z)`` of every parameter of the demo
+    camera, ``z = (recovered - true) / std``."""
     K, d = DEMO_CAMERA["K"], DEMO_CAMERA["dist"]
     true = {"fx": K[0, 0], "fy": K[1, 1], "cx": K[0, 2], "cy": K[1, 2]}
     true.update(zip(("k1", "k2", "p1", "p2", "k3"), d))
     got = cal.parameters()
-    lines = ["recovered against true camera:", f"  {'':4} {'true':>12} {'recovered':>12} {'std':>10} {'z':>6}"]
-    worst = 0.0
+    rows = []
     for name, t in true.items():
         s = cal.std.get(name, math.nan)
         z = (got[name] - t) / s if s and np.isfinite(s) else math.nan
-        worst = max(worst, abs(z)) if np.isfinite(z) else worst
-        lines.append(f"  {name:4} {t:12.6g} {got[name]:12.6g} {s:10.3g} {z:6.2f}")
+        rows.append((name, float(t), float(got[name]), float(s), float(z)))
+    return rows
+
+
+def _worst(rows) -> float:
+    return max((abs(z) for *_, z in rows if np.isfinite(z)), default=0.0)
+
+
+def compare(cal) -> str:
+    """A table of true against recovered parameters, with the deviation in
+    standard deviations."""
+    rows = _truth_rows(cal)
+    lines = ["recovered against true camera:", f"  {'':4} {'true':>12} {'recovered':>12} {'std':>10} {'z':>6}"]
+    lines += [f"  {name:4} {t:12.6g} {g:12.6g} {s:10.3g} {z:6.2f}" for name, t, g, s, z in rows]
+    worst = _worst(rows)
     verdict = "within" if worst <= 3 else "NOT within"
     lines.append(f"every parameter is {verdict} 3 standard deviations of the truth (worst |z| = {worst:.2f})")
     return "\n".join(lines)
+
+
+def truth_section(ctx) -> str:
+    """The report section of the demo: the recovered camera against the
+    true one (rows with ``|z| > 3`` marked)."""
+    import html
+
+    rows = _truth_rows(ctx.calibration)
+    high = " class='hi'"
+    body = "".join(
+        f"<tr{high if np.isfinite(z) and abs(z) > 3 else ''}><td>{html.escape(name)}</td>"
+        f"<td class='num'>{t:.6g}</td><td class='num'>{g:.6g}</td><td class='num'>{s:.3g}</td>"
+        f"<td class='num'>{z:+.2f}</td></tr>" for name, t, g, s, z in rows)
+    worst = _worst(rows)
+    verdict = "within" if worst <= 3 else "NOT within"
+    return (f"<p>The views were rendered with a known camera (<code>camcal.synth.DEMO_CAMERA</code>); every "
+            f"parameter is {verdict} 3 standard deviations of the truth (worst |z| = {worst:.2f}).</p>"
+            "<table class='views'><thead><tr><th>parameter</th><th>true</th><th>recovered</th><th>std</th>"
+            "<th>z = (recovered − true) / std</th></tr></thead><tbody>" + body + "</tbody></table>")
+
+
+def report_sections():
+    """The report's sections with :func:`truth_section` after the parameters."""
+    from .report import SECTIONS, Section
+
+    sections = list(SECTIONS)
+    at = [s.id for s in sections].index("parameters") + 1
+    sections.insert(at, Section("truth", "Recovered against the truth", truth_section))
+    return sections
