@@ -507,6 +507,33 @@ def _coverage(ctx: ReportContext) -> str:
             f"corner.{advice}</figcaption></figure>")
 
 
+def _bar_beside(fig, mappable, ax, label: str) -> None:
+    """A colour bar for ``ax`` with its ticks and label on its left, facing
+    ``ax`` (on the right they would read as the next panel's axis)."""
+    bar = fig.colorbar(mappable, ax=ax, shrink=0.8, pad=0.09)
+    bar.ax.yaxis.set_ticks_position("left")
+    bar.ax.yaxis.set_label_position("left")
+    bar.set_label(label)
+
+
+def _outline_covered(ctx: ReportContext, axes) -> str:
+    """Draws the area the corners covered (their convex hull) on ``axes``;
+    returns the caption's sentence for it ("" without corners)."""
+    from .uncertainty import covered_polygon
+
+    pts = [np.asarray(p, dtype=float).reshape(-1, 2) for p in (ctx.calibration.image_points or [])]
+    pts = np.concatenate(pts) if pts else np.zeros((0, 2))
+    if len(pts) < 3:
+        return ""
+    poly = covered_polygon(pts)
+    if len(poly) < 3:
+        return ""
+    loop = np.vstack([poly, poly[:1]])
+    for ax in axes:
+        ax.plot(loop[:, 0], loop[:, 1], "--", color=BLUE, lw=1.1)
+    return " The dashed blue outline is the area the corners covered; outside it the distortion is extrapolated."
+
+
 def _distortion(ctx: ReportContext) -> str:
     c = ctx.calibration
     if c.model in FISHEYE_MODELS:
@@ -522,10 +549,11 @@ def _distortion(ctx: ReportContext) -> str:
         vmax = float(np.nanmax(mag))
         if vmax > 0:
             levels = np.unique(np.r_[0, _nice_levels(vmax)])
-            cs = ax1.contourf(u, v, mag, levels=levels, cmap="magma_r", extend="max")
+            cs = ax1.contourf(u, v, mag, levels=levels, cmap="magma_r",
+                              extend="max" if levels[-1] < vmax else "neither")
             lines = ax1.contour(u, v, mag, levels=levels[1:], colors=INK, linewidths=0.5)
             ax1.clabel(lines, fontsize=7, fmt="%g")
-            fig.colorbar(cs, ax=ax1, shrink=0.8).set_label("|displacement| [px]")
+            _bar_beside(fig, cs, ax1, "|displacement| [px]")
         else:
             ax1.text(w / 2, h / 2, "no distortion", ha="center", va="center", color=MUTED)
         ax1.plot([c.cx], [c.cy], "+", color=BLUE, ms=10, mew=1.5)
@@ -546,10 +574,11 @@ def _distortion(ctx: ReportContext) -> str:
             ax.set_xlabel("u [px]")
             ax.grid(False)
         ax1.set_ylabel("v [px]")
+        covered = _outline_covered(ctx, (ax1, ax2))
         img = ctx.img(fig, "distortion")
     return (f"<figure>{img}<figcaption>Where the lens moves each pixel of the ideal pinhole image: "
             f"largest displacement {np.nanmax(mag):.1f} px (at the image border), + marks the principal point."
-            "</figcaption></figure>")
+            f"{covered}</figcaption></figure>")
 
 
 def _mean_focal(c: Calibration) -> float:
@@ -676,8 +705,9 @@ def _fisheye_distortion(ctx: ReportContext) -> str:
         masked = np.ma.masked_invalid(mag)
         if vmax > 0:
             levels = np.unique(np.r_[0, _nice_levels(vmax)])
-            cs = ax1.contourf(u, v, masked, levels=levels, cmap="magma_r", extend="max")
-            fig.colorbar(cs, ax=ax1, shrink=0.8).set_label("|deviation| [px]")
+            cs = ax1.contourf(u, v, masked, levels=levels, cmap="magma_r",
+                              extend="max" if levels[-1] < vmax else "neither")
+            _bar_beside(fig, cs, ax1, "|deviation| [px]")
         iso = [a for a in (30, 60, 90, 120, 150) if a < math.degrees(np.nanmax(th))]
         if iso:
             lines = ax1.contour(u, v, np.ma.masked_invalid(np.degrees(th)), levels=iso, colors=BLUE,
@@ -706,6 +736,7 @@ def _fisheye_distortion(ctx: ReportContext) -> str:
             ax.set_xlabel("u [px]")
             ax.grid(False)
         ax1.set_ylabel("v [px]")
+        covered = _outline_covered(ctx, (ax1, ax2))
         img = ctx.img(fig, "fisheye distortion")
     _, border_rays = _angles_of_pixels(c, np.array([0.0, w - 1.0, 0.0, w - 1.0]), np.array([0.0, 0.0, h - 1.0, h - 1.0]))
     where = ("the largest angle the image sees, at its farthest corner"
@@ -715,7 +746,7 @@ def _fisheye_distortion(ctx: ReportContext) -> str:
             f"θ = {math.degrees(theta_max):.1f}° ({where}). "
             f"Middle and right: where each pixel lies relative to the same ray through an ideal equidistant lens "
             f"with the same K; largest deviation {np.nanmax(mag):.1f} px. Blue contours: angle of the ray; "
-            "grey: outside the model's valid region; + marks the principal point."
+            f"grey: outside the model's valid region; + marks the principal point.{covered}"
             "</figcaption></figure>")
 
 
