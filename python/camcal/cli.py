@@ -1274,7 +1274,8 @@ def main(argv=None, *, report_sections=None) -> int:
 
     Example
     -------
-    >>> main(["board", "--pattern", "9x6", "--square", "25mm", "-o", "board.pdf"])   # doctest: +SKIP
+    >>> main(["board", "--pattern", "9x6", "--square", "25mm", "-o", "board.pdf"])
+    wrote board.pdf: 9x6 inner corners (10x7 squares) of 25 mm on A4; print at 100 % scale and measure a square
     0
     """
     parser = build_parser()
