@@ -378,8 +378,10 @@ def _section_guidance(ctx):
     parts = [f"<p>Covered area (convex hull of the corners): {100 * float(g.get('covered_fraction', 0)):.0f} % "
              f"of the image. Board tilts: median {np.median(tilts) if tilts.size else 0:.0f}°, largest "
              f"{np.max(tilts) if tilts.size else 0:.0f}°.</p>"]
-    grid = "".join("<tr>" + "".join(f"<td class='num'>{int(v)}</td>" for v in row) + "</tr>" for row in cells)
-    parts.append(f"<p class='note'>Corners per ninth of the image:</p><table>{grid}</table>")
+    head = "<tr><th></th><th>left</th><th>centre</th><th>right</th></tr>"
+    grid = "".join(f"<tr><th>{side}</th>" + "".join(f"<td class='num'>{int(v)}</td>" for v in row) + "</tr>"
+                   for side, row in zip(("top", "middle", "bottom"), cells))
+    parts.append(f"<p class='note'>Corners per ninth of the image:</p><table>{head}{grid}</table>")
     names = list(_get(g, "correlation_names", []))
     corr = np.asarray(_get(g, "correlation", []), dtype=float)
     core = [i for i, n in enumerate(names) if n in ("fx", "fy", "cx", "cy", "skew")]

@@ -491,8 +491,12 @@ def _coverage(ctx: ReportContext) -> str:
         fig = ctx.figure(5.6, 5.0 * h / w + 0.5)
         ax = fig.add_subplot()
         ax.grid(False)
-        im = ax.imshow(H.T, extent=(-0.5, w - 0.5, h - 0.5, -0.5), cmap="Blues", interpolation="nearest",
-                       vmin=0)
+        import matplotlib
+
+        cmap = matplotlib.colormaps["Blues"].copy()
+        cmap.set_bad("#fde2e2")  # empty cells: pink, not the white of a few corners
+        im = ax.imshow(np.ma.masked_equal(H.T, 0), extent=(-0.5, w - 0.5, h - 0.5, -0.5), cmap=cmap,
+                       interpolation="nearest", vmin=0)
         ax.scatter(pts[:, 0], pts[:, 1], s=1.2, color=ORANGE, alpha=0.6, lw=0)
         ax.set_xlim(-0.5, w - 0.5)
         ax.set_ylim(h - 0.5, -0.5)
@@ -504,7 +508,7 @@ def _coverage(ctx: ReportContext) -> str:
     advice = (" Distortion is extrapolated where there are no corners: add views with the board near the empty "
               "edges and corners." if empty > 0.15 else "")
     return (f"<figure>{img}<figcaption>{100 * (1 - empty):.0f} % of the {nx}×{ny} cells hold at least one "
-            f"corner.{advice}</figcaption></figure>")
+            f"corner (empty cells in pink).{advice}</figcaption></figure>")
 
 
 def _bar_beside(fig, mappable, ax, label: str) -> None:
