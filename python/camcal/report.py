@@ -493,8 +493,7 @@ def _coverage(ctx: ReportContext) -> str:
         ax.grid(False)
         import matplotlib
 
-        cmap = matplotlib.colormaps["Blues"].copy()
-        cmap.set_bad("#fde2e2")  # empty cells: pink, not the white of a few corners
+        cmap = matplotlib.colormaps["Blues"].with_extremes(bad="#fde2e2")  # empty cells: pink, not near-white
         im = ax.imshow(np.ma.masked_equal(H.T, 0), extent=(-0.5, w - 0.5, h - 0.5, -0.5), cmap=cmap,
                        interpolation="nearest", vmin=0)
         ax.scatter(pts[:, 0], pts[:, 1], s=1.2, color=ORANGE, alpha=0.6, lw=0)
