@@ -273,7 +273,8 @@ def test_calibrate_flow_skips_unreadable_and_reports(tmp_path, cv2_api, capsys):
     captured = capsys.readouterr()
     assert code == 0, captured.err
     assert "broken.jpg" in captured.err and "warning" in captured.err
-    assert "6 views used (corners after outlier rejection; distance: camera to the board's centre)" in captured.out
+    assert "6 views used (corners after outlier rejection; distance: camera to the centre of the view's corners)" \
+        in captured.out
     assert "distance mm" in captured.out
     assert "blank.png" in captured.out and "no board found" in captured.out
     assert "RMS reprojection error" in captured.out and "fx" in captured.out

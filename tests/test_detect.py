@@ -408,7 +408,7 @@ def test_real_corners_predict_held_out_views_best(shared_data, folder, pattern, 
     assert rms["camcal"] < min(rms["SB"], rms["classic"]), rms
 
 
-@pytest.mark.parametrize("pattern", [(3, 3), (4, 6), (9, 6), (13, 5), (20, 6)])
+@pytest.mark.parametrize("pattern", [(3, 2), (3, 3), (4, 6), (9, 6), (13, 5), (20, 6)])
 def test_find_pattern_names_the_board_in_the_images(pattern):
     data = camcal.synth.render_dataset(2, pattern, square=0.02, max_tilt=20, seed=1)
     assert all(camcal.detect_chessboard(im, (7, 7)) is None for im in data["images"])
@@ -419,3 +419,16 @@ def test_find_pattern_without_a_board_is_none():
     rng = np.random.default_rng(0)
     assert camcal.find_pattern([np.full((480, 640), 90, np.uint8), rng.integers(0, 255, (48, 64), np.uint8)]) is None
     assert camcal.find_pattern([np.zeros((6, 6), np.uint8)]) is None  # too small for any probe
+    assert camcal.find_pattern([]) is None
+
+
+def test_find_pattern_checks_its_images_as_detection_does():
+    board = camcal.synth.render_dataset(1, (4, 6), square=0.02, max_tilt=20)["images"][0]
+    small = np.zeros((30, 40), np.uint8)  # the 4x6 board cannot fit: left out of that search
+    assert sorted(camcal.find_pattern([small, board])) == [4, 6]
+    with pytest.raises(camcal.InvalidInputError, match="one image"):
+        camcal.find_pattern(board)
+    with pytest.raises(camcal.InvalidInputError, match="drop alpha"):
+        camcal.find_pattern([np.zeros((4, 4, 4), np.uint8)])
+    with pytest.raises(camcal.InvalidInputError, match="uint16"):
+        camcal.find_pattern([board.astype(np.uint16)])

@@ -33,14 +33,23 @@ def _public_callables():
             yield name, obj
 
 
-def test_every_public_function_and_class_has_an_example():
-    missing = [name for name, obj in _public_callables() if ">>>" not in (inspect.getdoc(obj) or "")]
-    assert not missing, f"no example in the docstring of: {', '.join(missing)}"
+def test_every_public_function_and_class_has_an_example_that_runs():
+    finder = doctest.DocTestFinder(recurse=False)
+    missing = [name for name, obj in _public_callables()
+               if not any(not e.options.get(doctest.SKIP) for t in finder.find(obj, name) for e in t.examples)]
+    assert not missing, f"no example that runs in the docstring of: {', '.join(missing)}"
+
+
+def test_the_examples_are_found():
+    """Guards against a run that checks nothing (``python -OO`` strips docstrings)."""
+    found = sum(len(t.examples) for name in MODULES
+                for t in doctest.DocTestFinder().find(importlib.import_module(name), name))
+    assert found > 150
 
 
 def test_examples_are_run_not_skipped():
-    """A skipped line is not checked; only examples that need a user's file
-    may skip, and then every line of them does."""
+    """A skipped line is not checked; only examples that need a user's
+    photos may skip, and then every line of them does."""
     for name in MODULES:
         module = importlib.import_module(name)
         for test in doctest.DocTestFinder().find(module, name):

@@ -359,6 +359,14 @@ def test_reads_files_written_by_cv2_filestorage(tmp_path, capsys):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert io.load(tmp_path / "sample_pinhole.yaml").model == "brown5"
+        five = tmp_path / "radial3.yaml"  # camcal's own file with the sample's key added
+        data = camcal.synth.correspondences(8)
+        camcal.calibrate(data["object_points"], data["image_points"], data["image_size"], model="radial3").save(five)
+        five.write_text(five.read_text() + "fisheye_model: 0\n")
+        assert io.load(five).model == "radial3"
+    _cv_write(tmp_path / "both.yaml", D_GOPRO, model="fisheye", fisheye_model=0)
+    with pytest.raises(io.FormatError, match="fisheye_model 0"):
+        io.load(tmp_path / "both.yaml")
     assert main(["convert", str(tmp_path / "plain.yaml"), str(tmp_path / "plain.json")]) == 0
     assert "warning: plain.yaml: 4 distortion coefficients read as OpenCV's pinhole" in capsys.readouterr().err
     _cv_write(tmp_path / "odd.yaml", D_GOPRO, model="kannala_brandt")

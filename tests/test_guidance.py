@@ -97,9 +97,19 @@ def test_last_radial_term_within_its_sigma_of_zero(shared_data):
     obj, img = [d.object_points(30.0) for d in found], [d.corners for d in found]
     w = {x.code: x.message for x in camcal.capture_guidance(camcal.calibrate(obj, img, (640, 480)), store=False)}
     assert "k3 = 0.963 ± 1.29 is within 1 sigma of 0" in w["weak_term"]
-    assert "trades off with k2 (correlation -0.98)" in w["weak_term"] and "--fix k3=0" in w["weak_term"]
+    assert "trades off with k2 (correlation -0.98)" in w["weak_term"]
+    assert "(--model brown5 --fix k3=0)" in w["weak_term"]
     held = camcal.calibrate(obj, img, (640, 480), fix={"k3": 0.0})
     assert "weak_term" not in codes(held)
+
+
+def test_weak_term_alone_asks_for_no_new_views():
+    camera = dict(camcal.synth.DEMO_CAMERA, dist=np.array([-0.21, 0.09, 0.0006, -0.0004, 0.0]))  # k3 = 0
+    data = camcal.synth.correspondences(20, noise=0.3, seed=0, camera=camera)
+    cal = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"])
+    assert codes(cal) == ["weak_term"]  # well captured: nothing to add, a term to hold
+    assert codes(camcal.calibrate(data["object_points"], data["image_points"], data["image_size"],
+                                  fix={"k3": 0.0})) == []
 
 
 def test_guidance_in_cli_warnings_survive_save(tmp_path):

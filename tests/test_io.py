@@ -352,7 +352,8 @@ def test_unit_given_to_calibrate_is_written_and_read_back(tmp_path):
     cal = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"], unit="m")
     assert cal.meta["unit"] == "m"
     cal.save(tmp_path / "c.json")
-    assert io.load(tmp_path / "c.json").meta["unit"] == "m"
+    cal.save(tmp_path / "c.yaml")
+    assert io.load(tmp_path / "c.json").meta["unit"] == "m" and io.load(tmp_path / "c.yaml").meta["unit"] == "m"
     cleaned, _ = camcal.reject_outliers(data["object_points"], data["image_points"], data["image_size"], unit="mm")
     assert cleaned.meta["unit"] == "mm"
     with pytest.raises(camcal.InvalidInputError, match="unit 'metres' is not one of mm, cm, m, in"):

@@ -134,8 +134,9 @@ def calibrate(
     unit : str, optional
         The length unit of ``object_points`` (:data:`UNITS`: ``"mm"``,
         ``"cm"``, ``"m"``, ``"in"``), which the translations share. Kept in
-        ``meta["unit"]`` and written to every file, as ``camcal calibrate``
-        does with its ``--square``.
+        ``meta["unit"]`` and written to camcal JSON and OpenCV YAML
+        (``square_size_unit``), as ``camcal calibrate`` does with its
+        ``--square``; ROS camera_info has no field for it.
 
     Returns
     -------

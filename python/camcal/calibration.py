@@ -12,6 +12,7 @@ pixel; poses map board to camera, ``X_cam = R(rvec) X_board + tvec``.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -157,7 +158,7 @@ class Calibration:
         values.update({name: float(v) for name, v in zip(DIST_NAMES[self.model], self.dist)})
         return values
 
-    def save(self, path, *, force: bool = False):
+    def save(self, path, *, force: bool = False) -> Path:
         """Write the calibration to ``path``; the format follows the suffix
         and :func:`camcal.io.save` (camcal JSON, OpenCV YAML, ROS YAML).
         Returns the path written."""

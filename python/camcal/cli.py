@@ -334,15 +334,22 @@ class Output:
 
     @contextlib.contextmanager
     def warnings_shown(self):
-        """Python warnings raised inside (a calibration file read in an
-        ambiguous way) become this output's warnings."""
+        """camcal's FormatWarnings raised inside (a calibration file read in
+        an ambiguous way) become this output's warnings, also when the block
+        fails; other warnings are shown as Python shows them."""
         import warnings
 
+        from ._files import FormatWarning
+
         with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            yield
-        for w in caught:
-            self.warn(str(w.message))
+            try:
+                yield
+            finally:
+                for w in caught:
+                    if issubclass(w.category, FormatWarning):
+                        self.warn(str(w.message))
+                    else:
+                        warnings.showwarning(w.message, w.category, w.filename, w.lineno)
 
     def error(self, msg: str) -> None:
         print(f"camcal: error: {msg}", file=sys.stderr)
@@ -555,7 +562,8 @@ def _too_few(n_found: int, n_total: int, pattern, seen=None) -> CliError:
         return CliError(f"board found in {n_found} of {n_total} images; need at least {MIN_VIEWS}: add photos of "
                         "the board at other positions and tilts (8 or more give a reliable calibration)")
     if seen is not None:
-        return CliError(f"board found in {n_found} of {n_total} images; need at least {MIN_VIEWS}: the photos show "
+        which = "the photos" if n_found == 0 else "the photos without it"
+        return CliError(f"board found in {n_found} of {n_total} images; need at least {MIN_VIEWS}: {which} show "
                         f"a board of {seen[0]}x{seen[1]} inner corners, not {c}x{r}: try --pattern "
                         f"{seen[0]}x{seen[1]}")
     hint = f" (a board of {c}x{r} squares is --pattern {c - 1}x{r - 1})" if min(c, r) > 2 else ""
@@ -708,6 +716,7 @@ def cmd_calibrate(args, out: Output) -> int:
     calib.meta = meta
     _print_summary(out, calib, used, rejected, unit)
     print_judgement(out, calib, unit=unit)
+    _print_warnings(out, calib, rejected)  # after the outliers and uncertainty they may refer to
     io.save(calib, output, force=args.force)
     out.info(f"wrote {output} (lengths in {unit})")
     if report_path is not None:
@@ -746,12 +755,18 @@ def _print_summary(out: Output, calib, used, rejected, unit: str) -> None:
              f"{distances[i]:.4g}"]
             for i, (f, d) in enumerate(used) if i < min(len(calib.per_view_rms), len(calib.image_points))]
     out.info()
-    out.table(f"{len(used)} views used (corners after outlier rejection; distance: camera to the board's centre)",
+    out.table(f"{len(used)} views used (corners after outlier rejection; distance: camera to the centre of the "
+              "view's corners)",
               ["#", "file", "corners", "RMS px", f"distance {unit}"], rows, "rlrrr")
     if rejected:
         out.info()
         out.table(f"{len(rejected)} images rejected", ["file", "reason"],
                   [[Path(f).name, reason] for f, reason in rejected])
+
+
+def _print_warnings(out: Output, calib, rejected) -> None:
+    """The calibration's warnings, but those of the rejected images (their
+    table said it)."""
     for w in (calib.meta or {}).get("warnings", []):
         if not any(str(w).endswith(reason) for _, reason in rejected):
             out.warn(str(w))
@@ -885,7 +900,8 @@ def cmd_undistort(args, out: Output) -> int:
         out.warn(f"the lens model stops being valid inside the image ({100 * beyond:.0f} % of the image border "
                  f"lies beyond it: its distortion folds back there), so the undistorted view is cut to the region "
                  f"it describes (fx {new_K[0, 0]:.1f} px against the calibration's {calib.K[0, 0]:.1f}); corners "
-                 "that reach the image corners when calibrating, or a fisheye model, avoid this")
+                 "that reach the image corners when calibrating"
+                 + ("" if calib.model in FISHEYE_MODELS else ", or a fisheye model,") + " avoid this")
     if camera_file.exists() and not args.force and not _same_camera(io, camera_file, new_K, calib.image_size):
         raise _files.OutputExistsError(f"{camera_file} holds another camera (another calibration, --alpha or "
                                        "--fov); pass --force to replace it, or choose another -o")

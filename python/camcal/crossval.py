@@ -355,8 +355,8 @@ def cross_validate(object_points, image_points, image_size, *, grid=(40, 30), **
     >>> import camcal
     >>> data = camcal.synth.correspondences(12, noise=0.2)
     >>> res = camcal.cross_validate(data["object_points"], data["image_points"], data["image_size"], model="brown5")
-    >>> res["consistent"], res["halves"]
-    (True, ...)
+    >>> res["consistent"], res["halves"]         # interleaved halves of the views
+    (True, ([0, 2, 4, 6, 8, 10], [1, 3, 5, 7, 9, 11]))
     """
     from .calib import calibrate
 

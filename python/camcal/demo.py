@@ -98,7 +98,7 @@ def truth_section(ctx) -> str:
     body = "".join(
         f"<tr{high if np.isfinite(z) and abs(z) > 3 else ''}><td>{html.escape(name)}</td>"
         f"<td class='num'>{t:.6g}</td><td class='num'>{g:.6g}</td><td class='num'>{s:.3g}</td>"
-        f"<td class='num'>{z:+.2f}</td></tr>" for name, t, g, s, z in rows)
+        f"<td class='num'>{f'{z:+.2f}' if np.isfinite(z) else '—'}</td></tr>" for name, t, g, s, z in rows)
     worst = _worst(rows)
     verdict = "within" if worst <= 3 else "NOT within"
     return (f"<p>The views were rendered with a known camera (<code>camcal.synth.DEMO_CAMERA</code>); every "

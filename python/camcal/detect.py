@@ -109,6 +109,23 @@ def detect_chessboard(image, pattern, *, allow_partial=False):
     return _detection(_camcal.detect_chessboard(_image(image), (cols, rows), bool(allow_partial)))
 
 
+def _images(images):
+    """The uint8 arrays of a list of images (a single image is refused)."""
+    if isinstance(images, np.ndarray) and (images.ndim == 2 or (images.ndim == 3 and images.shape[-1] in (3, 4))):
+        raise InvalidInputError(
+            f"images is one image of shape {images.shape}; pass a list of images (or use detect_chessboard)"
+        )
+    return [_image(im, f"images[{i}]") for i, im in enumerate(images)]
+
+
+def _fits(image, pattern) -> bool:
+    """Whether ``pattern`` fits into ``image`` with squares of 2 pixels (the
+    detector refuses it otherwise)."""
+    h, w = image.shape[:2]
+    big, small = 2 * (max(pattern) + 1), 2 * (min(pattern) + 1)
+    return big <= max(w, h) and small <= min(w, h)
+
+
 def detect_chessboards(images, pattern, *, allow_partial=False):
     """:func:`detect_chessboard` over many images, in parallel (the GIL is
     released). Returns one Detection or None per image.
@@ -122,11 +139,7 @@ def detect_chessboards(images, pattern, *, allow_partial=False):
     [False, True]
     """
     cols, rows = _pattern(pattern)
-    if isinstance(images, np.ndarray) and (images.ndim == 2 or (images.ndim == 3 and images.shape[-1] in (3, 4))):
-        raise InvalidInputError(
-            f"images is one image of shape {images.shape}; pass a list of images (or use detect_chessboard)"
-        )
-    arrays = [_image(im, f"images[{i}]") for i, im in enumerate(images)]
+    arrays = _images(images)
     return [_detection(d) for d in _camcal.detect_chessboards(arrays, (cols, rows), bool(allow_partial))]
 
 
@@ -134,7 +147,7 @@ def detect_chessboards(images, pattern, *, allow_partial=False):
 #: halves ``s x s/2``, ``s`` growing by about a third. A board of ``c x r``
 #: inner corners is found, as a partial board, by a probe that holds it and
 #: whose corners it fills to 30 % (the detector's limit for partial boards).
-FIND_PROBES = tuple((s, s) for s in (5, 7, 9, 12, 16, 22, 30)) + tuple((s, s // 2) for s in (9, 12, 16, 22, 30))
+FIND_PROBES = tuple((s, s) for s in (4, 5, 7, 9, 12, 16, 22, 30)) + tuple((s, s // 2) for s in (9, 12, 16, 22, 30))
 
 
 def find_pattern(images):
@@ -148,13 +161,15 @@ def find_pattern(images):
     corner ids, is a candidate. Candidates are tried from the most corners
     down, and the first that some image shows complete is returned (a board
     partly outside every image is not). The order is the detector's, so
-    ``(6, 4)`` may come back for a ``4x6`` board: both find it. Boards up
-    to 30 corners long and up to about 6 times as long as wide are found.
+    ``(6, 4)`` may come back for a ``4x6`` board: both find it. Boards of
+    6 corners or more, up to 30 corners long and up to about 6 times as
+    long as wide, are found.
 
     Parameters
     ----------
     images : list of (H, W) or (H, W, 3) uint8 arrays
-        A few images that should show the board (each probe searches all).
+        A few images that should show the board (each probe searches all),
+        as for :func:`detect_chessboards`.
 
     Examples
     --------
@@ -166,23 +181,23 @@ def find_pattern(images):
     """
     from collections import Counter
 
-    if isinstance(images, np.ndarray) and (images.ndim == 2 or (images.ndim == 3 and images.shape[-1] in (3, 4))):
-        images = [images]
-    arrays = [_image(im, f"images[{i}]") for i, im in enumerate(images)]
+    arrays = _images(images)
+    for i, a in enumerate(arrays):  # (a probe that fits no image would not check them)
+        if a.ndim not in (2, 3) or (a.ndim == 3 and a.shape[2] != 3):
+            raise InvalidInputError(f"images[{i}] has shape {a.shape}; pass gray (H, W) or colour (H, W, 3) "
+                                    "uint8 images (drop alpha first)")
     seen = Counter()
     for probe in FIND_PROBES:
-        try:
-            found = _camcal.detect_chessboards(arrays, probe, True)
-        except InvalidInputError:  # the probe cannot fit into an image
-            continue
-        for d in found:
+        fits = [a for a in arrays if _fits(a, probe)]
+        for d in (_camcal.detect_chessboards(fits, probe, True) if fits else []):
             if d is not None:
                 ids = np.asarray(d["ids"]).reshape(-1, 2)
                 c, r = (int(v) for v in ids.max(0) - ids.min(0) + 1)
                 if min(c, r) >= 2:
                     seen[(c, r)] += 1
     for pattern in sorted(seen, key=lambda p: (-p[0] * p[1], -seen[p], p)):
-        if any(d is not None for d in _camcal.detect_chessboards(arrays, pattern, False)):
+        fits = [a for a in arrays if _fits(a, pattern)]
+        if any(d is not None for d in _camcal.detect_chessboards(fits, pattern, False)):
             return pattern
     return None
 

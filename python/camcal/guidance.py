@@ -19,9 +19,11 @@ failures and says, in plain words, what is wrong and what to do:
     :data:`MAX_RELATIVE_STD` of its scale.
 ``weak_term``
     The last radial term of the model (:data:`LAST_TERMS`: k3 of radial3
-    and brown5, k4 of fisheye4) is free and within one standard deviation
-    of 0, :math:`|k| < \sigma_k`: the data cannot tell it from 0, and it
-    trades off with the term before it. Holding it is the usual remedy.
+    and brown5, k4 of fisheye4) is free, within one standard deviation of
+    0 (:math:`|k| < \sigma_k`) and correlated with the term before it
+    beyond :data:`MAX_TERM_CORRELATION`: the data cannot tell it from 0,
+    and free it inflates the uncertainty of that term. Holding it is the
+    usual remedy. (Not a capture problem: no ``next_views`` for it alone.)
 ``correlated``
     Two intrinsics (at least one of fx, fy, cx, cy, skew) with
     ``|correlation| > 0.99`` (fx with fy: 0.998, they share the focal
@@ -45,7 +47,8 @@ from .geometry import rodrigues
 from .uncertainty import covered_polygon, polygon_area
 
 __all__ = ["capture_guidance", "GuidanceWarning", "Warning", "observability", "MIN_TILT_DEG", "MIN_VIEWS",
-           "MAX_RELATIVE_STD", "MAX_CORRELATION", "MAX_CORRELATION_FXFY", "MIN_COVERED_FRACTION", "LAST_TERMS"]
+           "MAX_RELATIVE_STD", "MAX_CORRELATION", "MAX_CORRELATION_FXFY", "MIN_COVERED_FRACTION", "LAST_TERMS",
+           "MAX_TERM_CORRELATION"]
 
 #: A view tilted less than this (board normal against the optical axis) does
 #: not separate focal length from distance.
@@ -62,8 +65,11 @@ MAX_CORRELATION = 0.99
 #: fx and fy share the focal length, so their correlation is about 0.98-0.99
 #: in good calibrations too; only a tie closer than this is reported.
 MAX_CORRELATION_FXFY = 0.998
-#: The highest-order radial term of a model: the ``weak_term`` check.
-LAST_TERMS = {"radial3": "k3", "brown5": "k3", "fisheye4": "k4"}
+#: The highest-order radial term of a model and the term before it: the
+#: ``weak_term`` check.
+LAST_TERMS = {"radial3": ("k3", "k2"), "brown5": ("k3", "k2"), "fisheye4": ("k4", "k3")}
+#: ``weak_term`` needs the last term this correlated with the one before.
+MAX_TERM_CORRELATION = 0.95
 #: The convex hull of the corners should cover at least this fraction.
 MIN_COVERED_FRACTION = 0.6
 #: A ninth of the image counts as reached with at least this many corners
@@ -80,7 +86,7 @@ _CORE = ("fx", "fy", "cx", "cy", "skew")
 @dataclass(frozen=True)
 class GuidanceWarning:
     """One finding: ``code`` (``tilt``, ``coverage``, ``few_views``,
-    ``undetermined``, ``correlated``, ``next_views``) and a plain-language
+    ``undetermined``, ``weak_term``, ``correlated``, ``next_views``) and a plain-language
     ``message``, as :func:`capture_guidance` returns them.
 
     Examples
@@ -219,17 +225,16 @@ def capture_guidance(calibration: Calibration, *, store: bool = True) -> list[Gu
             f"the data cannot pin down {_join(bad)}: vary the board's tilt and position, or hold the parameter "
             "(--fix)"))
     names, corr = obs["correlation_names"], obs["correlation"]
-    term = LAST_TERMS.get(c.model)
+    term, before = LAST_TERMS.get(c.model, (None, None))
     s = (c.std or {}).get(term, math.nan)
-    if term in names and math.isfinite(s) and abs(c.parameters()[term]) < s:
-        i = names.index(term)
-        others = [j for j in range(len(names)) if j != i and np.isfinite(corr[i, j])]
-        j = max(others, key=lambda j: abs(corr[i, j])) if others else None
-        trade = f", and free it trades off with {names[j]} (correlation {corr[i, j]:+.2f})" if j is not None else ""
-        out.append(GuidanceWarning(
-            "weak_term",
-            f"{term} = {c.parameters()[term]:.3g} ± {s:.3g} is within 1 sigma of 0: the data cannot tell it from "
-            f"0{trade}; hold it (--fix {term}=0) for a steadier calibration"))
+    if term in names and before in names and math.isfinite(s) and abs(c.parameters()[term]) < s:
+        r = corr[names.index(term), names.index(before)]
+        if np.isfinite(r) and abs(r) > MAX_TERM_CORRELATION:
+            out.append(GuidanceWarning(
+                "weak_term",
+                f"{term} = {c.parameters()[term]:.3g} ± {s:.3g} is within 1 sigma of 0: the data cannot tell it "
+                f"from 0, and free it trades off with {before} (correlation {r:+.2f}); hold it for a steadier "
+                f"{before} (--model {c.model} --fix {term}=0)"))
     pairs = []
     for i in range(len(names)):
         for j in range(i + 1, len(names)):
@@ -241,7 +246,7 @@ def capture_guidance(calibration: Calibration, *, store: bool = True) -> list[Gu
             "correlated",
             f"strongly correlated intrinsics ({_join(pairs)}): these views do not tell them apart; add tilted "
             "views and views near the image corners"))
-    if out:
+    if any(w.code != "weak_term" for w in out):  # something to capture
         hint = []
         if empty:
             hint.append(f"put the board in the {_join(empty)} of the image")

@@ -137,6 +137,18 @@ def save(calibration: Calibration, path, *, force: bool = False, format: str | N
     return path
 
 
+def _caller_outside_camcal() -> int:
+    """The ``stacklevel`` at which a warning issued by the calling function
+    names the first caller outside the camcal package (the user's line)."""
+    import sys
+
+    here = os.path.dirname(os.path.abspath(__file__))
+    level, frame = 1, sys._getframe(1)
+    while frame is not None and os.path.abspath(frame.f_code.co_filename).startswith(here + os.sep):
+        frame, level = frame.f_back, level + 1
+    return level
+
+
 def load(path) -> Calibration:
     """Read a calibration written by camcal, OpenCV or ROS.
 
@@ -182,7 +194,10 @@ def load(path) -> Calibration:
             return _from_camcal_json(text, path)
         data = _parse_yaml(text, path)
         if fmt == "opencv" or _looks_opencv(data):
-            return _from_opencv(data, path)
+            calib = _from_opencv(data, path)
+            for note in calib.meta.get("warnings", []):  # how an ambiguous part was read
+                warnings.warn(note, FormatWarning, stacklevel=_caller_outside_camcal())
+            return calib
         return _from_ros(data, path)
     except FormatError:
         raise
@@ -206,7 +221,12 @@ def convert(in_path, out_path, *, force: bool = False, format: str | None = None
 
     Example
     -------
-    >>> convert("camera.json", "camera.yaml")   # doctest: +SKIP
+    >>> import camcal
+    >>> data = camcal.synth.correspondences(8)
+    >>> camcal.calibrate(data["object_points"], data["image_points"], data["image_size"]).save("cam.json")
+    PosixPath('cam.json')
+    >>> convert("cam.json", "cam.yaml")              # OpenCV YAML
+    PosixPath('cam.yaml')
     """
     out_path = Path(out_path)
     format_for_path(out_path, format)
@@ -233,7 +253,8 @@ def write_png(path, image, *, force: bool = False) -> Path:
 
     Example
     -------
-    >>> write_png("out.png", np.zeros((480, 640), np.uint16))   # doctest: +SKIP
+    >>> write_png("out.png", np.zeros((480, 640), np.uint16))
+    PosixPath('out.png')
     """
     image = np.asarray(image)
     if image.dtype not in (np.uint8, np.uint16):
@@ -646,8 +667,8 @@ def _to_opencv_yaml(c: Calibration, path="the file") -> str:
         out.append(f"board_height: {int(pattern[1])}")
     if meta.get("square") is not None:
         out.append(f"square_size: {_yfloat(meta['square'])}")
-        if meta.get("unit"):
-            out.append(f"square_size_unit: {_ystr(meta['unit'])}")
+    if meta.get("unit"):  # the board's unit, which the translations share
+        out.append(f"square_size_unit: {_ystr(meta['unit'])}")
     flags = _opencv_flags(c)
     out.append(f"flags: {flags}")
     out.append(f"camcal_model: {_ystr(c.model)}")
@@ -739,8 +760,8 @@ def _from_opencv(data: dict, path) -> Calibration:
         meta["pattern"] = [int(data["board_width"]), int(data["board_height"])]
     if "square_size" in data:
         meta["square"] = _num(data["square_size"])
-        if data.get("square_size_unit"):
-            meta["unit"] = str(data["square_size_unit"])
+    if data.get("square_size_unit"):
+        meta["unit"] = str(data["square_size_unit"])
     calib = _bare_calibration(path, model=model, image_size=size, K=K, dist=dist,
                               rms=_num(data.get("avg_reprojection_error", math.nan)), **views)
     pts = data.get("image_points")
@@ -757,7 +778,6 @@ def _from_opencv(data: dict, path) -> Calibration:
         meta["opencv_flags"] = int(flags)
     if note:
         meta["warnings"] = [note]
-        warnings.warn(note, FormatWarning, stacklevel=2)
     calib.meta = meta
     return calib
 
@@ -781,15 +801,19 @@ def _opencv_model(data: dict, n: int, path) -> tuple[str, str | None]:
             raise FormatError(f"{path}: distortion_model {dm!r} is not one camcal reads (fisheye, plumb_bob, "
                               f"rational_polynomial or a camcal model: {', '.join(MODEL_PARAMETERS)})")
     fm = data.get("fisheye_model")  # OpenCV's calibration sample (camera_calibration.cpp): 1 for cv::fisheye
-    if fm is not None and str(fm).strip().lower() in ("1", "true"):
+    said = None if fm is None else str(fm).strip().lower()
+    if said in ("1", "true"):
         models.append("fisheye4")
-    elif fm is not None and str(fm).strip().lower() in ("0", "false"):
-        models.append(_model_from_dist(n, None, path))  # the pinhole, said so
+    elif said in ("0", "false") and "fisheye4" in models:
+        raise FormatError(f"{path}: fisheye_model 0 (a pinhole camera) contradicts the fisheye model of its "
+                          "other fields; keep the one that is right")
     if len(set(models)) > 1:
         raise FormatError(f"{path}: the model fields disagree (camcal_model {data.get('camcal_model')!r}, "
                           f"distortion_model {dm!r}, fisheye_model {fm!r}); keep the one that is right")
     if models:
         return models[0], None
+    if said in ("0", "false"):  # the pinhole, said so: no ambiguity
+        return _model_from_dist(n, None, path), None
     model = _model_from_dist(n, None, path, name_hint="fisheye" in Path(path).name.lower())
     note = None
     if n == 4 and model == "brown5":

@@ -172,9 +172,15 @@ def reject_outliers(object_points, image_points, image_size, *, alpha: float = 1
 
     Examples
     --------
-    >>> cal, report = camcal.reject_outliers(obj, img, (1280, 960), model="brown5")  # doctest: +SKIP
-    >>> print(report.summary())                                                  # doctest: +SKIP
-    outliers: 3 corners removed; threshold 0.91 px = 5.26 x robust sigma 0.173 px
+    >>> import camcal
+    >>> data = camcal.synth.correspondences(10, noise=0.2)
+    >>> img = [p.copy() for p in data["image_points"]]
+    >>> img[3][7] += [5.0, -4.0]                      # one corner 6.4 px off
+    >>> cal, report = camcal.reject_outliers(data["object_points"], img, data["image_size"])
+    >>> print(report.summary())
+    outliers: 1 corner removed; threshold 0.982 px = 5.14 x robust sigma 0.191 px
+    >>> [(r["view"], r["index"]) for r in report.removed]
+    [(3, 7)]
     """
     from .calib import calibrate
 

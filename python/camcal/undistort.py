@@ -207,8 +207,10 @@ def read_image_native(path):
 
     Examples
     --------
-    >>> img = camcal.read_image_native("photo.png")   # doctest: +SKIP
-    >>> img.shape, img.dtype                          # doctest: +SKIP
-    ((480, 640, 3), dtype('uint16'))
+    >>> import camcal, numpy as np
+    >>> path = camcal.io.write_png("rgb16.png", np.full((48, 64, 3), 4000, np.uint16))
+    >>> img = camcal.read_image_native(path)
+    >>> img.shape, img.dtype, int(img.max())
+    ((48, 64, 3), dtype('uint16'), 4000)
     """
     return _camcal.read_image_native(str(Path(path)))
