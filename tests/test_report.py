@@ -143,3 +143,17 @@ def test_report_edge_cases(tmp_path, model, n_views):
     assert "undetermined" in text
     for sid in SECTION_IDS:
         assert f'<section id="{sid}">' in text
+
+
+def test_removed_corners_are_marked_on_their_view(tmp_path):
+    import camcal
+
+    data = camcal.synth.correspondences(10, noise=0.2)
+    img = [p.copy() for p in data["image_points"]]
+    img[3][7] += [5.0, -4.0]
+    cal, rep = camcal.reject_outliers(data["object_points"], img, data["image_size"])
+    assert [(r["view"], r["index"]) for r in rep.removed] == [(3, 7)]
+    assert report._removed_corners(cal) == {3: [list(img[3][7])]}
+    text = write_report(cal, tmp_path / "r.html").read_text()
+    assert "Red crosses: corners removed as outliers." in text
+    assert text.count(" removed</span>") == 1 and "53 pts · 1 removed" in text

@@ -861,6 +861,7 @@ def _thumbnails(ctx: ReportContext) -> str:
     gain = _nice_down(0.05 * max(w, h) / ref) if ref > 0 else 1.0
     tiles = []
     stride = max(1, int(math.ceil(max(w, h) / 480)))
+    removed = _removed_corners(c)
     with ctx.style():
         for i in range(ctx.n_views):
             pts = np.asarray(c.image_points[i], dtype=float).reshape(-1, 2) if i < len(c.image_points) else None
@@ -876,6 +877,9 @@ def _thumbnails(ctx: ReportContext) -> str:
             else:
                 ax.add_patch(_rect(w, h))
             ax.plot(pts[:, 0], pts[:, 1], "o", ms=2.2, color="#22d3ee" if image is not None else BLUE, mew=0)
+            if removed.get(i):
+                out = np.asarray(removed[i], dtype=float).reshape(-1, 2)
+                ax.plot(out[:, 0], out[:, 1], "x", ms=6, mew=1.6, color=RED)
             if i < len(c.residuals) and len(c.residuals[i]) == len(pts):
                 r = np.asarray(c.residuals[i], dtype=float).reshape(-1, 2)
                 ax.quiver(pts[:, 0], pts[:, 1], r[:, 0] * gain, r[:, 1] * gain, color=ORANGE, angles="xy",
@@ -884,11 +888,26 @@ def _thumbnails(ctx: ReportContext) -> str:
             ax.set_ylim(h - 0.5, -0.5)
             img = ctx.img(fig, f"view {i + 1}", dpi=100, css_class="thumb", photo=image is not None)
             rms = c.per_view_rms[i] if i < len(c.per_view_rms) else float("nan")
+            gone = f" · {len(removed[i])} removed" if removed.get(i) else ""
             tiles.append(f"<figure class='tile'>{img}<figcaption><b>{i + 1}</b> {html.escape(ctx.file_name(i))}"
-                         f"<span>{_fmt(rms)} px · {len(pts)} pts</span></figcaption></figure>")
+                         f"<span>{_fmt(rms)} px · {len(pts)} pts{gone}</span></figcaption></figure>")
     note = "" if ctx.images is not None else " (no images given: corners drawn on a blank canvas)"
-    return (f"<p class='note'>Dots: detected corners. Orange: residual vectors magnified ×{gain:g}{note}.</p>"
+    crosses = " Red crosses: corners removed as outliers." if removed else ""
+    return (f"<p class='note'>Dots: detected corners. Orange: residual vectors magnified ×{gain:g}{note}.{crosses}</p>"
             f"<div class='grid'>{''.join(tiles)}</div>")
+
+
+def _removed_corners(c: Calibration) -> dict:
+    """View index in the calibration -> pixels of its corners that outlier
+    rejection removed (``meta["outliers"]``, in the input's view numbering)."""
+    rep = (c.meta or {}).get("outliers") or {}
+    kept = {int(v): i for i, v in enumerate(rep.get("kept_views") or [])}
+    out: dict = {}
+    for r in rep.get("removed") or []:
+        i = kept.get(int(r.get("view", -1)))
+        if i is not None and r.get("uv") is not None and r.get("reason") != "view dropped":
+            out.setdefault(i, []).append(r["uv"])
+    return out
 
 
 def _rect(w, h):
