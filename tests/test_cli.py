@@ -81,8 +81,11 @@ def test_help_and_usage_errors(capsys):
     assert main(["--help"]) == 0
     assert "exit codes" in capsys.readouterr().out
     assert main([]) == 2
+    assert capsys.readouterr().err == "camcal: error: the following arguments are required: COMMAND (see camcal --help)\n"
     assert main(["calibrate", ".", "--pattern", "9x6", "--square", "25"]) == 2
-    assert "add one, e.g. 25mm" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "add one, e.g. 25mm" in err and err.startswith("camcal: error: calibrate: argument --square")
+    assert len(err.splitlines()) == 1 and err.rstrip().endswith("(see camcal calibrate --help)")
     assert main(["calibrate", ".", "--pattern", "nine", "--square", "25mm"]) == 2
     assert main(["undistort", "c.json", "a.png", "-o", "out", "--alpha", "2"]) == 2
 
@@ -302,6 +305,11 @@ def test_image_too_small_for_the_pattern_is_skipped(tmp_path, capsys):
     assert "icon.png" in out and "image too small for the pattern" in out
     with pytest.raises(camcal.InvalidInputError, match="icon.png: pattern"):
         camcal.detect_chessboard_files([tmp_path / "icon.png"], (4, 6))
+    assert main(["detect", str(tmp_path / "icon.png"), "--pattern", "4x6", "-o", str(tmp_path / "c.yaml")]) == 2
+    assert "give a .json name" in capsys.readouterr().err and not (tmp_path / "c.yaml").exists()
+    assert main(["detect", str(tmp_path / "icon.png"), "--pattern", "4x6"]) == 2  # a usage error
+    err = capsys.readouterr().err
+    assert err.startswith("camcal: error: --pattern 4x6: ") and "icon.png: pattern (4, 6) cannot fit" in err
 
 
 def test_photos_of_another_size_are_left_out_by_name(tmp_path, capsys):

@@ -29,7 +29,7 @@ def test_docstring_examples_run(name, tmp_path, monkeypatch):
 def _public_callables():
     for name in camcal.__all__:
         obj = getattr(camcal, name)
-        if inspect.isfunction(obj) or (inspect.isclass(obj) and not issubclass(obj, Exception)):
+        if inspect.isfunction(obj) or inspect.isclass(obj):
             yield name, obj
 
 

@@ -361,3 +361,19 @@ def test_unit_given_to_calibrate_is_written_and_read_back(tmp_path):
     from camcal import calib, cli
 
     assert set(calib.UNITS) == set(cli.UNITS_MM)
+
+
+def test_opencv_yaml_keeps_what_was_held_and_the_residuals(tmp_path):
+    data = camcal.synth.correspondences(8, noise=0.2)
+    args = (data["object_points"], data["image_points"], data["image_size"])
+    for kw in ({"fix": {"p1": 0.0, "p2": 0.0, "k3": 0.0}}, {"fix_aspect_ratio": True, "fix": {"cx": 640.0, "cy": 480.0}},
+               {"model": "rational8", "fix": {"k4": 0.0, "k5": 0.0, "k6": 0.0}}):
+        cal = camcal.calibrate(*args, **kw)
+        cal.meta.update(pattern=[9, 6], square=0.03)  # as the CLI records them: corners back from the file
+        cal.save(tmp_path / "c.yaml", force=True)
+        back = io.load(tmp_path / "c.yaml")
+        assert back.fixed == pytest.approx(cal.fixed)
+        got, want = camcal.uncertainty.calibration_options(back), camcal.uncertainty.calibration_options(cal)
+        assert got["model"] == want["model"] and got["estimate_skew"] == want["estimate_skew"]
+        assert got["fix_aspect_ratio"] == pytest.approx(want["fix_aspect_ratio"])
+        assert max(np.abs(a - b).max() for a, b in zip(back.residuals, cal.residuals)) < 1e-9

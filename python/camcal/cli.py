@@ -452,6 +452,17 @@ def _background_start(api):
 
 
 def _detect(api, out: Output, files, pattern, allow_partial: bool, while_reading=None, images=None):
+    """:func:`_detect_files`, where a pattern that fits none of the images
+    (the only error the detection raises rather than returns) is a usage
+    error (exit 2): --pattern is what is wrong."""
+    misfit = _exception(api, "InvalidInputError") or ()
+    try:
+        return _detect_files(api, out, files, pattern, allow_partial, while_reading, images)
+    except misfit as exc:
+        raise CliError(f"--pattern {pattern[0]}x{pattern[1]}: {exc}", EXIT_USAGE) from None
+
+
+def _detect_files(api, out: Output, files, pattern, allow_partial: bool, while_reading=None, images=None):
     """Detections: Detection, None or an error instance per file.
 
     The compiled pipeline reads and detects in the background, one task per
@@ -784,6 +795,9 @@ def cmd_detect(args, out: Output) -> int:
     from . import io
 
     output = Path(args.output) if args.output else None
+    if output is not None and output.suffix.lower() != ".json":
+        raise CliError(f"-o {output}: detect writes the corners as JSON (camcal-corners); give a .json name",
+                       EXIT_USAGE)
     draw = Path(args.draw) if args.draw else None
     files = find_images(args.paths, out.warn)
     drawn = []
@@ -1109,6 +1123,15 @@ class _Version(argparse.Action):
         parser.exit()
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, with a usage error on one line like every other error
+    (``camcal: error: ...``, exit 2) and a pointer to the help."""
+
+    def error(self, message):
+        command = self.prog.split(" ", 1)[1] + ": " if " " in self.prog else ""
+        self.exit(EXIT_USAGE, f"camcal: error: {command}{message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argparse parser of the ``camcal`` command."""
     common = argparse.ArgumentParser(add_help=False)
@@ -1122,7 +1145,7 @@ def build_parser() -> argparse.ArgumentParser:
     board_args.add_argument("--pattern", required=True, type=parse_pattern, metavar="COLSxROWS",
                             help="inner corners of the chessboard, e.g. 9x6 for a 10x7-square board")
 
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="camcal", formatter_class=_Formatter, epilog=EPILOG,
         description="Camera calibration from photos of a chessboard (Zhang's method).")
     parser.add_argument("--debug", action="store_true", help="show the traceback of an error")

@@ -62,7 +62,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .calibration import DIST_LENGTH, DIST_NAMES, DIST_ORDER, MODEL_PARAMETERS, PARAMETER_NAMES, Calibration
+from .calibration import (DIST_LENGTH, DIST_NAMES, DIST_ORDER, FISHEYE_MODELS, MODEL_PARAMETERS, PARAMETER_NAMES,
+                          Calibration)
 
 __all__ = ["save", "load", "convert", "detect_format", "write_png", "FormatError", "FormatWarning",
            "OutputExistsError", "FORMATS"]
@@ -628,6 +629,27 @@ def _opencv_matrix(name: str, a, dt: str = "d", cols: int | None = None) -> str:
             f"   data: {_ylist(a, indent=10)}\n")
 
 
+#: calibrateCamera's flags that hold parameters at their values, and the
+#: parameters (``_opencv_flags`` writes them, ``_held_by_flags`` reads them).
+_FLAG_HOLDS = ((4, ("cx", "cy")), (8, ("p1", "p2")), (16, ("fx", "fy")), (32, ("k1",)), (64, ("k2",)),
+               (128, ("k3",)), (2048, ("k4",)), (4096, ("k5",)), (8192, ("k6",)))
+
+
+def _held_by_flags(flags: int, model: str, K, dist) -> tuple[dict, float | None]:
+    """The parameters a pinhole OpenCV file's ``flags`` held, at their values
+    in the file, and ``fx / fy`` when CALIB_FIX_ASPECT_RATIO is set (cv::fisheye
+    flags mean other things: nothing is read from them)."""
+    if model in FISHEYE_MODELS:
+        return {}, None
+    values = {"fx": K[0, 0], "fy": K[1, 1], "cx": K[0, 2], "cy": K[1, 2]}
+    values.update(zip(DIST_NAMES[model], dist))
+    free = set(MODEL_PARAMETERS[model]) | {"fx", "fy", "cx", "cy"}
+    held = {name: float(values[name]) for bit, names in _FLAG_HOLDS if flags & bit
+            for name in names if name in free}
+    ratio = float(K[0, 0] / K[1, 1]) if flags & 2 and "fx" not in held else None
+    return held, ratio
+
+
 def _opencv_flags(c: Calibration) -> int:
     fixed = c.fixed
     flags = 0
@@ -773,13 +795,25 @@ def _from_opencv(data: dict, path) -> Calibration:
             jj, ii = np.mgrid[0:rows, 0:cols]
             obj = np.c_[ii.ravel() * square, jj.ravel() * square, np.zeros(cols * rows)]
             calib.object_points = [obj.copy() for _ in calib.image_points]
+            calib.residuals = _residuals_of(calib)
     flags = data.get("flags")
     if flags is not None:
         meta["opencv_flags"] = int(flags)
+        calib.fixed, ratio = _held_by_flags(int(flags), model, K, dist)
+        if ratio is not None:
+            meta["options"] = {"fix_aspect_ratio": ratio}
     if note:
         meta["warnings"] = [note]
     calib.meta = meta
     return calib
+
+
+def _residuals_of(c: Calibration) -> list:
+    """Observed minus projected corners of every view, from the file's poses."""
+    from .geometry import project_points
+
+    return [img - project_points(obj, r, t, c.K, c.dist, model=c.model)
+            for obj, img, r, t in zip(c.object_points, c.image_points, c.rvecs, c.tvecs)]
 
 
 def _opencv_model(data: dict, n: int, path) -> tuple[str, str | None]:
