@@ -111,7 +111,7 @@ _SIMPLE_MODELS = ("none", "radial3", "brown5")
 
 
 def edge_hint(removed, image_size, model: str) -> str:
-    """A note when most removed corners (at least 2) lie far from the
+    """A note when at least half of the removed corners (and at least 2) lie far from the
     image centre (beyond 75% of the half-diagonal): where a
     lens model that is too simple fails first. Outlier rejection would
     otherwise hide the model's error as bad corners. Empty otherwise."""
@@ -123,7 +123,8 @@ def edge_hint(removed, image_size, model: str) -> str:
     outer = int(np.count_nonzero(radius > 0.75))
     if outer < 2 or outer * 2 < len(uv):
         return ""
-    return (f"{outer} of the {len(uv)} removed corners are far from the image centre (its outer quarter), where a "
+    return (f"{outer} of the {len(uv)} removed corners are far from the image centre (beyond 3/4 of the way to "
+            "its corners), where a "
             "lens model that is too simple fails first: if they are detected right (camcal detect --draw), try "
             "--model rational8 or fisheye4 (--model auto compares them)")
 
