@@ -56,7 +56,7 @@ __all__ = ["select_model", "DEFAULT_CANDIDATES", "format_table", "SELECT_CV_RATI
 DEFAULT_CANDIDATES = ("none", "radial3", "brown5", "rational8", "thin_prism12", "fisheye4", "double_sphere")
 
 
-def select_model(object_points, image_points, image_size, candidates=None, *, fit=None, **kw):
+def select_model(object_points, image_points, image_size, candidates=None, *, fit=None, **calibrate_kwargs):
     """Fits every candidate model and picks one by cross-validation and
     residual structure.
 
@@ -69,10 +69,10 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
         :data:`camcal.MODEL_PARAMETERS`.
     fit : callable, optional
         ``fit(model) -> Calibration``: the full-data fit of a candidate
-        (default :func:`camcal.calibrate` with ``kw``). The CLI passes its
+        (default :func:`camcal.calibrate` with ``calibrate_kwargs``). The CLI passes its
         final fit (with outlier rejection), so the table judges exactly the
         calibration that is then reported.
-    **kw
+    **calibrate_kwargs
         Passed to :func:`camcal.calibrate` (not ``model``).
 
     Returns
@@ -98,7 +98,7 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
     """
     from .calib import calibrate
 
-    kw = {k: v for k, v in kw.items() if k != "model"}
+    kw = {k: v for k, v in calibrate_kwargs.items() if k != "model"}
     if isinstance(candidates, str):  # one name, not its letters
         candidates = [candidates]
     if candidates is None:
