@@ -178,3 +178,16 @@ def test_identical_projections_are_consistent_whatever_the_fit(tmp_path, capsys)
     io.convert(tmp_path / "a.yaml", tmp_path / "b_ros.yaml")
     cli.main(["compare", str(tmp_path / "a.yaml"), str(tmp_path / "b_ros.yaml")])
     assert "over the whole image (neither file holds corners)" in capsys.readouterr().out
+
+
+def test_calibrate_warns_when_the_residuals_keep_a_pattern():
+    from camcal.judge import MISFIT_MIN_PX, _misfit_warning
+
+    data = camcal.synth.correspondences(12, noise=0.1, seed=2)
+    args = (data["object_points"], data["image_points"], data["image_size"])
+    wrong = camcal.calibrate(*args, model="none")  # the demo camera has barrel distortion
+    text = _misfit_warning(wrong, auto=False)
+    assert text.startswith("the residuals have a pattern") and "--model auto compares the models" in text
+    assert wrong.meta["structure"]["rms_px"] >= MISFIT_MIN_PX
+    right = camcal.calibrate(*args, model="brown5")
+    assert _misfit_warning(right, auto=False) == "" and "structure" not in right.meta

@@ -25,3 +25,5 @@ def test_demo_recovers_the_known_camera(tmp_path):
     assert demo.compare(cal).splitlines()[-1].split("(")[1] in report  # "worst |z| = ..."
     assert len(list((tmp_path / "images").glob("*.png"))) == 14
     assert cal.rms < 0.1
+    # The model is exact: no warning that it does not fit (its 0.007 px pattern is below the floor).
+    assert not any("residuals have a pattern" in w for w in cal.meta.get("warnings", []))

@@ -56,6 +56,11 @@ CONSISTENT_RATIO = 3.0
 STRUCTURE_RATIO = 1.25
 
 
+#: What a residual pattern beyond the noise can mean.
+MISFIT_CAUSES = ("the camera model does not fit the corners to their noise (a lens model too simple, a board that "
+                 "is not flat, or biased corners)")
+
+
 def structure_limit(dof: int) -> float:
     """The largest residual-structure ratio noise explains: the chi-square
     test at about 0.1 % (``sqrt(1 + 3.1 sqrt(2/dof))``), at least
@@ -310,8 +315,10 @@ def _compare(cal_a, cal_b, grid, distance) -> dict:
         verdict = f"identical within {worst_diff:.3f} px"
         consistent = True
     if any(r["ratio"] > r["limit"] for r in rs):
-        extra = (f"the residuals have a pattern {structure:.1f} times their noise (binned over the image): the "
-                 "model is too simple for this lens")
+        which = "both calibrations" if all(r["ratio"] > r["limit"] for r in rs) and len(rs) == 2 else \
+            "one of the calibrations" if len(rs) == 2 else "the calibration"
+        extra = (f"the residuals of {which} have a pattern up to {structure:.1f} times their noise (binned over "
+                 f"the image): {MISFIT_CAUSES}")
         if identical:
             # The same camera twice: consistent, whatever either fit's
             # quality; the pattern is still worth saying.
