@@ -159,3 +159,11 @@ def test_undistortion_takes_a_calibration():
                                   camcal.undistort_image(img, cal.K, cal.dist, model="fisheye4", new_K=P))
     with pytest.raises(camcal.InvalidInputError, match="image_size is needed"):
         camcal.undistort_map(cal.K, cal.dist, model="fisheye4")
+
+
+def test_double_sphere_alpha_outside_its_range_is_refused():
+    K = np.array([[300.0, 0, 320], [0, 300, 240], [0, 0, 1]])
+    with pytest.raises(camcal.InvalidInputError, match="alpha is 1.5; it lies in \\[0, 1\\]"):
+        camcal.project_points([[0.0, 0.0, 1.0]], [0, 0, 0], [0, 0, 0], K, [0.1, 1.5], model="double_sphere")
+    assert np.isfinite(camcal.project_points([[0.1, 0, 1.0]], [0, 0, 0], [0, 0, 0], K, [0.1, 1.0],
+                                             model="double_sphere")).all()

@@ -62,7 +62,8 @@ def test_parse_fix():
     assert parse_fix("k3=0,p1=0") == {"k3": 0.0, "p1": 0.0}
     assert parse_fix("k3, p2 = 0 ,fx=800.5") == {"k3": 0.0, "p2": 0.0, "fx": 800.5}
     for bad, message in (("zz=1", "unknown parameter 'zz'"), ("fx", "give the value"), ("k1=abc", "not a number"),
-                         ("", "NAME=VALUE"), ("k1=inf", "finite")):
+                         ("", "NAME=VALUE"), ("k1=inf", "finite"),
+                         ("alpha", "alpha=0.5"), ("xi", "give the value")):
         with pytest.raises(argparse.ArgumentTypeError, match=message):
             parse_fix(bad)
 
@@ -166,7 +167,7 @@ def test_convert_round_trips_every_format(tmp_path, capsys):
     assert "junk.yaml: no camera_matrix" in capsys.readouterr().err
     assert main(["convert", str(tmp_path / "absent.json"), str(tmp_path / "y.json")]) == 3
     thin = io.save(fake_calibration("thin_prism12"), tmp_path / "thin.json")
-    assert main(["convert", str(thin), str(tmp_path / "thin_ros.yaml")]) == 3
+    assert main(["convert", str(thin), str(tmp_path / "thin_ros.yaml")]) == 2  # the format cannot hold it (as calibrate -o)
     assert not (tmp_path / "thin_ros.yaml").exists()
 
 

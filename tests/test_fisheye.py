@@ -388,6 +388,11 @@ def test_ros_equidistant_file(tmp_path):
     c = io.load(path)
     assert c.model == "fisheye4"
     np.testing.assert_array_equal(c.dist, D_GOPRO)
+    path.write_text(path.read_text().replace("equidistant", "kannala_brandt"))  # the other names, as in OpenCV files
+    assert io.load(path).model == "fisheye4"
+    path.write_text(path.read_text().replace("kannala_brandt", "scaramuzza"))
+    with pytest.raises(io.FormatError, match="'scaramuzza' is not one camcal reads"):
+        io.load(path)
 
 
 def test_double_sphere_is_camcal_json_only(tmp_path, double_sphere_calibration):
@@ -469,7 +474,7 @@ def test_cli_fisheye4_end_to_end(tmp_path, capsys, fisheye4_views):
     # (only valid pixels) exists, alpha 1 (every pixel) would be infinite.
     assert main(["undistort", str(out), str(photos / "view00.png"), "-o", str(tmp_path / "a0"), "--alpha", "0"]) == 0
     capsys.readouterr()
-    assert main(["undistort", str(out), str(photos / "view00.png"), "-o", str(tmp_path / "a1"), "--alpha", "1"]) == 1
+    assert main(["undistort", str(out), str(photos / "view00.png"), "-o", str(tmp_path / "a1"), "--alpha", "1"]) == 2  # choose --fov: a usage error
     assert "--fov" in capsys.readouterr().err
     assert main(["undistort", str(out), str(photos / "view00.png"), "-o", str(tmp_path / "x"), "--fov", "180"]) == 2
 
@@ -490,6 +495,6 @@ def test_cli_options_per_model(tmp_path, capsys, double_sphere_calibration):
     cam = io.save(double_sphere_calibration, tmp_path / "ds.json")
     image = np.full(DS_SIZE[::-1], 128, np.uint8)
     io.write_png(tmp_path / "ds.png", image)
-    assert main(["undistort", str(cam), str(tmp_path / "ds.png"), "-o", str(tmp_path / "u")]) == 1
+    assert main(["undistort", str(cam), str(tmp_path / "ds.png"), "-o", str(tmp_path / "u")]) == 2  # choose --fov
     assert "--fov" in capsys.readouterr().err
     assert main(["undistort", str(cam), str(tmp_path / "ds.png"), "-o", str(tmp_path / "v"), "--fov", "150"]) == 0

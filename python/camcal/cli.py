@@ -139,7 +139,8 @@ def _dist_names(calib) -> tuple[str, ...]:
 
 def parse_fix(text: str) -> dict[str, float]:
     """``"k3=0,p1=0"`` -> ``{"k3": 0.0, "p1": 0.0}``; a bare distortion
-    name means 0 (``"k3"`` is ``"k3=0"``).
+    coefficient means 0 (``"k3"`` is ``"k3=0"``); fx, fy, cx, cy and the
+    double sphere's xi and alpha need a value.
 
     Example
     -------
@@ -157,6 +158,8 @@ def parse_fix(text: str) -> dict[str, float]:
             raise argparse.ArgumentTypeError(
                 f"--fix {item!r}: unknown parameter {name!r}; parameters are {', '.join(PARAMETER_NAMES)}")
         if not eq:
+            if name in ("xi", "alpha"):  # 0 is not "no effect" for these: another form of the model
+                raise argparse.ArgumentTypeError(f"--fix {item!r}: give the value to hold {name} at, e.g. {name}=0.5")
             if name not in _DIST_ANY and name != "skew":
                 raise argparse.ArgumentTypeError(f"--fix {item!r}: give the value to hold {name} at, e.g. {name}=800")
             v = 0.0
@@ -1011,7 +1014,7 @@ def _undistorted_camera(api, calib, args):
     except Exception as exc:
         if calib.model not in FISHEYE_MODELS or degenerate is None or not isinstance(exc, degenerate):
             raise
-        raise CliError(f"--alpha {alpha:g}: {exc}") from None  # the message says to use --fov
+        raise CliError(f"--alpha {alpha:g}: {exc}", EXIT_USAGE) from None  # the message says to use --fov
     return np.asarray(new_K, dtype=float), f"alpha {alpha:g}"
 
 
@@ -1073,7 +1076,11 @@ def cmd_convert(args, out: Output) -> int:
         raise CliError(str(exc), EXIT_USAGE) from None
     _check_outputs([dst], args.force)
     with out.warnings_shown():
-        io.convert(src, dst, force=args.force, format=args.format)
+        calib = io.load(src)  # a file camcal cannot read: exit 3
+    try:
+        io.save(calib, dst, force=args.force, format=args.format)
+    except io.FormatError as exc:  # the output's format cannot hold this model: choose another (as calibrate -o)
+        raise CliError(str(exc), EXIT_USAGE) from None
     out.info(f"wrote {dst} ({io.format_for_path(dst, args.format)} format)")
     return EXIT_OK
 

@@ -32,7 +32,8 @@ failures and says, in plain words, what is wrong and what to do:
     correlated with each other; that alone is not a problem.)
 ``next_views``
     Where in the image and at what tilt to take the next views (given
-    whenever another warning is).
+    whenever another warning is, but for the ones new views cannot change:
+    ``weak_term`` and the double sphere at xi = 0).
 """
 
 from __future__ import annotations
@@ -212,13 +213,15 @@ def capture_guidance(calibration: Calibration, *, store: bool = True) -> list[Gu
         elif name in scale and s > MAX_RELATIVE_STD * scale[name]:
             bad.append(f"{name} (1 sigma {s:.3g} px)")
     xi = c.parameters().get("xi", 0.0) if c.model == "double_sphere" else None
+    model_only = []  # findings that new views cannot change
     if bad and xi is not None and abs(xi) < 1e-3:
         # At xi = 0 the double sphere's xi is a combination of fx, fy and
         # alpha to first order (the unified model): no data can separate them.
-        out.append(GuidanceWarning(
+        model_only.append(GuidanceWarning(
             "undetermined",
             f"xi = {xi:.2g}: this lens fits the unified camera model, where the double sphere cannot tell xi from "
             f"fx, fy and alpha ({_join(bad)}); calibrate with --model fisheye4 (or hold xi: --fix xi=0)"))
+        out += model_only
     elif bad:
         out.append(GuidanceWarning(
             "undetermined",
@@ -230,11 +233,12 @@ def capture_guidance(calibration: Calibration, *, store: bool = True) -> list[Gu
     if term in names and before in names and math.isfinite(s) and abs(c.parameters()[term]) < s:
         r = corr[names.index(term), names.index(before)]
         if np.isfinite(r) and abs(r) > MAX_TERM_CORRELATION:
-            out.append(GuidanceWarning(
+            model_only.append(GuidanceWarning(
                 "weak_term",
                 f"{term} = {c.parameters()[term]:.3g} ± {s:.3g} is within 1 sigma of 0: the data cannot tell it "
                 f"from 0, and free it trades off with {before} (correlation {r:+.2f}); hold it for a steadier "
                 f"{before} (--model {c.model} --fix {term}=0)"))
+            out.append(model_only[-1])
     pairs = []
     for i in range(len(names)):
         for j in range(i + 1, len(names)):
@@ -246,7 +250,7 @@ def capture_guidance(calibration: Calibration, *, store: bool = True) -> list[Gu
             "correlated",
             f"strongly correlated intrinsics ({_join(pairs)}): these views do not tell them apart; add tilted "
             "views and views near the image corners"))
-    if any(w.code != "weak_term" for w in out):  # something to capture
+    if any(w not in model_only for w in out):  # something to capture
         hint = []
         if empty:
             hint.append(f"put the board in the {_join(empty)} of the image")

@@ -901,11 +901,12 @@ def _from_ros(data: dict, path) -> Calibration:
 
     K = matrix("camera_matrix", 3, 3)
     dist = _arr(data.get("distortion_coefficients", {}).get("data", [])).reshape(-1)
-    ros_model = str(data.get("distortion_model", "plumb_bob"))
-    if ros_model not in _ROS_MODELS:
+    ros_model = str(data.get("distortion_model", "plumb_bob")).strip()
+    if ros_model not in _ROS_MODELS and ros_model.lower() not in _FISHEYE_NAMES:
         raise FormatError(f"{path}: distortion_model {ros_model!r} is not one camcal reads "
-                          f"({', '.join(_ROS_MODELS)})")
-    if ros_model in ("equidistant", "fisheye"):  # image_geometry's fisheye: cv::fisheye's k1..k4
+                          f"({', '.join(_ROS_MODELS)}, or another name of the fisheye model: "
+                          f"{', '.join(n for n in _FISHEYE_NAMES if n not in _ROS_MODELS)})")
+    if ros_model.lower() in _FISHEYE_NAMES:  # image_geometry's equidistant: cv::fisheye's k1..k4
         model = "fisheye4"
     elif ros_model == "rational_polynomial":
         model = "rational8"

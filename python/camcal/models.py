@@ -74,6 +74,9 @@ def resolve(dist, model: str | None, name: str = "dist") -> tuple[np.ndarray, st
         d = np.concatenate([d, np.zeros(n - d.shape[0])])
     if not np.all(np.isfinite(d)):
         raise InvalidInputError(f"{name} contains NaN or inf; give finite coefficients")
+    if model == "double_sphere" and not 0.0 <= d[1] <= 1.0:
+        raise InvalidInputError(f"{name}: the double sphere's alpha is {d[1]:g}; it lies in [0, 1] ({name} is "
+                                "[xi, alpha])")
     return np.ascontiguousarray(d), model
 
 
