@@ -7,12 +7,14 @@ the report and the command line.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import warnings
 
 import numpy as np
 import pytest
+import yaml
 
 import camcal
 from camcal import io
@@ -498,3 +500,30 @@ def test_cli_options_per_model(tmp_path, capsys, double_sphere_calibration):
     assert main(["undistort", str(cam), str(tmp_path / "ds.png"), "-o", str(tmp_path / "u")]) == 2  # choose --fov
     assert "--fov" in capsys.readouterr().err
     assert main(["undistort", str(cam), str(tmp_path / "ds.png"), "-o", str(tmp_path / "v"), "--fov", "150"]) == 0
+
+
+def test_ros_projection_is_the_undistorted_camera(tmp_path):
+    """A ROS camera_info written with the undistorted images' camera as its
+    projection_matrix makes OpenCV (image_proc's maths) rectify as camcal does."""
+    cam = Calibration(model="fisheye4", image_size=(1280, 960), K=K_GOPRO, dist=np.asarray(D_GOPRO, float),
+                      rvecs=np.zeros((0, 3)), tvecs=np.zeros((0, 3)), rms=math.nan, per_view_rms=np.zeros(0),
+                      residuals=[], std={}, std_rvecs=np.zeros((0, 3)), std_tvecs=np.zeros((0, 3)),
+                      covariance=np.zeros((0, 0)), free_parameters=[], sigma=math.nan, iterations=0,
+                      stop_reason="test")
+    cam.save(tmp_path / "cam.json")
+    new_K = camcal.new_camera_matrix(cam, alpha=0.0)
+    pinhole = dataclasses.replace(cam, model="none", K=new_K, dist=np.zeros(0))
+    pinhole.save(tmp_path / "undistorted_camera.json")
+    assert main(["convert", str(tmp_path / "cam.json"), str(tmp_path / "cam_ros.yaml"),
+                 "--projection", str(tmp_path / "undistorted_camera.json")]) == 0
+    ros = yaml.safe_load((tmp_path / "cam_ros.yaml").read_text())
+    P = np.array(ros["projection_matrix"]["data"]).reshape(3, 4)
+    np.testing.assert_allclose(P[:, :3], new_K, rtol=1e-15)
+    K = np.array(ros["camera_matrix"]["data"]).reshape(3, 3)
+    D = np.array(ros["distortion_coefficients"]["data"])
+    mu_cv, mv_cv = cv2.fisheye.initUndistortRectifyMap(K, D, np.eye(3), P[:, :3], (1280, 960), cv2.CV_32FC1)
+    mu, mv = camcal.undistort_map(cam, new_K=new_K)
+    ok = np.isfinite(mu)
+    assert np.abs(mu - mu_cv)[ok].max() < 0.01 and np.abs(mv - mv_cv)[ok].max() < 0.01
+    assert main(["convert", str(tmp_path / "cam.json"), str(tmp_path / "c.yaml"),
+                 "--projection", str(tmp_path / "undistorted_camera.json")]) == 2  # not a ROS output

@@ -1075,10 +1075,20 @@ def cmd_convert(args, out: Output) -> int:
     except io.FormatError as exc:
         raise CliError(str(exc), EXIT_USAGE) from None
     _check_outputs([dst], args.force)
+    projection = None
+    if getattr(args, "projection", None) is not None:
+        if io.format_for_path(dst, args.format) != "ros":
+            raise CliError(f"--projection is for a ROS output (*ros*.yaml or --format ros), not {dst}", EXIT_USAGE)
+        camera = io.load(args.projection)
+        projection = camera.K
     with out.warnings_shown():
         calib = io.load(src)  # a file camcal cannot read: exit 3
+    if projection is not None and tuple(camera.image_size) != tuple(calib.image_size):
+        raise CliError(f"--projection {args.projection}: its images are {camera.image_size[0]}x"
+                       f"{camera.image_size[1]}, {src}'s are {calib.image_size[0]}x{calib.image_size[1]}",
+                       EXIT_USAGE)
     try:
-        io.save(calib, dst, force=args.force, format=args.format)
+        io.save(calib, dst, force=args.force, format=args.format, projection=projection)
     except io.FormatError as exc:  # the output's format cannot hold this model: choose another (as calibrate -o)
         raise CliError(str(exc), EXIT_USAGE) from None
     out.info(f"wrote {dst} ({io.format_for_path(dst, args.format)} format)")
@@ -1230,6 +1240,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("input", metavar="IN")
     p.add_argument("output", metavar="OUT", help=".json camcal, .yaml OpenCV, *ros*.yaml ROS")
     p.add_argument("--format", choices=_files.FORMATS, help="output format (default: from OUT's name)")
+    p.add_argument("--projection", metavar="CAMERA", default=None,
+                   help="ROS output: take projection_matrix from this calibration file's K, e.g. the "
+                        "undistorted_camera.json of camcal undistort (default: IN's K)")
     p.set_defaults(func=cmd_convert)
 
     p = sub.add_parser("demo", parents=[common, force], formatter_class=_Formatter, epilog=EPILOG,

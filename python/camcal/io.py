@@ -86,7 +86,8 @@ FORMAT_VERSION = 1
 # public API
 # --------------------------------------------------------------------------
 
-def save(calibration: Calibration, path, *, force: bool = False, format: str | None = None) -> Path:
+def save(calibration: Calibration, path, *, force: bool = False, format: str | None = None,
+         projection=None) -> Path:
     """Write a calibration to a file.
 
     Parameters
@@ -101,6 +102,12 @@ def save(calibration: Calibration, path, *, force: bool = False, format: str | N
         Overwrite an existing file.
     format : {None, "camcal", "opencv", "ros"}, optional
         Override the format chosen from the file name.
+    projection : (3, 3) array, optional
+        ROS only: the camera matrix ``K'`` of the rectified images, written
+        as ``projection_matrix = [K' | 0]`` (default ``K``). With the
+        ``K'`` of :func:`camcal.new_camera_matrix` (or ``camcal undistort``'s
+        ``undistorted_camera.json``), ROS's image_proc rectifies as
+        ``camcal undistort`` does.
 
     Returns
     -------
@@ -127,13 +134,15 @@ def save(calibration: Calibration, path, *, force: bool = False, format: str | N
     """
     path = Path(path)
     fmt = format_for_path(path, format)
+    if projection is not None and fmt != "ros":
+        raise FormatError(f"{path}: projection= is for ROS camera_info files only (this is {fmt})")
     check_writable(path, force=force)
     if fmt == "camcal":
         text = _to_camcal_json(calibration)
     elif fmt == "opencv":
         text = _to_opencv_yaml(calibration, path)
     else:
-        text = _to_ros_yaml(calibration, path)
+        text = _to_ros_yaml(calibration, path, projection)
     atomic_write(path, text.encode("utf-8"), force=force)
     return path
 
@@ -859,7 +868,7 @@ def _opencv_model(data: dict, n: int, path) -> tuple[str, str | None]:
 _ROS_MODELS = {"plumb_bob": 5, "rational_polynomial": 8, "equidistant": 4, "fisheye": 4}
 
 
-def _to_ros_yaml(c: Calibration, path) -> str:
+def _to_ros_yaml(c: Calibration, path, projection=None) -> str:
     _refuse_camcal_only(c, path, "ROS camera_info")
     dist = np.asarray(c.dist, dtype=float).reshape(-1)
     if str(c.model).startswith("fisheye"):
@@ -873,7 +882,10 @@ def _to_ros_yaml(c: Calibration, path) -> str:
                           "camera_info (plumb_bob or rational_polynomial); save it as .json (camcal) or "
                           "OpenCV .yaml, or calibrate with --model rational8")
     name = str((c.meta or {}).get("camera_name") or "camera")
-    P = np.hstack([np.asarray(c.K, dtype=float), np.zeros((3, 1))])
+    Kp = np.asarray(c.K if projection is None else projection, dtype=float)
+    if Kp.shape != (3, 3) or not np.all(np.isfinite(Kp)) or Kp[2].tolist() != [0.0, 0.0, 1.0]:
+        raise FormatError(f"{path}: projection must be a finite 3x3 camera matrix with last row [0, 0, 1]")
+    P = np.hstack([Kp, np.zeros((3, 1))])
 
     def block(key, a, rows, cols):
         return f"{key}:\n  rows: {rows}\n  cols: {cols}\n  data: {_ylist(a, per_line=12, indent=9)}\n"
@@ -885,7 +897,8 @@ def _to_ros_yaml(c: Calibration, path) -> str:
             + f"distortion_model: {ros_model}\n"
             + block("distortion_coefficients", dist, 1, len(dist))
             + block("rectification_matrix", np.eye(3), 3, 3)
-            + "# projection_matrix is [K | 0]: the rectified image keeps the camera matrix K\n"
+            + ("# projection_matrix is [K | 0]: the rectified image keeps the camera matrix K\n" if projection is None
+               else "# projection_matrix is [K' | 0]: the camera of the rectified (undistorted) images\n")
             + block("projection_matrix", P, 3, 4))
 
 
