@@ -377,3 +377,37 @@ def test_opencv_yaml_keeps_what_was_held_and_the_residuals(tmp_path):
         assert got["model"] == want["model"] and got["estimate_skew"] == want["estimate_skew"]
         assert got["fix_aspect_ratio"] == pytest.approx(want["fix_aspect_ratio"])
         assert max(np.abs(a - b).max() for a, b in zip(back.residuals, cal.residuals)) < 1e-9
+
+
+def test_opencv_files_hold_what_calibrateCamera_held_without_a_flag(tmp_path):
+    cv2 = pytest.importorskip("cv2")
+    K = np.array([[800.0, 0, 640], [0, 802, 480], [0, 0, 1]])
+
+    def write(name, dist, flags):
+        fs = cv2.FileStorage(str(tmp_path / name), cv2.FILE_STORAGE_WRITE)
+        fs.write("image_width", 1280), fs.write("image_height", 960), fs.write("flags", flags)
+        fs.write("camera_matrix", K), fs.write("distortion_coefficients", np.asarray(dist, float).reshape(-1, 1))
+        fs.release()
+        return tmp_path / name
+
+    # OpenCV's samples pass an 8-vector without CALIB_RATIONAL_MODEL: k4..k6 stay 0, held.
+    eight = io.load(write("eight.yaml", [-0.3, 0.1, 0.001, 0.0, 0.02, 0, 0, 0], 0))
+    assert eight.model == "rational8" and eight.fixed == {"k4": 0.0, "k5": 0.0, "k6": 0.0}
+    assert io.load(write("rational.yaml", [-0.3, 0.1, 0.001, 0.0, 0.02, 0.1, 0, 0], 16384)).fixed == {}
+    with pytest.warns(io.FormatWarning):  # 4 coefficients: k3 could not move
+        four = io.load(write("four.yaml", [-0.3, 0.1, 0.001, 0.0], 8))
+    assert four.fixed == {"p1": 0.001, "p2": 0.0, "k3": 0.0}
+
+
+def test_opencv_yaml_keeps_a_free_skew_and_refuses_a_board_that_is_not_its_own(tmp_path):
+    data = camcal.synth.correspondences(8, noise=0.2)
+    cal = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"], estimate_skew=True)
+    cal.meta.update(pattern=[9, 6], square=0.03)
+    cal.save(tmp_path / "s.yaml")
+    assert camcal.uncertainty.calibration_options(io.load(tmp_path / "s.yaml"))["estimate_skew"] is True
+    text = (tmp_path / "s.yaml").read_text()
+    (tmp_path / "swapped.yaml").write_text(text.replace("board_width: 9", "board_width: X").replace(
+        "board_height: 6", "board_height: 9").replace("board_width: X", "board_width: 6"))
+    with pytest.warns(io.FormatWarning, match="reproduces the corners to"):
+        swapped = io.load(tmp_path / "swapped.yaml")
+    assert swapped.object_points == [] and swapped.residuals == [] and len(swapped.image_points) == 8

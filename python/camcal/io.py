@@ -641,20 +641,32 @@ def _opencv_matrix(name: str, a, dt: str = "d", cols: int | None = None) -> str:
 #: calibrateCamera's flags that hold parameters at their values, and the
 #: parameters (``_opencv_flags`` writes them, ``_held_by_flags`` reads them).
 _FLAG_HOLDS = ((4, ("cx", "cy")), (8, ("p1", "p2")), (16, ("fx", "fy")), (32, ("k1",)), (64, ("k2",)),
-               (128, ("k3",)), (2048, ("k4",)), (4096, ("k5",)), (8192, ("k6",)))
+               (128, ("k3",)), (2048, ("k4",)), (4096, ("k5",)), (8192, ("k6",)),
+               (65536, ("s1", "s2", "s3", "s4")))
+#: CALIB_RATIONAL_MODEL and CALIB_THIN_PRISM_MODEL: without them
+#: calibrateCamera leaves k4..k6 and s1..s4 where they are (held).
+_FLAG_FREES = ((16384, ("k4", "k5", "k6")), (32768, ("s1", "s2", "s3", "s4")))
+#: camcal's bit for a skew held at 0 (OpenCV 5's CALIB_FIX_SKEW value).
+_FLAG_FIX_SKEW = 33554432
 
 
-def _held_by_flags(flags: int, model: str, K, dist) -> tuple[dict, float | None]:
+def _held_by_flags(flags: int, model: str, K, dist, n_file: int) -> tuple[dict, float | None]:
     """The parameters a pinhole OpenCV file's ``flags`` held, at their values
-    in the file, and ``fx / fy`` when CALIB_FIX_ASPECT_RATIO is set (cv::fisheye
-    flags mean other things: nothing is read from them)."""
+    in the file: those of the FIX flags, and those calibrateCamera holds
+    without a flag (k4..k6 without CALIB_RATIONAL_MODEL, s1..s4 without
+    CALIB_THIN_PRISM_MODEL, k3 of a 4-coefficient vector); and ``fx / fy``
+    when CALIB_FIX_ASPECT_RATIO is set. cv::fisheye's flags mean other
+    things: nothing is read from them."""
     if model in FISHEYE_MODELS:
         return {}, None
     values = {"fx": K[0, 0], "fy": K[1, 1], "cx": K[0, 2], "cy": K[1, 2]}
     values.update(zip(DIST_NAMES[model], dist))
     free = set(MODEL_PARAMETERS[model]) | {"fx", "fy", "cx", "cy"}
-    held = {name: float(values[name]) for bit, names in _FLAG_HOLDS if flags & bit
-            for name in names if name in free}
+    names = [n for bit, group in _FLAG_HOLDS if flags & bit for n in group]
+    names += [n for bit, group in _FLAG_FREES if not flags & bit for n in group]
+    if n_file == 4:
+        names.append("k3")
+    held = {name: float(values[name]) for name in names if name in free}
     ratio = float(K[0, 0] / K[1, 1]) if flags & 2 and "fx" not in held else None
     return held, ratio
 
@@ -678,8 +690,10 @@ def _opencv_flags(c: Calibration) -> int:
         flags |= 16384
     if len(c.dist) >= 12:
         flags |= 32768
+    if all(name in fixed for name in ("s1", "s2", "s3", "s4")):
+        flags |= 65536
     if not opts.get("estimate_skew", "skew" in c.free_parameters):
-        flags |= 33554432  # CALIB_FIX_SKEW
+        flags |= _FLAG_FIX_SKEW
     return flags
 
 
@@ -775,7 +789,9 @@ def _from_opencv(data: dict, path) -> Calibration:
     if not isinstance(data["camera_matrix"], np.ndarray) or K.shape != (3, 3):
         raise FormatError(f"{path}: camera_matrix must be a 3x3 opencv-matrix")
     dist = np.asarray(data.get("distortion_coefficients", np.zeros((0, 1))), dtype=float).reshape(-1)
+    n_file = len(dist)
     model, note = _opencv_model(data, len(dist), path)
+    notes = [note] if note else []
     dist = _fit_dist(dist, model, path)
     size = (int(data["image_width"]), int(data["image_height"]))
     views = {}
@@ -805,14 +821,25 @@ def _from_opencv(data: dict, path) -> Calibration:
             obj = np.c_[ii.ravel() * square, jj.ravel() * square, np.zeros(cols * rows)]
             calib.object_points = [obj.copy() for _ in calib.image_points]
             calib.residuals = _residuals_of(calib)
+            rms = math.sqrt(np.mean(np.concatenate([np.sum(r ** 2, axis=1) for r in calib.residuals])))
+            if math.isfinite(calib.rms) and not abs(rms - calib.rms) <= 0.05 * calib.rms + 1e-3:
+                # the board in the file (size, square, a grid of circles) does not give its corners back
+                notes.append(
+                    f"{Path(path).name}: the board of board_width, board_height and square_size reproduces the "
+                    f"corners to {rms:.3g} px, not the file's avg_reprojection_error {calib.rms:.3g} px: its "
+                    "corners are kept, the board points and residuals are not")
+                calib.object_points, calib.residuals = [], []
     flags = data.get("flags")
     if flags is not None:
         meta["opencv_flags"] = int(flags)
-        calib.fixed, ratio = _held_by_flags(int(flags), model, K, dist)
-        if ratio is not None:
-            meta["options"] = {"fix_aspect_ratio": ratio}
-    if note:
-        meta["warnings"] = [note]
+        calib.fixed, ratio = _held_by_flags(int(flags), model, K, dist, n_file)
+        options = {} if ratio is None else {"fix_aspect_ratio": ratio}
+        if data.get("camcal_model") and not int(flags) & _FLAG_FIX_SKEW and model not in FISHEYE_MODELS:
+            options["estimate_skew"] = True  # camcal wrote it, with the skew free
+        if options:
+            meta["options"] = options
+    if notes:
+        meta["warnings"] = notes
     calib.meta = meta
     return calib
 

@@ -82,10 +82,11 @@ def calibration_options(cal: Calibration) -> dict:
     ``cal``'s model and held parameters (``model``, ``fix``,
     ``estimate_skew``, ``fix_aspect_ratio``)."""
     ratio = _aspect_ratio(cal)
+    opts = (cal.meta or {}).get("options") or {}
     return {
         "model": cal.model,
         "fix": dict(cal.fixed) or None,
-        "estimate_skew": "skew" in (cal.free_parameters or []),
+        "estimate_skew": "skew" in (cal.free_parameters or []) or bool(opts.get("estimate_skew")),
         "fix_aspect_ratio": ratio if ratio is not None else False,
     }
 
