@@ -167,3 +167,7 @@ def test_double_sphere_alpha_outside_its_range_is_refused():
         camcal.project_points([[0.0, 0.0, 1.0]], [0, 0, 0], [0, 0, 0], K, [0.1, 1.5], model="double_sphere")
     assert np.isfinite(camcal.project_points([[0.1, 0, 1.0]], [0, 0, 0], [0, 0, 0], K, [0.1, 1.0],
                                              model="double_sphere")).all()
+    data = camcal.synth.correspondences(4)
+    with pytest.raises(camcal.InvalidInputError, match="alpha lies in"):
+        camcal.calibrate(data["object_points"], data["image_points"], data["image_size"], model="double_sphere",
+                         fix={"alpha": 1.5})

@@ -129,3 +129,16 @@ def test_rendered_good_set_gives_no_warning_and_a_subset_does():
     assert codes(camcal.calibrate(obj, img, size, model="brown5")) == []
     got = codes(camcal.calibrate(obj[:4], img[:4], size, model="brown5"))
     assert "few_views" in got and got[-1] == "next_views"
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_double_sphere_near_xi_zero_is_the_unified_model_not_a_capture_problem(seed):
+    # A noisy fit of a unified-model lens does not land at xi = 0 exactly:
+    # xi within its sigma of 0, or tied to fx, is the same degeneracy.
+    camera = {"image_size": (1280, 960), "K": np.array([[450.0, 0, 640], [0, 450, 480], [0, 0, 1]]),
+              "dist": np.array([0.0, 0.55]), "model": "double_sphere"}
+    data = camcal.synth.correspondences(15, noise=0.1, seed=seed, camera=camera)
+    cal = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"], model="double_sphere")
+    w = {x.code: x.message for x in camcal.capture_guidance(cal, store=False)}
+    assert list(w) == ["undetermined"] and "unified camera model" in w["undetermined"]
+    assert "--model fisheye4" in w["undetermined"]

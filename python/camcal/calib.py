@@ -178,6 +178,8 @@ def calibrate(
                 fixed.append((name, float(value)))
             except (TypeError, ValueError):
                 raise InvalidInputError(f"fix: {name} = {value!r} is not a number") from None
+            if name == "alpha" and not 0.0 <= fixed[-1][1] <= 1.0:
+                raise InvalidInputError(f"fix: alpha = {value!r}; the double sphere's alpha lies in [0, 1]")
     guess_k = None if intrinsics_guess is None else as_matrix3(intrinsics_guess, "intrinsics_guess")
     guess_d = None
     if guess_k is not None:

@@ -66,6 +66,9 @@ MAX_CORRELATION = 0.99
 #: fx and fy share the focal length, so their correlation is about 0.98-0.99
 #: in good calibrations too; only a tie closer than this is reported.
 MAX_CORRELATION_FXFY = 0.998
+#: |correlation| of fx and xi above which the double sphere is taken for
+#: the unified model (xi = 0), where it cannot tell xi from fx, fy, alpha.
+UNIFIED_CORRELATION = 0.999
 #: The highest-order radial term of a model and the term before it: the
 #: ``weak_term`` check.
 LAST_TERMS = {"radial3": ("k3", "k2"), "brown5": ("k3", "k2"), "fisheye4": ("k4", "k3")}
@@ -152,6 +155,19 @@ def _join(items):
     return items[0] if len(items) == 1 else ", ".join(items[:-1]) + " and " + items[-1]
 
 
+def _correlated_pairs(names, corr) -> list:
+    """``(a, b, correlation)`` of the intrinsics (one of them fx, fy, cx, cy
+    or skew) tied beyond :data:`MAX_CORRELATION` (fx with fy:
+    :data:`MAX_CORRELATION_FXFY`)."""
+    pairs = []
+    for i in range(len(names)):
+        for j in range(i + 1, len(names)):
+            limit = MAX_CORRELATION_FXFY if {names[i], names[j]} == {"fx", "fy"} else MAX_CORRELATION
+            if (names[i] in _CORE or names[j] in _CORE) and np.isfinite(corr[i, j]) and abs(corr[i, j]) > limit:
+                pairs.append((names[i], names[j], float(corr[i, j])))
+    return pairs
+
+
 def capture_guidance(calibration: Calibration, *, store: bool = True) -> list[GuidanceWarning]:
     """Plain-language warnings about what these views cannot determine, and
     a hint for the next views.
@@ -212,22 +228,32 @@ def capture_guidance(calibration: Calibration, *, store: bool = True) -> list[Gu
             bad.append(f"{name} (undetermined)")
         elif name in scale and s > MAX_RELATIVE_STD * scale[name]:
             bad.append(f"{name} (1 sigma {s:.3g} px)")
+    names, corr = obs["correlation_names"], obs["correlation"]
+    pairs = _correlated_pairs(names, corr)
     xi = c.parameters().get("xi", 0.0) if c.model == "double_sphere" else None
+    sxi = (c.std or {}).get("xi", math.inf)
     model_only = []  # findings that new views cannot change
-    if bad and xi is not None and abs(xi) < 1e-3:
-        # At xi = 0 the double sphere's xi is a combination of fx, fy and
-        # alpha to first order (the unified model): no data can separate them.
+    # Near xi = 0 the double sphere's xi is a combination of fx, fy and alpha
+    # to first order (the unified model): no views can separate them.
+    r_fx_xi = (abs(corr[names.index("fx"), names.index("xi")]) if xi is not None and "fx" in names
+               and "xi" in names else 0.0)
+    unified = xi is not None and (abs(xi) < 1e-3 or abs(xi) < sxi or r_fx_xi > UNIFIED_CORRELATION)
+    family = {"fx", "fy", "xi", "alpha"}  # what the unified model's degeneracy ties together
+    tied = [p for p in pairs if unified and set(p[:2]) <= family]
+    pairs = [p for p in pairs if p not in tied]
+    if unified and (bad or tied):
+        why = bad + [f"{a}-{b} {r:+.3f}" for a, b, r in tied]
         model_only.append(GuidanceWarning(
             "undetermined",
-            f"xi = {xi:.2g}: this lens fits the unified camera model, where the double sphere cannot tell xi from "
-            f"fx, fy and alpha ({_join(bad)}); calibrate with --model fisheye4 (or hold xi: --fix xi=0)"))
+            f"xi = {xi:.2g} ± {sxi:.2g}: this lens fits the unified camera model (xi = 0), where the double sphere "
+            f"cannot tell xi from fx, fy and alpha ({_join(why)}); calibrate with --model fisheye4 (or hold xi: "
+            "--fix xi=0)"))
         out += model_only
     elif bad:
         out.append(GuidanceWarning(
             "undetermined",
             f"the data cannot pin down {_join(bad)}: vary the board's tilt and position, or hold the parameter "
             "(--fix)"))
-    names, corr = obs["correlation_names"], obs["correlation"]
     term, before = LAST_TERMS.get(c.model, (None, None))
     s = (c.std or {}).get(term, math.nan)
     if term in names and before in names and math.isfinite(s) and abs(c.parameters()[term]) < s:
@@ -239,13 +265,8 @@ def capture_guidance(calibration: Calibration, *, store: bool = True) -> list[Gu
                 f"from 0, and free it trades off with {before} (correlation {r:+.2f}); hold it for a steadier "
                 f"{before} (--model {c.model} --fix {term}=0)"))
             out.append(model_only[-1])
-    pairs = []
-    for i in range(len(names)):
-        for j in range(i + 1, len(names)):
-            limit = MAX_CORRELATION_FXFY if {names[i], names[j]} == {"fx", "fy"} else MAX_CORRELATION
-            if (names[i] in _CORE or names[j] in _CORE) and np.isfinite(corr[i, j]) and abs(corr[i, j]) > limit:
-                pairs.append(f"{names[i]}-{names[j]} {corr[i, j]:+.3f}")
     if pairs:
+        pairs = [f"{a}-{b} {r:+.3f}" for a, b, r in pairs]
         out.append(GuidanceWarning(
             "correlated",
             f"strongly correlated intrinsics ({_join(pairs)}): these views do not tell them apart; add tilted "
