@@ -87,6 +87,9 @@ def test_help_and_usage_errors(capsys):
     err = capsys.readouterr().err
     assert "add one, e.g. 25mm" in err and err.startswith("camcal: error: calibrate: argument --square")
     assert len(err.splitlines()) == 1 and err.rstrip().endswith("(see camcal calibrate --help)")
+    assert main(["compare", "a.json", "b.json", "--bogus"]) == 2
+    assert capsys.readouterr().err == ("camcal: error: compare: unrecognized arguments: --bogus "
+                                       "(see camcal compare --help)\n")
     assert main(["calibrate", ".", "--pattern", "nine", "--square", "25mm"]) == 2
     assert main(["undistort", "c.json", "a.png", "-o", "out", "--alpha", "2"]) == 2
 

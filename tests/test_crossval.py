@@ -181,7 +181,8 @@ def test_identical_projections_are_consistent_whatever_the_fit(tmp_path, capsys)
 
 
 def test_calibrate_warns_when_the_residuals_keep_a_pattern():
-    from camcal.judge import MISFIT_MIN_PX, _misfit_warning
+    from camcal.crossval import MISFIT_MIN_PX
+    from camcal.judge import _misfit_warning
 
     data = camcal.synth.correspondences(12, noise=0.1, seed=2)
     args = (data["object_points"], data["image_points"], data["image_size"])

@@ -1149,6 +1149,14 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"camcal: error: {command}{message} (see {self.prog} --help)\n")
 
 
+def _subparser(parser, command):
+    """The parser of subcommand ``command`` (``parser`` itself if none)."""
+    for action in parser._actions:  # noqa: SLF001 - argparse keeps subparsers only there
+        if isinstance(action, argparse._SubParsersAction) and command in action.choices:  # noqa: SLF001
+            return action.choices[command]
+    return parser
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argparse parser of the ``camcal`` command."""
     common = argparse.ArgumentParser(add_help=False)
@@ -1339,7 +1347,9 @@ def main(argv=None, *, report_sections=None) -> int:
     """
     parser = build_parser()
     try:
-        args = parser.parse_args(argv)
+        args, extra = parser.parse_known_args(argv)
+        if extra:  # reported by the subcommand's parser: its name and its --help
+            _subparser(parser, getattr(args, "command", None)).error(f"unrecognized arguments: {' '.join(extra)}")
     except SystemExit as exc:  # --help (0) or a usage error (2)
         return exc.code if isinstance(exc.code, int) else EXIT_USAGE
     args.report_sections = report_sections

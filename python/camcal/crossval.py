@@ -56,6 +56,20 @@ CONSISTENT_RATIO = 3.0
 STRUCTURE_RATIO = 1.25
 
 
+#: A residual pattern smaller than this (px, RMS of the binned means) is not
+#: reported: no use of a calibration notices it, and at that level the
+#: detector's sub-pixel biases, not the model, make it.
+MISFIT_MIN_PX = 0.01
+
+
+def misfit(structure: dict) -> bool:
+    """Whether a :func:`residual_structure` result shows the model not
+    fitting: its ratio above its limit, and its pattern (``rms_px``) at
+    least :data:`MISFIT_MIN_PX`."""
+    return bool(np.isfinite(structure["ratio"]) and structure["ratio"] > structure.get("limit", np.inf)
+                and structure.get("rms_px", 0.0) >= MISFIT_MIN_PX)
+
+
 #: What a residual pattern beyond the noise can mean.
 MISFIT_CAUSES = ("the camera model does not fit the corners to their noise (a lens model too simple, a board that "
                  "is not flat, or biased corners)")
@@ -309,16 +323,18 @@ def _compare(cal_a, cal_b, grid, distance) -> dict:
             verdict = _verdict(max(joint["ratio"], CONSISTENT_RATIO + 1e-9), joint["ratio"])
     # the uncertainties scale with each solve's sigma, which a model error
     # inflates: the structure of the residuals tells a too-simple model apart
-    rs = [residual_structure(c) for c in (cal_a, cal_b) if c.residuals is not None and len(c.residuals)]
-    structure = max((r["ratio"] for r in rs), default=math.nan)
+    rs = {name: residual_structure(c) for name, c in (("the first", cal_a), ("the second", cal_b))
+          if c.residuals is not None and len(c.residuals)}
+    bad = [name for name, r in rs.items() if misfit(r)]
+    structure = max((r["ratio"] for r in rs.values()), default=math.nan)
     if identical and noise_known:
         verdict = f"identical within {worst_diff:.3f} px"
         consistent = True
-    if any(r["ratio"] > r["limit"] for r in rs):
-        which = "both calibrations" if all(r["ratio"] > r["limit"] for r in rs) and len(rs) == 2 else \
-            "one of the calibrations" if len(rs) == 2 else "the calibration"
-        extra = (f"the residuals of {which} have a pattern up to {structure:.1f} times their noise (binned over "
-                 f"the image): {MISFIT_CAUSES}")
+    if bad:
+        which = "both calibrations" if len(bad) == 2 else f"{bad[0]} calibration"
+        worst = max(rs[name]["ratio"] for name in bad)
+        extra = (f"the residuals of {which} have a pattern {'up to ' if len(bad) == 2 else ''}{worst:.1f} "
+                 f"times their noise (binned over the image): {MISFIT_CAUSES}")
         if identical:
             # The same camera twice: consistent, whatever either fit's
             # quality; the pattern is still worth saying.
@@ -420,4 +436,5 @@ def residual_structure(cal: Calibration, cells=(8, 6), min_count: int = 5) -> di
         "mean": mean.reshape(ny, nx, 2),
         "count": count.reshape(ny, nx),
         "sigma": sigma,
+        "rms_px": float(np.sqrt(np.mean(np.sum(mean[use] ** 2, axis=1)))) if use.any() else 0.0,
     }

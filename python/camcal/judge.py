@@ -171,26 +171,17 @@ def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None):
     return calib, kept
 
 
-#: A residual pattern smaller than this (px, RMS of the binned means) is not
-#: reported: no use of a calibration notices it, and at that level the
-#: detector's sub-pixel biases, not the model, make it.
-MISFIT_MIN_PX = 0.01
-
-
 def _misfit_warning(calib, *, auto: bool) -> str:
     """The warning for residuals with a pattern beyond their noise (the
-    residual-structure test of ``camcal.crossval``) and of at least
-    :data:`MISFIT_MIN_PX`: the standard deviations assume the model fits,
+    residual-structure test of ``camcal.crossval``, :func:`~camcal.crossval.misfit`):
+    the standard deviations assume the model fits,
     and are then too small. Empty otherwise."""
-    from .crossval import MISFIT_CAUSES, residual_structure
+    from .crossval import MISFIT_CAUSES, misfit, residual_structure
 
     st = residual_structure(calib)
-    if not (np.isfinite(st["ratio"]) and st["ratio"] > st.get("limit", np.inf)):
+    if not misfit(st):
         return ""
-    means, used = st["mean"].reshape(-1, 2), st["count"].reshape(-1) >= 5
-    size = float(np.sqrt(np.mean(np.sum(means[used] ** 2, axis=1)))) if used.any() else 0.0
-    if size < MISFIT_MIN_PX:
-        return ""
+    size = st["rms_px"]
     calib.meta["structure"] = {"ratio": float(st["ratio"]), "limit": float(st["limit"]), "rms_px": size}
     compare = ("the table above compared the models" if auto else "--model auto compares the models")
     return (f"the residuals have a pattern {st['ratio']:.1f} times their noise ({size:.3f} px RMS, binned over "
