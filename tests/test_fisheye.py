@@ -527,3 +527,7 @@ def test_ros_projection_is_the_undistorted_camera(tmp_path):
     assert np.abs(mu - mu_cv)[ok].max() < 0.01 and np.abs(mv - mv_cv)[ok].max() < 0.01
     assert main(["convert", str(tmp_path / "cam.json"), str(tmp_path / "c.yaml"),
                  "--projection", str(tmp_path / "undistorted_camera.json")]) == 2  # not a ROS output
+    # Read back and written again (ROS to ROS), the file keeps its own projection_matrix.
+    assert main(["convert", str(tmp_path / "cam_ros.yaml"), str(tmp_path / "again_ros.yaml")]) == 0
+    again = yaml.safe_load((tmp_path / "again_ros.yaml").read_text())
+    assert again["projection_matrix"]["data"] == ros["projection_matrix"]["data"]

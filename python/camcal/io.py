@@ -104,7 +104,8 @@ def save(calibration: Calibration, path, *, force: bool = False, format: str | N
         Override the format chosen from the file name.
     projection : (3, 3) array, optional
         ROS only: the camera matrix ``K'`` of the rectified images, written
-        as ``projection_matrix = [K' | 0]`` (default ``K``). With the
+        as ``projection_matrix = [K' | 0]`` (default: the one of the ROS file
+        the calibration was read from, else ``K``). With the
         ``K'`` of :func:`camcal.new_camera_matrix` (or ``camcal undistort``'s
         ``undistorted_camera.json``), ROS's image_proc rectifies as
         ``camcal undistort`` does.
@@ -909,6 +910,9 @@ def _to_ros_yaml(c: Calibration, path, projection=None) -> str:
                           "camera_info (plumb_bob or rational_polynomial); save it as .json (camcal) or "
                           "OpenCV .yaml, or calibrate with --model rational8")
     name = str((c.meta or {}).get("camera_name") or "camera")
+    kept = (c.meta or {}).get("ros_projection")  # a ROS file's own P (a camera matrix, no baseline) read back
+    if projection is None and kept is not None and not np.any(np.asarray(kept, dtype=float)[:, 3]):
+        projection = np.asarray(kept, dtype=float)[:, :3]
     Kp = np.asarray(c.K if projection is None else projection, dtype=float)
     if Kp.shape != (3, 3) or not np.all(np.isfinite(Kp)) or Kp[2].tolist() != [0.0, 0.0, 1.0]:
         raise FormatError(f"{path}: projection must be a finite 3x3 camera matrix with last row [0, 0, 1]")
@@ -955,7 +959,13 @@ def _from_ros(data: dict, path) -> Calibration:
     dist = _fit_dist(dist, model, path) if model in DIST_LENGTH else dist
     calib = _bare_calibration(path, model=model, image_size=(int(data["image_width"]), int(data["image_height"])),
                               K=K, dist=dist)
+    meta = {}
     if data.get("camera_name") is not None:
-        calib.meta = {"camera_name": str(data["camera_name"])}
+        meta["camera_name"] = str(data["camera_name"])
+    if isinstance(data.get("projection_matrix"), dict):  # a rectified camera of its own: kept for writing back
+        P = matrix("projection_matrix", 3, 4)
+        if not np.array_equal(P, np.hstack([K, np.zeros((3, 1))])):
+            meta["ros_projection"] = P.tolist()
+    calib.meta = meta
     return calib
 
