@@ -29,7 +29,8 @@ failures and says, in plain words, what is wrong and what to do:
     ``|correlation| > 0.99`` (fx with fy: 0.998, they share the focal
     length): the views do not tell them apart. (The
     distortion coefficients of the rational model are always strongly
-    correlated with each other; that alone is not a problem.)
+    correlated with each other, and so are the double sphere's fx, fy, xi
+    and alpha; that alone is not a problem and is not reported.)
 ``next_views``
     Where in the image and at what tilt to take the next views (given
     whenever another warning is, but for the ones new views cannot change:
@@ -238,9 +239,14 @@ def capture_guidance(calibration: Calibration, *, store: bool = True) -> list[Gu
     r_fx_xi = (abs(corr[names.index("fx"), names.index("xi")]) if xi is not None and "fx" in names
                and "xi" in names else 0.0)
     unified = xi is not None and (abs(xi) < 1e-3 or abs(xi) < sxi or r_fx_xi > UNIFIED_CORRELATION)
-    family = {"fx", "fy", "xi", "alpha"}  # what the unified model's degeneracy ties together
-    tied = [p for p in pairs if unified and set(p[:2]) <= family]
-    pairs = [p for p in pairs if p not in tied]
+    # The double sphere's fx, fy, xi and alpha are tied by the model itself
+    # (0.99-1.000 on a well-determined lens too), as rational coefficients
+    # are: not a finding of the views; near the unified model, part of its
+    # message.
+    family = {"fx", "fy", "xi", "alpha"}
+    own = [p for p in pairs if c.model == "double_sphere" and set(p[:2]) <= family]
+    pairs = [p for p in pairs if p not in own]
+    tied = own if unified else []
     if unified and (bad or tied):
         why = bad + [f"{a}-{b} {r:+.3f}" for a, b, r in tied]
         model_only.append(GuidanceWarning(
