@@ -63,3 +63,4 @@ def test_double_sphere_at_xi_zero_points_to_the_unified_model(shared_data):
     assert "next_views" not in w  # well covered: the model, not the capture, is the problem
     held = camcal.calibrate(obj, img, (1280, 960), model="double_sphere", fix={"xi": 0.0})
     assert all(np.isfinite(v) for v in held.std.values())
+    assert not any("unified" in x.message for x in camcal.capture_guidance(held, store=False))  # held: said

@@ -231,7 +231,7 @@ def capture_guidance(calibration: Calibration, *, store: bool = True) -> list[Gu
             bad.append(f"{name} (1 sigma {s:.3g} px)")
     names, corr = obs["correlation_names"], obs["correlation"]
     pairs = _correlated_pairs(names, corr)
-    xi = c.parameters().get("xi", 0.0) if c.model == "double_sphere" else None
+    xi = c.parameters().get("xi", 0.0) if c.model == "double_sphere" and "xi" in (c.std or {}) else None  # free
     sxi = (c.std or {}).get("xi", math.inf)
     model_only = []  # findings that new views cannot change
     # Near xi = 0 the double sphere's xi is a combination of fx, fy and alpha
