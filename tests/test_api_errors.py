@@ -171,3 +171,32 @@ def test_double_sphere_alpha_outside_its_range_is_refused():
     with pytest.raises(camcal.InvalidInputError, match="alpha lies in"):
         camcal.calibrate(data["object_points"], data["image_points"], data["image_size"], model="double_sphere",
                          fix={"alpha": 1.5})
+
+
+def test_numeric_options_are_checked_not_turned_into_nan(views):
+    # Found by a robustness review: these returned NaN or were ignored.
+    obj, img = views
+    cal = camcal.calibrate(obj, img, SIZE)
+    for distance in (0, -1.0, float("nan"), "far"):
+        with pytest.raises(camcal.InvalidInputError, match="distance"):
+            camcal.compare(cal, cal, distance=distance)
+    for kw, name in ((dict(view_fraction=0), "view_fraction"), (dict(view_fraction=2), "view_fraction"),
+                     (dict(view_fraction=float("nan")), "view_fraction"), (dict(min_sigma=-1), "min_sigma"),
+                     (dict(min_sigma=float("nan")), "min_sigma"), (dict(max_iterations=0), "max_iterations")):
+        with pytest.raises(camcal.InvalidInputError, match=name):
+            camcal.reject_outliers(obj, img, SIZE, **kw)
+    for call in (camcal.projection_uncertainty, camcal.capture_guidance):
+        with pytest.raises(camcal.InvalidInputError, match="must be a Calibration"):
+            call({"K": cal.K})
+
+
+def test_counts_are_whole_numbers_and_bounded():
+    K = camcal.synth.DEMO_CAMERA["K"]
+    with pytest.raises(camcal.InvalidInputError, match="count must be between 0 and 1000000"):
+        camcal.synth.random_poses((9, 6), 0.03, (1280, 960), K, None, 2**62)  # was a Rust panic
+    with pytest.raises(camcal.InvalidInputError, match="whole number"):
+        camcal.synth.random_poses((9, 6), 0.03, (1280, 960), K, None, 2.5)
+    with pytest.raises(camcal.InvalidInputError, match="whole number"):
+        camcal.synth.random_poses((9, 6), 0.03, (1280, 960), K, None, float("inf"))
+    with pytest.raises(camcal.InvalidInputError, match="2\\^24"):  # was an allocation abort
+        camcal.synth.render_chessboard((100000, 100000), 0.03, (640, 480), K, None, [0, 0, 0], [0, 0, 1])

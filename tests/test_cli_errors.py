@@ -241,3 +241,36 @@ def test_board_warns_about_tiny_squares_and_symmetric_patterns(tmp_path, capsys)
     assert main(["board", "--pattern", "9x6", "--square", "25mm", "-o", str(tmp_path / "c.svg")]) == 0
     assert "warning" not in capsys.readouterr().err
 
+
+
+@pytest.mark.parametrize("flag", ["-o", "--report"])
+def test_a_folder_as_output_file_is_exit_3_whatever_its_name(tmp_path, capsys, flag):
+    folder = tmp_path / "out"  # no suffix: before, -o gave exit 2 "cannot tell the format"
+    folder.mkdir()
+    args = ["-o", str(folder)] if flag == "-o" else ["-o", str(tmp_path / "c.json"), "--report", str(folder)]
+    assert _calibrate(tmp_path, *args) == EXIT_INPUT
+    err = capsys.readouterr().err
+    assert f"{flag} {folder}: it is a folder" in err
+    assert ("report.html" if flag == "--report" else "camera.json") in err
+    src = tmp_path / "in.json"
+    assert main(["demo", "-o", str(tmp_path / "demo")]) == 0
+    shutil.copy(tmp_path / "demo" / "camera.json", src)
+    assert main(["convert", str(src), str(folder)]) == EXIT_INPUT
+
+
+@pytest.mark.parametrize("text", ["1e308m", "1e-300mm", "0.001mm", "200m"])
+def test_square_sizes_no_board_has_are_usage_errors(text):
+    # Before: 1e308 m overflowed to "object point 2 is not finite" and
+    # 1e-300 mm to "collinear", both exit 1 after the photos were read.
+    with pytest.raises(argparse.ArgumentTypeError, match="between 0.01 mm and 100 m"):
+        parse_square(text)
+
+
+def test_convert_refuses_a_file_no_camera_has(tmp_path, capsys):
+    assert main(["demo", "-o", str(tmp_path / "demo")]) == 0
+    text = (tmp_path / "demo" / "camera.json").read_text()
+    bad = tmp_path / "bad.json"
+    bad.write_text(text.replace('"model": "brown5"', '"model": "bogus"', 1))
+    assert main(["convert", str(bad), str(tmp_path / "out.yaml")]) == EXIT_INPUT
+    assert "unknown model 'bogus'" in capsys.readouterr().err
+    assert not (tmp_path / "out.yaml").exists()

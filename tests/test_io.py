@@ -411,3 +411,68 @@ def test_opencv_yaml_keeps_a_free_skew_and_refuses_a_board_that_is_not_its_own(t
     with pytest.warns(io.FormatWarning, match="reproduces the corners to"):
         swapped = io.load(tmp_path / "swapped.yaml")
     assert swapped.object_points == [] and swapped.residuals == [] and len(swapped.image_points) == 8
+
+
+def _edited(tmp_path, edit, name="edited.json"):
+    """A valid camcal JSON with one field edited, as a hand or another tool might."""
+    d = camcal.synth.correspondences(6, noise=0.1)
+    cal = camcal.calibrate(d["object_points"], d["image_points"], d["image_size"])
+    doc = json.loads(cal.save(tmp_path / "good.json").read_text())
+    edit(doc)
+    path = tmp_path / name
+    path.write_text(json.dumps(doc))
+    return path
+
+
+def _set(key, value):
+    def edit(doc):
+        doc[key] = value
+    return edit
+
+
+@pytest.mark.parametrize("edit, message", [
+    (_set("image_size", "1280x960"), "image_size"),
+    (_set("image_size", [0, 0]), "image size"),
+    (_set("image_size", [-1280, 960]), "image size"),
+    (_set("image_size", [1e30, 1e30]), "image size"),
+    (_set("K", [[float("nan"), 0, 640], [0, 1000, 480], [0, 0, 1]]), "not a finite"),
+    (_set("K", [[0, 0, 0], [0, 0, 0], [0, 0, 0]]), "focal lengths"),
+    (_set("K", [[-1000, 0, 640], [0, 1000, 480], [0, 0, 1]]), "focal lengths"),
+    (_set("K", [[1000, 0, 640], [0, 1000, 480], [0, 0, 2]]), "last row"),
+    (_set("model", "bogus"), "unknown model 'bogus'"),
+    (_set("model", None), "unknown model None"),
+    (_set("dist", [0.1, 0.2]), "coefficients"),
+    (_set("dist", [float("nan")] * 5), "NaN"),
+    (_set("views", "x"), "views"),
+    (lambda doc: doc["std"].update(fx=-1.0), "negative standard deviation of fx"),
+])
+def test_an_edited_file_a_camera_cannot_come_from_is_refused(tmp_path, edit, message):
+    # Before: all of these loaded, and convert wrote them out again (exit 0).
+    path = _edited(tmp_path, edit)
+    with pytest.raises(io.FormatError, match=message) as info:
+        io.load(path)
+    assert "edited.json" in str(info.value)
+
+
+def test_yaml_files_are_checked_like_json(tmp_path):
+    d = camcal.synth.correspondences(6, noise=0.1)
+    cal = camcal.calibrate(d["object_points"], d["image_points"], d["image_size"])
+    for name in ("cam.yaml", "cam_ros.yaml"):
+        text = cal.save(tmp_path / name).read_text()
+        bad = tmp_path / ("bad_" + name)
+        bad.write_text(text.replace("image_width: 1280", "image_width: 0"))
+        with pytest.raises(io.FormatError, match="image size"):
+            io.load(bad)
+
+
+def test_a_byte_order_mark_is_read_and_folders_are_not_files(tmp_path):
+    path = _edited(tmp_path, lambda doc: None)
+    bom = tmp_path / "bom.json"
+    bom.write_bytes(b"\xef\xbb\xbf" + path.read_bytes())
+    assert io.load(bom).model == io.load(path).model
+    with pytest.raises(io.FormatError, match="a folder, not a calibration file"):
+        io.load(tmp_path)
+    deep = tmp_path / "deep.json"
+    deep.write_text('{"format": "camcal", "format_version": 1, "meta": ' + "[" * 100000 + "]" * 100000 + "}")
+    with pytest.raises(io.FormatError, match="deep.json"):
+        io.load(deep)

@@ -311,3 +311,18 @@ def test_read_image_native_jpeg(tmp_path):
     cut.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
     with pytest.raises(ImageError, match="cut.jpg"):
         camcal.read_image_native(cut)
+
+
+@pytest.mark.parametrize("colour", [False, True])
+def test_a_jpeg_header_claiming_a_huge_image_is_refused_before_allocating(tmp_path, colour):
+    # A 640x480 JPEG whose frame header says 65500 x 65500. read_image_native
+    # decoded it (12.9 GB of invented pixels, or an abort); now both readers
+    # refuse it at the header, as read_image did.
+    data = bytearray(cv2.imencode(".jpg", _photo(colour))[1].tobytes())
+    sof = data.index(b"\xff\xc0")
+    data[sof + 5:sof + 9] = (65500).to_bytes(2, "big") * 2  # height, width
+    path = tmp_path / "huge.jpg"
+    path.write_bytes(bytes(data))
+    for read in (camcal.read_image, camcal.read_image_native):
+        with pytest.raises(ImageError, match="huge.jpg"):
+            read(path)

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import math
+import operator
+
 import numpy as np
 
 from .errors import InvalidInputError
@@ -64,20 +67,34 @@ def as_matrix3(a, name: str) -> np.ndarray:
 def as_size(image_size, name: str = "image_size") -> tuple[int, int]:
     """``(width, height)`` as two positive ints."""
     try:
-        w, h = (int(v) for v in image_size)
+        w, h = image_size
     except (TypeError, ValueError):
         raise InvalidInputError(f"{name} must be (width, height) in pixels, got {image_size!r}") from None
+    w, h = _whole(w, name), _whole(h, name)
     if w <= 0 or h <= 0:
         raise InvalidInputError(f"{name} must be positive, got ({w}, {h})")
     return w, h
 
 
-def as_count(value, name: str, minimum: int = 0, maximum: int | None = None) -> int:
-    """An int in ``[minimum, maximum]``."""
+def _whole(value, name: str) -> int:
+    """``value`` as an int: an integer, or a float with a whole value (never
+    truncated)."""
     try:
-        v = int(value)
+        return operator.index(value)
+    except TypeError:
+        pass
+    try:
+        f = float(value)
     except (TypeError, ValueError):
         raise InvalidInputError(f"{name} must be an integer, got {value!r}") from None
+    if not (math.isfinite(f) and f == int(f)):
+        raise InvalidInputError(f"{name} must be a whole number, got {value!r}")
+    return int(f)
+
+
+def as_count(value, name: str, minimum: int = 0, maximum: int | None = None) -> int:
+    """An int in ``[minimum, maximum]``."""
+    v = _whole(value, name)
     if v < minimum or (maximum is not None and v > maximum):
         bound = f"between {minimum} and {maximum}" if maximum is not None else f"at least {minimum}"
         raise InvalidInputError(f"{name} must be {bound}, got {v}")

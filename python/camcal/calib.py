@@ -162,7 +162,7 @@ def calibrate(
         w, h = (float(v) for v in image_size)
     except (TypeError, ValueError):
         raise InvalidInputError(f"image_size must be (width, height), got {image_size!r}") from None
-    if not (w >= 1 and h >= 1 and w == int(w) and h == int(h)):
+    if not (1 <= w < 2**31 and 1 <= h < 2**31 and w == int(w) and h == int(h)):
         raise InvalidInputError(f"image_size must be (width, height) in whole pixels, got {image_size!r}")
     _check_views(img, w, h)
     if model not in DIST_LENGTH:
@@ -187,10 +187,15 @@ def calibrate(
     elif dist_guess is not None:
         raise InvalidInputError("dist_guess needs intrinsics_guess too (a starting camera is both)")
     ratio = None
-    if fix_aspect_ratio is True:
-        ratio = 1.0 if guess_k is None else guess_k[0, 0] / guess_k[1, 1]
-    elif fix_aspect_ratio not in (False, None):
-        ratio = float(fix_aspect_ratio)
+    if type(fix_aspect_ratio).__name__ in ("bool", "bool_"):  # Python's or numpy's
+        if fix_aspect_ratio:
+            ratio = 1.0 if guess_k is None else guess_k[0, 0] / guess_k[1, 1]
+    elif fix_aspect_ratio is not None:
+        try:
+            ratio = float(fix_aspect_ratio)
+        except (TypeError, ValueError):
+            raise InvalidInputError(f"fix_aspect_ratio must be True, False or a ratio fx/fy, "
+                                    f"got {fix_aspect_ratio!r}") from None
     iterations = as_count(max_iterations, "max_iterations", minimum=1)
     r = _camcal.calibrate(obj, img, (w, h), model, fixed, bool(estimate_skew), ratio, guess_k, guess_d, iterations)
     cal = _to_calibration(r, model, (int(round(w)), int(round(h))), obj, img, dict(fixed), estimate_skew, ratio)

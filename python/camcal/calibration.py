@@ -173,3 +173,14 @@ class Calibration:
         from .uncertainty import projection_uncertainty
 
         return projection_uncertainty(self, points, distance=distance, grid=grid, full=full)
+
+
+def require_calibration(obj, name: str = "calibration") -> Calibration:
+    """``obj`` if it is a :class:`Calibration`, else an InvalidInputError
+    naming the argument ``name``."""
+    if not isinstance(obj, Calibration):
+        from .errors import InvalidInputError
+
+        raise InvalidInputError(f"{name} must be a Calibration (camcal.calibrate or camcal.load), got "
+                                f"{type(obj).__name__}")
+    return obj

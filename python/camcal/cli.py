@@ -100,6 +100,11 @@ def parse_pattern(text: str) -> tuple[int, int]:
     return cols, rows
 
 
+#: The square sizes ``--square`` takes, in mm (a printed micro-target to a
+#: wall-sized board, with margin either side).
+SQUARE_RANGE_MM = (0.01, 100_000.0)
+
+
 def parse_square(text: str) -> tuple[float, str]:
     """``"25mm"`` -> ``(25.0, "mm")``; units mm, cm, m, in. A bare number is
     an error (the unit travels with the data).
@@ -124,6 +129,9 @@ def parse_square(text: str) -> tuple[float, str]:
         raise argparse.ArgumentTypeError(f"square size {text!r} is too large to be a number")
     if not value > 0:
         raise argparse.ArgumentTypeError(f"square size {text!r} must be greater than zero")
+    if not SQUARE_RANGE_MM[0] <= value * UNITS_MM[unit] <= SQUARE_RANGE_MM[1]:
+        raise argparse.ArgumentTypeError(f"square size {text!r} is not a board's: give one between "
+                                         f"{SQUARE_RANGE_MM[0]:g} mm and {SQUARE_RANGE_MM[1] / 1000:g} m")
     return value, unit
 
 
@@ -423,6 +431,15 @@ def _need(api, *names):
             raise CliError(f"this camcal build has no camcal.{name} (is the compiled extension built?)")
 
 
+def _not_a_folder(path: Path, option: str) -> None:
+    """A folder where an output file goes is exit 3, before its suffix is
+    judged (a folder has none)."""
+    if path.is_dir():
+        example = path / ("report.html" if option == "--report" else "camera.json")
+        raise _files.OutputNotWritableError(f"{option} {path}: it is a folder; give a file name in it, e.g. "
+                                            f"{example}")
+
+
 def _check_outputs(paths, force: bool, *, in_new_dir: bool = False) -> None:
     """Refuse existing outputs (exit 4) before any work; ``in_new_dir``: the
     folder will be created, so only existence is checked."""
@@ -647,6 +664,9 @@ def cmd_calibrate(args, out: Output) -> int:
     if "skew" in fix and args.estimate_skew:
         raise CliError("--fix skew holds the skew, --estimate-skew estimates it; give one of them", EXIT_USAGE)
     output = Path(args.output)
+    _not_a_folder(output, "-o")
+    if args.report:
+        _not_a_folder(Path(args.report), "--report")
     try:
         fmt = _files.format_for_path(output)
     except _files.FormatError as exc:
@@ -1070,6 +1090,7 @@ def cmd_convert(args, out: Output) -> int:
     from . import io
 
     src, dst = Path(args.input), Path(args.output)
+    _not_a_folder(dst, "OUT")
     try:
         io.format_for_path(dst, args.format)
     except io.FormatError as exc:

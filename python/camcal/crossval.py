@@ -35,10 +35,11 @@ import math
 
 import numpy as np
 
-from .calibration import Calibration
+from .calibration import Calibration, require_calibration
 from .errors import InvalidInputError
 from .geometry import project_camera_points, unproject_points
-from .uncertainty import covered_polygon, grid_points, inside_polygon, joint_covariance, projection_jacobian
+from .uncertainty import (checked_distance, covered_polygon, grid_points, inside_polygon, joint_covariance,
+                          projection_jacobian)
 
 __all__ = ["compare", "cross_validate", "residual_structure", "fit_rotation", "CONSISTENT_RATIO", "STRUCTURE_RATIO",
            "structure_limit"]
@@ -222,10 +223,9 @@ def compare(cal_a: Calibration, cal_b: Calibration, *, grid=(40, 30), distance=N
     >>> camcal.compare(cal_a, cal_b)["verdict"].startswith("consistent")
     True
     """
-    for name, cal in (("cal_a", cal_a), ("cal_b", cal_b)):
-        if not isinstance(cal, Calibration):
-            raise InvalidInputError(f"{name} must be a Calibration (camcal.calibrate or camcal.load), got "
-                                    f"{type(cal).__name__}")
+    require_calibration(cal_a, "cal_a")
+    require_calibration(cal_b, "cal_b")
+    checked_distance(distance)
     with np.errstate(divide="ignore", invalid="ignore"):  # NaN where a file has no uncertainty
         return _compare(cal_a, cal_b, grid, distance)
 

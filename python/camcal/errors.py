@@ -48,8 +48,8 @@ class DegenerateError(CamcalError, ValueError):
     >>> try:
     ...     camcal.calibrate([board] * 3, parallel, (640, 480))
     ... except camcal.DegenerateError as exc:
-    ...     print(str(exc)[:60])
-    the 3 views leave the intrinsics undetermined (V has a secon
+    ...     print(str(exc).split(" (")[0])
+    the 3 boards are all parallel to each other
     """
 
 

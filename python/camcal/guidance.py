@@ -44,7 +44,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .calibration import Calibration
+from .calibration import Calibration, require_calibration
 from .geometry import rodrigues
 from .uncertainty import covered_polygon, polygon_area
 
@@ -196,7 +196,7 @@ def capture_guidance(calibration: Calibration, *, store: bool = True) -> list[Gu
     bottom-right of the image: distortion there is extrapolated, not measured
     next_views next views: put the board in the bottom-right of the image
     """
-    c = calibration
+    c = require_calibration(calibration)
     obs = observability(c)
     out: list[GuidanceWarning] = []
     n_views = len(obs["tilts_deg"])

@@ -64,6 +64,8 @@ import numpy as np
 
 from .calibration import (DIST_LENGTH, DIST_NAMES, DIST_ORDER, FISHEYE_MODELS, MODEL_PARAMETERS, PARAMETER_NAMES,
                           Calibration)
+from .errors import InvalidInputError
+from .models import resolve
 
 __all__ = ["save", "load", "convert", "detect_format", "write_png", "FormatError", "FormatWarning",
            "OutputExistsError", "FORMATS"]
@@ -193,27 +195,62 @@ def load(path) -> Calibration:
     True
     """
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise FileNotFoundError(f"{path}: no such file")
+    if not path.is_file():
+        raise FormatError(f"{path}: {'a folder' if path.is_dir() else 'not a regular file'}, not a calibration "
+                          "file (give the camcal JSON, OpenCV YAML or ROS YAML file)")
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")  # a byte-order mark is allowed
     except UnicodeDecodeError:
         raise FormatError(f"{path}: not a text file (expected camcal JSON, OpenCV YAML or ROS YAML)") from None
     fmt = detect_format(text)
     try:
         if fmt == "camcal":
-            return _from_camcal_json(text, path)
+            return _checked(_from_camcal_json(text, path), path)
         data = _parse_yaml(text, path)
         if fmt == "opencv" or _looks_opencv(data):
-            calib = _from_opencv(data, path)
+            calib = _checked(_from_opencv(data, path), path)
             for note in calib.meta.get("warnings", []):  # how an ambiguous part was read
                 warnings.warn(note, FormatWarning, stacklevel=_caller_outside_camcal())
             return calib
-        return _from_ros(data, path)
+        return _checked(_from_ros(data, path), path)
     except FormatError:
         raise
-    except (KeyError, TypeError, ValueError, IndexError) as exc:
+    except (KeyError, TypeError, ValueError, IndexError, AttributeError, RecursionError) as exc:
         raise FormatError(f"{path}: not a valid {fmt} calibration file ({_describe(exc)})") from exc
+
+
+def _checked(c: Calibration, path) -> Calibration:
+    """``c`` if it is a camera every function takes (model, image size,
+    ``K``, ``dist``, standard deviations), else a FormatError naming the
+    field: a file edited by hand or by another tool must not pass on NaN, a
+    negative focal length or an unknown model to what reads it next."""
+    def bad(why: str) -> FormatError:
+        return FormatError(f"{path}: {why}; not a usable calibration (write it again with camcal, OpenCV or ROS)")
+
+    if c.model not in DIST_LENGTH:
+        raise bad(f"unknown model {c.model!r} (camcal knows {', '.join(DIST_LENGTH)})")
+    size = c.image_size
+    if not (len(size) == 2 and all(isinstance(v, int) and 0 < v < 2**31 for v in size)):
+        raise bad(f"image size {size!r} is not two positive whole numbers of pixels")
+    K = np.asarray(c.K, dtype=float)
+    if K.shape != (3, 3) or not np.isfinite(K).all():
+        raise bad("the camera matrix K is not a finite 3 x 3 matrix")
+    if not (K[0, 0] > 0 and K[1, 1] > 0):
+        raise bad(f"K has focal lengths fx = {K[0, 0]:g}, fy = {K[1, 1]:g}; both must be positive")
+    if not (K[1, 0] == 0 and np.allclose(K[2], [0, 0, 1], rtol=0, atol=1e-12)):
+        raise bad("K's last row is not [0, 0, 1] or K[1, 0] is not 0 (not an intrinsic matrix)")
+    try:
+        resolve(c.dist, c.model, "the distortion coefficients")
+    except InvalidInputError as exc:
+        raise bad(str(exc)) from None
+    if len(c.dist) != DIST_LENGTH[c.model]:
+        raise bad(f"{len(c.dist)} distortion coefficients for model {c.model}, which has {DIST_LENGTH[c.model]}")
+    negative = [k for k, v in c.std.items() if v < 0]
+    if negative:
+        raise bad(f"negative standard deviation of {negative[0]}")
+    return c
 
 
 def convert(in_path, out_path, *, force: bool = False, format: str | None = None) -> Path:
@@ -371,6 +408,11 @@ def _unjson(obj):
     if isinstance(obj, list):
         return [_unjson(v) for v in obj]
     return obj
+
+
+def _whole_number(x) -> bool:
+    """A JSON number with a whole value (not a bool or a string)."""
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) and x == int(x)
 
 
 def _num(x) -> float:
@@ -552,6 +594,11 @@ def _from_camcal_json(text: str, path) -> Calibration:
     model = doc["model"]
     dist = _arr(doc["dist"]).reshape(-1)
     views = doc.get("views", []) or []
+    if not (isinstance(views, list) and all(isinstance(v, dict) for v in views)):
+        raise FormatError(f"{path}: \"views\" is not a list of views (objects with rvec, tvec, ...)")
+    size = doc["image_size"]
+    if not (isinstance(size, list) and len(size) == 2 and all(_whole_number(v) for v in size)):
+        raise FormatError(f"{path}: image_size {size!r} is not [width, height] in whole pixels")
 
     def stack(key, width):
         rows = [_arr(v[key]).reshape(width) for v in views if key in v]
@@ -571,7 +618,7 @@ def _from_camcal_json(text: str, path) -> Calibration:
     pvr = [_num(v["rms"]) for v in views if "rms" in v]
     return Calibration(
         model=model,
-        image_size=(int(doc["image_size"][0]), int(doc["image_size"][1])),
+        image_size=(int(size[0]), int(size[1])),
         K=_arr(doc["K"], (3, 3)),
         dist=dist,
         rvecs=stack("rvec", 3),

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._arrays import as_count
 from .errors import InvalidInputError
 from .geometry import project_points
 
@@ -198,6 +199,12 @@ def reject_outliers(object_points, image_points, image_size, *, alpha: float = 1
         raise InvalidInputError(f"alpha (the false-alarm probability for the whole set) must be in (0, 1), got {alpha}")
     if k is not None and not (math.isfinite(float(k)) and float(k) > 0):
         raise InvalidInputError(f"k (the threshold in robust sigmas) must be positive, got {k}")
+    if not 0.0 < float(view_fraction) <= 1.0:
+        raise InvalidInputError(f"view_fraction (the share of a view's corners that drops it) must be in (0, 1], "
+                                f"got {view_fraction}")
+    if not (math.isfinite(float(min_sigma)) and float(min_sigma) >= 0):
+        raise InvalidInputError(f"min_sigma (the floor of the robust sigma, px) must be 0 or more, got {min_sigma}")
+    max_iterations = as_count(max_iterations, "max_iterations", minimum=1)
     n_total = sum(len(p) for p in img)
     kk = threshold_factor(n_total, alpha) if k is None else float(k)
     masks = [np.ones(len(p), dtype=bool) for p in img]

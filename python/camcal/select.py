@@ -35,8 +35,10 @@ table says so.
 from __future__ import annotations
 
 import math
+import re
 
 from .calibration import MODEL_PARAMETERS
+from .errors import CamcalError, DegenerateError
 from .crossval import CONSISTENT_RATIO, cross_validate, residual_structure
 
 #: Cross-validation ratio a candidate must not exceed to count as adequate
@@ -105,6 +107,7 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
         candidates = [m for m in DEFAULT_CANDIDATES if m in MODEL_PARAMETERS]
         candidates += [m for m in MODEL_PARAMETERS if m not in candidates]
     table = []
+    errors = {}  # model -> why it could not be calibrated
     for model in candidates:  # a loop over models
         row = {"model": model, "parameters": math.nan, "rms": math.nan, "sigma": math.nan, "cv_ratio": math.nan,
                "cv_diff": math.nan, "cv_joint": math.nan, "cv_joint_limit": math.nan, "structure": math.nan, "undetermined": [], "passes": False, "chosen": False,
@@ -126,6 +129,7 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
                 row["cv_error"] = str(exc)
         except Exception as exc:
             row["note"] = f"failed: {exc}"
+            errors[model] = exc
         problems = []
         if not row["note"]:
             if "cv_error" in row:  # judged by the residual structure alone
@@ -156,7 +160,12 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
     else:
         scored = [r for r in table if r["calibration"] is not None]
         if not scored:
-            raise ValueError("no candidate model could be calibrated: " + "; ".join(r["note"] for r in table))
+            kind = DegenerateError if all(isinstance(e, DegenerateError) for e in errors.values()) else CamcalError
+            groups = {}  # the same failure (numbers aside) is said once, for all its models
+            for m, e in errors.items():
+                groups.setdefault(re.sub(r"[-+\d.]+", "#", str(e)), []).append((m, e))
+            raise kind("no candidate model could be calibrated: " + "; ".join(
+                f"{', '.join(m for m, _ in g)}: {g[0][1]}" for g in groups.values()))
 
         def score(r):
             cv = r["cv_ratio"] if math.isfinite(r["cv_ratio"]) else (0.0 if "cv_error" in r else math.inf)

@@ -32,6 +32,9 @@ DEMO_CAMERA = {
     "model": "brown5",
 }
 
+#: The most poses :func:`random_poses` draws in one call.
+MAX_POSES = 1_000_000
+
 
 def render_chessboard(
     pattern, square, image_size, K, dist, rvec, tvec, *, model=None, margin=1.0, supersample=4,
@@ -121,7 +124,7 @@ def random_poses(pattern, square, image_size, K, dist, count, *, model=None, max
     d, model = resolve(dist, model)
     Km = as_matrix3(K, "K")
     image_size = as_size(image_size)
-    count = as_count(count, "count", 0)
+    count = as_count(count, "count", 0, MAX_POSES)
     seed = as_count(seed, "seed", 0)
     if not (np.isfinite(square) and square > 0):
         raise InvalidInputError(f"square must be a positive size, got {square}")

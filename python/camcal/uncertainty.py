@@ -47,7 +47,7 @@ def _einsum(subscripts, *operands):
     """``np.einsum`` with contraction-order optimisation (BLAS where it can)."""
     return np.einsum(subscripts, *operands, optimize=True)
 
-from .calibration import PARAMETER_NAMES, Calibration
+from .calibration import PARAMETER_NAMES, Calibration, require_calibration
 from .errors import InvalidInputError
 from .geometry import project_camera_points, project_points, rodrigues, unproject_points
 
@@ -253,6 +253,7 @@ def median_board_distance(cal: Calibration) -> float:
 # --------------------------------------------------------------------------
 
 def _pixels(cal, points, grid):
+    require_calibration(cal)
     if points is None:
         u, v, pts = grid_points(cal.image_size, grid)
         return pts, (len(v), len(u))
@@ -262,6 +263,22 @@ def _pixels(cal, points, grid):
     if pts.ndim != 2 or pts.shape[1] != 2:
         raise InvalidInputError(f"points must be (n, 2) pixels, got shape {np.shape(points)}")
     return pts, None
+
+
+def checked_distance(distance) -> float | None:
+    """``distance`` as a positive float, or None for infinity (None or inf);
+    anything else is an InvalidInputError naming it."""
+    if distance is None:
+        return None
+    try:
+        d = float(distance)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"distance must be a number (or None for infinity), got {distance!r}") from None
+    if math.isnan(d):
+        raise InvalidInputError("distance is NaN; pass a positive distance, or None (or inf) for infinity")
+    if not d > 0:
+        raise InvalidInputError(f"distance must be positive (or None or inf for infinity), got {distance}")
+    return None if math.isinf(d) else d
 
 
 def _geometry(cal: Calibration, pts, distance):
@@ -278,16 +295,9 @@ def _geometry(cal: Calibration, pts, distance):
     valid = np.all(np.isfinite(rays), axis=1)
     rays = np.where(valid[:, None], rays, np.array([0.0, 0.0, 1.0]))
     v = rays / np.linalg.norm(rays, axis=1, keepdims=True)
-    if distance is not None and math.isnan(float(distance)):
-        raise InvalidInputError("distance is NaN; pass a positive distance, or None (or inf) for infinity")
-    finite = distance is not None and math.isfinite(float(distance))
-    if finite:
-        d = float(distance)
-        if not d > 0:
-            raise InvalidInputError(f"distance must be positive (or None for infinity), got {distance}")
-        p = d * v
-    else:
-        p = v
+    d = checked_distance(distance)
+    finite = d is not None
+    p = d * v if finite else v
     _, Ja, Jp = project_camera_points(p, K, dist, model=cal.model, jacobian=True)
     R, dR = rodrigues(rv, jacobian=True)
     R = np.asarray(R).reshape(n_views, 3, 3)

@@ -10,7 +10,20 @@
 //!    Brown-Conrady (rational, thin prism, fisheye) first with the lens
 //!    terms other than `k1, k2` held (a robust start), then with the whole
 //!    model;
-//! 4. residuals, RMS and the covariance of the estimate ([`crate::covariance`]).
+//! 4. residuals, RMS and the covariance of the estimate ([`crate::covariance`]);
+//! 5. the checks that the views determine the intrinsics: not all boards
+//!    parallel ([`MIN_TILT_SPREAD_DEG`], also from the homographies before
+//!    step 2), and each free `fx`,
+//!    `fy`, `cx`, `cy`, `skew` must have a standard deviation of at most
+//!    [`MAX_RELATIVE_STD`] of the focal length, otherwise the result is a
+//!    [`camcal_geom::ErrorKind::Degenerate`] error, never a calibration.
+//!
+//! Zhang's closed form needs `B = K^-T K^-1` positive definite, which noise
+//! and lens distortion break when the boards are tilted little (below
+//! about 20 degrees). The start then falls back to the fisheye models' own
+//! ([`crate::fisheye_init`]): the principal point at the image centre and a
+//! search over one focal length. The refinement frees everything again, and
+//! step 5 judges the result.
 //!
 //! With an initial guess of the camera ([`Options::guess`]), step 2 is
 //! replaced by a pose from each view's own points (homography or, for a
@@ -18,17 +31,42 @@
 
 use camcal_geom::rotation::nearest_rotation;
 use camcal_geom::{
-    parameter_index, Camera, DistortionModel, Error, Intrinsics, Pose, Result, NUM_PARAMETERS,
-    PARAMETER_NAMES,
+    parameter_index, Camera, DistortionModel, Error, ErrorKind, Intrinsics, Pose, Result,
+    MAX_DECOMPOSITION_ITERATIONS, NUM_PARAMETERS, PARAMETER_NAMES,
 };
 use nalgebra::{DMatrix, Matrix3, Vector3};
 use rayon::prelude::*;
 
-use crate::closed_form::{extrinsics_from_homography, intrinsics_from_homographies, Constraints};
+use crate::closed_form::{extrinsics_from_homography, intrinsics_from_homographies, views_needed, Constraints};
 use crate::covariance::{covariance, covariance_from_blocks, Covariance};
 use crate::fisheye_init::fisheye_start;
 use crate::homography::{fit_homography, spread_ratio};
 use crate::refine::{ill_conditioned, refine, Parameterization, RefineOptions, StopReason, View};
+
+/// The largest standard deviation of a free `fx`, `fy`, `cx`, `cy` or skew, as a
+/// fraction of the focal length, that [`calibrate`] returns (`0.2`: the focal
+/// length to 20 %, the optical axis to about 11 degrees). Beyond it the views
+/// do not determine the intrinsics: the boards are (nearly) parallel to each
+/// other, or too few. Typical calibrations are at 0.001-0.01.
+pub const MAX_RELATIVE_STD: f64 = 0.2;
+
+/// The largest focal length, in pixels, that a held `fx` or `fy` may have.
+pub const MAX_FOCAL: f64 = 1e9;
+
+/// The largest held aspect ratio `fx / fy` (and the smallest, its inverse).
+pub const MAX_ASPECT: f64 = 1e3;
+
+/// The smallest largest angle between two boards' normals, in degrees,
+/// that [`calibrate`] accepts while a focal length is free.
+pub const MIN_TILT_SPREAD_DEG: f64 = 3.0;
+
+/// A held aspect ratio `fx / fy` within [`MAX_ASPECT`] either way.
+fn check_aspect(a: f64) -> Result<()> {
+    if a >= 1.0 / MAX_ASPECT && a <= MAX_ASPECT {
+        return Ok(());
+    }
+    Err(Error::invalid(format!("aspect ratio fx/fy must be between {} and {MAX_ASPECT}, got {a:?}", 1.0 / MAX_ASPECT)))
+}
 
 /// Settings of [`calibrate`].
 #[derive(Clone, Debug)]
@@ -140,9 +178,7 @@ fn xy(view: &View) -> Vec<[f64; 2]> {
 fn with_tied_values(options: &Options) -> Result<Options> {
     let mut o = options.clone();
     if let Some(a) = o.aspect_ratio {
-        if !(a > 0.0 && a.is_finite()) {
-            return Err(Error::invalid(format!("aspect ratio fx/fy must be positive, got {a}")));
-        }
+        check_aspect(a)?;
         match (o.fixed_value(0), o.fixed_value(1)) {
             (Some(fx), None) => o.fixed.push((1, fx / a)),
             (None, Some(fy)) => o.fixed.push((0, a * fy)),
@@ -166,6 +202,12 @@ fn parameterization(options: &Options) -> Result<Parameterization> {
         if !v.is_finite() {
             return Err(Error::invalid(format!("fix: {} = {v} is not finite", PARAMETER_NAMES[i])));
         }
+        if i < 2 && !(v > 0.0 && v <= MAX_FOCAL) {
+            return Err(Error::invalid(format!(
+                "fix: {} = {v:?} is not a focal length; hold it at a value in (0, {MAX_FOCAL:e}] pixels",
+                PARAMETER_NAMES[i]
+            )));
+        }
         if i >= 5 && !options.model.estimates_param(i) && v != 0.0 {
             return Err(Error::invalid(format!(
                 "fix: model {:?} has no {}; it can only be held at 0 (choose a larger model)",
@@ -175,11 +217,18 @@ fn parameterization(options: &Options) -> Result<Parameterization> {
         }
         free[i] = false;
     }
+    if let (Some(fx), Some(fy)) = (options.fixed_value(0), options.fixed_value(1)) {
+        if !(fx / fy >= 1.0 / MAX_ASPECT && fx / fy <= MAX_ASPECT) {
+            return Err(Error::invalid(format!(
+                "fix: fx = {fx:?} and fy = {fy:?} give fx/fy = {:?}; it must be between {} and {MAX_ASPECT}",
+                fx / fy,
+                1.0 / MAX_ASPECT
+            )));
+        }
+    }
     let mut aspect = options.aspect_ratio;
     if let Some(a) = aspect {
-        if !(a > 0.0 && a.is_finite()) {
-            return Err(Error::invalid(format!("aspect ratio fx/fy must be positive, got {a}")));
-        }
+        check_aspect(a)?;
         if !free[0] && !free[1] {
             aspect = None; // both held: nothing to tie
         } else {
@@ -252,9 +301,11 @@ fn pose_dlt(object: &[Vector3<f64>], rays: &[[f64; 2]], index: usize) -> Result<
             a[(2 * k + 1, 8 + c)] = -r[1] * x[c];
         }
     }
-    let svd = a.svd(false, true);
-    let v_t = svd.v_t.ok_or_else(|| Error::degenerate(format!("view {index}: DLT failed")))?;
-    let imin = svd.singular_values.imin();
+    let v_t = a
+        .try_svd(false, true, f64::EPSILON, MAX_DECOMPOSITION_ITERATIONS)
+        .and_then(|svd| svd.v_t.map(|v_t| (v_t, svd.singular_values)));
+    let (v_t, singular_values) = v_t.ok_or_else(|| Error::degenerate(format!("view {index}: DLT failed")))?;
+    let imin = singular_values.imin();
     let h = v_t.row(imin);
     let m = Matrix3::new(h[0], h[1], h[2], h[4], h[5], h[6], h[8], h[9], h[10]);
     let t_n = Vector3::new(h[3], h[7], h[11]);
@@ -282,6 +333,18 @@ pub fn calibrate(views: &[View], image_size: [f64; 2], options: &Options) -> Res
             )));
         }
     }
+    // Step 1 (planar targets without a guess), for the check of step 5 and
+    // the closed form.
+    let homographies = (options.guess.is_none() && views.iter().all(is_planar)).then(|| {
+        views
+            .par_iter()
+            .enumerate()
+            .map(|(i, v)| fit_homography(&xy(v), &v.image, &format!("view {i}")))
+            .collect::<Result<Vec<Matrix3<f64>>>>()
+    });
+    if let Some(Ok(hs)) = &homographies {
+        require_not_parallel(&nominal_normals(hs, image_size), &par, "from the homographies")?;
+    }
     let (initial, poses) = match &options.guess {
         Some(guess) => {
             let mut cam = *guess;
@@ -296,8 +359,15 @@ pub fn calibrate(views: &[View], image_size: [f64; 2], options: &Options) -> Res
                 views.par_iter().enumerate().map(|(i, v)| pose_from_camera(&cam, v, i)).collect();
             (cam, poses?)
         }
-        None if options.model.is_pinhole() => closed_form_start(views, image_size, options, &par)?,
-        None => fisheye_base(views, image_size, options, &par)?,
+        None if options.model.is_pinhole() => match closed_form_start(views, homographies, image_size, options, &par) {
+            Err(e) if e.kind() == ErrorKind::Degenerate
+                && views.len() >= views_needed(&closed_form_constraints(options, &par)) =>
+            {
+                focal_search_start(views, image_size, options, &par).map_err(|_| e)?
+            }
+            start => start?,
+        },
+        None => focal_search_start(views, image_size, options, &par)?,
     };
     // Stage 1: radial k1, k2 only, for a robust start of the larger models
     // (those with terms beyond Brown-Conrady's, and the fisheye models).
@@ -355,6 +425,9 @@ pub fn calibrate(views: &[View], image_size: [f64; 2], options: &Options) -> Res
         }
         _ => covariance(&camera, &poses, views, &par)?,
     };
+    let normals: Vec<Vector3<f64>> = poses.iter().map(|p| p.rotation().column(2).into_owned()).collect();
+    require_not_parallel(&normals, &par, "as fitted")?;
+    require_determined_model(&camera, &poses, views, &par, &cov)?;
     Ok(Calibration {
         camera,
         initial,
@@ -369,6 +442,111 @@ pub fn calibrate(views: &[View], image_size: [f64; 2], options: &Options) -> Res
     })
 }
 
+/// The Degenerate error of step 5 for the first of `fx, fy, cx, cy, skew`
+/// whose standard deviation exceeds [`MAX_RELATIVE_STD`] of the focal length.
+/// Without degrees of freedom there is no noise estimate and nothing to
+/// judge (the standard deviations are infinite, as reported).
+fn require_determined(camera: &Camera, cov: &Covariance, views: usize) -> Result<()> {
+    if !cov.sigma.is_finite() {
+        return Ok(());
+    }
+    for i in 0..5 {
+        let focal = camera.params[usize::from(i == 1 || i == 3)].abs(); // fy for fy and cy
+        let std = cov.std[i];
+        if std <= MAX_RELATIVE_STD * focal {
+            continue;
+        }
+        let spread = if std.is_finite() {
+            format!("± {std:.3} px (1-sigma, {:.0} % of the focal length)", 100.0 * std / focal)
+        } else {
+            "with no bound (the data leave it free)".to_string()
+        };
+        return Err(Error::degenerate(format!(
+            "the {views} views do not determine the intrinsics: {} = {:.2} {spread}; the boards are \
+             (nearly) parallel to each other or to the image, or too few: tilt the board by 20-45 degrees \
+             in different directions between views, or hold more parameters fixed",
+            PARAMETER_NAMES[i], camera.params[i]
+        )));
+    }
+    Ok(())
+}
+
+/// Zhang's degenerate configuration: boards all parallel to each other
+/// (every normal within [`MIN_TILT_SPREAD_DEG`] of every other) add no
+/// constraint on the focal lengths beyond the first view. It is refused
+/// wherever `fx` or `fy` is free, twice:
+///
+/// - before the fit, from the homographies, as the normals of the boards
+///   under a nominal camera (`f = (w + h) / 2`, the principal point at the
+///   centre). Parallel planes share their vanishing line, `H^-T (0, 0, 1)`,
+///   whatever the camera, so their normals agree under any `K`; this holds
+///   when noise lets a rich lens model fit a focal length far off;
+/// - after it, from the poses: a model whose projection is not homogeneous
+///   in the distance (fisheye, double sphere) can fit a focal length from
+///   the shape of its lens curve alone.
+fn require_not_parallel(normals: &[Vector3<f64>], par: &Parameterization, how: &str) -> Result<()> {
+    if !(par.free[0] || par.free[1]) || normals.len() < 2 {
+        return Ok(());
+    }
+    let cos_min = MIN_TILT_SPREAD_DEG.to_radians().cos();
+    let mut least = 1.0f64; // cosine of the largest angle
+    for (i, a) in normals.iter().enumerate() {
+        for b in &normals[i + 1..] {
+            least = least.min(a.dot(b).abs());
+        }
+        if least < cos_min {
+            return Ok(());
+        }
+    }
+    Err(Error::degenerate(format!(
+        "the {} boards are all parallel to each other (their normals differ by at most {:.2} degrees, {how}), \
+         which leaves the focal length free (Zhang's degenerate configuration): tilt the board by 20-45 \
+         degrees in different directions between views",
+        normals.len(),
+        least.min(1.0).acos().to_degrees()
+    )))
+}
+
+/// The boards' unit normals from their homographies under the nominal
+/// camera of [`require_not_parallel`] (none for a homography without one).
+fn nominal_normals(homographies: &[Matrix3<f64>], image_size: [f64; 2]) -> Vec<Vector3<f64>> {
+    let f = 0.5 * (image_size[0] + image_size[1]);
+    let (cx, cy) = (0.5 * (image_size[0] - 1.0), 0.5 * (image_size[1] - 1.0));
+    let k_inv = Matrix3::new(1.0 / f, 0.0, -cx / f, 0.0, 1.0 / f, -cy / f, 0.0, 0.0, 1.0);
+    homographies
+        .iter()
+        .filter_map(|h| {
+            let m = k_inv * h;
+            let n = m.column(0).cross(&m.column(1));
+            let len = n.norm();
+            (len > 0.0 && len.is_finite()).then(|| n / len)
+        })
+        .collect()
+}
+
+/// Step 5 for the double sphere with a free `xi`: near `xi = 0` the model is
+/// the unified one, whose `(f, xi, alpha)` have a direction the projection
+/// does not depend on. That leaves `fx` free but not the camera, so the
+/// intrinsics are judged with `xi` held where they fail with it free.
+fn require_determined_model(
+    camera: &Camera,
+    poses: &[Pose],
+    views: &[View],
+    par: &Parameterization,
+    cov: &Covariance,
+) -> Result<()> {
+    let xi = parameter_index("xi")?;
+    match require_determined(camera, cov, views.len()) {
+        Err(e) if camera.model == DistortionModel::DoubleSphere && par.free[xi] => {
+            let mut held = par.clone();
+            held.free[xi] = false;
+            let cov = covariance(camera, poses, views, &held).map_err(|_| e.clone())?;
+            require_determined(camera, &cov, views.len()).map_err(|_| e)
+        }
+        r => r,
+    }
+}
+
 /// An error naming the first view whose points are not on `Z = 0`.
 fn require_planar(views: &[View], start: &str) -> Result<()> {
     match views.iter().position(|v| !is_planar(v)) {
@@ -380,14 +558,16 @@ fn require_planar(views: &[View], start: &str) -> Result<()> {
     }
 }
 
-/// The fisheye start ([`crate::fisheye_init`]) with held values put in.
-fn fisheye_base(
+/// The focal-length search start ([`crate::fisheye_init`]) with held values
+/// put in: the fisheye models' start, and the pinhole models' where the
+/// closed form fails.
+fn focal_search_start(
     views: &[View],
     image_size: [f64; 2],
     options: &Options,
     par: &Parameterization,
 ) -> Result<(Camera, Vec<Pose>)> {
-    require_planar(views, "the fisheye start")?;
+    require_planar(views, "the focal-length search start")?;
     let mut params = [0.0; NUM_PARAMETERS];
     params[2] = 0.5 * (image_size[0] - 1.0);
     params[3] = 0.5 * (image_size[1] - 1.0);
@@ -408,18 +588,8 @@ fn fisheye_base(
     Ok((camera, poses))
 }
 
-/// Zhang's start: homographies, closed-form intrinsics with the held values
-/// put in, extrinsics per view.
-fn closed_form_start(
-    views: &[View],
-    image_size: [f64; 2],
-    options: &Options,
-    par: &Parameterization,
-) -> Result<(Camera, Vec<Pose>)> {
-    require_planar(views, "Zhang's closed form")?;
-    let homographies: Result<Vec<Matrix3<f64>>> =
-        views.par_iter().enumerate().map(|(i, v)| fit_homography(&xy(v), &v.image, &format!("view {i}"))).collect();
-    let homographies = homographies?;
+/// What the closed form may assume: the held values and the tied aspect.
+fn closed_form_constraints(options: &Options, par: &Parameterization) -> Constraints {
     let fixed = |i: usize| options.fixed_value(i);
     let principal_point = match (fixed(2), fixed(3)) {
         (Some(cx), Some(cy)) => Some([cx, cy]),
@@ -429,7 +599,21 @@ fn closed_form_start(
         (Some(fx), Some(fy)) => Some(fx / fy),
         _ => None,
     });
-    let constraints = Constraints { estimate_skew: par.free[4], principal_point, aspect_ratio };
+    Constraints { estimate_skew: par.free[4], principal_point, aspect_ratio }
+}
+
+/// Zhang's start: homographies, closed-form intrinsics with the held values
+/// put in, extrinsics per view.
+fn closed_form_start(
+    views: &[View],
+    homographies: Option<Result<Vec<Matrix3<f64>>>>,
+    image_size: [f64; 2],
+    options: &Options,
+    par: &Parameterization,
+) -> Result<(Camera, Vec<Pose>)> {
+    require_planar(views, "Zhang's closed form")?;
+    let homographies = homographies.ok_or_else(|| Error::invalid("Zhang's closed form needs the homographies"))??;
+    let constraints = closed_form_constraints(options, par);
     let k = intrinsics_from_homographies(&homographies, image_size, &constraints)?;
     let mut params = [0.0; NUM_PARAMETERS];
     params[..5].copy_from_slice(&[k.fx, k.fy, k.cx, k.cy, if par.free[4] { k.skew } else { 0.0 }]);

@@ -41,7 +41,7 @@
 //! non-orthonormal.
 
 use camcal_geom::rotation::nearest_rotation;
-use camcal_geom::{Error, Intrinsics, Pose, Result};
+use camcal_geom::{Error, Intrinsics, Pose, Result, MAX_DECOMPOSITION_ITERATIONS};
 use nalgebra::{DMatrix, Matrix3, Vector3};
 
 /// What the closed form may assume.
@@ -99,17 +99,8 @@ pub fn intrinsics_from_b(b: &[f64; 6]) -> Result<Intrinsics> {
     }
 }
 
-/// Zhang's closed-form intrinsics from the homographies of the views.
-/// `image_size` sets the normalisation `N`.
-pub fn intrinsics_from_homographies(
-    homographies: &[Matrix3<f64>],
-    image_size: [f64; 2],
-    constraints: &Constraints,
-) -> Result<Intrinsics> {
-    let scale = 2.0 / (image_size[0] + image_size[1]);
-    let centre = constraints.principal_point.unwrap_or([0.5 * (image_size[0] - 1.0), 0.5 * (image_size[1] - 1.0)]);
-    let n = Matrix3::new(scale, 0.0, -scale * centre[0], 0.0, scale, -scale * centre[1], 0.0, 0.0, 1.0);
-    // Basis of the allowed b (columns): b = P z.
+/// Basis of the `b` the constraints allow (columns): `b = P z`.
+fn basis(constraints: &Constraints) -> Vec<[f64; 6]> {
     let mut basis: Vec<[f64; 6]> = Vec::new();
     let unit = |i: usize| {
         let mut e = [0.0; 6];
@@ -138,8 +129,30 @@ pub fn intrinsics_from_homographies(
         basis.push(unit(4));
     }
     basis.push(unit(5));
+    basis
+}
+
+/// The number of views the closed form needs under `constraints`: each view
+/// gives two rows of `V`, and `b` has one unknown fewer than its basis (its
+/// scale is free).
+pub fn views_needed(constraints: &Constraints) -> usize {
+    (basis(constraints).len() - 1).div_ceil(2)
+}
+
+/// Zhang's closed-form intrinsics from the homographies of the views.
+/// `image_size` sets the normalisation `N`.
+pub fn intrinsics_from_homographies(
+    homographies: &[Matrix3<f64>],
+    image_size: [f64; 2],
+    constraints: &Constraints,
+) -> Result<Intrinsics> {
+    let scale = 2.0 / (image_size[0] + image_size[1]);
+    let centre = constraints.principal_point.unwrap_or([0.5 * (image_size[0] - 1.0), 0.5 * (image_size[1] - 1.0)]);
+    let n = Matrix3::new(scale, 0.0, -scale * centre[0], 0.0, scale, -scale * centre[1], 0.0, 0.0, 1.0);
+    let skew_free = constraints.estimate_skew;
+    let basis = basis(constraints);
     let dof = basis.len() - 1;
-    let needed = dof.div_ceil(2);
+    let needed = views_needed(constraints);
     if homographies.len() < needed {
         return Err(Error::degenerate(format!(
             "{} view(s) cannot determine the {dof} free intrinsic unknowns of the closed form; \
@@ -162,7 +175,12 @@ pub fn intrinsics_from_homographies(
             v[(2 * k + 1, c)] = dot(&d);
         }
     }
-    let svd = v.clone().svd(false, true);
+    if !v.iter().all(|x| x.is_finite()) {
+        return Err(Error::degenerate("the closed form's V is not finite (a homography or a held value overflowed)"));
+    }
+    let svd = v
+        .try_svd(false, true, f64::EPSILON, MAX_DECOMPOSITION_ITERATIONS)
+        .ok_or_else(|| Error::degenerate("the SVD of V did not converge"))?;
     let v_t = svd.v_t.ok_or_else(|| Error::degenerate("the SVD of V failed"))?;
     let sv = &svd.singular_values;
     let mut order: Vec<usize> = (0..sv.len()).collect();

@@ -20,7 +20,7 @@
 //! determined by the data: a parameter with a share of such a direction is
 //! reported with an infinite standard deviation, never NaN.
 
-use camcal_geom::{Camera, Pose, Result, Error};
+use camcal_geom::{Camera, Error, Pose, Result, MAX_DECOMPOSITION_ITERATIONS};
 use nalgebra::{DMatrix, DVector, SMatrix, SymmetricEigen};
 
 use crate::refine::{ill_conditioned, view_blocks, Blocks, Parameterization, View, M};
@@ -204,7 +204,9 @@ fn sym_pinv6(v: &SMatrix<f64, 6, 6>) -> SMatrix<f64, 6, 6> {
     if let Some(ch) = v.cholesky() {
         return ch.inverse();
     }
-    let eig = SymmetricEigen::new(*v);
+    let Some(eig) = SymmetricEigen::try_new(*v, f64::EPSILON, MAX_DECOMPOSITION_ITERATIONS) else {
+        return SMatrix::<f64, 6, 6>::from_element(f64::INFINITY); // not finite: undetermined
+    };
     let max = eig.eigenvalues.max();
     let mut out = SMatrix::<f64, 6, 6>::zeros();
     for k in 0..6 {
@@ -240,11 +242,14 @@ fn root_pinv(a: &DMatrix<f64>) -> (DMatrix<f64>, Vec<bool>) {
     }
     // Thin SVD of a tall matrix through its R factor (m x m).
     let r = crate::refine::upper_square(sc.qr().r(), m);
-    let svd = r.svd(false, true);
-    let Some(v_t) = svd.v_t else {
+    let Some(v_t) = r.try_svd(false, true, f64::EPSILON, MAX_DECOMPOSITION_ITERATIONS).and_then(|svd| {
+        let v_t = svd.v_t?;
+        Some((v_t, svd.singular_values))
+    }) else {
         return scaled_pinv(&(a.transpose() * a));
     };
-    let modes = svd.singular_values.iter().enumerate().map(|(k, s)| (s * s, v_t.row(k).transpose())).collect();
+    let (v_t, singular_values) = v_t;
+    let modes = singular_values.iter().enumerate().map(|(k, s)| (s * s, v_t.row(k).transpose())).collect();
     pinv_of_modes(modes, &d)
 }
 
@@ -290,7 +295,9 @@ fn scaled_pinv(s: &DMatrix<f64>) -> (DMatrix<f64>, Vec<bool>) {
             sc[(i, j)] *= d[i] * d[j];
         }
     }
-    let eig = SymmetricEigen::new(sc);
+    let Some(eig) = SymmetricEigen::try_new(sc, f64::EPSILON, MAX_DECOMPOSITION_ITERATIONS) else {
+        return (DMatrix::from_element(m, m, f64::INFINITY), vec![false; m]); // not finite: undetermined
+    };
     let modes = (0..m).map(|k| (eig.eigenvalues[k], eig.eigenvectors.column(k).into_owned())).collect();
     pinv_of_modes(modes, &d)
 }

@@ -1,11 +1,14 @@
 //! A starting point for the fisheye models, where Zhang's closed form (a
-//! pinhole assumption) does not apply.
+//! pinhole assumption) does not apply, and for the pinhole models where the
+//! closed form fails (boards tilted too little for `B` to come out positive
+//! definite; [`crate::calibrate`]).
 //!
 //! # Method
 //!
 //! The lens is first taken as its model with neutral coefficients
 //! (`fisheye4` with `k = 0`: the equidistant projection `r = f theta`;
-//! `double_sphere` with `xi = 0, alpha = 1/2`), the principal point at the
+//! `double_sphere` with `xi = 0, alpha = 1/2`; the pinhole models without
+//! distortion), the principal point at the
 //! image centre (or its held value) and one unknown focal length `f`. For a
 //! trial `f`, every corner is unprojected to its ray; the rays within 78
 //! degrees of the axis give, per view, a homography between the board and

@@ -19,8 +19,8 @@
 //!   in normalised coordinates) minimising `sum |x_i - pi(H X_i)|^2`, the
 //!   maximum-likelihood homography under image noise.
 
-use camcal_geom::{Error, Result};
-use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+use camcal_geom::{Error, Result, MAX_DECOMPOSITION_ITERATIONS};
+use nalgebra::{Matrix3, SMatrix, SVector, SymmetricEigen, Vector3};
 
 /// The similarity `T` that moves the centroid of `points` to the origin and
 /// scales their mean distance from it to `sqrt(2)`.
@@ -101,7 +101,9 @@ pub fn homography_dlt(object: &[[f64; 2]], image: &[[f64; 2]], what: &str) -> Re
         ata.syger(1.0, &r2, &r2, 1.0);
     }
     ata.fill_upper_triangle_with_lower_triangle();
-    let eig = ata.symmetric_eigen();
+    let Some(eig) = SymmetricEigen::try_new(ata, f64::EPSILON, MAX_DECOMPOSITION_ITERATIONS) else {
+        return Err(Error::degenerate(format!("{what}: the points are not finite or do not determine a homography")));
+    };
     let ev = &eig.eigenvalues;
     let mut order: Vec<usize> = (0..9).collect();
     order.sort_by(|a, b| ev[*a].total_cmp(&ev[*b]));

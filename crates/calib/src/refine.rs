@@ -38,8 +38,8 @@
 //! a decrease. The same
 //! blocks, undamped, give the covariance ([`crate::covariance`]).
 
-use camcal_geom::{Camera, Error, Pose, PreparedPose, Result, NUM_PARAMETERS};
-use nalgebra::{DMatrix, DVector, SMatrix, SVector, Vector3};
+use camcal_geom::{Camera, Error, Pose, PreparedPose, Result, MAX_DECOMPOSITION_ITERATIONS, NUM_PARAMETERS};
+use nalgebra::{DMatrix, DVector, SMatrix, SVector, SymmetricEigen, Vector3};
 use rayon::prelude::*;
 
 /// Number of camera parameters (`m` at most).
@@ -447,7 +447,9 @@ pub(crate) fn ill_conditioned(blocks: &[Blocks], par: &Parameterization) -> bool
             s[(r, c)] /= (d[r] * d[c]).sqrt();
         }
     }
-    let e = s.symmetric_eigenvalues();
+    let Some(e) = SymmetricEigen::try_new(s, f64::EPSILON, MAX_DECOMPOSITION_ITERATIONS).map(|e| e.eigenvalues) else {
+        return true;
+    };
     let max = e.iter().cloned().fold(0.0, f64::max);
     let min = e.iter().cloned().fold(f64::INFINITY, f64::min);
     !(min > 1e-10 * max)

@@ -3,7 +3,7 @@ mod common;
 use camcal_calib::{calibrate, Options, View};
 use camcal_geom::{DistortionModel, ErrorKind, Pose};
 use common::*;
-use nalgebra::Vector3;
+use nalgebra::{Rotation3, Vector3};
 
 #[test]
 fn exact_correspondences_recover_every_parameter_of_every_model() {
@@ -175,4 +175,89 @@ fn result_does_not_depend_on_the_number_of_threads() {
         assert_eq!((a.rvec, a.tvec), (b.rvec, b.tvec));
     }
     assert_eq!(one.covariance.std, four.covariance.std);
+}
+
+/// Poses tilted by at most `max_tilt` radians about x and y.
+fn weak_poses(n: usize, seed: u64, max_tilt: f64) -> Vec<Pose> {
+    let mut rng = Rng(seed);
+    (0..n)
+        .map(|_| {
+            let r = [rng.uniform(-max_tilt, max_tilt), rng.uniform(-max_tilt, max_tilt), rng.uniform(-0.3, 0.3)];
+            Pose::new(r, [rng.uniform(-0.15, -0.09), rng.uniform(-0.1, -0.06), rng.uniform(0.45, 0.6)])
+        })
+        .collect()
+}
+
+#[test]
+fn parallel_boards_are_degenerate_for_every_model_even_with_noise() {
+    // Parallel boards (Zhang's degenerate configuration): facing the camera,
+    // or all tilted alike. Noise used to hide it from the closed form's
+    // test, and the fisheye models have no closed form.
+    for model in DistortionModel::ALL {
+        let truth = true_camera(model);
+        for tilt in [0.0, 0.3] {
+            // The same normal: a turn about the board's own normal, then the tilt.
+            let p: Vec<Pose> = (0..8)
+                .map(|k| {
+                    let r = Rotation3::from_scaled_axis(Vector3::new(tilt, 0.0, 0.0))
+                        * Rotation3::from_scaled_axis(Vector3::new(0.0, 0.0, 0.1 * k as f64));
+                    let r = r.scaled_axis();
+                    Pose::new([r.x, r.y, r.z], [-0.12 + 0.01 * k as f64, -0.08, 0.5 + 0.03 * k as f64])
+                })
+                .collect();
+            for seed in 0..3 {
+                let v = views(&truth, &p, 0.2, seed);
+                let e = calibrate(&v, [640.0, 480.0], &Options::new(model)).unwrap_err();
+                assert_eq!(e.kind(), ErrorKind::Degenerate, "{model:?} tilt {tilt} seed {seed}: {}", e.message());
+            }
+        }
+    }
+}
+
+#[test]
+fn weak_tilts_start_from_the_focal_search_where_the_closed_form_fails() {
+    use camcal_calib::closed_form::{intrinsics_from_homographies, Constraints};
+    use camcal_calib::homography::fit_homography;
+    let truth = true_camera(DistortionModel::Brown5);
+    let (mut failed, mut z) = (0, Vec::new());
+    for seed in 0..12 {
+        let v = views(&truth, &weak_poses(6, seed, 0.05), 0.1, seed);
+        let hs: Vec<_> = v
+            .iter()
+            .map(|w| fit_homography(&w.object.iter().map(|x| [x.x, x.y]).collect::<Vec<_>>(), &w.image, "v").unwrap())
+            .collect();
+        if intrinsics_from_homographies(&hs, [640.0, 480.0], &Constraints::default()).is_ok() {
+            continue;
+        }
+        failed += 1;
+        match calibrate(&v, [640.0, 480.0], &Options::new(DistortionModel::Brown5)) {
+            Ok(r) => z.push((r.camera.params[0] - truth.params[0]) / r.covariance.std[0]),
+            Err(e) => assert_eq!(e.kind(), ErrorKind::Degenerate, "{}", e.message()),
+        }
+    }
+    // Boards tilted at most 3 degrees: the closed form fails on a quarter
+    // of these sets (B not positive definite); most of those calibrate, to
+    // within their standard deviations.
+    assert!(failed >= 2, "closed form failed on {failed} of 12");
+    assert!(z.len() * 2 >= failed, "{} of {failed} calibrated", z.len());
+    assert!(z.iter().all(|z| z.abs() < 4.0), "{z:?}");
+}
+
+#[test]
+fn held_values_no_camera_has_are_refused() {
+    let v = views(&true_camera(DistortionModel::Brown5), &poses(5, 4), 0.1, 0);
+    let refused = |o: Options| {
+        let e = calibrate(&v, [640.0, 480.0], &o).unwrap_err();
+        assert_eq!(e.kind(), ErrorKind::InvalidInput, "{}", e.message());
+        e.message().to_string()
+    };
+    let o = Options::new(DistortionModel::Brown5);
+    assert!(refused(o.clone().fix("fx", -800.0).unwrap()).contains("fx = -800.0 is not a focal length"));
+    assert!(refused(o.clone().fix("fy", 0.0).unwrap()).contains("fy = 0.0"));
+    // These made the closed form's SVD of a NaN matrix loop for ever.
+    assert!(refused(o.clone().fix("fx", 1e300).unwrap().fix("fy", 1e-300).unwrap()).contains("not a focal length"));
+    assert!(refused(o.clone().fix("fx", 1e8).unwrap().fix("fy", 1e-2).unwrap()).contains("fx/fy"));
+    let mut a = o.clone();
+    a.aspect_ratio = Some(1e200);
+    assert!(refused(a).contains("aspect ratio"));
 }

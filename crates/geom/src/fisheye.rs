@@ -125,7 +125,7 @@ pub fn unproject(k: &[f64; 4], m: [f64; 2]) -> Option<[f64; 3]> {
     if td < 1e-300 {
         return Some([0.0, 0.0, 1.0]);
     }
-    // Newton on theta_d(theta) = td from theta = td, staying where it grows:
+    // Newton on theta_d(theta) = td from theta = min(td, 3, end / 2), staying where it grows:
     // a trial point where theta_d no longer grows (the start lies beyond the
     // valid region when theta_d > theta there, e.g. k1 > 0) backs off halfway
     // to the axis, where d theta_d / d theta = 1.

@@ -44,6 +44,11 @@ mod poly;
 pub mod projection;
 pub mod rotation;
 
+/// The iteration cap camcal gives nalgebra's SVD and symmetric
+/// eigen-decomposition, whose own default is no cap (a matrix holding NaN
+/// would iterate for ever). Well-posed 3 x 3 to 20 x 20 problems take tens.
+pub const MAX_DECOMPOSITION_ITERATIONS: usize = 1000;
+
 pub use crate::distortion::{DistortionModel, COEFFICIENT_NAMES, NUM_COEFFICIENTS};
 pub use crate::error::{Error, ErrorKind, Result};
 pub use crate::intrinsics::Intrinsics;

@@ -428,9 +428,11 @@ fn orthonormalized(m: &Matrix3<f64>) -> Matrix3<f64> {
 /// The rotation nearest to `m` in the Frobenius norm (Zhang, appendix C):
 /// with `m = U S V^T`, `R = U diag(1, 1, det(U V^T)) V^T`.
 pub fn nearest_rotation(m: &Matrix3<f64>) -> Matrix3<f64> {
-    let svd = m.svd(true, true);
+    let Some(svd) = m.try_svd(true, true, f64::EPSILON, crate::MAX_DECOMPOSITION_ITERATIONS) else {
+        return Matrix3::from_element(f64::NAN); // NaN or inf in m
+    };
     let (Some(u), Some(v_t)) = (svd.u, svd.v_t) else {
-        return Matrix3::identity();
+        return Matrix3::from_element(f64::NAN);
     };
     let d = (u * v_t).determinant().signum();
     u * Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, d)) * v_t

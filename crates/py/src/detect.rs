@@ -248,6 +248,9 @@ fn load_native(path: &str) -> Result<(Native, usize, usize), String> {
     if let (Some(g), image::ColorType::L8) = (gray, dec.color_type()) {
         return Ok((Native::U8(g.data, 1), g.width, g.height));
     }
+    // The allocation limit that ImageReader::decode applies (load_gray's
+    // path), before the decoder allocates what the header claims.
+    image::Limits::default().reserve(dec.total_bytes()).map_err(|e| undecodable(path, e))?;
     let img = image::DynamicImage::from_decoder(dec).map_err(|e| undecodable(path, e))?;
     let (w, h) = (img.width() as usize, img.height() as usize);
     if w == 0 || h == 0 {

@@ -57,6 +57,7 @@ fn render_chessboard<'py>(
         seed: look.seed,
     };
     let (w, h) = image_size;
+    board.validate().map_err(from_synth)?; // before its corners are listed
     let corners: Option<Vec<[f64; 2]>> = camcal_synth::board_corners(&board)
         .iter()
         .map(|c| cam.project_board_point(&pose, &Vector3::from(*c)))
@@ -89,7 +90,7 @@ fn random_poses<'py>(
     let board = Board { cols: pattern.0, rows: pattern.1, square, margin: 1.0 };
     let mut sampler = PoseSampler::new(seed);
     let project = |x: [f64; 3]| cam.project(&Vector3::from(x));
-    let (mut rv, mut tv) = (Vec::with_capacity(count), Vec::with_capacity(count));
+    let (mut rv, mut tv) = (Vec::new(), Vec::new()); // count is the caller's: no allocation from it
     for _ in 0..count {
         let (r, t) = sampler
             .random_pose(&board, image_size.0, image_size.1, &project, max_tilt_deg, distance_range, margin_px)
