@@ -200,3 +200,30 @@ def test_counts_are_whole_numbers_and_bounded():
         camcal.synth.random_poses((9, 6), 0.03, (1280, 960), K, None, float("inf"))
     with pytest.raises(camcal.InvalidInputError, match="2\\^24"):  # was an allocation abort
         camcal.synth.render_chessboard((100000, 100000), 0.03, (640, 480), K, None, [0, 0, 0], [0, 0, 1])
+
+
+@pytest.mark.parametrize("call, match", [
+    (lambda: camcal.matrix_to_euler(np.zeros((3, 3))), "R is not a rotation"),
+    (lambda: camcal.matrix_to_euler(np.arange(9.0).reshape(3, 3)), "R is not a rotation"),
+    (lambda: camcal.nearest_rotation(np.zeros((3, 3))), "rank below 2"),
+    (lambda: camcal.image_plane_to_pixel([[1, 2]], (0, 0), (0, 0)), "pixel_pitch must be positive"),
+    (lambda: camcal.pixel_to_image_plane([[1, 2]], (-0.005, 0.005), (0, 0)), "pixel_pitch must be positive"),
+    (lambda: camcal.pixel_to_image_plane([[1, 2]], (float("nan"), 1), (0, 0)), "pixel_pitch"),
+    (lambda: camcal.intrinsic_matrix(4.0, 0.005, (320, 240)), "pixel_pitch must be a pair"),
+    (lambda: camcal.intrinsic_matrix(-4.0, (0.005, 0.005), (320, 240)), "focal_length"),
+    (lambda: camcal.rectify_camera_matrix(np.full((3, 3), np.nan), None, (640, 480), 90), "K holds NaN"),
+    (lambda: camcal.board_points((9, 6), "25mm"), "square must be a positive number"),
+    (lambda: camcal.euler_to_matrix([0.1, 0.2, 0.3], None), "order must be a string"),
+])
+def test_geometry_helpers_refuse_what_they_cannot_answer(call, match):
+    # Found by a robustness review: these returned angles of a non-rotation,
+    # an arbitrary rotation, inf, NaN, or numpy's own error.
+    with pytest.raises(camcal.InvalidInputError, match=match):
+        call()
+
+
+def test_detection_object_points_need_a_square():
+    found = camcal.detect_chessboards(camcal.synth.render_dataset(3)["images"][:1], (9, 6))[0]
+    for square in (0, float("nan"), "25mm"):
+        with pytest.raises(camcal.InvalidInputError, match="square"):
+            found.object_points(square)

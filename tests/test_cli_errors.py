@@ -274,3 +274,8 @@ def test_convert_refuses_a_file_no_camera_has(tmp_path, capsys):
     assert main(["convert", str(bad), str(tmp_path / "out.yaml")]) == EXIT_INPUT
     assert "unknown model 'bogus'" in capsys.readouterr().err
     assert not (tmp_path / "out.yaml").exists()
+
+
+def test_a_value_read_as_an_option_gets_a_hint(capsys):
+    assert main(["calibrate", "x", "--pattern", "9x6", "--square", "-5mm", "-o", "c.json"]) == EXIT_USAGE
+    assert "a value that starts with '-' needs '=': --square=VALUE" in capsys.readouterr().err

@@ -435,7 +435,7 @@ def _set(key, value):
     (_set("image_size", [0, 0]), "image size"),
     (_set("image_size", [-1280, 960]), "image size"),
     (_set("image_size", [1e30, 1e30]), "image size"),
-    (_set("K", [[float("nan"), 0, 640], [0, 1000, 480], [0, 0, 1]]), "not a finite"),
+    (_set("K", [[float("nan"), 0, 640], [0, 1000, 480], [0, 0, 1]]), "K holds NaN"),
     (_set("K", [[0, 0, 0], [0, 0, 0], [0, 0, 0]]), "focal lengths"),
     (_set("K", [[-1000, 0, 640], [0, 1000, 480], [0, 0, 1]]), "focal lengths"),
     (_set("K", [[1000, 0, 640], [0, 1000, 480], [0, 0, 2]]), "last row"),

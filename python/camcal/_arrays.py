@@ -64,6 +64,42 @@ def as_matrix3(a, name: str) -> np.ndarray:
     return arr
 
 
+def as_camera_matrix(a, name: str = "K") -> np.ndarray:
+    """``a`` as an intrinsic matrix: finite, positive focal lengths, last
+    row ``[0, 0, 1]`` and ``K[1, 0] = 0``."""
+    K = as_matrix3(a, name)
+    if not np.isfinite(K).all():
+        raise InvalidInputError(f"{name} holds NaN or inf")
+    if not (K[0, 0] > 0 and K[1, 1] > 0):
+        raise InvalidInputError(f"{name} has focal lengths fx = {K[0, 0]:g}, fy = {K[1, 1]:g}; both must be positive")
+    if not (K[1, 0] == 0 and np.allclose(K[2], [0, 0, 1], rtol=0, atol=1e-12)):
+        raise InvalidInputError(f"{name}'s last row is not [0, 0, 1] or {name}[1, 0] is not 0 (not an intrinsic "
+                                "matrix)")
+    return K
+
+
+def as_positive(value, name: str) -> float:
+    """``value`` as a finite float greater than zero."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"{name} must be a positive number, got {value!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise InvalidInputError(f"{name} must be a positive number, got {value!r}")
+    return v
+
+
+def as_pair(value, name: str, *, positive: bool = False) -> tuple[float, float]:
+    """``value`` as two finite floats (each greater than zero if ``positive``)."""
+    try:
+        a, b = (float(v) for v in value)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"{name} must be a pair of numbers, got {value!r}") from None
+    if not (math.isfinite(a) and math.isfinite(b)) or (positive and not (a > 0 and b > 0)):
+        raise InvalidInputError(f"{name} must be {'positive' if positive else 'finite'} numbers, got {value!r}")
+    return a, b
+
+
 def as_size(image_size, name: str = "image_size") -> tuple[int, int]:
     """``(width, height)`` as two positive ints."""
     try:

@@ -20,7 +20,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from . import _camcal
-from ._arrays import as_count, as_matrix3, as_points
+from ._arrays import as_count, as_matrix3, as_points, as_positive
 from .calibration import DIST_LENGTH, PARAMETER_NAMES, Calibration
 from .errors import DegenerateError, InvalidInputError
 from .models import resolve
@@ -49,8 +49,7 @@ def board_points(pattern, square=1.0):
            [ 0., 25.,  0.]])
     """
     cols, rows = _pattern(pattern)
-    if not (np.isfinite(square) and square > 0):
-        raise InvalidInputError(f"square must be a positive size, got {square}")
+    square = as_positive(square, "square")
     j, i = np.mgrid[0:rows, 0:cols]
     return np.column_stack([i.ravel() * square, j.ravel() * square, np.zeros(cols * rows)]).astype(np.float64)
 

@@ -1167,6 +1167,9 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message):
         command = self.prog.split(" ", 1)[1] + ": " if " " in self.prog else ""
+        m = re.fullmatch(r"argument (--[\w-]+)(?:/\S+)?: expected one argument", message)
+        if m:  # argparse reads a value that starts with '-' as an option
+            message += f"; a value that starts with '-' needs '=': {m.group(1)}=VALUE"
         self.exit(EXIT_USAGE, f"camcal: error: {command}{message} (see {self.prog} --help)\n")
 
 

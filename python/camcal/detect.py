@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from . import _camcal
+from ._arrays import as_positive
 from .calib import _pattern
 from .errors import ImageError, InvalidInputError
 
@@ -56,6 +57,7 @@ class Detection:
     def object_points(self, square=1.0):
         """Board coordinates ``(col * square, row * square, 0)`` of the
         detected corners, in the order of ``corners``."""
+        square = as_positive(square, "square")
         ids = np.asarray(self.ids, dtype=np.float64)
         return np.column_stack([ids[:, 0] * square, ids[:, 1] * square, np.zeros(len(ids))])
 

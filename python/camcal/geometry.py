@@ -15,12 +15,30 @@ same. The formulas are those of ``docs/math.md``.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from . import _camcal
-from ._arrays import as_batch, as_matrix3, as_points, as_vector
+from ._arrays import as_batch, as_matrix3, as_pair, as_points, as_positive, as_vector
 from .errors import InvalidInputError
 from .models import resolve
+
+
+def _finite(value, name: str) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise InvalidInputError(f"{name} must be finite, got {value!r}")
+    return v
+
+
+def _order(order) -> str:
+    if not isinstance(order, str):
+        raise InvalidInputError(f"order must be a string of three axes, e.g. 'xyz' or 'zyz', got {order!r}")
+    return order
 
 
 def _unbatch(a, single):
@@ -94,6 +112,19 @@ def rodrigues(rvec, *, jacobian=False):
     return _unbatch(R, single)
 
 
+def _rotations(R):
+    """``R`` as a batch of rotations (``as_batch``), refused unless each is
+    one to 1e-6."""
+    m, single = as_batch(R, (3, 3), "R")
+    err = np.abs(np.einsum("nji,njk->nik", m, m) - np.eye(3)).max(axis=(1, 2)) if len(m) else np.zeros(0)
+    bad = (err > 1e-6) | (np.linalg.det(m) <= 0) if len(m) else np.zeros(0, bool)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise InvalidInputError(f"R is not a rotation (item {i}: |R^T R - I| = {err[i]:.2g}, det "
+                                f"{np.linalg.det(m[i]):.3g}); camcal.nearest_rotation gives the closest one")
+    return m, single
+
+
 def rotation_to_rodrigues(R, *, jacobian=False):
     r"""Rodrigues vector of a rotation matrix, :math:`\theta \in [0, \pi]`.
 
@@ -120,13 +151,7 @@ def rotation_to_rodrigues(R, *, jacobian=False):
     >>> camcal.rotation_to_rodrigues(camcal.rodrigues([0.1, -0.2, 0.3])).round(12)
     array([ 0.1, -0.2,  0.3])
     """
-    m, single = as_batch(R, (3, 3), "R")
-    err = np.abs(np.einsum("nji,njk->nik", m, m) - np.eye(3)).max(axis=(1, 2)) if len(m) else np.zeros(0)
-    bad = (err > 1e-6) | (np.linalg.det(m) <= 0) if len(m) else np.zeros(0, bool)
-    if bad.any():
-        i = int(np.flatnonzero(bad)[0])
-        raise InvalidInputError(f"R is not a rotation (item {i}: |R^T R - I| = {err[i]:.2g}, det "
-                                f"{np.linalg.det(m[i]):.3g}); camcal.nearest_rotation gives the closest one")
+    m, single = _rotations(R)
     r, J = _camcal.rotation_to_rodrigues(m)
     if jacobian:
         return _unbatch(r, single), _unbatch(J, single)
@@ -168,7 +193,7 @@ def euler_to_matrix(angles, order="xyz", *, intrinsic=True, active=False):
            [ 0.   ,  0.   ,  1.   ]])
     """
     a, single = as_batch(angles, (3,), "angles")
-    return _unbatch(_camcal.euler_to_matrix(a, order, bool(intrinsic), bool(active)), single)
+    return _unbatch(_camcal.euler_to_matrix(a, _order(order), bool(intrinsic), bool(active)), single)
 
 
 def matrix_to_euler(R, order="xyz", *, intrinsic=True, active=False):
@@ -190,8 +215,8 @@ def matrix_to_euler(R, order="xyz", *, intrinsic=True, active=False):
     >>> camcal.matrix_to_euler(R, "zyx").round(12)
     array([0.1, 0.2, 0.3])
     """
-    m, single = as_batch(R, (3, 3), "R")
-    return _unbatch(_camcal.matrix_to_euler(m, order, bool(intrinsic), bool(active)), single)
+    m, single = _rotations(R)
+    return _unbatch(_camcal.matrix_to_euler(m, _order(order), bool(intrinsic), bool(active)), single)
 
 
 def nearest_rotation(M):
@@ -207,6 +232,11 @@ def nearest_rotation(M):
     (True, 1.0)
     """
     m, single = as_batch(M, (3, 3), "M")
+    s = np.linalg.svd(m, compute_uv=False) if len(m) else np.zeros((0, 3))
+    flat = ~(s[:, 1] > 1e-12 * s[:, 0])
+    if flat.any():
+        raise InvalidInputError(f"M has rank below 2 (item {int(np.flatnonzero(flat)[0])}), so the rotation nearest "
+                                "to it is not unique")
     return _unbatch(_camcal.nearest_rotation(m), single)
 
 
@@ -234,9 +264,10 @@ def intrinsic_matrix(focal_length, pixel_pitch, principal_point, skew=0.0):
            [  0., 800., 240.],
            [  0.,   0.,   1.]])
     """
-    dx, dy = (float(v) for v in pixel_pitch)
-    c, d = (float(v) for v in principal_point)
-    return _camcal.intrinsic_matrix(float(focal_length), (dx, dy), (c, d), float(skew))
+    f = as_positive(focal_length, "focal_length")
+    pitch = as_pair(pixel_pitch, "pixel_pitch", positive=True)
+    centre = as_pair(principal_point, "principal_point")
+    return _camcal.intrinsic_matrix(f, pitch, centre, _finite(skew, "skew"))
 
 
 def physical_parameters(K, pixel_width):
@@ -265,7 +296,8 @@ def pixel_to_image_plane(pixels, pixel_pitch, principal_point):
     array([0.5, 0. ])
     """
     p = as_points(pixels, 2, "pixels")
-    out = _camcal.pixel_to_image_plane(p, tuple(map(float, pixel_pitch)), tuple(map(float, principal_point)))
+    out = _camcal.pixel_to_image_plane(p, as_pair(pixel_pitch, "pixel_pitch", positive=True),
+                                       as_pair(principal_point, "principal_point"))
     return out[0] if np.ndim(pixels) == 1 else out
 
 
@@ -280,7 +312,8 @@ def image_plane_to_pixel(points, pixel_pitch, principal_point):
     array([420., 190.])
     """
     p = as_points(points, 2, "points")
-    out = _camcal.image_plane_to_pixel(p, tuple(map(float, pixel_pitch)), tuple(map(float, principal_point)))
+    out = _camcal.image_plane_to_pixel(p, as_pair(pixel_pitch, "pixel_pitch", positive=True),
+                                       as_pair(principal_point, "principal_point"))
     return out[0] if np.ndim(points) == 1 else out
 
 

@@ -64,6 +64,7 @@ import numpy as np
 
 from .calibration import (DIST_LENGTH, DIST_NAMES, DIST_ORDER, FISHEYE_MODELS, MODEL_PARAMETERS, PARAMETER_NAMES,
                           Calibration)
+from ._arrays import as_camera_matrix
 from .errors import InvalidInputError
 from .models import resolve
 
@@ -234,14 +235,8 @@ def _checked(c: Calibration, path) -> Calibration:
     size = c.image_size
     if not (len(size) == 2 and all(isinstance(v, int) and 0 < v < 2**31 for v in size)):
         raise bad(f"image size {size!r} is not two positive whole numbers of pixels")
-    K = np.asarray(c.K, dtype=float)
-    if K.shape != (3, 3) or not np.isfinite(K).all():
-        raise bad("the camera matrix K is not a finite 3 x 3 matrix")
-    if not (K[0, 0] > 0 and K[1, 1] > 0):
-        raise bad(f"K has focal lengths fx = {K[0, 0]:g}, fy = {K[1, 1]:g}; both must be positive")
-    if not (K[1, 0] == 0 and np.allclose(K[2], [0, 0, 1], rtol=0, atol=1e-12)):
-        raise bad("K's last row is not [0, 0, 1] or K[1, 0] is not 0 (not an intrinsic matrix)")
     try:
+        as_camera_matrix(c.K, "K")
         resolve(c.dist, c.model, "the distortion coefficients")
     except InvalidInputError as exc:
         raise bad(str(exc)) from None

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from . import _camcal
-from ._arrays import as_matrix3, as_size
+from ._arrays import as_camera_matrix, as_matrix3, as_size
 from .calibration import FISHEYE_MODELS
 from .errors import DegenerateError, InvalidInputError
 from .models import resolve
@@ -114,7 +114,7 @@ def rectify_camera_matrix(K, dist, image_size, fov_deg, *, model=None):
     >>> round(float(P[0, 0]), 9), float(P[0, 2])
     (640.0, 639.5)
     """
-    as_matrix3(K, "K")
+    as_camera_matrix(K, "K")
     resolve(dist, model)
     w, h = _size(image_size)
     if w <= 0 or h <= 0:
