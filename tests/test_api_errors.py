@@ -227,3 +227,8 @@ def test_detection_object_points_need_a_square():
     for square in (0, float("nan"), "25mm"):
         with pytest.raises(camcal.InvalidInputError, match="square"):
             found.object_points(square)
+
+
+def test_find_pattern_refuses_an_empty_image_as_detection_does():
+    with pytest.raises(camcal.InvalidInputError, match="empty"):
+        camcal.find_pattern([np.zeros((0, 0), np.uint8)])

@@ -279,3 +279,24 @@ def test_convert_refuses_a_file_no_camera_has(tmp_path, capsys):
 def test_a_value_read_as_an_option_gets_a_hint(capsys):
     assert main(["calibrate", "x", "--pattern", "9x6", "--square", "-5mm", "-o", "c.json"]) == EXIT_USAGE
     assert "a value that starts with '-' needs '=': --square=VALUE" in capsys.readouterr().err
+
+
+def test_a_file_name_that_is_not_utf8_is_skipped_and_named(tmp_path, capsys):
+    # Before: "unexpected UnicodeEncodeError ... this is a bug".
+    if not SONY.is_dir():
+        pytest.skip(f"{SONY} missing")
+    for f in sorted(SONY.glob("*.jpg"))[:4]:
+        shutil.copy(f, tmp_path / f.name)
+    bad = tmp_path / os.fsdecode(b"bad\xff.png")
+    try:
+        bad.write_bytes(b"not read")
+    except (OSError, UnicodeEncodeError):
+        pytest.skip("this file system refuses such names")
+    assert main(["detect", str(tmp_path), "--pattern", "4x6"]) == 0
+    err = capsys.readouterr().err
+    assert "not read: bad\ufffd.png (the file name is not valid UTF-8; rename it to use it)" in err
+    import camcal
+
+    with pytest.raises(camcal.ImageError, match="not valid UTF-8"):
+        camcal.read_image(bad)
+    assert isinstance(camcal.detect_chessboard_files([bad], (4, 6))[0], camcal.ImageError)

@@ -138,3 +138,18 @@ def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
+
+
+def utf8_path(path) -> bool:
+    """Whether ``path`` can be passed to the compiled reader (UTF-8; a name
+    in another encoding arrives from the OS with surrogate escapes)."""
+    try:
+        str(path).encode("utf-8")
+    except UnicodeEncodeError:
+        return False
+    return True
+
+
+def printable_path(path) -> str:
+    """``path`` as text that prints: undecodable bytes as U+FFFD."""
+    return os.fsencode(str(path)).decode("utf-8", "replace")

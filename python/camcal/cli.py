@@ -228,6 +228,13 @@ def find_images(paths, warn=None, *, copies: bool = True) -> list[Path]:
     if unread and warn is not None:
         names = ", ".join(f.name for f in unread[:5]) + (f" and {len(unread) - 5} more" if len(unread) > 5 else "")
         warn(f"not read: {names} (camcal reads JPEG, PNG, TIFF and BMP; convert these to use them)")
+    unnamed = [f for f in found if not _files.utf8_path(f)]
+    if unnamed:
+        found = [f for f in found if _files.utf8_path(f)]
+        if warn is not None:
+            names = ", ".join(_files.printable_path(f.name) for f in unnamed[:5]) + (
+                f" and {len(unnamed) - 5} more" if len(unnamed) > 5 else "")
+            warn(f"not read: {names} (the file name is not valid UTF-8; rename it to use it)")
     if not found:
         where = ", ".join(str(p) for p in paths)
         raise CliError(f"no images found in {where} (looked for {' '.join(IMAGE_SUFFIXES)}, any case; "

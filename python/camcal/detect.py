@@ -17,6 +17,7 @@ import numpy as np
 
 from . import _camcal
 from ._arrays import as_positive
+from ._files import printable_path, utf8_path
 from .calib import _pattern
 from .errors import ImageError, InvalidInputError
 
@@ -188,6 +189,8 @@ def find_pattern(images):
         if a.ndim not in (2, 3) or (a.ndim == 3 and a.shape[2] != 3):
             raise InvalidInputError(f"images[{i}] has shape {a.shape}; pass gray (H, W) or colour (H, W, 3) "
                                     "uint8 images (drop alpha first)")
+        if a.size == 0:
+            raise InvalidInputError(f"images[{i}] is empty (shape {a.shape})")
     seen = Counter()
     for probe in FIND_PROBES:
         fits = [a for a in arrays if _fits(a, probe)]
@@ -228,8 +231,23 @@ def detect_chessboard_files(paths, pattern, *, allow_partial=False):
     cols, rows = _pattern(pattern)
     if isinstance(paths, (str, Path)):  # one path, not its characters
         paths = [paths]
-    return _file_results(_camcal.detect_chessboard_files([str(Path(p)) for p in paths], (cols, rows),
-                                                         bool(allow_partial)))
+    names = [str(Path(p)) for p in paths]
+    ok = [n for n in names if utf8_path(n)]
+    found = iter(_file_results(_camcal.detect_chessboard_files(ok, (cols, rows), bool(allow_partial))))
+    return [next(found) if utf8_path(n) else ImageError(_not_utf8(n)) for n in names]
+
+
+def _not_utf8(path) -> str:
+    return f"cannot read {printable_path(path)}: the file name is not valid UTF-8; rename the file"
+
+
+def path_text(path) -> str:
+    """``path`` as the compiled reader's UTF-8 text, else an ImageError
+    naming it."""
+    text = str(Path(path))
+    if not utf8_path(text):
+        raise ImageError(_not_utf8(text))
+    return text
 
 
 def _file_results(raw):
@@ -269,4 +287,4 @@ def read_image(path):
     >>> gray.dtype, gray.shape
     (dtype('uint8'), (4, 5))
     """
-    return _camcal.read_image(str(Path(path)))
+    return _camcal.read_image(path_text(path))

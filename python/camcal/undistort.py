@@ -23,6 +23,7 @@ import numpy as np
 from . import _camcal
 from ._arrays import as_camera_matrix, as_matrix3, as_size
 from .calibration import FISHEYE_MODELS
+from .detect import path_text
 from .errors import DegenerateError, InvalidInputError
 from .models import resolve
 
@@ -213,4 +214,4 @@ def read_image_native(path):
     >>> img.shape, img.dtype, int(img.max())
     ((48, 64, 3), dtype('uint16'), 4000)
     """
-    return _camcal.read_image_native(str(Path(path)))
+    return _camcal.read_image_native(path_text(path))
