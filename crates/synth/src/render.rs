@@ -102,8 +102,8 @@ impl RenderOptions {
     }
 }
 
-/// Largest image rendered, in pixels (1 Gpx).
-const MAX_PIXELS: usize = 1 << 30;
+/// Largest image rendered, in pixels (268 Mpx: its f32 buffers stay near 1 GB).
+const MAX_PIXELS: usize = 1 << 28;
 /// Rows per parallel band; each band maps its `BAND + 1` rows of pixel
 /// corners once.
 const BAND: usize = 16;
@@ -143,7 +143,7 @@ const BAND: usize = 16;
 ///
 /// # Errors
 ///
-/// [`crate::ErrorKind::InvalidInput`] for a zero or too large (> 2^30 px)
+/// [`crate::ErrorKind::InvalidInput`] for a zero or too large (> 2^28 px)
 /// image, an invalid board ([`Board::validate`]) or options
 /// ([`RenderOptions::validate`]).
 pub fn render(
@@ -178,7 +178,7 @@ pub fn render_f32(
         Some(n) if n <= MAX_PIXELS => {}
         _ => {
             return Err(Error::invalid(format!(
-                "image of {}x{} exceeds the limit of 2^30 pixels",
+                "image of {}x{} exceeds the limit of 2^28 pixels (16384 x 16384)",
                 width, height
             )))
         }
