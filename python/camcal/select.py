@@ -38,7 +38,7 @@ import math
 import re
 
 from .calibration import MODEL_PARAMETERS
-from .errors import CamcalError, DegenerateError
+from .errors import DegenerateError, InvalidInputError
 from .crossval import CONSISTENT_RATIO, cross_validate, residual_structure
 
 #: Cross-validation ratio a candidate must not exceed to count as adequate
@@ -160,12 +160,14 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
     else:
         scored = [r for r in table if r["calibration"] is not None]
         if not scored:
-            kind = DegenerateError if all(isinstance(e, DegenerateError) for e in errors.values()) else CamcalError
+            # (both are ValueErrors, as this error was before it had a kind)
+            kind = DegenerateError if any(isinstance(e, DegenerateError) for e in errors.values()) else InvalidInputError
             groups = {}  # the same failure (numbers aside) is said once, for all its models
             for m, e in errors.items():
                 groups.setdefault(re.sub(r"[-+\d.]+", "#", str(e)), []).append((m, e))
             raise kind("no candidate model could be calibrated: " + "; ".join(
-                f"{', '.join(m for m, _ in g)}: {g[0][1]}" for g in groups.values()))
+                f"{g[0][0]}{' (and alike: ' + ', '.join(m for m, _ in g[1:]) + ')' if len(g) > 1 else ''}: {g[0][1]}"
+                for g in groups.values()))
 
         def score(r):
             cv = r["cv_ratio"] if math.isfinite(r["cv_ratio"]) else (0.0 if "cv_error" in r else math.inf)

@@ -50,6 +50,12 @@ use crate::refine::{ill_conditioned, refine, Parameterization, RefineOptions, St
 /// other, or too few. Typical calibrations are at 0.001-0.01.
 pub const MAX_RELATIVE_STD: f64 = 0.2;
 
+/// [`MAX_RELATIVE_STD`] for a fit that started from the focal-length search
+/// because the closed form failed: there the views are weak by definition,
+/// and a lens model can mimic tilts that are not there (boards facing a
+/// wide-angle lens fit with a pinhole model at `fx` far off, to 13-19 %).
+pub const MAX_RELATIVE_STD_FALLBACK: f64 = 0.05;
+
 /// The largest focal length, in pixels, that a held `fx` or `fy` may have.
 pub const MAX_FOCAL: f64 = 1e9;
 
@@ -333,18 +339,7 @@ pub fn calibrate(views: &[View], image_size: [f64; 2], options: &Options) -> Res
             )));
         }
     }
-    // Step 1 (planar targets without a guess), for the check of step 5 and
-    // the closed form.
-    let homographies = (options.guess.is_none() && views.iter().all(is_planar)).then(|| {
-        views
-            .par_iter()
-            .enumerate()
-            .map(|(i, v)| fit_homography(&xy(v), &v.image, &format!("view {i}")))
-            .collect::<Result<Vec<Matrix3<f64>>>>()
-    });
-    if let Some(Ok(hs)) = &homographies {
-        require_not_parallel(&nominal_normals(hs, image_size), &par, "from the homographies")?;
-    }
+    let mut fell_back = false; // to the focal-length search, from a failed closed form
     let (initial, poses) = match &options.guess {
         Some(guess) => {
             let mut cam = *guess;
@@ -359,10 +354,14 @@ pub fn calibrate(views: &[View], image_size: [f64; 2], options: &Options) -> Res
                 views.par_iter().enumerate().map(|(i, v)| pose_from_camera(&cam, v, i)).collect();
             (cam, poses?)
         }
-        None if options.model.is_pinhole() => match closed_form_start(views, homographies, image_size, options, &par) {
+        None if options.model.is_pinhole() => match closed_form_start(views, image_size, options, &par) {
             Err(e) if e.kind() == ErrorKind::Degenerate
                 && views.len() >= views_needed(&closed_form_constraints(options, &par)) =>
             {
+                if let Ok(hs) = homographies(views) {
+                    require_not_parallel(&nominal_normals(&hs, image_size), &par, "from the homographies")?;
+                }
+                fell_back = true;
                 focal_search_start(views, image_size, options, &par).map_err(|_| e)?
             }
             start => start?,
@@ -425,9 +424,15 @@ pub fn calibrate(views: &[View], image_size: [f64; 2], options: &Options) -> Res
         }
         _ => covariance(&camera, &poses, views, &par)?,
     };
-    let normals: Vec<Vector3<f64>> = poses.iter().map(|p| p.rotation().column(2).into_owned()).collect();
-    require_not_parallel(&normals, &par, "as fitted")?;
-    require_determined_model(&camera, &poses, views, &par, &cov)?;
+    if views.iter().all(is_planar) {
+        // (a view of a 3-D target determines K on its own)
+        require_not_parallel(&normals_of(&poses), &par, "as fitted")?;
+    }
+    if fell_back {
+        require_closed_form_without_lens(&camera, views, image_size, options, &par)?;
+    }
+    let limit = if fell_back { MAX_RELATIVE_STD_FALLBACK } else { MAX_RELATIVE_STD };
+    require_determined_model(&camera, &poses, views, &par, &cov, limit)?;
     Ok(Calibration {
         camera,
         initial,
@@ -446,14 +451,14 @@ pub fn calibrate(views: &[View], image_size: [f64; 2], options: &Options) -> Res
 /// whose standard deviation exceeds [`MAX_RELATIVE_STD`] of the focal length.
 /// Without degrees of freedom there is no noise estimate and nothing to
 /// judge (the standard deviations are infinite, as reported).
-fn require_determined(camera: &Camera, cov: &Covariance, views: usize) -> Result<()> {
+fn require_determined(camera: &Camera, cov: &Covariance, views: usize, limit: f64) -> Result<()> {
     if !cov.sigma.is_finite() {
         return Ok(());
     }
     for i in 0..5 {
         let focal = camera.params[usize::from(i == 1 || i == 3)].abs(); // fy for fy and cy
         let std = cov.std[i];
-        if std <= MAX_RELATIVE_STD * focal {
+        if std <= limit * focal {
             continue;
         }
         let spread = if std.is_finite() {
@@ -461,10 +466,18 @@ fn require_determined(camera: &Camera, cov: &Covariance, views: usize) -> Result
         } else {
             "with no bound (the data leave it free)".to_string()
         };
+        let cause = if cov.sigma > 1.0 {
+            format!(
+                "the residuals, {:.2} px (1-sigma), are far above a detector's noise, so the model may not \
+                 fit this lens (try a richer one); else the boards are (nearly) parallel or too few",
+                cov.sigma
+            )
+        } else {
+            "the boards are (nearly) parallel to each other or to the image, or too few".to_string()
+        };
         return Err(Error::degenerate(format!(
-            "the {views} views do not determine the intrinsics: {} = {:.2} {spread}; the boards are \
-             (nearly) parallel to each other or to the image, or too few: tilt the board by 20-45 degrees \
-             in different directions between views, or hold more parameters fixed",
+            "the {views} views do not determine the intrinsics: {} = {:.2} {spread}; {cause}: tilt the board \
+             by 20-45 degrees in different directions between views, or hold more parameters fixed",
             PARAMETER_NAMES[i], camera.params[i]
         )));
     }
@@ -473,20 +486,25 @@ fn require_determined(camera: &Camera, cov: &Covariance, views: usize) -> Result
 
 /// Zhang's degenerate configuration: boards all parallel to each other
 /// (every normal within [`MIN_TILT_SPREAD_DEG`] of every other) add no
-/// constraint on the focal lengths beyond the first view. It is refused
-/// wherever `fx` or `fy` is free, twice:
+/// constraint beyond the first view's two. It is refused wherever more than
+/// two intrinsics are free (`fx`, `fy` as one when tied), twice:
 ///
-/// - before the fit, from the homographies, as the normals of the boards
-///   under a nominal camera (`f = (w + h) / 2`, the principal point at the
-///   centre). Parallel planes share their vanishing line, `H^-T (0, 0, 1)`,
-///   whatever the camera, so their normals agree under any `K`; this holds
-///   when noise lets a rich lens model fit a focal length far off;
-/// - after it, from the poses: a model whose projection is not homogeneous
-///   in the distance (fisheye, double sphere) can fit a focal length from
-///   the shape of its lens curve alone.
+/// - where the closed form fails, from the homographies, as the normals of
+///   the boards under a nominal camera (`f = (w + h) / 2`, the principal
+///   point at the centre). Parallel planes share their vanishing line,
+///   `H^-T (0, 0, 1)`, whatever the camera, so their normals agree under any
+///   `K`, and noise cannot hide it as it hides the closed form's second null
+///   direction. (Not where the closed form works: a nominal `f` far below
+///   the true one shrinks the spread of tilted boards, and so does the
+///   closed form's own `K` on weakly tilted boards.);
+/// - after the fit, from the poses, for planar targets: a model whose
+///   projection is not homogeneous in the distance (fisheye, double sphere)
+///   can fit a focal length from the shape of its lens curve alone.
 fn require_not_parallel(normals: &[Vector3<f64>], par: &Parameterization, how: &str) -> Result<()> {
-    if !(par.free[0] || par.free[1]) || normals.len() < 2 {
-        return Ok(());
+    let focal = usize::from(par.free[0]) + usize::from(par.free[1]); // 1 when tied
+    let free = focal + par.free[2..5].iter().filter(|f| **f).count();
+    if focal == 0 || free <= 2 || normals.len() < 2 {
+        return Ok(()); // one view's two constraints determine two unknowns
     }
     let cos_min = MIN_TILT_SPREAD_DEG.to_radians().cos();
     let mut least = 1.0f64; // cosine of the largest angle
@@ -505,6 +523,11 @@ fn require_not_parallel(normals: &[Vector3<f64>], par: &Parameterization, how: &
         normals.len(),
         least.min(1.0).acos().to_degrees()
     )))
+}
+
+/// The boards' unit normals in the camera frame.
+fn normals_of(poses: &[Pose]) -> Vec<Vector3<f64>> {
+    poses.iter().map(|p| p.rotation().column(2).into_owned()).collect()
 }
 
 /// The boards' unit normals from their homographies under the nominal
@@ -534,14 +557,15 @@ fn require_determined_model(
     views: &[View],
     par: &Parameterization,
     cov: &Covariance,
+    limit: f64,
 ) -> Result<()> {
     let xi = parameter_index("xi")?;
-    match require_determined(camera, cov, views.len()) {
+    match require_determined(camera, cov, views.len(), limit) {
         Err(e) if camera.model == DistortionModel::DoubleSphere && par.free[xi] => {
             let mut held = par.clone();
             held.free[xi] = false;
             let cov = covariance(camera, poses, views, &held).map_err(|_| e.clone())?;
-            require_determined(camera, &cov, views.len()).map_err(|_| e)
+            require_determined(camera, &cov, views.len(), limit).map_err(|_| e)
         }
         r => r,
     }
@@ -588,6 +612,51 @@ fn focal_search_start(
     Ok((camera, poses))
 }
 
+/// Step 1: the homography of every view.
+fn homographies(views: &[View]) -> Result<Vec<Matrix3<f64>>> {
+    views.par_iter().enumerate().map(|(i, v)| fit_homography(&xy(v), &v.image, &format!("view {i}"))).collect()
+}
+
+/// After a start from the focal-length search (the closed form failed):
+/// the closed form must hold on the corners with the fitted lens
+/// distortion removed (`K` of the fit applied to their undistorted rays).
+/// Otherwise the fit rests on the lens model's shape alone: boards facing
+/// a wide-angle camera give any focal length there with a lens curve to
+/// match, and a standard deviation that looks fine.
+fn require_closed_form_without_lens(
+    camera: &Camera,
+    views: &[View],
+    image_size: [f64; 2],
+    options: &Options,
+    par: &Parameterization,
+) -> Result<()> {
+    let k = camera.intrinsics();
+    let pinhole: Option<Vec<View>> = views
+        .iter()
+        .map(|v| {
+            let image = v.image.iter().map(|m| {
+                let r = camera.unproject_ray(*m).filter(|r| r.z > 0.0)?;
+                let (x, y) = (r.x / r.z, r.y / r.z);
+                Some([k.fx * x + k.skew * y + k.cx, k.fy * y + k.cy])
+            });
+            Some(View { object: v.object.clone(), image: image.collect::<Option<_>>()? })
+        })
+        .collect();
+    let solved = pinhole
+        .ok_or_else(|| Error::degenerate("a corner has no ray"))
+        .and_then(|p| homographies(&p))
+        .and_then(|hs| intrinsics_from_homographies(&hs, image_size, &closed_form_constraints(options, par)));
+    solved.map(|_| ()).map_err(|_| {
+        Error::degenerate(format!(
+            "the {} views do not determine the intrinsics: Zhang's closed form fails on them even with the \
+             fitted lens distortion removed, so the fit (fx = {:.2}) rests on the shape of the lens model \
+             alone; tilt the board by 20-45 degrees in different directions between views",
+            views.len(),
+            k.fx
+        ))
+    })
+}
+
 /// What the closed form may assume: the held values and the tied aspect.
 fn closed_form_constraints(options: &Options, par: &Parameterization) -> Constraints {
     let fixed = |i: usize| options.fixed_value(i);
@@ -606,13 +675,12 @@ fn closed_form_constraints(options: &Options, par: &Parameterization) -> Constra
 /// put in, extrinsics per view.
 fn closed_form_start(
     views: &[View],
-    homographies: Option<Result<Vec<Matrix3<f64>>>>,
     image_size: [f64; 2],
     options: &Options,
     par: &Parameterization,
 ) -> Result<(Camera, Vec<Pose>)> {
     require_planar(views, "Zhang's closed form")?;
-    let homographies = homographies.ok_or_else(|| Error::invalid("Zhang's closed form needs the homographies"))??;
+    let homographies = homographies(views)?;
     let constraints = closed_form_constraints(options, par);
     let k = intrinsics_from_homographies(&homographies, image_size, &constraints)?;
     let mut params = [0.0; NUM_PARAMETERS];

@@ -221,7 +221,7 @@ fn weak_tilts_start_from_the_focal_search_where_the_closed_form_fails() {
     let truth = true_camera(DistortionModel::Brown5);
     let (mut failed, mut z) = (0, Vec::new());
     for seed in 0..12 {
-        let v = views(&truth, &weak_poses(6, seed, 0.05), 0.1, seed);
+        let v = views(&truth, &weak_poses(10, seed, 0.04), 0.05, seed);
         let hs: Vec<_> = v
             .iter()
             .map(|w| fit_homography(&w.object.iter().map(|x| [x.x, x.y]).collect::<Vec<_>>(), &w.image, "v").unwrap())
@@ -235,10 +235,11 @@ fn weak_tilts_start_from_the_focal_search_where_the_closed_form_fails() {
             Err(e) => assert_eq!(e.kind(), ErrorKind::Degenerate, "{}", e.message()),
         }
     }
-    // Boards tilted at most 3 degrees: the closed form fails on a quarter
-    // of these sets (B not positive definite); most of those calibrate, to
-    // within their standard deviations.
-    assert!(failed >= 2, "closed form failed on {failed} of 12");
+    // Boards tilted at most 2.3 degrees about each axis: the closed form
+    // fails on most of these sets (B not positive definite); most of those
+    // calibrate from the focal-length search, to within their standard
+    // deviations (which the fallback's 5 % limit keeps small).
+    assert!(failed >= 4, "closed form failed on {failed} of 12");
     assert!(z.len() * 2 >= failed, "{} of {failed} calibrated", z.len());
     assert!(z.iter().all(|z| z.abs() < 4.0), "{z:?}");
 }
