@@ -28,11 +28,6 @@ TURNED = [([0, 0, a], [-0.1, -0.08, z]) for a, z in ((0, 0.5), (0.5, 0.6), (1.0,
 def test_parallel_boards_are_an_error_for_every_model(model, poses):
     # Before: noisy parallel boards gave fx = 5809 (true 1000) "converged",
     # and every fisheye fit returned; the closed form only caught exact data.
-    if poses is FACING and model in ("rational8", "thin_prism12"):
-        # A known gap: where noise makes the closed form succeed on boards
-        # facing the camera (here seed 0), the rational terms can fit a far
-        # focal length to 3 % without converging (their k1..k6 undetermined).
-        pytest.skip("rational models on boards facing the camera: not always refused")
     for seed in range(3):
         img = _noisy(poses, 0.2, seed)
         with pytest.raises(camcal.DegenerateError, match="parallel|do not determine"):

@@ -16,7 +16,9 @@
 //!    step 2), and each free `fx`,
 //!    `fy`, `cx`, `cy`, `skew` must have a standard deviation of at most
 //!    [`MAX_RELATIVE_STD`] of the focal length, otherwise the result is a
-//!    [`camcal_geom::ErrorKind::Degenerate`] error, never a calibration.
+//!    [`camcal_geom::ErrorKind::Degenerate`] error, never a calibration. A
+//!    rational model that leaves one of its lens terms free is judged by
+//!    `brown5` on the same views (a witness).
 //!
 //! Zhang's closed form needs `B = K^-T K^-1` positive definite, which noise
 //! and lens distortion break when the boards are tilted little (below
@@ -433,6 +435,7 @@ pub fn calibrate(views: &[View], image_size: [f64; 2], options: &Options) -> Res
     }
     let limit = if fell_back { MAX_RELATIVE_STD_FALLBACK } else { MAX_RELATIVE_STD };
     require_determined_model(&camera, &poses, views, &par, &cov, limit)?;
+    require_witness(views, image_size, options, &cov)?;
     Ok(Calibration {
         camera,
         initial,
@@ -568,6 +571,40 @@ fn require_determined_model(
             require_determined(camera, &cov, views.len(), limit).map_err(|_| e)
         }
         r => r,
+    }
+}
+
+/// The rational models' extra terms can mimic tilts the boards do not have
+/// (boards facing the camera fit a focal length far off, to 3 %), and they
+/// are often undetermined on good sets too (a narrow lens). Where one of
+/// them is, the intrinsics are judged by a witness: `brown5` on the same
+/// views, whose Degenerate error is this fit's.
+fn require_witness(views: &[View], image_size: [f64; 2], options: &Options, cov: &Covariance) -> Result<()> {
+    let rational = matches!(options.model, DistortionModel::Rational8 | DistortionModel::ThinPrism12);
+    let loose = cov.free.iter().zip(&cov.determined).find(|(i, d)| **i >= 5 && !**d);
+    let Some((&term, _)) = loose.filter(|_| rational && cov.sigma.is_finite()) else {
+        return Ok(());
+    };
+    let witness_model = DistortionModel::Brown5;
+    let mut witness = options.clone();
+    witness.model = witness_model;
+    witness.fixed.retain(|&(i, _)| i < 5 || witness_model.estimates_param(i));
+    if let Some(g) = witness.guess.as_mut() {
+        g.model = witness_model;
+        for (i, v) in g.params.iter_mut().enumerate().skip(5) {
+            if !witness_model.estimates_param(i) {
+                *v = 0.0;
+            }
+        }
+    }
+    match calibrate(views, image_size, &witness) {
+        Err(e) if e.kind() == ErrorKind::Degenerate => Err(Error::degenerate(format!(
+            "{} leaves {} free, and brown5 on the same views says: {}",
+            options.model.name(),
+            PARAMETER_NAMES[term],
+            e.message()
+        ))),
+        _ => Ok(()),
     }
 }
 
