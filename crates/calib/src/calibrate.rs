@@ -70,7 +70,7 @@ pub const MIN_TILT_SPREAD_DEG: f64 = 3.0;
 
 /// A held aspect ratio `fx / fy` within [`MAX_ASPECT`] either way.
 fn check_aspect(a: f64) -> Result<()> {
-    if a >= 1.0 / MAX_ASPECT && a <= MAX_ASPECT {
+    if (1.0 / MAX_ASPECT..=MAX_ASPECT).contains(&a) {
         return Ok(());
     }
     Err(Error::invalid(format!("aspect ratio fx/fy must be between {} and {MAX_ASPECT}, got {a:?}", 1.0 / MAX_ASPECT)))
@@ -226,7 +226,7 @@ fn parameterization(options: &Options) -> Result<Parameterization> {
         free[i] = false;
     }
     if let (Some(fx), Some(fy)) = (options.fixed_value(0), options.fixed_value(1)) {
-        if !(fx / fy >= 1.0 / MAX_ASPECT && fx / fy <= MAX_ASPECT) {
+        if !(1.0 / MAX_ASPECT..=MAX_ASPECT).contains(&(fx / fy)) {
             return Err(Error::invalid(format!(
                 "fix: fx = {fx:?} and fy = {fy:?} give fx/fy = {:?}; it must be between {} and {MAX_ASPECT}",
                 fx / fy,
@@ -426,16 +426,8 @@ pub fn calibrate(views: &[View], image_size: [f64; 2], options: &Options) -> Res
         }
         _ => covariance(&camera, &poses, views, &par)?,
     };
-    if views.iter().all(is_planar) {
-        // (a view of a 3-D target determines K on its own)
-        require_not_parallel(&normals_of(&poses), &par, "as fitted")?;
-    }
-    if fell_back {
-        require_closed_form_without_lens(&camera, views, image_size, options, &par)?;
-    }
-    let limit = if fell_back { MAX_RELATIVE_STD_FALLBACK } else { MAX_RELATIVE_STD };
-    require_determined_model(&camera, &poses, views, &par, &cov, limit)?;
-    require_witness(views, image_size, options, &cov)?;
+    let fit = Fit { camera: &camera, poses: &poses, cov: &cov, fell_back };
+    require_determined_views(&fit, views, image_size, options, &par)?;
     Ok(Calibration {
         camera,
         initial,
@@ -448,6 +440,36 @@ pub fn calibrate(views: &[View], image_size: [f64; 2], options: &Options) -> Res
         iterations,
         stop_reason: r.stop_reason,
     })
+}
+
+/// What step 5 judges.
+struct Fit<'a> {
+    camera: &'a Camera,
+    poses: &'a [Pose],
+    cov: &'a Covariance,
+    /// The start was the focal-length search, the closed form having failed.
+    fell_back: bool,
+}
+
+/// Step 5: the views must determine the intrinsics (module docs), else a
+/// Degenerate error.
+fn require_determined_views(
+    fit: &Fit,
+    views: &[View],
+    image_size: [f64; 2],
+    options: &Options,
+    par: &Parameterization,
+) -> Result<()> {
+    if views.iter().all(is_planar) {
+        // (a view of a 3-D target determines K on its own)
+        require_not_parallel(&normals_of(fit.poses), par, "as fitted")?;
+    }
+    if fit.fell_back {
+        require_closed_form_without_lens(fit.camera, views, image_size, options, par)?;
+    }
+    let limit = if fit.fell_back { MAX_RELATIVE_STD_FALLBACK } else { MAX_RELATIVE_STD };
+    require_determined_model(fit.camera, fit.poses, views, par, fit.cov, limit)?;
+    require_witness(views, image_size, options, fit.cov)
 }
 
 /// The Degenerate error of step 5 for the first of `fx, fy, cx, cy, skew`
