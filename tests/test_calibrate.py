@@ -46,6 +46,36 @@ def test_zhang_published_table_without_distortion(shared_data):
         assert abs(g - w) <= (1e-4 if k == 1 else 0.01)
 
 
+def _wide_11x8(shared_data):
+    files = sorted((shared_data / "wide_11x8").glob("*.jpg"))
+    images = [camcal.read_image(str(f)) for f in files]
+    found = [f for f in camcal.detect_chessboards(images, (11, 8)) if f is not None]
+    return [f.object_points(1.0) for f in found], [f.corners for f in found], images[0].shape[1::-1]
+
+
+@pytest.mark.parametrize("model", ["radial3", "brown5"])
+def test_a_free_skew_fits_at_least_as_well_as_a_held_one(shared_data, model):
+    # Freeing the skew nests the held model, so its optimum cannot cost more. A closed-form start
+    # with a free skew turned wide_11x8's distortion into gamma = -160 px and stopped at RMS 3.18
+    # px (radial3), against 0.061 px with the skew held.
+    obj, img, size = _wide_11x8(shared_data)
+    held = camcal.calibrate(obj, img, size, model=model)
+    free = camcal.calibrate(obj, img, size, model=model, estimate_skew=True)
+    assert free.rms <= held.rms + 1e-6
+    assert abs(free.skew) < 4 * free.std["skew"] + 1.0
+    np.testing.assert_allclose(free.K[[0, 1, 0, 1], [0, 1, 2, 2]], held.K[[0, 1, 0, 1], [0, 1, 2, 2]], atol=2.0)
+
+
+def test_a_true_skew_is_recovered_through_strong_distortion():
+    K = K_TRUE.copy()
+    K[0, 1] = 3.0
+    dist = np.array([-0.38, 0.15, 0.0, 0.0, -0.03])
+    obj, img, _ = synthetic_views(K, dist, "radial3", n_views=12, noise=0.2, seed=4)
+    cal = camcal.calibrate(obj, img, (640, 480), model="radial3", estimate_skew=True)
+    assert abs(cal.skew - 3.0) < 4 * cal.std["skew"], (cal.skew, cal.std["skew"])
+    assert abs(cal.fx - K[0, 0]) < 4 * cal.std["fx"] and abs(cal.cx - K[0, 2]) < 4 * cal.std["cx"]
+
+
 @pytest.mark.parametrize("model", list(DIST_TRUE))
 def test_exact_correspondences_recover_every_parameter(model):
     wide = model in ("rational8", "thin_prism12")

@@ -39,7 +39,9 @@ use camcal_geom::{
 use nalgebra::{DMatrix, Matrix3, Vector3};
 use rayon::prelude::*;
 
-use crate::closed_form::{extrinsics_from_homography, intrinsics_from_homographies, views_needed, Constraints};
+use crate::closed_form::{
+    extrinsics_from_homography, intrinsics_from_homographies, require_views, views_needed, Constraints,
+};
 use crate::covariance::{covariance, covariance_from_blocks, Covariance};
 use crate::fisheye_init::fisheye_start;
 use crate::homography::{fit_homography, spread_ratio};
@@ -739,11 +741,17 @@ fn closed_form_start(
     par: &Parameterization,
 ) -> Result<(Camera, Vec<Pose>)> {
     require_planar(views, "Zhang's closed form")?;
-    let homographies = homographies(views)?;
     let constraints = closed_form_constraints(options, par);
+    require_views(views.len(), &constraints)?;
+    let homographies = homographies(views)?;
+    // The start holds the skew at 0 even where it is estimated: the closed
+    // form with a free skew turns the lens distortion into skew (wide_11x8,
+    // radial3: gamma = -160 px, and a local minimum at RMS 3.2 px), while
+    // the refinement from gamma = 0 finds it where it is.
+    let constraints = Constraints { estimate_skew: false, ..constraints };
     let k = intrinsics_from_homographies(&homographies, image_size, &constraints)?;
     let mut params = [0.0; NUM_PARAMETERS];
-    params[..5].copy_from_slice(&[k.fx, k.fy, k.cx, k.cy, if par.free[4] { k.skew } else { 0.0 }]);
+    params[..5].copy_from_slice(&[k.fx, k.fy, k.cx, k.cy, 0.0]);
     for &(i, v) in &options.fixed {
         params[i] = v;
     }

@@ -139,6 +139,20 @@ pub fn views_needed(constraints: &Constraints) -> usize {
     (basis(constraints).len() - 1).div_ceil(2)
 }
 
+/// A Degenerate error unless `views` views can determine the closed form's
+/// free unknowns under `constraints` (see [`views_needed`]).
+pub fn require_views(views: usize, constraints: &Constraints) -> Result<()> {
+    let dof = basis(constraints).len() - 1;
+    let needed = views_needed(constraints);
+    if views < needed {
+        return Err(Error::degenerate(format!(
+            "{views} view(s) cannot determine the {dof} free intrinsic unknowns of the closed form; \
+             need at least {needed} views (or hold more parameters fixed)"
+        )));
+    }
+    Ok(())
+}
+
 /// Zhang's closed-form intrinsics from the homographies of the views.
 /// `image_size` sets the normalisation `N`.
 pub fn intrinsics_from_homographies(
@@ -151,15 +165,7 @@ pub fn intrinsics_from_homographies(
     let n = Matrix3::new(scale, 0.0, -scale * centre[0], 0.0, scale, -scale * centre[1], 0.0, 0.0, 1.0);
     let skew_free = constraints.estimate_skew;
     let basis = basis(constraints);
-    let dof = basis.len() - 1;
-    let needed = views_needed(constraints);
-    if homographies.len() < needed {
-        return Err(Error::degenerate(format!(
-            "{} view(s) cannot determine the {dof} free intrinsic unknowns of the closed form; \
-             need at least {needed} views (or hold more parameters fixed)",
-            homographies.len()
-        )));
-    }
+    require_views(homographies.len(), constraints)?;
     let rows = 2 * homographies.len();
     let mut v = DMatrix::<f64>::zeros(rows.max(basis.len()), basis.len());
     for (k, h) in homographies.iter().enumerate() {
