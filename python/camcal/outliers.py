@@ -24,7 +24,7 @@ import numpy as np
 
 from ._arrays import as_count
 from .errors import InvalidInputError
-from .geometry import project_points
+from .geometry import project_points, rodrigues
 
 __all__ = ["reject_outliers", "threshold_factor", "robust_sigma", "OutlierReport"]
 
@@ -130,10 +130,26 @@ def edge_hint(removed, image_size, model: str) -> str:
             "--model rational8 or fisheye4 (--model auto compares them)")
 
 
-def _residuals(obj, img, rvec, tvec, K, dist, model):
-    uv = project_points(obj, rvec, tvec, K, dist, model=model)
-    r = np.linalg.norm(img - uv, axis=1)
-    return np.where(np.isfinite(r), r, np.inf)
+def _residuals(obj, img, cal, views):
+    """Reprojection error norms (px) of every corner of the input views
+    ``views`` (``cal``'s views, in its order): {view: norms}, ``inf`` where
+    a corner does not project. One projection of all the corners, in the
+    camera frame (``R_j X + t_j``)."""
+    cam = [obj[i] @ rodrigues(cal.rvecs[j]).T + np.asarray(cal.tvecs[j], dtype=float).reshape(1, 3)
+           for j, i in enumerate(views)]
+    uv = project_points(np.concatenate(cam), np.zeros(3), np.zeros(3), cal.K, cal.dist, model=cal.model)
+    r = np.linalg.norm(np.concatenate([img[i] for i in views]) - uv, axis=1)
+    r = np.where(np.isfinite(r), r, np.inf)
+    return dict(zip(views, np.split(r, np.cumsum([len(img[i]) for i in views])[:-1])))
+
+
+def _warm(calibrate_kwargs, start):
+    """``calibrate_kwargs`` with ``start`` (a Calibration, or None) as the
+    starting camera. (A tied aspect ratio stays: ``True`` takes the guess's
+    ``fx / fy``, which is the 1 that ``start`` held.)"""
+    if start is None:
+        return calibrate_kwargs
+    return dict(calibrate_kwargs, intrinsics_guess=start.K, dist_guess=start.dist)
 
 
 def reject_outliers(object_points, image_points, image_size, *, alpha: float = 1e-3, k: float | None = None,
@@ -212,18 +228,21 @@ def reject_outliers(object_points, image_points, image_size, *, alpha: float = 1
     dropped = {i: {"view": i, "reason": f"only {len(img[i])} corners (need {MIN_CORNERS})",
                    "rejected": 0, "corners": len(img[i])} for i in range(len(img)) if not active[i]}
 
-    def solve():
+    def solve(start=None):
         views = [i for i in range(len(img)) if active[i]]
         cal = calibrate([obj[i][masks[i]] for i in views], [img[i][masks[i]] for i in views], image_size,
-                        **calibrate_kwargs)
+                        **_warm(calibrate_kwargs, start))
         return cal, views
 
     cal, views = solve()
+    # The re-solves start from the previous solution (camcal's solver only, and only where the caller
+    # gave no start of its own): a few corners less move the optimum little, and a warm start
+    # saves the closed form and most of the iterations (gopro_wide: 5 ms instead of 8 a solve).
+    warm = solver is None and calibrate_kwargs.get("intrinsics_guess") is None
     sigma = thr = math.nan
     it = 0
     for it in range(1, int(max_iterations) + 1):
-        res = {i: _residuals(obj[i], img[i], cal.rvecs[j], cal.tvecs[j], cal.K, cal.dist, cal.model)
-               for j, i in enumerate(views)}
+        res = _residuals(obj, img, cal, views)
         inlier_res = np.concatenate([np.asarray(cal.residuals[j]).reshape(-1) for j in range(len(views))])
         sigma = max(robust_sigma(inlier_res), float(min_sigma))
         thr = kk * sigma
@@ -244,13 +263,12 @@ def reject_outliers(object_points, image_points, image_size, *, alpha: float = 1
         if sum(active) < 3:
             raise InvalidInputError(f"outlier rejection left {sum(active)} usable views; the data are too "
                                     "inconsistent to calibrate (check the pattern size and the detections)")
-        cal, views = solve()
+        cal, views = solve(cal if warm else None)
     # final residual norms of every input corner, for the report
     report = OutlierReport(sigma_robust=float(sigma), k=float(kk), threshold=float(thr), iterations=it,
                            n_points=n_total, kept_views=list(views),
                            dropped_views=[dropped[i] for i in sorted(dropped)])
-    final = {i: _residuals(obj[i], img[i], cal.rvecs[j], cal.tvecs[j], cal.K, cal.dist, cal.model)
-             for j, i in enumerate(views)}
+    final = _residuals(obj, img, cal, views)
     for i in range(len(img)):
         if not active[i]:
             continue
