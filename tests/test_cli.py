@@ -348,6 +348,22 @@ def test_photos_of_another_size_are_left_out_by_name(tmp_path, capsys):
     assert code == 3 and "as many photos are" in err and "one folder per size" in err
 
 
+def test_a_photo_saved_twice_is_named(tmp_path, capsys):
+    # The same shot as PNG and as JPEG: not byte-identical, so both are read; the guidance names the pair.
+    cv2 = pytest.importorskip("cv2")
+    src = needs_data("boofcv_sony_chess")
+    photos = sorted(src.glob("*.jpg"))[:8]
+    for f in photos:
+        shutil.copy(f, tmp_path / f.name)
+    cv2.imwrite(str(tmp_path / "again.png"), cv2.imread(str(photos[3])))
+    code = main(["calibrate", str(tmp_path), "--pattern", "4x6", "--square", "30mm", "--fix", "k3=0",
+                 "-o", str(tmp_path / "c.json")])
+    out = capsys.readouterr().err  # the warnings
+    assert code == 0
+    assert "1 pair of views shows the board in the same pose" in out and f"again.png and {photos[3].name}" in out
+    assert "repeated" in io.load(tmp_path / "c.json").meta["guidance"]["codes"]
+
+
 def test_calibrate_flow_too_few_views(tmp_path, cv2_api, capsys):
     src = needs_data("boofcv_sony_chess")
     for f in sorted(src.glob("*.jpg"))[:2]:

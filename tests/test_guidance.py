@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 import camcal
-from camcal.guidance import MIN_TILT_DEG, observability
-from judge_sets import SIZE, good_set, good_targets, make_set, rendered_views
+from camcal.guidance import MIN_TILT_DEG, observability, repeated_poses
+from judge_sets import DIST_TRUE, K_TRUE, SIZE, good_set, good_targets, make_set, rendered_views
 
 
 def codes(cal):
@@ -110,6 +110,32 @@ def test_weak_term_alone_asks_for_no_new_views():
     assert codes(cal) == ["weak_term"]  # well captured: nothing to add, a term to hold
     assert codes(camcal.calibrate(data["object_points"], data["image_points"], data["image_size"],
                                   fix={"k3": 0.0})) == []
+
+
+def _shot_again(obj, img, poses, i, shift=(0.0, 0.0, 0.0), seed=5):
+    """The set with view ``i`` taken once more (new 0.2 px noise), the board
+    moved by ``shift`` (m) between the shots."""
+    r, t = poses[i]
+    q = camcal.project_points(obj[i], r, np.asarray(t) + shift, K_TRUE, DIST_TRUE)
+    return obj + [obj[i]], img + [q + 0.2 * np.random.default_rng(seed).standard_normal(q.shape)]
+
+
+def test_a_pose_taken_twice_is_named_and_asks_for_no_new_views():
+    obj, img, poses = good_set()
+    obj2, img2 = _shot_again(obj, img, poses, 2)
+    cal = camcal.calibrate(obj2, img2, SIZE, model="brown5")
+    (i, j, moved), = repeated_poses(cal)
+    assert (i, j) == (2, len(obj)) and moved < 0.1             # the same pose to the fit's noise
+    w = camcal.capture_guidance(cal, store=False)
+    assert [x.code for x in w] == ["repeated"]                 # the remedy is to drop one: no next_views
+    assert "1 pair of views shows the board in the same pose" in w[0].message
+    assert f"view 2 and view {len(obj)}" in w[0].message
+    cal.meta["files"] = [f"/photos/v{k:02d}.png" for k in range(len(obj2))]
+    assert f"v02.png and v{len(obj):02d}.png" in camcal.capture_guidance(cal, store=False)[0].message
+    # moved by 4 mm at 0.5 m (about 6.5 px): another pose, however alike
+    obj3, img3 = _shot_again(obj, img, poses, 2, shift=(0.004, 0.0, 0.0))
+    far = camcal.calibrate(obj3, img3, SIZE, model="brown5")
+    assert repeated_poses(far) == [] and codes(far) == []
 
 
 def test_guidance_in_cli_warnings_survive_save(tmp_path):

@@ -31,16 +31,24 @@ failures and says, in plain words, what is wrong and what to do:
     distortion coefficients of the rational model are always strongly
     correlated with each other, and so are the double sphere's fx, fy, xi
     and alpha; that alone is not a problem and is not reported.)
+``repeated``
+    Two views show the board in the same pose: between them it moves less
+    than :data:`MAX_REPEAT_PX` (RMS over the first view's corners, through
+    ``K`` without distortion), as in a burst or a video with the board held
+    still. A repeat adds no geometry, but the errors its shots share count
+    twice, so the standard deviations come out too small. (Not a capture
+    problem new views solve: no ``next_views`` for it alone.)
 ``next_views``
     Where in the image and at what tilt to take the next views (given
     whenever another warning is, but for the ones new views cannot change:
-    ``weak_term`` and the double sphere at xi = 0).
+    ``weak_term``, ``repeated`` and the double sphere at xi = 0).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import PurePath
 
 import numpy as np
 
@@ -50,7 +58,7 @@ from .uncertainty import covered_polygon, polygon_area
 
 __all__ = ["capture_guidance", "GuidanceWarning", "Warning", "observability", "MIN_TILT_DEG", "MIN_VIEWS",
            "MAX_RELATIVE_STD", "MAX_CORRELATION", "MAX_CORRELATION_FXFY", "MIN_COVERED_FRACTION", "LAST_TERMS",
-           "MAX_TERM_CORRELATION"]
+           "MAX_TERM_CORRELATION", "MAX_REPEAT_PX"]
 
 #: A view tilted less than this (board normal against the optical axis) does
 #: not separate focal length from distance.
@@ -83,6 +91,10 @@ MIN_COVERED_FRACTION = 0.6
 MIN_CELL_CORNERS = 8
 MIN_CELL_SHARE = 0.01
 
+#: Two views whose board moves less than this between them (px RMS) are one
+#: pose taken twice.
+MAX_REPEAT_PX = 1.0
+
 _CELL_NAMES = [["top-left", "top", "top-right"], ["left", "centre", "right"],
                ["bottom-left", "bottom", "bottom-right"]]
 _CORE = ("fx", "fy", "cx", "cy", "skew")
@@ -91,7 +103,7 @@ _CORE = ("fx", "fy", "cx", "cy", "skew")
 @dataclass(frozen=True)
 class GuidanceWarning:
     """One finding: ``code`` (``tilt``, ``coverage``, ``few_views``,
-    ``undetermined``, ``weak_term``, ``correlated``, ``next_views``) and a plain-language
+    ``undetermined``, ``weak_term``, ``repeated``, ``correlated``, ``next_views``) and a plain-language
     ``message``, as :func:`capture_guidance` returns them.
 
     Examples
@@ -149,6 +161,29 @@ def observability(calibration: Calibration) -> dict:
             corr = cov / np.outer(d, d)
     return {"tilts_deg": tilts, "tilt_x_deg": tilt_x, "tilt_y_deg": tilt_y, "cells": cells,
             "covered_fraction": float(frac), "correlation": corr, "correlation_names": names}
+
+
+def repeated_poses(calibration: Calibration) -> list[tuple[int, int, float]]:
+    """``(i, j, moved)`` for the views ``i < j`` whose board moves ``moved <
+    MAX_REPEAT_PX`` px between them: view ``i``'s target points under both
+    poses, through ``K`` without distortion, RMS of the difference."""
+    c = calibration
+    rv = np.asarray(c.rvecs, dtype=float).reshape(-1, 3)
+    tv = np.asarray(c.tvecs, dtype=float).reshape(-1, 3)
+    obj = list(c.object_points or [])
+    if len(rv) < 2 or len(obj) != len(rv) or len(tv) != len(rv):
+        return []
+    R = np.asarray(rodrigues(rv)).reshape(-1, 3, 3)
+    J = np.asarray(c.K, dtype=float)[:2, :2]                    # normalised -> pixel offsets
+    out = []
+    for i in range(len(rv) - 1):
+        X = np.asarray(obj[i], dtype=float).reshape(-1, 3)
+        cam = np.einsum("vab,nb->vna", R[i:], X) + tv[i:, None, :]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            xy = cam[..., :2] / cam[..., 2:3]
+            moved = np.sqrt(np.mean(np.sum(((xy[1:] - xy[0]) @ J.T) ** 2, axis=-1), axis=-1))
+        out += [(i, i + 1 + int(k), float(moved[k])) for k in np.flatnonzero(moved < MAX_REPEAT_PX)]
+    return out
 
 
 def _join(items):
@@ -271,6 +306,20 @@ def capture_guidance(calibration: Calibration, *, store: bool = True) -> list[Gu
                 f"from 0, and free it trades off with {before} (correlation {r:+.2f}); hold it for a steadier "
                 f"{before} (--model {c.model} --fix {term}=0)"))
             out.append(model_only[-1])
+    repeats = repeated_poses(c)
+    if repeats:
+        files = list((c.meta or {}).get("files") or [])
+        label = (lambda i: PurePath(files[i]).name) if len(files) == n_views else (lambda i: f"view {i}")
+        listed = [f"{label(i)} and {label(j)} ({moved:.2g} px)" for i, j, moved in repeats[:3]]
+        more = f", and {len(repeats) - 3} more pairs" if len(repeats) > 3 else ""
+        model_only.append(GuidanceWarning(
+            "repeated",
+            f"{len(repeats)} pair{'s' if len(repeats) > 1 else ''} of views show{'' if len(repeats) > 1 else 's'} "
+            f"the board in the same pose (it "
+            f"moves less than {MAX_REPEAT_PX:g} px between them: {'; '.join(listed)}{more}): a repeated pose adds "
+            "no geometry, but the errors its shots share count twice, so the standard deviations come out too "
+            "small; move the board between shots, or drop one view of each pair"))
+        out.append(model_only[-1])
     if pairs:
         pairs = [f"{a}-{b} {r:+.3f}" for a, b, r in pairs]
         out.append(GuidanceWarning(

@@ -151,6 +151,8 @@ def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None):
     hint = (meta.get("outliers") or {}).get("hint")
     if hint and selection is None:  # auto has compared the models already
         meta["warnings"] = list(meta.get("warnings") or []) + [hint]
+    if names is not None:
+        meta["files"] = [str(names[i]) for i in kept]  # for the guidance's messages; the CLI sets the paths
     calib.meta = meta
     capture_guidance(calib)
     misfit = _misfit_warning(calib, auto=selection is not None)
