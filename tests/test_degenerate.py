@@ -146,3 +146,21 @@ def test_boards_facing_a_wide_angle_lens_are_refused_for_pinhole_models():
         for model in ("radial3", "brown5"):
             with pytest.raises(camcal.DegenerateError):
                 camcal.calibrate([board] * len(img), img, SIZE, model=model)
+
+
+@pytest.mark.parametrize("model", MODELS + ("auto",))
+def test_shifted_copies_of_one_photo_are_an_error_for_every_model(shared_data, model):
+    # Five copies of one Sony photo, shifted by a few pixels (a camera turned by a fraction of a degree): one
+    # board pose. fisheye4 and double_sphere fitted them (fx 692 +- 4, the poses tilted 6.7 degrees apart by
+    # the lens curve) and --model auto chose fisheye4.
+    cv2 = pytest.importorskip("cv2")
+    photo = cv2.imread(str(shared_data / "boofcv_sony_chess" / "frame10.jpg"), cv2.IMREAD_GRAYSCALE)
+    shifts = [(0, 0), (4, 1), (-3, 2), (2, -4), (-1, -2)]
+    images = [cv2.warpAffine(photo, np.float64([[1, 0, dx], [0, 1, dy]]), photo.shape[::-1]) for dx, dy in shifts]
+    found = camcal.detect_chessboards(images, (4, 6))
+    obj, img = [f.object_points(30.0) for f in found], [f.corners for f in found]
+    with pytest.raises(camcal.DegenerateError, match="all parallel"):
+        if model == "auto":
+            camcal.select_model(obj, img, photo.shape[::-1])
+        else:
+            camcal.calibrate(obj, img, photo.shape[::-1], model=model)

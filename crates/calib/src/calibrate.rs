@@ -4,7 +4,9 @@
 //!
 //! 1. a homography per view ([`crate::homography`], planar targets on `Z = 0`);
 //! 2. closed-form intrinsics from `V b = 0` and the extrinsics of each view
-//!    ([`crate::closed_form`]), with held parameters put in;
+//!    ([`crate::closed_form`]), with held parameters put in and the skew
+//!    at 0 (freed by the refinement: a free skew in the closed form takes
+//!    up the lens distortion);
 //! 3. maximum-likelihood refinement of everything by sparse
 //!    Levenberg-Marquardt ([`crate::refine`]); for the models beyond
 //!    Brown-Conrady (rational, thin prism, fisheye) first with the lens
@@ -12,8 +14,9 @@
 //!    model;
 //! 4. residuals, RMS and the covariance of the estimate ([`crate::covariance`]);
 //! 5. the checks that the views determine the intrinsics: not all boards
-//!    parallel ([`MIN_TILT_SPREAD_DEG`], also from the homographies before
-//!    step 2), and each free `fx`,
+//!    parallel ([`MIN_TILT_SPREAD_DEG`]; also from the homographies where
+//!    the closed form fails and before the fisheye models' start), and each
+//!    free `fx`,
 //!    `fy`, `cx`, `cy`, `skew` must have a standard deviation of at most
 //!    [`MAX_RELATIVE_STD`] of the focal length, otherwise the result is a
 //!    [`camcal_geom::ErrorKind::Degenerate`] error, never a calibration. A
@@ -370,7 +373,15 @@ pub fn calibrate(views: &[View], image_size: [f64; 2], options: &Options) -> Res
             }
             start => start?,
         },
-        None => focal_search_start(views, image_size, options, &par)?,
+        None => {
+            // As where the closed form fails: the fisheye models' fits can
+            // tilt parallel boards apart (5 shifted copies of one photo:
+            // 1.7 degrees here, 6.7 as fitted by fisheye4).
+            if let Ok(hs) = homographies(views) {
+                require_not_parallel(&nominal_normals(&hs, image_size), &par, "from the homographies")?;
+            }
+            focal_search_start(views, image_size, options, &par)?
+        }
     };
     // Stage 1: radial k1, k2 only, for a robust start of the larger models
     // (those with terms beyond Brown-Conrady's, and the fisheye models).
@@ -516,7 +527,8 @@ fn require_determined(camera: &Camera, cov: &Covariance, views: usize, limit: f6
 /// constraint beyond the first view's two. It is refused wherever more than
 /// two intrinsics are free (`fx`, `fy` as one when tied), twice:
 ///
-/// - where the closed form fails, from the homographies, as the normals of
+/// - where the closed form fails, and before the fisheye models' start
+///   (they have no closed form), from the homographies, as the normals of
 ///   the boards under a nominal camera (`f = (w + h) / 2`, the principal
 ///   point at the centre). Parallel planes share their vanishing line,
 ///   `H^-T (0, 0, 1)`, whatever the camera, so their normals agree under any
@@ -526,7 +538,8 @@ fn require_determined(camera: &Camera, cov: &Covariance, views: usize, limit: f6
 ///   closed form's own `K` on weakly tilted boards.);
 /// - after the fit, from the poses, for planar targets: a model whose
 ///   projection is not homogeneous in the distance (fisheye, double sphere)
-///   can fit a focal length from the shape of its lens curve alone.
+///   can fit a focal length from the shape of its lens curve alone. (Not
+///   instead of the first: such a fit can also tilt parallel boards apart.)
 fn require_not_parallel(normals: &[Vector3<f64>], par: &Parameterization, how: &str) -> Result<()> {
     let focal = usize::from(par.free[0]) + usize::from(par.free[1]); // 1 when tied
     let free = focal + par.free[2..5].iter().filter(|f| **f).count();

@@ -58,7 +58,7 @@ pub struct Covariance {
 }
 
 /// Computes the covariance at a solution: from the Gram blocks, or, where
-/// they are ill-conditioned ([`crate::refine::ill_conditioned`]), from the
+/// they are ill-conditioned (`refine::ill_conditioned`), from the
 /// views' QR factors.
 pub fn covariance(camera: &Camera, poses: &[Pose], views: &[View], par: &Parameterization) -> Result<Covariance> {
     let blocks_of = |root: bool| -> Result<Vec<Blocks>> {

@@ -1,7 +1,7 @@
 //! A starting point for the fisheye models, where Zhang's closed form (a
 //! pinhole assumption) does not apply, and for the pinhole models where the
 //! closed form fails (boards tilted too little for `B` to come out positive
-//! definite; [`crate::calibrate`]).
+//! definite; [`crate::calibrate()`]).
 //!
 //! # Method
 //!

@@ -237,7 +237,7 @@ impl Camera {
 
     /// The ray `(x, y, 1)` of a pixel (undistorted normalised coordinates),
     /// `None` outside the model's valid region (see
-    /// [`undistort`](crate::distortion::undistort)) or, for the fisheye
+    /// [`undistort`]) or, for the fisheye
     /// models, beyond 90 degrees from the axis.
     pub fn unproject(&self, uv: [f64; 2]) -> Option<Vector3<f64>> {
         let r = self.unproject_ray(uv)?;
