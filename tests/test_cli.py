@@ -349,17 +349,21 @@ def test_photos_of_another_size_are_left_out_by_name(tmp_path, capsys):
 
 
 def test_a_photo_saved_twice_is_named(tmp_path, capsys):
-    # The same shot as PNG and as JPEG: not byte-identical, so both are read; the guidance names the pair.
+    # The same shot as JPEG, PNG and TIFF: not byte-identical, so all are read. The same corners: one is
+    # skipped, by name; corners that differ by rounding: the guidance names the pair.
     cv2 = pytest.importorskip("cv2")
     src = needs_data("boofcv_sony_chess")
     photos = sorted(src.glob("*.jpg"))[:8]
     for f in photos:
         shutil.copy(f, tmp_path / f.name)
-    cv2.imwrite(str(tmp_path / "again.png"), cv2.imread(str(photos[3])))
+    cv2.imwrite(str(tmp_path / "again.png"), cv2.imread(str(photos[3])))  # colour: gray differs by rounding
+    cv2.imwrite(str(tmp_path / "again.tif"), cv2.imread(str(tmp_path / "again.png")))  # the same pixels
     code = main(["calibrate", str(tmp_path), "--pattern", "4x6", "--square", "30mm", "--fix", "k3=0",
                  "-o", str(tmp_path / "c.json")])
     out = capsys.readouterr().err  # the warnings
     assert code == 0
+    assert "skipping again.tif: the same corners as again.png (the same photo in another file)" in out
+    assert len(io.load(tmp_path / "c.json").rvecs) == 9
     assert "1 pair of views shows the board in the same pose" in out and f"again.png and {photos[3].name}" in out
     assert "repeated" in io.load(tmp_path / "c.json").meta["guidance"]["codes"]
 
@@ -387,6 +391,20 @@ def test_wrong_pattern_names_the_pattern_in_the_photos(tmp_path, capsys):
            "try --pattern 6x4" in err
     assert main(["detect", str(src), "--pattern", "5x7"]) == 1  # the squares counted: shown in their orientation
     assert "warning: the photos show a board of 4x6 inner corners, not 5x7: try --pattern 4x6" in capsys.readouterr().err
+
+
+def test_too_few_boards_among_photos_of_another_board_asks_for_photos_not_a_pattern(tmp_path, capsys):
+    # Two Sony photos (4x6) and two GoPro photos (8x6): the pattern is right where it was found; the
+    # other photos show another board (and camera), which --pattern 6x8 would calibrate instead.
+    for name, n in (("boofcv_sony_chess", 2), ("gopro_wide", 2)):
+        for f in sorted(needs_data(name).glob("*.jpg"))[:n]:
+            shutil.copy(f, tmp_path / f.name)
+    code = main(["calibrate", str(tmp_path), "--pattern", "4x6", "--square", "30mm", "-o", str(tmp_path / "c.json")])
+    err = capsys.readouterr().err
+    assert code == 1 and not (tmp_path / "c.json").exists()
+    assert "board found in 2 of 4 images; need at least 3: add photos of this 4x6 board (the photos without it " \
+           "show a board of 6x8 inner corners: another target" in err
+    assert "try --pattern" not in err
 
 
 def test_calibrate_flow_all_unreadable(tmp_path, cv2_api, capsys):

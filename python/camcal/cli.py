@@ -599,11 +599,14 @@ def _too_few(n_found: int, n_total: int, pattern, seen=None) -> CliError:
     if n_found == n_total:
         return CliError(f"board found in {n_found} of {n_total} images; need at least {MIN_VIEWS}: add photos of "
                         "the board at other positions and tilts (8 or more give a reliable calibration)")
-    if seen is not None:
-        which = "the photos" if n_found == 0 else "the photos without it"
-        return CliError(f"board found in {n_found} of {n_total} images; need at least {MIN_VIEWS}: {which} show "
+    if seen is not None and n_found == 0:
+        return CliError(f"board found in {n_found} of {n_total} images; need at least {MIN_VIEWS}: the photos show "
                         f"a board of {seen[0]}x{seen[1]} inner corners, not {c}x{r}: try --pattern "
                         f"{seen[0]}x{seen[1]}")
+    if seen is not None:  # the pattern is right where it was found: other photos, of another board
+        return CliError(f"board found in {n_found} of {n_total} images; need at least {MIN_VIEWS}: add photos of "
+                        f"this {c}x{r} board (the photos without it show a board of {seen[0]}x{seen[1]} inner "
+                        "corners: another target, perhaps another camera; calibrate with one board at a time)")
     hint = f" (a board of {c}x{r} squares is --pattern {c - 1}x{r - 1})" if min(c, r) > 2 else ""
     return CliError(f"board found in {n_found} of {n_total} images; need at least {MIN_VIEWS}: check --pattern, "
                     f"which counts inner corners{hint}, lighting, focus")
@@ -630,6 +633,26 @@ def _one_size(used):
     odd = [(f, f"image size {sz[0]}x{sz[1]} differs from the other photos' {common[0]}x{common[1]}")
            for (f, _), sz in zip(used, sizes) if tuple(sz) != common]
     return keep, odd
+
+
+def _one_shot_each(used):
+    """The views whose corners differ from every earlier view's, and (file,
+    reason) for the others: the same shot in another file (PNG and TIFF of
+    one photo; byte-identical files are caught by name earlier). A repeated
+    view adds nothing but makes the uncertainties look smaller, and
+    ``calibrate`` refuses one."""
+    import numpy as np
+
+    keep, again, first = [], [], {}
+    for f, d in used:
+        key = np.ascontiguousarray(np.asarray(d.corners, dtype=float)).tobytes()
+        if key in first:
+            again.append((f, f"the same corners as {Path(first[key]).name} (the same photo in another file); "
+                             "each photo is used once"))
+        else:
+            first[key] = f
+            keep.append((f, d))
+    return keep, again
 
 
 def _fmt(x: float, digits: int = 6) -> str:
@@ -709,9 +732,10 @@ def cmd_calibrate(args, out: Output) -> int:
     if unreadable == len(files):
         raise CliError(f"none of the {len(files)} images could be read (first: {rejected[0][1]})", EXIT_INPUT)
     used, odd = _one_size(used)
-    for f, reason in odd:
+    used, again = _one_shot_each(used)
+    for f, reason in odd + again:
         out.warn(f"skipping {Path(f).name}: {reason}")
-    rejected += odd
+    rejected += odd + again
     if odd and len(used) < MIN_VIEWS:
         w, h = used[0][1].image_size
         raise CliError(f"the board was found in {len(used)} photos of {w}x{h} and {len(odd)} of other sizes; need at "
