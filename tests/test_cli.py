@@ -313,7 +313,8 @@ def test_image_too_small_for_the_pattern_is_skipped(tmp_path, capsys):
     assert "give a .json name" in capsys.readouterr().err and not (tmp_path / "c.yaml").exists()
     assert main(["detect", str(tmp_path / "icon.png"), "--pattern", "4x6"]) == 2  # a usage error
     err = capsys.readouterr().err
-    assert err.startswith("camcal: error: --pattern 4x6: ") and "icon.png: pattern (4, 6) cannot fit" in err
+    assert err.startswith("camcal: error: detect: --pattern 4x6: ") and "icon.png: pattern (4, 6) cannot fit" in err
+    assert err.endswith(" (see camcal detect --help)\n")  # as every usage error
 
 
 def test_photos_of_another_size_are_left_out_by_name(tmp_path, capsys):

@@ -82,6 +82,9 @@ def test_fix_values_are_checked_before_any_work(tmp_path, capsys):
         assert _calibrate(tmp_path, "-o", out, *extra) == EXIT_USAGE, extra
         captured = capsys.readouterr()
         assert message in captured.err and "detecting" not in captured.out
+        # one line, in the shape of argparse's own usage errors: the subcommand, and where its help is
+        assert captured.err.startswith("camcal: error: calibrate: --fix ") and captured.err.count("\n") == 1
+        assert captured.err.endswith(" (see camcal calibrate --help)\n")
     with pytest.raises(argparse.ArgumentTypeError, match="given twice"):
         parse_fix("k3=0,k3=1")
     with pytest.raises(argparse.ArgumentTypeError, match="given twice"):

@@ -1443,6 +1443,9 @@ def _run_command(args, out: Output) -> int:
         if isinstance(exc, FileExistsError):  # the library's message also names the keyword
             message = message.replace(" (force=True)", "")
         message = message.replace(" or pass format='camcal'|'opencv'|'ros'", "")  # an io keyword, not an option
+        command = getattr(args, "command", None)
+        if code == EXIT_USAGE and command:  # as argparse's own usage errors
+            message = f"{command}: {message} (see camcal {command} --help)"
         out.error(message)
         return code
 
