@@ -192,3 +192,20 @@ def test_calibrate_warns_when_the_residuals_keep_a_pattern():
     assert wrong.meta["structure"]["rms_px"] >= MISFIT_MIN_PX
     right = camcal.calibrate(*args, model="brown5")
     assert _misfit_warning(right, auto=False) == "" and "structure" not in right.meta
+
+
+@pytest.mark.parametrize("ratio, limit, shown", [(6.43, 1.25, "6.4 times their noise (0.300 px RMS, binned over the "
+                                                  "image; noise alone explains up to 1.25 times)"),
+                                                 (1.3012, 1.2987, "1.301 times their noise (0.300 px RMS, binned over "
+                                                  "the image; noise alone explains up to 1.299 times)")])
+def test_the_misfit_warning_shows_the_ratio_above_its_limit(monkeypatch, ratio, limit, shown):
+    # "1.3 times their noise ... noise alone explains up to 1.30 times" read as a contradiction
+    from camcal import crossval, judge
+
+    monkeypatch.setattr(crossval, "residual_structure", lambda c: {"ratio": ratio, "limit": limit, "rms_px": 0.3})
+    monkeypatch.setattr(crossval, "misfit", lambda st: True)
+
+    class Cal:
+        meta = {}
+
+    assert shown in judge._misfit_warning(Cal(), auto=False)

@@ -21,7 +21,10 @@ def test_demo_recovers_the_known_camera(tmp_path):
     report = (tmp_path / "report.html").read_text()
     assert len(report) > 10_000
     # The report shows the comparison with the truth, as the terminal does.
-    assert "<h2>Recovered against the truth</h2>" in report and f"{got['fx']:.6g}" in report
+    # fx to its standard deviation's second digit (1050.004 +- 0.05, not the 6 digits of 1050.00)
+    fx = f"{got['fx']:.{1 - int(np.floor(np.log10(cal.std['fx'])))}f}"
+    assert "<h2>Recovered against the truth</h2>" in report and f"<td class='num'>{fx}</td>" in report
+    assert f" {fx} " in next(line for line in demo.compare(cal).splitlines() if line.strip().startswith("fx"))
     assert demo.compare(cal).splitlines()[-1].split("(")[1] in report  # "worst |z| = ..."
     assert len(list((tmp_path / "images").glob("*.png"))) == 14
     assert cal.rms < 0.1

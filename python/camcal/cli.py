@@ -1247,7 +1247,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fix", type=parse_fix, action="append", metavar="NAME=VALUE,...",
                    help="hold parameters at values, e.g. k3=0,p1=0,p2=0 (repeatable)")
     p.add_argument("--estimate-skew", action="store_true", help="estimate the skew (default: skew = 0)")
-    p.add_argument("--fix-aspect-ratio", action="store_true", help="hold fx/fy at its initial value")
+    p.add_argument("--fix-aspect-ratio", action="store_true", help="hold fx = fy (square pixels)")
     p.add_argument("--allow-partial", action="store_true", help="use boards that are only partly visible")
     p.add_argument("-o", "--output", default="camera.json", metavar="FILE",
                    help="camera model: .json (camcal), .yaml (OpenCV), *ros*.yaml (ROS); default camera.json")

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from .board import write_png
+from .report import fmt_estimate
 from .synth import DEMO_CAMERA, render_dataset
 
 PATTERN = (9, 6)
@@ -81,7 +82,7 @@ def compare(cal) -> str:
     standard deviations."""
     rows = _truth_rows(cal)
     lines = ["recovered against true camera:", f"  {'':4} {'true':>12} {'recovered':>12} {'std':>10} {'z':>6}"]
-    lines += [f"  {name:4} {t:12.6g} {g:12.6g} {s:10.3g} {z:6.2f}" for name, t, g, s, z in rows]
+    lines += [f"  {name:4} {t:12.6g} {fmt_estimate(g, s):>12} {s:10.3g} {z:6.2f}" for name, t, g, s, z in rows]
     worst = _worst(rows)
     verdict = "within" if worst <= 3 else "NOT within"
     lines.append(f"every parameter is {verdict} 3 standard deviations of the truth (worst |z| = {worst:.2f})")
@@ -97,7 +98,7 @@ def truth_section(ctx) -> str:
     high = " class='hi'"
     body = "".join(
         f"<tr{high if np.isfinite(z) and abs(z) > 3 else ''}><td>{html.escape(name)}</td>"
-        f"<td class='num'>{t:.6g}</td><td class='num'>{g:.6g}</td><td class='num'>{s:.3g}</td>"
+        f"<td class='num'>{t:.6g}</td><td class='num'>{fmt_estimate(g, s)}</td><td class='num'>{s:.3g}</td>"
         f"<td class='num'>{f'{z:+.2f}' if np.isfinite(z) else '—'}</td></tr>" for name, t, g, s, z in rows)
     worst = _worst(rows)
     verdict = "within" if worst <= 3 else "NOT within"

@@ -186,8 +186,12 @@ def _misfit_warning(calib, *, auto: bool) -> str:
     size = st["rms_px"]
     calib.meta["structure"] = {"ratio": float(st["ratio"]), "limit": float(st["limit"]), "rms_px": size}
     compare = ("the table above compared the models" if auto else "--model auto compares the models")
-    return (f"the residuals have a pattern {st['ratio']:.1f} times their noise ({size:.3f} px RMS, binned over "
-            f"the image; noise alone explains up to {st['limit']:.2f} times): {MISFIT_CAUSES}, so the standard "
+    ratio, limit = float(st["ratio"]), float(st["limit"])
+    d = 1  # digits of the ratio: as many as show it above the limit
+    while d < 6 and float(f"{ratio:.{d}f}") <= float(f"{limit:.{max(2, d)}f}"):
+        d += 1
+    return (f"the residuals have a pattern {ratio:.{d}f} times their noise ({size:.3f} px RMS, binned over "
+            f"the image; noise alone explains up to {limit:.{max(2, d)}f} times): {MISFIT_CAUSES}, so the standard "
             f"deviations, which assume it does, are too small; {compare}, and if richer ones leave the same "
             "pattern, check the board's flatness and the detections (camcal detect --draw)")
 

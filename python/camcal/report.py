@@ -251,6 +251,23 @@ def _fmt(x, digits: int = 4) -> str:
     return f"{x:.{digits}g}"
 
 
+def fmt_estimate(x, std, digits: int = 6) -> str:
+    """An estimate for people: ``digits`` significant digits, more where
+    its standard deviation ``std`` needs them (down to std's second
+    significant digit: 1050.004 ± 0.0495, not 1050).
+
+    Examples
+    --------
+    >>> from camcal.report import fmt_estimate
+    >>> fmt_estimate(1050.0035, 0.0495), fmt_estimate(-0.2100281, 0.000128), fmt_estimate(1050.0035, float("inf"))
+    ('1050.004', '-0.210028', '1050')
+    """
+    x, std = float(x), float(std)
+    if math.isfinite(x) and x != 0 and math.isfinite(std) and std > 0:
+        digits = max(digits, math.floor(math.log10(abs(x))) - math.floor(math.log10(std)) + 2)
+    return _fmt(x, min(digits, 17))
+
+
 def _px(x) -> str:
     x = float(x)
     return f"{x:.3f} px" if math.isfinite(x) else "—"
@@ -328,7 +345,7 @@ def _parameters(ctx: ReportContext) -> str:
             status, std_s = '<span class="tag free">free</span>', f"± {_fmt(std)}"
             pct = 100 * std / abs(value) if value != 0 else math.inf
             rel = "" if not math.isfinite(pct) else (f"{pct:.2g} %" if pct < 100 else "&gt; 100 %")
-        rows.append(f"<tr><td class='name'>{name}</td><td class='num'>{_fmt(value, 6)}</td>"
+        rows.append(f"<tr><td class='name'>{name}</td><td class='num'>{fmt_estimate(value, std or math.nan)}</td>"
                     f"<td class='num'>{std_s}</td><td class='num muted'>{rel}</td><td>{unit}</td><td>{status}</td></tr>")
     table = ("<table class='params'><thead><tr><th>parameter</th><th>value</th><th>std (1σ)</th>"
              "<th>relative</th><th>unit</th><th></th></tr></thead><tbody>" + "".join(rows) + "</tbody></table>")
