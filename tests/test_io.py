@@ -379,6 +379,29 @@ def test_opencv_yaml_keeps_what_was_held_and_the_residuals(tmp_path):
         assert max(np.abs(a - b).max() for a, b in zip(back.residuals, cal.residuals)) < 1e-9
 
 
+@pytest.mark.parametrize("model", ["none", "radial3"])
+def test_opencv_flags_hold_the_terms_a_smaller_model_lacks(tmp_path, model):
+    # calibrateCamera run with the file's flags, from its camera, fits the same model: radial3's file
+    # had no CALIB_ZERO_TANGENT_DIST, so p1 and p2 came free.
+    cv2 = pytest.importorskip("cv2")
+    data = camcal.synth.correspondences(10, noise=0.2)
+    cal = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"], model=model)
+    cal.save(tmp_path / "c.yaml")
+    fs = cv2.FileStorage(str(tmp_path / "c.yaml"), cv2.FILE_STORAGE_READ)
+    flags, K, D = int(fs.getNode("flags").real()), fs.getNode("camera_matrix").mat(), fs.getNode("distortion_coefficients").mat()
+    assert flags & cv2.CALIB_ZERO_TANGENT_DIST
+    obj = [np.asarray(o, np.float32).reshape(-1, 1, 3) for o in data["object_points"]]
+    img = [np.asarray(p, np.float32).reshape(-1, 1, 2) for p in data["image_points"]]
+    crit = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 200, 1e-15)
+    rms, K2, D2, _, _ = cv2.calibrateCamera(obj, img, data["image_size"], K.copy(), D.copy(),
+                                            flags=flags | cv2.CALIB_USE_INTRINSIC_GUESS, criteria=crit)
+    D2 = D2.ravel()
+    assert D2[2] == 0 and D2[3] == 0 and (model == "radial3" or not D2.any())
+    assert rms == pytest.approx(cal.rms, abs=1e-4)
+    np.testing.assert_allclose(K2, cal.K, atol=0.05)
+    assert io.load(tmp_path / "c.yaml").fixed == cal.fixed  # the lacking terms are the model's, not held ones
+
+
 def test_opencv_files_hold_what_calibrateCamera_held_without_a_flag(tmp_path):
     cv2 = pytest.importorskip("cv2")
     K = np.array([[800.0, 0, 640], [0, 802, 480], [0, 0, 1]])

@@ -803,7 +803,7 @@ def _print_summary(out: Output, calib, used, rejected, unit: str) -> None:
         elif name in calib.std:
             std = "± " + _fmt(calib.std[name], 3)
         else:
-            std = ""
+            std = "not estimated"  # as the report says: the skew by default, p1 p2 of radial3
         is_px = name in ("fx", "fy", "cx", "cy", "skew")
         value = f"{params[name]:.3f}" if is_px else _fmt(params[name], 6)
         rows.append([name, value, std, "px" if is_px else ""])

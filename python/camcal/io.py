@@ -715,7 +715,9 @@ def _held_by_flags(flags: int, model: str, K, dist, n_file: int) -> tuple[dict, 
 
 
 def _opencv_flags(c: Calibration) -> int:
-    fixed = c.fixed
+    fixed = dict(c.fixed)
+    if c.model not in FISHEYE_MODELS:  # the terms a smaller model lacks are 0 in the file, and held there
+        fixed.update({n: 0.0 for n in ("k1", "k2", "p1", "p2", "k3") if n not in MODEL_PARAMETERS[c.model]})
     flags = 0
     opts = (c.meta or {}).get("options", {}) or {}
     if opts.get("fix_aspect_ratio"):
