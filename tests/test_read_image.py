@@ -141,6 +141,22 @@ def test_broken_jpeg_names_the_file(tmp_path):
             assert image.shape == (480, 640)
 
 
+def test_an_empty_or_unknown_file_says_which_and_what(tmp_path):
+    # Every reading error starts with the file ("skipping <file>: ..." in the CLI); an empty file says so
+    # rather than "The image format could not be determined".
+    (tmp_path / "empty.png").write_bytes(b"")
+    (tmp_path / "note.jpg").write_text("not an image")
+    for read in (camcal.read_image, camcal.read_image_native):
+        with pytest.raises(ImageError, match=r"^.*empty\.png: the file is empty \(0 bytes\)"):
+            read(tmp_path / "empty.png")
+        with pytest.raises(ImageError, match=r"^.*note\.jpg: cannot decode it \(corrupt or unsupported image"):
+            read(tmp_path / "note.jpg")
+        with pytest.raises(ImageError, match=r"^.*missing\.png: cannot open it: "):
+            read(tmp_path / "missing.png")
+    found = camcal.detect_chessboard_files([tmp_path / "empty.png"], (9, 6))
+    assert isinstance(found[0], ImageError) and str(found[0]).startswith(str(tmp_path / "empty.png") + ": ")
+
+
 def test_truncated_jpeg_does_not_crash(tmp_path):
     good = tmp_path / "good.jpg"
     cv2.imwrite(str(good), _photo(True))

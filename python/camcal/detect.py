@@ -238,7 +238,7 @@ def detect_chessboard_files(paths, pattern, *, allow_partial=False):
 
 
 def _not_utf8(path) -> str:
-    return f"cannot read {printable_path(path)}: the file name is not valid UTF-8; rename the file"
+    return f"{printable_path(path)}: cannot read it: the file name is not valid UTF-8; rename the file"
 
 
 def path_text(path) -> str:

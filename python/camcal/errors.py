@@ -73,6 +73,6 @@ class ImageError(CamcalError, OSError):
     >>> try:
     ...     camcal.read_image("no/such.png")
     ... except OSError as exc:                     # an ImageError is an OSError too
-    ...     print(type(exc).__name__, "|", str(exc).split(":")[0])
-    ImageError | cannot open no/such.png
+    ...     print(type(exc).__name__, "|", str(exc).split(": ")[:2])
+    ImageError | ['no/such.png', 'cannot open it']
     """

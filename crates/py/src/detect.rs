@@ -149,7 +149,7 @@ pub fn load_gray(path: &str) -> Result<Gray, String> {
 /// [`load_gray`], a JPEG's coefficients held in `store` (which a batch of
 /// files reuses).
 fn load_gray_with(path: &str, store: &mut BlockStore) -> Result<Gray, String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("cannot open {path}: {e}"))?;
+    let bytes = file_bytes(path)?;
     // JPEG: decode the luma channel only (no chroma upsampling, no colour
     // conversion), the bulk of a photo set's reading time.
     if let Some(g) = jpeg_luma(path, &bytes, store)? {
@@ -158,7 +158,7 @@ fn load_gray_with(path: &str, store: &mut BlockStore) -> Result<Gray, String> {
     let img = decoder(path, bytes)?.decode().map_err(|e| undecodable(path, e))?;
     let (w, h) = (img.width() as usize, img.height() as usize);
     if w == 0 || h == 0 {
-        return Err(format!("{path} is an empty image"));
+        return Err(format!("{path}: the image has no pixels (0 wide or 0 high)"));
     }
     // Colour to luma with BT.601 weights: those of a JPEG's Y, of
     // cv2.imread(..., IMREAD_GRAYSCALE) and of gray_from_array.
@@ -207,7 +207,7 @@ fn jpeg_luma(path: &str, bytes: &[u8], store: &mut BlockStore) -> Result<Option<
     match crate::jpeg::luma(bytes, store) {
         Ok(g) => Ok(Some(g)),
         Err(crate::jpeg::NotDecoded::Damaged(why)) => {
-            Err(format!("cannot decode {path}: {why}; copy or export the photo again"))
+            Err(format!("{path}: {why}; copy or export the photo again"))
         }
         Err(crate::jpeg::NotDecoded::Other) => Ok(None),
     }
@@ -215,11 +215,21 @@ fn jpeg_luma(path: &str, bytes: &[u8], store: &mut BlockStore) -> Result<Option<
 
 fn decoder(path: &str, bytes: Vec<u8>) -> Result<image::ImageReader<std::io::Cursor<Vec<u8>>>, String> {
     let reader = image::ImageReader::new(std::io::Cursor::new(bytes));
-    reader.with_guessed_format().map_err(|e| format!("cannot read {path}: {e}"))
+    reader.with_guessed_format().map_err(|e| format!("{path}: cannot read it: {e}"))
 }
 
 fn undecodable(path: &str, e: image::ImageError) -> String {
-    format!("cannot decode {path} (corrupt or unsupported image; camcal reads JPEG, PNG, TIFF, BMP): {e}")
+    format!("{path}: cannot decode it (corrupt or unsupported image; camcal reads JPEG, PNG, TIFF, BMP): {e}")
+}
+
+/// The bytes of an image file; an empty file is an error (no decoder
+/// would say why).
+fn file_bytes(path: &str) -> Result<Vec<u8>, String> {
+    let bytes = std::fs::read(path).map_err(|e| format!("{path}: cannot open it: {e}"))?;
+    if bytes.is_empty() {
+        return Err(format!("{path}: the file is empty (0 bytes); copy or export the photo again"));
+    }
+    Ok(bytes)
 }
 
 #[pyfunction]
@@ -241,7 +251,7 @@ enum Native {
 fn load_native(path: &str) -> Result<(Native, usize, usize), String> {
     use image::DynamicImage::*;
     use image::ImageDecoder;
-    let bytes = std::fs::read(path).map_err(|e| format!("cannot open {path}: {e}"))?;
+    let bytes = file_bytes(path)?;
     // libjpeg's luma also checks a colour JPEG for damage.
     let gray = jpeg_luma(path, &bytes, &mut BlockStore::default())?;
     let dec = decoder(path, bytes)?.into_decoder().map_err(|e| undecodable(path, e))?;
@@ -254,7 +264,7 @@ fn load_native(path: &str) -> Result<(Native, usize, usize), String> {
     let img = image::DynamicImage::from_decoder(dec).map_err(|e| undecodable(path, e))?;
     let (w, h) = (img.width() as usize, img.height() as usize);
     if w == 0 || h == 0 {
-        return Err(format!("{path} is an empty image"));
+        return Err(format!("{path}: the image has no pixels (0 wide or 0 high)"));
     }
     let native = match img {
         ImageLuma8(b) => Native::U8(b.into_raw(), 1),
