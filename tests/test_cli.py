@@ -82,7 +82,8 @@ def test_help_and_usage_errors(capsys):
     assert main(["--help"]) == 0
     assert "exit codes" in capsys.readouterr().out
     assert main([]) == 2
-    assert capsys.readouterr().err == "camcal: error: the following arguments are required: COMMAND (see camcal --help)\n"
+    assert capsys.readouterr().err == ("camcal: error: the following arguments are required: COMMAND, one of calibrate, "
+                                       "compare, detect, undistort, board, convert, demo (see camcal --help)\n")
     assert main(["calibrate", ".", "--pattern", "9x6", "--square", "25"]) == 2
     err = capsys.readouterr().err
     assert "add one, e.g. 25mm" in err and err.startswith("camcal: error: calibrate: argument --square")
@@ -557,6 +558,11 @@ def test_undistort(tmp_path, capsys):
     fourth = sorted(src.glob("*.jpg"))[3]
     assert main(["undistort", str(cam), str(fourth), str(third), "-o", str(out), "--force"]) == 3
     assert not (out / (fourth.stem + ".png")).exists()
+    # No image of the calibration's size: an error, and no folder left behind.
+    other = needs_data("gopro_wide") / "GOPR0032.jpg"
+    assert main(["undistort", str(cam), str(other), "-o", str(tmp_path / "none")]) == 3
+    assert "none of the 1 images could be undistorted" in capsys.readouterr().err
+    assert not (tmp_path / "none").exists()
 
 
 def test_undistort_says_when_the_model_ends_inside_the_image(tmp_path, capsys):

@@ -973,7 +973,6 @@ def cmd_undistort(args, out: Output) -> int:
     if camera_file.exists() and not args.force and not _same_camera(io, camera_file, new_K, calib.image_size):
         raise _files.OutputExistsError(f"{camera_file} holds another camera (another calibration, --alpha or "
                                        "--fov); pass --force to replace it, or choose another -o")
-    outdir.mkdir(parents=True, exist_ok=True)
     written, failed = 0, 0
     unreadable = tuple(e for e in (_exception(api, "ImageError"), OSError) if e is not None)
     with out.progress("undistorting", len(files)) as advance:
@@ -992,6 +991,7 @@ def cmd_undistort(args, out: Output) -> int:
                 advance()
                 continue
             result = api.undistort_image(image, calib.K, calib.dist, model=calib.model, new_K=new_K)
+            outdir.mkdir(parents=True, exist_ok=True)  # with the first image: a failed run leaves no folder
             io.write_png(target, result, force=args.force)
             written += 1
             advance()
@@ -1201,6 +1201,9 @@ class _Parser(argparse.ArgumentParser):
         m = re.fullmatch(r"argument (--[\w-]+)(?:/\S+)?: expected one argument", message)
         if m:  # argparse reads a value that starts with '-' as an option
             message += f"; a value that starts with '-' needs '=': {m.group(1)}=VALUE"
+        if message.endswith("required: COMMAND"):  # bare `camcal`: say what the commands are
+            sub = next(a for a in self._actions if isinstance(a, argparse._SubParsersAction))  # noqa: SLF001
+            message += f", one of {', '.join(sub.choices)}"
         self.exit(EXIT_USAGE, f"camcal: error: {command}{message} (see {self.prog} --help)\n")
 
 
