@@ -505,6 +505,20 @@ def test_model_hint_of_the_outliers_is_printed_once_and_reported(tmp_path, capsy
     assert misfit in report.read_text()
 
 
+def test_model_auto_says_when_no_model_passed(tmp_path, capsys):
+    # gopro_wide: every candidate leaves a pattern about 6x the noise; the chosen one is the least bad, and
+    # the warnings (terminal, file, report) say so, not only the comparison table.
+    src = needs_data("gopro_wide")
+    out, report = tmp_path / "g.json", tmp_path / "g.html"
+    assert main(["calibrate", str(src), "--pattern", "8x6", "--square", "25mm", "--model", "auto", "-o", str(out),
+                 "--report", str(report)]) == 0
+    err = capsys.readouterr().err
+    said = "no candidate model passed the model comparison: fisheye4, the simplest close to the best, is used ("
+    assert err.count(said) == 1 and "its standard deviations are too small" in err
+    assert any(w.startswith(said) for w in io.load(out).meta["warnings"])
+    assert said in report.read_text()
+
+
 @needs_pipeline
 def test_real_calibration_round_trips_through_convert(tmp_path):
     src = needs_data("boofcv_sony_chess")

@@ -151,6 +151,13 @@ def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None):
     hint = (meta.get("outliers") or {}).get("hint")
     if hint and selection is None:  # auto has compared the models already
         meta["warnings"] = list(meta.get("warnings") or []) + [hint]
+    if selection is not None and not any(r.get("passes") for r in selection):
+        chosen = next(r for r in selection if r.get("chosen"))
+        why = chosen["note"].split(" (no model passed")[0]
+        meta["warnings"] = list(meta.get("warnings") or []) + [
+            f"no candidate model passed the model comparison: {chosen['model']}, the simplest close to the best, "
+            f"is used ({why}); it does not fit these corners to their noise either, so its standard deviations "
+            "are too small (see the model comparison)"]
     if names is not None:
         meta["files"] = [str(names[i]) for i in kept]  # for the guidance's messages; the CLI sets the paths
     calib.meta = meta
