@@ -198,6 +198,14 @@ def test_bad_input_names_the_problem():
         camcal.calibrate([o[:, :2] for o in obj], img, (640, 480))
     with pytest.raises(E, match="unknown parameter"):
         camcal.calibrate(obj, img, (640, 480), fix={"focal": 1.0})
+    # a hold the model has no parameter for, as the CLI's --fix (it was accepted at 0 and recorded)
+    with pytest.raises(E, match=r"fix: k4 is not a parameter of model brown5 \(its parameters: fx, fy, cx, cy, "
+                                r"skew, k1, k2, p1, p2, k3\)"):
+        camcal.calibrate(obj, img, (640, 480), model="brown5", fix={"k4": 0.0})
+    with pytest.raises(E, match="fix: p1 is not a parameter of model fisheye4"):
+        camcal.calibrate(obj, img, (640, 480), model="fisheye4", fix={"p1": 0.0})
+    with pytest.raises(E, match="fix k3: only fx, fy, cx, cy and skew can be held across the candidate models"):
+        camcal.select_model(obj, img, (640, 480), fix={"k3": 0.0})
     with pytest.raises(E, match="unknown model"):
         camcal.calibrate(obj, img, (640, 480), model="fancy")
     with pytest.raises(camcal.DegenerateError, match="at least 2 views"):

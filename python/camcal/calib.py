@@ -21,7 +21,7 @@ import numpy as np
 
 from . import _camcal
 from ._arrays import as_count, as_matrix3, as_points, as_positive
-from .calibration import DIST_LENGTH, PARAMETER_NAMES, Calibration
+from .calibration import DIST_LENGTH, MODEL_PARAMETERS, PARAMETER_NAMES, Calibration
 from .errors import DegenerateError, InvalidInputError
 from .models import resolve
 
@@ -119,7 +119,8 @@ def calibrate(
     fix : mapping, optional
         Parameter name -> value it is held at; names are ``fx, fy, cx, cy,
         skew, k1..k6, p1, p2, s1..s4`` (pinhole models), ``k1..k4``
-        (fisheye4), ``xi, alpha`` (double_sphere).
+        (fisheye4), ``xi, alpha`` (double_sphere): the model's own
+        (:data:`camcal.MODEL_PARAMETERS`), else an InvalidInputError.
     estimate_skew : bool
         Estimate the skew ``gamma`` (otherwise held at 0 or its ``fix`` value).
     fix_aspect_ratio : bool or float
@@ -170,9 +171,13 @@ def calibrate(
     if fix is not None:
         if not isinstance(fix, Mapping):
             raise InvalidInputError("fix must be a mapping from parameter name to value, e.g. {'k3': 0.0}")
+        own = ("fx", "fy", "cx", "cy", "skew") + tuple(MODEL_PARAMETERS[model])
         for name, value in fix.items():
             if name not in PARAMETER_NAMES:
                 raise InvalidInputError(f"fix: unknown parameter {name!r}; parameters are {', '.join(PARAMETER_NAMES)}")
+            if name not in own:  # (as the CLI's --fix: a hold that does nothing is a mistake about the model)
+                raise InvalidInputError(f"fix: {name} is not a parameter of model {model} (its parameters: "
+                                        f"{', '.join(own)})")
             try:
                 fixed.append((name, float(value)))
             except (TypeError, ValueError):

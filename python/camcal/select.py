@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Mapping
 
 from .calibration import MODEL_PARAMETERS
 from .errors import DegenerateError, InvalidInputError
@@ -75,7 +76,8 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
         final fit (with outlier rejection), so the table judges exactly the
         calibration that is then reported.
     **calibrate_kwargs
-        Passed to :func:`camcal.calibrate` (not ``model``).
+        Passed to :func:`camcal.calibrate` (not ``model``; ``fix`` holds
+        only ``fx, fy, cx, cy, skew``, which every candidate has).
 
     Returns
     -------
@@ -101,6 +103,12 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
     from .calib import calibrate
 
     kw = {k: v for k, v in calibrate_kwargs.items() if k != "model"}
+    fix = kw.get("fix")
+    lens = [k for k in fix if k not in ("fx", "fy", "cx", "cy", "skew")] if isinstance(fix, Mapping) else []
+    if lens:
+        raise InvalidInputError(f"fix {', '.join(lens)}: only fx, fy, cx, cy and skew can be held across the "
+                                "candidate models (a distortion coefficient means different things in different "
+                                "models); calibrate with one model to hold it")
     if isinstance(candidates, str):  # one name, not its letters
         candidates = [candidates]
     if candidates is None:
