@@ -173,3 +173,13 @@ def test_bad_arguments_raise_camcal_errors():
     with pytest.raises(camcal.InvalidInputError, match="non-finite"):
         camcal.project_points(np.zeros((1, 3)), [np.nan, 0, 0], [0, 0, 1], K0, None)
     assert np.all(np.isnan(camcal.project_points([[0, 0, -1.0]], [0, 0, 0], [0, 0, 0], K0)))
+
+
+def test_rodrigues_of_a_vector_whose_square_overflows_is_a_rotation():
+    # |r|^2 overflowed: NaN rotations, and NaN pixels from project_points
+    c, s = np.cos(1e300), np.sin(1e300)
+    np.testing.assert_allclose(camcal.rodrigues([1e300, 0, 0]), [[1, 0, 0], [0, c, -s], [0, s, c]], atol=1e-12)
+    R, J = camcal.rodrigues([0, 0, -1e200], jacobian=True)
+    assert np.isfinite(J).all() and np.allclose(R @ R.T, np.eye(3))
+    board = camcal.board_points((3, 3), 1.0)
+    assert np.isfinite(camcal.project_points(board, [1e300, 0, 0], [0, 0, 5], np.eye(3))).all()

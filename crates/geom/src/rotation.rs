@@ -270,17 +270,42 @@ fn rodrigues_coefficients(theta: f64) -> (f64, f64, f64, f64) {
 /// `R = I + (sin(theta)/theta) [r]x + ((1 - cos(theta))/theta^2) [r]x^2`,
 /// `theta = |r|`, equivalently `cos(theta) I + (1 - cos(theta)) k k^T +
 /// sin(theta) [k]x` with `k = r/theta` (the lecture's matrix form,
-/// corrected). Accurate for all theta, including theta -> 0.
+/// corrected). Accurate for all theta, including theta -> 0 and lengths whose square
+/// overflows (1e300 rad: a rotation, not NaN).
 pub fn rodrigues(r: &Vector3<f64>) -> Matrix3<f64> {
-    let (a, b, _, _) = rodrigues_coefficients(r.norm());
-    let k = skew(r);
-    Matrix3::identity() + k * a + k * k * b
+    let theta = r.norm();
+    if theta < 1e150 {
+        let (a, b, _, _) = rodrigues_coefficients(theta);
+        let k = skew(r);
+        return Matrix3::identity() + k * a + k * k * b;
+    }
+    // |r|^2 overflows: the unit axis form.
+    let (k, s, c) = large_angle(r);
+    Matrix3::identity() + k * s + k * k * (1.0 - c)
+}
+
+/// For a rotation vector whose `|r|^2` overflows (the angle then has no
+/// meaning left, but is a rotation): `[u]x`, `sin(theta)`, `cos(theta)` with
+/// `u = r / theta` and `theta` computed with the length scaled.
+fn large_angle(r: &Vector3<f64>) -> (Matrix3<f64>, f64, f64) {
+    let m = r.amax();
+    let theta = m * (r / m).norm();
+    let (s, c) = theta.sin_cos();
+    (skew(&(r / theta)), s, c)
 }
 
 /// [`rodrigues`] and its Jacobian: `jac[m]` is `dR/dr_m`,
 /// `dR/dr_m = A [e_m]x + B ([e_m]x [r]x + [r]x [e_m]x) + r_m (A'/theta [r]x + B'/theta [r]x^2)`.
 pub fn rodrigues_with_jacobian(r: &Vector3<f64>) -> (Matrix3<f64>, [Matrix3<f64>; 3]) {
     let theta = r.norm();
+    if !(theta < 1e150) {
+        // As in `rodrigues`: with u = r / theta, dR/dr = dR/dtheta u^T + O(1 / theta),
+        // dR/dtheta = cos(theta) [u]x + sin(theta) [u]x^2.
+        let (k, s, c) = large_angle(r);
+        let u = vee(&k);
+        let d = k * c + k * k * s;
+        return (Matrix3::identity() + k * s + k * k * (1.0 - c), [0usize, 1, 2].map(|i| d * u[i]));
+    }
     let (a, b, da, db) = rodrigues_coefficients(theta);
     let k = skew(r);
     let k2 = k * k;

@@ -193,3 +193,41 @@ fn nearest_rotation_is_orthonormal() {
     assert!(max_abs(&(r * r.transpose() - Matrix3::identity())) < 1e-14);
     assert!((r.determinant() - 1.0).abs() < 1e-14);
 }
+
+#[test]
+fn rodrigues_of_a_vector_whose_square_overflows_is_a_rotation() {
+    for r in [Vector3::new(1e300, 0.0, 0.0), Vector3::new(3e200, -4e200, 0.0), Vector3::new(0.0, 0.0, -1e160)] {
+        let m = rodrigues(&r);
+        assert!((m.transpose() * m - Matrix3::identity()).amax() < 1e-12, "{r:?}: {m}");
+        assert!((m.determinant() - 1.0).abs() < 1e-12);
+        // the axis is r's direction, the angle |r| (libm reduces it exactly)
+        let axis = (r / r.amax()).normalize();
+        assert!((m * axis - axis).amax() < 1e-12);
+        let theta = r.amax() * (r / r.amax()).norm();
+        assert!((m.trace() - (1.0 + 2.0 * theta.cos())).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn rodrigues_jacobian_of_a_vector_whose_square_overflows_is_finite() {
+    let r = Vector3::new(3e200, -4e200, 0.0);
+    let (m, jac) = rodrigues_with_jacobian(&r);
+    assert_eq!(m, rodrigues(&r));
+    assert!(jac.iter().all(|j| j.iter().all(|x| x.is_finite())));
+    // along the axis, dR/dr is dR/dtheta: compare with a central difference in the angle
+    let u = Vector3::new(0.6, -0.8, 0.0);
+    let theta = r.amax() * (r / r.amax()).norm(); // as the library computes it: an ulp here is 1e184 rad
+    let d = u[0] * jac[0] + u[1] * jac[1] + u[2] * jac[2];
+    let k = skew(&u);
+    let h = 1e-6;
+    let (s, c) = theta.sin_cos();
+    let numeric = (at_offset(&k, s, c, h) - at_offset(&k, s, c, -h)) / (2.0 * h);
+    assert!((d - numeric).amax() < 1e-6, "{d} vs {numeric}");
+}
+
+/// R at the angle theta + h, from sin(theta), cos(theta) (theta itself too large to add h to).
+fn at_offset(k: &Matrix3<f64>, s: f64, c: f64, h: f64) -> Matrix3<f64> {
+    let (sh, ch) = h.sin_cos();
+    let (st, ct) = (s * ch + c * sh, c * ch - s * sh);
+    Matrix3::identity() + k * st + k * k * (1.0 - ct)
+}
