@@ -37,10 +37,20 @@ def test_select_thin_prism_lens():
 
 def test_select_reports_failures():
     obj, img, _ = good_set(seed=3)
-    best, table = select_model(obj[:6], img[:6], SIZE, candidates=["brown5", "thin_prism12", "no_such_model"])
+
+    def fit(model):
+        if model == "rational8":
+            raise camcal.DegenerateError("the views do not determine it")
+        return camcal.calibrate(obj[:6], img[:6], SIZE, model=model)
+
+    best, table = select_model(obj[:6], img[:6], SIZE, candidates=["brown5", "thin_prism12", "rational8"], fit=fit)
     row = {r["model"]: r for r in table}
-    assert row["no_such_model"]["note"].startswith("failed")
+    assert row["rational8"]["note"].startswith("failed") and "do not determine it" in row["rational8"]["note"]
     assert best in ("brown5", "thin_prism12")
+    # a name that is no model is a mistake in the call, not a failed fit
+    with pytest.raises(camcal.InvalidInputError, match=r"candidates: unknown model 'no_such_model'; use names of "
+                                                       r"none, radial3, "):
+        select_model(obj[:6], img[:6], SIZE, candidates=["brown5", "no_such_model"])
 
 
 @pytest.fixture(scope="module")

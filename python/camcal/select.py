@@ -114,6 +114,10 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
     if candidates is None:
         candidates = [m for m in DEFAULT_CANDIDATES if m in MODEL_PARAMETERS]
         candidates += [m for m in MODEL_PARAMETERS if m not in candidates]
+    unknown = [m for m in candidates if m not in MODEL_PARAMETERS]
+    if unknown:  # a typo, not a model that failed
+        raise InvalidInputError(f"candidates: unknown model{'s' if len(unknown) > 1 else ''} "
+                                f"{', '.join(map(repr, unknown))}; use names of {', '.join(MODEL_PARAMETERS)}")
     table = []
     errors = {}  # model -> why it could not be calibrated
     for model in candidates:  # a loop over models
