@@ -366,6 +366,14 @@ def test_a_photo_saved_twice_is_named(tmp_path, capsys):
     assert code == 0
     assert "skipping again.tif: the same corners as again.png (the same photo in another file)" in out
     assert len(io.load(tmp_path / "c.json").rvecs) == 9
+    # Too few views once the repeats are out: said as such, not as a board found too rarely.
+    few = tmp_path / "few"
+    few.mkdir()
+    for name in ("again.png", "again.tif", photos[0].name):
+        shutil.copy(tmp_path / name, few / name)
+    assert main(["calibrate", str(few), "--pattern", "4x6", "--square", "30mm", "-o", str(few / "c.json")]) == 1
+    assert ("the board was found in 3 images, but 1 of them is the same shot as another (the same corners), "
+            "leaving 2; need at least 3 different views") in capsys.readouterr().err
     assert "1 pair of views shows the board in the same pose" in out and f"again.png and {photos[3].name}" in out
     assert "repeated" in io.load(tmp_path / "c.json").meta["guidance"]["codes"]
 

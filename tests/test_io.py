@@ -499,3 +499,15 @@ def test_a_byte_order_mark_is_read_and_folders_are_not_files(tmp_path):
     deep.write_text('{"format": "camcal", "format_version": 1, "meta": ' + "[" * 100000 + "]" * 100000 + "}")
     with pytest.raises(io.FormatError, match="deep.json"):
         io.load(deep)
+
+
+def test_a_file_holding_a_parameter_its_model_lacks_still_re_solves(tmp_path):
+    # Files from before calibrate refused such holds (brown5 with k4 held at 0) re-solve with the model's own.
+    data = camcal.synth.correspondences(8, noise=0.2)
+    cal = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"], fix={"k3": 0.0})
+    cal.fixed = {"k3": 0.0, "k4": 0.0}
+    cal.save(tmp_path / "old.json")
+    old = io.load(tmp_path / "old.json")
+    assert camcal.uncertainty.calibration_options(old)["fix"] == {"k3": 0.0}
+    again = camcal.uncertainty.recalibrate(old)
+    np.testing.assert_allclose(again.K, cal.K, atol=1e-6)

@@ -70,25 +70,6 @@ def test_planted_corners_and_moved_board_are_found():
     assert "12 corners removed, 1 view dropped" in rep.summary()
 
 
-@pytest.mark.parametrize("kw", [dict(model="brown5"), dict(model="radial3", fix_aspect_ratio=True),
-                                dict(model="fisheye4")])
-def test_warm_started_re_solves_equal_solves_from_scratch(kw):
-    # camcal's own solver re-solves from the previous solution; any other solver (here camcal.calibrate
-    # passed explicitly) from scratch: the same corners go, the same camera comes out
-    obj, img, planted, last = _planted()
-    warm, rep_warm = camcal.reject_outliers(obj, img, SIZE, **kw)
-    cold, rep_cold = camcal.reject_outliers(obj, img, SIZE, solver=camcal.calibrate, **kw)
-    assert rep_warm.iterations == rep_cold.iterations >= 2
-    assert [(r["view"], r["index"]) for r in rep_warm.removed] == [(r["view"], r["index"]) for r in rep_cold.removed]
-    np.testing.assert_allclose([r["residual"] for r in rep_warm.removed], [r["residual"] for r in rep_cold.removed],
-                               atol=1e-6)
-    assert rep_warm.dropped_views == rep_cold.dropped_views
-    np.testing.assert_allclose(warm.K, cold.K, atol=1e-4)
-    np.testing.assert_allclose(warm.dist, cold.dist, atol=1e-6)
-    assert warm.rms == pytest.approx(cold.rms, abs=1e-9)
-    assert warm.meta["options"] == cold.meta["options"]
-
-
 def test_rendered_images_with_wrong_corners():
     """The full path: rendered photos, detection, planted wrong detections."""
     obj, img, size, _ = rendered_views(10, seed=11)

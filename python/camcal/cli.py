@@ -736,6 +736,11 @@ def cmd_calibrate(args, out: Output) -> int:
     for f, reason in odd + again:
         out.warn(f"skipping {Path(f).name}: {reason}")
     rejected += odd + again
+    if again and len(used) < MIN_VIEWS:
+        raise CliError(f"the board was found in {len(used) + len(again) + len(odd)} images, but {len(again)} of them "
+                       f"{'is' if len(again) == 1 else 'are'} the same shot as another (the same corners), leaving "
+                       f"{len(used)}; need at least "
+                       f"{MIN_VIEWS} different views: add photos of the board at other positions and tilts")
     if odd and len(used) < MIN_VIEWS:
         w, h = used[0][1].image_size
         raise CliError(f"the board was found in {len(used)} photos of {w}x{h} and {len(odd)} of other sizes; need at "

@@ -178,11 +178,18 @@ def repeated_poses(calibration: Calibration) -> list[tuple[int, int, float]]:
     out = []
     for i in range(len(rv) - 1):
         X = np.asarray(obj[i], dtype=float).reshape(-1, 3)
-        cam = np.einsum("vab,nb->vna", R[i:], X) + tv[i:, None, :]
         with np.errstate(invalid="ignore", divide="ignore"):
+            # First the centre of the corners: a board whose centre moves 10 px has moved (a cheap
+            # filter; the RMS below is over the corners).
+            c = R[i:] @ X.mean(axis=0) + tv[i:]
+            shift = np.hypot(*((c[1:, :2] / c[1:, 2:] - c[0, :2] / c[0, 2]) @ J.T).T)
+            near = i + 1 + np.flatnonzero(~(shift > 10 * MAX_REPEAT_PX))
+            if not len(near):
+                continue
+            cam = np.einsum("vab,nb->vna", R[np.r_[i, near]], X) + tv[np.r_[i, near], None, :]
             xy = cam[..., :2] / cam[..., 2:3]
             moved = np.sqrt(np.mean(np.sum(((xy[1:] - xy[0]) @ J.T) ** 2, axis=-1), axis=-1))
-        out += [(i, i + 1 + int(k), float(moved[k])) for k in np.flatnonzero(moved < MAX_REPEAT_PX)]
+        out += [(i, int(j), float(m)) for j, m in zip(near, moved) if m < MAX_REPEAT_PX]
     return out
 
 

@@ -143,15 +143,6 @@ def _residuals(obj, img, cal, views):
     return dict(zip(views, np.split(r, np.cumsum([len(img[i]) for i in views])[:-1])))
 
 
-def _warm(calibrate_kwargs, start):
-    """``calibrate_kwargs`` with ``start`` (a Calibration, or None) as the
-    starting camera. (A tied aspect ratio stays: ``True`` takes the guess's
-    ``fx / fy``, which is the 1 that ``start`` held.)"""
-    if start is None:
-        return calibrate_kwargs
-    return dict(calibrate_kwargs, intrinsics_guess=start.K, dist_guess=start.dist)
-
-
 def reject_outliers(object_points, image_points, image_size, *, alpha: float = 1e-3, k: float | None = None,
                     max_iterations: int = 10, view_fraction: float = 0.25, min_sigma: float = 0.05,
                     solver=None, **calibrate_kwargs):
@@ -228,17 +219,15 @@ def reject_outliers(object_points, image_points, image_size, *, alpha: float = 1
     dropped = {i: {"view": i, "reason": f"only {len(img[i])} corners (need {MIN_CORNERS})",
                    "rejected": 0, "corners": len(img[i])} for i in range(len(img)) if not active[i]}
 
-    def solve(start=None):
+    def solve():
+        # (from scratch each time: a start from the previous, contaminated fit skipped the checks of
+        # a failed closed form and stayed in its basin on weak sets)
         views = [i for i in range(len(img)) if active[i]]
         cal = calibrate([obj[i][masks[i]] for i in views], [img[i][masks[i]] for i in views], image_size,
-                        **_warm(calibrate_kwargs, start))
+                        **calibrate_kwargs)
         return cal, views
 
     cal, views = solve()
-    # The re-solves start from the previous solution (camcal's solver only, and only where the caller
-    # gave no start of its own): a few corners less move the optimum little, and a warm start
-    # saves the closed form and most of the iterations (gopro_wide: 5 ms instead of 8 a solve).
-    warm = solver is None and calibrate_kwargs.get("intrinsics_guess") is None
     sigma = thr = math.nan
     it = 0
     for it in range(1, int(max_iterations) + 1):
@@ -263,7 +252,7 @@ def reject_outliers(object_points, image_points, image_size, *, alpha: float = 1
         if sum(active) < 3:
             raise InvalidInputError(f"outlier rejection left {sum(active)} usable views; the data are too "
                                     "inconsistent to calibrate (check the pattern size and the detections)")
-        cal, views = solve(cal if warm else None)
+        cal, views = solve()
     # final residual norms of every input corner, for the report
     report = OutlierReport(sigma_robust=float(sigma), k=float(kk), threshold=float(thr), iterations=it,
                            n_points=n_total, kept_views=list(views),

@@ -252,20 +252,26 @@ def _fmt(x, digits: int = 4) -> str:
 
 
 def fmt_estimate(x, std, digits: int = 6) -> str:
-    """An estimate for people: ``digits`` significant digits, more where
-    its standard deviation ``std`` needs them (down to std's second
-    significant digit: 1050.004 ± 0.0495, not 1050).
+    """An estimate for people: ``digits`` significant digits, and as many
+    decimals as its standard deviation ``std`` needs (down to std's second
+    significant digit: 1050.004 ± 0.0495, not 1050), trailing zeros kept.
+    Without a finite ``std``: ``digits`` significant digits.
 
     Examples
     --------
     >>> from camcal.report import fmt_estimate
-    >>> fmt_estimate(1050.0035, 0.0495), fmt_estimate(-0.2100281, 0.000128), fmt_estimate(1050.0035, float("inf"))
-    ('1050.004', '-0.210028', '1050')
+    >>> fmt_estimate(1050.0035, 0.0495), fmt_estimate(1050.0, 0.0495), fmt_estimate(-0.21000003, 0.000128)
+    ('1050.004', '1050.000', '-0.210000')
+    >>> fmt_estimate(1050.0035, float("inf"))
+    '1050'
     """
     x, std = float(x), float(std)
-    if math.isfinite(x) and x != 0 and math.isfinite(std) and std > 0:
-        digits = max(digits, math.floor(math.log10(abs(x))) - math.floor(math.log10(std)) + 2)
-    return _fmt(x, min(digits, 17))
+    if not (math.isfinite(x) and math.isfinite(std) and std > 0):
+        return _fmt(x, digits)
+    decimals = 1 - math.floor(math.log10(std))  # std's second significant digit
+    if x != 0:
+        decimals = max(decimals, digits - 1 - math.floor(math.log10(abs(x))))
+    return f"{x:.{min(max(decimals, 0), 15)}f}"
 
 
 def _px(x) -> str:

@@ -47,7 +47,7 @@ def _einsum(subscripts, *operands):
     """``np.einsum`` with contraction-order optimisation (BLAS where it can)."""
     return np.einsum(subscripts, *operands, optimize=True)
 
-from .calibration import PARAMETER_NAMES, Calibration, require_calibration
+from .calibration import MODEL_PARAMETERS, PARAMETER_NAMES, Calibration, require_calibration
 from .errors import InvalidInputError
 from .geometry import project_camera_points, project_points, rodrigues, unproject_points
 
@@ -85,7 +85,9 @@ def calibration_options(cal: Calibration) -> dict:
     opts = (cal.meta or {}).get("options") or {}
     return {
         "model": cal.model,
-        "fix": dict(cal.fixed) or None,
+        # (only the model's own: files from before calibrate refused other names may hold them)
+        "fix": {k: v for k, v in cal.fixed.items() if k in ("fx", "fy", "cx", "cy", "skew")
+                + tuple(MODEL_PARAMETERS.get(cal.model, ()))} or None,
         "estimate_skew": "skew" in (cal.free_parameters or []) or bool(opts.get("estimate_skew")),
         "fix_aspect_ratio": ratio if ratio is not None else False,
     }
