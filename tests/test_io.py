@@ -420,6 +420,13 @@ def test_opencv_files_hold_what_calibrateCamera_held_without_a_flag(tmp_path):
     with pytest.warns(io.FormatWarning):  # 4 coefficients: k3 could not move
         four = io.load(write("four.yaml", [-0.3, 0.1, 0.001, 0.0], 8))
     assert four.fixed == {"p1": 0.001, "p2": 0.0, "k3": 0.0}
+    # The tilted model's 14 (CALIB_TILTED_MODEL | CALIB_FIX_TAUX_TAUY): with both tilts 0, the thin prism model.
+    fourteen = [-0.3, 0.1, 0.001, 0.0, 0.02, 0.1, 0, 0, 0.001, 0, 0.002, 0, 0, 0]
+    tilted = io.load(write("tilted.yaml", fourteen, 16384 | 32768 | 262144 | 524288))
+    assert tilted.model == "thin_prism12" and list(tilted.dist) == fourteen[:12] and tilted.fixed == {}
+    with pytest.raises(io.FormatError, match=r"nonzero tilt terms \(tau_x, tau_y = 0.01, 0\): camcal has no "
+                                             "tilted-sensor model"):
+        io.load(write("tilted2.yaml", fourteen[:12] + [0.01, 0], 262144))
 
 
 def test_opencv_yaml_keeps_a_free_skew_and_refuses_a_board_that_is_not_its_own(tmp_path):

@@ -472,13 +472,19 @@ def _model_from_dist(n: int, hint: str | None, path, *, name_hint: bool = False)
             return model
     if n == 4:
         return "brown5"  # OpenCV's (k1, k2, p1, p2): k3 = 0
-    raise FormatError(f"{path}: {n} distortion coefficients; camcal reads 0, 4, 5, 8 or 12 "
-                      "(OpenCV order k1 k2 p1 p2 k3 k4 k5 k6 s1 s2 s3 s4)")
+    if n == 14:
+        return "thin_prism12"  # OpenCV's tilted model (CALIB_TILTED_MODEL): with tau_x = tau_y = 0, this one
+    raise FormatError(f"{path}: {n} distortion coefficients; camcal reads 0, 4, 5, 8, 12 or 14 (the last two "
+                      "tilt terms 0) (OpenCV order k1 k2 p1 p2 k3 k4 k5 k6 s1 s2 s3 s4 tau_x tau_y)")
 
 
 def _fit_dist(dist: np.ndarray, model: str, path) -> np.ndarray:
     n = DIST_LENGTH.get(model, len(dist))
     if len(dist) > n:
+        if len(dist) == 14 and n == 12 and np.any(dist[12:] != 0):
+            raise FormatError(f"{path}: nonzero tilt terms (tau_x, tau_y = {dist[12]:g}, {dist[13]:g}): camcal "
+                              "has no tilted-sensor model; calibrate the camera with camcal (thin_prism12 takes "
+                              "the same lens terms)")
         if np.any(dist[n:] != 0):
             raise FormatError(f"{path}: {len(dist)} distortion coefficients with nonzero "
                               f"entries beyond the {n} of model {model}")
