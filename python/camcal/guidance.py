@@ -175,21 +175,20 @@ def repeated_poses(calibration: Calibration) -> list[tuple[int, int, float]]:
         return []
     R = np.asarray(rodrigues(rv)).reshape(-1, 3, 3)
     J = np.asarray(c.K, dtype=float)[:2, :2]                    # normalised -> pixel offsets
-    out = []
-    for i in range(len(rv) - 1):
-        X = np.asarray(obj[i], dtype=float).reshape(-1, 3)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            # First the centre of the corners: a board whose centre moves 10 px has moved (a cheap
-            # filter; the RMS below is over the corners).
-            c = R[i:] @ X.mean(axis=0) + tv[i:]
-            shift = np.hypot(*((c[1:, :2] / c[1:, 2:] - c[0, :2] / c[0, 2]) @ J.T).T)
-            near = i + 1 + np.flatnonzero(~(shift > 10 * MAX_REPEAT_PX))
-            if not len(near):
-                continue
-            cam = np.einsum("vab,nb->vna", R[np.r_[i, near]], X) + tv[np.r_[i, near], None, :]
-            xy = cam[..., :2] / cam[..., 2:3]
-            moved = np.sqrt(np.mean(np.sum(((xy[1:] - xy[0]) @ J.T) ** 2, axis=-1), axis=-1))
-        out += [(i, int(j), float(m)) for j, m in zip(near, moved) if m < MAX_REPEAT_PX]
+    X = [np.asarray(o, dtype=float).reshape(-1, 3) for o in obj]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        # First the centres of the corners, every view's under every pose: a board whose centre moves
+        # 10 px has moved (a cheap filter; the RMS below is over the corners).
+        c = np.einsum("jab,ib->ija", R, np.array([x.mean(axis=0) for x in X])) + tv[None]
+        uv = (c[..., :2] / c[..., 2:]) @ J.T
+        shift = np.hypot(*np.moveaxis(uv - np.diagonal(uv, axis1=0, axis2=1).T[:, None], -1, 0))
+        out = []
+        for i, j in zip(*np.nonzero(np.triu(~(shift > 10 * MAX_REPEAT_PX), 1))):
+            cam = X[i] @ R[[i, j]].transpose(0, 2, 1) + tv[[i, j], None, :]
+            d = (cam[1, :, :2] / cam[1, :, 2:] - cam[0, :, :2] / cam[0, :, 2:]) @ J.T
+            moved = float(np.sqrt(np.mean(np.sum(d ** 2, axis=-1))))
+            if moved < MAX_REPEAT_PX:
+                out.append((int(i), int(j), moved))
     return out
 
 
