@@ -164,3 +164,13 @@ def test_shifted_copies_of_one_photo_are_an_error_for_every_model(shared_data, m
             camcal.select_model(obj, img, photo.shape[::-1])
         else:
             camcal.calibrate(obj, img, photo.shape[::-1], model=model)
+
+
+def test_a_fisheye_model_on_a_3d_target_without_a_guess_says_what_it_needs():
+    # (not "parallel boards": the homographies of a 3-D target mean nothing)
+    X = np.random.default_rng(0).uniform(-0.1, 0.1, (40, 3))
+    Kf = np.array([[500.0, 0, 640], [0, 500, 480], [0, 0, 1]])
+    img = [camcal.project_points(X, [0.1 * k, 0.05, 0], [0, 0, 0.6], Kf, np.zeros(4), model="fisheye4")
+           for k in range(4)]
+    with pytest.raises(camcal.InvalidInputError, match="needs a planar target .* or pass an initial camera guess"):
+        camcal.calibrate([X] * 4, img, SIZE, model="fisheye4")

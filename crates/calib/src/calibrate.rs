@@ -377,8 +377,10 @@ pub fn calibrate(views: &[View], image_size: [f64; 2], options: &Options) -> Res
             // As where the closed form fails: the fisheye models' fits can
             // tilt parallel boards apart (5 shifted copies of one photo:
             // 1.7 degrees here, 6.7 as fitted by fisheye4).
-            if let Ok(hs) = homographies(views) {
-                require_not_parallel(&nominal_normals(&hs, image_size), &par, "from the homographies")?;
+            if views.iter().all(is_planar) {
+                if let Ok(hs) = homographies(views) {
+                    require_not_parallel(&nominal_normals(&hs, image_size), &par, "from the homographies")?;
+                }
             }
             focal_search_start(views, image_size, options, &par)?
         }
