@@ -179,8 +179,8 @@ def repeated_poses(calibration: Calibration) -> list[tuple[int, int, float]]:
     with np.errstate(invalid="ignore", divide="ignore"):
         # First the centres of the corners, every view's under every pose: a board whose centre moves
         # 10 px has moved (a cheap filter; the RMS below is over the corners).
-        c = np.einsum("jab,ib->ija", R, np.array([x.mean(axis=0) for x in X])) + tv[None]
-        uv = (c[..., :2] / c[..., 2:]) @ J.T
+        centre = np.einsum("jab,ib->ija", R, np.array([x.mean(axis=0) for x in X])) + tv[None]
+        uv = (centre[..., :2] / centre[..., 2:]) @ J.T
         shift = np.hypot(*np.moveaxis(uv - np.diagonal(uv, axis1=0, axis2=1).T[:, None], -1, 0))
         out = []
         for i, j in zip(*np.nonzero(np.triu(~(shift > 10 * MAX_REPEAT_PX), 1))):
