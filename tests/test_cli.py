@@ -417,6 +417,17 @@ def test_too_few_boards_among_photos_of_another_board_asks_for_photos_not_a_patt
     assert "try --pattern" not in err
 
 
+def test_a_photo_of_another_camera_without_the_board_says_its_size(tmp_path, capsys):
+    for f in sorted(needs_data("boofcv_sony_chess").glob("*.jpg"))[:4]:
+        shutil.copy(f, tmp_path / f.name)
+    shutil.copy(needs_data("gopro_wide") / "GOPR0032.jpg", tmp_path)  # an 8x6 board, 1280x960
+    code = main(["calibrate", str(tmp_path), "--pattern", "4x6", "--square", "30mm", "--fix", "k3=0",
+                 "-o", str(tmp_path / "c.json")])
+    assert code == 0
+    assert ("GOPR0032.jpg  no board found, and its image size 1280x960 differs from the other photos' 640x480 "
+            "(another camera or setting?)") in capsys.readouterr().out
+
+
 def test_calibrate_flow_all_unreadable(tmp_path, cv2_api, capsys):
     for k in range(3):
         (tmp_path / f"x{k}.jpg").write_bytes(b"garbage%d" % k)

@@ -478,18 +478,19 @@ def _background_start(api):
     return getattr(getattr(api, "_camcal", None), "start_detect_chessboard_files", None)
 
 
-def _detect(api, out: Output, files, pattern, allow_partial: bool, while_reading=None, images=None):
+def _detect(api, out: Output, files, pattern, allow_partial: bool, while_reading=None, images=None, sizes=None):
     """:func:`_detect_files`, where a pattern that fits none of the images
     (the only error the detection raises rather than returns) is a usage
     error (exit 2): --pattern is what is wrong."""
     misfit = _exception(api, "InvalidInputError") or ()
     try:
-        return _detect_files(api, out, files, pattern, allow_partial, while_reading, images)
+        return _detect_files(api, out, files, pattern, allow_partial, while_reading, images, sizes)
     except misfit as exc:
         raise CliError(f"--pattern {pattern[0]}x{pattern[1]}: {exc}", EXIT_USAGE) from None
 
 
-def _detect_files(api, out: Output, files, pattern, allow_partial: bool, while_reading=None, images=None):
+def _detect_files(api, out: Output, files, pattern, allow_partial: bool, while_reading=None, images=None,
+                  sizes=None):
     """Detections: Detection, None or an error instance per file.
 
     The compiled pipeline reads and detects in the background, one task per
@@ -498,7 +499,9 @@ def _detect_files(api, out: Output, files, pattern, allow_partial: bool, while_r
     follows file by file. Without it (or with ``detect_chessboard_files``
     replaced), chunks of files for the progress bar. ``images``: a list to
     receive the gray image of each file (None: unreadable), when the
-    pipeline can keep them (so a report does not read the photos again)."""
+    pipeline can keep them (so a report does not read the photos again);
+    ``sizes``: a list to receive each file's ``(width, height)`` (None:
+    unreadable; left empty without the pipeline)."""
     start = _background_start(api)
     if start is not None:
         job = start([str(f) for f in files], (int(pattern[0]), int(pattern[1])), bool(allow_partial),
@@ -517,6 +520,8 @@ def _detect_files(api, out: Output, files, pattern, allow_partial: bool, while_r
             job.cancel()  # an interrupt or error here: stop the files not started
         if images is not None:
             images[:] = job.images()
+        if sizes is not None:
+            sizes[:] = [size for _, _, size in raw]
         from .detect import _file_results
 
         return _file_results(raw)
@@ -635,6 +640,23 @@ def _one_size(used):
     return keep, odd
 
 
+def _other_size_without_board(rejected, sizes, used):
+    """``rejected`` with "no board found" saying so where the photo's size
+    differs from the calibrated ones' (a photo of another camera in the
+    folder: not a detection failure)."""
+    common = getattr(used[0][1], "image_size", None) if used else None
+    if common is None:
+        return rejected
+    out = []
+    for f, reason in rejected:
+        size = sizes.get(f)
+        if reason == "no board found" and size is not None and tuple(size) != tuple(common):
+            reason = (f"no board found, and its image size {size[0]}x{size[1]} differs from the other photos' "
+                      f"{common[0]}x{common[1]} (another camera or setting?)")
+        out.append((f, reason))
+    return out
+
+
 def _one_shot_each(used):
     """The views whose corners differ from every earlier view's, and (file,
     reason) for the others: the same shot in another file (PNG and TIFF of
@@ -722,8 +744,10 @@ def cmd_calibrate(args, out: Output) -> int:
     api = _api()
     out.info(f"detecting a {args.pattern[0]}x{args.pattern[1]} chessboard in {len(files)} images")
     kept_images = [] if report_path is not None else None
+    sizes = []
     results = _detect(api, out, files, args.pattern, args.allow_partial,
-                      while_reading=lambda: _calibrate_imports(report=report_path is not None), images=kept_images)
+                      while_reading=lambda: _calibrate_imports(report=report_path is not None), images=kept_images,
+                      sizes=sizes)
     _need(api, "calibrate")
     used, rejected, unreadable = _classify(api, files, results, args.allow_partial)
     for f, reason in rejected:
@@ -732,6 +756,7 @@ def cmd_calibrate(args, out: Output) -> int:
     if unreadable == len(files):
         raise CliError(f"none of the {len(files)} images could be read (first: {rejected[0][1]})", EXIT_INPUT)
     used, odd = _one_size(used)
+    rejected = _other_size_without_board(rejected, dict(zip(files, sizes)), used)
     used, again = _one_shot_each(used)
     for f, reason in odd + again:
         out.warn(f"skipping {Path(f).name}: {reason}")
