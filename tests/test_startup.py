@@ -120,6 +120,32 @@ def test_submodules_load_on_access_in_a_fresh_interpreter():
     assert out.split() == ["camcal.io", "camcal.judge", "False"]
 
 
+def test_calibrate_command_does_not_load_numpy_ma(tmp_path):
+    # np.median and np.unique import numpy.ma on first use (8-18 ms of the
+    # command); the command's path uses camcal's own median and distinct.
+    src = DATA / "boofcv_sony_chess"
+    if not src.is_dir():
+        pytest.skip(f"{src} missing")
+    code = ("import sys, camcal.cli\n"
+            f"code = camcal.cli.main(['calibrate', {str(src)!r}, '--pattern', '4x6', '--square', '30mm', "
+            f"'--model', 'auto', '-o', {str(tmp_path / 'c.json')!r}, '--quiet'])\n"
+            "print(code, 'numpy.ma' in sys.modules)")
+    assert _run(code).split() == ["0", "False"]
+
+
+def test_median_is_numpys():
+    from camcal._arrays import median
+
+    rng = np.random.default_rng(3)
+    for n in (1, 2, 3, 10, 11, 1000):
+        x = rng.normal(size=n)
+        assert median(x) == np.median(x)
+        assert median(x.reshape(-1, 1) if n % 2 else x.reshape(2, -1)) == np.median(x)
+    assert median([1.0, np.inf, 2.0]) == 2.0
+    assert np.isnan(median([])) and np.isnan(median([1.0, np.nan, 2.0]))
+    assert median(np.array([3, 1, 2], dtype=np.int64)) == 2.0
+
+
 def _copies(tmp_path, n):
     """``n`` copies of the Sony set in one folder (a run of a second or more)."""
     src = DATA / "boofcv_sony_chess"

@@ -1,4 +1,5 @@
-"""Argument normalisation shared by the public functions."""
+"""Argument normalisation shared by the public functions, and the median
+they share."""
 
 from __future__ import annotations
 
@@ -135,3 +136,24 @@ def as_count(value, name: str, minimum: int = 0, maximum: int | None = None) -> 
         bound = f"between {minimum} and {maximum}" if maximum is not None else f"at least {minimum}"
         raise InvalidInputError(f"{name} must be {bound}, got {v}")
     return v
+
+
+def median(values) -> float:
+    """The median of all entries of ``values``, as ``np.median`` gives it
+    (NaN if any entry is NaN; NaN for no entries).
+
+    ``np.median`` imports ``numpy.ma`` on its first call (8-18 ms, most of a
+    command's judging time); this partitions instead.
+
+    >>> median([3.0, 1.0, 2.0, 10.0])
+    2.5
+    """
+    x = np.asarray(values, dtype=np.float64).reshape(-1)
+    n = x.size
+    if n == 0 or np.isnan(x).any():
+        return math.nan
+    k = n // 2
+    if n % 2:
+        return float(np.partition(x, k)[k])
+    part = np.partition(x, (k - 1, k))
+    return float((part[k - 1] + part[k]) / 2.0)

@@ -541,7 +541,6 @@ def _calibrate_imports(report: bool = False):
     """What ``camcal calibrate`` needs after the detection (imported while
     the photos are read)."""
     import numpy  # noqa: F401
-    import numpy.ma  # noqa: F401  (np.median loads it on first use: ~8 ms)
 
     from . import calib, detect, guidance, io, judge, outliers, select, uncertainty  # noqa: F401
 

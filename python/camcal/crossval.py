@@ -35,6 +35,7 @@ import math
 
 import numpy as np
 
+from ._arrays import median
 from .calibration import Calibration, require_calibration
 from .errors import InvalidInputError
 from .geometry import project_camera_points, unproject_points
@@ -299,8 +300,8 @@ def _compare(cal_a, cal_b, grid, distance) -> dict:
         where = sel if where is None else where
         return float(f(x[where])) if where.any() else math.nan
 
-    median_ratio = stat(np.median, ratio)
-    median_diff, worst_diff = stat(np.median, diff, sel_diff), stat(np.max, diff, sel_diff)
+    median_ratio = stat(median, ratio)
+    median_diff, worst_diff = stat(median, diff, sel_diff), stat(np.max, diff, sel_diff)
     noise_known = math.isfinite(median_ratio)
     angle = math.degrees(math.acos(max(-1.0, min(1.0, (np.trace(R) - 1) / 2))))
     shape = (len(v), len(u))
@@ -355,7 +356,7 @@ def _compare(cal_a, cal_b, grid, distance) -> dict:
         "worst_diff": worst_diff,
         "noise_known": noise_known,
         "area": "the corner area" if corners else "the whole image (neither file holds corners)",
-        "median_expected": stat(np.median, expected),
+        "median_expected": stat(median, expected),
         "median_ratio": median_ratio,
         "worst_ratio": stat(np.max, ratio),
         "structure": structure,
@@ -424,7 +425,7 @@ def residual_structure(cal: Calibration, cells=(8, 6), min_count: int = 5) -> di
     # systematic error is smooth over a board and cancels, the noise does
     # not (Var(r_i - r_j) = 2 sigma^2); the MAD ignores the jumps between rows
     steps = np.concatenate([np.diff(x, axis=0).reshape(-1) for x in res if len(x) > 1] or [np.zeros(0)])
-    sigma = 1.4826 * float(np.median(np.abs(steps))) / math.sqrt(2.0) if steps.size else math.nan
+    sigma = 1.4826 * median(np.abs(steps)) / math.sqrt(2.0) if steps.size else math.nan
     if not sigma > 0:
         sigma = float(np.std(r)) or 1e-12
     use = count >= min_count

@@ -15,6 +15,8 @@ import math
 
 import numpy as np
 
+from ._arrays import median
+
 __all__ = ["calibrate_and_judge", "print_judgement", "print_comparison", "report_sections", "cmd_compare",
            "uncertainty_line", "comparison_meta"]
 
@@ -411,7 +413,7 @@ def _section_guidance(ctx):
     tilts = np.asarray(_get(g, "tilts_deg", []), dtype=float).reshape(-1)
     cells = np.asarray(_get(g, "cells", np.zeros((3, 3))), dtype=float).reshape(3, 3)
     parts = [f"<p>Covered area (convex hull of the corners): {100 * float(g.get('covered_fraction', 0)):.0f} % "
-             f"of the image. Board tilts: median {np.median(tilts) if tilts.size else 0:.0f}°, largest "
+             f"of the image. Board tilts: median {median(tilts) if tilts.size else 0:.0f}°, largest "
              f"{np.max(tilts) if tilts.size else 0:.0f}°.</p>"]
     head = "<tr><th></th><th>left</th><th>centre</th><th>right</th></tr>"
     grid = "".join(f"<tr><th>{side}</th>" + "".join(f"<td class='num'>{int(v)}</td>" for v in row) + "</tr>"

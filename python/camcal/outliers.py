@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._arrays import as_count
+from ._arrays import as_count, median
 from .errors import InvalidInputError
 from .geometry import project_points, rodrigues
 
@@ -46,7 +46,7 @@ def robust_sigma(residuals) -> float:
     r = r[np.isfinite(r)]
     if r.size == 0:
         return math.nan
-    return float(1.4826 * np.median(np.abs(r - np.median(r))))
+    return 1.4826 * median(np.abs(r - median(r)))
 
 
 @dataclass

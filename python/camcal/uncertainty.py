@@ -47,6 +47,7 @@ def _einsum(subscripts, *operands):
     """``np.einsum`` with contraction-order optimisation (BLAS where it can)."""
     return np.einsum(subscripts, *operands, optimize=True)
 
+from ._arrays import median
 from .calibration import MODEL_PARAMETERS, PARAMETER_NAMES, Calibration, require_calibration
 from .errors import InvalidInputError
 from .geometry import project_camera_points, project_points, rodrigues, unproject_points
@@ -177,7 +178,7 @@ def covered_polygon(points, directions: int = 720) -> np.ndarray:
     # Akl-Toussaint: points strictly inside the octagon of the extremes in
     # 8 directions are not on the hull; drop them before the full search.
     ang8 = np.linspace(0.0, 2 * np.pi, 8, endpoint=False)
-    octagon = p[np.unique(np.argmax(p @ np.column_stack([np.cos(ang8), np.sin(ang8)]).T, axis=0))]
+    octagon = p[_distinct(np.argmax(p @ np.column_stack([np.cos(ang8), np.sin(ang8)]).T, axis=0))]
     if len(octagon) >= 3:
         c8 = octagon.mean(axis=0)
         octagon = octagon[np.argsort(np.arctan2(octagon[:, 1] - c8[1], octagon[:, 0] - c8[0]))]
@@ -187,11 +188,17 @@ def covered_polygon(points, directions: int = 720) -> np.ndarray:
         p = p[~np.all(cross > 1e-9 * scale * scale, axis=1)]
     ang = np.linspace(0.0, 2 * np.pi, int(directions), endpoint=False)
     n = np.column_stack([np.cos(ang), np.sin(ang)])
-    idx = np.unique(np.argmax(p @ n.T, axis=0))
+    idx = _distinct(np.argmax(p @ n.T, axis=0))
     verts = p[idx]
     c = verts.mean(axis=0)
     order = np.argsort(np.arctan2(verts[:, 1] - c[1], verts[:, 0] - c[0]))
     return verts[order]
+
+
+def _distinct(indices) -> np.ndarray:
+    """The distinct non-negative ints of ``indices``, ascending (as
+    ``np.unique``, which imports ``numpy.ma`` on first use)."""
+    return np.flatnonzero(np.bincount(indices))
 
 
 def polygon_area(poly) -> float:
@@ -247,7 +254,7 @@ def board_distances(cal: Calibration) -> np.ndarray:
 def median_board_distance(cal: Calibration) -> float:
     """Median of :func:`board_distances` over the views (NaN without views)."""
     d = board_distances(cal)
-    return float(np.median(d)) if len(d) else math.nan
+    return median(d)
 
 
 # --------------------------------------------------------------------------
@@ -477,7 +484,7 @@ def uncertainty_summary(calibration: Calibration, *, distance=None, grid=(40, 30
     sel = std[inside] if inside.any() else std[np.isfinite(std)]
     return {
         "worst": float(np.max(sel)) if sel.size else math.nan,
-        "median": float(np.median(sel)) if sel.size else math.nan,
+        "median": median(sel),
         "distance": None if distance is None else float(distance),
         "covered_fraction": polygon_area(poly) / float(w * h),
         "map": std.reshape(len(v), len(u)),
