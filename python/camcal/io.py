@@ -283,7 +283,7 @@ def detect_format(text: str) -> str:
     stripped = text.lstrip()
     if stripped.startswith("{"):
         return "camcal"
-    if stripped.startswith("%YAML") or "!!opencv-matrix" in text or "opencv-matrix" in text:
+    if stripped.startswith("%YAML") or "opencv-matrix" in text or "opencv-nd-matrix" in text:
         return "opencv"
     return "ros"
 
@@ -814,8 +814,19 @@ def _parse_yaml(text: str, path):
             raise FormatError(f"{path}: an opencv-matrix of {rows}x{cols}x{channels} holds {data.size} numbers")
         return data.reshape(rows, cols * channels) if channels == 1 else data.reshape(rows, cols, channels)
 
-    for tag in ("tag:yaml.org,2002:opencv-matrix", "!opencv-matrix", "opencv-matrix"):
-        Loader.add_constructor(tag, matrix)
+    def nd_matrix(loader, node):  # what cv2.FileStorage writes for a 1-D array
+        m = loader.construct_mapping(node, deep=True)
+        sizes = [int(v) for v in (m.get("sizes") or [])]
+        data = _arr(m.get("data", []))
+        channels = int(re.match(r"\d*", str(m.get("dt", "d"))).group() or 1)
+        if data.size != math.prod(sizes) * channels:
+            raise FormatError(f"{path}: an opencv-nd-matrix of sizes {sizes} x {channels} channels holds "
+                              f"{data.size} numbers")
+        return data.reshape(*sizes, channels) if channels > 1 else data.reshape(sizes)
+
+    for kind, build in (("opencv-matrix", matrix), ("opencv-nd-matrix", nd_matrix)):
+        for tag in (f"tag:yaml.org,2002:{kind}", f"!{kind}", kind):
+            Loader.add_constructor(tag, build)
     # OpenCV writes "%YAML:1.0" (PyYAML wants "%YAML 1.0") and numbers like "1e-05" or ".Nan"
     text = re.sub(r"^\s*%YAML:?\s*([0-9.]+)", "%YAML 1.1", text, count=1)
     try:
