@@ -175,6 +175,23 @@ def test_convert_round_trips_every_format(tmp_path, capsys):
     assert not (tmp_path / "thin_ros.yaml").exists()
 
 
+def test_convert_says_what_the_output_does_not_hold_and_warns_of_a_skew(tmp_path, capsys):
+    data = camcal.synth.correspondences(6, noise=0.2)
+    cal = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"], estimate_skew=True)
+    cal.K[0, 1] = 2.0
+    src = io.save(cal, tmp_path / "camera.json")
+    capsys.readouterr()
+    assert main(["convert", str(src), str(tmp_path / "camera.yaml")]) == 0
+    out, err = capsys.readouterr()
+    assert "camera.yaml does not hold the standard deviations and covariance (camera.json keeps them)" in out
+    assert "warning: camera.yaml: the skew 2 px is written as camera_matrix[0][1]" in err
+    assert main(["convert", str(tmp_path / "camera.yaml"), str(tmp_path / "back.json")]) == 0
+    out, err = capsys.readouterr()
+    assert "does not hold" not in out and "warning" not in err
+    assert main(["convert", str(src), str(tmp_path / "Prosilica_GT.yaml")]) == 0  # not a ROS name
+    assert "(opencv format)" in capsys.readouterr().out
+
+
 # -------------------------------------------------------------------- board
 
 def test_board(tmp_path, capsys):

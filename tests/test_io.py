@@ -6,6 +6,7 @@ import dataclasses
 import json
 import math
 import os
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -272,6 +273,10 @@ def test_format_from_name():
     assert io.format_for_path("a.YAML") == "opencv"
     assert io.format_for_path("a.yml") == "opencv"
     assert io.format_for_path("cam_ros.yaml") == "ros"
+    for name in ("ROS.yml", "left.ros.yaml", "ros-camera.yaml", "x/ros_1.yaml"):
+        assert io.format_for_path(name) == "ros", name
+    for name in ("Prosilica_GT.yaml", "crosscheck_cam.yaml", "heros.yml", "ros/cam.yaml"):  # a word of the name only
+        assert io.format_for_path(name) == "opencv", name
     assert io.format_for_path("a.yaml", "ros") == "ros"
     with pytest.raises(io.FormatError, match="suffix"):
         io.format_for_path("a.txt")
@@ -457,7 +462,8 @@ def test_opencv_yaml_keeps_a_free_skew_and_refuses_a_board_that_is_not_its_own(t
     data = camcal.synth.correspondences(8, noise=0.2)
     cal = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"], estimate_skew=True)
     cal.meta.update(pattern=[9, 6], square=0.03)
-    cal.save(tmp_path / "s.yaml")
+    with pytest.warns(io.FormatWarning, match="skew"):
+        cal.save(tmp_path / "s.yaml")
     assert camcal.uncertainty.calibration_options(io.load(tmp_path / "s.yaml"))["estimate_skew"] is True
     text = (tmp_path / "s.yaml").read_text()
     (tmp_path / "swapped.yaml").write_text(text.replace("board_width: 9", "board_width: X").replace(
@@ -542,3 +548,37 @@ def test_a_file_holding_a_parameter_its_model_lacks_still_re_solves(tmp_path):
     assert camcal.uncertainty.calibration_options(old)["fix"] == {"k3": 0.0}
     again = camcal.uncertainty.recalibrate(old)
     np.testing.assert_allclose(again.K, cal.K, atol=1e-6)
+
+
+def test_a_skew_opencv_ignores_is_written_with_a_warning(tmp_path):
+    data = camcal.synth.correspondences(8, noise=0.2)
+    cal = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"], estimate_skew=True)
+    cal.K[0, 1] = 1.5  # as a free skew of 1.5 px
+    fy, cy, h = cal.K[1, 1], cal.K[1, 2], cal.image_size[1]
+    shift = 1.5 * max(cy, h - cy) / fy
+    for name in ("s.yaml", "s_ros.yaml"):
+        with pytest.warns(io.FormatWarning, match=rf"{name}: the skew 1.5 px .* off by up to {shift:.2g} px"):
+            cal.save(tmp_path / name)
+        assert io.load(tmp_path / name).K[0, 1] == 1.5
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        cal.save(tmp_path / "s.json")  # camcal's own file: no warning
+        cal.K[0, 1] = 0.0
+        cal.save(tmp_path / "t.yaml")
+        cal.K[0, 1] = 1e-6  # moves pixels by far less than 0.01 px
+        cal.save(tmp_path / "u.yaml")
+
+
+def test_not_kept_names_what_each_format_drops(tmp_path):
+    data = camcal.synth.correspondences(6, noise=0.2)
+    cal = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"], fix={"k3": 0.0})
+    cal.meta.update(pattern=[9, 6], square=0.03)
+    assert io.not_kept(cal, "camcal") == []
+    assert io.not_kept(cal, "opencv") == ["the standard deviations and covariance"]
+    assert io.not_kept(cal, "ros") == ["the standard deviations and covariance",
+                                       "the 6 views (poses, per-view RMS and corners)", "the RMS",
+                                       "the board and square size", "which parameters were held"]
+    cal.image_points[0] = cal.image_points[0][:-3]
+    assert "the corners (the views hold different numbers of them)" in io.not_kept(cal, "opencv")
+    back = io.load(cal.save(tmp_path / "c_ros.yaml"))
+    assert io.not_kept(back, "ros") == []

@@ -5,6 +5,7 @@ before the numeric modules load; :mod:`camcal.io` re-exports all of it."""
 from __future__ import annotations
 
 import os
+import re
 import tempfile
 from pathlib import Path
 
@@ -50,10 +51,17 @@ def format_for_path(path, format: str | None = None) -> str:
     if suffix == ".json":
         return "camcal"
     if suffix in (".yaml", ".yml"):
-        return "ros" if "ros" in path.name.lower() else "opencv"
+        return "ros" if is_ros_name(path) else "opencv"
     raise FormatError(f"{path}: cannot tell the format from the suffix {suffix or '(none)'!r}; "
-                      "use .json (camcal), .yaml/.yml (OpenCV; ROS if the name contains 'ros') "
+                      "use .json (camcal), .yaml/.yml (OpenCV; ROS if 'ros' is a word of the name) "
                       "or pass format='camcal'|'opencv'|'ros'")
+
+
+def is_ros_name(path) -> bool:
+    """Whether ``ros`` is a word of the file name (any case, between
+    non-alphanumerics): ``cam_ros.yaml``, ``ros.yml``, ``left.ros.yaml``;
+    not ``prosilica.yaml`` or ``crosscheck.yaml``."""
+    return re.search(r"(?<![a-z0-9])ros(?![a-z0-9])", Path(path).stem.lower()) is not None
 
 
 def check_writable(path, *, force: bool = False, probe: bool = False) -> None:

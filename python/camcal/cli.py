@@ -811,7 +811,8 @@ def cmd_calibrate(args, out: Output) -> int:
     _print_summary(out, calib, used, rejected, unit)
     print_judgement(out, calib, unit=unit)
     _print_warnings(out, calib, rejected)  # after the outliers and uncertainty they may refer to
-    io.save(calib, output, force=args.force)
+    with out.warnings_shown():  # a skew OpenCV's functions ignore
+        io.save(calib, output, force=args.force)
     out.info(f"wrote {output} (lengths in {unit})")
     if report_path is not None:
         from .report import write_report
@@ -1159,7 +1160,8 @@ def cmd_convert(args, out: Output) -> int:
     projection = None
     if getattr(args, "projection", None) is not None:
         if io.format_for_path(dst, args.format) != "ros":
-            raise CliError(f"--projection is for a ROS output (*ros*.yaml or --format ros), not {dst}", EXIT_USAGE)
+            raise CliError(f"--projection is for a ROS output (a .yaml name with the word 'ros', or --format ros), "
+                           f"not {dst}", EXIT_USAGE)
         camera = io.load(args.projection)
         projection = camera.K
     with out.warnings_shown():
@@ -1169,10 +1171,15 @@ def cmd_convert(args, out: Output) -> int:
                        f"{camera.image_size[1]}, {src}'s are {calib.image_size[0]}x{calib.image_size[1]}",
                        EXIT_USAGE)
     try:
-        io.save(calib, dst, force=args.force, format=args.format, projection=projection)
+        with out.warnings_shown():
+            io.save(calib, dst, force=args.force, format=args.format, projection=projection)
     except io.FormatError as exc:  # the output's format cannot hold this model: choose another (as calibrate -o)
         raise CliError(str(exc), EXIT_USAGE) from None
-    out.info(f"wrote {dst} ({io.format_for_path(dst, args.format)} format)")
+    fmt = io.format_for_path(dst, args.format)
+    out.info(f"wrote {dst} ({fmt} format)")
+    lost = io.not_kept(calib, fmt)
+    if lost:
+        out.info(f"  {dst.name} does not hold {', '.join(lost)} ({src.name} keeps them)")
     return EXIT_OK
 
 
@@ -1282,7 +1289,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fix-aspect-ratio", action="store_true", help="hold fx = fy (square pixels)")
     p.add_argument("--allow-partial", action="store_true", help="use boards that are only partly visible")
     p.add_argument("-o", "--output", default="camera.json", metavar="FILE",
-                   help="camera model: .json (camcal), .yaml (OpenCV), *ros*.yaml (ROS); default camera.json")
+                   help="camera model: .json (camcal), .yaml (OpenCV), cam_ros.yaml (ROS: 'ros' a word of the name); "
+                        "default camera.json")
     p.add_argument("--report", metavar="FILE.html", help="also write an HTML report")
     p.add_argument("--keep-outliers", action="store_true",
                    help="keep every corner (default: remove corners far outside the noise, and views with most "
@@ -1333,7 +1341,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="convert a calibration between formats",
                        description="Read camcal JSON, OpenCV YAML or ROS YAML; write the format of OUT's name.")
     p.add_argument("input", metavar="IN")
-    p.add_argument("output", metavar="OUT", help=".json camcal, .yaml OpenCV, *ros*.yaml ROS")
+    p.add_argument("output", metavar="OUT",
+                   help=".json camcal, .yaml OpenCV, cam_ros.yaml ROS ('ros' a word of the name)")
     p.add_argument("--format", choices=_files.FORMATS, help="output format (default: from OUT's name)")
     p.add_argument("--projection", metavar="CAMERA", default=None,
                    help="ROS output: take projection_matrix from this calibration file's K, e.g. the "

@@ -23,7 +23,7 @@ recognised by :func:`load` from the content:
     ``fisheye_model`` is 1 (OpenCV's ``camera_calibration`` sample), or
     the file name contains ``fisheye``; otherwise they are read as the
     pinhole's with a :class:`FormatWarning`. ``double_sphere`` has no OpenCV form.
-``ros`` (``.yaml`` whose name contains ``ros``, or ``format="ros"``)
+``ros`` (``.yaml`` with ``ros`` a word of its name, or ``format="ros"``)
     A ROS ``camera_info`` file (``camera_calibration_parsers``); ``fisheye4``
     is ROS's ``equidistant`` (the same k1..k4 as cv::fisheye), and
     ``double_sphere`` has no ROS form. Its
@@ -68,7 +68,7 @@ from ._arrays import as_camera_matrix
 from .errors import InvalidInputError
 from .models import resolve
 
-__all__ = ["save", "load", "convert", "detect_format", "write_png", "FormatError", "FormatWarning",
+__all__ = ["save", "load", "convert", "detect_format", "not_kept", "write_png", "FormatError", "FormatWarning",
            "OutputExistsError", "FORMATS"]
 
 from ._files import (  # noqa: F401  (re-exported: camcal.io.X)
@@ -99,8 +99,8 @@ def save(calibration: Calibration, path, *, force: bool = False, format: str | N
         The calibration to write.
     path : str or Path
         Output file. ``.json`` writes camcal JSON; ``.yaml``/``.yml`` writes
-        OpenCV YAML, or ROS camera_info YAML if the file name contains
-        ``ros``.
+        OpenCV YAML, or ROS camera_info YAML if ``ros`` is a word of the
+        file name (``cam_ros.yaml``, ``ros.yml``; not ``prosilica.yaml``).
     force : bool, optional
         Overwrite an existing file.
     format : {None, "camcal", "opencv", "ros"}, optional
@@ -147,8 +147,59 @@ def save(calibration: Calibration, path, *, force: bool = False, format: str | N
         text = _to_opencv_yaml(calibration, path)
     else:
         text = _to_ros_yaml(calibration, path, projection)
+    if fmt != "camcal":
+        _warn_ignored_skew(calibration, path)
     atomic_write(path, text.encode("utf-8"), force=force)
     return path
+
+
+def _warn_ignored_skew(calibration: Calibration, path) -> None:
+    """OpenCV's projection and undistortion (``projectPoints``,
+    ``initUndistortRectifyMap``, also cv::fisheye's) and ROS read fx, fy, cx,
+    cy from ``camera_matrix`` and not the skew ``K[0][1]``: warn when that
+    moves pixels, by ``|skew| * max(cy, h - cy) / fy``, as much as 0.01 px."""
+    K = np.asarray(calibration.K, dtype=float)
+    skew, fy, cy = float(K[0, 1]), float(K[1, 1]), float(K[1, 2])
+    shift = abs(skew) * max(abs(cy), abs(calibration.image_size[1] - cy)) / abs(fy) if fy else math.inf
+    if skew != 0.0 and not shift < 0.01:
+        warnings.warn(f"{Path(path).name}: the skew {skew:.4g} px is written as camera_matrix[0][1], but OpenCV's "
+                      f"projectPoints and initUndistortRectifyMap (and ROS, which uses them) ignore it: their "
+                      f"pixels would be off by up to {shift:.2g} px. camcal reads it back; for those tools, "
+                      f"calibrate without --estimate-skew", FormatWarning, stacklevel=_caller_outside_camcal())
+
+
+def not_kept(calibration: Calibration, format: str) -> list[str]:
+    """What of ``calibration`` a file of ``format`` does not hold (nothing
+    for ``"camcal"``), in words: for telling a user what a conversion drops.
+
+    Example
+    -------
+    >>> import camcal
+    >>> data = camcal.synth.correspondences(10, noise=0.2)
+    >>> cal = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"])
+    >>> not_kept(cal, "opencv")
+    ['the standard deviations and covariance']
+    >>> not_kept(cal, "ros")
+    ['the standard deviations and covariance', 'the 10 views (poses, per-view RMS and corners)', 'the RMS']
+    """
+    if format == "camcal":
+        return []
+    c, lost = calibration, []
+    if c.std or np.size(c.covariance):
+        lost.append("the standard deviations and covariance")
+    views = len(c.rvecs)
+    if format == "ros":
+        if views:
+            lost.append(f"the {views} views (poses, per-view RMS and corners)")
+        if math.isfinite(c.rms):
+            lost.append("the RMS")
+        if c.meta.get("square") is not None:
+            lost.append("the board and square size")
+        if c.fixed:
+            lost.append("which parameters were held")
+    elif c.image_points and len({len(p) for p in c.image_points}) > 1:
+        lost.append("the corners (the views hold different numbers of them)")
+    return lost
 
 
 def _caller_outside_camcal() -> int:
