@@ -393,8 +393,12 @@ def project_points(object_points, rvec, tvec, K, dist=None, *, model=None, jacob
         (x_d, y_d) = \mathrm{distort}(x, y),\quad
         u = f_x x_d + \gamma y_d + c_x,\quad v = f_y y_d + c_y
 
-    with the distortion of ``docs/math.md``. Points behind the camera
-    (:math:`Z_c \le 0`) give NaN. A pinhole model's radial polynomial folds
+    with the distortion of ``docs/math.md``. For the pinhole models, points
+    behind the camera (:math:`Z_c \le 0`) give NaN. The fisheye models
+    project them by their angle from the axis (``fisheye4``: θ beyond 90°,
+    where ``cv2.fisheye.projectPoints``, which takes θ = atan(r / Z),
+    mirrors them; ``double_sphere``: within its valid region, NaN beyond
+    it). A pinhole model's radial polynomial folds
     back beyond its fold radius (``docs/math.md`` §6): a point that far off
     the axis is projected by the polynomial as OpenCV does, onto a pixel
     that :func:`undistort_points` maps to NaN, since the model describes it
@@ -416,7 +420,7 @@ def project_points(object_points, rvec, tvec, K, dist=None, *, model=None, jacob
         ``none``, ``radial3``, ``brown5``, ``rational8``, ``thin_prism12``,
         ``fisheye4``, ``double_sphere`` (the fisheye models must be named).
     jacobian : bool
-        Also return ``(d_pose, d_params)``: ``(n, 2, 6)`` w.r.t.
+        Return ``(uv, d_pose, d_params)`` instead of ``uv``: ``(n, 2, 6)`` w.r.t.
         ``(rvec, tvec)`` and ``(n, 2, 19)`` w.r.t. ``camcal.PARAMETER_NAMES``
         (``fx, fy, cx, cy, skew, k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3,
         s4, xi, alpha``).
@@ -442,8 +446,9 @@ def project_points(object_points, rvec, tvec, K, dist=None, *, model=None, jacob
 def project_camera_points(points, K, dist=None, *, model=None, jacobian=False):
     r"""Pixels of points given in the camera frame (no pose):
     :math:`(u, v) = K\,\mathrm{distort}(X/Z, Y/Z)`; NaN where
-    :math:`Z \le 0`. With ``jacobian=True`` also returns ``d_params``
-    ``(n, 2, 19)`` and ``d_point`` ``(n, 2, 3)``. ``K`` may be a
+    :math:`Z \le 0` for the pinhole models (the fisheye models: as in
+    :func:`project_points`). With ``jacobian=True`` returns ``(uv,
+    d_params, d_point)``: ``(n, 2, 19)`` and ``(n, 2, 3)``. ``K`` may be a
     :class:`~camcal.Calibration`, as in :func:`project_points`.
 
     Examples
@@ -493,6 +498,14 @@ def undistort_points(image_points, K, dist=None, *, model=None, new_K=None):
     :math:`u' = f'_x x + \gamma' y + c'_x`, :math:`v' = f'_y y + c'_y`
     (OpenCV's ``undistortPoints`` with ``P=new_K``). ``K`` may be a
     :class:`~camcal.Calibration`, as in :func:`project_points`.
+
+    Returns ``(n, 2)`` pixels (a single point: ``(2,)``); NaN where
+    :func:`unproject_points` has no ray (beyond a pinhole model's fold
+    radius, beyond 90° for ``fisheye4``). Note the default: these are pixels
+    of ``K``, while ``cv2.undistortPoints(p, K, D)`` without ``P`` gives
+    normalised coordinates, which are ``new_K=np.eye(3)`` here. There is no
+    ``R`` (stereo rectification): rotate the rays of :func:`unproject_points`
+    and project them with :func:`project_camera_points`.
 
     Examples
     --------
