@@ -223,6 +223,28 @@ def test_png_decodes_with_square_size_from_dpi(tmp_path, dpi, square):
         assert abs(inner.sum() - complete * want) <= 1
 
 
+def test_a_board_that_fits_only_turned_is_drawn_turned(tmp_path):
+    # 9x6 at 26.5 mm on A4: 265 x 185.5 mm does not fit between the 15 mm
+    # top/bottom margins of a landscape page, but fits turned on a portrait one.
+    with pytest.raises(ValueError):
+        board.board_layout((9, 6), 27, "A4")
+    assert board.largest_square_mm((9, 6), "A4") == pytest.approx(267 / 10)
+    assert not board.board_layout((9, 6), 25, "A4").turned
+    lay = board.board_layout((9, 6), 26.5, "A4")
+    assert lay.turned and not lay.landscape and (lay.squares_across, lay.squares_down) == (7, 10)
+    assert (lay.board_w_mm, lay.board_h_mm) == pytest.approx((185.5, 265.0))
+    assert lay.x0_mm >= board.MARGIN_MM and lay.y0_mm >= board.MARGIN_V_MM
+    assert lay.y0_mm + lay.board_h_mm <= 297 - board.MARGIN_V_MM
+    assert "9x6 inner corners" in lay.label[0]
+    assert len(lay.black_squares()) == 35
+    camcal = pytest.importorskip("camcal")
+    img = board.board_png((9, 6), 26.5, "A4", dpi=100)
+    found = camcal.detect_chessboard(img, (9, 6))
+    assert found is not None and len(found.corners) == 54
+    spacing = np.linalg.norm(np.diff(found.corners.reshape(6, 9, 2), axis=1), axis=2)
+    assert np.allclose(spacing, 26.5 / 25.4 * 100, atol=1.0)  # square edges on whole pixels
+
+
 def test_png_matches_cv2_if_available(tmp_path):
     cv2 = pytest.importorskip("cv2")
     path = board.write_board(tmp_path / "board.PNG", "7x5", "20mm", "letter", dpi=120)
@@ -285,12 +307,12 @@ def test_write_board_refuses_unknown_suffix(tmp_path, name):
 
 def test_too_large_board_names_argument_and_largest_square():
     best = board.largest_square_mm((9, 6), "A4")
-    assert best == pytest.approx(min(277 / 10, 180 / 7))
+    assert best == pytest.approx(min(267 / 10, 190 / 7))  # the board turned on a portrait page
     board.board_layout((9, 6), best, "A4")  # the largest square fits
     with pytest.raises(ValueError) as e:
         board.board_pdf((9, 6), 30.0, "A4")
     msg = str(e.value)
-    assert "square_mm=30" in msg and "largest square that fits is 25.7 mm" in msg
+    assert "square_mm=30" in msg and "largest square that fits is 26.7 mm" in msg
     assert "smaller square_mm" in msg
     with pytest.raises(ValueError, match="largest square"):
         board.board_svg((40, 40), 10, "letter")

@@ -171,6 +171,10 @@ class BoardLayout:
         Page size in the chosen orientation.
     landscape : bool
         Whether the page is used in landscape orientation.
+    turned : bool
+        Whether the board is drawn turned by 90 degrees on the page (its
+        ``rows + 1`` squares across, ``cols + 1`` down), when only that fits
+        the square: the same board, for the detector, as the unturned one.
     x0_mm, y0_mm : float
         Top-left corner of the top-left (black) square.
     label : tuple of str
@@ -191,16 +195,27 @@ class BoardLayout:
     label: tuple
     label_x_mm: float
     label_y_mm: float
+    turned: bool = False
+
+    @property
+    def squares_across(self) -> int:
+        """Squares along the page's width: ``cols + 1`` (``rows + 1`` turned)."""
+        return (self.rows if self.turned else self.cols) + 1
+
+    @property
+    def squares_down(self) -> int:
+        """Squares along the page's height: ``rows + 1`` (``cols + 1`` turned)."""
+        return (self.cols if self.turned else self.rows) + 1
 
     @property
     def board_w_mm(self) -> float:
-        """Width of the squares, ``(cols + 1) * square_mm``."""
-        return (self.cols + 1) * self.square_mm
+        """Width of the squares on the page, ``squares_across * square_mm``."""
+        return self.squares_across * self.square_mm
 
     @property
     def board_h_mm(self) -> float:
-        """Height of the squares, ``(rows + 1) * square_mm``."""
-        return (self.rows + 1) * self.square_mm
+        """Height of the squares on the page, ``squares_down * square_mm``."""
+        return self.squares_down * self.square_mm
 
     def black_squares(self):
         """``(x, y, w, h)`` in mm of each black square, row by row.
@@ -211,8 +226,8 @@ class BoardLayout:
         s = self.square_mm
         return [
             (self.x0_mm + a * s, self.y0_mm + b * s, s, s)
-            for b in range(self.rows + 1)
-            for a in range(self.cols + 1)
+            for b in range(self.squares_down)
+            for a in range(self.squares_across)
             if (a + b) % 2 == 0
         ]
 
@@ -234,25 +249,34 @@ def largest_square_mm(pattern, page="A4") -> float:
     Returns
     -------
     float
-        Over both orientations, keeping ``MARGIN_MM`` (10 mm) to the left and
+        Over both page orientations, the board turned or not, keeping ``MARGIN_MM`` (10 mm) to the left and
         right page edges and ``MARGIN_V_MM`` (15 mm, room for the label) to
         the top and bottom.
 
     Examples
     --------
-    >>> round(largest_square_mm((9, 6), "A4"), 2)
-    25.71
+    >>> round(largest_square_mm((9, 6), "A4"), 2)   # turned on a portrait page: 7 x 10 squares of 26.7 mm
+    26.7
     """
     cols, rows = _parse_pattern(pattern)
     _, w, h = _parse_page(page)
-    return max(_max_square(cols, rows, w, h), _max_square(cols, rows, h, w))
+    return max(square for square, *_ in _placements(cols, rows, w, h))
+
+
+def _placements(cols, rows, pw, ph):
+    """``(largest square, landscape, turned)`` of each way to put the board
+    on the page, in the order preferred on a tie."""
+    return [(_max_square(c, r, w, h), landscape, turned)
+            for turned, (c, r) in ((False, (cols, rows)), (True, (rows, cols)))
+            for landscape, (w, h) in ((False, (pw, ph)), (True, (ph, pw)))]
 
 
 def board_layout(pattern, square_mm, page="A4") -> BoardLayout:
     """Lay out a board on a page: orientation, position, label.
 
-    The orientation is the one that allows the larger square (portrait on
-    a tie); the board is centred on the page.
+    The page orientation is the one that allows the larger square
+    (portrait on a tie); where the square fits only with the board turned by
+    90 degrees, it is drawn turned. The board is centred on the page.
 
     Parameters
     ----------
@@ -284,11 +308,12 @@ def board_layout(pattern, square_mm, page="A4") -> BoardLayout:
     cols, rows = _parse_pattern(pattern)
     sq = _parse_square(square_mm)
     name, pw, ph = _parse_page(page)
-    portrait = _max_square(cols, rows, pw, ph)
-    landscape = _max_square(cols, rows, ph, pw)
-    use_landscape = landscape > portrait
+    options = _placements(cols, rows, pw, ph)
+    unturned = max(options[:2], key=lambda o: o[0])  # max keeps the first (portrait) on a tie
+    fits = sq <= unturned[0] * (1 + 1e-12)
+    # turned only where only that fits: unturned, the board reads as its pattern on the page
+    best, use_landscape, turned = unturned if fits else max(options, key=lambda o: o[0])
     w, h = (ph, pw) if use_landscape else (pw, ph)
-    best = max(portrait, landscape)
     bw, bh = (cols + 1) * sq, (rows + 1) * sq
     if sq > best * (1 + 1e-12):
         hint = (
@@ -299,10 +324,12 @@ def board_layout(pattern, square_mm, page="A4") -> BoardLayout:
         raise ValueError(
             f"square_mm={_fmt(sq)}: a {cols}x{rows} board ({cols + 1}x{rows + 1} "
             f"squares) is {_fmt(bw)} x {_fmt(bh)} mm and does not fit on {name} "
-            f"({_fmt(pw)} x {_fmt(ph)} mm, either orientation) with {MARGIN_MM:g} mm side "
+            f"({_fmt(pw)} x {_fmt(ph)} mm, either orientation, turned or not) with {MARGIN_MM:g} mm side "
             f"and {MARGIN_V_MM:g} mm top/bottom margins; {hint}: pass a smaller square_mm, a larger page, "
             "or a pattern with fewer corners"
         )
+    if turned:
+        bw, bh = bh, bw
     x0, y0 = (w - bw) / 2, (h - bh) / 2
     label = (
         f"camcal chessboard {cols}x{rows} inner corners ({cols + 1}x{rows + 1} squares), "
@@ -312,7 +339,7 @@ def board_layout(pattern, square_mm, page="A4") -> BoardLayout:
     est = max(len(s) for s in label) * 0.52 * FONT_PT / PT_PER_MM
     lx = max(MARGIN_MM, min(x0, w - MARGIN_MM - est))
     ly = y0 + bh + 4.5
-    return BoardLayout(cols, rows, sq, name, w, h, use_landscape, x0, y0, label, lx, ly)
+    return BoardLayout(cols, rows, sq, name, w, h, use_landscape, x0, y0, label, lx, ly, turned)
 
 
 # ---------------------------------------------------------------------- SVG
@@ -535,13 +562,13 @@ def board_png(pattern, square_mm, page="A4", dpi=300) -> np.ndarray:
         )
     img = np.full((h, w), 255, dtype=np.uint8)
     s = lay.square_mm
-    xs = np.rint((lay.x0_mm + s * np.arange(lay.cols + 2)) * px).astype(np.int64)
-    ys = np.rint((lay.y0_mm + s * np.arange(lay.rows + 2)) * px).astype(np.int64)
+    xs = np.rint((lay.x0_mm + s * np.arange(lay.squares_across + 1)) * px).astype(np.int64)
+    ys = np.rint((lay.y0_mm + s * np.arange(lay.squares_down + 1)) * px).astype(np.int64)
     # Column/row index of every pixel centre inside the board (-1 outside).
     col = np.searchsorted(xs, np.arange(w) + 0.5, side="right") - 1
     row = np.searchsorted(ys, np.arange(h) + 0.5, side="right") - 1
-    col_in = (col >= 0) & (col <= lay.cols)
-    row_in = (row >= 0) & (row <= lay.rows)
+    col_in = (col >= 0) & (col < lay.squares_across)
+    row_in = (row >= 0) & (row < lay.squares_down)
     black = ((row[:, None] + col[None, :]) % 2 == 0) & row_in[:, None] & col_in[None, :]
     img[black] = 0
     scale = max(1, round(FONT_PT / PT_PER_MM * 0.72 * px / 7))
