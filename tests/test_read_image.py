@@ -314,13 +314,31 @@ def test_read_image_native_keeps_channels_and_depth(tmp_path, dtype, channels):
         np.testing.assert_array_equal(camcal.read_image_native(out), ours)
 
 
+@pytest.mark.parametrize("size, params", JPEG_VARIANTS)
+def test_colour_jpeg_variants_read_natively_as_cv2_does(tmp_path, size, params):
+    photo = cv2.resize(_photo(True), size, interpolation=cv2.INTER_AREA)
+    photo[::3, ::5] = 255
+    photo[1::4, ::7] = 0
+    path = tmp_path / "variant.jpg"
+    assert cv2.imwrite(str(path), photo, params)
+    ours, theirs = camcal.read_image_native(path), cv2.imread(str(path))[..., ::-1]
+    assert ours.shape == theirs.shape == (size[1], size[0], 3)
+    np.testing.assert_array_equal(ours, theirs)
+
+
+def test_colour_photos_read_natively_as_cv2_does(shared_data):
+    for folder in ("boofcv_sony_chess", "gopro_wide", "wide_11x8"):
+        for f in sorted((shared_data / folder).glob("*.jpg"))[:3]:
+            np.testing.assert_array_equal(camcal.read_image_native(f), cv2.imread(str(f))[..., ::-1], err_msg=str(f))
+
+
 def test_read_image_native_jpeg(tmp_path):
     path = tmp_path / "photo.jpg"
     assert cv2.imwrite(str(path), _photo(True), [cv2.IMWRITE_JPEG_QUALITY, 95])
     rgb = camcal.read_image_native(path)
     theirs = cv2.cvtColor(cv2.imread(str(path)), cv2.COLOR_BGR2RGB)
     assert rgb.shape == (480, 640, 3) and rgb.dtype == np.uint8
-    assert np.mean(np.abs(rgb.astype(int) - theirs)) < 1.0
+    np.testing.assert_array_equal(rgb, theirs)  # libjpeg's RGB, as cv2.imread
     assert cv2.imwrite(str(path), _photo(False))
     np.testing.assert_array_equal(camcal.read_image_native(path), camcal.read_image(path))
     cut = tmp_path / "cut.jpg"

@@ -203,7 +203,9 @@ def read_image_native(path):
     uint16 (0..1 scaled to the full range); floating-point gray TIFFs are
     not read (the decoder does not support them): convert them to 16 bit
     first. Other values are the file's, not rescaled (:func:`camcal.read_image` is the
-    8-bit luma used for detection). Raises :class:`~camcal.errors.ImageError`
+    8-bit luma used for detection). JPEGs are decoded by libjpeg-turbo's
+    decoder with its defaults, giving the pixels of ``cv2.imread`` (RGB
+    where cv2 gives BGR). Raises :class:`~camcal.errors.ImageError`
     naming the file if it is missing or corrupt (a truncated JPEG too).
 
     Examples

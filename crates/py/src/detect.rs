@@ -247,13 +247,19 @@ enum Native {
 /// Reads an image file at its own channels (gray, gray + alpha, RGB, RGBA)
 /// and depth (8 or 16 bits; other decoded types, e.g. 32-bit float, become
 /// 16 bits where the decoder reads them at all). Gray JPEGs are
-/// libjpeg's luma, as [`load_gray`] reads them; damaged JPEG data is an error.
+/// libjpeg's luma, as [`load_gray`] reads them, and colour JPEGs libjpeg's
+/// RGB; damaged JPEG data is an error.
 fn load_native(path: &str) -> Result<(Native, usize, usize), String> {
     use image::DynamicImage::*;
     use image::ImageDecoder;
     let bytes = file_bytes(path)?;
     // libjpeg's luma also checks a colour JPEG for damage.
     let gray = jpeg_luma(path, &bytes, &mut BlockStore::default())?;
+    if gray.is_some() {
+        if let Some((rgb, w, h)) = crate::jpeg::rgb(&bytes) {
+            return Ok((Native::U8(rgb, 3), w, h));
+        }
+    }
     let dec = decoder(path, bytes)?.into_decoder().map_err(|e| undecodable(path, e))?;
     if let (Some(g), image::ColorType::L8) = (gray, dec.color_type()) {
         return Ok((Native::U8(g.data, 1), g.width, g.height));

@@ -263,6 +263,22 @@ fn luma_complete(cinfo: &jpeg_decompress_struct) -> bool {
     unsafe { bits.as_ref() }.is_none_or(|luma| luma.iter().all(|&b| b == 0))
 }
 
+/// libjpeg's RGB output of a three-component (YCbCr or RGB) JPEG: its
+/// integer inverse DCT, fancy upsampling and colour conversion, as
+/// `cv2.imread` decodes colour (the general decoder's differ by up to a few
+/// grey levels). `None` for other files, and where libjpeg warns.
+pub fn rgb(bytes: &[u8]) -> Option<(Vec<u8>, usize, usize)> {
+    let d = mozjpeg::Decompress::with_err(strict_errors()).from_mem(bytes).ok()?;
+    if !matches!(d.color_space(), J_COLOR_SPACE::JCS_YCbCr | J_COLOR_SPACE::JCS_RGB) {
+        return None;
+    }
+    let mut d = d.rgb().ok()?;
+    let (width, height) = (d.width(), d.height());
+    let data: Vec<u8> = d.read_scanlines().ok()?;
+    d.finish().ok()?;
+    (width > 0 && height > 0 && data.len() == 3 * width * height).then_some((data, width, height))
+}
+
 /// libjpeg's own grayscale output (its colour conversion and upsampling).
 fn by_libjpeg(bytes: &[u8]) -> Option<Gray> {
     let mut d = mozjpeg::Decompress::with_err(strict_errors()).from_mem(bytes).ok()?.grayscale().ok()?;
