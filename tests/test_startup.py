@@ -201,3 +201,41 @@ def test_closed_pipe_does_not_stop_the_work(tmp_path):
     err = p.communicate(timeout=60)[1].decode()
     assert p.returncode == 0, err
     assert "error" not in err and out.is_file()
+
+
+def test_a_signal_a_library_swallows_still_stops_the_command(tmp_path, monkeypatch, capsys):
+    # SIGTERM raised inside a callback that catches everything (matplotlib's
+    # weakref callbacks): the command writes nothing more and exits 143.
+    from camcal import _files, cli, io
+
+    monkeypatch.setattr(_files, "_terminated_by", None)
+    data = camcal.synth.correspondences(6, noise=0.2)
+    src = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"]).save(tmp_path / "c.json")
+    real = io._to_opencv_yaml
+
+    def swallowing(*args, **kwargs):
+        try:
+            _files.terminate(15)
+        except BaseException:  # noqa: BLE001 - what the library does
+            pass
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(io, "_to_opencv_yaml", swallowing)
+    capsys.readouterr()
+    assert cli.main(["convert", str(src), str(tmp_path / "c.yaml")]) == 128 + 15
+    assert "terminated by signal 15" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c.json"]  # no output, no temporary file
+    # an error the signal's exception caused downstream is reported as the signal
+    monkeypatch.setattr(io, "_to_opencv_yaml", lambda *a, **k: (_ for _ in ()).throw(ValueError("broken state")))
+    assert cli.main(["convert", str(src), str(tmp_path / "d.yaml")]) == 128 + 15
+    assert "this is a bug" not in capsys.readouterr().err
+
+
+def test_the_executable_hides_a_swallowed_signal_traceback():
+    from camcal import cli
+
+    seen = []
+    hook = cli._quiet_unraisable(seen.append)
+    hook(type("U", (), {"exc_value": cli._Terminated(15)})())
+    hook(type("U", (), {"exc_value": ValueError("other")})())
+    assert [type(u.exc_value) for u in seen] == [ValueError]

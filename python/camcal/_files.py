@@ -112,10 +112,46 @@ def check_directory(directory, *, for_path=None) -> None:
         os.unlink(tmp)
 
 
+class Terminated(BaseException):
+    """SIGTERM or SIGHUP arrived (raised by the executable's handler,
+    :func:`terminate`, so that every ``finally`` runs and no temporary file
+    stays behind)."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+#: The signal :func:`terminate` was called for (None: none yet).
+_terminated_by: int | None = None
+
+
+def terminate(signum, frame=None):
+    """The executable's handler of SIGTERM and SIGHUP: remembers the signal
+    and raises :class:`Terminated`. Code that catches every exception (a
+    library's callback) may swallow it; :func:`check_terminated` then stops
+    the command at its next file write or at its end."""
+    global _terminated_by
+    _terminated_by = signum
+    raise Terminated(signum)
+
+
+def terminated_by() -> int | None:
+    """The signal that asked the command to stop, or None."""
+    return _terminated_by
+
+
+def check_terminated() -> None:
+    """Raise :class:`Terminated` again if a signal asked the command to stop."""
+    if _terminated_by is not None:
+        raise Terminated(_terminated_by)
+
+
 def atomic_write(path, data: bytes, *, force: bool = False) -> None:
     """Write ``data`` to ``path`` atomically: a temporary file in the same
     directory, fsync, then ``os.replace``. The temporary file is removed on
-    any error, so ``path`` is either the old file or the complete new one."""
+    any error, so ``path`` is either the old file or the complete new one;
+    after a :func:`terminate`, it is the old one."""
     path = Path(path)
     check_writable(path, force=force)
     directory = path.parent if str(path.parent) else Path(".")
@@ -131,6 +167,7 @@ def atomic_write(path, data: bytes, *, force: bool = False) -> None:
             os.fsync(f.fileno())
         if not force and path.exists():  # appeared while we were writing
             raise OutputExistsError(f"{path} exists; pass --force (force=True) to overwrite it")
+        check_terminated()  # a stop that the code building ``data`` swallowed: write nothing
         os.replace(tmp, path)
     except BaseException as exc:
         try:

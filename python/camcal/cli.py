@@ -1378,17 +1378,18 @@ def _exit_code_of(exc: BaseException, api) -> int | None:
     return None
 
 
-class _Terminated(BaseException):
-    """SIGTERM or SIGHUP arrived (raised by the executable's handler, so
-    that every ``finally`` runs and no temporary file stays behind)."""
-
-    def __init__(self, signum: int):
-        super().__init__(signum)
-        self.signum = signum
+_Terminated = _files.Terminated
+_terminate = _files.terminate
 
 
-def _terminate(signum, frame):
-    raise _Terminated(signum)
+def _quiet_unraisable(hook):
+    """``sys.unraisablehook`` that drops the :class:`_Terminated` a signal
+    raised inside a callback Python cannot raise from (a weakref callback
+    in matplotlib): the command stops at its next write or its end."""
+    def quiet(unraisable):
+        if not isinstance(unraisable.exc_value, _Terminated):
+            hook(unraisable)
+    return quiet
 
 
 class _PipeSafe:
@@ -1460,15 +1461,17 @@ def main(argv=None, *, report_sections=None) -> int:
 
 def _run_command(args, out: Output) -> int:
     try:
-        return args.func(args, out)
+        code = args.func(args, out)
+        _files.check_terminated()  # a signal some library swallowed
+        return code
     except KeyboardInterrupt:
         out.error("interrupted")
         return EXIT_INTERRUPTED
     except _Terminated as exc:
-        with contextlib.suppress(OSError):  # SIGHUP: the terminal may be gone
-            out.error(f"terminated by signal {exc.signum}")
-        return 128 + exc.signum
+        return _terminated(out, exc.signum)
     except Exception as exc:
+        if _files.terminated_by() is not None:  # raised by what the signal's exception broke
+            return _terminated(out, _files.terminated_by())
         try:
             api = _api()
         except Exception:
@@ -1491,6 +1494,12 @@ def _run_command(args, out: Output) -> int:
         return code
 
 
+def _terminated(out: Output, signum: int) -> int:
+    with contextlib.suppress(OSError):  # SIGHUP: the terminal may be gone
+        out.error(f"terminated by signal {signum}")
+    return 128 + signum
+
+
 def run() -> None:
     """The ``camcal`` executable (and ``python -m camcal``): :func:`main`,
     then the process ends without the interpreter's teardown (freeing every
@@ -1511,6 +1520,7 @@ def run() -> None:
     signals = [getattr(signal, n) for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n)]
     for sig in signals:
         signal.signal(sig, _terminate)
+    sys.unraisablehook = _quiet_unraisable(sys.unraisablehook)
     try:
         code = main()
         for sig in signals:  # the work is done; only the exit is left
