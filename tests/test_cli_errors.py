@@ -151,6 +151,36 @@ def test_messages_name_what_collides_and_what_is_in_the_way(tmp_path, capsys):
     assert "a.jpg and" in capsys.readouterr().err
 
 
+def test_outputs_never_go_into_the_folder_of_the_inputs(tmp_path, capsys):
+    # with --force too: undistorted images or drawings among the photos
+    # would replace PNG photos, or be read by the next run over the folder
+    if not SONY.is_dir():
+        pytest.skip(f"{SONY} missing")
+    photos = tmp_path / "photos"
+    photos.mkdir()
+    for name in ("frame01.jpg", "frame02.jpg"):
+        shutil.copy(SONY / name, photos / name)
+    camera = tmp_path / "sony.json"
+    assert _calibrate(tmp_path, "-o", str(camera), "--quiet") == 0
+    capsys.readouterr()
+    before = sorted(p.name for p in photos.iterdir())
+    for argv in (["undistort", str(camera), str(photos), "-o", str(photos), "--force"],
+                 ["undistort", str(camera), str(photos / "frame01.jpg"), "-o", str(photos) + "/"],
+                 ["detect", str(photos), "--pattern", "4x6", "--draw", str(photos), "--force"]):
+        assert main(argv) == EXIT_USAGE, argv
+        err = capsys.readouterr().err
+        assert f"{photos}: the folder of the input images (frame01.jpg" in err and "choose another folder" in err
+    assert sorted(p.name for p in photos.iterdir()) == before
+    # the camera file the undistortion writes is not the calibration it applies
+    out = tmp_path / "und"
+    assert main(["undistort", str(camera), str(photos / "frame01.jpg"), "-o", str(out)]) == 0
+    applied = (out / "undistorted_camera.json").read_bytes()
+    assert main(["undistort", str(out / "undistorted_camera.json"), str(photos / "frame02.jpg"), "-o", str(out),
+                 "--force"]) == EXIT_USAGE
+    assert "is the calibration being applied" in capsys.readouterr().err
+    assert (out / "undistorted_camera.json").read_bytes() == applied
+
+
 def test_a_photo_reached_twice_counts_once_and_is_said(tmp_path):
     from camcal.cli import find_images
 

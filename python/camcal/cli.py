@@ -890,6 +890,7 @@ def cmd_detect(args, out: Output) -> int:
             raise CliError(f"--draw {draw}: exists and is not a folder; give a folder for the drawings", EXIT_INPUT)
         drawn = [draw / f"{f.stem}.png" for f in files]
         _no_collisions(files, drawn)
+        _not_the_input_folder(draw, files, "--draw", "drawings")
     _check_outputs([output], args.force)
     _check_outputs(drawn, args.force, in_new_dir=True)
     api = _api()
@@ -985,7 +986,11 @@ def cmd_undistort(args, out: Output) -> int:
         raise CliError(f"-o {outdir}: exists and is not a folder; give a folder for the undistorted images", EXIT_INPUT)
     targets = [outdir / f"{f.stem}.png" for f in files]
     _no_collisions(files, targets)
+    _not_the_input_folder(outdir, files, "-o", "undistorted images")
     camera_file = outdir / UNDISTORTED_CAMERA
+    if camera_file.resolve() == Path(args.calibration).resolve():
+        raise CliError(f"-o {outdir}: {camera_file} is the calibration being applied, and the command writes the "
+                       "undistorted images' camera there; choose another folder", EXIT_USAGE)
     _check_outputs(targets, args.force, in_new_dir=True)
     _check_outputs([camera_file], True, in_new_dir=True)  # may exist: checked against the new camera below
     with out.warnings_shown():
@@ -1032,7 +1037,7 @@ def cmd_undistort(args, out: Output) -> int:
                                    K=np.asarray(new_K, dtype=float), dist=np.zeros(0))
     pinhole.stop_reason = f"the camera of images undistorted from {Path(args.calibration).name} ({view})"
     io.save(pinhole, camera_file, force=True)  # absent, the same camera, or --force (checked above)
-    out.info(f"wrote {written} undistorted images to {outdir}/ ({view})")
+    out.info(f"wrote {written} undistorted image{'' if written == 1 else 's'} to {outdir}/ ({view})")
     out.info("new camera matrix: " + np.array2string(new_K, precision=8, suppress_small=True).replace("\n", "")
              + f" (in {camera_file.name})")
     return EXIT_OK
@@ -1060,6 +1065,19 @@ def _no_collisions(files, targets) -> None:
             raise CliError(f"{seen[t]} and {f} share the file name stem {t.stem!r}; their outputs ({t.name}) "
                            "would collide: run them separately or rename one", EXIT_USAGE)
         seen[t] = f
+
+
+def _not_the_input_folder(folder: Path, files, option: str, what: str) -> None:
+    """Refuse to write outputs into a folder that holds input images, even
+    with --force (exit 2): they would replace PNG photos of the same name,
+    or sit among the photos for the next run over the folder to read."""
+    where = Path(folder).resolve()
+    inside = [f for f in files if Path(f).resolve().parent == where]
+    if inside:
+        raise CliError(f"{option} {folder}: the folder of the input images ({Path(inside[0]).name}"
+                       f"{f' and {len(inside) - 1} more' if len(inside) > 1 else ''}); the {what} would replace or "
+                       "mix with the photos (and a later run over the folder would read them): choose another "
+                       "folder", EXIT_USAGE)
 
 
 def _border_beyond_model(api, calib) -> float:
