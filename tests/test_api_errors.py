@@ -232,3 +232,46 @@ def test_detection_object_points_need_a_square():
 def test_find_pattern_refuses_an_empty_image_as_detection_does():
     with pytest.raises(camcal.InvalidInputError, match="empty"):
         camcal.find_pattern([np.zeros((0, 0), np.uint8)])
+
+
+def test_a_board_point_listed_twice_in_a_view_is_refused(views):
+    # every point twice: the same fit, but standard deviations sqrt(2) too small
+    obj, img = views
+    twice_obj = [np.r_[o, o] for o in obj]
+    twice_img = [np.r_[p, p] for p in img]
+    with pytest.raises(camcal.InvalidInputError, match=r"object_points view 0 lists the point \(.*\) more than once"):
+        camcal.calibrate(twice_obj, twice_img, SIZE)
+    one = [o.copy() for o in obj]
+    one[2][5] = one[2][7]
+    with pytest.raises(camcal.InvalidInputError, match="view 2 lists the point"):
+        camcal.calibrate(one, img, SIZE)
+
+
+def test_complex_arrays_are_refused_not_cut_to_their_real_part():
+    K = np.array([[800.0, 0, 320], [0, 800, 240], [0, 0, 1]])
+    with pytest.raises(camcal.InvalidInputError, match="object_points .* complex"):
+        camcal.project_points(np.array([[0.1 + 1j, 0, 0]]), [0, 0, 0], [0, 0, 1.0], K)
+    with pytest.raises(camcal.InvalidInputError, match="K .* complex"):
+        camcal.project_camera_points([[0.1, 0, 1.0]], K + 0j)
+    with pytest.raises(camcal.InvalidInputError, match="rvec .* complex"):
+        camcal.rodrigues(np.array([0.1j, 0, 0]))
+    assert camcal.project_points(np.array([[0.1 + 0j, 0, 0]]).real, [0, 0, 0], [0, 0, 1.0], K).shape == (1, 2)
+
+
+def test_undistortion_checks_its_image_and_new_camera():
+    data = camcal.synth.correspondences(6, noise=0.2)
+    cal = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"])
+    w, h = cal.image_size
+    with pytest.raises(camcal.InvalidInputError, match=rf"image is {h}x{w} pixels, the calibration is for {w}x{h}"):
+        camcal.undistort_image(np.zeros((w, h), np.uint8), cal)  # transposed
+    assert camcal.undistort_image(np.zeros((h, w), np.uint8), cal).shape == (h, w)
+    with pytest.raises(camcal.InvalidInputError, match="new_K holds NaN"):
+        camcal.undistort_points([[100.0, 100.0]], cal, new_K=np.full((3, 3), np.nan))
+    normalised = camcal.undistort_points([[100.0, 100.0]], cal, new_K=np.eye(3))
+    np.testing.assert_allclose(normalised, camcal.unproject_points([[100.0, 100.0]], cal)[:, :2], rtol=1e-12)
+
+
+@pytest.mark.parametrize("image", [None, "frame01.jpg", b"frame01.jpg"])
+def test_a_path_for_an_image_says_how_to_read_it(image):
+    with pytest.raises(camcal.InvalidInputError, match="must be an image array, got .* camcal.read_image"):
+        camcal.detect_chessboard(image, (9, 6))

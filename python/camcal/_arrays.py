@@ -11,12 +11,20 @@ import numpy as np
 from .errors import InvalidInputError
 
 
+def _float64(a) -> np.ndarray:
+    """``a`` as a C-contiguous float64 array; a complex array is a
+    TypeError (numpy would drop its imaginary part with only a warning)."""
+    if np.iscomplexobj(a):
+        raise TypeError("complex numbers; pass real ones")
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
 def as_points(a, width: int, name: str) -> np.ndarray:
     """``a`` as a C-contiguous float64 ``(n, width)`` array; a single point
     of shape ``(width,)`` becomes ``(1, width)``, and OpenCV's ``(n, 1,
     width)`` (cornerSubPix, findChessboardCorners) ``(n, width)``."""
     try:
-        arr = np.ascontiguousarray(a, dtype=np.float64)
+        arr = _float64(a)
     except (TypeError, ValueError) as e:
         raise InvalidInputError(f"{name} must be a numeric array of shape (n, {width}): {e}") from None
     if arr.ndim == 1 and arr.shape[0] == width:
@@ -32,7 +40,7 @@ def as_batch(a, shape: tuple[int, ...], name: str) -> tuple[np.ndarray, bool]:
     """``a`` as float64 ``(n, *shape)``, and whether it was a single item;
     NaN or inf entries are refused (a rotation of them is no rotation)."""
     try:
-        arr = np.ascontiguousarray(a, dtype=np.float64)
+        arr = _float64(a)
     except (TypeError, ValueError) as e:
         raise InvalidInputError(f"{name} must be numeric: {e}") from None
     single = arr.shape == shape
@@ -49,7 +57,7 @@ def as_batch(a, shape: tuple[int, ...], name: str) -> tuple[np.ndarray, bool]:
 def as_vector(a, length: int | None, name: str) -> np.ndarray:
     """``a`` as a float64 vector (of ``length`` entries if given)."""
     try:
-        arr = np.ascontiguousarray(a, dtype=np.float64).reshape(-1)
+        arr = _float64(a).reshape(-1)
     except (TypeError, ValueError) as e:
         raise InvalidInputError(f"{name} must be a numeric vector: {e}") from None
     if length is not None and arr.shape[0] != length:
@@ -59,7 +67,10 @@ def as_vector(a, length: int | None, name: str) -> np.ndarray:
 
 def as_matrix3(a, name: str) -> np.ndarray:
     """``a`` as a float64 3 x 3 matrix."""
-    arr = np.ascontiguousarray(a, dtype=np.float64)
+    try:
+        arr = _float64(a)
+    except (TypeError, ValueError) as e:
+        raise InvalidInputError(f"{name} must be a numeric 3 x 3 matrix: {e}") from None
     if arr.shape != (3, 3):
         raise InvalidInputError(f"{name} must be a 3 x 3 matrix, got shape {arr.shape}")
     return arr

@@ -165,6 +165,7 @@ def calibrate(
     if not (1 <= w < 2**31 and 1 <= h < 2**31 and w == int(w) and h == int(h)):
         raise InvalidInputError(f"image_size must be (width, height) in whole pixels, got {image_size!r}")
     _check_views(img, w, h)
+    _check_points_once(obj)
     if model not in DIST_LENGTH:
         raise InvalidInputError(f"unknown model {model!r}; use one of {', '.join(DIST_LENGTH)}")
     fixed = []
@@ -228,6 +229,22 @@ def _check_views(img, w: float, h: float) -> None:
         if j != i:
             raise DegenerateError(f"image_points views {j} and {i} are the same corners: each view must show the "
                                   "board in another pose (drop the repeat)")
+
+
+def _check_points_once(obj) -> None:
+    """Refuse a view listing a board point twice (it would count as two
+    measurements, and the standard deviations would come out too small)."""
+    import numpy as np
+
+    for i, o in enumerate(obj):
+        if len(o) < 2:
+            continue
+        rows = o[np.lexsort(o.T[::-1])]
+        same = np.flatnonzero(np.all(rows[1:] == rows[:-1], axis=1))
+        if same.size:
+            x, y, z = rows[same[0]]
+            raise InvalidInputError(f"object_points view {i} lists the point ({x:g}, {y:g}, {z:g}) more than once: "
+                                    "give each board point once, with its corner")
 
 
 def _to_calibration(r, model, image_size, obj, img, fixed, estimate_skew, ratio):

@@ -10,6 +10,7 @@ pixel).
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -70,6 +71,9 @@ def _detection(d):
 
 
 def _image(image, name="image"):
+    if image is None or isinstance(image, (str, bytes, os.PathLike)):
+        raise InvalidInputError(f"{name} must be an image array, got {type(image).__name__} {image!r}; read a file "
+                                "with camcal.read_image(path), or pass the paths to detect_chessboard_files")
     a = np.asarray(image)
     if a.dtype != np.uint8:
         raise InvalidInputError(

@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 from . import _camcal
-from ._arrays import as_batch, as_matrix3, as_pair, as_points, as_positive, as_vector
+from ._arrays import as_batch, as_camera_matrix, as_matrix3, as_pair, as_points, as_positive, as_vector
 from .errors import InvalidInputError
 from .models import resolve
 
@@ -517,8 +517,8 @@ def undistort_points(image_points, K, dist=None, *, model=None, new_K=None):
     (array([[553.9628, 395.9752]]), array([[560., 400.]]))
     """
     K, dist, model = _camera(K, dist, model)
+    P = as_matrix3(K, "K") if new_K is None else as_camera_matrix(new_K, "new_K")
     rays = np.atleast_2d(unproject_points(image_points, K, dist, model=model))
-    P = as_matrix3(K if new_K is None else new_K, "new_K")
     return _single((rays[:, :2] @ P[:2, :2].T + P[:2, 2],), image_points)[0]
 
 

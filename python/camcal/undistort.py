@@ -165,7 +165,8 @@ def undistort_image(image, K, dist=None, *, model=None, new_K=None):
         is resampled alike, bilinearly, at the image's own depth (as
         ``cv2.remap``).
     K, dist, model : the calibrated camera (``K`` may be a
-        :class:`~camcal.Calibration`, which holds all three).
+        :class:`~camcal.Calibration`, which holds all three; the image must
+        then have its ``image_size``).
     new_K : (3, 3) array, optional
         From :func:`new_camera_matrix`.
 
@@ -185,8 +186,13 @@ def undistort_image(image, K, dist=None, *, model=None, new_K=None):
     a = np.asarray(image)
     if a.dtype not in (np.uint8, np.uint16):
         raise InvalidInputError(f"image has dtype {a.dtype}; pass a uint8 or uint16 image")
+    from .calibration import Calibration
     from .geometry import _camera
 
+    if isinstance(K, Calibration) and a.ndim in (2, 3) and (a.shape[1], a.shape[0]) != tuple(K.image_size):
+        raise InvalidInputError(f"image is {a.shape[1]}x{a.shape[0]} pixels, the calibration is for "
+                                f"{K.image_size[0]}x{K.image_size[1]}: undistort images of the calibrated camera "
+                                "at its resolution")
     K, dist, model = _camera(K, dist, model)
     d, model = resolve(dist, model)
     P = as_matrix3(K if new_K is None else new_K, "new_K")
