@@ -333,3 +333,14 @@ def test_a_file_name_that_is_not_utf8_is_skipped_and_named(tmp_path, capsys):
     with pytest.raises(camcal.ImageError, match="not valid UTF-8"):
         camcal.read_image(bad)
     assert isinstance(camcal.detect_chessboard_files([bad], (4, 6))[0], camcal.ImageError)
+
+
+def test_held_values_that_contradict_or_break_the_fit_are_named(tmp_path, capsys):
+    out = str(tmp_path / "c.json")
+    assert _calibrate(tmp_path, "--fix-aspect-ratio", "--fix", "fx=700,fy=600", "-o", out) == EXIT_USAGE
+    err = capsys.readouterr().err
+    assert "--fix-aspect-ratio holds fx = fy, but --fix holds fx=700 and fy=600" in err
+    assert _calibrate(tmp_path, "--fix", "cx=-5000", "-o", out, "--quiet") == EXIT_FAILURE
+    err = capsys.readouterr().err
+    assert "(with --fix cx=-5000: values far from this camera's make the fit fail" in err
+    assert not Path(out).exists()

@@ -1,6 +1,8 @@
 """Capture guidance: each warning fires on a set built to trigger it, and
 not on a good set."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -176,3 +178,24 @@ def test_a_well_determined_double_sphere_gets_no_warning():
     data = camcal.synth.correspondences(15, noise=0.1, seed=0, camera=camera)
     cal = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"], model="double_sphere")
     assert codes(cal) == []  # its fx, fy, xi, alpha correlate by the model's nature, not the views'
+
+
+def test_a_principal_point_outside_the_image_is_said():
+    data = camcal.synth.correspondences(10, noise=0.2)
+    good = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"])
+    assert "principal_point" not in [w.code for w in camcal.capture_guidance(good, store=False)]
+    w, h = good.image_size
+    # a focal length held far from the camera's pulls the principal point out
+    bad = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"],
+                           fix={"fx": 0.5 * good.fx, "fy": 1.5 * good.fy})
+    outside = [n for n, v, s in (("cx", bad.cx, w), ("cy", bad.cy, h)) if not -0.5 <= v <= s - 0.5]
+    found = [x for x in camcal.capture_guidance(bad, store=False) if x.code == "principal_point"]
+    assert outside and found, (bad.cx, bad.cy)
+    held = dataclasses.replace(good, K=good.K.copy(), std={k: v for k, v in good.std.items() if k != "cx"},
+                               fixed={**good.fixed, "cx": -40.0})
+    held.K[0, 2] = -40.0  # held there by the user: their choice, not a finding
+    assert "principal_point" not in [x.code for x in camcal.capture_guidance(held, store=False)]
+    moved = dataclasses.replace(good, K=good.K.copy())
+    moved.K[1, 2] = h + 3.0
+    found = [x for x in camcal.capture_guidance(moved, store=False) if x.code == "principal_point"]
+    assert len(found) == 1 and f"cy = {h + 3.0:.1f} px lies outside the {w}x{h} image" in found[0].message

@@ -710,6 +710,9 @@ def cmd_calibrate(args, out: Output) -> int:
     for k in ("fx", "fy"):
         if k in fix and not fix[k] > 0:
             raise CliError(f"--fix {k}={fix[k]:g}: a focal length must be positive (pixels)", EXIT_USAGE)
+    if args.fix_aspect_ratio and "fx" in fix and "fy" in fix and fix["fx"] != fix["fy"]:
+        raise CliError(f"--fix-aspect-ratio holds fx = fy, but --fix holds fx={fix['fx']:g} and fy={fix['fy']:g}: "
+                       "hold one of them, or drop --fix-aspect-ratio", EXIT_USAGE)
     if "alpha" in fix and not 0 <= fix["alpha"] <= 1:
         raise CliError(f"--fix alpha={fix['alpha']:g}: the double sphere's alpha is between 0 and 1", EXIT_USAGE)
     if "skew" in fix and args.estimate_skew:
@@ -797,7 +800,14 @@ def cmd_calibrate(args, out: Output) -> int:
     obj = [_object_points(d.ids, square) for _, d in used]
     img = [np.asarray(d.corners, dtype=float).reshape(-1, 2) for _, d in used]
 
-    calib, kept = calibrate_and_judge(api, out, obj, img, size, args, fix, names=[Path(f).name for f, _ in used])
+    try:
+        calib, kept = calibrate_and_judge(api, out, obj, img, size, args, fix, names=[Path(f).name for f, _ in used])
+    except tuple(e for e in (_exception(api, "DegenerateError"), _exception(api, "NotConvergedError")) if e) as exc:
+        if not fix:
+            raise
+        held = ",".join(f"{k}={v:g}" for k, v in fix.items())
+        raise type(exc)(f"{exc} (with --fix {held}: values far from this camera's make the fit fail; check them, "
+                        "or calibrate without --fix)") from None
     used = [used[i] for i in kept]
     images = None if images is None else [images[i] for i in kept]
     meta = dict(calib.meta or {})

@@ -31,6 +31,11 @@ failures and says, in plain words, what is wrong and what to do:
     distortion coefficients of the rational model are always strongly
     correlated with each other, and so are the double sphere's fx, fy, xi
     and alpha; that alone is not a problem and is not reported.)
+``principal_point``
+    A free cx or cy outside the image (beyond its edge pixels' outer
+    edges): real cameras have the principal point near the image centre;
+    a held value far from the camera's (``--fix``), a board that is not
+    flat or too few views pull it there.
 ``repeated``
     Two views show the board in the same pose: between them it moves less
     than :data:`MAX_REPEAT_PX` (RMS over the first view's corners, through
@@ -312,6 +317,13 @@ def capture_guidance(calibration: Calibration, *, store: bool = True) -> list[Gu
                 f"from 0, and free it trades off with {before} (correlation {r:+.2f}); hold it for a steadier "
                 f"{before} (--model {c.model} --fix {term}=0)"))
             out.append(model_only[-1])
+    outside = [f"{name} = {value:.1f} px" for name, value, size in (("cx", c.cx, w), ("cy", c.cy, h))
+               if name in (c.std or {}) and not -0.5 <= value <= size - 0.5]
+    if outside:
+        out.append(GuidanceWarning(
+            "principal_point",
+            f"{' and '.join(outside)} lies outside the {w}x{h} image: real cameras have the principal point near "
+            "the image centre; check the held values (--fix) and the board's flatness, and add tilted views"))
     repeats = repeated_poses(c)
     if repeats:
         files = list((c.meta or {}).get("files") or [])

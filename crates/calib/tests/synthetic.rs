@@ -261,4 +261,11 @@ fn held_values_no_camera_has_are_refused() {
     let mut a = o.clone();
     a.aspect_ratio = Some(1e200);
     assert!(refused(a).contains("aspect ratio"));
+    // A held aspect ratio that the held fx and fy contradict.
+    let mut a = o.clone().fix("fx", 700.0).unwrap().fix("fy", 600.0).unwrap();
+    a.aspect_ratio = Some(1.0);
+    assert!(refused(a).contains("but the aspect ratio is held at 1.0"));
+    let mut a = o.clone().fix("fx", 800.0).unwrap().fix("fy", 800.0).unwrap();
+    a.aspect_ratio = Some(1.0);
+    assert!(calibrate(&v, [640.0, 480.0], &a).is_ok()); // agreeing: nothing to tie
 }
