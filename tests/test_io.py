@@ -505,6 +505,11 @@ def _set(key, value):
     (_set("dist", [float("nan")] * 5), "NaN"),
     (_set("views", "x"), "views"),
     (lambda doc: doc["std"].update(fx=-1.0), "negative standard deviation of fx"),
+    (_set("covariance", [[1, 2], [3, 4]]), r"covariance of shape \(2, 2\) for \d+ free parameters"),
+    (_set("unit", "furlong"), "unit 'furlong' is not one of mm, cm, m, in"),
+    (_set("square", -30), "square size -30 is not a positive length"),
+    (lambda doc: doc["K"][0].__setitem__(0, 600.0), r'"parameters" has fx = .*, but K and dist give 600.0'),
+    (lambda doc: doc["dist"].__setitem__(0, 0.5), r'"parameters" has k1 = .*, but K and dist give 0.5'),
 ])
 def test_an_edited_file_a_camera_cannot_come_from_is_refused(tmp_path, edit, message):
     # Before: all of these loaded, and convert wrote them out again (exit 0).
@@ -512,6 +517,21 @@ def test_an_edited_file_a_camera_cannot_come_from_is_refused(tmp_path, edit, mes
     with pytest.raises(io.FormatError, match=message) as info:
         io.load(path)
     assert "edited.json" in str(info.value)
+
+
+def test_yaml_sizes_are_whole_pixels_and_xml_is_named(tmp_path):
+    d = camcal.synth.correspondences(6, noise=0.1)
+    cal = camcal.calibrate(d["object_points"], d["image_points"], d["image_size"])
+    for name in ("c.yaml", "c_ros.yaml"):
+        text = cal.save(tmp_path / name).read_text()
+        edited = tmp_path / f"edited_{name}"
+        edited.write_text(text.replace(f"image_width: {cal.image_size[0]}", f"image_width: {cal.image_size[0]}.7"))
+        with pytest.raises(io.FormatError, match=r"image_width .*\.7 and image_height .* must be whole numbers"):
+            io.load(edited)
+    xml = tmp_path / "c.xml"
+    xml.write_text('<?xml version="1.0"?>\n<opencv_storage>\n<image_width>640</image_width>\n</opencv_storage>\n')
+    with pytest.raises(io.FormatError, match="c.xml: an XML file; camcal reads OpenCV's YAML, not its XML"):
+        io.load(xml)
 
 
 def test_yaml_files_are_checked_like_json(tmp_path):

@@ -62,6 +62,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .calib import UNITS
 from .calibration import (DIST_LENGTH, DIST_NAMES, DIST_ORDER, FISHEYE_MODELS, MODEL_PARAMETERS, PARAMETER_NAMES,
                           Calibration)
 from ._arrays import as_camera_matrix
@@ -256,6 +257,9 @@ def load(path) -> Calibration:
         text = path.read_text(encoding="utf-8-sig")  # a byte-order mark is allowed
     except UnicodeDecodeError:
         raise FormatError(f"{path}: not a text file (expected camcal JSON, OpenCV YAML or ROS YAML)") from None
+    if text.lstrip().startswith("<?xml") or "<opencv_storage>" in text[:2000]:
+        raise FormatError(f"{path}: an XML file; camcal reads OpenCV's YAML, not its XML: write it again as "
+                          ".yaml (cv2.FileStorage writes either, by the file name)")
     fmt = detect_format(text)
     try:
         if fmt == "camcal":
@@ -296,6 +300,15 @@ def _checked(c: Calibration, path) -> Calibration:
     negative = [k for k, v in c.std.items() if v < 0]
     if negative:
         raise bad(f"negative standard deviation of {negative[0]}")
+    n = len(c.free_parameters)
+    if np.size(c.covariance) and np.shape(c.covariance) != (n, n):
+        raise bad(f"a covariance of shape {np.shape(c.covariance)} for {n} free parameters")
+    unit, square = c.meta.get("unit"), c.meta.get("square")
+    if unit is not None and unit not in UNITS:
+        raise bad(f"unit {unit!r} is not one of {', '.join(UNITS)}")
+    if square is not None and not (isinstance(square, (int, float)) and not isinstance(square, bool)
+                                   and 0 < square < math.inf):
+        raise bad(f"square size {square!r} is not a positive length")
     return c
 
 
@@ -668,7 +681,7 @@ def _from_camcal_json(text: str, path) -> Calibration:
     if any(f is not None for f in files):
         meta["files"] = files
     pvr = [_num(v["rms"]) for v in views if "rms" in v]
-    return Calibration(
+    c = Calibration(
         model=model,
         image_size=(int(size[0]), int(size[1])),
         K=_arr(doc["K"], (3, 3)),
@@ -692,6 +705,15 @@ def _from_camcal_json(text: str, path) -> Calibration:
         meta=meta,
         **extra,
     )
+    written = doc.get("parameters")
+    if isinstance(written, dict):
+        have = _checked(c, path).parameters()  # a K or dist camcal refuses, refused as that
+        for name, value in written.items():
+            if name in have and _num(value) != have[name]:
+                raise FormatError(f"{path}: \"parameters\" has {name} = {_num(value)!r}, but K and dist give "
+                                  f"{have[name]!r}: an edit of one and not the other; make them agree (camcal "
+                                  "reads K and dist)")
+    return c
 
 
 # --------------------------------------------------------------------------
@@ -893,6 +915,15 @@ def _parse_yaml(text: str, path):
     return data
 
 
+def _image_size(data: dict, path) -> tuple[int, int]:
+    """``(image_width, image_height)`` of a YAML file, whole pixels."""
+    size = (data["image_width"], data["image_height"])
+    if not all(isinstance(v, int) and not isinstance(v, bool) for v in size):
+        raise FormatError(f"{path}: image_width {size[0]!r} and image_height {size[1]!r} must be whole numbers "
+                          "of pixels")
+    return size
+
+
 def _looks_opencv(data: dict) -> bool:
     return isinstance(data.get("camera_matrix"), np.ndarray)
 
@@ -906,7 +937,7 @@ def _from_opencv(data: dict, path) -> Calibration:
     model, note = _opencv_model(data, len(dist), path)
     notes = [note] if note else []
     dist = _fit_dist(dist, model, path)
-    size = (int(data["image_width"]), int(data["image_height"]))
+    size = _image_size(data, path)
     views = {}
     ext = data.get("extrinsic_parameters")
     if isinstance(ext, np.ndarray) and ext.size:
@@ -1069,7 +1100,7 @@ def _from_ros(data: dict, path) -> Calibration:
     else:
         model = "brown5" if len(dist) else "none"
     dist = _fit_dist(dist, model, path) if model in DIST_LENGTH else dist
-    calib = _bare_calibration(path, model=model, image_size=(int(data["image_width"]), int(data["image_height"])),
+    calib = _bare_calibration(path, model=model, image_size=_image_size(data, path),
                               K=K, dist=dist)
     meta = {}
     if data.get("camera_name") is not None:
