@@ -1360,7 +1360,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("board", parents=[common, board_args, force], formatter_class=_Formatter, epilog=EPILOG,
                        help="write a printable chessboard", description="Write a chessboard to print (PDF, SVG, PNG).")
     p.add_argument("--square", required=True, type=parse_square, metavar="SIZE", help="side of one square: 25mm")
-    p.add_argument("--page", default="A4", choices=["A4", "letter"], help="paper size (default: A4)")
+    p.add_argument("--page", default="A4", choices=["A4", "letter"], help="paper size (default: A4; any case)",
+                   type=lambda s: {"a4": "A4", "letter": "letter"}.get(s.strip().lower(), s))
     p.add_argument("--dpi", type=float, default=300, help="resolution of PNG output (default: 300)")
     p.add_argument("-o", "--output", required=True, metavar="FILE", help="board.pdf, board.svg or board.png")
     p.set_defaults(func=cmd_board)
