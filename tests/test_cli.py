@@ -51,7 +51,7 @@ def test_parse_square(text, expected):
 
 @pytest.mark.parametrize("text, message", [
     ("25", "no unit; add one, e.g. 25mm"), ("25ft", "unknown unit 'ft'"), ("0mm", "greater than zero"),
-    ("-3mm", "not a length"), ("mm", "not a length"),
+    ("-3mm", "greater than zero"), ("30µm", "unknown unit 'µm'"), ("mm", "not a length"), ("3_mm", "not a length"),
 ])
 def test_parse_square_errors(text, message):
     with pytest.raises(argparse.ArgumentTypeError, match=message):

@@ -114,7 +114,7 @@ def parse_square(text: str) -> tuple[float, str]:
     >>> parse_square("2.5 cm")
     (2.5, 'cm')
     """
-    m = re.fullmatch(r"\s*([0-9]*\.?[0-9]+(?:[eE][-+]?\d+)?)\s*([A-Za-z]*)\s*", str(text))
+    m = re.fullmatch(r"\s*([-+]?[0-9]*\.?[0-9]+(?:[eE][-+]?\d+)?)\s*([^\W\d_]*)\s*", str(text))
     if not m:
         raise argparse.ArgumentTypeError(f"square size {text!r} is not a length; write e.g. 25mm, 2.5cm, 1in")
     value, unit = float(m.group(1)), m.group(2).lower()
