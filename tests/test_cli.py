@@ -450,7 +450,8 @@ def test_calibrate_flow_all_unreadable(tmp_path, cv2_api, capsys):
         (tmp_path / f"x{k}.jpg").write_bytes(b"garbage%d" % k)
     assert main(["calibrate", str(tmp_path), "--pattern", "4x6", "--square", "30mm",
                  "-o", str(tmp_path / "c.json")]) == 3
-    assert "none of the 3 images could be read" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "none of the 3 images could be read (the first: " in err and "unreadable:" not in err
 
 
 def test_detect_flow(tmp_path, cv2_api):

@@ -756,7 +756,8 @@ def cmd_calibrate(args, out: Output) -> int:
         if reason.startswith("unreadable"):
             out.warn(f"skipping {reason[len('unreadable: '):]}")
     if unreadable == len(files):
-        raise CliError(f"none of the {len(files)} images could be read (first: {rejected[0][1]})", EXIT_INPUT)
+        first = rejected[0][1].removeprefix("unreadable: ")
+        raise CliError(f"none of the {len(files)} images could be read (the first: {first})", EXIT_INPUT)
     used, odd = _one_size(used)
     rejected = _other_size_without_board(rejected, dict(zip(files, sizes)), used)
     used, again = _one_shot_each(used)
