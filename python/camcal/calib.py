@@ -165,7 +165,6 @@ def calibrate(
     if not (1 <= w < 2**31 and 1 <= h < 2**31 and w == int(w) and h == int(h)):
         raise InvalidInputError(f"image_size must be (width, height) in whole pixels, got {image_size!r}")
     _check_views(img, w, h)
-    _check_points_once(obj)
     if model not in DIST_LENGTH:
         raise InvalidInputError(f"unknown model {model!r}; use one of {', '.join(DIST_LENGTH)}")
     fixed = []
@@ -202,6 +201,7 @@ def calibrate(
             raise InvalidInputError(f"fix_aspect_ratio must be True, False or a ratio fx/fy, "
                                     f"got {fix_aspect_ratio!r}") from None
     iterations = as_count(max_iterations, "max_iterations", minimum=1)
+    _check_points_once(obj)  # after the options: a data problem, once the call is well-formed
     r = _camcal.calibrate(obj, img, (w, h), model, fixed, bool(estimate_skew), ratio, guess_k, guess_d, iterations)
     cal = _to_calibration(r, model, (int(round(w)), int(round(h))), obj, img, dict(fixed), estimate_skew, ratio)
     if unit is not None:
