@@ -226,9 +226,16 @@ def test_a_signal_a_library_swallows_still_stops_the_command(tmp_path, monkeypat
     assert "terminated by signal 15" in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["c.json"]  # no output, no temporary file
     # an error the signal's exception caused downstream is reported as the signal
-    monkeypatch.setattr(io, "_to_opencv_yaml", lambda *a, **k: (_ for _ in ()).throw(ValueError("broken state")))
+    def broken(*args, **kwargs):
+        swallowing(*args, **kwargs)
+        raise ValueError("broken state")
+
+    monkeypatch.setattr(io, "_to_opencv_yaml", broken)
     assert cli.main(["convert", str(src), str(tmp_path / "d.yaml")]) == 128 + 15
     assert "this is a bug" not in capsys.readouterr().err
+    # the next command of the same program starts afresh
+    monkeypatch.setattr(io, "_to_opencv_yaml", real)
+    assert cli.main(["convert", str(src), str(tmp_path / "e.yaml")]) == 0 and (tmp_path / "e.yaml").is_file()
 
 
 def test_the_executable_hides_a_swallowed_signal_traceback():

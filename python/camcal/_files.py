@@ -141,6 +141,12 @@ def terminated_by() -> int | None:
     return _terminated_by
 
 
+def clear_terminated() -> None:
+    """Forget an earlier :func:`terminate` (a new command starts)."""
+    global _terminated_by
+    _terminated_by = None
+
+
 def check_terminated() -> None:
     """Raise :class:`Terminated` again if a signal asked the command to stop."""
     if _terminated_by is not None:

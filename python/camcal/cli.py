@@ -1490,6 +1490,7 @@ def main(argv=None, *, report_sections=None) -> int:
 
 
 def _run_command(args, out: Output) -> int:
+    _files.clear_terminated()  # a program may run commands after catching a stop
     try:
         code = args.func(args, out)
         _files.check_terminated()  # a signal some library swallowed

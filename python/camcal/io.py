@@ -277,6 +277,11 @@ def load(path) -> Calibration:
         raise FormatError(f"{path}: not a valid {fmt} calibration file ({_describe(exc)})") from exc
 
 
+#: The largest focal length a file may hold (px): calibrate's own limit
+#: for a held one (``camcal_calib::MAX_FOCAL``).
+MAX_FOCAL_PX = 1e9
+
+
 def _checked(c: Calibration, path) -> Calibration:
     """``c`` if it is a camera every function takes (model, image size,
     ``K``, ``dist``, standard deviations), else a FormatError naming the
@@ -297,6 +302,8 @@ def _checked(c: Calibration, path) -> Calibration:
         raise bad(str(exc)) from None
     if len(c.dist) != DIST_LENGTH[c.model]:
         raise bad(f"{len(c.dist)} distortion coefficients for model {c.model}, which has {DIST_LENGTH[c.model]}")
+    if not max(c.K[0, 0], c.K[1, 1]) <= MAX_FOCAL_PX:
+        raise bad(f"focal lengths fx = {c.K[0, 0]:g}, fy = {c.K[1, 1]:g} px, beyond any camera's ({MAX_FOCAL_PX:g})")
     negative = [k for k, v in c.std.items() if v < 0]
     if negative:
         raise bad(f"negative standard deviation of {negative[0]}")
