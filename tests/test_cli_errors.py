@@ -342,5 +342,9 @@ def test_held_values_that_contradict_or_break_the_fit_are_named(tmp_path, capsys
     assert "--fix-aspect-ratio holds fx = fy, but --fix holds fx=700 and fy=600" in err
     assert _calibrate(tmp_path, "--fix", "cx=-5000", "-o", out, "--quiet") == EXIT_FAILURE
     err = capsys.readouterr().err
-    assert "(with --fix cx=-5000: values far from this camera's make the fit fail" in err
+    assert "(held --fix cx=-5000: if these are far from this camera's, the fit fails" in err
     assert not Path(out).exists()
+    # a lens-term hold is not blamed for a failure of the views
+    assert main(["calibrate", str(SONY / "frame01.jpg"), str(SONY / "frame01.jpg"), str(SONY / "frame02.jpg"),
+                 "--pattern", "4x6", "--square", "30mm", "--fix", "k3=0", "-o", out, "--quiet"]) != 0
+    assert "held --fix" not in capsys.readouterr().err

@@ -273,7 +273,8 @@ def test_format_from_name():
     assert io.format_for_path("a.YAML") == "opencv"
     assert io.format_for_path("a.yml") == "opencv"
     assert io.format_for_path("cam_ros.yaml") == "ros"
-    for name in ("ROS.yml", "left.ros.yaml", "ros-camera.yaml", "x/ros_1.yaml"):
+    for name in ("ROS.yml", "left.ros.yaml", "ros-camera.yaml", "x/ros_1.yaml", "cam_ros2.yaml", "ros2_left.yml",
+                 "leftROS.yaml", "rosCamera.yaml"):
         assert io.format_for_path(name) == "ros", name
     for name in ("Prosilica_GT.yaml", "crosscheck_cam.yaml", "heros.yml", "ros/cam.yaml"):  # a word of the name only
         assert io.format_for_path(name) == "opencv", name

@@ -58,10 +58,12 @@ def format_for_path(path, format: str | None = None) -> str:
 
 
 def is_ros_name(path) -> bool:
-    """Whether ``ros`` is a word of the file name (any case, between
-    non-alphanumerics): ``cam_ros.yaml``, ``ros.yml``, ``left.ros.yaml``;
+    """Whether ``ros`` (or ``ros1``, ``ros2``) is a word of the file name:
+    between non-alphanumerics or at a change of case (``cam_ros.yaml``,
+    ``ros.yml``, ``left.ros2.yaml``, ``leftROS.yaml``, ``rosCamera.yaml``);
     not ``prosilica.yaml`` or ``crosscheck.yaml``."""
-    return re.search(r"(?<![a-z0-9])ros(?![a-z0-9])", Path(path).stem.lower()) is not None
+    words = re.findall(r"[A-Z]+(?![a-z])|[A-Z]?[a-z]+|[0-9]+", Path(path).stem)
+    return any(w.lower() == "ros" for w in words)
 
 
 def check_writable(path, *, force: bool = False, probe: bool = False) -> None:

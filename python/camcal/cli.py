@@ -803,12 +803,13 @@ def cmd_calibrate(args, out: Output) -> int:
 
     try:
         calib, kept = calibrate_and_judge(api, out, obj, img, size, args, fix, names=[Path(f).name for f, _ in used])
-    except tuple(e for e in (_exception(api, "DegenerateError"), _exception(api, "NotConvergedError")) if e) as exc:
-        if not fix:
+    except _fit_failures(api) as exc:
+        held = {k: v for k, v in fix.items() if k in ("fx", "fy", "cx", "cy", "skew")}
+        if not held:
             raise
-        held = ",".join(f"{k}={v:g}" for k, v in fix.items())
-        raise type(exc)(f"{exc} (with --fix {held}: values far from this camera's make the fit fail; check them, "
-                        "or calibrate without --fix)") from None
+        named = ",".join(f"{k}={v:g}" for k, v in held.items())
+        raise type(exc)(f"{exc} (held --fix {named}: if these are far from this camera's, the fit fails; check "
+                        "them, or calibrate without them)") from exc
     used = [used[i] for i in kept]
     images = None if images is None else [images[i] for i in kept]
     meta = dict(calib.meta or {})
@@ -832,6 +833,11 @@ def cmd_calibrate(args, out: Output) -> int:
                      sections=getattr(args, "report_sections", None))
         out.info(f"wrote {report_path}")
     return EXIT_OK
+
+
+def _fit_failures(api) -> tuple:
+    """The exception classes of a calibration that ran and failed."""
+    return tuple(e for e in (_exception(api, "DegenerateError"), _exception(api, "NotConvergedError")) if e)
 
 
 def _print_summary(out: Output, calib, used, rejected, unit: str) -> None:

@@ -100,8 +100,9 @@ def save(calibration: Calibration, path, *, force: bool = False, format: str | N
         The calibration to write.
     path : str or Path
         Output file. ``.json`` writes camcal JSON; ``.yaml``/``.yml`` writes
-        OpenCV YAML, or ROS camera_info YAML if ``ros`` is a word of the
-        file name (``cam_ros.yaml``, ``ros.yml``; not ``prosilica.yaml``).
+        OpenCV YAML, or ROS camera_info YAML if ``ros`` (``ros2``) is a word of
+        the file name (``cam_ros.yaml``, ``ros.yml``, ``left_ros2.yaml``; not
+        ``prosilica.yaml``).
     force : bool, optional
         Overwrite an existing file.
     format : {None, "camcal", "opencv", "ros"}, optional
@@ -925,10 +926,10 @@ def _parse_yaml(text: str, path):
 def _image_size(data: dict, path) -> tuple[int, int]:
     """``(image_width, image_height)`` of a YAML file, whole pixels."""
     size = (data["image_width"], data["image_height"])
-    if not all(isinstance(v, int) and not isinstance(v, bool) for v in size):
+    if not all(_whole_number(v) for v in size):
         raise FormatError(f"{path}: image_width {size[0]!r} and image_height {size[1]!r} must be whole numbers "
                           "of pixels")
-    return size
+    return int(size[0]), int(size[1])
 
 
 def _looks_opencv(data: dict) -> bool:

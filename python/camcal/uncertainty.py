@@ -42,15 +42,15 @@ import math
 
 import numpy as np
 
-
-def _einsum(subscripts, *operands):
-    """``np.einsum`` with contraction-order optimisation (BLAS where it can)."""
-    return np.einsum(subscripts, *operands, optimize=True)
-
 from ._arrays import median
 from .calibration import MODEL_PARAMETERS, PARAMETER_NAMES, Calibration, require_calibration
 from .errors import InvalidInputError
 from .geometry import project_camera_points, project_points, rodrigues, unproject_points
+
+
+def _einsum(subscripts, *operands):
+    """``np.einsum`` with contraction-order optimisation (BLAS where it can)."""
+    return np.einsum(subscripts, *operands, optimize=True)
 
 __all__ = [
     "projection_uncertainty", "joint_blocks", "recalibrate", "calibration_options", "grid_points",
