@@ -599,8 +599,15 @@ def test_not_kept_names_what_each_format_drops(tmp_path):
     assert io.not_kept(cal, "opencv") == ["the standard deviations and covariance"]
     assert io.not_kept(cal, "ros") == ["the standard deviations and covariance",
                                        "the 6 views (poses, per-view RMS and corners)", "the RMS",
-                                       "the board and square size", "which parameters were held"]
+                                       "the board and square size", "that k3 was held"]
     cal.image_points[0] = cal.image_points[0][:-3]
     assert "the corners (the views hold different numbers of them)" in io.not_kept(cal, "opencv")
     back = io.load(cal.save(tmp_path / "c_ros.yaml"))
     assert io.not_kept(back, "ros") == []
+    # what OpenCV's flags cannot hold: a single held cx, fisheye4's holds and free skew
+    held = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"], fix={"cx": 640.0})
+    assert io.not_kept(held, "opencv")[-1] == "that cx was held"
+    for kw in (dict(fix={"k4": 0.0}), dict(estimate_skew=True)):
+        fisheye = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"], model="fisheye4",
+                                   **kw)
+        assert io.not_kept(fisheye, "opencv")[-1] in ("that k4 was held", "that the skew was estimated")

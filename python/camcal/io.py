@@ -171,8 +171,10 @@ def _warn_ignored_skew(calibration: Calibration, path) -> None:
 
 
 def not_kept(calibration: Calibration, format: str) -> list[str]:
-    """What of ``calibration`` a file of ``format`` does not hold (nothing
-    for ``"camcal"``), in words: for telling a user what a conversion drops.
+    """What of ``calibration`` a file of ``format`` does not give back (nothing
+    for ``"camcal"``), in words: the calibration is written in that format
+    and read back, and the two compared. For telling a user what a
+    conversion drops.
 
     Example
     -------
@@ -186,21 +188,31 @@ def not_kept(calibration: Calibration, format: str) -> list[str]:
     """
     if format == "camcal":
         return []
-    c, lost = calibration, []
-    if c.std or np.size(c.covariance):
+    c, name = calibration, f"<{format} file>"
+    if format == "opencv":
+        back = _from_opencv(_parse_yaml(_to_opencv_yaml(c, name), name), name)
+    else:
+        back = _from_ros(_parse_yaml(_to_ros_yaml(c, name, None), name), name)
+    lost = []
+    if (c.std or np.size(c.covariance)) and not back.std:
         lost.append("the standard deviations and covariance")
-    views = len(c.rvecs)
-    if format == "ros":
-        if views:
-            lost.append(f"the {views} views (poses, per-view RMS and corners)")
-        if math.isfinite(c.rms):
-            lost.append("the RMS")
-        if c.meta.get("square") is not None:
-            lost.append("the board and square size")
-        if c.fixed:
-            lost.append("which parameters were held")
-    elif c.image_points and len({len(p) for p in c.image_points}) > 1:
-        lost.append("the corners (the views hold different numbers of them)")
+    if len(c.rvecs) > len(back.rvecs):
+        lost.append(f"the {len(c.rvecs)} views (poses, per-view RMS and corners)")
+    elif c.image_points and not back.image_points:
+        lost.append("the corners" + (" (the views hold different numbers of them)"
+                                     if len({len(p) for p in c.image_points}) > 1 else ""))
+    if math.isfinite(c.rms) and not math.isfinite(back.rms):
+        lost.append("the RMS")
+    if c.meta.get("square") is not None and back.meta.get("square") is None:
+        lost.append("the board and square size")
+    if c.meta.get("files") and not back.meta.get("files"):
+        lost.append("the image file names")
+    held = [k for k in c.fixed if k not in back.fixed]
+    if held:
+        lost.append(f"that {', '.join(held)} {'was' if len(held) == 1 else 'were'} held")
+    if "skew" in (c.free_parameters or []) and "skew" not in (back.free_parameters or []) and \
+            not (back.meta.get("options") or {}).get("estimate_skew"):
+        lost.append("that the skew was estimated")
     return lost
 
 
