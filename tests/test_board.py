@@ -6,6 +6,7 @@ import math
 import re
 import struct
 import sys
+import types
 import xml.etree.ElementTree as ET
 import zlib
 from pathlib import Path
@@ -15,18 +16,16 @@ import pytest
 
 
 def _load_board():
-    """``camcal.board``, or the file loaded by path if the package (its
-    compiled extension) is not importable yet: board.py imports nothing
-    from camcal."""
+    """``camcal.board``, or, if the package (its compiled extension) is not
+    importable yet, board.py and the _files it uses loaded by path as a
+    package of their own: they need only the standard library and numpy."""
     try:
         return importlib.import_module("camcal.board")
     except Exception:
-        path = Path(__file__).resolve().parents[1] / "python" / "camcal" / "board.py"
-        spec = importlib.util.spec_from_file_location("_camcal_board_by_path", path)
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[spec.name] = module
-        spec.loader.exec_module(module)
-        return module
+        package = types.ModuleType("_camcal_by_path")
+        package.__path__ = [str(Path(__file__).resolve().parents[1] / "python" / "camcal")]
+        sys.modules[package.__name__] = package
+        return importlib.import_module("_camcal_by_path.board")
 
 
 board = _load_board()

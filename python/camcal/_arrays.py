@@ -150,8 +150,9 @@ def as_count(value, name: str, minimum: int = 0, maximum: int | None = None) -> 
 
 
 def median(values) -> float:
-    """The median of all entries of ``values``, as ``np.median`` gives it
-    (NaN if any entry is NaN; NaN for no entries).
+    """The median of all entries of ``values`` in float64, as ``np.median``
+    of a float64 array gives it (NaN if any entry is NaN; NaN for no
+    entries).
 
     ``np.median`` imports ``numpy.ma`` on its first call (8-18 ms, most of a
     command's judging time); this partitions instead.

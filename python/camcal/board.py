@@ -14,7 +14,8 @@ not to scale it when printing (``/PrintScaling /None``); PNG output has
 square edges on whole pixels (each square is ``square_mm / 25.4 * dpi``
 pixels, within 1 pixel) and records its resolution in a ``pHYs`` chunk.
 
-This module depends only on the standard library and numpy.
+This module depends only on the standard library, numpy and camcal's
+atomic write (``_files``).
 
 Examples
 --------
@@ -31,15 +32,15 @@ from __future__ import annotations
 import math
 import numbers
 import operator
-import os
 import re
 import struct
-import tempfile
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from ._files import atomic_write
 
 __all__ = [
     "PAGES",
@@ -609,27 +610,10 @@ def _png_bytes(array, dpi=None) -> bytes:
 
 def _atomic_write(path, data: bytes) -> Path:
     """Writes ``data`` to ``path`` via a temporary file in the same
-    directory and ``os.replace``, so readers never see a partial file."""
+    directory and ``os.replace`` (:func:`camcal._files.atomic_write`), so
+    readers never see a partial file; an existing file is replaced."""
     path = Path(path)
-    directory = path.parent if str(path.parent) else Path(".")
-    if not directory.is_dir():
-        raise FileNotFoundError(f"cannot write {str(path)!r}: directory {str(directory)!r} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    atomic_write(path, data, force=True)
     return path
 
 

@@ -108,7 +108,8 @@ _CORE = ("fx", "fy", "cx", "cy", "skew")
 @dataclass(frozen=True)
 class GuidanceWarning:
     """One finding: ``code`` (``tilt``, ``coverage``, ``few_views``,
-    ``undetermined``, ``weak_term``, ``repeated``, ``correlated``, ``next_views``) and a plain-language
+    ``undetermined``, ``weak_term``, ``principal_point``, ``repeated``, ``correlated``, ``next_views``) and a
+    plain-language
     ``message``, as :func:`capture_guidance` returns them.
 
     Examples
@@ -323,7 +324,9 @@ def capture_guidance(calibration: Calibration, *, store: bool = True) -> list[Gu
         out.append(GuidanceWarning(
             "principal_point",
             f"{' and '.join(outside)} lies outside the {w}x{h} image: real cameras have the principal point near "
-            "the image centre; check the held values (--fix) and the board's flatness, and add tilted views"))
+            "the image centre; "
+            + ("check the held values (--fix), " if set(c.fixed) & {"fx", "fy", "cx", "cy", "skew"} else "check ")
+            + "the board's flatness, and add tilted views"))
     repeats = repeated_poses(c)
     if repeats:
         files = list((c.meta or {}).get("files") or [])

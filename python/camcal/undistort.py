@@ -189,7 +189,8 @@ def undistort_image(image, K, dist=None, *, model=None, new_K=None):
     from .calibration import Calibration
     from .geometry import _camera
 
-    if isinstance(K, Calibration) and a.ndim in (2, 3) and (a.shape[1], a.shape[0]) != tuple(K.image_size):
+    image_like = a.ndim == 2 or (a.ndim == 3 and 1 <= a.shape[2] <= 4)  # else the compiled check names the shape
+    if isinstance(K, Calibration) and image_like and (a.shape[1], a.shape[0]) != tuple(K.image_size):
         raise InvalidInputError(f"image is {a.shape[1]}x{a.shape[0]} pixels, the calibration is for "
                                 f"{K.image_size[0]}x{K.image_size[1]}: undistort images of the calibrated camera "
                                 "at its resolution")
@@ -210,8 +211,9 @@ def read_image_native(path):
     not read (the decoder does not support them): convert them to 16 bit
     first. Other values are the file's, not rescaled (:func:`camcal.read_image` is the
     8-bit luma used for detection). JPEGs are decoded by libjpeg-turbo's
-    decoder with its defaults, giving the pixels of ``cv2.imread`` (RGB
-    where cv2 gives BGR). Raises :class:`~camcal.errors.ImageError`
+    decoder with its defaults, giving the pixels of ``cv2.imread`` with
+    ``IMREAD_IGNORE_ORIENTATION`` (RGB where cv2 gives BGR; like detection,
+    camcal does not turn a photo by its EXIF orientation). Raises :class:`~camcal.errors.ImageError`
     naming the file if it is missing or corrupt (a truncated JPEG too).
 
     Examples
