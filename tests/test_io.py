@@ -197,10 +197,14 @@ def test_opencv_image_points_in_cv2_and_back(tmp_path):
         np.testing.assert_array_equal(a, b)
 
 
-def test_reads_a_file_written_by_cv2(tmp_path):
+@pytest.mark.parametrize("dist, model", [
+    (np.array([[-0.2556, 0.0999, 1e-5, 0, 0]]), "brown5"),  # 1 x 5: !!opencv-matrix
+    (np.array([-0.2556, 0.0999, 1e-5, 0, 0]), "brown5"),  # 1-D (camcal's dist): !!opencv-nd-matrix
+    (np.array([-0.25, 0.09, 1e-5, 0, 0.01, 0.1, 0.02, 0.003]), "rational8"),
+])
+def test_reads_a_file_written_by_cv2(tmp_path, dist, model):
     cv2 = pytest.importorskip("cv2")
     K = np.array([[701.01, 0, 308.46], [0, 698.65, 246.84], [0, 0, 1.0]])
-    dist = np.array([[-0.2556, 0.0999, 1e-5, 0, 0]])
     path = tmp_path / "cv.yaml"
     fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_WRITE)
     fs.write("image_width", 640)
@@ -210,34 +214,16 @@ def test_reads_a_file_written_by_cv2(tmp_path):
     fs.write("avg_reprojection_error", 0.154)
     fs.release()
     c = io.load(path)
-    assert c.model == "brown5" and c.image_size == (640, 480) and c.rms == 0.154
+    assert c.model == model and c.image_size == (640, 480) and c.rms == 0.154
     np.testing.assert_array_equal(c.K, K)
     np.testing.assert_array_equal(c.dist, dist.ravel())
     assert c.rvecs.shape == (0, 3) and c.image_points == []
-
-
-@pytest.mark.parametrize("dist, model", [(np.array([-0.2556, 0.0999, 1e-5, 0, 0]), "brown5"),
-                                         (np.array([-0.25, 0.09, 1e-5, 0, 0.01, 0.1, 0.02, 0.003]), "rational8")])
-def test_reads_a_1d_array_written_by_cv2(tmp_path, dist, model):
-    # cv2.FileStorage writes a 1-D array (camcal's dist) as !!opencv-nd-matrix
-    cv2 = pytest.importorskip("cv2")
-    K = np.array([[701.01, 0, 308.46], [0, 698.65, 246.84], [0, 0, 1.0]])
-    path = tmp_path / "nd.yml"
-    fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_WRITE)
-    fs.write("image_width", 640)
-    fs.write("image_height", 480)
-    fs.write("camera_matrix", K)
-    fs.write("distortion_coefficients", dist)
-    fs.release()
-    assert "opencv-nd-matrix" in path.read_text()
-    c = io.load(path)
-    assert c.model == model and c.image_size == (640, 480)
-    np.testing.assert_array_equal(c.K, K)
-    np.testing.assert_array_equal(c.dist, dist)
-    bad = tmp_path / "bad.yml"
-    bad.write_text(path.read_text().replace("sizes: [ %d ]" % len(dist), "sizes: [ 3 ]"))
-    with pytest.raises(io.FormatError, match="bad.yml: an opencv-nd-matrix of sizes"):
-        io.load(bad)
+    if dist.ndim == 1:
+        assert "opencv-nd-matrix" in path.read_text()
+        bad = tmp_path / "bad.yml"
+        bad.write_text(path.read_text().replace("sizes: [ %d ]" % len(dist), "sizes: [ 3 ]"))
+        with pytest.raises(io.FormatError, match="bad.yml: an opencv-nd-matrix of sizes"):
+            io.load(bad)
 
 
 def test_ros_yaml(tmp_path):
