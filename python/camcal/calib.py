@@ -233,18 +233,19 @@ def _check_views(img, w: float, h: float) -> None:
 
 def _check_points_once(obj) -> None:
     """Refuse a view listing a board point twice (it would count as two
-    measurements, and the standard deviations would come out too small)."""
+    measurements, and the standard deviations would come out too small).
+    One sort of all the views' points, keyed by view."""
     import numpy as np
 
-    for i, o in enumerate(obj):
-        if len(o) < 2:
-            continue
-        rows = o[np.lexsort(o.T[::-1])]
-        same = np.flatnonzero(np.all(rows[1:] == rows[:-1], axis=1))
-        if same.size:
-            x, y, z = rows[same[0]]
-            raise InvalidInputError(f"object_points view {i} lists the point ({x:g}, {y:g}, {z:g}) more than once: "
-                                    "give each board point once, with its corner")
+    if not obj:
+        return
+    keys = np.column_stack([np.repeat(np.arange(len(obj)), [len(o) for o in obj]), np.concatenate(obj)])
+    rows = keys[np.lexsort(keys.T[::-1])]
+    same = np.flatnonzero(np.all(rows[1:] == rows[:-1], axis=1))
+    if same.size:
+        i, x, y, z = rows[same[0]]
+        raise InvalidInputError(f"object_points view {int(i)} lists the point ({x:g}, {y:g}, {z:g}) more than "
+                                "once: give each board point once, with its corner")
 
 
 def _to_calibration(r, model, image_size, obj, img, fixed, estimate_skew, ratio):

@@ -135,8 +135,9 @@ def _residuals(obj, img, cal, views):
     ``views`` (``cal``'s views, in its order): {view: norms}, ``inf`` where
     a corner does not project. One projection of all the corners, in the
     camera frame (``R_j X + t_j``)."""
-    cam = [obj[i] @ rodrigues(cal.rvecs[j]).T + np.asarray(cal.tvecs[j], dtype=float).reshape(1, 3)
-           for j, i in enumerate(views)]
+    R = rodrigues(np.asarray(cal.rvecs, dtype=float).reshape(-1, 3))  # (views, 3, 3), one call
+    t = np.asarray(cal.tvecs, dtype=float).reshape(-1, 3)
+    cam = [obj[i] @ R[j].T + t[j] for j, i in enumerate(views)]
     uv = project_points(np.concatenate(cam), np.zeros(3), np.zeros(3), cal.K, cal.dist, model=cal.model)
     r = np.linalg.norm(np.concatenate([img[i] for i in views]) - uv, axis=1)
     r = np.where(np.isfinite(r), r, np.inf)
