@@ -90,7 +90,12 @@ def assert_same(a: Calibration, b: Calibration) -> None:
         assert len(la) == len(lb), name
         for x, y in zip(la, lb):
             np.testing.assert_array_equal(x, y, err_msg=name)
-    assert_same_tree(a.meta, b.meta)
+    # the file records when the calibration was made (meta["created"], read back)
+    def undated(meta):
+        return {k: v for k, v in meta.items() if k != "created"}
+
+    assert_same_tree(undated(a.meta), undated(b.meta))
+    assert a.meta.get("created", b.meta.get("created")) == b.meta.get("created")
     for f in dataclasses.fields(a):  # optional fields added later (pose_covariance, ...)
         if f.name not in io._CORE_FIELDS:
             assert_same_tree(getattr(a, f.name), getattr(b, f.name))
@@ -597,3 +602,18 @@ def test_not_kept_names_what_each_format_drops(tmp_path):
         fisheye = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"], model="fisheye4",
                                    **kw)
         assert io.not_kept(fisheye, "opencv")[-1] in ("that k4 was held", "that the skew was estimated")
+
+
+def test_the_calibration_time_survives_conversions(tmp_path):
+    d = camcal.synth.correspondences(6, noise=0.1)
+    cal = camcal.calibrate(d["object_points"], d["image_points"], d["image_size"])
+    first = json.loads(cal.save(tmp_path / "a.json").read_text())["created"]
+    cal.meta["created"] = "2020-01-02T03:04:05+00:00"  # as if read from an old file
+    io.save(cal, tmp_path / "b.yaml")
+    assert 'calibration_time: "Thu Jan 02 03:04:05 2020"' in (tmp_path / "b.yaml").read_text()
+    back = io.load(tmp_path / "b.yaml")
+    assert back.meta["created"] == "2020-01-02T03:04:05+00:00"
+    doc = json.loads(io.save(back, tmp_path / "c.json").read_text())
+    assert doc["created"] == "2020-01-02T03:04:05+00:00" and "created" not in doc["meta"]
+    assert io.load(tmp_path / "c.json").meta["created"] == "2020-01-02T03:04:05+00:00"
+    assert first.endswith("+00:00")  # a new calibration: now, in UTC

@@ -599,6 +599,7 @@ _CORE_FIELDS = {"model", "image_size", "K", "dist", "rvecs", "tvecs", "rms", "pe
 def _to_camcal_json(c: Calibration) -> str:
     meta = dict(c.meta or {})
     files = list(meta.pop("files", []) or [])
+    created = _created(meta.pop("created", None))
     n_views = len(c.rvecs)
     views = []
     for i in range(n_views):
@@ -622,7 +623,7 @@ def _to_camcal_json(c: Calibration) -> str:
         "format": "camcal",
         "format_version": FORMAT_VERSION,
         "camcal_version": camcal_version(),
-        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "created": created.isoformat(timespec="seconds"),
         "model": c.model,
         "image_size": [int(c.image_size[0]), int(c.image_size[1])],
         "parameters": {k: _jnum(v) for k, v in c.parameters().items()
@@ -700,6 +701,8 @@ def _from_camcal_json(text: str, path) -> Calibration:
     files = [v.get("file") for v in views]
     if any(f is not None for f in files):
         meta["files"] = files
+    if isinstance(doc.get("created"), str):
+        meta["created"] = doc["created"]
     pvr = [_num(v["rms"]) for v in views if "rms" in v]
     c = Calibration(
         model=model,
@@ -841,11 +844,36 @@ def _opencv_flags(c: Calibration) -> int:
     return flags
 
 
+#: OpenCV's ``calibration_time`` (its sample's ``asctime``), read and written as UTC.
+_OPENCV_TIME = "%a %b %d %H:%M:%S %Y"
+
+
+def _created(text) -> _dt.datetime:
+    """When the calibration was made: ``meta["created"]`` (ISO 8601, kept
+    from the file it was read from), else now."""
+    if isinstance(text, str):
+        try:
+            t = _dt.datetime.fromisoformat(text)
+            return t if t.tzinfo else t.replace(tzinfo=_dt.timezone.utc)
+        except ValueError:
+            pass
+    return _dt.datetime.now(_dt.timezone.utc)
+
+
+def _opencv_created(data: dict):
+    """``calibration_time`` of an OpenCV file as ISO 8601, or None."""
+    try:
+        t = _dt.datetime.strptime(str(data.get("calibration_time", "")).strip(), _OPENCV_TIME)
+    except ValueError:
+        return None
+    return t.replace(tzinfo=_dt.timezone.utc).isoformat(timespec="seconds")
+
+
 def _to_opencv_yaml(c: Calibration, path="the file") -> str:
     _refuse_camcal_only(c, path, "OpenCV")
     meta = c.meta or {}
-    now = _dt.datetime.now(_dt.timezone.utc).strftime("%a %b %d %H:%M:%S %Y")
-    out = ["%YAML:1.0", "---", f"calibration_time: {_ystr(now)}"]
+    when = _created(meta.get("created")).strftime(_OPENCV_TIME)
+    out = ["%YAML:1.0", "---", f"calibration_time: {_ystr(when)}"]
     n_views = len(c.rvecs)
     out.append(f"nframes: {n_views}")
     out.append(f"image_width: {int(c.image_size[0])}")
@@ -973,6 +1001,8 @@ def _from_opencv(data: dict, path) -> Calibration:
         meta["square"] = _num(data["square_size"])
     if data.get("square_size_unit"):
         meta["unit"] = str(data["square_size_unit"])
+    if _opencv_created(data):
+        meta["created"] = _opencv_created(data)
     calib = _bare_calibration(path, model=model, image_size=size, K=K, dist=dist,
                               rms=_num(data.get("avg_reprojection_error", math.nan)), **views)
     pts = data.get("image_points")
