@@ -460,7 +460,7 @@ def test_opencv_yaml_keeps_a_free_skew_and_refuses_a_board_that_is_not_its_own(t
     text = (tmp_path / "s.yaml").read_text()
     (tmp_path / "swapped.yaml").write_text(text.replace("board_width: 9", "board_width: X").replace(
         "board_height: 6", "board_height: 9").replace("board_width: X", "board_width: 6"))
-    with pytest.warns(io.FormatWarning, match="reproduces the corners to"):
+    with pytest.warns(io.FormatWarning, match=r"reproduce its corners to .* one of them was edited"):
         swapped = io.load(tmp_path / "swapped.yaml")
     assert swapped.object_points == [] and swapped.residuals == [] and len(swapped.image_points) == 8
 

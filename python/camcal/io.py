@@ -1019,9 +1019,11 @@ def _from_opencv(data: dict, path) -> Calibration:
             if math.isfinite(calib.rms) and not abs(rms - calib.rms) <= 0.05 * calib.rms + 1e-3:
                 # the board in the file (size, square, a grid of circles) does not give its corners back
                 notes.append(
-                    f"{Path(path).name}: the board of board_width, board_height and square_size reproduces the "
-                    f"corners to {rms:.3g} px, not the file's avg_reprojection_error {calib.rms:.3g} px: its "
-                    "corners are kept, the board points and residuals are not")
+                    f"{Path(path).name}: the file's camera (camera_matrix, distortion_coefficients), poses "
+                    f"(extrinsic_parameters) and board (board_width, board_height, square_size) reproduce its "
+                    f"corners to {rms:.3g} px, not its avg_reprojection_error {calib.rms:.3g} px: one of them was "
+                    "edited, or the board is not a chessboard of that size; the corners are kept, the board "
+                    "points and residuals are not")
                 calib.object_points, calib.residuals = [], []
     flags = data.get("flags")
     if flags is not None:
