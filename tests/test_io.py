@@ -498,6 +498,8 @@ def _set(key, value):
     (_set("views", "x"), "views"),
     (lambda doc: doc["std"].update(fx=-1.0), "negative standard deviation of fx"),
     (_set("K", [[1e308, 0, 640], [0, 1e308, 480], [0, 0, 1]]), "beyond any camera's"),
+    (_set("rms", -1.0), "RMS -1.0 is negative"),
+    (_set("pattern", [0, 6]), r"pattern \[0, 6\] is not two inner-corner counts"),
     (_set("covariance", [[1, 2], [3, 4]]), r"covariance of shape \(2, 2\) for \d+ free parameters"),
     (_set("unit", "furlong"), "unit 'furlong' is not one of mm, cm, m, in"),
     (_set("square", -30), "square size -30 is not a positive length"),

@@ -324,6 +324,12 @@ def _checked(c: Calibration, path) -> Calibration:
     if np.size(c.covariance) and np.shape(c.covariance) != (n, n):
         raise bad(f"a covariance of shape {np.shape(c.covariance)} for {n} free parameters")
     unit, square = c.meta.get("unit"), c.meta.get("square")
+    if not (math.isnan(c.rms) or c.rms >= 0):
+        raise bad(f"RMS {c.rms!r} is negative")
+    pattern = c.meta.get("pattern")
+    if pattern is not None and not (isinstance(pattern, (list, tuple)) and len(pattern) == 2
+                                    and all(_whole_number(v) and v >= 2 for v in pattern)):
+        raise bad(f"pattern {pattern!r} is not two inner-corner counts of at least 2")
     if unit is not None and unit not in UNITS:
         raise bad(f"unit {unit!r} is not one of {', '.join(UNITS)}")
     if square is not None and not (isinstance(square, (int, float)) and not isinstance(square, bool)
