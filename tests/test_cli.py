@@ -108,6 +108,9 @@ def test_output_format_checked_first(tmp_path, capsys):
     assert "suffix" in capsys.readouterr().err
     assert main(base + ["--model", "thin_prism12", "-o", str(tmp_path / "cam_ros.yaml")]) == 2
     assert "ROS camera_info cannot hold" in capsys.readouterr().err
+    # with s1..s4 held at 0 it is rational8's projection, which ROS holds (as convert writes it)
+    assert main(base + ["--model", "thin_prism12", "--fix", "s1,s2,s3,s4", "-o", str(tmp_path / "cam_ros.yaml")]) \
+        == 3  # past the format check: no images in this folder
     assert main(base + ["-o", str(tmp_path / "c.json"), "--report", str(tmp_path / "r.pdf")]) == 2
 
 

@@ -728,9 +728,9 @@ def cmd_calibrate(args, out: Output) -> int:
     if fmt in ("ros", "opencv") and args.model == "double_sphere":
         raise CliError(f"-o {output}: OpenCV and ROS files cannot hold the double_sphere model; write .json "
                        "(camcal), or use --model fisheye4 for an OpenCV fisheye / ROS equidistant file", EXIT_USAGE)
-    if fmt == "ros" and args.model == "thin_prism12":
-        raise CliError(f"-o {output}: a ROS camera_info cannot hold the thin_prism12 model; write .json or "
-                       "OpenCV .yaml, or use --model rational8", EXIT_USAGE)
+    if fmt == "ros" and args.model == "thin_prism12" and any(fix.get(k) != 0 for k in ("s1", "s2", "s3", "s4")):
+        raise CliError(f"-o {output}: a ROS camera_info cannot hold the thin_prism12 model (its s1..s4); write "
+                       ".json or OpenCV .yaml, or use --model rational8", EXIT_USAGE)
     report_path = Path(args.report) if args.report else None
     if report_path is not None:
         if report_path.suffix.lower() not in (".html", ".htm"):
