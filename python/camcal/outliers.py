@@ -56,13 +56,16 @@ class OutlierReport:
     ``removed``: one dict per corner, ``{"view", "index", "residual",
     "reason"}`` (view and index in the input's numbering, residual norm in
     px); ``dropped_views``: ``{"view", "reason", "rejected", "corners"}``;
-    ``kept_views``: input indices of the views in the result.
+    ``kept_views``: input indices of the views in the result;
+    ``sigma_robust``: the sigma of the threshold, the residuals' robust
+    sigma ``sigma_measured`` or its floor ``min_sigma``, whichever is larger.
     """
 
     removed: list = field(default_factory=list)
     dropped_views: list = field(default_factory=list)
     kept_views: list = field(default_factory=list)
     sigma_robust: float = math.nan
+    sigma_measured: float = math.nan
     k: float = math.nan
     threshold: float = math.nan
     iterations: int = 0
@@ -75,6 +78,7 @@ class OutlierReport:
             "dropped_views": list(self.dropped_views),
             "kept_views": list(self.kept_views),
             "sigma_robust": self.sigma_robust,
+            "sigma_measured": self.sigma_measured,
             "k": self.k,
             "threshold": self.threshold,
             "iterations": self.iterations,
@@ -84,16 +88,17 @@ class OutlierReport:
 
     def summary(self) -> str:
         """One line for people."""
+        sigma = f"robust sigma {self.sigma_robust:.3g} px"
+        if self.sigma_measured < self.sigma_robust:
+            sigma += f" (its floor; the residuals' {self.sigma_measured:.3g} px)"
         if not self.removed and not self.dropped_views:
-            return (f"outliers: none (threshold {self.threshold:.3g} px = {self.k:.2f} x robust sigma "
-                    f"{self.sigma_robust:.3g} px)")
+            return f"outliers: none (threshold {self.threshold:.3g} px = {self.k:.2f} x {sigma})"
         n_c = sum(1 for r in self.removed if r["reason"] != "view dropped")
         parts = [f"{n_c} corner{'s' if n_c != 1 else ''} removed"]
         if self.dropped_views:
             parts.append(f"{len(self.dropped_views)} view{'s' if len(self.dropped_views) != 1 else ''} dropped "
                          f"({', '.join(str(d['view'] + 1) for d in self.dropped_views)})")
-        return (f"outliers: {', '.join(parts)}; threshold {self.threshold:.3g} px = {self.k:.2f} x robust sigma "
-                f"{self.sigma_robust:.3g} px")
+        return f"outliers: {', '.join(parts)}; threshold {self.threshold:.3g} px = {self.k:.2f} x {sigma}"
 
     def lines(self, names=None) -> list[str]:
         """One line per dropped view and removed corner (``names``: view
@@ -229,12 +234,13 @@ def reject_outliers(object_points, image_points, image_size, *, alpha: float = 1
         return cal, views
 
     cal, views = solve()
-    sigma = thr = math.nan
+    sigma = measured = thr = math.nan
     it = 0
     for it in range(1, int(max_iterations) + 1):
         res = _residuals(obj, img, cal, views)
         inlier_res = np.concatenate([np.asarray(cal.residuals[j]).reshape(-1) for j in range(len(views))])
-        sigma = max(robust_sigma(inlier_res), float(min_sigma))
+        measured = robust_sigma(inlier_res)
+        sigma = max(measured, float(min_sigma))
         thr = kk * sigma
         changed = False
         for i in views:
@@ -255,7 +261,7 @@ def reject_outliers(object_points, image_points, image_size, *, alpha: float = 1
                                     "inconsistent to calibrate (check the pattern size and the detections)")
         cal, views = solve()
     # final residual norms of every input corner, for the report
-    report = OutlierReport(sigma_robust=float(sigma), k=float(kk), threshold=float(thr), iterations=it,
+    report = OutlierReport(sigma_robust=float(sigma), sigma_measured=float(measured), k=float(kk), threshold=float(thr), iterations=it,
                            n_points=n_total, kept_views=list(views),
                            dropped_views=[dropped[i] for i in sorted(dropped)])
     final = _residuals(obj, img, cal, views)
