@@ -619,3 +619,17 @@ def test_the_calibration_time_survives_conversions(tmp_path):
     assert doc["created"] == "2020-01-02T03:04:05+00:00" and "created" not in doc["meta"]
     assert io.load(tmp_path / "c.json").meta["created"] == "2020-01-02T03:04:05+00:00"
     assert first.endswith("+00:00")  # a new calibration: now, in UTC
+
+
+def test_not_kept_names_a_lost_aspect_ratio_projection_and_model_name(tmp_path):
+    d = camcal.synth.correspondences(8, noise=0.2)
+    tied = camcal.calibrate(d["object_points"], d["image_points"], d["image_size"], model="fisheye4",
+                            fix_aspect_ratio=True)
+    assert "that the aspect ratio fx/fy was held" in io.not_kept(tied, "opencv")
+    radial = camcal.calibrate(d["object_points"], d["image_points"], d["image_size"], model="radial3")
+    assert io.not_kept(radial, "ros")[-1] == "the model's name (radial3: read back as brown5, the same projection)"
+    P = radial.K.copy()
+    P[0, 0] *= 0.8
+    ros = io.load(io.save(radial, tmp_path / "r_ros.yaml", projection=P))
+    assert "the ROS projection_matrix (the rectified camera)" in io.not_kept(ros, "opencv")
+    assert io.not_kept(ros, "ros") == []

@@ -213,7 +213,19 @@ def not_kept(calibration: Calibration, format: str) -> list[str]:
     if "skew" in (c.free_parameters or []) and "skew" not in (back.free_parameters or []) and \
             not (back.meta.get("options") or {}).get("estimate_skew"):
         lost.append("that the skew was estimated")
+    if _held_ratio(c) and not _held_ratio(back):
+        lost.append("that the aspect ratio fx/fy was held")
+    if c.meta.get("ros_projection") is not None and back.meta.get("ros_projection") is None:
+        lost.append("the ROS projection_matrix (the rectified camera)")
+    if back.model != c.model:
+        lost.append(f"the model's name ({c.model}: read back as {back.model}, the same projection)")
     return lost
+
+
+def _held_ratio(c: Calibration) -> bool:
+    """Whether ``c`` holds its aspect ratio (``meta["options"]``)."""
+    tie = (c.meta.get("options") or {}).get("fix_aspect_ratio")
+    return tie is not None and tie is not False
 
 
 def _caller_outside_camcal() -> int:
