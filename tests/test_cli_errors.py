@@ -344,6 +344,12 @@ def test_held_values_that_contradict_or_break_the_fit_are_named(tmp_path, capsys
     err = capsys.readouterr().err
     assert "(held --fix cx=-5000: if these are far from this camera's, the fit fails" in err
     assert not Path(out).exists()
+    # a held focal length the photos contradict is named, with what they give; a usual hold is not
+    assert _calibrate(tmp_path, "--fix-aspect-ratio", "--fix", "fy=600", "-o", out, "--quiet", "--force") == 0
+    err = capsys.readouterr().err
+    assert "warning: held fy = 600 (the photos give " in err and "raises the RMS from " in err
+    assert _calibrate(tmp_path, "--fix", "cx=319.5,cy=239.5", "-o", out, "--quiet", "--force") == 0
+    assert "held " not in capsys.readouterr().err
     # a lens-term hold is not blamed for a failure of the views
     assert main(["calibrate", str(SONY / "frame01.jpg"), str(SONY / "frame01.jpg"), str(SONY / "frame02.jpg"),
                  "--pattern", "4x6", "--square", "30mm", "--fix", "k3=0", "-o", out, "--quiet"]) != 0

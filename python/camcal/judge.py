@@ -167,6 +167,9 @@ def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None):
     misfit = _misfit_warning(calib, auto=selection is not None)
     if misfit:
         calib.meta["warnings"] = list(calib.meta.get("warnings") or []) + [misfit]
+    held = _held_intrinsics_warning(api, calib, size, kw)
+    if held:
+        calib.meta["warnings"] = list(calib.meta.get("warnings") or []) + [held]
     try:
         calib.meta["uncertainty"] = _clean(_uncertainty_meta(calib))
     except Exception as exc:  # never fail a calibration for its judgement
@@ -180,6 +183,41 @@ def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None):
         except Exception as exc:
             out.warn(f"cross-validation not possible: {exc}")
     return calib, kept
+
+
+#: A held intrinsic is named when the photos put it this many standard
+#: deviations away and holding it raises the RMS by this factor.
+HELD_MAX_SIGMAS, HELD_MAX_RMS_RATIO = 5.0, 1.2
+
+
+def _held_intrinsics_warning(api, calib, size, kw) -> str:
+    """The warning for held fx, fy, cx or cy that the photos contradict: the
+    same corners (those kept) fitted with them free put them beyond
+    :data:`HELD_MAX_SIGMAS`, and holding them raises the RMS beyond
+    :data:`HELD_MAX_RMS_RATIO`. Empty otherwise (and when that fit fails)."""
+    held = {k: v for k, v in (kw.get("fix") or {}).items() if k in ("fx", "fy", "cx", "cy")}
+    if not held or not calib.object_points:
+        return ""
+    rest = {k: v for k, v in kw["fix"].items() if k not in held}
+    try:
+        free = api.calibrate(calib.object_points, calib.image_points, size, model=calib.model,
+                             **{**kw, "fix": rest or None})
+    except Exception:  # the held values may be what makes these views calibrate at all
+        return ""
+    if not calib.rms > HELD_MAX_RMS_RATIO * free.rms:
+        return ""
+    far = []
+    for k, v in held.items():
+        value, std = free.parameters()[k], free.std.get(k, math.inf)
+        if abs(v - value) > HELD_MAX_SIGMAS * std:
+            far.append(f"{k} = {v:g} (the photos give {value:.1f} ± {std:.2g})")
+    if not far:
+        return ""
+    one = len(far) == 1
+    return (f"held {', '.join(far)}: holding {'it' if one else 'them'} raises the RMS from {free.rms:.3f} to "
+            f"{calib.rms:.3f} px, and corners that disagree with {'it' if one else 'them'} may have been removed "
+            f"as outliers; check {'the value, or leave it' if one else 'the values, or leave them'} free (drop "
+            f"{'it' if one else 'them'} from --fix)")
 
 
 def _misfit_warning(calib, *, auto: bool) -> str:
