@@ -58,7 +58,7 @@ def format_for_path(path, format: str | None = None) -> str:
 
 
 def is_ros_name(path) -> bool:
-    """Whether ``ros`` (or ``ros1``, ``ros2``) is a word of the file name:
+    """Whether ``ros`` (or ``ros`` and a version: ``ros2``) is a word of the file name:
     between non-alphanumerics or at a change of case (``cam_ros.yaml``,
     ``ros.yml``, ``left.ros2.yaml``, ``leftROS.yaml``, ``rosCamera.yaml``);
     not ``prosilica.yaml`` or ``crosscheck.yaml``."""

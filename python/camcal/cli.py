@@ -1015,6 +1015,9 @@ def cmd_undistort(args, out: Output) -> int:
     api = _api()
     _need(api, "new_camera_matrix", "undistort_image", "read_image_native")
     new_K, view = _undistorted_camera(api, calib, args)
+    if camera_file.exists() and not args.force and not _same_camera(io, camera_file, new_K, calib.image_size):
+        raise _files.OutputExistsError(f"{camera_file} holds another camera (another calibration, --alpha or "
+                                       "--fov); pass --force to replace it, or choose another -o")
     beyond = _border_beyond_model(api, calib)
     if beyond > 0 and getattr(args, "fov", None) is None:
         out.warn(f"the lens model stops being valid inside the image ({100 * beyond:.0f} % of the image border "
@@ -1022,9 +1025,6 @@ def cmd_undistort(args, out: Output) -> int:
                  f"it describes (fx {new_K[0, 0]:.1f} px against the calibration's {calib.K[0, 0]:.1f}); corners "
                  "that reach the image corners when calibrating"
                  + ("" if calib.model in FISHEYE_MODELS else ", or a fisheye model,") + " avoid this")
-    if camera_file.exists() and not args.force and not _same_camera(io, camera_file, new_K, calib.image_size):
-        raise _files.OutputExistsError(f"{camera_file} holds another camera (another calibration, --alpha or "
-                                       "--fov); pass --force to replace it, or choose another -o")
     written, failed = 0, 0
     unreadable = tuple(e for e in (_exception(api, "ImageError"), OSError) if e is not None)
     with out.progress("undistorting", len(files)) as advance:

@@ -322,7 +322,7 @@ def _checked(c: Calibration, path) -> Calibration:
         raise bad(f"image size {size!r} is not two positive whole numbers of pixels")
     try:
         as_camera_matrix(c.K, "K")
-        resolve(c.dist, c.model, "the distortion coefficients")
+        resolve(c.dist, c.model, "dist")
     except InvalidInputError as exc:
         raise bad(str(exc)) from None
     if len(c.dist) != DIST_LENGTH[c.model]:

@@ -232,7 +232,7 @@ def _misfit_warning(calib, *, auto: bool) -> str:
         return ""
     size = st["rms_px"]
     calib.meta["structure"] = {"ratio": float(st["ratio"]), "limit": float(st["limit"]), "rms_px": size}
-    compare = ("the table above compared the models" if auto else "--model auto compares the models")
+    compare = ("the model comparison compared the models" if auto else "--model auto compares the models")
     ratio, limit = float(st["ratio"]), float(st["limit"])
     d = 1  # digits of the ratio: as many as show it above the limit
     while d < 6 and float(f"{ratio:.{d}f}") <= float(f"{limit:.{max(2, d)}f}"):
