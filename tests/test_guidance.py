@@ -199,3 +199,24 @@ def test_a_principal_point_outside_the_image_is_said():
     moved.K[1, 2] = h + 3.0
     found = [x for x in camcal.capture_guidance(moved, store=False) if x.code == "principal_point"]
     assert len(found) == 1 and f"cy = {h + 3.0:.1f} px lies outside the {w}x{h} image" in found[0].message
+
+
+def test_held_intrinsics_the_photos_contradict_are_named_the_tie_too():
+    from camcal.judge import _held_intrinsics_warning
+
+    K = np.array([[880.0, 0, 640], [0, 800, 480], [0, 0, 1]])
+    cam = {"K": K, "dist": [-0.1, 0.02, 0, 0, 0], "image_size": (1280, 960), "model": "brown5"}
+    d = camcal.synth.correspondences(12, noise=0.2, camera=cam)
+
+    def warning(**kw):
+        kw = {"estimate_skew": False, "fix_aspect_ratio": False, **kw}
+        cal = camcal.calibrate(d["object_points"], d["image_points"], d["image_size"], **kw)
+        return _held_intrinsics_warning(camcal, cal, d["image_size"], kw)
+
+    assert warning(fix={"fy": 800.0}) == ""  # the true value
+    assert warning(fix={"fy": 700.0}).startswith("held fy = 700 (the photos give 799.")
+    # a correct fy with a wrong tie: the tie is named, not fy
+    tie = warning(fix={"fy": 800.0}, fix_aspect_ratio=True)
+    assert tie.startswith("held the aspect ratio fx/fy = 1 (the photos give 1.10") and "fy = 800" not in tie
+    assert tie.endswith("(drop --fix-aspect-ratio)")
+    assert warning(fix={"cx": 640.0, "cy": 480.0}) == ""  # held at the true centre

@@ -167,7 +167,7 @@ def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None):
     misfit = _misfit_warning(calib, auto=selection is not None)
     if misfit:
         calib.meta["warnings"] = list(calib.meta.get("warnings") or []) + [misfit]
-    held = _held_intrinsics_warning(api, calib, size, kw)
+    held = _held_intrinsics_warning(api, calib, size, kw, rejected=not getattr(args, "keep_outliers", False))
     if held:
         calib.meta["warnings"] = list(calib.meta.get("warnings") or []) + [held]
     try:
@@ -190,34 +190,45 @@ def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None):
 HELD_MAX_SIGMAS, HELD_MAX_RMS_RATIO = 5.0, 1.2
 
 
-def _held_intrinsics_warning(api, calib, size, kw) -> str:
-    """The warning for held fx, fy, cx or cy that the photos contradict: the
-    same corners (those kept) fitted with them free put them beyond
-    :data:`HELD_MAX_SIGMAS`, and holding them raises the RMS beyond
-    :data:`HELD_MAX_RMS_RATIO`. Empty otherwise (and when that fit fails)."""
+def _held_intrinsics_warning(api, calib, size, kw, *, rejected: bool = True) -> str:
+    """The warning for held fx, fy, cx or cy (or a held aspect ratio fx/fy)
+    that the photos contradict: the same corners (those kept) fitted with
+    them free put them beyond :data:`HELD_MAX_SIGMAS`, and holding them
+    raises the RMS beyond :data:`HELD_MAX_RMS_RATIO`. Empty otherwise (and
+    when that fit fails). ``rejected``: whether outliers were removed."""
     held = {k: v for k, v in (kw.get("fix") or {}).items() if k in ("fx", "fy", "cx", "cy")}
-    if not held or not calib.object_points:
+    tied = kw.get("fix_aspect_ratio") not in (None, False)
+    if not (held or tied) or not calib.object_points:
         return ""
-    rest = {k: v for k, v in kw["fix"].items() if k not in held}
+    rest = {k: v for k, v in (kw.get("fix") or {}).items() if k not in held}
     try:
         free = api.calibrate(calib.object_points, calib.image_points, size, model=calib.model,
-                             **{**kw, "fix": rest or None})
+                             **{**kw, "fix": rest or None, "fix_aspect_ratio": False})
     except Exception:  # the held values may be what makes these views calibrate at all
         return ""
     if not calib.rms > HELD_MAX_RMS_RATIO * free.rms:
         return ""
-    far = []
+    far, remedy = [], []
     for k, v in held.items():
         value, std = free.parameters()[k], free.std.get(k, math.inf)
         if abs(v - value) > HELD_MAX_SIGMAS * std:
             far.append(f"{k} = {v:g} (the photos give {value:.1f} ± {std:.2g})")
+    if far:
+        remedy.append("drop it from --fix" if len(far) == 1 else "drop them from --fix")
+    if tied:
+        ratio, free_ratio = calib.fx / calib.fy, free.fx / free.fy
+        # (the std of the ratio from those of fx and fy, their correlation left out: an upper bound)
+        std = free_ratio * math.hypot(free.std.get("fx", math.inf) / free.fx, free.std.get("fy", math.inf) / free.fy)
+        if abs(ratio - free_ratio) > HELD_MAX_SIGMAS * std:
+            far.append(f"the aspect ratio fx/fy = {ratio:.4g} (the photos give {free_ratio:.4f} ± {std:.2g})")
+            remedy.append("drop --fix-aspect-ratio")
     if not far:
         return ""
     one = len(far) == 1
-    return (f"held {', '.join(far)}: holding {'it' if one else 'them'} raises the RMS from {free.rms:.3f} to "
-            f"{calib.rms:.3f} px, and corners that disagree with {'it' if one else 'them'} may have been removed "
-            f"as outliers; check {'the value, or leave it' if one else 'the values, or leave them'} free (drop "
-            f"{'it' if one else 'them'} from --fix)")
+    it = "it" if one else "them"
+    removed = f", and corners that disagree with {it} may have been removed as outliers" if rejected else ""
+    return (f"held {', '.join(far)}: holding {it} raises the RMS from {free.rms:.3f} to {calib.rms:.3f} px{removed}; "
+            f"check {'the value' if one else 'the values'}, or leave {it} free ({' and '.join(remedy)})")
 
 
 def _misfit_warning(calib, *, auto: bool) -> str:
