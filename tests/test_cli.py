@@ -681,3 +681,20 @@ def test_undistort_keeps_colour_and_bit_depth(tmp_path, capsys):
         theirs = cv2.undistort(src if src.ndim == 2 else src[..., ::-1], calib.K, calib.dist, None, P)
         rms = np.sqrt(np.mean((ours[inner].astype(float) - theirs[inner]) ** 2))
         assert rms <= 0.05 * (257 if img.dtype == np.uint16 else 1), (name, rms)
+
+
+def test_convert_of_a_ros_file_with_a_zero_projection_and_projection_given(tmp_path, capsys):
+    # ROS drivers often write an all-zero P; --projection replaces it, and the
+    # note that follows the write must not fail the command
+    import re as _re
+
+    c = fake_calibration("brown5")
+    text = io.save(c, tmp_path / "a_ros.yaml").read_text()
+    zero = _re.sub(r"(projection_matrix:\n  rows: 3\n  cols: 4\n  data: \[)[^\]]*\]", r"\1 " + ", ".join(["0.0"] * 12)
+                   + " ]", text)
+    assert zero != text
+    (tmp_path / "zero_ros.yaml").write_text(zero)
+    rect = io.save(c, tmp_path / "rect.json")
+    assert main(["convert", str(tmp_path / "zero_ros.yaml"), str(tmp_path / "out_ros.yaml"), "--projection",
+                 str(rect)]) == 0, capsys.readouterr().err
+    assert (tmp_path / "out_ros.yaml").is_file()

@@ -633,3 +633,25 @@ def test_not_kept_names_a_lost_aspect_ratio_projection_and_model_name(tmp_path):
     ros = io.load(io.save(radial, tmp_path / "r_ros.yaml", projection=P))
     assert "the ROS projection_matrix (the rectified camera)" in io.not_kept(ros, "opencv")
     assert io.not_kept(ros, "ros") == []
+
+
+def test_calibration_times_are_utc_and_english_whatever_the_offset():
+    meta = {"created": "2024-01-01T12:00:00+02:00"}
+    assert io._opencv_time(io._created(meta["created"])) == "Mon Jan 01 10:00:00 2024"
+    assert io._opencv_created({"calibration_time": "Mon Jan 01 10:00:00 2024"}) == "2024-01-01T10:00:00+00:00"
+    assert io._opencv_created({"calibration_time": "Thu Feb  5 7:03:09 2015"}) == "2015-02-05T07:03:09+00:00"
+    for bad in ("", "yesterday", "Mon Foo 01 10:00:00 2024", "Mon Feb 30 10:00:00 2024", None):
+        assert io._opencv_created({"calibration_time": bad}) is None
+    assert io._created("not a time").tzinfo is not None  # now, in UTC
+
+
+def test_an_opencv_board_that_is_no_chessboard_is_dropped_not_the_camera(tmp_path):
+    d = camcal.synth.correspondences(6, noise=0.1)
+    cal = camcal.calibrate(d["object_points"], d["image_points"], d["image_size"])
+    cal.meta.update(pattern=[9, 6], square=0.03)
+    text = cal.save(tmp_path / "c.yaml").read_text().replace("board_width: 9", "board_width: 0")
+    (tmp_path / "z.yaml").write_text(text)
+    with pytest.warns(io.FormatWarning, match="board_width 0 and board_height 6 are no chessboard's"):
+        back = io.load(tmp_path / "z.yaml")
+    np.testing.assert_array_equal(back.K, cal.K)
+    assert "pattern" not in back.meta and back.object_points == []

@@ -1212,7 +1212,10 @@ def cmd_convert(args, out: Output) -> int:
         raise CliError(str(exc), EXIT_USAGE) from None
     fmt = io.format_for_path(dst, args.format)
     out.info(f"wrote {dst} ({fmt} format)")
-    lost = io.not_kept(calib, fmt)
+    try:  # the file is written: a comparison that fails only goes unsaid
+        lost = io.not_kept(calib, fmt, projection=projection)
+    except io.FormatError:
+        lost = []
     if lost:
         out.info(f"  {dst.name} does not hold {', '.join(lost)} ({src.name} keeps them)")
     return EXIT_OK

@@ -170,11 +170,11 @@ def _warn_ignored_skew(calibration: Calibration, path) -> None:
                       f"calibrate without --estimate-skew", FormatWarning, stacklevel=_caller_outside_camcal())
 
 
-def not_kept(calibration: Calibration, format: str) -> list[str]:
+def not_kept(calibration: Calibration, format: str, *, projection=None) -> list[str]:
     """What of ``calibration`` a file of ``format`` does not give back (nothing
     for ``"camcal"``), in words: the calibration is written in that format
-    and read back, and the two compared. For telling a user what a
-    conversion drops.
+    (``projection`` as :func:`save` takes it) and read back, and the two
+    compared. For telling a user what a conversion drops.
 
     Example
     -------
@@ -192,7 +192,7 @@ def not_kept(calibration: Calibration, format: str) -> list[str]:
     if format == "opencv":
         back = _from_opencv(_parse_yaml(_to_opencv_yaml(c, name), name), name)
     else:
-        back = _from_ros(_parse_yaml(_to_ros_yaml(c, name, None), name), name)
+        back = _from_ros(_parse_yaml(_to_ros_yaml(c, name, projection), name), name)
     lost = []
     if (c.std or np.size(c.covariance)) and not back.std:
         lost.append("the standard deviations and covariance")
@@ -862,35 +862,49 @@ def _opencv_flags(c: Calibration) -> int:
     return flags
 
 
-#: OpenCV's ``calibration_time`` (its sample's ``asctime``), read and written as UTC.
-_OPENCV_TIME = "%a %b %d %H:%M:%S %Y"
+#: The English names of OpenCV's ``calibration_time`` (its sample's
+#: ``asctime``: "Wed Dec 23 22:35:51 2026"), independent of the locale.
+_DAYS = ("Mon", "Tue", "Wed", "Thu", "Fri", "Sat", "Sun")
+_MONTHS = ("Jan", "Feb", "Mar", "Apr", "May", "Jun", "Jul", "Aug", "Sep", "Oct", "Nov", "Dec")
 
 
 def _created(text) -> _dt.datetime:
-    """When the calibration was made: ``meta["created"]`` (ISO 8601, kept
-    from the file it was read from), else now."""
+    """When the calibration was made, in UTC: ``meta["created"]`` (ISO
+    8601, kept from the file it was read from), else now."""
     if isinstance(text, str):
         try:
             t = _dt.datetime.fromisoformat(text)
-            return t if t.tzinfo else t.replace(tzinfo=_dt.timezone.utc)
-        except ValueError:
+            return (t if t.tzinfo else t.replace(tzinfo=_dt.timezone.utc)).astimezone(_dt.timezone.utc)
+        except (ValueError, OverflowError):
             pass
     return _dt.datetime.now(_dt.timezone.utc)
 
 
+def _opencv_time(t: _dt.datetime) -> str:
+    """``t`` (UTC) as OpenCV's ``calibration_time``."""
+    return f"{_DAYS[t.weekday()]} {_MONTHS[t.month - 1]} {t.day:02d} {t:%H:%M:%S} {t.year}"
+
+
 def _opencv_created(data: dict):
-    """``calibration_time`` of an OpenCV file as ISO 8601, or None."""
+    """``calibration_time`` of an OpenCV file as ISO 8601 (read as UTC:
+    camcal writes UTC; OpenCV's sample writes local time), or None."""
+    m = re.fullmatch(r"\s*[A-Za-z]{3}\s+([A-Za-z]{3})\s+(\d{1,2})\s+(\d{1,2}):(\d{2}):(\d{2})\s+(\d{4})\s*",
+                     str(data.get("calibration_time", "")))
+    if not m or m.group(1).title() not in _MONTHS:
+        return None
+    month = _MONTHS.index(m.group(1).title()) + 1
+    day, hour, minute, second, year = (int(m.group(i)) for i in (2, 3, 4, 5, 6))
     try:
-        t = _dt.datetime.strptime(str(data.get("calibration_time", "")).strip(), _OPENCV_TIME)
+        t = _dt.datetime(year, month, day, hour, minute, second, tzinfo=_dt.timezone.utc)
     except ValueError:
         return None
-    return t.replace(tzinfo=_dt.timezone.utc).isoformat(timespec="seconds")
+    return t.isoformat(timespec="seconds")
 
 
 def _to_opencv_yaml(c: Calibration, path="the file") -> str:
     _refuse_camcal_only(c, path, "OpenCV")
     meta = c.meta or {}
-    when = _created(meta.get("created")).strftime(_OPENCV_TIME)
+    when = _opencv_time(_created(meta.get("created")))
     out = ["%YAML:1.0", "---", f"calibration_time: {_ystr(when)}"]
     n_views = len(c.rvecs)
     out.append(f"nframes: {n_views}")
@@ -1014,7 +1028,12 @@ def _from_opencv(data: dict, path) -> Calibration:
             views["per_view_rms"] = pvr.reshape(-1).astype(float)
     meta = {}
     if "board_width" in data and "board_height" in data:
-        meta["pattern"] = [int(data["board_width"]), int(data["board_height"])]
+        pattern = [data["board_width"], data["board_height"]]
+        if all(_whole_number(v) and v >= 2 for v in pattern):
+            meta["pattern"] = [int(v) for v in pattern]
+        else:  # the camera is still good: only the board is not read
+            notes.append(f"{Path(path).name}: board_width {pattern[0]!r} and board_height {pattern[1]!r} are no "
+                         "chessboard's inner corners; the board is not read")
     if "square_size" in data:
         meta["square"] = _num(data["square_size"])
     if data.get("square_size_unit"):
