@@ -220,3 +220,18 @@ def test_held_intrinsics_the_photos_contradict_are_named_the_tie_too():
     assert tie.startswith("held the aspect ratio fx/fy = 1 (the photos give 1.10") and "fy = 800" not in tie
     assert tie.endswith("(drop --fix-aspect-ratio)")
     assert warning(fix={"cx": 640.0, "cy": 480.0}) == ""  # held at the true centre
+
+
+def test_views_needed_count_the_free_lens_terms():
+    from camcal.guidance import MIN_VIEWS, _views_needed
+
+    d = camcal.synth.correspondences(13, noise=0.2)
+
+    def needed(**kw):
+        return _views_needed(camcal.calibrate(d["object_points"], d["image_points"], d["image_size"], **kw))
+
+    assert needed(model="thin_prism12") == (MIN_VIEWS["thin_prism12"], "thin_prism12")
+    assert needed(model="thin_prism12", fix={"s1": 0, "s2": 0, "s3": 0, "s4": 0}) == (MIN_VIEWS["rational8"], "rational8")
+    assert needed(model="brown5", fix={"k3": 0, "p1": 0, "p2": 0}) == (MIN_VIEWS["radial3"], "radial3")
+    assert needed(model="brown5", fix={"k3": 0}) == (MIN_VIEWS["brown5"], "brown5")
+    assert needed(model="fisheye4", fix={"k4": 0}) == (MIN_VIEWS["fisheye4"], "fisheye4")

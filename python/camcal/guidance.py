@@ -12,7 +12,8 @@ failures and says, in plain words, what is wrong and what to do:
     with (almost) no corners are named, :data:`MIN_CELL_CORNERS`; the covered area is the convex hull of all
     corners): distortion there is extrapolated.
 ``few_views``
-    Fewer views than the model needs (:data:`MIN_VIEWS`).
+    Fewer views than the model needs (:data:`MIN_VIEWS`; with lens terms
+    held, a pinhole model counts as the smallest one holding its free terms).
 ``undetermined``
     A parameter the data cannot pin down: infinite standard deviation, or a
     focal length / principal point uncertain by more than
@@ -57,7 +58,7 @@ from pathlib import PurePath
 
 import numpy as np
 
-from .calibration import Calibration, require_calibration
+from .calibration import MODEL_PARAMETERS, Calibration, require_calibration
 from .geometry import rodrigues
 from .uncertainty import covered_polygon, polygon_area
 
@@ -216,6 +217,22 @@ def _correlated_pairs(names, corr) -> list:
     return pairs
 
 
+#: The pinhole models, each one's lens terms within the next's.
+_PINHOLE_LADDER = ("none", "radial3", "brown5", "rational8", "thin_prism12")
+
+
+def _views_needed(c: Calibration) -> tuple[int, str]:
+    """(:data:`MIN_VIEWS`, the model it is of) for ``c``: a pinhole model
+    with lens terms held counts as the smallest pinhole model holding its
+    free ones (thin_prism12 with s1..s4 held: rational8's 12)."""
+    own = MIN_VIEWS.get(c.model, max(3, len(c.free_parameters or [])))
+    if c.model not in _PINHOLE_LADDER or not c.free_parameters:
+        return own, c.model
+    free = set(c.free_parameters) - {"fx", "fy", "cx", "cy", "skew"}
+    smallest = next(m for m in _PINHOLE_LADDER if free <= set(MODEL_PARAMETERS.get(m, ())) or m == c.model)
+    return MIN_VIEWS.get(smallest, own), smallest
+
+
 def capture_guidance(calibration: Calibration, *, store: bool = True) -> list[GuidanceWarning]:
     """Plain-language warnings about what these views cannot determine, and
     a hint for the next views.
@@ -264,10 +281,10 @@ def capture_guidance(calibration: Calibration, *, store: bool = True) -> list[Gu
             "coverage",
             f"the corners cover {100 * frac:.0f} % of the image (convex hull of all corners){where}: distortion "
             "there is extrapolated, not measured"))
-    need = MIN_VIEWS.get(c.model, max(3, len(c.free_parameters or [])))
+    need, like = _views_needed(c)
     if n_views < need:
-        out.append(GuidanceWarning(
-            "few_views", f"{n_views} views for model {c.model}, which needs at least {need}: add views"))
+        what = f"model {c.model}" + (f" with its free terms (those of {like})" if like != c.model else "")
+        out.append(GuidanceWarning("few_views", f"{n_views} views for {what}, which needs at least {need}: add views"))
     bad = []
     w, h = c.image_size
     scale = {"fx": abs(c.fx), "fy": abs(c.fy), "cx": float(w), "cy": float(h)}
