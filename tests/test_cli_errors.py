@@ -171,6 +171,11 @@ def test_outputs_never_go_into_the_folder_of_the_inputs(tmp_path, capsys):
         err = capsys.readouterr().err
         assert f"{photos}: the folder of the input images (frame01.jpg" in err and "choose another folder" in err
     assert sorted(p.name for p in photos.iterdir()) == before
+    links = tmp_path / "links"  # a folder of links to the photos is their folder too
+    links.mkdir()
+    (links / "a.jpg").symlink_to(photos / "frame01.jpg")
+    assert main(["undistort", str(camera), str(links), "-o", str(links), "--force"]) == EXIT_USAGE
+    assert "the folder of the input images (a.jpg)" in capsys.readouterr().err
     # the camera file the undistortion writes is not the calibration it applies
     out = tmp_path / "und"
     assert main(["undistort", str(camera), str(photos / "frame01.jpg"), "-o", str(out)]) == 0

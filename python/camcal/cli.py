@@ -1088,8 +1088,9 @@ def _not_the_input_folder(folder: Path, files, option: str, what: str) -> None:
     """Refuse to write outputs into a folder that holds input images, even
     with --force (exit 2): they would replace PNG photos of the same name,
     or sit among the photos for the next run over the folder to read."""
-    where = Path(folder).resolve()
-    inside = [f for f in files if Path(f).resolve().parent == where]
+    where = {Path(folder).resolve(), Path(os.path.abspath(folder))}
+    # (a photo's folder as named, or where its link points)
+    inside = [f for f in files if {Path(f).resolve().parent, Path(os.path.abspath(f)).parent} & where]
     if inside:
         raise CliError(f"{option} {folder}: the folder of the input images ({Path(inside[0]).name}"
                        f"{f' and {len(inside) - 1} more' if len(inside) > 1 else ''}); the {what} would replace or "
