@@ -195,7 +195,7 @@ fn with_tied_values(options: &Options) -> Result<Options> {
         match (o.fixed_value(0), o.fixed_value(1)) {
             (Some(fx), None) => o.fixed.push((1, fx / a)),
             (None, Some(fy)) => o.fixed.push((0, a * fy)),
-            (Some(fx), Some(fy)) if !((fx / fy - a).abs() <= 1e-12 * a) => {
+            (Some(fx), Some(fy)) if (fx / fy - a).abs() > 1e-12 * a || (fx / fy).is_nan() => {
                 return Err(Error::invalid(format!(
                     "fix: fx = {fx:?} and fy = {fy:?} give fx/fy = {:?}, but the aspect ratio is held at {a:?}: \
                      hold one of fx and fy, or do not hold the aspect ratio",
