@@ -294,6 +294,13 @@ def test_a_folder_as_output_file_is_exit_3_whatever_its_name(tmp_path, capsys, f
     assert main(["demo", "-o", str(tmp_path / "demo")]) == 0
     shutil.copy(tmp_path / "demo" / "camera.json", src)
     assert main(["convert", str(src), str(folder)]) == EXIT_INPUT
+    # a name ending in a slash names a folder, though none exists yet (Path would drop the slash)
+    slash = str(tmp_path / "new.json") + "/"
+    args = ["-o", slash] if flag == "-o" else ["-o", str(tmp_path / "c.json"), "--report", slash]
+    assert _calibrate(tmp_path, *args) == EXIT_INPUT
+    assert f"{flag} {slash}: ends with a slash, so it names a folder" in capsys.readouterr().err
+    assert main(["convert", str(src), slash]) == EXIT_INPUT
+    assert not (tmp_path / "new.json").exists()
 
 
 @pytest.mark.parametrize("text", ["1e308m", "1e-300mm", "0.001mm", "200m"])

@@ -438,13 +438,19 @@ def _need(api, *names):
             raise CliError(f"this camcal build has no camcal.{name} (is the compiled extension built?)")
 
 
-def _not_a_folder(path: Path, option: str) -> None:
+def _not_a_folder(path, option: str) -> None:
     """A folder where an output file goes is exit 3, before its suffix is
-    judged (a folder has none)."""
+    judged (a folder has none); so is a name that ends with a slash (a
+    folder to be, which ``Path`` would quietly drop)."""
+    text = str(path)
+    path = Path(path)
     if path.is_dir():
         example = path / ("report.html" if option == "--report" else "camera.json")
         raise _files.OutputNotWritableError(f"{option} {path}: it is a folder; give a file name in it, e.g. "
                                             f"{example}")
+    if text.endswith(("/", os.sep)):
+        raise _files.OutputNotWritableError(f"{option} {text}: ends with a slash, so it names a folder; give the "
+                                            f"file name without it, e.g. {path}")
 
 
 def _check_outputs(paths, force: bool, *, in_new_dir: bool = False) -> None:
@@ -717,10 +723,10 @@ def cmd_calibrate(args, out: Output) -> int:
         raise CliError(f"--fix alpha={fix['alpha']:g}: the double sphere's alpha is between 0 and 1", EXIT_USAGE)
     if "skew" in fix and args.estimate_skew:
         raise CliError("--fix skew holds the skew, --estimate-skew estimates it; give one of them", EXIT_USAGE)
+    _not_a_folder(args.output, "-o")
     output = Path(args.output)
-    _not_a_folder(output, "-o")
     if args.report:
-        _not_a_folder(Path(args.report), "--report")
+        _not_a_folder(args.report, "--report")
     try:
         fmt = _files.format_for_path(output)
     except _files.FormatError as exc:
@@ -1186,8 +1192,8 @@ def _in_flags(message: str) -> str:
 def cmd_convert(args, out: Output) -> int:
     from . import io
 
+    _not_a_folder(args.output, "OUT")
     src, dst = Path(args.input), Path(args.output)
-    _not_a_folder(dst, "OUT")
     try:
         io.format_for_path(dst, args.format)
     except io.FormatError as exc:
