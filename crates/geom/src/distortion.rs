@@ -258,9 +258,9 @@ pub fn fold_limit2(c: &[f64; NUM_COEFFICIENTS]) -> f64 {
 /// Inverts the distortion: the `(x, y)` with `distort(x, y) = (x_d, y_d)`,
 /// by damped Newton iterations from `(x_d, y_d)` to full precision.
 ///
-/// Returns `None` where no inverse is found: outside the model's valid
-/// region (module docs: beyond the fold radius, also where Newton's method
-/// finds a root on a later branch), where the distortion folds back
+/// Every step stays inside the fold radius (module docs, "Valid region").
+/// Returns `None` where no inverse is found: a pixel that no point inside
+/// the fold radius reaches, where the distortion folds back
 /// (`det d(x_d, y_d)/d(x, y) <= 0` on the way) or where the denominator of
 /// `q` vanishes.
 pub fn undistort(c: &[f64; NUM_COEFFICIENTS], xd: f64, yd: f64) -> Option<[f64; 2]> {
@@ -269,18 +269,24 @@ pub fn undistort(c: &[f64; NUM_COEFFICIENTS], xd: f64, yd: f64) -> Option<[f64; 
     // strong pincushion, a denominator pole), halfway to the fold radius.
     let rd2 = xd * xd + yd * yd;
     let start = if rd2 < 0.5 * fold { 1.0 } else { (0.5 * fold / rd2).sqrt() };
-    let [x, y] = undistort_from(c, xd, yd, [xd * start, yd * start])?;
+    let [x, y] = undistort_from(c, xd, yd, [xd * start, yd * start], fold)?;
     (x * x + y * y < fold).then_some([x, y])
 }
 
-/// Newton's method for [`undistort`] from `start`, on any branch.
-fn undistort_from(c: &[f64; NUM_COEFFICIENTS], xd: f64, yd: f64, start: [f64; 2]) -> Option<[f64; 2]> {
+/// Newton's method for [`undistort`] from `start`, with every step kept
+/// inside `r^2 < fold` (a full step from a point where the slope is small
+/// can land beyond the fold, on a later branch, with a smaller residual).
+fn undistort_from(c: &[f64; NUM_COEFFICIENTS], xd: f64, yd: f64, start: [f64; 2], fold: f64) -> Option<[f64; 2]> {
     if !(xd.is_finite() && yd.is_finite() && start[0].is_finite() && start[1].is_finite()) {
         return None;
     }
     let [mut x, mut y] = start;
     let scale = 1.0 + xd.abs().max(yd.abs());
     let mut err_prev = f64::INFINITY;
+    // Consecutive steps cut short by the fold: a pixel beyond the largest
+    // radius inside it pushes every step there, a pixel inside it at most
+    // the first few (where the slope is small).
+    let mut at_fold = 0;
     for _ in 0..100 {
         let d = distort_with_jacobian(c, x, y);
         let (ex, ey) = (d.point[0] - xd, d.point[1] - yd);
@@ -298,21 +304,34 @@ fn undistort_from(c: &[f64; NUM_COEFFICIENTS], xd: f64, yd: f64, start: [f64; 2]
         }
         let mut sx = (dd * ex - b * ey) / det;
         let mut sy = (-cc * ex + a * ey) / det;
-        // Backtrack while the residual grows (keeps the iteration on the
-        // branch that contains the origin).
+        if sx.abs().max(sy.abs()) <= 1e-15 * (1.0 + x.abs().max(y.abs())) {
+            // A step below rounding: where the slope is steep (near a
+            // denominator zero) the residual cannot get below 1e-15.
+            return (err <= 1e-12 * scale).then_some([x, y]);
+        }
+        // Backtrack while the step leaves the fold radius or the residual
+        // grows (keeps the iteration on the branch that contains the origin).
         let mut accepted = false;
-        for _ in 0..30 {
-            let p = distort(c, x - sx, y - sy);
-            let e = (p[0] - xd).hypot(p[1] - yd);
-            if e.is_finite() && e < err {
-                accepted = true;
-                break;
+        let mut cut = false;
+        for _ in 0..60 {
+            let (nx, ny) = (x - sx, y - sy);
+            let inside = nx * nx + ny * ny < fold;
+            cut |= !inside;
+            if inside {
+                let p = distort(c, nx, ny);
+                let e = (p[0] - xd).hypot(p[1] - yd);
+                if e.is_finite() && e < err {
+                    accepted = true;
+                    break;
+                }
             }
             sx *= 0.5;
             sy *= 0.5;
         }
-        if !accepted {
-            // No decrease possible: converged to rounding, or stuck.
+        at_fold = if cut { at_fold + 1 } else { 0 };
+        if !accepted || at_fold > 8 {
+            // No decrease possible (converged to rounding, or stuck), or
+            // pressed against the fold.
             return if err <= 1e-12 * scale && err <= err_prev { Some([x, y]) } else { None };
         }
         x -= sx;

@@ -20,7 +20,8 @@
 //! `pi` if it stays positive). Inside it `theta_d` grows strictly, so the
 //! lens maps each angle to its own radius; a second rising branch beyond a
 //! dip (possible for some `k`) is outside. Unprojection inverts
-//! `theta_d(theta)` by Newton's method inside that region; the ray is
+//! `theta_d(theta)` by Newton's method, bracketed inside that region
+//! (bisection where a step would leave the bracket); the ray is
 //! `(sin theta x'/theta_d, sin theta y'/theta_d, cos theta)`.
 
 use std::cell::Cell;
@@ -125,31 +126,33 @@ pub fn unproject(k: &[f64; 4], m: [f64; 2]) -> Option<[f64; 3]> {
     if td < 1e-300 {
         return Some([0.0, 0.0, 1.0]);
     }
-    // Newton on theta_d(theta) = td from theta = min(td, 3, end / 2), staying where it grows:
-    // a trial point where theta_d no longer grows (the start lies beyond the
-    // valid region when theta_d > theta there, e.g. k1 > 0) backs off halfway
-    // to the axis, where d theta_d / d theta = 1.
+    // theta_d grows on [0, end): Newton on theta_d(theta) = td inside the
+    // bracket [lo, hi] that holds the root, bisecting where a step would
+    // leave it (a full step from a point where the slope is small can
+    // overshoot the end of the valid region).
     let end = limit(k);
-    let mut theta = td.min(3.0).min(0.5 * end);
+    if !(theta_d(k, end).0 > td) {
+        return None;
+    }
+    let (mut lo, mut hi) = (0.0, end);
+    let mut theta = td.min(0.5 * end);
     for _ in 0..200 {
         let (f, df) = theta_d(k, theta);
-        if !(df > 0.0) {
-            theta *= 0.5;
-            continue;
-        }
-        let step = (f - td) / df;
-        let mut next = theta - step;
-        if next < 0.0 {
-            next = 0.5 * theta;
-        }
-        if next >= end {
-            next = 0.5 * (theta + end);
-        }
-        let done = (next - theta).abs() <= 1e-15 * (1.0 + theta);
-        theta = next;
-        if done {
+        let e = f - td;
+        if e.abs() <= 1e-15 * (1.0 + td) {
             break;
         }
+        if e < 0.0 {
+            lo = theta;
+        } else {
+            hi = theta;
+        }
+        let newton = theta - e / df;
+        let next = if df > 0.0 && newton > lo && newton < hi { newton } else { 0.5 * (lo + hi) };
+        if next <= lo || next >= hi {
+            break; // the bracket is down to rounding
+        }
+        theta = next;
     }
     let (f, df) = theta_d(k, theta);
     if !(df > 0.0) || (f - td).abs() > 1e-12 * (1.0 + td) || !(theta < end) {

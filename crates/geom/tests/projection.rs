@@ -332,3 +332,87 @@ fn pinhole_fold_radius_is_where_the_radial_distortion_stops_growing() {
     let rd_max = distort(&c, fold_radius2(&c).sqrt(), 0.0)[0];
     assert!(distort(&c, 3.0, 0.0)[0] > 1.1 * rd_max);
 }
+
+/// The undistorted radius `r` in `[0, hi]` with `distort(r, 0) = rd`, by
+/// bisection (an independent inverse: no derivative, no start).
+fn radial_root(c: &[f64; 12], rd: f64, hi: f64) -> f64 {
+    let (mut lo, mut hi) = (0.0, hi);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if distort(c, mid, 0.0)[0] < rd {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+#[test]
+fn undistort_inverts_every_radius_up_to_the_fold() {
+    use camcal_geom::distortion::fold_radius2;
+    // A wide-angle brown5 lens whose first Newton step from the image corner
+    // lands beyond the fold, where the residual is smaller; then random
+    // barrel lenses (k2 > 0 rises again beyond the fold) and rational ones
+    // with a denominator zero.
+    let mut lenses = vec![[-0.4171, 0.1332, -0.0123, 0.0, 0.0, 0.0]];
+    let mut rng = Rng(40);
+    for _ in 0..150 {
+        lenses.push([rng.uniform(-0.5, -0.05), rng.uniform(0.0, 0.2), rng.uniform(-0.05, 0.02), 0.0, 0.0, 0.0]);
+        lenses.push([rng.uniform(-0.1, 0.3), 0.0, 0.0, rng.uniform(-0.8, -0.1), 0.0, 0.0]);
+    }
+    for k in lenses {
+        let mut c = [0.0; 12];
+        (c[0], c[1], c[4], c[5], c[6], c[7]) = (k[0], k[1], k[2], k[3], k[4], k[5]);
+        let fold = fold_radius2(&c);
+        let r_fold = fold.min(1e4).sqrt();
+        let rd_max = distort(&c, r_fold, 0.0)[0];
+        for i in 1..=200 {
+            // Radii up to the fold; near a denominator zero only up to
+            // rd = 200 r (89.7 degrees), beyond which rounding alone moves
+            // the pixel by more than the tolerance.
+            let t = (i as f64 / 200.0).min(1.0 - 1e-6);
+            let rd = distort(&c, r_fold * t, 0.0)[0];
+            if rd > 200.0 * r_fold {
+                continue;
+            }
+            let r = radial_root(&c, rd, r_fold);
+            let (cos, sin) = (0.6, 0.8);
+            let [x, y] = undistort(&c, rd * cos, rd * sin).unwrap_or_else(|| panic!("{k:?}: rd {rd} (max {rd_max})"));
+            assert!((x.hypot(y) - r).abs() < 1e-9 * (1.0 + r), "{k:?}: rd {rd}: {} vs {r}", x.hypot(y));
+            let [xd, yd] = distort(&c, x, y);
+            assert!((xd - rd * cos).hypot(yd - rd * sin) < 1e-12 * (1.0 + rd));
+        }
+        if rd_max < 1e3 {
+            assert!(undistort(&c, 1.001 * rd_max, 0.0).is_none(), "{k:?}: inverted beyond the fold");
+        }
+    }
+}
+
+#[test]
+fn fisheye4_unprojects_every_angle_where_theta_d_grows() {
+    use camcal_geom::fisheye::{project, theta_d, theta_max, unproject};
+    // Coefficients where an unbracketed Newton iteration did not converge
+    // near 84 degrees, then random ones.
+    let mut lenses = vec![[0.0784, 0.0812, 0.0017, -0.0099]];
+    let mut rng = Rng(41);
+    for _ in 0..300 {
+        lenses.push([rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1), rng.uniform(-0.02, 0.02), rng.uniform(-0.01, 0.01)]);
+    }
+    for k in lenses {
+        let end = theta_max(&k);
+        for i in 1..2000 {
+            let theta = end * i as f64 / 2000.0;
+            assert!(theta_d(&k, theta).1 > 0.0);
+            let p = [theta.sin() * 0.6, theta.sin() * 0.8, theta.cos()];
+            let (m, _, _) = project(&k, p).unwrap();
+            let ray = unproject(&k, m).unwrap_or_else(|| panic!("{k:?}: theta {} deg", theta.to_degrees()));
+            let err = (0..3).map(|j| (ray[j] - p[j]).powi(2)).sum::<f64>().sqrt();
+            assert!(err < 1e-9, "{k:?}: theta {} deg: {ray:?}", theta.to_degrees());
+        }
+        if end < std::f64::consts::PI {
+            let beyond = 1.0001 * theta_d(&k, end).0;
+            assert!(unproject(&k, [beyond, 0.0]).is_none(), "{k:?}");
+        }
+    }
+}
