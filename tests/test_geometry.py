@@ -146,6 +146,16 @@ def test_unprojection_round_trips_and_matches_opencv(model):
     np.testing.assert_allclose(camcal.undistort_points(uv, K0, dist, model=model), rays[:, :2] @ K0[:2, :2].T + K0[:2, 2])
 
 
+
+def test_back_projection_is_nan_where_the_camera_lies_in_the_plane_or_the_ray_runs_along_it():
+    K = np.array([[800.0, 0, 320], [0, 700, 240], [0, 0, 1]])
+    # The optical axis in the board plane (rounding leaves C_z and d_z ~1e-17).
+    X = camcal.back_project_to_plane([[320, 240], [320, 239.999], [320, 300]], [np.pi / 2, 0, 0], [0, 0, 1], K)
+    assert np.isnan(X).all()
+    # Looking down at the board from 1 m: the centre ray meets it at the origin.
+    np.testing.assert_allclose(camcal.back_project_to_plane([[320, 240]], [0, 0, 0], [0, 0, 1], K), [[0, 0, 0]])
+
+
 def test_poses_compose_and_invert():
     ra, ta = np.array([0.1, 0.2, 0.3]), np.array([1.0, 2.0, 3.0])
     ri, ti = camcal.invert_pose(ra, ta)

@@ -32,6 +32,11 @@ def test_undistort_image_agrees_with_opencv(model, alpha):
     valid = (ours[inner] > 0) & (theirs[inner] > 0)
     rms = np.sqrt(np.mean((ours[inner][valid] - theirs[inner][valid]) ** 2))
     assert rms <= 0.05, rms
+    # Pixel for pixel, on noise (every 1/32 step shows): the source pixels are
+    # put on the 1/32 grid from double precision, as cv2.undistort's maps.
+    noise = np.random.default_rng(1).integers(0, 256, (480, 640)).astype(np.uint8)
+    np.testing.assert_array_equal(camcal.undistort_image(noise, K, DIST[model], new_K=P),
+                                  cv2.undistort(noise, K, DIST[model], None, P))
     colour = np.dstack([img, img // 2, 255 - img])
     out = camcal.undistort_image(colour, K, DIST[model], new_K=P)
     assert out.shape == colour.shape
@@ -93,8 +98,11 @@ def test_undistort_keeps_channels_and_depth(dtype, channels):
     ours = camcal.undistort_image(img, K, DIST["brown5"], new_K=P)
     assert ours.dtype == img.dtype and ours.shape == img.shape
     theirs = cv2.undistort(img, K, DIST["brown5"], None, P)
+    # The same 1/32 positions; cv2 weighs 16-bit samples in floating point
+    # (camcal in 15-bit integers, as cv2 does 8-bit ones): at most 1 of 65535.
+    tolerance = 1 if dtype == np.uint16 else 0
+    assert np.abs(ours.astype(int) - theirs.astype(int)).max() <= tolerance
     scale = 257 if dtype == np.uint16 else 1
-    assert _rms_inner(ours, theirs) <= 0.05 * scale
     mu, mv = camcal.undistort_map(K, DIST["brown5"], (640, 480), new_K=P)
     # Fixed-point maps (1/32 pixel), as cv2.undistort uses and camcal resamples;
     # cv2.remap on float maps interpolates unquantised (0.3 grey levels away).

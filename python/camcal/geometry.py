@@ -132,8 +132,9 @@ def rotation_to_rodrigues(R, *, jacobian=False):
     (\mathrm{tr} R - 1)/2)`; the axis from the antisymmetric part for
     :math:`\theta \le \pi/2`, from :math:`(R + R^T)/2 - \cos\theta\, I =
     (1 - \cos\theta) k k^T` beyond, so it stays accurate as
-    :math:`\theta \to 0` and :math:`\theta \to \pi`. The input is replaced
-    by its nearest rotation first.
+    :math:`\theta \to 0` and :math:`\theta \to \pi`. ``R`` must be a
+    rotation to :math:`|R^T R - I| \le 10^{-6}` (else an InvalidInputError;
+    :func:`nearest_rotation` gives the closest one).
 
     Parameters
     ----------
@@ -526,7 +527,8 @@ def back_project_to_plane(image_points, rvec, tvec, K, dist=None, *, model=None)
     r"""Board points (on :math:`Z = 0` of the pose) seen at pixels: the ray
     :math:`d` of each pixel meets the plane at :math:`C + \lambda R^T d`,
     :math:`C = -R^T t`, :math:`\lambda = -C_z / (R^T d)_z`. NaN where the
-    ray misses the plane in front of the camera. ``K`` may be a
+    ray misses the plane in front of the camera, runs along it, or the
+    camera lies in it. ``K`` may be a
     :class:`~camcal.Calibration`, as in :func:`project_points`.
 
     Examples

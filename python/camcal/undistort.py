@@ -162,8 +162,9 @@ def undistort_image(image, K, dist=None, *, model=None, new_K=None):
     ----------
     image : (H, W) or (H, W, C) uint8 or uint16 array, C <= 4
         Gray, gray + alpha, RGB (or BGR) or RGBA; every channel (alpha too)
-        is resampled alike, bilinearly, at the image's own depth (as
-        ``cv2.remap``).
+        is resampled alike, bilinearly on a 1/32-pixel grid, at the image's
+        own depth: the pixels of ``cv2.undistort`` (8-bit: equal; 16-bit:
+        within 1 level) wherever the lens model is valid.
     K, dist, model : the calibrated camera (``K`` may be a
         :class:`~camcal.Calibration`, which holds all three; the image must
         then have its ``image_size``).

@@ -254,14 +254,15 @@ impl Camera {
 
     /// The point of the plane `Z = 0` of the board at `pose` seen at pixel
     /// `uv` (board coordinates), `None` if the ray misses the plane in front
-    /// of the camera.
+    /// of the camera, runs along it, or the camera lies in it (both to
+    /// `1e-12` relative: rounding decides those).
     pub fn back_project_to_plane(&self, pose: &Pose, uv: [f64; 2]) -> Option<Vector3<f64>> {
         let ray = self.unproject_ray(uv)?;
         let rt = pose.rotation().transpose();
         // Camera centre and ray direction in board coordinates.
         let centre = -(rt * pose.tvec);
         let dir = rt * ray;
-        if dir.z.abs() < 1e-300 {
+        if dir.z.abs() <= 1e-12 * dir.norm() || centre.z.abs() <= 1e-12 * centre.norm() {
             return None;
         }
         let lambda = -centre.z / dir.z;

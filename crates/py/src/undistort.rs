@@ -1,7 +1,7 @@
 //! Bindings of `camcal-undistort`.
 
 use camcal_geom::Intrinsics;
-use camcal_undistort::{new_camera_matrix as new_k, remap, undistort_map as map_of, Map};
+use camcal_undistort::{new_camera_matrix as new_k, undistort_image as undistort_into, undistort_map as map_of};
 use numpy::ndarray::{Array2, Array3};
 use numpy::{IntoPyArray, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArrayDyn};
 use pyo3::prelude::*;
@@ -67,10 +67,7 @@ fn undistort_typed<'py, T: camcal_undistort::Sample + numpy::Element>(
     };
     let data: Vec<T> = v.iter().copied().collect();
     let out = py
-        .detach(|| -> camcal_geom::Result<Vec<T>> {
-            let m: Map = map_of(cam, nk, w, h)?;
-            remap(&data, w, h, ch, &m)
-        })
+        .detach(|| undistort_into(&data, w, h, ch, cam, nk))
         .map_err(from_geom)?;
     let arr = if shape.len() == 2 {
         Array2::from_shape_vec((h, w), out).expect("shape").into_dyn()

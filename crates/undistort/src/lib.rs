@@ -16,7 +16,10 @@ For an output pixel `(u', v')` of the ideal camera `K'` (no distortion),
 (OpenCV's `initUndistortRectifyMap` with `R = I`). Resampling (`u8` or
 `u16` samples, any number of channels) is bilinear on a 1/32-pixel grid
 with integer weights (as OpenCV's `remap`), pixels whose source lies
-outside the image are 0.
+outside the image are 0. [`undistort_image`] computes each source pixel in
+`f64` and rounds it to the grid from there, as OpenCV's fixed-point maps
+are (the 8-bit pixels of `cv2.undistort`); [`remap`] resamples through a
+given [`Map`] of `f32`.
 
 `new_camera_matrix` undistorts the image border densely: the largest
 axis-aligned rectangle inside the undistorted border (`alpha = 0`, every
@@ -31,7 +34,7 @@ box (`alpha = 1`).
 
 ```
 use camcal_geom::{Camera, DistortionModel, Intrinsics};
-use camcal_undistort::{new_camera_matrix, undistort_map, remap};
+use camcal_undistort::{new_camera_matrix, remap, undistort_image, undistort_map};
 
 let k = Intrinsics { fx: 300.0, fy: 300.0, cx: 79.5, cy: 59.5, skew: 0.0 };
 let camera = Camera::new(DistortionModel::Brown5, &k, &[-0.3, 0.1, 0.0, 0.0, 0.0])?;
@@ -41,6 +44,8 @@ let image = vec![200u8; 160 * 120];
 let out = remap(&image, 160, 120, 1, &map)?;
 // alpha = 0: every output pixel comes from inside the source.
 assert!(out.iter().all(|&p| p == 200));
+// The same without a map (the source pixels rounded from f64).
+assert_eq!(undistort_image(&image, 160, 120, 1, &camera, &new_k)?, out);
 # Ok::<(), camcal_geom::Error>(())
 ```
 */
@@ -76,22 +81,45 @@ fn check_size(width: usize, height: usize) -> Result<()> {
     Ok(())
 }
 
-/// The undistortion map of `camera` into the ideal camera `new_k`.
-pub fn undistort_map(camera: &Camera, new_k: &Intrinsics, width: usize, height: usize) -> Result<Map> {
-    check_size(width, height)?;
+/// The source pixel of output pixel `(col, row)` (module docs), if any.
+/// `fold`: [`fold_of`].
+fn source(camera: &Camera, new_k: &Intrinsics, fold: f64, col: usize, row: usize) -> Option<[f64; 2]> {
+    let [x, y] = new_k.from_pixel(col as f64, row as f64);
+    if x * x + y * y < fold {
+        camera.project(&nalgebra::Vector3::new(x, y, 1.0))
+    } else {
+        None
+    }
+}
+
+/// Rays beyond the pinhole model's fold would land on the folded-back part
+/// of the image (content seen at another angle): no source.
+fn fold_of(camera: &Camera) -> f64 {
+    if camera.model.is_pinhole() {
+        fold_radius2(&camera.coefficients())
+    } else {
+        f64::INFINITY
+    }
+}
+
+fn check_new_k(new_k: &Intrinsics) -> Result<()> {
     if !(new_k.fx > 0.0 && new_k.fy > 0.0) {
         return Err(Error::invalid("new_K must have positive focal lengths"));
     }
+    Ok(())
+}
+
+/// The undistortion map of `camera` into the ideal camera `new_k`.
+pub fn undistort_map(camera: &Camera, new_k: &Intrinsics, width: usize, height: usize) -> Result<Map> {
+    check_size(width, height)?;
+    check_new_k(new_k)?;
     let mut u = vec![0f32; width * height];
     let mut v = vec![0f32; width * height];
-    // Rays beyond the pinhole model's fold would land on the folded-back
-    // part of the image (content seen at another angle): no source.
-    let fold = if camera.model.is_pinhole() { fold_radius2(&camera.coefficients()) } else { f64::INFINITY };
+    let fold = fold_of(camera);
     u.par_chunks_mut(width).zip(v.par_chunks_mut(width)).enumerate().for_each(|(row, (ur, vr))| {
         for col in 0..width {
-            let [x, y] = new_k.from_pixel(col as f64, row as f64);
-            let source = if x * x + y * y < fold { camera.project(&nalgebra::Vector3::new(x, y, 1.0)) } else { None };
-            let (su, sv) = source.map(|[a, b]| (a as f32, b as f32)).unwrap_or((f32::NAN, f32::NAN));
+            let s = source(camera, new_k, fold, col, row);
+            let (su, sv) = s.map(|[a, b]| (a as f32, b as f32)).unwrap_or((f32::NAN, f32::NAN));
             ur[col] = su;
             vr[col] = sv;
         }
@@ -139,6 +167,40 @@ impl Sample for u16 {
 /// of `width * channels`) through `map`, bilinearly; outside pixels are 0.
 /// Every channel is resampled alike (alpha too), at the input's depth.
 pub fn remap<T: Sample>(image: &[T], width: usize, height: usize, channels: usize, map: &Map) -> Result<Vec<T>> {
+    check_image(image, width, height, channels)?;
+    let n = map.width * map.height;
+    if map.u.len() != n || map.v.len() != n {
+        return Err(Error::invalid("the map's u and v must hold width x height entries; make it with undistort_map"));
+    }
+    let input = Input { image, width, height, channels };
+    Ok(resample(&input, map.width, map.height, |col, row| {
+        let i = row * map.width + col;
+        Some([f64::from(map.u[i]), f64::from(map.v[i])])
+    }))
+}
+
+/// Undistorts an image (as [`remap`]) into the ideal camera `new_k`, of
+/// the image's size, with each source pixel computed in `f64` and put on
+/// the 1/32 grid from there: the pixels of OpenCV's `cv2.undistort`, whose
+/// fixed-point maps are rounded from `double` too (a map of `f32`, as
+/// [`undistort_map`] gives, can round the other way where a coordinate
+/// lies within `f32` precision of a half step).
+pub fn undistort_image<T: Sample>(
+    image: &[T],
+    width: usize,
+    height: usize,
+    channels: usize,
+    camera: &Camera,
+    new_k: &Intrinsics,
+) -> Result<Vec<T>> {
+    check_image(image, width, height, channels)?;
+    check_new_k(new_k)?;
+    let fold = fold_of(camera);
+    let input = Input { image, width, height, channels };
+    Ok(resample(&input, width, height, |col, row| source(camera, new_k, fold, col, row)))
+}
+
+fn check_image<T>(image: &[T], width: usize, height: usize, channels: usize) -> Result<()> {
     check_size(width, height)?;
     if channels == 0 || (width * height).checked_mul(channels) != Some(image.len()) {
         return Err(Error::invalid(format!(
@@ -146,23 +208,39 @@ pub fn remap<T: Sample>(image: &[T], width: usize, height: usize, channels: usiz
             image.len()
         )));
     }
-    let n = map.width * map.height;
-    if map.u.len() != n || map.v.len() != n {
-        return Err(Error::invalid("the map's u and v must hold width x height entries; make it with undistort_map"));
-    }
-    let (ow, ch) = (map.width, channels);
-    let mut out = vec![T::default(); map.width * map.height * ch];
-    let (w, h) = (width as i64, height as i64);
-    out.par_chunks_mut(ow * ch).enumerate().for_each(|(row, dst)| {
-        for col in 0..ow {
-            let i = row * ow + col;
-            let (su, sv) = (map.u[i], map.v[i]);
+    Ok(())
+}
+
+/// A source image of [`resample`].
+struct Input<'a, T> {
+    image: &'a [T],
+    width: usize,
+    height: usize,
+    channels: usize,
+}
+
+/// The `out_width x out_height` image whose pixel `(col, row)` is the
+/// bilinear sample of `input` at `source(col, row)` (0 where `None`, not
+/// finite or outside).
+fn resample<T: Sample>(
+    input: &Input<'_, T>,
+    out_width: usize,
+    out_height: usize,
+    source: impl Fn(usize, usize) -> Option<[f64; 2]> + Sync,
+) -> Vec<T> {
+    let (ch, width) = (input.channels, input.width);
+    let mut out = vec![T::default(); out_width * out_height * ch];
+    let (w, h) = (input.width as i64, input.height as i64);
+    out.par_chunks_mut(out_width * ch).enumerate().for_each(|(row, dst)| {
+        for col in 0..out_width {
+            let Some([su, sv]) = source(col, row) else { continue };
             if !(su.is_finite() && sv.is_finite()) || su.abs() > 1e9 || sv.abs() > 1e9 {
                 continue;
             }
-            // Fixed point: position on the 1/32 grid, then integer weights.
-            let qu = (su * SUB as f32).round() as i64;
-            let qv = (sv * SUB as f32).round() as i64;
+            // Fixed point: position on the 1/32 grid (rounded half to
+            // even, as OpenCV's cvRound), then integer weights.
+            let qu = (su * f64::from(SUB)).round_ties_even() as i64;
+            let qv = (sv * f64::from(SUB)).round_ties_even() as i64;
             let (x0, y0) = (qu >> SUB_BITS, qv >> SUB_BITS);
             let (fx, fy) = ((qu & (SUB as i64 - 1)) as i32, (qv & (SUB as i64 - 1)) as i32);
             let scale = (1 << WEIGHT_BITS) / (SUB * SUB);
@@ -177,14 +255,14 @@ pub fn remap<T: Sample>(image: &[T], width: usize, height: usize, channels: usiz
                 let mut acc: i64 = 0;
                 for ((x, y), wt) in taps.iter().zip(weights) {
                     if *x >= 0 && *x < w && *y >= 0 && *y < h && wt != 0 {
-                        acc += wt as i64 * image[((*y as usize) * width + *x as usize) * ch + c].get();
+                        acc += wt as i64 * input.image[((*y as usize) * width + *x as usize) * ch + c].get();
                     }
                 }
                 dst[col * ch + c] = T::of(((acc + (1 << (WEIGHT_BITS - 1))) >> WEIGHT_BITS).clamp(0, T::MAX));
             }
         }
     });
-    Ok(out)
+    out
 }
 
 /// The ideal camera whose view keeps the valid pixels only (`alpha = 0`),
