@@ -159,14 +159,17 @@ def _copies(tmp_path, n):
     return photos
 
 
-def test_sigterm_leaves_no_file_behind(tmp_path):
-    # The executable turns SIGTERM into an exception, so the atomic writes
-    # remove their temporary files: whenever the signal comes, the output
-    # folder holds nothing or complete files, and the exit code says why.
+@pytest.mark.parametrize("name", ["SIGTERM", "SIGINT"])
+def test_a_signal_leaves_no_file_behind(tmp_path, name):
+    # The executable turns SIGTERM (and Ctrl-C) into an exception, so the
+    # atomic writes remove their temporary files: whenever the signal comes,
+    # the output folder holds nothing or complete files, and the exit code
+    # says why.
     import json
     import signal
     import time
 
+    sig = getattr(signal, name)
     photos = _copies(tmp_path, 8)
     for delay in (0.0, 0.6, 1.4):
         out = tmp_path / f"out{delay}"
@@ -177,12 +180,13 @@ def test_sigterm_leaves_no_file_behind(tmp_path):
         # The first line comes after the handler is installed.
         assert p.stdout.readline().startswith("detecting")
         time.sleep(delay)
-        p.send_signal(signal.SIGTERM)
+        p.send_signal(sig)
         err = p.communicate(timeout=60)[1]
         names = sorted(x.name for x in out.iterdir())
         assert set(names) <= {"c.json", "r.html"}, names
-        if p.returncode == 128 + signal.SIGTERM:
-            assert "terminated by signal" in err
+        if p.returncode == 128 + sig:
+            assert ("interrupted" if sig == signal.SIGINT else "terminated by signal") in err
+            assert "Traceback" not in err, err
         else:  # finished before the signal
             assert p.returncode == 0, err
         if "c.json" in names:
@@ -245,4 +249,55 @@ def test_the_executable_hides_a_swallowed_signal_traceback():
     hook = cli._quiet_unraisable(seen.append)
     hook(type("U", (), {"exc_value": cli._Terminated(15)})())
     hook(type("U", (), {"exc_value": ValueError("other")})())
-    assert [type(u.exc_value) for u in seen] == [ValueError]
+    hook(type("U", (), {"exc_value": KeyboardInterrupt()})())  # not from the executable's handler: shown
+    assert [type(u.exc_value) for u in seen] == [ValueError, KeyboardInterrupt]
+
+
+def test_ctrl_c_a_library_swallows_still_stops_the_command(tmp_path, monkeypatch, capsys):
+    # Ctrl-C inside a weakref callback during the report (Python prints and
+    # drops the exception there): exit 130, nothing more written.
+    import signal
+
+    from camcal import _files, cli, io
+
+    monkeypatch.setattr(_files, "_terminated_by", None)
+    data = camcal.synth.correspondences(6, noise=0.2)
+    src = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"]).save(tmp_path / "c.json")
+    real = io._to_opencv_yaml
+    seen = []
+    hook = cli._quiet_unraisable(seen.append)
+
+    def swallowing(*args, **kwargs):
+        try:
+            _files.terminate(signal.SIGINT)
+        except KeyboardInterrupt as exc:
+            hook(type("U", (), {"exc_value": exc})())  # what Python does in such a callback
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(io, "_to_opencv_yaml", swallowing)
+    capsys.readouterr()
+    assert cli.main(["convert", str(src), str(tmp_path / "c.yaml")]) == 130
+    assert "interrupted" in capsys.readouterr().err
+    assert seen == []  # the traceback is hidden
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c.json"]
+
+
+def test_the_extension_loads_numpys_c_api_at_import(tmp_path):
+    # numpy's Rust bindings load the C API on first use, running Python code
+    # (numpy.lib.NumpyVersion), and panic if that raises: a Ctrl-C pending
+    # after a long call with the GIL released (detection) did that. camcal
+    # loads it when its modules import numpy, so a later failure there is
+    # harmless.
+    script = (
+        "import camcal, numpy as np, numpy.lib\n"
+        "camcal.detect_chessboard, camcal.rodrigues\n"
+        "def stop(*a):\n"
+        "    raise KeyboardInterrupt\n"
+        "numpy.lib.NumpyVersion = stop\n"
+        "img = np.kron((np.indices((5, 6)).sum(0) % 2) * 200 + 30, np.ones((20, 20))).astype(np.uint8)\n"
+        "d = camcal.detect_chessboard(np.pad(img, 20, constant_values=230), (5, 4))\n"
+        "print(d.corners.shape, camcal.rodrigues([0.1, 0, 0]).shape)\n"
+    )
+    run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert "panic" not in run.stderr, run.stderr
+    assert run.stdout.strip() == "(20, 2) (3, 3)", (run.stdout, run.stderr)

@@ -8,7 +8,12 @@ import operator
 
 import numpy as np
 
+from . import _camcal
 from .errors import InvalidInputError
+
+# numpy's C API, before any call that passes or returns arrays (a failure to
+# load it later, such as a Ctrl-C at that moment, would be a Rust panic).
+_camcal.load_numpy_api()
 
 
 def _float64(a) -> np.ndarray:

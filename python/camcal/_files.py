@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import os
 import re
+import signal
 import tempfile
 from pathlib import Path
 
@@ -129,12 +130,16 @@ _terminated_by: int | None = None
 
 
 def terminate(signum, frame=None):
-    """The executable's handler of SIGTERM and SIGHUP: remembers the signal
-    and raises :class:`Terminated`. Code that catches every exception (a
-    library's callback) may swallow it; :func:`check_terminated` then stops
-    the command at its next file write or at its end."""
+    """The executable's handler of SIGINT, SIGTERM and SIGHUP: remembers the
+    signal and raises KeyboardInterrupt (SIGINT, as Python's own handler)
+    or :class:`Terminated`. Code that catches every exception, or a callback
+    Python cannot raise from (a weakref callback in matplotlib), may swallow
+    it; :func:`check_terminated` then stops the command at its next file
+    write or at its end."""
     global _terminated_by
     _terminated_by = signum
+    if signum == signal.SIGINT:
+        raise KeyboardInterrupt
     raise Terminated(signum)
 
 

@@ -1433,7 +1433,9 @@ def _quiet_unraisable(hook):
     raised inside a callback Python cannot raise from (a weakref callback
     in matplotlib): the command stops at its next write or its end."""
     def quiet(unraisable):
-        if not isinstance(unraisable.exc_value, _Terminated):
+        stop = isinstance(unraisable.exc_value, _Terminated) or (
+            isinstance(unraisable.exc_value, KeyboardInterrupt) and _files.terminated_by() is not None)
+        if not stop:
             hook(unraisable)
     return quiet
 
@@ -1543,7 +1545,7 @@ def _run_command(args, out: Output) -> int:
 
 def _terminated(out: Output, signum: int) -> int:
     with contextlib.suppress(OSError):  # SIGHUP: the terminal may be gone
-        out.error(f"terminated by signal {signum}")
+        out.error("interrupted" if signum == signal.SIGINT else f"terminated by signal {signum}")
     return 128 + signum
 
 
@@ -1555,16 +1557,17 @@ def run() -> None:
 
     A failed final write of the messages (disk full, I/O error) makes a
     successful run fail (exit 120, as Python's own shutdown does); a closed
-    pipe (``camcal ... | head``) does not. SIGTERM and SIGHUP stop the
-    command like Ctrl-C does (exit 128 + the signal number), removing the
-    temporary file of a write in progress."""
+    pipe (``camcal ... | head``) does not. SIGINT (Ctrl-C), SIGTERM and
+    SIGHUP stop the command (exit 128 + the signal number), removing the
+    temporary file of a write in progress, even where a library swallows
+    the exception the signal raises (:func:`_files.terminate`)."""
     if "numpy" not in sys.modules:
         # The command's linear algebra is small (tens of views, 19 camera
         # parameters): OpenBLAS's threads cost more than they give there, and
         # on a busy machine many times more; the parallel work is in Rust.
         # Only for the executable: a program calling main() keeps its own.
         os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-    signals = [getattr(signal, n) for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n)]
+    signals = [getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n)]
     for sig in signals:
         signal.signal(sig, _terminate)
     sys.unraisablehook = _quiet_unraisable(sys.unraisablehook)
@@ -1572,10 +1575,10 @@ def run() -> None:
         code = main()
         for sig in signals:  # the work is done; only the exit is left
             signal.signal(sig, signal.SIG_IGN)
-    except _Terminated as exc:  # after the command's end: nothing is half-written
+    except (_Terminated, KeyboardInterrupt) as exc:  # after the command's end: nothing is half-written
         for sig in signals:
             signal.signal(sig, signal.SIG_IGN)
-        code = 128 + exc.signum
+        code = 128 + exc.signum if isinstance(exc, _Terminated) else EXIT_INTERRUPTED
     code = code if isinstance(code, int) else EXIT_FAILURE
     for stream in (sys.stdout, sys.stderr):
         try:
