@@ -198,7 +198,7 @@ def test_counts_are_whole_numbers_and_bounded():
         camcal.synth.random_poses((9, 6), 0.03, (1280, 960), K, None, 2.5)
     with pytest.raises(camcal.InvalidInputError, match="whole number"):
         camcal.synth.random_poses((9, 6), 0.03, (1280, 960), K, None, float("inf"))
-    with pytest.raises(camcal.InvalidInputError, match="2\\^24"):  # was an allocation abort
+    with pytest.raises(camcal.InvalidInputError, match="too large"):  # was an allocation abort
         camcal.synth.render_chessboard((100000, 100000), 0.03, (640, 480), K, None, [0, 0, 0], [0, 0, 1])
 
 
@@ -275,3 +275,52 @@ def test_undistortion_checks_its_image_and_new_camera():
 def test_a_path_for_an_image_says_how_to_read_it(image):
     with pytest.raises(camcal.InvalidInputError, match="must be an image array, got .* camcal.read_image"):
         camcal.detect_chessboard(image, (9, 6))
+
+
+@pytest.mark.parametrize("call, match", [
+    (lambda K, cal: camcal.project_points([[0, 0, 1.0]], [0, 0, 0], [0, 0, 0], K, "abc"), "dist must be a numeric"),
+    (lambda K, cal: camcal.project_points([[0, 0, 1.0]], [0, 0, 0], [0, 0, 0], K, np.array([0.1, 0, 0, 0, 0], complex)),
+     "dist .* complex"),
+    (lambda K, cal: camcal.new_camera_matrix(K, [0.1, 0, 0, 0, 0], (640, 480), alpha=None), "alpha must be a number"),
+    (lambda K, cal: camcal.rotation_2d("abc"), "theta must be an angle"),
+    (lambda K, cal: camcal.physical_parameters(K, None), "pixel_width must be a positive number"),
+    (lambda K, cal: cal.projection_uncertainty(grid=(100000, 100000)), "grid must be .* from 2 to 1000"),
+    (lambda K, cal: cal.projection_uncertainty(grid="x"), "grid must be"),
+    (lambda K, cal: camcal.compare(cal, cal, grid=(1, 2, 3)), "grid must be"),
+    (lambda K, cal: camcal.board_points((2**31, 6)), "pattern 2147483648 x 6 is too large"),
+    (lambda K, cal: camcal.detect_chessboard(np.zeros((99, 99), np.uint8), (10**30, 6)), "too large"),
+    (lambda K, cal: camcal.calibrate(cal.object_points, cal.image_points, cal.image_size, max_iterations=1e30),
+     "max_iterations must be between 1 and 1000000"),
+    (lambda K, cal: camcal.calibrate(cal.object_points, cal.image_points, cal.image_size, max_iterations=True),
+     "max_iterations must be an integer"),
+    (lambda K, cal: camcal.reject_outliers(cal.object_points, cal.image_points, cal.image_size, alpha="x"),
+     "alpha must be the false-alarm probability"),
+    (lambda K, cal: camcal.reject_outliers(cal.object_points, cal.image_points, cal.image_size, k="x"),
+     "k must be the threshold"),
+    (lambda K, cal: camcal.detect_chessboard_files(None, (4, 6)), "paths must be a list of file names"),
+    (lambda K, cal: camcal.calibrate([np.zeros((0, 3))] * 3, [np.zeros((0, 2))] * 3, (640, 480)),
+     "image_points view 0 has no points"),
+    (lambda K, cal: camcal.project_points([[0, 0, 0.0]], [0, 0, 0], [0, 0, 1], None), "K must be a 3 x 3 matrix, got None"),
+    (lambda K, cal: camcal.convert_pixel_convention(None), "points must be pixels"),
+    (lambda K, cal: camcal.convert_pixel_convention([[1.0, 2.0, 3.0]]), r"shape \(..., 2\), got shape \(1, 3\)"),
+])
+def test_arguments_of_the_wrong_kind_are_named(call, match):
+    # Found by a hostile-input review: numpy's or Python's own errors
+    # (ValueError, TypeError, OverflowError, MemoryError) from deep inside.
+    K = np.array([[500.0, 0, 320], [0, 500, 240], [0, 0, 1]])
+    data = camcal.synth.correspondences(6, noise=0.1)
+    cal = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"])
+    with pytest.raises(camcal.InvalidInputError, match=match):
+        call(K, cal)
+
+
+@pytest.mark.parametrize("call", [
+    lambda: camcal.read_image(None),
+    lambda: camcal.read_image_native(5),
+    lambda: camcal.load(None),
+    lambda: camcal.detect_chessboard_files([b"frame01.jpg"], (4, 6)),
+    lambda: camcal.io.save(None, 3.5),
+])
+def test_a_file_name_that_is_not_a_path_is_named(call):
+    with pytest.raises(camcal.io.PathTypeError, match="must be a file name"):
+        call()

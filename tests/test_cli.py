@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import shutil
 import re
 from pathlib import Path
@@ -123,6 +124,9 @@ def test_no_images_found(tmp_path, capsys):
     assert "Traceback" not in err
     assert main(["detect", str(tmp_path / "missing"), "--pattern", "9x6"]) == 3
     assert "no such file or folder" in capsys.readouterr().err
+    os.mkfifo(tmp_path / "pipe")  # exists, but no image file
+    assert main(["detect", str(tmp_path / "pipe"), "--pattern", "9x6"]) == 3
+    assert "pipe: not a regular file or folder" in capsys.readouterr().err
 
 
 def test_existing_output_is_refused_before_any_work(tmp_path, capsys):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import json
 import math
@@ -551,6 +552,65 @@ def test_a_byte_order_mark_is_read_and_folders_are_not_files(tmp_path):
     deep.write_text('{"format": "camcal", "format_version": 1, "meta": ' + "[" * 100000 + "]" * 100000 + "}")
     with pytest.raises(io.FormatError, match="deep.json"):
         io.load(deep)
+
+
+@pytest.mark.parametrize("name", ["c.json", "c.yaml", "c_ros.yaml"])
+def test_save_refuses_what_load_would_and_writes_nothing(tmp_path, name):
+    d = camcal.synth.correspondences(6, noise=0.1)
+    good = camcal.calibrate(d["object_points"], d["image_points"], d["image_size"])
+    edits = {
+        "K holds NaN": lambda c: c.K.__setitem__((0, 0), np.nan),
+        "distortion coefficients for model brown5": lambda c: setattr(c, "dist", c.dist[:4]),
+        "image size": lambda c: setattr(c, "image_size", (0, 0)),
+        "covariance of shape": lambda c: setattr(c, "covariance", np.eye(3)),
+    }
+    for why, edit in edits.items():
+        cal = copy.deepcopy(good)
+        edit(cal)
+        with pytest.raises(io.FormatError, match=f"cannot write .*{name}: the calibration's .*{why}"):
+            cal.save(tmp_path / name)
+        assert list(tmp_path.iterdir()) == []
+    assert camcal.load(good.save(tmp_path / name)).model == good.model
+
+
+def test_concurrent_saves_without_force_write_once(tmp_path):
+    # The existence check and the rename are one step (a hard link): of
+    # several writers of a new file, exactly one succeeds.
+    import threading
+
+    d = camcal.synth.correspondences(6, noise=0.1)
+    cal = camcal.calibrate(d["object_points"], d["image_points"], d["image_size"])
+    for trial in range(10):
+        path, results = tmp_path / f"new{trial}.json", []
+        barrier = threading.Barrier(6)
+
+        def save():
+            barrier.wait()
+            try:
+                cal.save(path)
+                results.append("written")
+            except io.OutputExistsError:
+                results.append("exists")
+
+        threads = [threading.Thread(target=save) for _ in range(6)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        assert sorted(results) == ["exists"] * 5 + ["written"], results
+    assert camcal.load(path).model == cal.model
+    assert sorted(p.name for p in tmp_path.iterdir()) == [f"new{i}.json" for i in range(10)]  # no temporary file
+
+
+def test_an_unreadable_file_is_named_with_what_to_check(tmp_path, monkeypatch):
+    path = _edited(tmp_path, lambda doc: None)
+
+    def denied(self, *args, **kwargs):
+        raise PermissionError(13, "Permission denied", str(self))
+
+    monkeypatch.setattr(type(path), "read_text", denied)  # chmod 000 does not stop root
+    with pytest.raises(io.FormatError, match=r"cannot be read \(Permission denied\); check that it is readable"):
+        io.load(path)
 
 
 def test_a_file_holding_a_parameter_its_model_lacks_still_re_solves(tmp_path):

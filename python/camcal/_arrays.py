@@ -72,6 +72,8 @@ def as_vector(a, length: int | None, name: str) -> np.ndarray:
 
 def as_matrix3(a, name: str) -> np.ndarray:
     """``a`` as a float64 3 x 3 matrix."""
+    if a is None:
+        raise InvalidInputError(f"{name} must be a 3 x 3 matrix, got None")
     try:
         arr = _float64(a)
     except (TypeError, ValueError) as e:
@@ -93,6 +95,18 @@ def as_camera_matrix(a, name: str = "K") -> np.ndarray:
         raise InvalidInputError(f"{name}'s last row is not [0, 0, 1] or {name}[1, 0] is not 0 (not an intrinsic "
                                 "matrix)")
     return K
+
+
+def as_number(value, name: str, what: str = "a number") -> float:
+    """``value`` as a float (``what`` it must be, for the message); a
+    string, None, an array or a bool is an InvalidInputError. The caller
+    checks the range."""
+    if isinstance(value, (bool, np.bool_)) or (isinstance(value, np.ndarray) and value.ndim):
+        raise InvalidInputError(f"{name} must be {what}, got {value!r}")
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"{name} must be {what}, got {value!r}") from None
 
 
 def as_positive(value, name: str) -> float:
@@ -132,6 +146,8 @@ def as_size(image_size, name: str = "image_size") -> tuple[int, int]:
 def _whole(value, name: str) -> int:
     """``value`` as an int: an integer, or a float with a whole value (never
     truncated)."""
+    if isinstance(value, (bool, np.bool_)):
+        raise InvalidInputError(f"{name} must be an integer, got {value!r}")
     try:
         return operator.index(value)
     except TypeError:

@@ -21,6 +21,19 @@ except ImportError:  # pragma: no cover - source tree without camcal.errors
         pass
 
 
+class PathTypeError(_CamcalError, TypeError):
+    """A file name argument is not a path (None, a number, bytes)."""
+
+
+def as_path(value, name: str = "path") -> Path:
+    """``value`` (str or os.PathLike) as a Path, else :class:`PathTypeError`
+    naming the argument."""
+    if isinstance(value, (bytes, bytearray)) or not isinstance(value, (str, os.PathLike)):
+        raise PathTypeError(f"{name} must be a file name (str or pathlib.Path), got {type(value).__name__} "
+                            f"{value!r:.60}")
+    return Path(value)
+
+
 class FormatError(_CamcalError, ValueError):
     """A calibration file cannot be read or a calibration cannot be written
     in the requested format. The message names the file."""
@@ -178,10 +191,11 @@ def atomic_write(path, data: bytes, *, force: bool = False) -> None:
             f.write(data)
             f.flush()
             os.fsync(f.fileno())
-        if not force and path.exists():  # appeared while we were writing
-            raise OutputExistsError(f"{path} exists; pass --force (force=True) to overwrite it")
         check_terminated()  # a stop that the code building ``data`` swallowed: write nothing
-        os.replace(tmp, path)
+        if force:
+            os.replace(tmp, path)
+        else:
+            _rename_new(tmp, path)
     except BaseException as exc:
         try:
             os.unlink(tmp)
@@ -190,6 +204,24 @@ def atomic_write(path, data: bytes, *, force: bool = False) -> None:
         if isinstance(exc, OSError) and not isinstance(exc, _CamcalError):
             raise OutputNotWritableError(f"cannot write {path}: {exc.strerror or exc}") from exc
         raise
+
+
+def _rename_new(tmp: str, path: Path) -> None:
+    """Rename ``tmp`` to ``path`` unless ``path`` exists (it may have
+    appeared while ``tmp`` was written): a hard link, which fails if it
+    does, so two writers cannot both succeed; where the file system has no
+    hard links (FAT, some network file systems), check, then rename."""
+    exists = OutputExistsError(f"{path} exists; pass --force (force=True) to overwrite it")
+    try:
+        os.link(tmp, path)
+    except FileExistsError:
+        raise exists from None
+    except OSError:
+        if os.path.lexists(path):
+            raise exists from None
+        os.replace(tmp, path)
+        return
+    os.unlink(tmp)
 
 
 def _umask() -> int:

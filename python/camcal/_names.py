@@ -43,3 +43,18 @@ DIST_NAMES = {
 
 #: Models that are not a pinhole with distortion.
 FISHEYE_MODELS = ("fisheye4", "double_sphere")
+
+#: The largest chessboard pattern camcal takes: inner corners a side, and in
+#: all (a printed board has tens a side; this only stops sizes that would
+#: exhaust memory or overflow before any image is looked at).
+MAX_PATTERN_SIDE = 10_000
+MAX_PATTERN_CORNERS = 1_000_000
+
+
+def pattern_too_large(cols: int, rows: int) -> str | None:
+    """Why the pattern ``cols x rows`` is beyond :data:`MAX_PATTERN_SIDE` /
+    :data:`MAX_PATTERN_CORNERS`, or None."""
+    if max(cols, rows) > MAX_PATTERN_SIDE or cols * rows > MAX_PATTERN_CORNERS:
+        return (f"pattern {cols} x {rows} is too large (at most {MAX_PATTERN_SIDE} inner corners a side and "
+                f"{MAX_PATTERN_CORNERS} in all); give the inner corners (cols, rows) of the printed board")
+    return None

@@ -21,6 +21,7 @@ import numpy as np
 
 from . import _camcal
 from ._arrays import as_count, as_matrix3, as_points, as_positive
+from ._names import pattern_too_large
 from .calibration import DIST_LENGTH, MODEL_PARAMETERS, PARAMETER_NAMES, Calibration
 from .errors import DegenerateError, InvalidInputError
 from .models import resolve
@@ -71,6 +72,8 @@ def _pattern(pattern):
                                 f"got {pattern!r}") from None
     if cols < 2 or rows < 2:
         raise InvalidInputError(f"pattern must have at least 2 x 2 inner corners, got {cols} x {rows}")
+    if (why := pattern_too_large(cols, rows)) is not None:
+        raise InvalidInputError(why)
     return cols, rows
 
 
@@ -200,7 +203,7 @@ def calibrate(
         except (TypeError, ValueError):
             raise InvalidInputError(f"fix_aspect_ratio must be True, False or a ratio fx/fy, "
                                     f"got {fix_aspect_ratio!r}") from None
-    iterations = as_count(max_iterations, "max_iterations", minimum=1)
+    iterations = as_count(max_iterations, "max_iterations", minimum=1, maximum=1_000_000)
     _check_points_once(obj)  # after the options: a data problem, once the call is well-formed
     r = _camcal.calibrate(obj, img, (w, h), model, fixed, bool(estimate_skew), ratio, guess_k, guess_d, iterations)
     cal = _to_calibration(r, model, (int(round(w)), int(round(h))), obj, img, dict(fixed), estimate_skew, ratio)
@@ -221,10 +224,13 @@ def _check_views(img, w: float, h: float) -> None:
         (u0, v0), (u1, v1) = pts.min(axis=0), pts.max(axis=0)
         if u0 < -0.25 * w or v0 < -0.25 * h or u1 > 1.25 * w or v1 > 1.25 * h:  # (synthetic sets may overhang)
             raise InvalidInputError(
-                f"image_points reach u = {u0:.0f}..{u1:.0f}, v = {v0:.0f}..{v1:.0f}, far outside image_size "
+                f"image_points reach u = {u0:.6g}..{u1:.6g}, v = {v0:.6g}..{v1:.6g}, far outside image_size "
                 f"{w:g} x {h:g}: pass (width, height), e.g. gray.shape[::-1] for a numpy image")
     seen = {}
     for i, p in enumerate(img):
+        if len(p) == 0:
+            raise InvalidInputError(f"image_points view {i} has no points: give each view its corners, or leave "
+                                    "out a view where the board was not found")
         j = seen.setdefault(np.ascontiguousarray(p).tobytes(), i)
         if j != i:
             raise DegenerateError(f"image_points views {j} and {i} are the same corners: each view must show the "

@@ -25,7 +25,7 @@ import sys
 from pathlib import Path
 
 from . import _files
-from ._names import DIST_NAMES, DIST_ORDER, FISHEYE_MODELS, MODEL_PARAMETERS, PARAMETER_NAMES
+from ._names import DIST_NAMES, DIST_ORDER, FISHEYE_MODELS, MODEL_PARAMETERS, PARAMETER_NAMES, pattern_too_large
 
 # numpy and the numeric modules are imported where they are used (for
 # ``camcal calibrate``: while the photos are being read, see cmd_calibrate).
@@ -97,6 +97,8 @@ def parse_pattern(text: str) -> tuple[int, int]:
     cols, rows = int(m.group(1)), int(m.group(2))
     if cols < 2 or rows < 2:
         raise argparse.ArgumentTypeError(f"pattern {text!r}: need at least 2x2 inner corners")
+    if (why := pattern_too_large(cols, rows)) is not None:
+        raise argparse.ArgumentTypeError(why)
     return cols, rows
 
 
@@ -221,6 +223,8 @@ def find_images(paths, warn=None, *, copies: bool = True) -> list[Path]:
             unread += [f for f in listed if f.suffix.lower() in OTHER_PHOTO_SUFFIXES]
         elif p.is_file():
             found.append(p)
+        elif p.exists():  # a device, a pipe
+            raise CliError(f"{p}: not a regular file or folder; give image files or folders of them", EXIT_INPUT)
         else:
             missing.append(str(p))
     if missing:

@@ -18,7 +18,7 @@ import numpy as np
 
 from . import _camcal
 from ._arrays import as_positive
-from ._files import printable_path, utf8_path
+from ._files import as_path, printable_path, utf8_path
 from .calib import _pattern
 from .errors import ImageError, InvalidInputError
 
@@ -217,7 +217,8 @@ def detect_chessboard_files(paths, pattern, *, allow_partial=False):
     Returns, per path, a :class:`Detection`, ``None`` (no board), an
     :class:`~camcal.errors.ImageError` instance (unreadable file) or an
     :class:`~camcal.errors.InvalidInputError` instance (an image too small
-    to hold the pattern) — errors are returned, not raised, so one bad file
+    to hold the pattern; one under 8 pixels a side holds no board: ``None``)
+    — errors are returned, not raised, so one bad file
     does not stop a batch. When every file read is too small for the
     pattern, the pattern is what is wrong: InvalidInputError is raised.
     Each Detection has an ``image_size`` attribute ``(width, height)``.
@@ -235,7 +236,9 @@ def detect_chessboard_files(paths, pattern, *, allow_partial=False):
     cols, rows = _pattern(pattern)
     if isinstance(paths, (str, Path)):  # one path, not its characters
         paths = [paths]
-    names = [str(Path(p)) for p in paths]
+    if not hasattr(paths, "__iter__"):
+        raise InvalidInputError(f"paths must be a list of file names, got {type(paths).__name__} {paths!r:.60}")
+    names = [str(as_path(p, "each of paths")) for p in paths]
     ok = [n for n in names if utf8_path(n)]
     found = iter(_file_results(_camcal.detect_chessboard_files(ok, (cols, rows), bool(allow_partial))))
     return [next(found) if utf8_path(n) else ImageError(_not_utf8(n)) for n in names]
@@ -248,7 +251,7 @@ def _not_utf8(path) -> str:
 def path_text(path) -> str:
     """``path`` as the compiled reader's UTF-8 text, else an ImageError
     naming it."""
-    text = str(Path(path))
+    text = str(as_path(path))
     if not utf8_path(text):
         raise ImageError(_not_utf8(text))
     return text

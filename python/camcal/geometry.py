@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 from . import _camcal
-from ._arrays import as_batch, as_camera_matrix, as_matrix3, as_pair, as_points, as_positive, as_vector
+from ._arrays import _float64, as_batch, as_camera_matrix, as_matrix3, as_pair, as_points, as_positive, as_vector
 from .errors import InvalidInputError
 from .models import resolve
 
@@ -73,7 +73,10 @@ def rotation_2d(theta):
     array([[ 0.,  1.],
            [-1.,  0.]])
     """
-    t = np.asarray(theta, dtype=np.float64)
+    try:
+        t = _float64(theta).reshape(np.shape(theta))  # a 0-d angle stays 0-d
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"theta must be an angle in radians or an array of them, got {theta!r}") from None
     if not np.isfinite(t).all():
         raise InvalidInputError(f"theta holds NaN or inf: {theta!r}")
     out = _camcal.rotation_2d(np.ascontiguousarray(t.reshape(-1)))
@@ -283,7 +286,7 @@ def physical_parameters(K, pixel_width):
     >>> camcal.physical_parameters(K, 0.005)
     (4.0, 0.004)
     """
-    return _camcal.physical_parameters(as_matrix3(K, "K"), float(pixel_width))
+    return _camcal.physical_parameters(as_matrix3(K, "K"), as_positive(pixel_width, "pixel_width"))
 
 
 def pixel_to_image_plane(pixels, pixel_pitch, principal_point):
@@ -327,6 +330,9 @@ def convert_pixel_convention(points, source="opencv", target="corner"):
     * ``"matlab"``: ``(1, 1)`` is the centre of the top-left pixel:
       ``matlab = opencv + 1``.
 
+    ``points`` is any array of pixels ``(..., 2)`` (``(n, 2)``, OpenCV's
+    ``(n, 1, 2)``, one ``(2,)``); the result has its shape.
+
     Examples
     --------
     >>> import camcal
@@ -337,7 +343,13 @@ def convert_pixel_convention(points, source="opencv", target="corner"):
     for name in (source, target):
         if name not in offsets:
             raise InvalidInputError(f"unknown pixel convention {name!r}; use one of {', '.join(offsets)}")
-    return np.asarray(points, dtype=np.float64) + (offsets[target] - offsets[source])
+    try:
+        p = _float64(points)
+    except (TypeError, ValueError) as e:
+        raise InvalidInputError(f"points must be a numeric array of pixels (..., 2): {e}") from None
+    if p.ndim == 0 or p.shape[-1] != 2:
+        raise InvalidInputError(f"points must be pixels (u, v), an array of shape (..., 2), got shape {p.shape}")
+    return p + (offsets[target] - offsets[source])
 
 
 def compose_poses(rvec_a, tvec_a, rvec_b, tvec_b):

@@ -77,7 +77,9 @@ from ._files import (  # noqa: F401  (re-exported: camcal.io.X)
     FormatError,
     FormatWarning,
     OutputExistsError,
+    PathTypeError,
     _umask,
+    as_path,
     atomic_write,
     check_writable,
     format_for_path,
@@ -126,7 +128,10 @@ def save(calibration: Calibration, path, *, force: bool = False, format: str | N
         ``path`` exists and ``force`` is false.
     FormatError
         The format is unknown or cannot express the model (ROS and
-        ``thin_prism12``; OpenCV or ROS and ``double_sphere``).
+        ``thin_prism12``; OpenCV or ROS and ``double_sphere``), or the
+        calibration holds what :func:`load` would refuse (NaN in ``K`` or
+        ``dist``, a ``dist`` of the wrong length, a covariance of the wrong
+        shape): nothing is written.
 
     Example
     -------
@@ -138,11 +143,12 @@ def save(calibration: Calibration, path, *, force: bool = False, format: str | N
     >>> save(cal, "saved.yaml", force=True)   # replaces it (atomically)
     PosixPath('saved.yaml')
     """
-    path = Path(path)
+    path = as_path(path)
     fmt = format_for_path(path, format)
     if projection is not None and fmt != "ros":
         raise FormatError(f"{path}: projection= is for ROS camera_info files only (this is {fmt})")
     check_writable(path, force=force)
+    _checked(calibration, path, writing=True)
     if fmt == "camcal":
         text = _to_camcal_json(calibration)
     elif fmt == "opencv":
@@ -260,7 +266,8 @@ def load(path) -> Calibration:
     FileNotFoundError
         The file does not exist.
     FormatError
-        The file is not a calibration camcal can read; the message says why.
+        The file is not a calibration camcal can read, or cannot be read
+        (permissions); the message says why.
 
     Example
     -------
@@ -272,7 +279,7 @@ def load(path) -> Calibration:
     >>> load("loaded.json").rms == cal.rms
     True
     """
-    path = Path(path)
+    path = as_path(path)
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such file")
     if not path.is_file():
@@ -282,6 +289,9 @@ def load(path) -> Calibration:
         text = path.read_text(encoding="utf-8-sig")  # a byte-order mark is allowed
     except UnicodeDecodeError:
         raise FormatError(f"{path}: not a text file (expected camcal JSON, OpenCV YAML or ROS YAML)") from None
+    except OSError as exc:  # permission, I/O error
+        raise FormatError(f"{path}: cannot be read ({exc.strerror or exc}); check that it is readable "
+                          "(permissions, the disk)") from None
     if text.lstrip().startswith("<?xml") or "<opencv_storage>" in text[:2000]:
         raise FormatError(f"{path}: an XML file; camcal reads OpenCV's YAML, not its XML: write it again as "
                           ".yaml (cv2.FileStorage writes either, by the file name)")
@@ -307,12 +317,16 @@ def load(path) -> Calibration:
 MAX_FOCAL_PX = 1e9
 
 
-def _checked(c: Calibration, path) -> Calibration:
+def _checked(c: Calibration, path, *, writing: bool = False) -> Calibration:
     """``c`` if it is a camera every function takes (model, image size,
     ``K``, ``dist``, standard deviations), else a FormatError naming the
     field: a file edited by hand or by another tool must not pass on NaN, a
-    negative focal length or an unknown model to what reads it next."""
+    negative focal length or an unknown model to what reads it next; nor
+    may :func:`save` write a file that :func:`load` refuses (``writing``)."""
     def bad(why: str) -> FormatError:
+        if writing:
+            return FormatError(f"cannot write {path}: the calibration's {why}; fix it before saving "
+                               "(nothing was written)")
         return FormatError(f"{path}: {why}; not a usable calibration (write it again with camcal, OpenCV or ROS)")
 
     if c.model not in DIST_LENGTH:

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._arrays import as_vector
 from .calibration import DIST_LENGTH, MODEL_PARAMETERS
 from .errors import InvalidInputError
 
@@ -42,7 +43,7 @@ def resolve(dist, model: str | None, name: str = "dist") -> tuple[np.ndarray, st
     14 with zero tilt: ``thin_prism12``). ``None`` or an empty ``dist`` is
     no distortion.
     """
-    d = np.zeros(0) if dist is None else np.ascontiguousarray(dist, dtype=np.float64).reshape(-1)
+    d = np.zeros(0) if dist is None else as_vector(dist, None, name)
     if model is None:
         if d.shape[0] not in _MODEL_OF_LENGTH:
             raise InvalidInputError(

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._arrays import as_count, median
+from ._arrays import as_count, as_number, median
 from .errors import InvalidInputError
 from .geometry import project_points, rodrigues
 
@@ -208,11 +208,15 @@ def reject_outliers(object_points, image_points, image_size, *, alpha: float = 1
         if len(o) != len(p):
             raise InvalidInputError(f"view {i}: object_points has {len(o)} points, image_points {len(p)}; each "
                                     "corner needs its board point")
-    if not (0.0 < float(alpha) < 1.0):
+    alpha = as_number(alpha, "alpha", "the false-alarm probability for the whole set, in (0, 1)")
+    if not (0.0 < alpha < 1.0):
         raise InvalidInputError(f"alpha (the false-alarm probability for the whole set) must be in (0, 1), got {alpha}")
-    if k is not None and not (math.isfinite(float(k)) and float(k) > 0):
-        raise InvalidInputError(f"k (the threshold in robust sigmas) must be positive, got {k}")
-    if not 0.0 < float(view_fraction) <= 1.0:
+    if k is not None:
+        k = as_number(k, "k", "the threshold in robust sigmas, a positive number")
+        if not (math.isfinite(k) and k > 0):
+            raise InvalidInputError(f"k (the threshold in robust sigmas) must be positive, got {k}")
+    view_fraction = as_number(view_fraction, "view_fraction", "a fraction in (0, 1]")
+    if not 0.0 < view_fraction <= 1.0:
         raise InvalidInputError(f"view_fraction (the share of a view's corners that drops it) must be in (0, 1], "
                                 f"got {view_fraction}")
     if not (math.isfinite(float(min_sigma)) and float(min_sigma) >= 0):

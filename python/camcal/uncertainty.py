@@ -42,7 +42,7 @@ import math
 
 import numpy as np
 
-from ._arrays import median
+from ._arrays import as_count, median
 from .calibration import MODEL_PARAMETERS, PARAMETER_NAMES, Calibration, require_calibration
 from .errors import InvalidInputError
 from .geometry import project_camera_points, project_points, rodrigues, unproject_points
@@ -152,14 +152,20 @@ def joint_blocks(cal: Calibration) -> dict:
 # grids and areas
 # --------------------------------------------------------------------------
 
+#: The finest ``grid`` a map takes a side (a million points at most).
+MAX_GRID = 1000
+
+
 def grid_points(image_size, grid=(40, 30)):
     """An evenly spaced grid over the image, pixel centres ``0 .. w-1``:
     returns ``(u (nx,), v (ny,), points (ny * nx, 2))``, row-major (``u``
     fastest), so ``values.reshape(ny, nx)`` is a map."""
     w, h = (float(x) for x in image_size)
-    nx, ny = (int(g) for g in grid)
-    if nx < 2 or ny < 2:
-        raise InvalidInputError(f"grid must be (columns, rows) of at least 2 x 2, got {grid!r}")
+    try:
+        nx, ny = (as_count(g, "grid", 2, MAX_GRID) for g in grid)
+    except (TypeError, ValueError, InvalidInputError):
+        raise InvalidInputError(f"grid must be (columns, rows), whole numbers from 2 to {MAX_GRID}, "
+                                f"got {grid!r}") from None
     u = np.linspace(0.0, w - 1.0, nx)
     v = np.linspace(0.0, h - 1.0, ny)
     uu, vv = np.meshgrid(u, v)

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from . import _camcal
-from ._arrays import as_camera_matrix, as_matrix3, as_size
+from ._arrays import as_camera_matrix, as_matrix3, as_number, as_size
 from .calibration import FISHEYE_MODELS
 from .detect import path_text
 from .errors import DegenerateError, InvalidInputError
@@ -72,10 +72,11 @@ def new_camera_matrix(K, dist=None, image_size=None, alpha=0.0, *, model=None):
     """
     K, dist, model, image_size = _camera_and_size(K, dist, model, image_size)
     d, model = resolve(dist, model)
-    if not (0.0 <= float(alpha) <= 1.0):
+    alpha = as_number(alpha, "alpha", "a number between 0 and 1")
+    if not (0.0 <= alpha <= 1.0):
         raise InvalidInputError(f"alpha must be between 0 and 1, got {alpha}")
     try:
-        return _camcal.new_camera_matrix(as_matrix3(K, "K"), d, model, _size(image_size), float(alpha))
+        return _camcal.new_camera_matrix(as_matrix3(K, "K"), d, model, _size(image_size), alpha)
     except DegenerateError as exc:
         if model not in FISHEYE_MODELS:
             raise
