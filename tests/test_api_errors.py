@@ -302,6 +302,8 @@ def test_a_path_for_an_image_says_how_to_read_it(image):
      "image_points view 0 has no points"),
     (lambda K, cal: camcal.project_points([[0, 0, 0.0]], [0, 0, 0], [0, 0, 1], None), "K must be a 3 x 3 matrix, got None"),
     (lambda K, cal: camcal.convert_pixel_convention(None), "points must be pixels"),
+    (lambda K, cal: camcal.calibrate([o * 1e30 for o in cal.object_points], cal.image_points, cal.image_size),
+     "object_points reach .*e\\+29: give them in a unit"),  # was fx 837 for 1049, "converged"
     (lambda K, cal: camcal.convert_pixel_convention([[1.0, 2.0, 3.0]]), r"shape \(..., 2\), got shape \(1, 3\)"),
 ])
 def test_arguments_of_the_wrong_kind_are_named(call, match):

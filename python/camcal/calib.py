@@ -168,6 +168,7 @@ def calibrate(
     if not (1 <= w < 2**31 and 1 <= h < 2**31 and w == int(w) and h == int(h)):
         raise InvalidInputError(f"image_size must be (width, height) in whole pixels, got {image_size!r}")
     _check_views(img, w, h)
+    _check_scale(obj)
     if model not in DIST_LENGTH:
         raise InvalidInputError(f"unknown model {model!r}; use one of {', '.join(DIST_LENGTH)}")
     fixed = []
@@ -235,6 +236,25 @@ def _check_views(img, w: float, h: float) -> None:
         if j != i:
             raise DegenerateError(f"image_points views {j} and {i} are the same corners: each view must show the "
                                   "board in another pose (drop the repeat)")
+
+
+#: The extent of a board (largest |coordinate| of object_points) that the
+#: solver's double precision handles: a 1 µm board in metres to a 1000 km
+#: one in µm. Beyond it the fit loses digits silently.
+BOARD_EXTENT = (1e-9, 1e12)
+
+
+def _check_scale(obj) -> None:
+    """Refuse object points whose size no unit gives (the fit would lose
+    precision without saying so)."""
+    finite = [np.abs(o[np.isfinite(o).all(axis=1)]).max() for o in obj if np.isfinite(o).all(axis=1).any()]
+    if not finite:
+        return
+    extent = max(finite)
+    lo, hi = BOARD_EXTENT
+    if extent and not lo <= extent <= hi:
+        raise InvalidInputError(f"object_points reach {extent:.3g}: give them in a unit (mm, m, ...) in which the "
+                                f"board's coordinates lie between {lo:g} and {hi:g}")
 
 
 def _check_points_once(obj) -> None:
