@@ -567,10 +567,15 @@ def test_save_refuses_what_load_would_and_writes_nothing(tmp_path, name):
     for why, edit in edits.items():
         cal = copy.deepcopy(good)
         edit(cal)
-        with pytest.raises(io.FormatError, match=f"cannot write .*{name}: the calibration's .*{why}"):
+        with pytest.raises(io.FormatError, match=f"cannot write .*{name}: the calibration is not usable: .*{why}"):
             cal.save(tmp_path / name)
         assert list(tmp_path.iterdir()) == []
     assert camcal.load(good.save(tmp_path / name)).model == good.model
+    # numpy's numbers are numbers (a Calibration built from arrays)
+    cal = dataclasses.replace(good, image_size=tuple(np.array(good.image_size)),
+                              meta={**good.meta, "square": np.float64(0.03), "unit": "m", "pattern": tuple(np.array([9, 6]))})
+    back = camcal.load(cal.save(tmp_path / f"numpy_{name}"))
+    assert back.image_size == good.image_size and tuple(back.image_size) == (1280, 960)
 
 
 def test_concurrent_saves_without_force_write_once(tmp_path):
@@ -600,6 +605,13 @@ def test_concurrent_saves_without_force_write_once(tmp_path):
         assert sorted(results) == ["exists"] * 5 + ["written"], results
     assert camcal.load(path).model == cal.model
     assert sorted(p.name for p in tmp_path.iterdir()) == [f"new{i}.json" for i in range(10)]  # no temporary file
+
+
+def test_a_dangling_link_as_the_output_is_refused_before_the_work(tmp_path):
+    (tmp_path / "c.json").symlink_to(tmp_path / "nowhere.json")
+    with pytest.raises(io.OutputExistsError, match="c.json exists"):
+        io.check_writable(tmp_path / "c.json")
+    io.check_writable(tmp_path / "c.json", force=True)  # replaced with --force
 
 
 def test_an_unreadable_file_is_named_with_what_to_check(tmp_path, monkeypatch):

@@ -301,3 +301,42 @@ def test_the_extension_loads_numpys_c_api_at_import(tmp_path):
     run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
     assert "panic" not in run.stderr, run.stderr
     assert run.stdout.strip() == "(20, 2) (3, 3)", (run.stdout, run.stderr)
+
+
+def test_ctrl_c_while_numpys_c_api_loads_is_a_keyboard_interrupt():
+    # The load itself runs numpy's Python code: a Ctrl-C landing there (the
+    # command line imports the numeric modules while detection runs) is
+    # KeyboardInterrupt, without a panic message, and a later import works.
+    script = (
+        "import camcal, numpy.lib\n"
+        "real = numpy.lib.NumpyVersion\n"
+        "def once(*a):\n"
+        "    numpy.lib.NumpyVersion = real\n"
+        "    raise KeyboardInterrupt\n"
+        "numpy.lib.NumpyVersion = once\n"
+        "try:\n"
+        "    import camcal._arrays\n"
+        "except BaseException as exc:\n"
+        "    print(type(exc).__name__)\n"
+        "print(camcal.rodrigues([0.1, 0, 0]).shape)\n"
+    )
+    run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert "panic" not in run.stderr, run.stderr
+    assert run.stdout.split("\n")[:2] == ["KeyboardInterrupt", "(3, 3)"], (run.stdout, run.stderr)
+
+
+def test_a_signal_the_parent_ignores_stays_ignored(tmp_path):
+    # `camcal calibrate ... &` in a script (or nohup) starts with SIGINT
+    # (SIGHUP) ignored: a Ctrl-C in the terminal must not stop it.
+    import signal
+
+    photos = _copies(tmp_path, 2)
+    out = tmp_path / "c.json"
+    p = subprocess.Popen([sys.executable, "-m", "camcal", "calibrate", str(photos), "--pattern", "4x6", "--square",
+                          "30mm", "-o", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    assert p.stdout.readline().startswith("detecting")
+    p.send_signal(signal.SIGINT)
+    err = p.communicate(timeout=60)[1]
+    assert p.returncode == 0, err
+    assert out.is_file()

@@ -13,7 +13,11 @@ from .errors import InvalidInputError
 
 # numpy's C API, before any call that passes or returns arrays (a failure to
 # load it later, such as a Ctrl-C at that moment, would be a Rust panic).
-_camcal.load_numpy_api()
+if _camcal.load_numpy_api():  # a signal stopped the first attempt: stop as it asked
+    from ._files import check_terminated
+
+    check_terminated()  # the executable's handler recorded it (SIGTERM, SIGHUP; Ctrl-C)
+    raise KeyboardInterrupt
 
 
 def _float64(a) -> np.ndarray:
@@ -101,7 +105,9 @@ def as_number(value, name: str, what: str = "a number") -> float:
     """``value`` as a float (``what`` it must be, for the message); a
     string, None, an array or a bool is an InvalidInputError. The caller
     checks the range."""
-    if isinstance(value, (bool, np.bool_)) or (isinstance(value, np.ndarray) and value.ndim):
+    refused = isinstance(value, (str, bytes, bool, np.bool_)) or np.iscomplexobj(value) or (
+        isinstance(value, np.ndarray) and (value.ndim > 0 or value.dtype == bool))
+    if refused:
         raise InvalidInputError(f"{name} must be {what}, got {value!r}")
     try:
         return float(value)
@@ -110,11 +116,8 @@ def as_number(value, name: str, what: str = "a number") -> float:
 
 
 def as_positive(value, name: str) -> float:
-    """``value`` as a finite float greater than zero."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InvalidInputError(f"{name} must be a positive number, got {value!r}") from None
+    """``value`` as a finite float greater than zero (:func:`as_number`)."""
+    v = as_number(value, name, "a positive number")
     if not (math.isfinite(v) and v > 0):
         raise InvalidInputError(f"{name} must be a positive number, got {value!r}")
     return v
@@ -146,7 +149,7 @@ def as_size(image_size, name: str = "image_size") -> tuple[int, int]:
 def _whole(value, name: str) -> int:
     """``value`` as an int: an integer, or a float with a whole value (never
     truncated)."""
-    if isinstance(value, (bool, np.bool_)):
+    if isinstance(value, (bool, np.bool_)) or (isinstance(value, np.ndarray) and value.dtype == bool):
         raise InvalidInputError(f"{name} must be an integer, got {value!r}")
     try:
         return operator.index(value)

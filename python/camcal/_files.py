@@ -90,7 +90,7 @@ def check_writable(path, *, force: bool = False, probe: bool = False) -> None:
     if path.is_dir():
         raise OutputNotWritableError(f"cannot write {path}: it is a folder; give a file name (in it, or "
                                      "another)")
-    if path.exists() and not force:
+    if os.path.lexists(path) and not force:  # a dangling link too: the write would not replace it
         raise OutputExistsError(f"{path} exists; pass --force (force=True) to overwrite it")
     parent = path.parent if str(path.parent) else Path(".")
     if not parent.is_dir():
@@ -131,7 +131,8 @@ def check_directory(directory, *, for_path=None) -> None:
 class Terminated(BaseException):
     """SIGTERM or SIGHUP arrived (raised by the executable's handler,
     :func:`terminate`, so that every ``finally`` runs and no temporary file
-    stays behind)."""
+    stays behind), or, raised by :func:`check_terminated`, any stop signal
+    (SIGINT too) that a library swallowed."""
 
     def __init__(self, signum: int):
         super().__init__(signum)
@@ -175,9 +176,10 @@ def check_terminated() -> None:
 
 def atomic_write(path, data: bytes, *, force: bool = False) -> None:
     """Write ``data`` to ``path`` atomically: a temporary file in the same
-    directory, fsync, then ``os.replace``. The temporary file is removed on
-    any error, so ``path`` is either the old file or the complete new one;
-    after a :func:`terminate`, it is the old one."""
+    directory, fsync, then ``os.replace`` (``force``) or a rename that fails
+    if ``path`` exists (:func:`_rename_new`). The temporary file is removed
+    on any error, so ``path`` is either the old file or the complete new
+    one; after a :func:`terminate`, it is the old one."""
     path = Path(path)
     check_writable(path, force=force)
     directory = path.parent if str(path.parent) else Path(".")
@@ -211,16 +213,13 @@ def _rename_new(tmp: str, path: Path) -> None:
     appeared while ``tmp`` was written): a hard link, which fails if it
     does, so two writers cannot both succeed; where the file system has no
     hard links (FAT, some network file systems), check, then rename."""
-    exists = OutputExistsError(f"{path} exists; pass --force (force=True) to overwrite it")
     try:
         os.link(tmp, path)
-    except FileExistsError:
-        raise exists from None
-    except OSError:
-        if os.path.lexists(path):
-            raise exists from None
-        os.replace(tmp, path)
-        return
+    except OSError as exc:
+        if not (isinstance(exc, FileExistsError) or os.path.lexists(path)):
+            os.replace(tmp, path)
+            return
+        raise OutputExistsError(f"{path} exists; pass --force (force=True) to overwrite it") from None
     os.unlink(tmp)
 
 

@@ -247,10 +247,8 @@ BOARD_EXTENT = (1e-9, 1e12)
 def _check_scale(obj) -> None:
     """Refuse object points whose size no unit gives (the fit would lose
     precision without saying so)."""
-    finite = [np.abs(o[np.isfinite(o).all(axis=1)]).max() for o in obj if np.isfinite(o).all(axis=1).any()]
-    if not finite:
-        return
-    extent = max(finite)
+    finite = [o[np.isfinite(o).all(axis=1)] for o in obj]
+    extent = max((np.abs(o).max() for o in finite if len(o)), default=0.0)
     lo, hi = BOARD_EXTENT
     if extent and not lo <= extent <= hi:
         raise InvalidInputError(f"object_points reach {extent:.3g}: give them in a unit (mm, m, ...) in which the "

@@ -1571,7 +1571,10 @@ def run() -> None:
         # on a busy machine many times more; the parallel work is in Rust.
         # Only for the executable: a program calling main() keeps its own.
         os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    # (a signal the parent ignores stays ignored: `camcal ... &` in a
+    # script, nohup)
     signals = [getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n)]
+    signals = [s for s in signals if signal.getsignal(s) is not signal.SIG_IGN]
     for sig in signals:
         signal.signal(sig, _terminate)
     sys.unraisablehook = _quiet_unraisable(sys.unraisablehook)

@@ -234,7 +234,7 @@ def detect_chessboard_files(paths, pattern, *, allow_partial=False):
     ((20, 2), (160, 140), 'ImageError')
     """
     cols, rows = _pattern(pattern)
-    if isinstance(paths, (str, Path)):  # one path, not its characters
+    if isinstance(paths, (str, os.PathLike)):  # one path, not its characters
         paths = [paths]
     if not hasattr(paths, "__iter__"):
         raise InvalidInputError(f"paths must be a list of file names, got {type(paths).__name__} {paths!r:.60}")

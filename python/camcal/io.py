@@ -52,6 +52,7 @@ import dataclasses
 import datetime as _dt
 import json
 import math
+import numbers
 import os
 import re
 import tempfile
@@ -325,14 +326,15 @@ def _checked(c: Calibration, path, *, writing: bool = False) -> Calibration:
     may :func:`save` write a file that :func:`load` refuses (``writing``)."""
     def bad(why: str) -> FormatError:
         if writing:
-            return FormatError(f"cannot write {path}: the calibration's {why}; fix it before saving "
-                               "(nothing was written)")
+            return FormatError(f"cannot write {path}: the calibration is not usable: {why}; fix it before "
+                               "saving (nothing was written)")
         return FormatError(f"{path}: {why}; not a usable calibration (write it again with camcal, OpenCV or ROS)")
 
     if c.model not in DIST_LENGTH:
         raise bad(f"unknown model {c.model!r} (camcal knows {', '.join(DIST_LENGTH)})")
     size = c.image_size
-    if not (len(size) == 2 and all(isinstance(v, int) and 0 < v < 2**31 for v in size)):
+    if not (len(size) == 2 and all(isinstance(v, numbers.Integral) and not isinstance(v, (bool, np.bool_))
+                                   and 0 < v < 2**31 for v in size)):
         raise bad(f"image size {size!r} is not two positive whole numbers of pixels")
     try:
         as_camera_matrix(c.K, "K")
@@ -358,8 +360,7 @@ def _checked(c: Calibration, path, *, writing: bool = False) -> Calibration:
         raise bad(f"pattern {pattern!r} is not two inner-corner counts of at least 2")
     if unit is not None and unit not in UNITS:
         raise bad(f"unit {unit!r} is not one of {', '.join(UNITS)}")
-    if square is not None and not (isinstance(square, (int, float)) and not isinstance(square, bool)
-                                   and 0 < square < math.inf):
+    if square is not None and not (_real(square) and 0 < square < math.inf):
         raise bad(f"square size {square!r} is not a positive length")
     return c
 
@@ -522,8 +523,14 @@ def _unjson(obj):
 
 
 def _whole_number(x) -> bool:
-    """A JSON number with a whole value (not a bool or a string)."""
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) and x == int(x)
+    """A number with a whole value (a JSON one, or numpy's; not a bool or
+    a string)."""
+    return _real(x) and math.isfinite(x) and x == int(x)
+
+
+def _real(x) -> bool:
+    """A real number: Python's or numpy's, not a bool or a string."""
+    return isinstance(x, numbers.Real) and not isinstance(x, (bool, np.bool_))
 
 
 def _num(x) -> float:

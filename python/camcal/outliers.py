@@ -219,9 +219,10 @@ def reject_outliers(object_points, image_points, image_size, *, alpha: float = 1
     if not 0.0 < view_fraction <= 1.0:
         raise InvalidInputError(f"view_fraction (the share of a view's corners that drops it) must be in (0, 1], "
                                 f"got {view_fraction}")
-    if not (math.isfinite(float(min_sigma)) and float(min_sigma) >= 0):
+    min_sigma = as_number(min_sigma, "min_sigma", "the floor of the robust sigma in px, 0 or more")
+    if not (math.isfinite(min_sigma) and min_sigma >= 0):
         raise InvalidInputError(f"min_sigma (the floor of the robust sigma, px) must be 0 or more, got {min_sigma}")
-    max_iterations = as_count(max_iterations, "max_iterations", minimum=1)
+    max_iterations = as_count(max_iterations, "max_iterations", minimum=1, maximum=1000)
     n_total = sum(len(p) for p in img)
     kk = threshold_factor(n_total, alpha) if k is None else float(k)
     masks = [np.ones(len(p), dtype=bool) for p in img]

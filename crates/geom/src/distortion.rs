@@ -311,19 +311,26 @@ fn undistort_from(c: &[f64; NUM_COEFFICIENTS], xd: f64, yd: f64, start: [f64; 2]
         }
         // Backtrack while the step leaves the fold radius or the residual
         // grows (keeps the iteration on the branch that contains the origin).
+        // Up to 30 halvings for the residual, more while the trial point
+        // lies beyond the fold (it may be far beyond).
         let mut accepted = false;
         let mut cut = false;
-        for _ in 0..60 {
+        let mut tries = 0;
+        while tries < 30 {
             let (nx, ny) = (x - sx, y - sy);
-            let inside = nx * nx + ny * ny < fold;
-            cut |= !inside;
-            if inside {
+            if nx == x && ny == y {
+                break; // the step is below rounding
+            }
+            if nx * nx + ny * ny < fold {
+                tries += 1;
                 let p = distort(c, nx, ny);
                 let e = (p[0] - xd).hypot(p[1] - yd);
                 if e.is_finite() && e < err {
                     accepted = true;
                     break;
                 }
+            } else {
+                cut = true;
             }
             sx *= 0.5;
             sy *= 0.5;
