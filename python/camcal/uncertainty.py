@@ -446,7 +446,9 @@ def projection_uncertainty(calibration: Calibration, points=None, *, distance=No
         Distance of the observed point from the camera, in the board's
         unit; ``None`` means infinity (direction only).
     grid : (columns, rows)
-        Grid size for ``points=None`` (see :func:`grid_points`).
+        Grid size for ``points=None`` (see :func:`grid_points`), 2 to
+        :data:`MAX_GRID` (1000) a side: the evaluation takes about 1 kB a
+        point; for a denser map pass ``points`` in pieces.
     full : bool
         Also return the 2 x 2 covariances.
 
