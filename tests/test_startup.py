@@ -282,7 +282,7 @@ def test_ctrl_c_a_library_swallows_still_stops_the_command(tmp_path, monkeypatch
     assert sorted(p.name for p in tmp_path.iterdir()) == ["c.json"]
 
 
-def test_the_extension_loads_numpys_c_api_at_import(tmp_path):
+def test_the_extension_loads_numpys_c_api_at_import():
     # numpy's Rust bindings load the C API on first use, running Python code
     # (numpy.lib.NumpyVersion), and panic if that raises: a Ctrl-C pending
     # after a long call with the GIL released (detection) did that. camcal
@@ -298,9 +298,14 @@ def test_the_extension_loads_numpys_c_api_at_import(tmp_path):
         "d = camcal.detect_chessboard(np.pad(img, 20, constant_values=230), (5, 4))\n"
         "print(d.corners.shape, camcal.rodrigues([0.1, 0, 0]).shape)\n"
     )
+    assert _without_panic(script).strip() == "(20, 2) (3, 3)"
+
+
+def _without_panic(script: str) -> str:
+    """The output of ``python -c script``, which must not report a Rust panic."""
     run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
     assert "panic" not in run.stderr, run.stderr
-    assert run.stdout.strip() == "(20, 2) (3, 3)", (run.stdout, run.stderr)
+    return run.stdout
 
 
 def test_ctrl_c_while_numpys_c_api_loads_is_a_keyboard_interrupt():
@@ -320,9 +325,7 @@ def test_ctrl_c_while_numpys_c_api_loads_is_a_keyboard_interrupt():
         "    print(type(exc).__name__)\n"
         "print(camcal.rodrigues([0.1, 0, 0]).shape)\n"
     )
-    run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
-    assert "panic" not in run.stderr, run.stderr
-    assert run.stdout.split("\n")[:2] == ["KeyboardInterrupt", "(3, 3)"], (run.stdout, run.stderr)
+    assert _without_panic(script).split("\n")[:2] == ["KeyboardInterrupt", "(3, 3)"]
 
 
 def test_a_signal_the_parent_ignores_stays_ignored(tmp_path):
