@@ -169,6 +169,40 @@ def test_least_bad_is_the_simplest_close_to_the_best(monkeypatch):
     assert select_model([], [], (1280, 960), candidates=list(fits))[0] == "thin_prism12"
 
 
+def test_a_model_the_output_cannot_hold_still_sets_the_mark(monkeypatch):
+    """gopro_wide to a ROS file: thin_prism12 (which ROS cannot hold) is the
+    best fit, fisheye4 the simplest close to it. Left out of the table,
+    radial3 became the best of the rest and chose itself; judged but not
+    allowed, it only sets the mark, and the choice is that of a JSON file."""
+    from types import SimpleNamespace
+
+    import camcal.calib
+    import camcal.select as sel
+
+    #              params  rms     structure (limit 1.25), cv ratio: gopro_wide's
+    fits = {"radial3": (7, 0.4416, 6.276, 4.456), "brown5": (9, 0.4388, 6.353, 2.854),
+            "rational8": (12, 0.4157, 6.460, 5.864), "thin_prism12": (16, 0.4056, 6.243, 6.141),
+            "fisheye4": (8, 0.4203, 6.307, 6.081)}
+
+    def fake_cal(model):
+        return SimpleNamespace(free_parameters=[f"p{k}" for k in range(fits[model][0])], rms=fits[model][1],
+                               sigma=0.3, std={"fx": 1.0}, model=model)
+
+    monkeypatch.setattr(camcal.calib, "calibrate", lambda o, i, s, model, **kw: fake_cal(model))
+    monkeypatch.setattr(sel, "residual_structure", lambda c: {"ratio": fits[c.model][2], "limit": 1.25})
+    monkeypatch.setattr(sel, "cross_validate", lambda o, i, s, model, **kw: {
+        "median_ratio": fits[model][3], "median_diff": 2.0, "joint_ratio": 1.0, "joint_limit": 2.0})
+    everything = select_model([], [], (1280, 960), candidates=list(fits))[0]
+    assert everything == "fisheye4"
+    ros = [m for m in fits if m != "thin_prism12"]
+    assert select_model([], [], (1280, 960), candidates=ros)[0] == "radial3"  # what leaving it out did
+    best, table = select_model([], [], (1280, 960), candidates=list(fits), allowed=ros)
+    assert best == everything
+    assert not next(r for r in table if r["model"] == "thin_prism12")["chosen"]
+    with pytest.raises(camcal.InvalidInputError, match="allowed"):
+        select_model([], [], (1280, 960), candidates=list(fits), allowed=["double_sphere"])
+
+
 def test_select_model_uses_the_given_fit():
     """select_model judges the fit it is given (the CLI's final fit)."""
     obj, img, _ = good_set(noise=0.2, seed=0)

@@ -103,6 +103,10 @@ def _final_fit(api, obj, img, size, model, args, kw):
     return calib, list(report.kept_views)
 
 
+#: Names of the output formats in messages.
+_FORMAT_NAMES = {"camcal": "camcal JSON", "opencv": "OpenCV", "ros": "ROS camera_info"}
+
+
 def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None):
     """The calibration of ``camcal calibrate`` with the judging steps.
     Returns ``(calibration, kept)`` where ``kept`` are the indices of the
@@ -124,7 +128,9 @@ def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None):
         except Exception:
             fmt = "camcal"
         cannot = {"opencv": {"double_sphere"}, "ros": {"double_sphere", "thin_prism12"}}.get(fmt, set())
-        candidates = [m for m in DEFAULT_CANDIDATES if m in MODEL_PARAMETERS and m not in cannot]
+        candidates = [m for m in DEFAULT_CANDIDATES if m in MODEL_PARAMETERS]
+        # every model is judged; the choice is one the output can hold
+        allowed = [m for m in candidates if m not in cannot]
         fits = {}
 
         def final_fit(model):
@@ -132,7 +138,10 @@ def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None):
             fits[model] = _final_fit(api, obj, img, size, model, args, kw)
             return fits[model][0]
 
-        best, table = select_model(obj, img, size, candidates=candidates, fit=final_fit, **kw)
+        best, table = select_model(obj, img, size, candidates=candidates, fit=final_fit, allowed=allowed, **kw)
+        for r in table:
+            if r["model"] not in allowed:
+                r["note"] = r["note"].replace("not allowed", f"{_FORMAT_NAMES[fmt]} files cannot hold it")
         cols, rows = format_table(table)
         out.info()
         out.table("model comparison (* chosen; cv ratio: difference of two halves / noise, median over the "

@@ -59,7 +59,8 @@ __all__ = ["select_model", "DEFAULT_CANDIDATES", "format_table", "SELECT_CV_RATI
 DEFAULT_CANDIDATES = ("none", "radial3", "brown5", "rational8", "thin_prism12", "fisheye4", "double_sphere")
 
 
-def select_model(object_points, image_points, image_size, candidates=None, *, fit=None, **calibrate_kwargs):
+def select_model(object_points, image_points, image_size, candidates=None, *, fit=None, allowed=None,
+                 **calibrate_kwargs):
     """Fits every candidate model and picks one by cross-validation and
     residual structure.
 
@@ -75,6 +76,12 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
         (default :func:`camcal.calibrate` with ``calibrate_kwargs``). The CLI passes its
         final fit (with outlier rejection), so the table judges exactly the
         calibration that is then reported.
+    allowed : collection of str, optional
+        The models the choice may fall on (default: every candidate), e.g.
+        those an output format can hold. The others are still fitted and
+        judged: when no model passes, the best of all sets the mark the
+        choice is measured against, so leaving a model out of ``allowed``
+        does not turn a poor fit into "the simplest close to the best".
     **calibrate_kwargs
         Passed to :func:`camcal.calibrate` (not ``model``; ``fix`` holds
         only ``fx, fy, cx, cy, skew``, which every candidate has).
@@ -114,6 +121,9 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
     if candidates is None:
         candidates = [m for m in DEFAULT_CANDIDATES if m in MODEL_PARAMETERS]
         candidates += [m for m in MODEL_PARAMETERS if m not in candidates]
+    allowed = set(candidates if allowed is None else ([allowed] if isinstance(allowed, str) else allowed))
+    if not allowed & set(candidates):
+        raise InvalidInputError(f"allowed: none of {sorted(allowed)} is a candidate ({', '.join(candidates)})")
     unknown = [m for m in candidates if m not in MODEL_PARAMETERS]
     if unknown:  # a typo, not a model that failed
         raise InvalidInputError(f"candidates: unknown model{'s' if len(unknown) > 1 else ''} "
@@ -162,8 +172,11 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
             row["note"] = "; ".join(problems) if problems else "adequate"
             if "cv_error" in row:
                 row["note"] += f" (no cross-validation: {row['cv_error']})"
+        if model not in allowed:
+            row["note"] += " (judged, not chosen: not allowed)"
         table.append(row)
-    passing = sorted((r for r in table if r["passes"]), key=lambda r: (r["parameters"], r["rms"]))
+    passing = sorted((r for r in table if r["passes"] and r["model"] in allowed),
+                     key=lambda r: (r["parameters"], r["rms"]))
     if passing:
         best = passing[0]
         for r in passing[1:]:  # a richer model that halves a cross-validation ratio above 1 wins
@@ -171,7 +184,7 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
                 best = r
     else:
         scored = [r for r in table if r["calibration"] is not None]
-        if not scored:
+        if not any(r["model"] in allowed for r in scored):
             # (both are ValueErrors, as this error was before it had a kind)
             kind = DegenerateError if any(isinstance(e, DegenerateError) for e in errors.values()) else InvalidInputError
             groups = {}  # the same failure (numbers aside) is said once, for all its models
@@ -191,15 +204,20 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
         def rms(r):
             return r["rms"] if math.isfinite(r["rms"]) else math.inf
 
-        least = min(pool, key=lambda r: (score(r), len(r["undetermined"]), r["parameters"], rms(r)))
-        if not math.isfinite(score(least)):  # nothing could be judged: the best fit
-            least = min(pool, key=lambda r: (rms(r), r["parameters"]))
+        def least_of(rows):
+            least = min(rows, key=lambda r: (score(r), len(r["undetermined"]), r["parameters"], rms(r)))
+            if not math.isfinite(score(least)):  # nothing could be judged: the best fit
+                least = min(rows, key=lambda r: (rms(r), r["parameters"]))
+            return least
+
         # No model explains the data to the noise: parameters beyond the
         # simplest near-best fit only chase what is left (and are poorly
-        # determined), so the fewest parameters among the fits close to the
-        # best in both the score and the RMS.
-        near = [r for r in pool if score(r) <= FALLBACK_SCORE * score(least) and rms(r) <= FALLBACK_RMS * rms(least)]
-        best = min(near, key=lambda r: (r["parameters"], score(r))) if near else least
+        # determined), so the fewest parameters among the allowed fits close
+        # to the best of all in both the score and the RMS.
+        least = least_of(pool)
+        mine = [r for r in pool if r["model"] in allowed] or [r for r in scored if r["model"] in allowed]
+        near = [r for r in mine if score(r) <= FALLBACK_SCORE * score(least) and rms(r) <= FALLBACK_RMS * rms(least)]
+        best = min(near, key=lambda r: (r["parameters"], score(r))) if near else least_of(mine)
         best["note"] += " (no model passed; the simplest close to the best)"
     best["chosen"] = True
     if passing:
