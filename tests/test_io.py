@@ -654,6 +654,11 @@ def test_a_skew_opencv_ignores_is_written_with_a_warning(tmp_path):
         cal.save(tmp_path / "t.yaml")
         cal.K[0, 1] = 1e-6  # moves pixels by far less than 0.01 px
         cal.save(tmp_path / "u.yaml")
+    # cv::fisheye takes the skew as projectPoints' alpha = skew / fx
+    fisheye = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"], model="fisheye4")
+    fisheye.K[0, 1] = 1.5
+    with pytest.warns(io.FormatWarning, match=rf"alpha argument \(pass alpha = skew / fx = {1.5 / fisheye.K[0, 0]:.4g}\)"):
+        fisheye.save(tmp_path / "f.yaml")
 
 
 def test_not_kept_names_what_each_format_drops(tmp_path):

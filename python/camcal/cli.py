@@ -57,7 +57,8 @@ CHUNK = 8
 EPILOG = """\
 exit codes:
   0  success
-  1  calibration or detection failed (e.g. board found in too few images)
+  1  calibration or detection failed (e.g. board found in too few images);
+     compare: the calibrations differ by more than their noise explains
   2  usage error (bad arguments)
   3  files problem (no images found, unreadable file, not a calibration,
      an output location that is not writable)
@@ -81,6 +82,11 @@ class CliError(Exception):
 # --------------------------------------------------------------------------
 # argument types
 # --------------------------------------------------------------------------
+
+def _count(n: int, noun: str) -> str:
+    """``"1 image"``, ``"3 images"``."""
+    return f"{n} {noun}{'' if n == 1 else 's'}"
+
 
 def parse_pattern(text: str) -> tuple[int, int]:
     """``"9x6"`` -> ``(9, 6)``: inner corners (columns, rows).
@@ -644,7 +650,9 @@ def _one_size(used):
                        f"{second[0]}x{second[1]} (e.g. {Path(first[second]).name}): calibrate one camera setting "
                        "at a time (one folder per size)", EXIT_INPUT)
     keep = [(f, d) for (f, d), sz in zip(used, sizes) if tuple(sz) == common]
-    odd = [(f, f"image size {sz[0]}x{sz[1]} differs from the other photos' {common[0]}x{common[1]}")
+    odd = [(f, f"image size {sz[0]}x{sz[1]} differs from the other photos' {common[0]}x{common[1]}"
+               + (" (turned by 90 degrees: a portrait photo? calibrate one orientation)"
+                  if tuple(sz) == tuple(common[::-1]) else ""))
            for (f, _), sz in zip(used, sizes) if tuple(sz) != common]
     return keep, odd
 
@@ -835,7 +843,7 @@ def cmd_calibrate(args, out: Output) -> int:
     _print_warnings(out, calib, rejected)  # after the outliers and uncertainty they may refer to
     with out.warnings_shown():  # a skew OpenCV's functions ignore
         io.save(calib, output, force=args.force)
-    out.info(f"wrote {output} (lengths in {unit})")
+    out.info(f"wrote {output} (lengths in {'inches' if unit == 'in' else unit})")
     if report_path is not None:
         from .report import write_report
 
@@ -870,11 +878,11 @@ def _print_summary(out: Output, calib, used, rejected, unit: str) -> None:
     out.info()
     out.info(f"RMS reprojection error {calib.rms:.4f} px, sigma {calib.sigma:.4f} px, "
              f"{calib.iterations} iterations ({calib.stop_reason})")
-    from .uncertainty import board_distances
+    from .uncertainty import board_distances, format_distances
 
-    distances = board_distances(calib)
+    distances = format_distances(board_distances(calib))
     rows = [[str(i + 1), Path(f).name, str(len(calib.image_points[i])), f"{calib.per_view_rms[i]:.4f}",
-             f"{distances[i]:.4g}"]
+             distances[i]]
             for i, (f, d) in enumerate(used) if i < min(len(calib.per_view_rms), len(calib.image_points))]
     out.info()
     out.table(f"{len(used)} views used (corners after outlier rejection; distance: camera to the centre of the "
@@ -882,7 +890,7 @@ def _print_summary(out: Output, calib, used, rejected, unit: str) -> None:
               ["#", "file", "corners", "RMS px", f"distance {unit}"], rows, "rlrrr")
     if rejected:
         out.info()
-        out.table(f"{len(rejected)} images rejected", ["file", "reason"],
+        out.table(f"{_count(len(rejected), 'image')} rejected", ["file", "reason"],
                   [[Path(f).name, reason] for f, reason in rejected])
 
 
@@ -960,7 +968,7 @@ def cmd_detect(args, out: Output) -> int:
             if r is None or isinstance(r, BaseException):
                 continue
             _draw_detection(api.read_image(str(f)), r, target, force=args.force)
-        out.info(f"drew {len(used)} images into {draw}/")
+        out.info(f"drew {_count(len(used), 'image')} into {draw}/")
     if unreadable == len(files):
         return EXIT_INPUT
     return EXIT_OK if used else EXIT_FAILURE
@@ -1064,7 +1072,7 @@ def cmd_undistort(args, out: Output) -> int:
                                    K=np.asarray(new_K, dtype=float), dist=np.zeros(0))
     pinhole.stop_reason = f"the camera of images undistorted from {Path(args.calibration).name} ({view})"
     io.save(pinhole, camera_file, force=True)  # absent, the same camera, or --force (checked above)
-    out.info(f"wrote {written} undistorted image{'' if written == 1 else 's'} to {outdir}/ ({view})")
+    out.info(f"wrote {_count(written, 'undistorted image')} to {outdir}/ ({view})")
     out.info("new camera matrix: " + np.array2string(new_K, precision=8, suppress_small=True).replace("\n", "")
              + f" (in {camera_file.name})")
     return EXIT_OK

@@ -171,9 +171,13 @@ def _warn_ignored_skew(calibration: Calibration, path) -> None:
     skew, fy, cy = float(K[0, 1]), float(K[1, 1]), float(K[1, 2])
     shift = abs(skew) * max(abs(cy), abs(calibration.image_size[1] - cy)) / abs(fy) if fy else math.inf
     if skew != 0.0 and not shift < 0.01:
-        warnings.warn(f"{Path(path).name}: the skew {skew:.4g} px is written as camera_matrix[0][1], but OpenCV's "
-                      f"projectPoints and initUndistortRectifyMap (and ROS, which uses them) ignore it: their "
-                      f"pixels would be off by up to {shift:.2g} px. camcal reads it back; for those tools, "
+        if calibration.model in FISHEYE_MODELS:  # cv::fisheye takes it as an argument
+            ignored = (f"cv2.fisheye.projectPoints reads it only as its alpha argument (pass alpha = skew / fx = "
+                       f"{skew / K[0, 0]:.4g}), and cv2.fisheye's undistortion (and ROS) ignore it")
+        else:
+            ignored = "OpenCV's projectPoints and initUndistortRectifyMap (and ROS, which uses them) ignore it"
+        warnings.warn(f"{Path(path).name}: the skew {skew:.4g} px is written as camera_matrix[0][1], but {ignored}: "
+                      f"their pixels would be off by up to {shift:.2g} px. camcal reads it back; for those tools, "
                       f"calibrate without --estimate-skew", FormatWarning, stacklevel=_caller_outside_camcal())
 
 

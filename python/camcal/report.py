@@ -54,6 +54,10 @@ VIEW_CMAP = "viridis"
 # camera model in numpy (OpenCV order), for the plots
 # --------------------------------------------------------------------------
 
+
+#: A view's RMS below this is never flagged as "well above the rest" (px).
+HIGH_VIEW_RMS_PX = 0.1
+
 def rodrigues(rvec) -> np.ndarray:
     """Rotation matrix of a Rodrigues vector:
     ``R = I + sin(t) K + (1 - cos(t)) K^2``, ``t = |rvec|``, ``K = [k]x``."""
@@ -390,7 +394,7 @@ def _correlation(ctx: ReportContext) -> str:
         for i in range(n):
             for j in range(n):
                 if i != j and abs(corr[i, j]) >= 0.5:
-                    ax.text(j, i, f"{corr[i, j]:.1f}".replace("0.", "."), ha="center", va="center", fontsize=5,
+                    ax.text(j, i, f"{corr[i, j]:.2f}".replace("0.", "."), ha="center", va="center", fontsize=5,
                             color="white" if abs(corr[i, j]) > 0.75 else INK)
         fig.colorbar(im, ax=ax, shrink=0.8)
         ax.set_title("Correlation", fontsize=9)
@@ -406,7 +410,9 @@ def _per_view(ctx: ReportContext) -> str:
         return _no_views(ctx) or "<p class='note'>No per-view RMS in this calibration.</p>"
     rms = np.asarray(c.per_view_rms, dtype=float)
     n = len(rms)
-    high = rms > max(np.median(rms) * 2, c.rms * 1.5)
+    # well above the rest, and above what any detector's noise gives (0.1 px:
+    # rendered sets have views at 0.01 and 0.04 px, none of them bad)
+    high = rms > max(np.median(rms) * 2, c.rms * 1.5, HIGH_VIEW_RMS_PX)
     with ctx.style():
         fig = ctx.figure(min(max(4.5, 0.28 * n + 2), 10), 2.8)
         ax = fig.add_subplot()
@@ -422,9 +428,9 @@ def _per_view(ctx: ReportContext) -> str:
         ax.set_ylabel("RMS reprojection error [px]")
         ax.grid(axis="x", visible=False)
         img = ctx.img(fig, "per-view RMS")
-    from .uncertainty import board_distances
+    from .uncertainty import board_distances, format_distances
 
-    distances = board_distances(c)
+    shown = format_distances(board_distances(c))
     rows = []
     for i in range(n):
         R = rodrigues(c.rvecs[i])
@@ -432,7 +438,7 @@ def _per_view(ctx: ReportContext) -> str:
         npts = len(c.image_points[i]) if i < len(c.image_points) else 0
         cls = " class='hi'" if high[i] else ""
         rows.append(f"<tr{cls}><td>{i + 1}</td><td>{html.escape(ctx.file_name(i))}</td><td class='num'>{rms[i]:.3f}</td>"
-                    f"<td class='num'>{npts}</td><td class='num'>{distances[i]:.4g}</td>"
+                    f"<td class='num'>{npts}</td><td class='num'>{shown[i]}</td>"
                     f"<td class='num'>{tilt:.1f}°</td></tr>")
     table = ("<details><summary>Per-view table</summary><table class='views'><thead><tr><th>#</th><th>file</th>"
              f"<th>RMS [px]</th><th>corners</th><th>distance [{html.escape(ctx.unit)}]</th><th>tilt</th></tr></thead>"

@@ -257,6 +257,15 @@ def board_distances(cal: Calibration) -> np.ndarray:
     return np.linalg.norm(_einsum("vab,vb->va", R, centres) + tv, axis=1)
 
 
+def format_distances(distances) -> list[str]:
+    """The distances as a column: the same number of decimals for all, so
+    that the largest has 4 significant digits (``622.8``, ``99.0``)."""
+    d = np.asarray(distances, dtype=np.float64)
+    top = float(np.max(d[np.isfinite(d)], initial=0.0))
+    decimals = min(6, max(0, 3 - math.floor(math.log10(top)))) if top > 0 else 1
+    return [f"{v:.{decimals}f}" for v in d]
+
+
 def median_board_distance(cal: Calibration) -> float:
     """Median of :func:`board_distances` over the views (NaN without views)."""
     d = board_distances(cal)
