@@ -104,3 +104,24 @@ def test_rejection_records_where_the_corners_were():
     assert r["index"] == 5
     np.testing.assert_allclose(r["uv"], img[2][5])
     assert cal.meta["outliers"]["hint"] == ""
+
+
+def test_views_of_another_camera_are_dropped_and_said():
+    # 10 views of the demo camera and 4 of one with fx = 800 (same image
+    # size): the 4 are dropped, and so many drops are a warning that names
+    # another camera or zoom setting (the summary line alone said nothing).
+    from camcal.judge import _dropped_views_warning
+
+    a = camcal.synth.correspondences(10, noise=0.1, seed=1)
+    other = dict(camcal.synth.DEMO_CAMERA, K=np.array([[800.0, 0, 640], [0, 800, 480], [0, 0, 1]]))
+    b = camcal.synth.correspondences(4, noise=0.1, seed=2, camera=other)
+    cal, report = camcal.reject_outliers(a["object_points"] + b["object_points"],
+                                         a["image_points"] + b["image_points"], a["image_size"])
+    assert [d["view"] for d in report.dropped_views] == [10, 11, 12, 13]
+    assert abs(cal.K[0, 0] - 1050) < 1
+    assert "another camera or zoom setting" in report.dropped_views[0]["reason"]
+    names = [f"p{i}.jpg" for i in range(14)]
+    warning = _dropped_views_warning(report.dropped_views, 14, names)
+    assert warning.startswith("4 of 14 views were dropped as inconsistent with the rest (p10.jpg, p11.jpg")
+    assert "another zoom or focus, calibrate each setting on its own" in warning
+    assert _dropped_views_warning(report.dropped_views[:1], 14) == ""  # one bad photo: its line says enough

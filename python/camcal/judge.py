@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import html
 import math
+from pathlib import Path
 
 import numpy as np
 
@@ -103,6 +104,26 @@ def _final_fit(api, obj, img, size, model, args, kw):
     return calib, list(report.kept_views)
 
 
+#: The share of the views (and at least 2) whose drop by the outlier
+#: rejection is a warning: more than a bad photo or two.
+DROPPED_VIEWS_SHARE = 0.2
+
+
+def _dropped_views_warning(dropped, n_views: int, names=None) -> str:
+    """A warning when the outlier rejection dropped many of the views: they
+    disagree with the rest as a whole (another camera or zoom setting), or
+    the set has a problem the summary line alone would hide."""
+    if len(dropped) < 2 or len(dropped) < DROPPED_VIEWS_SHARE * n_views:
+        return ""
+    def name(i):
+        return Path(str(names[i])).name if names is not None and i < len(names) else f"view {i + 1}"
+    which = ", ".join(name(d["view"]) for d in dropped[:5]) + (f" and {len(dropped) - 5} more" if len(dropped) > 5
+                                                                else "")
+    return (f"{len(dropped)} of {n_views} views were dropped as inconsistent with the rest ({which}): if they are "
+            "photos of another camera, or of this one at another zoom or focus, calibrate each setting on its "
+            "own; otherwise look at them (camcal detect --draw: blur, a moved or bent board)")
+
+
 #: Names of the output formats in messages.
 _FORMAT_NAMES = {"camcal": "camcal JSON", "opencv": "OpenCV", "ros": "ROS camera_info"}
 
@@ -169,6 +190,9 @@ def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None):
             f"no candidate model passed the model comparison: {chosen['model']}, the simplest close to the best, "
             f"is used ({why}); it does not fit these corners to their noise either, so its standard deviations "
             "are too small (see the model comparison)"]
+    dropped = _dropped_views_warning((meta.get("outliers") or {}).get("dropped_views") or [], len(img), names)
+    if dropped:
+        meta["warnings"] = list(meta.get("warnings") or []) + [dropped]
     if names is not None:
         meta["files"] = [str(names[i]) for i in kept]  # for the guidance's messages; the CLI sets the paths
     calib.meta = meta

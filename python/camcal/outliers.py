@@ -253,7 +253,8 @@ def reject_outliers(object_points, image_points, image_size, *, alpha: float = 1
             if np.count_nonzero(~new) > view_fraction * len(new) or np.count_nonzero(new) < MIN_CORNERS:
                 active[i] = False
                 dropped[i] = {"view": i, "reason": f"{np.count_nonzero(~new)} of {len(new)} corners outside the "
-                                                   "noise (board moved, blurred or wrongly detected)",
+                                                   "noise (board moved, blurred or wrongly detected, or another camera "
+                                                   "or zoom setting)",
                               "rejected": int(np.count_nonzero(~new)), "corners": int(len(new))}
                 changed = True
             elif not np.array_equal(new, masks[i]):
