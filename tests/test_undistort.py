@@ -202,3 +202,20 @@ def test_fisheye_views_keep_square_pixels(model, dist):
             mu, mv = camcal.undistort_map(K_, dist, size, model=model, new_K=P)
             assert np.isfinite(mu).all() and (mu >= -0.5).all() and (mu <= size[0] - 0.5).all()
             assert (mv >= -0.5).all() and (mv <= size[1] - 0.5).all()
+
+
+def test_calibrate_warns_where_the_model_folds_back_inside_the_image():
+    # gopro_wide's brown5 fit folds back over 66 % of the image border; the
+    # calibration says so (before, only camcal undistort did).
+    import dataclasses
+
+    from camcal.judge import _fold_warning
+
+    data = camcal.synth.correspondences(6, noise=0.1)
+    demo = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"])
+    assert _fold_warning(demo) == ""
+    model, K_, dist, size = FOLDING[0]
+    gopro = dataclasses.replace(demo, model=model, K=np.array(K_), dist=np.array(dist), image_size=size)
+    warning = _fold_warning(gopro)
+    assert warning.startswith("the brown5 model stops being valid inside the image: its distortion folds back over")
+    assert "--model fisheye4" in warning

@@ -1117,18 +1117,12 @@ def _not_the_input_folder(folder: Path, files, option: str, what: str) -> None:
 
 
 def _border_beyond_model(api, calib) -> float:
-    """The fraction of the image border (every 4 pixels) that the lens
-    model does not describe (its distortion has folded back there)."""
-    import numpy as np
-
+    """:func:`camcal.judge.border_beyond_model`, where the API has it."""
     if not hasattr(api, "unproject_points"):
         return 0.0
-    w, h = calib.image_size
-    xs, ys = np.arange(0.0, w, 4.0), np.arange(0.0, h, 4.0)
-    border = np.concatenate([np.c_[xs, np.zeros_like(xs)], np.c_[xs, np.full_like(xs, h - 1.0)],
-                             np.c_[np.zeros_like(ys), ys], np.c_[np.full_like(ys, w - 1.0), ys]])
-    rays = api.unproject_points(border, calib.K, calib.dist, model=calib.model, unit=True)
-    return float(np.mean(~np.isfinite(rays).all(axis=1)))
+    from .judge import border_beyond_model
+
+    return border_beyond_model(calib)
 
 
 def _undistorted_camera(api, calib, args):

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ._arrays import median
+from ._names import FISHEYE_MODELS
 
 __all__ = ["calibrate_and_judge", "print_judgement", "print_comparison", "report_sections", "cmd_compare",
            "uncertainty_line", "comparison_meta"]
@@ -200,6 +201,9 @@ def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None):
     misfit = _misfit_warning(calib, auto=selection is not None)
     if misfit:
         calib.meta["warnings"] = list(calib.meta.get("warnings") or []) + [misfit]
+    fold = _fold_warning(calib)
+    if fold:
+        calib.meta["warnings"] = list(calib.meta.get("warnings") or []) + [fold]
     held = _held_intrinsics_warning(api, calib, size, kw, rejected=not getattr(args, "keep_outliers", False))
     if held:
         calib.meta["warnings"] = list(calib.meta.get("warnings") or []) + [held]
@@ -262,6 +266,36 @@ def _held_intrinsics_warning(api, calib, size, kw, *, rejected: bool = True) -> 
     removed = f", and corners that disagree with {it} may have been removed as outliers" if rejected else ""
     return (f"held {', '.join(far)}: holding {it} raises the RMS from {free.rms:.3f} to {calib.rms:.3f} px{removed}; "
             f"check {'the value' if one else 'the values'}, or leave {it} free ({' and '.join(remedy)})")
+
+
+def border_beyond_model(calib) -> float:
+    """The fraction of the image border (every 4 pixels) that the lens
+    model does not describe (its distortion has folded back there: no ray)."""
+    from .geometry import unproject_points
+
+    w, h = calib.image_size
+    xs, ys = np.arange(0.0, w, 4.0), np.arange(0.0, h, 4.0)
+    border = np.concatenate([np.c_[xs, np.zeros_like(xs)], np.c_[xs, np.full_like(xs, h - 1.0)],
+                             np.c_[np.zeros_like(ys), ys], np.c_[np.full_like(ys, w - 1.0), ys]])
+    rays = unproject_points(border, calib.K, calib.dist, model=calib.model, unit=True)
+    return float(np.mean(~np.isfinite(rays).all(axis=1)))
+
+
+def _fold_warning(calib) -> str:
+    """A warning when the lens model stops being valid inside the image (a
+    pinhole polynomial that folds back before the corners): projections,
+    undistortion and rays there are not the lens's."""
+    try:
+        beyond = border_beyond_model(calib)
+    except Exception:  # never fail a calibration for its judgement
+        return ""
+    if beyond <= 0:
+        return ""
+    better = "" if calib.model in FISHEYE_MODELS else " (or --model fisheye4 for a wide lens)"
+    return (f"the {calib.model} model stops being valid inside the image: its distortion folds back over "
+            f"{100 * beyond:.0f} % of the image border, so rays, undistortion and projections there are not "
+            f"this lens's (camcal undistort cuts the view to the part it describes); corners nearer the image "
+            f"corners{better} describe the lens there")
 
 
 def _misfit_warning(calib, *, auto: bool) -> str:
