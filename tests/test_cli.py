@@ -611,6 +611,13 @@ def test_undistort(tmp_path, capsys):
     third = sorted(src.glob("*.jpg"))[2]
     assert main(["undistort", str(cam), str(third), "-o", str(out), "--alpha", "0.2"]) == 4
     assert not (out / (third.stem + ".png")).exists()
+    # With --force the camera is replaced, and the images of the old one named.
+    capsys.readouterr()
+    assert main(["undistort", str(cam), str(third), "-o", str(out), "--alpha", "0.2", "--force"]) == 0
+    err = capsys.readouterr().err
+    assert f"holds 2 images undistorted before ({image.stem}.png, {second.stem}.png)" in err
+    assert "they no longer match it" in err
+    (out / (third.stem + ".png")).unlink()
     # A folder in the way of an output: refused before any work, also with --force.
     (out / (third.stem + ".png")).mkdir()
     fourth = sorted(src.glob("*.jpg"))[3]

@@ -1033,9 +1033,16 @@ def cmd_undistort(args, out: Output) -> int:
     api = _api()
     _need(api, "new_camera_matrix", "undistort_image", "read_image_native")
     new_K, view = _undistorted_camera(api, calib, args)
-    if camera_file.exists() and not args.force and not _same_camera(io, camera_file, new_K, calib.image_size):
-        raise _files.OutputExistsError(f"{camera_file} holds another camera (another calibration, --alpha or "
-                                       "--fov); pass --force to replace it, or choose another -o")
+    if camera_file.exists() and not _same_camera(io, camera_file, new_K, calib.image_size):
+        if not args.force:
+            raise _files.OutputExistsError(f"{camera_file} holds another camera (another calibration, --alpha or "
+                                           "--fov); pass --force to replace it, or choose another -o")
+        mine = {t.name for t in targets}
+        older = sorted(p.name for p in outdir.iterdir() if p.suffix.lower() == ".png" and p.name not in mine)
+        if older:
+            out.warn(f"{outdir}/ holds {_count(len(older), 'image')} undistorted before ({', '.join(older[:3])}"
+                     f"{' ...' if len(older) > 3 else ''}) with the camera {camera_file.name} held until now: "
+                     "they no longer match it; undistort them again, or use another folder for this camera")
     beyond = _border_beyond_model(api, calib)
     if beyond > 0 and getattr(args, "fov", None) is None:
         out.warn(f"the lens model stops being valid inside the image ({100 * beyond:.0f} % of the image border "
