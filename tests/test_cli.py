@@ -709,3 +709,25 @@ def test_convert_of_a_ros_file_with_a_zero_projection_and_projection_given(tmp_p
     assert main(["convert", str(tmp_path / "zero_ros.yaml"), str(tmp_path / "out_ros.yaml"), "--projection",
                  str(rect)]) == 0, capsys.readouterr().err
     assert (tmp_path / "out_ros.yaml").is_file()
+
+
+@needs_pipeline
+def test_a_partial_board_is_named_not_called_missing(tmp_path, capsys):
+    # wide_11x8/003.jpg shows 85 of the 88 corners: without --allow-partial
+    # it is "partial board", not "no board found" (and 008.jpg no board).
+    src = needs_data("wide_11x8")
+    photos = [str(src / n) for n in ("001.jpg", "002.jpg", "003.jpg", "004.jpg", "008.jpg")]
+    capsys.readouterr()
+    assert main(["detect", *photos, "--pattern", "11x8", "-o", str(tmp_path / "c.json")]) == 0
+    text = capsys.readouterr().out
+    assert re.search(r"003\.jpg\s+partial, not used \(--allow-partial\)\s+85", text), text
+    assert re.search(r"008\.jpg\s+no board", text)
+    record = json.loads((tmp_path / "c.json").read_text())["images"][2]
+    assert record["found"] is False and record["partial"] is True
+    assert main(["calibrate", *photos, "--pattern", "11x8", "--square", "20mm", "-o", str(tmp_path / "w.json")]) == 0
+    text = capsys.readouterr().out
+    assert re.search(r"003\.jpg\s+partial board, 85 corners \(use --allow-partial\)", text), text
+    assert re.search(r"008\.jpg\s+no board found", text)
+    # with --allow-partial it is used
+    assert main(["detect", *photos, "--pattern", "11x8", "--allow-partial"]) == 0
+    assert re.search(r"003\.jpg\s+partial\s+85", capsys.readouterr().out)

@@ -497,10 +497,15 @@ def _background_start(api):
 def _detect(api, out: Output, files, pattern, allow_partial: bool, while_reading=None, images=None, sizes=None):
     """:func:`_detect_files`, where a pattern that fits none of the images
     (the only error the detection raises rather than returns) is a usage
-    error (exit 2): --pattern is what is wrong."""
+    error (exit 2): --pattern is what is wrong.
+
+    Partial boards are always looked for (a complete board is found alike
+    either way), so that without ``--allow-partial`` a photo showing only
+    part of the board is named as such (:func:`_classify`), not as one
+    without a board."""
     misfit = _exception(api, "InvalidInputError") or ()
     try:
-        return _detect_files(api, out, files, pattern, allow_partial, while_reading, images, sizes)
+        return _detect_files(api, out, files, pattern, True, while_reading, images, sizes)
     except misfit as exc:
         raise CliError(f"--pattern {pattern[0]}x{pattern[1]}: {exc}", EXIT_USAGE) from None
 
@@ -579,10 +584,20 @@ def _classify(api, files, results, allow_partial: bool):
         elif r is None:
             rejected.append((f, "no board found"))
         elif not getattr(r, "complete", True) and not allow_partial:
-            rejected.append((f, "partial board (use --allow-partial)"))
+            rejected.append((f, _partial_reason(r)))
         else:
             used.append((f, r))
     return used, rejected, unreadable
+
+
+def _partial(r, allow_partial: bool) -> bool:
+    """Whether ``r`` is a partial board that the command does not use."""
+    return r is not None and not isinstance(r, BaseException) and not getattr(r, "complete", True) \
+        and not allow_partial
+
+
+def _partial_reason(r) -> str:
+    return f"partial board, {len(r.corners)} corners (use --allow-partial)"
 
 
 def _object_points(ids, square: float):
@@ -595,7 +610,7 @@ def _object_points(ids, square: float):
 def _seen_pattern(api, files, results, pattern):
     """The pattern that up to three photos without a board show, in the
     orientation of ``pattern``, when it is another one; else None."""
-    missing = [f for f, r in zip(files, results) if r is None]
+    missing = [f for f, r in zip(files, results) if r is None or _partial(r, False)]  # (part of another pattern?)
     if not missing or not hasattr(api, "find_pattern"):
         return None
     images = []
@@ -936,6 +951,10 @@ def cmd_detect(args, out: Output) -> int:
     records = []
     misfit = _exception(api, "InvalidInputError") or ()
     for f, r in zip(files, results):
+        if _partial(r, args.allow_partial):
+            rows.append([f.name, "partial, not used (--allow-partial)", str(len(r.corners))])
+            records.append({"file": str(f), "found": False, "error": None, "partial": True})
+            continue
         if r is None or isinstance(r, BaseException):
             status = "too small" if isinstance(r, misfit) else "unreadable" if r is not None else "no board"
             rows.append([f.name, status, "0"])
@@ -965,7 +984,7 @@ def cmd_detect(args, out: Output) -> int:
         draw.mkdir(parents=True, exist_ok=True)
         _need(api, "read_image")
         for f, r, target in zip(files, results, drawn):
-            if r is None or isinstance(r, BaseException):
+            if r is None or isinstance(r, BaseException) or _partial(r, args.allow_partial):
                 continue
             _draw_detection(api.read_image(str(f)), r, target, force=args.force)
         out.info(f"drew {_count(len(used), 'image')} into {draw}/")
