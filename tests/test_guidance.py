@@ -15,6 +15,16 @@ def codes(cal):
     return [w.code for w in camcal.capture_guidance(cal, store=False)]
 
 
+def beyond_field_angle(found: dict) -> dict:
+    """``found`` (code -> message) without the fisheye field-angle finding and
+    a next-views hint that is only its."""
+    rest = {k: v for k, v in found.items() if k != "field_angle"}
+    if "field_angle" in found and rest.get("next_views", "").startswith("next views: put the board into the image "
+                                                                         "corners, out to") and ";" not in rest["next_views"]:
+        del rest["next_views"]
+    return rest
+
+
 @pytest.mark.parametrize("seed", [0, 1])
 def test_good_set_gives_no_warning(seed):
     obj, img, _ = good_set(seed=seed)
@@ -167,7 +177,7 @@ def test_double_sphere_near_xi_zero_is_the_unified_model_not_a_capture_problem(s
               "dist": np.array([0.0, 0.55]), "model": "double_sphere"}
     data = camcal.synth.correspondences(15, noise=0.1, seed=seed, camera=camera)
     cal = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"], model="double_sphere")
-    w = {x.code: x.message for x in camcal.capture_guidance(cal, store=False)}
+    w = beyond_field_angle({x.code: x.message for x in camcal.capture_guidance(cal, store=False)})
     assert list(w) == ["undetermined"] and "unified camera model" in w["undetermined"]
     assert "--model fisheye4" in w["undetermined"]
 
@@ -177,7 +187,39 @@ def test_a_well_determined_double_sphere_gets_no_warning():
               "dist": np.array([-0.25, 0.6]), "model": "double_sphere"}
     data = camcal.synth.correspondences(15, noise=0.1, seed=0, camera=camera)
     cal = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"], model="double_sphere")
-    assert codes(cal) == []  # its fx, fy, xi, alpha correlate by the model's nature, not the views'
+    # its fx, fy, xi, alpha correlate by the model's nature, not the views'; the
+    # random poses reach 62 degrees from the axis, the image corners are at 81
+    assert codes(cal) == ["field_angle", "next_views"]
+    assert "the corners reach 62 degrees from the optical axis, the image corners lie at 81" in \
+        capture_guidance_messages(cal)[0]
+
+
+def capture_guidance_messages(cal):
+    return [w.message for w in camcal.capture_guidance(cal, store=False)]
+
+
+def test_the_field_angle_finding_is_about_the_outer_angles_only():
+    # Random poses reach 50 of the image corners' 63 degrees: said. With
+    # corners out to 5 degrees of the image corners (a view there), not.
+    from camcal.guidance import _field_angles
+
+    camera = {"image_size": (800, 600), "K": np.array([[450.0, 0, 400], [0, 450, 300], [0, 0, 1]]),
+              "dist": np.array([0.02, -0.01, 0.001, 0.0]), "model": "fisheye4"}
+    data = camcal.synth.correspondences(15, noise=0.1, seed=0, camera=camera)
+    cal = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"], model="fisheye4")
+    seen, image = _field_angles(cal)
+    assert round(seen) == 50 and round(image) == 63
+    assert "field_angle" in codes(cal)
+    # pixels 5 degrees inside each image corner, as the corners of one more view
+    corner = np.array([[0.0, 0.0], [799.0, 0.0], [0.0, 599.0], [799.0, 599.0]])
+    rays = camcal.unproject_points(corner, cal.K, cal.dist, model="fisheye4", unit=True)
+    theta = np.arccos(rays[:, 2]) - np.radians(5.0)
+    inward = np.c_[np.sin(theta) * rays[:, 0] / np.hypot(rays[:, 0], rays[:, 1]),
+                   np.sin(theta) * rays[:, 1] / np.hypot(rays[:, 0], rays[:, 1]), np.cos(theta)]
+    reached = camcal.project_camera_points(inward, cal.K, cal.dist, model="fisheye4")
+    wide = dataclasses.replace(cal, image_points=list(cal.image_points) + [reached])
+    assert _field_angles(wide)[0] == pytest.approx(image - 5.0)
+    assert "field_angle" not in codes(wide)
 
 
 def test_a_principal_point_outside_the_image_is_said():

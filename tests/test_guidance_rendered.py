@@ -60,7 +60,10 @@ def test_double_sphere_at_xi_zero_points_to_the_unified_model(shared_data):
     cal = camcal.calibrate(obj, img, (1280, 960), model="double_sphere")
     w = {x.code: x.message for x in camcal.capture_guidance(cal, store=False)}
     assert abs(cal.dist[0]) < 1e-3 and "unified camera model" in w["undetermined"]
-    assert "next_views" not in w  # well covered: the model, not the capture, is the problem
+    # covered in the image, so the model, not the capture, is what the
+    # finding is about; the outer field angles (61 of 75 degrees) are not
+    assert "the corners reach 61 degrees" in w["field_angle"]
+    assert w["next_views"] == "next views: put the board into the image corners, out to 75 degrees from the axis"
     held = camcal.calibrate(obj, img, (1280, 960), model="double_sphere", fix={"xi": 0.0})
     assert all(np.isfinite(v) for v in held.std.values())
     assert not any("unified" in x.message for x in camcal.capture_guidance(held, store=False))  # held: said

@@ -58,8 +58,8 @@ from pathlib import PurePath
 
 import numpy as np
 
-from .calibration import MODEL_PARAMETERS, Calibration, require_calibration
-from .geometry import rodrigues
+from .calibration import FISHEYE_MODELS, MODEL_PARAMETERS, Calibration, require_calibration
+from .geometry import rodrigues, unproject_points
 from .uncertainty import covered_polygon, polygon_area
 
 __all__ = ["capture_guidance", "GuidanceWarning", "Warning", "observability", "MIN_TILT_DEG", "MIN_VIEWS",
@@ -100,6 +100,12 @@ MIN_CELL_SHARE = 0.01
 #: Two views whose board moves less than this between them (px RMS) are one
 #: pose taken twice.
 MAX_REPEAT_PX = 1.0
+
+#: A fisheye's corners must reach within this many degrees of the field
+#: angle of the image corners, else its distortion there is extrapolated
+#: (corners spread over the image in pixels can still miss the outer
+#: angles, where a fisheye's distortion changes fastest).
+MAX_FIELD_ANGLE_GAP_DEG = 10.0
 
 _CELL_NAMES = [["top-left", "top", "top-right"], ["left", "centre", "right"],
                ["bottom-left", "bottom", "bottom-right"]]
@@ -233,6 +239,27 @@ def _views_needed(c: Calibration) -> tuple[int, str]:
     return MIN_VIEWS.get(smallest, own), smallest
 
 
+def _field_angles(c: Calibration):
+    """For the fisheye models, ``(largest field angle of a corner, that of
+    the image corners)`` in degrees; None for the pinhole models or where
+    it cannot be told."""
+    if c.model not in FISHEYE_MODELS or not c.image_points:
+        return None
+    w, h = c.image_size
+    corners = np.array([[0.0, 0.0], [w - 1.0, 0.0], [0.0, h - 1.0], [w - 1.0, h - 1.0]])
+    pts = np.concatenate([np.asarray(p, dtype=np.float64).reshape(-1, 2) for p in c.image_points])
+
+    def angles(uv):
+        rays = unproject_points(uv, c.K, c.dist, model=c.model, unit=True)
+        z = rays[np.isfinite(rays).all(axis=1), 2]
+        return np.degrees(np.arccos(np.clip(z, -1.0, 1.0)))
+
+    seen, image = angles(pts), angles(corners)
+    if not (len(seen) and len(image) == 4):  # an image corner beyond the model: its edge is not the image's
+        return None
+    return float(seen.max()), float(image.max())
+
+
 def capture_guidance(calibration: Calibration, *, store: bool = True) -> list[GuidanceWarning]:
     """Plain-language warnings about what these views cannot determine, and
     a hint for the next views.
@@ -281,6 +308,13 @@ def capture_guidance(calibration: Calibration, *, store: bool = True) -> list[Gu
             "coverage",
             f"the corners cover {100 * frac:.0f} % of the image (convex hull of all corners){where}: distortion "
             "there is extrapolated, not measured"))
+    reach = _field_angles(c)
+    if reach is not None and reach[1] - reach[0] > MAX_FIELD_ANGLE_GAP_DEG:
+        out.append(GuidanceWarning(
+            "field_angle",
+            f"the corners reach {reach[0]:.0f} degrees from the optical axis, the image corners lie at "
+            f"{reach[1]:.0f}: the fisheye's distortion beyond {reach[0]:.0f} degrees is extrapolated, not "
+            "measured"))
     need, like = _views_needed(c)
     if n_views < need:
         what = f"model {c.model}" + (f" with its free terms (those of {like})" if like != c.model else "")
@@ -368,6 +402,8 @@ def capture_guidance(calibration: Calibration, *, store: bool = True) -> list[Gu
         hint = []
         if empty:
             hint.append(f"put the board in the {_join(empty)} of the image")
+        if reach is not None and reach[1] - reach[0] > MAX_FIELD_ANGLE_GAP_DEG:
+            hint.append(f"put the board into the image corners, out to {reach[1]:.0f} degrees from the axis")
         tx, ty = obs["tilt_x_deg"], obs["tilt_y_deg"]
         turns = []
         if n_views and np.count_nonzero(tx >= MIN_TILT_DEG) < MIN_TILTED_VIEWS:
