@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import html
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -364,6 +365,25 @@ def print_comparison(out, res: dict, name_a: str = "A", name_b: str = "B") -> No
     out.info(f"verdict: {res['verdict']}")
 
 
+def _plural(n: int, noun: str) -> str:
+    return f"{n} {noun}{'' if n == 1 else 's'}"
+
+
+def shared_photos(a, b) -> list[str]:
+    """The photos both calibrations used (their files as stored, resolved
+    where they exist), in the first's order."""
+    def key(f):
+        p = Path(str(f))
+        try:
+            return str(p.resolve()) if p.exists() else os.path.normpath(str(p))
+        except OSError:
+            return os.path.normpath(str(p))
+
+    files_a = [f for f in (a.meta or {}).get("files") or [] if f]
+    theirs = {key(f) for f in (b.meta or {}).get("files") or [] if f}
+    return [f for f in files_a if key(f) in theirs]
+
+
 def cmd_compare(args, out) -> int:
     """``camcal compare A B``: exit 0 when consistent (without
     uncertainties: when the projections are identical), 1 when not, 3 when
@@ -382,6 +402,12 @@ def cmd_compare(args, out) -> int:
     except InvalidInputError as exc:  # not comparable (image sizes): a files problem, not "inconsistent"
         raise CliError(f"{args.first} and {args.second} cannot be compared: {exc}", EXIT_INPUT) from None
     print_comparison(out, res, str(args.first), str(args.second))
+    shared = shared_photos(a, b)
+    if shared:
+        out.warn(f"{args.first} and {args.second} share {_plural(len(shared), 'photo')} (e.g. {Path(shared[0]).name}): "
+                 "the expected difference assumes independent photos, and the noise of shared ones cancels, so it "
+                 "is too large and a 'consistent' verdict is weaker than it says; the difference itself is that "
+                 "of the models or settings. Compare calibrations of different photos to test the noise")
     for name, c in ((args.first, a), (args.second, b)):
         und = undetermined(c)
         if und and res.get("noise_known", True):
