@@ -319,14 +319,16 @@ def capture_guidance(calibration: Calibration, *, store: bool = True) -> list[Gu
     if n_views < need:
         what = f"model {c.model}" + (f" with its free terms (those of {like})" if like != c.model else "")
         out.append(GuidanceWarning("few_views", f"{n_views} views for {what}, which needs at least {need}: add views"))
-    bad = []
+    bad, undetermined = [], []
     w, h = c.image_size
     scale = {"fx": abs(c.fx), "fy": abs(c.fy), "cx": float(w), "cy": float(h)}
     for name, s in (c.std or {}).items():
         if not math.isfinite(s):
-            bad.append(f"{name} (undetermined)")
+            undetermined.append(name)
         elif name in scale and s > MAX_RELATIVE_STD * scale[name]:
             bad.append(f"{name} (1 sigma {s:.3g} px)")
+    if undetermined:
+        bad.insert(0, f"{_join(undetermined)} (undetermined)")
     names, corr = obs["correlation_names"], obs["correlation"]
     pairs = _correlated_pairs(names, corr)
     xi = c.parameters().get("xi", 0.0) if c.model == "double_sphere" and "xi" in (c.std or {}) else None  # free
