@@ -278,6 +278,13 @@ def test_board_warns_about_tiny_squares_and_symmetric_patterns(tmp_path, capsys)
     assert "turned by 180 degrees" in err and "4x5 inner corners would be unambiguous" in err
     assert main(["board", "--pattern", "9x6", "--square", "25mm", "-o", str(tmp_path / "c.svg")]) == 0
     assert "warning" not in capsys.readouterr().err
+    # --dpi: for PNG only, and a resolution whose squares print as steps is said
+    assert main(["board", "--pattern", "9x6", "--square", "25mm", "--dpi", "600", "-o", str(tmp_path / "d.pdf")]) == 0
+    assert "--dpi applies to PNG output; PDF is drawn in vectors" in capsys.readouterr().err
+    assert main(["board", "--pattern", "9x6", "--square", "25mm", "--dpi", "20", "-o", str(tmp_path / "e.png")]) == 0
+    assert "a square is 20 pixels at --dpi 20" in capsys.readouterr().err
+    assert main(["board", "--pattern", "9x6", "--square", "25mm", "-o", str(tmp_path / "f.png")]) == 0
+    assert "warning" not in capsys.readouterr().err
 
 
 

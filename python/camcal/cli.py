@@ -46,6 +46,9 @@ OTHER_PHOTO_SUFFIXES = (".webp", ".heic", ".heif", ".gif", ".jp2", ".jxl", ".avi
 #: Below this square size (mm) ``camcal board`` warns: print quality and
 #: the working distance start to matter.
 MIN_PRINTED_SQUARE_MM = 5.0
+#: Below this many pixels a square (``camcal board`` PNG output) it warns:
+#: the squares' edges print as visible steps.
+MIN_SQUARE_PIXELS = 40
 #: The file ``camcal undistort`` writes beside the images: their camera.
 UNDISTORTED_CAMERA = "undistorted_camera.json"
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".tif", ".tiff", ".bmp")
@@ -1192,14 +1195,22 @@ def cmd_board(args, out: Output) -> int:
     _check_outputs([output], args.force)
     from . import board
 
+    png = output.suffix.lower() == ".png"
+    if args.dpi is not None and not png:
+        out.warn(f"--dpi applies to PNG output; {output.suffix.lower()[1:].upper()} is drawn in vectors at any "
+                 "resolution")
+    dpi = 300.0 if args.dpi is None else args.dpi
     try:
-        board.write_board(output, args.pattern, square * UNITS_MM[unit], page=args.page, dpi=args.dpi)
+        board.write_board(output, args.pattern, square * UNITS_MM[unit], page=args.page, dpi=dpi)
     except ValueError as exc:
         raise CliError(_in_flags(str(exc)), EXIT_USAGE) from exc
     c, r = args.pattern
     out.info(f"wrote {output}: {c}x{r} inner corners ({c + 1}x{r + 1} squares) of {square:g} {unit} on "
              f"{args.page}; print at 100 % scale and measure a square")
     mm = square * UNITS_MM[unit]
+    if png and mm / 25.4 * dpi < MIN_SQUARE_PIXELS:
+        out.warn(f"a square is {mm / 25.4 * dpi:.0f} pixels at --dpi {dpi:g}: its edges print as steps, which "
+                 f"move the corners; use --dpi 300 or more (or PDF/SVG output)")
     if mm < MIN_PRINTED_SQUARE_MM:
         out.warn(f"squares of {mm:g} mm are small for a printed target: toner spread and paper texture are a "
                  f"larger part of them, and the camera must be close; {MIN_PRINTED_SQUARE_MM:g} mm or more is safer")
@@ -1411,7 +1422,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--square", required=True, type=parse_square, metavar="SIZE", help="side of one square: 25mm")
     p.add_argument("--page", default="A4", choices=["A4", "letter"], help="paper size (default: A4; any case)",
                    type=lambda s: {"a4": "A4", "letter": "letter"}.get(s.strip().lower(), s))
-    p.add_argument("--dpi", type=float, default=300, help="resolution of PNG output (default: 300)")
+    p.add_argument("--dpi", type=float, default=None, help="resolution of PNG output (default: 300)")
     p.add_argument("-o", "--output", required=True, metavar="FILE", help="board.pdf, board.svg or board.png")
     p.set_defaults(func=cmd_board)
 
