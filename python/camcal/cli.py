@@ -593,6 +593,15 @@ def _classify(api, files, results, allow_partial: bool):
     return used, rejected, unreadable
 
 
+def _without_path(reason: str, f) -> str:
+    """``reason`` without the file's name where it repeats it (an image
+    error's message starts with the path; the table's first column has it)."""
+    for name in (str(f), Path(f).name):
+        if reason.startswith(f"unreadable: {name}: "):
+            return "unreadable: " + reason[len(f"unreadable: {name}: "):]
+    return reason
+
+
 def _partial(r, allow_partial: bool) -> bool:
     """Whether ``r`` is a partial board that the command does not use."""
     return r is not None and not isinstance(r, BaseException) and not getattr(r, "complete", True) \
@@ -909,7 +918,7 @@ def _print_summary(out: Output, calib, used, rejected, unit: str) -> None:
     if rejected:
         out.info()
         out.table(f"{_count(len(rejected), 'image')} rejected", ["file", "reason"],
-                  [[Path(f).name, reason] for f, reason in rejected])
+                  [[Path(f).name, _without_path(reason, f)] for f, reason in rejected])
 
 
 def _print_warnings(out: Output, calib, rejected) -> None:
