@@ -720,7 +720,7 @@ def test_a_partial_board_is_named_not_called_missing(tmp_path, capsys):
     capsys.readouterr()
     assert main(["detect", *photos, "--pattern", "11x8", "-o", str(tmp_path / "c.json")]) == 0
     text = capsys.readouterr().out
-    assert re.search(r"003\.jpg\s+partial, not used \(--allow-partial\)\s+85", text), text
+    assert re.search(r"003\.jpg\s+not used: partial board, 85 corners \(use --allow-partial\)\s+85", text), text
     assert re.search(r"008\.jpg\s+no board", text)
     record = json.loads((tmp_path / "c.json").read_text())["images"][2]
     assert record["found"] is False and record["partial"] is True
@@ -731,3 +731,9 @@ def test_a_partial_board_is_named_not_called_missing(tmp_path, capsys):
     # with --allow-partial it is used
     assert main(["detect", *photos, "--pattern", "11x8", "--allow-partial"]) == 0
     assert re.search(r"003\.jpg\s+partial\s+85", capsys.readouterr().out)
+    # a whole grid of another size: perhaps --pattern, not a partial view
+    sony = sorted(needs_data("boofcv_sony_chess").glob("*.jpg"))[:3]
+    assert main(["detect", *map(str, sony), "--pattern", "5x6"]) == 1
+    captured = capsys.readouterr()
+    assert "a whole 4x6 grid of corners, not 5x6 (--pattern 4x6?" in captured.out
+    assert "try --pattern 4x6" in captured.err

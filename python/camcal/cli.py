@@ -502,15 +502,26 @@ def _detect(api, out: Output, files, pattern, allow_partial: bool, while_reading
     (the only error the detection raises rather than returns) is a usage
     error (exit 2): --pattern is what is wrong.
 
-    Partial boards are always looked for (a complete board is found alike
-    either way), so that without ``--allow-partial`` a photo showing only
-    part of the board is named as such (:func:`_classify`), not as one
-    without a board."""
+    Without ``allow_partial``, the photos without a board are searched
+    again for part of one, so that a photo showing only part of the board
+    is named as such (:func:`_classify`), not as one without a board. (Not
+    in one pass: looking for partial boards can find part of a board that
+    the complete-board search finds whole.)"""
     misfit = _exception(api, "InvalidInputError") or ()
     try:
-        return _detect_files(api, out, files, pattern, True, while_reading, images, sizes)
+        results = _detect_files(api, out, files, pattern, allow_partial, while_reading, images, sizes)
     except misfit as exc:
         raise CliError(f"--pattern {pattern[0]}x{pattern[1]}: {exc}", EXIT_USAGE) from None
+    missing = [i for i, r in enumerate(results) if r is None]
+    if missing and not allow_partial and hasattr(api, "detect_chessboard_files"):
+        try:
+            again = api.detect_chessboard_files([str(files[i]) for i in missing], pattern, allow_partial=True)
+        except Exception:  # noqa: BLE001 - a better reason only; "no board found" stands
+            again = []
+        for i, r in zip(missing, again):
+            if r is not None and not isinstance(r, BaseException) and not getattr(r, "complete", True):
+                results[i] = r  # named as partial, not used
+    return results
 
 
 def _detect_files(api, out: Output, files, pattern, allow_partial: bool, while_reading=None, images=None,
@@ -574,7 +585,7 @@ def _calibrate_imports(report: bool = False):
         from . import report as _report  # noqa: F401
 
 
-def _classify(api, files, results, allow_partial: bool):
+def _classify(api, files, results, allow_partial: bool, pattern=(0, 0)):
     """(used [(file, detection)], rejected [(file, reason)], unreadable count)."""
     used, rejected, unreadable = [], [], 0
     misfit = _exception(api, "InvalidInputError") or ()
@@ -587,7 +598,7 @@ def _classify(api, files, results, allow_partial: bool):
         elif r is None:
             rejected.append((f, "no board found"))
         elif not getattr(r, "complete", True) and not allow_partial:
-            rejected.append((f, _partial_reason(r)))
+            rejected.append((f, _partial_reason(r, pattern)))
         else:
             used.append((f, r))
     return used, rejected, unreadable
@@ -608,7 +619,18 @@ def _partial(r, allow_partial: bool) -> bool:
         and not allow_partial
 
 
-def _partial_reason(r) -> str:
+def _partial_reason(r, pattern) -> str:
+    """Why a partial board is not used: part of the board (--allow-partial
+    uses it), or, where its corners form a whole grid of another size, perhaps
+    a --pattern too large."""
+    import numpy as np
+
+    ids = np.asarray(r.ids, dtype=int).reshape(-1, 2)
+    span = ids.max(axis=0) - ids.min(axis=0) + 1 if len(ids) else np.zeros(2, int)
+    if len(ids) and len(ids) == int(span[0] * span[1]):
+        c, rr = (int(v) for v in span)
+        return (f"a whole {c}x{rr} grid of corners, not {pattern[0]}x{pattern[1]} (--pattern {c}x{rr}? if the "
+                "board is partly out of view, --allow-partial)")
     return f"partial board, {len(r.corners)} corners (use --allow-partial)"
 
 
@@ -619,10 +641,10 @@ def _object_points(ids, square: float):
     return np.c_[ids[:, 0] * square, ids[:, 1] * square, np.zeros(len(ids))]
 
 
-def _seen_pattern(api, files, results, pattern):
+def _seen_pattern(api, files, results, pattern, allow_partial: bool = False):
     """The pattern that up to three photos without a board show, in the
     orientation of ``pattern``, when it is another one; else None."""
-    missing = [f for f, r in zip(files, results) if r is None or _partial(r, False)]  # (part of another pattern?)
+    missing = [f for f, r in zip(files, results) if r is None or _partial(r, allow_partial)]  # (another pattern?)
     if not missing or not hasattr(api, "find_pattern"):
         return None
     images = []
@@ -796,7 +818,7 @@ def cmd_calibrate(args, out: Output) -> int:
                       while_reading=lambda: _calibrate_imports(report=report_path is not None), images=kept_images,
                       sizes=sizes)
     _need(api, "calibrate")
-    used, rejected, unreadable = _classify(api, files, results, args.allow_partial)
+    used, rejected, unreadable = _classify(api, files, results, args.allow_partial, args.pattern)
     for f, reason in rejected:
         if reason.startswith("unreadable"):
             out.warn(f"skipping {reason[len('unreadable: '):]}")
@@ -819,7 +841,8 @@ def cmd_calibrate(args, out: Output) -> int:
         raise CliError(f"the board was found in {len(used)} photos of {w}x{h} and {len(odd)} of other sizes; need at "
                        f"least {MIN_VIEWS} of one size: calibrate one camera setting at a time", EXIT_INPUT)
     if len(used) < MIN_VIEWS:
-        raise _too_few(len(used), len(files), args.pattern, _seen_pattern(api, files, results, args.pattern))
+        raise _too_few(len(used), len(files), args.pattern, _seen_pattern(api, files, results, args.pattern,
+                                                                         args.allow_partial))
 
     images = None
     size = getattr(used[0][1], "image_size", None)
@@ -958,13 +981,13 @@ def cmd_detect(args, out: Output) -> int:
     api = _api()
     _need(api, "detect_chessboard_files")
     results = _detect(api, out, files, args.pattern, args.allow_partial)
-    used, rejected, unreadable = _classify(api, files, results, args.allow_partial)
+    used, rejected, unreadable = _classify(api, files, results, args.allow_partial, args.pattern)
     rows = []
     records = []
     misfit = _exception(api, "InvalidInputError") or ()
     for f, r in zip(files, results):
         if _partial(r, args.allow_partial):
-            rows.append([f.name, "partial, not used (--allow-partial)", str(len(r.corners))])
+            rows.append([f.name, "not used: " + _partial_reason(r, args.pattern), str(len(r.corners))])
             records.append({"file": str(f), "found": False, "error": None, "partial": True})
             continue
         if r is None or isinstance(r, BaseException):
@@ -982,7 +1005,7 @@ def cmd_detect(args, out: Output) -> int:
             out.warn(f"skipping {reason[len('unreadable: '):]}")
     out.table(f"{args.pattern[0]}x{args.pattern[1]} chessboard: found in {len(used)} of {len(files)} images",
               ["file", "board", "corners"], rows, "llr")
-    seen = None if used else _seen_pattern(api, files, results, args.pattern)
+    seen = None if used else _seen_pattern(api, files, results, args.pattern, args.allow_partial)
     if seen is not None:
         out.warn(f"the photos show a board of {seen[0]}x{seen[1]} inner corners, not "
                  f"{args.pattern[0]}x{args.pattern[1]}: try --pattern {seen[0]}x{seen[1]}")
