@@ -737,3 +737,25 @@ def test_a_partial_board_is_named_not_called_missing(tmp_path, capsys):
     captured = capsys.readouterr()
     assert "a whole 4x6 grid of corners, not 5x6 (--pattern 4x6?" in captured.out
     assert "try --pattern 4x6" in captured.err
+
+
+@needs_pipeline
+def test_a_complete_board_that_a_partial_search_would_cut_is_used(tmp_path, capsys):
+    # A shadow over the right 70 % of the board (contrast 0.18): the complete
+    # search finds all 48 corners, a search allowing partial boards stops at
+    # 38. The command names partial boards by searching again only the photos
+    # without a board, so this one is used whole.
+    photo = needs_data("gopro_wide") / "GOPR0041.jpg"
+    img = camcal.read_image(photo).astype(float)
+    corners = camcal.detect_chessboard(img.astype(np.uint8), (8, 6)).corners
+    x0, x1 = corners[:, 0].min(), corners[:, 0].max()
+    dim = np.arange(img.shape[1]) > x0 + 0.3 * (x1 - x0)
+    mean = img[:, dim].mean()
+    img[:, dim] = mean + 0.18 * (img[:, dim] - mean)
+    shadow = np.clip(img, 0, 255).astype(np.uint8)
+    if camcal.detect_chessboard(shadow, (8, 6)) is None:
+        pytest.skip("the detector no longer finds this board whole")
+    camcal.board.write_png(tmp_path / "shadow.png", shadow)
+    capsys.readouterr()
+    assert main(["detect", str(tmp_path / "shadow.png"), "--pattern", "8x6"]) == 0
+    assert re.search(r"shadow\.png\s+complete\s+48", capsys.readouterr().out)
