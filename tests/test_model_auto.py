@@ -201,6 +201,11 @@ def test_a_model_the_output_cannot_hold_still_sets_the_mark(monkeypatch):
     assert not next(r for r in table if r["model"] == "thin_prism12")["chosen"]
     with pytest.raises(camcal.InvalidInputError, match="allowed"):
         select_model([], [], (1280, 960), candidates=list(fits), allowed=["double_sphere"])
+    # Only a model the output cannot hold passes: the choice says so.
+    fits["thin_prism12"] = (16, 0.4056, 1.0, 0.9)
+    best, table = select_model([], [], (1280, 960), candidates=list(fits), allowed=ros)
+    assert best != "thin_prism12"
+    assert "(no allowed model passed; the simplest close to the best)" in next(r["note"] for r in table if r["chosen"])
 
 
 def test_select_model_uses_the_given_fit():

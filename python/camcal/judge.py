@@ -13,6 +13,7 @@ from __future__ import annotations
 import html
 import math
 import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -185,11 +186,13 @@ def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None):
     hint = (meta.get("outliers") or {}).get("hint")
     if hint and selection is None:  # auto has compared the models already
         meta["warnings"] = list(meta.get("warnings") or []) + [hint]
-    if selection is not None and not any(r.get("passes") for r in selection):
+    if selection is not None and not any(r.get("passes") and "not chosen" not in r.get("note", "")
+                                         for r in selection):
         chosen = next(r for r in selection if r.get("chosen"))
-        why = chosen["note"].split(" (no model passed")[0]
+        why = re.split(r" \(no (allowed )?model passed", chosen["note"])[0]
+        which = "no model the output file can hold" if any(r.get("passes") for r in selection) else "no candidate model"
         meta["warnings"] = list(meta.get("warnings") or []) + [
-            f"no candidate model passed the model comparison: {chosen['model']}, the simplest close to the best, "
+            f"{which} passed the model comparison: {chosen['model']}, the simplest close to the best, "
             f"is used ({why}); it does not fit these corners to their noise either, so its standard deviations "
             "are too small (see the model comparison)"]
     dropped = _dropped_views_warning((meta.get("outliers") or {}).get("dropped_views") or [], len(img), names)

@@ -184,7 +184,10 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
                 best = r
     else:
         scored = [r for r in table if r["calibration"] is not None]
-        if not any(r["model"] in allowed for r in scored):
+        if not any(r["model"] in allowed for r in scored) and scored:
+            raise InvalidInputError(f"none of the allowed models ({', '.join(m for m in candidates if m in allowed)}) "
+                                    "could be calibrated; only " + ", ".join(r["model"] for r in scored) + " could")
+        if not scored:
             # (both are ValueErrors, as this error was before it had a kind)
             kind = DegenerateError if any(isinstance(e, DegenerateError) for e in errors.values()) else InvalidInputError
             groups = {}  # the same failure (numbers aside) is said once, for all its models
@@ -218,7 +221,9 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
         mine = [r for r in pool if r["model"] in allowed] or [r for r in scored if r["model"] in allowed]
         near = [r for r in mine if score(r) <= FALLBACK_SCORE * score(least) and rms(r) <= FALLBACK_RMS * rms(least)]
         best = min(near, key=lambda r: (r["parameters"], score(r))) if near else least_of(mine)
-        best["note"] += " (no model passed; the simplest close to the best)"
+        others = any(r["passes"] for r in table if r["model"] not in allowed)
+        best["note"] += (" (no allowed model passed; the simplest close to the best)" if others
+                         else " (no model passed; the simplest close to the best)")
     best["chosen"] = True
     if passing:
         best["note"] = "chosen: the simplest adequate model" + (
