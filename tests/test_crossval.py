@@ -88,14 +88,20 @@ def test_cli_compare(tmp_path, capsys):
     io.save(camcal.calibrate(obj, img, SIZE, model="none"), tmp_path / "c.json")
     assert cli.main(["compare", str(tmp_path / "a.json"), str(tmp_path / "c.json")]) == 1
     assert "too simple" in capsys.readouterr().out
-    # Photos both used (the files the CLI stores): the comparison says its
-    # noise test is weaker; calibrations of different photos do not share any.
+    # Photos both used (the same corners): the comparison says its noise test
+    # is weaker; calibrations of different photos share none, even where the
+    # file names repeat (left/img1.jpg and right/img1.jpg).
     io.save(camcal.calibrate(obj, img, SIZE, model="brown5"), tmp_path / "d.json")
     for name, views in (("a.json", range(0, len(obj), 2)), ("b.json", range(1, len(obj), 2)),
                         ("d.json", range(len(obj)))):
         cal = io.load(tmp_path / name)
         cal.meta["files"] = [str(tmp_path / f"p{i:02d}.jpg") for i in views]
         cal.save(tmp_path / name, force=True)
+    assert cli.main(["compare", str(tmp_path / "a.json"), str(tmp_path / "b.json")]) == 0
+    assert "share" not in capsys.readouterr().err
+    cal = io.load(tmp_path / "b.json")
+    cal.meta["files"] = [str(tmp_path / f"p{i:02d}.jpg") for i in range(0, len(obj), 2)][:len(cal.rvecs)]
+    cal.save(tmp_path / "b.json", force=True)  # a's names, other photos
     assert cli.main(["compare", str(tmp_path / "a.json"), str(tmp_path / "b.json")]) == 0
     assert "share" not in capsys.readouterr().err
     cli.main(["compare", str(tmp_path / "d.json"), str(tmp_path / "b.json")])

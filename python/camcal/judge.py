@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import html
 import math
-import os
 import re
 from pathlib import Path
 
@@ -373,18 +372,18 @@ def _plural(n: int, noun: str) -> str:
 
 
 def shared_photos(a, b) -> list[str]:
-    """The photos both calibrations used (their files as stored, resolved
-    where they exist), in the first's order."""
-    def key(f):
-        p = Path(str(f))
-        try:
-            return str(p.resolve()) if p.exists() else os.path.normpath(str(p))
-        except OSError:
-            return os.path.normpath(str(p))
-
-    files_a = [f for f in (a.meta or {}).get("files") or [] if f]
-    theirs = {key(f) for f in (b.meta or {}).get("files") or [] if f}
-    return [f for f in files_a if key(f) in theirs]
+    """The views of ``a`` that are photos ``b`` used too, named by their
+    file (else "view N"): a view at least half of whose corners are, to the
+    last digit, corners of ``b`` (the same photo and detector give the same
+    corners; two photos never do; file names can repeat across folders)."""
+    theirs = {tuple(p) for v in b.image_points for p in np.asarray(v, dtype=float).reshape(-1, 2)}
+    files = list((a.meta or {}).get("files") or [])
+    shared = []
+    for i, v in enumerate(a.image_points):
+        pts = np.asarray(v, dtype=float).reshape(-1, 2)
+        if len(pts) and 2 * sum(tuple(p) in theirs for p in pts) >= len(pts):
+            shared.append(str(files[i]) if i < len(files) and files[i] else f"view {i + 1}")
+    return shared
 
 
 def cmd_compare(args, out) -> int:
