@@ -208,6 +208,36 @@ def test_a_model_the_output_cannot_hold_still_sets_the_mark(monkeypatch):
     assert "(no allowed model passed; the simplest close to the best)" in next(r["note"] for r in table if r["chosen"])
 
 
+def test_a_model_that_folds_back_inside_the_image_is_chosen_last(monkeypatch):
+    """wide_11x8: radial3 and brown5 fold back over 79 % of the image border,
+    fisheye4 not: among fits alike, the one valid over the whole image."""
+    from types import SimpleNamespace
+
+    import camcal.calib
+    import camcal.select as sel
+
+    #           params  rms    structure, cv ratio, fold
+    fits = {"radial3": (7, 0.0578, 1.0, 0.28, 0.79), "fisheye4": (8, 0.0572, 1.0, 0.26, 0.0)}
+
+    def fake_cal(model):
+        return SimpleNamespace(free_parameters=[f"p{k}" for k in range(fits[model][0])], rms=fits[model][1],
+                               sigma=0.05, std={"fx": 1.0}, model=model)
+
+    monkeypatch.setattr(camcal.calib, "calibrate", lambda o, i, s, model, **kw: fake_cal(model))
+    monkeypatch.setattr(sel, "residual_structure", lambda c: {"ratio": fits[c.model][2], "limit": 1.25})
+    monkeypatch.setattr(sel, "cross_validate", lambda o, i, s, model, **kw: {
+        "median_ratio": fits[model][3], "median_diff": 0.01, "joint_ratio": 1.0, "joint_limit": 2.0})
+    monkeypatch.setattr(sel, "_folds", lambda c: fits[c.model][4])
+    best, table = select_model([], [], (1280, 960), candidates=list(fits))
+    assert best == "fisheye4"  # both pass; radial3 has fewer parameters but folds
+    assert "folds back over 79 % of the image border" in table[0]["note"]
+    for m in fits:  # both fail: the same preference among the near-best
+        fits[m] = fits[m][:2] + (2.0,) + fits[m][3:]
+    assert select_model([], [], (1280, 960), candidates=list(fits))[0] == "fisheye4"
+    fits["fisheye4"] = fits["fisheye4"][:4] + (0.1,)  # both fold: the simplest
+    assert select_model([], [], (1280, 960), candidates=list(fits))[0] == "radial3"
+
+
 def test_select_model_uses_the_given_fit():
     """select_model judges the fit it is given (the CLI's final fit)."""
     obj, img, _ = good_set(noise=0.2, seed=0)

@@ -1178,10 +1178,10 @@ def _not_the_input_folder(folder: Path, files, option: str, what: str) -> None:
 
 
 def _border_beyond_model(api, calib) -> float:
-    """:func:`camcal.judge.border_beyond_model`, where the API has it."""
+    """:func:`camcal.undistort.border_beyond_model`, where the API has it."""
     if not hasattr(api, "unproject_points"):
         return 0.0
-    from .judge import border_beyond_model
+    from .undistort import border_beyond_model
 
     return border_beyond_model(calib)
 

@@ -271,34 +271,23 @@ def _held_intrinsics_warning(api, calib, size, kw, *, rejected: bool = True) -> 
             f"check {'the value' if one else 'the values'}, or leave {it} free ({' and '.join(remedy)})")
 
 
-def border_beyond_model(calib) -> float:
-    """The fraction of the image border (every 4 pixels) that the lens
-    model does not describe (its distortion has folded back there: no ray)."""
-    from .geometry import unproject_points
-
-    w, h = calib.image_size
-    xs, ys = np.arange(0.0, w, 4.0), np.arange(0.0, h, 4.0)
-    border = np.concatenate([np.c_[xs, np.zeros_like(xs)], np.c_[xs, np.full_like(xs, h - 1.0)],
-                             np.c_[np.zeros_like(ys), ys], np.c_[np.full_like(ys, w - 1.0), ys]])
-    rays = unproject_points(border, calib.K, calib.dist, model=calib.model, unit=True)
-    return float(np.mean(~np.isfinite(rays).all(axis=1)))
-
-
 def _fold_warning(calib) -> str:
     """A warning when the lens model stops being valid inside the image (a
     pinhole polynomial that folds back before the corners): projections,
     undistortion and rays there are not the lens's."""
+    from .undistort import border_beyond_model
+
     try:
         beyond = border_beyond_model(calib)
     except Exception:  # never fail a calibration for its judgement
         return ""
     if beyond <= 0:
         return ""
-    better = "" if calib.model in FISHEYE_MODELS else " (or --model fisheye4 for a wide lens)"
+    better = "" if calib.model in FISHEYE_MODELS else "; for a wide lens, try --model fisheye4"
     return (f"the {calib.model} model stops being valid inside the image: its distortion folds back over "
-            f"{100 * beyond:.0f} % of the image border, so rays, undistortion and projections there are not "
-            f"this lens's (camcal undistort cuts the view to the part it describes); corners nearer the image "
-            f"corners{better} describe the lens there")
+            f"{max(1, round(100 * beyond))} % of the image border, so rays, undistortion and projections there "
+            f"are not this lens's (camcal undistort cuts the view to the part it describes); views with corners "
+            f"nearer the image corners fit the lens out there{better}")
 
 
 def _misfit_warning(calib, *, auto: bool) -> str:

@@ -133,7 +133,7 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
     for model in candidates:  # a loop over models
         row = {"model": model, "parameters": math.nan, "rms": math.nan, "sigma": math.nan, "cv_ratio": math.nan,
                "cv_diff": math.nan, "cv_joint": math.nan, "cv_joint_limit": math.nan, "structure": math.nan, "undetermined": [], "passes": False, "chosen": False,
-               "note": "", "calibration": None}
+               "note": "", "calibration": None, "folds": 0.0}
         try:
             if fit is None:
                 cal = calibrate(object_points, image_points, image_size, model=model, **kw)
@@ -142,7 +142,7 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
             rs = residual_structure(cal)
             row.update(calibration=cal, parameters=len(cal.free_parameters), rms=cal.rms, sigma=cal.sigma,
                        undetermined=[n for n, s in cal.std.items() if not math.isfinite(s)],
-                       structure=rs["ratio"], structure_limit=rs["limit"])
+                       structure=rs["ratio"], structure_limit=rs["limit"], folds=_folds(cal))
             try:
                 cv = cross_validate(object_points, image_points, image_size, model=model, **kw)
                 row.update(cv_ratio=cv["median_ratio"], cv_diff=cv["median_diff"], cv_joint=cv["joint_ratio"],
@@ -170,6 +170,8 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
                 problems.append("undetermined: " + ", ".join(row["undetermined"]))
             row["passes"] = not problems
             row["note"] = "; ".join(problems) if problems else "adequate"
+            if row["folds"] > 0:
+                row["note"] += f"; folds back over {max(1, round(100 * row['folds']))} % of the image border"
             if "cv_error" in row:
                 row["note"] += f" (no cross-validation: {row['cv_error']})"
         if model not in allowed:
@@ -177,6 +179,7 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
         table.append(row)
     passing = sorted((r for r in table if r["passes"] and r["model"] in allowed),
                      key=lambda r: (r["parameters"], r["rms"]))
+    passing = [r for r in passing if not r["folds"]] or passing  # a model valid over the whole image first
     if passing:
         best = passing[0]
         for r in passing[1:]:  # a richer model that halves a cross-validation ratio above 1 wins
@@ -220,6 +223,7 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
         least = least_of(pool)
         mine = [r for r in pool if r["model"] in allowed] or [r for r in scored if r["model"] in allowed]
         near = [r for r in mine if score(r) <= FALLBACK_SCORE * score(least) and rms(r) <= FALLBACK_RMS * rms(least)]
+        near = [r for r in near if not r["folds"]] or near  # a model valid over the whole image first
         best = min(near, key=lambda r: (r["parameters"], score(r))) if near else least_of(mine)
         others = any(r["passes"] for r in table if r["model"] not in allowed)
         best["note"] += (" (no allowed model passed; the simplest close to the best)" if others
@@ -229,6 +233,17 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
         best["note"] = "chosen: the simplest adequate model" + (
             " (no cross-validation: too few views)" if "cv_error" in best else "")
     return best["model"], table
+
+
+def _folds(cal) -> float:
+    """:func:`camcal.undistort.border_beyond_model` of a candidate's fit (0
+    where it cannot be told)."""
+    from .undistort import border_beyond_model
+
+    try:
+        return border_beyond_model(cal)
+    except Exception:  # noqa: BLE001 - a preference only
+        return 0.0
 
 
 def format_table(table) -> tuple[list[str], list[list[str]]]:

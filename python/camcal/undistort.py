@@ -227,3 +227,18 @@ def read_image_native(path):
     ((48, 64, 3), dtype('uint16'), 4000)
     """
     return _camcal.read_image_native(path_text(path))
+
+
+def border_beyond_model(calibration) -> float:
+    """The fraction of the image border (every 4 pixels) that the lens
+    model does not describe: where its distortion has folded back, no ray
+    (:func:`camcal.unproject_points` gives NaN)."""
+    from .geometry import unproject_points
+
+    c = calibration
+    w, h = c.image_size
+    xs, ys = np.arange(0.0, w, 4.0), np.arange(0.0, h, 4.0)
+    border = np.concatenate([np.c_[xs, np.zeros_like(xs)], np.c_[xs, np.full_like(xs, h - 1.0)],
+                             np.c_[np.zeros_like(ys), ys], np.c_[np.full_like(ys, w - 1.0), ys]])
+    rays = unproject_points(border, c.K, c.dist, model=c.model, unit=True)
+    return float(np.mean(~np.isfinite(rays).all(axis=1)))
