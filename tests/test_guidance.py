@@ -182,7 +182,7 @@ def test_double_sphere_near_xi_zero_is_the_unified_model_not_a_capture_problem(s
     assert "--model fisheye4" in w["undetermined"]
 
 
-def test_a_well_determined_double_sphere_gets_no_warning():
+def test_a_well_determined_double_sphere_gets_only_the_field_angle_finding():
     camera = {"image_size": (1280, 960), "K": np.array([[450.0, 0, 640], [0, 450, 480], [0, 0, 1]]),
               "dist": np.array([-0.25, 0.6]), "model": "double_sphere"}
     data = camcal.synth.correspondences(15, noise=0.1, seed=0, camera=camera)

@@ -11,6 +11,10 @@ failures and says, in plain words, what is wrong and what to do:
     The corners do not reach parts of the image (the cells of a 3 x 3 grid
     with (almost) no corners are named, :data:`MIN_CELL_CORNERS`; the covered area is the convex hull of all
     corners): distortion there is extrapolated.
+``field_angle``
+    Fisheye models: the corners stop more than
+    :data:`MAX_FIELD_ANGLE_GAP_DEG` short of the field angle of the image
+    corners, where a fisheye's distortion changes fastest: extrapolated.
 ``few_views``
     Fewer views than the model needs (:data:`MIN_VIEWS`; with lens terms
     held, a pinhole model counts as the smallest one holding its free terms).
@@ -114,7 +118,7 @@ _CORE = ("fx", "fy", "cx", "cy", "skew")
 
 @dataclass(frozen=True)
 class GuidanceWarning:
-    """One finding: ``code`` (``tilt``, ``coverage``, ``few_views``,
+    """One finding: ``code`` (``tilt``, ``coverage``, ``field_angle``, ``few_views``,
     ``undetermined``, ``weak_term``, ``principal_point``, ``repeated``, ``correlated``, ``next_views``) and a
     plain-language
     ``message``, as :func:`capture_guidance` returns them.

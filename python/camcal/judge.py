@@ -356,10 +356,6 @@ def print_comparison(out, res: dict, name_a: str = "A", name_b: str = "B") -> No
     out.info(f"verdict: {res['verdict']}")
 
 
-def _plural(n: int, noun: str) -> str:
-    return f"{n} {noun}{'' if n == 1 else 's'}"
-
-
 def shared_photos(a, b) -> list[str]:
     """The views of ``a`` that are photos ``b`` used too, named by their
     file (else "view N"): a view at least half of whose corners are, to the
@@ -382,7 +378,7 @@ def cmd_compare(args, out) -> int:
     from . import io
     from .crossval import compare
 
-    from .cli import EXIT_INPUT, CliError
+    from .cli import EXIT_INPUT, CliError, _count
     from .errors import InvalidInputError
 
     with out.warnings_shown():
@@ -395,7 +391,7 @@ def cmd_compare(args, out) -> int:
     print_comparison(out, res, str(args.first), str(args.second))
     shared = shared_photos(a, b)
     if shared:
-        out.warn(f"{args.first} and {args.second} share {_plural(len(shared), 'photo')} (e.g. {Path(shared[0]).name}): "
+        out.warn(f"{args.first} and {args.second} share {_count(len(shared), 'photo')} (e.g. {Path(shared[0]).name}): "
                  "the expected difference assumes independent photos, and the noise of shared ones cancels, so it "
                  "is too large and a 'consistent' verdict is weaker than it says; the difference itself is that "
                  "of the models or settings. Compare calibrations of different photos to test the noise")

@@ -49,14 +49,14 @@ GREEN = "#059669"
 RED = "#dc2626"
 VIEW_CMAP = "viridis"
 
+#: A view's RMS below this is never flagged as "well above the rest" (px).
+HIGH_VIEW_RMS_PX = 0.1
+
 
 # --------------------------------------------------------------------------
 # camera model in numpy (OpenCV order), for the plots
 # --------------------------------------------------------------------------
 
-
-#: A view's RMS below this is never flagged as "well above the rest" (px).
-HIGH_VIEW_RMS_PX = 0.1
 
 def rodrigues(rvec) -> np.ndarray:
     """Rotation matrix of a Rodrigues vector:
