@@ -92,7 +92,10 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
         ``table``: one dict per candidate, ``model``, ``parameters`` (free
         intrinsics), ``rms``, ``sigma``, ``cv_ratio``, ``cv_diff`` (median
         px), ``cv_joint`` and ``cv_joint_limit`` (the whitened test of
-        :func:`camcal.compare`), ``structure``, ``undetermined`` (names), ``passes``,
+        :func:`camcal.compare`), ``structure``, ``undetermined`` (names),
+        ``folds`` (the share of the image border the fit folds back over,
+        :func:`camcal.undistort.border_beyond_model`; a folding fit is
+        chosen only when the alternatives fold too), ``passes``,
         ``chosen``, ``note`` (why not, or the error); plus ``calibration``
         (the full-data fit, or None) and ``cv_error`` when the
         cross-validation was impossible (fewer than 6 views: the model is then
