@@ -157,3 +157,13 @@ def test_removed_corners_are_marked_on_their_view(tmp_path):
     text = write_report(cal, tmp_path / "r.html").read_text()
     assert "Red crosses: corners removed as outliers." in text
     assert text.count(" removed</span>") == 1 and "53 pts · 1 removed" in text
+
+
+def test_a_small_rms_of_a_model_that_does_not_fit_is_not_shown_as_good(tmp_path):
+    from camcal.judge import MISFIT_PREFIX
+
+    c = fake_calibration(n_views=3)
+    assert '<span class="good">' in write_report(c, tmp_path / "a.html", sections=[SECTIONS[0]]).read_text()
+    c.meta = dict(c.meta or {}, warnings=[f"{MISFIT_PREFIX} 6.3 times their noise (...)"])
+    text = write_report(c, tmp_path / "b.html", sections=[SECTIONS[0]]).read_text()
+    assert '<span class="warn">' in text and "the residuals have a pattern (see Warnings)" in text

@@ -126,6 +126,11 @@ def _dropped_views_warning(dropped, n_views: int, names=None) -> str:
             "own; otherwise look at them (camcal detect --draw: blur, a moved or bent board)")
 
 
+#: How the residual-structure warning (:func:`_misfit_warning`) begins; the
+#: report does not show the RMS as good with it.
+MISFIT_PREFIX = "the residuals have a pattern"
+
+
 #: Names of the output formats in messages.
 _FORMAT_NAMES = {"camcal": "camcal JSON", "opencv": "OpenCV", "ros": "ROS camera_info"}
 
@@ -307,7 +312,7 @@ def _misfit_warning(calib, *, auto: bool) -> str:
     d = 1  # digits of the ratio: as many as show it above the limit
     while d < 6 and float(f"{ratio:.{d}f}") <= float(f"{limit:.{max(2, d)}f}"):
         d += 1
-    return (f"the residuals have a pattern {ratio:.{d}f} times their noise ({size:.3f} px RMS, binned over "
+    return (f"{MISFIT_PREFIX} {ratio:.{d}f} times their noise ({size:.3f} px RMS, binned over "
             f"the image; noise alone explains up to {limit:.{max(2, d)}f} times): {MISFIT_CAUSES}, so the standard "
             f"deviations, which assume it does, are too small; {compare}, and if richer ones leave the same "
             "pattern, check the board's flatness and the detections (camcal detect --draw)")

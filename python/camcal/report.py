@@ -52,7 +52,6 @@ VIEW_CMAP = "viridis"
 #: A view's RMS below this is never flagged as "well above the rest" (px).
 HIGH_VIEW_RMS_PX = 0.1
 
-
 # --------------------------------------------------------------------------
 # camera model in numpy (OpenCV order), for the plots
 # --------------------------------------------------------------------------
@@ -309,10 +308,15 @@ def _summary(ctx: ReportContext) -> str:
         if meta.get("square") is not None:
             board_s += f", {_fmt(meta['square'])} {html.escape(str(meta.get('unit', '')))} squares"
     rms_class = "good" if c.rms < 0.5 else ("warn" if c.rms < 1.5 else "bad") if math.isfinite(c.rms) else ""
+    rms_note = "reprojection, all points"
+    from .judge import MISFIT_PREFIX  # (a small RMS of a model that does not fit is not good)
+
+    if rms_class == "good" and any(str(w).startswith(MISFIT_PREFIX) for w in meta.get("warnings") or []):
+        rms_class, rms_note = "warn", "reprojection; the residuals have a pattern (see Warnings)"
     cards = [
         ("Model", html.escape(str(c.model)), ", ".join(MODEL_PARAMETERS.get(c.model, ())) or "no distortion"),
         ("Image", f"{c.image_size[0]}×{c.image_size[1]}", "pixels"),
-        ("RMS error", f'<span class="{rms_class}">{_px(c.rms)}</span>', "reprojection, all points"),
+        ("RMS error", f'<span class="{rms_class}">{_px(c.rms)}</span>', rms_note),
         ("Noise sigma", _px(c.sigma), "per coordinate, dof-corrected"),
         ("Views", str(ctx.n_views), f"{n_points} corners"),
         ("Board", board_v, board_s),
