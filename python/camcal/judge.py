@@ -450,10 +450,13 @@ def _map_figure(ctx, maps, titles, polygon, label):
             ax.set_title(title)
             ax.set_xlabel("u [px]")
         axes[0].set_ylabel("v [px]")
-        from matplotlib.ticker import FuncFormatter
+        from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
         bar = fig.colorbar(im, ax=list(axes), shrink=0.85)
         bar.set_label(label)
+        if isinstance(norm, LogNorm):  # ticks at 1-2-5 steps, as the contours
+            bar.ax.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+            bar.ax.yaxis.set_minor_formatter(NullFormatter())
         bar.ax.yaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x:g}"))
         return ctx.img(fig, label)
 
