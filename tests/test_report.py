@@ -167,3 +167,10 @@ def test_a_small_rms_of_a_model_that_does_not_fit_is_not_shown_as_good(tmp_path)
     c.meta = dict(c.meta or {}, warnings=[f"{MISFIT_PREFIX} 6.3 times their noise (...)"])
     text = write_report(c, tmp_path / "b.html", sections=[SECTIONS[0]]).read_text()
     assert '<span class="warn">' in text and "the residuals have a pattern (see Warnings)" in text
+
+
+def test_a_long_model_name_fits_its_tile(tmp_path):
+    text = write_report(fake_calibration("double_sphere", n_views=3), tmp_path / "r.html", sections=[SECTIONS[0]])
+    assert '<div class="v long">double_sphere</div>' in text.read_text()
+    assert '<div class="v">brown5</div>' in write_report(fake_calibration(n_views=3), tmp_path / "b.html",
+                                                         sections=[SECTIONS[0]]).read_text()

@@ -1087,16 +1087,13 @@ def cmd_undistort(args, out: Output) -> int:
     api = _api()
     _need(api, "new_camera_matrix", "undistort_image", "read_image_native")
     new_K, view = _undistorted_camera(api, calib, args)
+    older = []  # images of the camera --force replaces (named once it is replaced)
     if camera_file.exists() and not _same_camera(io, camera_file, new_K, calib.image_size):
         if not args.force:
             raise _files.OutputExistsError(f"{camera_file} holds another camera (another calibration, --alpha or "
                                            "--fov); pass --force to replace it, or choose another -o")
         mine = {t.name for t in targets}
         older = sorted(p.name for p in outdir.iterdir() if p.suffix.lower() == ".png" and p.name not in mine)
-        if older:
-            out.warn(f"{outdir}/ holds {_count(len(older), 'image')} undistorted before ({', '.join(older[:3])}"
-                     f"{' ...' if len(older) > 3 else ''}) with the camera {camera_file.name} held until now: "
-                     "they no longer match it; undistort them again, or use another folder for this camera")
     beyond = _border_beyond_model(api, calib)
     if beyond > 0 and getattr(args, "fov", None) is None:
         out.warn(f"the lens model stops being valid inside the image ({100 * beyond:.0f} % of the image border "
@@ -1134,6 +1131,10 @@ def cmd_undistort(args, out: Output) -> int:
     pinhole.stop_reason = f"the camera of images undistorted from {Path(args.calibration).name} ({view})"
     io.save(pinhole, camera_file, force=True)  # absent, the same camera, or --force (checked above)
     out.info(f"wrote {_count(written, 'undistorted image')} to {outdir}/ ({view})")
+    if older:
+        out.warn(f"{outdir}/ holds {_count(len(older), 'image')} undistorted before ({', '.join(older[:3])}"
+                 f"{' ...' if len(older) > 3 else ''}) with the camera {camera_file.name} held until now: "
+                 "they no longer match it; undistort them again, or use another folder for this camera")
     out.info("new camera matrix: " + np.array2string(new_K, precision=8, suppress_small=True).replace("\n", "")
              + f" (in {camera_file.name})")
     return EXIT_OK

@@ -27,6 +27,7 @@ import datetime as _dt
 import html
 import io as _io
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Sequence
@@ -324,7 +325,8 @@ def _summary(ctx: ReportContext) -> str:
     ]
     out = ['<div class="cards">']
     for title, value, sub in cards:
-        out.append(f'<div class="card"><div class="k">{title}</div><div class="v">{value}</div>'
+        long = " long" if len(html.unescape(re.sub(r"<[^>]*>", "", value))) > 10 else ""  # "double_sphere"
+        out.append(f'<div class="card"><div class="k">{title}</div><div class="v{long}">{value}</div>'
                    f'<div class="s">{sub}</div></div>')
     out.append("</div>")
     warnings = list(meta.get("warnings") or [])
@@ -1003,6 +1005,7 @@ figure.corr { max-width: 360px; }
 .card .k { font-size: 11px; text-transform: uppercase; letter-spacing: .6px; color: var(--muted); }
 .card .v { font-size: 19px; font-weight: 650; margin: 2px 0; white-space: nowrap; overflow: hidden;
            text-overflow: ellipsis; }
+.card .v.long { font-size: 15px; line-height: 23px; }
 .card .s { font-size: 12px; color: var(--muted); }
 .good { color: var(--green); } .warn { color: #b45309; } .bad { color: var(--red); }
 .warnings { margin-top: 14px; background: #fffbeb; border: 1px solid #fcd34d; border-radius: 8px; padding: 8px 14px; }
