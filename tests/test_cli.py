@@ -759,3 +759,26 @@ def test_a_complete_board_that_a_partial_search_would_cut_is_used(tmp_path, caps
     capsys.readouterr()
     assert main(["detect", str(tmp_path / "shadow.png"), "--pattern", "8x6"]) == 0
     assert re.search(r"shadow\.png\s+complete\s+48", capsys.readouterr().out)
+
+
+@needs_pipeline
+def test_a_board_cut_by_the_image_edge_is_a_partial_view_not_another_pattern(tmp_path, capsys):
+    # Photos cropped through the board: a whole 4x5 grid at the image's edge
+    # is part of this 4x6 board, not a board of 4x5 (before: "try --pattern 4x5").
+    src = sorted(needs_data("boofcv_sony_chess").glob("*.jpg"))[:4]
+    folder = tmp_path / "crops"
+    folder.mkdir()
+    for f in src:
+        img = camcal.read_image(f)
+        x = camcal.detect_chessboard(img, (4, 6)).corners[:, 0]
+        cut = int(x.max() - 0.1 * (x.max() - x.min()))  # through the last column of corners
+        camcal.board.write_png(folder / f"{f.stem}.png", np.ascontiguousarray(img[:, :cut]))
+    capsys.readouterr()
+    assert main(["calibrate", str(folder), "--pattern", "4x6", "--square", "30mm", "-o", str(tmp_path / "c.json")]) == 1
+    err = capsys.readouterr().err
+    assert "4 photos show part of it (cut by the image's edge, or covered): --allow-partial uses them" in err, err
+    assert "try --pattern" not in err
+    assert main(["detect", str(folder), "--pattern", "4x6"]) == 1
+    captured = capsys.readouterr()
+    assert "not used: partial board" in captured.out and "whole" not in captured.out
+    assert "try --pattern" not in captured.err

@@ -589,6 +589,8 @@ def _classify(api, files, results, allow_partial: bool, pattern=(0, 0)):
     """(used [(file, detection)], rejected [(file, reason)], unreadable count)."""
     used, rejected, unreadable = [], [], 0
     misfit = _exception(api, "InvalidInputError") or ()
+    any_complete = any(r is not None and not isinstance(r, BaseException) and getattr(r, "complete", True)
+                       for r in results)
     for f, r in zip(files, results):
         if isinstance(r, misfit):
             rejected.append((f, "image too small for the pattern"))
@@ -598,7 +600,7 @@ def _classify(api, files, results, allow_partial: bool, pattern=(0, 0)):
         elif r is None:
             rejected.append((f, "no board found"))
         elif not getattr(r, "complete", True) and not allow_partial:
-            rejected.append((f, _partial_reason(r, pattern)))
+            rejected.append((f, _partial_reason(r, pattern, any_complete)))
         else:
             used.append((f, r))
     return used, rejected, unreadable
@@ -619,15 +621,33 @@ def _partial(r, allow_partial: bool) -> bool:
         and not allow_partial
 
 
-def _partial_reason(r, pattern) -> str:
+def _cut_by_the_edge(r) -> bool:
+    """Whether a partial board's corners come within two square spacings of
+    the image border: part of the board out of view, not a board of
+    another size."""
+    import numpy as np
+
+    c = np.asarray(r.corners, dtype=float).reshape(-1, 2)
+    size = getattr(r, "image_size", None)
+    if len(c) < 2 or size is None:
+        return True
+    d = np.hypot(*np.diff(c, axis=0).T)
+    step = float(np.median(d[d > 0])) if np.any(d > 0) else 0.0
+    w, h = size
+    margin = min(c[:, 0].min(), c[:, 1].min(), w - 1 - c[:, 0].max(), h - 1 - c[:, 1].max())
+    return margin < 2.0 * step
+
+
+def _partial_reason(r, pattern, any_complete: bool = True) -> str:
     """Why a partial board is not used: part of the board (--allow-partial
-    uses it), or, where its corners form a whole grid of another size, perhaps
-    a --pattern too large."""
+    uses it), or, where its corners form a whole grid of another size away
+    from the image border and no photo shows the whole board, perhaps a
+    --pattern too large."""
     import numpy as np
 
     ids = np.asarray(r.ids, dtype=int).reshape(-1, 2)
     span = ids.max(axis=0) - ids.min(axis=0) + 1 if len(ids) else np.zeros(2, int)
-    if len(ids) and len(ids) == int(span[0] * span[1]):
+    if len(ids) and len(ids) == int(span[0] * span[1]) and not any_complete and not _cut_by_the_edge(r):
         c, rr = (int(v) for v in span)
         return (f"a whole {c}x{rr} grid of corners, not {pattern[0]}x{pattern[1]} (--pattern {c}x{rr}? if the "
                 "board is partly out of view, --allow-partial)")
@@ -644,7 +664,13 @@ def _object_points(ids, square: float):
 def _seen_pattern(api, files, results, pattern, allow_partial: bool = False):
     """The pattern that up to three photos without a board show, in the
     orientation of ``pattern``, when it is another one; else None."""
-    missing = [f for f, r in zip(files, results) if r is None or _partial(r, allow_partial)]  # (another pattern?)
+    # photos without a board, or, where no photo shows the whole board, with a
+    # whole grid away from the border (of another pattern?); not part of this
+    # board cut by the image's edge or covered
+    complete = any(r is not None and not isinstance(r, BaseException) and getattr(r, "complete", True)
+                   for r in results)
+    missing = [f for f, r in zip(files, results)
+               if r is None or (_partial(r, allow_partial) and not complete and not _cut_by_the_edge(r))]
     if not missing or not hasattr(api, "find_pattern"):
         return None
     images = []
@@ -663,8 +689,13 @@ def _seen_pattern(api, files, results, pattern, allow_partial: bool = False):
     return (long, short) if pattern[0] >= pattern[1] else (short, long)
 
 
-def _too_few(n_found: int, n_total: int, pattern, seen=None) -> CliError:
+def _too_few(n_found: int, n_total: int, pattern, seen=None, n_partial: int = 0) -> CliError:
     c, r = pattern
+    if n_partial and seen is None:
+        return CliError(f"board found in {n_found} of {n_total} images; need at least {MIN_VIEWS}: "
+                        f"{_count(n_partial, 'photo')} show{'s' if n_partial == 1 else ''} part of it (cut by "
+                        "the image's edge, or covered): --allow-partial uses them; or add photos with the whole "
+                        "board in view")
     if n_found == n_total:
         return CliError(f"board found in {n_found} of {n_total} images; need at least {MIN_VIEWS}: add photos of "
                         "the board at other positions and tilts (8 or more give a reliable calibration)")
@@ -841,8 +872,9 @@ def cmd_calibrate(args, out: Output) -> int:
         raise CliError(f"the board was found in {len(used)} photos of {w}x{h} and {len(odd)} of other sizes; need at "
                        f"least {MIN_VIEWS} of one size: calibrate one camera setting at a time", EXIT_INPUT)
     if len(used) < MIN_VIEWS:
-        raise _too_few(len(used), len(files), args.pattern, _seen_pattern(api, files, results, args.pattern,
-                                                                         args.allow_partial))
+        raise _too_few(len(used), len(files), args.pattern,
+                       _seen_pattern(api, files, results, args.pattern, args.allow_partial),
+                       sum(_partial(r, args.allow_partial) for r in results))
 
     images = None
     size = getattr(used[0][1], "image_size", None)
@@ -987,7 +1019,7 @@ def cmd_detect(args, out: Output) -> int:
     misfit = _exception(api, "InvalidInputError") or ()
     for f, r in zip(files, results):
         if _partial(r, args.allow_partial):
-            rows.append([f.name, "not used: " + _partial_reason(r, args.pattern), str(len(r.corners))])
+            rows.append([f.name, "not used: " + _partial_reason(r, args.pattern, bool(used)), str(len(r.corners))])
             records.append({"file": str(f), "found": False, "error": None, "partial": True})
             continue
         if r is None or isinstance(r, BaseException):
