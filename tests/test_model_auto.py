@@ -231,9 +231,13 @@ def test_a_model_that_folds_back_inside_the_image_is_chosen_last(monkeypatch):
     best, table = select_model([], [], (1280, 960), candidates=list(fits))
     assert best == "fisheye4"  # both pass; radial3 has fewer parameters but folds
     assert "folds back over 79 % of the image border" in table[0]["note"]
+    assert table[1]["note"] == "chosen: the simplest adequate model that does not fold back inside the image"
     for m in fits:  # both fail: the same preference among the near-best
         fits[m] = fits[m][:2] + (2.0,) + fits[m][3:]
-    assert select_model([], [], (1280, 960), candidates=list(fits))[0] == "fisheye4"
+    best, table = select_model([], [], (1280, 960), candidates=list(fits))
+    assert best == "fisheye4"
+    assert table[1]["note"].endswith("(no model passed; the simplest close to the best; simpler ones fold back "
+                                     "inside the image)")
     fits["fisheye4"] = fits["fisheye4"][:4] + (0.1,)  # both fold: the simplest
     assert select_model([], [], (1280, 960), candidates=list(fits))[0] == "radial3"
 

@@ -747,8 +747,9 @@ def _other_size_without_board(rejected, sizes, used):
     out = []
     for f, reason in rejected:
         size = sizes.get(f)
-        if reason == "no board found" and size is not None and tuple(size) != tuple(common):
-            reason = (f"no board found, and its image size {size[0]}x{size[1]} differs from the other photos' "
+        board = reason == "no board found" or reason.startswith(("partial board", "a whole "))
+        if board and size is not None and tuple(size) != tuple(common):
+            reason = (f"{reason}, and its image size {size[0]}x{size[1]} differs from the other photos' "
                       f"{common[0]}x{common[1]} (another camera or setting?)")
         out.append((f, reason))
     return out
