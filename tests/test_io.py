@@ -625,6 +625,17 @@ def test_an_unreadable_file_is_named_with_what_to_check(tmp_path, monkeypatch):
         io.load(path)
 
 
+def test_a_file_removed_between_the_check_and_the_read_is_not_found(tmp_path, monkeypatch):
+    path = _edited(tmp_path, lambda doc: None)
+
+    def removed(self, *args, **kwargs):
+        raise FileNotFoundError(2, "No such file or directory", str(self))
+
+    monkeypatch.setattr(type(path), "read_text", removed)
+    with pytest.raises(FileNotFoundError, match="no such file"):
+        io.load(path)
+
+
 def test_a_file_holding_a_parameter_its_model_lacks_still_re_solves(tmp_path):
     # Files from before calibrate refused such holds (brown5 with k4 held at 0) re-solve with the model's own.
     data = camcal.synth.correspondences(8, noise=0.2)

@@ -294,6 +294,8 @@ def load(path) -> Calibration:
         text = path.read_text(encoding="utf-8-sig")  # a byte-order mark is allowed
     except UnicodeDecodeError:
         raise FormatError(f"{path}: not a text file (expected camcal JSON, OpenCV YAML or ROS YAML)") from None
+    except FileNotFoundError:  # removed since the check above
+        raise FileNotFoundError(f"{path}: no such file") from None
     except OSError as exc:  # permission, I/O error
         raise FormatError(f"{path}: cannot be read ({exc.strerror or exc}); check that it is readable "
                           "(permissions, the disk)") from None
