@@ -740,6 +740,28 @@ def test_a_partial_board_is_named_not_called_missing(tmp_path, capsys):
 
 
 @needs_pipeline
+def test_the_search_for_partial_boards_has_its_own_progress(tmp_path, capsys, monkeypatch):
+    # The photos without a board are searched again (for part of one), with a
+    # progress bar of its own: a wrong --pattern makes that every photo.
+    import contextlib
+
+    bars = []
+
+    @contextlib.contextmanager
+    def progress(self, description, total):
+        bars.append([description, total, 0])
+        yield lambda n=1: bars[-1].__setitem__(2, bars[-1][2] + n)
+
+    monkeypatch.setattr(cli.Output, "progress", progress)
+    photos = [str(p) for p in sorted(needs_data("boofcv_sony_chess").glob("*.jpg"))[:4]]
+    assert main(["detect", *photos, "--pattern", "5x6"]) == 1
+    assert bars == [["detecting corners", 4, 4], ["looking for part of the board", 4, 4]]
+    bars.clear()
+    assert main(["detect", *photos, "--pattern", "4x6"]) == 0
+    assert bars == [["detecting corners", 4, 4]]  # every photo has the board: no second search
+
+
+@needs_pipeline
 def test_a_complete_board_that_a_partial_search_would_cut_is_used(tmp_path, capsys):
     # A shadow over the right 70 % of the board (contrast 0.18): the complete
     # search finds all 48 corners, a search allowing partial boards stops at

@@ -515,7 +515,8 @@ def _detect(api, out: Output, files, pattern, allow_partial: bool, while_reading
     missing = [i for i, r in enumerate(results) if r is None]
     if missing and not allow_partial and hasattr(api, "detect_chessboard_files"):
         try:
-            again = api.detect_chessboard_files([str(files[i]) for i in missing], pattern, allow_partial=True)
+            again = _detect_files(api, out, [files[i] for i in missing], pattern, True,
+                                  label="looking for part of the board")
         except Exception:  # noqa: BLE001 - a better reason only; "no board found" stands
             again = []
         for i, r in zip(missing, again):
@@ -525,7 +526,7 @@ def _detect(api, out: Output, files, pattern, allow_partial: bool, while_reading
 
 
 def _detect_files(api, out: Output, files, pattern, allow_partial: bool, while_reading=None, images=None,
-                  sizes=None):
+                  sizes=None, label: str = "detecting corners"):
     """Detections: Detection, None or an error instance per file.
 
     The compiled pipeline reads and detects in the background, one task per
@@ -536,7 +537,8 @@ def _detect_files(api, out: Output, files, pattern, allow_partial: bool, while_r
     receive the gray image of each file (None: unreadable), when the
     pipeline can keep them (so a report does not read the photos again);
     ``sizes``: a list to receive each file's ``(width, height)`` (None:
-    unreadable; left empty without the pipeline)."""
+    unreadable; left empty without the pipeline); ``label``: the progress
+    bar's."""
     start = _background_start(api)
     if start is not None:
         job = start([str(f) for f in files], (int(pattern[0]), int(pattern[1])), bool(allow_partial),
@@ -544,7 +546,7 @@ def _detect_files(api, out: Output, files, pattern, allow_partial: bool, while_r
         try:
             if while_reading is not None:
                 while_reading()
-            with out.progress("detecting corners", len(files)) as advance:
+            with out.progress(label, len(files)) as advance:
                 seen, total = 0, job.total()
                 while seen < total and job.running():
                     n = job.wait(seen, 0.5)  # the GIL is released while waiting
@@ -564,7 +566,7 @@ def _detect_files(api, out: Output, files, pattern, allow_partial: bool, while_r
         while_reading()
     _need(api, "detect_chessboard_files")
     results = []
-    with out.progress("detecting corners", len(files)) as advance:
+    with out.progress(label, len(files)) as advance:
         for i in range(0, len(files), CHUNK):
             chunk = [str(f) for f in files[i: i + CHUNK]]
             results += list(api.detect_chessboard_files(chunk, pattern, allow_partial=allow_partial))
