@@ -541,8 +541,10 @@ def test_model_hint_of_the_outliers_is_printed_once_and_reported(tmp_path, capsy
     assert err.count(hint) == 1 and "--model rational8 or fisheye4" in err
     assert any(hint in w for w in io.load(out).meta["warnings"])
     assert hint in report.read_text()
-    # The residuals keep a pattern 6.4 times their noise: the standard deviations are too small, and it says so.
-    misfit = "the residuals have a pattern 6.4 times their noise (0."
+    # The residuals keep a pattern 7.6 times their noise: the standard deviations are too small, and it says so.
+    misfit = re.search(r"the residuals have a pattern (\d+\.\d) times their noise \(0\.", err)
+    assert misfit and float(misfit[1]) > 6, err
+    misfit = misfit[0]
     assert err.count(misfit) == 1 and "standard deviations, which assume it does, are too small" in err
     structure = io.load(out).meta["structure"]
     assert structure["ratio"] > 6 and structure["limit"] == pytest.approx(1.25) and structure["rms_px"] > 0.2

@@ -228,3 +228,39 @@ def test_the_misfit_warning_shows_the_ratio_above_its_limit(monkeypatch, ratio, 
         meta = {}
 
     assert shown in judge._misfit_warning(Cal(), auto=False)
+
+
+def test_the_structure_noise_does_not_depend_on_which_board_axis_comes_first():
+    # Corner errors shared by the corners of a board row (along the row they
+    # cancel in neighbour differences, across rows they do not): differences
+    # of consecutive corners alone gave a sigma that depends on the order
+    # (--pattern 4x6 against 6x4 on boofcv_sony_chess: 0.097 and 0.061 px).
+    data = camcal.synth.correspondences(10, pattern=(9, 6), noise=0.0, seed=3)
+    rng = np.random.default_rng(5)
+    image = [p + rng.normal(0, 0.1, p.shape) + np.repeat(rng.normal(0, 0.3, (6, 2)), 9, axis=0)
+             for p in data["image_points"]]
+    transpose = np.arange(54).reshape(6, 9).T.reshape(-1)  # the same corners, named column by column
+    obj_t = [o[transpose][:, [1, 0, 2]] for o in data["object_points"]]
+    cal = camcal.calibrate(data["object_points"], image, data["image_size"], model="brown5")
+    st = residual_structure(cal)
+    st_t = residual_structure(camcal.calibrate(obj_t, [p[transpose] for p in image], data["image_size"],
+                                               model="brown5"))
+    assert st["sigma"] == pytest.approx(st_t["sigma"], rel=1e-6)
+    assert st["ratio"] == pytest.approx(st_t["ratio"], rel=1e-6)
+    # the neighbours are both axes' (8 x 6 + 9 x 5 pairs), so sigma lies between the two axes' own
+    from camcal.crossval import _grid_neighbours
+
+    assert len(_grid_neighbours(data["object_points"][0])) == 8 * 6 + 9 * 5
+    res = [np.asarray(r).reshape(6, 9, 2) for r in cal.residuals]
+    along, across = [np.diff(r, axis=1) for r in res], [np.diff(r, axis=0) for r in res]  # the row's error cancels
+    mad = [1.4826 * np.median(np.abs(np.concatenate([d.reshape(-1) for d in x]))) / np.sqrt(2) for x in (along, across)]
+    assert mad[0] < st["sigma"] < mad[1]
+
+
+def test_the_structure_noise_of_points_off_a_grid_uses_consecutive_points():
+    from camcal.crossval import _grid_neighbours
+
+    rng = np.random.default_rng(1)
+    assert _grid_neighbours(np.c_[rng.uniform(0, 1, (20, 2)), np.zeros(20)]) is None  # not a grid
+    assert _grid_neighbours(np.c_[rng.uniform(0, 1, (20, 3))]) is None               # not planar
+    assert _grid_neighbours(np.array([[0.0, 0, 0], [2.0, 2, 0]])) is None                 # no neighbours

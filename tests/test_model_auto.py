@@ -240,6 +240,14 @@ def test_a_model_that_folds_back_inside_the_image_is_chosen_last(monkeypatch):
                                      "inside the image)")
     fits["fisheye4"] = fits["fisheye4"][:4] + (0.1,)  # both fold: the simplest
     assert select_model([], [], (1280, 960), candidates=list(fits))[0] == "radial3"
+    # Only a richer model folds (boofcv_sony_chess: fisheye4): nothing simpler was passed over.
+    fits["radial3"], fits["fisheye4"] = fits["radial3"][:4] + (0.0,), fits["fisheye4"][:4] + (0.4,)
+    for structure, said in ((1.0, "chosen: the simplest adequate model"),
+                            (2.0, "no model passed; the simplest close to the best)")):
+        for m in fits:
+            fits[m] = fits[m][:2] + (structure,) + fits[m][3:]
+        best, table = select_model([], [], (1280, 960), candidates=list(fits))
+        assert best == "radial3" and table[0]["note"].endswith(said), table[0]["note"]
 
 
 def test_select_model_uses_the_given_fit():

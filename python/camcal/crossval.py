@@ -397,6 +397,53 @@ def cross_validate(object_points, image_points, image_size, *, grid=(40, 30), **
     return res
 
 
+def _difference_sigma(object_points, residuals) -> float:
+    """The corner noise sigma (px) from differences of the residuals of
+    neighbouring corners, robust (MAD): a systematic error is smooth over a
+    board and cancels in them, the noise does not (``Var(r_i - r_j) = 2
+    sigma^2``). Neighbours are the pairs one square apart along either of
+    the board's axes, so that the estimate does not depend on which axis
+    the pattern names first (the detector's errors of neighbours along a
+    row and along a column differ); for points that are not on a planar
+    grid, consecutive points of each view. NaN without any pair."""
+    steps = []
+    for obj, r in zip(object_points, residuals):
+        if len(r) < 2:
+            continue
+        pairs = _grid_neighbours(np.asarray(obj, dtype=float).reshape(-1, 3))
+        steps.append((r[pairs[:, 1]] - r[pairs[:, 0]]) if pairs is not None else np.diff(r, axis=0))
+    steps = np.concatenate(steps).reshape(-1) if steps else np.zeros(0)
+    return 1.4826 * median(np.abs(steps)) / math.sqrt(2.0) if steps.size else math.nan
+
+
+def _grid_neighbours(obj):
+    """Index pairs ``(i, j)`` of the points of a planar board one square
+    apart along its x or its y axis, or None when the points are not on one
+    such grid (or none are neighbours)."""
+    xy = obj[:, :2]
+    if len(obj) < 2 or not np.all(np.isfinite(obj)) or np.ptp(obj[:, 2]) > 1e-9 * (np.ptp(xy) or 1.0):
+        return None
+    cells = []
+    for k in range(2):
+        values = np.sort(xy[:, k])  # (np.unique loads numpy.ma: 8 ms of the command)
+        gaps = np.diff(values)
+        gaps = gaps[gaps > 1e-9 * (np.ptp(values) or 1.0)]
+        step = float(gaps.min()) if gaps.size else 1.0
+        cell = np.rint((xy[:, k] - values[0]) / step)
+        if np.max(np.abs((xy[:, k] - values[0]) / step - cell)) > 1e-3:
+            return None  # not on a grid
+        cells.append(cell.astype(np.int64))
+    key = cells[0] * (int(cells[1].max()) + 2) + cells[1]  # unique per cell
+    order = np.argsort(key)
+    pairs = []
+    for offset in (int(cells[1].max()) + 2, 1):  # the next column, the next row
+        at = np.searchsorted(key[order], key + offset)
+        found = (at < len(key)) & (key[order][np.minimum(at, len(key) - 1)] == key + offset)
+        pairs.append(np.c_[np.nonzero(found)[0], order[at[found]]])
+    pairs = np.concatenate(pairs)
+    return pairs if len(pairs) else None
+
+
 def residual_structure(cal: Calibration, cells=(8, 6), min_count: int = 5) -> dict:
     """Structure in the residuals: the image is cut into ``cells``; in each
     cell with at least ``min_count`` corners the mean residual vector
@@ -421,11 +468,7 @@ def residual_structure(cal: Calibration, cells=(8, 6), min_count: int = 5) -> di
     sums = np.stack([np.bincount(cell, weights=r[:, k], minlength=nx * ny) for k in range(2)], -1)
     with np.errstate(invalid="ignore", divide="ignore"):
         mean = sums / count[:, None]
-    # the noise from differences of consecutive corners of each view: a
-    # systematic error is smooth over a board and cancels, the noise does
-    # not (Var(r_i - r_j) = 2 sigma^2); the MAD ignores the jumps between rows
-    steps = np.concatenate([np.diff(x, axis=0).reshape(-1) for x in res if len(x) > 1] or [np.zeros(0)])
-    sigma = 1.4826 * median(np.abs(steps)) / math.sqrt(2.0) if steps.size else math.nan
+    sigma = _difference_sigma(cal.object_points or [], res)
     if not sigma > 0:
         sigma = float(np.std(r)) or 1e-12
     use = count >= min_count

@@ -183,7 +183,7 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
     passing = sorted((r for r in table if r["passes"] and r["model"] in allowed),
                      key=lambda r: (r["parameters"], r["rms"]))
     whole = [r for r in passing if not r["folds"]]  # a model valid over the whole image first
-    passed_over = bool(whole) and len(whole) < len(passing)
+    folding = [r for r in passing if r["folds"]] if whole else []
     passing = whole or passing
     if passing:
         best = passing[0]
@@ -229,15 +229,17 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
         mine = [r for r in pool if r["model"] in allowed] or [r for r in scored if r["model"] in allowed]
         near = [r for r in mine if score(r) <= FALLBACK_SCORE * score(least) and rms(r) <= FALLBACK_RMS * rms(least)]
         whole = [r for r in near if not r["folds"]]  # a model valid over the whole image first
-        passed_over = bool(whole) and len(whole) < len(near)
+        folding = [r for r in near if r["folds"]] if whole else []
         near = whole or near
         best = min(near, key=lambda r: (r["parameters"], score(r))) if near else least_of(mine)
+        passed_over = any(r["parameters"] < best["parameters"] for r in folding)
         others = any(r["passes"] for r in table if r["model"] not in allowed)
         best["note"] += (" (no allowed model passed; the simplest close to the best" if others
                          else " (no model passed; the simplest close to the best")
         best["note"] += ("; simpler ones fold back inside the image)" if passed_over else ")")
     best["chosen"] = True
     if passing:
+        passed_over = any(r["parameters"] < best["parameters"] for r in folding)
         best["note"] = "chosen: the simplest adequate model" + (
             " that does not fold back inside the image" if passed_over else "") + (
             " (no cross-validation: too few views)" if "cv_error" in best else "")
