@@ -742,6 +742,36 @@ def test_a_partial_board_is_named_not_called_missing(tmp_path, capsys):
 
 
 @needs_pipeline
+def test_a_pattern_too_large_is_named_for_every_photo_and_with_allow_partial(tmp_path, capsys):
+    # --pattern 9x6 on the 4x6 (6x4) Sony board: every photo shows the whole
+    # 6x4 grid, also those where it comes near the image's edge (frame04, 05,
+    # 08, 11), which alone would look like a board cut by the edge.
+    src = needs_data("boofcv_sony_chess")
+    capsys.readouterr()
+    assert main(["detect", str(src), "--pattern", "9x6"]) == 1
+    text = capsys.readouterr().out
+    assert text.count("a whole 6x4 grid of corners, not 9x6 (--pattern 6x4?") == 13, text
+    assert "use --allow-partial" not in text
+    out = tmp_path / "p.json"
+    assert main(["calibrate", str(src), "--pattern", "9x6", "--square", "30mm", "--allow-partial", "-o",
+                 str(out)]) == 0
+    err = capsys.readouterr().err
+    said = "every photo shows a whole 6x4 grid of corners, none the 9x6 of --pattern: is the board 6x4 inner"
+    assert err.splitlines()[0].startswith("warning: " + said), err
+    assert io.load(out).meta["warnings"][0].startswith(said)
+    # a board partly out of view in some photos and whole in others: no such warning
+    from camcal.cli import _only_other_grids
+    from types import SimpleNamespace as View
+
+    whole, cut = View(complete=False, ids=[[c, r] for r in range(4) for c in range(6)]), \
+        View(complete=False, ids=[[c, r] for r in range(4) for c in range(5)] + [[5, 0]])
+    assert _only_other_grids([("a", whole), ("b", whole)], (9, 6)).startswith("every photo shows a whole 6x4")
+    assert _only_other_grids([("a", whole), ("b", cut)], (9, 6)) == ""
+    assert _only_other_grids([("a", whole), ("b", View(complete=True, ids=[]))], (9, 6)) == ""
+    assert _only_other_grids([("a", whole)], (4, 6)) == ""
+
+
+@needs_pipeline
 def test_the_search_for_partial_boards_has_its_own_progress(tmp_path, capsys, monkeypatch):
     # The photos without a board are searched again (for part of one), with a
     # progress bar of its own: a wrong --pattern makes that every photo.

@@ -591,8 +591,7 @@ def _classify(api, files, results, allow_partial: bool, pattern=(0, 0)):
     """(used [(file, detection)], rejected [(file, reason)], unreadable count)."""
     used, rejected, unreadable = [], [], 0
     misfit = _exception(api, "InvalidInputError") or ()
-    any_complete = any(r is not None and not isinstance(r, BaseException) and getattr(r, "complete", True)
-                       for r in results)
+    other = _other_grid(results, pattern)
     for f, r in zip(files, results):
         if isinstance(r, misfit):
             rejected.append((f, "image too small for the pattern"))
@@ -602,7 +601,7 @@ def _classify(api, files, results, allow_partial: bool, pattern=(0, 0)):
         elif r is None:
             rejected.append((f, "no board found"))
         elif not getattr(r, "complete", True) and not allow_partial:
-            rejected.append((f, _partial_reason(r, pattern, any_complete)))
+            rejected.append((f, _partial_reason(r, pattern, other)))
         else:
             used.append((f, r))
     return used, rejected, unreadable
@@ -640,20 +639,58 @@ def _cut_by_the_edge(r) -> bool:
     return margin < 2.0 * step
 
 
-def _partial_reason(r, pattern, any_complete: bool = True) -> str:
-    """Why a partial board is not used: part of the board (--allow-partial
-    uses it), or, where its corners form a whole grid of another size away
-    from the image border and no photo shows the whole board, perhaps a
-    --pattern too large."""
+def _whole_grid(r):
+    """``(cols, rows)`` of a detection whose corners fill a whole grid, else None."""
     import numpy as np
 
     ids = np.asarray(r.ids, dtype=int).reshape(-1, 2)
-    span = ids.max(axis=0) - ids.min(axis=0) + 1 if len(ids) else np.zeros(2, int)
-    if len(ids) and len(ids) == int(span[0] * span[1]) and not any_complete and not _cut_by_the_edge(r):
-        c, rr = (int(v) for v in span)
+    if not len(ids):
+        return None
+    span = ids.max(axis=0) - ids.min(axis=0) + 1
+    return (int(span[0]), int(span[1])) if len(ids) == int(span[0] * span[1]) else None
+
+
+def _other_grid(results, pattern):
+    """The size of the whole grids of corners that the photos show instead
+    of ``pattern``, where no photo shows the whole board and those away from
+    the image's edge are all of one size; else None. (A whole grid away
+    from the edge is not a board cut by it; the same grid by the edge in
+    other photos is then that grid too.)"""
+    found = [r for r in results if r is not None and not isinstance(r, BaseException)]
+    if any(getattr(r, "complete", True) for r in found):
+        return None
+    sizes = {_whole_grid(r) for r in found if not _cut_by_the_edge(r)}
+    if len(sizes) != 1 or None in sizes:
+        return None
+    size = sizes.pop()
+    return size if sorted(size) != sorted(pattern) else None
+
+
+def _partial_reason(r, pattern, other=None) -> str:
+    """Why a partial board is not used: part of the board (--allow-partial
+    uses it), or, where its corners form the whole grid of another size
+    that the set shows (``other``, from :func:`_other_grid`), perhaps a
+    --pattern too large."""
+    if other is not None and _whole_grid(r) == tuple(other):
+        c, rr = other
         return (f"a whole {c}x{rr} grid of corners, not {pattern[0]}x{pattern[1]} (--pattern {c}x{rr}? if the "
                 "board is partly out of view, --allow-partial)")
     return f"partial board, {len(r.corners)} corners (use --allow-partial)"
+
+
+def _only_other_grids(used, pattern) -> str:
+    """With --allow-partial: the warning when every view used is the whole
+    grid of one other size (a --pattern too large, not boards partly out of
+    view); else ''."""
+    grids = {_whole_grid(r) if not getattr(r, "complete", True) else None for _, r in used}
+    if len(grids) != 1 or None in grids:
+        return ""
+    c, rr = grids.pop()
+    if sorted((c, rr)) == sorted(pattern):
+        return ""
+    return (f"every photo shows a whole {c}x{rr} grid of corners, none the {pattern[0]}x{pattern[1]} of --pattern: "
+            f"is the board {c}x{rr} inner corners (--pattern {c}x{rr})? The views are used as parts of a "
+            f"{pattern[0]}x{pattern[1]} board")
 
 
 def _object_points(ids, square: float):
@@ -918,6 +955,8 @@ def cmd_calibrate(args, out: Output) -> int:
     meta = dict(calib.meta or {})
     warnings = list(meta.get("warnings") or [])
     warnings += [f"{Path(f).name}: {reason}" for f, reason in rejected]
+    grids = _only_other_grids(used, args.pattern) if args.allow_partial else ""
+    warnings = ([grids] if grids else []) + warnings  # first: the rest follows from it
     meta.update(pattern=list(args.pattern), square=square, unit=unit, files=[str(f) for f, _ in used],
                 options={"model": args.model, "fix": fix, "estimate_skew": args.estimate_skew,
                          "fix_aspect_ratio": args.fix_aspect_ratio, "allow_partial": args.allow_partial},
@@ -1020,9 +1059,10 @@ def cmd_detect(args, out: Output) -> int:
     rows = []
     records = []
     misfit = _exception(api, "InvalidInputError") or ()
+    other = _other_grid(results, args.pattern)
     for f, r in zip(files, results):
         if _partial(r, args.allow_partial):
-            rows.append([f.name, "not used: " + _partial_reason(r, args.pattern, bool(used)), str(len(r.corners))])
+            rows.append([f.name, "not used: " + _partial_reason(r, args.pattern, other), str(len(r.corners))])
             records.append({"file": str(f), "found": False, "error": None, "partial": True})
             continue
         if r is None or isinstance(r, BaseException):
@@ -1044,6 +1084,9 @@ def cmd_detect(args, out: Output) -> int:
     if seen is not None:
         out.warn(f"the photos show a board of {seen[0]}x{seen[1]} inner corners, not "
                  f"{args.pattern[0]}x{args.pattern[1]}: try --pattern {seen[0]}x{seen[1]}")
+    grids = _only_other_grids(used, args.pattern) if args.allow_partial else ""
+    if grids:
+        out.warn(grids)
     if output is not None:
         doc = {"format": "camcal-corners", "format_version": 1, "pattern": list(args.pattern), "images": records}
         import json
