@@ -411,9 +411,25 @@ def test_calibrate_flow_too_few_views(tmp_path, cv2_api, capsys):
     code = main(["calibrate", str(tmp_path), "--pattern", "4x6", "--square", "30mm", "-o", str(tmp_path / "c.json")])
     assert code == 1
     err = capsys.readouterr().err
-    assert "board found in 2 of 12 images; need at least 3: check --pattern, which counts inner corners (a " \
-           "board of 4x6 squares is --pattern 3x5), lighting, focus" in err
+    # the pattern is right where the board was found: more photos of it, not another --pattern
+    assert "board found in 2 of 12 images; need at least 3: add photos of this 4x6 board at other positions and " \
+           "tilts (8 or more give a reliable calibration); in the 10 others it was not found (lighting, focus, " \
+           "the whole board in view?)" in err
+    assert "check --pattern" not in err
     assert not (tmp_path / "c.json").exists()
+    for k in range(1, 10):
+        (tmp_path / f"blank{k}.png").unlink()
+    (tmp_path / "broken.jpg").write_bytes(b"\xff\xd8 not a jpeg")
+    assert main(["calibrate", str(tmp_path), "--pattern", "4x6", "--square", "30mm", "-o", str(tmp_path / "c.json")]) == 1
+    err = capsys.readouterr().err
+    assert "board found in 2 of 4 images (1 unreadable); need at least 3: add photos of this 4x6 board" in err
+    assert "in the other it was not found" in err
+    # no board in any photo: then the pattern may be wrong
+    for f in tmp_path.glob("frame*.jpg"):
+        f.unlink()
+    assert main(["calibrate", str(tmp_path), "--pattern", "4x6", "--square", "30mm", "-o", str(tmp_path / "c.json")]) == 1
+    assert ("board found in 0 of 2 images (1 unreadable); need at least 3: check --pattern, which counts inner "
+            "corners (a board of 4x6 squares is --pattern 3x5), lighting, focus") in capsys.readouterr().err
 
 
 def test_wrong_pattern_names_the_pattern_in_the_photos(tmp_path, capsys):

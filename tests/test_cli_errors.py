@@ -98,7 +98,7 @@ def test_too_few_views_says_what_to_do(tmp_path, capsys):
     files = [str(f) for f in sorted(SONY.glob("*.jpg"))[:2]]
     code = main(["calibrate", *files, "--pattern", "4x6", "--square", "30mm", "-o", str(tmp_path / "c.json")])
     assert code == EXIT_FAILURE
-    assert "board found in 2 of 2 images; need at least 3: add photos of the board" in capsys.readouterr().err
+    assert "board found in 2 of 2 images; need at least 3: add photos of this 4x6 board at other positions" in capsys.readouterr().err
 
 
 def test_messages_use_the_command_options(tmp_path, capsys):

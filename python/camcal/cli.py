@@ -728,27 +728,29 @@ def _seen_pattern(api, files, results, pattern, allow_partial: bool = False):
     return (long, short) if pattern[0] >= pattern[1] else (short, long)
 
 
-def _too_few(n_found: int, n_total: int, pattern, seen=None, n_partial: int = 0) -> CliError:
+def _too_few(n_found: int, n_total: int, pattern, seen=None, n_partial: int = 0, unreadable: int = 0) -> CliError:
     c, r = pattern
+    found = f"board found in {n_found} of {n_total} images" + (f" ({unreadable} unreadable)" if unreadable else "")
+    need = f"need at least {MIN_VIEWS}"
     if n_partial and seen is None:
-        return CliError(f"board found in {n_found} of {n_total} images; need at least {MIN_VIEWS}: "
-                        f"{_count(n_partial, 'photo')} show{'s' if n_partial == 1 else ''} part of it (cut by "
-                        "the image's edge, or covered): --allow-partial uses them; or add photos with the whole "
-                        "board in view")
-    if n_found == n_total:
-        return CliError(f"board found in {n_found} of {n_total} images; need at least {MIN_VIEWS}: add photos of "
-                        "the board at other positions and tilts (8 or more give a reliable calibration)")
+        return CliError(f"{found}; {need}: {_count(n_partial, 'photo')} show{'s' if n_partial == 1 else ''} part of "
+                        "it (cut by the image's edge, or covered): --allow-partial uses them; or add photos with the "
+                        "whole board in view")
     if seen is not None and n_found == 0:
-        return CliError(f"board found in {n_found} of {n_total} images; need at least {MIN_VIEWS}: the photos show "
-                        f"a board of {seen[0]}x{seen[1]} inner corners, not {c}x{r}: try --pattern "
-                        f"{seen[0]}x{seen[1]}")
+        return CliError(f"{found}; {need}: the photos show a board of {seen[0]}x{seen[1]} inner corners, not "
+                        f"{c}x{r}: try --pattern {seen[0]}x{seen[1]}")
     if seen is not None:  # the pattern is right where it was found: other photos, of another board
-        return CliError(f"board found in {n_found} of {n_total} images; need at least {MIN_VIEWS}: add photos of "
-                        f"this {c}x{r} board (the photos without it show a board of {seen[0]}x{seen[1]} inner "
-                        "corners: another target, perhaps another camera; calibrate with one board at a time)")
+        return CliError(f"{found}; {need}: add photos of this {c}x{r} board (the photos without it show a board of "
+                        f"{seen[0]}x{seen[1]} inner corners: another target, perhaps another camera; calibrate with "
+                        "one board at a time)")
+    if n_found:  # the pattern is right where it was found
+        missing = n_total - n_found - unreadable
+        without = (f"; in {'the other' if missing == 1 else f'the {missing} others'} it was not found (lighting, "
+                   "focus, the whole board in view?)") if missing else ""
+        return CliError(f"{found}; {need}: add photos of this {c}x{r} board at other positions and tilts (8 or more "
+                        f"give a reliable calibration){without}")
     hint = f" (a board of {c}x{r} squares is --pattern {c - 1}x{r - 1})" if min(c, r) > 2 else ""
-    return CliError(f"board found in {n_found} of {n_total} images; need at least {MIN_VIEWS}: check --pattern, "
-                    f"which counts inner corners{hint}, lighting, focus")
+    return CliError(f"{found}; {need}: check --pattern, which counts inner corners{hint}, lighting, focus")
 
 
 def _one_size(used):
@@ -914,7 +916,7 @@ def cmd_calibrate(args, out: Output) -> int:
     if len(used) < MIN_VIEWS:
         raise _too_few(len(used), len(files), args.pattern,
                        _seen_pattern(api, files, results, args.pattern, args.allow_partial),
-                       sum(_partial(r, args.allow_partial) for r in results))
+                       sum(_partial(r, args.allow_partial) for r in results), unreadable)
 
     images = None
     size = getattr(used[0][1], "image_size", None)
