@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import shutil
 from pathlib import Path
 
@@ -366,7 +367,18 @@ def test_held_values_that_contradict_or_break_the_fit_are_named(tmp_path, capsys
     # a held focal length the photos contradict is named, with what they give; a usual hold is not
     assert _calibrate(tmp_path, "--fix-aspect-ratio", "--fix", "fy=600", "-o", out, "--quiet", "--force") == 0
     err = capsys.readouterr().err
-    assert "warning: held fy = 600 (the photos give " in err and "raises the RMS from " in err
+    from camcal import io
+
+    # what the photos give is what calibrating them without the holds gives (all corners, the same rejection),
+    # not a refit of the corners the wrong hold left
+    assert _calibrate(tmp_path, "-o", str(tmp_path / "free.json"), "--quiet") == 0
+    free = io.load(tmp_path / "free.json")
+    said = re.search(r"warning: held fy = 600 \(the photos give ([\d.]+) ± [\d.]+\): holding it raises the RMS "
+                     r"from ([\d.]+) to [\d.]+ px, and removes (\d+) more corners as outliers", err)
+    assert said, err
+    assert float(said[1]) == pytest.approx(free.fy, abs=0.05) and float(said[2]) == pytest.approx(free.rms, abs=5e-4)
+    held = io.load(out)
+    assert int(said[3]) == sum(map(len, free.image_points)) - sum(map(len, held.image_points)) > 0
     assert _calibrate(tmp_path, "--fix", "cx=319.5,cy=239.5", "-o", out, "--quiet", "--force") == 0
     assert "held " not in capsys.readouterr().err
     # a lens-term hold is not blamed for a failure of the views

@@ -244,6 +244,8 @@ def test_a_principal_point_outside_the_image_is_said():
 
 
 def test_held_intrinsics_the_photos_contradict_are_named_the_tie_too():
+    from types import SimpleNamespace
+
     from camcal.judge import _held_intrinsics_warning
 
     K = np.array([[880.0, 0, 640], [0, 800, 480], [0, 0, 1]])
@@ -253,7 +255,8 @@ def test_held_intrinsics_the_photos_contradict_are_named_the_tie_too():
     def warning(**kw):
         kw = {"estimate_skew": False, "fix_aspect_ratio": False, **kw}
         cal = camcal.calibrate(d["object_points"], d["image_points"], d["image_size"], **kw)
-        return _held_intrinsics_warning(camcal, cal, d["image_size"], kw)
+        return _held_intrinsics_warning(camcal, cal, d["object_points"], d["image_points"], d["image_size"],
+                                        SimpleNamespace(keep_outliers=True), kw)
 
     assert warning(fix={"fy": 800.0}) == ""  # the true value
     assert warning(fix={"fy": 700.0}).startswith("held fy = 700 (the photos give 799.")

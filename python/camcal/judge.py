@@ -212,7 +212,7 @@ def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None):
     fold = _fold_warning(calib)
     if fold:
         calib.meta["warnings"] = list(calib.meta.get("warnings") or []) + [fold]
-    held = _held_intrinsics_warning(api, calib, size, kw, rejected=not getattr(args, "keep_outliers", False))
+    held = _held_intrinsics_warning(api, calib, obj, img, size, args, kw)
     if held:
         calib.meta["warnings"] = list(calib.meta.get("warnings") or []) + [held]
     try:
@@ -235,20 +235,21 @@ def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None):
 HELD_MAX_SIGMAS, HELD_MAX_RMS_RATIO = 5.0, 1.2
 
 
-def _held_intrinsics_warning(api, calib, size, kw, *, rejected: bool = True) -> str:
+def _held_intrinsics_warning(api, calib, obj, img, size, args, kw) -> str:
     """The warning for held fx, fy, cx or cy (or a held aspect ratio fx/fy)
-    that the photos contradict: the same corners (those kept) fitted with
-    them free put them beyond :data:`HELD_MAX_SIGMAS`, and holding them
-    raises the RMS beyond :data:`HELD_MAX_RMS_RATIO`. Empty otherwise (and
-    when that fit fails). ``rejected``: whether outliers were removed."""
+    that the photos contradict: the same photos' corners (``obj``, ``img``:
+    all of them, as given to the held fit) fitted the same way (the same
+    outlier rejection) with them free put them beyond
+    :data:`HELD_MAX_SIGMAS`, and holding them raises the RMS beyond
+    :data:`HELD_MAX_RMS_RATIO`. Empty otherwise (and when that fit fails)."""
     held = {k: v for k, v in (kw.get("fix") or {}).items() if k in ("fx", "fy", "cx", "cy")}
     tied = kw.get("fix_aspect_ratio") not in (None, False)
     if not (held or tied) or not calib.object_points:
         return ""
     rest = {k: v for k, v in (kw.get("fix") or {}).items() if k not in held}
     try:
-        free = api.calibrate(calib.object_points, calib.image_points, size, model=calib.model,
-                             **{**kw, "fix": rest or None, "fix_aspect_ratio": False})
+        free, _ = _final_fit(api, obj, img, size, calib.model, args,
+                             {**kw, "fix": rest or None, "fix_aspect_ratio": False})
     except Exception:  # the held values may be what makes these views calibrate at all
         return ""
     if not calib.rms > HELD_MAX_RMS_RATIO * free.rms:
@@ -269,9 +270,12 @@ def _held_intrinsics_warning(api, calib, size, kw, *, rejected: bool = True) -> 
             remedy.append("drop --fix-aspect-ratio")
     if not far:
         return ""
+    from .cli import _count
+
     one = len(far) == 1
     it = "it" if one else "them"
-    removed = f", and corners that disagree with {it} may have been removed as outliers" if rejected else ""
+    lost = sum(len(p) for p in free.image_points) - sum(len(p) for p in calib.image_points)
+    removed = f", and removes {_count(lost, 'more corner')} as outliers" if lost > 0 else ""
     return (f"held {', '.join(far)}: holding {it} raises the RMS from {free.rms:.3f} to {calib.rms:.3f} px{removed}; "
             f"check {'the value' if one else 'the values'}, or leave {it} free ({' and '.join(remedy)})")
 
