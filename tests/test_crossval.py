@@ -146,6 +146,25 @@ def test_verdict_wording_follows_the_ratio():
     assert not _verdict(CONSISTENT_RATIO + 0.5).startswith("consistent")
 
 
+def test_a_verdict_from_the_joint_test_names_it(monkeypatch):
+    """"N times larger than the noise" is the median ratio only; where the
+    median is within its tolerance and the joint test is not, the verdict
+    names the joint test and its limit."""
+    import camcal.crossval as cv
+
+    obj, img, _ = good_set(noise=0.2, seed=4)
+    a = camcal.calibrate(obj[0::2], img[0::2], SIZE, model="brown5")
+    b = camcal.calibrate(obj[1::2], img[1::2], SIZE, model="brown5")
+    real = cv._joint_test
+    monkeypatch.setattr(cv, "_joint_test", lambda d, f: dict(real(d, f), ratio=20.9))
+    res = camcal.compare(a, b)
+    assert res["median_ratio"] <= cv.CONSISTENT_RATIO and not res["consistent"]
+    assert res["verdict"].startswith(f"the difference is beyond what the noise explains: the joint (whitened) test "
+                                     f"gives 20.90, above its limit {res['joint_limit']:.2f} (the median difference "
+                                     f"is {res['median_ratio']:.1f} times the noise)")
+    assert "20.9 times" not in res["verdict"]
+
+
 def test_compare_with_a_file_without_covariance(tmp_path):
     """An OpenCV file has no covariance: the projection difference is still
     computed (0 px for a converted file), the verdict says identical and the

@@ -131,7 +131,7 @@ def _corners(cal):
 IDENTICAL_PX = 1e-3
 
 
-def _verdict(ratio: float, shown: float | None = None) -> str:
+def _verdict(ratio: float) -> str:
     """Plain-words verdict of a median ratio (difference / expected).
 
     ``consistent`` up to :data:`CONSISTENT_RATIO`; between 1 and that
@@ -146,8 +146,7 @@ def _verdict(ratio: float, shown: float | None = None) -> str:
         return (f"consistent within the tolerance: the difference is {ratio:.1f} times what the noise explains, "
                 f"within the factor {CONSISTENT_RATIO:g} by which one comparison scatters (look at the maps and "
                 "the joint test)")
-    shown = ratio if shown is None else shown
-    return (f"the difference is {shown:.1f} times larger than the noise explains: the model is too simple or "
+    return (f"the difference is {ratio:.1f} times larger than the noise explains: the model is too simple or "
             "the data inconsistent")
 
 
@@ -320,8 +319,10 @@ def _compare(cal_a, cal_b, grid, distance) -> dict:
                        f"whether the noise explains that is unknown: {need}")
     if joint is not None and joint["ratio"] > joint["limit"]:
         consistent = False
-        if verdict.startswith("consistent"):
-            verdict = _verdict(max(joint["ratio"], CONSISTENT_RATIO + 1e-9), joint["ratio"])
+        if verdict.startswith("consistent"):  # the median is within its tolerance, the joint test is not
+            verdict = (f"the difference is beyond what the noise explains: the joint (whitened) test gives "
+                       f"{joint['ratio']:.2f}, above its limit {joint['limit']:.2f} (the median difference is "
+                       f"{median_ratio:.1f} times the noise): the model is too simple or the data inconsistent")
     # the uncertainties scale with each solve's sigma, which a model error
     # inflates: the structure of the residuals tells a too-simple model apart
     rs = {name: residual_structure(c) for name, c in (("the first", cal_a), ("the second", cal_b))
