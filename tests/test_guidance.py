@@ -280,3 +280,23 @@ def test_views_needed_count_the_free_lens_terms():
     assert needed(model="brown5", fix={"k3": 0, "p1": 0, "p2": 0}) == (MIN_VIEWS["radial3"], "radial3")
     assert needed(model="brown5", fix={"k3": 0}) == (MIN_VIEWS["brown5"], "brown5")
     assert needed(model="fisheye4", fix={"k4": 0}) == (MIN_VIEWS["fisheye4"], "fisheye4")
+
+
+def test_a_kept_view_that_fits_much_worse_than_the_others_is_named():
+    from camcal.judge import _odd_views_warning
+
+    a = camcal.synth.correspondences(10, noise=0.02, seed=1)
+    other = dict(camcal.synth.DEMO_CAMERA, dist=[-0.18, 0.09, 0.0006, -0.0004, -0.02])  # k1 -0.21 in the rest
+    b = camcal.synth.correspondences(1, noise=0.02, seed=2, camera=other)
+    cal = camcal.calibrate(a["object_points"] + b["object_points"], a["image_points"] + b["image_points"],
+                           a["image_size"])
+    names = [f"a{i}.png" for i in range(10)] + ["b0.png"]
+    said = _odd_views_warning(cal, names)
+    assert said.startswith("b0.png (0.") and " fits " in said and "times worse than the median view" in said, said
+    assert "a1.png" not in said
+    # a consistent set, and one whose views all fit to 0.01 px (a rendered set: below the floor), name none
+    good = camcal.synth.correspondences(12, noise=0.3, seed=3)
+    assert _odd_views_warning(camcal.calibrate(good["object_points"], good["image_points"], good["image_size"])) == ""
+    tiny = [p + np.random.default_rng(k).normal(0, 0.002 if k else 0.03, p.shape) for k, p in enumerate(
+        camcal.synth.correspondences(12, seed=3)["image_points"])]
+    assert _odd_views_warning(camcal.calibrate(good["object_points"], tiny, good["image_size"])) == ""

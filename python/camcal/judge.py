@@ -111,6 +111,36 @@ def _final_fit(api, obj, img, size, model, args, kw):
 DROPPED_VIEWS_SHARE = 0.2
 
 
+#: A kept view whose RMS is this many times the median view's, and at least
+#: this many pixels, is named: it fits as no other photo of the set does.
+ODD_VIEW_RATIO, ODD_VIEW_MIN_PX = 4.0, 0.05
+
+
+def _odd_views_warning(calib, names=None) -> str:
+    """A warning for kept views that fit much worse than the others (another
+    camera's photo of the same size whose corners stay below the outlier
+    threshold, a moved board, blur): the outlier rejection judges corners
+    against a noise floor and keeps them."""
+    rms = [float(np.sqrt(np.mean(np.sum(np.asarray(r, dtype=float).reshape(-1, 2) ** 2, axis=1)))) if len(r) else 0.0
+           for r in (calib.residuals or [])]
+    if len(rms) < 3:
+        return ""
+    mid = float(median(np.asarray(rms)))
+    odd = sorted((i for i, v in enumerate(rms) if v > ODD_VIEW_RATIO * mid and v >= ODD_VIEW_MIN_PX),
+                 key=lambda i: -rms[i])
+    if not odd:
+        return ""
+    def name(i):
+        return Path(str(names[i])).name if names is not None and i < len(names) else f"view {i + 1}"
+    which = ", ".join(f"{name(i)} ({rms[i]:.3f} px)" for i in odd[:3]) + (f" and {len(odd) - 3} more"
+                                                                         if len(odd) > 3 else "")
+    one = len(odd) == 1
+    return (f"{which} {'fits' if one else 'fit up to'} {rms[odd[0]] / mid:.0f} times worse than the median view "
+            f"({mid:.3f} px RMS): a photo of another camera or setting, a board that moved or bent, or blur? Look "
+            f"at {'it' if one else 'them'} (camcal detect --draw), and leave out what is not this camera's view "
+            "of a flat board")
+
+
 def _dropped_views_warning(dropped, n_views: int, names=None) -> str:
     """A warning when the outlier rejection dropped many of the views: they
     disagree with the rest as a whole (another camera or zoom setting), or
@@ -202,6 +232,9 @@ def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None):
     dropped = _dropped_views_warning((meta.get("outliers") or {}).get("dropped_views") or [], len(img), names)
     if dropped:
         meta["warnings"] = list(meta.get("warnings") or []) + [dropped]
+    odd = _odd_views_warning(calib, [names[i] for i in kept] if names is not None else None)
+    if odd:
+        meta["warnings"] = list(meta.get("warnings") or []) + [odd]
     if names is not None:
         meta["files"] = [str(names[i]) for i in kept]  # for the guidance's messages; the CLI sets the paths
     calib.meta = meta
