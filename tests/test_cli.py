@@ -115,6 +115,20 @@ def test_output_format_checked_first(tmp_path, capsys):
     assert main(base + ["-o", str(tmp_path / "c.json"), "--report", str(tmp_path / "r.pdf")]) == 2
 
 
+def test_calibrate_to_an_opencv_or_ros_file_says_what_it_leaves_out(tmp_path, capsys):
+    src = needs_data("boofcv_sony_chess")
+    base = ["calibrate", str(src), "--pattern", "4x6", "--square", "30mm"]
+    capsys.readouterr()
+    assert main(base + ["-o", str(tmp_path / "cam.yaml")]) == 0
+    said = "  cam.yaml does not hold the standard deviations and covariance, the image file names: a camcal " \
+           ".json (-o cam.json) keeps everything, and camcal convert writes this format from it"
+    assert said in capsys.readouterr().out.splitlines()
+    assert main(base + ["-o", str(tmp_path / "cam_ros.yaml")]) == 0
+    assert "cam_ros.yaml does not hold the standard deviations and covariance, the 13 views" in capsys.readouterr().out
+    assert main(base + ["-o", str(tmp_path / "cam.json")]) == 0
+    assert "does not hold" not in capsys.readouterr().out
+
+
 def test_no_images_found(tmp_path, capsys):
     (tmp_path / "notes.txt").write_text("x")
     code = main(["calibrate", str(tmp_path), "--pattern", "9x6", "--square", "25mm", "-o", str(tmp_path / "c.json")])

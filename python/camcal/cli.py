@@ -970,6 +970,7 @@ def cmd_calibrate(args, out: Output) -> int:
     with out.warnings_shown():  # a skew OpenCV's functions ignore
         io.save(calib, output, force=args.force)
     out.info(f"wrote {output} (lengths in {'inches' if unit == 'in' else unit})")
+    _say_not_kept(out, calib, output)
     if report_path is not None:
         from .report import write_report
 
@@ -1382,6 +1383,23 @@ def cmd_convert(args, out: Output) -> int:
     if lost:
         out.info(f"  {dst.name} does not hold {', '.join(lost)} ({src.name} keeps them)")
     return EXIT_OK
+
+
+def _say_not_kept(out: Output, calib, output) -> None:
+    """What an OpenCV or ROS output of ``calibrate`` leaves out of the
+    calibration (``compare`` and the uncertainty need it), and where it is
+    kept."""
+    from . import io
+
+    try:  # the file is written: a comparison that fails only goes unsaid
+        fmt = io.format_for_path(output)
+        lost = io.not_kept(calib, fmt)
+    except (io.FormatError, ValueError):
+        return
+    if lost:
+        out.info(f"  {Path(output).name} does not hold {', '.join(lost)}: a camcal .json (-o "
+                 f"{Path(output).with_suffix('.json').name}) keeps everything, and camcal convert writes this "
+                 "format from it")
 
 
 def cmd_demo(args, out: Output) -> int:
