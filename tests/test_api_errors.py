@@ -100,6 +100,13 @@ def test_opencv_point_shapes_are_taken(views):
     a = camcal.calibrate(obj, img, SIZE)
     b = camcal.calibrate([o.reshape(-1, 1, 3) for o in obj], [p.reshape(-1, 1, 2) for p in img], SIZE)
     np.testing.assert_array_equal(a.K, b.K)
+    c = camcal.calibrate([o[None] for o in obj], [p[None] for p in img], SIZE)  # (1, n, 3): cv2.calibrateCamera's too
+    np.testing.assert_array_equal(a.K, c.K)
+    with pytest.raises(camcal.InvalidInputError, match=r"must have shape \(n, 3\), got \(3, 1, 1, 3\)"):
+        camcal.calibrate([o[:3].reshape(3, 1, 1, 3) for o in obj], img, SIZE)
+    bad = [o[:4].reshape(2, 2, 3) for o in obj]  # neither a list of points nor OpenCV's
+    with pytest.raises(camcal.InvalidInputError, match=r"must have shape \(n, 3\), got \(2, 2, 3\)"):
+        camcal.calibrate(bad, img, SIZE)
     uv = camcal.project_points(obj[0].reshape(-1, 1, 3), a.rvecs[0], a.tvecs[0], a.K, a.dist)
     np.testing.assert_allclose(uv, camcal.project_points(obj[0], a.rvecs[0], a.tvecs[0], a.K, a.dist))
 

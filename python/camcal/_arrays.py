@@ -31,14 +31,15 @@ def _float64(a) -> np.ndarray:
 def as_points(a, width: int, name: str) -> np.ndarray:
     """``a`` as a C-contiguous float64 ``(n, width)`` array; a single point
     of shape ``(width,)`` becomes ``(1, width)``, and OpenCV's ``(n, 1,
-    width)`` (cornerSubPix, findChessboardCorners) ``(n, width)``."""
+    width)`` (cornerSubPix, findChessboardCorners) and ``(1, n, width)``
+    ``(n, width)``."""
     try:
         arr = _float64(a)
     except (TypeError, ValueError) as e:
         raise InvalidInputError(f"{name} must be a numeric array of shape (n, {width}): {e}") from None
     if arr.ndim == 1 and arr.shape[0] == width:
         arr = arr.reshape(1, width)
-    if arr.ndim == 3 and arr.shape[1:] == (1, width):
+    if arr.ndim == 3 and arr.shape[2] == width and 1 in arr.shape[:2]:
         arr = arr.reshape(-1, width)
     if arr.ndim != 2 or arr.shape[1] != width:
         raise InvalidInputError(f"{name} must have shape (n, {width}), got {arr.shape}")
