@@ -107,6 +107,9 @@ def test_cli_compare(tmp_path, capsys):
     cli.main(["compare", str(tmp_path / "d.json"), str(tmp_path / "b.json")])
     err = capsys.readouterr().err
     assert f"share {len(range(1, len(obj), 2))} photos (e.g. p01.jpg)" in err and "weaker than it says" in err
+    assert cli.main(["compare", str(tmp_path / "d.json"), str(tmp_path / "d.json")]) == 0  # one file twice
+    captured = capsys.readouterr()
+    assert "verdict: identical" in captured.out and "share" not in captured.err
 
 
 def test_rendered_images():

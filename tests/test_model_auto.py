@@ -95,7 +95,9 @@ def test_cli_keep_outliers_and_planted_corner(rendered, tmp_path, capsys):
     code = cli.main(["calibrate", str(rendered), "--pattern", "9x6", "--square", "30mm", "--keep-outliers",
                      "-o", str(out)])
     assert code == 0
-    assert "outliers:" not in capsys.readouterr().out
+    text = capsys.readouterr().out
+    assert "outliers:" not in text and "outlier rejection" not in text
+    assert " views used (distance: camera to the centre of the view's corners)" in text
     assert "outliers" not in io.load(out).meta
 
 

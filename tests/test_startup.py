@@ -343,3 +343,28 @@ def test_a_signal_the_parent_ignores_stays_ignored(tmp_path):
     err = p.communicate(timeout=60)[1]
     assert p.returncode == 0, err
     assert out.is_file()
+
+
+def test_an_interrupt_after_the_model_is_written_says_so(tmp_path, monkeypatch, capsys):
+    # Ctrl-C while the report is drawn: camera.json is complete, the report
+    # was never written; the message says both, and that the next run needs --force.
+    import camcal.report
+    from camcal import cli
+
+    photos = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "boofcv_sony_chess"
+    if not photos.is_dir():
+        pytest.skip(f"{photos} missing")
+
+    def stopped(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(camcal.report, "write_report", stopped)
+    out, report = tmp_path / "camera.json", tmp_path / "report.html"
+    capsys.readouterr()
+    assert cli.main(["calibrate", str(photos), "--pattern", "4x6", "--square", "30mm", "-o", str(out),
+                     "--report", str(report), "--quiet"]) == 130
+    err = capsys.readouterr().err
+    assert f"interrupted after writing {out}, which is complete; the later outputs were not written (run again " \
+           "with --force to replace it)" in err
+    assert out.exists() and not report.exists()
+    assert cli.main(["convert", str(out), str(tmp_path / "c.yaml"), "--quiet"]) == 0  # a fresh Output: none written

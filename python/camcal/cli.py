@@ -61,7 +61,8 @@ EPILOG = """\
 exit codes:
   0  success
   1  calibration or detection failed (e.g. board found in too few images);
-     compare: the calibrations differ by more than their noise explains
+     compare: the calibrations differ by more than their noise explains,
+     or their noise is unknown (OpenCV / ROS files hold no corners)
   2  usage error (bad arguments)
   3  files problem (no images found, unreadable file, not a calibration,
      an output location that is not writable)
@@ -257,8 +258,9 @@ def find_images(paths, warn=None, *, copies: bool = True) -> list[Path]:
         shown = "; ".join(_repeat(f, first) for f, first in again[:5])
         more = f" and {len(again) - 5} more" if len(again) > 5 else ""
         kinds = "the same path, a link or a byte-identical copy" if copies else "the same path or a link"
-        warn(f"{len(again)} of the {len(found)} image paths are a file already listed ({kinds}: {shown}{more}); "
-             f"each photo is used once: {len(unique)} images")
+        are = "is" if len(again) == 1 else "are"
+        warn(f"{len(again)} of the {len(found)} image paths {are} a file already listed ({kinds}: {shown}{more}); "
+             f"each photo is used once: {_count(len(unique), 'image')}")
     return unique
 
 
@@ -346,6 +348,7 @@ class Output:
 
     def __init__(self, quiet: bool = False):
         self.quiet = quiet
+        self.written = []  # the outputs written so far (an interrupt names them)
         import importlib.util
 
         self.rich = importlib.util.find_spec("rich") is not None  # imported only when used
@@ -884,7 +887,7 @@ def cmd_calibrate(args, out: Output) -> int:
     files = find_images(args.paths, out.warn)
 
     api = _api()
-    out.info(f"detecting a {args.pattern[0]}x{args.pattern[1]} chessboard in {len(files)} images")
+    out.info(f"detecting a {args.pattern[0]}x{args.pattern[1]} chessboard in {_count(len(files), 'image')}")
     kept_images = [] if report_path is not None else None
     sizes = []
     results = _detect(api, out, files, args.pattern, args.allow_partial,
@@ -969,6 +972,7 @@ def cmd_calibrate(args, out: Output) -> int:
     _print_warnings(out, calib, rejected)  # after the outliers and uncertainty they may refer to
     with out.warnings_shown():  # a skew OpenCV's functions ignore
         io.save(calib, output, force=args.force)
+    out.written.append(str(output))
     out.info(f"wrote {output} (lengths in {'inches' if unit == 'in' else unit})")
     _say_not_kept(out, calib, output)
     if report_path is not None:
@@ -976,6 +980,7 @@ def cmd_calibrate(args, out: Output) -> int:
 
         write_report(calib, report_path, images=images, force=args.force,
                      sections=getattr(args, "report_sections", None))
+        out.written.append(str(report_path))
         out.info(f"wrote {report_path}")
     return EXIT_OK
 
@@ -1012,8 +1017,8 @@ def _print_summary(out: Output, calib, used, rejected, unit: str) -> None:
              distances[i]]
             for i, (f, d) in enumerate(used) if i < min(len(calib.per_view_rms), len(calib.image_points))]
     out.info()
-    out.table(f"{len(used)} views used (corners after outlier rejection; distance: camera to the centre of the "
-              "view's corners)",
+    rejection = "corners after outlier rejection; " if (calib.meta or {}).get("outliers") is not None else ""
+    out.table(f"{len(used)} views used ({rejection}distance: camera to the centre of the view's corners)",
               ["#", "file", "corners", "RMS px", f"distance {unit}"], rows, "rlrrr")
     if rejected:
         out.info()
@@ -1095,6 +1100,7 @@ def cmd_detect(args, out: Output) -> int:
         import json
 
         io.atomic_write(output, (json.dumps(doc, indent=1) + "\n").encode(), force=args.force)
+        out.written.append(str(output))
         out.info(f"wrote {output}")
     if draw is not None:
         draw.mkdir(parents=True, exist_ok=True)
@@ -1512,8 +1518,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "default camera.json")
     p.add_argument("--report", metavar="FILE.html", help="also write an HTML report")
     p.add_argument("--keep-outliers", action="store_true",
-                   help="keep every corner (default: remove corners far outside the noise, and views with most "
-                        "corners outside it, then re-solve)")
+                   help="keep every corner (default: remove corners far outside the noise, and views with more "
+                        "than a quarter of their corners outside it, then re-solve)")
     p.add_argument("--cross-validate", action="store_true",
                    help="also calibrate two interleaved halves of the views and compare them against their noise")
     p.set_defaults(func=cmd_calibrate)
@@ -1688,7 +1694,7 @@ def _run_command(args, out: Output) -> int:
         _files.check_terminated()  # a signal some library swallowed
         return code
     except KeyboardInterrupt:
-        out.error("interrupted")
+        out.error("interrupted" + _written_before(out))
         return EXIT_INTERRUPTED
     except _Terminated as exc:
         return _terminated(out, exc.signum)
@@ -1719,8 +1725,20 @@ def _run_command(args, out: Output) -> int:
 
 def _terminated(out: Output, signum: int) -> int:
     with contextlib.suppress(OSError):  # SIGHUP: the terminal may be gone
-        out.error("interrupted" if signum == signal.SIGINT else f"terminated by signal {signum}")
+        out.error(("interrupted" if signum == signal.SIGINT else f"terminated by signal {signum}")
+                  + _written_before(out))
     return 128 + signum
+
+
+def _written_before(out: Output) -> str:
+    """What a stopped command had written (complete files; the rest is not
+    written at all), for the message: the next run needs --force for them."""
+    if not out.written:
+        return ""
+    names = ", ".join(out.written)
+    one = len(out.written) == 1
+    return (f" after writing {names}, which {'is' if one else 'are'} complete; the later outputs were not written "
+            f"(run again with --force to replace {'it' if one else 'them'})")
 
 
 def run() -> None:

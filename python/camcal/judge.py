@@ -431,7 +431,7 @@ def cmd_compare(args, out) -> int:
     except InvalidInputError as exc:  # not comparable (image sizes): a files problem, not "inconsistent"
         raise CliError(f"{args.first} and {args.second} cannot be compared: {exc}", EXIT_INPUT) from None
     print_comparison(out, res, str(args.first), str(args.second))
-    shared = shared_photos(a, b)
+    shared = shared_photos(a, b) if not res["verdict"].startswith("identical") else []  # (the same file twice)
     if shared:
         out.warn(f"{args.first} and {args.second} share {_count(len(shared), 'photo')} (e.g. {Path(shared[0]).name}): "
                  "the expected difference assumes independent photos, and the noise of shared ones cancels, so it "
