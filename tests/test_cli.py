@@ -141,6 +141,14 @@ def test_no_images_found(tmp_path, capsys):
     os.mkfifo(tmp_path / "pipe")  # exists, but no image file
     assert main(["detect", str(tmp_path / "pipe"), "--pattern", "9x6"]) == 3
     assert "pipe: not a regular file or folder" in capsys.readouterr().err
+    (tmp_path / "corners.json").write_text("{}")  # the output of camcal detect -o, given as a photo
+    assert main(["calibrate", str(tmp_path / "corners.json"), "--pattern", "9x6", "--square", "25mm",
+                 "-o", str(tmp_path / "c.json")]) == 3
+    assert "corners.json: a .json file (a calibration, or the corners of camcal detect -o), not a photo: give " \
+           "the photos" in capsys.readouterr().err
+    assert main(["calibrate", str(tmp_path), "--pattern", "9x6", "--square", "25mm",
+                 "-o", str(tmp_path / "new" / "c.json")]) == 3
+    assert f"the directory {tmp_path / 'new'} does not exist (create it first: mkdir -p" in capsys.readouterr().err
 
 
 def test_existing_output_is_refused_before_any_work(tmp_path, capsys):

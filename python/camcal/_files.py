@@ -99,7 +99,10 @@ def check_writable(path, *, force: bool = False, probe: bool = False) -> None:
             above = above.parent
         if above.exists() and not above.is_dir():
             raise OutputNotWritableError(f"cannot write {path}: {above} is a file, not a folder")
-        raise FileNotFoundError(f"{path}: the directory {parent} does not exist")
+        import shlex
+
+        raise FileNotFoundError(f"{path}: the directory {parent} does not exist (create it first: mkdir -p "
+                                f"{shlex.quote(str(parent))})")
     if probe:
         check_directory(parent, for_path=path)
 

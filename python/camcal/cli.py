@@ -231,6 +231,9 @@ def find_images(paths, warn=None, *, copies: bool = True) -> list[Path]:
             listed = sorted(f for f in p.iterdir() if f.is_file())
             found += [f for f in listed if f.suffix.lower() in IMAGE_SUFFIXES]
             unread += [f for f in listed if f.suffix.lower() in OTHER_PHOTO_SUFFIXES]
+        elif p.is_file() and p.suffix.lower() in (".json", ".yaml", ".yml"):  # camcal's own outputs
+            raise CliError(f"{p}: a {p.suffix.lower()} file (a calibration, or the corners of camcal detect -o), "
+                           "not a photo: give the photos (JPEG, PNG, TIFF, BMP) or their folder", EXIT_INPUT)
         elif p.is_file():
             found.append(p)
         elif p.exists():  # a device, a pipe
