@@ -195,7 +195,7 @@ def test_a_photo_reached_twice_counts_once_and_is_said(tmp_path):
     said = []
     assert find_images([tmp_path, tmp_path / "a.png"], said.append) == [tmp_path / "a.png"]
     assert said and "2 of the 3 image paths are a file already listed" in said[0]
-    assert "link.png is a.png" in said[0] and "used once: 1 images" in said[0]
+    assert "link.png is a.png" in said[0] and "used once: 1 image" in said[0]
     said.clear()
     (tmp_path / "link.png").unlink()
     (tmp_path / "b.png").write_bytes(b"y")  # same size, other bytes: another photo

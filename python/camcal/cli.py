@@ -1159,10 +1159,10 @@ def cmd_undistort(args, out: Output) -> int:
 
     from . import io
 
-    files = find_images(args.images, out.warn, copies=False)  # a byte-identical copy gets its own output
     outdir = Path(args.output)
     if outdir.exists() and not outdir.is_dir():
         raise CliError(f"-o {outdir}: exists and is not a folder; give a folder for the undistorted images", EXIT_INPUT)
+    files = find_images(args.images, out.warn, copies=False)  # a byte-identical copy gets its own output
     targets = [outdir / f"{f.stem}.png" for f in files]
     _no_collisions(files, targets)
     _not_the_input_folder(outdir, files, "-o", "undistorted images")
