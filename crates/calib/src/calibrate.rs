@@ -219,6 +219,11 @@ fn parameterization(options: &Options) -> Result<Parameterization> {
         };
     }
     for &(i, v) in &options.fixed {
+        if i >= NUM_PARAMETERS {
+            return Err(Error::invalid(format!(
+                "fix: parameter index {i} does not exist; the parameters are 0..{NUM_PARAMETERS} (PARAMETER_NAMES)"
+            )));
+        }
         if !v.is_finite() {
             return Err(Error::invalid(format!("fix: {} = {v} is not finite", PARAMETER_NAMES[i])));
         }

@@ -55,8 +55,24 @@ pub struct Constraints {
     pub aspect_ratio: Option<f64>,
 }
 
-/// `v_ij` of the constraint rows (module docs), for columns `i, j` of `h`.
-pub fn v_ij(h: &Matrix3<f64>, i: usize, j: usize) -> [f64; 6] {
+/// `v_ij` of the constraint rows (module docs), for columns `i, j` (0, 1
+/// or 2) of `h`; None for another index.
+///
+/// ```
+/// use camcal_calib::closed_form::v_ij;
+/// use nalgebra::Matrix3;
+///
+/// let h = Matrix3::new(1.0, 2.0, 0.0, 3.0, 4.0, 0.0, 5.0, 6.0, 1.0);
+/// // h1 = (1, 3, 5), h2 = (2, 4, 6)
+/// assert_eq!(v_ij(&h, 0, 1), Some([2.0, 10.0, 12.0, 16.0, 38.0, 30.0]));
+/// assert_eq!(v_ij(&h, 0, 3), None);
+/// ```
+pub fn v_ij(h: &Matrix3<f64>, i: usize, j: usize) -> Option<[f64; 6]> {
+    (i < 3 && j < 3).then(|| v_of(h, i, j))
+}
+
+/// [`v_ij`] for columns known to exist.
+fn v_of(h: &Matrix3<f64>, i: usize, j: usize) -> [f64; 6] {
     let (a, b) = (h.column(i), h.column(j));
     [
         a[0] * b[0],
@@ -171,9 +187,9 @@ pub fn intrinsics_from_homographies(
     for (k, h) in homographies.iter().enumerate() {
         let hn = n * h;
         let hn = hn / hn.norm();
-        let v12 = v_ij(&hn, 0, 1);
-        let v11 = v_ij(&hn, 0, 0);
-        let v22 = v_ij(&hn, 1, 1);
+        let v12 = v_of(&hn, 0, 1);
+        let v11 = v_of(&hn, 0, 0);
+        let v22 = v_of(&hn, 1, 1);
         for (c, e) in basis.iter().enumerate() {
             let dot = |w: &[f64; 6]| w.iter().zip(e).map(|(a, b)| a * b).sum::<f64>();
             v[(2 * k, c)] = dot(&v12);

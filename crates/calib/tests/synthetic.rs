@@ -268,4 +268,10 @@ fn held_values_no_camera_has_are_refused() {
     let mut a = o.clone().fix("fx", 800.0).unwrap().fix("fy", 800.0).unwrap();
     a.aspect_ratio = Some(1.0);
     assert!(calibrate(&v, [640.0, 480.0], &a).is_ok()); // agreeing: nothing to tie
+    // `fixed` is a public field: an index no parameter has is an error, not a panic
+    for (i, value) in [(19, 0.0), (100, f64::NAN), (usize::MAX, 1.0)] {
+        let mut a = o.clone();
+        a.fixed.push((i, value));
+        assert!(refused(a).contains(&format!("parameter index {i} does not exist")));
+    }
 }

@@ -224,14 +224,9 @@ fn drop_inconsistent(full: &mut [Option<([f64; 2], f64)>], gr: usize, gc: usize)
             (0..gr * gc).map(|i| if pts[i].is_some() { inconsistency(&pts, gr, gc, i).unwrap_or(f64::INFINITY) } else { 0.0 }).collect();
         // Two corners on one junction: the worse one goes.
         let found: Vec<usize> = (0..gr * gc).filter(|&i| pts[i].is_some()).collect();
-        for (k, &i) in found.iter().enumerate() {
-            for &j in &found[k + 1..] {
-                let (p, q) = (pts[i].unwrap(), pts[j].unwrap());
-                if (p[0] - q[0]).hypot(p[1] - q[1]) < 1.0 {
-                    let worse = if e[i] > e[j] { i } else { j };
-                    e[worse] = f64::INFINITY;
-                }
-            }
+        for (i, j) in close_pairs(&pts, &found) {
+            let worse = if e[i] > e[j] { i } else { j };
+            e[worse] = f64::INFINITY;
         }
         // Cells turning the wrong way: their worst corner goes.
         let mut turn = Vec::new();
@@ -268,6 +263,31 @@ fn drop_inconsistent(full: &mut [Option<([f64; 2], f64)>], gr: usize, gc: usize)
         full[i] = None;
         dropped += 1;
     }
+}
+
+/// The pairs `(i, j)`, `i < j`, of the points `found` (indices into `pts`,
+/// ascending) closer than 1 pixel, in the order of `i`, then `j`: a sweep
+/// along `u` (sorted once) instead of all pairs, which cost a board of
+/// thousands of corners seconds for every corner it dropped.
+fn close_pairs(pts: &[Option<[f64; 2]>], found: &[usize]) -> Vec<(usize, usize)> {
+    let at = |i: usize| pts[i].unwrap_or([f64::NAN; 2]);
+    let mut by_u = found.to_vec();
+    by_u.sort_by(|&a, &b| at(a)[0].total_cmp(&at(b)[0]));
+    let mut pairs = Vec::new();
+    for (k, &i) in by_u.iter().enumerate() {
+        let p = at(i);
+        for &j in &by_u[k + 1..] {
+            let q = at(j);
+            if !(q[0] - p[0] < 1.0) {
+                break; // sorted: every later point is at least 1 px further along u
+            }
+            if (p[0] - q[0]).hypot(p[1] - q[1]) < 1.0 {
+                pairs.push((i.min(j), i.max(j)));
+            }
+        }
+    }
+    pairs.sort_unstable();
+    pairs
 }
 
 /// Fills holes, refines at full resolution, validates and labels.
@@ -535,4 +555,40 @@ fn finish(image: &GrayImage, work: &Plane, g: &grid::Grid, pattern: (usize, usiz
         }
     }
     Some(det)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::close_pairs;
+
+    #[test]
+    fn close_pairs_are_those_of_all_pairs_in_their_order() {
+        let mut state = 12345u64;
+        let mut next = || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for n in [0, 1, 2, 50, 400] {
+            // clusters of points within a pixel or two, some missing, one NaN
+            let pts: Vec<Option<[f64; 2]>> = (0..n)
+                .map(|k| match k % 17 {
+                    3 => None,
+                    5 => Some([f64::NAN, 1.0]),
+                    _ => Some([(k % 40) as f64 * 0.7 + next() * 1.5, (k / 40) as f64 * 0.9 + next()]),
+                })
+                .collect();
+            let found: Vec<usize> = (0..n).filter(|&i| pts[i].is_some()).collect();
+            let mut brute = Vec::new();
+            for (k, &i) in found.iter().enumerate() {
+                for &j in &found[k + 1..] {
+                    let (p, q) = (pts[i].unwrap(), pts[j].unwrap());
+                    if (p[0] - q[0]).hypot(p[1] - q[1]) < 1.0 {
+                        brute.push((i, j));
+                    }
+                }
+            }
+            assert_eq!(close_pairs(&pts, &found), brute, "n = {n}");
+            assert!(n < 50 || !brute.is_empty());
+        }
+    }
 }

@@ -304,6 +304,9 @@ fn undistort_from(c: &[f64; NUM_COEFFICIENTS], xd: f64, yd: f64, start: [f64; 2]
         }
         let mut sx = (dd * ex - b * ey) / det;
         let mut sy = (-cc * ex + a * ey) / det;
+        if !(sx.is_finite() && sy.is_finite()) {
+            return None; // (an infinite step never halves into the fold)
+        }
         if sx.abs().max(sy.abs()) <= 1e-15 * (1.0 + x.abs().max(y.abs())) {
             // A step below rounding: where the slope is steep (near a
             // denominator zero) the residual cannot get below 1e-15.
@@ -316,7 +319,12 @@ fn undistort_from(c: &[f64; NUM_COEFFICIENTS], xd: f64, yd: f64, start: [f64; 2]
         let mut accepted = false;
         let mut cut = false;
         let mut tries = 0;
-        while tries < 30 {
+        // (a finite step of at most ~2^1024 reaches the fold, or rounding,
+        // within 2100 halvings)
+        for _ in 0..2100 {
+            if tries >= 30 {
+                break;
+            }
             let (nx, ny) = (x - sx, y - sy);
             if nx == x && ny == y {
                 break; // the step is below rounding

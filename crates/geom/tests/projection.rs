@@ -122,6 +122,24 @@ fn undistort_inverts_distort_and_refuses_folded_regions() {
 }
 
 #[test]
+fn undistort_of_huge_finite_points_ends() {
+    // Newton steps of such points are infinite or beyond 1e300: they used to
+    // halve forever without coming inside the fold.
+    let mut c = [0.0; camcal_geom::distortion::NUM_COEFFICIENTS];
+    c[..5].copy_from_slice(&[-0.2, 0.05, 0.001, -0.001, 0.0]);
+    for v in [1e37, 1e50, 1e200, f64::MAX] {
+        assert!(undistort(&c, v, 0.0).is_none(), "{v}");
+        assert!(undistort(&c, -v, v).is_none(), "{v}");
+    }
+    let mut big = [0.0; camcal_geom::distortion::NUM_COEFFICIENTS];
+    big[..2].copy_from_slice(&[1e150, -1e150]);
+    let _ = undistort(&big, 1.0, 0.5); // any answer, but an answer
+    let k = Intrinsics { fx: 800.0, fy: 800.0, cx: 320.0, cy: 240.0, skew: 0.0 };
+    let cam = Camera::new(DistortionModel::Brown5, &k, &[-0.2, 0.05, 0.001, -0.001, 0.0]).unwrap();
+    assert!(cam.unproject_ray([1e40, 0.0]).is_none());
+}
+
+#[test]
 fn points_behind_the_camera_do_not_project() {
     let cam = camera(DistortionModel::None);
     assert!(cam.project(&Vector3::new(0.0, 0.0, -1.0)).is_none());

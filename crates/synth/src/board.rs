@@ -2,6 +2,9 @@
 
 use crate::error::{check_nonneg, Error};
 
+/// The most inner corners a board may have (2^24).
+pub const MAX_CORNERS: usize = 1 << 24;
+
 /// A planar chessboard target.
 ///
 /// # Geometry (board frame, in the user's unit)
@@ -80,7 +83,7 @@ impl Board {
                 self.cols, self.rows
             )));
         }
-        if self.cols.saturating_mul(self.rows) > 1 << 24 {
+        if self.cols.saturating_mul(self.rows) > MAX_CORNERS {
             return Err(Error::invalid(format!(
                 "board of {}x{} inner corners exceeds the limit of 2^24 corners",
                 self.cols, self.rows
@@ -95,9 +98,9 @@ impl Board {
         check_nonneg("board margin", self.margin)
     }
 
-    /// Number of inner corners, `cols * rows`.
+    /// Number of inner corners, `cols * rows` (saturating).
     pub fn corner_count(&self) -> usize {
-        self.cols * self.rows
+        self.cols.saturating_mul(self.rows)
     }
 
     /// Outer extent of the white border:
@@ -156,7 +159,8 @@ impl Board {
         }
         let a = (((x - sx0) / s).floor() as u64).min(self.cols as u64);
         let b = (((y - sy0) / s).floor() as u64).min(self.rows as u64);
-        a + b * (self.cols as u64 + 1)
+        // (saturating: a board beyond `validate`'s limit gets wrong ids, no overflow)
+        a.saturating_add(b.saturating_mul((self.cols as u64).saturating_add(1)))
     }
 }
 
@@ -170,7 +174,7 @@ pub(crate) fn cell_of(board: &Board, region: RegionId) -> Cell {
             Cell::White
         }
         id => {
-            let n = board.cols as u64 + 1;
+            let n = (board.cols as u64).saturating_add(1);
             if (id % n + id / n).is_multiple_of(2) {
                 Cell::Black
             } else {
@@ -183,9 +187,13 @@ pub(crate) fn cell_of(board: &Board, region: RegionId) -> Cell {
 /// The inner corners of `board` in the board frame, row-major (column
 /// index fastest): element `j * cols + i` is `[i * square, j * square, 0]`.
 ///
-/// Returns an empty vector for a board with no corners.
+/// Returns an empty vector for a board with no corners, or with more than
+/// [`MAX_CORNERS`] (which [`Board::validate`] refuses).
 pub fn board_corners(board: &Board) -> Vec<[f64; 3]> {
-    let mut out = Vec::with_capacity(board.cols.saturating_mul(board.rows).min(1 << 24));
+    if board.corner_count() > MAX_CORNERS {
+        return Vec::new(); // beyond `Board::validate`'s limit
+    }
+    let mut out = Vec::with_capacity(board.corner_count());
     for j in 0..board.rows {
         for i in 0..board.cols {
             out.push([i as f64 * board.square, j as f64 * board.square, 0.0]);
@@ -226,5 +234,16 @@ mod tests {
         assert_eq!(c[1], [2.5, 0.0, 0.0]);
         assert_eq!(c[3], [0.0, 2.5, 0.0]);
         assert_eq!(c[5], [5.0, 2.5, 0.0]);
+    }
+
+    #[test]
+    fn boards_beyond_the_limit_do_not_overflow() {
+        let huge = Board { cols: usize::MAX, rows: 1, square: 1.0, margin: 1.0 };
+        let _ = huge.cell(0.0, 0.0); // a colour, no division by zero
+        let _ = huge.cell(1e300, 0.5);
+        assert_eq!(huge.corner_count(), usize::MAX);
+        assert!(board_corners(&huge).is_empty() && board_corners(&Board::new(100_000, 100_000, 1.0)).is_empty());
+        assert!(huge.validate().is_err());
+        assert_eq!(Board { cols: 1 << 40, rows: 1 << 40, ..huge }.corner_count(), usize::MAX);
     }
 }

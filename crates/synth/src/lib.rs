@@ -57,7 +57,7 @@ mod pinhole;
 mod pose;
 mod render;
 
-pub use board::{board_corners, Board, Cell};
+pub use board::{board_corners, Board, Cell, MAX_CORNERS};
 pub use error::{Error, ErrorKind};
 pub use pinhole::{Pinhole, PlaneMap};
 pub use pose::{rotation_matrix, tilt_deg, transform_point, Mat3, PoseSampler};

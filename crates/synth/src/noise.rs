@@ -134,6 +134,16 @@ struct Table {
 }
 
 const BLOCK: f64 = 23.0;
+
+/// The widest row [`Texture::row`] tabulates.
+const MAX_ROW: usize = 1 << 16;
+
+/// A coordinate clamped to `±2^52`: the lattice indices (and their
+/// neighbours) then fit an `i64`. (The texture repeats nothing there; the
+/// clamp only keeps far-off points defined.)
+fn plane(x: f64) -> f64 {
+    x.clamp(-4.503_599_627_370_496e15, 4.503_599_627_370_496e15)
+}
 const OCTAVES: [(f64, f64); 3] = [(97.0, 0.5), (31.0, 0.3), (9.0, 0.2)];
 
 impl Texture {
@@ -231,6 +241,7 @@ impl Texture {
         if !(u.is_finite() && v.is_finite()) {
             return 0.5;
         }
+        let (u, v) = (plane(u), plane(v));
         let bi = ((u + self.off_u) / BLOCK).floor() as i64;
         let bj = ((v + self.off_v) / BLOCK).floor() as i64;
         0.45 * self.block(bi, bj) + 0.55 * self.fbm(u, v)
@@ -243,6 +254,7 @@ impl Texture {
         if !(u.is_finite() && v.is_finite()) {
             return 0.5;
         }
+        let (u, v) = (plane(u), plane(v));
         // A 1-px footprint overlaps at most 2 cells per axis (BLOCK > 1).
         let x0 = (u - 0.5 + self.off_u) / BLOCK;
         let y0 = (v - 0.5 + self.off_v) / BLOCK;
@@ -268,8 +280,8 @@ impl Texture {
     /// the vertical interpolation done once per lattice column (the same
     /// values up to rounding, several times faster).
     pub fn row(&self, v: f64, width: usize) -> TextureRow {
-        let v = if v.is_finite() { v } else { 0.0 };
-        let w = width as f64;
+        let v = if v.is_finite() { plane(v) } else { 0.0 };
+        let w = width.min(MAX_ROW) as f64; // (pixels beyond: evaluated directly)
         // Blocks: per column i, the footprint mean over rows.
         let y0 = (v - 0.5 + self.off_v) / BLOCK;
         let j0f = y0.floor();
@@ -335,6 +347,7 @@ impl TextureRow {
     #[inline]
     pub fn pixel(&self, u: f64) -> f64 {
         let t = &self.tex;
+        let u = plane(u);
         let x0 = (u - 0.5 + t.off_u) / BLOCK;
         let i0f = x0.floor();
         let fu = ((i0f + 1.0 - x0) * BLOCK).min(1.0);
@@ -420,5 +433,18 @@ mod tests {
             let expect = acc / (n * n) as f64 + 0.55 * t.fbm(u, v);
             assert!((p - expect).abs() < 0.01, "{} {}", p, expect);
         }
+    }
+
+    #[test]
+    fn far_points_and_wide_rows_are_defined() {
+        let t = Texture::new(7, 640, 480);
+        for x in [1e20, -1e20, 1e308, -1e308] {
+            assert!(t.point(x, 3.0).is_finite() && t.point(3.0, x).is_finite());
+            assert!(t.pixel(x, x).is_finite());
+            assert!(t.row(x, 10).pixel(x).is_finite());
+        }
+        let wide = t.row(2.5, 1 << 40); // tabulates the first 2^16 pixels only
+        assert!((wide.pixel(5.0) - t.pixel(5.0, 2.5)).abs() < 1e-12); // (tabulated: up to rounding)
+        assert!((wide.pixel(1e9) - t.pixel(1e9, 2.5)).abs() < 1e-12);
     }
 }

@@ -207,7 +207,8 @@ pub fn render_f32(
 pub fn illumination(u: f64, v: f64, width: usize, height: usize, g: f64, theta: f64) -> f64 {
     let cx = (width as f64 - 1.0) * 0.5;
     let cy = (height as f64 - 1.0) * 0.5;
-    let r = 0.5 * ((width * width + height * height) as f64).sqrt();
+    let (w, h) = (width as f64, height as f64); // (in f64: no overflow; exact below 2^26)
+    let r = 0.5 * (w * w + h * h).sqrt();
     let (s, c) = theta.sin_cos();
     let d = ((u - cx) * c + (v - cy) * s) / r;
     1.0 - g * (1.0 - d) * 0.5
@@ -255,7 +256,8 @@ impl<'a> Sampler<'a> {
             },
             gradient: o.gradient,
             grad: {
-                let r = 0.5 * ((width * width + height * height) as f64).sqrt();
+                let (w, h) = (width as f64, height as f64); // (in f64: no overflow; exact below 2^26)
+    let r = 0.5 * (w * w + h * h).sqrt();
                 let (s, c) = o.gradient_angle.sin_cos();
                 (
                     (width as f64 - 1.0) * 0.5,

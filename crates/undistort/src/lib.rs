@@ -71,6 +71,10 @@ pub struct Map {
     pub v: Vec<f32>,
 }
 
+/// The most samples (pixels x channels) [`remap`] writes: four channels of
+/// the largest image size.
+const MAX_OUTPUT_SAMPLES: usize = 4 << 27;
+
 fn check_size(width: usize, height: usize) -> Result<()> {
     if width == 0 || height == 0 || width.saturating_mul(height) > (1 << 27) {
         return Err(Error::invalid(format!(
@@ -168,9 +172,17 @@ impl Sample for u16 {
 /// Every channel is resampled alike (alpha too), at the input's depth.
 pub fn remap<T: Sample>(image: &[T], width: usize, height: usize, channels: usize, map: &Map) -> Result<Vec<T>> {
     check_image(image, width, height, channels)?;
-    let n = map.width * map.height;
+    check_size(map.width, map.height)?;
+    let n = map.width * map.height; // (at most 2^27: check_size)
     if map.u.len() != n || map.v.len() != n {
         return Err(Error::invalid("the map's u and v must hold width x height entries; make it with undistort_map"));
+    }
+    if n.checked_mul(channels).is_none_or(|samples| samples > MAX_OUTPUT_SAMPLES) {
+        return Err(Error::invalid(format!(
+            "a {} x {} map of an image of {channels} channels gives more than {MAX_OUTPUT_SAMPLES} samples; \
+             remap fewer channels at a time",
+            map.width, map.height
+        )));
     }
     let input = Input { image, width, height, channels };
     Ok(resample(&input, map.width, map.height, |col, row| {
@@ -399,5 +411,20 @@ mod tests {
         assert_eq!(&out16[6..], &[0, 0, 0]);
         assert!(remap(&img16, 2, 1, usize::MAX, &map).is_err());
         assert!(remap(&img16, 2, 1, 4, &map).is_err());
+    }
+
+    #[test]
+    fn remap_refuses_empty_huge_and_too_many_channel_maps() {
+        let img = [1u8; 16 * 12];
+        for (width, height) in [(0, 5), (0, 0), (1 << 32, 1 << 32)] {
+            let map = Map { width, height, u: vec![], v: vec![] };
+            assert!(remap(&img, 16, 12, 1, &map).is_err(), "{width} x {height}");
+        }
+        // a 1 x 1 image of 2^20 channels through a 1024 x 1024 map: 2^40 samples out
+        let wide = vec![0u8; 1 << 20];
+        let map = Map { width: 1024, height: 1024, u: vec![0.0; 1 << 20], v: vec![0.0; 1 << 20] };
+        let e = remap(&wide, 1, 1, 1 << 20, &map).unwrap_err();
+        assert!(e.to_string().contains("fewer channels"), "{e}");
+        assert_eq!(remap(&[7u8, 9, 11], 1, 1, 3, &map).unwrap().len(), 3 << 20); // 3 channels are fine
     }
 }
