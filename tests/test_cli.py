@@ -144,8 +144,13 @@ def test_no_images_found(tmp_path, capsys):
     (tmp_path / "corners.json").write_text("{}")  # the output of camcal detect -o, given as a photo
     assert main(["calibrate", str(tmp_path / "corners.json"), "--pattern", "9x6", "--square", "25mm",
                  "-o", str(tmp_path / "c.json")]) == 3
-    assert "corners.json: a .json file (a calibration, or the corners of camcal detect -o), not a photo: give " \
-           "the photos" in capsys.readouterr().err
+    assert "corners.json: text files (calibrations, corners), not photos: give the photos" in capsys.readouterr().err
+    # among photos (a shell glob over a folder that holds a calibration): named, skipped
+    sony = sorted(needs_data("boofcv_sony_chess").iterdir())
+    assert any(f.suffix == ".yaml" for f in sony)
+    assert main(["detect", *map(str, sony), "--pattern", "4x6"]) == 0
+    assert re.search(r"warning: not read: [\w.]+\.yaml.* \(text files \(calibrations, corners\), not photos\)",
+                     capsys.readouterr().err)
     assert main(["calibrate", str(tmp_path), "--pattern", "9x6", "--square", "25mm",
                  "-o", str(tmp_path / "new" / "c.json")]) == 3
     assert f"the directory {tmp_path / 'new'} does not exist (create it first: mkdir -p" in capsys.readouterr().err
@@ -807,6 +812,21 @@ def test_a_pattern_too_large_is_named_for_every_photo_and_with_allow_partial(tmp
     assert _only_other_grids([("a", whole), ("b", cut)], (9, 6)) == ""
     assert _only_other_grids([("a", whole), ("b", View(complete=True, ids=[]))], (9, 6)) == ""
     assert _only_other_grids([("a", whole)], (4, 6)) == ""
+    # photos taken the other way round show the grid as 4x6: the same board
+    from camcal.cli import _other_grid, _partial_reason
+
+    def grid(cols, rows):
+        ids = [[c, r] for r in range(rows) for c in range(cols)]
+        return View(complete=False, ids=ids, corners=[[200 + 30 * c, 150 + 30 * r] for c, r in ids],
+                    image_size=(640, 480))
+
+    turned = grid(4, 6)
+    assert _only_other_grids([("a", whole), ("b", turned)], (9, 6)).startswith("every photo shows a whole 6x4")
+    assert _only_other_grids([("a", whole), ("b", turned)], (6, 9)).startswith("every photo shows a whole 4x6")
+    results = [grid(6, 4), turned, None]
+    assert _other_grid(results, (9, 6)) == (6, 4) and _other_grid(results, (6, 9)) == (4, 6)
+    assert _partial_reason(turned, (9, 6), _other_grid(results, (9, 6))).startswith("a whole 6x4 grid of corners")
+    assert _other_grid(results + [grid(5, 4)], (9, 6)) is None  # two sizes: no single other pattern
 
 
 @needs_pipeline

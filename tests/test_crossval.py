@@ -286,3 +286,16 @@ def test_the_structure_noise_of_points_off_a_grid_uses_consecutive_points():
     assert _grid_neighbours(np.c_[rng.uniform(0, 1, (20, 2)), np.zeros(20)]) is None  # not a grid
     assert _grid_neighbours(np.c_[rng.uniform(0, 1, (20, 3))]) is None               # not planar
     assert _grid_neighbours(np.array([[0.0, 0, 0], [2.0, 2, 0]])) is None                 # no neighbours
+    # measured object points (noise of 1e-7 of a 30 mm grid) are still a grid
+    board = camcal.board_points((9, 6), 30.0)
+    noisy = board + np.c_[rng.normal(0, 3e-6, (54, 2)), np.zeros(54)]
+    assert len(_grid_neighbours(noisy)) == len(_grid_neighbours(board)) == 8 * 6 + 9 * 5
+    # the noise off a grid: consecutive points; a board view without neighbouring corners adds nothing
+    from camcal.crossval import _difference_sigma
+
+    res = rng.normal(0, 0.2, (20, 2))
+    off = np.c_[rng.uniform(0, 1, (20, 2)), np.zeros(20)]
+    expected = 1.4826 * np.median(np.abs(np.diff(res, axis=0))) / np.sqrt(2)
+    assert _difference_sigma([off], [res]) == pytest.approx(expected)
+    apart = np.array([[0.0, 0, 0], [60.0, 60, 0]])  # corners 2 squares apart on both axes: no neighbours
+    assert _difference_sigma([off, apart], [res, rng.normal(0, 5.0, (2, 2))]) == pytest.approx(expected)

@@ -368,3 +368,27 @@ def test_an_interrupt_after_the_model_is_written_says_so(tmp_path, monkeypatch, 
            "with --force to replace it)" in err
     assert out.exists() and not report.exists()
     assert cli.main(["convert", str(out), str(tmp_path / "c.yaml"), "--quiet"]) == 0  # a fresh Output: none written
+
+
+def test_an_interrupt_while_drawing_names_the_drawings_written(tmp_path, monkeypatch, capsys):
+    from camcal import cli
+
+    photos = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "boofcv_sony_chess"
+    if not photos.is_dir():
+        pytest.skip(f"{photos} missing")
+    real, calls = cli._draw_detection, []
+
+    def second_stops(image, r, target, force=False):
+        calls.append(target)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        real(image, r, target, force=force)
+
+    monkeypatch.setattr(cli, "_draw_detection", second_stops)
+    out = tmp_path / "c.json"
+    capsys.readouterr()
+    assert cli.main(["detect", *map(str, sorted(photos.glob("*.jpg"))[:3]), "--pattern", "4x6", "-o", str(out),
+                     "--draw", str(tmp_path / "d"), "--quiet"]) == 130
+    err = capsys.readouterr().err
+    assert f"interrupted after writing {out}, {calls[0]}, which are complete" in err, err
+    assert sorted(p.name for p in (tmp_path / "d").iterdir()) == [Path(calls[0]).name]

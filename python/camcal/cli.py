@@ -52,6 +52,8 @@ MIN_SQUARE_PIXELS = 40
 #: The file ``camcal undistort`` writes beside the images: their camera.
 UNDISTORTED_CAMERA = "undistorted_camera.json"
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".tif", ".tiff", ".bmp")
+#: Files given among the photos that are camcal's (or OpenCV's) text files.
+TEXT_SUFFIXES = (".json", ".yaml", ".yml", ".xml", ".txt", ".csv")
 UNITS_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4}
 _UNIT_ALIASES = {"inch": "in", "inches": "in", "millimetre": "mm", "millimeter": "mm"}
 MIN_VIEWS = 3
@@ -62,7 +64,7 @@ exit codes:
   0  success
   1  calibration or detection failed (e.g. board found in too few images);
      compare: the calibrations differ by more than their noise explains,
-     or their noise is unknown (OpenCV / ROS files hold no corners)
+     or differ while their noise is unknown (OpenCV / ROS files)
   2  usage error (bad arguments)
   3  files problem (no images found, unreadable file, not a calibration,
      an output location that is not writable)
@@ -225,15 +227,14 @@ def find_images(paths, warn=None, *, copies: bool = True) -> list[Path]:
     [PosixPath('photos/001.jpg'), PosixPath('photos/002.jpg')]
     """
     found: list[Path] = []
-    missing, unread = [], []
+    missing, unread, texts = [], [], []
     for p in map(Path, paths):
         if p.is_dir():
             listed = sorted(f for f in p.iterdir() if f.is_file())
             found += [f for f in listed if f.suffix.lower() in IMAGE_SUFFIXES]
             unread += [f for f in listed if f.suffix.lower() in OTHER_PHOTO_SUFFIXES]
-        elif p.is_file() and p.suffix.lower() in (".json", ".yaml", ".yml"):  # camcal's own outputs
-            raise CliError(f"{p}: a {p.suffix.lower()} file (a calibration, or the corners of camcal detect -o), "
-                           "not a photo: give the photos (JPEG, PNG, TIFF, BMP) or their folder", EXIT_INPUT)
+        elif p.is_file() and p.suffix.lower() in TEXT_SUFFIXES:  # a calibration, corners (a shell glob over a folder)
+            texts.append(p)
         elif p.is_file():
             found.append(p)
         elif p.exists():  # a device, a pipe
@@ -242,6 +243,13 @@ def find_images(paths, warn=None, *, copies: bool = True) -> list[Path]:
             missing.append(str(p))
     if missing:
         raise CliError(f"no such file or folder: {', '.join(missing)}", EXIT_INPUT)
+    if texts:
+        names = ", ".join(f.name for f in texts[:5]) + (f" and {len(texts) - 5} more" if len(texts) > 5 else "")
+        what = "text files (calibrations, corners), not photos"
+        if not found:
+            raise CliError(f"{names}: {what}: give the photos (JPEG, PNG, TIFF, BMP) or their folder", EXIT_INPUT)
+        if warn is not None:
+            warn(f"not read: {names} ({what})")
     if unread and warn is not None:
         names = ", ".join(f.name for f in unread[:5]) + (f" and {len(unread) - 5} more" if len(unread) > 5 else "")
         warn(f"not read: {names} (camcal reads JPEG, PNG, TIFF and BMP; convert these to use them)")
@@ -665,11 +673,26 @@ def _other_grid(results, pattern):
     found = [r for r in results if r is not None and not isinstance(r, BaseException)]
     if any(getattr(r, "complete", True) for r in found):
         return None
-    sizes = {_whole_grid(r) for r in found if not _cut_by_the_edge(r)}
+    sizes = {_grid_shape(r) for r in found if not _cut_by_the_edge(r)}
     if len(sizes) != 1 or None in sizes:
         return None
-    size = sizes.pop()
-    return size if sorted(size) != sorted(pattern) else None
+    return _in_order_of(sizes.pop(), pattern)
+
+
+def _grid_shape(r):
+    """:func:`_whole_grid` with the longer side first (a photo taken the
+    other way round shows the same grid), or None."""
+    g = _whole_grid(r)
+    return None if g is None else (max(g), min(g))
+
+
+def _in_order_of(shape, pattern):
+    """A grid ``(long, short)`` in the orientation of ``pattern``, or None
+    when it is ``pattern``'s own."""
+    if sorted(shape) == sorted(pattern):
+        return None
+    long, short = shape
+    return (long, short) if pattern[0] >= pattern[1] else (short, long)
 
 
 def _partial_reason(r, pattern, other=None) -> str:
@@ -677,7 +700,7 @@ def _partial_reason(r, pattern, other=None) -> str:
     uses it), or, where its corners form the whole grid of another size
     that the set shows (``other``, from :func:`_other_grid`), perhaps a
     --pattern too large."""
-    if other is not None and _whole_grid(r) == tuple(other):
+    if other is not None and _grid_shape(r) == (max(other), min(other)):
         c, rr = other
         return (f"a whole {c}x{rr} grid of corners, not {pattern[0]}x{pattern[1]} (--pattern {c}x{rr}? if the "
                 "board is partly out of view, --allow-partial)")
@@ -688,12 +711,13 @@ def _only_other_grids(used, pattern) -> str:
     """With --allow-partial: the warning when every view used is the whole
     grid of one other size (a --pattern too large, not boards partly out of
     view); else ''."""
-    grids = {_whole_grid(r) if not getattr(r, "complete", True) else None for _, r in used}
+    grids = {_grid_shape(r) if not getattr(r, "complete", True) else None for _, r in used}
     if len(grids) != 1 or None in grids:
         return ""
-    c, rr = grids.pop()
-    if sorted((c, rr)) == sorted(pattern):
+    shape = _in_order_of(grids.pop(), pattern)
+    if shape is None:
         return ""
+    c, rr = shape
     return (f"every photo shows a whole {c}x{rr} grid of corners, none the {pattern[0]}x{pattern[1]} of --pattern: "
             f"is the board {c}x{rr} inner corners (--pattern {c}x{rr})? The views are used as parts of a "
             f"{pattern[0]}x{pattern[1]} board")
@@ -728,10 +752,7 @@ def _seen_pattern(api, files, results, pattern, allow_partial: bool = False):
         seen = api.find_pattern(images) if images else None
     except Exception:  # noqa: BLE001 - a hint only, never in the way of the error it adds to
         return None
-    if seen is None or sorted(seen) == sorted(pattern):
-        return None
-    long, short = max(seen), min(seen)
-    return (long, short) if pattern[0] >= pattern[1] else (short, long)
+    return None if seen is None else _in_order_of((max(seen), min(seen)), pattern)
 
 
 def _too_few(n_found: int, n_total: int, pattern, seen=None, n_partial: int = 0, unreadable: int = 0) -> CliError:
@@ -1112,6 +1133,7 @@ def cmd_detect(args, out: Output) -> int:
             if r is None or isinstance(r, BaseException) or _partial(r, args.allow_partial):
                 continue
             _draw_detection(api.read_image(str(f)), r, target, force=args.force)
+            out.written.append(str(target))
         out.info(f"drew {_count(len(used), 'image')} into {draw}/")
     if unreadable == len(files):
         return EXIT_INPUT
@@ -1211,6 +1233,7 @@ def cmd_undistort(args, out: Output) -> int:
             result = api.undistort_image(image, calib.K, calib.dist, model=calib.model, new_K=new_K)
             outdir.mkdir(parents=True, exist_ok=True)  # with the first image: a failed run leaves no folder
             io.write_png(target, result, force=args.force)
+            out.written.append(str(target))
             written += 1
             advance()
     if written == 0:
@@ -1738,7 +1761,7 @@ def _written_before(out: Output) -> str:
     written at all), for the message: the next run needs --force for them."""
     if not out.written:
         return ""
-    names = ", ".join(out.written)
+    names = ", ".join(out.written[:3]) + (f" and {len(out.written) - 3} more" if len(out.written) > 3 else "")
     one = len(out.written) == 1
     return (f" after writing {names}, which {'is' if one else 'are'} complete; the later outputs were not written "
             f"(run again with --force to replace {'it' if one else 'them'})")

@@ -406,34 +406,55 @@ def _difference_sigma(object_points, residuals) -> float:
     the board's axes, so that the estimate does not depend on which axis
     the pattern names first (the detector's errors of neighbours along a
     row and along a column differ); for points that are not on a planar
-    grid, consecutive points of each view. NaN without any pair."""
+    grid, consecutive points of each view (a view on a grid without
+    neighbouring corners adds none). NaN without any pair."""
     steps = []
     for obj, r in zip(object_points, residuals):
         if len(r) < 2:
             continue
-        pairs = _grid_neighbours(np.asarray(obj, dtype=float).reshape(-1, 3))
-        steps.append((r[pairs[:, 1]] - r[pairs[:, 0]]) if pairs is not None else np.diff(r, axis=0))
+        obj = np.asarray(obj, dtype=float).reshape(-1, 3)
+        pairs = _grid_neighbours(obj)
+        if pairs is not None:
+            steps.append(r[pairs[:, 1]] - r[pairs[:, 0]])
+        elif not _on_a_grid(obj):  # (a view of a board without neighbouring corners adds nothing)
+            steps.append(np.diff(r, axis=0))
     steps = np.concatenate(steps).reshape(-1) if steps else np.zeros(0)
     return 1.4826 * median(np.abs(steps)) / math.sqrt(2.0) if steps.size else math.nan
 
 
-def _grid_neighbours(obj):
-    """Index pairs ``(i, j)`` of the points of a planar board one square
-    apart along its x or its y axis, or None when the points are not on one
-    such grid (or none are neighbours)."""
+def _grid_cells(obj):
+    """The grid cell ``(col, row)`` of each point of a planar board, counted
+    in the smallest spacing of the points along x and along y (one square
+    where two neighbouring corners are seen), or None when the points are
+    not on such a grid. Tolerant to 1e-5 of the board's extent (measured
+    object points)."""
     xy = obj[:, :2]
-    if len(obj) < 2 or not np.all(np.isfinite(obj)) or np.ptp(obj[:, 2]) > 1e-9 * (np.ptp(xy) or 1.0):
+    if len(obj) < 2 or not np.all(np.isfinite(obj)) or np.ptp(obj[:, 2]) > 1e-5 * (np.ptp(xy) or 1.0):
         return None
     cells = []
     for k in range(2):
         values = np.sort(xy[:, k])  # (np.unique loads numpy.ma: 8 ms of the command)
         gaps = np.diff(values)
-        gaps = gaps[gaps > 1e-9 * (np.ptp(values) or 1.0)]
+        gaps = gaps[gaps > 1e-5 * (np.ptp(values) or 1.0)]
         step = float(gaps.min()) if gaps.size else 1.0
         cell = np.rint((xy[:, k] - values[0]) / step)
         if np.max(np.abs((xy[:, k] - values[0]) / step - cell)) > 1e-3:
             return None  # not on a grid
         cells.append(cell.astype(np.int64))
+    return cells
+
+
+def _on_a_grid(obj) -> bool:
+    return _grid_cells(obj) is not None
+
+
+def _grid_neighbours(obj):
+    """Index pairs ``(i, j)`` of the points of a planar board one grid step
+    apart (:func:`_grid_cells`) along its x or its y axis, or None when the
+    points are not on such a grid (or none are neighbours)."""
+    cells = _grid_cells(obj)
+    if cells is None:
+        return None
     key = cells[0] * (int(cells[1].max()) + 2) + cells[1]  # unique per cell
     order = np.argsort(key)
     pairs = []

@@ -126,6 +126,8 @@ def _odd_views_warning(calib, names=None) -> str:
     if len(rms) < 3:
         return ""
     mid = float(median(np.asarray(rms)))
+    if not mid > 0:  # (exact corners)
+        return ""
     odd = sorted((i for i, v in enumerate(rms) if v > ODD_VIEW_RATIO * mid and v >= ODD_VIEW_MIN_PX),
                  key=lambda i: -rms[i])
     if not odd:

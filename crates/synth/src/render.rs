@@ -257,7 +257,7 @@ impl<'a> Sampler<'a> {
             gradient: o.gradient,
             grad: {
                 let (w, h) = (width as f64, height as f64); // (in f64: no overflow; exact below 2^26)
-    let r = 0.5 * (w * w + h * h).sqrt();
+                let r = 0.5 * (w * w + h * h).sqrt();
                 let (s, c) = o.gradient_angle.sin_cos();
                 (
                     (width as f64 - 1.0) * 0.5,

@@ -172,8 +172,13 @@ impl Sample for u16 {
 /// Every channel is resampled alike (alpha too), at the input's depth.
 pub fn remap<T: Sample>(image: &[T], width: usize, height: usize, channels: usize, map: &Map) -> Result<Vec<T>> {
     check_image(image, width, height, channels)?;
-    check_size(map.width, map.height)?;
-    let n = map.width * map.height; // (at most 2^27: check_size)
+    if check_size(map.width, map.height).is_err() {
+        return Err(Error::invalid(format!(
+            "the map is {} x {}: empty or larger than 134 megapixels; make it with undistort_map",
+            map.width, map.height
+        )));
+    }
+    let n = map.width * map.height; // (at most 2^27: checked above)
     if map.u.len() != n || map.v.len() != n {
         return Err(Error::invalid("the map's u and v must hold width x height entries; make it with undistort_map"));
     }
