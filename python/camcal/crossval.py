@@ -408,15 +408,18 @@ def _difference_sigma(object_points, residuals) -> float:
     row and along a column differ); for points that are not on a planar
     grid, consecutive points of each view (a view on a grid without
     neighbouring corners adds none). NaN without any pair."""
-    steps = []
+    steps, known = [], {}  # (the views of a whole board share their object points: found once)
     for obj, r in zip(object_points, residuals):
         if len(r) < 2:
             continue
-        obj = np.asarray(obj, dtype=float).reshape(-1, 3)
-        pairs = _grid_neighbours(obj)
+        obj = np.ascontiguousarray(obj, dtype=float).reshape(-1, 3)
+        key = obj.tobytes()
+        if key not in known:
+            known[key] = (_grid_neighbours(obj), _on_a_grid(obj))
+        pairs, grid = known[key]
         if pairs is not None:
             steps.append(r[pairs[:, 1]] - r[pairs[:, 0]])
-        elif not _on_a_grid(obj):  # (a view of a board without neighbouring corners adds nothing)
+        elif not grid:  # (a view of a board without neighbouring corners adds nothing)
             steps.append(np.diff(r, axis=0))
     steps = np.concatenate(steps).reshape(-1) if steps else np.zeros(0)
     return 1.4826 * median(np.abs(steps)) / math.sqrt(2.0) if steps.size else math.nan
