@@ -2,6 +2,7 @@
 what to do (found by a user review of the API)."""
 
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,6 +24,21 @@ def test_image_size_given_as_height_width_is_refused(views):
     with pytest.raises(camcal.InvalidInputError, match="whole pixels"):
         camcal.calibrate(obj, img, (SIZE[0] + 0.7, SIZE[1]))
     assert camcal.calibrate(obj, img, SIZE).image_size == SIZE
+
+
+def test_a_swapped_image_size_is_refused_where_the_corners_fit_the_other_way():
+    # The Sony corners (640 x 480 photos) reach u = 600: within 25 % of a width of 480, inside 640 x 480.
+    src = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "boofcv_sony_chess"
+    if not src.is_dir():
+        pytest.skip(f"{src} missing")
+    found = [camcal.detect_chessboard(camcal.read_image(f), (4, 6)) for f in sorted(src.glob("*.jpg"))]
+    obj = [d.object_points(30.0) for d in found]
+    img = [d.corners for d in found]
+    assert max(float(np.max(p[:, 0])) for p in img) > 1.02 * 480
+    with pytest.raises(camcal.InvalidInputError, match=r"outside image_size 480 x 640, inside 640 x 480; pass "
+                                                       r"\(width, height\)"):
+        camcal.calibrate(obj, img, (480, 640))
+    assert camcal.calibrate(obj, img, (640, 480)).image_size == (640, 480)
 
 
 @pytest.mark.parametrize("model", ["brown5", "fisheye4", "double_sphere"])

@@ -113,6 +113,8 @@ def calibrate(
     image_points : list of (N_i, 2) arrays
         Their pixels (``(0, 0)`` = centre of the top-left pixel).
     image_size : (width, height)
+        Refused when the corners lie far outside it, or outside it but
+        inside ``(height, width)`` (a size given as ``gray.shape``).
     model : str
         Pinhole with distortion: ``none``, ``radial3``, ``brown5``,
         ``rational8``, ``thin_prism12``; fisheye: ``fisheye4``
@@ -227,6 +229,15 @@ def _check_views(img, w: float, h: float) -> None:
             raise InvalidInputError(
                 f"image_points reach u = {u0:.6g}..{u1:.6g}, v = {v0:.6g}..{v1:.6g}, far outside image_size "
                 f"{w:g} x {h:g}: pass (width, height), e.g. gray.shape[::-1] for a numpy image")
+
+        def inside(width, height, slack):
+            return u0 >= -slack * width - 1 and v0 >= -slack * height - 1 and u1 <= (1 + slack) * width and \
+                v1 <= (1 + slack) * height
+
+        if w != h and not inside(w, h, 0.02) and inside(h, w, 0.0):  # a size given as (height, width)
+            raise InvalidInputError(
+                f"image_points reach u = {u0:.6g}..{u1:.6g}, v = {v0:.6g}..{v1:.6g}: outside image_size {w:g} x "
+                f"{h:g}, inside {h:g} x {w:g}; pass (width, height), e.g. gray.shape[::-1] for a numpy image")
     seen = {}
     for i, p in enumerate(img):
         if len(p) == 0:
