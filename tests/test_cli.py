@@ -401,6 +401,39 @@ def test_photos_of_another_size_are_left_out_by_name(tmp_path, capsys):
     assert code == 3 and "as many photos are" in err and "one folder per size" in err
 
 
+def test_a_photo_turned_or_mirrored_is_named_not_used_as_a_view(tmp_path, capsys):
+    # A copy turned by 180 degrees (or mirrored) is not another view: its corners are the photo's, moved
+    # in the image; used, it would pull the principal point to the centre.
+    src = needs_data("boofcv_sony_chess")
+    photos = sorted(src.glob("*.jpg"))[:5]
+    for f in photos:
+        shutil.copy(f, tmp_path / f.name)
+    gray = camcal.read_image(photos[1])
+    io.write_png(tmp_path / "z_turned.png", np.ascontiguousarray(gray[::-1, ::-1]))
+    io.write_png(tmp_path / "z_mirrored.png", np.ascontiguousarray(gray[:, ::-1]))
+    io.write_png(tmp_path / "z_flipped.png", np.ascontiguousarray(gray[::-1, :]))
+    capsys.readouterr()
+    assert main(["calibrate", str(tmp_path), "--pattern", "4x6", "--square", "30mm", "--fix", "k3=0",
+                 "-o", str(tmp_path / "c.json")]) == 0
+    err = capsys.readouterr().err
+    for name, how in (("turned", "turned by 180 degrees"), ("mirrored", "mirrored left to right"),
+                      ("flipped", "mirrored top to bottom")):
+        assert f"skipping z_{name}.png: its corners are those of {photos[1].name} {how}: one photo is a turned " \
+               "or mirrored copy of the other" in err, err
+    assert len(io.load(tmp_path / "c.json").rvecs) == 5
+    from camcal.cli import _turned_copy
+
+    from types import SimpleNamespace
+
+    first = np.asarray(camcal.detect_chessboard(gray, (4, 6)).corners)
+    other = np.asarray(camcal.detect_chessboard(camcal.read_image(photos[2]), (4, 6)).corners)
+    kept, centres = [("a", SimpleNamespace(corners=first, image_size=(640, 480)))], first.mean(axis=0)[None]
+    assert _turned_copy(other, (640, 480), kept, centres) is None  # another view
+    assert _turned_copy([639, 479] - first, (640, 480), kept, centres) == ("a", "turned by 180 degrees")
+    assert _turned_copy([639, 479] - first + 0.05, (640, 480), kept, centres) is None  # 0.05 px off: not a copy
+    assert _turned_copy([639, 479] - first, (641, 480), kept, centres) is None  # another image size
+
+
 def test_a_photo_saved_twice_is_named(tmp_path, capsys):
     # The same shot as JPEG, PNG and TIFF: not byte-identical, so all are read. The same corners: one is
     # skipped, by name; corners that differ by rounding: the guidance names the pair.

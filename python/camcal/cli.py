@@ -832,15 +832,54 @@ def _one_shot_each(used):
     import numpy as np
 
     keep, again, first = [], [], {}
+    centres = np.zeros((len(used), 2))  # of the kept views' corners
     for f, d in used:
-        key = np.ascontiguousarray(np.asarray(d.corners, dtype=float)).tobytes()
+        corners = np.asarray(d.corners, dtype=float).reshape(-1, 2)
+        key = np.ascontiguousarray(corners).tobytes()
         if key in first:
             again.append((f, f"the same corners as {Path(first[key]).name} (the same photo in another file); "
                              "each photo is used once"))
-        else:
-            first[key] = f
-            keep.append((f, d))
+            continue
+        turned = _turned_copy(corners, getattr(d, "image_size", None), keep, centres[:len(keep)])
+        if turned is not None:
+            g, how = turned
+            again.append((f, f"its corners are those of {Path(g).name} {how}: one photo is a turned or mirrored "
+                             "copy of the other, not another view of the board (remove the copy); each photo is "
+                             "used once"))
+            continue
+        first[key] = f
+        centres[len(keep)] = corners.mean(axis=0) if len(corners) else np.nan
+        keep.append((f, d))
     return keep, again
+
+
+#: Corners this close (px) to another view's, turned or mirrored, are that view's.
+TURNED_COPY_PX = 0.02
+
+
+def _turned_copy(p, size, kept, centres):
+    """``(file, how)`` of a view of ``kept`` (whose corners' centroids are
+    ``centres``) whose corners, turned by 180 degrees or mirrored in an
+    image of ``size``, are the corners ``p`` (within
+    :data:`TURNED_COPY_PX`), or None."""
+    import numpy as np
+
+    if size is None or not kept or not len(p):
+        return None
+    w, h = size
+    signs = np.array([[-1.0, -1.0], [-1.0, 1.0], [1.0, -1.0]])  # each move: (u, v) -> shift + sign * (u, v)
+    shifts = np.where(signs < 0, [w - 1.0, h - 1.0], 0.0)
+    # the moves are their own inverses: a copy's centroid is the moved centroid of p
+    near = np.abs(centres[None, :, :] - (shifts + signs * p.mean(axis=0))[:, None, :]).max(axis=2) <= TURNED_COPY_PX
+    for m, k in zip(*np.nonzero(near)):  # (rarely more than the copy itself)
+        f, e = kept[k]
+        q = np.asarray(e.corners, dtype=float).reshape(-1, 2)
+        if len(q) != len(p) or tuple(getattr(e, "image_size", ())) != tuple(size):
+            continue
+        t = shifts[m] + signs[m] * q
+        if np.sqrt(((t[:, None, :] - p[None, :, :]) ** 2).sum(axis=2).min(axis=1)).max() <= TURNED_COPY_PX:
+            return f, ("turned by 180 degrees", "mirrored left to right", "mirrored top to bottom")[m]
+    return None
 
 
 def _fmt(x: float, digits: int = 6) -> str:
