@@ -642,6 +642,26 @@ def test_model_auto_says_when_no_model_passed(tmp_path, capsys):
 
 
 @needs_pipeline
+def test_model_auto_holds_the_k3_the_sony_photos_cannot_tell_from_0(tmp_path, capsys):
+    # BoofCV's model for this camera is k1, k2; radial3's k3 comes out 0.46 +- 1.25 (correlation with k2
+    # -0.98), so auto judges radial3 with k3 held and takes it: BoofCV's k1 and k2 within 1 sigma.
+    src = needs_data("boofcv_sony_chess")
+    out = tmp_path / "s.json"
+    assert main(["calibrate", str(src), "--pattern", "4x6", "--square", "30mm", "--model", "auto",
+                 "-o", str(out)]) == 0
+    said = capsys.readouterr()
+    assert "* radial3 k3=0" in said.out and "held at 0 in the next row" in said.out
+    assert "using radial3 k3=0:" in said.out and "passed the model comparison: radial3 k3=0," in said.err
+    assert "within 1 sigma of 0" not in said.err                # the weak-term warning has nothing to say
+    c = io.load(out)
+    assert c.model == "radial3" and c.fixed == {"k3": 0.0} and c.meta["options"]["fix"] == {"k3": 0.0}
+    for name, i, ref in (("k1", 0, -0.2556), ("k2", 1, 0.0999)):
+        assert abs(c.dist[i] - ref) < c.std[name], f"{name} {c.dist[i]:.4f} vs BoofCV {ref}"
+    chosen = [r for r in c.meta["model_selection"] if r["chosen"]]
+    assert [(r["model"], r["hold"]) for r in chosen] == [("radial3", {"k3": 0.0})]
+
+
+@needs_pipeline
 def test_real_calibration_round_trips_through_convert(tmp_path):
     src = needs_data("boofcv_sony_chess")
     first = tmp_path / "camera.json"

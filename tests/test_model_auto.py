@@ -264,3 +264,59 @@ def test_select_model_uses_the_given_fit():
     best, table = select_model(obj, img, SIZE, candidates=["radial3", "brown5"], fit=fit)
     for row in table:
         assert row["calibration"] is fits[row["model"]]
+
+
+NO_K3 = {**camcal.synth.DEMO_CAMERA, "dist": np.array([-0.21, 0.09, 0.0, 0.0, 0.0])}
+
+
+def test_a_weak_last_term_is_held_when_that_fits_as_well():
+    """A lens without k3 seen at small tilts: radial3's k3 is within 1 sigma
+    of 0 and tied to k2; the same model with k3 held is judged in the next
+    row and chosen, with a better determined k2."""
+    data = camcal.synth.correspondences(10, camera=NO_K3, max_tilt=20, noise=0.2)
+    args = data["object_points"], data["image_points"], data["image_size"]
+    best, table = select_model(*args, candidates=["none", "radial3", "brown5"])
+    labels = [format_table([r])[1][0][0].strip("* ") for r in table]
+    assert labels == ["none", "radial3", "radial3 k3=0", "brown5"]
+    free, held = table[1], table[2]
+    assert best == "radial3" and held["chosen"] and not free["chosen"] and held["hold"] == {"k3": 0.0}
+    assert "k3 = " in free["note"] and "held at 0 in the next row" in free["note"]
+    assert held["parameters"] == free["parameters"] - 1 and held["passes"]
+    cal = held["calibration"]
+    assert cal.fixed == {"k3": 0.0} and "k3" not in cal.std
+    assert cal.std["k2"] < 0.5 * free["calibration"].std["k2"]
+    assert abs(cal.dist[1] - 0.09) < 3 * cal.std["k2"]
+    # the same data calibrated by hand with the hold: the same fit
+    hand = camcal.calibrate(*args, model="radial3", fix={"k3": 0})
+    np.testing.assert_allclose(cal.K, hand.K, rtol=1e-9)
+    # asked not to: the table is the candidates alone
+    best, table = select_model(*args, candidates=["none", "radial3", "brown5"], hold_weak_terms=False)
+    assert best == "radial3" and [r["hold"] for r in table] == [{}, {}, {}] and table[1]["chosen"]
+
+
+def test_a_determined_last_term_is_not_held():
+    data = camcal.synth.correspondences(10, noise=0.2)             # k3 = -0.02, well seen at 45 degrees
+    _, table = select_model(data["object_points"], data["image_points"], data["image_size"],
+                            candidates=["radial3", "brown5"])
+    assert [r["hold"] for r in table] == [{}, {}]
+
+
+def test_a_held_term_that_fits_worse_is_not_chosen(monkeypatch):
+    """The held row is judged by the same rule as the candidates: where it
+    does not pass, the free model stays chosen and the row says why."""
+    import camcal.select as select
+
+    data = camcal.synth.correspondences(10, camera=NO_K3, max_tilt=20, noise=0.2)
+    judged = select._judged
+
+    def worse(model, hold, *a):
+        row = judged(model, hold, *a)
+        if hold:
+            row.update(passes=False, note="residual pattern 9.0x the noise")
+        return row
+
+    monkeypatch.setattr(select, "_judged", worse)
+    best, table = select_model(data["object_points"], data["image_points"], data["image_size"],
+                               candidates=["none", "radial3"])
+    assert [r["chosen"] for r in table] == [False, True, False] and best == "radial3"
+    assert table[2]["note"].endswith("(holding k3 fits worse: not chosen)")

@@ -66,7 +66,7 @@ from .calibration import FISHEYE_MODELS, MODEL_PARAMETERS, Calibration, require_
 from .geometry import rodrigues, unproject_points
 from .uncertainty import covered_polygon, polygon_area
 
-__all__ = ["capture_guidance", "GuidanceWarning", "Warning", "observability", "MIN_TILT_DEG", "MIN_VIEWS",
+__all__ = ["capture_guidance", "GuidanceWarning", "Warning", "observability", "weak_last_term", "MIN_TILT_DEG", "MIN_VIEWS",
            "MAX_RELATIVE_STD", "MAX_CORRELATION", "MAX_CORRELATION_FXFY", "MIN_COVERED_FRACTION", "LAST_TERMS",
            "MAX_TERM_CORRELATION", "MAX_REPEAT_PX"]
 
@@ -178,6 +178,37 @@ def observability(calibration: Calibration) -> dict:
             corr = cov / np.outer(d, d)
     return {"tilts_deg": tilts, "tilt_x_deg": tilt_x, "tilt_y_deg": tilt_y, "cells": cells,
             "covered_fraction": float(frac), "correlation": corr, "correlation_names": names}
+
+
+def weak_last_term(calibration: Calibration) -> tuple[str, str, float] | None:
+    r"""The model's last radial term (:data:`LAST_TERMS`) where the data
+    cannot tell it from 0: ``(term, before, correlation)`` when it is free,
+    :math:`|k| < \sigma_k`, and its correlation with the term ``before`` it
+    exceeds :data:`MAX_TERM_CORRELATION` in magnitude; None otherwise.
+
+    Examples
+    --------
+    >>> import camcal
+    >>> lens = {**camcal.synth.DEMO_CAMERA, "dist": [-0.21, 0.09, 0, 0, 0]}   # no k3
+    >>> data = camcal.synth.correspondences(10, camera=lens, max_tilt=20, noise=0.2)
+    >>> cal = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"], model="radial3")
+    >>> term, before, r = camcal.guidance.weak_last_term(cal)
+    >>> term, before, abs(r) > 0.95
+    ('k3', 'k2', True)
+    """
+    c = require_calibration(calibration)
+    term, before = LAST_TERMS.get(c.model, (None, None))
+    names = list(c.free_parameters or [])
+    s = (c.std or {}).get(term, math.nan)
+    if term not in names or before not in names or not math.isfinite(s) or not abs(c.parameters()[term]) < s:
+        return None
+    cov = np.asarray(c.covariance, dtype=float)
+    if cov.shape != (len(names), len(names)):
+        return None
+    i, j = names.index(term), names.index(before)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        r = float(cov[i, j] / math.sqrt(abs(cov[i, i] * cov[j, j])))
+    return (term, before, r) if math.isfinite(r) and abs(r) > MAX_TERM_CORRELATION else None
 
 
 def repeated_poses(calibration: Calibration) -> list[tuple[int, int, float]]:
@@ -364,17 +395,15 @@ def capture_guidance(calibration: Calibration, *, store: bool = True) -> list[Gu
             "undetermined",
             f"the data cannot pin down {_join(bad)}: vary the board's tilt and position, or hold the parameter "
             "(--fix)"))
-    term, before = LAST_TERMS.get(c.model, (None, None))
-    s = (c.std or {}).get(term, math.nan)
-    if term in names and before in names and math.isfinite(s) and abs(c.parameters()[term]) < s:
-        r = corr[names.index(term), names.index(before)]
-        if np.isfinite(r) and abs(r) > MAX_TERM_CORRELATION:
-            model_only.append(GuidanceWarning(
-                "weak_term",
-                f"{term} = {c.parameters()[term]:.3g} ± {s:.3g} is within 1 sigma of 0: the data cannot tell it "
-                f"from 0, and free it trades off with {before} (correlation {r:+.2f}); hold it for a steadier "
-                f"{before} (--model {c.model} --fix {term}=0)"))
-            out.append(model_only[-1])
+    weak = weak_last_term(c)
+    if weak is not None:
+        term, before, r = weak
+        model_only.append(GuidanceWarning(
+            "weak_term",
+            f"{term} = {c.parameters()[term]:.3g} ± {c.std[term]:.3g} is within 1 sigma of 0: the data cannot tell "
+            f"it from 0, and free it trades off with {before} (correlation {r:+.2f}); hold it for a steadier "
+            f"{before} (--model {c.model} --fix {term}=0)"))
+        out.append(model_only[-1])
     outside = [f"{name} = {value:.1f} px" for name, value, size in (("cx", c.cx, w), ("cy", c.cy, h))
                if name in (c.std or {}) and not -0.5 <= value <= size - 0.5]
     if outside:

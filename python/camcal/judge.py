@@ -171,9 +171,10 @@ def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None):
     """The calibration of ``camcal calibrate`` with the judging steps.
     Returns ``(calibration, kept)`` where ``kept`` are the indices of the
     input views still in the calibration. Sets ``args.model`` to the model
-    used (``auto`` resolved)."""
+    used (``auto`` resolved), and adds to ``fix`` (a dict) the lens term
+    ``auto`` holds (:func:`camcal.select.select_model`)."""
     from .guidance import capture_guidance
-    from .select import format_table, select_model
+    from .select import format_table, row_label, select_model
 
     kw = dict(fix=fix or None, estimate_skew=args.estimate_skew, fix_aspect_ratio=args.fix_aspect_ratio)
     selection = None
@@ -193,10 +194,11 @@ def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None):
         allowed = [m for m in candidates if m not in cannot]
         fits = {}
 
-        def final_fit(model):
+        def final_fit(model, hold=None):
             """The fit the table judges is the one reported (same outlier rejection)."""
-            fits[model] = _final_fit(api, obj, img, size, model, args, kw)
-            return fits[model][0]
+            held = {**kw, "fix": {**(kw["fix"] or {}), **hold}} if hold else kw
+            fits[model, tuple(sorted((hold or {}).items()))] = fit = _final_fit(api, obj, img, size, model, args, held)
+            return fit[0]
 
         best, table = select_model(obj, img, size, candidates=candidates, fit=final_fit, allowed=allowed, **kw)
         for r in table:
@@ -208,9 +210,13 @@ def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None):
                   "image; cv joint: whitened test; structure: binned residuals / noise)", cols, rows, "lrrrrrrl")
         out.info()
         selection = _clean([{k: v for k, v in r.items() if k != "calibration"} for r in table])
+        chosen = next(r for r in table if r["chosen"])
         args.model = best
-        calib, kept = fits[best]
-        out.info(f"using {best}: the fit judged in the table ({len(kept)} views)")
+        if chosen["hold"]:  # the weak last term held: the reported fit and the steps below hold it too
+            fix.update(chosen["hold"])
+            kw["fix"] = fix
+        calib, kept = fits[best, tuple(sorted(chosen["hold"].items()))]
+        out.info(f"using {row_label(chosen)}: the fit judged in the table ({len(kept)} views)")
     else:
         out.info(f"calibrating {args.model} from {len(img)} views ({sum(len(p) for p in img)} corners)")
         calib, kept = _final_fit(api, obj, img, size, args.model, args, kw)
@@ -228,7 +234,7 @@ def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None):
         why = re.split(r" \(no (allowed )?model passed", chosen["note"])[0]
         which = "no model the output file can hold" if any(r.get("passes") for r in selection) else "no candidate model"
         meta["warnings"] = list(meta.get("warnings") or []) + [
-            f"{which} passed the model comparison: {chosen['model']}, the simplest close to the best, "
+            f"{which} passed the model comparison: {row_label(chosen)}, the simplest close to the best, "
             f"is used ({why}); it does not fit these corners to their noise either, so its standard deviations "
             "are too small (see the model comparison)"]
     dropped = _dropped_views_warning((meta.get("outliers") or {}).get("dropped_views") or [], len(img), names)

@@ -20,6 +20,14 @@ determined; the best model is the passing one with the fewest parameters
 (ties: lower RMS), unless a richer passing model halves a
 cross-validation ratio above 1 (then that one, and so on up the list).
 
+Where the chosen model's last radial term cannot be told from 0
+(:func:`camcal.guidance.weak_last_term`: :math:`|k_3| < \sigma_{k_3}` and
+:math:`|\rho(k_3, k_2)| > 0.95` for radial3 and brown5, k4 and k3 for
+fisheye4), the same model with that term held at 0 is judged too (the
+row after it, ``radial3 k3=0``) and chosen instead when it is as good by
+the same rule: the nested model with one parameter fewer, whose other
+terms are then better determined.
+
 If none passes, no model explains the data to the noise (a systematic
 error the models do not hold: the detector, the board's flatness), and a
 richer model lowers the score a little by fitting that remainder, with
@@ -52,7 +60,7 @@ SELECT_CV_RATIO = CONSISTENT_RATIO
 FALLBACK_SCORE = 1.5
 FALLBACK_RMS = 1.05
 
-__all__ = ["select_model", "DEFAULT_CANDIDATES", "format_table", "SELECT_CV_RATIO"]
+__all__ = ["select_model", "DEFAULT_CANDIDATES", "format_table", "row_label", "SELECT_CV_RATIO"]
 
 #: Candidates in order of complexity; fisheye models join when this camcal
 #: build has them (see :data:`camcal.MODEL_PARAMETERS`).
@@ -60,7 +68,7 @@ DEFAULT_CANDIDATES = ("none", "radial3", "brown5", "rational8", "thin_prism12", 
 
 
 def select_model(object_points, image_points, image_size, candidates=None, *, fit=None, allowed=None,
-                 **calibrate_kwargs):
+                 hold_weak_terms=True, **calibrate_kwargs):
     """Fits every candidate model and picks one by cross-validation and
     residual structure.
 
@@ -73,7 +81,9 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
         :data:`camcal.MODEL_PARAMETERS`.
     fit : callable, optional
         ``fit(model) -> Calibration``: the full-data fit of a candidate
-        (default :func:`camcal.calibrate` with ``calibrate_kwargs``). The CLI passes its
+        (default :func:`camcal.calibrate` with ``calibrate_kwargs``), and
+        ``fit(model, hold)`` with ``hold`` a dict of lens terms to hold on
+        top (``{"k3": 0.0}``) when ``hold_weak_terms``. The CLI passes its
         final fit (with outlier rejection), so the table judges exactly the
         calibration that is then reported.
     allowed : collection of str, optional
@@ -82,6 +92,10 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
         judged: when no model passes, the best of all sets the mark the
         choice is measured against, so leaving a model out of ``allowed``
         does not turn a poor fit into "the simplest close to the best".
+    hold_weak_terms : bool, optional
+        Also judge the chosen model with its last radial term held at 0 where
+        the data cannot tell that term from 0, and choose it when it is as
+        good (default True).
     **calibrate_kwargs
         Passed to :func:`camcal.calibrate` (not ``model``; ``fix`` holds
         only ``fx, fy, cx, cy, skew``, which every candidate has).
@@ -89,7 +103,9 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
     Returns
     -------
     (best_name, table)
-        ``table``: one dict per candidate, ``model``, ``parameters`` (free
+        ``table``: one dict per candidate, ``model``, ``hold`` (the lens
+        terms held at 0 beyond ``fix``: ``{}``, or the weak last term of the
+        row after the model's own), ``parameters`` (free
         intrinsics), ``rms``, ``sigma``, ``cv_ratio``, ``cv_diff`` (median
         px), ``cv_joint`` and ``cv_joint_limit`` (the whitened test of
         :func:`camcal.compare`), ``structure``, ``undetermined`` (names),
@@ -99,7 +115,9 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
         ``chosen``, ``note`` (why not, or the error); plus ``calibration``
         (the full-data fit, or None) and ``cv_error`` when the
         cross-validation was impossible (fewer than 6 views: the model is then
-        judged by its residual structure alone).
+        judged by its residual structure alone). The chosen row's
+        ``calibration`` is the fit to use; ``best_name`` is its model (with
+        its ``hold``, if any, to pass as ``fix`` for a refit).
 
     Examples
     --------
@@ -110,8 +128,6 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
     >>> best, [row["passes"] for row in table]   # the demo camera's p1, p2, k3 are below this noise
     ('radial3', [False, True, True])
     """
-    from .calib import calibrate
-
     kw = {k: v for k, v in calibrate_kwargs.items() if k != "model"}
     fix = kw.get("fix")
     lens = [k for k in fix if k not in ("fx", "fy", "cx", "cy", "skew")] if isinstance(fix, Mapping) else []
@@ -133,53 +149,17 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
                                 f"{', '.join(map(repr, unknown))}; use names of {', '.join(MODEL_PARAMETERS)}")
     table = []
     errors = {}  # model -> why it could not be calibrated
-    for model in candidates:  # a loop over models
-        row = {"model": model, "parameters": math.nan, "rms": math.nan, "sigma": math.nan, "cv_ratio": math.nan,
-               "cv_diff": math.nan, "cv_joint": math.nan, "cv_joint_limit": math.nan, "structure": math.nan, "undetermined": [], "passes": False, "chosen": False,
-               "note": "", "calibration": None, "folds": 0.0}
-        try:
-            if fit is None:
-                cal = calibrate(object_points, image_points, image_size, model=model, **kw)
-            else:
-                cal = fit(model)
-            rs = residual_structure(cal)
-            row.update(calibration=cal, parameters=len(cal.free_parameters), rms=cal.rms, sigma=cal.sigma,
-                       undetermined=[n for n, s in cal.std.items() if not math.isfinite(s)],
-                       structure=rs["ratio"], structure_limit=rs["limit"], folds=_folds(cal))
-            try:
-                cv = cross_validate(object_points, image_points, image_size, model=model, **kw)
-                row.update(cv_ratio=cv["median_ratio"], cv_diff=cv["median_diff"], cv_joint=cv["joint_ratio"],
-                           cv_joint_limit=cv["joint_limit"])
-            except Exception as exc:  # too few views, or a half that cannot be solved
-                row["cv_error"] = str(exc)
-        except Exception as exc:
-            row["note"] = f"failed: {exc}"
-            errors[model] = exc
-        problems = []
-        if not row["note"]:
-            if "cv_error" in row:  # judged by the residual structure alone
-                problems_cv = []
-            elif not (row["cv_ratio"] <= SELECT_CV_RATIO):
-                problems_cv = [f"halves differ {row['cv_ratio']:.1f}x the noise"]
-            elif row["cv_joint"] > row["cv_joint_limit"]:
-                problems_cv = [f"halves differ beyond the noise (joint test {row['cv_joint']:.2f} > "
-                               f"{row['cv_joint_limit']:.2f})"]
-            else:
-                problems_cv = []
-            problems += problems_cv
-            if not (row["structure"] <= row["structure_limit"]):
-                problems.append(f"residual pattern {row['structure']:.1f}x the noise")
-            if row["undetermined"]:
-                problems.append("undetermined: " + ", ".join(row["undetermined"]))
-            row["passes"] = not problems
-            row["note"] = "; ".join(problems) if problems else "adequate"
-            if row["folds"] > 0:
-                row["note"] += f"; folds back over {max(1, round(100 * row['folds']))} % of the image border"
-            if "cv_error" in row:
-                row["note"] += f" (no cross-validation: {row['cv_error']})"
+
+    def judge(model, hold=None):
+        """The table's row for ``model``, with the lens terms ``hold`` held
+        at their values on top of ``fix``."""
+        row = _judged(model, hold, object_points, image_points, image_size, fit, kw, errors)
         if model not in allowed:
             row["note"] += " (judged, not chosen: not allowed)"
-        table.append(row)
+        return row
+
+    for model in candidates:  # a loop over models
+        table.append(judge(model))
     passing = sorted((r for r in table if r["passes"] and r["model"] in allowed),
                      key=lambda r: (r["parameters"], r["rms"]))
     whole = [r for r in passing if not r["folds"]]  # a model valid over the whole image first
@@ -190,6 +170,8 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
         for r in passing[1:]:  # a richer model that halves a cross-validation ratio above 1 wins
             if best["cv_ratio"] > 1.0 and r["cv_ratio"] < 0.5 * best["cv_ratio"]:
                 best = r
+        if hold_weak_terms:
+            best = _held_weak_term(best, judge, table, lambda r: r["passes"])
     else:
         scored = [r for r in table if r["calibration"] is not None]
         if not any(r["model"] in allowed for r in scored) and scored:
@@ -232,6 +214,10 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
         folding = [r for r in near if r["folds"]] if whole else []
         near = whole or near
         best = min(near, key=lambda r: (r["parameters"], score(r))) if near else least_of(mine)
+        if hold_weak_terms:
+            best = _held_weak_term(best, judge, table, lambda r: (
+                not r["undetermined"] and score(r) <= FALLBACK_SCORE * score(least)
+                and rms(r) <= FALLBACK_RMS * rms(least)))
         passed_over = any(r["parameters"] < best["parameters"] for r in folding)
         others = any(r["passes"] for r in table if r["model"] not in allowed)
         best["note"] += (" (no allowed model passed; the simplest close to the best" if others
@@ -244,6 +230,91 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
             " that does not fold back inside the image" if passed_over else "") + (
             " (no cross-validation: too few views)" if "cv_error" in best else "")
     return best["model"], table
+
+
+def _judged(model, hold, object_points, image_points, image_size, fit, kw, errors) -> dict:
+    """A row of the table: ``model`` fitted (``fit``, or
+    :func:`camcal.calibrate` with ``kw``; the lens terms ``hold`` held on
+    top), cross-validated and judged. A fit that fails is a row with its
+    error in ``note`` (and in ``errors``)."""
+    from .calib import calibrate
+
+    hold = dict(hold or {})
+    row = {"model": model, "hold": hold, "parameters": math.nan, "rms": math.nan, "sigma": math.nan,
+           "cv_ratio": math.nan, "cv_diff": math.nan, "cv_joint": math.nan, "cv_joint_limit": math.nan,
+           "structure": math.nan, "undetermined": [], "passes": False, "chosen": False, "note": "",
+           "calibration": None, "folds": 0.0}
+    kw = {**kw, "fix": {**(kw.get("fix") or {}), **hold}} if hold else kw
+    try:
+        if fit is None:
+            cal = calibrate(object_points, image_points, image_size, model=model, **kw)
+        else:
+            cal = fit(model, hold) if hold else fit(model)
+        rs = residual_structure(cal)
+        row.update(calibration=cal, parameters=len(cal.free_parameters), rms=cal.rms, sigma=cal.sigma,
+                   undetermined=[n for n, s in cal.std.items() if not math.isfinite(s)],
+                   structure=rs["ratio"], structure_limit=rs["limit"], folds=_folds(cal))
+        try:
+            cv = cross_validate(object_points, image_points, image_size, model=model, **kw)
+            row.update(cv_ratio=cv["median_ratio"], cv_diff=cv["median_diff"], cv_joint=cv["joint_ratio"],
+                       cv_joint_limit=cv["joint_limit"])
+        except Exception as exc:  # too few views, or a half that cannot be solved
+            row["cv_error"] = str(exc)
+    except Exception as exc:
+        row["note"] = f"failed: {exc}"
+        errors[model] = exc
+        return row
+    problems = []
+    if "cv_error" in row:  # judged by the residual structure alone
+        pass
+    elif not (row["cv_ratio"] <= SELECT_CV_RATIO):
+        problems.append(f"halves differ {row['cv_ratio']:.1f}x the noise")
+    elif row["cv_joint"] > row["cv_joint_limit"]:
+        problems.append(f"halves differ beyond the noise (joint test {row['cv_joint']:.2f} > "
+                        f"{row['cv_joint_limit']:.2f})")
+    if not (row["structure"] <= row["structure_limit"]):
+        problems.append(f"residual pattern {row['structure']:.1f}x the noise")
+    if row["undetermined"]:
+        problems.append("undetermined: " + ", ".join(row["undetermined"]))
+    row["passes"] = not problems
+    row["note"] = "; ".join(problems) if problems else "adequate"
+    if row["folds"] > 0:
+        row["note"] += f"; folds back over {max(1, round(100 * row['folds']))} % of the image border"
+    if "cv_error" in row:
+        row["note"] += f" (no cross-validation: {row['cv_error']})"
+    return row
+
+
+def _held_weak_term(best, judge, table, good) -> dict:
+    """The row to choose instead of ``best`` when its model's last radial
+    term cannot be told from 0 (:func:`camcal.guidance.weak_last_term`): the
+    same model with that term held at 0, judged by ``judge(model, hold)``
+    and inserted after ``best``, if it is ``good`` (as the choice among the
+    candidates judges) and folds back no more than ``best``. Else ``best``."""
+    from .guidance import weak_last_term
+
+    cal = best["calibration"]
+    try:
+        weak = weak_last_term(cal) if cal is not None and not best["hold"] else None
+    except InvalidInputError:  # not a Calibration (a stand-in fit)
+        weak = None
+    if weak is None:
+        return best
+    term, before, r = weak
+    row = judge(best["model"], {term: 0.0})
+    table.insert(table.index(best) + 1, row)
+    if row["calibration"] is None or not good(row) or (row["folds"] and not best["folds"]):
+        row["note"] += f" (holding {term} fits worse: not chosen)" if row["calibration"] is not None else ""
+        return best
+    best["note"] += (f"; {term} = {cal.parameters()[term]:.3g} ± {cal.std[term]:.2g} cannot be told from 0 and "
+                     f"trades off with {before} (correlation {r:+.2f}): held at 0 in the next row")
+    return row
+
+
+def row_label(row) -> str:
+    """A table row's model with its held lens terms: ``radial3 k3=0``."""
+    hold = row.get("hold") or {}
+    return str(row["model"]) + "".join(f" {k}={v:g}" for k, v in hold.items())
 
 
 def _folds(cal) -> float:
@@ -268,7 +339,7 @@ def format_table(table) -> tuple[list[str], list[list[str]]]:
     rows = []
     for r in table:
         n = r.get("parameters")
-        rows.append([("* " if r.get("chosen") else "  ") + str(r["model"]), f(n, "d") if isinstance(n, int) else "-",
+        rows.append([("* " if r.get("chosen") else "  ") + row_label(r), f(n, "d") if isinstance(n, int) else "-",
                      f(r.get("rms"), ".4f"), f(r.get("cv_ratio"), ".2f"), f(r.get("cv_joint"), ".2f"),
                      f(r.get("cv_diff"), ".3f"),
                      f(r.get("structure"), ".2f"), str(r.get("note", ""))])
