@@ -287,6 +287,24 @@ def test_refuses_to_overwrite(tmp_path):
     assert io.load(path).model == "brown5"
 
 
+def test_calibration_save_takes_the_format_and_a_folder_is_named(tmp_path):
+    cal = fake_calibration()
+    assert cal.save(tmp_path / "camera.yaml", format="ros") == tmp_path / "camera.yaml"
+    assert "distortion_model: plumb_bob" in (tmp_path / "camera.yaml").read_text()
+    with pytest.raises(io.FormatError, match="projection= is for ROS"):
+        cal.save(tmp_path / "other.yaml", projection=np.eye(3))
+    with pytest.raises(io.OutputNotWritableError, match="it is a folder"):
+        cal.save(tmp_path)
+
+
+def test_a_calibration_prints_in_a_few_lines():
+    cal = fake_calibration(n_views=40)
+    text = repr(cal)
+    assert text.startswith("Calibration(model='brown5', image_size=(1280, 960),") and text.count("\n") < 10
+    assert "40 views" in text and f"{len(cal.image_points) and sum(map(len, cal.image_points))} points" in text
+    assert "900." in text.split("K=")[1] and str(cal) == text
+
+
 def test_atomic_write_cleans_up_on_error(tmp_path, monkeypatch):
     path = tmp_path / "camera.json"
     path.write_text("old")

@@ -158,13 +158,26 @@ class Calibration:
         values.update({name: float(v) for name, v in zip(DIST_NAMES[self.model], self.dist)})
         return values
 
-    def save(self, path, *, force: bool = False) -> Path:
-        """Write the calibration to ``path``; the format follows the suffix
-        and :func:`camcal.io.save` (camcal JSON, OpenCV YAML, ROS YAML).
+    def save(self, path, *, force: bool = False, format: str | None = None, projection=None) -> Path:
+        """Write the calibration to ``path``, as :func:`camcal.io.save`: the
+        format follows the suffix (camcal JSON, OpenCV YAML, ROS YAML) unless
+        ``format`` (``"camcal"``, ``"opencv"``, ``"ros"``) names it.
         Returns the path written."""
         from .io import save
 
-        return save(self, path, force=force)
+        return save(self, path, force=force, format=format, projection=projection)
+
+    def __repr__(self) -> str:
+        """The camera in a few lines (the residuals, poses and covariances
+        are attributes: a complete listing runs to megabytes)."""
+        with np.printoptions(precision=6, suppress=True):
+            k = np.array2string(np.asarray(self.K, dtype=float), prefix="  K=")
+            d = np.array2string(np.asarray(self.dist, dtype=float), prefix="  dist=", max_line_width=100)
+        views = len(np.asarray(self.rvecs).reshape(-1, 3)) if self.rvecs is not None else 0
+        points = sum(len(p) for p in (self.image_points or []))
+        held = f", fixed {self.fixed}" if self.fixed else ""
+        return (f"Calibration(model={self.model!r}, image_size={tuple(self.image_size)},\n  K={k},\n  dist={d},\n"
+                f"  rms={self.rms:.4g} px, sigma={self.sigma:.4g} px, {views} views, {points} points{held})")
 
     def projection_uncertainty(self, points=None, *, distance=None, grid=(40, 30), full: bool = False):
         """1-sigma projection uncertainty in pixels (worst direction), as

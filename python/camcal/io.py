@@ -71,13 +71,14 @@ from .errors import InvalidInputError
 from .models import resolve
 
 __all__ = ["save", "load", "convert", "detect_format", "not_kept", "write_png", "FormatError", "FormatWarning",
-           "OutputExistsError", "FORMATS"]
+           "OutputExistsError", "OutputNotWritableError", "FORMATS"]
 
 from ._files import (  # noqa: F401  (re-exported: camcal.io.X)
     FORMATS,
     FormatError,
     FormatWarning,
     OutputExistsError,
+    OutputNotWritableError,
     PathTypeError,
     _umask,
     as_path,
@@ -145,6 +146,8 @@ def save(calibration: Calibration, path, *, force: bool = False, format: str | N
     PosixPath('saved.yaml')
     """
     path = as_path(path)
+    if path.is_dir():  # before its suffix: "a folder", not "no suffix"
+        check_writable(path, force=force)
     fmt = format_for_path(path, format)
     if projection is not None and fmt != "ros":
         raise FormatError(f"{path}: projection= is for ROS camera_info files only (this is {fmt})")
