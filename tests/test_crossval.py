@@ -299,3 +299,32 @@ def test_the_structure_noise_of_points_off_a_grid_uses_consecutive_points():
     assert _difference_sigma([off], [res]) == pytest.approx(expected)
     apart = np.array([[0.0, 0, 0], [60.0, 60, 0]])  # corners 2 squares apart on both axes: no neighbours
     assert _difference_sigma([off, apart], [res, rng.normal(0, 5.0, (2, 2))]) == pytest.approx(expected)
+
+
+def test_a_pattern_qualifies_a_consistent_difference_and_keeps_it(monkeypatch):
+    """Both fits leave a pattern: the verdict still says what the difference
+    is (within the noise) before the pattern, and does not count as a match."""
+    import camcal.crossval as crossval
+
+    obj, img, _ = good_set(noise=0.2, seed=4)
+    a = camcal.calibrate(obj[0::2], img[0::2], SIZE, model="brown5")
+    b = camcal.calibrate(obj[1::2], img[1::2], SIZE, model="brown5")
+    assert camcal.compare(a, b)["verdict"].startswith("consistent")
+    monkeypatch.setattr(crossval, "misfit", lambda structure: True)
+    res = camcal.compare(a, b)
+    assert not res["consistent"]
+    assert res["verdict"].startswith("the difference alone is consistent") and "; but the residuals of both" in \
+        res["verdict"] and res["verdict"].endswith("so this does not show that the two agree")
+
+
+def test_an_exact_camera_has_no_noise_in_the_comparison():
+    """A calibration with nothing free and sigma 0 (camcal demo's truth.json)
+    is exact: the expected difference is the other's noise alone."""
+    from camcal import demo
+
+    data = camcal.synth.correspondences(12, noise=0.2, seed=3)
+    cal = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"])
+    truth = demo.truth({"rvecs": data["rvecs"], "tvecs": data["tvecs"]})
+    res = camcal.compare(cal, truth)
+    assert res["noise_known"] and res["consistent"] and res["joint_modes"] > 0, res["verdict"]
+    assert res["median_expected"] == pytest.approx(camcal.compare(cal, cal)["median_expected"] / np.sqrt(2), rel=0.01)

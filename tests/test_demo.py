@@ -30,3 +30,24 @@ def test_demo_recovers_the_known_camera(tmp_path):
     assert cal.rms < 0.1
     # The model is exact: no warning that it does not fit (its 0.007 px pattern is below the floor).
     assert not any("residuals have a pattern" in w for w in cal.meta.get("warnings", []))
+
+
+def test_demo_truth_is_a_calibration_compare_reads_and_its_own_files_only(tmp_path, capsys):
+    """truth.json is a camcal calibration (compare, convert read it); -q
+    prints nothing; with --force, files in images/ that this run did not
+    render are not views."""
+    from camcal.cli import main
+
+    out = tmp_path / "demo"
+    assert main(["-q", "demo", "-o", str(out)]) == 0
+    said = capsys.readouterr()
+    assert said.out == "" and said.err == ""
+    truth = camcal.load(out / "truth.json")
+    assert truth.free_parameters == [] and truth.sigma == 0 and len(truth.rvecs) == 14
+    np.testing.assert_array_equal(truth.K, camcal.synth.DEMO_CAMERA["K"])
+    assert main(["compare", str(out / "camera.json"), str(out / "truth.json")]) == 0
+    assert "verdict: consistent" in capsys.readouterr().out
+    (out / "images" / "view_99.png").write_bytes((out / "images" / "view_01.png").read_bytes())
+    assert main(["demo", "-o", str(out), "--force"]) == 0
+    said = capsys.readouterr()
+    assert "in 14 images" in said.out and "view_99" not in said.out + said.err

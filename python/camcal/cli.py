@@ -1484,15 +1484,7 @@ def cmd_demo(args, out: Output) -> int:
         demo = importlib.import_module(f"{__package__ or 'camcal'}.demo")
     except ModuleNotFoundError:
         raise CliError("the demo is not available in this camcal build (no camcal.demo module)") from None
-    kwargs = {}
-    try:
-        import inspect
-
-        if "force" in inspect.signature(demo.run).parameters:
-            kwargs["force"] = args.force
-    except (TypeError, ValueError):
-        pass
-    result = demo.run(outdir, **kwargs)
+    result = demo.run(outdir, force=args.force, quiet=out.quiet)
     out.info(f"demo written to {outdir}/")
     return int(result) if isinstance(result, int) and not isinstance(result, bool) else EXIT_OK
 

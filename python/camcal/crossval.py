@@ -184,7 +184,9 @@ def compare(cal_a: Calibration, cal_b: Calibration, *, grid=(40, 30), distance=N
     ----------
     cal_a, cal_b : Calibration
         Same image size; their poses and corners give the uncertainties
-        (without them the expected difference is NaN).
+        (without them the expected difference is NaN). A calibration with
+        no free parameters and ``sigma == 0`` is exact (the true camera of a
+        rendered set, ``camcal demo``'s ``truth.json``): no uncertainty.
     grid : (columns, rows)
     distance : float, optional
         Distance for the uncertainty (``None``: infinity, as the diff).
@@ -269,6 +271,9 @@ def _compare(cal_a, cal_b, grid, distance) -> dict:
     factors = []  # the noise of the post-fit difference over the fit area, as L with Cov = L L^T
 
     def cov(c):
+        if not c.free_parameters and float(c.sigma) == 0.0:  # exact (a true camera, camcal demo's truth.json)
+            factors.append(np.zeros((2 * int(fit.sum()), 1)))
+            return np.zeros((len(pts), 2, 2))
         try:
             valid, M = projection_jacobian(c, pts, distance=distance)
             C = joint_covariance(c)
@@ -343,7 +348,11 @@ def _compare(cal_a, cal_b, grid, distance) -> dict:
             verdict += f"; note: {extra}"
         else:
             consistent = False
-            verdict = extra if verdict.startswith("consistent") else verdict + "; " + extra
+            if verdict.startswith("consistent"):  # the difference's verdict stays; the pattern qualifies it
+                verdict = (f"the difference alone is {verdict}; but {extra}, and a model error inflates the noise "
+                           "the difference is measured against, so this does not show that the two agree")
+            else:
+                verdict += "; " + extra
     return {
         "diff": diff.reshape(shape),
         "expected": expected.reshape(shape),

@@ -10,13 +10,13 @@ reported standard deviations.
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
 import numpy as np
 
 from .board import write_png
+from .calibration import Calibration
 from .report import fmt_estimate
 from .synth import DEMO_CAMERA, render_dataset
 
@@ -36,14 +36,14 @@ def run(out_dir, *, force=False, views=14, seed=7, quiet=False):
     say(f"rendering {views} views of a {PATTERN[0]}x{PATTERN[1]} board (30 mm squares) "
         f"with a known {DEMO_CAMERA['image_size'][0]}x{DEMO_CAMERA['image_size'][1]} camera")
     data = render_dataset(views, PATTERN, SQUARE_M, seed=seed)
-    for i, img in enumerate(data["images"]):
-        write_png(images / f"view_{i + 1:02d}.png", img)
-    truth = {"model": DEMO_CAMERA["model"], "image_size": list(DEMO_CAMERA["image_size"]),
-             "K": DEMO_CAMERA["K"].tolist(), "dist": DEMO_CAMERA["dist"].tolist()}
-    io.atomic_write(out / "truth.json", (json.dumps(truth, indent=1) + "\n").encode(), force=True)
+    rendered = [images / f"view_{i + 1:02d}.png" for i in range(len(data["images"]))]
+    for path, img in zip(rendered, data["images"]):
+        write_png(path, img)
+    io.save(truth(data), out / "truth.json", force=True)
 
     camera = out / "camera.json"
-    argv = ["calibrate", str(images), "--pattern", f"{PATTERN[0]}x{PATTERN[1]}", "--square", "30mm",
+    # the rendered files, not the folder: other files there (an earlier run's, or the user's) are not views
+    argv = ["calibrate", *map(str, rendered), "--pattern", f"{PATTERN[0]}x{PATTERN[1]}", "--square", "30mm",
             "--model", DEMO_CAMERA["model"], "-o", str(camera), "--report", str(out / "report.html")]
     if force or camera.exists():
         argv.append("--force")
@@ -56,6 +56,22 @@ def run(out_dir, *, force=False, views=14, seed=7, quiet=False):
     say("")
     say(compare(cal))
     return 0
+
+
+def truth(data) -> Calibration:
+    """The true camera of a rendered set (``data`` of
+    :func:`camcal.synth.render_dataset`) as a calibration, exact: the
+    demo camera and the true poses (in mm, as ``camcal calibrate --square
+    30mm`` gives them), no residuals and no free parameters. ``camcal
+    compare camera.json truth.json`` compares the recovered camera with it."""
+    n = len(data["rvecs"])
+    return Calibration(
+        model=DEMO_CAMERA["model"], image_size=tuple(DEMO_CAMERA["image_size"]), K=DEMO_CAMERA["K"].copy(),
+        dist=DEMO_CAMERA["dist"].copy(), rvecs=np.asarray(data["rvecs"], dtype=float).reshape(n, 3),
+        tvecs=1000.0 * np.asarray(data["tvecs"], dtype=float).reshape(n, 3), rms=0.0, per_view_rms=np.zeros(n),
+        residuals=[], std={}, std_rvecs=np.zeros((n, 3)), std_tvecs=np.zeros((n, 3)), covariance=np.zeros((0, 0)),
+        free_parameters=[], sigma=0.0, iterations=0, stop_reason="the true camera of camcal demo (rendered)",
+        meta={"unit": "mm", "square": 1000.0 * SQUARE_M, "pattern": list(PATTERN)})
 
 
 def _truth_rows(cal):
