@@ -522,7 +522,7 @@ def test_ros_projection_is_the_undistorted_camera(tmp_path):
     K = np.array(ros["camera_matrix"]["data"]).reshape(3, 3)
     D = np.array(ros["distortion_coefficients"]["data"])
     mu_cv, mv_cv = cv2.fisheye.initUndistortRectifyMap(K, D, np.eye(3), P[:, :3], (1280, 960), cv2.CV_32FC1)
-    mu, mv = camcal.undistort_map(cam, new_K=new_K)
+    mu, mv = camcal.undistort_map(cam, new_K=new_K, invalid=np.nan)
     ok = np.isfinite(mu)
     assert np.abs(mu - mu_cv)[ok].max() < 0.01 and np.abs(mv - mv_cv)[ok].max() < 0.01
     assert main(["convert", str(tmp_path / "cam.json"), str(tmp_path / "c.yaml"),

@@ -50,6 +50,30 @@ def test_maps_match_opencv():
     assert np.max(np.abs(mu - cu)) < 1e-3 and np.max(np.abs(mv - cv)) < 1e-3
 
 
+def test_pixels_without_a_source_remap_to_the_border_in_cv2():
+    """Beyond the fold (alpha 1 of a strong barrel lens) the maps hold -1 by
+    default: cv2.remap gives those pixels the border value, as
+    undistort_image does; NaN (invalid=np.nan) would be read as arbitrary
+    pixels."""
+    d = [-0.4, 0.05, 0, 0, 0]
+    P = camcal.new_camera_matrix(K, d, (640, 480), 1.0)
+    nan_u, nan_v = camcal.undistort_map(K, d, (640, 480), new_K=P, invalid=np.nan)
+    none = np.isnan(nan_u)
+    assert none.mean() > 0.01 and (none == np.isnan(nan_v)).all()         # the premise: pixels without a source
+    mu, mv = camcal.undistort_map(K, d, (640, 480), new_K=P)
+    assert (mu[none] == -1).all() and (mv[none] == -1).all() and np.isfinite(mu).all()
+    np.testing.assert_array_equal(mu[~none], nan_u[~none])
+    img = np.full((480, 640), 200, np.uint8)
+    ours = camcal.undistort_image(img, K, d, new_K=P)
+    theirs = cv2.remap(img, *cv2.convertMaps(mu, mv, cv2.CV_16SC2), cv2.INTER_LINEAR,
+                       borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    assert (theirs[none] == 0).all() and (ours[none] == 0).all()
+    float_maps = cv2.remap(img, mu, mv, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    assert (float_maps[none] == 0).all()
+    with pytest.raises(camcal.InvalidInputError, match="invalid must be a number"):
+        camcal.undistort_map(K, d, (640, 480), invalid="nan please")
+
+
 def test_new_camera_matrix_alpha_meaning():
     d = DIST["brown5"]
     for alpha, want_valid in [(0.0, True), (1.0, False)]:
@@ -141,7 +165,7 @@ def test_alpha_on_a_lens_whose_model_ends_inside_the_image(model, K_, dist, size
     w, h = size
     for alpha in (0.0, 0.5, 1.0):
         P = camcal.new_camera_matrix(K_, dist, size, alpha, model=model)
-        mu, mv = camcal.undistort_map(K_, dist, size, model=model, new_K=P)
+        mu, mv = camcal.undistort_map(K_, dist, size, model=model, new_K=P, invalid=np.nan)
         outside = np.isnan(mu) | (mu < -0.5) | (mu > w - 0.5) | (mv < -0.5) | (mv > h - 0.5)
         # Every output pixel with a source shows the content of its own ray,
         # from the first branch of the lens: for the pinhole model, its ray

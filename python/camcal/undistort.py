@@ -16,6 +16,7 @@ border may reach or pass 180 degrees).
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -131,16 +132,22 @@ def rectify_camera_matrix(K, dist, image_size, fov_deg, *, model=None):
     return np.array([[f, 0.0, (w - 1) / 2.0], [0.0, f, (h - 1) / 2.0], [0.0, 0.0, 1.0]])
 
 
-def undistort_map(K, dist=None, image_size=None, *, model=None, new_K=None):
+def undistort_map(K, dist=None, image_size=None, *, model=None, new_K=None, invalid=-1.0):
     r"""Source pixel of every output pixel: ``(map_u, map_v)``, each
-    ``(H, W)`` float32 (NaN where there is no source); usable with
-    ``cv2.remap``. ``K`` may be a :class:`~camcal.Calibration` (its camera
-    and image size).
+    ``(H, W)`` float32, for ``cv2.remap`` (the maps of
+    ``cv2.initUndistortRectifyMap``). ``K`` may be a
+    :class:`~camcal.Calibration` (its camera and image size).
 
     .. math:: (u, v) = \pi\big(K, d;\ K'^{-1} (u', v', 1)^T\big)
 
     with :math:`K'` = ``new_K`` (default ``K``) and :math:`\pi` the
-    projection of :func:`camcal.project_camera_points`.
+    projection of :func:`camcal.project_camera_points`. An output pixel
+    with no source (its ray beyond the fold of a pinhole model, or outside
+    a fisheye's field) gets ``invalid`` in both maps: by default -1, outside
+    the image, so that ``cv2.remap`` gives it the border value (0 with
+    ``cv2.BORDER_CONSTANT``, as :func:`undistort_image` does); pass
+    ``invalid=np.nan`` to mark those pixels (``cv2.remap`` reads NaN as an
+    arbitrary pixel, not as the border).
 
     Examples
     --------
@@ -149,11 +156,29 @@ def undistort_map(K, dist=None, image_size=None, *, model=None, new_K=None):
     >>> map_u, map_v = camcal.undistort_map(K, [-0.3, 0.1, 0, 0, 0], (640, 480))
     >>> map_u.shape, map_u.dtype, round(float(map_u[0, 0]), 3), round(float(map_v[0, 0]), 3)
     ((480, 640), dtype('float32'), 48.134, 36.082)
+    >>> d = [-0.4, 0.05, 0, 0, 0]                      # folds back inside the image
+    >>> wide = camcal.new_camera_matrix(K, d, (640, 480), alpha=1)
+    >>> u, v = camcal.undistort_map(K, d, (640, 480), new_K=wide, invalid=np.nan)
+    >>> round(float(np.isnan(u).mean()), 3), bool((np.isnan(u) == np.isnan(v)).all())
+    (0.081, True)
+    >>> u, v = camcal.undistort_map(K, d, (640, 480), new_K=wide)        # for cv2.remap
+    >>> int((u == -1).sum()) == int((v == -1).sum()) == 24924
+    True
     """
     K, dist, model, image_size = _camera_and_size(K, dist, model, image_size)
     d, model = resolve(dist, model)
     P = as_matrix3(K if new_K is None else new_K, "new_K")
-    return _camcal.undistort_map(as_matrix3(K, "K"), d, model, _size(image_size), P)
+    try:
+        fill = float(invalid)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"invalid must be a number (the map value of pixels without a source), got "
+                                f"{invalid!r}") from None
+    map_u, map_v = _camcal.undistort_map(as_matrix3(K, "K"), d, model, _size(image_size), P)
+    if not math.isnan(fill):
+        none = np.isnan(map_u) | np.isnan(map_v)
+        map_u[none] = fill
+        map_v[none] = fill
+    return map_u, map_v
 
 
 def undistort_image(image, K, dist=None, *, model=None, new_K=None):
