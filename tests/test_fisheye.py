@@ -154,6 +154,14 @@ def test_alpha_beyond_180_degrees_says_use_fov():
     P0 = camcal.new_camera_matrix(K_GOPRO, D_GOPRO, (1280, 960), 0.0, model="fisheye4")
     P1 = camcal.new_camera_matrix(K_GOPRO, D_GOPRO, (1280, 960), 1.0, model="fisheye4")
     assert P1[0, 0] < P0[0, 0] < K_GOPRO[0, 0]
+    # a lens that sees 90 degrees inside the image but not at the middle of its edges: alpha 0 exists, no other
+    K = np.array([[450.0, 0, 639.5], [0, 450, 479.5], [0, 0, 1]])
+    assert camcal.new_camera_matrix(K, np.zeros(4), (1280, 960), 0.0, model="fisheye4")[0, 0] > 0
+    with pytest.raises(camcal.DegenerateError, match=r"so only alpha = 0 \(the largest view without black borders\) "
+                                                     r"is defined for it, not alpha = 0.1, .*--fov DEG"):
+        camcal.new_camera_matrix(K, np.zeros(4), (1280, 960), 0.1, model="fisheye4")
+    with pytest.raises(camcal.DegenerateError, match="so alpha is not defined for it"):
+        camcal.new_camera_matrix(DS_K, DS_D, DS_SIZE, 0.5, model="double_sphere")
 
 
 # --------------------------------------------------------------------------

@@ -81,10 +81,17 @@ def new_camera_matrix(K, dist=None, image_size=None, alpha=0.0, *, model=None):
     except DegenerateError as exc:
         if model not in FISHEYE_MODELS:
             raise
+        try:  # the view without black borders stays inside the border: it may still exist
+            inner = alpha > 0 and _camcal.new_camera_matrix(as_matrix3(K, "K"), d, model, _size(image_size), 0.0)
+        except DegenerateError:
+            inner = None
+        which = ("only alpha = 0 (the largest view without black borders) is defined for it, not "
+                 f"alpha = {alpha:g}, which keeps that border" if inner is not None and inner is not False
+                 else "alpha is not defined for it")
         raise DegenerateError(
             f"{exc}. A {model} lens whose border reaches 90 degrees from the axis (a field of view of 180) has no "
-            "finite undistorted border, so alpha is not defined for it: choose a pinhole view of a given field of "
-            "view with rectify_camera_matrix(K, dist, image_size, fov_deg, model=...) "
+            f"finite undistorted border, so {which}: for more of the view, choose a pinhole view of a given field "
+            "of view with rectify_camera_matrix(K, dist, image_size, fov_deg, model=...) "
             "(command line: camcal undistort --fov DEG, e.g. --fov 120)"
         ) from None
 
@@ -97,7 +104,7 @@ def rectify_camera_matrix(K, dist, image_size, fov_deg, *, model=None):
     (pixel (0, 0) is the centre of the top-left pixel), no skew. Use it as
     ``new_K`` of :func:`undistort_image` / :func:`undistort_map` to view a
     fisheye (or any) lens as a pinhole camera of the same image size; output
-    pixels whose ray the lens does not see are 0 (NaN in the map).
+    pixels whose ray the lens does not see are 0 (-1 in the map, or NaN).
 
     Parameters
     ----------
