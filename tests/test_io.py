@@ -254,6 +254,60 @@ def test_ros_yaml(tmp_path):
     assert io.load(r8).model == "rational8"
 
 
+STEREO_RIGHT = """image_width: 640
+image_height: 480
+camera_name: right
+camera_matrix:
+  rows: 3
+  cols: 3
+  data: [702.1, 0, 310.2, 0, 700.4, 245.7, 0, 0, 1]
+distortion_model: plumb_bob
+distortion_coefficients:
+  rows: 1
+  cols: 5
+  data: [-0.25, 0.1, 0, 0, 0]
+rectification_matrix:
+  rows: 3
+  cols: 3
+  data: [0.9998, -0.0087, 0.0175, 0.0085, 0.99994, 0.0070, -0.017561, -0.0068489, 0.99982]
+projection_matrix:
+  rows: 3
+  cols: 4
+  data: [690.0, 0, 305.0, -41.4, 0, 690.0, 240.0, 0, 0, 0, 1, 0]
+"""
+
+
+def test_a_stereo_rectification_is_kept_for_ros_and_said_elsewhere(tmp_path):
+    """A ROS stereo camera's rectification_matrix (and its P with the
+    baseline) is written back to ROS; reading it warns that camcal's
+    undistortion does not rotate, and other formats name it as not kept."""
+    yaml = pytest.importorskip("yaml")
+    src = tmp_path / "right_ros.yaml"
+    src.write_text(STEREO_RIGHT)
+    with pytest.warns(io.FormatWarning, match=r"right_ros.yaml: its rectification_matrix turns the camera by 1.2 "
+                                               r"degrees .* without that rotation"):
+        cal = io.load(src)
+    theirs = yaml.safe_load(STEREO_RIGHT)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", io.FormatWarning)
+        io.convert(src, tmp_path / "back_ros.yaml")
+        ours = yaml.safe_load((tmp_path / "back_ros.yaml").read_text())
+        for key in ("rectification_matrix", "projection_matrix", "camera_matrix", "distortion_coefficients"):
+            assert ours[key]["data"] == theirs[key]["data"], key
+        assert io.not_kept(cal, "ros") == []
+        lost = "the ROS rectification_matrix (a stereo rectification)"
+        assert lost in io.not_kept(cal, "opencv")
+        assert lost in io.not_kept(cal, "ros", projection=cal.K)       # another rectified camera: R = I
+        io.save(cal, tmp_path / "mono_ros.yaml", projection=cal.K)
+        assert yaml.safe_load((tmp_path / "mono_ros.yaml").read_text())["rectification_matrix"]["data"] == \
+            [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+        io.save(cal, tmp_path / "kept.json")
+        assert io.not_kept(io.load(tmp_path / "kept.json"), "ros") == []
+    (tmp_path / "bad_ros.yaml").write_text(STEREO_RIGHT.replace("0.99982]", "1.5]"))
+    with pytest.raises(io.FormatError, match="rectification_matrix is not a rotation"):
+        io.load(tmp_path / "bad_ros.yaml")
+
+
 def test_ros_refuses_thin_prism(tmp_path):
     with pytest.raises(io.FormatError, match="thin prism.*ROS"):
         io.save(fake_calibration("thin_prism12"), tmp_path / "ros.yaml")

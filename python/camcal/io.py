@@ -29,7 +29,12 @@ recognised by :func:`load` from the content:
     ``double_sphere`` has no ROS form. Its
     ``projection_matrix`` is ``[K | 0]``: undistorting with it keeps the
     camera matrix (use ``camcal undistort --alpha`` for another one).
-    ``rectification_matrix`` is the identity (monocular camera).
+    ``rectification_matrix`` is the identity (monocular camera), but for a
+    calibration read from a ROS file whose ``rectification_matrix`` is not
+    (a stereo pair's): that one is written back, with its
+    ``projection_matrix`` as it was (baseline and all), unless
+    ``projection`` is given. Reading such a file warns that camcal's
+    undistortion does not apply the rotation.
 
 Example
 -------
@@ -231,6 +236,8 @@ def not_kept(calibration: Calibration, format: str, *, projection=None) -> list[
         lost.append("that the aspect ratio fx/fy was held")
     if c.meta.get("ros_projection") is not None and back.meta.get("ros_projection") is None:
         lost.append("the ROS projection_matrix (the rectified camera)")
+    if c.meta.get("ros_rectification") is not None and back.meta.get("ros_rectification") is None:
+        lost.append("the ROS rectification_matrix (a stereo rectification)")
     if back.model != c.model:
         lost.append(f"the model's name ({c.model}: read back as {back.model}, the same projection)")
     return lost
@@ -315,7 +322,10 @@ def load(path) -> Calibration:
             for note in calib.meta.get("warnings", []):  # how an ambiguous part was read
                 warnings.warn(note, FormatWarning, stacklevel=_caller_outside_camcal())
             return calib
-        return _checked(_from_ros(data, path), path)
+        calib = _checked(_from_ros(data, path), path)
+        for note in calib.meta.get("warnings", []):
+            warnings.warn(note, FormatWarning, stacklevel=_caller_outside_camcal())
+        return calib
     except FormatError:
         raise
     except (KeyError, TypeError, ValueError, IndexError, AttributeError, RecursionError) as exc:
@@ -1172,13 +1182,18 @@ def _to_ros_yaml(c: Calibration, path, projection=None) -> str:
                           "camera_info (plumb_bob or rational_polynomial); save it as .json (camcal) or "
                           "OpenCV .yaml, or calibrate with --model rational8")
     name = str((c.meta or {}).get("camera_name") or "camera")
-    kept = (c.meta or {}).get("ros_projection")  # a ROS file's own P (a camera matrix, no baseline) read back
-    if projection is None and kept is not None and not np.any(np.asarray(kept, dtype=float)[:, 3]):
+    kept = (c.meta or {}).get("ros_projection")  # a ROS file's own P read back
+    rotation = (c.meta or {}).get("ros_rectification")  # and its R: a stereo rectification
+    stereo = projection is None and rotation is not None
+    if projection is None and kept is not None and (stereo or not np.any(np.asarray(kept, dtype=float)[:, 3])):
         projection = np.asarray(kept, dtype=float)[:, :3]
     Kp = np.asarray(c.K if projection is None else projection, dtype=float)
     if Kp.shape != (3, 3) or not np.all(np.isfinite(Kp)) or Kp[2].tolist() != [0.0, 0.0, 1.0]:
         raise FormatError(f"{path}: projection must be a finite 3x3 camera matrix with last row [0, 0, 1]")
     P = np.hstack([Kp, np.zeros((3, 1))])
+    if stereo and kept is not None:  # the pair's P as it was, baseline and all
+        P = np.asarray(kept, dtype=float)
+    R = np.asarray(rotation, dtype=float) if stereo else np.eye(3)
 
     def block(key, a, rows, cols):
         return f"{key}:\n  rows: {rows}\n  cols: {cols}\n  data: {_ylist(a, per_line=12, indent=9)}\n"
@@ -1189,9 +1204,11 @@ def _to_ros_yaml(c: Calibration, path, projection=None) -> str:
             + block("camera_matrix", c.K, 3, 3)
             + f"distortion_model: {ros_model}\n"
             + block("distortion_coefficients", dist, 1, len(dist))
-            + block("rectification_matrix", np.eye(3), 3, 3)
-            + ("# projection_matrix is [K | 0]: the rectified image keeps the camera matrix K\n" if projection is None
-               else "# projection_matrix is [K' | 0]: the camera of the rectified (undistorted) images\n")
+            + block("rectification_matrix", R, 3, 3)
+            + ("# rectification_matrix and projection_matrix: the stereo rectification of the file read\n" if stereo
+               else "# projection_matrix is [K | 0]: the rectified image keeps the camera matrix K\n"
+               if projection is None else
+               "# projection_matrix is [K' | 0]: the camera of the rectified (undistorted) images\n")
             + block("projection_matrix", P, 3, 4))
 
 
@@ -1228,6 +1245,19 @@ def _from_ros(data: dict, path) -> Calibration:
         P = matrix("projection_matrix", 3, 4)
         if not np.array_equal(P, np.hstack([K, np.zeros((3, 1))])):
             meta["ros_projection"] = P.tolist()
+    if isinstance(data.get("rectification_matrix"), dict):  # a stereo camera's rotation: kept, not applied
+        R = matrix("rectification_matrix", 3, 3)
+        if not np.all(np.isfinite(R)) or abs(np.linalg.det(R) - 1.0) > 1e-3 or \
+                not np.allclose(R @ R.T, np.eye(3), atol=1e-3):
+            raise FormatError(f"{path}: rectification_matrix is not a rotation (R R^T = I, det R = 1)")
+        if not np.array_equal(R, np.eye(3)):
+            meta["ros_rectification"] = R.tolist()
+            angle = math.degrees(math.acos(max(-1.0, min(1.0, (np.trace(R) - 1) / 2))))
+            meta["warnings"] = [
+                f"{Path(path).name}: its rectification_matrix turns the camera by {angle:.3g} degrees (a stereo "
+                "pair's rectification): it is kept for ROS files written from this calibration, but camcal's "
+                "undistortion (camcal undistort, undistort_image) removes the lens distortion only, without "
+                "that rotation: its images are not the stereo-rectified ones"]
     calib.meta = meta
     return calib
 
