@@ -308,6 +308,55 @@ def test_a_stereo_rectification_is_kept_for_ros_and_said_elsewhere(tmp_path):
         io.load(tmp_path / "bad_ros.yaml")
 
 
+def _ros2_echo(K, dist, size, frame="right_camera"):
+    """A sensor_msgs/CameraInfo as `ros2 topic echo --once` prints it."""
+    def listed(key, values):
+        return f"{key}:\n" + "".join(f"- {float(v)!r}\n" for v in values)
+
+    R = np.eye(3).ravel()
+    P = np.hstack([K, np.zeros((3, 1))]).ravel()
+    return (f"header:\n  stamp:\n    sec: 1700000000\n    nanosec: 0\n  frame_id: {frame}\n"
+            f"height: {size[1]}\nwidth: {size[0]}\ndistortion_model: plumb_bob\n"
+            + listed("d", dist) + listed("k", K.ravel()) + listed("r", R) + listed("p", P)
+            + "binning_x: 0\nbinning_y: 0\nroi:\n  x_offset: 0\n  y_offset: 0\n  height: 0\n  width: 0\n"
+              "  do_rectify: false\n---\n")
+
+
+def test_other_tools_layouts_are_read(tmp_path):
+    """A ROS 2 CameraInfo echo, and OpenCV files under the names OpenCV's
+    tutorials use (cameraMatrix, distCoeffs) or K and D, are read; what is
+    missing is said with what to add."""
+    cv2 = pytest.importorskip("cv2")
+    c = fake_calibration("brown5")
+    echo = tmp_path / "info.yaml"
+    echo.write_text(_ros2_echo(c.K, c.dist, c.image_size) + _ros2_echo(2 * c.K, c.dist, c.image_size))
+    got = io.load(echo)                                         # the first message
+    np.testing.assert_array_equal(got.K, c.K)
+    np.testing.assert_array_equal(got.dist, c.dist)
+    assert got.image_size == c.image_size and got.meta["camera_name"] == "right_camera" and got.model == "brown5"
+    for names in (("cameraMatrix", "distCoeffs"), ("K", "D")):
+        path = tmp_path / f"{names[0]}.yaml"
+        fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_WRITE)
+        fs.write(names[0], c.K)
+        fs.write(names[1], c.dist.reshape(1, -1))
+        fs.release()
+        with pytest.raises(io.FormatError, match=r"no image_width and image_height: .* add them to the file"):
+            io.load(path)
+        fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_APPEND)
+        fs.write("image_width", c.image_size[0])
+        fs.write("image_height", c.image_size[1])
+        fs.release()
+        got = io.load(path)
+        np.testing.assert_array_equal(got.K, c.K)
+        np.testing.assert_array_equal(got.dist, c.dist)
+    (tmp_path / "other.yaml").write_text("intrinsics: [1, 2, 3, 4]\n")
+    with pytest.raises(io.FormatError, match="no camera_matrix; .* cameraMatrix, K, .* ROS 2 CameraInfo"):
+        io.load(tmp_path / "other.yaml")
+    (tmp_path / "corners.json").write_text('{"format": "camcal-corners", "images": []}')
+    with pytest.raises(io.FormatError, match=r"the corners camcal detect found .* camcal calibrate PHOTOS"):
+        io.load(tmp_path / "corners.json")
+
+
 def test_ros_refuses_thin_prism(tmp_path):
     with pytest.raises(io.FormatError, match="thin prism.*ROS"):
         io.save(fake_calibration("thin_prism12"), tmp_path / "ros.yaml")

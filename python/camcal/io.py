@@ -729,6 +729,9 @@ def _from_camcal_json(text: str, path) -> Calibration:
         doc = json.loads(text)
     except json.JSONDecodeError as exc:
         raise FormatError(f"{path}: invalid JSON at line {exc.lineno} column {exc.colno}: {exc.msg}") from None
+    if isinstance(doc, dict) and doc.get("format") == "camcal-corners":
+        raise FormatError(f"{path}: the corners camcal detect found (\"format\": \"camcal-corners\"), not a "
+                          "calibration; calibrate from the photos: camcal calibrate PHOTOS... --pattern ...")
     if not isinstance(doc, dict) or doc.get("format") != "camcal":
         raise FormatError(f"{path}: a JSON file but not a camcal calibration (no \"format\": \"camcal\")")
     version = doc.get("format_version")
@@ -1022,22 +1025,77 @@ def _parse_yaml(text: str, path):
             Loader.add_constructor(tag, build)
     # OpenCV writes "%YAML:1.0" (PyYAML wants "%YAML 1.0") and numbers like "1e-05" or ".Nan"
     text = re.sub(r"^\s*%YAML:?\s*([0-9.]+)", "%YAML 1.1", text, count=1)
-    try:
-        data = yaml.load(text, Loader=Loader)  # noqa: S506 - SafeLoader subclass
+    try:  # documents after "---": a cv2.FileStorage APPEND adds keys, `ros2 topic echo` more messages
+        docs = [d for d in yaml.load_all(text, Loader=Loader) if d is not None]  # noqa: S506 - SafeLoader subclass
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark is not None else ""
         raise FormatError(f"{path}: invalid YAML{where}: {getattr(exc, 'problem', exc)}") from None
-    if not isinstance(data, dict):
+    if not docs or not all(isinstance(d, dict) for d in docs):
         raise FormatError(f"{path}: not a calibration file (expected a YAML mapping with camera_matrix)")
+    data = {}
+    for d in docs:  # the first value of a key counts (the first message)
+        for k, v in d.items():
+            data.setdefault(k, v)
+    data = _known_layout(data)
     if "camera_matrix" not in data:
-        raise FormatError(f"{path}: no camera_matrix; not an OpenCV or ROS calibration file")
+        raise FormatError(f"{path}: no camera_matrix; not an OpenCV or ROS calibration file (camcal reads "
+                          f"camera_matrix, or {', '.join(_CAMERA_MATRIX_KEYS[1:])} with distortion_coefficients "
+                          f"or {', '.join(_DIST_KEYS[1:])}, and a ROS 2 CameraInfo: k, d, width, height)")
     return data
 
 
+#: The names other tools give the camera matrix and the distortion
+#: coefficients in an OpenCV YAML (the first: OpenCV's calibration sample).
+_CAMERA_MATRIX_KEYS = ("camera_matrix", "cameraMatrix", "K", "mtx", "intrinsic_matrix")
+_DIST_KEYS = ("distortion_coefficients", "distCoeffs", "dist_coeffs", "D", "dist")
+
+
+def _known_layout(data: dict) -> dict:
+    """``data`` in the layout the readers know: a ROS 2 ``CameraInfo``
+    message (``ros2 topic echo``: ``k``, ``d``, ``r``, ``p``, ``width``,
+    ``height``) as a ROS camera_info file; an OpenCV matrix under another
+    common name (``cameraMatrix``/``distCoeffs`` of OpenCV's tutorials,
+    ``K``/``D``, ...) under OpenCV's sample's name."""
+    if "camera_matrix" in data:
+        return data
+    if all(k in data for k in ("k", "d", "width", "height")):
+        def block(key, rows, cols):
+            values = list(data[key]) if isinstance(data[key], (list, tuple)) else data[key]
+            return {"rows": rows, "cols": cols, "data": values}
+
+        d = data["d"] if isinstance(data["d"], (list, tuple)) else []
+        ros = {"image_width": data["width"], "image_height": data["height"],
+               "camera_name": (data.get("header") or {}).get("frame_id") or "camera",
+               "camera_matrix": block("k", 3, 3), "distortion_model": data.get("distortion_model") or "plumb_bob",
+               "distortion_coefficients": {"rows": 1, "cols": len(d), "data": list(d)}}
+        for key, name, rows, cols in (("r", "rectification_matrix", 3, 3), ("p", "projection_matrix", 3, 4)):
+            if isinstance(data.get(key), (list, tuple)) and any(data[key]):  # an all-zero one: not calibrated
+                ros[name] = block(key, rows, cols)
+        return ros
+    out = dict(data)
+    for keys in (_CAMERA_MATRIX_KEYS, _DIST_KEYS):
+        found = next((k for k in keys[1:] if isinstance(data.get(k), np.ndarray)), None)
+        if found is not None and keys[0] not in data:
+            out[keys[0]] = out.pop(found)
+    return out
+
+
 def _image_size(data: dict, path) -> tuple[int, int]:
-    """``(image_width, image_height)`` of a YAML file, whole pixels."""
-    size = (data["image_width"], data["image_height"])
+    """``(image_width, image_height)`` of a YAML file, whole pixels (or
+    ``width``/``height``, or an ``image_size``/``imageSize`` of two numbers,
+    as other tools write them)."""
+    other = next((data[k] for k in ("image_size", "imageSize") if np.size(data.get(k)) == 2), None)
+    if "image_width" in data and "image_height" in data:
+        size = (data["image_width"], data["image_height"])
+    elif "width" in data and "height" in data:
+        size = (data["width"], data["height"])
+    elif other is not None:
+        size = tuple(np.asarray(other, dtype=float).reshape(-1).tolist())
+    else:
+        raise FormatError(f"{path}: no image_width and image_height: camcal needs the size of the images the "
+                          "camera was calibrated with; add them to the file (image_width: W and image_height: H, "
+                          "in pixels)")
     if not all(_whole_number(v) for v in size):
         raise FormatError(f"{path}: image_width {size[0]!r} and image_height {size[1]!r} must be whole numbers "
                           "of pixels")
