@@ -549,6 +549,28 @@ def test_detect_flow(tmp_path, cv2_api):
     assert main(["detect", *map(str, files), "--pattern", "4x6", "--draw", str(draw)]) == 4
 
 
+@needs_pipeline
+def test_detect_draws_the_boards_it_does_not_use_marked_why(tmp_path, capsys):
+    """--draw shows the detections a wrong pattern leaves unused (the whole
+    4x6 grid of a --pattern 5x7), with the reason across the top; no board
+    at all: no folder."""
+    pytest.importorskip("matplotlib")
+    frame = needs_data("boofcv_sony_chess") / "frame01.jpg"
+    draw = tmp_path / "drawn"
+    assert main(["detect", str(frame), "--pattern", "5x7", "--draw", str(draw)]) == 1
+    said = capsys.readouterr().out
+    assert "drew 1 image into" in said and "(1 with a board not used, marked so)" in said
+    cv2 = pytest.importorskip("cv2")
+    marked = cv2.imread(str(draw / "frame01.png"))                      # BGR
+    assert marked.shape == (480, 640, 3)
+    top = marked[:12, :200].reshape(-1, 3).astype(int)
+    assert ((top[:, 2] > 180) & (top[:, 1] < 110)).mean() > 0.3          # the red banner
+    blank = tmp_path / "blank.png"
+    io.write_png(blank, np.full((480, 640), 128, np.uint8))
+    assert main(["detect", str(blank), "--pattern", "4x6", "--draw", str(tmp_path / "none")]) == 1
+    assert "drew nothing" in capsys.readouterr().out and not (tmp_path / "none").exists()
+
+
 # ------------------------------------------------- end to end, real pipeline
 
 @needs_pipeline

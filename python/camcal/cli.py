@@ -1166,21 +1166,28 @@ def cmd_detect(args, out: Output) -> int:
         out.written.append(str(output))
         out.info(f"wrote {output}")
     if draw is not None:
-        draw.mkdir(parents=True, exist_ok=True)
-        _need(api, "read_image")
-        for f, r, target in zip(files, results, drawn):
-            if r is None or isinstance(r, BaseException) or _partial(r, args.allow_partial):
-                continue
-            _draw_detection(api.read_image(str(f)), r, target, force=args.force)
+        # every board found, the ones not used too (marked with why: a partial board, a grid of another size)
+        todo = [(f, r, target) for f, r, target in zip(files, results, drawn)
+                if r is not None and not isinstance(r, BaseException)]
+        if todo:
+            draw.mkdir(parents=True, exist_ok=True)
+            _need(api, "read_image")
+        for f, r, target in todo:
+            note = ("not used: " + _partial_reason(r, args.pattern, other)) if _partial(r, args.allow_partial) else ""
+            _draw_detection(api.read_image(str(f)), r, target, force=args.force, note=note)
             out.written.append(str(target))
-        out.info(f"drew {_count(len(used), 'image')} into {draw}/")
+        unused = len(todo) - len(used)
+        out.info(f"drew {_count(len(todo), 'image')} into {draw}/"
+                 + (f" ({unused} with a board not used, marked so)" if unused else "") if todo
+                 else f"drew nothing: no image shows a board ({draw}/ not created)")
     if unreadable == len(files):
         return EXIT_INPUT
     return EXIT_OK if used else EXIT_FAILURE
 
 
-def _draw_detection(image, det, path, *, force: bool) -> None:
-    """The image with its corners, rows joined in order, and ids, as PNG."""
+def _draw_detection(image, det, path, *, force: bool, note: str = "") -> None:
+    """The image with its corners, rows joined in order, and ids, as PNG;
+    ``note`` (why the board is not used) written across its top in red."""
     import io as _bytes
 
     import numpy as np
@@ -1208,6 +1215,9 @@ def _draw_detection(image, det, path, *, force: bool) -> None:
     size = max(5, min(9, w / 150))
     for (u, v), (i, j) in zip(corners, ids):
         ax.text(u + 3, v - 3, f"{i},{j}", color="yellow", fontsize=size, ha="left", va="bottom")
+    if note:
+        ax.text(0.01, 0.99, note, transform=ax.transAxes, color="white", fontsize=max(8, min(14, w / 80)),
+                ha="left", va="top", bbox={"facecolor": "red", "alpha": 0.8, "edgecolor": "none"})
     ax.set_xlim(-0.5, w - 0.5)
     ax.set_ylim(h - 0.5, -0.5)
     buf = _bytes.BytesIO()
