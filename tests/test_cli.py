@@ -197,6 +197,9 @@ def test_convert_round_trips_every_format(tmp_path, capsys):
         prev = tmp_path / name
     assert main(["convert", str(src), str(tmp_path / "forced.yaml"), "--format", "ros"]) == 0
     assert "distortion_model: plumb_bob" in (tmp_path / "forced.yaml").read_text()
+    assert "whose name says" not in capsys.readouterr().err        # a ROS .yaml: the name's own kind
+    assert main(["convert", str(src), str(tmp_path / "yaml.json"), "--format", "opencv"]) == 0
+    assert "--format opencv writes YAML into yaml.json, whose name says JSON" in capsys.readouterr().err
     assert main(["convert", str(src), str(tmp_path / "camera.yaml")]) == 4
     assert main(["convert", str(src), str(tmp_path / "camera.yaml"), "--force"]) == 0
     assert main(["convert", str(src), str(tmp_path / "camera.txt")]) == 2
@@ -748,6 +751,10 @@ def test_undistort(tmp_path, capsys):
     assert main(["undistort", str(cam), str(other), "-o", str(tmp_path / "none")]) == 3
     assert "none of the 1 images could be undistorted" in capsys.readouterr().err
     assert not (tmp_path / "none").exists()
+    # The output undistorted again: said (its camera file is there)
+    capsys.readouterr()
+    assert main(["undistort", str(cam), str(out / (image.stem + ".png")), "-o", str(tmp_path / "twice")]) == 0
+    assert f"{out} holds undistorted_camera.json: its images are camcal undistort's output" in capsys.readouterr().err
 
 
 def test_undistort_says_when_the_model_ends_inside_the_image(tmp_path, capsys):

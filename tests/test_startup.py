@@ -378,11 +378,11 @@ def test_an_interrupt_while_drawing_names_the_drawings_written(tmp_path, monkeyp
         pytest.skip(f"{photos} missing")
     real, calls = cli._draw_detection, []
 
-    def second_stops(image, r, target, force=False):
+    def second_stops(image, r, target, force=False, note=""):
         calls.append(target)
         if len(calls) == 2:
             raise KeyboardInterrupt
-        real(image, r, target, force=force)
+        real(image, r, target, force=force, note=note)
 
     monkeypatch.setattr(cli, "_draw_detection", second_stops)
     out = tmp_path / "c.json"

@@ -1234,6 +1234,13 @@ def cmd_undistort(args, out: Output) -> int:
     if outdir.exists() and not outdir.is_dir():
         raise CliError(f"-o {outdir}: exists and is not a folder; give a folder for the undistorted images", EXIT_INPUT)
     files = find_images(args.images, out.warn, copies=False)  # a byte-identical copy gets its own output
+    done = sorted({str(f.parent) for f in files if (f.parent / UNDISTORTED_CAMERA).is_file()})
+    if done:  # an earlier undistort's output: its lens distortion is gone already
+        out.warn(f"{' and '.join(done[:3])}{' and more' if len(done) > 3 else ''} "
+                 f"hold{'s' if len(done) == 1 else ''} {UNDISTORTED_CAMERA}: "
+                 f"{'its images are' if len(done) == 1 else 'their images are'} camcal undistort's output, already "
+                 "without the lens distortion; undistorting them again distorts them the other way (give the "
+                 "original photos)")
     targets = [outdir / f"{f.stem}.png" for f in files]
     _no_collisions(files, targets)
     _not_the_input_folder(outdir, files, "-o", "undistorted images")
@@ -1433,9 +1440,14 @@ def cmd_convert(args, out: Output) -> int:
     _not_a_folder(args.output, "OUT")
     src, dst = Path(args.input), Path(args.output)
     try:
-        io.format_for_path(dst, args.format)
+        fmt = io.format_for_path(dst, args.format)
     except io.FormatError as exc:
         raise CliError(str(exc), EXIT_USAGE) from None
+    json_name = dst.suffix.lower() == ".json"
+    if args.format and json_name != (fmt == "camcal"):  # YAML in a .json, JSON in a .yaml: readers go by the name
+        out.warn(f"--format {args.format} writes {'YAML' if json_name else 'JSON'} into {dst.name}, whose name says "
+                 f"{'JSON' if json_name else 'YAML'}: tools that go by the name will misread it; name it "
+                 f"{dst.stem}{'.yaml' if json_name else '.json'}")
     _check_outputs([dst], args.force)
     projection = None
     if getattr(args, "projection", None) is not None:
@@ -1455,7 +1467,6 @@ def cmd_convert(args, out: Output) -> int:
             io.save(calib, dst, force=args.force, format=args.format, projection=projection)
     except io.FormatError as exc:  # the output's format cannot hold this model: choose another (as calibrate -o)
         raise CliError(str(exc), EXIT_USAGE) from None
-    fmt = io.format_for_path(dst, args.format)
     out.info(f"wrote {dst} ({fmt} format)")
     try:  # the file is written: a comparison that fails only goes unsaid
         lost = io.not_kept(calib, fmt, projection=projection)
