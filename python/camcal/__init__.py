@@ -35,6 +35,7 @@ _LAZY = {
     "crossval": ("compare", "cross_validate"),
     "guidance": ("GuidanceWarning", "capture_guidance"),
     "select": ("select_model",),
+    "planar": ("closed_form_intrinsics", "extrinsics_from_homography", "find_homography", "solve_pnp"),
     "geometry": (
         "back_project_to_plane",
         "compose_poses",

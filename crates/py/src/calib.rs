@@ -1,5 +1,7 @@
 //! Binding of `camcal-calib`: calibration from correspondences.
 
+use camcal_calib::closed_form::{extrinsics_from_homography as pose_from_homography, intrinsics_from_homographies, Constraints};
+use camcal_calib::homography::fit_homography;
 use camcal_calib::{calibrate as run, Options, View};
 use camcal_geom::{parameter_index, Camera, DistortionModel, Intrinsics, NUM_PARAMETERS};
 use nalgebra::Vector3;
@@ -128,9 +130,64 @@ fn serial_pool() -> Option<&'static rayon::ThreadPool> {
     POOL.get_or_init(|| rayon::ThreadPoolBuilder::new().num_threads(1).build().ok()).as_ref()
 }
 
+/// The homography of one view, board `(X, Y)` to pixels (normalised DLT,
+/// then maximum likelihood): `camcal_calib::homography::fit_homography`.
+#[pyfunction]
+fn find_homography<'py>(
+    py: Python<'py>,
+    object_points: PyReadonlyArray2<'py, f64>,
+    image_points: PyReadonlyArray2<'py, f64>,
+) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+    let object = rows::<2>(&object_points, "object_points")?;
+    let image = rows::<2>(&image_points, "image_points")?;
+    let h = fit_homography(&object, &image, "the view").map_err(from_geom)?;
+    Ok(matrix_rows(py, &h))
+}
+
+/// Zhang's closed-form intrinsics (`V b = 0` by SVD) from the homographies
+/// of the views: `camcal_calib::closed_form::intrinsics_from_homographies`.
+#[pyfunction]
+fn closed_form_intrinsics<'py>(
+    py: Python<'py>,
+    homographies: Vec<PyReadonlyArray2<'py, f64>>,
+    image_size: (f64, f64),
+    estimate_skew: bool,
+) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+    let hs = homographies
+        .iter()
+        .enumerate()
+        .map(|(i, h)| matrix3(h, &format!("homographies[{i}]")))
+        .collect::<PyResult<Vec<_>>>()?;
+    let constraints = Constraints { estimate_skew, principal_point: None, aspect_ratio: None };
+    let k = intrinsics_from_homographies(&hs, [image_size.0, image_size.1], &constraints).map_err(from_geom)?;
+    Ok(matrix_rows(py, &k.matrix()))
+}
+
+/// The pose of a view from its homography and `K`:
+/// `camcal_calib::closed_form::extrinsics_from_homography`.
+#[pyfunction]
+fn extrinsics_from_homography<'py>(
+    py: Python<'py>,
+    homography: PyReadonlyArray2<'py, f64>,
+    k: PyReadonlyArray2<'py, f64>,
+) -> PyResult<(Bound<'py, numpy::PyArray1<f64>>, Bound<'py, numpy::PyArray1<f64>>)> {
+    let h = matrix3(&homography, "homography")?;
+    let k = Intrinsics::from_named_matrix(&matrix3(&k, "K")?, "K").map_err(from_geom)?;
+    let pose = pose_from_homography(&k, &h).map_err(from_geom)?;
+    Ok((from_vec(py, pose.rvec.iter().copied().collect()), from_vec(py, pose.tvec.iter().copied().collect())))
+}
+
+/// A `3 x 3` array.
+fn matrix_rows<'py>(py: Python<'py>, m: &nalgebra::Matrix3<f64>) -> Bound<'py, numpy::PyArray2<f64>> {
+    from_rows(py, &[0, 1, 2].map(|i| [m[(i, 0)], m[(i, 1)], m[(i, 2)]]))
+}
+
 /// Registers the functions.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(calibrate, m)?)?;
+    m.add_function(wrap_pyfunction!(find_homography, m)?)?;
+    m.add_function(wrap_pyfunction!(closed_form_intrinsics, m)?)?;
+    m.add_function(wrap_pyfunction!(extrinsics_from_homography, m)?)?;
     m.add("PARAMETER_NAMES", camcal_geom::PARAMETER_NAMES.to_vec())?;
     Ok(())
 }
