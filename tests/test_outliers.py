@@ -125,3 +125,24 @@ def test_views_of_another_camera_are_dropped_and_said():
     assert warning.startswith("4 of 14 views were dropped as inconsistent with the rest (p10.jpg, p11.jpg")
     assert "another zoom or focus, calibrate each setting on its own" in warning
     assert _dropped_views_warning(report.dropped_views[:1], 14) == ""  # one bad photo: its line says enough
+
+
+def test_a_view_whose_corners_are_out_of_order_is_named_and_dropped(shared_data):
+    """The Sony set with the last view's corners shifted by a row: the
+    solve cannot start; calibrate names the view, reject_outliers drops it
+    as a wrong detection of the whole board (and a reversed order, the
+    board turned by 180 degrees, is a valid view)."""
+    files = sorted((shared_data / "boofcv_sony_chess").glob("*.jpg"))
+    found = [camcal.detect_chessboard(camcal.read_image(str(f)), (4, 6)) for f in files]
+    obj = [d.object_points(30.0) for d in found]
+    img = [np.asarray(d.corners, float) for d in found]
+    shifted = img[:12] + [img[12][np.r_[4:24, 0:4]]]
+    with pytest.raises(camcal.DegenerateError, match=r"; view 12 \(\d+(\.\d+)? px\) fits no board pose: .* in the "
+                                                     r"order of its object points"):
+        camcal.calibrate(obj, shifted, (640, 480))
+    cal, report = camcal.reject_outliers(obj, shifted, (640, 480))
+    assert report.kept_views == list(range(12)) and [d["view"] for d in report.dropped_views] == [12]
+    assert "fit no board pose" in report.dropped_views[0]["reason"]
+    clean = camcal.calibrate(obj[:12], img[:12], (640, 480))
+    np.testing.assert_allclose(cal.K, clean.K, rtol=1e-9)
+    camcal.calibrate(obj, img[:12] + [img[12][::-1]], (640, 480))       # reversed: the board turned, fine

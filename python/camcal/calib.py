@@ -23,7 +23,7 @@ from . import _camcal
 from ._arrays import as_count, as_matrix3, as_points, as_positive
 from ._names import pattern_too_large
 from .calibration import DIST_LENGTH, MODEL_PARAMETERS, PARAMETER_NAMES, Calibration
-from .errors import DegenerateError, InvalidInputError
+from .errors import DegenerateError, InvalidInputError, NotConvergedError
 from .models import resolve
 
 
@@ -208,11 +208,59 @@ def calibrate(
                                     f"got {fix_aspect_ratio!r}") from None
     iterations = as_count(max_iterations, "max_iterations", minimum=1, maximum=1_000_000)
     _check_points_once(obj)  # after the options: a data problem, once the call is well-formed
-    r = _camcal.calibrate(obj, img, (w, h), model, fixed, bool(estimate_skew), ratio, guess_k, guess_d, iterations)
+    try:
+        r = _camcal.calibrate(obj, img, (w, h), model, fixed, bool(estimate_skew), ratio, guess_k, guess_d,
+                              iterations)
+    except (DegenerateError, NotConvergedError) as exc:
+        odd = unfit_views(obj, img)
+        if not odd:
+            raise
+        raise type(exc)(f"{exc}; {_say_unfit(odd)}") from None
     cal = _to_calibration(r, model, (int(round(w)), int(round(h))), obj, img, dict(fixed), estimate_skew, ratio)
     if unit is not None:
         cal.meta["unit"] = unit
     return cal
+
+
+#: A view whose corners leave this many times the median view's RMS about
+#: their homography, and at least this many pixels, fits no board pose.
+UNFIT_RATIO, UNFIT_MIN_PX = 10.0, 3.0
+
+
+def unfit_views(obj, img) -> list[tuple[int, float, float]]:
+    """``(view, rms, median)`` of the views whose corners fit no plane seen
+    by a pinhole: RMS about their homography (:func:`camcal.planar.homography_rms`)
+    beyond :data:`UNFIT_RATIO` times the median view's and :data:`UNFIT_MIN_PX`
+    (corners out of order, another board's object points). Empty for fewer
+    than 3 views or boards not on Z = 0."""
+    import numpy as np
+
+    from ._arrays import median
+    from .errors import CamcalError
+    from .planar import homography_rms
+
+    if len(obj) < 3:
+        return []
+    try:
+        rms = np.array([homography_rms(o, p) for o, p in zip(obj, img)])
+    except CamcalError:  # not a board on Z = 0: no homography to judge by
+        return []
+    mid = float(median(rms[np.isfinite(rms)])) if np.isfinite(rms).any() else float("nan")
+    if not np.isfinite(mid):
+        return []
+    return [(i, float(v), mid) for i, v in enumerate(rms)
+            if not np.isfinite(v) or (v > UNFIT_RATIO * mid and v > UNFIT_MIN_PX)]
+
+
+def _say_unfit(odd) -> str:
+    """The message part naming :func:`unfit_views`."""
+    views = ", ".join(f"view {i} ({v:.3g} px)" for i, v, _ in odd[:4]) + (" ..." if len(odd) > 4 else "")
+    one = len(odd) == 1
+    return (f"{views} {'fits' if one else 'fit'} no board pose: {'its' if one else 'their'} corners leave that "
+            f"RMS about {'its' if one else 'their'} homography, the median view {odd[0][2]:.2g} px; check that "
+            f"{'its' if one else 'their'} image points are in the order of {'its' if one else 'their'} object "
+            "points (a wrong detection, or another board's points), or leave "
+            f"{'it' if one else 'them'} out (camcal.reject_outliers does)")
 
 
 def _check_views(img, w: float, h: float) -> None:

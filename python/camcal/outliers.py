@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._arrays import as_count, as_number, median
-from .errors import InvalidInputError
+from .errors import DegenerateError, InvalidInputError, NotConvergedError
 from .geometry import project_points, rodrigues
 
 __all__ = ["reject_outliers", "threshold_factor", "robust_sigma", "OutlierReport"]
@@ -238,7 +238,24 @@ def reject_outliers(object_points, image_points, image_size, *, alpha: float = 1
                         **calibrate_kwargs)
         return cal, views
 
-    cal, views = solve()
+    try:
+        cal, views = solve()
+    except (DegenerateError, NotConvergedError):
+        # a view whose corners fit no board pose (out of order, another board's) can stop the whole
+        # solve before any corner is judged: drop it, as a wrong detection of the whole board
+        from .calib import unfit_views
+
+        views = [i for i in range(len(img)) if active[i]]
+        odd = unfit_views([obj[i] for i in views], [img[i] for i in views])
+        if not odd or len(views) - len(odd) < 3:
+            raise
+        for j, rms, mid in odd:
+            i = views[j]
+            active[i] = False
+            dropped[i] = {"view": i, "reason": f"its corners fit no board pose ({rms:.3g} px RMS about their "
+                                               f"homography, the median view {mid:.2g} px): out of order, or "
+                                               "another board's", "rejected": len(img[i]), "corners": len(img[i])}
+        cal, views = solve()
     sigma = measured = thr = math.nan
     it = 0
     for it in range(1, int(max_iterations) + 1):

@@ -99,6 +99,21 @@ def find_homography(object_points, image_points) -> np.ndarray:
     return _camcal.find_homography(xy, uv)
 
 
+def homography_rms(object_points, image_points) -> float:
+    """RMS (px) of the pixels about their homography (:func:`find_homography`):
+    a few tenths of a pixel (plus the lens distortion's share) for a board
+    view, many pixels for corners out of order; NaN where no homography fits."""
+    from .errors import CamcalError
+
+    try:
+        H = find_homography(object_points, image_points)
+    except CamcalError:
+        return float("nan")
+    xy, uv = _board_xy(object_points), _pixels(image_points, len(np.asarray(image_points).reshape(-1, 2)))
+    p = np.c_[xy, np.ones(len(xy))] @ H.T
+    return float(np.sqrt(np.mean(np.sum((p[:, :2] / p[:, 2:] - uv) ** 2, axis=1))))
+
+
 def closed_form_intrinsics(homographies, image_size, *, estimate_skew: bool = False) -> np.ndarray:
     r"""Zhang's closed-form :math:`K` from the homographies of the views:
     :math:`V b = 0` solved by SVD (module docs). Without ``estimate_skew``
