@@ -205,7 +205,8 @@ def test_numeric_options_are_checked_not_turned_into_nan(views):
             camcal.compare(cal, cal, distance=distance)
     for kw, name in ((dict(view_fraction=0), "view_fraction"), (dict(view_fraction=2), "view_fraction"),
                      (dict(view_fraction=float("nan")), "view_fraction"), (dict(min_sigma=-1), "min_sigma"),
-                     (dict(min_sigma=float("nan")), "min_sigma"), (dict(max_iterations=0), "max_iterations")):
+                     (dict(min_sigma=float("nan")), "min_sigma"), (dict(max_rounds=0), "max_rounds"),
+                     (dict(max_iterations=0), "max_iterations")):
         with pytest.raises(camcal.InvalidInputError, match=name):
             camcal.reject_outliers(obj, img, SIZE, **kw)
     for call in (camcal.projection_uncertainty, camcal.capture_guidance):
@@ -349,3 +350,17 @@ def test_arguments_of_the_wrong_kind_are_named(call, match):
 def test_a_file_name_that_is_not_a_path_is_named(call):
     with pytest.raises(camcal.io.PathTypeError, match="must be a file name"):
         call()
+
+
+def test_options_calibrate_does_not_take_are_refused_before_the_work():
+    d = camcal.synth.correspondences(8, noise=0.2)
+    args = d["object_points"], d["image_points"], d["image_size"]
+    for call in (camcal.cross_validate, camcal.reject_outliers, camcal.select_model):
+        with pytest.raises(camcal.InvalidInputError, match=r"'modle' is not an option of camcal.calibrate \(did you "
+                                                           r"mean 'model'\?\); its options: model, fix, "):
+            call(*args, modle="brown5")
+    with pytest.raises(camcal.InvalidInputError, match="select_model chooses the model: .* candidates="):
+        camcal.select_model(*args, model="brown5")
+    # the outlier loop's rounds and the solver's iterations are two options
+    cal, report = camcal.reject_outliers(*args, max_rounds=1, max_iterations=3)
+    assert report.iterations == 1 and cal.iterations <= 3

@@ -222,6 +222,22 @@ def calibrate(
     return cal
 
 
+def check_calibrate_kwargs(kwargs, who: str) -> None:
+    """Refuse, before any work, keywords that :func:`calibrate` does not
+    take (a misspelt option would otherwise fail after minutes, or, in
+    ``select_model``, be dropped)."""
+    import difflib
+    import inspect
+
+    options = [p.name for p in inspect.signature(calibrate).parameters.values() if p.kind is p.KEYWORD_ONLY]
+    unknown = [k for k in kwargs if k not in options]
+    if unknown:
+        near = difflib.get_close_matches(unknown[0], options, n=1)
+        raise InvalidInputError(f"{who}: {', '.join(map(repr, unknown))} is not an option of camcal.calibrate"
+                                + (f" (did you mean {near[0]!r}?)" if near else "")
+                                + f"; its options: {', '.join(options)}")
+
+
 #: A view whose corners leave this many times the median view's RMS about
 #: their homography, and at least this many pixels, fits no board pose.
 UNFIT_RATIO, UNFIT_MIN_PX = 10.0, 3.0

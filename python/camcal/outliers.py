@@ -150,7 +150,7 @@ def _residuals(obj, img, cal, views):
 
 
 def reject_outliers(object_points, image_points, image_size, *, alpha: float = 1e-3, k: float | None = None,
-                    max_iterations: int = 10, view_fraction: float = 0.25, min_sigma: float = 0.05,
+                    max_rounds: int = 10, view_fraction: float = 0.25, min_sigma: float = 0.05,
                     solver=None, **calibrate_kwargs):
     """Calibrates with robust outlier rejection.
 
@@ -162,8 +162,9 @@ def reject_outliers(object_points, image_points, image_size, *, alpha: float = 1
         Probability of losing any corner of a clean set (sets ``k``).
     k : float, optional
         Threshold in robust sigmas (overrides ``alpha``).
-    max_iterations : int
-        Re-solve at most this often.
+    max_rounds : int
+        Re-solve at most this often (each round judges every corner against
+        the last fit; ``max_iterations`` is calibrate's, passed on).
     view_fraction : float
         A view with more than this fraction of its corners rejected is
         dropped whole (a board that moved during the shot shows up as a
@@ -197,8 +198,9 @@ def reject_outliers(object_points, image_points, image_size, *, alpha: float = 1
     >>> [(r["view"], r["index"]) for r in report.removed]
     [(3, 7)]
     """
-    from .calib import calibrate
+    from .calib import calibrate, check_calibrate_kwargs
 
+    check_calibrate_kwargs(calibrate_kwargs, "reject_outliers")
     calibrate = calibrate if solver is None else solver
     obj = [np.asarray(p, dtype=np.float64).reshape(-1, 3) for p in object_points]
     img = [np.asarray(p, dtype=np.float64).reshape(-1, 2) for p in image_points]
@@ -222,7 +224,7 @@ def reject_outliers(object_points, image_points, image_size, *, alpha: float = 1
     min_sigma = as_number(min_sigma, "min_sigma", "the floor of the robust sigma in px, 0 or more")
     if not (math.isfinite(min_sigma) and min_sigma >= 0):
         raise InvalidInputError(f"min_sigma (the floor of the robust sigma, px) must be 0 or more, got {min_sigma}")
-    max_iterations = as_count(max_iterations, "max_iterations", minimum=1, maximum=1000)
+    max_rounds = as_count(max_rounds, "max_rounds", minimum=1, maximum=1000)
     n_total = sum(len(p) for p in img)
     kk = threshold_factor(n_total, alpha) if k is None else float(k)
     masks = [np.ones(len(p), dtype=bool) for p in img]
@@ -258,7 +260,7 @@ def reject_outliers(object_points, image_points, image_size, *, alpha: float = 1
         cal, views = solve()
     sigma = measured = thr = math.nan
     it = 0
-    for it in range(1, int(max_iterations) + 1):
+    for it in range(1, int(max_rounds) + 1):
         res = _residuals(obj, img, cal, views)
         inlier_res = np.concatenate([np.asarray(cal.residuals[j]).reshape(-1) for j in range(len(views))])
         measured = robust_sigma(inlier_res)

@@ -97,8 +97,10 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
         the data cannot tell that term from 0, and choose it when it is as
         good (default True).
     **calibrate_kwargs
-        Passed to :func:`camcal.calibrate` (not ``model``; ``fix`` holds
-        only ``fx, fy, cx, cy, skew``, which every candidate has).
+        Passed to :func:`camcal.calibrate` (not ``model``, which is the
+        choice: an InvalidInputError, as is an option calibrate does not
+        take; ``fix`` holds only ``fx, fy, cx, cy, skew``, which every
+        candidate has).
 
     Returns
     -------
@@ -128,7 +130,13 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
     >>> best, [row["passes"] for row in table]   # the demo camera's p1, p2, k3 are below this noise
     ('radial3', [False, True, True])
     """
-    kw = {k: v for k, v in calibrate_kwargs.items() if k != "model"}
+    from .calib import check_calibrate_kwargs
+
+    if "model" in calibrate_kwargs:
+        raise InvalidInputError(f"select_model chooses the model: give the models to choose from as candidates "
+                                f"(e.g. candidates=[{calibrate_kwargs['model']!r}, ...]), not model=")
+    check_calibrate_kwargs(calibrate_kwargs, "select_model")
+    kw = dict(calibrate_kwargs)
     fix = kw.get("fix")
     lens = [k for k in fix if k not in ("fx", "fy", "cx", "cy", "skew")] if isinstance(fix, Mapping) else []
     if lens:
