@@ -300,3 +300,14 @@ def test_a_kept_view_that_fits_much_worse_than_the_others_is_named():
     tiny = [p + np.random.default_rng(k).normal(0, 0.002 if k else 0.03, p.shape) for k, p in enumerate(
         camcal.synth.correspondences(12, seed=3)["image_points"])]
     assert _odd_views_warning(camcal.calibrate(good["object_points"], tiny, good["image_size"])) == ""
+
+
+def test_a_calibration_without_views_is_refused_not_judged(tmp_path):
+    """A ROS file holds only the camera: no 'cover 0 %' and 'take 8 more views'."""
+    d = camcal.synth.correspondences(10, noise=0.2)
+    cal = camcal.calibrate(d["object_points"], d["image_points"], d["image_size"])
+    cal.save(tmp_path / "cam_ros.yaml")
+    camera_only = camcal.load(tmp_path / "cam_ros.yaml")
+    with pytest.raises(camcal.InvalidInputError, match="holds no views .* nothing to judge the capture by"):
+        camcal.capture_guidance(camera_only)
+    assert "warnings" not in (camera_only.meta or {})

@@ -63,6 +63,7 @@ from pathlib import PurePath
 import numpy as np
 
 from .calibration import FISHEYE_MODELS, MODEL_PARAMETERS, Calibration, require_calibration
+from .errors import InvalidInputError
 from .geometry import rodrigues, unproject_points
 from .uncertainty import covered_polygon, polygon_area
 
@@ -323,6 +324,11 @@ def capture_guidance(calibration: Calibration, *, store: bool = True) -> list[Gu
     next_views next views: put the board in the bottom-right of the image
     """
     c = require_calibration(calibration)
+    if len(np.asarray(c.rvecs).reshape(-1, 3)) == 0 or not c.image_points:
+        raise InvalidInputError("this calibration holds no views (board poses and corners), so there is nothing to "
+                                "judge the capture by (it was loaded from a format that stores only the camera "
+                                "model, or the views were left out): give the calibration camcal calibrate made, or "
+                                "its camcal JSON")
     obs = observability(c)
     out: list[GuidanceWarning] = []
     n_views = len(obs["tilts_deg"])
