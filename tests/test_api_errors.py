@@ -364,3 +364,15 @@ def test_options_calibrate_does_not_take_are_refused_before_the_work():
     # the outlier loop's rounds and the solver's iterations are two options
     cal, report = camcal.reject_outliers(*args, max_rounds=1, max_iterations=3)
     assert report.iterations == 1 and cal.iterations <= 3
+
+
+def test_a_calibration_and_opencv_layouts_are_taken_where_their_siblings_take_them():
+    d = camcal.synth.correspondences(8, noise=0.2)
+    cal = camcal.calibrate(d["object_points"], d["image_points"], d["image_size"])
+    np.testing.assert_array_equal(camcal.rectify_camera_matrix(cal, fov_deg=90),
+                                  camcal.rectify_camera_matrix(cal.K, cal.dist, cal.image_size, 90.0))
+    with pytest.raises(camcal.InvalidInputError, match="fov_deg is needed"):
+        camcal.rectify_camera_matrix(cal)
+    assert camcal.physical_parameters(cal, 0.0015) == camcal.physical_parameters(cal.K, 0.0015)
+    r = np.array([0.1, -0.2, 0.3])
+    np.testing.assert_array_equal(camcal.rodrigues(r.reshape(3, 1)), camcal.rodrigues(r))   # cv2's column

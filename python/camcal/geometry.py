@@ -95,7 +95,7 @@ def rodrigues(rvec, *, jacobian=False):
 
     Parameters
     ----------
-    rvec : (3,) or (n, 3) array
+    rvec : (3,), OpenCV's (3, 1), or (n, 3) array
     jacobian : bool
         Also return :math:`\partial R / \partial r` in OpenCV's layout,
         (3, 9) per vector: row ``m`` is :math:`\partial\, \mathrm{vec}(R) /
@@ -108,6 +108,8 @@ def rodrigues(rvec, *, jacobian=False):
     >>> (R @ [1, 0, 0]).round(12)
     array([0., 1., 0.])
     """
+    if np.shape(rvec) == (3, 1):  # OpenCV's column vector (cv2.Rodrigues, cv2.solvePnP)
+        rvec = np.reshape(rvec, 3)
     r, single = as_batch(rvec, (3,), "rvec")
     R, J = _camcal.rodrigues(r)
     if jacobian:
@@ -286,6 +288,7 @@ def physical_parameters(K, pixel_width):
     >>> camcal.physical_parameters(K, 0.005)
     (4.0, 0.004)
     """
+    K, _, _ = _camera(K, None, None)   # a Calibration stands for its K
     return _camcal.physical_parameters(as_matrix3(K, "K"), as_positive(pixel_width, "pixel_width"))
 
 

@@ -96,7 +96,7 @@ def new_camera_matrix(K, dist=None, image_size=None, alpha=0.0, *, model=None):
         ) from None
 
 
-def rectify_camera_matrix(K, dist, image_size, fov_deg, *, model=None):
+def rectify_camera_matrix(K, dist=None, image_size=None, fov_deg=None, *, model=None):
     r"""A centred pinhole camera of horizontal field of view ``fov_deg``.
 
     :math:`f' = (w/2) / \tan(\mathrm{fov}/2)` for both axes (square
@@ -110,7 +110,8 @@ def rectify_camera_matrix(K, dist, image_size, fov_deg, *, model=None):
     ----------
     K, dist, model : the calibrated camera (checked, and kept for symmetry
         with :func:`new_camera_matrix`; the result depends only on the size
-        and field of view).
+        and field of view); ``K`` may be a :class:`~camcal.Calibration`
+        (``camcal.rectify_camera_matrix(cal, fov_deg=120)``).
     image_size : (width, height) of the output (and source) image.
     fov_deg : float
         Horizontal field of view in degrees, ``0 < fov_deg < 180``; the
@@ -124,8 +125,11 @@ def rectify_camera_matrix(K, dist, image_size, fov_deg, *, model=None):
     >>> round(float(P[0, 0]), 9), float(P[0, 2])
     (640.0, 639.5)
     """
+    K, dist, model, image_size = _camera_and_size(K, dist, model, image_size)
     as_camera_matrix(K, "K")
     resolve(dist, model)
+    if fov_deg is None:
+        raise InvalidInputError("fov_deg is needed: the horizontal field of view in degrees, 0 < fov_deg < 180")
     w, h = _size(image_size)
     if w <= 0 or h <= 0:
         raise InvalidInputError(f"image_size must be positive, got {image_size!r}")
