@@ -376,3 +376,16 @@ def test_a_calibration_and_opencv_layouts_are_taken_where_their_siblings_take_th
     assert camcal.physical_parameters(cal, 0.0015) == camcal.physical_parameters(cal.K, 0.0015)
     r = np.array([0.1, -0.2, 0.3])
     np.testing.assert_array_equal(camcal.rodrigues(r.reshape(3, 1)), camcal.rodrigues(r))   # cv2's column
+
+
+def test_common_layouts_of_boards_and_images_are_taken():
+    d = camcal.synth.correspondences(8, noise=0.2)
+    full = camcal.calibrate(d["object_points"], d["image_points"], d["image_size"])
+    flat = camcal.calibrate([o[:, :2] for o in d["object_points"]], d["image_points"], d["image_size"])
+    np.testing.assert_array_equal(flat.K, full.K)                     # (X, Y) is the board's Z = 0
+    assert flat.object_points[0].shape == (54, 3)
+    img = np.kron((np.indices((5, 6)).sum(0) % 2) * 200 + 30, np.ones((20, 20))).astype(np.uint8)
+    a, b = camcal.detect_chessboard(img[:, :, None], (5, 4)), camcal.detect_chessboard(img, (5, 4))
+    np.testing.assert_array_equal(a.corners, b.corners)               # (H, W, 1) is gray
+    with pytest.raises(camcal.InvalidInputError, match=r"dtype float64; pass uint8 \(np.clip\(img \* 255"):
+        camcal.detect_chessboard(img / 255.0, (5, 4))

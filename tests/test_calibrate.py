@@ -195,7 +195,7 @@ def test_bad_input_names_the_problem():
     with pytest.raises(E, match="image_size"):
         camcal.calibrate(obj, img, (640, -1))
     with pytest.raises(E, match="object_points\\[0\\] must have shape"):
-        camcal.calibrate([o[:, :2] for o in obj], img, (640, 480))
+        camcal.calibrate([o[:, :1] for o in obj], img, (640, 480))       # (X, Y) is a board: (X) is nothing
     with pytest.raises(E, match="unknown parameter"):
         camcal.calibrate(obj, img, (640, 480), fix={"focal": 1.0})
     # a hold the model has no parameter for, as the CLI's --fix (it was accepted at 0 and recorded)

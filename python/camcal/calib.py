@@ -82,7 +82,21 @@ def _views(points, width, name):
         points = list(points)
     if isinstance(points, np.ndarray) or not hasattr(points, "__len__"):
         raise InvalidInputError(f"{name} must be a list with one (N_i, {width}) array per view")
+    if width == 3:
+        points = [_planar(p) for p in points]
     return [as_points(p, width, f"{name}[{i}]") for i, p in enumerate(points)]
+
+
+def _planar(p):
+    """A board's ``(n, 2)`` points ``(X, Y)`` as ``(X, Y, 0)``; anything
+    else as given (:func:`as_points` says what is wrong with it)."""
+    try:
+        q = np.asarray(p)
+    except (TypeError, ValueError):
+        return p
+    if q.dtype.kind in "biuf" and q.ndim == 2 and q.shape[1] == 2:
+        return np.c_[q, np.zeros(len(q))]
+    return p
 
 
 #: The length units a calibration can carry (``unit=``; the CLI's ``--square``).
@@ -109,7 +123,8 @@ def calibrate(
     ----------
     object_points : list of (N_i, 3) arrays
         Target points of each view, in the target's unit; ``Z = 0`` for a
-        planar board (required unless ``intrinsics_guess`` is given).
+        planar board (required unless ``intrinsics_guess`` is given); an
+        ``(N_i, 2)`` array is a board's ``(X, Y)``, with ``Z = 0``.
     image_points : list of (N_i, 2) arrays
         Their pixels (``(0, 0)`` = centre of the top-left pixel).
     image_size : (width, height)

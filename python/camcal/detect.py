@@ -74,11 +74,16 @@ def _image(image, name="image"):
         raise InvalidInputError(f"{name} must be an image array, got {type(image).__name__} {image!r}; read a file "
                                 "with camcal.read_image(path), or pass the paths to detect_chessboard_files")
     a = np.asarray(image)
+    if a.ndim == 3 and a.shape[2] == 1:  # (H, W, 1): gray
+        a = a[:, :, 0]
     if a.dtype != np.uint8:
-        raise InvalidInputError(
-            f"{name} has dtype {a.dtype}; pass uint8 (for 16-bit data keep the significant bits: "
-            "(img >> max(0, int(img.max()).bit_length() - 8)).astype(np.uint8); camcal.read_image does this)"
-        )
+        if a.dtype.kind == "f":
+            how = ("np.clip(img * 255, 0, 255).astype(np.uint8) for floats in 0..1, "
+                   "np.clip(img, 0, 255).astype(np.uint8) for 0..255")
+        else:
+            how = ("for 16-bit data keep the significant bits: (img >> max(0, int(img.max()).bit_length() - "
+                   "8)).astype(np.uint8); camcal.read_image does this")
+        raise InvalidInputError(f"{name} has dtype {a.dtype}; pass uint8 ({how})")
     return a
 
 
