@@ -864,3 +864,39 @@ def test_an_opencv_board_that_is_no_chessboard_is_dropped_not_the_camera(tmp_pat
         back = io.load(tmp_path / "z.yaml")
     np.testing.assert_array_equal(back.K, cal.K)
     assert "pattern" not in back.meta and back.object_points == []
+
+
+def test_load_reads_an_unlabelled_fisheye_file_with_model(tmp_path):
+    """cv2.fisheye.calibrate's 4 coefficients written by cv2.FileStorage
+    without a distortion_model: model="fisheye4" says how to read them."""
+    cv2 = pytest.importorskip("cv2")
+    K = np.array([[563.6, 0.0, 651.3], [0.0, 564.7, 499.2], [0.0, 0.0, 1.0]])
+    D = np.array([0.0713, -0.0186, 0.0187, -0.0063])
+    path = tmp_path / "lens.yaml"
+    fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_WRITE)
+    for key, value in (("image_width", 1280), ("image_height", 960), ("camera_matrix", K),
+                       ("distortion_coefficients", D.reshape(1, 4))):
+        fs.write(key, value)
+    fs.release()
+    with pytest.warns(io.FormatWarning, match="read as OpenCV's pinhole"):
+        assert camcal.load(path).model == "brown5"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")                     # no warning: the model was said
+        fish = camcal.load(path, model="fisheye4")
+    assert fish.model == "fisheye4"
+    np.testing.assert_array_equal(fish.dist, D)
+    uv = np.array([[100.0, 80.0], [1200.0, 900.0], [640.0, 480.0]])
+    theirs = cv2.fisheye.undistortPoints(uv.reshape(-1, 1, 2), K, D).reshape(-1, 2)
+    np.testing.assert_allclose(camcal.undistort_points(uv, fish, new_K=np.eye(3)), theirs, atol=1e-6)
+    with pytest.raises(io.FormatError, match="more than model none's 0"):
+        camcal.load(path, model="none")
+    labelled = tmp_path / "labelled.yaml"
+    labelled.write_text(path.read_text() + "distortion_model: plumb_bob\n")
+    with pytest.raises(io.FormatError, match="the file says its model is brown5, not fisheye4"):
+        camcal.load(labelled, model="fisheye4")
+    cal = fake_calibration("brown5")
+    io.save(cal, tmp_path / "c.json")
+    with pytest.raises(io.FormatError, match="holds a brown5 calibration, not fisheye4"):
+        camcal.load(tmp_path / "c.json", model="fisheye4")
+    with pytest.raises(camcal.InvalidInputError, match="model 'fish' is not a camcal model"):
+        camcal.load(path, model="fish")

@@ -65,9 +65,11 @@ _SUBMODULES = ("synth", "models") + tuple(_LAZY)
 _ON_ACCESS = ("io", "judge", "board", "report", "demo", "cli")
 
 
-def load(path):
+def load(path, *, model=None):
     """Reads a calibration file (camcal JSON, OpenCV YAML or ROS YAML); the
-    format is told by the file's content, not its name.
+    format is told by the file's content, not its name. ``model``: how an
+    OpenCV file's coefficients are read where it does not say
+    (``"fisheye4"`` for ``cv2.fisheye.calibrate``'s 4; :func:`camcal.io.load`).
 
     Examples
     --------
@@ -82,7 +84,7 @@ def load(path):
     """
     from .io import load as _load
 
-    return _load(path)
+    return _load(path, model=model)
 
 
 def __getattr__(name):

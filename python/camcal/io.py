@@ -261,7 +261,7 @@ def _caller_outside_camcal() -> int:
     return level
 
 
-def load(path) -> Calibration:
+def load(path, *, model: str | None = None) -> Calibration:
     """Read a calibration written by camcal, OpenCV or ROS.
 
     The format is recognised from the content. Files without per-view data
@@ -271,6 +271,11 @@ def load(path) -> Calibration:
     ----------
     path : str or Path
         The file to read.
+    model : str, optional
+        How an OpenCV file's coefficients are read where the file does not
+        say: ``"fisheye4"`` for 4 coefficients of ``cv2.fisheye.calibrate``
+        (by default they are the pinhole's k1, k2, p1, p2, with a
+        warning). A model the file contradicts is an error.
 
     Returns
     -------
@@ -295,6 +300,8 @@ def load(path) -> Calibration:
     True
     """
     path = as_path(path)
+    if model is not None and model not in MODEL_PARAMETERS:
+        raise InvalidInputError(f"model {model!r} is not a camcal model ({', '.join(MODEL_PARAMETERS)})")
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such file")
     if not path.is_file():
@@ -315,14 +322,14 @@ def load(path) -> Calibration:
     fmt = detect_format(text)
     try:
         if fmt == "camcal":
-            return _checked(_from_camcal_json(text, path), path)
+            return _said_model(_checked(_from_camcal_json(text, path), path), model, path)
         data = _parse_yaml(text, path)
         if fmt == "opencv" or _looks_opencv(data):
-            calib = _checked(_from_opencv(data, path), path)
+            calib = _checked(_from_opencv(data, path, model=model), path)
             for note in calib.meta.get("warnings", []):  # how an ambiguous part was read
                 warnings.warn(note, FormatWarning, stacklevel=_caller_outside_camcal())
             return calib
-        calib = _checked(_from_ros(data, path), path)
+        calib = _said_model(_checked(_from_ros(data, path), path), model, path)
         for note in calib.meta.get("warnings", []):
             warnings.warn(note, FormatWarning, stacklevel=_caller_outside_camcal())
         return calib
@@ -594,6 +601,15 @@ def _refuse_camcal_only(c: Calibration, path, fmt: str) -> None:
         raise FormatError(f"{path}: the {c.model} model has no {fmt} form ({fmt} files hold pinhole models and, "
                           "as fisheye4, the cv::fisheye / equidistant model); save it as .json (camcal), or "
                           "calibrate with model fisheye4 for an OpenCV or ROS file")
+
+
+def _said_model(calib: Calibration, model: str | None, path) -> Calibration:
+    """``calib``, unless ``load(model=)`` names another model than the
+    file's own (camcal JSON and ROS files say theirs)."""
+    if model is not None and calib.model != model:
+        raise FormatError(f"{path}: holds a {calib.model} calibration, not {model}; model= tells how an OpenCV "
+                          "file's coefficients are read where it does not say")
+    return calib
 
 
 def _model_from_dist(n: int, hint: str | None, path, *, name_hint: bool = False) -> str:
@@ -1106,13 +1122,13 @@ def _looks_opencv(data: dict) -> bool:
     return isinstance(data.get("camera_matrix"), np.ndarray)
 
 
-def _from_opencv(data: dict, path) -> Calibration:
+def _from_opencv(data: dict, path, *, model: str | None = None) -> Calibration:
     K = np.asarray(data["camera_matrix"], dtype=float)
     if not isinstance(data["camera_matrix"], np.ndarray) or K.shape != (3, 3):
         raise FormatError(f"{path}: camera_matrix must be a 3x3 opencv-matrix")
     dist = np.asarray(data.get("distortion_coefficients", np.zeros((0, 1))), dtype=float).reshape(-1)
     n_file = len(dist)
-    model, note = _opencv_model(data, len(dist), path)
+    model, note = _opencv_model(data, len(dist), path, given=model)
     notes = [note] if note else []
     dist = _fit_dist(dist, model, path)
     size = _image_size(data, path)
@@ -1183,9 +1199,19 @@ def _residuals_of(c: Calibration) -> list:
             for obj, img, r, t in zip(c.object_points, c.image_points, c.rvecs, c.tvecs)]
 
 
-def _opencv_model(data: dict, n: int, path) -> tuple[str, str | None]:
+def _opencv_model(data: dict, n: int, path, *, given: str | None = None) -> tuple[str, str | None]:
     """The model of an OpenCV file of ``n`` coefficients, and a note when
-    4 coefficients were read as the pinhole (k1, k2, p1, p2) by default."""
+    4 coefficients were read as the pinhole (k1, k2, p1, p2) by default;
+    ``given`` (``load(model=)``) where the file does not say."""
+    if given is not None:
+        said, _ = _opencv_model(data, n, path)
+        stated = any(data.get(k) is not None for k in ("camcal_model", "distortion_model", "fisheye_model"))
+        if stated and said != given:
+            raise FormatError(f"{path}: the file says its model is {said}, not {given} (model=)")
+        if n > DIST_LENGTH[given]:
+            raise FormatError(f"{path}: {n} distortion coefficients, more than model {given}'s "
+                              f"{DIST_LENGTH[given]} (model=)")
+        return given, None
     models = []
     if data.get("camcal_model"):
         models.append(_model_from_dist(n, data["camcal_model"], path))
@@ -1219,7 +1245,8 @@ def _opencv_model(data: dict, n: int, path) -> tuple[str, str | None]:
     note = None
     if n == 4 and model == "brown5":
         note = (f"{Path(path).name}: 4 distortion coefficients read as OpenCV's pinhole (k1, k2, p1, p2); if this "
-                "is a cv::fisheye calibration (k1, k2, k3, k4), add the line 'distortion_model: fisheye'")
+                "is a cv::fisheye calibration (k1, k2, k3, k4), add the line 'distortion_model: fisheye' (or "
+                "read it with camcal.load(path, model='fisheye4'))")
     return model, note
 
 
