@@ -119,6 +119,22 @@ def calibrate(
 ):
     r"""Calibrates a camera from point correspondences (Zhang's method).
 
+    A homography per view, the closed-form intrinsics (:math:`V b = 0`) and
+    poses (:mod:`camcal.planar`), then the maximum-likelihood estimate
+    under Gaussian corner noise, by Levenberg-Marquardt over the camera's
+    free parameters :math:`\theta` (``m`` of them) and every pose:
+
+    .. math::
+
+        \min_{\theta, r_i, t_i} \sum_{i=1}^{V} \sum_j
+            |u_{ij} - \pi(\theta;\ R(r_i) X_{ij} + t_i)|^2,\qquad
+        \sigma^2 = \frac{\sum r^2}{2N - m - 6V},\qquad
+        \mathrm{Cov}(\theta) = \sigma^2 \big[(J^T J)^{-1}\big]_{\theta\theta}
+
+    (:math:`N` points; the covariance is the camera block of the inverse,
+    marginalised over the poses by the Schur complement; ``docs/math.md``
+    §8).
+
     Parameters
     ----------
     object_points : list of (N_i, 3) arrays

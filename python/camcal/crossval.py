@@ -379,10 +379,20 @@ def _compare(cal_a, cal_b, grid, distance) -> dict:
 
 
 def cross_validate(object_points, image_points, image_size, *, grid=(40, 30), **calibrate_kwargs) -> dict:
-    """Splits the views in two interleaved halves (0, 2, 4, ... and 1, 3,
+    r"""Splits the views in two interleaved halves (0, 2, 4, ... and 1, 3,
     5, ...), calibrates each with ``calibrate_kwargs`` and compares them
-    (:func:`compare`). Returns compare's dict plus ``calibrations`` (the
-    two halves) and ``halves`` (their view indices).
+    (:func:`compare`): over the image, after fitting a common rotation
+    :math:`R`,
+
+    .. math::
+
+        \mathrm{ratio}(p) = \frac{|q_b(R\, \mathrm{ray}_a(p)) - p|}
+                                  {\sqrt{\mathrm{tr}(\Sigma_a(p) + \Sigma_b(p))}}
+
+    (the projection difference of the two halves over the difference their
+    uncertainties explain; about 1 when the model fits). Returns compare's
+    dict plus ``calibrations`` (the two halves) and ``halves`` (their view
+    indices).
 
     Examples
     --------

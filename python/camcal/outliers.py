@@ -152,7 +152,24 @@ def _residuals(obj, img, cal, views):
 def reject_outliers(object_points, image_points, image_size, *, alpha: float = 1e-3, k: float | None = None,
                     max_rounds: int = 10, view_fraction: float = 0.25, min_sigma: float = 0.05,
                     solver=None, **calibrate_kwargs):
-    """Calibrates with robust outlier rejection.
+    r"""Calibrates with robust outlier rejection.
+
+    Each round calibrates the kept corners and judges every corner by its
+    residual norm :math:`|r_j|` against
+
+    .. math::
+
+        \sigma_r = 1.4826\ \mathrm{median}\big|r - \mathrm{median}(r)\big|,\qquad
+        k = \sqrt{2 \ln(N / \alpha)},\qquad
+        |r_j| > k \max(\sigma_r, \sigma_{min})\ \Rightarrow\ \text{removed}
+
+    (:math:`\sigma_r` over the coordinates of the kept corners'
+    residuals; :math:`k` makes a clean set of :math:`N` corners lose any
+    with probability :math:`\alpha`, the 2-dof chi-square tail
+    :math:`e^{-k^2/2}`); a view losing more than ``view_fraction`` of its
+    corners is dropped whole, and so, when the first solve fails, is a view
+    whose corners fit no board pose (:func:`camcal.calib.unfit_views`).
+    Until nothing changes, at most ``max_rounds`` times.
 
     Parameters
     ----------

@@ -444,6 +444,17 @@ def projection_uncertainty(calibration: Calibration, points=None, *, distance=No
     camera frame is the mean of the frames the views predict, so the
     uncertainty of the estimated camera pose is included.
 
+    .. math::
+
+        \mathrm{Var}(q) = J\, \Sigma\, J^T,\qquad
+        \text{uncertainty} = \sqrt{\lambda_{max}(\mathrm{Var}(q))}
+
+    with :math:`\Sigma` the joint covariance of the camera and all poses
+    (:func:`joint_covariance`, :math:`\sigma^2` times the inverse of the
+    normal matrix) and :math:`J` the derivative of the point's projection
+    :math:`q` through the mean camera frame (:func:`projection_jacobian`;
+    ``docs/judging.md`` §1).
+
     Parameters
     ----------
     calibration : Calibration
