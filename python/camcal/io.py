@@ -145,9 +145,9 @@ def save(calibration: Calibration, path, *, force: bool = False, format: str | N
     >>> import camcal
     >>> data = camcal.synth.correspondences(10, noise=0.2)   # exact corners + 0.2 px noise
     >>> cal = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"])
-    >>> save(cal, "saved.yaml")
+    >>> camcal.io.save(cal, "saved.yaml")
     PosixPath('saved.yaml')
-    >>> save(cal, "saved.yaml", force=True)   # replaces it (atomically)
+    >>> camcal.io.save(cal, "saved.yaml", force=True)   # replaces it (atomically)
     PosixPath('saved.yaml')
     """
     path = as_path(path)
@@ -200,9 +200,9 @@ def not_kept(calibration: Calibration, format: str, *, projection=None) -> list[
     >>> import camcal
     >>> data = camcal.synth.correspondences(10, noise=0.2)
     >>> cal = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"])
-    >>> not_kept(cal, "opencv")
+    >>> camcal.io.not_kept(cal, "opencv")
     ['the standard deviations and covariance']
-    >>> not_kept(cal, "ros")
+    >>> camcal.io.not_kept(cal, "ros")
     ['the standard deviations and covariance', 'the 10 views (poses, per-view RMS and corners)', 'the RMS']
     """
     if format == "camcal":
@@ -296,7 +296,7 @@ def load(path, *, model: str | None = None) -> Calibration:
     >>> cal = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"])
     >>> cal.save("loaded.json")
     PosixPath('loaded.json')
-    >>> load("loaded.json").rms == cal.rms
+    >>> camcal.io.load("loaded.json").rms == cal.rms
     True
     """
     path = as_path(path)
@@ -411,7 +411,7 @@ def convert(in_path, out_path, *, force: bool = False, format: str | None = None
     >>> data = camcal.synth.correspondences(8)
     >>> camcal.calibrate(data["object_points"], data["image_points"], data["image_size"]).save("cam.json")
     PosixPath('cam.json')
-    >>> convert("cam.json", "cam.yaml")              # OpenCV YAML
+    >>> camcal.io.convert("cam.json", "cam.yaml")              # OpenCV YAML
     PosixPath('cam.yaml')
     """
     out_path = Path(out_path)
@@ -439,7 +439,8 @@ def write_png(path, image, *, force: bool = False) -> Path:
 
     Example
     -------
-    >>> write_png("out.png", np.zeros((480, 640), np.uint16))
+    >>> import camcal, numpy as np
+    >>> camcal.io.write_png("out.png", np.zeros((480, 640), np.uint16))
     PosixPath('out.png')
     """
     image = np.asarray(image)
