@@ -389,3 +389,11 @@ def test_common_layouts_of_boards_and_images_are_taken():
     np.testing.assert_array_equal(a.corners, b.corners)               # (H, W, 1) is gray
     with pytest.raises(camcal.InvalidInputError, match=r"dtype float64; pass uint8 \(np.clip\(img \* 255"):
         camcal.detect_chessboard(img / 255.0, (5, 4))
+
+
+def test_several_poses_where_one_is_taken_are_named_so():
+    with pytest.raises(camcal.InvalidInputError, match=r"rvec must be one vector of 3 entries, got shape \(13, 3\) "
+                                                       r"\(13 of them\): pass one at a time"):
+        camcal.invert_pose(np.zeros((13, 3)), np.ones((13, 3)))
+    r, t = camcal.invert_pose(np.zeros((3, 1)), np.ones((3, 1)))        # OpenCV's columns: one pose
+    np.testing.assert_array_equal(t, -np.ones(3))

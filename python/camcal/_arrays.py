@@ -71,6 +71,10 @@ def as_vector(a, length: int | None, name: str) -> np.ndarray:
     except (TypeError, ValueError) as e:
         raise InvalidInputError(f"{name} must be a numeric vector: {e}") from None
     if length is not None and arr.shape[0] != length:
+        shape = np.shape(a)
+        if len(shape) == 2 and length in shape and arr.shape[0] % length == 0:  # (n, 3): several, as cal.rvecs
+            raise InvalidInputError(f"{name} must be one vector of {length} entries, got shape {shape} "
+                                    f"({arr.shape[0] // length} of them): pass one at a time, e.g. {name}[i]")
         raise InvalidInputError(f"{name} must have {length} entries, got {arr.shape[0]}")
     return arr
 
