@@ -397,3 +397,11 @@ def test_several_poses_where_one_is_taken_are_named_so():
         camcal.invert_pose(np.zeros((13, 3)), np.ones((13, 3)))
     r, t = camcal.invert_pose(np.zeros((3, 1)), np.ones((3, 1)))        # OpenCV's columns: one pose
     np.testing.assert_array_equal(t, -np.ones(3))
+
+
+def test_a_calibration_with_a_positional_number_says_to_use_keywords():
+    d = camcal.synth.correspondences(8, noise=0.2)
+    cal = camcal.calibrate(d["object_points"], d["image_points"], d["image_size"])
+    for call in (lambda: camcal.new_camera_matrix(cal, 0.5), lambda: camcal.rectify_camera_matrix(cal, 120)):
+        with pytest.raises(camcal.InvalidInputError, match=r"was read as dist: pass the other arguments by keyword"):
+            call()

@@ -328,3 +328,18 @@ def test_an_exact_camera_has_no_noise_in_the_comparison():
     res = camcal.compare(cal, truth)
     assert res["noise_known"] and res["consistent"] and res["joint_modes"] > 0, res["verdict"]
     assert res["median_expected"] == pytest.approx(camcal.compare(cal, cal)["median_expected"] / np.sqrt(2), rel=0.01)
+
+
+def test_two_exact_cameras_compare_without_noise():
+    from camcal import demo
+
+    data = camcal.synth.correspondences(4)
+    truth = demo.truth({"rvecs": data["rvecs"], "tvecs": data["tvecs"]})
+    same = camcal.compare(truth, truth)
+    assert same["consistent"] and same["verdict"] == "identical within 0.000 px (both exact)"
+    other = demo.truth({"rvecs": data["rvecs"], "tvecs": data["tvecs"]})
+    other.K = other.K.copy()
+    other.K[0, 0] *= 1.01
+    res = camcal.compare(truth, other)
+    assert not res["consistent"] and res["verdict"].endswith("both calibrations are exact (no noise), so the "
+                                                             "difference is real")

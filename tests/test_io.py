@@ -350,7 +350,7 @@ def test_other_tools_layouts_are_read(tmp_path):
         np.testing.assert_array_equal(got.K, c.K)
         np.testing.assert_array_equal(got.dist, c.dist)
     (tmp_path / "other.yaml").write_text("intrinsics: [1, 2, 3, 4]\n")
-    with pytest.raises(io.FormatError, match="no camera_matrix; .* cameraMatrix, K, .* ROS 2 CameraInfo"):
+    with pytest.raises(io.FormatError, match="no camera_matrix; .* cameraMatrix, K, .* CameraInfo message"):
         io.load(tmp_path / "other.yaml")
     (tmp_path / "corners.json").write_text('{"format": "camcal-corners", "images": []}')
     with pytest.raises(io.FormatError, match=r"the corners camcal detect found .* camcal calibrate PHOTOS"):
@@ -404,7 +404,7 @@ def test_a_calibration_prints_in_a_few_lines():
     cal = fake_calibration(n_views=40)
     text = repr(cal)
     assert text.startswith("Calibration(model='brown5', image_size=(1280, 960),") and text.count("\n") < 10
-    assert "40 views" in text and f"{len(cal.image_points) and sum(map(len, cal.image_points))} points" in text
+    assert "40 views" in text and f"{sum(len(p) for p in cal.image_points)} points" in text
     assert "900." in text.split("K=")[1] and str(cal) == text
 
 
@@ -900,3 +900,29 @@ def test_load_reads_an_unlabelled_fisheye_file_with_model(tmp_path):
         camcal.load(tmp_path / "c.json", model="fisheye4")
     with pytest.raises(camcal.InvalidInputError, match="model 'fish' is not a camcal model"):
         camcal.load(path, model="fish")
+
+
+def test_ros_1_echo_zero_rectification_and_an_empty_model_field(tmp_path):
+    c = fake_calibration("brown5")
+    flat = ", ".join(repr(float(v)) for v in c.K.ravel())
+    dist = ", ".join(repr(float(v)) for v in c.dist)
+    echo = tmp_path / "info1.yaml"                    # ROS 1: rostopic echo -n 1 /camera_info
+    echo.write_text(f"header:\n  seq: 3\n  frame_id: \"cam\"\nheight: 960\nwidth: 1280\ndistortion_model: "
+                    f"\"plumb_bob\"\nD: [{dist}]\nK: [{flat}]\nR: [0, 0, 0, 0, 0, 0, 0, 0, 0]\n"
+                    f"P: [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0]\nbinning_x: 0\n---\n")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")                 # an all-zero R is "not filled in", not a rotation
+        got = io.load(echo)
+    np.testing.assert_array_equal(got.K, c.K)
+    np.testing.assert_array_equal(got.dist, c.dist)
+    ros = tmp_path / "zero_ros.yaml"
+    io.save(c, ros)
+    ros.write_text(ros.read_text().replace("data: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]",
+                                           "data: [0, 0, 0, 0, 0, 0, 0, 0, 0]"))
+    assert "ros_rectification" not in io.load(ros).meta
+    cv = tmp_path / "cv4.yaml"
+    cv.write_text("%YAML:1.0\n---\nimage_width: 1280\nimage_height: 960\ndistortion_model: \"\"\ncamera_matrix: "
+                  f"!!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n   data: [{flat}]\n"
+                  "distortion_coefficients: !!opencv-matrix\n   rows: 1\n   cols: 4\n   dt: d\n"
+                  "   data: [0.07, -0.02, 0.02, -0.006]\n")
+    assert io.load(cv, model="fisheye4").model == "fisheye4"      # an empty field says nothing

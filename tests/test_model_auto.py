@@ -320,3 +320,35 @@ def test_a_held_term_that_fits_worse_is_not_chosen(monkeypatch):
                                candidates=["none", "radial3"])
     assert [r["chosen"] for r in table] == [False, True, False] and best == "radial3"
     assert table[2]["note"].endswith("(holding k3 fits worse: not chosen)")
+
+
+def test_a_fit_of_one_argument_gets_no_held_row():
+    data = camcal.synth.correspondences(10, camera=NO_K3, max_tilt=20, noise=0.2)
+    args = data["object_points"], data["image_points"], data["image_size"]
+
+    def fit(model):
+        return camcal.calibrate(*args, model=model)
+
+    best, table = select_model(*args, candidates=["none", "radial3"], fit=fit)
+    assert [r["hold"] for r in table] == [{}, {}] and not any("failed" in r["note"] for r in table)
+
+
+def test_a_held_row_that_passes_where_no_candidate_did_is_chosen_as_adequate(monkeypatch):
+    import camcal.select as select
+
+    data = camcal.synth.correspondences(10, camera=NO_K3, max_tilt=20, noise=0.2)
+    judged = select._judged
+
+    def only_held_passes(model, hold, *a):
+        row = judged(model, hold, *a)
+        if not hold:
+            worse = 3.0 if model == "none" else 1.5
+            row.update(passes=False, structure=worse * row["structure_limit"], note="residual pattern")
+        return row
+
+    monkeypatch.setattr(select, "_judged", only_held_passes)
+    best, table = select_model(data["object_points"], data["image_points"], data["image_size"],
+                               candidates=["none", "radial3"])
+    chosen = [r for r in table if r["chosen"]]
+    assert [(r["model"], r["hold"], r["passes"]) for r in chosen] == [("radial3", {"k3": 0.0}, True)]
+    assert chosen[0]["note"] == "chosen: the simplest adequate model", chosen[0]["note"]

@@ -146,3 +146,19 @@ def test_a_view_whose_corners_are_out_of_order_is_named_and_dropped(shared_data)
     clean = camcal.calibrate(obj[:12], img[:12], (640, 480))
     np.testing.assert_allclose(cal.K, clean.K, rtol=1e-9)
     camcal.calibrate(obj, img[:12] + [img[12][::-1]], (640, 480))       # reversed: the board turned, fine
+
+
+def test_boards_as_x_y_and_views_without_a_homography():
+    """(X, Y) boards are taken as calibrate takes them; a view whose board
+    points are collinear is not called out of order (it has its own error)."""
+    from camcal.calib import unfit_views
+
+    d = camcal.synth.correspondences(8, noise=0.2)
+    flat = [o[:, :2] for o in d["object_points"]]
+    cal, _ = camcal.reject_outliers(flat, d["image_points"], d["image_size"])
+    full, _ = camcal.reject_outliers(d["object_points"], d["image_points"], d["image_size"])
+    np.testing.assert_array_equal(cal.K, full.K)
+    obj = list(d["object_points"])
+    obj[5] = obj[5].copy()
+    obj[5][:, 1] = 0.0                                                   # one row: no homography
+    assert unfit_views(obj, d["image_points"]) == []

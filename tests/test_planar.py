@@ -11,9 +11,9 @@ from test_calibrate import _zhang
 cv2 = pytest.importorskip("cv2")
 
 
-def _noisy(seed=0, noise=0.3, model="brown5"):
-    data = camcal.synth.correspondences(8, noise=noise, seed=seed)
-    return data
+def _noisy(seed=0, noise=0.3):
+    """8 views of the demo camera (brown5) with Gaussian corner noise."""
+    return camcal.synth.correspondences(8, noise=noise, seed=seed)
 
 
 def _closed_form_by_hand(Hs, size, skew):

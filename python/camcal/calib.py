@@ -290,13 +290,13 @@ def unfit_views(obj, img) -> list[tuple[int, float, float]]:
         return []
     try:
         rms = np.array([homography_rms(o, p) for o, p in zip(obj, img)])
-    except CamcalError:  # not a board on Z = 0: no homography to judge by
+    except CamcalError:  # not a board on Z = 0 (or points no homography takes): nothing to judge by
         return []
-    mid = float(median(rms[np.isfinite(rms)])) if np.isfinite(rms).any() else float("nan")
-    if not np.isfinite(mid):
+    fits = np.isfinite(rms)  # (a view with no homography, collinear points, has its own error)
+    if not fits.any():
         return []
-    return [(i, float(v), mid) for i, v in enumerate(rms)
-            if not np.isfinite(v) or (v > UNFIT_RATIO * mid and v > UNFIT_MIN_PX)]
+    mid = float(median(rms[fits]))
+    return [(i, float(v), mid) for i, v in enumerate(rms) if fits[i] and v > UNFIT_RATIO * mid and v > UNFIT_MIN_PX]
 
 
 def _say_unfit(odd) -> str:

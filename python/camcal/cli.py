@@ -1443,8 +1443,10 @@ def cmd_convert(args, out: Output) -> int:
         fmt = io.format_for_path(dst, args.format)
     except io.FormatError as exc:
         raise CliError(str(exc), EXIT_USAGE) from None
-    json_name = dst.suffix.lower() == ".json"
-    if args.format and json_name != (fmt == "camcal"):  # YAML in a .json, JSON in a .yaml: readers go by the name
+    suffix = dst.suffix.lower()
+    says = "json" if suffix == ".json" else "yaml" if suffix in (".yaml", ".yml") else None
+    json_name = says == "json"
+    if args.format and says and json_name != (fmt == "camcal"):  # YAML in a .json, JSON in a .yaml
         out.warn(f"--format {args.format} writes {'YAML' if json_name else 'JSON'} into {dst.name}, whose name says "
                  f"{'JSON' if json_name else 'YAML'}: tools that go by the name will misread it; name it "
                  f"{dst.stem}{'.yaml' if json_name else '.json'}")

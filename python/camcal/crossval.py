@@ -271,7 +271,7 @@ def _compare(cal_a, cal_b, grid, distance) -> dict:
     factors = []  # the noise of the post-fit difference over the fit area, as L with Cov = L L^T
 
     def cov(c):
-        if not c.free_parameters and float(c.sigma) == 0.0:  # exact (a true camera, camcal demo's truth.json)
+        if _exact(c):  # a true camera (camcal demo's truth.json)
             factors.append(np.zeros((2 * int(fit.sum()), 1)))
             return np.zeros((len(pts), 2, 2))
         try:
@@ -312,7 +312,13 @@ def _compare(cal_a, cal_b, grid, distance) -> dict:
     consistent = bool(math.isfinite(median_ratio) and median_ratio <= CONSISTENT_RATIO)
     verdict = _verdict(median_ratio)
     identical = bool(math.isfinite(worst_diff) and worst_diff <= IDENTICAL_PX)
-    if not noise_known and math.isfinite(worst_diff):
+    both_exact = _exact(cal_a) and _exact(cal_b) and math.isfinite(worst_diff)
+    if both_exact:  # two true cameras: no noise at all
+        noise_known, consistent = True, identical
+        verdict = (f"identical within {worst_diff:.3f} px (both exact)" if identical else
+                   f"the projections differ by a median {median_diff:.3f} px (worst {worst_diff:.3f} px); both "
+                   "calibrations are exact (no noise), so the difference is real")
+    elif not noise_known and math.isfinite(worst_diff):
         # no covariance (an OpenCV / ROS file): the difference is known, only
         # the noise comparison is not
         need = "noise comparison needs camcal JSON files with covariance"
@@ -334,7 +340,7 @@ def _compare(cal_a, cal_b, grid, distance) -> dict:
           if c.residuals is not None and len(c.residuals)}
     bad = [name for name, r in rs.items() if misfit(r)]
     structure = max((r["ratio"] for r in rs.values()), default=math.nan)
-    if identical and noise_known:
+    if identical and noise_known and not both_exact:
         verdict = f"identical within {worst_diff:.3f} px"
         consistent = True
     if bad:
@@ -376,6 +382,12 @@ def _compare(cal_a, cal_b, grid, distance) -> dict:
         "consistent": consistent,
         "verdict": verdict,
     }
+
+
+def _exact(c) -> bool:
+    """A calibration without noise: nothing free and ``sigma == 0`` (the true
+    camera of a rendered set)."""
+    return not c.free_parameters and float(c.sigma) == 0.0
 
 
 def cross_validate(object_points, image_points, image_size, *, grid=(40, 30), **calibrate_kwargs) -> dict:

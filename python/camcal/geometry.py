@@ -393,6 +393,9 @@ def _camera(K, dist, model):
     from .calibration import Calibration
 
     if isinstance(K, Calibration):
+        if isinstance(dist, (int, float)) and not isinstance(dist, bool):  # f(cal, 0.5): alpha or fov_deg
+            raise InvalidInputError(f"K is a Calibration, which holds dist and model too, so {dist!r} was read as "
+                                    "dist: pass the other arguments by keyword (alpha=, fov_deg=, image_size=)")
         if dist is not None or model is not None:
             raise InvalidInputError("K is a Calibration, which holds dist and model too: pass dist= and model= "
                                     "only with a K matrix")

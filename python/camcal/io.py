@@ -1057,8 +1057,9 @@ def _parse_yaml(text: str, path):
     data = _known_layout(data)
     if "camera_matrix" not in data:
         raise FormatError(f"{path}: no camera_matrix; not an OpenCV or ROS calibration file (camcal reads "
-                          f"camera_matrix, or {', '.join(_CAMERA_MATRIX_KEYS[1:])} with distortion_coefficients "
-                          f"or {', '.join(_DIST_KEYS[1:])}, and a ROS 2 CameraInfo: k, d, width, height)")
+                          f"camera_matrix, or {', '.join(_CAMERA_MATRIX_KEYS[1:])} as !!opencv-matrix with "
+                          f"distortion_coefficients or {', '.join(_DIST_KEYS[1:])}, and a CameraInfo message: k, d, "
+                          "width, height (ROS 2) or K, D, width, height (ROS 1))")
     return data
 
 
@@ -1076,6 +1077,8 @@ def _known_layout(data: dict) -> dict:
     ``K``/``D``, ...) under OpenCV's sample's name."""
     if "camera_matrix" in data:
         return data
+    if all(k in data for k in ("K", "D", "width", "height")) and not isinstance(data["K"], np.ndarray):
+        data = {**data, **{k.lower(): data[k] for k in ("K", "D", "R", "P") if k in data}}  # ROS 1's rostopic echo
     if all(k in data for k in ("k", "d", "width", "height")):
         def block(key, rows, cols):
             values = list(data[key]) if isinstance(data[key], (list, tuple)) else data[key]
@@ -1206,7 +1209,7 @@ def _opencv_model(data: dict, n: int, path, *, given: str | None = None) -> tupl
     ``given`` (``load(model=)``) where the file does not say."""
     if given is not None:
         said, _ = _opencv_model(data, n, path)
-        stated = any(data.get(k) is not None for k in ("camcal_model", "distortion_model", "fisheye_model"))
+        stated = any(str(data.get(k) or "").strip() for k in ("camcal_model", "distortion_model", "fisheye_model"))
         if stated and said != given:
             raise FormatError(f"{path}: the file says its model is {said}, not {given} (model=)")
         if n > DIST_LENGTH[given]:
@@ -1333,6 +1336,8 @@ def _from_ros(data: dict, path) -> Calibration:
             meta["ros_projection"] = P.tolist()
     if isinstance(data.get("rectification_matrix"), dict):  # a stereo camera's rotation: kept, not applied
         R = matrix("rectification_matrix", 3, 3)
+        if np.all(np.isfinite(R)) and not R.any():  # all zeros: not filled in (an uncalibrated CameraInfo)
+            R = np.eye(3)
         if not np.all(np.isfinite(R)) or abs(np.linalg.det(R) - 1.0) > 1e-3 or \
                 not np.allclose(R @ R.T, np.eye(3), atol=1e-3):
             raise FormatError(f"{path}: rectification_matrix is not a rotation (R R^T = I, det R = 1)")
@@ -1340,7 +1345,8 @@ def _from_ros(data: dict, path) -> Calibration:
             meta["ros_rectification"] = R.tolist()
             angle = math.degrees(math.acos(max(-1.0, min(1.0, (np.trace(R) - 1) / 2))))
             meta["warnings"] = [
-                f"{Path(path).name}: its rectification_matrix turns the camera by {angle:.3g} degrees (a stereo "
+                f"{Path(path).name}: its rectification_matrix turns the camera by {angle:.3g} degree"
+                f"{'' if f'{angle:.3g}' == '1' else 's'} (a stereo "
                 "pair's rectification): it is kept for ROS files written from this calibration, but camcal's "
                 "undistortion (camcal undistort, undistort_image) removes the lens distortion only, without "
                 "that rotation: its images are not the stereo-rectified ones"]

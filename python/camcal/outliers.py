@@ -193,9 +193,11 @@ def reject_outliers(object_points, image_points, image_size, *, alpha: float = 1
         detection. The floor keeps the threshold at least ``k * min_sigma``
         (about 0.26 px).
     solver : callable, optional
-        The calibration function (default :func:`camcal.calibrate`).
+        The calibration function (default :func:`camcal.calibrate`), called
+        as calibrate is.
     **calibrate_kwargs
-        Passed to :func:`camcal.calibrate` (``model``, ``fix``, ...).
+        Passed to ``solver`` (``model``, ``fix``, ...): options of
+        :func:`camcal.calibrate` only, else an InvalidInputError.
 
     Returns
     -------
@@ -215,11 +217,11 @@ def reject_outliers(object_points, image_points, image_size, *, alpha: float = 1
     >>> [(r["view"], r["index"]) for r in report.removed]
     [(3, 7)]
     """
-    from .calib import calibrate, check_calibrate_kwargs
+    from .calib import _planar, calibrate, check_calibrate_kwargs
 
     check_calibrate_kwargs(calibrate_kwargs, "reject_outliers")
     calibrate = calibrate if solver is None else solver
-    obj = [np.asarray(p, dtype=np.float64).reshape(-1, 3) for p in object_points]
+    obj = [np.asarray(_planar(p), dtype=np.float64).reshape(-1, 3) for p in object_points]  # (X, Y): Z = 0
     img = [np.asarray(p, dtype=np.float64).reshape(-1, 2) for p in image_points]
     if len(obj) != len(img):
         raise InvalidInputError(f"object_points has {len(obj)} views, image_points {len(img)}")

@@ -36,7 +36,7 @@ from . import _camcal
 from ._arrays import as_camera_matrix, as_count, as_points, as_size
 from .errors import InvalidInputError, NotConvergedError
 
-__all__ = ["find_homography", "closed_form_intrinsics", "extrinsics_from_homography", "solve_pnp"]
+__all__ = ["find_homography", "homography_rms", "closed_form_intrinsics", "extrinsics_from_homography", "solve_pnp"]
 
 #: The board's plane, ``Z = 0``, to this tolerance (in the board's unit,
 #: relative to its extent).
@@ -51,14 +51,14 @@ def _board_xy(object_points, name="object_points") -> np.ndarray:
     except ValueError:  # ragged: as_points says what it must be
         width = 3
     pts = as_points(object_points, width, name)
+    if not np.isfinite(pts).all():
+        raise InvalidInputError(f"{name} holds NaN or inf")
     if width == 3:
         extent = max(1.0, float(np.abs(pts[:, :2]).max(initial=0.0)))
         if not np.all(np.abs(pts[:, 2]) <= PLANE_TOLERANCE * extent):
             raise InvalidInputError(f"{name}: a planar board's points have Z = 0 (the board frame); these have Z "
                                     f"up to {float(np.abs(pts[:, 2]).max()):.3g}: give (X, Y) or (X, Y, 0)")
         pts = pts[:, :2]
-    if not np.isfinite(pts).all():
-        raise InvalidInputError(f"{name} holds NaN or inf")
     return np.ascontiguousarray(pts)
 
 
@@ -100,16 +100,30 @@ def find_homography(object_points, image_points) -> np.ndarray:
 
 
 def homography_rms(object_points, image_points) -> float:
-    """RMS (px) of the pixels about their homography (:func:`find_homography`):
-    a few tenths of a pixel (plus the lens distortion's share) for a board
-    view, many pixels for corners out of order; NaN where no homography fits."""
+    r"""RMS (px) of the pixels about their homography (:func:`find_homography`),
+    :math:`\sqrt{\frac{1}{n} \sum_j |u_j - \pi_H(X_j, Y_j)|^2}`: a few
+    tenths of a pixel (plus the lens distortion's share) for a board view,
+    many pixels for corners out of order; NaN where no homography fits
+    (collinear points).
+
+    Examples
+    --------
+    >>> import camcal, numpy as np
+    >>> data = camcal.synth.correspondences(2, noise=0.2)
+    >>> obj, img = data["object_points"][0], data["image_points"][0]
+    >>> round(camcal.planar.homography_rms(obj, img), 2)                 # the lens's bend and the noise
+    0.65
+    >>> round(camcal.planar.homography_rms(obj, np.roll(img, 9, axis=0)))  # out of order by a row
+    75
+    """
     from .errors import CamcalError
 
+    xy = _board_xy(object_points)
+    uv = _pixels(image_points, len(xy))
     try:
-        H = find_homography(object_points, image_points)
+        H = _camcal.find_homography(xy, uv)
     except CamcalError:
         return float("nan")
-    xy, uv = _board_xy(object_points), _pixels(image_points, len(np.asarray(image_points).reshape(-1, 2)))
     p = np.c_[xy, np.ones(len(xy))] @ H.T
     return float(np.sqrt(np.mean(np.sum((p[:, :2] / p[:, 2:] - uv) ** 2, axis=1))))
 
@@ -152,7 +166,7 @@ def closed_form_intrinsics(homographies, image_size, *, estimate_skew: bool = Fa
 
 def extrinsics_from_homography(homography, K) -> tuple[np.ndarray, np.ndarray]:
     r"""The pose ``(rvec, tvec)`` of a view (board to camera) from its
-    homography and :math:`K`: :math:`r_1, r_2, t = \lambda K^{-1} (h_1, h_2,
+    homography and :math:`K` (or a :class:`~camcal.Calibration`'s ``K``): :math:`r_1, r_2, t = \lambda K^{-1} (h_1, h_2,
     h_3)`, :math:`r_3 = r_1 \times r_2`, nearest rotation (module docs).
 
     Examples
@@ -165,6 +179,9 @@ def extrinsics_from_homography(homography, K) -> tuple[np.ndarray, np.ndarray]:
     >>> rvec.round(12), tvec.round(12)
     (array([ 0.2 , -0.1 ,  0.05]), array([ 0.1 , -0.05,  0.8 ]))
     """
+    from .geometry import _camera
+
+    K, _, _ = _camera(K, None, None)   # a Calibration stands for its K
     H = np.asarray(homography, dtype=float)
     if H.shape != (3, 3) or not np.isfinite(H).all():
         raise InvalidInputError(f"homography must be a finite 3 x 3 array, got shape {H.shape}")

@@ -83,7 +83,8 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
         ``fit(model) -> Calibration``: the full-data fit of a candidate
         (default :func:`camcal.calibrate` with ``calibrate_kwargs``), and
         ``fit(model, hold)`` with ``hold`` a dict of lens terms to hold on
-        top (``{"k3": 0.0}``) when ``hold_weak_terms``. The CLI passes its
+        top (``{"k3": 0.0}``) when ``hold_weak_terms`` (a ``fit`` of one
+        argument gets no held row). The CLI passes its
         final fit (with outlier rejection), so the table judges exactly the
         calibration that is then reported.
     allowed : collection of str, optional
@@ -168,6 +169,8 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
 
     for model in candidates:  # a loop over models
         table.append(judge(model))
+    # a fit of one argument (a model) cannot hold a term: the held row needs fit(model, hold)
+    hold_weak_terms = hold_weak_terms and (fit is None or _takes_hold(fit))
     passing = sorted((r for r in table if r["passes"] and r["model"] in allowed),
                      key=lambda r: (r["parameters"], r["rms"]))
     whole = [r for r in passing if not r["folds"]]  # a model valid over the whole image first
@@ -228,9 +231,12 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
                 and rms(r) <= FALLBACK_RMS * rms(least)))
         passed_over = any(r["parameters"] < best["parameters"] for r in folding)
         others = any(r["passes"] for r in table if r["model"] not in allowed)
-        best["note"] += (" (no allowed model passed; the simplest close to the best" if others
-                         else " (no model passed; the simplest close to the best")
-        best["note"] += ("; simpler ones fold back inside the image)" if passed_over else ")")
+        if best["passes"]:  # the model with its weak term held passes where no candidate did
+            passing = [best]
+        else:
+            best["note"] += (" (no allowed model passed; the simplest close to the best" if others
+                             else " (no model passed; the simplest close to the best")
+            best["note"] += ("; simpler ones fold back inside the image)" if passed_over else ")")
     best["chosen"] = True
     if passing:
         passed_over = any(r["parameters"] < best["parameters"] for r in folding)
@@ -317,6 +323,19 @@ def _held_weak_term(best, judge, table, good) -> dict:
     best["note"] += (f"; {term} = {cal.parameters()[term]:.3g} ± {cal.std[term]:.2g} cannot be told from 0 and "
                      f"trades off with {before} (correlation {r:+.2f}): held at 0 in the next row")
     return row
+
+
+def _takes_hold(fit) -> bool:
+    """Whether ``fit`` can be called as ``fit(model, hold)``."""
+    import inspect
+
+    try:
+        inspect.signature(fit).bind("model", {})
+    except TypeError:
+        return False
+    except ValueError:  # no signature (a builtin): try it
+        return True
+    return True
 
 
 def row_label(row) -> str:

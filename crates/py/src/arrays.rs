@@ -44,6 +44,11 @@ pub fn from_rows<'py, const N: usize>(py: Python<'py>, rows: &[[f64; N]]) -> Bou
     Array2::from_shape_vec((rows.len(), N), flat).expect("shape matches").into_pyarray(py)
 }
 
+/// A `3 x 3` array from a matrix.
+pub fn from_matrix3<'py>(py: Python<'py>, m: &nalgebra::Matrix3<f64>) -> Bound<'py, PyArray2<f64>> {
+    from_rows(py, &[0, 1, 2].map(|i| [m[(i, 0)], m[(i, 1)], m[(i, 2)]]))
+}
+
 /// An `(n, 3, 3)` array from matrices.
 pub fn from_matrices<'py>(py: Python<'py>, mats: &[nalgebra::Matrix3<f64>]) -> Bound<'py, PyArray3<f64>> {
     let flat: Vec<f64> = mats.iter().flat_map(|m| (0..9).map(move |k| m[(k / 3, k % 3)])).collect();

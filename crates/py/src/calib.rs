@@ -9,7 +9,7 @@ use numpy::{PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::arrays::{from_blocks, from_rows, from_vec, matrix3, rows, vector};
+use crate::arrays::{from_blocks, from_matrix3, from_rows, from_vec, matrix3, rows, vector};
 use crate::errors::{from_geom, invalid};
 
 /// Calibrates; returns a dict of plain arrays (the Python layer builds the
@@ -141,7 +141,7 @@ fn find_homography<'py>(
     let object = rows::<2>(&object_points, "object_points")?;
     let image = rows::<2>(&image_points, "image_points")?;
     let h = fit_homography(&object, &image, "the view").map_err(from_geom)?;
-    Ok(matrix_rows(py, &h))
+    Ok(from_matrix3(py, &h))
 }
 
 /// Zhang's closed-form intrinsics (`V b = 0` by SVD) from the homographies
@@ -160,7 +160,7 @@ fn closed_form_intrinsics<'py>(
         .collect::<PyResult<Vec<_>>>()?;
     let constraints = Constraints { estimate_skew, principal_point: None, aspect_ratio: None };
     let k = intrinsics_from_homographies(&hs, [image_size.0, image_size.1], &constraints).map_err(from_geom)?;
-    Ok(matrix_rows(py, &k.matrix()))
+    Ok(from_matrix3(py, &k.matrix()))
 }
 
 /// The pose of a view from its homography and `K`:
@@ -175,11 +175,6 @@ fn extrinsics_from_homography<'py>(
     let k = Intrinsics::from_named_matrix(&matrix3(&k, "K")?, "K").map_err(from_geom)?;
     let pose = pose_from_homography(&k, &h).map_err(from_geom)?;
     Ok((from_vec(py, pose.rvec.iter().copied().collect()), from_vec(py, pose.tvec.iter().copied().collect())))
-}
-
-/// A `3 x 3` array.
-fn matrix_rows<'py>(py: Python<'py>, m: &nalgebra::Matrix3<f64>) -> Bound<'py, numpy::PyArray2<f64>> {
-    from_rows(py, &[0, 1, 2].map(|i| [m[(i, 0)], m[(i, 1)], m[(i, 2)]]))
 }
 
 /// Registers the functions.
