@@ -383,7 +383,8 @@ def test_format_from_name():
 def test_refuses_to_overwrite(tmp_path):
     path = tmp_path / "camera.json"
     path.write_text("precious")
-    with pytest.raises(FileExistsError, match="--force"):
+    with pytest.raises(FileExistsError, match=r"exists; pass force=True to overwrite it \(on the command line: "
+                                              r"--force\)"):
         io.save(fake_calibration(), path)
     assert path.read_text() == "precious"
     io.save(fake_calibration(), path, force=True)

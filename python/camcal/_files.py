@@ -91,7 +91,7 @@ def check_writable(path, *, force: bool = False, probe: bool = False) -> None:
         raise OutputNotWritableError(f"cannot write {path}: it is a folder; give a file name (in it, or "
                                      "another)")
     if os.path.lexists(path) and not force:  # a dangling link too: the write would not replace it
-        raise OutputExistsError(f"{path} exists; pass --force (force=True) to overwrite it")
+        raise OutputExistsError(f"{path} exists; pass force=True to overwrite it (on the command line: --force)")
     parent = path.parent if str(path.parent) else Path(".")
     if not parent.is_dir():
         above = parent
@@ -222,7 +222,7 @@ def _rename_new(tmp: str, path: Path) -> None:
         if not (isinstance(exc, FileExistsError) or os.path.lexists(path)):
             os.replace(tmp, path)
             return
-        raise OutputExistsError(f"{path} exists; pass --force (force=True) to overwrite it") from None
+        raise OutputExistsError(f"{path} exists; pass force=True to overwrite it (on the command line: --force)") from None
     os.unlink(tmp)
 
 

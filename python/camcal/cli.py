@@ -1793,8 +1793,9 @@ def _run_command(args, out: Output) -> int:
                 raise
             return EXIT_FAILURE
         message = str(exc)
-        if isinstance(exc, FileExistsError):  # the library's message also names the keyword
-            message = message.replace(" (force=True)", "")
+        if isinstance(exc, FileExistsError):  # the library's message names the keyword first
+            message = message.replace("pass force=True to overwrite it (on the command line: --force)",
+                                      "pass --force to overwrite it")
         message = message.replace(" or pass format='camcal'|'opencv'|'ros'", "")  # an io keyword, not an option
         command = getattr(args, "command", None)
         if code == EXIT_USAGE and command:  # as argparse's own usage errors
