@@ -432,3 +432,14 @@ def test_find_pattern_checks_its_images_as_detection_does():
         camcal.find_pattern([np.zeros((4, 4, 4), np.uint8)])
     with pytest.raises(camcal.InvalidInputError, match="uint16"):
         camcal.find_pattern([board.astype(np.uint16)])
+
+
+def test_every_detection_knows_its_image_size():
+    data = camcal.synth.render_dataset(2, seed=3)
+    for d in camcal.detect_chessboards(data["images"], (9, 6)):
+        assert d.image_size == (1280, 960)
+    assert camcal.detect_chessboard(data["images"][1], (9, 6)).image_size == (1280, 960)
+    wide = np.pad(data["images"][0], ((0, 0), (0, 100)), mode="edge")
+    assert camcal.detect_chessboard(wide, (9, 6)).image_size == (1380, 960)
+    assert set(camcal.synth.__all__) >= {"render_dataset", "correspondences", "DEMO_CAMERA"}
+    assert "np" not in camcal.synth.__all__

@@ -37,6 +37,9 @@ class Detection:
     quality : (N,) ndarray
         Contrast-to-noise ratio of each corner's local fit (above ~20:
         clean; below ~5: doubtful).
+    image_size : (width, height)
+        Of the image the board was found in (the ``image_size`` of
+        :func:`camcal.calibrate`).
 
     Examples
     --------
@@ -54,6 +57,7 @@ class Detection:
     ids: np.ndarray
     complete: bool
     quality: np.ndarray
+    image_size: tuple[int, int] | None = None
 
     def object_points(self, square=1.0):
         """Board coordinates ``(col * square, row * square, 0)`` of the
@@ -63,10 +67,12 @@ class Detection:
         return np.column_stack([ids[:, 0] * square, ids[:, 1] * square, np.zeros(len(ids))])
 
 
-def _detection(d):
+def _detection(d, image=None):
     if d is None:
         return None
-    return Detection(corners=d["corners"], ids=d["ids"], complete=bool(d["complete"]), quality=d["quality"])
+    size = None if image is None else (int(image.shape[1]), int(image.shape[0]))
+    return Detection(corners=d["corners"], ids=d["ids"], complete=bool(d["complete"]), quality=d["quality"],
+                     image_size=size)
 
 
 def _image(image, name="image"):
@@ -113,11 +119,12 @@ def detect_chessboard(image, pattern, *, allow_partial=False):
     >>> img = np.kron((np.indices((5, 6)).sum(0) % 2) * 200 + 30, np.ones((20, 20))).astype(np.uint8)
     >>> img = np.pad(img, 20, constant_values=230)
     >>> d = camcal.detect_chessboard(img, (5, 4))
-    >>> d.corners.shape, d.complete
-    ((20, 2), True)
+    >>> d.corners.shape, d.complete, d.image_size
+    ((20, 2), True, (160, 140))
     """
     cols, rows = _pattern(pattern)
-    return _detection(_camcal.detect_chessboard(_image(image), (cols, rows), bool(allow_partial)))
+    a = _image(image)
+    return _detection(_camcal.detect_chessboard(a, (cols, rows), bool(allow_partial)), a)
 
 
 def _images(images):
@@ -151,7 +158,8 @@ def detect_chessboards(images, pattern, *, allow_partial=False):
     """
     cols, rows = _pattern(pattern)
     arrays = _images(images)
-    return [_detection(d) for d in _camcal.detect_chessboards(arrays, (cols, rows), bool(allow_partial))]
+    found = _camcal.detect_chessboards(arrays, (cols, rows), bool(allow_partial))
+    return [_detection(d, a) for d, a in zip(found, arrays)]
 
 
 #: The probe patterns of :func:`find_pattern`: squares ``s x s`` and
@@ -273,7 +281,7 @@ def _file_results(raw):
             continue
         d = _detection(value)
         if d is not None:
-            d.image_size = size
+            d.image_size = tuple(size)
         out.append(d)
     return out
 

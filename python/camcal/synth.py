@@ -23,6 +23,8 @@ from .geometry import project_points
 from .errors import CamcalError, InvalidInputError
 from .models import resolve
 
+__all__ = ["DEMO_CAMERA", "render_chessboard", "random_poses", "correspondences", "render_dataset", "board_points"]
+
 #: The built-in camera of the demo and of the tests: a 1280 x 960 camera
 #: with moderate barrel distortion (brown5).
 DEMO_CAMERA = {
