@@ -349,6 +349,9 @@ def test_other_tools_layouts_are_read(tmp_path):
         got = io.load(path)
         np.testing.assert_array_equal(got.K, c.K)
         np.testing.assert_array_equal(got.dist, c.dist)
+    (tmp_path / "bad_d.yaml").write_text("height: 480\nwidth: 640\nd: none\nk: [500, 0, 320, 0, 500, 240, 0, 0, 1]\n")
+    with pytest.raises(io.FormatError, match="d \\(the distortion coefficients of a CameraInfo\\) must be a list"):
+        io.load(tmp_path / "bad_d.yaml")
     (tmp_path / "other.yaml").write_text("intrinsics: [1, 2, 3, 4]\n")
     with pytest.raises(io.FormatError, match="no camera_matrix; .* cameraMatrix, K, .* CameraInfo message"):
         io.load(tmp_path / "other.yaml")

@@ -1054,7 +1054,7 @@ def _parse_yaml(text: str, path):
     for d in docs:  # the first value of a key counts (the first message)
         for k, v in d.items():
             data.setdefault(k, v)
-    data = _known_layout(data)
+    data = _known_layout(data, path)
     if "camera_matrix" not in data:
         raise FormatError(f"{path}: no camera_matrix; not an OpenCV or ROS calibration file (camcal reads "
                           f"camera_matrix, or {', '.join(_CAMERA_MATRIX_KEYS[1:])} as !!opencv-matrix with "
@@ -1069,7 +1069,7 @@ _CAMERA_MATRIX_KEYS = ("camera_matrix", "cameraMatrix", "K", "mtx", "intrinsic_m
 _DIST_KEYS = ("distortion_coefficients", "distCoeffs", "dist_coeffs", "D", "dist")
 
 
-def _known_layout(data: dict) -> dict:
+def _known_layout(data: dict, path) -> dict:
     """``data`` in the layout the readers know: a ROS 2 ``CameraInfo``
     message (``ros2 topic echo``: ``k``, ``d``, ``r``, ``p``, ``width``,
     ``height``) as a ROS camera_info file; an OpenCV matrix under another
@@ -1084,9 +1084,13 @@ def _known_layout(data: dict) -> dict:
             values = list(data[key]) if isinstance(data[key], (list, tuple)) else data[key]
             return {"rows": rows, "cols": cols, "data": values}
 
-        d = data["d"] if isinstance(data["d"], (list, tuple)) else []
+        d = data["d"]
+        if not isinstance(d, (list, tuple)) or not all(isinstance(v, (int, float)) for v in d):
+            raise FormatError(f"{path}: d (the distortion coefficients of a CameraInfo) must be a list of numbers, "
+                              f"got {d!r}")
+        header = data.get("header")
         ros = {"image_width": data["width"], "image_height": data["height"],
-               "camera_name": (data.get("header") or {}).get("frame_id") or "camera",
+               "camera_name": (header.get("frame_id") if isinstance(header, dict) else None) or "camera",
                "camera_matrix": block("k", 3, 3), "distortion_model": data.get("distortion_model") or "plumb_bob",
                "distortion_coefficients": {"rows": 1, "cols": len(d), "data": list(d)}}
         for key, name, rows, cols in (("r", "rectification_matrix", 3, 3), ("p", "projection_matrix", 3, 4)):
