@@ -140,7 +140,7 @@ fn find_homography<'py>(
 ) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
     let object = rows::<2>(&object_points, "object_points")?;
     let image = rows::<2>(&image_points, "image_points")?;
-    let h = fit_homography(&object, &image, "the view").map_err(from_geom)?;
+    let h = fit_homography(&object, &image, "find_homography").map_err(from_geom)?;
     Ok(from_matrix3(py, &h))
 }
 
