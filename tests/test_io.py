@@ -930,3 +930,6 @@ def test_ros_1_echo_zero_rectification_and_an_empty_model_field(tmp_path):
                   "distortion_coefficients: !!opencv-matrix\n   rows: 1\n   cols: 4\n   dt: d\n"
                   "   data: [0.07, -0.02, 0.02, -0.006]\n")
     assert io.load(cv, model="fisheye4").model == "fisheye4"      # an empty field says nothing
+    cv.write_text(cv.read_text().replace('distortion_model: ""', "fisheye_model: 0"))
+    with pytest.raises(io.FormatError, match="the file says its model is brown5, not fisheye4"):
+        io.load(cv, model="fisheye4")                              # fisheye_model 0 says pinhole

@@ -222,7 +222,8 @@ def _rename_new(tmp: str, path: Path) -> None:
         if not (isinstance(exc, FileExistsError) or os.path.lexists(path)):
             os.replace(tmp, path)
             return
-        raise OutputExistsError(f"{path} exists; pass force=True to overwrite it (on the command line: --force)") from None
+        raise OutputExistsError(f"{path} exists; pass force=True to overwrite it (on the command line: "
+                                "--force)") from None
     os.unlink(tmp)
 
 

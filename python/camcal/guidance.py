@@ -67,9 +67,9 @@ from .errors import InvalidInputError
 from .geometry import rodrigues, unproject_points
 from .uncertainty import covered_polygon, polygon_area
 
-__all__ = ["capture_guidance", "GuidanceWarning", "Warning", "observability", "weak_last_term", "MIN_TILT_DEG", "MIN_VIEWS",
-           "MAX_RELATIVE_STD", "MAX_CORRELATION", "MAX_CORRELATION_FXFY", "MIN_COVERED_FRACTION", "LAST_TERMS",
-           "MAX_TERM_CORRELATION", "MAX_REPEAT_PX"]
+__all__ = ["capture_guidance", "GuidanceWarning", "Warning", "observability", "weak_last_term", "MIN_TILT_DEG",
+           "MIN_VIEWS", "MAX_RELATIVE_STD", "MAX_CORRELATION", "MAX_CORRELATION_FXFY", "MIN_COVERED_FRACTION",
+           "LAST_TERMS", "MAX_TERM_CORRELATION", "MAX_REPEAT_PX"]
 
 #: A view tilted less than this (board normal against the optical axis) does
 #: not separate focal length from distance.

@@ -1213,7 +1213,8 @@ def _opencv_model(data: dict, n: int, path, *, given: str | None = None) -> tupl
     ``given`` (``load(model=)``) where the file does not say."""
     if given is not None:
         said, _ = _opencv_model(data, n, path)
-        stated = any(str(data.get(k) or "").strip() for k in ("camcal_model", "distortion_model", "fisheye_model"))
+        stated = any(data.get(k) is not None and str(data[k]).strip()  # (fisheye_model: 0 says pinhole)
+                     for k in ("camcal_model", "distortion_model", "fisheye_model"))
         if stated and said != given:
             raise FormatError(f"{path}: the file says its model is {said}, not {given} (model=)")
         if n > DIST_LENGTH[given]:
