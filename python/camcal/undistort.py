@@ -81,13 +81,15 @@ def new_camera_matrix(K, dist=None, image_size=None, alpha=0.0, *, model=None):
     except DegenerateError as exc:
         if model not in FISHEYE_MODELS:
             raise
-        try:  # the view without black borders stays inside the border: it may still exist
-            inner = alpha > 0 and _camcal.new_camera_matrix(as_matrix3(K, "K"), d, model, _size(image_size), 0.0)
-        except DegenerateError:
-            inner = None
-        which = ("only alpha = 0 (the largest view without black borders) is defined for it, not "
-                 f"alpha = {alpha:g}, which keeps that border" if inner is not None and inner is not False
-                 else "alpha is not defined for it")
+        inner = False  # the view without black borders stays inside the border: it may still exist
+        if alpha > 0:
+            try:
+                _camcal.new_camera_matrix(as_matrix3(K, "K"), d, model, _size(image_size), 0.0)
+                inner = True
+            except DegenerateError:
+                pass
+        which = (f"only alpha = 0 (the largest view without black borders) is defined for it, not alpha = "
+                 f"{alpha:g}, which keeps that border" if inner else "alpha is not defined for it")
         raise DegenerateError(
             f"{exc}. A {model} lens whose border reaches 90 degrees from the axis (a field of view of 180) has no "
             f"finite undistorted border, so {which}: for more of the view, choose a pinhole view of a given field "
