@@ -1587,7 +1587,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="side of one square with its unit: 25mm, 2.5cm, 0.025m, 1in")
     p.add_argument("--model", default="brown5", choices=models + ["auto"],
                    help="distortion model (default: brown5); for fisheye lenses fisheye4 (Kannala-Brandt, "
-                        "OpenCV's cv::fisheye) or double_sphere (fields of view beyond 180 degrees)")
+                        "OpenCV's cv::fisheye) or double_sphere (fields of view beyond 180 degrees); auto: "
+                        "fit them all and choose by cross-validation and residual structure, not by RMS")
     p.add_argument("--fix", type=parse_fix, action="append", metavar="NAME=VALUE,...",
                    help="hold parameters at values, e.g. k3=0,p1=0,p2=0 (repeatable)")
     p.add_argument("--estimate-skew", action="store_true", help="estimate the skew (default: skew = 0)")
