@@ -59,8 +59,8 @@ def test_background_job_matches_direct_call(tmp_path):
     with pytest.raises(ValueError):
         job.results()
     assert [r[0] for r in raw] == [r[0] for r in direct]
-    for (s1, v1, z1), (s2, v2, z2) in zip(raw, direct):
-        assert z1 == z2
+    for (s1, v1, z1, o1), (s2, v2, z2, o2) in zip(raw, direct):
+        assert (z1, o1) == (z2, o2)
         if s1 == "ok" and v1 is not None:
             np.testing.assert_array_equal(v1["corners"], v2["corners"])
             np.testing.assert_array_equal(v1["ids"], v2["ids"])
@@ -93,7 +93,7 @@ def test_background_job_cancel_and_odd_timeouts(tmp_path):
     assert len(raw) == len(files)
     skipped = [(path, r) for path, r in zip(files, raw) if r[0] != "ok"]
     assert len(skipped) > len(files) // 2
-    for path, (_, message, _) in skipped:
+    for path, (_, message, _, _) in skipped:
         assert "cancelled" in message and path in message
 
 

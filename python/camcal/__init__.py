@@ -26,7 +26,7 @@ _LAZY = {
     "calib": ("board_points", "calibrate"),
     "calibration": ("DIST_ORDER", "MODEL_PARAMETERS", "PARAMETER_NAMES", "Calibration"),
     "detect": ("Detection", "detect_chessboard", "detect_chessboard_files", "detect_chessboards", "find_pattern",
-               "read_image"),
+               "read_image", "read_orientation"),
     "undistort": ("new_camera_matrix", "read_image_native", "rectify_camera_matrix", "undistort_image",
                   "undistort_map"),
     "errors": ("CamcalError", "DegenerateError", "ImageError", "InvalidInputError", "NotConvergedError"),

@@ -572,7 +572,7 @@ def _detect_files(api, out: Output, files, pattern, allow_partial: bool, while_r
         if images is not None:
             images[:] = job.images()
         if sizes is not None:
-            sizes[:] = [size for _, _, size in raw]
+            sizes[:] = [size for _, _, size, _ in raw]
         from .detect import _file_results
 
         return _file_results(raw)
@@ -805,6 +805,23 @@ def _one_size(used):
     return keep, odd
 
 
+def _turned(used) -> str:
+    """A warning when photos used carry an EXIF orientation (viewers show
+    them turned or mirrored, but camcal works on the stored pixels); else
+    ''."""
+    from .detect import ORIENTATIONS
+
+    marked = [(f, d.orientation) for f, d in used if getattr(d, "orientation", 1) != 1]
+    if not marked:
+        return ""
+    how = "; ".join(f"{k}: {ORIENTATIONS[k]}" for k in sorted({o for _, o in marked}))
+    more = f" and {len(marked) - 1} more of the {len(used)} photos used" if len(marked) > 1 else ""
+    return (f"{Path(marked[0][0]).name}{more} {'are' if more else 'is'} marked by EXIF to be shown turned "
+            f"(orientation {how}): camcal works on the pixels as stored, the sensor's grid, as cv2.imread(path, "
+            "cv2.IMREAD_IGNORE_ORIENTATION) reads them; use the result on images read that way, not on the "
+            "turned images that viewers and cv2.imread's default show")
+
+
 def _other_size_without_board(rejected, sizes, used):
     """``rejected`` with "no board found" saying so where the photo's size
     differs from the calibrated ones' (a photo of another camera in the
@@ -970,6 +987,8 @@ def cmd_calibrate(args, out: Output) -> int:
     for f, reason in odd + again:
         out.warn(f"skipping {Path(f).name}: {reason}")
     rejected += odd + again
+    if _turned(used):
+        out.warn(_turned(used))
     if again and len(used) < MIN_VIEWS:
         raise CliError(f"the board was found in {len(used) + len(again) + len(odd)} images, but {len(again)} of them "
                        f"{'is' if len(again) == 1 else 'are'} the same shot as another (the same corners), leaving "
@@ -1144,7 +1163,7 @@ def cmd_detect(args, out: Output) -> int:
         rows.append([f.name, "complete" if r.complete else "partial", str(len(r.corners))])
         records.append({"file": str(f), "found": True, "complete": bool(r.complete),
                         "corners": np.asarray(r.corners, dtype=float).tolist(),
-                        "ids": np.asarray(r.ids).astype(int).tolist(),
+                        "ids": np.asarray(r.ids).astype(int).tolist(), "orientation": getattr(r, "orientation", 1),
                         "quality": np.asarray(getattr(r, "quality", np.zeros(len(r.corners))), dtype=float).tolist()})
     for f, reason in rejected:
         if reason.startswith("unreadable"):
@@ -1158,6 +1177,8 @@ def cmd_detect(args, out: Output) -> int:
     grids = _only_other_grids(used, args.pattern) if args.allow_partial else ""
     if grids:
         out.warn(grids)
+    if _turned(used):
+        out.warn(_turned(used))
     if output is not None:
         doc = {"format": "camcal-corners", "format_version": 1, "pattern": list(args.pattern), "images": records}
         import json
@@ -1269,7 +1290,8 @@ def cmd_undistort(args, out: Output) -> int:
                  f"it describes (fx {new_K[0, 0]:.1f} px against the calibration's {calib.K[0, 0]:.1f}); corners "
                  "that reach the image corners when calibrating"
                  + ("" if calib.model in FISHEYE_MODELS else ", or a fisheye model,") + " avoid this")
-    written, failed = 0, 0
+    written, failed, turned = 0, 0, []
+    orientation = getattr(api, "read_orientation", None)
     unreadable = tuple(e for e in (_exception(api, "ImageError"), OSError) if e is not None)
     with out.progress("undistorting", len(files)) as advance:
         for f, target in zip(files, targets):
@@ -1291,7 +1313,14 @@ def cmd_undistort(args, out: Output) -> int:
             io.write_png(target, result, force=args.force)
             out.written.append(str(target))
             written += 1
+            if orientation is not None and orientation(str(f)) != 1:
+                turned.append(f.name)
             advance()
+    if turned:
+        more = f" and {len(turned) - 1} more" if len(turned) > 1 else ""
+        out.warn(f"{turned[0]}{more} {'are' if more else 'is'} marked by EXIF to be shown turned; the undistorted "
+                 "PNGs hold the pixels as stored (as the calibration does), without that mark, so viewers show "
+                 "them unturned")
     if written == 0:
         raise CliError(f"none of the {len(files)} images could be undistorted (see the warnings above)", EXIT_INPUT)
     # The undistorted images' camera: a pinhole without distortion.

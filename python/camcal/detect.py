@@ -40,6 +40,10 @@ class Detection:
     image_size : (width, height)
         Of the image the board was found in (the ``image_size`` of
         :func:`camcal.calibrate`).
+    orientation : int
+        The file's EXIF orientation, 1 (none) to 8 (see
+        :func:`read_orientation`); the corners are in the stored pixels
+        either way. Set by :func:`detect_chessboard_files`; 1 for arrays.
 
     Examples
     --------
@@ -58,6 +62,7 @@ class Detection:
     complete: bool
     quality: np.ndarray
     image_size: tuple[int, int] | None = None
+    orientation: int = 1
 
     def object_points(self, square=1.0):
         """Board coordinates ``(col * square, row * square, 0)`` of the
@@ -233,7 +238,8 @@ def detect_chessboard_files(paths, pattern, *, allow_partial=False):
     — errors are returned, not raised, so one bad file
     does not stop a batch. When every file read is too small for the
     pattern, the pattern is what is wrong: InvalidInputError is raised.
-    Each Detection has an ``image_size`` attribute ``(width, height)``.
+    Each Detection has an ``image_size`` attribute ``(width, height)`` and
+    the file's EXIF ``orientation`` (:func:`read_orientation`).
 
     Examples
     --------
@@ -272,7 +278,7 @@ def path_text(path) -> str:
 def _file_results(raw):
     """The compiled per-file results as :func:`detect_chessboard_files` returns them."""
     out = []
-    for status, value, size in raw:
+    for status, value, size, orientation in raw:
         if status == "error":
             out.append(ImageError(value))
             continue
@@ -281,7 +287,7 @@ def _file_results(raw):
             continue
         d = _detection(value)
         if d is not None:
-            d.image_size = tuple(size)
+            d.image_size, d.orientation = tuple(size), int(orientation)
         out.append(d)
     return out
 
@@ -307,3 +313,39 @@ def read_image(path):
     (dtype('uint8'), (4, 5))
     """
     return _camcal.read_image(path_text(path))
+
+
+#: What each EXIF orientation asks a viewer to do with the stored pixels.
+ORIENTATIONS = {1: "none", 2: "mirror left to right", 3: "turn by 180 degrees", 4: "mirror top to bottom",
+                5: "mirror about the main diagonal (transpose)", 6: "turn 90 degrees clockwise",
+                7: "mirror about the other diagonal", 8: "turn 90 degrees counter-clockwise"}
+
+
+def read_orientation(path):
+    """The EXIF orientation of an image file: how a viewer, and
+    ``cv2.imread`` by default, turns the stored pixels to show them.
+
+    camcal reads, detects and undistorts the pixels as stored (the
+    sensor's grid, as ``cv2.imread(path, cv2.IMREAD_IGNORE_ORIENTATION)``
+    reads them), so a calibration fits the stored images, not turned ones.
+    For a phone photo taken upright, the stored pixel ``(u, v)`` of a
+    ``W x H`` image is shown (orientation 6, turned clockwise) at
+    ``(H - 1 - v, u)``.
+
+    Returns 1 to 8 as EXIF defines them (``camcal.detect.ORIENTATIONS``):
+    1 none, 2 mirrored left to right, 3 turned by 180 degrees, 4 mirrored
+    top to bottom, 5 transposed, 6 turned 90 degrees clockwise, 7 mirrored
+    about the other diagonal, 8 turned 90 degrees counter-clockwise. 1 for
+    a file without the tag (PNG, BMP, most TIFFs), or with a damaged one.
+    Read from a JPEG's Exif segment, a PNG's ``eXIf`` chunk or a TIFF's
+    first directory. Raises :class:`~camcal.errors.ImageError` naming the
+    file if it cannot be opened.
+
+    Example
+    -------
+    >>> import camcal, numpy as np
+    >>> path = camcal.board.write_png("grey.png", np.zeros((4, 5), np.uint8))
+    >>> camcal.read_orientation(path)
+    1
+    """
+    return int(_camcal.read_orientation(path_text(path)))

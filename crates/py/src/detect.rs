@@ -143,17 +143,18 @@ fn detect_chessboards<'py>(
 /// Reads an image file as 8-bit gray: colour is converted to luma, 16-bit
 /// samples are scaled by their significant bits (see [`to_u8`]).
 pub fn load_gray(path: &str) -> Result<Gray, String> {
-    load_gray_with(path, &mut BlockStore::default())
+    load_gray_with(path, &mut BlockStore::default()).map(|(g, _)| g)
 }
 
 /// [`load_gray`], a JPEG's coefficients held in `store` (which a batch of
-/// files reuses).
-fn load_gray_with(path: &str, store: &mut BlockStore) -> Result<Gray, String> {
+/// files reuses), with the file's EXIF orientation (see [`crate::exif`]).
+fn load_gray_with(path: &str, store: &mut BlockStore) -> Result<(Gray, u8), String> {
     let bytes = file_bytes(path)?;
+    let orientation = crate::exif::orientation(&bytes);
     // JPEG: decode the luma channel only (no chroma upsampling, no colour
     // conversion), the bulk of a photo set's reading time.
     if let Some(g) = jpeg_luma(path, &bytes, store)? {
-        return Ok(g);
+        return Ok((g, orientation));
     }
     let img = decoder(path, bytes)?.decode().map_err(|e| undecodable(path, e))?;
     let (w, h) = (img.width() as usize, img.height() as usize);
@@ -177,7 +178,7 @@ fn load_gray_with(path: &str, store: &mut BlockStore) -> Result<Gray, String> {
         _ if img.color().has_color() => img.into_rgb8().pixels().map(|p| luma(p[0], p[1], p[2])).collect(),
         _ => img.into_luma8().into_raw(),
     };
-    Ok(Gray { data, width: w, height: h })
+    Ok((Gray { data, width: w, height: h }, orientation))
 }
 
 /// The shift that brings 16-bit samples to 8 bits: the significant bits of
@@ -230,6 +231,12 @@ fn file_bytes(path: &str) -> Result<Vec<u8>, String> {
         return Err(format!("{path}: the file is empty (0 bytes); copy or export the photo again"));
     }
     Ok(bytes)
+}
+
+/// The EXIF orientation of an image file (1 to 8; 1 without one).
+#[pyfunction]
+fn read_orientation(py: Python<'_>, path: &str) -> PyResult<u8> {
+    py.detach(|| file_bytes(path).map(|b| crate::exif::orientation(&b))).map_err(|m| raise("ImageError", m))
 }
 
 #[pyfunction]
@@ -301,8 +308,8 @@ fn read_image_native<'py>(py: Python<'py>, path: &str) -> PyResult<Bound<'py, Py
 }
 
 /// One file's outcome: unreadable (`Err(message)`), or the detector's
-/// answer with the image size.
-type FileResult = Result<Result<(Option<Detection>, (usize, usize)), camcal_detect::Error>, String>;
+/// answer with the image size and EXIF orientation.
+type FileResult = Result<Result<(Option<Detection>, (usize, usize), u8), camcal_detect::Error>, String>;
 
 /// Reads and detects every file on rayon's pool, one task per file (decode
 /// and detection of an image in the same task, so both cores stay busy to
@@ -324,8 +331,8 @@ fn detect_files(
                 return (Err(format!("{p}: not read (the detection was cancelled)")), None);
             }
             let r = match load_gray_with(p, store) {
-                Ok(g) => {
-                    let r = Ok(run(&g, pattern, opts).map(|d| (d, (g.width, g.height))));
+                Ok((g, orientation)) => {
+                    let r = Ok(run(&g, pattern, opts).map(|d| (d, (g.width, g.height), orientation)));
                     (r, keep.then_some(g))
                 }
                 Err(m) => (Err(m), None),
@@ -375,7 +382,7 @@ impl Progress {
     }
 }
 
-type FileOut = (String, Py<PyAny>, Option<(usize, usize)>);
+type FileOut = (String, Py<PyAny>, Option<(usize, usize)>, Option<u8>);
 
 /// The background thread of a `DetectFilesJob`: per file, its result and (with `keep_images`) its image.
 type Worker = std::thread::JoinHandle<Vec<(FileResult, Option<Gray>)>>;
@@ -393,27 +400,29 @@ fn files_to_py(py: Python<'_>, paths: &[String], results: Vec<FileResult>) -> Py
             Ok(Err(e)) if misfits == read => return Err(invalid(format!("{path}: {}", e.message()))),
             Ok(Err(e)) => {
                 let message = format!("{path}: {}", e.message()).into_pyobject(py)?.into_any().unbind();
-                out.push(("misfit".to_string(), message, None));
+                out.push(("misfit".to_string(), message, None, None));
                 continue;
             }
             Ok(Ok(v)) => Ok(v),
             Err(m) => Err(m),
         };
         match r {
-            Ok((d, size)) => {
+            Ok((d, size, orientation)) => {
                 let obj: Py<PyAny> = match d {
                     Some(d) => to_dict(py, &d)?.into_any().unbind(),
                     None => py.None(),
                 };
-                out.push(("ok".to_string(), obj, Some(size)));
+                out.push(("ok".to_string(), obj, Some(size), Some(orientation)));
             }
-            Err(m) => out.push(("error".to_string(), m.into_pyobject(py)?.into_any().unbind(), None)),
+            Err(m) => out.push(("error".to_string(), m.into_pyobject(py)?.into_any().unbind(), None, None)),
         }
     }
     Ok(out)
 }
 
-/// Per file: `("ok", detection dict or None, (width, height))` or `("error", message, None)`.
+/// Per file: `("ok", detection dict or None, (width, height), EXIF
+/// orientation)`, `("error", message, None, None)` or `("misfit", message,
+/// None, None)`.
 #[pyfunction]
 fn detect_chessboard_files(
     py: Python<'_>,
@@ -528,5 +537,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<DetectFilesJob>()?;
     m.add_function(wrap_pyfunction!(read_image, m)?)?;
     m.add_function(wrap_pyfunction!(read_image_native, m)?)?;
+    m.add_function(wrap_pyfunction!(read_orientation, m)?)?;
     Ok(())
 }

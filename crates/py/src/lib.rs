@@ -11,6 +11,7 @@ mod arrays;
 mod calib;
 mod detect;
 mod errors;
+mod exif;
 mod geometry;
 mod jpeg;
 mod synth;
