@@ -329,6 +329,34 @@ def test_a_path_for_an_image_says_how_to_read_it(image):
     (lambda K, cal: camcal.calibrate([o * 1e30 for o in cal.object_points], cal.image_points, cal.image_size),
      "object_points reach .*e\\+29: give them in a unit"),  # was fx 837 for 1049, "converged"
     (lambda K, cal: camcal.convert_pixel_convention([[1.0, 2.0, 3.0]]), r"shape \(..., 2\), got shape \(1, 3\)"),
+    # Found by a second hostile-input review: TypeError, ValueError or OverflowError from deep inside.
+    (lambda K, cal: camcal.calibrate(cal.object_points, cal.image_points, cal.image_size, model=[]),
+     r"unknown model \[\]"),
+    (lambda K, cal: camcal.convert_pixel_convention([[1.0, 2.0]], source={}), r"unknown pixel convention \{\}"),
+    (lambda K, cal: camcal.extrinsics_from_homography("abc", K), "homography must be a finite 3 x 3 array"),
+    (lambda K, cal: camcal.board_points((9, 6), 10**400), "square must be a positive number, got 1000"),
+    (lambda K, cal: camcal.rotation_2d(10**400), "theta must be an angle"),
+    (lambda K, cal: camcal.intrinsic_matrix(10**400, (0.005, 0.005), (320, 240)), "focal_length"),
+    (lambda K, cal: camcal.synth.render_chessboard((9, 6), None, (640, 480), K, None, [0, 0, 0], [0, 0, 1]),
+     "square must be a positive number, got None"),
+    (lambda K, cal: camcal.synth.random_poses((9, 6), [], (640, 480), K, None, 3), "square must be a positive"),
+    (lambda K, cal: camcal.synth.render_dataset(10**6), r"would take 1228.8 GB.*render at most 3255 per call"),
+    (lambda K, cal: camcal.detect_chessboards(None, (9, 6)), "images must be a list of image arrays"),
+    (lambda K, cal: camcal.find_pattern(5), "images must be a list of image arrays"),
+    (lambda K, cal: camcal.detect_chessboard(np.zeros((1, 48, 64), np.uint8), (4, 3)),
+     r"must be \(H, W\) or \(H, W, 3\), got shape \[1, 48, 64\]"),
+    (lambda K, cal: camcal.read_image(""), "path is an empty file name"),
+    (lambda K, cal: camcal.board.board_layout((9, 6), -3), "square_mm"),
+    # Strings where a flag goes: "no" would be true.
+    (lambda K, cal: camcal.calibrate(cal.object_points, cal.image_points, cal.image_size, estimate_skew="yes"),
+     "estimate_skew must be True or False, got 'yes'"),
+    (lambda K, cal: camcal.calibrate(cal.object_points, cal.image_points, cal.image_size, fix_aspect_ratio="1"),
+     "fix_aspect_ratio must be True, False or a ratio"),
+    (lambda K, cal: camcal.detect_chessboard(np.zeros((48, 64), np.uint8), (4, 3), allow_partial="no"),
+     "allow_partial must be True or False"),
+    (lambda K, cal: camcal.project_points([[0, 0, 0.0]], [0, 0, 0], [0, 0, 1], K, jacobian="no"), "jacobian must be"),
+    (lambda K, cal: camcal.projection_uncertainty(cal, full="no"), "full must be True or False"),
+    (lambda K, cal: cal.save("never-written.json", force="no"), "force must be True or False"),
 ])
 def test_arguments_of_the_wrong_kind_are_named(call, match):
     # Found by a hostile-input review: numpy's or Python's own errors
@@ -405,3 +433,22 @@ def test_a_calibration_with_a_positional_number_says_to_use_keywords():
     for call in (lambda: camcal.new_camera_matrix(cal, 0.5), lambda: camcal.rectify_camera_matrix(cal, 120)):
         with pytest.raises(camcal.InvalidInputError, match=r"was read as dist: pass the other arguments by keyword"):
             call()
+
+
+def test_one_view_is_refused_for_every_model_with_four_intrinsics_free():
+    # The fisheye models fitted a focal length to one view by the shape of
+    # the lens curve alone (fisheye4: 1485 +- 226 for 1050 on a noisy one).
+    d = camcal.synth.correspondences(3, seed=2)
+    for model in ("brown5", "fisheye4", "double_sphere"):
+        with pytest.raises(camcal.DegenerateError, match="1 view.* cannot determine the 4 free intrinsic unknowns"):
+            camcal.calibrate(d["object_points"][:1], d["image_points"][:1], d["image_size"], model=model)
+        camcal.calibrate(d["object_points"][:2], d["image_points"][:2], d["image_size"], model=model)
+    held = camcal.calibrate(d["object_points"][:1], d["image_points"][:1], d["image_size"], model="fisheye4",
+                            fix={"cx": 643.2, "cy": 477.9}, fix_aspect_ratio=True)  # two unknowns: one view
+    assert abs(held.K[0, 0] - 1050) < 30
+
+
+def test_a_failed_fit_names_the_lens_terms_held_away_from_zero(views):
+    obj, img = views
+    with pytest.raises(camcal.DegenerateError, match=r"or the values held \(k1 = 1e\+06\) do not fit this lens"):
+        camcal.calibrate(obj, img, SIZE, model="brown5", fix={"k1": 1e6, "k3": 0.0})

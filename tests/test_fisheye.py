@@ -487,6 +487,13 @@ def test_cli_fisheye4_end_to_end(tmp_path, capsys, fisheye4_views):
     assert main(["undistort", str(out), str(photos / "view00.png"), "-o", str(tmp_path / "a1"), "--alpha", "1"]) == 2  # choose --fov: a usage error
     assert "--fov" in capsys.readouterr().err
     assert main(["undistort", str(out), str(photos / "view00.png"), "-o", str(tmp_path / "x"), "--fov", "180"]) == 2
+    capsys.readouterr()
+    # A field of view no pinhole has (under 1 px of focal length, or beyond any file's): refused before any image
+    # is written (an image was written, then its camera refused as "not usable", with exit 3).
+    for fov in ("1e-09", "179.9999"):
+        assert main(["undistort", str(out), str(photos / "view00.png"), "-o", str(tmp_path / "y"), "--fov", fov]) == 2
+        assert f"--fov {fov} gives a focal length of" in capsys.readouterr().err
+        assert not (tmp_path / "y").exists()
 
 
 def test_cli_options_per_model(tmp_path, capsys, double_sphere_calibration):

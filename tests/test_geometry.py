@@ -193,3 +193,37 @@ def test_rodrigues_of_a_vector_whose_square_overflows_is_a_rotation():
     assert np.isfinite(J).all() and np.allclose(R @ R.T, np.eye(3))
     board = camcal.board_points((3, 3), 1.0)
     assert np.isfinite(camcal.project_points(board, [1e300, 0, 0], [0, 0, 5], np.eye(3))).all()
+
+
+def test_camera_points_without_the_jacobian_are_the_same_pixels():
+    K = np.array([[800.0, 0, 320], [0, 790, 240], [0, 0, 1]])
+    pts = np.random.default_rng(1).uniform([-1, -1, -0.2], [1, 1, 2], (500, 3))  # some behind the camera
+    for dist, model in [([-0.2, 0.05, 1e-3, -1e-3, 0.01], "brown5"), ([0.1, -0.02, 0.003, 0], "fisheye4"),
+                        ([0.6, 0.58], "double_sphere")]:
+        uv, d_params, d_point = camcal.project_camera_points(pts, K, dist, model=model, jacobian=True)
+        plain = camcal.project_camera_points(pts, K, dist, model=model)
+        np.testing.assert_allclose(plain, uv, rtol=1e-12, atol=1e-9, err_msg=model)  # NaN where uv is
+        assert d_params.shape == (500, 2, 19) and d_point.shape == (500, 2, 3)
+        one = camcal.project_camera_points(pts[3], K, dist, model=model, jacobian=True)
+        assert [a.shape for a in one] == [(2,), (2, 19), (2, 3)]
+
+
+def test_jacobians_too_large_for_memory_are_a_memory_error(tmp_path):
+    import subprocess
+    import sys
+
+    script = (
+        "import resource, numpy as np, camcal\n"
+        "pts = np.tile([[0.1, 0.2, 1.0]], (10_000_000, 1))\n"
+        "K = np.array([[800.0, 0, 320], [0, 800, 240], [0, 0, 1]])\n"
+        "camcal.project_camera_points(pts[:2], K, jacobian=True)\n"
+        "used = int(next(l for l in open('/proc/self/status') if l.startswith('VmSize')).split()[1]) * 1024\n"
+        "resource.setrlimit(resource.RLIMIT_AS, (used + 1_500_000_000, resource.RLIM_INFINITY))\n"
+        "try:\n"
+        "    camcal.project_camera_points(pts, K, jacobian=True)\n"
+        "except MemoryError as e:\n"
+        "    print('MemoryError:', e)\n"
+    )
+    p = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert "MemoryError: not enough memory for the parameter Jacobians (3.0 GB)" in p.stdout

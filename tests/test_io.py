@@ -624,7 +624,9 @@ def _set(key, value):
     (_set("views", "x"), "views"),
     (lambda doc: doc["std"].update(fx=-1.0), "negative standard deviation of fx"),
     (_set("K", [[1e308, 0, 640], [0, 1e308, 480], [0, 0, 1]]), "beyond any camera's"),
-    (_set("rms", -1.0), "RMS -1.0 is negative"),
+    (_set("rms", -1.0), "RMS -1.0 is not a reprojection error"),
+    (_set("rms", 1e400), "RMS inf is not a reprojection error"),
+    (_set("free_parameters", ["fx", "zz"]), "free parameter 'zz' is not one of model brown5's"),
     (_set("pattern", [0, 6]), r"pattern \[0, 6\] is not two inner-corner counts"),
     (_set("covariance", [[1, 2], [3, 4]]), r"covariance of shape \(2, 2\) for \d+ free parameters"),
     (_set("unit", "furlong"), "unit 'furlong' is not one of mm, cm, m, in"),
@@ -933,3 +935,15 @@ def test_ros_1_echo_zero_rectification_and_an_empty_model_field(tmp_path):
     cv.write_text(cv.read_text().replace('distortion_model: ""', "fisheye_model: 0"))
     with pytest.raises(io.FormatError, match="the file says its model is brown5, not fisheye4"):
         io.load(cv, model="fisheye4")                              # fisheye_model 0 says pinhole
+
+
+def test_yaml_aliases_and_deep_nesting_are_refused_at_once(tmp_path):
+    # Nine anchors, each nine times the one before: 9**9 numbers if expanded.
+    text = "%YAML:1.0\n---\na: &a [1,1,1,1,1,1,1,1,1]\n"
+    text += "".join(f"{chr(98 + i)}: &{chr(98 + i)} [{','.join([f'*{chr(97 + i)}'] * 9)}]\n" for i in range(8))
+    (tmp_path / "bomb.yaml").write_text(text + "image_width: 640\nimage_height: 480\ncamera_matrix: *i\n")
+    with pytest.raises(io.FormatError, match=r"bomb.yaml: line 4: a YAML alias \(\*a\)"):
+        io.load(tmp_path / "bomb.yaml")
+    (tmp_path / "deep.json").write_text("[" * 100_000 + "]" * 100_000)
+    with pytest.raises(io.FormatError, match="deep.json: nested too deeply to be a calibration file"):
+        io.load(tmp_path / "deep.json")

@@ -358,5 +358,15 @@ def test_a_jpeg_header_claiming_a_huge_image_is_refused_before_allocating(tmp_pa
     path = tmp_path / "huge.jpg"
     path.write_bytes(bytes(data))
     for read in (camcal.read_image, camcal.read_image_native):
-        with pytest.raises(ImageError, match="huge.jpg"):
+        with pytest.raises(ImageError, match="huge.jpg: cannot decode it: its header claims more pixels than camcal "
+                                             "decodes"):
+            read(path)
+
+
+def test_a_float_tiff_is_named_as_what_camcal_does_not_read(tmp_path):
+    path = tmp_path / "depth.tif"
+    assert cv2.imwrite(str(path), np.linspace(0, 1, 48 * 64, dtype=np.float32).reshape(48, 64))
+    for read in (camcal.read_image, camcal.read_image_native):
+        with pytest.raises(ImageError, match="depth.tif: cannot decode it: .*; camcal reads 8- and 16-bit gray or "
+                                             r"colour .* \(convert it"):
             read(path)

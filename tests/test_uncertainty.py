@@ -195,3 +195,12 @@ def test_monte_carlo_tied_and_held_parameters(cal, kw):
     std = U.projection_uncertainty(c, pts, distance=0.6)
     ratio = U.worst_direction(_empirical(U.monte_carlo_projection(c, pts, distance=0.6, trials=150, seed=8))) / std
     assert 0.8 < ratio.min() and ratio.max() < 1.2
+
+
+def test_many_pixels_are_evaluated_in_pieces_with_the_same_result(cal, monkeypatch):
+    pts = np.random.default_rng(0).uniform([0, 0], SIZE, (2500, 2))
+    whole_std, whole_cov = camcal.projection_uncertainty(cal, pts, distance=0.6, full=True)
+    monkeypatch.setattr(U, "CHUNK", 700)  # four pieces, the last a short one
+    std, cov = camcal.projection_uncertainty(cal, pts, distance=0.6, full=True)
+    np.testing.assert_array_equal(std, whole_std)
+    np.testing.assert_array_equal(cov, whole_cov)

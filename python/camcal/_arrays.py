@@ -35,7 +35,7 @@ def as_points(a, width: int, name: str) -> np.ndarray:
     ``(n, width)``."""
     try:
         arr = _float64(a)
-    except (TypeError, ValueError) as e:
+    except (TypeError, ValueError, OverflowError) as e:
         raise InvalidInputError(f"{name} must be a numeric array of shape (n, {width}): {e}") from None
     if arr.ndim == 1 and arr.shape[0] == width:
         arr = arr.reshape(1, width)
@@ -51,7 +51,7 @@ def as_batch(a, shape: tuple[int, ...], name: str) -> tuple[np.ndarray, bool]:
     NaN or inf entries are refused (a rotation of them is no rotation)."""
     try:
         arr = _float64(a)
-    except (TypeError, ValueError) as e:
+    except (TypeError, ValueError, OverflowError) as e:
         raise InvalidInputError(f"{name} must be numeric: {e}") from None
     single = arr.shape == shape
     if single:
@@ -68,7 +68,7 @@ def as_vector(a, length: int | None, name: str) -> np.ndarray:
     """``a`` as a float64 vector (of ``length`` entries if given)."""
     try:
         arr = _float64(a).reshape(-1)
-    except (TypeError, ValueError) as e:
+    except (TypeError, ValueError, OverflowError) as e:
         raise InvalidInputError(f"{name} must be a numeric vector: {e}") from None
     if length is not None and arr.shape[0] != length:
         shape = np.shape(a)
@@ -85,7 +85,7 @@ def as_matrix3(a, name: str) -> np.ndarray:
         raise InvalidInputError(f"{name} must be a 3 x 3 matrix, got None")
     try:
         arr = _float64(a)
-    except (TypeError, ValueError) as e:
+    except (TypeError, ValueError, OverflowError) as e:
         raise InvalidInputError(f"{name} must be a numeric 3 x 3 matrix: {e}") from None
     if arr.shape != (3, 3):
         raise InvalidInputError(f"{name} must be a 3 x 3 matrix, got shape {arr.shape}")
@@ -113,18 +113,28 @@ def as_number(value, name: str, what: str = "a number") -> float:
     refused = isinstance(value, (str, bytes, bool, np.bool_)) or np.iscomplexobj(value) or (
         isinstance(value, np.ndarray) and (value.ndim > 0 or value.dtype == bool))
     if refused:
-        raise InvalidInputError(f"{name} must be {what}, got {value!r}")
+        raise InvalidInputError(f"{name} must be {what}, got {value!r:.60}")
     try:
         return float(value)
-    except (TypeError, ValueError):
-        raise InvalidInputError(f"{name} must be {what}, got {value!r}") from None
+    except (TypeError, ValueError, OverflowError):
+        raise InvalidInputError(f"{name} must be {what}, got {value!r:.60}") from None
+
+
+def as_flag(value, name: str) -> bool:
+    """``value`` as a bool: True or False (Python's or numpy's), or the
+    integers 1 and 0; a string is refused (``"no"`` would be true)."""
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)) and value in (0, 1):
+        return bool(value)
+    raise InvalidInputError(f"{name} must be True or False, got {value!r}")
 
 
 def as_positive(value, name: str) -> float:
     """``value`` as a finite float greater than zero (:func:`as_number`)."""
     v = as_number(value, name, "a positive number")
     if not (math.isfinite(v) and v > 0):
-        raise InvalidInputError(f"{name} must be a positive number, got {value!r}")
+        raise InvalidInputError(f"{name} must be a positive number, got {value!r:.60}")
     return v
 
 
@@ -132,7 +142,7 @@ def as_pair(value, name: str, *, positive: bool = False) -> tuple[float, float]:
     """``value`` as two finite floats (each greater than zero if ``positive``)."""
     try:
         a, b = (float(v) for v in value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise InvalidInputError(f"{name} must be a pair of numbers, got {value!r}") from None
     if not (math.isfinite(a) and math.isfinite(b)) or (positive and not (a > 0 and b > 0)):
         raise InvalidInputError(f"{name} must be {'positive' if positive else 'finite'} numbers, got {value!r}")
@@ -143,7 +153,7 @@ def as_size(image_size, name: str = "image_size") -> tuple[int, int]:
     """``(width, height)`` as two positive ints."""
     try:
         w, h = image_size
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise InvalidInputError(f"{name} must be (width, height) in pixels, got {image_size!r}") from None
     w, h = _whole(w, name), _whole(h, name)
     if w <= 0 or h <= 0:
@@ -162,7 +172,7 @@ def _whole(value, name: str) -> int:
         pass
     try:
         f = float(value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise InvalidInputError(f"{name} must be an integer, got {value!r}") from None
     if not (math.isfinite(f) and f == int(f)):
         raise InvalidInputError(f"{name} must be a whole number, got {value!r}")

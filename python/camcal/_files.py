@@ -15,9 +15,12 @@ FORMATS = ("camcal", "opencv", "ros")
 
 
 try:  # camcal's exception hierarchy, when the package provides it
-    from .errors import CamcalError as _CamcalError
+    from .errors import CamcalError as _CamcalError, InvalidInputError as _InvalidInputError
 except ImportError:  # pragma: no cover - source tree without camcal.errors
     class _CamcalError(Exception):
+        pass
+
+    class _InvalidInputError(_CamcalError, ValueError):
         pass
 
 
@@ -31,6 +34,8 @@ def as_path(value, name: str = "path") -> Path:
     if isinstance(value, (bytes, bytearray)) or not isinstance(value, (str, os.PathLike)):
         raise PathTypeError(f"{name} must be a file name (str or pathlib.Path), got {type(value).__name__} "
                             f"{value!r:.60}")
+    if not os.fspath(value):  # Path("") is the current folder
+        raise _InvalidInputError(f"{name} is an empty file name; give the file's name")
     return Path(value)
 
 
@@ -87,6 +92,8 @@ def check_writable(path, *, force: bool = False, probe: bool = False) -> None:
     ``probe``, also :class:`OutputNotWritableError` unless a file can be
     created in that directory (:func:`check_directory`)."""
     path = Path(path)
+    if not (isinstance(force, bool) or type(force).__name__ == "bool_" or (type(force) is int and force in (0, 1))):
+        raise _InvalidInputError(f"force must be True or False, got {force!r}")  # "no" would overwrite
     if path.is_dir():
         raise OutputNotWritableError(f"cannot write {path}: it is a folder; give a file name (in it, or "
                                      "another)")

@@ -41,6 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from ._files import atomic_write
+from .errors import InvalidInputError
 
 __all__ = [
     "PAGES",
@@ -79,7 +80,7 @@ def _parse_pattern(pattern) -> tuple[int, int]:
     if isinstance(pattern, str):
         m = re.fullmatch(r"\s*(\d+)\s*[xX*]\s*(\d+)\s*", pattern)
         if not m:
-            raise ValueError(
+            raise InvalidInputError(
                 f"pattern={pattern!r} is not of the form 'COLSxROWS' "
                 "(inner corners), e.g. '9x6'"
             )
@@ -91,17 +92,17 @@ def _parse_pattern(pattern) -> tuple[int, int]:
                 raise TypeError
             cols, rows = operator.index(cols), operator.index(rows)
         except (TypeError, ValueError):
-            raise ValueError(
+            raise InvalidInputError(
                 f"pattern={pattern!r} must be (cols, rows) of inner corners "
                 "as two integers, or a string like '9x6'"
             ) from None
     if cols < 2 or rows < 2:
-        raise ValueError(
+        raise InvalidInputError(
             f"pattern={pattern!r}: a board needs at least 2 inner corners "
             f"per side, got {cols}x{rows}"
         )
     if cols > 1000 or rows > 1000:
-        raise ValueError(f"pattern={pattern!r}: at most 1000 inner corners per side")
+        raise InvalidInputError(f"pattern={pattern!r}: at most 1000 inner corners per side")
     return cols, rows
 
 
@@ -112,16 +113,16 @@ def _parse_square(square_mm) -> float:
         m = re.fullmatch(r"\s*([0-9]*\.?[0-9]+(?:[eE][-+]?\d+)?)\s*([a-zA-Z]*)\s*", square_mm)
         unit = m.group(2).lower() if m else None
         if not m or (unit and unit not in _UNITS_MM):
-            raise ValueError(
+            raise InvalidInputError(
                 f"square_mm={square_mm!r} is not a length; give a number of "
                 "millimetres or a string like '25mm', '2.5cm', '1in'"
             )
         value = float(m.group(1)) * _UNITS_MM[unit or "mm"]
     elif isinstance(square_mm, bool) or not isinstance(square_mm, numbers.Real):
-        raise ValueError(f"square_mm={square_mm!r} must be a number of millimetres")
+        raise InvalidInputError(f"square_mm={square_mm!r} must be a number of millimetres")
     value = float(value)
     if not math.isfinite(value) or value <= 0:
-        raise ValueError(f"square_mm={square_mm!r} must be a finite length > 0 mm")
+        raise InvalidInputError(f"square_mm={square_mm!r} must be a finite length > 0 mm")
     return value
 
 
@@ -131,19 +132,19 @@ def _parse_page(page) -> tuple[str, float, float]:
         for name, (w, h) in PAGES.items():
             if name.lower() == page.strip().lower():
                 return name, w, h
-        raise ValueError(
+        raise InvalidInputError(
             f"page={page!r} is unknown; use one of {', '.join(PAGES)} "
             "or a (width_mm, height_mm) pair"
         )
     try:
         w, h = (float(x) for x in page)
     except (TypeError, ValueError):
-        raise ValueError(
+        raise InvalidInputError(
             f"page={page!r} must be one of {', '.join(PAGES)} or a "
             "(width_mm, height_mm) pair"
         ) from None
     if not (math.isfinite(w) and math.isfinite(h) and w > 0 and h > 0):
-        raise ValueError(f"page={page!r}: width and height must be finite and > 0 mm")
+        raise InvalidInputError(f"page={page!r}: width and height must be finite and > 0 mm")
     return f"{_fmt(w)}x{_fmt(h)} mm", min(w, h), max(w, h)
 
 
@@ -296,7 +297,7 @@ def board_layout(pattern, square_mm, page="A4") -> BoardLayout:
 
     Raises
     ------
-    ValueError
+    InvalidInputError
         For a malformed argument, or when the board does not fit the page
         (the message gives the largest square that fits).
 
@@ -322,7 +323,7 @@ def board_layout(pattern, square_mm, page="A4") -> BoardLayout:
             if best > 0
             else "no square size fits"
         )
-        raise ValueError(
+        raise InvalidInputError(
             f"square_mm={_fmt(sq)}: a {cols}x{rows} board ({cols + 1}x{rows + 1} "
             f"squares) is {_fmt(bw)} x {_fmt(bh)} mm and does not fit on {name} "
             f"({_fmt(pw)} x {_fmt(ph)} mm, either orientation, turned or not) with {MARGIN_MM:g} mm side "
@@ -551,13 +552,13 @@ def board_png(pattern, square_mm, page="A4", dpi=300) -> np.ndarray:
     """
     lay = board_layout(pattern, square_mm, page)
     if isinstance(dpi, bool) or not isinstance(dpi, numbers.Real) or not math.isfinite(dpi) or not 0 < dpi <= 2400:
-        raise ValueError(f"dpi={dpi!r} must be a number in (0, 2400]")
+        raise InvalidInputError(f"dpi={dpi!r} must be a number in (0, 2400]")
     px = float(dpi) / 25.4
     w, h = round(lay.page_w_mm * px), round(lay.page_h_mm * px)
     if w < 1 or h < 1:
-        raise ValueError(f"dpi={dpi!r} is too low: the page would be {w}x{h} pixels")
+        raise InvalidInputError(f"dpi={dpi!r} is too low: the page would be {w}x{h} pixels")
     if w * h > 400_000_000:
-        raise ValueError(
+        raise InvalidInputError(
             f"dpi={dpi!r} is too high: the page would be {w}x{h} pixels; "
             "use at most 1200 dpi, or PDF/SVG output for vector quality"
         )
@@ -583,7 +584,7 @@ def _png_bytes(array, dpi=None) -> bytes:
     if a.dtype == np.bool_:
         a = a.astype(np.uint8) * 255
     if a.dtype != np.uint8:
-        raise ValueError(f"array must be uint8 (or bool), got dtype {a.dtype}")
+        raise InvalidInputError(f"array must be uint8 (or bool), got dtype {a.dtype}")
     if a.ndim == 2:
         colour = 0
     elif a.ndim == 3 and a.shape[2] in (1, 3, 4):
@@ -591,10 +592,10 @@ def _png_bytes(array, dpi=None) -> bytes:
         if a.shape[2] == 1:
             a = a[:, :, 0]
     else:
-        raise ValueError(f"array must have shape (H, W), (H, W, 3) or (H, W, 4), got {a.shape}")
+        raise InvalidInputError(f"array must have shape (H, W), (H, W, 3) or (H, W, 4), got {a.shape}")
     h, w = a.shape[:2]
     if h < 1 or w < 1 or h >= 2**31 or w >= 2**31:
-        raise ValueError(f"array of shape {a.shape} cannot be a PNG image")
+        raise InvalidInputError(f"array of shape {a.shape} cannot be a PNG image")
     rows = np.ascontiguousarray(a).reshape(h, -1)
     raw = np.concatenate([np.zeros((h, 1), np.uint8), rows], axis=1).tobytes()  # filter 0
 
@@ -664,7 +665,7 @@ def write_board(path, pattern, square_mm, page="A4", dpi=300) -> Path:
 
     Raises
     ------
-    ValueError
+    InvalidInputError
         For an unknown suffix (the message names the path), a malformed
         argument, or a board that does not fit the page.
 
@@ -682,7 +683,7 @@ def write_board(path, pattern, square_mm, page="A4", dpi=300) -> Path:
     elif suffix == ".png":
         data = _png_bytes(board_png(pattern, square_mm, page, dpi), dpi)
     else:
-        raise ValueError(
+        raise InvalidInputError(
             f"cannot write a board to {str(path)!r}: unknown file type "
             f"{path.suffix or '(no suffix)'!r}; use a path ending in .pdf, .svg or .png"
         )

@@ -20,7 +20,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from . import _camcal
-from ._arrays import as_count, as_matrix3, as_points, as_positive
+from ._arrays import as_count, as_flag, as_matrix3, as_number, as_points, as_positive
 from ._names import pattern_too_large
 from .calibration import DIST_LENGTH, MODEL_PARAMETERS, PARAMETER_NAMES, Calibration
 from .errors import DegenerateError, InvalidInputError, NotConvergedError
@@ -177,6 +177,12 @@ def calibrate(
     Returns
     -------
     Calibration
+        Its standard deviations hold when the model fits the lens: they
+        cover the noise, not the bias of a model that is too simple, which
+        looks as sure of itself. ``calibrate`` does not judge the model;
+        :func:`camcal.crossval.residual_structure` and
+        :func:`camcal.cross_validate` do (``camcal calibrate`` runs the
+        first, and with ``--cross-validate`` the second).
 
     Examples
     --------
@@ -202,7 +208,7 @@ def calibrate(
         raise InvalidInputError(f"image_size must be (width, height) in whole pixels, got {image_size!r}")
     _check_views(img, w, h)
     _check_scale(obj)
-    if model not in DIST_LENGTH:
+    if not isinstance(model, str) or model not in DIST_LENGTH:
         raise InvalidInputError(f"unknown model {model!r}; use one of {', '.join(DIST_LENGTH)}")
     fixed = []
     if fix is not None:
@@ -232,21 +238,22 @@ def calibrate(
         if fix_aspect_ratio:
             ratio = 1.0 if guess_k is None else guess_k[0, 0] / guess_k[1, 1]
     elif fix_aspect_ratio is not None:
-        try:
-            ratio = float(fix_aspect_ratio)
-        except (TypeError, ValueError):
-            raise InvalidInputError(f"fix_aspect_ratio must be True, False or a ratio fx/fy, "
-                                    f"got {fix_aspect_ratio!r}") from None
+        ratio = as_number(fix_aspect_ratio, "fix_aspect_ratio", "True, False or a ratio fx/fy")
+    skew = as_flag(estimate_skew, "estimate_skew")
     iterations = as_count(max_iterations, "max_iterations", minimum=1, maximum=1_000_000)
     _check_points_once(obj)  # after the options: a data problem, once the call is well-formed
     try:
-        r = _camcal.calibrate(obj, img, (w, h), model, fixed, bool(estimate_skew), ratio, guess_k, guess_d,
+        r = _camcal.calibrate(obj, img, (w, h), model, fixed, skew, ratio, guess_k, guess_d,
                               iterations)
     except (DegenerateError, NotConvergedError) as exc:
         odd = unfit_views(obj, img)
-        if not odd:
+        held = [f"{k} = {v:g}" for k, v in fixed if v != 0 and k not in ("fx", "fy", "cx", "cy")]
+        if not odd and not held:
             raise
-        raise type(exc)(f"{exc}; {_say_unfit(odd)}") from None
+        also = f"; {_say_unfit(odd)}" if odd else ""
+        if held:  # a lens term held far from the lens drags the fit anywhere
+            also += f"; or the values held ({', '.join(held)}) do not fit this lens: try without them"
+        raise type(exc)(f"{exc}{also}") from None
     cal = _to_calibration(r, model, (int(round(w)), int(round(h))), obj, img, dict(fixed), estimate_skew, ratio)
     if unit is not None:
         cal.meta["unit"] = unit

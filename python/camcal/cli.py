@@ -1290,6 +1290,12 @@ def cmd_undistort(args, out: Output) -> int:
                  f"it describes (fx {new_K[0, 0]:.1f} px against the calibration's {calib.K[0, 0]:.1f}); corners "
                  "that reach the image corners when calibrating"
                  + ("" if calib.model in FISHEYE_MODELS else ", or a fisheye model,") + " avoid this")
+    # The undistorted images' camera: a pinhole without distortion (checked
+    # before any image is written, as save will check it).
+    pinhole = io._bare_calibration(args.calibration, model="none", image_size=tuple(calib.image_size),
+                                   K=np.asarray(new_K, dtype=float), dist=np.zeros(0))
+    pinhole.stop_reason = f"the camera of images undistorted from {Path(args.calibration).name} ({view})"
+    io._checked(pinhole, camera_file, writing=True)
     written, failed, turned = 0, 0, []
     orientation = getattr(api, "read_orientation", None)
     unreadable = tuple(e for e in (_exception(api, "ImageError"), OSError) if e is not None)
@@ -1313,6 +1319,9 @@ def cmd_undistort(args, out: Output) -> int:
             io.write_png(target, result, force=args.force)
             out.written.append(str(target))
             written += 1
+            if written == 1:  # the images' camera beside the first (an interrupted run leaves both)
+                io.save(pinhole, camera_file, force=True)  # absent, the same camera, or --force (checked above)
+                out.written.append(str(camera_file))
             if orientation is not None and orientation(str(f)) != 1:
                 turned.append(f.name)
             advance()
@@ -1323,11 +1332,6 @@ def cmd_undistort(args, out: Output) -> int:
                  "them unturned")
     if written == 0:
         raise CliError(f"none of the {len(files)} images could be undistorted (see the warnings above)", EXIT_INPUT)
-    # The undistorted images' camera: a pinhole without distortion.
-    pinhole = io._bare_calibration(args.calibration, model="none", image_size=tuple(calib.image_size),
-                                   K=np.asarray(new_K, dtype=float), dist=np.zeros(0))
-    pinhole.stop_reason = f"the camera of images undistorted from {Path(args.calibration).name} ({view})"
-    io.save(pinhole, camera_file, force=True)  # absent, the same camera, or --force (checked above)
     out.info(f"wrote {_count(written, 'undistorted image')} to {outdir}/ ({view})")
     if older:
         out.warn(f"{outdir}/ holds {_count(len(older), 'image')} undistorted before ({', '.join(older[:3])}"
@@ -1394,7 +1398,11 @@ def _undistorted_camera(api, calib, args):
     fov = getattr(args, "fov", None)
     if fov is not None:
         _need(api, "rectify_camera_matrix")
-        new_K = api.rectify_camera_matrix(calib.K, calib.dist, calib.image_size, fov, model=calib.model)
+        invalid = _exception(api, "InvalidInputError") or ()
+        try:
+            new_K = api.rectify_camera_matrix(calib.K, calib.dist, calib.image_size, fov, model=calib.model)
+        except invalid as exc:
+            raise CliError(str(exc).replace('fov_deg', '--fov'), EXIT_USAGE) from None
         return np.asarray(new_K, dtype=float), f"pinhole view, {fov:g} degrees horizontal field of view"
     alpha = 0.0 if args.alpha is None else args.alpha
     degenerate = _exception(api, "DegenerateError")

@@ -402,7 +402,8 @@ def cross_validate(object_points, image_points, image_size, *, grid=(40, 30), **
                                   {\sqrt{\mathrm{tr}(\Sigma_a(p) + \Sigma_b(p))}}
 
     (the projection difference of the two halves over the difference their
-    uncertainties explain; about 1 when the model fits). Returns compare's
+    uncertainties explain; near or below 1 when the model fits, its median
+    over the image about 0.7; compare's threshold is 3). Returns compare's
     dict plus ``calibrations`` (the two halves) and ``halves`` (their view
     indices).
 

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _camcal
-from ._arrays import as_positive
+from ._arrays import as_flag, as_positive
 from ._files import as_path, printable_path, utf8_path
 from .calib import _pattern
 from .errors import ImageError, InvalidInputError
@@ -129,7 +129,7 @@ def detect_chessboard(image, pattern, *, allow_partial=False):
     """
     cols, rows = _pattern(pattern)
     a = _image(image)
-    return _detection(_camcal.detect_chessboard(a, (cols, rows), bool(allow_partial)), a)
+    return _detection(_camcal.detect_chessboard(a, (cols, rows), as_flag(allow_partial, "allow_partial")), a)
 
 
 def _images(images):
@@ -138,6 +138,9 @@ def _images(images):
         raise InvalidInputError(
             f"images is one image of shape {images.shape}; pass a list of images (or use detect_chessboard)"
         )
+    if images is None or isinstance(images, (str, bytes, os.PathLike)) or not hasattr(images, "__iter__"):
+        raise InvalidInputError(f"images must be a list of image arrays, got {type(images).__name__} "
+                                f"{images!r:.60}; for files use detect_chessboard_files(paths, pattern)")
     return [_image(im, f"images[{i}]") for i, im in enumerate(images)]
 
 
@@ -163,7 +166,7 @@ def detect_chessboards(images, pattern, *, allow_partial=False):
     """
     cols, rows = _pattern(pattern)
     arrays = _images(images)
-    found = _camcal.detect_chessboards(arrays, (cols, rows), bool(allow_partial))
+    found = _camcal.detect_chessboards(arrays, (cols, rows), as_flag(allow_partial, "allow_partial"))
     return [_detection(d, a) for d, a in zip(found, arrays)]
 
 
@@ -258,7 +261,8 @@ def detect_chessboard_files(paths, pattern, *, allow_partial=False):
         raise InvalidInputError(f"paths must be a list of file names, got {type(paths).__name__} {paths!r:.60}")
     names = [str(as_path(p, "each of paths")) for p in paths]
     ok = [n for n in names if utf8_path(n)]
-    found = iter(_file_results(_camcal.detect_chessboard_files(ok, (cols, rows), bool(allow_partial))))
+    partial = as_flag(allow_partial, "allow_partial")
+    found = iter(_file_results(_camcal.detect_chessboard_files(ok, (cols, rows), partial)))
     return [next(found) if utf8_path(n) else ImageError(_not_utf8(n)) for n in names]
 
 

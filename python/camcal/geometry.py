@@ -20,7 +20,8 @@ import math
 import numpy as np
 
 from . import _camcal
-from ._arrays import _float64, as_batch, as_camera_matrix, as_matrix3, as_pair, as_points, as_positive, as_vector
+from ._arrays import (_float64, as_batch, as_camera_matrix, as_flag, as_matrix3, as_pair, as_points, as_positive,
+                      as_vector)
 from .errors import InvalidInputError
 from .models import resolve
 
@@ -75,7 +76,7 @@ def rotation_2d(theta):
     """
     try:
         t = _float64(theta).reshape(np.shape(theta))  # a 0-d angle stays 0-d
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise InvalidInputError(f"theta must be an angle in radians or an array of them, got {theta!r}") from None
     if not np.isfinite(t).all():
         raise InvalidInputError(f"theta holds NaN or inf: {theta!r}")
@@ -112,7 +113,7 @@ def rodrigues(rvec, *, jacobian=False):
         rvec = np.reshape(rvec, 3)
     r, single = as_batch(rvec, (3,), "rvec")
     R, J = _camcal.rodrigues(r)
-    if jacobian:
+    if as_flag(jacobian, "jacobian"):
         return _unbatch(R, single), _unbatch(J, single)
     return _unbatch(R, single)
 
@@ -159,7 +160,7 @@ def rotation_to_rodrigues(R, *, jacobian=False):
     """
     m, single = _rotations(R)
     r, J = _camcal.rotation_to_rodrigues(m)
-    if jacobian:
+    if as_flag(jacobian, "jacobian"):
         return _unbatch(r, single), _unbatch(J, single)
     return _unbatch(r, single)
 
@@ -199,7 +200,8 @@ def euler_to_matrix(angles, order="xyz", *, intrinsic=True, active=False):
            [ 0.   ,  0.   ,  1.   ]])
     """
     a, single = as_batch(angles, (3,), "angles")
-    return _unbatch(_camcal.euler_to_matrix(a, _order(order), bool(intrinsic), bool(active)), single)
+    flags = as_flag(intrinsic, "intrinsic"), as_flag(active, "active")
+    return _unbatch(_camcal.euler_to_matrix(a, _order(order), *flags), single)
 
 
 def matrix_to_euler(R, order="xyz", *, intrinsic=True, active=False):
@@ -222,7 +224,8 @@ def matrix_to_euler(R, order="xyz", *, intrinsic=True, active=False):
     array([0.1, 0.2, 0.3])
     """
     m, single = _rotations(R)
-    return _unbatch(_camcal.matrix_to_euler(m, _order(order), bool(intrinsic), bool(active)), single)
+    flags = as_flag(intrinsic, "intrinsic"), as_flag(active, "active")
+    return _unbatch(_camcal.matrix_to_euler(m, _order(order), *flags), single)
 
 
 def nearest_rotation(M):
@@ -344,7 +347,7 @@ def convert_pixel_convention(points, source="opencv", target="corner"):
     """
     offsets = {"opencv": 0.0, "corner": 0.5, "matlab": 1.0}
     for name in (source, target):
-        if name not in offsets:
+        if not isinstance(name, str) or name not in offsets:
             raise InvalidInputError(f"unknown pixel convention {name!r}; use one of {', '.join(offsets)}")
     try:
         p = _float64(points)
@@ -455,7 +458,8 @@ def project_points(object_points, rvec, tvec, K, dist=None, *, model=None, jacob
     d, model = resolve(dist, model)
     pts = as_points(object_points, 3, "object_points")
     uv, jac = _camcal.project_points(
-        pts, as_vector(rvec, 3, "rvec"), as_vector(tvec, 3, "tvec"), as_matrix3(K, "K"), d, model, bool(jacobian)
+        pts, as_vector(rvec, 3, "rvec"), as_vector(tvec, 3, "tvec"), as_matrix3(K, "K"), d, model,
+        as_flag(jacobian, "jacobian")
     )
     out = (uv, *jac) if jacobian else (uv,)
     out = _single(out, object_points)
@@ -479,8 +483,9 @@ def project_camera_points(points, K, dist=None, *, model=None, jacobian=False):
     """
     K, dist, model = _camera(K, dist, model)
     d, model = resolve(dist, model)
-    out = _single(_camcal.project_camera_points(as_points(points, 3, "points"), as_matrix3(K, "K"), d, model), points)
-    return out if jacobian else out[0]
+    uv, jac = _camcal.project_camera_points(as_points(points, 3, "points"), as_matrix3(K, "K"), d, model,
+                                            as_flag(jacobian, "jacobian"))
+    return _single((uv, *jac), points) if jacobian else _single((uv,), points)[0]
 
 
 def unproject_points(image_points, K, dist=None, *, model=None, unit=False):
@@ -507,7 +512,8 @@ def unproject_points(image_points, K, dist=None, *, model=None, unit=False):
     """
     K, dist, model = _camera(K, dist, model)
     d, model = resolve(dist, model)
-    rays = _camcal.unproject_points(as_points(image_points, 2, "image_points"), as_matrix3(K, "K"), d, model, bool(unit))
+    rays = _camcal.unproject_points(as_points(image_points, 2, "image_points"), as_matrix3(K, "K"), d, model,
+                                    as_flag(unit, "unit"))
     return _single((rays,), image_points)[0]
 
 

@@ -62,6 +62,7 @@ from pathlib import PurePath
 
 import numpy as np
 
+from ._arrays import as_flag
 from .calibration import FISHEYE_MODELS, MODEL_PARAMETERS, Calibration, require_calibration
 from .errors import InvalidInputError
 from .geometry import rodrigues, unproject_points
@@ -324,6 +325,7 @@ def capture_guidance(calibration: Calibration, *, store: bool = True) -> list[Gu
     next_views next views: put the board in the bottom-right of the image
     """
     c = require_calibration(calibration)
+    store = as_flag(store, "store")
     if len(np.asarray(c.rvecs).reshape(-1, 3)) == 0 or not c.image_points:
         raise InvalidInputError("this calibration holds no views (board poses and corners), so there is nothing to "
                                 "judge the capture by (it was loaded from a format that stores only the camera "

@@ -73,7 +73,7 @@ from .calibration import (DIST_LENGTH, DIST_NAMES, DIST_ORDER, FISHEYE_MODELS, M
                           Calibration)
 from ._arrays import as_camera_matrix
 from .errors import InvalidInputError
-from .models import resolve
+from .models import MAX_FOCAL_PX, resolve  # noqa: F401  (MAX_FOCAL_PX: also camcal.io.MAX_FOCAL_PX)
 
 __all__ = ["save", "load", "convert", "detect_format", "not_kept", "write_png", "FormatError", "FormatWarning",
            "OutputExistsError", "OutputNotWritableError", "FORMATS"]
@@ -300,7 +300,7 @@ def load(path, *, model: str | None = None) -> Calibration:
     True
     """
     path = as_path(path)
-    if model is not None and model not in MODEL_PARAMETERS:
+    if model is not None and (not isinstance(model, str) or model not in MODEL_PARAMETERS):
         raise InvalidInputError(f"model {model!r} is not a camcal model ({', '.join(MODEL_PARAMETERS)})")
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such file")
@@ -335,13 +335,13 @@ def load(path, *, model: str | None = None) -> Calibration:
         return calib
     except FormatError:
         raise
-    except (KeyError, TypeError, ValueError, IndexError, AttributeError, RecursionError) as exc:
+    except RecursionError:
+        raise FormatError(f"{path}: nested too deeply to be a calibration file (camcal JSON, OpenCV or ROS "
+                          "YAML)") from None
+    except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
         raise FormatError(f"{path}: not a valid {fmt} calibration file ({_describe(exc)})") from exc
 
 
-#: The largest focal length a file may hold (px): calibrate's own limit
-#: for a held one (``camcal_calib::MAX_FOCAL``).
-MAX_FOCAL_PX = 1e9
 
 
 def _checked(c: Calibration, path, *, writing: bool = False) -> Calibration:
@@ -374,12 +374,16 @@ def _checked(c: Calibration, path, *, writing: bool = False) -> Calibration:
     negative = [k for k, v in c.std.items() if v < 0]
     if negative:
         raise bad(f"negative standard deviation of {negative[0]}")
+    own = ("fx", "fy", "cx", "cy", "skew") + tuple(MODEL_PARAMETERS[c.model])
+    strange = [p for p in (c.free_parameters or []) if p not in own]
+    if strange:
+        raise bad(f"free parameter {strange[0]!r} is not one of model {c.model}'s ({', '.join(own)})")
+    if not (math.isnan(c.rms) or 0 <= c.rms < math.inf):
+        raise bad(f"RMS {c.rms!r} is not a reprojection error (a finite number of pixels, 0 or more)")
     n = len(c.free_parameters)
     if np.size(c.covariance) and np.shape(c.covariance) != (n, n):
         raise bad(f"a covariance of shape {np.shape(c.covariance)} for {n} free parameters")
     unit, square = c.meta.get("unit"), c.meta.get("square")
-    if not (math.isnan(c.rms) or c.rms >= 0):
-        raise bad(f"RMS {c.rms!r} is negative")
     pattern = c.meta.get("pattern")
     if pattern is not None and not (isinstance(pattern, (list, tuple)) and len(pattern) == 2
                                     and all(_whole_number(v) and v >= 2 for v in pattern)):
@@ -1016,7 +1020,14 @@ def _parse_yaml(text: str, path):
     yaml = _yaml_module()
 
     class Loader(yaml.SafeLoader):
-        pass
+        def compose_node(self, parent, index):
+            # No calibration file has aliases (OpenCV and ROS never write
+            # them), and a few nested ones expand to gigabytes.
+            if self.check_event(yaml.AliasEvent):
+                event = self.peek_event()
+                raise FormatError(f"{path}: line {event.start_mark.line + 1}: a YAML alias (*{event.anchor}); "
+                                  "a calibration file has none: write the values out")
+            return super().compose_node(parent, index)
 
     def matrix(loader, node):
         m = loader.construct_mapping(node, deep=True)

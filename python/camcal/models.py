@@ -28,6 +28,10 @@ from .calibration import DIST_LENGTH, MODEL_PARAMETERS
 from .errors import InvalidInputError
 
 #: The model that ``dist`` arrays of each OpenCV length mean.
+#: The largest focal length a camera may have (px): calibrate's own limit
+#: for a held one (``camcal_calib::MAX_FOCAL``), and a file's.
+MAX_FOCAL_PX = 1e9
+
 _MODEL_OF_LENGTH = {0: "none", 4: "brown5", 5: "brown5", 8: "rational8", 12: "thin_prism12", 14: "thin_prism12"}
 
 
@@ -51,7 +55,7 @@ def resolve(dist, model: str | None, name: str = "dist") -> tuple[np.ndarray, st
                 "(or pass model= explicitly)"
             )
         model = _MODEL_OF_LENGTH[d.shape[0]]
-    if model not in DIST_LENGTH:
+    if not isinstance(model, str) or model not in DIST_LENGTH:
         raise InvalidInputError(f"unknown model {model!r}; use one of {', '.join(DIST_LENGTH)}")
     n = DIST_LENGTH[model]
     if model in _PINHOLE and d.shape[0] not in _MODEL_OF_LENGTH:

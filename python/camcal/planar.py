@@ -33,7 +33,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import _camcal
-from ._arrays import as_camera_matrix, as_count, as_points, as_size
+from ._arrays import _float64, as_camera_matrix, as_count, as_flag, as_points, as_size
 from .errors import InvalidInputError, NotConvergedError
 
 __all__ = ["find_homography", "homography_rms", "closed_form_intrinsics", "extrinsics_from_homography", "solve_pnp"]
@@ -161,7 +161,7 @@ def closed_form_intrinsics(homographies, image_size, *, estimate_skew: bool = Fa
         if h.shape != (3, 3) or not np.isfinite(h).all():
             raise InvalidInputError(f"homographies[{i}] must be a finite 3 x 3 array, got shape {h.shape}")
     w, h = as_size(image_size, "image_size")
-    return _camcal.closed_form_intrinsics(hs, (float(w), float(h)), bool(estimate_skew))
+    return _camcal.closed_form_intrinsics(hs, (float(w), float(h)), as_flag(estimate_skew, "estimate_skew"))
 
 
 def extrinsics_from_homography(homography, K) -> tuple[np.ndarray, np.ndarray]:
@@ -182,7 +182,10 @@ def extrinsics_from_homography(homography, K) -> tuple[np.ndarray, np.ndarray]:
     from .geometry import _camera
 
     K, _, _ = _camera(K, None, None)   # a Calibration stands for its K
-    H = np.asarray(homography, dtype=float)
+    try:
+        H = _float64(homography)
+    except (TypeError, ValueError, OverflowError) as e:
+        raise InvalidInputError(f"homography must be a finite 3 x 3 array: {e}") from None
     if H.shape != (3, 3) or not np.isfinite(H).all():
         raise InvalidInputError(f"homography must be a finite 3 x 3 array, got shape {H.shape}")
     return _camcal.extrinsics_from_homography(np.ascontiguousarray(H), as_camera_matrix(K))

@@ -46,6 +46,7 @@ import math
 import re
 from collections.abc import Mapping
 
+from ._arrays import as_flag
 from .calibration import MODEL_PARAMETERS
 from .errors import DegenerateError, InvalidInputError
 from .crossval import CONSISTENT_RATIO, cross_validate, residual_structure
@@ -170,7 +171,7 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
     for model in candidates:  # a loop over models
         table.append(judge(model))
     # a fit of one argument (a model) cannot hold a term: the held row needs fit(model, hold)
-    hold_weak_terms = hold_weak_terms and (fit is None or _takes_hold(fit))
+    hold_weak_terms = as_flag(hold_weak_terms, "hold_weak_terms") and (fit is None or _takes_hold(fit))
     passing = sorted((r for r in table if r["passes"] and r["model"] in allowed),
                      key=lambda r: (r["parameters"], r["rms"]))
     whole = [r for r in passing if not r["folds"]]  # a model valid over the whole image first

@@ -17,7 +17,7 @@ import re
 import numpy as np
 
 from . import _camcal
-from ._arrays import as_count, as_matrix3, as_size, as_vector
+from ._arrays import as_count, as_matrix3, as_positive, as_size, as_vector
 from .calib import _pattern, board_points
 from .geometry import project_points
 from .errors import CamcalError, InvalidInputError
@@ -36,6 +36,9 @@ DEMO_CAMERA = {
 
 #: The most poses :func:`random_poses` draws in one call.
 MAX_POSES = 1_000_000
+
+#: The most image bytes :func:`render_dataset` renders in one call (4 GB).
+MAX_DATASET_BYTES = 4_000_000_000
 
 
 def render_chessboard(
@@ -81,8 +84,7 @@ def render_chessboard(
     """
     cols, rows = _pattern(pattern)
     d, model = resolve(dist, model)
-    if not (np.isfinite(square) and square > 0):
-        raise InvalidInputError(f"square must be a positive size, got {square}")
+    square = as_positive(square, "square")
     for name, level in (("black", black), ("white", white)):
         as_count(level, name, 0, 255)
     if not isinstance(background, str):
@@ -128,8 +130,7 @@ def random_poses(pattern, square, image_size, K, dist, count, *, model=None, max
     image_size = as_size(image_size)
     count = as_count(count, "count", 0, MAX_POSES)
     seed = as_count(seed, "seed", 0)
-    if not (np.isfinite(square) and square > 0):
-        raise InvalidInputError(f"square must be a positive size, got {square}")
+    square = as_positive(square, "square")
     if distance is None:
         fill = Km[0, 0] * (cols + 1) * square / image_size[0]
         distance = (1.2 * fill, 3.0 * fill)
@@ -207,6 +208,13 @@ def render_dataset(count=12, pattern=(9, 6), square=0.03, *, camera=None, max_ti
     to :data:`DEMO_CAMERA`.
     """
     cam = dict(DEMO_CAMERA if camera is None else camera)
+    w, h = as_size(cam["image_size"])
+    n = as_count(count, "count", 0, MAX_POSES)
+    if n * w * h > MAX_DATASET_BYTES:
+        raise InvalidInputError(f"count={n} images of {w}x{h} would take {n * w * h / 1e9:.1f} GB, more than "
+                                f"render_dataset renders at once ({MAX_DATASET_BYTES / 1e9:.0f} GB): render at most "
+                                f"{MAX_DATASET_BYTES // (w * h)} per call (vary seed), or one view at a time with "
+                                "render_chessboard")
     rvecs, tvecs = random_poses(pattern, square, cam["image_size"], cam["K"], cam["dist"], count,
                                 model=cam.get("model"), max_tilt=max_tilt, seed=seed)
     images, corners = [], []

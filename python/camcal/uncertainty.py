@@ -42,7 +42,7 @@ import math
 
 import numpy as np
 
-from ._arrays import as_count, median
+from ._arrays import as_count, as_flag, median
 from .calibration import MODEL_PARAMETERS, PARAMETER_NAMES, Calibration, require_calibration
 from .errors import InvalidInputError
 from .geometry import project_camera_points, project_points, rodrigues, unproject_points
@@ -366,7 +366,22 @@ def _pose_tensors(R, dR, tv, finite):
     return P
 
 
+#: Pixels evaluated at a time by :func:`_covariances` (its intermediate
+#: arrays take about 1.2 kB a pixel).
+CHUNK = 20_000
+
+
 def _covariances(cal: Calibration, pts, distance):
+    """The 2 x 2 projection covariances (n, 2, 2) of ``pts``, :data:`CHUNK`
+    pixels at a time (the output, 32 bytes a pixel, is all that grows with
+    their number)."""
+    if len(pts) <= CHUNK:
+        return _chunk_covariances(cal, pts, distance)
+    return np.concatenate([_chunk_covariances(cal, pts[i:i + CHUNK], distance)
+                           for i in range(0, len(pts), CHUNK)])
+
+
+def _chunk_covariances(cal: Calibration, pts, distance):
     """The 2 x 2 projection covariances (n, 2, 2) of ``pts``.
 
     ``G_j = Jp/V . D_j`` with ``D_j = P_j . p~`` affine in the homogeneous
@@ -467,8 +482,9 @@ def projection_uncertainty(calibration: Calibration, points=None, *, distance=No
         unit; ``None`` means infinity (direction only).
     grid : (columns, rows)
         Grid size for ``points=None`` (see :func:`grid_points`), 2 to
-        :data:`MAX_GRID` (1000) a side: the evaluation takes about 1 kB a
-        point; for a denser map pass ``points`` in pieces.
+        :data:`MAX_GRID` (1000) a side; for a denser map pass ``points``
+        (evaluated 20 000 at a time: memory beyond the output does not grow
+        with their number).
     full : bool
         Also return the 2 x 2 covariances.
 
@@ -489,6 +505,7 @@ def projection_uncertainty(calibration: Calibration, points=None, *, distance=No
     >>> camcal.projection_uncertainty(cal, [[640, 480]], distance=1.0).round(2)
     array([0.2])
     """
+    full = as_flag(full, "full")
     pts, shape = _pixels(calibration, points, grid)
     cov = _covariances(calibration, pts, distance)
     std = worst_direction(cov)

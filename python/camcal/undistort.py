@@ -26,7 +26,7 @@ from ._arrays import as_camera_matrix, as_matrix3, as_number, as_size
 from .calibration import FISHEYE_MODELS
 from .detect import path_text
 from .errors import DegenerateError, InvalidInputError
-from .models import resolve
+from .models import MAX_FOCAL_PX, resolve
 
 
 def _size(image_size):
@@ -142,6 +142,10 @@ def rectify_camera_matrix(K, dist=None, image_size=None, fov_deg=None, *, model=
     if not 0.0 < fov < 180.0:
         raise InvalidInputError(f"fov_deg must be between 0 and 180 degrees (exclusive) for a pinhole view, got {fov_deg}")
     f = (w / 2.0) / np.tan(np.radians(fov) / 2.0)
+    if not 1.0 <= f <= MAX_FOCAL_PX:  # a pinhole of under a pixel, or one no file holds
+        lo, hi = (np.degrees(2.0 * np.arctan(w / 2.0 / g)) for g in (MAX_FOCAL_PX, 1.0))
+        raise InvalidInputError(f"fov_deg {fov_deg} gives a focal length of {f:.3g} px; a pinhole view of an image "
+                                f"{w} px wide needs 1 to {MAX_FOCAL_PX:.0e} px: fov_deg from {lo:.2g} to {hi:.5g}")
     return np.array([[f, 0.0, (w - 1) / 2.0], [0.0, f, (h - 1) / 2.0], [0.0, 0.0, 1.0]])
 
 

@@ -388,8 +388,16 @@ pub fn calibrate(views: &[View], image_size: [f64; 2], options: &Options) -> Res
         None => {
             // As where the closed form fails: the fisheye models' fits can
             // tilt parallel boards apart (5 shifted copies of one photo:
-            // 1.7 degrees here, 6.7 as fitted by fisheye4).
+            // 1.7 degrees here, 6.7 as fitted by fisheye4), and fit a
+            // focal length to one view (the lens curve's shape alone).
             if views.iter().all(is_planar) {
+                require_views(views.len(), &closed_form_constraints(options, &par)).map_err(|e| {
+                    Error::degenerate(format!(
+                        "{} (each view of a plane fixes two intrinsics, for a fisheye model as for a \
+                         pinhole; beyond that, only the shape of the lens curve would)",
+                        e.message().replace(" of the closed form", "")
+                    ))
+                })?;
                 if let Ok(hs) = homographies(views) {
                     require_not_parallel(&nominal_normals(&hs, image_size), &par, "from the homographies")?;
                 }

@@ -6,6 +6,20 @@ use pyo3::prelude::*;
 
 use crate::errors::invalid;
 
+/// An empty vector with room for `len` floats, or a Python MemoryError
+/// naming `what` (an allocation the machine cannot make would abort the
+/// process).
+pub fn buffer(len: usize, what: &str) -> PyResult<Vec<f64>> {
+    let mut v = Vec::new();
+    v.try_reserve_exact(len).map_err(|_| {
+        let gb = len as f64 * 8.0 / 1e9;
+        pyo3::exceptions::PyMemoryError::new_err(format!(
+            "not enough memory for {what} ({gb:.1} GB); pass the points in smaller pieces"
+        ))
+    })?;
+    Ok(v)
+}
+
 /// Rows of an `(n, N)` float array.
 pub fn rows<const N: usize>(a: &PyReadonlyArray2<'_, f64>, name: &str) -> PyResult<Vec<[f64; N]>> {
     let v = a.as_array();

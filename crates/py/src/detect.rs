@@ -34,7 +34,7 @@ pub fn gray_from_array(a: &PyReadonlyArrayDyn<'_, u8>, name: &str) -> PyResult<G
     let (h, w) = match shape.as_slice() {
         [h, w] => (*h, *w),
         [h, w, 3] => (*h, *w),
-        [_, _, c] => {
+        [_, _, c] if *c <= 4 => {
             return Err(invalid(format!(
                 "{name} has {c} channels; pass a gray (H, W) or colour (H, W, 3) uint8 image (drop alpha first)"
             )))
@@ -220,7 +220,18 @@ fn decoder(path: &str, bytes: Vec<u8>) -> Result<image::ImageReader<std::io::Cur
 }
 
 fn undecodable(path: &str, e: image::ImageError) -> String {
-    format!("{path}: cannot decode it (corrupt or unsupported image; camcal reads JPEG, PNG, TIFF, BMP): {e}")
+    use image::error::UnsupportedErrorKind;
+    match e {
+        image::ImageError::Limits(_) => format!(
+            "{path}: cannot decode it: its header claims more pixels than camcal decodes (512 MB of samples; a \
+             corrupt header, or an image too large: scale it down)"
+        ),
+        image::ImageError::Unsupported(u) if !matches!(u.kind(), UnsupportedErrorKind::Format(_)) => format!(
+            "{path}: cannot decode it: {u}; camcal reads 8- and 16-bit gray or colour JPEG, PNG, TIFF and BMP \
+             (convert it, e.g. to a 16-bit PNG)"
+        ),
+        e => format!("{path}: cannot decode it (corrupt or unsupported image; camcal reads JPEG, PNG, TIFF, BMP): {e}"),
+    }
 }
 
 /// The bytes of an image file; an empty file is an error (no decoder

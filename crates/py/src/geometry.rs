@@ -6,7 +6,7 @@ use nalgebra::{Matrix3, Vector3};
 use numpy::{PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3};
 use pyo3::prelude::*;
 
-use crate::arrays::{fixed, from_blocks, from_matrices, from_rows, from_vec, matrix3, rows, vector};
+use crate::arrays::{buffer, fixed, from_blocks, from_matrices, from_rows, from_vec, matrix3, rows, vector};
 use crate::errors::{from_geom, invalid};
 
 fn matrices(a: &PyReadonlyArray3<'_, f64>, name: &str) -> PyResult<Vec<Matrix3<f64>>> {
@@ -211,7 +211,11 @@ fn project_points<'py>(
     let prepared = PreparedPose::new(&p);
     let n = pts.len();
     let mut out = Vec::with_capacity(n);
-    let (mut jp, mut jk) = (Vec::new(), Vec::new());
+    let (mut jp, mut jk) = if jacobian {
+        (buffer(n * 12, "the pose Jacobians")?, buffer(n * 2 * NUM_PARAMETERS, "the parameter Jacobians")?)
+    } else {
+        (Vec::new(), Vec::new())
+    };
     for x in &pts {
         let x = Vector3::from(*x);
         match cam.project_board_with_jacobian(&prepared, &x) {
@@ -235,10 +239,10 @@ fn project_points<'py>(
     Ok((from_rows(py, &out), jac))
 }
 
-type CameraProjection<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray3<f64>>, Bound<'py, PyArray3<f64>>);
+type CameraProjection<'py> = (Bound<'py, PyArray2<f64>>, Option<(Bound<'py, PyArray3<f64>>, Bound<'py, PyArray3<f64>>)>);
 
-/// Pixels of camera-frame points with `d(u,v)/d params` (n, 2, 19) and
-/// `d(u,v)/d X_cam` (n, 2, 3); NaN for points not in front.
+/// Pixels of camera-frame points, with `jacobian` also `d(u,v)/d params`
+/// (n, 2, 19) and `d(u,v)/d X_cam` (n, 2, 3); NaN for points not in front.
 #[pyfunction]
 fn project_camera_points<'py>(
     py: Python<'py>,
@@ -246,13 +250,24 @@ fn project_camera_points<'py>(
     k: PyReadonlyArray2<'py, f64>,
     dist: PyReadonlyArray1<'py, f64>,
     model: &str,
+    jacobian: bool,
 ) -> PyResult<CameraProjection<'py>> {
     let cam = camera(&k, &dist, model)?;
     let pts = rows::<3>(&points, "points")?;
     let n = pts.len();
-    let (mut uv, mut jk, mut jx) = (Vec::with_capacity(n), Vec::with_capacity(n * 34), Vec::with_capacity(n * 6));
+    let mut uv = Vec::with_capacity(n);
+    let (mut jk, mut jx) = if jacobian {
+        (buffer(n * 2 * NUM_PARAMETERS, "the parameter Jacobians")?, buffer(n * 6, "the point Jacobians")?)
+    } else {
+        (Vec::new(), Vec::new())
+    };
     for x in &pts {
-        match cam.project_with_jacobian(&Vector3::from(*x)) {
+        let x = Vector3::from(*x);
+        if !jacobian {
+            uv.push(cam.project(&x).unwrap_or([f64::NAN; 2]));
+            continue;
+        }
+        match cam.project_with_jacobian(&x) {
             Some(p) => {
                 uv.push(p.pixel);
                 jk.extend(p.d_params.iter().flatten());
@@ -265,7 +280,8 @@ fn project_camera_points<'py>(
             }
         }
     }
-    Ok((from_rows(py, &uv), from_blocks(py, jk, n, 2, NUM_PARAMETERS), from_blocks(py, jx, n, 2, 3)))
+    let jac = jacobian.then(|| (from_blocks(py, jk, n, 2, NUM_PARAMETERS), from_blocks(py, jx, n, 2, 3)));
+    Ok((from_rows(py, &uv), jac))
 }
 
 #[pyfunction]
