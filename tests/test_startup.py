@@ -104,6 +104,18 @@ def test_python_m_camcal_runs_and_importing_it_does_not(tmp_path):
     assert _run(code).strip() == "still here"
 
 
+def test_a_signal_during_the_executables_imports_ends_it_in_one_line():
+    # Before: Python's KeyboardInterrupt traceback, from inside an import.
+    code = ("import os, signal, time\nimport camcal._entry\nos.kill(os.getpid(), signal.SIGINT)\ntime.sleep(5)\n"
+            "print('not stopped')")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 130 and r.stdout == ""
+    assert r.stderr == "camcal: error: interrupted before the command started (nothing was written)\n"
+    ignored = ("import signal\nsignal.signal(signal.SIGINT, signal.SIG_IGN)\nimport camcal._entry\n"
+               "print(signal.getsignal(signal.SIGINT) is signal.SIG_IGN)")
+    assert _run(ignored).strip() == "True"  # nohup, `camcal ... &` in a script: stays ignored
+
+
 @pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full")
 def test_executable_fails_when_its_output_cannot_be_written(tmp_path):
     env = {k: v for k, v in __import__("os").environ.items() if k != "PYTHONUNBUFFERED"}
