@@ -569,10 +569,12 @@ def board_png(pattern, square_mm, page="A4", dpi=300) -> np.ndarray:
     # Column/row index of every pixel centre inside the board (-1 outside).
     col = np.searchsorted(xs, np.arange(w) + 0.5, side="right") - 1
     row = np.searchsorted(ys, np.arange(h) + 0.5, side="right") - 1
-    col_in = (col >= 0) & (col < lay.squares_across)
-    row_in = (row >= 0) & (row < lay.squares_down)
-    black = ((row[:, None] + col[None, :]) % 2 == 0) & row_in[:, None] & col_in[None, :]
-    img[black] = 0
+    # Black where row and column parities agree inside the board (outside:
+    # 2 for columns, 3 for rows, never equal); one byte a pixel for the
+    # mask (a 1200 dpi A4 page is 139 MP).
+    col_parity = np.where((col >= 0) & (col < lay.squares_across), col % 2, 2).astype(np.uint8)
+    row_parity = np.where((row >= 0) & (row < lay.squares_down), row % 2, 3).astype(np.uint8)
+    np.putmask(img, row_parity[:, None] == col_parity[None, :], 0)
     scale = max(1, round(FONT_PT / PT_PER_MM * 0.72 * px / 7))
     for i, line in enumerate(lay.label):
         _draw_text(img, line, round(lay.label_x_mm * px), round((lay.label_y_mm + 4.0 * i) * px), scale)
