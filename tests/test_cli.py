@@ -976,3 +976,10 @@ def test_a_board_cut_by_the_image_edge_is_a_partial_view_not_another_pattern(tmp
     captured = capsys.readouterr()
     assert "not used: partial board" in captured.out and "whole" not in captured.out
     assert "try --pattern" not in captured.err
+
+
+def test_a_file_name_with_a_newline_keeps_its_table_row_on_one_line(tmp_path, capsys, shared_data):
+    (tmp_path / "a\nb.jpg").write_bytes((shared_data / "boofcv_sony_chess" / "frame01.jpg").read_bytes())
+    assert main(["detect", str(tmp_path), "--pattern", "4x6"]) == 0
+    rows = [line for line in capsys.readouterr().out.splitlines() if "complete" in line]
+    assert len(rows) == 1 and rows[0].split()[:3] == ["a\\nb.jpg", "complete", "24"]

@@ -353,6 +353,13 @@ def _same_bytes(a: Path, b: Path, chunk: int = 1 << 20) -> bool:
 # output (rich when available, plain text otherwise)
 # --------------------------------------------------------------------------
 
+def _printable(text) -> str:
+    """``text`` with its control characters (a newline in a file name) as
+    escapes, so that a table row stays one line."""
+    text = str(text)
+    return text if text.isprintable() else "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
 class Output:
     """Messages to stdout, warnings and errors to stderr; rich tables and a
     progress bar when rich is installed and the stream is a terminal."""
@@ -400,18 +407,21 @@ class Output:
         print(f"camcal: error: {msg}", file=sys.stderr)
 
     def table(self, title: str, columns: list[str], rows: list[list[str]], align: str | None = None) -> None:
-        """``align``: one letter per column, l or r."""
+        """``align``: one letter per column, l or r. Cells print as text (a
+        file name's control characters escaped, no rich markup)."""
         if self.quiet:
             return
         align = align or "l" * len(columns)
+        rows = [[_printable(x) for x in r] for r in rows]
         if self.rich and sys.stdout.isatty():
             from rich.table import Table
+            from rich.text import Text
 
             t = Table(title=title, title_justify="left", box=None, header_style="bold")
             for c, a in zip(columns, align):
                 t.add_column(c, justify="right" if a == "r" else "left")
             for r in rows:
-                t.add_row(*r)
+                t.add_row(*(Text(x) for x in r))
             self._console().print(t)
             return
         widths = [max(len(str(x)) for x in [c] + [r[i] for r in rows]) for i, c in enumerate(columns)]
