@@ -357,6 +357,12 @@ def test_a_path_for_an_image_says_how_to_read_it(image):
     (lambda K, cal: camcal.project_points([[0, 0, 0.0]], [0, 0, 0], [0, 0, 1], K, jacobian="no"), "jacobian must be"),
     (lambda K, cal: camcal.projection_uncertainty(cal, full="no"), "full must be True or False"),
     (lambda K, cal: cal.save("never-written.json", force="no"), "force must be True or False"),
+    (lambda K, cal: camcal.calibrate(cal.object_points, cal.image_points, cal.image_size, fix={"fx": 10**400}),
+     "fix: fx = 1000.* is not a number"),
+    (lambda K, cal: camcal.projection_uncertainty(cal, distance=10**400), "distance must be a number"),
+    (lambda K, cal: camcal.rectify_camera_matrix(K, None, (640, 480), 10**400), "fov_deg must be a number"),
+    (lambda K, cal: camcal.board.board_layout((9, 6), 10**400), "square_mm=1000.* must be a finite length"),
+    (lambda K, cal: camcal.board.board_layout((9, 6), 25, (10**400, 297)), "page=.* must be one of"),
 ])
 def test_arguments_of_the_wrong_kind_are_named(call, match):
     # Found by a hostile-input review: numpy's or Python's own errors
@@ -435,20 +441,38 @@ def test_a_calibration_with_a_positional_number_says_to_use_keywords():
             call()
 
 
+def test_flags_take_numpy_bools_and_ints(views, tmp_path):
+    obj, img = views
+    cal = camcal.calibrate(obj, img, SIZE, estimate_skew=np.False_, fix_aspect_ratio=np.bool_(False))
+    for force in (np.True_, np.int64(1), 1, np.array(True)):
+        cal.save(tmp_path / "again.json", force=force)
+    with pytest.raises(camcal.InvalidInputError, match="force must be True or False, got None"):
+        cal.save(tmp_path / "again.json", force=None)
+    assert camcal.detect_chessboard(np.zeros((48, 64), np.uint8), (4, 3), allow_partial=np.int8(0)) is None
+
+
 def test_one_view_is_refused_for_every_model_with_four_intrinsics_free():
     # The fisheye models fitted a focal length to one view by the shape of
     # the lens curve alone (fisheye4: 1485 +- 226 for 1050 on a noisy one).
     d = camcal.synth.correspondences(3, seed=2)
     for model in ("brown5", "fisheye4", "double_sphere"):
-        with pytest.raises(camcal.DegenerateError, match="1 view.* cannot determine the 4 free intrinsic unknowns"):
+        with pytest.raises(camcal.DegenerateError, match=r"1 view\(s\) cannot determine the 4 free intrinsic"):
             camcal.calibrate(d["object_points"][:1], d["image_points"][:1], d["image_size"], model=model)
         camcal.calibrate(d["object_points"][:2], d["image_points"][:2], d["image_size"], model=model)
     held = camcal.calibrate(d["object_points"][:1], d["image_points"][:1], d["image_size"], model="fisheye4",
-                            fix={"cx": 643.2, "cy": 477.9}, fix_aspect_ratio=True)  # two unknowns: one view
+                            fix={"cx": 643.2, "cy": 477.9}, fix_aspect_ratio=True)  # one unknown: one view
     assert abs(held.K[0, 0] - 1050) < 30
+    focal = camcal.calibrate(d["object_points"][:1], d["image_points"][:1], d["image_size"], model="fisheye4",
+                             fix={"fx": 1050.0, "fy": 1047.5})  # cx, cy: two unknowns, one view
+    assert abs(focal.K[0, 2] - 643.2) < 30 and abs(focal.K[1, 2] - 477.9) < 30
+    with pytest.raises(camcal.DegenerateError, match=r"1 view\(s\) cannot determine the 3 free intrinsics"):
+        camcal.calibrate(d["object_points"][:1], d["image_points"][:1], d["image_size"], model="fisheye4",
+                         fix_aspect_ratio=True)
 
 
 def test_a_failed_fit_names_the_lens_terms_held_away_from_zero(views):
     obj, img = views
     with pytest.raises(camcal.DegenerateError, match=r"or the values held \(k1 = 1e\+06\) do not fit this lens"):
         camcal.calibrate(obj, img, SIZE, model="brown5", fix={"k1": 1e6, "k3": 0.0})
+    with pytest.raises(camcal.DegenerateError, match=r"need at least 2 views \(or hold more parameters fixed\)$"):
+        camcal.calibrate(obj[:1], img[:1], SIZE, model="brown5", fix={"k1": -0.2})  # not the fit's failure

@@ -942,8 +942,21 @@ def test_yaml_aliases_and_deep_nesting_are_refused_at_once(tmp_path):
     text = "%YAML:1.0\n---\na: &a [1,1,1,1,1,1,1,1,1]\n"
     text += "".join(f"{chr(98 + i)}: &{chr(98 + i)} [{','.join([f'*{chr(97 + i)}'] * 9)}]\n" for i in range(8))
     (tmp_path / "bomb.yaml").write_text(text + "image_width: 640\nimage_height: 480\ncamera_matrix: *i\n")
-    with pytest.raises(io.FormatError, match=r"bomb.yaml: line 4: a YAML alias \(\*a\)"):
+    with pytest.raises(io.FormatError, match=r"bomb.yaml: its YAML aliases expand to more than 2,000,000 values"):
         io.load(tmp_path / "bomb.yaml")
+    # An alias as yaml.safe_dump writes one (a list used twice) is read.
+    import yaml
+
+    d = camcal.synth.correspondences(6, noise=0.1)
+    cal = camcal.calibrate(d["object_points"], d["image_points"], d["image_size"])
+    doc = yaml.safe_load(cal.save(tmp_path / "c_ros.yaml").read_text())
+    zeros = [0.0] * 5
+    doc["distortion_coefficients"]["data"] = zeros
+    doc["extra"] = zeros
+    text = yaml.safe_dump(doc)
+    assert "&id001" in text and "*id001" in text
+    (tmp_path / "shared_ros.yaml").write_text(text)
+    np.testing.assert_array_equal(io.load(tmp_path / "shared_ros.yaml").dist, np.zeros(5))
     (tmp_path / "deep.json").write_text("[" * 100_000 + "]" * 100_000)
     with pytest.raises(io.FormatError, match="deep.json: nested too deeply to be a calibration file"):
         io.load(tmp_path / "deep.json")

@@ -58,6 +58,25 @@ def test_the_tag_is_read_as_opencv_reads_it_and_never_applied(sony, tmp_path):
     assert camcal.read_orientation(sony[0]) == 1
 
 
+def test_where_other_writers_put_the_tag(sony, tmp_path):
+    # A stray byte between JPEG segments (libjpeg skips it), the eXIf chunk after the image data: cv2 turns both.
+    data = tag_jpeg(sony[0], tmp_path / "t.jpg", 6).read_bytes()
+    junk = tmp_path / "junk.jpg"
+    junk.write_bytes(data[:2] + b"\0" + data[2:])
+    img = (np.arange(12 * 16).reshape(12, 16) % 251).astype(np.uint8)
+    assert cv2.imwrite(str(tmp_path / "plain.png"), img)
+    late = tmp_path / "late.png"
+    plain = (tmp_path / "plain.png").read_bytes()
+    body = exif(6, big=True)
+    chunk = struct.pack(">I", len(body)) + b"eXIf" + body + struct.pack(">I", zlib.crc32(b"eXIf" + body))
+    late.write_bytes(plain[:-12] + chunk + plain[-12:])  # before IEND
+    for path in (junk, late):
+        assert camcal.read_orientation(path) == 6, path.name
+        shown = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+        stored = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE | cv2.IMREAD_IGNORE_ORIENTATION)
+        np.testing.assert_array_equal(shown, cv2.rotate(stored, cv2.ROTATE_90_CLOCKWISE), err_msg=path.name)
+
+
 def test_png_and_tiff_tags(tmp_path):
     img = (np.arange(12 * 16).reshape(12, 16) % 251).astype(np.uint8)
     assert cv2.imwrite(str(tmp_path / "plain.png"), img)
@@ -102,6 +121,8 @@ def test_commands_say_when_photos_used_are_turned(sony, tmp_path, capsys):
     assert "EXIF" not in capsys.readouterr().err
     a, b = camcal.load(tmp_path / "cam.json"), camcal.load(tmp_path / "plain.json")
     np.testing.assert_allclose(a.K, b.K, rtol=1e-12)  # the same pixels, the same calibration
+    assert any("marked by EXIF" in w for w in a.meta["warnings"])  # the file says so too (and the report)
+    assert not any("EXIF" in w for w in b.meta["warnings"])
 
     assert main(["detect", str(photos), "--pattern", "4x6", "-o", str(tmp_path / "corners.json")]) == 0
     assert "marked by EXIF" in capsys.readouterr().err

@@ -202,5 +202,5 @@ def test_many_pixels_are_evaluated_in_pieces_with_the_same_result(cal, monkeypat
     whole_std, whole_cov = camcal.projection_uncertainty(cal, pts, distance=0.6, full=True)
     monkeypatch.setattr(U, "CHUNK", 700)  # four pieces, the last a short one
     std, cov = camcal.projection_uncertainty(cal, pts, distance=0.6, full=True)
-    np.testing.assert_array_equal(std, whole_std)
-    np.testing.assert_array_equal(cov, whole_cov)
+    np.testing.assert_allclose(std, whole_std, rtol=1e-13)  # (einsum's order may differ with the size)
+    np.testing.assert_allclose(cov, whole_cov, rtol=1e-13, atol=1e-15 * np.abs(whole_cov).max())

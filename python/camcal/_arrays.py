@@ -120,16 +120,6 @@ def as_number(value, name: str, what: str = "a number") -> float:
         raise InvalidInputError(f"{name} must be {what}, got {value!r:.60}") from None
 
 
-def as_flag(value, name: str) -> bool:
-    """``value`` as a bool: True or False (Python's or numpy's), or the
-    integers 1 and 0; a string is refused (``"no"`` would be true)."""
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (int, np.integer)) and value in (0, 1):
-        return bool(value)
-    raise InvalidInputError(f"{name} must be True or False, got {value!r}")
-
-
 def as_positive(value, name: str) -> float:
     """``value`` as a finite float greater than zero (:func:`as_number`)."""
     v = as_number(value, name, "a positive number")

@@ -15,6 +15,7 @@ FORMATS = ("camcal", "opencv", "ros")
 
 
 try:  # camcal's exception hierarchy, when the package provides it
+    from ._flags import as_flag as _as_flag
     from .errors import CamcalError as _CamcalError, InvalidInputError as _InvalidInputError
 except ImportError:  # pragma: no cover - source tree without camcal.errors
     class _CamcalError(Exception):
@@ -22,6 +23,9 @@ except ImportError:  # pragma: no cover - source tree without camcal.errors
 
     class _InvalidInputError(_CamcalError, ValueError):
         pass
+
+    def _as_flag(value, name):
+        return bool(value)
 
 
 class PathTypeError(_CamcalError, TypeError):
@@ -92,8 +96,7 @@ def check_writable(path, *, force: bool = False, probe: bool = False) -> None:
     ``probe``, also :class:`OutputNotWritableError` unless a file can be
     created in that directory (:func:`check_directory`)."""
     path = Path(path)
-    if not (isinstance(force, bool) or type(force).__name__ == "bool_" or (type(force) is int and force in (0, 1))):
-        raise _InvalidInputError(f"force must be True or False, got {force!r}")  # "no" would overwrite
+    _as_flag(force, "force")  # "no" would overwrite
     if path.is_dir():
         raise OutputNotWritableError(f"cannot write {path}: it is a folder; give a file name (in it, or "
                                      "another)")

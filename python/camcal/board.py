@@ -119,10 +119,13 @@ def _parse_square(square_mm) -> float:
             )
         value = float(m.group(1)) * _UNITS_MM[unit or "mm"]
     elif isinstance(square_mm, bool) or not isinstance(square_mm, numbers.Real):
-        raise InvalidInputError(f"square_mm={square_mm!r} must be a number of millimetres")
-    value = float(value)
+        raise InvalidInputError(f"square_mm={square_mm!r:.60} must be a number of millimetres")
+    try:
+        value = float(value)
+    except OverflowError:
+        value = math.inf
     if not math.isfinite(value) or value <= 0:
-        raise InvalidInputError(f"square_mm={square_mm!r} must be a finite length > 0 mm")
+        raise InvalidInputError(f"square_mm={square_mm!r:.60} must be a finite length > 0 mm")
     return value
 
 
@@ -138,7 +141,7 @@ def _parse_page(page) -> tuple[str, float, float]:
         )
     try:
         w, h = (float(x) for x in page)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise InvalidInputError(
             f"page={page!r} must be one of {', '.join(PAGES)} or a "
             "(width_mm, height_mm) pair"
@@ -551,8 +554,8 @@ def board_png(pattern, square_mm, page="A4", dpi=300) -> np.ndarray:
     ((827, 1169), dtype('uint8'))
     """
     lay = board_layout(pattern, square_mm, page)
-    if isinstance(dpi, bool) or not isinstance(dpi, numbers.Real) or not math.isfinite(dpi) or not 0 < dpi <= 2400:
-        raise InvalidInputError(f"dpi={dpi!r} must be a number in (0, 2400]")
+    if isinstance(dpi, bool) or not isinstance(dpi, numbers.Real) or not 0 < dpi <= 2400 or not math.isfinite(dpi):
+        raise InvalidInputError(f"dpi={dpi!r:.60} must be a number in (0, 2400]")
     px = float(dpi) / 25.4
     w, h = round(lay.page_w_mm * px), round(lay.page_h_mm * px)
     if w < 1 or h < 1:

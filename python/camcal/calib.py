@@ -20,8 +20,9 @@ from collections.abc import Mapping
 import numpy as np
 
 from . import _camcal
-from ._arrays import as_count, as_flag, as_matrix3, as_number, as_points, as_positive
+from ._arrays import as_count, as_matrix3, as_number, as_points, as_positive
 from ._names import pattern_too_large
+from ._flags import as_flag, is_bool
 from .calibration import DIST_LENGTH, MODEL_PARAMETERS, PARAMETER_NAMES, Calibration
 from .errors import DegenerateError, InvalidInputError, NotConvergedError
 from .models import resolve
@@ -223,7 +224,7 @@ def calibrate(
                                         f"{', '.join(own)})")
             try:
                 fixed.append((name, float(value)))
-            except (TypeError, ValueError):
+            except (TypeError, ValueError, OverflowError):
                 raise InvalidInputError(f"fix: {name} = {value!r} is not a number") from None
             if name == "alpha" and not 0.0 <= fixed[-1][1] <= 1.0:
                 raise InvalidInputError(f"fix: alpha = {value!r}; the double sphere's alpha lies in [0, 1]")
@@ -234,7 +235,7 @@ def calibrate(
     elif dist_guess is not None:
         raise InvalidInputError("dist_guess needs intrinsics_guess too (a starting camera is both)")
     ratio = None
-    if type(fix_aspect_ratio).__name__ in ("bool", "bool_"):  # Python's or numpy's
+    if is_bool(fix_aspect_ratio):  # Python's or numpy's
         if fix_aspect_ratio:
             ratio = 1.0 if guess_k is None else guess_k[0, 0] / guess_k[1, 1]
     elif fix_aspect_ratio is not None:
@@ -247,11 +248,15 @@ def calibrate(
                               iterations)
     except (DegenerateError, NotConvergedError) as exc:
         odd = unfit_views(obj, img)
-        held = [f"{k} = {v:g}" for k, v in fixed if v != 0 and k not in ("fx", "fy", "cx", "cy")]
+        # A lens term held far from the lens drags the fit anywhere: said
+        # where the fit itself failed (not converged, or residuals far above
+        # a detector's noise), not where the views are too few or parallel.
+        misfit = isinstance(exc, NotConvergedError) or "far above a detector's noise" in str(exc)
+        held = [f"{k} = {v:g}" for k, v in fixed if v != 0 and k not in ("fx", "fy", "cx", "cy") and misfit]
         if not odd and not held:
             raise
         also = f"; {_say_unfit(odd)}" if odd else ""
-        if held:  # a lens term held far from the lens drags the fit anywhere
+        if held:
             also += f"; or the values held ({', '.join(held)}) do not fit this lens: try without them"
         raise type(exc)(f"{exc}{also}") from None
     cal = _to_calibration(r, model, (int(round(w)), int(round(h))), obj, img, dict(fixed), estimate_skew, ratio)

@@ -827,9 +827,9 @@ def _turned(used) -> str:
     how = "; ".join(f"{k}: {ORIENTATIONS[k]}" for k in sorted({o for _, o in marked}))
     more = f" and {len(marked) - 1} more of the {len(used)} photos used" if len(marked) > 1 else ""
     return (f"{Path(marked[0][0]).name}{more} {'are' if more else 'is'} marked by EXIF to be shown turned "
-            f"(orientation {how}): camcal works on the pixels as stored, the sensor's grid, as cv2.imread(path, "
-            "cv2.IMREAD_IGNORE_ORIENTATION) reads them; use the result on images read that way, not on the "
-            "turned images that viewers and cv2.imread's default show")
+            f"(orientation {how}): camcal works on the pixels as stored, the sensor's grid (as camcal.read_image "
+            "reads them, and for JPEG and PNG cv2.imread(path, cv2.IMREAD_IGNORE_ORIENTATION)); use the result on "
+            "images read that way, not on the turned images that viewers and cv2.imread's default show")
 
 
 def _other_size_without_board(rejected, sizes, used):
@@ -997,8 +997,9 @@ def cmd_calibrate(args, out: Output) -> int:
     for f, reason in odd + again:
         out.warn(f"skipping {Path(f).name}: {reason}")
     rejected += odd + again
-    if _turned(used):
-        out.warn(_turned(used))
+    turned = _turned(used)
+    if turned:
+        out.warn(turned)
     if again and len(used) < MIN_VIEWS:
         raise CliError(f"the board was found in {len(used) + len(again) + len(odd)} images, but {len(again)} of them "
                        f"{'is' if len(again) == 1 else 'are'} the same shot as another (the same corners), leaving "
@@ -1051,7 +1052,7 @@ def cmd_calibrate(args, out: Output) -> int:
     images = None if images is None else [images[i] for i in kept]
     meta = dict(calib.meta or {})
     warnings = list(meta.get("warnings") or [])
-    warnings += [f"{Path(f).name}: {reason}" for f, reason in rejected]
+    warnings += [f"{Path(f).name}: {reason}" for f, reason in rejected] + ([turned] if turned else [])
     grids = _only_other_grids(used, args.pattern) if args.allow_partial else ""
     warnings = ([grids] if grids else []) + warnings  # first: the rest follows from it
     meta.update(pattern=list(args.pattern), square=square, unit=unit, files=[str(f) for f, _ in used],
@@ -1187,8 +1188,9 @@ def cmd_detect(args, out: Output) -> int:
     grids = _only_other_grids(used, args.pattern) if args.allow_partial else ""
     if grids:
         out.warn(grids)
-    if _turned(used):
-        out.warn(_turned(used))
+    turned = _turned(used)
+    if turned:
+        out.warn(turned)
     if output is not None:
         doc = {"format": "camcal-corners", "format_version": 1, "pattern": list(args.pattern), "images": records}
         import json

@@ -16,8 +16,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _camcal
-from ._arrays import as_flag, as_positive
+from ._arrays import as_positive
 from ._files import as_path, printable_path, utf8_path
+from ._flags import as_flag
 from .calib import _pattern
 from .errors import ImageError, InvalidInputError
 
@@ -330,8 +331,10 @@ def read_orientation(path):
     ``cv2.imread`` by default, turns the stored pixels to show them.
 
     camcal reads, detects and undistorts the pixels as stored (the
-    sensor's grid, as ``cv2.imread(path, cv2.IMREAD_IGNORE_ORIENTATION)``
-    reads them), so a calibration fits the stored images, not turned ones.
+    sensor's grid; for JPEG and PNG files as ``cv2.imread(path,
+    cv2.IMREAD_IGNORE_ORIENTATION)`` reads them, while OpenCV turns a TIFF
+    by its tag even then), so a calibration fits the stored images, not
+    turned ones.
     For a phone photo taken upright, the stored pixel ``(u, v)`` of a
     ``W x H`` image is shown (orientation 6, turned clockwise) at
     ``(H - 1 - v, u)``.

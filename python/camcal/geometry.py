@@ -20,8 +20,9 @@ import math
 import numpy as np
 
 from . import _camcal
-from ._arrays import (_float64, as_batch, as_camera_matrix, as_flag, as_matrix3, as_pair, as_points, as_positive,
+from ._arrays import (_float64, as_batch, as_camera_matrix, as_matrix3, as_pair, as_points, as_positive,
                       as_vector)
+from ._flags import as_flag
 from .errors import InvalidInputError
 from .models import resolve
 

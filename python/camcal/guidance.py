@@ -62,7 +62,7 @@ from pathlib import PurePath
 
 import numpy as np
 
-from ._arrays import as_flag
+from ._flags import as_flag
 from .calibration import FISHEYE_MODELS, MODEL_PARAMETERS, Calibration, require_calibration
 from .errors import InvalidInputError
 from .geometry import rodrigues, unproject_points

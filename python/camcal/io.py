@@ -1016,18 +1016,42 @@ def _yaml_module():
     return yaml
 
 
+#: The most values (YAML nodes, aliases expanded) a calibration file may
+#: hold: 2 million, some 20 000 views of 50 corners.
+MAX_YAML_NODES = 2_000_000
+
+
+def _expanded_size(node, sizes: dict) -> int:
+    """The number of nodes of ``node`` with every alias expanded (each
+    shared node counted where it is used; ``sizes`` by node, so that the
+    count takes one visit per distinct node)."""
+    key = id(node)
+    if key in sizes:
+        return sizes[key]
+    sizes[key] = 1  # (a recursive alias counts once)
+    size = 1
+    if isinstance(node.value, list):
+        for item in node.value:
+            for child in item if isinstance(item, tuple) else (item,):
+                size += _expanded_size(child, sizes)
+                if size > MAX_YAML_NODES:
+                    break
+    sizes[key] = size
+    return size
+
+
 def _parse_yaml(text: str, path):
     yaml = _yaml_module()
 
     class Loader(yaml.SafeLoader):
-        def compose_node(self, parent, index):
-            # No calibration file has aliases (OpenCV and ROS never write
-            # them), and a few nested ones expand to gigabytes.
-            if self.check_event(yaml.AliasEvent):
-                event = self.peek_event()
-                raise FormatError(f"{path}: line {event.start_mark.line + 1}: a YAML alias (*{event.anchor}); "
-                                  "a calibration file has none: write the values out")
-            return super().compose_node(parent, index)
+        def compose_document(self):
+            # Aliases are fine (yaml.safe_dump writes them for a list used
+            # twice), but a few nested ones expand to gigabytes of numbers.
+            node = super().compose_document()
+            if _expanded_size(node, {}) > MAX_YAML_NODES:
+                raise FormatError(f"{path}: its YAML aliases expand to more than {MAX_YAML_NODES:,} values, "
+                                  "far beyond a calibration file; write the values out")
+            return node
 
     def matrix(loader, node):
         m = loader.construct_mapping(node, deep=True)

@@ -33,8 +33,9 @@ from __future__ import annotations
 import numpy as np
 
 from . import _camcal
-from ._arrays import _float64, as_camera_matrix, as_count, as_flag, as_points, as_size
+from ._arrays import _float64, as_camera_matrix, as_count, as_points, as_size
 from .errors import InvalidInputError, NotConvergedError
+from ._flags import as_flag
 
 __all__ = ["find_homography", "homography_rms", "closed_form_intrinsics", "extrinsics_from_homography", "solve_pnp"]
 

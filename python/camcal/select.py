@@ -46,7 +46,7 @@ import math
 import re
 from collections.abc import Mapping
 
-from ._arrays import as_flag
+from ._flags import as_flag
 from .calibration import MODEL_PARAMETERS
 from .errors import DegenerateError, InvalidInputError
 from .crossval import CONSISTENT_RATIO, cross_validate, residual_structure
@@ -157,6 +157,8 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
     if unknown:  # a typo, not a model that failed
         raise InvalidInputError(f"candidates: unknown model{'s' if len(unknown) > 1 else ''} "
                                 f"{', '.join(map(repr, unknown))}; use names of {', '.join(MODEL_PARAMETERS)}")
+    # a fit of one argument (a model) cannot hold a term: the held row needs fit(model, hold)
+    hold_weak_terms = as_flag(hold_weak_terms, "hold_weak_terms") and (fit is None or _takes_hold(fit))
     table = []
     errors = {}  # model -> why it could not be calibrated
 
@@ -170,8 +172,6 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
 
     for model in candidates:  # a loop over models
         table.append(judge(model))
-    # a fit of one argument (a model) cannot hold a term: the held row needs fit(model, hold)
-    hold_weak_terms = as_flag(hold_weak_terms, "hold_weak_terms") and (fit is None or _takes_hold(fit))
     passing = sorted((r for r in table if r["passes"] and r["model"] in allowed),
                      key=lambda r: (r["parameters"], r["rms"]))
     whole = [r for r in passing if not r["folds"]]  # a model valid over the whole image first

@@ -42,8 +42,9 @@ import math
 
 import numpy as np
 
-from ._arrays import as_count, as_flag, median
+from ._arrays import as_count, median
 from .calibration import MODEL_PARAMETERS, PARAMETER_NAMES, Calibration, require_calibration
+from ._flags import as_flag
 from .errors import InvalidInputError
 from .geometry import project_camera_points, project_points, rodrigues, unproject_points
 
@@ -296,7 +297,7 @@ def checked_distance(distance) -> float | None:
         return None
     try:
         d = float(distance)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise InvalidInputError(f"distance must be a number (or None for infinity), got {distance!r}") from None
     if math.isnan(d):
         raise InvalidInputError("distance is NaN; pass a positive distance, or None (or inf) for infinity")

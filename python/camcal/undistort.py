@@ -137,7 +137,7 @@ def rectify_camera_matrix(K, dist=None, image_size=None, fov_deg=None, *, model=
         raise InvalidInputError(f"image_size must be positive, got {image_size!r}")
     try:
         fov = float(fov_deg)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise InvalidInputError(f"fov_deg must be a number of degrees, got {fov_deg!r}") from None
     if not 0.0 < fov < 180.0:
         raise InvalidInputError(f"fov_deg must be between 0 and 180 degrees (exclusive) for a pinhole view, got {fov_deg}")

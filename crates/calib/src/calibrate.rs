@@ -391,13 +391,7 @@ pub fn calibrate(views: &[View], image_size: [f64; 2], options: &Options) -> Res
             // 1.7 degrees here, 6.7 as fitted by fisheye4), and fit a
             // focal length to one view (the lens curve's shape alone).
             if views.iter().all(is_planar) {
-                require_views(views.len(), &closed_form_constraints(options, &par)).map_err(|e| {
-                    Error::degenerate(format!(
-                        "{} (each view of a plane fixes two intrinsics, for a fisheye model as for a \
-                         pinhole; beyond that, only the shape of the lens curve would)",
-                        e.message().replace(" of the closed form", "")
-                    ))
-                })?;
+                require_two_per_view(views.len(), &par)?;
                 if let Ok(hs) = homographies(views) {
                     require_not_parallel(&nominal_normals(&hs, image_size), &par, "from the homographies")?;
                 }
@@ -542,6 +536,25 @@ fn require_determined(camera: &Camera, cov: &Covariance, views: usize, limit: f6
         )));
     }
     Ok(())
+}
+
+/// Each view of a plane fixes two intrinsics (for a fisheye model as for a
+/// pinhole; beyond that only the shape of the lens curve would): a
+/// Degenerate error where the free ones among `fx`, `fy` (one when tied),
+/// `cx`, `cy` and the skew outnumber twice the views. (The pinhole models
+/// count the closed form's unknowns instead, [`require_views`].)
+fn require_two_per_view(views: usize, par: &Parameterization) -> Result<()> {
+    let focal = usize::from(par.free[0]) + usize::from(par.free[1]); // 1 when tied
+    let free = focal + par.free[2..5].iter().filter(|f| **f).count();
+    if focal == 0 || free <= 2 * views {
+        return Ok(());
+    }
+    Err(Error::degenerate(format!(
+        "{views} view(s) cannot determine the {free} free intrinsics (each view of a plane fixes two, for a \
+         fisheye model as for a pinhole; beyond that only the shape of the lens curve would): need at least {} \
+         views (or hold more parameters fixed)",
+        free.div_ceil(2)
+    )))
 }
 
 /// Zhang's degenerate configuration: boards all parallel to each other

@@ -1,8 +1,9 @@
 //! The EXIF orientation of an image file: how a viewer turns (and
 //! mirrors) the stored pixels to show them.
 //!
-//! camcal calibrates the pixels as stored, the sensor's own grid (as
-//! `cv2.imread(path, cv2.IMREAD_IGNORE_ORIENTATION)` reads them); a photo
+//! camcal calibrates the pixels as stored, the sensor's own grid (for JPEG
+//! and PNG files as `cv2.imread(path, cv2.IMREAD_IGNORE_ORIENTATION)`
+//! reads them; OpenCV turns a TIFF by its tag even then); a photo
 //! whose file asks to be shown turned is seen turned in a viewer and by
 //! `cv2.imread`'s default, and the calibration does not fit that turned
 //! image. This module only reads the tag, so that the caller can say so.
@@ -40,9 +41,10 @@ pub fn orientation(bytes: &[u8]) -> u8 {
 fn jpeg_exif(bytes: &[u8]) -> Option<&[u8]> {
     let mut at = 2;
     loop {
-        // Markers are 0xFF, any fill bytes 0xFF, then the code.
-        if *bytes.get(at)? != 0xFF {
-            return None;
+        // Markers are 0xFF, any fill bytes 0xFF, then the code; bytes
+        // between segments are skipped, as libjpeg skips them (warning).
+        while *bytes.get(at)? != 0xFF {
+            at += 1;
         }
         while *bytes.get(at)? == 0xFF {
             at += 1;
@@ -65,7 +67,8 @@ fn jpeg_exif(bytes: &[u8]) -> Option<&[u8]> {
     }
 }
 
-/// The TIFF structure of a PNG's `eXIf` chunk, if any before the image data.
+/// The TIFF structure of a PNG's `eXIf` chunk (before or after the image
+/// data: PNG allows either).
 fn png_exif(bytes: &[u8]) -> Option<&[u8]> {
     let mut at = 8;
     loop {
@@ -74,7 +77,7 @@ fn png_exif(bytes: &[u8]) -> Option<&[u8]> {
         let data = bytes.get(at + 8..(at + 8).checked_add(len)?)?;
         match kind {
             b"eXIf" => return Some(data),
-            b"IDAT" | b"IEND" => return None,
+            b"IEND" => return None,
             _ => at += 12 + len,
         }
     }
@@ -99,11 +102,17 @@ fn tiff_orientation(tiff: &[u8]) -> Option<u8> {
     let count = usize::from(u16_at(ifd)?);
     (0..count).find_map(|k| {
         let entry = ifd + 2 + 12 * k;
-        // Tag 274, type SHORT (3), one value, held in the entry itself.
-        (u16_at(entry)? == 274 && u16_at(entry + 2)? == 3 && u32_at(entry + 4)? == 1)
-            .then(|| u16_at(entry + 8))
-            .flatten()
-            .and_then(|v| u8::try_from(v).ok())
+        if u16_at(entry)? != 274 || u32_at(entry + 4)? == 0 {
+            return None;
+        }
+        // Tag 274: a SHORT by the standard (3), a LONG (4) from some
+        // writers; the first value is held in the entry itself.
+        let value = match u16_at(entry + 2)? {
+            3 => u32::from(u16_at(entry + 8)?),
+            4 => u32_at(entry + 8)?,
+            _ => return None,
+        };
+        u8::try_from(value).ok()
     })
 }
 
@@ -112,26 +121,38 @@ mod tests {
     use super::orientation;
 
     /// A TIFF structure whose first directory holds a filler tag, then
-    /// `Orientation = value`.
-    fn tiff(value: u16, big: bool) -> Vec<u8> {
+    /// `Orientation = value` as `kind` (3 SHORT, 4 LONG) with `count`
+    /// values.
+    fn tiff_as(value: u16, big: bool, kind: u16, count: u32) -> Vec<u8> {
         let (u16b, u32b): (fn(u16) -> [u8; 2], fn(u32) -> [u8; 4]) =
             if big { (u16::to_be_bytes, u32::to_be_bytes) } else { (u16::to_le_bytes, u32::to_le_bytes) };
         let mut t = if big { b"MM\0*".to_vec() } else { b"II*\0".to_vec() };
         t.extend(u32b(8));
         t.extend(u16b(2));
-        for (tag, v) in [(256u16, 640u16), (274, value)] {
+        for (tag, kind, count, v) in [(256u16, 3, 1, 640u16), (274, kind, count, value)] {
             t.extend(u16b(tag));
-            t.extend(u16b(3));
-            t.extend(u32b(1));
-            t.extend(u16b(v));
-            t.extend([0, 0]);
+            t.extend(u16b(kind));
+            t.extend(u32b(count));
+            if kind == 4 {
+                t.extend(u32b(u32::from(v)));
+            } else {
+                t.extend(u16b(v));
+                t.extend(u16b(v)); // a second SHORT where count is 2
+            }
         }
         t.extend(u32b(0));
         t
     }
 
-    fn jpeg(tiff: &[u8]) -> Vec<u8> {
+    fn tiff(value: u16, big: bool) -> Vec<u8> {
+        tiff_as(value, big, 3, 1)
+    }
+
+    /// A JPEG's header with an APP0, then (after `junk` stray bytes) the
+    /// Exif APP1 holding `tiff`.
+    fn jpeg_with(tiff: &[u8], junk: usize) -> Vec<u8> {
         let mut j = vec![0xFF, 0xD8, 0xFF, 0xE0, 0, 4, 0, 0]; // an APP0 first, as JFIF files have
+        j.extend(std::iter::repeat_n(0x00, junk));
         let mut app1 = b"Exif\0\0".to_vec();
         app1.extend(tiff);
         j.extend([0xFF, 0xE1]);
@@ -141,15 +162,29 @@ mod tests {
         j
     }
 
-    fn png(tiff: &[u8]) -> Vec<u8> {
+    fn jpeg(tiff: &[u8]) -> Vec<u8> {
+        jpeg_with(tiff, 0)
+    }
+
+    /// A PNG's chunks, the eXIf one before or after the image data.
+    fn png_with(tiff: &[u8], after_idat: bool) -> Vec<u8> {
         let mut p = b"\x89PNG\r\n\x1a\n".to_vec();
-        for (kind, data) in [(&b"IHDR"[..], &[0u8; 13][..]), (b"eXIf", tiff), (b"IDAT", &[][..])] {
+        let mut chunks = vec![(&b"IHDR"[..], &[0u8; 13][..]), (b"eXIf", tiff), (b"IDAT", &[7u8; 9][..])];
+        if after_idat {
+            chunks.swap(1, 2);
+        }
+        chunks.push((b"IEND", &[][..]));
+        for (kind, data) in chunks {
             p.extend(u32::try_from(data.len()).unwrap().to_be_bytes());
             p.extend(kind);
             p.extend(data);
             p.extend([0; 4]); // CRC, not checked here
         }
         p
+    }
+
+    fn png(tiff: &[u8]) -> Vec<u8> {
+        png_with(tiff, false)
     }
 
     #[test]
@@ -165,6 +200,22 @@ mod tests {
     }
 
     #[test]
+    fn reads_what_other_writers_put_where_viewers_find_it() {
+        // As cv2.imread (libjpeg, libpng, its Exif reader) finds them: stray
+        // bytes between JPEG segments, eXIf after the image data, the value
+        // as a LONG or with a count of 2.
+        let t = tiff(6, false);
+        assert_eq!(orientation(&jpeg_with(&t, 3)), 6);
+        assert_eq!(orientation(&png_with(&t, true)), 6);
+        for big in [false, true] {
+            assert_eq!(orientation(&tiff_as(8, big, 4, 1)), 8);
+            assert_eq!(orientation(&tiff_as(3, big, 3, 2)), 3);
+            assert_eq!(orientation(&tiff_as(3, big, 3, 0)), 1); // no value
+            assert_eq!(orientation(&tiff_as(3, big, 2, 1)), 1); // ASCII: not an orientation
+        }
+    }
+
+    #[test]
     fn no_tag_or_a_damaged_one_is_the_stored_image() {
         let t = tiff(6, false);
         assert_eq!(orientation(&tiff(0, false)), 1);
@@ -175,10 +226,11 @@ mod tests {
         for cut in 0..t.len() {
             // The value is bytes 30..32: the structure is read as far as it goes.
             assert_eq!(orientation(&t[..cut]), if cut < 32 { 1 } else { 6 }, "cut at {cut}");
-            let j = jpeg(&t);
-            let _ = orientation(&j[..cut.min(j.len())]); // never panics
-            let p = png(&t);
-            let _ = orientation(&p[..cut.min(p.len())]);
+        }
+        for whole in [jpeg(&t), jpeg_with(&t, 2), png(&t), png_with(&t, true)] {
+            for cut in 0..whole.len() {
+                assert!(matches!(orientation(&whole[..cut]), 1 | 6), "cut at {cut}"); // never panics
+            }
         }
         let mut huge = tiff(6, false);
         huge[4..8].copy_from_slice(&u32::MAX.to_le_bytes()); // directory offset past the end
