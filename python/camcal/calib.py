@@ -14,6 +14,7 @@ linear in the number of views), and the covariance
 
 from __future__ import annotations
 
+import math
 import numbers
 from collections.abc import Mapping
 
@@ -52,6 +53,9 @@ def board_points(pattern, square=1.0):
     """
     cols, rows = _pattern(pattern)
     square = as_positive(square, "square")
+    if not math.isfinite(square * (max(cols, rows) - 1)):
+        raise InvalidInputError(f"square {square:g}: a {cols}x{rows} board of it reaches infinity; give the "
+                                "square in a unit the board fits")
     j, i = np.mgrid[0:rows, 0:cols]
     return np.column_stack([i.ravel() * square, j.ravel() * square, np.zeros(cols * rows)]).astype(np.float64)
 

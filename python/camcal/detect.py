@@ -70,6 +70,9 @@ class Detection:
         detected corners, in the order of ``corners``."""
         square = as_positive(square, "square")
         ids = np.asarray(self.ids, dtype=np.float64)
+        if ids.size and not np.isfinite(square * ids.max()):
+            raise InvalidInputError(f"square {square:g}: this board of it reaches infinity; give the square in a "
+                                    "unit the board fits")
         return np.column_stack([ids[:, 0] * square, ids[:, 1] * square, np.zeros(len(ids))])
 
 

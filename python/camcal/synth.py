@@ -98,6 +98,10 @@ def render_chessboard(
     else:
         level = int(background)
     w, h = as_size(image_size)
+    rv, tv = as_vector(rvec, 3, "rvec"), as_vector(tvec, 3, "tvec")
+    for name, v in (("rvec", rv), ("tvec", tv)):
+        if not np.isfinite(v).all():
+            raise InvalidInputError(f"{name} holds NaN or inf: {v}")
     look = {
         "supersample": int(supersample), "blur_sigma": float(blur), "noise_sigma": float(noise),
         "gradient": float(gradient), "gradient_angle": float(gradient_angle), "black": int(black),
@@ -106,7 +110,7 @@ def render_chessboard(
     with _python_names():
         return _camcal.render_chessboard(
             (cols, rows), float(square), float(margin), (w, h), as_matrix3(K, "K"), d, model,
-            as_vector(rvec, 3, "rvec"), as_vector(tvec, 3, "tvec"), _Look(look),
+            rv, tv, _Look(look),
         )
 
 
