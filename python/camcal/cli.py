@@ -1174,8 +1174,9 @@ def cmd_detect(args, out: Output) -> int:
         rows.append([f.name, "complete" if r.complete else "partial", str(len(r.corners))])
         records.append({"file": str(f), "found": True, "complete": bool(r.complete),
                         "corners": np.asarray(r.corners, dtype=float).tolist(),
-                        "ids": np.asarray(r.ids).astype(int).tolist(), "orientation": getattr(r, "orientation", 1),
-                        "quality": np.asarray(getattr(r, "quality", np.zeros(len(r.corners))), dtype=float).tolist()})
+                        "ids": np.asarray(r.ids).astype(int).tolist(),
+                        "quality": np.asarray(getattr(r, "quality", np.zeros(len(r.corners))), dtype=float).tolist(),
+                        "orientation": getattr(r, "orientation", 1)})
     for f, reason in rejected:
         if reason.startswith("unreadable"):
             out.warn(f"skipping {reason[len('unreadable: '):]}")

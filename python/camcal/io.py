@@ -342,8 +342,6 @@ def load(path, *, model: str | None = None) -> Calibration:
         raise FormatError(f"{path}: not a valid {fmt} calibration file ({_describe(exc)})") from exc
 
 
-
-
 def _checked(c: Calibration, path, *, writing: bool = False) -> Calibration:
     """``c`` if it is a camera every function takes (model, image size,
     ``K``, ``dist``, standard deviations), else a FormatError naming the

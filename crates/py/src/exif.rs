@@ -8,11 +8,11 @@
 //! `cv2.imread`'s default, and the calibration does not fit that turned
 //! image. This module only reads the tag, so that the caller can say so.
 //!
-//! The tag (TIFF tag 274, `Orientation`, a SHORT 1 to 8) sits in the first
-//! image file directory of a TIFF structure:
+//! The tag (TIFF tag 274, `Orientation`, a SHORT 1 to 8; a LONG from some
+//! writers) sits in the first image file directory of a TIFF structure:
 //!
 //! - in a JPEG, the `Exif\0\0` APP1 segment before the scan;
-//! - in a PNG, the `eXIf` chunk before the image data;
+//! - in a PNG, the `eXIf` chunk, before or after the image data;
 //! - in a TIFF file, its own first directory.
 //!
 //! Values (EXIF 2.32, table of tag 274), as the displayed image's top row
