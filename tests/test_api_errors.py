@@ -447,6 +447,8 @@ def test_a_calibration_with_a_positional_number_says_to_use_keywords():
 def test_flags_take_numpy_bools_and_ints(views, tmp_path):
     obj, img = views
     cal = camcal.calibrate(obj, img, SIZE, estimate_skew=np.False_, fix_aspect_ratio=np.bool_(False))
+    tied = camcal.calibrate(obj, img, SIZE, fix_aspect_ratio=np.array(True))
+    assert tied.K[0, 0] == tied.K[1, 1]
     for force in (np.True_, np.int64(1), 1, np.array(True)):
         cal.save(tmp_path / "again.json", force=force)
     with pytest.raises(camcal.InvalidInputError, match="force must be True or False, got None"):
@@ -471,6 +473,9 @@ def test_one_view_is_refused_for_every_model_with_four_intrinsics_free():
     with pytest.raises(camcal.DegenerateError, match=r"1 view\(s\) cannot determine the 3 free intrinsics"):
         camcal.calibrate(d["object_points"][:1], d["image_points"][:1], d["image_size"], model="fisheye4",
                          fix_aspect_ratio=True)
+    with pytest.raises(camcal.DegenerateError, match=r"1 view\(s\) cannot determine the 3 free intrinsics"):
+        camcal.calibrate(d["object_points"][:1], d["image_points"][:1], d["image_size"], model="fisheye4",
+                         fix={"fx": 1050.0, "fy": 1047.5}, estimate_skew=True)  # cx, cy, skew: three
 
 
 def test_a_failed_fit_names_the_lens_terms_held_away_from_zero(views):

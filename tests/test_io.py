@@ -942,7 +942,7 @@ def test_yaml_aliases_and_deep_nesting_are_refused_at_once(tmp_path):
     text = "%YAML:1.0\n---\na: &a [1,1,1,1,1,1,1,1,1]\n"
     text += "".join(f"{chr(98 + i)}: &{chr(98 + i)} [{','.join([f'*{chr(97 + i)}'] * 9)}]\n" for i in range(8))
     (tmp_path / "bomb.yaml").write_text(text + "image_width: 640\nimage_height: 480\ncamera_matrix: *i\n")
-    with pytest.raises(io.FormatError, match=r"bomb.yaml: its YAML aliases expand to more than 2,000,000 values"):
+    with pytest.raises(io.FormatError, match=r"bomb.yaml: holds more than 2,000,000 values \(YAML aliases expanded\)"):
         io.load(tmp_path / "bomb.yaml")
     # An alias as yaml.safe_dump writes one (a list used twice) is read.
     import yaml

@@ -111,6 +111,7 @@ def test_commands_say_when_photos_used_are_turned(sony, tmp_path, capsys):
                  "-o", str(tmp_path / "cam.json")]) == 0
     err = capsys.readouterr().err
     assert f"{sony[2].name} and 1 more of the 13 photos used are marked by EXIF to be shown turned" in err
+    assert err.count("marked by EXIF") == 1
     assert "orientation 6: turn 90 degrees clockwise" in err and "IMREAD_IGNORE_ORIENTATION" in err
     plain = tmp_path / "plain"
     plain.mkdir()
@@ -125,7 +126,7 @@ def test_commands_say_when_photos_used_are_turned(sony, tmp_path, capsys):
     assert not any("EXIF" in w for w in b.meta["warnings"])
 
     assert main(["detect", str(photos), "--pattern", "4x6", "-o", str(tmp_path / "corners.json")]) == 0
-    assert "marked by EXIF" in capsys.readouterr().err
+    assert capsys.readouterr().err.count("marked by EXIF") == 1
     images = json.loads((tmp_path / "corners.json").read_text())["images"]
     assert [im["orientation"] for im in images] == [6 if k in (2, 5) else 1 for k in range(len(sony))]
 

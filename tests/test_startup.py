@@ -116,6 +116,15 @@ def test_a_signal_during_the_executables_imports_ends_it_in_one_line():
     assert _run(ignored).strip() == "True"  # nohup, `camcal ... &` in a script: stays ignored
 
 
+def test_a_signal_while_the_arguments_are_parsed_ends_in_one_line():
+    # Before: exit 143 and nothing on stderr (the command's own handler comes later).
+    code = ("import os, signal, sys\nimport camcal.cli as cli\nparser = cli.build_parser\n"
+            "def build(*a, **k):\n    os.kill(os.getpid(), signal.SIGTERM)\n    return parser(*a, **k)\n"
+            "cli.build_parser = build\nsys.argv = ['camcal', 'board', '--help']\ncli.run()")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 143 and r.stderr == "camcal: error: terminated by signal 15\n", r.stderr
+
+
 @pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full")
 def test_executable_fails_when_its_output_cannot_be_written(tmp_path):
     env = {k: v for k, v in __import__("os").environ.items() if k != "PYTHONUNBUFFERED"}

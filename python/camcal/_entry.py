@@ -5,7 +5,9 @@ its imports load, would print Python's traceback of a KeyboardInterrupt:
 until :func:`camcal.cli.run` installs the command's own handlers, SIGINT,
 SIGTERM and SIGHUP end the process at once with the command's exit code
 (128 + the signal number) and one line, as they do later. Nothing has
-been written yet. Signals the parent ignores stay ignored (``nohup``,
+been written yet. (What runs before this module, the interpreter's start
+and the launcher's own first import, still answers a signal with Python's
+traceback.) Signals the parent ignores stay ignored (``nohup``,
 ``camcal ... &`` in a script). Only the executable does this: a program
 importing :mod:`camcal.cli` keeps its own handlers.
 """

@@ -25,6 +25,8 @@ except ImportError:  # pragma: no cover - source tree without camcal.errors
         pass
 
     def _as_flag(value, name):
+        if not (isinstance(value, bool) or (type(value) is int and value in (0, 1))):
+            raise _InvalidInputError(f"{name} must be True or False, got {value!r}")
         return bool(value)
 
 

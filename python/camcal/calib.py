@@ -239,6 +239,8 @@ def calibrate(
     elif dist_guess is not None:
         raise InvalidInputError("dist_guess needs intrinsics_guess too (a starting camera is both)")
     ratio = None
+    if np.ndim(fix_aspect_ratio) == 0 and isinstance(fix_aspect_ratio, np.ndarray):
+        fix_aspect_ratio = fix_aspect_ratio.item()  # a 0-d array, as as_flag takes one
     if is_bool(fix_aspect_ratio):  # Python's or numpy's
         if fix_aspect_ratio:
             ratio = 1.0 if guess_k is None else guess_k[0, 0] / guess_k[1, 1]
@@ -255,6 +257,7 @@ def calibrate(
         # A lens term held far from the lens drags the fit anywhere: said
         # where the fit itself failed (not converged, or residuals far above
         # a detector's noise), not where the views are too few or parallel.
+        # (the phrase of camcal_calib's require_determined; a test fails if it changes)
         misfit = isinstance(exc, NotConvergedError) or "far above a detector's noise" in str(exc)
         held = [f"{k} = {v:g}" for k, v in fixed if v != 0 and k not in ("fx", "fy", "cx", "cy") and misfit]
         if not odd and not held:

@@ -997,9 +997,7 @@ def cmd_calibrate(args, out: Output) -> int:
     for f, reason in odd + again:
         out.warn(f"skipping {Path(f).name}: {reason}")
     rejected += odd + again
-    turned = _turned(used)
-    if turned:
-        out.warn(turned)
+    turned = _turned(used)  # (printed with the calibration's warnings)
     if again and len(used) < MIN_VIEWS:
         raise CliError(f"the board was found in {len(used) + len(again) + len(odd)} images, but {len(again)} of them "
                        f"{'is' if len(again) == 1 else 'are'} the same shot as another (the same corners), leaving "
@@ -1902,10 +1900,13 @@ def run() -> None:
         code = main()
         for sig in signals:  # the work is done; only the exit is left
             signal.signal(sig, signal.SIG_IGN)
-    except (_Terminated, KeyboardInterrupt) as exc:  # after the command's end: nothing is half-written
+    except (_Terminated, KeyboardInterrupt) as exc:  # before the command or after its end: nothing half-written
         for sig in signals:
             signal.signal(sig, signal.SIG_IGN)
         code = 128 + exc.signum if isinstance(exc, _Terminated) else EXIT_INTERRUPTED
+        what = f"terminated by signal {exc.signum}" if isinstance(exc, _Terminated) else "interrupted"
+        with contextlib.suppress(OSError):
+            os.write(2, f"camcal: error: {what}\n".encode())
     code = code if isinstance(code, int) else EXIT_FAILURE
     for stream in (sys.stdout, sys.stderr):
         try:

@@ -1029,11 +1029,11 @@ def _expanded_size(node, sizes: dict) -> int:
     sizes[key] = 1  # (a recursive alias counts once)
     size = 1
     if isinstance(node.value, list):
-        for item in node.value:
-            for child in item if isinstance(item, tuple) else (item,):
-                size += _expanded_size(child, sizes)
-                if size > MAX_YAML_NODES:
-                    break
+        children = (c for item in node.value for c in (item if isinstance(item, tuple) else (item,)))
+        for child in children:
+            size += _expanded_size(child, sizes)
+            if size > MAX_YAML_NODES:  # enough to refuse: the rest need not be counted
+                break
     sizes[key] = size
     return size
 
@@ -1047,8 +1047,8 @@ def _parse_yaml(text: str, path):
             # twice), but a few nested ones expand to gigabytes of numbers.
             node = super().compose_document()
             if _expanded_size(node, {}) > MAX_YAML_NODES:
-                raise FormatError(f"{path}: its YAML aliases expand to more than {MAX_YAML_NODES:,} values, "
-                                  "far beyond a calibration file; write the values out")
+                raise FormatError(f"{path}: holds more than {MAX_YAML_NODES:,} values (YAML aliases expanded), "
+                                  "far beyond a calibration file; write the values out once each")
             return node
 
     def matrix(loader, node):

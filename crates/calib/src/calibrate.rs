@@ -546,7 +546,7 @@ fn require_determined(camera: &Camera, cov: &Covariance, views: usize, limit: f6
 fn require_two_per_view(views: usize, par: &Parameterization) -> Result<()> {
     let focal = usize::from(par.free[0]) + usize::from(par.free[1]); // 1 when tied
     let free = focal + par.free[2..5].iter().filter(|f| **f).count();
-    if focal == 0 || free <= 2 * views {
+    if free <= 2 * views {
         return Ok(());
     }
     Err(Error::degenerate(format!(

@@ -102,14 +102,15 @@ fn tiff_orientation(tiff: &[u8]) -> Option<u8> {
     let count = usize::from(u16_at(ifd)?);
     (0..count).find_map(|k| {
         let entry = ifd + 2 + 12 * k;
-        if u16_at(entry)? != 274 || u32_at(entry + 4)? == 0 {
+        if u16_at(entry)? != 274 {
             return None;
         }
         // Tag 274: a SHORT by the standard (3), a LONG (4) from some
-        // writers; the first value is held in the entry itself.
-        let value = match u16_at(entry + 2)? {
-            3 => u32::from(u16_at(entry + 8)?),
-            4 => u32_at(entry + 8)?,
+        // writers; the first value, where the values fit in the entry's
+        // four bytes (beyond that they are an offset).
+        let value = match (u16_at(entry + 2)?, u32_at(entry + 4)?) {
+            (3, 1 | 2) => u32::from(u16_at(entry + 8)?),
+            (4, 1) => u32_at(entry + 8)?,
             _ => return None,
         };
         u8::try_from(value).ok()
@@ -212,6 +213,7 @@ mod tests {
             assert_eq!(orientation(&tiff_as(3, big, 3, 2)), 3);
             assert_eq!(orientation(&tiff_as(3, big, 3, 0)), 1); // no value
             assert_eq!(orientation(&tiff_as(3, big, 2, 1)), 1); // ASCII: not an orientation
+            assert_eq!(orientation(&tiff_as(3, big, 4, 2)), 1); // two LONGs: the entry holds an offset
         }
     }
 
