@@ -137,6 +137,28 @@ def test_camcal_json_round_trip_is_exact(tmp_path, model):
     assert_same(c, io.load(path))
 
 
+def test_json_numbers_read_back_bit_for_bit():
+    # the writer formats float arrays in Rust; json's own writer (repr) is the independent check
+    rng = np.random.default_rng(5)
+    odd = np.array([0.1, -0.0, 5e-324, 2.2250738585072014e-308, 1e-7, 1e16, 1.5e20, 1.7976931348623157e308,
+                    123456789.123, -1e-300, 25.0, 2.0 ** 53 + 2])
+    cases = [odd, rng.normal(size=(7, 3)) * 10.0 ** rng.integers(-12, 12, size=(7, 3)),
+             rng.normal(size=(4, 6)).T, rng.normal(size=(3, 4, 5))[:, ::2, 1:], np.zeros((0, 2)),
+             np.float32([0.1, 3.3]), np.arange(6).reshape(2, 3)]
+    for a in cases:
+        text = io._jarr(a)
+        ref = np.asarray(a, dtype=float)
+        assert json.loads(text) == json.loads(json.dumps(ref.tolist()))
+        back = np.array(json.loads(text), dtype=float).reshape(ref.shape)
+        assert np.array_equal(back.view(np.uint64), ref.view(np.uint64)), a
+    assert json.loads(io._jarr([1.0, math.nan, math.inf, -math.inf])) == [1.0, "NaN", "Infinity", "-Infinity"]
+    assert io._jarr(np.float64(2.5)) == 2.5 and io._jarr(math.nan) == "NaN"
+    assert io._encode({"a": [1, True, None, "x\n", io._jarr([0.5])], "b": (2.0,)}) == \
+        '{"a":[1,true,null,"x\\n",[0.5]],"b":[2.0]}'
+    with pytest.raises(ValueError):
+        io._encode([math.nan])  # scalars go through _jnum; a bare NaN would not be JSON
+
+
 def test_json_without_views_loads_with_empty_arrays(tmp_path):
     c = fake_calibration()
     doc = json.loads(io._to_camcal_json(c))
@@ -424,6 +446,24 @@ def test_atomic_write_cleans_up_on_error(tmp_path, monkeypatch):
         io.save(fake_calibration(), path, force=True)
     assert path.read_text() == "old"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["camera.json"]
+
+
+def test_temporary_files_are_new_private_and_distinct(tmp_path, monkeypatch):
+    from camcal import _files
+
+    made = [_files.new_temp(tmp_path, ".x.") for _ in range(50)]
+    for fd, name in made:
+        os.close(fd)
+        assert Path(name).parent == tmp_path and Path(name).name.startswith(".x.") and name.endswith(".tmp")
+        assert os.stat(name).st_mode & 0o777 == 0o600
+    assert len({name for _, name in made}) == 50
+    # a name that exists is never opened: another is drawn
+    draws = iter([b"\0" * 6, b"\0" * 6, b"\1" * 6])
+    monkeypatch.setattr(os, "urandom", lambda n: next(draws))
+    Path(tmp_path / ".y.000000000000.tmp").write_text("someone else's")
+    fd, name = _files.new_temp(tmp_path, ".y.")
+    os.close(fd)
+    assert name.endswith(".y.010101010101.tmp") and (tmp_path / ".y.000000000000.tmp").read_text() == "someone else's"
 
 
 @pytest.mark.parametrize("content, message", [

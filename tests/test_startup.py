@@ -20,9 +20,11 @@ def _run(code: str) -> str:
 
 
 def test_import_camcal_and_cli_load_no_numpy():
-    out = _run("import sys, camcal, camcal.cli; print('numpy' in sys.modules, camcal.__version__)")
-    assert out.split()[0] == "False"
-    assert out.split()[1] == camcal.__version__
+    # (nor tempfile: its imports cost milliseconds before the detection starts; camcal._files.new_temp)
+    out = _run("import sys, camcal, camcal.cli; print('numpy' in sys.modules, 'tempfile' in sys.modules, "
+               "camcal.__version__)")
+    assert out.split()[:2] == ["False", "False"]
+    assert out.split()[2] == camcal.__version__
 
 
 def test_public_names_resolve_lazily():

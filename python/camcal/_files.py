@@ -7,7 +7,6 @@ from __future__ import annotations
 import os
 import re
 import signal
-import tempfile
 from pathlib import Path
 
 #: Format names accepted by ``format=``.
@@ -132,7 +131,7 @@ def check_directory(directory, *, for_path=None) -> None:
     if not d.is_dir():
         raise OutputNotWritableError(f"cannot write {target}: {d} is a file, not a folder")
     try:
-        fd, tmp = tempfile.mkstemp(prefix=".camcal-probe.", suffix=".tmp", dir=d)
+        fd, tmp = new_temp(d, ".camcal-probe.")
     except OSError as exc:
         raise OutputNotWritableError(
             f"cannot write {target}: {d} does not accept new files ({exc.strerror or exc}); "
@@ -141,6 +140,20 @@ def check_directory(directory, *, for_path=None) -> None:
         os.close(fd)
     finally:
         os.unlink(tmp)
+
+
+def new_temp(directory, prefix: str) -> tuple[int, str]:
+    """A new empty file ``directory/<prefix><random>.tmp`` (mode 0600) opened
+    for writing: ``(fd, path)``, as ``tempfile.mkstemp`` makes it, without
+    its imports (shutil, random: milliseconds before the detection starts)."""
+    flags = os.O_RDWR | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_BINARY", 0)
+    for attempt in range(100):
+        name = os.path.join(os.fspath(directory), f"{prefix}{os.urandom(6).hex()}.tmp")
+        try:
+            return os.open(name, flags, 0o600), name
+        except FileExistsError:
+            continue
+    raise FileExistsError(f"no unused temporary name in {directory} after 100 attempts")
 
 
 class Terminated(BaseException):
@@ -199,7 +212,7 @@ def atomic_write(path, data: bytes, *, force: bool = False) -> None:
     check_writable(path, force=force)
     directory = path.parent if str(path.parent) else Path(".")
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
+        fd, tmp = new_temp(directory, f".{path.name}.")
     except OSError as exc:
         raise OutputNotWritableError(f"cannot write {path}: {exc.strerror or exc}") from exc
     try:

@@ -71,6 +71,7 @@ import numpy as np
 from .calib import UNITS
 from .calibration import (DIST_LENGTH, DIST_NAMES, DIST_ORDER, FISHEYE_MODELS, MODEL_PARAMETERS, PARAMETER_NAMES,
                           Calibration)
+from . import _camcal
 from ._arrays import as_camera_matrix
 from .errors import InvalidInputError
 from .models import MAX_FOCAL_PX, resolve  # noqa: F401  (MAX_FOCAL_PX: also camcal.io.MAX_FOCAL_PX)
@@ -504,13 +505,18 @@ def _jnum(x):
     return "NaN" if math.isnan(x) else ("Infinity" if x > 0 else "-Infinity")
 
 
+class _Raw(str):
+    """JSON text, written by :func:`_encode` as it is."""
+
+
 def _jarr(a):
+    """A float array as JSON: nested lists, numbers repr-precise, non-finite
+    values as strings (``_camcal.json_array``, some 15x faster than json's
+    own float formatting: most of a calibration file's writing time)."""
     a = np.asarray(a, dtype=float)
     if a.ndim == 0:
         return _jnum(a)
-    if np.isfinite(a).all():
-        return a.tolist()  # Python floats: json writes them repr-precise
-    return [_jarr(v) for v in a] if a.ndim > 1 else [_jnum(v) for v in a]
+    return _Raw(_camcal.json_array(a))
 
 
 def _jsonable(obj):
@@ -727,18 +733,29 @@ def _to_camcal_json(c: Calibration) -> str:
     return _dump(doc)
 
 
+def _encode(v) -> str:
+    """Compact JSON of dicts, lists, strings, numbers, None and :class:`_Raw`
+    text (as ``json.dumps(v, allow_nan=False, separators=(",", ":"))``)."""
+    if isinstance(v, _Raw):
+        return v
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, dict):
+        return "{" + ",".join(f"{json.dumps(str(k))}:{_encode(x)}" for k, x in v.items()) + "}"
+    if isinstance(v, (list, tuple)):
+        return "[" + ",".join(map(_encode, v)) + "]"
+    return json.dumps(v, allow_nan=False)
+
+
 def _dump(doc: dict) -> str:
     """JSON with one top-level field a line (lists of records: one record a
     line), arrays kept compact: readable, and fast to write."""
-    def one(v):
-        return json.dumps(v, allow_nan=False, separators=(",", ":"))
-
     lines = []
     for key, value in doc.items():
         if isinstance(value, list) and value and all(isinstance(v, dict) for v in value):
-            body = "[\n" + ",\n".join("  " + one(v) for v in value) + "\n ]"
+            body = "[\n" + ",\n".join("  " + _encode(v) for v in value) + "\n ]"
         else:
-            body = one(value)
+            body = _encode(value)
         lines.append(f" {json.dumps(key)}: {body}")
     return "{\n" + ",\n".join(lines) + "\n}\n"
 

@@ -14,6 +14,7 @@ mod errors;
 mod exif;
 mod geometry;
 mod jpeg;
+mod json;
 mod synth;
 mod undistort;
 
@@ -62,6 +63,7 @@ fn _camcal(m: &Bound<'_, PyModule>) -> PyResult<()> {
     detect::register(m)?;
     synth::register(m)?;
     undistort::register(m)?;
+    json::register(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }
