@@ -983,3 +983,16 @@ def test_a_file_name_with_a_newline_keeps_its_table_row_on_one_line(tmp_path, ca
     assert main(["detect", str(tmp_path), "--pattern", "4x6"]) == 0
     rows = [line for line in capsys.readouterr().out.splitlines() if "complete" in line]
     assert len(rows) == 1 and rows[0].split()[:3] == ["a\\nb.jpg", "complete", "24"]
+
+
+def test_a_terminal_escape_in_a_file_name_is_printed_escaped(tmp_path, capsys, shared_data):
+    # a name cannot drive the terminal through a warning or an error
+    (tmp_path / "x\x1b[2Jy.jpg").write_bytes(b"not a jpeg")
+    for name in ("frame01.jpg", "frame02.jpg"):
+        (tmp_path / name).write_bytes((shared_data / "boofcv_sony_chess" / name).read_bytes())
+    main(["detect", str(tmp_path), "--pattern", "4x6"])
+    assert main(["calibrate", str(tmp_path / "x\x1b[2Jy.jpg"), "--pattern", "4x6", "--square", "30mm",
+                 "-o", str(tmp_path / "c.json")]) != 0
+    captured = capsys.readouterr()
+    text = captured.out + captured.err
+    assert "\x1b" not in text and "x\\x1b[2Jy.jpg" in captured.err

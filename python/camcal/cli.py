@@ -353,11 +353,14 @@ def _same_bytes(a: Path, b: Path, chunk: int = 1 << 20) -> bool:
 # output (rich when available, plain text otherwise)
 # --------------------------------------------------------------------------
 
-def _printable(text) -> str:
-    """``text`` with its control characters (a newline in a file name) as
-    escapes, so that a table row stays one line."""
+def _printable(text, keep: str = "") -> str:
+    """``text`` with its control characters (a newline in a file name, a
+    terminal escape) as escapes, so that a table row stays one line and a
+    name cannot drive the terminal; ``keep``: characters left as they are
+    (a message's own line breaks)."""
     text = str(text)
-    return text if text.isprintable() else "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+    return text if text.isprintable() else "".join(c if c.isprintable() or c in keep else repr(c)[1:-1]
+                                                   for c in text)
 
 
 class Output:
@@ -379,10 +382,10 @@ class Output:
 
     def info(self, msg: str = "") -> None:
         if not self.quiet:
-            print(msg, file=sys.stdout)
+            print(_printable(msg, keep="\n"), file=sys.stdout)
 
     def warn(self, msg: str) -> None:
-        print(f"warning: {msg}", file=sys.stderr)
+        print("warning: " + _printable(msg, keep="\n"), file=sys.stderr)
 
     @contextlib.contextmanager
     def warnings_shown(self):
@@ -404,7 +407,7 @@ class Output:
                         warnings.showwarning(w.message, w.category, w.filename, w.lineno)
 
     def error(self, msg: str) -> None:
-        print(f"camcal: error: {msg}", file=sys.stderr)
+        print("camcal: error: " + _printable(msg, keep="\n"), file=sys.stderr)
 
     def table(self, title: str, columns: list[str], rows: list[list[str]], align: str | None = None) -> None:
         """``align``: one letter per column, l or r. Cells print as text (a
