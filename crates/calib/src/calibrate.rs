@@ -36,8 +36,8 @@
 
 use camcal_geom::rotation::nearest_rotation;
 use camcal_geom::{
-    parameter_index, Camera, DistortionModel, Error, ErrorKind, Intrinsics, Pose, Result,
-    MAX_DECOMPOSITION_ITERATIONS, NUM_PARAMETERS, PARAMETER_NAMES,
+    parameter_index, Camera, DistortionModel, Error, ErrorKind, Intrinsics, Pose, Result, MAX_DECOMPOSITION_ITERATIONS,
+    NUM_PARAMETERS, PARAMETER_NAMES,
 };
 use nalgebra::{DMatrix, Matrix3, Vector3};
 use rayon::prelude::*;
@@ -101,7 +101,14 @@ pub struct Options {
 impl Options {
     /// Default options for a model: nothing held but the skew, at 0.
     pub fn new(model: DistortionModel) -> Options {
-        Options { model, fixed: Vec::new(), estimate_skew: false, aspect_ratio: None, guess: None, refine: RefineOptions::default() }
+        Options {
+            model,
+            fixed: Vec::new(),
+            estimate_skew: false,
+            aspect_ratio: None,
+            guess: None,
+            refine: RefineOptions::default(),
+        }
     }
 
     /// Holds the named parameter at `value`.
@@ -336,7 +343,9 @@ fn pose_dlt(object: &[Vector3<f64>], rays: &[[f64; 2]], index: usize) -> Result<
     let t_n = Vector3::new(h[3], h[7], h[11]);
     let det = m.determinant();
     if !(det.abs() > 0.0) {
-        return Err(Error::degenerate(format!("view {index}: the 3-D points are coplanar or collinear; DLT is degenerate")));
+        return Err(Error::degenerate(format!(
+            "view {index}: the 3-D points are coplanar or collinear; DLT is degenerate"
+        )));
     }
     let sign = det.signum();
     let k = sign / det.abs().cbrt();
@@ -374,8 +383,9 @@ pub fn calibrate(views: &[View], image_size: [f64; 2], options: &Options) -> Res
             (cam, poses?)
         }
         None if options.model.is_pinhole() => match closed_form_start(views, image_size, options, &par) {
-            Err(e) if e.kind() == ErrorKind::Degenerate
-                && views.len() >= views_needed(&closed_form_constraints(options, &par)) =>
+            Err(e)
+                if e.kind() == ErrorKind::Degenerate
+                    && views.len() >= views_needed(&closed_form_constraints(options, &par)) =>
             {
                 if let Ok(hs) = homographies(views) {
                     require_not_parallel(&nominal_normals(&hs, image_size), &par, "from the homographies")?;
@@ -404,7 +414,10 @@ pub fn calibrate(views: &[View], image_size: [f64; 2], options: &Options) -> Res
     let mut stage1 = par.clone();
     let large = matches!(
         options.model,
-        DistortionModel::Rational8 | DistortionModel::ThinPrism12 | DistortionModel::Fisheye4 | DistortionModel::DoubleSphere
+        DistortionModel::Rational8
+            | DistortionModel::ThinPrism12
+            | DistortionModel::Fisheye4
+            | DistortionModel::DoubleSphere
     );
     let mut staged = false;
     for i in 5..NUM_PARAMETERS {

@@ -97,7 +97,11 @@ pub(crate) fn covariance_from_blocks(blocks: &[Blocks], views: &[View], par: &Pa
             let rbb = SMatrix::<f64, 6, 6>::from_fn(|i, j| r[(i, j)]);
             let dmax = (0..6).map(|i| rbb[(i, i)].abs()).fold(0.0, f64::max);
             let dmin = (0..6).map(|i| rbb[(i, i)].abs()).fold(f64::INFINITY, f64::min);
-            if dmin > 1e-10 * dmax { rbb.solve_upper_triangular(&SMatrix::<f64, 6, 6>::identity()) } else { None }
+            if dmin > 1e-10 * dmax {
+                rbb.solve_upper_triangular(&SMatrix::<f64, 6, 6>::identity())
+            } else {
+                None
+            }
         });
         match (b.r.as_ref(), inv.filter(|x| x.iter().all(|v| v.is_finite()))) {
             (Some(br), Some(ri)) => {
@@ -126,11 +130,8 @@ pub(crate) fn covariance_from_blocks(blocks: &[Blocks], views: &[View], par: &Pa
             }
         }
     }
-    let (sinv, determined) = if all_roots {
-        root_pinv(&roots)
-    } else {
-        scaled_pinv(&(roots.transpose() * &roots + gram_part))
-    };
+    let (sinv, determined) =
+        if all_roots { root_pinv(&roots) } else { scaled_pinv(&(roots.transpose() * &roots + gram_part)) };
     let var = if sigma.is_finite() { sigma * sigma } else { f64::INFINITY };
     // No degrees of freedom: no noise estimate, so no finite covariance. An
     // undetermined parameter has infinite variance and covariances: the
@@ -233,7 +234,11 @@ fn root_pinv(a: &DMatrix<f64>) -> (DMatrix<f64>, Vec<bool>) {
     let d: Vec<f64> = (0..m)
         .map(|j| {
             let n = a.column(j).norm();
-            if n > 0.0 && n.is_finite() { 1.0 / n } else { 0.0 }
+            if n > 0.0 && n.is_finite() {
+                1.0 / n
+            } else {
+                0.0
+            }
         })
         .collect();
     let mut sc = a.clone();

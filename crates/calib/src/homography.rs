@@ -73,10 +73,7 @@ pub fn homography_dlt(object: &[[f64; 2]], image: &[[f64; 2]], what: &str) -> Re
         )));
     }
     if object.len() < 4 {
-        return Err(Error::invalid(format!(
-            "{what}: {} points; a homography needs at least 4",
-            object.len()
-        )));
+        return Err(Error::invalid(format!("{what}: {} points; a homography needs at least 4", object.len())));
     }
     for (pts, side) in [(object, "object"), (image, "image")] {
         if spread_ratio(pts) < 1e-9 {
@@ -145,12 +142,15 @@ pub fn refine_homography(h: &Matrix3<f64>, object: &[[f64; 2]], image: &[[f64; 2
     // Row-major order of the first 8 entries.
     let mut p = SVector::<f64, 8>::from_fn(|k, _| hn[(k / 3, k % 3)]);
     let cost = |p: &SVector<f64, 8>| -> f64 {
-        obj.iter().zip(&img).map(|(o, i)| {
-            let w = p[6] * o[0] + p[7] * o[1] + 1.0;
-            let u = (p[0] * o[0] + p[1] * o[1] + p[2]) / w;
-            let v = (p[3] * o[0] + p[4] * o[1] + p[5]) / w;
-            (u - i[0]).powi(2) + (v - i[1]).powi(2)
-        }).sum()
+        obj.iter()
+            .zip(&img)
+            .map(|(o, i)| {
+                let w = p[6] * o[0] + p[7] * o[1] + 1.0;
+                let u = (p[0] * o[0] + p[1] * o[1] + p[2]) / w;
+                let v = (p[3] * o[0] + p[4] * o[1] + p[5]) / w;
+                (u - i[0]).powi(2) + (v - i[1]).powi(2)
+            })
+            .sum()
     };
     let mut c = cost(&p);
     let mut lambda = 1e-3;
@@ -165,10 +165,24 @@ pub fn refine_homography(h: &Matrix3<f64>, object: &[[f64; 2]], image: &[[f64; 2
             let nv = p[3] * o[0] + p[4] * o[1] + p[5];
             let (u, v) = (nu / w, nv / w);
             let ju = SVector::<f64, 8>::from_column_slice(&[
-                o[0] / w, o[1] / w, 1.0 / w, 0.0, 0.0, 0.0, -u * o[0] / w, -u * o[1] / w,
+                o[0] / w,
+                o[1] / w,
+                1.0 / w,
+                0.0,
+                0.0,
+                0.0,
+                -u * o[0] / w,
+                -u * o[1] / w,
             ]);
             let jv = SVector::<f64, 8>::from_column_slice(&[
-                0.0, 0.0, 0.0, o[0] / w, o[1] / w, 1.0 / w, -v * o[0] / w, -v * o[1] / w,
+                0.0,
+                0.0,
+                0.0,
+                o[0] / w,
+                o[1] / w,
+                1.0 / w,
+                -v * o[0] / w,
+                -v * o[1] / w,
             ]);
             jtj += ju * ju.transpose() + jv * jv.transpose();
             jtr += ju * (i[0] - u) + jv * (i[1] - v);

@@ -227,7 +227,15 @@ pub(crate) fn view_blocks(
     let at = |i: usize, k: usize| h[i * (n + 1) + k];
     // [J_b | J_a | r], pose columns first, factorised by Householder QR.
     let r_factor = root.then(|| {
-        let reorder = |c: usize| if c < 6 { m + c } else if c < n { c - 6 } else { n };
+        let reorder = |c: usize| {
+            if c < 6 {
+                m + c
+            } else if c < n {
+                c - 6
+            } else {
+                n
+            }
+        };
         let stacked = DMatrix::<f64>::from_fn(rows, n + 1, |i, c| jac[i * (n + 1) + reorder(c)]);
         upper_square(stacked.qr().r(), n + 1)
     });
@@ -498,7 +506,8 @@ fn damped_step_root(
         stack[(base + k, k)] = (lambda * diag[k]).sqrt();
     }
     let rc = upper_square(stack.qr().r(), m + 1);
-    let da_packed = solve_upper(&rc.view((0, 0), (m, m)).into_owned(), &rc.view((0, m), (m, 1)).column(0).into_owned())?;
+    let da_packed =
+        solve_upper(&rc.view((0, 0), (m, m)).into_owned(), &rc.view((0, m), (m, 1)).column(0).into_owned())?;
     let mut da = VecM::zeros();
     for k in 0..m {
         da[k] = da_packed[k];

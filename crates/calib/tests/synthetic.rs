@@ -12,7 +12,8 @@ fn exact_correspondences_recover_every_parameter_of_every_model() {
         // The rational terms (k4..k6 against k1..k3) are only identifiable
         // over a wide field: with |x| <= 0.4 they trade off to 1e-10 px, so
         // these models are checked on a wide-angle camera (|x| up to 0.9).
-        let wide = matches!(model, DistortionModel::Rational8 | DistortionModel::ThinPrism12 | DistortionModel::DoubleSphere);
+        let wide =
+            matches!(model, DistortionModel::Rational8 | DistortionModel::ThinPrism12 | DistortionModel::DoubleSphere);
         if wide {
             truth.params[0] = 400.0;
             truth.params[1] = 398.0;
@@ -76,7 +77,12 @@ fn reported_standard_deviations_match_the_spread_over_seeds() {
         let mean = samples.iter().map(|s| s[i]).sum::<f64>() / runs as f64;
         let var = samples.iter().map(|s| (s[i] - mean).powi(2)).sum::<f64>() / (runs - 1) as f64;
         let ratio = reported[i] / var.sqrt();
-        assert!((0.8..1.2).contains(&ratio), "param {i}: reported {} empirical {} ratio {ratio}", reported[i], var.sqrt());
+        assert!(
+            (0.8..1.2).contains(&ratio),
+            "param {i}: reported {} empirical {} ratio {ratio}",
+            reported[i],
+            var.sqrt()
+        );
     }
 }
 
@@ -103,7 +109,11 @@ fn degenerate_and_bad_input_is_named() {
     // Collinear object points.
     let mut col = v.clone();
     col[3].object = (0..9).map(|i| Vector3::new(i as f64 * 0.03, 0.0, 0.0)).collect();
-    col[3].image = col[3].object.iter().map(|x| truth.project_board_point(&Pose::new([0.1, 0.2, 0.0], [0.0, 0.0, 0.5]), x).unwrap()).collect();
+    col[3].image = col[3]
+        .object
+        .iter()
+        .map(|x| truth.project_board_point(&Pose::new([0.1, 0.2, 0.0], [0.0, 0.0, 0.5]), x).unwrap())
+        .collect();
     let e = err(&col);
     assert_eq!(e.kind(), ErrorKind::Degenerate);
     assert!(e.message().contains("collinear"));
@@ -119,7 +129,9 @@ fn degenerate_and_bad_input_is_named() {
     assert_eq!(e.kind(), ErrorKind::Degenerate);
     assert!(e.message().contains("at least 2 views"), "{}", e.message());
     // All boards parallel (only translated): focal length and distance are confounded.
-    let par: Vec<Pose> = (0..5).map(|i| Pose::new([0.0, 0.0, 0.1 * i as f64], [-0.1 + 0.01 * i as f64, -0.08, 0.5 + 0.05 * i as f64])).collect();
+    let par: Vec<Pose> = (0..5)
+        .map(|i| Pose::new([0.0, 0.0, 0.1 * i as f64], [-0.1 + 0.01 * i as f64, -0.08, 0.5 + 0.05 * i as f64]))
+        .collect();
     let e = err(&views(&true_camera(DistortionModel::None), &par, 0.0, 0));
     assert_eq!(e.kind(), ErrorKind::Degenerate, "{}", e.message());
     assert!(e.message().contains("parallel") || e.message().contains("tilt"), "{}", e.message());
@@ -268,7 +280,7 @@ fn held_values_no_camera_has_are_refused() {
     let mut a = o.clone().fix("fx", 800.0).unwrap().fix("fy", 800.0).unwrap();
     a.aspect_ratio = Some(1.0);
     assert!(calibrate(&v, [640.0, 480.0], &a).is_ok()); // agreeing: nothing to tie
-    // `fixed` is a public field: an index no parameter has is an error, not a panic
+                                                        // `fixed` is a public field: an index no parameter has is an error, not a panic
     for (i, value) in [(19, 0.0), (100, f64::NAN), (usize::MAX, 1.0)] {
         let mut a = o.clone();
         a.fixed.push((i, value));

@@ -23,10 +23,9 @@ fn points(path: &PathBuf) -> Vec<[f64; 2]> {
 }
 
 fn views(dir: &PathBuf) -> Vec<View> {
-    let model: Vec<Vector3<f64>> = points(&dir.join("Model.txt")).iter().map(|p| Vector3::new(p[0], p[1], 0.0)).collect();
-    (1..=5)
-        .map(|i| View { object: model.clone(), image: points(&dir.join(format!("data{i}.txt"))) })
-        .collect()
+    let model: Vec<Vector3<f64>> =
+        points(&dir.join("Model.txt")).iter().map(|p| Vector3::new(p[0], p[1], 0.0)).collect();
+    (1..=5).map(|i| View { object: model.clone(), image: points(&dir.join(format!("data{i}.txt"))) }).collect()
 }
 
 fn check(params: &[f64], want: [f64; 5]) {

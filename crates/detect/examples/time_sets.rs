@@ -95,7 +95,12 @@ fn main() {
             match &last {
                 None => println!("{f} none"),
                 Some(d) => {
-                    let c: Vec<String> = d.corners.iter().zip(&d.ids).map(|(p, i)| format!("{},{}:{:.6},{:.6}", i[0], i[1], p[0], p[1])).collect();
+                    let c: Vec<String> = d
+                        .corners
+                        .iter()
+                        .zip(&d.ids)
+                        .map(|(p, i)| format!("{},{}:{:.6},{:.6}", i[0], i[1], p[0], p[1]))
+                        .collect();
                     println!("{f} {} {}", d.complete, c.join(" "));
                 }
             }
@@ -112,6 +117,12 @@ fn main() {
     for (k, (mut t, n)) in groups {
         t.sort_by(f64::total_cmp);
         let med = if t.len() % 2 == 1 { t[t.len() / 2] } else { 0.5 * (t[t.len() / 2 - 1] + t[t.len() / 2]) };
-        println!("{k:>14}: median {:8.3} ms  min {:8.3}  max {:8.3}  found {n}/{}", med * 1e3, t[0] * 1e3, t[t.len() - 1] * 1e3, t.len());
+        println!(
+            "{k:>14}: median {:8.3} ms  min {:8.3}  max {:8.3}  found {n}/{}",
+            med * 1e3,
+            t[0] * 1e3,
+            t[t.len() - 1] * 1e3,
+            t.len()
+        );
     }
 }

@@ -21,7 +21,13 @@ const MIN_QUALITY: f64 = 3.0;
 /// (strongest first, at most 80), growth, and [`finish`] for grids of the
 /// pattern's shape; the first complete board wins, else (with
 /// `allow_partial`) the grid with the most corners.
-pub(crate) fn detect_at(image: &GrayImage, work: &Plane, pattern: (usize, usize), options: &DetectOptions, k: usize) -> Option<Detection> {
+pub(crate) fn detect_at(
+    image: &GrayImage,
+    work: &Plane,
+    pattern: (usize, usize),
+    options: &DetectOptions,
+    k: usize,
+) -> Option<Detection> {
     let (pc, pr) = pattern;
     if work.w < MIN_SIDE || work.h < MIN_SIDE {
         return None;
@@ -136,7 +142,9 @@ fn extends_beyond(work: &Plane, wp: &[Option<[f32; 2]>], gr: usize, gc: usize, m
             if (c[0] - pred[0]).hypot(c[1] - pred[1]) > 0.4 * ns {
                 continue;
             }
-            let (Some(pn), Some(po)) = (grid::x_test_weak(work, c, u, step, min_contrast), grid::x_test_weak(work, p1, u, step, min_contrast)) else {
+            let (Some(pn), Some(po)) =
+                (grid::x_test_weak(work, c, u, step, min_contrast), grid::x_test_weak(work, p1, u, step, min_contrast))
+            else {
                 continue;
             };
             if pn != po {
@@ -189,14 +197,19 @@ fn inconsistency(pts: &[Option<[f64; 2]>], gr: usize, gc: usize, i: usize) -> Op
             let step = 0.5 * d(a, b);
             push([0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])], step, 0.35);
             if let (Some(a2), Some(b2)) = (at(-2), at(2)) {
-                let pred = [(-a2[0] + 4.0 * a[0] + 4.0 * b[0] - b2[0]) / 6.0, (-a2[1] + 4.0 * a[1] + 4.0 * b[1] - b2[1]) / 6.0];
+                let pred = [
+                    (-a2[0] + 4.0 * a[0] + 4.0 * b[0] - b2[0]) / 6.0,
+                    (-a2[1] + 4.0 * a[1] + 4.0 * b[1] - b2[1]) / 6.0,
+                ];
                 push(pred, step, 0.15);
             }
         }
         for s in [-1isize, 1] {
             if let (Some(p1), Some(p2)) = (at(s), at(2 * s)) {
                 match at(3 * s) {
-                    Some(p3) => push([3.0 * p1[0] - 3.0 * p2[0] + p3[0], 3.0 * p1[1] - 3.0 * p2[1] + p3[1]], d(p1, p2), 0.25),
+                    Some(p3) => {
+                        push([3.0 * p1[0] - 3.0 * p2[0] + p3[0], 3.0 * p1[1] - 3.0 * p2[1] + p3[1]], d(p1, p2), 0.25)
+                    }
                     None => push([2.0 * p1[0] - p2[0], 2.0 * p1[1] - p2[1]], d(p1, p2), 0.5),
                 }
             }
@@ -220,8 +233,9 @@ fn drop_inconsistent(full: &mut [Option<([f64; 2], f64)>], gr: usize, gc: usize)
     let mut dropped = 0;
     loop {
         let pts: Vec<Option<[f64; 2]>> = full.iter().map(|f| f.map(|x| x.0)).collect();
-        let mut e: Vec<f64> =
-            (0..gr * gc).map(|i| if pts[i].is_some() { inconsistency(&pts, gr, gc, i).unwrap_or(f64::INFINITY) } else { 0.0 }).collect();
+        let mut e: Vec<f64> = (0..gr * gc)
+            .map(|i| if pts[i].is_some() { inconsistency(&pts, gr, gc, i).unwrap_or(f64::INFINITY) } else { 0.0 })
+            .collect();
         // Two corners on one junction: the worse one goes.
         let found: Vec<usize> = (0..gr * gc).filter(|&i| pts[i].is_some()).collect();
         for (i, j) in close_pairs(&pts, &found) {
@@ -291,7 +305,14 @@ fn close_pairs(pts: &[Option<[f64; 2]>], found: &[usize]) -> Vec<(usize, usize)>
 }
 
 /// Fills holes, refines at full resolution, validates and labels.
-fn finish(image: &GrayImage, work: &Plane, g: &grid::Grid, pattern: (usize, usize), options: &DetectOptions, k: usize) -> Option<Detection> {
+fn finish(
+    image: &GrayImage,
+    work: &Plane,
+    g: &grid::Grid,
+    pattern: (usize, usize),
+    options: &DetectOptions,
+    k: usize,
+) -> Option<Detection> {
     let (w_img, h_img) = (image.width(), image.height());
     let (gr, gc) = (g.rows, g.cols);
     let kf = k as f64;

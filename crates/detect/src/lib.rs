@@ -260,7 +260,11 @@ pub(crate) const MIN_SIDE: usize = 8;
 /// Errors (kind [`ErrorKind::InvalidInput`]) when a pattern dimension is below
 /// 2, or the pattern could not fit into the image even with squares of 2
 /// pixels.
-pub fn detect_chessboard(image: &GrayImage, pattern: (usize, usize), options: &DetectOptions) -> Result<Option<Detection>, Error> {
+pub fn detect_chessboard(
+    image: &GrayImage,
+    pattern: (usize, usize),
+    options: &DetectOptions,
+) -> Result<Option<Detection>, Error> {
     let (w, h) = (image.width(), image.height());
     check_pattern(w, h, pattern)?;
     if w < MIN_SIDE || h < MIN_SIDE {
@@ -276,7 +280,8 @@ pub fn detect_chessboard(image: &GrayImage, pattern: (usize, usize), options: &D
     // Factors from coarse (first) to fine (last).
     let coarse = options.coarse_working_size.clamp(64, limit);
     let mut factors = vec![k];
-    while w.max(h) / factors[factors.len() - 1] > coarse && w.min(h) / (2 * factors[factors.len() - 1]) >= 2 * MIN_SIDE {
+    while w.max(h) / factors[factors.len() - 1] > coarse && w.min(h) / (2 * factors[factors.len() - 1]) >= 2 * MIN_SIDE
+    {
         let f = 2 * factors[factors.len() - 1];
         factors.push(f);
     }
@@ -334,6 +339,10 @@ pub fn detect_chessboard(image: &GrayImage, pattern: (usize, usize), options: &D
 }
 
 /// Runs [`detect_chessboard`] on every image, in parallel (rayon).
-pub fn detect_chessboards(images: &[GrayImage], pattern: (usize, usize), options: &DetectOptions) -> Vec<Result<Option<Detection>, Error>> {
+pub fn detect_chessboards(
+    images: &[GrayImage],
+    pattern: (usize, usize),
+    options: &DetectOptions,
+) -> Vec<Result<Option<Detection>, Error>> {
     images.par_iter().map(|im| detect_chessboard(im, pattern, options)).collect()
 }

@@ -22,8 +22,22 @@ pub(crate) fn ring_test(img: &Plane, pts: &[[f32; 2]; RING_LANES], r: f32) -> [b
     const L: usize = RING_LANES;
     // cos(2 pi i / 16), i = 0..16 (sin is the cosine shifted by 4).
     const C: [f32; 16] = [
-        1.0, 0.9238795, 0.70710677, 0.38268343, 0.0, -0.38268343, -0.70710677, -0.9238795, -1.0, -0.9238795,
-        -0.70710677, -0.38268343, 0.0, 0.38268343, 0.70710677, 0.9238795,
+        1.0,
+        0.9238795,
+        0.70710677,
+        0.38268343,
+        0.0,
+        -0.38268343,
+        -0.70710677,
+        -0.9238795,
+        -1.0,
+        -0.9238795,
+        -0.70710677,
+        -0.38268343,
+        0.0,
+        0.38268343,
+        0.70710677,
+        0.9238795,
     ];
     // v[i][l]: sample i around point l.
     let mut v = [[0f32; L]; N];
@@ -122,7 +136,12 @@ fn ring_samples(img: &Plane, xs: &[f32; 16], ys: &[f32; 16]) -> [f32; 16] {
     // Inside: the block fits and every point has its right and lower
     // neighbour (then `bilinear`'s clamps change nothing).
     let lim = 4_194_304.0;
-    if !((bx >= 0.0) & (by >= 0.0) & (bx + B as f32 <= img.w as f32) & (by + B as f32 <= img.h as f32) & (bx < lim) & (by < lim))
+    if !((bx >= 0.0)
+        & (by >= 0.0)
+        & (bx + B as f32 <= img.w as f32)
+        & (by + B as f32 <= img.h as f32)
+        & (bx < lim)
+        & (by < lim))
     {
         return img.bilinear_n(xs, ys);
     }
@@ -170,7 +189,6 @@ fn min2(a: f32, b: f32) -> f32 {
     }
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -188,8 +206,22 @@ mod tests {
             .collect();
         let img = Plane { w, h, data };
         const C: [f32; 16] = [
-            1.0, 0.9238795, 0.70710677, 0.38268343, 0.0, -0.38268343, -0.70710677, -0.9238795, -1.0, -0.9238795,
-            -0.70710677, -0.38268343, 0.0, 0.38268343, 0.70710677, 0.9238795,
+            1.0,
+            0.9238795,
+            0.70710677,
+            0.38268343,
+            0.0,
+            -0.38268343,
+            -0.70710677,
+            -0.9238795,
+            -1.0,
+            -0.9238795,
+            -0.70710677,
+            -0.38268343,
+            0.0,
+            0.38268343,
+            0.70710677,
+            0.9238795,
         ];
         for py in 0..40 {
             for px in 0..50 {

@@ -36,7 +36,12 @@ pub(crate) fn take(n: usize) -> Vec<f32> {
         .try_with(|p| {
             let mut p = p.try_borrow_mut().ok()?;
             // The smallest kept buffer that fits.
-            let best = p.iter().enumerate().filter(|(_, b)| b.capacity() >= n).min_by_key(|(_, b)| b.capacity()).map(|(i, _)| i);
+            let best = p
+                .iter()
+                .enumerate()
+                .filter(|(_, b)| b.capacity() >= n)
+                .min_by_key(|(_, b)| b.capacity())
+                .map(|(i, _)| i);
             best.map(|i| p.swap_remove(i))
         })
         .ok()

@@ -142,7 +142,8 @@ fn gradient_step(img: &GrayImage, p: [f64; 2], w: usize, wts: &[f64]) -> Option<
     let cx = p[0].round() as isize;
     let cy = p[1].round() as isize;
     let wi = w as isize;
-    if cx - wi - 1 < 0 || cy - wi - 1 < 0 || cx + wi + 1 >= img.width() as isize || cy + wi + 1 >= img.height() as isize {
+    if cx - wi - 1 < 0 || cy - wi - 1 < 0 || cx + wi + 1 >= img.width() as isize || cy + wi + 1 >= img.height() as isize
+    {
         return None;
     }
     let (mut a11, mut a12, mut a22, mut b1, mut b2) = (0.0, 0.0, 0.0, 0.0, 0.0);
@@ -189,7 +190,15 @@ fn gradient_step(img: &GrayImage, p: [f64; 2], w: usize, wts: &[f64]) -> Option<
 /// The edge-line model fit (see the module docs) in a disc of radius `w`
 /// around `p`, starting from edge width `s0`. Returns the result and the
 /// fitted edge width.
-fn model_fit(img: &GrayImage, p: [f64; 2], u: [f64; 2], v: [f64; 2], w: usize, s0: f64, min_contrast: f64) -> Option<(Refined, f64)> {
+fn model_fit(
+    img: &GrayImage,
+    p: [f64; 2],
+    u: [f64; 2],
+    v: [f64; 2],
+    w: usize,
+    s0: f64,
+    min_contrast: f64,
+) -> Option<(Refined, f64)> {
     let cx = p[0].round() as isize;
     let cy = p[1].round() as isize;
     let wi = w as isize;
@@ -429,7 +438,12 @@ fn finish(th: &[f64; 7], cost: f64, n: f64, p: [f64; 2], w: usize, min_contrast:
     let contrast = 2.0 * th[5].abs();
     let rms = (cost / n).sqrt().max(1e-3);
     let angle = (th[2] - th[3]).sin().abs();
-    if !moved.is_finite() || moved > 0.5 * w as f64 + 0.5 || th[6] > 2.0 * w as f64 || contrast < min_contrast || angle < 0.2 {
+    if !moved.is_finite()
+        || moved > 0.5 * w as f64 + 0.5
+        || th[6] > 2.0 * w as f64
+        || contrast < min_contrast
+        || angle < 0.2
+    {
         // The model did not fit: keep the gradient estimate, low quality.
         return Some(Refined { pos: p, quality: 0.0, edge_width: f64::NAN });
     }

@@ -31,7 +31,8 @@ fn image(rng: &mut Rng, kind: u64, w: usize, h: usize) -> Vec<u8> {
             // Random blocks of random size.
             let b = 1 + (rng.next_u64() % 20) as usize;
             let gw = w / b + 1;
-            let cells: Vec<u8> = (0..(gw * (h / b + 1))).map(|_| if rng.next_u64() % 2 == 0 { 30 } else { 220 }).collect();
+            let cells: Vec<u8> =
+                (0..(gw * (h / b + 1))).map(|_| if rng.next_u64() % 2 == 0 { 30 } else { 220 }).collect();
             for y in 0..h {
                 for x in 0..w {
                     px[y * w + x] = cells[(y / b) * gw + x / b];
@@ -106,7 +107,11 @@ fn random_and_adversarial_images() {
                     // The smooth field sin(ax) cos(by) (kind 6) is itself a blurred
                     // checkerboard in sign.
                     let chance = (kind == 3 || kind == 6) && (p.0 * p.1 <= 6 || !d.complete);
-                    assert!((kind == 5 && partial) || chance, "false detection: kind {kind} {w}x{h} pattern {p:?}: {} corners", d.corners.len());
+                    assert!(
+                        (kind == 5 && partial) || chance,
+                        "false detection: kind {kind} {w}x{h} pattern {p:?}: {} corners",
+                        d.corners.len()
+                    );
                     assert!(!d.complete || kind == 5 || chance);
                 }
             }
@@ -138,7 +143,8 @@ fn boards_in_clutter_and_perturbed_boards() {
         let sc = Scene::new(320, 240, 7, 5, 30.0, i as f64, 0.3 * i as f64, 0.6);
         let mut px = sc.render(&mut rng);
         for _ in 0..(i * 3) {
-            let (cx, cy, r) = (rng.next_u64() as usize % 320, rng.next_u64() as usize % 240, 3 + rng.next_u64() as usize % 12);
+            let (cx, cy, r) =
+                (rng.next_u64() as usize % 320, rng.next_u64() as usize % 240, 3 + rng.next_u64() as usize % 12);
             let v = rng.next_u64() as u8;
             for y in cy.saturating_sub(r)..(cy + r).min(240) {
                 for x in cx.saturating_sub(r)..(cx + r).min(320) {

@@ -155,7 +155,9 @@ fn partial_board_case(shift: f64, roll: f64) {
     // boards.
     for (k, id) in d.ids.iter().enumerate() {
         let find = |c: u32, r: u32| d.ids.iter().position(|q| *q == [c, r]).map(|i| d.corners[i]);
-        if let (Some(b), Some(c), Some(e)) = (find(id[0] + 1, id[1]), find(id[0], id[1] + 1), find(id[0] + 1, id[1] + 1)) {
+        if let (Some(b), Some(c), Some(e)) =
+            (find(id[0] + 1, id[1]), find(id[0], id[1] + 1), find(id[0] + 1, id[1] + 1))
+        {
             let a = d.corners[k];
             let m = [(a[0] + b[0] + c[0] + e[0]) / 4.0, (a[1] + b[1] + c[1] + e[1]) / 4.0];
             let v = px[m[1].round() as usize * sc.w + m[0].round() as usize] as f64;
@@ -239,11 +241,14 @@ fn multi_scale_high_resolution() {
 fn wide_fisheye_edge_never_wrong() {
     use common::FisheyeScene;
     let mut complete = 0;
-    for (k, &(theta, phi)) in [(100.0, 135.0), (88.0, 45.0), (88.0, 135.0), (100.0, 225.0), (95.0, 315.0), (92.0, 200.0)].iter().enumerate() {
+    for (k, &(theta, phi)) in
+        [(100.0, 135.0), (88.0, 45.0), (88.0, 135.0), (100.0, 225.0), (95.0, 315.0), (92.0, 200.0)].iter().enumerate()
+    {
         let scene = FisheyeScene::facing(9, 6, theta, phi, phi);
         let px = scene.render(&mut Rng(0x9e37_79b9 + k as u64));
         let img = GrayImage::new(&px, scene.w, scene.h, scene.w).unwrap();
-        let truth: Vec<[f64; 2]> = (0..6).flat_map(|r| (0..9).map(move |c| (c, r))).map(|(c, r)| scene.corner(c, r)).collect();
+        let truth: Vec<[f64; 2]> =
+            (0..6).flat_map(|r| (0..9).map(move |c| (c, r))).map(|(c, r)| scene.corner(c, r)).collect();
         for partial in [false, true] {
             let opts = DetectOptions { allow_partial: partial, ..Default::default() };
             let Some(d) = detect_chessboard(&img, (9, 6), &opts).unwrap() else {
@@ -255,13 +260,21 @@ fn wide_fisheye_edge_never_wrong() {
             // Each corner at its own true position, no two on the same one.
             let mut hit = vec![false; truth.len()];
             for (p, id) in d.corners.iter().zip(&d.ids) {
-                let (j, e) = truth.iter().map(|t| (p[0] - t[0]).hypot(p[1] - t[1])).enumerate().min_by(|a, b| a.1.total_cmp(&b.1)).unwrap();
+                let (j, e) = truth
+                    .iter()
+                    .map(|t| (p[0] - t[0]).hypot(p[1] - t[1]))
+                    .enumerate()
+                    .min_by(|a, b| a.1.total_cmp(&b.1))
+                    .unwrap();
                 assert!(e < 0.5, "theta {theta} phi {phi} partial {partial}: corner {id:?} is {e:.2} px from the nearest true corner");
                 assert!(!hit[j], "theta {theta} phi {phi} partial {partial}: two corners on true corner {j}");
                 hit[j] = true;
                 if d.complete {
                     let t = truth[id[1] as usize * 9 + id[0] as usize];
-                    assert!((p[0] - t[0]).hypot(p[1] - t[1]) < 0.5, "theta {theta} phi {phi}: corner {id:?} mislabelled");
+                    assert!(
+                        (p[0] - t[0]).hypot(p[1] - t[1]) < 0.5,
+                        "theta {theta} phi {phi}: corner {id:?} mislabelled"
+                    );
                 }
             }
         }

@@ -200,14 +200,8 @@ pub fn distort_with_jacobian(c: &[f64; NUM_COEFFICIENTS], x: f64, y: f64) -> Dis
     let (xn, yn) = (x * inv_den, y * inv_den);
     let (xq, yq) = (x * q * inv_den, y * q * inv_den);
     let d_coeffs = [
-        [
-            xn * r2, xn * r4, 2.0 * x * y, r2 + 2.0 * x * x, xn * r6,
-            -xq * r2, -xq * r4, -xq * r6, r2, r4, 0.0, 0.0,
-        ],
-        [
-            yn * r2, yn * r4, r2 + 2.0 * y * y, 2.0 * x * y, yn * r6,
-            -yq * r2, -yq * r4, -yq * r6, 0.0, 0.0, r2, r4,
-        ],
+        [xn * r2, xn * r4, 2.0 * x * y, r2 + 2.0 * x * x, xn * r6, -xq * r2, -xq * r4, -xq * r6, r2, r4, 0.0, 0.0],
+        [yn * r2, yn * r4, r2 + 2.0 * y * y, 2.0 * x * y, yn * r6, -yq * r2, -yq * r4, -yq * r6, 0.0, 0.0, r2, r4],
     ];
     Distorted { point, d_point, d_coeffs }
 }

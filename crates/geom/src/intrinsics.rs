@@ -77,9 +77,7 @@ impl Intrinsics {
     /// [`from_physical`](Intrinsics::from_physical), given one pitch).
     pub fn to_physical(&self, pixel_width: f64) -> Result<(f64, f64)> {
         if !(pixel_width > 0.0) || !pixel_width.is_finite() {
-            return Err(Error::invalid(format!(
-                "pixel_width must be positive and finite, got {pixel_width}"
-            )));
+            return Err(Error::invalid(format!("pixel_width must be positive and finite, got {pixel_width}")));
         }
         let f = self.fx * pixel_width;
         Ok((f, f / self.fy))

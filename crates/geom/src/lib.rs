@@ -39,8 +39,8 @@ pub mod double_sphere;
 pub mod error;
 pub mod fisheye;
 pub mod intrinsics;
-pub mod pose;
 mod poly;
+pub mod pose;
 pub mod projection;
 pub mod rotation;
 

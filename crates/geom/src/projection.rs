@@ -35,17 +35,14 @@ pub const NUM_PARAMETERS: usize = 5 + NUM_COEFFICIENTS + 2;
 
 /// Parameter names, in the order of [`Camera::params`].
 pub const PARAMETER_NAMES: [&str; NUM_PARAMETERS] = [
-    "fx", "fy", "cx", "cy", "skew", "k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6", "s1", "s2",
-    "s3", "s4", "xi", "alpha",
+    "fx", "fy", "cx", "cy", "skew", "k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6", "s1", "s2", "s3", "s4", "xi",
+    "alpha",
 ];
 
 /// Index of a parameter name in [`PARAMETER_NAMES`].
 pub fn parameter_index(name: &str) -> Result<usize> {
     PARAMETER_NAMES.iter().position(|n| *n == name).ok_or_else(|| {
-        Error::invalid(format!(
-            "unknown parameter {name:?}; parameters are {}",
-            PARAMETER_NAMES.join(", ")
-        ))
+        Error::invalid(format!("unknown parameter {name:?}; parameters are {}", PARAMETER_NAMES.join(", ")))
     })
 }
 

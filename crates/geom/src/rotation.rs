@@ -96,9 +96,7 @@ impl AxisOrder {
 
     /// All 12 orders.
     pub fn all() -> [AxisOrder; 12] {
-        let names = [
-            "xyz", "xzy", "yxz", "yzx", "zxy", "zyx", "xyx", "xzx", "yxy", "yzy", "zxz", "zyz",
-        ];
+        let names = ["xyz", "xzy", "yxz", "yzx", "zxy", "zyx", "xyx", "xzx", "yxy", "yzy", "zxz", "zyz"];
         names.map(|n| AxisOrder::parse(n).expect("valid order"))
     }
 
@@ -134,12 +132,7 @@ pub fn rot_z(a: f64) -> Matrix3<f64> {
 
 /// The matrix of Euler angles `(a, b, c)` about the axes of `order`; see the
 /// module docs for the intrinsic/extrinsic products.
-pub fn euler_to_matrix(
-    angles: [f64; 3],
-    order: AxisOrder,
-    intrinsic: bool,
-    convention: Convention,
-) -> Matrix3<f64> {
+pub fn euler_to_matrix(angles: [f64; 3], order: AxisOrder, intrinsic: bool, convention: Convention) -> Matrix3<f64> {
     let [i, j, k] = order.axes();
     let [a, b, c] = angles;
     // Active intrinsic R_i(a) R_j(b) R_k(c); extrinsic is the reverse product.
@@ -172,12 +165,7 @@ pub fn euler_to_matrix(
 /// `c = 0` for extrinsic ones (solved as the reversed intrinsic order); the
 /// other angle carries the whole turn. No NaN is produced for any rotation
 /// matrix.
-pub fn matrix_to_euler(
-    matrix: &Matrix3<f64>,
-    order: AxisOrder,
-    intrinsic: bool,
-    convention: Convention,
-) -> [f64; 3] {
+pub fn matrix_to_euler(matrix: &Matrix3<f64>, order: AxisOrder, intrinsic: bool, convention: Convention) -> [f64; 3] {
     let active = match convention {
         Convention::Active => *matrix,
         Convention::Passive => matrix.transpose(),
@@ -210,11 +198,7 @@ fn active_intrinsic_angles(r: &Matrix3<f64>, order: AxisOrder) -> [f64; 3] {
     const LOCK: f64 = 4.0 * f64::EPSILON;
     // First angle from the i-th column (proper) or k-th column (Tait-Bryan),
     // whose entries outside row i are (sin b or cos b) times (sin a, cos a).
-    let (sa_num, ca_num) = if proper {
-        (r[(j, i)], -e * r[(k, i)])
-    } else {
-        (-e * r[(j, k)], r[(k, k)])
-    };
+    let (sa_num, ca_num) = if proper { (r[(j, i)], -e * r[(k, i)]) } else { (-e * r[(j, k)], r[(k, k)]) };
     let a = if sa_num.hypot(ca_num) <= LOCK { 0.0 } else { sa_num.atan2(ca_num) };
     // Remove the first turn: M = A_i(a)^T R = A_j(b) A_k3(c).
     let m = active_axis_rotation(i, a).transpose() * r;

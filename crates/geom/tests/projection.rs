@@ -316,7 +316,11 @@ fn pinhole_fold_radius_is_where_the_radial_distortion_stops_growing() {
     assert_eq!(fold_radius2(&c), f64::INFINITY);
     // brown5 of gopro_wide, k1 < 0 with k2 > 0 rising again (a third branch),
     // a rational model with a denominator zero.
-    for k in [[-0.24581, 0.07593, -0.01189, 0.0, 0.0, 0.0], [-0.4, 0.05, 0.0, 0.0, 0.0, 0.0], [0.1, 0.0, 0.0, -0.5, 0.0, 0.0]] {
+    for k in [
+        [-0.24581, 0.07593, -0.01189, 0.0, 0.0, 0.0],
+        [-0.4, 0.05, 0.0, 0.0, 0.0, 0.0],
+        [0.1, 0.0, 0.0, -0.5, 0.0, 0.0],
+    ] {
         c[0] = k[0];
         c[1] = k[1];
         c[4] = k[2];
@@ -415,7 +419,12 @@ fn fisheye4_unprojects_every_angle_where_theta_d_grows() {
     let mut lenses = vec![[0.0784, 0.0812, 0.0017, -0.0099]];
     let mut rng = Rng(41);
     for _ in 0..300 {
-        lenses.push([rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1), rng.uniform(-0.02, 0.02), rng.uniform(-0.01, 0.01)]);
+        lenses.push([
+            rng.uniform(-0.1, 0.1),
+            rng.uniform(-0.1, 0.1),
+            rng.uniform(-0.02, 0.02),
+            rng.uniform(-0.01, 0.01),
+        ]);
     }
     for k in lenses {
         let end = theta_max(&k);

@@ -1,6 +1,8 @@
 //! Binding of `camcal-calib`: calibration from correspondences.
 
-use camcal_calib::closed_form::{extrinsics_from_homography as pose_from_homography, intrinsics_from_homographies, Constraints};
+use camcal_calib::closed_form::{
+    extrinsics_from_homography as pose_from_homography, intrinsics_from_homographies, Constraints,
+};
 use camcal_calib::homography::fit_homography;
 use camcal_calib::{calibrate as run, Options, View};
 use camcal_geom::{parameter_index, Camera, DistortionModel, Intrinsics, NUM_PARAMETERS};
@@ -54,14 +56,20 @@ pub fn calibrate<'py>(
     options.aspect_ratio = aspect_ratio;
     options.refine.max_iterations = max_iterations;
     if let Some(k) = guess_k {
-        let k = Intrinsics::from_named_matrix(&matrix3(&k, "intrinsics_guess")?, "intrinsics_guess").map_err(from_geom)?;
+        let k =
+            Intrinsics::from_named_matrix(&matrix3(&k, "intrinsics_guess")?, "intrinsics_guess").map_err(from_geom)?;
         let dist = guess_dist.map(|d| vector(&d)).unwrap_or_default();
         let mut full = vec![0.0; model.dist_len()];
         for (f, d) in full.iter_mut().zip(&dist) {
             *f = *d;
         }
         if dist.len() > full.len() {
-            return Err(invalid(format!("dist guess has {} coefficients, model {} takes {}", dist.len(), model.name(), full.len())));
+            return Err(invalid(format!(
+                "dist guess has {} coefficients, model {} takes {}",
+                dist.len(),
+                model.name(),
+                full.len()
+            )));
         }
         options.guess = Some(Camera::new(model, &k, &full).map_err(from_geom)?);
     }
@@ -73,12 +81,8 @@ pub fn calibrate<'py>(
     let points: usize = views.iter().map(|v| v.object.len()).sum();
     let result = py
         .detach(|| {
-            if points < 10_000 {
-                serial_pool().map(|pool| pool.install(|| run(&views, size, &options)))
-            } else {
-                None
-            }
-            .unwrap_or_else(|| rayon::scope(|_| run(&views, size, &options)))
+            if points < 10_000 { serial_pool().map(|pool| pool.install(|| run(&views, size, &options))) } else { None }
+                .unwrap_or_else(|| rayon::scope(|_| run(&views, size, &options)))
         })
         .map_err(from_geom)?;
     let d = PyDict::new(py);

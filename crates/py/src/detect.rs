@@ -134,10 +134,7 @@ fn detect_chessboards<'py>(
     let grays = grays?;
     let opts = options(allow_partial);
     let found: Vec<_> = py.detach(|| grays.par_iter().map(|g| run(g, pattern, &opts)).collect());
-    found
-        .into_iter()
-        .map(|r| r.map_err(from_detect).and_then(|d| d.map(|d| to_dict(py, &d)).transpose()))
-        .collect()
+    found.into_iter().map(|r| r.map_err(from_detect).and_then(|d| d.map(|d| to_dict(py, &d)).transpose())).collect()
 }
 
 /// Reads an image file as 8-bit gray: colour is converted to luma, 16-bit
@@ -207,9 +204,7 @@ fn jpeg_luma(path: &str, bytes: &[u8], store: &mut BlockStore) -> Result<Option<
     }
     match crate::jpeg::luma(bytes, store) {
         Ok(g) => Ok(Some(g)),
-        Err(crate::jpeg::NotDecoded::Damaged(why)) => {
-            Err(format!("{path}: {why}; copy or export the photo again"))
-        }
+        Err(crate::jpeg::NotDecoded::Damaged(why)) => Err(format!("{path}: {why}; copy or export the photo again")),
         Err(crate::jpeg::NotDecoded::Other) => Ok(None),
     }
 }
@@ -385,10 +380,7 @@ impl Progress {
     /// Blocks until the count exceeds `seen` or `timeout` passes; returns the count.
     fn wait_past(&self, seen: usize, timeout: Duration) -> usize {
         let n = self.count.lock().unwrap_or_else(|e| e.into_inner());
-        let (n, _) = self
-            .changed
-            .wait_timeout_while(n, timeout, |n| *n <= seen)
-            .unwrap_or_else(|e| e.into_inner());
+        let (n, _) = self.changed.wait_timeout_while(n, timeout, |n| *n <= seen).unwrap_or_else(|e| e.into_inner());
         *n
     }
 }

@@ -52,7 +52,7 @@ fn jpeg_exif(bytes: &[u8]) -> Option<&[u8]> {
         let code = *bytes.get(at)?;
         at += 1;
         match code {
-            0xD9 | 0xDA => return None, // end of image, start of scan
+            0xD9 | 0xDA => return None,     // end of image, start of scan
             0x01 | 0xD0..=0xD7 => continue, // no length
             _ => {}
         }
@@ -231,7 +231,8 @@ mod tests {
         }
         for whole in [jpeg(&t), jpeg_with(&t, 2), png(&t), png_with(&t, true)] {
             for cut in 0..whole.len() {
-                assert!(matches!(orientation(&whole[..cut]), 1 | 6), "cut at {cut}"); // never panics
+                assert!(matches!(orientation(&whole[..cut]), 1 | 6), "cut at {cut}");
+                // never panics
             }
         }
         let mut huge = tiff(6, false);

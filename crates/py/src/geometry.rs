@@ -102,7 +102,8 @@ fn matrix_to_euler<'py>(
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let order = AxisOrder::parse(order).map_err(from_geom)?;
     let ms = matrices(&matrices_, "R")?;
-    let out: Vec<[f64; 3]> = ms.iter().map(|m| rotation::matrix_to_euler(m, order, intrinsic, convention(active))).collect();
+    let out: Vec<[f64; 3]> =
+        ms.iter().map(|m| rotation::matrix_to_euler(m, order, intrinsic, convention(active))).collect();
     Ok(from_rows(py, &out))
 }
 
@@ -114,7 +115,10 @@ fn rotation_2d<'py>(py: Python<'py>, theta: PyReadonlyArray1<'py, f64>) -> Bound
 }
 
 #[pyfunction]
-fn nearest_rotation<'py>(py: Python<'py>, matrices_: PyReadonlyArray3<'py, f64>) -> PyResult<Bound<'py, PyArray3<f64>>> {
+fn nearest_rotation<'py>(
+    py: Python<'py>,
+    matrices_: PyReadonlyArray3<'py, f64>,
+) -> PyResult<Bound<'py, PyArray3<f64>>> {
     let ms = matrices(&matrices_, "M")?;
     Ok(from_matrices(py, &ms.iter().map(rotation::nearest_rotation).collect::<Vec<_>>()))
 }
@@ -127,8 +131,13 @@ fn intrinsic_matrix<'py>(
     principal_point: (f64, f64),
     skew: f64,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let k = Intrinsics::from_physical(focal_length, [pixel_pitch.0, pixel_pitch.1], [principal_point.0, principal_point.1], skew)
-        .map_err(from_geom)?;
+    let k = Intrinsics::from_physical(
+        focal_length,
+        [pixel_pitch.0, pixel_pitch.1],
+        [principal_point.0, principal_point.1],
+        skew,
+    )
+    .map_err(from_geom)?;
     let m = k.matrix();
     Ok(from_rows(py, &[[m[(0, 0)], m[(0, 1)], m[(0, 2)]], [0.0, m[(1, 1)], m[(1, 2)]], [0.0, 0.0, 1.0]]))
 }
@@ -149,7 +158,13 @@ fn pixel_to_image_plane<'py>(
     let p = rows::<2>(&pixels, "pixels")?;
     let out: Vec<[f64; 2]> = p
         .iter()
-        .map(|uv| camcal_geom::intrinsics::pixel_to_image_plane(*uv, [pixel_pitch.0, pixel_pitch.1], [principal_point.0, principal_point.1]))
+        .map(|uv| {
+            camcal_geom::intrinsics::pixel_to_image_plane(
+                *uv,
+                [pixel_pitch.0, pixel_pitch.1],
+                [principal_point.0, principal_point.1],
+            )
+        })
         .collect();
     Ok(from_rows(py, &out))
 }
@@ -164,7 +179,13 @@ fn image_plane_to_pixel<'py>(
     let p = rows::<2>(&points, "points")?;
     let out: Vec<[f64; 2]> = p
         .iter()
-        .map(|xy| camcal_geom::intrinsics::image_plane_to_pixel(*xy, [pixel_pitch.0, pixel_pitch.1], [principal_point.0, principal_point.1]))
+        .map(|xy| {
+            camcal_geom::intrinsics::image_plane_to_pixel(
+                *xy,
+                [pixel_pitch.0, pixel_pitch.1],
+                [principal_point.0, principal_point.1],
+            )
+        })
         .collect();
     Ok(from_rows(py, &out))
 }
@@ -239,7 +260,8 @@ fn project_points<'py>(
     Ok((from_rows(py, &out), jac))
 }
 
-type CameraProjection<'py> = (Bound<'py, PyArray2<f64>>, Option<(Bound<'py, PyArray3<f64>>, Bound<'py, PyArray3<f64>>)>);
+type CameraProjection<'py> =
+    (Bound<'py, PyArray2<f64>>, Option<(Bound<'py, PyArray3<f64>>, Bound<'py, PyArray3<f64>>)>);
 
 /// Pixels of camera-frame points, with `jacobian` also `d(u,v)/d params`
 /// (n, 2, 19) and `d(u,v)/d X_cam` (n, 2, 3); NaN for points not in front.
@@ -314,8 +336,10 @@ fn back_project_to_plane<'py>(
     let cam = camera(&k, &dist, model)?;
     let p = pose(&rvec, &tvec)?;
     let px = rows::<2>(&pixels, "image_points")?;
-    let out: Vec<[f64; 3]> =
-        px.iter().map(|uv| cam.back_project_to_plane(&p, *uv).map(|x| [x.x, x.y, x.z]).unwrap_or([f64::NAN; 3])).collect();
+    let out: Vec<[f64; 3]> = px
+        .iter()
+        .map(|uv| cam.back_project_to_plane(&p, *uv).map(|x| [x.x, x.y, x.z]).unwrap_or([f64::NAN; 3]))
+        .collect();
     Ok(from_rows(py, &out))
 }
 

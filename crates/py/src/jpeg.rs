@@ -33,8 +33,8 @@ use std::os::raw::{c_int, c_ulong};
 
 use mozjpeg_sys::{
     jpeg_common_struct, jpeg_create_decompress, jpeg_decompress_struct, jpeg_destroy_decompress, jpeg_error_mgr,
-    jpeg_finish_decompress, jpeg_mem_src, jpeg_read_coefficients, jpeg_read_header, jpeg_std_error, J_COLOR_SPACE,
-    JWRN_HIT_MARKER, JWRN_HUFF_BAD_CODE, JWRN_JPEG_EOF, JWRN_MUST_RESYNC,
+    jpeg_finish_decompress, jpeg_mem_src, jpeg_read_coefficients, jpeg_read_header, jpeg_std_error, JWRN_HIT_MARKER,
+    JWRN_HUFF_BAD_CODE, JWRN_JPEG_EOF, JWRN_MUST_RESYNC, J_COLOR_SPACE,
 };
 
 use crate::detect::Gray;
@@ -110,22 +110,19 @@ pub fn luma(bytes: &[u8], store: &mut BlockStore) -> Result<Gray, NotDecoded> {
     WARNING.with(|w| w.set(0));
     END_OF_DATA.with(|e| e.set(false));
     let idct = idct::Idct::new();
-    let decoded = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        match from_coefficients(bytes, store, idct) {
+    let decoded =
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| match from_coefficients(bytes, store, idct) {
             Luma::Decoded(g) => Some(Ok(g)),
             Luma::CutShort => Some(Err(NotDecoded::Damaged(TRUNCATED))),
             Luma::Failed => None,
             Luma::ByLibjpeg => by_libjpeg(bytes).map(Ok),
-        }
-    }));
+        }));
     decoded.ok().flatten().unwrap_or_else(|| {
         #[allow(non_upper_case_globals)]
         let ended = END_OF_DATA.with(|e| e.get());
         Err(match WARNING.with(|w| w.get()) {
             JWRN_HIT_MARKER if ended => NotDecoded::Damaged(TRUNCATED),
-            JWRN_HIT_MARKER | JWRN_HUFF_BAD_CODE | JWRN_MUST_RESYNC => {
-                NotDecoded::Damaged("the JPEG data is corrupt")
-            }
+            JWRN_HIT_MARKER | JWRN_HUFF_BAD_CODE | JWRN_MUST_RESYNC => NotDecoded::Damaged("the JPEG data is corrupt"),
             _ => NotDecoded::Other,
         })
     })

@@ -82,7 +82,10 @@ mod tests {
         let s = text(v.view().into_dyn());
         assert_eq!(s, "[0.1,25.0,1e-7,-0.0,1.5e20,1.4142135623730951,5e-324,1.7976931348623157e308]");
         let back: Vec<f64> = s[1..s.len() - 1].split(',').map(|t| t.parse().unwrap()).collect();
-        assert_eq!(back.iter().map(|x| x.to_bits()).collect::<Vec<_>>(), v.iter().map(|x| x.to_bits()).collect::<Vec<_>>());
+        assert_eq!(
+            back.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+            v.iter().map(|x| x.to_bits()).collect::<Vec<_>>()
+        );
     }
 
     #[test]

@@ -66,9 +66,7 @@ fn undistort_typed<'py, T: camcal_undistort::Sample + numpy::Element>(
         }
     };
     let data: Vec<T> = v.iter().copied().collect();
-    let out = py
-        .detach(|| undistort_into(&data, w, h, ch, cam, nk))
-        .map_err(from_geom)?;
+    let out = py.detach(|| undistort_into(&data, w, h, ch, cam, nk)).map_err(from_geom)?;
     let arr = if shape.len() == 2 {
         Array2::from_shape_vec((h, w), out).expect("shape").into_dyn()
     } else {

@@ -6,39 +6,13 @@ use std::time::Instant;
 fn main() -> Result<(), Error> {
     let (w, h) = (4000, 3000);
     let board = Board::new(11, 8, 30.0);
-    let cam = Pinhole {
-        fx: 3200.0,
-        fy: 3200.0,
-        cx: 1999.5,
-        cy: 1499.5,
-        skew: 0.0,
-    };
-    let (rvec, t) = PoseSampler::new(5).random_pose(
-        &board,
-        w,
-        h,
-        &|p| cam.project(p),
-        40.0,
-        (450.0, 600.0),
-        50.0,
-    )?;
+    let cam = Pinhole { fx: 3200.0, fy: 3200.0, cx: 1999.5, cy: 1499.5, skew: 0.0 };
+    let (rvec, t) = PoseSampler::new(5).random_pose(&board, w, h, &|p| cam.project(p), 40.0, (450.0, 600.0), 50.0)?;
     let map = cam.plane_map(rvec, t)?;
     println!("threads: {}", rayon::current_num_threads());
     let cases = [
-        (
-            "ss4 clean",
-            RenderOptions {
-                supersample: 4,
-                ..RenderOptions::default()
-            },
-        ),
-        (
-            "ss8 clean",
-            RenderOptions {
-                supersample: 8,
-                ..RenderOptions::default()
-            },
-        ),
+        ("ss4 clean", RenderOptions { supersample: 4, ..RenderOptions::default() }),
+        ("ss8 clean", RenderOptions { supersample: 8, ..RenderOptions::default() }),
         (
             "ss4 blur1 noise2 gradient texture",
             RenderOptions {

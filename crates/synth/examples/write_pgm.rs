@@ -10,22 +10,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let seed: u64 = args.next().map(|s| s.parse()).transpose()?.unwrap_or(1);
     let (w, h) = (1280, 960);
     let board = Board::new(9, 6, 25.0);
-    let cam = Pinhole {
-        fx: 1100.0,
-        fy: 1100.0,
-        cx: 639.5,
-        cy: 479.5,
-        skew: 0.0,
-    };
-    let (rvec, t) = PoseSampler::new(seed).random_pose(
-        &board,
-        w,
-        h,
-        &|p| cam.project(p),
-        45.0,
-        (350.0, 700.0),
-        40.0,
-    )?;
+    let cam = Pinhole { fx: 1100.0, fy: 1100.0, cx: 639.5, cy: 479.5, skew: 0.0 };
+    let (rvec, t) =
+        PoseSampler::new(seed).random_pose(&board, w, h, &|p| cam.project(p), 45.0, (350.0, 700.0), 40.0)?;
     let map = cam.plane_map(rvec, t)?;
     let o = RenderOptions {
         supersample: 8,
@@ -40,9 +27,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     out.extend_from_slice(&img);
     std::fs::write(&path, out)?;
     for x in board_corners(&board) {
-        let p = cam
-            .project(transform_point(rvec, t, x))
-            .ok_or("corner behind camera")?;
+        let p = cam.project(transform_point(rvec, t, x)).ok_or("corner behind camera")?;
         println!("{:.6} {:.6}", p[0], p[1]);
     }
     Ok(())

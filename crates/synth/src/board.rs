@@ -66,12 +66,7 @@ impl Board {
     /// A board with `cols x rows` inner corners of side `square` and a
     /// border of one square.
     pub fn new(cols: usize, rows: usize, square: f64) -> Board {
-        Board {
-            cols,
-            rows,
-            square,
-            margin: 1.0,
-        }
+        Board { cols, rows, square, margin: 1.0 }
     }
 
     /// Checks the documented domain of every field (and at most 2^24
@@ -90,10 +85,7 @@ impl Board {
             )));
         }
         if !(self.square.is_finite() && self.square > 0.0) {
-            return Err(Error::invalid(format!(
-                "board square must be finite and > 0, got {}",
-                self.square
-            )));
+            return Err(Error::invalid(format!("board square must be finite and > 0, got {}", self.square)));
         }
         check_nonneg("board margin", self.margin)
     }
@@ -109,12 +101,7 @@ impl Board {
     pub fn extent(&self) -> (f64, f64, f64, f64) {
         let s = self.square;
         let m = self.margin * s;
-        (
-            -s - m,
-            -s - m,
-            self.cols as f64 * s + m,
-            self.rows as f64 * s + m,
-        )
+        (-s - m, -s - m, self.cols as f64 * s + m, self.rows as f64 * s + m)
     }
 
     /// The colour at board point `(x, y)`.
@@ -167,12 +154,8 @@ impl Board {
 /// The colour of a region.
 pub(crate) fn cell_of(board: &Board, region: RegionId) -> Cell {
     match region {
-        REGION_MISS | REGION_BG_LEFT | REGION_BG_RIGHT | REGION_BG_TOP | REGION_BG_BOTTOM => {
-            Cell::Off
-        }
-        REGION_MARGIN_LEFT | REGION_MARGIN_RIGHT | REGION_MARGIN_TOP | REGION_MARGIN_BOTTOM => {
-            Cell::White
-        }
+        REGION_MISS | REGION_BG_LEFT | REGION_BG_RIGHT | REGION_BG_TOP | REGION_BG_BOTTOM => Cell::Off,
+        REGION_MARGIN_LEFT | REGION_MARGIN_RIGHT | REGION_MARGIN_TOP | REGION_MARGIN_BOTTOM => Cell::White,
         id => {
             let n = (board.cols as u64).saturating_add(1);
             if (id % n + id / n).is_multiple_of(2) {
@@ -208,12 +191,7 @@ mod tests {
 
     #[test]
     fn colours() {
-        let b = Board {
-            cols: 3,
-            rows: 2,
-            square: 10.0,
-            margin: 0.5,
-        };
+        let b = Board { cols: 3, rows: 2, square: 10.0, margin: 0.5 };
         assert_eq!(b.cell(-5.0, -5.0), Cell::Black);
         assert_eq!(b.cell(5.0, -5.0), Cell::White);
         assert_eq!(b.cell(5.0, 5.0), Cell::Black);

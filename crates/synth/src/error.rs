@@ -26,10 +26,7 @@ pub struct Error {
 impl Error {
     /// Creates an error of the given kind.
     pub fn new(kind: ErrorKind, message: impl Into<String>) -> Error {
-        Error {
-            kind,
-            message: message.into(),
-        }
+        Error { kind, message: message.into() }
     }
 
     pub(crate) fn invalid(message: impl Into<String>) -> Error {
@@ -62,10 +59,7 @@ impl std::error::Error for Error {}
 /// Checks that `x` is finite and `>= 0`, naming it in the error.
 pub(crate) fn check_nonneg(name: &str, x: f64) -> Result<(), Error> {
     if !x.is_finite() || x < 0.0 {
-        return Err(Error::invalid(format!(
-            "{} must be finite and >= 0, got {}",
-            name, x
-        )));
+        return Err(Error::invalid(format!("{} must be finite and >= 0, got {}", name, x)));
     }
     Ok(())
 }

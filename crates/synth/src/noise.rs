@@ -172,19 +172,9 @@ impl Texture {
                     vals.push(t.lattice_hash(salt, i0 + i, j0 + j));
                 }
             }
-            Table {
-                i0,
-                j0,
-                nx,
-                ny,
-                vals,
-            }
+            Table { i0, j0, nx, ny, vals }
         };
-        tables.push(build(
-            0xB10C,
-            span(BLOCK, t.off_u, w),
-            span(BLOCK, t.off_v, h),
-        ));
+        tables.push(build(0xB10C, span(BLOCK, t.off_u, w), span(BLOCK, t.off_v, h)));
         for (k, &(l, _)) in OCTAVES.iter().enumerate() {
             tables.push(build(0xF00 + k as u64, span(l, 0.0, w), span(l, 0.0, h)));
         }
@@ -282,16 +272,14 @@ impl Texture {
     pub fn row(&self, v: f64, width: usize) -> TextureRow {
         let v = if v.is_finite() { plane(v) } else { 0.0 };
         let w = width.min(MAX_ROW) as f64; // (pixels beyond: evaluated directly)
-        // Blocks: per column i, the footprint mean over rows.
+                                           // Blocks: per column i, the footprint mean over rows.
         let y0 = (v - 0.5 + self.off_v) / BLOCK;
         let j0f = y0.floor();
         let fv = ((j0f + 1.0 - y0) * BLOCK).min(1.0);
         let j0 = j0f as i64;
         let bi0 = ((-0.5 + self.off_u) / BLOCK).floor() as i64;
         let bi1 = ((w - 0.5 + self.off_u) / BLOCK).floor() as i64 + 1;
-        let blocks = (bi0..=bi1)
-            .map(|i| fv * self.block(i, j0) + (1.0 - fv) * self.block(i, j0 + 1))
-            .collect();
+        let blocks = (bi0..=bi1).map(|i| fv * self.block(i, j0) + (1.0 - fv) * self.block(i, j0 + 1)).collect();
         let octaves = OCTAVES
             .iter()
             .enumerate()
@@ -314,20 +302,11 @@ impl Texture {
                 (i0, cols)
             })
             .collect();
-        TextureRow {
-            tex: self.clone_light(),
-            bi0,
-            blocks,
-            octaves,
-            v,
-        }
+        TextureRow { tex: self.clone_light(), bi0, blocks, octaves, v }
     }
 
     fn clone_light(&self) -> Texture {
-        Texture {
-            tables: Vec::new(),
-            ..*self
-        }
+        Texture { tables: Vec::new(), ..*self }
     }
 }
 
@@ -352,10 +331,7 @@ impl TextureRow {
         let i0f = x0.floor();
         let fu = ((i0f + 1.0 - x0) * BLOCK).min(1.0);
         let bi = (i0f as i64).wrapping_sub(self.bi0);
-        let blocks = match usize::try_from(bi)
-            .ok()
-            .and_then(|i| self.blocks.get(i..i + 2))
-        {
+        let blocks = match usize::try_from(bi).ok().and_then(|i| self.blocks.get(i..i + 2)) {
             Some(&[a, b]) => fu * a + (1.0 - fu) * b,
             _ => return self.fallback(u),
         };
@@ -398,10 +374,7 @@ mod tests {
     #[test]
     fn texture_in_range_and_pixel_is_footprint_mean() {
         let t = Texture::new(3, 60, 40);
-        let h = Texture {
-            tables: Vec::new(),
-            ..t.clone()
-        };
+        let h = Texture { tables: Vec::new(), ..t.clone() };
         let n = 64;
         for k in 0..200 {
             let u = k as f64 * 1.37 - 50.0;
@@ -409,17 +382,8 @@ mod tests {
             let p = t.pixel(u, v);
             assert_eq!(p, h.pixel(u, v), "cache changes the texture");
             let row = t.row(v, 60);
-            assert!(
-                (row.pixel(u) - p).abs() < 1e-12,
-                "row {} pixel {}",
-                row.pixel(u),
-                p
-            );
-            assert!(
-                (row.pixel(u.round().clamp(0.0, 59.0)) - t.pixel(u.round().clamp(0.0, 59.0), v))
-                    .abs()
-                    < 1e-12
-            );
+            assert!((row.pixel(u) - p).abs() < 1e-12, "row {} pixel {}", row.pixel(u), p);
+            assert!((row.pixel(u.round().clamp(0.0, 59.0)) - t.pixel(u.round().clamp(0.0, 59.0), v)).abs() < 1e-12);
             assert!((0.0..=1.0).contains(&p));
             // Numerical footprint mean of the blocks + centre fbm.
             let mut acc = 0.0;

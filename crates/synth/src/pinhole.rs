@@ -45,16 +45,8 @@ impl Pinhole {
     /// plane contains the camera centre) or non-finite.
     pub fn plane_map(&self, rvec: [f64; 3], t: [f64; 3]) -> Result<PlaneMap, Error> {
         let r = rotation_matrix(rvec);
-        let k: Mat3 = [
-            [self.fx, self.skew, self.cx],
-            [0.0, self.fy, self.cy],
-            [0.0, 0.0, 1.0],
-        ];
-        let a: Mat3 = [
-            [r[0][0], r[0][1], t[0]],
-            [r[1][0], r[1][1], t[1]],
-            [r[2][0], r[2][1], t[2]],
-        ];
+        let k: Mat3 = [[self.fx, self.skew, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]];
+        let a: Mat3 = [[r[0][0], r[0][1], t[0]], [r[1][0], r[1][1], t[1]], [r[2][0], r[2][1], t[2]]];
         let mut h = [[0.0; 3]; 3];
         for i in 0..3 {
             for j in 0..3 {
@@ -62,7 +54,9 @@ impl Pinhole {
             }
         }
         let hinv = invert(&h).ok_or_else(|| {
-            Error::invalid("the board plane homography K [r1 r2 t] is singular or not finite (plane through the camera centre?)")
+            Error::invalid(
+                "the board plane homography K [r1 r2 t] is singular or not finite (plane through the camera centre?)",
+            )
         })?;
         Ok(PlaneMap { hinv })
     }

@@ -16,11 +16,7 @@ pub type Mat3 = [[f64; 3]; 3];
 pub fn rotation_matrix(r: [f64; 3]) -> Mat3 {
     let t2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
     let t = t2.sqrt();
-    let (a, b) = if t < 1e-4 {
-        (1.0 - t2 / 6.0, 0.5 - t2 / 24.0)
-    } else {
-        (t.sin() / t, (1.0 - t.cos()) / t2)
-    };
+    let (a, b) = if t < 1e-4 { (1.0 - t2 / 6.0, 0.5 - t2 / 24.0) } else { (t.sin() / t, (1.0 - t.cos()) / t2) };
     let k: Mat3 = [[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]];
     let mut m = [[0.0; 3]; 3];
     for i in 0..3 {
@@ -65,11 +61,7 @@ fn quat_mul(p: [f64; 4], q: [f64; 4]) -> [f64; 4] {
 /// Rodrigues vector of unit quaternion `q`: `theta k` with
 /// `theta = 2 atan2(|v|, w)` (`w >= 0` chosen, so `theta <= pi`).
 fn quat_to_rvec(q: [f64; 4]) -> [f64; 3] {
-    let q = if q[0] < 0.0 {
-        [-q[0], -q[1], -q[2], -q[3]]
-    } else {
-        q
-    };
+    let q = if q[0] < 0.0 { [-q[0], -q[1], -q[2], -q[3]] } else { q };
     let s = (q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
     if s < 1e-300 {
         return [0.0; 3];
@@ -81,11 +73,7 @@ fn quat_to_rvec(q: [f64; 4]) -> [f64; 3] {
 /// Angle between the board normal and the camera's optical axis, in
 /// degrees: `acos(|R_33|)`, 0 for a fronto-parallel board.
 pub fn tilt_deg(rvec: [f64; 3]) -> f64 {
-    rotation_matrix(rvec)[2][2]
-        .abs()
-        .min(1.0)
-        .acos()
-        .to_degrees()
+    rotation_matrix(rvec)[2][2].abs().min(1.0).acos().to_degrees()
 }
 
 /// Draws board poses that keep the board in view; seeded and
@@ -99,10 +87,7 @@ pub struct PoseSampler {
 impl PoseSampler {
     /// A sampler seeded with `seed`, trying up to 1000 poses per call.
     pub fn new(seed: u64) -> PoseSampler {
-        PoseSampler {
-            rng: Rng::new(seed),
-            attempts: 1000,
-        }
+        PoseSampler { rng: Rng::new(seed), attempts: 1000 }
     }
 
     /// Sets the number of poses tried per call (at least 1).
@@ -150,16 +135,10 @@ impl PoseSampler {
     ) -> Result<([f64; 3], [f64; 3]), Error> {
         board.validate()?;
         if width == 0 || height == 0 {
-            return Err(Error::invalid(format!(
-                "image size must be at least 1x1, got {}x{}",
-                width, height
-            )));
+            return Err(Error::invalid(format!("image size must be at least 1x1, got {}x{}", width, height)));
         }
         if !(max_tilt_deg.is_finite() && (0.0..90.0).contains(&max_tilt_deg)) {
-            return Err(Error::invalid(format!(
-                "max_tilt_deg must be in [0, 90), got {}",
-                max_tilt_deg
-            )));
+            return Err(Error::invalid(format!("max_tilt_deg must be in [0, 90), got {}", max_tilt_deg)));
         }
         let (near, far) = distance_range;
         if !(near.is_finite() && far.is_finite() && near > 0.0 && near <= far) {
@@ -180,20 +159,11 @@ impl PoseSampler {
 
         // Local pinhole approximation of `project` on the optical axis.
         let eps = 1e-3;
-        let scale = match (
-            project([0.0, 0.0, 1.0]),
-            project([eps, 0.0, 1.0]),
-            project([0.0, eps, 1.0]),
-        ) {
+        let scale = match (project([0.0, 0.0, 1.0]), project([eps, 0.0, 1.0]), project([0.0, eps, 1.0])) {
             (Some(p0), Some(px), Some(py)) => {
                 let fx = (px[0] - p0[0]) / eps;
                 let fy = (py[1] - p0[1]) / eps;
-                if p0.iter().all(|x| x.is_finite())
-                    && fx.is_finite()
-                    && fy.is_finite()
-                    && fx > 0.0
-                    && fy > 0.0
-                {
+                if p0.iter().all(|x| x.is_finite()) && fx.is_finite() && fy.is_finite() && fx > 0.0 && fy > 0.0 {
                     Some((p0, fx, fy))
                 } else {
                     None
@@ -203,11 +173,7 @@ impl PoseSampler {
         };
 
         let corners = board_corners(board);
-        let c = [
-            (board.cols as f64 - 1.0) * board.square * 0.5,
-            (board.rows as f64 - 1.0) * board.square * 0.5,
-            0.0,
-        ];
+        let c = [(board.cols as f64 - 1.0) * board.square * 0.5, (board.rows as f64 - 1.0) * board.square * 0.5, 0.0];
         let max_tilt = max_tilt_deg.to_radians();
         for attempt in 0..self.attempts {
             let roll = self.rng.range(0.0, std::f64::consts::TAU);
@@ -215,10 +181,7 @@ impl PoseSampler {
             let tilt = self.rng.range(0.0, max_tilt);
             let d = self.rng.range(near, far);
             let (ru, rv) = (self.rng.uniform(), self.rng.uniform());
-            let q = quat_mul(
-                quat([psi.cos(), psi.sin(), 0.0], tilt),
-                quat([0.0, 0.0, 1.0], roll),
-            );
+            let q = quat_mul(quat([psi.cos(), psi.sin(), 0.0], tilt), quat([0.0, 0.0, 1.0], roll));
             let rvec = quat_to_rvec(q);
             let r = rotation_matrix(rvec);
             // Spread of the target pixel shrinks to 0 over 3/4 of the attempts.

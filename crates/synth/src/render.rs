@@ -73,30 +73,18 @@ impl RenderOptions {
     /// Checks the documented domain of every field.
     pub fn validate(&self) -> Result<(), Error> {
         if self.supersample == 0 || self.supersample > 32 {
-            return Err(Error::invalid(format!(
-                "supersample must be in 1..=32, got {}",
-                self.supersample
-            )));
+            return Err(Error::invalid(format!("supersample must be in 1..=32, got {}", self.supersample)));
         }
         check_nonneg("blur_sigma", self.blur_sigma)?;
         if self.blur_sigma > 100.0 {
-            return Err(Error::invalid(format!(
-                "blur_sigma must be <= 100 px, got {}",
-                self.blur_sigma
-            )));
+            return Err(Error::invalid(format!("blur_sigma must be <= 100 px, got {}", self.blur_sigma)));
         }
         check_nonneg("noise_sigma", self.noise_sigma)?;
         if !(self.gradient.is_finite() && (0.0..=1.0).contains(&self.gradient)) {
-            return Err(Error::invalid(format!(
-                "gradient must be in [0, 1], got {}",
-                self.gradient
-            )));
+            return Err(Error::invalid(format!("gradient must be in [0, 1], got {}", self.gradient)));
         }
         if !self.gradient_angle.is_finite() {
-            return Err(Error::invalid(format!(
-                "gradient_angle must be finite, got {}",
-                self.gradient_angle
-            )));
+            return Err(Error::invalid(format!("gradient_angle must be finite, got {}", self.gradient_angle)));
         }
         Ok(())
     }
@@ -169,10 +157,7 @@ pub fn render_f32(
     board.validate()?;
     options.validate()?;
     if width == 0 || height == 0 {
-        return Err(Error::invalid(format!(
-            "image size must be at least 1x1, got {}x{}",
-            width, height
-        )));
+        return Err(Error::invalid(format!("image size must be at least 1x1, got {}x{}", width, height)));
     }
     match width.checked_mul(height) {
         Some(n) if n <= MAX_PIXELS => {}
@@ -185,9 +170,7 @@ pub fn render_f32(
     }
     let mut img = vec![0f32; width * height];
     let sampler = Sampler::new(board, width, height, pixel_to_board, options);
-    img.par_chunks_mut(BAND * width)
-        .enumerate()
-        .for_each(|(band, chunk)| sampler.band(band * BAND, chunk));
+    img.par_chunks_mut(BAND * width).enumerate().for_each(|(band, chunk)| sampler.band(band * BAND, chunk));
     if options.blur_sigma > 0.0 {
         gaussian_blur(&mut img, width, height, options.blur_sigma);
     }
@@ -259,12 +242,7 @@ impl<'a> Sampler<'a> {
                 let (w, h) = (width as f64, height as f64); // (in f64: no overflow; exact below 2^26)
                 let r = 0.5 * (w * w + h * h).sqrt();
                 let (s, c) = o.gradient_angle.sin_cos();
-                (
-                    (width as f64 - 1.0) * 0.5,
-                    (height as f64 - 1.0) * 0.5,
-                    c / r,
-                    s / r,
-                )
+                ((width as f64 - 1.0) * 0.5, (height as f64 - 1.0) * 0.5, c / r, s / r)
             },
         }
     }
@@ -374,9 +352,7 @@ impl<'a> Sampler<'a> {
 /// `k = -r..=r`, `r = ceil(4 sigma)`.
 fn gaussian_kernel(sigma: f64) -> Vec<f32> {
     let r = (4.0 * sigma).ceil().max(1.0) as i64;
-    let mut k: Vec<f64> = (-r..=r)
-        .map(|i| (-(i * i) as f64 / (2.0 * sigma * sigma)).exp())
-        .collect();
+    let mut k: Vec<f64> = (-r..=r).map(|i| (-(i * i) as f64 / (2.0 * sigma * sigma)).exp()).collect();
     let s: f64 = k.iter().sum();
     k.iter_mut().for_each(|x| *x /= s);
     k.into_iter().map(|x| x as f32).collect()
@@ -427,19 +403,17 @@ fn gaussian_blur(img: &mut [f32], w: usize, h: usize, sigma: f64) {
 fn add_noise(img: &mut [f32], sigma: f32, seed: u64) {
     const CHUNK: usize = 1 << 14; // even, so pairs never straddle chunks
     let seed = splitmix64(seed ^ 0x6E6F_6973_6521);
-    img.par_chunks_mut(CHUNK)
-        .enumerate()
-        .for_each(|(ci, chunk)| {
-            let base = (ci * CHUNK) as u64;
-            for (pi, pair) in chunk.chunks_mut(2).enumerate() {
-                let q = base / 2 + pi as u64;
-                let (n0, n1) = box_muller_f32(hash2(seed, q));
-                pair[0] += sigma * n0;
-                if pair.len() > 1 {
-                    pair[1] += sigma * n1;
-                }
+    img.par_chunks_mut(CHUNK).enumerate().for_each(|(ci, chunk)| {
+        let base = (ci * CHUNK) as u64;
+        for (pi, pair) in chunk.chunks_mut(2).enumerate() {
+            let q = base / 2 + pi as u64;
+            let (n0, n1) = box_muller_f32(hash2(seed, q));
+            pair[0] += sigma * n0;
+            if pair.len() > 1 {
+                pair[1] += sigma * n1;
             }
-        });
+        }
+    });
 }
 
 #[cfg(test)]

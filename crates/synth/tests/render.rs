@@ -4,13 +4,7 @@
 use camcal_synth::*;
 
 fn cam() -> Pinhole {
-    Pinhole {
-        fx: 400.0,
-        fy: 410.0,
-        cx: 159.5,
-        cy: 119.5,
-        skew: 0.0,
-    }
+    Pinhole { fx: 400.0, fy: 410.0, cx: 159.5, cy: 119.5, skew: 0.0 }
 }
 
 fn clean(n: usize) -> RenderOptions {
@@ -53,8 +47,7 @@ fn clip(subject: &Poly, clip: &Poly) -> Poly {
         }
         let a = clip[i];
         let b = clip[(i + 1) % clip.len()];
-        let side =
-            |p: [f64; 2]| orient * ((b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]));
+        let side = |p: [f64; 2]| orient * ((b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]));
         let input = std::mem::take(&mut out);
         for j in 0..input.len() {
             let p = input[j];
@@ -85,9 +78,8 @@ fn analytic(
 ) -> Vec<f64> {
     let s = board.square;
     let proj = |x: f64, y: f64| cam.project(transform_point(rvec, t, [x, y, 0.0])).unwrap();
-    let quad = |x0: f64, y0: f64, x1: f64, y1: f64| -> Poly {
-        vec![proj(x0, y0), proj(x1, y0), proj(x1, y1), proj(x0, y1)]
-    };
+    let quad =
+        |x0: f64, y0: f64, x1: f64, y1: f64| -> Poly { vec![proj(x0, y0), proj(x1, y0), proj(x1, y1), proj(x0, y1)] };
     let mut blacks = Vec::new();
     for b in 0..=board.rows {
         for a in 0..=board.cols {
@@ -102,12 +94,7 @@ fn analytic(
     let bbox = |p: &Poly| {
         let mut bb = [f64::MAX, f64::MAX, f64::MIN, f64::MIN];
         for q in p {
-            bb = [
-                bb[0].min(q[0]),
-                bb[1].min(q[1]),
-                bb[2].max(q[0]),
-                bb[3].max(q[1]),
-            ];
+            bb = [bb[0].min(q[0]), bb[1].min(q[1]), bb[2].max(q[0]), bb[3].max(q[1])];
         }
         bb
     };
@@ -120,22 +107,15 @@ fn analytic(
     for v in 0..h {
         for u in 0..w {
             let (uf, vf) = (u as f64, v as f64);
-            let px: Poly = vec![
-                [uf - 0.5, vf - 0.5],
-                [uf + 0.5, vf - 0.5],
-                [uf + 0.5, vf + 0.5],
-                [uf - 0.5, vf + 0.5],
-            ];
+            let px: Poly = vec![[uf - 0.5, vf - 0.5], [uf + 0.5, vf - 0.5], [uf + 0.5, vf + 0.5], [uf - 0.5, vf + 0.5]];
             let on = area(&clip(&px, &outline));
             let mut black = 0.0;
             for (q, bb) in blacks.iter().zip(&bboxes) {
-                if bb[0] <= uf + 0.5 && bb[2] >= uf - 0.5 && bb[1] <= vf + 0.5 && bb[3] >= vf - 0.5
-                {
+                if bb[0] <= uf + 0.5 && bb[2] >= uf - 0.5 && bb[1] <= vf + 0.5 && bb[3] >= vf - 0.5 {
                     black += area(&clip(&px, q));
                 }
             }
-            out[v * w + u] =
-                o.black as f64 * black + o.white as f64 * (on - black) + bg * (1.0 - on);
+            out[v * w + u] = o.black as f64 * black + o.white as f64 * (on - black) + bg * (1.0 - on);
         }
     }
     out
@@ -143,12 +123,7 @@ fn analytic(
 
 #[test]
 fn coverage_matches_exact_polygon_area() {
-    let board = Board {
-        cols: 7,
-        rows: 5,
-        square: 30.0,
-        margin: 0.5,
-    };
+    let board = Board { cols: 7, rows: 5, square: 30.0, margin: 0.5 };
     let (w, h) = (320, 240);
     let cam = cam();
     let mut poses = PoseSampler::new(11);
@@ -156,9 +131,7 @@ fn coverage_matches_exact_polygon_area() {
     let o = clean(n);
     let contrast = (o.white - o.black) as f64;
     for _ in 0..4 {
-        let (rvec, t) = poses
-            .random_pose(&board, w, h, &|p| cam.project(p), 55.0, (500.0, 900.0), 5.0)
-            .unwrap();
+        let (rvec, t) = poses.random_pose(&board, w, h, &|p| cam.project(p), 55.0, (500.0, 900.0), 5.0).unwrap();
         let map = cam.plane_map(rvec, t).unwrap();
         let img = render_f32(&board, w, h, &|u, v| map.map(u, v), &o).unwrap();
         let truth = analytic(&board, w, h, &cam, rvec, t, &o);
@@ -167,9 +140,7 @@ fn coverage_matches_exact_polygon_area() {
         for (a, b) in img.iter().zip(&truth) {
             let e = *a as f64 - b;
             max_err = max_err.max(e.abs());
-            let pure = [o.black as f64, o.white as f64, 100.0]
-                .iter()
-                .any(|l| (b - l).abs() < 1e-9);
+            let pure = [o.black as f64, o.white as f64, 100.0].iter().any(|l| (b - l).abs() < 1e-9);
             if pure {
                 assert!(e.abs() < 1e-3, "pure pixel off by {}", e);
             } else {
@@ -179,11 +150,7 @@ fn coverage_matches_exact_polygon_area() {
             }
         }
         // One edge through a pixel: error <= contrast / n; two (a corner): 2/n.
-        assert!(
-            max_err <= 2.0 * contrast / n as f64 + 1e-3,
-            "max err {}",
-            max_err
-        );
+        assert!(max_err <= 2.0 * contrast / n as f64 + 1e-3, "max err {}", max_err);
         assert!(mixed > 500);
         let (bias, mae) = (sum_err / mixed as f64, sum_abs / mixed as f64);
         assert!(bias.abs() < 0.3, "bias {}", bias);
@@ -201,12 +168,7 @@ fn fronto(board: &Board, shift: f64) -> impl Fn(f64, f64) -> Option<(f64, f64)> 
 
 #[test]
 fn square_interiors_have_their_colour() {
-    let board = Board {
-        cols: 6,
-        rows: 4,
-        square: 25.0,
-        margin: 0.25,
-    };
+    let board = Board { cols: 6, rows: 4, square: 25.0, margin: 0.25 };
     let (w, h) = (160, 120);
     let o = clean(4);
     let img = render(&board, w, h, &fronto(&board, 0.0), &o).unwrap();
@@ -232,12 +194,7 @@ fn square_interiors_have_their_colour() {
 
 #[test]
 fn vertical_edge_fraction_is_exact() {
-    let board = Board {
-        cols: 3,
-        rows: 3,
-        square: 20.0,
-        margin: 1.0,
-    };
+    let board = Board { cols: 3, rows: 3, square: 20.0, margin: 1.0 };
     let (w, h) = (120, 120);
     // Edges shifted by 0.3 px: pixel 10 covers [9.5, 10.5], the outer
     // edge of black square (0, 0) is at 9.8, so 70% black, 30% white border.
@@ -245,11 +202,7 @@ fn vertical_edge_fraction_is_exact() {
     let img = render_f32(&board, w, h, &fronto(&board, 0.3), &o).unwrap();
     let v = 15;
     let expect = 0.7 * 10.0 + 0.3 * 250.0;
-    assert!(
-        (img[v * w + 10] as f64 - expect).abs() < 1e-3,
-        "{}",
-        img[v * w + 10]
-    );
+    assert!((img[v * w + 10] as f64 - expect).abs() < 1e-3, "{}", img[v * w + 10]);
     // Edge between square (0,0) black and (1,0) white at 29.8: pixel 30
     // covers [29.5, 30.5]: 30% black, 70% white.
     let expect = 0.3 * 10.0 + 0.7 * 250.0;
@@ -258,12 +211,7 @@ fn vertical_edge_fraction_is_exact() {
 
 #[test]
 fn blur_is_symmetric_about_edges() {
-    let board = Board {
-        cols: 3,
-        rows: 3,
-        square: 20.0,
-        margin: 1.0,
-    };
+    let board = Board { cols: 3, rows: 3, square: 20.0, margin: 1.0 };
     let (w, h) = (120, 120);
     // Edge at exactly the centre of pixel 30 (boundary 9.5 + 0.5 + 20).
     let mut o = clean(8);
@@ -281,16 +229,9 @@ fn blur_is_symmetric_about_edges() {
 fn deterministic_and_seeded() {
     let board = Board::new(8, 5, 20.0);
     let (w, h) = (300, 200);
-    let cam = Pinhole {
-        fx: 300.0,
-        fy: 300.0,
-        cx: 149.5,
-        cy: 99.5,
-        skew: 0.0,
-    };
-    let (rvec, t) = PoseSampler::new(3)
-        .random_pose(&board, w, h, &|p| cam.project(p), 50.0, (300.0, 500.0), 5.0)
-        .unwrap();
+    let cam = Pinhole { fx: 300.0, fy: 300.0, cx: 149.5, cy: 99.5, skew: 0.0 };
+    let (rvec, t) =
+        PoseSampler::new(3).random_pose(&board, w, h, &|p| cam.project(p), 50.0, (300.0, 500.0), 5.0).unwrap();
     let map = cam.plane_map(rvec, t).unwrap();
     let f = |u: f64, v: f64| map.map(u, v);
     let mut o = RenderOptions {
@@ -305,32 +246,22 @@ fn deterministic_and_seeded() {
     let a = render(&board, w, h, &f, &o).unwrap();
     let b = render(&board, w, h, &f, &o).unwrap();
     assert_eq!(a, b);
-    let one = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
-        .build()
-        .unwrap();
+    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
     let c = one.install(|| render(&board, w, h, &f, &o).unwrap());
     assert_eq!(a, c, "result depends on the thread count");
     o.seed = 10;
     let d = render(&board, w, h, &f, &o).unwrap();
     assert_ne!(a, d);
     let clean = RenderOptions::default();
-    assert_eq!(
-        render(&board, w, h, &f, &clean).unwrap(),
-        render(&board, w, h, &f, &clean).unwrap()
-    );
+    assert_eq!(render(&board, w, h, &f, &clean).unwrap(), render(&board, w, h, &f, &clean).unwrap());
 }
 
 #[test]
 fn noise_has_requested_sigma() {
     let board = Board::new(3, 3, 1.0);
     let (w, h) = (400, 301); // odd pixel count: the last pair is split
-    let o = RenderOptions {
-        noise_sigma: 5.0,
-        background: Background::Uniform(128),
-        seed: 5,
-        ..RenderOptions::default()
-    };
+    let o =
+        RenderOptions { noise_sigma: 5.0, background: Background::Uniform(128), seed: 5, ..RenderOptions::default() };
     let img = render_f32(&board, w, h, &|_, _| None, &o).unwrap();
     let n = img.len() as f64;
     let m = img.iter().map(|&x| x as f64).sum::<f64>() / n;
@@ -338,11 +269,7 @@ fn noise_has_requested_sigma() {
     assert!((m - 128.0).abs() < 0.05, "{}", m);
     assert!((var.sqrt() - 5.0).abs() < 0.05, "{}", var.sqrt());
     // Neighbours are uncorrelated.
-    let cov = img
-        .windows(2)
-        .map(|p| (p[0] as f64 - m) * (p[1] as f64 - m))
-        .sum::<f64>()
-        / n;
+    let cov = img.windows(2).map(|p| (p[0] as f64 - m) * (p[1] as f64 - m)).sum::<f64>() / n;
     assert!(cov.abs() / var < 0.01);
 }
 
@@ -369,13 +296,8 @@ fn gradient_scales_levels() {
 fn texture_background_is_cluttered_and_in_range() {
     let board = Board::new(3, 3, 1.0);
     let (w, h) = (200, 150);
-    let o = RenderOptions {
-        background: Background::Texture,
-        black: 30,
-        white: 220,
-        seed: 1,
-        ..RenderOptions::default()
-    };
+    let o =
+        RenderOptions { background: Background::Texture, black: 30, white: 220, seed: 1, ..RenderOptions::default() };
     let img = render(&board, w, h, &|_, _| None, &o).unwrap();
     assert!(img.iter().all(|&x| (30..=220).contains(&x)));
     let m = img.iter().map(|&x| x as f64).sum::<f64>() / img.len() as f64;
@@ -446,141 +368,24 @@ fn invalid_input_is_an_error_not_a_panic() {
     bad(&board, usize::MAX, 2, &ok);
     bad(&board, 1 << 16, 1 << 16, &ok);
     bad(&Board { cols: 0, ..board }, 10, 10, &ok);
-    bad(
-        &Board {
-            cols: 1 << 20,
-            rows: 1 << 20,
-            ..board
-        },
-        10,
-        10,
-        &ok,
-    );
-    bad(
-        &Board {
-            cols: usize::MAX,
-            rows: 2,
-            ..board
-        },
-        10,
-        10,
-        &ok,
-    );
-    bad(
-        &Board {
-            square: 0.0,
-            ..board
-        },
-        10,
-        10,
-        &ok,
-    );
-    bad(
-        &Board {
-            square: f64::NAN,
-            ..board
-        },
-        10,
-        10,
-        &ok,
-    );
-    bad(
-        &Board {
-            margin: -1.0,
-            ..board
-        },
-        10,
-        10,
-        &ok,
-    );
-    bad(
-        &board,
-        10,
-        10,
-        &RenderOptions {
-            supersample: 0,
-            ..ok
-        },
-    );
-    bad(
-        &board,
-        10,
-        10,
-        &RenderOptions {
-            supersample: 1000,
-            ..ok
-        },
-    );
-    bad(
-        &board,
-        10,
-        10,
-        &RenderOptions {
-            blur_sigma: -1.0,
-            ..ok
-        },
-    );
-    bad(
-        &board,
-        10,
-        10,
-        &RenderOptions {
-            blur_sigma: f64::INFINITY,
-            ..ok
-        },
-    );
-    bad(
-        &board,
-        10,
-        10,
-        &RenderOptions {
-            noise_sigma: f64::NAN,
-            ..ok
-        },
-    );
-    bad(
-        &board,
-        10,
-        10,
-        &RenderOptions {
-            gradient: 1.5,
-            ..ok
-        },
-    );
-    bad(
-        &board,
-        10,
-        10,
-        &RenderOptions {
-            gradient_angle: f64::NAN,
-            ..ok
-        },
-    );
+    bad(&Board { cols: 1 << 20, rows: 1 << 20, ..board }, 10, 10, &ok);
+    bad(&Board { cols: usize::MAX, rows: 2, ..board }, 10, 10, &ok);
+    bad(&Board { square: 0.0, ..board }, 10, 10, &ok);
+    bad(&Board { square: f64::NAN, ..board }, 10, 10, &ok);
+    bad(&Board { margin: -1.0, ..board }, 10, 10, &ok);
+    bad(&board, 10, 10, &RenderOptions { supersample: 0, ..ok });
+    bad(&board, 10, 10, &RenderOptions { supersample: 1000, ..ok });
+    bad(&board, 10, 10, &RenderOptions { blur_sigma: -1.0, ..ok });
+    bad(&board, 10, 10, &RenderOptions { blur_sigma: f64::INFINITY, ..ok });
+    bad(&board, 10, 10, &RenderOptions { noise_sigma: f64::NAN, ..ok });
+    bad(&board, 10, 10, &RenderOptions { gradient: 1.5, ..ok });
+    bad(&board, 10, 10, &RenderOptions { gradient_angle: f64::NAN, ..ok });
     // Degenerate but valid: 1x1 image, tiny sigma, huge coordinates.
     assert_eq!(
-        render(
-            &board,
-            1,
-            1,
-            &|_, _| Some((1e300, -1e300)),
-            &RenderOptions {
-                blur_sigma: 1e-9,
-                ..ok
-            }
-        )
-        .unwrap()
-        .len(),
+        render(&board, 1, 1, &|_, _| Some((1e300, -1e300)), &RenderOptions { blur_sigma: 1e-9, ..ok }).unwrap().len(),
         1
     );
-    let e = Pinhole {
-        fx: 0.0,
-        fy: 1.0,
-        cx: 0.0,
-        cy: 0.0,
-        skew: 0.0,
-    }
-    .plane_map([0.0; 3], [0.0, 0.0, 1.0])
-    .unwrap_err();
+    let e = Pinhole { fx: 0.0, fy: 1.0, cx: 0.0, cy: 0.0, skew: 0.0 }.plane_map([0.0; 3], [0.0, 0.0, 1.0]).unwrap_err();
     assert_eq!(e.kind(), ErrorKind::InvalidInput);
     let e = cam().plane_map([0.0; 3], [0.0; 3]).unwrap_err(); // plane through the centre
     assert_eq!(e.kind(), ErrorKind::InvalidInput);
@@ -590,22 +395,14 @@ fn invalid_input_is_an_error_not_a_panic() {
 fn pose_sampler_keeps_board_in_view() {
     let board = Board::new(9, 6, 25.0);
     let (w, h) = (640, 480);
-    let cam = Pinhole {
-        fx: 600.0,
-        fy: 600.0,
-        cx: 319.5,
-        cy: 239.5,
-        skew: 0.0,
-    };
+    let cam = Pinhole { fx: 600.0, fy: 600.0, cx: 319.5, cy: 239.5, skew: 0.0 };
     let project = |p: [f64; 3]| cam.project(p);
     let mut s = PoseSampler::new(1);
     let corners = board_corners(&board);
     let centre = [100.0, 62.5, 0.0];
     let mut max_tilt_seen: f64 = 0.0;
     for _ in 0..300 {
-        let (r, t) = s
-            .random_pose(&board, w, h, &project, 50.0, (400.0, 800.0), 20.0)
-            .unwrap();
+        let (r, t) = s.random_pose(&board, w, h, &project, 50.0, (400.0, 800.0), 20.0).unwrap();
         for &x in &corners {
             let [u, v] = cam.project(transform_point(r, t, x)).unwrap();
             assert!((19.5..=619.5).contains(&u) && (19.5..=459.5).contains(&v));
@@ -619,18 +416,12 @@ fn pose_sampler_keeps_board_in_view() {
     }
     assert!(max_tilt_seen > 40.0);
     // Reproducible.
-    let a = PoseSampler::new(7)
-        .random_pose(&board, w, h, &project, 30.0, (400.0, 800.0), 0.0)
-        .unwrap();
-    let b = PoseSampler::new(7)
-        .random_pose(&board, w, h, &project, 30.0, (400.0, 800.0), 0.0)
-        .unwrap();
+    let a = PoseSampler::new(7).random_pose(&board, w, h, &project, 30.0, (400.0, 800.0), 0.0).unwrap();
+    let b = PoseSampler::new(7).random_pose(&board, w, h, &project, 30.0, (400.0, 800.0), 0.0).unwrap();
     assert_eq!(a, b);
     // Impossible: the board is far bigger than the view at this distance.
-    let e = PoseSampler::new(1)
-        .with_attempts(50)
-        .random_pose(&board, w, h, &project, 10.0, (50.0, 60.0), 0.0)
-        .unwrap_err();
+    let e =
+        PoseSampler::new(1).with_attempts(50).random_pose(&board, w, h, &project, 10.0, (50.0, 60.0), 0.0).unwrap_err();
     assert_eq!(e.kind(), ErrorKind::NotInView);
     // Invalid arguments.
     for (tilt, range, margin) in [
@@ -642,9 +433,7 @@ fn pose_sampler_keeps_board_in_view() {
         (10.0, (1.0, 2.0), -1.0),
         (10.0, (1.0, 2.0), 1000.0),
     ] {
-        let e = PoseSampler::new(1)
-            .random_pose(&board, w, h, &project, tilt, range, margin)
-            .unwrap_err();
+        let e = PoseSampler::new(1).random_pose(&board, w, h, &project, tilt, range, margin).unwrap_err();
         assert_eq!(e.kind(), ErrorKind::InvalidInput);
     }
     // A projection that always fails is NotInView, not a panic.
@@ -659,23 +448,11 @@ fn pose_sampler_keeps_board_in_view() {
 fn adaptive_supersampling_equals_brute_force_under_distortion() {
     // A strongly distorted lens: radial warp of the pixel before the
     // pinhole's plane map (barrel at k > 0), misses beyond a radius.
-    let board = Board {
-        cols: 9,
-        rows: 6,
-        square: 20.0,
-        margin: 0.7,
-    };
+    let board = Board { cols: 9, rows: 6, square: 20.0, margin: 0.7 };
     let (w, h) = (320, 240);
-    let cam = Pinhole {
-        fx: 260.0,
-        fy: 260.0,
-        cx: 159.5,
-        cy: 119.5,
-        skew: 0.0,
-    };
-    let (rvec, t) = PoseSampler::new(21)
-        .random_pose(&board, w, h, &|p| cam.project(p), 45.0, (300.0, 500.0), 0.0)
-        .unwrap();
+    let cam = Pinhole { fx: 260.0, fy: 260.0, cx: 159.5, cy: 119.5, skew: 0.0 };
+    let (rvec, t) =
+        PoseSampler::new(21).random_pose(&board, w, h, &|p| cam.project(p), 45.0, (300.0, 500.0), 0.0).unwrap();
     let map = cam.plane_map(rvec, t).unwrap();
     let f = move |u: f64, v: f64| {
         let (x, y) = ((u - 159.5) / 260.0, (v - 119.5) / 260.0);
@@ -714,14 +491,7 @@ fn adaptive_supersampling_equals_brute_force_under_distortion() {
                 mixed += 1;
             }
             let got = img[v * w + u] as f64;
-            assert!(
-                (got - want).abs() < 1e-3,
-                "pixel ({}, {}): adaptive {} brute force {}",
-                u,
-                v,
-                got,
-                want
-            );
+            assert!((got - want).abs() < 1e-3, "pixel ({}, {}): adaptive {} brute force {}", u, v, got, want);
         }
     }
     assert!(mixed > 1000, "{}", mixed);

@@ -261,12 +261,8 @@ fn resample<T: Sample>(
             let (x0, y0) = (qu >> SUB_BITS, qv >> SUB_BITS);
             let (fx, fy) = ((qu & (SUB as i64 - 1)) as i32, (qv & (SUB as i64 - 1)) as i32);
             let scale = (1 << WEIGHT_BITS) / (SUB * SUB);
-            let weights = [
-                (SUB - fx) * (SUB - fy) * scale,
-                fx * (SUB - fy) * scale,
-                (SUB - fx) * fy * scale,
-                fx * fy * scale,
-            ];
+            let weights =
+                [(SUB - fx) * (SUB - fy) * scale, fx * (SUB - fy) * scale, (SUB - fx) * fy * scale, fx * fy * scale];
             let taps = [(x0, y0), (x0 + 1, y0), (x0, y0 + 1), (x0 + 1, y0 + 1)];
             for c in 0..ch {
                 let mut acc: i64 = 0;
@@ -361,13 +357,16 @@ pub fn new_camera_matrix(camera: &Camera, width: usize, height: usize, alpha: f6
     // Normalised coordinates beyond 1e6 (89.99994 degrees from the axis):
     // the border reaches 90 degrees, where an undistorted view is infinite.
     let huge = |v: f64| !(v.abs() < 1e6);
-    if [left, right, top, bottom].iter().any(|&v| huge(v)) || (alpha > 0.0 && [ol, or, ot, ob].iter().any(|&v| huge(v))) {
+    if [left, right, top, bottom].iter().any(|&v| huge(v)) || (alpha > 0.0 && [ol, or, ot, ob].iter().any(|&v| huge(v)))
+    {
         return Err(Error::degenerate(
             "the undistorted border is infinite: the lens sees 90 degrees or more from the axis within the image",
         ));
     }
     if !(right > left && bottom > top) {
-        return Err(Error::degenerate("the undistorted image has no valid interior; check the distortion coefficients"));
+        return Err(Error::degenerate(
+            "the undistorted image has no valid interior; check the distortion coefficients",
+        ));
     }
     // Pinhole models: each axis fills its side (OpenCV's
     // getOptimalNewCameraMatrix). Fisheye models: the undistorted border
@@ -430,6 +429,7 @@ mod tests {
         let map = Map { width: 1024, height: 1024, u: vec![0.0; 1 << 20], v: vec![0.0; 1 << 20] };
         let e = remap(&wide, 1, 1, 1 << 20, &map).unwrap_err();
         assert!(e.to_string().contains("fewer channels"), "{e}");
-        assert_eq!(remap(&[7u8, 9, 11], 1, 1, 3, &map).unwrap().len(), 3 << 20); // 3 channels are fine
+        assert_eq!(remap(&[7u8, 9, 11], 1, 1, 3, &map).unwrap().len(), 3 << 20);
+        // 3 channels are fine
     }
 }

@@ -58,7 +58,11 @@ pub fn poses_at(n: usize, seed: u64, scale: f64) -> Vec<Pose> {
         .map(|_| {
             let r = [rng.uniform(-0.6, 0.6), rng.uniform(-0.6, 0.6), rng.uniform(-0.4, 0.4)];
             let z = rng.uniform(0.45, 0.7) * scale;
-            let t = [rng.uniform(-0.17, -0.07) * scale.sqrt().max(0.75), rng.uniform(-0.12, -0.04) * scale.sqrt().max(0.75), z];
+            let t = [
+                rng.uniform(-0.17, -0.07) * scale.sqrt().max(0.75),
+                rng.uniform(-0.12, -0.04) * scale.sqrt().max(0.75),
+                z,
+            ];
             Pose::new(r, t)
         })
         .collect()

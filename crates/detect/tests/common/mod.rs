@@ -168,7 +168,11 @@ impl Scene {
     pub fn corner(&self, c: usize, r: usize) -> [f64; 2] {
         let h = &self.hom;
         let (x, y) = (c as f64, r as f64);
-        let q = [h[0][0] * x + h[0][1] * y + h[0][2], h[1][0] * x + h[1][1] * y + h[1][2], h[2][0] * x + h[2][1] * y + h[2][2]];
+        let q = [
+            h[0][0] * x + h[0][1] * y + h[0][2],
+            h[1][0] * x + h[1][1] * y + h[1][2],
+            h[2][0] * x + h[2][1] * y + h[2][2],
+        ];
         let (u, v) = self.distort(q[0] / q[2], q[1] / q[2]);
         [u, v]
     }
@@ -189,7 +193,8 @@ impl Scene {
                         let z = hi[2][0] * u + hi[2][1] * v + hi[2][2];
                         let bx = (hi[0][0] * u + hi[0][1] * v + hi[0][2]) / z;
                         let by = (hi[1][0] * u + hi[1][1] * v + hi[1][2]) / z;
-                        let inside = z > 0.0 && bx > -1.0 && by > -1.0 && bx < self.cols as f64 && by < self.rows as f64;
+                        let inside =
+                            z > 0.0 && bx > -1.0 && by > -1.0 && bx < self.cols as f64 && by < self.rows as f64;
                         acc += if !inside {
                             self.background
                         } else if (bx.floor() as i64 + by.floor() as i64).rem_euclid(2) == 0 {
@@ -278,7 +283,9 @@ impl FisheyeScene {
     pub fn facing(cols: usize, rows: usize, theta: f64, phi: f64, spin: f64) -> FisheyeScene {
         let (th, ph, s) = (theta.to_radians(), phi.to_radians(), spin.to_radians());
         let d = [th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos()];
-        let cross = |a: [f64; 3], b: [f64; 3]| [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
+        let cross = |a: [f64; 3], b: [f64; 3]| {
+            [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+        };
         let up = if d[2].abs() < 0.9 { [0.0, 0.0, 1.0] } else { [1.0, 0.0, 0.0] };
         let mut r1 = cross(up, d);
         let n = (r1[0] * r1[0] + r1[1] * r1[1] + r1[2] * r1[2]).sqrt();
@@ -370,11 +377,19 @@ impl FisheyeScene {
                                 let bx = (lam * db[0] - tb[0]) / self.square;
                                 let by = (lam * db[1] - tb[1]) / self.square;
                                 let m = self.margin;
-                                if bx > -1.0 - m && by > -1.0 - m && bx < self.cols as f64 + m && by < self.rows as f64 + m {
+                                if bx > -1.0 - m
+                                    && by > -1.0 - m
+                                    && bx < self.cols as f64 + m
+                                    && by < self.rows as f64 + m
+                                {
                                     val = self.bright;
                                 }
                                 if bx > -1.0 && by > -1.0 && bx < self.cols as f64 && by < self.rows as f64 {
-                                    val = if (bx.floor() as i64 + by.floor() as i64).rem_euclid(2) == 0 { self.dark } else { self.bright };
+                                    val = if (bx.floor() as i64 + by.floor() as i64).rem_euclid(2) == 0 {
+                                        self.dark
+                                    } else {
+                                        self.bright
+                                    };
                                 }
                             }
                         }

@@ -134,8 +134,7 @@ unsafe extern "C-unwind" fn access(
 ) -> JBLOCKARRAY {
     let a = arrays(cinfo);
     let k = (handle as usize).wrapping_sub(1);
-    let (Some(&(w, h)), Some(&first), Some(zeroed)) = (a.shapes.get(k), a.first_row.get(k), a.zeroed.get_mut(k))
-    else {
+    let (Some(&(w, h)), Some(&first), Some(zeroed)) = (a.shapes.get(k), a.first_row.get(k), a.zeroed.get_mut(k)) else {
         fail()
     };
     let end = (start as usize).saturating_add(n as usize);
