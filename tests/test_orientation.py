@@ -91,6 +91,17 @@ def test_png_and_tiff_tags(tmp_path):
         camcal.read_orientation("no/such.jpg")
 
 
+def test_the_undistort_read_gives_the_image_and_its_tag_from_one_read(sony, tmp_path):
+    from camcal.undistort import _read_native_oriented
+
+    for path, value in ((tag_jpeg(sony[0], tmp_path / "turned.jpg", 3), 3), (sony[0], 1)):
+        image, orientation = _read_native_oriented(path)
+        assert orientation == value == camcal.read_orientation(path)
+        np.testing.assert_array_equal(image, camcal.read_image_native(path))
+    with pytest.raises(camcal.ImageError, match="no/such.jpg"):
+        _read_native_oriented("no/such.jpg")
+
+
 def test_detections_carry_it(sony, tmp_path):
     path = tag_jpeg(sony[0], tmp_path / "turned.jpg", 6)
     turned, plain = camcal.detect_chessboard_files([path, sony[0]], (4, 6))

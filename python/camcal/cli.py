@@ -1311,12 +1311,13 @@ def cmd_undistort(args, out: Output) -> int:
     pinhole.stop_reason = f"the camera of images undistorted from {Path(args.calibration).name} ({view})"
     io._checked(pinhole, camera_file, writing=True)
     written, failed, turned = 0, 0, []
-    orientation = getattr(api, "read_orientation", None)
+    from .undistort import _read_native_oriented
+
     unreadable = tuple(e for e in (_exception(api, "ImageError"), OSError) if e is not None)
     with out.progress("undistorting", len(files)) as advance:
         for f, target in zip(files, targets):
             try:
-                image = api.read_image_native(str(f))  # its own channels and bit depth, kept in the output
+                image, orientation = _read_native_oriented(f)  # its own channels and depth, kept in the output
             except unreadable as exc:  # skip the file, say which
                 out.warn(f"skipping {exc}")
                 failed += 1
@@ -1336,7 +1337,7 @@ def cmd_undistort(args, out: Output) -> int:
             if written == 1:  # the images' camera beside the first (an interrupted run leaves both)
                 io.save(pinhole, camera_file, force=True)  # absent, the same camera, or --force (checked above)
                 out.written.append(str(camera_file))
-            if orientation is not None and orientation(str(f)) != 1:
+            if orientation != 1:
                 turned.append(f.name)
             advance()
     if turned:

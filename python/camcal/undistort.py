@@ -271,6 +271,12 @@ def read_image_native(path):
     return _camcal.read_image_native(path_text(path))
 
 
+def _read_native_oriented(path):
+    """``(read_image_native(path), read_orientation(path))`` from one read
+    of the file (``camcal undistort``)."""
+    return _camcal.read_image_native(path_text(path), True)
+
+
 def border_beyond_model(calibration) -> float:
     """The fraction of the image border (every 4 pixels) that the lens
     model does not describe: where its distortion has folded back, no ray

@@ -261,11 +261,17 @@ enum Native {
 /// and depth (8 or 16 bits; other decoded types, e.g. 32-bit float, become
 /// 16 bits where the decoder reads them at all). Gray JPEGs are
 /// libjpeg's luma, as [`load_gray`] reads them, and colour JPEGs libjpeg's
-/// RGB; damaged JPEG data is an error.
-fn load_native(path: &str) -> Result<(Native, usize, usize), String> {
+/// RGB; damaged JPEG data is an error. Also returns the file's EXIF
+/// orientation (from the same bytes).
+fn load_native(path: &str) -> Result<(Native, usize, usize, u8), String> {
+    let bytes = file_bytes(path)?;
+    let orientation = crate::exif::orientation(&bytes);
+    decode_native(path, bytes).map(|(img, w, h)| (img, w, h, orientation))
+}
+
+fn decode_native(path: &str, bytes: Vec<u8>) -> Result<(Native, usize, usize), String> {
     use image::DynamicImage::*;
     use image::ImageDecoder;
-    let bytes = file_bytes(path)?;
     // libjpeg's luma also checks a colour JPEG for damage.
     let gray = jpeg_luma(path, &bytes, &mut BlockStore::default())?;
     if gray.is_some() {
@@ -300,17 +306,24 @@ fn load_native(path: &str) -> Result<(Native, usize, usize), String> {
     Ok((native, w, h))
 }
 
+/// The image at its own channels and depth; with `with_orientation`, as
+/// `(image, EXIF orientation)` from one read of the file.
 #[pyfunction]
-fn read_image_native<'py>(py: Python<'py>, path: &str) -> PyResult<Bound<'py, PyAny>> {
+#[pyo3(signature = (path, with_orientation = false))]
+fn read_image_native<'py>(py: Python<'py>, path: &str, with_orientation: bool) -> PyResult<Bound<'py, PyAny>> {
     fn array<'py, T: numpy::Element>(py: Python<'py>, v: Vec<T>, h: usize, w: usize, c: usize) -> Bound<'py, PyAny> {
         let shape = if c == 1 { vec![h, w] } else { vec![h, w, c] };
         numpy::ndarray::ArrayD::from_shape_vec(shape, v).expect("shape").into_pyarray(py).into_any()
     }
-    let (img, w, h) = py.detach(|| load_native(path)).map_err(|m| raise("ImageError", m))?;
-    Ok(match img {
+    let (img, w, h, orientation) = py.detach(|| load_native(path)).map_err(|m| raise("ImageError", m))?;
+    let image = match img {
         Native::U8(v, c) => array(py, v, h, w, c),
         Native::U16(v, c) => array(py, v, h, w, c),
-    })
+    };
+    if with_orientation {
+        return Ok((image, orientation).into_pyobject(py)?.into_any());
+    }
+    Ok(image)
 }
 
 /// One file's outcome: unreadable (`Err(message)`), or the detector's
