@@ -909,6 +909,17 @@ def test_a_pattern_too_large_is_named_for_every_photo_and_with_allow_partial(tmp
     assert _other_grid(results, (9, 6)) == (6, 4) and _other_grid(results, (6, 9)) == (4, 6)
     assert _partial_reason(turned, (9, 6), _other_grid(results, (9, 6))).startswith("a whole 6x4 grid of corners")
     assert _other_grid(results + [grid(5, 4)], (9, 6)) is None  # two sizes: no single other pattern
+    # where other photos show the whole board, a whole grid of another size away from the edge is
+    # named as such (another board?), one cut by the edge as a partial board
+    assert _other_grid(results + [View(complete=True)], (9, 6)) is None
+    assert _partial_reason(turned, (9, 6), None).startswith("a whole 6x4 grid of corners away from the image's "
+                                                             "edge, not 9x6: another board?")
+    at_edge = grid(6, 4)
+    at_edge.corners = [[10 + 30 * c, 150 + 30 * r] for c, r in at_edge.ids]
+    assert _partial_reason(at_edge, (9, 6), None) == "partial board, 24 corners (use --allow-partial)"
+    ragged = grid(6, 4)
+    ragged.ids, ragged.corners = ragged.ids[:-1], ragged.corners[:-1]
+    assert _partial_reason(ragged, (9, 6), None) == "partial board, 23 corners (use --allow-partial)"  # no whole grid
 
 
 @needs_pipeline

@@ -713,10 +713,16 @@ def _partial_reason(r, pattern, other=None) -> str:
     uses it), or, where its corners form the whole grid of another size
     that the set shows (``other``, from :func:`_other_grid`), perhaps a
     --pattern too large."""
-    if other is not None and _grid_shape(r) == (max(other), min(other)):
+    shape = _grid_shape(r)
+    if other is not None and shape == (max(other), min(other)):
         c, rr = other
         return (f"a whole {c}x{rr} grid of corners, not {pattern[0]}x{pattern[1]} (--pattern {c}x{rr}? if the "
                 "board is partly out of view, --allow-partial)")
+    own = None if shape is None or _cut_by_the_edge(r) else _in_order_of(shape, pattern)
+    if own is not None:  # other photos show the whole board: this one another board?
+        c, rr = own
+        return (f"a whole {c}x{rr} grid of corners away from the image's edge, not {pattern[0]}x{pattern[1]}: "
+                "another board? (if it is part of this one, --allow-partial)")
     return f"partial board, {len(r.corners)} corners (use --allow-partial)"
 
 
