@@ -394,9 +394,10 @@ def test_format_from_name():
     assert io.format_for_path("a.yml") == "opencv"
     assert io.format_for_path("cam_ros.yaml") == "ros"
     for name in ("ROS.yml", "left.ros.yaml", "ros-camera.yaml", "x/ros_1.yaml", "cam_ros2.yaml", "ros2_left.yml",
-                 "leftROS.yaml", "rosCamera.yaml"):
+                 "leftROS.yaml", "rosCamera.yaml", "ROSCamera.yaml", "leftROS2.yaml", "ROS1_cam.yaml"):
         assert io.format_for_path(name) == "ros", name
-    for name in ("Prosilica_GT.yaml", "crosscheck_cam.yaml", "heros.yml", "ros/cam.yaml"):  # a word of the name only
+    for name in ("Prosilica_GT.yaml", "crosscheck_cam.yaml", "heros.yml", "ros/cam.yaml",  # a word of the name only
+                 "ros2cv.yaml", "cam_ros2opencv.yaml", "cam2ros.yaml", "ros3.yaml", "roscam.yaml"):  # digits join
         assert io.format_for_path(name) == "opencv", name
     assert io.format_for_path("a.yaml", "ros") == "ros"
     with pytest.raises(io.FormatError, match="suffix"):

@@ -82,12 +82,13 @@ def format_for_path(path, format: str | None = None) -> str:
 
 
 def is_ros_name(path) -> bool:
-    """Whether ``ros`` (or ``ros`` and a version: ``ros2``) is a word of the file name:
+    """Whether ``ros``, ``ros1`` or ``ros2`` is a word of the file name:
     between non-alphanumerics or at a change of case (``cam_ros.yaml``,
     ``ros.yml``, ``left.ros2.yaml``, ``leftROS.yaml``, ``rosCamera.yaml``);
-    not ``prosilica.yaml`` or ``crosscheck.yaml``."""
-    words = re.findall(r"[A-Z]+(?![a-z])|[A-Z]?[a-z]+|[0-9]+", Path(path).stem)
-    return any(w.lower() == "ros" for w in words)
+    not ``prosilica.yaml``, ``crosscheck.yaml`` or ``ros2cv.yaml`` (digits
+    are part of a word)."""
+    words = re.findall(r"[A-Z0-9]+(?![a-z])|[A-Z]?[a-z0-9]+", Path(path).stem)
+    return any(w.lower() in ("ros", "ros1", "ros2") for w in words)
 
 
 def check_writable(path, *, force: bool = False, probe: bool = False) -> None:
