@@ -122,11 +122,15 @@ def test_calibrate_to_an_opencv_or_ros_file_says_what_it_leaves_out(tmp_path, ca
     assert main(base + ["-o", str(tmp_path / "cam.yaml")]) == 0
     said = "  cam.yaml does not hold the standard deviations and covariance, the image file names: a camcal " \
            ".json (-o cam.json) keeps everything, and camcal convert writes this format from it"
-    assert said in capsys.readouterr().out.splitlines()
+    out = capsys.readouterr().out
+    assert said in out.splitlines() and "cam.yaml (OpenCV YAML, lengths in mm)" in out
     assert main(base + ["-o", str(tmp_path / "cam_ros.yaml")]) == 0
-    assert "cam_ros.yaml does not hold the standard deviations and covariance, the 13 views" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "cam_ros.yaml does not hold the standard deviations and covariance, the 13 views" in out
+    assert "cam_ros.yaml (ROS camera_info, lengths in mm)" in out
     assert main(base + ["-o", str(tmp_path / "cam.json")]) == 0
-    assert "does not hold" not in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "does not hold" not in out and "cam.json (camcal JSON, lengths in mm)" in out
 
 
 def test_no_images_found(tmp_path, capsys):

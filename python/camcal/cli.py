@@ -1073,7 +1073,8 @@ def cmd_calibrate(args, out: Output) -> int:
     with out.warnings_shown():  # a skew OpenCV's functions ignore
         io.save(calib, output, force=args.force)
     out.written.append(str(output))
-    out.info(f"wrote {output} (lengths in {'inches' if unit == 'in' else unit})")
+    fmt = {"camcal": "camcal JSON", "opencv": "OpenCV YAML", "ros": "ROS camera_info"}[io.format_for_path(output)]
+    out.info(f"wrote {output} ({fmt}, lengths in {'inches' if unit == 'in' else unit})")
     _say_not_kept(out, calib, output)
     if report_path is not None:
         from .report import write_report
