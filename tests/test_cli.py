@@ -344,6 +344,7 @@ def test_calibrate_flow_skips_unreadable_and_reports(tmp_path, cv2_api, capsys):
     assert "distance mm" in captured.out
     assert "blank.png" in captured.out and "no board found" in captured.out
     assert "RMS reprojection error" in captured.out and "fx" in captured.out
+    assert re.search(r"over \d+ corners, sigma [0-9.]+ px \(noise per coordinate\)", captured.out)
     c = io.load(out)
     assert c.meta["square"] == 30.0 and c.meta["unit"] == "mm" and c.meta["pattern"] == [4, 6]
     text = report.read_text()

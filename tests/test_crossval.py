@@ -182,8 +182,10 @@ def test_compare_with_a_file_without_covariance(tmp_path):
     assert np.isfinite(res["median_diff"]) and res["worst_diff"] < 1e-3
     assert not res["noise_known"]
     assert res["verdict"].startswith("identical")
-    assert "covariance" in res["verdict"]
+    assert "covariance and board poses, which the second does not hold" in res["verdict"], res["verdict"]
     assert res["consistent"]
+    both = camcal.compare(io.load(tmp_path / "c.yaml"), io.load(tmp_path / "c.yaml"))
+    assert "which the first and the second do not hold" in both["verdict"], both["verdict"]
 
 
 def test_undetermined_parameters_make_the_noise_a_lower_bound(tmp_path, capsys):

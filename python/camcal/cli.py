@@ -1109,8 +1109,9 @@ def _print_summary(out: Output, calib, used, rejected, unit: str) -> None:
     out.table(f"camera model {calib.model}, image {calib.image_size[0]}x{calib.image_size[1]}",
               ["parameter", "value", "std (1 sigma)", ""], rows, "lrrl")
     out.info()
-    out.info(f"RMS reprojection error {calib.rms:.4f} px, sigma {calib.sigma:.4f} px, "
-             f"{calib.iterations} iterations ({calib.stop_reason})")
+    n_corners = sum(len(p) for p in calib.image_points)
+    out.info(f"RMS reprojection error {calib.rms:.4f} px over {n_corners} corners, sigma {calib.sigma:.4f} px "
+             f"(noise per coordinate), {calib.iterations} iterations ({calib.stop_reason})")
     from .uncertainty import board_distances, format_distances
 
     distances = format_distances(board_distances(calib))

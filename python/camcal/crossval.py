@@ -269,8 +269,9 @@ def _compare(cal_a, cal_b, grid, distance) -> dict:
     H = fw.T @ fw
 
     factors = []  # the noise of the post-fit difference over the fit area, as L with Cov = L L^T
+    unknown = []  # which calibrations' noise is unknown (no poses or covariance)
 
-    def cov(c):
+    def cov(c, name):
         if _exact(c):  # a true camera (camcal demo's truth.json)
             factors.append(np.zeros((2 * int(fit.sum()), 1)))
             return np.zeros((len(pts), 2, 2))
@@ -278,6 +279,7 @@ def _compare(cal_a, cal_b, grid, distance) -> dict:
             valid, M = projection_jacobian(c, pts, distance=distance)
             C = joint_covariance(c)
         except InvalidInputError:
+            unknown.append(name)
             return np.full((len(pts), 2, 2), np.nan)
         M = np.where(valid[:, None, None], M, 0.0)
         A = np.linalg.solve(H, fw.T @ M[fit].reshape(-1, M.shape[2]))
@@ -289,7 +291,7 @@ def _compare(cal_a, cal_b, grid, distance) -> dict:
             factors.append(N[fit].reshape(-1, N.shape[2]) @ (E * np.sqrt(np.clip(w, 0.0, None))))
         return out
 
-    ca, cb = cov(cal_a), cov(cal_b)
+    ca, cb = cov(cal_a, "the first"), cov(cal_b, "the second")
     expected = np.sqrt(np.trace(ca + cb, axis1=1, axis2=2))
     joint = _joint_test((q - pts)[fit].reshape(-1), factors) if len(factors) == 2 else None
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -321,7 +323,10 @@ def _compare(cal_a, cal_b, grid, distance) -> dict:
     elif not noise_known and math.isfinite(worst_diff):
         # no covariance (an OpenCV / ROS file): the difference is known, only
         # the noise comparison is not
-        need = "noise comparison needs camcal JSON files with covariance"
+        which = " and ".join(unknown) if unknown else "one"
+        need = (f"the noise comparison needs both calibrations' covariance and board poses, which {which} "
+                f"{'do' if len(unknown) == 2 else 'does'} not hold (camcal calibrate's JSON holds them; a ROS "
+                "file, an OpenCV file without its corners, and files converted from them, do not)")
         if identical:
             consistent = True
             verdict = f"identical within {worst_diff:.3f} px; {need}"
