@@ -174,3 +174,14 @@ def test_a_long_model_name_fits_its_tile(tmp_path):
     assert '<div class="v long">double_sphere</div>' in text.read_text()
     assert '<div class="v">brown5</div>' in write_report(fake_calibration(n_views=3), tmp_path / "b.html",
                                                          sections=[SECTIONS[0]]).read_text()
+
+
+def test_the_model_card_marks_held_terms():
+    c = fake_calibration("radial3")
+    c.fixed = {"k3": 0.0}
+    assert report._model_terms(c) == "k1, k2 (k3 held)"
+    c.fixed = {"fx": 900.0}  # intrinsics are in "Held fixed", not among the lens terms
+    assert report._model_terms(c) == "k1, k2, k3"
+    c.fixed = {"k1": 0.0, "k2": 0.0, "k3": 0.0}
+    assert report._model_terms(c) == "none free (k1, k2, k3 held)"
+    assert report._model_terms(fake_calibration("none")) == "no distortion"

@@ -298,6 +298,15 @@ def _no_views(ctx: ReportContext) -> str | None:
     return None
 
 
+def _model_terms(c: Calibration) -> str:
+    """The model's lens terms, those held marked: ``k1, k2 (k3 held)``."""
+    terms = MODEL_PARAMETERS.get(c.model, ())
+    free = [t for t in terms if t not in (c.fixed or {})]
+    held = [t for t in terms if t in (c.fixed or {})]
+    text = ", ".join(free) if free else ("no distortion" if not terms else "none free")
+    return text + (f" ({', '.join(held)} held)" if held else "")
+
+
 def _summary(ctx: ReportContext) -> str:
     c = ctx.calibration
     meta = c.meta or {}
@@ -315,7 +324,7 @@ def _summary(ctx: ReportContext) -> str:
     if rms_class == "good" and any(str(w).startswith(MISFIT_PREFIX) for w in meta.get("warnings") or []):
         rms_class, rms_note = "warn", "reprojection; the residuals have a pattern (see Warnings)"
     cards = [
-        ("Model", html.escape(str(c.model)), ", ".join(MODEL_PARAMETERS.get(c.model, ())) or "no distortion"),
+        ("Model", html.escape(str(c.model)), _model_terms(c)),
         ("Image", f"{c.image_size[0]}×{c.image_size[1]}", "pixels"),
         ("RMS error", f'<span class="{rms_class}">{_px(c.rms)}</span>', rms_note),
         ("Noise sigma", _px(c.sigma), "per coordinate, dof-corrected"),
