@@ -915,16 +915,22 @@ def test_a_pattern_too_large_is_named_for_every_photo_and_with_allow_partial(tmp
     assert _partial_reason(turned, (9, 6), _other_grid(results, (9, 6))).startswith("a whole 6x4 grid of corners")
     assert _other_grid(results + [grid(5, 4)], (9, 6)) is None  # two sizes: no single other pattern
     # where other photos show the whole board, a whole grid of another size away from the edge is
-    # named as such (another board?), one cut by the edge as a partial board
+    # named as such (another board?), one cut by the edge, or lacking one row or column only (partly
+    # covered, seen steeply), as a partial board; so is every partial grid where no photo shows the board
     assert _other_grid(results + [View(complete=True)], (9, 6)) is None
-    assert _partial_reason(turned, (9, 6), None).startswith("a whole 6x4 grid of corners away from the image's "
-                                                             "edge, not 9x6: another board?")
+    assert _partial_reason(turned, (9, 6), None, True).startswith("a whole 6x4 grid of corners away from the "
+                                                                   "image's edge, not 9x6: another board?")
+    assert _partial_reason(turned, (9, 6), None, False).startswith("partial board")
+    assert _partial_reason(grid(9, 5), (9, 6), None, True).startswith("partial board")
+    assert _partial_reason(grid(6, 8), (9, 6), None, True).startswith("partial board")  # 8x6 of a 9x6 seen turned
+    assert _partial_reason(grid(5, 8), (9, 6), None, True).startswith("a whole 8x5 grid")  # a row and a column
+    assert _partial_reason(grid(7, 5), (9, 6), None, True).startswith("a whole 7x5 grid")
     at_edge = grid(6, 4)
     at_edge.corners = [[10 + 30 * c, 150 + 30 * r] for c, r in at_edge.ids]
-    assert _partial_reason(at_edge, (9, 6), None) == "partial board, 24 corners (use --allow-partial)"
+    assert _partial_reason(at_edge, (9, 6), None, True) == "partial board, 24 corners (use --allow-partial)"
     ragged = grid(6, 4)
     ragged.ids, ragged.corners = ragged.ids[:-1], ragged.corners[:-1]
-    assert _partial_reason(ragged, (9, 6), None) == "partial board, 23 corners (use --allow-partial)"  # no whole grid
+    assert _partial_reason(ragged, (9, 6), None, True) == "partial board, 23 corners (use --allow-partial)"  # no grid
 
 
 @needs_pipeline
@@ -1012,3 +1018,14 @@ def test_a_terminal_escape_in_a_file_name_is_printed_escaped(tmp_path, capsys, s
     captured = capsys.readouterr()
     text = captured.out + captured.err
     assert "\x1b" not in text and "x\\x1b[2Jy.jpg" in captured.err
+
+
+def test_only_characters_that_are_not_text_are_escaped():
+    from camcal.cli import _printable
+
+    for name in ("shot 10.00\u202fAM.png", "photo\xa01.jpg", "café 日本.jpg", "e\u0301.jpg", "z\u200dj.png",
+                 "± σ × ° µ"):
+        assert _printable(name) == name  # no-break spaces, accents (NFD too), CJK, joiners: as they are
+    assert _printable("a\nb\tc\x1b[2J\x7f\x85") == "a\\nb\\tc\\x1b[2J\\x7f\\x85"
+    assert _printable("evil\u202egpj.exe") == "evil\\u202egpj.exe"  # a bidirectional override
+    assert _printable("one\ntwo\x1b", keep="\n") == "one\ntwo\\x1b"

@@ -186,6 +186,10 @@ def test_compare_with_a_file_without_covariance(tmp_path):
     assert res["consistent"]
     both = camcal.compare(io.load(tmp_path / "c.yaml"), io.load(tmp_path / "c.yaml"))
     assert "which the first and the second do not hold" in both["verdict"], both["verdict"]
+    b = io.load(tmp_path / "a.json")
+    b.sigma = float("nan")  # poses and covariance held, the noise not finite
+    res = camcal.compare(io.load(tmp_path / "a.json"), b)
+    assert not res["noise_known"] and "the noise comparison is undefined" in res["verdict"], res["verdict"]
 
 
 def test_undetermined_parameters_make_the_noise_a_lower_bound(tmp_path, capsys):

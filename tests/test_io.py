@@ -140,11 +140,14 @@ def test_camcal_json_round_trip_is_exact(tmp_path, model):
 def test_json_numbers_read_back_bit_for_bit():
     # the writer formats float arrays in Rust; json's own writer (repr) is the independent check
     rng = np.random.default_rng(5)
+    packed = np.zeros(5, dtype=[("id", "i4"), ("x", "f8")])  # x: an unaligned view, strides 12
+    packed["x"] = [1.5, 2.5, 3.5, -0.25, 1e-300]
     odd = np.array([0.1, -0.0, 5e-324, 2.2250738585072014e-308, 1e-7, 1e16, 1.5e20, 1.7976931348623157e308,
                     123456789.123, -1e-300, 25.0, 2.0 ** 53 + 2])
     cases = [odd, rng.normal(size=(7, 3)) * 10.0 ** rng.integers(-12, 12, size=(7, 3)),
              rng.normal(size=(4, 6)).T, rng.normal(size=(3, 4, 5))[:, ::2, 1:], np.zeros((0, 2)),
-             np.float32([0.1, 3.3]), np.arange(6).reshape(2, 3)]
+             np.float32([0.1, 3.3]), np.arange(6).reshape(2, 3), packed["x"], packed["x"][::-2],
+             np.zeros((2, 3)).astype(">f8") + 0.7]
     for a in cases:
         text = io._jarr(a)
         ref = np.asarray(a, dtype=float)

@@ -353,14 +353,20 @@ def _same_bytes(a: Path, b: Path, chunk: int = 1 << 20) -> bool:
 # output (rich when available, plain text otherwise)
 # --------------------------------------------------------------------------
 
+#: Characters that are not text: controls (C0, DEL, C1), line and paragraph
+#: separators, and the bidirectional overrides and isolates (which can make
+#: a name display as another).
+_NOT_TEXT = re.compile("[\x00-\x1f\x7f-\x9f\u2028\u2029\u202a-\u202e\u2066-\u2069]")
+
+
 def _printable(text, keep: str = "") -> str:
     """``text`` with its control characters (a newline in a file name, a
-    terminal escape) as escapes, so that a table row stays one line and a
-    name cannot drive the terminal; ``keep``: characters left as they are
-    (a message's own line breaks)."""
+    terminal escape, a bidirectional override) as escapes, so that a table
+    row stays one line and a name cannot drive the terminal; other
+    characters (no-break spaces, accents, CJK, emoji) stay as they are.
+    ``keep``: characters left as they are (a message's own line breaks)."""
     text = str(text)
-    return text if text.isprintable() else "".join(c if c.isprintable() or c in keep else repr(c)[1:-1]
-                                                   for c in text)
+    return _NOT_TEXT.sub(lambda m: m.group() if m.group() in keep else repr(m.group())[1:-1], text)
 
 
 class Output:
@@ -618,7 +624,7 @@ def _classify(api, files, results, allow_partial: bool, pattern=(0, 0)):
     """(used [(file, detection)], rejected [(file, reason)], unreadable count)."""
     used, rejected, unreadable = [], [], 0
     misfit = _exception(api, "InvalidInputError") or ()
-    other = _other_grid(results, pattern)
+    other, whole = _other_grid(results, pattern), _any_complete(results)
     for f, r in zip(files, results):
         if isinstance(r, misfit):
             rejected.append((f, "image too small for the pattern"))
@@ -628,7 +634,7 @@ def _classify(api, files, results, allow_partial: bool, pattern=(0, 0)):
         elif r is None:
             rejected.append((f, "no board found"))
         elif not getattr(r, "complete", True) and not allow_partial:
-            rejected.append((f, _partial_reason(r, pattern, other)))
+            rejected.append((f, _partial_reason(r, pattern, other, whole)))
         else:
             used.append((f, r))
     return used, rejected, unreadable
@@ -677,6 +683,11 @@ def _whole_grid(r):
     return (int(span[0]), int(span[1])) if len(ids) == int(span[0] * span[1]) else None
 
 
+def _any_complete(results) -> bool:
+    """Whether some photo shows the whole board."""
+    return any(r is not None and not isinstance(r, BaseException) and getattr(r, "complete", True) for r in results)
+
+
 def _other_grid(results, pattern):
     """The size of the whole grids of corners that the photos show instead
     of ``pattern``, where no photo shows the whole board and those away from
@@ -684,7 +695,7 @@ def _other_grid(results, pattern):
     from the edge is not a board cut by it; the same grid by the edge in
     other photos is then that grid too.)"""
     found = [r for r in results if r is not None and not isinstance(r, BaseException)]
-    if any(getattr(r, "complete", True) for r in found):
+    if _any_complete(found):
         return None
     sizes = {_grid_shape(r) for r in found if not _cut_by_the_edge(r)}
     if len(sizes) != 1 or None in sizes:
@@ -708,18 +719,21 @@ def _in_order_of(shape, pattern):
     return (long, short) if pattern[0] >= pattern[1] else (short, long)
 
 
-def _partial_reason(r, pattern, other=None) -> str:
+def _partial_reason(r, pattern, other=None, whole_seen: bool = False) -> str:
     """Why a partial board is not used: part of the board (--allow-partial
     uses it), or, where its corners form the whole grid of another size
     that the set shows (``other``, from :func:`_other_grid`), perhaps a
-    --pattern too large."""
+    --pattern too large; where other photos show the whole board
+    (``whole_seen``), a whole grid away from the image's edge that lacks
+    more than a row or a column of it (not a board partly covered or seen
+    too steeply) is perhaps another board."""
     shape = _grid_shape(r)
     if other is not None and shape == (max(other), min(other)):
         c, rr = other
         return (f"a whole {c}x{rr} grid of corners, not {pattern[0]}x{pattern[1]} (--pattern {c}x{rr}? if the "
                 "board is partly out of view, --allow-partial)")
-    own = None if shape is None or _cut_by_the_edge(r) else _in_order_of(shape, pattern)
-    if own is not None:  # other photos show the whole board: this one another board?
+    own = None if not whole_seen or shape is None or _cut_by_the_edge(r) else _in_order_of(shape, pattern)
+    if own is not None and sum(p - g for p, g in zip(sorted(pattern), sorted(own))) > 1:
         c, rr = own
         return (f"a whole {c}x{rr} grid of corners away from the image's edge, not {pattern[0]}x{pattern[1]}: "
                 "another board? (if it is part of this one, --allow-partial)")
@@ -755,8 +769,7 @@ def _seen_pattern(api, files, results, pattern, allow_partial: bool = False):
     # photos without a board, or, where no photo shows the whole board, with a
     # whole grid away from the border (of another pattern?); not part of this
     # board cut by the image's edge or covered
-    complete = any(r is not None and not isinstance(r, BaseException) and getattr(r, "complete", True)
-                   for r in results)
+    complete = _any_complete(results)
     missing = [f for f, r in zip(files, results)
                if r is None or (_partial(r, allow_partial) and not complete and not _cut_by_the_edge(r))]
     if not missing or not hasattr(api, "find_pattern"):
@@ -1169,10 +1182,10 @@ def cmd_detect(args, out: Output) -> int:
     rows = []
     records = []
     misfit = _exception(api, "InvalidInputError") or ()
-    other = _other_grid(results, args.pattern)
+    other, whole = _other_grid(results, args.pattern), _any_complete(results)
     for f, r in zip(files, results):
         if _partial(r, args.allow_partial):
-            rows.append([f.name, "not used: " + _partial_reason(r, args.pattern, other), str(len(r.corners))])
+            rows.append([f.name, "not used: " + _partial_reason(r, args.pattern, other, whole), str(len(r.corners))])
             records.append({"file": str(f), "found": False, "error": None, "partial": True})
             continue
         if r is None or isinstance(r, BaseException):
@@ -1216,7 +1229,8 @@ def cmd_detect(args, out: Output) -> int:
             draw.mkdir(parents=True, exist_ok=True)
             _need(api, "read_image")
         for f, r, target in todo:
-            note = ("not used: " + _partial_reason(r, args.pattern, other)) if _partial(r, args.allow_partial) else ""
+            note = ("not used: " + _partial_reason(r, args.pattern, other, whole)) if _partial(r, args.allow_partial) \
+                else ""
             _draw_detection(api.read_image(str(f)), r, target, force=args.force, note=note)
             out.written.append(str(target))
         unused = len(todo) - len(used)

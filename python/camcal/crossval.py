@@ -323,10 +323,13 @@ def _compare(cal_a, cal_b, grid, distance) -> dict:
     elif not noise_known and math.isfinite(worst_diff):
         # no covariance (an OpenCV / ROS file): the difference is known, only
         # the noise comparison is not
-        which = " and ".join(unknown) if unknown else "one"
-        need = (f"the noise comparison needs both calibrations' covariance and board poses, which {which} "
-                f"{'do' if len(unknown) == 2 else 'does'} not hold (camcal calibrate's JSON holds them; a ROS "
-                "file, an OpenCV file without its corners, and files converted from them, do not)")
+        if unknown:
+            need = (f"the noise comparison needs both calibrations' covariance and board poses, which "
+                    f"{' and '.join(unknown)} {'do' if len(unknown) == 2 else 'does'} not hold (camcal "
+                    "calibrate's JSON holds them; a ROS file, an OpenCV file without its corners, and files "
+                    "converted from them, do not)")
+        else:  # both hold them, but their noise is not finite where the difference is (sigma NaN, ...)
+            need = "the noise comparison is undefined: the calibrations' noise is not finite where they are compared"
         if identical:
             consistent = True
             verdict = f"identical within {worst_diff:.3f} px; {need}"

@@ -513,7 +513,9 @@ def _jarr(a):
     """A float array as JSON: nested lists, numbers repr-precise, non-finite
     values as strings (``_camcal.json_array``, some 15x faster than json's
     own float formatting: most of a calibration file's writing time)."""
-    a = np.asarray(a, dtype=float)
+    # aligned and C-ordered: a field of a packed structured array is an f8
+    # view whose strides the binding cannot read
+    a = np.require(a, dtype=np.float64, requirements="CA")
     if a.ndim == 0:
         return _jnum(a)
     return _Raw(_camcal.json_array(a))
