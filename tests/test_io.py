@@ -462,12 +462,12 @@ def test_temporary_files_are_new_private_and_distinct(tmp_path, monkeypatch):
         assert os.stat(name).st_mode & 0o777 == 0o600
     assert len({name for _, name in made}) == 50
     # a name that exists is never opened: another is drawn
-    draws = iter([b"\0" * 6, b"\0" * 6, b"\1" * 6])
+    draws = iter([b"\0" * 4, b"\0" * 4, b"\1" * 4])
     monkeypatch.setattr(os, "urandom", lambda n: next(draws))
-    Path(tmp_path / ".y.000000000000.tmp").write_text("someone else's")
+    Path(tmp_path / ".y.00000000.tmp").write_text("someone else's")
     fd, name = _files.new_temp(tmp_path, ".y.")
     os.close(fd)
-    assert name.endswith(".y.010101010101.tmp") and (tmp_path / ".y.000000000000.tmp").read_text() == "someone else's"
+    assert name.endswith(".y.01010101.tmp") and (tmp_path / ".y.00000000.tmp").read_text() == "someone else's"
 
 
 @pytest.mark.parametrize("content, message", [

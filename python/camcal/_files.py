@@ -148,8 +148,8 @@ def new_temp(directory, prefix: str) -> tuple[int, str]:
     for writing: ``(fd, path)``, as ``tempfile.mkstemp`` makes it, without
     its imports (shutil, random: milliseconds before the detection starts)."""
     flags = os.O_RDWR | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_BINARY", 0)
-    for attempt in range(100):
-        name = os.path.join(os.fspath(directory), f"{prefix}{os.urandom(6).hex()}.tmp")
+    for _ in range(100):  # (8 random characters, as mkstemp's: a name as long)
+        name = os.path.join(os.fspath(directory), f"{prefix}{os.urandom(4).hex()}.tmp")
         try:
             return os.open(name, flags, 0o600), name
         except FileExistsError:

@@ -60,7 +60,6 @@ import math
 import numbers
 import os
 import re
-import tempfile
 import warnings
 import zlib
 import struct
