@@ -93,7 +93,7 @@ def decode_png(data: bytes):
     assert chunks[0][0] == b"IHDR" and chunks[-1][0] == b"IEND"
     w, h, depth, colour, _, _, _ = struct.unpack(">IIBBBBB", chunks[0][1])
     assert depth == 8
-    channels = {0: 1, 2: 3, 6: 4}[colour]
+    channels = {0: 1, 4: 2, 2: 3, 6: 4}[colour]
     raw = zlib.decompress(b"".join(b for k, b in chunks if k == b"IDAT"))
     rows = np.frombuffer(raw, np.uint8).reshape(h, 1 + w * channels)
     assert (rows[:, 0] == 0).all()
@@ -255,7 +255,7 @@ def test_png_matches_cv2_if_available(tmp_path):
 
 def test_write_png_rgb_and_rgba(tmp_path):
     rng = np.random.default_rng(0)
-    for shape in [(5, 7), (5, 7, 3), (3, 4, 4)]:
+    for shape in [(5, 7), (5, 7, 3), (3, 4, 4), (3, 4, 2)]:
         a = rng.integers(0, 256, shape, dtype=np.uint8)
         p = board.write_png(tmp_path / "x.png", a)
         decoded, chunks = decode_png(p.read_bytes())
@@ -264,7 +264,7 @@ def test_write_png_rgb_and_rgba(tmp_path):
     with pytest.raises(ValueError, match="uint8"):
         board.write_png(tmp_path / "y.png", np.zeros((3, 3), np.float32))
     with pytest.raises(ValueError, match="shape"):
-        board.write_png(tmp_path / "y.png", np.zeros((3, 3, 2), np.uint8))
+        board.write_png(tmp_path / "y.png", np.zeros((3, 3, 5), np.uint8))
     assert not (tmp_path / "y.png").exists()
 
 

@@ -33,14 +33,13 @@ import math
 import numbers
 import operator
 import re
-import struct
-import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ._files import atomic_write
+from ._png import png_bytes
 from .errors import InvalidInputError
 
 __all__ = [
@@ -585,33 +584,13 @@ def board_png(pattern, square_mm, page="A4", dpi=300) -> np.ndarray:
 
 
 def _png_bytes(array, dpi=None) -> bytes:
+    """A ``uint8`` (or bool: 0 and 255) image as PNG bytes (:mod:`camcal._png`)."""
     a = np.asarray(array)
     if a.dtype == np.bool_:
         a = a.astype(np.uint8) * 255
     if a.dtype != np.uint8:
         raise InvalidInputError(f"array must be uint8 (or bool), got dtype {a.dtype}")
-    if a.ndim == 2:
-        colour = 0
-    elif a.ndim == 3 and a.shape[2] in (1, 3, 4):
-        colour = {1: 0, 3: 2, 4: 6}[a.shape[2]]
-        if a.shape[2] == 1:
-            a = a[:, :, 0]
-    else:
-        raise InvalidInputError(f"array must have shape (H, W), (H, W, 3) or (H, W, 4), got {a.shape}")
-    h, w = a.shape[:2]
-    if h < 1 or w < 1 or h >= 2**31 or w >= 2**31:
-        raise InvalidInputError(f"array of shape {a.shape} cannot be a PNG image")
-    rows = np.ascontiguousarray(a).reshape(h, -1)
-    raw = np.concatenate([np.zeros((h, 1), np.uint8), rows], axis=1).tobytes()  # filter 0
-
-    def chunk(kind: bytes, data: bytes) -> bytes:
-        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
-
-    out = b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, colour, 0, 0, 0))
-    if dpi is not None:
-        ppm = round(float(dpi) / 0.0254)
-        out += chunk(b"pHYs", struct.pack(">IIB", ppm, ppm, 1))
-    return out + chunk(b"IDAT", zlib.compress(raw, 6)) + chunk(b"IEND", b"")
+    return png_bytes(a, dpi, name="array")
 
 
 def _atomic_write(path, data: bytes) -> Path:
@@ -631,8 +610,8 @@ def write_png(path, array, dpi=None) -> Path:
     path : str or os.PathLike
         Destination; written atomically.
     array : numpy.ndarray
-        ``uint8`` (or bool) of shape ``(H, W)`` (grey), ``(H, W, 3)`` (RGB)
-        or ``(H, W, 4)`` (RGBA).
+        ``uint8`` (or bool) of shape ``(H, W)`` (grey), ``(H, W, 2)`` (grey
+        and alpha), ``(H, W, 3)`` (RGB) or ``(H, W, 4)`` (RGBA).
     dpi : float, optional
         If given, stored in a ``pHYs`` chunk so the image prints at scale.
 

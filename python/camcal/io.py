@@ -61,8 +61,6 @@ import numbers
 import os
 import re
 import warnings
-import zlib
-import struct
 from pathlib import Path
 
 import numpy as np
@@ -72,6 +70,7 @@ from .calibration import (DIST_LENGTH, DIST_NAMES, DIST_ORDER, FISHEYE_MODELS, M
                           Calibration)
 from . import _camcal
 from ._arrays import as_camera_matrix
+from ._png import png_bytes
 from .errors import InvalidInputError
 from .models import MAX_FOCAL_PX, resolve  # noqa: F401  (MAX_FOCAL_PX: also camcal.io.MAX_FOCAL_PX)
 
@@ -448,23 +447,7 @@ def write_png(path, image, *, force: bool = False) -> Path:
     image = np.asarray(image)
     if image.dtype not in (np.uint8, np.uint16):
         image = np.clip(np.rint(image), 0, 255).astype(np.uint8)
-    if image.ndim == 2:
-        image = image[:, :, None]
-    if image.ndim != 3 or not 1 <= image.shape[2] <= 4:
-        raise ValueError(f"{path}: cannot write an image of shape {image.shape} as PNG")
-    h, w, c = image.shape
-    color_type = (0, 4, 2, 6)[c - 1]
-    depth = 8 * image.dtype.itemsize
-    rows = image.astype(">u2" if depth == 16 else np.uint8).reshape(h, -1).view(np.uint8)
-    raw = np.concatenate([np.zeros((h, 1), np.uint8), rows], axis=1).tobytes()
-
-    def chunk(kind: bytes, body: bytes) -> bytes:
-        return struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(kind + body) & 0xFFFFFFFF)
-
-    png = (b"\x89PNG\r\n\x1a\n"
-           + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, depth, color_type, 0, 0, 0))
-           + chunk(b"IDAT", zlib.compress(raw, 6))
-           + chunk(b"IEND", b""))
+    png = png_bytes(image, name=str(path))
     atomic_write(path, png, force=force)
     return Path(path)
 
