@@ -1029,3 +1029,25 @@ def test_only_characters_that_are_not_text_are_escaped():
     assert _printable("a\nb\tc\x1b[2J\x7f\x85") == "a\\nb\\tc\\x1b[2J\\x7f\\x85"
     assert _printable("evil\u202egpj.exe") == "evil\\u202egpj.exe"  # a bidirectional override
     assert _printable("one\ntwo\x1b", keep="\n") == "one\ntwo\\x1b"
+
+
+@needs_pipeline
+def test_photos_of_the_same_name_in_two_folders_are_told_apart(tmp_path, capsys):
+    # camera numbering restarts: day1/frame01.jpg and day2/frame01.jpg are two photos
+    src = sorted(needs_data("boofcv_sony_chess").glob("*.jpg"))
+    for day, photos in (("day1", src[:7]), ("day2", src[7:])):
+        (tmp_path / day).mkdir()
+        for k, f in enumerate(photos):
+            shutil.copy(f, tmp_path / day / f"frame{k + 1:02d}.jpg")
+    folders = [str(tmp_path / "day1"), str(tmp_path / "day2")]
+    assert main(["calibrate", *folders, "--pattern", "4x6", "--square", "30mm", "--fix", "k3=0",
+                 "-o", str(tmp_path / "c.json")]) == 0
+    out = capsys.readouterr().out
+    rows = re.findall(r"^\s*\d+\s+(\S+)\s+24\s", out, re.M)
+    assert rows == [f"day1/frame{k:02d}.jpg" for k in range(1, 8)] + [f"day2/frame{k:02d}.jpg" for k in range(1, 7)]
+    assert main(["detect", *folders, "--pattern", "4x6"]) == 0
+    out = capsys.readouterr().out
+    assert re.search(r"^\s*day2/frame06\.jpg\s+complete\s+24", out, re.M)
+    assert len(re.findall(r"^\s*day\d/frame01\.jpg\s+complete", out, re.M)) == 2
+    assert main(["detect", folders[1], "--pattern", "4x6"]) == 0  # one folder: the names alone
+    assert re.search(r"^\s*frame06\.jpg\s+complete\s+24", capsys.readouterr().out, re.M)

@@ -210,6 +210,11 @@ def test_a_photo_reached_twice_counts_once_and_is_said(tmp_path):
     said.clear()
     find_images([tmp_path / "b.png", tmp_path / "b.png"], said.append)
     assert f"{tmp_path / 'b.png'} given twice" in said[0]
+    said.clear()
+    (tmp_path / "day2").mkdir()
+    (tmp_path / "day2" / "a.png").write_bytes(b"x")  # a copy in another folder: named by its path
+    find_images([tmp_path, tmp_path / "day2"], said.append)
+    assert f"{tmp_path / 'day2' / 'a.png'} is {tmp_path / 'a.png'}" in said[0]
 
 
 def test_an_inode_of_zero_is_no_identity(tmp_path, monkeypatch):

@@ -275,11 +275,39 @@ def find_images(paths, warn=None, *, copies: bool = True) -> list[Path]:
     return unique
 
 
+#: How this command's input files are named in its tables and messages
+#: (:func:`_set_labels`; :func:`_label`).
+_LABELS: dict[str, str] = {}
+
+
+def _set_labels(files) -> None:
+    """Names for ``files``: each file's name, or, where some names repeat
+    (``day1/IMG_0001.jpg``, ``day2/IMG_0001.jpg``), every file's path from
+    the folder they share, so that every row and message names one file."""
+    _LABELS.clear()
+    paths = [Path(f) for f in files]
+    names = [p.name for p in paths]
+    if len(set(names)) == len(names):
+        return
+    try:
+        base = Path(os.path.commonpath([os.path.abspath(p) for p in paths]))
+    except ValueError:  # (different drives)
+        base = None
+    for p in paths:
+        _LABELS[str(p)] = os.path.relpath(os.path.abspath(p), base) if base is not None else str(p)
+
+
+def _label(f) -> str:
+    """How the file ``f`` is named in tables and messages."""
+    return _LABELS.get(str(f)) or Path(f).name
+
+
 def _repeat(f: Path, first: Path) -> str:
-    """How a repeated path is named: by file name, unless that is ambiguous."""
+    """How a repeated path is named: by file name in one folder, else by
+    the paths (``day2/b.jpg is day1/a.jpg``)."""
     if f == first:
         return f"{f} given twice"
-    return f"{f.name} is {first.name}" if f.name != first.name else f"{f} is {first}"
+    return f"{f.name} is {first.name}" if f.parent == first.parent and f.name != first.name else f"{f} is {first}"
 
 
 def _distinct_files(files, copies: bool = True):
@@ -848,7 +876,7 @@ def _turned(used) -> str:
         return ""
     how = "; ".join(f"{k}: {ORIENTATIONS[k]}" for k in sorted({o for _, o in marked}))
     more = f" and {len(marked) - 1} more of the {len(used)} photos used" if len(marked) > 1 else ""
-    return (f"{Path(marked[0][0]).name}{more} {'are' if more else 'is'} marked by EXIF to be shown turned "
+    return (f"{_label(marked[0][0])}{more} {'are' if more else 'is'} marked by EXIF to be shown turned "
             f"(orientation {how}): camcal works on the pixels as stored, the sensor's grid (as camcal.read_image "
             "reads them, and for JPEG and PNG cv2.imread(path, cv2.IMREAD_IGNORE_ORIENTATION)); use the result on "
             "images read that way, not on the turned images that viewers and cv2.imread's default show")
@@ -886,13 +914,13 @@ def _one_shot_each(used):
         corners = np.asarray(d.corners, dtype=float).reshape(-1, 2)
         key = np.ascontiguousarray(corners).tobytes()
         if key in first:
-            again.append((f, f"the same corners as {Path(first[key]).name} (the same photo in another file); "
+            again.append((f, f"the same corners as {_label(first[key])} (the same photo in another file); "
                              "each photo is used once"))
             continue
         turned = _turned_copy(corners, getattr(d, "image_size", None), keep, centres[:len(keep)])
         if turned is not None:
             g, how = turned
-            again.append((f, f"its corners are those of {Path(g).name} {how}: one photo is a turned or mirrored "
+            again.append((f, f"its corners are those of {_label(g)} {how}: one photo is a turned or mirrored "
                              "copy of the other, not another view of the board (remove the copy); each photo is "
                              "used once"))
             continue
@@ -997,6 +1025,7 @@ def cmd_calibrate(args, out: Output) -> int:
             raise CliError("--report needs matplotlib: pip install 'camcal[report]'", EXIT_USAGE) from None
     _check_outputs([output, report_path], args.force)
     files = find_images(args.paths, out.warn)
+    _set_labels(files)
 
     api = _api()
     out.info(f"detecting a {args.pattern[0]}x{args.pattern[1]} chessboard in {_count(len(files), 'image')}")
@@ -1017,7 +1046,7 @@ def cmd_calibrate(args, out: Output) -> int:
     rejected = _other_size_without_board(rejected, dict(zip(files, sizes)), used)
     used, again = _one_shot_each(used)
     for f, reason in odd + again:
-        out.warn(f"skipping {Path(f).name}: {reason}")
+        out.warn(f"skipping {_label(f)}: {reason}")
     rejected += odd + again
     turned = _turned(used)  # (printed with the calibration's warnings)
     if again and len(used) < MIN_VIEWS:
@@ -1060,7 +1089,7 @@ def cmd_calibrate(args, out: Output) -> int:
     img = [np.asarray(d.corners, dtype=float).reshape(-1, 2) for _, d in used]
 
     try:
-        calib, kept = calibrate_and_judge(api, out, obj, img, size, args, fix, names=[Path(f).name for f, _ in used])
+        calib, kept = calibrate_and_judge(api, out, obj, img, size, args, fix, names=[_label(f) for f, _ in used])
     except _fit_failures(api) as exc:
         held = {k: v for k, v in fix.items() if k in ("fx", "fy", "cx", "cy", "skew")}
         if not held:
@@ -1072,7 +1101,7 @@ def cmd_calibrate(args, out: Output) -> int:
     images = None if images is None else [images[i] for i in kept]
     meta = dict(calib.meta or {})
     warnings = list(meta.get("warnings") or [])
-    warnings += [f"{Path(f).name}: {reason}" for f, reason in rejected] + ([turned] if turned else [])
+    warnings += [f"{_label(f)}: {reason}" for f, reason in rejected] + ([turned] if turned else [])
     grids = _only_other_grids(used, args.pattern) if args.allow_partial else ""
     warnings = ([grids] if grids else []) + warnings  # first: the rest follows from it
     meta.update(pattern=list(args.pattern), square=square, unit=unit, files=[str(f) for f, _ in used],
@@ -1128,7 +1157,7 @@ def _print_summary(out: Output, calib, used, rejected, unit: str) -> None:
     from .uncertainty import board_distances, format_distances
 
     distances = format_distances(board_distances(calib))
-    rows = [[str(i + 1), Path(f).name, str(len(calib.image_points[i])), f"{calib.per_view_rms[i]:.4f}",
+    rows = [[str(i + 1), _label(f), str(len(calib.image_points[i])), f"{calib.per_view_rms[i]:.4f}",
              distances[i]]
             for i, (f, d) in enumerate(used) if i < min(len(calib.per_view_rms), len(calib.image_points))]
     out.info()
@@ -1138,7 +1167,7 @@ def _print_summary(out: Output, calib, used, rejected, unit: str) -> None:
     if rejected:
         out.info()
         out.table(f"{_count(len(rejected), 'image')} rejected", ["file", "reason"],
-                  [[Path(f).name, _without_path(reason, f)] for f, reason in rejected])
+                  [[_label(f), _without_path(reason, f)] for f, reason in rejected])
 
 
 def _print_warnings(out: Output, calib, rejected) -> None:
@@ -1166,6 +1195,7 @@ def cmd_detect(args, out: Output) -> int:
                        EXIT_USAGE)
     draw = Path(args.draw) if args.draw else None
     files = find_images(args.paths, out.warn)
+    _set_labels(files)
     drawn = []
     if draw is not None:
         if draw.exists() and not draw.is_dir():
@@ -1185,15 +1215,15 @@ def cmd_detect(args, out: Output) -> int:
     other, whole = _other_grid(results, args.pattern), _any_complete(results)
     for f, r in zip(files, results):
         if _partial(r, args.allow_partial):
-            rows.append([f.name, "not used: " + _partial_reason(r, args.pattern, other, whole), str(len(r.corners))])
+            rows.append([_label(f), "not used: " + _partial_reason(r, args.pattern, other, whole), str(len(r.corners))])
             records.append({"file": str(f), "found": False, "error": None, "partial": True})
             continue
         if r is None or isinstance(r, BaseException):
             status = "too small" if isinstance(r, misfit) else "unreadable" if r is not None else "no board"
-            rows.append([f.name, status, "0"])
+            rows.append([_label(f), status, "0"])
             records.append({"file": str(f), "found": False, "error": str(r) if r is not None else None})
             continue
-        rows.append([f.name, "complete" if r.complete else "partial", str(len(r.corners))])
+        rows.append([_label(f), "complete" if r.complete else "partial", str(len(r.corners))])
         records.append({"file": str(f), "found": True, "complete": bool(r.complete),
                         "corners": np.asarray(r.corners, dtype=float).tolist(),
                         "ids": np.asarray(r.ids).astype(int).tolist(),
