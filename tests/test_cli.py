@@ -773,6 +773,17 @@ def test_undistort_says_when_the_model_ends_inside_the_image(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "warning: the lens model stops being valid inside the image (" in err
     assert "fx 473.3 px against the calibration's 563.8" in err
+    # --fov: a view reaching past the fold, or past the photos' edge, is said (the black it holds)
+    def fov(deg):
+        assert main(["undistort", str(tmp_path / "c.json"), str(tmp_path / "a.png"), "-o", str(tmp_path / f"f{deg}"),
+                     "--fov", str(deg)]) == 0
+        return capsys.readouterr().err
+    assert "warning" not in fov(90)
+    err = fov(120)
+    assert re.search(r"the lens model does not describe 1[0-4] % of this 120 degree view \(its distortion folds", err)
+    assert re.search(r"[5-9] % of this 120 degree view lies beyond the photos' edge", err)
+    u = camcal.read_image(tmp_path / "f120" / "a.png")
+    assert 0.17 < (u == 0).mean() < 0.23  # the two, as the warnings say
 
 
 def test_debug_shows_the_traceback(tmp_path, capsys):

@@ -1350,6 +1350,9 @@ def cmd_undistort(args, out: Output) -> int:
         mine = {t.name for t in targets}
         older = sorted(p.name for p in outdir.iterdir() if p.suffix.lower() == ".png" and p.name not in mine)
     beyond = _border_beyond_model(api, calib)
+    if getattr(args, "fov", None) is not None:
+        for warning in _fov_view_warnings(api, calib, new_K, args.fov):
+            out.warn(warning)
     if beyond > 0 and getattr(args, "fov", None) is None:
         out.warn(f"the lens model stops being valid inside the image ({100 * beyond:.0f} % of the image border "
                  f"lies beyond it: its distortion folds back there), so the undistorted view is cut to the region "
@@ -1454,6 +1457,42 @@ def _border_beyond_model(api, calib) -> float:
     from .undistort import border_beyond_model
 
     return border_beyond_model(calib)
+
+
+#: The share of a --fov view beyond the photos' edge that is said.
+FOV_OUTSIDE_SHARE = 0.01
+
+
+def _fov_view_warnings(api, calib, new_K, fov: float) -> list[str]:
+    """What a --fov view holds that is not the photos': pixels whose ray the
+    lens model does not describe (beyond the fold of a pinhole polynomial,
+    outside a fisheye's field) and pixels beyond the photos' edge, both left
+    black; with the field of view the lens sees across the middle row."""
+    import numpy as np
+
+    if not hasattr(api, "undistort_map"):
+        return []
+    w, h = calib.image_size
+    u, v = api.undistort_map(calib.K, calib.dist, calib.image_size, model=calib.model, new_K=new_K,
+                             invalid=np.nan)
+    none = np.isnan(u)
+    outside = ~none & ((u < -0.5) | (u > w - 0.5) | (v < -0.5) | (v > h - 0.5))
+    said = []
+    if none.any():
+        said.append(f"the lens model does not describe {100 * none.mean():.0f} % of this {fov:g} degree view "
+                    "(its distortion folds back there, or the rays lie outside its field), left black: a smaller "
+                    "--fov" + ("" if calib.model in FISHEYE_MODELS else ", or a fisheye model,") + " avoids this")
+    if outside.mean() > FOV_OUTSIDE_SHARE:
+        across = ""
+        if hasattr(api, "unproject_points"):
+            rays = api.unproject_points([[-0.5, (h - 1) / 2], [w - 0.5, (h - 1) / 2]], calib.K, calib.dist,
+                                        model=calib.model, unit=True)
+            if np.all(np.isfinite(rays)):
+                angles = np.degrees(np.arctan2(rays[:, 0], rays[:, 2]))
+                across = f" (the photos see {abs(angles[1] - angles[0]):.0f} degrees across their middle row)"
+        said.append(f"{100 * outside.mean():.0f} % of this {fov:g} degree view lies beyond the photos' edge, left "
+                    f"black{across}: a smaller --fov keeps the view inside the photos")
+    return said
 
 
 def _undistorted_camera(api, calib, args):
