@@ -258,6 +258,25 @@ def test_the_misfit_warning_shows_the_ratio_above_its_limit(monkeypatch, ratio, 
     assert shown in judge._misfit_warning(Cal(), auto=False)
 
 
+def test_the_misfit_warning_of_auto_says_what_richer_models_did():
+    from camcal.judge import _richer_models_said
+
+    def row(model, n, structure, chosen=False):
+        return {"model": model, "hold": {}, "parameters": n, "structure": structure, "structure_limit": 1.25,
+                "chosen": chosen}
+
+    same = [row("radial3", 7, 6.9), row("fisheye4", 8, 6.8, True), row("rational8", 12, 6.6),
+            row("thin_prism12", 16, 7.0)]
+    assert _richer_models_said(same, 6.8).startswith("the richer candidate models leave the same pattern (6.6 to "
+                                                     "7.0 times")
+    lower = [row("radial3", 6, 2.0, True), row("brown5", 9, 1.7), row("thin_prism12", 16, 1.3)]
+    assert _richer_models_said(lower, 2.0).startswith("richer candidate models lower it (to 1.3 times with "
+                                                      "thin_prism12) without removing it")
+    assert _richer_models_said(lower[:1] + [row("brown5", 9, 1.1)], 2.0) == ""  # a richer one fits
+    assert _richer_models_said(same[3:] + [row("thin_prism12", 16, 7.0, True)], 7.0) == ""  # none richer
+    assert _richer_models_said([row("brown5", 9, float("nan"), True), row("rational8", 12, float("nan"))], 2.0) == ""
+
+
 def test_the_structure_noise_does_not_depend_on_which_board_axis_comes_first():
     # Corner errors shared by the corners of a board row (along the row they
     # cancel in neighbour differences, across rows they do not): differences

@@ -247,7 +247,7 @@ def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None):
         meta["files"] = [str(names[i]) for i in kept]  # for the guidance's messages; the CLI sets the paths
     calib.meta = meta
     capture_guidance(calib)
-    misfit = _misfit_warning(calib, auto=selection is not None)
+    misfit = _misfit_warning(calib, auto=selection is not None, selection=selection)
     if misfit:
         calib.meta["warnings"] = list(calib.meta.get("warnings") or []) + [misfit]
     fold = _fold_warning(calib)
@@ -340,11 +340,43 @@ def _fold_warning(calib) -> str:
             f"nearer the image corners fit the lens out there{better}")
 
 
-def _misfit_warning(calib, *, auto: bool) -> str:
+#: Richer candidates whose residual structure stays above this share of the
+#: chosen model's leave "the same pattern" (:func:`_misfit_warning`).
+SAME_PATTERN_SHARE = 0.7
+
+
+def _richer_models_said(selection, ratio: float) -> str:
+    """What the model comparison (``selection``, its rows) shows of a
+    residual pattern: whether the candidates richer than the chosen one
+    leave it too; '' where it cannot tell."""
+    from .select import row_label
+
+    chosen = next((r for r in selection if r.get("chosen")), None)
+    if chosen is None:
+        return ""
+    richer = [r for r in selection if r.get("parameters", 0) > chosen.get("parameters", 0)
+              and _finite(r.get("structure")) and _finite(r.get("structure_limit"))]
+    if not richer or any(r["structure"] <= r["structure_limit"] for r in richer):
+        return ""
+    low = min(richer, key=lambda r: r["structure"])
+    high = max(r["structure"] for r in richer)
+    if low["structure"] >= SAME_PATTERN_SHARE * ratio:
+        return (f"the richer candidate models leave the same pattern ({low['structure']:.1f} to {high:.1f} times, "
+                "in the model comparison), so a richer lens model does not remove it: check the board's "
+                "flatness and the detections (camcal detect --draw)")
+    return (f"richer candidate models lower it (to {low['structure']:.1f} times with {row_label(low)}) without "
+            "removing it, with terms the data determine less well; if that is the lens, more views out to the "
+            "image corners determine them better; else check the board's flatness and the detections (camcal "
+            "detect --draw)")
+
+
+def _misfit_warning(calib, *, auto: bool, selection=None) -> str:
     """The warning for residuals with a pattern beyond their noise (the
     residual-structure test of ``camcal.crossval``, :func:`~camcal.crossval.misfit`):
     the standard deviations assume the model fits,
-    and are then too small. Empty otherwise."""
+    and are then too small; with ``selection`` (the rows of ``--model
+    auto``'s comparison), what the richer candidates showed. Empty
+    otherwise."""
     from .crossval import MISFIT_CAUSES, misfit, residual_structure
 
     st = residual_structure(calib)
@@ -357,10 +389,13 @@ def _misfit_warning(calib, *, auto: bool) -> str:
     d = 1  # digits of the ratio: as many as show it above the limit
     while d < 6 and float(f"{ratio:.{d}f}") <= float(f"{limit:.{max(2, d)}f}"):
         d += 1
+    then = _richer_models_said(selection, ratio) if selection else ""
+    if not then:
+        then = (f"{compare}, and if richer ones leave the same pattern, check the board's flatness and the "
+                "detections (camcal detect --draw)")
     return (f"{MISFIT_PREFIX} {ratio:.{d}f} times their noise ({size:.3f} px RMS, binned over "
             f"the image; noise alone explains up to {limit:.{max(2, d)}f} times): {MISFIT_CAUSES}, so the standard "
-            f"deviations, which assume it does, are too small; {compare}, and if richer ones leave the same "
-            "pattern, check the board's flatness and the detections (camcal detect --draw)")
+            f"deviations, which assume it does, are too small; {then}")
 
 
 def print_judgement(out, calib, names=None, unit: str = "") -> None:
