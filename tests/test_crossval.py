@@ -110,6 +110,15 @@ def test_cli_compare(tmp_path, capsys):
     assert cli.main(["compare", str(tmp_path / "d.json"), str(tmp_path / "d.json")]) == 0  # one file twice
     captured = capsys.readouterr()
     assert "verdict: identical" in captured.out and "share" not in captured.err
+    # the camera of undistorted images is no calibration of the photos: said
+    image = tmp_path / "photo.png"
+    io.write_png(image, np.full((SIZE[1], SIZE[0]), 128, np.uint8))
+    assert cli.main(["undistort", str(tmp_path / "d.json"), str(image), "-o", str(tmp_path / "u")]) == 0
+    capsys.readouterr()
+    assert cli.main(["compare", str(tmp_path / "d.json"), str(tmp_path / "u" / "undistorted_camera.json")]) == 1
+    assert "undistorted_camera.json is the camera of undistorted images" in capsys.readouterr().err
+    assert cli.main(["compare", str(tmp_path / "a.json"), str(tmp_path / "b.json")]) == 0
+    assert "undistorted images" not in capsys.readouterr().err
 
 
 def test_rendered_images():

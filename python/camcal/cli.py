@@ -51,6 +51,8 @@ MIN_PRINTED_SQUARE_MM = 5.0
 MIN_SQUARE_PIXELS = 40
 #: The file ``camcal undistort`` writes beside the images: their camera.
 UNDISTORTED_CAMERA = "undistorted_camera.json"
+#: How that file's ``stop_reason`` begins (``compare`` tells it from a calibration).
+UNDISTORTED_PREFIX = "the camera of images undistorted from"
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".tif", ".tiff", ".bmp")
 #: Files given among the photos that are camcal's (or OpenCV's) text files.
 TEXT_SUFFIXES = (".json", ".yaml", ".yml", ".xml", ".txt", ".csv")
@@ -1363,7 +1365,7 @@ def cmd_undistort(args, out: Output) -> int:
     # before any image is written, as save will check it).
     pinhole = io._bare_calibration(args.calibration, model="none", image_size=tuple(calib.image_size),
                                    K=np.asarray(new_K, dtype=float), dist=np.zeros(0))
-    pinhole.stop_reason = f"the camera of images undistorted from {Path(args.calibration).name} ({view})"
+    pinhole.stop_reason = f"{UNDISTORTED_PREFIX} {Path(args.calibration).name} ({view})"
     io._checked(pinhole, camera_file, writing=True)
     written, failed, turned = 0, 0, []
     from .undistort import _read_native_oriented

@@ -463,7 +463,7 @@ def cmd_compare(args, out) -> int:
     from . import io
     from .crossval import compare
 
-    from .cli import EXIT_INPUT, CliError, _count
+    from .cli import EXIT_INPUT, UNDISTORTED_PREFIX, CliError, _count
     from .errors import InvalidInputError
 
     with out.warnings_shown():
@@ -480,6 +480,13 @@ def cmd_compare(args, out) -> int:
                  "the expected difference assumes independent photos, and the noise of shared ones cancels, so it "
                  "is too large and a 'consistent' verdict is weaker than it says; the difference itself is that "
                  "of the models or settings. Compare calibrations of different photos to test the noise")
+    rectified = [name for name, c in ((args.first, a), (args.second, b))
+                 if str(c.stop_reason or "").startswith(UNDISTORTED_PREFIX)]
+    if len(rectified) == 1 and not res["verdict"].startswith("identical"):
+        out.warn(f"{rectified[0]} is the camera of undistorted images (camcal undistort's {Path(rectified[0]).name}: "
+                 "a pinhole without distortion, with the new camera matrix), not a calibration of the photos: it "
+                 "describes the undistorted images, so it differs from the photos' calibration by the lens "
+                 "distortion and the chosen view")
     for name, c in ((args.first, a), (args.second, b)):
         und = undetermined(c)
         if und and res.get("noise_known", True):
