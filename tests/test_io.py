@@ -1004,3 +1004,13 @@ def test_yaml_aliases_and_deep_nesting_are_refused_at_once(tmp_path):
     (tmp_path / "deep.json").write_text("[" * 100_000 + "]" * 100_000)
     with pytest.raises(io.FormatError, match="deep.json: nested too deeply to be a calibration file"):
         io.load(tmp_path / "deep.json")
+
+
+def test_display_names_tell_repeated_names_apart():
+    from camcal._files import display_names
+
+    assert display_names(["/x/a.jpg", "/y/b.jpg"]) == ["a.jpg", "b.jpg"]
+    assert display_names(["/x/day1/a.jpg", "/x/day2/a.jpg", "/x/day2/b.jpg"]) == \
+        ["day1/a.jpg", "day2/a.jpg", "day2/b.jpg"]
+    assert display_names(["/a.jpg", "/x/a.jpg"]) == ["a.jpg", "x/a.jpg"]
+    assert display_names([]) == []

@@ -185,3 +185,13 @@ def test_the_model_card_marks_held_terms():
     c.fixed = {"k1": 0.0, "k2": 0.0, "k3": 0.0}
     assert report._model_terms(c) == "none free (k1, k2, k3 held)"
     assert report._model_terms(fake_calibration("none")) == "no distortion"
+
+
+def test_views_are_named_as_the_command_names_them():
+    c = fake_calibration(n_views=3)
+    c.meta = dict(c.meta, files=["/p/day1/a.jpg", "/p/day2/a.jpg", "/p/day2/b.jpg"])
+    ctx = report.ReportContext(c)
+    assert [ctx.file_name(i) for i in range(3)] == ["day1/a.jpg", "day2/a.jpg", "day2/b.jpg"]
+    c.meta = dict(c.meta, files=["/p/day1/a.jpg", "/q/b.jpg", None])
+    ctx = report.ReportContext(c)
+    assert [ctx.file_name(i) for i in range(3)] == ["a.jpg", "b.jpg", "view 3"]

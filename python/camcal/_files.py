@@ -143,6 +143,25 @@ def check_directory(directory, *, for_path=None) -> None:
         os.unlink(tmp)
 
 
+def display_names(paths) -> list[str]:
+    """How each of ``paths`` is named in tables and messages: its file
+    name, or, where some names repeat (``day1/IMG_0001.jpg``,
+    ``day2/IMG_0001.jpg``), every path from the folder they share, so that
+    each name is one file's."""
+    paths = [Path(str(p)) for p in paths]
+    names = [p.name for p in paths]
+    if len(set(names)) == len(names):
+        return names
+    full = [os.path.abspath(p) for p in paths]
+    try:
+        base = os.path.commonpath(full)
+    except ValueError:  # (different drives)
+        return [str(p) for p in paths]
+    if base in full:  # (one path is the shared folder itself: not a file list)
+        return [str(p) for p in paths]
+    return [os.path.relpath(f, base) for f in full]
+
+
 def new_temp(directory, prefix: str) -> tuple[int, str]:
     """A new empty file ``directory/<prefix><random>.tmp`` (mode 0600) opened
     for writing: ``(fd, path)``, as ``tempfile.mkstemp`` makes it, without

@@ -283,20 +283,9 @@ _LABELS: dict[str, str] = {}
 
 
 def _set_labels(files) -> None:
-    """Names for ``files``: each file's name, or, where some names repeat
-    (``day1/IMG_0001.jpg``, ``day2/IMG_0001.jpg``), every file's path from
-    the folder they share, so that every row and message names one file."""
+    """Names for this command's ``files`` (:func:`camcal._files.display_names`)."""
     _LABELS.clear()
-    paths = [Path(f) for f in files]
-    names = [p.name for p in paths]
-    if len(set(names)) == len(names):
-        return
-    try:
-        base = Path(os.path.commonpath([os.path.abspath(p) for p in paths]))
-    except ValueError:  # (different drives)
-        base = None
-    for p in paths:
-        _LABELS[str(p)] = os.path.relpath(os.path.abspath(p), base) if base is not None else str(p)
+    _LABELS.update(zip(map(str, files), _files.display_names(files)))
 
 
 def _label(f) -> str:

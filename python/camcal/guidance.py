@@ -58,10 +58,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from pathlib import PurePath
 
 import numpy as np
 
+from ._files import display_names
 from ._flags import as_flag
 from .calibration import FISHEYE_MODELS, MODEL_PARAMETERS, Calibration, require_calibration
 from .errors import InvalidInputError
@@ -424,7 +424,8 @@ def capture_guidance(calibration: Calibration, *, store: bool = True) -> list[Gu
     repeats = repeated_poses(c)
     if repeats:
         files = list((c.meta or {}).get("files") or [])
-        label = (lambda i: PurePath(files[i]).name) if len(files) == n_views else (lambda i: f"view {i}")
+        shown = display_names(files) if len(files) == n_views else []
+        label = (lambda i: shown[i]) if shown else (lambda i: f"view {i}")
         listed = [f"{label(i)} and {label(j)} ({moved:.2g} px)" for i, j, moved in repeats[:3]]
         more = f", and {len(repeats) - 3} more pairs" if len(repeats) > 3 else ""
         model_only.append(GuidanceWarning(

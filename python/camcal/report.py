@@ -34,6 +34,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from ._files import display_names
 from .calibration import DIST_NAMES, DIST_ORDER, FISHEYE_MODELS, MODEL_PARAMETERS, Calibration
 
 __all__ = ["write_report", "render_report", "Section", "ReportContext", "SECTIONS",
@@ -183,8 +184,14 @@ class ReportContext:
         return str((self.calibration.meta or {}).get("unit") or "board units")
 
     def file_name(self, i: int) -> str:
-        files = (self.calibration.meta or {}).get("files") or []
-        return Path(str(files[i])).name if i < len(files) and files[i] else f"view {i + 1}"
+        """View ``i``'s photo as the tables name it (:func:`camcal._files.display_names`)."""
+        files = [str(f) if f else "" for f in (self.calibration.meta or {}).get("files") or []]
+        if not (i < len(files) and files[i]):
+            return f"view {i + 1}"
+        named = [f for f in files if f]
+        if self.extra.get("_names", (None,))[0] != named:  # (computed once for the report's views)
+            self.extra["_names"] = (named, display_names(named))
+        return self.extra["_names"][1][sum(1 for f in files[:i] if f)]
 
     def figure(self, width: float = 7.0, height: float = 4.0, **kwargs):
         """A matplotlib Figure (no pyplot, no global state) in the report style."""
