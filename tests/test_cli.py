@@ -780,10 +780,14 @@ def test_undistort_says_when_the_model_ends_inside_the_image(tmp_path, capsys):
         return capsys.readouterr().err
     assert "warning" not in fov(90)
     err = fov(120)
-    assert re.search(r"the lens model does not describe 1[0-4] % of this 120 degree view \(its distortion folds", err)
-    assert re.search(r"[5-9] % of this 120 degree view lies beyond the photos' edge", err)
+    said = re.search(r"this 120 degree view is (\d+) % black: 1[0-4] % where the lens model describes no ray \(its "
+                     r"distortion folds back there, .*\) and [5-9] % beyond the photos' edge; --fov ([\d.]+) or less "
+                     r"keeps it inside the photos \(a fisheye model describes", err)
+    assert said, err
     u = camcal.read_image(tmp_path / "f120" / "a.png")
-    assert 0.17 < (u == 0).mean() < 0.23  # the two, as the warnings say
+    assert abs((u == 0).mean() - int(said.group(1)) / 100) < 0.01  # as the warning says
+    assert "warning" not in fov(float(said.group(2)))  # the largest view inside the photos: no black
+    assert "black" in fov(float(said.group(2)) + 10)
 
 
 def test_debug_shows_the_traceback(tmp_path, capsys):
@@ -1062,3 +1066,13 @@ def test_photos_of_the_same_name_in_two_folders_are_told_apart(tmp_path, capsys)
     assert len(re.findall(r"^\s*day\d/frame01\.jpg\s+complete", out, re.M)) == 2
     assert main(["detect", folders[1], "--pattern", "4x6"]) == 0  # one folder: the names alone
     assert re.search(r"^\s*frame06\.jpg\s+complete\s+24", capsys.readouterr().out, re.M)
+
+
+def test_warnings_that_name_views_keep_the_folders_of_repeated_names():
+    from camcal.judge import _dropped_views_warning
+
+    names = ["day1/f1.jpg", "day1/f2.jpg", "day1/f3.jpg", "day2/f2.jpg", "day2/f1.jpg"]
+    text = _dropped_views_warning([{"view": 0}, {"view": 4}], 5, names)
+    assert "(day1/f1.jpg, day2/f1.jpg)" in text, text
+    full = ["/data/a/x.jpg", "/data/a/y.jpg", "/data/b/z.jpg", "/data/b/w.jpg", "/data/b/v.jpg"]
+    assert "(x.jpg, v.jpg)" in _dropped_views_warning([{"view": 0}, {"view": 4}], 5, full)  # unique: names

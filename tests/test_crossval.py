@@ -284,6 +284,13 @@ def test_the_misfit_warning_of_auto_says_what_richer_models_did():
     assert _richer_models_said(lower[:1] + [row("brown5", 9, 1.1)], 2.0) == ""  # a richer one fits
     assert _richer_models_said(same[3:] + [row("thin_prism12", 16, 7.0, True)], 7.0) == ""  # none richer
     assert _richer_models_said([row("brown5", 9, float("nan"), True), row("rational8", 12, float("nan"))], 2.0) == ""
+    # a candidate that failed to fit (parameters and structure None once cleaned for the file) is left out
+    failed = {"model": "thin_prism12", "hold": {}, "parameters": None, "structure": None, "note": "failed: x"}
+    assert _richer_models_said([row("brown5", 9, 2.0, True), row("rational8", 12, 1.9), failed], 2.0) == \
+        ("the richer candidate model leaves the same pattern (1.9 times with rational8, in the model comparison), "
+         "so a richer lens model does not remove it: check the board's flatness and the detections (camcal detect "
+         "--draw)")
+    assert _richer_models_said([dict(failed, chosen=True), row("rational8", 12, 1.9)], 2.0) == ""
 
 
 def test_the_structure_noise_does_not_depend_on_which_board_axis_comes_first():

@@ -483,8 +483,8 @@ def test_cli_fisheye4_end_to_end(tmp_path, capsys, fisheye4_views):
     assert "120 degrees" in captured.out and "warning" not in captured.err  # inside what the lens sees
     assert (tmp_path / "fov" / "view00.png").stat().st_size > 1000
     assert main(["undistort", str(out), str(photos / "view00.png"), "-o", str(tmp_path / "f170"), "--fov", "170"]) == 0
-    assert re.search(r"\d+ % of this 170 degree view lies beyond the photos' edge, left black \(the photos see "
-                     r"\d+ degrees across their middle row\)", capsys.readouterr().err)
+    assert re.search(r"this 170 degree view is \d+ % black: \d+ % beyond the photos' edge; --fov [\d.]+ or less "
+                     r"keeps it inside the photos\n", capsys.readouterr().err)
     # This lens sees 104 degrees from the axis in the image corners: alpha 0
     # (only valid pixels) exists, alpha 1 (every pixel) would be infinite.
     assert main(["undistort", str(out), str(photos / "view00.png"), "-o", str(tmp_path / "a0"), "--alpha", "0"]) == 0

@@ -845,8 +845,8 @@ def _one_size(used):
     (common, n), (second, m) = counts[0], counts[1]
     if n == m:
         first = {tuple(sz): f for (f, _), sz in reversed(list(zip(used, sizes)))}
-        raise CliError(f"as many photos are {common[0]}x{common[1]} (e.g. {Path(first[common]).name}) as "
-                       f"{second[0]}x{second[1]} (e.g. {Path(first[second]).name}): calibrate one camera setting "
+        raise CliError(f"as many photos are {common[0]}x{common[1]} (e.g. {_label(first[common])}) as "
+                       f"{second[0]}x{second[1]} (e.g. {_label(first[second])}): calibrate one camera setting "
                        "at a time (one folder per size)", EXIT_INPUT)
     keep = [(f, d) for (f, d), sz in zip(used, sizes) if tuple(sz) == common]
     odd = [(f, f"image size {sz[0]}x{sz[1]} differs from the other photos' {common[0]}x{common[1]}"
@@ -1450,15 +1450,17 @@ def _border_beyond_model(api, calib) -> float:
     return border_beyond_model(calib)
 
 
-#: The share of a --fov view beyond the photos' edge that is said.
-FOV_OUTSIDE_SHARE = 0.01
+#: The share of black in a --fov view that is said.
+FOV_BLACK_SHARE = 0.01
 
 
 def _fov_view_warnings(api, calib, new_K, fov: float) -> list[str]:
-    """What a --fov view holds that is not the photos': pixels whose ray the
-    lens model does not describe (beyond the fold of a pinhole polynomial,
-    outside a fisheye's field) and pixels beyond the photos' edge, both left
-    black; with the field of view the lens sees across the middle row."""
+    """What of a --fov view is black, where more than :data:`FOV_BLACK_SHARE`
+    is: pixels whose ray the lens model does not describe (beyond the fold
+    of a pinhole polynomial, outside a fisheye's field) and pixels beyond
+    the photos' edge; with the largest --fov that has neither (the centred
+    view scaled down to the nearest black pixel: exact where the good region
+    is star-shaped about the centre, as a lens's is)."""
     import numpy as np
 
     if not hasattr(api, "undistort_map"):
@@ -1468,22 +1470,27 @@ def _fov_view_warnings(api, calib, new_K, fov: float) -> list[str]:
                              invalid=np.nan)
     none = np.isnan(u)
     outside = ~none & ((u < -0.5) | (u > w - 0.5) | (v < -0.5) | (v > h - 0.5))
-    said = []
-    if none.any():
-        said.append(f"the lens model does not describe {100 * none.mean():.0f} % of this {fov:g} degree view "
-                    "(its distortion folds back there, or the rays lie outside its field), left black: a smaller "
-                    "--fov" + ("" if calib.model in FISHEYE_MODELS else ", or a fisheye model,") + " avoids this")
-    if outside.mean() > FOV_OUTSIDE_SHARE:
-        across = ""
-        if hasattr(api, "unproject_points"):
-            rays = api.unproject_points([[-0.5, (h - 1) / 2], [w - 0.5, (h - 1) / 2]], calib.K, calib.dist,
-                                        model=calib.model, unit=True)
-            if np.all(np.isfinite(rays)):
-                angles = np.degrees(np.arctan2(rays[:, 0], rays[:, 2]))
-                across = f" (the photos see {abs(angles[1] - angles[0]):.0f} degrees across their middle row)"
-        said.append(f"{100 * outside.mean():.0f} % of this {fov:g} degree view lies beyond the photos' edge, left "
-                    f"black{across}: a smaller --fov keeps the view inside the photos")
-    return said
+    black = none | outside
+    if black.mean() <= FOV_BLACK_SHARE:
+        return []
+    rows, cols = np.nonzero(black)
+    cx, cy = float(new_K[0, 2]), float(new_K[1, 2])
+    reach = np.maximum(np.abs(cols - cx) / (w / 2), np.abs(rows - cy) / (h / 2)).min()  # nearest black, box units
+    inside = math.degrees(2 * math.atan(max(reach - 1.0 / w, 0.0) * math.tan(math.radians(fov) / 2)))
+
+    def share(x):
+        return "under 1" if x < 0.005 else f"{100 * x:.0f}"
+
+    parts = []
+    if none.mean() > 0:
+        parts.append(f"{share(none.mean())} % where the lens model describes no ray (its distortion folds back "
+                     "there, or the rays lie outside its field)")
+    if outside.mean() > 0:
+        parts.append(f"{share(outside.mean())} % beyond the photos' edge")
+    fisheye = "" if calib.model in FISHEYE_MODELS or not none.any() else \
+        " (a fisheye model describes the rays past a polynomial's fold)"
+    return [f"this {fov:g} degree view is {share(black.mean())} % black: {' and '.join(parts)}; --fov "
+            f"{math.floor(inside * 10) / 10:g} or less keeps it inside the photos{fisheye}"]
 
 
 def _undistorted_camera(api, calib, args):

@@ -425,7 +425,7 @@ def capture_guidance(calibration: Calibration, *, store: bool = True) -> list[Gu
     if repeats:
         files = list((c.meta or {}).get("files") or [])
         shown = display_names(files) if len(files) == n_views else []
-        label = (lambda i: shown[i]) if shown else (lambda i: f"view {i}")
+        label = (lambda i: shown[i]) if shown else (lambda i: f"view {i + 1}")
         listed = [f"{label(i)} and {label(j)} ({moved:.2g} px)" for i, j, moved in repeats[:3]]
         more = f", and {len(repeats) - 3} more pairs" if len(repeats) > 3 else ""
         model_only.append(GuidanceWarning(

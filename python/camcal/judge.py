@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ._arrays import median
+from ._files import display_names
 from ._names import FISHEYE_MODELS
 
 __all__ = ["calibrate_and_judge", "print_judgement", "print_comparison", "report_sections", "cmd_compare",
@@ -132,8 +133,10 @@ def _odd_views_warning(calib, names=None) -> str:
                  key=lambda i: -rms[i])
     if not odd:
         return ""
+    shown = display_names(names) if names is not None else []
+
     def name(i):
-        return Path(str(names[i])).name if names is not None and i < len(names) else f"view {i + 1}"
+        return shown[i] if i < len(shown) else f"view {i + 1}"
     which = ", ".join(f"{name(i)} ({rms[i]:.3f} px)" for i in odd[:3]) + (f" and {len(odd) - 3} more"
                                                                          if len(odd) > 3 else "")
     one = len(odd) == 1
@@ -149,8 +152,10 @@ def _dropped_views_warning(dropped, n_views: int, names=None) -> str:
     the set has a problem the summary line alone would hide."""
     if len(dropped) < 2 or len(dropped) < DROPPED_VIEWS_SHARE * n_views:
         return ""
+    shown = display_names(names) if names is not None else []
+
     def name(i):
-        return Path(str(names[i])).name if names is not None and i < len(names) else f"view {i + 1}"
+        return shown[i] if i < len(shown) else f"view {i + 1}"
     which = ", ".join(name(d["view"]) for d in dropped[:5]) + (f" and {len(dropped) - 5} more" if len(dropped) > 5
                                                                 else "")
     return (f"{len(dropped)} of {n_views} views were dropped as inconsistent with the rest ({which}): if they are "
@@ -352,18 +357,20 @@ def _richer_models_said(selection, ratio: float) -> str:
     from .select import row_label
 
     chosen = next((r for r in selection if r.get("chosen")), None)
-    if chosen is None:
+    if chosen is None or not _finite(chosen.get("parameters")):
         return ""
-    richer = [r for r in selection if r.get("parameters", 0) > chosen.get("parameters", 0)
+    richer = [r for r in selection if _finite(r.get("parameters")) and r["parameters"] > chosen["parameters"]
               and _finite(r.get("structure")) and _finite(r.get("structure_limit"))]
     if not richer or any(r["structure"] <= r["structure_limit"] for r in richer):
         return ""
     low = min(richer, key=lambda r: r["structure"])
     high = max(r["structure"] for r in richer)
     if low["structure"] >= SAME_PATTERN_SHARE * ratio:
-        return (f"the richer candidate models leave the same pattern ({low['structure']:.1f} to {high:.1f} times, "
-                "in the model comparison), so a richer lens model does not remove it: check the board's "
-                "flatness and the detections (camcal detect --draw)")
+        span = (f"{low['structure']:.1f} to {high:.1f} times" if len(richer) > 1 else
+                f"{high:.1f} times with {row_label(low)}")
+        return (f"the richer candidate model{'s leave' if len(richer) > 1 else ' leaves'} the same pattern "
+                f"({span}, in the model comparison), so a richer lens model does not remove it: check the "
+                "board's flatness and the detections (camcal detect --draw)")
     return (f"richer candidate models lower it (to {low['structure']:.1f} times with {row_label(low)}) without "
             "removing it, with terms the data determine less well; if that is the lens, more views out to the "
             "image corners determine them better; else check the board's flatness and the detections (camcal "
@@ -463,7 +470,7 @@ def cmd_compare(args, out) -> int:
     from . import io
     from .crossval import compare
 
-    from .cli import EXIT_INPUT, UNDISTORTED_PREFIX, CliError, _count
+    from .cli import EXIT_INPUT, UNDISTORTED_CAMERA, UNDISTORTED_PREFIX, CliError, _count
     from .errors import InvalidInputError
 
     with out.warnings_shown():
@@ -483,8 +490,9 @@ def cmd_compare(args, out) -> int:
     rectified = [name for name, c in ((args.first, a), (args.second, b))
                  if str(c.stop_reason or "").startswith(UNDISTORTED_PREFIX)]
     if len(rectified) == 1 and not res["verdict"].startswith("identical"):
-        out.warn(f"{rectified[0]} is the camera of undistorted images (camcal undistort's {Path(rectified[0]).name}: "
-                 "a pinhole without distortion, with the new camera matrix), not a calibration of the photos: it "
+        out.warn(f"{rectified[0]} is the camera of undistorted images (as camcal undistort writes it, to "
+                 f"{UNDISTORTED_CAMERA}: a pinhole without distortion, with the new camera matrix), not a calibration "
+                 "of the photos: it "
                  "describes the undistorted images, so it differs from the photos' calibration by the lens "
                  "distortion and the chosen view")
     for name, c in ((args.first, a), (args.second, b)):
@@ -582,7 +590,7 @@ def _section_outliers(ctx):
 
     r = OutlierReport(**{k: rep[k] for k in OutlierReport.__dataclass_fields__ if k in rep})
     files = rep.get("files")
-    names = [str(f).rsplit("/", 1)[-1] for f in files] if files else None
+    names = display_names(files) if files else None
     rows = "".join(f"<li>{html.escape(line)}</li>" for line in r.lines(names))
     body = f"<p>{html.escape(r.summary())}.</p>"
     if rows:
