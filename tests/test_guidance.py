@@ -141,7 +141,7 @@ def test_a_pose_taken_twice_is_named_and_asks_for_no_new_views():
     w = camcal.capture_guidance(cal, store=False)
     assert [x.code for x in w] == ["repeated"]                 # the remedy is to drop one: no next_views
     assert "1 pair of views shows the board in the same pose" in w[0].message
-    assert f"view 2 and view {len(obj)}" in w[0].message
+    assert f"view 3 and view {len(obj) + 1}" in w[0].message  # numbered from 1, as every message numbers views
     cal.meta["files"] = [f"/photos/v{k:02d}.png" for k in range(len(obj2))]
     assert f"v02.png and v{len(obj):02d}.png" in camcal.capture_guidance(cal, store=False)[0].message
     # moved by 4 mm at 0.5 m (about 6.5 px): another pose, however alike

@@ -212,7 +212,8 @@ def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None):
         cols, rows = format_table(table)
         out.info()
         out.table("model comparison (* chosen; cv ratio: difference of two halves / noise, median over the "
-                  "image; cv joint: whitened test; structure: binned residuals / noise)", cols, rows, "lrrrrrrl")
+                  "image, passes up to 3; cv joint: whitened test; structure: binned residuals / noise; each "
+                  "passes up to its limit)", cols, rows, "lrrrrrrl")
         out.info()
         selection = _clean([{k: v for k, v in r.items() if k != "calibration"} for r in table])
         chosen = next(r for r in table if r["chosen"])

@@ -363,12 +363,15 @@ def format_table(table) -> tuple[list[str], list[list[str]]]:
             return "-"
         return format(x, fmt)
 
-    cols = ["model", "params", "RMS px", "cv ratio", "cv joint", "cv diff px", "structure", "verdict"]
+    def over(x, limit):  # a value and the limit it passes within
+        return f(x, ".2f") if f(limit, ".2f") == "-" or f(x, ".2f") == "-" else f"{f(x, '.2f')}/{f(limit, '.2f')}"
+
+    cols = ["model", "params", "RMS px", "cv ratio", "cv joint/limit", "cv diff px", "structure/limit", "verdict"]
     rows = []
     for r in table:
         n = r.get("parameters")
         rows.append([("* " if r.get("chosen") else "  ") + row_label(r), f(n, "d") if isinstance(n, int) else "-",
-                     f(r.get("rms"), ".4f"), f(r.get("cv_ratio"), ".2f"), f(r.get("cv_joint"), ".2f"),
-                     f(r.get("cv_diff"), ".3f"),
-                     f(r.get("structure"), ".2f"), str(r.get("note", ""))])
+                     f(r.get("rms"), ".4f"), f(r.get("cv_ratio"), ".2f"),
+                     over(r.get("cv_joint"), r.get("cv_joint_limit")), f(r.get("cv_diff"), ".3f"),
+                     over(r.get("structure"), r.get("structure_limit")), str(r.get("note", ""))])
     return cols, rows
