@@ -77,6 +77,27 @@ def test_parser_defaults_and_repeated_fix():
     assert args.fix == [{"k3": 0.0}, {"p1": 0.0, "p2": 0.0}]
 
 
+@pytest.mark.parametrize("argv", [
+    ["calibrate", "a", "--pattern", "9x6", "--square", "25mm", "--model", "auto", "-q", "--report", "r.html"],
+    ["--debug", "detect", "a", "b", "--pattern", "4x6", "--draw", "d", "-o", "c.json"],
+    ["undistort", "cam.json", "x.png", "-o", "out", "--fov", "100"],
+    ["board", "--pattern", "9x6", "--square", "1in", "--page", "letter", "-o", "b.svg"],
+    ["convert", "a.json", "b.yaml", "--format", "ros"], ["compare", "a.json", "b.json"], ["demo", "-o", "d"]])
+def test_a_command_alone_parses_as_with_every_command(argv):
+    # main builds only the command it runs (every command's arguments cost some 10 ms before detection)
+    words = [a for a in argv if not a.startswith("-")]
+    assert vars(cli.build_parser(only=words[0]).parse_args(argv)) == vars(cli.build_parser().parse_args(argv))
+
+
+def test_every_command_is_in_the_help_and_a_wrong_one_is_named(capsys):
+    assert main(["--help"]) == 0
+    listed = capsys.readouterr().out
+    assert all(c in listed for c in cli.COMMANDS)
+    assert main(["calibrat", "x"]) == 2
+    assert "invalid choice: 'calibrat'" in capsys.readouterr().err
+    assert main(["calibrate", "--help"]) == 0 and "--square SIZE" in capsys.readouterr().out
+
+
 # --------------------------------------------------------------- exit codes
 
 def test_help_and_usage_errors(capsys):

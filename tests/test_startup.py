@@ -25,6 +25,22 @@ def test_import_camcal_and_cli_load_no_numpy():
                "camcal.__version__)")
     assert out.split()[:2] == ["False", "False"]
     assert out.split()[2] == camcal.__version__
+    # nor does parsing a command line import shutil (argparse's help formatter would, for the width)
+    out = _run("import sys, camcal.cli as c; c.build_parser(only='calibrate').parse_args(['calibrate', 'x', "
+               "'--pattern', '9x6', '--square', '25mm']); print('shutil' in sys.modules)")
+    assert out.split() == ["False"]
+
+
+def test_the_help_width_follows_the_terminal_as_shutil_finds_it(monkeypatch):
+    import shutil
+
+    from camcal.cli import _terminal_columns
+
+    for columns in ("57", "200"):
+        monkeypatch.setenv("COLUMNS", columns)
+        assert _terminal_columns() == shutil.get_terminal_size().columns == int(columns)
+    monkeypatch.setenv("COLUMNS", "junk")
+    assert _terminal_columns() == shutil.get_terminal_size().columns
 
 
 def test_public_names_resolve_lazily():

@@ -1657,8 +1657,28 @@ def cmd_demo(args, out: Output) -> int:
 # parser and main
 # --------------------------------------------------------------------------
 
+def _terminal_columns() -> int:
+    """The terminal's width as ``shutil.get_terminal_size`` gives it
+    (``COLUMNS``, else the terminal of stdout, else 80), without importing
+    shutil (and its bz2, lzma: milliseconds before the detection starts)."""
+    try:
+        columns = int(os.environ.get("COLUMNS", "0"))
+    except ValueError:
+        columns = 0
+    if columns <= 0:
+        try:
+            columns = os.get_terminal_size(sys.__stdout__.fileno()).columns
+        except (AttributeError, ValueError, OSError):
+            columns = 0
+    return columns if columns > 0 else 80
+
+
 class _Formatter(argparse.RawDescriptionHelpFormatter):
-    pass
+    """argparse's help layout, the width found without shutil."""
+
+    def __init__(self, prog, indent_increment=2, max_help_position=24, width=None):
+        super().__init__(prog, indent_increment, max_help_position,
+                         width=_terminal_columns() - 2 if width is None else width)
 
 
 class _Version(argparse.Action):
@@ -1697,16 +1717,27 @@ def _subparser(parser, command):
     return parser
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argparse parser of the ``camcal`` command."""
-    common = argparse.ArgumentParser(add_help=False)
+#: The commands, in the order of ``camcal --help``.
+COMMANDS = ("calibrate", "compare", "detect", "undistort", "board", "convert", "demo")
+
+
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The argparse parser of the ``camcal`` command; with ``only`` (a
+    command name), with that command alone: what :func:`main` parses a
+    command line with (building every command's arguments takes some 10 ms,
+    before the photos are read)."""
+
+    def want(command: str) -> bool:
+        return only is None or command == only
+
+    common = argparse.ArgumentParser(add_help=False, formatter_class=_Formatter)
     common.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                         help="show the traceback of an error")
     common.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
                         help="print only warnings and errors")
-    force = argparse.ArgumentParser(add_help=False)
+    force = argparse.ArgumentParser(add_help=False, formatter_class=_Formatter)
     force.add_argument("--force", action="store_true", help="overwrite existing outputs")
-    board_args = argparse.ArgumentParser(add_help=False)
+    board_args = argparse.ArgumentParser(add_help=False, formatter_class=_Formatter)
     board_args.add_argument("--pattern", required=True, type=parse_pattern, metavar="COLSxROWS",
                             help="inner corners of the chessboard, e.g. 9x6 for a 10x7-square board")
 
@@ -1719,90 +1750,102 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
     models = list(MODEL_PARAMETERS)
-    p = sub.add_parser("calibrate", parents=[common, board_args, force], formatter_class=_Formatter, epilog=EPILOG,
-                       help="calibrate a camera from chessboard photos",
-                       description="Detect the chessboard in every image, calibrate, print the result and write "
-                                   "the camera model (and an HTML report).")
-    p.add_argument("paths", nargs="+", metavar="PATH", help="image files or folders (jpg, png, tif, bmp)")
-    p.add_argument("--square", required=True, type=parse_square, metavar="SIZE",
-                   help="side of one square with its unit: 25mm, 2.5cm, 0.025m, 1in")
-    p.add_argument("--model", default="brown5", choices=models + ["auto"],
-                   help="distortion model (default: brown5); for fisheye lenses fisheye4 (Kannala-Brandt, "
-                        "OpenCV's cv::fisheye) or double_sphere (fields of view beyond 180 degrees); auto: "
-                        "fit them all and choose by cross-validation and residual structure, not by RMS")
-    p.add_argument("--fix", type=parse_fix, action="append", metavar="NAME=VALUE,...",
-                   help="hold parameters at values, e.g. k3=0,p1=0,p2=0 (repeatable)")
-    p.add_argument("--estimate-skew", action="store_true", help="estimate the skew (default: skew = 0)")
-    p.add_argument("--fix-aspect-ratio", action="store_true", help="hold fx = fy (square pixels)")
-    p.add_argument("--allow-partial", action="store_true", help="use boards that are only partly visible")
-    p.add_argument("-o", "--output", default="camera.json", metavar="FILE",
-                   help="camera model: .json (camcal), .yaml (OpenCV), cam_ros.yaml (ROS: 'ros' a word of the name); "
-                        "default camera.json")
-    p.add_argument("--report", metavar="FILE.html", help="also write an HTML report")
-    p.add_argument("--keep-outliers", action="store_true",
-                   help="keep every corner (default: remove corners far outside the noise, and views with more "
-                        "than a quarter of their corners outside it, then re-solve)")
-    p.add_argument("--cross-validate", action="store_true",
-                   help="also calibrate two interleaved halves of the views and compare them against their noise")
-    p.set_defaults(func=cmd_calibrate)
+    if want("calibrate"):
+        p = sub.add_parser("calibrate", parents=[common, board_args, force], formatter_class=_Formatter, epilog=EPILOG,
+                           help="calibrate a camera from chessboard photos",
+                           description="Detect the chessboard in every image, calibrate, print the result and write "
+                                       "the camera model (and an HTML report).")
+        p.add_argument("paths", nargs="+", metavar="PATH", help="image files or folders (jpg, png, tif, bmp)")
+        p.add_argument("--square", required=True, type=parse_square, metavar="SIZE",
+                       help="side of one square with its unit: 25mm, 2.5cm, 0.025m, 1in")
+        p.add_argument("--model", default="brown5", choices=models + ["auto"],
+                       help="distortion model (default: brown5); for fisheye lenses fisheye4 (Kannala-Brandt, "
+                            "OpenCV's cv::fisheye) or double_sphere (fields of view beyond 180 degrees); auto: "
+                            "fit them all and choose by cross-validation and residual structure, not by RMS")
+        p.add_argument("--fix", type=parse_fix, action="append", metavar="NAME=VALUE,...",
+                       help="hold parameters at values, e.g. k3=0,p1=0,p2=0 (repeatable)")
+        p.add_argument("--estimate-skew", action="store_true", help="estimate the skew (default: skew = 0)")
+        p.add_argument("--fix-aspect-ratio", action="store_true", help="hold fx = fy (square pixels)")
+        p.add_argument("--allow-partial", action="store_true", help="use boards that are only partly visible")
+        p.add_argument("-o", "--output", default="camera.json", metavar="FILE",
+                       help="camera model: .json (camcal), .yaml (OpenCV), cam_ros.yaml (ROS: 'ros' a word of the "
+                            "name); "
+                            "default camera.json")
+        p.add_argument("--report", metavar="FILE.html", help="also write an HTML report")
+        p.add_argument("--keep-outliers", action="store_true",
+                       help="keep every corner (default: remove corners far outside the noise, and views with more "
+                            "than a quarter of their corners outside it, then re-solve)")
+        p.add_argument("--cross-validate", action="store_true",
+                       help="also calibrate two interleaved halves of the views and compare them against their noise")
+        p.set_defaults(func=cmd_calibrate)
 
-    p = sub.add_parser("compare", parents=[common], formatter_class=_Formatter, epilog=EPILOG,
-                       help="compare two calibrations of one camera",
-                       description="Projection difference of two calibrations (after fitting a common rotation) "
-                                   "against the difference their uncertainties explain.")
-    p.add_argument("first", metavar="A", help="calibration file (.json keeps what the uncertainty needs)")
-    p.add_argument("second", metavar="B", help="calibration file")
-    p.set_defaults(func=cmd_compare)
+    if want("compare"):
+        p = sub.add_parser("compare", parents=[common], formatter_class=_Formatter, epilog=EPILOG,
+                           help="compare two calibrations of one camera",
+                           description="Projection difference of two calibrations (after fitting a common rotation) "
+                                       "against the difference their uncertainties explain.")
+        p.add_argument("first", metavar="A", help="calibration file (.json keeps what the uncertainty needs)")
+        p.add_argument("second", metavar="B", help="calibration file")
+        p.set_defaults(func=cmd_compare)
 
-    p = sub.add_parser("detect", parents=[common, board_args, force], formatter_class=_Formatter, epilog=EPILOG,
-                       help="detect chessboard corners", description="Detect the chessboard in every image.")
-    p.add_argument("paths", nargs="+", metavar="PATH", help="image files or folders")
-    p.add_argument("--allow-partial", action="store_true", help="report boards that are only partly visible")
-    p.add_argument("-o", "--output", metavar="FILE.json", help="write the corners as JSON")
-    p.add_argument("--draw", metavar="DIR", help="write each image as PNG with its corners and ids drawn")
-    p.set_defaults(func=cmd_detect)
+    if want("detect"):
+        p = sub.add_parser("detect", parents=[common, board_args, force], formatter_class=_Formatter, epilog=EPILOG,
+                           help="detect chessboard corners", description="Detect the chessboard in every image.")
+        p.add_argument("paths", nargs="+", metavar="PATH", help="image files or folders")
+        p.add_argument("--allow-partial", action="store_true", help="report boards that are only partly visible")
+        p.add_argument("-o", "--output", metavar="FILE.json", help="write the corners as JSON")
+        p.add_argument("--draw", metavar="DIR", help="write each image as PNG with its corners and ids drawn")
+        p.set_defaults(func=cmd_detect)
 
-    p = sub.add_parser("undistort", parents=[common, force], formatter_class=_Formatter, epilog=EPILOG,
-                       help="undistort images with a calibration",
-                       description="Remove lens distortion; writes one PNG per image into DIR.")
-    p.add_argument("calibration", metavar="CAMERA", help="calibration file (.json or .yaml)")
-    p.add_argument("images", nargs="+", metavar="IMAGE", help="image files or folders")
-    p.add_argument("-o", "--output", required=True, metavar="DIR", help="output folder")
-    view = p.add_mutually_exclusive_group()
-    view.add_argument("--alpha", type=_alpha, default=None,
-                      help="0: keep only valid pixels (crop, the default), 1: keep all source pixels (black borders)")
-    view.add_argument("--fov", type=_fov, metavar="DEG",
-                      help="a centred pinhole view of this horizontal field of view in degrees, f = (w/2)/tan(fov/2) "
-                           "(for fisheye lenses, where --alpha 1 would need an infinite view)")
-    p.set_defaults(func=cmd_undistort)
+    if want("undistort"):
+        p = sub.add_parser("undistort", parents=[common, force], formatter_class=_Formatter, epilog=EPILOG,
+                           help="undistort images with a calibration",
+                           description="Remove lens distortion; writes one PNG per image into DIR.")
+        p.add_argument("calibration", metavar="CAMERA", help="calibration file (.json or .yaml)")
+        p.add_argument("images", nargs="+", metavar="IMAGE", help="image files or folders")
+        p.add_argument("-o", "--output", required=True, metavar="DIR", help="output folder")
+        view = p.add_mutually_exclusive_group()
+        view.add_argument("--alpha", type=_alpha, default=None,
+                          help="0: keep only valid pixels (crop, the default), 1: keep all source pixels (black "
+                               "borders)")
+        view.add_argument("--fov", type=_fov, metavar="DEG",
+                          help="a centred pinhole view of this horizontal field of view in degrees, "
+                               "f = (w/2)/tan(fov/2) "
+                               "(for fisheye lenses, where --alpha 1 would need an infinite view)")
+        p.set_defaults(func=cmd_undistort)
 
-    p = sub.add_parser("board", parents=[common, board_args, force], formatter_class=_Formatter, epilog=EPILOG,
-                       help="write a printable chessboard", description="Write a chessboard to print (PDF, SVG, PNG).")
-    p.add_argument("--square", required=True, type=parse_square, metavar="SIZE", help="side of one square: 25mm")
-    p.add_argument("--page", default="A4", choices=["A4", "letter"], help="paper size (default: A4; any case)",
-                   type=lambda s: {"a4": "A4", "letter": "letter"}.get(s.strip().lower(), s))
-    p.add_argument("--dpi", type=float, default=None, help="resolution of PNG output (default: 300)")
-    p.add_argument("-o", "--output", required=True, metavar="FILE", help="board.pdf, board.svg or board.png")
-    p.set_defaults(func=cmd_board)
+    if want("board"):
+        p = sub.add_parser("board", parents=[common, board_args, force], formatter_class=_Formatter, epilog=EPILOG,
+                           help="write a printable chessboard",
+                           description="Write a chessboard to print (PDF, SVG, PNG).")
+        p.add_argument("--square", required=True, type=parse_square, metavar="SIZE", help="side of one square: 25mm")
+        p.add_argument("--page", default="A4", choices=["A4", "letter"], help="paper size (default: A4; any case)",
+                       type=lambda s: {"a4": "A4", "letter": "letter"}.get(s.strip().lower(), s))
+        p.add_argument("--dpi", type=float, default=None, help="resolution of PNG output (default: 300)")
+        p.add_argument("-o", "--output", required=True, metavar="FILE", help="board.pdf, board.svg or board.png")
+        p.set_defaults(func=cmd_board)
 
-    p = sub.add_parser("convert", parents=[common, force], formatter_class=_Formatter, epilog=EPILOG,
-                       help="convert a calibration between formats",
-                       description="Read camcal JSON, OpenCV YAML or ROS YAML; write the format of OUT's name.")
-    p.add_argument("input", metavar="IN")
-    p.add_argument("output", metavar="OUT",
-                   help=".json camcal, .yaml OpenCV, cam_ros.yaml ROS ('ros' a word of the name)")
-    p.add_argument("--format", choices=_files.FORMATS, help="output format (default: from OUT's name)")
-    p.add_argument("--projection", metavar="CAMERA", default=None,
-                   help="ROS output: take projection_matrix from this calibration file's K, e.g. the "
-                        "undistorted_camera.json of camcal undistort (default: IN's K)")
-    p.set_defaults(func=cmd_convert)
+    if want("convert"):
+        p = sub.add_parser("convert", parents=[common, force], formatter_class=_Formatter, epilog=EPILOG,
+                           help="convert a calibration between formats",
+                           description="Read camcal JSON, OpenCV YAML or ROS YAML; write the format of OUT's name.")
+        p.add_argument("input", metavar="IN")
+        p.add_argument("output", metavar="OUT",
+                       help=".json camcal, .yaml OpenCV, cam_ros.yaml ROS ('ros' a word of the name)")
+        p.add_argument("--format", choices=_files.FORMATS, help="output format (default: from OUT's name)")
+        p.add_argument("--projection", metavar="CAMERA", default=None,
+                       help="ROS output: take projection_matrix from this calibration file's K, e.g. the "
+                            "undistorted_camera.json of camcal undistort (default: IN's K)")
+        p.set_defaults(func=cmd_convert)
 
-    p = sub.add_parser("demo", parents=[common, force], formatter_class=_Formatter, epilog=EPILOG,
-                       help="render a synthetic dataset and calibrate it",
-                       description="Render synthetic chessboard images with a known camera, calibrate them and "
-                                   "write the results and a report.")
-    p.add_argument("-o", "--output", default="camcal-demo", metavar="DIR", help="output folder (default: camcal-demo)")
-    p.set_defaults(func=cmd_demo)
+    if want("demo"):
+        p = sub.add_parser("demo", parents=[common, force], formatter_class=_Formatter, epilog=EPILOG,
+                           help="render a synthetic dataset and calibrate it",
+                           description="Render synthetic chessboard images with a known camera, calibrate them and "
+                                       "write the results and a report.")
+        p.add_argument("-o", "--output", default="camcal-demo", metavar="DIR",
+                       help="output folder (default: camcal-demo)")
+        p.set_defaults(func=cmd_demo)
     return parser
 
 
@@ -1892,7 +1935,8 @@ def main(argv=None, *, report_sections=None) -> int:
     wrote board.pdf: 9x6 inner corners (10x7 squares) of 25 mm on A4; print at 100 % scale and measure a square
     0
     """
-    parser = build_parser()
+    words = [a for a in (sys.argv[1:] if argv is None else argv) if not str(a).startswith("-")]
+    parser = build_parser(only=words[0] if words and words[0] in COMMANDS else None)
     try:
         args, extra = parser.parse_known_args(argv)
         if extra:  # reported by the subcommand's parser: its name and its --help
