@@ -227,3 +227,22 @@ def test_jacobians_too_large_for_memory_are_a_memory_error(tmp_path):
     p = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr[-2000:]
     assert "MemoryError: not enough memory for the parameter Jacobians (3.0 GB)" in p.stdout
+
+
+def test_four_coefficients_without_a_model_are_said_to_be_read_as_a_pinholes():
+    # a fisheye calibration passed the OpenCV way (K, dist) projected elsewhere by 84 px, silently
+    import warnings
+
+    from camcal.errors import AmbiguousModelWarning
+
+    K = np.array([[300.0, 0, 320], [0, 300, 240], [0, 0, 1]])
+    fisheye = [0.01, 0.002, -0.001, 0.0005]
+    with pytest.warns(AmbiguousModelWarning, match=r"model='fisheye4'") as caught:
+        camcal.project_camera_points([[0.1, 0.2, 1.0]], K, fisheye)
+    assert caught[0].filename == __file__  # at the caller's line
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        camcal.project_camera_points([[0.1, 0.2, 1.0]], K, fisheye, model="fisheye4")
+        camcal.project_camera_points([[0.1, 0.2, 1.0]], K, fisheye, model="brown5")
+        camcal.project_camera_points([[0.1, 0.2, 1.0]], K, fisheye + [0.0])  # 5: OpenCV's, no doubt
+        camcal.project_camera_points([[0.1, 0.2, 1.0]], K, [0.0] * 4)

@@ -76,3 +76,22 @@ class ImageError(CamcalError, OSError):
     ...     print(type(exc).__name__, "|", str(exc).split(": ")[:2])
     ImageError | ['no/such.png', 'cannot open it']
     """
+
+
+class AmbiguousModelWarning(UserWarning):
+    """Distortion coefficients were given without their model, and their
+    number means one camera model to OpenCV's calibrateCamera and another
+    to cv2.fisheye: four coefficients are read as OpenCV's pinhole ones,
+    ``(k1, k2, p1, p2)``; a fisheye camera's four are ``model="fisheye4"``.
+
+    Examples
+    --------
+    >>> import warnings, camcal, numpy as np
+    >>> K = np.array([[300.0, 0, 320], [0, 300, 240], [0, 0, 1]])
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     _ = camcal.project_camera_points([[0.1, 0.2, 1.0]], K, [0.01, 0.002, 0.0, 0.0])
+    >>> caught[0].category.__name__
+    'AmbiguousModelWarning'
+    >>> _ = camcal.project_camera_points([[0.1, 0.2, 1.0]], K, [0.01, 0.002, 0.0, 0.0], model="fisheye4")  # said
+    """

@@ -25,7 +25,7 @@ import numpy as np
 
 from ._arrays import as_vector
 from .calibration import DIST_LENGTH, MODEL_PARAMETERS
-from .errors import InvalidInputError
+from .errors import AmbiguousModelWarning, InvalidInputError
 
 #: The model that ``dist`` arrays of each OpenCV length mean.
 #: The largest focal length a camera may have (px): calibrate's own limit
@@ -39,15 +39,32 @@ _MODEL_OF_LENGTH = {0: "none", 4: "brown5", 5: "brown5", 8: "rational8", 12: "th
 _PINHOLE = ("none", "radial3", "brown5", "rational8", "thin_prism12")
 
 
+def _warn_ambiguous(name: str) -> None:
+    """An :class:`~camcal.errors.AmbiguousModelWarning` at the caller's line:
+    four coefficients without a model (a fisheye calibration's, passed as
+    ``K, dist`` the OpenCV way, would be read as a pinhole's)."""
+    import warnings
+
+    from .io import _caller_outside_camcal
+
+    warnings.warn(f"{name} has 4 coefficients and no model: read as OpenCV's pinhole (k1, k2, p1, p2), as "
+                  "cv2.calibrateCamera gives them; a fisheye camera's 4 (cv2.fisheye's, camcal's fisheye4) are "
+                  "(k1, k2, k3, k4) and project elsewhere: pass model='fisheye4' (or the Calibration itself), or "
+                  "model='brown5' to say it is a pinhole's", AmbiguousModelWarning, stacklevel=_caller_outside_camcal())
+
+
 def resolve(dist, model: str | None, name: str = "dist") -> tuple[np.ndarray, str]:
     """The ``dist`` vector in the length of ``model`` and the model name.
 
     With ``model=None`` the model follows OpenCV's meaning of the length of
     ``dist`` (4 or 5: ``brown5``; 8: ``rational8``; 12: ``thin_prism12``;
-    14 with zero tilt: ``thin_prism12``). ``None`` or an empty ``dist`` is
-    no distortion.
+    14 with zero tilt: ``thin_prism12``); 4 non-zero coefficients also give
+    an :class:`~camcal.errors.AmbiguousModelWarning` (cv2.fisheye's 4 are
+    another model's). ``None`` or an empty ``dist`` is no distortion.
     """
     d = np.zeros(0) if dist is None else as_vector(dist, None, name)
+    if model is None and d.shape[0] == 4 and np.any(d != 0):
+        _warn_ambiguous(name)
     if model is None:
         if d.shape[0] not in _MODEL_OF_LENGTH:
             raise InvalidInputError(
