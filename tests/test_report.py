@@ -195,3 +195,19 @@ def test_views_are_named_as_the_command_names_them():
     c.meta = dict(c.meta, files=["/p/day1/a.jpg", "/q/b.jpg", None])
     ctx = report.ReportContext(c)
     assert [ctx.file_name(i) for i in range(3)] == ["a.jpg", "b.jpg", "view 3"]
+
+
+def test_the_distortion_map_greys_out_what_lies_beyond_the_fold():
+    c = fake_calibration("brown5")
+    c.K = np.array([[500.0, 0, 639.5], [0, 500, 479.5], [0, 0, 1]])
+    c.dist = np.array([-0.4, 0.05, 0, 0, 0.0])  # r (1 + k1 r^2 + k2 r^4) turns at r = 1.0360 (normalised)
+    u, v, du, dv = distortion_displacement(c)
+    beyond = report._beyond_the_fold(c, u, v, du, dv)
+    r = np.hypot((u - 639.5) / 500, (v - 479.5) / 500)
+    fold = min(abs(x) for x in np.roots([5 * 0.05, 0, 3 * -0.4, 0, 1]) if abs(x.imag) < 1e-12)
+    np.testing.assert_array_equal(beyond, r > fold)
+    html = report._distortion(report.ReportContext(c))
+    assert f"Grey ({100 * beyond.mean():.0f} % of the image): beyond the model's valid region" in html
+    assert "where the model is valid" in html
+    mild = fake_calibration("brown5")
+    assert "Grey" not in report._distortion(report.ReportContext(mild))

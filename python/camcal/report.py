@@ -594,6 +594,8 @@ def _distortion(ctx: ReportContext) -> str:
         return _fisheye_distortion(ctx)
     w, h = c.image_size
     u, v, du, dv = distortion_displacement(c)
+    beyond = _beyond_the_fold(c, u, v, du, dv)
+    du, dv = np.where(beyond, np.nan, du), np.where(beyond, np.nan, dv)
     mag = np.hypot(du, dv)
     if not np.any(np.isfinite(mag)):
         return "<p class='note'>The distortion model cannot be evaluated over this image.</p>"
@@ -628,11 +630,36 @@ def _distortion(ctx: ReportContext) -> str:
             ax.set_xlabel("u [px]")
             ax.grid(False)
         ax1.set_ylabel("v [px]")
+        if beyond.any():
+            for ax in (ax1, ax2):
+                ax.contourf(u, v, beyond.astype(float), levels=[0.5, 1.5], colors=["#d9d9d9"])
         covered = _outline_covered(ctx, (ax1, ax2))
         img = ctx.img(fig, "distortion")
+    fold = (f" Grey ({100 * beyond.mean():.0f} % of the image): beyond the model's valid region, where its "
+            "distortion folds back (the polynomial turns there and describes no ray), so its displacement there "
+            "is not this lens's." if beyond.any() else "")
     return (f"<figure>{img}<figcaption>Where the lens moves each pixel of the ideal pinhole image: "
-            f"largest displacement {np.nanmax(mag):.1f} px (at the image border), + marks the principal point."
-            f"{covered}</figcaption></figure>")
+            f"largest displacement {np.nanmax(mag):.1f} px{' where the model is valid' if beyond.any() else ''}, "
+            f"+ marks the principal point.{fold}{covered}</figcaption></figure>")
+
+
+def _beyond_the_fold(c: Calibration, u, v, du, dv) -> np.ndarray:
+    """Where an ideal pixel ``(u, v)`` lies beyond the pinhole model's valid
+    region: its distorted image ``(u + du, v + dv)`` unprojects (camcal's
+    inverse, which refuses the fold) to no ray, or to another one."""
+    from .geometry import unproject_points
+
+    K = np.asarray(c.K, dtype=float)
+    y = (v - K[1, 2]) / K[1, 1]
+    x = (u - K[0, 2] - K[0, 1] * y) / K[0, 0]
+    with np.errstate(invalid="ignore"):
+        pts = np.c_[np.ravel(u + du), np.ravel(v + dv)]
+        ok = np.isfinite(pts).all(axis=1)
+        rays = np.full((len(pts), 3), np.nan)
+        if ok.any():
+            rays[ok] = np.asarray(unproject_points(pts[ok], K, c.dist, model=c.model), dtype=float)
+        back = np.hypot(rays[:, 0] / rays[:, 2] - x.ravel(), rays[:, 1] / rays[:, 2] - y.ravel())
+    return ~(back < 1e-6 * (1.0 + np.hypot(x.ravel(), y.ravel()))).reshape(np.shape(u))
 
 
 def _mean_focal(c: Calibration) -> float:
