@@ -809,6 +809,8 @@ def test_undistort_says_when_the_model_ends_inside_the_image(tmp_path, capsys):
     assert abs((u == 0).mean() - int(said.group(1)) / 100) < 0.01  # as the warning says
     assert "warning" not in fov(float(said.group(2)))  # the largest view inside the photos: no black
     assert "black" in fov(float(said.group(2)) + 10)
+    assert "--fov 1.57 is in degrees: a 1.57 degree view is 83 times the calibration" in fov(1.57)  # radians?
+    assert "is in degrees" not in fov(30)
 
 
 def test_debug_shows_the_traceback(tmp_path, capsys):

@@ -246,3 +246,11 @@ def test_four_coefficients_without_a_model_are_said_to_be_read_as_a_pinholes():
         camcal.project_camera_points([[0.1, 0.2, 1.0]], K, fisheye, model="brown5")
         camcal.project_camera_points([[0.1, 0.2, 1.0]], K, fisheye + [0.0])  # 5: OpenCV's, no doubt
         camcal.project_camera_points([[0.1, 0.2, 1.0]], K, [0.0] * 4)
+
+
+def test_a_rotation_matrix_given_as_rvec_is_named_with_the_conversion():
+    K = np.array([[300.0, 0, 320], [0, 300, 240], [0, 0, 1]])
+    with pytest.raises(camcal.InvalidInputError, match=r"rvec must be a Rodrigues vector .* got a 3 x 3 matrix: "
+                                                       r"for a rotation matrix R pass camcal.rotation_to_rodrigues"):
+        camcal.project_points(camcal.board_points((3, 3), 1.0), np.eye(3), [0, 0, 5], K)
+    np.testing.assert_array_equal(camcal.rotation_to_rodrigues(np.eye(3)), np.zeros(3))

@@ -72,6 +72,9 @@ def as_vector(a, length: int | None, name: str) -> np.ndarray:
         raise InvalidInputError(f"{name} must be a numeric vector: {e}") from None
     if length is not None and arr.shape[0] != length:
         shape = np.shape(a)
+        if shape == (3, 3) and length == 3 and name.startswith("rvec"):  # a rotation matrix, not a vector
+            raise InvalidInputError(f"{name} must be a Rodrigues vector of 3 entries, got a 3 x 3 matrix: for a "
+                                    f"rotation matrix R pass camcal.rotation_to_rodrigues(R) (as cv2.Rodrigues(R)[0])")
         if len(shape) == 2 and length in shape and arr.shape[0] % length == 0:  # (n, 3): several, as cal.rvecs
             raise InvalidInputError(f"{name} must be one vector of {length} entries, got shape {shape} "
                                     f"({arr.shape[0] // length} of them): pass one at a time, e.g. {name}[i]")

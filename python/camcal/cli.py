@@ -68,8 +68,10 @@ exit codes:
      compare: the calibrations differ by more than their noise explains,
      or differ while their noise is unknown (OpenCV / ROS files)
   2  usage error (bad arguments)
-  3  files problem (no images found, unreadable file, not a calibration,
-     an output location that is not writable)
+  3  files problem (no images found, no image readable, or none of the
+     calibration's size to undistort; not a calibration file; an output
+     location that is not writable); a single unreadable photo is skipped
+     with a warning
   4  an output file exists (pass --force to overwrite)
   130  interrupted (Ctrl-C); 143 terminated (SIGTERM), 129 hang-up (SIGHUP);
      no output is left half-written
@@ -1342,6 +1344,11 @@ def cmd_undistort(args, out: Output) -> int:
         older = sorted(p.name for p in outdir.iterdir() if p.suffix.lower() == ".png" and p.name not in mine)
     beyond = _border_beyond_model(api, calib)
     if getattr(args, "fov", None) is not None:
+        zoom = float(new_K[0, 0]) / float(calib.K[0, 0])
+        if args.fov <= 2 * math.pi and zoom > 10:  # a field of view in radians?
+            out.warn(f"--fov {args.fov:g} is in degrees: a {args.fov:g} degree view is {zoom:.0f} times the "
+                     f"calibration's focal length (fx {new_K[0, 0]:.0f} px); {args.fov:g} radians would be --fov "
+                     f"{math.degrees(args.fov):.4g}")
         for warning in _fov_view_warnings(api, calib, new_K, args.fov):
             out.warn(warning)
     if beyond > 0 and getattr(args, "fov", None) is None:
