@@ -19,16 +19,25 @@ def _run(code: str) -> str:
     return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
 
 
+def _new_modules(code: str, names: tuple[str, ...]) -> list[str]:
+    """Which of `names` running `code` imports, beyond what the interpreter
+    had loaded at startup (a site .pth file may import tempfile or shutil
+    itself: that cost is not camcal's)."""
+    out = _run(f"import sys; _before = set(sys.modules)\n{code}\n"
+               f"print(' '.join(n for n in {names!r} if n in sys.modules and n not in _before))")
+    return out.split()
+
+
 def test_import_camcal_and_cli_load_no_numpy():
     # (nor tempfile: its imports cost milliseconds before the detection starts; camcal._files.new_temp)
-    out = _run("import sys, camcal, camcal.cli; print('numpy' in sys.modules, 'tempfile' in sys.modules, "
-               "camcal.__version__)")
-    assert out.split()[:2] == ["False", "False"]
-    assert out.split()[2] == camcal.__version__
+    assert _new_modules("import camcal, camcal.cli", ("numpy", "tempfile")) == []
+    assert _run("import camcal; print(camcal.__version__)").split() == [camcal.__version__]
     # nor does parsing a command line import shutil (argparse's help formatter would, for the width)
-    out = _run("import sys, camcal.cli as c; c.build_parser(only='calibrate').parse_args(['calibrate', 'x', "
-               "'--pattern', '9x6', '--square', '25mm']); print('shutil' in sys.modules)")
-    assert out.split() == ["False"]
+    parse = ("import camcal.cli as c; c.build_parser(only='calibrate').parse_args(['calibrate', 'x', "
+             "'--pattern', '9x6', '--square', '25mm'])")
+    assert _new_modules(parse, ("shutil",)) == []
+    # the check sees what it looks for
+    assert _new_modules("import numpy", ("numpy", "tempfile")) == ["numpy"]
 
 
 def test_the_help_width_follows_the_terminal_as_shutil_finds_it(monkeypatch):
