@@ -1,6 +1,7 @@
 """Bad input to the Python API: an error that names the argument and says
 what to do (found by a user review of the API)."""
 
+import re
 import warnings
 from pathlib import Path
 
@@ -24,6 +25,24 @@ def test_image_size_given_as_height_width_is_refused(views):
     with pytest.raises(camcal.InvalidInputError, match="whole pixels"):
         camcal.calibrate(obj, img, (SIZE[0] + 0.7, SIZE[1]))
     assert camcal.calibrate(obj, img, SIZE).image_size == SIZE
+    # a size of another image or unit: the corners cover a speck of it (not blamed on the boards)
+    with pytest.raises(camcal.InvalidInputError, match=r"span only u = .* less than 0\.1% of image_size 2147483647 x "
+                                                       r"2147483647 each way: is image_size the image's size"):
+        camcal.calibrate(obj, img, (2**31 - 1, 2**31 - 1))
+    big = (100 * SIZE[0], 100 * SIZE[1])  # corners over 1 % of it each way: calibrated
+    assert camcal.calibrate(obj, img, big).fx == pytest.approx(camcal.calibrate(obj, img, SIZE).fx, rel=1e-6)
+
+
+def test_an_intrinsics_guess_no_lens_gives_is_refused_with_what_it_is(views):
+    obj, img = views
+    cal = camcal.calibrate(obj, img, SIZE)
+    for K, said in (([[1e9, 0, 320], [0, 1e9, 240], [0, 0, 1]], "fx = 1e9 px is not a focal length"),
+                    ([[cal.fx, 0, 320], [0, 3.5, 240], [0, 0, 1]], "fy = 3.5 px is not a focal length"),
+                    ([[cal.fx, 0, 1e300], [0, cal.fy, 240], [0, 0, 1]], "cx = 1e300 px lies more than ten images")):
+        with pytest.raises(camcal.InvalidInputError, match=rf"^intrinsics_guess: {re.escape(said)}"):
+            camcal.calibrate(obj, img, SIZE, intrinsics_guess=K)
+    near = camcal.calibrate(obj, img, SIZE, intrinsics_guess=[[2 * cal.fx, 0, 300], [0, 2 * cal.fy, 200], [0, 0, 1]])
+    assert near.fx == pytest.approx(cal.fx, rel=1e-6)
 
 
 def test_a_swapped_image_size_is_refused_where_the_corners_fit_the_other_way():
@@ -325,7 +344,8 @@ def test_a_path_for_an_image_says_how_to_read_it(image):
     (lambda K, cal: camcal.calibrate([np.zeros((0, 3))] * 3, [np.zeros((0, 2))] * 3, (640, 480)),
      "image_points view 0 has no points"),
     (lambda K, cal: camcal.project_points([[0, 0, 0.0]], [0, 0, 0], [0, 0, 1], None), "K must be a 3 x 3 matrix, got None"),
-    (lambda K, cal: camcal.convert_pixel_convention(None), "points must be pixels"),
+    (lambda K, cal: camcal.convert_pixel_convention(None),
+     "points must be a numeric array of pixels .*: None; pass numbers"),
     (lambda K, cal: camcal.calibrate([o * 1e30 for o in cal.object_points], cal.image_points, cal.image_size),
      "object_points reach .*e\\+29: give them in a unit"),  # was fx 837 for 1049, "converged"
     (lambda K, cal: camcal.convert_pixel_convention([[1.0, 2.0, 3.0]]), r"shape \(..., 2\), got shape \(1, 3\)"),

@@ -314,6 +314,20 @@ def test_a_folder_as_output_file_is_exit_3_whatever_its_name(tmp_path, capsys, f
     assert f"{flag} {slash}: ends with a slash, so it names a folder" in capsys.readouterr().err
     assert main(["convert", str(src), slash]) == EXIT_INPUT
     assert not (tmp_path / "new.json").exists()
+    # an empty name is not the current folder; a suffix alone is a hidden name without a suffix
+    args = ["-o", ""] if flag == "-o" else ["-o", str(tmp_path / "c.json"), "--report", ""]
+    assert _calibrate(tmp_path, *args) == EXIT_USAGE
+    said = "argument -o/--output" if flag == "-o" else "argument --report"
+    assert f"{said}: is empty: give a file or folder name" in capsys.readouterr().err
+    if flag == "-o":
+        for command in (["board", "--pattern", "9x6", "--square", "25mm"], ["detect", str(src)], ["demo"]):
+            assert main(command + ["-o", ""]) == EXIT_USAGE
+            assert "argument -o/--output: is empty" in capsys.readouterr().err
+        assert main(["detect", str(src), "--pattern", "9x6", "--draw", " "]) == EXIT_USAGE
+        assert main(["convert", str(src), ""]) == EXIT_USAGE
+        assert main(["convert", str(src), str(tmp_path / ".yaml")]) != 0
+        assert f"'.yaml' is a suffix alone (a hidden file's name, without a suffix); give the file a name before " \
+               f"it, e.g. {tmp_path / 'camera.yaml'}" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("text", ["1e308m", "1e-300mm", "0.001mm", "200m"])
@@ -332,6 +346,17 @@ def test_convert_refuses_a_file_no_camera_has(tmp_path, capsys):
     assert main(["convert", str(bad), str(tmp_path / "out.yaml")]) == EXIT_INPUT
     assert "unknown model 'bogus'" in capsys.readouterr().err
     assert not (tmp_path / "out.yaml").exists()
+    # an image size no undistortion can map is the file's problem, named before any photo is read
+    import json
+
+    doc = json.loads(text)
+    doc["image_size"] = [1_000_000_000, 1_000_000_000]
+    huge = tmp_path / "huge.json"
+    huge.write_text(json.dumps(doc))
+    photo = next((tmp_path / "demo").rglob("*.png"))
+    assert main(["undistort", str(huge), str(photo), "-o", str(tmp_path / "u")]) == EXIT_INPUT
+    assert f"{huge}: its image size 1000000000 x 1000000000 is larger than the 134 megapixels camcal undistorts" \
+        in capsys.readouterr().err
 
 
 def test_a_value_read_as_an_option_gets_a_hint(capsys):
@@ -386,6 +411,11 @@ def test_held_values_that_contradict_or_break_the_fit_are_named(tmp_path, capsys
     assert int(said[3]) == sum(map(len, free.image_points)) - sum(map(len, held.image_points)) > 0
     assert _calibrate(tmp_path, "--fix", "cx=319.5,cy=239.5", "-o", out, "--quiet", "--force") == 0
     assert "held " not in capsys.readouterr().err
+    # so is a held lens term, first among the warnings (it explains the others)
+    assert _calibrate(tmp_path, "--fix", "k1=0.5", "-o", out, "--quiet", "--force") == 0
+    warnings = [line for line in capsys.readouterr().err.splitlines() if line.startswith("warning: ")]
+    assert re.match(rf"warning: held k1 = 0.5 \(the photos give {free.dist[0]:.4g} ± [\d.]+\): holding it raises "
+                    rf"the RMS from {free.rms:.3f} to ", warnings[0]), warnings
     # a lens-term hold is not blamed for a failure of the views
     assert main(["calibrate", str(SONY / "frame01.jpg"), str(SONY / "frame01.jpg"), str(SONY / "frame02.jpg"),
                  "--pattern", "4x6", "--square", "30mm", "--fix", "k3=0", "-o", out, "--quiet"]) != 0

@@ -243,10 +243,10 @@ def test_a_principal_point_outside_the_image_is_said():
     assert len(found) == 1 and f"cy = {h + 3.0:.1f} px lies outside the {w}x{h} image" in found[0].message
 
 
-def test_held_intrinsics_the_photos_contradict_are_named_the_tie_too():
+def test_held_values_the_photos_contradict_are_named_the_tie_too():
     from types import SimpleNamespace
 
-    from camcal.judge import _held_intrinsics_warning
+    from camcal.judge import _held_values_warning
 
     K = np.array([[880.0, 0, 640], [0, 800, 480], [0, 0, 1]])
     cam = {"K": K, "dist": [-0.1, 0.02, 0, 0, 0], "image_size": (1280, 960), "model": "brown5"}
@@ -255,7 +255,7 @@ def test_held_intrinsics_the_photos_contradict_are_named_the_tie_too():
     def warning(**kw):
         kw = {"estimate_skew": False, "fix_aspect_ratio": False, **kw}
         cal = camcal.calibrate(d["object_points"], d["image_points"], d["image_size"], **kw)
-        return _held_intrinsics_warning(camcal, cal, d["object_points"], d["image_points"], d["image_size"],
+        return _held_values_warning(camcal, cal, d["object_points"], d["image_points"], d["image_size"],
                                         SimpleNamespace(keep_outliers=True), kw)
 
     assert warning(fix={"fy": 800.0}) == ""  # the true value
@@ -265,6 +265,12 @@ def test_held_intrinsics_the_photos_contradict_are_named_the_tie_too():
     assert tie.startswith("held the aspect ratio fx/fy = 1 (the photos give 1.10") and "fy = 800" not in tie
     assert tie.endswith("(drop --fix-aspect-ratio)")
     assert warning(fix={"cx": 640.0, "cy": 480.0}) == ""  # held at the true centre
+    # lens terms too: a wrong k1 is named with what the photos give; the true one, or k3 = 0 (true), is not
+    k1 = warning(fix={"k1": 0.3})
+    assert k1.startswith("held k1 = 0.3 (the photos give -0.1") and k1.endswith("(drop it from --fix)"), k1
+    assert warning(fix={"k1": -0.1, "k3": 0.0}) == ""
+    both = warning(fix={"fx": 700.0, "k2": 1.0})
+    assert both.startswith("held fx = 700 (the photos give 880.") and "k2 = 1 (the photos give 0.0" in both, both
 
 
 def test_views_needed_count_the_free_lens_terms():

@@ -1,6 +1,9 @@
 """camcal.read_image: JPEG luma by libjpeg-turbo's decoder, other formats and
 broken files through the general decoder."""
 
+import os
+import re
+
 import numpy as np
 import pytest
 
@@ -149,12 +152,44 @@ def test_an_empty_or_unknown_file_says_which_and_what(tmp_path):
     for read in (camcal.read_image, camcal.read_image_native):
         with pytest.raises(ImageError, match=r"^.*empty\.png: the file is empty \(0 bytes\)"):
             read(tmp_path / "empty.png")
-        with pytest.raises(ImageError, match=r"^.*note\.jpg: cannot decode it \(corrupt or unsupported image"):
+        with pytest.raises(ImageError, match=r"^.*note\.jpg: not an image camcal reads: its content is not JPEG, "
+                                             r"PNG, TIFF or BMP"):
             read(tmp_path / "note.jpg")
         with pytest.raises(ImageError, match=r"^.*missing\.png: cannot open it: "):
             read(tmp_path / "missing.png")
     found = camcal.detect_chessboard_files([tmp_path / "empty.png"], (9, 6))
     assert isinstance(found[0], ImageError) and str(found[0]).startswith(str(tmp_path / "empty.png") + ": ")
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs named pipes")
+def test_a_pipe_a_device_a_folder_or_a_huge_file_is_refused_before_reading(tmp_path):
+    # A read of a pipe would block for ever, /dev/zero never ends, and a
+    # sparse 10 GB file would fill the memory: each is refused by what the
+    # file is, before any byte is read.
+    os.mkfifo(tmp_path / "pipe.jpg")
+    (tmp_path / "zero.jpg").symlink_to("/dev/zero")
+    (tmp_path / "folder.png").mkdir()
+    with open(tmp_path / "huge.jpg", "wb") as f:
+        f.truncate((1 << 30) + 1)  # sparse: no disk used
+    cases = {"pipe.jpg": "not a regular file", "zero.jpg": "not a regular file", "folder.png": "it is a folder",
+             "huge.jpg": "larger than 1 GiB"}
+    for name, why in cases.items():
+        for read in (camcal.read_image, camcal.read_image_native, camcal.read_orientation):
+            with pytest.raises(ImageError, match=rf"^.*{re.escape(name)}: .*{why}"):
+                read(tmp_path / name)
+    found = camcal.detect_chessboard_files([tmp_path / n for n in cases], (9, 6))
+    assert all(isinstance(f, ImageError) for f in found)
+
+
+@pytest.mark.parametrize("ext", [".bmp", ".tiff"])
+def test_a_truncated_bmp_or_tiff_says_so(tmp_path, ext):
+    whole = tmp_path / f"whole{ext}"
+    cv2.imwrite(str(whole), _photo(False))
+    data = whole.read_bytes()
+    cut = tmp_path / f"cut{ext}"
+    cut.write_bytes(data[: len(data) // 2])
+    with pytest.raises(ImageError, match=rf"cut\{ext}: the image data ends early \(a truncated file\)"):
+        camcal.read_image(cut)
 
 
 def test_truncated_jpeg_does_not_crash(tmp_path):

@@ -22,10 +22,18 @@ if _camcal.load_numpy_api():  # a signal stopped the first attempt: stop as it a
 
 def _float64(a) -> np.ndarray:
     """``a`` as a C-contiguous float64 array; a complex array is a
-    TypeError (numpy would drop its imaginary part with only a warning)."""
-    if np.iscomplexobj(a):
+    TypeError (numpy would drop its imaginary part with only a warning),
+    and so is None, alone or among the values (numpy would make it NaN)."""
+    if isinstance(a, np.ndarray) and a.dtype == np.float64:
+        return np.ascontiguousarray(a)
+    if a is None:
+        raise TypeError("None; pass numbers")
+    raw = np.asarray(a)
+    if raw.dtype.kind == "c":
         raise TypeError("complex numbers; pass real ones")
-    return np.ascontiguousarray(a, dtype=np.float64)
+    if raw.dtype.kind == "O" and any(v is None for v in raw.reshape(-1)):
+        raise TypeError("None among the values; pass numbers")
+    return np.ascontiguousarray(raw, dtype=np.float64)
 
 
 def as_points(a, width: int, name: str) -> np.ndarray:
@@ -57,7 +65,8 @@ def as_batch(a, shape: tuple[int, ...], name: str) -> tuple[np.ndarray, bool]:
     if single:
         arr = arr.reshape((1, *shape))
     if arr.shape[1:] != shape:
-        raise InvalidInputError(f"{name} must have shape {shape} or (n, *{shape}), got {arr.shape}")
+        raise InvalidInputError(f"{name} must have shape {shape} or (n, {', '.join(map(str, shape))}), got "
+                                f"{arr.shape}")
     bad = ~np.isfinite(arr).all(axis=tuple(range(1, arr.ndim)))
     if bad.any():
         raise InvalidInputError(f"{name} holds NaN or inf (item {int(np.flatnonzero(bad)[0])})")

@@ -72,6 +72,9 @@ def format_for_path(path, format: str | None = None) -> str:
             raise FormatError(f"{path}: unknown format {format!r}; choose one of {', '.join(FORMATS)}")
         return fmt
     suffix = path.suffix.lower()
+    if not suffix and path.name.lower() in (".json", ".yaml", ".yml"):  # Path takes ".json" for a hidden name
+        raise FormatError(f"{path}: {path.name!r} is a suffix alone (a hidden file's name, without a suffix); give "
+                          f"the file a name before it, e.g. {path.with_name('camera' + path.name)}")
     if suffix == ".json":
         return "camcal"
     if suffix in (".yaml", ".yml"):

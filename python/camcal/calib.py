@@ -329,9 +329,16 @@ def _say_unfit(odd) -> str:
             f"{'it' if one else 'them'} out (camcal.reject_outliers does)")
 
 
+#: Corners spanning less than this share of the image's width and of its
+#: height are refused: an image size of another image or unit, not a view
+#: (a board that small in a photo could not calibrate it).
+COVER_MIN_SHARE = 1e-3
+
+
 def _check_views(img, w: float, h: float) -> None:
     """Refuse corners far outside ``image_size`` (a size given as (height,
-    width), e.g. ``gray.shape``) and views given twice (a repeated view adds
+    width), e.g. ``gray.shape``), corners in a speck of it
+    (:data:`COVER_MIN_SHARE`) and views given twice (a repeated view adds
     no information but makes the uncertainties look smaller)."""
     import numpy as np
 
@@ -348,6 +355,12 @@ def _check_views(img, w: float, h: float) -> None:
             return u0 >= -slack * width - 1 and v0 >= -slack * height - 1 and u1 <= (1 + slack) * width and \
                 v1 <= (1 + slack) * height
 
+        # (points all in one place are a degenerate view, said once the call is well-formed)
+        if 0 < max(u1 - u0, v1 - v0) and u1 - u0 < COVER_MIN_SHARE * w and v1 - v0 < COVER_MIN_SHARE * h:
+            raise InvalidInputError(
+                f"image_points span only u = {u0:.6g}..{u1:.6g}, v = {v0:.6g}..{v1:.6g}, less than "
+                f"{COVER_MIN_SHARE:.1%} of image_size {w:.0f} x {h:.0f} each way: is image_size the image's size "
+                "in pixels (width, height)?")
         if w != h and not inside(w, h, 0.02) and inside(h, w, 0.0):  # a size given as (height, width)
             raise InvalidInputError(
                 f"image_points reach u = {u0:.6g}..{u1:.6g}, v = {v0:.6g}..{v1:.6g}: outside image_size {w:g} x "

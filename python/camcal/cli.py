@@ -995,7 +995,7 @@ def cmd_calibrate(args, out: Output) -> int:
         raise CliError("--fix skew holds the skew, --estimate-skew estimates it; give one of them", EXIT_USAGE)
     _not_a_folder(args.output, "-o")
     output = Path(args.output)
-    if args.report:
+    if args.report is not None:
         _not_a_folder(args.report, "--report")
     try:
         fmt = _files.format_for_path(output)
@@ -1007,7 +1007,7 @@ def cmd_calibrate(args, out: Output) -> int:
     if fmt == "ros" and args.model == "thin_prism12" and any(fix.get(k) != 0 for k in ("s1", "s2", "s3", "s4")):
         raise CliError(f"-o {output}: a ROS camera_info cannot hold the thin_prism12 model (its s1..s4); write "
                        ".json or OpenCV .yaml, or use --model rational8", EXIT_USAGE)
-    report_path = Path(args.report) if args.report else None
+    report_path = Path(args.report) if args.report is not None else None
     if report_path is not None:
         if report_path.suffix.lower() not in (".html", ".htm"):
             raise CliError(f"--report {report_path}: the report is an HTML file; use a name ending in .html",
@@ -1332,6 +1332,11 @@ def cmd_undistort(args, out: Output) -> int:
     _check_outputs([camera_file], True, in_new_dir=True)  # may exist: checked against the new camera below
     with out.warnings_shown():
         calib = io.load(args.calibration)
+    w, h = calib.image_size
+    if w * h > UNDISTORT_MAX_PIXELS:
+        raise CliError(f"{args.calibration}: its image size {w} x {h} is larger than the "
+                       f"{UNDISTORT_MAX_PIXELS / 1e6:.0f} megapixels camcal undistorts: is the file's image size "
+                       "right? (image_width and image_height)", EXIT_INPUT)
     api = _api()
     _need(api, "new_camera_matrix", "undistort_image", "read_image_native")
     new_K, view = _undistorted_camera(api, calib, args)
@@ -1535,6 +1540,18 @@ def _fov(text: str) -> float:
         raise argparse.ArgumentTypeError(f"--fov {text}: a pinhole view's field of view is between 0 and 180 "
                                          "degrees (exclusive)")
     return fov
+
+
+#: The largest image `undistort` maps (the Rust crate's limit).
+UNDISTORT_MAX_PIXELS = 1 << 27
+
+
+def _path_text(text: str) -> str:
+    """An output path option's value; an empty one is a usage error (``Path("")``
+    is the current folder, and ``--report ""`` would write no report)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("is empty: give a file or folder name")
+    return text
 
 
 def cmd_board(args, out: Output) -> int:
@@ -1774,11 +1791,11 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
         p.add_argument("--estimate-skew", action="store_true", help="estimate the skew (default: skew = 0)")
         p.add_argument("--fix-aspect-ratio", action="store_true", help="hold fx = fy (square pixels)")
         p.add_argument("--allow-partial", action="store_true", help="use boards that are only partly visible")
-        p.add_argument("-o", "--output", default="camera.json", metavar="FILE",
+        p.add_argument("-o", "--output", default="camera.json", type=_path_text, metavar="FILE",
                        help="camera model: .json (camcal), .yaml (OpenCV), cam_ros.yaml (ROS: 'ros' a word of the "
                             "name); "
                             "default camera.json")
-        p.add_argument("--report", metavar="FILE.html", help="also write an HTML report")
+        p.add_argument("--report", type=_path_text, metavar="FILE.html", help="also write an HTML report")
         p.add_argument("--keep-outliers", action="store_true",
                        help="keep every corner (default: remove corners far outside the noise, and views with more "
                             "than a quarter of their corners outside it, then re-solve)")
@@ -1800,8 +1817,8 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
                            help="detect chessboard corners", description="Detect the chessboard in every image.")
         p.add_argument("paths", nargs="+", metavar="PATH", help="image files or folders")
         p.add_argument("--allow-partial", action="store_true", help="report boards that are only partly visible")
-        p.add_argument("-o", "--output", metavar="FILE.json", help="write the corners as JSON")
-        p.add_argument("--draw", metavar="DIR", help="write each image as PNG with its corners and ids drawn")
+        p.add_argument("-o", "--output", type=_path_text, metavar="FILE.json", help="write the corners as JSON")
+        p.add_argument("--draw", type=_path_text, metavar="DIR", help="write each image as PNG with its corners and ids drawn")
         p.set_defaults(func=cmd_detect)
 
     if want("undistort"):
@@ -1810,7 +1827,7 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
                            description="Remove lens distortion; writes one PNG per image into DIR.")
         p.add_argument("calibration", metavar="CAMERA", help="calibration file (.json or .yaml)")
         p.add_argument("images", nargs="+", metavar="IMAGE", help="image files or folders")
-        p.add_argument("-o", "--output", required=True, metavar="DIR", help="output folder")
+        p.add_argument("-o", "--output", required=True, type=_path_text, metavar="DIR", help="output folder")
         view = p.add_mutually_exclusive_group()
         view.add_argument("--alpha", type=_alpha, default=None,
                           help="0: keep only valid pixels (crop, the default), 1: keep all source pixels (black "
@@ -1829,7 +1846,7 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
         p.add_argument("--page", default="A4", choices=["A4", "letter"], help="paper size (default: A4; any case)",
                        type=lambda s: {"a4": "A4", "letter": "letter"}.get(s.strip().lower(), s))
         p.add_argument("--dpi", type=float, default=None, help="resolution of PNG output (default: 300)")
-        p.add_argument("-o", "--output", required=True, metavar="FILE", help="board.pdf, board.svg or board.png")
+        p.add_argument("-o", "--output", required=True, type=_path_text, metavar="FILE", help="board.pdf, board.svg or board.png")
         p.set_defaults(func=cmd_board)
 
     if want("convert"):
@@ -1837,7 +1854,7 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
                            help="convert a calibration between formats",
                            description="Read camcal JSON, OpenCV YAML or ROS YAML; write the format of OUT's name.")
         p.add_argument("input", metavar="IN")
-        p.add_argument("output", metavar="OUT",
+        p.add_argument("output", type=_path_text, metavar="OUT",
                        help=".json camcal, .yaml OpenCV, cam_ros.yaml ROS ('ros' a word of the name)")
         p.add_argument("--format", choices=_files.FORMATS, help="output format (default: from OUT's name)")
         p.add_argument("--projection", metavar="CAMERA", default=None,
@@ -1850,7 +1867,7 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
                            help="render a synthetic dataset and calibrate it",
                            description="Render synthetic chessboard images with a known camera, calibrate them and "
                                        "write the results and a report.")
-        p.add_argument("-o", "--output", default="camcal-demo", metavar="DIR",
+        p.add_argument("-o", "--output", default="camcal-demo", type=_path_text, metavar="DIR",
                        help="output folder (default: camcal-demo)")
         p.set_defaults(func=cmd_demo)
     return parser

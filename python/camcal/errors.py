@@ -31,7 +31,7 @@ class InvalidInputError(CamcalError, ValueError):
     ...     camcal.rodrigues([0, 0])
     ... except ValueError as exc:                  # an InvalidInputError is a ValueError too
     ...     print(exc)
-    rvec must have shape (3,) or (n, *(3,)), got (2,)
+    rvec must have shape (3,) or (n, 3), got (2,)
     """
 
 

@@ -259,9 +259,9 @@ def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None):
     fold = _fold_warning(calib)
     if fold:
         calib.meta["warnings"] = list(calib.meta.get("warnings") or []) + [fold]
-    held = _held_intrinsics_warning(api, calib, obj, img, size, args, kw)
-    if held:
-        calib.meta["warnings"] = list(calib.meta.get("warnings") or []) + [held]
+    held = _held_values_warning(api, calib, obj, img, size, args, kw)
+    if held:  # first: what the user held explains the warnings after it
+        calib.meta["warnings"] = [held] + list(calib.meta.get("warnings") or [])
     try:
         calib.meta["uncertainty"] = _clean(_uncertainty_meta(calib))
     except Exception as exc:  # never fail a calibration for its judgement
@@ -277,26 +277,25 @@ def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None):
     return calib, kept
 
 
-#: A held intrinsic is named when the photos put it this many standard
+#: A held parameter is named when the photos put it this many standard
 #: deviations away and holding it raises the RMS by this factor.
 HELD_MAX_SIGMAS, HELD_MAX_RMS_RATIO = 5.0, 1.2
 
 
-def _held_intrinsics_warning(api, calib, obj, img, size, args, kw) -> str:
-    """The warning for held fx, fy, cx or cy (or a held aspect ratio fx/fy)
-    that the photos contradict: the same photos' corners (``obj``, ``img``:
-    all of them, as given to the held fit) fitted the same way (the same
-    outlier rejection) with them free put them beyond
-    :data:`HELD_MAX_SIGMAS`, and holding them raises the RMS beyond
-    :data:`HELD_MAX_RMS_RATIO`. Empty otherwise (and when that fit fails)."""
-    held = {k: v for k, v in (kw.get("fix") or {}).items() if k in ("fx", "fy", "cx", "cy")}
+def _held_values_warning(api, calib, obj, img, size, args, kw) -> str:
+    """The warning for held parameters (``--fix``: intrinsics or lens
+    terms) or a held aspect ratio fx/fy that the photos contradict: the
+    same photos' corners (``obj``, ``img``: all of them, as given to the
+    held fit) fitted the same way (the same outlier rejection) with all of
+    them free put them beyond :data:`HELD_MAX_SIGMAS`, and holding them
+    raises the RMS beyond :data:`HELD_MAX_RMS_RATIO`. Empty otherwise (and
+    when that fit fails)."""
+    held = dict(kw.get("fix") or {})
     tied = kw.get("fix_aspect_ratio") not in (None, False)
     if not (held or tied) or not calib.object_points:
         return ""
-    rest = {k: v for k, v in (kw.get("fix") or {}).items() if k not in held}
     try:
-        free, _ = _final_fit(api, obj, img, size, calib.model, args,
-                             {**kw, "fix": rest or None, "fix_aspect_ratio": False})
+        free, _ = _final_fit(api, obj, img, size, calib.model, args, {**kw, "fix": None, "fix_aspect_ratio": False})
     except Exception:  # the held values may be what makes these views calibrate at all
         return ""
     if not calib.rms > HELD_MAX_RMS_RATIO * free.rms:
@@ -305,7 +304,8 @@ def _held_intrinsics_warning(api, calib, obj, img, size, args, kw) -> str:
     for k, v in held.items():
         value, std = free.parameters()[k], free.std.get(k, math.inf)
         if abs(v - value) > HELD_MAX_SIGMAS * std:
-            far.append(f"{k} = {v:g} (the photos give {value:.1f} ± {std:.2g})")
+            shown = f"{value:.1f} ± {std:.2g}" if k in ("fx", "fy", "cx", "cy") else f"{value:.4g} ± {std:.2g}"
+            far.append(f"{k} = {v:g} (the photos give {shown})")
     if far:
         remedy.append("drop it from --fix" if len(far) == 1 else "drop them from --fix")
     if tied:

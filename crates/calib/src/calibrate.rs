@@ -183,6 +183,64 @@ fn validate(views: &[View], image_size: [f64; 2]) -> Result<()> {
     Ok(())
 }
 
+/// The widest range of a starting guess's focal lengths, in multiples of
+/// the image's larger side: from a fisheye's (about a third) with a wide
+/// margin to a long telephoto's on small pixels (a few hundred). A guess
+/// outside it is a mistake (a focal length in mm, a wrong image size),
+/// from which the fit would wander to any answer.
+pub const GUESS_FOCAL_RANGE: [f64; 2] = [1e-2, 1e3];
+
+/// A starting camera whose focal lengths lie outside [`GUESS_FOCAL_RANGE`]
+/// or whose principal point lies more than ten images away from the image
+/// is refused, with what it is.
+fn check_guess(guess: &Camera, image_size: [f64; 2]) -> Result<()> {
+    let side = image_size[0].max(image_size[1]);
+    let [lo, hi] = GUESS_FOCAL_RANGE;
+    for (name, f) in [("fx", guess.params[0]), ("fy", guess.params[1])] {
+        if !(f >= lo * side && f <= hi * side) {
+            return Err(Error::invalid(format!(
+                "intrinsics_guess: {name} = {} px is not a focal length of a {}x{} image ({lo} to {hi} times its \
+                 larger side): give the focal length in pixels (focal length in mm / pixel pitch in mm), or no guess",
+                shown(f),
+                image_size[0],
+                image_size[1]
+            )));
+        }
+    }
+    for (name, c, size) in [("cx", guess.params[2], image_size[0]), ("cy", guess.params[3], image_size[1])] {
+        if !(c >= -10.0 * size && c <= 11.0 * size) {
+            return Err(Error::invalid(format!(
+                "intrinsics_guess: {name} = {} px lies more than ten images away from the {}x{} image: give \
+                 the principal point in pixels (about the image's centre), or no guess",
+                shown(c),
+                image_size[0],
+                image_size[1]
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// A number in a message with `places` decimals, or in exponent form
+/// where those would show none of its digits (`0.00` for 1e-5).
+fn decimals(v: f64, places: usize) -> String {
+    if v != 0.0 && v.abs() < 0.5 * 10f64.powi(-(places as i32)) {
+        format!("{v:.2e}")
+    } else {
+        format!("{v:.places$}")
+    }
+}
+
+/// A number in a message: as written (`4.2`, `640`) unless very large or
+/// small (`1e9`, `1e-7`), where every digit would hide its size.
+fn shown(v: f64) -> String {
+    if v != 0.0 && !(1e-4..1e7).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
 /// Whether a view's points lie on `Z = 0` (to rounding, relative to the
 /// target's extent).
 fn is_planar(view: &View) -> bool {
@@ -370,6 +428,7 @@ pub fn calibrate(views: &[View], image_size: [f64; 2], options: &Options) -> Res
     let mut fell_back = false; // to the focal-length search, from a failed closed form
     let (initial, poses) = match &options.guess {
         Some(guess) => {
+            check_guess(guess, image_size)?;
             let mut cam = *guess;
             cam.model = options.model;
             if !options.estimate_skew {
@@ -529,7 +588,7 @@ fn require_determined(camera: &Camera, cov: &Covariance, views: usize, limit: f6
             continue;
         }
         let spread = if std.is_finite() {
-            format!("± {std:.3} px (1-sigma, {:.0} % of the focal length)", 100.0 * std / focal)
+            format!("± {} px (1-sigma, {:.0} % of the focal length)", decimals(std, 3), 100.0 * std / focal)
         } else {
             "with no bound (the data leave it free)".to_string()
         };
@@ -543,9 +602,10 @@ fn require_determined(camera: &Camera, cov: &Covariance, views: usize, limit: f6
             "the boards are (nearly) parallel to each other or to the image, or too few".to_string()
         };
         return Err(Error::degenerate(format!(
-            "the {views} views do not determine the intrinsics: {} = {:.2} {spread}; {cause}: tilt the board \
+            "the {views} views do not determine the intrinsics: {} = {} {spread}; {cause}: tilt the board \
              by 20-45 degrees in different directions between views, or hold more parameters fixed",
-            PARAMETER_NAMES[i], camera.params[i]
+            PARAMETER_NAMES[i],
+            decimals(camera.params[i], 2)
         )));
     }
     Ok(())
@@ -823,4 +883,21 @@ fn closed_form_start(
     let kk = camera.intrinsics();
     let poses: Result<Vec<Pose>> = homographies.iter().map(|h| extrinsics_from_homography(&kk, h)).collect();
     Ok((camera, poses?))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{decimals, shown};
+
+    #[test]
+    fn numbers_in_messages_keep_their_digits() {
+        assert_eq!(decimals(702.6521, 2), "702.65");
+        assert_eq!(decimals(0.0, 3), "0.000");
+        assert_eq!(decimals(1.234e-5, 2), "1.23e-5");
+        assert_eq!(decimals(0.004, 2), "4.00e-3");
+        assert_eq!(shown(1e9), "1e9");
+        assert_eq!(shown(4.2), "4.2");
+        assert_eq!(shown(-100000.0), "-100000");
+        assert_eq!(shown(1e-7), "1e-7");
+    }
 }

@@ -158,6 +158,20 @@ fn non_planar_target_with_a_guess() {
     o.guess = Some(guess);
     let r = calibrate(&v, [640.0, 480.0], &o).unwrap();
     assert!((r.camera.params[0] - truth.params[0]).abs() < 1e-6, "{:?}", r.camera.params);
+    // a guess no lens gives (a focal length in mm, or 1e9) is refused with what it is, not fitted from
+    for (i, value, said) in [
+        (0, 1e9, "fx = 1e9 px is not a focal length"),
+        (1, 4.2, "fy = 4.2 px is not"),
+        (2, -1e5, "cx = -100000 px lies more than ten images away"),
+    ] {
+        let mut o = o.clone();
+        let mut wrong = guess;
+        wrong.params[i] = value;
+        o.guess = Some(wrong);
+        let e = calibrate(&v, [640.0, 480.0], &o).unwrap_err();
+        assert_eq!(e.kind(), ErrorKind::InvalidInput);
+        assert!(e.message().starts_with(&format!("intrinsics_guess: {said}")), "{}", e.message());
+    }
 }
 
 #[test]

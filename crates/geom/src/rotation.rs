@@ -437,6 +437,16 @@ fn orthonormalized(m: &Matrix3<f64>) -> Matrix3<f64> {
 /// The rotation nearest to `m` in the Frobenius norm (Zhang, appendix C):
 /// with `m = U S V^T`, `R = U diag(1, 1, det(U V^T)) V^T`.
 pub fn nearest_rotation(m: &Matrix3<f64>) -> Matrix3<f64> {
+    // The answer does not depend on a positive scale: far from 1 (1e300 I,
+    // which overflows in the decomposition, or 1e-300 I) it is taken out,
+    // by a power of two (exact), in two steps (2^±1074 is no f64).
+    let scale = m.amax();
+    let m = if scale.is_finite() && scale > 0.0 && !(2f64.powi(-500)..2f64.powi(500)).contains(&scale) {
+        let half = 2f64.powi(-(scale.log2().round() as i32) / 2);
+        m * half * half
+    } else {
+        *m
+    };
     let Some(svd) = m.try_svd(true, true, f64::EPSILON, crate::MAX_DECOMPOSITION_ITERATIONS) else {
         return Matrix3::from_element(f64::NAN); // NaN or inf in m
     };

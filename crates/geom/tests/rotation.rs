@@ -192,6 +192,11 @@ fn nearest_rotation_is_orthonormal() {
     let r = nearest_rotation(&m);
     assert!(max_abs(&(r * r.transpose() - Matrix3::identity())) < 1e-14);
     assert!((r.determinant() - 1.0).abs() < 1e-14);
+    // the answer of any positive multiple, also where the decomposition would overflow or underflow
+    for scale in [1e300, 1e-300, 1e-310, 3.0] {
+        assert!(max_abs(&(nearest_rotation(&(m * scale)) - r)) < 1e-12, "{scale}");
+    }
+    assert_eq!(nearest_rotation(&(Matrix3::identity() * 1e308)), Matrix3::identity());
 }
 
 #[test]

@@ -215,7 +215,7 @@ fn decoder(path: &str, bytes: Vec<u8>) -> Result<image::ImageReader<std::io::Cur
 }
 
 fn undecodable(path: &str, e: image::ImageError) -> String {
-    use image::error::UnsupportedErrorKind;
+    use image::error::{ImageFormatHint, UnsupportedErrorKind};
     match e {
         image::ImageError::Limits(_) => format!(
             "{path}: cannot decode it: its header claims more pixels than camcal decodes (512 MB of samples; a \
@@ -225,14 +225,54 @@ fn undecodable(path: &str, e: image::ImageError) -> String {
             "{path}: cannot decode it: {u}; camcal reads 8- and 16-bit gray or colour JPEG, PNG, TIFF and BMP \
              (convert it, e.g. to a 16-bit PNG)"
         ),
+        image::ImageError::Unsupported(u)
+            if matches!(u.kind(), UnsupportedErrorKind::Format(ImageFormatHint::Unknown)) =>
+        {
+            format!(
+                "{path}: not an image camcal reads: its content is not JPEG, PNG, TIFF or BMP (a file of another \
+                 kind, or damaged from its first bytes)"
+            )
+        }
+        image::ImageError::IoError(io) if io.kind() == std::io::ErrorKind::UnexpectedEof => {
+            format!("{path}: the image data ends early (a truncated file); copy or export the photo again")
+        }
         e => format!("{path}: cannot decode it (corrupt or unsupported image; camcal reads JPEG, PNG, TIFF, BMP): {e}"),
     }
 }
 
-/// The bytes of an image file; an empty file is an error (no decoder
+/// The largest image file camcal reads: above what a decodable image
+/// (512 MB of samples) takes even uncompressed, so that a device, a
+/// sparse file or a wrong file is refused before it fills the memory.
+const MAX_FILE_BYTES: u64 = 1 << 30;
+
+/// The bytes of an image file. Only a regular file (or a link to one) is
+/// read, of at most [`MAX_FILE_BYTES`]: a pipe would block the read for
+/// ever and `/dev/zero` never ends. An empty file is an error (no decoder
 /// would say why).
 fn file_bytes(path: &str) -> Result<Vec<u8>, String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("{path}: cannot open it: {e}"))?;
+    use std::io::Read;
+    let open = |e: std::io::Error| format!("{path}: cannot open it: {e}");
+    let meta = std::fs::metadata(path).map_err(open)?;
+    if !meta.is_file() {
+        let what = if meta.is_dir() { "a folder" } else { "not a regular file (a device, pipe or socket)" };
+        return Err(format!("{path}: cannot read it as an image: it is {what}; give the path of an image file"));
+    }
+    let too_large = || {
+        format!(
+            "{path}: the file is larger than {} GiB, more than any image camcal decodes (512 MB of samples) takes; \
+             is it an image? (scale it down if it is)",
+            MAX_FILE_BYTES >> 30
+        )
+    };
+    if meta.len() > MAX_FILE_BYTES {
+        return Err(too_large());
+    }
+    let mut bytes = Vec::with_capacity(meta.len() as usize);
+    // At most one byte past the limit, in case the file grew since.
+    std::fs::File::open(path).and_then(|f| f.take(MAX_FILE_BYTES + 1).read_to_end(&mut bytes)).map_err(open)?;
+    if bytes.len() as u64 > MAX_FILE_BYTES {
+        return Err(too_large());
+    }
     if bytes.is_empty() {
         return Err(format!("{path}: the file is empty (0 bytes); copy or export the photo again"));
     }
