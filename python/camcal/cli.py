@@ -1818,7 +1818,8 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
         p.add_argument("paths", nargs="+", metavar="PATH", help="image files or folders")
         p.add_argument("--allow-partial", action="store_true", help="report boards that are only partly visible")
         p.add_argument("-o", "--output", type=_path_text, metavar="FILE.json", help="write the corners as JSON")
-        p.add_argument("--draw", type=_path_text, metavar="DIR", help="write each image as PNG with its corners and ids drawn")
+        p.add_argument("--draw", type=_path_text, metavar="DIR",
+                       help="write each image as PNG with its corners and ids drawn")
         p.set_defaults(func=cmd_detect)
 
     if want("undistort"):
@@ -1846,7 +1847,8 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
         p.add_argument("--page", default="A4", choices=["A4", "letter"], help="paper size (default: A4; any case)",
                        type=lambda s: {"a4": "A4", "letter": "letter"}.get(s.strip().lower(), s))
         p.add_argument("--dpi", type=float, default=None, help="resolution of PNG output (default: 300)")
-        p.add_argument("-o", "--output", required=True, type=_path_text, metavar="FILE", help="board.pdf, board.svg or board.png")
+        p.add_argument("-o", "--output", required=True, type=_path_text, metavar="FILE",
+                       help="board.pdf, board.svg or board.png")
         p.set_defaults(func=cmd_board)
 
     if want("convert"):
