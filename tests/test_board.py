@@ -1,5 +1,6 @@
 """Tests of camcal.board: printable targets (PDF, SVG, PNG) at exact scale."""
 
+import dataclasses
 import importlib
 import importlib.util
 import math
@@ -236,6 +237,10 @@ def test_a_board_that_fits_only_turned_is_drawn_turned(tmp_path):
     assert lay.y0_mm + lay.board_h_mm <= 297 - board.MARGIN_V_MM
     assert "9x6 inner corners" in lay.label[0]
     assert len(lay.black_squares()) == 35
+    # the label states the square in the unit it was given in, and in mm
+    for square, said in ((25, "square 25 mm"), ("25mm", "square 25 mm"), ("1in", "square 1 in (25.4 mm)"),
+                         ("0.75 INCH", "square 0.75 in (19.05 mm)"), ("2.5cm", "square 2.5 cm (25 mm)")):
+        assert board.board_layout((9, 6), square, "A4").label[0].endswith(said), square
     camcal = pytest.importorskip("camcal")
     img = board.board_png((9, 6), 26.5, "A4", dpi=100)
     found = camcal.detect_chessboard(img, (9, 6))
@@ -348,5 +353,6 @@ def test_bad_arguments(kwargs, match):
 def test_string_arguments():
     a = board.board_layout("9x6", "2.5cm", "a4")
     b = board.board_layout((9, 6), 25.0, "A4")
-    assert a == b
+    assert a == dataclasses.replace(b, label=a.label)  # the same board; the label states the unit given
+    assert a.label[0].replace("2.5 cm (25 mm)", "25 mm") == b.label[0]
     assert board.board_layout((9, 6), "1in", (300, 400)).square_mm == 25.4

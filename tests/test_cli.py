@@ -261,7 +261,8 @@ def test_board(tmp_path, capsys):
     out = tmp_path / "board.svg"
     assert main(["board", "--pattern", "9x6", "--square", "2.5cm", "-o", str(out)]) == 0
     assert out.read_text().count('class="black"') == 35
-    assert "25 mm" in out.read_text() or "25mm" in out.read_text() or "2.5 cm" in capsys.readouterr().out
+    assert "square 2.5 cm (25 mm)</text>" in out.read_text()  # the label in the unit given, and in mm
+    assert "of 2.5 cm on A4" in capsys.readouterr().out
     assert main(["board", "--pattern", "9x6", "--square", "25mm", "-o", str(out)]) == 4
     assert main(["board", "--pattern", "9x6", "--square", "25mm", "-o", str(tmp_path / "b.docx")]) == 2
     assert main(["board", "--pattern", "9x6", "--square", "1m", "-o", str(tmp_path / "big.pdf")]) == 2

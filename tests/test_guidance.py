@@ -70,6 +70,16 @@ def test_poor_coverage_names_the_parts():
     assert "coverage" in w and "tilt" not in w
     assert "% of the image" in w["coverage"] and "extrapolated" in w["coverage"]
     assert "next views" in w["next_views"]
+    # each edge the corners stay far from is named with its distance (the nearest corner's, in px and per cent)
+    pts = np.concatenate(cal.image_points)
+    (u0, v0), (u1, v1) = pts.min(axis=0), pts.max(axis=0)
+    gaps = [("left", u0 + 0.5, SIZE[0]), ("right", SIZE[0] - 0.5 - u1, SIZE[0]), ("top", v0 + 0.5, SIZE[1]),
+            ("bottom", SIZE[1] - 0.5 - v1, SIZE[1])]
+    said = "; the corners nearest the edges stay " + ", ".join(
+        f"{g:.0f} px ({100 * g / n:.0f} %) from the {e}" for e, g, n in gaps[:3]) + \
+        f" and {gaps[3][1]:.0f} px ({100 * gaps[3][1] / SIZE[1]:.0f} %) from the bottom: distortion"
+    assert said in w["coverage"], w["coverage"]
+    assert "bring the board's corners out to the image's edges (all four; " in w["next_views"]
     # a set missing only the bottom row: says so, and where to put the board next
     targets, rots = good_targets()
     keep = [k for k, t in enumerate(targets) if t[1] < 700]
@@ -77,6 +87,12 @@ def test_poor_coverage_names_the_parts():
     cal = camcal.calibrate(obj, img, SIZE, model="brown5")
     w = {x.code: x.message for x in camcal.capture_guidance(cal, store=False)}
     assert "bottom" in w["coverage"] and "bottom" in w["next_views"]
+    assert "from the bottom" in w["coverage"] and "from the top" not in w["coverage"], w["coverage"]
+    assert "(bottom; " in w["next_views"]
+    # a set reaching every edge names none
+    obj, img, _ = good_set()
+    w = {x.code: x.message for x in camcal.capture_guidance(camcal.calibrate(obj, img, SIZE), store=False)}
+    assert "coverage" not in w and "edges" not in w.get("next_views", "")
 
 
 def test_too_few_views():

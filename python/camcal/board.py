@@ -105,11 +105,27 @@ def _parse_pattern(pattern) -> tuple[int, int]:
     return cols, rows
 
 
+#: A length with an optional unit: ``"25mm"``, ``"2.5 cm"``, ``"1in"``.
+_LENGTH = re.compile(r"\s*([0-9]*\.?[0-9]+(?:[eE][-+]?\d+)?)\s*([a-zA-Z]*)\s*")
+
+
+def _square_as_given(square_mm) -> str:
+    """How the label states the square: ``"25 mm"``, or for a string in
+    another unit that length first, ``"1 in (25.4 mm)"`` (a board of inch
+    squares is measured with an inch ruler)."""
+    mm = _fmt(_parse_square(square_mm))
+    m = _LENGTH.fullmatch(square_mm) if isinstance(square_mm, str) else None
+    unit = m.group(2).lower() if m else ""
+    if unit in ("", "mm"):
+        return f"{mm} mm"
+    return f"{float(m.group(1)):g} {'in' if unit == 'inch' else unit} ({mm} mm)"
+
+
 def _parse_square(square_mm) -> float:
     """Square side in mm from a number (mm) or a string like ``"25mm"``."""
     value = square_mm
     if isinstance(square_mm, str):
-        m = re.fullmatch(r"\s*([0-9]*\.?[0-9]+(?:[eE][-+]?\d+)?)\s*([a-zA-Z]*)\s*", square_mm)
+        m = _LENGTH.fullmatch(square_mm)
         unit = m.group(2).lower() if m else None
         if not m or (unit and unit not in _UNITS_MM):
             raise InvalidInputError(
@@ -337,7 +353,7 @@ def board_layout(pattern, square_mm, page="A4") -> BoardLayout:
     x0, y0 = (w - bw) / 2, (h - bh) / 2
     label = (
         f"camcal chessboard {cols}x{rows} inner corners ({cols + 1}x{rows + 1} squares), "
-        f"square {_fmt(sq)} mm",
+        f"square {_square_as_given(square_mm)}",
         "Print at 100% scale (no fit-to-page); check a square with a ruler.",
     )
     est = max(len(s) for s in label) * 0.52 * FONT_PT / PT_PER_MM

@@ -1568,7 +1568,8 @@ def cmd_board(args, out: Output) -> int:
                  "resolution")
     dpi = 300.0 if args.dpi is None else args.dpi
     try:
-        board.write_board(output, args.pattern, square * UNITS_MM[unit], page=args.page, dpi=dpi)
+        # (the length as given: the label states it in its unit)
+        board.write_board(output, args.pattern, f"{square:.17g}{unit}", page=args.page, dpi=dpi)
     except ValueError as exc:
         raise CliError(_in_flags(str(exc)), EXIT_USAGE) from exc
     c, r = args.pattern

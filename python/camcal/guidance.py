@@ -103,6 +103,11 @@ MIN_COVERED_FRACTION = 0.6
 MIN_CELL_CORNERS = 8
 MIN_CELL_SHARE = 0.01
 
+#: Where the coverage warning fires, an image edge whose nearest corner
+#: stays this share of the image's width (left, right) or height (top,
+#: bottom) away is named: the distortion grows fastest there.
+MAX_EDGE_GAP_SHARE = 0.1
+
 #: Two views whose board moves less than this between them (px RMS) are one
 #: pose taken twice.
 MAX_REPEAT_PX = 1.0
@@ -171,6 +176,9 @@ def observability(calibration: Calibration) -> dict:
     iy = np.clip(((pts[:, 1] + 0.5) / h * 3).astype(int), 0, 2)
     cells = np.bincount(iy * 3 + ix, minlength=9).reshape(3, 3)
     frac = polygon_area(covered_polygon(pts)) / float(w * h) if len(pts) else 0.0
+    # (pixel centres at integers: the image spans -0.5 .. w - 0.5)
+    gaps = ({"left": float(pts[:, 0].min()) + 0.5, "right": w - 0.5 - float(pts[:, 0].max()),
+             "top": float(pts[:, 1].min()) + 0.5, "bottom": h - 0.5 - float(pts[:, 1].max())} if len(pts) else {})
     names = list(c.free_parameters or [])
     cov = np.asarray(c.covariance, dtype=float)
     corr = np.full((len(names), len(names)), np.nan)
@@ -179,7 +187,7 @@ def observability(calibration: Calibration) -> dict:
         with np.errstate(invalid="ignore", divide="ignore"):
             corr = cov / np.outer(d, d)
     return {"tilts_deg": tilts, "tilt_x_deg": tilt_x, "tilt_y_deg": tilt_y, "cells": cells,
-            "covered_fraction": float(frac), "correlation": corr, "correlation_names": names}
+            "covered_fraction": float(frac), "edge_gaps": gaps, "correlation": corr, "correlation_names": names}
 
 
 def weak_last_term(calibration: Calibration) -> tuple[str, str, float] | None:
@@ -345,8 +353,16 @@ def capture_guidance(calibration: Calibration, *, store: bool = True) -> list[Gu
     few = max(MIN_CELL_CORNERS, MIN_CELL_SHARE * float(cells.sum()))
     empty = [_CELL_NAMES[i][j] for i in range(3) for j in range(3) if cells[i, j] < few]
     frac = obs["covered_fraction"]
+    far_edges = {}
     if empty or frac < MIN_COVERED_FRACTION:
+        w, h = c.image_size
+        far_edges = {e: g for e, g in obs["edge_gaps"].items()
+                     if g > MAX_EDGE_GAP_SHARE * (w if e in ("left", "right") else h)}
         where = f"; (almost) no corners in the {_join(empty)} of the image" if empty else ""
+        if far_edges:
+            where += ("; the corners nearest the edges stay " + _join(
+                f"{g:.0f} px ({100 * g / (w if e in ('left', 'right') else h):.0f} %) from the {e}"
+                for e, g in far_edges.items()))
         out.append(GuidanceWarning(
             "coverage",
             f"the corners cover {100 * frac:.0f} % of the image (convex hull of all corners){where}: distortion "
@@ -446,6 +462,10 @@ def capture_guidance(calibration: Calibration, *, store: bool = True) -> list[Gu
         hint = []
         if empty:
             hint.append(f"put the board in the {_join(empty)} of the image")
+        if far_edges:
+            edges = "all four" if len(far_edges) == 4 else _join(far_edges)
+            hint.append(f"bring the board's corners out to the image's edges ({edges}; a board partly outside "
+                        "the frame counts with --allow-partial)")
         if reach is not None and reach[1] - reach[0] > MAX_FIELD_ANGLE_GAP_DEG:
             hint.append(f"put the board into the image corners, out to {reach[1]:.0f} degrees from the axis")
         tx, ty = obs["tilt_x_deg"], obs["tilt_y_deg"]

@@ -88,9 +88,12 @@ class OutlierReport:
 
     def summary(self) -> str:
         """One line for people."""
-        sigma = f"robust sigma {self.sigma_robust:.3g} px"
+        # (not the RMS line's sigma: this one is median-based, so that the outliers do not inflate it)
         if self.sigma_measured < self.sigma_robust:
-            sigma += f" (its floor; the residuals' {self.sigma_measured:.3g} px)"
+            sigma = (f"robust sigma {self.sigma_robust:.3g} px (its floor; the residuals' median-based sigma per "
+                     f"coordinate is {self.sigma_measured:.3g} px)")
+        else:
+            sigma = f"robust sigma {self.sigma_robust:.3g} px (the residuals' median-based sigma per coordinate)"
         if not self.removed and not self.dropped_views:
             return f"outliers: none (threshold {self.threshold:.3g} px = {self.k:.2f} x {sigma})"
         n_c = sum(1 for r in self.removed if r["reason"] != "view dropped")
@@ -213,7 +216,8 @@ def reject_outliers(object_points, image_points, image_size, *, alpha: float = 1
     >>> img[3][7] += [5.0, -4.0]                      # one corner 6.4 px off
     >>> cal, report = camcal.reject_outliers(data["object_points"], img, data["image_size"])
     >>> print(report.summary())
-    outliers: 1 corner removed; threshold 0.982 px = 5.14 x robust sigma 0.191 px
+    outliers: 1 corner removed; threshold 0.982 px = 5.14 x robust sigma 0.191 px (the residuals' median-based
+    sigma per coordinate)
     >>> [(r["view"], r["index"]) for r in report.removed]
     [(3, 7)]
     """
