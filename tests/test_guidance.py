@@ -2,6 +2,8 @@
 not on a good set."""
 
 import dataclasses
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -79,7 +81,10 @@ def test_poor_coverage_names_the_parts():
         f"{g:.0f} px ({100 * g / n:.0f} %) from the {e}" for e, g, n in gaps[:3]) + \
         f" and {gaps[3][1]:.0f} px ({100 * gaps[3][1] / SIZE[1]:.0f} %) from the bottom: distortion"
     assert said in w["coverage"], w["coverage"]
-    assert "bring the board's corners out to the image's edges (all four; " in w["next_views"]
+    assert "bring the board's corners out to all four edges of the image (a board partly outside the frame " \
+        "counts with --allow-partial" in w["next_views"]
+    cal.meta = {"options": {"allow_partial": True}}  # where partial boards are used already, not said
+    assert "--allow-partial" not in {x.code: x.message for x in camcal.capture_guidance(cal, store=False)}["next_views"]
     # a set missing only the bottom row: says so, and where to put the board next
     targets, rots = good_targets()
     keep = [k for k, t in enumerate(targets) if t[1] < 700]
@@ -87,12 +92,15 @@ def test_poor_coverage_names_the_parts():
     cal = camcal.calibrate(obj, img, SIZE, model="brown5")
     w = {x.code: x.message for x in camcal.capture_guidance(cal, store=False)}
     assert "bottom" in w["coverage"] and "bottom" in w["next_views"]
-    assert "from the bottom" in w["coverage"] and "from the top" not in w["coverage"], w["coverage"]
-    assert "(bottom; " in w["next_views"]
-    # a set reaching every edge names none
+    assert re.search(r"; the corner nearest the bottom edge stays \d+ px \(\d+ %\) from it: ", w["coverage"]), w
+    assert "bring the board's corners out to the image's bottom edge (" in w["next_views"]
+    # a set that leaves a ninth empty but reaches every edge names no edge
     obj, img, _ = good_set()
-    w = {x.code: x.message for x in camcal.capture_guidance(camcal.calibrate(obj, img, SIZE), store=False)}
-    assert "coverage" not in w and "edges" not in w.get("next_views", "")
+    cal = camcal.calibrate(obj, img, SIZE)
+    corner = [(p[:, 0] > SIZE[0] * 2 / 3) & (p[:, 1] > SIZE[1] * 2 / 3) for p in cal.image_points]
+    cal = dataclasses.replace(cal, image_points=[p[~c] for p, c in zip(cal.image_points, corner)])
+    w = {x.code: x.message for x in camcal.capture_guidance(cal, store=False)}
+    assert "bottom-right" in w["coverage"] and "edge" not in w["coverage"] and "edge" not in w["next_views"], w
 
 
 def test_too_few_views():
@@ -285,8 +293,35 @@ def test_held_values_the_photos_contradict_are_named_the_tie_too():
     k1 = warning(fix={"k1": 0.3})
     assert k1.startswith("held k1 = 0.3 (the photos give -0.1") and k1.endswith("(drop it from --fix)"), k1
     assert warning(fix={"k1": -0.1, "k3": 0.0}) == ""
+    # intrinsics are judged with the lens holds kept, and the lens holds with the intrinsics held: one wrong
+    # hold bends the other group's fit, which the message says where both are named
     both = warning(fix={"fx": 700.0, "k2": 1.0})
-    assert both.startswith("held fx = 700 (the photos give 880.") and "k2 = 1 (the photos give 0.0" in both, both
+    assert both.startswith("held fx = 700 (the photos give ") and "; held k2 = 1 (the photos give " in both, both
+    assert both.endswith("one wrong hold can make another look wrong: check the one you are least sure of first")
+    assert warning(fix={"fx": 880.0, "k2": 0.02}) == ""  # both right
+    # only the user's holds are judged (--model auto's hold of a weak term is its own)
+    cal = camcal.calibrate(d["object_points"], d["image_points"], d["image_size"], fix={"k1": 0.3})
+    assert _held_values_warning(camcal, cal, d["object_points"], d["image_points"], d["image_size"],
+                                SimpleNamespace(keep_outliers=True), {"fix": {"k1": 0.3}}, mine=set()) == ""
+
+
+def test_a_held_intrinsic_is_judged_with_the_lens_holds_kept():
+    # On 4 Sony views, freeing the held lens terms too leaves fy at 641 ± 44: too loose to contradict fy = 600.
+    from types import SimpleNamespace
+
+    from camcal.judge import _final_fit, _held_values_warning
+
+    src = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "boofcv_sony_chess"
+    if not src.is_dir():
+        pytest.skip(f"{src} missing")
+    found = camcal.detect_chessboard_files(sorted(src.glob("*.jpg"))[:4], (4, 6))
+    obj, img = [f.object_points(30.0) for f in found], [f.corners for f in found]
+    args = SimpleNamespace(keep_outliers=False)
+    kw = {"estimate_skew": False, "fix_aspect_ratio": False,
+          "fix": {"fy": 600.0, "k2": 0.0, "k3": 0.0, "p1": 0.0, "p2": 0.0}}
+    cal, _ = _final_fit(camcal, obj, img, (640, 480), "brown5", args, kw)
+    said = _held_values_warning(camcal, cal, obj, img, (640, 480), args, kw)
+    assert said.startswith("held fy = 600 (the photos give 67"), said
 
 
 def test_views_needed_count_the_free_lens_terms():

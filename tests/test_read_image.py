@@ -192,6 +192,17 @@ def test_a_truncated_bmp_or_tiff_says_so(tmp_path, ext):
         camcal.read_image(cut)
 
 
+def test_a_jpeg_cut_within_its_header_is_truncated(tmp_path):
+    good = tmp_path / "good.jpg"
+    cv2.imwrite(str(good), _photo(False))
+    for cut in (10, 100):
+        path = tmp_path / f"cut{cut}.jpg"
+        path.write_bytes(good.read_bytes()[:cut])
+        for read in (camcal.read_image, camcal.read_image_native):
+            with pytest.raises(ImageError, match=rf"cut{cut}\.jpg: the JPEG data ends early \(a truncated file\)"):
+                read(path)
+
+
 def test_truncated_jpeg_does_not_crash(tmp_path):
     good = tmp_path / "good.jpg"
     cv2.imwrite(str(good), _photo(True))

@@ -118,7 +118,8 @@ def _square_as_given(square_mm) -> str:
     unit = m.group(2).lower() if m else ""
     if unit in ("", "mm"):
         return f"{mm} mm"
-    return f"{float(m.group(1)):g} {'in' if unit == 'inch' else unit} ({mm} mm)"
+    value = repr(float(m.group(1)))  # every digit given: 1.0000001 in is not 1 in
+    return f"{value.removesuffix('.0')} {'in' if unit == 'inch' else unit} ({mm} mm)"
 
 
 def _parse_square(square_mm) -> float:

@@ -342,8 +342,8 @@ def _check_views(img, w: float, h: float) -> None:
     no information but makes the uncertainties look smaller)."""
     import numpy as np
 
-    pts = [p[np.isfinite(p).all(axis=1)] for p in img]
-    pts = np.concatenate(pts) if pts else np.zeros((0, 2))
+    pts = np.concatenate(img) if img else np.zeros((0, 2))  # (one pass over all the views' points)
+    pts = pts[np.isfinite(pts).all(axis=1)]
     if len(pts):
         (u0, v0), (u1, v1) = pts.min(axis=0), pts.max(axis=0)
         if u0 < -0.25 * w or v0 < -0.25 * h or u1 > 1.25 * w or v1 > 1.25 * h:  # (synthetic sets may overhang)
@@ -385,8 +385,9 @@ BOARD_EXTENT = (1e-9, 1e12)
 def _check_scale(obj) -> None:
     """Refuse object points whose size no unit gives (the fit would lose
     precision without saying so)."""
-    finite = [o[np.isfinite(o).all(axis=1)] for o in obj]
-    extent = max((np.abs(o).max() for o in finite if len(o)), default=0.0)
+    pts = np.concatenate(obj) if obj else np.zeros((0, 3))
+    pts = pts[np.isfinite(pts).all(axis=1)]
+    extent = float(np.abs(pts).max()) if len(pts) else 0.0
     lo, hi = BOARD_EXTENT
     if extent and not lo <= extent <= hi:
         raise InvalidInputError(f"object_points reach {extent:.3g}: give them in a unit (mm, m, ...) in which the "

@@ -1335,8 +1335,8 @@ def cmd_undistort(args, out: Output) -> int:
     w, h = calib.image_size
     if w * h > UNDISTORT_MAX_PIXELS:
         raise CliError(f"{args.calibration}: its image size {w} x {h} is larger than the "
-                       f"{UNDISTORT_MAX_PIXELS / 1e6:.0f} megapixels camcal undistorts: is the file's image size "
-                       "right? (image_width and image_height)", EXIT_INPUT)
+                       f"{UNDISTORT_MAX_PIXELS / 1e6:.0f} megapixels camcal undistorts: is the image size in the file "
+                       "right?", EXIT_INPUT)
     api = _api()
     _need(api, "new_camera_matrix", "undistort_image", "read_image_native")
     new_K, view = _undistorted_camera(api, calib, args)

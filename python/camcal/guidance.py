@@ -359,10 +359,12 @@ def capture_guidance(calibration: Calibration, *, store: bool = True) -> list[Gu
         far_edges = {e: g for e, g in obs["edge_gaps"].items()
                      if g > MAX_EDGE_GAP_SHARE * (w if e in ("left", "right") else h)}
         where = f"; (almost) no corners in the {_join(empty)} of the image" if empty else ""
-        if far_edges:
-            where += ("; the corners nearest the edges stay " + _join(
-                f"{g:.0f} px ({100 * g / (w if e in ('left', 'right') else h):.0f} %) from the {e}"
-                for e, g in far_edges.items()))
+        gaps = {e: f"{g:.0f} px ({100 * g / (w if e in ('left', 'right') else h):.0f} %)" for e, g in far_edges.items()}
+        if len(gaps) == 1:
+            (e, gap), = gaps.items()
+            where += f"; the corner nearest the {e} edge stays {gap} from it"
+        elif gaps:
+            where += f"; the corners nearest the edges stay {_join(f'{gap} from the {e}' for e, gap in gaps.items())}"
         out.append(GuidanceWarning(
             "coverage",
             f"the corners cover {100 * frac:.0f} % of the image (convex hull of all corners){where}: distortion "
@@ -463,9 +465,12 @@ def capture_guidance(calibration: Calibration, *, store: bool = True) -> list[Gu
         if empty:
             hint.append(f"put the board in the {_join(empty)} of the image")
         if far_edges:
-            edges = "all four" if len(far_edges) == 4 else _join(far_edges)
-            hint.append(f"bring the board's corners out to the image's edges ({edges}; a board partly outside "
-                        "the frame counts with --allow-partial)")
+            edges = ("all four edges of the image" if len(far_edges) == 4 else
+                     f"the image's {_join(far_edges)} edge{'s' if len(far_edges) > 1 else ''}")
+            partial = ((c.meta or {}).get("options") or {}).get("allow_partial")
+            note = "" if partial else (" (a board partly outside the frame counts with --allow-partial, "
+                                       "allow_partial=True in Python)")
+            hint.append(f"bring the board's corners out to {edges}{note}")
         if reach is not None and reach[1] - reach[0] > MAX_FIELD_ANGLE_GAP_DEG:
             hint.append(f"put the board into the image corners, out to {reach[1]:.0f} degrees from the axis")
         tx, ty = obs["tilt_x_deg"], obs["tilt_y_deg"]

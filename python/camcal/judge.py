@@ -182,6 +182,7 @@ def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None):
     from .select import format_table, row_label, select_model
 
     kw = dict(fix=fix or None, estimate_skew=args.estimate_skew, fix_aspect_ratio=args.fix_aspect_ratio)
+    given = set(fix or {})  # the user's holds (auto may add its own below)
     selection = None
     if args.model == "auto":
         out.info(f"choosing the model: fitting the candidates to {len(img)} views and cross-validating")
@@ -251,6 +252,8 @@ def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None):
         meta["warnings"] = list(meta.get("warnings") or []) + [odd]
     if names is not None:
         meta["files"] = [str(names[i]) for i in kept]  # for the guidance's messages; the CLI sets the paths
+    # (for the guidance's advice; the CLI stores all the options after)
+    meta["options"] = {**(meta.get("options") or {}), "allow_partial": bool(getattr(args, "allow_partial", False))}
     calib.meta = meta
     capture_guidance(calib)
     misfit = _misfit_warning(calib, auto=selection is not None, selection=selection)
@@ -259,7 +262,7 @@ def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None):
     fold = _fold_warning(calib)
     if fold:
         calib.meta["warnings"] = list(calib.meta.get("warnings") or []) + [fold]
-    held = _held_values_warning(api, calib, obj, img, size, args, kw)
+    held = _held_values_warning(api, calib, obj, img, size, args, kw, mine=given)
     if held:  # first: what the user held explains the warnings after it
         calib.meta["warnings"] = [held] + list(calib.meta.get("warnings") or [])
     try:
@@ -282,49 +285,77 @@ def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None):
 HELD_MAX_SIGMAS, HELD_MAX_RMS_RATIO = 5.0, 1.2
 
 
-def _held_values_warning(api, calib, obj, img, size, args, kw) -> str:
+def _held_values_warning(api, calib, obj, img, size, args, kw, mine=None) -> str:
     """The warning for held parameters (``--fix``: intrinsics or lens
     terms) or a held aspect ratio fx/fy that the photos contradict: the
     same photos' corners (``obj``, ``img``: all of them, as given to the
-    held fit) fitted the same way (the same outlier rejection) with all of
-    them free put them beyond :data:`HELD_MAX_SIGMAS`, and holding them
-    raises the RMS beyond :data:`HELD_MAX_RMS_RATIO`. Empty otherwise (and
-    when that fit fails)."""
-    held = dict(kw.get("fix") or {})
+    held fit) fitted the same way (the same outlier rejection) with them
+    free put them beyond :data:`HELD_MAX_SIGMAS`, and holding them raises
+    the RMS beyond :data:`HELD_MAX_RMS_RATIO`. Held intrinsics (and the tie)
+    are judged by a fit that frees them and keeps the lens holds, held lens
+    terms by one that frees those and keeps the intrinsics held: on a weak
+    set, freeing both makes the focal length too loose to contradict a
+    wrong one (where both are named, the message says that one wrong hold
+    can make the other look wrong). ``mine``: the names the user held (``--model auto``'s own
+    hold of a weak term is not judged); all of ``kw["fix"]`` by default.
+    Empty where nothing is contradicted (and where a fit fails)."""
+    fix = dict(kw.get("fix") or {})
+    judged = {k: v for k, v in fix.items() if mine is None or k in mine}
+    core = {k: v for k, v in judged.items() if k in ("fx", "fy", "cx", "cy")}
+    lens = {k: v for k, v in judged.items() if k not in core}
     tied = kw.get("fix_aspect_ratio") not in (None, False)
-    if not (held or tied) or not calib.object_points:
-        return ""
-    try:
-        free, _ = _final_fit(api, obj, img, size, calib.model, args, {**kw, "fix": None, "fix_aspect_ratio": False})
-    except Exception:  # the held values may be what makes these views calibrate at all
-        return ""
-    if not calib.rms > HELD_MAX_RMS_RATIO * free.rms:
-        return ""
-    far, remedy = [], []
-    for k, v in held.items():
-        value, std = free.parameters()[k], free.std.get(k, math.inf)
-        if abs(v - value) > HELD_MAX_SIGMAS * std:
-            shown = f"{value:.1f} ± {std:.2g}" if k in ("fx", "fy", "cx", "cy") else f"{value:.4g} ± {std:.2g}"
-            far.append(f"{k} = {v:g} (the photos give {shown})")
-    if far:
-        remedy.append("drop it from --fix" if len(far) == 1 else "drop them from --fix")
-    if tied:
-        ratio, free_ratio = calib.fx / calib.fy, free.fx / free.fy
-        # (the std of the ratio from those of fx and fy, their correlation left out: an upper bound)
-        std = free_ratio * math.hypot(free.std.get("fx", math.inf) / free.fx, free.std.get("fy", math.inf) / free.fy)
-        if abs(ratio - free_ratio) > HELD_MAX_SIGMAS * std:
-            far.append(f"the aspect ratio fx/fy = {ratio:.4g} (the photos give {free_ratio:.4f} ± {std:.2g})")
-            remedy.append("drop --fix-aspect-ratio")
-    if not far:
+    if not (core or lens or tied) or not calib.object_points:
         return ""
     from .cli import _count
 
-    one = len(far) == 1
-    it = "it" if one else "them"
-    lost = sum(len(p) for p in free.image_points) - sum(len(p) for p in calib.image_points)
-    removed = f", and removes {_count(lost, 'more corner')} as outliers" if lost > 0 else ""
-    return (f"held {', '.join(far)}: holding {it} raises the RMS from {free.rms:.3f} to {calib.rms:.3f} px{removed}; "
-            f"check {'the value' if one else 'the values'}, or leave {it} free ({' and '.join(remedy)})")
+    def refit(names, untie):
+        rest = {k: v for k, v in fix.items() if k not in names}
+        try:
+            free, _ = _final_fit(api, obj, img, size, calib.model, args,
+                                 {**kw, "fix": rest or None, **({"fix_aspect_ratio": False} if untie else {})})
+        except Exception:  # the held values may be what makes these views calibrate at all
+            return None
+        return free if calib.rms > HELD_MAX_RMS_RATIO * free.rms else None
+
+    def contradicted(free, held):
+        out = []
+        for k, v in held.items():
+            value, std = free.parameters()[k], free.std.get(k, math.inf)
+            if abs(v - value) > HELD_MAX_SIGMAS * std:
+                shown = f"{value:.1f} ± {std:.2g}" if k in core else f"{value:.4g} ± {std:.2g}"
+                out.append(f"{k} = {v:g} (the photos give {shown})")
+        return out
+
+    said = []
+    for names, untie in ((core, tied), (lens, False)):
+        if not (names or untie):
+            continue
+        free = refit(names, untie)
+        if free is None:
+            continue
+        far = contradicted(free, names)
+        remedy = ["drop it from --fix" if len(far) == 1 else "drop them from --fix"] if far else []
+        if untie:
+            ratio, free_ratio = calib.fx / calib.fy, free.fx / free.fy
+            # (the std of the ratio from those of fx and fy, their correlation left out: an upper bound)
+            std = free_ratio * math.hypot(free.std.get("fx", math.inf) / free.fx,
+                                          free.std.get("fy", math.inf) / free.fy)
+            if abs(ratio - free_ratio) > HELD_MAX_SIGMAS * std:
+                far.append(f"the aspect ratio fx/fy = {ratio:.4g} (the photos give {free_ratio:.4f} ± {std:.2g})")
+                remedy.append("drop --fix-aspect-ratio")
+        if not far:
+            continue
+        one = len(far) == 1
+        it = "it" if one else "them"
+        lost = sum(len(p) for p in free.image_points) - sum(len(p) for p in calib.image_points)
+        removed = f", and removes {_count(lost, 'more corner')} as outliers" if lost > 0 else ""
+        said.append(f"held {', '.join(far)}: holding {it} raises the RMS from {free.rms:.3f} to {calib.rms:.3f} "
+                    f"px{removed}; check {'the value' if one else 'the values'}, or leave {it} free "
+                    f"({' and '.join(remedy)})")
+    if len(said) == 2:
+        said.append("each is judged with the other holds kept, so one wrong hold can make another look wrong: "
+                    "check the one you are least sure of first")
+    return "; ".join(said)
 
 
 def _fold_warning(calib) -> str:

@@ -192,12 +192,14 @@ pub const GUESS_FOCAL_RANGE: [f64; 2] = [1e-2, 1e3];
 
 /// A starting camera whose focal lengths lie outside [`GUESS_FOCAL_RANGE`]
 /// or whose principal point lies more than ten images away from the image
-/// is refused, with what it is.
-fn check_guess(guess: &Camera, image_size: [f64; 2]) -> Result<()> {
+/// is refused, with what it is; values that `fixed` holds (and so replace)
+/// are not judged.
+fn check_guess(guess: &Camera, image_size: [f64; 2], fixed: &[(usize, f64)]) -> Result<()> {
     let side = image_size[0].max(image_size[1]);
     let [lo, hi] = GUESS_FOCAL_RANGE;
-    for (name, f) in [("fx", guess.params[0]), ("fy", guess.params[1])] {
-        if !(f >= lo * side && f <= hi * side) {
+    let held = |i: usize| fixed.iter().any(|(j, _)| *j == i);
+    for (i, name, f) in [(0, "fx", guess.params[0]), (1, "fy", guess.params[1])] {
+        if !held(i) && !(f >= lo * side && f <= hi * side) {
             return Err(Error::invalid(format!(
                 "intrinsics_guess: {name} = {} px is not a focal length of a {}x{} image ({lo} to {hi} times its \
                  larger side): give the focal length in pixels (focal length in mm / pixel pitch in mm), or no guess",
@@ -207,8 +209,8 @@ fn check_guess(guess: &Camera, image_size: [f64; 2]) -> Result<()> {
             )));
         }
     }
-    for (name, c, size) in [("cx", guess.params[2], image_size[0]), ("cy", guess.params[3], image_size[1])] {
-        if !(c >= -10.0 * size && c <= 11.0 * size) {
+    for (i, name, c, size) in [(2, "cx", guess.params[2], image_size[0]), (3, "cy", guess.params[3], image_size[1])] {
+        if !held(i) && !(c >= -10.0 * size && c <= 11.0 * size) {
             return Err(Error::invalid(format!(
                 "intrinsics_guess: {name} = {} px lies more than ten images away from the {}x{} image: give \
                  the principal point in pixels (about the image's centre), or no guess",
@@ -428,7 +430,7 @@ pub fn calibrate(views: &[View], image_size: [f64; 2], options: &Options) -> Res
     let mut fell_back = false; // to the focal-length search, from a failed closed form
     let (initial, poses) = match &options.guess {
         Some(guess) => {
-            check_guess(guess, image_size)?;
+            check_guess(guess, image_size, &options.fixed)?;
             let mut cam = *guess;
             cam.model = options.model;
             if !options.estimate_skew {

@@ -171,6 +171,9 @@ fn non_planar_target_with_a_guess() {
         let e = calibrate(&v, [640.0, 480.0], &o).unwrap_err();
         assert_eq!(e.kind(), ErrorKind::InvalidInput);
         assert!(e.message().starts_with(&format!("intrinsics_guess: {said}")), "{}", e.message());
+        // a value the options hold replaces the guess's, which is then not judged
+        let held = o.clone().fix(["fx", "fy", "cx"][i], truth.params[i]).unwrap();
+        assert!(calibrate(&v, [640.0, 480.0], &held).is_ok(), "{said}");
     }
 }
 

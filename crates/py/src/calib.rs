@@ -75,14 +75,20 @@ pub fn calibrate<'py>(
     }
     let size = [image_size.0, image_size.1];
     // Small problems run on one thread (handing each parallel loop to other
-    // threads costs more than it gains below ~10k points, measured by
-    // bench/bench_calibrate.py); large ones inside the global pool, so that
-    // its loops start on a worker instead of being handed over each time.
+    // threads costs more than it gains below ~1000 points); larger ones
+    // inside the global pool, so that its loops start on a worker instead
+    // of being handed over each time. (On the 2-core AMD host, gopro_wide's
+    // 1680 corners: 9.2 ms on one thread, 5.4 ms on two; 1080 points break
+    // even; docs/benchmarks.md.)
     let points: usize = views.iter().map(|v| v.object.len()).sum();
     let result = py
         .detach(|| {
-            if points < 10_000 { serial_pool().map(|pool| pool.install(|| run(&views, size, &options))) } else { None }
-                .unwrap_or_else(|| rayon::scope(|_| run(&views, size, &options)))
+            if points < SERIAL_BELOW_POINTS {
+                serial_pool().map(|pool| pool.install(|| run(&views, size, &options)))
+            } else {
+                None
+            }
+            .unwrap_or_else(|| rayon::scope(|_| run(&views, size, &options)))
         })
         .map_err(from_geom)?;
     let d = PyDict::new(py);
@@ -127,6 +133,10 @@ pub fn calibrate<'py>(
     d.set_item("converged", result.stop_reason.converged())?;
     Ok(d)
 }
+
+/// Problems of fewer points than this are solved on one thread
+/// ([`serial_pool`]).
+const SERIAL_BELOW_POINTS: usize = 1_000;
 
 /// A one-thread pool for small problems (`None` if it cannot be made).
 fn serial_pool() -> Option<&'static rayon::ThreadPool> {

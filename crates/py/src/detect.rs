@@ -153,7 +153,8 @@ fn load_gray_with(path: &str, store: &mut BlockStore) -> Result<(Gray, u8), Stri
     if let Some(g) = jpeg_luma(path, &bytes, store)? {
         return Ok((g, orientation));
     }
-    let img = decoder(path, bytes)?.decode().map_err(|e| undecodable(path, e))?;
+    let cut = jpeg_without_end(&bytes);
+    let img = decoder(path, bytes)?.decode().map_err(|e| undecodable(path, e, cut))?;
     let (w, h) = (img.width() as usize, img.height() as usize);
     if w == 0 || h == 0 {
         return Err(format!("{path}: the image has no pixels (0 wide or 0 high)"));
@@ -214,8 +215,20 @@ fn decoder(path: &str, bytes: Vec<u8>) -> Result<image::ImageReader<std::io::Cur
     reader.with_guessed_format().map_err(|e| format!("{path}: cannot read it: {e}"))
 }
 
-fn undecodable(path: &str, e: image::ImageError) -> String {
+/// Whether `bytes` start as a JPEG but hold no end-of-image marker: a file
+/// cut short (a failed copy, an interrupted download), said as such where
+/// the decoder fails on it.
+fn jpeg_without_end(bytes: &[u8]) -> bool {
+    bytes.starts_with(&[0xFF, 0xD8]) && !bytes.windows(2).any(|w| w == [0xFF, 0xD9])
+}
+
+/// The message for an image the general decoder cannot read (`cut`: a JPEG
+/// without its end, [`jpeg_without_end`]).
+fn undecodable(path: &str, e: image::ImageError, cut: bool) -> String {
     use image::error::{ImageFormatHint, UnsupportedErrorKind};
+    if cut && !matches!(e, image::ImageError::Limits(_)) {
+        return format!("{path}: {}; copy or export the photo again", crate::jpeg::TRUNCATED);
+    }
     match e {
         image::ImageError::Limits(_) => format!(
             "{path}: cannot decode it: its header claims more pixels than camcal decodes (512 MB of samples; a \
@@ -319,14 +332,15 @@ fn decode_native(path: &str, bytes: Vec<u8>) -> Result<(Native, usize, usize), S
             return Ok((Native::U8(rgb, 3), w, h));
         }
     }
-    let dec = decoder(path, bytes)?.into_decoder().map_err(|e| undecodable(path, e))?;
+    let cut = jpeg_without_end(&bytes);
+    let dec = decoder(path, bytes)?.into_decoder().map_err(|e| undecodable(path, e, cut))?;
     if let (Some(g), image::ColorType::L8) = (gray, dec.color_type()) {
         return Ok((Native::U8(g.data, 1), g.width, g.height));
     }
     // The allocation limit that ImageReader::decode applies (load_gray's
     // path), before the decoder allocates what the header claims.
-    image::Limits::default().reserve(dec.total_bytes()).map_err(|e| undecodable(path, e))?;
-    let img = image::DynamicImage::from_decoder(dec).map_err(|e| undecodable(path, e))?;
+    image::Limits::default().reserve(dec.total_bytes()).map_err(|e| undecodable(path, e, cut))?;
+    let img = image::DynamicImage::from_decoder(dec).map_err(|e| undecodable(path, e, cut))?;
     let (w, h) = (img.width() as usize, img.height() as usize);
     if w == 0 || h == 0 {
         return Err(format!("{path}: the image has no pixels (0 wide or 0 high)"));

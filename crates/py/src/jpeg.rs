@@ -129,7 +129,7 @@ pub fn luma(bytes: &[u8], store: &mut BlockStore) -> Result<Gray, NotDecoded> {
 }
 
 /// What a file whose compressed data ends early is told.
-const TRUNCATED: &str = "the JPEG data ends early (a truncated file)";
+pub(crate) const TRUNCATED: &str = "the JPEG data ends early (a truncated file)";
 
 /// What [`from_coefficients`] made of a file.
 enum Luma {
