@@ -61,6 +61,9 @@ def test_batched_rotations_keep_shapes():
     assert R.shape == (7, 3, 3)
     assert camcal.rotation_to_rodrigues(R).shape == (7, 3)
     assert camcal.rotation_2d(np.zeros((2, 3))).shape == (2, 3, 2, 2)
+    np.testing.assert_allclose(camcal.rotation_2d(90, degrees=True), camcal.rotation_2d(np.pi / 2), atol=0)
+    with pytest.raises(camcal.InvalidInputError, match="degrees must be True or False"):
+        camcal.rotation_2d(90, degrees="yes")
 
 
 ORDERS = ["xyz", "xzy", "yxz", "yzx", "zxy", "zyx", "xyx", "xzx", "yxy", "yzy", "zxz", "zyz"]
@@ -79,6 +82,13 @@ def test_euler_agrees_with_scipy(order, intrinsic):
     np.testing.assert_allclose(passive, np.transpose(want, (0, 2, 1)), atol=1e-14)
     back = camcal.matrix_to_euler(passive, order, intrinsic=intrinsic)
     np.testing.assert_allclose(camcal.euler_to_matrix(back, order, intrinsic=intrinsic), passive, atol=1e-13)
+    # in degrees, as scipy's degrees=True
+    deg = np.degrees(angles)
+    want = Rotation.from_euler(seq, deg, degrees=True).as_matrix()
+    np.testing.assert_allclose(camcal.euler_to_matrix(deg, order, intrinsic=intrinsic, active=True, degrees=True),
+                               want, atol=1e-14)
+    np.testing.assert_allclose(camcal.matrix_to_euler(passive, order, intrinsic=intrinsic, degrees=True),
+                               np.degrees(back), rtol=1e-15, atol=0)
 
 
 def test_euler_at_gimbal_lock_has_no_nan():

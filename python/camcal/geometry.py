@@ -54,7 +54,7 @@ def _single(arrays, points):
     return tuple(arrays)
 
 
-def rotation_2d(theta):
+def rotation_2d(theta, *, degrees=False):
     r"""The lecture's 2-D rotation (passive: axes turned by ``theta``).
 
     .. math:: R(\theta) = \begin{bmatrix} \cos\theta & \sin\theta \\ -\sin\theta & \cos\theta \end{bmatrix}
@@ -62,7 +62,9 @@ def rotation_2d(theta):
     Parameters
     ----------
     theta : float or (n,) array
-        Angle(s) in radians.
+        Angle(s) in radians (in degrees with ``degrees=True``).
+    degrees : bool
+        ``theta`` is in degrees (as scipy's ``degrees=``).
 
     Returns
     -------
@@ -81,6 +83,8 @@ def rotation_2d(theta):
         raise InvalidInputError(f"theta must be an angle in radians or an array of them, got {theta!r}") from None
     if not np.isfinite(t).all():
         raise InvalidInputError(f"theta holds NaN or inf: {theta!r}")
+    if as_flag(degrees, "degrees"):
+        t = np.radians(t)
     out = _camcal.rotation_2d(np.ascontiguousarray(t.reshape(-1)))
     return out[0] if t.ndim == 0 else out.reshape(t.shape + (2, 2))
 
@@ -166,7 +170,7 @@ def rotation_to_rodrigues(R, *, jacobian=False):
     return _unbatch(r, single)
 
 
-def euler_to_matrix(angles, order="xyz", *, intrinsic=True, active=False):
+def euler_to_matrix(angles, order="xyz", *, intrinsic=True, active=False, degrees=False):
     r"""Rotation matrix of Euler angles, any of the 12 axis orders.
 
     The lecture's passive axis rotations (``active=False``, the default):
@@ -188,9 +192,11 @@ def euler_to_matrix(angles, order="xyz", *, intrinsic=True, active=False):
     Parameters
     ----------
     angles : (3,) or (n, 3) array
-        Radians.
+        Radians (degrees with ``degrees=True``).
     order : str
         Three of ``x, y, z``, no axis twice in a row (``"xyz"``, ``"zyz"``, ...).
+    degrees : bool
+        ``angles`` are in degrees (as scipy's ``degrees=``).
 
     Examples
     --------
@@ -202,10 +208,12 @@ def euler_to_matrix(angles, order="xyz", *, intrinsic=True, active=False):
     """
     a, single = as_batch(angles, (3,), "angles")
     flags = as_flag(intrinsic, "intrinsic"), as_flag(active, "active")
+    if as_flag(degrees, "degrees"):
+        a = np.radians(a)
     return _unbatch(_camcal.euler_to_matrix(a, _order(order), *flags), single)
 
 
-def matrix_to_euler(R, order="xyz", *, intrinsic=True, active=False):
+def matrix_to_euler(R, order="xyz", *, intrinsic=True, active=False, degrees=False):
     r"""Euler angles of a rotation matrix, the inverse of
     :func:`euler_to_matrix`.
 
@@ -215,7 +223,8 @@ def matrix_to_euler(R, order="xyz", *, intrinsic=True, active=False):
     matrix round trip is exact to rounding up to gimbal lock. At gimbal
     lock itself the first angle (intrinsic orders) or the third
     (extrinsic orders) is set to 0 and the other carries the turn; no NaN
-    is ever returned.
+    is ever returned. The angles are in radians, in degrees with
+    ``degrees=True``.
 
     Examples
     --------
@@ -223,10 +232,13 @@ def matrix_to_euler(R, order="xyz", *, intrinsic=True, active=False):
     >>> R = camcal.euler_to_matrix([0.1, 0.2, 0.3], "zyx")
     >>> camcal.matrix_to_euler(R, "zyx").round(12)
     array([0.1, 0.2, 0.3])
+    >>> camcal.matrix_to_euler(camcal.euler_to_matrix([10, 20, 30], degrees=True), degrees=True).round(9)
+    array([10., 20., 30.])
     """
     m, single = _rotations(R)
     flags = as_flag(intrinsic, "intrinsic"), as_flag(active, "active")
-    return _unbatch(_camcal.matrix_to_euler(m, _order(order), *flags), single)
+    out = _camcal.matrix_to_euler(m, _order(order), *flags)
+    return _unbatch(np.degrees(out) if as_flag(degrees, "degrees") else out, single)
 
 
 def nearest_rotation(M):

@@ -504,7 +504,7 @@ def _residuals(ctx: ReportContext) -> str:
         for k in (1, 2, 3):
             ax1.plot(k * sigma * np.cos(t), k * sigma * np.sin(t), color=INK, lw=0.6, alpha=0.5, ls=":")
         ax1.set_xlabel("Δu [px]")
-        ax1.set_ylabel("Δv [px]")
+        ax1.set_ylabel("Δv [px] (down, as in the image)")
         ax1.set_title("Residuals (observed − projected)")
         cb = fig.colorbar(sc, ax=ax1, shrink=0.8)
         cb.set_label("view")
