@@ -33,8 +33,9 @@ use std::os::raw::{c_int, c_ulong};
 
 use mozjpeg_sys::{
     jpeg_common_struct, jpeg_create_decompress, jpeg_decompress_struct, jpeg_destroy_decompress, jpeg_error_mgr,
-    jpeg_finish_decompress, jpeg_mem_src, jpeg_read_coefficients, jpeg_read_header, jpeg_std_error, JWRN_HIT_MARKER,
-    JWRN_HUFF_BAD_CODE, JWRN_JPEG_EOF, JWRN_MUST_RESYNC, J_COLOR_SPACE,
+    jpeg_finish_decompress, jpeg_has_multiple_scans, jpeg_mem_src, jpeg_progress_mgr, jpeg_read_coefficients,
+    jpeg_read_header, jpeg_std_error, JWRN_HIT_MARKER, JWRN_HUFF_BAD_CODE, JWRN_JPEG_EOF, JWRN_MUST_RESYNC,
+    J_COLOR_SPACE,
 };
 
 use crate::detect::Gray;
@@ -180,11 +181,26 @@ impl Drop for Decompressor {
 
 /// The luma plane from the file's coefficients: libjpeg decodes the
 /// compressed data of every component (it cannot skip the chroma's),
-/// [`idct`] transforms the luma's blocks. libjpeg's errors unwind (see
+/// [`idct`] transforms the luma's blocks. In a file of one scan each block
+/// row is transformed as soon as the decoder has completed it (libjpeg's
+/// progress hook runs between two rows), its coefficients still in the
+/// cache, and the arrays are rings of a few rows ([`arrays`]); in a file of
+/// several scans, once all are read. libjpeg's errors unwind (see
 /// [`luma`]).
 fn from_coefficients(bytes: &[u8], store: &mut BlockStore, idct: idct::Idct) -> Luma {
-    // Declared first, dropped last: libjpeg reaches it until destroyed.
+    // Declared first, dropped last: libjpeg reaches them until destroyed.
     let mut arrays = arrays::Arrays::new(store);
+    let mut out = LumaRows::default();
+    let mut progress = Progress {
+        mgr: jpeg_progress_mgr {
+            progress_monitor: Some(transform_completed_rows),
+            pass_counter: 0,
+            pass_limit: 0,
+            completed_passes: 0,
+            total_passes: 0,
+        },
+        rows: &mut out,
+    };
     let mut d = Decompressor::new(bytes);
     let cinfo = &mut *d.cinfo;
     // SAFETY: a created decompressor with a data source.
@@ -205,47 +221,129 @@ fn from_coefficients(bytes: &[u8], store: &mut BlockStore, idct: idct::Idct) -> 
     if !coding || !full || width * height > COEFFICIENT_PIXELS {
         return Luma::ByLibjpeg;
     }
-    // SAFETY: the header was read; `arrays` outlives the decompressor and
-    // stays in place; libjpeg fills the arrays it requests there.
+    // SAFETY: the header was read.
+    let one_scan = unsafe { jpeg_has_multiple_scans(cinfo) } == 0;
+    *progress.rows = LumaRows {
+        data: vec![0u8; width * height],
+        width,
+        height,
+        cols: width.div_ceil(8),
+        rows: height.div_ceil(8),
+        per_row: first.v_samp_factor.max(1) as usize,
+        done: 0,
+        idct: Some(idct),
+    };
+    // SAFETY: the header was read; `arrays` and `progress` outlive the
+    // decompressor and stay in place; libjpeg fills the arrays it requests
+    // there, and calls the hook between the rows it decodes.
     let handles = unsafe {
+        arrays.set_rings(one_scan);
         arrays.install(cinfo);
+        if one_scan {
+            // (a pointer to the whole, whose first field is the manager: the hook reaches `rows` through it)
+            cinfo.common.progress = (&mut progress as *mut Progress).cast::<jpeg_progress_mgr>();
+        }
         jpeg_read_coefficients(cinfo)
     };
-    // SAFETY: comp_info stays valid for the decompressor's life; the
-    // quantization table of a component is latched once it was decoded.
+    // SAFETY: comp_info stays valid for the decompressor's life.
     let first = unsafe { &*cinfo.comp_info };
     let (cols, rows) = (first.width_in_blocks as usize, first.height_in_blocks as usize);
-    let access = unsafe { cinfo.common.mem.as_ref() }.and_then(|m| m.access_virt_barray);
-    let quant = unsafe { first.quant_table.as_ref() }.map(|q| q.quantval);
-    let (Some(access), Some(quant)) = (access, quant) else { return Luma::Failed };
-    if handles.is_null() || cols != width.div_ceil(8) || rows != height.div_ceil(8) {
+    if handles.is_null()
+        || unsafe { *handles } != arrays::handle(0)
+        || cols != width.div_ceil(8)
+        || rows != height.div_ceil(8)
+    {
         return Luma::Failed;
     }
     if !luma_complete(cinfo) {
         return if END_OF_DATA.with(|e| e.get()) { Luma::CutShort } else { Luma::ByLibjpeg };
     }
-    let mut data = vec![0u8; width * height];
-    let mut block = [0u8; 64];
-    for by in 0..rows {
-        // SAFETY: the first component's array has `rows` block rows of at
-        // least `cols` blocks each (rounded up to its sampling factor); each
-        // block covers pixels inside the image (`cols`, `rows` checked).
-        let blocks = unsafe {
-            let row = access(&mut cinfo.common, *handles, by as u32, 1, 0);
-            std::slice::from_raw_parts(*row, cols)
-        };
-        let (y0, h) = (by * 8, (height - by * 8).min(8));
-        for (bx, coef) in blocks.iter().enumerate() {
-            idct.block(coef, &quant, &mut block);
-            let (x0, w) = (bx * 8, (width - bx * 8).min(8));
-            for r in 0..h {
-                data[(y0 + r) * width + x0..][..w].copy_from_slice(&block[r * 8..r * 8 + w]);
-            }
-        }
+    // (the rows the hook has not transformed: all of a file of several scans, the last of one scan)
+    if progress.rows.transform(cinfo, rows).is_none() {
+        return Luma::Failed;
     }
     // SAFETY: after jpeg_read_coefficients: reads to the end marker.
     unsafe { jpeg_finish_decompress(cinfo) };
+    let LumaRows { data, .. } = std::mem::take(progress.rows);
     Luma::Decoded(Gray { data, width, height })
+}
+
+/// The luma plane being transformed, block row by block row.
+#[derive(Default)]
+struct LumaRows {
+    data: Vec<u8>,
+    width: usize,
+    height: usize,
+    /// Blocks per row and block rows of the image.
+    cols: usize,
+    rows: usize,
+    /// Block rows per row of MCUs (the luma's vertical sampling factor).
+    per_row: usize,
+    /// Block rows transformed so far.
+    done: usize,
+    idct: Option<idct::Idct>,
+}
+
+impl LumaRows {
+    /// Transforms the block rows `done..end` (the decoder has completed
+    /// them); `None` where libjpeg's state lacks what it needs.
+    fn transform(&mut self, cinfo: &mut jpeg_decompress_struct, end: usize) -> Option<()> {
+        let end = end.min(self.rows);
+        if end <= self.done {
+            return Some(());
+        }
+        let idct = self.idct?;
+        // SAFETY: a decompressor past its header: its memory manager and
+        // components are set; the quantization table of a component is
+        // latched once its scan has started.
+        let access = unsafe { cinfo.common.mem.as_ref() }.and_then(|m| m.access_virt_barray)?;
+        let quant = unsafe { (*cinfo.comp_info).quant_table.as_ref() }.map(|q| q.quantval)?;
+        let mut block = [0u8; 64];
+        let (width, height) = (self.width, self.height);
+        for by in self.done..end {
+            // SAFETY: the luma's array has `rows` block rows of at least
+            // `cols` blocks each (checked against the component's size by
+            // the caller, rounded up to its sampling factor), and row `by`
+            // is complete and still held; each block covers pixels inside
+            // the image.
+            let blocks = unsafe {
+                let row = access(&mut cinfo.common, arrays::handle(0), by as u32, 1, 0);
+                std::slice::from_raw_parts(*row, self.cols)
+            };
+            let (y0, h) = (by * 8, (height - by * 8).min(8));
+            for (bx, coef) in blocks.iter().enumerate() {
+                idct.block(coef, &quant, &mut block);
+                let (x0, w) = (bx * 8, (width - bx * 8).min(8));
+                for r in 0..h {
+                    self.data[(y0 + r) * width + x0..][..w].copy_from_slice(&block[r * 8..r * 8 + w]);
+                }
+            }
+        }
+        self.done = end;
+        Some(())
+    }
+}
+
+/// libjpeg's progress manager with the luma being transformed (the
+/// manager first: libjpeg's pointer to it is one to the whole).
+#[repr(C)]
+struct Progress<'a> {
+    mgr: jpeg_progress_mgr,
+    rows: &'a mut LumaRows,
+}
+
+/// libjpeg's progress hook, called before each row of MCUs is decoded:
+/// transforms the luma's block rows completed so far.
+extern "C-unwind" fn transform_completed_rows(cinfo: &mut jpeg_common_struct) {
+    // SAFETY: installed by `from_coefficients` on a decompressor (whose
+    // common part comes first), with `progress` pointing to a `Progress`
+    // that outlives the decode.
+    let d = unsafe { &mut *(cinfo as *mut jpeg_common_struct as *mut jpeg_decompress_struct) };
+    let p = unsafe { &mut *(d.common.progress as *mut Progress) };
+    let completed = d.input_iMCU_row as usize * p.rows.per_row;
+    if p.rows.transform(d, completed).is_none() {
+        fail(&mut d.common);
+    }
 }
 
 /// Whether every luma coefficient is known to full precision: always for a

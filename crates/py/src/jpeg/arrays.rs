@@ -11,6 +11,12 @@
 //! of files reuses. Each array's rows are zeroed when first reached, as
 //! libjpeg's are (its decoders only write the nonzero coefficients), so the
 //! zeroing happens just before the decoder fills them.
+//!
+//! For a file of one scan, whose rows the decoder fills once, in order, the
+//! arrays can be rings ([`Arrays::set_rings`]): each keeps only its last
+//! rows, which a caller transforms as they are completed (see
+//! `jpeg::from_coefficients`). The coefficients then never leave the cache,
+//! instead of a few MB of them being written and read back per image.
 
 use std::os::raw::{c_int, c_void};
 
@@ -25,6 +31,14 @@ pub struct BlockStore {
     blocks: Vec<JBLOCK>,
 }
 
+impl BlockStore {
+    /// The blocks held (for the tests: a ring's few rows, or whole images').
+    #[cfg(test)]
+    pub fn held_blocks(&self) -> usize {
+        self.blocks.len()
+    }
+}
+
 /// The arrays of one decode, reached from libjpeg through `client_data`.
 pub struct Arrays<'a> {
     store: &'a mut BlockStore,
@@ -34,6 +48,10 @@ pub struct Arrays<'a> {
     first_row: Vec<usize>,
     /// Per array: how many of its rows are zeroed (from the first).
     zeroed: Vec<usize>,
+    /// Per array: the most rows one access reaches, as requested.
+    max_access: Vec<usize>,
+    /// Whether the arrays are rings of [`RING_ACCESSES`] accesses' rows.
+    rings: bool,
     /// Every row of every array.
     rows: Vec<JBLOCKROW>,
     /// libjpeg's own `realize_virt_arrays` (for any sample arrays).
@@ -48,9 +66,19 @@ impl<'a> Arrays<'a> {
             shapes: Vec::new(),
             first_row: Vec::new(),
             zeroed: Vec::new(),
+            max_access: Vec::new(),
+            rings: false,
             rows: Vec::new(),
             realize_others: None,
         }
+    }
+
+    /// Holds each array as a ring of its last rows: for a decode that
+    /// reaches every row once, in order (a file of one scan), whose rows
+    /// are read back before the decoder moves [`RING_ACCESSES`] accesses
+    /// on. Before [`Arrays::install`].
+    pub fn set_rings(&mut self, rings: bool) {
+        self.rings = rings;
     }
 
     /// Makes `cinfo`'s memory manager keep its block arrays here.
@@ -85,6 +113,16 @@ fn fail() -> ! {
     std::panic::resume_unwind(Box::new("coefficient array error"))
 }
 
+/// How many accesses' rows a ring holds: the rows being filled and those
+/// completed before them, not yet read back.
+pub const RING_ACCESSES: usize = 2;
+
+/// The handle of the `k`-th array requested (libjpeg's coefficient
+/// controller requests one per component, in order).
+pub fn handle(k: usize) -> *mut jvirt_barray_control {
+    (k + 1) as *mut jvirt_barray_control
+}
+
 /// libjpeg's `request_virt_barray`: the handle of array `k` is `k + 1`.
 unsafe extern "C-unwind" fn request(
     cinfo: &mut jpeg_common_struct,
@@ -92,11 +130,12 @@ unsafe extern "C-unwind" fn request(
     _pre_zero: boolean,
     blocks_per_row: JDIMENSION,
     rows: JDIMENSION,
-    _max_access: JDIMENSION,
+    max_access: JDIMENSION,
 ) -> *mut jvirt_barray_control {
     let a = arrays(cinfo);
     a.shapes.push((blocks_per_row as usize, rows as usize));
-    a.shapes.len() as *mut jvirt_barray_control
+    a.max_access.push((max_access as usize).max(1));
+    handle(a.shapes.len() - 1)
 }
 
 /// libjpeg's `realize_virt_arrays`: all arrays in the store (zeroed by
@@ -106,18 +145,25 @@ unsafe extern "C-unwind" fn realize(cinfo: &mut jpeg_common_struct) {
         others(cinfo);
     }
     let a = arrays(cinfo);
-    let total = a.shapes.iter().try_fold(0usize, |n, &(w, h)| n.checked_add(w.checked_mul(h)?));
+    // Per array, the rows held: all, or a ring's.
+    let held: Vec<usize> = a
+        .shapes
+        .iter()
+        .zip(&a.max_access)
+        .map(|(&(_, h), &m)| if a.rings { h.min(RING_ACCESSES.saturating_mul(m)) } else { h })
+        .collect();
+    let total = a.shapes.iter().zip(&held).try_fold(0usize, |n, (&(w, _), &k)| n.checked_add(w.checked_mul(k)?));
     let Some(total) = total else { fail() };
     if a.store.blocks.len() < total {
         a.store.blocks.resize(total, [0; 64]);
     }
     let base = a.store.blocks.as_mut_ptr();
     let (mut offset, mut rows, mut first_row) = (0, Vec::new(), Vec::new());
-    for &(w, h) in &a.shapes {
+    for (&(w, h), &k) in a.shapes.iter().zip(&held) {
         first_row.push(rows.len());
-        // SAFETY: offset + r * w < total (the blocks just allocated).
-        rows.extend((0..h).map(|r| unsafe { base.add(offset + r * w) }));
-        offset += w * h;
+        // SAFETY: offset + (r % k) * w < total (the blocks just allocated).
+        rows.extend((0..h).map(|r| unsafe { base.add(offset + (r % k.max(1)) * w) }));
+        offset += w * k;
     }
     a.zeroed = vec![0; a.shapes.len()];
     (a.rows, a.first_row) = (rows, first_row);
@@ -141,7 +187,19 @@ unsafe extern "C-unwind" fn access(
     if end > h {
         fail();
     }
-    if end > *zeroed {
+    if a.rings {
+        // A ring holds what one decode of one scan reaches: rows in order,
+        // the last RING_ACCESSES accesses' (see `Arrays::set_rings`).
+        let m = a.max_access.get(k).copied().unwrap_or(1);
+        if n as usize > m || (start as usize).saturating_add(RING_ACCESSES * m) < *zeroed {
+            fail();
+        }
+        for r in *zeroed..end.max(*zeroed) {
+            // SAFETY: row r of this array is w blocks of the store (`realize`).
+            std::ptr::write_bytes(a.rows[first + r], 0, w);
+        }
+        *zeroed = end.max(*zeroed);
+    } else if end > *zeroed {
         // SAFETY: rows zeroed..end of this array are contiguous blocks of
         // the store (see `realize`); all-zero bytes are a valid block.
         std::ptr::write_bytes(a.rows[first + *zeroed], 0, (end - *zeroed) * w);

@@ -182,3 +182,17 @@ fn a_store_is_reused_across_sizes() {
         assert!(ours.data == by_libjpeg(&bytes).expect("libjpeg").data, "{e:?}");
     }
 }
+
+#[test]
+fn a_file_of_one_scan_keeps_a_ring_of_rows_and_a_file_of_several_the_whole_image() {
+    // (one scan: each block row transformed as it is completed, a few rows held; several: all held)
+    let size = (640, 480);
+    let full_blocks = 80 * 60 + 2 * 40 * 30; // 4:2:0
+    for (progressive, held) in [(false, 2 * 2 * 80 + 2 * 2 * 40), (true, full_blocks)] {
+        let bytes = encode(&Encoding { size, progressive, ..BASE });
+        let mut store = BlockStore::default();
+        let ours = luma(&bytes, &mut store).unwrap_or_else(|_| panic!("progressive {progressive}"));
+        assert!(ours.data == by_libjpeg(&bytes).expect("libjpeg").data);
+        assert_eq!(store.held_blocks(), held, "progressive {progressive}");
+    }
+}
