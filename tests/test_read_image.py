@@ -195,9 +195,14 @@ def test_a_truncated_bmp_or_tiff_says_so(tmp_path, ext):
 def test_a_jpeg_cut_within_its_header_is_truncated(tmp_path):
     good = tmp_path / "good.jpg"
     cv2.imwrite(str(good), _photo(False))
-    for cut in (10, 100):
+    data = good.read_bytes()
+    # an APP1 segment holding a whole small JPEG, as an EXIF thumbnail does (its own end marker)
+    ok, thumb = cv2.imencode(".jpg", np.zeros((16, 16), np.uint8))
+    app1 = b"\xff\xe1" + (len(thumb) + 2).to_bytes(2, "big") + thumb.tobytes()
+    (tmp_path / "thumb.jpg").write_bytes(data[:2] + app1 + data[2:][:60])
+    for cut in (10, 100, "thumb"):
         path = tmp_path / f"cut{cut}.jpg"
-        path.write_bytes(good.read_bytes()[:cut])
+        path.write_bytes(good.read_bytes()[:cut] if cut != "thumb" else (tmp_path / "thumb.jpg").read_bytes())
         for read in (camcal.read_image, camcal.read_image_native):
             with pytest.raises(ImageError, match=rf"cut{cut}\.jpg: the JPEG data ends early \(a truncated file\)"):
                 read(path)

@@ -80,7 +80,8 @@ def rotation_2d(theta, *, degrees=False):
     try:
         t = _float64(theta).reshape(np.shape(theta))  # a 0-d angle stays 0-d
     except (TypeError, ValueError, OverflowError):
-        raise InvalidInputError(f"theta must be an angle in radians or an array of them, got {theta!r}") from None
+        raise InvalidInputError(f"theta must be an angle (radians, degrees with degrees=True) or an array of them, "
+                                f"got {theta!r}") from None
     if not np.isfinite(t).all():
         raise InvalidInputError(f"theta holds NaN or inf: {theta!r}")
     if as_flag(degrees, "degrees"):

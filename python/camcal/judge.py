@@ -301,7 +301,7 @@ def _held_values_warning(api, calib, obj, img, size, args, kw, mine=None) -> str
     Empty where nothing is contradicted (and where a fit fails)."""
     fix = dict(kw.get("fix") or {})
     judged = {k: v for k, v in fix.items() if mine is None or k in mine}
-    core = {k: v for k, v in judged.items() if k in ("fx", "fy", "cx", "cy")}
+    core = {k: v for k, v in judged.items() if k in ("fx", "fy", "cx", "cy", "skew")}
     lens = {k: v for k, v in judged.items() if k not in core}
     tied = kw.get("fix_aspect_ratio") not in (None, False)
     if not (core or lens or tied) or not calib.object_points:

@@ -135,7 +135,8 @@ pub fn calibrate<'py>(
 }
 
 /// Problems of fewer points than this are solved on one thread
-/// ([`serial_pool`]).
+/// ([`serial_pool`]). Measured on 2 cores; with many, the hand-off to the
+/// other threads costs more and the break-even lies higher.
 const SERIAL_BELOW_POINTS: usize = 1_000;
 
 /// A one-thread pool for small problems (`None` if it cannot be made).

@@ -215,11 +215,39 @@ fn decoder(path: &str, bytes: Vec<u8>) -> Result<image::ImageReader<std::io::Cur
     reader.with_guessed_format().map_err(|e| format!("{path}: cannot read it: {e}"))
 }
 
-/// Whether `bytes` start as a JPEG but hold no end-of-image marker: a file
-/// cut short (a failed copy, an interrupted download), said as such where
-/// the decoder fails on it.
+/// Whether `bytes` start as a JPEG but end before its end-of-image marker:
+/// a file cut short (a failed copy, an interrupted download), said as such
+/// where the decoder fails on it. The segments before the first scan are
+/// walked by their lengths (an EXIF thumbnail holds an end marker of its
+/// own); after it, the marker is searched for in the data.
 fn jpeg_without_end(bytes: &[u8]) -> bool {
-    bytes.starts_with(&[0xFF, 0xD8]) && !bytes.windows(2).any(|w| w == [0xFF, 0xD9])
+    if !bytes.starts_with(&[0xFF, 0xD8]) {
+        return false;
+    }
+    let mut at = 2;
+    loop {
+        // (fill bytes 0xFF may precede a marker)
+        while bytes.get(at) == Some(&0xFF) && bytes.get(at + 1) == Some(&0xFF) {
+            at += 1;
+        }
+        let (Some(&0xFF), Some(&marker)) = (bytes.get(at), bytes.get(at + 1)) else { return true };
+        match marker {
+            0xD9 => return false,
+            0x01 | 0xD0..=0xD7 => at += 2, // no length
+            _ => {
+                let Some(len) = bytes.get(at + 2..at + 4).map(|b| usize::from(u16::from_be_bytes([b[0], b[1]]))) else {
+                    return true;
+                };
+                at += 2 + len;
+                if marker == 0xDA {
+                    return !bytes.get(at..).is_some_and(|rest| rest.windows(2).any(|w| w == [0xFF, 0xD9]));
+                }
+            }
+        }
+        if at > bytes.len() {
+            return true;
+        }
+    }
 }
 
 /// The message for an image the general decoder cannot read (`cut`: a JPEG

@@ -61,6 +61,10 @@ thread_local! {
     static WARNING: Cell<c_int> = const { Cell::new(0) };
     /// Whether the last decode on this thread ran past the end of the data.
     static END_OF_DATA: Cell<bool> = const { Cell::new(false) };
+    /// Whether it did so with more than the last row of MCUs of a scan to
+    /// go: a file cut short, whichever decoder (the arithmetic one feeds
+    /// zeros without a warning).
+    static CUT_IN_SCAN: Cell<bool> = const { Cell::new(false) };
 }
 
 /// libjpeg's message hook: warnings (`level < 0`) are failures (their code
@@ -76,6 +80,13 @@ extern "C-unwind" fn warn_is_fatal(cinfo: &mut jpeg_common_struct, level: c_int)
         let code = unsafe { cinfo.err.as_ref() }.map_or(0, |e| e.msg_code);
         if code == JWRN_JPEG_EOF {
             END_OF_DATA.with(|e| e.set(true));
+            // SAFETY: the hook is installed on decompressors only (whose
+            // common part comes first); these fields are plain numbers.
+            let d = unsafe { &*(cinfo as *const jpeg_common_struct as *const jpeg_decompress_struct) };
+            let rows = (d.image_height as usize).div_ceil(8 * d.max_v_samp_factor.max(1) as usize);
+            if (d.input_iMCU_row as usize) + 1 < rows {
+                CUT_IN_SCAN.with(|c| c.set(true));
+            }
             return;
         }
         WARNING.with(|w| w.set(code));
@@ -110,6 +121,7 @@ fn strict_errors() -> jpeg_error_mgr {
 pub fn luma(bytes: &[u8], store: &mut BlockStore) -> Result<Gray, NotDecoded> {
     WARNING.with(|w| w.set(0));
     END_OF_DATA.with(|e| e.set(false));
+    CUT_IN_SCAN.with(|c| c.set(false));
     let idct = idct::Idct::new();
     let decoded =
         std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| match from_coefficients(bytes, store, idct) {
@@ -118,6 +130,9 @@ pub fn luma(bytes: &[u8], store: &mut BlockStore) -> Result<Gray, NotDecoded> {
             Luma::Failed => None,
             Luma::ByLibjpeg => by_libjpeg(bytes).map(Ok),
         }));
+    if CUT_IN_SCAN.with(|c| c.get()) {
+        return Err(NotDecoded::Damaged(TRUNCATED));
+    }
     decoded.ok().flatten().unwrap_or_else(|| {
         #[allow(non_upper_case_globals)]
         let ended = END_OF_DATA.with(|e| e.get());
@@ -220,6 +235,10 @@ fn from_coefficients(bytes: &[u8], store: &mut BlockStore, idct: idct::Idct) -> 
     let full = first.h_samp_factor == cinfo.max_h_samp_factor && first.v_samp_factor == cinfo.max_v_samp_factor;
     if !coding || !full || width * height > COEFFICIENT_PIXELS {
         return Luma::ByLibjpeg;
+    }
+    // (the luma's blocks cover the image, as the transform takes them: before the hook can run)
+    if first.width_in_blocks as usize != width.div_ceil(8) || first.height_in_blocks as usize != height.div_ceil(8) {
+        return Luma::Failed;
     }
     // SAFETY: the header was read.
     let one_scan = unsafe { jpeg_has_multiple_scans(cinfo) } == 0;

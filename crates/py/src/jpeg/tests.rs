@@ -196,3 +196,20 @@ fn a_file_of_one_scan_keeps_a_ring_of_rows_and_a_file_of_several_the_whole_image
         assert_eq!(store.held_blocks(), held, "progressive {progressive}");
     }
 }
+
+#[test]
+fn a_file_cut_inside_its_scan_is_truncated_whichever_the_entropy_coding() {
+    // (the arithmetic decoder feeds zeros past the end without a warning: the cut is told by where it stopped)
+    for arithmetic in [false, true] {
+        let bytes = encode(&Encoding { size: (320, 240), arithmetic, ..BASE });
+        for share in [0.3, 0.6, 0.9] {
+            let cut = &bytes[..(bytes.len() as f64 * share) as usize];
+            let said = luma(cut, &mut BlockStore::default());
+            assert!(matches!(said, Err(NotDecoded::Damaged(TRUNCATED))), "arithmetic {arithmetic}, {share}");
+        }
+        // a file lacking only its end marker decodes, as libjpeg decodes it
+        let whole = &bytes[..bytes.len() - 2];
+        let ours = luma(whole, &mut BlockStore::default()).unwrap_or_else(|_| panic!("arithmetic {arithmetic}"));
+        assert!(ours.data == by_libjpeg(&bytes).expect("libjpeg").data);
+    }
+}
