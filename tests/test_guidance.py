@@ -82,7 +82,9 @@ def test_poor_coverage_names_the_parts():
         f" and {gaps[3][1]:.0f} px ({100 * gaps[3][1] / SIZE[1]:.0f} %) from the bottom: distortion"
     assert said in w["coverage"], w["coverage"]
     assert "bring the board's corners out to all four edges of the image (a board partly outside the frame " \
-        "counts with --allow-partial" in w["next_views"]
+        "counts with allow_partial=True in detect_chessboard)" in w["next_views"]
+    cal.meta = {"options": {"allow_partial": False}}  # the CLI's record: its flag
+    assert "counts with --allow-partial)" in camcal.capture_guidance(cal, store=False)[-1].message
     cal.meta = {"options": {"allow_partial": True}}  # where partial boards are used already, not said
     assert "--allow-partial" not in {x.code: x.message for x in camcal.capture_guidance(cal, store=False)}["next_views"]
     # a set missing only the bottom row: says so, and where to put the board next

@@ -467,9 +467,10 @@ def capture_guidance(calibration: Calibration, *, store: bool = True) -> list[Gu
         if far_edges:
             edges = ("all four edges of the image" if len(far_edges) == 4 else
                      f"the image's {_join(far_edges)} edge{'s' if len(far_edges) > 1 else ''}")
+            # (the CLI records its --allow-partial; a calibration from the API has no such record)
             partial = ((c.meta or {}).get("options") or {}).get("allow_partial")
-            note = "" if partial else (" (a board partly outside the frame counts with --allow-partial, "
-                                       "allow_partial=True in Python)")
+            flag = "allow_partial=True in detect_chessboard" if partial is None else "--allow-partial"
+            note = "" if partial else f" (a board partly outside the frame counts with {flag})"
             hint.append(f"bring the board's corners out to {edges}{note}")
         if reach is not None and reach[1] - reach[0] > MAX_FIELD_ANGLE_GAP_DEG:
             hint.append(f"put the board into the image corners, out to {reach[1]:.0f} degrees from the axis")
