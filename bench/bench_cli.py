@@ -3,8 +3,12 @@ the same job (read, findChessboardCorners + cornerSubPix, calibrateCamera,
 write the model), on the same folder of photos, in one run.
 
 Both run as fresh processes (interpreter start-up included), alternately,
-several times; the medians and their ratio are printed with the machine and
-its load average (the machine has 2 cores: compare only figures of one run).
+several times, after one untimed run of each (it fills the file cache and
+Python's bytecode cache: the children run without PYTHONDONTWRITEBYTECODE,
+as an installed package has its bytecode, or camcal's time would include
+compiling its modules from an editable install); the medians and their ratio
+are printed with the machine and its load average (the machine has 2 cores:
+compare only figures of one run).
 ``--split`` adds where camcal's time goes, from one more run with its stages
 timed in-process (the median of ``--repeat`` such runs).
 
@@ -108,7 +112,7 @@ def split(data, pattern, model, out, repeat):
             t0 = time.time()
             p = subprocess.run([sys.executable, str(script), repr(t0), "calibrate", data, "--pattern", pattern,
                                 "--square", "25mm", "--model", model, "-o", out, "--force", "--quiet"],
-                               capture_output=True, text=True)
+                               capture_output=True, text=True, env=CHILD_ENV)
             total = time.time() - t0
             if p.returncode != 0:
                 raise SystemExit(f"split run failed:\n{p.stdout}\n{p.stderr}")
@@ -119,9 +123,13 @@ def split(data, pattern, model, out, repeat):
     return {k: statistics.median(r[k] for r in rows) for k in rows[0]}
 
 
+# The children cache their bytecode, as an installed package has it.
+CHILD_ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+
+
 def run(cmd):
     t = time.perf_counter()
-    p = subprocess.run(cmd, capture_output=True, text=True)
+    p = subprocess.run(cmd, capture_output=True, text=True, env=CHILD_ENV)
     dt = time.perf_counter() - t
     if p.returncode != 0:
         raise SystemExit(f"{cmd[0]} failed ({p.returncode}):\n{p.stdout}\n{p.stderr}")
@@ -142,13 +150,15 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         script = Path(tmp) / "opencv_calibrate.py"
         script.write_text(OPENCV_SCRIPT)
+        opencv = [sys.executable, str(script), a.data, str(cols), str(rows), str(Path(tmp) / "cv.yaml")]
+        camcal_cmd = [sys.executable, "-m", "camcal", "calibrate", a.data, "--pattern", a.pattern, "--square", "25mm",
+                      "--model", a.model, "-o", str(Path(tmp) / "camera.json"), "--force", "--quiet"]
+        run(opencv), run(camcal_cmd)  # untimed: file and bytecode caches
         ours, theirs, out_ours, out_theirs = [], [], "", ""
         for _ in range(a.repeat):
-            dt, out_theirs = run([sys.executable, str(script), a.data, str(cols), str(rows), str(Path(tmp) / "cv.yaml")])
+            dt, out_theirs = run(opencv)
             theirs.append(dt)
-            dt, out_ours = run([sys.executable, "-m", "camcal", "calibrate", a.data, "--pattern", a.pattern,
-                                "--square", "25mm", "--model", a.model, "-o", str(Path(tmp) / "camera.json"),
-                                "--force", "--quiet"])
+            dt, out_ours = run(camcal_cmd)
             ours.append(dt)
         import cv2
         import numpy as np
