@@ -45,6 +45,19 @@ def test_an_intrinsics_guess_no_lens_gives_is_refused_with_what_it_is(views):
     assert near.fx == pytest.approx(cal.fx, rel=1e-6)
 
 
+def test_a_held_value_no_lens_gives_is_refused_with_what_it_is(views):
+    # Before, a held cx of 1e9 was blamed on parallel boards or on points outside the view.
+    obj, img = views
+    for fix, said in (({"cx": 1e9}, "cx = 1e9 px lies more than ten images away from the 1280x960 image"),
+                      ({"cy": -1e5}, "cy = -100000 px lies more than ten images"),
+                      ({"fx": 1e-3}, "fx = 0.001 px is not a focal length of a 1280x960 image"),
+                      ({"fy": 1e8}, "fy = 1e8 px is not a focal length")):
+        with pytest.raises(camcal.InvalidInputError, match=rf"^fix: {re.escape(said)}.*or free it$"):
+            camcal.calibrate(obj, img, SIZE, fix=fix)
+    held = camcal.calibrate(obj, img, SIZE, fix={"cx": 330.0, "fx": 800.0})  # plausible holds are fitted around
+    assert (held.cx, held.fx) == (330.0, 800.0)
+
+
 def test_a_swapped_image_size_is_refused_where_the_corners_fit_the_other_way():
     # The Sony corners (640 x 480 photos) reach u = 600: within 25 % of a width of 480, inside 640 x 480.
     src = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "boofcv_sony_chess"

@@ -675,7 +675,7 @@ def test_model_hint_of_the_outliers_is_printed_once_and_reported(tmp_path, capsy
     misfit = misfit[0]
     assert err.count(misfit) == 1 and "standard deviations, which assume it does, are too small" in err
     structure = io.load(out).meta["structure"]
-    assert structure["ratio"] > 6 and structure["limit"] == pytest.approx(1.25) and structure["rms_px"] > 0.2
+    assert structure["ratio"] > 6 and 1.25 <= structure["limit"] < 1.3 and structure["rms_px"] > 0.2
     assert misfit in report.read_text()
 
 

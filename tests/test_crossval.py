@@ -1,5 +1,7 @@
 """Cross-validation: consistent sets agree, a too-simple model is flagged."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -66,6 +68,20 @@ def test_rotation_fit_recovers_a_rotation():
         return uv, jp
 
     np.testing.assert_allclose(fit_rotation(rays, target, project), R, atol=1e-10)
+
+
+def test_the_structure_limit_is_the_chi_square_test_at_a_thousandth():
+    chi2 = pytest.importorskip("scipy.stats").chi2
+    from camcal.crossval import STRUCTURE_RATIO, structure_limit
+
+    for dof in (2, 6, 10, 20, 40, 60, 96, 500):
+        limit = structure_limit(dof)
+        # Wilson-Hilferty's quantile: the false-alarm rate within 0.07-0.13 % (0.35-1.7 % before, below 60 dof)
+        exact = math.sqrt(chi2.ppf(0.999, dof) / dof)
+        assert limit == max(STRUCTURE_RATIO, limit) and abs(limit - max(exact, STRUCTURE_RATIO)) < 0.02 * exact, dof
+        if limit > STRUCTURE_RATIO:
+            assert 7e-4 < chi2.sf(limit**2 * dof, dof) < 1.3e-3, dof
+    assert math.isnan(structure_limit(0))
 
 
 def test_residual_structure():

@@ -78,12 +78,13 @@ MISFIT_CAUSES = ("the camera model does not fit the corners to their noise (a le
 
 
 def structure_limit(dof: int) -> float:
-    """The largest residual-structure ratio noise explains: the chi-square
-    test at about 0.1 % (``sqrt(1 + 3.1 sqrt(2/dof))``), at least
+    r"""The largest residual-structure ratio noise explains: the chi-square
+    test at 0.1 %, :math:`\sqrt{\chi^2_{0.999}(\mathrm{dof}) / \mathrm{dof}}`
+    (Wilson-Hilferty's quantile, :func:`_chi2_quantile`), at least
     :data:`STRUCTURE_RATIO`."""
     if dof <= 0:
         return math.nan
-    return max(STRUCTURE_RATIO, math.sqrt(1.0 + 3.1 * math.sqrt(2.0 / dof)))
+    return max(STRUCTURE_RATIO, math.sqrt(_chi2_quantile(dof) / dof))
 
 
 def _skew(p):
@@ -441,7 +442,8 @@ def cross_validate(object_points, image_points, image_size, *, grid=(40, 30), **
 
 def _difference_sigma(object_points, residuals) -> float:
     """The corner noise sigma (px) from differences of the residuals of
-    neighbouring corners, robust (MAD): a systematic error is smooth over a
+    neighbouring corners, robust (1.4826 median |d| / sqrt 2 over the
+    differences d, of median 0 under noise): a systematic error is smooth over a
     board and cancels in them, the noise does not (``Var(r_i - r_j) = 2
     sigma^2``). Neighbours are the pairs one square apart along either of
     the board's axes, so that the estimate does not depend on which axis

@@ -5,8 +5,9 @@ capture next.
 failures and says, in plain words, what is wrong and what to do:
 
 ``tilt``
-    No view turns the board enough (all below :data:`MIN_TILT_DEG`): the
-    focal length and the board distance trade off and cannot be separated.
+    Fewer than :data:`MIN_TILTED_VIEWS` views turn the board by
+    :data:`MIN_TILT_DEG` or more: the focal length and the board distance
+    trade off and cannot be separated.
 ``coverage``
     The corners do not reach parts of the image (the cells of a 3 x 3 grid
     with (almost) no corners are named, :data:`MIN_CELL_CORNERS`; the covered area is the convex hull of all

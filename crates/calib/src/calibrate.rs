@@ -183,44 +183,62 @@ fn validate(views: &[View], image_size: [f64; 2]) -> Result<()> {
     Ok(())
 }
 
-/// The widest range of a starting guess's focal lengths, in multiples of
-/// the image's larger side: from a fisheye's (about a third) with a wide
-/// margin to a long telephoto's on small pixels (a few hundred). A guess
-/// outside it is a mistake (a focal length in mm, a wrong image size),
-/// from which the fit would wander to any answer.
+/// The widest range of a starting guess's or a held focal length, in
+/// multiples of the image's larger side: from a fisheye's (about a third)
+/// with a wide margin to a long telephoto's on small pixels (a few
+/// hundred). A value outside it is a mistake (a focal length in mm, a
+/// wrong image size), from which the fit would wander to any answer.
 pub const GUESS_FOCAL_RANGE: [f64; 2] = [1e-2, 1e3];
 
-/// A starting camera whose focal lengths lie outside [`GUESS_FOCAL_RANGE`]
-/// or whose principal point lies more than ten images away from the image
-/// is refused, with what it is; values that `fixed` holds (and so replace)
-/// are not judged.
-fn check_guess(guess: &Camera, image_size: [f64; 2], fixed: &[(usize, f64)]) -> Result<()> {
+/// Where a range-checked value of `fx`, `fy`, `cx` or `cy` comes from.
+#[derive(Clone, Copy)]
+enum Given {
+    /// The starting camera (`Options::guess`).
+    Guess,
+    /// A held value (`Options::fixed`).
+    Held,
+}
+
+/// Values `(index, value)` of `fx`, `fy` (indices 0, 1) outside
+/// [`GUESS_FOCAL_RANGE`] or of `cx`, `cy` (2, 3) more than ten images away
+/// from the image are refused, with what they are; other indices are not
+/// judged here.
+fn check_plausible(given: Given, values: &[(usize, f64)], image_size: [f64; 2]) -> Result<()> {
     let side = image_size[0].max(image_size[1]);
     let [lo, hi] = GUESS_FOCAL_RANGE;
-    let held = |i: usize| fixed.iter().any(|(j, _)| *j == i);
-    for (i, name, f) in [(0, "fx", guess.params[0]), (1, "fy", guess.params[1])] {
-        if !held(i) && !(f >= lo * side && f <= hi * side) {
+    let (what, to_do) = match given {
+        Given::Guess => ("intrinsics_guess", ["give", "or no guess"]),
+        Given::Held => ("fix", ["hold", "or free it"]),
+    };
+    let [verb, other] = to_do;
+    for &(i, v) in values {
+        let (w, h) = (image_size[0], image_size[1]);
+        let name = PARAMETER_NAMES.get(i).copied().unwrap_or("?");
+        if i < 2 && !(v >= lo * side && v <= hi * side) {
             return Err(Error::invalid(format!(
-                "intrinsics_guess: {name} = {} px is not a focal length of a {}x{} image ({lo} to {hi} times its \
-                 larger side): give the focal length in pixels (focal length in mm / pixel pitch in mm), or no guess",
-                shown(f),
-                image_size[0],
-                image_size[1]
+                "{what}: {name} = {} px is not a focal length of a {w}x{h} image ({lo} to {hi} times its larger \
+                 side): {verb} the focal length in pixels (focal length in mm / pixel pitch in mm), {other}",
+                shown(v)
             )));
         }
-    }
-    for (i, name, c, size) in [(2, "cx", guess.params[2], image_size[0]), (3, "cy", guess.params[3], image_size[1])] {
-        if !held(i) && !(c >= -10.0 * size && c <= 11.0 * size) {
+        let size = if i == 2 { w } else { h };
+        if (2..4).contains(&i) && !(v >= -10.0 * size && v <= 11.0 * size) {
             return Err(Error::invalid(format!(
-                "intrinsics_guess: {name} = {} px lies more than ten images away from the {}x{} image: give \
-                 the principal point in pixels (about the image's centre), or no guess",
-                shown(c),
-                image_size[0],
-                image_size[1]
+                "{what}: {name} = {} px lies more than ten images away from the {w}x{h} image: {verb} the \
+                 principal point in pixels (about the image's centre), {other}",
+                shown(v)
             )));
         }
     }
     Ok(())
+}
+
+/// A starting camera is judged by [`check_plausible`]; values that `fixed`
+/// holds (and so replace) are not.
+fn check_guess(guess: &Camera, image_size: [f64; 2], fixed: &[(usize, f64)]) -> Result<()> {
+    let values: Vec<(usize, f64)> =
+        (0..4).filter(|i| !fixed.iter().any(|(j, _)| j == i)).map(|i| (i, guess.params[i])).collect();
+    check_plausible(Given::Guess, &values, image_size)
 }
 
 /// A number in a message with `places` decimals, or in exponent form
@@ -418,8 +436,10 @@ fn pose_dlt(object: &[Vector3<f64>], rays: &[[f64; 2]], index: usize) -> Result<
 /// Calibrates a camera from per-view correspondences.
 pub fn calibrate(views: &[View], image_size: [f64; 2], options: &Options) -> Result<Calibration> {
     validate(views, image_size)?;
+    let given = options;
     let options = &with_tied_values(options)?;
     let par = parameterization(options)?;
+    check_plausible(Given::Held, &given.fixed, image_size)?; // (as given: not the values the tie adds)
     for (i, v) in views.iter().enumerate() {
         if is_planar(v) && spread_ratio(&xy(v)) < 1e-9 {
             return Err(Error::degenerate(format!(
@@ -519,10 +539,12 @@ pub fn calibrate(views: &[View], image_size: [f64; 2], options: &Options) -> Res
         count += res.len();
         residuals.push(res);
     }
-    // The last iteration's blocks, unless they are in Gram form and too
-    // ill-conditioned for it at the solution; `covariance` then uses QR
-    // factors. The method depends on the solution only, not on the way
-    // the iteration stopped.
+    // The last iteration's blocks where the refinement kept them: in
+    // square-root form as they are, in Gram form unless too ill-conditioned
+    // for it at the solution. Otherwise (also where a step or decrease test
+    // stopped it, which keeps none) `covariance` builds them at the
+    // solution and chooses the form by its conditioning. Where both forms
+    // are well-conditioned they give the same covariance to rounding.
     let cov = match &r.final_blocks {
         Some(blocks) if blocks.iter().all(|b| b.r.is_some()) || !ill_conditioned(blocks, &par) => {
             covariance_from_blocks(blocks, views, &par)?

@@ -31,11 +31,14 @@
 //!
 //! Each step costs `O(n m^2 + m^3)`: linear in the number of views (the
 //! blocks hold only the `m` free camera parameters, packed). The damping
-//! `lambda` follows Nielsen's rule (gain ratio `rho`). It stops when a
-//! nearly undamped step (`lambda < 1`) is negligible (step below
-//! `step_tolerance` of the parameters, or actual or predicted cost
-//! decrease below `cost_tolerance` of the cost), or when no damping finds
-//! a decrease. The same
+//! `lambda` follows Nielsen's rule (gain ratio `rho`). It stops when a step
+//! taken undamped (`lambda <= 1e-12`, the relative curvature below which
+//! [`crate::covariance`] calls a direction undetermined) is negligible
+//! (below `step_tolerance` of the parameters, or an actual cost decrease
+//! below `cost_tolerance` of the cost); when the predicted decrease of a
+//! step with `lambda < 1` is below `cost_tolerance` of the cost, the
+//! undamped step promising no more (then no step is tried); or when no
+//! damping finds a decrease (docs/math.md, the stop rules). The same
 //! blocks, undamped, give the covariance ([`crate::covariance`]).
 
 use camcal_geom::{Camera, Error, Pose, PreparedPose, Result, MAX_DECOMPOSITION_ITERATIONS, NUM_PARAMETERS};
@@ -138,9 +141,12 @@ impl StopReason {
 pub struct RefineOptions {
     /// Iteration limit.
     pub max_iterations: usize,
-    /// Stop when an accepted step lowers the cost by less than this fraction.
+    /// Stop when an undamped step lowers the cost by less than this
+    /// fraction, or a step with `lambda < 1` and the undamped one predict
+    /// no more (see the module's docs).
     pub cost_tolerance: f64,
-    /// Stop when the step is below this fraction of the parameters.
+    /// Stop when an undamped step is below this fraction of the
+    /// parameters.
     pub step_tolerance: f64,
 }
 

@@ -174,6 +174,15 @@ fn non_planar_target_with_a_guess() {
         // a value the options hold replaces the guess's, which is then not judged
         let held = o.clone().fix(["fx", "fy", "cx"][i], truth.params[i]).unwrap();
         assert!(calibrate(&v, [640.0, 480.0], &held).is_ok(), "{said}");
+        // and the same value held is refused alike, without a guess
+        let held = Options::new(o.model).fix(["fx", "fy", "cx"][i], value).unwrap();
+        let e = calibrate(&v, [640.0, 480.0], &held).unwrap_err();
+        assert_eq!(e.kind(), ErrorKind::InvalidInput);
+        assert!(
+            e.message().starts_with(&format!("fix: {said}")) && e.message().ends_with("or free it"),
+            "{}",
+            e.message()
+        );
     }
 }
 
