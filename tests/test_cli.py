@@ -6,6 +6,7 @@ import json
 import math
 import os
 import shutil
+import sys
 import re
 from pathlib import Path
 
@@ -148,7 +149,7 @@ def test_calibrate_to_an_opencv_or_ros_file_says_what_it_leaves_out(tmp_path, ca
     assert main(base + ["-o", str(tmp_path / "cam_ros.yaml")]) == 0
     out = capsys.readouterr().out
     assert "cam_ros.yaml does not hold the standard deviations and covariance, the 13 views" in out
-    assert "cam_ros.yaml (ROS camera_info, lengths in mm)" in out
+    assert "cam_ros.yaml (ROS camera_info)\n" in out  # (it holds no lengths: no poses, no square)
     assert main(base + ["-o", str(tmp_path / "cam.json")]) == 0
     out = capsys.readouterr().out
     assert "does not hold" not in out and "cam.json (camcal JSON, lengths in mm)" in out
@@ -1068,6 +1069,27 @@ def test_only_characters_that_are_not_text_are_escaped():
     assert _printable("a\nb\tc\x1b[2J\x7f\x85") == "a\\nb\\tc\\x1b[2J\\x7f\\x85"
     assert _printable("evil\u202egpj.exe") == "evil\\u202egpj.exe"  # a bidirectional override
     assert _printable("one\ntwo\x1b", keep="\n") == "one\ntwo\\x1b"
+
+
+def test_a_table_title_on_a_terminal_is_one_line(monkeypatch):
+    # rich wrapped a table's title at the table's width ("4x6 chessboard: found in 13 of" / "13 images")
+    pytest.importorskip("rich")
+    import io as _io
+
+    from camcal.cli import Output
+
+    class Terminal(_io.StringIO):
+        def isatty(self):
+            return True
+
+    term = Terminal()
+    monkeypatch.setattr(sys, "stdout", term)
+    out = Output()
+    assert out.rich
+    title = "4x6 chessboard: found in 13 of 13 images (a title longer than its table)"
+    out.table(title, ["file", "n"], [["a.jpg", "24"]], "lr")
+    lines = [line.strip() for line in term.getvalue().splitlines() if line.strip()]
+    assert title in lines[0] and "a.jpg" in lines[-1], lines
 
 
 @needs_pipeline

@@ -420,3 +420,26 @@ def test_held_values_that_contradict_or_break_the_fit_are_named(tmp_path, capsys
     assert main(["calibrate", str(SONY / "frame01.jpg"), str(SONY / "frame01.jpg"), str(SONY / "frame02.jpg"),
                  "--pattern", "4x6", "--square", "30mm", "--fix", "k3=0", "-o", out, "--quiet"]) != 0
     assert "held --fix" not in capsys.readouterr().err
+
+
+def test_quiet_still_warns_of_each_photo_not_used(tmp_path, capsys):
+    # --quiet prints no tables: the rejected photos, listed in one, become warnings (a second camera's
+    # photos among the set were dropped silently before)
+    if not SONY.is_dir():
+        pytest.skip(f"{SONY} missing")
+    import numpy as np
+
+    from camcal import io
+
+    for f in sorted(SONY.glob("*.jpg"))[:7]:
+        shutil.copy(f, tmp_path / f.name)
+    io.write_png(tmp_path / "wall.png", np.full((480, 640), 128, np.uint8))
+    out = tmp_path / "c.json"
+    assert main(["calibrate", str(tmp_path), "--pattern", "4x6", "--square", "30mm", "--fix", "k3=0", "-q",
+                 "-o", str(out)]) == 0
+    captured = capsys.readouterr()
+    assert captured.out == "" and "warning: wall.png: no board found" in captured.err.splitlines()
+    assert main(["calibrate", str(tmp_path), "--pattern", "4x6", "--square", "30mm", "--fix", "k3=0", "--force",
+                 "-o", str(out)]) == 0
+    captured = capsys.readouterr()  # without --quiet the table says it, once
+    assert "wall.png: no board found" not in captured.err and "wall.png" in captured.out

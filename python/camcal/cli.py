@@ -447,12 +447,15 @@ class Output:
             from rich.table import Table
             from rich.text import Text
 
-            t = Table(title=title, title_justify="left", box=None, header_style="bold")
+            # (the title printed as a line of its own: a table's title wraps at the table's width)
+            t = Table(box=None, header_style="bold")
             for c, a in zip(columns, align):
                 t.add_column(c, justify="right" if a == "r" else "left")
             for r in rows:
                 t.add_row(*(Text(x) for x in r))
-            self._console().print(t)
+            console = self._console()
+            console.print(Text(title, style="italic"))
+            console.print(t)
             return
         widths = [max(len(str(x)) for x in [c] + [r[i] for r in rows]) for i, c in enumerate(columns)]
 
@@ -1108,8 +1111,10 @@ def cmd_calibrate(args, out: Output) -> int:
     with out.warnings_shown():  # a skew OpenCV's functions ignore
         io.save(calib, output, force=args.force)
     out.written.append(str(output))
-    fmt = {"camcal": "camcal JSON", "opencv": "OpenCV YAML", "ros": "ROS camera_info"}[io.format_for_path(output)]
-    out.info(f"wrote {output} ({fmt}, lengths in {'inches' if unit == 'in' else unit})")
+    kind = io.format_for_path(output)
+    fmt = {"camcal": "camcal JSON", "opencv": "OpenCV YAML", "ros": "ROS camera_info"}[kind]
+    lengths = "" if kind == "ros" else f", lengths in {'inches' if unit == 'in' else unit}"  # (ROS holds none)
+    out.info(f"wrote {output} ({fmt}{lengths})")
     _say_not_kept(out, calib, output)
     if report_path is not None:
         from .report import write_report
@@ -1164,10 +1169,10 @@ def _print_summary(out: Output, calib, used, rejected, unit: str) -> None:
 
 
 def _print_warnings(out: Output, calib, rejected) -> None:
-    """The calibration's warnings, but those of the rejected images (their
-    table said it)."""
+    """The calibration's warnings, but those of the rejected images where
+    their table said it (not under ``--quiet``, which prints no table)."""
     for w in (calib.meta or {}).get("warnings", []):
-        if not any(str(w).endswith(reason) for _, reason in rejected):
+        if out.quiet or not any(str(w).endswith(reason) for _, reason in rejected):
             out.warn(str(w))
 
 

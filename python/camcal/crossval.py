@@ -158,6 +158,12 @@ def _chi2_quantile(k: int, z: float = 3.09) -> float:
     return k * (1.0 - a + z * math.sqrt(a)) ** 3
 
 
+def _identical(worst: float) -> str:
+    """The verdict on projections that differ by at most ``worst`` px
+    (within :data:`IDENTICAL_PX`)."""
+    return f"identical: the projections differ by at most {worst:.2g} px (within {IDENTICAL_PX:g} px)"
+
+
 def _joint_test(d, factors, tol: float = 1e-3):
     """Whitened test of the post-fit difference ``d`` (stacked over the fit
     area) against its noise ``Cov = sum_c L_c L_c^T``: with ``L = U s W^T``
@@ -318,7 +324,7 @@ def _compare(cal_a, cal_b, grid, distance) -> dict:
     both_exact = _exact(cal_a) and _exact(cal_b) and math.isfinite(worst_diff)
     if both_exact:  # two true cameras: no noise at all
         noise_known, consistent = True, identical
-        verdict = (f"identical within {worst_diff:.3f} px (both exact)" if identical else
+        verdict = (f"{_identical(worst_diff)} (both exact)" if identical else
                    f"the projections differ by a median {median_diff:.3f} px (worst {worst_diff:.3f} px); both "
                    "calibrations are exact (no noise), so the difference is real")
     elif not noise_known and math.isfinite(worst_diff):
@@ -333,7 +339,7 @@ def _compare(cal_a, cal_b, grid, distance) -> dict:
             need = "the noise comparison is undefined: the calibrations' noise is not finite where they are compared"
         if identical:
             consistent = True
-            verdict = f"identical within {worst_diff:.3f} px; {need}"
+            verdict = f"{_identical(worst_diff)}; {need}"
         else:
             verdict = (f"the projections differ by a median {median_diff:.3f} px (worst {worst_diff:.3f} px); "
                        f"whether the noise explains that is unknown: {need}")
@@ -350,7 +356,7 @@ def _compare(cal_a, cal_b, grid, distance) -> dict:
     bad = [name for name, r in rs.items() if misfit(r)]
     structure = max((r["ratio"] for r in rs.values()), default=math.nan)
     if identical and noise_known and not both_exact:
-        verdict = f"identical within {worst_diff:.3f} px"
+        verdict = _identical(worst_diff)
         consistent = True
     if bad:
         which = "both calibrations" if len(bad) == 2 else f"{bad[0]} calibration"
