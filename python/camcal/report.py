@@ -561,12 +561,11 @@ def _coverage(ctx: ReportContext) -> str:
             f"corner (empty cells in pink).{advice}</figcaption></figure>")
 
 
-def _bar_beside(fig, mappable, ax, label: str) -> None:
-    """A colour bar for ``ax`` with its ticks and label on its left, facing
-    ``ax`` (on the right they would read as the next panel's axis)."""
-    bar = fig.colorbar(mappable, ax=ax, shrink=0.8, pad=0.09)
-    bar.ax.yaxis.set_ticks_position("left")
-    bar.ax.yaxis.set_label_position("left")
+def _bar_for_both(fig, mappable, axes, label: str) -> None:
+    """One colour bar, right of the last of ``axes``, for the map and the
+    vectors coloured on its scale (between the panels it read as the next
+    panel's axis)."""
+    bar = fig.colorbar(mappable, ax=list(axes), shrink=0.8, pad=0.03, fraction=0.04)
     bar.set_label(label)
 
 
@@ -609,7 +608,6 @@ def _distortion(ctx: ReportContext) -> str:
                               extend="max" if levels[-1] < vmax else "neither")
             lines = ax1.contour(u, v, mag, levels=levels[1:], colors=INK, linewidths=0.5)
             ax1.clabel(lines, fontsize=7, fmt="%g")
-            _bar_beside(fig, cs, ax1, "|displacement| [px]")
         else:
             ax1.text(w / 2, h / 2, "no distortion", ha="center", va="center", color=MUTED)
         ax1.plot([c.cx], [c.cy], "+", color=BLUE, ms=10, mew=1.5)
@@ -620,7 +618,7 @@ def _distortion(ctx: ReportContext) -> str:
         qmax = float(np.nanmax(np.hypot(qdu, qdv))) if qdu.size else 0
         gain = 1.0 if qmax == 0 or qmax > 0.6 * spacing else 0.9 * spacing / qmax
         ax2.quiver(qu, qv, qdu * gain, qdv * gain, np.hypot(qdu, qdv), cmap="magma_r", angles="xy",
-                   scale_units="xy", scale=1, width=0.004)
+                   scale_units="xy", scale=1, width=0.004, **({"norm": cs.norm} if vmax > 0 else {}))
         ax2.plot([c.cx], [c.cy], "+", color=BLUE, ms=10, mew=1.5)
         ax2.set_title("Displacement vectors" + (f" (×{gain:.3g})" if gain != 1 else " (to scale)"))
         for ax in (ax1, ax2):
@@ -630,6 +628,8 @@ def _distortion(ctx: ReportContext) -> str:
             ax.set_xlabel("u [px]")
             ax.grid(False)
         ax1.set_ylabel("v [px]")
+        if vmax > 0:
+            _bar_for_both(fig, cs, (ax1, ax2), "|displacement| [px]")
         if beyond.any():
             for ax in (ax1, ax2):
                 ax.contourf(u, v, beyond.astype(float), levels=[0.5, 1.5], colors=["#d9d9d9"])
@@ -788,7 +788,6 @@ def _fisheye_distortion(ctx: ReportContext) -> str:
             levels = np.unique(np.r_[0, _nice_levels(vmax)])
             cs = ax1.contourf(u, v, masked, levels=levels, cmap="magma_r",
                               extend="max" if levels[-1] < vmax else "neither")
-            _bar_beside(fig, cs, ax1, "|deviation| [px]")
         iso = [a for a in (30, 60, 90, 120, 150) if a < math.degrees(np.nanmax(th))]
         if iso:
             lines = ax1.contour(u, v, np.ma.masked_invalid(np.degrees(th)), levels=iso, colors=BLUE,
@@ -807,7 +806,7 @@ def _fisheye_distortion(ctx: ReportContext) -> str:
         gain = 1.0 if qmax == 0 or qmax > 0.6 * spacing else 0.9 * spacing / qmax
         ok = np.isfinite(qmag)
         ax2.quiver(qu[ok], qv[ok], qdu[ok] * gain, qdv[ok] * gain, qmag[ok], cmap="magma_r", angles="xy",
-                   scale_units="xy", scale=1, width=0.004)
+                   scale_units="xy", scale=1, width=0.004, **({"norm": cs.norm} if vmax > 0 else {}))
         ax2.plot([c.cx], [c.cy], "+", color=BLUE, ms=10, mew=1.5)
         ax2.set_title("Deviation vectors" + (f" (×{gain:.3g})" if gain != 1 else " (to scale)"))
         for ax in (ax1, ax2):
@@ -817,6 +816,8 @@ def _fisheye_distortion(ctx: ReportContext) -> str:
             ax.set_xlabel("u [px]")
             ax.grid(False)
         ax1.set_ylabel("v [px]")
+        if vmax > 0:
+            _bar_for_both(fig, cs, (ax1, ax2), "|deviation| [px]")
         covered = _outline_covered(ctx, (ax1, ax2))
         img = ctx.img(fig, "fisheye distortion")
     _, border_rays = _angles_of_pixels(c, np.array([0.0, w - 1.0, 0.0, w - 1.0]), np.array([0.0, 0.0, h - 1.0, h - 1.0]))
