@@ -680,6 +680,22 @@ def test_model_hint_of_the_outliers_is_printed_once_and_reported(tmp_path, capsy
     assert misfit in report.read_text()
 
 
+def test_a_cross_validation_that_does_not_show_agreement_is_a_warning(tmp_path, capsys):
+    # --quiet showed nothing of it before. boofcv_sony_chess with brown5: the halves' difference is within
+    # the tolerance, but a residual pattern inflates the noise it is measured against; gopro_wide: beyond it.
+    for name, pattern, square, said in (("boofcv_sony_chess", "4x6", "30mm", "; agreement not shown: the difference "
+                                         "alone is consistent within the tolerance"),
+                                        ("gopro_wide", "8x6", "25mm", "; the difference is beyond what the noise "
+                                         "explains: the joint (whitened) test gives")):
+        out = tmp_path / f"{name}.json"
+        assert main(["calibrate", str(needs_data(name)), "--pattern", pattern, "--square", square,
+                     "--cross-validate", "-q", "-o", str(out)]) == 0
+        captured = capsys.readouterr()
+        cv = [line for line in captured.err.splitlines() if line.startswith("warning: cross-validation (two")]
+        assert captured.out == "" and len(cv) == 1 and said in cv[0], captured.err
+        assert not io.load(out).meta["cross_validation"]["consistent"]
+
+
 def test_model_auto_says_when_no_model_passed(tmp_path, capsys):
     # gopro_wide: every candidate leaves a pattern about 6x the noise; the chosen one is the least bad, and
     # the warnings (terminal, file, report) say so, not only the comparison table.

@@ -370,8 +370,8 @@ def _compare(cal_a, cal_b, grid, distance) -> dict:
         else:
             consistent = False
             if verdict.startswith("consistent"):  # the difference's verdict stays; the pattern qualifies it
-                verdict = (f"the difference alone is {verdict}; but {extra}, and a model error inflates the noise "
-                           "the difference is measured against, so this does not show that the two agree")
+                verdict = (f"agreement not shown: the difference alone is {verdict}; but {extra}, and a model "
+                           "error inflates the noise the difference is measured against")
             else:
                 verdict += "; " + extra
     return {

@@ -459,9 +459,11 @@ def print_judgement(out, calib, names=None, unit: str = "") -> None:
                      "in the --report)")
     cv = meta.get("cross_validation")
     if cv:
-        out.info(f"cross-validation (two interleaved halves): median difference {cv['median_diff']:.3f} px, "
-                 f"{_num(cv.get('median_ratio'))} x the expected (joint test {_num(cv.get('joint_ratio'))}, "
-                 f"limit {_num(cv.get('joint_limit'))}); {cv['verdict']}")
+        # (a verdict that does not show agreement is a warning: --quiet shows it too)
+        say = out.info if cv.get("consistent") else out.warn
+        say(f"cross-validation (two interleaved halves): median difference {cv['median_diff']:.3f} px, "
+            f"{_num(cv.get('median_ratio'))} x the expected (joint test {_num(cv.get('joint_ratio'))}, "
+            f"limit {_num(cv.get('joint_limit'))}); {cv['verdict']}")
 
 
 def print_comparison(out, res: dict, name_a: str = "A", name_b: str = "B") -> None:
