@@ -559,6 +559,19 @@ def test_a_photo_of_another_camera_without_the_board_says_its_size(tmp_path, cap
             "(another camera or setting?)") in capsys.readouterr().out
 
 
+def test_a_partial_board_of_another_camera_is_not_told_to_use_allow_partial(tmp_path, capsys):
+    # frame04 (640x480) shows the 6x4 board whole, near its edge: a "partial" 8x6 of another camera, which
+    # --allow-partial would not calibrate either
+    for f in sorted(needs_data("gopro_wide").glob("*.jpg"))[:5]:
+        shutil.copy(f, tmp_path / f.name)
+    shutil.copy(needs_data("boofcv_sony_chess") / "frame04.jpg", tmp_path)
+    assert main(["calibrate", str(tmp_path), "--pattern", "8x6", "--square", "25mm", "--fix", "k3=0",
+                 "-o", str(tmp_path / "c.json")]) == 0
+    line = next(x for x in capsys.readouterr().out.splitlines() if "frame04.jpg" in x)
+    assert "partial board, 24 corners, and its image size 640x480 differs from the other photos' 1280x960" in line
+    assert "allow-partial" not in line
+
+
 def test_calibrate_flow_all_unreadable(tmp_path, cv2_api, capsys):
     for k in range(3):
         (tmp_path / f"x{k}.jpg").write_bytes(b"garbage%d" % k)

@@ -890,6 +890,7 @@ def _other_size_without_board(rejected, sizes, used):
         size = sizes.get(f)
         board = reason == "no board found" or reason.startswith(("partial board", "a whole "))
         if board and size is not None and tuple(size) != tuple(common):
+            reason = reason.replace(" (use --allow-partial)", "")  # (it would not be used with it either)
             reason = (f"{reason}, and its image size {size[0]}x{size[1]} differs from the other photos' "
                       f"{common[0]}x{common[1]} (another camera or setting?)")
         out.append((f, reason))
