@@ -215,7 +215,11 @@ def test_convert_round_trips_every_format(tmp_path, capsys):
     chain = ["camera.yaml", "camera_ros.yaml", "back.json", "again.yml"]
     prev = src
     for name in chain:
+        capsys.readouterr()
         assert main(["convert", str(prev), str(tmp_path / name)]) == 0
+        # a JSON from a file without the standard deviations says why it has none
+        said = "camera_ros.yaml holds no standard deviations or covariance, so back.json has none either"
+        assert (said in capsys.readouterr().out) == (name == "back.json")
         loaded = io.load(tmp_path / name)
         np.testing.assert_array_equal(loaded.K, c.K)
         np.testing.assert_array_equal(loaded.dist, c.dist)

@@ -1648,6 +1648,9 @@ def cmd_convert(args, out: Output) -> int:
         lost = []
     if lost:
         out.info(f"  {dst.name} does not hold {', '.join(lost)} ({src.name} keeps them)")
+    if fmt == "camcal" and not calib.std:  # (a JSON that could hold them: say why it does not)
+        out.info(f"  {src.name} holds no standard deviations or covariance, so {dst.name} has none either (the "
+                 "JSON of camcal calibrate has them)")
     return EXIT_OK
 
 

@@ -922,10 +922,11 @@ def _poses(ctx: ReportContext) -> str:
         ax2.set_ylabel(f"z, forward [{ctx.unit}]")
         ax2.set_title("Top view")
         img = ctx.img(fig, "board poses", dpi=120)
-    from .uncertainty import board_distances
+    from .uncertainty import board_distances, format_distances
 
     dist = board_distances(c)
-    span = f" Distances to the boards' centres {dist.min():.4g}–{dist.max():.4g} {u}." if len(dist) else ""
+    near, far = format_distances([dist.min(), dist.max()]) if len(dist) else ("", "")  # (as the per-view table)
+    span = f" Distances to the boards' centres {near}–{far} {u}." if len(dist) else ""
     return (f"<figure>{img}<figcaption>Camera (red frustum) at the origin, x right, y down, z forward; each board "
             f"outline is one view, numbered.{span}</figcaption></figure>")
 
