@@ -370,8 +370,9 @@ def test_a_pattern_qualifies_a_consistent_difference_and_keeps_it(monkeypatch):
     monkeypatch.setattr(crossval, "misfit", lambda structure: True)
     res = camcal.compare(a, b)
     assert not res["consistent"]
-    assert res["verdict"].startswith("the difference alone is consistent") and "; but the residuals of both" in \
-        res["verdict"] and res["verdict"].endswith("so this does not show that the two agree")
+    assert res["verdict"].startswith("agreement not shown: the difference alone is consistent") and \
+        "; but the residuals of both" in res["verdict"] and \
+        res["verdict"].endswith("and a model error inflates the noise the difference is measured against")
 
 
 def test_an_exact_camera_has_no_noise_in_the_comparison():
