@@ -385,7 +385,7 @@ def _parameters(ctx: ReportContext) -> str:
     kmat = "<br>".join("  ".join(f"{v:>12.4f}" for v in row) for row in K)
     dist = ", ".join(f"{v:.6g}" for v in np.asarray(c.dist).reshape(-1))
     side = (f"<div class='mat'><div class='k'>K</div><pre>{kmat}</pre>"
-            f"<div class='k'>dist ({_dist_label(c.model)})</div><pre>[{dist}]</pre></div>")
+            f"<div class='k'>dist ({_dist_label(c.model)})</div><pre class='dist'>[{dist}]</pre></div>")
     corr = ""
     if c.free_parameters and np.size(c.covariance) == len(c.free_parameters) ** 2:
         corr = _correlation(ctx)
@@ -1068,6 +1068,8 @@ tr.hi td { background: #fff7ed; }
 .tag.free { background: #eff6ff; color: var(--blue); } .tag.fixed { background: #f3f4f6; color: var(--ink); }
 .tag.bad { background: #fef2f2; color: var(--red); }
 .two { display: flex; gap: 28px; flex-wrap: wrap; align-items: flex-start; }
+.two > div { flex: 1 1 300px; min-width: 0; }
+.mat pre.dist { white-space: pre-wrap; }
 .mat pre { background: #f8fafc; border: 1px solid var(--line); border-radius: 6px; padding: 8px 10px; font-size: 12px;
            margin: 2px 0 10px; }
 .mat .k { font-size: 12px; color: var(--muted); text-transform: uppercase; letter-spacing: .4px; }
