@@ -394,6 +394,11 @@ def test_held_values_that_contradict_or_break_the_fit_are_named(tmp_path, capsys
     err = capsys.readouterr().err
     assert "(held --fix cx=-5000: if these are far from this camera's, the fit fails" in err
     assert not Path(out).exists()
+    # a held value no lens gives (known once the photos' size is) is a usage error, named as given
+    assert _calibrate(tmp_path, "--fix", "cx=1e9", "-o", out, "--quiet") == EXIT_USAGE
+    assert "camcal: error: calibrate: --fix cx = 1e9 px lies more than ten images away from the 640x480 image: " \
+           "hold the principal point in pixels" in capsys.readouterr().err
+    assert not Path(out).exists()
     # a held focal length the photos contradict is named, with what they give; a usual hold is not
     assert _calibrate(tmp_path, "--fix-aspect-ratio", "--fix", "fy=600", "-o", out, "--quiet", "--force") == 0
     err = capsys.readouterr().err

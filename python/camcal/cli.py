@@ -1094,6 +1094,11 @@ def cmd_calibrate(args, out: Output) -> int:
         named = ",".join(f"{k}={v:g}" for k, v in held.items())
         raise type(exc)(f"{exc} (held --fix {named}: if these are far from this camera's, the fit fails; check "
                         "them, or calibrate without them)") from exc
+    except (_exception(api, "InvalidInputError") or ()) as exc:
+        if not str(exc).startswith("fix: "):
+            raise
+        # a held value no lens gives, known once the photos' size is: a usage error, as --fix's own checks
+        raise CliError(f"--fix {str(exc).removeprefix('fix: ')}", EXIT_USAGE) from None
     used = [used[i] for i in kept]
     images = None if images is None else [images[i] for i in kept]
     meta = dict(calib.meta or {})
