@@ -51,15 +51,17 @@ def test_console_errors_are_caught(tmp_path):
 
 
 def test_displacement_matches_the_opencv_formula():
+    # each photo pixel (u, v) lies at the distorted image of the ideal pinhole pixel (u - du, v - dv)
     cv2 = pytest.importorskip("cv2")
     c = fake_calibration("thin_prism12")
     u, v, du, dv = distortion_displacement(c, step=97)
+    assert np.all(np.isfinite(du)) and np.max(np.hypot(du, dv)) > 1
     K = c.K
-    y = (v - K[1, 2]) / K[1, 1]
-    x = (u - K[0, 2]) / K[0, 0]
+    y = (v - dv - K[1, 2]) / K[1, 1]
+    x = (u - du - K[0, 2]) / K[0, 0]
     pts = np.c_[x.ravel(), y.ravel(), np.ones(x.size)]
     proj, _ = cv2.projectPoints(pts, np.zeros(3), np.zeros(3), K, c.dist)
-    np.testing.assert_allclose(proj.reshape(-1, 2), np.c_[(u + du).ravel(), (v + dv).ravel()], atol=1e-8)
+    np.testing.assert_allclose(proj.reshape(-1, 2), np.c_[u.ravel(), v.ravel()], atol=1e-6)
     xd, yd = distort_normalized(np.array([0.0]), np.array([0.0]), c.dist)
     assert xd[0] == pytest.approx(0) and yd[0] == pytest.approx(0)
 
@@ -198,16 +200,21 @@ def test_views_are_named_as_the_command_names_them():
 
 
 def test_the_distortion_map_greys_out_what_lies_beyond_the_fold():
+    # over the photo's pixels: those beyond the largest image radius the polynomial reaches have no ray
     c = fake_calibration("brown5")
     c.K = np.array([[500.0, 0, 639.5], [0, 500, 479.5], [0, 0, 1]])
     c.dist = np.array([-0.4, 0.05, 0, 0, 0.0])  # r (1 + k1 r^2 + k2 r^4) turns at r = 1.0360 (normalised)
     u, v, du, dv = distortion_displacement(c)
-    beyond = report._beyond_the_fold(c, u, v, du, dv)
-    r = np.hypot((u - 639.5) / 500, (v - 479.5) / 500)
+    beyond = ~np.isfinite(np.hypot(du, dv))
     fold = min(abs(x) for x in np.roots([5 * 0.05, 0, 3 * -0.4, 0, 1]) if abs(x.imag) < 1e-12)
-    np.testing.assert_array_equal(beyond, r > fold)
+    reach = fold * (1 - 0.4 * fold**2 + 0.05 * fold**4)  # the image radius at the fold
+    r = np.hypot((u - 639.5) / 500, (v - 479.5) / 500)
+    assert np.all(beyond[r > reach * (1 + 1e-6)]) and not np.any(beyond[r < reach * (1 - 1e-6)])
+    assert 0.5 < beyond.mean() < 0.9  # (the image radius reaches only 0.65 f: most of the photo)
     html = report._distortion(report.ReportContext(c))
     assert f"Grey ({100 * beyond.mean():.0f} % of the image): beyond the model's valid region" in html
     assert "where the model is valid" in html
     mild = fake_calibration("brown5")
     assert "Grey" not in report._distortion(report.ReportContext(mild))
+
+

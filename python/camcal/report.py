@@ -140,26 +140,24 @@ def project_points(object_points, rvec, tvec, K, dist, *, model: str | None = No
 
 
 def distortion_displacement(calibration: Calibration, *, step: float | None = None):
-    """Where lens distortion moves each pixel of the ideal (pinhole) image.
+    """How far lens distortion moves each pixel of the photo from where an
+    ideal pinhole camera with the same ``K`` images its ray.
 
-    Returns ``(u, v, du, dv)`` on a grid over the image: the ideal pixel
-    ``(u, v)`` is imaged at ``(u + du, v + dv)``.
+    Returns ``(u, v, du, dv)`` on a grid over the image: the photo's pixel
+    ``(u, v)`` sees the ray that the pinhole images at ``(u - du, v - dv)``
+    (the undistorted pixel, :func:`camcal.undistort_points`); NaN where the
+    model describes no ray (beyond a pinhole model's fold, where its
+    distortion turns back), so the map covers the photo, its border too.
     """
-    w, h = calibration.image_size
+    from .geometry import undistort_points
+
+    c = calibration
+    w, h = c.image_size
     if step is None:
         step = max(w, h) / 120
     u, v = np.meshgrid(np.arange(0, w + step / 2, step), np.arange(0, h + step / 2, step))
-    K = np.asarray(calibration.K, dtype=float)
-    y = (v - K[1, 2]) / K[1, 1]
-    x = (u - K[0, 2] - K[0, 1] * y) / K[0, 0]
-    if calibration.model == "double_sphere":
-        xd, yd = double_sphere_normalized(np.c_[x.ravel(), y.ravel(), np.ones(x.size)], calibration.dist)
-        xd, yd = xd.reshape(x.shape), yd.reshape(x.shape)
-    else:
-        xd, yd = distort_normalized(x, y, calibration.dist, model=calibration.model)
-    ud = K[0, 0] * xd + K[0, 1] * yd + K[0, 2]
-    vd = K[1, 1] * yd + K[1, 2]
-    return u, v, ud - u, vd - v
+    ideal = np.asarray(undistort_points(np.c_[u.ravel(), v.ravel()], c.K, c.dist, model=c.model), dtype=float)
+    return u, v, u - ideal[:, 0].reshape(u.shape), v - ideal[:, 1].reshape(u.shape)
 
 
 # --------------------------------------------------------------------------
@@ -593,9 +591,8 @@ def _distortion(ctx: ReportContext) -> str:
         return _fisheye_distortion(ctx)
     w, h = c.image_size
     u, v, du, dv = distortion_displacement(c)
-    beyond = _beyond_the_fold(c, u, v, du, dv)
-    du, dv = np.where(beyond, np.nan, du), np.where(beyond, np.nan, dv)
     mag = np.hypot(du, dv)
+    beyond = ~np.isfinite(mag)  # (no ray: beyond the fold)
     if not np.any(np.isfinite(mag)):
         return "<p class='note'>The distortion model cannot be evaluated over this image.</p>"
     with ctx.style():
@@ -615,9 +612,11 @@ def _distortion(ctx: ReportContext) -> str:
         step = max(1, u.shape[1] // 16)
         qu, qv, qdu, qdv = (a[::step, ::step] for a in (u, v, du, dv))
         spacing = (u[0, 1] - u[0, 0]) * step
-        qmax = float(np.nanmax(np.hypot(qdu, qdv))) if qdu.size else 0
+        qmag = np.hypot(qdu, qdv)
+        ok = np.isfinite(qmag)  # (no arrow where the pixel has no ray)
+        qmax = float(np.max(qmag[ok])) if ok.any() else 0.0
         gain = 1.0 if qmax == 0 or qmax > 0.6 * spacing else 0.9 * spacing / qmax
-        ax2.quiver(qu, qv, qdu * gain, qdv * gain, np.hypot(qdu, qdv), cmap="magma_r", angles="xy",
+        ax2.quiver(qu[ok], qv[ok], qdu[ok] * gain, qdv[ok] * gain, qmag[ok], cmap="magma_r", angles="xy",
                    scale_units="xy", scale=1, width=0.004, **({"norm": cs.norm} if vmax > 0 else {}))
         ax2.plot([c.cx], [c.cy], "+", color=BLUE, ms=10, mew=1.5)
         ax2.set_title("Displacement vectors" + (f" (×{gain:.3g})" if gain != 1 else " (to scale)"))
@@ -636,30 +635,12 @@ def _distortion(ctx: ReportContext) -> str:
         covered = _outline_covered(ctx, (ax1, ax2))
         img = ctx.img(fig, "distortion")
     fold = (f" Grey ({100 * beyond.mean():.0f} % of the image): beyond the model's valid region, where its "
-            "distortion folds back (the polynomial turns there and describes no ray), so its displacement there "
-            "is not this lens's." if beyond.any() else "")
-    return (f"<figure>{img}<figcaption>Where the lens moves each pixel of the ideal pinhole image: "
-            f"largest displacement {np.nanmax(mag):.1f} px{' where the model is valid' if beyond.any() else ''}, "
+            "distortion folds back (the polynomial turns there, and these pixels have no ray), so the model does "
+            "not describe this lens there." if beyond.any() else "")
+    return (f"<figure>{img}<figcaption>How far the lens moves each pixel of the photo from where an ideal pinhole "
+            f"camera with the same K would image its ray (the arrows point away from there): largest displacement "
+            f"{np.nanmax(mag):.1f} px{' where the model is valid' if beyond.any() else ''}, "
             f"+ marks the principal point.{fold}{covered}</figcaption></figure>")
-
-
-def _beyond_the_fold(c: Calibration, u, v, du, dv) -> np.ndarray:
-    """Where an ideal pixel ``(u, v)`` lies beyond the pinhole model's valid
-    region: its distorted image ``(u + du, v + dv)`` unprojects (camcal's
-    inverse, which refuses the fold) to no ray, or to another one."""
-    from .geometry import unproject_points
-
-    K = np.asarray(c.K, dtype=float)
-    y = (v - K[1, 2]) / K[1, 1]
-    x = (u - K[0, 2] - K[0, 1] * y) / K[0, 0]
-    with np.errstate(invalid="ignore"):
-        pts = np.c_[np.ravel(u + du), np.ravel(v + dv)]
-        ok = np.isfinite(pts).all(axis=1)
-        rays = np.full((len(pts), 3), np.nan)
-        if ok.any():
-            rays[ok] = np.asarray(unproject_points(pts[ok], K, c.dist, model=c.model), dtype=float)
-        back = np.hypot(rays[:, 0] / rays[:, 2] - x.ravel(), rays[:, 1] / rays[:, 2] - y.ravel())
-    return ~(back < 1e-6 * (1.0 + np.hypot(x.ravel(), y.ravel()))).reshape(np.shape(u))
 
 
 def _mean_focal(c: Calibration) -> float:
