@@ -568,12 +568,16 @@ def test_a_partial_board_of_another_camera_is_not_told_to_use_allow_partial(tmp_
     # --allow-partial would not calibrate either
     for f in sorted(needs_data("gopro_wide").glob("*.jpg"))[:5]:
         shutil.copy(f, tmp_path / f.name)
-    shutil.copy(needs_data("boofcv_sony_chess") / "frame04.jpg", tmp_path)
+    for name in ("frame01.jpg", "frame04.jpg"):  # (a whole 6x4 grid away from the edge; near it)
+        shutil.copy(needs_data("boofcv_sony_chess") / name, tmp_path)
     assert main(["calibrate", str(tmp_path), "--pattern", "8x6", "--square", "25mm", "--fix", "k3=0",
                  "-o", str(tmp_path / "c.json")]) == 0
-    line = next(x for x in capsys.readouterr().out.splitlines() if "frame04.jpg" in x)
+    out = capsys.readouterr().out.splitlines()
+    line = next(x for x in out if "frame04.jpg" in x)
     assert "partial board, 24 corners, and its image size 640x480 differs from the other photos' 1280x960" in line
-    assert "allow-partial" not in line
+    line = next(x for x in out if "frame01.jpg" in x)
+    assert "a whole 6x4 grid of corners away from the image's edge, not 8x6: another board?, and its image " in line
+    assert not any("allow-partial" in x for x in out if "frame0" in x)
 
 
 def test_calibrate_flow_all_unreadable(tmp_path, cv2_api, capsys):

@@ -439,11 +439,16 @@ def test_quiet_still_warns_of_each_photo_not_used(tmp_path, capsys):
     for f in sorted(SONY.glob("*.jpg"))[:7]:
         shutil.copy(f, tmp_path / f.name)
     io.write_png(tmp_path / "wall.png", np.full((480, 640), 128, np.uint8))
+    (tmp_path / "bad.jpg").write_bytes(b"not a photo")
+    shutil.copy(SONY / "frame01.jpg", tmp_path / "copy.jpg")  # the same shot again (by its corners)
     out = tmp_path / "c.json"
     assert main(["calibrate", str(tmp_path), "--pattern", "4x6", "--square", "30mm", "--fix", "k3=0", "-q",
                  "-o", str(out)]) == 0
     captured = capsys.readouterr()
     assert captured.out == "" and "warning: wall.png: no board found" in captured.err.splitlines()
+    # each photo once: those a "skipping" warning named are not named again
+    for name in ("bad.jpg", "copy.jpg", "wall.png"):
+        assert sum(name in line for line in captured.err.splitlines()) == 1, (name, captured.err)
     assert main(["calibrate", str(tmp_path), "--pattern", "4x6", "--square", "30mm", "--fix", "k3=0", "--force",
                  "-o", str(out)]) == 0
     captured = capsys.readouterr()  # without --quiet the table says it, once

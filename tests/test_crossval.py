@@ -245,7 +245,7 @@ def test_identical_projections_are_consistent_whatever_the_fit(tmp_path, capsys)
     for other in ("a.json", "a.yaml"):
         assert cli.main(["compare", str(tmp_path / "a.json"), str(tmp_path / other)]) == 0, other
         captured = capsys.readouterr()
-        assert "verdict: identical: the projections differ by at most " in captured.out and "note: the residuals" in captured.out
+        assert "verdict: identical: the projections differ by " in captured.out and "note: the residuals" in captured.out
         assert "RuntimeWarning" not in captured.err
     io.convert(tmp_path / "a.yaml", tmp_path / "b_ros.yaml")
     cli.main(["compare", str(tmp_path / "a.yaml"), str(tmp_path / "b_ros.yaml")])
@@ -395,8 +395,8 @@ def test_two_exact_cameras_compare_without_noise():
     truth = demo.truth({"rvecs": data["rvecs"], "tvecs": data["tvecs"]})
     same = camcal.compare(truth, truth)
     said = same["verdict"]
-    assert same["consistent"] and said.startswith("identical: the projections differ by at most ")
-    assert said.endswith(" px (within 0.001 px) (both exact)")
+    assert same["consistent"]
+    assert said == "identical: the projections differ by less than 1e-6 px (within 0.001 px; both exact)"
     other = demo.truth({"rvecs": data["rvecs"], "tvecs": data["tvecs"]})
     other.K = other.K.copy()
     other.K[0, 0] *= 1.01

@@ -74,10 +74,11 @@ def test_weakly_tilted_sets_calibrate_where_the_closed_form_fails(model):
     (dict(fix_aspect_ratio=1e200), "aspect ratio"),
     (dict(fix_aspect_ratio=0.0), "aspect ratio"),
     (dict(fix_aspect_ratio="yes"), "fix_aspect_ratio"),
-    (dict(fix={"fx": 800.0, "fy": 0.0}), "fy = 0.0 is not a focal length"),
-    (dict(fix={"fx": -800.0}), "fx = -800.0 is not a focal length"),
+    (dict(fix={"fx": 800.0, "fy": 0.0}), "fy = 0 px is not a focal length"),
+    (dict(fix={"fx": -800.0}), "fx = -800 px is not a focal length"),
     (dict(fix={"fx": 1e300, "fy": 1e-300}), "not a focal length"),
-    (dict(fix={"fx": 1e8, "fy": 1e-2}), "fx/fy"),
+    (dict(fix={"fx": 1e6, "fy": 20.0}), "fx/fy"),
+    (dict(fix={"fy": 2000.0}, fix_aspect_ratio=900.0), r"fx \(the held fy times the held aspect ratio\) = 1800000 px"),
 ])
 def test_held_values_a_camera_cannot_have_are_refused(kw, match):
     # Before: a held fx/fy of inf or NaN made the closed form's SVD loop for

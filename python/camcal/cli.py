@@ -890,7 +890,7 @@ def _other_size_without_board(rejected, sizes, used):
         size = sizes.get(f)
         board = reason == "no board found" or reason.startswith(("partial board", "a whole "))
         if board and size is not None and tuple(size) != tuple(common):
-            reason = reason.replace(" (use --allow-partial)", "")  # (it would not be used with it either)
+            reason = re.sub(r" \([^()]*--allow-partial\)$", "", reason)  # (not used with it either)
             reason = (f"{reason}, and its image size {size[0]}x{size[1]} differs from the other photos' "
                       f"{common[0]}x{common[1]} (another camera or setting?)")
         out.append((f, reason))
@@ -1044,6 +1044,7 @@ def cmd_calibrate(args, out: Output) -> int:
     used, again = _one_shot_each(used)
     for f, reason in odd + again:
         out.warn(f"skipping {_label(f)}: {reason}")
+    warned = [(f, r) for f, r in rejected if r.startswith("unreadable")] + odd + again  # (said: "skipping ...")
     rejected += odd + again
     turned = _turned(used)  # (printed with the calibration's warnings)
     if again and len(used) < MIN_VIEWS:
@@ -1113,7 +1114,9 @@ def cmd_calibrate(args, out: Output) -> int:
     calib.meta = meta
     _print_summary(out, calib, used, rejected, unit)
     print_judgement(out, calib, unit=unit)
-    _print_warnings(out, calib, rejected)  # after the outliers and uncertainty they may refer to
+    # after the outliers and uncertainty they may refer to; without the rejected photos that the table
+    # (not printed under --quiet) or a "skipping" warning named
+    _print_warnings(out, calib, warned if out.quiet else rejected)
     with out.warnings_shown():  # a skew OpenCV's functions ignore
         io.save(calib, output, force=args.force)
     out.written.append(str(output))
@@ -1174,11 +1177,11 @@ def _print_summary(out: Output, calib, used, rejected, unit: str) -> None:
                   [[_label(f), _without_path(reason, f)] for f, reason in rejected])
 
 
-def _print_warnings(out: Output, calib, rejected) -> None:
-    """The calibration's warnings, but those of the rejected images where
-    their table said it (not under ``--quiet``, which prints no table)."""
+def _print_warnings(out: Output, calib, said) -> None:
+    """The calibration's warnings, but those of the rejected images ``said``
+    ((file, reason) pairs) already named."""
     for w in (calib.meta or {}).get("warnings", []):
-        if out.quiet or not any(str(w).endswith(reason) for _, reason in rejected):
+        if not any(str(w).endswith(reason) for _, reason in said):
             out.warn(str(w))
 
 

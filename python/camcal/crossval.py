@@ -158,10 +158,11 @@ def _chi2_quantile(k: int, z: float = 3.09) -> float:
     return k * (1.0 - a + z * math.sqrt(a)) ** 3
 
 
-def _identical(worst: float) -> str:
+def _identical(worst: float, also: str = "") -> str:
     """The verdict on projections that differ by at most ``worst`` px
-    (within :data:`IDENTICAL_PX`)."""
-    return f"identical: the projections differ by at most {worst:.2g} px (within {IDENTICAL_PX:g} px)"
+    (within :data:`IDENTICAL_PX`; ``also``: more for the brackets)."""
+    by = "less than 1e-6 px" if worst < 1e-6 else f"at most {worst:.2g} px"  # (not rounding's digits)
+    return f"identical: the projections differ by {by} (within {IDENTICAL_PX:g} px{'; ' + also if also else ''})"
 
 
 def _joint_test(d, factors, tol: float = 1e-3):
@@ -324,7 +325,7 @@ def _compare(cal_a, cal_b, grid, distance) -> dict:
     both_exact = _exact(cal_a) and _exact(cal_b) and math.isfinite(worst_diff)
     if both_exact:  # two true cameras: no noise at all
         noise_known, consistent = True, identical
-        verdict = (f"{_identical(worst_diff)} (both exact)" if identical else
+        verdict = (_identical(worst_diff, "both exact") if identical else
                    f"the projections differ by a median {median_diff:.3f} px (worst {worst_diff:.3f} px); both "
                    "calibrations are exact (no noise), so the difference is real")
     elif not noise_known and math.isfinite(worst_diff):

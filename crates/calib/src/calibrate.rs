@@ -197,23 +197,30 @@ enum Given {
     Guess,
     /// A held value (`Options::fixed`).
     Held,
+    /// A focal length the aspect-ratio tie sets from the other, held one.
+    Tied,
 }
 
 /// Values `(index, value)` of `fx`, `fy` (indices 0, 1) outside
 /// [`GUESS_FOCAL_RANGE`] or of `cx`, `cy` (2, 3) more than ten images away
-/// from the image are refused, with what they are; other indices are not
-/// judged here.
+/// from the image are refused, with what they are; other indices, and
+/// values that are not finite (refused elsewhere as such), are not judged
+/// here.
 fn check_plausible(given: Given, values: &[(usize, f64)], image_size: [f64; 2]) -> Result<()> {
     let side = image_size[0].max(image_size[1]);
     let [lo, hi] = GUESS_FOCAL_RANGE;
     let (what, to_do) = match given {
         Given::Guess => ("intrinsics_guess", ["give", "or no guess"]),
-        Given::Held => ("fix", ["hold", "or free it"]),
+        Given::Held | Given::Tied => ("fix", ["hold", "or free it"]),
     };
     let [verb, other] = to_do;
-    for &(i, v) in values {
+    for &(i, v) in values.iter().filter(|(_, v)| v.is_finite()) {
         let (w, h) = (image_size[0], image_size[1]);
-        let name = PARAMETER_NAMES.get(i).copied().unwrap_or("?");
+        let name = match (given, i) {
+            (Given::Tied, 0) => "fx (the held fy times the held aspect ratio)",
+            (Given::Tied, 1) => "fy (the held fx over the held aspect ratio)",
+            _ => PARAMETER_NAMES.get(i).copied().unwrap_or("?"),
+        };
         if i < 2 && !(v >= lo * side && v <= hi * side) {
             return Err(Error::invalid(format!(
                 "{what}: {name} = {} px is not a focal length of a {w}x{h} image ({lo} to {hi} times its larger \
@@ -436,10 +443,13 @@ fn pose_dlt(object: &[Vector3<f64>], rays: &[[f64; 2]], index: usize) -> Result<
 /// Calibrates a camera from per-view correspondences.
 pub fn calibrate(views: &[View], image_size: [f64; 2], options: &Options) -> Result<Calibration> {
     validate(views, image_size)?;
+    check_plausible(Given::Held, &options.fixed, image_size)?; // (first: the values as the user gave them)
     let given = options;
     let options = &with_tied_values(options)?;
     let par = parameterization(options)?;
-    check_plausible(Given::Held, &given.fixed, image_size)?; // (as given: not the values the tie adds)
+    let tied: Vec<(usize, f64)> =
+        options.fixed.iter().filter(|(i, _)| !given.fixed.iter().any(|(j, _)| j == i)).copied().collect();
+    check_plausible(Given::Tied, &tied, image_size)?;
     for (i, v) in views.iter().enumerate() {
         if is_planar(v) && spread_ratio(&xy(v)) < 1e-9 {
             return Err(Error::degenerate(format!(

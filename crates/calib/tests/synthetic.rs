@@ -291,11 +291,16 @@ fn held_values_no_camera_has_are_refused() {
         e.message().to_string()
     };
     let o = Options::new(DistortionModel::Brown5);
-    assert!(refused(o.clone().fix("fx", -800.0).unwrap()).contains("fx = -800.0 is not a focal length"));
-    assert!(refused(o.clone().fix("fy", 0.0).unwrap()).contains("fy = 0.0"));
+    assert!(refused(o.clone().fix("fx", -800.0).unwrap()).contains("fx = -800 px is not a focal length"));
+    assert!(refused(o.clone().fix("fy", 0.0).unwrap()).contains("fy = 0 px"));
     // These made the closed form's SVD of a NaN matrix loop for ever.
     assert!(refused(o.clone().fix("fx", 1e300).unwrap().fix("fy", 1e-300).unwrap()).contains("not a focal length"));
-    assert!(refused(o.clone().fix("fx", 1e8).unwrap().fix("fy", 1e-2).unwrap()).contains("fx/fy"));
+    assert!(refused(o.clone().fix("fx", 5e5).unwrap().fix("fy", 10.0).unwrap()).contains("fx/fy"));
+    // a focal length the aspect-ratio tie sets is judged too, named as such
+    let mut tied = o.clone().fix("fy", 1000.0).unwrap();
+    tied.aspect_ratio = Some(900.0);
+    let said = refused(tied);
+    assert!(said.starts_with("fix: fx (the held fy times the held aspect ratio) = 900000 px is not a focal"), "{said}");
     let mut a = o.clone();
     a.aspect_ratio = Some(1e200);
     assert!(refused(a).contains("aspect ratio"));
