@@ -202,8 +202,9 @@ enum Given {
 }
 
 /// Values `(index, value)` of `fx`, `fy` (indices 0, 1) outside
-/// [`GUESS_FOCAL_RANGE`] or of `cx`, `cy` (2, 3) more than ten images away
-/// from the image are refused, with what they are; other indices, and
+/// [`GUESS_FOCAL_RANGE`], of `cx`, `cy` (2, 3) more than ten images away
+/// from the image, or of a skew (4) beyond the largest focal length, are
+/// refused, with what they are; other indices, and
 /// values that are not finite (refused elsewhere as such), are not judged
 /// here.
 fn check_plausible(given: Given, values: &[(usize, f64)], image_size: [f64; 2]) -> Result<()> {
@@ -225,6 +226,13 @@ fn check_plausible(given: Given, values: &[(usize, f64)], image_size: [f64; 2]) 
             return Err(Error::invalid(format!(
                 "{what}: {name} = {} px is not a focal length of a {w}x{h} image ({lo} to {hi} times its larger \
                  side): {verb} the focal length in pixels (focal length in mm / pixel pitch in mm), {other}",
+                shown(v)
+            )));
+        }
+        if i == 4 && !(v.abs() <= hi * side) {
+            return Err(Error::invalid(format!(
+                "{what}: skew = {} px is not a skew of a {w}x{h} image (at most {hi} times its larger side, as a \
+                 focal length; a camera's is near 0): {verb} it in pixels, {other}",
                 shown(v)
             )));
         }

@@ -296,6 +296,9 @@ fn held_values_no_camera_has_are_refused() {
     // These made the closed form's SVD of a NaN matrix loop for ever.
     assert!(refused(o.clone().fix("fx", 1e300).unwrap().fix("fy", 1e-300).unwrap()).contains("not a focal length"));
     assert!(refused(o.clone().fix("fx", 5e5).unwrap().fix("fy", 10.0).unwrap()).contains("fx/fy"));
+    // a held skew beyond any focal length (it was blamed on board points outside the view)
+    let said = refused(o.clone().fix("skew", 1e9).unwrap());
+    assert!(said.starts_with("fix: skew = 1e9 px is not a skew of a 640x480 image"), "{said}");
     // a focal length the aspect-ratio tie sets is judged too, named as such
     let mut tied = o.clone().fix("fy", 1000.0).unwrap();
     tied.aspect_ratio = Some(900.0);
