@@ -856,13 +856,26 @@ def test_not_kept_names_what_each_format_drops(tmp_path):
     assert "the corners (the views hold different numbers of them)" in io.not_kept(cal, "opencv")
     back = io.load(cal.save(tmp_path / "c_ros.yaml"))
     assert io.not_kept(back, "ros") == []
-    # what OpenCV's flags cannot hold: a single held cx, fisheye4's holds and free skew
+    # what OpenCV's flags cannot hold: a single held cx
     held = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"], fix={"cx": 640.0})
     assert io.not_kept(held, "opencv")[-1] == "that cx was held"
-    for kw in (dict(fix={"k4": 0.0}), dict(estimate_skew=True)):
+    # fisheye4's holds and free skew: in the flags camcal writes (OpenCV 5's bits), read back from its own
+    # file; a fisheye file of another tool's is not read by them (OpenCV 4's bits differ)
+    for kw, said in ((dict(fix={"k4": 0.0}), "that k4 was held"), (dict(estimate_skew=True), "the skew")):
         fisheye = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"], model="fisheye4",
                                    **kw)
-        assert io.not_kept(fisheye, "opencv")[-1] in ("that k4 was held", "that the skew was estimated")
+        assert not any(said in x for x in io.not_kept(fisheye, "opencv")), io.not_kept(fisheye, "opencv")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", io.FormatWarning)  # (the skew that cv2.fisheye reads as alpha)
+            path = fisheye.save(tmp_path / f"fe_{'k4' if 'fix' in kw else 'skew'}.yaml")
+        back = io.load(path)
+        assert back.fixed == dict(fisheye.fixed) and back.meta.get("options", {}).get("estimate_skew", False) == \
+            bool(kw.get("estimate_skew"))
+        foreign = tmp_path / "foreign.yaml"
+        foreign.write_text("".join(line for line in path.read_text().splitlines(keepends=True)
+                                   if not line.startswith("camcal_model")))
+        theirs = io.load(foreign)
+        assert theirs.model == "fisheye4" and theirs.fixed == {} and "options" not in theirs.meta
 
 
 def test_the_calibration_time_survives_conversions(tmp_path):
@@ -884,7 +897,8 @@ def test_not_kept_names_a_lost_aspect_ratio_projection_and_model_name(tmp_path):
     d = camcal.synth.correspondences(8, noise=0.2)
     tied = camcal.calibrate(d["object_points"], d["image_points"], d["image_size"], model="fisheye4",
                             fix_aspect_ratio=True)
-    assert "that the aspect ratio fx/fy was held" in io.not_kept(tied, "opencv")
+    assert "that the aspect ratio fx/fy was held" in io.not_kept(tied, "ros")
+    assert "that the aspect ratio fx/fy was held" not in io.not_kept(tied, "opencv")  # (camcal's flags: read back)
     radial = camcal.calibrate(d["object_points"], d["image_points"], d["image_size"], model="radial3")
     assert io.not_kept(radial, "ros")[-1] == "the model's name (radial3: read back as brown5, the same projection)"
     P = radial.K.copy()

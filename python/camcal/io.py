@@ -876,21 +876,25 @@ _FLAG_FREES = ((16384, ("k4", "k5", "k6")), (32768, ("s1", "s2", "s3", "s4")))
 _FLAG_FIX_SKEW = 33554432
 
 
-def _held_by_flags(flags: int, model: str, K, dist, n_file: int) -> tuple[dict, float | None]:
+def _held_by_flags(flags: int, model: str, K, dist, n_file: int, ours: bool = False) -> tuple[dict, float | None]:
     """The parameters a pinhole OpenCV file's ``flags`` held, at their values
     in the file: those of the FIX flags, and those calibrateCamera holds
     without a flag (k4..k6 without CALIB_RATIONAL_MODEL, s1..s4 without
     CALIB_THIN_PRISM_MODEL, k3 of a 4-coefficient vector); and ``fx / fy``
-    when CALIB_FIX_ASPECT_RATIO is set. cv::fisheye's flags mean other
-    things: nothing is read from them."""
-    if model in FISHEYE_MODELS:
+    when CALIB_FIX_ASPECT_RATIO is set. cv::fisheye's bits differ between
+    OpenCV versions (4's CALIB_FIX_K4 is 128, 5's 2048): of a fisheye file
+    only those camcal wrote (``ours``: OpenCV 5's values, which it writes)
+    are read, and only the FIX flags."""
+    fisheye = model in FISHEYE_MODELS
+    if fisheye and not ours:
         return {}, None
     values = {"fx": K[0, 0], "fy": K[1, 1], "cx": K[0, 2], "cy": K[1, 2]}
     values.update(zip(DIST_NAMES[model], dist))
     free = set(MODEL_PARAMETERS[model]) | {"fx", "fy", "cx", "cy"}
     names = [n for bit, group in _FLAG_HOLDS if flags & bit for n in group]
-    names += [n for bit, group in _FLAG_FREES if not flags & bit for n in group]
-    if n_file == 4:
+    if not fisheye:
+        names += [n for bit, group in _FLAG_FREES if not flags & bit for n in group]
+    if n_file == 4 and not fisheye:
         names.append("k3")
     held = {name: float(values[name]) for name in names if name in free}
     ratio = float(K[0, 0] / K[1, 1]) if flags & 2 and "fx" not in held else None
@@ -1221,10 +1225,11 @@ def _from_opencv(data: dict, path, *, model: str | None = None) -> Calibration:
     flags = data.get("flags")
     if flags is not None:
         meta["opencv_flags"] = int(flags)
-        calib.fixed, ratio = _held_by_flags(int(flags), model, K, dist, n_file)
+        ours = bool(data.get("camcal_model"))  # (camcal wrote it)
+        calib.fixed, ratio = _held_by_flags(int(flags), model, K, dist, n_file, ours)
         options = {} if ratio is None else {"fix_aspect_ratio": ratio}
-        if data.get("camcal_model") and not int(flags) & _FLAG_FIX_SKEW and model not in FISHEYE_MODELS:
-            options["estimate_skew"] = True  # camcal wrote it, with the skew free
+        if ours and not int(flags) & _FLAG_FIX_SKEW:
+            options["estimate_skew"] = True  # with the skew free
         if options:
             meta["options"] = options
     if notes:
