@@ -114,7 +114,8 @@ def detect_chessboard(image, pattern, *, allow_partial=False):
         Inner corners per row and per column (a 10 x 7-square board is 9 x 6).
     allow_partial : bool
         Also return boards that are partly outside the image or occluded
-        (``complete=False``, consistent ids).
+        (``complete=False``, consistent ids), with at least 30 % of the
+        pattern's corners (and at least 6).
 
     Returns
     -------
