@@ -229,7 +229,7 @@ fn check_plausible(given: Given, values: &[(usize, f64)], image_size: [f64; 2]) 
                 shown(v)
             )));
         }
-        if i == 4 && !(v.abs() <= hi * side) {
+        if i == 4 && v.abs() > hi * side {
             return Err(Error::invalid(format!(
                 "{what}: skew = {} px is not a skew of a {w}x{h} image (at most {hi} times its larger side, as a \
                  focal length; a camera's is near 0): {verb} it in pixels, {other}",
