@@ -304,6 +304,64 @@ fn close_pairs(pts: &[Option<[f64; 2]>], found: &[usize]) -> Vec<(usize, usize)>
     pairs
 }
 
+/// Whether a hole's refined corner `rf` (grid index `i`) fits like the
+/// refined corners around it (its eight neighbours in `full`, with `fits`
+/// the fitted edge width and residual rms of each): an edge width at most
+/// twice the widest of theirs (or, with none known, the board's running
+/// width `s_hint`) plus 0.25 px, and a residual at most twice their median
+/// plus one grey level.
+///
+/// Blur and noise vary slowly over a board (focus, motion, light), so a
+/// true junction is fitted as sharply and as closely as its neighbours. A
+/// hole's fit that settled elsewhere is not: beside the cut of a board (a
+/// circular fisheye's rim, an occluder) its start, a prediction, can be
+/// several pixels off, and the junction model then explains the cut and an
+/// edge with a wide junction on neither; or the cut covers part of the
+/// window, which the point-symmetric model cannot fit. On the photos of
+/// ../shared/data cut by circular masks and by rectangles of any grey (34
+/// thousand corners) the holes so filled 0.5 to 25 px off had widths up to
+/// 50 times their neighbours' and residuals 1.8 to 5.8 times; this refuses
+/// all of them, and under 0.1 % of the correct corners. The matched corners
+/// are not held to it (9 of them beside a cut stay 0.5 to 2.2 px off): near
+/// a fisheye's rim, where the squares are small and curved, correct ones
+/// fit up to 6 times worse than their neighbours.
+fn like_neighbours(
+    rf: &subpix::Refined,
+    fits: &[[f64; 2]],
+    full: &[Option<([f64; 2], f64)>],
+    gr: usize,
+    gc: usize,
+    i: usize,
+    s_hint: Option<f64>,
+) -> bool {
+    let (r, c) = ((i / gc) as isize, (i % gc) as isize);
+    let mut widest = f64::NAN;
+    let mut residuals = Vec::with_capacity(8);
+    for dr in -1isize..=1 {
+        for dc in -1isize..=1 {
+            let (rr, cc) = (r + dr, c + dc);
+            if (dr, dc) == (0, 0) || rr < 0 || cc < 0 || rr >= gr as isize || cc >= gc as isize {
+                continue;
+            }
+            let j = rr as usize * gc + cc as usize;
+            if full[j].is_none() {
+                continue;
+            }
+            let [width, rms] = fits[j];
+            widest = widest.max(width); // NaN-ignoring
+            if rms.is_finite() {
+                residuals.push(rms);
+            }
+        }
+    }
+    let reference = if widest.is_finite() { widest } else { s_hint.unwrap_or(f64::NAN) };
+    // Unknown values (a failed model fit) have quality 0, refused anyway.
+    let sharp = !(rf.edge_width.is_finite() && reference.is_finite()) || rf.edge_width <= 2.0 * reference + 0.25;
+    residuals.sort_by(f64::total_cmp);
+    let close = residuals.is_empty() || !rf.rms.is_finite() || rf.rms <= 2.0 * residuals[residuals.len() / 2] + 1.0;
+    sharp && close
+}
+
 /// Fills holes, refines at full resolution, validates and labels.
 fn finish(
     image: &GrayImage,
@@ -359,12 +417,15 @@ fn finish(
     let min_c = options.min_contrast as f64 * 0.5;
     // The edge width (blur) is similar over the board: carry it over.
     let mut s_hint: Option<f64> = None;
+    // Each refined corner's fitted edge width and residual rms.
+    let mut fits = vec![[f64::NAN; 2]; gr * gc];
     for i in 0..gr * gc {
         let Some(p) = wp[i] else { continue };
         let (uf, vf, win, w_max) = window(i / gc, i % gc);
         if let Some(rf) = subpix::refine(image, to_full(p), uf, vf, win, w_max, s_hint, min_c) {
             if rf.quality >= MIN_QUALITY {
                 full[i] = Some((rf.pos, rf.quality));
+                fits[i] = [rf.edge_width, rf.rms];
                 if rf.edge_width.is_finite() {
                     s_hint = Some(s_hint.map_or(rf.edge_width, |h| 0.7 * h + 0.3 * rf.edge_width));
                 }
@@ -416,6 +477,9 @@ fn finish(
             let cw = ((0.35 * spw).round() as usize).clamp(2, 12);
             let Some(pw) = subpix::coarse_refine(work, to_work(pred), cw) else { continue };
             let Some(rf) = subpix::refine(image, to_full(pw), uf, vf, win, w_max, s_hint, min_c) else { continue };
+            if !like_neighbours(&rf, &fits, &full, gr, gc, i, s_hint) {
+                continue;
+            }
             // Measured from the prediction itself: the coarse step may
             // have run onto a neighbouring junction.
             let moved = (rf.pos[0] - pred[0]).hypot(rf.pos[1] - pred[1]);
@@ -450,6 +514,7 @@ fn finish(
             }
             if agree {
                 full[i] = Some((rf.pos, rf.quality));
+                fits[i] = [rf.edge_width, rf.rms];
                 wp[i] = Some(q);
                 changed = true;
             }

@@ -36,6 +36,8 @@ pub(crate) struct Refined {
     pub quality: f64,
     /// Fitted edge width `s` (pixels); NaN if the model fit failed.
     pub edge_width: f64,
+    /// Root-mean-square residual of the fit (grey levels); NaN if it failed.
+    pub rms: f64,
 }
 
 /// Refines the corner near `p0` (full-resolution pixels) whose edge lines
@@ -436,7 +438,7 @@ fn cost_at(xs: &Samples, th: &[f64; 7]) -> f64 {
 fn finish(th: &[f64; 7], cost: f64, n: f64, p: [f64; 2], w: usize, min_contrast: f64) -> Option<Refined> {
     let moved = ((th[0] - p[0]).powi(2) + (th[1] - p[1]).powi(2)).sqrt();
     let contrast = 2.0 * th[5].abs();
-    let rms = (cost / n).sqrt().max(1e-3);
+    let rms = (cost / n).sqrt();
     let angle = (th[2] - th[3]).sin().abs();
     if !moved.is_finite()
         || moved > 0.5 * w as f64 + 0.5
@@ -445,9 +447,9 @@ fn finish(th: &[f64; 7], cost: f64, n: f64, p: [f64; 2], w: usize, min_contrast:
         || angle < 0.2
     {
         // The model did not fit: keep the gradient estimate, low quality.
-        return Some(Refined { pos: p, quality: 0.0, edge_width: f64::NAN });
+        return Some(Refined { pos: p, quality: 0.0, edge_width: f64::NAN, rms: f64::NAN });
     }
-    Some(Refined { pos: [th[0], th[1]], quality: contrast / rms, edge_width: th[6] })
+    Some(Refined { pos: [th[0], th[1]], quality: contrast / rms.max(1e-3), edge_width: th[6], rms })
 }
 
 /// The blurred-step profile `E(z)` of the model and its derivative: the
