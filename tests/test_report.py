@@ -66,6 +66,17 @@ def test_displacement_matches_the_opencv_formula():
     assert xd[0] == pytest.approx(0) and yd[0] == pytest.approx(0)
 
 
+def test_correlation_labels_take_the_more_legible_ink():
+    # WCAG's published example: #767676 on white has a contrast ratio of 4.54
+    assert 1.05 / (report._luminance((0x76 / 255,) * 3) + 0.05) == pytest.approx(4.54, abs=0.005)
+    import matplotlib.pyplot as plt
+
+    cmap = plt.get_cmap("RdBu_r")
+    assert report._legible_on(cmap(1.0)) == "white"  # darkest red
+    assert report._legible_on(cmap(0.75)) == report.INK  # correlation 0.5: light red
+    assert report._legible_on((1.0, 1.0, 1.0)) == report.INK and report._legible_on((0.0, 0.0, 0.0)) == "white"
+
+
 def test_report_has_every_section(tmp_path):
     c = fake_calibration("rational8", n_views=6)
     path = write_report(c, tmp_path / "report.html")

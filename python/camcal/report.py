@@ -396,6 +396,22 @@ def _dist_label(model: str) -> str:
     return "OpenCV order"
 
 
+def _luminance(rgb) -> float:
+    """WCAG relative luminance of an sRGB colour (components 0..1)."""
+    lin = [v / 12.92 if v <= 0.04045 else ((v + 0.055) / 1.055) ** 2.4 for v in rgb[:3]]
+    return 0.2126 * lin[0] + 0.7152 * lin[1] + 0.0722 * lin[2]
+
+
+def _legible_on(rgb) -> str:
+    """White or INK, whichever contrasts more with the background `rgb`
+    (WCAG contrast ratio ``(L1 + 0.05) / (L2 + 0.05)``)."""
+    import matplotlib.colors as mcolors
+
+    back = _luminance(rgb)
+    ink = _luminance(mcolors.to_rgb(INK))
+    return "white" if (1.05 / (back + 0.05)) > ((back + 0.05) / (ink + 0.05)) else INK
+
+
 def _correlation(ctx: ReportContext) -> str:
     c = ctx.calibration
     cov = np.asarray(c.covariance, dtype=float)
@@ -415,7 +431,7 @@ def _correlation(ctx: ReportContext) -> str:
             for j in range(n):
                 if i != j and abs(corr[i, j]) >= 0.5:
                     ax.text(j, i, f"{corr[i, j]:.2f}".replace("0.", "."), ha="center", va="center", fontsize=5,
-                            color="white" if abs(corr[i, j]) > 0.75 else INK)
+                            color=_legible_on(im.cmap(im.norm(corr[i, j]))))
         fig.colorbar(im, ax=ax, shrink=0.8)
         ax.set_title("Correlation", fontsize=9)
         img = ctx.img(fig, "parameter correlation", css_class="fig small")
