@@ -411,7 +411,7 @@ def test_real_corners_predict_held_out_views_best(shared_data, folder, pattern, 
 # Photos cut by a circular fisheye-like mask (black beyond `radius` times the
 # width, about the image centre) or by an occluding rectangle (centre, half
 # sizes, grey): each of these once gave a board with a corner 1.3 to 14 px
-# off, a hole filled by a fit that settled on the cut.
+# off, mostly a hole filled by a fit that settled on the cut.
 CUTS = [
     ("gopro_wide/GOPR0061.jpg", (8, 6), ("circle", 0.45)),
     ("gopro_wide/GOPR0053.jpg", (8, 6), ("circle", 0.35)),
@@ -420,6 +420,7 @@ CUTS = [
     ("gopro_wide/GOPR0066.jpg", (8, 6), ("rect", 739, 356, 66, 79, 26)),
     ("wide_11x8/018.jpg", (11, 8), ("rect", 562, 422, 100, 95, 113)),
     ("wide_11x8/011.jpg", (11, 8), ("rect", 626, 398, 81, 214, 150)),
+    ("wide_11x8/004.jpg", (11, 8), ("rect", 605, 480, 90, 89, 166)),  # a matched corner, 2 px off
 ]
 
 
@@ -443,9 +444,8 @@ def test_a_board_cut_by_a_mask_or_an_occluder_keeps_only_true_corners(shared_dat
     d = camcal.detect_chessboard(cut_image, pattern, allow_partial=True)
     assert d is not None and len(d.corners) >= 6
     # every corner reported is one of the uncut photo's, where it was there
-    # (a corner whose window the cut reaches into may move a little)
     off = [np.hypot(*(whole.corners - p).T).min() for p in d.corners]
-    assert max(off) < 0.6, f"{name}: a corner {max(off):.2f} px from every true one"
+    assert max(off) < 0.3, f"{name}: a corner {max(off):.2f} px from every true one"
 
 @pytest.mark.parametrize("pattern", [(3, 2), (3, 3), (4, 6), (9, 6), (13, 5), (20, 6)])
 def test_find_pattern_names_the_board_in_the_images(pattern):

@@ -304,27 +304,28 @@ fn close_pairs(pts: &[Option<[f64; 2]>], found: &[usize]) -> Vec<(usize, usize)>
     pairs
 }
 
-/// Whether a hole's refined corner `rf` (grid index `i`) fits like the
-/// refined corners around it (its eight neighbours in `full`, with `fits`
-/// the fitted edge width and residual rms of each): an edge width at most
+/// Whether a refined corner `rf` (grid index `i`) fits like the refined
+/// corners around it (its eight neighbours in `full`, with `fits` the
+/// fitted edge width and residual rms of each): an edge width at most
 /// twice the widest of theirs (or, with none known, the board's running
 /// width `s_hint`) plus 0.25 px, and a residual at most twice their median
 /// plus one grey level.
 ///
 /// Blur and noise vary slowly over a board (focus, motion, light), so a
 /// true junction is fitted as sharply and as closely as its neighbours. A
-/// hole's fit that settled elsewhere is not: beside the cut of a board (a
-/// circular fisheye's rim, an occluder) its start, a prediction, can be
-/// several pixels off, and the junction model then explains the cut and an
-/// edge with a wide junction on neither; or the cut covers part of the
-/// window, which the point-symmetric model cannot fit. On the photos of
-/// ../shared/data cut by circular masks and by rectangles of any grey (34
-/// thousand corners) the holes so filled 0.5 to 25 px off had widths up to
-/// 50 times their neighbours' and residuals 1.8 to 5.8 times; this refuses
-/// all of them, and under 0.1 % of the correct corners. The matched corners
-/// are not held to it (9 of them beside a cut stay 0.5 to 2.2 px off): near
-/// a fisheye's rim, where the squares are small and curved, correct ones
-/// fit up to 6 times worse than their neighbours.
+/// fit that settled elsewhere is not: beside the cut of a board (a circular
+/// fisheye's rim, an occluder) a hole's start, a prediction, can be several
+/// pixels off, and the junction model then explains the cut and an edge
+/// with a wide junction on neither; or the cut covers part of the window,
+/// which the point-symmetric model cannot fit. A hole must pass; a matched
+/// corner that does not must keep its place in a window of half the size,
+/// because near a fisheye's rim, where squares are small and curved,
+/// correct corners fit up to 6 times worse than their neighbours. On the
+/// photos of ../shared/data cut by circular masks and by rectangles of any
+/// grey (30 thousand corners), 50 corners were reported 0.5 to 25 px off
+/// before this check (widths up to 50 times their neighbours', residuals
+/// 1.8 to 5.8 times); with it, none, and 26 correct corners fewer (under
+/// 0.1 %); the uncut photos give the same corners as before.
 fn like_neighbours(
     rf: &subpix::Refined,
     fits: &[[f64; 2]],
@@ -430,6 +431,23 @@ fn finish(
                     s_hint = Some(s_hint.map_or(rf.edge_width, |h| 0.7 * h + 0.3 * rf.edge_width));
                 }
             }
+        }
+    }
+    // A matched corner that fits unlike its neighbours must keep its place
+    // in a window of half the size: a cut reaching into the window moves
+    // it, the curvature near a fisheye's rim does not.
+    for i in 0..gr * gc {
+        let Some((pos, quality)) = full[i] else { continue };
+        let rf = subpix::Refined { pos, quality, edge_width: fits[i][0], rms: fits[i][1] };
+        if like_neighbours(&rf, &fits, &full, gr, gc, i, s_hint) {
+            continue;
+        }
+        let (uf, vf, win, _) = window(i / gc, i % gc);
+        let half = (win / 2).max(2);
+        let kept = subpix::refine(image, pos, uf, vf, half, half, s_hint, min_c)
+            .is_some_and(|a| a.quality > 0.0 && (a.pos[0] - pos[0]).hypot(a.pos[1] - pos[1]) <= 0.25);
+        if !kept {
+            full[i] = None;
         }
     }
     drop_inconsistent(&mut full, gr, gc);

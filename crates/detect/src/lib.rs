@@ -74,9 +74,10 @@
 //! 4. Every corner is refined at full resolution (gradient orthogonality,
 //!    then a fit of a two-edge-line junction model, [`subpix`] module
 //!    docs); holes are predicted from refined neighbours, refined and
-//!    verified (a hole's fit must be about as sharp and as close as its
-//!    neighbours': at a board's cut, a fisheye's rim or an occluder, a fit
-//!    from a poor start settles on the cut); every corner must agree with its predictions from its grid
+//!    verified (a fit must be about as sharp and as close as its
+//!    neighbours', or, for a matched corner, stay put in a window of half
+//!    the size: at a board's cut, a fisheye's rim or an occluder, a fit
+//!    settles on the cut); every corner must agree with its predictions from its grid
 //!    neighbours (interpolation, extrapolation, parallelogram, within a
 //!    fraction of the local step), no two corners may share a junction and
 //!    every cell must turn the same way, else the corner is dropped (so a
