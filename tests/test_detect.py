@@ -447,6 +447,51 @@ def test_a_board_cut_by_a_mask_or_an_occluder_keeps_only_true_corners(shared_dat
     off = [np.hypot(*(whole.corners - p).T).min() for p in d.corners]
     assert max(off) < 0.3, f"{name}: a corner {max(off):.2f} px from every true one"
 
+def _cover_row(image, whole, pattern, row, grey=128):
+    """`image` with a grey band over board row `row` (from half-way to the
+    row before to half-way to the row after, one square longer at each
+    end), from the uncut photo's detection `whole`."""
+    cols = pattern[0]
+    grid = np.asarray(whole.corners).reshape(pattern[1], cols, 2)
+    edges = []
+    for a, b in ((row - 1, row), (row, row + 1)):
+        line = (grid[a] + grid[b]) / 2
+        line = np.vstack([2 * line[0] - line[1], line, 2 * line[-1] - line[-2]])
+        edges.append(line[np.argsort(line[:, 0])])
+    h, w = image.shape
+    x = np.arange(w)
+    top, bottom = (np.interp(x, e[:, 0], e[:, 1], left=np.nan, right=np.nan) for e in edges)
+    y = np.arange(h)[:, None]
+    out = image.copy()
+    out[(y >= np.fmin(top, bottom)) & (y <= np.fmax(top, bottom))] = grey
+    return out
+
+
+@pytest.mark.parametrize("name", ["GOPR0046.jpg", "GOPR0054.jpg"])
+def test_a_covered_row_does_not_join_the_rows_beyond_it(shared_data, name):
+    # The growth once took two corners of the row below a covered row for
+    # that row, a column over (where the lens bends the lines), and they
+    # vouched for each other: right positions, wrong ids.
+    path = shared_data / "gopro_wide" / name
+    if not path.is_file():
+        pytest.skip(f"{path} absent")
+    image = camcal.read_image(path)
+    whole = camcal.detect_chessboard(image, (8, 6))
+    assert whole is not None and whole.complete
+    d = camcal.detect_chessboard(_cover_row(image, whole, (8, 6), 3), (8, 6), allow_partial=True)
+    assert d is not None and len(d.corners) >= 20  # rows 0-2, less any the photo hides
+    truth = {}
+    for p, i in zip(d.corners, d.ids.tolist()):
+        k = int(np.argmin(np.hypot(*(whole.corners - p).T)))
+        assert np.hypot(*(whole.corners[k] - p)) < 0.3
+        truth[tuple(i)] = tuple(whole.ids[k].tolist())
+    # corners that the ids make neighbours are neighbours on the board
+    for (c, r), t in truth.items():
+        for n in ((c + 1, r), (c, r + 1)):
+            if n in truth:
+                assert abs(truth[n][0] - t[0]) + abs(truth[n][1] - t[1]) == 1, f"{name}: {(c, r)} and {n}"
+
+
 @pytest.mark.parametrize("pattern", [(3, 2), (3, 3), (4, 6), (9, 6), (13, 5), (20, 6)])
 def test_find_pattern_names_the_board_in_the_images(pattern):
     data = camcal.synth.render_dataset(2, pattern, square=0.02, max_tilt=20, seed=1)

@@ -363,6 +363,102 @@ fn like_neighbours(
     sharp && close
 }
 
+/// Whether the link from corner `a` to its grid neighbour `b` (working
+/// level) runs along an edge between a dark and a light square, as every
+/// link of a chessboard does: at 20, 35, 50, 65 and 80 % of the way, the
+/// levels a quarter of the other grid step `across` to either side differ
+/// by at least `min_contrast` (the median of the five), by at least a
+/// fifth of the largest difference everywhere, and never by `min_contrast`
+/// with the dark side on the other side. `across`, not the normal, keeps
+/// the samples inside the two squares on a foreshortened board. A link
+/// across two rows of squares finds the colours swapped halfway, or, a
+/// column over, a covered line in between: on the links of the photos of
+/// ../shared/data and of the rendered fisheye boards of the tests, the
+/// smallest difference is at least 0.39 of the largest; across a covered
+/// line, 0.05.
+fn link_on_edge(work: &Plane, a: [f32; 2], b: [f32; 2], across: [f32; 2], min_contrast: f32) -> bool {
+    let n = [0.25 * across[0], 0.25 * across[1]];
+    let mut c = [0f32; 5];
+    for (k, t) in [0.2f32, 0.35, 0.5, 0.65, 0.8].into_iter().enumerate() {
+        let m = [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])];
+        c[k] = work.bilinear(m[0] + n[0], m[1] + n[1]) - work.bilinear(m[0] - n[0], m[1] - n[1]);
+    }
+    let swapped = c.iter().any(|&x| x >= min_contrast) && c.iter().any(|&x| x <= -min_contrast);
+    let mut size = c.map(f32::abs);
+    size.sort_by(f32::total_cmp);
+    size[2] >= min_contrast && size[0] >= 0.2 * size[4] && !swapped
+}
+
+/// Drops the corners taken across a covered line: the links between grid
+/// neighbours that do not run along an edge ([`link_on_edge`]) are cut,
+/// and every group of corners that the remaining links join, other than
+/// the largest, goes if a cut link ties it to the largest. (A group apart
+/// from it, beyond corners not found, stays.) On a covered row, the growth
+/// can take the next visible row for it, a column over where the lens
+/// bends the lines; those corners' links to the row before run across
+/// squares, not along edges. `axis(i)` gives the grid steps `(u, v)` at
+/// corner `i`; `to_work` maps full-resolution positions to `work`.
+fn drop_edgeless(
+    full: &mut [Option<([f64; 2], f64)>],
+    work: &Plane,
+    gr: usize,
+    gc: usize,
+    axis: impl Fn(usize) -> ([f32; 2], [f32; 2]),
+    to_work: impl Fn([f64; 2]) -> [f32; 2],
+    min_contrast: f32,
+) {
+    // Union-find over the links that run along an edge.
+    let mut parent: Vec<usize> = (0..gr * gc).collect();
+    fn root(parent: &mut [usize], mut i: usize) -> usize {
+        while parent[i] != i {
+            parent[i] = parent[parent[i]];
+            i = parent[i];
+        }
+        i
+    }
+    let mut cut = Vec::new();
+    for i in 0..gr * gc {
+        let Some((p, _)) = full[i] else { continue };
+        let (u, v) = axis(i);
+        // Each link once: to the right (across: v) and down (across: u).
+        for (j, across) in [((i % gc + 1 < gc).then(|| i + 1), v), ((i / gc + 1 < gr).then(|| i + gc), u)] {
+            let Some(j) = j else { continue };
+            let Some((q, _)) = full[j] else { continue };
+            if link_on_edge(work, to_work(p), to_work(q), across, min_contrast) {
+                let (a, b) = (root(&mut parent, i), root(&mut parent, j));
+                parent[a] = b;
+            } else {
+                cut.push((i, j));
+            }
+        }
+    }
+    if cut.is_empty() {
+        return;
+    }
+    let mut size = vec![0usize; gr * gc];
+    for i in 0..gr * gc {
+        if full[i].is_some() {
+            let r = root(&mut parent, i);
+            size[r] += 1;
+        }
+    }
+    let largest = (0..gr * gc).max_by_key(|&r| size[r]).unwrap_or(0);
+    let mut tied = vec![false; gr * gc];
+    for (i, j) in cut {
+        let (a, b) = (root(&mut parent, i), root(&mut parent, j));
+        if a == largest && b != largest {
+            tied[b] = true;
+        } else if b == largest && a != largest {
+            tied[a] = true;
+        }
+    }
+    for i in 0..gr * gc {
+        if full[i].is_some() && tied[root(&mut parent, i)] {
+            full[i] = None;
+        }
+    }
+}
+
 /// Fills holes, refines at full resolution, validates and labels.
 fn finish(
     image: &GrayImage,
@@ -541,6 +637,8 @@ fn finish(
             break;
         }
     }
+    drop_inconsistent(&mut full, gr, gc);
+    drop_edgeless(&mut full, work, gr, gc, |i| axis(&g.pts, i / gc, i % gc), to_work, 0.5 * options.min_contrast);
     drop_inconsistent(&mut full, gr, gc);
     // Colour check: cells alternate.
     let mut cells = [Vec::new(), Vec::new()];

@@ -77,7 +77,10 @@
 //!    verified (a fit must be about as sharp and as close as its
 //!    neighbours', or, for a matched corner, stay put in a window of half
 //!    the size: at a board's cut, a fisheye's rim or an occluder, a fit
-//!    settles on the cut); every corner must agree with its predictions from its grid
+//!    settles on the cut); every link between grid neighbours must run
+//!    along an edge between a dark and a light square, else the group of
+//!    corners it ties to the rest goes (a covered row is not bridged);
+//!    every corner must agree with its predictions from its grid
 //!    neighbours (interpolation, extrapolation, parallelogram, within a
 //!    fraction of the local step), no two corners may share a junction and
 //!    every cell must turn the same way, else the corner is dropped (so a
