@@ -686,7 +686,16 @@ def test_model_hint_of_the_outliers_is_printed_once_and_reported(tmp_path, capsy
     out, report = tmp_path / "g.json", tmp_path / "g.html"
     assert main(["calibrate", str(src), "--pattern", "8x6", "--square", "25mm", "-o", str(out),
                  "--report", str(report)]) == 0
-    err = capsys.readouterr().err
+    captured = capsys.readouterr()
+    err = captured.err
+    # each removed corner is named by its col,row id, as detect and --draw show it
+    said = re.findall(r"(GOPR\d+\.jpg): corner (\d+),(\d+) removed", captured.out)
+    removed = io.load(out).meta["outliers"]["removed"]
+    assert len(said) == len(removed) == 7
+    for (name, col, row), r in zip(said, removed):
+        d = camcal.detect_chessboard_files([src / name], (8, 6))[0]
+        at = np.flatnonzero((d.ids == [int(col), int(row)]).all(axis=1))
+        assert r["id"] == [int(col), int(row)] and np.allclose(d.corners[at[0]], r["uv"])
     hint = "of the 7 removed corners are far from the image centre"
     assert err.count(hint) == 1 and "--model rational8 or fisheye4" in err
     assert any(hint in w for w in io.load(out).meta["warnings"])

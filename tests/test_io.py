@@ -699,6 +699,10 @@ def test_yaml_sizes_are_whole_pixels_and_xml_is_named(tmp_path):
     xml.write_text('<?xml version="1.0"?>\n<opencv_storage>\n<image_width>640</image_width>\n</opencv_storage>\n')
     with pytest.raises(io.FormatError, match="c.xml: an XML file; camcal reads OpenCV's YAML, not its XML"):
         io.load(xml)
+    page = tmp_path / "report.html"  # the report given for the camera
+    page.write_text("<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'>\n<title>x: y</title>")
+    with pytest.raises(io.FormatError, match=r"report.html: an HTML page \(a --report\?\), not a calibration file"):
+        io.load(page)
 
 
 def test_yaml_files_are_checked_like_json(tmp_path):

@@ -543,6 +543,17 @@ def _draw_text(img: np.ndarray, text: str, x: int, baseline: int, scale: int) ->
             img[y0:y1, x0:x1][sub] = 0
 
 
+#: The largest PNG page :func:`board_png` draws, in pixels.
+MAX_PNG_PIXELS = 400_000_000
+
+
+def max_png_dpi(page="A4") -> float:
+    """The highest resolution :func:`board_png` draws ``page`` at: 2400 dpi,
+    or less where the page would exceed ``MAX_PNG_PIXELS``."""
+    _, w_mm, h_mm = _parse_page(page)
+    return min(2400.0, math.floor(math.sqrt(MAX_PNG_PIXELS / (w_mm * h_mm)) * 25.4) - 1.0)  # (pixels round up)
+
+
 def board_png(pattern, square_mm, page="A4", dpi=300) -> np.ndarray:
     """The board as a greyscale page image at ``dpi``.
 
@@ -575,11 +586,11 @@ def board_png(pattern, square_mm, page="A4", dpi=300) -> np.ndarray:
     px = float(dpi) / 25.4
     w, h = round(lay.page_w_mm * px), round(lay.page_h_mm * px)
     if w < 1 or h < 1:
-        raise InvalidInputError(f"dpi={dpi!r} is too low: the page would be {w}x{h} pixels")
-    if w * h > 400_000_000:
+        raise InvalidInputError(f"dpi={dpi:g} is too low: the page would be {w}x{h} pixels")
+    if w * h > MAX_PNG_PIXELS:
         raise InvalidInputError(
-            f"dpi={dpi!r} is too high: the page would be {w}x{h} pixels; "
-            "use at most 1200 dpi, or PDF/SVG output for vector quality"
+            f"dpi={dpi:g} is too high: the page would be {w}x{h} pixels (more than {MAX_PNG_PIXELS // 10**6} "
+            f"megapixels); use at most {max_png_dpi(page):.0f} dpi on this page, or PDF/SVG output for vector quality"
         )
     img = np.full((h, w), 255, dtype=np.uint8)
     s = lay.square_mm

@@ -1087,7 +1087,8 @@ def cmd_calibrate(args, out: Output) -> int:
     img = [np.asarray(d.corners, dtype=float).reshape(-1, 2) for _, d in used]
 
     try:
-        calib, kept = calibrate_and_judge(api, out, obj, img, size, args, fix, names=[_label(f) for f, _ in used])
+        calib, kept = calibrate_and_judge(api, out, obj, img, size, args, fix, names=[_label(f) for f, _ in used],
+                                          ids=[d.ids for _, d in used])
     except _fit_failures(api) as exc:
         held = {k: v for k, v in fix.items() if k in ("fx", "fy", "cx", "cy", "skew")}
         if not held:
@@ -1591,8 +1592,12 @@ def cmd_board(args, out: Output) -> int:
              f"{args.page}; print at 100 % scale and measure a square")
     mm = square * UNITS_MM[unit]
     if png and mm / 25.4 * dpi < MIN_SQUARE_PIXELS:
-        out.warn(f"a square is {mm / 25.4 * dpi:.0f} pixels at --dpi {dpi:g}: its edges print as steps, which "
-                 f"move the corners; use --dpi 300 or more (or PDF/SVG output)")
+        need = math.ceil(MIN_SQUARE_PIXELS * 25.4 / mm)
+        fix = (f"use --dpi {need} or more, or PDF/SVG output" if need <= board.max_png_dpi(args.page) else
+               f"no --dpi gives squares of {MIN_SQUARE_PIXELS} pixels on this page (at most {board.max_png_dpi(args.page):.0f} dpi): "
+               "use PDF/SVG output")
+        out.warn(f"a square is {mm / 25.4 * dpi:.2g} pixels at --dpi {dpi:g}: its edges print as steps, which "
+                 f"move the corners; {fix}")
     if mm < MIN_PRINTED_SQUARE_MM:
         out.warn(f"squares of {mm:g} mm are small for a printed target: toner spread and paper texture are a "
                  f"larger part of them, and the camera must be close; {MIN_PRINTED_SQUARE_MM:g} mm or more is safer")
@@ -1630,7 +1635,6 @@ def cmd_convert(args, out: Output) -> int:
         out.warn(f"--format {args.format} writes {'YAML' if json_name else 'JSON'} into {dst.name}, whose name says "
                  f"{'JSON' if json_name else 'YAML'}: tools that go by the name will misread it; name it "
                  f"{dst.stem}{'.yaml' if json_name else '.json'}")
-    _check_outputs([dst], args.force)
     projection = None
     if getattr(args, "projection", None) is not None:
         if io.format_for_path(dst, args.format) != "ros":
@@ -1639,7 +1643,8 @@ def cmd_convert(args, out: Output) -> int:
         camera = io.load(args.projection)
         projection = camera.K
     with out.warnings_shown():
-        calib = io.load(src)  # a file camcal cannot read: exit 3
+        calib = io.load(src)  # a file camcal cannot read: exit 3, before an existing output's exit 4
+    _check_outputs([dst], args.force)
     if projection is not None and tuple(camera.image_size) != tuple(calib.image_size):
         raise CliError(f"--projection {args.projection}: its images are {camera.image_size[0]}x"
                        f"{camera.image_size[1]}, {src}'s are {calib.image_size[0]}x{calib.image_size[1]}",

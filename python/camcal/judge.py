@@ -172,8 +172,10 @@ MISFIT_PREFIX = "the residuals have a pattern"
 _FORMAT_NAMES = {"camcal": "camcal JSON", "opencv": "OpenCV", "ros": "ROS camera_info"}
 
 
-def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None):
-    """The calibration of ``camcal calibrate`` with the judging steps.
+def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None, ids=None):
+    """The calibration of ``camcal calibrate`` with the judging steps
+    (``names``: the views' names; ``ids``: each view's corner ids, which
+    name the corners the outlier rejection removes).
     Returns ``(calibration, kept)`` where ``kept`` are the indices of the
     input views still in the calibration. Sets ``args.model`` to the model
     used (``auto`` resolved), and adds to ``fix`` (a dict) the lens term
@@ -229,6 +231,9 @@ def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None):
         calib, kept = _final_fit(api, obj, img, size, args.model, args, kw)
     if names is not None and (calib.meta or {}).get("outliers") is not None:
         calib.meta["outliers"]["files"] = [str(n) for n in names]
+    if ids is not None and (calib.meta or {}).get("outliers") is not None:
+        for r in calib.meta["outliers"]["removed"]:  # the corner's col,row on the board, as detect shows it
+            r["id"] = [int(v) for v in np.asarray(ids[r["view"]]).reshape(-1, 2)[r["index"]]]
     meta = dict(calib.meta or {})
     if selection is not None:
         meta["model_selection"] = selection

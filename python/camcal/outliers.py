@@ -55,7 +55,8 @@ class OutlierReport:
 
     ``removed``: one dict per corner, ``{"view", "index", "residual",
     "reason"}`` (view and index in the input's numbering, residual norm in
-    px); ``dropped_views``: ``{"view", "reason", "rejected", "corners"}``;
+    px; ``camcal calibrate`` adds ``"id"``, the corner's ``col, row``, which
+    :meth:`lines` then names it by); ``dropped_views``: ``{"view", "reason", "rejected", "corners"}``;
     ``kept_views``: input indices of the views in the result;
     ``sigma_robust``: the sigma of the threshold, the residuals' robust
     sigma ``sigma_measured`` or its floor ``min_sigma``, whichever is larger.
@@ -110,7 +111,10 @@ class OutlierReport:
             return names[i] if names is not None and i < len(names) else f"view {i + 1}"
 
         out = [f"{name(d['view'])}: view dropped, {d['reason']}" for d in self.dropped_views]
-        out += [f"{name(r['view'])}: corner {r['index']} removed, residual {r['residual']:.2f} px ({r['reason']})"
+        def corner(r):
+            return f"{r['id'][0]},{r['id'][1]}" if r.get("id") is not None else str(r["index"])
+
+        out += [f"{name(r['view'])}: corner {corner(r)} removed, residual {r['residual']:.2f} px ({r['reason']})"
                 for r in self.removed if r["reason"] != "view dropped"]
         return out
 
