@@ -288,15 +288,15 @@ def test_board_warns_about_tiny_squares_and_symmetric_patterns(tmp_path, capsys)
     assert main(["board", "--pattern", "9x6", "--square", "25mm", "--dpi", "600", "-o", str(tmp_path / "d.pdf")]) == 0
     assert "--dpi applies to PNG output; PDF is drawn in vectors" in capsys.readouterr().err
     assert main(["board", "--pattern", "9x6", "--square", "25mm", "--dpi", "20", "-o", str(tmp_path / "e.png")]) == 0
-    assert "a square is 20 pixels at --dpi 20" in capsys.readouterr().err
+    assert "a square is 19.7 pixels at --dpi 20" in capsys.readouterr().err
     # the advice is a resolution that gives 40 pixels a square (1.6 mm: 635 dpi), or none where none can
     assert main(["board", "--pattern", "9x6", "--square", "1.6mm", "-o", str(tmp_path / "g.png")]) == 0
-    assert "a square is 19 pixels at --dpi 300" in (err := capsys.readouterr().err) and "use --dpi 635 or more" in err
+    assert "a square is 18.9 pixels at --dpi 300" in (err := capsys.readouterr().err) and "use --dpi 635 or more" in err
     assert main(["board", "--pattern", "9x6", "--square", "0.05mm", "-o", str(tmp_path / "h.png")]) == 0
-    assert "a square is 0.59 pixels" in (err := capsys.readouterr().err) and "no --dpi gives squares of 40" in err
+    assert "a square is 0.591 pixels" in (err := capsys.readouterr().err) and "no --dpi gives squares of 40" in err
     assert main(["board", "--pattern", "9x6", "--square", "25mm", "--dpi", "2400", "-o", str(tmp_path / "i.png")]) \
         == EXIT_USAGE
-    assert "use at most 2033 dpi on this page" in capsys.readouterr().err
+    assert "use at most 2034 dpi on this page" in capsys.readouterr().err
     assert main(["board", "--pattern", "9x6", "--square", "25mm", "-o", str(tmp_path / "f.png")]) == 0
     assert "warning" not in capsys.readouterr().err
 

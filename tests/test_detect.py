@@ -442,10 +442,12 @@ def test_a_board_cut_by_a_mask_or_an_occluder_keeps_only_true_corners(shared_dat
     cut_image = image.copy()
     cut_image[hidden] = grey
     d = camcal.detect_chessboard(cut_image, pattern, allow_partial=True)
-    assert d is not None and len(d.corners) >= 6
-    # every corner reported is one of the uncut photo's, where it was there
-    off = [np.hypot(*(whole.corners - p).T).min() for p in d.corners]
-    assert max(off) < 0.3, f"{name}: a corner {max(off):.2f} px from every true one"
+    # most corners left in view are found (those beside the cut may go) ...
+    visible = sum(not hidden[round(v), round(u)] for u, v in whole.corners)
+    assert d is not None and len(d.corners) >= 0.85 * visible
+    # ... each where the uncut photo has one, and neighbours on the board where their ids say so
+    _same_board(d, whole, name)
+
 
 def _cover_row(image, whole, pattern, row, grey=128):
     """`image` with a grey band over board row `row` (from half-way to the
@@ -480,12 +482,19 @@ def test_a_covered_row_does_not_join_the_rows_beyond_it(shared_data, name):
     assert whole is not None and whole.complete
     d = camcal.detect_chessboard(_cover_row(image, whole, (8, 6), 3), (8, 6), allow_partial=True)
     assert d is not None and len(d.corners) >= 20  # rows 0-2, less any the photo hides
+    _same_board(d, whole, name)
+
+
+def _same_board(d, whole, name):
+    """Every corner of detection `d` is within 0.3 px of one of the uncut
+    photo's `whole`, and corners that `d`'s ids make neighbours are
+    neighbours on the board (a partial board's ids may count from another
+    corner)."""
     truth = {}
     for p, i in zip(d.corners, d.ids.tolist()):
-        k = int(np.argmin(np.hypot(*(whole.corners - p).T)))
-        assert np.hypot(*(whole.corners[k] - p)) < 0.3
-        truth[tuple(i)] = tuple(whole.ids[k].tolist())
-    # corners that the ids make neighbours are neighbours on the board
+        off = np.hypot(*(whole.corners - p).T)
+        assert off.min() < 0.3, f"{name}: a corner {off.min():.2f} px from every true one"
+        truth[tuple(i)] = tuple(whole.ids[int(np.argmin(off))].tolist())
     for (c, r), t in truth.items():
         for n in ((c + 1, r), (c, r + 1)):
             if n in truth:

@@ -547,11 +547,25 @@ def _draw_text(img: np.ndarray, text: str, x: int, baseline: int, scale: int) ->
 MAX_PNG_PIXELS = 400_000_000
 
 
-def max_png_dpi(page="A4") -> float:
-    """The highest resolution :func:`board_png` draws ``page`` at: 2400 dpi,
-    or less where the page would exceed ``MAX_PNG_PIXELS``."""
+def _png_pixels(w_mm: float, h_mm: float, dpi: float) -> int:
+    """The pixels of a ``w_mm x h_mm`` page drawn at ``dpi`` (as :func:`board_png` rounds them)."""
+    px = float(dpi) / 25.4
+    return round(w_mm * px) * round(h_mm * px)
+
+
+def max_png_dpi(page="A4") -> int:
+    """The highest whole resolution :func:`board_png` draws ``page`` at:
+    2400 dpi, or less where the page would exceed ``MAX_PNG_PIXELS`` (0 for
+    a page too large at any).
+
+    >>> max_png_dpi("A4"), max_png_dpi("letter")
+    (2034, 2068)
+    """
     _, w_mm, h_mm = _parse_page(page)
-    return min(2400.0, math.floor(math.sqrt(MAX_PNG_PIXELS / (w_mm * h_mm)) * 25.4) - 1.0)  # (pixels round up)
+    dpi = min(2400, math.floor(math.sqrt(MAX_PNG_PIXELS / (w_mm * h_mm)) * 25.4) + 1)
+    while dpi > 0 and _png_pixels(w_mm, h_mm, dpi) > MAX_PNG_PIXELS:
+        dpi -= 1
+    return dpi
 
 
 def board_png(pattern, square_mm, page="A4", dpi=300) -> np.ndarray:
@@ -588,9 +602,11 @@ def board_png(pattern, square_mm, page="A4", dpi=300) -> np.ndarray:
     if w < 1 or h < 1:
         raise InvalidInputError(f"dpi={dpi:g} is too low: the page would be {w}x{h} pixels")
     if w * h > MAX_PNG_PIXELS:
+        most = max_png_dpi(page)
+        fix = f"use at most {most} dpi on this page, or PDF/SVG output" if most >= 1 else "use PDF/SVG output"
         raise InvalidInputError(
             f"dpi={dpi:g} is too high: the page would be {w}x{h} pixels (more than {MAX_PNG_PIXELS // 10**6} "
-            f"megapixels); use at most {max_png_dpi(page):.0f} dpi on this page, or PDF/SVG output for vector quality"
+            f"megapixels); {fix} for vector quality"
         )
     img = np.full((h, w), 255, dtype=np.uint8)
     s = lay.square_mm

@@ -1592,11 +1592,11 @@ def cmd_board(args, out: Output) -> int:
              f"{args.page}; print at 100 % scale and measure a square")
     mm = square * UNITS_MM[unit]
     if png and mm / 25.4 * dpi < MIN_SQUARE_PIXELS:
-        need = math.ceil(MIN_SQUARE_PIXELS * 25.4 / mm)
-        fix = (f"use --dpi {need} or more, or PDF/SVG output" if need <= board.max_png_dpi(args.page) else
-               f"no --dpi gives squares of {MIN_SQUARE_PIXELS} pixels on this page (at most {board.max_png_dpi(args.page):.0f} dpi): "
-               "use PDF/SVG output")
-        out.warn(f"a square is {mm / 25.4 * dpi:.2g} pixels at --dpi {dpi:g}: its edges print as steps, which "
+        need, most = math.ceil(MIN_SQUARE_PIXELS * 25.4 / mm), board.max_png_dpi(args.page)
+        fix = (f"use --dpi {need} or more, or PDF/SVG output" if need <= most else
+               f"no --dpi gives squares of {MIN_SQUARE_PIXELS} pixels on this page (at most {most} dpi): use PDF/SVG "
+               "output")
+        out.warn(f"a square is {mm / 25.4 * dpi:.3g} pixels at --dpi {dpi:g}: its edges print as steps, which "
                  f"move the corners; {fix}")
     if mm < MIN_PRINTED_SQUARE_MM:
         out.warn(f"squares of {mm:g} mm are small for a printed target: toner spread and paper texture are a "

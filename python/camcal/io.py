@@ -315,8 +315,7 @@ def load(path, *, model: str | None = None) -> Calibration:
     except OSError as exc:  # permission, I/O error
         raise FormatError(f"{path}: cannot be read ({exc.strerror or exc}); check that it is readable "
                           "(permissions, the disk)") from None
-    head = text.lstrip()[:200].lower()
-    if head.startswith("<!doctype html") or head.startswith("<html"):
+    if text.lstrip()[:14].lower().startswith(("<!doctype html", "<html")):
         raise FormatError(f"{path}: an HTML page (a --report?), not a calibration file; give the camcal JSON, "
                           "OpenCV YAML or ROS YAML file (camcal calibrate -o writes one)")
     if text.lstrip().startswith("<?xml") or "<opencv_storage>" in text[:2000]:

@@ -405,10 +405,8 @@ def _luminance(rgb) -> float:
 def _legible_on(rgb) -> str:
     """White or INK, whichever contrasts more with the background `rgb`
     (WCAG contrast ratio ``(L1 + 0.05) / (L2 + 0.05)``)."""
-    import matplotlib.colors as mcolors
-
     back = _luminance(rgb)
-    ink = _luminance(mcolors.to_rgb(INK))
+    ink = _luminance([int(INK[k:k + 2], 16) / 255 for k in (1, 3, 5)])
     return "white" if (1.05 / (back + 0.05)) > ((back + 0.05) / (ink + 0.05)) else INK
 
 
@@ -431,7 +429,7 @@ def _correlation(ctx: ReportContext) -> str:
             for j in range(n):
                 if i != j and abs(corr[i, j]) >= 0.5:
                     ax.text(j, i, f"{corr[i, j]:.2f}".replace("0.", "."), ha="center", va="center", fontsize=5,
-                            color=_legible_on(im.cmap(im.norm(corr[i, j]))))
+                            color=_legible_on(im.to_rgba(corr[i, j])))
         fig.colorbar(im, ax=ax, shrink=0.8)
         ax.set_title("Correlation", fontsize=9)
         img = ctx.img(fig, "parameter correlation", css_class="fig small")

@@ -304,12 +304,12 @@ fn close_pairs(pts: &[Option<[f64; 2]>], found: &[usize]) -> Vec<(usize, usize)>
     pairs
 }
 
-/// Whether a refined corner `rf` (grid index `i`) fits like the refined
-/// corners around it (its eight neighbours in `full`, with `fits` the
-/// fitted edge width and residual rms of each): an edge width at most
-/// twice the widest of theirs (or, with none known, the board's running
-/// width `s_hint`) plus 0.25 px, and a residual at most twice their median
-/// plus one grey level.
+/// Whether a refined corner (grid index `i`, fitted edge width and residual
+/// rms `fit`) fits like the refined corners around it (its eight
+/// neighbours in `full`, with `fits` theirs): an edge width at most twice
+/// their median (or, with none known, the board's running width `s_hint`)
+/// plus 0.25 px, and a residual at most twice their median plus one grey
+/// level.
 ///
 /// Blur and noise vary slowly over a board (focus, motion, light), so a
 /// true junction is fitted as sharply and as closely as its neighbours. A
@@ -317,17 +317,17 @@ fn close_pairs(pts: &[Option<[f64; 2]>], found: &[usize]) -> Vec<(usize, usize)>
 /// fisheye's rim, an occluder) a hole's start, a prediction, can be several
 /// pixels off, and the junction model then explains the cut and an edge
 /// with a wide junction on neither; or the cut covers part of the window,
-/// which the point-symmetric model cannot fit. A hole must pass; a matched
-/// corner that does not must keep its place in a window of half the size,
+/// which the point-symmetric model cannot fit. A corner that does not pass
+/// must then keep its place in a window of half the size ([`stays_put`]),
 /// because near a fisheye's rim, where squares are small and curved,
 /// correct corners fit up to 6 times worse than their neighbours. On the
 /// photos of ../shared/data cut by circular masks and by rectangles of any
 /// grey (30 thousand corners), 50 corners were reported 0.5 to 25 px off
-/// before this check (widths up to 50 times their neighbours', residuals
-/// 1.8 to 5.8 times); with it, none, and 26 correct corners fewer (under
-/// 0.1 %); the uncut photos give the same corners as before.
+/// before these checks (widths up to 50 times their neighbours', residuals
+/// 1.8 to 5.8 times); with them, none, and under 0.1 % of the correct
+/// corners fewer; the uncut photos give the same corners as before.
 fn like_neighbours(
-    rf: &subpix::Refined,
+    fit: [f64; 2],
     fits: &[[f64; 2]],
     full: &[Option<([f64; 2], f64)>],
     gr: usize,
@@ -336,8 +336,7 @@ fn like_neighbours(
     s_hint: Option<f64>,
 ) -> bool {
     let (r, c) = ((i / gc) as isize, (i % gc) as isize);
-    let mut widest = f64::NAN;
-    let mut residuals = Vec::with_capacity(8);
+    let (mut widths, mut residuals) = (Vec::with_capacity(8), Vec::with_capacity(8));
     for dr in -1isize..=1 {
         for dc in -1isize..=1 {
             let (rr, cc) = (r + dr, c + dc);
@@ -349,18 +348,52 @@ fn like_neighbours(
                 continue;
             }
             let [width, rms] = fits[j];
-            widest = widest.max(width); // NaN-ignoring
+            if width.is_finite() {
+                widths.push(width);
+            }
             if rms.is_finite() {
                 residuals.push(rms);
             }
         }
     }
-    let reference = if widest.is_finite() { widest } else { s_hint.unwrap_or(f64::NAN) };
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied()
+    };
+    let [width, rms] = fit;
     // Unknown values (a failed model fit) have quality 0, refused anyway.
-    let sharp = !(rf.edge_width.is_finite() && reference.is_finite()) || rf.edge_width <= 2.0 * reference + 0.25;
-    residuals.sort_by(f64::total_cmp);
-    let close = residuals.is_empty() || !rf.rms.is_finite() || rf.rms <= 2.0 * residuals[residuals.len() / 2] + 1.0;
+    let sharp = match median(&mut widths).or(s_hint) {
+        Some(w) if width.is_finite() && w.is_finite() => width <= 2.0 * w + 0.25,
+        _ => true,
+    };
+    let close = match median(&mut residuals) {
+        Some(m) if rms.is_finite() => rms <= 2.0 * m + 1.0,
+        _ => true,
+    };
     sharp && close
+}
+
+/// Whether the corner refined to `pos` (edge width `s`, with a window of
+/// half-size `win` at most `w_max`, see [`subpix::refine`]) stays within
+/// 0.25 px when refined again in a window of half that size (at least
+/// 2 px): a cut reaching into the window moves it, the curvature of the
+/// squares near a fisheye's rim does not.
+#[allow(clippy::too_many_arguments)]
+fn stays_put(
+    image: &GrayImage,
+    pos: [f64; 2],
+    s: f64,
+    u: [f64; 2],
+    v: [f64; 2],
+    win: usize,
+    w_max: usize,
+    min_contrast: f64,
+) -> bool {
+    // The window the fit used: widened to 3 s where the edges are blurred.
+    let used = if s.is_finite() { win.max(((3.0 * s).ceil() as usize).min(w_max)) } else { win };
+    let half = (used / 2).max(2);
+    subpix::refine(image, pos, u, v, half, half, None, min_contrast)
+        .is_some_and(|a| a.quality > 0.0 && (a.pos[0] - pos[0]).hypot(a.pos[1] - pos[1]) <= 0.25)
 }
 
 /// Whether the link from corner `a` to its grid neighbour `b` (working
@@ -442,6 +475,9 @@ fn drop_edgeless(
             size[r] += 1;
         }
     }
+    // (Of equal groups, the last. Which group is right cannot be told from
+    // here; the one kept is consistent in itself, which the ids of a
+    // partial board, counted from its own corner, are made from.)
     let largest = (0..gr * gc).max_by_key(|&r| size[r]).unwrap_or(0);
     let mut tied = vec![false; gr * gc];
     for (i, j) in cut {
@@ -529,22 +565,18 @@ fn finish(
             }
         }
     }
-    // A matched corner that fits unlike its neighbours must keep its place
-    // in a window of half the size: a cut reaching into the window moves
-    // it, the curvature near a fisheye's rim does not.
-    for i in 0..gr * gc {
-        let Some((pos, quality)) = full[i] else { continue };
-        let rf = subpix::Refined { pos, quality, edge_width: fits[i][0], rms: fits[i][1] };
-        if like_neighbours(&rf, &fits, &full, gr, gc, i, s_hint) {
-            continue;
-        }
-        let (uf, vf, win, _) = window(i / gc, i % gc);
-        let half = (win / 2).max(2);
-        let kept = subpix::refine(image, pos, uf, vf, half, half, s_hint, min_c)
-            .is_some_and(|a| a.quality > 0.0 && (a.pos[0] - pos[0]).hypot(a.pos[1] - pos[1]) <= 0.25);
-        if !kept {
-            full[i] = None;
-        }
+    // Matched corners that fit unlike their neighbours and move in a
+    // smaller window go (judged all at once, so the order does not matter).
+    let moved: Vec<usize> = (0..gr * gc)
+        .filter(|&i| {
+            let Some((pos, _)) = full[i] else { return false };
+            let (uf, vf, win, w_max) = window(i / gc, i % gc);
+            !like_neighbours(fits[i], &fits, &full, gr, gc, i, s_hint)
+                && !stays_put(image, pos, fits[i][0], uf, vf, win, w_max, min_c)
+        })
+        .collect();
+    for i in moved {
+        full[i] = None;
     }
     drop_inconsistent(&mut full, gr, gc);
     // Fill holes: predict from refined neighbours (midpoints, else second
@@ -591,7 +623,9 @@ fn finish(
             let cw = ((0.35 * spw).round() as usize).clamp(2, 12);
             let Some(pw) = subpix::coarse_refine(work, to_work(pred), cw) else { continue };
             let Some(rf) = subpix::refine(image, to_full(pw), uf, vf, win, w_max, s_hint, min_c) else { continue };
-            if !like_neighbours(&rf, &fits, &full, gr, gc, i, s_hint) {
+            if !like_neighbours([rf.edge_width, rf.rms], &fits, &full, gr, gc, i, s_hint)
+                && !stays_put(image, rf.pos, rf.edge_width, uf, vf, win, w_max, min_c)
+            {
                 continue;
             }
             // Measured from the prediction itself: the coarse step may
