@@ -110,10 +110,10 @@ class OutlierReport:
         def name(i):
             return names[i] if names is not None and i < len(names) else f"view {i + 1}"
 
-        out = [f"{name(d['view'])}: view dropped, {d['reason']}" for d in self.dropped_views]
-        def corner(r):
+        def corner(r):  # by col,row where known (camcal calibrate), else by its index in the view
             return f"{r['id'][0]},{r['id'][1]}" if r.get("id") is not None else str(r["index"])
 
+        out = [f"{name(d['view'])}: view dropped, {d['reason']}" for d in self.dropped_views]
         out += [f"{name(r['view'])}: corner {corner(r)} removed, residual {r['residual']:.2f} px ({r['reason']})"
                 for r in self.removed if r["reason"] != "view dropped"]
         return out
