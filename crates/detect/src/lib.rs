@@ -75,9 +75,9 @@
 //!    then a fit of a two-edge-line junction model, [`subpix`] module
 //!    docs); holes are predicted from refined neighbours, refined and
 //!    verified (a fit must be about as sharp and as close as its
-//!    neighbours', or, for a matched corner, stay put in a window of half
-//!    the size: at a board's cut, a fisheye's rim or an occluder, a fit
-//!    settles on the cut); every link between grid neighbours must run
+//!    neighbours', or else stay put in a window of half the size: at a
+//!    board's cut, a fisheye's rim or an occluder, a fit settles on the
+//!    cut); every link between grid neighbours must run
 //!    along an edge between a dark and a light square, else the group of
 //!    corners it ties to the rest goes (a covered row is not bridged);
 //!    every corner must agree with its predictions from its grid
