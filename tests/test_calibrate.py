@@ -169,6 +169,89 @@ def test_fixed_parameters_aspect_ratio_and_result_fields():
     assert sq.fx == sq.fy and sq.std["fx"] == sq.std["fy"]
 
 
+def test_a_tied_aspect_ratio_other_than_one_is_opencv_s():
+    """fx = a fy with a = 8/7 (math.md 8.1): the tie, its closed-form
+    subspace (B22 = a^2 B11) and std(fx) = a std(fy), against OpenCV's
+    CALIB_FIX_ASPECT_RATIO (which takes a from the guess)."""
+    cv2 = pytest.importorskip("cv2")
+    K = np.array([[800.0, 0.0, 320.0], [0.0, 700.0, 240.0], [0.0, 0.0, 1.0]])
+    obj, img, _ = synthetic_views(K, DIST_TRUE["brown5"], "brown5", n_views=10, noise=0.2, seed=3)
+    a = 800.0 / 700.0
+    cal = camcal.calibrate(obj, img, (640, 480), fix_aspect_ratio=a)
+    guess = np.array([[a * 600.0, 0.0, 320.0], [0.0, 600.0, 240.0], [0.0, 0.0, 1.0]])
+    crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 1000, 1e-15)
+    _, Kcv, _, _, _, std_cv, _, _ = cv2.calibrateCameraExtended(
+        [o.astype(np.float32) for o in obj], [m.astype(np.float32) for m in img], (640, 480), guess, None,
+        flags=cv2.CALIB_FIX_ASPECT_RATIO | cv2.CALIB_USE_INTRINSIC_GUESS, criteria=crit)
+    np.testing.assert_allclose([cal.fx, cal.fy, cal.cx, cal.cy], Kcv[[0, 1, 0, 1], [0, 1, 2, 2]], rtol=1e-6)
+    assert abs(cal.fx / cal.fy - a) < 1e-12
+    assert abs(cal.std["fx"] / cal.std["fy"] - a) < 1e-9
+    np.testing.assert_allclose(cal.std["fy"], std_cv.ravel()[1], rtol=1e-3)   # OpenCV reports std(fx) = 0
+
+
+def _jacobian_fd(cal):
+    """The residuals' Jacobian by central differences, over the free camera
+    parameters then each view's (rvec, tvec), projecting with camcal's
+    projection only (no Jacobian code)."""
+    names = camcal.PARAMETER_NAMES
+    a0 = np.zeros(len(names))
+    a0[:5] = [cal.fx, cal.fy, cal.cx, cal.cy, cal.skew]
+    a0[5:5 + len(cal.dist)] = cal.dist
+    free = [names.index(n) for n in cal.free_parameters]
+    n_d = len(cal.dist)
+
+    def residuals(p):
+        a = a0.copy()
+        a[free] = p[:len(free)]
+        K = np.array([[a[0], a[4], a[2]], [0, a[1], a[3]], [0, 0, 1]])
+        out = []
+        for i, (o, m) in enumerate(zip(cal.object_points, cal.image_points)):
+            q = p[len(free) + 6 * i:len(free) + 6 * i + 6]
+            out.append((m - camcal.project_points(o, q[:3], q[3:], K, a[5:5 + n_d], model=cal.model)).ravel())
+        return np.concatenate(out)
+
+    p0 = np.concatenate([a0[free], np.column_stack([cal.rvecs, cal.tvecs]).ravel()])
+    J = np.empty((len(residuals(p0)), len(p0)))
+    for j in range(len(p0)):
+        h = 1e-6 * max(1.0, abs(p0[j]))
+        e = np.zeros(len(p0))
+        e[j] = h
+        J[:, j] = (residuals(p0 + e) - residuals(p0 - e)) / (2 * h)
+    return J, residuals(p0), free
+
+
+def test_pose_covariances_are_the_inverse_of_a_finite_difference_jacobian_and_opencv_s():
+    """math.md 8.4, the pose blocks: sigma^2 (J^T J)^-1 from a Jacobian by
+    central differences gives the camera block, each view's 6 x 6 block and
+    the camera-pose cross blocks; std_rvecs, std_tvecs are OpenCV's
+    stdDeviationsExtrinsics."""
+    cv2 = pytest.importorskip("cv2")
+    obj, img, _ = synthetic_views(K_TRUE, DIST_TRUE["brown5"], "brown5", n_views=8, noise=0.3, seed=2)
+    cal = camcal.calibrate(obj, img, (640, 480), model="brown5")
+    J, r, free = _jacobian_fd(cal)
+    m, views = len(free), len(cal.rvecs)
+    s2 = (r @ r) / (len(r) - m - 6 * views)
+    C = s2 * np.linalg.inv(J.T @ J)
+    np.testing.assert_allclose(cal.sigma ** 2, s2, rtol=1e-12)
+
+    def close(ours, fd):  # central differences: about 1e-6 relative
+        np.testing.assert_allclose(ours, fd, rtol=1e-5, atol=1e-7 * np.abs(fd).max())
+
+    close(cal.covariance, C[:m, :m])
+    for i in range(views):
+        close(cal.pose_covariance[i], C[m + 6 * i:m + 6 * i + 6, m + 6 * i:m + 6 * i + 6])
+        cross = np.zeros((len(camcal.PARAMETER_NAMES), 6))
+        cross[free] = C[:m, m + 6 * i:m + 6 * i + 6]
+        close(cal.cross_covariance[i], cross)
+    np.testing.assert_allclose(np.column_stack([cal.std_rvecs, cal.std_tvecs]),
+                               np.sqrt(np.diag(C)[m:]).reshape(views, 6), rtol=1e-6)
+    crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 1000, 1e-15)
+    out = cv2.calibrateCameraExtended([o.astype(np.float32) for o in obj], [q.astype(np.float32) for q in img],
+                                      (640, 480), None, None, criteria=crit)
+    std_ext = out[6].reshape(views, 6)
+    np.testing.assert_allclose(np.column_stack([cal.std_rvecs, cal.std_tvecs]), std_ext, rtol=2e-3)
+
+
 def test_bad_input_names_the_problem():
     obj, img, _ = synthetic_views(K_TRUE, DIST_TRUE["brown5"], "brown5", n_views=4)
     E = camcal.CamcalError

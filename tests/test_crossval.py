@@ -149,8 +149,11 @@ def test_rendered_images():
 
 def test_joint_test_is_calibrated():
     """Under consistency chi2 / k averages 1 and stays under the 0.1 % limit;
-    a too-simple model exceeds it by far."""
-    chi = []
+    a too-simple model exceeds it by far. The expected-difference map is the
+    RMS of the difference: over the pairs, the mean of diff^2 over the
+    covered area is that of expected^2 (one pair's ratio scatters from 0.01
+    to 3, as a few modes dominate: the window is about 3 standard errors)."""
+    chi, diff2, expected2 = [], 0.0, 0.0
     for seed in range(12):
         obj, img, _ = good_set(noise=0.2, seed=300 + seed)
         a = camcal.calibrate(obj[0::2], img[0::2], SIZE, model="brown5")
@@ -158,7 +161,11 @@ def test_joint_test_is_calibrated():
         res = camcal.compare(a, b)
         assert res["joint_modes"] >= 5 and res["joint_ratio"] < res["joint_limit"]
         chi.append(res["joint_ratio"] ** 2)
+        inside = res["inside"]
+        diff2 += np.mean(res["diff"][inside] ** 2)
+        expected2 += np.mean(res["expected"][inside] ** 2)
     assert 0.6 < np.mean(chi) < 1.5
+    assert 0.45 < diff2 / expected2 < 1.6, diff2 / expected2
     obj, img, _ = good_set(noise=0.2, seed=1)
     bad = camcal.cross_validate(obj, img, SIZE, model="none")
     assert bad["joint_ratio"] > 2 * bad["joint_limit"]

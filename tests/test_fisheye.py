@@ -86,6 +86,73 @@ def test_undistort_points_matches_cv2_fisheye():
     np.testing.assert_allclose(unit, X / np.linalg.norm(X, axis=1, keepdims=True), rtol=0, atol=1e-12)
 
 
+def ds_project(X, K, xi, alpha):
+    """Usenko, Demmel and Cremers (3DV 2018), eq. 40-45, written out here."""
+    d1 = np.linalg.norm(X, axis=1)
+    w = xi * d1 + X[:, 2]
+    d2 = np.sqrt(X[:, 0] ** 2 + X[:, 1] ** 2 + w ** 2)
+    den = alpha * d2 + (1 - alpha) * w
+    x, y = X[:, 0] / den, X[:, 1] / den
+    return np.c_[K[0, 0] * x + K[0, 1] * y + K[0, 2], K[1, 1] * y + K[1, 2]]
+
+
+def ds_unproject(uv, K, xi, alpha):
+    """The paper's closed-form unprojection (eq. 47-50), unit rays."""
+    y = (uv[:, 1] - K[1, 2]) / K[1, 1]
+    x = (uv[:, 0] - K[0, 2] - K[0, 1] * y) / K[0, 0]
+    r2 = x * x + y * y
+    mz = (1 - alpha ** 2 * r2) / (alpha * np.sqrt(1 - (2 * alpha - 1) * r2) + 1 - alpha)
+    f = (mz * xi + np.sqrt(mz ** 2 + (1 - xi ** 2) * r2)) / (mz ** 2 + r2)
+    P = f[:, None] * np.c_[x, y, mz] - [0.0, 0.0, xi]
+    return P / np.linalg.norm(P, axis=1, keepdims=True)
+
+
+def _ds_limit(xi, alpha):
+    """The paper's valid region z > -w2 |P|, as the largest angle from the axis."""
+    w1 = alpha / (1 - alpha) if alpha <= 0.5 else (1 - alpha) / alpha
+    return math.acos(-(w1 + xi) / math.sqrt(2 * w1 * xi + xi * xi + 1))
+
+
+@pytest.mark.parametrize("xi, alpha", [(-0.2, 0.59), (0.3, 0.6), (0.5, 0.8), (0.1, 0.4)])
+def test_double_sphere_is_the_paper_s_projection_and_unprojection(xi, alpha):
+    K = DS_K.copy()
+    K[0, 1] = 0.7
+    X, _ = _rays(3000, math.degrees(_ds_limit(xi, alpha)) - 0.5, seed=2)
+    uv = camcal.project_camera_points(X, K, [xi, alpha], model="double_sphere")
+    np.testing.assert_allclose(uv, ds_project(X, K, xi, alpha), rtol=1e-12, atol=1e-9)
+    rays = camcal.unproject_points(uv, K, [xi, alpha], model="double_sphere", unit=True)
+    np.testing.assert_allclose(rays, ds_unproject(uv, K, xi, alpha), atol=1e-12)
+    np.testing.assert_allclose(rays, X / np.linalg.norm(X, axis=1, keepdims=True), atol=1e-9)
+
+
+@pytest.mark.parametrize("xi, alpha", [(0.0, 0.6), (0.0, 0.8), (0.0, 0.4), (-0.2, 0.59), (0.3, 0.6), (0.1, 0.4)])
+def test_double_sphere_valid_region_ends_at_or_before_the_fold(xi, alpha):
+    """Beyond the paper's limit angle the projection is refused (NaN); up to
+    it, the image radius grows with the angle (one pixel per ray), and with
+    xi = 0 the limit is exactly where it stops growing (alpha > 1/2: dr/dtheta
+    = 0 at cos theta = -(1 - alpha)/alpha) or the denominator vanishes
+    (alpha <= 1/2: cos theta = -alpha/(1 - alpha)). For xi != 0 the paper's
+    region is smaller than that, by 0.3-2.4 degrees here."""
+    limit = _ds_limit(xi, alpha)
+    th = np.linspace(0.0, math.pi, 200001)
+    X = np.c_[np.sin(th), np.zeros_like(th), np.cos(th)]
+    uv = camcal.project_camera_points(X, DS_K, [xi, alpha], model="double_sphere")
+    inside = th < limit - 1e-9
+    assert np.isfinite(uv[inside]).all() and np.isnan(uv[th > limit + 1e-9]).all()
+    assert (np.diff(uv[inside, 0]) > 0).all()
+    w = xi + np.cos(th)
+    den = alpha * np.sqrt(np.sin(th) ** 2 + w ** 2) + (1 - alpha) * w
+    with np.errstate(divide="ignore"):
+        r = np.sin(th) / den
+    grows = (np.diff(r) > 0) & (den[1:] > 0)
+    fold = th[np.argmin(grows)]                 # the first angle where r stops growing
+    if xi == 0.0:
+        want = math.acos(-(1 - alpha) / alpha) if alpha > 0.5 else math.acos(-alpha / (1 - alpha))
+        assert abs(limit - want) < 1e-12 and abs(fold - limit) < 2e-4
+    else:
+        assert 0 < fold - limit < math.radians(3)
+
+
 def _scene(w, h, sharp=False):
     rng = np.random.default_rng(0)
     img = rng.uniform(0, 255, (h // 8, w // 8)).astype(np.float32)

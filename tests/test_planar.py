@@ -91,6 +91,46 @@ def test_closed_form_and_extrinsics_are_exact_on_exact_data():
         camcal.closed_form_intrinsics(Hs[:1], data["image_size"])
 
 
+@pytest.mark.parametrize("flip", [False, True])
+def test_nearest_rotation_is_the_closest_rotation(flip):
+    """Zhang's appendix C against numpy's SVD, and against its definition:
+    no rotation near it is closer to M (also for det M < 0, where the
+    orthogonal polar factor is a reflection)."""
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        M = camcal.rodrigues(rng.normal(size=3)) + 0.3 * rng.normal(size=(3, 3))
+        if flip:
+            M[:, 2] *= -1
+        R = camcal.nearest_rotation(M)
+        U, _, Vt = np.linalg.svd(M)
+        np.testing.assert_allclose(R, U @ np.diag([1, 1, np.linalg.det(U @ Vt)]) @ Vt, atol=1e-12)
+        best = np.linalg.norm(R - M)
+        near = R @ Rotation.from_rotvec(1e-3 * rng.normal(size=(200, 3))).as_matrix()
+        assert (np.linalg.norm(near - M, axis=(1, 2)) > best).all()
+        assert abs(np.linalg.det(R) - 1) < 1e-12
+
+
+def test_extrinsics_from_a_noisy_homography_are_zhang_s_section_3_1():
+    """math.md 7.4 written out in numpy, on homographies of noisy corners
+    (where r1, r2 are not orthonormal and the nearest rotation matters)."""
+    data = _noisy(seed=5, noise=0.5)
+    K = camcal.closed_form_intrinsics(
+        [camcal.find_homography(o, p) for o, p in zip(data["object_points"], data["image_points"])], data["image_size"])
+    for o, p in zip(data["object_points"], data["image_points"]):
+        H = camcal.find_homography(o, p)
+        m = np.linalg.solve(K, H)
+        lam = np.sign(m[2, 2]) / np.linalg.norm(m[:, 0])
+        r1, r2 = lam * m[:, 0], lam * m[:, 1]
+        assert abs(r1 @ r2) > 1e-6        # the premise: noise leaves them non-orthogonal
+        U, _, Vt = np.linalg.svd(np.column_stack([r1, r2, np.cross(r1, r2)]))
+        R = U @ np.diag([1, 1, np.linalg.det(U @ Vt)]) @ Vt
+        rvec, tvec = camcal.extrinsics_from_homography(H, K)
+        np.testing.assert_allclose(camcal.rodrigues(rvec), R, atol=1e-12)
+        np.testing.assert_allclose(tvec, lam * m[:, 2], rtol=1e-12)
+
+
 @pytest.mark.parametrize("seed", [0, 1])
 def test_solve_pnp_is_opencv_s_on_noisy_corners(seed):
     data = _noisy(seed=seed)

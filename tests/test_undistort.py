@@ -43,11 +43,100 @@ def test_undistort_image_agrees_with_opencv(model, alpha):
     np.testing.assert_array_equal(out[..., 0], ours.astype(np.uint8))
 
 
-def test_maps_match_opencv():
-    P = camcal.new_camera_matrix(K, DIST["brown5"], (640, 480), 0.3)
-    mu, mv = camcal.undistort_map(K, DIST["brown5"], (640, 480), new_K=P)
-    cu, cv = cv2.initUndistortRectifyMap(K, DIST["brown5"], None, P, (640, 480), cv2.CV_32FC1)
+THIN_PRISM = np.r_[DIST["rational8"], 0.002, -0.001, 0.0015, 0.0004]
+
+
+@pytest.mark.parametrize("model, dist", [*DIST.items(), ("thin_prism12", THIN_PRISM)])
+def test_maps_match_opencv(model, dist):
+    P = camcal.new_camera_matrix(K, dist, (640, 480), 0.3, model=model)
+    mu, mv = camcal.undistort_map(K, dist, (640, 480), new_K=P, model=model)
+    cu, cv = cv2.initUndistortRectifyMap(K, dist, None, P, (640, 480), cv2.CV_32FC1)
     assert np.max(np.abs(mu - cu)) < 1e-3 and np.max(np.abs(mv - cv)) < 1e-3
+
+
+def test_maps_with_skew_are_the_documented_formula():
+    """math.md 10 with a skewed camera and a skewed K' (OpenCV's maps ignore
+    neither, but its projection drops the camera's skew): (x, y) = K'^-1 (u', v'),
+    then the brown5 projection written out in numpy."""
+    Ks, Ps = K.copy(), K * [[0.9, 1, 1], [1, 0.9, 1], [1, 1, 1]]
+    Ks[0, 1], Ps[0, 1] = 1.5, -0.8
+    d = DIST["brown5"]
+    mu, mv = camcal.undistort_map(Ks, d, (640, 480), new_K=Ps)
+    v, u = np.mgrid[0:480, 0:640].astype(float)
+    y = (v - Ps[1, 2]) / Ps[1, 1]
+    x = (u - Ps[0, 2] - Ps[0, 1] * y) / Ps[0, 0]
+    k1, k2, p1, p2, k3 = d
+    r2 = x * x + y * y
+    q = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    xd = x * q + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
+    yd = y * q + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+    np.testing.assert_allclose(mu, Ks[0, 0] * xd + Ks[0, 1] * yd + Ks[0, 2], atol=1e-4)   # float32 maps
+    np.testing.assert_allclose(mv, Ks[1, 1] * yd + Ks[1, 2], atol=1e-4)
+
+
+def _border(size, n=65):
+    """The image border at n points a side: left, right, top, bottom."""
+    w, h = size
+    xs, ys = np.linspace(0, w - 1, n), np.linspace(0, h - 1, n)
+    return [np.c_[np.zeros(n), ys], np.c_[np.full(n, w - 1.0), ys], np.c_[xs, np.zeros(n)], np.c_[xs, np.full(n, h - 1.0)]]
+
+
+def _documented_new_k(sides, size, alpha, fisheye=False, aspect=1.0):
+    """math.md 10: K'_0 from the innermost point of each undistorted side,
+    K'_1 from the bounding box, K' = (1 - alpha) K'_0 + alpha K'_1; for a
+    fisheye, f'_y = a f'_x and the view centred, max / min of the two scales."""
+    w, h = size
+    left, right, top, bottom = sides
+    everything = np.vstack(sides)
+    inner = (left[:, 0].max(), right[:, 0].min(), top[:, 1].max(), bottom[:, 1].min())
+    box = (everything[:, 0].min(), everything[:, 0].max(), everything[:, 1].min(), everything[:, 1].max())
+
+    def k_of(rect, pick):
+        l, r, t, b = rect
+        if not fisheye:
+            fx, fy = (w - 1) / (r - l), (h - 1) / (b - t)
+            return np.array([[fx, 0, -fx * l], [0, fy, -fy * t], [0, 0, 1]])
+        fx = pick((w - 1) / (r - l), (h - 1) / (aspect * (b - t)))
+        fy = aspect * fx
+        return np.array([[fx, 0, (w - 1) / 2 - fx * (l + r) / 2], [0, fy, (h - 1) / 2 - fy * (t + b) / 2], [0, 0, 1]])
+
+    return (1 - alpha) * k_of(inner, max) + alpha * k_of(box, min)
+
+
+@pytest.mark.parametrize("alpha", [0.0, 0.4, 1.0])
+def test_new_camera_matrix_is_the_documented_rectangle_rule(alpha):
+    """Every entry, at every alpha, with the border undistorted by OpenCV
+    (cv2.undistortPoints, iterated to convergence); and OpenCV's own
+    getOptimalNewCameraMatrix, which samples the border more coarsely,
+    within 0.1 %."""
+    d, size = DIST["brown5"], (640, 480)
+    crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 200, 1e-15)
+    sides = [cv2.undistortPoints(s.reshape(-1, 1, 2), K, d, criteria=crit).reshape(-1, 2) for s in _border(size)]
+    ours = camcal.new_camera_matrix(K, d, size, alpha)
+    np.testing.assert_allclose(ours, _documented_new_k(sides, size, alpha), rtol=1e-9, atol=1e-9)
+    theirs, _ = cv2.getOptimalNewCameraMatrix(K, d, size, alpha)
+    np.testing.assert_allclose(ours, theirs, rtol=1e-3, atol=0.5)
+
+
+@pytest.mark.parametrize("alpha", [0.0, 0.4, 1.0])
+@pytest.mark.parametrize("model", ["fisheye4", "double_sphere"])
+def test_fisheye_new_camera_matrix_is_the_documented_rule(model, alpha):
+    """As above for the fisheye rule, the border unprojected by
+    cv2.fisheye.undistortPoints (fisheye4) or the paper's closed form
+    (double_sphere, written out in test_fisheye)."""
+    from test_fisheye import ds_unproject
+
+    Kf = np.array([[560.0, 0.0, 640.3], [0.0, 565.0, 478.9], [0.0, 0.0, 1.0]])
+    size = (1280, 960)
+    if model == "fisheye4":
+        d = np.array([0.05, -0.01, 0.002, -0.0005])
+        sides = [cv2.fisheye.undistortPoints(s.reshape(-1, 1, 2), Kf, d).reshape(-1, 2) for s in _border(size)]
+    else:
+        d = np.array([-0.2, 0.6])
+        sides = [(lambda p: p[:, :2] / p[:, 2:])(ds_unproject(s, Kf, *d)) for s in _border(size)]
+    ours = camcal.new_camera_matrix(Kf, d, size, alpha, model=model)
+    want = _documented_new_k(sides, size, alpha, fisheye=True, aspect=Kf[1, 1] / Kf[0, 0])
+    np.testing.assert_allclose(ours, want, rtol=1e-9, atol=1e-9)
 
 
 def test_pixels_without_a_source_remap_to_the_border_in_cv2():

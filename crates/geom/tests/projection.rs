@@ -90,6 +90,52 @@ fn projection_jacobians_match_central_differences_for_every_model() {
     }
 }
 
+/// The fisheye models' Jacobians (parameters and camera point) over their
+/// whole field, beyond 90 degrees, and on the axis, where the radial factor
+/// takes its limit (`theta / rho -> 1 / Z`).
+#[test]
+fn fisheye_jacobians_match_central_differences_across_the_field_and_on_the_axis() {
+    let k = Intrinsics { fx: 300.0, fy: 299.0, cx: 640.0, cy: 480.0, skew: 0.5 };
+    let models = [
+        (DistortionModel::Fisheye4, vec![0.021, -0.012, 0.0031, -0.0006], 100.0f64),
+        (DistortionModel::DoubleSphere, vec![-0.21, 0.61], 118.0f64),
+    ];
+    let mut rng = Rng(12);
+    for (model, dist, max_deg) in models {
+        let cam = Camera::new(model, &k, &dist).unwrap();
+        let mut points: Vec<Vector3<f64>> = (0..300)
+            .map(|_| {
+                let (theta, phi) = (rng.uniform(0.0, max_deg.to_radians()), rng.uniform(-3.2, 3.2));
+                Vector3::new(theta.sin() * phi.cos(), theta.sin() * phi.sin(), theta.cos()) * rng.uniform(0.5, 3.0)
+            })
+            .collect();
+        points.extend([Vector3::new(0.0, 0.0, 1.3), Vector3::new(1e-12, -2e-12, 0.7), Vector3::new(1e-6, 2e-6, 1.0)]);
+        for p in points {
+            let pr = cam.project_with_jacobian(&p).unwrap_or_else(|| panic!("{model:?} {p:?}"));
+            let f_point = |q: &[f64]| cam.project(&Vector3::new(q[0], q[1], q[2])).unwrap().to_vec();
+            let fd = central_diff(&f_point, &[p.x, p.y, p.z], 1e-7);
+            for j in 0..3 {
+                for i in 0..2 {
+                    let tol = 1e-5 * (1.0 + pr.d_point[i][j].abs());
+                    assert!((pr.d_point[i][j] - fd[j][i]).abs() < tol, "{model:?} point {j} at {p:?}");
+                }
+            }
+            let f_params = |q: &[f64]| {
+                let mut c = cam;
+                c.params.copy_from_slice(q);
+                c.project(&p).unwrap().to_vec()
+            };
+            let fd = central_diff(&f_params, &cam.params, 1e-7);
+            for j in 0..NUM_PARAMETERS {
+                for i in 0..2 {
+                    let tol = 1e-5 * (1.0 + pr.d_params[i][j].abs());
+                    assert!((pr.d_params[i][j] - fd[j][i]).abs() < tol, "{model:?} param {j} at {p:?}");
+                }
+            }
+        }
+    }
+}
+
 #[test]
 fn back_projection_round_trips_inside_the_image() {
     let mut rng = Rng(4);
