@@ -399,6 +399,31 @@ def test_a_path_for_an_image_says_how_to_read_it(image):
     (lambda K, cal: camcal.rectify_camera_matrix(K, None, (640, 480), 10**400), "fov_deg must be a number"),
     (lambda K, cal: camcal.board.board_layout((9, 6), 10**400), "square_mm=1000.* must be a finite length"),
     (lambda K, cal: camcal.board.board_layout((9, 6), 25, (10**400, 297)), "page=.* must be one of"),
+    # Found by a fuzzing of the API: accepted and misread, or numpy's errors.
+    (lambda K, cal: camcal.reject_outliers(cal.object_points, [cal.image_points[0].T] + cal.image_points[1:],
+                                           cal.image_size), r"image_points\[0\] must have shape \(n, 2\), got \(2, 54\)"),
+    (lambda K, cal: camcal.reject_outliers([cal.object_points[0].ravel()] + cal.object_points[1:], cal.image_points,
+                                           cal.image_size), r"object_points\[0\] must have shape \(n, 3\)"),
+    (lambda K, cal: camcal.reject_outliers(cal.object_points, [cal.image_points[0] + 5j] + cal.image_points[1:],
+                                           cal.image_size), "complex numbers"),
+    (lambda K, cal: camcal.reject_outliers(None, cal.image_points, cal.image_size), "object_points must be a list"),
+    (lambda K, cal: camcal.cross_validate(None, cal.image_points, cal.image_size), "object_points must be a list"),
+    (lambda K, cal: camcal.cross_validate(cal.object_points, [cal.image_points[0].T] + cal.image_points[1:],
+                                          cal.image_size), r"image_points\[0\] must have shape"),
+    (lambda K, cal: camcal.new_camera_matrix(K, None, (1e300, 1e300)), "at most 2147483647 pixels a side"),
+    (lambda K, cal: camcal.undistort_map(K, None, (1e300, 480)), "at most 2147483647 pixels a side"),
+    (lambda K, cal: camcal.rodrigues([[0.1], 0.2, 0.3]), "rvec must be numeric"),
+    (lambda K, cal: camcal.rodrigues(np.array([True, False, True])), "rvec must be numeric: booleans"),
+    (lambda K, cal: camcal.detect_chessboard([[0, 0], [0]], (4, 6)), r"image must be an image array"),
+    (lambda K, cal: camcal.projection_uncertainty(cal, "abc"), r"points must be a numeric array of shape \(n, 2\)"),
+    (lambda K, cal: camcal.projection_uncertainty(cal, {"a": 1}), "points must be a numeric array"),
+    (lambda K, cal: camcal.synth.correspondences(5, noise=None), "noise must be a pixel standard deviation"),
+    (lambda K, cal: camcal.synth.correspondences(5, noise=[1, 2]), "noise must be a pixel standard deviation"),
+    (lambda K, cal: camcal.io.write_png("never-written.png", None), "image must be an array of numbers"),
+    (lambda K, cal: camcal.calibrate(cal.object_points, cal.image_points, cal.image_size, fix={"k1": True}),
+     "fix: k1 = True is not a number"),
+    (lambda K, cal: cal.save("never\0written.json"), "holds a NUL character"),
+    (lambda K, cal: camcal.board.board_layout((9, 6), 1e-300), "under the 0.01 mm of a printer's dot"),
 ])
 def test_arguments_of_the_wrong_kind_are_named(call, match):
     # Found by a hostile-input review: numpy's or Python's own errors
@@ -517,3 +542,82 @@ def test_a_failed_fit_names_the_lens_terms_held_away_from_zero(views):
         camcal.calibrate(obj, img, SIZE, model="brown5", fix={"k1": 1e6, "k3": 0.0})
     with pytest.raises(camcal.DegenerateError, match=r"need at least 2 views \(or hold more parameters fixed\)$"):
         camcal.calibrate(obj[:1], img[:1], SIZE, model="brown5", fix={"k1": -0.2})  # not the fit's failure
+
+
+def test_absurd_cameras_and_distances_give_no_inf_or_nan(tmp_path):
+    """A map of a camera beyond float32's range marks its pixels as without a
+    source (not -inf); a distance beyond 1e100 is infinity (not NaN); a save
+    whose name the file system refuses says so as an output error."""
+    data = camcal.synth.correspondences(6, noise=0.1)
+    cal = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"])
+    K = cal.K.copy()
+    K[0, 0] = 1e300
+    d = cal.dist.copy()
+    d[0] = 1e300
+    for k, dist in ((K, cal.dist), (cal.K, d)):
+        u, v = camcal.undistort_map(k, dist, (64, 48))
+        assert (u == -1).all() and (v == -1).all()
+        u, _ = camcal.undistort_map(k, dist, (64, 48), invalid=np.nan)
+        assert np.isnan(u).all()
+    far = camcal.projection_uncertainty(cal, [[640.0, 480.0]], distance=1e200)
+    np.testing.assert_array_equal(far, camcal.projection_uncertainty(cal, [[640.0, 480.0]], distance=None))
+    with pytest.raises(camcal.io.OutputNotWritableError, match="File name too long"):
+        cal.save(tmp_path / ("a" * 300 + ".json"))
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_file_whose_views_disagree_is_refused_naming_the_view(tmp_path):
+    import dataclasses
+    import json
+
+    data = camcal.synth.correspondences(6, noise=0.1)
+    cal = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"])
+    good = json.loads(cal.save(tmp_path / "good.json").read_text())
+    edits = {
+        "a corner fewer": (lambda g: g["views"][0]["image_points"].pop(), "view 0 has 54 object_points, 53 image_points"),
+        "iterations": (lambda g: g.update(iterations=-5), "iterations -5 is not a count"),
+    }
+    for name, (edit, said) in edits.items():
+        g = json.loads(json.dumps(good))
+        edit(g)
+        (tmp_path / "bad.json").write_text(json.dumps(g))
+        with pytest.raises(camcal.io.FormatError, match=said):
+            camcal.load(tmp_path / "bad.json")
+    big = json.loads(json.dumps(good))
+    big["image_size"] = [10**400, 960]
+    (tmp_path / "big.json").write_text(json.dumps(big))
+    with pytest.raises(camcal.io.FormatError, match="big.json: not a valid camcal calibration file"):
+        camcal.load(tmp_path / "big.json")
+    # a hand-edited Calibration is refused by save, naming what disagrees, and nothing is written
+    for bad, said in ((dataclasses.replace(cal, rvecs=cal.rvecs[:2]), "the views disagree in number: rvecs 2, "
+                       "tvecs 6"), (dataclasses.replace(cal, std=None), "std is NoneType, not a dict"),
+                      (dataclasses.replace(cal, residuals=None), "residuals is NoneType, not a list")):
+        with pytest.raises(camcal.io.FormatError, match=said):
+            bad.save(tmp_path / "edited.json")
+        assert not (tmp_path / "edited.json").exists()
+
+
+def test_a_model_chosen_without_cross_validation_says_why():
+    """Not "too few views" for 10 views: the halves' own error (here an image
+    size a thousand times the photo's, that the corners cover a speck of)."""
+    data = camcal.synth.correspondences(10, noise=0.2)
+    _, table = camcal.select_model(data["object_points"], data["image_points"], (10**6, 10**6),
+                                   candidates=["none", "brown5"])
+    chosen = next(r for r in table if r["chosen"])
+    assert "too few views" not in chosen["note"]
+    assert "(no cross-validation: image_points span only" in chosen["note"], chosen["note"]
+    _, table = camcal.select_model(data["object_points"][:5], data["image_points"][:5], data["image_size"],
+                                   candidates=["none", "brown5"])
+    assert "(no cross-validation: too few views)" in next(r for r in table if r["chosen"])["note"]
+
+
+def test_a_hand_edited_calibration_is_refused_by_what_judges_it():
+    import dataclasses
+
+    data = camcal.synth.correspondences(6, noise=0.1)
+    cal = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"])
+    cut = dataclasses.replace(cal, rvecs=cal.rvecs[:2])
+    for call in (lambda: cut.projection_uncertainty(), lambda: camcal.compare(cut, cal)):
+        with pytest.raises(camcal.InvalidInputError, match="is not a consistent calibration: the views disagree "
+                                                            "in number: rvecs 2, tvecs 6"):
+            call()

@@ -856,7 +856,8 @@ def test_not_kept_names_what_each_format_drops(tmp_path):
     assert io.not_kept(cal, "ros") == ["the standard deviations and covariance",
                                        "the 6 views (poses, per-view RMS and corners)", "the RMS",
                                        "the board and square size", "that k3 was held"]
-    cal.image_points[0] = cal.image_points[0][:-3]
+    for points in (cal.object_points, cal.image_points, cal.residuals):  # a view of a partial board
+        points[0] = points[0][:-3]
     assert "the corners (the views hold different numbers of them)" in io.not_kept(cal, "opencv")
     back = io.load(cal.save(tmp_path / "c_ros.yaml"))
     assert io.not_kept(back, "ros") == []

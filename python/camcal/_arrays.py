@@ -22,8 +22,8 @@ if _camcal.load_numpy_api():  # a signal stopped the first attempt: stop as it a
 
 def _float64(a) -> np.ndarray:
     """``a`` as a C-contiguous float64 array; a complex array is a
-    TypeError (numpy would drop its imaginary part with only a warning),
-    and so is None, alone or among the values (numpy would make it NaN)."""
+    TypeError (numpy would drop its imaginary part with only a warning), a
+    boolean one too (as :func:`as_number` refuses a bool), and so is None, alone or among the values (numpy would make it NaN)."""
     if isinstance(a, np.ndarray) and a.dtype == np.float64:
         return np.ascontiguousarray(a)
     if a is None:
@@ -31,6 +31,8 @@ def _float64(a) -> np.ndarray:
     raw = np.asarray(a)
     if raw.dtype.kind == "c":
         raise TypeError("complex numbers; pass real ones")
+    if raw.dtype.kind == "b":
+        raise TypeError("booleans; pass numbers")
     if raw.dtype.kind == "O" and any(v is None for v in raw.reshape(-1)):
         raise TypeError("None among the values; pass numbers")
     return np.ascontiguousarray(raw, dtype=np.float64)
@@ -160,7 +162,15 @@ def as_size(image_size, name: str = "image_size") -> tuple[int, int]:
     w, h = _whole(w, name), _whole(h, name)
     if w <= 0 or h <= 0:
         raise InvalidInputError(f"{name} must be positive, got ({w}, {h})")
+    if max(w, h) > MAX_SIDE:
+        raise InvalidInputError(f"{name} must be at most {MAX_SIDE} pixels a side, got ({w:.6g}, {h:.6g}): "
+                                "pass the image's (width, height) in pixels")
     return w, h
+
+
+#: The largest image side :func:`as_size` takes (the Rust side's 32-bit
+#: pixel coordinates).
+MAX_SIDE = 2**31 - 1
 
 
 def _whole(value, name: str) -> int:

@@ -41,6 +41,8 @@ def as_path(value, name: str = "path") -> Path:
                             f"{value!r:.60}")
     if not os.fspath(value):  # Path("") is the current folder
         raise _InvalidInputError(f"{name} is an empty file name; give the file's name")
+    if "\0" in os.fspath(value):
+        raise _InvalidInputError(f"{name} {os.fspath(value)!r:.80} holds a NUL character, which no file name can")
     return Path(value)
 
 
@@ -102,6 +104,15 @@ def check_writable(path, *, force: bool = False, probe: bool = False) -> None:
     created in that directory (:func:`check_directory`)."""
     path = Path(path)
     _as_flag(force, "force")  # "no" would overwrite
+    try:
+        _check_writable(path, force, probe)
+    except (OutputExistsError, OutputNotWritableError, FileNotFoundError):
+        raise
+    except OSError as exc:  # a name too long for the file system, a folder that cannot be read
+        raise OutputNotWritableError(f"cannot write {path}: {exc.strerror or exc}") from None
+
+
+def _check_writable(path: Path, force, probe) -> None:
     if path.is_dir():
         raise OutputNotWritableError(f"cannot write {path}: it is a folder; give a file name (in it, or "
                                      "another)")

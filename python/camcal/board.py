@@ -68,6 +68,10 @@ PT_PER_MM = 72.0 / 25.4
 #: Label font size, points (cap height about 2.3 mm).
 FONT_PT = 9.0
 
+#: The smallest square side a board may have, mm: a printer's dot (squares
+#: under a few mm are drawn, with a warning that they print poorly).
+MIN_SQUARE_MM = 0.01
+
 _UNITS_MM = {"mm": 1.0, "cm": 10.0, "in": 25.4, "inch": 25.4, "m": 1000.0}
 
 
@@ -142,6 +146,11 @@ def _parse_square(square_mm) -> float:
         value = math.inf
     if not math.isfinite(value) or value <= 0:
         raise InvalidInputError(f"square_mm={square_mm!r:.60} must be a finite length > 0 mm")
+    if value < MIN_SQUARE_MM:
+        raise InvalidInputError(
+            f"square_mm={square_mm!r:.60} is {value:.3g} mm, under the {MIN_SQUARE_MM:g} mm of a printer's "
+            "dot: no printer draws it; pass a larger square_mm (a few mm at least; for a target that small, "
+            "use a lithographed one)")
     return value
 
 

@@ -227,6 +227,8 @@ def calibrate(
                 raise InvalidInputError(f"fix: {name} is not a parameter of model {model} (its parameters: "
                                         f"{', '.join(own)})")
             try:
+                if isinstance(value, (bool, np.bool_, str, bytes)):  # True would hold it at 1, "0.1" is a typo
+                    raise TypeError(value)
                 fixed.append((name, float(value)))
             except (TypeError, ValueError, OverflowError):
                 raise InvalidInputError(f"fix: {name} = {value!r} is not a number") from None

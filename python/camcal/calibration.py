@@ -11,6 +11,7 @@ pixel; poses map board to camera, ``X_cam = R(rvec) X_board + tvec``.
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -188,12 +189,46 @@ class Calibration:
         return projection_uncertainty(self, points, distance=distance, grid=grid, full=full)
 
 
-def require_calibration(obj, name: str = "calibration") -> Calibration:
-    """``obj`` if it is a :class:`Calibration`, else an InvalidInputError
-    naming the argument ``name``."""
-    if not isinstance(obj, Calibration):
-        from .errors import InvalidInputError
+def require_calibration(obj, name: str = "calibration", *, views: bool = True) -> Calibration:
+    """``obj`` if it is a :class:`Calibration` whose per-view fields agree
+    (:func:`views_problem`; unless not ``views``, for a reader of the
+    corners alone), else an InvalidInputError naming the argument ``name``."""
+    from .errors import InvalidInputError
 
+    if not isinstance(obj, Calibration):
         raise InvalidInputError(f"{name} must be a Calibration (camcal.calibrate or camcal.load), got "
                                 f"{type(obj).__name__}")
+    if views and (why := views_problem(obj)) is not None:
+        raise InvalidInputError(f"{name} is not a consistent calibration: {why} (edited by hand? calibrate "
+                                "again, or camcal.load the file)")
     return obj
+
+
+def views_problem(c: Calibration) -> str | None:
+    """What makes the per-view fields of ``c`` disagree (the number of
+    views, or of a view's points), or None: a view whose board points and
+    corners differ in number cannot be re-solved, judged or drawn."""
+    for name in ("std", "fixed", "meta"):
+        if not isinstance(getattr(c, name), dict):
+            return f"{name} is {type(getattr(c, name)).__name__}, not a dict"
+    for name in ("object_points", "image_points", "residuals"):
+        if not isinstance(getattr(c, name), (list, tuple)):
+            return f"{name} is {type(getattr(c, name)).__name__}, not a list with one array per view"
+    if not (isinstance(c.iterations, numbers.Integral) and not isinstance(c.iterations, bool) and c.iterations >= 0):
+        return f"iterations {c.iterations!r} is not a count"
+    n = len(c.rvecs)
+    counts = {"rvecs": n, "tvecs": len(c.tvecs)}
+    for name in ("object_points", "image_points", "residuals", "per_view_rms", "std_rvecs", "std_tvecs"):
+        if len(getattr(c, name)):  # (each may be absent: a file without corners)
+            counts[name] = len(getattr(c, name))
+    if len(set(counts.values())) > 1:
+        return "the views disagree in number: " + ", ".join(f"{k} {v}" for k, v in counts.items())
+    points = [("object_points", c.object_points), ("image_points", c.image_points), ("residuals", c.residuals)]
+    points = [(name, views) for name, views in points if len(views)]
+    for i in range(n if len(points) > 1 else 0):
+        sizes = {name: len(views[i]) for name, views in points}
+        if len(set(sizes.values())) > 1:
+            return f"view {i} has " + ", ".join(f"{v} {k}" for k, v in sizes.items()) + "; each corner needs its " \
+                   "board point (and residual)"
+    return None
+

@@ -431,10 +431,10 @@ def cross_validate(object_points, image_points, image_size, *, grid=(40, 30), **
     >>> res["consistent"], res["halves"]         # interleaved halves of the views
     (True, ([0, 2, 4, 6, 8, 10], [1, 3, 5, 7, 9, 11]))
     """
-    from .calib import calibrate, check_calibrate_kwargs
+    from .calib import _views, calibrate, check_calibrate_kwargs
 
     check_calibrate_kwargs(calibrate_kwargs, "cross_validate")
-    obj, img = list(object_points), list(image_points)
+    obj, img = _views(object_points, 3, "object_points"), _views(image_points, 2, "image_points")
     if len(obj) != len(img):
         raise InvalidInputError(f"object_points has {len(obj)} views, image_points {len(img)}")
     if len(obj) < 6:

@@ -88,7 +88,10 @@ def _image(image, name="image"):
     if image is None or isinstance(image, (str, bytes, os.PathLike)):
         raise InvalidInputError(f"{name} must be an image array, got {type(image).__name__} {image!r}; read a file "
                                 "with camcal.read_image(path), or pass the paths to detect_chessboard_files")
-    a = np.asarray(image)
+    try:
+        a = np.asarray(image)
+    except ValueError as exc:  # a ragged list
+        raise InvalidInputError(f"{name} must be an image array (H, W) or (H, W, 3): {exc}") from None
     if a.ndim == 3 and a.shape[2] == 1:  # (H, W, 1): gray
         a = a[:, :, 0]
     if a.dtype != np.uint8:

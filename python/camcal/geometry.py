@@ -115,7 +115,11 @@ def rodrigues(rvec, *, jacobian=False):
     >>> (R @ [1, 0, 0]).round(12)
     array([0., 1., 0.])
     """
-    if np.shape(rvec) == (3, 1):  # OpenCV's column vector (cv2.Rodrigues, cv2.solvePnP)
+    try:
+        column = np.shape(rvec) == (3, 1)  # OpenCV's column vector (cv2.Rodrigues, cv2.solvePnP)
+    except ValueError:  # a ragged list: as_batch says so
+        column = False
+    if column:
         rvec = np.reshape(rvec, 3)
     r, single = as_batch(rvec, (3,), "rvec")
     R, J = _camcal.rodrigues(r)

@@ -207,7 +207,7 @@ def weak_last_term(calibration: Calibration) -> tuple[str, str, float] | None:
     >>> term, before, abs(r) > 0.95
     ('k3', 'k2', True)
     """
-    c = require_calibration(calibration)
+    c = require_calibration(calibration, views=False)  # (the corners alone)
     term, before = LAST_TERMS.get(c.model, (None, None))
     names = list(c.free_parameters or [])
     s = (c.std or {}).get(term, math.nan)
@@ -333,7 +333,7 @@ def capture_guidance(calibration: Calibration, *, store: bool = True) -> list[Gu
     bottom-right of the image: distortion there is extrapolated, not measured
     next_views next views: put the board in the bottom-right of the image
     """
-    c = require_calibration(calibration)
+    c = require_calibration(calibration, views=False)  # (the corners alone)
     store = as_flag(store, "store")
     if len(np.asarray(c.rvecs).reshape(-1, 3)) == 0 or not c.image_points:
         raise InvalidInputError("this calibration holds no views (board poses and corners), so there is nothing to "

@@ -67,9 +67,9 @@ import numpy as np
 
 from .calib import UNITS
 from .calibration import (DIST_LENGTH, DIST_NAMES, DIST_ORDER, FISHEYE_MODELS, MODEL_PARAMETERS, PARAMETER_NAMES,
-                          Calibration)
+                          Calibration, views_problem)
 from . import _camcal
-from ._arrays import as_camera_matrix
+from ._arrays import _float64, as_camera_matrix
 from ._png import png_bytes
 from .errors import InvalidInputError
 from .models import MAX_FOCAL_PX, resolve  # noqa: F401  (MAX_FOCAL_PX: also camcal.io.MAX_FOCAL_PX)
@@ -150,8 +150,7 @@ def save(calibration: Calibration, path, *, force: bool = False, format: str | N
     PosixPath('saved.yaml')
     """
     path = as_path(path)
-    if path.is_dir():  # before its suffix: "a folder", not "no suffix"
-        check_writable(path, force=force)
+    check_writable(path, force=True)  # before its suffix: "a folder" (or a name too long), not "no suffix"
     fmt = format_for_path(path, format)
     if projection is not None and fmt != "ros":
         raise FormatError(f"{path}: projection= is for ROS camera_info files only (this is {fmt})")
@@ -340,7 +339,7 @@ def load(path, *, model: str | None = None) -> Calibration:
     except RecursionError:
         raise FormatError(f"{path}: nested too deeply to be a calibration file (camcal JSON, OpenCV or ROS "
                           "YAML)") from None
-    except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
+    except (KeyError, TypeError, ValueError, IndexError, AttributeError, OverflowError) as exc:
         raise FormatError(f"{path}: not a valid {fmt} calibration file ({_describe(exc)})") from exc
 
 
@@ -363,14 +362,16 @@ def _checked(c: Calibration, path, *, writing: bool = False) -> Calibration:
                                    and 0 < v < 2**31 for v in size)):
         raise bad(f"image size {size!r} is not two positive whole numbers of pixels")
     try:
-        as_camera_matrix(c.K, "K")
+        K = as_camera_matrix(c.K, "K")
         resolve(c.dist, c.model, "dist")
     except InvalidInputError as exc:
         raise bad(str(exc)) from None
     if len(c.dist) != DIST_LENGTH[c.model]:
         raise bad(f"{len(c.dist)} distortion coefficients for model {c.model}, which has {DIST_LENGTH[c.model]}")
-    if not max(c.K[0, 0], c.K[1, 1]) <= MAX_FOCAL_PX:
-        raise bad(f"focal lengths fx = {c.K[0, 0]:g}, fy = {c.K[1, 1]:g} px, beyond any camera's ({MAX_FOCAL_PX:g})")
+    if not max(K[0, 0], K[1, 1]) <= MAX_FOCAL_PX:
+        raise bad(f"focal lengths fx = {K[0, 0]:g}, fy = {K[1, 1]:g} px, beyond any camera's ({MAX_FOCAL_PX:g})")
+    if (why := views_problem(c)) is not None:
+        raise bad(why)
     negative = [k for k, v in c.std.items() if v < 0]
     if negative:
         raise bad(f"negative standard deviation of {negative[0]}")
@@ -447,9 +448,13 @@ def write_png(path, image, *, force: bool = False) -> Path:
     >>> camcal.io.write_png("out.png", np.zeros((480, 640), np.uint16))
     PosixPath('out.png')
     """
-    image = np.asarray(image)
-    if image.dtype not in (np.uint8, np.uint16):
-        image = np.clip(np.rint(image), 0, 255).astype(np.uint8)
+    try:
+        image = np.asarray(image)
+        if image.dtype not in (np.uint8, np.uint16):
+            image = np.clip(np.rint(_float64(image)), 0, 255).astype(np.uint8)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"image must be an array of numbers (H, W), (H, W, 2), (H, W, 3) or (H, W, 4), "
+                                f"got {type(image).__name__} ({exc})") from None
     png = png_bytes(image, name=str(path))
     atomic_write(path, png, force=force)
     return Path(path)
@@ -1323,7 +1328,11 @@ def _to_ros_yaml(c: Calibration, path, projection=None) -> str:
     stereo = projection is None and rotation is not None
     if projection is None and kept is not None and (stereo or not np.any(np.asarray(kept, dtype=float)[:, 3])):
         projection = np.asarray(kept, dtype=float)[:, :3]
-    Kp = np.asarray(c.K if projection is None else projection, dtype=float)
+    try:
+        Kp = _float64(c.K if projection is None else projection)
+    except (TypeError, ValueError, OverflowError):
+        raise FormatError(f"{path}: projection must be a finite 3x3 camera matrix with last row [0, 0, 1], got "
+                          f"{projection!r:.60}") from None
     if Kp.shape != (3, 3) or not np.all(np.isfinite(Kp)) or Kp[2].tolist() != [0.0, 0.0, 1.0]:
         raise FormatError(f"{path}: projection must be a finite 3x3 camera matrix with last row [0, 0, 1]")
     P = np.hstack([Kp, np.zeros((3, 1))])

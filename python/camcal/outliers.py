@@ -225,12 +225,12 @@ def reject_outliers(object_points, image_points, image_size, *, alpha: float = 1
     >>> [(r["view"], r["index"]) for r in report.removed]
     [(3, 7)]
     """
-    from .calib import _planar, calibrate, check_calibrate_kwargs
+    from .calib import _views, calibrate, check_calibrate_kwargs
 
     check_calibrate_kwargs(calibrate_kwargs, "reject_outliers")
     calibrate = calibrate if solver is None else solver
-    obj = [np.asarray(_planar(p), dtype=np.float64).reshape(-1, 3) for p in object_points]  # (X, Y): Z = 0
-    img = [np.asarray(p, dtype=np.float64).reshape(-1, 2) for p in image_points]
+    obj = _views(object_points, 3, "object_points")  # (X, Y): Z = 0
+    img = _views(image_points, 2, "image_points")
     if len(obj) != len(img):
         raise InvalidInputError(f"object_points has {len(obj)} views, image_points {len(img)}")
     for i, (o, p) in enumerate(zip(obj, img)):

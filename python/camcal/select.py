@@ -243,8 +243,14 @@ def select_model(object_points, image_points, image_size, candidates=None, *, fi
         passed_over = any(r["parameters"] < best["parameters"] for r in folding)
         best["note"] = "chosen: the simplest adequate model" + (
             " that does not fold back inside the image" if passed_over else "") + (
-            " (no cross-validation: too few views)" if "cv_error" in best else "")
+            f" (no cross-validation: {_why_no_cv(best['cv_error'])})" if "cv_error" in best else "")
     return best["model"], table
+
+
+def _why_no_cv(error: str) -> str:
+    """Why a row has no cross-validation, short where it is the usual
+    reason (fewer than 6 views)."""
+    return "too few views" if error.startswith("cross-validation needs at least") else error
 
 
 def _judged(model, hold, object_points, image_points, image_size, fit, kw, errors) -> dict:

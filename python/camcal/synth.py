@@ -12,12 +12,13 @@ are exact to the sampling of the area integral.
 from __future__ import annotations
 
 import contextlib
+import math
 import re
 
 import numpy as np
 
 from . import _camcal
-from ._arrays import as_count, as_matrix3, as_positive, as_size, as_vector
+from ._arrays import as_count, as_matrix3, as_number, as_positive, as_size, as_vector
 from .calib import _pattern, board_points
 from .geometry import project_points
 from .errors import CamcalError, InvalidInputError
@@ -189,7 +190,8 @@ def correspondences(count=12, pattern=(9, 6), square=0.03, *, camera=None, max_t
            [   0. , 1047.5,  477.9]])
     """
     cam = dict(DEMO_CAMERA if camera is None else camera)
-    if not (np.isfinite(noise) and noise >= 0):
+    noise = as_number(noise, "noise", "a pixel standard deviation >= 0")
+    if not (math.isfinite(noise) and noise >= 0):
         raise InvalidInputError(f"noise must be a pixel standard deviation >= 0, got {noise}")
     rvecs, tvecs = random_poses(pattern, square, cam["image_size"], cam["K"], cam["dist"], count,
                                 model=cam.get("model"), max_tilt=max_tilt, seed=seed)

@@ -42,7 +42,7 @@ import math
 
 import numpy as np
 
-from ._arrays import as_count, median
+from ._arrays import as_count, as_points, median
 from .calibration import MODEL_PARAMETERS, PARAMETER_NAMES, Calibration, require_calibration
 from ._flags import as_flag
 from .errors import InvalidInputError
@@ -282,16 +282,11 @@ def _pixels(cal, points, grid):
     if points is None:
         u, v, pts = grid_points(cal.image_size, grid)
         return pts, (len(v), len(u))
-    pts = np.asarray(points, dtype=np.float64)
-    if pts.ndim == 1 and pts.shape[0] == 2:
-        pts = pts[None]
-    if pts.ndim != 2 or pts.shape[1] != 2:
-        raise InvalidInputError(f"points must be (n, 2) pixels, got shape {np.shape(points)}")
-    return pts, None
+    return as_points(points, 2, "points"), None
 
 
 def checked_distance(distance) -> float | None:
-    """``distance`` as a positive float, or None for infinity (None or inf);
+    """``distance`` as a positive float, or None for infinity (None, inf, or beyond :data:`FAR`);
     anything else is an InvalidInputError naming it."""
     if distance is None:
         return None
@@ -303,7 +298,13 @@ def checked_distance(distance) -> float | None:
         raise InvalidInputError("distance is NaN; pass a positive distance, or None (or inf) for infinity")
     if not d > 0:
         raise InvalidInputError(f"distance must be positive (or None or inf for infinity), got {distance}")
-    return None if math.isinf(d) else d
+    return None if d > FAR else d
+
+
+#: Distances beyond this are infinity: the pose's share of the uncertainty
+#: falls as 1/distance, so it is nothing in double precision there, and
+#: the propagation's squares would overflow.
+FAR = 1e100
 
 
 def _geometry(cal: Calibration, pts, distance):
@@ -480,7 +481,8 @@ def projection_uncertainty(calibration: Calibration, points=None, *, distance=No
         Pixels at which to evaluate. ``None``: a ``grid`` over the image.
     distance : float, optional
         Distance of the observed point from the camera, in the board's
-        unit; ``None`` means infinity (direction only).
+        unit; ``None`` means infinity (direction only), as do ``inf`` and
+        distances beyond :data:`FAR` (1e100).
     grid : (columns, rows)
         Grid size for ``points=None`` (see :func:`grid_points`), 2 to
         :data:`MAX_GRID` (1000) a side; for a denser map pass ``points``

@@ -192,7 +192,7 @@ def undistort_map(K, dist=None, image_size=None, *, model=None, new_K=None, inva
                                 f"{invalid!r}") from None
     map_u, map_v = _camcal.undistort_map(as_matrix3(K, "K"), d, model, _size(image_size), P)
     if not math.isnan(fill):
-        none = np.isnan(map_u) | np.isnan(map_v)
+        none = ~(np.isfinite(map_u) & np.isfinite(map_v))
         map_u[none] = fill
         map_v[none] = fill
     return map_u, map_v

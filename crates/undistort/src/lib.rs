@@ -123,7 +123,11 @@ pub fn undistort_map(camera: &Camera, new_k: &Intrinsics, width: usize, height: 
     u.par_chunks_mut(width).zip(v.par_chunks_mut(width)).enumerate().for_each(|(row, (ur, vr))| {
         for col in 0..width {
             let s = source(camera, new_k, fold, col, row);
-            let (su, sv) = s.map(|[a, b]| (a as f32, b as f32)).unwrap_or((f32::NAN, f32::NAN));
+            // (a source beyond f32's range, of an absurd camera, is none either)
+            let (su, sv) = s
+                .map(|[a, b]| (a as f32, b as f32))
+                .filter(|(a, b)| a.is_finite() && b.is_finite())
+                .unwrap_or((f32::NAN, f32::NAN));
             ur[col] = su;
             vr[col] = sv;
         }
