@@ -162,7 +162,8 @@ def closed_form_intrinsics(homographies, image_size, *, estimate_skew: bool = Fa
         if h.shape != (3, 3) or not np.isfinite(h).all():
             raise InvalidInputError(f"homographies[{i}] must be a finite 3 x 3 array, got shape {h.shape}")
     w, h = as_size(image_size, "image_size")
-    return _camcal.closed_form_intrinsics(hs, (float(w), float(h)), as_flag(estimate_skew, "estimate_skew"))
+    stacked = np.stack(hs) if hs else np.zeros((0, 3, 3))
+    return _camcal.closed_form_intrinsics(stacked, (float(w), float(h)), as_flag(estimate_skew, "estimate_skew"))
 
 
 def extrinsics_from_homography(homography, K) -> tuple[np.ndarray, np.ndarray]:

@@ -200,7 +200,11 @@ pub fn intrinsics_from_homographies(
     if !v.iter().all(|x| x.is_finite()) {
         return Err(Error::degenerate("the closed form's V is not finite (a homography or a held value overflowed)"));
     }
+    // V = Q R: V's right singular vectors are R's (a few columns square),
+    // without the SVD's cost growing with the square of the rows.
     let svd = v
+        .qr()
+        .r()
         .try_svd(false, true, f64::EPSILON, MAX_DECOMPOSITION_ITERATIONS)
         .ok_or_else(|| Error::degenerate("the SVD of V did not converge"))?;
     let v_t = svd.v_t.ok_or_else(|| Error::degenerate("the SVD of V failed"))?;

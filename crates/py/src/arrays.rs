@@ -1,7 +1,7 @@
 //! Reading and making numpy arrays, with shape errors that name the argument.
 
 use numpy::ndarray::{Array1, Array2, Array3};
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3};
 use pyo3::prelude::*;
 
 use crate::errors::invalid;
@@ -50,6 +50,17 @@ pub fn matrix3(a: &PyReadonlyArray2<'_, f64>, name: &str) -> PyResult<nalgebra::
         return Err(invalid(format!("{name} must be 3 x 3, got {:?}", v.shape())));
     }
     Ok(nalgebra::Matrix3::from_fn(|i, j| v[[i, j]]))
+}
+
+/// The matrices of an `(n, 3, 3)` array (one array: numpy's borrow
+/// tracking of many views of one array grows with the square of their
+/// number).
+pub fn matrices(a: &PyReadonlyArray3<'_, f64>, name: &str) -> PyResult<Vec<nalgebra::Matrix3<f64>>> {
+    let v = a.as_array();
+    if v.shape()[1..] != [3, 3] {
+        return Err(invalid(format!("{name} must have shape (n, 3, 3), got {:?}", v.shape())));
+    }
+    Ok((0..v.shape()[0]).map(|n| nalgebra::Matrix3::from_fn(|i, j| v[[n, i, j]])).collect())
 }
 
 /// An `(n, N)` array from rows.

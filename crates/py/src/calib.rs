@@ -7,11 +7,11 @@ use camcal_calib::homography::fit_homography;
 use camcal_calib::{calibrate as run, Options, View};
 use camcal_geom::{parameter_index, Camera, DistortionModel, Intrinsics, NUM_PARAMETERS};
 use nalgebra::Vector3;
-use numpy::{PyReadonlyArray1, PyReadonlyArray2};
+use numpy::{PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::arrays::{from_blocks, from_matrix3, from_rows, from_vec, matrix3, rows, vector};
+use crate::arrays::{from_blocks, from_matrix3, from_rows, from_vec, matrices, matrix3, rows, vector};
 use crate::errors::{from_geom, invalid};
 
 /// Calibrates; returns a dict of plain arrays (the Python layer builds the
@@ -164,15 +164,11 @@ fn find_homography<'py>(
 #[pyfunction]
 fn closed_form_intrinsics<'py>(
     py: Python<'py>,
-    homographies: Vec<PyReadonlyArray2<'py, f64>>,
+    homographies: PyReadonlyArray3<'py, f64>,
     image_size: (f64, f64),
     estimate_skew: bool,
 ) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
-    let hs = homographies
-        .iter()
-        .enumerate()
-        .map(|(i, h)| matrix3(h, &format!("homographies[{i}]")))
-        .collect::<PyResult<Vec<_>>>()?;
+    let hs = matrices(&homographies, "homographies")?;
     let constraints = Constraints { estimate_skew, principal_point: None, aspect_ratio: None };
     let k = intrinsics_from_homographies(&hs, [image_size.0, image_size.1], &constraints).map_err(from_geom)?;
     Ok(from_matrix3(py, &k.matrix()))

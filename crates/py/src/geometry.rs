@@ -2,20 +2,12 @@
 
 use camcal_geom::rotation::{self, AxisOrder, Convention};
 use camcal_geom::{Camera, DistortionModel, Intrinsics, Pose, PreparedPose, NUM_PARAMETERS};
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::Vector3;
 use numpy::{PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3};
 use pyo3::prelude::*;
 
-use crate::arrays::{buffer, fixed, from_blocks, from_matrices, from_rows, from_vec, matrix3, rows, vector};
-use crate::errors::{from_geom, invalid};
-
-fn matrices(a: &PyReadonlyArray3<'_, f64>, name: &str) -> PyResult<Vec<Matrix3<f64>>> {
-    let v = a.as_array();
-    if v.shape()[1..] != [3, 3] {
-        return Err(invalid(format!("{name} must have shape (n, 3, 3), got {:?}", v.shape())));
-    }
-    Ok((0..v.shape()[0]).map(|n| Matrix3::from_fn(|i, j| v[[n, i, j]])).collect())
-}
+use crate::arrays::{buffer, fixed, from_blocks, from_matrices, from_rows, from_vec, matrices, matrix3, rows, vector};
+use crate::errors::from_geom;
 
 /// A camera from `K`, `dist` and a model name.
 pub fn camera(k: &PyReadonlyArray2<'_, f64>, dist: &PyReadonlyArray1<'_, f64>, model: &str) -> PyResult<Camera> {
