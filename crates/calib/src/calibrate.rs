@@ -431,6 +431,15 @@ fn pose_dlt(object: &[Vector3<f64>], rays: &[[f64; 2]], index: usize) -> Result<
         .and_then(|svd| svd.v_t.map(|v_t| (v_t, svd.singular_values)));
     let (v_t, singular_values) = v_t.ok_or_else(|| Error::degenerate(format!("view {index}: DLT failed")))?;
     let imin = singular_values.imin();
+    // A second null direction: the points do not fix the 11 unknowns
+    // (coplanar, as a flat target's points, collinear, or too few distinct).
+    let second =
+        (0..singular_values.len()).filter(|&i| i != imin).map(|i| singular_values[i]).fold(f64::INFINITY, f64::min);
+    if !(second > 1e-9 * singular_values.max()) {
+        return Err(Error::degenerate(format!(
+            "view {index}: the 3-D points are coplanar or collinear; DLT is degenerate"
+        )));
+    }
     let h = v_t.row(imin);
     let m = Matrix3::new(h[0], h[1], h[2], h[4], h[5], h[6], h[8], h[9], h[10]);
     let t_n = Vector3::new(h[3], h[7], h[11]);
@@ -929,7 +938,45 @@ fn closed_form_start(
 
 #[cfg(test)]
 mod tests {
-    use super::{decimals, shown};
+    use super::{decimals, pose_dlt, shown};
+    use camcal_geom::Pose;
+    use nalgebra::Vector3;
+
+    /// The DLT of a non-planar target far from its origin, in a unit where
+    /// its spread is small: the pose itself from exact rays (so the
+    /// normalisation is undone exactly, and the sign of `M` is taken), and
+    /// within the noise's reach from rays with 1e-4 of noise (0.1 px at
+    /// f = 1000).
+    #[test]
+    fn pose_dlt_recovers_the_pose_of_a_3d_target() {
+        let truth = Pose::new([0.3, -0.5, 0.2], [0.05, -0.02, 0.9]);
+        let mut seed = 11u64;
+        let mut uniform = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let offset = Vector3::new(3.0, -2.0, 1.5);
+        let object: Vec<Vector3<f64>> =
+            (0..40).map(|_| offset + Vector3::new(uniform(), uniform(), uniform()) * 0.2).collect();
+        let shifted = Pose::from_rotation(&truth.rotation(), truth.tvec - truth.rotation() * offset);
+        let rays: Vec<[f64; 2]> = object
+            .iter()
+            .map(|x| {
+                let p = shifted.transform(x);
+                [p.x / p.z, p.y / p.z]
+            })
+            .collect();
+        let pose = pose_dlt(&object, &rays, 0).unwrap();
+        assert!((pose.rotation() - shifted.rotation()).norm() < 1e-9, "{pose:?}");
+        assert!((pose.tvec - shifted.tvec).norm() < 1e-9, "{pose:?}");
+        let noisy: Vec<[f64; 2]> = rays.iter().map(|r| [r[0] + 1e-4 * uniform(), r[1] + 1e-4 * uniform()]).collect();
+        let pose = pose_dlt(&object, &noisy, 0).unwrap();
+        assert!((pose.rotation() - shifted.rotation()).norm() < 5e-3, "{pose:?}");
+        assert!((pose.tvec - shifted.tvec).norm() < 5e-3 * shifted.tvec.norm(), "{pose:?}");
+        // coplanar points are the homography's case, not the DLT's
+        let flat: Vec<Vector3<f64>> = object.iter().map(|p| Vector3::new(p.x, p.y, 0.0)).collect();
+        assert!(pose_dlt(&flat, &rays, 3).unwrap_err().to_string().contains("view 3"));
+    }
 
     #[test]
     fn numbers_in_messages_keep_their_digits() {
