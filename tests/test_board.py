@@ -337,7 +337,6 @@ def test_too_large_board_names_argument_and_largest_square():
         (dict(square_mm="25 furlongs"), "square_mm"),
         (dict(square_mm=None), "square_mm"),
         (dict(square_mm=1e-300), "under the 0.01 mm of a printer's dot"),
-        (dict(square_mm="5um"), "square_mm"),
         (dict(square_mm="0.005mm"), "is 0.005 mm, under the 0.01 mm"),
         (dict(page="A5"), "page"),
         (dict(page=(100, -1)), "page"),

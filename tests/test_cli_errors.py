@@ -61,6 +61,19 @@ def test_unwritable_outputs_of_the_other_commands(tmp_path, capsys):
         assert "cannot write" in capsys.readouterr().err
 
 
+def test_a_name_too_long_for_the_file_system_is_an_output_error(tmp_path, capsys):
+    import camcal
+
+    data = camcal.synth.correspondences(6)
+    src = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"]).save(tmp_path / "in.json")
+    long = str(tmp_path / ("a" * 300))
+    for argv in (["convert", str(src), long + ".yaml"],
+                 ["board", "--pattern", "9x6", "--square", "20mm", "-o", long + ".pdf"]):
+        assert main(argv) == EXIT_INPUT, argv
+        assert "File name too long" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["in.json"]
+
+
 def test_atomic_write_names_the_file_not_its_temporary(tmp_path, monkeypatch):
     from camcal import _files
 

@@ -56,8 +56,8 @@ def test_maps_match_opencv(model, dist):
 
 def test_maps_with_skew_are_the_documented_formula():
     """math.md 10 with a skewed camera and a skewed K' (OpenCV's maps ignore
-    neither, but its projection drops the camera's skew): (x, y) = K'^-1 (u', v'),
-    then the brown5 projection written out in numpy."""
+    the camera's skew): (x, y) = K'^-1 (u', v'), then the brown5 projection
+    written out in numpy."""
     Ks, Ps = K.copy(), K * [[0.9, 1, 1], [1, 0.9, 1], [1, 1, 1]]
     Ks[0, 1], Ps[0, 1] = 1.5, -0.8
     d = DIST["brown5"]

@@ -154,7 +154,7 @@ def as_pair(value, name: str, *, positive: bool = False) -> tuple[float, float]:
 
 
 def as_size(image_size, name: str = "image_size") -> tuple[int, int]:
-    """``(width, height)`` as two positive ints."""
+    """``(width, height)`` as two positive ints, at most :data:`MAX_SIDE`."""
     try:
         w, h = image_size
     except (TypeError, ValueError, OverflowError):
@@ -163,7 +163,10 @@ def as_size(image_size, name: str = "image_size") -> tuple[int, int]:
     if w <= 0 or h <= 0:
         raise InvalidInputError(f"{name} must be positive, got ({w}, {h})")
     if max(w, h) > MAX_SIDE:
-        raise InvalidInputError(f"{name} must be at most {MAX_SIDE} pixels a side, got ({w:.6g}, {h:.6g}): "
+        def shown(v):
+            return str(v) if v < 10**15 else f"a {len(str(v))}-digit number"
+
+        raise InvalidInputError(f"{name} must be at most {MAX_SIDE} pixels a side, got ({shown(w)}, {shown(h)}): "
                                 "pass the image's (width, height) in pixels")
     return w, h
 

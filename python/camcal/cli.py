@@ -514,7 +514,11 @@ def _not_a_folder(path, option: str) -> None:
     folder to be, which ``Path`` would quietly drop)."""
     text = str(path)
     path = Path(path)
-    if path.is_dir():
+    try:
+        folder = path.is_dir()
+    except OSError as exc:  # a name too long for the file system
+        raise _files.OutputNotWritableError(f"{option} {path}: {exc.strerror or exc}") from None
+    if folder:
         example = path / ("report.html" if option == "--report" else "camera.json")
         raise _files.OutputNotWritableError(f"{option} {path}: it is a folder; give a file name in it, e.g. "
                                             f"{example}")

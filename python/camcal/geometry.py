@@ -10,7 +10,11 @@ Conventions (one set, everywhere in camcal):
 * ``K = [[fx, skew, cx], [0, fy, cy], [0, 0, 1]]``; ``dist`` in OpenCV order.
 
 Every function takes one item or a batch (leading axis) and returns the
-same. The formulas are those of ``docs/math.md``.
+same. The formulas are those of ``docs/math.md``. The point functions
+(projection, unprojection, undistortion, pixel conventions) map each point
+on its own, as numpy and ``cv2.projectPoints`` do: a point holding NaN or
+inf gives NaN and leaves the others alone; a camera, pose or rotation
+holding one is refused.
 """
 
 from __future__ import annotations

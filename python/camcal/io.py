@@ -150,7 +150,12 @@ def save(calibration: Calibration, path, *, force: bool = False, format: str | N
     PosixPath('saved.yaml')
     """
     path = as_path(path)
-    check_writable(path, force=True)  # before its suffix: "a folder" (or a name too long), not "no suffix"
+    try:
+        folder = path.is_dir()
+    except OSError:  # a name too long for the file system: check_writable says so below
+        folder = False
+    if folder:  # before its suffix: "a folder", not "no suffix"
+        check_writable(path, force=force)
     fmt = format_for_path(path, format)
     if projection is not None and fmt != "ros":
         raise FormatError(f"{path}: projection= is for ROS camera_info files only (this is {fmt})")
@@ -439,8 +444,8 @@ def detect_format(text: str) -> str:
 def write_png(path, image, *, force: bool = False) -> Path:
     """Write an 8- or 16-bit image ((H, W) gray, (H, W, 2) gray + alpha,
     (H, W, 3) RGB or (H, W, 4) RGBA) as PNG, atomically, with numpy and zlib
-    only. uint16 images are written with 16 bits a sample; other dtypes are
-    rounded and clipped to uint8.
+    only. uint16 images are written with 16 bits a sample; other numbers are
+    rounded and clipped to uint8 (booleans are refused: scale them first).
 
     Example
     -------
@@ -448,13 +453,14 @@ def write_png(path, image, *, force: bool = False) -> Path:
     >>> camcal.io.write_png("out.png", np.zeros((480, 640), np.uint16))
     PosixPath('out.png')
     """
+    given = type(image).__name__
     try:
         image = np.asarray(image)
         if image.dtype not in (np.uint8, np.uint16):
             image = np.clip(np.rint(_float64(image)), 0, 255).astype(np.uint8)
     except (TypeError, ValueError) as exc:
         raise InvalidInputError(f"image must be an array of numbers (H, W), (H, W, 2), (H, W, 3) or (H, W, 4), "
-                                f"got {type(image).__name__} ({exc})") from None
+                                f"got {given} ({exc})") from None
     png = png_bytes(image, name=str(path))
     atomic_write(path, png, force=force)
     return Path(path)

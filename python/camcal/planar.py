@@ -155,7 +155,7 @@ def closed_form_intrinsics(homographies, image_size, *, estimate_skew: bool = Fa
     if isinstance(homographies, np.ndarray) and homographies.ndim == 2:
         homographies = [homographies]
     try:
-        hs = [np.ascontiguousarray(np.asarray(h, dtype=float)) for h in homographies]
+        hs = [_float64(h) for h in homographies]
     except (TypeError, ValueError) as exc:
         raise InvalidInputError(f"homographies must be a list of 3 x 3 arrays: {exc}") from None
     for i, h in enumerate(hs):

@@ -48,7 +48,7 @@ fn every_subspace_recovers_an_anisotropic_off_centre_camera() {
         }
         assert!(intrinsics_from_homographies(&hs[..fewest - 1], [640.0, 480.0], &c).is_err(), "{c:?}");
     }
-    // The tie is fx = a fy (B22 = a^2 B11): 1/a, a or sqrt(a) would not fit.
+    // The tie is fx = a fy (B22 = a^2 B11): 1/a, 1 or sqrt(a) would not fit.
     for wrong in [1.0 / a, 1.0, a.sqrt()] {
         let c = Constraints { aspect_ratio: Some(wrong), principal_point: pp, ..Default::default() };
         let k = intrinsics_from_homographies(&hs, [640.0, 480.0], &c).unwrap();
