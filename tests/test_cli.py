@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -1042,25 +1043,30 @@ def test_the_search_for_partial_boards_has_its_own_progress(tmp_path, capsys, mo
 
 
 @needs_pipeline
-def test_a_complete_board_that_a_partial_search_would_cut_is_used(tmp_path, capsys):
-    # A shadow over the right 70 % of the board (contrast 0.18): the complete
-    # search finds all 48 corners, a search allowing partial boards stops at
-    # 38. The command names partial boards by searching again only the photos
-    # without a board, so this one is used whole.
+def test_a_complete_board_that_a_partial_search_would_cut_is_used(tmp_path, capsys, monkeypatch):
+    # Looking for partial boards can find part of a board that the complete
+    # search finds whole (a shadow over most of the board did, until the
+    # detector refused the corner the shadow's edge pulled 0.4 px): so the
+    # command looks for part of a board only in the photos without one. The
+    # detector is recorded here, its partial search cutting every board.
     photo = needs_data("gopro_wide") / "GOPR0041.jpg"
-    img = camcal.read_image(photo).astype(float)
-    corners = camcal.detect_chessboard(img.astype(np.uint8), (8, 6)).corners
-    x0, x1 = corners[:, 0].min(), corners[:, 0].max()
-    dim = np.arange(img.shape[1]) > x0 + 0.3 * (x1 - x0)
-    mean = img[:, dim].mean()
-    img[:, dim] = mean + 0.18 * (img[:, dim] - mean)
-    shadow = np.clip(img, 0, 255).astype(np.uint8)
-    if camcal.detect_chessboard(shadow, (8, 6)) is None:
-        pytest.skip("the detector no longer finds this board whole")
-    camcal.board.write_png(tmp_path / "shadow.png", shadow)
+    blank = tmp_path / "blank.png"
+    camcal.board.write_png(blank, np.full((96, 128), 128, np.uint8))
+    real, asked = camcal.detect_chessboard_files, []
+
+    def recorded(paths, pattern, allow_partial=False):
+        asked.append(([Path(p).name for p in paths], allow_partial))
+        found = list(real(paths, pattern, allow_partial=allow_partial))
+        if allow_partial:
+            found = [d if d is None or isinstance(d, BaseException) else
+                     dataclasses.replace(d, corners=d.corners[:38], ids=d.ids[:38], complete=False) for d in found]
+        return found
+
+    monkeypatch.setattr(camcal, "detect_chessboard_files", recorded)
     capsys.readouterr()
-    assert main(["detect", str(tmp_path / "shadow.png"), "--pattern", "8x6"]) == 0
-    assert re.search(r"shadow\.png\s+complete\s+48", capsys.readouterr().out)
+    assert main(["detect", str(photo), str(blank), "--pattern", "8x6"]) == 0
+    assert re.search(r"GOPR0041\.jpg\s+complete\s+48", capsys.readouterr().out)
+    assert asked == [(["GOPR0041.jpg", "blank.png"], False), (["blank.png"], True)]
 
 
 @needs_pipeline

@@ -400,9 +400,11 @@ fn stays_put(
 /// level) runs along an edge between a dark and a light square, as every
 /// link of a chessboard does: at 20, 35, 50, 65 and 80 % of the way, the
 /// levels a quarter of the other grid step `across` to either side differ
-/// by at least `min_contrast` (the median of the five), by at least a
-/// fifth of the largest difference everywhere, and never by `min_contrast`
-/// with the dark side on the other side. `across`, not the normal, keeps
+/// by at least `min_contrast` (the median of the five), everywhere by at
+/// least a fifth of the largest difference or twice `min_contrast` (a
+/// shadow's edge across the link lowers the contrast beyond it, but leaves
+/// an edge), and never by `min_contrast` with the dark side on the other
+/// side. `across`, not the normal, keeps
 /// the samples inside the two squares on a foreshortened board. A link
 /// across two rows of squares finds the colours swapped halfway, or, a
 /// column over, a covered line in between: on the links of the photos of
@@ -419,7 +421,7 @@ fn link_on_edge(work: &Plane, a: [f32; 2], b: [f32; 2], across: [f32; 2], min_co
     let swapped = c.iter().any(|&x| x >= min_contrast) && c.iter().any(|&x| x <= -min_contrast);
     let mut size = c.map(f32::abs);
     size.sort_by(f32::total_cmp);
-    size[2] >= min_contrast && size[0] >= 0.2 * size[4] && !swapped
+    size[2] >= min_contrast && (size[0] >= 0.2 * size[4] || size[0] >= 2.0 * min_contrast) && !swapped
 }
 
 /// Drops the corners taken across a covered line: the links between grid
@@ -795,7 +797,39 @@ fn finish(
 
 #[cfg(test)]
 mod tests {
-    use super::close_pairs;
+    use super::{close_pairs, link_on_edge};
+    use crate::image::Plane;
+
+    /// A horizontal edge along y = 20 between a dark (40) and a light (160)
+    /// square, from x = 0 to 60, with `level(x, y, value)` changing it.
+    fn edge(level: impl Fn(usize, usize, f32) -> f32) -> Plane {
+        let (w, h) = (60, 40);
+        let data = (0..w * h)
+            .map(|i| {
+                let (x, y) = (i % w, i / w);
+                level(x, y, if y < 20 { 40.0 } else { 160.0 })
+            })
+            .collect();
+        Plane { w, h, data }
+    }
+
+    #[test]
+    fn a_link_runs_along_an_edge_under_a_shadow_but_not_across_a_cover_or_a_swap() {
+        let (a, b, across) = ([5.0f32, 19.5], [55.0f32, 19.5], [0.0f32, 16.0]);
+        let min_contrast = 4.0;
+        assert!(link_on_edge(&edge(|_, _, v| v), a, b, across, min_contrast));
+        // a shadow over the right half: the contrast falls to 0.18 of itself
+        let shadow = edge(|x, _, v| if x > 30 { 100.0 + 0.18 * (v - 100.0) } else { v });
+        assert!(link_on_edge(&shadow, a, b, across, min_contrast));
+        // a grey band over the middle: no edge under it
+        let covered = edge(|x, _, v| if (20..40).contains(&x) { 110.0 } else { v });
+        assert!(!link_on_edge(&covered, a, b, across, min_contrast));
+        // the squares swap halfway: the link runs across two rows of squares
+        let swapped = edge(|x, _, v| if x > 30 { 200.0 - v } else { v });
+        assert!(!link_on_edge(&swapped, a, b, across, min_contrast));
+        // too faint everywhere
+        assert!(!link_on_edge(&edge(|_, _, v| 100.0 + 0.02 * (v - 100.0)), a, b, across, min_contrast));
+    }
 
     #[test]
     fn close_pairs_are_those_of_all_pairs_in_their_order() {
