@@ -18,6 +18,8 @@ RMS bounds were set from measurement (December 2026) with a margin of about
 2x; each case states its bound.
 """
 
+import math
+
 import numpy as np
 import pytest
 
@@ -447,6 +449,45 @@ def test_a_board_cut_by_a_mask_or_an_occluder_keeps_only_true_corners(shared_dat
     assert d is not None and len(d.corners) >= 0.85 * visible
     # ... each where the uncut photo has one, and neighbours on the board where their ids say so
     _same_board(d, whole, name)
+
+
+# A straight shadow over part of the board (the side of the line through
+# `point` with normal angle `angle` keeps `gain` of its contrast about its
+# mean): each once gave a corner 2.4 to 8 px off, pulled by the shadow's
+# edge a few pixels from it (widening the fitted edge, and with it the
+# window of the second fit that was to catch it).
+SHADOWS = [
+    ("gopro_wide/GOPR0058.jpg", (8, 6), (2.0329, 847.3, 819.8, 0.15)),
+    ("gopro_wide/GOPR0046.jpg", (8, 6), (2.5333, 223.3, 515.5, 0.15)),
+    ("gopro_wide/GOPR0041.jpg", (8, 6), (0.0, 395.1, 0.0, 0.18)),
+    ("boofcv_sony_chess/frame10.jpg", (4, 6), (1.1299, 408.3, 152.9, 0.15)),
+    ("boofcv_sony_chess/frame11.jpg", (4, 6), (1.809, 264.5, 219.8, 0.15)),
+    ("wide_11x8/010.jpg", (11, 8), (0.8189, 490.8, 217.1, 0.15)),
+]
+
+
+@pytest.mark.parametrize("name,pattern,shadow", SHADOWS)
+def test_a_shadow_s_edge_does_not_pull_a_corner(shared_data, name, pattern, shadow):
+    path = shared_data / name
+    if not path.is_file():
+        pytest.skip(f"{path} absent")
+    image = camcal.read_image(path)
+    whole = camcal.detect_chessboard(image, pattern)
+    assert whole is not None and whole.complete
+    angle, px, py, gain = shadow
+    h, w = image.shape
+    y, x = np.mgrid[0:h, 0:w]
+    side = (x - px) * math.cos(angle) + (y - py) * math.sin(angle) > 0
+    shaded = image.astype(float)
+    mean = shaded[side].mean()
+    shaded[side] = mean + gain * (shaded[side] - mean)
+    shaded = np.clip(shaded, 0, 255).astype(np.uint8)
+    for partial in (False, True):
+        d = camcal.detect_chessboard(shaded, pattern, allow_partial=partial)
+        if d is not None:
+            _same_board(d, whole, name)
+    d = camcal.detect_chessboard(shaded, pattern, allow_partial=True)
+    assert d is not None and len(d.corners) >= 0.5 * len(whole.corners)
 
 
 def _cover_row(image, whole, pattern, row, grey=128):

@@ -326,58 +326,82 @@ fn close_pairs(pts: &[Option<[f64; 2]>], found: &[usize]) -> Vec<(usize, usize)>
 /// before these checks (widths up to 50 times their neighbours', residuals
 /// 1.8 to 5.8 times); with them, none, and under 0.1 % of the correct
 /// corners fewer; the uncut photos give the same corners as before.
-fn like_neighbours(
-    fit: [f64; 2],
-    fits: &[[f64; 2]],
-    full: &[Option<([f64; 2], f64)>],
-    gr: usize,
-    gc: usize,
-    i: usize,
-    s_hint: Option<f64>,
-) -> bool {
-    let (r, c) = ((i / gc) as isize, (i % gc) as isize);
-    let (mut widths, mut residuals) = (Vec::with_capacity(8), Vec::with_capacity(8));
-    for dr in -1isize..=1 {
-        for dc in -1isize..=1 {
-            let (rr, cc) = (r + dr, c + dc);
-            if (dr, dc) == (0, 0) || rr < 0 || cc < 0 || rr >= gr as isize || cc >= gc as isize {
-                continue;
-            }
-            let j = rr as usize * gc + cc as usize;
-            if full[j].is_none() {
-                continue;
-            }
-            let [width, rms] = fits[j];
-            if width.is_finite() {
-                widths.push(width);
-            }
-            if rms.is_finite() {
-                residuals.push(rms);
-            }
-        }
-    }
-    let median = |v: &mut Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        v.get(v.len() / 2).copied()
-    };
+fn like_neighbours(fit: [f64; 2], neighbours: Neighbours, s_hint: Option<f64>) -> bool {
     let [width, rms] = fit;
     // Unknown values (a failed model fit) have quality 0, refused anyway.
-    let sharp = match median(&mut widths).or(s_hint) {
+    let sharp = match neighbours.width.or(s_hint) {
         Some(w) if width.is_finite() && w.is_finite() => width <= 2.0 * w + 0.25,
         _ => true,
     };
-    let close = match median(&mut residuals) {
+    let close = match neighbours.rms {
         Some(m) if rms.is_finite() => rms <= 2.0 * m + 1.0,
         _ => true,
     };
     sharp && close
 }
 
+/// The median edge width and residual rms of the fits of corner `i`'s (up
+/// to 8) refined grid neighbours.
+#[derive(Clone, Copy)]
+struct Neighbours {
+    width: Option<f64>,
+    rms: Option<f64>,
+}
+
+impl Neighbours {
+    fn of(fits: &[[f64; 2]], full: &[Option<([f64; 2], f64)>], gr: usize, gc: usize, i: usize) -> Neighbours {
+        let (r, c) = ((i / gc) as isize, (i % gc) as isize);
+        let (mut widths, mut residuals) = (Vec::with_capacity(8), Vec::with_capacity(8));
+        for dr in -1isize..=1 {
+            for dc in -1isize..=1 {
+                let (rr, cc) = (r + dr, c + dc);
+                if (dr, dc) == (0, 0) || rr < 0 || cc < 0 || rr >= gr as isize || cc >= gc as isize {
+                    continue;
+                }
+                let j = rr as usize * gc + cc as usize;
+                if full[j].is_none() {
+                    continue;
+                }
+                let [width, rms] = fits[j];
+                if width.is_finite() {
+                    widths.push(width);
+                }
+                if rms.is_finite() {
+                    residuals.push(rms);
+                }
+            }
+        }
+        let median = |v: &mut Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            v.get(v.len() / 2).copied()
+        };
+        Neighbours { width: median(&mut widths), rms: median(&mut residuals) }
+    }
+
+    /// The edge width that sizes a corner's second window
+    /// ([`stays_put`]): its own, or its neighbours' where smaller (a
+    /// shadow's edge or a cut in the window widens the fitted edge, and a
+    /// window widened by it would take in the cause again).
+    fn blur(self, own: f64, s_hint: Option<f64>) -> f64 {
+        match self.width.or(s_hint) {
+            Some(w) if w.is_finite() && w < own => w,
+            _ => own,
+        }
+    }
+}
+
 /// Whether the corner refined to `pos` (edge width `s`, with a window of
 /// half-size `win` at most `w_max`, see [`subpix::refine`]) stays within
 /// 0.25 px when refined again in a window of half that size (at least
 /// 2 px): a cut reaching into the window moves it, the curvature of the
-/// squares near a fisheye's rim does not.
+/// squares near a fisheye's rim does not. `s` is the smaller of the
+/// corner's and its neighbours' ([`Neighbours::blur`]): a shadow's edge a
+/// few pixels from a corner widened its fitted edge (8.6 px against its
+/// neighbours' 2-3 on a GoPro photo), and a window sized by that took the
+/// shadow in again and kept the corner 3 px off. On the photos of
+/// ../shared/data under a straight shadow at a random angle (6 a photo,
+/// 23 800 corners) this took the corners 0.5 px or more off from 31 (up
+/// to 16 px) to 18 (up to 1.5 px, all within 4 px of the shadow's edge).
 #[allow(clippy::too_many_arguments)]
 fn stays_put(
     image: &GrayImage,
@@ -573,8 +597,9 @@ fn finish(
         .filter(|&i| {
             let Some((pos, _)) = full[i] else { return false };
             let (uf, vf, win, w_max) = window(i / gc, i % gc);
-            !like_neighbours(fits[i], &fits, &full, gr, gc, i, s_hint)
-                && !stays_put(image, pos, fits[i][0], uf, vf, win, w_max, min_c)
+            let nb = Neighbours::of(&fits, &full, gr, gc, i);
+            !like_neighbours(fits[i], nb, s_hint)
+                && !stays_put(image, pos, nb.blur(fits[i][0], s_hint), uf, vf, win, w_max, min_c)
         })
         .collect();
     for i in moved {
@@ -625,8 +650,9 @@ fn finish(
             let cw = ((0.35 * spw).round() as usize).clamp(2, 12);
             let Some(pw) = subpix::coarse_refine(work, to_work(pred), cw) else { continue };
             let Some(rf) = subpix::refine(image, to_full(pw), uf, vf, win, w_max, s_hint, min_c) else { continue };
-            if !like_neighbours([rf.edge_width, rf.rms], &fits, &full, gr, gc, i, s_hint)
-                && !stays_put(image, rf.pos, rf.edge_width, uf, vf, win, w_max, min_c)
+            let nb = Neighbours::of(&fits, &full, gr, gc, i);
+            if !like_neighbours([rf.edge_width, rf.rms], nb, s_hint)
+                && !stays_put(image, rf.pos, nb.blur(rf.edge_width, s_hint), uf, vf, win, w_max, min_c)
             {
                 continue;
             }
