@@ -23,7 +23,8 @@ if _camcal.load_numpy_api():  # a signal stopped the first attempt: stop as it a
 def _float64(a) -> np.ndarray:
     """``a`` as a C-contiguous float64 array; a complex array is a
     TypeError (numpy would drop its imaginary part with only a warning), a
-    boolean one too (as :func:`as_number` refuses a bool), and so is None, alone or among the values (numpy would make it NaN)."""
+    boolean one too (as :func:`as_number` refuses a bool), and so is None,
+    alone or among the values (numpy would make it NaN)."""
     if isinstance(a, np.ndarray) and a.dtype == np.float64:
         return np.ascontiguousarray(a)
     if a is None:

@@ -231,4 +231,3 @@ def views_problem(c: Calibration) -> str | None:
             return f"view {i} has " + ", ".join(f"{v} {k}" for k, v in sizes.items()) + "; each corner needs its " \
                    "board point (and residual)"
     return None
-
