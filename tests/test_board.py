@@ -147,6 +147,32 @@ def test_svg_is_valid_xml_with_the_right_squares(pattern, square, page):
     assert "100%" in text and "ruler" in text
 
 
+@pytest.mark.parametrize("pattern,square,page,said", [
+    ((9, 6), 25.0, "A4", "200 mm"), ((6, 9), 25.0, "A4", "200 mm"),
+    ((9, 6), 26.5, "A4", "212 mm"),  # drawn turned
+    ((4, 11), "0.5in", "letter", "5 in (127 mm)"), ((7, 5), "1.5cm", "A4", "9 cm (90 mm)"),
+])
+def test_the_label_gives_the_ruler_distance_between_the_end_corners(pattern, square, page, said):
+    """The distance the label asks a ruler to check is the one between the
+    end corners of the longest line of inner corners the SVG draws (the
+    vertices where two black squares meet)."""
+    root = ET.fromstring(board.board_svg(pattern, square, page))
+    ns = "{http://www.w3.org/2000/svg}"
+    vertices = {}
+    for r in root.iter(ns + "rect"):
+        if r.get("class") == "black":
+            x, y, s = float(r.get("x")), float(r.get("y")), float(r.get("width"))
+            for v in ((x, y), (x + s, y), (x, y + s), (x + s, y + s)):
+                key = (round(v[0], 6), round(v[1], 6))
+                vertices[key] = vertices.get(key, 0) + 1
+    inner = np.array([v for v, n in vertices.items() if n == 2])
+    assert len(inner) == pattern[0] * pattern[1]
+    span = max(np.ptp(inner[:, 0]), np.ptp(inner[:, 1]))
+    line = [t.text for t in root.iter(ns + "text")][1]
+    assert f"Check with a ruler: {said} from the first to the last inner corner along the long side" in line
+    assert span == pytest.approx(float(said.split("(")[-1].split()[0]) if "(" in said else float(said.split()[0]))
+
+
 def test_orientation_fits_best():
     assert board.board_layout((9, 6), 25, "A4").landscape  # 250 x 175 mm
     assert not board.board_layout((6, 9), 25, "A4").landscape

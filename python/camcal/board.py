@@ -5,8 +5,11 @@ the *inner* corners, so the board has ``(cols + 1) x (rows + 1)`` squares;
 the top-left square is black (the square whose corner is the board
 frame's outer corner ``(-square, -square)``), matching
 ``camcal-synth``. The board is centred on the page with a white margin,
-and a label below it states the pattern, the square size and that the page
-must be printed at 100 % scale and checked with a ruler.
+and a label below it states the pattern, the square size, that the page
+must be printed at 100 % scale, and what a ruler should then read between
+the first and the last inner corner of a line of corners along the board's
+long side (the longest distance on the board between two corners, so that
+a printer's scale error shows best).
 
 Page geometry is in millimetres with ``y`` down from the top of the page.
 PDF output is vector at exact scale (1 mm = 72 / 25.4 pt) and asks viewers
@@ -113,16 +116,18 @@ def _parse_pattern(pattern) -> tuple[int, int]:
 _LENGTH = re.compile(r"\s*([0-9]*\.?[0-9]+(?:[eE][-+]?\d+)?)\s*([a-zA-Z]*)\s*")
 
 
-def _square_as_given(square_mm) -> str:
-    """How the label states the square: ``"25 mm"``, or for a string in
-    another unit that length first, ``"1 in (25.4 mm)"`` (a board of inch
-    squares is measured with an inch ruler)."""
-    mm = _fmt(_parse_square(square_mm))
+def _square_as_given(square_mm, squares: int = 1) -> str:
+    """How the label states ``squares`` squares' length: ``"25 mm"``, or
+    for a string in another unit that length first, ``"1 in (25.4 mm)"``
+    (a board of inch squares is measured with an inch ruler)."""
+    mm = _fmt(squares * _parse_square(square_mm))
     m = _LENGTH.fullmatch(square_mm) if isinstance(square_mm, str) else None
     unit = m.group(2).lower() if m else ""
     if unit in ("", "mm"):
         return f"{mm} mm"
     value = repr(float(m.group(1)))  # every digit given: 1.0000001 in is not 1 in
+    if squares != 1:  # a multiple, without the float's last-digit noise (8 x 0.1 in is 0.8 in)
+        value = repr(float(f"{squares * float(m.group(1)):.12g}"))
     return f"{value.removesuffix('.0')} {'in' if unit == 'inch' else unit} ({mm} mm)"
 
 
@@ -361,10 +366,12 @@ def board_layout(pattern, square_mm, page="A4") -> BoardLayout:
     if turned:
         bw, bh = bh, bw
     x0, y0 = (w - bw) / 2, (h - bh) / 2
+    span = max(cols, rows) - 1  # the squares between the end corners of the longest line of corners
     label = (
         f"camcal chessboard {cols}x{rows} inner corners ({cols + 1}x{rows + 1} squares), "
         f"square {_square_as_given(square_mm)}",
-        "Print at 100% scale (no fit-to-page); check a square with a ruler.",
+        f"Print at 100% scale (no fit-to-page). Check with a ruler: {_square_as_given(square_mm, span)} "
+        "from the first to the last inner corner along the long side.",
     )
     est = max(len(s) for s in label) * 0.52 * FONT_PT / PT_PER_MM
     lx = max(MARGIN_MM, min(x0, w - MARGIN_MM - est))
