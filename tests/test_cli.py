@@ -618,6 +618,15 @@ def test_detect_draws_the_boards_it_does_not_use_marked_why(tmp_path, capsys):
     assert marked.shape == (480, 640, 3)
     top = marked[:12, :200].reshape(-1, 3).astype(int)
     assert ((top[:, 2] > 180) & (top[:, 1] < 110)).mean() > 0.3          # the red banner
+    # the photo in its colours, pixel for pixel, away from the board's drawing and the banner
+    photo = cv2.imread(str(frame)).astype(int)
+    corners = camcal.detect_chessboard(camcal.read_image(frame), (4, 6)).corners
+    (u0, v0), (u1, v1) = corners.min(axis=0) - 40, corners.max(axis=0) + 40
+    v, u = np.mgrid[:480, :640]
+    away = ((u < u0) | (u > u1) | (v < v0) | (v > v1)) & (v > 40)
+    assert away.mean() > 0.3
+    assert np.abs(marked[away].astype(int) - photo[away]).mean() < 1.0
+    assert np.abs(photo[away][:, 0] - photo[away][:, 2]).mean() > 10   # (a colour photo)
     blank = tmp_path / "blank.png"
     io.write_png(blank, np.full((480, 640), 128, np.uint8))
     assert main(["detect", str(blank), "--pattern", "4x6", "--draw", str(tmp_path / "none")]) == 1
@@ -645,7 +654,17 @@ def test_boofcv_sony(tmp_path, capsys):
         value, std = getattr(c, name), c.std[name]
         assert abs(value - ref) < min(2.0, 2.0 * std), f"{name} {value:.3f} vs BoofCV {ref} (std {std:.2f})"
     assert c.meta["unit"] == "mm" and len(c.rvecs) == 13
-    assert (tmp_path / "report.html").stat().st_size > 10_000
+    text = (tmp_path / "report.html").read_text()
+    # the views' thumbnails show the photos in their colours (the detection read their luma)
+    import base64
+    from io import BytesIO
+
+    from PIL import Image
+
+    thumbs = re.findall(r'class="thumb" alt="view \d+" src="data:image/\w+;base64,([^"]+)"', text)
+    assert len(thumbs) == 13
+    rgb = np.asarray(Image.open(BytesIO(base64.b64decode(thumbs[0]))).convert("RGB")).astype(int)
+    assert np.abs(rgb[..., 0] - rgb[..., 2]).mean() > 10
 
 
 @needs_pipeline

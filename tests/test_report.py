@@ -229,3 +229,52 @@ def test_the_distortion_map_greys_out_what_lies_beyond_the_fold():
     assert "Grey" not in report._distortion(report.ReportContext(mild))
 
 
+
+
+
+def _thumbnail(text: str, view: int) -> np.ndarray:
+    """View ``view``'s thumbnail in a report, decoded as RGB (Pillow, which
+    matplotlib needs)."""
+    import base64
+    import io as _bytes
+
+    from PIL import Image
+
+    m = re.search(rf'class="thumb" alt="view {view}" src="data:image/\w+;base64,([^"]+)"', text)
+    return np.asarray(Image.open(_bytes.BytesIO(base64.b64decode(m.group(1)))).convert("RGB")).astype(int)
+
+
+def test_thumbnails_show_each_photo_in_its_colours(tmp_path):
+    """Colour photos keep their colours; 12-bit data in 16-bit arrays is
+    brought to 8 bits as the detector does, not drawn black; a photo given
+    shrunk is drawn over the whole image; fine detail is averaged, not
+    aliased by taking every k-th pixel."""
+    c = fake_calibration("brown5", n_views=5, image_size=(1280, 960))
+    red = np.zeros((960, 1280, 3), np.uint8)
+    red[...] = (200, 60, 40)
+    twelve_bit = np.full((960, 1280), 3000, np.uint16)       # 3000 >> 4 = 187
+    stripes = np.zeros((960, 1280), np.uint8)
+    stripes[:, ::3] = 255                                    # mean 85; every 3rd column: all 255
+    rgba_small = np.zeros((240, 320, 4), np.uint8)           # shrunk 4x, alpha ignored
+    rgba_small[...] = (30, 60, 210, 0)
+    text = write_report(c, tmp_path / "r.html", images=[red, twelve_bit, stripes, rgba_small, None]).read_text()
+    for view, want in ((1, (200, 60, 40)), (2, (187, 187, 187)), (3, (85, 85, 85)), (4, (30, 60, 210))):
+        thumb = _thumbnail(text, view)
+        assert thumb.shape[1] == 330                         # a 3.3-inch tile at 100 dpi
+        # the photo's pixels (the median over the tile: the corners are small dots)
+        assert np.abs(np.median(thumb.reshape(-1, 3), axis=0) - want).max() <= 6, (view, want)
+    blank = _thumbnail(text, 5)
+    assert np.median(blank.reshape(-1, 3), axis=0).min() > 225  # no photo: the blank canvas
+
+
+def test_thumbnail_images_are_checked():
+    from camcal.errors import InvalidInputError
+
+    c = fake_calibration("brown5", n_views=2, image_size=(640, 480))
+    for images, match in (([np.zeros((480, 640), bool)], r"images\[0\] has dtype bool"),
+                          ([np.zeros(4)], r"images\[0\] has shape \(4,\)"),
+                          ([np.zeros((480, 640)), np.full((480, 640), np.nan)], r"images\[1\] holds NaN"),
+                          (np.zeros((480, 640), np.uint8), "pass a list of images, one per view"),
+                          (7, "images is a int")):
+        with pytest.raises(InvalidInputError, match=match):
+            report.render_report(c, images=images)

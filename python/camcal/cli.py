@@ -1133,7 +1133,7 @@ def cmd_calibrate(args, out: Output) -> int:
     if report_path is not None:
         from .report import write_report
 
-        write_report(calib, report_path, images=images, force=args.force,
+        write_report(calib, report_path, images=_report_photos(api, [f for f, _ in used], images), force=args.force,
                      sections=getattr(args, "report_sections", None))
         out.written.append(str(report_path))
         out.info(f"wrote {report_path}")
@@ -1269,11 +1269,13 @@ def cmd_detect(args, out: Output) -> int:
                 if r is not None and not isinstance(r, BaseException)]
         if todo:
             draw.mkdir(parents=True, exist_ok=True)
-            _need(api, "read_image")
+            _need(api, "read_image_native")
+        from ._display import for_display
+
         for f, r, target in todo:
             note = ("not used: " + _partial_reason(r, args.pattern, other, whole)) if _partial(r, args.allow_partial) \
                 else ""
-            _draw_detection(api.read_image(str(f)), r, target, force=args.force, note=note)
+            _draw_detection(for_display(api.read_image_native(str(f))), r, target, force=args.force, note=note)
             out.written.append(str(target))
         unused = len(todo) - len(used)
         out.info(f"drew {_count(len(todo), 'image')} into {draw}/"
@@ -1284,9 +1286,33 @@ def cmd_detect(args, out: Output) -> int:
     return EXIT_OK if used else EXIT_FAILURE
 
 
+def _report_photos(api, files, gray):
+    """The report's thumbnails of ``files``: each photo in its own colours,
+    read again on every core and shrunk as it is read (a few MB at a time,
+    not every photo in colour at once); a photo that can no longer be read
+    keeps its gray image from the detection (``gray``, the same order)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from ._display import for_display, shrink
+    from .report import THUMB_SIDE
+
+    if not hasattr(api, "read_image_native"):
+        return gray
+
+    def thumbnail(k):
+        try:  # (the decoding releases the GIL)
+            return shrink(for_display(api.read_image_native(str(files[k]))), THUMB_SIDE)
+        except Exception:  # changed or gone since it was detected in
+            return gray[k]
+
+    with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+        return list(pool.map(thumbnail, range(len(files))))
+
+
 def _draw_detection(image, det, path, *, force: bool, note: str = "") -> None:
-    """The image with its corners, rows joined in order, and ids, as PNG;
-    ``note`` (why the board is not used) written across its top in red."""
+    """The image (8-bit gray or RGB) with its corners, rows joined in order,
+    and ids, as PNG; ``note`` (why the board is not used) written across
+    its top in red."""
     import io as _bytes
 
     import numpy as np
@@ -1298,7 +1324,7 @@ def _draw_detection(image, det, path, *, force: bool, note: str = "") -> None:
     fig = Figure(figsize=(w / 100, h / 100), dpi=100)
     ax = fig.add_axes((0, 0, 1, 1))
     ax.set_axis_off()
-    ax.imshow(image, cmap="gray", vmin=0, vmax=255, interpolation="nearest")
+    ax.imshow(image, cmap="gray" if image.ndim == 2 else None, vmin=0, vmax=255, interpolation="nearest")
     corners = np.asarray(det.corners, dtype=float).reshape(-1, 2)
     ids = np.asarray(det.ids).astype(int).reshape(-1, 2)
     rows = np.unique(ids[:, 1])

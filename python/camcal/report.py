@@ -36,6 +36,7 @@ import numpy as np
 
 from ._files import display_names
 from .calibration import DIST_NAMES, DIST_ORDER, FISHEYE_MODELS, MODEL_PARAMETERS, Calibration
+from .errors import InvalidInputError
 
 __all__ = ["write_report", "render_report", "Section", "ReportContext", "SECTIONS",
            "distort_normalized", "project_points", "rodrigues", "distortion_displacement",
@@ -935,7 +936,6 @@ def _thumbnails(ctx: ReportContext) -> str:
     ref = float(np.percentile(np.hypot(res_all[:, 0], res_all[:, 1]), 99)) if len(res_all) else 0.0
     gain = _nice_down(0.05 * max(w, h) / ref) if ref > 0 else 1.0
     tiles = []
-    stride = max(1, int(math.ceil(max(w, h) / 480)))
     removed = _removed_corners(c)
     with ctx.style():
         for i in range(ctx.n_views):
@@ -946,8 +946,8 @@ def _thumbnails(ctx: ReportContext) -> str:
             ax = fig.add_axes((0, 0, 1, 1))
             ax.set_axis_off()
             image = ctx.images[i] if ctx.images is not None and i < len(ctx.images) else None
-            if image is not None:
-                ax.imshow(np.asarray(image)[::stride, ::stride], cmap="gray", vmin=0, vmax=255,
+            if image is not None:  # (a gray or RGB thumbnail: _thumbnail_images)
+                ax.imshow(image, cmap="gray" if image.ndim == 2 else None, vmin=0, vmax=255,
                           extent=(-0.5, w - 0.5, h - 0.5, -0.5), interpolation="bilinear")
             else:
                 ax.add_patch(_rect(w, h))
@@ -970,6 +970,26 @@ def _thumbnails(ctx: ReportContext) -> str:
     crosses = " Red crosses: corners removed as outliers." if removed else ""
     return (f"<p class='note'>Dots: detected corners. Orange: residual vectors magnified ×{gain:g}{note}.{crosses}</p>"
             f"<div class='grid'>{''.join(tiles)}</div>")
+
+
+#: The longer side of a view's thumbnail, pixels (a tile is 330 pixels wide).
+THUMB_SIDE = 480
+
+
+def _thumbnail_images(images) -> list:
+    """Each photo (gray or colour, 8 or 16 bit, any size of the image's
+    aspect; None: none) as an 8-bit thumbnail (:mod:`camcal._display`)."""
+    from ._display import for_display, shrink
+
+    if isinstance(images, np.ndarray) and images.ndim < 3:
+        raise InvalidInputError(f"images has shape {images.shape}; pass a list of images, one per view")
+    try:
+        images = list(images)  # (an array of 3 or 4 dimensions: a stack of images)
+    except TypeError:
+        raise InvalidInputError(f"images is a {type(images).__name__}; pass a list of images, one per view") \
+            from None
+    return [None if im is None else shrink(for_display(im, f"images[{i}]"), THUMB_SIDE)
+            for i, im in enumerate(images)]
 
 
 def _removed_corners(c: Calibration) -> dict:
@@ -1096,7 +1116,7 @@ def render_report(calibration: Calibration, *, images=None, sections: Sequence[S
         import matplotlib  # noqa: F401
     except ImportError:
         raise ImportError("the report needs matplotlib: pip install 'camcal[report]' (or matplotlib)") from None
-    ctx = ReportContext(calibration, images)
+    ctx = ReportContext(calibration, None if images is None else _thumbnail_images(images))
     parts = []
     nav = []
     for section in (SECTIONS if sections is None else sections):
@@ -1142,8 +1162,11 @@ def write_report(calibration: Calibration, path, *, images=None, force: bool = F
         The calibration to report on.
     path : str or Path
         Output ``.html`` file.
-    images : list of (H, W) uint8 ndarray, optional
-        One gray image per view, for the thumbnails; without them the
+    images : list of ndarray, optional
+        One photo per view, for the thumbnails: gray ``(H, W)`` or colour
+        ``(H, W, 3)`` (an alpha channel is ignored), uint8 or uint16, at
+        full size or shrunk (any size of the image's aspect is drawn over
+        the whole image); None for a view without one. Without them the
         corners are drawn on a blank canvas of the image size.
     force : bool, optional
         Overwrite an existing file.
