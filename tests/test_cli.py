@@ -466,8 +466,35 @@ def test_a_photo_turned_or_mirrored_is_named_not_used_as_a_view(tmp_path, capsys
     kept, centres = [("a", SimpleNamespace(corners=first, image_size=(640, 480)))], first.mean(axis=0)[None]
     assert _turned_copy(other, (640, 480), kept, centres) is None  # another view
     assert _turned_copy([639, 479] - first, (640, 480), kept, centres) == ("a", "turned by 180 degrees")
-    assert _turned_copy([639, 479] - first + 0.05, (640, 480), kept, centres) is None  # 0.05 px off: not a copy
+    # a median offset up to 0.05 px and none beyond 0.25 px (the detector on turned pixels; JPEG saved again)
+    assert _turned_copy([639, 479] - first + 0.035, (640, 480), kept, centres) is not None  # 0.049 px each
+    assert _turned_copy([639, 479] - first + 0.036, (640, 480), kept, centres) is None      # 0.051 px each
+    one_off = [639, 479] - first
+    one_off[7, 0] += 0.24
+    assert _turned_copy(one_off, (640, 480), kept, centres) is not None
+    one_off[7, 0] += 0.02
+    assert _turned_copy(one_off, (640, 480), kept, centres) is None                        # one 0.26 px off
     assert _turned_copy([639, 479] - first, (641, 480), kept, centres) is None  # another image size
+
+
+@needs_pipeline
+def test_a_turned_copy_of_a_blurred_photo_is_named(tmp_path, capsys):
+    # gopro_wide's blurred corners: the detector's corners in the turned pixels differ by up to 0.05 px
+    # (0.1 px elsewhere in the set), a mirrored copy saved again as JPEG at quality 75 by a median 0.02 px
+    cv2 = pytest.importorskip("cv2")
+    photos = sorted(needs_data("gopro_wide").glob("*.jpg"))[:8]
+    for f in photos:
+        shutil.copy(f, tmp_path / f.name)
+    cv2.imwrite(str(tmp_path / "z_turned.png"), cv2.rotate(cv2.imread(str(photos[1])), cv2.ROTATE_180))
+    cv2.imwrite(str(tmp_path / "z_mirrored.jpg"), cv2.flip(cv2.imread(str(photos[2])), 1),
+                [cv2.IMWRITE_JPEG_QUALITY, 75])
+    capsys.readouterr()
+    assert main(["calibrate", str(tmp_path), "--pattern", "8x6", "--square", "25mm",
+                 "-o", str(tmp_path / "c.json")]) == 0
+    err = capsys.readouterr().err
+    assert f"skipping z_turned.png: its corners are those of {photos[1].name} turned by 180 degrees" in err, err
+    assert f"skipping z_mirrored.jpg: its corners are those of {photos[2].name} mirrored left to right" in err, err
+    assert len(io.load(tmp_path / "c.json").rvecs) == 8
 
 
 def test_a_photo_saved_twice_is_named(tmp_path, capsys):

@@ -931,15 +931,21 @@ def _one_shot_each(used):
     return keep, again
 
 
-#: Corners this close (px) to another view's, turned or mirrored, are that view's.
-TURNED_COPY_PX = 0.02
+#: Corners this close (px; the median, and the centroids) to another view's,
+#: turned or mirrored, are that view's, if none is beyond TURNED_COPY_MAX_PX.
+#: The detector's corners in turned pixels differ from the photo's by a
+#: median of 0.001 px, and up to 0.1 px where the board is blurred (gopro_wide);
+#: saved again as JPEG at quality 75, by a median of up to 0.03 and at most
+#: 0.15 px. No other photo comes near.
+TURNED_COPY_PX = 0.05
+TURNED_COPY_MAX_PX = 0.25
 
 
 def _turned_copy(p, size, kept, centres):
     """``(file, how)`` of a view of ``kept`` (whose corners' centroids are
     ``centres``) whose corners, turned by 180 degrees or mirrored in an
     image of ``size``, are the corners ``p`` (within
-    :data:`TURNED_COPY_PX`), or None."""
+    :data:`TURNED_COPY_PX` and :data:`TURNED_COPY_MAX_PX`), or None."""
     import numpy as np
 
     if size is None or not kept or not len(p):
@@ -955,7 +961,8 @@ def _turned_copy(p, size, kept, centres):
         if len(q) != len(p) or tuple(getattr(e, "image_size", ())) != tuple(size):
             continue
         t = shifts[m] + signs[m] * q
-        if np.sqrt(((t[:, None, :] - p[None, :, :]) ** 2).sum(axis=2).min(axis=1)).max() <= TURNED_COPY_PX:
+        off = np.sqrt(((t[:, None, :] - p[None, :, :]) ** 2).sum(axis=2).min(axis=1))
+        if np.median(off) <= TURNED_COPY_PX and off.max() <= TURNED_COPY_MAX_PX:
             return f, ("turned by 180 degrees", "mirrored left to right", "mirrored top to bottom")[m]
     return None
 
