@@ -912,10 +912,16 @@ def test_debug_shows_the_traceback(tmp_path, capsys):
     (tmp_path / "junk.yaml").write_text("hello: world\n")
     assert main(["convert", str(tmp_path / "junk.yaml"), str(tmp_path / "x.json")]) == 3
     assert "Traceback" not in capsys.readouterr().err
-    with pytest.raises(io.FormatError):
-        main(["--debug", "convert", str(tmp_path / "junk.yaml"), str(tmp_path / "x.json")])
-    with pytest.raises(io.FormatError):
-        main(["convert", str(tmp_path / "junk.yaml"), str(tmp_path / "x.json"), "--debug"])
+    # --debug adds the traceback and keeps the exit code and the message
+    for argv in (["--debug", "convert", str(tmp_path / "junk.yaml"), str(tmp_path / "x.json")],
+                 ["convert", str(tmp_path / "junk.yaml"), str(tmp_path / "x.json"), "--debug"],
+                 ["--debug", "calibrate", str(tmp_path / "none"), "--pattern", "8x6", "--square", "25mm"]):
+        assert main(argv) == 3
+        err = capsys.readouterr().err
+        assert "Traceback (most recent call last)" in err and "Error" in err
+        assert err.rstrip().splitlines()[-1].startswith("camcal: error: "), err
+    (tmp_path / "b.pdf").write_text("")
+    assert main(["--debug", "board", "--pattern", "9x6", "--square", "25mm", "-o", str(tmp_path / "b.pdf")]) == 4
 
 
 def test_python_dash_m(tmp_path):

@@ -2058,11 +2058,13 @@ def _run_command(args, out: Output) -> int:
         except Exception:
             api = None
         code = _exit_code_of(exc, api)
-        if code is None or getattr(args, "debug", False):
-            if code is None:
-                out.error(f"unexpected {type(exc).__name__}: {exc} (this is a bug; please report it with --debug)")
-            if getattr(args, "debug", False):
-                raise
+        if getattr(args, "debug", False):  # the traceback, then the message and exit code as without it
+            import traceback
+
+            traceback.print_exc(file=sys.stderr)
+        if code is None:
+            out.error(f"unexpected {type(exc).__name__}: {exc} (this is a bug; please report it with the "
+                      "traceback --debug shows)")
             return EXIT_FAILURE
         message = str(exc)
         if isinstance(exc, FileExistsError):  # the library's message names the keyword first
