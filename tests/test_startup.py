@@ -440,3 +440,73 @@ def test_an_interrupt_while_drawing_names_the_drawings_written(tmp_path, monkeyp
     err = capsys.readouterr().err
     assert f"interrupted after writing {out}, {calls[0]}, which are complete" in err, err
     assert sorted(p.name for p in (tmp_path / "d").iterdir()) == [Path(calls[0]).name]
+
+
+def test_a_stopped_first_write_leaves_no_empty_folder(tmp_path, monkeypatch, capsys):
+    # Ctrl-C while the first drawing or undistorted image is written: the folder made for them goes too
+    from camcal import cli, io
+
+    photos = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "boofcv_sony_chess"
+    if not photos.is_dir():
+        pytest.skip(f"{photos} missing")
+    files = [str(f) for f in sorted(photos.glob("*.jpg"))[:3]]
+
+    def stopped(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    with monkeypatch.context() as m:
+        m.setattr(cli, "_draw_detection", stopped)
+        assert cli.main(["detect", *files, "--pattern", "4x6", "--draw", str(tmp_path / "a" / "drawn"),
+                         "--quiet"]) == 130
+    assert not (tmp_path / "a").exists()                  # made for the drawings, empty: removed
+    (tmp_path / "kept").mkdir()
+    assert cli.main(["calibrate", str(photos), "--pattern", "4x6", "--square", "30mm", "-o",
+                     str(tmp_path / "camera.json"), "--quiet"]) == 0
+    with monkeypatch.context() as m:
+        m.setattr(io, "write_png", stopped)
+        for folder in (tmp_path / "b" / "und", tmp_path / "kept"):
+            assert cli.main(["undistort", str(tmp_path / "camera.json"), files[0], "-o", str(folder),
+                             "--quiet"]) == 130
+    assert not (tmp_path / "b").exists()
+    assert (tmp_path / "kept").is_dir()                   # there before the run: stays
+    assert "interrupted" in capsys.readouterr().err
+
+
+def test_a_stopped_demo_says_what_it_left(tmp_path, monkeypatch, capsys):
+    from camcal import cli, demo
+
+    def stopped(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    # stopped while rendering: nothing written, no folder left
+    with monkeypatch.context() as m:
+        m.setattr(demo, "render_dataset", stopped)
+        assert cli.main(["demo", "-o", str(tmp_path / "d1"), "--quiet"]) == 130
+    assert not (tmp_path / "d1").exists()
+    assert capsys.readouterr().err.strip() == "camcal: error: interrupted"
+    # stopped while writing the third image: the two written are named, complete
+    real, calls = demo.write_png, []
+
+    def third_stops(path, img, *a, **k):
+        calls.append(path)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return real(path, img, *a, **k)
+
+    with monkeypatch.context() as m:
+        m.setattr(demo, "write_png", third_stops)
+        m.setattr(demo, "render_dataset", lambda *a, **k: {"images": [np.zeros((48, 64), np.uint8)] * 5})
+        assert cli.main(["demo", "-o", str(tmp_path / "d2"), "--quiet"]) == 130
+    err = capsys.readouterr().err
+    assert f"interrupted after writing {calls[0]}, {calls[1]}, which are complete" in err, err
+    assert sorted(p.name for p in (tmp_path / "d2" / "images").iterdir()) == ["view_01.png", "view_02.png"]
+    # stopped in the calibration: its message, then the demo's; not "demo written"; the signal said once
+    with monkeypatch.context() as m:
+        m.setattr(cli, "cmd_calibrate", lambda args, out: (_ for _ in ()).throw(KeyboardInterrupt()))
+        assert cli.main(["demo", "-o", str(tmp_path / "d3"), "--quiet"]) == 130
+    captured = capsys.readouterr()
+    assert "demo written" not in captured.out
+    lines = captured.err.strip().splitlines()
+    assert lines[0] == "camcal: error: interrupted" and len(lines) == 2, lines
+    assert lines[1].startswith(f"camcal: error: the demo was stopped before it finished: the files in {tmp_path / 'd3'}/")
+    assert (tmp_path / "d3" / "truth.json").exists()

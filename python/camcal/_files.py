@@ -157,6 +157,42 @@ def check_directory(directory, *, for_path=None) -> None:
         os.unlink(tmp)
 
 
+class NewFolders:
+    """Output folders a command creates (and their missing parents), so
+    that a stopped or failed run removes those it left empty: it made
+    them, and nothing was written into them.
+
+    >>> made = NewFolders()
+    >>> made.make(Path("out_of_a_run") / "images")
+    >>> made.remove_empty()
+    >>> Path("out_of_a_run").exists()
+    False
+    """
+
+    def __init__(self):
+        self._made: list[Path] = []
+
+    def make(self, folder) -> None:
+        """``mkdir -p folder``, recording the folders that did not exist."""
+        folder = Path(folder)
+        missing = []
+        above = folder
+        while not os.path.lexists(above) and above.parent != above:
+            missing.append(above)
+            above = above.parent
+        folder.mkdir(parents=True, exist_ok=True)
+        self._made += [m for m in reversed(missing) if m not in self._made]
+
+    def remove_empty(self) -> None:
+        """Remove the folders made that are still empty, deepest first."""
+        for folder in reversed(self._made):
+            try:
+                folder.rmdir()  # only if empty
+            except OSError:
+                pass
+        self._made = []
+
+
 def display_names(paths) -> list[str]:
     """How each of ``paths`` is named in tables and messages: its file
     name, or, where some names repeat (``day1/IMG_0001.jpg``,

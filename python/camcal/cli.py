@@ -1275,15 +1275,21 @@ def cmd_detect(args, out: Output) -> int:
         todo = [(f, r, target) for f, r, target in zip(files, results, drawn)
                 if r is not None and not isinstance(r, BaseException)]
         if todo:
-            draw.mkdir(parents=True, exist_ok=True)
             _need(api, "read_image_native")
         from ._display import for_display
 
-        for f, r, target in todo:
-            note = ("not used: " + _partial_reason(r, args.pattern, other, whole)) if _partial(r, args.allow_partial) \
-                else ""
-            _draw_detection(for_display(api.read_image_native(str(f))), r, target, force=args.force, note=note)
-            out.written.append(str(target))
+        made = _files.NewFolders()
+        try:
+            for f, r, target in todo:
+                note = ("not used: " + _partial_reason(r, args.pattern, other, whole)) \
+                    if _partial(r, args.allow_partial) else ""
+                image = for_display(api.read_image_native(str(f)))
+                made.make(draw)  # with the first drawing: a stopped run leaves no empty folder
+                _draw_detection(image, r, target, force=args.force, note=note)
+                out.written.append(str(target))
+        except BaseException:
+            made.remove_empty()
+            raise
         unused = len(todo) - len(used)
         out.info(f"drew {_count(len(todo), 'image')} into {draw}/"
                  + (f" ({unused} with a board not used, marked so)" if unused else "") if todo
@@ -1424,32 +1430,37 @@ def cmd_undistort(args, out: Output) -> int:
     from .undistort import _read_native_oriented
 
     unreadable = tuple(e for e in (_exception(api, "ImageError"), OSError) if e is not None)
-    with out.progress("undistorting", len(files)) as advance:
-        for f, target in zip(files, targets):
-            try:
-                image, orientation = _read_native_oriented(f)  # its own channels and depth, kept in the output
-            except unreadable as exc:  # skip the file, say which
-                out.warn(f"skipping {exc}")
-                failed += 1
+    made = _files.NewFolders()
+    try:
+        with out.progress("undistorting", len(files)) as advance:
+            for f, target in zip(files, targets):
+                try:
+                    image, orientation = _read_native_oriented(f)  # its own channels and depth, kept in the output
+                except unreadable as exc:  # skip the file, say which
+                    out.warn(f"skipping {exc}")
+                    failed += 1
+                    advance()
+                    continue
+                if (image.shape[1], image.shape[0]) != tuple(calib.image_size):
+                    out.warn(f"skipping {f}: {image.shape[1]}x{image.shape[0]} image, the calibration is for "
+                             f"{calib.image_size[0]}x{calib.image_size[1]}")
+                    failed += 1
+                    advance()
+                    continue
+                result = api.undistort_image(image, calib.K, calib.dist, model=calib.model, new_K=new_K)
+                made.make(outdir)  # with the first image: a failed or stopped run leaves no empty folder
+                io.write_png(target, result, force=args.force)
+                out.written.append(str(target))
+                written += 1
+                if written == 1:  # the images' camera beside the first (an interrupted run leaves both)
+                    io.save(pinhole, camera_file, force=True)  # absent, the same camera, or --force (checked above)
+                    out.written.append(str(camera_file))
+                if orientation != 1:
+                    turned.append(f.name)
                 advance()
-                continue
-            if (image.shape[1], image.shape[0]) != tuple(calib.image_size):
-                out.warn(f"skipping {f}: {image.shape[1]}x{image.shape[0]} image, the calibration is for "
-                         f"{calib.image_size[0]}x{calib.image_size[1]}")
-                failed += 1
-                advance()
-                continue
-            result = api.undistort_image(image, calib.K, calib.dist, model=calib.model, new_K=new_K)
-            outdir.mkdir(parents=True, exist_ok=True)  # with the first image: a failed run leaves no folder
-            io.write_png(target, result, force=args.force)
-            out.written.append(str(target))
-            written += 1
-            if written == 1:  # the images' camera beside the first (an interrupted run leaves both)
-                io.save(pinhole, camera_file, force=True)  # absent, the same camera, or --force (checked above)
-                out.written.append(str(camera_file))
-            if orientation != 1:
-                turned.append(f.name)
-            advance()
+    except BaseException:
+        made.remove_empty()
+        raise
     if turned:
         more = f" and {len(turned) - 1} more" if len(turned) > 1 else ""
         out.warn(f"{turned[0]}{more} {'are' if more else 'is'} marked by EXIF to be shown turned; the undistorted "
@@ -1732,9 +1743,22 @@ def cmd_demo(args, out: Output) -> int:
         demo = importlib.import_module(f"{__package__ or 'camcal'}.demo")
     except ModuleNotFoundError:
         raise CliError("the demo is not available in this camcal build (no camcal.demo module)") from None
-    result = demo.run(outdir, force=args.force, quiet=out.quiet)
-    out.info(f"demo written to {outdir}/")
-    return int(result) if isinstance(result, int) and not isinstance(result, bool) else EXIT_OK
+    written = []
+    try:
+        result = demo.run(outdir, force=args.force, quiet=out.quiet, written=written)
+    finally:  # (a stopped run's message names the complete files)
+        out.written[:0] = written
+    code = int(result) if isinstance(result, int) and not isinstance(result, bool) else EXIT_OK
+    if code in (EXIT_INTERRUPTED, 143, 129):  # SIGINT, SIGTERM, SIGHUP
+        # the calibration was stopped and has said so, naming what it wrote; the signal is handled, not
+        # reported a second time
+        _files.clear_terminated()
+        out.error(f"the demo was stopped before it finished: the files in {outdir}/ are complete, but not all "
+                  "there (run camcal demo --force to write them all again)")
+        return code
+    if code == EXIT_OK:
+        out.info(f"demo written to {outdir}/")
+    return code
 
 
 # --------------------------------------------------------------------------

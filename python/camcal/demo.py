@@ -24,22 +24,32 @@ PATTERN = (9, 6)
 SQUARE_M = 0.03
 
 
-def run(out_dir, *, force=False, views=14, seed=7, quiet=False):
+def run(out_dir, *, force=False, views=14, seed=7, quiet=False, written=None):
     """Runs the demo into ``out_dir``; returns the exit code of the
-    calibration (0 on success)."""
-    from . import cli, io
+    calibration (0 on success). ``written``: a list to which each file is
+    added as it is complete (for the message of a stopped run). Folders it
+    creates and leaves empty (stopped before the first image) are removed."""
+    from . import _files, cli, io
 
     out = Path(out_dir)
     images = out / "images"
-    images.mkdir(parents=True, exist_ok=True)
+    written = [] if written is None else written
     say = (lambda *a: None) if quiet else print
     say(f"rendering {views} views of a {PATTERN[0]}x{PATTERN[1]} board (30 mm squares) "
         f"with a known {DEMO_CAMERA['image_size'][0]}x{DEMO_CAMERA['image_size'][1]} camera")
-    data = render_dataset(views, PATTERN, SQUARE_M, seed=seed)
-    rendered = [images / f"view_{i + 1:02d}.png" for i in range(len(data["images"]))]
-    for path, img in zip(rendered, data["images"]):
-        write_png(path, img)
-    io.save(truth(data), out / "truth.json", force=True)
+    made = _files.NewFolders()
+    try:
+        data = render_dataset(views, PATTERN, SQUARE_M, seed=seed)
+        rendered = [images / f"view_{i + 1:02d}.png" for i in range(len(data["images"]))]
+        made.make(images)
+        for path, img in zip(rendered, data["images"]):
+            write_png(path, img)
+            written.append(str(path))
+        io.save(truth(data), out / "truth.json", force=True)
+        written.append(str(out / "truth.json"))
+    except BaseException:
+        made.remove_empty()
+        raise
 
     camera = out / "camera.json"
     # the rendered files, not the folder: other files there (an earlier run's, or the user's) are not views
