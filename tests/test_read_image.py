@@ -421,3 +421,28 @@ def test_a_float_tiff_is_named_as_what_camcal_does_not_read(tmp_path):
         with pytest.raises(ImageError, match="depth.tif: cannot decode it: .*; camcal reads 8- and 16-bit gray or "
                                              r"colour .* \(convert it"):
             read(path)
+
+
+def test_a_gray_palette_image_reads_as_gray(tmp_path):
+    # cv2.imwrite stores a gray image as BMP with a gray palette; OpenCV reads it back gray, and so does
+    # camcal (gray in, gray out of `camcal undistort`). A palette of colours stays colour.
+    Image = pytest.importorskip("PIL.Image")  # (matplotlib's dependency)
+    gray = cv2.resize(_photo(False), (64, 48), interpolation=cv2.INTER_AREA)
+    assert cv2.imwrite(str(tmp_path / "g.bmp"), gray)
+    assert cv2.imread(str(tmp_path / "g.bmp"), cv2.IMREAD_UNCHANGED).ndim == 2
+    np.testing.assert_array_equal(camcal.read_image_native(tmp_path / "g.bmp"), gray)
+    p = Image.fromarray(gray).convert("P", palette=Image.Palette.ADAPTIVE, colors=256)
+    p.putpalette([v for k in range(256) for v in (k, k, k)])   # a gray palette: index k is grey k
+    p.save(tmp_path / "g.png")
+    assert camcal.read_image_native(tmp_path / "g.png").shape == (48, 64)
+    np.testing.assert_array_equal(camcal.read_image_native(tmp_path / "g.png"), np.asarray(p))
+    p.save(tmp_path / "ga.png", transparency=0)                  # index 0 transparent: gray + alpha
+    ga = camcal.read_image_native(tmp_path / "ga.png")
+    assert ga.shape == (48, 64, 2)
+    np.testing.assert_array_equal(ga[..., 1], np.where(np.asarray(p) == 0, 0, 255))
+    p.putpalette([v for k in range(256) for v in (k, 255 - k, 7)])  # colours: stays RGB
+    p.save(tmp_path / "c.png")
+    np.testing.assert_array_equal(camcal.read_image_native(tmp_path / "c.png"), np.asarray(p.convert("RGB")))
+    colour = cv2.resize(_photo(True), (64, 48))
+    assert cv2.imwrite(str(tmp_path / "c.bmp"), colour)        # 24-bit: no palette
+    np.testing.assert_array_equal(camcal.read_image_native(tmp_path / "c.bmp"), colour[..., ::-1])

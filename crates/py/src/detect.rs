@@ -361,6 +361,7 @@ fn decode_native(path: &str, bytes: Vec<u8>) -> Result<(Native, usize, usize), S
         }
     }
     let cut = jpeg_without_end(&bytes);
+    let palette = has_palette(&bytes);
     let dec = decoder(path, bytes)?.into_decoder().map_err(|e| undecodable(path, e, cut))?;
     if let (Some(g), image::ColorType::L8) = (gray, dec.color_type()) {
         return Ok((Native::U8(g.data, 1), g.width, g.height));
@@ -385,7 +386,38 @@ fn decode_native(path: &str, bytes: Vec<u8>) -> Result<(Native, usize, usize), S
         other if other.color().has_alpha() => Native::U16(other.into_rgba16().into_raw(), 4),
         other => Native::U16(other.into_rgb16().into_raw(), 3),
     };
-    Ok((native, w, h))
+    Ok((if palette { gray_palette_as_gray(native) } else { native }, w, h))
+}
+
+/// Whether the file stores palette indices: a BMP of 8 bits or fewer a
+/// pixel, or a PNG of colour type 3. The decoder gives their colours.
+fn has_palette(bytes: &[u8]) -> bool {
+    let u16_at = |i: usize| bytes.get(i..i + 2).map(|b| u16::from_le_bytes([b[0], b[1]]));
+    if bytes.starts_with(b"BM") {
+        let header = bytes.get(14..18).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]));
+        let bits = if header == Some(12) { u16_at(24) } else { u16_at(28) }; // OS/2's core header, or Windows'
+        return bits.is_some_and(|b| b <= 8);
+    }
+    bytes.starts_with(b"\x89PNG\r\n\x1a\n") && bytes.get(25) == Some(&3)
+}
+
+/// A palette image whose pixels are all gray as gray (+ alpha), as
+/// OpenCV reads a gray-palette BMP: `cv2.imwrite` stores gray as such, and
+/// gray in should stay gray out.
+fn gray_palette_as_gray(native: Native) -> Native {
+    match native {
+        Native::U8(v, c @ (3 | 4)) if v.chunks_exact(c).all(|p| p[0] == p[1] && p[1] == p[2]) => {
+            let mut gray = Vec::with_capacity(v.len() / c * (c - 2));
+            for p in v.chunks_exact(c) {
+                gray.push(p[0]);
+                if c == 4 {
+                    gray.push(p[3]); // alpha
+                }
+            }
+            Native::U8(gray, c - 2)
+        }
+        other => other,
+    }
 }
 
 /// The image at its own channels and depth; with `with_orientation`, as
