@@ -266,7 +266,8 @@ def test_a_board_that_fits_only_turned_is_drawn_turned(tmp_path):
     # the label states the square in the unit it was given in, and in mm
     for square, said in ((25, "square 25 mm"), ("25mm", "square 25 mm"), ("1in", "square 1 in (25.4 mm)"),
                          ("0.75 INCH", "square 0.75 in (19.05 mm)"), ("2.5cm", "square 2.5 cm (25 mm)"),
-                         ("1.0000001in", "square 1.0000001 in (25.4 mm)")):
+                         ("1.0000001in", "square 1.0000001 in (25.4 mm)"), ("25.mm", "square 25 mm"),
+                         (".5in", "square 0.5 in (12.7 mm)")):
         assert board.board_layout((9, 6), square, "A4").label[0].endswith(said), square
     camcal = pytest.importorskip("camcal")
     img = board.board_png((9, 6), 26.5, "A4", dpi=100)

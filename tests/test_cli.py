@@ -47,6 +47,7 @@ def test_parse_pattern():
 @pytest.mark.parametrize("text, expected", [
     ("25mm", (25.0, "mm")), ("2.5 cm", (2.5, "cm")), ("1in", (1.0, "in")), ("0.03m", (0.03, "m")),
     ("1inch", (1.0, "in")), ("25MM", (25.0, "mm")), (".5cm", (0.5, "cm")), ("1e1mm", (10.0, "mm")),
+    ("25.mm", (25.0, "mm")), ("25. mm", (25.0, "mm")),
 ])
 def test_parse_square(text, expected):
     assert parse_square(text) == expected
@@ -55,6 +56,7 @@ def test_parse_square(text, expected):
 @pytest.mark.parametrize("text, message", [
     ("25", "no unit; add one, e.g. 25mm"), ("25ft", "unknown unit 'ft'"), ("0mm", "greater than zero"),
     ("-3mm", "greater than zero"), ("30µm", "unknown unit 'µm'"), ("mm", "not a length"), ("3_mm", "not a length"),
+    (".mm", "not a length"), ("2..5mm", "not a length"),
 ])
 def test_parse_square_errors(text, message):
     with pytest.raises(argparse.ArgumentTypeError, match=message):
@@ -117,6 +119,10 @@ def test_help_and_usage_errors(capsys):
                                        "(see camcal compare --help)\n")
     assert main(["calibrate", ".", "--pattern", "nine", "--square", "25mm"]) == 2
     assert main(["undistort", "c.json", "a.png", "-o", "out", "--alpha", "2"]) == 2
+    capsys.readouterr()
+    assert main(["undistort", "a.JPG", "c.json", "-o", "out"]) == 2  # swapped
+    assert ("a.JPG is an image, in the place of the calibration: the calibration comes first (camcal undistort "
+            "camera.json IMAGE... -o DIR)") in capsys.readouterr().err
 
 
 def test_fix_must_belong_to_the_model(tmp_path, capsys):
@@ -199,12 +205,20 @@ def test_existing_output_is_refused_before_any_work(tmp_path, capsys):
 
 
 def test_find_images(tmp_path):
-    for name in ("b.JPG", "a.png", "c.tiff", "d.Bmp", "e.jpeg", "f.txt", "g.tif"):
+    for name in ("b.JPG", "a.png", "c.tiff", "d.Bmp", "e.jpeg", "f.txt", "g.tif", "._b.JPG", ".DS_Store"):
         (tmp_path / name).write_bytes(name.encode())
     (tmp_path / "sub").mkdir()
     (tmp_path / "sub" / "h.png").write_bytes(b"")
-    names = [p.name for p in cli.find_images([tmp_path])]
-    assert names == ["a.png", "b.JPG", "c.tiff", "d.Bmp", "e.jpeg", "g.tif"]
+    said = []
+    names = [p.name for p in cli.find_images([tmp_path], said.append)]
+    assert names == ["a.png", "b.JPG", "c.tiff", "d.Bmp", "e.jpeg", "g.tif"]  # not macOS's ._ metadata
+    assert said == []
+    (tmp_path / "z.jpg").symlink_to(tmp_path / "gone.jpg")   # a broken link: named, in the folder and given
+    assert [p.name for p in cli.find_images([tmp_path], said.append)] == names
+    assert said == ["not read: z.jpg (a link to a file that does not exist)"]
+    with pytest.raises(cli.CliError, match=r"no such file or folder: \S*z.jpg \(a link to \S*gone.jpg, which does "
+                                           r"not exist\)"):
+        cli.find_images([tmp_path / "a.png", tmp_path / "z.jpg"])
     assert [p.name for p in cli.find_images([tmp_path / "sub" / "h.png", tmp_path / "a.png"])] == ["h.png", "a.png"]
 
 
@@ -401,7 +415,8 @@ def test_image_too_small_for_the_pattern_is_skipped(tmp_path, capsys):
     assert "give a .json name" in capsys.readouterr().err and not (tmp_path / "c.yaml").exists()
     assert main(["detect", str(tmp_path / "icon.png"), "--pattern", "4x6"]) == 2  # a usage error
     err = capsys.readouterr().err
-    assert err.startswith("camcal: error: detect: --pattern 4x6: ") and "icon.png: pattern (4, 6) cannot fit" in err
+    assert err.startswith("camcal: error: detect: --pattern 4x6: ") and "icon.png: a 4x6 board cannot fit" in err
+    assert "--pattern counts inner corners, COLSxROWS, not squares or pixels" in err and "(4, 6)" not in err
     assert err.endswith(" (see camcal detect --help)\n")  # as every usage error
 
 

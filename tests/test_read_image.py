@@ -446,3 +446,18 @@ def test_a_gray_palette_image_reads_as_gray(tmp_path):
     colour = cv2.resize(_photo(True), (64, 48))
     assert cv2.imwrite(str(tmp_path / "c.bmp"), colour)        # 24-bit: no palette
     np.testing.assert_array_equal(camcal.read_image_native(tmp_path / "c.bmp"), colour[..., ::-1])
+
+
+def test_a_damaged_png_is_named_in_plain_words(tmp_path):
+    # a checksum that does not match: the PNG decoder's chunk named by its type, not as a Rust struct
+    path = tmp_path / "crc.png"
+    camcal.io.write_png(path, np.arange(48 * 64, dtype=np.uint32).reshape(48, 64).astype(np.uint8))
+    data = bytearray(path.read_bytes())
+    at = data.index(b"IDAT")
+    length = int.from_bytes(data[at - 4:at], "big")
+    data[at + 4 + length] ^= 0xFF                              # the chunk's CRC: it no longer matches
+    path.write_bytes(bytes(data))
+    for read in (camcal.read_image, camcal.read_image_native):
+        with pytest.raises(ImageError) as e:
+            read(path)
+        assert "crc.png" in str(e.value) and "IDAT" in str(e.value) and "ChunkType {" not in str(e.value), e.value

@@ -113,7 +113,7 @@ def _parse_pattern(pattern) -> tuple[int, int]:
 
 
 #: A length with an optional unit: ``"25mm"``, ``"2.5 cm"``, ``"1in"``.
-_LENGTH = re.compile(r"\s*([0-9]*\.?[0-9]+(?:[eE][-+]?\d+)?)\s*([a-zA-Z]*)\s*")
+_LENGTH = re.compile(r"\s*((?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][-+]?\d+)?)\s*([a-zA-Z]*)\s*")
 
 
 def _square_as_given(square_mm, squares: int = 1) -> str:

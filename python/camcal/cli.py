@@ -132,7 +132,7 @@ def parse_square(text: str) -> tuple[float, str]:
     >>> parse_square("2.5 cm")
     (2.5, 'cm')
     """
-    m = re.fullmatch(r"\s*([-+]?[0-9]*\.?[0-9]+(?:[eE][-+]?\d+)?)\s*([^\W\d_]*)\s*", str(text))
+    m = re.fullmatch(r"\s*([-+]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][-+]?\d+)?)\s*([^\W\d_]*)\s*", str(text))
     if not m:
         raise argparse.ArgumentTypeError(f"square size {text!r} is not a length; write e.g. 25mm, 2.5cm, 1in")
     value, unit = float(m.group(1)), m.group(2).lower()
@@ -217,7 +217,8 @@ def _alpha(text: str) -> float:
 
 def find_images(paths, warn=None, *, copies: bool = True) -> list[Path]:
     """Image files among ``paths``: files as given, folders listed
-    (not recursively, sorted) for .jpg .jpeg .png .tif .tiff .bmp (any case).
+    (not recursively, sorted) for .jpg .jpeg .png .tif .tiff .bmp (any case;
+    not macOS's ``._`` metadata files).
     A file reached twice (the same path, a link to it, or with ``copies``
     a byte-identical copy) counts once, so that no photo weighs double;
     ``warn(message)`` is told which, and about photos in formats camcal does
@@ -231,22 +232,29 @@ def find_images(paths, warn=None, *, copies: bool = True) -> list[Path]:
     [PosixPath('photos/001.jpg'), PosixPath('photos/002.jpg')]
     """
     found: list[Path] = []
-    missing, unread, texts = [], [], []
+    missing, unread, texts, broken = [], [], [], []
     for p in map(Path, paths):
-        if p.is_dir():
-            listed = sorted(f for f in p.iterdir() if f.is_file())
+        if p.is_dir():  # (not macOS's "._name" files beside each photo copied from a Mac: its metadata)
+            listed = sorted(f for f in p.iterdir() if f.is_file() and not f.name.startswith("._"))
             found += [f for f in listed if f.suffix.lower() in IMAGE_SUFFIXES]
             unread += [f for f in listed if f.suffix.lower() in OTHER_PHOTO_SUFFIXES]
+            broken += sorted(f for f in p.iterdir() if f.suffix.lower() in IMAGE_SUFFIXES and f.is_symlink()
+                             and not f.exists())
         elif p.is_file() and p.suffix.lower() in TEXT_SUFFIXES:  # a calibration, corners (a shell glob over a folder)
             texts.append(p)
         elif p.is_file():
             found.append(p)
         elif p.exists():  # a device, a pipe
             raise CliError(f"{p}: not a regular file or folder; give image files or folders of them", EXIT_INPUT)
+        elif p.is_symlink():
+            missing.append(f"{p} (a link to {os.readlink(p)}, which does not exist)")
         else:
             missing.append(str(p))
     if missing:
         raise CliError(f"no such file or folder: {', '.join(missing)}", EXIT_INPUT)
+    if broken and warn is not None:
+        names = ", ".join(f.name for f in broken[:5]) + (f" and {len(broken) - 5} more" if len(broken) > 5 else "")
+        warn(f"not read: {names} (a link to a file that does not exist)")
     if texts:
         names = ", ".join(f.name for f in texts[:5]) + (f" and {len(texts) - 5} more" if len(texts) > 5 else "")
         what = "text files (calibrations, corners), not photos"
@@ -571,8 +579,12 @@ def _detect(api, out: Output, files, pattern, allow_partial: bool, while_reading
     misfit = _exception(api, "InvalidInputError") or ()
     try:
         results = _detect_files(api, out, files, pattern, allow_partial, while_reading, images, sizes)
-    except misfit as exc:
-        raise CliError(f"--pattern {pattern[0]}x{pattern[1]}: {exc}", EXIT_USAGE) from None
+    except misfit as exc:  # (the library's words, in the command line's)
+        c, r = int(pattern[0]), int(pattern[1])
+        message = str(exc).replace(f"pattern ({c}, {r}) cannot fit", f"a {c}x{r} board cannot fit")
+        message = message.replace("check that pattern counts inner corners (cols, rows)",
+                                  "--pattern counts inner corners, COLSxROWS")
+        raise CliError(f"--pattern {c}x{r}: {message}", EXIT_USAGE) from None
     missing = [i for i, r in enumerate(results) if r is None]
     if missing and not allow_partial and hasattr(api, "detect_chessboard_files"):
         try:
@@ -1369,6 +1381,9 @@ def cmd_undistort(args, out: Output) -> int:
     from . import io
 
     outdir = Path(args.output)
+    if Path(args.calibration).suffix.lower() in IMAGE_SUFFIXES:  # the arguments swapped?
+        raise CliError(f"{args.calibration} is an image, in the place of the calibration: the calibration comes "
+                       "first (camcal undistort camera.json IMAGE... -o DIR)", EXIT_USAGE)
     if outdir.exists() and not outdir.is_dir():
         raise CliError(f"-o {outdir}: exists and is not a folder; give a folder for the undistorted images", EXIT_INPUT)
     files = find_images(args.images, out.warn, copies=False)  # a byte-identical copy gets its own output

@@ -277,8 +277,28 @@ fn undecodable(path: &str, e: image::ImageError, cut: bool) -> String {
         image::ImageError::IoError(io) if io.kind() == std::io::ErrorKind::UnexpectedEof => {
             format!("{path}: the image data ends early (a truncated file); copy or export the photo again")
         }
-        e => format!("{path}: cannot decode it (corrupt or unsupported image; camcal reads JPEG, PNG, TIFF, BMP): {e}"),
+        e => format!(
+            "{path}: cannot decode it (corrupt or unsupported image; camcal reads JPEG, PNG, TIFF, BMP): {}",
+            without_chunk_structs(&e.to_string())
+        ),
     }
+}
+
+/// The PNG decoder's message with its chunk types as their names: `IDAT`
+/// for `ChunkType { type: IDAT, critical: true, private: false, .. }`.
+fn without_chunk_structs(message: &str) -> String {
+    const OPEN: &str = "ChunkType { type: ";
+    let mut out = String::with_capacity(message.len());
+    let mut rest = message;
+    while let Some(at) = rest.find(OPEN) {
+        let after = &rest[at + OPEN.len()..];
+        let Some(end) = after.find('}') else { break };
+        out.push_str(&rest[..at]);
+        out.push_str(after[..end].split(',').next().unwrap_or("").trim());
+        rest = &after[end + 1..];
+    }
+    out.push_str(rest);
+    out
 }
 
 /// The largest image file camcal reads: above what a decodable image
