@@ -1954,7 +1954,7 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
         p = sub.add_parser("convert", parents=[common, force], formatter_class=_Formatter, epilog=EPILOG,
                            help="convert a calibration between formats",
                            description="Read camcal JSON, OpenCV YAML or ROS YAML; write the format of OUT's name.")
-        p.add_argument("input", metavar="IN")
+        p.add_argument("input", metavar="IN", help="the calibration to read (its format is found from its content)")
         p.add_argument("output", type=_path_text, metavar="OUT",
                        help=".json camcal, .yaml OpenCV, cam_ros.yaml ROS ('ros' a word of the name)")
         p.add_argument("--format", choices=_files.FORMATS, help="output format (default: from OUT's name)")
