@@ -282,7 +282,10 @@ def test_board(tmp_path, capsys):
     assert main(["board", "--pattern", "9x6", "--square", "2.5cm", "-o", str(out)]) == 0
     assert out.read_text().count('class="black"') == 35
     assert "square 2.5 cm (25 mm)</text>" in out.read_text()  # the label in the unit given, and in mm
-    assert "of 2.5 cm on A4" in capsys.readouterr().out
+    said = capsys.readouterr().out
+    assert "check with a ruler: 20 cm (200 mm) from the first to the last inner corner along the long side" in said
+    assert "Check with a ruler: 20 cm (200 mm) from the first" in out.read_text()  # as the label says
+    assert "of 2.5 cm on A4" in said
     assert main(["board", "--pattern", "9x6", "--square", "25mm", "-o", str(out)]) == 4
     assert main(["board", "--pattern", "9x6", "--square", "25mm", "-o", str(tmp_path / "b.docx")]) == 2
     assert main(["board", "--pattern", "9x6", "--square", "1m", "-o", str(tmp_path / "big.pdf")]) == 2

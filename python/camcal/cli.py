@@ -1651,8 +1651,10 @@ def cmd_board(args, out: Output) -> int:
     except ValueError as exc:
         raise CliError(_in_flags(str(exc)), EXIT_USAGE) from exc
     c, r = args.pattern
+    ruler = board._square_as_given(f"{square:.17g}{unit}", max(c, r) - 1)  # (as the label gives it)
     out.info(f"wrote {output}: {c}x{r} inner corners ({c + 1}x{r + 1} squares) of {square:g} {unit} on "
-             f"{args.page}; print at 100 % scale and measure a square")
+             f"{args.page}; print at 100 % scale and check with a ruler: {ruler} from the first to the last inner "
+             "corner along the long side")
     mm = square * UNITS_MM[unit]
     if png and mm / 25.4 * dpi < MIN_SQUARE_PIXELS:
         need, most = math.ceil(MIN_SQUARE_PIXELS * 25.4 / mm), board.max_png_dpi(args.page)
@@ -2057,7 +2059,7 @@ def main(argv=None, *, report_sections=None) -> int:
     Example
     -------
     >>> main(["board", "--pattern", "9x6", "--square", "25mm", "-o", "board.pdf"])
-    wrote board.pdf: 9x6 inner corners (10x7 squares) of 25 mm on A4; print at 100 % scale and measure a square
+    wrote board.pdf: 9x6 inner corners (10x7 squares) of 25 mm on A4; print at 100 % scale and check with a ruler: 200 mm from the first to the last inner corner along the long side
     0
     """
     words = [a for a in (sys.argv[1:] if argv is None else argv) if not str(a).startswith("-")]
