@@ -386,3 +386,18 @@ def test_string_arguments():
     assert a == dataclasses.replace(b, label=a.label)  # the same board; the label states the unit given
     assert a.label[0].replace("2.5 cm (25 mm)", "25 mm") == b.label[0]
     assert board.board_layout((9, 6), "1in", (300, 400)).square_mm == 25.4
+
+
+def test_a_label_line_too_long_for_the_page_is_split():
+    # the ruler's sentence goes on a line of its own where the two would run off the page
+    short = board.board_layout((9, 6), 25, "A4").label
+    assert len(short) == 2 and short[1].startswith("Print at 100% scale (no fit-to-page). Check with a ruler: ")
+    lay = board.board_layout((6, 9), "1.3123456789012cm", "A4")   # portrait: 190 mm between the margins
+    assert lay.label[1] == "Print at 100% scale (no fit-to-page)."
+    assert lay.label[2].startswith("Check with a ruler: 10.4987654312 cm (104.9877 mm) from the first")
+    width = max(len(t) for t in lay.label) * 0.52 * board.FONT_PT / board.PT_PER_MM
+    assert lay.label_x_mm + width <= lay.page_w_mm - board.MARGIN_MM
+    svg = ET.fromstring(board.board_svg((6, 9), "1.3123456789012cm", "A4"))
+    lines = [t for t in svg.iter("{http://www.w3.org/2000/svg}text")]
+    assert [t.text for t in lines] == list(lay.label)
+    assert float(lines[2].get("y")) <= lay.page_h_mm - 2.0   # on the page

@@ -214,6 +214,7 @@ def test_find_images(tmp_path):
     assert names == ["a.png", "b.JPG", "c.tiff", "d.Bmp", "e.jpeg", "g.tif"]  # not macOS's ._ metadata
     assert said == []
     (tmp_path / "z.jpg").symlink_to(tmp_path / "gone.jpg")   # a broken link: named, in the folder and given
+    (tmp_path / "._z.jpg").symlink_to(tmp_path / "gone.jpg")  # (macOS's metadata, even broken: not named)
     assert [p.name for p in cli.find_images([tmp_path], said.append)] == names
     assert said == ["not read: z.jpg (a link to a file that does not exist)"]
     with pytest.raises(cli.CliError, match=r"no such file or folder: \S*z.jpg \(a link to \S*gone.jpg, which does "
@@ -492,6 +493,9 @@ def test_a_photo_turned_or_mirrored_is_named_not_used_as_a_view(tmp_path, capsys
     assert _turned_copy(one_off, (640, 480), kept, centres) is not None
     one_off[7, 0] += 0.02
     assert _turned_copy(one_off, (640, 480), kept, centres) is None                        # one 0.26 px off
+    some_off = [639, 479] - first
+    some_off[:8, 0] += 0.2                                     # a third of them 0.2 px the same way: the centroid
+    assert _turned_copy(some_off, (640, 480), kept, centres) is not None  # moves 0.07 px, the median 0
     assert _turned_copy([639, 479] - first, (641, 480), kept, centres) is None  # another image size
 
 

@@ -275,6 +275,7 @@ def test_thumbnail_images_are_checked():
                           ([np.zeros(4)], r"images\[0\] has shape \(4,\)"),
                           ([np.zeros((480, 640)), np.full((480, 640), np.nan)], r"images\[1\] holds NaN"),
                           (np.zeros((480, 640), np.uint8), "pass a list of images, one per view"),
-                          (7, "images is a int")):
+                          (np.zeros((480, 640, 3), np.uint8), "images has 480 entries for 2 views"),  # a bare photo
+                          (7, "images is of type int")):
         with pytest.raises(InvalidInputError, match=match):
             report.render_report(c, images=images)

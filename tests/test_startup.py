@@ -510,3 +510,31 @@ def test_a_stopped_demo_says_what_it_left(tmp_path, monkeypatch, capsys):
     assert lines[0] == "camcal: error: interrupted" and len(lines) == 2, lines
     assert lines[1].startswith(f"camcal: error: the demo was stopped before it finished: the files in {tmp_path / 'd3'}/")
     assert (tmp_path / "d3" / "truth.json").exists()
+
+
+def test_new_folders_where_a_file_is(tmp_path):
+    from camcal import _files
+
+    (tmp_path / "f").write_text("")
+    made = _files.NewFolders()
+    with pytest.raises(_files.OutputNotWritableError, match="it is a file, not a folder"):
+        made.make(tmp_path / "f")
+    made.make(tmp_path / "a" / "b")
+    (tmp_path / "a" / "keep.txt").write_text("")               # written into: stays; b (empty) goes
+    made.remove_empty()
+    assert (tmp_path / "a").is_dir() and not (tmp_path / "a" / "b").exists()
+
+
+def test_the_demo_over_an_earlier_one(tmp_path, monkeypatch, capsys):
+    from camcal import cli
+
+    (tmp_path / "d").mkdir()
+    (tmp_path / "d" / "images").write_text("")
+    assert cli.main(["demo", "-o", str(tmp_path / "d"), "--force", "--quiet"]) == 3   # before rendering
+    assert "images is a file; the demo writes its images into a folder" in capsys.readouterr().err
+    (tmp_path / "d" / "images").unlink()
+    (tmp_path / "d" / "report.html").write_text("an earlier run's")
+    with monkeypatch.context() as m:
+        m.setattr(cli, "cmd_calibrate", lambda args, out: (_ for _ in ()).throw(KeyboardInterrupt()))
+        assert cli.main(["demo", "-o", str(tmp_path / "d"), "--force", "--quiet"]) == 130
+    assert "are complete, some of them an earlier run's (run camcal demo --force" in capsys.readouterr().err

@@ -1,5 +1,9 @@
 """Photos made ready to draw on: 8-bit gray or RGB, and shrunk for thumbnails.
 
+:func:`for_display` converts an array, :func:`shrink` makes it small,
+:func:`read_thumbnail` reads a file small (for the report's views: a JPEG
+decoded at a fraction of its size, 5-20 times faster than whole).
+
 A photo as :func:`camcal.read_image_native` reads it (gray, gray + alpha,
 RGB or RGBA; 8 or 16 bit) becomes an 8-bit ``(H, W)`` gray or
 ``(H, W, 3)`` RGB array. Alpha is dropped. 16-bit samples are brought to 8
@@ -7,18 +11,23 @@ bits as the detector does: shifted right by the significant bits of the
 largest sample less 8, so 10- and 12-bit data in a 16-bit file are not
 drawn black; full-range data is ``round(v / 257)``.
 
-Shrinking averages boxes of whole source pixels. Output pixel ``i`` averages
-source rows ``[b_i, b_{i+1})`` with ``b_i = round(i n / n')``, so the
-thumbnail spans the whole image, each of its pixels within half a source
-pixel of its place on a uniform grid, and a chessboard does not alias.
+Shrinking averages boxes of whole source pixels. With ``k = ceil(max(H, W)
+/ max_side)`` and ``n' = ceil(n / k)`` pixels along an axis of ``n``, output
+pixel ``i`` averages source pixels ``[b_i, b_{i+1})``, ``b_i = round(i n /
+n')`` (halves up): the thumbnail spans the whole image, each of its pixels
+within half a source pixel of its place on a uniform grid, and a
+chessboard does not alias.
 """
 
 from __future__ import annotations
 
-import math
+import os
+
 
 import numpy as np
 
+from . import _camcal
+from .detect import path_text
 from .errors import InvalidInputError
 
 
@@ -48,18 +57,54 @@ def for_display(image, name: str = "image") -> np.ndarray:
     raise InvalidInputError(f"{name} has dtype {a.dtype}; pass uint8 or uint16 grey levels")
 
 
-def shrink(image: np.ndarray, max_side: int) -> np.ndarray:
+def shrink(image, max_side: int) -> np.ndarray:
     """An 8-bit image whose longer side is at most ``max_side`` pixels: the
-    mean of boxes of ``k = ceil(longer side / max_side)`` pixels a side (a
-    pixel more or less at some), as uint8; unchanged if already small."""
-    h, w = image.shape[:2]
-    k = math.ceil(max(h, w) / max_side)
-    if k <= 1:
-        return image
-    out = image
-    for axis, n in ((0, h), (1, w)):
-        bounds = np.rint(np.linspace(0, n, math.ceil(n / k) + 1)).astype(np.intp)
-        sums = np.add.reduceat(out, bounds[:-1], axis=axis, dtype=np.float64)
-        counts = np.diff(bounds).reshape((-1,) + (1,) * (out.ndim - 1 - axis))
-        out = sums / counts
-    return np.rint(out).astype(np.uint8)
+    box means of the module docs, rounded (compiled); unchanged if already
+    small.
+
+    >>> shrink(np.arange(12, dtype=np.uint8).reshape(3, 4), 2)   # boxes of 2 x 2, the last row alone
+    array([[ 3,  5],
+           [ 9, 11]], dtype=uint8)
+    """
+    a = np.asarray(image)
+    if a.dtype != np.uint8 or a.ndim not in (2, 3):
+        raise InvalidInputError(f"image has dtype {a.dtype} and shape {a.shape}; pass uint8 (H, W) or (H, W, C) "
+                                "(for_display makes one)")
+    if isinstance(max_side, bool) or not isinstance(max_side, int) or max_side < 1:
+        raise InvalidInputError(f"max_side={max_side!r}: pass a whole number of pixels, at least 1")
+    if max(a.shape[:2]) <= max_side:
+        return a
+    return _camcal.shrink_image(a, max_side)
+
+
+def read_thumbnail(path, max_side: int) -> np.ndarray:
+    """The photo at ``path`` as an 8-bit gray or RGB thumbnail whose longer
+    side is at most ``max_side``: read small (a JPEG at ``m / 8`` of its size
+    by libjpeg's scaled inverse DCT, the largest ``m`` that fits, then
+    :func:`shrink`), 16-bit samples and alpha as :func:`for_display` does.
+    Raises :class:`~camcal.errors.ImageError` naming the file if it cannot
+    be read.
+
+    >>> import camcal
+    >>> path = camcal.io.write_png("wide.png", np.zeros((48, 1000), np.uint8))
+    >>> read_thumbnail(path, 480).shape   # boxes of 3 x 3
+    (16, 334)
+    """
+    return _camcal.read_thumbnail(path_text(path), int(max_side))
+
+
+def read_thumbnails(paths, max_side: int) -> list:
+    """:func:`read_thumbnail` of each file, a few at a time (at most 4
+    threads: the decoding releases the GIL); None for a file that cannot be
+    read (for the report: a blank tile, not a failed report)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    def thumbnail(path):
+        try:
+            return read_thumbnail(path, max_side)
+        except Exception:  # noqa: BLE001 - changed or gone since it was detected in
+            return None
+
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    with ThreadPoolExecutor(max_workers=max(1, min(4, cores))) as pool:
+        return list(pool.map(thumbnail, paths))

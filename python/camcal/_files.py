@@ -180,8 +180,12 @@ class NewFolders:
         while not os.path.lexists(above) and above.parent != above:
             missing.append(above)
             above = above.parent
-        folder.mkdir(parents=True, exist_ok=True)
-        self._made += [m for m in reversed(missing) if m not in self._made]
+        for level in reversed(missing):  # (each recorded once made: a later level may fail)
+            level.mkdir()
+            self._made.append(level)
+        if not folder.is_dir():
+            raise OutputNotWritableError(f"cannot write into {folder}: it is a file, not a folder; remove it or "
+                                         "give another folder")
 
     def remove_empty(self) -> None:
         """Remove the folders made that are still empty, deepest first."""

@@ -8,8 +8,9 @@ frame's outer corner ``(-square, -square)``), matching
 and a label below it states the pattern, the square size, that the page
 must be printed at 100 % scale, and what a ruler should then read between
 the first and the last inner corner of a line of corners along the board's
-long side (the longest distance on the board between two corners, so that
-a printer's scale error shows best).
+long side (the longest straight line of corners, so that a printer's scale
+error shows best). A label line longer than the page is wide is split
+where the second sentence starts (a third line).
 
 Page geometry is in millimetres with ``y`` down from the top of the page.
 PDF output is vector at exact scale (1 mm = 72 / 25.4 pt) and asks viewers
@@ -373,7 +374,11 @@ def board_layout(pattern, square_mm, page="A4") -> BoardLayout:
         f"Print at 100% scale (no fit-to-page). Check with a ruler: {_square_as_given(square_mm, span)} "
         "from the first to the last inner corner along the long side.",
     )
-    est = max(len(s) for s in label) * 0.52 * FONT_PT / PT_PER_MM
+    width = lambda text: len(text) * 0.52 * FONT_PT / PT_PER_MM  # noqa: E731 - Helvetica's mean advance
+    if width(label[1]) > w - 2 * MARGIN_MM:
+        first, second = label[1].split(" Check", 1)
+        label = (label[0], first, "Check" + second)
+    est = max(width(s) for s in label)
     lx = max(MARGIN_MM, min(x0, w - MARGIN_MM - est))
     ly = y0 + bh + 4.5
     return BoardLayout(cols, rows, sq, name, w, h, use_landscape, x0, y0, label, lx, ly, turned)

@@ -39,6 +39,8 @@ EXIT_USAGE = 2     #: bad arguments
 EXIT_INPUT = 3     #: files: none found, unreadable, not a calibration, output not writable
 EXIT_EXISTS = 4    #: an output exists (pass --force)
 EXIT_INTERRUPTED = 130  #: Ctrl-C (SIGINT); SIGTERM and SIGHUP give 128 + the signal number
+#: The exit codes of a command stopped by a signal: SIGINT, SIGTERM, SIGHUP.
+EXIT_STOPPED = (EXIT_INTERRUPTED, 128 + 15, 128 + 1)
 
 #: Photo formats camcal does not read, named when a folder holds them.
 OTHER_PHOTO_SUFFIXES = (".webp", ".heic", ".heif", ".gif", ".jp2", ".jxl", ".avif", ".dng", ".cr2", ".cr3", ".nef",
@@ -139,8 +141,8 @@ def parse_square(text: str) -> tuple[float, str]:
     unit = _UNIT_ALIASES.get(unit, unit)
     if not unit:
         raise argparse.ArgumentTypeError(
-            f"square size {text!r} has no unit; add one, e.g. {m.group(1)}mm (mm, cm, m or in; no space, or "
-            f"quote it: '{m.group(1)} mm')")
+            f"square size {text!r} has no unit; add one, e.g. {value:g}mm (mm, cm, m or in; no space, or "
+            f"quote it: '{value:g} mm')")
     if unit not in UNITS_MM:
         raise argparse.ArgumentTypeError(f"unknown unit {m.group(2)!r} in square size {text!r}; use mm, cm, m or in")
     if not math.isfinite(value):
@@ -235,11 +237,12 @@ def find_images(paths, warn=None, *, copies: bool = True) -> list[Path]:
     missing, unread, texts, broken = [], [], [], []
     for p in map(Path, paths):
         if p.is_dir():  # (not macOS's "._name" files beside each photo copied from a Mac: its metadata)
-            listed = sorted(f for f in p.iterdir() if f.is_file() and not f.name.startswith("._"))
+            entries = sorted(f for f in p.iterdir() if not f.name.startswith("._"))
+            listed = [f for f in entries if f.is_file()]
             found += [f for f in listed if f.suffix.lower() in IMAGE_SUFFIXES]
             unread += [f for f in listed if f.suffix.lower() in OTHER_PHOTO_SUFFIXES]
-            broken += sorted(f for f in p.iterdir() if f.suffix.lower() in IMAGE_SUFFIXES and f.is_symlink()
-                             and not f.exists())
+            broken += [f for f in entries if f.suffix.lower() in IMAGE_SUFFIXES + OTHER_PHOTO_SUFFIXES
+                       and f.is_symlink() and not f.exists()]
         elif p.is_file() and p.suffix.lower() in TEXT_SUFFIXES:  # a calibration, corners (a shell glob over a folder)
             texts.append(p)
         elif p.is_file():
@@ -566,7 +569,7 @@ def _background_start(api):
     return getattr(getattr(api, "_camcal", None), "start_detect_chessboard_files", None)
 
 
-def _detect(api, out: Output, files, pattern, allow_partial: bool, while_reading=None, images=None, sizes=None):
+def _detect(api, out: Output, files, pattern, allow_partial: bool, while_reading=None, sizes=None):
     """:func:`_detect_files`, where a pattern that fits none of the images
     (the only error the detection raises rather than returns) is a usage
     error (exit 2): --pattern is what is wrong.
@@ -578,7 +581,7 @@ def _detect(api, out: Output, files, pattern, allow_partial: bool, while_reading
     the complete-board search finds whole.)"""
     misfit = _exception(api, "InvalidInputError") or ()
     try:
-        results = _detect_files(api, out, files, pattern, allow_partial, while_reading, images, sizes)
+        results = _detect_files(api, out, files, pattern, allow_partial, while_reading, sizes)
     except misfit as exc:  # (the library's words, in the command line's)
         c, r = int(pattern[0]), int(pattern[1])
         message = str(exc).replace(f"pattern ({c}, {r}) cannot fit", f"a {c}x{r} board cannot fit")
@@ -598,24 +601,21 @@ def _detect(api, out: Output, files, pattern, allow_partial: bool, while_reading
     return results
 
 
-def _detect_files(api, out: Output, files, pattern, allow_partial: bool, while_reading=None, images=None,
-                  sizes=None, label: str = "detecting corners"):
+def _detect_files(api, out: Output, files, pattern, allow_partial: bool, while_reading=None, sizes=None,
+                  label: str = "detecting corners"):
     """Detections: Detection, None or an error instance per file.
 
     The compiled pipeline reads and detects in the background, one task per
     file (decode and detection of an image together) on every core, while
     ``while_reading()`` runs here (the numeric imports); the progress bar
     follows file by file. Without it (or with ``detect_chessboard_files``
-    replaced), chunks of files for the progress bar. ``images``: a list to
-    receive the gray image of each file (None: unreadable), when the
-    pipeline can keep them (so a report does not read the photos again);
-    ``sizes``: a list to receive each file's ``(width, height)`` (None:
+    replaced), chunks of files for the progress bar. ``sizes``: a list to
+    receive each file's ``(width, height)`` (None:
     unreadable; left empty without the pipeline); ``label``: the progress
     bar's."""
     start = _background_start(api)
     if start is not None:
-        job = start([str(f) for f in files], (int(pattern[0]), int(pattern[1])), bool(allow_partial),
-                    images is not None)
+        job = start([str(f) for f in files], (int(pattern[0]), int(pattern[1])), bool(allow_partial), False)
         try:
             if while_reading is not None:
                 while_reading()
@@ -628,8 +628,6 @@ def _detect_files(api, out: Output, files, pattern, allow_partial: bool, while_r
                 raw = job.results()
         finally:
             job.cancel()  # an interrupt or error here: stop the files not started
-        if images is not None:
-            images[:] = job.images()
         if sizes is not None:
             sizes[:] = [size for _, _, size, _ in raw]
         from .detect import _file_results
@@ -943,8 +941,9 @@ def _one_shot_each(used):
     return keep, again
 
 
-#: Corners this close (px; the median, and the centroids) to another view's,
-#: turned or mirrored, are that view's, if none is beyond TURNED_COPY_MAX_PX.
+#: Corners this close (px, the median) to another view's, turned or
+#: mirrored, are that view's, if none is beyond TURNED_COPY_MAX_PX (nor the
+#: centroids, the quick test of which views to compare).
 #: The detector's corners in turned pixels differ from the photo's by a
 #: median of 0.001 px, and up to 0.1 px where the board is blurred (gopro_wide);
 #: saved again as JPEG at quality 75, by a median of up to 0.03 and at most
@@ -966,7 +965,8 @@ def _turned_copy(p, size, kept, centres):
     signs = np.array([[-1.0, -1.0], [-1.0, 1.0], [1.0, -1.0]])  # each move: (u, v) -> shift + sign * (u, v)
     shifts = np.where(signs < 0, [w - 1.0, h - 1.0], 0.0)
     # the moves are their own inverses: a copy's centroid is the moved centroid of p
-    near = np.abs(centres[None, :, :] - (shifts + signs * p.mean(axis=0))[:, None, :]).max(axis=2) <= TURNED_COPY_PX
+    near = np.abs(centres[None, :, :] - (shifts + signs * p.mean(axis=0))[:, None, :]).max(axis=2) <= \
+        TURNED_COPY_MAX_PX
     for m, k in zip(*np.nonzero(near)):  # (rarely more than the copy itself)
         f, e = kept[k]
         q = np.asarray(e.corners, dtype=float).reshape(-1, 2)
@@ -1049,11 +1049,9 @@ def cmd_calibrate(args, out: Output) -> int:
 
     api = _api()
     out.info(f"detecting a {args.pattern[0]}x{args.pattern[1]} chessboard in {_count(len(files), 'image')}")
-    kept_images = [] if report_path is not None else None
     sizes = []
     results = _detect(api, out, files, args.pattern, args.allow_partial,
-                      while_reading=lambda: _calibrate_imports(report=report_path is not None), images=kept_images,
-                      sizes=sizes)
+                      while_reading=lambda: _calibrate_imports(report=report_path is not None), sizes=sizes)
     _need(api, "calibrate")
     used, rejected, unreadable = _classify(api, files, results, args.allow_partial, args.pattern)
     for f, reason in rejected:
@@ -1084,21 +1082,11 @@ def cmd_calibrate(args, out: Output) -> int:
                        _seen_pattern(api, files, results, args.pattern, args.allow_partial),
                        sum(_partial(r, args.allow_partial) for r in results), unreadable)
 
-    images = None
     size = getattr(used[0][1], "image_size", None)
-    if report_path is not None or size is None:
-        read = dict(zip(files, kept_images or []))  # the photos as the detection read them
-        wanted = used if report_path is not None else used[:1]
-        if any(read.get(f) is None for f, _ in wanted):
-            _need(api, "read_image")
-        images = [read[f] if read.get(f) is not None else api.read_image(str(f)) for f, _ in wanted]
-        sizes = {(im.shape[1], im.shape[0]) for im in images}
-        if len(sizes) > 1:
-            raise CliError(f"the images have different sizes ({', '.join(f'{w}x{h}' for w, h in sorted(sizes))}); "
-                           "calibrate one camera setting at a time", EXIT_INPUT)
-        size = sizes.pop()
-        if report_path is None:
-            images = None
+    if size is None:  # (a detector that does not give it: the first photo's)
+        _need(api, "read_image")
+        first = api.read_image(str(used[0][0]))
+        size = (first.shape[1], first.shape[0])
     size = (int(size[0]), int(size[1]))
 
     import numpy as np
@@ -1125,7 +1113,6 @@ def cmd_calibrate(args, out: Output) -> int:
         # a held value no lens gives, known once the photos' size is: a usage error, as --fix's own checks
         raise CliError(f"--fix {str(exc).removeprefix('fix: ')}", EXIT_USAGE) from None
     used = [used[i] for i in kept]
-    images = None if images is None else [images[i] for i in kept]
     meta = dict(calib.meta or {})
     warnings = list(meta.get("warnings") or [])
     warnings += [f"{_label(f)}: {reason}" for f, reason in rejected] + ([turned] if turned else [])
@@ -1150,9 +1137,11 @@ def cmd_calibrate(args, out: Output) -> int:
     out.info(f"wrote {output} ({fmt}{lengths})")
     _say_not_kept(out, calib, output)
     if report_path is not None:
-        from .report import write_report
+        from ._display import read_thumbnails
+        from .report import THUMB_SIDE, write_report
 
-        write_report(calib, report_path, images=_report_photos(api, [f for f, _ in used], images), force=args.force,
+        photos = read_thumbnails([f for f, _ in used], THUMB_SIDE)  # (their colours: detected in luma)
+        write_report(calib, report_path, images=photos, force=args.force,
                      sections=getattr(args, "report_sections", None))
         out.written.append(str(report_path))
         out.info(f"wrote {report_path}")
@@ -1309,29 +1298,6 @@ def cmd_detect(args, out: Output) -> int:
     if unreadable == len(files):
         return EXIT_INPUT
     return EXIT_OK if used else EXIT_FAILURE
-
-
-def _report_photos(api, files, gray):
-    """The report's thumbnails of ``files``: each photo in its own colours,
-    read again on every core and shrunk as it is read (a few MB at a time,
-    not every photo in colour at once); a photo that can no longer be read
-    keeps its gray image from the detection (``gray``, the same order)."""
-    from concurrent.futures import ThreadPoolExecutor
-
-    from ._display import for_display, shrink
-    from .report import THUMB_SIDE
-
-    if not hasattr(api, "read_image_native"):
-        return gray
-
-    def thumbnail(k):
-        try:  # (the decoding releases the GIL)
-            return shrink(for_display(api.read_image_native(str(files[k]))), THUMB_SIDE)
-        except Exception:  # changed or gone since it was detected in
-            return gray[k]
-
-    with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
-        return list(pool.map(thumbnail, range(len(files))))
 
 
 def _draw_detection(image, det, path, *, force: bool, note: str = "") -> None:
@@ -1753,8 +1719,12 @@ def cmd_demo(args, out: Output) -> int:
     outdir = Path(args.output)
     if outdir.exists() and not outdir.is_dir():
         raise CliError(f"-o {outdir}: exists and is not a folder; the demo writes a folder of files", EXIT_INPUT)
-    if outdir.exists() and any(outdir.iterdir()) and not args.force:
+    earlier = outdir.exists() and any(outdir.iterdir())
+    if earlier and not args.force:
         raise _files.OutputExistsError(f"{outdir} exists and is not empty; pass --force to write into it")
+    if (outdir / "images").exists() and not (outdir / "images").is_dir():
+        raise CliError(f"-o {outdir}: {outdir / 'images'} is a file; the demo writes its images into a folder "
+                       "of that name (remove the file, or give another folder)", EXIT_INPUT)
     _files.check_directory(outdir)
     try:
         demo = importlib.import_module(f"{__package__ or 'camcal'}.demo")
@@ -1762,16 +1732,18 @@ def cmd_demo(args, out: Output) -> int:
         raise CliError("the demo is not available in this camcal build (no camcal.demo module)") from None
     written = []
     try:
-        result = demo.run(outdir, force=args.force, quiet=out.quiet, written=written)
+        result = demo.run(outdir, force=args.force, quiet=out.quiet, written=written,
+                          debug=getattr(args, "debug", False))
     finally:  # (a stopped run's message names the complete files)
         out.written[:0] = written
     code = int(result) if isinstance(result, int) and not isinstance(result, bool) else EXIT_OK
-    if code in (EXIT_INTERRUPTED, 143, 129):  # SIGINT, SIGTERM, SIGHUP
+    if code in EXIT_STOPPED:
         # the calibration was stopped and has said so, naming what it wrote; the signal is handled, not
         # reported a second time
         _files.clear_terminated()
-        out.error(f"the demo was stopped before it finished: the files in {outdir}/ are complete, but not all "
-                  "there (run camcal demo --force to write them all again)")
+        left = "some of them an earlier run's" if earlier else "but not all there"
+        out.error(f"the demo was stopped before it finished: the files in {outdir}/ are complete, {left} (run "
+                  "camcal demo --force to write them all again)")
         return code
     if code == EXIT_OK:
         out.info(f"demo written to {outdir}/")

@@ -24,11 +24,12 @@ PATTERN = (9, 6)
 SQUARE_M = 0.03
 
 
-def run(out_dir, *, force=False, views=14, seed=7, quiet=False, written=None):
+def run(out_dir, *, force=False, views=14, seed=7, quiet=False, written=None, debug=False):
     """Runs the demo into ``out_dir``; returns the exit code of the
     calibration (0 on success). ``written``: a list to which each file is
     added as it is complete (for the message of a stopped run). Folders it
-    creates and leaves empty (stopped before the first image) are removed."""
+    creates and leaves empty (stopped before the first image) are removed.
+    ``debug``: the calibration's errors with their traceback."""
     from . import _files, cli, io
 
     out = Path(out_dir)
@@ -59,6 +60,8 @@ def run(out_dir, *, force=False, views=14, seed=7, quiet=False, written=None):
         argv.append("--force")
     if quiet:
         argv.append("--quiet")
+    if debug:
+        argv.append("--debug")
     code = cli.main(argv, report_sections=report_sections())
     if code != 0:
         return code

@@ -167,8 +167,10 @@ def distortion_displacement(calibration: Calibration, *, step: float | None = No
 
 @dataclass
 class ReportContext:
-    """What a section builder sees: the calibration, the images (or None),
-    and helpers to make figures consistent."""
+    """What a section builder sees: the calibration, the views' photos as
+    8-bit thumbnails (gray or RGB, longer side at most :data:`THUMB_SIDE`;
+    None for a view without one; ``images`` None without photos), and
+    helpers to make figures consistent."""
 
     calibration: Calibration
     images: Sequence[np.ndarray] | None = None
@@ -976,9 +978,10 @@ def _thumbnails(ctx: ReportContext) -> str:
 THUMB_SIDE = 480
 
 
-def _thumbnail_images(images) -> list:
+def _thumbnail_images(images, n_views: int) -> list:
     """Each photo (gray or colour, 8 or 16 bit, any size of the image's
-    aspect; None: none) as an 8-bit thumbnail (:mod:`camcal._display`)."""
+    aspect; None: none) as an 8-bit thumbnail (:mod:`camcal._display`);
+    views beyond the list have none."""
     from ._display import for_display, shrink
 
     if isinstance(images, np.ndarray) and images.ndim < 3:
@@ -986,8 +989,11 @@ def _thumbnail_images(images) -> list:
     try:
         images = list(images)  # (an array of 3 or 4 dimensions: a stack of images)
     except TypeError:
-        raise InvalidInputError(f"images is a {type(images).__name__}; pass a list of images, one per view") \
-            from None
+        raise InvalidInputError(f"images is of type {type(images).__name__}; pass a list of images, one per "
+                                "view") from None
+    if len(images) > n_views:  # (one colour photo given bare would be its rows)
+        raise InvalidInputError(f"images has {len(images)} entries for {n_views} views; pass a list of images, "
+                                "one per view (None for a view without one)")
     return [None if im is None else shrink(for_display(im, f"images[{i}]"), THUMB_SIDE)
             for i, im in enumerate(images)]
 
@@ -1116,7 +1122,7 @@ def render_report(calibration: Calibration, *, images=None, sections: Sequence[S
         import matplotlib  # noqa: F401
     except ImportError:
         raise ImportError("the report needs matplotlib: pip install 'camcal[report]' (or matplotlib)") from None
-    ctx = ReportContext(calibration, None if images is None else _thumbnail_images(images))
+    ctx = ReportContext(calibration, None if images is None else _thumbnail_images(images, len(calibration.rvecs)))
     parts = []
     nav = []
     for section in (SECTIONS if sections is None else sections):

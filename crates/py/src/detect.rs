@@ -182,14 +182,14 @@ fn load_gray_with(path: &str, store: &mut BlockStore) -> Result<(Gray, u8), Stri
 /// The shift that brings 16-bit samples to 8 bits: the significant bits of
 /// the largest sample less 8 (0 to 8), so 10-bit data (0..1023) shifts by 2
 /// and 12-bit data by 4.
-fn shift_of(samples: &[u16]) -> u32 {
+pub(crate) fn shift_of(samples: &[u16]) -> u32 {
     let max = samples.iter().copied().max().unwrap_or(0);
     (16 - max.leading_zeros()).saturating_sub(8)
 }
 
 /// A 16-bit sample as 8 bits: `v >> shift`, or for full-range data
 /// (`shift` 8) `round(v / 257)` as before (the image crate's conversion).
-fn to_u8(v: u16, shift: u32) -> u8 {
+pub(crate) fn to_u8(v: u16, shift: u32) -> u8 {
     if shift >= 8 {
         ((v as u32 + 128) / 257) as u8
     } else {
@@ -310,7 +310,7 @@ const MAX_FILE_BYTES: u64 = 1 << 30;
 /// read, of at most [`MAX_FILE_BYTES`]: a pipe would block the read for
 /// ever and `/dev/zero` never ends. An empty file is an error (no decoder
 /// would say why).
-fn file_bytes(path: &str) -> Result<Vec<u8>, String> {
+pub(crate) fn file_bytes(path: &str) -> Result<Vec<u8>, String> {
     use std::io::Read;
     let open = |e: std::io::Error| format!("{path}: cannot open it: {e}");
     let meta = std::fs::metadata(path).map_err(open)?;
@@ -353,8 +353,10 @@ fn read_image<'py>(py: Python<'py>, path: &str) -> PyResult<Bound<'py, numpy::Py
 }
 
 /// An image at its file's channels (1 to 4) and depth.
-enum Native {
+pub(crate) enum Native {
+    /// 8-bit samples, interleaved, and the number of channels.
     U8(Vec<u8>, usize),
+    /// 16-bit samples, interleaved, and the number of channels.
     U16(Vec<u16>, usize),
 }
 
@@ -370,7 +372,7 @@ fn load_native(path: &str) -> Result<(Native, usize, usize, u8), String> {
     decode_native(path, bytes).map(|(img, w, h)| (img, w, h, orientation))
 }
 
-fn decode_native(path: &str, bytes: Vec<u8>) -> Result<(Native, usize, usize), String> {
+pub(crate) fn decode_native(path: &str, bytes: Vec<u8>) -> Result<(Native, usize, usize), String> {
     use image::DynamicImage::*;
     use image::ImageDecoder;
     // libjpeg's luma also checks a colour JPEG for damage.
@@ -689,4 +691,20 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(read_image_native, m)?)?;
     m.add_function(wrap_pyfunction!(read_orientation, m)?)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::without_chunk_structs;
+
+    #[test]
+    fn chunk_types_are_named_plainly() {
+        let one = "CRC error while decoding ChunkType { type: IDAT, critical: true, private: false } chunk.";
+        assert_eq!(without_chunk_structs(one), "CRC error while decoding IDAT chunk.");
+        let two = "ChunkType { type: PLTE, critical: true } after ChunkType { type: IDAT, critical: true }";
+        assert_eq!(without_chunk_structs(two), "PLTE after IDAT");
+        let open = "cut: ChunkType { type: IEND, no end";
+        assert_eq!(without_chunk_structs(open), open);
+        assert_eq!(without_chunk_structs("plain"), "plain");
+    }
 }

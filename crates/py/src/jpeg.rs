@@ -51,7 +51,7 @@ const MAX_PIXELS: usize = 1 << 28;
 const COEFFICIENT_PIXELS: usize = 1 << 24;
 
 /// libjpeg's fatal-error exit: unwinds (without the panic hook) to the
-/// `catch_unwind` in [`luma`].
+/// `catch_unwind` in [`luma`] or [`unwound`].
 extern "C-unwind" fn fail(_cinfo: &mut jpeg_common_struct) {
     std::panic::resume_unwind(Box::new("libjpeg error"));
 }
@@ -382,6 +382,10 @@ fn luma_complete(cinfo: &jpeg_decompress_struct) -> bool {
 /// `cv2.imread` decodes colour (the general decoder's differ by up to a few
 /// grey levels). `None` for other files, and where libjpeg warns.
 pub fn rgb(bytes: &[u8]) -> Option<(Vec<u8>, usize, usize)> {
+    unwound(|| rgb_of(bytes))
+}
+
+fn rgb_of(bytes: &[u8]) -> Option<(Vec<u8>, usize, usize)> {
     let d = mozjpeg::Decompress::with_err(strict_errors()).from_mem(bytes).ok()?;
     if !matches!(d.color_space(), J_COLOR_SPACE::JCS_YCbCr | J_COLOR_SPACE::JCS_RGB) {
         return None;
@@ -391,6 +395,45 @@ pub fn rgb(bytes: &[u8]) -> Option<(Vec<u8>, usize, usize)> {
     let data: Vec<u8> = d.read_scanlines().ok()?;
     d.finish().ok()?;
     (width > 0 && height > 0 && data.len() == 3 * width * height).then_some((data, width, height))
+}
+
+/// A JPEG decoded by libjpeg at `m / 8` of its size, `m` (1 to 8) the
+/// largest that keeps its longer side within `max_side` (where 1/8 is
+/// not small enough, at 1/8): the inverse DCT's own scaling, an area-like
+/// filter, and 5-20 times faster than the whole image. Returns `(samples,
+/// width, height, channels)`, RGB for a three-component file and gray for
+/// a one-component one; `None` for other files and where libjpeg warns.
+pub fn scaled(bytes: &[u8], max_side: usize) -> Option<(Vec<u8>, usize, usize, usize)> {
+    if !bytes.starts_with(&[0xFF, 0xD8]) {
+        return None;
+    }
+    unwound(|| scaled_of(bytes, max_side))
+}
+
+fn scaled_of(bytes: &[u8], max_side: usize) -> Option<(Vec<u8>, usize, usize, usize)> {
+    let mut d = mozjpeg::Decompress::with_err(strict_errors()).from_mem(bytes).ok()?;
+    if d.width().saturating_mul(d.height()) > MAX_PIXELS {
+        return None;
+    }
+    let longer = d.width().max(d.height()).max(1);
+    d.scale((8 * max_side / longer).clamp(1, 8) as u8);
+    let channels = match d.color_space() {
+        J_COLOR_SPACE::JCS_YCbCr | J_COLOR_SPACE::JCS_RGB => 3,
+        J_COLOR_SPACE::JCS_GRAYSCALE => 1,
+        _ => return None,
+    };
+    let mut d = if channels == 3 { d.rgb().ok()? } else { d.grayscale().ok()? };
+    let (width, height) = (d.width(), d.height());
+    let data: Vec<u8> = d.read_scanlines().ok()?;
+    d.finish().ok()?;
+    (width > 0 && height > 0 && data.len() == channels * width * height).then_some((data, width, height, channels))
+}
+
+/// `decode()`, or `None` where libjpeg failed (its error exit unwinds,
+/// without the panic hook, to here).
+fn unwound<T>(decode: impl FnOnce() -> Option<T>) -> Option<T> {
+    WARNING.with(|w| w.set(0));
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(decode)).ok().flatten()
 }
 
 /// libjpeg's own grayscale output (its colour conversion and upsampling).

@@ -16,6 +16,7 @@ mod geometry;
 mod jpeg;
 mod json;
 mod synth;
+mod thumbnail;
 mod undistort;
 
 use pyo3::prelude::*;
@@ -62,6 +63,7 @@ fn _camcal(m: &Bound<'_, PyModule>) -> PyResult<()> {
     calib::register(m)?;
     detect::register(m)?;
     synth::register(m)?;
+    thumbnail::register(m)?;
     undistort::register(m)?;
     json::register(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
