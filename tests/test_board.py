@@ -168,7 +168,7 @@ def test_the_label_gives_the_ruler_distance_between_the_end_corners(pattern, squ
     inner = np.array([v for v, n in vertices.items() if n == 2])
     assert len(inner) == pattern[0] * pattern[1]
     span = max(np.ptp(inner[:, 0]), np.ptp(inner[:, 1]))
-    line = [t.text for t in root.iter(ns + "text")][1]
+    line = " ".join(t.text for t in root.iter(ns + "text"))  # (on a line of its own on a narrow page)
     assert f"Check with a ruler: {said} from the first to the last inner corner along the long side" in line
     assert span == pytest.approx(float(said.split("(")[-1].split()[0]) if "(" in said else float(said.split()[0]))
 
@@ -211,7 +211,8 @@ def test_pdf_structure_and_exact_scale(page):
     assert any(abs(x - min(xs)) < 1e-6 and abs(y - max(ys)) < 1e-6 for x, y, _, _ in rects)
     assert re.search(r"\bf\b", content)  # filled
     assert "/F1 9 Tf" in content
-    assert "(camcal chessboard 9x6 inner corners \\(10x7 squares\\), square 24 mm) Tj" in content
+    assert ("(camcal chessboard 9x6 inner corners \\(10x7 squares\\), square 24 mm. Print at 100% scale "
+            "\\(no fit-to-page\\).) Tj") in content
     assert "100% scale" in content and "ruler" in content
 
 
@@ -268,7 +269,7 @@ def test_a_board_that_fits_only_turned_is_drawn_turned(tmp_path):
                          ("0.75 INCH", "square 0.75 in (19.05 mm)"), ("2.5cm", "square 2.5 cm (25 mm)"),
                          ("1.0000001in", "square 1.0000001 in (25.4 mm)"), ("25.mm", "square 25 mm"),
                          (".5in", "square 0.5 in (12.7 mm)")):
-        assert board.board_layout((9, 6), square, "A4").label[0].endswith(said), square
+        assert said + ". Print at 100% scale" in board.board_layout((9, 6), square, "A4").label[0], square
     camcal = pytest.importorskip("camcal")
     img = board.board_png((9, 6), 26.5, "A4", dpi=100)
     found = camcal.detect_chessboard(img, (9, 6))
@@ -390,9 +391,11 @@ def test_string_arguments():
 
 def test_a_label_line_too_long_for_the_page_is_split():
     # the ruler's sentence goes on a line of its own where the two would run off the page
-    short = board.board_layout((9, 6), 25, "A4").label
-    assert len(short) == 2 and short[1].startswith("Print at 100% scale (no fit-to-page). Check with a ruler: ")
+    for pattern in ((9, 6), (6, 9)):                               # landscape, portrait: two lines
+        short = board.board_layout(pattern, 25, "A4").label
+        assert len(short) == 2 and short[1].startswith("Check with a ruler: 200 mm from the first")
     lay = board.board_layout((6, 9), "1.3123456789012cm", "A4")   # portrait: 190 mm between the margins
+    assert lay.label[0].endswith("square 1.3123456789012 cm (13.1235 mm).")
     assert lay.label[1] == "Print at 100% scale (no fit-to-page)."
     assert lay.label[2].startswith("Check with a ruler: 10.4987654312 cm (104.9877 mm) from the first")
     width = max(len(t) for t in lay.label) * 0.52 * board.FONT_PT / board.PT_PER_MM
@@ -401,3 +404,15 @@ def test_a_label_line_too_long_for_the_page_is_split():
     lines = [t for t in svg.iter("{http://www.w3.org/2000/svg}text")]
     assert [t.text for t in lines] == list(lay.label)
     assert float(lines[2].get("y")) <= lay.page_h_mm - 2.0   # on the page
+
+
+@pytest.mark.parametrize("dpi", [60, 150, 300])
+def test_png_label_stays_inside_the_margin(dpi):
+    # the PNG's monospaced glyphs are wider than Helvetica's: they shrink to keep the line on the page
+    for pattern, square in (((6, 9), 25), ((6, 9), "1.3123456789012cm"), ((9, 6), "0.51234567891234in")):
+        lay = board.board_layout(pattern, square, "A4")
+        img = board.board_png(pattern, square, "A4", dpi=dpi)
+        px = dpi / 25.4
+        rows = img[round((lay.y0_mm + lay.board_h_mm + 1) * px):]          # below the board: the label
+        ink = np.flatnonzero((rows == 0).any(axis=0))
+        assert len(ink) and ink.max() < (lay.page_w_mm - board.MARGIN_MM) * px, (pattern, square, dpi)

@@ -282,7 +282,7 @@ def test_board(tmp_path, capsys):
     out = tmp_path / "board.svg"
     assert main(["board", "--pattern", "9x6", "--square", "2.5cm", "-o", str(out)]) == 0
     assert out.read_text().count('class="black"') == 35
-    assert "square 2.5 cm (25 mm)</text>" in out.read_text()  # the label in the unit given, and in mm
+    assert "square 2.5 cm (25 mm). Print" in out.read_text()  # the label in the unit given, and in mm
     said = capsys.readouterr().out
     assert "check with a ruler: 20 cm (200 mm) from the first to the last inner corner along the long side" in said
     assert "Check with a ruler: 20 cm (200 mm) from the first" in out.read_text()  # as the label says

@@ -1,7 +1,5 @@
 """camcal._display: photos as 8-bit gray or RGB for drawings and thumbnails."""
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -97,13 +95,11 @@ def test_shrink_checks_its_arguments():
     assert shrink(one, 100).shape == (1, 100, 3) and (shrink(one, 100) == 9).all()
 
 
-def test_a_jpeg_thumbnail_is_decoded_small(tmp_path):
+def test_a_jpeg_thumbnail_is_decoded_small(tmp_path, shared_data):
     # libjpeg's scaled inverse DCT (3/8 of 1280 x 960: 480 x 360) is close to an area-average of the
     # whole decode; a 1/8 decode that is still too large is shrunk after it
     cv2 = pytest.importorskip("cv2")
-    photo = sorted((Path(__file__).resolve().parents[2] / "shared" / "data" / "gopro_wide").glob("*.jpg"))
-    if not photo:
-        pytest.skip("../shared/data/gopro_wide missing")
+    photo = sorted((shared_data / "gopro_wide").glob("*.jpg"))
     thumb = read_thumbnail(photo[0], 480)
     whole = cv2.imread(str(photo[0]))[..., ::-1]
     assert thumb.shape == (360, 480, 3)

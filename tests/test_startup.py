@@ -399,7 +399,7 @@ def test_an_interrupt_after_the_model_is_written_says_so(tmp_path, monkeypatch, 
     import camcal.report
     from camcal import cli
 
-    photos = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "boofcv_sony_chess"
+    photos = DATA / "boofcv_sony_chess"
     if not photos.is_dir():
         pytest.skip(f"{photos} missing")
 
@@ -421,7 +421,7 @@ def test_an_interrupt_after_the_model_is_written_says_so(tmp_path, monkeypatch, 
 def test_an_interrupt_while_drawing_names_the_drawings_written(tmp_path, monkeypatch, capsys):
     from camcal import cli
 
-    photos = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "boofcv_sony_chess"
+    photos = DATA / "boofcv_sony_chess"
     if not photos.is_dir():
         pytest.skip(f"{photos} missing")
     real, calls = cli._draw_detection, []
@@ -446,7 +446,7 @@ def test_a_stopped_first_write_leaves_no_empty_folder(tmp_path, monkeypatch, cap
     # Ctrl-C while the first drawing or undistorted image is written: the folder made for them goes too
     from camcal import cli, io
 
-    photos = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "boofcv_sony_chess"
+    photos = DATA / "boofcv_sony_chess"
     if not photos.is_dir():
         pytest.skip(f"{photos} missing")
     files = [str(f) for f in sorted(photos.glob("*.jpg"))[:3]]

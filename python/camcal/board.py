@@ -9,8 +9,8 @@ and a label below it states the pattern, the square size, that the page
 must be printed at 100 % scale, and what a ruler should then read between
 the first and the last inner corner of a line of corners along the board's
 long side (the longest straight line of corners, so that a printer's scale
-error shows best). A label line longer than the page is wide is split
-where the second sentence starts (a third line).
+error shows best). On a page too narrow for its first line, "Print at
+100 % scale" goes on a line of its own (three lines).
 
 Page geometry is in millimetres with ``y`` down from the top of the page.
 PDF output is vector at exact scale (1 mm = 72 / 25.4 pt) and asks viewers
@@ -368,16 +368,16 @@ def board_layout(pattern, square_mm, page="A4") -> BoardLayout:
         bw, bh = bh, bw
     x0, y0 = (w - bw) / 2, (h - bh) / 2
     span = max(cols, rows) - 1  # the squares between the end corners of the longest line of corners
-    label = (
+    lines = (
         f"camcal chessboard {cols}x{rows} inner corners ({cols + 1}x{rows + 1} squares), "
-        f"square {_square_as_given(square_mm)}",
-        f"Print at 100% scale (no fit-to-page). Check with a ruler: {_square_as_given(square_mm, span)} "
-        "from the first to the last inner corner along the long side.",
+        f"square {_square_as_given(square_mm)}. Print at 100% scale (no fit-to-page).",
+        f"Check with a ruler: {_square_as_given(square_mm, span)} from the first to the last inner corner "
+        "along the long side.",
     )
     width = lambda text: len(text) * 0.52 * FONT_PT / PT_PER_MM  # noqa: E731 - Helvetica's mean advance
-    if width(label[1]) > w - 2 * MARGIN_MM:
-        first, second = label[1].split(" Check", 1)
-        label = (label[0], first, "Check" + second)
+    # a line wider than the page between its margins: its sentences on lines of their own
+    label = tuple(part for line in lines for part in
+                  (re.split(r"(?<=\.) (?=Print)", line) if width(line) > w - 2 * MARGIN_MM else [line]))
     est = max(width(s) for s in label)
     lx = max(MARGIN_MM, min(x0, w - MARGIN_MM - est))
     ly = y0 + bh + 4.5
@@ -642,9 +642,19 @@ def board_png(pattern, square_mm, page="A4", dpi=300) -> np.ndarray:
     col_parity = np.where((col >= 0) & (col < lay.squares_across), col % 2, 2).astype(np.uint8)
     row_parity = np.where((row >= 0) & (row < lay.squares_down), row % 2, 3).astype(np.uint8)
     np.putmask(img, row_parity[:, None] == col_parity[None, :], 0)
+    # glyphs 7 pixels high (the label's cap height) and 6 wide, as large as keeps the longest line inside
+    # the right margin (the monospaced glyphs are wider than Helvetica's mean)
     scale = max(1, round(FONT_PT / PT_PER_MM * 0.72 * px / 7))
-    for i, line in enumerate(lay.label):
-        _draw_text(img, line, round(lay.label_x_mm * px), round((lay.label_y_mm + 4.0 * i) * px), scale)
+    x = round(lay.label_x_mm * px)
+    room = round((lay.page_w_mm - MARGIN_MM) * px) - x
+    scale = max(1, min(scale, room // (6 * max(len(line) for line in lay.label))))
+    lines = lay.label
+    if 6 * max(len(line) for line in lines) > room:  # (under ~100 dpi: wrapped, lines 4 mm apart)
+        import textwrap
+
+        lines = [part for line in lines for part in textwrap.wrap(line, max(1, room // 6))]
+    for i, line in enumerate(lines):
+        _draw_text(img, line, x, round((lay.label_y_mm + 4.0 * i) * px), scale)
     return img
 
 

@@ -250,7 +250,9 @@ def read_image_native(path):
 
     Returns an (H, W) array for gray files, (H, W, C) for gray + alpha
     (C = 2), RGB (3) or RGBA (4); uint8 for 8-bit files (JPEG, BMP, 8-bit
-    PNG/TIFF), uint16 for 16-bit PNG/TIFF. Floating-point RGB TIFFs become
+    PNG/TIFF), uint16 for 16-bit PNG/TIFF. A palette BMP or PNG is its
+    colours, gray (+ alpha) where every pixel is gray (as OpenCV reads the
+    gray BMPs ``cv2.imwrite`` writes). Floating-point RGB TIFFs become
     uint16 (0..1 scaled to the full range); floating-point gray TIFFs are
     not read (the decoder does not support them): convert them to 16 bit
     first. Other values are the file's, not rescaled (:func:`camcal.read_image` is the
