@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import os
 
-
 import numpy as np
 
 from . import _camcal
@@ -33,7 +32,12 @@ from .errors import InvalidInputError
 
 def for_display(image, name: str = "image") -> np.ndarray:
     """``image`` as 8-bit gray ``(H, W)`` or RGB ``(H, W, 3)``; ``name``
-    is the argument the error names."""
+    is the argument the error names.
+
+    >>> twelve_bit = np.array([[0, 1000, 4095]], np.uint16)   # shifted by 12 - 8 = 4
+    >>> for_display(twelve_bit)
+    array([[  0,  62, 255]], dtype=uint8)
+    """
     a = np.asarray(image)
     if a.ndim == 3 and a.shape[2] in (1, 2):  # gray, gray + alpha
         a = a[:, :, 0]
