@@ -225,6 +225,29 @@ def test_find_images(tmp_path):
 
 # ------------------------------------------------------------------ convert
 
+def test_convert_to_stdout(tmp_path, capsys):
+    # OUT "-": the file's text on stdout and nothing else there; the same text save() writes
+    c = fake_calibration("brown5")
+    src = io.save(c, tmp_path / "camera.json")
+    for fmt, name in (("camcal", "a.json"), ("opencv", "a.yaml"), ("ros", "a_ros.yaml")):
+        capsys.readouterr()
+        argv = ["convert", str(src), "-"] + (["--format", fmt] if fmt != "camcal" else [])
+        assert main(argv) == 0
+        said = capsys.readouterr()
+        written = io.save(c, tmp_path / name).read_text()
+        strip = (lambda t: re.sub(r'(calibration_time|created|camera_name)[^\n]*', "", t))  # (the time and the name)
+        assert strip(said.out) == strip(written), fmt
+        assert not (tmp_path / "-").exists()
+    assert main(["convert", str(src), "-", "--format", "ros"]) == 0
+    back = tmp_path / "back_ros.yaml"
+    back.write_text(capsys.readouterr().out)
+    np.testing.assert_array_equal(io.load(back).K, c.K)
+    thin = io.save(fake_calibration("thin_prism12"), tmp_path / "thin.json")
+    assert main(["convert", str(thin), "-", "--format", "ros"]) == 2        # ROS cannot hold it: said, nothing out
+    said = capsys.readouterr()
+    assert said.out == "" and "cannot be expressed as a ROS" in said.err
+
+
 def test_convert_round_trips_every_format(tmp_path, capsys):
     c = fake_calibration("brown5")
     src = io.save(c, tmp_path / "camera.json")
@@ -859,7 +882,11 @@ def test_undistort(tmp_path, capsys):
     image = sorted(src.glob("*.jpg"))[0]
     capsys.readouterr()
     assert main(["undistort", str(cam), str(image), "-o", str(out), "--alpha", "0.5"]) == 0
-    assert "stops being valid" not in capsys.readouterr().err
+    said = capsys.readouterr()
+    assert "stops being valid" not in said.err
+    K = camcal.load(out / "undistorted_camera.json").K
+    assert (f"new camera matrix (in undistorted_camera.json): fx {K[0, 0]:.10g}, fy {K[1, 1]:.10g}, "
+            f"cx {K[0, 2]:.10g}, cy {K[1, 2]:.10g} px") in said.out
     written = out / (image.stem + ".png")
     assert camcal.read_image(written).shape == (480, 640)
     # The undistorted images' camera is written beside them.

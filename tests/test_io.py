@@ -1033,3 +1033,16 @@ def test_display_names_tell_repeated_names_apart():
         ["day1/a.jpg", "day2/a.jpg", "day2/b.jpg"]
     assert display_names(["/a.jpg", "/x/a.jpg"]) == ["a.jpg", "x/a.jpg"]
     assert display_names([]) == []
+
+
+def test_dumps_is_the_text_save_writes(tmp_path):
+    c = fake_calibration("rational8")
+    for fmt, name in (("camcal", "c.json"), ("opencv", "c.yaml"), ("ros", "c_ros.yaml")):
+        text = io.dumps(c, fmt)
+        path = tmp_path / f"from_text_{name}"
+        path.write_text(text)
+        np.testing.assert_array_equal(io.load(path).K, io.load(io.save(c, tmp_path / name)).K)
+    with pytest.raises(io.FormatError, match="format='xml': use one of"):
+        io.dumps(c, "xml")
+    with pytest.raises(io.FormatError, match="projection= is for ROS camera_info only"):
+        io.dumps(c, "opencv", projection=c.K)

@@ -1454,8 +1454,9 @@ def cmd_undistort(args, out: Output) -> int:
         out.warn(f"{outdir}/ holds {_count(len(older), 'image')} undistorted before ({', '.join(older[:3])}"
                  f"{' ...' if len(older) > 3 else ''}) with the camera {camera_file.name} held until now: "
                  "they no longer match it; undistort them again, or use another folder for this camera")
-    out.info("new camera matrix: " + np.array2string(new_K, precision=8, suppress_small=True).replace("\n", "")
-             + f" (in {camera_file.name})")
+    skew = f", skew {new_K[0, 1]:.10g}" if new_K[0, 1] != 0 else ""
+    out.info(f"new camera matrix (in {camera_file.name}): fx {new_K[0, 0]:.10g}, fy {new_K[1, 1]:.10g}, "
+             f"cx {new_K[0, 2]:.10g}, cy {new_K[1, 2]:.10g}{skew} px")
     return EXIT_OK
 
 
@@ -1653,6 +1654,19 @@ def _in_flags(message: str) -> str:
 def cmd_convert(args, out: Output) -> int:
     from . import io
 
+    if args.output == "-":  # the text on stdout, for a pipe: nothing else is printed there
+        fmt = args.format or "camcal"
+        projection = io.load(args.projection).K if getattr(args, "projection", None) is not None else None
+        with out.warnings_shown():
+            calib = io.load(args.input)
+        try:
+            with out.warnings_shown():
+                text = io.dumps(calib, fmt, projection=projection)
+        except io.FormatError as exc:
+            raise CliError(str(exc), EXIT_USAGE) from None
+        sys.stdout.write(text)
+        sys.stdout.flush()
+        return EXIT_OK
     _not_a_folder(args.output, "OUT")
     src, dst = Path(args.input), Path(args.output)
     try:
@@ -1930,7 +1944,8 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
                            description="Read camcal JSON, OpenCV YAML or ROS YAML; write the format of OUT's name.")
         p.add_argument("input", metavar="IN", help="the calibration to read (its format is found from its content)")
         p.add_argument("output", type=_path_text, metavar="OUT",
-                       help=".json camcal, .yaml OpenCV, cam_ros.yaml ROS ('ros' a word of the name)")
+                       help=".json camcal, .yaml OpenCV, cam_ros.yaml ROS ('ros' a word of the name); - for "
+                            "stdout (camcal JSON unless --format)")
         p.add_argument("--format", choices=_files.FORMATS, help="output format (default: from OUT's name)")
         p.add_argument("--projection", metavar="CAMERA", default=None,
                        help="ROS output: take projection_matrix from this calibration file's K, e.g. the "

@@ -74,7 +74,7 @@ from ._png import png_bytes
 from .errors import InvalidInputError
 from .models import MAX_FOCAL_PX, resolve  # noqa: F401  (MAX_FOCAL_PX: also camcal.io.MAX_FOCAL_PX)
 
-__all__ = ["save", "load", "convert", "detect_format", "not_kept", "write_png", "FormatError", "FormatWarning",
+__all__ = ["save", "load", "dumps", "convert", "detect_format", "not_kept", "write_png", "FormatError", "FormatWarning",
            "OutputExistsError", "OutputNotWritableError", "FORMATS"]
 
 from ._files import (  # noqa: F401  (re-exported: camcal.io.X)
@@ -160,6 +160,34 @@ def save(calibration: Calibration, path, *, force: bool = False, format: str | N
     if projection is not None and fmt != "ros":
         raise FormatError(f"{path}: projection= is for ROS camera_info files only (this is {fmt})")
     check_writable(path, force=force)
+    text = _text(calibration, fmt, path, projection)
+    atomic_write(path, text.encode("utf-8"), force=force)
+    return path
+
+
+def dumps(calibration: Calibration, format: str = "camcal", *, projection=None) -> str:
+    """The text :func:`save` writes, in ``format`` (``"camcal"`` JSON,
+    ``"opencv"`` or ``"ros"`` YAML), for a pipe or a message rather than a
+    file; ``projection`` as for :func:`save`. Raises :class:`FormatError`
+    as :func:`save` does.
+
+    Example
+    -------
+    >>> import camcal
+    >>> data = camcal.synth.correspondences(10, noise=0.2)
+    >>> cal = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"])
+    >>> camcal.io.dumps(cal, "ros").splitlines()[:2]
+    ['image_width: 1280', 'image_height: 960']
+    """
+    if format not in FORMATS:
+        raise FormatError(f"format={format!r}: use one of {', '.join(map(repr, FORMATS))}")
+    if projection is not None and format != "ros":
+        raise FormatError(f"projection= is for ROS camera_info only (this is {format})")
+    return _text(calibration, format, "the text", projection)
+
+
+def _text(calibration: Calibration, fmt: str, path, projection) -> str:
+    """The file's text in ``fmt``; ``path`` names it in messages."""
     _checked(calibration, path, writing=True)
     if fmt == "camcal":
         text = _to_camcal_json(calibration)
@@ -169,8 +197,7 @@ def save(calibration: Calibration, path, *, force: bool = False, format: str | N
         text = _to_ros_yaml(calibration, path, projection)
     if fmt != "camcal":
         _warn_ignored_skew(calibration, path)
-    atomic_write(path, text.encode("utf-8"), force=force)
-    return path
+    return text
 
 
 def _warn_ignored_skew(calibration: Calibration, path) -> None:
