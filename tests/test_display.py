@@ -86,7 +86,8 @@ def test_shrink_spans_the_whole_image(shape, side):
 def test_shrink_checks_its_arguments():
     for image, side, match in ((np.zeros((4, 4), np.uint16), 2, "dtype uint16"), (np.zeros(4, np.uint8), 2, r"\(4,\)"),
                                (np.zeros((4, 4), np.uint8), 0, "max_side=0"),
-                               (np.zeros((4, 4), np.uint8), 2.5, "max_side=2.5")):
+                               (np.zeros((4, 4), np.uint8), 2.5, "max_side=2.5"),
+                               (np.zeros((4, 4), np.uint8), 2 ** 64, "max_side=1844")):
         with pytest.raises(InvalidInputError, match=match):
             shrink(image, side)
     strided = np.arange(40 * 60, dtype=np.uint32).astype(np.uint8).reshape(40, 60)[::2, ::-1]  # not contiguous
@@ -113,3 +114,12 @@ def test_a_jpeg_thumbnail_is_decoded_small(tmp_path, shared_data):
     cut.write_bytes(photo[0].read_bytes()[:5000])
     with pytest.raises(camcal.ImageError, match="cut.jpg"):
         read_thumbnail(cut, 480)
+
+
+def test_read_thumbnails_leaves_out_only_what_cannot_be_read(tmp_path):
+    good = io.write_png(tmp_path / "a.png", np.full((40, 60), 7, np.uint8))
+    (tmp_path / "bad.png").write_bytes(b"not a png")
+    thumbs = camcal._display.read_thumbnails([good, tmp_path / "bad.png", tmp_path / "gone.png"], 30)
+    assert thumbs[0].shape == (20, 30) and (thumbs[0] == 7).all() and thumbs[1:] == [None, None]
+    with pytest.raises(InvalidInputError):                       # not a file problem: raised
+        camcal._display.read_thumbnails([good], -1)

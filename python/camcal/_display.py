@@ -74,8 +74,7 @@ def shrink(image, max_side: int) -> np.ndarray:
     if a.dtype != np.uint8 or a.ndim not in (2, 3):
         raise InvalidInputError(f"image has dtype {a.dtype} and shape {a.shape}; pass uint8 (H, W) or (H, W, C) "
                                 "(for_display makes one)")
-    if isinstance(max_side, bool) or not isinstance(max_side, int) or max_side < 1:
-        raise InvalidInputError(f"max_side={max_side!r}: pass a whole number of pixels, at least 1")
+    _check_side(max_side)
     if max(a.shape[:2]) <= max_side:
         return a
     return _camcal.shrink_image(a, max_side)
@@ -94,7 +93,13 @@ def read_thumbnail(path, max_side: int) -> np.ndarray:
     >>> read_thumbnail(path, 480).shape   # boxes of 3 x 3
     (16, 334)
     """
-    return _camcal.read_thumbnail(path_text(path), int(max_side))
+    _check_side(max_side)
+    return _camcal.read_thumbnail(path_text(path), max_side)
+
+
+def _check_side(max_side) -> None:
+    if isinstance(max_side, bool) or not isinstance(max_side, int) or not 1 <= max_side <= 1 << 20:
+        raise InvalidInputError(f"max_side={max_side!r}: pass a whole number of pixels, 1 to 2**20")
 
 
 def read_thumbnails(paths, max_side: int) -> list:
@@ -103,10 +108,12 @@ def read_thumbnails(paths, max_side: int) -> list:
     read (for the report: a blank tile, not a failed report)."""
     from concurrent.futures import ThreadPoolExecutor
 
+    from .errors import ImageError
+
     def thumbnail(path):
         try:
             return read_thumbnail(path, max_side)
-        except Exception:  # noqa: BLE001 - changed or gone since it was detected in
+        except (ImageError, OSError):  # changed or gone since it was detected in
             return None
 
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
