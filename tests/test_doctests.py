@@ -55,3 +55,16 @@ def test_examples_are_run_not_skipped():
         for test in doctest.DocTestFinder().find(module, name):
             skips = [doctest.SKIP in e.options and e.options[doctest.SKIP] for e in test.examples]
             assert all(skips) or not any(skips), f"{test.name}: only some lines skip; skip all or none"
+
+
+def test_the_readme_python_example_runs(tmp_path, monkeypatch, capsys):
+    # README.md's "Python" block, as a user pastes it: it calibrates and writes camera.json
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    block = re.search(r"## Python\n\n```python\n(.*?)```", text, re.S)
+    assert block, "README.md has no Python example under '## Python'"
+    monkeypatch.chdir(tmp_path)
+    exec(compile(block.group(1), "README.md", "exec"), {})
+    assert camcal.load(tmp_path / "camera.json").rms < 0.1 and "'fx'" in capsys.readouterr().out

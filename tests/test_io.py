@@ -1046,3 +1046,35 @@ def test_dumps_is_the_text_save_writes(tmp_path):
         io.dumps(c, "xml")
     with pytest.raises(io.FormatError, match="projection= is for ROS camera_info only"):
         io.dumps(c, "opencv", projection=c.K)
+
+
+@pytest.mark.parametrize("key", ["dist_coeffs", "D", "distCoeffs", "dist"])
+def test_opencv_camera_matrix_with_coefficients_under_another_name(tmp_path, key):
+    # cv2 scripts write camera_matrix with dist_coeffs (or D): the coefficients are read, not dropped
+    cv2 = pytest.importorskip("cv2")
+    K = np.array([[500.0, 0, 320], [0, 500, 240], [0, 0, 1]])
+    D = np.array([[-0.2, 0.05, 0.001, -0.002, 0.01]])
+    path = str(tmp_path / "c.yaml")
+    fs = cv2.FileStorage(path, cv2.FILE_STORAGE_WRITE)
+    fs.write("camera_matrix", K)
+    fs.write(key, D)
+    fs.write("image_width", 640)
+    fs.write("image_height", 480)
+    fs.release()
+    c = io.load(path)
+    assert c.model == "brown5"
+    np.testing.assert_array_equal(c.dist, D.ravel())
+
+
+def test_opencv_camera_matrix_without_coefficients_says_so(tmp_path):
+    cv2 = pytest.importorskip("cv2")
+    path = str(tmp_path / "c.yaml")
+    fs = cv2.FileStorage(path, cv2.FILE_STORAGE_WRITE)
+    fs.write("camera_matrix", np.eye(3) * [500, 500, 1])
+    fs.write("coefficients", np.zeros((1, 5)))                   # a name camcal does not know
+    fs.write("image_width", 640)
+    fs.write("image_height", 480)
+    fs.release()
+    with pytest.warns(io.FormatWarning, match="no distortion coefficients .looked for distortion_coefficients, "
+                                              "distCoeffs, dist_coeffs, D, dist.: read as a camera without"):
+        assert io.load(path).model == "none"

@@ -332,3 +332,17 @@ def test_calibrate_warns_where_the_model_folds_back_inside_the_image():
     warning = _fold_warning(gopro)
     assert warning.startswith("the brown5 model stops being valid inside the image: its distortion folds back over")
     assert "--model fisheye4" in warning
+
+
+def test_a_calibration_s_size_turned_is_refused():
+    # gray.shape (height, width) given for a Calibration's (width, height): said, not a wrong map
+    from test_io import fake_calibration
+
+    c = fake_calibration("brown5", image_size=(640, 480))
+    for call in (lambda: camcal.new_camera_matrix(c, image_size=(480, 640)),
+                 lambda: camcal.undistort_map(c, image_size=(480, 640)),
+                 lambda: camcal.rectify_camera_matrix(c, image_size=(480, 640), fov_deg=60)):
+        with pytest.raises(camcal.InvalidInputError, match=r"image_size \(480, 640\) is the calibration's image "
+                                                           r"size \(640, 480\) turned: pass \(width, height\)"):
+            call()
+    assert camcal.undistort_map(c, image_size=(320, 240))[0].shape == (240, 320)  # another size: as asked

@@ -261,6 +261,9 @@ def detect_chessboard_files(paths, pattern, *, allow_partial=False):
     >>> found, missing = camcal.detect_chessboard_files([path, "no/such.jpg"], (5, 4))
     >>> found.corners.shape, found.image_size, type(missing).__name__
     ((20, 2), (160, 140), 'ImageError')
+    >>> views = [d for d in [found, missing] if isinstance(d, camcal.Detection)]   # the boards found
+    >>> len(views)
+    1
     """
     cols, rows = _pattern(pattern)
     if isinstance(paths, (str, os.PathLike)):  # one path, not its characters

@@ -1155,6 +1155,11 @@ def _known_layout(data: dict, path) -> dict:
     common name (``cameraMatrix``/``distCoeffs`` of OpenCV's tutorials,
     ``K``/``D``, ...) under OpenCV's sample's name."""
     if "camera_matrix" in data:
+        if isinstance(data["camera_matrix"], np.ndarray) and "distortion_coefficients" not in data:
+            # OpenCV's name for the matrix, another for the coefficients (cv2 scripts write dist_coeffs, D)
+            found = next((k for k in _DIST_KEYS[1:] if isinstance(data.get(k), np.ndarray)), None)
+            if found is not None:
+                return {**{k: v for k, v in data.items() if k != found}, "distortion_coefficients": data[found]}
         return data
     if all(k in data for k in ("K", "D", "width", "height")) and not isinstance(data["K"], np.ndarray):
         data = {**data, **{k.lower(): data[k] for k in ("K", "D", "R", "P") if k in data}}  # ROS 1's rostopic echo
@@ -1217,6 +1222,9 @@ def _from_opencv(data: dict, path, *, model: str | None = None) -> Calibration:
     n_file = len(dist)
     model, note = _opencv_model(data, len(dist), path, given=model)
     notes = [note] if note else []
+    if "distortion_coefficients" not in data:  # (a camera without distortion, or coefficients under a name unknown)
+        notes.append(f"{Path(path).name}: no distortion coefficients (looked for {', '.join(_DIST_KEYS)}): read as "
+                     "a camera without distortion (model none)")
     dist = _fit_dist(dist, model, path)
     size = _image_size(data, path)
     views = {}

@@ -40,6 +40,15 @@ def _camera_and_size(K, dist, model, image_size):
     from .geometry import _camera
 
     size = K.image_size if isinstance(K, Calibration) and image_size is None else image_size
+    if isinstance(K, Calibration) and image_size is not None:
+        own = tuple(int(v) for v in K.image_size)
+        try:
+            given = tuple(as_size(image_size))
+        except InvalidInputError:
+            given = None  # (said below, by the size's own check)
+        if given is not None and given != own and given == own[::-1]:
+            raise InvalidInputError(f"image_size {given} is the calibration's image size {own} turned: pass "
+                                    "(width, height), e.g. gray.shape[::-1] for a numpy image, or leave it out")
     K, dist, model = _camera(K, dist, model)
     if size is None:
         raise InvalidInputError("image_size is needed (width, height) when K is a matrix")
