@@ -624,3 +624,18 @@ def test_a_hand_edited_calibration_is_refused_by_what_judges_it():
         with pytest.raises(camcal.InvalidInputError, match="is not a consistent calibration: the views disagree "
                                                             "in number: rvecs 2, tvecs 6"):
             call()
+
+
+def test_opencv_shaped_inputs():
+    # np.array of cv2's per-view (N, 1, k) float32 arrays: (V, N, 1, k), taken as V views
+    d = camcal.synth.correspondences(8, noise=0.1)
+    obj = np.array(d["object_points"], np.float32)[:, :, None, :]
+    img = np.array(d["image_points"], np.float32)[:, :, None, :]
+    a = camcal.calibrate(obj, img, d["image_size"])
+    b = camcal.calibrate(d["object_points"], d["image_points"], d["image_size"])
+    np.testing.assert_allclose(a.K, b.K, rtol=1e-6)                # (float32 rounding of the inputs)
+    # cv2's tuple of (3, 1) rvecs passed whole: told to pass one
+    rvecs = tuple(np.zeros((3, 1)) for _ in range(5))
+    with pytest.raises(camcal.InvalidInputError, match=r"rvec must be one vector of 3 entries, got shape \(5, 3, 1\) "
+                                                       r"\(5 of them\): pass one at a time"):
+        camcal.project_points(d["object_points"][0], rvecs, np.zeros(3), b.K)

@@ -87,7 +87,8 @@ def as_vector(a, length: int | None, name: str) -> np.ndarray:
         if shape == (3, 3) and length == 3 and name.startswith("rvec"):  # a rotation matrix, not a vector
             raise InvalidInputError(f"{name} must be a Rodrigues vector of 3 entries, got a 3 x 3 matrix: for a "
                                     f"rotation matrix R pass camcal.rotation_to_rodrigues(R) (as cv2.Rodrigues(R)[0])")
-        if len(shape) == 2 and length in shape and arr.shape[0] % length == 0:  # (n, 3): several, as cal.rvecs
+        several = (len(shape) == 2 and length in shape) or (len(shape) == 3 and shape[1:] == (length, 1))
+        if several and arr.shape[0] % length == 0:  # (n, 3) as cal.rvecs, (n, 3, 1) as cv2's tuple of rvecs
             raise InvalidInputError(f"{name} must be one vector of {length} entries, got shape {shape} "
                                     f"({arr.shape[0] // length} of them): pass one at a time, e.g. {name}[i]")
         raise InvalidInputError(f"{name} must have {length} entries, got {arr.shape[0]}")

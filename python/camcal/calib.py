@@ -83,8 +83,8 @@ def _pattern(pattern):
 
 
 def _views(points, width, name):
-    if isinstance(points, np.ndarray) and points.ndim == 3:
-        points = list(points)
+    if isinstance(points, np.ndarray) and (points.ndim == 3 or (points.ndim == 4 and points.shape[2] == 1)):
+        points = list(points)  # (V, N, k), or OpenCV's (V, N, 1, k): one view a row
     if isinstance(points, np.ndarray) or not hasattr(points, "__len__"):
         raise InvalidInputError(f"{name} must be a list with one (N_i, {width}) array per view")
     if width == 3:
