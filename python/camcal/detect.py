@@ -6,6 +6,14 @@ sub-pixel refinement at full resolution, and a canonical corner order (see
 the ``camcal-detect`` crate docs). Corners are row-major, column index
 fastest; pixels in camcal's convention (``(0, 0)`` = centre of the top-left
 pixel).
+
+The origin, corner ``(0, 0)``, is fixed by the board's colours where one
+of ``cols``, ``rows`` is even (the corner whose outer diagonal square is
+dark), not by where the board lies in the image. OpenCV's detectors number
+from the corner they meet first, so the board poses (``rvecs``, ``tvecs``)
+of one photo may differ from a cv2 pipeline's by the board's symmetry; the
+camera (``K``, ``dist``) does not. Corners are float64: for
+``cv2.drawChessboardCorners``, pass ``corners.astype(np.float32)``.
 """
 
 from __future__ import annotations
