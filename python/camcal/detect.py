@@ -64,6 +64,8 @@ class Detection:
     ([[0, 0], [1, 0]], [[39.5, 39.5], [59.5, 39.5]])
     >>> d.object_points(0.03)[1]
     array([0.03, 0.  , 0.  ])
+    >>> d
+    Detection(20 corners, complete, image_size=(160, 140))
     """
 
     corners: np.ndarray
@@ -72,6 +74,13 @@ class Detection:
     quality: np.ndarray
     image_size: tuple[int, int] | None = None
     orientation: int = 1
+
+    def __repr__(self) -> str:
+        """A line, not every array (``d.corners`` and ``d.ids`` print them)."""
+        where = f", image_size={tuple(self.image_size)}" if self.image_size is not None else ""
+        turned = f", orientation={self.orientation}" if self.orientation != 1 else ""
+        return (f"Detection({len(np.asarray(self.corners).reshape(-1, 2))} corners, "
+                f"{'complete' if self.complete else 'partial'}{where}{turned})")
 
     def object_points(self, square=1.0):
         """Board coordinates ``(col * square, row * square, 0)`` of the
