@@ -87,6 +87,24 @@ def load(path, *, model=None):
     return _load(path, model=model)
 
 
+def save(calibration, path, *, force=False, format=None, projection=None):
+    """Writes a calibration file: camcal JSON (``.json``), OpenCV YAML
+    (``.yaml``) or ROS camera_info (``ros`` a word of the name), as
+    :func:`camcal.io.save` (``Calibration.save`` does the same).
+
+    Examples
+    --------
+    >>> import camcal
+    >>> data = camcal.synth.correspondences(10, noise=0.2)
+    >>> cal = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"])
+    >>> camcal.save(cal, "left_ros.yaml")        # ROS camera_info
+    PosixPath('left_ros.yaml')
+    """
+    from .io import save as _save
+
+    return _save(calibration, path, force=force, format=format, projection=projection)
+
+
 def __getattr__(name):
     import importlib
 
@@ -104,4 +122,4 @@ def __dir__():
     return sorted(set(globals()) | set(_ORIGIN) | set(_SUBMODULES) | set(_ON_ACCESS))
 
 
-__all__ = sorted({"load", *_ORIGIN, *_SUBMODULES})
+__all__ = sorted({"load", "save", *_ORIGIN, *_SUBMODULES})

@@ -1362,7 +1362,7 @@ def _to_ros_yaml(c: Calibration, path, projection=None) -> str:
     else:
         raise FormatError(f"{path}: model {c.model} (thin prism s1..s4) cannot be expressed as a ROS "
                           "camera_info (plumb_bob or rational_polynomial); save it as .json (camcal) or "
-                          "OpenCV .yaml, or calibrate with --model rational8")
+                          "OpenCV .yaml, or calibrate with model rational8 (--model rational8)")
     name = str((c.meta or {}).get("camera_name") or "camera")
     kept = (c.meta or {}).get("ros_projection")  # a ROS file's own P read back
     rotation = (c.meta or {}).get("ros_rectification")  # and its R: a stereo rectification
