@@ -508,7 +508,8 @@ def test_a_stopped_demo_says_what_it_left(tmp_path, monkeypatch, capsys):
     assert "demo written" not in captured.out
     lines = captured.err.strip().splitlines()
     assert lines[0] == "camcal: error: interrupted" and len(lines) == 2, lines
-    assert lines[1].startswith(f"camcal: error: the demo was stopped before it finished: the files in {tmp_path / 'd3'}/")
+    assert lines[1].startswith("camcal: error: the demo was stopped before it finished: the files in "
+                               f"{tmp_path / 'd3'}/")
     assert (tmp_path / "d3" / "truth.json").exists()
 
 

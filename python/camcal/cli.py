@@ -2046,7 +2046,8 @@ def main(argv=None, *, report_sections=None) -> int:
     Example
     -------
     >>> main(["board", "--pattern", "9x6", "--square", "25mm", "-o", "board.pdf"])
-    wrote board.pdf: 9x6 inner corners (10x7 squares) of 25 mm on A4; print at 100 % scale and check with a ruler: 200 mm from the first to the last inner corner along the long side
+    wrote board.pdf: 9x6 inner corners (10x7 squares) of 25 mm on A4; print at 100 % scale and check with a
+    ruler: 200 mm from the first to the last inner corner along the long side
     0
     """
     words = [a for a in (sys.argv[1:] if argv is None else argv) if not str(a).startswith("-")]

@@ -416,7 +416,7 @@ fn scaled_of(bytes: &[u8], max_side: usize) -> Option<(Vec<u8>, usize, usize, us
         return None;
     }
     let longer = d.width().max(d.height()).max(1);
-    d.scale((8 * max_side / longer).clamp(1, 8) as u8);
+    d.scale((max_side.saturating_mul(8) / longer).clamp(1, 8) as u8);
     let channels = match d.color_space() {
         J_COLOR_SPACE::JCS_YCbCr | J_COLOR_SPACE::JCS_RGB => 3,
         J_COLOR_SPACE::JCS_GRAYSCALE => 1,
