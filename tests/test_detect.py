@@ -239,7 +239,6 @@ BAD = {
     "float": (lambda: np.zeros((480, 640), np.float32), (9, 6), "image"),
     "float64": (lambda: np.zeros((480, 640)), (9, 6), "image"),
     "uint16": (lambda: np.zeros((480, 640), np.uint16), (9, 6), "image"),
-    "4 channels": (lambda: np.zeros((480, 640, 4), np.uint8), (9, 6), "image"),
     "3-d, 2 channels": (lambda: np.zeros((480, 640, 2), np.uint8), (9, 6), "image"),
     "1-d": (lambda: np.zeros(640, np.uint8), (9, 6), "image"),
     "pattern 1x5": (lambda: np.zeros((480, 640), np.uint8), (1, 5), "pattern"),
@@ -250,6 +249,13 @@ BAD = {
     "pattern 4.5x6": (lambda: np.zeros((480, 640), np.uint8), (4.5, 6), "whole numbers"),
     "pattern as text": (lambda: np.zeros((480, 640), np.uint8), "9x6", "pattern"),
 }
+
+
+def test_rgba_is_its_colours():
+    img, _ = render((9, 6), tilt=20, roll=15, blur=0.7, noise=1.0, seed=11)
+    rgba = np.dstack([img, img, img, np.zeros_like(img)])        # alpha (here all 0) is not the image
+    np.testing.assert_array_equal(camcal.detect_chessboard(rgba, (9, 6)).corners,
+                                  camcal.detect_chessboard(img, (9, 6)).corners)
 
 
 @pytest.mark.parametrize("name", list(BAD))

@@ -111,6 +111,8 @@ def _image(image, name="image"):
         raise InvalidInputError(f"{name} must be an image array (H, W) or (H, W, 3): {exc}") from None
     if a.ndim == 3 and a.shape[2] == 1:  # (H, W, 1): gray
         a = a[:, :, 0]
+    elif a.ndim == 3 and a.shape[2] == 4:  # RGBA (read_image_native's, PIL's): its colours
+        a = a[:, :, :3]
     if a.dtype != np.uint8:
         if a.dtype.kind == "f":
             how = ("np.clip(img * 255, 0, 255).astype(np.uint8) for floats in 0..1, "
@@ -129,7 +131,7 @@ def detect_chessboard(image, pattern, *, allow_partial=False):
     ----------
     image : (H, W) or (H, W, 3) uint8 array
         Gray or colour (RGB; BGR works too with slightly different luma),
-        any strides.
+        any strides; RGBA ``(H, W, 4)`` is its colours (alpha ignored).
     pattern : (cols, rows)
         Inner corners per row and per column (a 10 x 7-square board is 9 x 6).
     allow_partial : bool
