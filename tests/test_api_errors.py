@@ -639,3 +639,11 @@ def test_opencv_shaped_inputs():
     with pytest.raises(camcal.InvalidInputError, match=r"rvec must be one vector of 3 entries, got shape \(5, 3, 1\) "
                                                        r"\(5 of them\): pass one at a time"):
         camcal.project_points(d["object_points"][0], rvecs, np.zeros(3), b.K)
+
+
+def test_detections_passed_whole_are_named():
+    img = np.kron((np.indices((5, 6)).sum(0) % 2) * 200 + 30, np.ones((20, 20))).astype(np.uint8)
+    found = [camcal.detect_chessboard(np.pad(img, 20, constant_values=230), (5, 4))] * 3
+    with pytest.raises(camcal.InvalidInputError, match=r"image_points\[0\] is a Detection: pass \[d.corners for d "
+                                                       r"in found\] as image_points"):
+        camcal.calibrate([d.object_points(1.0) for d in found], found, (160, 140))

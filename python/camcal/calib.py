@@ -87,6 +87,10 @@ def _views(points, width, name):
         points = list(points)  # (V, N, k), or OpenCV's (V, N, 1, k): one view a row
     if isinstance(points, np.ndarray) or not hasattr(points, "__len__"):
         raise InvalidInputError(f"{name} must be a list with one (N_i, {width}) array per view")
+    found = next((i for i, p in enumerate(points) if hasattr(p, "corners") and hasattr(p, "object_points")), None)
+    if found is not None:  # detections passed whole
+        raise InvalidInputError(f"{name}[{found}] is a Detection: pass [d.corners for d in found] as image_points "
+                                "and [d.object_points(square) for d in found] as object_points")
     if width == 3:
         points = [_planar(p) for p in points]
     return [as_points(p, width, f"{name}[{i}]") for i, p in enumerate(points)]
