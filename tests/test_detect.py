@@ -569,7 +569,7 @@ def test_find_pattern_checks_its_images_as_detection_does():
     with pytest.raises(camcal.InvalidInputError, match="one image"):
         camcal.find_pattern(board)
     with pytest.raises(camcal.InvalidInputError, match="drop alpha"):
-        camcal.find_pattern([np.zeros((4, 4, 4), np.uint8)])
+        camcal.find_pattern([np.zeros((4, 4, 2), np.uint8)])  # (gray + alpha; RGBA is its colours)
     with pytest.raises(camcal.InvalidInputError, match="uint16"):
         camcal.find_pattern([board.astype(np.uint16)])
 
