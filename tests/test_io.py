@@ -438,6 +438,29 @@ def test_a_calibration_prints_in_a_few_lines():
     assert "900." in text.split("K=")[1] and str(cal) == text
 
 
+def test_calibrations_and_detections_compare_by_value(tmp_path):
+    # (a dataclass's own == compares arrays with ==, whose truth numpy refuses)
+    cal = fake_calibration()
+    cal.std["k3"] = math.nan
+    path = io.save(cal, tmp_path / "camera.json")
+    a, b = io.load(path), io.load(path)
+    assert a == b and not a != b and a == copy.deepcopy(a)
+    b.K = b.K.copy()
+    b.K[0, 2] += 1e-9
+    assert a != b
+    c = copy.deepcopy(a)
+    c.residuals[-1] = c.residuals[-1][:-1]  # one shape differs
+    assert a != c and a != "camera.json" and a != None  # noqa: E711
+    img = np.kron((np.indices((5, 6)).sum(0) % 2) * 200 + 30, np.ones((20, 20))).astype(np.uint8)
+    d = camcal.detect_chessboard(np.pad(img, 20, constant_values=230), (5, 4))
+    e = copy.deepcopy(d)
+    assert d == e
+    e.ids = e.ids[::-1].copy()
+    assert d != e
+    with pytest.raises(TypeError):
+        hash(d)  # mutable: equal by value, so not hashable
+
+
 def test_atomic_write_cleans_up_on_error(tmp_path, monkeypatch):
     path = tmp_path / "camera.json"
     path.write_text("old")

@@ -1,5 +1,5 @@
 """Argument normalisation shared by the public functions, and the median
-they share."""
+and value equality they share."""
 
 from __future__ import annotations
 
@@ -225,3 +225,40 @@ def median(values) -> float:
         return float(np.partition(x, k)[k])
     part = np.partition(x, (k - 1, k))
     return float((part[k - 1] + part[k]) / 2.0)
+
+
+def same(a, b) -> bool:
+    """Whether ``a`` and ``b`` hold the same values: arrays of one shape and
+    equal entries (NaN equal to NaN), dicts of the same keys, sequences of
+    the same length, each compared so, anything else by ``==``; the
+    equality of :class:`camcal.Calibration` and :class:`camcal.Detection`.
+
+    >>> same({"K": np.eye(3), "files": ["a.jpg"]}, {"K": np.eye(3), "files": ["a.jpg"]})
+    True
+    >>> same(np.array([1.0, np.nan]), np.array([1.0, np.nan])), same(np.zeros(2), np.zeros(3))
+    (True, False)
+    """
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        a, b = np.asarray(a), np.asarray(b)
+        if a.shape != b.shape:
+            return False
+        try:
+            return bool(np.array_equal(a, b, equal_nan=True))
+        except TypeError:  # (entries NaN has no meaning for)
+            return bool(np.array_equal(a, b))
+    if isinstance(a, dict) or isinstance(b, dict):
+        return (isinstance(a, dict) and isinstance(b, dict) and a.keys() == b.keys()
+                and all(same(a[k], b[k]) for k in a))
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return type(a) is type(b) and len(a) == len(b) and all(same(x, y) for x, y in zip(a, b))
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
+    return bool(a == b)
+
+
+def same_fields(a, b) -> bool:
+    """Whether two dataclass instances of one class hold the same values in
+    every field (:func:`same`)."""
+    from dataclasses import fields
+
+    return type(a) is type(b) and all(same(getattr(a, f.name), getattr(b, f.name)) for f in fields(a))

@@ -29,7 +29,7 @@ from ._names import (  # noqa: F401  (re-exported: camcal.calibration.X)
 )
 
 
-@dataclass
+@dataclass(eq=False)
 class Calibration:
     """A calibrated camera and the evidence for it.
 
@@ -179,6 +179,14 @@ class Calibration:
         held = f", fixed {self.fixed}" if self.fixed else ""
         return (f"Calibration(model={self.model!r}, image_size={tuple(self.image_size)},\n  K={k},\n  dist={d},\n"
                 f"  rms={self.rms:.4g} px, sigma={self.sigma:.4g} px, {views} views, {points} points{held})")
+
+    def __eq__(self, other) -> bool:
+        """Equal when every attribute holds the same values (arrays of one
+        shape and equal entries, NaN equal to NaN): ``camcal.load`` of a
+        file twice gives equal calibrations."""
+        from ._arrays import same_fields
+
+        return same_fields(self, other) if isinstance(other, Calibration) else NotImplemented
 
     def projection_uncertainty(self, points=None, *, distance=None, grid=(40, 30), full: bool = False):
         """1-sigma projection uncertainty in pixels (worst direction), as

@@ -31,7 +31,7 @@ from .calib import _pattern
 from .errors import ImageError, InvalidInputError
 
 
-@dataclass
+@dataclass(eq=False)
 class Detection:
     """The corners of one detected board.
 
@@ -81,6 +81,13 @@ class Detection:
         turned = f", orientation={self.orientation}" if self.orientation != 1 else ""
         return (f"Detection({len(np.asarray(self.corners).reshape(-1, 2))} corners, "
                 f"{'complete' if self.complete else 'partial'}{where}{turned})")
+
+    def __eq__(self, other) -> bool:
+        """Equal when every attribute holds the same values (arrays of one
+        shape and equal entries)."""
+        from ._arrays import same_fields
+
+        return same_fields(self, other) if isinstance(other, Detection) else NotImplemented
 
     def object_points(self, square=1.0):
         """Board coordinates ``(col * square, row * square, 0)`` of the
