@@ -82,7 +82,7 @@ def test_undistort_points_matches_cv2_fisheye():
     ours = rays[:, :2] / rays[:, 2:]
     np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-9)
     np.testing.assert_allclose(ours, X[:, :2] / X[:, 2:], rtol=0, atol=1e-9)
-    unit = camcal.unproject_points(uv, K_GOPRO, D_GOPRO, model="fisheye4", unit=True)
+    unit = camcal.unproject_points(uv, K_GOPRO, D_GOPRO, model="fisheye4", normalize=True)
     np.testing.assert_allclose(unit, X / np.linalg.norm(X, axis=1, keepdims=True), rtol=0, atol=1e-12)
 
 
@@ -120,7 +120,7 @@ def test_double_sphere_is_the_paper_s_projection_and_unprojection(xi, alpha):
     X, _ = _rays(3000, math.degrees(_ds_limit(xi, alpha)) - 0.5, seed=2)
     uv = camcal.project_camera_points(X, K, [xi, alpha], model="double_sphere")
     np.testing.assert_allclose(uv, ds_project(X, K, xi, alpha), rtol=1e-12, atol=1e-9)
-    rays = camcal.unproject_points(uv, K, [xi, alpha], model="double_sphere", unit=True)
+    rays = camcal.unproject_points(uv, K, [xi, alpha], model="double_sphere", normalize=True)
     np.testing.assert_allclose(rays, ds_unproject(uv, K, xi, alpha), atol=1e-12)
     np.testing.assert_allclose(rays, X / np.linalg.norm(X, axis=1, keepdims=True), atol=1e-9)
 
@@ -211,7 +211,7 @@ def test_rectify_camera_matrix():
     mu, mv = camcal.undistort_map(DS_K, DS_D, DS_SIZE, model="double_sphere",
                                   new_K=camcal.rectify_camera_matrix(DS_K, DS_D, DS_SIZE, 100.0,
                                                                      model="double_sphere"))
-    ray = camcal.unproject_points(np.c_[mu[399, 799], mv[399, 799]], DS_K, DS_D, model="double_sphere", unit=True)
+    ray = camcal.unproject_points(np.c_[mu[399, 799], mv[399, 799]], DS_K, DS_D, model="double_sphere", normalize=True)
     assert math.degrees(math.atan2(ray[0, 0], ray[0, 2])) == pytest.approx(50.0, abs=0.1)
 
 
@@ -287,7 +287,7 @@ def _recover(views, model, size, K, dist, min_views):
     assert set(cal.std) >= set(true)
     assert all(abs(v) < 4 for v in z.values()), z
     assert cal.rms < 0.05  # rendered corners are detected to a few hundredths of a pixel
-    rays = np.concatenate([camcal.unproject_points(c, K, dist, model=model, unit=True) for _, c in used])
+    rays = np.concatenate([camcal.unproject_points(c, K, dist, model=model, normalize=True) for _, c in used])
     return cal, z, float(np.degrees(np.arccos(rays[:, 2].min())))
 
 

@@ -66,6 +66,40 @@ def test_batched_rotations_keep_shapes():
         camcal.rotation_2d(90, degrees="yes")
 
 
+def test_rodrigues_takes_opencv_column_vectors_one_or_stacked():
+    r = random_rvecs(5, 0.7)
+    R = camcal.rodrigues(r)
+    np.testing.assert_array_equal(camcal.rodrigues(r[:, :, None]), R)  # np.array(rvecs) of cv2.calibrateCamera
+    np.testing.assert_array_equal(camcal.rodrigues(r[2].reshape(3, 1)), R[2])
+    np.testing.assert_allclose(camcal.rodrigues(r[:, :, None]), [cv2.Rodrigues(v)[0] for v in r], atol=1e-14)
+    with pytest.raises(camcal.InvalidInputError, match=r"rvec must have shape \(3,\) or \(n, 3\)"):
+        camcal.rodrigues(np.zeros((5, 1, 3)))
+
+
+def test_point_functions_take_opencv_layouts_and_return_n_by_m():
+    r, t = np.array([0.3, 0.2, -0.1]), np.array([-0.1, -0.08, 0.6])
+    dist = CAMERAS["brown5"]
+    X = np.c_[rng.uniform(-0.2, 0.2, (6, 2)), np.zeros(6)]
+    uv = camcal.project_points(X, r, t, K0, dist)
+    calls = {  # name: (function of the points, the points, output width)
+        "project_points": (lambda p: camcal.project_points(p, r, t, K0, dist), X, 2),
+        "project_camera_points": (lambda p: camcal.project_camera_points(p, K0, dist), X + [0, 0, 1], 2),
+        "unproject_points": (lambda p: camcal.unproject_points(p, K0, dist), uv, 3),
+        "undistort_points": (lambda p: camcal.undistort_points(p, K0, dist), uv, 2),
+        "back_project_to_plane": (lambda p: camcal.back_project_to_plane(p, r, t, K0, dist), uv, 3),
+    }
+    for name, (f, p, m) in calls.items():
+        want = f(p)
+        assert want.shape == (6, m) and want.dtype == np.float64, name
+        p32 = p.astype(np.float32)
+        for layout in (p32, p32[:, None, :], p32[None, :, :]):
+            got = f(layout)
+            assert got.shape == (6, m) and got.dtype == np.float64, (name, layout.shape)
+            np.testing.assert_array_equal(got, f(p32.astype(np.float64)), err_msg=name)
+        assert f(p[3]).shape == (m,) and np.array_equal(f(p[3]), want[3]), name
+    assert camcal.convert_pixel_convention(uv[:, None, :]).shape == (6, 1, 2)
+
+
 ORDERS = ["xyz", "xzy", "yxz", "yzx", "zxy", "zyx", "xyx", "xzx", "yxy", "yzy", "zxz", "zyz"]
 
 

@@ -238,7 +238,7 @@ def test_the_field_angle_finding_is_about_the_outer_angles_only():
     assert "field_angle" in codes(cal)
     # pixels 5 degrees inside each image corner, as the corners of one more view
     corner = np.array([[0.0, 0.0], [799.0, 0.0], [0.0, 599.0], [799.0, 599.0]])
-    rays = camcal.unproject_points(corner, cal.K, cal.dist, model="fisheye4", unit=True)
+    rays = camcal.unproject_points(corner, cal.K, cal.dist, model="fisheye4", normalize=True)
     theta = np.arccos(rays[:, 2]) - np.radians(5.0)
     inward = np.c_[np.sin(theta) * rays[:, 0] / np.hypot(rays[:, 0], rays[:, 1]),
                    np.sin(theta) * rays[:, 1] / np.hypot(rays[:, 0], rays[:, 1]), np.cos(theta)]

@@ -250,7 +250,7 @@ def _compare(cal_a, cal_b, grid, distance) -> dict:
         inside = inside_polygon(pts, covered_polygon(np.concatenate(corners)))
     else:
         inside = np.ones(len(pts), dtype=bool)
-    rays = unproject_points(pts, cal_a.K, cal_a.dist, model=cal_a.model, unit=True)
+    rays = unproject_points(pts, cal_a.K, cal_a.dist, model=cal_a.model, normalize=True)
     ok = np.all(np.isfinite(rays), axis=1)
     rays = np.where(ok[:, None], rays, [0.0, 0.0, 1.0])
     rays /= np.linalg.norm(rays, axis=1, keepdims=True)

@@ -9,12 +9,15 @@ Conventions (one set, everywhere in camcal):
   vector ``rvec``;
 * ``K = [[fx, skew, cx], [0, fy, cy], [0, 0, 1]]``; ``dist`` in OpenCV order.
 
-Every function takes one item or a batch (leading axis) and returns the
-same. The formulas are those of ``docs/math.md``. The point functions
-(projection, unprojection, undistortion, pixel conventions) map each point
-on its own, as numpy and ``cv2.projectPoints`` do: a point holding NaN or
-inf gives NaN and leaves the others alone; a camera, pose or rotation
-holding one is refused.
+The rotation functions take one item or a batch (leading axis) and return
+the same. The point functions (projection, unprojection, undistortion,
+back-projection) take ``(n, k)`` points, one ``(k,)`` point, or OpenCV's
+``(n, 1, k)`` and ``(1, n, k)``, and return ``(n, m)`` float64 (one point:
+``(m,)``), whatever the input's dtype; ``convert_pixel_convention`` keeps
+any ``(..., 2)`` shape. The formulas are those of ``docs/math.md``. The
+point functions map each point on its own, as numpy and
+``cv2.projectPoints`` do: a point holding NaN or inf gives NaN and leaves
+the others alone; a camera, pose or rotation holding one is refused.
 """
 
 from __future__ import annotations
@@ -106,7 +109,7 @@ def rodrigues(rvec, *, jacobian=False):
 
     Parameters
     ----------
-    rvec : (3,), OpenCV's (3, 1), or (n, 3) array
+    rvec : (3,), OpenCV's (3, 1), or a batch (n, 3) or (n, 3, 1) array
     jacobian : bool
         Also return :math:`\partial R / \partial r` in OpenCV's layout,
         (3, 9) per vector: row ``m`` is :math:`\partial\, \mathrm{vec}(R) /
@@ -120,11 +123,13 @@ def rodrigues(rvec, *, jacobian=False):
     array([0., 1., 0.])
     """
     try:
-        column = np.shape(rvec) == (3, 1)  # OpenCV's column vector (cv2.Rodrigues, cv2.solvePnP)
+        shape = np.shape(rvec)
     except ValueError:  # a ragged list: as_batch says so
-        column = False
-    if column:
+        shape = ()
+    if shape == (3, 1):  # OpenCV's column vector (cv2.Rodrigues, cv2.solvePnP)
         rvec = np.reshape(rvec, 3)
+    elif len(shape) == 3 and shape[1:] == (3, 1):  # a stack of them: np.array(rvecs) of cv2.calibrateCamera
+        rvec = np.reshape(rvec, (-1, 3))
     r, single = as_batch(rvec, (3,), "rvec")
     R, J = _camcal.rodrigues(r)
     if as_flag(jacobian, "jacobian"):
@@ -510,15 +515,17 @@ def project_camera_points(points, K, dist=None, *, model=None, jacobian=False):
     return _single((uv, *jac), points) if jacobian else _single((uv,), points)[0]
 
 
-def unproject_points(image_points, K, dist=None, *, model=None, unit=False):
+def unproject_points(image_points, K, dist=None, *, model=None, normalize=False):
     r"""Viewing rays of pixels.
 
     :math:`(x', y') = K^{-1}(u, v)`, then the lens model inverted to full
     precision: the distortion by Newton's method (pinhole models), the
     Kannala-Brandt polynomial by Newton's method (``fisheye4``), the closed
-    form (``double_sphere``). Returns ``(x, y, 1)`` (``unit=False``, NaN
-    beyond 90 degrees from the axis) or unit vectors (``unit=True``, for
-    fisheye lenses that see behind the image plane). NaN where the pixel
+    form (``double_sphere``). Returns ``(x, y, 1)`` (``normalize=False``,
+    NaN beyond 90 degrees from the axis) or the rays' unit vectors
+    :math:`\mathbf{r} / \lVert \mathbf{r} \rVert` (``normalize=True``, as
+    mrcal's ``unproject(..., normalize=True)``; for fisheye lenses that see
+    behind the image plane, where :math:`r_z \le 0`). NaN where the pixel
     lies outside the model's valid region (where the distortion folds
     back). ``K`` may be a :class:`~camcal.Calibration`, as in
     :func:`project_points`.
@@ -531,11 +538,13 @@ def unproject_points(image_points, K, dist=None, *, model=None, unit=False):
     array([[0.1, 0. , 1. ]])
     >>> camcal.unproject_points([[400.0, 240.0]], K, [-0.2, 0.05, 0, 0, 0]).round(6)
     array([[0.100201, 0.      , 1.      ]])
+    >>> camcal.unproject_points([[400.0, 240.0]], K, normalize=True).round(4)
+    array([[0.0995, 0.    , 0.995 ]])
     """
     K, dist, model = _camera(K, dist, model)
     d, model = resolve(dist, model)
     rays = _camcal.unproject_points(as_points(image_points, 2, "image_points"), as_matrix3(K, "K"), d, model,
-                                    as_flag(unit, "unit"))
+                                    as_flag(normalize, "normalize"))
     return _single((rays,), image_points)[0]
 
 

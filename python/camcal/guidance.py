@@ -296,7 +296,7 @@ def _field_angles(c: Calibration):
     pts = np.concatenate([np.asarray(p, dtype=np.float64).reshape(-1, 2) for p in c.image_points])
 
     def angles(uv):
-        rays = unproject_points(uv, c.K, c.dist, model=c.model, unit=True)
+        rays = unproject_points(uv, c.K, c.dist, model=c.model, normalize=True)
         z = rays[np.isfinite(rays).all(axis=1), 2]
         return np.degrees(np.arccos(np.clip(z, -1.0, 1.0)))
 

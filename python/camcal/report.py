@@ -671,7 +671,7 @@ def _angles_of_pixels(c: Calibration, u, v) -> np.ndarray:
     from .geometry import unproject_points
 
     uv = np.c_[np.ravel(u), np.ravel(v)].astype(float)
-    rays = np.asarray(unproject_points(uv, c.K, c.dist, model=c.model, unit=True), dtype=float)
+    rays = np.asarray(unproject_points(uv, c.K, c.dist, model=c.model, normalize=True), dtype=float)
     with np.errstate(invalid="ignore"):
         theta = np.arccos(np.clip(rays[:, 2], -1.0, 1.0))
     return theta.reshape(np.shape(u)), rays

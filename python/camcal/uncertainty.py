@@ -317,7 +317,7 @@ def _geometry(cal: Calibration, pts, distance):
     rv = np.asarray(cal.rvecs, dtype=np.float64).reshape(-1, 3)
     tv = np.asarray(cal.tvecs, dtype=np.float64).reshape(-1, 3)
     n_views = len(rv)
-    rays = unproject_points(pts, K, dist, model=cal.model, unit=True)
+    rays = unproject_points(pts, K, dist, model=cal.model, normalize=True)
     valid = np.all(np.isfinite(rays), axis=1)
     rays = np.where(valid[:, None], rays, np.array([0.0, 0.0, 1.0]))
     v = rays / np.linalg.norm(rays, axis=1, keepdims=True)
@@ -565,7 +565,7 @@ def monte_carlo_projection(calibration: Calibration, points, *, distance=None, t
     rv = np.asarray(cal.rvecs, dtype=float).reshape(-1, 3)
     tv = np.asarray(cal.tvecs, dtype=float).reshape(-1, 3)
     fitted = [project_points(o, r, t, K, dist, model=cal.model) for o, r, t in zip(obj, rv, tv)]
-    rays = unproject_points(pts, K, dist, model=cal.model, unit=True)
+    rays = unproject_points(pts, K, dist, model=cal.model, normalize=True)
     v = rays / np.linalg.norm(rays, axis=1, keepdims=True)
     finite = distance is not None and math.isfinite(float(distance))
     p = float(distance) * v if finite else v

@@ -299,5 +299,5 @@ def border_beyond_model(calibration) -> float:
     xs, ys = np.arange(0.0, w, 4.0), np.arange(0.0, h, 4.0)
     border = np.concatenate([np.c_[xs, np.zeros_like(xs)], np.c_[xs, np.full_like(xs, h - 1.0)],
                              np.c_[np.zeros_like(ys), ys], np.c_[np.full_like(ys, w - 1.0), ys]])
-    rays = unproject_points(border, c.K, c.dist, model=c.model, unit=True)
+    rays = unproject_points(border, c.K, c.dist, model=c.model, normalize=True)
     return float(np.mean(~np.isfinite(rays).all(axis=1)))
