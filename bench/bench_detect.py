@@ -19,11 +19,11 @@ Rendered sets (``camcal.synth.render_chessboard``, exact ground truth): a
 9x6 board (30 mm squares) at random poses from ``camcal.synth.random_poses``
 (tilt up to 50 degrees, any roll, board 1/3 to 5/6 of the image width), a
 pinhole camera with f = 0.9 x width and mild barrel distortion (k1 = -0.10,
-k2 = 0.02), Gaussian blur sigma 0.5-1.5 px, noise sigma 1-4 grey levels,
+k2 = 0.02), Gaussian blur sigma 0.5-1.5 px, noise sigma 1-4 gray levels,
 illumination gradient 0-0.3, textured background; 640x480 (20 images),
 1920x1080 (10) and 4000x3000 (5; SB on the first 3 only, ~15 s each).
 Negatives at 640x480: uniform noise, the renderer's textured background with
-the board out of view, blank grey.
+the board out of view, blank gray.
 
 Timing: wall time of each call (``time.perf_counter``); for each image the
 minimum over repetitions (3 at 640x480, 2 at 1080p and 12 MP; SB once),

@@ -418,7 +418,7 @@ def test_real_corners_predict_held_out_views_best(shared_data, folder, pattern, 
 
 # Photos cut by a circular fisheye-like mask (black beyond `radius` times the
 # width, about the image centre) or by an occluding rectangle (centre, half
-# sizes, grey): each of these once gave a board with a corner 1.3 to 14 px
+# sizes, gray): each of these once gave a board with a corner 1.3 to 14 px
 # off, mostly a hole filled by a fit that settled on the cut.
 CUTS = [
     ("gopro_wide/GOPR0061.jpg", (8, 6), ("circle", 0.45)),
@@ -443,12 +443,12 @@ def test_a_board_cut_by_a_mask_or_an_occluder_keeps_only_true_corners(shared_dat
     h, w = image.shape
     y, x = np.mgrid[0:h, 0:w]
     if cut[0] == "circle":
-        hidden, grey = (x - w / 2) ** 2 + (y - h / 2) ** 2 > (cut[1] * w) ** 2, 0
+        hidden, gray = (x - w / 2) ** 2 + (y - h / 2) ** 2 > (cut[1] * w) ** 2, 0
     else:
-        _, cx, cy, hw, hh, grey = cut
+        _, cx, cy, hw, hh, gray = cut
         hidden = (abs(x - cx) < hw) & (abs(y - cy) < hh)
     cut_image = image.copy()
-    cut_image[hidden] = grey
+    cut_image[hidden] = gray
     d = camcal.detect_chessboard(cut_image, pattern, allow_partial=True)
     # most corners left in view are found (those beside the cut may go) ...
     visible = sum(not hidden[round(v), round(u)] for u, v in whole.corners)
@@ -496,8 +496,8 @@ def test_a_shadow_s_edge_does_not_pull_a_corner(shared_data, name, pattern, shad
     assert d is not None and len(d.corners) >= 0.5 * len(whole.corners)
 
 
-def _cover_row(image, whole, pattern, row, grey=128):
-    """`image` with a grey band over board row `row` (from half-way to the
+def _cover_row(image, whole, pattern, row, gray=128):
+    """`image` with a gray band over board row `row` (from half-way to the
     row before to half-way to the row after, one square longer at each
     end), from the uncut photo's detection `whole`."""
     cols = pattern[0]
@@ -512,7 +512,7 @@ def _cover_row(image, whole, pattern, row, grey=128):
     top, bottom = (np.interp(x, e[:, 0], e[:, 1], left=np.nan, right=np.nan) for e in edges)
     y = np.arange(h)[:, None]
     out = image.copy()
-    out[(y >= np.fmin(top, bottom)) & (y <= np.fmax(top, bottom))] = grey
+    out[(y >= np.fmin(top, bottom)) & (y <= np.fmax(top, bottom))] = gray
     return out
 
 

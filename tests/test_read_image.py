@@ -225,7 +225,7 @@ def test_truncated_jpeg_does_not_crash(tmp_path):
 
 @pytest.mark.parametrize("progressive", [False, True])
 def test_cut_jpeg_is_an_error_that_says_so(tmp_path, progressive):
-    # Decoders patch a cut-off JPEG with grey; those pixels are not the
+    # Decoders patch a cut-off JPEG with gray; those pixels are not the
     # photo's, so the file is refused with a message that says why.
     ok, buf = cv2.imencode(".jpg", _photo(True), [cv2.IMWRITE_JPEG_PROGRESSIVE, int(progressive)])
     path = tmp_path / "cut.jpg"
@@ -432,7 +432,7 @@ def test_a_gray_palette_image_reads_as_gray(tmp_path):
     assert cv2.imread(str(tmp_path / "g.bmp"), cv2.IMREAD_UNCHANGED).ndim == 2
     np.testing.assert_array_equal(camcal.read_image_native(tmp_path / "g.bmp"), gray)
     p = Image.fromarray(gray).convert("P", palette=Image.Palette.ADAPTIVE, colors=256)
-    p.putpalette([v for k in range(256) for v in (k, k, k)])   # a gray palette: index k is grey k
+    p.putpalette([v for k in range(256) for v in (k, k, k)])   # a gray palette: index k is gray k
     p.save(tmp_path / "g.png")
     assert camcal.read_image_native(tmp_path / "g.png").shape == (48, 64)
     np.testing.assert_array_equal(camcal.read_image_native(tmp_path / "g.png"), np.asarray(p))

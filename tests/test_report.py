@@ -210,7 +210,7 @@ def test_views_are_named_as_the_command_names_them():
     assert [ctx.file_name(i) for i in range(3)] == ["a.jpg", "b.jpg", "view 3"]
 
 
-def test_the_distortion_map_greys_out_what_lies_beyond_the_fold():
+def test_the_distortion_map_grays_out_what_lies_beyond_the_fold():
     # over the photo's pixels: those beyond the largest image radius the polynomial reaches have no ray
     c = fake_calibration("brown5")
     c.K = np.array([[500.0, 0, 639.5], [0, 500, 479.5], [0, 0, 1]])
@@ -223,10 +223,10 @@ def test_the_distortion_map_greys_out_what_lies_beyond_the_fold():
     assert np.all(beyond[r > reach * (1 + 1e-6)]) and not np.any(beyond[r < reach * (1 - 1e-6)])
     assert 0.5 < beyond.mean() < 0.9  # (the image radius reaches only 0.65 f: most of the photo)
     html = report._distortion(report.ReportContext(c))
-    assert f"Grey ({100 * beyond.mean():.0f} % of the image): beyond the model's valid region" in html
+    assert f"Gray ({100 * beyond.mean():.0f} % of the image): beyond the model's valid region" in html
     assert "where the model is valid" in html
     mild = fake_calibration("brown5")
-    assert "Grey" not in report._distortion(report.ReportContext(mild))
+    assert "Gray" not in report._distortion(report.ReportContext(mild))
 
 
 

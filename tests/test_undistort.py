@@ -218,7 +218,7 @@ def test_undistort_keeps_channels_and_depth(dtype, channels):
     scale = 257 if dtype == np.uint16 else 1
     mu, mv = camcal.undistort_map(K, DIST["brown5"], (640, 480), new_K=P)
     # Fixed-point maps (1/32 pixel), as cv2.undistort uses and camcal resamples;
-    # cv2.remap on float maps interpolates unquantised (0.3 grey levels away).
+    # cv2.remap on float maps interpolates unquantised (0.3 gray levels away).
     remapped = cv2.remap(img, *cv2.convertMaps(mu, mv, cv2.CV_16SC2), cv2.INTER_LINEAR)
     assert _rms_inner(ours, remapped) <= 0.05 * scale
 

@@ -56,9 +56,9 @@ def for_display(image, name: str = "image") -> np.ndarray:
     if a.dtype.kind in "fiu" and a.dtype != np.bool_:
         f = a.astype(np.float64)
         if not np.isfinite(f).all():
-            raise InvalidInputError(f"{name} holds NaN or infinity; pass an image of finite grey levels")
+            raise InvalidInputError(f"{name} holds NaN or infinity; pass an image of finite gray levels")
         return np.clip(np.rint(f), 0, 255).astype(np.uint8)
-    raise InvalidInputError(f"{name} has dtype {a.dtype}; pass uint8 or uint16 grey levels")
+    raise InvalidInputError(f"{name} has dtype {a.dtype}; pass uint8 or uint16 gray levels")
 
 
 def shrink(image, max_side: int) -> np.ndarray:

@@ -360,8 +360,8 @@ def board_layout(pattern, square_mm, page="A4") -> BoardLayout:
         raise InvalidInputError(
             f"square_mm={_fmt(sq)}: a {cols}x{rows} board ({cols + 1}x{rows + 1} "
             f"squares) is {_fmt(bw)} x {_fmt(bh)} mm and does not fit on {name} "
-            f"({_fmt(pw)} x {_fmt(ph)} mm, either orientation, turned or not) with {MARGIN_MM:g} mm side "
-            f"and {MARGIN_V_MM:g} mm top/bottom margins; {hint}: pass a smaller square_mm, a larger page, "
+            f"({_fmt(pw)} x {_fmt(ph)} mm, in portrait or landscape, the board turned or not) with "
+            f"{MARGIN_MM:g} mm side and {MARGIN_V_MM:g} mm top/bottom margins; {hint}: pass a smaller square_mm, a larger page, "
             "or a pattern with fewer corners"
         )
     if turned:
@@ -590,7 +590,7 @@ def max_png_dpi(page="A4") -> int:
 
 
 def board_png(pattern, square_mm, page="A4", dpi=300) -> np.ndarray:
-    """The board as a greyscale page image at ``dpi``.
+    """The board as a grayscale page image at ``dpi``.
 
     Square edges are at ``round(x_mm / 25.4 * dpi)`` pixels, so every
     square is ``square_mm / 25.4 * dpi`` pixels wide within 1 pixel and the
@@ -685,7 +685,7 @@ def write_png(path, array, dpi=None) -> Path:
     path : str or os.PathLike
         Destination; written atomically.
     array : numpy.ndarray
-        ``uint8`` (or bool) of shape ``(H, W)`` (grey), ``(H, W, 2)`` (grey
+        ``uint8`` (or bool) of shape ``(H, W)`` (gray), ``(H, W, 2)`` (gray
         and alpha), ``(H, W, 3)`` (RGB) or ``(H, W, 4)`` (RGBA).
     dpi : float, optional
         If given, stored in a ``pHYs`` chunk so the image prints at scale.
@@ -697,8 +697,8 @@ def write_png(path, array, dpi=None) -> Path:
     Examples
     --------
     >>> import numpy as np
-    >>> write_png("grey.png", np.zeros((4, 5), np.uint8))
-    PosixPath('grey.png')
+    >>> write_png("gray.png", np.zeros((4, 5), np.uint8))
+    PosixPath('gray.png')
     """
     return _atomic_write(path, _png_bytes(array, dpi))
 

@@ -1841,13 +1841,17 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     def want(command: str) -> bool:
         return only is None or command == only
 
-    common = argparse.ArgumentParser(add_help=False, formatter_class=_Formatter)
-    common.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
-                        help="show the traceback of an error")
-    common.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
-                        help="print only warnings and errors")
-    force = argparse.ArgumentParser(add_help=False, formatter_class=_Formatter)
-    force.add_argument("--force", action="store_true", help="overwrite existing outputs")
+    def last(p, func, *, force: bool = True) -> None:
+        """The options every command has, after its own (the usage line
+        reads as docs/cli.md's), and the function that runs it."""
+        if force:
+            p.add_argument("--force", action="store_true", help="overwrite existing outputs")
+        p.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
+                       help="print only warnings and errors")
+        p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                       help="show the traceback of an error")
+        p.set_defaults(func=func)
+
     board_args = argparse.ArgumentParser(add_help=False, formatter_class=_Formatter)
     board_args.add_argument("--pattern", required=True, type=parse_pattern, metavar="COLSxROWS",
                             help="inner corners of the chessboard, e.g. 9x6 for a 10x7-square board")
@@ -1862,7 +1866,7 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
 
     models = list(MODEL_PARAMETERS)
     if want("calibrate"):
-        p = sub.add_parser("calibrate", parents=[common, board_args, force], formatter_class=_Formatter, epilog=EPILOG,
+        p = sub.add_parser("calibrate", parents=[board_args], formatter_class=_Formatter, epilog=EPILOG,
                            help="calibrate a camera from chessboard photos",
                            description="Detect the chessboard in every image, calibrate, print the result and write "
                                        "the camera model (and an HTML report).")
@@ -1888,29 +1892,29 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
                             "than a quarter of their corners outside it, then re-solve)")
         p.add_argument("--cross-validate", action="store_true",
                        help="also calibrate two interleaved halves of the views and compare them against their noise")
-        p.set_defaults(func=cmd_calibrate)
+        last(p, cmd_calibrate)
 
     if want("compare"):
-        p = sub.add_parser("compare", parents=[common], formatter_class=_Formatter, epilog=EPILOG,
+        p = sub.add_parser("compare", formatter_class=_Formatter, epilog=EPILOG,
                            help="compare two calibrations of one camera",
                            description="Projection difference of two calibrations (after fitting a common rotation) "
                                        "against the difference their uncertainties explain.")
         p.add_argument("first", metavar="A", help="calibration file (.json keeps what the uncertainty needs)")
         p.add_argument("second", metavar="B", help="calibration file")
-        p.set_defaults(func=cmd_compare)
+        last(p, cmd_compare, force=False)
 
     if want("detect"):
-        p = sub.add_parser("detect", parents=[common, board_args, force], formatter_class=_Formatter, epilog=EPILOG,
+        p = sub.add_parser("detect", parents=[board_args], formatter_class=_Formatter, epilog=EPILOG,
                            help="detect chessboard corners", description="Detect the chessboard in every image.")
         p.add_argument("paths", nargs="+", metavar="PATH", help="image files or folders")
         p.add_argument("--allow-partial", action="store_true", help="report boards that are only partly visible")
         p.add_argument("-o", "--output", type=_path_text, metavar="FILE.json", help="write the corners as JSON")
         p.add_argument("--draw", type=_path_text, metavar="DIR",
                        help="write each image as PNG with its corners and ids drawn")
-        p.set_defaults(func=cmd_detect)
+        last(p, cmd_detect)
 
     if want("undistort"):
-        p = sub.add_parser("undistort", parents=[common, force], formatter_class=_Formatter, epilog=EPILOG,
+        p = sub.add_parser("undistort", formatter_class=_Formatter, epilog=EPILOG,
                            help="undistort images with a calibration",
                            description="Remove lens distortion; writes one PNG per image into DIR.")
         p.add_argument("calibration", metavar="CAMERA", help="calibration file (.json or .yaml)")
@@ -1924,10 +1928,10 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
                           help="a centred pinhole view of this horizontal field of view in degrees, "
                                "f = (w/2)/tan(fov/2) "
                                "(for fisheye lenses, where --alpha 1 would need an infinite view)")
-        p.set_defaults(func=cmd_undistort)
+        last(p, cmd_undistort)
 
     if want("board"):
-        p = sub.add_parser("board", parents=[common, board_args, force], formatter_class=_Formatter, epilog=EPILOG,
+        p = sub.add_parser("board", parents=[board_args], formatter_class=_Formatter, epilog=EPILOG,
                            help="write a printable chessboard",
                            description="Write a chessboard to print (PDF, SVG, PNG).")
         p.add_argument("--square", required=True, type=parse_square, metavar="SIZE", help="side of one square: 25mm")
@@ -1936,10 +1940,10 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
         p.add_argument("--dpi", type=float, default=None, help="resolution of PNG output (default: 300)")
         p.add_argument("-o", "--output", required=True, type=_path_text, metavar="FILE",
                        help="board.pdf, board.svg or board.png")
-        p.set_defaults(func=cmd_board)
+        last(p, cmd_board)
 
     if want("convert"):
-        p = sub.add_parser("convert", parents=[common, force], formatter_class=_Formatter, epilog=EPILOG,
+        p = sub.add_parser("convert", formatter_class=_Formatter, epilog=EPILOG,
                            help="convert a calibration between formats",
                            description="Read camcal JSON, OpenCV YAML or ROS YAML; write the format of OUT's name.")
         p.add_argument("input", metavar="IN", help="the calibration to read (its format is found from its content)")
@@ -1950,16 +1954,16 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
         p.add_argument("--projection", metavar="CAMERA", default=None,
                        help="ROS output: take projection_matrix from this calibration file's K, e.g. the "
                             "undistorted_camera.json of camcal undistort (default: IN's K)")
-        p.set_defaults(func=cmd_convert)
+        last(p, cmd_convert)
 
     if want("demo"):
-        p = sub.add_parser("demo", parents=[common, force], formatter_class=_Formatter, epilog=EPILOG,
+        p = sub.add_parser("demo", formatter_class=_Formatter, epilog=EPILOG,
                            help="render a synthetic dataset and calibrate it",
                            description="Render synthetic chessboard images with a known camera, calibrate them and "
                                        "write the results and a report.")
         p.add_argument("-o", "--output", default="camcal-demo", type=_path_text, metavar="DIR",
                        help="output folder (default: camcal-demo)")
-        p.set_defaults(func=cmd_demo)
+        last(p, cmd_demo)
     return parser
 
 

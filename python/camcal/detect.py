@@ -348,7 +348,7 @@ def read_image(path):
     Example
     -------
     >>> import camcal, numpy as np
-    >>> path = camcal.board.write_png("grey.png", np.zeros((4, 5), np.uint8))
+    >>> path = camcal.board.write_png("gray.png", np.zeros((4, 5), np.uint8))
     >>> gray = camcal.read_image(path)
     >>> gray.dtype, gray.shape
     (dtype('uint8'), (4, 5))
@@ -387,7 +387,7 @@ def read_orientation(path):
     Example
     -------
     >>> import camcal, numpy as np
-    >>> path = camcal.board.write_png("grey.png", np.zeros((4, 5), np.uint8))
+    >>> path = camcal.board.write_png("gray.png", np.zeros((4, 5), np.uint8))
     >>> camcal.read_orientation(path)
     1
     """

@@ -651,7 +651,7 @@ def _distortion(ctx: ReportContext) -> str:
                 ax.contourf(u, v, beyond.astype(float), levels=[0.5, 1.5], colors=["#d9d9d9"])
         covered = _outline_covered(ctx, (ax1, ax2))
         img = ctx.img(fig, "distortion")
-    fold = (f" Grey ({100 * beyond.mean():.0f} % of the image): beyond the model's valid region, where its "
+    fold = (f" Gray ({100 * beyond.mean():.0f} % of the image): beyond the model's valid region, where its "
             "distortion folds back (the polynomial turns there, and these pixels have no ray), so the model does "
             "not describe this lens there." if beyond.any() else "")
     return (f"<figure>{img}<figcaption>How far the lens moves each pixel of the photo from where an ideal pinhole "
@@ -826,7 +826,7 @@ def _fisheye_distortion(ctx: ReportContext) -> str:
             f"θ = {math.degrees(theta_max):.1f}° ({where}). "
             f"Middle and right: where each pixel lies relative to the same ray through an ideal equidistant lens "
             f"with the same K; largest deviation {np.nanmax(mag):.1f} px. Blue contours: angle of the ray; "
-            f"grey: outside the model's valid region; + marks the principal point.{covered}"
+            f"gray: outside the model's valid region; + marks the principal point.{covered}"
             "</figcaption></figure>")
 
 

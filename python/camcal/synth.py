@@ -62,11 +62,11 @@ def render_chessboard(
     blur : float
         Gaussian blur sigma, pixels.
     noise : float
-        Gaussian noise sigma, grey levels.
+        Gaussian noise sigma, gray levels.
     gradient, gradient_angle : float
         Illumination falloff ``0..1`` and its direction (radians).
     background : int or "texture"
-        Grey level off the board, or a cluttered procedural texture.
+        Gray level off the board, or a cluttered procedural texture.
 
     Returns
     -------
@@ -94,7 +94,7 @@ def render_chessboard(
     as_count(seed, "seed", 0)
     if isinstance(background, str):
         if background != "texture":
-            raise InvalidInputError(f"background must be a grey level or 'texture', got {background!r}")
+            raise InvalidInputError(f"background must be a gray level or 'texture', got {background!r}")
         level = None
     else:
         level = int(background)

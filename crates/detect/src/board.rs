@@ -308,7 +308,7 @@ fn close_pairs(pts: &[Option<[f64; 2]>], found: &[usize]) -> Vec<(usize, usize)>
 /// rms `fit`) fits like the refined corners around it (its eight
 /// neighbours in `full`, with `fits` theirs): an edge width at most twice
 /// their median (or, with none known, the board's running width `s_hint`)
-/// plus 0.25 px, and a residual at most twice their median plus one grey
+/// plus 0.25 px, and a residual at most twice their median plus one gray
 /// level.
 ///
 /// Blur and noise vary slowly over a board (focus, motion, light), so a
@@ -322,7 +322,7 @@ fn close_pairs(pts: &[Option<[f64; 2]>], found: &[usize]) -> Vec<(usize, usize)>
 /// because near a fisheye's rim, where squares are small and curved,
 /// correct corners fit up to 6 times worse than their neighbours. On the
 /// photos of ../shared/data cut by circular masks and by rectangles of any
-/// grey (30 thousand corners), 50 corners were reported 0.5 to 25 px off
+/// gray (30 thousand corners), 50 corners were reported 0.5 to 25 px off
 /// before these checks (widths up to 50 times their neighbours', residuals
 /// 1.8 to 5.8 times); with them, none, and under 0.1 % of the correct
 /// corners fewer; the uncut photos give the same corners as before.
@@ -847,7 +847,7 @@ mod tests {
         // a shadow over the right half: the contrast falls to 0.18 of itself
         let shadow = edge(|x, _, v| if x > 30 { 100.0 + 0.18 * (v - 100.0) } else { v });
         assert!(link_on_edge(&shadow, a, b, across, min_contrast));
-        // a grey band over the middle: no edge under it
+        // a gray band over the middle: no edge under it
         let covered = edge(|x, _, v| if (20..40).contains(&x) { 110.0 } else { v });
         assert!(!link_on_edge(&covered, a, b, across, min_contrast));
         // the squares swap halfway: the link runs across two rows of squares

@@ -105,7 +105,7 @@
 //! AMD EPYC VM, speed on an Intel Xeon VM):
 //!
 //! * Rendered 640 x 480 boards (9 x 6 inner corners, blur 0.5 to 1.5 px,
-//!   noise 1 to 4 grey levels; 20 to 30 images per row), RMS corner error
+//!   noise 1 to 4 gray levels; 20 to 30 images per row), RMS corner error
 //!   in pixels:
 //!
 //!   | scene                      | camcal | SB + ACCURACY | classic + cornerSubPix |
@@ -195,7 +195,7 @@ pub struct DetectOptions {
     /// Gaussian blur (working-level pixels) before the corner response,
     /// used within 0 to 16 (1 if not finite). Default 1.0.
     pub blur_sigma: f32,
-    /// Minimum grey-level difference between dark and bright squares.
+    /// Minimum gray-level difference between dark and bright squares.
     /// Default 8.
     pub min_contrast: f32,
     /// Half-size (full-resolution pixels) of the refinement window, at

@@ -36,7 +36,7 @@ pub(crate) struct Refined {
     pub quality: f64,
     /// Fitted edge width `s` (pixels); NaN if the model fit failed.
     pub edge_width: f64,
-    /// Root-mean-square residual of the fit (grey levels); NaN if it failed.
+    /// Root-mean-square residual of the fit (gray levels); NaN if it failed.
     pub rms: f64,
 }
 

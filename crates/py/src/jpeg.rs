@@ -18,7 +18,7 @@
 //! Any libjpeg warning stops the decode (except a missing end marker
 //! alone, see `warn_is_fatal`). Missing or corrupt
 //! compressed data (which libjpeg, like most decoders, would patch over
-//! with grey or smeared blocks) makes the file an error that says so:
+//! with gray or smeared blocks) makes the file an error that says so:
 //! such pixels are not the photo's. Every other warning (extraneous bytes
 //! after the image, unknown markers) and every other failure (CMYK, not a
 //! JPEG) falls through to the general decoder.
@@ -380,7 +380,7 @@ fn luma_complete(cinfo: &jpeg_decompress_struct) -> bool {
 /// libjpeg's RGB output of a three-component (YCbCr or RGB) JPEG: its
 /// integer inverse DCT, fancy upsampling and colour conversion, as
 /// `cv2.imread` decodes colour (the general decoder's differ by up to a few
-/// grey levels). `None` for other files, and where libjpeg warns.
+/// gray levels). `None` for other files, and where libjpeg warns.
 pub fn rgb(bytes: &[u8]) -> Option<(Vec<u8>, usize, usize)> {
     unwound(|| rgb_of(bytes))
 }

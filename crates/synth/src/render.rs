@@ -11,7 +11,7 @@ use crate::noise::{box_muller_f32, hash2, splitmix64, Texture, TextureRow};
 /// missing the plane).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Background {
-    /// One grey level.
+    /// One gray level.
     Uniform(u8),
     /// A deterministic procedural texture in image space (blocks with hard
     /// edges over multi-octave value noise, see [`crate::noise::Texture`]),
@@ -32,7 +32,7 @@ pub struct RenderOptions {
     /// Standard deviation of the Gaussian blur in pixels, applied after
     /// sampling; `0` for none; finite, `0..=100`.
     pub blur_sigma: f64,
-    /// Standard deviation of the additive Gaussian noise in grey levels,
+    /// Standard deviation of the additive Gaussian noise in gray levels,
     /// applied after blur; `0` for none; finite, `>= 0`.
     pub noise_sigma: f64,
     /// Strength `g` of a linear illumination gradient, `0..=1`: every
@@ -42,9 +42,9 @@ pub struct RenderOptions {
     /// Direction of the gradient, radians from `+u` towards `+v`; the
     /// image is brightest in this direction. Finite.
     pub gradient_angle: f64,
-    /// Grey level of the black squares.
+    /// Gray level of the black squares.
     pub black: u8,
-    /// Grey level of the white squares and the white border.
+    /// Gray level of the white squares and the white border.
     pub white: u8,
     /// What shows off the board.
     pub background: Background,
@@ -96,7 +96,7 @@ const MAX_PIXELS: usize = 1 << 28;
 /// corners once.
 const BAND: usize = 16;
 
-/// Renders `board` into a `width x height` 8-bit grey image, row-major
+/// Renders `board` into a `width x height` 8-bit gray image, row-major
 /// (`image[v * width + u]`).
 ///
 /// `pixel_to_board(u, v)` maps an image point (pixel `(0, 0)` is the centre
@@ -145,7 +145,7 @@ pub fn render(
     Ok(img.par_iter().map(|&x| quantise(x)).collect())
 }
 
-/// Like [`render`] but stops before quantisation: the grey levels as
+/// Like [`render`] but stops before quantisation: the gray levels as
 /// `f32`, neither rounded nor clamped (noise included).
 pub fn render_f32(
     board: &Board,

@@ -304,7 +304,7 @@ mod tests {
     }
 
     #[test]
-    fn matches_the_floating_point_transform_to_a_grey_level() {
+    fn matches_the_floating_point_transform_to_a_gray_level() {
         let idct = Idct::portable();
         let (mut off, mut total) = (0usize, 0usize);
         for (coef, quant) in blocks() {
