@@ -185,8 +185,21 @@ def _joint_test(d, factors, tol: float = 1e-3):
 
 
 def compare(cal_a: Calibration, cal_b: Calibration, *, grid=(40, 30), distance=None) -> dict:
-    """Projection difference of two calibrations against the difference
+    r"""Projection difference of two calibrations against the difference
     their uncertainties explain (mrcal's diff with the rotation fit).
+
+    At each pixel :math:`q` of the grid, with :math:`\pi_A^{-1}` A's unit
+    ray (:func:`camcal.unproject_points`) and :math:`\pi_B` B's projection,
+
+    .. math::
+
+        d(q) = \lVert \pi_B(R\, \pi_A^{-1}(q)) - q \rVert, \qquad
+        R = \arg\min_R \sum_{q\ \mathrm{covered}} \lVert \pi_B(R\, \pi_A^{-1}(q)) - q \rVert^2,
+
+    the rotation absorbing a turn of the camera frame that the two sets
+    cannot tell apart; the expected :math:`d` is that of both
+    calibrations' noise (:func:`camcal.projection_uncertainty`) left after
+    the same fit, and ``ratio`` is :math:`d` over it.
 
     Parameters
     ----------

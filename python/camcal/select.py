@@ -70,8 +70,25 @@ DEFAULT_CANDIDATES = ("none", "radial3", "brown5", "rational8", "thin_prism12", 
 
 def select_model(object_points, image_points, image_size, candidates=None, *, fit=None, allowed=None,
                  hold_weak_terms=True, **calibrate_kwargs):
-    """Fits every candidate model and picks one by cross-validation and
+    r"""Fits every candidate model and picks one by cross-validation and
     residual structure.
+
+    A candidate passes when every parameter is determined and
+
+    .. math::
+
+        \rho_{cv} \le \rho_{max}, \qquad t_{joint} \le t_{limit}, \qquad
+        s \le s_{limit},
+
+    with :math:`\rho_{cv}` the median ratio of the two interleaved halves'
+    projection difference to the one their noise explains
+    (:func:`camcal.cross_validate`; :math:`\rho_{max}` =
+    :data:`SELECT_CV_RATIO`), :math:`t_{joint}` its whitened joint test and
+    :math:`s` the binned residual pattern over its noise
+    (:func:`camcal.crossval.residual_structure`); the simplest passing
+    candidate wins. When none passes, the score
+    :math:`\max(\rho_{cv} / \rho_{max},\ s / s_{limit})` decides (the
+    module's page gives both rules whole).
 
     Parameters
     ----------
