@@ -895,6 +895,15 @@ def test_undistort(tmp_path, capsys):
     assert pinhole.model == "none" and tuple(pinhole.image_size) == (640, 480)
     np.testing.assert_allclose(pinhole.K, camcal.new_camera_matrix(cal.K, cal.dist, (640, 480), 0.5,
                                                                    model=cal.model), rtol=1e-12)
+    # ... with the crop without black borders, said and written
+    x, y, rw, rh = roi = camcal.valid_roi(cal, new_K=pinhole.K)
+    assert 0 < x < 40 and 0 < y < 40 and rw < 640 and rh < 480 and pinhole.meta["valid_roi"] == list(roi)
+    assert (f"no black border in x {x}..{x + rw - 1}, y {y}..{y + rh - 1} (valid_roi in undistorted_camera.json: "
+            f"x {x}, y {y}, width {rw}, height {rh})") in said.out
+    undistorted = camcal.read_image(written)
+    assert undistorted.min() == 0 and undistorted[y:y + rh, x:x + rw].min() > 0  # (the photo has no black)
+    assert main(["undistort", str(cam), str(image), "-o", str(tmp_path / "alpha0")]) == 0
+    assert "no black border" not in capsys.readouterr().out  # alpha 0: the whole image
     assert main(["undistort", str(cam), str(image), "-o", str(out)]) == 4
     # More images into the same folder with the same camera: fine; with
     # another alpha (another camera): refused before any image is written.

@@ -346,3 +346,67 @@ def test_a_calibration_s_size_turned_is_refused():
                                                            r"size \(640, 480\) turned: pass \(width, height\)"):
             call()
     assert camcal.undistort_map(c, image_size=(320, 240))[0].shape == (240, 320)  # another size: as asked
+
+
+def _roi_sources(K_, dist, size, model, P):
+    """The valid_roi of P, and how far outside the source's pixel centres
+    (0 .. w - 1, 0 .. h - 1) each pixel of it and of the one-pixel strip
+    beyond each side maps (inf: no source; None: no strip there)."""
+    x, y, rw, rh = roi = camcal.valid_roi(K_, dist, size, model=model, new_K=P)
+    mu, mv = camcal.undistort_map(K_, dist, size, model=model, new_K=P, invalid=np.nan)
+    w, h = size
+    beyond = np.fmax.reduce([-mu, mu - (w - 1), -mv, mv - (h - 1)])
+    beyond[np.isnan(mu) | np.isnan(mv)] = np.inf
+    strips = [(x > 0, np.s_[y:y + rh, x - 1]), (x + rw < w, np.s_[y:y + rh, x + rw]),
+              (y > 0, np.s_[y - 1, x:x + rw]), (y + rh < h, np.s_[y + rh, x:x + rw])]
+    return roi, beyond[y:y + rh, x:x + rw], [beyond[s].max() if there else None for there, s in strips]
+
+
+@pytest.mark.parametrize("model", list(DIST))
+@pytest.mark.parametrize("alpha", [0.0, 0.4, 1.0])
+def test_valid_roi_is_the_black_border_free_crop_and_opencv_s_roi(model, alpha):
+    size = (640, 480)
+    P = camcal.new_camera_matrix(K, DIST[model], size, alpha)
+    (x, y, rw, rh), inside, strips = _roi_sources(K, DIST[model], size, model, P)
+    assert inside.max() < 0.01  # every pixel of it has a source (up to float rounding)
+    if alpha == 0.0:
+        assert (x, y, rw, rh) == (0, 0, 640, 480)
+    else:  # and it is tight: a pixel more on any side has a pixel without one
+        assert min(strips) > 0.05, strips
+    _, (cx_, cy_, cw, ch) = cv2.getOptimalNewCameraMatrix(K, DIST[model], size, alpha)
+    ours = np.array([x, y, x + rw, y + rh])  # (OpenCV rounds the same box: within a pixel)
+    assert np.abs(ours - [cx_, cy_, cx_ + cw, cy_ + ch]).max() <= 1, (ours, (cx_, cy_, cw, ch))
+
+
+@pytest.mark.parametrize("case", range(len(FOLDING) + 3))
+def test_valid_roi_has_a_source_for_every_pixel_of_other_lenses_and_views(case):
+    Kf = np.array([[560.0, 0, 639.5], [0, 565.0, 479.5], [0, 0, 1]])
+    if case < len(FOLDING):  # the model ends inside the image
+        model, K_, dist, size = FOLDING[case]
+        K_ = np.array(K_, float)
+        views = [camcal.new_camera_matrix(K_, dist, size, a, model=model) for a in (0.5, 1.0)]
+    elif case < len(FOLDING) + 2:  # fisheye lenses, by alpha and by field of view
+        model, dist = [("fisheye4", [-0.03, 0.01, -0.004, 0.0005]), ("double_sphere", [-0.2, 0.6])][case - len(FOLDING)]
+        K_, size = Kf, (1280, 960)
+        views = [camcal.new_camera_matrix(K_, dist, size, a, model=model) for a in (0.5, 1.0)]
+        views.append(camcal.rectify_camera_matrix(K_, dist, size, 120, model=model))
+    else:  # a new camera with skew: the rectangle every row of the leaning box holds
+        model, K_, dist, size = "brown5", K, DIST["brown5"], (640, 480)
+        views = [camcal.new_camera_matrix(K_, dist, size, 1.0).copy()]
+        views[0][0, 1] = 30.0
+    for P in views:
+        roi, inside, _ = _roi_sources(K_, dist, size, model, P)
+        assert roi[2] > 0.1 * size[0] and roi[3] > 0.1 * size[1], roi
+        assert inside.max() < 0.01, (roi, inside.max())
+
+
+def test_valid_roi_of_a_calibration_and_bad_arguments():
+    data = camcal.synth.correspondences(8, noise=0.1)
+    cal = camcal.calibrate(data["object_points"], data["image_points"], data["image_size"])
+    P = camcal.new_camera_matrix(cal, alpha=1.0)
+    assert camcal.valid_roi(cal, new_K=P) == camcal.valid_roi(cal.K, cal.dist, cal.image_size, new_K=P)
+    assert camcal.valid_roi(cal, new_K=camcal.new_camera_matrix(cal)) == (0, 0, *cal.image_size)
+    with pytest.raises(camcal.InvalidInputError, match="new_K"):
+        camcal.valid_roi(cal, new_K=np.diag([-1.0, 1.0, 1.0]))
+    with pytest.raises(camcal.InvalidInputError, match="image_size"):
+        camcal.valid_roi(cal.K, cal.dist, new_K=P)

@@ -28,7 +28,7 @@ _LAZY = {
     "detect": ("Detection", "detect_chessboard", "detect_chessboard_files", "detect_chessboards", "find_pattern",
                "read_image", "read_orientation"),
     "undistort": ("new_camera_matrix", "read_image_native", "rectify_camera_matrix", "undistort_image",
-                  "undistort_map"),
+                  "undistort_map", "valid_roi"),
     "errors": ("CamcalError", "DegenerateError", "ImageError", "InvalidInputError", "NotConvergedError"),
     "uncertainty": ("projection_uncertainty",),
     "outliers": ("reject_outliers",),

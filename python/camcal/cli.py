@@ -1377,7 +1377,7 @@ def cmd_undistort(args, out: Output) -> int:
                        f"{UNDISTORT_MAX_PIXELS / 1e6:.0f} megapixels camcal undistorts: is the image size in the file "
                        "right?", EXIT_INPUT)
     api = _api()
-    _need(api, "new_camera_matrix", "undistort_image", "read_image_native")
+    _need(api, "new_camera_matrix", "undistort_image", "read_image_native", "valid_roi")
     new_K, view = _undistorted_camera(api, calib, args)
     older = []  # images of the camera --force replaces (named once it is replaced)
     if camera_file.exists() and not _same_camera(io, camera_file, new_K, calib.image_size):
@@ -1406,6 +1406,8 @@ def cmd_undistort(args, out: Output) -> int:
     pinhole = io._bare_calibration(args.calibration, model="none", image_size=tuple(calib.image_size),
                                    K=np.asarray(new_K, dtype=float), dist=np.zeros(0))
     pinhole.stop_reason = f"{UNDISTORTED_PREFIX} {Path(args.calibration).name} ({view})"
+    roi = api.valid_roi(calib.K, calib.dist, calib.image_size, model=calib.model, new_K=new_K)
+    pinhole.meta["valid_roi"] = list(roi)  # (x, y, width, height): the crop without black borders
     io._checked(pinhole, camera_file, writing=True)
     written, failed, turned = 0, 0, []
     from .undistort import _read_native_oriented
@@ -1457,6 +1459,11 @@ def cmd_undistort(args, out: Output) -> int:
     skew = f", skew {new_K[0, 1]:.10g}" if new_K[0, 1] != 0 else ""
     out.info(f"new camera matrix (in {camera_file.name}): fx {new_K[0, 0]:.10g}, fy {new_K[1, 1]:.10g}, "
              f"cx {new_K[0, 2]:.10g}, cy {new_K[1, 2]:.10g}{skew} px")
+    x, y, rw, rh = roi
+    if (rw, rh) != tuple(calib.image_size):
+        out.info(f"the undistorted images have no black border in x {x}..{x + rw - 1}, y {y}..{y + rh - 1} "
+                 f"(valid_roi in {camera_file.name}: x {x}, y {y}, width {rw}, height {rh})"
+                 if rw and rh else "no rectangle of the undistorted view is free of black border")
     return EXIT_OK
 
 

@@ -207,6 +207,41 @@ def undistort_map(K, dist=None, image_size=None, *, model=None, new_K=None, inva
     return map_u, map_v
 
 
+def valid_roi(K, dist=None, image_size=None, *, model=None, new_K=None):
+    r"""The pixels of the undistorted image that all have a source pixel:
+    ``(x, y, width, height)``, for ``out[y:y + height, x:x + width]``
+    (``getOptimalNewCameraMatrix``'s ``validPixROI``). ``K`` may be a
+    :class:`~camcal.Calibration` (its camera and image size), as in
+    :func:`undistort_map`.
+
+    With :math:`[x_0, x_1] \times [y_0, y_1]` the largest axis-aligned box
+    in normalised coordinates inside the undistorted border (that of
+    :func:`new_camera_matrix`), seen through :math:`K'` = ``new_K``
+    (default ``K``), the rectangle holds the pixels whose centres lie in
+
+    .. math:: f'_x x_0 + c'_x \le u' \le f'_x x_1 + c'_x, \qquad f'_y y_0 + c'_y \le v' \le f'_y y_1 + c'_y
+
+    (with a skew, the part every row holds), within the image. OpenCV
+    rounds the box to the nearest pixel, which can take a pixel beyond it;
+    these are inside it, so that the crop has no black border. ``alpha =
+    0`` keeps the whole image; ``(0, 0, 0, 0)`` where no pixel is valid.
+
+    Examples
+    --------
+    >>> import camcal, numpy as np
+    >>> K = np.array([[500.0, 0, 319.5], [0, 500, 239.5], [0, 0, 1]])
+    >>> d = [-0.3, 0.1, 0, 0, 0]
+    >>> camcal.valid_roi(K, d, (640, 480), new_K=camcal.new_camera_matrix(K, d, (640, 480), alpha=0))
+    (0, 0, 640, 480)
+    >>> camcal.valid_roi(K, d, (640, 480), new_K=camcal.new_camera_matrix(K, d, (640, 480), alpha=1))
+    (25, 33, 590, 414)
+    """
+    K, dist, model, image_size = _camera_and_size(K, dist, model, image_size)
+    d, model = resolve(dist, model)
+    P = as_matrix3(K if new_K is None else new_K, "new_K")
+    return _camcal.valid_roi(as_matrix3(K, "K"), d, model, _size(image_size), P)
+
+
 def undistort_image(image, K, dist=None, *, model=None, new_K=None):
     """The image as the ideal camera ``new_K`` (default ``K``) would see it.
 

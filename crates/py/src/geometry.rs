@@ -309,7 +309,8 @@ fn unproject_points<'py>(
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let cam = camera(&k, &dist, model)?;
     let px = rows::<2>(&pixels, "image_points")?;
-    let ray = |uv: &[f64; 2]| if normalize { cam.unproject_ray(*uv).map(|r| r.normalize()) } else { cam.unproject(*uv) };
+    let ray =
+        |uv: &[f64; 2]| if normalize { cam.unproject_ray(*uv).map(|r| r.normalize()) } else { cam.unproject(*uv) };
     let out: Vec<[f64; 3]> = px.iter().map(|uv| ray(uv).map(|r| [r.x, r.y, r.z]).unwrap_or([f64::NAN; 3])).collect();
     Ok(from_rows(py, &out))
 }

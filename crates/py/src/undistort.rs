@@ -1,7 +1,9 @@
 //! Bindings of `camcal-undistort`.
 
 use camcal_geom::Intrinsics;
-use camcal_undistort::{new_camera_matrix as new_k, undistort_image as undistort_into, undistort_map as map_of};
+use camcal_undistort::{
+    new_camera_matrix as new_k, undistort_image as undistort_into, undistort_map as map_of, valid_roi as roi_of,
+};
 use numpy::ndarray::{Array2, Array3};
 use numpy::{IntoPyArray, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArrayDyn};
 use pyo3::prelude::*;
@@ -26,6 +28,21 @@ fn new_camera_matrix<'py>(
     let cam = camera(&k, &dist, model)?;
     let n = new_k(&cam, image_size.0, image_size.1, alpha).map_err(from_geom)?;
     Ok(from_rows(py, &[[n.fx, n.skew, n.cx], [0.0, n.fy, n.cy], [0.0, 0.0, 1.0]]))
+}
+
+/// `(x, y, width, height)` of the pixels of the undistorted image that all
+/// have a source pixel (`camcal_undistort::valid_roi`).
+#[pyfunction]
+fn valid_roi(
+    k: PyReadonlyArray2<'_, f64>,
+    dist: PyReadonlyArray1<'_, f64>,
+    model: &str,
+    image_size: (usize, usize),
+    new_k_: PyReadonlyArray2<'_, f64>,
+) -> PyResult<(usize, usize, usize, usize)> {
+    let cam = camera(&k, &dist, model)?;
+    let r = roi_of(&cam, &intrinsics(&new_k_)?, image_size.0, image_size.1).map_err(from_geom)?;
+    Ok((r.x, r.y, r.width, r.height))
 }
 
 #[pyfunction]
@@ -98,6 +115,7 @@ fn undistort_image<'py>(
 /// Registers the functions.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(new_camera_matrix, m)?)?;
+    m.add_function(wrap_pyfunction!(valid_roi, m)?)?;
     m.add_function(wrap_pyfunction!(undistort_map, m)?)?;
     m.add_function(wrap_pyfunction!(undistort_image, m)?)?;
     Ok(())

@@ -28,7 +28,9 @@ output pixel valid) and the bounding box of the whole undistorted image
 rectangle onto the image; `alpha` interpolates linearly between them. For
 the fisheye models `K'` keeps the camera's `fy / fx`: the view is centred
 on the rectangle and zoomed to fit inside it (`alpha = 0`) or to hold the
-box (`alpha = 1`).
+box (`alpha = 1`). [`valid_roi`] gives the pixels of a `K'`'s view inside
+that rectangle, each with a source: the crop without black borders
+(OpenCV's `validPixROI`).
 
 # Example
 
@@ -282,22 +284,21 @@ fn resample<T: Sample>(
     out
 }
 
-/// The ideal camera whose view keeps the valid pixels only (`alpha = 0`),
-/// every source pixel (`alpha = 1`), or in between.
+/// The undistorted image border in normalised coordinates `(x, y)`: the
+/// largest axis-aligned box inside it (`inner`) and the box around the
+/// whole undistorted image (`outer`), each `[left, right, top, bottom]`.
 ///
-/// "Source pixels" are those inside the lens model's valid region. Where a
-/// border pixel lies outside it (a polynomial that folds back before the
-/// image corner, a fisheye whose `theta_d` turns), the border is replaced
-/// by the edge of the valid region along the line from the principal point
-/// (found by bisection), so that `alpha = 0` still gives a view without
-/// black borders, of the part of the image the model describes. For the
-/// fisheye models the focal lengths keep the camera's ratio `fy / fx` and
-/// the view is centred on the border's box (see the code's comment).
-pub fn new_camera_matrix(camera: &Camera, width: usize, height: usize, alpha: f64) -> Result<Intrinsics> {
+/// The border is that of the pixel centres (`0 ..= width - 1`, `0 ..=
+/// height - 1`), 65 points a side; where a border pixel lies outside the
+/// lens model's valid region, the edge of that region on the line from the
+/// principal point (by bisection) replaces it.
+struct Boxes {
+    inner: [f64; 4],
+    outer: [f64; 4],
+}
+
+fn undistorted_boxes(camera: &Camera, width: usize, height: usize) -> Result<Boxes> {
     check_size(width, height)?;
-    if !(0.0..=1.0).contains(&alpha) {
-        return Err(Error::invalid(format!("alpha must be in [0, 1], got {alpha}")));
-    }
     let (w, h) = ((width - 1) as f64, (height - 1) as f64);
     let n = 64;
     let ray = |u: f64, v: f64| camera.unproject([u, v]).map(|r| [r.x, r.y]);
@@ -358,6 +359,34 @@ pub fn new_camera_matrix(camera: &Camera, width: usize, height: usize, alpha: f6
             }
         }
     }
+    if !(right > left && bottom > top) {
+        return Err(Error::degenerate(
+            "the undistorted image has no valid interior; check the distortion coefficients",
+        ));
+    }
+    Ok(Boxes { inner: [left, right, top, bottom], outer: [ol, or, ot, ob] })
+}
+
+/// The ideal camera whose view keeps the valid pixels only (`alpha = 0`),
+/// every source pixel (`alpha = 1`), or in between.
+///
+/// "Source pixels" are those inside the lens model's valid region. Where a
+/// border pixel lies outside it (a polynomial that folds back before the
+/// image corner, a fisheye whose `theta_d` turns), the border is replaced
+/// by the edge of the valid region along the line from the principal point
+/// (found by bisection), so that `alpha = 0` still gives a view without
+/// black borders, of the part of the image the model describes. For the
+/// fisheye models the focal lengths keep the camera's ratio `fy / fx` and
+/// the view is centred on the border's box (see the code's comment).
+pub fn new_camera_matrix(camera: &Camera, width: usize, height: usize, alpha: f64) -> Result<Intrinsics> {
+    check_size(width, height)?;
+    if !(0.0..=1.0).contains(&alpha) {
+        return Err(Error::invalid(format!("alpha must be in [0, 1], got {alpha}")));
+    }
+    let Boxes { inner: [left, right, top, bottom], outer: [ol, or, ot, ob] } =
+        undistorted_boxes(camera, width, height)?;
+    let (w, h) = ((width - 1) as f64, (height - 1) as f64);
+    let k = camera.intrinsics();
     // Normalised coordinates beyond 1e6 (89.99994 degrees from the axis):
     // the border reaches 90 degrees, where an undistorted view is infinite.
     let huge = |v: f64| !(v.abs() < 1e6);
@@ -365,11 +394,6 @@ pub fn new_camera_matrix(camera: &Camera, width: usize, height: usize, alpha: f6
     {
         return Err(Error::degenerate(
             "the undistorted border is infinite: the lens sees 90 degrees or more from the axis within the image",
-        ));
-    }
-    if !(right > left && bottom > top) {
-        return Err(Error::degenerate(
-            "the undistorted image has no valid interior; check the distortion coefficients",
         ));
     }
     // Pinhole models: each axis fills its side (OpenCV's
@@ -401,6 +425,52 @@ pub fn new_camera_matrix(camera: &Camera, width: usize, height: usize, alpha: f6
     })
 }
 
+/// A rectangle of pixels: columns `x .. x + width`, rows `y .. y + height`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Roi {
+    /// First column.
+    pub x: usize,
+    /// First row.
+    pub y: usize,
+    /// Columns (0: no pixel).
+    pub width: usize,
+    /// Rows (0: no pixel).
+    pub height: usize,
+}
+
+/// The pixels of the `width x height` undistorted image of the ideal
+/// camera `new_k` that all have a source pixel: those whose centres lie in
+/// the largest axis-aligned box inside the undistorted border (as
+/// [`new_camera_matrix`] finds it), seen through `new_k`; an empty
+/// rectangle where none does. OpenCV's `validPixROI` of
+/// `getOptimalNewCameraMatrix` is the same box rounded to the nearest
+/// pixel; this one takes only the pixels inside it, so that cropping to it
+/// leaves no black border (the border is sampled at 65 points a side, so a
+/// strongly curved one can still cross a corner pixel by a fraction).
+pub fn valid_roi(camera: &Camera, new_k: &Intrinsics, width: usize, height: usize) -> Result<Roi> {
+    check_new_k(new_k)?;
+    let [l, r, t, b] = undistorted_boxes(camera, width, height)?.inner;
+    // u = fx x + skew y + cx, v = fy y + cy: with skew the box's image
+    // leans, and the rectangle is the part of it that every row holds.
+    let (lean_lo, lean_hi) = {
+        let (a, b) = (new_k.skew * t, new_k.skew * b);
+        (a.max(b), a.min(b))
+    };
+    let span = |lo: f64, hi: f64, size: usize| -> (usize, usize) {
+        // (a tolerance for the box that new_camera_matrix maps onto the
+        // image exactly, up to rounding)
+        let (first, last) = ((lo - 1e-6).ceil().max(0.0), (hi + 1e-6).floor().min((size - 1) as f64));
+        if last >= first {
+            (first as usize, (last - first) as usize + 1)
+        } else {
+            (0, 0)
+        }
+    };
+    let (x, w) = span(new_k.fx * l + lean_lo + new_k.cx, new_k.fx * r + lean_hi + new_k.cx, width);
+    let (y, h) = span(new_k.fy * t + new_k.cy, new_k.fy * b + new_k.cy, height);
+    Ok(if w == 0 || h == 0 { Roi { x: 0, y: 0, width: 0, height: 0 } } else { Roi { x, y, width: w, height: h } })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -419,6 +489,32 @@ mod tests {
         assert_eq!(&out16[6..], &[0, 0, 0]);
         assert!(remap(&img16, 2, 1, usize::MAX, &map).is_err());
         assert!(remap(&img16, 2, 1, 4, &map).is_err());
+    }
+
+    #[test]
+    fn valid_roi_holds_the_pixels_with_a_source_and_no_more() {
+        let k = Intrinsics { fx: 300.0, fy: 300.0, cx: 79.5, cy: 59.5, skew: 0.0 };
+        let camera = Camera::new(DistortionModel::Brown5, &k, &[-0.3, 0.1, 0.0, 0.0, 0.0]).unwrap();
+        let inner = new_camera_matrix(&camera, 160, 120, 0.0).unwrap();
+        assert_eq!(valid_roi(&camera, &inner, 160, 120).unwrap(), Roi { x: 0, y: 0, width: 160, height: 120 });
+        let all = new_camera_matrix(&camera, 160, 120, 1.0).unwrap();
+        let roi = valid_roi(&camera, &all, 160, 120).unwrap();
+        let map = undistort_map(&camera, &all, 160, 120).unwrap();
+        // how far outside the source's pixel centres output pixel (col, row) maps
+        let beyond = |col: usize, row: usize| {
+            let (u, v) = (f64::from(map.u[row * 160 + col]), f64::from(map.v[row * 160 + col]));
+            (-u).max(u - 159.0).max(-v).max(v - 119.0)
+        };
+        let (x1, y1) = (roi.x + roi.width, roi.y + roi.height);
+        assert!(roi.x > 0 && roi.y > 0 && x1 < 160 && y1 < 120, "{roi:?}");
+        assert!((roi.y..y1).all(|row| (roi.x..x1).all(|col| beyond(col, row) < 0.01)));
+        // one more column or row on any side takes a pixel without a source
+        assert!((roi.y..y1).any(|row| beyond(roi.x - 1, row) > 0.0));
+        assert!((roi.y..y1).any(|row| beyond(x1, row) > 0.0));
+        assert!((roi.x..x1).any(|col| beyond(col, roi.y - 1) > 0.0));
+        assert!((roi.x..x1).any(|col| beyond(col, y1) > 0.0));
+        let flat = Intrinsics { fx: -1.0, ..all };
+        assert!(valid_roi(&camera, &flat, 160, 120).is_err());
     }
 
     #[test]
