@@ -450,8 +450,10 @@ def project_points(object_points, rvec, tvec, K, dist=None, *, model=None, jacob
     it). A pinhole model's radial polynomial folds
     back beyond its fold radius (``docs/math.md`` §6): a point that far off
     the axis is projected by the polynomial as OpenCV does, onto a pixel
-    that :func:`undistort_points` maps to NaN, since the model describes it
-    as seen at another angle. Pass ``model=`` with the calibration's model
+    whose ray (:func:`unproject_points`, on the branch that holds the axis)
+    is another, nearer the axis: the model describes that pixel as seen at
+    another angle. A pixel beyond the largest radius the folding
+    polynomial reaches has no ray (NaN). Pass ``model=`` with the calibration's model
     (``cal.model``): it says how ``dist`` is read (fisheye4's four terms are
     not brown5's k1 k2 p1 p2).
 

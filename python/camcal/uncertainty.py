@@ -593,7 +593,7 @@ def monte_carlo_projection(calibration: Calibration, points, *, distance=None, t
     return np.asarray(out)
 
 
-def _check_names():  # the 17-vector layout this module assumes
+def _check_names():  # the 19-vector layout this module assumes
     assert PARAMETER_NAMES[:2] == ("fx", "fy")
 
 
