@@ -351,6 +351,27 @@ def test_a_folder_as_output_file_is_exit_3_whatever_its_name(tmp_path, capsys, f
                f"it, e.g. {tmp_path / 'camera.yaml'}" in capsys.readouterr().err
 
 
+def test_an_option_given_twice_is_a_usage_error(tmp_path, capsys):
+    # argparse keeps the last value: `-o a.yaml -o b_ros.yaml` wrote b_ros.yaml
+    # alone, without a word, after the whole calibration.
+    src = tmp_path / "photos"
+    src.mkdir()
+    a, b = tmp_path / "a.yaml", tmp_path / "b_ros.yaml"
+    assert main(["calibrate", str(src), "--pattern", "9x6", "--square", "25mm", "-o", str(a), "-o", str(b)]) \
+        == EXIT_USAGE
+    assert f"argument -o/--output: given twice (-o {a}, then -o {b}): give it once" in capsys.readouterr().err
+    assert not a.exists() and not b.exists()
+    for command, option in ((["calibrate", str(src), "--square", "25mm"], ["--pattern", "9x6", "--pattern", "8x6"]),
+                            (["board", "--pattern", "9x6", "--square", "25mm", "-o", str(tmp_path / "b.pdf")],
+                             ["--dpi", "300", "--dpi", "200"]),
+                            (["undistort", str(a), str(b), "-o", str(tmp_path / "u")], ["--alpha", "0", "--alpha", "1"])):
+        assert main(command + option) == EXIT_USAGE
+        assert f"argument {option[0]}: given twice" in capsys.readouterr().err
+    # options meant to repeat still do
+    assert parse_fix("k3=0") and main(["calibrate", str(src), "--pattern", "9x6", "--square", "25mm", "--fix", "k3=0",
+                                       "--fix", "p1=0", "-o", str(a)]) == EXIT_INPUT  # (no photos, not a usage error)
+
+
 @pytest.mark.parametrize("text", ["1e308m", "1e-300mm", "0.001mm", "200m"])
 def test_square_sizes_no_board_has_are_usage_errors(text):
     # Before: 1e308 m overflowed to "object point 2 is not finite" and

@@ -298,3 +298,19 @@ def test_a_rotation_matrix_given_as_rvec_is_named_with_the_conversion():
                                                        r"for a rotation matrix R pass camcal.rotation_to_rodrigues"):
         camcal.project_points(camcal.board_points((3, 3), 1.0), np.eye(3), [0, 0, 5], K)
     np.testing.assert_array_equal(camcal.rotation_to_rodrigues(np.eye(3)), np.zeros(3))
+
+
+def test_a_models_jacobian_columns_of_held_terms_are_the_general_models():
+    # brown5's k4 column is what freeing k4 would do (rational8's derivative
+    # at k4 = 0); the fisheye models' columns of terms they lack are 0.
+    X = np.c_[rng.uniform(-0.2, 0.2, (5, 2)), np.zeros(5)]
+    r, t = np.array([0.1, 0.2, 0.0]), np.array([0.0, 0.0, 1.0])
+    d = np.array([-0.2, 0.05, 0.001, -0.0005, 0.01])
+    _, _, jk = camcal.project_points(X, r, t, K0, d, model="brown5", jacobian=True)
+    h = 1e-6
+    step = [camcal.project_points(X, r, t, K0, np.r_[d, s, 0, 0], model="rational8") for s in (-h, h)]
+    k4 = camcal.PARAMETER_NAMES.index("k4")
+    np.testing.assert_allclose(jk[:, :, k4], (step[1] - step[0]) / (2 * h), rtol=1e-6, atol=1e-6)
+    _, _, jf = camcal.project_points(X, r, t, K0, [0.1, 0.01, 0, 0], model="fisheye4", jacobian=True)
+    lacks = [camcal.PARAMETER_NAMES.index(n) for n in ("p1", "p2", "k5", "k6", "s1", "s2", "s3", "s4", "xi", "alpha")]
+    assert not jf[:, :, lacks].any()

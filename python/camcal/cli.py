@@ -1812,9 +1812,29 @@ class _Version(argparse.Action):
         parser.exit()
 
 
+class _Once(argparse._StoreAction):  # noqa: SLF001  (argparse's own "store", which keeps the last value)
+    """An option's value, given once: a second ``-o`` would drop the first
+    output without a word."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        given = namespace.__dict__.setdefault("_given", {})
+        shown = f"{option_string} {values:g}" if isinstance(values, float) else (
+            f"{option_string} {values}" if isinstance(values, (str, int)) else option_string)
+        if self.dest in given:
+            raise argparse.ArgumentError(self, f"given twice ({given[self.dest]}, then {shown}): give it once")
+        given[self.dest] = shown
+        super().__call__(parser, namespace, values, option_string)
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse, with a usage error on one line like every other error
-    (``camcal: error: ...``, exit 2) and a pointer to the help."""
+    (``camcal: error: ...``, exit 2) and a pointer to the help; an option
+    given twice is a usage error too (:class:`_Once`)."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.register("action", None, _Once)
+        self.register("action", "store", _Once)
 
     def error(self, message):
         command = self.prog.split(" ", 1)[1] + ": " if " " in self.prog else ""
@@ -1859,7 +1879,7 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
                        help="show the traceback of an error")
         p.set_defaults(func=func)
 
-    board_args = argparse.ArgumentParser(add_help=False, formatter_class=_Formatter)
+    board_args = _Parser(add_help=False, formatter_class=_Formatter)
     board_args.add_argument("--pattern", required=True, type=parse_pattern, metavar="COLSxROWS",
                             help="inner corners of the chessboard, e.g. 9x6 for a 10x7-square board")
 

@@ -474,7 +474,11 @@ def project_points(object_points, rvec, tvec, K, dist=None, *, model=None, jacob
         Return ``(uv, d_pose, d_params)`` instead of ``uv``: ``(n, 2, 6)`` w.r.t.
         ``(rvec, tvec)`` and ``(n, 2, 19)`` w.r.t. ``camcal.PARAMETER_NAMES``
         (``fx, fy, cx, cy, skew, k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3,
-        s4, xi, alpha``).
+        s4, xi, alpha``). A pinhole model's columns are those of the general
+        pinhole model (thin_prism12) at this one's coefficients, the terms it
+        holds at 0 included (brown5's k4 column is :math:`\partial u /
+        \partial k_4` at :math:`k_4 = 0`: what freeing k4 would do); the
+        fisheye models' columns of terms they do not have are 0.
 
     Examples
     --------
