@@ -1,6 +1,8 @@
 """Geometry against independent computations: OpenCV, scipy, finite
 differences, round trips."""
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -298,6 +300,15 @@ def test_a_rotation_matrix_given_as_rvec_is_named_with_the_conversion():
                                                        r"for a rotation matrix R pass camcal.rotation_to_rodrigues"):
         camcal.project_points(camcal.board_points((3, 3), 1.0), np.eye(3), [0, 0, 5], K)
     np.testing.assert_array_equal(camcal.rotation_to_rodrigues(np.eye(3)), np.zeros(3))
+    # rodrigues() of a (3, 3) array is three vectors, as documented; of a
+    # rotation matrix (cv2.Rodrigues(R) ported) it says so
+    R = camcal.rodrigues([0.1, 0.2, 0.3])
+    with pytest.warns(UserWarning, match=r"for the vector of a rotation matrix R \(cv2.Rodrigues\(R\)\) use "
+                                         r"camcal.rotation_to_rodrigues\(R\)"):
+        assert camcal.rodrigues(R).shape == (3, 3, 3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert camcal.rodrigues(random_rvecs(3, 0.5)).shape == (3, 3, 3)  # three vectors: nothing said
 
 
 def test_a_models_jacobian_columns_of_held_terms_are_the_general_models():

@@ -110,6 +110,9 @@ def rodrigues(rvec, *, jacobian=False):
     Parameters
     ----------
     rvec : (3,), OpenCV's (3, 1), or a batch (n, 3) or (n, 3, 1) array
+        (a (3, 3) array is three vectors; a rotation matrix warns: its
+        vector is :func:`rotation_to_rodrigues`, where ``cv2.Rodrigues``
+        goes both ways)
     jacobian : bool
         Also return :math:`\partial R / \partial r` in OpenCV's layout,
         (3, 9) per vector: row ``m`` is :math:`\partial\, \mathrm{vec}(R) /
@@ -130,6 +133,8 @@ def rodrigues(rvec, *, jacobian=False):
         rvec = np.reshape(rvec, 3)
     elif len(shape) == 3 and shape[1:] == (3, 1):  # a stack of them: np.array(rvecs) of cv2.calibrateCamera
         rvec = np.reshape(rvec, (-1, 3))
+    elif shape == (3, 3):
+        _warn_if_rotation_matrix(rvec)
     r, single = as_batch(rvec, (3,), "rvec")
     R, J = _camcal.rodrigues(r)
     if as_flag(jacobian, "jacobian"):
@@ -148,6 +153,22 @@ def _rotations(R):
         raise InvalidInputError(f"R is not a rotation (item {i}: |R^T R - I| = {err[i]:.2g}, det "
                                 f"{np.linalg.det(m[i]):.3g}); camcal.nearest_rotation gives the closest one")
     return m, single
+
+
+def _warn_if_rotation_matrix(rvec) -> None:
+    """Says so where three rotation vectors make a rotation matrix: most
+    likely ``cv2.Rodrigues(R)`` ported, which goes the other way for a
+    matrix."""
+    try:
+        m = np.asarray(rvec, dtype=np.float64)
+    except (TypeError, ValueError):
+        return
+    if np.isfinite(m).all() and np.abs(m.T @ m - np.eye(3)).max() < 1e-6 and np.linalg.det(m) > 0:
+        import warnings
+
+        warnings.warn("rodrigues() of a 3 x 3 rotation matrix reads its rows as three rotation vectors and gives "
+                      "three matrices; for the vector of a rotation matrix R (cv2.Rodrigues(R)) use "
+                      "camcal.rotation_to_rodrigues(R)", UserWarning, stacklevel=3)
 
 
 def rotation_to_rodrigues(R, *, jacobian=False):
