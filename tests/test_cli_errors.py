@@ -364,7 +364,8 @@ def test_an_option_given_twice_is_a_usage_error(tmp_path, capsys):
     for command, option in ((["calibrate", str(src), "--square", "25mm"], ["--pattern", "9x6", "--pattern", "8x6"]),
                             (["board", "--pattern", "9x6", "--square", "25mm", "-o", str(tmp_path / "b.pdf")],
                              ["--dpi", "300", "--dpi", "200"]),
-                            (["undistort", str(a), str(b), "-o", str(tmp_path / "u")], ["--alpha", "0", "--alpha", "1"])):
+                            (["undistort", str(a), str(b), "-o", str(tmp_path / "u")],
+                             ["--alpha", "0", "--alpha", "1"])):
         assert main(command + option) == EXIT_USAGE
         assert f"argument {option[0]}: given twice" in capsys.readouterr().err
     # options meant to repeat still do

@@ -228,6 +228,49 @@ def test_opencv_image_points_in_cv2_and_back(tmp_path):
         np.testing.assert_array_equal(a, b)
 
 
+@pytest.mark.parametrize("model", ["brown5", "fisheye4"])
+def test_cv2_filestorage_xml_and_json_read_as_its_yaml(tmp_path, model):
+    # OpenCV's calibration tutorial writes out_camera_data.xml; cv2.FileStorage
+    # writes XML, JSON or YAML by the file name. Every node of camcal's
+    # OpenCV YAML, written again by cv2 as XML and as JSON, reads back the same.
+    cv2 = pytest.importorskip("cv2")
+    c = fake_calibration(model)
+    c.rms = math.nan  # (OpenCV's .Nan, in each syntax)
+    yaml_path = io.save(c, tmp_path / "camera.yaml")
+    fs = cv2.FileStorage(str(yaml_path), cv2.FILE_STORAGE_READ)
+    try:
+        for suffix in (".xml", ".json"):
+            out = cv2.FileStorage(str(tmp_path / f"camera{suffix}"), cv2.FILE_STORAGE_WRITE)
+            for key in fs.root().keys():
+                node = fs.getNode(key)
+                out.write(key, node.string() if node.isString() else int(node.real()) if node.isInt()
+                          else node.real() if node.isReal() else node.mat())
+            out.release()
+    finally:
+        fs.release()
+    want = io.load(yaml_path)
+    for suffix in (".xml", ".json"):
+        assert io.detect_format((tmp_path / f"camera{suffix}").read_text()) == "opencv"
+        got = io.load(tmp_path / f"camera{suffix}")
+        assert got.stop_reason == f"loaded from camera{suffix}" and math.isnan(got.rms)
+        got.stop_reason = want.stop_reason
+        assert got == want, suffix
+    # a sequence of structures (<_> elements), quoted strings, and camcal's own JSON still camcal's
+    (tmp_path / "seq.xml").write_text(
+        '<?xml version="1.0"?>\n<opencv_storage>\n<image_size>\n  640 480</image_size>\n<camera_name>"left cam"'
+        '</camera_name>\n<views>\n  <_><n>1</n></_>\n  <_><n>2</n></_></views>\n<camera_matrix type_id="opencv-matrix">'
+        '<rows>3</rows><cols>3</cols><dt>d</dt><data>500. 0. 319.5 0. 500. 239.5 0. 0. 1.</data></camera_matrix>\n'
+        '<distortion_coefficients type_id="opencv-nd-matrix"><sizes>5</sizes><dt>d</dt><data>-.1 0 0 0 0</data>'
+        '</distortion_coefficients>\n</opencv_storage>\n')
+    from camcal._filestorage import parse_xml
+
+    doc = parse_xml((tmp_path / "seq.xml").read_text(), "seq.xml")
+    assert doc["image_size"] == [640, 480] and doc["camera_name"] == "left cam" and doc["views"] == [{"n": 1}, {"n": 2}]
+    seq = io.load(tmp_path / "seq.xml")
+    assert seq.image_size == (640, 480) and seq.K[0, 2] == 319.5 and seq.dist[0] == -0.1
+    assert io.detect_format(io.dumps(c)) == "camcal"
+
+
 @pytest.mark.parametrize("dist, model", [
     (np.array([[-0.2556, 0.0999, 1e-5, 0, 0]]), "brown5"),  # 1 x 5: !!opencv-matrix
     (np.array([-0.2556, 0.0999, 1e-5, 0, 0]), "brown5"),  # 1-D (camcal's dist): !!opencv-nd-matrix
@@ -709,7 +752,7 @@ def test_an_edited_file_a_camera_cannot_come_from_is_refused(tmp_path, edit, mes
     assert "edited.json" in str(info.value)
 
 
-def test_yaml_sizes_are_whole_pixels_and_xml_is_named(tmp_path):
+def test_yaml_sizes_are_whole_pixels_and_other_xml_is_named(tmp_path):
     d = camcal.synth.correspondences(6, noise=0.1)
     cal = camcal.calibrate(d["object_points"], d["image_points"], d["image_size"])
     for name in ("c.yaml", "c_ros.yaml"):
@@ -720,7 +763,17 @@ def test_yaml_sizes_are_whole_pixels_and_xml_is_named(tmp_path):
             io.load(edited)
     xml = tmp_path / "c.xml"
     xml.write_text('<?xml version="1.0"?>\n<opencv_storage>\n<image_width>640</image_width>\n</opencv_storage>\n')
-    with pytest.raises(io.FormatError, match="c.xml: an XML file; camcal reads OpenCV's YAML, not its XML"):
+    with pytest.raises(io.FormatError, match="c.xml: no camera_matrix; not an OpenCV or ROS calibration file"):
+        io.load(xml)
+    xml.write_text('<?xml version="1.0"?>\n<svg xmlns="http://www.w3.org/2000/svg"></svg>\n')  # a board, say
+    with pytest.raises(io.FormatError, match="c.xml: an XML file whose root is <.*svg>, not OpenCV's <opencv_storage>"):
+        io.load(xml)
+    xml.write_text('<?xml version="1.0"?>\n<!DOCTYPE x [<!ENTITY a "aaaa">]>\n<opencv_storage>&a;</opencv_storage>')
+    with pytest.raises(io.FormatError, match="a DOCTYPE or entities, which cv2.FileStorage never writes"):
+        io.load(xml)
+    xml.write_text('<?xml version="1.0"?>\n<opencv_storage><camera_matrix type_id="opencv-matrix"><rows>3</rows>'
+                   '<cols>3</cols><dt>d</dt><data>1 2 3</data></camera_matrix></opencv_storage>')
+    with pytest.raises(io.FormatError, match="an opencv-matrix of 3x3x1 holds 3 numbers"):
         io.load(xml)
     page = tmp_path / "report.html"  # the report given for the camera
     page.write_text("<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'>\n<title>x: y</title>")

@@ -81,9 +81,11 @@ def format_for_path(path, format: str | None = None) -> str:
         return "camcal"
     if suffix in (".yaml", ".yml"):
         return "ros" if is_ros_name(path) else "opencv"
+    xml = (" (camcal reads cv2.FileStorage's XML but writes its YAML, which cv2.FileStorage reads as it reads XML)"
+           if suffix == ".xml" else "")
     raise FormatError(f"{path}: cannot tell the format from the suffix {suffix or '(none)'!r}; "
                       "use .json (camcal), .yaml/.yml (OpenCV; ROS if 'ros' is a word of the name) "
-                      "or pass format='camcal'|'opencv'|'ros'")
+                      f"or pass format='camcal'|'opencv'|'ros'{xml}")
 
 
 def is_ros_name(path) -> bool:

@@ -1972,7 +1972,8 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     if want("convert"):
         p = sub.add_parser("convert", formatter_class=_Formatter, epilog=EPILOG,
                            help="convert a calibration between formats",
-                           description="Read camcal JSON, OpenCV YAML or ROS YAML; write the format of OUT's name.")
+                           description="Read camcal JSON, OpenCV YAML (or cv2.FileStorage XML/JSON) or ROS YAML; "
+                                       "write the format of OUT's name.")
         p.add_argument("input", metavar="IN", help="the calibration to read (its format is found from its content)")
         p.add_argument("output", type=_path_text, metavar="OUT",
                        help=".json camcal, .yaml OpenCV, cam_ros.yaml ROS ('ros' a word of the name); - for "

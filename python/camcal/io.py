@@ -23,6 +23,8 @@ recognised by :func:`load` from the content:
     ``fisheye_model`` is 1 (OpenCV's ``camera_calibration`` sample), or
     the file name contains ``fisheye``; otherwise they are read as the
     pinhole's with a :class:`FormatWarning`. ``double_sphere`` has no OpenCV form.
+    :func:`load` also reads ``cv2.FileStorage``'s XML and JSON (the same
+    nodes in another syntax: ``camcal._filestorage``); camcal writes YAML.
 ``ros`` (``.yaml`` with ``ros`` a word of its name, or ``format="ros"``)
     A ROS ``camera_info`` file (``camera_calibration_parsers``); ``fisheye4``
     is ROS's ``equidistant`` (the same k1..k4 as cv::fisheye), and
@@ -70,6 +72,7 @@ from .calibration import (DIST_LENGTH, DIST_NAMES, DIST_ORDER, FISHEYE_MODELS, M
                           Calibration, views_problem)
 from . import _camcal
 from ._arrays import _float64, as_camera_matrix
+from ._filestorage import opencv_array, parse_json, parse_xml
 from ._png import png_bytes
 from .errors import InvalidInputError
 from .models import MAX_FOCAL_PX, resolve  # noqa: F401  (MAX_FOCAL_PX: also camcal.io.MAX_FOCAL_PX)
@@ -349,14 +352,12 @@ def load(path, *, model: str | None = None) -> Calibration:
     if text.lstrip()[:14].lower().startswith(("<!doctype html", "<html")):
         raise FormatError(f"{path}: an HTML page (a --report?), not a calibration file; give the camcal JSON, "
                           "OpenCV YAML or ROS YAML file (camcal calibrate -o writes one)")
-    if text.lstrip().startswith("<?xml") or "<opencv_storage>" in text[:2000]:
-        raise FormatError(f"{path}: an XML file; camcal reads OpenCV's YAML, not its XML: write it again as "
-                          ".yaml (cv2.FileStorage writes either, by the file name)")
     fmt = detect_format(text)
     try:
         if fmt == "camcal":
             return _said_model(_checked(_from_camcal_json(text, path), path), model, path)
-        data = _parse_yaml(text, path)
+        data = _parse_yaml(text, path) if fmt != "opencv" or not text.lstrip().startswith(("<", "{")) else \
+            _camera_mapping((parse_xml if text.lstrip().startswith("<") else parse_json)(text, path), path)
         if fmt == "opencv" or _looks_opencv(data):
             calib = _checked(_from_opencv(data, path, model=model), path)
             for note in calib.meta.get("warnings", []):  # how an ambiguous part was read
@@ -434,7 +435,7 @@ def convert(in_path, out_path, *, force: bool = False, format: str | None = None
     Parameters
     ----------
     in_path : str or Path
-        Input file (camcal JSON, OpenCV YAML or ROS YAML).
+        Input file (camcal JSON, OpenCV YAML, XML or JSON, or ROS YAML).
     out_path : str or Path
         Output file; the format follows its name as in :func:`save`.
     force : bool, optional
@@ -461,11 +462,17 @@ def detect_format(text: str) -> str:
     """Recognise a calibration file's format from its content:
     ``"camcal"``, ``"opencv"`` or ``"ros"``."""
     stripped = text.lstrip()
-    if stripped.startswith("{"):
-        return "camcal"
+    if stripped.startswith("<"):  # cv2.FileStorage's XML (camcal reads no other)
+        return "opencv"
+    if stripped.startswith("{"):  # camcal's JSON, or cv2.FileStorage's
+        return "opencv" if re.search(r'"type_id"\s*:\s*"opencv-', text) and not _is_camcal_json(text) else "camcal"
     if stripped.startswith("%YAML") or "opencv-matrix" in text or "opencv-nd-matrix" in text:
         return "opencv"
     return "ros"
+
+
+def _is_camcal_json(text: str) -> bool:
+    return re.search(r'"format"\s*:\s*"camcal"', text[:4096]) is not None
 
 
 def write_png(path, image, *, force: bool = False) -> Path:
@@ -1097,28 +1104,12 @@ def _parse_yaml(text: str, path):
                                   "far beyond a calibration file; write the values out once each")
             return node
 
-    def matrix(loader, node):
-        m = loader.construct_mapping(node, deep=True)
-        rows, cols = int(m["rows"]), int(m["cols"])
-        data = _arr(m.get("data", []))
-        channels = int(re.match(r"\d*", str(m.get("dt", "d"))).group() or 1)
-        if data.size != rows * cols * channels:
-            raise FormatError(f"{path}: an opencv-matrix of {rows}x{cols}x{channels} holds {data.size} numbers")
-        return data.reshape(rows, cols * channels) if channels == 1 else data.reshape(rows, cols, channels)
+    def matrix(loader, node):  # opencv-matrix, and opencv-nd-matrix (cv2.FileStorage's 1-D array)
+        return opencv_array(loader.construct_mapping(node, deep=True), path)
 
-    def nd_matrix(loader, node):  # what cv2.FileStorage writes for a 1-D array
-        m = loader.construct_mapping(node, deep=True)
-        sizes = [int(v) for v in (m.get("sizes") or [])]
-        data = _arr(m.get("data", []))
-        channels = int(re.match(r"\d*", str(m.get("dt", "d"))).group() or 1)
-        if data.size != math.prod(sizes) * channels:
-            raise FormatError(f"{path}: an opencv-nd-matrix of sizes {sizes} x {channels} channels holds "
-                              f"{data.size} numbers")
-        return data.reshape(*sizes, channels) if channels > 1 else data.reshape(sizes)
-
-    for kind, build in (("opencv-matrix", matrix), ("opencv-nd-matrix", nd_matrix)):
+    for kind in ("opencv-matrix", "opencv-nd-matrix"):
         for tag in (f"tag:yaml.org,2002:{kind}", f"!{kind}", kind):
-            Loader.add_constructor(tag, build)
+            Loader.add_constructor(tag, matrix)
     # OpenCV writes "%YAML:1.0" (PyYAML wants "%YAML 1.0") and numbers like "1e-05" or ".Nan"
     text = re.sub(r"^\s*%YAML:?\s*([0-9.]+)", "%YAML 1.1", text, count=1)
     try:  # documents after "---": a cv2.FileStorage APPEND adds keys, `ros2 topic echo` more messages
@@ -1133,6 +1124,12 @@ def _parse_yaml(text: str, path):
     for d in docs:  # the first value of a key counts (the first message)
         for k, v in d.items():
             data.setdefault(k, v)
+    return _camera_mapping(data, path)
+
+
+def _camera_mapping(data: dict, path) -> dict:
+    """A file's top-level mapping, other tools' names read as OpenCV's;
+    refused without a camera matrix."""
     data = _known_layout(data, path)
     if "camera_matrix" not in data:
         raise FormatError(f"{path}: no camera_matrix; not an OpenCV or ROS calibration file (camcal reads "
