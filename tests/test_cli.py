@@ -1023,6 +1023,33 @@ def test_undistort_keeps_colour_and_bit_depth(tmp_path, capsys):
         assert rms <= 0.05 * (257 if img.dtype == np.uint16 else 1), (name, rms)
 
 
+def test_model_says_how_undistort_and_convert_read_four_coefficients(tmp_path, capsys):
+    # cv2.fisheye.calibrate's K and D in a file that does not say fisheye:
+    # read as the pinhole's k1 k2 p1 p2 (warned), or as --model says.
+    K = np.array([[560.0, 0, 640], [0, 561, 480], [0, 0, 1]])
+    D = np.array([0.05, -0.01, 0.002, -0.0005])
+    path = tmp_path / "mykd.yml"
+    path.write_text("%YAML:1.0\n---\nimage_width: 1280\nimage_height: 960\nK: !!opencv-matrix\n   rows: 3\n"
+                    f"   cols: 3\n   dt: d\n   data: [{', '.join(map(str, K.ravel()))}]\nD: !!opencv-matrix\n"
+                    f"   rows: 4\n   cols: 1\n   dt: d\n   data: [{', '.join(map(str, D))}]\n")
+    img = (np.indices((960, 1280)).sum(0) % 251).astype(np.uint8)
+    camcal.board.write_png(tmp_path / "shot.png", img)
+    capsys.readouterr()
+    assert main(["undistort", str(path), str(tmp_path / "shot.png"), "-o", str(tmp_path / "pinhole")]) == 0
+    assert "or camcal undistort/convert --model fisheye4" in capsys.readouterr().err
+    assert main(["undistort", str(path), str(tmp_path / "shot.png"), "-o", str(tmp_path / "fish"),
+                 "--model", "fisheye4"]) == 0
+    assert "read as OpenCV's pinhole" not in capsys.readouterr().err
+    new_K = camcal.load(tmp_path / "fish" / "undistorted_camera.json").K
+    np.testing.assert_allclose(new_K, camcal.new_camera_matrix(K, D, (1280, 960), 0.0, model="fisheye4"), rtol=1e-12)
+    np.testing.assert_array_equal(camcal.read_image(tmp_path / "fish" / "shot.png"),
+                                  camcal.undistort_image(img, K, D, model="fisheye4", new_K=new_K))
+    assert main(["convert", str(path), str(tmp_path / "fish.json"), "--model", "fisheye4"]) == 0
+    assert camcal.load(tmp_path / "fish.json").model == "fisheye4"
+    assert main(["convert", str(tmp_path / "fish.json"), str(tmp_path / "x.json"), "--model", "brown5"]) != 0
+    assert "fisheye4" in capsys.readouterr().err  # a model the file contradicts
+
+
 def test_convert_of_a_ros_file_with_a_zero_projection_and_projection_given(tmp_path, capsys):
     # ROS drivers often write an all-zero P; --projection replaces it, and the
     # note that follows the write must not fail the command

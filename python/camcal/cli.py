@@ -1370,7 +1370,7 @@ def cmd_undistort(args, out: Output) -> int:
     _check_outputs(targets, args.force, in_new_dir=True)
     _check_outputs([camera_file], True, in_new_dir=True)  # may exist: checked against the new camera below
     with out.warnings_shown():
-        calib = io.load(args.calibration)
+        calib = io.load(args.calibration, model=args.model)
     w, h = calib.image_size
     if w * h > UNDISTORT_MAX_PIXELS:
         raise CliError(f"{args.calibration}: its image size {w} x {h} is larger than the "
@@ -1665,7 +1665,7 @@ def cmd_convert(args, out: Output) -> int:
         fmt = args.format or "camcal"
         projection = io.load(args.projection).K if getattr(args, "projection", None) is not None else None
         with out.warnings_shown():
-            calib = io.load(args.input)
+            calib = io.load(args.input, model=args.model)
         try:
             with out.warnings_shown():
                 text = io.dumps(calib, fmt, projection=projection)
@@ -1695,7 +1695,7 @@ def cmd_convert(args, out: Output) -> int:
         camera = io.load(args.projection)
         projection = camera.K
     with out.warnings_shown():
-        calib = io.load(src)  # a file camcal cannot read: exit 3, before an existing output's exit 4
+        calib = io.load(src, model=args.model)  # unreadable: exit 3, before an existing output's exit 4
     _check_outputs([dst], args.force)
     if projection is not None and tuple(camera.image_size) != tuple(calib.image_size):
         raise CliError(f"--projection {args.projection}: its images are {camera.image_size[0]}x"
@@ -1868,6 +1868,12 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     def want(command: str) -> bool:
         return only is None or command == only
 
+    def read_as(p, what: str) -> None:
+        p.add_argument("--model", choices=list(MODEL_PARAMETERS), default=None,
+                       help=f"the camera model of {what}'s coefficients where the file does not say: fisheye4 for the "
+                            "4 of cv2.fisheye.calibrate (otherwise read as OpenCV's pinhole k1 k2 p1 p2, with a "
+                            "warning); a model the file contradicts is an error")
+
     def last(p, func, *, force: bool = True) -> None:
         """The options every command has, after its own (the usage line
         reads as docs/cli.md's), and the function that runs it."""
@@ -1955,6 +1961,7 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
                           help="a centred pinhole view of this horizontal field of view in degrees, "
                                "f = (w/2)/tan(fov/2) "
                                "(for fisheye lenses, where --alpha 1 would need an infinite view)")
+        read_as(p, "CAMERA")
         last(p, cmd_undistort)
 
     if want("board"):
@@ -1979,6 +1986,7 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
                        help=".json camcal, .yaml OpenCV, cam_ros.yaml ROS ('ros' a word of the name); - for "
                             "stdout (camcal JSON unless --format)")
         p.add_argument("--format", choices=_files.FORMATS, help="output format (default: from OUT's name)")
+        read_as(p, "IN")
         p.add_argument("--projection", metavar="CAMERA", default=None,
                        help="ROS output: take projection_matrix from this calibration file's K, e.g. the "
                             "undistorted_camera.json of camcal undistort (default: IN's K)")

@@ -1340,7 +1340,7 @@ def _opencv_model(data: dict, n: int, path, *, given: str | None = None) -> tupl
     if n == 4 and model == "brown5":
         note = (f"{Path(path).name}: 4 distortion coefficients read as OpenCV's pinhole (k1, k2, p1, p2); if this "
                 "is a cv::fisheye calibration (k1, k2, k3, k4), add the line 'distortion_model: fisheye' (or "
-                "read it with camcal.load(path, model='fisheye4'))")
+                "read it with camcal.load(path, model='fisheye4'), or camcal undistort/convert --model fisheye4)")
     return model, note
 
 
