@@ -156,7 +156,7 @@ def test_calibrate_to_an_opencv_or_ros_file_says_what_it_leaves_out(tmp_path, ca
     assert main(base + ["-o", str(tmp_path / "cam_ros.yaml")]) == 0
     out = capsys.readouterr().out
     assert "cam_ros.yaml does not hold the standard deviations and covariance, the 13 views" in out
-    assert "cam_ros.yaml (ROS camera_info)\n" in out  # (it holds no lengths: no poses, no square)
+    assert "cam_ros.yaml (ROS camera_info YAML)\n" in out  # (it holds no lengths: no poses, no square)
     assert main(base + ["-o", str(tmp_path / "cam.json")]) == 0
     out = capsys.readouterr().out
     assert "does not hold" not in out and "cam.json (camcal JSON, lengths in mm)" in out
@@ -289,13 +289,13 @@ def test_convert_says_what_the_output_does_not_hold_and_warns_of_a_skew(tmp_path
     capsys.readouterr()
     assert main(["convert", str(src), str(tmp_path / "camera.yaml")]) == 0
     out, err = capsys.readouterr()
-    assert "camera.yaml does not hold the standard deviations and covariance (camera.json keeps them)" in out
+    assert "camera.yaml does not hold the standard deviations and covariance (camera.json does)" in out
     assert "warning: camera.yaml: the skew 2 px is written as camera_matrix[0][1]" in err
     assert main(["convert", str(tmp_path / "camera.yaml"), str(tmp_path / "back.json")]) == 0
     out, err = capsys.readouterr()
     assert "does not hold" not in out and "warning" not in err
     assert main(["convert", str(src), str(tmp_path / "Prosilica_GT.yaml")]) == 0  # not a ROS name
-    assert "(opencv format)" in capsys.readouterr().out
+    assert "(OpenCV YAML)" in capsys.readouterr().out
 
 
 # -------------------------------------------------------------------- board

@@ -53,6 +53,8 @@ MIN_PRINTED_SQUARE_MM = 5.0
 MIN_SQUARE_PIXELS = 40
 #: The file ``camcal undistort`` writes beside the images: their camera.
 UNDISTORTED_CAMERA = "undistorted_camera.json"
+#: How the commands name the formats they write.
+FORMAT_NAMES = {"camcal": "camcal JSON", "opencv": "OpenCV YAML", "ros": "ROS camera_info YAML"}
 #: How that file's ``stop_reason`` begins (``compare`` tells it from a calibration).
 UNDISTORTED_PREFIX = "the camera of images undistorted from"
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".tif", ".tiff", ".bmp")
@@ -888,7 +890,7 @@ def _turned(used) -> str:
     more = f" and {len(marked) - 1} more of the {len(used)} photos used" if len(marked) > 1 else ""
     return (f"{_label(marked[0][0])}{more} {'are' if more else 'is'} marked by EXIF to be shown turned "
             f"(orientation {how}): camcal works on the pixels as stored, the sensor's grid (as camcal.read_image "
-            "reads them, and for JPEG and PNG cv2.imread(path, cv2.IMREAD_IGNORE_ORIENTATION)); use the result on "
+            "reads them, and for JPEG and PNG cv2.imread(path, flags | cv2.IMREAD_IGNORE_ORIENTATION)); use the result on "
             "images read that way, not on the turned images that viewers and cv2.imread's default show")
 
 
@@ -1132,9 +1134,8 @@ def cmd_calibrate(args, out: Output) -> int:
         io.save(calib, output, force=args.force)
     out.written.append(str(output))
     kind = io.format_for_path(output)
-    fmt = {"camcal": "camcal JSON", "opencv": "OpenCV YAML", "ros": "ROS camera_info"}[kind]
     lengths = "" if kind == "ros" else f", lengths in {'inches' if unit == 'in' else unit}"  # (ROS holds none)
-    out.info(f"wrote {output} ({fmt}{lengths})")
+    out.info(f"wrote {output} ({FORMAT_NAMES[kind]}{lengths})")
     _say_not_kept(out, calib, output)
     if report_path is not None:
         from ._display import read_thumbnails
@@ -1706,13 +1707,13 @@ def cmd_convert(args, out: Output) -> int:
             io.save(calib, dst, force=args.force, format=args.format, projection=projection)
     except io.FormatError as exc:  # the output's format cannot hold this model: choose another (as calibrate -o)
         raise CliError(str(exc), EXIT_USAGE) from None
-    out.info(f"wrote {dst} ({fmt} format)")
+    out.info(f"wrote {dst} ({FORMAT_NAMES[fmt]})")
     try:  # the file is written: a comparison that fails only goes unsaid
         lost = io.not_kept(calib, fmt, projection=projection)
     except io.FormatError:
         lost = []
     if lost:
-        out.info(f"  {dst.name} does not hold {', '.join(lost)} ({src.name} keeps them)")
+        out.info(f"  {dst.name} does not hold {', '.join(lost)} ({src.name} does)")
     if fmt == "camcal" and not calib.std:  # (a JSON that could hold them: say why it does not)
         out.info(f"  {src.name} holds no standard deviations or covariance, so {dst.name} has none either (the "
                  "JSON of camcal calibrate has them)")
@@ -1989,7 +1990,8 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
         read_as(p, "IN")
         p.add_argument("--projection", metavar="CAMERA", default=None,
                        help="ROS output: take projection_matrix from this calibration file's K, e.g. the "
-                            "undistorted_camera.json of camcal undistort (default: IN's K)")
+                            "undistorted_camera.json of camcal undistort (default: a ROS IN's own, else [K|0] of "
+                            "IN's K)")
         last(p, cmd_convert)
 
     if want("demo"):

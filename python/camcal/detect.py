@@ -367,7 +367,7 @@ def read_orientation(path):
     ``cv2.imread`` by default, turns the stored pixels to show them.
 
     camcal reads, detects and undistorts the pixels as stored (the
-    sensor's grid; for JPEG and PNG files as ``cv2.imread(path,
+    sensor's grid; for JPEG and PNG files as ``cv2.imread(path, flags |
     cv2.IMREAD_IGNORE_ORIENTATION)`` reads them, while OpenCV turns a TIFF
     by its tag even then), so a calibration fits the stored images, not
     turned ones.
