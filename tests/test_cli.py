@@ -1050,6 +1050,25 @@ def test_model_says_how_undistort_and_convert_read_four_coefficients(tmp_path, c
     assert "fisheye4" in capsys.readouterr().err  # a model the file contradicts
 
 
+def test_undistort_of_a_ros_file_says_when_its_projection_is_another_view(tmp_path, capsys):
+    # camcal's ROS P is undistort's default view; a file with another P
+    # (image_proc rectifies to it) is said, unless a view is asked for
+    cal = fake_calibration("brown5")
+    ros = io.save(cal, tmp_path / "cam_ros.yaml")
+    img = (np.indices((960, 1280)).sum(0) % 251).astype(np.uint8)
+    shot = camcal.board.write_png(tmp_path / "shot.png", img)
+    capsys.readouterr()
+    assert main(["undistort", str(ros), str(shot), "-o", str(tmp_path / "a")]) == 0
+    assert "projection_matrix" not in capsys.readouterr().err
+    other = tmp_path / "other_ros.yaml"
+    io.save(cal, other, projection=np.diag([700.0, 700.0, 1.0]) + [[0, 0, 640], [0, 0, 480], [0, 0, 0]])
+    assert main(["undistort", str(other), str(shot), "-o", str(tmp_path / "b")]) == 0
+    assert ("other_ros.yaml's projection_matrix (fx 700, fy 700, cx 640, cy 480) is another view than this one "
+            "(alpha 0): ROS's image_proc rectifies to that one") in capsys.readouterr().err
+    assert main(["undistort", str(other), str(shot), "-o", str(tmp_path / "c"), "--alpha", "0.5"]) == 0
+    assert "projection_matrix" not in capsys.readouterr().err
+
+
 def test_convert_of_a_ros_file_with_a_zero_projection_and_projection_given(tmp_path, capsys):
     # ROS drivers often write an all-zero P; --projection replaces it, and the
     # note that follows the write must not fail the command

@@ -309,9 +309,19 @@ def test_ros_yaml(tmp_path):
     assert doc["camera_matrix"]["rows"] == 3 and doc["camera_matrix"]["cols"] == 3
     assert doc["distortion_coefficients"]["cols"] == 5
     assert doc["rectification_matrix"]["data"] == [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+    # P as ROS's camera_calibration writes it: its mono calibrator's alpha 0
+    # (getOptimalNewCameraMatrix) for a pinhole, K for a fisheye; the view
+    # of camcal undistort's default
     P = np.array(doc["projection_matrix"]["data"]).reshape(3, 4)
-    np.testing.assert_array_equal(P[:, :3], c.K)
+    np.testing.assert_array_equal(P[:, :3], camcal.new_camera_matrix(c, alpha=0.0))
     np.testing.assert_array_equal(P[:, 3], 0)
+    assert "the largest view without black borders (camera_calibration's alpha 0)" in path.read_text()
+    cv2 = pytest.importorskip("cv2")
+    ros, _ = cv2.getOptimalNewCameraMatrix(c.K, c.dist, tuple(c.image_size), 0.0)
+    np.testing.assert_allclose(P[:, :3], ros, rtol=2e-3)
+    fish = fake_calibration("fisheye4")
+    P = np.array(yaml.safe_load(io.dumps(fish, "ros"))["projection_matrix"]["data"]).reshape(3, 4)
+    np.testing.assert_array_equal(P, np.c_[fish.K, np.zeros(3)])
     assert doc["camera_name"] == "camera" and doc["image_width"] == 1280
     loaded = io.load(path)
     np.testing.assert_array_equal(loaded.K, c.K)
@@ -987,6 +997,9 @@ def test_not_kept_names_a_lost_aspect_ratio_projection_and_model_name(tmp_path):
     ros = io.load(io.save(radial, tmp_path / "r_ros.yaml", projection=P))
     assert "the ROS projection_matrix (the rectified camera)" in io.not_kept(ros, "opencv")
     assert io.not_kept(ros, "ros") == []
+    # the P camcal writes by itself is no loss: written from any file, it comes back
+    own = io.load(io.save(radial, tmp_path / "own_ros.yaml"))
+    assert "the ROS projection_matrix (the rectified camera)" not in io.not_kept(own, "opencv")
 
 
 def test_calibration_times_are_utc_and_english_whatever_the_offset():

@@ -1388,6 +1388,14 @@ def cmd_undistort(args, out: Output) -> int:
         mine = {t.name for t in targets}
         older = sorted(p.name for p in outdir.iterdir() if p.suffix.lower() == ".png" and p.name not in mine)
     beyond = _border_beyond_model(api, calib)
+    kept = (calib.meta or {}).get("ros_projection")  # a ROS file's own view
+    if kept is not None and (calib.meta or {}).get("ros_rectification") is None and args.alpha is None and \
+            getattr(args, "fov", None) is None:  # (the default view, not one asked for)
+        P = np.asarray(kept, dtype=float)
+        if np.abs(P[:, :3] - new_K).max() > 1e-6 * max(abs(float(new_K[0, 0])), 1.0) or np.any(P[:, 3]):
+            out.warn(f"{Path(args.calibration).name}'s projection_matrix (fx {P[0, 0]:.6g}, fy {P[1, 1]:.6g}, cx "
+                     f"{P[0, 2]:.6g}, cy {P[1, 2]:.6g}) is another view than this one ({view}): ROS's image_proc "
+                     "rectifies to that one")
     if getattr(args, "fov", None) is not None:
         zoom = float(new_K[0, 0]) / float(calib.K[0, 0])
         if args.fov <= 2 * math.pi and zoom > 10:  # a field of view in radians?
@@ -1990,8 +1998,8 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
         read_as(p, "IN")
         p.add_argument("--projection", metavar="CAMERA", default=None,
                        help="ROS output: take projection_matrix from this calibration file's K, e.g. the "
-                            "undistorted_camera.json of camcal undistort (default: a ROS IN's own, else [K|0] of "
-                            "IN's K)")
+                            "undistorted_camera.json of camcal undistort (default: a ROS IN's own, else the view of ROS's "
+                            "camera_calibration: alpha 0 for a pinhole model, K for a fisheye)")
         last(p, cmd_convert)
 
     if want("demo"):

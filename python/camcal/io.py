@@ -29,8 +29,9 @@ recognised by :func:`load` from the content:
     A ROS ``camera_info`` file (``camera_calibration_parsers``); ``fisheye4``
     is ROS's ``equidistant`` (the same k1..k4 as cv::fisheye), and
     ``double_sphere`` has no ROS form. Its
-    ``projection_matrix`` is ``[K | 0]``: undistorting with it keeps the
-    camera matrix (use ``camcal undistort --alpha`` for another one).
+    ``projection_matrix`` is ``[K' | 0]`` with the view of ROS's
+    ``camera_calibration`` (:func:`ros_projection`: the alpha-0 view of a
+    pinhole model, ``K`` for a fisheye); ``projection=`` gives another.
     ``rectification_matrix`` is the identity (monocular camera), but for a
     calibration read from a ROS file whose ``rectification_matrix`` is not
     (a stereo pair's): that one is written back, with its
@@ -74,7 +75,7 @@ from . import _camcal
 from ._arrays import _float64, as_camera_matrix
 from ._filestorage import opencv_array, parse_json, parse_xml
 from ._png import png_bytes
-from .errors import InvalidInputError
+from .errors import DegenerateError, InvalidInputError
 from .models import MAX_FOCAL_PX, resolve  # noqa: F401  (MAX_FOCAL_PX: also camcal.io.MAX_FOCAL_PX)
 
 __all__ = ["save", "load", "dumps", "convert", "detect_format", "not_kept", "write_png", "FormatError", "FormatWarning",
@@ -267,7 +268,9 @@ def not_kept(calibration: Calibration, format: str, *, projection=None) -> list[
         lost.append("that the skew was estimated")
     if _held_ratio(c) and not _held_ratio(back):
         lost.append("that the aspect ratio fx/fy was held")
-    if c.meta.get("ros_projection") is not None and back.meta.get("ros_projection") is None:
+    kept = c.meta.get("ros_projection")
+    if kept is not None and back.meta.get("ros_projection") is None and not (
+            c.meta.get("ros_rectification") is None and _is_default_projection(c, kept)):
         lost.append("the ROS projection_matrix (the rectified camera)")
     if c.meta.get("ros_rectification") is not None and back.meta.get("ros_rectification") is None:
         lost.append("the ROS rectification_matrix (a stereo rectification)")
@@ -1364,10 +1367,15 @@ def _to_ros_yaml(c: Calibration, path, projection=None) -> str:
     kept = (c.meta or {}).get("ros_projection")  # a ROS file's own P read back
     rotation = (c.meta or {}).get("ros_rectification")  # and its R: a stereo rectification
     stereo = projection is None and rotation is not None
+    given = "given" if projection is not None else None
     if projection is None and kept is not None and (stereo or not np.any(np.asarray(kept, dtype=float)[:, 3])):
-        projection = np.asarray(kept, dtype=float)[:, :3]
+        projection, given = np.asarray(kept, dtype=float)[:, :3], "the file read's"
+    if projection is None:  # the view of ROS's own calibrator
+        projection = ros_projection(c)
+        given = ("the largest view without black borders (camera_calibration's alpha 0)"
+                 if c.model not in FISHEYE_MODELS else "K (as camera_calibration's for a fisheye)")
     try:
-        Kp = _float64(c.K if projection is None else projection)
+        Kp = _float64(projection)
     except (TypeError, ValueError, OverflowError):
         raise FormatError(f"{path}: projection must be a finite 3x3 camera matrix with last row [0, 0, 1], got "
                           f"{projection!r:.60}") from None
@@ -1389,10 +1397,36 @@ def _to_ros_yaml(c: Calibration, path, projection=None) -> str:
             + block("distortion_coefficients", dist, 1, len(dist))
             + block("rectification_matrix", R, 3, 3)
             + ("# rectification_matrix and projection_matrix: the stereo rectification of the file read\n" if stereo
-               else "# projection_matrix is [K | 0]: the rectified image keeps the camera matrix K\n"
-               if projection is None else
-               "# projection_matrix is [K' | 0]: the camera of the rectified (undistorted) images\n")
+               else f"# projection_matrix is [K' | 0]: the camera of the rectified (undistorted) images, {given}\n")
             + block("projection_matrix", P, 3, 4))
+
+
+def _is_default_projection(c: Calibration, P) -> bool:
+    """Whether a ROS file's ``P`` is the one camcal writes without
+    ``projection`` (:func:`ros_projection`), so that a file without it
+    loses nothing (to 1e-9 px at the image's far corner)."""
+    P = np.asarray(P, dtype=float)
+    if P.shape != (3, 4) or np.any(P[:, 3]):
+        return False
+    d = np.abs(P[:, :3] - ros_projection(c))
+    return bool(d[:2, :2].max() * max(c.image_size) + d[:2, 2].max() < 1e-9)
+
+
+def ros_projection(c: Calibration) -> np.ndarray:
+    """The 3 x 3 part of the ROS ``projection_matrix`` written for ``c``
+    without ``projection``: the view ROS's ``camera_calibration`` writes
+    (its mono calibrator's alpha 0): for the pinhole models the largest
+    view without black borders (:func:`camcal.new_camera_matrix` at
+    ``alpha = 0``; ``K`` where that has no answer), for a fisheye ``K``."""
+    K = np.asarray(c.K, dtype=float)
+    if c.model in FISHEYE_MODELS:
+        return K
+    from .undistort import new_camera_matrix
+
+    try:
+        return np.asarray(new_camera_matrix(c, alpha=0.0), dtype=float)
+    except (InvalidInputError, DegenerateError):  # no valid interior: the camera itself
+        return K
 
 
 def _from_ros(data: dict, path) -> Calibration:
