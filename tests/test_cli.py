@@ -1050,6 +1050,20 @@ def test_model_says_how_undistort_and_convert_read_four_coefficients(tmp_path, c
     assert "fisheye4" in capsys.readouterr().err  # a model the file contradicts
 
 
+def test_camera_name_goes_into_the_ros_file_and_stays_in_the_json(tmp_path, capsys):
+    cal = fake_calibration("brown5")
+    first = io.save(cal, tmp_path / "camera.json")
+    assert main(["convert", str(first), str(tmp_path / "a_ros.yaml")]) == 0
+    assert 'camera_name: "camera"' in (tmp_path / "a_ros.yaml").read_text()  # (none given)
+    assert main(["convert", str(first), str(tmp_path / "named.json"), "--camera-name", "left_cam"]) == 0
+    assert main(["convert", str(tmp_path / "named.json"), str(tmp_path / "b_ros.yaml")]) == 0
+    assert 'camera_name: "left_cam"' in (tmp_path / "b_ros.yaml").read_text()
+    assert main(["convert", str(tmp_path / "b_ros.yaml"), "-", "--format", "ros", "--camera-name", "right"]) == 0
+    assert 'camera_name: "right"' in capsys.readouterr().out
+    assert main(["convert", str(first), "-", "--camera-name", "two\nlines"]) == 2
+    assert "--camera-name" in capsys.readouterr().err
+
+
 def test_undistort_of_a_ros_file_says_when_its_projection_is_another_view(tmp_path, capsys):
     # camcal's ROS P is undistort's default view; a file with another P
     # (image_proc rectifies to it) is said, unless a view is asked for

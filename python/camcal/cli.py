@@ -1125,6 +1125,8 @@ def cmd_calibrate(args, out: Output) -> int:
                          "fix_aspect_ratio": args.fix_aspect_ratio, "allow_partial": args.allow_partial},
                 rejected=[{"file": str(f), "reason": reason} for f, reason in rejected], warnings=warnings)
     calib.meta = meta
+    if args.camera_name is not None:
+        meta["camera_name"] = args.camera_name
     _print_summary(out, calib, used, rejected, unit)
     print_judgement(out, calib, unit=unit)
     # after the outliers and uncertainty they may refer to; without the rejected photos that the table
@@ -1592,6 +1594,12 @@ def _undistorted_camera(api, calib, args):
     return np.asarray(new_K, dtype=float), f"alpha {alpha:g}"
 
 
+def _camera_name(text: str) -> str:
+    if not text.strip() or any(c in text for c in "\n\r\t"):
+        raise argparse.ArgumentTypeError(f"{text!r}: give a name of one line, e.g. the driver's camera name")
+    return text
+
+
 def _fov(text: str) -> float:
     try:
         fov = float(text)
@@ -1675,6 +1683,8 @@ def cmd_convert(args, out: Output) -> int:
         projection = io.load(args.projection).K if getattr(args, "projection", None) is not None else None
         with out.warnings_shown():
             calib = io.load(args.input, model=args.model)
+        if args.camera_name is not None:
+            calib.meta["camera_name"] = args.camera_name
         try:
             with out.warnings_shown():
                 text = io.dumps(calib, fmt, projection=projection)
@@ -1705,6 +1715,8 @@ def cmd_convert(args, out: Output) -> int:
         projection = camera.K
     with out.warnings_shown():
         calib = io.load(src, model=args.model)  # unreadable: exit 3, before an existing output's exit 4
+    if args.camera_name is not None:
+        calib.meta["camera_name"] = args.camera_name
     _check_outputs([dst], args.force)
     if projection is not None and tuple(camera.image_size) != tuple(calib.image_size):
         raise CliError(f"--projection {args.projection}: its images are {camera.image_size[0]}x"
@@ -1883,6 +1895,11 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
                             "4 of cv2.fisheye.calibrate (otherwise read as OpenCV's pinhole k1 k2 p1 p2, with a "
                             "warning); a model the file contradicts is an error")
 
+    def camera_name(p, default: str) -> None:
+        p.add_argument("--camera-name", type=_camera_name, metavar="NAME", default=None,
+                       help=f"the camera's name in a ROS file (camera_name: the driver's camera_info_manager "
+                            f"checks it), kept in the JSON (default: {default})")
+
     def last(p, func, *, force: bool = True) -> None:
         """The options every command has, after its own (the usage line
         reads as docs/cli.md's), and the function that runs it."""
@@ -1934,6 +1951,7 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
                             "than a quarter of their corners outside it, then re-solve)")
         p.add_argument("--cross-validate", action="store_true",
                        help="also calibrate two interleaved halves of the views and compare them against their noise")
+        camera_name(p, "camera")
         last(p, cmd_calibrate)
 
     if want("compare"):
@@ -1996,6 +2014,7 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
                             "stdout (camcal JSON unless --format)")
         p.add_argument("--format", choices=_files.FORMATS, help="output format (default: from OUT's name)")
         read_as(p, "IN")
+        camera_name(p, "IN's, or camera")
         p.add_argument("--projection", metavar="CAMERA", default=None,
                        help="ROS output: take projection_matrix from this calibration file's K, e.g. the "
                             "undistorted_camera.json of camcal undistort (default: a ROS IN's own, else the view of ROS's "
