@@ -885,8 +885,8 @@ def test_undistort(tmp_path, capsys):
     said = capsys.readouterr()
     assert "stops being valid" not in said.err
     K = camcal.load(out / "undistorted_camera.json").K
-    assert (f"new camera matrix (in undistorted_camera.json): fx {K[0, 0]:.10g}, fy {K[1, 1]:.10g}, "
-            f"cx {K[0, 2]:.10g}, cy {K[1, 2]:.10g} px") in said.out
+    assert (f"new camera matrix (in undistorted_camera.json): fx {K[0, 0]:.6f}, fy {K[1, 1]:.6f}, "
+            f"cx {K[0, 2]:.6f}, cy {K[1, 2]:.6f} px") in said.out
     written = out / (image.stem + ".png")
     assert camcal.read_image(written).shape == (480, 640)
     # The undistorted images' camera is written beside them.

@@ -1467,9 +1467,9 @@ def cmd_undistort(args, out: Output) -> int:
         out.warn(f"{outdir}/ holds {_count(len(older), 'image')} undistorted before ({', '.join(older[:3])}"
                  f"{' ...' if len(older) > 3 else ''}) with the camera {camera_file.name} held until now: "
                  "they no longer match it; undistort them again, or use another folder for this camera")
-    skew = f", skew {new_K[0, 1]:.10g}" if new_K[0, 1] != 0 else ""
-    out.info(f"new camera matrix (in {camera_file.name}): fx {new_K[0, 0]:.10g}, fy {new_K[1, 1]:.10g}, "
-             f"cx {new_K[0, 2]:.10g}, cy {new_K[1, 2]:.10g}{skew} px")
+    skew = f", skew {new_K[0, 1]:.6f}" if new_K[0, 1] != 0 else ""
+    out.info(f"new camera matrix (in {camera_file.name}): fx {new_K[0, 0]:.6f}, fy {new_K[1, 1]:.6f}, "
+             f"cx {new_K[0, 2]:.6f}, cy {new_K[1, 2]:.6f}{skew} px")
     x, y, rw, rh = roi
     if (rw, rh) != tuple(calib.image_size):
         out.info(f"the undistorted images have no black border in x {x}..{x + rw - 1}, y {y}..{y + rh - 1} "
