@@ -1050,6 +1050,20 @@ def test_model_says_how_undistort_and_convert_read_four_coefficients(tmp_path, c
     assert "fisheye4" in capsys.readouterr().err  # a model the file contradicts
 
 
+def test_undistort_fov_of_a_lens_with_no_valid_box_still_writes(tmp_path, capsys):
+    # a principal point outside the lens model's valid region: no box
+    # without black border (said), but a --fov view is still written
+    cal = io._bare_calibration("x", model="brown5", image_size=(640, 480),
+                               K=np.array([[500.0, 0, 2000.0], [0, 500, 239.5], [0, 0, 1]]),
+                               dist=np.array([-5.0, 0, 0, 0, 0]))
+    cam = io.save(cal, tmp_path / "offcentre.json")
+    shot = camcal.board.write_png(tmp_path / "shot.png", np.full((480, 640), 128, np.uint8))
+    assert main(["undistort", str(cam), str(shot), "-o", str(tmp_path / "u"), "--fov", "60"]) == 0
+    assert "no rectangle of the undistorted view is known to be free of black border" in capsys.readouterr().err
+    assert (tmp_path / "u" / "shot.png").exists()
+    assert "valid_roi" not in camcal.load(tmp_path / "u" / "undistorted_camera.json").meta
+
+
 def test_camera_name_goes_into_the_ros_file_and_stays_in_the_json(tmp_path, capsys):
     cal = fake_calibration("brown5")
     first = io.save(cal, tmp_path / "camera.json")
@@ -1060,8 +1074,9 @@ def test_camera_name_goes_into_the_ros_file_and_stays_in_the_json(tmp_path, caps
     assert 'camera_name: "left_cam"' in (tmp_path / "b_ros.yaml").read_text()
     assert main(["convert", str(tmp_path / "b_ros.yaml"), "-", "--format", "ros", "--camera-name", "right"]) == 0
     assert 'camera_name: "right"' in capsys.readouterr().out
-    assert main(["convert", str(first), "-", "--camera-name", "two\nlines"]) == 2
-    assert "--camera-name" in capsys.readouterr().err
+    for bad in ("two\nlines", "left cam", ""):  # camera_info_manager takes letters, digits and '_' only
+        assert main(["convert", str(first), "-", "--camera-name", bad]) == 2
+        assert "a ROS camera name holds letters, digits and '_' only" in capsys.readouterr().err
 
 
 def test_undistort_of_a_ros_file_says_when_its_projection_is_another_view(tmp_path, capsys):
@@ -1081,6 +1096,18 @@ def test_undistort_of_a_ros_file_says_when_its_projection_is_another_view(tmp_pa
             "(alpha 0): ROS's image_proc rectifies to that one") in capsys.readouterr().err
     assert main(["undistort", str(other), str(shot), "-o", str(tmp_path / "c"), "--alpha", "0.5"]) == 0
     assert "projection_matrix" not in capsys.readouterr().err
+    # ROS's calibrator's P (cv2's alpha 0, a few tenths of a pixel from camcal's) and a driver's all-zero P
+    # are not another view; [K | 0] is
+    text = ros.read_text()
+    cv2 = pytest.importorskip("cv2")
+    ros_own, _ = cv2.getOptimalNewCameraMatrix(cal.K, cal.dist, tuple(cal.image_size), 0.0)
+    for k, (P, said) in enumerate(((np.c_[ros_own, np.zeros(3)], False), (np.zeros((3, 4)), False),
+                                   (np.c_[cal.K, np.zeros(3)], True))):
+        path = tmp_path / f"p{k}_ros.yaml"
+        path.write_text(text[:text.index("projection_matrix:")] +
+                        f"projection_matrix:\n  rows: 3\n  cols: 4\n  data: {P.ravel().tolist()}\n")
+        assert main(["undistort", str(path), str(shot), "-o", str(tmp_path / f"d{k}")]) == 0
+        assert ("is another view than this one" in capsys.readouterr().err) == said, k
 
 
 def test_convert_of_a_ros_file_with_a_zero_projection_and_projection_given(tmp_path, capsys):

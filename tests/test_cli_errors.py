@@ -367,7 +367,8 @@ def test_an_option_given_twice_is_a_usage_error(tmp_path, capsys):
                             (["undistort", str(a), str(b), "-o", str(tmp_path / "u")],
                              ["--alpha", "0", "--alpha", "1"])):
         assert main(command + option) == EXIT_USAGE
-        assert f"argument {option[0]}: given twice" in capsys.readouterr().err
+        assert f"argument {option[0]}: given twice ({option[0]} {option[1]}, then {option[0]} {option[3]})" \
+            in capsys.readouterr().err
     # options meant to repeat still do
     assert parse_fix("k3=0") and main(["calibrate", str(src), "--pattern", "9x6", "--square", "25mm", "--fix", "k3=0",
                                        "--fix", "p1=0", "-o", str(a)]) == EXIT_INPUT  # (no photos, not a usage error)

@@ -271,6 +271,53 @@ def test_cv2_filestorage_xml_and_json_read_as_its_yaml(tmp_path, model):
     assert io.detect_format(io.dumps(c)) == "camcal"
 
 
+def test_cv2_filestorage_xml_and_json_of_other_nodes(tmp_path):
+    # Strings with spaces, quotes and ".Nan" in them, an empty matrix, a
+    # NaN inside a matrix, sequences of maps and nested maps, as cv2 writes
+    # them in each syntax (the YAML too: a NaN inside a matrix)
+    cv2 = pytest.importorskip("cv2")
+    from camcal._filestorage import parse_json, parse_xml
+
+    note = 'say "hi" .Nan x: .nan'
+    for suffix in (".xml", ".json", ".yaml"):
+        path = tmp_path / f"odd{suffix}"
+        fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_WRITE)
+        fs.write("image_width", 640)
+        fs.write("image_height", 480)
+        fs.write("camera_matrix", np.array([[500.0, 0, 319.5], [0, 501, 239.5], [0, 0, 1]]))
+        fs.write("distortion_coefficients", np.array([[-0.2], [0.05], [0.001], [0.0], [0.01]]))
+        fs.write("note", note)
+        fs.write("empty", np.zeros((0, 0)))
+        fs.write("per_view_reprojection_errors", np.array([[0.1], [np.nan], [0.3]]))
+        fs.startWriteStruct("views", cv2.FILE_NODE_SEQ)
+        for i in range(2):
+            fs.startWriteStruct("", cv2.FILE_NODE_MAP)
+            fs.write("n", i)
+            fs.write("name", f"v {i}")
+            fs.endWriteStruct()
+        fs.endWriteStruct()
+        fs.startWriteStruct("names", cv2.FILE_NODE_SEQ)
+        for name in ("a b", "c", 'q"x'):
+            fs.write("", name)
+        fs.endWriteStruct()
+        fs.release()
+        c = io.load(path, model="brown5")
+        assert c.K[0, 0] == 500.0 and c.dist[4] == 0.01 and c.image_size == (640, 480), suffix
+        if suffix == ".yaml":
+            continue
+        doc = (parse_xml if suffix == ".xml" else parse_json)(path.read_text(), path)
+        assert doc["note"] == note and doc["names"] == ["a b", "c", 'q"x'], suffix
+        assert doc["empty"].size == 0 and doc["views"] == [{"n": 0, "name": "v 0"}, {"n": 1, "name": "v 1"}]
+        pv = doc["per_view_reprojection_errors"].ravel()
+        assert pv[0] == 0.1 and math.isnan(pv[1]), suffix
+    # camcal's own YAML with a NaN in a matrix (the per-view RMS of a view with no corners left, say)
+    c = fake_calibration("brown5")
+    c.per_view_rms = np.asarray(c.per_view_rms, dtype=float).copy()
+    c.per_view_rms[1] = math.nan
+    back = io.load(io.save(c, tmp_path / "nan.yaml"))
+    assert math.isnan(back.per_view_rms[1]) and back.per_view_rms[0] == c.per_view_rms[0]
+
+
 @pytest.mark.parametrize("dist, model", [
     (np.array([[-0.2556, 0.0999, 1e-5, 0, 0]]), "brown5"),  # 1 x 5: !!opencv-matrix
     (np.array([-0.2556, 0.0999, 1e-5, 0, 0]), "brown5"),  # 1-D (camcal's dist): !!opencv-nd-matrix
@@ -315,13 +362,27 @@ def test_ros_yaml(tmp_path):
     P = np.array(doc["projection_matrix"]["data"]).reshape(3, 4)
     np.testing.assert_array_equal(P[:, :3], camcal.new_camera_matrix(c, alpha=0.0))
     np.testing.assert_array_equal(P[:, 3], 0)
-    assert "the largest view without black borders (camera_calibration's alpha 0)" in path.read_text()
+    assert "the largest view without black borders (alpha 0, as camcal undistort's default)" in path.read_text()
     cv2 = pytest.importorskip("cv2")
     ros, _ = cv2.getOptimalNewCameraMatrix(c.K, c.dist, tuple(c.image_size), 0.0)
-    np.testing.assert_allclose(P[:, :3], ros, rtol=2e-3)
+    assert io.view_gap_px(P[:, :3], ros, c.image_size) < 0.5  # (ROS's calibrator's P; cv2 samples the border coarser)
     fish = fake_calibration("fisheye4")
     P = np.array(yaml.safe_load(io.dumps(fish, "ros"))["projection_matrix"]["data"]).reshape(3, 4)
-    np.testing.assert_array_equal(P, np.c_[fish.K, np.zeros(3)])
+    np.testing.assert_array_equal(P[:, :3], camcal.new_camera_matrix(fish, alpha=0.0))
+    # A ROS file's own P is kept for writing back, [K | 0] too (camcal's
+    # files before 2026-12-24); camcal's own P, and an all-zero P (a driver's,
+    # not filled in), are not: written again, the file gets camcal's
+    for own, kept in ((np.c_[c.K, np.zeros(3)], True), (np.zeros((3, 4)), False), (None, False)):
+        text = path.read_text()
+        if own is not None:
+            text = text.replace(text[text.index("projection_matrix:"):],
+                                f"projection_matrix:\n  rows: 3\n  cols: 4\n  data: {own.ravel().tolist()}\n")
+        (tmp_path / "p_ros.yaml").write_text(text)
+        back = io.load(tmp_path / "p_ros.yaml")
+        assert (back.meta.get("ros_projection") is not None) == kept
+        P = np.array(yaml.safe_load(io.dumps(back, "ros"))["projection_matrix"]["data"]).reshape(3, 4)
+        np.testing.assert_array_equal(P, own if kept else np.c_[camcal.new_camera_matrix(c, alpha=0.0), np.zeros(3)])
+    assert io.view_gap_px(c.K, np.zeros((3, 3)), c.image_size) == math.inf
     assert doc["camera_name"] == "camera" and doc["image_width"] == 1280
     loaded = io.load(path)
     np.testing.assert_array_equal(loaded.K, c.K)

@@ -410,3 +410,14 @@ def test_valid_roi_of_a_calibration_and_bad_arguments():
         camcal.valid_roi(cal, new_K=np.diag([-1.0, 1.0, 1.0]))
     with pytest.raises(camcal.InvalidInputError, match="image_size"):
         camcal.valid_roi(cal.K, cal.dist, new_K=P)
+
+
+def test_valid_roi_of_a_leaning_view_whose_box_reaches_beyond_the_image_rows():
+    # The inner box of a wide fisheye reaches far above and below the rows
+    # this view shows; the lean of a skew is taken over those rows only
+    K_ = np.array([[400.0, 0, 479.5], [0, 400, 639.5], [0, 0, 1]])
+    dist, size = [-0.03, 0.01, -0.004, 0.0005], (960, 1280)
+    P = np.array([[150.0, 2.0, 479.5], [0, 150, 639.5], [0, 0, 1]])
+    roi, inside, _ = _roi_sources(K_, dist, size, "fisheye4", P)
+    assert roi[2] > 0.8 * size[0] and roi[3] == size[1], roi
+    assert inside.max() < 0.01

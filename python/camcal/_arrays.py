@@ -4,6 +4,7 @@ and value equality they share."""
 from __future__ import annotations
 
 import math
+import numbers
 import operator
 
 import numpy as np
@@ -237,9 +238,14 @@ def same(a, b) -> bool:
     True
     >>> same(np.array([1.0, np.nan]), np.array([1.0, np.nan])), same(np.zeros(2), np.zeros(3))
     (True, False)
+    >>> same(np.float32("nan"), np.float32("nan")), same(np.zeros(2), [[1, 2], [3]])
+    (True, False)
     """
     if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
-        a, b = np.asarray(a), np.asarray(b)
+        try:
+            a, b = np.asarray(a), np.asarray(b)
+        except ValueError:  # a ragged list against an array
+            return False
         if a.shape != b.shape:
             return False
         try:
@@ -251,7 +257,7 @@ def same(a, b) -> bool:
                 and all(same(a[k], b[k]) for k in a))
     if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
         return type(a) is type(b) and len(a) == len(b) and all(same(x, y) for x, y in zip(a, b))
-    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+    if isinstance(a, numbers.Real) and isinstance(b, numbers.Real) and a != a and b != b:  # NaN, of any float type
         return True
     return bool(a == b)
 

@@ -11,6 +11,8 @@ from pathlib import Path
 
 #: Format names accepted by ``format=``.
 FORMATS = ("camcal", "opencv", "ros")
+#: How messages name the formats.
+FORMAT_NAMES = {"camcal": "camcal JSON", "opencv": "OpenCV YAML", "ros": "ROS camera_info YAML"}
 
 
 try:  # camcal's exception hierarchy, when the package provides it

@@ -29,15 +29,37 @@ import numpy as np
 
 from ._files import FormatError
 
-#: OpenCV's names of non-finite numbers, as written in its files.
-_SPECIAL = {".nan": math.nan, ".inf": math.inf, "-.inf": -math.inf, "+.inf": math.inf}
+#: The spellings of non-finite numbers in OpenCV's files (``.Nan``), in
+#: JSON and elsewhere, lower case.
+_SPECIAL = {"nan": math.nan, ".nan": math.nan, "infinity": math.inf, "inf": math.inf, ".inf": math.inf,
+            "-infinity": -math.inf, "-inf": -math.inf, "-.inf": -math.inf}
+
+
+def number(x) -> float:
+    """``x`` as a float: a number, or a string of one (OpenCV's ``.Nan``,
+    ``.Inf``, ``-.Inf`` too, which YAML readers leave as strings)."""
+    if isinstance(x, str):
+        s = x.strip().lower().lstrip("+")
+        if s in _SPECIAL:
+            return _SPECIAL[s]
+    return float(x)
+
+
+def array(x, shape=None) -> np.ndarray:
+    """Nested lists of :func:`number` values as a float64 array."""
+    def conv(v):
+        return [conv(u) for u in v] if isinstance(v, (list, tuple)) else number(v)
+
+    a = np.array(conv(x), dtype=float)
+    return a if shape is None else a.reshape(shape)
 
 
 def opencv_array(node: dict, path) -> np.ndarray:
     """The array of an ``opencv-matrix`` (``rows``, ``cols``, ``dt``,
     ``data``) or ``opencv-nd-matrix`` (``sizes``, ``dt``, ``data``) node;
     ``dt`` ``"2f"`` has 2 channels, a last axis of 2."""
-    data = np.asarray(node.get("data", []), dtype=np.float64).reshape(-1)
+    data = node.get("data", [])
+    data = array(data if isinstance(data, (list, tuple)) else [data]).reshape(-1)
     channels = int(re.match(r"\d*", str(node.get("dt", "d")).strip('"')).group() or 1)
     if "sizes" in node:
         sizes = node.get("sizes") or []
@@ -65,9 +87,14 @@ def _typed(value, path):
 
 def parse_json(text: str, path) -> dict:
     """A ``cv2.FileStorage`` JSON file's top-level mapping."""
-    # .Nan, .Inf, -.Inf as JSON's NaN, Infinity (a value: after ':', ',' or '[')
-    text = re.sub(r"(?<=[:,\[\s])([-+]?)\.(?i:(nan|inf))\b",
-                  lambda m: "NaN" if m.group(2).lower() == "nan" else f"{m.group(1).lstrip('+')}Infinity", text)
+    # .Nan, .Inf, -.Inf as JSON's NaN, Infinity: outside strings (each string
+    # matched first, and kept as it is)
+    def special(m):
+        if m.group(1) is not None:
+            return m.group(1)
+        return "NaN" if m.group(3).lower() == "nan" else f"{m.group(2).lstrip('+')}Infinity"
+
+    text = re.sub(r'("(?:[^"\\]|\\.)*")|(?<=[:,\[\s])([-+]?)\.(?i:(nan|inf))\b', special, text)
     try:
         doc = json.loads(text)
     except json.JSONDecodeError as exc:
@@ -78,32 +105,42 @@ def parse_json(text: str, path) -> dict:
 
 
 def _scalar(token: str):
-    low = token.lower()
-    if low in _SPECIAL:
-        return _SPECIAL[low]
     try:
         return int(token)
     except ValueError:
         pass
     try:
-        return float(token)
+        return number(token)
     except ValueError:
         return token
 
 
 def _text_value(text: str):
-    """An element's text: a quoted string, a scalar, or a sequence of them."""
-    items = [m.group(1) if m.group(1) is not None else _scalar(m.group(2))
-             for m in re.finditer(r'"((?:[^"\\]|\\.)*)"|(\S+)', text or "")]
+    """An element's text: a string in quotes (a quote inside it written
+    ``\\"``: :func:`parse_xml`), a scalar, or a sequence of them; ``""`` for
+    none."""
+    t = (text or "").strip()
+    if len(t) >= 2 and t[0] == t[-1] == '"' and re.fullmatch(r'"(?:[^"\\]|\\.)*"', t):
+        return t[1:-1].replace('\\"', '"')  # one string (the usual case)
+    items = [m.group(1).replace('\\"', '"') if m.group(1) is not None else _scalar(m.group(2))
+             for m in re.finditer(r'"((?:[^"\\]|\\.)*)"|(\S+)', t)]
     if not items:
         return ""
     return items[0] if len(items) == 1 else items
 
 
+def _matrix_part(tag: str, text: str):
+    """A matrix element's ``data`` is numbers, however many (none for an
+    empty matrix); the others are as any element's."""
+    if tag == "data":
+        return [_scalar(v) for v in (text or "").split()]
+    return _text_value(text)
+
+
 def _element(e, path):
     kids = list(e)
     if e.get("type_id") in ("opencv-matrix", "opencv-nd-matrix"):
-        return opencv_array({k.tag: _text_value(k.text) for k in kids}, path)
+        return opencv_array({k.tag: _matrix_part(k.tag, k.text) for k in kids}, path)
     if not kids:
         return _text_value(e.text)
     if all(k.tag == "_" for k in kids):
@@ -121,8 +158,8 @@ def parse_xml(text: str, path) -> dict:
     if re.search(r"<!(DOCTYPE|ENTITY)", text[:4096], re.IGNORECASE):
         raise FormatError(f"{path}: an XML file with a DOCTYPE or entities, which cv2.FileStorage never writes; "
                           "camcal does not read them")
-    try:
-        root = ET.fromstring(text)
+    try:  # (a quote inside a string is &quot;: as \" it stays inside the string's quotes, as in the JSON)
+        root = ET.fromstring(text.replace("&quot;", '\\"'))
     except ET.ParseError as exc:
         raise FormatError(f"{path}: invalid XML ({exc})") from None
     if root.tag != "opencv_storage":

@@ -53,8 +53,12 @@ MIN_PRINTED_SQUARE_MM = 5.0
 MIN_SQUARE_PIXELS = 40
 #: The file ``camcal undistort`` writes beside the images: their camera.
 UNDISTORTED_CAMERA = "undistorted_camera.json"
-#: How the commands name the formats they write.
-FORMAT_NAMES = {"camcal": "camcal JSON", "opencv": "OpenCV YAML", "ros": "ROS camera_info YAML"}
+#: How far (px, at the image's corners) a ROS file's projection_matrix may
+#: be from the view `undistort` uses before it says that image_proc's differs
+#: (ROS's calibrator's alpha 0, from cv2.getOptimalNewCameraMatrix, which
+#: samples the border coarser, is a few tenths of a pixel from camcal's).
+VIEW_GAP_PX = 1.0
+
 #: How that file's ``stop_reason`` begins (``compare`` tells it from a calibration).
 UNDISTORTED_PREFIX = "the camera of images undistorted from"
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".tif", ".tiff", ".bmp")
@@ -1137,7 +1141,7 @@ def cmd_calibrate(args, out: Output) -> int:
     out.written.append(str(output))
     kind = io.format_for_path(output)
     lengths = "" if kind == "ros" else f", lengths in {'inches' if unit == 'in' else unit}"  # (ROS holds none)
-    out.info(f"wrote {output} ({FORMAT_NAMES[kind]}{lengths})")
+    out.info(f"wrote {output} ({_files.FORMAT_NAMES[kind]}{lengths})")
     _say_not_kept(out, calib, output)
     if report_path is not None:
         from ._display import read_thumbnails
@@ -1394,7 +1398,7 @@ def cmd_undistort(args, out: Output) -> int:
     if kept is not None and (calib.meta or {}).get("ros_rectification") is None and args.alpha is None and \
             getattr(args, "fov", None) is None:  # (the default view, not one asked for)
         P = np.asarray(kept, dtype=float)
-        if np.abs(P[:, :3] - new_K).max() > 1e-6 * max(abs(float(new_K[0, 0])), 1.0) or np.any(P[:, 3]):
+        if io.view_gap_px(new_K, P, calib.image_size) > VIEW_GAP_PX:
             out.warn(f"{Path(args.calibration).name}'s projection_matrix (fx {P[0, 0]:.6g}, fy {P[1, 1]:.6g}, cx "
                      f"{P[0, 2]:.6g}, cy {P[1, 2]:.6g}) is another view than this one ({view}): ROS's image_proc "
                      "rectifies to that one")
@@ -1417,8 +1421,12 @@ def cmd_undistort(args, out: Output) -> int:
     pinhole = io._bare_calibration(args.calibration, model="none", image_size=tuple(calib.image_size),
                                    K=np.asarray(new_K, dtype=float), dist=np.zeros(0))
     pinhole.stop_reason = f"{UNDISTORTED_PREFIX} {Path(args.calibration).name} ({view})"
-    roi = api.valid_roi(calib.K, calib.dist, calib.image_size, model=calib.model, new_K=new_K)
-    pinhole.meta["valid_roi"] = list(roi)  # (x, y, width, height): the crop without black borders
+    try:
+        roi = api.valid_roi(calib.K, calib.dist, calib.image_size, model=calib.model, new_K=new_K)
+        pinhole.meta["valid_roi"] = list(roi)  # (x, y, width, height): the crop without black borders
+    except _exception(api, "DegenerateError") or () as exc:  # (a --fov view of a lens with no valid box)
+        roi = None
+        out.warn(f"no rectangle of the undistorted view is known to be free of black border: {exc}")
     io._checked(pinhole, camera_file, writing=True)
     written, failed, turned = 0, 0, []
     from .undistort import _read_native_oriented
@@ -1470,7 +1478,7 @@ def cmd_undistort(args, out: Output) -> int:
     skew = f", skew {new_K[0, 1]:.6f}" if new_K[0, 1] != 0 else ""
     out.info(f"new camera matrix (in {camera_file.name}): fx {new_K[0, 0]:.6f}, fy {new_K[1, 1]:.6f}, "
              f"cx {new_K[0, 2]:.6f}, cy {new_K[1, 2]:.6f}{skew} px")
-    x, y, rw, rh = roi
+    x, y, rw, rh = roi if roi is not None else (0, 0) + tuple(calib.image_size)
     if (rw, rh) != tuple(calib.image_size):
         out.info(f"the undistorted images have no black border in x {x}..{x + rw - 1}, y {y}..{y + rh - 1} "
                  f"(valid_roi in {camera_file.name}: x {x}, y {y}, width {rw}, height {rh})"
@@ -1595,8 +1603,9 @@ def _undistorted_camera(api, calib, args):
 
 
 def _camera_name(text: str) -> str:
-    if not text.strip() or any(c in text for c in "\n\r\t"):
-        raise argparse.ArgumentTypeError(f"{text!r}: give a name of one line, e.g. the driver's camera name")
+    if not re.fullmatch(r"[A-Za-z0-9_]+", text):  # camera_info_manager's rule (it refuses other names)
+        raise argparse.ArgumentTypeError(f"{text!r}: a ROS camera name holds letters, digits and '_' only "
+                                         "(camera_info_manager's rule), e.g. the driver's camera name")
     return text
 
 
@@ -1675,16 +1684,22 @@ def _in_flags(message: str) -> str:
     return re.sub(r"\b(dpi|page)=", r"--\1 ", message)
 
 
+def _convert_input(io, args, out: Output):
+    """``convert``'s IN, read as ``--model`` says, named as ``--camera-name``."""
+    with out.warnings_shown():
+        calib = io.load(args.input, model=args.model)
+    if args.camera_name is not None:
+        calib.meta["camera_name"] = args.camera_name
+    return calib
+
+
 def cmd_convert(args, out: Output) -> int:
     from . import io
 
     if args.output == "-":  # the text on stdout, for a pipe: nothing else is printed there
         fmt = args.format or "camcal"
         projection = io.load(args.projection).K if getattr(args, "projection", None) is not None else None
-        with out.warnings_shown():
-            calib = io.load(args.input, model=args.model)
-        if args.camera_name is not None:
-            calib.meta["camera_name"] = args.camera_name
+        calib = _convert_input(io, args, out)
         try:
             with out.warnings_shown():
                 text = io.dumps(calib, fmt, projection=projection)
@@ -1713,10 +1728,7 @@ def cmd_convert(args, out: Output) -> int:
                            f"not {dst}", EXIT_USAGE)
         camera = io.load(args.projection)
         projection = camera.K
-    with out.warnings_shown():
-        calib = io.load(src, model=args.model)  # unreadable: exit 3, before an existing output's exit 4
-    if args.camera_name is not None:
-        calib.meta["camera_name"] = args.camera_name
+    calib = _convert_input(io, args, out)  # unreadable: exit 3, before an existing output's exit 4
     _check_outputs([dst], args.force)
     if projection is not None and tuple(camera.image_size) != tuple(calib.image_size):
         raise CliError(f"--projection {args.projection}: its images are {camera.image_size[0]}x"
@@ -1727,7 +1739,7 @@ def cmd_convert(args, out: Output) -> int:
             io.save(calib, dst, force=args.force, format=args.format, projection=projection)
     except io.FormatError as exc:  # the output's format cannot hold this model: choose another (as calibrate -o)
         raise CliError(str(exc), EXIT_USAGE) from None
-    out.info(f"wrote {dst} ({FORMAT_NAMES[fmt]})")
+    out.info(f"wrote {dst} ({_files.FORMAT_NAMES[fmt]})")
     try:  # the file is written: a comparison that fails only goes unsaid
         lost = io.not_kept(calib, fmt, projection=projection)
     except io.FormatError:
@@ -1839,12 +1851,20 @@ class _Once(argparse._StoreAction):  # noqa: SLF001  (argparse's own "store", wh
 
     def __call__(self, parser, namespace, values, option_string=None):
         given = namespace.__dict__.setdefault("_given", {})
-        shown = f"{option_string} {values:g}" if isinstance(values, float) else (
-            f"{option_string} {values}" if isinstance(values, (str, int)) else option_string)
+        shown = f"{option_string} {_as_typed(values)}"
         if self.dest in given:
             raise argparse.ArgumentError(self, f"given twice ({given[self.dest]}, then {shown}): give it once")
         given[self.dest] = shown
         super().__call__(parser, namespace, values, option_string)
+
+
+def _as_typed(value) -> str:
+    """An option's value as a user would type it: 9x6, 25mm, 0.5."""
+    if isinstance(value, tuple) and len(value) == 2 and all(isinstance(v, int) for v in value):
+        return f"{value[0]}x{value[1]}"  # --pattern
+    if isinstance(value, tuple) and len(value) == 2 and isinstance(value[1], str):
+        return f"{value[0]:g}{value[1]}"  # --square
+    return f"{value:g}" if isinstance(value, float) else str(value)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -2013,12 +2033,12 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
                        help=".json camcal, .yaml OpenCV, cam_ros.yaml ROS ('ros' a word of the name); - for "
                             "stdout (camcal JSON unless --format)")
         p.add_argument("--format", choices=_files.FORMATS, help="output format (default: from OUT's name)")
-        read_as(p, "IN")
-        camera_name(p, "IN's, or camera")
         p.add_argument("--projection", metavar="CAMERA", default=None,
                        help="ROS output: take projection_matrix from this calibration file's K, e.g. the "
-                            "undistorted_camera.json of camcal undistort (default: a ROS IN's own, else the view of ROS's "
-                            "camera_calibration: alpha 0 for a pinhole model, K for a fisheye)")
+                            "undistorted_camera.json of camcal undistort (default: a ROS IN's own, else the alpha 0 view, "
+                            "camcal undistort's default)")
+        read_as(p, "IN")
+        camera_name(p, "IN's, or camera")
         last(p, cmd_convert)
 
     if want("demo"):

@@ -29,9 +29,10 @@ recognised by :func:`load` from the content:
     A ROS ``camera_info`` file (``camera_calibration_parsers``); ``fisheye4``
     is ROS's ``equidistant`` (the same k1..k4 as cv::fisheye), and
     ``double_sphere`` has no ROS form. Its
-    ``projection_matrix`` is ``[K' | 0]`` with the view of ROS's
-    ``camera_calibration`` (:func:`ros_projection`: the alpha-0 view of a
-    pinhole model, ``K`` for a fisheye); ``projection=`` gives another.
+    ``projection_matrix`` is ``[K' | 0]`` with the alpha-0 view
+    (:func:`ros_projection`: that of ``camcal undistort``'s default and,
+    for a pinhole model, of ROS's ``camera_calibration``); ``projection=``
+    gives another.
     ``rectification_matrix`` is the identity (monocular camera), but for a
     calibration read from a ROS file whose ``rectification_matrix`` is not
     (a stereo pair's): that one is written back, with its
@@ -73,7 +74,7 @@ from .calibration import (DIST_LENGTH, DIST_NAMES, DIST_ORDER, FISHEYE_MODELS, M
                           Calibration, views_problem)
 from . import _camcal
 from ._arrays import _float64, as_camera_matrix
-from ._filestorage import opencv_array, parse_json, parse_xml
+from ._filestorage import array as _arr, number as _num, opencv_array, parse_json, parse_xml
 from ._png import png_bytes
 from .errors import DegenerateError, InvalidInputError
 from .models import MAX_FOCAL_PX, resolve  # noqa: F401  (MAX_FOCAL_PX: also camcal.io.MAX_FOCAL_PX)
@@ -268,9 +269,7 @@ def not_kept(calibration: Calibration, format: str, *, projection=None) -> list[
         lost.append("that the skew was estimated")
     if _held_ratio(c) and not _held_ratio(back):
         lost.append("that the aspect ratio fx/fy was held")
-    kept = c.meta.get("ros_projection")
-    if kept is not None and back.meta.get("ros_projection") is None and not (
-            c.meta.get("ros_rectification") is None and _is_default_projection(c, kept)):
+    if c.meta.get("ros_projection") is not None and back.meta.get("ros_projection") is None:
         lost.append("the ROS projection_matrix (the rectified camera)")
     if c.meta.get("ros_rectification") is not None and back.meta.get("ros_rectification") is None:
         lost.append("the ROS rectification_matrix (a stereo rectification)")
@@ -601,26 +600,6 @@ def _whole_number(x) -> bool:
 def _real(x) -> bool:
     """A real number: Python's or numpy's, not a bool or a string."""
     return isinstance(x, numbers.Real) and not isinstance(x, (bool, np.bool_))
-
-
-def _num(x) -> float:
-    if isinstance(x, str):
-        s = x.strip().lower().lstrip("+")
-        table = {"nan": math.nan, ".nan": math.nan, "infinity": math.inf, "inf": math.inf, ".inf": math.inf,
-                 "-infinity": -math.inf, "-inf": -math.inf, "-.inf": -math.inf}
-        if s in table:
-            return table[s]
-    return float(x)
-
-
-def _arr(x, shape=None) -> np.ndarray:
-    def conv(v):
-        return [conv(u) for u in v] if isinstance(v, (list, tuple)) else _num(v)
-
-    a = np.array(conv(x), dtype=float)
-    if shape is not None:
-        a = a.reshape(shape)
-    return a
 
 
 def _empty_views() -> dict:
@@ -1371,9 +1350,7 @@ def _to_ros_yaml(c: Calibration, path, projection=None) -> str:
     if projection is None and kept is not None and (stereo or not np.any(np.asarray(kept, dtype=float)[:, 3])):
         projection, given = np.asarray(kept, dtype=float)[:, :3], "the file read's"
     if projection is None:  # the view of ROS's own calibrator
-        projection = ros_projection(c)
-        given = ("the largest view without black borders (camera_calibration's alpha 0)"
-                 if c.model not in FISHEYE_MODELS else "K (as camera_calibration's for a fisheye)")
+        projection, given = ros_projection(c)
     try:
         Kp = _float64(projection)
     except (TypeError, ValueError, OverflowError):
@@ -1401,32 +1378,41 @@ def _to_ros_yaml(c: Calibration, path, projection=None) -> str:
             + block("projection_matrix", P, 3, 4))
 
 
-def _is_default_projection(c: Calibration, P) -> bool:
-    """Whether a ROS file's ``P`` is the one camcal writes without
-    ``projection`` (:func:`ros_projection`), so that a file without it
-    loses nothing (to 1e-9 px at the image's far corner)."""
-    P = np.asarray(P, dtype=float)
-    if P.shape != (3, 4) or np.any(P[:, 3]):
-        return False
-    d = np.abs(P[:, :3] - ros_projection(c))
-    return bool(d[:2, :2].max() * max(c.image_size) + d[:2, 2].max() < 1e-9)
+def view_gap_px(A, B, image_size) -> float:
+    r"""How far apart two views of a camera (3 x 3 camera matrices, no
+    distortion) put one ray: the largest :math:`\lVert B A^{-1} q - q
+    \rVert` over the image's corners :math:`q`, in pixels (inf for a
+    matrix that is no camera)."""
+    A, B = np.asarray(A, dtype=float)[:3, :3], np.asarray(B, dtype=float)[:3, :3]
+    if not (_is_camera(A) and _is_camera(B)):
+        return math.inf
+    w, h = (float(v) - 1.0 for v in image_size)
+    q = np.array([[0.0, 0.0, 1.0], [w, 0.0, 1.0], [0.0, h, 1.0], [w, h, 1.0]])
+    moved = (B @ np.linalg.solve(A, q.T)).T
+    return float(np.max(np.hypot(*(moved[:, :2] / moved[:, 2:] - q[:, :2]).T)))
 
 
-def ros_projection(c: Calibration) -> np.ndarray:
+def _is_camera(M) -> bool:
+    """A finite camera matrix: positive focal lengths, last row [0, 0, 1]."""
+    return bool(np.all(np.isfinite(M)) and M[0, 0] > 0 and M[1, 1] > 0 and M[1, 0] == 0
+                and M[2].tolist() == [0.0, 0.0, 1.0])
+
+
+def ros_projection(c: Calibration) -> tuple[np.ndarray, str]:
     """The 3 x 3 part of the ROS ``projection_matrix`` written for ``c``
-    without ``projection``: the view ROS's ``camera_calibration`` writes
-    (its mono calibrator's alpha 0): for the pinhole models the largest
-    view without black borders (:func:`camcal.new_camera_matrix` at
-    ``alpha = 0``; ``K`` where that has no answer), for a fisheye ``K``."""
+    without ``projection``, and what it is: the largest view without black
+    borders (:func:`camcal.new_camera_matrix` at ``alpha = 0``), the view
+    of ``camcal undistort``'s default and, for the pinhole models, of ROS's
+    ``camera_calibration`` (its mono calibrator's alpha 0; for a fisheye
+    that one writes ``K``); ``K`` where the lens model has no such view."""
     K = np.asarray(c.K, dtype=float)
-    if c.model in FISHEYE_MODELS:
-        return K
     from .undistort import new_camera_matrix
 
     try:
-        return np.asarray(new_camera_matrix(c, alpha=0.0), dtype=float)
-    except (InvalidInputError, DegenerateError):  # no valid interior: the camera itself
-        return K
+        return (np.asarray(new_camera_matrix(c, alpha=0.0), dtype=float),
+                "the largest view without black borders (alpha 0, as camcal undistort's default)")
+    except (InvalidInputError, DegenerateError):  # no valid interior, or a border at 90 degrees
+        return K, "K (the lens model has no largest view without black borders)"
 
 
 def _from_ros(data: dict, path) -> Calibration:
@@ -1460,7 +1446,9 @@ def _from_ros(data: dict, path) -> Calibration:
         meta["camera_name"] = str(data["camera_name"])
     if isinstance(data.get("projection_matrix"), dict):  # a rectified camera of its own: kept for writing back
         P = matrix("projection_matrix", 3, 4)
-        if not np.array_equal(P, np.hstack([K, np.zeros((3, 1))])):
+        # unless it is no camera (all zeros: not filled in), or the one camcal writes for this camera anyway
+        default = not np.any(P[:, 3]) and view_gap_px(P, ros_projection(calib)[0], calib.image_size) < 1e-9
+        if _is_camera(P[:, :3]) and not default:
             meta["ros_projection"] = P.tolist()
     if isinstance(data.get("rectification_matrix"), dict):  # a stereo camera's rotation: kept, not applied
         R = matrix("rectification_matrix", 3, 3)

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ._arrays import median
-from ._files import display_names
+from ._files import FORMAT_NAMES, display_names
 from ._names import FISHEYE_MODELS
 
 __all__ = ["calibrate_and_judge", "print_judgement", "print_comparison", "report_sections", "cmd_compare",
@@ -169,9 +169,6 @@ MISFIT_PREFIX = "the residuals have a pattern"
 
 
 #: Names of the output formats in messages.
-_FORMAT_NAMES = {"camcal": "camcal JSON", "opencv": "OpenCV", "ros": "ROS camera_info"}
-
-
 def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None, ids=None):
     """The calibration of ``camcal calibrate`` with the judging steps
     (``names``: the views' names; ``ids``: each view's corner ids, which
@@ -211,7 +208,7 @@ def calibrate_and_judge(api, out, obj, img, size, args, fix, names=None, ids=Non
         best, table = select_model(obj, img, size, candidates=candidates, fit=final_fit, allowed=allowed, **kw)
         for r in table:
             if r["model"] not in allowed:
-                r["note"] = r["note"].replace("not allowed", f"{_FORMAT_NAMES[fmt]} files cannot hold it")
+                r["note"] = r["note"].replace("not allowed", f"{FORMAT_NAMES[fmt]} files cannot hold it")
         cols, rows = format_table(table)
         out.info()
         out.table("model comparison (* chosen; cv ratio: difference of two halves / noise, median over the "

@@ -451,9 +451,11 @@ pub fn valid_roi(camera: &Camera, new_k: &Intrinsics, width: usize, height: usiz
     check_new_k(new_k)?;
     let [l, r, t, b] = undistorted_boxes(camera, width, height)?.inner;
     // u = fx x + skew y + cx, v = fy y + cy: with skew the box's image
-    // leans, and the rectangle is the part of it that every row holds.
+    // leans, and the rectangle is the part of it that every row holds (the
+    // image's rows, where the box reaches beyond them).
     let (lean_lo, lean_hi) = {
-        let (a, b) = (new_k.skew * t, new_k.skew * b);
+        let rows = [(0.0 - new_k.cy) / new_k.fy, ((height - 1) as f64 - new_k.cy) / new_k.fy];
+        let (a, b) = (new_k.skew * t.max(rows[0]), new_k.skew * b.min(rows[1]));
         (a.max(b), a.min(b))
     };
     let span = |lo: f64, hi: f64, size: usize| -> (usize, usize) {
