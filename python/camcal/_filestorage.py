@@ -1,6 +1,7 @@
 """OpenCV's ``cv2.FileStorage`` files in XML and JSON, read into the mapping
 the YAML reader gives (``opencv-matrix`` and ``opencv-nd-matrix`` nodes as
-arrays), and the array of such a node, which the YAML reader shares.
+arrays); and what the YAML reader shares: the array of such a node, and
+numbers in OpenCV's spellings (:func:`number`).
 
 The two syntaxes, as ``cv2.FileStorage`` writes them (OpenCV 4 and 5)::
 

@@ -361,8 +361,8 @@ def board_layout(pattern, square_mm, page="A4") -> BoardLayout:
             f"square_mm={_fmt(sq)}: a {cols}x{rows} board ({cols + 1}x{rows + 1} "
             f"squares) is {_fmt(bw)} x {_fmt(bh)} mm and does not fit on {name} "
             f"({_fmt(pw)} x {_fmt(ph)} mm, in portrait or landscape, the board turned or not) with "
-            f"{MARGIN_MM:g} mm side and {MARGIN_V_MM:g} mm top/bottom margins; {hint}: pass a smaller square_mm, a larger page, "
-            "or a pattern with fewer corners"
+            f"{MARGIN_MM:g} mm side and {MARGIN_V_MM:g} mm top/bottom margins; {hint}: pass a smaller square_mm, "
+            "a larger page, or a pattern with fewer corners"
         )
     if turned:
         bw, bh = bh, bw

@@ -894,8 +894,8 @@ def _turned(used) -> str:
     more = f" and {len(marked) - 1} more of the {len(used)} photos used" if len(marked) > 1 else ""
     return (f"{_label(marked[0][0])}{more} {'are' if more else 'is'} marked by EXIF to be shown turned "
             f"(orientation {how}): camcal works on the pixels as stored, the sensor's grid (as camcal.read_image "
-            "reads them, and for JPEG and PNG cv2.imread(path, flags | cv2.IMREAD_IGNORE_ORIENTATION)); use the result on "
-            "images read that way, not on the turned images that viewers and cv2.imread's default show")
+            "reads them, and for JPEG and PNG cv2.imread(path, flags | cv2.IMREAD_IGNORE_ORIENTATION)); use the "
+            "result on images read that way, not on the turned images that viewers and cv2.imread's default show")
 
 
 def _other_size_without_board(rejected, sizes, used):
@@ -2035,8 +2035,8 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
         p.add_argument("--format", choices=_files.FORMATS, help="output format (default: from OUT's name)")
         p.add_argument("--projection", metavar="CAMERA", default=None,
                        help="ROS output: take projection_matrix from this calibration file's K, e.g. the "
-                            "undistorted_camera.json of camcal undistort (default: a ROS IN's own, else the alpha 0 view, "
-                            "camcal undistort's default)")
+                            "undistorted_camera.json of camcal undistort (default: a ROS IN's own, else the alpha 0 "
+                            "view, camcal undistort's default)")
         read_as(p, "IN")
         camera_name(p, "IN's, or camera")
         last(p, cmd_convert)

@@ -358,8 +358,8 @@ def load(path, *, model: str | None = None) -> Calibration:
     try:
         if fmt == "camcal":
             return _said_model(_checked(_from_camcal_json(text, path), path), model, path)
-        data = _parse_yaml(text, path) if fmt != "opencv" or not text.lstrip().startswith(("<", "{")) else \
-            _camera_mapping((parse_xml if text.lstrip().startswith("<") else parse_json)(text, path), path)
+        syntax = {"<": parse_xml, "{": parse_json}.get(text.lstrip()[:1])  # cv2.FileStorage's XML or JSON
+        data = _camera_mapping(syntax(text, path), path) if syntax else _parse_yaml(text, path)
         if fmt == "opencv" or _looks_opencv(data):
             calib = _checked(_from_opencv(data, path, model=model), path)
             for note in calib.meta.get("warnings", []):  # how an ambiguous part was read
