@@ -84,6 +84,13 @@ def test_cli_calibrate_judges_the_result(rendered, tmp_path, capsys):
     html = report.read_text()
     for sid in ("uncertainty", "outliers", "cross-validation", "model-choice", "guidance"):
         assert f'<section id="{sid}">' in html, sid
+    # the chosen model's row is highlighted, its numbers right-aligned, the card says how it was chosen
+    table = html[html.index('<section id="model-choice">'):]
+    table = table[:table.index("</section>")]
+    assert table.count("<tr class='hi'>") == 1 and f"<tr class='hi'><td class='name'>{c.model}" in table
+    assert "<td class='num'>" in table and "(passes up to 3)" in table
+    assert "chosen by --model auto (see Model choice)" in html
+    assert "Projection uncertainty (1 sigma) over the area the corners covered" in html
     # a saved model keeps what the uncertainty needs
     assert np.all(np.isfinite(c.projection_uncertainty(grid=(6, 5))))
 

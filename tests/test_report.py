@@ -169,7 +169,7 @@ def test_removed_corners_are_marked_on_their_view(tmp_path):
     assert report._removed_corners(cal) == {3: [list(img[3][7])]}
     text = write_report(cal, tmp_path / "r.html").read_text()
     assert "Red crosses: corners removed as outliers." in text
-    assert text.count(" removed</span>") == 1 and "53 pts · 1 removed" in text
+    assert text.count(" removed</span>") == 1 and "53 corners · 1 removed" in text
 
 
 def test_a_small_rms_of_a_model_that_does_not_fit_is_not_shown_as_good(tmp_path):
@@ -279,3 +279,19 @@ def test_thumbnail_images_are_checked():
                           (7, "images is of type int")):
         with pytest.raises(InvalidInputError, match=match):
             report.render_report(c, images=images)
+
+
+def test_capture_guidance_says_no_problem_only_where_no_warning_says_one():
+    # the capture checks can find nothing while the model's warnings (a
+    # polynomial folding back before the corners, say) still ask for views
+    import camcal
+    from camcal.judge import _section_guidance
+
+    c = fake_calibration("brown5")
+    camcal.capture_guidance(c)
+    c.meta["guidance"]["codes"] = []  # (the checks found nothing)
+    c.meta["warnings"] = []
+    assert "No capture problems found." in _section_guidance(report.ReportContext(c))
+    c.meta["warnings"] = ["the lens model stops being valid inside the image: add views nearer the corners"]
+    text = _section_guidance(report.ReportContext(c))
+    assert "No capture problems found." not in text and "can still ask for other views" in text

@@ -48,18 +48,26 @@ def _finite(x):
     return x is not None and isinstance(x, (int, float)) and math.isfinite(float(x))
 
 
-def uncertainty_line(meta_unc: dict, unit: str = "") -> str:
-    """The one-line CLI summary of ``meta["uncertainty"]``."""
+def uncertainty_line(meta_unc: dict, unit: str = "", *, report: bool = False) -> str:
+    """The one-line CLI summary of ``meta["uncertainty"]`` (``report``: as
+    the report's sentence)."""
     parts = []
     for key, label in (("infinity", "at infinity"), ("board", "at the board distance")):
         s = meta_unc.get(key)
         if not s:
             continue
         where = label if key == "infinity" else f"at {s['distance']:.3g} {unit}".rstrip()
+        if key == "board" and report:
+            where += " (the boards' median distance)"
         parts.append(f"{where}: median {s['median']:.3f} px, worst {s['worst']:.3f} px")
     frac = meta_unc.get("covered_fraction")
-    area = f" (corner area, {100 * frac:.0f} % of the image)" if _finite(frac) else ""
-    line = "projection uncertainty (1 sigma)" + area + ": " + "; ".join(parts)
+    if report:
+        area = f", {100 * frac:.0f} % of the image" if _finite(frac) else ""
+        lead, area = f"Projection uncertainty (1 sigma) over the area the corners covered{area}", ""
+    else:
+        lead = "projection uncertainty (1 sigma)"
+        area = f" (corner area, {100 * frac:.0f} % of the image)" if _finite(frac) else ""
+    line = lead + area + ": " + "; ".join(parts)
     if meta_unc.get("undetermined"):
         line += (f"; a lower bound: {', '.join(meta_unc['undetermined'])} undetermined, and the map leaves out "
                  "what the data do not fix")
@@ -610,7 +618,7 @@ def _section_uncertainty(ctx):
         img = _map_figure(ctx, maps, titles, inf["polygon"], "1-sigma projection uncertainty [px]")
     except Exception as exc:
         return f"<p class='note'>The uncertainty could not be computed: {html.escape(str(exc))}</p>"
-    line = html.escape(uncertainty_line(unc, ctx.unit))
+    line = html.escape(uncertainty_line(unc, ctx.unit, report=True))
     return (f"<p>{line}.</p><figure>{img}<figcaption>How far the projection of a fixed point can move if the "
             "calibration were repeated with new noise (1 sigma, worst direction), including the uncertainty of "
             "the camera's own pose relative to the boards. The colour scale is logarithmic, the contours are "
@@ -659,13 +667,27 @@ def _section_model_selection(ctx):
         return None
     from .select import format_table
 
+    from .select import SELECT_CV_RATIO
+
     cols, cells = format_table([dict(r) for r in rows])
     head = "".join(f"<th>{html.escape(c)}</th>" for c in cols)
-    body = "".join("<tr>" + "".join(f"<td>{html.escape(str(x))}</td>" for x in r) + "</tr>" for r in cells)
+    last = len(cols) - 1  # the verdict, in words; the others are numbers but the model's name
+
+    def cell(k, x):
+        text = html.escape(str(x).strip().removeprefix("* "))
+        return f"<td class='name'>{text}</td>" if k in (0, last) else f"<td class='num'>{text}</td>"
+
+    body = "".join(("<tr class='hi'>" if r.get("chosen") else "<tr>")
+                   + "".join(cell(k, x) for k, x in enumerate(c)) + "</tr>" for r, c in zip(rows, cells))
     return (f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
-            "<p class='note'>cv ratio: projection difference of two half-set calibrations over the noise they "
-            "explain; structure: binned mean residuals over their noise expectation. The simplest model with "
-            "both small is chosen, not the lowest RMS.</p>")
+            f"<p class='note'>The chosen model is highlighted. cv ratio: the projection difference of two "
+            f"calibrations from interleaved halves of the views over the difference their noise explains, median "
+            f"over the image (passes up to {SELECT_CV_RATIO:g}); cv joint: the same difference whitened by its "
+            "covariance, against its chi-square limit; cv diff: the median difference itself; structure: the "
+            "binned mean residuals over their noise expectation, against its limit. The simplest model that "
+            "passes all of them is chosen, not the lowest RMS; where none passes, the simplest whose score (the "
+            "larger of cv ratio and structure, each over its limit) and RMS are close to the best-scoring "
+            "fit's.</p>")
 
 
 def _get(d, key, default):
@@ -697,8 +719,14 @@ def _section_guidance(ctx):
                        for i in core)
         parts.append(f"<p class='note'>Correlation of the free intrinsics (rows: focal length and principal "
                      f"point):</p><table><thead><tr><th></th>{head}</tr></thead><tbody>{body}</tbody></table>")
-    parts.append("<p class='ok'>No capture problems found.</p>" if not codes else
-                 "<p class='note'>The findings are listed under Warnings in the summary.</p>")
+    if codes:
+        parts.append("<p class='note'>The findings are listed under Warnings in the summary.</p>")
+    elif (ctx.calibration.meta or {}).get("warnings"):  # (the model's and the fit's, which can ask for views too)
+        parts.append("<p class='note'>The capture checks (coverage, tilts, the number and spread of the views) "
+                     "found no problem of their own; the warnings in the summary, about the model and the fit, "
+                     "can still ask for other views.</p>")
+    else:
+        parts.append("<p class='ok'>No capture problems found.</p>")
     return "".join(parts)
 
 

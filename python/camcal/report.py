@@ -237,10 +237,16 @@ class ReportContext:
                 fmt = "jpeg"
             except (ValueError, ImportError):  # no Pillow: PNG
                 buf = _io.BytesIO()
+        size = ""
         if fmt == "png":
-            fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight" if not photo else None, pad_inches=0.08)
+            # twice the pixels, shown at the size of dpi: sharp on a high-density screen and when zoomed in
+            scale = 1 if photo else 2
+            fig.savefig(buf, format="png", dpi=dpi * scale, bbox_inches="tight" if not photo else None,
+                        pad_inches=0.08)
+            width = int.from_bytes(buf.getvalue()[16:20], "big")  # (the PNG's IHDR)
+            size = f' width="{width // scale}"' if scale > 1 else ""
         data = base64.b64encode(buf.getvalue()).decode("ascii")
-        return f'<img class="{css_class}" alt="{html.escape(alt)}" src="data:image/{fmt};base64,{data}">'
+        return f'<img class="{css_class}" alt="{html.escape(alt)}" src="data:image/{fmt};base64,{data}"{size}>'
 
 
 @dataclass
@@ -332,7 +338,8 @@ def _summary(ctx: ReportContext) -> str:
     if rms_class == "good" and any(str(w).startswith(MISFIT_PREFIX) for w in meta.get("warnings") or []):
         rms_class, rms_note = "warn", "reprojection; the residuals have a pattern (see Warnings)"
     cards = [
-        ("Model", html.escape(str(c.model)), _model_terms(c)),
+        ("Model", html.escape(str(c.model)), _model_terms(c)
+         + ("; chosen by --model auto (see Model choice)" if meta.get("model_selection") else "")),
         ("Image", f"{c.image_size[0]}×{c.image_size[1]}", "pixels"),
         ("RMS error", f'<span class="{rms_class}">{_px(c.rms)}</span>', rms_note),
         ("Noise sigma", _px(c.sigma), "per coordinate, dof-corrected"),
@@ -456,7 +463,8 @@ def _per_view(ctx: ReportContext) -> str:
         ax.bar(np.arange(n), rms, color=np.where(high, ORANGE, BLUE), width=0.75)
         ax.axhline(c.rms, color=INK, lw=1, ls="--", label=f"all views: {c.rms:.3f} px")
         ax.legend(frameon=False, fontsize=8, loc="lower right", bbox_to_anchor=(1.0, 1.0), borderaxespad=0.2)
-        labels = [ctx.file_name(i) for i in range(n)]
+        labels = [f"{i + 1} · {ctx.file_name(i)}" if ctx.file_name(i) != f"view {i + 1}" else str(i + 1)
+                  for i in range(n)]  # (the view numbers of the poses and the thumbnails)
         if n <= 40:
             tilt = n > 8 or sum(len(s) for s in labels) > 60
             ax.set_xticks(np.arange(n), labels, rotation=50 if tilt else 0, ha="right" if tilt else "center",
@@ -506,7 +514,8 @@ def _residuals(ctx: ReportContext) -> str:
         lim = max(np.percentile(np.abs(r), 99.5) * 1.15, 1e-6)
         out = np.any(np.abs(r) > lim, axis=1)  # drawn on the edge, as triangles
         rc = np.clip(r, -lim, lim)
-        sc = ax1.scatter(rc[~out, 0], rc[~out, 1], c=view[~out] + 1, cmap=VIEW_CMAP, s=5, alpha=0.7, lw=0,
+        shown = np.random.default_rng(0).permutation(np.flatnonzero(~out))  # (no view drawn over all the others)
+        sc = ax1.scatter(rc[shown, 0], rc[shown, 1], c=view[shown] + 1, cmap=VIEW_CMAP, s=5, alpha=0.7, lw=0,
                          vmin=1, vmax=max(int(view.max()) + 1, 2))
         if out.any():
             ax1.scatter(rc[out, 0], rc[out, 1], c=view[out] + 1, cmap=VIEW_CMAP, s=22, marker="^", lw=0.6,
@@ -524,8 +533,8 @@ def _residuals(ctx: ReportContext) -> str:
         cb = fig.colorbar(sc, ax=ax1, shrink=0.8)
         cb.set_label("view")
         bins = np.linspace(-lim, lim, 41)
-        ax2.hist(rc[:, 0], bins=bins, color=BLUE, alpha=0.55, label="Δu", density=True)
-        ax2.hist(rc[:, 1], bins=bins, color=ORANGE, alpha=0.55, label="Δv", density=True)
+        ax2.hist(rc[:, 0], bins=bins, color=BLUE, histtype="step", lw=1.4, label="Δu", density=True)
+        ax2.hist(rc[:, 1], bins=bins, color=ORANGE, histtype="step", lw=1.4, label="Δv", density=True)
         xs = np.linspace(-lim, lim, 300)
         ax2.plot(xs, np.exp(-0.5 * (xs / sigma) ** 2) / (sigma * math.sqrt(2 * math.pi)), color=INK, lw=1.2,
                  label=f"N(0, σ={sigma:.3f})")
@@ -537,7 +546,10 @@ def _residuals(ctx: ReportContext) -> str:
     mag = np.hypot(r[:, 0], r[:, 1])
     edge = (f" {int(out.sum())} residual{'s' if out.sum() != 1 else ''} beyond ±{lim:.3g} px "
             "(triangles, and the outer histogram bins) are drawn on the edge." if out.any() else "")
-    return (f"<figure>{img}<figcaption>Dotted circles: 1, 2, 3 σ.{edge} Median |r| {np.median(mag):.3f} px, "
+    inside = ", ".join(f"{100 * np.mean(mag <= k * sigma):.0f}" for k in (1, 2, 3))
+    return (f"<figure>{img}<figcaption>Dotted circles: 1, 2, 3 σ, σ = {sigma:.3g} px the noise of one "
+            f"coordinate; they hold {inside} % of the residuals (39, 86, 99 % for Gaussian noise in two "
+            f"coordinates).{edge} Median |r| {np.median(mag):.3f} px, "
             f"95th percentile {np.percentile(mag, 95):.3f} px, max {mag.max():.3f} px. "
             "A structured (non-round) cloud means the model does not fit: try a richer distortion model."
             "</figcaption></figure>")
@@ -776,6 +788,14 @@ def _fisheye_distortion(ctx: ReportContext) -> str:
         ax0.plot(deg, np.where(pin <= top, pin, np.nan), color=ORANGE, lw=1, ls=":", label="pinhole  f·tan θ")
         ax0.set_ylim(0, top)
         ax0.set_xlim(0, max(deg[-1], 1e-6))
+        corners = [np.asarray(p, dtype=float).reshape(-1, 2) for p in (c.image_points or [])]
+        if corners:  # the angles the corners measured; beyond them the curve is extrapolated
+            seen = np.concatenate(corners)
+            measured = float(np.nanmax(np.degrees(_angles_of_pixels(c, seen[:, 0], seen[:, 1])[0]), initial=0.0))
+            if 0 < measured < deg[-1]:
+                ax0.axvspan(measured, deg[-1], color=GRID, alpha=0.6, lw=0)
+                ax0.text(0.5 * (measured + deg[-1]), 0.5 * top, f"no corners beyond {measured:.0f}°", fontsize=7,
+                         color=MUTED, rotation=90, ha="center", va="center")
         ax0.set_xlabel("angle to the optical axis θ [°]")
         ax0.set_ylabel("image radius [px]")
         ax0.set_title("Radial mapping")
@@ -788,8 +808,8 @@ def _fisheye_distortion(ctx: ReportContext) -> str:
                               extend="max" if levels[-1] < vmax else "neither")
         iso = [a for a in (30, 60, 90, 120, 150) if a < math.degrees(np.nanmax(th))]
         if iso:
-            lines = ax1.contour(u, v, np.ma.masked_invalid(np.degrees(th)), levels=iso, colors=BLUE,
-                                linewidths=0.7)
+            lines = ax1.contour(u, v, np.ma.masked_invalid(np.degrees(th)), levels=iso, colors="#0f766e",
+                                linewidths=0.8)  # (teal: the corner area's outline is blue)
             ax1.clabel(lines, fontsize=7, fmt="%g°")
         invalid = ~np.isfinite(th)
         if invalid.any():
@@ -823,10 +843,12 @@ def _fisheye_distortion(ctx: ReportContext) -> str:
              if np.all(np.isfinite(border_rays)) else "where the model's valid region ends inside the image")
     return (f"<figure>{img}<figcaption>Left: image radius against the angle of the ray for this {html.escape(c.model)} "
             f"lens, the ideal equidistant lens (r = f θ, f = {f:.1f} px) and a pinhole (r = f tan θ), up to "
-            f"θ = {math.degrees(theta_max):.1f}° ({where}). "
+            f"θ = {math.degrees(theta_max):.1f}° ({where}; shaded beyond the largest angle a corner was seen "
+            "at, where the curve is extrapolated). "
             f"Middle and right: where each pixel lies relative to the same ray through an ideal equidistant lens "
-            f"with the same K; largest deviation {np.nanmax(mag):.1f} px. Blue contours: angle of the ray; "
-            f"gray: outside the model's valid region; + marks the principal point.{covered}"
+            f"with the same K; largest deviation {np.nanmax(mag):.1f} px. Teal contours: angle of the ray; "
+            + ("gray: outside the model's valid region; " if invalid.any() else "")
+            + f"+ marks the principal point.{covered}"
             "</figcaption></figure>")
 
 
@@ -967,7 +989,7 @@ def _thumbnails(ctx: ReportContext) -> str:
             rms = c.per_view_rms[i] if i < len(c.per_view_rms) else float("nan")
             gone = f" · {len(removed[i])} removed" if removed.get(i) else ""
             tiles.append(f"<figure class='tile'>{img}<figcaption><b>{i + 1}</b> {html.escape(ctx.file_name(i))}"
-                         f"<span>{_fmt(rms)} px · {len(pts)} pts{gone}</span></figcaption></figure>")
+                         f"<span>{_fmt(rms)} px · {len(pts)} corners{gone}</span></figcaption></figure>")
     note = "" if ctx.images is not None else " (no images given: corners drawn on a blank canvas)"
     crosses = " Red crosses: corners removed as outliers." if removed else ""
     return (f"<p class='note'>Dots: detected corners. Orange: residual vectors magnified ×{gain:g}{note}.{crosses}</p>"
@@ -1057,6 +1079,7 @@ nav { position: sticky; top: 0; z-index: 5; background: rgba(255,255,255,.94); b
       backdrop-filter: blur(4px); }
 nav a { display: inline-block; padding: 9px 10px; color: var(--muted); text-decoration: none; font-size: 13px; }
 nav a:hover { color: var(--blue); }
+section { scroll-margin-top: 84px; }
 section { background: #fff; border: 1px solid var(--line); border-radius: 10px; margin: 20px 0; padding: 6px 24px 18px;
           box-shadow: 0 1px 2px rgba(0,0,0,.03); }
 h2 { font-size: 17px; margin: 14px 0 12px; padding-bottom: 6px; border-bottom: 2px solid var(--blue);
@@ -1064,7 +1087,7 @@ h2 { font-size: 17px; margin: 14px 0 12px; padding-bottom: 6px; border-bottom: 2
 figure { margin: 8px 0; }
 figcaption, .note { color: var(--muted); font-size: 13px; }
 img.fig { max-width: 100%; height: auto; display: block; margin: 0 auto; }
-img.fig.small { max-width: 340px; margin: 0; }
+img.fig.small { max-width: 440px; margin: 0; }
 figure.corr { max-width: 360px; }
 .cards { display: grid; grid-template-columns: repeat(auto-fill, minmax(150px, 1fr)); gap: 10px; }
 .card { border: 1px solid var(--line); border-radius: 8px; padding: 10px 12px; background: #fcfcfd; }
@@ -1098,9 +1121,9 @@ details { margin-top: 10px; } summary { cursor: pointer; color: var(--blue); fon
 .grid { display: grid; grid-template-columns: repeat(auto-fill, minmax(250px, 1fr)); gap: 12px; }
 figure.tile { margin: 0; border: 1px solid var(--line); border-radius: 8px; overflow: hidden; background: #fff; }
 img.thumb { width: 100%; height: auto; display: block; }
-figure.tile figcaption { padding: 5px 9px; font-size: 12px; color: var(--ink); display: flex; gap: 6px;
-                         white-space: nowrap; overflow: hidden; }
-figure.tile figcaption span { margin-left: auto; color: var(--muted); }
+figure.tile figcaption { padding: 5px 9px; font-size: 12px; color: var(--ink); display: flex; flex-wrap: wrap;
+                         column-gap: 6px; }
+figure.tile figcaption span { margin-left: auto; color: var(--muted); white-space: nowrap; }
 footer { color: var(--muted); font-size: 12px; text-align: center; padding: 10px 0 30px; }
 """
 
