@@ -561,6 +561,8 @@ def _map_figure(ctx, maps, titles, polygon, label):
     labelled contours at 1-2-5 steps."""
     from matplotlib.colors import LogNorm, Normalize
 
+    from .report import _halo
+
     c = ctx.calibration
     w, h = c.image_size
     values = np.concatenate([m[np.isfinite(m) & (m > 0)].ravel() for m in maps])
@@ -580,7 +582,7 @@ def _map_figure(ctx, maps, titles, polygon, label):
                 v = np.linspace(0.0, h - 1.0, m.shape[0])
                 cs = ax.contour(u, v, np.where(np.isfinite(m), m, np.nan), levels=levels, colors="#334155",
                                 linewidths=0.6)
-                ax.clabel(cs, fmt=lambda x: f"{x:g}", fontsize=6, inline=True)
+                _halo(ax.clabel(cs, fmt=lambda x: f"{x:g}", fontsize=6, inline=True))
             if polygon is not None and len(polygon) >= 3:
                 p = np.vstack([polygon, polygon[:1]])
                 ax.plot(p[:, 0], p[:, 1], "-", color="#2563eb", lw=1.2)
@@ -593,10 +595,14 @@ def _map_figure(ctx, maps, titles, polygon, label):
 
         bar = fig.colorbar(im, ax=list(axes), shrink=0.85)
         bar.set_label(label)
-        if isinstance(norm, LogNorm):  # ticks at 1-2-5 steps, as the contours
-            bar.ax.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+        if isinstance(norm, LogNorm):  # ticks at 1-2-5 steps, as the contours, and at both ends
+            ticks = sorted({vmin, vmax, *levels})  # (the ends labelled to 2 digits)
+            if len(ticks) >= 3:
+                bar.set_ticks(ticks)
+            else:
+                bar.ax.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
             bar.ax.yaxis.set_minor_formatter(NullFormatter())
-        bar.ax.yaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x:g}"))
+        bar.ax.yaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x:.2g}"))
         return ctx.img(fig, label)
 
 

@@ -503,6 +503,14 @@ def _all_residuals(ctx: ReportContext):
     return (np.concatenate(res) if res else np.zeros((0, 2))), view
 
 
+def _halo(texts) -> None:
+    """A white outline around contour labels, readable on any colour."""
+    from matplotlib import patheffects
+
+    for t in texts or []:
+        t.set_path_effects([patheffects.withStroke(linewidth=2.2, foreground="white")])
+
+
 def _residuals(ctx: ReportContext) -> str:
     c = ctx.calibration
     r, view = _all_residuals(ctx)
@@ -545,7 +553,8 @@ def _residuals(ctx: ReportContext) -> str:
         img = ctx.img(fig, "residuals")
     mag = np.hypot(r[:, 0], r[:, 1])
     edge = (f" {int(out.sum())} residual{'s' if out.sum() != 1 else ''} beyond ±{lim:.3g} px "
-            "(triangles, and the outer histogram bins) are drawn on the edge." if out.any() else "")
+            f"(triangles, and the outer histogram bins) {'is' if out.sum() == 1 else 'are'} drawn on the edge."
+            if out.any() else "")
     inside = ", ".join(f"{100 * np.mean(mag <= k * sigma):.0f}" for k in (1, 2, 3))
     return (f"<figure>{img}<figcaption>Dotted circles: 1, 2, 3 σ, σ = {sigma:.3g} px the noise of one "
             f"coordinate; they hold {inside} % of the residuals (39, 86, 99 % for Gaussian noise in two "
@@ -633,7 +642,7 @@ def _distortion(ctx: ReportContext) -> str:
             cs = ax1.contourf(u, v, mag, levels=levels, cmap="magma_r",
                               extend="max" if levels[-1] < vmax else "neither")
             lines = ax1.contour(u, v, mag, levels=levels[1:], colors=INK, linewidths=0.5)
-            ax1.clabel(lines, fontsize=7, fmt="%g")
+            _halo(ax1.clabel(lines, fontsize=7, fmt="%g"))
         else:
             ax1.text(w / 2, h / 2, "no distortion", ha="center", va="center", color=MUTED)
         ax1.plot([c.cx], [c.cy], "+", color=BLUE, ms=10, mew=1.5)
@@ -810,7 +819,7 @@ def _fisheye_distortion(ctx: ReportContext) -> str:
         if iso:
             lines = ax1.contour(u, v, np.ma.masked_invalid(np.degrees(th)), levels=iso, colors="#0f766e",
                                 linewidths=0.8)  # (teal: the corner area's outline is blue)
-            ax1.clabel(lines, fontsize=7, fmt="%g°")
+            _halo(ax1.clabel(lines, fontsize=7, fmt="%g°"))
         invalid = ~np.isfinite(th)
         if invalid.any():
             ax1.contourf(u, v, invalid.astype(float), levels=[0.5, 1.5], colors=[GRID])
