@@ -292,6 +292,12 @@ def fmt_estimate(x, std, digits: int = 6) -> str:
     return f"{x:.{min(max(decimals, 0), 15)}f}"
 
 
+def _rms(x) -> str:
+    """An RMS in px, as the command line prints it (4 decimals), — for NaN."""
+    x = float(x)
+    return f"{x:.4f}" if math.isfinite(x) else "—"
+
+
 def _px(x) -> str:
     x = float(x)
     return f"{x:.3f} px" if math.isfinite(x) else "—"
@@ -341,7 +347,7 @@ def _summary(ctx: ReportContext) -> str:
         ("Model", html.escape(str(c.model)), _model_terms(c)
          + ("; chosen by --model auto (see Model choice)" if meta.get("model_selection") else "")),
         ("Image", f"{c.image_size[0]}×{c.image_size[1]}", "pixels"),
-        ("RMS error", f'<span class="{rms_class}">{_px(c.rms)}</span>', rms_note),
+        ("RMS error", f'<span class="{rms_class}">{_rms(c.rms)} px</span>', rms_note),
         ("Noise sigma", _px(c.sigma), "per coordinate, dof-corrected"),
         ("Views", str(ctx.n_views), f"{n_points} corners"),
         ("Board", board_v, board_s),
@@ -482,8 +488,8 @@ def _per_view(ctx: ReportContext) -> str:
         tilt = math.degrees(math.acos(min(1.0, abs(R[2, 2]))))
         npts = len(c.image_points[i]) if i < len(c.image_points) else 0
         cls = " class='hi'" if high[i] else ""
-        rows.append(f"<tr{cls}><td>{i + 1}</td><td>{html.escape(ctx.file_name(i))}</td><td class='num'>{rms[i]:.3f}</td>"
-                    f"<td class='num'>{npts}</td><td class='num'>{shown[i]}</td>"
+        rows.append(f"<tr{cls}><td>{i + 1}</td><td>{html.escape(ctx.file_name(i))}</td>"
+                    f"<td class='num'>{_rms(rms[i])}</td><td class='num'>{npts}</td><td class='num'>{shown[i]}</td>"
                     f"<td class='num'>{tilt:.1f}°</td></tr>")
     table = ("<details><summary>Per-view table</summary><table class='views'><thead><tr><th>#</th><th>file</th>"
              f"<th>RMS [px]</th><th>corners</th><th>distance [{html.escape(ctx.unit)}]</th><th>tilt</th></tr></thead>"
@@ -998,7 +1004,7 @@ def _thumbnails(ctx: ReportContext) -> str:
             rms = c.per_view_rms[i] if i < len(c.per_view_rms) else float("nan")
             gone = f" · {len(removed[i])} removed" if removed.get(i) else ""
             tiles.append(f"<figure class='tile'>{img}<figcaption><b>{i + 1}</b> {html.escape(ctx.file_name(i))}"
-                         f"<span>{_fmt(rms)} px · {len(pts)} corners{gone}</span></figcaption></figure>")
+                         f"<span>{_rms(rms)} px · {len(pts)} corners{gone}</span></figcaption></figure>")
     note = "" if ctx.images is not None else " (no images given: corners drawn on a blank canvas)"
     crosses = " Red crosses: corners removed as outliers." if removed else ""
     return (f"<p class='note'>Dots: detected corners. Orange: residual vectors magnified ×{gain:g}{note}.{crosses}</p>"
@@ -1169,7 +1175,7 @@ def render_report(calibration: Calibration, *, images=None, sections: Sequence[S
     now = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     meta = calibration.meta or {}
     subtitle = f"{calibration.model} · {calibration.image_size[0]}×{calibration.image_size[1]} px · " \
-               f"RMS {_fmt(calibration.rms)} px · {len(calibration.rvecs)} views"
+               f"RMS {_rms(calibration.rms)} px · {len(calibration.rvecs)} views"
     if meta.get("source"):
         subtitle += f" · {html.escape(str(meta['source']))}"
     return f"""<!DOCTYPE html>
