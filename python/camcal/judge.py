@@ -739,9 +739,9 @@ def _section_guidance(ctx):
 def report_sections(Section) -> list:
     """The judging sections, built with report's ``Section`` class."""
     return [
+        Section("model-choice", "Model choice", _section_model_selection),
         Section("uncertainty", "Projection uncertainty", _section_uncertainty),
         Section("outliers", "Outliers", _section_outliers),
         Section("cross-validation", "Cross-validation", _section_cross_validation),
-        Section("model-choice", "Model choice", _section_model_selection),
         Section("guidance", "Capture guidance", _section_guidance),
     ]

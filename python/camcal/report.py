@@ -1072,8 +1072,11 @@ SECTIONS: list[Section] = [
 # left out when the calibration's meta holds no such result.
 from .judge import report_sections as _judge_sections  # noqa: E402
 
-_at = [s.id for s in SECTIONS].index("poses")
-SECTIONS[_at:_at] = _judge_sections(Section)
+_judging = _judge_sections(Section)
+_at = [s.id for s in SECTIONS].index("poses")  # before the poses; the model choice after the parameters it chose
+SECTIONS[_at:_at] = [s for s in _judging if s.id != "model-choice"]
+_at = [s.id for s in SECTIONS].index("parameters") + 1
+SECTIONS[_at:_at] = [s for s in _judging if s.id == "model-choice"]
 
 
 # --------------------------------------------------------------------------
