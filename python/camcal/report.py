@@ -435,7 +435,7 @@ def _correlation(ctx: ReportContext) -> str:
     corr = cov / np.outer(d, d)
     n = len(c.free_parameters)
     with ctx.style():
-        fig = ctx.figure(0.26 * n + 1.5, 0.24 * n + 0.8)
+        fig = ctx.figure(0.34 * n + 1.6, 0.31 * n + 0.9)
         ax = fig.add_subplot()
         ax.grid(False)
         im = ax.imshow(corr, cmap="RdBu_r", vmin=-1, vmax=1)
@@ -444,7 +444,7 @@ def _correlation(ctx: ReportContext) -> str:
         for i in range(n):
             for j in range(n):
                 if i != j and abs(corr[i, j]) >= 0.5:
-                    ax.text(j, i, f"{corr[i, j]:.2f}".replace("0.", "."), ha="center", va="center", fontsize=5,
+                    ax.text(j, i, f"{corr[i, j]:.2f}".replace("-", "−"), ha="center", va="center", fontsize=5.5,
                             color=_legible_on(im.to_rgba(corr[i, j])))
         fig.colorbar(im, ax=ax, shrink=0.8)
         ax.set_title("Correlation", fontsize=9)
@@ -489,10 +489,10 @@ def _per_view(ctx: ReportContext) -> str:
         npts = len(c.image_points[i]) if i < len(c.image_points) else 0
         cls = " class='hi'" if high[i] else ""
         rows.append(f"<tr{cls}><td>{i + 1}</td><td>{html.escape(ctx.file_name(i))}</td>"
-                    f"<td class='num'>{_rms(rms[i])}</td><td class='num'>{npts}</td><td class='num'>{shown[i]}</td>"
+                    f"<td class='num'>{npts}</td><td class='num'>{_rms(rms[i])}</td><td class='num'>{shown[i]}</td>"
                     f"<td class='num'>{tilt:.1f}°</td></tr>")
     table = ("<details><summary>Per-view table</summary><table class='views'><thead><tr><th>#</th><th>file</th>"
-             f"<th>RMS [px]</th><th>corners</th><th>distance [{html.escape(ctx.unit)}]</th><th>tilt</th></tr></thead>"
+             f"<th>corners</th><th>RMS [px]</th><th>distance [{html.escape(ctx.unit)}]</th><th>tilt</th></tr></thead>"
              "<tfoot><tr><td colspan='6'>distance: camera to the centre of the view's corners</td></tr></tfoot>"
              "<tbody>" + "".join(rows) + "</tbody></table></details>")
     note = ""
@@ -599,8 +599,12 @@ def _coverage(ctx: ReportContext) -> str:
         img = ctx.img(fig, "coverage")
     advice = (" Distortion is extrapolated where there are no corners: add views with the board near the empty "
               "edges and corners." if empty > 0.15 else "")
+    hull = ((ctx.calibration.meta or {}).get("guidance") or {}).get("covered_fraction")
+    hull = (f" The convex hull of all corners covers {100 * float(hull):.0f} % of the image (Capture guidance): "
+            "it counts the gaps inside it as covered, while a cell counts once one corner falls in it."
+            if hull is not None else "")
     return (f"<figure>{img}<figcaption>{100 * (1 - empty):.0f} % of the {nx}×{ny} cells hold at least one "
-            f"corner (empty cells in pink).{advice}</figcaption></figure>")
+            f"corner (empty cells in pink).{hull}{advice}</figcaption></figure>")
 
 
 def _bar_for_both(fig, mappable, axes, label: str) -> None:
