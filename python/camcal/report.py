@@ -954,6 +954,14 @@ def _poses(ctx: ReportContext) -> str:
             loopb = np.vstack([b, b[:1]])
             ax2.fill(loopb[:, 0], loopb[:, 2], color=col, alpha=0.2)
             ax2.plot(loopb[:, 0], loopb[:, 2], color=col, lw=1)
+            centre = b.mean(axis=0)
+            ax2.text(centre[0], centre[2], str(i + 1), fontsize=6, color=INK, ha="center", va="center")
+        if ctx.n_views > 1:  # the colours' key (the numbers of near boards can overlap)
+            from matplotlib.cm import ScalarMappable
+            from matplotlib.colors import Normalize
+
+            key = ScalarMappable(Normalize(1, ctx.n_views), cmap)
+            fig.colorbar(key, ax=ax2, shrink=0.8, pad=0.02).set_label("view", fontsize=8)
         ax2.plot([0, fr[0, 0], fr[1, 0], 0], [0, fr[0, 2], fr[1, 2], 0], color=RED, lw=1)
         ax2.plot([0], [0], "o", color=RED, ms=4)
         ax2.set_aspect("equal", adjustable="datalim")
@@ -967,7 +975,7 @@ def _poses(ctx: ReportContext) -> str:
     near, far = format_distances([dist.min(), dist.max()]) if len(dist) else ("", "")  # (as the per-view table)
     span = f" Distances to the boards' centres {near}–{far} {u}." if len(dist) else ""
     return (f"<figure>{img}<figcaption>Camera (red frustum) at the origin, x right, y down, z forward; each board "
-            f"outline is one view, numbered.{span}</figcaption></figure>")
+            f"outline is one view, numbered and coloured by its number.{span}</figcaption></figure>")
 
 
 def _thumbnails(ctx: ReportContext) -> str:
