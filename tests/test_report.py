@@ -295,3 +295,26 @@ def test_capture_guidance_says_no_problem_only_where_no_warning_says_one():
     c.meta["warnings"] = ["the lens model stops being valid inside the image: add views nearer the corners"]
     text = _section_guidance(report.ReportContext(c))
     assert "No capture problems found." not in text and "can still ask for other views" in text
+
+
+def test_removed_corners_are_shown_in_crops_of_their_photos(tmp_path):
+    # each removed corner in a square of its photo at full resolution, with
+    # where the calibration projects it; a photo gone since: no crop
+    from camcal.judge import _section_outliers
+    from camcal.io import write_png
+
+    c = fake_calibration("brown5", n_views=3)
+    w, h = c.image_size
+    photo = (np.indices((h, w)).sum(0) % 200).astype(np.uint8)
+    files = [str(write_png(tmp_path / f"v{i}.png", photo)) for i in range(2)] + [str(tmp_path / "gone.png")]
+    c.meta.update(files=files, square=25.0)
+    removed = [{"view": v, "index": 0, "residual": res, "uv": [30.0 + v, 12.0], "id": [1, 1], "reason": "> 5 sigma"}
+               for v, res in ((0, 3.5), (1, 9.0), (2, 4.0))]
+    c.meta["outliers"] = {"removed": removed, "dropped_views": [], "kept_views": [0, 1, 2], "sigma_robust": 0.3,
+                          "k": 5.0, "threshold": 1.5, "n_points": 100}
+    text = _section_outliers(report.ReportContext(c))
+    crops = re.findall(r'alt="view (\d), removed corner 1,1"', text)
+    assert crops == ["2", "1"]  # the largest residual first; the view whose photo is gone has none
+    assert "9.00 px" in text and "Red ×: where the detector found the corner" in text
+    c.meta["files"] = []  # (a calibration from the Python API, without its photos)
+    assert "removed corner" not in _section_outliers(report.ReportContext(c))

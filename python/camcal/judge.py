@@ -649,7 +649,76 @@ def _section_outliers(ctx):
              "absolute deviation, at least 0.05 px), k chosen so that a clean set loses no corner with "
              "probability 0.999; the problem is re-solved until the set no longer changes. A view with more than "
              "a quarter of its corners outside the noise is dropped.</p>")
-    return body
+    return body + _outlier_crops(ctx, rep)
+
+
+#: How many removed corners the report shows enlarged, and the half side of
+#: each crop (pixels of the photo).
+MAX_CROPS, CROP_HALF = 12, 20
+
+
+def _outlier_crops(ctx, rep: dict) -> str:
+    """The removed corners with the largest residuals, each in a crop of its
+    photo at full resolution, with where the calibration projects it: a
+    detection gone wrong, or a corner the model cannot fit, tells itself.
+    Only where the photos can be read again (``meta["files"]``)."""
+    from .detect import read_image
+    from .errors import ImageError
+    from .geometry import project_points
+    from .report import BLUE, RED
+
+    c = ctx.calibration
+    files = list((c.meta or {}).get("files") or [])
+    square = (c.meta or {}).get("square")
+    kept = {int(v): i for i, v in enumerate(rep.get("kept_views") or [])}
+    removed = [r for r in rep.get("removed") or [] if r.get("uv") is not None and r.get("reason") != "view dropped"
+               and kept.get(int(r.get("view", -1)), len(files)) < len(files)]
+    removed = sorted(removed, key=lambda r: -float(r.get("residual") or 0.0))[:MAX_CROPS]
+    photos: dict = {}
+    tiles = []
+    with ctx.style():
+        for r in removed:
+            i = kept[int(r["view"])]
+            if i not in photos:
+                try:
+                    photos[i] = read_image(files[i]) if files[i] else None
+                except (ImageError, OSError):  # moved or changed since: no crop
+                    photos[i] = None
+            photo = photos[i]
+            if photo is None:
+                continue
+            u, v = (float(x) for x in r["uv"])
+            x0, y0 = int(round(u)) - CROP_HALF, int(round(v)) - CROP_HALF
+            side = 2 * CROP_HALF + 1
+            crop = np.zeros((side, side), dtype=np.uint8)  # (black beyond the photo's edge)
+            ys = slice(max(y0, 0), min(y0 + side, photo.shape[0]))
+            xs = slice(max(x0, 0), min(x0 + side, photo.shape[1]))
+            crop[ys.start - y0:ys.stop - y0, xs.start - x0:xs.stop - x0] = photo[ys, xs]
+            fig = ctx.figure(1.7, 1.7, layout=None)
+            ax = fig.add_axes((0, 0, 1, 1))
+            ax.set_axis_off()
+            ax.imshow(crop, cmap="gray", vmin=0, vmax=255, interpolation="nearest",
+                      extent=(x0 - 0.5, x0 + side - 0.5, y0 + side - 0.5, y0 - 0.5))
+            ax.plot([u], [v], "x", color=RED, ms=9, mew=1.8)
+            if r.get("id") is not None and square is not None and i < len(c.rvecs):
+                X = np.array([[r["id"][0] * float(square), r["id"][1] * float(square), 0.0]])
+                pu, pv = np.asarray(project_points(X, c.rvecs[i], c.tvecs[i], c), dtype=float).reshape(2)
+                ax.plot([pu], [pv], "+", color=BLUE, ms=11, mew=1.8, clip_on=True)
+            ax.set_xlim(x0 - 0.5, x0 + side - 0.5)
+            ax.set_ylim(y0 + side - 0.5, y0 - 0.5)
+            which = f"corner {r['id'][0]},{r['id'][1]}" if r.get("id") is not None else f"corner {r['index']}"
+            img = ctx.img(fig, f"view {i + 1}, removed {which}", dpi=100, css_class="thumb")
+            tiles.append(f"<figure class='tile'>{img}<figcaption><b>{i + 1}</b> {which}<span>"
+                         f"{float(r.get('residual') or math.nan):.2f} px</span></figcaption></figure>")
+    if not tiles:
+        return ""
+    return (f"<p class='note'>The removed corners with the largest residuals, each in a {2 * CROP_HALF + 1} px "
+            "square of its photo at full resolution. Red ×: where the detector found the corner; blue +: where the "
+            "calibration projects it, where that lies inside the square (col,row: the corner's column and row on the "
+            "board). A red × on the board's "
+            "corner is a detection the model cannot fit (a richer model may: --model auto); one off it is a "
+            "detection gone wrong, rightly removed.</p>"
+            f"<div class='grid crops'>{''.join(tiles)}</div>")
 
 
 def _section_cross_validation(ctx):

@@ -1149,6 +1149,7 @@ tr.hi td { background: #fff7ed; }
 .mat .k { font-size: 12px; color: var(--muted); text-transform: uppercase; letter-spacing: .4px; }
 details { margin-top: 10px; } summary { cursor: pointer; color: var(--blue); font-size: 13px; }
 .grid { display: grid; grid-template-columns: repeat(auto-fill, minmax(250px, 1fr)); gap: 12px; }
+.grid.crops { grid-template-columns: repeat(auto-fill, minmax(150px, 1fr)); }
 figure.tile { margin: 0; border: 1px solid var(--line); border-radius: 8px; overflow: hidden; background: #fff; }
 img.thumb { width: 100%; height: auto; display: block; }
 figure.tile figcaption { padding: 5px 9px; font-size: 12px; color: var(--ink); display: flex; flex-wrap: wrap;
